@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.25)
+project(himm VERSION 0.1.0 DESCRIPTION "Long-term memory service for robot fleets" LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(HIMM_BUILD_TESTS "Build the unit and integration tests" ON)
+option(HIMM_WERROR "Treat compiler warnings as errors" OFF)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+add_compile_options(-Wall -Wextra)
+if(HIMM_WERROR)
+  add_compile_options(-Werror)
+endif()
+
+find_package(fastcdr REQUIRED)
+find_package(fastrtps 2.9 REQUIRED)
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(SQLite3 REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(Threads REQUIRED)
+
+include(GNUInstallDirs)
+include(idl/himm_idl.cmake)
+
+add_subdirectory(idl)
+add_subdirectory(common)
+add_subdirectory(server)
+add_subdirectory(client)
+
+if(HIMM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,19 @@
+#pragma once
+
+// Content digests used to tell a re-sent request (same content: a duplicate) from a
+// conflicting one (same key, other content). 64-bit FNV-1a over a canonical encoding of
+// every field; not a cryptographic hash.
+
+#include <cstdint>
+
+#include "himm/common/types.h"
+
+namespace himm {
+
+uint64_t ContentDigest(const Observation& obs);
+// Covers what a client sends to BeginEpisode (ids, task, instruction, split, start time,
+// ground truth), not the outcome or the server-maintained counters.
+uint64_t ContentDigest(const Episode& episode);
+uint64_t ContentDigest(const Outcome& outcome);
+
+}  // namespace himm

@@ -1,0 +1,32 @@
+#pragma once
+
+// Encoding and decoding of the image payloads carried by observations.
+
+#include <opencv2/core.hpp>
+
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+
+namespace himm {
+
+// Decodes a JPEG or PNG colour image into an 8-bit BGR matrix.
+// Fails with INVALID_ARGUMENT when the bytes do not match the declared encoding or cannot be
+// decoded.
+Result<cv::Mat> DecodeRgb(const Image& image);
+
+// Decodes a depth image into CV_32FC1 metres (0 = no reading). "png16_mm" must be a 16-bit
+// single-channel PNG; "f32_m" must hold exactly width*height little-endian floats, so the
+// expected size is needed. Fails with INVALID_ARGUMENT otherwise.
+Result<cv::Mat> DecodeDepth(const Image& image, int width, int height);
+
+// Encodes an 8-bit BGR (or grey) matrix as JPEG (quality 90) or PNG.
+Result<Image> EncodeRgb(const cv::Mat& bgr, ImageEncoding encoding);
+
+// Encodes CV_32FC1 metres as a 16-bit millimetre PNG (values clamped to 0..65.535 m, NaN
+// and negatives become 0) or as raw float32.
+Result<Image> EncodeDepth(const cv::Mat& metres, ImageEncoding encoding);
+
+// Guesses the encoding of a colour image file from its magic bytes (JPEG or PNG).
+ImageEncoding SniffRgbEncoding(const std::vector<uint8_t>& bytes);
+
+}  // namespace himm

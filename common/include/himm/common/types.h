@@ -1,0 +1,135 @@
+#pragma once
+
+// The domain model of himm: episodes and their posed RGB-D observation steps.
+// These are plain value types; the DDS wire types are converted to them at the service edge
+// and the core never sees generated code.
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "himm/common/status.h"
+
+namespace himm {
+
+enum class TaskKind { kEqa, kGoat, kFree };
+enum class Split { kTrain, kTest, kLive };
+enum class CognitiveState {
+  kUnspecified,
+  kExploration,
+  kTargetVerification,
+  kTargetApproaching,
+  kCheckReadyToAnswer,
+};
+
+std::string_view ToString(TaskKind v);
+std::string_view ToString(Split v);
+std::string_view ToString(CognitiveState v);
+// Parse the lower-case wire names ("eqa", "train", "target_verification", ...).
+// Return INVALID_ARGUMENT naming the accepted values otherwise.
+Result<TaskKind> ParseTaskKind(std::string_view s);
+Result<Split> ParseSplit(std::string_view s);
+Result<CognitiveState> ParseCognitiveState(std::string_view s);
+
+// Camera pose in the environment frame: position in metres, orientation a unit quaternion
+// rotating camera coordinates (x right, y down, z forward) into the environment frame.
+struct Pose {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+};
+
+// Pinhole intrinsics in pixels.
+struct Intrinsics {
+  uint32_t width = 0;
+  uint32_t height = 0;
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+};
+
+struct Box2D {
+  float x = 0, y = 0, width = 0, height = 0;
+};
+
+// Axis-aligned box in the environment frame, metres.
+struct Box3D {
+  Eigen::Vector3d min = Eigen::Vector3d::Zero();
+  Eigen::Vector3d max = Eigen::Vector3d::Zero();
+};
+
+// A vector in a named space. An empty space means "absent".
+struct Embedding {
+  std::string space;
+  std::vector<float> values;
+  bool empty() const { return space.empty(); }
+};
+
+enum class ImageEncoding { kNone, kJpeg, kPng, kPng16Mm, kFloat32M };
+std::string_view ToString(ImageEncoding v);
+// Accepts "jpeg", "png", "png16_mm", "f32_m"; an empty string is kNone.
+Result<ImageEncoding> ParseImageEncoding(std::string_view s);
+
+// Encoded image bytes as received; decoding happens in validation and consumers.
+struct Image {
+  ImageEncoding encoding = ImageEncoding::kNone;
+  std::vector<uint8_t> data;
+  bool empty() const { return data.empty(); }
+};
+
+struct Region {
+  std::string label;
+  float score = 0;
+  Box2D box;
+  std::vector<uint8_t> mask_png;  // optional 8-bit PNG mask of the image's size
+  std::optional<Box3D> box_3d;
+  Embedding embedding;            // optional
+};
+
+// One observation step of an episode.
+struct Observation {
+  std::string episode_id;
+  uint32_t step = 0;
+  int64_t stamp_ns = 0;
+  Pose pose;
+  Intrinsics intrinsics;
+  Image rgb;
+  Image depth;
+  Embedding global_embedding;  // optional
+  std::vector<Region> regions;
+  CognitiveState cognitive_state = CognitiveState::kUnspecified;
+  std::string decision_log;
+};
+
+struct Outcome {
+  bool success = false;
+  std::string answer;
+  double path_length = 0;  // metres
+};
+
+struct Episode {
+  std::string episode_id;
+  std::string environment_id;
+  std::string robot_id;
+  TaskKind task_kind = TaskKind::kFree;
+  std::string instruction;
+  Split split = Split::kLive;
+  int64_t start_ns = 0;
+  int64_t end_ns = 0;  // 0 while open
+  Outcome outcome;
+  std::string ground_truth_answer;
+  std::vector<Eigen::Vector3d> ground_truth_trajectory;
+  uint32_t observation_count = 0;  // maintained by the store
+
+  bool ended() const { return end_ns != 0; }
+};
+
+// An embedding space: its name, fixed dimension and who provides the vectors.
+struct EmbeddingSpace {
+  std::string name;
+  uint32_t dimension = 0;
+  std::string provider;  // "client", "builtin", or an endpoint name
+};
+
+}  // namespace himm

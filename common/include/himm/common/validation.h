@@ -1,0 +1,54 @@
+#pragma once
+
+// Validation of everything a client sends. Each check returns INVALID_ARGUMENT (or
+// RESOURCE_EXHAUSTED for size limits) naming the offending field, so the person reading the
+// reply knows what to fix.
+
+#include <cstddef>
+#include <functional>
+#include <optional>
+#include <string_view>
+
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+
+namespace himm {
+
+struct ValidationLimits {
+  // Largest accepted observation (images, masks, embeddings, text). Default: 16 MiB.
+  size_t max_observation_bytes = 16u << 20;
+  // Most regions per observation. Default: 256.
+  size_t max_regions = 256;
+  // Longest free text (instruction, decision log, answer). Default: 64 KiB.
+  size_t max_text_bytes = 64u << 10;
+  // Largest ground-truth trajectory, in points. Default: 100000.
+  size_t max_trajectory_points = 100000;
+  // Accepted deviation of |q| from 1. Default: 1e-3.
+  double quaternion_tolerance = 1e-3;
+  // Longest id (episode, environment, robot). Default: 128 bytes.
+  size_t max_id_bytes = 128;
+};
+
+// Returns the declared dimension of an embedding space, or nullopt when it is unknown.
+using SpaceDimension = std::function<std::optional<uint32_t>(std::string_view space)>;
+
+// Checks an id: 1..max_id_bytes of [A-Za-z0-9._:/-]. `field` names it in the message.
+Status ValidateId(std::string_view id, std::string_view field, const ValidationLimits& limits);
+
+// Checks a new episode as sent to BeginEpisode (its episode_id may be empty).
+Status ValidateNewEpisode(const Episode& episode, const ValidationLimits& limits);
+
+// Checks an episode's outcome as sent to EndEpisode.
+Status ValidateOutcome(const Outcome& outcome, const ValidationLimits& limits);
+
+// Approximate wire size of an observation: image, mask and embedding bytes plus text.
+size_t ObservationPayloadBytes(const Observation& obs);
+
+// Checks an observation completely, decoding its images: size limit, finite pose and unit
+// quaternion, intrinsics consistent with the image sizes, decodable RGB and depth, regions
+// (finite boxes inside the image, masks of the image size), and embedding sizes against
+// `dimension_of`.
+Status ValidateObservation(const Observation& obs, const ValidationLimits& limits,
+                           const SpaceDimension& dimension_of);
+
+}  // namespace himm

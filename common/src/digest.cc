@@ -1,0 +1,115 @@
+#include "himm/common/digest.h"
+
+#include <cstring>
+#include <string_view>
+
+namespace himm {
+namespace {
+
+class Fnv1a {
+ public:
+  void Bytes(const void* data, size_t n) {
+    const auto* p = static_cast<const uint8_t*>(data);
+    for (size_t i = 0; i < n; ++i) {
+      h_ ^= p[i];
+      h_ *= 0x100000001b3ULL;
+    }
+  }
+  template <typename T>
+  void Pod(const T& v) {
+    Bytes(&v, sizeof v);
+  }
+  // Length-prefixed, so that ("ab","c") and ("a","bc") differ.
+  void Str(std::string_view s) {
+    Pod(static_cast<uint64_t>(s.size()));
+    Bytes(s.data(), s.size());
+  }
+  template <typename T>
+  void Vec(const std::vector<T>& v) {
+    Pod(static_cast<uint64_t>(v.size()));
+    Bytes(v.data(), v.size() * sizeof(T));
+  }
+  void Point(const Eigen::Vector3d& p) {
+    Pod(p.x());
+    Pod(p.y());
+    Pod(p.z());
+  }
+  void Emb(const Embedding& e) {
+    Str(e.space);
+    Vec(e.values);
+  }
+  uint64_t value() const { return h_; }
+
+ private:
+  uint64_t h_ = 0xcbf29ce484222325ULL;
+};
+
+}  // namespace
+
+uint64_t ContentDigest(const Observation& o) {
+  Fnv1a h;
+  h.Str(o.episode_id);
+  h.Pod(o.step);
+  h.Pod(o.stamp_ns);
+  h.Point(o.pose.position);
+  h.Pod(o.pose.orientation.coeffs().x());
+  h.Pod(o.pose.orientation.coeffs().y());
+  h.Pod(o.pose.orientation.coeffs().z());
+  h.Pod(o.pose.orientation.coeffs().w());
+  const Intrinsics& k = o.intrinsics;
+  h.Pod(k.width);
+  h.Pod(k.height);
+  h.Pod(k.fx);
+  h.Pod(k.fy);
+  h.Pod(k.cx);
+  h.Pod(k.cy);
+  h.Pod(o.rgb.encoding);
+  h.Vec(o.rgb.data);
+  h.Pod(o.depth.encoding);
+  h.Vec(o.depth.data);
+  h.Emb(o.global_embedding);
+  h.Pod(static_cast<uint64_t>(o.regions.size()));
+  for (const Region& r : o.regions) {
+    h.Str(r.label);
+    h.Pod(r.score);
+    h.Pod(r.box.x);
+    h.Pod(r.box.y);
+    h.Pod(r.box.width);
+    h.Pod(r.box.height);
+    h.Vec(r.mask_png);
+    h.Pod(r.box_3d.has_value());
+    if (r.box_3d) {
+      h.Point(r.box_3d->min);
+      h.Point(r.box_3d->max);
+    }
+    h.Emb(r.embedding);
+  }
+  h.Pod(o.cognitive_state);
+  h.Str(o.decision_log);
+  return h.value();
+}
+
+uint64_t ContentDigest(const Episode& e) {
+  Fnv1a h;
+  h.Str(e.episode_id);
+  h.Str(e.environment_id);
+  h.Str(e.robot_id);
+  h.Pod(e.task_kind);
+  h.Str(e.instruction);
+  h.Pod(e.split);
+  h.Pod(e.start_ns);
+  h.Str(e.ground_truth_answer);
+  h.Pod(static_cast<uint64_t>(e.ground_truth_trajectory.size()));
+  for (const auto& p : e.ground_truth_trajectory) h.Point(p);
+  return h.value();
+}
+
+uint64_t ContentDigest(const Outcome& o) {
+  Fnv1a h;
+  h.Pod(o.success);
+  h.Str(o.answer);
+  h.Pod(o.path_length);
+  return h.value();
+}
+
+}  // namespace himm

@@ -1,0 +1,372 @@
+#include "himm/common/episode_format.h"
+
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+namespace himm {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+std::string StepName(uint32_t step) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%06u", step);
+  return buf;
+}
+
+std::string_view Extension(ImageEncoding e) {
+  switch (e) {
+    case ImageEncoding::kJpeg: return ".jpg";
+    case ImageEncoding::kFloat32M: return ".f32";
+    default: return ".png";
+  }
+}
+
+json Vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
+
+Result<Eigen::Vector3d> ParseVec(const json& j, const std::string& where) {
+  if (!j.is_array() || j.size() != 3 || !j[0].is_number() || !j[1].is_number() ||
+      !j[2].is_number()) {
+    return Status::InvalidArgument(where + " must be an array of 3 numbers");
+  }
+  return Eigen::Vector3d(j[0].get<double>(), j[1].get<double>(), j[2].get<double>());
+}
+
+json EmbeddingJson(const Embedding& e) { return {{"space", e.space}, {"values", e.values}}; }
+
+json IntrinsicsJson(const Intrinsics& k) {
+  return {{"width", k.width}, {"height", k.height}, {"fx", k.fx},
+          {"fy", k.fy},       {"cx", k.cx},         {"cy", k.cy}};
+}
+
+// Typed access to JSON members with errors that name the path.
+class Fields {
+ public:
+  Fields(const json& j, std::string where) : j_(j), where_(std::move(where)) {}
+
+  template <typename T>
+  Result<T> Get(const char* key, std::optional<T> fallback = std::nullopt) const {
+    const std::string path = where_ + "." + key;
+    if (!j_.is_object() || !j_.contains(key) || j_[key].is_null()) {
+      if (fallback) return *fallback;
+      return Status::InvalidArgument(path + " is missing");
+    }
+    try {
+      return j_[key].get<T>();
+    } catch (const json::exception& e) {
+      return Status::InvalidArgument(path + " has the wrong type: " + e.what());
+    }
+  }
+  const json* Child(const char* key) const {
+    return (j_.is_object() && j_.contains(key) && !j_[key].is_null()) ? &j_[key] : nullptr;
+  }
+  std::string Path(const std::string& key) const { return where_ + "." + key; }
+
+ private:
+  const json& j_;
+  std::string where_;
+};
+
+Result<Intrinsics> ParseIntrinsics(const json& j, const std::string& where) {
+  Fields f(j, where);
+  Intrinsics k;
+  HIMM_ASSIGN_OR_RETURN(k.width, f.Get<uint32_t>("width"));
+  HIMM_ASSIGN_OR_RETURN(k.height, f.Get<uint32_t>("height"));
+  HIMM_ASSIGN_OR_RETURN(k.fx, f.Get<double>("fx"));
+  HIMM_ASSIGN_OR_RETURN(k.fy, f.Get<double>("fy"));
+  HIMM_ASSIGN_OR_RETURN(k.cx, f.Get<double>("cx"));
+  HIMM_ASSIGN_OR_RETURN(k.cy, f.Get<double>("cy"));
+  return k;
+}
+
+Result<Embedding> ParseEmbedding(const json* j, const std::string& where) {
+  Embedding e;
+  if (!j) return e;
+  Fields f(*j, where);
+  HIMM_ASSIGN_OR_RETURN(e.space, f.Get<std::string>("space"));
+  HIMM_ASSIGN_OR_RETURN(e.values, f.Get<std::vector<float>>("values"));
+  return e;
+}
+
+}  // namespace
+
+Result<std::vector<uint8_t>> ReadFileBytes(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status::NotFound("cannot open " + path.string());
+  std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                             std::istreambuf_iterator<char>());
+  if (in.bad()) return Status::Internal("cannot read " + path.string());
+  return bytes;
+}
+
+Status WriteFileBytes(const fs::path& path, const std::vector<uint8_t>& bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  out.close();
+  if (!out) return Status::Internal("cannot write " + path.string());
+  return Status::Ok();
+}
+
+// ---------------------------------------------------------------------------------------
+struct EpisodeReader::Impl {
+  fs::path dir;
+  json steps;
+  Episode episode;
+  std::optional<Intrinsics> default_intrinsics;
+  std::vector<EmbeddingSpace> spaces;
+};
+
+EpisodeReader::EpisodeReader(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+EpisodeReader::~EpisodeReader() = default;
+const Episode& EpisodeReader::episode() const { return impl_->episode; }
+const std::vector<EmbeddingSpace>& EpisodeReader::embedding_spaces() const {
+  return impl_->spaces;
+}
+size_t EpisodeReader::step_count() const { return impl_->steps.size(); }
+
+Result<std::unique_ptr<EpisodeReader>> EpisodeReader::Open(const fs::path& dir) {
+  const fs::path file = dir / "episode.json";
+  HIMM_ASSIGN_OR_RETURN(auto bytes, ReadFileBytes(file));
+  json root;
+  try {
+    root = json::parse(bytes.begin(), bytes.end());
+  } catch (const json::parse_error& e) {
+    return Status::InvalidArgument(file.string() + " is not valid JSON: " + e.what());
+  }
+  auto impl = std::make_unique<Impl>();
+  impl->dir = dir;
+  Fields top(root, "episode.json");
+  HIMM_ASSIGN_OR_RETURN(std::string format, top.Get<std::string>("format"));
+  if (format != kEpisodeFormatVersion) {
+    return Status::InvalidArgument("episode.json format '" + format + "' is not '" +
+                                   std::string(kEpisodeFormatVersion) + "'");
+  }
+  const json* ej = top.Child("episode");
+  if (!ej) return Status::InvalidArgument("episode.json.episode is missing");
+  Fields f(*ej, "episode.json.episode");
+  Episode& e = impl->episode;
+  HIMM_ASSIGN_OR_RETURN(e.episode_id, f.Get<std::string>("episode_id", std::string()));
+  HIMM_ASSIGN_OR_RETURN(e.environment_id, f.Get<std::string>("environment_id"));
+  HIMM_ASSIGN_OR_RETURN(e.robot_id, f.Get<std::string>("robot_id"));
+  HIMM_ASSIGN_OR_RETURN(std::string kind, f.Get<std::string>("task_kind", std::string("free")));
+  HIMM_ASSIGN_OR_RETURN(e.task_kind, ParseTaskKind(kind));
+  HIMM_ASSIGN_OR_RETURN(e.instruction, f.Get<std::string>("instruction", std::string()));
+  HIMM_ASSIGN_OR_RETURN(std::string split, f.Get<std::string>("split", std::string("live")));
+  HIMM_ASSIGN_OR_RETURN(e.split, ParseSplit(split));
+  HIMM_ASSIGN_OR_RETURN(e.start_ns, f.Get<int64_t>("start_ns", int64_t{0}));
+  HIMM_ASSIGN_OR_RETURN(e.end_ns, f.Get<int64_t>("end_ns", int64_t{0}));
+  if (const json* oj = f.Child("outcome")) {
+    Fields of(*oj, f.Path("outcome"));
+    HIMM_ASSIGN_OR_RETURN(e.outcome.success, of.Get<bool>("success", false));
+    HIMM_ASSIGN_OR_RETURN(e.outcome.answer, of.Get<std::string>("answer", std::string()));
+    HIMM_ASSIGN_OR_RETURN(e.outcome.path_length, of.Get<double>("path_length", 0.0));
+  }
+  if (const json* gj = f.Child("ground_truth")) {
+    Fields gf(*gj, f.Path("ground_truth"));
+    HIMM_ASSIGN_OR_RETURN(e.ground_truth_answer, gf.Get<std::string>("answer", std::string()));
+    if (const json* tj = gf.Child("trajectory")) {
+      if (!tj->is_array()) return Status::InvalidArgument(gf.Path("trajectory") + " must be an array");
+      for (size_t i = 0; i < tj->size(); ++i) {
+        HIMM_ASSIGN_OR_RETURN(auto p, ParseVec((*tj)[i], gf.Path("trajectory[" + std::to_string(i) + "]")));
+        e.ground_truth_trajectory.push_back(p);
+      }
+    }
+  }
+  if (const json* kj = top.Child("intrinsics")) {
+    HIMM_ASSIGN_OR_RETURN(impl->default_intrinsics, ParseIntrinsics(*kj, "episode.json.intrinsics"));
+  }
+  if (const json* sj = top.Child("embedding_spaces")) {
+    for (size_t i = 0; i < sj->size(); ++i) {
+      Fields sf((*sj)[i], "episode.json.embedding_spaces[" + std::to_string(i) + "]");
+      EmbeddingSpace s;
+      HIMM_ASSIGN_OR_RETURN(s.name, sf.Get<std::string>("name"));
+      HIMM_ASSIGN_OR_RETURN(s.dimension, sf.Get<uint32_t>("dimension"));
+      impl->spaces.push_back(std::move(s));
+    }
+  }
+  const json* steps = top.Child("steps");
+  if (!steps || !steps->is_array()) {
+    return Status::InvalidArgument("episode.json.steps must be an array");
+  }
+  impl->steps = *steps;
+  return std::unique_ptr<EpisodeReader>(new EpisodeReader(std::move(impl)));
+}
+
+Result<Observation> EpisodeReader::LoadStep(size_t index) const {
+  if (index >= impl_->steps.size()) return Status::InvalidArgument("step index out of range");
+  const std::string where = "episode.json.steps[" + std::to_string(index) + "]";
+  Fields f(impl_->steps[index], where);
+  Observation o;
+  o.episode_id = impl_->episode.episode_id;
+  HIMM_ASSIGN_OR_RETURN(o.step, f.Get<uint32_t>("step"));
+  HIMM_ASSIGN_OR_RETURN(o.stamp_ns, f.Get<int64_t>("stamp_ns", int64_t{0}));
+  const json* pj = f.Child("pose");
+  if (!pj) return Status::InvalidArgument(where + ".pose is missing");
+  Fields pf(*pj, where + ".pose");
+  HIMM_ASSIGN_OR_RETURN(auto pos, pf.Get<std::vector<double>>("position"));
+  HIMM_ASSIGN_OR_RETURN(auto ori, pf.Get<std::vector<double>>("orientation"));
+  if (pos.size() != 3 || ori.size() != 4) {
+    return Status::InvalidArgument(where +
+                                   ".pose needs position [x,y,z] and orientation [x,y,z,w]");
+  }
+  o.pose.position = {pos[0], pos[1], pos[2]};
+  o.pose.orientation = Eigen::Quaterniond(ori[3], ori[0], ori[1], ori[2]);
+  if (const json* kj = f.Child("intrinsics")) {
+    HIMM_ASSIGN_OR_RETURN(o.intrinsics, ParseIntrinsics(*kj, where + ".intrinsics"));
+  } else if (impl_->default_intrinsics) {
+    o.intrinsics = *impl_->default_intrinsics;
+  } else {
+    return Status::InvalidArgument(where + " has no intrinsics and the file has no default");
+  }
+  HIMM_ASSIGN_OR_RETURN(std::string rgb_file, f.Get<std::string>("rgb"));
+  HIMM_ASSIGN_OR_RETURN(o.rgb.data, ReadFileBytes(impl_->dir / rgb_file));
+  o.rgb.encoding = rgb_file.ends_with(".jpg") || rgb_file.ends_with(".jpeg") ? ImageEncoding::kJpeg
+                                                                            : ImageEncoding::kPng;
+  HIMM_ASSIGN_OR_RETURN(std::string depth_file, f.Get<std::string>("depth", std::string()));
+  if (!depth_file.empty()) {
+    HIMM_ASSIGN_OR_RETURN(o.depth.data, ReadFileBytes(impl_->dir / depth_file));
+    o.depth.encoding =
+        depth_file.ends_with(".f32") ? ImageEncoding::kFloat32M : ImageEncoding::kPng16Mm;
+  }
+  HIMM_ASSIGN_OR_RETURN(o.global_embedding,
+                        ParseEmbedding(f.Child("global_embedding"), where + ".global_embedding"));
+  if (const json* rj = f.Child("regions")) {
+    for (size_t i = 0; i < rj->size(); ++i) {
+      const std::string rw = where + ".regions[" + std::to_string(i) + "]";
+      Fields rf((*rj)[i], rw);
+      Region r;
+      HIMM_ASSIGN_OR_RETURN(r.label, rf.Get<std::string>("label"));
+      HIMM_ASSIGN_OR_RETURN(r.score, rf.Get<float>("score", 1.0f));
+      HIMM_ASSIGN_OR_RETURN(auto box, rf.Get<std::vector<float>>("box"));
+      if (box.size() != 4) return Status::InvalidArgument(rw + ".box must be [x, y, w, h]");
+      r.box = {box[0], box[1], box[2], box[3]};
+      HIMM_ASSIGN_OR_RETURN(std::string mask, rf.Get<std::string>("mask", std::string()));
+      if (!mask.empty()) {
+        HIMM_ASSIGN_OR_RETURN(r.mask_png, ReadFileBytes(impl_->dir / mask));
+      }
+      if (const json* bj = rf.Child("box_3d")) {
+        Fields bf(*bj, rw + ".box_3d");
+        Box3D b;
+        const json* mn = bf.Child("min");
+        const json* mx = bf.Child("max");
+        if (!mn || !mx) return Status::InvalidArgument(rw + ".box_3d needs min and max");
+        HIMM_ASSIGN_OR_RETURN(b.min, ParseVec(*mn, rw + ".box_3d.min"));
+        HIMM_ASSIGN_OR_RETURN(b.max, ParseVec(*mx, rw + ".box_3d.max"));
+        r.box_3d = b;
+      }
+      HIMM_ASSIGN_OR_RETURN(r.embedding, ParseEmbedding(rf.Child("embedding"), rw + ".embedding"));
+      o.regions.push_back(std::move(r));
+    }
+  }
+  HIMM_ASSIGN_OR_RETURN(std::string state, f.Get<std::string>("cognitive_state", std::string()));
+  HIMM_ASSIGN_OR_RETURN(o.cognitive_state, ParseCognitiveState(state));
+  HIMM_ASSIGN_OR_RETURN(o.decision_log, f.Get<std::string>("decision_log", std::string()));
+  return o;
+}
+
+// ---------------------------------------------------------------------------------------
+struct EpisodeWriter::Impl {
+  fs::path dir;
+  json root;
+};
+
+EpisodeWriter::EpisodeWriter(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+EpisodeWriter::~EpisodeWriter() = default;
+
+Result<std::unique_ptr<EpisodeWriter>> EpisodeWriter::Create(const fs::path& dir,
+                                                             const Episode& e) {
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_empty(dir, ec)) {
+    return Status::AlreadyExists(dir.string() + " exists and is not empty");
+  }
+  for (const char* sub : {"rgb", "depth", "masks"}) {
+    fs::create_directories(dir / sub, ec);
+    if (ec) return Status::Internal("cannot create " + (dir / sub).string() + ": " + ec.message());
+  }
+  auto impl = std::make_unique<Impl>();
+  impl->dir = dir;
+  json trajectory = json::array();
+  for (const auto& p : e.ground_truth_trajectory) trajectory.push_back(Vec(p));
+  impl->root = {
+      {"format", kEpisodeFormatVersion},
+      {"episode",
+       {{"episode_id", e.episode_id},
+        {"environment_id", e.environment_id},
+        {"robot_id", e.robot_id},
+        {"task_kind", ToString(e.task_kind)},
+        {"instruction", e.instruction},
+        {"split", ToString(e.split)},
+        {"start_ns", e.start_ns},
+        {"end_ns", e.end_ns},
+        {"outcome",
+         {{"success", e.outcome.success},
+          {"answer", e.outcome.answer},
+          {"path_length", e.outcome.path_length}}},
+        {"ground_truth", {{"answer", e.ground_truth_answer}, {"trajectory", trajectory}}}}},
+      {"embedding_spaces", json::array()},
+      {"steps", json::array()}};
+  return std::unique_ptr<EpisodeWriter>(new EpisodeWriter(std::move(impl)));
+}
+
+void EpisodeWriter::SetEmbeddingSpaces(std::vector<EmbeddingSpace> spaces) {
+  json arr = json::array();
+  for (const auto& s : spaces) arr.push_back({{"name", s.name}, {"dimension", s.dimension}});
+  impl_->root["embedding_spaces"] = arr;
+}
+
+Status EpisodeWriter::AddStep(const Observation& o) {
+  const std::string name = StepName(o.step);
+  json step = {{"step", o.step},
+               {"stamp_ns", o.stamp_ns},
+               {"pose",
+                {{"position", Vec(o.pose.position)},
+                 {"orientation", {o.pose.orientation.x(), o.pose.orientation.y(),
+                                  o.pose.orientation.z(), o.pose.orientation.w()}}}},
+               {"intrinsics", IntrinsicsJson(o.intrinsics)}};
+  const std::string rgb = "rgb/" + name + std::string(Extension(o.rgb.encoding));
+  HIMM_RETURN_IF_ERROR(WriteFileBytes(impl_->dir / rgb, o.rgb.data));
+  step["rgb"] = rgb;
+  if (!o.depth.empty()) {
+    const std::string depth = "depth/" + name + std::string(Extension(o.depth.encoding));
+    HIMM_RETURN_IF_ERROR(WriteFileBytes(impl_->dir / depth, o.depth.data));
+    step["depth"] = depth;
+  }
+  if (!o.global_embedding.empty()) step["global_embedding"] = EmbeddingJson(o.global_embedding);
+  json regions = json::array();
+  for (size_t i = 0; i < o.regions.size(); ++i) {
+    const Region& r = o.regions[i];
+    json rj = {{"label", r.label},
+               {"score", r.score},
+               {"box", {r.box.x, r.box.y, r.box.width, r.box.height}}};
+    if (!r.mask_png.empty()) {
+      char suffix[24];
+      std::snprintf(suffix, sizeof suffix, "_%02zu", i);
+      const std::string mask = "masks/" + name + suffix + ".png";
+      HIMM_RETURN_IF_ERROR(WriteFileBytes(impl_->dir / mask, r.mask_png));
+      rj["mask"] = mask;
+    }
+    if (r.box_3d) rj["box_3d"] = {{"min", Vec(r.box_3d->min)}, {"max", Vec(r.box_3d->max)}};
+    if (!r.embedding.empty()) rj["embedding"] = EmbeddingJson(r.embedding);
+    regions.push_back(std::move(rj));
+  }
+  step["regions"] = std::move(regions);
+  step["cognitive_state"] = ToString(o.cognitive_state);
+  step["decision_log"] = o.decision_log;
+  impl_->root["steps"].push_back(std::move(step));
+  return Status::Ok();
+}
+
+Status EpisodeWriter::Finish() {
+  const fs::path tmp = impl_->dir / "episode.json.tmp";
+  const std::string text = impl_->root.dump(1) + "\n";
+  HIMM_RETURN_IF_ERROR(WriteFileBytes(tmp, std::vector<uint8_t>(text.begin(), text.end())));
+  std::error_code ec;
+  fs::rename(tmp, impl_->dir / "episode.json", ec);
+  if (ec) return Status::Internal("cannot rename " + tmp.string() + ": " + ec.message());
+  return Status::Ok();
+}
+
+}  // namespace himm

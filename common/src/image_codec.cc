@@ -1,0 +1,131 @@
+#include "himm/common/image_codec.h"
+
+#include <cmath>
+#include <cstring>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace himm {
+namespace {
+
+bool IsJpeg(const std::vector<uint8_t>& b) {
+  return b.size() >= 3 && b[0] == 0xFF && b[1] == 0xD8 && b[2] == 0xFF;
+}
+
+bool IsPng(const std::vector<uint8_t>& b) {
+  static constexpr uint8_t kMagic[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+  return b.size() >= 8 && std::memcmp(b.data(), kMagic, 8) == 0;
+}
+
+Result<cv::Mat> Decode(const std::vector<uint8_t>& bytes, int flags, std::string_view what) {
+  cv::Mat decoded;
+  try {
+    decoded = cv::imdecode(cv::_InputArray(bytes.data(), static_cast<int>(bytes.size())), flags);
+  } catch (const cv::Exception& e) {
+    return Status::InvalidArgument(std::string(what) + " cannot be decoded: " + e.what());
+  }
+  if (decoded.empty()) {
+    return Status::InvalidArgument(std::string(what) + " cannot be decoded (" +
+                                   std::to_string(bytes.size()) + " bytes)");
+  }
+  return decoded;
+}
+
+}  // namespace
+
+ImageEncoding SniffRgbEncoding(const std::vector<uint8_t>& bytes) {
+  if (IsJpeg(bytes)) return ImageEncoding::kJpeg;
+  if (IsPng(bytes)) return ImageEncoding::kPng;
+  return ImageEncoding::kNone;
+}
+
+Result<cv::Mat> DecodeRgb(const Image& image) {
+  if (image.encoding != ImageEncoding::kJpeg && image.encoding != ImageEncoding::kPng) {
+    return Status::InvalidArgument("rgb encoding must be jpeg or png, not '" +
+                                   std::string(ToString(image.encoding)) + "'");
+  }
+  if (SniffRgbEncoding(image.data) != image.encoding) {
+    return Status::InvalidArgument("rgb bytes are not a " +
+                                   std::string(ToString(image.encoding)) + " image");
+  }
+  HIMM_ASSIGN_OR_RETURN(cv::Mat bgr, Decode(image.data, cv::IMREAD_COLOR, "rgb image"));
+  return bgr;
+}
+
+Result<cv::Mat> DecodeDepth(const Image& image, int width, int height) {
+  switch (image.encoding) {
+    case ImageEncoding::kPng16Mm: {
+      if (!IsPng(image.data)) return Status::InvalidArgument("depth bytes are not a PNG image");
+      HIMM_ASSIGN_OR_RETURN(cv::Mat raw, Decode(image.data, cv::IMREAD_UNCHANGED, "depth image"));
+      if (raw.type() != CV_16UC1) {
+        return Status::InvalidArgument(
+            "depth png16_mm must be a 16-bit single-channel PNG, got " +
+            std::to_string(raw.channels()) + " channel(s) of " +
+            std::to_string(8 * raw.elemSize1()) + " bits");
+      }
+      cv::Mat metres;
+      raw.convertTo(metres, CV_32F, 0.001);
+      return metres;
+    }
+    case ImageEncoding::kFloat32M: {
+      const size_t expected = static_cast<size_t>(width) * static_cast<size_t>(height) * 4;
+      if (width <= 0 || height <= 0 || image.data.size() != expected) {
+        return Status::InvalidArgument("depth f32_m holds " + std::to_string(image.data.size()) +
+                                       " bytes, expected width*height*4 = " +
+                                       std::to_string(expected));
+      }
+      cv::Mat metres(height, width, CV_32FC1);
+      std::memcpy(metres.data, image.data.data(), expected);
+      return metres;
+    }
+    default:
+      return Status::InvalidArgument("depth encoding must be png16_mm or f32_m, not '" +
+                                     std::string(ToString(image.encoding)) + "'");
+  }
+}
+
+Result<Image> EncodeRgb(const cv::Mat& bgr, ImageEncoding encoding) {
+  std::vector<int> params;
+  const char* ext = nullptr;
+  if (encoding == ImageEncoding::kJpeg) {
+    ext = ".jpg";
+    params = {cv::IMWRITE_JPEG_QUALITY, 90};
+  } else if (encoding == ImageEncoding::kPng) {
+    ext = ".png";
+  } else {
+    return Status::InvalidArgument("rgb can be encoded as jpeg or png only");
+  }
+  Image out;
+  out.encoding = encoding;
+  if (!cv::imencode(ext, bgr, out.data, params)) return Status::Internal("imencode failed");
+  return out;
+}
+
+Result<Image> EncodeDepth(const cv::Mat& metres, ImageEncoding encoding) {
+  if (metres.type() != CV_32FC1) return Status::InvalidArgument("depth must be CV_32FC1 metres");
+  Image out;
+  out.encoding = encoding;
+  if (encoding == ImageEncoding::kFloat32M) {
+    cv::Mat contiguous = metres.isContinuous() ? metres : metres.clone();
+    out.data.assign(contiguous.datastart, contiguous.dataend);
+    return out;
+  }
+  if (encoding != ImageEncoding::kPng16Mm) {
+    return Status::InvalidArgument("depth can be encoded as png16_mm or f32_m only");
+  }
+  cv::Mat mm(metres.size(), CV_16UC1);
+  for (int r = 0; r < metres.rows; ++r) {
+    const float* src = metres.ptr<float>(r);
+    auto* dst = mm.ptr<uint16_t>(r);
+    for (int c = 0; c < metres.cols; ++c) {
+      const float m = src[c];
+      dst[c] = (std::isfinite(m) && m > 0) ? static_cast<uint16_t>(std::min(m * 1000.0f + 0.5f,
+                                                                            65535.0f))
+                                           : 0;
+    }
+  }
+  if (!cv::imencode(".png", mm, out.data)) return Status::Internal("imencode failed");
+  return out;
+}
+
+}  // namespace himm

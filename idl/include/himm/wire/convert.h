@@ -1,0 +1,25 @@
+#pragma once
+
+// Conversions between the generated DDS types and the domain model, done at the service
+// edge only. FromWire validates enumerations given as strings and fails with
+// INVALID_ARGUMENT; range and consistency checks are himm/common/validation.h's job.
+
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+#include "himm_msgs/msg/Types.h"
+
+namespace himm::wire {
+
+void ToWire(const Status& in, himm_msgs::msg::ReplyStatus* out);
+Status FromWire(const himm_msgs::msg::ReplyStatus& in);
+
+void ToWire(const Outcome& in, himm_msgs::msg::Outcome* out);
+Outcome FromWire(const himm_msgs::msg::Outcome& in);
+
+void ToWire(const Episode& in, himm_msgs::msg::Episode* out);
+Result<Episode> FromWire(const himm_msgs::msg::Episode& in);
+
+void ToWire(const Observation& in, himm_msgs::msg::Observation* out);
+Result<Observation> FromWire(const himm_msgs::msg::Observation& in);
+
+}  // namespace himm::wire

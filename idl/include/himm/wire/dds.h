@@ -1,0 +1,60 @@
+#pragma once
+
+// Everything both ends of the himm protocol need from Fast DDS: participant set-up from
+// options, the QoS of service endpoints, the client-id content filter, ROS 2 topic naming.
+
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "himm/common/status.h"
+
+namespace himm::wire {
+
+struct DdsOptions {
+  // DDS domain. Default: $ROS_DOMAIN_ID, else 0.
+  int domain = DefaultDomain();
+  // DDS partition of every endpoint; servers and clients must agree. Default: none.
+  std::string partition;
+  // Shared-memory segment per participant. Default: 16 MiB (Fast DDS' 512 KiB default makes
+  // image-sized samples crawl).
+  uint32_t shm_segment_bytes = 16u << 20;
+  // UDP socket send and receive buffers. Default: 4 MiB.
+  uint32_t socket_buffer_bytes = 4u << 20;
+  // Network interfaces to use (addresses); empty = all. Default: all.
+  std::vector<std::string> interfaces;
+  // Unicast discovery peers ("127.0.0.1"); empty = multicast discovery. Default: none.
+  std::vector<std::string> initial_peers;
+  // Use the shared-memory transport for peers on the same host. Default: true.
+  bool shared_memory = true;
+
+  static int DefaultDomain();
+};
+
+// Creates a participant with explicit transports (SHM and UDPv4 sized per the options) and
+// registers the client-id filter factory. UNAVAILABLE when Fast DDS refuses.
+Result<eprosima::fastdds::dds::DomainParticipant*> CreateParticipant(const DdsOptions& options,
+                                                                     const std::string& name);
+// Deletes the participant and every entity it holds.
+void DeleteParticipant(eprosima::fastdds::dds::DomainParticipant* participant);
+
+// Service endpoints: RELIABLE, VOLATILE, KEEP_LAST(depth), as ROS 2 services_default
+// (depth 10), with writer-side filtering for up to `reader_filters` filtered readers.
+eprosima::fastdds::dds::DataWriterQos ServiceWriterQos(int depth = 10);
+eprosima::fastdds::dds::DataReaderQos ServiceReaderQos(int depth = 10);
+
+// ROS 2 names: service "begin_episode" -> "rq/himm/begin_episodeRequest" and
+// "rr/himm/begin_episodeReply".
+std::string RequestTopic(std::string_view service);
+std::string ReplyTopic(std::string_view service);
+
+// The custom content filter that keeps only replies whose header.client_id equals the
+// expression parameter. It reads the first CDR string of the serialized reply, so it needs no
+// TypeObject; every reply type starts with ReplyHeader { string client_id; ... }.
+inline constexpr const char* kClientIdFilterClass = "HIMM_CLIENT_ID";
+inline constexpr const char* kClientIdFilterExpression = "header.client_id = %0";
+
+}  // namespace himm::wire

@@ -1,0 +1,175 @@
+#include "himm/wire/dds.h"
+
+#include <cstdlib>
+#include <cstring>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/topic/IContentFilter.hpp>
+#include <fastdds/dds/topic/IContentFilterFactory.hpp>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <fastrtps/utils/IPLocator.h>
+
+namespace himm::wire {
+
+namespace dds = eprosima::fastdds::dds;
+using eprosima::fastrtps::types::ReturnCode_t;
+
+namespace {
+
+// Accepts samples whose serialized payload starts with a CDR string equal to client_id_.
+class ClientIdFilter final : public dds::IContentFilter {
+ public:
+  explicit ClientIdFilter(std::string client_id) : client_id_(std::move(client_id)) {}
+  void set(std::string client_id) { client_id_ = std::move(client_id); }
+
+  bool evaluate(const SerializedPayload& payload, const FilterSampleInfo& /*info*/,
+                const eprosima::fastrtps::rtps::GUID_t& /*reader*/) const override {
+    // 4-byte encapsulation header (byte 1 holds the endianness), then uint32 length and the
+    // characters including the terminating NUL.
+    if (payload.length < 8) return false;
+    const bool little = (payload.data[1] & 1) != 0;
+    const uint8_t* p = payload.data + 4;
+    const uint32_t len = little ? (uint32_t{p[0]} | uint32_t{p[1]} << 8 | uint32_t{p[2]} << 16 |
+                                   uint32_t{p[3]} << 24)
+                                : (uint32_t{p[3]} | uint32_t{p[2]} << 8 | uint32_t{p[1]} << 16 |
+                                   uint32_t{p[0]} << 24);
+    if (len == 0 || 8u + len > payload.length) return false;
+    const size_t chars = len - 1;  // without the NUL
+    return chars == client_id_.size() &&
+           std::memcmp(payload.data + 8, client_id_.data(), chars) == 0;
+  }
+
+ private:
+  std::string client_id_;
+};
+
+class ClientIdFilterFactory final : public dds::IContentFilterFactory {
+ public:
+  ReturnCode_t create_content_filter(const char* /*filter_class_name*/,
+                                     const char* /*type_name*/,
+                                     const dds::TopicDataType* /*data_type*/,
+                                     const char* filter_expression,
+                                     const ParameterSeq& filter_parameters,
+                                     dds::IContentFilter*& filter_instance) override {
+    if (filter_expression != nullptr &&
+        std::strcmp(filter_expression, kClientIdFilterExpression) != 0) {
+      return ReturnCode_t::RETCODE_BAD_PARAMETER;
+    }
+    if (filter_parameters.length() != 1) return ReturnCode_t::RETCODE_BAD_PARAMETER;
+    std::string value = filter_parameters[0];
+    if (value.size() >= 2 && value.front() == '\'' && value.back() == '\'') {
+      value = value.substr(1, value.size() - 2);
+    }
+    if (filter_instance != nullptr) {
+      static_cast<ClientIdFilter*>(filter_instance)->set(std::move(value));
+    } else {
+      filter_instance = new ClientIdFilter(std::move(value));
+    }
+    return ReturnCode_t::RETCODE_OK;
+  }
+
+  ReturnCode_t delete_content_filter(const char* /*filter_class_name*/,
+                                     dds::IContentFilter* filter_instance) override {
+    delete static_cast<ClientIdFilter*>(filter_instance);
+    return ReturnCode_t::RETCODE_OK;
+  }
+};
+
+ClientIdFilterFactory& FilterFactory() {
+  static ClientIdFilterFactory factory;
+  return factory;
+}
+
+}  // namespace
+
+int DdsOptions::DefaultDomain() {
+  const char* env = std::getenv("ROS_DOMAIN_ID");
+  if (env == nullptr || *env == '\0') return 0;
+  char* end = nullptr;
+  const long v = std::strtol(env, &end, 10);
+  return (end != nullptr && *end == '\0' && v >= 0 && v <= 232) ? static_cast<int>(v) : 0;
+}
+
+Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std::string& name) {
+  if (o.domain < 0 || o.domain > 232) {
+    return Status::InvalidArgument("DDS domain " + std::to_string(o.domain) +
+                                   " is outside 0..232");
+  }
+  dds::DomainParticipantQos qos;
+  qos.name(name);
+  qos.transport().use_builtin_transports = false;
+  if (o.shared_memory) {
+    auto shm = std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>();
+    shm->segment_size(o.shm_segment_bytes);
+    qos.transport().user_transports.push_back(shm);
+  }
+  auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
+  udp->sendBufferSize = o.socket_buffer_bytes;
+  udp->receiveBufferSize = o.socket_buffer_bytes;
+  udp->interfaceWhiteList = o.interfaces;
+  udp->maxInitialPeersRange = 32;
+  qos.transport().user_transports.push_back(udp);
+  qos.transport().send_socket_buffer_size = o.socket_buffer_bytes;
+  qos.transport().listen_socket_buffer_size = o.socket_buffer_bytes;
+  for (const std::string& peer : o.initial_peers) {
+    eprosima::fastrtps::rtps::Locator_t loc;
+    if (!eprosima::fastrtps::rtps::IPLocator::setIPv4(loc, peer)) {
+      return Status::InvalidArgument("initial peer '" + peer + "' is not an IPv4 address");
+    }
+    qos.wire_protocol().builtin.initialPeersList.push_back(loc);
+  }
+  auto* participant =
+      dds::DomainParticipantFactory::get_instance()->create_participant(o.domain, qos);
+  if (participant == nullptr) {
+    return Status::Unavailable("Fast DDS could not create a participant on domain " +
+                               std::to_string(o.domain));
+  }
+  if (participant->register_content_filter_factory(kClientIdFilterClass, &FilterFactory()) !=
+      ReturnCode_t::RETCODE_OK) {
+    DeleteParticipant(participant);
+    return Status::Internal("cannot register the client-id content filter");
+  }
+  return participant;
+}
+
+void DeleteParticipant(dds::DomainParticipant* participant) {
+  if (participant == nullptr) return;
+  participant->delete_contained_entities();
+  dds::DomainParticipantFactory::get_instance()->delete_participant(participant);
+}
+
+dds::DataWriterQos ServiceWriterQos(int depth) {
+  dds::DataWriterQos qos = dds::DATAWRITER_QOS_DEFAULT;
+  qos.reliability().kind = dds::RELIABLE_RELIABILITY_QOS;
+  qos.durability().kind = dds::VOLATILE_DURABILITY_QOS;
+  qos.history().kind = dds::KEEP_LAST_HISTORY_QOS;
+  qos.history().depth = depth;
+  qos.publish_mode().kind = dds::SYNCHRONOUS_PUBLISH_MODE;
+  qos.endpoint().history_memory_policy =
+      eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+  // Filter on the writer side for up to 256 clients; more still work, filtered by the reader.
+  qos.writer_resource_limits().reader_filters_allocation =
+      eprosima::fastrtps::ResourceLimitedContainerConfig(0, 256u, 1u);
+  return qos;
+}
+
+dds::DataReaderQos ServiceReaderQos(int depth) {
+  dds::DataReaderQos qos = dds::DATAREADER_QOS_DEFAULT;
+  qos.reliability().kind = dds::RELIABLE_RELIABILITY_QOS;
+  qos.durability().kind = dds::VOLATILE_DURABILITY_QOS;
+  qos.history().kind = dds::KEEP_LAST_HISTORY_QOS;
+  qos.history().depth = depth;
+  qos.endpoint().history_memory_policy =
+      eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+  return qos;
+}
+
+std::string RequestTopic(std::string_view service) {
+  return "rq/himm/" + std::string(service) + "Request";
+}
+
+std::string ReplyTopic(std::string_view service) {
+  return "rr/himm/" + std::string(service) + "Reply";
+}
+
+}  // namespace himm::wire

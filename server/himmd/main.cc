@@ -1,0 +1,126 @@
+// himmd: the himm memory server. Lifecycle: configure -> serve -> drain -> close.
+
+#include <signal.h>
+#include <spdlog/sinks/stdout_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <iostream>
+
+#include "himm/server/config.h"
+#include "himm/server/dds_server.h"
+#include "himm/server/memory_service.h"
+#include "himm/server/store.h"
+#include "himm/server/worker_pool.h"
+
+namespace {
+
+void SetUpLogging(const himm::server::LogOptions& log) {
+  auto logger = spdlog::stderr_logger_mt("himmd");
+  if (log.format == "json") {
+    logger->set_pattern(R"({"ts":"%Y-%m-%dT%H:%M:%S.%fZ","level":"%l","msg":"%v"})",
+                        spdlog::pattern_time_type::utc);
+  } else {
+    logger->set_pattern("ts=%Y-%m-%dT%H:%M:%S.%fZ level=%l %v", spdlog::pattern_time_type::utc);
+  }
+  spdlog::set_default_logger(logger);
+  spdlog::set_level(spdlog::level::from_str(log.level));
+  spdlog::flush_on(spdlog::level::info);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace himm::server;  // NOLINT
+
+  CLI::App app{"himmd - the himm long-term memory server for robot fleets.\n"
+               "Stores episodes of posed RGB-D observations in SQLite and serves them over DDS."};
+  std::string config_file;
+  std::string db_path;
+  int domain = -1;
+  std::string partition;
+  std::vector<std::string> overrides;
+  bool print_config = false;
+  app.add_option("-c,--config", config_file, "YAML configuration file (see deploy/himmd.example.yaml)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--db", db_path, "SQLite database file (store.path; default himm.db)");
+  app.add_option("--domain", domain, "DDS domain (dds.domain; default $ROS_DOMAIN_ID, else 0)")
+      ->check(CLI::Range(0, 232));
+  app.add_option("--partition", partition, "DDS partition (dds.partition; default none)");
+  app.add_option("--set", overrides, "Override one setting: section.field=value (repeatable)");
+  app.add_flag("--print-config", print_config, "Print the effective configuration and exit");
+  app.set_version_flag("--version", std::string(Version()));
+  CLI11_PARSE(app, argc, argv);
+
+  ServerConfig config;
+  if (!config_file.empty()) {
+    auto loaded = LoadConfigFile(config_file);
+    if (!loaded.ok()) {
+      std::cerr << "himmd: " << loaded.status().ToString() << "\n";
+      return 2;
+    }
+    config = std::move(loaded).value();
+  }
+  for (const auto& o : overrides) {
+    if (auto st = ApplyOverride(config, o); !st.ok()) {
+      std::cerr << "himmd: " << st.ToString() << "\n";
+      return 2;
+    }
+  }
+  if (!db_path.empty()) config.store.path = db_path;
+  if (domain >= 0) config.dds.domain = domain;
+  if (!partition.empty()) config.dds.partition = partition;
+  if (print_config) {
+    std::cout << ToYaml(config);
+    return 0;
+  }
+
+  // Block the shutdown signals in every thread; main waits for them with sigwait, so no
+  // signal handler runs at all.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  SetUpLogging(config.log);
+  spdlog::info("event=starting version={} db={} domain={} partition=\"{}\" workers={}",
+               Version(), config.store.path, config.dds.domain, config.dds.partition,
+               config.workers.threads);
+
+  auto store = Store::Open(config.store);
+  if (!store.ok()) {
+    spdlog::error("event=start_failed reason=\"{}\"", store.status().ToString());
+    return 1;
+  }
+  if (auto st = (*store)->RegisterSpaces(config.embedding_spaces); !st.ok()) {
+    spdlog::error("event=start_failed reason=\"{}\"", st.ToString());
+    return 1;
+  }
+  MemoryService service(**store, config.limits);
+  WorkerPool pool(config.workers.threads, config.workers.queue_capacity);
+  auto dds = DdsServer::Start(config.dds, service, pool);
+  if (!dds.ok()) {
+    spdlog::error("event=start_failed reason=\"{}\"", dds.status().ToString());
+    return 1;
+  }
+  auto stats = (*store)->Stats();
+  spdlog::info("event=serving episodes={} observations={} schema_version={}",
+               stats.ok() ? stats->episodes : 0, stats.ok() ? stats->observations : 0,
+               stats.ok() ? stats->schema_version : 0);
+
+  int sig = 0;
+  sigwait(&signals, &sig);
+  spdlog::info("event=draining signal={}", sig == SIGINT ? "SIGINT" : "SIGTERM");
+  (*dds)->StopAccepting();
+  pool.Drain();
+  (*dds)->Close();
+  const auto closed = (*store)->Close();
+  if (!closed.ok()) {
+    spdlog::error("event=close_failed reason=\"{}\"", closed.ToString());
+    return 1;
+  }
+  spdlog::info("event=stopped");
+  return 0;
+}

@@ -1,0 +1,58 @@
+#pragma once
+
+// himmd configuration. Every field has an in-class default; the YAML file mirrors these
+// structs one to one (deploy/himmd.example.yaml lists them all), and every field can be
+// overridden on the command line with --set section.field=value.
+
+#include <string>
+#include <vector>
+
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+#include "himm/common/validation.h"
+#include "himm/server/store.h"
+#include "himm/wire/dds.h"
+
+namespace himm::server {
+
+struct WorkerOptions {
+  // Threads that execute requests. Default: 4.
+  size_t threads = 4;
+  // Requests waiting for a thread before new ones are answered RESOURCE_EXHAUSTED ("busy").
+  // Default: 256.
+  size_t queue_capacity = 256;
+  // On shutdown, how long queued requests may take to finish. Default: 10000 ms.
+  int drain_timeout_ms = 10000;
+};
+
+struct LogOptions {
+  // trace | debug | info | warn | error. Default: info.
+  std::string level = "info";
+  // text (logfmt key=value lines) or json (one object per line). Default: text.
+  std::string format = "text";
+};
+
+struct ServerConfig {
+  StoreOptions store;
+  wire::DdsOptions dds;
+  WorkerOptions workers;
+  ValidationLimits limits;
+  LogOptions log;
+  // Embedding spaces the server accepts vectors in. Default: clip-vit-b32 (512),
+  // minilm-l6-v2 (384).
+  std::vector<EmbeddingSpace> embedding_spaces = {
+      {"clip-vit-b32", 512, "client"},
+      {"minilm-l6-v2", 384, "client"},
+  };
+};
+
+// Parses YAML text over the defaults. Unknown keys and wrong types fail with
+// INVALID_ARGUMENT naming the key, so typos do not pass silently.
+Result<ServerConfig> ParseConfig(const std::string& yaml_text, ServerConfig base = {});
+Result<ServerConfig> LoadConfigFile(const std::string& path, ServerConfig base = {});
+// Applies one "section.field=value" override (value in YAML syntax).
+Status ApplyOverride(ServerConfig& config, const std::string& assignment);
+// The effective configuration as YAML, as himmd --print-config shows it.
+std::string ToYaml(const ServerConfig& config);
+
+}  // namespace himm::server

@@ -1,0 +1,36 @@
+#pragma once
+
+// The DDS edge of himmd: one request reader and one reply writer per service, with ROS 2
+// topic and type names. Requests are converted to domain types, run on the worker pool and
+// answered with the request's ids, its RTPS sample identity, and a status.
+
+#include <memory>
+
+#include "himm/common/status.h"
+#include "himm/server/memory_service.h"
+#include "himm/server/worker_pool.h"
+#include "himm/wire/dds.h"
+
+namespace himm::server {
+
+class DdsServer {
+ public:
+  // Creates the participant and every endpoint; requests are served from then on.
+  static Result<std::unique_ptr<DdsServer>> Start(const wire::DdsOptions& options,
+                                                  MemoryService& service, WorkerPool& pool);
+  ~DdsServer();
+
+  // From now on new requests are answered UNAVAILABLE ("shutting down"); in-flight ones
+  // still get their replies. Call before draining the pool.
+  void StopAccepting();
+  // Deletes every DDS entity. Call after the pool drained.
+  void Close();
+
+  struct Impl;
+
+ private:
+  explicit DdsServer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace himm::server

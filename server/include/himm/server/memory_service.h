@@ -1,0 +1,50 @@
+#pragma once
+
+// The core of himmd: every service operation on domain types, validated, against the
+// store. It knows nothing of DDS; the endpoints in dds_server convert at the edge.
+
+#include <string>
+
+#include "himm/common/clock.h"
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+#include "himm/common/validation.h"
+#include "himm/server/store.h"
+
+namespace himm::server {
+
+struct StatusReport {
+  std::string version;
+  double uptime_s = 0;
+  StoreStats store;
+  std::string integrity;  // empty unless asked
+};
+
+// Thread-safe: every operation may run on any worker thread.
+class MemoryService {
+ public:
+  MemoryService(Store& store, ValidationLimits limits, const Clock& clock = SystemClock());
+
+  Result<BeginResult> BeginEpisode(const Episode& episode);
+  Result<bool> EndEpisode(const std::string& episode_id, int64_t end_ns, const Outcome& outcome);
+  Result<IngestResult> IngestObservation(const Observation& obs);
+  Result<Episode> GetEpisode(const std::string& episode_id);
+  Result<EpisodePage> ListEpisodes(const EpisodeFilter& filter);
+  Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
+                                           bool include_images);
+  Result<uint32_t> DeleteEpisode(const std::string& episode_id);
+  Result<StatusReport> ServerStatus(bool check_integrity);
+
+  const ValidationLimits& limits() const { return limits_; }
+
+ private:
+  Store& store_;
+  const ValidationLimits limits_;
+  const Clock& clock_;
+  const int64_t started_ns_;
+};
+
+// himm's version string ("0.1.0").
+std::string_view Version();
+
+}  // namespace himm::server

@@ -1,0 +1,121 @@
+#pragma once
+
+// The durable store of episodes and observations: SQLite in WAL mode, one writer thread
+// that groups concurrent writes into one transaction (group commit), readers on their own
+// connections. A write that returned OK is committed with the configured synchronous level.
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "himm/common/clock.h"
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+
+namespace himm::server {
+
+struct StoreOptions {
+  // Database file. Default: "himm.db" in the working directory.
+  std::string path = "himm.db";
+  // SQLite synchronous level: "full" (an acknowledged write survives power loss) or
+  // "normal" (survives a crash of himmd, may lose the last commits on power loss).
+  // Default: "full".
+  std::string synchronous = "full";
+  // How long a connection waits on a lock before failing. Default: 5000 ms.
+  int busy_timeout_ms = 5000;
+  // Writes queued for the writer thread before further writes are refused. Default: 1024.
+  size_t write_queue_capacity = 1024;
+  // Most writes committed in one transaction. Default: 128.
+  size_t max_batch = 128;
+  // Reader connections (one per concurrent read). Default: 4.
+  size_t read_connections = 4;
+};
+
+struct BeginResult {
+  std::string episode_id;
+  bool duplicate = false;
+};
+
+struct IngestResult {
+  int64_t observation_id = 0;
+  bool duplicate = false;
+};
+
+struct EpisodeFilter {
+  std::string environment_id;  // empty = any
+  std::string robot_id;        // empty = any
+  std::optional<Split> split;
+  int64_t started_after_ns = 0;   // 0 = unbounded
+  int64_t started_before_ns = 0;  // 0 = unbounded
+  uint32_t page_size = 100;
+  std::string page_token;  // from EpisodePage::next_page_token
+};
+
+struct EpisodePage {
+  std::vector<Episode> episodes;
+  std::string next_page_token;  // empty on the last page
+};
+
+struct StoredObservation {
+  int64_t observation_id = 0;
+  Observation observation;
+};
+
+struct StoreStats {
+  uint64_t episodes = 0;
+  uint64_t open_episodes = 0;
+  uint64_t observations = 0;
+  uint64_t database_bytes = 0;  // main file plus WAL
+  uint32_t schema_version = 0;
+  uint32_t write_queue_depth = 0;
+  uint32_t write_queue_capacity = 0;
+};
+
+// Thread-safe: every method may be called from any thread.
+class Store {
+ public:
+  // Opens or creates the database, takes the exclusive lock file `<path>.lock` (fails with
+  // FAILED_PRECONDITION when another process holds it), applies pending migrations and
+  // starts the writer thread.
+  static Result<std::unique_ptr<Store>> Open(const StoreOptions& options,
+                                             const Clock& clock = SystemClock());
+  virtual ~Store() = default;
+
+  // Records the embedding spaces the server accepts. A space already stored with another
+  // dimension fails with FAILED_PRECONDITION (its vectors would no longer fit).
+  virtual Status RegisterSpaces(const std::vector<EmbeddingSpace>& spaces) = 0;
+  // Dimension of a registered space, or nullopt.
+  virtual std::optional<uint32_t> SpaceDimension(std::string_view space) const = 0;
+  virtual std::vector<EmbeddingSpace> Spaces() const = 0;
+
+  // Opens an episode; an empty episode_id gets a fresh one. The same episode again is a
+  // duplicate; the same id with other content is ALREADY_EXISTS.
+  virtual Result<BeginResult> BeginEpisode(const Episode& episode) = 0;
+  // Ends an episode (end_ns 0 = now). Returns true when it had already ended with the same
+  // outcome (a duplicate). NOT_FOUND for unknown ids, FAILED_PRECONDITION when it ended with
+  // another outcome.
+  virtual Result<bool> EndEpisode(const std::string& episode_id, int64_t end_ns,
+                                  const Outcome& outcome) = 0;
+  // Stores a validated observation. Same (episode, step) and content: duplicate; other
+  // content: ALREADY_EXISTS; unknown episode: NOT_FOUND; ended episode: FAILED_PRECONDITION.
+  virtual Result<IngestResult> PutObservation(const Observation& obs) = 0;
+  // Deletes an episode with its observations; returns how many observations went.
+  virtual Result<uint32_t> DeleteEpisode(const std::string& episode_id) = 0;
+
+  virtual Result<Episode> GetEpisode(const std::string& episode_id) const = 0;
+  virtual Result<EpisodePage> ListEpisodes(const EpisodeFilter& filter) const = 0;
+  // `include_images` false leaves rgb, depth and masks empty (their encodings are kept).
+  virtual Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
+                                                   bool include_images) const = 0;
+  virtual Result<StoreStats> Stats() const = 0;
+  // Runs PRAGMA integrity_check: "ok" or the problems found.
+  virtual Result<std::string> IntegrityCheck() const = 0;
+
+  // Stops accepting writes, commits everything queued, checkpoints the WAL into the main
+  // file and closes. Idempotent.
+  virtual Status Close() = 0;
+};
+
+}  // namespace himm::server

@@ -1,0 +1,40 @@
+#pragma once
+
+#include <condition_variable>
+#include <cstddef>
+#include <deque>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace himm::server {
+
+// A fixed set of threads running jobs from one bounded queue. TrySubmit refuses work when
+// the queue is full, so an overloaded server answers "busy" instead of growing without
+// bound. Thread-safe.
+class WorkerPool {
+ public:
+  WorkerPool(size_t threads, size_t capacity);
+  ~WorkerPool();  // Drains.
+
+  // Queues `job`; false when the queue is full or the pool is draining.
+  bool TrySubmit(std::function<void()> job);
+  // Stops accepting jobs, runs the queued ones, joins the threads. Idempotent.
+  void Drain();
+
+  size_t depth() const;
+  size_t capacity() const { return capacity_; }
+
+ private:
+  void Run();
+
+  const size_t capacity_;
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<std::function<void()>> jobs_;  // GUARDED_BY(mu_)
+  bool draining_ = false;                   // GUARDED_BY(mu_)
+  std::vector<std::thread> threads_;
+};
+
+}  // namespace himm::server

@@ -1,0 +1,318 @@
+#include "himm/server/dds_server.h"
+
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/rtps/common/WriteParams.h>
+#include <functional>
+
+#include "himm/common/clock.h"
+#include "himm/wire/convert.h"
+#include "himm/wire/services.h"
+
+namespace himm::server {
+
+namespace dds = eprosima::fastdds::dds;
+namespace rtps = eprosima::fastrtps::rtps;
+namespace msg = himm_msgs::msg;
+using ReturnCode_t = eprosima::fastrtps::types::ReturnCode_t;
+
+namespace {
+
+// Type-erased endpoint so the server can hold all of them in one list.
+class Endpoint {
+ public:
+  virtual ~Endpoint() = default;
+  virtual void Close() = 0;
+};
+
+// Serves one service: takes requests, runs `handler` on the pool, writes the replies.
+template <typename Svc>
+class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
+ public:
+  using Request = typename Svc::Request;
+  using Response = typename Svc::Response;
+  // Fills the response (except header and status) and returns the call's status.
+  using Handler = std::function<Status(const Request&, Response&)>;
+
+  ServiceEndpoint(dds::DomainParticipant* participant, dds::Publisher* publisher,
+                  dds::Subscriber* subscriber, WorkerPool& pool, std::atomic<bool>& accepting,
+                  Handler handler)
+      : participant_(participant),
+        publisher_(publisher),
+        subscriber_(subscriber),
+        pool_(pool),
+        accepting_(accepting),
+        handler_(std::move(handler)) {}
+
+  Status Create() {
+    dds::TypeSupport req_type(new typename Svc::RequestType());
+    dds::TypeSupport rep_type(new typename Svc::ResponseType());
+    if (req_type.register_type(participant_) != ReturnCode_t::RETCODE_OK ||
+        rep_type.register_type(participant_) != ReturnCode_t::RETCODE_OK) {
+      return Status::Internal("cannot register the types of " + std::string(Svc::kName));
+    }
+    req_topic_ = participant_->create_topic(wire::RequestTopic(Svc::kName),
+                                            req_type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
+    rep_topic_ = participant_->create_topic(wire::ReplyTopic(Svc::kName),
+                                            rep_type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
+    if (req_topic_ == nullptr || rep_topic_ == nullptr) {
+      return Status::Internal("cannot create the topics of " + std::string(Svc::kName));
+    }
+    writer_ = publisher_->create_datawriter(rep_topic_, wire::ServiceWriterQos());
+    reader_ = subscriber_->create_datareader(req_topic_, wire::ServiceReaderQos(), this);
+    if (writer_ == nullptr || reader_ == nullptr) {
+      return Status::Internal("cannot create the endpoints of " + std::string(Svc::kName));
+    }
+    return Status::Ok();
+  }
+
+  void Close() override {
+    if (reader_ != nullptr) {
+      reader_->set_listener(nullptr);
+      subscriber_->delete_datareader(reader_);
+      reader_ = nullptr;
+    }
+    if (writer_ != nullptr) {
+      publisher_->delete_datawriter(writer_);
+      writer_ = nullptr;
+    }
+  }
+
+  void on_data_available(dds::DataReader* reader) override {
+    while (true) {
+      auto request = std::make_shared<Request>();
+      dds::SampleInfo info;
+      if (reader->take_next_sample(request.get(), &info) != ReturnCode_t::RETCODE_OK) break;
+      if (!info.valid_data) continue;
+      // rmw_fastrtps correlation: the reply's related identity is the request's sample
+      // identity, with the writer GUID replaced by the requester's reply-reader GUID when the
+      // request carried one.
+      rtps::SampleIdentity related = info.sample_identity;
+      if (info.related_sample_identity.writer_guid() != rtps::GUID_t::unknown()) {
+        related.writer_guid(info.related_sample_identity.writer_guid());
+      }
+      const int64_t received_ns = SystemClock().MonotonicNs();
+      if (!accepting_.load()) {
+        Reply(*request, related, Status::Unavailable("himmd is shutting down; retry on restart"),
+              Response());
+        continue;
+      }
+      const bool queued = pool_.TrySubmit([this, request, related, received_ns] {
+        Execute(*request, related, received_ns);
+      });
+      if (!queued) {
+        Reply(*request, related,
+              Status::ResourceExhausted("himmd is busy (" + std::to_string(pool_.capacity()) +
+                                        " requests queued); retry with backoff"),
+              Response());
+      }
+    }
+  }
+
+ private:
+  void Execute(const Request& request, const rtps::SampleIdentity& related, int64_t received_ns) {
+    Response response;
+    Status status;
+    const uint32_t deadline_ms = request.header().deadline_ms();
+    const double waited_ms = static_cast<double>(SystemClock().MonotonicNs() - received_ns) * 1e-6;
+    if (deadline_ms != 0 && waited_ms > deadline_ms) {
+      status = Status::DeadlineExceeded("request waited " + std::to_string(int(waited_ms)) +
+                                        " ms in the queue, past its deadline of " +
+                                        std::to_string(deadline_ms) + " ms");
+    } else {
+      try {
+        status = handler_(request, response);
+      } catch (const std::exception& e) {
+        status = Status::Internal(std::string("unexpected error: ") + e.what());
+      }
+    }
+    const double ms = static_cast<double>(SystemClock().MonotonicNs() - received_ns) * 1e-6;
+    if (status.ok()) {
+      spdlog::debug("event=request service={} client={} request={} code=OK ms={:.2f}", Svc::kName,
+                    request.header().client_id(), request.header().request_id(), ms);
+    } else {
+      spdlog::info("event=request service={} client={} request={} code={} ms={:.2f} message=\"{}\"",
+                   Svc::kName, request.header().client_id(), request.header().request_id(),
+                   CodeName(status.code()), ms, status.message());
+    }
+    Reply(request, related, status, std::move(response));
+  }
+
+  void Reply(const Request& request, const rtps::SampleIdentity& related, const Status& status,
+             Response response) {
+    response.header().client_id(request.header().client_id());
+    response.header().request_id(request.header().request_id());
+    wire::ToWire(status, &response.status());
+    rtps::WriteParams params;
+    params.related_sample_identity(related);
+    std::lock_guard lock(write_mu_);
+    if (writer_ == nullptr || !writer_->write(&response, params)) {
+      spdlog::warn("event=reply_failed service={} client={} request={}", Svc::kName,
+                   request.header().client_id(), request.header().request_id());
+    }
+  }
+
+  dds::DomainParticipant* participant_;
+  dds::Publisher* publisher_;
+  dds::Subscriber* subscriber_;
+  WorkerPool& pool_;
+  std::atomic<bool>& accepting_;
+  Handler handler_;
+  dds::Topic* req_topic_ = nullptr;
+  dds::Topic* rep_topic_ = nullptr;
+  dds::DataWriter* writer_ = nullptr;
+  dds::DataReader* reader_ = nullptr;
+  std::mutex write_mu_;
+};
+
+EpisodeFilter FilterFromWire(const himm_msgs::srv::ListEpisodes_Request& r, Status* error) {
+  EpisodeFilter f;
+  f.environment_id = r.environment_id();
+  f.robot_id = r.robot_id();
+  if (!r.split().empty()) {
+    auto split = ParseSplit(r.split());
+    if (split.ok()) {
+      f.split = *split;
+    } else {
+      *error = split.status();
+    }
+  }
+  f.started_after_ns = r.started_after_ns();
+  f.started_before_ns = r.started_before_ns();
+  f.page_size = r.page_size();
+  f.page_token = r.page_token();
+  return f;
+}
+
+}  // namespace
+
+struct DdsServer::Impl {
+  dds::DomainParticipant* participant = nullptr;
+  dds::Publisher* publisher = nullptr;
+  dds::Subscriber* subscriber = nullptr;
+  std::atomic<bool> accepting{true};
+  std::vector<std::unique_ptr<Endpoint>> endpoints;
+
+  template <typename Svc>
+  Status Add(WorkerPool& pool, typename ServiceEndpoint<Svc>::Handler handler) {
+    auto ep = std::make_unique<ServiceEndpoint<Svc>>(participant, publisher, subscriber, pool,
+                                                     accepting, std::move(handler));
+    HIMM_RETURN_IF_ERROR(ep->Create());
+    endpoints.push_back(std::move(ep));
+    return Status::Ok();
+  }
+};
+
+DdsServer::DdsServer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+DdsServer::~DdsServer() { Close(); }
+
+void DdsServer::StopAccepting() { impl_->accepting = false; }
+
+void DdsServer::Close() {
+  if (impl_->participant == nullptr) return;
+  for (auto& ep : impl_->endpoints) ep->Close();
+  impl_->endpoints.clear();
+  wire::DeleteParticipant(impl_->participant);
+  impl_->participant = nullptr;
+}
+
+Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& options,
+                                                    MemoryService& svc, WorkerPool& pool) {
+  auto impl = std::make_unique<Impl>();
+  HIMM_ASSIGN_OR_RETURN(impl->participant, wire::CreateParticipant(options, "himmd"));
+  std::unique_ptr<DdsServer> server(new DdsServer(std::move(impl)));
+  Impl& s = *server->impl_;
+  dds::PublisherQos pub_qos = dds::PUBLISHER_QOS_DEFAULT;
+  dds::SubscriberQos sub_qos = dds::SUBSCRIBER_QOS_DEFAULT;
+  if (!options.partition.empty()) {
+    pub_qos.partition().push_back(options.partition.c_str());
+    sub_qos.partition().push_back(options.partition.c_str());
+  }
+  s.publisher = s.participant->create_publisher(pub_qos);
+  s.subscriber = s.participant->create_subscriber(sub_qos);
+  if (s.publisher == nullptr || s.subscriber == nullptr) {
+    return Status::Internal("cannot create the DDS publisher and subscriber");
+  }
+
+  using namespace himm::wire;  // NOLINT: the service traits
+  HIMM_RETURN_IF_ERROR(s.Add<BeginEpisodeService>(pool, [&svc](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(Episode e, FromWire(req.episode()));
+    HIMM_ASSIGN_OR_RETURN(BeginResult r, svc.BeginEpisode(e));
+    rep.episode_id(r.episode_id);
+    rep.duplicate(r.duplicate);
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(s.Add<EndEpisodeService>(pool, [&svc](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(bool dup,
+                          svc.EndEpisode(req.episode_id(), req.end_ns(), FromWire(req.outcome())));
+    rep.duplicate(dup);
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(s.Add<GetEpisodeService>(pool, [&svc](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(Episode e, svc.GetEpisode(req.episode_id()));
+    ToWire(e, &rep.episode());
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(s.Add<ListEpisodesService>(pool, [&svc](const auto& req, auto& rep) {
+    Status bad;
+    EpisodeFilter f = FilterFromWire(req, &bad);
+    HIMM_RETURN_IF_ERROR(bad);
+    HIMM_ASSIGN_OR_RETURN(EpisodePage page, svc.ListEpisodes(f));
+    rep.episodes().resize(page.episodes.size());
+    for (size_t i = 0; i < page.episodes.size(); ++i) ToWire(page.episodes[i], &rep.episodes()[i]);
+    rep.next_page_token(page.next_page_token);
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(s.Add<DeleteEpisodeService>(pool, [&svc](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(uint32_t n, svc.DeleteEpisode(req.episode_id()));
+    rep.observations_deleted(n);
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(s.Add<IngestObservationService>(pool, [&svc](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(Observation o, FromWire(req.observation()));
+    HIMM_ASSIGN_OR_RETURN(IngestResult r, svc.IngestObservation(o));
+    rep.observation_id(static_cast<uint64_t>(r.observation_id));
+    rep.duplicate(r.duplicate);
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(s.Add<GetObservationService>(pool, [&svc](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(StoredObservation o,
+                          svc.GetObservation(req.episode_id(), req.step(), req.include_images()));
+    rep.observation_id(static_cast<uint64_t>(o.observation_id));
+    ToWire(o.observation, &rep.observation());
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(
+      s.Add<ServerStatusService>(pool, [&svc, &pool](const auto& req, auto& rep) {
+        HIMM_ASSIGN_OR_RETURN(StatusReport r, svc.ServerStatus(req.check_integrity()));
+        rep.version(r.version);
+        rep.uptime_s(r.uptime_s);
+        rep.episodes(r.store.episodes);
+        rep.open_episodes(r.store.open_episodes);
+        rep.observations(r.store.observations);
+        rep.database_bytes(r.store.database_bytes);
+        rep.schema_version(r.store.schema_version);
+        himm_msgs::srv::QueueDepth workers, writes;
+        workers.name("requests");
+        workers.depth(static_cast<uint32_t>(pool.depth()));
+        workers.capacity(static_cast<uint32_t>(pool.capacity()));
+        writes.name("store_writes");
+        writes.depth(r.store.write_queue_depth);
+        writes.capacity(r.store.write_queue_capacity);
+        rep.queues({workers, writes});
+        rep.integrity(r.integrity);
+        return Status::Ok();
+      }));
+  return server;
+}
+
+}  // namespace himm::server

@@ -1,0 +1,66 @@
+#include "himm/server/memory_service.h"
+
+namespace himm::server {
+
+std::string_view Version() { return HIMM_VERSION; }
+
+MemoryService::MemoryService(Store& store, ValidationLimits limits, const Clock& clock)
+    : store_(store), limits_(limits), clock_(clock), started_ns_(clock.MonotonicNs()) {}
+
+Result<BeginResult> MemoryService::BeginEpisode(const Episode& episode) {
+  HIMM_RETURN_IF_ERROR(ValidateNewEpisode(episode, limits_));
+  if (episode.ended()) {
+    return Status::InvalidArgument("a new episode cannot carry end_ns; call EndEpisode");
+  }
+  return store_.BeginEpisode(episode);
+}
+
+Result<bool> MemoryService::EndEpisode(const std::string& episode_id, int64_t end_ns,
+                                       const Outcome& outcome) {
+  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+  if (end_ns < 0) return Status::InvalidArgument("end_ns is negative");
+  HIMM_RETURN_IF_ERROR(ValidateOutcome(outcome, limits_));
+  return store_.EndEpisode(episode_id, end_ns, outcome);
+}
+
+Result<IngestResult> MemoryService::IngestObservation(const Observation& obs) {
+  HIMM_RETURN_IF_ERROR(ValidateObservation(
+      obs, limits_, [this](std::string_view space) { return store_.SpaceDimension(space); }));
+  return store_.PutObservation(obs);
+}
+
+Result<Episode> MemoryService::GetEpisode(const std::string& episode_id) {
+  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+  return store_.GetEpisode(episode_id);
+}
+
+Result<EpisodePage> MemoryService::ListEpisodes(const EpisodeFilter& filter) {
+  if (filter.started_after_ns < 0 || filter.started_before_ns < 0) {
+    return Status::InvalidArgument("time range bounds must not be negative");
+  }
+  return store_.ListEpisodes(filter);
+}
+
+Result<StoredObservation> MemoryService::GetObservation(const std::string& episode_id,
+                                                        uint32_t step, bool include_images) {
+  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+  return store_.GetObservation(episode_id, step, include_images);
+}
+
+Result<uint32_t> MemoryService::DeleteEpisode(const std::string& episode_id) {
+  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+  return store_.DeleteEpisode(episode_id);
+}
+
+Result<StatusReport> MemoryService::ServerStatus(bool check_integrity) {
+  StatusReport r;
+  r.version = std::string(Version());
+  r.uptime_s = static_cast<double>(clock_.MonotonicNs() - started_ns_) * 1e-9;
+  HIMM_ASSIGN_OR_RETURN(r.store, store_.Stats());
+  if (check_integrity) {
+    HIMM_ASSIGN_OR_RETURN(r.integrity, store_.IntegrityCheck());
+  }
+  return r;
+}
+
+}  // namespace himm::server

@@ -1,0 +1,115 @@
+#include "migrations.h"
+
+#include <string>
+
+namespace himm::server {
+
+const std::vector<Migration>& Migrations() {
+  static const std::vector<Migration> kMigrations = {
+      {1, "episodes, observations, images, regions, embeddings", R"sql(
+CREATE TABLE embedding_spaces (
+  name      TEXT PRIMARY KEY,
+  dimension INTEGER NOT NULL CHECK (dimension > 0),
+  provider  TEXT NOT NULL DEFAULT ''
+);
+CREATE TABLE episodes (
+  id                INTEGER PRIMARY KEY,
+  uid               TEXT NOT NULL UNIQUE,
+  environment_id    TEXT NOT NULL,
+  robot_id          TEXT NOT NULL,
+  task_kind         TEXT NOT NULL,
+  instruction       TEXT NOT NULL,
+  split             TEXT NOT NULL,
+  start_ns          INTEGER NOT NULL,
+  end_ns            INTEGER NOT NULL DEFAULT 0,
+  success           INTEGER NOT NULL DEFAULT 0,
+  answer            TEXT NOT NULL DEFAULT '',
+  path_length       REAL NOT NULL DEFAULT 0,
+  outcome_digest    INTEGER NOT NULL DEFAULT 0,
+  ground_truth_answer TEXT NOT NULL DEFAULT '',
+  ground_truth_trajectory BLOB,           -- himm.proto.Trajectory
+  observation_count INTEGER NOT NULL DEFAULT 0,
+  digest            INTEGER NOT NULL
+);
+CREATE INDEX episodes_by_start ON episodes (start_ns DESC, id DESC);
+CREATE INDEX episodes_by_environment ON episodes (environment_id, start_ns DESC);
+CREATE INDEX episodes_by_robot ON episodes (robot_id, start_ns DESC);
+CREATE TABLE observations (
+  id              INTEGER PRIMARY KEY,
+  episode_id      INTEGER NOT NULL REFERENCES episodes (id) ON DELETE CASCADE,
+  step            INTEGER NOT NULL,
+  stamp_ns        INTEGER NOT NULL,
+  px REAL NOT NULL, py REAL NOT NULL, pz REAL NOT NULL,
+  qx REAL NOT NULL, qy REAL NOT NULL, qz REAL NOT NULL, qw REAL NOT NULL,
+  width INTEGER NOT NULL, height INTEGER NOT NULL,
+  fx REAL NOT NULL, fy REAL NOT NULL, cx REAL NOT NULL, cy REAL NOT NULL,
+  cognitive_state TEXT NOT NULL,
+  log             BLOB,                   -- himm.proto.StepLog
+  digest          INTEGER NOT NULL,
+  UNIQUE (episode_id, step)
+);
+CREATE TABLE observation_images (
+  observation_id INTEGER PRIMARY KEY REFERENCES observations (id) ON DELETE CASCADE,
+  rgb_encoding   TEXT NOT NULL,
+  rgb            BLOB NOT NULL,
+  depth_encoding TEXT NOT NULL,
+  depth          BLOB
+);
+CREATE TABLE global_embeddings (
+  observation_id INTEGER PRIMARY KEY REFERENCES observations (id) ON DELETE CASCADE,
+  space          TEXT NOT NULL REFERENCES embedding_spaces (name),
+  vector         BLOB NOT NULL            -- float32, little endian
+);
+CREATE INDEX global_embeddings_by_space ON global_embeddings (space);
+CREATE TABLE regions (
+  id              INTEGER PRIMARY KEY,
+  observation_id  INTEGER NOT NULL REFERENCES observations (id) ON DELETE CASCADE,
+  idx             INTEGER NOT NULL,
+  label           TEXT NOT NULL,
+  score           REAL NOT NULL,
+  bx REAL NOT NULL, by REAL NOT NULL, bw REAL NOT NULL, bh REAL NOT NULL,
+  mask            BLOB,                   -- 8-bit PNG
+  has_box_3d      INTEGER NOT NULL,
+  min_x REAL, min_y REAL, min_z REAL, max_x REAL, max_y REAL, max_z REAL,
+  embedding_space TEXT REFERENCES embedding_spaces (name),
+  embedding       BLOB,                   -- float32, little endian
+  UNIQUE (observation_id, idx)
+);
+CREATE INDEX regions_by_space ON regions (embedding_space);
+)sql"},
+  };
+  return kMigrations;
+}
+
+int LatestSchemaVersion() { return Migrations().back().version; }
+
+Result<int> SchemaVersion(Connection& conn) {
+  HIMM_ASSIGN_OR_RETURN(Statement * st, conn.Prepare("PRAGMA user_version"));
+  HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
+  const int v = row ? static_cast<int>(st->Int(0)) : 0;
+  st->Reset();
+  return v;
+}
+
+Status Migrate(Connection& conn) {
+  HIMM_ASSIGN_OR_RETURN(int current, SchemaVersion(conn));
+  if (current > LatestSchemaVersion()) {
+    return Status::FailedPrecondition(
+        "database schema version " + std::to_string(current) + " is newer than this himmd (" +
+        std::to_string(LatestSchemaVersion()) + "); upgrade himmd");
+  }
+  for (const Migration& m : Migrations()) {
+    if (m.version <= current) continue;
+    HIMM_RETURN_IF_ERROR(conn.Exec("BEGIN IMMEDIATE"));
+    Status st = conn.Exec(m.sql);
+    if (st.ok()) st = conn.Exec("PRAGMA user_version = " + std::to_string(m.version));
+    if (st.ok()) st = conn.Exec("COMMIT");
+    if (!st.ok()) {
+      (void)conn.Exec("ROLLBACK");
+      return st.WithContext("migration to schema version " + std::to_string(m.version));
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace himm::server

@@ -1,0 +1,122 @@
+#include "sqlite.h"
+
+namespace himm::server {
+
+Result<std::unique_ptr<Connection>> Connection::Open(const std::string& path, bool create,
+                                                     int busy_timeout_ms,
+                                                     std::string_view synchronous) {
+  sqlite3* db = nullptr;
+  const int flags =
+      SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX | (create ? SQLITE_OPEN_CREATE : 0);
+  const int rc = sqlite3_open_v2(path.c_str(), &db, flags, nullptr);
+  if (rc != SQLITE_OK) {
+    std::string msg = db ? sqlite3_errmsg(db) : sqlite3_errstr(rc);
+    sqlite3_close(db);
+    return Status::Unavailable("cannot open database " + path + ": " + msg);
+  }
+  std::unique_ptr<Connection> conn(new Connection(db));
+  sqlite3_busy_timeout(db, busy_timeout_ms);
+  sqlite3_extended_result_codes(db, 1);
+  HIMM_RETURN_IF_ERROR(conn->Exec("PRAGMA foreign_keys = ON"));
+  HIMM_RETURN_IF_ERROR(conn->Exec("PRAGMA synchronous = " + std::string(synchronous)));
+  return conn;
+}
+
+Connection::~Connection() {
+  cache_.clear();
+  sqlite3_close(db_);
+}
+
+Status Connection::Error(std::string_view what) const {
+  const int rc = sqlite3_extended_errcode(db_);
+  std::string msg = std::string(what) + ": " + sqlite3_errmsg(db_);
+  if ((rc & 0xff) == SQLITE_CORRUPT || (rc & 0xff) == SQLITE_NOTADB) return Status::DataLoss(msg);
+  if ((rc & 0xff) == SQLITE_FULL) return Status::ResourceExhausted(msg);
+  if ((rc & 0xff) == SQLITE_BUSY || (rc & 0xff) == SQLITE_LOCKED) return Status::Unavailable(msg);
+  return Status::Internal(msg);
+}
+
+Status Connection::Exec(std::string_view sql) {
+  char* err = nullptr;
+  const std::string s(sql);
+  if (sqlite3_exec(db_, s.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
+    std::string msg = err ? err : "unknown error";
+    sqlite3_free(err);
+    Status st = Error("sqlite");
+    return {st.code(), msg + " (in: " + s.substr(0, 80) + ")"};
+  }
+  return Status::Ok();
+}
+
+Result<Statement*> Connection::Prepare(const std::string& sql) {
+  auto it = cache_.find(sql);
+  if (it == cache_.end()) {
+    sqlite3_stmt* stmt = nullptr;
+    if (sqlite3_prepare_v3(db_, sql.c_str(), static_cast<int>(sql.size()),
+                           SQLITE_PREPARE_PERSISTENT, &stmt, nullptr) != SQLITE_OK) {
+      return Error("prepare '" + sql.substr(0, 60) + "'");
+    }
+    it = cache_.emplace(sql, std::make_unique<Statement>(this, stmt)).first;
+  }
+  it->second->Reset();
+  return it->second.get();
+}
+
+Statement& Statement::Bind(int i, int64_t v) {
+  sqlite3_bind_int64(stmt_, i, v);
+  return *this;
+}
+Statement& Statement::Bind(int i, double v) {
+  sqlite3_bind_double(stmt_, i, v);
+  return *this;
+}
+Statement& Statement::Bind(int i, std::string_view v) {
+  sqlite3_bind_text(stmt_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+  return *this;
+}
+Statement& Statement::BindBlob(int i, const void* data, size_t n) {
+  if (n == 0) {
+    sqlite3_bind_zeroblob(stmt_, i, 0);
+  } else {
+    sqlite3_bind_blob64(stmt_, i, data, n, SQLITE_STATIC);
+  }
+  return *this;
+}
+Statement& Statement::BindNull(int i) {
+  sqlite3_bind_null(stmt_, i);
+  return *this;
+}
+
+Result<bool> Statement::Step() {
+  const int rc = sqlite3_step(stmt_);
+  if (rc == SQLITE_ROW) return true;
+  if (rc == SQLITE_DONE) return false;
+  return conn_->Error("step '" + std::string(sqlite3_sql(stmt_)).substr(0, 60) + "'");
+}
+
+Status Statement::Run() {
+  HIMM_ASSIGN_OR_RETURN(bool row, Step());
+  (void)row;
+  Reset();
+  return Status::Ok();
+}
+
+std::string Statement::Text(int col) const {
+  const auto* p = sqlite3_column_text(stmt_, col);
+  return p ? std::string(reinterpret_cast<const char*>(p),
+                         static_cast<size_t>(sqlite3_column_bytes(stmt_, col)))
+           : std::string();
+}
+
+std::vector<uint8_t> Statement::Blob(int col) const {
+  const auto* p = static_cast<const uint8_t*>(sqlite3_column_blob(stmt_, col));
+  const int n = sqlite3_column_bytes(stmt_, col);
+  return p ? std::vector<uint8_t>(p, p + n) : std::vector<uint8_t>();
+}
+
+void Statement::Reset() {
+  sqlite3_reset(stmt_);
+  sqlite3_clear_bindings(stmt_);
+}
+
+}  // namespace himm::server
