@@ -1,1 +1,9 @@
+# libhimm_client: the C++ API over DDS.
+add_library(himm_client src/client.cc)
+target_include_directories(himm_client PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(himm_client PUBLIC himm_wire himm_common PRIVATE Threads::Threads)
+set_target_properties(himm_client PROPERTIES POSITION_INDEPENDENT_CODE ON)
+add_library(himm::client ALIAS himm_client)
 
+add_subdirectory(himmctl)

@@ -286,7 +286,8 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   }));
   HIMM_RETURN_IF_ERROR(s.Add<GetObservationService>(pool, [&svc](const auto& req, auto& rep) {
     HIMM_ASSIGN_OR_RETURN(StoredObservation o,
-                          svc.GetObservation(req.episode_id(), req.step(), req.include_images()));
+                          svc.GetObservation(req.episode_id(), req.step(), req.include_images(),
+                                             req.at_or_after()));
     rep.observation_id(static_cast<uint64_t>(o.observation_id));
     ToWire(o.observation, &rep.observation());
     return Status::Ok();

@@ -42,9 +42,10 @@ Result<EpisodePage> MemoryService::ListEpisodes(const EpisodeFilter& filter) {
 }
 
 Result<StoredObservation> MemoryService::GetObservation(const std::string& episode_id,
-                                                        uint32_t step, bool include_images) {
+                                                        uint32_t step, bool include_images,
+                                                        bool at_or_after) {
   HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
-  return store_.GetObservation(episode_id, step, include_images);
+  return store_.GetObservation(episode_id, step, include_images, at_or_after);
 }
 
 Result<uint32_t> MemoryService::DeleteEpisode(const std::string& episode_id) {

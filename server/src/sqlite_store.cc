@@ -445,7 +445,8 @@ class SqliteStore final : public Store {
   }
 
   Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
-                                           bool include_images) const override {
+                                           bool include_images,
+                                           bool at_or_after) const override {
     return Read([&](Connection& c) -> Result<StoredObservation> {
       HIMM_ASSIGN_OR_RETURN(
           Statement * st,
@@ -453,11 +454,13 @@ class SqliteStore final : public Store {
                     "o.width, o.height, o.fx, o.fy, o.cx, o.cy, o.cognitive_state, o.log, "
                     "i.rgb_encoding, i.depth_encoding, "
                     "CASE WHEN ?3 THEN i.rgb END, CASE WHEN ?3 THEN i.depth END, "
-                    "g.space, g.vector FROM observations o "
+                    "g.space, g.vector, o.step FROM observations o "
                     "JOIN episodes e ON e.id = o.episode_id "
                     "JOIN observation_images i ON i.observation_id = o.id "
                     "LEFT JOIN global_embeddings g ON g.observation_id = o.id "
-                    "WHERE e.uid = ?1 AND o.step = ?2"));
+                    "WHERE e.uid = ?1 AND " +
+                    std::string(at_or_after ? "o.step >= ?2 ORDER BY o.step LIMIT 1"
+                                            : "o.step = ?2")));
       st->Bind(1, episode_id).Bind(2, int64_t{step}).Bind(3, int64_t{include_images});
       HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
       if (!row) {
@@ -469,13 +472,13 @@ class SqliteStore final : public Store {
         q->Reset();
         if (!known) return Status::NotFound("unknown episode '" + episode_id + "'");
         return Status::NotFound("episode '" + episode_id + "' has no step " +
-                                std::to_string(step));
+                                std::string(at_or_after ? ">= " : "") + std::to_string(step));
       }
       StoredObservation out;
       Observation& o = out.observation;
       out.observation_id = st->Int(0);
       o.episode_id = episode_id;
-      o.step = step;
+      o.step = static_cast<uint32_t>(st->Int(23));
       o.stamp_ns = st->Int(1);
       o.pose.position = {st->Real(2), st->Real(3), st->Real(4)};
       o.pose.orientation = Eigen::Quaterniond(st->Real(8), st->Real(5), st->Real(6), st->Real(7));

@@ -31,7 +31,7 @@ class MemoryService {
   Result<Episode> GetEpisode(const std::string& episode_id);
   Result<EpisodePage> ListEpisodes(const EpisodeFilter& filter);
   Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
-                                           bool include_images);
+                                           bool include_images, bool at_or_after = false);
   Result<uint32_t> DeleteEpisode(const std::string& episode_id);
   Result<StatusReport> ServerStatus(bool check_integrity);
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "himm/common/clock.h"
+#include "himm/common/service_types.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 
@@ -31,36 +32,6 @@ struct StoreOptions {
   size_t max_batch = 128;
   // Reader connections (one per concurrent read). Default: 4.
   size_t read_connections = 4;
-};
-
-struct BeginResult {
-  std::string episode_id;
-  bool duplicate = false;
-};
-
-struct IngestResult {
-  int64_t observation_id = 0;
-  bool duplicate = false;
-};
-
-struct EpisodeFilter {
-  std::string environment_id;  // empty = any
-  std::string robot_id;        // empty = any
-  std::optional<Split> split;
-  int64_t started_after_ns = 0;   // 0 = unbounded
-  int64_t started_before_ns = 0;  // 0 = unbounded
-  uint32_t page_size = 100;
-  std::string page_token;  // from EpisodePage::next_page_token
-};
-
-struct EpisodePage {
-  std::vector<Episode> episodes;
-  std::string next_page_token;  // empty on the last page
-};
-
-struct StoredObservation {
-  int64_t observation_id = 0;
-  Observation observation;
 };
 
 struct StoreStats {
@@ -107,8 +78,10 @@ class Store {
   virtual Result<Episode> GetEpisode(const std::string& episode_id) const = 0;
   virtual Result<EpisodePage> ListEpisodes(const EpisodeFilter& filter) const = 0;
   // `include_images` false leaves rgb, depth and masks empty (their encodings are kept).
+  // `at_or_after` returns the first stored step >= `step` instead of exactly `step`.
   virtual Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
-                                                   bool include_images) const = 0;
+                                                   bool include_images,
+                                                   bool at_or_after = false) const = 0;
   virtual Result<StoreStats> Stats() const = 0;
   // Runs PRAGMA integrity_check: "ok" or the problems found.
   virtual Result<std::string> IntegrityCheck() const = 0;

@@ -1,0 +1,76 @@
+#pragma once
+
+// The himmctl command interface: every command lives in its own file, registers its
+// options on a CLI11 (sub)app and runs against a Context.
+
+#include <CLI/CLI.hpp>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "himm/client/client.h"
+#include "himm/common/status.h"
+
+namespace himm::ctl {
+
+// Exit codes, also listed in `himmctl --help`.
+enum ExitCode : int {
+  kExitOk = 0,
+  kExitFailed = 1,       // the server refused or the operation failed
+  kExitUsage = 2,        // bad command line
+  kExitUnavailable = 3,  // no server answered in time
+  kExitNotFound = 4,     // the episode or step does not exist
+  kExitInvalid = 5,      // the server rejected the input as invalid
+};
+
+int ExitCodeFor(const Status& status);
+
+struct GlobalOptions {
+  int domain = wire::DdsOptions::DefaultDomain();
+  std::string partition;
+  int timeout_ms = 5000;
+  bool json = false;
+  std::vector<std::string> peers;
+};
+
+// What a command runs with: the global options, a lazily connected client, and output.
+class Context {
+ public:
+  explicit Context(GlobalOptions options) : options_(std::move(options)) {}
+
+  const GlobalOptions& options() const { return options_; }
+  bool json() const { return options_.json; }
+  // Connects and waits for the server (up to the timeout) on first use.
+  Result<client::Client*> Client();
+  client::CallOptions Call() const { return {options_.timeout_ms}; }
+
+  // Prints `j` (with --json) or `text`, and returns kExitOk.
+  int Print(const nlohmann::json& j, const std::string& text) const;
+  // Prints the error to stderr (a JSON object on stdout with --json) and returns its exit code.
+  int Fail(const Status& status) const;
+
+ private:
+  GlobalOptions options_;
+  std::unique_ptr<client::Client> client_;
+};
+
+class Command {
+ public:
+  virtual ~Command() = default;
+  // Where the command goes: "" for top level, or a group ("episodes", "observations").
+  virtual std::string group() const { return ""; }
+  // Adds the subcommand and its options to `parent`; returns it.
+  virtual CLI::App* Register(CLI::App& parent) = 0;
+  virtual int Run(Context& ctx) = 0;
+};
+
+std::unique_ptr<Command> MakeStatusCommand();
+std::unique_ptr<Command> MakeEpisodesListCommand();
+std::unique_ptr<Command> MakeEpisodesShowCommand();
+std::unique_ptr<Command> MakeEpisodesDeleteCommand();
+std::unique_ptr<Command> MakeObservationsShowCommand();
+std::unique_ptr<Command> MakeIngestCommand();
+std::unique_ptr<Command> MakeExportCommand();
+
+}  // namespace himm::ctl

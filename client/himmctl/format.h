@@ -1,0 +1,25 @@
+#pragma once
+
+// JSON and text renderings of himm records for himmctl output.
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "himm/client/client.h"
+#include "himm/common/types.h"
+
+namespace himm::ctl {
+
+nlohmann::json EpisodeJson(const Episode& e);
+// Image payloads appear as their encoding and size only.
+nlohmann::json ObservationJson(int64_t observation_id, const Observation& o);
+nlohmann::json ServerInfoJson(const client::ServerInfo& s);
+
+// "2026-12-13T05:40:01Z", or "-" for 0.
+std::string FormatTime(int64_t unix_ns);
+// "12.3 MiB".
+std::string FormatBytes(uint64_t bytes);
+// Parses "2026-12-13T05:40:01Z", "2026-12-13" or a UNIX time in seconds into ns.
+Result<int64_t> ParseTime(const std::string& text);
+
+}  // namespace himm::ctl

@@ -1,0 +1,115 @@
+// himmctl ingest DIR: streams a recorded episode (docs/episode-format.md) into himmd.
+// Idempotent: ingesting the same directory again stores nothing new.
+
+#include <deque>
+#include <future>
+#include <sstream>
+
+#include "command.h"
+#include "himm/common/clock.h"
+#include "himm/common/episode_format.h"
+#include "progress.h"
+
+namespace himm::ctl {
+namespace {
+
+class IngestCommand final : public Command {
+ public:
+  CLI::App* Register(CLI::App& parent) override {
+    auto* app = parent.add_subcommand("ingest", "Stream a recorded episode directory into himmd");
+    app->add_option("DIR", dir_, "Recorded episode directory (with episode.json)")
+        ->required()
+        ->check(CLI::ExistingDirectory);
+    app->add_option("--episode-id", episode_id_,
+                    "Store under this id instead of the one in episode.json");
+    app->add_option("--window", window_, "Observations in flight at once")
+        ->check(CLI::Range(1, 1024));
+    app->add_flag("--no-progress", quiet_, "Do not draw the progress bar");
+    return app;
+  }
+
+  int Run(Context& ctx) override {
+    auto reader = EpisodeReader::Open(dir_);
+    if (!reader.ok()) return ctx.Fail(reader.status());
+    Episode episode = (*reader)->episode();
+    if (!episode_id_.empty()) episode.episode_id = episode_id_;
+    const bool ended = episode.ended();
+    const Outcome outcome = episode.outcome;
+    const int64_t end_ns = episode.end_ns;
+    episode.end_ns = 0;  // opened now, ended after the steps
+    episode.outcome = {};
+
+    auto client = ctx.Client();
+    if (!client.ok()) return ctx.Fail(client.status());
+    auto begun = (*client)->BeginEpisode(episode, ctx.Call());
+    if (!begun.ok()) return ctx.Fail(begun.status().WithContext("begin episode"));
+    const std::string id = begun->episode_id;
+
+    const size_t total = (*reader)->step_count();
+    Progress progress("ingest " + id, total);
+    size_t done = 0, stored = 0, duplicates = 0;
+    const int64_t start = SystemClock().MonotonicNs();
+    std::deque<std::pair<uint32_t, std::future<Result<IngestResult>>>> inflight;
+    Status failure;
+    auto settle_one = [&] {
+      auto [step, fut] = std::move(inflight.front());
+      inflight.pop_front();
+      auto r = fut.get();
+      if (!r.ok()) {
+        if (failure.ok()) failure = r.status().WithContext("step " + std::to_string(step));
+      } else {
+        (r->duplicate ? duplicates : stored)++;
+      }
+      ++done;
+      if (!quiet_) progress.Update(done);
+    };
+    for (size_t i = 0; i < total && failure.ok(); ++i) {
+      auto obs = (*reader)->LoadStep(i);
+      if (!obs.ok()) {
+        failure = obs.status();
+        break;
+      }
+      obs->episode_id = id;
+      const uint32_t step = obs->step;
+      while (inflight.size() >= window_) settle_one();
+      inflight.emplace_back(step, (*client)->IngestAsync(std::move(obs).value(), ctx.Call()));
+    }
+    while (!inflight.empty()) settle_one();
+    if (!quiet_) progress.Finish();
+    const double secs = static_cast<double>(SystemClock().MonotonicNs() - start) * 1e-9;
+    if (!failure.ok()) return ctx.Fail(failure);
+
+    bool end_duplicate = false;
+    if (ended) {
+      auto r = (*client)->EndEpisode(id, outcome, end_ns, ctx.Call());
+      if (!r.ok()) return ctx.Fail(r.status().WithContext("end episode"));
+      end_duplicate = *r;
+    }
+    const double rate = secs > 0 ? static_cast<double>(done) / secs : 0;
+    std::ostringstream t;
+    t << "episode " << id << (begun->duplicate ? " (already known)" : "") << ": " << stored
+      << " observations stored, " << duplicates << " already stored, in " << secs << " s ("
+      << rate << " obs/s)" << (ended ? ", ended" : ", left open") << "\n";
+    return ctx.Print({{"episode_id", id},
+                      {"episode_duplicate", begun->duplicate},
+                      {"observations", done},
+                      {"stored", stored},
+                      {"duplicates", duplicates},
+                      {"ended", ended},
+                      {"end_duplicate", end_duplicate},
+                      {"seconds", secs},
+                      {"observations_per_second", rate}},
+                     t.str());
+  }
+
+ private:
+  std::string dir_, episode_id_;
+  size_t window_ = 16;
+  bool quiet_ = false;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> MakeIngestCommand() { return std::make_unique<IngestCommand>(); }
+
+}  // namespace himm::ctl

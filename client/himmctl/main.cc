@@ -1,0 +1,58 @@
+// himmctl: the himm admin CLI. Talks to himmd over DDS.
+
+#include <iostream>
+
+#include "command.h"
+
+int main(int argc, char** argv) {
+  using namespace himm::ctl;  // NOLINT
+
+  CLI::App app{"himmctl - inspect and manage the episodes stored by himmd (over DDS)."};
+  app.require_subcommand(1);
+  app.footer(
+      "Exit codes: 0 ok, 1 failed, 2 usage error, 3 no server answered in time,\n"
+      "            4 not found, 5 input rejected as invalid.");
+  GlobalOptions global;
+  app.add_option("--domain", global.domain, "DDS domain (default $ROS_DOMAIN_ID, else 0)")
+      ->check(CLI::Range(0, 232));
+  app.add_option("--partition", global.partition, "DDS partition of the server (default none)");
+  app.add_option("--peer", global.peers, "Unicast discovery peer address (repeatable)");
+  app.add_option("--timeout", global.timeout_ms, "Per-call deadline in ms (default 5000)")
+      ->check(CLI::PositiveNumber);
+  app.add_flag("--json", global.json, "Print machine-readable JSON on stdout");
+  app.set_version_flag("--version", HIMM_VERSION);
+
+  std::vector<std::unique_ptr<Command>> commands;
+  commands.push_back(MakeStatusCommand());
+  commands.push_back(MakeEpisodesListCommand());
+  commands.push_back(MakeEpisodesShowCommand());
+  commands.push_back(MakeEpisodesDeleteCommand());
+  commands.push_back(MakeObservationsShowCommand());
+  commands.push_back(MakeIngestCommand());
+  commands.push_back(MakeExportCommand());
+
+  auto* episodes = app.add_subcommand("episodes", "List, show and delete episodes");
+  auto* observations = app.add_subcommand("observations", "Show observation steps");
+  episodes->require_subcommand(1);
+  observations->require_subcommand(1);
+  std::vector<std::pair<CLI::App*, Command*>> registered;
+  for (auto& c : commands) {
+    CLI::App* parent = &app;
+    if (c->group() == "episodes") parent = episodes;
+    if (c->group() == "observations") parent = observations;
+    registered.emplace_back(c->Register(*parent), c.get());
+  }
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? kExitOk : kExitUsage;
+  }
+  Context ctx(global);
+  for (auto& [sub, cmd] : registered) {
+    if (sub->parsed()) return cmd->Run(ctx);
+  }
+  std::cerr << app.help();
+  return kExitUsage;
+}

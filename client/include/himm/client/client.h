@@ -1,0 +1,96 @@
+#pragma once
+
+// libhimm_client: the C++ API robots and tools use to talk to himmd over DDS.
+//
+// Every call has a deadline; calls are retried within it (the protocol makes each call safe
+// to repeat: ingest is idempotent on (episode, step), BeginEpisode on the episode id, which
+// the client picks when the caller leaves it empty). IngestAsync streams observations with a
+// bounded number in flight.
+
+#include <cstdint>
+#include <future>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "himm/common/service_types.h"
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+#include "himm/wire/dds.h"
+
+namespace himm::client {
+
+struct ClientOptions {
+  wire::DdsOptions dds;
+  // Identifies this client in requests and filters its replies. Default: random per process.
+  std::string client_id;
+  // Deadline of a call when the caller gives none. Default: 5000 ms.
+  int default_timeout_ms = 5000;
+  // Sends per call before giving up (on no reply, "busy" or "unavailable"). Default: 3.
+  int max_attempts = 3;
+  // Pause before re-sending after a "busy" reply, doubled each time. Default: 50 ms.
+  int retry_backoff_ms = 50;
+  // Most IngestAsync calls in flight; the next one blocks until a reply frees a slot.
+  // Default: 16.
+  size_t ingest_window = 16;
+};
+
+struct CallOptions {
+  // Deadline of this call in ms; 0 = ClientOptions::default_timeout_ms.
+  int timeout_ms = 0;
+};
+
+struct ServerInfo {
+  std::string version;
+  double uptime_s = 0;
+  uint64_t episodes = 0;
+  uint64_t open_episodes = 0;
+  uint64_t observations = 0;
+  uint64_t database_bytes = 0;
+  uint32_t schema_version = 0;
+  struct Queue {
+    std::string name;
+    uint32_t depth = 0;
+    uint32_t capacity = 0;
+  };
+  std::vector<Queue> queues;
+  std::string integrity;
+};
+
+// Thread-safe: calls may be made from any number of threads at once.
+class Client {
+ public:
+  // Creates the DDS participant and the endpoints of every service. Does not wait for a
+  // server; see WaitForServer.
+  static Result<std::unique_ptr<Client>> Connect(const ClientOptions& options);
+  ~Client();
+
+  // Waits until a server's endpoints for every service are matched. UNAVAILABLE on timeout.
+  Status WaitForServer(int timeout_ms);
+
+  Result<BeginResult> BeginEpisode(const Episode& episode, CallOptions call = {});
+  // Returns true when the episode had already ended with this outcome.
+  Result<bool> EndEpisode(const std::string& episode_id, const Outcome& outcome,
+                          int64_t end_ns = 0, CallOptions call = {});
+  Result<IngestResult> Ingest(const Observation& obs, CallOptions call = {});
+  // Sends without waiting for the reply; blocks while `ingest_window` calls are in flight.
+  std::future<Result<IngestResult>> IngestAsync(Observation obs, CallOptions call = {});
+  Result<Episode> GetEpisode(const std::string& episode_id, CallOptions call = {});
+  Result<EpisodePage> ListEpisodes(const EpisodeFilter& filter, CallOptions call = {});
+  // `at_or_after` returns the first stored step >= `step`: iterate an episode's steps with it.
+  Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
+                                           bool include_images, bool at_or_after = false,
+                                           CallOptions call = {});
+  Result<uint32_t> DeleteEpisode(const std::string& episode_id, CallOptions call = {});
+  Result<ServerInfo> ServerStatus(bool check_integrity = false, CallOptions call = {});
+
+  const std::string& client_id() const;
+
+  struct Impl;
+
+ private:
+  explicit Client(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace himm::client
