@@ -1,2 +1,40 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
 add_executable(himm-make-episode tools/make_episode.cc)
 target_link_libraries(himm-make-episode PRIVATE himm_common opencv_imgcodecs opencv_imgproc CLI11::CLI11)
+
+add_library(himm_test_util STATIC unit/test_util.cc)
+target_link_libraries(himm_test_util PUBLIC himm_common GTest::gtest opencv_core)
+
+# Unit tests: white-box, they may include private headers of the libraries under test.
+add_executable(himm_unit_tests
+  unit/codec_test.cc
+  unit/config_test.cc
+  unit/episode_format_test.cc
+  unit/store_test.cc
+  unit/validation_test.cc
+  unit/wire_test.cc
+  unit/worker_pool_test.cc)
+target_include_directories(himm_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
+target_compile_definitions(himm_unit_tests PRIVATE HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(himm_unit_tests PRIVATE
+  himm_test_util himm_server_core himm_store himm_wire SQLite::SQLite3 opencv_imgcodecs
+  GTest::gtest_main)
+gtest_discover_tests(himm_unit_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit)
+
+# Integration tests: himmd and himmctl as real processes over DDS on loopback.
+add_executable(himm_integration_tests
+  integration/harness.cc
+  integration/himmctl_test.cc
+  integration/server_test.cc)
+target_compile_definitions(himm_integration_tests PRIVATE
+  HIMMD_BIN="$<TARGET_FILE:himmd>"
+  HIMMCTL_BIN="$<TARGET_FILE:himmctl>"
+  MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
+  HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(himm_integration_tests PRIVATE
+  himm_test_util himm_client nlohmann_json::nlohmann_json GTest::gtest_main)
+add_dependencies(himm_integration_tests himmd himmctl himm-make-episode)
+gtest_discover_tests(himm_integration_tests DISCOVERY_TIMEOUT 30
+  PROPERTIES LABELS integration TIMEOUT 180)

@@ -32,6 +32,7 @@ struct GlobalOptions {
   int timeout_ms = 5000;
   bool json = false;
   std::vector<std::string> peers;
+  std::vector<std::string> interfaces;
 };
 
 // What a command runs with: the global options, a lazily connected client, and output.

@@ -21,6 +21,7 @@ Result<client::Client*> Context::Client() {
     o.dds.domain = options_.domain;
     o.dds.partition = options_.partition;
     o.dds.initial_peers = options_.peers;
+    o.dds.interfaces = options_.interfaces;
     o.default_timeout_ms = options_.timeout_ms;
     HIMM_ASSIGN_OR_RETURN(client_, client::Client::Connect(o));
     HIMM_RETURN_IF_ERROR(client_->WaitForServer(options_.timeout_ms));

@@ -17,6 +17,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 232));
   app.add_option("--partition", global.partition, "DDS partition of the server (default none)");
   app.add_option("--peer", global.peers, "Unicast discovery peer address (repeatable)");
+  app.add_option("--interface", global.interfaces,
+                 "Network interface address to use (repeatable; default all)");
   app.add_option("--timeout", global.timeout_ms, "Per-call deadline in ms (default 5000)")
       ->check(CLI::PositiveNumber);
   app.add_flag("--json", global.json, "Print machine-readable JSON on stdout");

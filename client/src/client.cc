@@ -52,6 +52,7 @@ class RequesterBase {
 
 struct Shared {
   std::string client_id;
+  std::atomic<uint64_t> sent{0}, retries{0}, replies{0}, foreign{0}, late{0};
   std::atomic<uint64_t> next_request_id{1};
   ClientOptions options;
   std::mutex match_mu;
@@ -169,13 +170,19 @@ class Requester final : public RequesterBase,
       dds::SampleInfo info;
       if (reader->take_next_sample(&response, &info) != ReturnCode_t::RETCODE_OK) break;
       if (!info.valid_data) continue;
-      if (response.header().client_id() != shared_.client_id) continue;
+      if (response.header().client_id() != shared_.client_id) {
+        ++shared_.foreign;
+        continue;
+      }
       Callback done;
       Result<Response> result = Status::Ok();
       {
         std::lock_guard lock(mu_);
         auto it = pending_.find(response.header().request_id());
-        if (it == pending_.end()) continue;  // a late reply to a call already answered
+        if (it == pending_.end()) {  // a late reply to a call already answered
+          ++shared_.late;
+          continue;
+        }
         Pending& p = it->second;
         if (info.related_sample_identity != rtps::SampleIdentity::unknown() &&
             !p.Sent(info.related_sample_identity)) {
@@ -196,6 +203,7 @@ class Requester final : public RequesterBase,
         }
         done = std::move(p.callback);
         pending_.erase(it);
+        ++shared_.replies;
       }
       done(std::move(result));
     }
@@ -265,6 +273,8 @@ class Requester final : public RequesterBase,
     // Like rmw_fastrtps: tell the server which reader the reply is for.
     params.related_sample_identity().writer_guid(reader_->guid());
     if (writer_->write(&p.request, params)) p.sent.push_back(params.sample_identity());
+    ++shared_.sent;
+    if (p.attempts > 1) ++shared_.retries;
   }
 
   Shared& shared_;
@@ -390,6 +400,11 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
 }
 
 const std::string& Client::client_id() const { return impl_->shared.client_id; }
+
+ClientStats Client::stats() const {
+  const Shared& s = impl_->shared;
+  return {s.sent.load(), s.retries.load(), s.replies.load(), s.foreign.load(), s.late.load()};
+}
 
 Status Client::WaitForServer(int timeout_ms) {
   std::unique_lock lock(impl_->shared.match_mu);

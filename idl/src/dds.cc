@@ -24,19 +24,7 @@ class ClientIdFilter final : public dds::IContentFilter {
 
   bool evaluate(const SerializedPayload& payload, const FilterSampleInfo& /*info*/,
                 const eprosima::fastrtps::rtps::GUID_t& /*reader*/) const override {
-    // 4-byte encapsulation header (byte 1 holds the endianness), then uint32 length and the
-    // characters including the terminating NUL.
-    if (payload.length < 8) return false;
-    const bool little = (payload.data[1] & 1) != 0;
-    const uint8_t* p = payload.data + 4;
-    const uint32_t len = little ? (uint32_t{p[0]} | uint32_t{p[1]} << 8 | uint32_t{p[2]} << 16 |
-                                   uint32_t{p[3]} << 24)
-                                : (uint32_t{p[3]} | uint32_t{p[2]} << 8 | uint32_t{p[1]} << 16 |
-                                   uint32_t{p[0]} << 24);
-    if (len == 0 || 8u + len > payload.length) return false;
-    const size_t chars = len - 1;  // without the NUL
-    return chars == client_id_.size() &&
-           std::memcmp(payload.data + 8, client_id_.data(), chars) == 0;
+    return ReplyIsFor(payload.data, payload.length, client_id_);
   }
 
  private:
@@ -81,6 +69,21 @@ ClientIdFilterFactory& FilterFactory() {
 }
 
 }  // namespace
+
+bool ReplyIsFor(const uint8_t* data, uint32_t length, std::string_view client_id) {
+  // 4-byte encapsulation header (byte 1 holds the endianness), then the uint32 length and
+  // the characters including the terminating NUL.
+  if (data == nullptr || length < 8) return false;
+  const bool little = (data[1] & 1) != 0;
+  const uint8_t* p = data + 4;
+  const uint32_t len = little ? (uint32_t{p[0]} | uint32_t{p[1]} << 8 | uint32_t{p[2]} << 16 |
+                                 uint32_t{p[3]} << 24)
+                              : (uint32_t{p[3]} | uint32_t{p[2]} << 8 | uint32_t{p[1]} << 16 |
+                                 uint32_t{p[0]} << 24);
+  if (len == 0 || len > length - 8) return false;
+  const size_t chars = len - 1;  // without the NUL
+  return chars == client_id.size() && std::memcmp(data + 8, client_id.data(), chars) == 0;
+}
 
 int DdsOptions::DefaultDomain() {
   const char* env = std::getenv("ROS_DOMAIN_ID");

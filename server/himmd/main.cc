@@ -114,7 +114,10 @@ int main(int argc, char** argv) {
   sigwait(&signals, &sig);
   spdlog::info("event=draining signal={}", sig == SIGINT ? "SIGINT" : "SIGTERM");
   (*dds)->StopAccepting();
-  pool.Drain();
+  const size_t dropped = pool.Drain(std::chrono::milliseconds(config.workers.drain_timeout_ms));
+  if (dropped > 0) {
+    spdlog::warn("event=drain_timeout dropped_requests={} (their clients retry)", dropped);
+  }
   (*dds)->Close();
   const auto closed = (*store)->Close();
   if (!closed.ok()) {

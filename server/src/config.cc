@@ -156,13 +156,17 @@ Result<ServerConfig> LoadConfigFile(const std::string& path, ServerConfig base) 
 
 Status ApplyOverride(ServerConfig& config, const std::string& assignment) {
   const auto eq = assignment.find('=');
-  const auto dot = assignment.find('.');
-  if (eq == std::string::npos || dot == std::string::npos || dot > eq) {
-    return Status::InvalidArgument("override '" + assignment + "' is not section.field=value");
+  if (eq == std::string::npos || eq == 0) {
+    return Status::InvalidArgument("override '" + assignment +
+                                   "' is not section.field=value (or section=value)");
   }
-  const std::string yaml = assignment.substr(0, dot) + ":\n  " +
-                           assignment.substr(dot + 1, eq - dot - 1) + ": " +
-                           assignment.substr(eq + 1) + "\n";
+  const std::string key = assignment.substr(0, eq);
+  const std::string value = assignment.substr(eq + 1);
+  const auto dot = key.find('.');
+  const std::string yaml = dot == std::string::npos
+                               ? key + ": " + value + "\n"
+                               : key.substr(0, dot) + ":\n  " + key.substr(dot + 1) + ": " +
+                                     value + "\n";
   HIMM_ASSIGN_OR_RETURN(config, ParseConfig(yaml, config));
   return Status::Ok();
 }

@@ -19,15 +19,21 @@ bool WorkerPool::TrySubmit(std::function<void()> job) {
   return true;
 }
 
-void WorkerPool::Drain() {
+size_t WorkerPool::Drain(std::chrono::milliseconds timeout) {
+  size_t dropped = 0;
   {
-    std::lock_guard lock(mu_);
+    std::unique_lock lock(mu_);
     draining_ = true;
+    cv_.notify_all();
+    if (!idle_cv_.wait_for(lock, timeout, [&] { return jobs_.empty(); })) {
+      dropped = jobs_.size();
+      jobs_.clear();
+    }
   }
-  cv_.notify_all();
   for (auto& t : threads_) {
     if (t.joinable()) t.join();
   }
+  return dropped;
 }
 
 size_t WorkerPool::depth() const {
@@ -44,6 +50,7 @@ void WorkerPool::Run() {
       if (jobs_.empty()) return;  // draining and nothing left
       job = std::move(jobs_.front());
       jobs_.pop_front();
+      if (jobs_.empty()) idle_cv_.notify_all();
     }
     job();
   }

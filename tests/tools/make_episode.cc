@@ -84,6 +84,7 @@ int main(int argc, char** argv) {
   std::string robot = "sim-robot-1", rgb_format = "jpeg", split = "train";
   int steps = 12, width = 160, height = 120;
   double fov_deg = 90;
+  double rgb_noise = 0;
   bool ended = true;
   app.add_option("DIR", out_dir, "Output directory (absent or empty)")->required();
   app.add_option("--steps", steps, "Observation steps")->check(CLI::Range(1, 100000));
@@ -95,6 +96,8 @@ int main(int argc, char** argv) {
   app.add_option("--robot", robot, "Robot id");
   app.add_option("--split", split, "train | test | live");
   app.add_option("--rgb-format", rgb_format, "jpeg | png")->check(CLI::IsMember({"jpeg", "png"}));
+  app.add_option("--rgb-noise", rgb_noise,
+                 "Standard deviation of Gaussian sensor noise on RGB, in grey levels");
   app.add_flag("!--open", ended, "Leave the episode open (no outcome)");
   CLI11_PARSE(app, argc, argv);
 
@@ -152,6 +155,15 @@ int main(int argc, char** argv) {
         bgr.at<cv::Vec3b>(v, u) = colour;
         depth.at<float>(v, u) = static_cast<float>(t);  // ray_cam.z == 1: t is z-depth
       }
+    }
+    if (rgb_noise > 0) {
+      cv::Mat noise(bgr.size(), CV_16SC3);
+      cv::RNG rng(static_cast<uint64_t>(s) + 1);  // reproducible per step
+      rng.fill(noise, cv::RNG::NORMAL, cv::Scalar::all(0), cv::Scalar::all(rgb_noise));
+      cv::Mat noisy;
+      bgr.convertTo(noisy, CV_16SC3);
+      noisy += noise;
+      noisy.convertTo(bgr, CV_8UC3);  // saturating
     }
     himm::Observation o;
     o.episode_id = episode_id;

@@ -57,6 +57,15 @@ struct ServerInfo {
   std::string integrity;
 };
 
+// What a client has seen on the wire, for operators and tests.
+struct ClientStats {
+  uint64_t requests_sent = 0;    // every send, retries included
+  uint64_t retries = 0;          // sends after the first of a call
+  uint64_t replies = 0;          // replies matched to a waiting call
+  uint64_t foreign_replies = 0;  // replies for another client (the filter should stop them)
+  uint64_t late_replies = 0;     // replies to calls already answered or given up
+};
+
 // Thread-safe: calls may be made from any number of threads at once.
 class Client {
  public:
@@ -85,6 +94,7 @@ class Client {
   Result<ServerInfo> ServerStatus(bool check_integrity = false, CallOptions call = {});
 
   const std::string& client_id() const;
+  ClientStats stats() const;
 
   struct Impl;
 

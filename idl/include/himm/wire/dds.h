@@ -55,6 +55,9 @@ std::string ReplyTopic(std::string_view service);
 // expression parameter. It reads the first CDR string of the serialized reply, so it needs no
 // TypeObject; every reply type starts with ReplyHeader { string client_id; ... }.
 inline constexpr const char* kClientIdFilterClass = "HIMM_CLIENT_ID";
+// The filter's test: true when the serialized reply (with its 4-byte encapsulation header)
+// starts with the CDR string `client_id`.
+bool ReplyIsFor(const uint8_t* payload, uint32_t length, std::string_view client_id);
 inline constexpr const char* kClientIdFilterExpression = "header.client_id = %0";
 
 }  // namespace himm::wire

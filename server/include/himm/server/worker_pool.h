@@ -1,5 +1,6 @@
 #pragma once
 
+#include <chrono>
 #include <condition_variable>
 #include <cstddef>
 #include <deque>
@@ -20,8 +21,10 @@ class WorkerPool {
 
   // Queues `job`; false when the queue is full or the pool is draining.
   bool TrySubmit(std::function<void()> job);
-  // Stops accepting jobs, runs the queued ones, joins the threads. Idempotent.
-  void Drain();
+  // Stops accepting jobs, runs the queued ones for up to `timeout`, drops those still not
+  // started then (their clients time out and retry), and joins the threads. Returns how many
+  // were dropped. Idempotent.
+  size_t Drain(std::chrono::milliseconds timeout = std::chrono::hours(24));
 
   size_t depth() const;
   size_t capacity() const { return capacity_; }
@@ -32,6 +35,7 @@ class WorkerPool {
   const size_t capacity_;
   mutable std::mutex mu_;
   std::condition_variable cv_;
+  std::condition_variable idle_cv_;
   std::deque<std::function<void()>> jobs_;  // GUARDED_BY(mu_)
   bool draining_ = false;                   // GUARDED_BY(mu_)
   std::vector<std::thread> threads_;

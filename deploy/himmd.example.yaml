@@ -1,0 +1,34 @@
+# himmd configuration with every field at its default (himmd --print-config).
+# See docs/operations.md for what each field means.
+store:
+  path: himm.db
+  synchronous: full
+  busy_timeout_ms: 5000
+  write_queue_capacity: 1024
+  max_batch: 128
+  read_connections: 4
+dds:
+  domain: 0
+  partition: ""
+  shm_segment_bytes: 16777216
+  socket_buffer_bytes: 4194304
+  interfaces: []
+  initial_peers: []
+  shared_memory: true
+workers:
+  threads: 4
+  queue_capacity: 256
+  drain_timeout_ms: 10000
+limits:
+  max_observation_bytes: 16777216
+  max_regions: 256
+  max_text_bytes: 65536
+  max_trajectory_points: 100000
+  quaternion_tolerance: 0.001
+  max_id_bytes: 128
+log:
+  level: info
+  format: text
+embedding_spaces:
+  - {name: clip-vit-b32, dimension: 512, provider: client}
+  - {name: minilm-l6-v2, dimension: 384, provider: client}

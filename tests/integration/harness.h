@@ -1,0 +1,62 @@
+#pragma once
+
+// Integration-test harness: himmd and himmctl as real processes, each test on its own DDS
+// domain and partition, loopback only.
+
+#include <sys/types.h>
+
+#include <string>
+#include <vector>
+
+#include "himm/client/client.h"
+#include "himm/wire/dds.h"
+
+namespace himm::testing {
+
+// DDS options private to this test process: a domain derived from the pid, a random
+// partition, loopback interface and unicast discovery on 127.0.0.1.
+wire::DdsOptions IsolatedDds();
+// The same as himmd/himmctl command-line arguments.
+std::vector<std::string> DdsArgs(const wire::DdsOptions& dds, bool for_himmctl);
+
+// A himmd child process.
+class Himmd {
+ public:
+  Himmd(std::string db_path, wire::DdsOptions dds, std::vector<std::string> extra_args = {});
+  ~Himmd();  // SIGKILL if still running
+
+  void Start();
+  // Sends `sig` and waits; returns the exit code, or 128 + signal when killed.
+  int Stop(int sig);
+  // Waits for the process to exit by itself; returns as Stop does.
+  int Wait();
+  bool running() const { return pid_ > 0; }
+  const std::string& log_path() const { return log_path_; }
+  std::string Log() const;
+
+ private:
+  std::string db_path_;
+  wire::DdsOptions dds_;
+  std::vector<std::string> extra_;
+  std::string log_path_;
+  pid_t pid_ = -1;
+};
+
+struct ProcessResult {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+
+// Runs a program to completion, capturing stdout and stderr.
+ProcessResult Run(const std::string& program, const std::vector<std::string>& args);
+// Runs himmctl with the test's DDS arguments in front of `args`.
+ProcessResult Himmctl(const wire::DdsOptions& dds, const std::vector<std::string>& args);
+// Writes a synthetic recorded episode with himm-make-episode.
+void MakeEpisode(const std::string& dir, const std::vector<std::string>& args = {});
+
+// A client on the test's DDS options, waited until the server answers.
+std::unique_ptr<client::Client> ConnectClient(const wire::DdsOptions& dds,
+                                              client::ClientOptions options = {});
+
+}  // namespace himm::testing

@@ -1,0 +1,191 @@
+// himmctl as its own process against himmd as its own process.
+
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "../unit/test_util.h"
+#include "harness.h"
+#include "himm/common/episode_format.h"
+
+namespace himm::testing {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+class HimmctlTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dds_ = IsolatedDds();
+    server_ = std::make_unique<Himmd>(tmp_.file("himm.db"), dds_);
+    server_->Start();
+    MakeEpisode(tmp_.file("recorded"), {"--steps", "6", "--episode-id", "ep-ctl-1"});
+  }
+
+  ProcessResult Ctl(const std::vector<std::string>& args) { return Himmctl(dds_, args); }
+
+  static json Parse(const ProcessResult& r) {
+    try {
+      return json::parse(r.out);
+    } catch (const json::exception& e) {
+      ADD_FAILURE() << "not JSON: " << r.out << "\n" << r.err;
+      return {};
+    }
+  }
+
+  TempDir tmp_;
+  wire::DdsOptions dds_;
+  std::unique_ptr<Himmd> server_;
+};
+
+TEST_F(HimmctlTest, IngestListShowExportRoundTrip) {
+  auto ingest = Ctl({"--json", "ingest", tmp_.file("recorded")});
+  ASSERT_EQ(ingest.exit_code, 0) << ingest.err;
+  json j = Parse(ingest);
+  EXPECT_EQ(j["stored"], 6);
+  EXPECT_EQ(j["ended"], true);
+  EXPECT_NE(ingest.err.find("100%"), std::string::npos) << "no progress shown";
+
+  auto list = Ctl({"--json", "episodes", "list"});
+  ASSERT_EQ(list.exit_code, 0) << list.err;
+  json episodes = Parse(list);
+  ASSERT_EQ(episodes.size(), 1u);
+  EXPECT_EQ(episodes[0]["episode_id"], "ep-ctl-1");
+  EXPECT_EQ(episodes[0]["observation_count"], 6);
+  EXPECT_EQ(episodes[0]["outcome"]["answer"], "red");
+
+  auto text = Ctl({"episodes", "list", "--env", "synthetic-room"});
+  EXPECT_NE(text.out.find("ep-ctl-1"), std::string::npos);
+  EXPECT_EQ(Ctl({"episodes", "list", "--env", "elsewhere"}).out, "no episodes\n");
+
+  const std::string rgb = tmp_.file("out.jpg"), depth = tmp_.file("out.png");
+  auto show = Ctl({"--json", "observations", "show", "ep-ctl-1", "2", "--rgb", rgb, "--depth", depth});
+  ASSERT_EQ(show.exit_code, 0) << show.err;
+  json o = Parse(show);
+  EXPECT_EQ(o["step"], 2);
+  EXPECT_EQ(o["rgb"]["encoding"], "jpeg");
+  EXPECT_EQ(*ReadFileBytes(rgb), *ReadFileBytes(tmp_.path() / "recorded/rgb/000002.jpg"));
+  EXPECT_EQ(*ReadFileBytes(depth), *ReadFileBytes(tmp_.path() / "recorded/depth/000002.png"));
+
+  auto exported = Ctl({"export", "ep-ctl-1", tmp_.file("exported"), "--no-progress"});
+  ASSERT_EQ(exported.exit_code, 0) << exported.err;
+  // Lossless: the same metadata and the same bytes of every file.
+  auto a = EpisodeReader::Open(tmp_.path() / "recorded");
+  auto b = EpisodeReader::Open(tmp_.path() / "exported");
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(json::parse(*ReadFileBytes(tmp_.path() / "recorded/episode.json")),
+            json::parse(*ReadFileBytes(tmp_.path() / "exported/episode.json")));
+  for (const auto& entry : fs::recursive_directory_iterator(tmp_.path() / "recorded")) {
+    if (!entry.is_regular_file()) continue;
+    const auto rel = fs::relative(entry.path(), tmp_.path() / "recorded");
+    if (rel == "episode.json") continue;
+    EXPECT_EQ(*ReadFileBytes(entry.path()), *ReadFileBytes(tmp_.path() / "exported" / rel)) << rel;
+  }
+
+  auto again = Ctl({"--json", "ingest", tmp_.file("recorded"), "--no-progress"});
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  json j2 = Parse(again);
+  EXPECT_EQ(j2["stored"], 0);
+  EXPECT_EQ(j2["duplicates"], 6);
+  EXPECT_EQ(j2["episode_duplicate"], true);
+}
+
+TEST_F(HimmctlTest, StatusAndDeleteAndRestart) {
+  ASSERT_EQ(Ctl({"ingest", tmp_.file("recorded"), "--no-progress"}).exit_code, 0);
+  auto status = Ctl({"--json", "status", "--check"});
+  ASSERT_EQ(status.exit_code, 0) << status.err;
+  json s = Parse(status);
+  EXPECT_EQ(s["episodes"], 1);
+  EXPECT_EQ(s["observations"], 6);
+  EXPECT_EQ(s["integrity"], "ok");
+  EXPECT_EQ(s["schema_version"], 1);
+  EXPECT_EQ(s["queues"].size(), 2u);
+
+  ASSERT_EQ(server_->Stop(SIGTERM), 0);
+  server_->Start();
+  auto shown = Ctl({"--json", "--timeout", "10000", "episodes", "show", "ep-ctl-1"});
+  ASSERT_EQ(shown.exit_code, 0) << shown.err;
+  EXPECT_EQ(Parse(shown)["observation_count"], 6);
+
+  auto deleted = Ctl({"--json", "episodes", "delete", "ep-ctl-1"});
+  ASSERT_EQ(deleted.exit_code, 0) << deleted.err;
+  EXPECT_EQ(Parse(deleted)["observations_deleted"], 6);
+  EXPECT_EQ(Ctl({"episodes", "show", "ep-ctl-1"}).exit_code, 4);
+}
+
+TEST_F(HimmctlTest, ErrorsHaveMeaningfulExitCodesAndMessages) {
+  auto missing = Ctl({"episodes", "show", "ep-nobody"});
+  EXPECT_EQ(missing.exit_code, 4);
+  EXPECT_NE(missing.err.find("NOT_FOUND: unknown episode 'ep-nobody'"), std::string::npos)
+      << missing.err;
+  auto missing_json = Ctl({"--json", "observations", "show", "ep-nobody", "0"});
+  EXPECT_EQ(missing_json.exit_code, 4);
+  EXPECT_EQ(Parse(missing_json)["error"]["code"], "NOT_FOUND");
+  EXPECT_EQ(Ctl({"episodes", "frobnicate"}).exit_code, 2);
+  EXPECT_EQ(Ctl({"ingest", tmp_.file("no-such-dir")}).exit_code, 2);
+  auto help = Ctl({"--help"});
+  EXPECT_EQ(help.exit_code, 0);
+  EXPECT_NE(help.out.find("Exit codes"), std::string::npos);
+
+  wire::DdsOptions nobody = dds_;
+  nobody.partition += "-empty";
+  auto unreachable = Himmctl(nobody, {"--timeout", "400", "status"});
+  EXPECT_EQ(unreachable.exit_code, 3);
+  EXPECT_NE(unreachable.err.find("no himmd found"), std::string::npos) << unreachable.err;
+}
+
+}  // namespace
+}  // namespace himm::testing
+
+namespace himm::testing {
+namespace {
+
+TEST(ShippedDataTest, EpisodesAreWhatTheGeneratorMakes) {
+  TempDir tmp;
+  const fs::path shipped = fs::path(HIMM_SOURCE_DIR) / "tests/data";
+  MakeEpisode(tmp.file("room-train-0001"), {"--steps", "12", "--episode-id", "room-train-0001"});
+  MakeEpisode(tmp.file("room-live-0002"), {"--steps", "6", "--episode-id", "room-live-0002",
+                                            "--split", "live", "--rgb-format", "png", "--robot",
+                                            "sim-robot-2", "--open"});
+  size_t files = 0;
+  for (const char* name : {"room-train-0001", "room-live-0002"}) {
+    for (const auto& entry : fs::recursive_directory_iterator(shipped / name)) {
+      if (!entry.is_regular_file()) continue;
+      const auto rel = fs::relative(entry.path(), shipped);
+      EXPECT_EQ(*ReadFileBytes(entry.path()), *ReadFileBytes(tmp.path() / rel))
+          << rel << " differs from the generator's output; regenerate tests/data "
+          << "(docs/episode-format.md)";
+      ++files;
+    }
+  }
+  EXPECT_GT(files, 30u);
+}
+
+TEST_F(HimmctlTest, ShippedEpisodesIngestAsTheQuickstartSays) {
+  const fs::path shipped = fs::path(HIMM_SOURCE_DIR) / "tests/data";
+  for (const char* name : {"room-train-0001", "room-live-0002"}) {
+    auto r = Ctl({"ingest", (shipped / name).string(), "--no-progress"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+  }
+  auto list = Ctl({"--json", "episodes", "list"});
+  json episodes = Parse(list);
+  ASSERT_EQ(episodes.size(), 2u);
+  std::map<std::string, json> by_id;
+  for (const auto& e : episodes) by_id[e["episode_id"]] = e;
+  EXPECT_EQ(by_id["room-train-0001"]["ended"], true);
+  EXPECT_EQ(by_id["room-train-0001"]["observation_count"], 12);
+  EXPECT_EQ(by_id["room-live-0002"]["ended"], false);
+  EXPECT_EQ(by_id["room-live-0002"]["split"], "live");
+  auto train = Ctl({"--json", "episodes", "list", "--split", "train"});
+  EXPECT_EQ(Parse(train).size(), 1u);
+  auto rgb = tmp_.file("q.jpg");
+  ASSERT_EQ(Ctl({"observations", "show", "room-train-0001", "0", "--rgb", rgb}).exit_code, 0);
+  EXPECT_EQ(*ReadFileBytes(rgb), *ReadFileBytes(shipped / "room-train-0001/rgb/000000.jpg"));
+}
+
+}  // namespace
+}  // namespace himm::testing

@@ -1,0 +1,367 @@
+// himmd as its own process, driven through libhimm_client over DDS on loopback.
+
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include "../unit/test_util.h"
+#include "harness.h"
+#include "himm/common/episode_format.h"
+
+namespace himm::testing {
+namespace {
+
+using client::Client;
+
+class ServerTest : public ::testing::Test {
+ protected:
+  void SetUp() override { dds_ = IsolatedDds(); }
+
+  std::unique_ptr<Himmd> StartServer(std::vector<std::string> extra = {}) {
+    auto s = std::make_unique<Himmd>(tmp_.file("himm.db"), dds_, std::move(extra));
+    s->Start();
+    return s;
+  }
+
+  void TearDown() override {
+    if (HasFailure()) {
+      for (const auto& entry : std::filesystem::directory_iterator(tmp_.path())) {
+        if (entry.path().extension() == ".log") {
+          std::ifstream in(entry.path());
+          std::cerr << "---- " << entry.path() << "\n" << in.rdbuf() << "\n";
+        }
+      }
+    }
+  }
+
+  TempDir tmp_;
+  wire::DdsOptions dds_;
+};
+
+TEST_F(ServerTest, IngestListShowAndStillThereAfterRestart) {
+  auto server = StartServer();
+  auto c = ConnectClient(dds_);
+  ASSERT_TRUE(c);
+  auto begun = c->BeginEpisode(SampleEpisode("ep-restart"));
+  ASSERT_TRUE(begun.ok()) << begun.status().ToString();
+  EXPECT_EQ(begun->episode_id, "ep-restart");
+  for (uint32_t s = 0; s < 5; ++s) {
+    auto r = c->Ingest(SampleObservation("ep-restart", s));
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    EXPECT_FALSE(r->duplicate);
+  }
+  ASSERT_TRUE(c->EndEpisode("ep-restart", {true, "kitchen", 4.2}).ok());
+  auto page = c->ListEpisodes({});
+  ASSERT_TRUE(page.ok());
+  ASSERT_EQ(page->episodes.size(), 1u);
+  EXPECT_EQ(page->episodes[0].observation_count, 5u);
+
+  EXPECT_EQ(server->Stop(SIGTERM), 0) << server->Log();
+  server = StartServer();
+  // The same client rediscovers the restarted server.
+  ASSERT_TRUE(c->WaitForServer(10000).ok());
+  auto e = c->GetEpisode("ep-restart", {10000});
+  ASSERT_TRUE(e.ok()) << e.status().ToString();
+  EXPECT_EQ(e->observation_count, 5u);
+  EXPECT_TRUE(e->ended());
+  EXPECT_EQ(e->outcome.answer, "kitchen");
+  EXPECT_EQ(e->ground_truth_trajectory.size(), 3u);
+  auto o = c->GetObservation("ep-restart", 4, true);
+  ASSERT_TRUE(o.ok()) << o.status().ToString();
+  const Observation want = SampleObservation("ep-restart", 4);
+  EXPECT_EQ(o->observation.rgb.data, want.rgb.data);
+  EXPECT_EQ(o->observation.depth.data, want.depth.data);
+  EXPECT_EQ(o->observation.pose.position, want.pose.position);
+  auto again = c->Ingest(want);
+  ASSERT_TRUE(again.ok());
+  EXPECT_TRUE(again->duplicate);
+  EXPECT_EQ(c->stats().foreign_replies, 0u);
+}
+
+struct BadCase {
+  const char* name;
+  std::function<void(Observation&)> spoil;
+  Code code;
+  const char* fragment;
+};
+
+TEST_F(ServerTest, EveryBadInputGetsItsErrorAndTheServerKeepsServing) {
+  auto server = StartServer({"--set", "limits.max_observation_bytes=300000", "--set",
+                             "embedding_spaces=[{name: clip, dimension: 8}]"});
+  auto c = ConnectClient(dds_);
+  ASSERT_TRUE(c);
+  ASSERT_TRUE(c->BeginEpisode(SampleEpisode("ep-bad")).ok());
+  const std::vector<BadCase> cases = {
+      {"nan pose", [](Observation& o) { o.pose.position.x() = std::nan(""); },
+       Code::kInvalidArgument, "pose.position.x is NaN"},
+      {"infinite pose", [](Observation& o) { o.pose.position.z() = INFINITY; },
+       Code::kInvalidArgument, "pose.position.z is infinite"},
+      {"non-unit quaternion", [](Observation& o) { o.pose.orientation.coeffs() *= 2; },
+       Code::kInvalidArgument, "not a unit quaternion"},
+      {"intrinsics vs image", [](Observation& o) { o.intrinsics.height = 480; o.intrinsics.cy = 240; },
+       Code::kInvalidArgument, "but intrinsics say 64x480"},
+      {"undecodable rgb", [](Observation& o) { o.rgb.data.resize(60); },
+       Code::kInvalidArgument, "rgb image cannot be decoded"},
+      {"undecodable depth", [](Observation& o) { o.depth.data.assign(100, 7); },
+       Code::kInvalidArgument, "depth bytes are not a PNG"},
+      {"embedding size", [](Observation& o) { o.global_embedding = {"clip", {1, 2, 3}}; },
+       Code::kInvalidArgument, "has 3 values but space 'clip' is 8-dimensional"},
+      {"unknown space", [](Observation& o) { o.global_embedding = {"dino", {1}}; },
+       Code::kInvalidArgument, "'dino' is not a declared embedding space"},
+      {"unknown episode", [](Observation& o) { o.episode_id = "ep-nobody"; },
+       Code::kNotFound, "unknown episode 'ep-nobody'"},
+      {"oversized", [](Observation& o) { o.decision_log.assign(1, 'x'); o.rgb.data.resize(400000, 0); },
+       Code::kResourceExhausted, "over the configured limit of 300000"},
+      {"bad encoding", [](Observation& o) { o.rgb.encoding = ImageEncoding::kPng16Mm; },
+       Code::kInvalidArgument, "rgb encoding must be jpeg or png"},
+  };
+  for (const auto& bc : cases) {
+    Observation o = SampleObservation("ep-bad", 1);
+    bc.spoil(o);
+    auto r = c->Ingest(o);
+    ASSERT_FALSE(r.ok()) << bc.name;
+    EXPECT_EQ(r.status().code(), bc.code) << bc.name << ": " << r.status().ToString();
+    EXPECT_NE(r.status().message().find(bc.fragment), std::string::npos)
+        << bc.name << ": " << r.status().message();
+  }
+  // Duplicates: the same content is acknowledged, other content under the same key is not.
+  const Observation good = SampleObservation("ep-bad", 1);
+  ASSERT_TRUE(c->Ingest(good).ok());
+  EXPECT_TRUE(c->Ingest(good)->duplicate);
+  Observation conflicting = good;
+  conflicting.decision_log = "changed my mind";
+  EXPECT_EQ(c->Ingest(conflicting).status().code(), Code::kAlreadyExists);
+  // Episode-level errors.
+  Episode bad_episode = SampleEpisode("ep bad id");
+  EXPECT_EQ(c->BeginEpisode(bad_episode).status().code(), Code::kInvalidArgument);
+  EXPECT_EQ(c->GetEpisode("ep-nobody").status().code(), Code::kNotFound);
+  EXPECT_EQ(c->GetObservation("ep-bad", 99, false).status().code(), Code::kNotFound);
+  EpisodeFilter garbage;
+  garbage.page_token = "nonsense";
+  EXPECT_EQ(c->ListEpisodes(garbage).status().code(), Code::kInvalidArgument);
+  ASSERT_TRUE(c->EndEpisode("ep-bad", {false, "", 0}).ok());
+  auto after_end = c->Ingest(SampleObservation("ep-bad", 2));
+  EXPECT_EQ(after_end.status().code(), Code::kFailedPrecondition);
+  EXPECT_NE(after_end.status().message().find("has ended"), std::string::npos);
+  EXPECT_EQ(c->EndEpisode("ep-bad", {true, "other", 1}).status().code(), Code::kFailedPrecondition);
+
+  // Still serving, nothing acknowledged was lost, nothing rejected was stored.
+  auto info = c->ServerStatus(true);
+  ASSERT_TRUE(info.ok()) << info.status().ToString();
+  EXPECT_EQ(info->observations, 1u);
+  EXPECT_EQ(info->integrity, "ok");
+  EXPECT_TRUE(server->running());
+}
+
+TEST_F(ServerTest, KillNineLosesNoAcknowledgedStep) {
+  auto server = StartServer();
+  client::ClientOptions opts;
+  opts.ingest_window = 8;
+  opts.max_attempts = 1;
+  auto c = ConnectClient(dds_, opts);
+  ASSERT_TRUE(c);
+  ASSERT_TRUE(c->BeginEpisode(SampleEpisode("ep-crash")).ok());
+  std::mutex mu;
+  std::set<uint32_t> acked;
+  std::atomic<bool> stop{false};
+  std::thread producer([&] {
+    std::vector<std::pair<uint32_t, std::future<Result<IngestResult>>>> inflight;
+    for (uint32_t s = 0; s < 5000 && !stop; ++s) {
+      inflight.emplace_back(s, c->IngestAsync(SampleObservation("ep-crash", s, 160, 120), {3000}));
+      if (inflight.size() >= 8) {
+        auto [step, f] = std::move(inflight.front());
+        inflight.erase(inflight.begin());
+        if (f.get().ok()) {
+          std::lock_guard lock(mu);
+          acked.insert(step);
+        }
+      }
+    }
+    for (auto& [step, f] : inflight) {
+      if (f.get().ok()) {
+        std::lock_guard lock(mu);
+        acked.insert(step);
+      }
+    }
+  });
+  // Let a good number of steps land, then kill the server mid-stream.
+  for (int i = 0; i < 200; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(25));
+    std::lock_guard lock(mu);
+    if (acked.size() >= 150) break;
+  }
+  EXPECT_EQ(server->Stop(SIGKILL), 128 + SIGKILL);
+  stop = true;
+  producer.join();
+  ASSERT_GE(acked.size(), 50u) << "too few steps acknowledged before the kill";
+
+  server = StartServer();
+  auto c2 = ConnectClient(dds_);
+  ASSERT_TRUE(c2);
+  for (uint32_t step : acked) {
+    auto o = c2->GetObservation("ep-crash", step, false, false, {10000});
+    ASSERT_TRUE(o.ok()) << "acknowledged step " << step << " lost: " << o.status().ToString();
+  }
+  auto info = c2->ServerStatus(true, {30000});
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->integrity, "ok");
+  EXPECT_GE(info->observations, acked.size());
+  auto e = c2->GetEpisode("ep-crash");
+  EXPECT_EQ(e->observation_count, info->observations);
+}
+
+TEST_F(ServerTest, TwoClientsAtOnceEachGetOnlyTheirOwnReplies) {
+  auto server = StartServer();
+  MakeEpisode(tmp_.file("recorded"), {"--steps", "40", "--episode-id", "ep-ctl"});
+  auto c = ConnectClient(dds_);
+  ASSERT_TRUE(c);
+  ASSERT_TRUE(c->BeginEpisode(SampleEpisode("ep-lib")).ok());
+  // A second client, in its own process, ingests at the same time.
+  ProcessResult ctl;
+  std::thread other([&] { ctl = Himmctl(dds_, {"--json", "ingest", tmp_.file("recorded"), "--no-progress"}); });
+  int calls = 1;
+  for (uint32_t s = 0; s < 40; ++s) {
+    ASSERT_TRUE(c->Ingest(SampleObservation("ep-lib", s)).ok());
+    auto e = c->GetEpisode("ep-lib");
+    ASSERT_TRUE(e.ok());
+    EXPECT_EQ(e->episode_id, "ep-lib");
+    EXPECT_EQ(e->observation_count, s + 1);
+    calls += 2;
+  }
+  other.join();
+  EXPECT_EQ(ctl.exit_code, 0) << ctl.err;
+  EXPECT_NE(ctl.out.find("\"stored\": 40"), std::string::npos) << ctl.out;
+  const auto stats = c->stats();
+  EXPECT_EQ(stats.replies, static_cast<uint64_t>(calls));
+  EXPECT_EQ(stats.foreign_replies, 0u) << "replies for the other client reached this one";
+}
+
+TEST_F(ServerTest, OverloadedServerAnswersBusy) {
+  auto server = StartServer({"--set", "workers.threads=1", "--set", "workers.queue_capacity=2"});
+  client::ClientOptions opts;
+  opts.max_attempts = 1;
+  opts.ingest_window = 64;
+  auto c = ConnectClient(dds_, opts);
+  ASSERT_TRUE(c);
+  ASSERT_TRUE(c->BeginEpisode(SampleEpisode("ep-busy")).ok());
+  std::vector<std::future<Result<IngestResult>>> futures;
+  for (uint32_t s = 0; s < 64; ++s) {
+    futures.push_back(c->IngestAsync(SampleObservation("ep-busy", s, 640, 480), {20000}));
+  }
+  int ok = 0, busy = 0;
+  for (auto& f : futures) {
+    auto r = f.get();
+    if (r.ok()) {
+      ++ok;
+    } else {
+      EXPECT_EQ(r.status().code(), Code::kResourceExhausted) << r.status().ToString();
+      EXPECT_NE(r.status().message().find("busy"), std::string::npos);
+      ++busy;
+    }
+  }
+  EXPECT_GT(busy, 0) << "a 1-thread server with a queue of 2 never pushed back";
+  EXPECT_GT(ok, 0);
+  auto info = c->ServerStatus();
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->observations, static_cast<uint64_t>(ok));
+}
+
+TEST_F(ServerTest, RetriesGetThroughABusyServer) {
+  auto server = StartServer({"--set", "workers.threads=1", "--set", "workers.queue_capacity=2"});
+  client::ClientOptions opts;
+  opts.max_attempts = 20;
+  opts.retry_backoff_ms = 20;
+  opts.ingest_window = 32;
+  auto c = ConnectClient(dds_, opts);
+  ASSERT_TRUE(c);
+  ASSERT_TRUE(c->BeginEpisode(SampleEpisode("ep-retry")).ok());
+  std::vector<std::future<Result<IngestResult>>> futures;
+  for (uint32_t s = 0; s < 32; ++s) {
+    futures.push_back(c->IngestAsync(SampleObservation("ep-retry", s, 640, 480), {60000}));
+  }
+  for (auto& f : futures) {
+    auto r = f.get();
+    EXPECT_TRUE(r.ok()) << r.status().ToString();
+  }
+  EXPECT_GT(c->stats().retries, 0u);
+  EXPECT_EQ(c->GetEpisode("ep-retry")->observation_count, 32u);
+}
+
+TEST_F(ServerTest, LargeImagesRoundTrip) {
+  auto server = StartServer();
+  MakeEpisode(tmp_.file("vga"), {"--steps", "3", "--width", "640", "--height", "480",
+                                 "--rgb-noise", "6", "--episode-id", "ep-vga"});
+  auto reader = EpisodeReader::Open(tmp_.file("vga"));
+  ASSERT_TRUE(reader.ok());
+  auto c = ConnectClient(dds_);
+  ASSERT_TRUE(c);
+  Episode episode = (*reader)->episode();
+  episode.end_ns = 0;  // begun open, like himmctl ingest does
+  ASSERT_TRUE(c->BeginEpisode(episode).ok());
+  for (size_t i = 0; i < (*reader)->step_count(); ++i) {
+    auto o = (*reader)->LoadStep(i);
+    ASSERT_TRUE(o.ok());
+    ASSERT_TRUE(c->Ingest(*o).ok());
+    auto back = c->GetObservation("ep-vga", o->step, true);
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    EXPECT_EQ(back->observation.rgb.data, o->rgb.data);
+    EXPECT_EQ(back->observation.depth.data, o->depth.data);
+    EXPECT_GT(o->depth.data.size() + o->rgb.data.size(), 64u * 1024) << "not a large sample";
+  }
+}
+
+TEST_F(ServerTest, ShutdownDrainsCheckpointsAndExitsZero) {
+  auto server = StartServer();
+  auto c = ConnectClient(dds_);
+  ASSERT_TRUE(c);
+  ASSERT_TRUE(c->BeginEpisode(SampleEpisode("ep-drain")).ok());
+  std::vector<std::future<Result<IngestResult>>> futures;
+  for (uint32_t s = 0; s < 16; ++s) futures.push_back(c->IngestAsync(SampleObservation("ep-drain", s)));
+  futures.front().wait();
+  EXPECT_EQ(server->Stop(SIGINT), 0) << server->Log();
+  int ok = 0;
+  for (auto& f : futures) {
+    auto r = f.get();
+    if (r.ok()) ++ok;
+  }
+  std::error_code ec;
+  const auto wal = std::filesystem::file_size(tmp_.file("himm.db-wal"), ec);
+  EXPECT_TRUE(ec || wal == 0) << "WAL left with " << wal << " bytes";
+  EXPECT_NE(server->Log().find("event=stopped"), std::string::npos);
+  server = StartServer();
+  auto c2 = ConnectClient(dds_);
+  ASSERT_TRUE(c2);
+  EXPECT_GE(c2->GetEpisode("ep-drain")->observation_count, static_cast<uint32_t>(ok));
+}
+
+TEST_F(ServerTest, ASecondServerOnTheSameDatabaseRefusesToStart) {
+  auto first = StartServer();
+  auto c = ConnectClient(dds_);
+  ASSERT_TRUE(c);
+  Himmd second(tmp_.file("himm.db"), IsolatedDds());
+  second.Start();
+  EXPECT_EQ(second.Wait(), 1);
+  EXPECT_NE(second.Log().find("in use by another himmd"), std::string::npos) << second.Log();
+  EXPECT_TRUE(c->ServerStatus().ok());
+}
+
+TEST_F(ServerTest, NoServerIsReportedAsUnavailable) {
+  client::ClientOptions opts;
+  opts.dds = dds_;
+  auto c = Client::Connect(opts);
+  ASSERT_TRUE(c.ok());
+  EXPECT_EQ((*c)->WaitForServer(300).code(), Code::kUnavailable);
+  auto r = (*c)->ServerStatus(false, {300});
+  EXPECT_EQ(r.status().code(), Code::kUnavailable);
+  EXPECT_NE(r.status().message().find("is the server running"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace himm::testing

@@ -1,0 +1,278 @@
+#include "himm/server/store.h"
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+
+#include <thread>
+
+#include "migrations.h"
+#include "test_util.h"
+
+namespace himm::server {
+namespace {
+
+using testing::SampleEpisode;
+using testing::SampleObservation;
+
+class StoreTest : public ::testing::Test {
+ protected:
+  void SetUp() override { Reopen(); }
+
+  void Reopen() {
+    store_.reset();
+    StoreOptions o;
+    o.path = tmp_.file("himm.db");
+    auto s = Store::Open(o);
+    ASSERT_TRUE(s.ok()) << s.status().ToString();
+    store_ = std::move(s).value();
+    ASSERT_TRUE(store_->RegisterSpaces({{"clip", 4, "client"}}).ok());
+  }
+
+  testing::TempDir tmp_;
+  std::unique_ptr<Store> store_;
+};
+
+TEST_F(StoreTest, BeginIsIdempotentAndDetectsConflicts) {
+  auto a = store_->BeginEpisode(SampleEpisode("ep-1"));
+  ASSERT_TRUE(a.ok()) << a.status().ToString();
+  EXPECT_FALSE(a->duplicate);
+  auto again = store_->BeginEpisode(SampleEpisode("ep-1"));
+  ASSERT_TRUE(again.ok());
+  EXPECT_TRUE(again->duplicate);
+  auto other = SampleEpisode("ep-1");
+  other.instruction = "something else";
+  EXPECT_EQ(store_->BeginEpisode(other).status().code(), Code::kAlreadyExists);
+  auto fresh = SampleEpisode("");
+  auto generated = store_->BeginEpisode(fresh);
+  ASSERT_TRUE(generated.ok());
+  EXPECT_EQ(generated->episode_id.rfind("ep-", 0), 0u);
+}
+
+TEST_F(StoreTest, IngestStoresOnceAndRoundTrips) {
+  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  auto obs = SampleObservation("ep-1", 3);
+  obs.global_embedding = {"clip", {1, 2, 3, 4}};
+  auto first = store_->PutObservation(obs);
+  ASSERT_TRUE(first.ok()) << first.status().ToString();
+  EXPECT_FALSE(first->duplicate);
+  auto second = store_->PutObservation(obs);
+  ASSERT_TRUE(second.ok());
+  EXPECT_TRUE(second->duplicate);
+  EXPECT_EQ(second->observation_id, first->observation_id);
+  auto changed = obs;
+  changed.pose.position.x() += 1;
+  EXPECT_EQ(store_->PutObservation(changed).status().code(), Code::kAlreadyExists);
+
+  auto got = store_->GetObservation("ep-1", 3, true);
+  ASSERT_TRUE(got.ok()) << got.status().ToString();
+  const Observation& o = got->observation;
+  EXPECT_EQ(got->observation_id, first->observation_id);
+  EXPECT_EQ(o.pose.position, obs.pose.position);
+  EXPECT_EQ(o.pose.orientation.coeffs(), obs.pose.orientation.coeffs());
+  EXPECT_EQ(o.rgb.data, obs.rgb.data);
+  EXPECT_EQ(o.depth.data, obs.depth.data);
+  EXPECT_EQ(o.global_embedding.values, obs.global_embedding.values);
+  ASSERT_EQ(o.regions.size(), 1u);
+  EXPECT_EQ(o.regions[0].label, "chair");
+  EXPECT_EQ(o.regions[0].box_3d->max, obs.regions[0].box_3d->max);
+  EXPECT_EQ(o.decision_log, obs.decision_log);
+  EXPECT_EQ(o.cognitive_state, CognitiveState::kExploration);
+
+  auto light = store_->GetObservation("ep-1", 3, false);
+  ASSERT_TRUE(light.ok());
+  EXPECT_TRUE(light->observation.rgb.data.empty());
+  EXPECT_EQ(light->observation.rgb.encoding, ImageEncoding::kJpeg);
+  EXPECT_EQ(store_->GetEpisode("ep-1")->observation_count, 1u);
+}
+
+TEST_F(StoreTest, IngestRefusesUnknownAndEndedEpisodes) {
+  EXPECT_EQ(store_->PutObservation(SampleObservation("nope", 0)).status().code(),
+            Code::kNotFound);
+  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  auto obs = SampleObservation("ep-1", 0);
+  ASSERT_TRUE(store_->PutObservation(obs).ok());
+  auto ended = store_->EndEpisode("ep-1", 0, {true, "kitchen", 3.5});
+  ASSERT_TRUE(ended.ok());
+  EXPECT_FALSE(*ended);
+  EXPECT_EQ(store_->PutObservation(SampleObservation("ep-1", 1)).status().code(),
+            Code::kFailedPrecondition);
+  // A late re-send of an acknowledged step is still a duplicate, not an error.
+  auto resent = store_->PutObservation(obs);
+  ASSERT_TRUE(resent.ok());
+  EXPECT_TRUE(resent->duplicate);
+  EXPECT_TRUE(*store_->EndEpisode("ep-1", 0, {true, "kitchen", 3.5}));
+  EXPECT_EQ(store_->EndEpisode("ep-1", 0, {false, "garage", 1}).status().code(),
+            Code::kFailedPrecondition);
+  EXPECT_EQ(store_->EndEpisode("nope", 0, {}).status().code(), Code::kNotFound);
+  auto e = store_->GetEpisode("ep-1");
+  EXPECT_TRUE(e->ended());
+  EXPECT_EQ(e->outcome.answer, "kitchen");
+}
+
+TEST_F(StoreTest, ListFiltersAndPages) {
+  for (int i = 0; i < 7; ++i) {
+    auto e = SampleEpisode("ep-" + std::to_string(i), i % 2 ? "env-odd" : "env-even",
+                           i < 3 ? "r1" : "r2");
+    e.start_ns = 1000 + i;
+    e.split = i == 6 ? Split::kTest : Split::kTrain;
+    ASSERT_TRUE(store_->BeginEpisode(e).ok());
+  }
+  EpisodeFilter f;
+  f.page_size = 3;
+  std::vector<std::string> seen;
+  do {
+    auto page = store_->ListEpisodes(f);
+    ASSERT_TRUE(page.ok()) << page.status().ToString();
+    for (const auto& e : page->episodes) seen.push_back(e.episode_id);
+    f.page_token = page->next_page_token;
+  } while (!f.page_token.empty());
+  EXPECT_EQ(seen, (std::vector<std::string>{"ep-6", "ep-5", "ep-4", "ep-3", "ep-2", "ep-1", "ep-0"}));
+
+  EpisodeFilter odd;
+  odd.environment_id = "env-odd";
+  EXPECT_EQ(store_->ListEpisodes(odd)->episodes.size(), 3u);
+  EpisodeFilter robot;
+  robot.robot_id = "r1";
+  EXPECT_EQ(store_->ListEpisodes(robot)->episodes.size(), 3u);
+  EpisodeFilter test;
+  test.split = Split::kTest;
+  ASSERT_EQ(store_->ListEpisodes(test)->episodes.size(), 1u);
+  EpisodeFilter range;
+  range.started_after_ns = 1002;
+  range.started_before_ns = 1005;
+  EXPECT_EQ(store_->ListEpisodes(range)->episodes.size(), 2u);
+  EpisodeFilter bad;
+  bad.page_token = "garbage";
+  EXPECT_EQ(store_->ListEpisodes(bad).status().code(), Code::kInvalidArgument);
+}
+
+TEST_F(StoreTest, DeleteRemovesEverythingOfTheEpisode) {
+  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-2")).ok());
+  for (uint32_t s = 0; s < 3; ++s) ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-1", s)).ok());
+  ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-2", 0)).ok());
+  auto n = store_->DeleteEpisode("ep-1");
+  ASSERT_TRUE(n.ok());
+  EXPECT_EQ(*n, 3u);
+  EXPECT_EQ(store_->GetEpisode("ep-1").status().code(), Code::kNotFound);
+  EXPECT_EQ(store_->GetObservation("ep-1", 0, false).status().code(), Code::kNotFound);
+  EXPECT_EQ(store_->DeleteEpisode("ep-1").status().code(), Code::kNotFound);
+  auto stats = store_->Stats();
+  EXPECT_EQ(stats->episodes, 1u);
+  EXPECT_EQ(stats->observations, 1u);
+  // No orphans left behind by the cascade.
+  store_.reset();
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(tmp_.file("himm.db").c_str(), &db), SQLITE_OK);
+  for (const char* table : {"observations", "observation_images", "regions"}) {
+    sqlite3_stmt* st = nullptr;
+    sqlite3_prepare_v2(db, (std::string("SELECT COUNT(*) FROM ") + table).c_str(), -1, &st, nullptr);
+    ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+    EXPECT_EQ(sqlite3_column_int(st, 0), 1) << table;
+    sqlite3_finalize(st);
+  }
+  sqlite3_close(db);
+}
+
+TEST_F(StoreTest, CursorWalksSparseSteps) {
+  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  for (uint32_t s : {2u, 5u, 9u}) ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-1", s)).ok());
+  std::vector<uint32_t> steps;
+  uint32_t next = 0;
+  while (true) {
+    auto o = store_->GetObservation("ep-1", next, false, true);
+    if (!o.ok()) {
+      EXPECT_EQ(o.status().code(), Code::kNotFound);
+      break;
+    }
+    steps.push_back(o->observation.step);
+    next = o->observation.step + 1;
+  }
+  EXPECT_EQ(steps, (std::vector<uint32_t>{2, 5, 9}));
+  EXPECT_NE(store_->GetObservation("ep-1", 3, false).status().message().find("has no step 3"),
+            std::string::npos);
+}
+
+TEST_F(StoreTest, SurvivesReopenAndRefusesASecondOwner) {
+  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-1", 0)).ok());
+  StoreOptions o;
+  o.path = tmp_.file("himm.db");
+  auto second = Store::Open(o);
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.status().code(), Code::kFailedPrecondition);
+  EXPECT_NE(second.status().message().find("in use by another himmd"), std::string::npos);
+  Reopen();
+  EXPECT_EQ(store_->GetEpisode("ep-1")->observation_count, 1u);
+  EXPECT_EQ(*store_->IntegrityCheck(), "ok");
+}
+
+TEST_F(StoreTest, RefusesToChangeASpaceDimension) {
+  EXPECT_EQ(store_->SpaceDimension("clip"), 4u);
+  EXPECT_EQ(store_->RegisterSpaces({{"clip", 8, ""}}).code(), Code::kFailedPrecondition);
+  EXPECT_TRUE(store_->RegisterSpaces({{"text", 16, "builtin"}}).ok());
+  EXPECT_EQ(store_->SpaceDimension("text"), 16u);
+}
+
+TEST_F(StoreTest, ConcurrentWritersAreGroupCommitted) {
+  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  std::vector<std::thread> threads;
+  std::atomic<int> ok{0};
+  for (int t = 0; t < 8; ++t) {
+    threads.emplace_back([&, t] {
+      for (uint32_t s = 0; s < 25; ++s) {
+        if (store_->PutObservation(SampleObservation("ep-1", t * 100 + s, 16, 12)).ok()) ++ok;
+      }
+    });
+  }
+  for (auto& th : threads) th.join();
+  EXPECT_EQ(ok.load(), 200);
+  EXPECT_EQ(store_->GetEpisode("ep-1")->observation_count, 200u);
+}
+
+TEST_F(StoreTest, CloseCheckpointsTheWal) {
+  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  ASSERT_TRUE(store_->Close().ok());
+  std::error_code ec;
+  const auto wal = std::filesystem::file_size(tmp_.file("himm.db-wal"), ec);
+  EXPECT_TRUE(ec || wal == 0) << "WAL still holds " << wal << " bytes";
+}
+
+class MigrationTest : public ::testing::Test {
+ protected:
+  testing::TempDir tmp_;
+};
+
+TEST_F(MigrationTest, FreshDatabaseReachesTheLatestVersionOnce) {
+  auto conn = Connection::Open(tmp_.file("m.db"), true, 1000, "FULL");
+  ASSERT_TRUE(conn.ok());
+  EXPECT_EQ(*SchemaVersion(**conn), 0);
+  ASSERT_TRUE(Migrate(**conn).ok());
+  EXPECT_EQ(*SchemaVersion(**conn), LatestSchemaVersion());
+  ASSERT_TRUE(Migrate(**conn).ok());  // nothing left to do
+  EXPECT_EQ(*SchemaVersion(**conn), LatestSchemaVersion());
+}
+
+TEST_F(MigrationTest, RefusesADatabaseFromTheFuture) {
+  auto conn = Connection::Open(tmp_.file("m.db"), true, 1000, "FULL");
+  ASSERT_TRUE((*conn)->Exec("PRAGMA user_version = 999").ok());
+  const Status st = Migrate(**conn);
+  EXPECT_EQ(st.code(), Code::kFailedPrecondition);
+  EXPECT_NE(st.message().find("newer than this himmd"), std::string::npos);
+}
+
+TEST_F(MigrationTest, AFailedMigrationLeavesTheVersionUntouched) {
+  auto conn = Connection::Open(tmp_.file("m.db"), true, 1000, "FULL");
+  // A table in the way makes migration 1 fail half-way; it must roll back whole.
+  ASSERT_TRUE((*conn)->Exec("CREATE TABLE episodes (x)").ok());
+  EXPECT_FALSE(Migrate(**conn).ok());
+  EXPECT_EQ(*SchemaVersion(**conn), 0);
+  auto st = (*conn)->Prepare("SELECT COUNT(*) FROM sqlite_master WHERE name = 'embedding_spaces'");
+  ASSERT_TRUE(st.ok());
+  ASSERT_TRUE(*(*st)->Step());
+  EXPECT_EQ((*st)->Int(0), 0);
+  (*st)->Reset();
+}
+
+}  // namespace
+}  // namespace himm::server

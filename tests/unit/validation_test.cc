@@ -1,0 +1,145 @@
+#include "himm/common/validation.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "test_util.h"
+
+namespace himm {
+namespace {
+
+using testing::SampleObservation;
+
+const SpaceDimension kSpaces = [](std::string_view s) -> std::optional<uint32_t> {
+  if (s == "clip") return 4;
+  return std::nullopt;
+};
+
+Status Check(const Observation& o, ValidationLimits limits = {}) {
+  return ValidateObservation(o, limits, kSpaces);
+}
+
+void ExpectInvalid(const Observation& o, const std::string& fragment) {
+  const Status st = Check(o);
+  EXPECT_EQ(st.code(), Code::kInvalidArgument) << st.ToString();
+  EXPECT_NE(st.message().find(fragment), std::string::npos) << st.message();
+}
+
+TEST(ValidationTest, AcceptsAValidObservation) {
+  EXPECT_TRUE(Check(SampleObservation("ep-1", 0)).ok()) << Check(SampleObservation("ep-1", 0)).ToString();
+}
+
+TEST(ValidationTest, RejectsNanAndInfinitePositions) {
+  auto o = SampleObservation("ep-1", 0);
+  o.pose.position.y() = std::numeric_limits<double>::quiet_NaN();
+  ExpectInvalid(o, "pose.position.y is NaN");
+  o = SampleObservation("ep-1", 0);
+  o.pose.position.z() = std::numeric_limits<double>::infinity();
+  ExpectInvalid(o, "pose.position.z is infinite");
+}
+
+TEST(ValidationTest, RejectsNonUnitQuaternion) {
+  auto o = SampleObservation("ep-1", 0);
+  o.pose.orientation = Eigen::Quaterniond(1, 1, 0, 0);
+  ExpectInvalid(o, "not a unit quaternion");
+  o.pose.orientation = Eigen::Quaterniond(std::nan(""), 0, 0, 0);
+  ExpectInvalid(o, "pose.orientation.w is NaN");
+}
+
+TEST(ValidationTest, RejectsIntrinsicsInconsistentWithImage) {
+  auto o = SampleObservation("ep-1", 0, 64, 48);
+  o.intrinsics.width = 640;
+  o.intrinsics.cx = 320;
+  ExpectInvalid(o, "rgb image is 64x48 but intrinsics say 640x48");
+  o = SampleObservation("ep-1", 0);
+  o.intrinsics.fx = 0;
+  ExpectInvalid(o, "must be positive");
+  o = SampleObservation("ep-1", 0);
+  o.intrinsics.cx = 1000;
+  ExpectInvalid(o, "principal point");
+}
+
+TEST(ValidationTest, RejectsUndecodableImages) {
+  auto o = SampleObservation("ep-1", 0);
+  o.rgb.data.resize(40);  // a truncated JPEG keeps its magic bytes
+  ExpectInvalid(o, "rgb image cannot be decoded");
+  o = SampleObservation("ep-1", 0);
+  o.rgb.data = {1, 2, 3, 4, 5, 6, 7, 8, 9};
+  ExpectInvalid(o, "rgb bytes are not a jpeg image");
+  o = SampleObservation("ep-1", 0);
+  o.depth = o.rgb;
+  o.depth.encoding = ImageEncoding::kPng16Mm;
+  ExpectInvalid(o, "depth bytes are not a PNG image");
+  o = SampleObservation("ep-1", 0);
+  o.depth.encoding = ImageEncoding::kFloat32M;
+  ExpectInvalid(o, "expected width*height*4");
+}
+
+TEST(ValidationTest, RejectsEightBitDepth) {
+  auto o = SampleObservation("ep-1", 0);
+  cv::Mat grey(48, 64, CV_8UC1, cv::Scalar(7));
+  o.depth = *EncodeRgb(grey, ImageEncoding::kPng);
+  o.depth.encoding = ImageEncoding::kPng16Mm;
+  ExpectInvalid(o, "16-bit single-channel");
+}
+
+TEST(ValidationTest, RejectsEmbeddingOfWrongSizeOrUnknownSpace) {
+  auto o = SampleObservation("ep-1", 0);
+  o.global_embedding = {"clip", {1, 2, 3}};
+  ExpectInvalid(o, "has 3 values but space 'clip' is 4-dimensional");
+  o.global_embedding = {"nope", {1, 2, 3, 4}};
+  ExpectInvalid(o, "'nope' is not a declared embedding space");
+  o.global_embedding = {"clip", {1, 2, 3, 4}};
+  EXPECT_TRUE(Check(o).ok());
+  o.regions[0].embedding = {"clip", {1, std::nanf(""), 3, 4}};
+  ExpectInvalid(o, "regions[0].embedding.values[1] is not finite");
+}
+
+TEST(ValidationTest, RejectsPayloadOverTheLimit) {
+  auto o = SampleObservation("ep-1", 0);
+  ValidationLimits limits;
+  limits.max_observation_bytes = 100;
+  const Status st = Check(o, limits);
+  EXPECT_EQ(st.code(), Code::kResourceExhausted);
+  EXPECT_NE(st.message().find("over the configured limit of 100"), std::string::npos);
+}
+
+TEST(ValidationTest, RejectsRegionsOutsideTheImage) {
+  auto o = SampleObservation("ep-1", 0);
+  o.regions[0].box = {60, 0, 10, 10};
+  ExpectInvalid(o, "regions[0].box");
+  o = SampleObservation("ep-1", 0);
+  o.regions[0].box_3d->max.x() = -1;
+  ExpectInvalid(o, "max below min");
+  o = SampleObservation("ep-1", 0);
+  o.regions[0].mask_png = {1, 2, 3};
+  ExpectInvalid(o, "mask_png");
+}
+
+TEST(ValidationTest, ChecksIds) {
+  ValidationLimits limits;
+  EXPECT_TRUE(ValidateId("ep-1:a/b_c.d", "id", limits).ok());
+  EXPECT_FALSE(ValidateId("", "id", limits).ok());
+  EXPECT_FALSE(ValidateId("has space", "id", limits).ok());
+  EXPECT_FALSE(ValidateId(std::string(200, 'a'), "id", limits).ok());
+}
+
+TEST(ValidationTest, ChecksNewEpisodes) {
+  ValidationLimits limits;
+  auto e = testing::SampleEpisode("ep-1");
+  EXPECT_TRUE(ValidateNewEpisode(e, limits).ok());
+  e.environment_id.clear();
+  EXPECT_NE(ValidateNewEpisode(e, limits).message().find("environment_id is empty"),
+            std::string::npos);
+  e = testing::SampleEpisode("ep-1");
+  e.ground_truth_trajectory[1].x() = std::nan("");
+  EXPECT_NE(ValidateNewEpisode(e, limits).message().find("ground_truth_trajectory[1].x is NaN"),
+            std::string::npos);
+  Outcome bad{true, "x", -1};
+  EXPECT_FALSE(ValidateOutcome(bad, limits).ok());
+}
+
+}  // namespace
+}  // namespace himm

@@ -1,0 +1,94 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "himm/wire/convert.h"
+#include "himm/wire/dds.h"
+#include "himm/wire/services.h"
+#include "test_util.h"
+
+namespace himm::wire {
+namespace {
+
+template <typename Svc>
+std::vector<uint8_t> Serialize(typename Svc::Response& rep) {
+  typename Svc::ResponseType type;
+  eprosima::fastrtps::rtps::SerializedPayload_t payload(type.getSerializedSizeProvider(&rep)());
+  EXPECT_TRUE(type.serialize(&rep, &payload));
+  return {payload.data, payload.data + payload.length};
+}
+
+TEST(WireTest, ClientIdFilterMatchesOnlyTheNamedClient) {
+  GetEpisodeService::Response rep;
+  rep.header().client_id("cl-robot-7");
+  rep.header().request_id(42);
+  rep.episode().instruction("cl-robot-7 is not the header");
+  const auto bytes = Serialize<GetEpisodeService>(rep);
+  const auto n = static_cast<uint32_t>(bytes.size());
+  EXPECT_TRUE(ReplyIsFor(bytes.data(), n, "cl-robot-7"));
+  EXPECT_FALSE(ReplyIsFor(bytes.data(), n, "cl-robot-"));
+  EXPECT_FALSE(ReplyIsFor(bytes.data(), n, "cl-robot-77"));
+  EXPECT_FALSE(ReplyIsFor(bytes.data(), n, ""));
+  EXPECT_FALSE(ReplyIsFor(bytes.data(), 10, "cl-robot-7"));  // truncated
+  IngestObservationService::Response other;
+  other.header().client_id("cl-robot-7");
+  const auto b2 = Serialize<IngestObservationService>(other);
+  EXPECT_TRUE(ReplyIsFor(b2.data(), static_cast<uint32_t>(b2.size()), "cl-robot-7"));
+}
+
+TEST(WireTest, TopicAndTypeNamesFollowRos2) {
+  EXPECT_EQ(RequestTopic(BeginEpisodeService::kName), "rq/himm/begin_episodeRequest");
+  EXPECT_EQ(ReplyTopic(BeginEpisodeService::kName), "rr/himm/begin_episodeReply");
+  BeginEpisodeService::RequestType req;
+  BeginEpisodeService::ResponseType rep;
+  EXPECT_STREQ(req.getName(), "himm_msgs::srv::dds_::BeginEpisode_Request_");
+  EXPECT_STREQ(rep.getName(), "himm_msgs::srv::dds_::BeginEpisode_Response_");
+}
+
+TEST(WireTest, ObservationSurvivesTheWire) {
+  auto o = testing::SampleObservation("ep-1", 4);
+  o.global_embedding = {"clip", {1, 2, 3}};
+  himm_msgs::msg::Observation w;
+  ToWire(o, &w);
+  auto back = FromWire(w);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->pose.orientation.coeffs(), o.pose.orientation.coeffs());
+  EXPECT_EQ(back->rgb.data, o.rgb.data);
+  EXPECT_EQ(back->rgb.encoding, ImageEncoding::kJpeg);
+  EXPECT_EQ(back->regions[0].box_3d->min, o.regions[0].box_3d->min);
+  EXPECT_EQ(back->global_embedding.values, o.global_embedding.values);
+  EXPECT_EQ(back->cognitive_state, o.cognitive_state);
+  w.rgb().encoding("bmp");
+  EXPECT_EQ(FromWire(w).status().code(), Code::kInvalidArgument);
+}
+
+TEST(WireTest, StatusCodesCrossTheWireUnchanged) {
+  himm_msgs::msg::ReplyStatus w;
+  ToWire(Status::FailedPrecondition("episode ended"), &w);
+  EXPECT_EQ(w.code(), 9);
+  const Status back = FromWire(w);
+  EXPECT_EQ(back.code(), Code::kFailedPrecondition);
+  EXPECT_EQ(back.message(), "episode ended");
+}
+
+}  // namespace
+}  // namespace himm::wire
+
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+
+namespace himm::wire {
+namespace {
+
+TEST(WireTest, ShippedFastDdsProfileLoads) {
+  auto* factory = eprosima::fastdds::dds::DomainParticipantFactory::get_instance();
+  const std::string path = std::string(HIMM_SOURCE_DIR) + "/deploy/fastdds-profiles.xml";
+  EXPECT_EQ(factory->load_XML_profiles_file(path), ReturnCode_t::RETCODE_OK) << path;
+  eprosima::fastdds::dds::DomainParticipantQos qos;
+  EXPECT_EQ(factory->get_participant_qos_from_profile("himm_participant", qos),
+            ReturnCode_t::RETCODE_OK);
+  EXPECT_EQ(qos.transport().user_transports.size(), 2u);
+  EXPECT_FALSE(qos.transport().use_builtin_transports);
+}
+
+}  // namespace
+}  // namespace himm::wire
