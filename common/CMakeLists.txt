@@ -3,7 +3,7 @@ add_library(himm_proto STATIC proto/himm_store.proto)
 protobuf_generate(TARGET himm_proto LANGUAGE cpp
                   IMPORT_DIRS "${CMAKE_CURRENT_SOURCE_DIR}/proto"
                   PROTOC_OUT_DIR "${CMAKE_CURRENT_BINARY_DIR}")
-target_include_directories(himm_proto PUBLIC "${CMAKE_CURRENT_BINARY_DIR}/proto")
+target_include_directories(himm_proto PUBLIC "${CMAKE_CURRENT_BINARY_DIR}")
 target_link_libraries(himm_proto PUBLIC protobuf::libprotobuf)
 set_target_properties(himm_proto PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(himm::proto ALIAS himm_proto)

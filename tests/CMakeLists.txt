@@ -4,7 +4,7 @@ include(GoogleTest)
 add_executable(himm-make-episode tools/make_episode.cc)
 target_link_libraries(himm-make-episode PRIVATE himm_common opencv_imgcodecs opencv_imgproc CLI11::CLI11)
 
-add_library(himm_test_util STATIC unit/test_util.cc)
+add_library(himm_test_util STATIC unit/test_util.cc tools/child_process.cc)
 target_link_libraries(himm_test_util PUBLIC himm_common GTest::gtest opencv_core)
 
 # Unit tests: white-box, they may include private headers of the libraries under test.

@@ -14,7 +14,7 @@
 
 #include "himm/common/digest.h"
 #include "himm/server/store.h"
-#include "himm_store.pb.h"
+#include "proto/himm_store.pb.h"
 #include "migrations.h"
 #include "sqlite.h"
 

@@ -1,55 +1,11 @@
 #include "harness.h"
 
-#include <fcntl.h>
 #include <gtest/gtest.h>
-#include <signal.h>
-#include <sys/wait.h>
 #include <unistd.h>
-
-#include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "himm/common/clock.h"
 
 namespace himm::testing {
-
-namespace {
-
-std::string ReadAll(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-int DecodeWaitStatus(int status) {
-  if (WIFEXITED(status)) return WEXITSTATUS(status);
-  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
-  return -1;
-}
-
-// Starts `program`; its stdout and stderr go to the files (appended to when `append`).
-pid_t Spawn(const std::string& program, const std::vector<std::string>& args,
-            const std::string& out_path, const std::string& err_path, bool append = false) {
-  const pid_t pid = fork();
-  if (pid == 0) {
-    const int mode = O_WRONLY | O_CREAT | (append ? O_APPEND : O_TRUNC);
-    const int out = ::open(out_path.c_str(), mode, 0644);
-    const int err = out_path == err_path ? out : ::open(err_path.c_str(), mode, 0644);
-    dup2(out, STDOUT_FILENO);
-    dup2(err, STDERR_FILENO);
-    std::vector<char*> argv;
-    argv.push_back(const_cast<char*>(program.c_str()));
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    execv(program.c_str(), argv.data());
-    _exit(127);
-  }
-  return pid;
-}
-
-}  // namespace
 
 wire::DdsOptions IsolatedDds() {
   wire::DdsOptions dds;
@@ -81,45 +37,15 @@ Himmd::Himmd(std::string db_path, wire::DdsOptions dds, std::vector<std::string>
   log_path_ = db_path_ + ".log";
 }
 
-Himmd::~Himmd() {
-  if (pid_ > 0) Stop(SIGKILL);
-}
-
 void Himmd::Start() {
   std::vector<std::string> args = {"--db", db_path_};
   for (auto& a : DdsArgs(dds_, false)) args.push_back(a);
   for (auto& a : extra_) args.push_back(a);
   // Appended to, so that restarts keep the earlier runs' lines.
-  pid_ = Spawn(HIMMD_BIN, args, log_path_, log_path_, true);
-  ASSERT_GT(pid_, 0);
+  ASSERT_TRUE(process_.Start(HIMMD_BIN, args, log_path_, log_path_, true));
 }
 
-int Himmd::Stop(int sig) {
-  if (pid_ <= 0) return -1;
-  kill(pid_, sig);
-  return Wait();
-}
-
-int Himmd::Wait() {
-  int status = 0;
-  waitpid(pid_, &status, 0);
-  pid_ = -1;
-  return DecodeWaitStatus(status);
-}
-
-std::string Himmd::Log() const { return ReadAll(log_path_); }
-
-ProcessResult Run(const std::string& program, const std::vector<std::string>& args) {
-  const std::string base =
-      (std::filesystem::temp_directory_path() / RandomId("himm-proc-")).string();
-  const pid_t pid = Spawn(program, args, base + ".out", base + ".err");
-  int status = 0;
-  waitpid(pid, &status, 0);
-  ProcessResult r{DecodeWaitStatus(status), ReadAll(base + ".out"), ReadAll(base + ".err")};
-  std::filesystem::remove(base + ".out");
-  std::filesystem::remove(base + ".err");
-  return r;
-}
+std::string Himmd::Log() const { return ReadTextFile(log_path_); }
 
 ProcessResult Himmctl(const wire::DdsOptions& dds, const std::vector<std::string>& args) {
   std::vector<std::string> all = DdsArgs(dds, true);

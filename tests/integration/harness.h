@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "../tools/child_process.h"
 #include "himm/client/client.h"
 #include "himm/wire/dds.h"
 
@@ -23,14 +24,13 @@ std::vector<std::string> DdsArgs(const wire::DdsOptions& dds, bool for_himmctl);
 class Himmd {
  public:
   Himmd(std::string db_path, wire::DdsOptions dds, std::vector<std::string> extra_args = {});
-  ~Himmd();  // SIGKILL if still running
 
   void Start();
   // Sends `sig` and waits; returns the exit code, or 128 + signal when killed.
-  int Stop(int sig);
+  int Stop(int sig) { return process_.Stop(sig); }
   // Waits for the process to exit by itself; returns as Stop does.
-  int Wait();
-  bool running() const { return pid_ > 0; }
+  int Wait() { return process_.Wait(); }
+  bool running() const { return process_.running(); }
   const std::string& log_path() const { return log_path_; }
   std::string Log() const;
 
@@ -39,17 +39,8 @@ class Himmd {
   wire::DdsOptions dds_;
   std::vector<std::string> extra_;
   std::string log_path_;
-  pid_t pid_ = -1;
+  ChildProcess process_;
 };
-
-struct ProcessResult {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-};
-
-// Runs a program to completion, capturing stdout and stderr.
-ProcessResult Run(const std::string& program, const std::vector<std::string>& args);
 // Runs himmctl with the test's DDS arguments in front of `args`.
 ProcessResult Himmctl(const wire::DdsOptions& dds, const std::vector<std::string>& args);
 // Writes a synthetic recorded episode with himm-make-episode.

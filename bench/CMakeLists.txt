@@ -1,0 +1,7 @@
+add_executable(himm-bench-service service_bench.cc ../tests/tools/child_process.cc)
+target_compile_definitions(himm-bench-service PRIVATE
+  HIMMD_BIN="$<TARGET_FILE:himmd>"
+  MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>")
+target_link_libraries(himm-bench-service PRIVATE
+  himm_client himm_server_core CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
+add_dependencies(himm-bench-service himmd himm-make-episode)

@@ -1,0 +1,222 @@
+// himm-bench-service: ingest throughput and call latency of himmd over DDS, each printed as
+// a ratio against the same work done in-process (MemoryService on the same store code, no
+// DDS) measured in the same run.
+//
+//   himm-bench-service [--observations N] [--width W] [--height H] [--status-calls N]
+//                      [--window N] [--json]
+
+#include <signal.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <future>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "../tests/tools/child_process.h"
+#include "himm/client/client.h"
+#include "himm/common/clock.h"
+#include "himm/common/episode_format.h"
+#include "himm/server/memory_service.h"
+#include "himm/server/store.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using himm::SystemClock;
+
+double Seconds(int64_t ns) { return static_cast<double>(ns) * 1e-9; }
+
+struct Latency {
+  double p50_us = 0, p99_us = 0, mean_us = 0;
+};
+
+Latency Summarise(std::vector<double> us) {
+  std::sort(us.begin(), us.end());
+  Latency l;
+  l.p50_us = us[us.size() / 2];
+  l.p99_us = us[std::min(us.size() - 1, us.size() * 99 / 100)];
+  for (double v : us) l.mean_us += v / static_cast<double>(us.size());
+  return l;
+}
+
+template <typename Fn>
+Latency Time(int calls, Fn&& fn) {
+  std::vector<double> us;
+  us.reserve(static_cast<size_t>(calls));
+  for (int i = 0; i < calls; ++i) {
+    const int64_t t0 = SystemClock().MonotonicNs();
+    fn();
+    us.push_back(static_cast<double>(SystemClock().MonotonicNs() - t0) * 1e-3);
+  }
+  return Summarise(std::move(us));
+}
+
+[[noreturn]] void Die(const std::string& what, const himm::Status& st) {
+  std::fprintf(stderr, "himm-bench-service: %s: %s\n", what.c_str(), st.ToString().c_str());
+  std::exit(1);
+}
+
+himm::Episode BenchEpisode(const std::string& id) {
+  himm::Episode e;
+  e.episode_id = id;
+  e.environment_id = "bench-room";
+  e.robot_id = "bench-robot";
+  return e;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"himm-bench-service - himmd ingest rate and call latency over DDS vs in-process"};
+  int observations = 300, width = 640, height = 480, status_calls = 2000;
+  size_t window = 16;
+  bool json_out = false;
+  app.add_option("--observations", observations, "Observations to ingest per run");
+  app.add_option("--width", width, "Image width");
+  app.add_option("--height", height, "Image height");
+  app.add_option("--status-calls", status_calls, "ServerStatus calls to time");
+  app.add_option("--window", window, "Async ingest window over DDS");
+  app.add_flag("--json", json_out, "Print the results as one JSON object");
+  CLI11_PARSE(app, argc, argv);
+
+  const fs::path tmp = fs::temp_directory_path() / himm::RandomId("himm-bench-");
+  fs::create_directories(tmp);
+
+  // The workload: a recorded synthetic episode with sensor noise, so the JPEGs are the size
+  // of a real camera's (about 65 KB at 640x480) and the depth PNGs 5-35 KB.
+  std::fprintf(stderr, "generating %d observations of %dx%d ...\n", observations, width, height);
+  const auto gen = himm::testing::Run(
+      MAKE_EPISODE_BIN, {(tmp / "episode").string(), "--steps", std::to_string(observations),
+                         "--width", std::to_string(width), "--height", std::to_string(height),
+                         "--rgb-noise", "6", "--open"});
+  if (gen.exit_code != 0) Die("generator", himm::Status::Internal(gen.err));
+  auto reader = himm::EpisodeReader::Open(tmp / "episode");
+  if (!reader.ok()) Die("read episode", reader.status());
+  std::vector<himm::Observation> obs;
+  size_t payload = 0;
+  for (size_t i = 0; i < (*reader)->step_count(); ++i) {
+    auto o = (*reader)->LoadStep(i);
+    if (!o.ok()) Die("load step", o.status());
+    payload += o->rgb.data.size() + o->depth.data.size();
+    obs.push_back(std::move(o).value());
+  }
+  const double mean_kb = static_cast<double>(payload) / static_cast<double>(obs.size()) / 1024;
+
+  // Baseline: the same validation and store, in-process, with as many threads as himmd has
+  // workers.
+  double inproc_rate = 0;
+  Latency inproc_status;
+  {
+    himm::server::StoreOptions so;
+    so.path = (tmp / "inproc.db").string();
+    auto store = himm::server::Store::Open(so);
+    if (!store.ok()) Die("open store", store.status());
+    himm::server::MemoryService svc(**store, {});
+    if (auto r = svc.BeginEpisode(BenchEpisode("bench-inproc")); !r.ok()) Die("begin", r.status());
+    const int threads = 4;
+    const int64_t t0 = SystemClock().MonotonicNs();
+    std::vector<std::thread> pool;
+    for (int t = 0; t < threads; ++t) {
+      pool.emplace_back([&, t] {
+        for (size_t i = static_cast<size_t>(t); i < obs.size(); i += threads) {
+          himm::Observation o = obs[i];
+          o.episode_id = "bench-inproc";
+          if (auto r = svc.IngestObservation(o); !r.ok()) Die("in-process ingest", r.status());
+        }
+      });
+    }
+    for (auto& th : pool) th.join();
+    inproc_rate = static_cast<double>(obs.size()) / Seconds(SystemClock().MonotonicNs() - t0);
+    inproc_status = Time(status_calls, [&] {
+      if (auto r = svc.ServerStatus(false); !r.ok()) Die("in-process status", r.status());
+    });
+  }
+
+  // Over DDS: himmd as its own process, a client in this one, loopback only.
+  himm::wire::DdsOptions dds;
+  dds.domain = 200 + static_cast<int>(getpid() % 30);
+  dds.partition = himm::RandomId("himm-bench-");
+  dds.interfaces = {"127.0.0.1"};
+  dds.initial_peers = {"127.0.0.1"};
+  himm::testing::ChildProcess server;
+  const std::string log = (tmp / "himmd.log").string();
+  server.Start(HIMMD_BIN,
+               {"--db", (tmp / "dds.db").string(), "--domain", std::to_string(dds.domain),
+                "--partition", dds.partition, "--set", "dds.interfaces=[127.0.0.1]", "--set",
+                "dds.initial_peers=[127.0.0.1]"},
+               log, log);
+  himm::client::ClientOptions co;
+  co.dds = dds;
+  co.ingest_window = window;
+  co.default_timeout_ms = 30000;
+  auto client = himm::client::Client::Connect(co);
+  if (!client.ok()) Die("connect", client.status());
+  if (auto st = (*client)->WaitForServer(15000); !st.ok()) Die("wait for himmd", st);
+  auto& c = **client;
+  if (auto r = c.BeginEpisode(BenchEpisode("bench-dds")); !r.ok()) Die("begin", r.status());
+  // Warm up discovery and the connections, then measure.
+  for (int i = 0; i < 20; ++i) (void)c.ServerStatus();
+
+  const int64_t t0 = SystemClock().MonotonicNs();
+  std::vector<std::future<himm::Result<himm::IngestResult>>> inflight;
+  for (const auto& o : obs) {
+    himm::Observation copy = o;
+    copy.episode_id = "bench-dds";
+    inflight.push_back(c.IngestAsync(std::move(copy)));
+  }
+  for (auto& f : inflight) {
+    if (auto r = f.get(); !r.ok()) Die("ingest over DDS", r.status());
+  }
+  const double dds_rate = static_cast<double>(obs.size()) / Seconds(SystemClock().MonotonicNs() - t0);
+
+  // One at a time: the latency a robot sees per acknowledged observation.
+  if (auto r = c.BeginEpisode(BenchEpisode("bench-dds-sync")); !r.ok()) Die("begin", r.status());
+  size_t next = 0;
+  const Latency sync_ingest = Time(std::min<int>(100, observations), [&] {
+    himm::Observation copy = obs[next++ % obs.size()];
+    copy.episode_id = "bench-dds-sync";
+    if (auto r = c.Ingest(copy); !r.ok()) Die("sync ingest", r.status());
+  });
+  const Latency dds_status = Time(status_calls, [&] {
+    if (auto r = c.ServerStatus(); !r.ok()) Die("status over DDS", r.status());
+  });
+  server.Stop(SIGTERM);
+
+  nlohmann::json j = {
+      {"observations", obs.size()},
+      {"image", std::to_string(width) + "x" + std::to_string(height)},
+      {"mean_payload_kib", mean_kb},
+      {"ingest_dds_obs_per_s", dds_rate},
+      {"ingest_inprocess_obs_per_s", inproc_rate},
+      {"ingest_ratio_dds_vs_inprocess", dds_rate / inproc_rate},
+      {"ingest_sync_p50_us", sync_ingest.p50_us},
+      {"ingest_sync_p99_us", sync_ingest.p99_us},
+      {"status_dds_p50_us", dds_status.p50_us},
+      {"status_dds_p99_us", dds_status.p99_us},
+      {"status_inprocess_p50_us", inproc_status.p50_us},
+      {"status_inprocess_p99_us", inproc_status.p99_us},
+      {"status_ratio_p50_dds_vs_inprocess", dds_status.p50_us / inproc_status.p50_us},
+      {"window", window}};
+  if (json_out) {
+    std::printf("%s\n", j.dump(2).c_str());
+  } else {
+    std::printf("workload: %zu observations, %dx%d JPEG + 16-bit depth PNG, %.1f KiB each\n",
+                obs.size(), width, height, mean_kb);
+    std::printf("%-38s %12s %12s %8s\n", "", "over DDS", "in-process", "ratio");
+    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest (obs/s, window / 4 threads)", dds_rate,
+                inproc_rate, dds_rate / inproc_rate);
+    std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p50 (us)", dds_status.p50_us,
+                inproc_status.p50_us, dds_status.p50_us / inproc_status.p50_us);
+    std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p99 (us)", dds_status.p99_us,
+                inproc_status.p99_us, dds_status.p99_us / inproc_status.p99_us);
+    std::printf("%-38s %12.0f %12s\n", "ingest one at a time p50 (us)", sync_ingest.p50_us, "");
+    std::printf("%-38s %12.0f %12s\n", "ingest one at a time p99 (us)", sync_ingest.p99_us, "");
+  }
+  std::error_code ec;
+  fs::remove_all(tmp, ec);
+  return 0;
+}

@@ -1,0 +1,83 @@
+#include "child_process.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "himm/common/clock.h"
+
+namespace himm::testing {
+
+namespace {
+int DecodeWaitStatus(int status) {
+  if (WIFEXITED(status)) return WEXITSTATUS(status);
+  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
+  return -1;
+}
+}  // namespace
+
+std::string ReadTextFile(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+ChildProcess::~ChildProcess() {
+  if (pid_ > 0) Stop(SIGKILL);
+}
+
+bool ChildProcess::Start(const std::string& program, const std::vector<std::string>& args,
+                         const std::string& out_path, const std::string& err_path, bool append) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int mode = O_WRONLY | O_CREAT | (append ? O_APPEND : O_TRUNC);
+    const int out = ::open(out_path.c_str(), mode, 0644);
+    const int err = out_path == err_path ? out : ::open(err_path.c_str(), mode, 0644);
+    dup2(out, STDOUT_FILENO);
+    dup2(err, STDERR_FILENO);
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(program.c_str()));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(program.c_str(), argv.data());
+    _exit(127);
+  }
+  pid_ = pid;
+  return pid > 0;
+}
+
+int ChildProcess::Stop(int sig) {
+  if (pid_ <= 0) return -1;
+  kill(pid_, sig);
+  return Wait();
+}
+
+int ChildProcess::Wait() {
+  if (pid_ <= 0) return -1;
+  int status = 0;
+  waitpid(pid_, &status, 0);
+  pid_ = -1;
+  return DecodeWaitStatus(status);
+}
+
+ProcessResult Run(const std::string& program, const std::vector<std::string>& args) {
+  const std::string base =
+      (std::filesystem::temp_directory_path() / RandomId("himm-proc-")).string();
+  ChildProcess child;
+  ProcessResult r;
+  if (!child.Start(program, args, base + ".out", base + ".err")) return r;
+  r.exit_code = child.Wait();
+  r.out = ReadTextFile(base + ".out");
+  r.err = ReadTextFile(base + ".err");
+  std::filesystem::remove(base + ".out");
+  std::filesystem::remove(base + ".err");
+  return r;
+}
+
+}  // namespace himm::testing

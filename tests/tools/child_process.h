@@ -1,0 +1,46 @@
+#pragma once
+
+// Child processes for tests and benchmarks: start a program with its output captured in
+// files, signal it, wait for it.
+
+#include <sys/types.h>
+
+#include <string>
+#include <vector>
+
+namespace himm::testing {
+
+class ChildProcess {
+ public:
+  ChildProcess() = default;
+  ~ChildProcess();  // SIGKILL if still running
+  ChildProcess(const ChildProcess&) = delete;
+  ChildProcess& operator=(const ChildProcess&) = delete;
+
+  // Starts `program` with `args`; stdout and stderr go to `out_path` and `err_path` (the
+  // same file is fine), appended to when `append`. Returns false when fork fails.
+  bool Start(const std::string& program, const std::vector<std::string>& args,
+             const std::string& out_path, const std::string& err_path, bool append = false);
+  // Sends `sig` and waits; returns the exit code, or 128 + signal when killed.
+  int Stop(int sig);
+  // Waits for the process to exit by itself; returns as Stop does.
+  int Wait();
+  bool running() const { return pid_ > 0; }
+  pid_t pid() const { return pid_; }
+
+ private:
+  pid_t pid_ = -1;
+};
+
+struct ProcessResult {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+
+// Runs a program to completion, capturing stdout and stderr.
+ProcessResult Run(const std::string& program, const std::vector<std::string>& args);
+
+std::string ReadTextFile(const std::string& path);
+
+}  // namespace himm::testing
