@@ -14,6 +14,7 @@ add_library(himm_common STATIC
   src/digest.cc
   src/episode_format.cc
   src/image_codec.cc
+  src/json_codec.cc
   src/status.cc
   src/types.cc
   src/validation.cc)
@@ -21,7 +22,7 @@ target_include_directories(himm_common PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(himm_common
-  PUBLIC Eigen3::Eigen opencv_core
-  PRIVATE opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+  PUBLIC Eigen3::Eigen opencv_core nlohmann_json::nlohmann_json
+  PRIVATE opencv_imgcodecs opencv_imgproc)
 set_target_properties(himm_common PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(himm::common ALIAS himm_common)

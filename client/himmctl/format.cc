@@ -1,5 +1,7 @@
 #include "format.h"
 
+#include "himm/common/json_codec.h"
+
 #include <cinttypes>
 #include <cstdio>
 #include <ctime>
@@ -9,7 +11,6 @@ namespace himm::ctl {
 using nlohmann::json;
 
 namespace {
-json Vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
 json ImageJson(const Image& im) {
   return {{"encoding", ToString(im.encoding)}, {"bytes", im.data.size()}};
 }
@@ -60,23 +61,10 @@ Result<int64_t> ParseTime(const std::string& text) {
 }
 
 json EpisodeJson(const Episode& e) {
-  json traj = json::array();
-  for (const auto& p : e.ground_truth_trajectory) traj.push_back(Vec(p));
-  return {{"episode_id", e.episode_id},
-          {"environment_id", e.environment_id},
-          {"robot_id", e.robot_id},
-          {"task_kind", ToString(e.task_kind)},
-          {"instruction", e.instruction},
-          {"split", ToString(e.split)},
-          {"start_ns", e.start_ns},
-          {"end_ns", e.end_ns},
-          {"ended", e.ended()},
-          {"outcome",
-           {{"success", e.outcome.success},
-            {"answer", e.outcome.answer},
-            {"path_length", e.outcome.path_length}}},
-          {"ground_truth", {{"answer", e.ground_truth_answer}, {"trajectory", traj}}},
-          {"observation_count", e.observation_count}};
+  json j = ToJson(e);
+  j["ended"] = e.ended();
+  j["observation_count"] = e.observation_count;
+  return j;
 }
 
 json ObservationJson(int64_t id, const Observation& o) {
@@ -87,19 +75,15 @@ json ObservationJson(int64_t id, const Observation& o) {
                {"box", {r.box.x, r.box.y, r.box.width, r.box.height}},
                {"mask_bytes", r.mask_png.size()},
                {"embedding", EmbeddingJson(r.embedding)}};
-    rj["box_3d"] = r.box_3d ? json{{"min", Vec(r.box_3d->min)}, {"max", Vec(r.box_3d->max)}}
-                            : json(nullptr);
+    rj["box_3d"] = r.box_3d ? ToJson(*r.box_3d) : json(nullptr);
     regions.push_back(std::move(rj));
   }
-  const auto& q = o.pose.orientation;
-  const auto& k = o.intrinsics;
   return {{"observation_id", id},
           {"episode_id", o.episode_id},
           {"step", o.step},
           {"stamp_ns", o.stamp_ns},
-          {"pose", {{"position", Vec(o.pose.position)}, {"orientation", {q.x(), q.y(), q.z(), q.w()}}}},
-          {"intrinsics",
-           {{"width", k.width}, {"height", k.height}, {"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy}}},
+          {"pose", ToJson(o.pose)},
+          {"intrinsics", ToJson(o.intrinsics)},
           {"rgb", ImageJson(o.rgb)},
           {"depth", ImageJson(o.depth)},
           {"global_embedding", EmbeddingJson(o.global_embedding)},

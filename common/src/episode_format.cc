@@ -4,6 +4,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "himm/common/json_codec.h"
+
 namespace himm {
 
 namespace fs = std::filesystem;
@@ -25,8 +27,6 @@ std::string_view Extension(ImageEncoding e) {
   }
 }
 
-json Vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
-
 Result<Eigen::Vector3d> ParseVec(const json& j, const std::string& where) {
   if (!j.is_array() || j.size() != 3 || !j[0].is_number() || !j[1].is_number() ||
       !j[2].is_number()) {
@@ -36,11 +36,6 @@ Result<Eigen::Vector3d> ParseVec(const json& j, const std::string& where) {
 }
 
 json EmbeddingJson(const Embedding& e) { return {{"space", e.space}, {"values", e.values}}; }
-
-json IntrinsicsJson(const Intrinsics& k) {
-  return {{"width", k.width}, {"height", k.height}, {"fx", k.fx},
-          {"fy", k.fy},       {"cx", k.cx},         {"cy", k.cy}};
-}
 
 // Typed access to JSON members with errors that name the path.
 class Fields {
@@ -288,24 +283,9 @@ Result<std::unique_ptr<EpisodeWriter>> EpisodeWriter::Create(const fs::path& dir
   }
   auto impl = std::make_unique<Impl>();
   impl->dir = dir;
-  json trajectory = json::array();
-  for (const auto& p : e.ground_truth_trajectory) trajectory.push_back(Vec(p));
   impl->root = {
       {"format", kEpisodeFormatVersion},
-      {"episode",
-       {{"episode_id", e.episode_id},
-        {"environment_id", e.environment_id},
-        {"robot_id", e.robot_id},
-        {"task_kind", ToString(e.task_kind)},
-        {"instruction", e.instruction},
-        {"split", ToString(e.split)},
-        {"start_ns", e.start_ns},
-        {"end_ns", e.end_ns},
-        {"outcome",
-         {{"success", e.outcome.success},
-          {"answer", e.outcome.answer},
-          {"path_length", e.outcome.path_length}}},
-        {"ground_truth", {{"answer", e.ground_truth_answer}, {"trajectory", trajectory}}}}},
+      {"episode", ToJson(e)},
       {"embedding_spaces", json::array()},
       {"steps", json::array()}};
   return std::unique_ptr<EpisodeWriter>(new EpisodeWriter(std::move(impl)));
@@ -321,11 +301,8 @@ Status EpisodeWriter::AddStep(const Observation& o) {
   const std::string name = StepName(o.step);
   json step = {{"step", o.step},
                {"stamp_ns", o.stamp_ns},
-               {"pose",
-                {{"position", Vec(o.pose.position)},
-                 {"orientation", {o.pose.orientation.x(), o.pose.orientation.y(),
-                                  o.pose.orientation.z(), o.pose.orientation.w()}}}},
-               {"intrinsics", IntrinsicsJson(o.intrinsics)}};
+               {"pose", ToJson(o.pose)},
+               {"intrinsics", ToJson(o.intrinsics)}};
   const std::string rgb = "rgb/" + name + std::string(Extension(o.rgb.encoding));
   HIMM_RETURN_IF_ERROR(WriteFileBytes(impl_->dir / rgb, o.rgb.data));
   step["rgb"] = rgb;
@@ -348,7 +325,7 @@ Status EpisodeWriter::AddStep(const Observation& o) {
       HIMM_RETURN_IF_ERROR(WriteFileBytes(impl_->dir / mask, r.mask_png));
       rj["mask"] = mask;
     }
-    if (r.box_3d) rj["box_3d"] = {{"min", Vec(r.box_3d->min)}, {"max", Vec(r.box_3d->max)}};
+    if (r.box_3d) rj["box_3d"] = ToJson(*r.box_3d);
     if (!r.embedding.empty()) rj["embedding"] = EmbeddingJson(r.embedding);
     regions.push_back(std::move(rj));
   }

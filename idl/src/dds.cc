@@ -141,15 +141,25 @@ void DeleteParticipant(dds::DomainParticipant* participant) {
   dds::DomainParticipantFactory::get_instance()->delete_participant(participant);
 }
 
-dds::DataWriterQos ServiceWriterQos(int depth) {
-  dds::DataWriterQos qos = dds::DATAWRITER_QOS_DEFAULT;
+namespace {
+
+// The policies both ends of a service share: ROS 2's services_default.
+template <typename Qos>
+Qos ServiceQos(Qos qos, int depth) {
   qos.reliability().kind = dds::RELIABLE_RELIABILITY_QOS;
   qos.durability().kind = dds::VOLATILE_DURABILITY_QOS;
   qos.history().kind = dds::KEEP_LAST_HISTORY_QOS;
   qos.history().depth = depth;
-  qos.publish_mode().kind = dds::SYNCHRONOUS_PUBLISH_MODE;
   qos.endpoint().history_memory_policy =
       eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+  return qos;
+}
+
+}  // namespace
+
+dds::DataWriterQos ServiceWriterQos(int depth) {
+  dds::DataWriterQos qos = ServiceQos(dds::DATAWRITER_QOS_DEFAULT, depth);
+  qos.publish_mode().kind = dds::SYNCHRONOUS_PUBLISH_MODE;
   // Filter on the writer side for up to 256 clients; more still work, filtered by the reader.
   qos.writer_resource_limits().reader_filters_allocation =
       eprosima::fastrtps::ResourceLimitedContainerConfig(0, 256u, 1u);
@@ -157,14 +167,7 @@ dds::DataWriterQos ServiceWriterQos(int depth) {
 }
 
 dds::DataReaderQos ServiceReaderQos(int depth) {
-  dds::DataReaderQos qos = dds::DATAREADER_QOS_DEFAULT;
-  qos.reliability().kind = dds::RELIABLE_RELIABILITY_QOS;
-  qos.durability().kind = dds::VOLATILE_DURABILITY_QOS;
-  qos.history().kind = dds::KEEP_LAST_HISTORY_QOS;
-  qos.history().depth = depth;
-  qos.endpoint().history_memory_policy =
-      eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
-  return qos;
+  return ServiceQos(dds::DATAREADER_QOS_DEFAULT, depth);
 }
 
 std::string RequestTopic(std::string_view service) {

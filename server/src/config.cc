@@ -9,109 +9,167 @@
 namespace himm::server {
 namespace {
 
-// Reads the keys of one YAML mapping into fields, rejecting keys nobody claimed.
-class Section {
+// The one list of configuration fields (besides embedding_spaces), visited by the parser and
+// by the printer. `C` is ServerConfig or const ServerConfig.
+template <typename C, typename Visitor>
+void VisitFields(C& c, Visitor& v) {
+  v.Section("store");
+  v.Field("path", c.store.path);
+  v.Field("synchronous", c.store.synchronous);
+  v.Field("busy_timeout_ms", c.store.busy_timeout_ms);
+  v.Field("write_queue_capacity", c.store.write_queue_capacity);
+  v.Field("max_batch", c.store.max_batch);
+  v.Field("read_connections", c.store.read_connections);
+  v.Section("dds");
+  v.Field("domain", c.dds.domain);
+  v.Field("partition", c.dds.partition);
+  v.Field("shm_segment_bytes", c.dds.shm_segment_bytes);
+  v.Field("socket_buffer_bytes", c.dds.socket_buffer_bytes);
+  v.Field("interfaces", c.dds.interfaces);
+  v.Field("initial_peers", c.dds.initial_peers);
+  v.Field("shared_memory", c.dds.shared_memory);
+  v.Section("workers");
+  v.Field("threads", c.workers.threads);
+  v.Field("queue_capacity", c.workers.queue_capacity);
+  v.Field("drain_timeout_ms", c.workers.drain_timeout_ms);
+  v.Section("limits");
+  v.Field("max_observation_bytes", c.limits.max_observation_bytes);
+  v.Field("max_regions", c.limits.max_regions);
+  v.Field("max_text_bytes", c.limits.max_text_bytes);
+  v.Field("max_trajectory_points", c.limits.max_trajectory_points);
+  v.Field("quaternion_tolerance", c.limits.quaternion_tolerance);
+  v.Field("max_id_bytes", c.limits.max_id_bytes);
+  v.Section("log");
+  v.Field("level", c.log.level);
+  v.Field("format", c.log.format);
+  v.End();
+}
+
+// Reads the keys of YAML mappings into fields, rejecting keys nobody claimed.
+class Parser {
  public:
-  Section(const YAML::Node& node, std::string path) : node_(node), path_(std::move(path)) {}
+  explicit Parser(const YAML::Node& root) : root_(root) {}
+
+  void Section(const std::string& name) {
+    Close();
+    section_ = name;
+    node_ = root_[name];
+    claimed_.clear();
+  }
 
   template <typename T>
-  Section& Field(const char* key, T& out) {
+  void Field(const char* key, T& out) {
     claimed_.insert(key);
-    if (!node_ || !node_[key]) return *this;
-    if (!status_.ok()) return *this;
+    if (!status_.ok() || !node_ || !node_.IsMap() || !node_[key]) return;
     try {
       out = node_[key].template as<T>();
     } catch (const YAML::Exception& e) {
-      status_ = Status::InvalidArgument(path_ + key + ": " + e.msg);
+      status_ = Status::InvalidArgument(section_ + "." + key + ": " + e.msg);
     }
-    return *this;
   }
 
-  Status Finish() const {
-    if (!status_.ok()) return status_;
-    if (!node_) return Status::Ok();
-    if (!node_.IsMap()) return Status::InvalidArgument(path_ + " must be a mapping");
+  void End() { Close(); }
+  const Status& status() const { return status_; }
+
+ private:
+  void Close() {
+    if (!status_.ok() || section_.empty() || !node_) return;
+    if (!node_.IsMap()) {
+      status_ = Status::InvalidArgument(section_ + " must be a mapping");
+      return;
+    }
     for (const auto& kv : node_) {
       const auto key = kv.first.as<std::string>();
       if (!claimed_.contains(key)) {
-        return Status::InvalidArgument("unknown configuration key '" + path_ + key + "'");
+        status_ = Status::InvalidArgument("unknown configuration key '" + section_ + "." + key + "'");
+        return;
       }
     }
-    return Status::Ok();
   }
 
- private:
+  YAML::Node root_;
   YAML::Node node_;
-  std::string path_;
+  std::string section_;
   std::set<std::string> claimed_;
   Status status_;
 };
 
+// Writes the fields as YAML.
+class Printer {
+ public:
+  explicit Printer(YAML::Emitter& out) : out_(out) {}
+
+  void Section(const char* name) {
+    if (open_) out_ << YAML::EndMap;
+    out_ << YAML::Key << name << YAML::Value << YAML::BeginMap;
+    open_ = true;
+  }
+  template <typename T>
+  void Field(const char* key, const T& value) {
+    out_ << YAML::Key << key << YAML::Value << value;
+  }
+  void Field(const char* key, const std::vector<std::string>& value) {
+    out_ << YAML::Key << key << YAML::Value << YAML::Flow << value;
+  }
+  void End() {
+    if (open_) out_ << YAML::EndMap;
+    open_ = false;
+  }
+
+ private:
+  YAML::Emitter& out_;
+  bool open_ = false;
+};
+
+Status ParseSpaces(const YAML::Node& spaces, ServerConfig& c) {
+  if (!spaces) return Status::Ok();
+  if (!spaces.IsSequence()) {
+    return Status::InvalidArgument("embedding_spaces must be a list of {name, dimension}");
+  }
+  c.embedding_spaces.clear();
+  for (size_t i = 0; i < spaces.size(); ++i) {
+    const std::string where = "embedding_spaces[" + std::to_string(i) + "]";
+    if (!spaces[i].IsMap()) return Status::InvalidArgument(where + " must be a mapping");
+    EmbeddingSpace s;
+    for (const auto& kv : spaces[i]) {
+      const auto key = kv.first.as<std::string>();
+      try {
+        if (key == "name") {
+          s.name = kv.second.as<std::string>();
+        } else if (key == "dimension") {
+          s.dimension = kv.second.as<uint32_t>();
+        } else if (key == "provider") {
+          s.provider = kv.second.as<std::string>();
+        } else {
+          return Status::InvalidArgument("unknown configuration key '" + where + "." + key + "'");
+        }
+      } catch (const YAML::Exception& e) {
+        return Status::InvalidArgument(where + "." + key + ": " + e.msg);
+      }
+    }
+    if (s.name.empty() || s.dimension == 0) {
+      return Status::InvalidArgument(where + " needs a name and a positive dimension");
+    }
+    c.embedding_spaces.push_back(std::move(s));
+  }
+  return Status::Ok();
+}
+
 Status ParseInto(const YAML::Node& root, ServerConfig& c) {
   if (!root || root.IsNull()) return Status::Ok();
   if (!root.IsMap()) return Status::InvalidArgument("configuration must be a YAML mapping");
+  static const std::set<std::string> kSections = {"store", "dds", "workers", "limits", "log",
+                                                  "embedding_spaces"};
   for (const auto& kv : root) {
-    static const std::set<std::string> kSections = {"store", "dds", "workers", "limits", "log",
-                                                    "embedding_spaces"};
     const auto key = kv.first.as<std::string>();
     if (!kSections.contains(key)) {
       return Status::InvalidArgument("unknown configuration section '" + key + "'");
     }
   }
-  HIMM_RETURN_IF_ERROR(Section(root["store"], "store.")
-                           .Field("path", c.store.path)
-                           .Field("synchronous", c.store.synchronous)
-                           .Field("busy_timeout_ms", c.store.busy_timeout_ms)
-                           .Field("write_queue_capacity", c.store.write_queue_capacity)
-                           .Field("max_batch", c.store.max_batch)
-                           .Field("read_connections", c.store.read_connections)
-                           .Finish());
-  HIMM_RETURN_IF_ERROR(Section(root["dds"], "dds.")
-                           .Field("domain", c.dds.domain)
-                           .Field("partition", c.dds.partition)
-                           .Field("shm_segment_bytes", c.dds.shm_segment_bytes)
-                           .Field("socket_buffer_bytes", c.dds.socket_buffer_bytes)
-                           .Field("interfaces", c.dds.interfaces)
-                           .Field("initial_peers", c.dds.initial_peers)
-                           .Field("shared_memory", c.dds.shared_memory)
-                           .Finish());
-  HIMM_RETURN_IF_ERROR(Section(root["workers"], "workers.")
-                           .Field("threads", c.workers.threads)
-                           .Field("queue_capacity", c.workers.queue_capacity)
-                           .Field("drain_timeout_ms", c.workers.drain_timeout_ms)
-                           .Finish());
-  HIMM_RETURN_IF_ERROR(Section(root["limits"], "limits.")
-                           .Field("max_observation_bytes", c.limits.max_observation_bytes)
-                           .Field("max_regions", c.limits.max_regions)
-                           .Field("max_text_bytes", c.limits.max_text_bytes)
-                           .Field("max_trajectory_points", c.limits.max_trajectory_points)
-                           .Field("quaternion_tolerance", c.limits.quaternion_tolerance)
-                           .Field("max_id_bytes", c.limits.max_id_bytes)
-                           .Finish());
-  HIMM_RETURN_IF_ERROR(Section(root["log"], "log.")
-                           .Field("level", c.log.level)
-                           .Field("format", c.log.format)
-                           .Finish());
-  if (const YAML::Node spaces = root["embedding_spaces"]) {
-    if (!spaces.IsSequence()) {
-      return Status::InvalidArgument("embedding_spaces must be a list of {name, dimension}");
-    }
-    c.embedding_spaces.clear();
-    for (size_t i = 0; i < spaces.size(); ++i) {
-      EmbeddingSpace s;
-      HIMM_RETURN_IF_ERROR(Section(spaces[i], "embedding_spaces[" + std::to_string(i) + "].")
-                               .Field("name", s.name)
-                               .Field("dimension", s.dimension)
-                               .Field("provider", s.provider)
-                               .Finish());
-      if (s.name.empty() || s.dimension == 0) {
-        return Status::InvalidArgument("embedding_spaces[" + std::to_string(i) +
-                                       "] needs a name and a positive dimension");
-      }
-      c.embedding_spaces.push_back(std::move(s));
-    }
-  }
-  return Status::Ok();
+  Parser parser(root);
+  VisitFields(c, parser);
+  HIMM_RETURN_IF_ERROR(parser.status());
+  return ParseSpaces(root["embedding_spaces"], c);
 }
 
 Status Check(const ServerConfig& c) {
@@ -174,39 +232,8 @@ Status ApplyOverride(ServerConfig& config, const std::string& assignment) {
 std::string ToYaml(const ServerConfig& c) {
   YAML::Emitter out;
   out << YAML::BeginMap;
-  out << YAML::Key << "store" << YAML::Value << YAML::BeginMap
-      << YAML::Key << "path" << YAML::Value << c.store.path
-      << YAML::Key << "synchronous" << YAML::Value << c.store.synchronous
-      << YAML::Key << "busy_timeout_ms" << YAML::Value << c.store.busy_timeout_ms
-      << YAML::Key << "write_queue_capacity" << YAML::Value << c.store.write_queue_capacity
-      << YAML::Key << "max_batch" << YAML::Value << c.store.max_batch
-      << YAML::Key << "read_connections" << YAML::Value << c.store.read_connections
-      << YAML::EndMap;
-  out << YAML::Key << "dds" << YAML::Value << YAML::BeginMap
-      << YAML::Key << "domain" << YAML::Value << c.dds.domain
-      << YAML::Key << "partition" << YAML::Value << c.dds.partition
-      << YAML::Key << "shm_segment_bytes" << YAML::Value << c.dds.shm_segment_bytes
-      << YAML::Key << "socket_buffer_bytes" << YAML::Value << c.dds.socket_buffer_bytes
-      << YAML::Key << "interfaces" << YAML::Value << YAML::Flow << c.dds.interfaces
-      << YAML::Key << "initial_peers" << YAML::Value << YAML::Flow << c.dds.initial_peers
-      << YAML::Key << "shared_memory" << YAML::Value << c.dds.shared_memory
-      << YAML::EndMap;
-  out << YAML::Key << "workers" << YAML::Value << YAML::BeginMap
-      << YAML::Key << "threads" << YAML::Value << c.workers.threads
-      << YAML::Key << "queue_capacity" << YAML::Value << c.workers.queue_capacity
-      << YAML::Key << "drain_timeout_ms" << YAML::Value << c.workers.drain_timeout_ms
-      << YAML::EndMap;
-  out << YAML::Key << "limits" << YAML::Value << YAML::BeginMap
-      << YAML::Key << "max_observation_bytes" << YAML::Value << c.limits.max_observation_bytes
-      << YAML::Key << "max_regions" << YAML::Value << c.limits.max_regions
-      << YAML::Key << "max_text_bytes" << YAML::Value << c.limits.max_text_bytes
-      << YAML::Key << "max_trajectory_points" << YAML::Value << c.limits.max_trajectory_points
-      << YAML::Key << "quaternion_tolerance" << YAML::Value << c.limits.quaternion_tolerance
-      << YAML::Key << "max_id_bytes" << YAML::Value << c.limits.max_id_bytes
-      << YAML::EndMap;
-  out << YAML::Key << "log" << YAML::Value << YAML::BeginMap
-      << YAML::Key << "level" << YAML::Value << c.log.level
-      << YAML::Key << "format" << YAML::Value << c.log.format << YAML::EndMap;
+  Printer printer(out);
+  VisitFields(c, printer);
   out << YAML::Key << "embedding_spaces" << YAML::Value << YAML::BeginSeq;
   for (const auto& s : c.embedding_spaces) {
     out << YAML::Flow << YAML::BeginMap << YAML::Key << "name" << YAML::Value << s.name

@@ -1,0 +1,19 @@
+#pragma once
+
+// JSON renderings of domain types, the one form used by the recorded-episode format and by
+// himmctl --json.
+
+#include <nlohmann/json.hpp>
+
+#include "himm/common/types.h"
+
+namespace himm {
+
+nlohmann::json ToJson(const Eigen::Vector3d& v);  // [x, y, z]
+nlohmann::json ToJson(const Pose& pose);           // {position: [x,y,z], orientation: [x,y,z,w]}
+nlohmann::json ToJson(const Intrinsics& k);
+nlohmann::json ToJson(const Box3D& box);           // {min: [...], max: [...]}
+// Episode metadata and outcome as in episode.json (without the server's counters).
+nlohmann::json ToJson(const Episode& episode);
+
+}  // namespace himm

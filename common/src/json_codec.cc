@@ -1,0 +1,39 @@
+#include "himm/common/json_codec.h"
+
+namespace himm {
+
+using nlohmann::json;
+
+json ToJson(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
+
+json ToJson(const Pose& p) {
+  const auto& q = p.orientation;
+  return {{"position", ToJson(p.position)}, {"orientation", {q.x(), q.y(), q.z(), q.w()}}};
+}
+
+json ToJson(const Intrinsics& k) {
+  return {{"width", k.width}, {"height", k.height}, {"fx", k.fx},
+          {"fy", k.fy},       {"cx", k.cx},         {"cy", k.cy}};
+}
+
+json ToJson(const Box3D& b) { return {{"min", ToJson(b.min)}, {"max", ToJson(b.max)}}; }
+
+json ToJson(const Episode& e) {
+  json trajectory = json::array();
+  for (const auto& p : e.ground_truth_trajectory) trajectory.push_back(ToJson(p));
+  return {{"episode_id", e.episode_id},
+          {"environment_id", e.environment_id},
+          {"robot_id", e.robot_id},
+          {"task_kind", ToString(e.task_kind)},
+          {"instruction", e.instruction},
+          {"split", ToString(e.split)},
+          {"start_ns", e.start_ns},
+          {"end_ns", e.end_ns},
+          {"outcome",
+           {{"success", e.outcome.success},
+            {"answer", e.outcome.answer},
+            {"path_length", e.outcome.path_length}}},
+          {"ground_truth", {{"answer", e.ground_truth_answer}, {"trajectory", trajectory}}}};
+}
+
+}  // namespace himm
