@@ -90,9 +90,9 @@ int main(int argc, char** argv) {
   // of a real camera's (about 65 KB at 640x480) and the depth PNGs 5-35 KB.
   std::fprintf(stderr, "generating %d observations of %dx%d ...\n", observations, width, height);
   const auto gen = himm::testing::Run(
-      MAKE_EPISODE_BIN, {(tmp / "episode").string(), "--steps", std::to_string(observations),
-                         "--width", std::to_string(width), "--height", std::to_string(height),
-                         "--rgb-noise", "6", "--open"});
+      MAKE_EPISODE_BIN,
+      {(tmp / "episode").string(), "--steps", std::to_string(observations), "--width",
+       std::to_string(width), "--height", std::to_string(height), "--rgb-noise", "6", "--open"});
   if (gen.exit_code != 0) Die("generator", himm::Status::Internal(gen.err));
   auto reader = himm::EpisodeReader::Open(tmp / "episode");
   if (!reader.ok()) Die("read episode", reader.status());
@@ -171,7 +171,8 @@ int main(int argc, char** argv) {
   for (auto& f : inflight) {
     if (auto r = f.get(); !r.ok()) Die("ingest over DDS", r.status());
   }
-  const double dds_rate = static_cast<double>(obs.size()) / Seconds(SystemClock().MonotonicNs() - t0);
+  const double dds_rate =
+      static_cast<double>(obs.size()) / Seconds(SystemClock().MonotonicNs() - t0);
 
   // One at a time: the latency a robot sees per acknowledged observation.
   if (auto r = c.BeginEpisode(BenchEpisode("bench-dds-sync")); !r.ok()) Die("begin", r.status());

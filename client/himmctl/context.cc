@@ -6,12 +6,17 @@ namespace himm::ctl {
 
 int ExitCodeFor(const Status& status) {
   switch (status.code()) {
-    case Code::kOk: return kExitOk;
+    case Code::kOk:
+      return kExitOk;
     case Code::kUnavailable:
-    case Code::kDeadlineExceeded: return kExitUnavailable;
-    case Code::kNotFound: return kExitNotFound;
-    case Code::kInvalidArgument: return kExitInvalid;
-    default: return kExitFailed;
+    case Code::kDeadlineExceeded:
+      return kExitUnavailable;
+    case Code::kNotFound:
+      return kExitNotFound;
+    case Code::kInvalidArgument:
+      return kExitInvalid;
+    default:
+      return kExitFailed;
   }
 }
 
@@ -40,8 +45,9 @@ int Context::Print(const nlohmann::json& j, const std::string& text) const {
 
 int Context::Fail(const Status& status) const {
   if (options_.json) {
-    std::cout << nlohmann::json{{"error", {{"code", CodeName(status.code())},
-                                           {"message", status.message()}}}}
+    std::cout << nlohmann::json{{"error",
+                                 {{"code", CodeName(status.code())},
+                                  {"message", status.message()}}}}
                      .dump(2)
               << "\n";
   }

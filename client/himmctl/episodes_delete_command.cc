@@ -21,8 +21,7 @@ class EpisodesDeleteCommand final : public Command {
     auto n = (*client)->DeleteEpisode(id_, ctx.Call());
     if (!n.ok()) return ctx.Fail(n.status());
     return ctx.Print({{"episode_id", id_}, {"observations_deleted", *n}},
-                     "deleted episode " + id_ + " and " + std::to_string(*n) +
-                         " observations\n");
+                     "deleted episode " + id_ + " and " + std::to_string(*n) + " observations\n");
   }
 
  private:

@@ -21,14 +21,15 @@ class EpisodesListCommand final : public Command {
         ->check(CLI::IsMember({"train", "test", "live"}));
     app->add_option("--since", since_, "Started after (YYYY-MM-DD[THH:MM:SSZ] or UNIX s)");
     app->add_option("--until", until_, "Started before (same forms)");
-    app->add_option("--limit", limit_, "Most episodes to show; 0 = all")->check(CLI::NonNegativeNumber);
+    app->add_option("--limit", limit_, "Most episodes to show; 0 = all")
+        ->check(CLI::NonNegativeNumber);
     return app;
   }
 
   int Run(Context& ctx) override {
     if (!split_.empty()) filter_.split = *ParseSplit(split_);
-    for (auto [text, out] : {std::pair{&since_, &filter_.started_after_ns},
-                             {&until_, &filter_.started_before_ns}}) {
+    for (auto [text, out] :
+         {std::pair{&since_, &filter_.started_after_ns}, {&until_, &filter_.started_before_ns}}) {
       if (text->empty()) continue;
       auto t = ParseTime(*text);
       if (!t.ok()) return ctx.Fail(t.status());

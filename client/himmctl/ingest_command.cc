@@ -88,8 +88,8 @@ class IngestCommand final : public Command {
     const double rate = secs > 0 ? static_cast<double>(done) / secs : 0;
     std::ostringstream t;
     t << "episode " << id << (begun->duplicate ? " (already known)" : "") << ": " << stored
-      << " observations stored, " << duplicates << " already stored, in " << secs << " s ("
-      << rate << " obs/s)" << (ended ? ", ended" : ", left open") << "\n";
+      << " observations stored, " << duplicates << " already stored, in " << secs << " s (" << rate
+      << " obs/s)" << (ended ? ", ended" : ", left open") << "\n";
     return ctx.Print({{"episode_id", id},
                       {"episode_duplicate", begun->duplicate},
                       {"observations", done},

@@ -55,13 +55,16 @@ class ObservationsShowCommand final : public Command {
       << o.intrinsics.cy << "\n"
       << "rgb           " << ToString(o.rgb.encoding)
       << (rgb_file_.empty() ? "" : ", written to " + rgb_file_) << "\n"
-      << "depth         " << (o.depth.encoding == ImageEncoding::kNone ? "none" : ToString(o.depth.encoding))
+      << "depth         "
+      << (o.depth.encoding == ImageEncoding::kNone ? "none" : ToString(o.depth.encoding))
       << (depth_file_.empty() ? "" : ", written to " + depth_file_) << "\n";
     if (!o.global_embedding.empty()) {
       t << "embedding     " << o.global_embedding.space << " (" << o.global_embedding.values.size()
         << " d)\n";
     }
-    t << "state         " << (o.cognitive_state == CognitiveState::kUnspecified ? "-" : ToString(o.cognitive_state)) << "\n"
+    t << "state         "
+      << (o.cognitive_state == CognitiveState::kUnspecified ? "-" : ToString(o.cognitive_state))
+      << "\n"
       << "regions       " << o.regions.size() << "\n";
     for (const Region& r : o.regions) {
       t << "  " << r.label << " " << r.score << " [" << r.box.x << ", " << r.box.y << ", "

@@ -11,8 +11,9 @@ namespace {
 class StatusCommand final : public Command {
  public:
   CLI::App* Register(CLI::App& parent) override {
-    auto* app = parent.add_subcommand("status", "Show the server's health: version, uptime, "
-                                                "counts, database size, queue depths");
+    auto* app = parent.add_subcommand("status",
+                                      "Show the server's health: version, uptime, "
+                                      "counts, database size, queue depths");
     app->add_flag("--check", check_, "Also run PRAGMA integrity_check on the database");
     return app;
   }

@@ -1,5 +1,6 @@
 #include "himm/client/client.h"
 
+#include <fastdds/rtps/common/WriteParams.h>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -14,7 +15,6 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/ContentFilteredTopic.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
-#include <fastdds/rtps/common/WriteParams.h>
 #include <functional>
 #include <mutex>
 #include <semaphore>
@@ -36,9 +36,7 @@ namespace {
 
 int64_t NowMs() { return SystemClock().MonotonicNs() / 1000000; }
 
-bool Retryable(Code code) {
-  return code == Code::kResourceExhausted || code == Code::kUnavailable;
-}
+bool Retryable(Code code) { return code == Code::kResourceExhausted || code == Code::kUnavailable; }
 
 // What every requester offers the client: matching state and the retry/timeout sweep.
 class RequesterBase {
@@ -87,10 +85,10 @@ class Requester final : public RequesterBase,
     if (req_topic_ == nullptr || rep_topic_ == nullptr) {
       return Status::Internal("cannot create the topics of " + std::string(Svc::kName));
     }
-    filtered_ = p->create_contentfilteredtopic(
-        "himm/" + std::string(Svc::kName) + "/" + shared_.client_id, rep_topic_,
-        wire::kClientIdFilterExpression, {"'" + shared_.client_id + "'"},
-        wire::kClientIdFilterClass);
+    filtered_ =
+        p->create_contentfilteredtopic("himm/" + std::string(Svc::kName) + "/" + shared_.client_id,
+                                       rep_topic_, wire::kClientIdFilterExpression,
+                                       {"'" + shared_.client_id + "'"}, wire::kClientIdFilterClass);
     if (filtered_ == nullptr) {
       return Status::Internal("cannot create the reply filter of " + std::string(Svc::kName));
     }
@@ -122,10 +120,9 @@ class Requester final : public RequesterBase,
     const int64_t deadline = now + timeout_ms;
     {
       std::unique_lock lock(shared_.match_mu);
-      shared_.match_cv.wait_until(lock,
-                                  std::chrono::steady_clock::now() +
-                                      std::chrono::milliseconds(timeout_ms),
-                                  [&] { return matched(); });
+      shared_.match_cv.wait_until(
+          lock, std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms),
+          [&] { return matched(); });
     }
     if (!matched()) {
       const auto& dds = shared_.options.dds;
@@ -152,14 +149,12 @@ class Requester final : public RequesterBase,
     Transmit(p, now);
   }
 
-  void on_publication_matched(dds::DataWriter*,
-                              const dds::PublicationMatchedStatus& s) override {
+  void on_publication_matched(dds::DataWriter*, const dds::PublicationMatchedStatus& s) override {
     pub_matched_ = s.current_count;
     shared_.match_cv.notify_all();
   }
 
-  void on_subscription_matched(dds::DataReader*,
-                               const dds::SubscriptionMatchedStatus& s) override {
+  void on_subscription_matched(dds::DataReader*, const dds::SubscriptionMatchedStatus& s) override {
     sub_matched_ = s.current_count;
     shared_.match_cv.notify_all();
   }
@@ -233,8 +228,8 @@ class Requester final : public RequesterBase,
     }
     for (auto& cb : expired) {
       cb(Status::DeadlineExceeded("no reply from himmd to " + std::string(Svc::kName) +
-                                  " within the deadline (" +
-                                  std::to_string(MaxAttempts()) + " attempts)"));
+                                  " within the deadline (" + std::to_string(MaxAttempts()) +
+                                  " attempts)"));
     }
     return next;
   }
@@ -372,8 +367,9 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
   impl->shared.client_id = options.client_id.empty() ? RandomId("cl-") : options.client_id;
   impl->shared.sweep_cv = &impl->sweep_cv;
   HIMM_RETURN_IF_ERROR(ValidateId(impl->shared.client_id, "client_id", {}));
-  HIMM_ASSIGN_OR_RETURN(impl->participant,
-                        wire::CreateParticipant(options.dds, "himm-client " + impl->shared.client_id));
+  HIMM_ASSIGN_OR_RETURN(
+      impl->participant,
+      wire::CreateParticipant(options.dds, "himm-client " + impl->shared.client_id));
   std::unique_ptr<Client> client(new Client(std::move(impl)));
   Impl& s = *client->impl_;
   dds::PublisherQos pub_qos = dds::PUBLISHER_QOS_DEFAULT;
@@ -408,13 +404,12 @@ ClientStats Client::stats() const {
 
 Status Client::WaitForServer(int timeout_ms) {
   std::unique_lock lock(impl_->shared.match_mu);
-  const bool ok = impl_->shared.match_cv.wait_for(
-      lock, std::chrono::milliseconds(timeout_ms), [&] {
-        for (const auto& r : impl_->all) {
-          if (!r->matched()) return false;
-        }
-        return true;
-      });
+  const bool ok = impl_->shared.match_cv.wait_for(lock, std::chrono::milliseconds(timeout_ms), [&] {
+    for (const auto& r : impl_->all) {
+      if (!r->matched()) return false;
+    }
+    return true;
+  });
   if (ok) return Status::Ok();
   const auto& dds = impl_->shared.options.dds;
   return Status::Unavailable("no himmd found on DDS domain " + std::to_string(dds.domain) +

@@ -21,9 +21,12 @@ std::string StepName(uint32_t step) {
 
 std::string_view Extension(ImageEncoding e) {
   switch (e) {
-    case ImageEncoding::kJpeg: return ".jpg";
-    case ImageEncoding::kFloat32M: return ".f32";
-    default: return ".png";
+    case ImageEncoding::kJpeg:
+      return ".jpg";
+    case ImageEncoding::kFloat32M:
+      return ".f32";
+    default:
+      return ".png";
   }
 }
 
@@ -99,7 +102,8 @@ Result<std::vector<uint8_t>> ReadFileBytes(const fs::path& path) {
 
 Status WriteFileBytes(const fs::path& path, const std::vector<uint8_t>& bytes) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  out.write(reinterpret_cast<const char*>(bytes.data()),
+            static_cast<std::streamsize>(bytes.size()));
   out.close();
   if (!out) return Status::Internal("cannot write " + path.string());
   return Status::Ok();
@@ -117,9 +121,7 @@ struct EpisodeReader::Impl {
 EpisodeReader::EpisodeReader(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 EpisodeReader::~EpisodeReader() = default;
 const Episode& EpisodeReader::episode() const { return impl_->episode; }
-const std::vector<EmbeddingSpace>& EpisodeReader::embedding_spaces() const {
-  return impl_->spaces;
-}
+const std::vector<EmbeddingSpace>& EpisodeReader::embedding_spaces() const { return impl_->spaces; }
 size_t EpisodeReader::step_count() const { return impl_->steps.size(); }
 
 Result<std::unique_ptr<EpisodeReader>> EpisodeReader::Open(const fs::path& dir) {
@@ -163,15 +165,18 @@ Result<std::unique_ptr<EpisodeReader>> EpisodeReader::Open(const fs::path& dir) 
     Fields gf(*gj, f.Path("ground_truth"));
     HIMM_ASSIGN_OR_RETURN(e.ground_truth_answer, gf.Get<std::string>("answer", std::string()));
     if (const json* tj = gf.Child("trajectory")) {
-      if (!tj->is_array()) return Status::InvalidArgument(gf.Path("trajectory") + " must be an array");
+      if (!tj->is_array())
+        return Status::InvalidArgument(gf.Path("trajectory") + " must be an array");
       for (size_t i = 0; i < tj->size(); ++i) {
-        HIMM_ASSIGN_OR_RETURN(auto p, ParseVec((*tj)[i], gf.Path("trajectory[" + std::to_string(i) + "]")));
+        HIMM_ASSIGN_OR_RETURN(auto p,
+                              ParseVec((*tj)[i], gf.Path("trajectory[" + std::to_string(i) + "]")));
         e.ground_truth_trajectory.push_back(p);
       }
     }
   }
   if (const json* kj = top.Child("intrinsics")) {
-    HIMM_ASSIGN_OR_RETURN(impl->default_intrinsics, ParseIntrinsics(*kj, "episode.json.intrinsics"));
+    HIMM_ASSIGN_OR_RETURN(impl->default_intrinsics,
+                          ParseIntrinsics(*kj, "episode.json.intrinsics"));
   }
   if (const json* sj = top.Child("embedding_spaces")) {
     for (size_t i = 0; i < sj->size(); ++i) {
@@ -219,7 +224,7 @@ Result<Observation> EpisodeReader::LoadStep(size_t index) const {
   HIMM_ASSIGN_OR_RETURN(std::string rgb_file, f.Get<std::string>("rgb"));
   HIMM_ASSIGN_OR_RETURN(o.rgb.data, ReadFileBytes(impl_->dir / rgb_file));
   o.rgb.encoding = rgb_file.ends_with(".jpg") || rgb_file.ends_with(".jpeg") ? ImageEncoding::kJpeg
-                                                                            : ImageEncoding::kPng;
+                                                                             : ImageEncoding::kPng;
   HIMM_ASSIGN_OR_RETURN(std::string depth_file, f.Get<std::string>("depth", std::string()));
   if (!depth_file.empty()) {
     HIMM_ASSIGN_OR_RETURN(o.depth.data, ReadFileBytes(impl_->dir / depth_file));
@@ -283,11 +288,10 @@ Result<std::unique_ptr<EpisodeWriter>> EpisodeWriter::Create(const fs::path& dir
   }
   auto impl = std::make_unique<Impl>();
   impl->dir = dir;
-  impl->root = {
-      {"format", kEpisodeFormatVersion},
-      {"episode", ToJson(e)},
-      {"embedding_spaces", json::array()},
-      {"steps", json::array()}};
+  impl->root = {{"format", kEpisodeFormatVersion},
+                {"episode", ToJson(e)},
+                {"embedding_spaces", json::array()},
+                {"steps", json::array()}};
   return std::unique_ptr<EpisodeWriter>(new EpisodeWriter(std::move(impl)));
 }
 

@@ -45,8 +45,8 @@ Result<cv::Mat> DecodeRgb(const Image& image) {
                                    std::string(ToString(image.encoding)) + "'");
   }
   if (SniffRgbEncoding(image.data) != image.encoding) {
-    return Status::InvalidArgument("rgb bytes are not a " +
-                                   std::string(ToString(image.encoding)) + " image");
+    return Status::InvalidArgument("rgb bytes are not a " + std::string(ToString(image.encoding)) +
+                                   " image");
   }
   HIMM_ASSIGN_OR_RETURN(cv::Mat bgr, Decode(image.data, cv::IMREAD_COLOR, "rgb image"));
   return bgr;
@@ -58,10 +58,9 @@ Result<cv::Mat> DecodeDepth(const Image& image, int width, int height) {
       if (!IsPng(image.data)) return Status::InvalidArgument("depth bytes are not a PNG image");
       HIMM_ASSIGN_OR_RETURN(cv::Mat raw, Decode(image.data, cv::IMREAD_UNCHANGED, "depth image"));
       if (raw.type() != CV_16UC1) {
-        return Status::InvalidArgument(
-            "depth png16_mm must be a 16-bit single-channel PNG, got " +
-            std::to_string(raw.channels()) + " channel(s) of " +
-            std::to_string(8 * raw.elemSize1()) + " bits");
+        return Status::InvalidArgument("depth png16_mm must be a 16-bit single-channel PNG, got " +
+                                       std::to_string(raw.channels()) + " channel(s) of " +
+                                       std::to_string(8 * raw.elemSize1()) + " bits");
       }
       cv::Mat metres;
       raw.convertTo(metres, CV_32F, 0.001);
@@ -70,9 +69,9 @@ Result<cv::Mat> DecodeDepth(const Image& image, int width, int height) {
     case ImageEncoding::kFloat32M: {
       const size_t expected = static_cast<size_t>(width) * static_cast<size_t>(height) * 4;
       if (width <= 0 || height <= 0 || image.data.size() != expected) {
-        return Status::InvalidArgument("depth f32_m holds " + std::to_string(image.data.size()) +
-                                       " bytes, expected width*height*4 = " +
-                                       std::to_string(expected));
+        return Status::InvalidArgument(
+            "depth f32_m holds " + std::to_string(image.data.size()) +
+            " bytes, expected width*height*4 = " + std::to_string(expected));
       }
       cv::Mat metres(height, width, CV_32FC1);
       std::memcpy(metres.data, image.data.data(), expected);
@@ -119,9 +118,9 @@ Result<Image> EncodeDepth(const cv::Mat& metres, ImageEncoding encoding) {
     auto* dst = mm.ptr<uint16_t>(r);
     for (int c = 0; c < metres.cols; ++c) {
       const float m = src[c];
-      dst[c] = (std::isfinite(m) && m > 0) ? static_cast<uint16_t>(std::min(m * 1000.0f + 0.5f,
-                                                                            65535.0f))
-                                           : 0;
+      dst[c] = (std::isfinite(m) && m > 0)
+                   ? static_cast<uint16_t>(std::min(m * 1000.0f + 0.5f, 65535.0f))
+                   : 0;
     }
   }
   if (!cv::imencode(".png", mm, out.data)) return Status::Internal("imencode failed");

@@ -9,22 +9,21 @@ namespace {
 template <typename E, size_t N>
 using NameTable = std::array<std::pair<E, std::string_view>, N>;
 
-constexpr NameTable<TaskKind, 3> kTaskKinds{{
-    {TaskKind::kEqa, "eqa"}, {TaskKind::kGoat, "goat"}, {TaskKind::kFree, "free"}}};
-constexpr NameTable<Split, 3> kSplits{{
-    {Split::kTrain, "train"}, {Split::kTest, "test"}, {Split::kLive, "live"}}};
-constexpr NameTable<CognitiveState, 5> kStates{{
-    {CognitiveState::kUnspecified, ""},
-    {CognitiveState::kExploration, "exploration"},
-    {CognitiveState::kTargetVerification, "target_verification"},
-    {CognitiveState::kTargetApproaching, "target_approaching"},
-    {CognitiveState::kCheckReadyToAnswer, "check_ready_to_answer"}}};
-constexpr NameTable<ImageEncoding, 5> kEncodings{{
-    {ImageEncoding::kNone, ""},
-    {ImageEncoding::kJpeg, "jpeg"},
-    {ImageEncoding::kPng, "png"},
-    {ImageEncoding::kPng16Mm, "png16_mm"},
-    {ImageEncoding::kFloat32M, "f32_m"}}};
+constexpr NameTable<TaskKind, 3> kTaskKinds{
+    {{TaskKind::kEqa, "eqa"}, {TaskKind::kGoat, "goat"}, {TaskKind::kFree, "free"}}};
+constexpr NameTable<Split, 3> kSplits{
+    {{Split::kTrain, "train"}, {Split::kTest, "test"}, {Split::kLive, "live"}}};
+constexpr NameTable<CognitiveState, 5> kStates{
+    {{CognitiveState::kUnspecified, ""},
+     {CognitiveState::kExploration, "exploration"},
+     {CognitiveState::kTargetVerification, "target_verification"},
+     {CognitiveState::kTargetApproaching, "target_approaching"},
+     {CognitiveState::kCheckReadyToAnswer, "check_ready_to_answer"}}};
+constexpr NameTable<ImageEncoding, 5> kEncodings{{{ImageEncoding::kNone, ""},
+                                                  {ImageEncoding::kJpeg, "jpeg"},
+                                                  {ImageEncoding::kPng, "png"},
+                                                  {ImageEncoding::kPng16Mm, "png16_mm"},
+                                                  {ImageEncoding::kFloat32M, "f32_m"}}};
 
 template <typename E, size_t N>
 std::string_view NameOf(const NameTable<E, N>& table, E v) {

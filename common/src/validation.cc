@@ -45,9 +45,8 @@ Status CheckPose(const Pose& pose, const ValidationLimits& limits) {
   HIMM_RETURN_IF_ERROR(CheckFinite(q.w(), "pose.orientation.w"));
   const double norm = q.norm();
   if (std::abs(norm - 1.0) > limits.quaternion_tolerance) {
-    return Status::InvalidArgument("pose.orientation is not a unit quaternion (|q| = " +
-                                   Str(norm) + ", tolerance " +
-                                   Str(limits.quaternion_tolerance) + ")");
+    return Status::InvalidArgument("pose.orientation is not a unit quaternion (|q| = " + Str(norm) +
+                                   ", tolerance " + Str(limits.quaternion_tolerance) + ")");
   }
   return Status::Ok();
 }
@@ -111,7 +110,8 @@ Status CheckRegion(const Region& r, const std::string& field, const Intrinsics& 
   HIMM_RETURN_IF_ERROR(CheckText(r.label, field + ".label", limits));
   HIMM_RETURN_IF_ERROR(CheckFinite(r.score, field + ".score"));
   const Box2D& b = r.box;
-  for (auto [v, name] : {std::pair{b.x, "x"}, {b.y, "y"}, {b.width, "width"}, {b.height, "height"}}) {
+  for (auto [v, name] :
+       {std::pair{b.x, "x"}, {b.y, "y"}, {b.width, "width"}, {b.height, "height"}}) {
     HIMM_RETURN_IF_ERROR(CheckFinite(v, field + ".box." + name));
   }
   if (b.width < 0 || b.height < 0 || b.x < 0 || b.y < 0 || b.x + b.width > k.width + 0.5f ||
@@ -169,10 +169,9 @@ Status ValidateNewEpisode(const Episode& e, const ValidationLimits& limits) {
   HIMM_RETURN_IF_ERROR(CheckText(e.ground_truth_answer, "ground_truth_answer", limits));
   if (e.start_ns < 0) return Status::InvalidArgument("start_ns is negative");
   if (e.ground_truth_trajectory.size() > limits.max_trajectory_points) {
-    return Status::InvalidArgument("ground_truth_trajectory has " +
-                                   std::to_string(e.ground_truth_trajectory.size()) +
-                                   " points, over the limit of " +
-                                   std::to_string(limits.max_trajectory_points));
+    return Status::InvalidArgument(
+        "ground_truth_trajectory has " + std::to_string(e.ground_truth_trajectory.size()) +
+        " points, over the limit of " + std::to_string(limits.max_trajectory_points));
   }
   for (size_t i = 0; i < e.ground_truth_trajectory.size(); ++i) {
     HIMM_RETURN_IF_ERROR(CheckPoint(e.ground_truth_trajectory[i],
@@ -215,8 +214,8 @@ Status ValidateObservation(const Observation& obs, const ValidationLimits& limit
   HIMM_ASSIGN_OR_RETURN(cv::Mat rgb, DecodeRgb(obs.rgb));
   HIMM_RETURN_IF_ERROR(CheckSize(rgb, obs.intrinsics, "rgb image"));
   if (!obs.depth.empty()) {
-    HIMM_ASSIGN_OR_RETURN(cv::Mat depth, DecodeDepth(obs.depth, obs.intrinsics.width,
-                                                     obs.intrinsics.height));
+    HIMM_ASSIGN_OR_RETURN(cv::Mat depth,
+                          DecodeDepth(obs.depth, obs.intrinsics.width, obs.intrinsics.height));
     HIMM_RETURN_IF_ERROR(CheckSize(depth, obs.intrinsics, "depth image"));
   }
 

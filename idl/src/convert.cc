@@ -78,8 +78,8 @@ Result<Episode> FromWire(const msg::Episode& in) {
   e.episode_id = in.episode_id();
   e.environment_id = in.environment_id();
   e.robot_id = in.robot_id();
-  HIMM_ASSIGN_OR_RETURN(e.task_kind, ParseTaskKind(in.task_kind().empty() ? "free"
-                                                                           : in.task_kind()));
+  HIMM_ASSIGN_OR_RETURN(e.task_kind,
+                        ParseTaskKind(in.task_kind().empty() ? "free" : in.task_kind()));
   e.instruction = in.instruction();
   HIMM_ASSIGN_OR_RETURN(e.split, ParseSplit(in.split().empty() ? "live" : in.split()));
   e.start_ns = in.start_ns();

@@ -1,13 +1,13 @@
 #include "himm/wire/dds.h"
 
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <fastrtps/utils/IPLocator.h>
 #include <cstdlib>
 #include <cstring>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/topic/IContentFilter.hpp>
 #include <fastdds/dds/topic/IContentFilterFactory.hpp>
-#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
-#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
-#include <fastrtps/utils/IPLocator.h>
 
 namespace himm::wire {
 
@@ -33,8 +33,7 @@ class ClientIdFilter final : public dds::IContentFilter {
 
 class ClientIdFilterFactory final : public dds::IContentFilterFactory {
  public:
-  ReturnCode_t create_content_filter(const char* /*filter_class_name*/,
-                                     const char* /*type_name*/,
+  ReturnCode_t create_content_filter(const char* /*filter_class_name*/, const char* /*type_name*/,
                                      const dds::TopicDataType* /*data_type*/,
                                      const char* filter_expression,
                                      const ParameterSeq& filter_parameters,
@@ -76,10 +75,9 @@ bool ReplyIsFor(const uint8_t* data, uint32_t length, std::string_view client_id
   if (data == nullptr || length < 8) return false;
   const bool little = (data[1] & 1) != 0;
   const uint8_t* p = data + 4;
-  const uint32_t len = little ? (uint32_t{p[0]} | uint32_t{p[1]} << 8 | uint32_t{p[2]} << 16 |
-                                 uint32_t{p[3]} << 24)
-                              : (uint32_t{p[3]} | uint32_t{p[2]} << 8 | uint32_t{p[1]} << 16 |
-                                 uint32_t{p[0]} << 24);
+  const uint32_t len =
+      little ? (uint32_t{p[0]} | uint32_t{p[1]} << 8 | uint32_t{p[2]} << 16 | uint32_t{p[3]} << 24)
+             : (uint32_t{p[3]} | uint32_t{p[2]} << 8 | uint32_t{p[1]} << 16 | uint32_t{p[0]} << 24);
   if (len == 0 || len > length - 8) return false;
   const size_t chars = len - 1;  // without the NUL
   return chars == client_id.size() && std::memcmp(data + 8, client_id.data(), chars) == 0;
@@ -95,8 +93,7 @@ int DdsOptions::DefaultDomain() {
 
 Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std::string& name) {
   if (o.domain < 0 || o.domain > 232) {
-    return Status::InvalidArgument("DDS domain " + std::to_string(o.domain) +
-                                   " is outside 0..232");
+    return Status::InvalidArgument("DDS domain " + std::to_string(o.domain) + " is outside 0..232");
   }
   dds::DomainParticipantQos qos;
   qos.name(name);

@@ -34,15 +34,17 @@ void SetUpLogging(const himm::server::LogOptions& log) {
 int main(int argc, char** argv) {
   using namespace himm::server;  // NOLINT
 
-  CLI::App app{"himmd - the himm long-term memory server for robot fleets.\n"
-               "Stores episodes of posed RGB-D observations in SQLite and serves them over DDS."};
+  CLI::App app{
+      "himmd - the himm long-term memory server for robot fleets.\n"
+      "Stores episodes of posed RGB-D observations in SQLite and serves them over DDS."};
   std::string config_file;
   std::string db_path;
   int domain = -1;
   std::string partition;
   std::vector<std::string> overrides;
   bool print_config = false;
-  app.add_option("-c,--config", config_file, "YAML configuration file (see deploy/himmd.example.yaml)")
+  app.add_option("-c,--config", config_file,
+                 "YAML configuration file (see deploy/himmd.example.yaml)")
       ->check(CLI::ExistingFile);
   app.add_option("--db", db_path, "SQLite database file (store.path; default himm.db)");
   app.add_option("--domain", domain, "DDS domain (dds.domain; default $ROS_DOMAIN_ID, else 0)")
@@ -85,9 +87,8 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   SetUpLogging(config.log);
-  spdlog::info("event=starting version={} db={} domain={} partition=\"{}\" workers={}",
-               Version(), config.store.path, config.dds.domain, config.dds.partition,
-               config.workers.threads);
+  spdlog::info("event=starting version={} db={} domain={} partition=\"{}\" workers={}", Version(),
+               config.store.path, config.dds.domain, config.dds.partition, config.workers.threads);
 
   auto store = Store::Open(config.store);
   if (!store.ok()) {

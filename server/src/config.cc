@@ -81,7 +81,8 @@ class Parser {
     for (const auto& kv : node_) {
       const auto key = kv.first.as<std::string>();
       if (!claimed_.contains(key)) {
-        status_ = Status::InvalidArgument("unknown configuration key '" + section_ + "." + key + "'");
+        status_ =
+            Status::InvalidArgument("unknown configuration key '" + section_ + "." + key + "'");
         return;
       }
     }
@@ -158,8 +159,8 @@ Status ParseSpaces(const YAML::Node& spaces, ServerConfig& c) {
 Status ParseInto(const YAML::Node& root, ServerConfig& c) {
   if (!root || root.IsNull()) return Status::Ok();
   if (!root.IsMap()) return Status::InvalidArgument("configuration must be a YAML mapping");
-  static const std::set<std::string> kSections = {"store", "dds", "workers", "limits", "log",
-                                                  "embedding_spaces"};
+  static const std::set<std::string> kSections = {"store",  "dds", "workers",
+                                                  "limits", "log", "embedding_spaces"};
   for (const auto& kv : root) {
     const auto key = kv.first.as<std::string>();
     if (!kSections.contains(key)) {
@@ -221,10 +222,9 @@ Status ApplyOverride(ServerConfig& config, const std::string& assignment) {
   const std::string key = assignment.substr(0, eq);
   const std::string value = assignment.substr(eq + 1);
   const auto dot = key.find('.');
-  const std::string yaml = dot == std::string::npos
-                               ? key + ": " + value + "\n"
-                               : key.substr(0, dot) + ":\n  " + key.substr(dot + 1) + ": " +
-                                     value + "\n";
+  const std::string yaml = dot == std::string::npos ? key + ": " + value + "\n"
+                                                    : key.substr(0, dot) + ":\n  " +
+                                                          key.substr(dot + 1) + ": " + value + "\n";
   HIMM_ASSIGN_OR_RETURN(config, ParseConfig(yaml, config));
   return Status::Ok();
 }
@@ -236,9 +236,9 @@ std::string ToYaml(const ServerConfig& c) {
   VisitFields(c, printer);
   out << YAML::Key << "embedding_spaces" << YAML::Value << YAML::BeginSeq;
   for (const auto& s : c.embedding_spaces) {
-    out << YAML::Flow << YAML::BeginMap << YAML::Key << "name" << YAML::Value << s.name
-        << YAML::Key << "dimension" << YAML::Value << s.dimension << YAML::Key << "provider"
-        << YAML::Value << s.provider << YAML::EndMap;
+    out << YAML::Flow << YAML::BeginMap << YAML::Key << "name" << YAML::Value << s.name << YAML::Key
+        << "dimension" << YAML::Value << s.dimension << YAML::Key << "provider" << YAML::Value
+        << s.provider << YAML::EndMap;
   }
   out << YAML::EndSeq << YAML::EndMap;
   return std::string(out.c_str()) + "\n";

@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <fastdds/rtps/common/WriteParams.h>
 #include <atomic>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
@@ -11,7 +12,6 @@
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
-#include <fastdds/rtps/common/WriteParams.h>
 #include <functional>
 
 #include "himm/common/clock.h"
@@ -62,8 +62,8 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     }
     req_topic_ = participant_->create_topic(wire::RequestTopic(Svc::kName),
                                             req_type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
-    rep_topic_ = participant_->create_topic(wire::ReplyTopic(Svc::kName),
-                                            rep_type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
+    rep_topic_ = participant_->create_topic(wire::ReplyTopic(Svc::kName), rep_type.get_type_name(),
+                                            dds::TOPIC_QOS_DEFAULT);
     if (req_topic_ == nullptr || rep_topic_ == nullptr) {
       return Status::Internal("cannot create the topics of " + std::string(Svc::kName));
     }
@@ -106,9 +106,8 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
               Response());
         continue;
       }
-      const bool queued = pool_.TrySubmit([this, request, related, received_ns] {
-        Execute(*request, related, received_ns);
-      });
+      const bool queued = pool_.TrySubmit(
+          [this, request, related, received_ns] { Execute(*request, related, received_ns); });
       if (!queued) {
         Reply(*request, related,
               Status::ResourceExhausted("himmd is busy (" + std::to_string(pool_.capacity()) +
@@ -285,34 +284,33 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     return Status::Ok();
   }));
   HIMM_RETURN_IF_ERROR(s.Add<GetObservationService>(pool, [&svc](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(StoredObservation o,
-                          svc.GetObservation(req.episode_id(), req.step(), req.include_images(),
-                                             req.at_or_after()));
+    HIMM_ASSIGN_OR_RETURN(
+        StoredObservation o,
+        svc.GetObservation(req.episode_id(), req.step(), req.include_images(), req.at_or_after()));
     rep.observation_id(static_cast<uint64_t>(o.observation_id));
     ToWire(o.observation, &rep.observation());
     return Status::Ok();
   }));
-  HIMM_RETURN_IF_ERROR(
-      s.Add<ServerStatusService>(pool, [&svc, &pool](const auto& req, auto& rep) {
-        HIMM_ASSIGN_OR_RETURN(StatusReport r, svc.ServerStatus(req.check_integrity()));
-        rep.version(r.version);
-        rep.uptime_s(r.uptime_s);
-        rep.episodes(r.store.episodes);
-        rep.open_episodes(r.store.open_episodes);
-        rep.observations(r.store.observations);
-        rep.database_bytes(r.store.database_bytes);
-        rep.schema_version(r.store.schema_version);
-        himm_msgs::srv::QueueDepth workers, writes;
-        workers.name("requests");
-        workers.depth(static_cast<uint32_t>(pool.depth()));
-        workers.capacity(static_cast<uint32_t>(pool.capacity()));
-        writes.name("store_writes");
-        writes.depth(r.store.write_queue_depth);
-        writes.capacity(r.store.write_queue_capacity);
-        rep.queues({workers, writes});
-        rep.integrity(r.integrity);
-        return Status::Ok();
-      }));
+  HIMM_RETURN_IF_ERROR(s.Add<ServerStatusService>(pool, [&svc, &pool](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(StatusReport r, svc.ServerStatus(req.check_integrity()));
+    rep.version(r.version);
+    rep.uptime_s(r.uptime_s);
+    rep.episodes(r.store.episodes);
+    rep.open_episodes(r.store.open_episodes);
+    rep.observations(r.store.observations);
+    rep.database_bytes(r.store.database_bytes);
+    rep.schema_version(r.store.schema_version);
+    himm_msgs::srv::QueueDepth workers, writes;
+    workers.name("requests");
+    workers.depth(static_cast<uint32_t>(pool.depth()));
+    workers.capacity(static_cast<uint32_t>(pool.capacity()));
+    writes.name("store_writes");
+    writes.depth(r.store.write_queue_depth);
+    writes.capacity(r.store.write_queue_capacity);
+    rep.queues({workers, writes});
+    rep.integrity(r.integrity);
+    return Status::Ok();
+  }));
   return server;
 }
 

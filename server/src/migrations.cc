@@ -94,9 +94,9 @@ Result<int> SchemaVersion(Connection& conn) {
 Status Migrate(Connection& conn) {
   HIMM_ASSIGN_OR_RETURN(int current, SchemaVersion(conn));
   if (current > LatestSchemaVersion()) {
-    return Status::FailedPrecondition(
-        "database schema version " + std::to_string(current) + " is newer than this himmd (" +
-        std::to_string(LatestSchemaVersion()) + "); upgrade himmd");
+    return Status::FailedPrecondition("database schema version " + std::to_string(current) +
+                                      " is newer than this himmd (" +
+                                      std::to_string(LatestSchemaVersion()) + "); upgrade himmd");
   }
   for (const Migration& m : Migrations()) {
     if (m.version <= current) continue;

@@ -3,19 +3,19 @@
 #include <unistd.h>
 
 #include <condition_variable>
+#include <cstring>
 #include <deque>
 #include <filesystem>
 #include <functional>
 #include <future>
 #include <mutex>
 #include <thread>
-#include <cstring>
 #include <unordered_map>
 
 #include "himm/common/digest.h"
 #include "himm/server/store.h"
-#include "proto/himm_store.pb.h"
 #include "migrations.h"
+#include "proto/himm_store.pb.h"
 #include "sqlite.h"
 
 namespace himm::server {
@@ -77,7 +77,9 @@ constexpr const char* kEpisodeColumns =
     "uid, environment_id, robot_id, task_kind, instruction, split, start_ns, end_ns, success, "
     "answer, path_length, ground_truth_answer, ground_truth_trajectory, observation_count, id";
 
-Result<Episode> ReadEpisodeRow(const Statement& st) {
+// Reads a row selected with kEpisodeColumns. The ground-truth trajectory (up to
+// limits.max_trajectory_points points) is parsed only when asked for.
+Result<Episode> ReadEpisodeRow(const Statement& st, bool with_trajectory) {
   Episode e;
   e.episode_id = st.Text(0);
   e.environment_id = st.Text(1);
@@ -91,7 +93,7 @@ Result<Episode> ReadEpisodeRow(const Statement& st) {
   e.outcome.answer = st.Text(9);
   e.outcome.path_length = st.Real(10);
   e.ground_truth_answer = st.Text(11);
-  if (!st.IsNull(12)) {
+  if (with_trajectory && !st.IsNull(12)) {
     const auto blob = st.Blob(12);
     proto::Trajectory t;
     if (!t.ParseFromArray(blob.data(), static_cast<int>(blob.size()))) {
@@ -123,9 +125,9 @@ class SqliteStore final : public Store {
 
   Status Start() {
     for (size_t i = 0; i < std::max<size_t>(1, options_.read_connections); ++i) {
-      HIMM_ASSIGN_OR_RETURN(auto conn, Connection::Open(options_.path, false,
-                                                        options_.busy_timeout_ms,
-                                                        SyncPragma(options_.synchronous)));
+      HIMM_ASSIGN_OR_RETURN(auto conn,
+                            Connection::Open(options_.path, false, options_.busy_timeout_ms,
+                                             SyncPragma(options_.synchronous)));
       HIMM_RETURN_IF_ERROR(conn->Exec("PRAGMA query_only = ON"));
       idle_readers_.push_back(std::move(conn));
     }
@@ -137,10 +139,10 @@ class SqliteStore final : public Store {
   Status RegisterSpaces(const std::vector<EmbeddingSpace>& spaces) override {
     for (const auto& s : spaces) {
       if (auto dim = SpaceDimension(s.name); dim && *dim != s.dimension) {
-        return Status::FailedPrecondition(
-            "embedding space '" + s.name + "' is stored with dimension " +
-            std::to_string(*dim) + " but configured with " + std::to_string(s.dimension) +
-            "; give the new model a new space name");
+        return Status::FailedPrecondition("embedding space '" + s.name +
+                                          "' is stored with dimension " + std::to_string(*dim) +
+                                          " but configured with " + std::to_string(s.dimension) +
+                                          "; give the new model a new space name");
       }
     }
     HIMM_RETURN_IF_ERROR(Write([spaces](Connection& c) -> Status {
@@ -149,10 +151,8 @@ class SqliteStore final : public Store {
                               c.Prepare("INSERT INTO embedding_spaces (name, dimension, provider) "
                                         "VALUES (?, ?, ?) ON CONFLICT (name) DO UPDATE SET "
                                         "provider = excluded.provider"));
-        HIMM_RETURN_IF_ERROR(st->Bind(1, s.name)
-                                 .Bind(2, int64_t{s.dimension})
-                                 .Bind(3, s.provider)
-                                 .Run());
+        HIMM_RETURN_IF_ERROR(
+            st->Bind(1, s.name).Bind(2, int64_t{s.dimension}).Bind(3, s.provider).Run());
       }
       return Status::Ok();
     }));
@@ -221,8 +221,7 @@ class SqliteStore final : public Store {
     return result;
   }
 
-  Result<bool> EndEpisode(const std::string& id, int64_t end_ns,
-                          const Outcome& outcome) override {
+  Result<bool> EndEpisode(const std::string& id, int64_t end_ns, const Outcome& outcome) override {
     if (end_ns == 0) end_ns = clock_.NowNs();
     const auto digest = static_cast<int64_t>(ContentDigest(outcome));
     bool duplicate = false;
@@ -276,8 +275,7 @@ class SqliteStore final : public Store {
       q->Bind(1, o.episode_id);
       HIMM_ASSIGN_OR_RETURN(bool exists, q->Step());
       if (!exists) {
-        return Status::NotFound("unknown episode '" + o.episode_id +
-                                "'; call BeginEpisode first");
+        return Status::NotFound("unknown episode '" + o.episode_id + "'; call BeginEpisode first");
       }
       const int64_t episode_row = q->Int(0);
       const bool ended = q->Int(1) != 0;
@@ -313,10 +311,19 @@ class SqliteStore final : public Store {
       st->Bind(1, episode_row)
           .Bind(2, int64_t{o.step})
           .Bind(3, o.stamp_ns)
-          .Bind(4, p.x()).Bind(5, p.y()).Bind(6, p.z())
-          .Bind(7, r.x()).Bind(8, r.y()).Bind(9, r.z()).Bind(10, r.w())
-          .Bind(11, int64_t{k.width}).Bind(12, int64_t{k.height})
-          .Bind(13, k.fx).Bind(14, k.fy).Bind(15, k.cx).Bind(16, k.cy)
+          .Bind(4, p.x())
+          .Bind(5, p.y())
+          .Bind(6, p.z())
+          .Bind(7, r.x())
+          .Bind(8, r.y())
+          .Bind(9, r.z())
+          .Bind(10, r.w())
+          .Bind(11, int64_t{k.width})
+          .Bind(12, int64_t{k.height})
+          .Bind(13, k.fx)
+          .Bind(14, k.fy)
+          .Bind(15, k.cx)
+          .Bind(16, k.cy)
           .Bind(17, ToString(o.cognitive_state))
           .BindBlob(18, log_blob.data(), log_blob.size())
           .Bind(19, digest);
@@ -352,9 +359,8 @@ class SqliteStore final : public Store {
       for (size_t i = 0; i < o.regions.size(); ++i) {
         HIMM_RETURN_IF_ERROR(InsertRegion(c, obs_id, static_cast<int64_t>(i), o.regions[i]));
       }
-      HIMM_ASSIGN_OR_RETURN(Statement * up,
-                            c.Prepare("UPDATE episodes SET observation_count = "
-                                      "observation_count + 1 WHERE id = ?"));
+      HIMM_ASSIGN_OR_RETURN(Statement * up, c.Prepare("UPDATE episodes SET observation_count = "
+                                                      "observation_count + 1 WHERE id = ?"));
       return up->Bind(1, episode_row).Run();
     }));
     return result;
@@ -378,13 +384,12 @@ class SqliteStore final : public Store {
 
   Result<Episode> GetEpisode(const std::string& id) const override {
     return Read([&](Connection& c) -> Result<Episode> {
-      HIMM_ASSIGN_OR_RETURN(Statement * st,
-                            c.Prepare(std::string("SELECT ") + kEpisodeColumns +
-                                      " FROM episodes WHERE uid = ?"));
+      HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare(std::string("SELECT ") + kEpisodeColumns +
+                                                      " FROM episodes WHERE uid = ?"));
       st->Bind(1, id);
       HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
       if (!row) return Status::NotFound("unknown episode '" + id + "'");
-      auto e = ReadEpisodeRow(*st);
+      auto e = ReadEpisodeRow(*st, true);
       st->Reset();
       return e;
     });
@@ -412,14 +417,29 @@ class SqliteStore final : public Store {
                     "AND (?6 IS NULL OR start_ns < ?6 OR (start_ns = ?6 AND id < ?7)) "
                     "ORDER BY start_ns DESC, id DESC LIMIT ?8"));
       auto text_or_null = [&](int i, const std::string& v) {
-        if (v.empty()) st->BindNull(i); else st->Bind(i, v);
+        if (v.empty())
+          st->BindNull(i);
+        else
+          st->Bind(i, v);
       };
       text_or_null(1, f.environment_id);
       text_or_null(2, f.robot_id);
-      if (f.split) st->Bind(3, ToString(*f.split)); else st->BindNull(3);
-      if (f.started_after_ns) st->Bind(4, f.started_after_ns); else st->BindNull(4);
-      if (f.started_before_ns) st->Bind(5, f.started_before_ns); else st->BindNull(5);
-      if (has_token) st->Bind(6, after_start).Bind(7, after_id); else st->BindNull(6);
+      if (f.split)
+        st->Bind(3, ToString(*f.split));
+      else
+        st->BindNull(3);
+      if (f.started_after_ns)
+        st->Bind(4, f.started_after_ns);
+      else
+        st->BindNull(4);
+      if (f.started_before_ns)
+        st->Bind(5, f.started_before_ns);
+      else
+        st->BindNull(5);
+      if (has_token)
+        st->Bind(6, after_start).Bind(7, after_id);
+      else
+        st->BindNull(6);
       st->Bind(8, int64_t{limit} + 1);
       EpisodePage page;
       int64_t last_start = 0, last_id = 0;
@@ -430,7 +450,7 @@ class SqliteStore final : public Store {
           page.next_page_token = std::to_string(last_start) + ":" + std::to_string(last_id);
           break;
         }
-        auto e = ReadEpisodeRow(*st);
+        auto e = ReadEpisodeRow(*st, false);
         if (!e.ok()) {
           st->Reset();
           return e.status();
@@ -445,22 +465,21 @@ class SqliteStore final : public Store {
   }
 
   Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
-                                           bool include_images,
-                                           bool at_or_after) const override {
+                                           bool include_images, bool at_or_after) const override {
     return Read([&](Connection& c) -> Result<StoredObservation> {
       HIMM_ASSIGN_OR_RETURN(
           Statement * st,
-          c.Prepare("SELECT o.id, o.stamp_ns, o.px, o.py, o.pz, o.qx, o.qy, o.qz, o.qw, "
-                    "o.width, o.height, o.fx, o.fy, o.cx, o.cy, o.cognitive_state, o.log, "
-                    "i.rgb_encoding, i.depth_encoding, "
-                    "CASE WHEN ?3 THEN i.rgb END, CASE WHEN ?3 THEN i.depth END, "
-                    "g.space, g.vector, o.step FROM observations o "
-                    "JOIN episodes e ON e.id = o.episode_id "
-                    "JOIN observation_images i ON i.observation_id = o.id "
-                    "LEFT JOIN global_embeddings g ON g.observation_id = o.id "
-                    "WHERE e.uid = ?1 AND " +
-                    std::string(at_or_after ? "o.step >= ?2 ORDER BY o.step LIMIT 1"
-                                            : "o.step = ?2")));
+          c.Prepare(
+              "SELECT o.id, o.stamp_ns, o.px, o.py, o.pz, o.qx, o.qy, o.qz, o.qw, "
+              "o.width, o.height, o.fx, o.fy, o.cx, o.cy, o.cognitive_state, o.log, "
+              "i.rgb_encoding, i.depth_encoding, "
+              "CASE WHEN ?3 THEN i.rgb END, CASE WHEN ?3 THEN i.depth END, "
+              "g.space, g.vector, o.step FROM observations o "
+              "JOIN episodes e ON e.id = o.episode_id "
+              "JOIN observation_images i ON i.observation_id = o.id "
+              "LEFT JOIN global_embeddings g ON g.observation_id = o.id "
+              "WHERE e.uid = ?1 AND " +
+              std::string(at_or_after ? "o.step >= ?2 ORDER BY o.step LIMIT 1" : "o.step = ?2")));
       st->Bind(1, episode_id).Bind(2, int64_t{step}).Bind(3, int64_t{include_images});
       HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
       if (!row) {
@@ -482,8 +501,12 @@ class SqliteStore final : public Store {
       o.stamp_ns = st->Int(1);
       o.pose.position = {st->Real(2), st->Real(3), st->Real(4)};
       o.pose.orientation = Eigen::Quaterniond(st->Real(8), st->Real(5), st->Real(6), st->Real(7));
-      o.intrinsics = {static_cast<uint32_t>(st->Int(9)), static_cast<uint32_t>(st->Int(10)),
-                      st->Real(11), st->Real(12), st->Real(13), st->Real(14)};
+      o.intrinsics = {static_cast<uint32_t>(st->Int(9)),
+                      static_cast<uint32_t>(st->Int(10)),
+                      st->Real(11),
+                      st->Real(12),
+                      st->Real(13),
+                      st->Real(14)};
       Status parsed = Status::Ok();
       if (auto cs = ParseCognitiveState(st->Text(15)); cs.ok()) {
         o.cognitive_state = *cs;
@@ -590,9 +613,14 @@ class SqliteStore final : public Store {
         .Bind(2, idx)
         .Bind(3, r.label)
         .Bind(4, double{r.score})
-        .Bind(5, double{r.box.x}).Bind(6, double{r.box.y})
-        .Bind(7, double{r.box.width}).Bind(8, double{r.box.height});
-    if (r.mask_png.empty()) st->BindNull(9); else st->BindBlob(9, r.mask_png.data(), r.mask_png.size());
+        .Bind(5, double{r.box.x})
+        .Bind(6, double{r.box.y})
+        .Bind(7, double{r.box.width})
+        .Bind(8, double{r.box.height});
+    if (r.mask_png.empty())
+      st->BindNull(9);
+    else
+      st->BindBlob(9, r.mask_png.data(), r.mask_png.size());
     st->Bind(10, int64_t{r.box_3d.has_value()});
     for (int i = 0; i < 3; ++i) {
       if (r.box_3d) {
@@ -750,12 +778,12 @@ class SqliteStore final : public Store {
   mutable std::mutex queue_mu_;
   std::condition_variable queue_cv_;
   std::deque<std::unique_ptr<WriteOp>> queue_;  // GUARDED_BY(queue_mu_)
-  bool closed_ = false;                          // GUARDED_BY(queue_mu_)
+  bool closed_ = false;                         // GUARDED_BY(queue_mu_)
 
   mutable std::mutex readers_mu_;
   mutable std::condition_variable readers_cv_;
   mutable std::vector<std::unique_ptr<Connection>> idle_readers_;  // GUARDED_BY(readers_mu_)
-  bool readers_closed_ = false;                                     // GUARDED_BY(readers_mu_)
+  bool readers_closed_ = false;                                    // GUARDED_BY(readers_mu_)
 
   mutable std::mutex spaces_mu_;
   std::vector<EmbeddingSpace> spaces_;  // GUARDED_BY(spaces_mu_)

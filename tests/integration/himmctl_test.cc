@@ -63,7 +63,8 @@ TEST_F(HimmctlTest, IngestListShowExportRoundTrip) {
   EXPECT_EQ(Ctl({"episodes", "list", "--env", "elsewhere"}).out, "no episodes\n");
 
   const std::string rgb = tmp_.file("out.jpg"), depth = tmp_.file("out.png");
-  auto show = Ctl({"--json", "observations", "show", "ep-ctl-1", "2", "--rgb", rgb, "--depth", depth});
+  auto show =
+      Ctl({"--json", "observations", "show", "ep-ctl-1", "2", "--rgb", rgb, "--depth", depth});
   ASSERT_EQ(show.exit_code, 0) << show.err;
   json o = Parse(show);
   EXPECT_EQ(o["step"], 2);
@@ -148,9 +149,9 @@ TEST(ShippedDataTest, EpisodesAreWhatTheGeneratorMakes) {
   TempDir tmp;
   const fs::path shipped = fs::path(HIMM_SOURCE_DIR) / "tests/data";
   MakeEpisode(tmp.file("room-train-0001"), {"--steps", "12", "--episode-id", "room-train-0001"});
-  MakeEpisode(tmp.file("room-live-0002"), {"--steps", "6", "--episode-id", "room-live-0002",
-                                            "--split", "live", "--rgb-format", "png", "--robot",
-                                            "sim-robot-2", "--open"});
+  MakeEpisode(tmp.file("room-live-0002"),
+              {"--steps", "6", "--episode-id", "room-live-0002", "--split", "live", "--rgb-format",
+               "png", "--robot", "sim-robot-2", "--open"});
   size_t files = 0;
   for (const char* name : {"room-train-0001", "room-live-0002"}) {
     for (const auto& entry : fs::recursive_directory_iterator(shipped / name)) {

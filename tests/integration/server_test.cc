@@ -105,19 +105,33 @@ TEST_F(ServerTest, EveryBadInputGetsItsErrorAndTheServerKeepsServing) {
        Code::kInvalidArgument, "pose.position.z is infinite"},
       {"non-unit quaternion", [](Observation& o) { o.pose.orientation.coeffs() *= 2; },
        Code::kInvalidArgument, "not a unit quaternion"},
-      {"intrinsics vs image", [](Observation& o) { o.intrinsics.height = 480; o.intrinsics.cy = 240; },
+      {"intrinsics vs image",
+       [](Observation& o) {
+         o.intrinsics.height = 480;
+         o.intrinsics.cy = 240;
+       },
        Code::kInvalidArgument, "but intrinsics say 64x480"},
-      {"undecodable rgb", [](Observation& o) { o.rgb.data.resize(60); },
-       Code::kInvalidArgument, "rgb image cannot be decoded"},
+      {"undecodable rgb", [](Observation& o) { o.rgb.data.resize(60); }, Code::kInvalidArgument,
+       "rgb image cannot be decoded"},
       {"undecodable depth", [](Observation& o) { o.depth.data.assign(100, 7); },
        Code::kInvalidArgument, "depth bytes are not a PNG"},
-      {"embedding size", [](Observation& o) { o.global_embedding = {"clip", {1, 2, 3}}; },
+      {"embedding size",
+       [](Observation& o) {
+         o.global_embedding = {"clip", {1, 2, 3}};
+       },
        Code::kInvalidArgument, "has 3 values but space 'clip' is 8-dimensional"},
-      {"unknown space", [](Observation& o) { o.global_embedding = {"dino", {1}}; },
+      {"unknown space",
+       [](Observation& o) {
+         o.global_embedding = {"dino", {1}};
+       },
        Code::kInvalidArgument, "'dino' is not a declared embedding space"},
-      {"unknown episode", [](Observation& o) { o.episode_id = "ep-nobody"; },
-       Code::kNotFound, "unknown episode 'ep-nobody'"},
-      {"oversized", [](Observation& o) { o.decision_log.assign(1, 'x'); o.rgb.data.resize(400000, 0); },
+      {"unknown episode", [](Observation& o) { o.episode_id = "ep-nobody"; }, Code::kNotFound,
+       "unknown episode 'ep-nobody'"},
+      {"oversized",
+       [](Observation& o) {
+         o.decision_log.assign(1, 'x');
+         o.rgb.data.resize(400000, 0);
+       },
        Code::kResourceExhausted, "over the configured limit of 300000"},
       {"bad encoding", [](Observation& o) { o.rgb.encoding = ImageEncoding::kPng16Mm; },
        Code::kInvalidArgument, "rgb encoding must be jpeg or png"},
@@ -225,7 +239,9 @@ TEST_F(ServerTest, TwoClientsAtOnceEachGetOnlyTheirOwnReplies) {
   ASSERT_TRUE(c->BeginEpisode(SampleEpisode("ep-lib")).ok());
   // A second client, in its own process, ingests at the same time.
   ProcessResult ctl;
-  std::thread other([&] { ctl = Himmctl(dds_, {"--json", "ingest", tmp_.file("recorded"), "--no-progress"}); });
+  std::thread other([&] {
+    ctl = Himmctl(dds_, {"--json", "ingest", tmp_.file("recorded"), "--no-progress"});
+  });
   int calls = 1;
   for (uint32_t s = 0; s < 40; ++s) {
     ASSERT_TRUE(c->Ingest(SampleObservation("ep-lib", s)).ok());
@@ -296,8 +312,8 @@ TEST_F(ServerTest, RetriesGetThroughABusyServer) {
 
 TEST_F(ServerTest, LargeImagesRoundTrip) {
   auto server = StartServer();
-  MakeEpisode(tmp_.file("vga"), {"--steps", "3", "--width", "640", "--height", "480",
-                                 "--rgb-noise", "6", "--episode-id", "ep-vga"});
+  MakeEpisode(tmp_.file("vga"), {"--steps", "3", "--width", "640", "--height", "480", "--rgb-noise",
+                                 "6", "--episode-id", "ep-vga"});
   auto reader = EpisodeReader::Open(tmp_.file("vga"));
   ASSERT_TRUE(reader.ok());
   auto c = ConnectClient(dds_);
@@ -323,7 +339,8 @@ TEST_F(ServerTest, ShutdownDrainsCheckpointsAndExitsZero) {
   ASSERT_TRUE(c);
   ASSERT_TRUE(c->BeginEpisode(SampleEpisode("ep-drain")).ok());
   std::vector<std::future<Result<IngestResult>>> futures;
-  for (uint32_t s = 0; s < 16; ++s) futures.push_back(c->IngestAsync(SampleObservation("ep-drain", s)));
+  for (uint32_t s = 0; s < 16; ++s)
+    futures.push_back(c->IngestAsync(SampleObservation("ep-drain", s)));
   futures.front().wait();
   EXPECT_EQ(server->Stop(SIGINT), 0) << server->Log();
   int ok = 0;

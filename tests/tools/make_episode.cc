@@ -68,9 +68,10 @@ std::pair<double, int> HitRoom(const Vector3d& o, const Vector3d& d) {
 cv::Vec3b WallColour(int face, const Vector3d& p) {
   static const cv::Vec3b kFaces[6] = {{60, 180, 60},  {200, 200, 60}, {60, 140, 220},
                                       {180, 60, 180}, {90, 90, 90},   {230, 230, 230}};
-  const int checker = (static_cast<int>(std::floor(p.x() * 2)) +
-                       static_cast<int>(std::floor(p.y() * 2)) +
-                       static_cast<int>(std::floor(p.z() * 2))) & 1;
+  const int checker =
+      (static_cast<int>(std::floor(p.x() * 2)) + static_cast<int>(std::floor(p.y() * 2)) +
+       static_cast<int>(std::floor(p.z() * 2))) &
+      1;
   cv::Vec3b c = kFaces[face];
   if (checker) c = cv::Vec3b(c[0] * 3 / 4, c[1] * 3 / 4, c[2] * 3 / 4);
   return c;
@@ -135,7 +136,8 @@ int main(int argc, char** argv) {
 
     cv::Mat bgr(height, width, CV_8UC3), depth(height, width, CV_32FC1);
     std::vector<cv::Mat> masks;
-    for (size_t i = 0; i < std::size(kObjects); ++i) masks.emplace_back(cv::Mat::zeros(height, width, CV_8UC1));
+    for (size_t i = 0; i < std::size(kObjects); ++i)
+      masks.emplace_back(cv::Mat::zeros(height, width, CV_8UC1));
     for (int v = 0; v < height; ++v) {
       for (int u = 0; u < width; ++u) {
         const Vector3d ray_cam((u + 0.5 - k.cx) / k.fx, (v + 0.5 - k.cy) / k.fy, 1.0);
@@ -150,7 +152,8 @@ int main(int argc, char** argv) {
           }
         }
         for (size_t i = 0; i < std::size(kObjects); ++i) {
-          if (masks[i].at<uint8_t>(v, u) && colour != kObjects[i].colour) masks[i].at<uint8_t>(v, u) = 0;
+          if (masks[i].at<uint8_t>(v, u) && colour != kObjects[i].colour)
+            masks[i].at<uint8_t>(v, u) = 0;
         }
         bgr.at<cv::Vec3b>(v, u) = colour;
         depth.at<float>(v, u) = static_cast<float>(t);  // ray_cam.z == 1: t is z-depth
@@ -172,8 +175,8 @@ int main(int argc, char** argv) {
     o.pose.position = c;
     o.pose.orientation = Eigen::Quaterniond(r).normalized();
     o.intrinsics = k;
-    o.rgb = *himm::EncodeRgb(bgr, rgb_format == "png" ? himm::ImageEncoding::kPng
-                                                       : himm::ImageEncoding::kJpeg);
+    o.rgb = *himm::EncodeRgb(
+        bgr, rgb_format == "png" ? himm::ImageEncoding::kPng : himm::ImageEncoding::kJpeg);
     o.depth = *himm::EncodeDepth(depth, himm::ImageEncoding::kPng16Mm);
     for (size_t i = 0; i < std::size(kObjects); ++i) {
       const cv::Rect box = cv::boundingRect(masks[i]);

@@ -86,8 +86,7 @@ TEST_F(StoreTest, IngestStoresOnceAndRoundTrips) {
 }
 
 TEST_F(StoreTest, IngestRefusesUnknownAndEndedEpisodes) {
-  EXPECT_EQ(store_->PutObservation(SampleObservation("nope", 0)).status().code(),
-            Code::kNotFound);
+  EXPECT_EQ(store_->PutObservation(SampleObservation("nope", 0)).status().code(), Code::kNotFound);
   ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
   auto obs = SampleObservation("ep-1", 0);
   ASSERT_TRUE(store_->PutObservation(obs).ok());
@@ -126,7 +125,10 @@ TEST_F(StoreTest, ListFiltersAndPages) {
     for (const auto& e : page->episodes) seen.push_back(e.episode_id);
     f.page_token = page->next_page_token;
   } while (!f.page_token.empty());
-  EXPECT_EQ(seen, (std::vector<std::string>{"ep-6", "ep-5", "ep-4", "ep-3", "ep-2", "ep-1", "ep-0"}));
+  EXPECT_EQ(seen,
+            (std::vector<std::string>{"ep-6", "ep-5", "ep-4", "ep-3", "ep-2", "ep-1", "ep-0"}));
+  EXPECT_TRUE(store_->ListEpisodes({})->episodes[0].ground_truth_trajectory.empty());
+  EXPECT_EQ(store_->GetEpisode("ep-0")->ground_truth_trajectory.size(), 3u);
 
   EpisodeFilter odd;
   odd.environment_id = "env-odd";
@@ -149,7 +151,8 @@ TEST_F(StoreTest, ListFiltersAndPages) {
 TEST_F(StoreTest, DeleteRemovesEverythingOfTheEpisode) {
   ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
   ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-2")).ok());
-  for (uint32_t s = 0; s < 3; ++s) ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-1", s)).ok());
+  for (uint32_t s = 0; s < 3; ++s)
+    ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-1", s)).ok());
   ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-2", 0)).ok());
   auto n = store_->DeleteEpisode("ep-1");
   ASSERT_TRUE(n.ok());
@@ -166,7 +169,8 @@ TEST_F(StoreTest, DeleteRemovesEverythingOfTheEpisode) {
   ASSERT_EQ(sqlite3_open(tmp_.file("himm.db").c_str(), &db), SQLITE_OK);
   for (const char* table : {"observations", "observation_images", "regions"}) {
     sqlite3_stmt* st = nullptr;
-    sqlite3_prepare_v2(db, (std::string("SELECT COUNT(*) FROM ") + table).c_str(), -1, &st, nullptr);
+    sqlite3_prepare_v2(db, (std::string("SELECT COUNT(*) FROM ") + table).c_str(), -1, &st,
+                       nullptr);
     ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
     EXPECT_EQ(sqlite3_column_int(st, 0), 1) << table;
     sqlite3_finalize(st);
@@ -176,7 +180,8 @@ TEST_F(StoreTest, DeleteRemovesEverythingOfTheEpisode) {
 
 TEST_F(StoreTest, CursorWalksSparseSteps) {
   ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
-  for (uint32_t s : {2u, 5u, 9u}) ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-1", s)).ok());
+  for (uint32_t s : {2u, 5u, 9u})
+    ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-1", s)).ok());
   std::vector<uint32_t> steps;
   uint32_t next = 0;
   while (true) {

@@ -28,7 +28,8 @@ void ExpectInvalid(const Observation& o, const std::string& fragment) {
 }
 
 TEST(ValidationTest, AcceptsAValidObservation) {
-  EXPECT_TRUE(Check(SampleObservation("ep-1", 0)).ok()) << Check(SampleObservation("ep-1", 0)).ToString();
+  EXPECT_TRUE(Check(SampleObservation("ep-1", 0)).ok())
+      << Check(SampleObservation("ep-1", 0)).ToString();
 }
 
 TEST(ValidationTest, RejectsNanAndInfinitePositions) {

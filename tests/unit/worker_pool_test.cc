@@ -37,7 +37,8 @@ TEST(WorkerPoolTest, DrainDropsWhatItCannotFinishInTime) {
   ASSERT_TRUE(pool.TrySubmit([gate] { gate.wait(); }));
   while (pool.depth() != 0) std::this_thread::yield();
   for (int i = 0; i < 3; ++i) ASSERT_TRUE(pool.TrySubmit([] {}));
-  auto drained = std::async(std::launch::async, [&] { return pool.Drain(std::chrono::milliseconds(50)); });
+  auto drained =
+      std::async(std::launch::async, [&] { return pool.Drain(std::chrono::milliseconds(50)); });
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   release.set_value();
   EXPECT_EQ(drained.get(), 3u);

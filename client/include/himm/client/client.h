@@ -79,8 +79,8 @@ class Client {
 
   Result<BeginResult> BeginEpisode(const Episode& episode, CallOptions call = {});
   // Returns true when the episode had already ended with this outcome.
-  Result<bool> EndEpisode(const std::string& episode_id, const Outcome& outcome,
-                          int64_t end_ns = 0, CallOptions call = {});
+  Result<bool> EndEpisode(const std::string& episode_id, const Outcome& outcome, int64_t end_ns = 0,
+                          CallOptions call = {});
   Result<IngestResult> Ingest(const Observation& obs, CallOptions call = {});
   // Sends without waiting for the reply; blocks while `ingest_window` calls are in flight.
   std::future<Result<IngestResult>> IngestAsync(Observation obs, CallOptions call = {});

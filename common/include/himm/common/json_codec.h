@@ -10,9 +10,9 @@
 namespace himm {
 
 nlohmann::json ToJson(const Eigen::Vector3d& v);  // [x, y, z]
-nlohmann::json ToJson(const Pose& pose);           // {position: [x,y,z], orientation: [x,y,z,w]}
+nlohmann::json ToJson(const Pose& pose);          // {position: [x,y,z], orientation: [x,y,z,w]}
 nlohmann::json ToJson(const Intrinsics& k);
-nlohmann::json ToJson(const Box3D& box);           // {min: [...], max: [...]}
+nlohmann::json ToJson(const Box3D& box);  // {min: [...], max: [...]}
 // Episode metadata and outcome as in episode.json (without the server's counters).
 nlohmann::json ToJson(const Episode& episode);
 

@@ -25,7 +25,7 @@ enum class Code : int32_t {
   kOutOfRange = 11,
   kUnimplemented = 12,
   kInternal = 13,
-  kUnavailable = 14,        // server not reachable or shutting down
+  kUnavailable = 14,  // server not reachable or shutting down
   kDataLoss = 15,
 };
 
@@ -76,7 +76,7 @@ class [[nodiscard]] Status {
 template <typename T>
 class [[nodiscard]] Result {
  public:
-  Result(T value) : value_(std::move(value)) {}  // NOLINT(google-explicit-constructor)
+  Result(T value) : value_(std::move(value)) {}          // NOLINT(google-explicit-constructor)
   Result(Status status) : status_(std::move(status)) {}  // NOLINT(google-explicit-constructor)
 
   bool ok() const { return value_.has_value(); }
@@ -97,9 +97,9 @@ class [[nodiscard]] Result {
 }  // namespace himm
 
 // Returns early from the enclosing function when `expr` yields a non-OK Status.
-#define HIMM_RETURN_IF_ERROR(expr)          \
-  do {                                      \
-    ::himm::Status himm_status_ = (expr);   \
+#define HIMM_RETURN_IF_ERROR(expr)               \
+  do {                                           \
+    ::himm::Status himm_status_ = (expr);        \
     if (!himm_status_.ok()) return himm_status_; \
   } while (0)
 

@@ -84,7 +84,7 @@ struct Region {
   Box2D box;
   std::vector<uint8_t> mask_png;  // optional 8-bit PNG mask of the image's size
   std::optional<Box3D> box_3d;
-  Embedding embedding;            // optional
+  Embedding embedding;  // optional
 };
 
 // One observation step of an episode.

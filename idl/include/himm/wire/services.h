@@ -12,13 +12,13 @@
 
 namespace himm::wire {
 
-#define HIMM_WIRE_SERVICE(Name, ros_name)                               \
-  struct Name##Service {                                                \
-    using Request = himm_msgs::srv::Name##_Request;                     \
-    using Response = himm_msgs::srv::Name##_Response;                   \
-    using RequestType = himm_msgs::srv::Name##_RequestPubSubType;       \
-    using ResponseType = himm_msgs::srv::Name##_ResponsePubSubType;     \
-    static constexpr std::string_view kName = ros_name;                 \
+#define HIMM_WIRE_SERVICE(Name, ros_name)                           \
+  struct Name##Service {                                            \
+    using Request = himm_msgs::srv::Name##_Request;                 \
+    using Response = himm_msgs::srv::Name##_Response;               \
+    using RequestType = himm_msgs::srv::Name##_RequestPubSubType;   \
+    using ResponseType = himm_msgs::srv::Name##_ResponsePubSubType; \
+    static constexpr std::string_view kName = ros_name;             \
   }
 
 HIMM_WIRE_SERVICE(BeginEpisode, "begin_episode");

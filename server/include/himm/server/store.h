@@ -76,6 +76,8 @@ class Store {
   virtual Result<uint32_t> DeleteEpisode(const std::string& episode_id) = 0;
 
   virtual Result<Episode> GetEpisode(const std::string& episode_id) const = 0;
+  // Newest first. Listed episodes leave ground_truth_trajectory empty (GetEpisode has it),
+  // so that a page stays small.
   virtual Result<EpisodePage> ListEpisodes(const EpisodeFilter& filter) const = 0;
   // `include_images` false leaves rgb, depth and masks empty (their encodings are kept).
   // `at_or_after` returns the first stored step >= `step` instead of exactly `step`.
