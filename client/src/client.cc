@@ -389,8 +389,8 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
   HIMM_ASSIGN_OR_RETURN(s.ingest, s.Add<wire::IngestObservationService>(pub, sub));
   HIMM_ASSIGN_OR_RETURN(s.get_obs, s.Add<wire::GetObservationService>(pub, sub));
   HIMM_ASSIGN_OR_RETURN(s.status, s.Add<wire::ServerStatusService>(pub, sub));
-  s.window = std::make_unique<std::counting_semaphore<>>(
-      static_cast<std::ptrdiff_t>(std::max<size_t>(1, options.ingest_window)));
+  s.window = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(
+      std::clamp<size_t>(options.ingest_window, 1, wire::kServiceHistoryDepth)));
   s.sweeper = std::thread([&s] { s.SweepLoop(); });
   return client;
 }

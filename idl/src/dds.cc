@@ -3,6 +3,7 @@
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
@@ -140,15 +141,18 @@ void DeleteParticipant(dds::DomainParticipant* participant) {
 
 namespace {
 
-// The policies both ends of a service share: ROS 2's services_default.
+// The policies both ends of a service share: ROS 2's services_default, deeper. Payloads
+// are allocated at their real size and reused: the generated types' "maximum" sizes (100 KB
+// to 450 KB, from 100 elements per sequence) would otherwise be preallocated per sample.
 template <typename Qos>
 Qos ServiceQos(Qos qos, int depth) {
   qos.reliability().kind = dds::RELIABLE_RELIABILITY_QOS;
   qos.durability().kind = dds::VOLATILE_DURABILITY_QOS;
   qos.history().kind = dds::KEEP_LAST_HISTORY_QOS;
   qos.history().depth = depth;
+  qos.resource_limits().allocated_samples = std::min(depth, 16);
   qos.endpoint().history_memory_policy =
-      eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+      eprosima::fastrtps::rtps::DYNAMIC_REUSABLE_MEMORY_MODE;
   return qos;
 }
 

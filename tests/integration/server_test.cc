@@ -259,6 +259,13 @@ TEST_F(ServerTest, TwoClientsAtOnceEachGetOnlyTheirOwnReplies) {
   EXPECT_EQ(stats.foreign_replies, 0u) << "replies for the other client reached this one";
 }
 
+// `n` VGA observations of `episode` (noise JPEGs, slow to decode).
+std::vector<Observation> SampleBatch(const std::string& episode, uint32_t n) {
+  std::vector<Observation> out;
+  for (uint32_t s = 0; s < n; ++s) out.push_back(SampleObservation(episode, s, 640, 480));
+  return out;
+}
+
 TEST_F(ServerTest, OverloadedServerAnswersBusy) {
   auto server = StartServer({"--set", "workers.threads=1", "--set", "workers.queue_capacity=2"});
   client::ClientOptions opts;
@@ -267,10 +274,10 @@ TEST_F(ServerTest, OverloadedServerAnswersBusy) {
   auto c = ConnectClient(dds_, opts);
   ASSERT_TRUE(c);
   ASSERT_TRUE(c->BeginEpisode(SampleEpisode("ep-busy")).ok());
+  // Made up front, so that requests arrive faster than one worker can decode them.
+  const auto batch = SampleBatch("ep-busy", 64);
   std::vector<std::future<Result<IngestResult>>> futures;
-  for (uint32_t s = 0; s < 64; ++s) {
-    futures.push_back(c->IngestAsync(SampleObservation("ep-busy", s, 640, 480), {20000}));
-  }
+  for (const auto& o : batch) futures.push_back(c->IngestAsync(o, {20000}));
   int ok = 0, busy = 0;
   for (auto& f : futures) {
     auto r = f.get();
@@ -293,15 +300,14 @@ TEST_F(ServerTest, RetriesGetThroughABusyServer) {
   auto server = StartServer({"--set", "workers.threads=1", "--set", "workers.queue_capacity=2"});
   client::ClientOptions opts;
   opts.max_attempts = 20;
-  opts.retry_backoff_ms = 20;
+  opts.retry_backoff_ms = 5;
   opts.ingest_window = 32;
   auto c = ConnectClient(dds_, opts);
   ASSERT_TRUE(c);
   ASSERT_TRUE(c->BeginEpisode(SampleEpisode("ep-retry")).ok());
+  const auto batch = SampleBatch("ep-retry", 32);
   std::vector<std::future<Result<IngestResult>>> futures;
-  for (uint32_t s = 0; s < 32; ++s) {
-    futures.push_back(c->IngestAsync(SampleObservation("ep-retry", s, 640, 480), {60000}));
-  }
+  for (const auto& o : batch) futures.push_back(c->IngestAsync(o, {60000}));
   for (auto& f : futures) {
     auto r = f.get();
     EXPECT_TRUE(r.ok()) << r.status().ToString();

@@ -30,8 +30,8 @@ struct ClientOptions {
   int max_attempts = 3;
   // Pause before re-sending after a "busy" reply, doubled each time. Default: 50 ms.
   int retry_backoff_ms = 50;
-  // Most IngestAsync calls in flight; the next one blocks until a reply frees a slot.
-  // Default: 16.
+  // Most IngestAsync calls in flight (at most wire::kServiceHistoryDepth, 64); the next one
+  // blocks until a reply frees a slot. Default: 16.
   size_t ingest_window = 16;
 };
 

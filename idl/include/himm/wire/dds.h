@@ -41,10 +41,14 @@ Result<eprosima::fastdds::dds::DomainParticipant*> CreateParticipant(const DdsOp
 // Deletes the participant and every entity it holds.
 void DeleteParticipant(eprosima::fastdds::dds::DomainParticipant* participant);
 
-// Service endpoints: RELIABLE, VOLATILE, KEEP_LAST(depth), as ROS 2 services_default
-// (depth 10), with writer-side filtering for up to `reader_filters` filtered readers.
-eprosima::fastdds::dds::DataWriterQos ServiceWriterQos(int depth = 10);
-eprosima::fastdds::dds::DataReaderQos ServiceReaderQos(int depth = 10);
+// Service endpoints: RELIABLE, VOLATILE, KEEP_LAST(depth) like ROS 2's services_default,
+// but 64 deep instead of 10, so that a client's ingest window (up to 64 requests in flight)
+// never overwrites a request that is not yet acknowledged; writers filter on the writer side
+// for up to 256 filtered readers. History depth does not take part in QoS matching, so ROS 2
+// clients with depth 10 match.
+inline constexpr int kServiceHistoryDepth = 64;
+eprosima::fastdds::dds::DataWriterQos ServiceWriterQos(int depth = kServiceHistoryDepth);
+eprosima::fastdds::dds::DataReaderQos ServiceReaderQos(int depth = kServiceHistoryDepth);
 
 // ROS 2 names: service "begin_episode" -> "rq/himm/begin_episodeRequest" and
 // "rr/himm/begin_episodeReply".
