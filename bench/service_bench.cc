@@ -166,7 +166,7 @@ int main(int argc, char** argv) {
   for (const auto& o : obs) {
     himm::Observation copy = o;
     copy.episode_id = "bench-dds";
-    inflight.push_back(c.IngestAsync(std::move(copy)));
+    inflight.push_back(c.IngestAsync(copy));
   }
   for (auto& f : inflight) {
     if (auto r = f.get(); !r.ok()) Die("ingest over DDS", r.status());

@@ -72,7 +72,7 @@ class IngestCommand final : public Command {
       obs->episode_id = id;
       const uint32_t step = obs->step;
       while (inflight.size() >= window_) settle_one();
-      inflight.emplace_back(step, (*client)->IngestAsync(std::move(obs).value(), ctx.Call()));
+      inflight.emplace_back(step, (*client)->IngestAsync(*obs, ctx.Call()));
     }
     while (!inflight.empty()) settle_one();
     if (!quiet_) progress.Finish();

@@ -1,6 +1,7 @@
 #include "himm/client/client.h"
 
 #include <fastdds/rtps/common/WriteParams.h>
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -150,12 +151,19 @@ class Requester final : public RequesterBase,
   }
 
   void on_publication_matched(dds::DataWriter*, const dds::PublicationMatchedStatus& s) override {
-    pub_matched_ = s.current_count;
+    {
+      // Under the waiters' mutex, so that none checks the count and then misses the wake-up.
+      std::lock_guard lock(shared_.match_mu);
+      pub_matched_ = s.current_count;
+    }
     shared_.match_cv.notify_all();
   }
 
   void on_subscription_matched(dds::DataReader*, const dds::SubscriptionMatchedStatus& s) override {
-    sub_matched_ = s.current_count;
+    {
+      std::lock_guard lock(shared_.match_mu);
+      sub_matched_ = s.current_count;
+    }
     shared_.match_cv.notify_all();
   }
 
@@ -245,10 +253,8 @@ class Requester final : public RequesterBase,
     std::vector<rtps::SampleIdentity> sent;
 
     bool Sent(const rtps::SampleIdentity& id) const {
-      for (const auto& s : sent) {
-        if (s.sequence_number() == id.sequence_number()) return true;
-      }
-      return false;
+      return std::ranges::any_of(
+          sent, [&](const auto& s) { return s.sequence_number() == id.sequence_number(); });
     }
   };
 
@@ -441,7 +447,7 @@ Result<IngestResult> Client::Ingest(const Observation& obs, CallOptions call) {
   return IngestAsync(obs, call).get();
 }
 
-std::future<Result<IngestResult>> Client::IngestAsync(Observation obs, CallOptions call) {
+std::future<Result<IngestResult>> Client::IngestAsync(const Observation& obs, CallOptions call) {
   impl_->window->acquire();
   wire::IngestObservationService::Request req;
   wire::ToWire(obs, &req.observation());

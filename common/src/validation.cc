@@ -114,8 +114,10 @@ Status CheckRegion(const Region& r, const std::string& field, const Intrinsics& 
        {std::pair{b.x, "x"}, {b.y, "y"}, {b.width, "width"}, {b.height, "height"}}) {
     HIMM_RETURN_IF_ERROR(CheckFinite(v, field + ".box." + name));
   }
-  if (b.width < 0 || b.height < 0 || b.x < 0 || b.y < 0 || b.x + b.width > k.width + 0.5f ||
-      b.y + b.height > k.height + 0.5f) {
+  const auto width = static_cast<float>(k.width);
+  const auto height = static_cast<float>(k.height);
+  if (b.width < 0 || b.height < 0 || b.x < 0 || b.y < 0 || b.x + b.width > width + 0.5f ||
+      b.y + b.height > height + 0.5f) {
     return Status::InvalidArgument(field + ".box (" + Str(b.x) + ", " + Str(b.y) + ", " +
                                    Str(b.width) + "x" + Str(b.height) + ") is not inside the " +
                                    std::to_string(k.width) + "x" + std::to_string(k.height) +

@@ -22,7 +22,6 @@ namespace himm::server {
 
 namespace dds = eprosima::fastdds::dds;
 namespace rtps = eprosima::fastrtps::rtps;
-namespace msg = himm_msgs::msg;
 using ReturnCode_t = eprosima::fastrtps::types::ReturnCode_t;
 
 namespace {
@@ -124,7 +123,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     const uint32_t deadline_ms = request.header().deadline_ms();
     const double waited_ms = static_cast<double>(SystemClock().MonotonicNs() - received_ns) * 1e-6;
     if (deadline_ms != 0 && waited_ms > deadline_ms) {
-      status = Status::DeadlineExceeded("request waited " + std::to_string(int(waited_ms)) +
+      status = Status::DeadlineExceeded("request waited " + std::to_string(static_cast<int>(waited_ms)) +
                                         " ms in the queue, past its deadline of " +
                                         std::to_string(deadline_ms) + " ms");
     } else {
@@ -225,7 +224,7 @@ void DdsServer::Close() {
 }
 
 Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& options,
-                                                    MemoryService& svc, WorkerPool& pool) {
+                                                    MemoryService& service, WorkerPool& pool) {
   auto impl = std::make_unique<Impl>();
   HIMM_ASSIGN_OR_RETURN(impl->participant, wire::CreateParticipant(options, "himmd"));
   std::unique_ptr<DdsServer> server(new DdsServer(std::move(impl)));
@@ -243,56 +242,56 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   }
 
   using namespace himm::wire;  // NOLINT: the service traits
-  HIMM_RETURN_IF_ERROR(s.Add<BeginEpisodeService>(pool, [&svc](const auto& req, auto& rep) {
+  HIMM_RETURN_IF_ERROR(s.Add<BeginEpisodeService>(pool, [&service](const auto& req, auto& rep) {
     HIMM_ASSIGN_OR_RETURN(Episode e, FromWire(req.episode()));
-    HIMM_ASSIGN_OR_RETURN(BeginResult r, svc.BeginEpisode(e));
+    HIMM_ASSIGN_OR_RETURN(BeginResult r, service.BeginEpisode(e));
     rep.episode_id(r.episode_id);
     rep.duplicate(r.duplicate);
     return Status::Ok();
   }));
-  HIMM_RETURN_IF_ERROR(s.Add<EndEpisodeService>(pool, [&svc](const auto& req, auto& rep) {
+  HIMM_RETURN_IF_ERROR(s.Add<EndEpisodeService>(pool, [&service](const auto& req, auto& rep) {
     HIMM_ASSIGN_OR_RETURN(bool dup,
-                          svc.EndEpisode(req.episode_id(), req.end_ns(), FromWire(req.outcome())));
+                          service.EndEpisode(req.episode_id(), req.end_ns(), FromWire(req.outcome())));
     rep.duplicate(dup);
     return Status::Ok();
   }));
-  HIMM_RETURN_IF_ERROR(s.Add<GetEpisodeService>(pool, [&svc](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(Episode e, svc.GetEpisode(req.episode_id()));
+  HIMM_RETURN_IF_ERROR(s.Add<GetEpisodeService>(pool, [&service](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(Episode e, service.GetEpisode(req.episode_id()));
     ToWire(e, &rep.episode());
     return Status::Ok();
   }));
-  HIMM_RETURN_IF_ERROR(s.Add<ListEpisodesService>(pool, [&svc](const auto& req, auto& rep) {
+  HIMM_RETURN_IF_ERROR(s.Add<ListEpisodesService>(pool, [&service](const auto& req, auto& rep) {
     Status bad;
     EpisodeFilter f = FilterFromWire(req, &bad);
     HIMM_RETURN_IF_ERROR(bad);
-    HIMM_ASSIGN_OR_RETURN(EpisodePage page, svc.ListEpisodes(f));
+    HIMM_ASSIGN_OR_RETURN(EpisodePage page, service.ListEpisodes(f));
     rep.episodes().resize(page.episodes.size());
     for (size_t i = 0; i < page.episodes.size(); ++i) ToWire(page.episodes[i], &rep.episodes()[i]);
     rep.next_page_token(page.next_page_token);
     return Status::Ok();
   }));
-  HIMM_RETURN_IF_ERROR(s.Add<DeleteEpisodeService>(pool, [&svc](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(uint32_t n, svc.DeleteEpisode(req.episode_id()));
+  HIMM_RETURN_IF_ERROR(s.Add<DeleteEpisodeService>(pool, [&service](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(uint32_t n, service.DeleteEpisode(req.episode_id()));
     rep.observations_deleted(n);
     return Status::Ok();
   }));
-  HIMM_RETURN_IF_ERROR(s.Add<IngestObservationService>(pool, [&svc](const auto& req, auto& rep) {
+  HIMM_RETURN_IF_ERROR(s.Add<IngestObservationService>(pool, [&service](const auto& req, auto& rep) {
     HIMM_ASSIGN_OR_RETURN(Observation o, FromWire(req.observation()));
-    HIMM_ASSIGN_OR_RETURN(IngestResult r, svc.IngestObservation(o));
+    HIMM_ASSIGN_OR_RETURN(IngestResult r, service.IngestObservation(o));
     rep.observation_id(static_cast<uint64_t>(r.observation_id));
     rep.duplicate(r.duplicate);
     return Status::Ok();
   }));
-  HIMM_RETURN_IF_ERROR(s.Add<GetObservationService>(pool, [&svc](const auto& req, auto& rep) {
+  HIMM_RETURN_IF_ERROR(s.Add<GetObservationService>(pool, [&service](const auto& req, auto& rep) {
     HIMM_ASSIGN_OR_RETURN(
         StoredObservation o,
-        svc.GetObservation(req.episode_id(), req.step(), req.include_images(), req.at_or_after()));
+        service.GetObservation(req.episode_id(), req.step(), req.include_images(), req.at_or_after()));
     rep.observation_id(static_cast<uint64_t>(o.observation_id));
     ToWire(o.observation, &rep.observation());
     return Status::Ok();
   }));
-  HIMM_RETURN_IF_ERROR(s.Add<ServerStatusService>(pool, [&svc, &pool](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(StatusReport r, svc.ServerStatus(req.check_integrity()));
+  HIMM_RETURN_IF_ERROR(s.Add<ServerStatusService>(pool, [&service, &pool](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(StatusReport r, service.ServerStatus(req.check_integrity()));
     rep.version(r.version);
     rep.uptime_s(r.uptime_s);
     rep.episodes(r.store.episodes);

@@ -63,7 +63,7 @@ TEST_F(StoreTest, IngestStoresOnceAndRoundTrips) {
   changed.pose.position.x() += 1;
   EXPECT_EQ(store_->PutObservation(changed).status().code(), Code::kAlreadyExists);
 
-  auto got = store_->GetObservation("ep-1", 3, true);
+  auto got = store_->GetObservation("ep-1", 3, true, false);
   ASSERT_TRUE(got.ok()) << got.status().ToString();
   const Observation& o = got->observation;
   EXPECT_EQ(got->observation_id, first->observation_id);
@@ -78,7 +78,7 @@ TEST_F(StoreTest, IngestStoresOnceAndRoundTrips) {
   EXPECT_EQ(o.decision_log, obs.decision_log);
   EXPECT_EQ(o.cognitive_state, CognitiveState::kExploration);
 
-  auto light = store_->GetObservation("ep-1", 3, false);
+  auto light = store_->GetObservation("ep-1", 3, false, false);
   ASSERT_TRUE(light.ok());
   EXPECT_TRUE(light->observation.rgb.data.empty());
   EXPECT_EQ(light->observation.rgb.encoding, ImageEncoding::kJpeg);
@@ -158,7 +158,7 @@ TEST_F(StoreTest, DeleteRemovesEverythingOfTheEpisode) {
   ASSERT_TRUE(n.ok());
   EXPECT_EQ(*n, 3u);
   EXPECT_EQ(store_->GetEpisode("ep-1").status().code(), Code::kNotFound);
-  EXPECT_EQ(store_->GetObservation("ep-1", 0, false).status().code(), Code::kNotFound);
+  EXPECT_EQ(store_->GetObservation("ep-1", 0, false, false).status().code(), Code::kNotFound);
   EXPECT_EQ(store_->DeleteEpisode("ep-1").status().code(), Code::kNotFound);
   auto stats = store_->Stats();
   EXPECT_EQ(stats->episodes, 1u);
@@ -194,7 +194,7 @@ TEST_F(StoreTest, CursorWalksSparseSteps) {
     next = o->observation.step + 1;
   }
   EXPECT_EQ(steps, (std::vector<uint32_t>{2, 5, 9}));
-  EXPECT_NE(store_->GetObservation("ep-1", 3, false).status().message().find("has no step 3"),
+  EXPECT_NE(store_->GetObservation("ep-1", 3, false, false).status().message().find("has no step 3"),
             std::string::npos);
 }
 

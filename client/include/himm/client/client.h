@@ -83,7 +83,7 @@ class Client {
                           CallOptions call = {});
   Result<IngestResult> Ingest(const Observation& obs, CallOptions call = {});
   // Sends without waiting for the reply; blocks while `ingest_window` calls are in flight.
-  std::future<Result<IngestResult>> IngestAsync(Observation obs, CallOptions call = {});
+  std::future<Result<IngestResult>> IngestAsync(const Observation& obs, CallOptions call = {});
   Result<Episode> GetEpisode(const std::string& episode_id, CallOptions call = {});
   Result<EpisodePage> ListEpisodes(const EpisodeFilter& filter, CallOptions call = {});
   // `at_or_after` returns the first stored step >= `step`: iterate an episode's steps with it.

@@ -83,7 +83,7 @@ class Store {
   // `at_or_after` returns the first stored step >= `step` instead of exactly `step`.
   virtual Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
                                                    bool include_images,
-                                                   bool at_or_after = false) const = 0;
+                                                   bool at_or_after) const = 0;
   virtual Result<StoreStats> Stats() const = 0;
   // Runs PRAGMA integrity_check: "ok" or the problems found.
   virtual Result<std::string> IntegrityCheck() const = 0;
