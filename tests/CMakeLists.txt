@@ -12,6 +12,7 @@ add_executable(himm_unit_tests
   unit/codec_test.cc
   unit/config_test.cc
   unit/episode_format_test.cc
+  unit/ros_interface_test.cc
   unit/store_test.cc
   unit/validation_test.cc
   unit/wire_test.cc

@@ -299,7 +299,7 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     rep.observations(r.store.observations);
     rep.database_bytes(r.store.database_bytes);
     rep.schema_version(r.store.schema_version);
-    himm_msgs::srv::QueueDepth workers, writes;
+    himm_msgs::msg::QueueDepth workers, writes;
     workers.name("requests");
     workers.depth(static_cast<uint32_t>(pool.depth()));
     workers.capacity(static_cast<uint32_t>(pool.capacity()));

@@ -1,0 +1,3 @@
+# Axis-aligned 3D box in the environment frame, metres.
+Point min
+Point max

@@ -1,0 +1,12 @@
+string episode_id
+string environment_id
+string robot_id
+string task_kind
+string instruction
+string split
+int64 start_ns
+int64 end_ns
+Outcome outcome
+string ground_truth_answer
+Point[] ground_truth_trajectory
+uint32 observation_count

@@ -1,0 +1,3 @@
+bool success
+string answer
+float64 path_length

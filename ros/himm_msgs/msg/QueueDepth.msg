@@ -1,0 +1,3 @@
+string name
+uint32 depth
+uint32 capacity

@@ -1,0 +1,127 @@
+// The ROS 2 interface package (ros/himm_msgs) must describe the same CDR as the IDL that
+// himmd is built from: the same structs, fields in the same order, the same types.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <sstream>
+
+namespace himm {
+namespace {
+
+namespace fs = std::filesystem;
+
+using Fields = std::vector<std::pair<std::string, std::string>>;  // (type, name)
+
+std::string Slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// IDL type as the ROS 2 interface language writes it.
+std::string RosType(std::string idl) {
+  static const std::map<std::string, std::string> kPrimitives = {
+      {"string", "string"}, {"boolean", "bool"},   {"uint8", "uint8"},     {"int32", "int32"},
+      {"uint32", "uint32"}, {"int64", "int64"},    {"uint64", "uint64"},   {"float", "float32"},
+      {"double", "float64"}};
+  std::smatch m;
+  if (std::regex_match(idl, m, std::regex(R"(sequence<\s*([\w:]+)\s*,\s*(\d+)\s*>)"))) {
+    return RosType(m[1]) + "[<=" + std::string(m[2]) + "]";
+  }
+  if (std::regex_match(idl, m, std::regex(R"(sequence<\s*([\w:]+)\s*>)"))) {
+    return RosType(m[1]) + "[]";
+  }
+  if (auto it = kPrimitives.find(idl); it != kPrimitives.end()) return it->second;
+  const auto colon = idl.rfind("::");
+  return colon == std::string::npos ? idl : idl.substr(colon + 2);
+}
+
+// struct name -> fields, from every IDL file under `dir`.
+std::map<std::string, Fields> ParseIdl(const fs::path& dir) {
+  std::map<std::string, Fields> out;
+  for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+    if (entry.path().extension() != ".idl") continue;
+    const std::string text =
+        std::regex_replace(Slurp(entry.path()), std::regex(R"(//[^\n]*)"), "");
+    const std::regex struct_re(R"(struct\s+(\w+)\s*\{([^}]*)\})");
+    for (std::sregex_iterator it(text.begin(), text.end(), struct_re), end; it != end; ++it) {
+      Fields fields;
+      const std::string body = (*it)[2];
+      const std::regex field_re(R"(((?:sequence<[^>]+>)|[\w:]+)\s+(\w+)\s*;)");
+      for (std::sregex_iterator f(body.begin(), body.end(), field_re); f != end; ++f) {
+        fields.emplace_back(RosType((*f)[1]), (*f)[2]);
+      }
+      out[(*it)[1]] = fields;
+    }
+  }
+  return out;
+}
+
+Fields ParseRos(const std::string& text) {
+  Fields fields;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) {
+    line = line.substr(0, line.find('#'));
+    std::istringstream words(line);
+    std::string type, name;
+    if (words >> type >> name) fields.emplace_back(type, name);
+  }
+  return fields;
+}
+
+class RosInterfaceTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = fs::path(HIMM_SOURCE_DIR);
+    idl_ = ParseIdl(root_ / "idl");
+    ASSERT_FALSE(idl_.empty());
+  }
+  fs::path root_;
+  std::map<std::string, Fields> idl_;
+};
+
+TEST_F(RosInterfaceTest, EveryMessageMatchesItsIdlStruct) {
+  size_t seen = 0;
+  for (const auto& entry : fs::directory_iterator(root_ / "ros/himm_msgs/msg")) {
+    const std::string name = entry.path().stem();
+    ASSERT_TRUE(idl_.contains(name)) << name << ".msg has no IDL struct";
+    EXPECT_EQ(ParseRos(Slurp(entry.path())), idl_[name]) << name;
+    ++seen;
+  }
+  EXPECT_GT(seen, 10u);
+}
+
+TEST_F(RosInterfaceTest, EveryServiceMatchesItsIdlRequestAndResponse) {
+  size_t seen = 0;
+  for (const auto& entry : fs::directory_iterator(root_ / "ros/himm_msgs/srv")) {
+    const std::string name = entry.path().stem();
+    const std::string text = Slurp(entry.path());
+    const auto split = text.find("\n---\n");
+    ASSERT_NE(split, std::string::npos) << name;
+    EXPECT_EQ(ParseRos(text.substr(0, split)), idl_[name + "_Request"]) << name << " request";
+    EXPECT_EQ(ParseRos(text.substr(split + 5)), idl_[name + "_Response"]) << name << " response";
+    ++seen;
+  }
+  EXPECT_EQ(seen, 8u);
+}
+
+TEST_F(RosInterfaceTest, EveryIdlStructHasARosCounterpart) {
+  for (const auto& [name, fields] : idl_) {
+    const auto under = name.rfind('_');
+    const bool service_part = under != std::string::npos &&
+                              (name.substr(under) == "_Request" || name.substr(under) == "_Response");
+    const fs::path file = service_part
+                              ? root_ / "ros/himm_msgs/srv" / (name.substr(0, under) + ".srv")
+                              : root_ / "ros/himm_msgs/msg" / (name + ".msg");
+    EXPECT_TRUE(fs::exists(file)) << name << " has no " << file;
+  }
+}
+
+}  // namespace
+}  // namespace himm
