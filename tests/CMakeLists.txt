@@ -1,8 +1,12 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+add_library(himm_synthetic_room STATIC tools/synthetic_room.cc)
+target_include_directories(himm_synthetic_room PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+target_link_libraries(himm_synthetic_room PUBLIC himm_common opencv_core)
+
 add_executable(himm-make-episode tools/make_episode.cc)
-target_link_libraries(himm-make-episode PRIVATE himm_common opencv_imgcodecs opencv_imgproc CLI11::CLI11)
+target_link_libraries(himm-make-episode PRIVATE himm_synthetic_room himm_common opencv_imgcodecs opencv_imgproc CLI11::CLI11)
 
 add_library(himm_test_util STATIC unit/test_util.cc tools/child_process.cc)
 target_link_libraries(himm_test_util PUBLIC himm_common GTest::gtest opencv_core)
@@ -12,6 +16,7 @@ add_executable(himm_unit_tests
   unit/codec_test.cc
   unit/config_test.cc
   unit/episode_format_test.cc
+  unit/occupancy_map_test.cc
   unit/ros_interface_test.cc
   unit/store_test.cc
   unit/validation_test.cc
@@ -20,7 +25,8 @@ add_executable(himm_unit_tests
 target_include_directories(himm_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_compile_definitions(himm_unit_tests PRIVATE HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_unit_tests PRIVATE
-  himm_test_util himm_server_core himm_store himm_wire SQLite::SQLite3 opencv_imgcodecs
+  himm_test_util himm_synthetic_room himm_server_core himm_store himm_wire SQLite::SQLite3
+  opencv_imgcodecs
   GTest::gtest_main)
 gtest_discover_tests(himm_unit_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit)
 

@@ -1,0 +1,110 @@
+#pragma once
+
+// The physical space of an episode: a 2D occupancy exploration map built from depth images
+// and camera poses, and the frontiers of its free space.
+//
+// Frame: the environment's x-y plane, z up (ROS REP-103); `MapOptions::floor_z` is the floor
+// height. Cells are square; the grid grows in chunks whenever a reading falls outside it.
+// Integration is incremental: each observation touches only the cells its rays cross.
+
+#include <cstdint>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+
+namespace himm {
+
+struct MapOptions {
+  // Side of a cell. Default: 0.1 m.
+  double cell_size = 0.1;
+  // Height of the floor in the environment frame. Default: 0 m.
+  double floor_z = 0.0;
+  // Points between these heights above the floor are obstacles; lower ones are floor, higher
+  // ones ceiling. Default: 0.2 m and 1.8 m.
+  double min_obstacle_height = 0.2;
+  double max_obstacle_height = 1.8;
+  // Depth readings beyond this are ignored. Default: 5 m.
+  double max_depth = 5.0;
+  // Cells seen within this distance of the camera count as explored. Default: 1.7 m.
+  double explored_radius = 1.7;
+  // Every n-th depth pixel in each direction is integrated. Default: 2.
+  int pixel_stride = 2;
+  // Frontier clusters smaller than this many cells are dropped. Default: 5.
+  int min_frontier_cells = 5;
+  // Unknown pockets enclosed by known cells and smaller than this (under furniture, inside a
+  // cupboard) lead nowhere and make no frontier. Default: 1 m^2.
+  double min_unknown_region = 1.0;
+  // A frontier keeps its id when its new representative lies this close to its old one.
+  // Default: 1.0 m.
+  double frontier_match_distance = 1.0;
+};
+
+enum class CellState : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
+
+// A cluster of free cells bordering unknown space.
+struct Frontier {
+  uint32_t id = 0;           // stable across updates while the frontier persists
+  Eigen::Vector2d point;     // reachable representative cell centre, metres
+  uint32_t cells = 0;        // cluster size
+  Eigen::Vector2d centroid;  // metres
+};
+
+// Drawing options for OccupancyMap::Render.
+struct RenderOptions {
+  int pixels_per_cell = 4;
+  bool frontiers = true;
+  bool trajectory = true;
+  std::vector<Pose> highlighted;  // e.g. the poses of retrieved observations
+};
+
+// Not thread-safe: one owner at a time.
+class OccupancyMap {
+ public:
+  explicit OccupancyMap(MapOptions options = {});
+
+  // Adds one observation: `depth_m` is CV_32FC1 metres (0 = no reading) of the image the
+  // intrinsics describe; `pose` is the camera's. Updates the frontiers. INVALID_ARGUMENT
+  // when the depth does not match the intrinsics.
+  Status Integrate(const Pose& pose, const Intrinsics& intrinsics, const cv::Mat& depth_m);
+
+  CellState At(const Eigen::Vector2d& xy) const;
+  bool Explored(const Eigen::Vector2d& xy) const;
+  const std::vector<Frontier>& frontiers() const { return frontiers_; }
+  const std::vector<Pose>& trajectory() const { return trajectory_; }
+  const MapOptions& options() const { return options_; }
+  // World coordinates of the grid's lower-left corner, and its size in cells.
+  Eigen::Vector2d origin() const { return origin_; }
+  int width() const { return cells_.cols; }
+  int height() const { return cells_.rows; }
+  size_t CountCells(CellState state) const;
+  size_t CountExplored() const;
+
+  // A colour image of the map: unknown grey, free white (explored tinted green), obstacles
+  // black, the trajectory and camera headings in blue, frontiers in orange with their ids,
+  // highlighted poses in red. North (+y) is up.
+  cv::Mat Render(const RenderOptions& options = {}) const;
+
+  // A compact binary form (protobuf himm.proto.OccupancyMapState), and back.
+  std::vector<uint8_t> Serialize() const;
+  static Result<OccupancyMap> Deserialize(const std::vector<uint8_t>& bytes);
+
+ private:
+  cv::Point CellOf(const Eigen::Vector2d& xy) const;  // may lie outside the grid
+  Eigen::Vector2d CentreOf(const cv::Point& cell) const;
+  void EnsureContains(const Eigen::Vector2d& xy);
+  void UpdateFrontiers();
+
+  MapOptions options_;
+  Eigen::Vector2d origin_ = Eigen::Vector2d::Zero();
+  cv::Mat cells_;     // CV_8UC1 CellState, row 0 = lowest y
+  cv::Mat explored_;  // CV_8UC1 0/1
+  std::vector<Frontier> frontiers_;
+  std::vector<Pose> trajectory_;
+  uint32_t next_frontier_id_ = 1;
+};
+
+}  // namespace himm

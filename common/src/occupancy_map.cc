@@ -1,0 +1,402 @@
+#include "himm/common/occupancy_map.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <opencv2/imgproc.hpp>
+#include <unordered_map>
+
+#include "proto/himm_store.pb.h"
+
+namespace himm {
+namespace {
+
+constexpr int kGrowChunk = 64;        // cells added on each side when the grid grows
+constexpr double kRobotRadius = 0.3;  // the robot stands on free ground, metres
+
+uint8_t Byte(CellState s) { return static_cast<uint8_t>(s); }
+
+}  // namespace
+
+OccupancyMap::OccupancyMap(MapOptions options) : options_(options) {}
+
+cv::Point OccupancyMap::CellOf(const Eigen::Vector2d& xy) const {
+  return {static_cast<int>(std::floor((xy.x() - origin_.x()) / options_.cell_size)),
+          static_cast<int>(std::floor((xy.y() - origin_.y()) / options_.cell_size))};
+}
+
+Eigen::Vector2d OccupancyMap::CentreOf(const cv::Point& c) const {
+  return origin_ + options_.cell_size * Eigen::Vector2d(c.x + 0.5, c.y + 0.5);
+}
+
+void OccupancyMap::EnsureContains(const Eigen::Vector2d& xy) {
+  if (cells_.empty()) {
+    const double half = kGrowChunk * options_.cell_size / 2;
+    origin_ = Eigen::Vector2d(std::floor((xy.x() - half) / options_.cell_size),
+                              std::floor((xy.y() - half) / options_.cell_size)) *
+              options_.cell_size;
+    cells_ = cv::Mat(kGrowChunk, kGrowChunk, CV_8UC1, cv::Scalar(Byte(CellState::kUnknown)));
+    explored_ = cv::Mat::zeros(kGrowChunk, kGrowChunk, CV_8UC1);
+  }
+  const cv::Point c = CellOf(xy);
+  const int left = c.x < 0 ? ((-c.x) / kGrowChunk + 1) * kGrowChunk : 0;
+  const int bottom = c.y < 0 ? ((-c.y) / kGrowChunk + 1) * kGrowChunk : 0;
+  const int right = c.x >= cells_.cols ? ((c.x - cells_.cols) / kGrowChunk + 1) * kGrowChunk : 0;
+  const int top = c.y >= cells_.rows ? ((c.y - cells_.rows) / kGrowChunk + 1) * kGrowChunk : 0;
+  if (left == 0 && bottom == 0 && right == 0 && top == 0) return;
+  cv::Mat cells, explored;
+  cv::copyMakeBorder(cells_, cells, bottom, top, left, right, cv::BORDER_CONSTANT,
+                     cv::Scalar(Byte(CellState::kUnknown)));
+  cv::copyMakeBorder(explored_, explored, bottom, top, left, right, cv::BORDER_CONSTANT,
+                     cv::Scalar(0));
+  cells_ = cells;
+  explored_ = explored;
+  origin_ -= options_.cell_size * Eigen::Vector2d(left, bottom);
+}
+
+Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::Mat& depth) {
+  if (depth.type() != CV_32FC1 || depth.cols != static_cast<int>(k.width) ||
+      depth.rows != static_cast<int>(k.height)) {
+    return Status::InvalidArgument("depth must be CV_32FC1 of the intrinsics' size");
+  }
+  const Eigen::Matrix3d r = pose.orientation.normalized().toRotationMatrix();
+  const Eigen::Vector3d& t = pose.position;
+  const Eigen::Vector2d cam(t.x(), t.y());
+  const double reach = options_.max_depth + options_.cell_size;
+  EnsureContains(cam - Eigen::Vector2d(reach, reach));
+  EnsureContains(cam + Eigen::Vector2d(reach, reach));
+
+  // Endpoints of this frame, one per cell, by what they hit: obstacle wins over floor, floor
+  // over ceiling.
+  enum Hit : uint8_t { kCeiling = 0, kFloor = 1, kObstacle = 2 };
+  std::unordered_map<int64_t, Hit> endpoints;
+  const int stride = std::max(1, options_.pixel_stride);
+  for (int v = stride / 2; v < depth.rows; v += stride) {
+    const float* row = depth.ptr<float>(v);
+    for (int u = stride / 2; u < depth.cols; u += stride) {
+      const double d = row[u];
+      if (!(d > 0) || d > options_.max_depth) continue;
+      const Eigen::Vector3d p_cam((u + 0.5 - k.cx) / k.fx * d, (v + 0.5 - k.cy) / k.fy * d, d);
+      const Eigen::Vector3d p = r * p_cam + t;
+      const double h = p.z() - options_.floor_z;
+      const cv::Point c = CellOf({p.x(), p.y()});
+      const int64_t key = (static_cast<int64_t>(c.y) << 32) | static_cast<uint32_t>(c.x);
+      const Hit hit = h < options_.min_obstacle_height    ? kFloor
+                      : h <= options_.max_obstacle_height ? kObstacle
+                                                          : kCeiling;
+      auto [it, inserted] = endpoints.emplace(key, hit);
+      if (!inserted) it->second = std::max(it->second, hit);
+    }
+  }
+
+  const cv::Point cam_cell = CellOf(cam);
+  const double radius_cells2 = std::pow(options_.explored_radius / options_.cell_size, 2);
+  auto explore = [&](const cv::Point& c) {
+    const double dx = c.x - cam_cell.x, dy = c.y - cam_cell.y;
+    if (dx * dx + dy * dy <= radius_cells2) explored_.at<uint8_t>(c) = 1;
+  };
+  auto cell_of_key = [](int64_t key) {
+    return cv::Point(static_cast<int32_t>(key & 0xffffffff), static_cast<int32_t>(key >> 32));
+  };
+  // This frame's obstacles, and the cells next to them: rays stop there, so that a ray passing
+  // over a low obstacle (to the wall behind a sofa) cannot clear the sofa's cells that no
+  // pixel happened to hit.
+  cv::Mat blocking = cv::Mat::zeros(cells_.size(), CV_8UC1);
+  for (const auto& [key, hit] : endpoints) {
+    if (hit != kObstacle) continue;
+    cells_.at<uint8_t>(cell_of_key(key)) = Byte(CellState::kOccupied);
+    blocking.at<uint8_t>(cell_of_key(key)) = 1;
+  }
+  cv::dilate(blocking, blocking, cv::Mat::ones(3, 3, CV_8UC1));
+  // Free space: along each ray up to its end or the first blocking cell.
+  for (const auto& [key, hit] : endpoints) {
+    const cv::Point end = cell_of_key(key);
+    cv::LineIterator line(cells_, cam_cell, end, 8);
+    for (int i = 0; i < line.count; ++i, ++line) {
+      uint8_t& cell = **line;
+      const cv::Point pos = line.pos();
+      explore(pos);
+      if (cell == Byte(CellState::kOccupied) || (blocking.at<uint8_t>(pos) && pos != end)) break;
+      if (pos != end || hit == kFloor) cell = Byte(CellState::kFree);
+    }
+    // Floor seen over a low obstacle is free too; a ceiling point says nothing of the floor
+    // below it.
+    uint8_t& last = cells_.at<uint8_t>(end);
+    if (hit == kFloor && last != Byte(CellState::kOccupied)) last = Byte(CellState::kFree);
+  }
+  // The robot stands on free ground.
+  const int robot = static_cast<int>(std::ceil(kRobotRadius / options_.cell_size));
+  for (int dy = -robot; dy <= robot; ++dy) {
+    for (int dx = -robot; dx <= robot; ++dx) {
+      if (dx * dx + dy * dy > robot * robot) continue;
+      const cv::Point c(cam_cell.x + dx, cam_cell.y + dy);
+      uint8_t& cell = cells_.at<uint8_t>(c);
+      if (cell == Byte(CellState::kUnknown)) cell = Byte(CellState::kFree);
+      explored_.at<uint8_t>(c) = 1;
+    }
+  }
+  trajectory_.push_back(pose);
+  UpdateFrontiers();
+  return Status::Ok();
+}
+
+void OccupancyMap::UpdateFrontiers() {
+  const uint8_t kFree = Byte(CellState::kFree);
+  // Unknown space that leads somewhere: regions touching the grid's edge or large enough.
+  cv::Mat open_unknown;
+  {
+    cv::Mat unknown = cells_ == Byte(CellState::kUnknown);
+    cv::Mat labels, stats, centroids;
+    const int n = cv::connectedComponentsWithStats(unknown, labels, stats, centroids, 4, CV_32S);
+    const double min_cells =
+        options_.min_unknown_region / (options_.cell_size * options_.cell_size);
+    std::vector<uint8_t> open(static_cast<size_t>(n), 0);
+    for (int label = 1; label < n; ++label) {
+      const int x = stats.at<int>(label, cv::CC_STAT_LEFT),
+                y = stats.at<int>(label, cv::CC_STAT_TOP);
+      const bool edge = x == 0 || y == 0 ||
+                        x + stats.at<int>(label, cv::CC_STAT_WIDTH) == cells_.cols ||
+                        y + stats.at<int>(label, cv::CC_STAT_HEIGHT) == cells_.rows;
+      open[static_cast<size_t>(label)] =
+          edge || stats.at<int>(label, cv::CC_STAT_AREA) >= min_cells;
+    }
+    open_unknown = cv::Mat::zeros(cells_.size(), CV_8UC1);
+    for (int y = 0; y < cells_.rows; ++y) {
+      for (int x = 0; x < cells_.cols; ++x) {
+        open_unknown.at<uint8_t>(y, x) = open[static_cast<size_t>(labels.at<int>(y, x))];
+      }
+    }
+  }
+  cv::Mat frontier = cv::Mat::zeros(cells_.size(), CV_8UC1);
+  for (int y = 1; y + 1 < cells_.rows; ++y) {
+    for (int x = 1; x + 1 < cells_.cols; ++x) {
+      if (cells_.at<uint8_t>(y, x) != kFree) continue;
+      if (open_unknown.at<uint8_t>(y, x - 1) || open_unknown.at<uint8_t>(y, x + 1) ||
+          open_unknown.at<uint8_t>(y - 1, x) || open_unknown.at<uint8_t>(y + 1, x)) {
+        frontier.at<uint8_t>(y, x) = 255;
+      }
+    }
+  }
+  // Free space reachable from where the robot is now.
+  cv::Mat reachable = (cells_ == kFree) / 255;  // 1 = free
+  const cv::Point start = CellOf(trajectory_.back().position.head<2>());
+  if (reachable.at<uint8_t>(start) == 1) {
+    cv::floodFill(reachable, start, cv::Scalar(2), nullptr, cv::Scalar(0), cv::Scalar(0), 8);
+  }
+
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(frontier, labels, stats, centroids, 8, CV_32S);
+  std::vector<Frontier> found;
+  for (int label = 1; label < n; ++label) {
+    const int area = stats.at<int>(label, cv::CC_STAT_AREA);
+    if (area < options_.min_frontier_cells) continue;
+    const cv::Point2d centroid(centroids.at<double>(label, 0), centroids.at<double>(label, 1));
+    std::optional<cv::Point> best;
+    double best_d2 = 0;
+    const int x0 = stats.at<int>(label, cv::CC_STAT_LEFT),
+              y0 = stats.at<int>(label, cv::CC_STAT_TOP);
+    for (int y = y0; y < y0 + stats.at<int>(label, cv::CC_STAT_HEIGHT); ++y) {
+      for (int x = x0; x < x0 + stats.at<int>(label, cv::CC_STAT_WIDTH); ++x) {
+        if (labels.at<int>(y, x) != label || reachable.at<uint8_t>(y, x) != 2) continue;
+        const double d2 = std::pow(x - centroid.x, 2) + std::pow(y - centroid.y, 2);
+        if (!best || d2 < best_d2) {
+          best = cv::Point(x, y);
+          best_d2 = d2;
+        }
+      }
+    }
+    if (!best) continue;  // not reachable from here
+    Frontier f;
+    f.point = CentreOf(*best);
+    f.cells = static_cast<uint32_t>(area);
+    f.centroid = origin_ + options_.cell_size * Eigen::Vector2d(centroid.x + 0.5, centroid.y + 0.5);
+    found.push_back(f);
+  }
+
+  // Keep ids: greedily pair each new frontier with the nearest unclaimed old one.
+  std::vector<std::tuple<double, size_t, size_t>> pairs;
+  for (size_t i = 0; i < found.size(); ++i) {
+    for (size_t j = 0; j < frontiers_.size(); ++j) {
+      const double d = (found[i].point - frontiers_[j].point).norm();
+      if (d <= options_.frontier_match_distance) pairs.emplace_back(d, i, j);
+    }
+  }
+  std::sort(pairs.begin(), pairs.end());
+  std::vector<bool> new_done(found.size()), old_done(frontiers_.size());
+  for (const auto& [d, i, j] : pairs) {
+    if (new_done[i] || old_done[j]) continue;
+    found[i].id = frontiers_[j].id;
+    new_done[i] = old_done[j] = true;
+  }
+  for (size_t i = 0; i < found.size(); ++i) {
+    if (!new_done[i]) found[i].id = next_frontier_id_++;
+  }
+  std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) { return a.id < b.id; });
+  frontiers_ = std::move(found);
+}
+
+CellState OccupancyMap::At(const Eigen::Vector2d& xy) const {
+  const cv::Point c = CellOf(xy);
+  if (cells_.empty() || c.x < 0 || c.y < 0 || c.x >= cells_.cols || c.y >= cells_.rows) {
+    return CellState::kUnknown;
+  }
+  return static_cast<CellState>(cells_.at<uint8_t>(c));
+}
+
+bool OccupancyMap::Explored(const Eigen::Vector2d& xy) const {
+  const cv::Point c = CellOf(xy);
+  if (explored_.empty() || c.x < 0 || c.y < 0 || c.x >= explored_.cols || c.y >= explored_.rows) {
+    return false;
+  }
+  return explored_.at<uint8_t>(c) != 0;
+}
+
+size_t OccupancyMap::CountCells(CellState state) const {
+  return cells_.empty() ? 0 : static_cast<size_t>(cv::countNonZero(cells_ == Byte(state)));
+}
+
+size_t OccupancyMap::CountExplored() const {
+  return explored_.empty() ? 0 : static_cast<size_t>(cv::countNonZero(explored_));
+}
+
+cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
+  const int s = std::max(1, o.pixels_per_cell);
+  if (cells_.empty()) return cv::Mat(s * 16, s * 16, CV_8UC3, cv::Scalar(128, 128, 128));
+  cv::Mat small(cells_.size(), CV_8UC3);
+  for (int y = 0; y < cells_.rows; ++y) {
+    for (int x = 0; x < cells_.cols; ++x) {
+      cv::Vec3b c(128, 128, 128);
+      switch (static_cast<CellState>(cells_.at<uint8_t>(y, x))) {
+        case CellState::kFree:
+          c = explored_.at<uint8_t>(y, x) ? cv::Vec3b(200, 235, 200) : cv::Vec3b(245, 245, 245);
+          break;
+        case CellState::kOccupied:
+          c = cv::Vec3b(30, 30, 30);
+          break;
+        default:
+          break;
+      }
+      small.at<cv::Vec3b>(cells_.rows - 1 - y, x) = c;  // north up
+    }
+  }
+  cv::Mat img;
+  cv::resize(small, img, cv::Size(), s, s, cv::INTER_NEAREST);
+  auto pixel = [&](const Eigen::Vector2d& xy) {
+    const Eigen::Vector2d g = (xy - origin_) / options_.cell_size;
+    return cv::Point(static_cast<int>(g.x() * s), static_cast<int>((cells_.rows - g.y()) * s));
+  };
+  auto draw_pose = [&](const Pose& p, const cv::Scalar& colour, int radius) {
+    const Eigen::Vector3d fwd = p.orientation.normalized() * Eigen::Vector3d::UnitZ();
+    const cv::Point a = pixel(p.position.head<2>());
+    Eigen::Vector2d dir(fwd.x(), fwd.y());
+    if (dir.norm() > 1e-6) dir.normalize();
+    const cv::Point b = pixel(p.position.head<2>() + 0.4 * dir);
+    cv::circle(img, a, radius, colour, cv::FILLED, cv::LINE_AA);
+    cv::arrowedLine(img, a, b, colour, std::max(1, s / 3), cv::LINE_AA, 0, 0.35);
+  };
+  if (o.frontiers) {
+    for (const Frontier& f : frontiers_) {
+      const cv::Point p = pixel(f.point);
+      cv::circle(img, p, std::max(3, s), cv::Scalar(0, 140, 255), cv::FILLED, cv::LINE_AA);
+      cv::putText(img, std::to_string(f.id), p + cv::Point(s + 2, -s - 2), cv::FONT_HERSHEY_SIMPLEX,
+                  0.45, cv::Scalar(0, 90, 200), 1, cv::LINE_AA);
+    }
+  }
+  if (o.trajectory && !trajectory_.empty()) {
+    std::vector<cv::Point> line;
+    for (const Pose& p : trajectory_) line.push_back(pixel(p.position.head<2>()));
+    cv::polylines(img, line, false, cv::Scalar(200, 120, 30), std::max(1, s / 3), cv::LINE_AA);
+    for (const Pose& p : trajectory_) draw_pose(p, cv::Scalar(200, 120, 30), std::max(2, s / 2));
+  }
+  for (const Pose& p : o.highlighted) draw_pose(p, cv::Scalar(40, 40, 220), std::max(3, s));
+  return img;
+}
+
+std::vector<uint8_t> OccupancyMap::Serialize() const {
+  proto::OccupancyMapState m;
+  m.set_cell_size(options_.cell_size);
+  m.set_floor_z(options_.floor_z);
+  m.set_min_obstacle_height(options_.min_obstacle_height);
+  m.set_max_obstacle_height(options_.max_obstacle_height);
+  m.set_max_depth(options_.max_depth);
+  m.set_explored_radius(options_.explored_radius);
+  m.set_pixel_stride(options_.pixel_stride);
+  m.set_min_frontier_cells(options_.min_frontier_cells);
+  m.set_frontier_match_distance(options_.frontier_match_distance);
+  m.set_min_unknown_region(options_.min_unknown_region);
+  m.set_origin_x(origin_.x());
+  m.set_origin_y(origin_.y());
+  m.set_width(cells_.cols);
+  m.set_height(cells_.rows);
+  if (!cells_.empty()) {
+    m.set_cells(cells_.data, cells_.total());
+    m.set_explored(explored_.data, explored_.total());
+  }
+  for (const Frontier& f : frontiers_) {
+    auto* r = m.add_frontiers();
+    r->set_id(f.id);
+    r->set_x(f.point.x());
+    r->set_y(f.point.y());
+    r->set_cells(f.cells);
+    r->set_centroid_x(f.centroid.x());
+    r->set_centroid_y(f.centroid.y());
+  }
+  m.set_next_frontier_id(next_frontier_id_);
+  for (const Pose& p : trajectory_) {
+    auto* r = m.add_trajectory();
+    r->mutable_position()->set_x(p.position.x());
+    r->mutable_position()->set_y(p.position.y());
+    r->mutable_position()->set_z(p.position.z());
+    r->set_qx(p.orientation.x());
+    r->set_qy(p.orientation.y());
+    r->set_qz(p.orientation.z());
+    r->set_qw(p.orientation.w());
+  }
+  std::vector<uint8_t> out(m.ByteSizeLong());
+  m.SerializeToArray(out.data(), static_cast<int>(out.size()));
+  return out;
+}
+
+Result<OccupancyMap> OccupancyMap::Deserialize(const std::vector<uint8_t>& bytes) {
+  proto::OccupancyMapState m;
+  if (!m.ParseFromArray(bytes.data(), static_cast<int>(bytes.size()))) {
+    return Status::DataLoss("occupancy map record is corrupt");
+  }
+  const size_t n = static_cast<size_t>(m.width()) * static_cast<size_t>(m.height());
+  if (m.width() < 0 || m.height() < 0 || m.cells().size() != n || m.explored().size() != n ||
+      !(m.cell_size() > 0)) {
+    return Status::DataLoss("occupancy map record has inconsistent sizes");
+  }
+  MapOptions o;
+  o.cell_size = m.cell_size();
+  o.floor_z = m.floor_z();
+  o.min_obstacle_height = m.min_obstacle_height();
+  o.max_obstacle_height = m.max_obstacle_height();
+  o.max_depth = m.max_depth();
+  o.explored_radius = m.explored_radius();
+  o.pixel_stride = m.pixel_stride();
+  o.min_frontier_cells = m.min_frontier_cells();
+  o.frontier_match_distance = m.frontier_match_distance();
+  o.min_unknown_region = m.min_unknown_region();
+  OccupancyMap map(o);
+  map.origin_ = {m.origin_x(), m.origin_y()};
+  if (n > 0) {
+    map.cells_ = cv::Mat(m.height(), m.width(), CV_8UC1);
+    map.explored_ = cv::Mat(m.height(), m.width(), CV_8UC1);
+    std::memcpy(map.cells_.data, m.cells().data(), n);
+    std::memcpy(map.explored_.data, m.explored().data(), n);
+  }
+  for (const auto& r : m.frontiers()) {
+    map.frontiers_.push_back({r.id(), {r.x(), r.y()}, r.cells(), {r.centroid_x(), r.centroid_y()}});
+  }
+  map.next_frontier_id_ = m.next_frontier_id();
+  for (const auto& r : m.trajectory()) {
+    Pose p;
+    p.position = {r.position().x(), r.position().y(), r.position().z()};
+    p.orientation = Eigen::Quaterniond(r.qw(), r.qx(), r.qy(), r.qz());
+    map.trajectory_.push_back(p);
+  }
+  return map;
+}
+
+}  // namespace himm

@@ -1,0 +1,116 @@
+#include "synthetic_room.h"
+
+#include <cmath>
+#include <optional>
+
+namespace himm::testing {
+namespace {
+
+using Eigen::Vector3d;
+
+// Slab intersection of the ray o + t d with an axis-aligned box; the entry t, if any.
+std::optional<double> HitBox(const Vector3d& o, const Vector3d& d, const RoomObject& b) {
+  double t0 = 1e-6, t1 = 1e9;
+  for (int i = 0; i < 3; ++i) {
+    if (std::abs(d[i]) < 1e-12) {
+      if (o[i] < b.min[i] || o[i] > b.max[i]) return std::nullopt;
+      continue;
+    }
+    double a = (b.min[i] - o[i]) / d[i], c = (b.max[i] - o[i]) / d[i];
+    if (a > c) std::swap(a, c);
+    t0 = std::max(t0, a);
+    t1 = std::min(t1, c);
+  }
+  if (t0 > t1) return std::nullopt;
+  return t0;
+}
+
+// Exit t of the ray from inside the room, and which face it leaves through (0..5).
+std::pair<double, int> HitRoom(const Vector3d& o, const Vector3d& d) {
+  double best = 1e9;
+  int face = 0;
+  for (int i = 0; i < 3; ++i) {
+    if (std::abs(d[i]) < 1e-12) continue;
+    const double t = ((d[i] > 0 ? kRoomMax[i] : kRoomMin[i]) - o[i]) / d[i];
+    if (t > 0 && t < best) {
+      best = t;
+      face = 2 * i + (d[i] > 0 ? 1 : 0);
+    }
+  }
+  return {best, face};
+}
+
+cv::Vec3b WallColour(int face, const Vector3d& p) {
+  static const cv::Vec3b kFaces[6] = {{60, 180, 60},  {200, 200, 60}, {60, 140, 220},
+                                      {180, 60, 180}, {90, 90, 90},   {230, 230, 230}};
+  const int checker =
+      (static_cast<int>(std::floor(p.x() * 2)) + static_cast<int>(std::floor(p.y() * 2)) +
+       static_cast<int>(std::floor(p.z() * 2))) &
+      1;
+  cv::Vec3b c = kFaces[face];
+  if (checker) c = cv::Vec3b(c[0] * 3 / 4, c[1] * 3 / 4, c[2] * 3 / 4);
+  return c;
+}
+
+}  // namespace
+
+const std::vector<RoomObject>& RoomObjects() {
+  static const std::vector<RoomObject> kObjects = {
+      {{5.2, 3.2, 0.0}, {6.0, 4.0, 1.8}, {40, 40, 200}, "refrigerator"},
+      {{0.0, 0.8, 0.0}, {0.9, 2.6, 0.8}, {170, 90, 40}, "sofa"},
+  };
+  return kObjects;
+}
+
+Pose LevelCamera(const Vector3d& position, double yaw) {
+  Eigen::Matrix3d r;
+  r.col(0) = Vector3d(std::sin(yaw), -std::cos(yaw), 0);  // camera x: right
+  r.col(1) = Vector3d(0, 0, -1);                          // camera y: down
+  r.col(2) = Vector3d(std::cos(yaw), std::sin(yaw), 0);   // camera z: forward
+  Pose p;
+  p.position = position;
+  p.orientation = Eigen::Quaterniond(r).normalized();
+  return p;
+}
+
+Intrinsics PinholeIntrinsics(int width, int height, double fov_deg) {
+  Intrinsics k;
+  k.width = static_cast<uint32_t>(width);
+  k.height = static_cast<uint32_t>(height);
+  k.fx = k.fy = 0.5 * width / std::tan(0.5 * fov_deg * M_PI / 180.0);
+  k.cx = 0.5 * width;
+  k.cy = 0.5 * height;
+  return k;
+}
+
+RoomView RenderRoom(const Pose& pose, const Intrinsics& k) {
+  const int w = static_cast<int>(k.width), h = static_cast<int>(k.height);
+  const Eigen::Matrix3d r = pose.orientation.toRotationMatrix();
+  const Vector3d& c = pose.position;
+  const auto& objects = RoomObjects();
+  RoomView view{cv::Mat(h, w, CV_8UC3), cv::Mat(h, w, CV_32FC1), {}};
+  for (size_t i = 0; i < objects.size(); ++i)
+    view.masks.emplace_back(cv::Mat::zeros(h, w, CV_8UC1));
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const Vector3d ray_cam((u + 0.5 - k.cx) / k.fx, (v + 0.5 - k.cy) / k.fy, 1.0);
+      const Vector3d d = r * ray_cam;
+      auto [t, face] = HitRoom(c, d);
+      cv::Vec3b colour = WallColour(face, c + t * d);
+      int hit = -1;
+      for (size_t i = 0; i < objects.size(); ++i) {
+        if (auto tb = HitBox(c, d, objects[i]); tb && *tb < t) {
+          t = *tb;
+          colour = objects[i].colour;
+          hit = static_cast<int>(i);
+        }
+      }
+      if (hit >= 0) view.masks[static_cast<size_t>(hit)].at<uint8_t>(v, u) = 255;
+      view.bgr.at<cv::Vec3b>(v, u) = colour;
+      view.depth.at<float>(v, u) = static_cast<float>(t);  // ray_cam.z == 1: t is z-depth
+    }
+  }
+  return view;
+}
+
+}  // namespace himm::testing

@@ -1,0 +1,40 @@
+#pragma once
+
+// A synthetic room with known geometry, rendered exactly: the 6 x 4 x 2.5 m box
+// [0, 6] x [0, 4] x [0, 2.5] (x east, y north, z up) with a red refrigerator in the
+// north-east corner and a blue sofa by the west wall. Walls carry a checker texture in a
+// per-wall colour, so views of different places look different. Used by himm-make-episode
+// and by tests that need ground truth.
+
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "himm/common/types.h"
+
+namespace himm::testing {
+
+struct RoomObject {
+  Eigen::Vector3d min, max;
+  cv::Vec3b colour;  // BGR
+  std::string label;
+};
+
+const std::vector<RoomObject>& RoomObjects();
+inline const Eigen::Vector3d kRoomMin(0, 0, 0);
+inline const Eigen::Vector3d kRoomMax(6, 4, 2.5);
+
+struct RoomView {
+  cv::Mat bgr;                 // CV_8UC3
+  cv::Mat depth;               // CV_32FC1 metres (z-depth)
+  std::vector<cv::Mat> masks;  // CV_8UC1 per RoomObjects() entry, 255 where it is visible
+};
+
+// A camera at `position` looking horizontally along `yaw` (radians from +x, counter-clockwise).
+Pose LevelCamera(const Eigen::Vector3d& position, double yaw);
+// Pinhole intrinsics with a horizontal field of view in degrees.
+Intrinsics PinholeIntrinsics(int width, int height, double fov_deg);
+// Ray-casts the room as seen from `pose`.
+RoomView RenderRoom(const Pose& pose, const Intrinsics& k);
+
+}  // namespace himm::testing

@@ -1,0 +1,178 @@
+#include "himm/common/occupancy_map.h"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "synthetic_room.h"
+
+namespace himm {
+namespace {
+
+using testing::LevelCamera;
+using testing::PinholeIntrinsics;
+using testing::RenderRoom;
+
+const Intrinsics kCamera = PinholeIntrinsics(160, 120, 90);
+
+// True when an obstacle lies within one cell of `xy` (surfaces on cell borders may fall on
+// either side).
+bool ObstacleNear(const OccupancyMap& map, const Eigen::Vector2d& xy) {
+  const double c = map.options().cell_size;
+  for (double dx : {-c, 0.0, c}) {
+    for (double dy : {-c, 0.0, c}) {
+      if (map.At(xy + Eigen::Vector2d(dx, dy)) == CellState::kOccupied) return true;
+    }
+  }
+  return false;
+}
+
+// Writes the map to $HIMM_TEST_ARTIFACTS/NAME.png when that is set, for a person to look at.
+void SaveArtifact(const OccupancyMap& map, const std::string& name, RenderOptions ro = {}) {
+  if (const char* dir = std::getenv("HIMM_TEST_ARTIFACTS")) {
+    cv::imwrite(std::string(dir) + "/" + name + ".png", map.Render(ro));
+  }
+}
+
+// Looks around from `at` in `views` evenly spaced headings.
+void LookAround(OccupancyMap& map, const Eigen::Vector3d& at, int views) {
+  for (int i = 0; i < views; ++i) {
+    const Pose pose = LevelCamera(at, 2 * M_PI * i / views);
+    ASSERT_TRUE(map.Integrate(pose, kCamera, RenderRoom(pose, kCamera).depth).ok());
+  }
+}
+
+TEST(OccupancyMapTest, WallsAndFurnitureAreObstaclesAndTheRoomIsFree) {
+  MapOptions o;
+  o.max_depth = 8;  // see the whole room
+  OccupancyMap map(o);
+  LookAround(map, {3, 2, 1.2}, 12);
+  // Walls just inside the room's boundary are obstacles: sample each wall away from corners.
+  for (double x = 0.5; x < 5.0; x += 0.5) {
+    EXPECT_TRUE(ObstacleNear(map, {x, 4.0})) << "north wall at x=" << x;
+    EXPECT_TRUE(ObstacleNear(map, {x + 0.3, 0.0})) << "south wall at x=" << x;
+  }
+  for (double y = 0.3; y < 3.8; y += 0.5) {
+    if (y > 0.7 && y < 2.7) continue;  // behind the sofa
+    EXPECT_TRUE(ObstacleNear(map, {0.0, y})) << "west wall at y=" << y;
+  }
+  for (double y = 0.3; y < 3.1; y += 0.5) {
+    EXPECT_TRUE(ObstacleNear(map, {6.0, y})) << "east wall at y=" << y;
+  }
+  // The sofa (0..0.9 x 0.8..2.6, 0.8 m high) and the fridge's faces are obstacles.
+  for (double y = 0.9; y < 2.6; y += 0.3) EXPECT_TRUE(ObstacleNear(map, {0.9, y})) << y;
+  EXPECT_TRUE(ObstacleNear(map, {5.2, 3.5}));
+  EXPECT_TRUE(ObstacleNear(map, {5.6, 3.2}));
+  // The open floor is free and, near the camera, explored.
+  for (Eigen::Vector2d p : {Eigen::Vector2d(3, 2), {2, 1}, {4.5, 2.5}, {1.5, 3.2}}) {
+    EXPECT_EQ(map.At(p), CellState::kFree) << p.transpose();
+  }
+  EXPECT_TRUE(map.Explored({3.5, 2.5}));
+  EXPECT_FALSE(map.Explored({0.5, 0.5})) << "2.9 m away is beyond the explored radius";
+  // Outside the room nothing is known.
+  EXPECT_EQ(map.At({7.5, 2}), CellState::kUnknown);
+  SaveArtifact(map, "room_full_turn");
+  // The room is closed: no reachable frontier inside it after a full turn.
+  EXPECT_TRUE(map.frontiers().empty()) << map.frontiers().size() << " frontiers";
+}
+
+TEST(OccupancyMapTest, OneViewLeavesFrontiersThatLaterViewsClose) {
+  OccupancyMap map;  // 5 m max depth
+  const Pose east = LevelCamera({3, 2, 1.2}, 0);
+  ASSERT_TRUE(map.Integrate(east, kCamera, RenderRoom(east, kCamera).depth).ok());
+  const size_t free_after_one = map.CountCells(CellState::kFree);
+  ASSERT_FALSE(map.frontiers().empty()) << "a 90 degree view leaves unknown space beside it";
+  for (const Frontier& f : map.frontiers()) {
+    EXPECT_EQ(map.At(f.point), CellState::kFree) << "representative must be a free cell";
+    EXPECT_GE(f.cells, 5u);
+  }
+  LookAround(map, {3, 2, 1.2}, 8);
+  EXPECT_GT(map.CountCells(CellState::kFree), free_after_one);
+  EXPECT_LT(map.frontiers().size(), 3u);
+}
+
+TEST(OccupancyMapTest, FrontierIdsSurviveUpdatesThatDoNotTouchThem) {
+  OccupancyMap map;
+  const Pose east = LevelCamera({3, 2, 1.2}, 0);
+  ASSERT_TRUE(map.Integrate(east, kCamera, RenderRoom(east, kCamera).depth).ok());
+  const auto before = map.frontiers();
+  ASSERT_FALSE(before.empty());
+  ASSERT_TRUE(map.Integrate(east, kCamera, RenderRoom(east, kCamera).depth).ok());
+  ASSERT_EQ(map.frontiers().size(), before.size());
+  for (size_t i = 0; i < before.size(); ++i) {
+    EXPECT_EQ(map.frontiers()[i].id, before[i].id);
+    EXPECT_LT((map.frontiers()[i].point - before[i].point).norm(), 1e-9);
+  }
+  // Looking the other way makes new frontiers with new ids; the old ones keep theirs.
+  const Pose west = LevelCamera({3, 2, 1.2}, M_PI);
+  ASSERT_TRUE(map.Integrate(west, kCamera, RenderRoom(west, kCamera).depth).ok());
+  uint32_t max_before = 0;
+  for (const auto& f : before) max_before = std::max(max_before, f.id);
+  bool any_new = false;
+  for (const auto& f : map.frontiers()) any_new |= f.id > max_before;
+  EXPECT_TRUE(any_new);
+}
+
+TEST(OccupancyMapTest, GrowsWhenTheRobotGoesFar) {
+  OccupancyMap map;
+  const Pose here = LevelCamera({3, 2, 1.2}, 0);
+  ASSERT_TRUE(map.Integrate(here, kCamera, RenderRoom(here, kCamera).depth).ok());
+  const int w = map.width(), h = map.height();
+  const auto origin = map.origin();
+  // A robot 40 m east (no readings in range: only its footprint is added).
+  cv::Mat nothing(120, 160, CV_32FC1, cv::Scalar(0));
+  ASSERT_TRUE(map.Integrate(LevelCamera({43, 2, 1.2}, 0), kCamera, nothing).ok());
+  EXPECT_GT(map.width(), w);
+  EXPECT_EQ(map.origin().x(), origin.x()) << "growing east keeps the origin";
+  EXPECT_EQ(map.At({43, 2}), CellState::kFree);
+  EXPECT_EQ(map.At({3.5, 2}), CellState::kFree) << "old cells keep their place";
+  ASSERT_TRUE(map.Integrate(LevelCamera({3, -30, 1.2}, 0), kCamera, nothing).ok());
+  EXPECT_LT(map.origin().y(), origin.y());
+  EXPECT_GT(map.height(), h);
+  EXPECT_EQ(map.At({3.5, 2}), CellState::kFree);
+}
+
+TEST(OccupancyMapTest, SerializesLosslesslyAndKeepsGrowingTheSameWay) {
+  OccupancyMap a;
+  LookAround(a, {3, 2, 1.2}, 3);
+  auto b = OccupancyMap::Deserialize(a.Serialize());
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  const Pose next = LevelCamera({2, 1.5, 1.2}, 2.5);
+  const cv::Mat depth = RenderRoom(next, kCamera).depth;
+  ASSERT_TRUE(a.Integrate(next, kCamera, depth).ok());
+  ASSERT_TRUE(b->Integrate(next, kCamera, depth).ok());
+  EXPECT_EQ(a.Serialize(), b->Serialize());
+  EXPECT_EQ(a.frontiers().size(), b->frontiers().size());
+  EXPECT_EQ(OccupancyMap::Deserialize({1, 2, 3}).status().code(), Code::kDataLoss);
+}
+
+TEST(OccupancyMapTest, RejectsDepthOfTheWrongShape) {
+  OccupancyMap map;
+  EXPECT_FALSE(map.Integrate(Pose{}, kCamera, cv::Mat(10, 10, CV_32FC1)).ok());
+  EXPECT_FALSE(map.Integrate(Pose{}, kCamera, cv::Mat(120, 160, CV_16UC1)).ok());
+}
+
+TEST(OccupancyMapTest, RendersTheMapNorthUp) {
+  OccupancyMap map;
+  LookAround(map, {3, 2, 1.2}, 4);
+  RenderOptions ro;
+  ro.pixels_per_cell = 4;
+  ro.highlighted = {LevelCamera({2, 3, 1.2}, 0)};
+  const cv::Mat img = map.Render(ro);
+  ASSERT_EQ(img.type(), CV_8UC3);
+  EXPECT_EQ(img.cols, map.width() * 4);
+  EXPECT_EQ(img.rows, map.height() * 4);
+  // The north wall's obstacle cell is dark; the top-left corner is unknown grey.
+  Eigen::Vector2d wall(2.05, 3.95);
+  if (map.At(wall) != CellState::kOccupied) wall.y() = 4.05;
+  ASSERT_EQ(map.At(wall), CellState::kOccupied);
+  const Eigen::Vector2d g = (wall - map.origin()) / map.options().cell_size;
+  const cv::Vec3b at_wall =
+      img.at<cv::Vec3b>(static_cast<int>((map.height() - g.y()) * 4), static_cast<int>(g.x() * 4));
+  EXPECT_LT(at_wall[0] + at_wall[1] + at_wall[2], 200) << at_wall;
+  EXPECT_EQ(img.at<cv::Vec3b>(0, 0), cv::Vec3b(128, 128, 128));
+  SaveArtifact(map, "room_four_views", ro);
+}
+
+}  // namespace
+}  // namespace himm
