@@ -26,6 +26,19 @@ limits:
   max_trajectory_points: 100000
   quaternion_tolerance: 0.001
   max_id_bytes: 128
+maps:
+  cell_size: 0.10000000000000001
+  floor_z: 0
+  min_obstacle_height: 0.20000000000000001
+  max_obstacle_height: 1.8
+  max_depth: 5
+  explored_radius: 1.7
+  pixel_stride: 2
+  min_frontier_cells: 5
+  min_unknown_region: 1
+  frontier_match_distance: 1
+  batch: 16
+  cache_size: 64
 log:
   level: info
   format: text

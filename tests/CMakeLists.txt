@@ -16,6 +16,7 @@ add_executable(himm_unit_tests
   unit/codec_test.cc
   unit/config_test.cc
   unit/episode_format_test.cc
+  unit/mapper_test.cc
   unit/occupancy_map_test.cc
   unit/ros_interface_test.cc
   unit/store_test.cc
@@ -41,7 +42,7 @@ target_compile_definitions(himm_integration_tests PRIVATE
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
-  himm_test_util himm_client nlohmann_json::nlohmann_json GTest::gtest_main)
+  himm_test_util himm_client nlohmann_json::nlohmann_json opencv_imgcodecs GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode)
 gtest_discover_tests(himm_integration_tests DISCOVERY_TIMEOUT 30
   PROPERTIES LABELS integration TIMEOUT 180)

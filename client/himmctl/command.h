@@ -73,5 +73,7 @@ std::unique_ptr<Command> MakeEpisodesDeleteCommand();
 std::unique_ptr<Command> MakeObservationsShowCommand();
 std::unique_ptr<Command> MakeIngestCommand();
 std::unique_ptr<Command> MakeExportCommand();
+std::unique_ptr<Command> MakeMapShowCommand();
+std::unique_ptr<Command> MakeMapRenderCommand();
 
 }  // namespace himm::ctl

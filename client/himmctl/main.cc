@@ -32,9 +32,13 @@ int main(int argc, char** argv) {
   commands.push_back(MakeObservationsShowCommand());
   commands.push_back(MakeIngestCommand());
   commands.push_back(MakeExportCommand());
+  commands.push_back(MakeMapShowCommand());
+  commands.push_back(MakeMapRenderCommand());
 
   auto* episodes = app.add_subcommand("episodes", "List, show and delete episodes");
   auto* observations = app.add_subcommand("observations", "Show observation steps");
+  auto* map = app.add_subcommand("map", "Show and render episodes' occupancy maps");
+  map->require_subcommand(1);
   episodes->require_subcommand(1);
   observations->require_subcommand(1);
   std::vector<std::pair<CLI::App*, Command*>> registered;
@@ -42,6 +46,7 @@ int main(int argc, char** argv) {
     CLI::App* parent = &app;
     if (c->group() == "episodes") parent = episodes;
     if (c->group() == "observations") parent = observations;
+    if (c->group() == "map") parent = map;
     registered.emplace_back(c->Register(*parent), c.get());
   }
 

@@ -308,6 +308,7 @@ struct Client::Impl {
   Requester<wire::IngestObservationService>* ingest = nullptr;
   Requester<wire::GetObservationService>* get_obs = nullptr;
   Requester<wire::ServerStatusService>* status = nullptr;
+  Requester<wire::GetMapService>* map = nullptr;
 
   std::unique_ptr<std::counting_semaphore<>> window;
   std::mutex sweep_mu;
@@ -395,6 +396,7 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
   HIMM_ASSIGN_OR_RETURN(s.ingest, s.Add<wire::IngestObservationService>(pub, sub));
   HIMM_ASSIGN_OR_RETURN(s.get_obs, s.Add<wire::GetObservationService>(pub, sub));
   HIMM_ASSIGN_OR_RETURN(s.status, s.Add<wire::ServerStatusService>(pub, sub));
+  HIMM_ASSIGN_OR_RETURN(s.map, s.Add<wire::GetMapService>(pub, sub));
   s.window = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(
       std::clamp<size_t>(options.ingest_window, 1, wire::kServiceHistoryDepth)));
   s.sweeper = std::thread([&s] { s.SweepLoop(); });
@@ -529,6 +531,32 @@ Result<ServerInfo> Client::ServerStatus(bool check_integrity, CallOptions call) 
   for (const auto& q : rep.queues()) info.queues.push_back({q.name(), q.depth(), q.capacity()});
   info.integrity = rep.integrity();
   return info;
+}
+
+Result<MapView> Client::GetMap(const std::string& episode_id, const MapRequest& request,
+                               CallOptions call) {
+  wire::GetMapService::Request req;
+  req.episode_id(episode_id);
+  req.include_grid(request.include_grid);
+  req.include_png(request.include_png);
+  req.pixels_per_cell(static_cast<uint32_t>(std::max(0, request.pixels_per_cell)));
+  req.draw_frontiers(request.draw_frontiers);
+  for (const Pose& p : request.highlight) {
+    req.highlight().emplace_back();
+    wire::ToWire(p, &req.highlight().back());
+  }
+  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->map, std::move(req), call));
+  MapView v;
+  v.cell_size = rep.cell_size();
+  v.origin = {rep.origin_x(), rep.origin_y()};
+  v.width = rep.width();
+  v.height = rep.height();
+  v.cells = std::move(rep.cells());
+  v.explored = std::move(rep.explored());
+  for (const auto& f : rep.frontiers()) v.frontiers.push_back({f.id(), {f.x(), f.y()}, f.cells()});
+  v.observations = rep.observations();
+  v.png = std::move(rep.png());
+  return v;
 }
 
 }  // namespace himm::client

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <unordered_map>
 
@@ -310,6 +311,12 @@ cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
   }
   for (const Pose& p : o.highlighted) draw_pose(p, cv::Scalar(40, 40, 220), std::max(3, s));
   return img;
+}
+
+std::vector<uint8_t> OccupancyMap::RenderPng(const RenderOptions& options) const {
+  std::vector<uint8_t> png;
+  cv::imencode(".png", Render(options), png);
+  return png;
 }
 
 std::vector<uint8_t> OccupancyMap::Serialize() const {

@@ -47,6 +47,23 @@ Status FromWire(const msg::ReplyStatus& in) {
   return {static_cast<Code>(in.code()), in.message()};
 }
 
+void ToWire(const Pose& in, msg::Pose* out) {
+  PointToWire(in.position, &out->position());
+  auto& q = out->orientation();
+  q.x(in.orientation.x());
+  q.y(in.orientation.y());
+  q.z(in.orientation.z());
+  q.w(in.orientation.w());
+}
+
+Pose FromWire(const msg::Pose& in) {
+  Pose p;
+  p.position = PointFromWire(in.position());
+  const auto& q = in.orientation();
+  p.orientation = Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z());
+  return p;
+}
+
 void ToWire(const Outcome& in, msg::Outcome* out) {
   out->success(in.success);
   out->answer(in.answer);
@@ -98,12 +115,7 @@ void ToWire(const Observation& in, msg::Observation* out) {
   out->episode_id(in.episode_id);
   out->step(in.step);
   out->stamp_ns(in.stamp_ns);
-  PointToWire(in.pose.position, &out->pose().position());
-  auto& q = out->pose().orientation();
-  q.x(in.pose.orientation.x());
-  q.y(in.pose.orientation.y());
-  q.z(in.pose.orientation.z());
-  q.w(in.pose.orientation.w());
+  ToWire(in.pose, &out->pose());
   auto& k = out->intrinsics();
   k.width(in.intrinsics.width);
   k.height(in.intrinsics.height);
@@ -143,9 +155,7 @@ Result<Observation> FromWire(const msg::Observation& in) {
   o.episode_id = in.episode_id();
   o.step = in.step();
   o.stamp_ns = in.stamp_ns();
-  o.pose.position = PointFromWire(in.pose().position());
-  const auto& q = in.pose().orientation();
-  o.pose.orientation = Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z());
+  o.pose = FromWire(in.pose());
   const auto& k = in.intrinsics();
   o.intrinsics = {k.width(), k.height(), k.fx(), k.fy(), k.cx(), k.cy()};
   HIMM_ASSIGN_OR_RETURN(o.rgb, ImageFromWire(in.rgb(), "rgb"));

@@ -99,7 +99,12 @@ int main(int argc, char** argv) {
     spdlog::error("event=start_failed reason=\"{}\"", st.ToString());
     return 1;
   }
-  MemoryService service(**store, config.limits);
+  Mapper mapper(**store, config.maps);
+  if (auto st = mapper.Start(); !st.ok()) {
+    spdlog::error("event=start_failed reason=\"{}\"", st.ToString());
+    return 1;
+  }
+  MemoryService service(**store, config.limits, &mapper);
   WorkerPool pool(config.workers.threads, config.workers.queue_capacity);
   auto dds = DdsServer::Start(config.dds, service, pool);
   if (!dds.ok()) {
@@ -120,6 +125,7 @@ int main(int argc, char** argv) {
     spdlog::warn("event=drain_timeout dropped_requests={} (their clients retry)", dropped);
   }
   (*dds)->Close();
+  mapper.Stop();
   const auto closed = (*store)->Close();
   if (!closed.ok()) {
     spdlog::error("event=close_failed reason=\"{}\"", closed.ToString());

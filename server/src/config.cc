@@ -39,6 +39,19 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("max_trajectory_points", c.limits.max_trajectory_points);
   v.Field("quaternion_tolerance", c.limits.quaternion_tolerance);
   v.Field("max_id_bytes", c.limits.max_id_bytes);
+  v.Section("maps");
+  v.Field("cell_size", c.maps.map.cell_size);
+  v.Field("floor_z", c.maps.map.floor_z);
+  v.Field("min_obstacle_height", c.maps.map.min_obstacle_height);
+  v.Field("max_obstacle_height", c.maps.map.max_obstacle_height);
+  v.Field("max_depth", c.maps.map.max_depth);
+  v.Field("explored_radius", c.maps.map.explored_radius);
+  v.Field("pixel_stride", c.maps.map.pixel_stride);
+  v.Field("min_frontier_cells", c.maps.map.min_frontier_cells);
+  v.Field("min_unknown_region", c.maps.map.min_unknown_region);
+  v.Field("frontier_match_distance", c.maps.map.frontier_match_distance);
+  v.Field("batch", c.maps.batch);
+  v.Field("cache_size", c.maps.cache_size);
   v.Section("log");
   v.Field("level", c.log.level);
   v.Field("format", c.log.format);
@@ -159,8 +172,8 @@ Status ParseSpaces(const YAML::Node& spaces, ServerConfig& c) {
 Status ParseInto(const YAML::Node& root, ServerConfig& c) {
   if (!root || root.IsNull()) return Status::Ok();
   if (!root.IsMap()) return Status::InvalidArgument("configuration must be a YAML mapping");
-  static const std::set<std::string> kSections = {"store",  "dds", "workers",
-                                                  "limits", "log", "embedding_spaces"};
+  static const std::set<std::string> kSections = {"store", "dds", "workers",         "limits",
+                                                  "maps",  "log", "embedding_spaces"};
   for (const auto& kv : root) {
     const auto key = kv.first.as<std::string>();
     if (!kSections.contains(key)) {
@@ -180,6 +193,12 @@ Status Check(const ServerConfig& c) {
   if (c.workers.threads == 0) return Status::InvalidArgument("workers.threads must be >= 1");
   if (c.workers.queue_capacity == 0) {
     return Status::InvalidArgument("workers.queue_capacity must be >= 1");
+  }
+  if (!(c.maps.map.cell_size > 0) || !(c.maps.map.max_depth > 0) ||
+      c.maps.map.max_obstacle_height <= c.maps.map.min_obstacle_height) {
+    return Status::InvalidArgument(
+        "maps: cell_size and max_depth must be positive and max_obstacle_height above "
+        "min_obstacle_height");
   }
   if (c.log.format != "text" && c.log.format != "json") {
     return Status::InvalidArgument("log.format must be text or json");

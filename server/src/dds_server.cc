@@ -123,9 +123,9 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     const uint32_t deadline_ms = request.header().deadline_ms();
     const double waited_ms = static_cast<double>(SystemClock().MonotonicNs() - received_ns) * 1e-6;
     if (deadline_ms != 0 && waited_ms > deadline_ms) {
-      status = Status::DeadlineExceeded("request waited " + std::to_string(static_cast<int>(waited_ms)) +
-                                        " ms in the queue, past its deadline of " +
-                                        std::to_string(deadline_ms) + " ms");
+      status = Status::DeadlineExceeded(
+          "request waited " + std::to_string(static_cast<int>(waited_ms)) +
+          " ms in the queue, past its deadline of " + std::to_string(deadline_ms) + " ms");
     } else {
       try {
         status = handler_(request, response);
@@ -250,8 +250,8 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     return Status::Ok();
   }));
   HIMM_RETURN_IF_ERROR(s.Add<EndEpisodeService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(bool dup,
-                          service.EndEpisode(req.episode_id(), req.end_ns(), FromWire(req.outcome())));
+    HIMM_ASSIGN_OR_RETURN(
+        bool dup, service.EndEpisode(req.episode_id(), req.end_ns(), FromWire(req.outcome())));
     rep.duplicate(dup);
     return Status::Ok();
   }));
@@ -275,39 +275,72 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     rep.observations_deleted(n);
     return Status::Ok();
   }));
-  HIMM_RETURN_IF_ERROR(s.Add<IngestObservationService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(Observation o, FromWire(req.observation()));
-    HIMM_ASSIGN_OR_RETURN(IngestResult r, service.IngestObservation(o));
-    rep.observation_id(static_cast<uint64_t>(r.observation_id));
-    rep.duplicate(r.duplicate);
-    return Status::Ok();
-  }));
+  HIMM_RETURN_IF_ERROR(
+      s.Add<IngestObservationService>(pool, [&service](const auto& req, auto& rep) {
+        HIMM_ASSIGN_OR_RETURN(Observation o, FromWire(req.observation()));
+        HIMM_ASSIGN_OR_RETURN(IngestResult r, service.IngestObservation(o));
+        rep.observation_id(static_cast<uint64_t>(r.observation_id));
+        rep.duplicate(r.duplicate);
+        return Status::Ok();
+      }));
   HIMM_RETURN_IF_ERROR(s.Add<GetObservationService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(
-        StoredObservation o,
-        service.GetObservation(req.episode_id(), req.step(), req.include_images(), req.at_or_after()));
+    HIMM_ASSIGN_OR_RETURN(StoredObservation o,
+                          service.GetObservation(req.episode_id(), req.step(), req.include_images(),
+                                                 req.at_or_after()));
     rep.observation_id(static_cast<uint64_t>(o.observation_id));
     ToWire(o.observation, &rep.observation());
     return Status::Ok();
   }));
-  HIMM_RETURN_IF_ERROR(s.Add<ServerStatusService>(pool, [&service, &pool](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(StatusReport r, service.ServerStatus(req.check_integrity()));
-    rep.version(r.version);
-    rep.uptime_s(r.uptime_s);
-    rep.episodes(r.store.episodes);
-    rep.open_episodes(r.store.open_episodes);
-    rep.observations(r.store.observations);
-    rep.database_bytes(r.store.database_bytes);
-    rep.schema_version(r.store.schema_version);
-    himm_msgs::msg::QueueDepth workers, writes;
-    workers.name("requests");
-    workers.depth(static_cast<uint32_t>(pool.depth()));
-    workers.capacity(static_cast<uint32_t>(pool.capacity()));
-    writes.name("store_writes");
-    writes.depth(r.store.write_queue_depth);
-    writes.capacity(r.store.write_queue_capacity);
-    rep.queues({workers, writes});
-    rep.integrity(r.integrity);
+  HIMM_RETURN_IF_ERROR(
+      s.Add<ServerStatusService>(pool, [&service, &pool](const auto& req, auto& rep) {
+        HIMM_ASSIGN_OR_RETURN(StatusReport r, service.ServerStatus(req.check_integrity()));
+        rep.version(r.version);
+        rep.uptime_s(r.uptime_s);
+        rep.episodes(r.store.episodes);
+        rep.open_episodes(r.store.open_episodes);
+        rep.observations(r.store.observations);
+        rep.database_bytes(r.store.database_bytes);
+        rep.schema_version(r.store.schema_version);
+        himm_msgs::msg::QueueDepth workers, writes;
+        workers.name("requests");
+        workers.depth(static_cast<uint32_t>(pool.depth()));
+        workers.capacity(static_cast<uint32_t>(pool.capacity()));
+        writes.name("store_writes");
+        writes.depth(r.store.write_queue_depth);
+        writes.capacity(r.store.write_queue_capacity);
+        rep.queues({workers, writes});
+        rep.integrity(r.integrity);
+        return Status::Ok();
+      }));
+  HIMM_RETURN_IF_ERROR(s.Add<GetMapService>(pool, [&service](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(MapSnapshot snap, service.GetMap(req.episode_id()));
+    const OccupancyMap& m = snap.map;
+    rep.cell_size(m.options().cell_size);
+    rep.origin_x(m.origin().x());
+    rep.origin_y(m.origin().y());
+    rep.width(static_cast<uint32_t>(m.width()));
+    rep.height(static_cast<uint32_t>(m.height()));
+    if (req.include_grid() && !m.cells().empty()) {
+      rep.cells().assign(m.cells().datastart, m.cells().dataend);
+      rep.explored().assign(m.explored().datastart, m.explored().dataend);
+    }
+    for (const Frontier& f : m.frontiers()) {
+      himm_msgs::msg::Frontier w;
+      w.id(f.id);
+      w.x(f.point.x());
+      w.y(f.point.y());
+      w.cells(f.cells);
+      rep.frontiers().push_back(w);
+    }
+    rep.observations(snap.observations);
+    if (req.include_png()) {
+      RenderOptions ro;
+      ro.pixels_per_cell =
+          req.pixels_per_cell() == 0 ? 4 : static_cast<int>(std::min(req.pixels_per_cell(), 32u));
+      ro.frontiers = req.draw_frontiers();
+      for (const auto& p : req.highlight()) ro.highlighted.push_back(FromWire(p));
+      rep.png(m.RenderPng(ro));
+    }
     return Status::Ok();
   }));
   return server;

@@ -4,8 +4,13 @@ namespace himm::server {
 
 std::string_view Version() { return HIMM_VERSION; }
 
-MemoryService::MemoryService(Store& store, ValidationLimits limits, const Clock& clock)
-    : store_(store), limits_(limits), clock_(clock), started_ns_(clock.MonotonicNs()) {}
+MemoryService::MemoryService(Store& store, ValidationLimits limits, Mapper* mapper,
+                             const Clock& clock)
+    : store_(store),
+      mapper_(mapper),
+      limits_(limits),
+      clock_(clock),
+      started_ns_(clock.MonotonicNs()) {}
 
 Result<BeginResult> MemoryService::BeginEpisode(const Episode& episode) {
   HIMM_RETURN_IF_ERROR(ValidateNewEpisode(episode, limits_));
@@ -26,7 +31,15 @@ Result<bool> MemoryService::EndEpisode(const std::string& episode_id, int64_t en
 Result<IngestResult> MemoryService::IngestObservation(const Observation& obs) {
   HIMM_RETURN_IF_ERROR(ValidateObservation(
       obs, limits_, [this](std::string_view space) { return store_.SpaceDimension(space); }));
-  return store_.PutObservation(obs);
+  HIMM_ASSIGN_OR_RETURN(IngestResult r, store_.PutObservation(obs));
+  if (mapper_ != nullptr && !r.duplicate) mapper_->Notify(obs.episode_id);
+  return r;
+}
+
+Result<MapSnapshot> MemoryService::GetMap(const std::string& episode_id) {
+  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+  if (mapper_ == nullptr) return Status(Code::kUnimplemented, "this server builds no maps");
+  return mapper_->Get(episode_id);
 }
 
 Result<Episode> MemoryService::GetEpisode(const std::string& episode_id) {

@@ -77,6 +77,15 @@ CREATE TABLE regions (
 );
 CREATE INDEX regions_by_space ON regions (embedding_space);
 )sql"},
+      {2, "occupancy exploration maps", R"sql(
+CREATE TABLE maps (
+  episode_id          INTEGER PRIMARY KEY REFERENCES episodes (id) ON DELETE CASCADE,
+  state               BLOB NOT NULL,      -- himm.proto.OccupancyMapState
+  last_observation_id INTEGER NOT NULL,   -- every observation up to this rowid is in it
+  observations        INTEGER NOT NULL,
+  updated_ns          INTEGER NOT NULL
+);
+)sql"},
   };
   return kMigrations;
 }

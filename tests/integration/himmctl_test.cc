@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "../unit/test_util.h"
 #include "harness.h"
@@ -103,7 +104,7 @@ TEST_F(HimmctlTest, StatusAndDeleteAndRestart) {
   EXPECT_EQ(s["episodes"], 1);
   EXPECT_EQ(s["observations"], 6);
   EXPECT_EQ(s["integrity"], "ok");
-  EXPECT_EQ(s["schema_version"], 1);
+  EXPECT_EQ(s["schema_version"], 2);
   EXPECT_EQ(s["queues"].size(), 2u);
 
   ASSERT_EQ(server_->Stop(SIGTERM), 0);
@@ -186,6 +187,49 @@ TEST_F(HimmctlTest, ShippedEpisodesIngestAsTheQuickstartSays) {
   auto rgb = tmp_.file("q.jpg");
   ASSERT_EQ(Ctl({"observations", "show", "room-train-0001", "0", "--rgb", rgb}).exit_code, 0);
   EXPECT_EQ(*ReadFileBytes(rgb), *ReadFileBytes(shipped / "room-train-0001/rgb/000000.jpg"));
+}
+
+}  // namespace
+}  // namespace himm::testing
+
+namespace himm::testing {
+namespace {
+
+TEST_F(HimmctlTest, MapIsBuiltOnIngestRenderedAndKeptAcrossRestarts) {
+  ASSERT_EQ(Ctl({"ingest", tmp_.file("recorded"), "--no-progress"}).exit_code, 0);
+  auto shown = Ctl({"--json", "map", "show", "ep-ctl-1"});
+  ASSERT_EQ(shown.exit_code, 0) << shown.err;
+  json m = Parse(shown);
+  EXPECT_EQ(m["observations"], 6);
+  EXPECT_GT(m["free_m2"].get<double>(), 5.0);
+  EXPECT_GT(m["occupied_m2"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(m["cell_size"].get<double>(), 0.1);
+
+  const std::string png = tmp_.file("map.png");
+  auto rendered = Ctl({"map", "render", "ep-ctl-1", "-o", png, "--frontiers", "--poses", "0",
+                       "--poses", "3", "--scale", "3"});
+  ASSERT_EQ(rendered.exit_code, 0) << rendered.err;
+  const cv::Mat img = cv::imread(png, cv::IMREAD_COLOR);
+  ASSERT_FALSE(img.empty()) << "not a PNG";
+  EXPECT_EQ(img.cols, m["width"].get<int>() * 3);
+  EXPECT_EQ(img.rows, m["height"].get<int>() * 3);
+  // Highlighted poses are drawn in red: some pixel is clearly red.
+  bool red = false;
+  for (int y = 0; y < img.rows && !red; ++y) {
+    for (int x = 0; x < img.cols && !red; ++x) {
+      const auto& p = img.at<cv::Vec3b>(y, x);
+      red = p[2] > 180 && p[1] < 80 && p[0] < 80;
+    }
+  }
+  EXPECT_TRUE(red) << "no highlighted pose on the map";
+
+  ASSERT_EQ(server_->Stop(SIGTERM), 0);
+  server_->Start();
+  auto again = Ctl({"--json", "--timeout", "10000", "map", "show", "ep-ctl-1"});
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(Parse(again)["observations"], 6);
+  EXPECT_EQ(Parse(again)["frontiers"], m["frontiers"]) << "frontier ids changed over a restart";
+  EXPECT_EQ(Ctl({"map", "show", "ep-nobody"}).exit_code, 4);
 }
 
 }  // namespace

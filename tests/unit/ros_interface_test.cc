@@ -26,9 +26,9 @@ std::string Slurp(const fs::path& p) {
 // IDL type as the ROS 2 interface language writes it.
 std::string RosType(std::string idl) {
   static const std::map<std::string, std::string> kPrimitives = {
-      {"string", "string"}, {"boolean", "bool"},   {"uint8", "uint8"},     {"int32", "int32"},
-      {"uint32", "uint32"}, {"int64", "int64"},    {"uint64", "uint64"},   {"float", "float32"},
-      {"double", "float64"}};
+      {"string", "string"}, {"boolean", "bool"},  {"uint8", "uint8"},
+      {"int32", "int32"},   {"uint32", "uint32"}, {"int64", "int64"},
+      {"uint64", "uint64"}, {"float", "float32"}, {"double", "float64"}};
   std::smatch m;
   if (std::regex_match(idl, m, std::regex(R"(sequence<\s*([\w:]+)\s*,\s*(\d+)\s*>)"))) {
     return RosType(m[1]) + "[<=" + std::string(m[2]) + "]";
@@ -46,8 +46,7 @@ std::map<std::string, Fields> ParseIdl(const fs::path& dir) {
   std::map<std::string, Fields> out;
   for (const auto& entry : fs::recursive_directory_iterator(dir)) {
     if (entry.path().extension() != ".idl") continue;
-    const std::string text =
-        std::regex_replace(Slurp(entry.path()), std::regex(R"(//[^\n]*)"), "");
+    const std::string text = std::regex_replace(Slurp(entry.path()), std::regex(R"(//[^\n]*)"), "");
     const std::regex struct_re(R"(struct\s+(\w+)\s*\{([^}]*)\})");
     for (std::sregex_iterator it(text.begin(), text.end(), struct_re), end; it != end; ++it) {
       Fields fields;
@@ -108,14 +107,14 @@ TEST_F(RosInterfaceTest, EveryServiceMatchesItsIdlRequestAndResponse) {
     EXPECT_EQ(ParseRos(text.substr(split + 5)), idl_[name + "_Response"]) << name << " response";
     ++seen;
   }
-  EXPECT_EQ(seen, 8u);
+  EXPECT_EQ(seen, 9u);
 }
 
 TEST_F(RosInterfaceTest, EveryIdlStructHasARosCounterpart) {
   for (const auto& [name, fields] : idl_) {
     const auto under = name.rfind('_');
-    const bool service_part = under != std::string::npos &&
-                              (name.substr(under) == "_Request" || name.substr(under) == "_Response");
+    const bool service_part = under != std::string::npos && (name.substr(under) == "_Request" ||
+                                                             name.substr(under) == "_Response");
     const fs::path file = service_part
                               ? root_ / "ros/himm_msgs/srv" / (name.substr(0, under) + ".srv")
                               : root_ / "ros/himm_msgs/msg" / (name + ".msg");

@@ -57,6 +57,31 @@ struct ServerInfo {
   std::string integrity;
 };
 
+struct MapRequest {
+  bool include_grid = false;  // cells and explored mask
+  bool include_png = false;
+  int pixels_per_cell = 4;
+  bool draw_frontiers = true;
+  std::vector<Pose> highlight;  // drawn in red on the PNG
+};
+
+// An episode's occupancy exploration map as the server holds it.
+struct MapView {
+  double cell_size = 0;
+  Eigen::Vector2d origin = Eigen::Vector2d::Zero();
+  uint32_t width = 0, height = 0;
+  std::vector<uint8_t> cells;  // row-major from the lowest y: 0 unknown, 1 free, 2 occupied
+  std::vector<uint8_t> explored;
+  struct FrontierView {
+    uint32_t id = 0;
+    Eigen::Vector2d point = Eigen::Vector2d::Zero();
+    uint32_t cells = 0;
+  };
+  std::vector<FrontierView> frontiers;
+  uint32_t observations = 0;  // observations integrated
+  std::vector<uint8_t> png;
+};
+
 // What a client has seen on the wire, for operators and tests.
 struct ClientStats {
   uint64_t requests_sent = 0;    // every send, retries included
@@ -92,6 +117,9 @@ class Client {
                                            CallOptions call = {});
   Result<uint32_t> DeleteEpisode(const std::string& episode_id, CallOptions call = {});
   Result<ServerInfo> ServerStatus(bool check_integrity = false, CallOptions call = {});
+  // The episode's map with every observation stored so far.
+  Result<MapView> GetMap(const std::string& episode_id, const MapRequest& request = {},
+                         CallOptions call = {});
 
   const std::string& client_id() const;
   ClientStats stats() const;

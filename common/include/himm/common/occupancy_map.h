@@ -80,6 +80,9 @@ class OccupancyMap {
   Eigen::Vector2d origin() const { return origin_; }
   int width() const { return cells_.cols; }
   int height() const { return cells_.rows; }
+  // CV_8UC1 grids, row 0 = lowest y: CellState values, and 0/1 explored flags.
+  const cv::Mat& cells() const { return cells_; }
+  const cv::Mat& explored() const { return explored_; }
   size_t CountCells(CellState state) const;
   size_t CountExplored() const;
 
@@ -87,6 +90,8 @@ class OccupancyMap {
   // black, the trajectory and camera headings in blue, frontiers in orange with their ids,
   // highlighted poses in red. North (+y) is up.
   cv::Mat Render(const RenderOptions& options = {}) const;
+  // Render() encoded as PNG.
+  std::vector<uint8_t> RenderPng(const RenderOptions& options = {}) const;
 
   // A compact binary form (protobuf himm.proto.OccupancyMapState), and back.
   std::vector<uint8_t> Serialize() const;

@@ -37,6 +37,21 @@ struct EpisodePage {
   std::string next_page_token;  // empty on the last page
 };
 
+// An episode's map as persisted: the OccupancyMap record and how far it got.
+struct StoredMap {
+  std::vector<uint8_t> state;       // OccupancyMap::Serialize()
+  int64_t last_observation_id = 0;  // observations with larger ids are not in it yet
+  uint32_t observations = 0;
+};
+
+// What map building needs of an observation.
+struct MapInput {
+  int64_t observation_id = 0;
+  Pose pose;
+  Intrinsics intrinsics;
+  Image depth;
+};
+
 struct StoredObservation {
   int64_t observation_id = 0;
   Observation observation;

@@ -13,6 +13,9 @@ namespace himm::wire {
 void ToWire(const Status& in, himm_msgs::msg::ReplyStatus* out);
 Status FromWire(const himm_msgs::msg::ReplyStatus& in);
 
+void ToWire(const Pose& in, himm_msgs::msg::Pose* out);
+Pose FromWire(const himm_msgs::msg::Pose& in);
+
 void ToWire(const Outcome& in, himm_msgs::msg::Outcome* out);
 Outcome FromWire(const himm_msgs::msg::Outcome& in);
 

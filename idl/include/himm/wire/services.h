@@ -7,6 +7,7 @@
 #include <string_view>
 
 #include "himm_msgs/srv/EpisodesPubSubTypes.h"
+#include "himm_msgs/srv/MapsPubSubTypes.h"
 #include "himm_msgs/srv/ObservationsPubSubTypes.h"
 #include "himm_msgs/srv/ServerPubSubTypes.h"
 
@@ -29,6 +30,7 @@ HIMM_WIRE_SERVICE(DeleteEpisode, "delete_episode");
 HIMM_WIRE_SERVICE(IngestObservation, "ingest_observation");
 HIMM_WIRE_SERVICE(GetObservation, "get_observation");
 HIMM_WIRE_SERVICE(ServerStatus, "server_status");
+HIMM_WIRE_SERVICE(GetMap, "get_map");
 
 #undef HIMM_WIRE_SERVICE
 

@@ -10,6 +10,7 @@
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 #include "himm/common/validation.h"
+#include "himm/server/mapper.h"
 #include "himm/server/store.h"
 #include "himm/wire/dds.h"
 
@@ -34,6 +35,7 @@ struct LogOptions {
 
 struct ServerConfig {
   StoreOptions store;
+  MapperOptions maps;
   wire::DdsOptions dds;
   WorkerOptions workers;
   ValidationLimits limits;

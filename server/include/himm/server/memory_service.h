@@ -9,6 +9,7 @@
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 #include "himm/common/validation.h"
+#include "himm/server/mapper.h"
 #include "himm/server/store.h"
 
 namespace himm::server {
@@ -23,7 +24,9 @@ struct StatusReport {
 // Thread-safe: every operation may run on any worker thread.
 class MemoryService {
  public:
-  MemoryService(Store& store, ValidationLimits limits, const Clock& clock = SystemClock());
+  // `mapper` (optional) is told about every newly stored observation and serves GetMap.
+  MemoryService(Store& store, ValidationLimits limits, Mapper* mapper = nullptr,
+                const Clock& clock = SystemClock());
 
   Result<BeginResult> BeginEpisode(const Episode& episode);
   Result<bool> EndEpisode(const std::string& episode_id, int64_t end_ns, const Outcome& outcome);
@@ -34,11 +37,14 @@ class MemoryService {
                                            bool include_images, bool at_or_after = false);
   Result<uint32_t> DeleteEpisode(const std::string& episode_id);
   Result<StatusReport> ServerStatus(bool check_integrity);
+  // The episode's occupancy map with every observation stored so far.
+  Result<MapSnapshot> GetMap(const std::string& episode_id);
 
   const ValidationLimits& limits() const { return limits_; }
 
  private:
   Store& store_;
+  Mapper* const mapper_;
   const ValidationLimits limits_;
   const Clock& clock_;
   const int64_t started_ns_;

@@ -82,8 +82,18 @@ class Store {
   // `include_images` false leaves rgb, depth and masks empty (their encodings are kept).
   // `at_or_after` returns the first stored step >= `step` instead of exactly `step`.
   virtual Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
-                                                   bool include_images,
-                                                   bool at_or_after) const = 0;
+                                                   bool include_images, bool at_or_after) const = 0;
+  // The persisted map of an episode, or nullopt when none was stored yet. NOT_FOUND for
+  // unknown episodes.
+  virtual Result<std::optional<StoredMap>> GetMap(const std::string& episode_id) const = 0;
+  virtual Status PutMap(const std::string& episode_id, const StoredMap& map) = 0;
+  // Up to `limit` observations of the episode with ids above `after_id`, in id order, with
+  // their depth images.
+  virtual Result<std::vector<MapInput>> MapInputs(const std::string& episode_id, int64_t after_id,
+                                                  uint32_t limit) const = 0;
+  // Episodes holding observations that their stored map does not include yet.
+  virtual Result<std::vector<std::string>> EpisodesWithStaleMaps() const = 0;
+
   virtual Result<StoreStats> Stats() const = 0;
   // Runs PRAGMA integrity_check: "ok" or the problems found.
   virtual Result<std::string> IntegrityCheck() const = 0;

@@ -1,0 +1,116 @@
+#include "himm/server/mapper.h"
+
+#include <spdlog/spdlog.h>
+
+#include "himm/common/image_codec.h"
+
+namespace himm::server {
+
+Mapper::Mapper(Store& store, MapperOptions options) : store_(store), options_(options) {}
+
+Mapper::~Mapper() { Stop(); }
+
+Status Mapper::Start() {
+  HIMM_ASSIGN_OR_RETURN(auto stale, store_.EpisodesWithStaleMaps());
+  for (const auto& id : stale) Notify(id);
+  if (!stale.empty()) spdlog::info("event=maps_behind episodes={}", stale.size());
+  thread_ = std::thread([this] { Run(); });
+  return Status::Ok();
+}
+
+void Mapper::Stop() {
+  {
+    std::lock_guard lock(queue_mu_);
+    stopping_ = true;
+  }
+  queue_cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void Mapper::Notify(const std::string& episode_id) {
+  {
+    std::lock_guard lock(queue_mu_);
+    if (!queued_.insert(episode_id).second) return;
+    queue_.push_back(episode_id);
+  }
+  queue_cv_.notify_one();
+}
+
+size_t Mapper::pending() const {
+  std::lock_guard lock(queue_mu_);
+  return queue_.size();
+}
+
+void Mapper::Run() {
+  while (true) {
+    std::string id;
+    {
+      std::unique_lock lock(queue_mu_);
+      queue_cv_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      if (stopping_) return;
+      id = std::move(queue_.front());
+      queue_.pop_front();
+      queued_.erase(id);
+    }
+    std::lock_guard work(work_mu_);
+    if (auto r = CatchUp(id); !r.ok() && !r.status().IsNotFound()) {
+      spdlog::warn("event=map_update_failed episode={} reason=\"{}\"", id, r.status().ToString());
+    }
+  }
+}
+
+Result<Mapper::Entry*> Mapper::Load(const std::string& episode_id) {
+  if (auto it = cache_.find(episode_id); it != cache_.end()) {
+    lru_.remove(episode_id);
+    lru_.push_front(episode_id);
+    return &it->second;
+  }
+  HIMM_ASSIGN_OR_RETURN(auto stored, store_.GetMap(episode_id));
+  Entry entry{OccupancyMap(options_.map), StoredMap{}};
+  if (stored) {
+    HIMM_ASSIGN_OR_RETURN(entry.map, OccupancyMap::Deserialize(stored->state));
+    entry.stored = std::move(*stored);
+    entry.stored.state.clear();
+  }
+  while (cache_.size() >= options_.cache_size && !lru_.empty()) {
+    cache_.erase(lru_.back());
+    lru_.pop_back();
+  }
+  lru_.push_front(episode_id);
+  return &cache_.emplace(episode_id, std::move(entry)).first->second;
+}
+
+Result<Mapper::Entry*> Mapper::CatchUp(const std::string& episode_id) {
+  HIMM_ASSIGN_OR_RETURN(Entry * e, Load(episode_id));
+  while (true) {
+    HIMM_ASSIGN_OR_RETURN(auto inputs, store_.MapInputs(episode_id, e->stored.last_observation_id,
+                                                        std::max<uint32_t>(1, options_.batch)));
+    if (inputs.empty()) return e;
+    for (const MapInput& in : inputs) {
+      // Observations without depth move the robot but see nothing.
+      cv::Mat depth(static_cast<int>(in.intrinsics.height), static_cast<int>(in.intrinsics.width),
+                    CV_32FC1, cv::Scalar(0));
+      if (!in.depth.empty()) {
+        auto decoded = DecodeDepth(in.depth, depth.cols, depth.rows);
+        if (decoded.ok()) depth = *decoded;
+      }
+      HIMM_RETURN_IF_ERROR(e->map.Integrate(in.pose, in.intrinsics, depth));
+      e->stored.last_observation_id = in.observation_id;
+      ++e->stored.observations;
+    }
+    StoredMap out{e->map.Serialize(), e->stored.last_observation_id, e->stored.observations};
+    if (Status st = store_.PutMap(episode_id, out); !st.ok()) {
+      cache_.erase(episode_id);  // reload from what is durable next time
+      lru_.remove(episode_id);
+      return st;
+    }
+  }
+}
+
+Result<MapSnapshot> Mapper::Get(const std::string& episode_id) {
+  std::lock_guard work(work_mu_);
+  HIMM_ASSIGN_OR_RETURN(Entry * e, CatchUp(episode_id));
+  return MapSnapshot{e->map, e->stored.observations};
+}
+
+}  // namespace himm::server
