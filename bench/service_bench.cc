@@ -20,6 +20,8 @@
 #include "himm/client/client.h"
 #include "himm/common/clock.h"
 #include "himm/common/episode_format.h"
+#include "himm/server/config.h"
+#include "himm/server/mapper.h"
 #include "himm/server/memory_service.h"
 #include "himm/server/store.h"
 
@@ -106,8 +108,8 @@ int main(int argc, char** argv) {
   }
   const double mean_kb = static_cast<double>(payload) / static_cast<double>(obs.size()) / 1024;
 
-  // Baseline: the same validation and store, in-process, with as many threads as himmd has
-  // workers.
+  // Baseline: the same validation, enrichment, store and map building, in-process, with as
+  // many threads as himmd has workers.
   double inproc_rate = 0;
   Latency inproc_status;
   {
@@ -115,7 +117,13 @@ int main(int argc, char** argv) {
     so.path = (tmp / "inproc.db").string();
     auto store = himm::server::Store::Open(so);
     if (!store.ok()) Die("open store", store.status());
-    himm::server::MemoryService svc(**store, {});
+    if (auto st = (*store)->RegisterSpaces(himm::server::ServerConfig{}.embedding_spaces);
+        !st.ok()) {
+      Die("register spaces", st);
+    }
+    himm::server::Mapper mapper(**store, {});
+    if (auto st = mapper.Start(); !st.ok()) Die("start mapper", st);
+    himm::server::MemoryService svc(**store, {}, &mapper);
     if (auto r = svc.BeginEpisode(BenchEpisode("bench-inproc")); !r.ok()) Die("begin", r.status());
     const int threads = 4;
     const int64_t t0 = SystemClock().MonotonicNs();
@@ -131,6 +139,7 @@ int main(int argc, char** argv) {
     }
     for (auto& th : pool) th.join();
     inproc_rate = static_cast<double>(obs.size()) / Seconds(SystemClock().MonotonicNs() - t0);
+    if (auto m = svc.GetMap("bench-inproc"); !m.ok()) Die("get map", m.status());
     inproc_status = Time(status_calls, [&] {
       if (auto r = svc.ServerStatus(false); !r.ok()) Die("in-process status", r.status());
     });
@@ -174,6 +183,9 @@ int main(int argc, char** argv) {
   const double dds_rate =
       static_cast<double>(obs.size()) / Seconds(SystemClock().MonotonicNs() - t0);
 
+  // The map builder works behind the acknowledgements; let it finish before the next phase.
+  if (auto m = c.GetMap("bench-dds", {}, {60000}); !m.ok()) Die("get map", m.status());
+
   // One at a time: the latency a robot sees per acknowledged observation.
   if (auto r = c.BeginEpisode(BenchEpisode("bench-dds-sync")); !r.ok()) Die("begin", r.status());
   size_t next = 0;
@@ -182,6 +194,8 @@ int main(int argc, char** argv) {
     copy.episode_id = "bench-dds-sync";
     if (auto r = c.Ingest(copy); !r.ok()) Die("sync ingest", r.status());
   });
+  // Let the map builder catch up, so that the round trips below measure the call alone.
+  if (auto m = c.GetMap("bench-dds-sync", {}, {60000}); !m.ok()) Die("get map", m.status());
   const Latency dds_status = Time(status_calls, [&] {
     if (auto r = c.ServerStatus(); !r.ok()) Die("status over DDS", r.status());
   });

@@ -33,15 +33,21 @@ maps:
   max_obstacle_height: 1.8
   max_depth: 5
   explored_radius: 1.7
-  pixel_stride: 2
+  pixel_stride: 0
   min_frontier_cells: 5
   min_unknown_region: 1
   frontier_match_distance: 1
   batch: 16
   cache_size: 64
+semantic:
+  embed_images: true
+  embed_region_labels: true
+  compute_region_boxes: true
 log:
   level: info
   format: text
 embedding_spaces:
+  - {name: himm-image-v1, dimension: 256, provider: builtin}
+  - {name: himm-text-v1, dimension: 256, provider: builtin}
   - {name: clip-vit-b32, dimension: 512, provider: client}
   - {name: minilm-l6-v2, dimension: 384, provider: client}

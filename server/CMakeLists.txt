@@ -10,6 +10,7 @@ add_library(himm::store ALIAS himm_store)
 add_library(himm_server_core STATIC
   src/config.cc
   src/dds_server.cc
+  src/embedders.cc
   src/mapper.cc
   src/memory_service.cc
   src/worker_pool.cc)
@@ -18,7 +19,7 @@ target_include_directories(himm_server_core PUBLIC
 target_compile_definitions(himm_server_core PRIVATE HIMM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(himm_server_core
   PUBLIC himm_store himm_wire
-  PRIVATE yaml-cpp spdlog::spdlog Threads::Threads)
+  PRIVATE yaml-cpp spdlog::spdlog opencv_imgcodecs opencv_imgproc Threads::Threads)
 add_library(himm::server_core ALIAS himm_server_core)
 
 add_executable(himmd himmd/main.cc)

@@ -71,7 +71,9 @@ Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::
   // over ceiling.
   enum Hit : uint8_t { kCeiling = 0, kFloor = 1, kObstacle = 2 };
   std::unordered_map<int64_t, Hit> endpoints;
-  const int stride = std::max(1, options_.pixel_stride);
+  const int stride = options_.pixel_stride > 0
+                         ? options_.pixel_stride
+                         : std::max(1, static_cast<int>(std::lround(depth.cols / 160.0)));
   for (int v = stride / 2; v < depth.rows; v += stride) {
     const float* row = depth.ptr<float>(v);
     for (int u = stride / 2; u < depth.cols; u += stride) {

@@ -199,7 +199,7 @@ size_t ObservationPayloadBytes(const Observation& obs) {
 }
 
 Status ValidateObservation(const Observation& obs, const ValidationLimits& limits,
-                           const SpaceDimension& dimension_of) {
+                           const SpaceDimension& dimension_of, DecodedImages* decoded) {
   const size_t bytes = ObservationPayloadBytes(obs);
   if (bytes > limits.max_observation_bytes) {
     return Status::ResourceExhausted("observation payload is " + std::to_string(bytes) +
@@ -215,8 +215,9 @@ Status ValidateObservation(const Observation& obs, const ValidationLimits& limit
   if (obs.rgb.empty()) return Status::InvalidArgument("rgb image is missing");
   HIMM_ASSIGN_OR_RETURN(cv::Mat rgb, DecodeRgb(obs.rgb));
   HIMM_RETURN_IF_ERROR(CheckSize(rgb, obs.intrinsics, "rgb image"));
+  cv::Mat depth;
   if (!obs.depth.empty()) {
-    HIMM_ASSIGN_OR_RETURN(cv::Mat depth,
+    HIMM_ASSIGN_OR_RETURN(depth,
                           DecodeDepth(obs.depth, obs.intrinsics.width, obs.intrinsics.height));
     HIMM_RETURN_IF_ERROR(CheckSize(depth, obs.intrinsics, "depth image"));
   }
@@ -231,6 +232,7 @@ Status ValidateObservation(const Observation& obs, const ValidationLimits& limit
     HIMM_RETURN_IF_ERROR(CheckRegion(obs.regions[i], "regions[" + std::to_string(i) + "]",
                                      obs.intrinsics, limits, dimension_of));
   }
+  if (decoded != nullptr) *decoded = {std::move(rgb), std::move(depth)};
   return Status::Ok();
 }
 

@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
     spdlog::error("event=start_failed reason=\"{}\"", st.ToString());
     return 1;
   }
-  MemoryService service(**store, config.limits, &mapper);
+  MemoryService service(**store, config.limits, &mapper, config.semantic);
   WorkerPool pool(config.workers.threads, config.workers.queue_capacity);
   auto dds = DdsServer::Start(config.dds, service, pool);
   if (!dds.ok()) {

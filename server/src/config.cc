@@ -52,6 +52,10 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("frontier_match_distance", c.maps.map.frontier_match_distance);
   v.Field("batch", c.maps.batch);
   v.Field("cache_size", c.maps.cache_size);
+  v.Section("semantic");
+  v.Field("embed_images", c.semantic.embed_images);
+  v.Field("embed_region_labels", c.semantic.embed_region_labels);
+  v.Field("compute_region_boxes", c.semantic.compute_region_boxes);
   v.Section("log");
   v.Field("level", c.log.level);
   v.Field("format", c.log.format);
@@ -172,8 +176,8 @@ Status ParseSpaces(const YAML::Node& spaces, ServerConfig& c) {
 Status ParseInto(const YAML::Node& root, ServerConfig& c) {
   if (!root || root.IsNull()) return Status::Ok();
   if (!root.IsMap()) return Status::InvalidArgument("configuration must be a YAML mapping");
-  static const std::set<std::string> kSections = {"store", "dds", "workers",         "limits",
-                                                  "maps",  "log", "embedding_spaces"};
+  static const std::set<std::string> kSections = {
+      "store", "dds", "workers", "limits", "maps", "semantic", "log", "embedding_spaces"};
   for (const auto& kv : root) {
     const auto key = kv.first.as<std::string>();
     if (!kSections.contains(key)) {

@@ -308,7 +308,11 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
         writes.name("store_writes");
         writes.depth(r.store.write_queue_depth);
         writes.capacity(r.store.write_queue_capacity);
-        rep.queues({workers, writes});
+        himm_msgs::msg::QueueDepth maps;
+        maps.name("map_updates");
+        maps.depth(r.map_updates_pending);
+        maps.capacity(0);  // unbounded: one entry per episode at most
+        rep.queues({workers, writes, maps});
         rep.integrity(r.integrity);
         return Status::Ok();
       }));

@@ -1,13 +1,18 @@
 #include "himm/server/memory_service.h"
 
+#include <opencv2/imgcodecs.hpp>
+
+#include "himm/server/embedders.h"
+
 namespace himm::server {
 
 std::string_view Version() { return HIMM_VERSION; }
 
 MemoryService::MemoryService(Store& store, ValidationLimits limits, Mapper* mapper,
-                             const Clock& clock)
+                             SemanticOptions semantic, const Clock& clock)
     : store_(store),
       mapper_(mapper),
+      semantic_(semantic),
       limits_(limits),
       clock_(clock),
       started_ns_(clock.MonotonicNs()) {}
@@ -28,9 +33,30 @@ Result<bool> MemoryService::EndEpisode(const std::string& episode_id, int64_t en
   return store_.EndEpisode(episode_id, end_ns, outcome);
 }
 
-Result<IngestResult> MemoryService::IngestObservation(const Observation& obs) {
+void MemoryService::Enrich(Observation& o, const DecodedImages& images) const {
+  if (semantic_.embed_images && o.global_embedding.empty() &&
+      store_.SpaceDimension(kBuiltinImageSpace) == kBuiltinImageDimension) {
+    if (auto e = EmbedImage(images.bgr); e.ok()) o.global_embedding = std::move(e).value();
+  }
+  const bool embed_labels = semantic_.embed_region_labels &&
+                            store_.SpaceDimension(kBuiltinTextSpace) == kBuiltinTextDimension;
+  for (Region& r : o.regions) {
+    if (embed_labels && r.embedding.empty() && !r.label.empty()) r.embedding = EmbedText(r.label);
+    if (semantic_.compute_region_boxes && !r.box_3d && !images.depth.empty()) {
+      cv::Mat mask;
+      if (!r.mask_png.empty()) mask = cv::imdecode(r.mask_png, cv::IMREAD_GRAYSCALE);
+      r.box_3d = RegionBox3D(images.depth, o.intrinsics, o.pose, r.box, mask);
+    }
+  }
+}
+
+Result<IngestResult> MemoryService::IngestObservation(const Observation& sent) {
+  DecodedImages images;
   HIMM_RETURN_IF_ERROR(ValidateObservation(
-      obs, limits_, [this](std::string_view space) { return store_.SpaceDimension(space); }));
+      sent, limits_, [this](std::string_view space) { return store_.SpaceDimension(space); },
+      &images));
+  Observation obs = sent;
+  Enrich(obs, images);
   HIMM_ASSIGN_OR_RETURN(IngestResult r, store_.PutObservation(obs));
   if (mapper_ != nullptr && !r.duplicate) mapper_->Notify(obs.episode_id);
   return r;
@@ -71,6 +97,7 @@ Result<StatusReport> MemoryService::ServerStatus(bool check_integrity) {
   r.version = std::string(Version());
   r.uptime_s = static_cast<double>(clock_.MonotonicNs() - started_ns_) * 1e-9;
   HIMM_ASSIGN_OR_RETURN(r.store, store_.Stats());
+  if (mapper_ != nullptr) r.map_updates_pending = static_cast<uint32_t>(mapper_->pending());
   if (check_integrity) {
     HIMM_ASSIGN_OR_RETURN(r.integrity, store_.IntegrityCheck());
   }

@@ -75,18 +75,32 @@ TEST_F(HimmctlTest, IngestListShowExportRoundTrip) {
 
   auto exported = Ctl({"export", "ep-ctl-1", tmp_.file("exported"), "--no-progress"});
   ASSERT_EQ(exported.exit_code, 0) << exported.err;
-  // Lossless: the same metadata and the same bytes of every file.
-  auto a = EpisodeReader::Open(tmp_.path() / "recorded");
-  auto b = EpisodeReader::Open(tmp_.path() / "exported");
-  ASSERT_TRUE(a.ok() && b.ok());
-  EXPECT_EQ(json::parse(*ReadFileBytes(tmp_.path() / "recorded/episode.json")),
-            json::parse(*ReadFileBytes(tmp_.path() / "exported/episode.json")));
+  // Lossless: the same metadata and the same bytes of every file; what the server derived
+  // (built-in embeddings of the image and of region labels) comes on top.
+  json recorded = json::parse(*ReadFileBytes(tmp_.path() / "recorded/episode.json"));
+  json exported_json = json::parse(*ReadFileBytes(tmp_.path() / "exported/episode.json"));
+  ASSERT_EQ(exported_json["steps"].size(), recorded["steps"].size());
+  for (auto& step : exported_json["steps"]) {
+    ASSERT_EQ(step["global_embedding"]["space"], "himm-image-v1");
+    EXPECT_EQ(step["global_embedding"]["values"].size(), 256u);
+    step.erase("global_embedding");
+    for (auto& region : step["regions"]) {
+      ASSERT_EQ(region["embedding"]["space"], "himm-text-v1");
+      region.erase("embedding");
+    }
+  }
+  exported_json["embedding_spaces"] = json::array();
+  EXPECT_EQ(recorded, exported_json);
   for (const auto& entry : fs::recursive_directory_iterator(tmp_.path() / "recorded")) {
     if (!entry.is_regular_file()) continue;
     const auto rel = fs::relative(entry.path(), tmp_.path() / "recorded");
     if (rel == "episode.json") continue;
     EXPECT_EQ(*ReadFileBytes(entry.path()), *ReadFileBytes(tmp_.path() / "exported" / rel)) << rel;
   }
+
+  auto from_export = Ctl({"--json", "ingest", tmp_.file("exported"), "--no-progress"});
+  ASSERT_EQ(from_export.exit_code, 0) << from_export.err;
+  EXPECT_EQ(Parse(from_export)["duplicates"], 6) << "an export must ingest as duplicates";
 
   auto again = Ctl({"--json", "ingest", tmp_.file("recorded"), "--no-progress"});
   ASSERT_EQ(again.exit_code, 0) << again.err;
@@ -105,7 +119,7 @@ TEST_F(HimmctlTest, StatusAndDeleteAndRestart) {
   EXPECT_EQ(s["observations"], 6);
   EXPECT_EQ(s["integrity"], "ok");
   EXPECT_EQ(s["schema_version"], 2);
-  EXPECT_EQ(s["queues"].size(), 2u);
+  EXPECT_EQ(s["queues"].size(), 3u);
 
   ASSERT_EQ(server_->Stop(SIGTERM), 0);
   server_->Start();

@@ -31,8 +31,9 @@ struct MapOptions {
   double max_depth = 5.0;
   // Cells seen within this distance of the camera count as explored. Default: 1.7 m.
   double explored_radius = 1.7;
-  // Every n-th depth pixel in each direction is integrated. Default: 2.
-  int pixel_stride = 2;
+  // Every n-th depth pixel in each direction is integrated; 0 picks n so that about 160
+  // columns are sampled (1 for 160x120, 4 for 640x480). Default: 0.
+  int pixel_stride = 0;
   // Frontier clusters smaller than this many cells are dropped. Default: 5.
   int min_frontier_cells = 5;
   // Unknown pockets enclosed by known cells and smaller than this (under furniture, inside a

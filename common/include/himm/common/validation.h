@@ -6,6 +6,7 @@
 
 #include <cstddef>
 #include <functional>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string_view>
 
@@ -48,7 +49,13 @@ size_t ObservationPayloadBytes(const Observation& obs);
 // quaternion, intrinsics consistent with the image sizes, decodable RGB and depth, regions
 // (finite boxes inside the image, masks of the image size), and embedding sizes against
 // `dimension_of`.
+// The images validation decoded, handed on so that nobody decodes them twice.
+struct DecodedImages {
+  cv::Mat bgr;    // CV_8UC3
+  cv::Mat depth;  // CV_32FC1 metres, empty when the observation has no depth
+};
+
 Status ValidateObservation(const Observation& obs, const ValidationLimits& limits,
-                           const SpaceDimension& dimension_of);
+                           const SpaceDimension& dimension_of, DecodedImages* decoded = nullptr);
 
 }  // namespace himm

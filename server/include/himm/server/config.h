@@ -11,6 +11,7 @@
 #include "himm/common/types.h"
 #include "himm/common/validation.h"
 #include "himm/server/mapper.h"
+#include "himm/server/memory_service.h"
 #include "himm/server/store.h"
 #include "himm/wire/dds.h"
 
@@ -36,13 +37,16 @@ struct LogOptions {
 struct ServerConfig {
   StoreOptions store;
   MapperOptions maps;
+  SemanticOptions semantic;
   wire::DdsOptions dds;
   WorkerOptions workers;
   ValidationLimits limits;
   LogOptions log;
-  // Embedding spaces the server accepts vectors in. Default: clip-vit-b32 (512),
-  // minilm-l6-v2 (384).
+  // Embedding spaces the server accepts vectors in. Default: the built-in himm-image-v1 and
+  // himm-text-v1 (256 each), clip-vit-b32 (512) and minilm-l6-v2 (384).
   std::vector<EmbeddingSpace> embedding_spaces = {
+      {"himm-image-v1", 256, "builtin"},
+      {"himm-text-v1", 256, "builtin"},
       {"clip-vit-b32", 512, "client"},
       {"minilm-l6-v2", 384, "client"},
   };

@@ -14,11 +14,24 @@
 
 namespace himm::server {
 
+// What the server adds to an observation the client sent without it.
+struct SemanticOptions {
+  // Global embedding with the built-in image embedder (himm-image-v1), when that space is
+  // registered and the client sent none. Default: true.
+  bool embed_images = true;
+  // Region embeddings from the label text (himm-text-v1) standing in for CLIP region
+  // embeddings, when that space is registered and the region has none. Default: true.
+  bool embed_region_labels = true;
+  // Region 3D boxes from depth inside the mask (or 2D box) and the pose. Default: true.
+  bool compute_region_boxes = true;
+};
+
 struct StatusReport {
   std::string version;
   double uptime_s = 0;
   StoreStats store;
-  std::string integrity;  // empty unless asked
+  std::string integrity;             // empty unless asked
+  uint32_t map_updates_pending = 0;  // episodes waiting for the mapper
 };
 
 // Thread-safe: every operation may run on any worker thread.
@@ -26,7 +39,7 @@ class MemoryService {
  public:
   // `mapper` (optional) is told about every newly stored observation and serves GetMap.
   MemoryService(Store& store, ValidationLimits limits, Mapper* mapper = nullptr,
-                const Clock& clock = SystemClock());
+                SemanticOptions semantic = {}, const Clock& clock = SystemClock());
 
   Result<BeginResult> BeginEpisode(const Episode& episode);
   Result<bool> EndEpisode(const std::string& episode_id, int64_t end_ns, const Outcome& outcome);
@@ -44,7 +57,11 @@ class MemoryService {
 
  private:
   Store& store_;
+  // Fills in the embeddings and boxes the client left out (see SemanticOptions).
+  void Enrich(Observation& obs, const DecodedImages& images) const;
+
   Mapper* const mapper_;
+  const SemanticOptions semantic_;
   const ValidationLimits limits_;
   const Clock& clock_;
   const int64_t started_ns_;
