@@ -10,6 +10,7 @@ add_library(himm::store ALIAS himm_store)
 add_library(himm_server_core STATIC
   src/config.cc
   src/dds_server.cc
+  src/decomposition.cc
   src/embedders.cc
   src/mapper.cc
   src/memory_service.cc

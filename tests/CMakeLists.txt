@@ -15,6 +15,7 @@ target_link_libraries(himm_test_util PUBLIC himm_common GTest::gtest opencv_core
 add_executable(himm_unit_tests
   unit/codec_test.cc
   unit/config_test.cc
+  unit/decomposition_test.cc
   unit/embedders_test.cc
   unit/episode_format_test.cc
   unit/mapper_test.cc
