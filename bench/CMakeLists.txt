@@ -5,3 +5,7 @@ target_compile_definitions(himm-bench-service PRIVATE
 target_link_libraries(himm-bench-service PRIVATE
   himm_client himm_server_core CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 add_dependencies(himm-bench-service himmd himm-make-episode)
+
+add_executable(himm-bench-index index_bench.cc)
+set_source_files_properties(index_bench.cc PROPERTIES COMPILE_OPTIONS "-O3")
+target_link_libraries(himm-bench-index PRIVATE himm_server_core CLI11::CLI11 nlohmann_json::nlohmann_json)

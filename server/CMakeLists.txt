@@ -14,6 +14,7 @@ add_library(himm_server_core STATIC
   src/embedders.cc
   src/mapper.cc
   src/memory_service.cc
+  src/vector_index.cc
   src/worker_pool.cc)
 target_include_directories(himm_server_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
@@ -22,6 +23,8 @@ target_link_libraries(himm_server_core
   PUBLIC himm_store himm_wire
   PRIVATE yaml-cpp spdlog::spdlog opencv_imgcodecs opencv_imgproc Threads::Threads)
 add_library(himm::server_core ALIAS himm_server_core)
+# The scan loop of the exact index wants the full vectoriser.
+set_source_files_properties(src/vector_index.cc PROPERTIES COMPILE_OPTIONS "-O3")
 
 add_executable(himmd himmd/main.cc)
 target_link_libraries(himmd PRIVATE himm_server_core CLI11::CLI11 spdlog::spdlog)

@@ -23,6 +23,7 @@ add_executable(himm_unit_tests
   unit/ros_interface_test.cc
   unit/store_test.cc
   unit/validation_test.cc
+  unit/vector_index_test.cc
   unit/wire_test.cc
   unit/worker_pool_test.cc)
 target_include_directories(himm_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
