@@ -14,6 +14,7 @@ add_library(himm_server_core STATIC
   src/embedders.cc
   src/mapper.cc
   src/memory_service.cc
+  src/remote_embedder.cc
   src/vector_index.cc
   src/worker_pool.cc)
 target_include_directories(himm_server_core PUBLIC
@@ -21,7 +22,8 @@ target_include_directories(himm_server_core PUBLIC
 target_compile_definitions(himm_server_core PRIVATE HIMM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(himm_server_core
   PUBLIC himm_store himm_wire
-  PRIVATE yaml-cpp spdlog::spdlog opencv_imgcodecs opencv_imgproc Threads::Threads)
+  PRIVATE yaml-cpp spdlog::spdlog opencv_imgcodecs opencv_imgproc CURL::libcurl
+          nlohmann_json::nlohmann_json Threads::Threads)
 add_library(himm::server_core ALIAS himm_server_core)
 # The scan loop of the exact index wants the full vectoriser.
 set_source_files_properties(src/vector_index.cc PROPERTIES COMPILE_OPTIONS "-O3")

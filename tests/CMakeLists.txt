@@ -47,5 +47,11 @@ target_compile_definitions(himm_integration_tests PRIVATE
 target_link_libraries(himm_integration_tests PRIVATE
   himm_test_util himm_client nlohmann_json::nlohmann_json opencv_imgcodecs GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode)
+# Model endpoints: the remote clients against local servers speaking their protocols.
+add_executable(himm_endpoint_tests integration/remote_embedder_test.cc)
+target_link_libraries(himm_endpoint_tests PRIVATE
+  himm_server_core PkgConfig::HTTPLIB nlohmann_json::nlohmann_json GTest::gtest_main)
+gtest_discover_tests(himm_endpoint_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS integration)
+
 gtest_discover_tests(himm_integration_tests DISCOVERY_TIMEOUT 30
   PROPERTIES LABELS integration TIMEOUT 180)

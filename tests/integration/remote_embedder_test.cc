@@ -1,0 +1,172 @@
+// The embeddings client against a local HTTP server that speaks the OpenAI protocol and
+// checks what it is sent (real HTTP on 127.0.0.1).
+
+#include "himm/server/remote_embedder.h"
+
+#include <gtest/gtest.h>
+#include <httplib.h>
+#include <stdlib.h>
+
+#include <atomic>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+namespace himm::server {
+namespace {
+
+using nlohmann::json;
+
+class FakeEmbeddings {
+ public:
+  // What the next replies do, in order; the last one repeats.
+  enum class Mode {
+    kGood,
+    kWrongCount,
+    kWrongDimension,
+    kServerError,
+    kSlow,
+    kUnauthorized,
+    kGarbage
+  };
+
+  FakeEmbeddings() {
+    server_.Post("/v1/embeddings", [this](const httplib::Request& req, httplib::Response& res) {
+      ++calls_;
+      json body;
+      try {
+        body = json::parse(req.body);
+      } catch (const json::exception&) {
+        res.status = 400;
+        return;
+      }
+      last_model_ = body.value("model", "");
+      last_auth_ = req.get_header_value("Authorization");
+      const auto inputs = body.at("input").get<std::vector<std::string>>();
+      last_inputs_ = inputs;
+      const Mode mode = modes_.empty() ? Mode::kGood : modes_.front();
+      if (modes_.size() > 1) modes_.erase(modes_.begin());
+      switch (mode) {
+        case Mode::kServerError:
+          res.status = 503;
+          res.set_content(R"({"error": {"message": "model is loading"}})", "application/json");
+          return;
+        case Mode::kUnauthorized:
+          res.status = 401;
+          res.set_content(R"({"error": {"message": "bad key"}})", "application/json");
+          return;
+        case Mode::kSlow:
+          std::this_thread::sleep_for(std::chrono::milliseconds(600));
+          break;
+        case Mode::kGarbage:
+          res.set_content("not json", "application/json");
+          return;
+        default:
+          break;
+      }
+      json data = json::array();
+      const size_t n = mode == Mode::kWrongCount ? inputs.size() + 1 : inputs.size();
+      for (size_t i = 0; i < n; ++i) {
+        std::vector<float> v(mode == Mode::kWrongDimension ? 3 : 4, 0.0f);
+        // Encodes the input's length so that the test can check the order of the results.
+        v[0] = static_cast<float>(i < inputs.size() ? inputs[i].size() : 0);
+        v[1] = 1;
+        data.push_back({{"object", "embedding"}, {"index", i}, {"embedding", v}});
+      }
+      res.set_content(json{{"object", "list"}, {"data", data}, {"model", last_model_}}.dump(),
+                      "application/json");
+    });
+    port_ = server_.bind_to_any_port("127.0.0.1");
+    thread_ = std::thread([this] { server_.listen_after_bind(); });
+    while (!server_.is_running()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ~FakeEmbeddings() {
+    server_.stop();
+    thread_.join();
+  }
+
+  EmbeddingEndpoint Endpoint() const {
+    EmbeddingEndpoint e;
+    e.base_url = "http://127.0.0.1:" + std::to_string(port_) + "/v1/";
+    e.model = "all-MiniLM-L6-v2";
+    e.dimension = 4;
+    e.timeout_ms = 2000;
+    e.api_key_env = "HIMM_TEST_EMBEDDINGS_KEY";
+    return e;
+  }
+
+  std::vector<Mode> modes_;
+  std::atomic<int> calls_{0};
+  std::string last_model_, last_auth_;
+  std::vector<std::string> last_inputs_;
+
+ private:
+  httplib::Server server_;
+  int port_ = 0;
+  std::thread thread_;
+};
+
+TEST(RemoteEmbedderTest, SendsTheModelTheKeyAndTheInputsAndReturnsVectorsInOrder) {
+  FakeEmbeddings fake;
+  setenv("HIMM_TEST_EMBEDDINGS_KEY", "sk-test", 1);
+  auto client = RemoteEmbedder::Create(fake.Endpoint());
+  ASSERT_TRUE(client.ok());
+  auto v = (*client)->EmbedTexts({"where is the fridge?", "sofa"});
+  ASSERT_TRUE(v.ok()) << v.status().ToString();
+  ASSERT_EQ(v->size(), 2u);
+  EXPECT_EQ((*v)[0][0], 20.0f);
+  EXPECT_EQ((*v)[1][0], 4.0f);
+  EXPECT_EQ(fake.last_model_, "all-MiniLM-L6-v2");
+  EXPECT_EQ(fake.last_auth_, "Bearer sk-test");
+  EXPECT_EQ(fake.last_inputs_, (std::vector<std::string>{"where is the fridge?", "sofa"}));
+  unsetenv("HIMM_TEST_EMBEDDINGS_KEY");
+  ASSERT_TRUE((*client)->EmbedTexts({"x"}).ok());
+  EXPECT_EQ(fake.last_auth_, "") << "no key in the environment: no Authorization header";
+}
+
+TEST(RemoteEmbedderTest, RetriesServerErrorsAndTimeouts) {
+  FakeEmbeddings fake;
+  fake.modes_ = {FakeEmbeddings::Mode::kServerError, FakeEmbeddings::Mode::kGood};
+  auto client = RemoteEmbedder::Create(fake.Endpoint());
+  auto v = (*client)->EmbedTexts({"a"});
+  ASSERT_TRUE(v.ok()) << v.status().ToString();
+  EXPECT_EQ(fake.calls_.load(), 2);
+
+  FakeEmbeddings slow;
+  slow.modes_ = {FakeEmbeddings::Mode::kSlow};
+  auto endpoint = slow.Endpoint();
+  endpoint.timeout_ms = 200;
+  endpoint.max_attempts = 2;
+  auto impatient = RemoteEmbedder::Create(endpoint);
+  auto late = (*impatient)->EmbedTexts({"a"});
+  EXPECT_EQ(late.status().code(), Code::kDeadlineExceeded) << late.status().ToString();
+  EXPECT_EQ(slow.calls_.load(), 2);
+}
+
+TEST(RemoteEmbedderTest, RejectsMalformedRepliesWithClearErrors) {
+  for (auto [mode, code, fragment] :
+       {std::tuple{FakeEmbeddings::Mode::kWrongCount, Code::kInternal, "3 vectors for 2 inputs"},
+        std::tuple{FakeEmbeddings::Mode::kWrongDimension, Code::kInternal, "expected 4"},
+        std::tuple{FakeEmbeddings::Mode::kGarbage, Code::kInternal, "malformed"},
+        std::tuple{FakeEmbeddings::Mode::kUnauthorized, Code::kFailedPrecondition, "bad key"}}) {
+    FakeEmbeddings fake;
+    fake.modes_ = {mode};
+    auto client = RemoteEmbedder::Create(fake.Endpoint());
+    auto v = (*client)->EmbedTexts({"a", "b"});
+    ASSERT_FALSE(v.ok());
+    EXPECT_EQ(v.status().code(), code) << v.status().ToString();
+    EXPECT_NE(v.status().message().find(fragment), std::string::npos) << v.status().message();
+    EXPECT_EQ(fake.calls_.load(), 1) << "a malformed reply is not retried";
+  }
+}
+
+TEST(RemoteEmbedderTest, ReportsAnUnreachableEndpoint) {
+  EmbeddingEndpoint e;
+  e.base_url = "http://127.0.0.1:1/v1";  // nothing listens on port 1
+  e.max_attempts = 1;
+  auto client = RemoteEmbedder::Create(e);
+  EXPECT_EQ((*client)->EmbedTexts({"a"}).status().code(), Code::kUnavailable);
+  EXPECT_FALSE(RemoteEmbedder::Create({.base_url = "ftp://x"}).ok());
+}
+
+}  // namespace
+}  // namespace himm::server
