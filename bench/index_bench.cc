@@ -1,8 +1,10 @@
 // himm-bench-index: exact top-10 search latency of himm's ExactIndex for N vectors of 512
 // dimensions, against the memory-bandwidth floor (bytes scanned / streaming-read bandwidth,
-// measured in the same run).
+// measured in the same run); and HNSW (hnswlib) build rate, latency and recall@10 against the
+// exact results, for sizes up to --hnsw-max-n.
 //
-//   himm-bench-index [--sizes 10000,100000,1000000] [--queries 20] [--dim 512] [--json]
+//   himm-bench-index [--sizes 10000,100000,1000000] [--queries 20] [--dim 512]
+//                    [--hnsw-max-n 100000] [--json]
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
@@ -10,6 +12,10 @@
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <random>
+
+#include <hnswlib/hnswlib.h>
+
+#include <set>
 
 #include "himm/common/clock.h"
 #include "himm/server/vector_index.h"
@@ -47,10 +53,12 @@ int main(int argc, char** argv) {
   int queries = 20;
   uint32_t dim = 512;
   bool json_out = false;
+  size_t hnsw_max_n = 100000;
   app.add_option("--sizes", sizes, "Index sizes")->delimiter(',');
   app.add_option("--queries", queries, "Queries per size");
   app.add_option("--dim", dim, "Dimensions");
   app.add_flag("--json", json_out, "Print JSON");
+  app.add_option("--hnsw-max-n", hnsw_max_n, "Largest size HNSW is built for (builds are slow)");
   CLI11_PARSE(app, argc, argv);
 
   const double bandwidth = ReadBandwidth();
@@ -58,40 +66,98 @@ int main(int argc, char** argv) {
   nlohmann::json results = nlohmann::json::array();
   std::mt19937 rng(42);
   std::normal_distribution<float> normal;
-  // Clustered data: 64 centres, each vector a centre plus noise (like embeddings of places).
-  std::vector<std::vector<float>> centres(64, std::vector<float>(dim));
-  for (auto& c : centres) {
-    for (float& x : c) x = normal(rng);
-  }
+  // Data with structure, as embeddings have: a random 16-dimensional subspace of the 512
+  // dimensions plus a little noise. (On uniform random vectors every graph index collapses,
+  // which says nothing about real use.)
+  constexpr int kRank = 16;
+  std::vector<float> basis(static_cast<size_t>(dim) * kRank);
+  for (float& x : basis) x = normal(rng);
+  auto sample = [&](std::vector<float>& v) {
+    float z[kRank];
+    for (float& x : z) x = normal(rng);
+    for (uint32_t j = 0; j < dim; ++j) {
+      float s = 0.05f * normal(rng);
+      for (int r = 0; r < kRank; ++r) s += basis[static_cast<size_t>(j) * kRank + r] * z[r];
+      v[j] = s;
+    }
+  };
   for (size_t n : sizes) {
     himm::server::ExactIndex index(dim);
+    std::vector<std::vector<float>> stored;  // kept for the HNSW build
     std::vector<float> v(dim);
+    const bool hnsw = n <= hnsw_max_n;
     for (size_t i = 0; i < n; ++i) {
-      const auto& c = centres[i % centres.size()];
-      for (uint32_t j = 0; j < dim; ++j) v[j] = c[j] + 0.5f * normal(rng);
+      sample(v);
       (void)index.Add(static_cast<int64_t>(i) + 1, v, {"bench", "ep", 0});
+      if (hnsw) stored.push_back(v);
     }
+    std::vector<std::vector<float>> query_set(static_cast<size_t>(queries),
+                                              std::vector<float>(dim));
+    for (auto& q : query_set) sample(q);
     std::vector<double> ms;
-    for (int q = 0; q < queries; ++q) {
-      for (uint32_t j = 0; j < dim; ++j)
-        v[j] = centres[static_cast<size_t>(q) % 64][j] + normal(rng);
+    std::vector<std::set<int64_t>> truth;
+    for (const auto& q : query_set) {
       const double t0 = NowS();
-      const auto hits = index.Search(v, 10);
+      const auto hits = index.Search(q, 10);
       ms.push_back((NowS() - t0) * 1e3);
       if (hits.size() != 10) return 1;
+      std::set<int64_t> ids;
+      for (const auto& h : hits) ids.insert(h.id);
+      truth.push_back(std::move(ids));
     }
     std::sort(ms.begin(), ms.end());
     const double p50 = ms[ms.size() / 2];
     const double floor_ms = static_cast<double>(n) * dim * sizeof(float) / bandwidth * 1e3;
-    results.push_back({{"n", n},
-                       {"dim", dim},
-                       {"exact_top10_p50_ms", p50},
-                       {"bandwidth_floor_ms", floor_ms},
-                       {"ratio_to_floor", p50 / floor_ms}});
+    nlohmann::json row = {{"n", n},
+                          {"dim", dim},
+                          {"exact_top10_p50_ms", p50},
+                          {"bandwidth_floor_ms", floor_ms},
+                          {"ratio_to_floor", p50 / floor_ms}};
     if (!json_out) {
       std::printf("N=%-8zu exact top-10 p50 %9.3f ms   floor %9.3f ms   ratio %.2f\n", n, p50,
                   floor_ms, p50 / floor_ms);
     }
+    if (hnsw) {
+      // hnswlib's inner-product space returns 1 - dot: normalise for cosine.
+      auto normalised = [](std::vector<float> x) {
+        double norm = 0;
+        for (float f : x) norm += static_cast<double>(f) * f;
+        for (float& f : x) f = static_cast<float>(f / std::sqrt(norm));
+        return x;
+      };
+      hnswlib::InnerProductSpace space(dim);
+      hnswlib::HierarchicalNSW<float> graph(&space, n, 16, 100);
+      const double b0 = NowS();
+      for (size_t i = 0; i < n; ++i) graph.addPoint(normalised(stored[i]).data(), i + 1);
+      const double build_s = NowS() - b0;
+      row["hnsw_build_inserts_per_s"] = static_cast<double>(n) / build_s;
+      for (size_t ef : {32, 64, 128}) {
+        graph.setEf(ef);
+        std::vector<double> hms;
+        size_t found = 0;
+        for (size_t qi = 0; qi < query_set.size(); ++qi) {
+          const std::vector<float> q = normalised(query_set[qi]);
+          const double t0 = NowS();
+          auto top = graph.searchKnn(q.data(), 10);
+          hms.push_back((NowS() - t0) * 1e3);
+          for (; !top.empty(); top.pop()) {
+            found += truth[qi].count(static_cast<int64_t>(top.top().second));
+          }
+        }
+        std::sort(hms.begin(), hms.end());
+        const double recall = static_cast<double>(found) / (10.0 * query_set.size());
+        const double hp50 = hms[hms.size() / 2];
+        row["hnsw_ef" + std::to_string(ef)] = {
+            {"p50_ms", hp50}, {"recall_at_10", recall}, {"speedup_vs_exact", p50 / hp50}};
+        if (!json_out) {
+          std::printf(
+              "           HNSW M=16 ef=%-4zu p50 %8.3f ms   recall@10 %.3f   %5.1fx "
+              "faster than exact (build %.0f inserts/s)\n",
+              ef, hp50, recall, p50 / hp50, static_cast<double>(n) / build_s);
+        }
+      }
+    }
+    results.push_back(row);
   }
   if (json_out) {
     std::printf("%s\n",
