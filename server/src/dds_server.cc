@@ -172,17 +172,12 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
   std::mutex write_mu_;
 };
 
-EpisodeFilter FilterFromWire(const himm_msgs::srv::ListEpisodes_Request& r, Status* error) {
+Result<EpisodeFilter> FilterFromWire(const himm_msgs::srv::ListEpisodes_Request& r) {
   EpisodeFilter f;
   f.environment_id = r.environment_id();
   f.robot_id = r.robot_id();
   if (!r.split().empty()) {
-    auto split = ParseSplit(r.split());
-    if (split.ok()) {
-      f.split = *split;
-    } else {
-      *error = split.status();
-    }
+    HIMM_ASSIGN_OR_RETURN(f.split, ParseSplit(r.split()));
   }
   f.started_after_ns = r.started_after_ns();
   f.started_before_ns = r.started_before_ns();
@@ -261,9 +256,7 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     return Status::Ok();
   }));
   HIMM_RETURN_IF_ERROR(s.Add<ListEpisodesService>(pool, [&service](const auto& req, auto& rep) {
-    Status bad;
-    EpisodeFilter f = FilterFromWire(req, &bad);
-    HIMM_RETURN_IF_ERROR(bad);
+    HIMM_ASSIGN_OR_RETURN(EpisodeFilter f, FilterFromWire(req));
     HIMM_ASSIGN_OR_RETURN(EpisodePage page, service.ListEpisodes(f));
     rep.episodes().resize(page.episodes.size());
     for (size_t i = 0; i < page.episodes.size(); ++i) ToWire(page.episodes[i], &rep.episodes()[i]);

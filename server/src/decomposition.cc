@@ -234,12 +234,12 @@ Decomposition DecomposeInstruction(std::string_view text) {
         return x == "can" || x == "should" || x == "could";
       }) != w.begin() + std::min<size_t>(4, w.size());
   if (functional) {
+    // Plurals match too: "jackets" is a jacket.
+    Words singular = w;
+    for (auto& x : singular) {
+      if (x.size() > 3 && x.back() == 's') x.pop_back();
+    }
     for (size_t i = 0; i < w.size() && d.target_object.empty(); ++i) {
-      // Plurals match too: "jackets" is a jacket.
-      Words singular = w;
-      for (auto& x : singular) {
-        if (x.size() > 3 && x.back() == 's') x.pop_back();
-      }
       for (const auto& [words, object] : kActivities) {
         if (MatchAt(w, i, {words}) > 0 || MatchAt(singular, i, {words}) > 0) {
           d.target_object = object;

@@ -1,5 +1,7 @@
 #include "himm/server/embedders.h"
 
+#include "himm/server/vector_index.h"
+
 #include <algorithm>
 #include <array>
 #include <cctype>
@@ -177,14 +179,10 @@ std::optional<Box3D> RegionBox3D(const cv::Mat& depth, const Intrinsics& k, cons
 
 float Cosine(const std::vector<float>& a, const std::vector<float>& b) {
   if (a.size() != b.size() || a.empty()) return 0.0f;
-  double dot = 0, na = 0, nb = 0;
-  for (size_t i = 0; i < a.size(); ++i) {
-    dot += static_cast<double>(a[i]) * b[i];
-    na += static_cast<double>(a[i]) * a[i];
-    nb += static_cast<double>(b[i]) * b[i];
-  }
-  if (na <= 0 || nb <= 0) return 0.0f;
-  return static_cast<float>(dot / std::sqrt(na * nb));
+  const float na = Dot(a.data(), a.data(), a.size());
+  const float nb = Dot(b.data(), b.data(), b.size());
+  if (!(na > 0) || !(nb > 0)) return 0.0f;
+  return Dot(a.data(), b.data(), a.size()) / std::sqrt(na * nb);
 }
 
 }  // namespace himm::server
