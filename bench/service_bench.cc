@@ -21,9 +21,8 @@
 #include "himm/common/clock.h"
 #include "himm/common/episode_format.h"
 #include "himm/server/config.h"
-#include "himm/server/mapper.h"
+#include "himm/server/core.h"
 #include "himm/server/memory_service.h"
-#include "himm/server/store.h"
 
 namespace {
 
@@ -113,17 +112,11 @@ int main(int argc, char** argv) {
   double inproc_rate = 0;
   Latency inproc_status;
   {
-    himm::server::StoreOptions so;
-    so.path = (tmp / "inproc.db").string();
-    auto store = himm::server::Store::Open(so);
-    if (!store.ok()) Die("open store", store.status());
-    if (auto st = (*store)->RegisterSpaces(himm::server::ServerConfig{}.embedding_spaces);
-        !st.ok()) {
-      Die("register spaces", st);
-    }
-    himm::server::Mapper mapper(**store, {});
-    if (auto st = mapper.Start(); !st.ok()) Die("start mapper", st);
-    himm::server::MemoryService svc(**store, {}, &mapper);
+    himm::server::ServerConfig config;
+    config.store.path = (tmp / "inproc.db").string();
+    auto core = himm::server::Core::Start(config);
+    if (!core.ok()) Die("start the server core", core.status());
+    himm::server::MemoryService& svc = (*core)->service();
     if (auto r = svc.BeginEpisode(BenchEpisode("bench-inproc")); !r.ok()) Die("begin", r.status());
     const int threads = 4;
     const int64_t t0 = SystemClock().MonotonicNs();

@@ -9,12 +9,15 @@ add_library(himm::store ALIAS himm_store)
 # himm_server_core: configuration, the memory service, the worker pool and the DDS edge.
 add_library(himm_server_core STATIC
   src/config.cc
+  src/core.cc
   src/dds_server.cc
   src/decomposition.cc
   src/embedders.cc
   src/mapper.cc
   src/memory_service.cc
   src/remote_embedder.cc
+  src/semantic_index.cc
+  src/text_embedders.cc
   src/vector_index.cc
   src/worker_pool.cc)
 target_include_directories(himm_server_core PUBLIC

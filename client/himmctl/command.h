@@ -75,5 +75,7 @@ std::unique_ptr<Command> MakeIngestCommand();
 std::unique_ptr<Command> MakeExportCommand();
 std::unique_ptr<Command> MakeMapShowCommand();
 std::unique_ptr<Command> MakeMapRenderCommand();
+std::unique_ptr<Command> MakeQueryCommand();
+std::unique_ptr<Command> MakeDecomposeCommand();
 
 }  // namespace himm::ctl

@@ -34,6 +34,8 @@ int main(int argc, char** argv) {
   commands.push_back(MakeExportCommand());
   commands.push_back(MakeMapShowCommand());
   commands.push_back(MakeMapRenderCommand());
+  commands.push_back(MakeQueryCommand());
+  commands.push_back(MakeDecomposeCommand());
 
   auto* episodes = app.add_subcommand("episodes", "List, show and delete episodes");
   auto* observations = app.add_subcommand("observations", "Show observation steps");

@@ -309,6 +309,8 @@ struct Client::Impl {
   Requester<wire::GetObservationService>* get_obs = nullptr;
   Requester<wire::ServerStatusService>* status = nullptr;
   Requester<wire::GetMapService>* map = nullptr;
+  Requester<wire::DecomposeService>* decompose = nullptr;
+  Requester<wire::QueryRegionsService>* query_regions = nullptr;
 
   std::unique_ptr<std::counting_semaphore<>> window;
   std::mutex sweep_mu;
@@ -397,6 +399,8 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
   HIMM_ASSIGN_OR_RETURN(s.get_obs, s.Add<wire::GetObservationService>(pub, sub));
   HIMM_ASSIGN_OR_RETURN(s.status, s.Add<wire::ServerStatusService>(pub, sub));
   HIMM_ASSIGN_OR_RETURN(s.map, s.Add<wire::GetMapService>(pub, sub));
+  HIMM_ASSIGN_OR_RETURN(s.decompose, s.Add<wire::DecomposeService>(pub, sub));
+  HIMM_ASSIGN_OR_RETURN(s.query_regions, s.Add<wire::QueryRegionsService>(pub, sub));
   s.window = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(
       std::clamp<size_t>(options.ingest_window, 1, wire::kServiceHistoryDepth)));
   s.sweeper = std::thread([&s] { s.SweepLoop(); });
@@ -557,6 +561,36 @@ Result<MapView> Client::GetMap(const std::string& episode_id, const MapRequest& 
   v.observations = rep.observations();
   v.png = std::move(rep.png());
   return v;
+}
+
+Result<Decomposition> Client::Decompose(const std::string& text, CallOptions call) {
+  wire::DecomposeService::Request req;
+  req.text(text);
+  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->decompose, std::move(req), call));
+  return wire::FromWire(rep.decomposition());
+}
+
+Result<GoalQueryResult> Client::QueryRegions(const GoalQuery& query, CallOptions call) {
+  wire::QueryRegionsService::Request req;
+  req.text(query.text);
+  if (query.decomposition) {
+    req.decomposition().emplace_back();
+    wire::ToWire(*query.decomposition, &req.decomposition().back());
+  }
+  req.environment_id(query.environment_id);
+  req.episode_ids(query.episode_ids);
+  req.excluded_episode_id(query.excluded_episode_id);
+  req.k(query.k);
+  req.space(query.space);
+  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->query_regions, std::move(req), call));
+  GoalQueryResult out;
+  out.decomposition = wire::FromWire(rep.decomposition());
+  out.space = rep.space();
+  for (const auto& w : rep.evidence()) {
+    HIMM_ASSIGN_OR_RETURN(Evidence e, wire::FromWire(w));
+    out.evidence.push_back(std::move(e));
+  }
+  return out;
 }
 
 }  // namespace himm::client

@@ -4,17 +4,21 @@
 #include <string_view>
 
 namespace himm {
+
+uint64_t Fnv1a64(const void* data, size_t n, uint64_t state) {
+  const auto* p = static_cast<const uint8_t*>(data);
+  for (size_t i = 0; i < n; ++i) {
+    state ^= p[i];
+    state *= 0x100000001b3ULL;
+  }
+  return state;
+}
+
 namespace {
 
 class Fnv1a {
  public:
-  void Bytes(const void* data, size_t n) {
-    const auto* p = static_cast<const uint8_t*>(data);
-    for (size_t i = 0; i < n; ++i) {
-      h_ ^= p[i];
-      h_ *= 0x100000001b3ULL;
-    }
-  }
+  void Bytes(const void* data, size_t n) { h_ = Fnv1a64(data, n, h_); }
   template <typename T>
   void Pod(const T& v) {
     Bytes(&v, sizeof v);
@@ -41,7 +45,7 @@ class Fnv1a {
   uint64_t value() const { return h_; }
 
  private:
-  uint64_t h_ = 0xcbf29ce484222325ULL;
+  uint64_t h_ = kFnvOffsetBasis;
 };
 
 }  // namespace

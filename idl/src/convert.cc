@@ -14,6 +14,30 @@ void PointToWire(const Eigen::Vector3d& p, msg::Point* out) {
 
 Eigen::Vector3d PointFromWire(const msg::Point& p) { return {p.x(), p.y(), p.z()}; }
 
+void BoxToWire(const Box2D& b, msg::Box2D* out) {
+  out->x(b.x);
+  out->y(b.y);
+  out->width(b.width);
+  out->height(b.height);
+}
+
+Box2D BoxFromWire(const msg::Box2D& b) { return {b.x(), b.y(), b.width(), b.height()}; }
+
+// An optional 3D box is a sequence bounded to one element.
+void Box3DToWire(const std::optional<Box3D>& b, std::vector<msg::Box3D>* out) {
+  out->clear();
+  if (!b) return;
+  msg::Box3D w;
+  PointToWire(b->min, &w.min());
+  PointToWire(b->max, &w.max());
+  out->push_back(w);
+}
+
+std::optional<Box3D> Box3DFromWire(const std::vector<msg::Box3D>& in) {
+  if (in.empty()) return std::nullopt;
+  return Box3D{PointFromWire(in[0].min()), PointFromWire(in[0].max())};
+}
+
 void EmbeddingToWire(const Embedding& e, msg::Embedding* out) {
   out->space(e.space);
   out->values(e.values);
@@ -132,18 +156,9 @@ void ToWire(const Observation& in, msg::Observation* out) {
     msg::Region& w = out->regions()[i];
     w.label(r.label);
     w.score(r.score);
-    w.box().x(r.box.x);
-    w.box().y(r.box.y);
-    w.box().width(r.box.width);
-    w.box().height(r.box.height);
+    BoxToWire(r.box, &w.box());
     w.mask_png(r.mask_png);
-    w.box_3d().clear();
-    if (r.box_3d) {
-      msg::Box3D b;
-      PointToWire(r.box_3d->min, &b.min());
-      PointToWire(r.box_3d->max, &b.max());
-      w.box_3d().push_back(b);
-    }
+    Box3DToWire(r.box_3d, &w.box_3d());
     EmbeddingToWire(r.embedding, &w.embedding());
   }
   out->cognitive_state(std::string(ToString(in.cognitive_state)));
@@ -166,17 +181,75 @@ Result<Observation> FromWire(const msg::Observation& in) {
     Region r;
     r.label = w.label();
     r.score = w.score();
-    r.box = {w.box().x(), w.box().y(), w.box().width(), w.box().height()};
+    r.box = BoxFromWire(w.box());
     r.mask_png = w.mask_png();
-    if (!w.box_3d().empty()) {
-      r.box_3d = Box3D{PointFromWire(w.box_3d()[0].min()), PointFromWire(w.box_3d()[0].max())};
-    }
+    r.box_3d = Box3DFromWire(w.box_3d());
     r.embedding = EmbeddingFromWire(w.embedding());
     o.regions.push_back(std::move(r));
   }
   HIMM_ASSIGN_OR_RETURN(o.cognitive_state, ParseCognitiveState(in.cognitive_state()));
   o.decision_log = in.decision_log();
   return o;
+}
+
+void ToWire(const Decomposition& in, msg::Decomposition* out) {
+  out->target_object(in.target_object);
+  out->relative_objects(in.relative_objects);
+  out->relative_areas(in.relative_areas);
+  out->attributes(in.attributes);
+}
+
+Decomposition FromWire(const msg::Decomposition& in) {
+  return {in.target_object(), in.relative_objects(), in.relative_areas(), in.attributes()};
+}
+
+void ToWire(const Evidence& in, msg::Evidence* out) {
+  const RegionRecord& r = in.region;
+  out->tier(std::string(ToString(in.tier)));
+  out->query(in.query);
+  out->similarity(in.similarity);
+  out->region_id(r.region_id);
+  out->observation_id(r.observation_id);
+  out->episode_id(r.episode_id);
+  out->environment_id(r.environment_id);
+  out->step(r.step);
+  out->stamp_ns(r.stamp_ns);
+  ToWire(r.pose, &out->pose());
+  out->label(r.label);
+  out->score(r.score);
+  BoxToWire(r.box, &out->box());
+  Box3DToWire(r.box_3d, &out->box_3d());
+}
+
+Result<Evidence> FromWire(const msg::Evidence& in) {
+  Evidence e;
+  bool known = false;
+  for (EvidenceTier t :
+       {EvidenceTier::kTarget, EvidenceTier::kRelativeObject, EvidenceTier::kRelativeArea}) {
+    if (in.tier() == ToString(t)) {
+      e.tier = t;
+      known = true;
+    }
+  }
+  if (!known) {
+    return Status::InvalidArgument("evidence tier '" + in.tier() +
+                                   "' is not target, relative_object or relative_area");
+  }
+  e.query = in.query();
+  e.similarity = in.similarity();
+  RegionRecord& r = e.region;
+  r.region_id = in.region_id();
+  r.observation_id = in.observation_id();
+  r.episode_id = in.episode_id();
+  r.environment_id = in.environment_id();
+  r.step = in.step();
+  r.stamp_ns = in.stamp_ns();
+  r.pose = FromWire(in.pose());
+  r.label = in.label();
+  r.score = in.score();
+  r.box = BoxFromWire(in.box());
+  r.box_3d = Box3DFromWire(in.box_3d());
+  return e;
 }
 
 }  // namespace himm::wire

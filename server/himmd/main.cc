@@ -9,9 +9,9 @@
 #include <iostream>
 
 #include "himm/server/config.h"
+#include "himm/server/core.h"
 #include "himm/server/dds_server.h"
 #include "himm/server/memory_service.h"
-#include "himm/server/store.h"
 #include "himm/server/worker_pool.h"
 
 namespace {
@@ -90,28 +90,19 @@ int main(int argc, char** argv) {
   spdlog::info("event=starting version={} db={} domain={} partition=\"{}\" workers={}", Version(),
                config.store.path, config.dds.domain, config.dds.partition, config.workers.threads);
 
-  auto store = Store::Open(config.store);
-  if (!store.ok()) {
-    spdlog::error("event=start_failed reason=\"{}\"", store.status().ToString());
+  auto core = Core::Start(config);
+  if (!core.ok()) {
+    spdlog::error("event=start_failed reason=\"{}\"", core.status().ToString());
     return 1;
   }
-  if (auto st = (*store)->RegisterSpaces(config.embedding_spaces); !st.ok()) {
-    spdlog::error("event=start_failed reason=\"{}\"", st.ToString());
-    return 1;
-  }
-  Mapper mapper(**store, config.maps);
-  if (auto st = mapper.Start(); !st.ok()) {
-    spdlog::error("event=start_failed reason=\"{}\"", st.ToString());
-    return 1;
-  }
-  MemoryService service(**store, config.limits, &mapper, config.semantic);
+  MemoryService& service = (*core)->service();
   WorkerPool pool(config.workers.threads, config.workers.queue_capacity);
   auto dds = DdsServer::Start(config.dds, service, pool);
   if (!dds.ok()) {
     spdlog::error("event=start_failed reason=\"{}\"", dds.status().ToString());
     return 1;
   }
-  auto stats = (*store)->Stats();
+  auto stats = (*core)->store().Stats();
   spdlog::info("event=serving episodes={} observations={} schema_version={}",
                stats.ok() ? stats->episodes : 0, stats.ok() ? stats->observations : 0,
                stats.ok() ? stats->schema_version : 0);
@@ -125,8 +116,7 @@ int main(int argc, char** argv) {
     spdlog::warn("event=drain_timeout dropped_requests={} (their clients retry)", dropped);
   }
   (*dds)->Close();
-  mapper.Stop();
-  const auto closed = (*store)->Close();
+  const auto closed = (*core)->Stop();
   if (!closed.ok()) {
     spdlog::error("event=close_failed reason=\"{}\"", closed.ToString());
     return 1;

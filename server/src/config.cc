@@ -56,6 +56,16 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("embed_images", c.semantic.embed_images);
   v.Field("embed_region_labels", c.semantic.embed_region_labels);
   v.Field("compute_region_boxes", c.semantic.compute_region_boxes);
+  v.Field("region_label_space", c.semantic.region_label_space);
+  v.Field("min_region_similarity", c.semantic.min_region_similarity);
+  v.Section("index");
+  v.Field("kind", c.index.kind);
+  v.Field("hnsw_min_vectors", c.index.hnsw_min_vectors);
+  v.Field("hnsw_m", c.index.hnsw_m);
+  v.Field("hnsw_ef_construction", c.index.hnsw_ef_construction);
+  v.Field("hnsw_ef_search", c.index.hnsw_ef_search);
+  v.Field("snapshot_dir", c.index.snapshot_dir);
+  v.Field("snapshot_interval_s", c.index.snapshot_interval_s);
   v.Section("log");
   v.Field("level", c.log.level);
   v.Field("format", c.log.format);
@@ -173,11 +183,56 @@ Status ParseSpaces(const YAML::Node& spaces, ServerConfig& c) {
   return Status::Ok();
 }
 
+Status ParseEndpoints(const YAML::Node& list, ServerConfig& c) {
+  if (!list) return Status::Ok();
+  if (!list.IsSequence()) {
+    return Status::InvalidArgument("embedding_endpoints must be a list of {name, base_url, model}");
+  }
+  c.embedding_endpoints.clear();
+  for (size_t i = 0; i < list.size(); ++i) {
+    const std::string where = "embedding_endpoints[" + std::to_string(i) + "]";
+    if (!list[i].IsMap()) return Status::InvalidArgument(where + " must be a mapping");
+    NamedEndpoint n;
+    EmbeddingEndpoint& e = n.endpoint;
+    for (const auto& kv : list[i]) {
+      const auto key = kv.first.as<std::string>();
+      try {
+        if (key == "name") {
+          n.name = kv.second.as<std::string>();
+        } else if (key == "base_url") {
+          e.base_url = kv.second.as<std::string>();
+        } else if (key == "model") {
+          e.model = kv.second.as<std::string>();
+        } else if (key == "api_key_env") {
+          e.api_key_env = kv.second.as<std::string>();
+        } else if (key == "timeout_ms") {
+          e.timeout_ms = kv.second.as<int>();
+        } else if (key == "max_attempts") {
+          e.max_attempts = kv.second.as<int>();
+        } else {
+          return Status::InvalidArgument("unknown configuration key '" + where + "." + key + "'");
+        }
+      } catch (const YAML::Exception& ex) {
+        return Status::InvalidArgument(where + "." + key + ": " + ex.msg);
+      }
+    }
+    if (n.name.empty() || n.name == "builtin" || n.name == "client") {
+      return Status::InvalidArgument(where + " needs a name other than builtin and client");
+    }
+    if (e.timeout_ms <= 0 || e.max_attempts <= 0) {
+      return Status::InvalidArgument(where + ": timeout_ms and max_attempts must be positive");
+    }
+    c.embedding_endpoints.push_back(std::move(n));
+  }
+  return Status::Ok();
+}
+
 Status ParseInto(const YAML::Node& root, ServerConfig& c) {
   if (!root || root.IsNull()) return Status::Ok();
   if (!root.IsMap()) return Status::InvalidArgument("configuration must be a YAML mapping");
   static const std::set<std::string> kSections = {
-      "store", "dds", "workers", "limits", "maps", "semantic", "log", "embedding_spaces"};
+      "store",    "dds",   "workers", "limits",           "maps",
+      "semantic", "index", "log",     "embedding_spaces", "embedding_endpoints"};
   for (const auto& kv : root) {
     const auto key = kv.first.as<std::string>();
     if (!kSections.contains(key)) {
@@ -187,7 +242,8 @@ Status ParseInto(const YAML::Node& root, ServerConfig& c) {
   Parser parser(root);
   VisitFields(c, parser);
   HIMM_RETURN_IF_ERROR(parser.status());
-  return ParseSpaces(root["embedding_spaces"], c);
+  HIMM_RETURN_IF_ERROR(ParseSpaces(root["embedding_spaces"], c));
+  return ParseEndpoints(root["embedding_endpoints"], c);
 }
 
 Status Check(const ServerConfig& c) {
@@ -203,6 +259,15 @@ Status Check(const ServerConfig& c) {
     return Status::InvalidArgument(
         "maps: cell_size and max_depth must be positive and max_obstacle_height above "
         "min_obstacle_height");
+  }
+  if (c.index.kind != "exact" && c.index.kind != "hnsw" && c.index.kind != "auto") {
+    return Status::InvalidArgument("index.kind must be exact, hnsw or auto");
+  }
+  if (c.index.hnsw_m < 2 || c.index.hnsw_ef_construction == 0 || c.index.hnsw_ef_search == 0 ||
+      c.index.snapshot_interval_s <= 0) {
+    return Status::InvalidArgument(
+        "index: hnsw_m must be >= 2, hnsw_ef_construction, hnsw_ef_search and "
+        "snapshot_interval_s positive");
   }
   if (c.log.format != "text" && c.log.format != "json") {
     return Status::InvalidArgument("log.format must be text or json");
@@ -262,6 +327,15 @@ std::string ToYaml(const ServerConfig& c) {
     out << YAML::Flow << YAML::BeginMap << YAML::Key << "name" << YAML::Value << s.name << YAML::Key
         << "dimension" << YAML::Value << s.dimension << YAML::Key << "provider" << YAML::Value
         << s.provider << YAML::EndMap;
+  }
+  out << YAML::EndSeq;
+  out << YAML::Key << "embedding_endpoints" << YAML::Value << YAML::BeginSeq;
+  for (const auto& n : c.embedding_endpoints) {
+    out << YAML::BeginMap << YAML::Key << "name" << YAML::Value << n.name << YAML::Key << "base_url"
+        << YAML::Value << n.endpoint.base_url << YAML::Key << "model" << YAML::Value
+        << n.endpoint.model << YAML::Key << "api_key_env" << YAML::Value << n.endpoint.api_key_env
+        << YAML::Key << "timeout_ms" << YAML::Value << n.endpoint.timeout_ms << YAML::Key
+        << "max_attempts" << YAML::Value << n.endpoint.max_attempts << YAML::EndMap;
   }
   out << YAML::EndSeq << YAML::EndMap;
   return std::string(out.c_str()) + "\n";

@@ -340,6 +340,27 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     }
     return Status::Ok();
   }));
+  HIMM_RETURN_IF_ERROR(s.Add<DecomposeService>(pool, [&service](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(Decomposition d, service.Decompose(req.text()));
+    ToWire(d, &rep.decomposition());
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(s.Add<QueryRegionsService>(pool, [&service](const auto& req, auto& rep) {
+    GoalQuery q;
+    q.text = req.text();
+    if (!req.decomposition().empty()) q.decomposition = FromWire(req.decomposition()[0]);
+    q.environment_id = req.environment_id();
+    q.episode_ids = req.episode_ids();
+    q.excluded_episode_id = req.excluded_episode_id();
+    q.k = req.k() == 0 ? 5 : req.k();
+    q.space = req.space();
+    HIMM_ASSIGN_OR_RETURN(GoalQueryResult r, service.QueryRegions(q));
+    ToWire(r.decomposition, &rep.decomposition());
+    rep.space(r.space);
+    rep.evidence().resize(r.evidence.size());
+    for (size_t i = 0; i < r.evidence.size(); ++i) ToWire(r.evidence[i], &rep.evidence()[i]);
+    return Status::Ok();
+  }));
   return server;
 }
 

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
+#include <unordered_map>
 
 namespace himm::server {
 namespace {
@@ -107,6 +108,39 @@ Result<Embedding> EmbedImage(const cv::Mat& bgr) {
   return e;
 }
 
+// Everyday synonyms of household object names, mapped to one canonical word: robots' detectors
+// and people's questions rarely agree on "fridge" or "refrigerator".
+namespace {
+std::string_view CanonicalWord(std::string_view w) {
+  static const std::unordered_map<std::string_view, std::string_view> kCanonical = {
+      {"fridge", "refrigerator"}, {"freezer", "refrigerator"},
+      {"tv", "television"},       {"telly", "television"},
+      {"couch", "sofa"},          {"settee", "sofa"},
+      {"bin", "trashcan"},        {"wastebasket", "trashcan"},
+      {"dustbin", "trashcan"},    {"garbage", "trashcan"},
+      {"trash", "trashcan"},      {"houseplant", "plant"},
+      {"wc", "toilet"},           {"loo", "toilet"},
+      {"tub", "bathtub"},         {"bath", "bathtub"},
+      {"basin", "sink"},          {"washbasin", "sink"},
+      {"cooker", "stove"},        {"hob", "stove"},
+      {"stovetop", "stove"},      {"bedside", "nightstand"},
+      {"painting", "picture"},    {"artwork", "picture"},
+      {"photo", "picture"},       {"poster", "picture"},
+      {"carpet", "rug"},          {"bookcase", "bookshelf"},
+      {"notebook", "laptop"},     {"display", "monitor"},
+      {"screen", "monitor"},      {"armoire", "wardrobe"},
+      {"sneakers", "shoes"},      {"cupboard", "cabinet"},
+      {"faucet", "tap"},          {"drapes", "curtain"},
+      {"curtains", "curtain"},    {"sofas", "sofa"},
+  };
+  auto it = kCanonical.find(w);
+  if (it == kCanonical.end() && w.size() > 3 && w.back() == 's') {
+    it = kCanonical.find(w.substr(0, w.size() - 1));
+  }
+  return it == kCanonical.end() ? w : it->second;
+}
+}  // namespace
+
 Embedding EmbedText(std::string_view text) {
   Embedding e;
   e.space = std::string(kBuiltinTextSpace);
@@ -128,14 +162,24 @@ Embedding EmbedText(std::string_view text) {
     const float sign = (h >> 63) ? -1.0f : 1.0f;
     e.values[static_cast<size_t>(h % kBuiltinTextDimension)] += sign * weight;
   };
-  for (const std::string& w : words) {
-    const float weight = IsStopWord(w) ? 0.2f : 1.0f;
+  auto add_word = [&](const std::string& w, float weight) {
     add("w:" + w, 2.0f * weight);
     const std::string bounded = "<" + w + ">";
     for (size_t n = 3; n <= 5; ++n) {
       for (size_t i = 0; i + n <= bounded.size(); ++i) {
         add(std::string_view(bounded).substr(i, n), weight);
       }
+    }
+  };
+  for (const std::string& w : words) {
+    const float weight = IsStopWord(w) ? 0.2f : 1.0f;
+    const std::string_view canonical = CanonicalWord(w);
+    if (canonical == w) {
+      add_word(w, weight);
+    } else {
+      // A synonym counts as its canonical word, with a trace of its own spelling.
+      add_word(std::string(canonical), weight);
+      add_word(w, 0.3f * weight);
     }
   }
   Normalise(e.values);

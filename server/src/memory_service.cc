@@ -2,16 +2,23 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <set>
+
 #include "himm/server/embedders.h"
 
 namespace himm::server {
 
 std::string_view Version() { return HIMM_VERSION; }
 
-MemoryService::MemoryService(Store& store, ValidationLimits limits, Mapper* mapper,
+MemoryService::MemoryService(Store& store, ValidationLimits limits, ServiceParts parts,
                              SemanticOptions semantic, const Clock& clock)
     : store_(store),
-      mapper_(mapper),
+      mapper_(parts.mapper),
+      index_(parts.index),
+      text_(parts.text),
       semantic_(semantic),
       limits_(limits),
       clock_(clock),
@@ -38,15 +45,40 @@ void MemoryService::Enrich(Observation& o, const DecodedImages& images) const {
       store_.SpaceDimension(kBuiltinImageSpace) == kBuiltinImageDimension) {
     if (auto e = EmbedImage(images.bgr); e.ok()) o.global_embedding = std::move(e).value();
   }
-  const bool embed_labels = semantic_.embed_region_labels &&
-                            store_.SpaceDimension(kBuiltinTextSpace) == kBuiltinTextDimension;
+  EmbedRegionLabels(o);
   for (Region& r : o.regions) {
-    if (embed_labels && r.embedding.empty() && !r.label.empty()) r.embedding = EmbedText(r.label);
     if (semantic_.compute_region_boxes && !r.box_3d && !images.depth.empty()) {
       cv::Mat mask;
       if (!r.mask_png.empty()) mask = cv::imdecode(r.mask_png, cv::IMREAD_GRAYSCALE);
       r.box_3d = RegionBox3D(images.depth, o.intrinsics, o.pose, r.box, mask);
     }
+  }
+}
+
+void MemoryService::EmbedRegionLabels(Observation& o) const {
+  const std::string& space = semantic_.region_label_space;
+  if (!semantic_.embed_region_labels || text_ == nullptr || !text_->CanEmbed(space) ||
+      !store_.SpaceDimension(space)) {
+    return;
+  }
+  std::vector<Region*> todo;
+  std::vector<std::string> labels;
+  for (Region& r : o.regions) {
+    if (r.embedding.empty() && !r.label.empty()) {
+      todo.push_back(&r);
+      labels.push_back(r.label);
+    }
+  }
+  if (todo.empty()) return;
+  auto vectors = text_->Embed(space, labels);
+  if (!vectors.ok()) {
+    // The observation is worth more than its label embeddings: store it without them.
+    spdlog::warn("event=label_embedding_failed episode={} step={} space={} reason=\"{}\"",
+                 o.episode_id, o.step, space, vectors.status().ToString());
+    return;
+  }
+  for (size_t i = 0; i < todo.size(); ++i) {
+    todo[i]->embedding = Embedding{space, std::move((*vectors)[i])};
   }
 }
 
@@ -58,7 +90,10 @@ Result<IngestResult> MemoryService::IngestObservation(const Observation& sent) {
   Observation obs = sent;
   Enrich(obs, images);
   HIMM_ASSIGN_OR_RETURN(IngestResult r, store_.PutObservation(obs));
-  if (mapper_ != nullptr && !r.duplicate) mapper_->Notify(obs.episode_id);
+  if (!r.duplicate) {
+    if (mapper_ != nullptr) mapper_->Notify(obs.episode_id);
+    if (index_ != nullptr) index_->Notify();
+  }
   return r;
 }
 
@@ -89,7 +124,98 @@ Result<StoredObservation> MemoryService::GetObservation(const std::string& episo
 
 Result<uint32_t> MemoryService::DeleteEpisode(const std::string& episode_id) {
   HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
-  return store_.DeleteEpisode(episode_id);
+  HIMM_ASSIGN_OR_RETURN(uint32_t deleted, store_.DeleteEpisode(episode_id));
+  if (index_ != nullptr) index_->EpisodeDeleted(episode_id);
+  return deleted;
+}
+
+Result<Decomposition> MemoryService::Decompose(const std::string& text) {
+  HIMM_RETURN_IF_ERROR(ValidateQueryText(text));
+  return DecomposeInstruction(text);
+}
+
+Status MemoryService::ValidateQueryText(const std::string& text) const {
+  if (text.size() > limits_.max_text_bytes) {
+    return Status::InvalidArgument("text has " + std::to_string(text.size()) +
+                                   " bytes; the limit is " +
+                                   std::to_string(limits_.max_text_bytes));
+  }
+  if (text.find_first_not_of(" \t\r\n") == std::string::npos) {
+    return Status::InvalidArgument("text is empty; say what to look for");
+  }
+  return Status::Ok();
+}
+
+Result<GoalQueryResult> MemoryService::QueryRegions(const GoalQuery& q) {
+  if (index_ == nullptr || text_ == nullptr) {
+    return Status(Code::kUnimplemented, "this server has no semantic index");
+  }
+  if (q.k == 0 || q.k > 100) return Status::InvalidArgument("k must be within 1..100");
+  if (!q.environment_id.empty()) {
+    HIMM_RETURN_IF_ERROR(ValidateId(q.environment_id, "environment_id", limits_));
+  }
+  for (const std::string& e : q.episode_ids) {
+    HIMM_RETURN_IF_ERROR(ValidateId(e, "episode_ids", limits_));
+  }
+  GoalQueryResult out;
+  if (q.decomposition) {
+    out.decomposition = *q.decomposition;
+    if (out.decomposition.target_object.empty()) {
+      return Status::InvalidArgument("the decomposition has no target_object");
+    }
+  } else {
+    HIMM_ASSIGN_OR_RETURN(out.decomposition, Decompose(q.text));
+    if (out.decomposition.target_object.empty()) {
+      return Status::InvalidArgument("found no object to look for in '" + q.text +
+                                     "'; name one, or send a decomposition");
+    }
+  }
+  out.space = q.space.empty() ? semantic_.region_label_space : q.space;
+  if (!store_.SpaceDimension(out.space)) {
+    return Status::InvalidArgument("unknown embedding space '" + out.space + "'");
+  }
+
+  // The components in rank order; each is searched on its own.
+  const Decomposition& d = out.decomposition;
+  std::vector<std::pair<EvidenceTier, std::string>> components = {
+      {EvidenceTier::kTarget, d.target_object}};
+  for (const auto& o : d.relative_objects)
+    components.emplace_back(EvidenceTier::kRelativeObject, o);
+  for (const auto& a : d.relative_areas) components.emplace_back(EvidenceTier::kRelativeArea, a);
+  std::vector<std::string> texts;
+  for (const auto& c : components) texts.push_back(c.second);
+  HIMM_ASSIGN_OR_RETURN(auto vectors, text_->Embed(out.space, texts));
+
+  SearchFilter filter;
+  if (!q.environment_id.empty()) filter.environment_id = q.environment_id;
+  filter.episode_ids = q.episode_ids;
+  if (!q.excluded_episode_id.empty()) filter.excluded_episode_id = q.excluded_episode_id;
+  std::set<int64_t> taken;  // a region answers the highest-ranked component it matches
+  for (size_t i = 0; i < components.size(); ++i) {
+    HIMM_ASSIGN_OR_RETURN(auto hits,
+                          index_->Search(VectorKind::kRegion, out.space, vectors[i], q.k, filter));
+    std::vector<int64_t> ids;
+    std::vector<float> scores;
+    for (const SearchHit& h : hits) {
+      if (h.score < semantic_.min_region_similarity || !taken.insert(h.id).second) continue;
+      ids.push_back(h.id);
+      scores.push_back(h.score);
+    }
+    HIMM_ASSIGN_OR_RETURN(auto regions, store_.GetRegions(ids));
+    const size_t first = out.evidence.size();
+    for (RegionRecord& r : regions) {
+      const auto at = std::find(ids.begin(), ids.end(), r.region_id) - ids.begin();
+      out.evidence.push_back({components[i].first, components[i].second,
+                              scores[static_cast<size_t>(at)], std::move(r)});
+    }
+    // Equally similar labels (every view of the same object): the surest detection first.
+    std::stable_sort(out.evidence.begin() + static_cast<std::ptrdiff_t>(first), out.evidence.end(),
+                     [](const Evidence& a, const Evidence& b) {
+                       if (a.similarity != b.similarity) return a.similarity > b.similarity;
+                       return a.region.score > b.region.score;
+                     });
+  }
+  return out;
 }
 
 Result<StatusReport> MemoryService::ServerStatus(bool check_integrity) {

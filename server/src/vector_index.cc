@@ -25,6 +25,7 @@ ExactIndex::ExactIndex(uint32_t dimension) : dim_(dimension) {}
 
 uint32_t ExactIndex::Intern(const std::string& s) {
   auto [it, inserted] = strings_.emplace(s, static_cast<uint32_t>(strings_.size()));
+  if (inserted) names_.push_back(s);
   return it->second;
 }
 
@@ -87,21 +88,76 @@ bool ExactIndex::Remove(int64_t id) {
   return true;
 }
 
+std::vector<int64_t> ExactIndex::RemoveEpisode(const std::string& episode_id) {
+  std::vector<int64_t> removed;
+  const auto episode = Lookup(episode_id);
+  if (!episode) return removed;
+  for (size_t i = 0; i < ids_.size(); ++i) {
+    if (episode_[i] == *episode) removed.push_back(ids_[i]);
+  }
+  for (int64_t id : removed) Remove(id);
+  return removed;
+}
+
+std::span<const float> ExactIndex::Vector(int64_t id) const {
+  auto it = position_.find(id);
+  if (it == position_.end()) return {};
+  return {data_.data() + it->second * dim_, dim_};
+}
+
+std::optional<VectorTags> ExactIndex::Tags(int64_t id) const {
+  auto it = position_.find(id);
+  if (it == position_.end()) return std::nullopt;
+  const size_t pos = it->second;
+  return VectorTags{names_[environment_[pos]], names_[episode_[pos]], stamp_[pos]};
+}
+
+ExactIndex::Compiled ExactIndex::Compile(const SearchFilter& f) const {
+  // Filters on strings the index never saw match nothing (or, for exclusions, everything).
+  Compiled c;
+  c.from_ns = f.from_ns;
+  c.to_ns = f.to_ns;
+  if (f.environment_id) {
+    c.environment = Lookup(*f.environment_id);
+    if (!c.environment) c.nothing = true;
+  }
+  for (const std::string& e : f.episode_ids) {
+    if (auto n = Lookup(e)) c.episodes.push_back(*n);
+  }
+  if (!f.episode_ids.empty() && c.episodes.empty()) c.nothing = true;
+  if (f.excluded_episode_id) c.excluded = Lookup(*f.excluded_episode_id);
+  return c;
+}
+
+bool ExactIndex::Passes(size_t i, const Compiled& c) const {
+  if (c.environment && environment_[i] != *c.environment) return false;
+  if (!c.episodes.empty() &&
+      std::find(c.episodes.begin(), c.episodes.end(), episode_[i]) == c.episodes.end()) {
+    return false;
+  }
+  if (c.excluded && episode_[i] == *c.excluded) return false;
+  return !(c.from_ns && stamp_[i] < c.from_ns) && !(c.to_ns && stamp_[i] > c.to_ns);
+}
+
+std::vector<SearchHit> ExactIndex::Filter(std::vector<SearchHit> hits,
+                                          const SearchFilter& filter) const {
+  const Compiled c = Compile(filter);
+  if (c.nothing) return {};
+  std::erase_if(hits, [&](const SearchHit& h) {
+    auto it = position_.find(h.id);
+    return it == position_.end() || !Passes(it->second, c);
+  });
+  return hits;
+}
+
 std::vector<SearchHit> ExactIndex::Search(std::span<const float> query, size_t k,
                                           const SearchFilter& f) const {
   std::vector<SearchHit> out;
   if (query.size() != dim_ || k == 0 || ids_.empty()) return out;
-  // Filters on strings the index never saw match nothing (or, for exclusions, everything).
-  std::optional<uint32_t> env, episode, excluded;
-  if (f.environment_id) {
-    env = Lookup(*f.environment_id);
-    if (!env) return out;
-  }
-  if (f.episode_id) {
-    episode = Lookup(*f.episode_id);
-    if (!episode) return out;
-  }
-  if (f.excluded_episode_id) excluded = Lookup(*f.excluded_episode_id);
+  const Compiled c = Compile(f);
+  if (c.nothing) return out;
+  const bool unfiltered =
+      !c.environment && c.episodes.empty() && !c.excluded && !c.from_ns && !c.to_ns;
 
   std::vector<float> q(query.begin(), query.end());
   double norm = 0;
@@ -112,11 +168,7 @@ std::vector<SearchHit> ExactIndex::Search(std::span<const float> query, size_t k
   auto worse = [](const SearchHit& a, const SearchHit& b) { return a.score > b.score; };
   std::priority_queue<SearchHit, std::vector<SearchHit>, decltype(worse)> best(worse);
   for (size_t i = 0; i < ids_.size(); ++i) {
-    if ((env && environment_[i] != *env) || (episode && episode_[i] != *episode) ||
-        (excluded && episode_[i] == *excluded) || (f.from_ns && stamp_[i] < f.from_ns) ||
-        (f.to_ns && stamp_[i] > f.to_ns)) {
-      continue;
-    }
+    if (!unfiltered && !Passes(i, c)) continue;
     const float s = Dot(q.data(), data_.data() + i * dim_, dim_);
     if (best.size() < k) {
       best.push({ids_[i], s});

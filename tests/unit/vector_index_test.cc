@@ -74,7 +74,7 @@ TEST(VectorIndexTest, FiltersOnEnvironmentEpisodeAndTime) {
   other_episodes.excluded_episode_id = "ep-1";
   EXPECT_EQ(ids(other_episodes), (std::vector<int64_t>{2}));
   SearchFilter one_episode;
-  one_episode.episode_id = "ep-3";
+  one_episode.episode_ids = {"ep-3"};
   EXPECT_EQ(ids(one_episode), (std::vector<int64_t>{3}));
   SearchFilter window;
   window.from_ns = 150;

@@ -121,6 +121,11 @@ class Client {
   Result<MapView> GetMap(const std::string& episode_id, const MapRequest& request = {},
                          CallOptions call = {});
 
+  // Splits an instruction into target object, relative objects and relative areas.
+  Result<Decomposition> Decompose(const std::string& text, CallOptions call = {});
+  // Stored regions matching the instruction's components, target first (see GoalQuery).
+  Result<GoalQueryResult> QueryRegions(const GoalQuery& query, CallOptions call = {});
+
   const std::string& client_id() const;
   ClientStats stats() const;
 

@@ -4,11 +4,16 @@
 // conflicting one (same key, other content). 64-bit FNV-1a over a canonical encoding of
 // every field; not a cryptographic hash.
 
+#include <cstddef>
 #include <cstdint>
 
 #include "himm/common/types.h"
 
 namespace himm {
+
+inline constexpr uint64_t kFnvOffsetBasis = 0xcbf29ce484222325ULL;
+// 64-bit FNV-1a of `n` bytes, continuing from `state` (chain calls to hash a stream).
+uint64_t Fnv1a64(const void* data, size_t n, uint64_t state = kFnvOffsetBasis);
 
 uint64_t ContentDigest(const Observation& obs);
 // Covers what a client sends to BeginEpisode (ids, task, instruction, split, start time,

@@ -4,6 +4,7 @@
 // edge only. FromWire validates enumerations given as strings and fails with
 // INVALID_ARGUMENT; range and consistency checks are himm/common/validation.h's job.
 
+#include "himm/common/service_types.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 #include "himm_msgs/msg/Types.h"
@@ -24,5 +25,11 @@ Result<Episode> FromWire(const himm_msgs::msg::Episode& in);
 
 void ToWire(const Observation& in, himm_msgs::msg::Observation* out);
 Result<Observation> FromWire(const himm_msgs::msg::Observation& in);
+
+void ToWire(const Decomposition& in, himm_msgs::msg::Decomposition* out);
+Decomposition FromWire(const himm_msgs::msg::Decomposition& in);
+
+void ToWire(const Evidence& in, himm_msgs::msg::Evidence* out);
+Result<Evidence> FromWire(const himm_msgs::msg::Evidence& in);
 
 }  // namespace himm::wire

@@ -9,6 +9,7 @@
 #include "himm_msgs/srv/EpisodesPubSubTypes.h"
 #include "himm_msgs/srv/MapsPubSubTypes.h"
 #include "himm_msgs/srv/ObservationsPubSubTypes.h"
+#include "himm_msgs/srv/QueryPubSubTypes.h"
 #include "himm_msgs/srv/ServerPubSubTypes.h"
 
 namespace himm::wire {
@@ -31,6 +32,8 @@ HIMM_WIRE_SERVICE(IngestObservation, "ingest_observation");
 HIMM_WIRE_SERVICE(GetObservation, "get_observation");
 HIMM_WIRE_SERVICE(ServerStatus, "server_status");
 HIMM_WIRE_SERVICE(GetMap, "get_map");
+HIMM_WIRE_SERVICE(Decompose, "decompose");
+HIMM_WIRE_SERVICE(QueryRegions, "query_regions");
 
 #undef HIMM_WIRE_SERVICE
 

@@ -12,7 +12,9 @@
 #include "himm/common/validation.h"
 #include "himm/server/mapper.h"
 #include "himm/server/memory_service.h"
+#include "himm/server/semantic_index.h"
 #include "himm/server/store.h"
+#include "himm/server/text_embedders.h"
 #include "himm/wire/dds.h"
 
 namespace himm::server {
@@ -38,6 +40,7 @@ struct ServerConfig {
   StoreOptions store;
   MapperOptions maps;
   SemanticOptions semantic;
+  IndexOptions index;
   wire::DdsOptions dds;
   WorkerOptions workers;
   ValidationLimits limits;
@@ -50,6 +53,9 @@ struct ServerConfig {
       {"clip-vit-b32", 512, "client"},
       {"minilm-l6-v2", 384, "client"},
   };
+  // OpenAI-compatible /v1/embeddings endpoints that spaces name as their provider. Default:
+  // none (everything offline).
+  std::vector<NamedEndpoint> embedding_endpoints;
 };
 
 // Parses YAML text over the defaults. Unknown keys and wrong types fail with

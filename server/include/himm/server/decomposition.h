@@ -21,14 +21,9 @@
 #include <string_view>
 #include <vector>
 
-namespace himm::server {
+#include "himm/common/service_types.h"
 
-struct Decomposition {
-  std::string target_object;
-  std::vector<std::string> relative_objects;
-  std::vector<std::string> relative_areas;
-  std::vector<std::string> attributes;  // of the target: "white", "wooden"
-};
+namespace himm::server {
 
 Decomposition DecomposeInstruction(std::string_view text);
 

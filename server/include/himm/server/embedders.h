@@ -11,7 +11,9 @@
 //  - himm-text-v1 (256-d): hashed character 3- to 5-grams of the lower-cased words (with word
 //    boundaries) plus hashed whole words, signed feature hashing, L2-normalised; function
 //    words ("the", "is", "in", ...) count a fifth. Catches shared words and morphology
-//    ("fridge" ~ "fridges"), not synonyms.
+//    ("fridge" ~ "fridges"); of synonyms only the everyday household ones in a small table
+//    ("fridge" = "refrigerator", "couch" = "sofa", "tv" = "television"), each counted as its
+//    canonical word with a trace of its own spelling.
 
 #include <opencv2/core.hpp>
 #include <optional>

@@ -9,8 +9,11 @@
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 #include "himm/common/validation.h"
+#include "himm/server/decomposition.h"
 #include "himm/server/mapper.h"
+#include "himm/server/semantic_index.h"
 #include "himm/server/store.h"
+#include "himm/server/text_embedders.h"
 
 namespace himm::server {
 
@@ -19,11 +22,24 @@ struct SemanticOptions {
   // Global embedding with the built-in image embedder (himm-image-v1), when that space is
   // registered and the client sent none. Default: true.
   bool embed_images = true;
-  // Region embeddings from the label text (himm-text-v1) standing in for CLIP region
-  // embeddings, when that space is registered and the region has none. Default: true.
+  // Region embeddings from the label text, standing in for CLIP region embeddings, when the
+  // region has none. Default: true.
   bool embed_region_labels = true;
   // Region 3D boxes from depth inside the mask (or 2D box) and the pose. Default: true.
   bool compute_region_boxes = true;
+  // The space region labels are embedded into, and goal queries search by default. Its
+  // provider must embed text (builtin himm-text-v1 or an endpoint). Default: himm-text-v1.
+  std::string region_label_space = "himm-text-v1";
+  // Goal-query evidence below this cosine similarity is left out. Default: 0.5 (with
+  // himm-text-v1, a label sharing the component's head word scores 0.6 to 1).
+  double min_region_similarity = 0.5;
+};
+
+// The parts of himmd the service drives besides the store. Each may be absent.
+struct ServiceParts {
+  Mapper* mapper = nullptr;             // told about new observations; serves GetMap
+  SemanticIndex* index = nullptr;       // told about writes and deletions; serves searches
+  const TextEmbedders* text = nullptr;  // embeds region labels and query components
 };
 
 struct StatusReport {
@@ -37,8 +53,7 @@ struct StatusReport {
 // Thread-safe: every operation may run on any worker thread.
 class MemoryService {
  public:
-  // `mapper` (optional) is told about every newly stored observation and serves GetMap.
-  MemoryService(Store& store, ValidationLimits limits, Mapper* mapper = nullptr,
+  MemoryService(Store& store, ValidationLimits limits, ServiceParts parts = {},
                 SemanticOptions semantic = {}, const Clock& clock = SystemClock());
 
   Result<BeginResult> BeginEpisode(const Episode& episode);
@@ -52,6 +67,11 @@ class MemoryService {
   Result<StatusReport> ServerStatus(bool check_integrity);
   // The episode's occupancy map with every observation stored so far.
   Result<MapSnapshot> GetMap(const std::string& episode_id);
+  // Splits an instruction into target object, relative objects and relative areas.
+  Result<Decomposition> Decompose(const std::string& text);
+  // Embeds each component of the (decomposed) instruction and returns the stored regions
+  // that match it, target first, then relative objects, then relative areas.
+  Result<GoalQueryResult> QueryRegions(const GoalQuery& query);
 
   const ValidationLimits& limits() const { return limits_; }
 
@@ -59,8 +79,12 @@ class MemoryService {
   Store& store_;
   // Fills in the embeddings and boxes the client left out (see SemanticOptions).
   void Enrich(Observation& obs, const DecodedImages& images) const;
+  void EmbedRegionLabels(Observation& obs) const;
+  Status ValidateQueryText(const std::string& text) const;
 
   Mapper* const mapper_;
+  SemanticIndex* const index_;
+  const TextEmbedders* const text_;
   const SemanticOptions semantic_;
   const ValidationLimits limits_;
   const Clock& clock_;

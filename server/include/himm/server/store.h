@@ -94,6 +94,15 @@ class Store {
   // Episodes holding observations that their stored map does not include yet.
   virtual Result<std::vector<std::string>> EpisodesWithStaleMaps() const = 0;
 
+  // Up to `limit` vectors of `kind` with ids above `after_id`, in id order, tagged with their
+  // episode's environment and id and their observation's stamp. Ids are rowids: after a
+  // deletion SQLite may hand out a deleted id again, so a reader that tails this must step
+  // back to the largest id it still holds when rows are deleted.
+  virtual Result<std::vector<VectorRow>> VectorsAfter(VectorKind kind, int64_t after_id,
+                                                      uint32_t limit) const = 0;
+  // The regions with these ids, in the order asked; ids no longer stored are left out.
+  virtual Result<std::vector<RegionRecord>> GetRegions(const std::vector<int64_t>& ids) const = 0;
+
   virtual Result<StoreStats> Stats() const = 0;
   // Runs PRAGMA integrity_check: "ok" or the problems found.
   virtual Result<std::string> IntegrityCheck() const = 0;

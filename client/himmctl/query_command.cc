@@ -1,0 +1,171 @@
+// himmctl query TEXT and himmctl decompose TEXT: the goal query over the semantic space, the
+// ranked evidence as a table or JSON, optionally drawn onto the map of the best episode.
+
+#include <cstdio>
+#include <sstream>
+
+#include "command.h"
+#include "himm/common/episode_format.h"
+
+namespace himm::ctl {
+namespace {
+
+std::string Join(const std::vector<std::string>& v) {
+  if (v.empty()) return "-";
+  std::string out;
+  for (const auto& s : v) out += (out.empty() ? "" : ", ") + s;
+  return out;
+}
+
+nlohmann::json DecompositionJson(const Decomposition& d) {
+  return {{"target_object", d.target_object},
+          {"relative_objects", d.relative_objects},
+          {"relative_areas", d.relative_areas},
+          {"attributes", d.attributes}};
+}
+
+std::string DecompositionText(const Decomposition& d) {
+  return "target: " + (d.target_object.empty() ? "-" : d.target_object) +
+         "   attributes: " + Join(d.attributes) +
+         "   relative objects: " + Join(d.relative_objects) +
+         "   relative areas: " + Join(d.relative_areas) + "\n";
+}
+
+nlohmann::json EvidenceJson(const Evidence& e) {
+  const RegionRecord& r = e.region;
+  const auto& p = r.pose.position;
+  const auto& q = r.pose.orientation;
+  nlohmann::json j = {
+      {"tier", ToString(e.tier)},
+      {"query", e.query},
+      {"similarity", e.similarity},
+      {"region_id", r.region_id},
+      {"observation_id", r.observation_id},
+      {"episode_id", r.episode_id},
+      {"environment_id", r.environment_id},
+      {"step", r.step},
+      {"label", r.label},
+      {"score", r.score},
+      {"box", {r.box.x, r.box.y, r.box.width, r.box.height}},
+      {"pose",
+       {{"position", {p.x(), p.y(), p.z()}}, {"orientation", {q.x(), q.y(), q.z(), q.w()}}}}};
+  if (r.box_3d) {
+    j["box_3d"] = {{"min", {r.box_3d->min.x(), r.box_3d->min.y(), r.box_3d->min.z()}},
+                   {"max", {r.box_3d->max.x(), r.box_3d->max.y(), r.box_3d->max.z()}}};
+  }
+  return j;
+}
+
+class QueryCommand final : public Command {
+ public:
+  CLI::App* Register(CLI::App& parent) override {
+    auto* app = parent.add_subcommand(
+        "query",
+        "Find where the parts of an instruction were seen: target object first, then "
+        "relative objects, then relative areas");
+    app->add_option("TEXT", query_.text, "Instruction or question, e.g. \"where is the fridge?\"")
+        ->required();
+    app->add_option("--env", query_.environment_id, "Only this environment");
+    app->add_option("--episode", query_.episode_ids, "Only these episodes (repeatable)");
+    app->add_option("--exclude-episode", query_.excluded_episode_id, "Leave this episode out");
+    app->add_option("-k", query_.k, "Evidence per component (default 5)")
+        ->check(CLI::Range(1, 100));
+    app->add_option("--space", query_.space,
+                    "Region embedding space (default: the server's label space)");
+    app->add_option("--render", render_,
+                    "Write the map of the best evidence's episode with its evidence poses to "
+                    "this PNG");
+    return app;
+  }
+
+  int Run(Context& ctx) override {
+    auto client = ctx.Client();
+    if (!client.ok()) return ctx.Fail(client.status());
+    auto r = (*client)->QueryRegions(query_, ctx.Call());
+    if (!r.ok()) return ctx.Fail(r.status());
+    nlohmann::json j = {{"text", query_.text},
+                        {"decomposition", DecompositionJson(r->decomposition)},
+                        {"space", r->space},
+                        {"evidence", nlohmann::json::array()}};
+    for (const Evidence& e : r->evidence) j["evidence"].push_back(EvidenceJson(e));
+
+    std::ostringstream t;
+    t << DecompositionText(r->decomposition);
+    if (r->evidence.empty()) {
+      t << "no stored region matches (space " << r->space << ")\n";
+    } else {
+      char line[256];
+      std::snprintf(line, sizeof line, "%-3s %-16s %-14s %5s %-14s %-24s %5s  %s\n", "#", "tier",
+                    "query", "sim", "label", "episode", "step", "camera (x, y, z) -> box centre");
+      t << line;
+      for (size_t i = 0; i < r->evidence.size(); ++i) {
+        const Evidence& e = r->evidence[i];
+        const auto& p = e.region.pose.position;
+        std::string box = "-";
+        if (e.region.box_3d) {
+          const Eigen::Vector3d c = (e.region.box_3d->min + e.region.box_3d->max) / 2;
+          char b[64];
+          std::snprintf(b, sizeof b, "(%.2f, %.2f, %.2f)", c.x(), c.y(), c.z());
+          box = b;
+        }
+        std::snprintf(
+            line, sizeof line,
+            "%-3zu %-16s %-14.14s %5.2f %-14.14s %-24.24s %5u  (%.2f, %.2f, %.2f) -> %s\n", i + 1,
+            std::string(ToString(e.tier)).c_str(), e.query.c_str(), e.similarity,
+            e.region.label.c_str(), e.region.episode_id.c_str(), e.region.step, p.x(), p.y(), p.z(),
+            box.c_str());
+        t << line;
+      }
+    }
+    if (!render_.empty()) {
+      if (r->evidence.empty()) {
+        return ctx.Fail(Status::NotFound("no evidence to render; nothing written to " + render_));
+      }
+      // The map of the best evidence's episode, with every evidence pose of that episode.
+      const std::string& episode = r->evidence.front().region.episode_id;
+      client::MapRequest req;
+      req.include_png = true;
+      for (const Evidence& e : r->evidence) {
+        if (e.region.episode_id == episode) req.highlight.push_back(e.region.pose);
+      }
+      auto m = (*client)->GetMap(episode, req, ctx.Call());
+      if (!m.ok()) return ctx.Fail(m.status());
+      if (auto st = WriteFileBytes(render_, m->png); !st.ok()) return ctx.Fail(st);
+      j["png"] = render_;
+      t << "wrote " << render_ << " (map of " << episode << ", " << req.highlight.size()
+        << " evidence poses)\n";
+    }
+    return ctx.Print(j, t.str());
+  }
+
+ private:
+  GoalQuery query_;
+  std::string render_;
+};
+
+class DecomposeCommand final : public Command {
+ public:
+  CLI::App* Register(CLI::App& parent) override {
+    auto* app = parent.add_subcommand(
+        "decompose", "Split an instruction into target object, relative objects and areas");
+    app->add_option("TEXT", text_, "Instruction or question")->required();
+    return app;
+  }
+  int Run(Context& ctx) override {
+    auto client = ctx.Client();
+    if (!client.ok()) return ctx.Fail(client.status());
+    auto d = (*client)->Decompose(text_, ctx.Call());
+    if (!d.ok()) return ctx.Fail(d.status());
+    return ctx.Print(DecompositionJson(*d), DecompositionText(*d));
+  }
+
+ private:
+  std::string text_;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> MakeQueryCommand() { return std::make_unique<QueryCommand>(); }
+std::unique_ptr<Command> MakeDecomposeCommand() { return std::make_unique<DecomposeCommand>(); }
+
+}  // namespace himm::ctl

@@ -1,0 +1,133 @@
+#pragma once
+
+// The in-memory search side of the semantic space: for every (vector kind, embedding space,
+// environment) a partition holding an exact index of all its vectors and, when it is large
+// enough, an HNSW graph (hnswlib) over most of them.
+//
+//  - The store is the truth. At start every vector is read from SQLite; graphs are loaded
+//    from their snapshots (checked against a checksum, reconciled with the rows) or built.
+//  - Ingest never waits on a graph: new rows go into the exact index at once; an indexer
+//    thread moves them into the graph in small batches. Until then they are the partition's
+//    tail, searched exactly next to the graph.
+//  - Searches see every acknowledged write (read your writes): a search first takes in rows
+//    committed since the last one.
+//  - Partitioning by environment makes the usual filter (this building) free; the other
+//    filters run on the exact tags after the graph, with an exact search when too few graph
+//    hits survive them, so a filter never loses results.
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <shared_mutex>
+#include <span>
+#include <string>
+#include <thread>
+#include <tuple>
+#include <vector>
+
+#include "himm/common/service_types.h"
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+#include "himm/server/store.h"
+#include "himm/server/vector_index.h"
+
+namespace himm::server {
+
+struct IndexOptions {
+  // exact (scan every vector), hnsw (a graph for every partition) or auto (a graph for
+  // partitions of at least hnsw_min_vectors). Default: auto.
+  std::string kind = "auto";
+  // Partition size from which auto builds a graph; below it an exact scan is as fast.
+  // Default: 20000.
+  size_t hnsw_min_vectors = 20000;
+  // HNSW links per node (M). Default: 16.
+  size_t hnsw_m = 16;
+  // HNSW candidate list while building. Default: 100.
+  size_t hnsw_ef_construction = 100;
+  // HNSW candidate list while searching (at least the k asked for). Default: 64; recall@10
+  // 0.99 on structured 512-d data at 100k (docs/benchmarks.md).
+  size_t hnsw_ef_search = 64;
+  // Where graph snapshots live; empty = "<store.path>.index" (himmd fills it in; a library
+  // user who leaves it empty gets no snapshots). Default: empty.
+  std::string snapshot_dir;
+  // How often the indexer writes snapshots of graphs that changed (they are also written at
+  // shutdown). Default: 300 s.
+  int snapshot_interval_s = 300;
+};
+
+struct IndexStats {
+  uint64_t vectors = 0;        // in all exact indexes
+  uint64_t partitions = 0;     // (kind, space, environment) triples
+  uint64_t graphs = 0;         // partitions with an HNSW graph
+  uint64_t graph_vectors = 0;  // live vectors inside graphs
+  uint64_t pending = 0;        // vectors waiting for their graph (searched exactly)
+};
+
+// Thread-safe.
+class SemanticIndex {
+ public:
+  // `spaces` gives each space's dimension; vectors of other spaces are not indexed.
+  SemanticIndex(Store& store, IndexOptions options, std::vector<EmbeddingSpace> spaces);
+  ~SemanticIndex();
+  SemanticIndex(const SemanticIndex&) = delete;
+  SemanticIndex& operator=(const SemanticIndex&) = delete;
+
+  // Reads every stored vector, loads the graph snapshots that are valid and starts the
+  // indexer thread.
+  Status Start();
+  // Stops the indexer and writes the snapshots of graphs that changed. Idempotent.
+  void Stop();
+
+  // New rows were committed; the next search (and the indexer) takes them in.
+  void Notify();
+  // The episode's rows were deleted from the store.
+  void EpisodeDeleted(const std::string& episode_id);
+
+  // The `k` vectors of `space` most similar to `query`, best first. INVALID_ARGUMENT for an
+  // unknown space or a query of the wrong size.
+  Result<std::vector<SearchHit>> Search(VectorKind kind, const std::string& space,
+                                        std::span<const float> query, size_t k,
+                                        const SearchFilter& filter = {});
+
+  IndexStats Stats() const;
+  // Waits until no vector is pending for a graph (tests, benchmarks). False on timeout.
+  bool WaitIndexed(int timeout_ms);
+
+ private:
+  struct Partition;
+  using Key = std::tuple<VectorKind, std::string, std::string>;  // kind, space, environment
+
+  Status CatchUp();
+  Status Apply(VectorKind kind, std::vector<VectorRow> rows);
+  void IndexerLoop();
+  // Moves up to `budget` tail vectors into graphs (creating graphs as the options say);
+  // returns how many moved.
+  size_t IndexSome(size_t budget);
+  void WriteSnapshots();
+  Status WriteSnapshot(const Key& key, Partition& p) const;
+  void LoadSnapshot(const Key& key, Partition& p) const;
+  std::string SnapshotPath(const Key& key) const;
+  bool WantsGraph(const Partition& p) const;
+
+  Store& store_;
+  const IndexOptions options_;
+  std::map<std::string, uint32_t, std::less<>> dimensions_;
+
+  mutable std::shared_mutex mu_;  // guards partitions_ and their contents
+  std::map<Key, std::unique_ptr<Partition>> partitions_;
+
+  std::mutex catch_up_mu_;         // one catch-up at a time; guards watermark_
+  int64_t watermark_[2] = {0, 0};  // per kind: every row up to this id is applied
+  std::atomic<uint64_t> committed_{0}, applied_{0};
+
+  std::mutex indexer_mu_;
+  std::condition_variable indexer_cv_;
+  bool stopping_ = false;
+  bool started_ = false;
+  std::thread indexer_;
+};
+
+}  // namespace himm::server

@@ -1,0 +1,35 @@
+#include "himm/server/core.h"
+
+namespace himm::server {
+
+Result<std::unique_ptr<Core>> Core::Start(ServerConfig config) {
+  if (config.index.snapshot_dir.empty()) config.index.snapshot_dir = config.store.path + ".index";
+  auto core = std::unique_ptr<Core>(new Core(std::move(config)));
+  const ServerConfig& c = core->config_;
+  HIMM_ASSIGN_OR_RETURN(core->store_, Store::Open(c.store));
+  HIMM_RETURN_IF_ERROR(core->store_->RegisterSpaces(c.embedding_spaces));
+  HIMM_ASSIGN_OR_RETURN(core->text_,
+                        TextEmbedders::Create(c.embedding_spaces, c.embedding_endpoints));
+  core->mapper_ = std::make_unique<Mapper>(*core->store_, c.maps);
+  HIMM_RETURN_IF_ERROR(core->mapper_->Start());
+  core->index_ = std::make_unique<SemanticIndex>(*core->store_, c.index, c.embedding_spaces);
+  HIMM_RETURN_IF_ERROR(core->index_->Start());
+  ServiceParts parts;
+  parts.mapper = core->mapper_.get();
+  parts.index = core->index_.get();
+  parts.text = core->text_.get();
+  core->service_ = std::make_unique<MemoryService>(*core->store_, c.limits, parts, c.semantic);
+  return core;
+}
+
+Core::~Core() { (void)Stop(); }
+
+Status Core::Stop() {
+  if (stopped_) return Status::Ok();
+  stopped_ = true;
+  if (mapper_) mapper_->Stop();
+  if (index_) index_->Stop();
+  return store_ ? store_->Close() : Status::Ok();
+}
+
+}  // namespace himm::server
