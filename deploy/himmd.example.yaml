@@ -43,6 +43,16 @@ semantic:
   embed_images: true
   embed_region_labels: true
   compute_region_boxes: true
+  region_label_space: himm-text-v1
+  min_region_similarity: 0.5
+index:
+  kind: auto
+  hnsw_min_vectors: 20000
+  hnsw_m: 16
+  hnsw_ef_construction: 100
+  hnsw_ef_search: 64
+  snapshot_dir: ""
+  snapshot_interval_s: 300
 log:
   level: info
   format: text
@@ -51,3 +61,5 @@ embedding_spaces:
   - {name: himm-text-v1, dimension: 256, provider: builtin}
   - {name: clip-vit-b32, dimension: 512, provider: client}
   - {name: minilm-l6-v2, dimension: 384, provider: client}
+embedding_endpoints:
+  []

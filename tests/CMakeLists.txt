@@ -21,6 +21,7 @@ add_executable(himm_unit_tests
   unit/mapper_test.cc
   unit/occupancy_map_test.cc
   unit/ros_interface_test.cc
+  unit/semantic_index_test.cc
   unit/store_test.cc
   unit/validation_test.cc
   unit/vector_index_test.cc
@@ -45,12 +46,14 @@ target_compile_definitions(himm_integration_tests PRIVATE
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
-  himm_test_util himm_client nlohmann_json::nlohmann_json opencv_imgcodecs GTest::gtest_main)
+  himm_test_util himm_synthetic_room himm_client nlohmann_json::nlohmann_json opencv_imgcodecs
+  GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode)
 # Model endpoints: the remote clients against local servers speaking their protocols.
 add_executable(himm_endpoint_tests integration/remote_embedder_test.cc)
 target_link_libraries(himm_endpoint_tests PRIVATE
-  himm_server_core PkgConfig::HTTPLIB nlohmann_json::nlohmann_json GTest::gtest_main)
+  himm_test_util himm_server_core PkgConfig::HTTPLIB nlohmann_json::nlohmann_json
+  GTest::gtest_main)
 gtest_discover_tests(himm_endpoint_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS integration)
 
 gtest_discover_tests(himm_integration_tests DISCOVERY_TIMEOUT 30

@@ -124,7 +124,7 @@ Status SemanticIndex::Start() {
   }
   const auto t0 = Clock::now();
   HIMM_RETURN_IF_ERROR(CatchUp().WithContext("loading vectors into the index"));
-  size_t loaded = 0;
+  uint64_t loaded = 0;
   {
     std::unique_lock lock(mu_);
     for (auto& [key, p] : partitions_) {
@@ -133,6 +133,7 @@ Status SemanticIndex::Start() {
       if (p->graph) ++loaded;
     }
   }
+  snapshots_loaded_ = loaded;
   const IndexStats stats = Stats();
   spdlog::info(
       "event=index_ready vectors={} partitions={} graphs_loaded={} pending={} took_s={:.2f}",
@@ -283,6 +284,7 @@ IndexStats SemanticIndex::Stats() const {
   std::shared_lock lock(mu_);
   IndexStats s;
   s.partitions = partitions_.size();
+  s.snapshots_loaded = snapshots_loaded_;
   for (const auto& [key, p] : partitions_) {
     s.vectors += p->exact.size();
     if (p->graph) {

@@ -7,10 +7,12 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <set>
 
 #include "../unit/test_util.h"
 #include "harness.h"
 #include "himm/common/episode_format.h"
+#include "synthetic_room.h"
 
 namespace himm::testing {
 namespace {
@@ -244,6 +246,89 @@ TEST_F(HimmctlTest, MapIsBuiltOnIngestRenderedAndKeptAcrossRestarts) {
   EXPECT_EQ(Parse(again)["observations"], 6);
   EXPECT_EQ(Parse(again)["frontiers"], m["frontiers"]) << "frontier ids changed over a restart";
   EXPECT_EQ(Ctl({"map", "show", "ep-nobody"}).exit_code, 4);
+}
+
+// The synthetic room's object of this label.
+const RoomObject& Object(const std::string& label) {
+  for (const auto& o : RoomObjects()) {
+    if (o.label == label) return o;
+  }
+  throw std::runtime_error("no " + label + " in the room");
+}
+
+TEST_F(HimmctlTest, QueryFindsWhereAnObjectOfTheRecordedRoomWasSeen) {
+  const fs::path shipped = fs::path(HIMM_SOURCE_DIR) / "tests/data";
+  ASSERT_EQ(Ctl({"ingest", (shipped / "room-train-0001").string(), "--no-progress"}).exit_code, 0);
+  // Asked with another word than the detector's label ("refrigerator").
+  auto r = Ctl({"--json", "query", "where is the fridge?", "--env", "synthetic-room", "-k", "3"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json q = Parse(r);
+  EXPECT_EQ(q["decomposition"]["target_object"], "fridge");
+  ASSERT_EQ(q["evidence"].size(), 3u);
+  const RoomObject& fridge = Object("refrigerator");
+  for (const auto& e : q["evidence"]) {
+    EXPECT_EQ(e["tier"], "target");
+    EXPECT_EQ(e["label"], "refrigerator");
+    EXPECT_EQ(e["episode_id"], "room-train-0001");
+    // The region's 3D box (computed by the server from depth and mask) is the fridge's.
+    ASSERT_TRUE(e.contains("box_3d"));
+    for (int i = 0; i < 3; ++i) {
+      const double centre =
+          (e["box_3d"]["min"][i].get<double>() + e["box_3d"]["max"][i].get<double>()) / 2;
+      EXPECT_GT(centre, fridge.min[i] - 0.1) << "axis " << i;
+      EXPECT_LT(centre, fridge.max[i] + 0.1) << "axis " << i;
+    }
+    // And the observation really shows it: its stored region says so.
+    auto shown = Ctl({"--json", "observations", "show", "room-train-0001",
+                      std::to_string(e["step"].get<int>())});
+    ASSERT_EQ(shown.exit_code, 0) << shown.err;
+    const json observation = Parse(shown);
+    bool has = false;
+    for (const auto& region : observation["regions"]) has |= region["label"] == "refrigerator";
+    EXPECT_TRUE(has) << "step " << e["step"];
+  }
+
+  // Target first, then relative objects; each region once.
+  auto both = Ctl({"--json", "query", "is the refrigerator to the right of the sofa?"});
+  ASSERT_EQ(both.exit_code, 0) << both.err;
+  const json b = Parse(both);
+  ASSERT_FALSE(b["evidence"].empty());
+  EXPECT_EQ(b["evidence"][0]["tier"], "target");
+  std::set<int64_t> regions;
+  bool seen_relative = false;
+  for (const auto& e : b["evidence"]) {
+    if (e["tier"] == "relative_object") {
+      seen_relative = true;
+      EXPECT_EQ(e["label"], "sofa");
+    } else {
+      EXPECT_FALSE(seen_relative) << "a target after a relative object";
+    }
+    EXPECT_TRUE(regions.insert(e["region_id"].get<int64_t>()).second);
+  }
+  EXPECT_TRUE(seen_relative);
+
+  const std::string png = tmp_.file("evidence.png");
+  auto drawn = Ctl({"query", "where is the sofa", "--render", png});
+  ASSERT_EQ(drawn.exit_code, 0) << drawn.err;
+  EXPECT_NE(drawn.out.find("sofa"), std::string::npos) << drawn.out;
+  EXPECT_FALSE(cv::imread(png, cv::IMREAD_COLOR).empty());
+
+  // Nothing there, or nothing to look for.
+  auto elsewhere = Ctl({"--json", "query", "where is the fridge?", "--env", "another-house"});
+  ASSERT_EQ(elsewhere.exit_code, 0) << elsewhere.err;
+  EXPECT_TRUE(Parse(elsewhere)["evidence"].empty());
+  auto empty = Ctl({"query", "   "});
+  EXPECT_EQ(empty.exit_code, 5);
+  EXPECT_NE(empty.err.find("empty"), std::string::npos) << empty.err;
+  auto space = Ctl({"query", "the fridge", "--space", "no-such-space"});
+  EXPECT_EQ(space.exit_code, 5) << space.err;
+
+  auto d =
+      Ctl({"--json", "decompose", "what colour is the cushion on the sofa in the living room?"});
+  ASSERT_EQ(d.exit_code, 0) << d.err;
+  EXPECT_EQ(Parse(d)["target_object"], "cushion");
+  EXPECT_EQ(Parse(d)["relative_objects"], json::array({"sofa"}));
+  EXPECT_EQ(Parse(d)["relative_areas"], json::array({"living room"}));
 }
 
 }  // namespace

@@ -3,6 +3,11 @@
 
 #include "himm/server/remote_embedder.h"
 
+// Before httplib.h: its <resolv.h> defines a macro `_res` that breaks Eigen headers.
+#include "../unit/test_util.h"
+#include "himm/server/config.h"
+#include "himm/server/core.h"
+
 #include <gtest/gtest.h>
 #include <httplib.h>
 #include <stdlib.h>
@@ -166,6 +171,68 @@ TEST(RemoteEmbedderTest, ReportsAnUnreachableEndpoint) {
   auto client = RemoteEmbedder::Create(e);
   EXPECT_EQ((*client)->EmbedTexts({"a"}).status().code(), Code::kUnavailable);
   EXPECT_FALSE(RemoteEmbedder::Create({.base_url = "ftp://x"}).ok());
+}
+
+TEST(RemoteEmbedderTest, TheServerEmbedsLabelsAndQueriesThroughAConfiguredEndpoint) {
+  FakeEmbeddings fake;
+  testing::TempDir tmp;
+  const std::string yaml = "store: {path: " + tmp.file("himm.db") +
+                           ", synchronous: normal}\n"
+                           "semantic: {region_label_space: minilm-test}\n"
+                           "embedding_spaces:\n"
+                           "  - {name: himm-image-v1, dimension: 256, provider: builtin}\n"
+                           "  - {name: minilm-test, dimension: 4, provider: local-vllm}\n"
+                           "embedding_endpoints:\n"
+                           "  - {name: local-vllm, base_url: '" +
+                           fake.Endpoint().base_url + "', model: all-MiniLM-L6-v2}\n";
+  auto config = ParseConfig(yaml);
+  ASSERT_TRUE(config.ok()) << config.status().ToString();
+  ASSERT_EQ(config->embedding_endpoints.size(), 1u);
+  EXPECT_NE(ToYaml(*config).find("local-vllm"), std::string::npos);
+  auto core = Core::Start(*config);
+  ASSERT_TRUE(core.ok()) << core.status().ToString();
+  MemoryService& service = (*core)->service();
+  ASSERT_TRUE(service.BeginEpisode(testing::SampleEpisode("ep-remote", "house-r")).ok());
+  ASSERT_TRUE(service.IngestObservation(testing::SampleObservation("ep-remote", 0)).ok());
+  EXPECT_EQ(fake.last_inputs_, std::vector<std::string>{"chair"}) << "the label went over HTTP";
+  auto stored = service.GetObservation("ep-remote", 0, false);
+  ASSERT_TRUE(stored.ok());
+  EXPECT_EQ(stored->observation.regions[0].embedding.space, "minilm-test");
+  EXPECT_EQ(stored->observation.regions[0].embedding.values.size(), 4u);
+
+  GoalQuery q;
+  q.text = "where is the chair?";
+  auto found = service.QueryRegions(q);
+  ASSERT_TRUE(found.ok()) << found.status().ToString();
+  EXPECT_EQ(fake.last_inputs_, std::vector<std::string>{"chair"}) << "the query went over HTTP";
+  EXPECT_EQ(found->space, "minilm-test");
+  ASSERT_EQ(found->evidence.size(), 1u);
+  EXPECT_EQ(found->evidence[0].region.episode_id, "ep-remote");
+  EXPECT_NEAR(found->evidence[0].similarity, 1.0f, 1e-5);
+
+  // The endpoint down: ingest still stores the observation (without label embeddings), and a
+  // query says what failed.
+  fake.modes_ = {FakeEmbeddings::Mode::kUnauthorized};
+  ASSERT_TRUE(service.IngestObservation(testing::SampleObservation("ep-remote", 1)).ok());
+  auto second = service.GetObservation("ep-remote", 1, false);
+  ASSERT_TRUE(second.ok());
+  EXPECT_TRUE(second->observation.regions[0].embedding.empty());
+  auto failed = service.QueryRegions(q);
+  EXPECT_FALSE(failed.ok());
+  EXPECT_NE(failed.status().message().find("bad key"), std::string::npos)
+      << failed.status().ToString();
+  ASSERT_TRUE((*core)->Stop().ok());
+}
+
+TEST(RemoteEmbedderTest, ASpaceNamingAnUnknownEndpointIsAStartError) {
+  testing::TempDir tmp;
+  ServerConfig config;
+  config.store.path = tmp.file("himm.db");
+  config.embedding_spaces = {{"minilm-test", 4, "nowhere"}};
+  auto core = Core::Start(config);
+  ASSERT_FALSE(core.ok());
+  EXPECT_EQ(core.status().code(), Code::kInvalidArgument);
+  EXPECT_NE(core.status().message().find("nowhere"), std::string::npos);
 }
 
 }  // namespace

@@ -112,5 +112,20 @@ TEST(TextEmbedderTest, SharedWordsAndMorphologyScoreHigher) {
   EXPECT_EQ(Cosine(q, empty), 0.0f);
 }
 
+TEST(TextEmbedderTest, EverydaySynonymsOfObjectNamesMatchTheirCanonicalWord) {
+  auto sim = [](std::string_view a, std::string_view b) {
+    return Cosine(EmbedText(a).values, EmbedText(b).values);
+  };
+  const float min_similarity = 0.5f;  // SemanticOptions::min_region_similarity
+  EXPECT_GT(sim("fridge", "refrigerator"), 0.9f);
+  EXPECT_GT(sim("couch", "sofa"), 0.9f);
+  EXPECT_GT(sim("tv", "television"), 0.9f);
+  EXPECT_GT(sim("fridges", "refrigerator"), 0.9f) << "plural synonyms too";
+  // Still distinct from other objects, and the spelling keeps a trace.
+  EXPECT_LT(sim("fridge", "sofa"), min_similarity);
+  EXPECT_LT(sim("couch", "television"), min_similarity);
+  EXPECT_LT(sim("fridge", "refrigerator"), sim("refrigerator", "refrigerator"));
+}
+
 }  // namespace
 }  // namespace himm::server

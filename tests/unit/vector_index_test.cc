@@ -76,6 +76,13 @@ TEST(VectorIndexTest, FiltersOnEnvironmentEpisodeAndTime) {
   SearchFilter one_episode;
   one_episode.episode_ids = {"ep-3"};
   EXPECT_EQ(ids(one_episode), (std::vector<int64_t>{3}));
+  SearchFilter two_episodes;
+  two_episodes.episode_ids = {"ep-3", "ep-1", "never-seen"};
+  EXPECT_EQ(ids(two_episodes), (std::vector<int64_t>{1, 3}));
+  // Hits of any search, filtered afterwards, keep their order.
+  EXPECT_EQ(index.Filter({{3, 0.9f}, {2, 0.8f}, {1, 0.7f}, {99, 0.6f}}, two_episodes).size(), 2u);
+  EXPECT_EQ(index.Tags(2)->episode_id, "ep-2");
+  EXPECT_FALSE(index.Tags(99).has_value());
   SearchFilter window;
   window.from_ns = 150;
   window.to_ns = 250;
@@ -95,6 +102,9 @@ TEST(VectorIndexTest, RemovesAndReplacesById) {
   ASSERT_TRUE(index.Add(3, std::vector<float>{-1, 0}, {}).ok());
   EXPECT_TRUE(index.Remove(1));
   EXPECT_FALSE(index.Remove(1));
+  ASSERT_TRUE(index.Add(4, std::vector<float>{0, -1}, {"env", "gone", 0}).ok());
+  ASSERT_TRUE(index.Add(5, std::vector<float>{0, -2}, {"env", "gone", 0}).ok());
+  EXPECT_EQ(index.RemoveEpisode("gone"), (std::vector<int64_t>{4, 5}));
   EXPECT_EQ(index.size(), 2u);
   auto hits = index.Search(std::vector<float>{-1, 0}, 1);
   ASSERT_EQ(hits.size(), 1u);

@@ -59,11 +59,12 @@ struct IndexOptions {
 };
 
 struct IndexStats {
-  uint64_t vectors = 0;        // in all exact indexes
-  uint64_t partitions = 0;     // (kind, space, environment) triples
-  uint64_t graphs = 0;         // partitions with an HNSW graph
-  uint64_t graph_vectors = 0;  // live vectors inside graphs
-  uint64_t pending = 0;        // vectors waiting for their graph (searched exactly)
+  uint64_t vectors = 0;           // in all exact indexes
+  uint64_t partitions = 0;        // (kind, space, environment) triples
+  uint64_t graphs = 0;            // partitions with an HNSW graph
+  uint64_t graph_vectors = 0;     // live vectors inside graphs
+  uint64_t pending = 0;           // vectors waiting for their graph (searched exactly)
+  uint64_t snapshots_loaded = 0;  // graphs taken from snapshots at start
 };
 
 // Thread-safe.
@@ -122,6 +123,7 @@ class SemanticIndex {
   std::mutex catch_up_mu_;         // one catch-up at a time; guards watermark_
   int64_t watermark_[2] = {0, 0};  // per kind: every row up to this id is applied
   std::atomic<uint64_t> committed_{0}, applied_{0};
+  uint64_t snapshots_loaded_ = 0;  // written once in Start
 
   std::mutex indexer_mu_;
   std::condition_variable indexer_cv_;
