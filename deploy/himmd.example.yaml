@@ -41,6 +41,7 @@ maps:
   cache_size: 64
 semantic:
   embed_images: true
+  image_space: himm-image-v1
   embed_region_labels: true
   compute_region_boxes: true
   region_label_space: himm-text-v1

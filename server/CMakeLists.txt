@@ -17,7 +17,7 @@ add_library(himm_server_core STATIC
   src/memory_service.cc
   src/remote_embedder.cc
   src/semantic_index.cc
-  src/text_embedders.cc
+  src/space_embedders.cc
   src/vector_index.cc
   src/worker_pool.cc)
 target_include_directories(himm_server_core PUBLIC

@@ -127,4 +127,34 @@ Result<Image> EncodeDepth(const cv::Mat& metres, ImageEncoding encoding) {
   return out;
 }
 
+std::string Base64Encode(const uint8_t* data, size_t n) {
+  static constexpr char kAlphabet[] =
+      "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((n + 2) / 3 * 4);
+  for (size_t i = 0; i < n; i += 3) {
+    const uint32_t b0 = data[i];
+    const uint32_t b1 = i + 1 < n ? data[i + 1] : 0;
+    const uint32_t b2 = i + 2 < n ? data[i + 2] : 0;
+    const uint32_t v = (b0 << 16) | (b1 << 8) | b2;
+    out.push_back(kAlphabet[(v >> 18) & 63]);
+    out.push_back(kAlphabet[(v >> 12) & 63]);
+    out.push_back(i + 1 < n ? kAlphabet[(v >> 6) & 63] : '=');
+    out.push_back(i + 2 < n ? kAlphabet[v & 63] : '=');
+  }
+  return out;
+}
+
+Result<std::string> ImageDataUrl(const Image& image) {
+  const char* mime = image.encoding == ImageEncoding::kJpeg  ? "image/jpeg"
+                     : image.encoding == ImageEncoding::kPng ? "image/png"
+                                                             : nullptr;
+  if (mime == nullptr || image.empty()) {
+    return Status::InvalidArgument("only JPEG and PNG colour images make data URLs, not '" +
+                                   std::string(ToString(image.encoding)) + "'");
+  }
+  return "data:" + std::string(mime) + ";base64," +
+         Base64Encode(image.data.data(), image.data.size());
+}
+
 }  // namespace himm

@@ -54,6 +54,7 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("cache_size", c.maps.cache_size);
   v.Section("semantic");
   v.Field("embed_images", c.semantic.embed_images);
+  v.Field("image_space", c.semantic.image_space);
   v.Field("embed_region_labels", c.semantic.embed_region_labels);
   v.Field("compute_region_boxes", c.semantic.compute_region_boxes);
   v.Field("region_label_space", c.semantic.region_label_space);
@@ -209,6 +210,8 @@ Status ParseEndpoints(const YAML::Node& list, ServerConfig& c) {
           e.timeout_ms = kv.second.as<int>();
         } else if (key == "max_attempts") {
           e.max_attempts = kv.second.as<int>();
+        } else if (key == "images") {
+          e.images = kv.second.as<bool>();
         } else {
           return Status::InvalidArgument("unknown configuration key '" + where + "." + key + "'");
         }

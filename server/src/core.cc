@@ -8,8 +8,8 @@ Result<std::unique_ptr<Core>> Core::Start(ServerConfig config) {
   const ServerConfig& c = core->config_;
   HIMM_ASSIGN_OR_RETURN(core->store_, Store::Open(c.store));
   HIMM_RETURN_IF_ERROR(core->store_->RegisterSpaces(c.embedding_spaces));
-  HIMM_ASSIGN_OR_RETURN(core->text_,
-                        TextEmbedders::Create(c.embedding_spaces, c.embedding_endpoints));
+  HIMM_ASSIGN_OR_RETURN(core->embedders_,
+                        SpaceEmbedders::Create(c.embedding_spaces, c.embedding_endpoints));
   core->mapper_ = std::make_unique<Mapper>(*core->store_, c.maps);
   HIMM_RETURN_IF_ERROR(core->mapper_->Start());
   core->index_ = std::make_unique<SemanticIndex>(*core->store_, c.index, c.embedding_spaces);
@@ -17,7 +17,7 @@ Result<std::unique_ptr<Core>> Core::Start(ServerConfig config) {
   ServiceParts parts;
   parts.mapper = core->mapper_.get();
   parts.index = core->index_.get();
-  parts.text = core->text_.get();
+  parts.embedders = core->embedders_.get();
   core->service_ = std::make_unique<MemoryService>(*core->store_, c.limits, parts, c.semantic);
   return core;
 }

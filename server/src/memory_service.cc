@@ -18,7 +18,7 @@ MemoryService::MemoryService(Store& store, ValidationLimits limits, ServiceParts
     : store_(store),
       mapper_(parts.mapper),
       index_(parts.index),
-      text_(parts.text),
+      embedders_(parts.embedders),
       semantic_(semantic),
       limits_(limits),
       clock_(clock),
@@ -41,9 +41,15 @@ Result<bool> MemoryService::EndEpisode(const std::string& episode_id, int64_t en
 }
 
 void MemoryService::Enrich(Observation& o, const DecodedImages& images) const {
-  if (semantic_.embed_images && o.global_embedding.empty() &&
-      store_.SpaceDimension(kBuiltinImageSpace) == kBuiltinImageDimension) {
-    if (auto e = EmbedImage(images.bgr); e.ok()) o.global_embedding = std::move(e).value();
+  const std::string& image_space = semantic_.image_space;
+  if (semantic_.embed_images && o.global_embedding.empty() && embedders_ != nullptr &&
+      embedders_->CanEmbedImages(image_space) && store_.SpaceDimension(image_space)) {
+    if (auto v = embedders_->EmbedImage(image_space, o.rgb, images.bgr); v.ok()) {
+      o.global_embedding = Embedding{image_space, std::move(v).value()};
+    } else {
+      spdlog::warn("event=image_embedding_failed episode={} step={} space={} reason=\"{}\"",
+                   o.episode_id, o.step, image_space, v.status().ToString());
+    }
   }
   EmbedRegionLabels(o);
   for (Region& r : o.regions) {
@@ -57,7 +63,7 @@ void MemoryService::Enrich(Observation& o, const DecodedImages& images) const {
 
 void MemoryService::EmbedRegionLabels(Observation& o) const {
   const std::string& space = semantic_.region_label_space;
-  if (!semantic_.embed_region_labels || text_ == nullptr || !text_->CanEmbed(space) ||
+  if (!semantic_.embed_region_labels || embedders_ == nullptr || !embedders_->CanEmbedText(space) ||
       !store_.SpaceDimension(space)) {
     return;
   }
@@ -70,7 +76,7 @@ void MemoryService::EmbedRegionLabels(Observation& o) const {
     }
   }
   if (todo.empty()) return;
-  auto vectors = text_->Embed(space, labels);
+  auto vectors = embedders_->EmbedTexts(space, labels);
   if (!vectors.ok()) {
     // The observation is worth more than its label embeddings: store it without them.
     spdlog::warn("event=label_embedding_failed episode={} step={} space={} reason=\"{}\"",
@@ -147,7 +153,7 @@ Status MemoryService::ValidateQueryText(const std::string& text) const {
 }
 
 Result<GoalQueryResult> MemoryService::QueryRegions(const GoalQuery& q) {
-  if (index_ == nullptr || text_ == nullptr) {
+  if (index_ == nullptr || embedders_ == nullptr) {
     return Status(Code::kUnimplemented, "this server has no semantic index");
   }
   if (q.k == 0 || q.k > 100) return Status::InvalidArgument("k must be within 1..100");
@@ -184,7 +190,7 @@ Result<GoalQueryResult> MemoryService::QueryRegions(const GoalQuery& q) {
   for (const auto& a : d.relative_areas) components.emplace_back(EvidenceTier::kRelativeArea, a);
   std::vector<std::string> texts;
   for (const auto& c : components) texts.push_back(c.second);
-  HIMM_ASSIGN_OR_RETURN(auto vectors, text_->Embed(out.space, texts));
+  HIMM_ASSIGN_OR_RETURN(auto vectors, embedders_->EmbedTexts(out.space, texts));
 
   SearchFilter filter;
   if (!q.environment_id.empty()) filter.environment_id = q.environment_id;

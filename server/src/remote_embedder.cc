@@ -7,6 +7,8 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 
+#include "himm/common/image_codec.h"
+
 namespace himm::server {
 namespace {
 
@@ -54,11 +56,36 @@ Result<std::unique_ptr<RemoteEmbedder>> RemoteEmbedder::Create(EmbeddingEndpoint
 Result<std::vector<std::vector<float>>> RemoteEmbedder::EmbedTexts(
     const std::vector<std::string>& texts) const {
   if (texts.empty()) return std::vector<std::vector<float>>{};
-  const std::string body =
-      json{{"model", endpoint_.model}, {"input", texts}, {"encoding_format", "float"}}.dump();
+  return Call(
+      json{{"model", endpoint_.model}, {"input", texts}, {"encoding_format", "float"}}.dump(),
+      texts.size());
+}
+
+Result<std::vector<std::vector<float>>> RemoteEmbedder::EmbedImages(
+    const std::vector<Image>& images) const {
+  if (!endpoint_.images) {
+    return Status::FailedPrecondition("embeddings endpoint " + endpoint_.base_url +
+                                      " is not configured to take images (images: true)");
+  }
+  if (images.empty()) return std::vector<std::vector<float>>{};
+  std::vector<std::string> urls;
+  for (const Image& image : images) {
+    HIMM_ASSIGN_OR_RETURN(std::string url, ImageDataUrl(image));
+    urls.push_back(std::move(url));
+  }
+  return Call(json{{"model", endpoint_.model},
+                   {"input", urls},
+                   {"modality", "image"},
+                   {"encoding_format", "float"}}
+                  .dump(),
+              images.size());
+}
+
+Result<std::vector<std::vector<float>>> RemoteEmbedder::Call(const std::string& body,
+                                                             size_t count) const {
   Status last = Status::Unavailable("no attempt made");
   for (int attempt = 0; attempt < std::max(1, endpoint_.max_attempts); ++attempt) {
-    auto r = Attempt(body, texts.size());
+    auto r = Attempt(body, count);
     if (r.ok()) return r;
     last = r.status();
     const Code c = last.code();

@@ -5,6 +5,7 @@
 
 // Before httplib.h: its <resolv.h> defines a macro `_res` that breaks Eigen headers.
 #include "../unit/test_util.h"
+#include "himm/common/image_codec.h"
 #include "himm/server/config.h"
 #include "himm/server/core.h"
 
@@ -45,6 +46,7 @@ class FakeEmbeddings {
         return;
       }
       last_model_ = body.value("model", "");
+      last_modality_ = body.value("modality", "");
       last_auth_ = req.get_header_value("Authorization");
       const auto inputs = body.at("input").get<std::vector<std::string>>();
       last_inputs_ = inputs;
@@ -101,7 +103,7 @@ class FakeEmbeddings {
 
   std::vector<Mode> modes_;
   std::atomic<int> calls_{0};
-  std::string last_model_, last_auth_;
+  std::string last_model_, last_auth_, last_modality_;
   std::vector<std::string> last_inputs_;
 
  private:
@@ -221,6 +223,40 @@ TEST(RemoteEmbedderTest, TheServerEmbedsLabelsAndQueriesThroughAConfiguredEndpoi
   EXPECT_FALSE(failed.ok());
   EXPECT_NE(failed.status().message().find("bad key"), std::string::npos)
       << failed.status().ToString();
+  ASSERT_TRUE((*core)->Stop().ok());
+}
+
+TEST(RemoteEmbedderTest, ImagesGoToAnEndpointThatTakesThemAsDataUrls) {
+  FakeEmbeddings fake;
+  testing::TempDir tmp;
+  ServerConfig config;
+  config.store.path = tmp.file("himm.db");
+  config.store.synchronous = "normal";
+  config.semantic.image_space = "clip-test";
+  config.embedding_spaces = {{"clip-test", 4, "clip"}, {"himm-text-v1", 256, "builtin"}};
+  NamedEndpoint clip{"clip", fake.Endpoint()};
+  clip.endpoint.images = true;
+  config.embedding_endpoints = {clip};
+  auto core = Core::Start(config);
+  ASSERT_TRUE(core.ok()) << core.status().ToString();
+  MemoryService& service = (*core)->service();
+  ASSERT_TRUE(service.BeginEpisode(testing::SampleEpisode("ep-clip", "house-c")).ok());
+  const Observation obs = testing::SampleObservation("ep-clip", 0);
+  ASSERT_TRUE(service.IngestObservation(obs).ok());
+  EXPECT_EQ(fake.last_modality_, "image");
+  ASSERT_EQ(fake.last_inputs_.size(), 1u);
+  const std::string expected = *ImageDataUrl(obs.rgb);
+  EXPECT_EQ(fake.last_inputs_[0], expected);
+  EXPECT_EQ(expected.rfind("data:image/jpeg;base64,", 0), 0u);
+  auto stored = service.GetObservation("ep-clip", 0, false);
+  ASSERT_TRUE(stored.ok());
+  EXPECT_EQ(stored->observation.global_embedding.space, "clip-test");
+  EXPECT_EQ(stored->observation.global_embedding.values.size(), 4u);
+
+  // An endpoint not configured for images is never sent any.
+  auto text_only = RemoteEmbedder::Create(fake.Endpoint());
+  ASSERT_TRUE(text_only.ok());
+  EXPECT_EQ((*text_only)->EmbedImages({obs.rgb}).status().code(), Code::kFailedPrecondition);
   ASSERT_TRUE((*core)->Stop().ok());
 }
 

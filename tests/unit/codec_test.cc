@@ -71,5 +71,22 @@ TEST(TypesTest, ParsesWireNamesAndNamesTheAlternatives) {
   EXPECT_NE(bad.status().message().find("train, test, live"), std::string::npos);
 }
 
+TEST(DataUrlTest, Base64MatchesTheRfcVectorsAndImagesBecomeDataUrls) {
+  auto b64 = [](std::string_view s) {
+    return Base64Encode(reinterpret_cast<const uint8_t*>(s.data()), s.size());
+  };
+  EXPECT_EQ(b64(""), "");
+  EXPECT_EQ(b64("f"), "Zg==");
+  EXPECT_EQ(b64("fo"), "Zm8=");
+  EXPECT_EQ(b64("foo"), "Zm9v");
+  EXPECT_EQ(b64("foob"), "Zm9vYg==");
+  EXPECT_EQ(b64("fooba"), "Zm9vYmE=");
+  EXPECT_EQ(b64("foobar"), "Zm9vYmFy");
+  Image png{ImageEncoding::kPng, {0x89, 'P', 'N', 'G'}};
+  EXPECT_EQ(*ImageDataUrl(png), "data:image/png;base64,iVBORw==");
+  Image depth{ImageEncoding::kPng16Mm, {1, 2}};
+  EXPECT_EQ(ImageDataUrl(depth).status().code(), Code::kInvalidArgument);
+}
+
 }  // namespace
 }  // namespace himm

@@ -26,6 +26,12 @@ Result<Image> EncodeRgb(const cv::Mat& bgr, ImageEncoding encoding);
 // and negatives become 0) or as raw float32.
 Result<Image> EncodeDepth(const cv::Mat& metres, ImageEncoding encoding);
 
+// The image as a data URL ("data:image/jpeg;base64,..." or "data:image/png;base64,..."), the
+// form OpenAI-compatible endpoints take images in. INVALID_ARGUMENT for a non-colour encoding.
+Result<std::string> ImageDataUrl(const Image& image);
+// Standard base64 (RFC 4648, with padding).
+std::string Base64Encode(const uint8_t* data, size_t n);
+
 // Guesses the encoding of a colour image file from its magic bytes (JPEG or PNG).
 ImageEncoding SniffRgbEncoding(const std::vector<uint8_t>& bytes);
 

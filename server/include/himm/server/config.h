@@ -13,8 +13,8 @@
 #include "himm/server/mapper.h"
 #include "himm/server/memory_service.h"
 #include "himm/server/semantic_index.h"
+#include "himm/server/space_embedders.h"
 #include "himm/server/store.h"
-#include "himm/server/text_embedders.h"
 #include "himm/wire/dds.h"
 
 namespace himm::server {

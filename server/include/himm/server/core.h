@@ -12,8 +12,8 @@
 #include "himm/server/mapper.h"
 #include "himm/server/memory_service.h"
 #include "himm/server/semantic_index.h"
+#include "himm/server/space_embedders.h"
 #include "himm/server/store.h"
-#include "himm/server/text_embedders.h"
 
 namespace himm::server {
 
@@ -38,7 +38,7 @@ class Core {
   ServerConfig config_;
   std::unique_ptr<Store> store_;
   std::unique_ptr<Mapper> mapper_;
-  std::unique_ptr<TextEmbedders> text_;
+  std::unique_ptr<SpaceEmbedders> embedders_;
   std::unique_ptr<SemanticIndex> index_;
   std::unique_ptr<MemoryService> service_;
   bool stopped_ = false;

@@ -12,16 +12,18 @@
 #include "himm/server/decomposition.h"
 #include "himm/server/mapper.h"
 #include "himm/server/semantic_index.h"
+#include "himm/server/space_embedders.h"
 #include "himm/server/store.h"
-#include "himm/server/text_embedders.h"
 
 namespace himm::server {
 
 // What the server adds to an observation the client sent without it.
 struct SemanticOptions {
-  // Global embedding with the built-in image embedder (himm-image-v1), when that space is
-  // registered and the client sent none. Default: true.
+  // A global embedding in image_space when the client sent none. Default: true.
   bool embed_images = true;
+  // The space observations' images are embedded into; its provider must embed images
+  // (builtin himm-image-v1, or an endpoint with images: true). Default: himm-image-v1.
+  std::string image_space = "himm-image-v1";
   // Region embeddings from the label text, standing in for CLIP region embeddings, when the
   // region has none. Default: true.
   bool embed_region_labels = true;
@@ -37,9 +39,9 @@ struct SemanticOptions {
 
 // The parts of himmd the service drives besides the store. Each may be absent.
 struct ServiceParts {
-  Mapper* mapper = nullptr;             // told about new observations; serves GetMap
-  SemanticIndex* index = nullptr;       // told about writes and deletions; serves searches
-  const TextEmbedders* text = nullptr;  // embeds region labels and query components
+  Mapper* mapper = nullptr;                   // told about new observations; serves GetMap
+  SemanticIndex* index = nullptr;             // told about writes and deletions; serves searches
+  const SpaceEmbedders* embedders = nullptr;  // embeds images, region labels, query parts
 };
 
 struct StatusReport {
@@ -84,7 +86,7 @@ class MemoryService {
 
   Mapper* const mapper_;
   SemanticIndex* const index_;
-  const TextEmbedders* const text_;
+  const SpaceEmbedders* const embedders_;
   const SemanticOptions semantic_;
   const ValidationLimits limits_;
   const Clock& clock_;

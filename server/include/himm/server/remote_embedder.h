@@ -1,7 +1,10 @@
 #pragma once
 
 // A client of an OpenAI-compatible embeddings endpoint (POST {base_url}/embeddings), for text
-// spaces such as MiniLM served by vLLM, Ollama (:11434/v1) or llama.cpp's server. Every reply
+// spaces such as MiniLM served by vLLM, Ollama (:11434/v1) or llama.cpp's server, and for
+// image spaces (CLIP) where the endpoint takes images: those get each image as a base64 data
+// URL in `input`, with "modality": "image" (the form Infinity and CLIP servers with an OpenAI
+// front take; plain OpenAI embeddings take no images). Every reply
 // is checked: one embedding per input, each index once, the declared dimension, finite values.
 // Failed calls are retried on 5xx, timeouts and refused connections. Thread-safe.
 
@@ -10,6 +13,7 @@
 #include <vector>
 
 #include "himm/common/status.h"
+#include "himm/common/types.h"
 
 namespace himm::server {
 
@@ -27,6 +31,8 @@ struct EmbeddingEndpoint {
   int timeout_ms = 10000;
   // Attempts per call. Default: 3.
   int max_attempts = 3;
+  // Whether the endpoint embeds images (sent as data URLs). Default: false.
+  bool images = false;
 };
 
 class RemoteEmbedder {
@@ -39,9 +45,14 @@ class RemoteEmbedder {
   // DEADLINE_EXCEEDED on time-out, FAILED_PRECONDITION / INVALID_ARGUMENT for a 4xx with the
   // endpoint's message, INTERNAL for a malformed reply.
   Result<std::vector<std::vector<float>>> EmbedTexts(const std::vector<std::string>& texts) const;
+  // One vector per JPEG or PNG image. FAILED_PRECONDITION when the endpoint is not configured
+  // to take images; otherwise as EmbedTexts.
+  Result<std::vector<std::vector<float>>> EmbedImages(const std::vector<Image>& images) const;
+  const EmbeddingEndpoint& endpoint() const { return endpoint_; }
 
  private:
   explicit RemoteEmbedder(EmbeddingEndpoint endpoint);
+  Result<std::vector<std::vector<float>>> Call(const std::string& body, size_t count) const;
   Result<std::vector<std::vector<float>>> Attempt(const std::string& body, size_t count) const;
   EmbeddingEndpoint endpoint_;
 };
