@@ -1,41 +1,16 @@
 #include "himm/server/remote_embedder.h"
 
-#include <curl/curl.h>
-
 #include <cmath>
 #include <cstdlib>
-#include <mutex>
 #include <nlohmann/json.hpp>
 
 #include "himm/common/image_codec.h"
+#include "http_client.h"
 
 namespace himm::server {
 namespace {
 
 using nlohmann::json;
-
-size_t Collect(char* data, size_t size, size_t n, void* out) {
-  static_cast<std::string*>(out)->append(data, size * n);
-  return size * n;
-}
-
-void GlobalInit() {
-  static std::once_flag once;
-  std::call_once(once, [] { curl_global_init(CURL_GLOBAL_DEFAULT); });
-}
-
-std::string ErrorMessage(const std::string& body) {
-  try {
-    const auto j = json::parse(body);
-    if (j.contains("error")) {
-      const auto& e = j["error"];
-      if (e.is_object() && e.contains("message")) return e["message"].get<std::string>();
-      if (e.is_string()) return e.get<std::string>();
-    }
-  } catch (const json::exception&) {
-  }
-  return body.substr(0, 200);
-}
 
 }  // namespace
 
@@ -43,13 +18,8 @@ RemoteEmbedder::RemoteEmbedder(EmbeddingEndpoint endpoint) : endpoint_(std::move
 RemoteEmbedder::~RemoteEmbedder() = default;
 
 Result<std::unique_ptr<RemoteEmbedder>> RemoteEmbedder::Create(EmbeddingEndpoint endpoint) {
-  if (endpoint.base_url.rfind("http://", 0) != 0 && endpoint.base_url.rfind("https://", 0) != 0) {
-    return Status::InvalidArgument("embeddings base_url '" + endpoint.base_url +
-                                   "' must start with http:// or https://");
-  }
-  while (!endpoint.base_url.empty() && endpoint.base_url.back() == '/')
-    endpoint.base_url.pop_back();
-  GlobalInit();
+  HIMM_ASSIGN_OR_RETURN(endpoint.base_url,
+                        NormalizeBaseUrl(std::move(endpoint.base_url), "embeddings"));
   return std::unique_ptr<RemoteEmbedder>(new RemoteEmbedder(std::move(endpoint)));
 }
 
@@ -96,50 +66,14 @@ Result<std::vector<std::vector<float>>> RemoteEmbedder::Call(const std::string& 
 
 Result<std::vector<std::vector<float>>> RemoteEmbedder::Attempt(const std::string& body,
                                                                 size_t count) const {
-  std::unique_ptr<CURL, decltype(&curl_easy_cleanup)> curl(curl_easy_init(), curl_easy_cleanup);
-  if (!curl) return Status::Internal("curl_easy_init failed");
-  const std::string url = endpoint_.base_url + "/embeddings";
-  std::string reply;
-  curl_slist* headers = curl_slist_append(nullptr, "Content-Type: application/json");
-  if (const char* key = std::getenv(endpoint_.api_key_env.c_str()); key != nullptr && *key) {
-    headers = curl_slist_append(headers, ("Authorization: Bearer " + std::string(key)).c_str());
-  }
-  std::unique_ptr<curl_slist, decltype(&curl_slist_free_all)> header_guard(headers,
-                                                                           curl_slist_free_all);
-  curl_easy_setopt(curl.get(), CURLOPT_URL, url.c_str());
-  curl_easy_setopt(curl.get(), CURLOPT_HTTPHEADER, headers);
-  curl_easy_setopt(curl.get(), CURLOPT_POSTFIELDS, body.c_str());
-  curl_easy_setopt(curl.get(), CURLOPT_POSTFIELDSIZE, static_cast<long>(body.size()));
-  curl_easy_setopt(curl.get(), CURLOPT_TIMEOUT_MS, static_cast<long>(endpoint_.timeout_ms));
-  curl_easy_setopt(curl.get(), CURLOPT_NOSIGNAL, 1L);
-  curl_easy_setopt(curl.get(), CURLOPT_WRITEFUNCTION, Collect);
-  curl_easy_setopt(curl.get(), CURLOPT_WRITEDATA, &reply);
-  const CURLcode rc = curl_easy_perform(curl.get());
-  if (rc == CURLE_OPERATION_TIMEDOUT) {
-    return Status::DeadlineExceeded("embeddings endpoint " + url + " did not answer within " +
-                                    std::to_string(endpoint_.timeout_ms) + " ms");
-  }
-  if (rc != CURLE_OK) {
-    return Status::Unavailable("embeddings endpoint " + url + ": " + curl_easy_strerror(rc));
-  }
-  long http = 0;
-  curl_easy_getinfo(curl.get(), CURLINFO_RESPONSE_CODE, &http);
-  if (http >= 500) {
-    return Status::Unavailable("embeddings endpoint answered " + std::to_string(http) + ": " +
-                               ErrorMessage(reply));
-  }
-  if (http == 401 || http == 403) {
-    return Status::FailedPrecondition("embeddings endpoint refused the credentials (" +
-                                      std::to_string(http) + "; set $" + endpoint_.api_key_env +
-                                      "): " + ErrorMessage(reply));
-  }
-  if (http != 200) {
-    return Status::InvalidArgument("embeddings endpoint answered " + std::to_string(http) + ": " +
-                                   ErrorMessage(reply));
+  HIMM_ASSIGN_OR_RETURN(HttpReply reply, PostJson(endpoint_.base_url + "/embeddings", body,
+                                                   endpoint_.api_key_env, endpoint_.timeout_ms));
+  if (reply.status != 200) {
+    return HttpStatusError(reply, "embeddings endpoint", endpoint_.api_key_env);
   }
   std::vector<std::vector<float>> out(count);
   try {
-    const auto j = json::parse(reply);
+    const auto j = json::parse(reply.body);
     const auto& data = j.at("data");
     if (!data.is_array() || data.size() != count) {
       return Status::Internal("embeddings reply holds " +

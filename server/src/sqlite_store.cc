@@ -469,17 +469,9 @@ class SqliteStore final : public Store {
     return Read([&](Connection& c) -> Result<StoredObservation> {
       HIMM_ASSIGN_OR_RETURN(
           Statement * st,
-          c.Prepare(
-              "SELECT o.id, o.stamp_ns, o.px, o.py, o.pz, o.qx, o.qy, o.qz, o.qw, "
-              "o.width, o.height, o.fx, o.fy, o.cx, o.cy, o.cognitive_state, o.log, "
-              "i.rgb_encoding, i.depth_encoding, "
-              "CASE WHEN ?3 THEN i.rgb END, CASE WHEN ?3 THEN i.depth END, "
-              "g.space, g.vector, o.step FROM observations o "
-              "JOIN episodes e ON e.id = o.episode_id "
-              "JOIN observation_images i ON i.observation_id = o.id "
-              "LEFT JOIN global_embeddings g ON g.observation_id = o.id "
-              "WHERE e.uid = ?1 AND " +
-              std::string(at_or_after ? "o.step >= ?2 ORDER BY o.step LIMIT 1" : "o.step = ?2")));
+          c.Prepare(std::string(kObservationSelect) + "WHERE e.uid = ?1 AND " +
+                    std::string(at_or_after ? "o.step >= ?2 ORDER BY o.step LIMIT 1"
+                                            : "o.step = ?2")));
       st->Bind(1, episode_id).Bind(2, int64_t{step}).Bind(3, int64_t{include_images});
       HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
       if (!row) {
@@ -493,47 +485,26 @@ class SqliteStore final : public Store {
         return Status::NotFound("episode '" + episode_id + "' has no step " +
                                 std::string(at_or_after ? ">= " : "") + std::to_string(step));
       }
-      StoredObservation out;
-      Observation& o = out.observation;
-      out.observation_id = st->Int(0);
-      o.episode_id = episode_id;
-      o.step = static_cast<uint32_t>(st->Int(23));
-      o.stamp_ns = st->Int(1);
-      o.pose.position = {st->Real(2), st->Real(3), st->Real(4)};
-      o.pose.orientation = Eigen::Quaterniond(st->Real(8), st->Real(5), st->Real(6), st->Real(7));
-      o.intrinsics = {static_cast<uint32_t>(st->Int(9)),
-                      static_cast<uint32_t>(st->Int(10)),
-                      st->Real(11),
-                      st->Real(12),
-                      st->Real(13),
-                      st->Real(14)};
-      Status parsed = Status::Ok();
-      if (auto cs = ParseCognitiveState(st->Text(15)); cs.ok()) {
-        o.cognitive_state = *cs;
-      } else {
-        parsed = cs.status();
-      }
-      if (!st->IsNull(16)) {
-        const auto blob = st->Blob(16);
-        proto::StepLog log;
-        if (log.ParseFromArray(blob.data(), static_cast<int>(blob.size()))) {
-          o.decision_log = log.decision_log();
-        } else {
-          parsed = Status::DataLoss("observation " + std::to_string(out.observation_id) +
-                                    ": step log is corrupt");
+      return ReadObservationRow(c, *st, include_images);
+    });
+  }
+
+  Result<std::vector<StoredObservation>> GetObservations(const std::vector<int64_t>& ids,
+                                                         bool include_images) const override {
+    return Read([&](Connection& c) -> Result<std::vector<StoredObservation>> {
+      HIMM_ASSIGN_OR_RETURN(Statement * st,
+                            c.Prepare(std::string(kObservationSelect) + "WHERE o.id = ?1"));
+      std::vector<StoredObservation> out;
+      for (int64_t id : ids) {
+        st->Bind(1, id).Bind(3, int64_t{include_images});
+        HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
+        if (!row) {
+          st->Reset();
+          continue;
         }
+        HIMM_ASSIGN_OR_RETURN(StoredObservation o, ReadObservationRow(c, *st, include_images));
+        out.push_back(std::move(o));
       }
-      if (auto e = ParseImageEncoding(st->Text(17)); e.ok()) o.rgb.encoding = *e;
-      if (auto e = ParseImageEncoding(st->Text(18)); e.ok()) o.depth.encoding = *e;
-      o.rgb.data = st->Blob(19);
-      o.depth.data = st->Blob(20);
-      if (!st->IsNull(21)) {
-        o.global_embedding.space = st->Text(21);
-        o.global_embedding.values = BlobFloats(st->Blob(22));
-      }
-      st->Reset();
-      HIMM_RETURN_IF_ERROR(parsed);
-      HIMM_ASSIGN_OR_RETURN(o.regions, ReadRegions(c, out.observation_id, include_images));
       return out;
     });
   }
@@ -763,6 +734,65 @@ class SqliteStore final : public Store {
   }
 
  private:
+  // Columns read by ReadObservationRow; ?3 says whether image payloads come along.
+  static constexpr const char* kObservationSelect =
+      "SELECT o.id, o.stamp_ns, o.px, o.py, o.pz, o.qx, o.qy, o.qz, o.qw, "
+      "o.width, o.height, o.fx, o.fy, o.cx, o.cy, o.cognitive_state, o.log, "
+      "i.rgb_encoding, i.depth_encoding, "
+      "CASE WHEN ?3 THEN i.rgb END, CASE WHEN ?3 THEN i.depth END, "
+      "g.space, g.vector, o.step, e.uid FROM observations o "
+      "JOIN episodes e ON e.id = o.episode_id "
+      "JOIN observation_images i ON i.observation_id = o.id "
+      "LEFT JOIN global_embeddings g ON g.observation_id = o.id ";
+
+  // Reads the current row of a kObservationSelect statement, with its regions, and resets it.
+  static Result<StoredObservation> ReadObservationRow(Connection& c, Statement& row,
+                                                      bool include_images) {
+    Statement* st = &row;
+    StoredObservation out;
+    Observation& o = out.observation;
+    out.observation_id = st->Int(0);
+    o.episode_id = st->Text(24);
+    o.step = static_cast<uint32_t>(st->Int(23));
+    o.stamp_ns = st->Int(1);
+    o.pose.position = {st->Real(2), st->Real(3), st->Real(4)};
+    o.pose.orientation = Eigen::Quaterniond(st->Real(8), st->Real(5), st->Real(6), st->Real(7));
+    o.intrinsics = {static_cast<uint32_t>(st->Int(9)),
+                    static_cast<uint32_t>(st->Int(10)),
+                    st->Real(11),
+                    st->Real(12),
+                    st->Real(13),
+                    st->Real(14)};
+    Status parsed = Status::Ok();
+    if (auto cs = ParseCognitiveState(st->Text(15)); cs.ok()) {
+      o.cognitive_state = *cs;
+    } else {
+      parsed = cs.status();
+    }
+    if (!st->IsNull(16)) {
+      const auto blob = st->Blob(16);
+      proto::StepLog log;
+      if (log.ParseFromArray(blob.data(), static_cast<int>(blob.size()))) {
+        o.decision_log = log.decision_log();
+      } else {
+        parsed = Status::DataLoss("observation " + std::to_string(out.observation_id) +
+                                  ": step log is corrupt");
+      }
+    }
+    if (auto e = ParseImageEncoding(st->Text(17)); e.ok()) o.rgb.encoding = *e;
+    if (auto e = ParseImageEncoding(st->Text(18)); e.ok()) o.depth.encoding = *e;
+    o.rgb.data = st->Blob(19);
+    o.depth.data = st->Blob(20);
+    if (!st->IsNull(21)) {
+      o.global_embedding.space = st->Text(21);
+      o.global_embedding.values = BlobFloats(st->Blob(22));
+    }
+    st->Reset();
+    HIMM_RETURN_IF_ERROR(parsed);
+    HIMM_ASSIGN_OR_RETURN(o.regions, ReadRegions(c, out.observation_id, include_images));
+    return out;
+  }
+
   static Status InsertRegion(Connection& c, int64_t obs_id, int64_t idx, const Region& r) {
     HIMM_ASSIGN_OR_RETURN(
         Statement * st,

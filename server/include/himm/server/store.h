@@ -83,6 +83,9 @@ class Store {
   // `at_or_after` returns the first stored step >= `step` instead of exactly `step`.
   virtual Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
                                                    bool include_images, bool at_or_after) const = 0;
+  // The observations with these rowids, in the order asked; ids no longer stored are left out.
+  virtual Result<std::vector<StoredObservation>> GetObservations(const std::vector<int64_t>& ids,
+                                                                 bool include_images) const = 0;
   // The persisted map of an episode, or nullopt when none was stored yet. NOT_FOUND for
   // unknown episodes.
   virtual Result<std::optional<StoredMap>> GetMap(const std::string& episode_id) const = 0;

@@ -1,0 +1,109 @@
+#pragma once
+
+// The reasoner: the decisions HIMM leaves to a multimodal LLM. Two backends implement them:
+// the built-in one with explicit, documented geometric and similarity rules (offline,
+// deterministic, the default), and a client of an OpenAI-compatible chat-completions endpoint
+// (remote_reasoner.h). A router picks the backend per decision and what happens when the
+// remote one fails.
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "himm/common/occupancy_map.h"
+#include "himm/common/service_types.h"
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+
+namespace himm::server {
+
+// One camera view as the reasoner sees it.
+struct View {
+  Image rgb;  // JPEG or PNG
+  Pose pose;
+  std::string episode_id;
+  uint32_t step = 0;
+};
+
+struct PlaceVerdict {
+  bool same_place = false;
+  std::string reason;
+};
+
+// What the explore decision (I_explore) is made on: the instruction and what the chosen
+// past episode holds of it.
+struct ExploreInput {
+  std::string instruction;
+  Decomposition decomposition;
+  std::string recalled_episode_id;   // empty when no episode was recalled
+  std::vector<Evidence> evidence;    // of the recalled episode, ranked
+  std::vector<Image> evidence_images;  // views of the first evidence entries, in order
+};
+
+struct ExploreDecision {
+  bool explore = true;  // I_explore
+  std::string reason;
+};
+
+// What frontier pruning is decided on: the current map with its frontiers, the recalled
+// episode's map with the recalled poses, both rendered for a model to look at.
+struct FrontierInput {
+  std::string instruction;
+  bool explore = true;  // I_explore from recall
+  const OccupancyMap* current = nullptr;
+  std::vector<Frontier> frontiers;  // to choose from (the map's, or the client's)
+  const OccupancyMap* recalled = nullptr;  // may be null: no recalled map
+  std::vector<Pose> recalled_poses;        // T^r: poses of the recalled target evidence
+  std::vector<uint8_t> current_png;        // rendered current map, numbered frontiers
+  std::vector<uint8_t> recalled_png;       // rendered recalled map, recalled poses
+};
+
+struct FrontierChoice {
+  std::vector<uint32_t> keep;  // frontier ids
+  std::string reason;
+};
+
+class Reasoner {
+ public:
+  virtual ~Reasoner() = default;
+  // "builtin", "remote" or "router".
+  virtual std::string_view name() const = 0;
+  virtual Result<Decomposition> Decompose(const std::string& instruction) = 0;
+  // Whether `recalled` was taken near where `current` is (the same place seen again).
+  virtual Result<PlaceVerdict> VerifyPlace(const View& current, const View& recalled,
+                                           float similarity) = 0;
+  virtual Result<ExploreDecision> DecideExplore(const ExploreInput& input) = 0;
+  virtual Result<FrontierChoice> ChooseFrontiers(const FrontierInput& input) = 0;
+};
+
+// The rules of the built-in reasoner and their thresholds.
+struct BuiltinReasonerOptions {
+  // VerifyPlace: a recalled view is the same place when the cosine similarity of the two
+  // global image embeddings is at least verify_min_similarity and the cameras stood within
+  // verify_max_distance of each other (horizontal, environment frame; episodes of one
+  // environment share its frame). Defaults: 0.8 and 2.5 m.
+  double verify_min_similarity = 0.8;
+  double verify_max_distance = 2.5;
+  // DecideExplore: no exploration is needed when the recalled episode holds target evidence
+  // at least this similar with a 3D box to go to. Default: 0.8.
+  double explore_min_similarity = 0.8;
+  // ChooseFrontiers with I_explore = 1: a frontier leads to unexplored space unless the
+  // recalled map has explored at least this share of the cells within frontier_radius of
+  // it. Default: 0.5.
+  double explored_share = 0.5;
+  // Radius around a frontier looked at in the recalled map, metres. Default: 1.0.
+  double frontier_radius = 1.0;
+  // ChooseFrontiers with I_explore = 0: the paper's distance rule d(f, T^r) against d_min,
+  // in metres. Default: 1.5.
+  double d_min = 1.5;
+  // "beyond": keep f with d(f, T^r) > d_min, as the paper writes it; "within": keep f with
+  // d(f, T^r) <= d_min. Default: beyond (see docs/episodic.md).
+  std::string frontier_rule = "beyond";
+};
+
+std::unique_ptr<Reasoner> MakeBuiltinReasoner(BuiltinReasonerOptions options);
+
+// d(f, T^r): the horizontal distance from `point` to the nearest of `poses`; infinity for none.
+double DistanceToPoses(const Eigen::Vector2d& point, const std::vector<Pose>& poses);
+
+}  // namespace himm::server

@@ -1,0 +1,304 @@
+#include "himm/server/remote_reasoner.h"
+
+#include <spdlog/spdlog.h>
+
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "himm/common/image_codec.h"
+#include "http_client.h"
+#include "prompts.h"
+
+namespace himm::server {
+
+std::string_view ChatPromptVersion() { return "v1"; }
+
+namespace {
+
+using nlohmann::json;
+
+// Checks `v` against the subset of JSON Schema the decisions use: type (object, array,
+// string, boolean, integer), properties, required, additionalProperties false, items.
+Status CheckSchema(const json& v, const json& schema, const std::string& at) {
+  const std::string type = schema.value("type", "");
+  auto bad = [&](const std::string& what) {
+    return Status::InvalidArgument((at.empty() ? "answer" : at) + " " + what);
+  };
+  if (type == "object") {
+    if (!v.is_object()) return bad("is not an object");
+    const json props = schema.value("properties", json::object());
+    for (const auto& r : schema.value("required", json::array())) {
+      if (!v.contains(r.get<std::string>())) return bad("lacks '" + r.get<std::string>() + "'");
+    }
+    for (const auto& [key, value] : v.items()) {
+      if (!props.contains(key)) return bad("has an unexpected field '" + key + "'");
+      HIMM_RETURN_IF_ERROR(CheckSchema(value, props[key], at + (at.empty() ? "" : ".") + key));
+    }
+    return Status::Ok();
+  }
+  if (type == "array") {
+    if (!v.is_array()) return bad("is not an array");
+    for (size_t i = 0; i < v.size(); ++i) {
+      HIMM_RETURN_IF_ERROR(CheckSchema(v[i], schema["items"], at + "[" + std::to_string(i) + "]"));
+    }
+    return Status::Ok();
+  }
+  if (type == "string" && !v.is_string()) return bad("is not a string");
+  if (type == "boolean" && !v.is_boolean()) return bad("is not a boolean");
+  if (type == "integer" && !v.is_number_integer()) return bad("is not an integer");
+  return Status::Ok();
+}
+
+json Object(json properties) {
+  json required = json::array();
+  for (const auto& [key, value] : properties.items()) required.push_back(key);
+  return {{"type", "object"},
+          {"properties", std::move(properties)},
+          {"required", std::move(required)},
+          {"additionalProperties", false}};
+}
+
+const json kString = {{"type", "string"}};
+const json kStrings = {{"type", "array"}, {"items", {{"type", "string"}}}};
+
+std::string Fixed(double v) {
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(2);
+  s << v;
+  return s.str();
+}
+
+class RemoteReasoner final : public Reasoner {
+ public:
+  RemoteReasoner(ChatEndpoint e, std::map<std::string, Prompt> prompts)
+      : e_(std::move(e)), prompts_(std::move(prompts)), slots_(std::max(1, e_.max_concurrency)) {}
+
+  std::string_view name() const override { return "remote"; }
+
+  Result<Decomposition> Decompose(const std::string& instruction) override {
+    static const json schema = Object({{"target_object", kString},
+                                       {"relative_objects", kStrings},
+                                       {"relative_areas", kStrings},
+                                       {"attributes", kStrings}});
+    HIMM_ASSIGN_OR_RETURN(json a, Ask("decompose", {{"instruction", instruction}}, {}, schema));
+    Decomposition d;
+    d.target_object = a["target_object"].get<std::string>();
+    d.relative_objects = a["relative_objects"].get<std::vector<std::string>>();
+    d.relative_areas = a["relative_areas"].get<std::vector<std::string>>();
+    d.attributes = a["attributes"].get<std::vector<std::string>>();
+    return d;
+  }
+
+  Result<PlaceVerdict> VerifyPlace(const View& current, const View& recalled,
+                                   float similarity) override {
+    static const json schema = Object({{"same_place", {{"type", "boolean"}}}, {"reason", kString}});
+    HIMM_ASSIGN_OR_RETURN(
+        json a, Ask("verify_place",
+                    {{"recalled_episode", recalled.episode_id},
+                     {"recalled_step", std::to_string(recalled.step)},
+                     {"similarity", Fixed(similarity)}},
+                    {current.rgb, recalled.rgb}, schema));
+    return PlaceVerdict{a["same_place"].get<bool>(), a["reason"].get<std::string>()};
+  }
+
+  Result<ExploreDecision> DecideExplore(const ExploreInput& in) override {
+    static const json schema = Object({{"explore", {{"type", "boolean"}}}, {"reason", kString}});
+    std::ostringstream evidence;
+    for (const Evidence& e : in.evidence) {
+      evidence << "- " << ToString(e.tier) << " '" << e.query << "': '" << e.region.label
+               << "' at step " << e.region.step << ", similarity " << Fixed(e.similarity)
+               << "\n";
+    }
+    if (in.evidence.empty()) evidence << "(nothing)\n";
+    HIMM_ASSIGN_OR_RETURN(
+        json a, Ask("decide_explore",
+                    {{"instruction", in.instruction},
+                     {"target_object", in.decomposition.target_object},
+                     {"recalled_episode",
+                      in.recalled_episode_id.empty() ? "(none)" : in.recalled_episode_id},
+                     {"evidence", evidence.str()}},
+                    in.evidence_images, schema));
+    return ExploreDecision{a["explore"].get<bool>(), a["reason"].get<std::string>()};
+  }
+
+  Result<FrontierChoice> ChooseFrontiers(const FrontierInput& in) override {
+    static const json schema =
+        Object({{"keep", {{"type", "array"}, {"items", {{"type", "integer"}}}}},
+                {"reason", kString}});
+    std::ostringstream frontiers, poses;
+    std::set<int64_t> ids;
+    for (const Frontier& f : in.frontiers) {
+      frontiers << "- " << f.id << ": " << Fixed(f.point.x()) << ", " << Fixed(f.point.y()) << "\n";
+      ids.insert(f.id);
+    }
+    for (const Pose& p : in.recalled_poses) {
+      poses << "- " << Fixed(p.position.x()) << ", " << Fixed(p.position.y()) << "\n";
+    }
+    const std::string rule =
+        in.explore ? "Keep the frontiers that lead to regions unexplored in both maps."
+                   : "The target is known from memory: keep only frontiers that are still worth "
+                     "visiting given the recalled poses; the robot will head for the target.";
+    std::vector<Image> images;
+    if (!in.current_png.empty()) images.push_back({ImageEncoding::kPng, in.current_png});
+    if (!in.recalled_png.empty()) images.push_back({ImageEncoding::kPng, in.recalled_png});
+    auto check_ids = [&](const json& a) -> Status {
+      for (const auto& id : a["keep"]) {
+        if (!ids.contains(id.get<int64_t>())) {
+          return Status::InvalidArgument("answer keeps frontier " + id.dump() +
+                                         ", which is not on the map");
+        }
+      }
+      return Status::Ok();
+    };
+    HIMM_ASSIGN_OR_RETURN(
+        json a, Ask("choose_frontiers",
+                    {{"instruction", in.instruction},
+                     {"explore", in.explore ? "1 (yes)" : "0 (no)"},
+                     {"frontiers", frontiers.str().empty() ? "(none)\n" : frontiers.str()},
+                     {"recalled_poses", poses.str().empty() ? "(none)\n" : poses.str()},
+                     {"rule", rule}},
+                    images, schema, check_ids));
+    FrontierChoice c;
+    for (const auto& id : a["keep"]) c.keep.push_back(id.get<uint32_t>());
+    c.reason = a["reason"].get<std::string>();
+    return c;
+  }
+
+ private:
+  // One decision: the request built from the template, sent until an answer passes the
+  // schema and `check`, or the attempts run out.
+  Result<json> Ask(const std::string& decision, const std::map<std::string, std::string>& values,
+                   const std::vector<Image>& images, const json& schema,
+                   const std::function<Status(const json&)>& check = nullptr) {
+    const Prompt& prompt = prompts_.at(decision);
+    HIMM_ASSIGN_OR_RETURN(std::string user, FillPrompt(prompt.user, values));
+    json content = json::array({{{"type", "text"}, {"text", user}}});
+    for (const Image& image : images) {
+      HIMM_ASSIGN_OR_RETURN(std::string url, ImageDataUrl(image));
+      content.push_back({{"type", "image_url"}, {"image_url", {{"url", url}}}});
+    }
+    const json body = {
+        {"model", e_.model},
+        {"temperature", 0},
+        {"messages",
+         json::array({{{"role", "system"}, {"content", prompt.system}},
+                      {{"role", "user"}, {"content", content}}})},
+        {"response_format",
+         {{"type", "json_schema"},
+          {"json_schema", {{"name", decision}, {"strict", true}, {"schema", schema}}}}}};
+    const std::string text = body.dump();
+
+    slots_.acquire();
+    struct Release {
+      std::counting_semaphore<>& s;
+      ~Release() { s.release(); }
+    } release{slots_};
+    Status last = Status::Unavailable("no attempt made");
+    for (int attempt = 0; attempt < std::max(1, e_.max_attempts); ++attempt) {
+      auto reply = PostJson(e_.base_url + "/chat/completions", text, e_.api_key_env, e_.timeout_ms);
+      if (!reply.ok()) {
+        last = reply.status();
+        continue;  // transport failure or time-out: try again
+      }
+      if (reply->status != 200) {
+        last = HttpStatusError(*reply, "chat endpoint", e_.api_key_env);
+        if (last.code() == Code::kUnavailable) continue;
+        return last;  // 4xx: asking again will not help
+      }
+      auto answer = Parse(reply->body, schema, check);
+      if (answer.ok()) return answer;
+      last = answer.status().WithContext("model " + e_.model + " gave a malformed " + decision +
+                                         " answer");
+      spdlog::warn("event=reasoner_malformed decision={} attempt={} reason=\"{}\"", decision,
+                   attempt + 1, last.message());
+    }
+    return last;
+  }
+
+  static Result<json> Parse(const std::string& body, const json& schema,
+                            const std::function<Status(const json&)>& check) {
+    json answer;
+    try {
+      const json reply = json::parse(body);
+      const std::string content = reply.at("choices").at(0).at("message").at("content");
+      answer = json::parse(content);
+    } catch (const json::exception& e) {
+      return Status::InvalidArgument(std::string("no JSON answer: ") + e.what());
+    }
+    HIMM_RETURN_IF_ERROR(CheckSchema(answer, schema, ""));
+    if (check) HIMM_RETURN_IF_ERROR(check(answer));
+    return answer;
+  }
+
+  const ChatEndpoint e_;
+  const std::map<std::string, Prompt> prompts_;
+  std::counting_semaphore<> slots_;
+};
+
+// Sends each decision where the routes say, falling back or failing as configured.
+class RoutedReasoner final : public Reasoner {
+ public:
+  RoutedReasoner(std::unique_ptr<Reasoner> builtin, std::unique_ptr<Reasoner> remote,
+                 ReasonerRoutes routes)
+      : builtin_(std::move(builtin)), remote_(std::move(remote)), routes_(std::move(routes)) {}
+
+  std::string_view name() const override { return "router"; }
+
+  Result<Decomposition> Decompose(const std::string& instruction) override {
+    return Route<Decomposition>(routes_.decompose, "decompose",
+                                [&](Reasoner& r) { return r.Decompose(instruction); });
+  }
+  Result<PlaceVerdict> VerifyPlace(const View& current, const View& recalled,
+                                   float similarity) override {
+    return Route<PlaceVerdict>(routes_.verify_place, "verify_place", [&](Reasoner& r) {
+      return r.VerifyPlace(current, recalled, similarity);
+    });
+  }
+  Result<ExploreDecision> DecideExplore(const ExploreInput& in) override {
+    return Route<ExploreDecision>(routes_.decide_explore, "decide_explore",
+                                  [&](Reasoner& r) { return r.DecideExplore(in); });
+  }
+  Result<FrontierChoice> ChooseFrontiers(const FrontierInput& in) override {
+    return Route<FrontierChoice>(routes_.choose_frontiers, "choose_frontiers",
+                                 [&](Reasoner& r) { return r.ChooseFrontiers(in); });
+  }
+
+ private:
+  template <typename T, typename Fn>
+  Result<T> Route(const std::string& route, const char* decision, Fn&& fn) {
+    if (route != "remote" || !remote_) return fn(*builtin_);
+    Result<T> r = fn(*remote_);
+    if (r.ok() || routes_.on_remote_failure == "fail") {
+      if (!r.ok()) return r.status().WithContext("remote reasoner, " + std::string(decision));
+      return r;
+    }
+    spdlog::warn("event=reasoner_fallback decision={} reason=\"{}\"", decision,
+                 r.status().ToString());
+    return fn(*builtin_);
+  }
+
+  std::unique_ptr<Reasoner> builtin_, remote_;
+  const ReasonerRoutes routes_;
+};
+
+}  // namespace
+
+Result<std::unique_ptr<Reasoner>> MakeRemoteReasoner(ChatEndpoint endpoint) {
+  HIMM_ASSIGN_OR_RETURN(endpoint.base_url, NormalizeBaseUrl(std::move(endpoint.base_url), "chat"));
+  std::map<std::string, Prompt> prompts;
+  for (const char* decision : {"decompose", "verify_place", "decide_explore", "choose_frontiers"}) {
+    const std::string file = std::string(decision) + "." + std::string(ChatPromptVersion()) + ".txt";
+    HIMM_ASSIGN_OR_RETURN(prompts[decision], LoadPrompt(file, endpoint.prompt_dir));
+  }
+  return std::unique_ptr<Reasoner>(new RemoteReasoner(std::move(endpoint), std::move(prompts)));
+}
+
+std::unique_ptr<Reasoner> MakeRoutedReasoner(std::unique_ptr<Reasoner> builtin,
+                                             std::unique_ptr<Reasoner> remote,
+                                             ReasonerRoutes routes) {
+  return std::make_unique<RoutedReasoner>(std::move(builtin), std::move(remote), std::move(routes));
+}
+
+}  // namespace himm::server
