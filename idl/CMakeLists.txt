@@ -4,6 +4,7 @@ himm_generate_idl(TARGET himm_idl
   FILES
     himm_msgs/msg/Types.idl
     himm_msgs/srv/Episodes.idl
+    himm_msgs/srv/Episodic.idl
     himm_msgs/srv/Maps.idl
     himm_msgs/srv/Observations.idl
     himm_msgs/srv/Query.idl

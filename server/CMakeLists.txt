@@ -25,6 +25,7 @@ add_library(himm_server_core STATIC
   src/dds_server.cc
   src/decomposition.cc
   src/embedders.cc
+  src/episodic.cc
   src/mapper.cc
   src/memory_service.cc
   src/http_client.cc

@@ -6,6 +6,7 @@ add_executable(himmctl
   status_command.cc
   episodes_list_command.cc
   episodes_show_command.cc
+  episodic_command.cc
   episodes_delete_command.cc
   observations_show_command.cc
   ingest_command.cc

@@ -77,5 +77,7 @@ std::unique_ptr<Command> MakeMapShowCommand();
 std::unique_ptr<Command> MakeMapRenderCommand();
 std::unique_ptr<Command> MakeQueryCommand();
 std::unique_ptr<Command> MakeDecomposeCommand();
+std::unique_ptr<Command> MakeRecallCommand();
+std::unique_ptr<Command> MakeFrontiersPruneCommand();
 
 }  // namespace himm::ctl

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "himm/client/client.h"
+#include "himm/common/service_types.h"
 #include "himm/common/types.h"
 
 namespace himm::ctl {
@@ -14,6 +15,13 @@ nlohmann::json EpisodeJson(const Episode& e);
 // Image payloads appear as their encoding and size only.
 nlohmann::json ObservationJson(int64_t observation_id, const Observation& o);
 nlohmann::json ServerInfoJson(const client::ServerInfo& s);
+
+// "a, b, c", or "-" for none.
+std::string JoinOrDash(const std::vector<std::string>& v);
+nlohmann::json DecompositionJson(const Decomposition& d);
+// "target: fridge   attributes: -   relative objects: -   relative areas: kitchen\n".
+std::string DecompositionText(const Decomposition& d);
+nlohmann::json EvidenceJson(const Evidence& e);
 
 // "2026-12-13T05:40:01Z", or "-" for 0.
 std::string FormatTime(int64_t unix_ns);

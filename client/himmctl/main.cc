@@ -36,10 +36,14 @@ int main(int argc, char** argv) {
   commands.push_back(MakeMapRenderCommand());
   commands.push_back(MakeQueryCommand());
   commands.push_back(MakeDecomposeCommand());
+  commands.push_back(MakeRecallCommand());
+  commands.push_back(MakeFrontiersPruneCommand());
 
   auto* episodes = app.add_subcommand("episodes", "List, show and delete episodes");
   auto* observations = app.add_subcommand("observations", "Show observation steps");
   auto* map = app.add_subcommand("map", "Show and render episodes' occupancy maps");
+  auto* frontiers = app.add_subcommand("frontiers", "Prune an episode's frontiers with recall");
+  frontiers->require_subcommand(1);
   map->require_subcommand(1);
   episodes->require_subcommand(1);
   observations->require_subcommand(1);
@@ -49,6 +53,7 @@ int main(int argc, char** argv) {
     if (c->group() == "episodes") parent = episodes;
     if (c->group() == "observations") parent = observations;
     if (c->group() == "map") parent = map;
+    if (c->group() == "frontiers") parent = frontiers;
     registered.emplace_back(c->Register(*parent), c.get());
   }
 

@@ -5,56 +5,11 @@
 #include <sstream>
 
 #include "command.h"
+#include "format.h"
 #include "himm/common/episode_format.h"
 
 namespace himm::ctl {
 namespace {
-
-std::string Join(const std::vector<std::string>& v) {
-  if (v.empty()) return "-";
-  std::string out;
-  for (const auto& s : v) out += (out.empty() ? "" : ", ") + s;
-  return out;
-}
-
-nlohmann::json DecompositionJson(const Decomposition& d) {
-  return {{"target_object", d.target_object},
-          {"relative_objects", d.relative_objects},
-          {"relative_areas", d.relative_areas},
-          {"attributes", d.attributes}};
-}
-
-std::string DecompositionText(const Decomposition& d) {
-  return "target: " + (d.target_object.empty() ? "-" : d.target_object) +
-         "   attributes: " + Join(d.attributes) +
-         "   relative objects: " + Join(d.relative_objects) +
-         "   relative areas: " + Join(d.relative_areas) + "\n";
-}
-
-nlohmann::json EvidenceJson(const Evidence& e) {
-  const RegionRecord& r = e.region;
-  const auto& p = r.pose.position;
-  const auto& q = r.pose.orientation;
-  nlohmann::json j = {
-      {"tier", ToString(e.tier)},
-      {"query", e.query},
-      {"similarity", e.similarity},
-      {"region_id", r.region_id},
-      {"observation_id", r.observation_id},
-      {"episode_id", r.episode_id},
-      {"environment_id", r.environment_id},
-      {"step", r.step},
-      {"label", r.label},
-      {"score", r.score},
-      {"box", {r.box.x, r.box.y, r.box.width, r.box.height}},
-      {"pose",
-       {{"position", {p.x(), p.y(), p.z()}}, {"orientation", {q.x(), q.y(), q.z(), q.w()}}}}};
-  if (r.box_3d) {
-    j["box_3d"] = {{"min", {r.box_3d->min.x(), r.box_3d->min.y(), r.box_3d->min.z()}},
-                   {"max", {r.box_3d->max.x(), r.box_3d->max.y(), r.box_3d->max.z()}}};
-  }
-  return j;
-}
 
 class QueryCommand final : public Command {
  public:

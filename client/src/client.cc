@@ -311,6 +311,8 @@ struct Client::Impl {
   Requester<wire::GetMapService>* map = nullptr;
   Requester<wire::DecomposeService>* decompose = nullptr;
   Requester<wire::QueryRegionsService>* query_regions = nullptr;
+  Requester<wire::RecallService>* recall = nullptr;
+  Requester<wire::PruneFrontiersService>* prune = nullptr;
 
   std::unique_ptr<std::counting_semaphore<>> window;
   std::mutex sweep_mu;
@@ -401,6 +403,8 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
   HIMM_ASSIGN_OR_RETURN(s.map, s.Add<wire::GetMapService>(pub, sub));
   HIMM_ASSIGN_OR_RETURN(s.decompose, s.Add<wire::DecomposeService>(pub, sub));
   HIMM_ASSIGN_OR_RETURN(s.query_regions, s.Add<wire::QueryRegionsService>(pub, sub));
+  HIMM_ASSIGN_OR_RETURN(s.recall, s.Add<wire::RecallService>(pub, sub));
+  HIMM_ASSIGN_OR_RETURN(s.prune, s.Add<wire::PruneFrontiersService>(pub, sub));
   s.window = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(
       std::clamp<size_t>(options.ingest_window, 1, wire::kServiceHistoryDepth)));
   s.sweeper = std::thread([&s] { s.SweepLoop(); });
@@ -590,6 +594,68 @@ Result<GoalQueryResult> Client::QueryRegions(const GoalQuery& query, CallOptions
     HIMM_ASSIGN_OR_RETURN(Evidence e, wire::FromWire(w));
     out.evidence.push_back(std::move(e));
   }
+  return out;
+}
+
+Result<RecallResult> Client::Recall(const RecallQuery& query, CallOptions call) {
+  wire::RecallService::Request req;
+  req.environment_id(query.environment_id);
+  req.episode_id(query.episode_id);
+  wire::ToWire(query.rgb, &req.rgb());
+  wire::ToWire(query.global_embedding, &req.global_embedding());
+  if (query.pose) {
+    req.pose().emplace_back();
+    wire::ToWire(*query.pose, &req.pose().back());
+  }
+  req.instruction(query.instruction);
+  if (query.decomposition) {
+    req.decomposition().emplace_back();
+    wire::ToWire(*query.decomposition, &req.decomposition().back());
+  }
+  req.k(query.k);
+  req.evidence_k(query.evidence_k);
+  req.render_map(query.render_map);
+  if (query.replay_step) req.replay_step({*query.replay_step});
+  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->recall, std::move(req), call));
+  RecallResult out;
+  out.decomposition = wire::FromWire(rep.decomposition());
+  for (const auto& c : rep.candidates()) out.candidates.push_back(wire::FromWire(c));
+  out.selected_episode_id = rep.selected_episode_id();
+  for (const auto& w : rep.evidence()) {
+    HIMM_ASSIGN_OR_RETURN(Evidence e, wire::FromWire(w));
+    out.evidence.push_back(std::move(e));
+  }
+  out.explore = rep.explore();
+  out.explore_reason = rep.explore_reason();
+  out.target = wire::FromWire(rep.target());
+  out.map_png = std::move(rep.map_png());
+  return out;
+}
+
+Result<PruneResult> Client::PruneFrontiers(const PruneQuery& query, CallOptions call) {
+  wire::PruneFrontiersService::Request req;
+  req.episode_id(query.episode_id);
+  for (const Frontier& f : query.frontiers) {
+    req.frontiers().emplace_back();
+    wire::ToWire(f, &req.frontiers().back());
+  }
+  req.instruction(query.instruction);
+  req.explore(query.explore);
+  req.recalled_episode_id(query.recalled_episode_id);
+  for (const Pose& p : query.recalled_poses) {
+    req.recalled_poses().emplace_back();
+    wire::ToWire(p, &req.recalled_poses().back());
+  }
+  wire::ToWire(query.target, &req.target());
+  req.render(query.render);
+  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->prune, std::move(req), call));
+  PruneResult out;
+  for (const auto& f : rep.kept()) out.kept.push_back(wire::FromWire(f));
+  for (const auto& f : rep.pruned()) out.pruned.push_back(wire::FromWire(f));
+  out.reason = rep.reason();
+  out.goal = wire::FromWire(rep.goal());
+  out.current_png = std::move(rep.current_png());
+  out.recalled_png = std::move(rep.recalled_png());
   return out;
 }
 

@@ -252,4 +252,52 @@ Result<Evidence> FromWire(const msg::Evidence& in) {
   return e;
 }
 
+void ToWire(const Image& in, msg::Image* out) { ImageToWire(in, out); }
+Result<Image> FromWire(const msg::Image& in) { return ImageFromWire(in, "image"); }
+void ToWire(const Embedding& in, msg::Embedding* out) { EmbeddingToWire(in, out); }
+Embedding FromWire(const msg::Embedding& in) { return EmbeddingFromWire(in); }
+
+void ToWire(const Frontier& in, msg::Frontier* out) {
+  out->id(in.id);
+  out->x(in.point.x());
+  out->y(in.point.y());
+  out->cells(in.cells);
+}
+
+Frontier FromWire(const msg::Frontier& in) {
+  Frontier f;
+  f.id = in.id();
+  f.point = {in.x(), in.y()};
+  f.centroid = f.point;
+  f.cells = in.cells();
+  return f;
+}
+
+void ToWire(const RecallCandidate& in, msg::RecallCandidate* out) {
+  out->observation_id(in.observation_id);
+  out->episode_id(in.episode_id);
+  out->step(in.step);
+  ToWire(in.pose, &out->pose());
+  out->similarity(in.similarity);
+  out->verified(in.verified);
+  out->reason(in.reason);
+}
+
+RecallCandidate FromWire(const msg::RecallCandidate& in) {
+  return {in.observation_id(), in.episode_id(), in.step(),  FromWire(in.pose()),
+          in.similarity(),     in.verified(),   in.reason()};
+}
+
+void ToWire(const std::optional<Eigen::Vector3d>& in, std::vector<msg::Point>* out) {
+  out->clear();
+  if (!in) return;
+  out->emplace_back();
+  PointToWire(*in, &out->back());
+}
+
+std::optional<Eigen::Vector3d> FromWire(const std::vector<msg::Point>& in) {
+  if (in.empty()) return std::nullopt;
+  return PointFromWire(in[0]);
+}
+
 }  // namespace himm::wire

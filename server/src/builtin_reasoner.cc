@@ -53,13 +53,21 @@ class BuiltinReasoner final : public Reasoner {
   // Same place: similar enough images from cameras close enough together.
   Result<PlaceVerdict> VerifyPlace(const View& current, const View& recalled,
                                    float similarity) override {
-    const double d = (current.pose.position.head<2>() - recalled.pose.position.head<2>()).norm();
     PlaceVerdict v;
-    v.same_place = similarity >= o_.verify_min_similarity && d <= o_.verify_max_distance;
-    v.reason = "similarity " + Fixed(similarity) + (similarity >= o_.verify_min_similarity ? " >= " : " < ") +
-               Fixed(o_.verify_min_similarity) + ", cameras " + Fixed(d) + " m apart" +
-               (d <= o_.verify_max_distance ? " <= " : " > ") + Fixed(o_.verify_max_distance) +
-               " m";
+    const bool similar = similarity >= o_.verify_min_similarity;
+    v.reason = "similarity " + Fixed(similarity) + (similar ? " >= " : " < ") +
+               Fixed(o_.verify_min_similarity);
+    if (!current.pose_known || !recalled.pose_known) {
+      // Without both poses only the images can say it.
+      v.same_place = similar;
+      v.reason += ", no pose to compare";
+      return v;
+    }
+    const double d = (current.pose.position.head<2>() - recalled.pose.position.head<2>()).norm();
+    const bool near = d <= o_.verify_max_distance;
+    v.same_place = similar && near;
+    v.reason += ", cameras " + Fixed(d) + " m apart" + (near ? " <= " : " > ") +
+                Fixed(o_.verify_max_distance) + " m";
     return v;
   }
 
@@ -94,9 +102,8 @@ class BuiltinReasoner final : public Reasoner {
     if (in.explore) {
       // rho(f) = 1: the recalled map has not explored what lies around the frontier either.
       for (const Frontier& f : in.frontiers) {
-        const double share = in.recalled == nullptr
-                                 ? 0.0
-                                 : ExploredShare(*in.recalled, f.point, o_.frontier_radius);
+        const double share =
+            in.recalled == nullptr ? 0.0 : ExploredShare(*in.recalled, f.point, o_.frontier_radius);
         if (share < o_.explored_share) {
           c.keep.push_back(f.id);
         } else {
@@ -109,8 +116,8 @@ class BuiltinReasoner final : public Reasoner {
         for (const Frontier& f : in.frontiers) c.keep.push_back(f.id);
         why << "every frontier leads into recalled space; keeping all";
       }
-      c.reason = "I_explore = 1: keep frontiers leading to space unexplored in both maps. " +
-                 why.str();
+      c.reason =
+          "I_explore = 1: keep frontiers leading to space unexplored in both maps. " + why.str();
       return c;
     }
     const bool beyond = o_.frontier_rule != "within";

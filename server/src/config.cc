@@ -67,6 +67,27 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("hnsw_ef_search", c.index.hnsw_ef_search);
   v.Field("snapshot_dir", c.index.snapshot_dir);
   v.Field("snapshot_interval_s", c.index.snapshot_interval_s);
+  v.Section("episodic");
+  v.Field("verify_min_similarity", c.episodic.verify_min_similarity);
+  v.Field("verify_max_distance", c.episodic.verify_max_distance);
+  v.Field("explore_min_similarity", c.episodic.explore_min_similarity);
+  v.Field("explored_share", c.episodic.explored_share);
+  v.Field("frontier_radius", c.episodic.frontier_radius);
+  v.Field("d_min", c.episodic.d_min);
+  v.Field("frontier_rule", c.episodic.frontier_rule);
+  v.Section("reasoner");
+  v.Field("decompose", c.reasoner.decompose);
+  v.Field("verify_place", c.reasoner.verify_place);
+  v.Field("decide_explore", c.reasoner.decide_explore);
+  v.Field("choose_frontiers", c.reasoner.choose_frontiers);
+  v.Field("on_remote_failure", c.reasoner.on_remote_failure);
+  v.Field("base_url", c.chat.base_url);
+  v.Field("model", c.chat.model);
+  v.Field("api_key_env", c.chat.api_key_env);
+  v.Field("timeout_ms", c.chat.timeout_ms);
+  v.Field("max_attempts", c.chat.max_attempts);
+  v.Field("max_concurrency", c.chat.max_concurrency);
+  v.Field("prompt_dir", c.chat.prompt_dir);
   v.Section("log");
   v.Field("level", c.log.level);
   v.Field("format", c.log.format);
@@ -271,6 +292,28 @@ Status Check(const ServerConfig& c) {
     return Status::InvalidArgument(
         "index: hnsw_m must be >= 2, hnsw_ef_construction, hnsw_ef_search and "
         "snapshot_interval_s positive");
+  }
+  if (c.episodic.frontier_rule != "beyond" && c.episodic.frontier_rule != "within") {
+    return Status::InvalidArgument("episodic.frontier_rule must be beyond or within");
+  }
+  if (!(c.episodic.d_min >= 0) || !(c.episodic.verify_max_distance >= 0) ||
+      !(c.episodic.frontier_radius > 0)) {
+    return Status::InvalidArgument(
+        "episodic: d_min and verify_max_distance must be >= 0, frontier_radius positive");
+  }
+  for (const std::string* route : {&c.reasoner.decompose, &c.reasoner.verify_place,
+                                   &c.reasoner.decide_explore, &c.reasoner.choose_frontiers}) {
+    if (*route != "builtin" && *route != "remote") {
+      return Status::InvalidArgument("reasoner routes must be builtin or remote, not '" + *route +
+                                     "'");
+    }
+  }
+  if (c.reasoner.on_remote_failure != "fallback" && c.reasoner.on_remote_failure != "fail") {
+    return Status::InvalidArgument("reasoner.on_remote_failure must be fallback or fail");
+  }
+  if (c.chat.timeout_ms <= 0 || c.chat.max_attempts <= 0 || c.chat.max_concurrency <= 0) {
+    return Status::InvalidArgument(
+        "reasoner: timeout_ms, max_attempts and max_concurrency must be positive");
   }
   if (c.log.format != "text" && c.log.format != "json") {
     return Status::InvalidArgument("log.format must be text or json");

@@ -1,5 +1,7 @@
 #include "himm/server/core.h"
 
+#include "himm/server/remote_reasoner.h"
+
 namespace himm::server {
 
 Result<std::unique_ptr<Core>> Core::Start(ServerConfig config) {
@@ -14,7 +16,17 @@ Result<std::unique_ptr<Core>> Core::Start(ServerConfig config) {
   HIMM_RETURN_IF_ERROR(core->mapper_->Start());
   core->index_ = std::make_unique<SemanticIndex>(*core->store_, c.index, c.embedding_spaces);
   HIMM_RETURN_IF_ERROR(core->index_->Start());
+  std::unique_ptr<Reasoner> remote;
+  const ReasonerRoutes& routes = c.reasoner;
+  for (const std::string* route : {&routes.decompose, &routes.verify_place, &routes.decide_explore,
+                                   &routes.choose_frontiers}) {
+    if (*route == "remote" && !remote) {
+      HIMM_ASSIGN_OR_RETURN(remote, MakeRemoteReasoner(c.chat));
+    }
+  }
+  core->reasoner_ = MakeRoutedReasoner(MakeBuiltinReasoner(c.episodic), std::move(remote), routes);
   ServiceParts parts;
+  parts.reasoner = core->reasoner_.get();
   parts.mapper = core->mapper_.get();
   parts.index = core->index_.get();
   parts.embedders = core->embedders_.get();

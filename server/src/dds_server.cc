@@ -321,14 +321,8 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
       rep.cells().assign(m.cells().datastart, m.cells().dataend);
       rep.explored().assign(m.explored().datastart, m.explored().dataend);
     }
-    for (const Frontier& f : m.frontiers()) {
-      himm_msgs::msg::Frontier w;
-      w.id(f.id);
-      w.x(f.point.x());
-      w.y(f.point.y());
-      w.cells(f.cells);
-      rep.frontiers().push_back(w);
-    }
+    rep.frontiers().resize(m.frontiers().size());
+    for (size_t i = 0; i < m.frontiers().size(); ++i) ToWire(m.frontiers()[i], &rep.frontiers()[i]);
     rep.observations(snap.observations);
     if (req.include_png()) {
       RenderOptions ro;
@@ -359,6 +353,53 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     rep.space(r.space);
     rep.evidence().resize(r.evidence.size());
     for (size_t i = 0; i < r.evidence.size(); ++i) ToWire(r.evidence[i], &rep.evidence()[i]);
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(s.Add<RecallService>(pool, [&service](const auto& req, auto& rep) {
+    RecallQuery q;
+    q.environment_id = req.environment_id();
+    q.episode_id = req.episode_id();
+    HIMM_ASSIGN_OR_RETURN(q.rgb, FromWire(req.rgb()));
+    q.global_embedding = FromWire(req.global_embedding());
+    if (!req.pose().empty()) q.pose = FromWire(req.pose()[0]);
+    q.instruction = req.instruction();
+    if (!req.decomposition().empty()) q.decomposition = FromWire(req.decomposition()[0]);
+    q.k = req.k() == 0 ? 10 : req.k();
+    q.evidence_k = req.evidence_k() == 0 ? 5 : req.evidence_k();
+    q.render_map = req.render_map();
+    if (!req.replay_step().empty()) q.replay_step = req.replay_step()[0];
+    HIMM_ASSIGN_OR_RETURN(RecallResult r, service.Recall(q));
+    ToWire(r.decomposition, &rep.decomposition());
+    rep.candidates().resize(r.candidates.size());
+    for (size_t i = 0; i < r.candidates.size(); ++i) ToWire(r.candidates[i], &rep.candidates()[i]);
+    rep.selected_episode_id(r.selected_episode_id);
+    rep.evidence().resize(r.evidence.size());
+    for (size_t i = 0; i < r.evidence.size(); ++i) ToWire(r.evidence[i], &rep.evidence()[i]);
+    rep.explore(r.explore);
+    rep.explore_reason(r.explore_reason);
+    ToWire(r.target, &rep.target());
+    rep.map_png(std::move(r.map_png));
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(s.Add<PruneFrontiersService>(pool, [&service](const auto& req, auto& rep) {
+    PruneQuery q;
+    q.episode_id = req.episode_id();
+    for (const auto& f : req.frontiers()) q.frontiers.push_back(FromWire(f));
+    q.instruction = req.instruction();
+    q.explore = req.explore();
+    q.recalled_episode_id = req.recalled_episode_id();
+    for (const auto& p : req.recalled_poses()) q.recalled_poses.push_back(FromWire(p));
+    q.target = FromWire(req.target());
+    q.render = req.render();
+    HIMM_ASSIGN_OR_RETURN(PruneResult r, service.PruneFrontiers(q));
+    rep.kept().resize(r.kept.size());
+    for (size_t i = 0; i < r.kept.size(); ++i) ToWire(r.kept[i], &rep.kept()[i]);
+    rep.pruned().resize(r.pruned.size());
+    for (size_t i = 0; i < r.pruned.size(); ++i) ToWire(r.pruned[i], &rep.pruned()[i]);
+    rep.reason(r.reason);
+    ToWire(r.goal, &rep.goal());
+    rep.current_png(std::move(r.current_png));
+    rep.recalled_png(std::move(r.recalled_png));
     return Status::Ok();
   }));
   return server;

@@ -18,6 +18,7 @@ MemoryService::MemoryService(Store& store, ValidationLimits limits, ServiceParts
     : store_(store),
       mapper_(parts.mapper),
       index_(parts.index),
+      reasoner_(parts.reasoner),
       embedders_(parts.embedders),
       semantic_(semantic),
       limits_(limits),
@@ -137,6 +138,7 @@ Result<uint32_t> MemoryService::DeleteEpisode(const std::string& episode_id) {
 
 Result<Decomposition> MemoryService::Decompose(const std::string& text) {
   HIMM_RETURN_IF_ERROR(ValidateQueryText(text));
+  if (reasoner_ != nullptr) return reasoner_->Decompose(text);
   return DecomposeInstruction(text);
 }
 

@@ -126,6 +126,11 @@ class Client {
   // Stored regions matching the instruction's components, target first (see GoalQuery).
   Result<GoalQueryResult> QueryRegions(const GoalQuery& query, CallOptions call = {});
 
+  // Episodic recall for the current view (see RecallQuery).
+  Result<RecallResult> Recall(const RecallQuery& query, CallOptions call = {});
+  // The current episode's frontiers pruned against a recall result.
+  Result<PruneResult> PruneFrontiers(const PruneQuery& query, CallOptions call = {});
+
   const std::string& client_id() const;
   ClientStats stats() const;
 

@@ -9,6 +9,7 @@
 #include <string_view>
 #include <vector>
 
+#include "himm/common/occupancy_map.h"
 #include "himm/common/types.h"
 
 namespace himm {
@@ -127,6 +128,67 @@ struct GoalQueryResult {
   Decomposition decomposition;
   std::string space;
   std::vector<Evidence> evidence;  // target first, then relative objects, then areas
+};
+
+// Episodic recall (HIMM, "Episodic Memory"): what a robot sees now, where, and what it must
+// find; or a stored step to replay recall for.
+struct RecallQuery {
+  std::string environment_id;  // required unless replaying a stored step
+  std::string episode_id;      // the current episode: never recalled from
+  Image rgb;                   // the current view (JPEG/PNG); or send global_embedding
+  Embedding global_embedding;  // in the server's image space
+  std::optional<Pose> pose;    // the current camera pose, when known
+  std::string instruction;     // decomposed unless `decomposition` is given
+  std::optional<Decomposition> decomposition;
+  uint32_t k = 10;          // candidates recalled (top-K)
+  uint32_t evidence_k = 5;  // target evidence asked per component
+  bool render_map = false;  // the selected episode's map with the evidence poses
+  // Replay: take the view, pose, episode, environment and instruction from this stored step
+  // of `episode_id` (what `himmctl recall --episode E --step S` does).
+  std::optional<uint32_t> replay_step;
+};
+
+struct RecallCandidate {
+  int64_t observation_id = 0;
+  std::string episode_id;
+  uint32_t step = 0;
+  Pose pose;
+  float similarity = 0;   // of the global image embeddings
+  bool verified = false;  // taken near the current view (the reasoner's verdict)
+  std::string reason;
+};
+
+struct RecallResult {
+  Decomposition decomposition;
+  std::vector<RecallCandidate> candidates;  // most similar first
+  std::string selected_episode_id;          // empty when nothing was verified
+  std::vector<Evidence> evidence;           // target evidence in the selected episode
+  bool explore = true;                      // I_explore
+  std::string explore_reason;
+  std::optional<Eigen::Vector3d> target;  // where the selected episode saw the target
+  std::vector<uint8_t> map_png;           // when asked
+};
+
+// Frontier pruning: the current episode's frontiers (the server's, or the client's) judged
+// against a recall result.
+struct PruneQuery {
+  std::string episode_id;           // the current episode; the server has its map
+  std::vector<Frontier> frontiers;  // empty = the server's map's frontiers
+  std::string instruction;
+  bool explore = true;                    // I_explore from recall
+  std::string recalled_episode_id;        // empty = nothing recalled
+  std::vector<Pose> recalled_poses;       // T^r: the recalled target evidence poses
+  std::optional<Eigen::Vector3d> target;  // the recalled target, the goal when I_explore = 0
+  bool render = false;                    // return the two rendered maps
+};
+
+struct PruneResult {
+  std::vector<Frontier> kept;
+  std::vector<Frontier> pruned;
+  std::string reason;
+  std::optional<Eigen::Vector3d> goal;  // navigate here (I_explore = 0)
+  std::vector<uint8_t> current_png;     // when asked
+  std::vector<uint8_t> recalled_png;
 };
 
 struct StoredObservation {

@@ -4,6 +4,10 @@
 // edge only. FromWire validates enumerations given as strings and fails with
 // INVALID_ARGUMENT; range and consistency checks are himm/common/validation.h's job.
 
+#include <optional>
+#include <vector>
+
+#include "himm/common/occupancy_map.h"
 #include "himm/common/service_types.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
@@ -31,5 +35,20 @@ Decomposition FromWire(const himm_msgs::msg::Decomposition& in);
 
 void ToWire(const Evidence& in, himm_msgs::msg::Evidence* out);
 Result<Evidence> FromWire(const himm_msgs::msg::Evidence& in);
+
+void ToWire(const Image& in, himm_msgs::msg::Image* out);
+Result<Image> FromWire(const himm_msgs::msg::Image& in);
+void ToWire(const Embedding& in, himm_msgs::msg::Embedding* out);
+Embedding FromWire(const himm_msgs::msg::Embedding& in);
+
+void ToWire(const Frontier& in, himm_msgs::msg::Frontier* out);
+Frontier FromWire(const himm_msgs::msg::Frontier& in);
+
+void ToWire(const RecallCandidate& in, himm_msgs::msg::RecallCandidate* out);
+RecallCandidate FromWire(const himm_msgs::msg::RecallCandidate& in);
+
+// An optional point is a sequence bounded to one element.
+void ToWire(const std::optional<Eigen::Vector3d>& in, std::vector<himm_msgs::msg::Point>* out);
+std::optional<Eigen::Vector3d> FromWire(const std::vector<himm_msgs::msg::Point>& in);
 
 }  // namespace himm::wire

@@ -7,6 +7,7 @@
 #include <string_view>
 
 #include "himm_msgs/srv/EpisodesPubSubTypes.h"
+#include "himm_msgs/srv/EpisodicPubSubTypes.h"
 #include "himm_msgs/srv/MapsPubSubTypes.h"
 #include "himm_msgs/srv/ObservationsPubSubTypes.h"
 #include "himm_msgs/srv/QueryPubSubTypes.h"
@@ -34,6 +35,8 @@ HIMM_WIRE_SERVICE(ServerStatus, "server_status");
 HIMM_WIRE_SERVICE(GetMap, "get_map");
 HIMM_WIRE_SERVICE(Decompose, "decompose");
 HIMM_WIRE_SERVICE(QueryRegions, "query_regions");
+HIMM_WIRE_SERVICE(Recall, "recall");
+HIMM_WIRE_SERVICE(PruneFrontiers, "prune_frontiers");
 
 #undef HIMM_WIRE_SERVICE
 

@@ -12,6 +12,8 @@
 #include "himm/common/validation.h"
 #include "himm/server/mapper.h"
 #include "himm/server/memory_service.h"
+#include "himm/server/reasoner.h"
+#include "himm/server/remote_reasoner.h"
 #include "himm/server/semantic_index.h"
 #include "himm/server/space_embedders.h"
 #include "himm/server/store.h"
@@ -41,6 +43,12 @@ struct ServerConfig {
   MapperOptions maps;
   SemanticOptions semantic;
   IndexOptions index;
+  // The built-in reasoner's rules and thresholds (section "episodic").
+  BuiltinReasonerOptions episodic;
+  // Which reasoner takes each decision, and the chat endpoint of the remote one (section
+  // "reasoner").
+  ReasonerRoutes reasoner;
+  ChatEndpoint chat;
   wire::DdsOptions dds;
   WorkerOptions workers;
   ValidationLimits limits;

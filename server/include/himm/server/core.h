@@ -11,6 +11,7 @@
 #include "himm/server/config.h"
 #include "himm/server/mapper.h"
 #include "himm/server/memory_service.h"
+#include "himm/server/reasoner.h"
 #include "himm/server/semantic_index.h"
 #include "himm/server/space_embedders.h"
 #include "himm/server/store.h"
@@ -40,6 +41,7 @@ class Core {
   std::unique_ptr<Mapper> mapper_;
   std::unique_ptr<SpaceEmbedders> embedders_;
   std::unique_ptr<SemanticIndex> index_;
+  std::unique_ptr<Reasoner> reasoner_;
   std::unique_ptr<MemoryService> service_;
   bool stopped_ = false;
 };

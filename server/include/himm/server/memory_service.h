@@ -11,6 +11,7 @@
 #include "himm/common/validation.h"
 #include "himm/server/decomposition.h"
 #include "himm/server/mapper.h"
+#include "himm/server/reasoner.h"
 #include "himm/server/semantic_index.h"
 #include "himm/server/space_embedders.h"
 #include "himm/server/store.h"
@@ -41,6 +42,7 @@ struct SemanticOptions {
 struct ServiceParts {
   Mapper* mapper = nullptr;                   // told about new observations; serves GetMap
   SemanticIndex* index = nullptr;             // told about writes and deletions; serves searches
+  Reasoner* reasoner = nullptr;               // decomposition, recall verification, pruning
   const SpaceEmbedders* embedders = nullptr;  // embeds images, region labels, query parts
 };
 
@@ -69,8 +71,14 @@ class MemoryService {
   Result<StatusReport> ServerStatus(bool check_integrity);
   // The episode's occupancy map with every observation stored so far.
   Result<MapSnapshot> GetMap(const std::string& episode_id);
-  // Splits an instruction into target object, relative objects and relative areas.
+  // Splits an instruction into target object, relative objects and relative areas (with the
+  // reasoner when there is one, else the built-in parser).
   Result<Decomposition> Decompose(const std::string& text);
+  // Episodic recall: similar past views of the environment, verified, the episode that saw
+  // the target most, and whether exploring is still needed (I_explore).
+  Result<RecallResult> Recall(const RecallQuery& query);
+  // Frontier pruning against a recall result.
+  Result<PruneResult> PruneFrontiers(const PruneQuery& query);
   // Embeds each component of the (decomposed) instruction and returns the stored regions
   // that match it, target first, then relative objects, then relative areas.
   Result<GoalQueryResult> QueryRegions(const GoalQuery& query);
@@ -86,6 +94,7 @@ class MemoryService {
 
   Mapper* const mapper_;
   SemanticIndex* const index_;
+  Reasoner* const reasoner_;
   const SpaceEmbedders* const embedders_;
   const SemanticOptions semantic_;
   const ValidationLimits limits_;

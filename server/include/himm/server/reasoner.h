@@ -21,6 +21,7 @@ namespace himm::server {
 struct View {
   Image rgb;  // JPEG or PNG
   Pose pose;
+  bool pose_known = true;
   std::string episode_id;
   uint32_t step = 0;
 };
@@ -35,8 +36,8 @@ struct PlaceVerdict {
 struct ExploreInput {
   std::string instruction;
   Decomposition decomposition;
-  std::string recalled_episode_id;   // empty when no episode was recalled
-  std::vector<Evidence> evidence;    // of the recalled episode, ranked
+  std::string recalled_episode_id;     // empty when no episode was recalled
+  std::vector<Evidence> evidence;      // of the recalled episode, ranked
   std::vector<Image> evidence_images;  // views of the first evidence entries, in order
 };
 
@@ -51,7 +52,7 @@ struct FrontierInput {
   std::string instruction;
   bool explore = true;  // I_explore from recall
   const OccupancyMap* current = nullptr;
-  std::vector<Frontier> frontiers;  // to choose from (the map's, or the client's)
+  std::vector<Frontier> frontiers;         // to choose from (the map's, or the client's)
   const OccupancyMap* recalled = nullptr;  // may be null: no recalled map
   std::vector<Pose> recalled_poses;        // T^r: poses of the recalled target evidence
   std::vector<uint8_t> current_png;        // rendered current map, numbered frontiers

@@ -1,0 +1,231 @@
+// Episodic memory: recall verified by the reasoner, and frontier pruning against it (HIMM,
+// "Episodic Memory: Visual Reasoning for Episodic Recall"). docs/episodic.md walks through
+// the steps.
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "himm/common/image_codec.h"
+#include "himm/common/validation.h"
+#include "himm/server/memory_service.h"
+
+namespace himm::server {
+namespace {
+
+// How many evidence views the explore decision is shown.
+constexpr size_t kExploreImages = 3;
+
+bool Finite(const Pose& p) { return p.position.allFinite() && p.orientation.coeffs().allFinite(); }
+
+Eigen::Vector3d Centre(const Box3D& b) { return (b.min + b.max) / 2; }
+
+}  // namespace
+
+Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
+  if (index_ == nullptr || embedders_ == nullptr || reasoner_ == nullptr) {
+    return Status(Code::kUnimplemented, "this server has no episodic memory");
+  }
+  if (in.k == 0 || in.k > 100) return Status::InvalidArgument("k must be within 1..100");
+  if (in.evidence_k == 0 || in.evidence_k > 100) {
+    return Status::InvalidArgument("evidence_k must be within 1..100");
+  }
+  RecallQuery q = in;
+  uint32_t current_step = 0;
+  if (q.replay_step) {
+    // Replay recall for a stored step: its view, pose and episode.
+    HIMM_RETURN_IF_ERROR(ValidateId(q.episode_id, "episode_id", limits_));
+    HIMM_ASSIGN_OR_RETURN(Episode episode, store_.GetEpisode(q.episode_id));
+    HIMM_ASSIGN_OR_RETURN(StoredObservation stored,
+                          store_.GetObservation(q.episode_id, *q.replay_step, true, false));
+    q.environment_id = episode.environment_id;
+    if (q.instruction.empty()) q.instruction = episode.instruction;
+    q.rgb = stored.observation.rgb;
+    q.global_embedding = stored.observation.global_embedding;
+    q.pose = stored.observation.pose;
+    current_step = *q.replay_step;
+  }
+  HIMM_RETURN_IF_ERROR(ValidateId(q.environment_id, "environment_id", limits_));
+  if (!q.episode_id.empty()) HIMM_RETURN_IF_ERROR(ValidateId(q.episode_id, "episode_id", limits_));
+  if (q.pose && !Finite(*q.pose)) return Status::InvalidArgument("pose has a NaN or infinity");
+
+  RecallResult out;
+  if (q.decomposition) {
+    out.decomposition = *q.decomposition;
+  } else {
+    HIMM_ASSIGN_OR_RETURN(out.decomposition, Decompose(q.instruction));
+  }
+  if (out.decomposition.target_object.empty()) {
+    return Status::InvalidArgument("found no target object in '" + q.instruction +
+                                   "'; name one, or send a decomposition");
+  }
+
+  // (a) The top-K past views most similar to the current one, from other episodes.
+  const std::string& space = semantic_.image_space;
+  std::vector<float> query;
+  if (!q.global_embedding.empty() && q.global_embedding.space == space) {
+    query = q.global_embedding.values;
+  } else if (!q.rgb.empty()) {
+    HIMM_ASSIGN_OR_RETURN(cv::Mat bgr, DecodeRgb(q.rgb));
+    HIMM_ASSIGN_OR_RETURN(query, embedders_->EmbedImage(space, q.rgb, bgr));
+  } else {
+    return Status::InvalidArgument("send the current view (rgb) or its global embedding in '" +
+                                   space + "'");
+  }
+  SearchFilter filter;
+  filter.environment_id = q.environment_id;
+  if (!q.episode_id.empty()) filter.excluded_episode_id = q.episode_id;
+  HIMM_ASSIGN_OR_RETURN(auto hits, index_->Search(VectorKind::kGlobal, space, query, q.k, filter));
+  std::vector<int64_t> ids;
+  for (const SearchHit& h : hits) ids.push_back(h.id);
+  HIMM_ASSIGN_OR_RETURN(auto recalled, store_.GetObservations(ids, true));
+
+  // (b) Each verified: taken near the current view?
+  View current;
+  current.rgb = q.rgb;
+  current.pose_known = q.pose.has_value();
+  if (q.pose) current.pose = *q.pose;
+  current.episode_id = q.episode_id;
+  current.step = current_step;
+  std::map<std::string, int> verified_per_episode;
+  for (const StoredObservation& o : recalled) {
+    const auto hit = std::find_if(hits.begin(), hits.end(),
+                                  [&](const SearchHit& h) { return h.id == o.observation_id; });
+    RecallCandidate c;
+    c.observation_id = o.observation_id;
+    c.episode_id = o.observation.episode_id;
+    c.step = o.observation.step;
+    c.pose = o.observation.pose;
+    c.similarity = hit->score;
+    View view{o.observation.rgb, o.observation.pose, true, c.episode_id, c.step};
+    HIMM_ASSIGN_OR_RETURN(PlaceVerdict verdict,
+                          reasoner_->VerifyPlace(current, view, c.similarity));
+    c.verified = verdict.same_place;
+    c.reason = std::move(verdict.reason);
+    if (c.verified) ++verified_per_episode[c.episode_id];
+    out.candidates.push_back(std::move(c));
+  }
+
+  // (c) The target queried within the verified episodes; (d) the episode with the most
+  // top-K target matches is the prior experience (ties: more verified views, then the best
+  // match).
+  if (!verified_per_episode.empty()) {
+    GoalQuery goal;
+    goal.decomposition = out.decomposition;
+    goal.environment_id = q.environment_id;
+    for (const auto& [episode, n] : verified_per_episode) goal.episode_ids.push_back(episode);
+    goal.k = q.evidence_k;
+    HIMM_ASSIGN_OR_RETURN(GoalQueryResult found, QueryRegions(goal));
+    struct Tally {
+      int target = 0;
+      int verified = 0;
+      float best = 0;
+    };
+    std::map<std::string, Tally> tally;
+    for (const Evidence& e : found.evidence) {
+      if (e.tier != EvidenceTier::kTarget) continue;
+      Tally& t = tally[e.region.episode_id];
+      ++t.target;
+      t.best = std::max(t.best, e.similarity);
+    }
+    for (auto& [episode, t] : tally) t.verified = verified_per_episode[episode];
+    auto better = [](const Tally& a, const Tally& b) {
+      if (a.target != b.target) return a.target > b.target;
+      if (a.verified != b.verified) return a.verified > b.verified;
+      return a.best > b.best;
+    };
+    const Tally* chosen = nullptr;
+    for (const auto& [episode, t] : tally) {
+      if (chosen == nullptr || better(t, *chosen)) {
+        chosen = &t;
+        out.selected_episode_id = episode;
+      }
+    }
+    for (const Evidence& e : found.evidence) {
+      if (e.region.episode_id == out.selected_episode_id) out.evidence.push_back(e);
+    }
+  }
+
+  // (e) I_explore.
+  ExploreInput explore;
+  explore.instruction = q.instruction;
+  explore.decomposition = out.decomposition;
+  explore.recalled_episode_id = out.selected_episode_id;
+  explore.evidence = out.evidence;
+  std::vector<int64_t> evidence_ids;
+  for (size_t i = 0; i < out.evidence.size() && evidence_ids.size() < kExploreImages; ++i) {
+    evidence_ids.push_back(out.evidence[i].region.observation_id);
+  }
+  HIMM_ASSIGN_OR_RETURN(auto evidence_views, store_.GetObservations(evidence_ids, true));
+  for (const auto& v : evidence_views) explore.evidence_images.push_back(v.observation.rgb);
+  HIMM_ASSIGN_OR_RETURN(ExploreDecision decision, reasoner_->DecideExplore(explore));
+  out.explore = decision.explore;
+  out.explore_reason = std::move(decision.reason);
+  for (const Evidence& e : out.evidence) {
+    if (e.tier == EvidenceTier::kTarget && e.region.box_3d) {
+      out.target = Centre(*e.region.box_3d);
+      break;
+    }
+  }
+
+  if (q.render_map && !out.selected_episode_id.empty() && mapper_ != nullptr) {
+    HIMM_ASSIGN_OR_RETURN(MapSnapshot snap, mapper_->Get(out.selected_episode_id));
+    RenderOptions ro;
+    for (const Evidence& e : out.evidence) ro.highlighted.push_back(e.region.pose);
+    out.map_png = snap.map.RenderPng(ro);
+  }
+  return out;
+}
+
+Result<PruneResult> MemoryService::PruneFrontiers(const PruneQuery& q) {
+  if (mapper_ == nullptr || reasoner_ == nullptr) {
+    return Status(Code::kUnimplemented, "this server has no maps or no reasoner");
+  }
+  HIMM_RETURN_IF_ERROR(ValidateId(q.episode_id, "episode_id", limits_));
+  for (const Pose& p : q.recalled_poses) {
+    if (!Finite(p)) return Status::InvalidArgument("a recalled pose has a NaN or infinity");
+  }
+  for (const Frontier& f : q.frontiers) {
+    if (!f.point.allFinite()) {
+      return Status::InvalidArgument("frontier " + std::to_string(f.id) + " is not finite");
+    }
+  }
+  if (q.target && !q.target->allFinite()) return Status::InvalidArgument("target is not finite");
+  HIMM_ASSIGN_OR_RETURN(MapSnapshot current, mapper_->Get(q.episode_id));
+  std::optional<MapSnapshot> recalled;
+  if (!q.recalled_episode_id.empty()) {
+    HIMM_RETURN_IF_ERROR(ValidateId(q.recalled_episode_id, "recalled_episode_id", limits_));
+    HIMM_ASSIGN_OR_RETURN(recalled, mapper_->Get(q.recalled_episode_id));
+  }
+
+  FrontierInput in;
+  in.instruction = q.instruction;
+  in.explore = q.explore;
+  in.current = &current.map;
+  in.frontiers = q.frontiers.empty() ? current.map.frontiers() : q.frontiers;
+  in.recalled = recalled ? &recalled->map : nullptr;
+  in.recalled_poses = q.recalled_poses;
+  in.current_png = current.map.RenderPng({});
+  if (recalled) {
+    RenderOptions ro;
+    ro.frontiers = false;
+    ro.highlighted = q.recalled_poses;
+    in.recalled_png = recalled->map.RenderPng(ro);
+  }
+  HIMM_ASSIGN_OR_RETURN(FrontierChoice choice, reasoner_->ChooseFrontiers(in));
+
+  PruneResult out;
+  for (const Frontier& f : in.frontiers) {
+    const bool keep = std::find(choice.keep.begin(), choice.keep.end(), f.id) != choice.keep.end();
+    (keep ? out.kept : out.pruned).push_back(f);
+  }
+  out.reason = std::move(choice.reason);
+  if (!q.explore && q.target) out.goal = q.target;
+  if (q.render) {
+    out.current_png = std::move(in.current_png);
+    out.recalled_png = std::move(in.recalled_png);
+  }
+  return out;
+}
+
+}  // namespace himm::server
