@@ -54,6 +54,27 @@ index:
   hnsw_ef_search: 64
   snapshot_dir: ""
   snapshot_interval_s: 300
+episodic:
+  verify_min_similarity: 0.80000000000000004
+  verify_max_distance: 2.5
+  explore_min_similarity: 0.80000000000000004
+  explored_share: 0.5
+  frontier_radius: 1
+  d_min: 1.5
+  frontier_rule: beyond
+reasoner:
+  decompose: builtin
+  verify_place: builtin
+  decide_explore: builtin
+  choose_frontiers: builtin
+  on_remote_failure: fallback
+  base_url: http://127.0.0.1:8000/v1
+  model: Qwen/Qwen2.5-VL-7B-Instruct
+  api_key_env: OPENAI_API_KEY
+  timeout_ms: 60000
+  max_attempts: 3
+  max_concurrency: 4
+  prompt_dir: ""
 log:
   level: info
   format: text

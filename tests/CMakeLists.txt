@@ -9,6 +9,11 @@ add_executable(himm-make-episode tools/make_episode.cc)
 target_link_libraries(himm-make-episode PRIVATE himm_synthetic_room himm_common opencv_imgcodecs opencv_imgproc CLI11::CLI11)
 
 add_library(himm_test_util STATIC unit/test_util.cc tools/child_process.cc)
+# A local OpenAI chat-completions server for the remote reasoner's tests.
+add_library(himm_fake_chat STATIC tools/fake_chat.cc)
+target_include_directories(himm_fake_chat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+target_link_libraries(himm_fake_chat PUBLIC PkgConfig::HTTPLIB nlohmann_json::nlohmann_json
+                      GTest::gtest opencv_imgcodecs)
 target_link_libraries(himm_test_util PUBLIC himm_common GTest::gtest opencv_core)
 
 # Unit tests: white-box, they may include private headers of the libraries under test.
@@ -20,6 +25,7 @@ add_executable(himm_unit_tests
   unit/episode_format_test.cc
   unit/mapper_test.cc
   unit/occupancy_map_test.cc
+  unit/reasoner_test.cc
   unit/ros_interface_test.cc
   unit/semantic_index_test.cc
   unit/store_test.cc
@@ -37,6 +43,7 @@ gtest_discover_tests(himm_unit_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit
 
 # Integration tests: himmd and himmctl as real processes over DDS on loopback.
 add_executable(himm_integration_tests
+  integration/episodic_test.cc
   integration/harness.cc
   integration/himmctl_test.cc
   integration/server_test.cc)
@@ -46,13 +53,16 @@ target_compile_definitions(himm_integration_tests PRIVATE
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
-  himm_test_util himm_synthetic_room himm_client nlohmann_json::nlohmann_json opencv_imgcodecs
+  himm_test_util himm_synthetic_room himm_fake_chat himm_client nlohmann_json::nlohmann_json
+  opencv_imgcodecs
   GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode)
 # Model endpoints: the remote clients against local servers speaking their protocols.
-add_executable(himm_endpoint_tests integration/remote_embedder_test.cc)
+add_executable(himm_endpoint_tests integration/remote_embedder_test.cc
+  integration/remote_reasoner_test.cc)
+target_compile_definitions(himm_endpoint_tests PRIVATE HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_endpoint_tests PRIVATE
-  himm_test_util himm_server_core PkgConfig::HTTPLIB nlohmann_json::nlohmann_json
+  himm_test_util himm_synthetic_room himm_fake_chat opencv_imgcodecs himm_server_core PkgConfig::HTTPLIB nlohmann_json::nlohmann_json
   GTest::gtest_main)
 gtest_discover_tests(himm_endpoint_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS integration)
 

@@ -251,12 +251,24 @@ Status ParseEndpoints(const YAML::Node& list, ServerConfig& c) {
   return Status::Ok();
 }
 
+// Collects the section names VisitFields knows, next to the two lists parsed on their own.
+struct Sections {
+  std::set<std::string> names = {"embedding_spaces", "embedding_endpoints"};
+  void Section(const std::string& name) { names.insert(name); }
+  template <typename T>
+  void Field(const char*, const T&) {}
+  void End() {}
+};
+
 Status ParseInto(const YAML::Node& root, ServerConfig& c) {
   if (!root || root.IsNull()) return Status::Ok();
   if (!root.IsMap()) return Status::InvalidArgument("configuration must be a YAML mapping");
-  static const std::set<std::string> kSections = {
-      "store",    "dds",   "workers", "limits",           "maps",
-      "semantic", "index", "log",     "embedding_spaces", "embedding_endpoints"};
+  static const std::set<std::string> kSections = [] {
+    Sections sections;
+    const ServerConfig defaults;
+    VisitFields(defaults, sections);
+    return sections.names;
+  }();
   for (const auto& kv : root) {
     const auto key = kv.first.as<std::string>();
     if (!kSections.contains(key)) {
