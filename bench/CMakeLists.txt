@@ -9,3 +9,9 @@ add_dependencies(himm-bench-service himmd himm-make-episode)
 add_executable(himm-bench-index index_bench.cc)
 set_source_files_properties(index_bench.cc PROPERTIES COMPILE_OPTIONS "-O3")
 target_link_libraries(himm-bench-index PRIVATE himm_server_core CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+add_executable(himm-bench-recall recall_bench.cc ../tests/tools/child_process.cc)
+target_compile_definitions(himm-bench-recall PRIVATE HIMMD_BIN="$<TARGET_FILE:himmd>")
+target_link_libraries(himm-bench-recall PRIVATE
+  himm_client himm_server_core CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
+add_dependencies(himm-bench-recall himmd)

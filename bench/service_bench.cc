@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "../tests/tools/child_process.h"
+#include "bench_util.h"
 #include "himm/client/client.h"
 #include "himm/common/clock.h"
 #include "himm/common/episode_format.h"
@@ -29,36 +30,16 @@ namespace {
 namespace fs = std::filesystem;
 using himm::SystemClock;
 
-double Seconds(int64_t ns) { return static_cast<double>(ns) * 1e-9; }
-
-struct Latency {
-  double p50_us = 0, p99_us = 0, mean_us = 0;
-};
-
-Latency Summarise(std::vector<double> us) {
-  std::sort(us.begin(), us.end());
-  Latency l;
-  l.p50_us = us[us.size() / 2];
-  l.p99_us = us[std::min(us.size() - 1, us.size() * 99 / 100)];
-  for (double v : us) l.mean_us += v / static_cast<double>(us.size());
-  return l;
-}
+using himm::bench::Latency;
+using himm::bench::Seconds;
 
 template <typename Fn>
 Latency Time(int calls, Fn&& fn) {
-  std::vector<double> us;
-  us.reserve(static_cast<size_t>(calls));
-  for (int i = 0; i < calls; ++i) {
-    const int64_t t0 = SystemClock().MonotonicNs();
-    fn();
-    us.push_back(static_cast<double>(SystemClock().MonotonicNs() - t0) * 1e-3);
-  }
-  return Summarise(std::move(us));
+  return himm::bench::Time(calls, [&](int) { fn(); });
 }
 
 [[noreturn]] void Die(const std::string& what, const himm::Status& st) {
-  std::fprintf(stderr, "himm-bench-service: %s: %s\n", what.c_str(), st.ToString().c_str());
-  std::exit(1);
+  himm::bench::Die("himm-bench-service", what, st);
 }
 
 himm::Episode BenchEpisode(const std::string& id) {
@@ -139,18 +120,10 @@ int main(int argc, char** argv) {
   }
 
   // Over DDS: himmd as its own process, a client in this one, loopback only.
-  himm::wire::DdsOptions dds;
-  dds.domain = 200 + static_cast<int>(getpid() % 30);
-  dds.partition = himm::RandomId("himm-bench-");
-  dds.interfaces = {"127.0.0.1"};
-  dds.initial_peers = {"127.0.0.1"};
+  const himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
   himm::testing::ChildProcess server;
   const std::string log = (tmp / "himmd.log").string();
-  server.Start(HIMMD_BIN,
-               {"--db", (tmp / "dds.db").string(), "--domain", std::to_string(dds.domain),
-                "--partition", dds.partition, "--set", "dds.interfaces=[127.0.0.1]", "--set",
-                "dds.initial_peers=[127.0.0.1]"},
-               log, log);
+  server.Start(HIMMD_BIN, himm::bench::HimmdArgs((tmp / "dds.db").string(), dds), log, log);
   himm::client::ClientOptions co;
   co.dds = dds;
   co.ingest_window = window;

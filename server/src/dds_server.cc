@@ -305,7 +305,11 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
         maps.name("map_updates");
         maps.depth(r.map_updates_pending);
         maps.capacity(0);  // unbounded: one entry per episode at most
-        rep.queues({workers, writes, maps});
+        himm_msgs::msg::QueueDepth index;
+        index.name("index_pending");  // vectors waiting for their HNSW graph
+        index.depth(static_cast<uint32_t>(r.index.pending));
+        index.capacity(0);  // unbounded
+        rep.queues({workers, writes, maps, index});
         rep.integrity(r.integrity);
         return Status::Ok();
       }));

@@ -232,6 +232,7 @@ Result<StatusReport> MemoryService::ServerStatus(bool check_integrity) {
   r.uptime_s = static_cast<double>(clock_.MonotonicNs() - started_ns_) * 1e-9;
   HIMM_ASSIGN_OR_RETURN(r.store, store_.Stats());
   if (mapper_ != nullptr) r.map_updates_pending = static_cast<uint32_t>(mapper_->pending());
+  if (index_ != nullptr) r.index = index_->Stats();
   if (check_integrity) {
     HIMM_ASSIGN_OR_RETURN(r.integrity, store_.IntegrityCheck());
   }

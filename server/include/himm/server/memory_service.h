@@ -52,6 +52,7 @@ struct StatusReport {
   StoreStats store;
   std::string integrity;             // empty unless asked
   uint32_t map_updates_pending = 0;  // episodes waiting for the mapper
+  IndexStats index;                  // the semantic index
 };
 
 // Thread-safe: every operation may run on any worker thread.
