@@ -24,6 +24,7 @@ add_library(himm_server_core STATIC
   src/core.cc
   src/dds_server.cc
   src/decomposition.cc
+  src/deviation.cc
   src/embedders.cc
   src/episodic.cc
   src/mapper.cc
@@ -34,7 +35,9 @@ add_library(himm_server_core STATIC
   src/remote_embedder.cc
   src/remote_reasoner.cc
   src/builtin_reasoner.cc
+  src/semantic.cc
   src/semantic_index.cc
+  src/semantic_memory.cc
   src/space_embedders.cc
   src/vector_index.cc
   src/worker_pool.cc)

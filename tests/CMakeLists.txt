@@ -21,6 +21,7 @@ add_executable(himm_unit_tests
   unit/codec_test.cc
   unit/config_test.cc
   unit/decomposition_test.cc
+  unit/deviation_test.cc
   unit/embedders_test.cc
   unit/episode_format_test.cc
   unit/mapper_test.cc

@@ -29,6 +29,7 @@ class EpisodesShowCommand final : public Command {
       << "robot         " << e->robot_id << "\n"
       << "task          " << ToString(e->task_kind) << " (" << ToString(e->split) << ")\n"
       << "instruction   " << e->instruction << "\n"
+      << "category      " << (e->category.empty() ? "-" : e->category) << "\n"
       << "started       " << FormatTime(e->start_ns) << "\n"
       << "ended         " << FormatTime(e->end_ns) << "\n"
       << "observations  " << e->observation_count << "\n";

@@ -102,6 +102,8 @@ uint64_t ContentDigest(const Episode& e) {
   h.Str(e.instruction);
   h.Pod(e.split);
   h.Pod(e.start_ns);
+  // Hashed only when set, so episodes stored before categories existed keep their digests.
+  if (!e.category.empty()) h.Str("category:" + e.category);
   h.Str(e.ground_truth_answer);
   h.Pod(static_cast<uint64_t>(e.ground_truth_trajectory.size()));
   for (const auto& p : e.ground_truth_trajectory) h.Point(p);

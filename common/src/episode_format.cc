@@ -151,6 +151,7 @@ Result<std::unique_ptr<EpisodeReader>> EpisodeReader::Open(const fs::path& dir) 
   HIMM_ASSIGN_OR_RETURN(std::string kind, f.Get<std::string>("task_kind", std::string("free")));
   HIMM_ASSIGN_OR_RETURN(e.task_kind, ParseTaskKind(kind));
   HIMM_ASSIGN_OR_RETURN(e.instruction, f.Get<std::string>("instruction", std::string()));
+  HIMM_ASSIGN_OR_RETURN(e.category, f.Get<std::string>("category", std::string()));
   HIMM_ASSIGN_OR_RETURN(std::string split, f.Get<std::string>("split", std::string("live")));
   HIMM_ASSIGN_OR_RETURN(e.split, ParseSplit(split));
   HIMM_ASSIGN_OR_RETURN(e.start_ns, f.Get<int64_t>("start_ns", int64_t{0}));

@@ -21,19 +21,21 @@ json ToJson(const Box3D& b) { return {{"min", ToJson(b.min)}, {"max", ToJson(b.m
 json ToJson(const Episode& e) {
   json trajectory = json::array();
   for (const auto& p : e.ground_truth_trajectory) trajectory.push_back(ToJson(p));
-  return {{"episode_id", e.episode_id},
-          {"environment_id", e.environment_id},
-          {"robot_id", e.robot_id},
-          {"task_kind", ToString(e.task_kind)},
-          {"instruction", e.instruction},
-          {"split", ToString(e.split)},
-          {"start_ns", e.start_ns},
-          {"end_ns", e.end_ns},
-          {"outcome",
-           {{"success", e.outcome.success},
-            {"answer", e.outcome.answer},
-            {"path_length", e.outcome.path_length}}},
-          {"ground_truth", {{"answer", e.ground_truth_answer}, {"trajectory", trajectory}}}};
+  json j = {{"episode_id", e.episode_id},
+            {"environment_id", e.environment_id},
+            {"robot_id", e.robot_id},
+            {"task_kind", ToString(e.task_kind)},
+            {"instruction", e.instruction},
+            {"split", ToString(e.split)},
+            {"start_ns", e.start_ns},
+            {"end_ns", e.end_ns},
+            {"outcome",
+             {{"success", e.outcome.success},
+              {"answer", e.outcome.answer},
+              {"path_length", e.outcome.path_length}}},
+            {"ground_truth", {{"answer", e.ground_truth_answer}, {"trajectory", trajectory}}}};
+  if (!e.category.empty()) j["category"] = e.category;  // absent when empty, as files had it
+  return j;
 }
 
 }  // namespace himm

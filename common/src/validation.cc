@@ -169,6 +169,7 @@ Status ValidateNewEpisode(const Episode& e, const ValidationLimits& limits) {
   HIMM_RETURN_IF_ERROR(ValidateId(e.robot_id, "robot_id", limits));
   HIMM_RETURN_IF_ERROR(CheckText(e.instruction, "instruction", limits));
   HIMM_RETURN_IF_ERROR(CheckText(e.ground_truth_answer, "ground_truth_answer", limits));
+  HIMM_RETURN_IF_ERROR(CheckText(e.category, "category", limits));
   if (e.start_ns < 0) return Status::InvalidArgument("start_ns is negative");
   if (e.ground_truth_trajectory.size() > limits.max_trajectory_points) {
     return Status::InvalidArgument(

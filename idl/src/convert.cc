@@ -102,6 +102,7 @@ void ToWire(const Episode& in, msg::Episode* out) {
   out->robot_id(in.robot_id);
   out->task_kind(std::string(ToString(in.task_kind)));
   out->instruction(in.instruction);
+  out->category(in.category);
   out->split(std::string(ToString(in.split)));
   out->start_ns(in.start_ns);
   out->end_ns(in.end_ns);
@@ -122,6 +123,7 @@ Result<Episode> FromWire(const msg::Episode& in) {
   HIMM_ASSIGN_OR_RETURN(e.task_kind,
                         ParseTaskKind(in.task_kind().empty() ? "free" : in.task_kind()));
   e.instruction = in.instruction();
+  e.category = in.category();
   HIMM_ASSIGN_OR_RETURN(e.split, ParseSplit(in.split().empty() ? "live" : in.split()));
   e.start_ns = in.start_ns();
   e.end_ns = in.end_ns();

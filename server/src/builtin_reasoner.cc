@@ -96,6 +96,10 @@ class BuiltinReasoner final : public Reasoner {
     return d;
   }
 
+  Result<std::vector<RuleDraft>> ExtractRules(const ExtractionInput& in) override {
+    return BuiltinExtractRules(in);
+  }
+
   Result<FrontierChoice> ChooseFrontiers(const FrontierInput& in) override {
     FrontierChoice c;
     std::ostringstream why;

@@ -59,6 +59,8 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("compute_region_boxes", c.semantic.compute_region_boxes);
   v.Field("region_label_space", c.semantic.region_label_space);
   v.Field("min_region_similarity", c.semantic.min_region_similarity);
+  v.Field("rule_space", c.semantic.rule_space);
+  v.Field("rule_merge_similarity", c.semantic.rule_merge_similarity);
   v.Section("index");
   v.Field("kind", c.index.kind);
   v.Field("hnsw_min_vectors", c.index.hnsw_min_vectors);
@@ -80,6 +82,7 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("verify_place", c.reasoner.verify_place);
   v.Field("decide_explore", c.reasoner.decide_explore);
   v.Field("choose_frontiers", c.reasoner.choose_frontiers);
+  v.Field("extract_rules", c.reasoner.extract_rules);
   v.Field("on_remote_failure", c.reasoner.on_remote_failure);
   v.Field("base_url", c.chat.base_url);
   v.Field("model", c.chat.model);
@@ -313,8 +316,9 @@ Status Check(const ServerConfig& c) {
     return Status::InvalidArgument(
         "episodic: d_min and verify_max_distance must be >= 0, frontier_radius positive");
   }
-  for (const std::string* route : {&c.reasoner.decompose, &c.reasoner.verify_place,
-                                   &c.reasoner.decide_explore, &c.reasoner.choose_frontiers}) {
+  for (const std::string* route :
+       {&c.reasoner.decompose, &c.reasoner.verify_place, &c.reasoner.decide_explore,
+        &c.reasoner.choose_frontiers, &c.reasoner.extract_rules}) {
     if (*route != "builtin" && *route != "remote") {
       return Status::InvalidArgument("reasoner routes must be builtin or remote, not '" + *route +
                                      "'");

@@ -19,7 +19,7 @@ Result<std::unique_ptr<Core>> Core::Start(ServerConfig config) {
   std::unique_ptr<Reasoner> remote;
   const ReasonerRoutes& routes = c.reasoner;
   for (const std::string* route : {&routes.decompose, &routes.verify_place, &routes.decide_explore,
-                                   &routes.choose_frontiers}) {
+                                   &routes.choose_frontiers, &routes.extract_rules}) {
     if (*route == "remote" && !remote) {
       HIMM_ASSIGN_OR_RETURN(remote, MakeRemoteReasoner(c.chat));
     }

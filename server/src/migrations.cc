@@ -86,6 +86,41 @@ CREATE TABLE maps (
   updated_ns          INTEGER NOT NULL
 );
 )sql"},
+      {3, "task categories and semantic-memory rules", R"sql(
+ALTER TABLE episodes ADD COLUMN category TEXT NOT NULL DEFAULT '';
+CREATE TABLE rules (
+  id         INTEGER PRIMARY KEY,
+  uid        TEXT NOT NULL UNIQUE,
+  key        TEXT NOT NULL,             -- the variable or function of P it is keyed to
+  form       TEXT NOT NULL,             -- if_then | situation_suggestion | problem_solution
+  body       BLOB NOT NULL,             -- himm.proto.RuleBody
+  category   TEXT NOT NULL,
+  question   TEXT NOT NULL,
+  space      TEXT NOT NULL REFERENCES embedding_spaces (name),
+  embedding  BLOB NOT NULL,             -- float32: the question's embedding
+  support    INTEGER NOT NULL DEFAULT 1,  -- episodes it was extracted from (merged)
+  retrieved  INTEGER NOT NULL DEFAULT 0,
+  created_ns INTEGER NOT NULL,
+  updated_ns INTEGER NOT NULL
+);
+CREATE INDEX rules_by_category ON rules (category);
+CREATE TABLE rule_sources (
+  rule_id     INTEGER NOT NULL REFERENCES rules (id) ON DELETE CASCADE,
+  episode_uid TEXT NOT NULL,
+  steps       BLOB,                     -- himm.proto.DeviationSteps
+  PRIMARY KEY (rule_id, episode_uid)
+);
+CREATE TABLE rule_extractions (
+  episode_uid  TEXT PRIMARY KEY REFERENCES episodes (uid) ON DELETE CASCADE,
+  extracted_ns INTEGER NOT NULL,
+  extractor    TEXT NOT NULL,
+  threshold    REAL NOT NULL,
+  outcome      TEXT NOT NULL,           -- in_range | fewer | nearest
+  deviations   BLOB,                    -- himm.proto.DeviationSteps
+  rules_added  INTEGER NOT NULL,
+  rules_merged INTEGER NOT NULL
+);
+)sql"},
   };
   return kMigrations;
 }

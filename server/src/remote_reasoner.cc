@@ -94,12 +94,11 @@ class RemoteReasoner final : public Reasoner {
   Result<PlaceVerdict> VerifyPlace(const View& current, const View& recalled,
                                    float similarity) override {
     static const json schema = Object({{"same_place", {{"type", "boolean"}}}, {"reason", kString}});
-    HIMM_ASSIGN_OR_RETURN(
-        json a, Ask("verify_place",
-                    {{"recalled_episode", recalled.episode_id},
-                     {"recalled_step", std::to_string(recalled.step)},
-                     {"similarity", Fixed(similarity)}},
-                    {current.rgb, recalled.rgb}, schema));
+    HIMM_ASSIGN_OR_RETURN(json a, Ask("verify_place",
+                                      {{"recalled_episode", recalled.episode_id},
+                                       {"recalled_step", std::to_string(recalled.step)},
+                                       {"similarity", Fixed(similarity)}},
+                                      {current.rgb, recalled.rgb}, schema));
     return PlaceVerdict{a["same_place"].get<bool>(), a["reason"].get<std::string>()};
   }
 
@@ -108,25 +107,87 @@ class RemoteReasoner final : public Reasoner {
     std::ostringstream evidence;
     for (const Evidence& e : in.evidence) {
       evidence << "- " << ToString(e.tier) << " '" << e.query << "': '" << e.region.label
-               << "' at step " << e.region.step << ", similarity " << Fixed(e.similarity)
-               << "\n";
+               << "' at step " << e.region.step << ", similarity " << Fixed(e.similarity) << "\n";
     }
     if (in.evidence.empty()) evidence << "(nothing)\n";
-    HIMM_ASSIGN_OR_RETURN(
-        json a, Ask("decide_explore",
-                    {{"instruction", in.instruction},
-                     {"target_object", in.decomposition.target_object},
-                     {"recalled_episode",
-                      in.recalled_episode_id.empty() ? "(none)" : in.recalled_episode_id},
-                     {"evidence", evidence.str()}},
-                    in.evidence_images, schema));
+    HIMM_ASSIGN_OR_RETURN(json a,
+                          Ask("decide_explore",
+                              {{"instruction", in.instruction},
+                               {"target_object", in.decomposition.target_object},
+                               {"recalled_episode",
+                                in.recalled_episode_id.empty() ? "(none)" : in.recalled_episode_id},
+                               {"evidence", evidence.str()}},
+                              in.evidence_images, schema));
     return ExploreDecision{a["explore"].get<bool>(), a["reason"].get<std::string>()};
   }
 
+  Result<std::vector<RuleDraft>> ExtractRules(const ExtractionInput& in) override {
+    static const json kRule =
+        Object({{"key", kString},
+                {"form", kString},
+                {"when", kString},
+                {"then", kString},
+                {"steps", {{"type", "array"}, {"items", {{"type", "integer"}}}}}});
+    static const json schema = Object({{"rules", {{"type", "array"}, {"items", kRule}}}});
+    std::ostringstream log, deviations;
+    std::vector<Image> images;
+    for (const auto& s : in.steps) {
+      const Observation& o = s.observation;
+      log << "step " << o.step << " [" << ToString(o.cognitive_state) << "] at ("
+          << Fixed(o.pose.position.x()) << ", " << Fixed(o.pose.position.y())
+          << "): " << (o.decision_log.empty() ? "-" : o.decision_log) << "\n";
+    }
+    for (uint32_t t : in.deviations.deviations) {
+      if (t >= in.steps.size()) continue;
+      const Observation& o = in.steps[t].observation;
+      deviations << "- step " << o.step << ": " << Fixed(in.h[t]) << " m off the path\n";
+      if (!o.rgb.empty()) images.push_back(o.rgb);
+    }
+    auto check = [](const json& a) -> Status {
+      for (const auto& r : a["rules"]) {
+        if (!IsWorkflowSymbol(r["key"].get<std::string>())) {
+          return Status::InvalidArgument("rule key '" + r["key"].get<std::string>() +
+                                         "' is not a variable or function of P");
+        }
+        const std::string form = r["form"];
+        if (form != "if_then" && form != "situation_suggestion" && form != "problem_solution") {
+          return Status::InvalidArgument("rule form '" + form + "' is not canonical");
+        }
+      }
+      return Status::Ok();
+    };
+    HIMM_ASSIGN_OR_RETURN(
+        json a,
+        Ask("extract_rules",
+            {{"pseudocode", in.pseudocode},
+             {"question", in.episode.instruction},
+             {"category", in.episode.category.empty() ? "-" : in.episode.category},
+             {"ground_truth_answer",
+              in.episode.ground_truth_answer.empty() ? "-" : in.episode.ground_truth_answer},
+             {"answer", in.episode.outcome.answer.empty() ? "-" : in.episode.outcome.answer},
+             {"threshold", Fixed(in.deviations.threshold)},
+             {"deviations", deviations.str().empty() ? "(none)\n" : deviations.str()},
+             {"log", log.str()}},
+            images, schema, check));
+    std::vector<RuleDraft> out;
+    for (const auto& r : a["rules"]) {
+      RuleDraft d;
+      d.key = r["key"];
+      const std::string form = r["form"];
+      d.form = form == "if_then"                ? RuleForm::kIfThen
+               : form == "situation_suggestion" ? RuleForm::kSituationSuggestion
+                                                : RuleForm::kProblemSolution;
+      d.when = r["when"];
+      d.then = r["then"];
+      for (const auto& s : r["steps"]) d.steps.push_back(s.get<uint32_t>());
+      out.push_back(std::move(d));
+    }
+    return out;
+  }
+
   Result<FrontierChoice> ChooseFrontiers(const FrontierInput& in) override {
-    static const json schema =
-        Object({{"keep", {{"type", "array"}, {"items", {{"type", "integer"}}}}},
-                {"reason", kString}});
+    static const json schema = Object(
+        {{"keep", {{"type", "array"}, {"items", {{"type", "integer"}}}}}, {"reason", kString}});
     std::ostringstream frontiers, poses;
     std::set<int64_t> ids;
     for (const Frontier& f : in.frontiers) {
@@ -182,9 +243,8 @@ class RemoteReasoner final : public Reasoner {
     const json body = {
         {"model", e_.model},
         {"temperature", 0},
-        {"messages",
-         json::array({{{"role", "system"}, {"content", prompt.system}},
-                      {{"role", "user"}, {"content", content}}})},
+        {"messages", json::array({{{"role", "system"}, {"content", prompt.system}},
+                                  {{"role", "user"}, {"content", content}}})},
         {"response_format",
          {{"type", "json_schema"},
           {"json_schema", {{"name", decision}, {"strict", true}, {"schema", schema}}}}}};
@@ -264,6 +324,10 @@ class RoutedReasoner final : public Reasoner {
     return Route<FrontierChoice>(routes_.choose_frontiers, "choose_frontiers",
                                  [&](Reasoner& r) { return r.ChooseFrontiers(in); });
   }
+  Result<std::vector<RuleDraft>> ExtractRules(const ExtractionInput& in) override {
+    return Route<std::vector<RuleDraft>>(routes_.extract_rules, "extract_rules",
+                                         [&](Reasoner& r) { return r.ExtractRules(in); });
+  }
 
  private:
   template <typename T, typename Fn>
@@ -288,8 +352,10 @@ class RoutedReasoner final : public Reasoner {
 Result<std::unique_ptr<Reasoner>> MakeRemoteReasoner(ChatEndpoint endpoint) {
   HIMM_ASSIGN_OR_RETURN(endpoint.base_url, NormalizeBaseUrl(std::move(endpoint.base_url), "chat"));
   std::map<std::string, Prompt> prompts;
-  for (const char* decision : {"decompose", "verify_place", "decide_explore", "choose_frontiers"}) {
-    const std::string file = std::string(decision) + "." + std::string(ChatPromptVersion()) + ".txt";
+  for (const char* decision :
+       {"decompose", "verify_place", "decide_explore", "choose_frontiers", "extract_rules"}) {
+    const std::string file =
+        std::string(decision) + "." + std::string(ChatPromptVersion()) + ".txt";
     HIMM_ASSIGN_OR_RETURN(prompts[decision], LoadPrompt(file, endpoint.prompt_dir));
   }
   return std::unique_ptr<Reasoner>(new RemoteReasoner(std::move(endpoint), std::move(prompts)));

@@ -120,8 +120,11 @@ TEST_F(HimmctlTest, StatusAndDeleteAndRestart) {
   EXPECT_EQ(s["episodes"], 1);
   EXPECT_EQ(s["observations"], 6);
   EXPECT_EQ(s["integrity"], "ok");
-  EXPECT_EQ(s["schema_version"], 2);
-  EXPECT_EQ(s["queues"].size(), 3u);
+  EXPECT_EQ(s["schema_version"], 3);
+  std::set<std::string> queues;
+  for (const auto& q : s["queues"]) queues.insert(q["name"].get<std::string>());
+  EXPECT_EQ(queues,
+            (std::set<std::string>{"requests", "store_writes", "map_updates", "index_pending"}));
 
   ASSERT_EQ(server_->Stop(SIGTERM), 0);
   server_->Start();

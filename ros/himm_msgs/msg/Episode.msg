@@ -3,6 +3,7 @@ string environment_id
 string robot_id
 string task_kind
 string instruction
+string category
 string split
 int64 start_ns
 int64 end_ns

@@ -191,6 +191,85 @@ struct PruneResult {
   std::vector<uint8_t> recalled_png;
 };
 
+// Semantic memory (HIMM, "Program-Style Enhanced Rule Extraction"): a rule keyed to one
+// variable or function of the agent's pseudocode P, in one of three canonical forms.
+enum class RuleForm { kIfThen, kSituationSuggestion, kProblemSolution };
+inline std::string_view ToString(RuleForm f) {
+  switch (f) {
+    case RuleForm::kIfThen:
+      return "if_then";
+    case RuleForm::kSituationSuggestion:
+      return "situation_suggestion";
+    case RuleForm::kProblemSolution:
+      return "problem_solution";
+  }
+  return "if_then";
+}
+
+// Where a rule came from: an episode and the deviation steps it explains.
+struct RuleSource {
+  std::string episode_id;
+  std::vector<uint32_t> steps;
+};
+
+struct Rule {
+  std::string rule_id;  // stable: derived from key, form and text
+  std::string key;      // the variable or function of P ("select_frontier")
+  RuleForm form = RuleForm::kIfThen;
+  std::string when;      // condition (if), situation or problem
+  std::string then;      // action (then), suggestion or solution
+  std::string category;  // of the question it came from ("object localization")
+  std::string question;
+  Embedding question_embedding;
+  std::vector<RuleSource> sources;
+  uint32_t support = 1;    // episodes it was extracted from
+  uint32_t retrieved = 0;  // times a query returned it
+  int64_t created_ns = 0, updated_ns = 0;
+};
+
+// What rule extraction did with one episode.
+struct ExtractionRecord {
+  std::string episode_id;
+  std::string extractor;  // "builtin" or "remote"
+  double threshold = 0;   // the S chosen
+  std::string outcome;    // in_range | fewer | nearest
+  std::vector<uint32_t> deviations;
+  uint32_t rules_added = 0;
+  uint32_t rules_merged = 0;
+  int64_t extracted_ns = 0;
+};
+
+// One change of an extraction: a new rule, or a new source of an existing (near-duplicate)
+// rule.
+struct RuleWrite {
+  Rule rule;  // new: the whole rule; merge: rule_id and the source
+  bool merge = false;
+};
+
+struct ExtractionResult {
+  ExtractionRecord record;
+  bool already_extracted = false;  // nothing done: the record is the earlier extraction's
+  std::vector<Rule> added;
+  std::vector<Rule> merged;  // the stored rules that got this episode as a source
+};
+
+struct RuleQuery {
+  std::string question;
+  Embedding question_embedding;  // optional, in the server's rule space
+  uint32_t k = 5;
+  std::string category;  // empty = any
+};
+
+struct ScoredRule {
+  Rule rule;
+  float similarity = 0;  // of the question embeddings
+};
+
+struct RuleQueryResult {
+  std::vector<ScoredRule> rules;  // most similar first
+  std::string prompt;             // the rules as a system-prompt block
+};
+
 struct StoredObservation {
   int64_t observation_id = 0;
   Observation observation;

@@ -114,6 +114,9 @@ struct Episode {
   std::string robot_id;
   TaskKind task_kind = TaskKind::kFree;
   std::string instruction;
+  // The task's category, e.g. an A-EQA question category ("object localization"); rules
+  // extracted from the episode carry it. May be empty.
+  std::string category;
   Split split = Split::kLive;
   int64_t start_ns = 0;
   int64_t end_ns = 0;  // 0 while open

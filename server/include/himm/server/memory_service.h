@@ -3,6 +3,7 @@
 // The core of himmd: every service operation on domain types, validated, against the
 // store. It knows nothing of DDS; the endpoints in dds_server convert at the edge.
 
+#include <mutex>
 #include <string>
 
 #include "himm/common/clock.h"
@@ -36,6 +37,12 @@ struct SemanticOptions {
   // Goal-query evidence below this cosine similarity is left out. Default: 0.5 (with
   // himm-text-v1, a label sharing the component's head word scores 0.6 to 1).
   double min_region_similarity = 0.5;
+  // The space rules' questions are embedded into for retrieval (MiniLM through an endpoint
+  // when configured). Default: himm-text-v1.
+  std::string rule_space = "himm-text-v1";
+  // A new rule whose text is at least this similar (himm-text-v1 cosine) to a stored rule with
+  // the same key and form is merged into it. Default: 0.9.
+  double rule_merge_similarity = 0.9;
 };
 
 // The parts of himmd the service drives besides the store. Each may be absent.
@@ -80,6 +87,17 @@ class MemoryService {
   Result<RecallResult> Recall(const RecallQuery& query);
   // Frontier pruning against a recall result.
   Result<PruneResult> PruneFrontiers(const PruneQuery& query);
+
+  // Semantic memory. Extracts the rules of one ended episode with ground truth, once: a
+  // second call returns the first extraction's record and changes nothing.
+  Result<ExtractionResult> ExtractRules(const std::string& episode_id);
+  // The top-k rules for a question (cosine of question embeddings), counted as retrieved.
+  Result<RuleQueryResult> QueryRules(const RuleQuery& query);
+  Result<std::vector<Rule>> ListRules(const std::string& category, const std::string& key);
+  Result<bool> DeleteRule(const std::string& rule_id);
+  // Stores rules from elsewhere (an export); near-duplicates merge as in extraction. Returns
+  // how many were added (the rest merged).
+  Result<uint32_t> ImportRules(const std::vector<Rule>& rules);
   // Embeds each component of the (decomposed) instruction and returns the stored regions
   // that match it, target first, then relative objects, then relative areas.
   Result<GoalQueryResult> QueryRegions(const GoalQuery& query);
@@ -91,6 +109,10 @@ class MemoryService {
   // Fills in the embeddings and boxes the client left out (see SemanticOptions).
   void Enrich(Observation& obs, const DecodedImages& images) const;
   void EmbedRegionLabels(Observation& obs) const;
+  // The writes storing `drafts` (new rules, or sources merged into near-duplicates).
+  Result<std::vector<RuleWrite>> RuleWrites(std::vector<Rule> rules, uint32_t* added,
+                                            uint32_t* merged);
+  std::mutex rules_mu_;  // one extraction or import at a time: merging reads then writes
   Status ValidateQueryText(const std::string& text) const;
 
   Mapper* const mapper_;

@@ -14,6 +14,7 @@
 #include "himm/common/service_types.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
+#include "himm/server/semantic_memory.h"
 
 namespace himm::server {
 
@@ -75,6 +76,8 @@ class Reasoner {
                                            float similarity) = 0;
   virtual Result<ExploreDecision> DecideExplore(const ExploreInput& input) = 0;
   virtual Result<FrontierChoice> ChooseFrontiers(const FrontierInput& input) = 0;
+  // Rules from a training episode's deviations, ground truth and reasoning log.
+  virtual Result<std::vector<RuleDraft>> ExtractRules(const ExtractionInput& input) = 0;
 };
 
 // The rules of the built-in reasoner and their thresholds.

@@ -47,6 +47,7 @@ struct ReasonerRoutes {
   std::string verify_place = "builtin";
   std::string decide_explore = "builtin";
   std::string choose_frontiers = "builtin";
+  std::string extract_rules = "builtin";
   // "fallback": a failed remote decision is taken by the built-in reasoner (logged);
   // "fail": the request fails with the remote error. Default: fallback.
   std::string on_remote_failure = "fallback";

@@ -106,6 +106,23 @@ class Store {
   // The regions with these ids, in the order asked; ids no longer stored are left out.
   virtual Result<std::vector<RegionRecord>> GetRegions(const std::vector<int64_t>& ids) const = 0;
 
+  // Semantic memory. Rules with their sources, filtered by category and key (empty = any).
+  virtual Result<std::vector<Rule>> ListRules(const std::string& category,
+                                              const std::string& key) const = 0;
+  virtual Result<Rule> GetRule(const std::string& rule_id) const = 0;
+  // How the episode's rules were extracted, or nullopt when they were not yet.
+  virtual Result<std::optional<ExtractionRecord>> GetExtraction(
+      const std::string& episode_id) const = 0;
+  // One transaction: the new rules inserted (a rule id already stored is merged instead),
+  // merged sources added (support + 1), and, when `record` is given, the extraction recorded
+  // so the episode is not extracted again.
+  virtual Status ApplyRules(const std::vector<RuleWrite>& writes,
+                            const std::optional<ExtractionRecord>& record) = 0;
+  // Returns false for an unknown rule.
+  virtual Result<bool> DeleteRule(const std::string& rule_id) = 0;
+  // Counts one retrieval of each rule.
+  virtual Status CountRetrievals(const std::vector<std::string>& rule_ids) = 0;
+
   virtual Result<StoreStats> Stats() const = 0;
   // Runs PRAGMA integrity_check: "ok" or the problems found.
   virtual Result<std::string> IntegrityCheck() const = 0;

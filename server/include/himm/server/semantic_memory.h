@@ -1,0 +1,70 @@
+#pragma once
+
+// Semantic memory (HIMM, "Semantic Memory: Program-Style Enhanced Rule Extraction"): rules
+// distilled from training episodes, each keyed to a variable or function of P, the
+// pseudocode of the agent's decision workflow, and retrieved for similar questions.
+//
+// P here is the agent library's decision loop over HIMM's cognitive states (exploration,
+// target verification, target approaching, check ready to answer). Its variables and
+// functions are the keys a rule may name; AgentWorkflowPseudocode() renders it for an LLM.
+
+#include <string>
+#include <vector>
+
+#include "himm/common/service_types.h"
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+#include "himm/server/deviation.h"
+
+namespace himm::server {
+
+struct WorkflowSymbol {
+  std::string name;
+  bool function = false;
+  std::string description;
+};
+
+// The variables and functions of P.
+const std::vector<WorkflowSymbol>& AgentWorkflowSymbols();
+bool IsWorkflowSymbol(const std::string& name);
+// P as pseudocode text.
+const std::string& AgentWorkflowPseudocode();
+
+// What an extractor gets for one training episode.
+struct ExtractionInput {
+  Episode episode;                       // with ground truth and outcome
+  Decomposition decomposition;           // of its instruction
+  std::vector<StoredObservation> steps;  // in step order (images included)
+  std::vector<double> h;                 // distance to the ground truth per step
+  ThresholdChoice deviations;            // indices into `steps`
+  std::string pseudocode;                // P
+};
+
+// A rule as an extractor proposes it.
+struct RuleDraft {
+  std::string key;  // a variable or function of P
+  RuleForm form = RuleForm::kIfThen;
+  std::string when, then;
+  std::vector<uint32_t> steps;  // the episode steps it explains
+};
+
+// The built-in extractor's rules, from the deviations and the ground truth:
+//  1. Each deviation step t whose ground truth went on toward places the agent saw objects
+//     at: situation-suggestion on select_frontier — looking for the target, prefer the
+//     frontier toward those objects (the ground-truth path went there; the agent turned away
+//     at t). Deviations without such landmarks give no rule.
+//  2. A wrong answer given without any target-verification step: problem-solution on
+//     verify_target — verify the target from close before answering.
+//  3. A wrong answer given after verifying: situation-suggestion on check_ready_to_answer —
+//     check the answer against what the question asks.
+std::vector<RuleDraft> BuiltinExtractRules(const ExtractionInput& in);
+
+// The rule id for a rule's content: "rule-" and 16 hex digits.
+std::string RuleId(const std::string& key, RuleForm form, const std::string& when,
+                   const std::string& then);
+// "IF ... THEN ...", "SITUATION: ... SUGGESTION: ...", "PROBLEM: ... SOLUTION: ...".
+std::string RuleText(const Rule& rule);
+// The rules as a system-prompt block ready for an agent.
+std::string RulesPromptBlock(const std::vector<Rule>& rules);
+
+}  // namespace himm::server

@@ -1,0 +1,213 @@
+// Semantic memory: rule extraction from training episodes and rule retrieval (HIMM,
+// "Semantic Memory: Program-Style Enhanced Rule Extraction").
+
+#include <algorithm>
+
+#include "himm/common/digest.h"
+#include "himm/server/embedders.h"
+#include "himm/server/memory_service.h"
+#include "himm/server/semantic_memory.h"
+
+namespace himm::server {
+namespace {
+
+float CosineOf(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() ? Cosine(a, b) : 0.0f;
+}
+
+std::vector<float> RuleTextVector(const Rule& r) { return EmbedText(r.when + " " + r.then).values; }
+
+}  // namespace
+
+Result<std::vector<RuleWrite>> MemoryService::RuleWrites(std::vector<Rule> rules, uint32_t* added,
+                                                         uint32_t* merged) {
+  std::vector<RuleWrite> writes;
+  std::vector<Rule> known;  // stored rules and those of this batch
+  HIMM_ASSIGN_OR_RETURN(known, store_.ListRules("", ""));
+  for (Rule& r : rules) {
+    if (!IsWorkflowSymbol(r.key)) {
+      return Status::InvalidArgument("rule key '" + r.key +
+                                     "' is not a variable or function of the agent workflow");
+    }
+    if (r.when.empty() || r.then.empty()) {
+      return Status::InvalidArgument("a rule needs both its condition and its consequence");
+    }
+    r.rule_id = RuleId(r.key, r.form, r.when, r.then);
+    if (r.question_embedding.empty()) {
+      HIMM_ASSIGN_OR_RETURN(auto v, embedders_->EmbedTexts(semantic_.rule_space, {r.question}));
+      r.question_embedding = {semantic_.rule_space, std::move(v[0])};
+    }
+    // Near-duplicates (same key and form, nearly the same text) merge instead of piling up.
+    const auto text = RuleTextVector(r);
+    const Rule* twin = nullptr;
+    for (const Rule& k : known) {
+      if (k.rule_id == r.rule_id ||
+          (k.key == r.key && k.form == r.form &&
+           CosineOf(RuleTextVector(k), text) >= semantic_.rule_merge_similarity)) {
+        twin = &k;
+        break;
+      }
+    }
+    if (twin != nullptr) {
+      RuleWrite w;
+      w.merge = true;
+      w.rule.rule_id = twin->rule_id;
+      w.rule.sources = r.sources;
+      writes.push_back(std::move(w));
+      ++*merged;
+    } else {
+      known.push_back(r);
+      writes.push_back({r, false});
+      ++*added;
+    }
+  }
+  return writes;
+}
+
+Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_id) {
+  if (reasoner_ == nullptr || embedders_ == nullptr) {
+    return Status(Code::kUnimplemented, "this server has no semantic memory");
+  }
+  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+  std::lock_guard lock(rules_mu_);
+  ExtractionResult out;
+  HIMM_ASSIGN_OR_RETURN(auto done, store_.GetExtraction(episode_id));
+  HIMM_ASSIGN_OR_RETURN(Episode episode, store_.GetEpisode(episode_id));
+  if (done) {
+    out.record = *done;
+    out.already_extracted = true;
+    return out;
+  }
+  if (!episode.ended()) {
+    return Status::FailedPrecondition("episode '" + episode_id +
+                                      "' is still open; rules come from ended episodes");
+  }
+  if (episode.ground_truth_trajectory.empty() && episode.ground_truth_answer.empty()) {
+    return Status::FailedPrecondition("episode '" + episode_id +
+                                      "' has no ground truth (trajectory or answer) to learn from");
+  }
+
+  ExtractionInput in;
+  in.episode = episode;
+  in.pseudocode = AgentWorkflowPseudocode();
+  if (!episode.instruction.empty()) {
+    HIMM_ASSIGN_OR_RETURN(in.decomposition, Decompose(episode.instruction));
+  }
+  // Every step in order; images only of the deviation steps, for a model to look at.
+  uint32_t next = 0;
+  while (true) {
+    auto s = store_.GetObservation(episode_id, next, false, true);
+    if (!s.ok()) {
+      if (s.status().code() == Code::kNotFound) break;
+      return s.status();
+    }
+    next = s->observation.step + 1;
+    in.steps.push_back(std::move(s).value());
+  }
+  std::vector<Eigen::Vector3d> positions;
+  for (const auto& s : in.steps) positions.push_back(s.observation.pose.position);
+  if (!episode.ground_truth_trajectory.empty()) {
+    in.h = DeviationDistances(positions, episode.ground_truth_trajectory);
+    in.deviations = ChooseThreshold(in.h, Fnv1a64(episode_id.data(), episode_id.size()));
+  }
+  std::vector<int64_t> ids;
+  for (uint32_t t : in.deviations.deviations) ids.push_back(in.steps[t].observation_id);
+  HIMM_ASSIGN_OR_RETURN(auto with_images, store_.GetObservations(ids, true));
+  for (size_t i = 0; i < with_images.size(); ++i) {
+    in.steps[in.deviations.deviations[i]].observation.rgb = with_images[i].observation.rgb;
+  }
+  HIMM_ASSIGN_OR_RETURN(auto drafts, reasoner_->ExtractRules(in));
+
+  std::vector<Rule> rules;
+  for (RuleDraft& d : drafts) {
+    Rule r;
+    r.key = std::move(d.key);
+    r.form = d.form;
+    r.when = std::move(d.when);
+    r.then = std::move(d.then);
+    r.category = episode.category;
+    r.question = episode.instruction;
+    r.sources = {{episode_id, d.steps}};
+    rules.push_back(std::move(r));
+  }
+  ExtractionRecord& rec = out.record;
+  rec.episode_id = episode_id;
+  rec.extractor = reasoner_->name() == "router" ? "reasoner" : std::string(reasoner_->name());
+  rec.threshold = in.deviations.threshold;
+  rec.outcome = std::string(ToString(in.deviations.outcome));
+  for (uint32_t t : in.deviations.deviations)
+    rec.deviations.push_back(in.steps[t].observation.step);
+  HIMM_ASSIGN_OR_RETURN(auto writes, RuleWrites(rules, &rec.rules_added, &rec.rules_merged));
+  HIMM_RETURN_IF_ERROR(store_.ApplyRules(writes, rec));
+  for (const RuleWrite& w : writes) {
+    HIMM_ASSIGN_OR_RETURN(Rule stored, store_.GetRule(w.rule.rule_id));
+    (w.merge ? out.merged : out.added).push_back(std::move(stored));
+  }
+  return out;
+}
+
+Result<RuleQueryResult> MemoryService::QueryRules(const RuleQuery& q) {
+  if (embedders_ == nullptr) return Status(Code::kUnimplemented, "this server has no embedders");
+  if (q.k == 0 || q.k > 100) return Status::InvalidArgument("k must be within 1..100");
+  std::vector<float> query;
+  if (!q.question_embedding.empty()) {
+    if (q.question_embedding.space != semantic_.rule_space) {
+      return Status::InvalidArgument("the question embedding is in '" + q.question_embedding.space +
+                                     "'; rules are searched in '" + semantic_.rule_space + "'");
+    }
+    query = q.question_embedding.values;
+  } else {
+    HIMM_RETURN_IF_ERROR(ValidateQueryText(q.question));
+    HIMM_ASSIGN_OR_RETURN(auto v, embedders_->EmbedTexts(semantic_.rule_space, {q.question}));
+    query = std::move(v[0]);
+  }
+  HIMM_ASSIGN_OR_RETURN(auto rules, store_.ListRules(q.category, ""));
+  RuleQueryResult out;
+  for (Rule& r : rules) {
+    if (r.question_embedding.space != semantic_.rule_space) continue;
+    const float s = CosineOf(query, r.question_embedding.values);
+    out.rules.push_back({std::move(r), s});
+  }
+  std::stable_sort(out.rules.begin(), out.rules.end(),
+                   [](const ScoredRule& a, const ScoredRule& b) {
+                     if (a.similarity != b.similarity) return a.similarity > b.similarity;
+                     return a.rule.support > b.rule.support;
+                   });
+  if (out.rules.size() > q.k) out.rules.resize(q.k);
+  std::vector<std::string> ids;
+  std::vector<Rule> chosen;
+  for (auto& s : out.rules) {
+    ids.push_back(s.rule.rule_id);
+    ++s.rule.retrieved;
+    chosen.push_back(s.rule);
+  }
+  HIMM_RETURN_IF_ERROR(store_.CountRetrievals(ids));
+  out.prompt = RulesPromptBlock(chosen);
+  return out;
+}
+
+Result<std::vector<Rule>> MemoryService::ListRules(const std::string& category,
+                                                   const std::string& key) {
+  return store_.ListRules(category, key);
+}
+
+Result<bool> MemoryService::DeleteRule(const std::string& rule_id) {
+  HIMM_RETURN_IF_ERROR(ValidateId(rule_id, "rule_id", limits_));
+  return store_.DeleteRule(rule_id);
+}
+
+Result<uint32_t> MemoryService::ImportRules(const std::vector<Rule>& rules) {
+  if (embedders_ == nullptr) return Status(Code::kUnimplemented, "this server has no embedders");
+  std::lock_guard lock(rules_mu_);
+  uint32_t added = 0, merged = 0;
+  std::vector<Rule> fresh = rules;
+  for (Rule& r : fresh) {
+    // Embeddings from another server's space are recomputed in this one's.
+    if (r.question_embedding.space != semantic_.rule_space) r.question_embedding = {};
+  }
+  HIMM_ASSIGN_OR_RETURN(auto writes, RuleWrites(std::move(fresh), &added, &merged));
+  HIMM_RETURN_IF_ERROR(store_.ApplyRules(writes, std::nullopt));
+  return added;
+}
+
+}  // namespace himm::server

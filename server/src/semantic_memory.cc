@@ -1,0 +1,239 @@
+#include "himm/server/semantic_memory.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cstdio>
+#include <set>
+#include <sstream>
+
+#include "himm/common/digest.h"
+
+namespace himm::server {
+namespace {
+
+// How far along the ground truth past the deviation the landmarks are looked for, and how
+// near to that point a camera must have been for its objects to count. Metres.
+constexpr double kLookAhead = 1.5;
+constexpr double kLandmarkRadius = 1.5;
+
+std::string Lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+// Answers compared loosely: case, punctuation and surrounding space do not count.
+std::string Normalised(const std::string& s) {
+  std::string out;
+  for (char c : Lower(s)) {
+    if (std::isalnum(static_cast<unsigned char>(c)) || c == ' ') out.push_back(c);
+  }
+  while (!out.empty() && out.back() == ' ') out.pop_back();
+  while (!out.empty() && out.front() == ' ') out.erase(out.begin());
+  return out;
+}
+
+std::string Join(const std::vector<std::string>& items) {
+  std::string out;
+  for (size_t i = 0; i < items.size(); ++i) {
+    out += (i == 0 ? "" : i + 1 == items.size() ? " and " : ", ") + items[i];
+  }
+  return out;
+}
+
+// The point `ahead` metres along the polyline past its point nearest to `p`.
+Eigen::Vector2d PointAhead(const std::vector<Eigen::Vector3d>& line, const Eigen::Vector3d& p,
+                           double ahead) {
+  size_t seg = 0;
+  double best = 1e300, best_t = 0;
+  for (size_t i = 0; i + 1 < line.size(); ++i) {
+    const Eigen::Vector2d a = line[i].head<2>(), b = line[i + 1].head<2>();
+    const Eigen::Vector2d ab = b - a;
+    const double len2 = ab.squaredNorm();
+    const double t = len2 > 0 ? std::clamp((p.head<2>() - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+    const double d = (a + t * ab - p.head<2>()).norm();
+    if (d < best) {
+      best = d;
+      seg = i;
+      best_t = t;
+    }
+  }
+  if (line.size() < 2) return line.empty() ? p.head<2>() : line[0].head<2>();
+  Eigen::Vector2d at = line[seg].head<2>() + best_t * (line[seg + 1] - line[seg]).head<2>();
+  double left = ahead;
+  for (size_t i = seg; i + 1 < line.size() && left > 0; ++i) {
+    const Eigen::Vector2d next = line[i + 1].head<2>();
+    const double d = (next - at).norm();
+    if (d >= left) return at + (next - at) * (left / d);
+    left -= d;
+    at = next;
+  }
+  return at;
+}
+
+std::string StateAt(const ExtractionInput& in, size_t index) {
+  return std::string(ToString(in.steps[index].observation.cognitive_state));
+}
+
+}  // namespace
+
+const std::vector<WorkflowSymbol>& AgentWorkflowSymbols() {
+  static const std::vector<WorkflowSymbol> kSymbols = {
+      {"instruction", false, "the task: a question to answer or objects to find"},
+      {"target_object", false, "what the agent must find, from the instruction's decomposition"},
+      {"current_state", false,
+       "the cognitive state: exploration, target_verification, target_approaching, "
+       "check_ready_to_answer"},
+      {"candidate_frontiers", false, "frontiers of the current map, after memory pruning"},
+      {"recalled_episode", false, "the prior experience recall selected, if any"},
+      {"rules", false, "semantic-memory rules loaded for the instruction"},
+      {"recall_memory", true, "episodic recall at the start and on re-entering known space"},
+      {"select_frontier", true, "choose the frontier to explore next"},
+      {"verify_target", true, "decide whether a detection is the target, from close"},
+      {"approach_target", true, "move to the verified target"},
+      {"check_ready_to_answer", true, "decide whether the evidence answers the question"},
+      {"answer", true, "give the answer or declare the target reached"},
+  };
+  return kSymbols;
+}
+
+bool IsWorkflowSymbol(const std::string& name) {
+  const auto& s = AgentWorkflowSymbols();
+  return std::any_of(s.begin(), s.end(), [&](const WorkflowSymbol& w) { return w.name == name; });
+}
+
+const std::string& AgentWorkflowPseudocode() {
+  static const std::string kP = [] {
+    std::ostringstream p;
+    p << "# The agent's decision workflow (P). Variables:\n";
+    for (const auto& s : AgentWorkflowSymbols()) {
+      if (!s.function) p << "#   " << s.name << ": " << s.description << "\n";
+    }
+    p << "# Functions:\n";
+    for (const auto& s : AgentWorkflowSymbols()) {
+      if (s.function) p << "#   " << s.name << "(): " << s.description << "\n";
+    }
+    p << "target_object = decompose(instruction).target\n"
+         "rules = query_rules(instruction)\n"
+         "recalled_episode = recall_memory(observation)\n"
+         "current_state = exploration\n"
+         "loop each step:\n"
+         "  observation = sense()\n"
+         "  if current_state == exploration:\n"
+         "    if target_object detected: current_state = target_verification\n"
+         "    else if entered known space: recalled_episode = recall_memory(observation)\n"
+         "    candidate_frontiers = prune(frontiers, recalled_episode)\n"
+         "    move_toward(select_frontier(candidate_frontiers, rules))\n"
+         "  elif current_state == target_verification:\n"
+         "    if verify_target(observation, rules): current_state = target_approaching\n"
+         "    else: current_state = exploration\n"
+         "  elif current_state == target_approaching:\n"
+         "    approach_target()\n"
+         "    if close enough: current_state = check_ready_to_answer\n"
+         "  elif current_state == check_ready_to_answer:\n"
+         "    if check_ready_to_answer(evidence, rules): return answer()\n"
+         "    else: current_state = exploration\n";
+    return p.str();
+  }();
+  return kP;
+}
+
+std::vector<RuleDraft> BuiltinExtractRules(const ExtractionInput& in) {
+  std::vector<RuleDraft> out;
+  const Episode& e = in.episode;
+  const std::string target =
+      in.decomposition.target_object.empty() ? "target" : in.decomposition.target_object;
+  const std::string about = e.category.empty() ? "" : " (" + e.category + ")";
+
+  // 1. Where the ground truth went on at each deviation.
+  for (uint32_t t : in.deviations.deviations) {
+    if (t == 0 || t >= in.steps.size() || e.ground_truth_trajectory.size() < 2) continue;
+    const Eigen::Vector3d on_track = in.steps[t - 1].observation.pose.position;
+    const Eigen::Vector2d ahead = PointAhead(e.ground_truth_trajectory, on_track, kLookAhead);
+    std::set<std::string> seen;
+    for (const auto& s : in.steps) {
+      if ((s.observation.pose.position.head<2>() - ahead).norm() > kLandmarkRadius) continue;
+      for (const Region& r : s.observation.regions) {
+        if (!r.label.empty()) seen.insert(Lower(r.label));
+      }
+    }
+    if (seen.empty()) continue;
+    RuleDraft d;
+    d.key = "select_frontier";
+    d.form = RuleForm::kSituationSuggestion;
+    d.when = "looking for the " + target + about + " in state " + StateAt(in, t) +
+             ", with frontiers leading different ways";
+    d.then = "prefer the frontier toward the " + Join({seen.begin(), seen.end()}) +
+             ": a successful path went there next, and turning away cost the search";
+    d.steps = {static_cast<uint32_t>(in.steps[t].observation.step)};
+    out.push_back(std::move(d));
+  }
+
+  // 2 and 3. A wrong answer, with or without verification.
+  const bool answered = !e.outcome.answer.empty() && !e.ground_truth_answer.empty();
+  if (answered && Normalised(e.outcome.answer) != Normalised(e.ground_truth_answer)) {
+    std::vector<uint32_t> verification;
+    for (const auto& s : in.steps) {
+      if (s.observation.cognitive_state == CognitiveState::kTargetVerification) {
+        verification.push_back(s.observation.step);
+      }
+    }
+    RuleDraft d;
+    if (verification.empty()) {
+      d.key = "verify_target";
+      d.form = RuleForm::kProblemSolution;
+      d.when = "answering a question about the " + target + about +
+               " without having verified the " + target;
+      d.then = "enter target_verification first: approach the " + target +
+               " and look at it from close before answering";
+    } else {
+      d.key = "check_ready_to_answer";
+      d.form = RuleForm::kSituationSuggestion;
+      d.when = "ready to answer a question about the " + target + about + " after verifying it";
+      d.then = "check that the evidence answers exactly what is asked; an answer like '" +
+               e.outcome.answer + "' was wrong where '" + e.ground_truth_answer + "' was right";
+      d.steps = verification;
+    }
+    out.push_back(std::move(d));
+  }
+  return out;
+}
+
+std::string RuleId(const std::string& key, RuleForm form, const std::string& when,
+                   const std::string& then) {
+  uint64_t h = kFnvOffsetBasis;
+  for (std::string_view part :
+       {std::string_view(key), ToString(form), std::string_view(when), std::string_view(then)}) {
+    const uint64_t n = part.size();
+    h = Fnv1a64(&n, sizeof n, h);
+    h = Fnv1a64(part.data(), part.size(), h);
+  }
+  char buf[24];
+  std::snprintf(buf, sizeof buf, "rule-%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+std::string RuleText(const Rule& r) {
+  switch (r.form) {
+    case RuleForm::kIfThen:
+      return "IF " + r.when + " THEN " + r.then;
+    case RuleForm::kSituationSuggestion:
+      return "SITUATION: " + r.when + ". SUGGESTION: " + r.then + ".";
+    case RuleForm::kProblemSolution:
+      return "PROBLEM: " + r.when + ". SOLUTION: " + r.then + ".";
+  }
+  return r.when + " -> " + r.then;
+}
+
+std::string RulesPromptBlock(const std::vector<Rule>& rules) {
+  std::ostringstream b;
+  b << "## Rules from past experience (semantic memory)\n"
+       "Each rule is keyed to a variable or function of your decision workflow; apply it when "
+       "its condition holds.\n";
+  for (size_t i = 0; i < rules.size(); ++i) {
+    b << i + 1 << ". [" << rules[i].key << "] " << RuleText(rules[i]) << "\n";
+  }
+  if (rules.empty()) b << "(no rules for this kind of question yet)\n";
+  return b.str();
+}
+
+}  // namespace himm::server
