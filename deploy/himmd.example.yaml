@@ -46,6 +46,8 @@ semantic:
   compute_region_boxes: true
   region_label_space: himm-text-v1
   min_region_similarity: 0.5
+  rule_space: himm-text-v1
+  rule_merge_similarity: 0.90000000000000002
 index:
   kind: auto
   hnsw_min_vectors: 20000
@@ -67,6 +69,7 @@ reasoner:
   verify_place: builtin
   decide_explore: builtin
   choose_frontiers: builtin
+  extract_rules: builtin
   on_remote_failure: fallback
   base_url: http://127.0.0.1:8000/v1
   model: Qwen/Qwen2.5-VL-7B-Instruct

@@ -8,6 +8,7 @@ himm_generate_idl(TARGET himm_idl
     himm_msgs/srv/Maps.idl
     himm_msgs/srv/Observations.idl
     himm_msgs/srv/Query.idl
+    himm_msgs/srv/Rules.idl
     himm_msgs/srv/Server.idl)
 add_library(himm::idl ALIAS himm_idl)
 

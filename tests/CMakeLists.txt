@@ -28,6 +28,7 @@ add_executable(himm_unit_tests
   unit/occupancy_map_test.cc
   unit/reasoner_test.cc
   unit/ros_interface_test.cc
+  unit/rule_retrieval_test.cc
   unit/semantic_index_test.cc
   unit/store_test.cc
   unit/validation_test.cc
@@ -46,6 +47,7 @@ gtest_discover_tests(himm_unit_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit
 add_executable(himm_integration_tests
   integration/episodic_test.cc
   integration/harness.cc
+  integration/rules_test.cc
   integration/himmctl_test.cc
   integration/server_test.cc)
 target_compile_definitions(himm_integration_tests PRIVATE

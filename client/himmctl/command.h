@@ -79,5 +79,6 @@ std::unique_ptr<Command> MakeQueryCommand();
 std::unique_ptr<Command> MakeDecomposeCommand();
 std::unique_ptr<Command> MakeRecallCommand();
 std::unique_ptr<Command> MakeFrontiersPruneCommand();
+std::vector<std::unique_ptr<Command>> MakeRulesCommands();
 
 }  // namespace himm::ctl

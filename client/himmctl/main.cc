@@ -38,12 +38,15 @@ int main(int argc, char** argv) {
   commands.push_back(MakeDecomposeCommand());
   commands.push_back(MakeRecallCommand());
   commands.push_back(MakeFrontiersPruneCommand());
+  for (auto& c : MakeRulesCommands()) commands.push_back(std::move(c));
 
   auto* episodes = app.add_subcommand("episodes", "List, show and delete episodes");
   auto* observations = app.add_subcommand("observations", "Show observation steps");
   auto* map = app.add_subcommand("map", "Show and render episodes' occupancy maps");
   auto* frontiers = app.add_subcommand("frontiers", "Prune an episode's frontiers with recall");
   frontiers->require_subcommand(1);
+  auto* rules = app.add_subcommand("rules", "Extract, query and manage semantic-memory rules");
+  rules->require_subcommand(1);
   map->require_subcommand(1);
   episodes->require_subcommand(1);
   observations->require_subcommand(1);
@@ -54,6 +57,7 @@ int main(int argc, char** argv) {
     if (c->group() == "observations") parent = observations;
     if (c->group() == "map") parent = map;
     if (c->group() == "frontiers") parent = frontiers;
+    if (c->group() == "rules") parent = rules;
     registered.emplace_back(c->Register(*parent), c.get());
   }
 

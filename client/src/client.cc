@@ -313,6 +313,11 @@ struct Client::Impl {
   Requester<wire::QueryRegionsService>* query_regions = nullptr;
   Requester<wire::RecallService>* recall = nullptr;
   Requester<wire::PruneFrontiersService>* prune = nullptr;
+  Requester<wire::ExtractRulesService>* extract_rules = nullptr;
+  Requester<wire::QueryRulesService>* query_rules = nullptr;
+  Requester<wire::ListRulesService>* list_rules = nullptr;
+  Requester<wire::DeleteRuleService>* delete_rule = nullptr;
+  Requester<wire::ImportRulesService>* import_rules = nullptr;
 
   std::unique_ptr<std::counting_semaphore<>> window;
   std::mutex sweep_mu;
@@ -405,6 +410,11 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
   HIMM_ASSIGN_OR_RETURN(s.query_regions, s.Add<wire::QueryRegionsService>(pub, sub));
   HIMM_ASSIGN_OR_RETURN(s.recall, s.Add<wire::RecallService>(pub, sub));
   HIMM_ASSIGN_OR_RETURN(s.prune, s.Add<wire::PruneFrontiersService>(pub, sub));
+  HIMM_ASSIGN_OR_RETURN(s.extract_rules, s.Add<wire::ExtractRulesService>(pub, sub));
+  HIMM_ASSIGN_OR_RETURN(s.query_rules, s.Add<wire::QueryRulesService>(pub, sub));
+  HIMM_ASSIGN_OR_RETURN(s.list_rules, s.Add<wire::ListRulesService>(pub, sub));
+  HIMM_ASSIGN_OR_RETURN(s.delete_rule, s.Add<wire::DeleteRuleService>(pub, sub));
+  HIMM_ASSIGN_OR_RETURN(s.import_rules, s.Add<wire::ImportRulesService>(pub, sub));
   s.window = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(
       std::clamp<size_t>(options.ingest_window, 1, wire::kServiceHistoryDepth)));
   s.sweeper = std::thread([&s] { s.SweepLoop(); });
@@ -657,6 +667,72 @@ Result<PruneResult> Client::PruneFrontiers(const PruneQuery& query, CallOptions 
   out.current_png = std::move(rep.current_png());
   out.recalled_png = std::move(rep.recalled_png());
   return out;
+}
+
+namespace {
+
+Result<std::vector<Rule>> RulesFromWire(const std::vector<himm_msgs::msg::Rule>& in) {
+  std::vector<Rule> out;
+  for (const auto& w : in) {
+    HIMM_ASSIGN_OR_RETURN(Rule r, wire::FromWire(w));
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+}  // namespace
+
+Result<ExtractionResult> Client::ExtractRules(const std::string& episode_id, CallOptions call) {
+  wire::ExtractRulesService::Request req;
+  req.episode_id(episode_id);
+  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->extract_rules, std::move(req), call));
+  ExtractionResult out;
+  out.record = wire::FromWire(rep.record());
+  out.already_extracted = rep.already_extracted();
+  HIMM_ASSIGN_OR_RETURN(out.added, RulesFromWire(rep.added()));
+  HIMM_ASSIGN_OR_RETURN(out.merged, RulesFromWire(rep.merged()));
+  return out;
+}
+
+Result<RuleQueryResult> Client::QueryRules(const RuleQuery& query, CallOptions call) {
+  wire::QueryRulesService::Request req;
+  req.question(query.question);
+  wire::ToWire(query.question_embedding, &req.question_embedding());
+  req.k(query.k);
+  req.category(query.category);
+  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->query_rules, std::move(req), call));
+  HIMM_ASSIGN_OR_RETURN(auto rules, RulesFromWire(rep.rules()));
+  RuleQueryResult out;
+  for (size_t i = 0; i < rules.size(); ++i) {
+    out.rules.push_back(
+        {std::move(rules[i]), i < rep.similarities().size() ? rep.similarities()[i] : 0.0f});
+  }
+  out.prompt = rep.prompt();
+  return out;
+}
+
+Result<std::vector<Rule>> Client::ListRules(const std::string& category, const std::string& key,
+                                            CallOptions call) {
+  wire::ListRulesService::Request req;
+  req.category(category);
+  req.key(key);
+  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->list_rules, std::move(req), call));
+  return RulesFromWire(rep.rules());
+}
+
+Result<bool> Client::DeleteRule(const std::string& rule_id, CallOptions call) {
+  wire::DeleteRuleService::Request req;
+  req.rule_id(rule_id);
+  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->delete_rule, std::move(req), call));
+  return rep.deleted();
+}
+
+Result<uint32_t> Client::ImportRules(const std::vector<Rule>& rules, CallOptions call) {
+  wire::ImportRulesService::Request req;
+  req.rules().resize(rules.size());
+  for (size_t i = 0; i < rules.size(); ++i) wire::ToWire(rules[i], &req.rules()[i]);
+  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->import_rules, std::move(req), call));
+  return rep.added();
 }
 
 }  // namespace himm::client

@@ -302,4 +302,58 @@ std::optional<Eigen::Vector3d> FromWire(const std::vector<msg::Point>& in) {
   return PointFromWire(in[0]);
 }
 
+void ToWire(const Rule& in, msg::Rule* out) {
+  out->rule_id(in.rule_id);
+  out->key(in.key);
+  out->form(std::string(ToString(in.form)));
+  out->when(in.when);
+  out->then(in.then);
+  out->category(in.category);
+  out->question(in.question);
+  EmbeddingToWire(in.question_embedding, &out->question_embedding());
+  out->sources().resize(in.sources.size());
+  for (size_t i = 0; i < in.sources.size(); ++i) {
+    out->sources()[i].episode_id(in.sources[i].episode_id);
+    out->sources()[i].steps(in.sources[i].steps);
+  }
+  out->support(in.support);
+  out->retrieved(in.retrieved);
+  out->created_ns(in.created_ns);
+  out->updated_ns(in.updated_ns);
+}
+
+Result<Rule> FromWire(const msg::Rule& in) {
+  Rule r;
+  r.rule_id = in.rule_id();
+  r.key = in.key();
+  HIMM_ASSIGN_OR_RETURN(r.form, ParseRuleForm(in.form()));
+  r.when = in.when();
+  r.then = in.then();
+  r.category = in.category();
+  r.question = in.question();
+  r.question_embedding = EmbeddingFromWire(in.question_embedding());
+  for (const auto& s : in.sources()) r.sources.push_back({s.episode_id(), s.steps()});
+  r.support = in.support();
+  r.retrieved = in.retrieved();
+  r.created_ns = in.created_ns();
+  r.updated_ns = in.updated_ns();
+  return r;
+}
+
+void ToWire(const ExtractionRecord& in, msg::ExtractionRecord* out) {
+  out->episode_id(in.episode_id);
+  out->extractor(in.extractor);
+  out->threshold(in.threshold);
+  out->outcome(in.outcome);
+  out->deviations(in.deviations);
+  out->rules_added(in.rules_added);
+  out->rules_merged(in.rules_merged);
+  out->extracted_ns(in.extracted_ns);
+}
+
+ExtractionRecord FromWire(const msg::ExtractionRecord& in) {
+  return {in.episode_id(), in.extractor(),   in.threshold(),    in.outcome(),
+          in.deviations(), in.rules_added(), in.rules_merged(), in.extracted_ns()};
+}
+
 }  // namespace himm::wire

@@ -406,6 +406,56 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     rep.recalled_png(std::move(r.recalled_png));
     return Status::Ok();
   }));
+  auto rules_to_wire = [](const std::vector<Rule>& rules, std::vector<himm_msgs::msg::Rule>* out) {
+    out->resize(rules.size());
+    for (size_t i = 0; i < rules.size(); ++i) ToWire(rules[i], &(*out)[i]);
+  };
+  HIMM_RETURN_IF_ERROR(
+      s.Add<ExtractRulesService>(pool, [&service, rules_to_wire](const auto& req, auto& rep) {
+        HIMM_ASSIGN_OR_RETURN(ExtractionResult r, service.ExtractRules(req.episode_id()));
+        ToWire(r.record, &rep.record());
+        rep.already_extracted(r.already_extracted);
+        rules_to_wire(r.added, &rep.added());
+        rules_to_wire(r.merged, &rep.merged());
+        return Status::Ok();
+      }));
+  HIMM_RETURN_IF_ERROR(s.Add<QueryRulesService>(pool, [&service](const auto& req, auto& rep) {
+    RuleQuery q;
+    q.question = req.question();
+    q.question_embedding = FromWire(req.question_embedding());
+    q.k = req.k() == 0 ? 5 : req.k();
+    q.category = req.category();
+    HIMM_ASSIGN_OR_RETURN(RuleQueryResult r, service.QueryRules(q));
+    rep.rules().resize(r.rules.size());
+    for (size_t i = 0; i < r.rules.size(); ++i) {
+      ToWire(r.rules[i].rule, &rep.rules()[i]);
+      rep.similarities().push_back(r.rules[i].similarity);
+    }
+    rep.prompt(r.prompt);
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(
+      s.Add<ListRulesService>(pool, [&service, rules_to_wire](const auto& req, auto& rep) {
+        HIMM_ASSIGN_OR_RETURN(auto rules, service.ListRules(req.category(), req.key()));
+        rules_to_wire(rules, &rep.rules());
+        return Status::Ok();
+      }));
+  HIMM_RETURN_IF_ERROR(s.Add<DeleteRuleService>(pool, [&service](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(bool deleted, service.DeleteRule(req.rule_id()));
+    rep.deleted(deleted);
+    return Status::Ok();
+  }));
+  HIMM_RETURN_IF_ERROR(s.Add<ImportRulesService>(pool, [&service](const auto& req, auto& rep) {
+    std::vector<Rule> rules;
+    for (const auto& w : req.rules()) {
+      HIMM_ASSIGN_OR_RETURN(Rule r, FromWire(w));
+      rules.push_back(std::move(r));
+    }
+    HIMM_ASSIGN_OR_RETURN(uint32_t added, service.ImportRules(rules));
+    rep.added(added);
+    rep.merged(static_cast<uint32_t>(rules.size()) - added);
+    return Status::Ok();
+  }));
   return server;
 }
 

@@ -149,9 +149,8 @@ class RemoteReasoner final : public Reasoner {
           return Status::InvalidArgument("rule key '" + r["key"].get<std::string>() +
                                          "' is not a variable or function of P");
         }
-        const std::string form = r["form"];
-        if (form != "if_then" && form != "situation_suggestion" && form != "problem_solution") {
-          return Status::InvalidArgument("rule form '" + form + "' is not canonical");
+        if (auto form = ParseRuleForm(r["form"].get<std::string>()); !form.ok()) {
+          return form.status();
         }
       }
       return Status::Ok();
@@ -173,10 +172,7 @@ class RemoteReasoner final : public Reasoner {
     for (const auto& r : a["rules"]) {
       RuleDraft d;
       d.key = r["key"];
-      const std::string form = r["form"];
-      d.form = form == "if_then"                ? RuleForm::kIfThen
-               : form == "situation_suggestion" ? RuleForm::kSituationSuggestion
-                                                : RuleForm::kProblemSolution;
+      d.form = *ParseRuleForm(r["form"].get<std::string>());  // checked above
       d.when = r["when"];
       d.then = r["then"];
       for (const auto& s : r["steps"]) d.steps.push_back(s.get<uint32_t>());

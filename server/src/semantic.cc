@@ -120,7 +120,17 @@ Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_
 
   std::vector<Rule> rules;
   for (RuleDraft& d : drafts) {
+    // The same rule drawn from several deviations is one rule explaining all their steps.
+    const std::string id = RuleId(d.key, d.form, d.when, d.then);
+    auto same =
+        std::find_if(rules.begin(), rules.end(), [&](const Rule& r) { return r.rule_id == id; });
+    if (same != rules.end()) {
+      auto& steps = same->sources[0].steps;
+      steps.insert(steps.end(), d.steps.begin(), d.steps.end());
+      continue;
+    }
     Rule r;
+    r.rule_id = id;
     r.key = std::move(d.key);
     r.form = d.form;
     r.when = std::move(d.when);

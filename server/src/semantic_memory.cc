@@ -212,18 +212,6 @@ std::string RuleId(const std::string& key, RuleForm form, const std::string& whe
   return buf;
 }
 
-std::string RuleText(const Rule& r) {
-  switch (r.form) {
-    case RuleForm::kIfThen:
-      return "IF " + r.when + " THEN " + r.then;
-    case RuleForm::kSituationSuggestion:
-      return "SITUATION: " + r.when + ". SUGGESTION: " + r.then + ".";
-    case RuleForm::kProblemSolution:
-      return "PROBLEM: " + r.when + ". SOLUTION: " + r.then + ".";
-  }
-  return r.when + " -> " + r.then;
-}
-
 std::string RulesPromptBlock(const std::vector<Rule>& rules) {
   std::ostringstream b;
   b << "## Rules from past experience (semantic memory)\n"

@@ -905,11 +905,7 @@ class SqliteStore final : public Store {
       Rule r;
       r.rule_id = st.Text(1);
       r.key = st.Text(2);
-      const std::string form = st.Text(3);
-      for (RuleForm f :
-           {RuleForm::kIfThen, RuleForm::kSituationSuggestion, RuleForm::kProblemSolution}) {
-        if (form == ToString(f)) r.form = f;
-      }
+      if (auto form = ParseRuleForm(st.Text(3)); form.ok()) r.form = *form;
       proto::RuleBody body;
       const auto blob = st.Blob(4);
       if (!body.ParseFromArray(blob.data(), static_cast<int>(blob.size()))) {

@@ -107,7 +107,7 @@ TEST_F(RosInterfaceTest, EveryServiceMatchesItsIdlRequestAndResponse) {
     EXPECT_EQ(ParseRos(text.substr(split + 5)), idl_[name + "_Response"]) << name << " response";
     ++seen;
   }
-  EXPECT_EQ(seen, 13u);
+  EXPECT_EQ(seen, 18u);
 }
 
 TEST_F(RosInterfaceTest, EveryIdlStructHasARosCounterpart) {

@@ -131,6 +131,15 @@ class Client {
   // The current episode's frontiers pruned against a recall result.
   Result<PruneResult> PruneFrontiers(const PruneQuery& query, CallOptions call = {});
 
+  // Semantic memory: extract one episode's rules (idempotent), query, list, delete, import.
+  Result<ExtractionResult> ExtractRules(const std::string& episode_id, CallOptions call = {});
+  Result<RuleQueryResult> QueryRules(const RuleQuery& query, CallOptions call = {});
+  Result<std::vector<Rule>> ListRules(const std::string& category = "", const std::string& key = "",
+                                      CallOptions call = {});
+  Result<bool> DeleteRule(const std::string& rule_id, CallOptions call = {});
+  // Returns how many were added; the rest merged into near-duplicates.
+  Result<uint32_t> ImportRules(const std::vector<Rule>& rules, CallOptions call = {});
+
   const std::string& client_id() const;
   ClientStats stats() const;
 

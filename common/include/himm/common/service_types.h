@@ -206,6 +206,16 @@ inline std::string_view ToString(RuleForm f) {
   return "if_then";
 }
 
+// Accepts the names ToString gives; INVALID_ARGUMENT naming them otherwise.
+inline Result<RuleForm> ParseRuleForm(std::string_view s) {
+  for (RuleForm f :
+       {RuleForm::kIfThen, RuleForm::kSituationSuggestion, RuleForm::kProblemSolution}) {
+    if (s == ToString(f)) return f;
+  }
+  return Status::InvalidArgument("rule form '" + std::string(s) +
+                                 "' is not if_then, situation_suggestion or problem_solution");
+}
+
 // Where a rule came from: an episode and the deviation steps it explains.
 struct RuleSource {
   std::string episode_id;
@@ -226,6 +236,19 @@ struct Rule {
   uint32_t retrieved = 0;  // times a query returned it
   int64_t created_ns = 0, updated_ns = 0;
 };
+
+// "IF ... THEN ...", "SITUATION: ... SUGGESTION: ...", "PROBLEM: ... SOLUTION: ...".
+inline std::string RuleText(const Rule& r) {
+  switch (r.form) {
+    case RuleForm::kIfThen:
+      return "IF " + r.when + " THEN " + r.then;
+    case RuleForm::kSituationSuggestion:
+      return "SITUATION: " + r.when + ". SUGGESTION: " + r.then + ".";
+    case RuleForm::kProblemSolution:
+      return "PROBLEM: " + r.when + ". SOLUTION: " + r.then + ".";
+  }
+  return r.when + " -> " + r.then;
+}
 
 // What rule extraction did with one episode.
 struct ExtractionRecord {

@@ -47,6 +47,11 @@ Frontier FromWire(const himm_msgs::msg::Frontier& in);
 void ToWire(const RecallCandidate& in, himm_msgs::msg::RecallCandidate* out);
 RecallCandidate FromWire(const himm_msgs::msg::RecallCandidate& in);
 
+void ToWire(const Rule& in, himm_msgs::msg::Rule* out);
+Result<Rule> FromWire(const himm_msgs::msg::Rule& in);
+void ToWire(const ExtractionRecord& in, himm_msgs::msg::ExtractionRecord* out);
+ExtractionRecord FromWire(const himm_msgs::msg::ExtractionRecord& in);
+
 // An optional point is a sequence bounded to one element.
 void ToWire(const std::optional<Eigen::Vector3d>& in, std::vector<himm_msgs::msg::Point>* out);
 std::optional<Eigen::Vector3d> FromWire(const std::vector<himm_msgs::msg::Point>& in);

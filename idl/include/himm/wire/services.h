@@ -11,6 +11,7 @@
 #include "himm_msgs/srv/MapsPubSubTypes.h"
 #include "himm_msgs/srv/ObservationsPubSubTypes.h"
 #include "himm_msgs/srv/QueryPubSubTypes.h"
+#include "himm_msgs/srv/RulesPubSubTypes.h"
 #include "himm_msgs/srv/ServerPubSubTypes.h"
 
 namespace himm::wire {
@@ -37,6 +38,11 @@ HIMM_WIRE_SERVICE(Decompose, "decompose");
 HIMM_WIRE_SERVICE(QueryRegions, "query_regions");
 HIMM_WIRE_SERVICE(Recall, "recall");
 HIMM_WIRE_SERVICE(PruneFrontiers, "prune_frontiers");
+HIMM_WIRE_SERVICE(ExtractRules, "extract_rules");
+HIMM_WIRE_SERVICE(QueryRules, "query_rules");
+HIMM_WIRE_SERVICE(ListRules, "list_rules");
+HIMM_WIRE_SERVICE(DeleteRule, "delete_rule");
+HIMM_WIRE_SERVICE(ImportRules, "import_rules");
 
 #undef HIMM_WIRE_SERVICE
 

@@ -62,8 +62,6 @@ std::vector<RuleDraft> BuiltinExtractRules(const ExtractionInput& in);
 // The rule id for a rule's content: "rule-" and 16 hex digits.
 std::string RuleId(const std::string& key, RuleForm form, const std::string& when,
                    const std::string& then);
-// "IF ... THEN ...", "SITUATION: ... SUGGESTION: ...", "PROBLEM: ... SOLUTION: ...".
-std::string RuleText(const Rule& rule);
 // The rules as a system-prompt block ready for an agent.
 std::string RulesPromptBlock(const std::vector<Rule>& rules);
 

@@ -1,0 +1,217 @@
+// Semantic memory across processes over DDS: rules extracted from a training episode with
+// himmctl, queried, persisted, exported and imported; and extraction through the remote
+// reasoner against a local OpenAI-protocol server.
+
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "../unit/test_util.h"
+#include "harness.h"
+#include "himm/common/episode_format.h"
+#include "himm/common/image_codec.h"
+#include "synthetic_room.h"
+// Last: httplib.h's <resolv.h> defines a macro `_res` that breaks Eigen headers.
+#include "fake_chat.h"
+
+namespace himm::testing {
+namespace {
+
+using nlohmann::json;
+
+const Intrinsics kCamera = PinholeIntrinsics(96, 72, 90);
+const std::set<std::string> kWorkflow = {
+    "instruction",      "target_object",   "current_state",         "candidate_frontiers",
+    "recalled_episode", "rules",           "recall_memory",         "select_frontier",
+    "verify_target",    "approach_target", "check_ready_to_answer", "answer"};
+
+class RulesTest : public ::testing::Test {
+ protected:
+  void StartServer(std::vector<std::string> extra = {}) {
+    dds_ = IsolatedDds();
+    server_ = std::make_unique<Himmd>(tmp_.file("himm.db"), dds_, std::move(extra));
+    server_->Start();
+    client_ = ConnectClient(dds_);
+  }
+
+  // A training episode whose robot left the ground-truth corridor (y = 2) three times, saw a
+  // sofa where the corridor went on, and answered wrongly without verifying.
+  void StoreDeviatingEpisode(const std::string& id) {
+    Episode e = SampleEpisode(id, "synthetic-room", "robot-1");
+    e.instruction = "What color is the sofa?";
+    e.category = "attribute recognition";
+    e.split = Split::kTrain;
+    e.ground_truth_answer = "blue";
+    e.ground_truth_trajectory = {{0.5, 2, 1.2}, {5.5, 2, 1.2}};
+    ASSERT_TRUE(client_->BeginEpisode(e).ok());
+    const std::vector<Eigen::Vector2d> path = {{0.6, 2.0}, {1.0, 2.0}, {1.2, 3.5}, {1.6, 2.0},
+                                               {2.0, 2.0}, {2.2, 3.6}, {2.6, 2.0}, {3.0, 2.0},
+                                               {3.2, 3.4}, {3.6, 2.0}, {4.0, 2.0}};
+    for (uint32_t s = 0; s < path.size(); ++s) {
+      const Pose pose = LevelCamera({path[s].x(), path[s].y(), 1.2}, M_PI);  // facing the sofa
+      const RoomView view = RenderRoom(pose, kCamera);
+      Observation o;
+      o.episode_id = id;
+      o.step = s;
+      o.stamp_ns = e.start_ns + s;
+      o.pose = pose;
+      o.intrinsics = kCamera;
+      o.rgb = *EncodeRgb(view.bgr, ImageEncoding::kJpeg);
+      o.depth = *EncodeDepth(view.depth, ImageEncoding::kPng16Mm);
+      o.cognitive_state = CognitiveState::kExploration;
+      o.decision_log = "step " + std::to_string(s) + ": exploring toward the west";
+      if (path[s].y() == 2.0) {
+        Region r;
+        r.label = "sofa";
+        r.score = 0.9f;
+        r.box = {10, 20, 40, 30};
+        o.regions.push_back(r);
+      }
+      auto ack = client_->Ingest(o);
+      ASSERT_TRUE(ack.ok()) << ack.status().ToString();
+    }
+    Outcome wrong;
+    wrong.success = false;
+    wrong.answer = "red";
+    wrong.path_length = 9.0;
+    ASSERT_TRUE(client_->EndEpisode(id, wrong).ok());
+  }
+
+  static json Parse(const ProcessResult& r) {
+    try {
+      return json::parse(r.out);
+    } catch (const json::exception&) {
+      ADD_FAILURE() << "not JSON: " << r.out << "\n" << r.err;
+      return {};
+    }
+  }
+
+  ProcessResult Ctl(const std::vector<std::string>& args) { return Himmctl(dds_, args); }
+
+  TempDir tmp_;
+  wire::DdsOptions dds_;
+  std::unique_ptr<Himmd> server_;
+  std::unique_ptr<client::Client> client_;
+};
+
+TEST_F(RulesTest, ExtractOverTrainingEpisodesThenQueryPersistedRulesKeyedToTheWorkflow) {
+  StartServer();
+  StoreDeviatingEpisode("train-dev-1");
+  // An open episode and a live one are not training material.
+  ASSERT_TRUE(client_->BeginEpisode(SampleEpisode("live-1", "synthetic-room")).ok());
+
+  auto extracted = Ctl({"--json", "rules", "extract", "--split", "train"});
+  ASSERT_EQ(extracted.exit_code, 0) << extracted.err << extracted.out;
+  const json x = Parse(extracted);
+  EXPECT_EQ(x["extracted"], 1);
+  ASSERT_EQ(x["episodes"].size(), 1u);
+  const json& ep = x["episodes"][0];
+  EXPECT_EQ(ep["outcome"], "in_range") << ep.dump();
+  EXPECT_EQ(ep["deviations"], json::array({2, 5, 8})) << "the three excursions";
+  EXPECT_GE(ep["added"].get<int>(), 2);
+
+  auto again = Ctl({"--json", "rules", "extract", "--split", "train"});
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(Parse(again)["skipped"], 1);
+  EXPECT_EQ(Parse(again)["added"], 0) << "a second extract adds nothing";
+
+  auto list = Ctl({"--json", "rules", "list"});
+  ASSERT_EQ(list.exit_code, 0) << list.err;
+  const json rules = Parse(list);
+  EXPECT_EQ(rules.size(), ep["added"].get<size_t>());
+  std::set<std::string> keys;
+  for (const auto& r : rules) {
+    EXPECT_TRUE(kWorkflow.contains(r["key"].get<std::string>())) << r.dump();
+    EXPECT_TRUE(r["form"] == "if_then" || r["form"] == "situation_suggestion" ||
+                r["form"] == "problem_solution");
+    EXPECT_EQ(r["category"], "attribute recognition");
+    EXPECT_EQ(r["sources"][0]["episode_id"], "train-dev-1");
+    keys.insert(r["key"]);
+  }
+  EXPECT_TRUE(keys.contains("select_frontier")) << "the deviations toward the sofa";
+  EXPECT_TRUE(keys.contains("verify_target")) << "the wrong answer without verification";
+
+  auto query = Ctl({"--json", "rules", "query", "What colour is the couch?", "-k", "3"});
+  ASSERT_EQ(query.exit_code, 0) << query.err;
+  const json q = Parse(query);
+  ASSERT_FALSE(q["rules"].empty());
+  EXPECT_NE(q["prompt"].get<std::string>().find("Rules from past experience"), std::string::npos);
+  EXPECT_NE(q["prompt"].get<std::string>().find("[" + q["rules"][0]["key"].get<std::string>()),
+            std::string::npos);
+
+  // Persisted across a restart, with the retrieval counted.
+  ASSERT_EQ(server_->Stop(SIGTERM), 0);
+  server_->Start();
+  auto after = Ctl({"--json", "--timeout", "10000", "rules", "list"});
+  ASSERT_EQ(after.exit_code, 0) << after.err;
+  ASSERT_EQ(Parse(after).size(), rules.size());
+  int retrieved = 0;
+  for (const auto& r : Parse(after)) retrieved += r["retrieved"].get<int>();
+  EXPECT_EQ(retrieved, static_cast<int>(q["rules"].size()));
+
+  // Export, delete one, import: the missing one comes back, the others merge.
+  const std::string file = tmp_.file("rules.json");
+  ASSERT_EQ(Ctl({"rules", "export", file}).exit_code, 0);
+  const std::string gone = rules[0]["rule_id"];
+  ASSERT_EQ(Ctl({"rules", "delete", gone}).exit_code, 0);
+  EXPECT_EQ(Ctl({"rules", "delete", gone}).exit_code, 4) << "unknown rule: not found";
+  EXPECT_EQ(Ctl({"rules", "show", gone}).exit_code, 4);
+  auto imported = Ctl({"--json", "rules", "import", file});
+  ASSERT_EQ(imported.exit_code, 0) << imported.err;
+  EXPECT_EQ(Parse(imported)["added"], 1);
+  EXPECT_EQ(Parse(imported)["merged"], rules.size() - 1);
+  EXPECT_EQ(Ctl({"rules", "show", gone}).exit_code, 0);
+
+  // Bad input: an open episode, an unknown one, a broken import.
+  EXPECT_EQ(Ctl({"rules", "extract", "--episodes", "live-1"}).exit_code, 1);
+  EXPECT_EQ(client_->ExtractRules("no-such-episode").status().code(), Code::kNotFound);
+  EXPECT_EQ(client_->ExtractRules("live-1").status().code(), Code::kFailedPrecondition);
+  const std::string broken = tmp_.file("broken.json");
+  ASSERT_TRUE(WriteFileBytes(broken, {'{', '}'}).ok());
+  EXPECT_EQ(Ctl({"rules", "import", broken}).exit_code, 5);
+  Rule bad;
+  bad.key = "teleport";
+  bad.when = "x";
+  bad.then = "y";
+  EXPECT_EQ(client_->ImportRules({bad}).status().code(), Code::kInvalidArgument);
+}
+
+TEST_F(RulesTest, TheRemoteExtractorIsSentThePseudocodeTheLogTheGroundTruthAndTheImages) {
+  FakeChat chat;
+  chat.Answer("extract_rules", {R"({"rules": [{"key": "select_frontier", "form": "if_then",
+                  "when": "the target is a sofa and a frontier leads into the living room",
+                  "then": "take that frontier before leaving the room", "steps": [2, 5]}]})"});
+  StartServer({"--set", "reasoner.extract_rules=remote", "--set", "reasoner.on_remote_failure=fail",
+               "--set", "reasoner.base_url=" + chat.base_url()});
+  StoreDeviatingEpisode("train-dev-2");
+  auto r = client_->ExtractRules("train-dev-2", {60000});
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  ASSERT_EQ(r->added.size(), 1u);
+  EXPECT_EQ(r->added[0].key, "select_frontier");
+  EXPECT_EQ(r->added[0].sources[0].steps, (std::vector<uint32_t>{2, 5}));
+  ASSERT_EQ(chat.seen().size(), 1u);
+  const auto& sent = chat.seen()[0];
+  EXPECT_NE(sent.text.find("select_frontier"), std::string::npos) << "P is in the request";
+  EXPECT_NE(sent.text.find("check_ready_to_answer"), std::string::npos);
+  EXPECT_NE(sent.text.find("step 4 [exploration]"), std::string::npos) << "the reasoning log";
+  EXPECT_NE(sent.text.find("Right answer: blue"), std::string::npos);
+  EXPECT_NE(sent.text.find("The robot's answer: red"), std::string::npos);
+  EXPECT_EQ(sent.images, 3) << "one image per deviation step";
+  EXPECT_EQ(sent.decodable_images, 3);
+
+  // A key that is not in P is a malformed answer: asked again, then a clear error.
+  chat.Answer("extract_rules", {R"({"rules": [{"key": "teleport", "form": "if_then",
+                                    "when": "a", "then": "b", "steps": []}]})"});
+  StoreDeviatingEpisode("train-dev-3");
+  auto bad = client_->ExtractRules("train-dev-3", {60000});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("teleport"), std::string::npos) << bad.status().ToString();
+  // Nothing was recorded: a later run extracts it.
+  EXPECT_FALSE(client_->ExtractRules("train-dev-3", {60000}).ok());
+}
+
+}  // namespace
+}  // namespace himm::testing
