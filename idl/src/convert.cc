@@ -346,14 +346,24 @@ void ToWire(const ExtractionRecord& in, msg::ExtractionRecord* out) {
   out->threshold(in.threshold);
   out->outcome(in.outcome);
   out->deviations(in.deviations);
+  out->pseudocode(in.pseudocode);
   out->rules_added(in.rules_added);
   out->rules_merged(in.rules_merged);
   out->extracted_ns(in.extracted_ns);
 }
 
 ExtractionRecord FromWire(const msg::ExtractionRecord& in) {
-  return {in.episode_id(), in.extractor(),   in.threshold(),    in.outcome(),
-          in.deviations(), in.rules_added(), in.rules_merged(), in.extracted_ns()};
+  ExtractionRecord r;
+  r.episode_id = in.episode_id();
+  r.extractor = in.extractor();
+  r.threshold = in.threshold();
+  r.outcome = in.outcome();
+  r.deviations = in.deviations();
+  r.pseudocode = in.pseudocode();
+  r.rules_added = in.rules_added();
+  r.rules_merged = in.rules_merged();
+  r.extracted_ns = in.extracted_ns();
+  return r;
 }
 
 }  // namespace himm::wire

@@ -96,6 +96,8 @@ class BuiltinReasoner final : public Reasoner {
     return d;
   }
 
+  Result<Workflow> WritePseudocode(const ExtractionInput&) override { return AgentWorkflow(); }
+
   Result<std::vector<RuleDraft>> ExtractRules(const ExtractionInput& in) override {
     return BuiltinExtractRules(in);
   }

@@ -117,6 +117,7 @@ CREATE TABLE rule_extractions (
   threshold    REAL NOT NULL,
   outcome      TEXT NOT NULL,           -- in_range | fewer | nearest
   deviations   BLOB,                    -- himm.proto.DeviationSteps
+  pseudocode   TEXT NOT NULL,           -- P the episode's rules are keyed to
   rules_added  INTEGER NOT NULL,
   rules_merged INTEGER NOT NULL
 );

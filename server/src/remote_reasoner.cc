@@ -121,6 +121,42 @@ class RemoteReasoner final : public Reasoner {
     return ExploreDecision{a["explore"].get<bool>(), a["reason"].get<std::string>()};
   }
 
+  // The episode's reasoning log, a line per step.
+  static std::string StepLog(const ExtractionInput& in) {
+    std::ostringstream log;
+    for (const auto& s : in.steps) {
+      const Observation& o = s.observation;
+      log << "step " << o.step << " [" << ToString(o.cognitive_state) << "] at ("
+          << Fixed(o.pose.position.x()) << ", " << Fixed(o.pose.position.y())
+          << "): " << (o.decision_log.empty() ? "-" : o.decision_log) << "\n";
+    }
+    return log.str();
+  }
+
+  Result<Workflow> WritePseudocode(const ExtractionInput& in) override {
+    static const json schema =
+        Object({{"pseudocode", kString}, {"variables", kStrings}, {"functions", kStrings}});
+    auto check = [](const json& a) -> Status {
+      if (a["functions"].empty()) return Status::InvalidArgument("P names no function");
+      for (const char* list : {"variables", "functions"}) {
+        for (const auto& name : a[list]) {
+          if (!IsSymbolName(name.get<std::string>())) {
+            return Status::InvalidArgument("'" + name.get<std::string>() + "' is not a name");
+          }
+        }
+      }
+      return Status::Ok();
+    };
+    HIMM_ASSIGN_OR_RETURN(json a, Ask("write_pseudocode",
+                                      {{"question", in.episode.instruction}, {"log", StepLog(in)}},
+                                      {}, schema, check));
+    Workflow w;
+    w.pseudocode = a["pseudocode"].get<std::string>();
+    w.variables = a["variables"].get<std::vector<std::string>>();
+    w.functions = a["functions"].get<std::vector<std::string>>();
+    return w;
+  }
+
   Result<std::vector<RuleDraft>> ExtractRules(const ExtractionInput& in) override {
     static const json kRule =
         Object({{"key", kString},
@@ -129,23 +165,17 @@ class RemoteReasoner final : public Reasoner {
                 {"then", kString},
                 {"steps", {{"type", "array"}, {"items", {{"type", "integer"}}}}}});
     static const json schema = Object({{"rules", {{"type", "array"}, {"items", kRule}}}});
-    std::ostringstream log, deviations;
+    std::ostringstream deviations;
     std::vector<Image> images;
-    for (const auto& s : in.steps) {
-      const Observation& o = s.observation;
-      log << "step " << o.step << " [" << ToString(o.cognitive_state) << "] at ("
-          << Fixed(o.pose.position.x()) << ", " << Fixed(o.pose.position.y())
-          << "): " << (o.decision_log.empty() ? "-" : o.decision_log) << "\n";
-    }
     for (uint32_t t : in.deviations.deviations) {
       if (t >= in.steps.size()) continue;
       const Observation& o = in.steps[t].observation;
       deviations << "- step " << o.step << ": " << Fixed(in.h[t]) << " m off the path\n";
       if (!o.rgb.empty()) images.push_back(o.rgb);
     }
-    auto check = [](const json& a) -> Status {
+    auto check = [&in](const json& a) -> Status {
       for (const auto& r : a["rules"]) {
-        if (!IsWorkflowSymbol(r["key"].get<std::string>())) {
+        if (!in.workflow.Has(r["key"].get<std::string>())) {
           return Status::InvalidArgument("rule key '" + r["key"].get<std::string>() +
                                          "' is not a variable or function of P");
         }
@@ -158,7 +188,7 @@ class RemoteReasoner final : public Reasoner {
     HIMM_ASSIGN_OR_RETURN(
         json a,
         Ask("extract_rules",
-            {{"pseudocode", in.pseudocode},
+            {{"pseudocode", in.workflow.pseudocode},
              {"question", in.episode.instruction},
              {"category", in.episode.category.empty() ? "-" : in.episode.category},
              {"ground_truth_answer",
@@ -166,7 +196,7 @@ class RemoteReasoner final : public Reasoner {
              {"answer", in.episode.outcome.answer.empty() ? "-" : in.episode.outcome.answer},
              {"threshold", Fixed(in.deviations.threshold)},
              {"deviations", deviations.str().empty() ? "(none)\n" : deviations.str()},
-             {"log", log.str()}},
+             {"log", StepLog(in)}},
             images, schema, check));
     std::vector<RuleDraft> out;
     for (const auto& r : a["rules"]) {
@@ -320,6 +350,10 @@ class RoutedReasoner final : public Reasoner {
     return Route<FrontierChoice>(routes_.choose_frontiers, "choose_frontiers",
                                  [&](Reasoner& r) { return r.ChooseFrontiers(in); });
   }
+  Result<Workflow> WritePseudocode(const ExtractionInput& in) override {
+    return Route<Workflow>(routes_.extract_rules, "write_pseudocode",
+                           [&](Reasoner& r) { return r.WritePseudocode(in); });
+  }
   Result<std::vector<RuleDraft>> ExtractRules(const ExtractionInput& in) override {
     return Route<std::vector<RuleDraft>>(routes_.extract_rules, "extract_rules",
                                          [&](Reasoner& r) { return r.ExtractRules(in); });
@@ -348,8 +382,8 @@ class RoutedReasoner final : public Reasoner {
 Result<std::unique_ptr<Reasoner>> MakeRemoteReasoner(ChatEndpoint endpoint) {
   HIMM_ASSIGN_OR_RETURN(endpoint.base_url, NormalizeBaseUrl(std::move(endpoint.base_url), "chat"));
   std::map<std::string, Prompt> prompts;
-  for (const char* decision :
-       {"decompose", "verify_place", "decide_explore", "choose_frontiers", "extract_rules"}) {
+  for (const char* decision : {"decompose", "verify_place", "decide_explore", "choose_frontiers",
+                               "write_pseudocode", "extract_rules"}) {
     const std::string file =
         std::string(decision) + "." + std::string(ChatPromptVersion()) + ".txt";
     HIMM_ASSIGN_OR_RETURN(prompts[decision], LoadPrompt(file, endpoint.prompt_dir));

@@ -25,9 +25,9 @@ Result<std::vector<RuleWrite>> MemoryService::RuleWrites(std::vector<Rule> rules
   std::vector<Rule> known;  // stored rules and those of this batch
   HIMM_ASSIGN_OR_RETURN(known, store_.ListRules("", ""));
   for (Rule& r : rules) {
-    if (!IsWorkflowSymbol(r.key)) {
+    if (!IsSymbolName(r.key)) {
       return Status::InvalidArgument("rule key '" + r.key +
-                                     "' is not a variable or function of the agent workflow");
+                                     "' is not the name of a variable or function of P");
     }
     if (r.when.empty() || r.then.empty()) {
       return Status::InvalidArgument("a rule needs both its condition and its consequence");
@@ -89,7 +89,6 @@ Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_
 
   ExtractionInput in;
   in.episode = episode;
-  in.pseudocode = AgentWorkflowPseudocode();
   if (!episode.instruction.empty()) {
     HIMM_ASSIGN_OR_RETURN(in.decomposition, Decompose(episode.instruction));
   }
@@ -116,7 +115,13 @@ Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_
   for (size_t i = 0; i < with_images.size(); ++i) {
     in.steps[in.deviations.deviations[i]].observation.rgb = with_images[i].observation.rgb;
   }
+  HIMM_ASSIGN_OR_RETURN(in.workflow, reasoner_->WritePseudocode(in));
   HIMM_ASSIGN_OR_RETURN(auto drafts, reasoner_->ExtractRules(in));
+  for (const RuleDraft& d : drafts) {
+    if (!in.workflow.Has(d.key)) {
+      return Status::Internal("the extractor keyed a rule to '" + d.key + "', which P lacks");
+    }
+  }
 
   std::vector<Rule> rules;
   for (RuleDraft& d : drafts) {
@@ -145,6 +150,7 @@ Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_
   rec.extractor = reasoner_->name() == "router" ? "reasoner" : std::string(reasoner_->name());
   rec.threshold = in.deviations.threshold;
   rec.outcome = std::string(ToString(in.deviations.outcome));
+  rec.pseudocode = in.workflow.pseudocode;
   for (uint32_t t : in.deviations.deviations)
     rec.deviations.push_back(in.steps[t].observation.step);
   HIMM_ASSIGN_OR_RETURN(auto writes, RuleWrites(rules, &rec.rules_added, &rec.rules_merged));

@@ -96,9 +96,27 @@ const std::vector<WorkflowSymbol>& AgentWorkflowSymbols() {
   return kSymbols;
 }
 
-bool IsWorkflowSymbol(const std::string& name) {
-  const auto& s = AgentWorkflowSymbols();
-  return std::any_of(s.begin(), s.end(), [&](const WorkflowSymbol& w) { return w.name == name; });
+bool Workflow::Has(const std::string& name) const {
+  return std::find(variables.begin(), variables.end(), name) != variables.end() ||
+         std::find(functions.begin(), functions.end(), name) != functions.end();
+}
+
+Workflow AgentWorkflow() {
+  Workflow w;
+  w.pseudocode = AgentWorkflowPseudocode();
+  for (const auto& s : AgentWorkflowSymbols()) {
+    (s.function ? w.functions : w.variables).push_back(s.name);
+  }
+  return w;
+}
+
+bool IsSymbolName(const std::string& name) {
+  if (name.empty() || name.size() > 64 || !std::isalpha(static_cast<unsigned char>(name[0]))) {
+    return false;
+  }
+  return std::all_of(name.begin(), name.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+  });
 }
 
 const std::string& AgentWorkflowPseudocode() {

@@ -699,7 +699,7 @@ class SqliteStore final : public Store {
       HIMM_ASSIGN_OR_RETURN(
           Statement * st,
           c.Prepare("SELECT extractor, threshold, outcome, deviations, rules_added, rules_merged, "
-                    "extracted_ns FROM rule_extractions WHERE episode_uid = ?"));
+                    "extracted_ns, pseudocode FROM rule_extractions WHERE episode_uid = ?"));
       st->Bind(1, episode_id);
       HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
       std::optional<ExtractionRecord> out;
@@ -713,6 +713,7 @@ class SqliteStore final : public Store {
         r.rules_added = static_cast<uint32_t>(st->Int(4));
         r.rules_merged = static_cast<uint32_t>(st->Int(5));
         r.extracted_ns = st->Int(6);
+        r.pseudocode = st->Text(7);
         out = std::move(r);
       }
       st->Reset();
@@ -781,8 +782,8 @@ class SqliteStore final : public Store {
       HIMM_ASSIGN_OR_RETURN(
           Statement * rec,
           c.Prepare("INSERT INTO rule_extractions (episode_uid, extracted_ns, extractor, "
-                    "threshold, outcome, deviations, rules_added, rules_merged) "
-                    "VALUES (?,?,?,?,?,?,?,?)"));
+                    "threshold, outcome, deviations, rules_added, rules_merged, pseudocode) "
+                    "VALUES (?,?,?,?,?,?,?,?,?)"));
       return rec->Bind(1, record->episode_id)
           .Bind(2, now)
           .Bind(3, record->extractor)
@@ -791,6 +792,7 @@ class SqliteStore final : public Store {
           .BindBlob(6, devs.data(), devs.size())
           .Bind(7, int64_t{record->rules_added})
           .Bind(8, int64_t{record->rules_merged})
+          .Bind(9, record->pseudocode)
           .Run();
     });
   }

@@ -173,15 +173,18 @@ TEST_F(RulesTest, ExtractOverTrainingEpisodesThenQueryPersistedRulesKeyedToTheWo
   ASSERT_TRUE(WriteFileBytes(broken, {'{', '}'}).ok());
   EXPECT_EQ(Ctl({"rules", "import", broken}).exit_code, 5);
   Rule bad;
-  bad.key = "teleport";
+  bad.key = "not a name!";
   bad.when = "x";
   bad.then = "y";
   EXPECT_EQ(client_->ImportRules({bad}).status().code(), Code::kInvalidArgument);
 }
 
-TEST_F(RulesTest, TheRemoteExtractorIsSentThePseudocodeTheLogTheGroundTruthAndTheImages) {
+TEST_F(RulesTest, TheRemoteExtractorWritesPAndIsSentItTheLogTheGroundTruthAndTheImages) {
   FakeChat chat;
-  chat.Answer("extract_rules", {R"({"rules": [{"key": "select_frontier", "form": "if_then",
+  chat.Answer("write_pseudocode",
+              {R"j({"pseudocode": "while not done: f = pick_frontier(frontiers); go(f)",
+                  "variables": ["frontiers", "goal"], "functions": ["pick_frontier", "go"]})j"});
+  chat.Answer("extract_rules", {R"({"rules": [{"key": "pick_frontier", "form": "if_then",
                   "when": "the target is a sofa and a frontier leads into the living room",
                   "then": "take that frontier before leaving the room", "steps": [2, 5]}]})"});
   StartServer({"--set", "reasoner.extract_rules=remote", "--set", "reasoner.on_remote_failure=fail",
@@ -190,12 +193,16 @@ TEST_F(RulesTest, TheRemoteExtractorIsSentThePseudocodeTheLogTheGroundTruthAndTh
   auto r = client_->ExtractRules("train-dev-2", {60000});
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   ASSERT_EQ(r->added.size(), 1u);
-  EXPECT_EQ(r->added[0].key, "select_frontier");
+  EXPECT_EQ(r->added[0].key, "pick_frontier") << "keyed to the P the model wrote";
   EXPECT_EQ(r->added[0].sources[0].steps, (std::vector<uint32_t>{2, 5}));
-  ASSERT_EQ(chat.seen().size(), 1u);
-  const auto& sent = chat.seen()[0];
-  EXPECT_NE(sent.text.find("select_frontier"), std::string::npos) << "P is in the request";
-  EXPECT_NE(sent.text.find("check_ready_to_answer"), std::string::npos);
+  EXPECT_NE(r->record.pseudocode.find("pick_frontier(frontiers)"), std::string::npos);
+  const auto seen = chat.seen();
+  ASSERT_EQ(seen.size(), 2u);
+  EXPECT_EQ(seen[0].schema_name, "write_pseudocode");
+  EXPECT_NE(seen[0].text.find("step 4 [exploration]"), std::string::npos) << "P from the log";
+  const auto& sent = seen[1];
+  EXPECT_EQ(sent.schema_name, "extract_rules");
+  EXPECT_NE(sent.text.find("pick_frontier(frontiers)"), std::string::npos) << "P is in it";
   EXPECT_NE(sent.text.find("step 4 [exploration]"), std::string::npos) << "the reasoning log";
   EXPECT_NE(sent.text.find("Right answer: blue"), std::string::npos);
   EXPECT_NE(sent.text.find("The robot's answer: red"), std::string::npos);

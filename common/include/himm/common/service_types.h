@@ -257,6 +257,7 @@ struct ExtractionRecord {
   double threshold = 0;   // the S chosen
   std::string outcome;    // in_range | fewer | nearest
   std::vector<uint32_t> deviations;
+  std::string pseudocode;  // P the rules are keyed to
   uint32_t rules_added = 0;
   uint32_t rules_merged = 0;
   int64_t extracted_ns = 0;

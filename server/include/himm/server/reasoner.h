@@ -76,7 +76,11 @@ class Reasoner {
                                            float similarity) = 0;
   virtual Result<ExploreDecision> DecideExplore(const ExploreInput& input) = 0;
   virtual Result<FrontierChoice> ChooseFrontiers(const FrontierInput& input) = 0;
-  // Rules from a training episode's deviations, ground truth and reasoning log.
+  // P for a training episode: the built-in backend gives the agent library's own workflow;
+  // a model writes it from the episode's reasoning log.
+  virtual Result<Workflow> WritePseudocode(const ExtractionInput& input) = 0;
+  // Rules from a training episode's deviations, ground truth, reasoning log and P
+  // (input.workflow); each keyed to one of P's names.
   virtual Result<std::vector<RuleDraft>> ExtractRules(const ExtractionInput& input) = 0;
 };
 

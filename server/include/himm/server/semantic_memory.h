@@ -26,9 +26,20 @@ struct WorkflowSymbol {
 
 // The variables and functions of P.
 const std::vector<WorkflowSymbol>& AgentWorkflowSymbols();
-bool IsWorkflowSymbol(const std::string& name);
 // P as pseudocode text.
 const std::string& AgentWorkflowPseudocode();
+
+// P as written for one episode: the pseudocode and the names rules may be keyed to.
+struct Workflow {
+  std::string pseudocode;
+  std::vector<std::string> variables;
+  std::vector<std::string> functions;
+  bool Has(const std::string& name) const;
+};
+// The agent library's own P (the built-in backend's).
+Workflow AgentWorkflow();
+// A name a rule may be keyed to: letters, digits and underscores, starting with a letter.
+bool IsSymbolName(const std::string& name);
 
 // What an extractor gets for one training episode.
 struct ExtractionInput {
@@ -37,7 +48,7 @@ struct ExtractionInput {
   std::vector<StoredObservation> steps;  // in step order (images included)
   std::vector<double> h;                 // distance to the ground truth per step
   ThresholdChoice deviations;            // indices into `steps`
-  std::string pseudocode;                // P
+  Workflow workflow;                     // P: filled in by WritePseudocode
 };
 
 // A rule as an extractor proposes it.
