@@ -61,25 +61,6 @@ std::string RecallText(const RecallResult& r) {
   return t.str();
 }
 
-std::string FrontierList(const std::vector<Frontier>& fs) {
-  std::ostringstream t;
-  for (const Frontier& f : fs) {
-    char line[96];
-    std::snprintf(line, sizeof line, "  frontier %-4u at (%.2f, %.2f)  %u cells\n", f.id,
-                  f.point.x(), f.point.y(), f.cells);
-    t << line;
-  }
-  return t.str();
-}
-
-nlohmann::json FrontiersJson(const std::vector<Frontier>& fs) {
-  nlohmann::json out = nlohmann::json::array();
-  for (const Frontier& f : fs) {
-    out.push_back({{"id", f.id}, {"x", f.point.x()}, {"y", f.point.y()}, {"cells", f.cells}});
-  }
-  return out;
-}
-
 // Options shared by both commands: which stored step to replay recall for.
 struct ReplayOptions {
   std::string episode;
@@ -177,8 +158,8 @@ class FrontiersPruneCommand final : public Command {
       << (recall->selected_episode_id.empty() ? "-" : recall->selected_episode_id)
       << ", I_explore = " << (recall->explore ? 1 : 0) << " (" << recall->explore_reason << ")\n"
       << pruned->kept.size() << " frontiers kept\n"
-      << FrontierList(pruned->kept) << pruned->pruned.size() << " pruned\n"
-      << FrontierList(pruned->pruned) << "reason: " << pruned->reason << "\n";
+      << FrontierLines(pruned->kept) << pruned->pruned.size() << " pruned\n"
+      << FrontierLines(pruned->pruned) << "reason: " << pruned->reason << "\n";
     if (pruned->goal) {
       j["goal"] = ToJson(*pruned->goal);
       char line[96];

@@ -151,4 +151,23 @@ nlohmann::json EvidenceJson(const Evidence& e) {
   return j;
 }
 
+json FrontiersJson(const std::vector<Frontier>& frontiers) {
+  json out = json::array();
+  for (const Frontier& f : frontiers) {
+    out.push_back({{"id", f.id}, {"x", f.point.x()}, {"y", f.point.y()}, {"cells", f.cells}});
+  }
+  return out;
+}
+
+std::string FrontierLines(const std::vector<Frontier>& frontiers) {
+  std::string out;
+  for (const Frontier& f : frontiers) {
+    char line[96];
+    std::snprintf(line, sizeof line, "  frontier %-4u at (%.2f, %.2f)  %u cells\n", f.id,
+                  f.point.x(), f.point.y(), f.cells);
+    out += line;
+  }
+  return out;
+}
+
 }  // namespace himm::ctl

@@ -22,6 +22,9 @@ nlohmann::json DecompositionJson(const Decomposition& d);
 // "target: fridge   attributes: -   relative objects: -   relative areas: kitchen\n".
 std::string DecompositionText(const Decomposition& d);
 nlohmann::json EvidenceJson(const Evidence& e);
+// [{id, x, y, cells}], and a line per frontier ("  frontier 3    at (1.20, 0.50)  42 cells").
+nlohmann::json FrontiersJson(const std::vector<Frontier>& frontiers);
+std::string FrontierLines(const std::vector<Frontier>& frontiers);
 
 // "2026-12-13T05:40:01Z", or "-" for 0.
 std::string FormatTime(int64_t unix_ns);

@@ -5,33 +5,19 @@
 #include <sstream>
 
 #include "command.h"
+#include "format.h"
 #include "himm/common/episode_format.h"
 
 namespace himm::ctl {
 namespace {
 
 nlohmann::json MapJson(const client::MapView& m) {
-  nlohmann::json frontiers = nlohmann::json::array();
-  for (const auto& f : m.frontiers) {
-    frontiers.push_back({{"id", f.id}, {"x", f.point.x()}, {"y", f.point.y()}, {"cells", f.cells}});
-  }
   return {{"cell_size", m.cell_size},
           {"origin", {m.origin.x(), m.origin.y()}},
           {"width", m.width},
           {"height", m.height},
           {"observations", m.observations},
-          {"frontiers", frontiers}};
-}
-
-std::string FrontierLines(const client::MapView& m) {
-  std::ostringstream t;
-  for (const auto& f : m.frontiers) {
-    char line[96];
-    std::snprintf(line, sizeof line, "  frontier %-4u at (%.2f, %.2f)  %u cells\n", f.id,
-                  f.point.x(), f.point.y(), f.cells);
-    t << line;
-  }
-  return t.str();
+          {"frontiers", FrontiersJson(m.frontiers)}};
 }
 
 class MapShowCommand final : public Command {
@@ -68,7 +54,7 @@ class MapShowCommand final : public Command {
       << static_cast<double>(occupied) * area << " m2, explored "
       << static_cast<double>(explored) * area << " m2\n"
       << m->frontiers.size() << " frontiers\n"
-      << FrontierLines(*m);
+      << FrontierLines(m->frontiers);
     return ctx.Print(j, t.str());
   }
 
@@ -110,7 +96,7 @@ class MapRenderCommand final : public Command {
                             std::to_string(m->height) + " cells, " +
                             std::to_string(m->observations) + " observations, " +
                             std::to_string(m->frontiers.size()) + " frontiers)\n" +
-                            (frontiers_ ? FrontierLines(*m) : ""));
+                            (frontiers_ ? FrontierLines(m->frontiers) : ""));
   }
 
  private:

@@ -559,10 +559,7 @@ Result<MapView> Client::GetMap(const std::string& episode_id, const MapRequest& 
   req.include_png(request.include_png);
   req.pixels_per_cell(static_cast<uint32_t>(std::max(0, request.pixels_per_cell)));
   req.draw_frontiers(request.draw_frontiers);
-  for (const Pose& p : request.highlight) {
-    req.highlight().emplace_back();
-    wire::ToWire(p, &req.highlight().back());
-  }
+  wire::ToWireAll(request.highlight, &req.highlight());
   HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->map, std::move(req), call));
   MapView v;
   v.cell_size = rep.cell_size();
@@ -571,7 +568,7 @@ Result<MapView> Client::GetMap(const std::string& episode_id, const MapRequest& 
   v.height = rep.height();
   v.cells = std::move(rep.cells());
   v.explored = std::move(rep.explored());
-  for (const auto& f : rep.frontiers()) v.frontiers.push_back({f.id(), {f.x(), f.y()}, f.cells()});
+  for (const auto& f : rep.frontiers()) v.frontiers.push_back(wire::FromWire(f));
   v.observations = rep.observations();
   v.png = std::move(rep.png());
   return v;
@@ -587,10 +584,7 @@ Result<Decomposition> Client::Decompose(const std::string& text, CallOptions cal
 Result<GoalQueryResult> Client::QueryRegions(const GoalQuery& query, CallOptions call) {
   wire::QueryRegionsService::Request req;
   req.text(query.text);
-  if (query.decomposition) {
-    req.decomposition().emplace_back();
-    wire::ToWire(*query.decomposition, &req.decomposition().back());
-  }
+  wire::ToWireOptional(query.decomposition, &req.decomposition());
   req.environment_id(query.environment_id);
   req.episode_ids(query.episode_ids);
   req.excluded_episode_id(query.excluded_episode_id);
@@ -613,15 +607,9 @@ Result<RecallResult> Client::Recall(const RecallQuery& query, CallOptions call) 
   req.episode_id(query.episode_id);
   wire::ToWire(query.rgb, &req.rgb());
   wire::ToWire(query.global_embedding, &req.global_embedding());
-  if (query.pose) {
-    req.pose().emplace_back();
-    wire::ToWire(*query.pose, &req.pose().back());
-  }
+  wire::ToWireOptional(query.pose, &req.pose());
   req.instruction(query.instruction);
-  if (query.decomposition) {
-    req.decomposition().emplace_back();
-    wire::ToWire(*query.decomposition, &req.decomposition().back());
-  }
+  wire::ToWireOptional(query.decomposition, &req.decomposition());
   req.k(query.k);
   req.evidence_k(query.evidence_k);
   req.render_map(query.render_map);
@@ -645,17 +633,11 @@ Result<RecallResult> Client::Recall(const RecallQuery& query, CallOptions call) 
 Result<PruneResult> Client::PruneFrontiers(const PruneQuery& query, CallOptions call) {
   wire::PruneFrontiersService::Request req;
   req.episode_id(query.episode_id);
-  for (const Frontier& f : query.frontiers) {
-    req.frontiers().emplace_back();
-    wire::ToWire(f, &req.frontiers().back());
-  }
+  wire::ToWireAll(query.frontiers, &req.frontiers());
   req.instruction(query.instruction);
   req.explore(query.explore);
   req.recalled_episode_id(query.recalled_episode_id);
-  for (const Pose& p : query.recalled_poses) {
-    req.recalled_poses().emplace_back();
-    wire::ToWire(p, &req.recalled_poses().back());
-  }
+  wire::ToWireAll(query.recalled_poses, &req.recalled_poses());
   wire::ToWire(query.target, &req.target());
   req.render(query.render);
   HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->prune, std::move(req), call));
@@ -729,8 +711,7 @@ Result<bool> Client::DeleteRule(const std::string& rule_id, CallOptions call) {
 
 Result<uint32_t> Client::ImportRules(const std::vector<Rule>& rules, CallOptions call) {
   wire::ImportRulesService::Request req;
-  req.rules().resize(rules.size());
-  for (size_t i = 0; i < rules.size(); ++i) wire::ToWire(rules[i], &req.rules()[i]);
+  wire::ToWireAll(rules, &req.rules());
   HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->import_rules, std::move(req), call));
   return rep.added();
 }

@@ -45,6 +45,7 @@ class BuiltinReasoner final : public Reasoner {
   explicit BuiltinReasoner(BuiltinReasonerOptions o) : o_(std::move(o)) {}
 
   std::string_view name() const override { return "builtin"; }
+  bool SeesImages(std::string_view) const override { return false; }
 
   Result<Decomposition> Decompose(const std::string& instruction) override {
     return DecomposeInstruction(instruction);

@@ -258,8 +258,7 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   HIMM_RETURN_IF_ERROR(s.Add<ListEpisodesService>(pool, [&service](const auto& req, auto& rep) {
     HIMM_ASSIGN_OR_RETURN(EpisodeFilter f, FilterFromWire(req));
     HIMM_ASSIGN_OR_RETURN(EpisodePage page, service.ListEpisodes(f));
-    rep.episodes().resize(page.episodes.size());
-    for (size_t i = 0; i < page.episodes.size(); ++i) ToWire(page.episodes[i], &rep.episodes()[i]);
+    ToWireAll(page.episodes, &rep.episodes());
     rep.next_page_token(page.next_page_token);
     return Status::Ok();
   }));
@@ -325,8 +324,7 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
       rep.cells().assign(m.cells().datastart, m.cells().dataend);
       rep.explored().assign(m.explored().datastart, m.explored().dataend);
     }
-    rep.frontiers().resize(m.frontiers().size());
-    for (size_t i = 0; i < m.frontiers().size(); ++i) ToWire(m.frontiers()[i], &rep.frontiers()[i]);
+    ToWireAll(m.frontiers(), &rep.frontiers());
     rep.observations(snap.observations);
     if (req.include_png()) {
       RenderOptions ro;
@@ -355,8 +353,7 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     HIMM_ASSIGN_OR_RETURN(GoalQueryResult r, service.QueryRegions(q));
     ToWire(r.decomposition, &rep.decomposition());
     rep.space(r.space);
-    rep.evidence().resize(r.evidence.size());
-    for (size_t i = 0; i < r.evidence.size(); ++i) ToWire(r.evidence[i], &rep.evidence()[i]);
+    ToWireAll(r.evidence, &rep.evidence());
     return Status::Ok();
   }));
   HIMM_RETURN_IF_ERROR(s.Add<RecallService>(pool, [&service](const auto& req, auto& rep) {
@@ -374,11 +371,9 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     if (!req.replay_step().empty()) q.replay_step = req.replay_step()[0];
     HIMM_ASSIGN_OR_RETURN(RecallResult r, service.Recall(q));
     ToWire(r.decomposition, &rep.decomposition());
-    rep.candidates().resize(r.candidates.size());
-    for (size_t i = 0; i < r.candidates.size(); ++i) ToWire(r.candidates[i], &rep.candidates()[i]);
+    ToWireAll(r.candidates, &rep.candidates());
     rep.selected_episode_id(r.selected_episode_id);
-    rep.evidence().resize(r.evidence.size());
-    for (size_t i = 0; i < r.evidence.size(); ++i) ToWire(r.evidence[i], &rep.evidence()[i]);
+    ToWireAll(r.evidence, &rep.evidence());
     rep.explore(r.explore);
     rep.explore_reason(r.explore_reason);
     ToWire(r.target, &rep.target());
@@ -396,29 +391,23 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     q.target = FromWire(req.target());
     q.render = req.render();
     HIMM_ASSIGN_OR_RETURN(PruneResult r, service.PruneFrontiers(q));
-    rep.kept().resize(r.kept.size());
-    for (size_t i = 0; i < r.kept.size(); ++i) ToWire(r.kept[i], &rep.kept()[i]);
-    rep.pruned().resize(r.pruned.size());
-    for (size_t i = 0; i < r.pruned.size(); ++i) ToWire(r.pruned[i], &rep.pruned()[i]);
+    ToWireAll(r.kept, &rep.kept());
+    ToWireAll(r.pruned, &rep.pruned());
     rep.reason(r.reason);
     ToWire(r.goal, &rep.goal());
     rep.current_png(std::move(r.current_png));
     rep.recalled_png(std::move(r.recalled_png));
     return Status::Ok();
   }));
-  auto rules_to_wire = [](const std::vector<Rule>& rules, std::vector<himm_msgs::msg::Rule>* out) {
-    out->resize(rules.size());
-    for (size_t i = 0; i < rules.size(); ++i) ToWire(rules[i], &(*out)[i]);
-  };
-  HIMM_RETURN_IF_ERROR(
-      s.Add<ExtractRulesService>(pool, [&service, rules_to_wire](const auto& req, auto& rep) {
-        HIMM_ASSIGN_OR_RETURN(ExtractionResult r, service.ExtractRules(req.episode_id()));
-        ToWire(r.record, &rep.record());
-        rep.already_extracted(r.already_extracted);
-        rules_to_wire(r.added, &rep.added());
-        rules_to_wire(r.merged, &rep.merged());
-        return Status::Ok();
-      }));
+
+  HIMM_RETURN_IF_ERROR(s.Add<ExtractRulesService>(pool, [&service](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(ExtractionResult r, service.ExtractRules(req.episode_id()));
+    ToWire(r.record, &rep.record());
+    rep.already_extracted(r.already_extracted);
+    ToWireAll(r.added, &rep.added());
+    ToWireAll(r.merged, &rep.merged());
+    return Status::Ok();
+  }));
   HIMM_RETURN_IF_ERROR(s.Add<QueryRulesService>(pool, [&service](const auto& req, auto& rep) {
     RuleQuery q;
     q.question = req.question();
@@ -434,12 +423,11 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
     rep.prompt(r.prompt);
     return Status::Ok();
   }));
-  HIMM_RETURN_IF_ERROR(
-      s.Add<ListRulesService>(pool, [&service, rules_to_wire](const auto& req, auto& rep) {
-        HIMM_ASSIGN_OR_RETURN(auto rules, service.ListRules(req.category(), req.key()));
-        rules_to_wire(rules, &rep.rules());
-        return Status::Ok();
-      }));
+  HIMM_RETURN_IF_ERROR(s.Add<ListRulesService>(pool, [&service](const auto& req, auto& rep) {
+    HIMM_ASSIGN_OR_RETURN(auto rules, service.ListRules(req.category(), req.key()));
+    ToWireAll(rules, &rep.rules());
+    return Status::Ok();
+  }));
   HIMM_RETURN_IF_ERROR(s.Add<DeleteRuleService>(pool, [&service](const auto& req, auto& rep) {
     HIMM_ASSIGN_OR_RETURN(bool deleted, service.DeleteRule(req.rule_id()));
     rep.deleted(deleted);

@@ -78,7 +78,8 @@ Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
   HIMM_ASSIGN_OR_RETURN(auto hits, index_->Search(VectorKind::kGlobal, space, query, q.k, filter));
   std::vector<int64_t> ids;
   for (const SearchHit& h : hits) ids.push_back(h.id);
-  HIMM_ASSIGN_OR_RETURN(auto recalled, store_.GetObservations(ids, true));
+  HIMM_ASSIGN_OR_RETURN(auto recalled,
+                        store_.GetObservations(ids, reasoner_->SeesImages("verify_place")));
 
   // (b) Each verified: taken near the current view?
   View current;
@@ -152,12 +153,14 @@ Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
   explore.decomposition = out.decomposition;
   explore.recalled_episode_id = out.selected_episode_id;
   explore.evidence = out.evidence;
-  std::vector<int64_t> evidence_ids;
-  for (size_t i = 0; i < out.evidence.size() && evidence_ids.size() < kExploreImages; ++i) {
-    evidence_ids.push_back(out.evidence[i].region.observation_id);
+  if (reasoner_->SeesImages("decide_explore")) {
+    std::vector<int64_t> evidence_ids;
+    for (size_t i = 0; i < out.evidence.size() && evidence_ids.size() < kExploreImages; ++i) {
+      evidence_ids.push_back(out.evidence[i].region.observation_id);
+    }
+    HIMM_ASSIGN_OR_RETURN(auto evidence_views, store_.GetObservations(evidence_ids, true));
+    for (const auto& v : evidence_views) explore.evidence_images.push_back(v.observation.rgb);
   }
-  HIMM_ASSIGN_OR_RETURN(auto evidence_views, store_.GetObservations(evidence_ids, true));
-  for (const auto& v : evidence_views) explore.evidence_images.push_back(v.observation.rgb);
   HIMM_ASSIGN_OR_RETURN(ExploreDecision decision, reasoner_->DecideExplore(explore));
   out.explore = decision.explore;
   out.explore_reason = std::move(decision.reason);
@@ -205,8 +208,10 @@ Result<PruneResult> MemoryService::PruneFrontiers(const PruneQuery& q) {
   in.frontiers = q.frontiers.empty() ? current.map.frontiers() : q.frontiers;
   in.recalled = recalled ? &recalled->map : nullptr;
   in.recalled_poses = q.recalled_poses;
-  in.current_png = current.map.RenderPng({});
-  if (recalled) {
+  // The maps are rendered for a reasoner that looks at them, or for the caller.
+  const bool render = q.render || reasoner_->SeesImages("choose_frontiers");
+  if (render) in.current_png = current.map.RenderPng({});
+  if (render && recalled) {
     RenderOptions ro;
     ro.frontiers = false;
     ro.highlighted = q.recalled_poses;

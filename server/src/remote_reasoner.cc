@@ -76,6 +76,7 @@ class RemoteReasoner final : public Reasoner {
       : e_(std::move(e)), prompts_(std::move(prompts)), slots_(std::max(1, e_.max_concurrency)) {}
 
   std::string_view name() const override { return "remote"; }
+  bool SeesImages(std::string_view) const override { return true; }
 
   Result<Decomposition> Decompose(const std::string& instruction) override {
     static const json schema = Object({{"target_object", kString},
@@ -331,6 +332,9 @@ class RoutedReasoner final : public Reasoner {
       : builtin_(std::move(builtin)), remote_(std::move(remote)), routes_(std::move(routes)) {}
 
   std::string_view name() const override { return "router"; }
+  bool SeesImages(std::string_view decision) const override {
+    return remote_ && RouteOf(decision) == "remote" && remote_->SeesImages(decision);
+  }
 
   Result<Decomposition> Decompose(const std::string& instruction) override {
     return Route<Decomposition>(routes_.decompose, "decompose",
@@ -360,6 +364,14 @@ class RoutedReasoner final : public Reasoner {
   }
 
  private:
+  const std::string& RouteOf(std::string_view decision) const {
+    if (decision == "decompose") return routes_.decompose;
+    if (decision == "verify_place") return routes_.verify_place;
+    if (decision == "decide_explore") return routes_.decide_explore;
+    if (decision == "choose_frontiers") return routes_.choose_frontiers;
+    return routes_.extract_rules;  // extract_rules and write_pseudocode
+  }
+
   template <typename T, typename Fn>
   Result<T> Route(const std::string& route, const char* decision, Fn&& fn) {
     if (route != "remote" || !remote_) return fn(*builtin_);

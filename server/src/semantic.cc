@@ -24,6 +24,8 @@ Result<std::vector<RuleWrite>> MemoryService::RuleWrites(std::vector<Rule> rules
   std::vector<RuleWrite> writes;
   std::vector<Rule> known;  // stored rules and those of this batch
   HIMM_ASSIGN_OR_RETURN(known, store_.ListRules("", ""));
+  std::vector<std::vector<float>> known_text;  // RuleTextVector of each, computed once
+  for (const Rule& k : known) known_text.push_back(RuleTextVector(k));
   for (Rule& r : rules) {
     if (!IsSymbolName(r.key)) {
       return Status::InvalidArgument("rule key '" + r.key +
@@ -40,12 +42,12 @@ Result<std::vector<RuleWrite>> MemoryService::RuleWrites(std::vector<Rule> rules
     // Near-duplicates (same key and form, nearly the same text) merge instead of piling up.
     const auto text = RuleTextVector(r);
     const Rule* twin = nullptr;
-    for (const Rule& k : known) {
+    for (size_t i = 0; i < known.size() && twin == nullptr; ++i) {
+      const Rule& k = known[i];
       if (k.rule_id == r.rule_id ||
           (k.key == r.key && k.form == r.form &&
-           CosineOf(RuleTextVector(k), text) >= semantic_.rule_merge_similarity)) {
+           CosineOf(known_text[i], text) >= semantic_.rule_merge_similarity)) {
         twin = &k;
-        break;
       }
     }
     if (twin != nullptr) {
@@ -56,8 +58,9 @@ Result<std::vector<RuleWrite>> MemoryService::RuleWrites(std::vector<Rule> rules
       writes.push_back(std::move(w));
       ++*merged;
     } else {
-      known.push_back(r);
       writes.push_back({r, false});
+      known.push_back(std::move(r));
+      known_text.push_back(text);
       ++*added;
     }
   }
@@ -92,7 +95,7 @@ Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_
   if (!episode.instruction.empty()) {
     HIMM_ASSIGN_OR_RETURN(in.decomposition, Decompose(episode.instruction));
   }
-  // Every step in order; images only of the deviation steps, for a model to look at.
+  // Every step in order; images only of the deviation steps, and only for a model.
   uint32_t next = 0;
   while (true) {
     auto s = store_.GetObservation(episode_id, next, false, true);
@@ -109,11 +112,13 @@ Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_
     in.h = DeviationDistances(positions, episode.ground_truth_trajectory);
     in.deviations = ChooseThreshold(in.h, Fnv1a64(episode_id.data(), episode_id.size()));
   }
-  std::vector<int64_t> ids;
-  for (uint32_t t : in.deviations.deviations) ids.push_back(in.steps[t].observation_id);
-  HIMM_ASSIGN_OR_RETURN(auto with_images, store_.GetObservations(ids, true));
-  for (size_t i = 0; i < with_images.size(); ++i) {
-    in.steps[in.deviations.deviations[i]].observation.rgb = with_images[i].observation.rgb;
+  if (reasoner_->SeesImages("extract_rules")) {
+    std::vector<int64_t> ids;
+    for (uint32_t t : in.deviations.deviations) ids.push_back(in.steps[t].observation_id);
+    HIMM_ASSIGN_OR_RETURN(auto with_images, store_.GetObservations(ids, true));
+    for (size_t i = 0; i < with_images.size(); ++i) {
+      in.steps[in.deviations.deviations[i]].observation.rgb = with_images[i].observation.rgb;
+    }
   }
   HIMM_ASSIGN_OR_RETURN(in.workflow, reasoner_->WritePseudocode(in));
   HIMM_ASSIGN_OR_RETURN(auto drafts, reasoner_->ExtractRules(in));

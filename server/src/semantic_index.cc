@@ -54,17 +54,6 @@ Status FsyncPath(const std::string& path, bool directory) {
   return Status::Ok();
 }
 
-std::vector<float> Normalized(std::span<const float> v) {
-  double norm = 0;
-  for (float x : v) norm += static_cast<double>(x) * x;
-  std::vector<float> out(v.begin(), v.end());
-  if (norm > 0) {
-    const auto inv = static_cast<float>(1.0 / std::sqrt(norm));
-    for (float& x : out) x *= inv;
-  }
-  return out;
-}
-
 void MergeTop(std::vector<SearchHit>& into, std::vector<SearchHit> more, size_t k) {
   into.insert(into.end(), more.begin(), more.end());
   std::sort(into.begin(), into.end(), [](const SearchHit& a, const SearchHit& b) {

@@ -21,6 +21,17 @@ __attribute__((target_clones("avx2,fma", "default"))) float Dot(const float* a, 
   return sum;
 }
 
+std::vector<float> Normalized(std::span<const float> v) {
+  double norm = 0;
+  for (float x : v) norm += static_cast<double>(x) * x;
+  std::vector<float> out(v.begin(), v.end());
+  if (norm > 0) {
+    const auto inv = static_cast<float>(1.0 / std::sqrt(norm));
+    for (float& x : out) x *= inv;
+  }
+  return out;
+}
+
 ExactIndex::ExactIndex(uint32_t dimension) : dim_(dimension) {}
 
 uint32_t ExactIndex::Intern(const std::string& s) {
@@ -159,11 +170,8 @@ std::vector<SearchHit> ExactIndex::Search(std::span<const float> query, size_t k
   const bool unfiltered =
       !c.environment && c.episodes.empty() && !c.excluded && !c.from_ns && !c.to_ns;
 
-  std::vector<float> q(query.begin(), query.end());
-  double norm = 0;
-  for (float x : q) norm += static_cast<double>(x) * x;
-  if (norm <= 0) return out;
-  for (float& x : q) x = static_cast<float>(x / std::sqrt(norm));
+  const std::vector<float> q = Normalized(query);
+  if (std::all_of(q.begin(), q.end(), [](float x) { return x == 0; })) return out;
 
   auto worse = [](const SearchHit& a, const SearchHit& b) { return a.score > b.score; };
   std::priority_queue<SearchHit, std::vector<SearchHit>, decltype(worse)> best(worse);

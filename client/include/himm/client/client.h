@@ -72,13 +72,8 @@ struct MapView {
   uint32_t width = 0, height = 0;
   std::vector<uint8_t> cells;  // row-major from the lowest y: 0 unknown, 1 free, 2 occupied
   std::vector<uint8_t> explored;
-  struct FrontierView {
-    uint32_t id = 0;
-    Eigen::Vector2d point = Eigen::Vector2d::Zero();
-    uint32_t cells = 0;
-  };
-  std::vector<FrontierView> frontiers;
-  uint32_t observations = 0;  // observations integrated
+  std::vector<Frontier> frontiers;  // centroid = point (the wire carries the point only)
+  uint32_t observations = 0;        // observations integrated
   std::vector<uint8_t> png;
 };
 

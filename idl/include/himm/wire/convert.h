@@ -52,6 +52,22 @@ Result<Rule> FromWire(const himm_msgs::msg::Rule& in);
 void ToWire(const ExtractionRecord& in, himm_msgs::msg::ExtractionRecord* out);
 ExtractionRecord FromWire(const himm_msgs::msg::ExtractionRecord& in);
 
+// Every element of `in` with its ToWire.
+template <typename In, typename Out>
+void ToWireAll(const std::vector<In>& in, std::vector<Out>* out) {
+  out->resize(in.size());
+  for (size_t i = 0; i < in.size(); ++i) ToWire(in[i], &(*out)[i]);
+}
+
+// An optional value is a sequence bounded to one element.
+template <typename In, typename Out>
+void ToWireOptional(const std::optional<In>& in, std::vector<Out>* out) {
+  out->clear();
+  if (!in) return;
+  out->emplace_back();
+  ToWire(*in, &out->back());
+}
+
 // An optional point is a sequence bounded to one element.
 void ToWire(const std::optional<Eigen::Vector3d>& in, std::vector<himm_msgs::msg::Point>* out);
 std::optional<Eigen::Vector3d> FromWire(const std::vector<himm_msgs::msg::Point>& in);

@@ -109,7 +109,7 @@ class MemoryService {
   // Fills in the embeddings and boxes the client left out (see SemanticOptions).
   void Enrich(Observation& obs, const DecodedImages& images) const;
   void EmbedRegionLabels(Observation& obs) const;
-  // The writes storing `drafts` (new rules, or sources merged into near-duplicates).
+  // The writes storing `rules` (new rules, or sources merged into near-duplicates).
   Result<std::vector<RuleWrite>> RuleWrites(std::vector<Rule> rules, uint32_t* added,
                                             uint32_t* merged);
   std::mutex rules_mu_;  // one extraction or import at a time: merging reads then writes

@@ -70,6 +70,9 @@ class Reasoner {
   virtual ~Reasoner() = default;
   // "builtin", "remote" or "router".
   virtual std::string_view name() const = 0;
+  // Whether the decision ("verify_place", "decide_explore", "choose_frontiers",
+  // "extract_rules") looks at images, so that callers read and render them only then.
+  virtual bool SeesImages(std::string_view decision) const = 0;
   virtual Result<Decomposition> Decompose(const std::string& instruction) = 0;
   // Whether `recalled` was taken near where `current` is (the same place seen again).
   virtual Result<PlaceVerdict> VerifyPlace(const View& current, const View& recalled,

@@ -89,6 +89,9 @@ class ExactIndex {
   std::vector<std::string> names_;  // interned number -> string
 };
 
+// `v` scaled to unit length (a zero vector stays zero).
+std::vector<float> Normalized(std::span<const float> v);
+
 // Dot product of two float arrays, written so that the compiler vectorises it.
 float Dot(const float* a, const float* b, size_t n);
 
