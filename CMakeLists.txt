@@ -44,6 +44,7 @@ add_subdirectory(idl)
 add_subdirectory(common)
 add_subdirectory(server)
 add_subdirectory(client)
+add_subdirectory(sim)
 
 if(HIMM_BUILD_TESTS)
   enable_testing()

@@ -1,4 +1,4 @@
-add_executable(himm-bench-service service_bench.cc ../tests/tools/child_process.cc)
+add_executable(himm-bench-service service_bench.cc)
 target_compile_definitions(himm-bench-service PRIVATE
   HIMMD_BIN="$<TARGET_FILE:himmd>"
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>")
@@ -10,7 +10,7 @@ add_executable(himm-bench-index index_bench.cc)
 set_source_files_properties(index_bench.cc PROPERTIES COMPILE_OPTIONS "-O3")
 target_link_libraries(himm-bench-index PRIVATE himm_server_core CLI11::CLI11 nlohmann_json::nlohmann_json)
 
-add_executable(himm-bench-recall recall_bench.cc ../tests/tools/child_process.cc)
+add_executable(himm-bench-recall recall_bench.cc)
 target_compile_definitions(himm-bench-recall PRIVATE HIMMD_BIN="$<TARGET_FILE:himmd>")
 target_link_libraries(himm-bench-recall PRIVATE
   himm_client himm_server_core CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)

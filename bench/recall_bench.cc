@@ -23,9 +23,9 @@
 #include <sstream>
 #include <thread>
 
-#include "../tests/tools/child_process.h"
 #include "bench_util.h"
 #include "himm/client/client.h"
+#include "himm/common/child_process.h"
 #include "himm/common/image_codec.h"
 #include "himm/server/config.h"
 #include "himm/server/embedders.h"
@@ -198,7 +198,7 @@ int main(int argc, char** argv) {
     Fill(db, n, episodes, embed);
 
     const himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
-    himm::testing::ChildProcess server;
+    himm::ChildProcess server;
     const std::string log = (tmp / ("himmd-" + std::to_string(n) + ".log")).string();
     auto args = himm::bench::HimmdArgs(db, dds);
     args.insert(args.end(), {"--set", "index.kind=" + index});

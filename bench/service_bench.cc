@@ -16,9 +16,9 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "../tests/tools/child_process.h"
 #include "bench_util.h"
 #include "himm/client/client.h"
+#include "himm/common/child_process.h"
 #include "himm/common/clock.h"
 #include "himm/common/episode_format.h"
 #include "himm/server/config.h"
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
   // The workload: a recorded synthetic episode with sensor noise, so the JPEGs are the size
   // of a real camera's (about 65 KB at 640x480) and the depth PNGs 5-35 KB.
   std::fprintf(stderr, "generating %d observations of %dx%d ...\n", observations, width, height);
-  const auto gen = himm::testing::Run(
+  const auto gen = himm::Run(
       MAKE_EPISODE_BIN,
       {(tmp / "episode").string(), "--steps", std::to_string(observations), "--width",
        std::to_string(width), "--height", std::to_string(height), "--rgb-noise", "6", "--open"});
@@ -121,7 +121,7 @@ int main(int argc, char** argv) {
 
   // Over DDS: himmd as its own process, a client in this one, loopback only.
   const himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
-  himm::testing::ChildProcess server;
+  himm::ChildProcess server;
   const std::string log = (tmp / "himmd.log").string();
   server.Start(HIMMD_BIN, himm::bench::HimmdArgs((tmp / "dds.db").string(), dds), log, log);
   himm::client::ClientOptions co;

@@ -7,3 +7,4 @@ set_target_properties(himm_client PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(himm::client ALIAS himm_client)
 
 add_subdirectory(himmctl)
+add_subdirectory(agent)

@@ -10,9 +10,11 @@ add_library(himm::proto ALIAS himm_proto)
 
 # himm_common: domain model, Status, codecs, validation, the recorded-episode format.
 add_library(himm_common STATIC
+  src/child_process.cc
   src/clock.cc
   src/digest.cc
   src/episode_format.cc
+  src/grid_path.cc
   src/image_codec.cc
   src/json_codec.cc
   src/occupancy_map.cc

@@ -8,7 +8,7 @@ target_link_libraries(himm_synthetic_room PUBLIC himm_common opencv_core)
 add_executable(himm-make-episode tools/make_episode.cc)
 target_link_libraries(himm-make-episode PRIVATE himm_synthetic_room himm_common opencv_imgcodecs opencv_imgproc CLI11::CLI11)
 
-add_library(himm_test_util STATIC unit/test_util.cc tools/child_process.cc)
+add_library(himm_test_util STATIC unit/test_util.cc)
 # A local OpenAI chat-completions server for the remote reasoner's tests.
 add_library(himm_fake_chat STATIC tools/fake_chat.cc)
 target_include_directories(himm_fake_chat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)

@@ -60,10 +60,17 @@ Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::
       depth.rows != static_cast<int>(k.height)) {
     return Status::InvalidArgument("depth must be CV_32FC1 of the intrinsics' size");
   }
+  if (!(k.fx > 0) || !(k.fy > 0)) return Status::InvalidArgument("focal lengths must be positive");
   const Eigen::Matrix3d r = pose.orientation.normalized().toRotationMatrix();
   const Eigen::Vector3d& t = pose.position;
   const Eigen::Vector2d cam(t.x(), t.y());
-  const double reach = options_.max_depth + options_.cell_size;
+  // A reading of z-depth d lies up to d * |(x, y, 1)| from the camera, (x, y) the normalised
+  // image coordinates of the farthest corner: the grid must reach that far.
+  const double corner_x = std::max(k.cx, k.width - k.cx) / k.fx;
+  const double corner_y = std::max(k.cy, k.height - k.cy) / k.fy;
+  const double reach =
+      options_.max_depth * std::sqrt(1 + corner_x * corner_x + corner_y * corner_y) +
+      options_.cell_size;
   EnsureContains(cam - Eigen::Vector2d(reach, reach));
   EnsureContains(cam + Eigen::Vector2d(reach, reach));
 

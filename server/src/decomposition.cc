@@ -252,7 +252,17 @@ Decomposition DecomposeInstruction(std::string_view text) {
   const size_t first_end = clause_ends.front();
   size_t i = 0;
   if (d.target_object.empty()) {
-    while (i < first_end && (kQuestionLead.contains(w[i]) || kDeterminers.contains(w[i]))) ++i;
+    // "In which room is the X?": the area asked about is not the target.
+    const auto asked_area = [&](size_t k) {
+      return area_word[k] && k > 0 &&
+             (w[k - 1] == "which" || w[k - 1] == "what" || area_word[k - 1]);
+    };
+    if (first_end > 1 && (w[0] == "in" || w[0] == "on") && (w[1] == "which" || w[1] == "what"))
+      i = 1;
+    while (i < first_end &&
+           (kQuestionLead.contains(w[i]) || kDeterminers.contains(w[i]) || asked_area(i))) {
+      ++i;
+    }
     size_t end = i;
     if (i < first_end && MatchAt(w, i, kRelations) == 0 && !area_word[i]) {
       d.target_object = NounPhrase(w, i, first_end, &end, &d.attributes);

@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "../tools/child_process.h"
 #include "himm/client/client.h"
+#include "himm/common/child_process.h"
 #include "himm/wire/dds.h"
 
 namespace himm::testing {

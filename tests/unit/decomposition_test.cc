@@ -39,6 +39,16 @@ TEST(DecompositionTest, SplitsTargetRelativeObjectsAndAreas) {
   EXPECT_TRUE(DecomposeInstruction("").target_object.empty());
 }
 
+TEST(DecompositionTest, TheRoomAskedAboutIsNotTheTarget) {
+  auto d = DecomposeInstruction("In which room is the laundry basket?");
+  EXPECT_EQ(d.target_object, "laundry basket");
+  d = DecomposeInstruction("Which room is the toilet in?");
+  EXPECT_EQ(d.target_object, "toilet");
+  d = DecomposeInstruction("What colour is the coffee table in the living room?");
+  EXPECT_EQ(d.target_object, "coffee table");
+  EXPECT_EQ(d.relative_areas, std::vector<std::string>{"living room"});
+}
+
 // A-EQA questions with the target a robot must find to answer them, labelled by hand.
 const std::vector<std::pair<const char*, const char*>> kLabelledAeqa = {
     {"What is the white object on the wall above the TV?", "wall"},

@@ -132,6 +132,22 @@ TEST(OccupancyMapTest, GrowsWhenTheRobotGoesFar) {
   EXPECT_EQ(map.At({3.5, 2}), CellState::kFree);
 }
 
+// A wide camera's readings at the edge of the image lie farther from it than their z-depth:
+// with a 120-degree lens, a wall 4.9 m ahead is 9.8 m away at the image's sides. The grid
+// must hold those points (it once reached max_depth only, and the write went past it).
+TEST(OccupancyMapTest, HoldsReadingsFartherAwayThanTheirDepth) {
+  const Intrinsics wide = PinholeIntrinsics(160, 120, 120);
+  OccupancyMap map;
+  cv::Mat wall(120, 160, CV_32FC1, cv::Scalar(4.9f));
+  ASSERT_TRUE(map.Integrate(LevelCamera({0, 0, 1.0}, M_PI), wide, wall).ok());
+  // Looking west: the outermost columns see the wall 8.4 m to the north and south.
+  const double side = (wide.cx - 0.5) / wide.fx * 4.9;
+  ASSERT_GT(side, 8.3);
+  EXPECT_TRUE(ObstacleNear(map, {-4.9, side}));
+  EXPECT_TRUE(ObstacleNear(map, {-4.9, -side}));
+  EXPECT_EQ(map.At({-3.0, -5.0}), CellState::kFree) << "the ray to that point crossed free floor";
+}
+
 TEST(OccupancyMapTest, SerializesLosslesslyAndKeepsGrowingTheSameWay) {
   OccupancyMap a;
   LookAround(a, {3, 2, 1.2}, 3);

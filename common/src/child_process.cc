@@ -1,4 +1,4 @@
-#include "child_process.h"
+#include "himm/common/child_process.h"
 
 #include <fcntl.h>
 #include <signal.h>
@@ -11,7 +11,7 @@
 
 #include "himm/common/clock.h"
 
-namespace himm::testing {
+namespace himm {
 
 namespace {
 int DecodeWaitStatus(int status) {
@@ -80,4 +80,4 @@ ProcessResult Run(const std::string& program, const std::vector<std::string>& ar
   return r;
 }
 
-}  // namespace himm::testing
+}  // namespace himm

@@ -1,6 +1,6 @@
 #pragma once
 
-// Child processes for tests and benchmarks: start a program with its output captured in
+// Child processes for tests, benchmarks and the simulated fleet: start a program with its output captured in
 // files, signal it, wait for it.
 
 #include <sys/types.h>
@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-namespace himm::testing {
+namespace himm {
 
 class ChildProcess {
  public:
@@ -43,4 +43,4 @@ ProcessResult Run(const std::string& program, const std::vector<std::string>& ar
 
 std::string ReadTextFile(const std::string& path);
 
-}  // namespace himm::testing
+}  // namespace himm

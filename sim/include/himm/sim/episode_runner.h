@@ -1,0 +1,62 @@
+#pragma once
+
+// One simulated episode end to end: the house as it is at that point of its history (objects
+// moved between episodes), the task, a robot at a random start, the agent against himmd, and
+// the scores. Deterministic for a given plan, given what the memory service returns.
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "himm/agent/agent.h"
+#include "himm/client/client.h"
+#include "himm/sim/tasks.h"
+
+namespace himm::sim {
+
+inline constexpr double kMoveProbability = 0.2;  // a movable object moves between episodes
+
+struct EpisodePlan {
+  std::string house_id;  // "train-00", "test-01"
+  uint64_t house_seed = 0;
+  int episode = 0;  // position in the house's history: objects have moved `episode` times
+  TaskKind kind = TaskKind::kEqa;
+  Split split = Split::kTest;
+  std::string robot_id;
+  uint64_t seed = 0;  // task, start and sensor noise
+  int goat_subtasks = 3;
+};
+
+nlohmann::json ToJson(const EpisodePlan& p);
+Result<EpisodePlan> PlanFromJson(const nlohmann::json& j);
+
+// The house of a plan as it stands at the plan's episode.
+House HouseAt(const std::string& id, uint64_t seed, int episode);
+
+// One subtask's record: what was asked, what the agent did, how it scored.
+struct SubtaskReport {
+  EpisodePlan plan;
+  std::string episode_id;
+  int subtask = 0;
+  SimTask task;
+  std::string answer;
+  bool stopped = false;
+  TaskScore score;
+  uint32_t steps = 0;
+  int recalls = 0, prunes = 0;
+  bool recall_goal = false, recall_stale = false;
+  int rules = 0;
+  std::vector<std::string> moved;      // objects moved before this episode
+  std::vector<agent::StepRecord> log;  // the agent's decisions (not in the JSON record)
+};
+
+nlohmann::json ToJson(const SubtaskReport& r);
+Result<SubtaskReport> ReportFromJson(const nlohmann::json& j);
+
+// Runs every subtask of `plan`. With `png_dir`, writes <episode_id>.png (the house plan with
+// the true trajectory, start, stop and targets) and <episode_id>-map.png (the agent's map).
+Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const EpisodePlan& plan,
+                                              const agent::AgentOptions& options,
+                                              const std::string& png_dir);
+
+}  // namespace himm::sim

@@ -1,0 +1,75 @@
+#pragma once
+
+// A simulated fleet against one himmd: the schedule of episodes over training and test
+// houses, robot processes running them round by round, rule extraction between the phases,
+// and the per-episode metrics and summary.
+//
+// Rounds: in round r every robot runs, in its own process, episode r of the houses it is
+// assigned; robot (h + r) mod R takes house h, so the robots take turns in each house and
+// each episode can recall what other robots saw there before. Rounds are run one after the
+// other, so what memory holds at each episode does not depend on timing.
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "himm/sim/episode_runner.h"
+#include "himm/wire/dds.h"
+
+namespace himm::sim {
+
+struct FleetOptions {
+  uint64_t seed = 1;
+  int robots = 2;
+  int train_houses = 2;
+  int test_houses = 2;
+  int episodes_per_house = 3;  // alternately EQA and GOAT, starting with EQA
+  int goat_subtasks = 3;
+  bool train = true;  // run the training houses and extract rules first
+  bool test = true;
+  // The test agents' memory switches (training agents use none: their mistakes are what
+  // rules are extracted from).
+  bool episodic = true;
+  bool semantic = true;
+  uint32_t max_steps = 150;
+  std::string robot_program;  // himm-sim, run as `robot`
+  std::string out_dir;        // results.jsonl, robot logs, PNGs
+  bool pngs = true;
+  wire::DdsOptions dds;
+  // Called with a line of progress.
+  std::function<void(const std::string&)> progress;
+};
+
+// The plans of one phase, grouped by round and robot.
+struct RoundPlan {
+  int round = 0;
+  std::vector<std::vector<EpisodePlan>> per_robot;
+};
+std::vector<RoundPlan> Schedule(const FleetOptions& o, Split split);
+// "train-00", seeded from the fleet seed.
+std::string HouseId(Split split, int index);
+uint64_t HouseSeed(uint64_t fleet_seed, Split split, int index);
+
+struct FleetReport {
+  std::vector<SubtaskReport> train, test;
+  uint32_t rules_added = 0, rules_merged = 0;
+  double seconds = 0;
+};
+
+// Runs the phases against the himmd serving on `o.dds` (already running).
+Result<FleetReport> RunFleet(const FleetOptions& o);
+
+// Mean of a metric with a 95% confidence half-width (Student's t over the values).
+struct Estimate {
+  double mean = 0, half_width = 0;
+  size_t n = 0;
+};
+Estimate MeanCi(const std::vector<double>& values);
+
+// The summary table of a phase: per task kind and overall, success, SPL, answer accuracy,
+// answer x SPL, steps, and how often memory was used.
+std::string SummaryTable(const std::vector<SubtaskReport>& reports);
+// One line per subtask.
+std::string EpisodeLine(const SubtaskReport& r);
+
+}  // namespace himm::sim

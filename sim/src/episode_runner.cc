@@ -1,0 +1,233 @@
+#include "himm/sim/episode_runner.h"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "himm/common/clock.h"
+#include "himm/common/digest.h"
+
+namespace himm::sim {
+namespace {
+
+using nlohmann::json;
+
+uint64_t Mix(uint64_t seed, uint64_t salt) {
+  const uint64_t v[2] = {seed, salt};
+  return Fnv1a64(v, sizeof v, kFnvOffsetBasis);
+}
+
+std::string EpisodeId(const EpisodePlan& p, int subtask) {
+  std::string id =
+      p.house_id + "-e" + std::to_string(p.episode) + "-" + std::string(ToString(p.kind));
+  if (p.kind == TaskKind::kGoat) id += "-" + std::to_string(subtask + 1);
+  return id;
+}
+
+// The house plan with the robot's true path (blue), start (green), stop (red) and the task's
+// targets (outlined in magenta).
+void WriteTrajectoryPng(const House& house, const SimTask& task,
+                        const std::vector<Eigen::Vector2d>& path, const std::string& file) {
+  constexpr int kPpm = 40;
+  cv::Mat img = house.RenderPlan(kPpm);
+  auto px = [&](const Eigen::Vector2d& p) {
+    return cv::Point(static_cast<int>(p.x() * kPpm), img.rows - 1 - static_cast<int>(p.y() * kPpm));
+  };
+  for (const auto& [lo, hi] : TargetBoxes(house, task)) {
+    cv::rectangle(img, px(lo) + cv::Point(-4, 4), px(hi) + cv::Point(4, -4),
+                  cv::Scalar(255, 0, 255), 2);
+  }
+  for (size_t i = 1; i < path.size(); ++i) {
+    cv::line(img, px(path[i - 1]), px(path[i]), cv::Scalar(200, 80, 0), 2, cv::LINE_AA);
+  }
+  if (!path.empty()) {
+    cv::circle(img, px(path.front()), 6, cv::Scalar(0, 160, 0), cv::FILLED);
+    cv::circle(img, px(path.back()), 6, cv::Scalar(0, 0, 220), cv::FILLED);
+  }
+  cv::putText(img, task.instruction, {8, 18}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1,
+              cv::LINE_AA);
+  cv::imwrite(file, img);
+}
+
+}  // namespace
+
+json ToJson(const EpisodePlan& p) {
+  return {{"house_id", p.house_id},   {"house_seed", p.house_seed},      {"episode", p.episode},
+          {"kind", ToString(p.kind)}, {"split", ToString(p.split)},      {"robot_id", p.robot_id},
+          {"seed", p.seed},           {"goat_subtasks", p.goat_subtasks}};
+}
+
+Result<EpisodePlan> PlanFromJson(const json& j) {
+  try {
+    EpisodePlan p;
+    p.house_id = j.at("house_id").get<std::string>();
+    p.house_seed = j.at("house_seed").get<uint64_t>();
+    p.episode = j.at("episode").get<int>();
+    auto kind = ParseTaskKind(j.at("kind").get<std::string>());
+    if (!kind.ok()) return kind.status();
+    p.kind = *kind;
+    auto split = ParseSplit(j.at("split").get<std::string>());
+    if (!split.ok()) return split.status();
+    p.split = *split;
+    p.robot_id = j.at("robot_id").get<std::string>();
+    p.seed = j.at("seed").get<uint64_t>();
+    p.goat_subtasks = j.value("goat_subtasks", 3);
+    return p;
+  } catch (const json::exception& e) {
+    return Status::InvalidArgument(std::string("episode plan: ") + e.what());
+  }
+}
+
+House HouseAt(const std::string& id, uint64_t seed, int episode) {
+  House h = GenerateHouse(id, seed);
+  for (int e = 1; e <= episode; ++e)
+    MoveObjects(h, Mix(seed, static_cast<uint64_t>(e)), kMoveProbability);
+  return h;
+}
+
+json ToJson(const SubtaskReport& r) {
+  return {{"plan", ToJson(r.plan)},
+          {"episode_id", r.episode_id},
+          {"subtask", r.subtask},
+          {"instruction", r.task.instruction},
+          {"category", r.task.category},
+          {"ground_truth", r.task.answer},
+          {"answer", r.answer},
+          {"stopped", r.stopped},
+          {"success", r.score.success},
+          {"answered", r.score.answered},
+          {"correct", r.score.correct},
+          {"shortest_m", r.score.shortest},
+          {"path_m", r.score.path},
+          {"spl", r.score.spl},
+          {"answer_spl", r.score.answer_spl},
+          {"final_distance_m", r.score.final_distance},
+          {"steps", r.steps},
+          {"recalls", r.recalls},
+          {"prunes", r.prunes},
+          {"recall_goal", r.recall_goal},
+          {"recall_stale", r.recall_stale},
+          {"rules", r.rules},
+          {"moved", r.moved}};
+}
+
+Result<SubtaskReport> ReportFromJson(const json& j) {
+  try {
+    SubtaskReport r;
+    auto plan = PlanFromJson(j.at("plan"));
+    if (!plan.ok()) return plan.status();
+    r.plan = *plan;
+    r.task.kind = r.plan.kind;
+    r.episode_id = j.at("episode_id").get<std::string>();
+    r.subtask = j.at("subtask").get<int>();
+    r.task.instruction = j.at("instruction").get<std::string>();
+    r.task.category = j.at("category").get<std::string>();
+    r.task.answer = j.at("ground_truth").get<std::string>();
+    r.answer = j.at("answer").get<std::string>();
+    r.stopped = j.at("stopped").get<bool>();
+    r.score.success = j.at("success").get<bool>();
+    r.score.answered = j.at("answered").get<bool>();
+    r.score.correct = j.at("correct").get<bool>();
+    r.score.shortest = j.at("shortest_m").get<double>();
+    r.score.path = j.at("path_m").get<double>();
+    r.score.spl = j.at("spl").get<double>();
+    r.score.answer_spl = j.at("answer_spl").get<double>();
+    r.score.final_distance = j.at("final_distance_m").get<double>();
+    r.steps = j.at("steps").get<uint32_t>();
+    r.recalls = j.at("recalls").get<int>();
+    r.prunes = j.at("prunes").get<int>();
+    r.recall_goal = j.at("recall_goal").get<bool>();
+    r.recall_stale = j.at("recall_stale").get<bool>();
+    r.rules = j.at("rules").get<int>();
+    r.moved = j.at("moved").get<std::vector<std::string>>();
+    return r;
+  } catch (const json::exception& e) {
+    return Status::InvalidArgument(std::string("subtask report: ") + e.what());
+  }
+}
+
+Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const EpisodePlan& plan,
+                                              const agent::AgentOptions& options,
+                                              const std::string& png_dir) {
+  House house = HouseAt(plan.house_id, plan.house_seed, plan.episode);
+  std::vector<std::string> moved;
+  if (plan.episode > 0) {
+    House before = HouseAt(plan.house_id, plan.house_seed, plan.episode - 1);
+    for (size_t i = 0; i < house.objects.size(); ++i) {
+      if ((house.objects[i].min - before.objects[i].min).norm() > 1e-9)
+        moved.push_back(house.objects[i].id);
+    }
+  }
+  std::mt19937_64 rng(Mix(plan.seed, 1));
+  std::vector<SimTask> tasks;
+  if (plan.kind == TaskKind::kGoat) {
+    tasks = MakeGoatTasks(house, rng, plan.goat_subtasks);
+  } else {
+    tasks = {MakeEqaTask(house, rng)};
+  }
+  // A start from which the first target can be reached, not already beside it.
+  Eigen::Vector2d start;
+  for (int attempt = 0;; ++attempt) {
+    start = RandomStart(house, rng);
+    if (tasks.empty()) break;
+    const double d =
+        Geodesic(house, TargetBoxes(house, tasks.front()), kSuccessDistance).DistanceFrom(start);
+    if (std::isfinite(d) && (d > 2.0 || attempt > 50)) break;
+  }
+  SimRobot robot(house, start, std::uniform_real_distribution<double>(-M_PI, M_PI)(rng),
+                 Mix(plan.seed, 2));
+  robot.set_clock(SystemClock().NowNs());
+  agent::Agent agent(client, robot, options);
+  std::vector<SubtaskReport> out;
+  for (size_t i = 0; i < tasks.size(); ++i) {
+    const SimTask& t = tasks[i];
+    const Geodesic geo(house, TargetBoxes(house, t), kSuccessDistance);
+    const Eigen::Vector2d from = robot.true_position();
+    const double shortest = geo.DistanceFrom(from);
+    agent::Task task;
+    task.episode_id = EpisodeId(plan, static_cast<int>(i));
+    task.environment_id = plan.house_id;
+    task.robot_id = plan.robot_id;
+    task.kind = t.kind;
+    task.instruction = t.instruction;
+    task.category = t.category;
+    task.split = plan.split;
+    if (plan.split == Split::kTrain) {
+      task.ground_truth_answer = t.answer;
+      task.ground_truth_trajectory = geo.PathFrom(from);
+    }
+    robot.reset_path_length();
+    const size_t path_start = robot.true_trajectory().size() - 1;
+    auto result = agent.Run(task);
+    if (!result.ok())
+      return Status(result.status().code(), task.episode_id + ": " + result.status().message());
+    SubtaskReport r;
+    r.plan = plan;
+    r.episode_id = task.episode_id;
+    r.subtask = static_cast<int>(i);
+    r.task = t;
+    r.answer = result->answer;
+    r.stopped = result->stopped;
+    r.score = Score(house, t, shortest, robot.path_length(), robot.true_position(), result->stopped,
+                    result->answer);
+    r.steps = result->steps;
+    r.recalls = result->recalls;
+    r.prunes = result->prunes;
+    r.recall_goal = result->recall_goal;
+    r.recall_stale = result->recall_stale;
+    r.rules = static_cast<int>(result->rules.size());
+    r.moved = moved;
+    r.log = result->log;
+    if (!png_dir.empty()) {
+      const auto& traj = robot.true_trajectory();
+      WriteTrajectoryPng(house, t, {traj.begin() + static_cast<long>(path_start), traj.end()},
+                         png_dir + "/" + task.episode_id + ".png");
+      const std::vector<uint8_t> png = result->map->RenderPng();
+      cv::imwrite(png_dir + "/" + task.episode_id + "-map.png",
+                  cv::imdecode(png, cv::IMREAD_COLOR));
+    }
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+}  // namespace himm::sim

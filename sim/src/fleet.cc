@@ -1,0 +1,280 @@
+#include "himm/sim/fleet.h"
+
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
+
+#include "himm/client/client.h"
+#include "himm/common/child_process.h"
+#include "himm/common/clock.h"
+#include "himm/common/digest.h"
+
+namespace himm::sim {
+namespace {
+
+using nlohmann::json;
+
+std::string Fixed(double v, int digits) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+void Progress(const FleetOptions& o, const std::string& line) {
+  if (o.progress) o.progress(line);
+}
+
+std::string Tail(const std::string& text, size_t lines) {
+  size_t at = text.size();
+  for (size_t n = 0; n <= lines && at > 0; ++n) at = text.rfind('\n', at - 1);
+  return at == std::string::npos ? text : text.substr(at + 1);
+}
+
+// Runs one round: a robot process per robot with plans, all at once.
+Result<std::vector<SubtaskReport>> RunRound(const FleetOptions& o, const std::string& phase,
+                                            const RoundPlan& round, bool episodic, bool semantic) {
+  struct Running {
+    std::unique_ptr<ChildProcess> process;
+    std::string out, log;
+  };
+  std::vector<Running> running;
+  for (size_t r = 0; r < round.per_robot.size(); ++r) {
+    if (round.per_robot[r].empty()) continue;
+    const std::string name =
+        phase + "-r" + std::to_string(round.round) + "-robot" + std::to_string(r);
+    const std::string plans = o.out_dir + "/plans/" + name + ".json";
+    json j = json::array();
+    for (const EpisodePlan& p : round.per_robot[r]) j.push_back(ToJson(p));
+    std::ofstream(plans) << j.dump(2) << "\n";
+    Running run;
+    run.out = o.out_dir + "/results/" + name + ".jsonl";
+    run.log = o.out_dir + "/logs/" + name + ".log";
+    std::remove(run.out.c_str());
+    std::vector<std::string> args = {"robot",
+                                     "--plans",
+                                     plans,
+                                     "--out",
+                                     run.out,
+                                     "--domain",
+                                     std::to_string(o.dds.domain),
+                                     "--partition",
+                                     o.dds.partition,
+                                     "--max-steps",
+                                     std::to_string(o.max_steps)};
+    for (const std::string& i : o.dds.interfaces) args.insert(args.end(), {"--interface", i});
+    for (const std::string& p : o.dds.initial_peers) args.insert(args.end(), {"--peer", p});
+    if (episodic) args.push_back("--episodic");
+    if (semantic) args.push_back("--semantic");
+    if (o.pngs) args.insert(args.end(), {"--png-dir", o.out_dir + "/png"});
+    run.process = std::make_unique<ChildProcess>();
+    if (!run.process->Start(o.robot_program, args, run.log, run.log)) {
+      return Status::Internal("cannot start " + o.robot_program);
+    }
+    running.push_back(std::move(run));
+  }
+  std::vector<SubtaskReport> reports;
+  for (Running& run : running) {
+    const int code = run.process->Wait();
+    if (code != 0) {
+      return Status::Internal("robot process exited with " + std::to_string(code) + " (" + run.log +
+                              "):\n" + Tail(ReadTextFile(run.log), 12));
+    }
+    std::ifstream in(run.out);
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      auto r = ReportFromJson(json::parse(line));
+      if (!r.ok()) return r.status();
+      Progress(o, EpisodeLine(*r));
+      reports.push_back(std::move(*r));
+    }
+  }
+  return reports;
+}
+
+Result<std::vector<SubtaskReport>> RunPhase(const FleetOptions& o, Split split) {
+  const bool train = split == Split::kTrain;
+  std::vector<SubtaskReport> all;
+  for (const RoundPlan& round : Schedule(o, split)) {
+    Progress(o, std::string(train ? "train" : "test") + " round " +
+                    std::to_string(round.round + 1) + "/" + std::to_string(o.episodes_per_house));
+    auto reports = RunRound(o, train ? "train" : "test", round, train ? false : o.episodic,
+                            train ? false : o.semantic);
+    if (!reports.ok()) return reports.status();
+    all.insert(all.end(), reports->begin(), reports->end());
+  }
+  return all;
+}
+
+struct Totals {
+  std::vector<double> success, spl, correct, answer_spl, steps, recall_goal, stale;
+};
+
+void Add(Totals& t, const SubtaskReport& r) {
+  if (r.task.kind == TaskKind::kGoat) {
+    t.success.push_back(r.score.success);
+    t.spl.push_back(r.score.spl);
+  } else {
+    t.correct.push_back(r.score.correct);
+    t.answer_spl.push_back(r.score.answer_spl);
+  }
+  t.steps.push_back(r.steps);
+  t.recall_goal.push_back(r.recall_goal);
+  t.stale.push_back(r.recall_stale);
+}
+
+std::string Cell(const std::vector<double>& v, double scale, int digits) {
+  if (v.empty()) return "-";
+  const Estimate e = MeanCi(v);
+  return Fixed(e.mean * scale, digits);
+}
+
+}  // namespace
+
+std::string HouseId(Split split, int index) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%s-%02d", split == Split::kTrain ? "train" : "test", index);
+  return buf;
+}
+
+uint64_t HouseSeed(uint64_t fleet_seed, Split split, int index) {
+  const uint64_t v[3] = {fleet_seed, static_cast<uint64_t>(split), static_cast<uint64_t>(index)};
+  return Fnv1a64(v, sizeof v, kFnvOffsetBasis);
+}
+
+std::vector<RoundPlan> Schedule(const FleetOptions& o, Split split) {
+  const int houses = split == Split::kTrain ? o.train_houses : o.test_houses;
+  std::vector<RoundPlan> rounds;
+  for (int r = 0; r < o.episodes_per_house; ++r) {
+    RoundPlan round;
+    round.round = r;
+    round.per_robot.resize(static_cast<size_t>(std::max(1, o.robots)));
+    for (int h = 0; h < houses; ++h) {
+      const int robot = (h + r) % std::max(1, o.robots);
+      EpisodePlan p;
+      p.house_id = HouseId(split, h);
+      p.house_seed = HouseSeed(o.seed, split, h);
+      p.episode = r;
+      p.kind = r % 2 == 0 ? TaskKind::kEqa : TaskKind::kGoat;
+      p.split = split;
+      p.robot_id = "robot-" + std::to_string(robot);
+      p.seed = HouseSeed(p.house_seed, split, 1000 + r);
+      p.goat_subtasks = o.goat_subtasks;
+      round.per_robot[static_cast<size_t>(robot)].push_back(p);
+    }
+    rounds.push_back(std::move(round));
+  }
+  return rounds;
+}
+
+Result<FleetReport> RunFleet(const FleetOptions& o) {
+  const int64_t t0 = SystemClock().MonotonicNs();
+  for (const char* sub : {"", "/plans", "/results", "/logs", "/png"}) {
+    ::mkdir((o.out_dir + sub).c_str(), 0755);
+  }
+  FleetReport report;
+  if (o.train) {
+    auto train = RunPhase(o, Split::kTrain);
+    if (!train.ok()) return train.status();
+    report.train = std::move(*train);
+    client::ClientOptions co;
+    co.dds = o.dds;
+    co.client_id = "himm-fleet";
+    auto client = client::Client::Connect(co);
+    if (!client.ok()) return client.status();
+    if (Status st = (*client)->WaitForServer(10000); !st.ok()) return st;
+    size_t done = 0;
+    for (const SubtaskReport& r : report.train) {
+      auto x = (*client)->ExtractRules(r.episode_id, {30000});
+      if (!x.ok())
+        return Status(x.status().code(),
+                      "extracting rules from " + r.episode_id + ": " + x.status().message());
+      report.rules_added += x->record.rules_added;
+      report.rules_merged += x->record.rules_merged;
+      ++done;
+      Progress(o, "rules from " + r.episode_id + ": " + std::to_string(x->record.rules_added) +
+                      " added, " + std::to_string(x->record.rules_merged) + " merged (" +
+                      std::to_string(done) + "/" + std::to_string(report.train.size()) + ")");
+    }
+  }
+  if (o.test) {
+    auto test = RunPhase(o, Split::kTest);
+    if (!test.ok()) return test.status();
+    report.test = std::move(*test);
+  }
+  std::ofstream all(o.out_dir + "/results.jsonl");
+  for (const auto* phase : {&report.train, &report.test}) {
+    for (const SubtaskReport& r : *phase) all << ToJson(r).dump() << "\n";
+  }
+  report.seconds = static_cast<double>(SystemClock().MonotonicNs() - t0) * 1e-9;
+  return report;
+}
+
+Estimate MeanCi(const std::vector<double>& v) {
+  Estimate e;
+  e.n = v.size();
+  if (v.empty()) return e;
+  for (double x : v) e.mean += x / static_cast<double>(v.size());
+  if (v.size() < 2) return e;
+  double ss = 0;
+  for (double x : v) ss += (x - e.mean) * (x - e.mean);
+  const double sd = std::sqrt(ss / static_cast<double>(v.size() - 1));
+  // Two-sided 97.5% quantiles of Student's t for 1..30 degrees of freedom, then normal.
+  static const double kT[] = {12.706, 4.303, 2.182, 2.776, 2.571, 2.447, 2.365, 2.306,
+                              2.262,  2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120,
+                              2.110,  2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
+                              2.060,  2.056, 2.052, 2.048, 2.045, 2.042};
+  const size_t df = v.size() - 1;
+  const double t = df <= 30 ? kT[df - 1] : 1.96;
+  e.half_width = t * sd / std::sqrt(static_cast<double>(v.size()));
+  return e;
+}
+
+std::string EpisodeLine(const SubtaskReport& r) {
+  std::ostringstream s;
+  s << r.plan.robot_id << " " << r.episode_id << "  " << r.task.instruction << "  ";
+  if (r.task.kind == TaskKind::kEqa) {
+    s << "answer '" << (r.answer.empty() ? "-" : r.answer) << "' (truth '" << r.task.answer << "') "
+      << (r.score.correct ? "right" : "wrong");
+  } else {
+    s << (r.score.success ? "reached" : "missed") << " (" << Fixed(r.score.final_distance, 1)
+      << " m off)";
+  }
+  s << ", SPL " << Fixed(r.score.spl, 2) << ", " << r.steps << " steps, path "
+    << Fixed(r.score.path, 1) << " m / shortest " << Fixed(r.score.shortest, 1) << " m";
+  if (r.recall_goal) s << ", recalled target" << (r.recall_stale ? " (moved)" : "");
+  if (r.rules > 0) s << ", " << r.rules << " rules";
+  return s.str();
+}
+
+std::string SummaryTable(const std::vector<SubtaskReport>& reports) {
+  std::map<std::string, Totals> by;
+  Totals all;
+  for (const SubtaskReport& r : reports) {
+    Add(by[r.task.category], r);
+    Add(all, r);
+  }
+  std::ostringstream s;
+  char line[256];
+  std::snprintf(line, sizeof line, "%-24s %6s %8s %6s %8s %10s %7s %9s\n", "category", "tasks",
+                "success", "SPL", "answer", "answer*SPL", "steps", "recalled");
+  s << line;
+  auto row = [&](const std::string& name, const Totals& t) {
+    std::snprintf(line, sizeof line, "%-24s %6zu %8s %6s %8s %10s %7s %9s\n", name.c_str(),
+                  t.steps.size(), Cell(t.success, 100, 1).c_str(), Cell(t.spl, 100, 1).c_str(),
+                  Cell(t.correct, 100, 1).c_str(), Cell(t.answer_spl, 100, 1).c_str(),
+                  Cell(t.steps, 1, 1).c_str(), Cell(t.recall_goal, 100, 0).c_str());
+    s << line;
+  };
+  for (const auto& [name, t] : by) row(name, t);
+  row("all", all);
+  return s.str();
+}
+
+}  // namespace himm::sim

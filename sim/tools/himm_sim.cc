@@ -1,0 +1,263 @@
+// himm-sim: the simulated robot fleet.
+//
+//   himm-sim fleet   one himmd, robots as separate processes, training and test houses,
+//                    per-episode metrics and a summary table, PNGs, the database left behind
+//   himm-sim robot   one robot process: runs its episode plans against himmd
+//   himm-sim house   renders a house's plan
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <csignal>
+
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "himm/client/client.h"
+#include "himm/common/child_process.h"
+#include "himm/common/clock.h"
+#include "himm/sim/fleet.h"
+
+namespace {
+
+using namespace himm;
+using nlohmann::json;
+
+struct DdsArgs {
+  int domain = 42;
+  std::string partition;
+  std::vector<std::string> interfaces = {"127.0.0.1"};
+  std::vector<std::string> peers = {"127.0.0.1"};
+
+  void Add(CLI::App* app) {
+    app->add_option("--domain", domain, "DDS domain (default 42)");
+    app->add_option("--partition", partition, "DDS partition (default: a fresh one per fleet run)");
+    app->add_option("--interface", interfaces, "Network interface to use (default 127.0.0.1)");
+    app->add_option("--peer", peers, "Unicast discovery peer (default 127.0.0.1)");
+  }
+  wire::DdsOptions Options() const {
+    wire::DdsOptions d;
+    d.domain = domain;
+    d.partition = partition;
+    d.interfaces = interfaces;
+    d.initial_peers = peers;
+    return d;
+  }
+};
+
+int Fail(const std::string& what, const Status& st) {
+  std::fprintf(stderr, "himm-sim: %s: %s\n", what.c_str(), st.ToString().c_str());
+  return 1;
+}
+
+int RunRobot(const DdsArgs& dds, const std::string& plans_file, const std::string& out_file,
+             const agent::AgentOptions& options, const std::string& png_dir, bool trace) {
+  std::ifstream in(plans_file);
+  if (!in) return Fail("reading " + plans_file, Status::NotFound("cannot open the plan file"));
+  json plans;
+  try {
+    plans = json::parse(in);
+  } catch (const json::exception& e) {
+    return Fail("reading " + plans_file, Status::InvalidArgument(e.what()));
+  }
+  client::ClientOptions co;
+  co.dds = dds.Options();
+  co.client_id = RandomId("himm-robot-");
+  co.default_timeout_ms = 10000;
+  auto client = client::Client::Connect(co);
+  if (!client.ok()) return Fail("connecting", client.status());
+  if (Status st = (*client)->WaitForServer(15000); !st.ok()) return Fail("waiting for himmd", st);
+  std::ofstream out(out_file, std::ios::app);
+  for (const json& j : plans) {
+    auto plan = sim::PlanFromJson(j);
+    if (!plan.ok()) return Fail("plan", plan.status());
+    auto reports = sim::RunEpisode(**client, *plan, options, png_dir);
+    if (!reports.ok()) return Fail("episode in " + plan->house_id, reports.status());
+    for (const sim::SubtaskReport& r : *reports) {
+      out << sim::ToJson(r).dump() << "\n";
+      out.flush();
+      if (trace) {
+        for (const agent::StepRecord& s : r.log) {
+          std::printf("  %3u %-22s (%5.1f, %5.1f) %s\n", s.step,
+                      std::string(ToString(s.state)).c_str(), s.position.x(), s.position.y(),
+                      s.decision.c_str());
+        }
+      }
+      std::printf("%s\n", sim::EpisodeLine(r).c_str());
+      std::fflush(stdout);
+    }
+  }
+  return 0;
+}
+
+// The directory of this program, to find himmd beside it in the build tree.
+std::string HimmdBeside() {
+  char buf[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) return HIMMD_BIN;
+  std::string self(buf, static_cast<size_t>(n));
+  const std::string candidate = self.substr(0, self.rfind('/')) + "/../server/himmd";
+  return ::access(candidate.c_str(), X_OK) == 0 ? candidate : HIMMD_BIN;
+}
+
+std::string Self() {
+  char buf[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
+  return n > 0 ? std::string(buf, static_cast<size_t>(n)) : "himm-sim";
+}
+
+int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, const std::string& db,
+                    const std::string& himmd, bool json_out) {
+  if (dds.partition.empty()) dds.partition = RandomId("himm-fleet-");
+  o.dds = dds.Options();
+  o.robot_program = Self();
+  auto say = [&](const std::string& line) {
+    if (!json_out) {
+      std::printf("%s\n", line.c_str());
+      std::fflush(stdout);
+    }
+  };
+  o.progress = say;
+  ::mkdir(o.out_dir.c_str(), 0755);
+  ChildProcess server;
+  const std::string log = o.out_dir + "/himmd.log";
+  std::vector<std::string> args = {
+      "--db", db, "--domain", std::to_string(dds.domain), "--partition", dds.partition};
+  args.push_back("--set");
+  args.push_back("dds.interfaces=[" + dds.interfaces.front() + "]");
+  args.push_back("--set");
+  args.push_back("dds.initial_peers=[" + dds.peers.front() + "]");
+  if (!server.Start(himmd, args, log, log))
+    return Fail("starting " + himmd, Status::Internal("fork failed"));
+  say("himmd serving " + db + " on DDS domain " + std::to_string(dds.domain) + ", partition " +
+      dds.partition + " (log " + log + ")");
+  say(std::to_string(o.robots) + " robots, " + std::to_string(o.train_houses) + " training and " +
+      std::to_string(o.test_houses) + " test houses, " + std::to_string(o.episodes_per_house) +
+      " episodes per house, seed " + std::to_string(o.seed) + "; memory at test: episodic " +
+      (o.episodic ? "on" : "off") + ", semantic " + (o.semantic ? "on" : "off"));
+  auto report = sim::RunFleet(o);
+  const int code = server.Stop(SIGTERM);
+  if (!report.ok()) return Fail("fleet", report.status());
+  if (code != 0)
+    return Fail("himmd", Status::Internal("exited with " + std::to_string(code) + "; see " + log));
+  if (json_out) {
+    json j = {{"seconds", report->seconds},
+              {"rules_added", report->rules_added},
+              {"rules_merged", report->rules_merged},
+              {"train", json::array()},
+              {"test", json::array()}};
+    for (const auto& r : report->train) j["train"].push_back(sim::ToJson(r));
+    for (const auto& r : report->test) j["test"].push_back(sim::ToJson(r));
+    std::printf("%s\n", j.dump(2).c_str());
+    return 0;
+  }
+  if (!report->train.empty()) {
+    std::printf("\nTraining houses (no memory; ground truth stored for rule extraction)\n%s",
+                sim::SummaryTable(report->train).c_str());
+    std::printf("rules extracted: %u added, %u merged\n", report->rules_added,
+                report->rules_merged);
+  }
+  if (!report->test.empty()) {
+    std::printf("\nTest houses (episodic %s, semantic %s)\n%s", o.episodic ? "on" : "off",
+                o.semantic ? "on" : "off", sim::SummaryTable(report->test).c_str());
+  }
+  std::printf(
+      "\nsuccess and SPL: GOAT subtasks; answer and answer*SPL: EQA questions; recalled: share of "
+      "tasks that navigated to a recalled target.\n"
+      "%.0f s. Trajectories and maps: %s/png; per-subtask records: %s/results.jsonl.\n"
+      "Inspect the memory: %s --db %s, then himmctl --domain %d --partition %s episodes list\n",
+      report->seconds, o.out_dir.c_str(), o.out_dir.c_str(), himmd.c_str(), db.c_str(), dds.domain,
+      dds.partition.c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"himm-sim: simulated robots using the himm memory service"};
+  app.require_subcommand(1);
+
+  DdsArgs dds;
+  sim::FleetOptions fleet;
+  fleet.out_dir = "himm-fleet";
+  std::string db = "himm-fleet.db";
+  std::string himmd = HimmdBeside();
+  bool no_episodic = false, no_semantic = false, json_out = false;
+  CLI::App* f = app.add_subcommand("fleet", "Run the simulated fleet against a himmd it starts");
+  dds.Add(f);
+  f->add_option("--db", db, "Database himmd keeps (default himm-fleet.db; left for himmctl)");
+  f->add_option("--out", fleet.out_dir,
+                "Directory for PNGs, records and logs (default himm-fleet)");
+  f->add_option("--himmd", himmd, "The himmd program")->capture_default_str();
+  f->add_option("--robots", fleet.robots, "Robot processes (default 2)")->check(CLI::Range(1, 16));
+  f->add_option("--train-houses", fleet.train_houses, "Training houses (default 2)")
+      ->check(CLI::Range(0, 100));
+  f->add_option("--test-houses", fleet.test_houses, "Test houses (default 2)")
+      ->check(CLI::Range(0, 100));
+  f->add_option("--episodes", fleet.episodes_per_house, "Episodes per house (default 3)")
+      ->check(CLI::Range(1, 50));
+  f->add_option("--seed", fleet.seed, "Seed of houses, tasks and noise (default 1)");
+  f->add_option("--max-steps", fleet.max_steps, "Step budget per task (default 150)");
+  f->add_flag("--no-episodic", no_episodic, "Test robots do not use episodic memory");
+  f->add_flag("--no-semantic", no_semantic, "Test robots do not use rules");
+  f->add_flag("--json", json_out, "Print the report as JSON instead of the tables");
+
+  DdsArgs robot_dds;
+  std::string plans, out, png_dir;
+  agent::AgentOptions agent_options;
+  bool episodic = false, semantic = false, trace = false;
+  CLI::App* r = app.add_subcommand("robot", "Run one robot's episode plans against himmd");
+  robot_dds.Add(r);
+  r->add_option("--plans", plans, "JSON array of episode plans")->required();
+  r->add_option("--out", out, "Append a JSON line per subtask here")->required();
+  r->add_option("--png-dir", png_dir, "Write trajectory and map PNGs here");
+  r->add_option("--max-steps", agent_options.max_steps, "Step budget per task");
+  r->add_flag("--episodic", episodic, "Use episodic memory (recall, frontier pruning)");
+  r->add_flag("--semantic", semantic, "Use semantic memory (rules)");
+  r->add_flag("--trace", trace, "Print every step's cognitive state and decision");
+
+  uint64_t seed = 1;
+  int index = 0, episode = 0;
+  std::string split = "test", plan_png = "house.png";
+  CLI::App* h = app.add_subcommand("house", "Render the plan of a simulated house");
+  h->add_option("--seed", seed, "Fleet seed (default 1)");
+  h->add_option("--split", split, "train or test (default test)");
+  h->add_option("--index", index, "House index (default 0)");
+  h->add_option("--episode", episode, "After this many episodes of moving objects (default 0)");
+  h->add_option("-o,--output", plan_png, "PNG to write (default house.png)");
+
+  CLI11_PARSE(app, argc, argv);
+
+  if (f->parsed()) {
+    fleet.episodic = !no_episodic;
+    fleet.semantic = !no_semantic;
+    return RunFleetCommand(dds, fleet, db, himmd, json_out);
+  }
+  if (r->parsed()) {
+    agent_options.episodic = episodic;
+    agent_options.semantic = semantic;
+    return RunRobot(robot_dds, plans, out, agent_options, png_dir, trace);
+  }
+  auto s = ParseSplit(split);
+  if (!s.ok()) return Fail("--split", s.status());
+  const sim::House house =
+      sim::HouseAt(sim::HouseId(*s, index), sim::HouseSeed(seed, *s, index), episode);
+  if (!cv::imwrite(plan_png, house.RenderPlan()))
+    return Fail("writing " + plan_png, Status::Internal("imwrite failed"));
+  std::printf("%s: %.1f x %.1f m, %zu rooms, %zu doors, %zu objects -> %s\n", house.id.c_str(),
+              house.width, house.depth, house.rooms.size(), house.doors.size(),
+              house.objects.size(), plan_png.c_str());
+  for (const sim::Room& room : house.rooms) {
+    std::printf("  room %d %-12s [%.1f, %.1f] x [%.1f, %.1f]\n", room.index,
+                std::string(sim::ToString(room.type)).c_str(), room.min.x(), room.max.x(),
+                room.min.y(), room.max.y());
+  }
+  for (const sim::Object& o : house.objects) {
+    std::printf("  %s %s %s in room %d at (%.1f, %.1f)\n", o.id.c_str(), o.colour.c_str(),
+                o.category.c_str(), o.room, o.centre().x(), o.centre().y());
+  }
+  return 0;
+}
