@@ -20,6 +20,34 @@ bool Finite(const Pose& p) { return p.position.allFinite() && p.orientation.coef
 
 Eigen::Vector3d Centre(const Box3D& b) { return (b.min + b.max) / 2; }
 
+// Target evidence this close together (horizontally, metres) is taken as one object.
+constexpr double kSameObject = 1.0;
+
+// Where the recalled episode saw the target: among the target evidence with 3D boxes, the
+// one with the most support — the similarity times detection confidence of all evidence
+// within kSameObject of it — so that a single false or mislabelled detection does not send a
+// robot across the building when other views agree elsewhere.
+std::optional<Eigen::Vector3d> ConsensusTarget(const std::vector<Evidence>& evidence) {
+  std::optional<Eigen::Vector3d> best;
+  double best_support = -1;
+  for (const Evidence& e : evidence) {
+    if (e.tier != EvidenceTier::kTarget || !e.region.box_3d) continue;
+    const Eigen::Vector3d c = Centre(*e.region.box_3d);
+    double support = 0;
+    for (const Evidence& o : evidence) {
+      if (o.tier != EvidenceTier::kTarget || !o.region.box_3d) continue;
+      if ((Centre(*o.region.box_3d) - c).head<2>().norm() <= kSameObject) {
+        support += o.similarity * std::max(0.05f, o.region.score);
+      }
+    }
+    if (support > best_support) {
+      best_support = support;
+      best = c;
+    }
+  }
+  return best;
+}
+
 }  // namespace
 
 Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
@@ -164,12 +192,7 @@ Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
   HIMM_ASSIGN_OR_RETURN(ExploreDecision decision, reasoner_->DecideExplore(explore));
   out.explore = decision.explore;
   out.explore_reason = std::move(decision.reason);
-  for (const Evidence& e : out.evidence) {
-    if (e.tier == EvidenceTier::kTarget && e.region.box_3d) {
-      out.target = Centre(*e.region.box_3d);
-      break;
-    }
-  }
+  out.target = ConsensusTarget(out.evidence);
 
   if (q.render_map && !out.selected_episode_id.empty() && mapper_ != nullptr) {
     HIMM_ASSIGN_OR_RETURN(MapSnapshot snap, mapper_->Get(out.selected_episode_id));

@@ -72,6 +72,7 @@ Result<std::vector<SubtaskReport>> RunRound(const FleetOptions& o, const std::st
     if (episodic) args.push_back("--episodic");
     if (semantic) args.push_back("--semantic");
     if (o.pngs) args.insert(args.end(), {"--png-dir", o.out_dir + "/png"});
+    if (o.trace) args.push_back("--trace");
     run.process = std::make_unique<ChildProcess>();
     if (!run.process->Start(o.robot_program, args, run.log, run.log)) {
       return Status::Internal("cannot start " + o.robot_program);

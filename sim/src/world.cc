@@ -319,9 +319,11 @@ agent::Frame SimRobot::Sense() {
 
   f.depth_m = view.depth_m.clone();
   for (auto it = f.depth_m.begin<float>(); it != f.depth_m.end<float>(); ++it) {
-    if (*it > 0)
-      *it = std::max(0.05f,
-                     static_cast<float>(*it + Gauss(rng_, noise_.depth_sigma_per_m2 * *it * *it)));
+    if (*it <= 0) continue;
+    const double d = *it;
+    const double sigma =
+        noise_.depth_sigma_base + noise_.depth_sigma_quadratic * (d - 0.4) * (d - 0.4);
+    *it = static_cast<float>(std::max(0.05, d + Gauss(rng_, sigma)));
   }
   f.bgr = view.bgr.clone();
   cv::Mat noise(f.bgr.size(), CV_16SC3);

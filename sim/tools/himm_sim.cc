@@ -204,6 +204,8 @@ int main(int argc, char** argv) {
   f->add_flag("--no-episodic", no_episodic, "Test robots do not use episodic memory");
   f->add_flag("--no-semantic", no_semantic, "Test robots do not use rules");
   f->add_flag("--json", json_out, "Print the report as JSON instead of the tables");
+  f->add_flag("--trace", fleet.trace,
+              "Robots log every step's state and decision (see --out/logs)");
 
   DdsArgs robot_dds;
   std::string plans, out, png_dir;

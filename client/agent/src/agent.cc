@@ -19,6 +19,17 @@ using Eigen::Vector2d;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 // A frontier counts as reached this close to its representative point (metres).
 constexpr double kFrontierReach = 0.5;
+// Exploration also heads for floor seen only from afar (free, not explored from within the
+// map's explored radius): clusters of at least this many cells, with ids from kFloorIds.
+constexpr int kMinFloorCells = 30;
+constexpr double kFloorPenalty = 2.0;  // metres of path
+// Views of an object from farther away say nothing of the room it is in (metres).
+constexpr double kRoomViewDistance = 1.5;
+constexpr uint32_t kFloorIds = 1'000'000;
+
+std::string FrontierName(const Frontier& f) {
+  return f.id >= kFloorIds ? "floor seen from afar" : "frontier " + std::to_string(f.id);
+}
 
 std::string Lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -134,9 +145,9 @@ RulePolicy ReadRules(const RuleQueryResult& result, const std::string& target,
   return p;
 }
 
-// Navigation on the agent's occupancy map: occupied cells grown by the robot's radius are
-// blocked, unknown cells cost more than free ones (the robot prefers known floor but may
-// plan through the unseen), and the grid grows to hold goals outside the map.
+// Navigation on the agent's occupancy map: cells close to obstacles are blocked or dear, unknown
+// cells cost more than free ones (the robot prefers known floor but may plan through the unseen),
+// and the grid grows to hold goals outside the map.
 class Planner {
  public:
   // `bumps`: where the bumper found obstacles the camera did not show (too low or too near).
@@ -169,11 +180,23 @@ class Planner {
     for (const Vector2d& b : bumps) {
       if (OnGrid(occupied, Cell(b))) occupied.at<uint8_t>(Cell(b)) = 1;
     }
-    // Grown by the robot's radius and a margin for localisation error.
-    const int grow = 2 * static_cast<int>(std::ceil(kClearance / cell_)) + 1;
-    cv::Mat grown;
-    cv::dilate(occupied, grown, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(grow, grow)));
-    cost_.setTo(std::numeric_limits<float>::infinity(), grown);
+    // A cost map: cells within kBlocked of an obstacle cannot be entered, cells nearer than
+    // kClearance cost more the nearer they are — paths keep clear of walls where they can
+    // and squeeze through a narrow door where they must (the bumper catches the rest).
+    cv::Mat distance;
+    cv::Mat not_occupied = occupied == 0;
+    cv::distanceTransform(not_occupied, distance, cv::DIST_L2, 3);
+    for (int y = 0; y < rows; ++y) {
+      for (int x = 0; x < cols; ++x) {
+        const double d = distance.at<float>(y, x) * cell_;
+        float& c = cost_.at<float>(y, x);
+        if (d < kBlocked) {
+          c = std::numeric_limits<float>::infinity();
+        } else if (d < kClearance) {
+          c *= static_cast<float>(1.0 + 6.0 * (kClearance - d) / (kClearance - kBlocked));
+        }
+      }
+    }
     // The robot may always leave where it stands, even within the clearance of an obstacle.
     robot_ = Cell(robot);
     const int r = static_cast<int>(std::ceil(kClearance / cell_));
@@ -217,6 +240,41 @@ class Planner {
     return best;
   }
 
+  // Floor seen only from afar: each cluster of at least `min_cells` free cells no camera has
+  // explored from close, represented by its cell nearest to the robot along a path. Ids
+  // count up from kFloorIds.
+  std::vector<Frontier> UnexploredFloor(const OccupancyMap& map, int min_cells) {
+    cv::Mat mask = (map.cells() == static_cast<uint8_t>(CellState::kFree)) & (map.explored() == 0);
+    cv::Mat labels, stats, centroids;
+    const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+    std::vector<Frontier> out(static_cast<size_t>(std::max(0, n - 1)));
+    std::vector<double> best(out.size(), kInf);
+    const double c = map.options().cell_size;
+    for (int y = 0; y < labels.rows; ++y) {
+      for (int x = 0; x < labels.cols; ++x) {
+        const int label = labels.at<int>(y, x);
+        if (label == 0 || stats.at<int>(label, cv::CC_STAT_AREA) < min_cells) continue;
+        const Vector2d p = map.origin() + c * Vector2d(x + 0.5, y + 0.5);
+        const cv::Point pc = Cell(p);
+        const double d = OnGrid(cost_, pc) ? FromRobot().at<float>(pc) * cell_ : kInf;
+        const size_t i = static_cast<size_t>(label - 1);
+        if (d < best[i]) {
+          best[i] = d;
+          out[i].point = p;
+          out[i].cells = static_cast<uint32_t>(stats.at<int>(label, cv::CC_STAT_AREA));
+        }
+      }
+    }
+    std::vector<Frontier> found;
+    for (size_t i = 0; i < out.size(); ++i) {
+      if (!std::isfinite(best[i])) continue;
+      out[i].id = kFloorIds + static_cast<uint32_t>(found.size());
+      out[i].centroid = out[i].point;
+      found.push_back(out[i]);
+    }
+    return found;
+  }
+
   struct Step {
     bool ok = false;       // a path exists
     bool reached = false;  // the robot is within the goal radius
@@ -257,7 +315,8 @@ class Planner {
 
  private:
   static constexpr float kUnknownCost = 1.5f;
-  static constexpr double kClearance = 0.2;
+  static constexpr double kBlocked = 0.15;  // metres from an obstacle's cell centre
+  static constexpr double kClearance = 0.35;
   double cell_;
   Vector2d origin_;
   cv::Mat cost_;
@@ -320,6 +379,7 @@ class TaskRun {
       const MotionResult m = robot_.Move(d.turn, d.forward);
       result_.odometry_length += m.moved;
       bumped_ = m.bumped;
+      bumps_in_a_row_ = m.bumped ? bumps_in_a_row_ + 1 : 0;
       if (m.bumped) {
         // The obstacle is just ahead of the robot's disc.
         const double heading = yaw_ + d.turn;
@@ -433,6 +493,7 @@ class TaskRun {
     q.instruction = task_.instruction;
     q.decomposition = result_.decomposition;
     q.k = o_.recall_k;
+    q.evidence_k = o_.recall_evidence_k;
     ++result_.recalls;
     last_recall_step_ = step_;
     auto r = client_.Recall(q, o_.call);
@@ -461,9 +522,11 @@ class TaskRun {
 
   // The frontiers exploration may choose from: the map's, less those that led nowhere, and,
   // with a recall, those frontier pruning keeps.
-  std::vector<Frontier> CandidateFrontiers(std::string* note) {
+  std::vector<Frontier> CandidateFrontiers(Planner& plan, std::string* note) {
     std::vector<Frontier> all;
-    for (const Frontier& f : result_.map->frontiers()) {
+    std::vector<Frontier> found = result_.map->frontiers();
+    for (const Frontier& f : plan.UnexploredFloor(*result_.map, kMinFloorCells)) found.push_back(f);
+    for (const Frontier& f : found) {
       bool dead = false;
       for (const Vector2d& b : dead_ends_) dead = dead || (b - f.point).norm() < 0.6;
       if (!dead) all.push_back(f);
@@ -495,8 +558,14 @@ class TaskRun {
     return d;
   }
 
-  // No progress over the last steps while driving somewhere.
+  // No progress over the last steps while driving somewhere, or the bumper keeps stopping
+  // the robot.
   bool Stuck() {
+    if (bumps_in_a_row_ >= 3) {
+      bumps_in_a_row_ = 0;
+      recent_.clear();
+      return true;
+    }
     recent_.push_back(position_);
     if (recent_.size() > 8) recent_.pop_front();
     return recent_.size() == 8 && (recent_.front() - recent_.back()).norm() < 0.2;
@@ -534,9 +603,13 @@ class TaskRun {
       }
     }
     std::string note;
+    // Floor seen from afar is a goal until it is explored.
     const bool have =
-        frontier_ && std::any_of(result_.map->frontiers().begin(), result_.map->frontiers().end(),
-                                 [&](const Frontier& f) { return f.id == frontier_->id; });
+        frontier_ &&
+        (frontier_->id >= kFloorIds
+             ? !result_.map->Explored(frontier_->point)
+             : std::any_of(result_.map->frontiers().begin(), result_.map->frontiers().end(),
+                           [&](const Frontier& f) { return f.id == frontier_->id; }));
     if (!have || frontier_steps_ > 25) frontier_.reset();
     if (frontier_) {
       Planner::Step s =
@@ -547,11 +620,10 @@ class TaskRun {
         frontier_.reset();
       } else {
         ++frontier_steps_;
-        return Drive(
-            s, "explore frontier " + std::to_string(frontier_->id) + " at " + At(frontier_->point));
+        return Drive(s, "explore " + FrontierName(*frontier_) + " at " + At(frontier_->point));
       }
     }
-    const std::vector<Frontier> candidates = CandidateFrontiers(&note);
+    const std::vector<Frontier> candidates = CandidateFrontiers(plan, &note);
     double best = kInf;
     std::string why;
     size_t unreachable = 0;
@@ -569,6 +641,8 @@ class TaskRun {
         }
       }
       if (!favour.empty()) cost -= o_.landmark_bonus;
+      // Floor seen from afar is worth a look, after the frontiers to unknown space nearby.
+      if (fr.id >= kFloorIds) cost += kFloorPenalty;
       if (cost < best) {
         best = cost;
         frontier_ = fr;
@@ -599,9 +673,9 @@ class TaskRun {
     recent_.clear();
     Planner::Step s =
         plan.Toward(position_, yaw_, frontier_->point, kFrontierReach, o_.step_length);
-    return Drive(s, "select_frontier " + std::to_string(frontier_->id) + " at " +
-                        At(frontier_->point) + " (" + why + ", " +
-                        std::to_string(candidates.size()) + " candidates" + note + ")");
+    return Drive(s, "select_frontier: " + FrontierName(*frontier_) + " at " + At(frontier_->point) +
+                        " (" + why + ", " + std::to_string(candidates.size()) + " candidates" +
+                        note + ")");
   }
 
   void GiveUpGoal(const std::string& why) {
@@ -701,12 +775,19 @@ class TaskRun {
       }
       int n = 0;
       const std::string colour = Majority(h->colours, VerifyDistance(), &n);
-      const std::string room = Majority(h->rooms, 2.5, nullptr);
+      // The place classifier reads the camera's room, not the object's: only views from
+      // close count, and the target is rejected only when none of at least two says the room
+      // asked for.
+      int room_views = 0;
+      const std::string room = Majority(h->rooms, kRoomViewDistance, &room_views);
+      const bool room_seen = std::any_of(h->rooms.begin(), h->rooms.end(), [&](const Vote& v) {
+        return v.distance <= kRoomViewDistance && v.value == want_room_;
+      });
       if (!want_colour_.empty() && !colour.empty() && colour != want_colour_) {
         Reject(h, "it is " + colour + ", not " + want_colour_, &d);
         return WithNotes(d);
       }
-      if (!want_room_.empty() && !room.empty() && room != want_room_) {
+      if (!want_room_.empty() && room_views >= 2 && !room_seen) {
         Reject(h, "it is in the " + room + ", not the " + want_room_, &d);
         return WithNotes(d);
       }
@@ -827,6 +908,7 @@ class TaskRun {
   Vector2d position_ = Vector2d::Zero();
   double yaw_ = 0;
   bool bumped_ = false;
+  int bumps_in_a_row_ = 0;
   std::string last_room_;
   bool room_changed_ = false;
   uint32_t last_recall_step_ = 0;

@@ -35,6 +35,7 @@ struct FleetOptions {
   std::string robot_program;  // himm-sim, run as `robot`
   std::string out_dir;        // results.jsonl, robot logs, PNGs
   bool pngs = true;
+  bool trace = false;  // robots log every step's decision to their log files
   wire::DdsOptions dds;
   // Called with a line of progress.
   std::function<void(const std::string&)> progress;

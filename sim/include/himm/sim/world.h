@@ -21,8 +21,10 @@ struct CameraSpec {
 
 // The noise models. Changing a value changes the benchmark: they are fixed before it runs.
 struct NoiseModel {
-  // Depth: Gaussian with sigma = depth_sigma_per_m2 * d^2 (structured-light-like).
-  double depth_sigma_per_m2 = 0.005;
+  // Depth: Gaussian with sigma = depth_sigma_base + depth_sigma_quadratic * (d - 0.4)^2,
+  // the axial noise Nguyen et al. (2012) measured for a Kinect (2.6 cm at 4 m).
+  double depth_sigma_base = 0.0012;
+  double depth_sigma_quadratic = 0.0019;
   // RGB: per-pixel Gaussian noise, grey levels.
   double rgb_sigma = 4.0;
   // Detection: an object is detectable with at least min_pixels visible pixels; it is

@@ -31,6 +31,7 @@ struct AgentOptions {
   bool semantic = true;  // rules
   uint32_t max_steps = 150;
   uint32_t recall_k = 10;           // K of episodic recall
+  uint32_t recall_evidence_k = 20;  // target evidence asked of the recalled episodes
   int recall_cooldown_steps = 8;    // between re-entry recalls
   uint32_t rules_k = 5;             // rules loaded per task
   float min_rule_similarity = 0.3;  // rules less similar to the question are not applied
