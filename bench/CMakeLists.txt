@@ -15,3 +15,10 @@ target_compile_definitions(himm-bench-recall PRIVATE HIMMD_BIN="$<TARGET_FILE:hi
 target_link_libraries(himm-bench-recall PRIVATE
   himm_client himm_server_core CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 add_dependencies(himm-bench-recall himmd)
+
+add_executable(himm-bench-ablation ablation_bench.cc)
+target_compile_definitions(himm-bench-ablation PRIVATE
+  HIMMD_BIN="$<TARGET_FILE:himmd>" HIMM_SIM_BIN="$<TARGET_FILE:himm-sim>")
+target_link_libraries(himm-bench-ablation PRIVATE
+  himm_sim himm_client CLI11::CLI11 opencv_imgcodecs opencv_imgproc Threads::Threads)
+add_dependencies(himm-bench-ablation himmd himm-sim)

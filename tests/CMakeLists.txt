@@ -30,6 +30,7 @@ add_executable(himm_unit_tests
   unit/ros_interface_test.cc
   unit/rule_retrieval_test.cc
   unit/semantic_index_test.cc
+  unit/sim_test.cc
   unit/store_test.cc
   unit/validation_test.cc
   unit/vector_index_test.cc
@@ -38,13 +39,14 @@ add_executable(himm_unit_tests
 target_include_directories(himm_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_compile_definitions(himm_unit_tests PRIVATE HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_unit_tests PRIVATE
-  himm_test_util himm_synthetic_room himm_server_core himm_store himm_wire SQLite::SQLite3
+  himm_test_util himm_synthetic_room himm_server_core himm_store himm_wire himm_sim SQLite::SQLite3
   opencv_imgcodecs
   GTest::gtest_main)
 gtest_discover_tests(himm_unit_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit)
 
 # Integration tests: himmd and himmctl as real processes over DDS on loopback.
 add_executable(himm_integration_tests
+  integration/agent_test.cc
   integration/episodic_test.cc
   integration/harness.cc
   integration/rules_test.cc
@@ -53,13 +55,14 @@ add_executable(himm_integration_tests
 target_compile_definitions(himm_integration_tests PRIVATE
   HIMMD_BIN="$<TARGET_FILE:himmd>"
   HIMMCTL_BIN="$<TARGET_FILE:himmctl>"
+  HIMM_SIM_BIN="$<TARGET_FILE:himm-sim>"
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
-  himm_test_util himm_synthetic_room himm_fake_chat himm_client nlohmann_json::nlohmann_json
+  himm_test_util himm_synthetic_room himm_fake_chat himm_client himm_sim nlohmann_json::nlohmann_json
   opencv_imgcodecs
   GTest::gtest_main)
-add_dependencies(himm_integration_tests himmd himmctl himm-make-episode)
+add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim)
 # Model endpoints: the remote clients against local servers speaking their protocols.
 add_executable(himm_endpoint_tests integration/remote_embedder_test.cc
   integration/remote_reasoner_test.cc)

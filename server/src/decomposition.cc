@@ -198,7 +198,7 @@ std::string NounPhrase(const Words& w, size_t i, size_t clause_end, size_t* end,
   return Join(noun, 0, noun.size());
 }
 
-bool IsArea(const std::string& phrase) {
+bool IsAreaPhrase(const std::string& phrase) {
   for (const Words& a : kAreas) {
     if (phrase == Join(a, 0, a.size())) return true;
   }
@@ -210,6 +210,8 @@ void AddUnique(std::vector<std::string>& v, const std::string& s) {
 }
 
 }  // namespace
+
+bool IsArea(std::string_view phrase) { return IsAreaPhrase(std::string(phrase)); }
 
 Decomposition DecomposeInstruction(std::string_view text) {
   Decomposition d;
@@ -280,7 +282,7 @@ Decomposition DecomposeInstruction(std::string_view text) {
       size_t end = k + n;
       if (end < ce && area_word[std::min(end, w.size() - 1)]) continue;
       const std::string np = NounPhrase(w, k + n, ce, &end, nullptr);
-      if (!np.empty() && !IsArea(np) && np != d.target_object && !kGeneric.contains(np)) {
+      if (!np.empty() && !IsAreaPhrase(np) && np != d.target_object && !kGeneric.contains(np)) {
         AddUnique(d.relative_objects, np);
       }
       k = std::max(k, end > 0 ? end - 1 : 0);
@@ -288,11 +290,12 @@ Decomposition DecomposeInstruction(std::string_view text) {
     clause_start = ce;
   }
 
-  if (d.target_object.empty() || kGeneric.contains(d.target_object) || IsArea(d.target_object)) {
+  if (d.target_object.empty() || kGeneric.contains(d.target_object) ||
+      IsAreaPhrase(d.target_object)) {
     if (!d.relative_objects.empty()) {
       d.target_object = d.relative_objects.front();
       d.relative_objects.erase(d.relative_objects.begin());
-    } else if (IsArea(d.target_object)) {
+    } else if (IsAreaPhrase(d.target_object)) {
       d.target_object.clear();
     }
   }

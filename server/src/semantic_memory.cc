@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <cctype>
 #include <cstdio>
+#include <map>
 #include <set>
 #include <sstream>
 
 #include "himm/common/digest.h"
+#include "himm/server/decomposition.h"
 
 namespace himm::server {
 namespace {
@@ -15,6 +17,8 @@ namespace {
 // near to that point a camera must have been for its objects to count. Metres.
 constexpr double kLookAhead = 1.5;
 constexpr double kLandmarkRadius = 1.5;
+// At most this many landmarks per rule: the most often seen.
+constexpr size_t kLandmarks = 3;
 
 std::string Lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -167,13 +171,22 @@ std::vector<RuleDraft> BuiltinExtractRules(const ExtractionInput& in) {
     if (t == 0 || t >= in.steps.size() || e.ground_truth_trajectory.size() < 2) continue;
     const Eigen::Vector3d on_track = in.steps[t - 1].observation.pose.position;
     const Eigen::Vector2d ahead = PointAhead(e.ground_truth_trajectory, on_track, kLookAhead);
-    std::set<std::string> seen;
+    // Objects seen from near that point, by how many views saw them; the target itself and
+    // areas (a place classifier's room labels) are not landmarks to turn toward.
+    std::map<std::string, int> views;
     for (const auto& s : in.steps) {
       if ((s.observation.pose.position.head<2>() - ahead).norm() > kLandmarkRadius) continue;
       for (const Region& r : s.observation.regions) {
-        if (!r.label.empty()) seen.insert(Lower(r.label));
+        const std::string label = Lower(r.label);
+        if (label.empty() || label == Lower(target) || IsArea(label)) continue;
+        ++views[label];
       }
     }
+    std::vector<std::pair<int, std::string>> ranked;
+    for (const auto& [label, n] : views) ranked.emplace_back(-n, label);
+    std::sort(ranked.begin(), ranked.end());
+    std::set<std::string> seen;
+    for (size_t k = 0; k < ranked.size() && k < kLandmarks; ++k) seen.insert(ranked[k].second);
     if (seen.empty()) continue;
     RuleDraft d;
     d.key = "select_frontier";

@@ -1,5 +1,7 @@
 #include "himm/sim/episode_runner.h"
 
+#include <cmath>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -10,6 +12,12 @@ namespace himm::sim {
 namespace {
 
 using nlohmann::json;
+
+// JSON has no infinity: an unreachable distance is written as null.
+json Metres(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+double MetresFrom(const json& j) {
+  return j.is_null() ? std::numeric_limits<double>::infinity() : j.get<double>();
+}
 
 uint64_t Mix(uint64_t seed, uint64_t salt) {
   const uint64_t v[2] = {seed, salt};
@@ -96,11 +104,11 @@ json ToJson(const SubtaskReport& r) {
           {"success", r.score.success},
           {"answered", r.score.answered},
           {"correct", r.score.correct},
-          {"shortest_m", r.score.shortest},
-          {"path_m", r.score.path},
+          {"shortest_m", Metres(r.score.shortest)},
+          {"path_m", Metres(r.score.path)},
           {"spl", r.score.spl},
           {"answer_spl", r.score.answer_spl},
-          {"final_distance_m", r.score.final_distance},
+          {"final_distance_m", Metres(r.score.final_distance)},
           {"steps", r.steps},
           {"recalls", r.recalls},
           {"prunes", r.prunes},
@@ -127,11 +135,11 @@ Result<SubtaskReport> ReportFromJson(const json& j) {
     r.score.success = j.at("success").get<bool>();
     r.score.answered = j.at("answered").get<bool>();
     r.score.correct = j.at("correct").get<bool>();
-    r.score.shortest = j.at("shortest_m").get<double>();
-    r.score.path = j.at("path_m").get<double>();
+    r.score.shortest = MetresFrom(j.at("shortest_m"));
+    r.score.path = MetresFrom(j.at("path_m"));
     r.score.spl = j.at("spl").get<double>();
     r.score.answer_spl = j.at("answer_spl").get<double>();
-    r.score.final_distance = j.at("final_distance_m").get<double>();
+    r.score.final_distance = MetresFrom(j.at("final_distance_m"));
     r.steps = j.at("steps").get<uint32_t>();
     r.recalls = j.at("recalls").get<int>();
     r.prunes = j.at("prunes").get<int>();

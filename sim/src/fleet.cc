@@ -2,6 +2,8 @@
 
 #include <sys/stat.h>
 
+#include <csignal>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -215,6 +217,45 @@ Result<FleetReport> RunFleet(const FleetOptions& o) {
   }
   report.seconds = static_cast<double>(SystemClock().MonotonicNs() - t0) * 1e-9;
   return report;
+}
+
+Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, const std::string& db,
+                                                    const wire::DdsOptions& dds,
+                                                    const std::string& log) {
+  std::vector<std::string> args = {
+      "--db", db, "--domain", std::to_string(dds.domain), "--partition", dds.partition};
+  auto list = [](const std::vector<std::string>& v) {
+    std::string out;
+    for (const std::string& x : v) out += (out.empty() ? "" : ",") + x;
+    return "[" + out + "]";
+  };
+  if (!dds.interfaces.empty())
+    args.insert(args.end(), {"--set", "dds.interfaces=" + list(dds.interfaces)});
+  if (!dds.initial_peers.empty()) {
+    args.insert(args.end(), {"--set", "dds.initial_peers=" + list(dds.initial_peers)});
+  }
+  auto server = std::make_unique<ChildProcess>();
+  if (!server->Start(himmd, args, log, log)) return Status::Internal("cannot start " + himmd);
+  client::ClientOptions co;
+  co.dds = dds;
+  co.client_id = RandomId("himm-fleet-");
+  auto client = client::Client::Connect(co);
+  if (!client.ok()) return client.status();
+  if (Status st = (*client)->WaitForServer(20000); !st.ok()) {
+    server->Stop(SIGKILL);
+    return Status(st.code(),
+                  "himmd did not answer: " + st.message() + "\n" + Tail(ReadTextFile(log), 8));
+  }
+  return server;
+}
+
+Status StopServing(ChildProcess& himmd, const std::string& log) {
+  const int code = himmd.Stop(SIGTERM);
+  if (code != 0) {
+    return Status::Internal("himmd exited with " + std::to_string(code) + ":\n" +
+                            Tail(ReadTextFile(log), 8));
+  }
+  return Status::Ok();
 }
 
 Estimate MeanCi(const std::vector<double>& v) {

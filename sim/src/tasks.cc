@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
+#include <limits>
 #include <map>
 
 namespace himm::sim {
@@ -63,8 +65,9 @@ std::vector<SimTask> MakeGoatTasks(const House& h, std::mt19937_64& rng, int sub
     } else {
       break;
     }
-    if (std::find(used.begin(), used.end(), t.instruction) != used.end()) continue;
-    used.push_back(t.instruction);
+    // One category per chain: the next target is never the one the robot stands at.
+    if (std::find(used.begin(), used.end(), t.answer) != used.end()) continue;
+    used.push_back(t.answer);
     out.push_back(std::move(t));
   }
   return out;
@@ -138,7 +141,10 @@ TaskScore Score(const House& h, const SimTask& task, double shortest, double pat
   for (const auto& [lo, hi] : TargetBoxes(h, task)) {
     s.final_distance = std::min(s.final_distance, (stop.cwiseMax(lo).cwiseMin(hi) - stop).norm());
   }
-  const double efficiency = shortest / std::max(shortest, path);
+  // l_gt / max(l_gt, p); a robot that starts at its goal and stays is perfectly efficient,
+  // and an unreachable goal (no l_gt) scores nothing.
+  const double longest = std::max(shortest, path);
+  const double efficiency = !std::isfinite(shortest) ? 0.0 : longest > 0 ? shortest / longest : 1.0;
   if (task.kind == TaskKind::kEqa) {
     s.answered = !answer.empty();
     s.correct = s.answered && SameAnswer(answer, task.answer);

@@ -94,13 +94,19 @@ int RunRobot(const DdsArgs& dds, const std::string& plans_file, const std::strin
 }
 
 // The directory of this program, to find himmd beside it in the build tree.
-std::string HimmdBeside() {
+// A program of the build tree, found from this one's place in it (`relative` to sim/), else
+// `fallback`.
+std::string Beside(const std::string& relative, const std::string& fallback) {
   char buf[4096];
   const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
-  if (n <= 0) return HIMMD_BIN;
-  std::string self(buf, static_cast<size_t>(n));
-  const std::string candidate = self.substr(0, self.rfind('/')) + "/../server/himmd";
-  return ::access(candidate.c_str(), X_OK) == 0 ? candidate : HIMMD_BIN;
+  if (n <= 0) return fallback;
+  const std::string self(buf, static_cast<size_t>(n));
+  const std::string candidate = self.substr(0, self.rfind('/')) + "/../" + relative;
+  char resolved[4096];
+  if (::realpath(candidate.c_str(), resolved) == nullptr || ::access(resolved, X_OK) != 0) {
+    return fallback;
+  }
+  return resolved;
 }
 
 std::string Self() {
@@ -109,8 +115,8 @@ std::string Self() {
   return n > 0 ? std::string(buf, static_cast<size_t>(n)) : "himm-sim";
 }
 
-int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, const std::string& db,
-                    const std::string& himmd, bool json_out) {
+int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std::string& himmd,
+                    bool overwrite, bool json_out) {
   if (dds.partition.empty()) dds.partition = RandomId("himm-fleet-");
   o.dds = dds.Options();
   o.robot_program = Self();
@@ -122,16 +128,19 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, const std::string& db,
   };
   o.progress = say;
   ::mkdir(o.out_dir.c_str(), 0755);
-  ChildProcess server;
   const std::string log = o.out_dir + "/himmd.log";
-  std::vector<std::string> args = {
-      "--db", db, "--domain", std::to_string(dds.domain), "--partition", dds.partition};
-  args.push_back("--set");
-  args.push_back("dds.interfaces=[" + dds.interfaces.front() + "]");
-  args.push_back("--set");
-  args.push_back("dds.initial_peers=[" + dds.peers.front() + "]");
-  if (!server.Start(himmd, args, log, log))
-    return Fail("starting " + himmd, Status::Internal("fork failed"));
+  if (db.empty()) db = o.out_dir + "/himm.db";
+  if (::access(db.c_str(), F_OK) == 0) {
+    if (!overwrite) {
+      return Fail(
+          "--db",
+          Status::AlreadyExists(
+              db + " exists; the fleet starts from an empty database (--overwrite replaces it)"));
+    }
+    for (const char* suffix : {"", "-wal", "-shm"}) std::remove((db + suffix).c_str());
+  }
+  auto server = sim::ServeDatabase(himmd, db, o.dds, log);
+  if (!server.ok()) return Fail("starting " + himmd, server.status());
   say("himmd serving " + db + " on DDS domain " + std::to_string(dds.domain) + ", partition " +
       dds.partition + " (log " + log + ")");
   say(std::to_string(o.robots) + " robots, " + std::to_string(o.train_houses) + " training and " +
@@ -139,10 +148,9 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, const std::string& db,
       " episodes per house, seed " + std::to_string(o.seed) + "; memory at test: episodic " +
       (o.episodic ? "on" : "off") + ", semantic " + (o.semantic ? "on" : "off"));
   auto report = sim::RunFleet(o);
-  const int code = server.Stop(SIGTERM);
+  const Status stopped = sim::StopServing(**server, log);
   if (!report.ok()) return Fail("fleet", report.status());
-  if (code != 0)
-    return Fail("himmd", Status::Internal("exited with " + std::to_string(code) + "; see " + log));
+  if (!stopped.ok()) return Fail("himmd", stopped);
   if (json_out) {
     json j = {{"seconds", report->seconds},
               {"rules_added", report->rules_added},
@@ -168,9 +176,10 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, const std::string& db,
       "\nsuccess and SPL: GOAT subtasks; answer and answer*SPL: EQA questions; recalled: share of "
       "tasks that navigated to a recalled target.\n"
       "%.0f s. Trajectories and maps: %s/png; per-subtask records: %s/results.jsonl.\n"
-      "Inspect the memory: %s --db %s, then himmctl --domain %d --partition %s episodes list\n",
-      report->seconds, o.out_dir.c_str(), o.out_dir.c_str(), himmd.c_str(), db.c_str(), dds.domain,
-      dds.partition.c_str());
+      "Inspect the memory: serve it with  %s --db %s  and ask  %s episodes list  (or show, "
+      "map render, recall, rules list).\n",
+      report->seconds, o.out_dir.c_str(), o.out_dir.c_str(), himmd.c_str(), db.c_str(),
+      Beside("client/himmctl/himmctl", "himmctl").c_str());
   return 0;
 }
 
@@ -183,12 +192,14 @@ int main(int argc, char** argv) {
   DdsArgs dds;
   sim::FleetOptions fleet;
   fleet.out_dir = "himm-fleet";
-  std::string db = "himm-fleet.db";
-  std::string himmd = HimmdBeside();
-  bool no_episodic = false, no_semantic = false, json_out = false;
+  std::string db;
+  std::string himmd = Beside("server/himmd", HIMMD_BIN);
+  bool no_episodic = false, no_semantic = false, json_out = false, overwrite = false;
   CLI::App* f = app.add_subcommand("fleet", "Run the simulated fleet against a himmd it starts");
   dds.Add(f);
-  f->add_option("--db", db, "Database himmd keeps (default himm-fleet.db; left for himmctl)");
+  f->add_option("--db", db,
+                "Database himmd keeps, left for himmctl (default OUT/himm.db, replaced each run)");
+  f->add_flag("--overwrite", overwrite, "Replace --db if it exists");
   f->add_option("--out", fleet.out_dir,
                 "Directory for PNGs, records and logs (default himm-fleet)");
   f->add_option("--himmd", himmd, "The himmd program")->capture_default_str();
@@ -236,7 +247,7 @@ int main(int argc, char** argv) {
   if (f->parsed()) {
     fleet.episodic = !no_episodic;
     fleet.semantic = !no_semantic;
-    return RunFleetCommand(dds, fleet, db, himmd, json_out);
+    return RunFleetCommand(dds, fleet, db, himmd, overwrite || db.empty(), json_out);
   }
   if (r->parsed()) {
     agent_options.episodic = episodic;

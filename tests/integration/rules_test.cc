@@ -38,7 +38,7 @@ class RulesTest : public ::testing::Test {
   }
 
   // A training episode whose robot left the ground-truth corridor (y = 2) three times, saw a
-  // sofa where the corridor went on, and answered wrongly without verifying.
+  // rug where the corridor went on, and answered wrongly about the sofa without verifying.
   void StoreDeviatingEpisode(const std::string& id) {
     Episode e = SampleEpisode(id, "synthetic-room", "robot-1");
     e.instruction = "What color is the sofa?";
@@ -65,7 +65,7 @@ class RulesTest : public ::testing::Test {
       o.decision_log = "step " + std::to_string(s) + ": exploring toward the west";
       if (path[s].y() == 2.0) {
         Region r;
-        r.label = "sofa";
+        r.label = "rug";  // a landmark: the target itself is none
         r.score = 0.9f;
         r.box = {10, 20, 40, 30};
         o.regions.push_back(r);
@@ -131,7 +131,7 @@ TEST_F(RulesTest, ExtractOverTrainingEpisodesThenQueryPersistedRulesKeyedToTheWo
     EXPECT_EQ(r["sources"][0]["episode_id"], "train-dev-1");
     keys.insert(r["key"]);
   }
-  EXPECT_TRUE(keys.contains("select_frontier")) << "the deviations toward the sofa";
+  EXPECT_TRUE(keys.contains("select_frontier")) << "the deviations toward the rug";
   EXPECT_TRUE(keys.contains("verify_target")) << "the wrong answer without verification";
 
   auto query = Ctl({"--json", "rules", "query", "What colour is the couch?", "-k", "3"});

@@ -135,7 +135,9 @@ RulePolicy ReadRules(const RuleQueryResult& result, const std::string& target,
       p.verify_close = true;
     } else if (r.key == "check_ready_to_answer") {
       p.check_answer = true;
-    } else if (r.key == "select_frontier" && Mentions(r.when, target)) {
+    } else if (r.key == "select_frontier" && Mentions(r.when, target) && r.support >= 2) {
+      // Landmarks one episode saw are often that house's furniture; those seen on the way
+      // to this kind of target in several episodes are what generalises.
       p.landmarks.push_back(r.then);
     } else {
       continue;  // keyed to something this agent does not decide, or about another target
@@ -371,7 +373,7 @@ class TaskRun {
         d = OutOfSteps();
       }
       if (Status st = Store(frame, d); !st.ok()) return st;
-      result_.log.push_back({step_, state_, position_, d.text});
+      result_.log.push_back({step_, acting_, position_, d.text});
       if (d.stop) {
         result_.stopped = true;
         break;
@@ -730,6 +732,7 @@ class TaskRun {
 
   Decision Decide(const Frame& f) {
     Decision d;
+    acting_ = state_;
     if (state_ == CognitiveState::kExploration) {
       double nearest = kInf;
       for (size_t i = 0; i < objects_.size(); ++i) {
@@ -750,6 +753,7 @@ class TaskRun {
       recent_.clear();
     }
     Hypothesis* h = Candidate();
+    acting_ = state_;
     const double dist = (h->xy - position_).norm();
     Planner plan(*result_.map, position_, {h->xy}, bumps_);
     if (state_ == CognitiveState::kTargetVerification) {
@@ -802,6 +806,7 @@ class TaskRun {
     const double approach =
         ask_ == Ask::kFind ? o_.stop_distance : std::min(AnswerDistance(), o_.verify_distance);
     if (state_ == CognitiveState::kTargetApproaching) {
+      acting_ = state_;
       Planner::Step s = plan.Toward(position_, yaw_, h->xy, approach, o_.step_length);
       if (s.ok && !s.reached && dist > approach && !Stuck()) {
         return WithNotes(Drive(s, "approach_target: the " + h->category + " at " + At(h->xy)));
@@ -809,6 +814,7 @@ class TaskRun {
       state_ = CognitiveState::kCheckReadyToAnswer;
       checks_ = 0;
     }
+    acting_ = CognitiveState::kCheckReadyToAnswer;
     // Check ready to answer.
     if (ask_ == Ask::kFind) {
       d.stop = true;
@@ -889,7 +895,7 @@ class TaskRun {
                static_cast<float>(f.intrinsics.height)};
       obs.regions.push_back(std::move(r));
     }
-    obs.cognitive_state = state_;
+    obs.cognitive_state = acting_;
     obs.decision_log = d.text;
     auto r = client_.Ingest(obs, o_.call);
     return r.ok() ? Status::Ok() : r.status();
@@ -915,6 +921,8 @@ class TaskRun {
   std::vector<Hypothesis> objects_;
   std::vector<size_t> seen_now_;
   CognitiveState state_ = CognitiveState::kExploration;
+  // The state the step's decision was taken in (a step may end in the next state).
+  CognitiveState acting_ = CognitiveState::kExploration;
   int candidate_ = -1;
   int unseen_ = 0;
   int checks_ = 0;

@@ -26,5 +26,7 @@
 namespace himm::server {
 
 Decomposition DecomposeInstruction(std::string_view text);
+// Whether `phrase` (lower case) names an area, not an object: "kitchen", "living room".
+bool IsArea(std::string_view phrase);
 
 }  // namespace himm::server

@@ -63,7 +63,9 @@ struct RuleDraft {
 //  1. Each deviation step t whose ground truth went on toward places the agent saw objects
 //     at: situation-suggestion on select_frontier — looking for the target, prefer the
 //     frontier toward those objects (the ground-truth path went there; the agent turned away
-//     at t). Deviations without such landmarks give no rule.
+//     at t). The landmarks are the (at most three) objects most often seen from near the
+//     ground truth 1.5 m on, less the target and areas. Deviations without such landmarks
+//     give no rule.
 //  2. A wrong answer given without any target-verification step: problem-solution on
 //     verify_target — verify the target from close before answering.
 //  3. A wrong answer given after verifying: situation-suggestion on check_ready_to_answer —

@@ -10,9 +10,11 @@
 // other, so what memory holds at each episode does not depend on timing.
 
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "himm/common/child_process.h"
 #include "himm/sim/episode_runner.h"
 #include "himm/wire/dds.h"
 
@@ -59,6 +61,14 @@ struct FleetReport {
 
 // Runs the phases against the himmd serving on `o.dds` (already running).
 Result<FleetReport> RunFleet(const FleetOptions& o);
+
+// Starts `himmd` serving `db` on `dds` (loopback peers as given), its log in `log`, and
+// waits until it answers.
+Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, const std::string& db,
+                                                    const wire::DdsOptions& dds,
+                                                    const std::string& log);
+// Stops it (SIGTERM, then waits); an error when it did not exit cleanly.
+Status StopServing(ChildProcess& himmd, const std::string& log);
 
 // Mean of a metric with a 95% confidence half-width (Student's t over the values).
 struct Estimate {

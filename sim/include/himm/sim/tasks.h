@@ -32,7 +32,8 @@ struct SimTask {
   std::vector<std::string> target_ids;  // the objects that count as reached
 };
 
-// `subtasks` GOAT subtasks in `house`; fewer when the house has too few objects.
+// `subtasks` GOAT subtasks in `house`, each of another category; fewer when the house has
+// too few.
 std::vector<SimTask> MakeGoatTasks(const House& house, std::mt19937_64& rng, int subtasks);
 // One EQA question about `house`.
 SimTask MakeEqaTask(const House& house, std::mt19937_64& rng);

@@ -33,7 +33,7 @@ struct AgentOptions {
   uint32_t recall_k = 10;           // K of episodic recall
   uint32_t recall_evidence_k = 20;  // target evidence asked of the recalled episodes
   int recall_cooldown_steps = 8;    // between re-entry recalls
-  uint32_t rules_k = 5;             // rules loaded per task
+  uint32_t rules_k = 8;             // rules loaded per task
   float min_rule_similarity = 0.3;  // rules less similar to the question are not applied
   float min_detection_score = 0.4;  // weaker detections are not target candidates
   double verify_distance = 3.0;     // verify a candidate from this close (m)
@@ -43,7 +43,7 @@ struct AgentOptions {
   double stop_distance = 0.7;       // approach the target this close (m)
   double step_length = 0.5;         // longest drive per step (m)
   double landmark_radius = 2.5;     // a rule's landmark this near a frontier favours it (m)
-  double landmark_bonus = 3.0;      // metres of path a favoured frontier is worth
+  double landmark_bonus = 1.5;      // metres of path a favoured frontier is worth
   MapOptions map;                   // the agent's own occupancy map
   client::CallOptions call;
 };

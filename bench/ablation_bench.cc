@@ -1,0 +1,258 @@
+// himm-bench-ablation: the simulated counterpart of HIMM's ablation (paper, Table 3). For each
+// seed, a fleet runs the training houses with no memory and rules are extracted; then the
+// same test houses are run four times from that database — no memory, episodic only,
+// semantic only, both — and success, SPL, answer accuracy and answer x SPL are compared over
+// seeds with 95% confidence intervals. Writes a Markdown report and PNG plots.
+//
+//   himm-bench-ablation --seeds 5 --out bench-ablation --table docs/results-table.md --plots docs
+
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "bench_util.h"
+#include "himm/common/clock.h"
+#include "himm/sim/fleet.h"
+
+namespace {
+
+using namespace himm;
+namespace fs = std::filesystem;
+
+struct Condition {
+  std::string name;
+  bool episodic, semantic;
+};
+const std::vector<Condition> kConditions = {{"none", false, false},
+                                            {"episodic", true, false},
+                                            {"semantic", false, true},
+                                            {"both", true, true}};
+
+struct Metrics {
+  double success = 0, spl = 0, answer = 0, answer_spl = 0;
+  double goat = 0, eqa = 0;  // tasks
+  double recalled = 0;       // share of tasks that navigated to a recalled target
+};
+
+Metrics Measure(const std::vector<sim::SubtaskReport>& reports) {
+  Metrics m;
+  for (const auto& r : reports) {
+    if (r.task.kind == TaskKind::kGoat) {
+      m.goat += 1;
+      m.success += r.score.success;
+      m.spl += r.score.spl;
+    } else {
+      m.eqa += 1;
+      m.answer += r.score.correct;
+      m.answer_spl += r.score.answer_spl;
+    }
+    m.recalled += r.recall_goal;
+  }
+  if (m.goat > 0) {
+    m.success /= m.goat;
+    m.spl /= m.goat;
+  }
+  if (m.eqa > 0) {
+    m.answer /= m.eqa;
+    m.answer_spl /= m.eqa;
+  }
+  if (!reports.empty()) m.recalled /= static_cast<double>(reports.size());
+  return m;
+}
+
+using Getter = double Metrics::*;
+const std::vector<std::pair<std::string, Getter>> kMetrics = {
+    {"Success", &Metrics::success},
+    {"SPL", &Metrics::spl},
+    {"Answer accuracy", &Metrics::answer},
+    {"Answer x SPL", &Metrics::answer_spl}};
+
+std::string Pct(const sim::Estimate& e) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.1f ± %.1f", 100 * e.mean, 100 * e.half_width);
+  return buf;
+}
+
+sim::Estimate Over(const std::vector<Metrics>& per_seed, Getter g) {
+  std::vector<double> v;
+  for (const Metrics& m : per_seed) v.push_back(m.*g);
+  return sim::MeanCi(v);
+}
+
+// Paired difference to "none" over seeds.
+sim::Estimate Gain(const std::vector<Metrics>& with, const std::vector<Metrics>& none, Getter g) {
+  std::vector<double> v;
+  for (size_t i = 0; i < with.size() && i < none.size(); ++i) v.push_back(with[i].*g - none[i].*g);
+  return sim::MeanCi(v);
+}
+
+// One bar chart per metric: the four conditions with 95% intervals.
+void Plot(const std::map<std::string, std::vector<Metrics>>& by, const std::string& file) {
+  const int panel_w = 300, panel_h = 260, margin = 40;
+  cv::Mat img(panel_h + 2 * margin, static_cast<int>(kMetrics.size()) * panel_w + margin, CV_8UC3,
+              cv::Scalar(255, 255, 255));
+  const cv::Scalar colours[] = {{150, 150, 150}, {200, 120, 40}, {60, 160, 60}, {40, 40, 200}};
+  for (size_t m = 0; m < kMetrics.size(); ++m) {
+    const int x0 = margin + static_cast<int>(m) * panel_w, y0 = margin, h = panel_h - 40;
+    cv::putText(img, kMetrics[m].first + " (%)", {x0, y0 - 12}, cv::FONT_HERSHEY_SIMPLEX, 0.55,
+                cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    cv::line(img, {x0, y0 + h}, {x0 + panel_w - 40, y0 + h}, cv::Scalar(0, 0, 0));
+    for (int t = 0; t <= 100; t += 25) {
+      const int y = y0 + h - h * t / 100;
+      cv::line(img, {x0 - 4, y}, {x0 + panel_w - 40, y}, cv::Scalar(225, 225, 225));
+      cv::putText(img, std::to_string(t), {x0 - 30, y + 4}, cv::FONT_HERSHEY_PLAIN, 0.9,
+                  cv::Scalar(80, 80, 80));
+    }
+    for (size_t c = 0; c < kConditions.size(); ++c) {
+      const auto it = by.find(kConditions[c].name);
+      if (it == by.end()) continue;
+      const sim::Estimate e = Over(it->second, kMetrics[m].second);
+      const int bx = x0 + 10 + static_cast<int>(c) * 62, bw = 48;
+      const int top = y0 + h - static_cast<int>(h * e.mean);
+      cv::rectangle(img, {bx, top}, {bx + bw, y0 + h}, colours[c], cv::FILLED);
+      const int lo = y0 + h - static_cast<int>(h * std::max(0.0, e.mean - e.half_width));
+      const int hi = y0 + h - static_cast<int>(h * std::min(1.0, e.mean + e.half_width));
+      cv::line(img, {bx + bw / 2, lo}, {bx + bw / 2, hi}, cv::Scalar(0, 0, 0), 2);
+      cv::line(img, {bx + bw / 2 - 6, lo}, {bx + bw / 2 + 6, lo}, cv::Scalar(0, 0, 0), 2);
+      cv::line(img, {bx + bw / 2 - 6, hi}, {bx + bw / 2 + 6, hi}, cv::Scalar(0, 0, 0), 2);
+      cv::putText(img, kConditions[c].name, {bx - 2, y0 + h + 18}, cv::FONT_HERSHEY_PLAIN, 0.95,
+                  cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    }
+  }
+  cv::imwrite(file, img);
+}
+
+void CopyDatabase(const std::string& from, const std::string& to) {
+  for (const char* suffix : {"", "-wal", "-shm"}) {
+    std::error_code ec;
+    fs::remove(to + suffix, ec);
+    if (fs::exists(from + suffix)) fs::copy_file(from + suffix, to + suffix, ec);
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"himm-bench-ablation: memory ablation on simulated houses"};
+  int seeds = 5;
+  uint64_t first_seed = 1;
+  sim::FleetOptions base;
+  base.train_houses = 4;
+  base.test_houses = 4;
+  base.episodes_per_house = 4;
+  base.pngs = false;
+  std::string out = "bench-ablation", table_file, plots_dir;
+  app.add_option("--seeds", seeds, "Seeds (default 5)")->check(CLI::Range(2, 100));
+  app.add_option("--first-seed", first_seed, "First seed (default 1)");
+  app.add_option("--robots", base.robots, "Robot processes (default 2)");
+  app.add_option("--train-houses", base.train_houses, "Training houses per seed (default 4)");
+  app.add_option("--test-houses", base.test_houses, "Test houses per seed (default 4)");
+  app.add_option("--episodes", base.episodes_per_house, "Episodes per house (default 4)");
+  app.add_option("--max-steps", base.max_steps, "Step budget per task (default 150)");
+  app.add_option("--out", out, "Working directory (default bench-ablation)");
+  app.add_option("--table", table_file, "Write the Markdown tables here");
+  app.add_option("--plots", plots_dir, "Write ablation.png here (e.g. docs)");
+  CLI11_PARSE(app, argc, argv);
+
+  const std::string program = argv[0];
+  base.robot_program = HIMM_SIM_BIN;
+  fs::create_directories(out);
+  base.dds = bench::LoopbackDds();
+
+  std::map<std::string, std::vector<Metrics>> by;
+  std::map<std::string, std::vector<sim::SubtaskReport>> pooled;
+  const int64_t t0 = SystemClock().MonotonicNs();
+  for (int s = 0; s < seeds; ++s) {
+    const uint64_t seed = first_seed + static_cast<uint64_t>(s);
+    const std::string dir = out + "/seed-" + std::to_string(seed);
+    fs::create_directories(dir);
+    sim::FleetOptions o = base;
+    o.seed = seed;
+    o.out_dir = dir + "/train";
+    o.test = false;
+    const std::string train_db = dir + "/train.db";
+    CopyDatabase("/nonexistent", train_db);  // start empty
+    {
+      auto server = sim::ServeDatabase(HIMMD_BIN, train_db, o.dds, dir + "/himmd-train.log");
+      if (!server.ok()) bench::Die(program.c_str(), "himmd", server.status());
+      auto r = sim::RunFleet(o);
+      if (!r.ok())
+        bench::Die(program.c_str(), "training, seed " + std::to_string(seed), r.status());
+      if (Status st = sim::StopServing(**server, dir + "/himmd-train.log"); !st.ok()) {
+        bench::Die(program.c_str(), "himmd", st);
+      }
+      std::printf("seed %llu: %zu training tasks, %u rules added, %u merged\n",
+                  static_cast<unsigned long long>(seed), r->train.size(), r->rules_added,
+                  r->rules_merged);
+    }
+    for (const Condition& c : kConditions) {
+      const std::string db = dir + "/" + c.name + ".db";
+      CopyDatabase(train_db, db);
+      sim::FleetOptions t = base;
+      t.seed = seed;
+      t.out_dir = dir + "/" + c.name;
+      t.train = false;
+      t.episodic = c.episodic;
+      t.semantic = c.semantic;
+      auto server = sim::ServeDatabase(HIMMD_BIN, db, t.dds, dir + "/himmd-" + c.name + ".log");
+      if (!server.ok()) bench::Die(program.c_str(), "himmd", server.status());
+      auto r = sim::RunFleet(t);
+      if (!r.ok())
+        bench::Die(program.c_str(), c.name + ", seed " + std::to_string(seed), r.status());
+      if (Status st = sim::StopServing(**server, dir + "/himmd-" + c.name + ".log"); !st.ok()) {
+        bench::Die(program.c_str(), "himmd", st);
+      }
+      const Metrics m = Measure(r->test);
+      by[c.name].push_back(m);
+      pooled[c.name].insert(pooled[c.name].end(), r->test.begin(), r->test.end());
+      std::printf(
+          "seed %llu %-9s success %5.1f  SPL %5.1f  answer %5.1f  answer*SPL %5.1f  (%g GOAT, %g "
+          "EQA; %.0f s so far)\n",
+          static_cast<unsigned long long>(seed), c.name.c_str(), 100 * m.success, 100 * m.spl,
+          100 * m.answer, 100 * m.answer_spl, m.goat, m.eqa,
+          static_cast<double>(SystemClock().MonotonicNs() - t0) * 1e-9);
+      std::fflush(stdout);
+    }
+  }
+  const double seconds = static_cast<double>(SystemClock().MonotonicNs() - t0) * 1e-9;
+
+  std::ostringstream md;
+  md << "| memory | Success | SPL | Answer accuracy | Answer × SPL | recalled target |\n"
+        "|---|---|---|---|---|---|\n";
+  for (const Condition& c : kConditions) {
+    md << "| " << c.name;
+    for (const auto& [name, g] : kMetrics) md << " | " << Pct(Over(by[c.name], g));
+    md << " | " << Pct(Over(by[c.name], &Metrics::recalled)) << " |\n";
+  }
+  md << "\nPaired gain over no memory (same seeds, houses and tasks), percentage points:\n\n"
+        "| memory | Success | SPL | Answer accuracy | Answer × SPL |\n|---|---|---|---|---|\n";
+  for (const Condition& c : kConditions) {
+    if (c.name == "none") continue;
+    md << "| " << c.name;
+    for (const auto& [name, g] : kMetrics) md << " | " << Pct(Gain(by[c.name], by["none"], g));
+    md << " |\n";
+  }
+  const Metrics pooled_none = Measure(pooled["none"]);
+  md << "\nPer seed: " << base.test_houses << " test houses × " << base.episodes_per_house
+     << " episodes (" << pooled_none.goat / seeds << " GOAT subtasks and "
+     << pooled_none.eqa / seeds << " EQA questions on average), after " << base.train_houses
+     << " training houses × " << base.episodes_per_house << " episodes. " << seeds << " seeds, "
+     << static_cast<int>(seconds) << " s.\n";
+  std::printf("\n%s", md.str().c_str());
+  if (!plots_dir.empty()) {
+    fs::create_directories(plots_dir);
+    Plot(by, plots_dir + "/ablation.png");
+    std::printf("plot: %s/ablation.png\n", plots_dir.c_str());
+  }
+  if (!table_file.empty()) {
+    std::ofstream(table_file) << md.str();
+    std::printf("tables: %s\n", table_file.c_str());
+  }
+  return 0;
+}

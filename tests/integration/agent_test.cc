@@ -1,0 +1,211 @@
+// The agent against himmd over DDS, in simulated houses: it finds targets and stores every
+// decision with its cognitive state; a later visit recalls what an earlier episode saw and
+// walks less; rules loaded before answering change how it answers; and the fleet demo runs
+// end to end as the README's first command does.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include "harness.h"
+#include "himm/common/clock.h"
+#include "himm/sim/episode_runner.h"
+#include "himm/sim/fleet.h"
+
+namespace himm::testing {
+namespace {
+
+namespace fs = std::filesystem;
+
+class AgentTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / RandomId("himm-agent-test-");
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // himmd on a fresh database of this test.
+  std::unique_ptr<Himmd> Serve(const std::string& name, wire::DdsOptions* dds) {
+    *dds = IsolatedDds();
+    auto server = std::make_unique<Himmd>((dir_ / (name + ".db")).string(), *dds);
+    server->Start();
+    return server;
+  }
+
+  // Episode `episode` of test house `house` as the fleet schedules it with seed 3.
+  static sim::EpisodePlan Plan(int house, int episode) {
+    sim::FleetOptions o;
+    o.seed = 3;
+    o.robots = 1;
+    o.test_houses = 3;
+    o.episodes_per_house = 2;
+    const std::vector<sim::RoundPlan> rounds = sim::Schedule(o, Split::kTest);
+    for (const sim::EpisodePlan& p : rounds[static_cast<size_t>(episode)].per_robot[0]) {
+      if (p.house_id == sim::HouseId(Split::kTest, house)) return p;
+    }
+    ADD_FAILURE() << "no such plan";
+    return {};
+  }
+
+  static agent::AgentOptions Memory(bool episodic, bool semantic) {
+    agent::AgentOptions o;
+    o.episodic = episodic;
+    o.semantic = semantic;
+    o.call.timeout_ms = 10000;
+    return o;
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(AgentTest, FindsTheTargetAndStoresEveryDecisionWithItsState) {
+  wire::DdsOptions dds;
+  auto server = Serve("find", &dds);
+  auto client = ConnectClient(dds);
+  const sim::EpisodePlan plan = Plan(1, 1);
+  ASSERT_EQ(plan.kind, TaskKind::kGoat);
+  auto reports = sim::RunEpisode(*client, plan, Memory(false, false), "");
+  ASSERT_TRUE(reports.ok()) << reports.status().ToString();
+  ASSERT_EQ(reports->size(), 3u);
+  const sim::SubtaskReport& first = reports->front();
+  EXPECT_EQ(first.task.instruction, "Find a armchair.");
+  EXPECT_TRUE(first.score.success) << sim::EpisodeLine(first);
+  EXPECT_EQ(first.recalls, 0) << "episodic memory is off";
+
+  auto episode = client->GetEpisode(first.episode_id);
+  ASSERT_TRUE(episode.ok());
+  EXPECT_TRUE(episode->ended());
+  EXPECT_TRUE(episode->outcome.success) << "the agent declared the target reached";
+  EXPECT_EQ(episode->observation_count, first.steps);
+  std::set<CognitiveState> states;
+  for (uint32_t s = 0; s < first.steps; ++s) {
+    auto obs = client->GetObservation(first.episode_id, s, false);
+    ASSERT_TRUE(obs.ok()) << "step " << s;
+    EXPECT_FALSE(obs->observation.decision_log.empty()) << "step " << s;
+    states.insert(obs->observation.cognitive_state);
+  }
+  for (CognitiveState s :
+       {CognitiveState::kExploration, CognitiveState::kTargetVerification,
+        CognitiveState::kTargetApproaching, CognitiveState::kCheckReadyToAnswer}) {
+    EXPECT_TRUE(states.contains(s)) << ToString(s);
+  }
+  EXPECT_EQ(server->Stop(SIGTERM), 0);
+}
+
+// Episode 0 (an EQA question) leaves views of the house; episode 1's first subtask, an
+// armchair the robots saw then, goes to the recalled target and walks less than the same
+// task without memory (measured: 13.5 m against 19.3 m).
+TEST_F(AgentTest, ASecondVisitRecallsTheTargetAndWalksLess) {
+  const sim::EpisodePlan before = Plan(1, 0), visit = Plan(1, 1);
+  double with_memory = 0, without = 0;
+  {
+    wire::DdsOptions dds;
+    auto server = Serve("memory", &dds);
+    auto client = ConnectClient(dds);
+    ASSERT_TRUE(sim::RunEpisode(*client, before, Memory(false, false), "").ok());
+    auto reports = sim::RunEpisode(*client, visit, Memory(true, false), "");
+    ASSERT_TRUE(reports.ok()) << reports.status().ToString();
+    const sim::SubtaskReport& r = reports->front();
+    EXPECT_GE(r.recalls, 1);
+    EXPECT_TRUE(r.recall_goal) << "recall found the armchair in episode 0";
+    EXPECT_TRUE(r.score.success) << sim::EpisodeLine(r);
+    with_memory = r.score.path;
+  }
+  {
+    wire::DdsOptions dds;
+    auto server = Serve("fresh", &dds);
+    auto client = ConnectClient(dds);
+    auto reports = sim::RunEpisode(*client, visit, Memory(false, false), "");
+    ASSERT_TRUE(reports.ok());
+    EXPECT_TRUE(reports->front().score.success);
+    without = reports->front().score.path;
+  }
+  EXPECT_LT(with_memory, without * 0.85)
+      << "with memory " << with_memory << " m, without " << without << " m";
+}
+
+// A check_ready_to_answer rule for a question makes the agent approach and collect several
+// agreeing views before it answers it; without semantic memory one view does.
+TEST_F(AgentTest, RulesLoadedBeforeAnsweringChangeHowItAnswers) {
+  wire::DdsOptions dds;
+  auto server = Serve("rules", &dds);
+  auto client = ConnectClient(dds);
+  const sim::EpisodePlan plan = Plan(0, 0);
+  ASSERT_EQ(plan.kind, TaskKind::kEqa);
+  auto answer_step = [](const sim::SubtaskReport& r) {
+    for (const agent::StepRecord& s : r.log) {
+      if (s.decision.find("; answer") != std::string::npos) return s.decision;
+    }
+    return std::string();
+  };
+  auto without = sim::RunEpisode(*client, plan, Memory(false, false), "");
+  ASSERT_TRUE(without.ok()) << without.status().ToString();
+  EXPECT_EQ(without->front().rules, 0);
+  EXPECT_NE(answer_step(without->front()).find("1 view(s) within 3.0 m"), std::string::npos)
+      << answer_step(without->front());
+
+  Rule rule;
+  rule.key = "check_ready_to_answer";
+  rule.form = RuleForm::kSituationSuggestion;
+  rule.when = "ready to answer after verifying the target";
+  rule.then = "check that the evidence answers exactly what is asked";
+  rule.category = without->front().task.category;
+  rule.question = without->front().task.instruction;
+  rule.sources = {{"train-00-e0-eqa", {3}}};
+  ASSERT_TRUE(client->ImportRules({rule}).ok());
+
+  sim::EpisodePlan again = plan;
+  again.house_id = "test-00-again";  // another episode id, the same house seed
+  auto with = sim::RunEpisode(*client, again, Memory(false, true), "");
+  ASSERT_TRUE(with.ok()) << with.status().ToString();
+  EXPECT_EQ(with->front().task.instruction, rule.question);
+  EXPECT_EQ(with->front().rules, 1);
+  EXPECT_NE(answer_step(with->front()).find("3 view(s) within 1.5 m"), std::string::npos)
+      << answer_step(with->front());
+}
+
+// The README's first command: himm-sim fleet starts himmd, runs robots as processes over
+// training and test houses, prints per-episode lines and the summary, writes PNGs and
+// records, and leaves the database.
+TEST_F(AgentTest, TheFleetDemoRunsEndToEnd) {
+  const wire::DdsOptions dds = IsolatedDds();
+  const std::string out = (dir_ / "fleet").string();
+  const ProcessResult r =
+      himm::Run(HIMM_SIM_BIN, {"fleet", "--out", out, "--train-houses", "1", "--test-houses", "1",
+                               "--episodes", "2", "--robots", "2", "--domain",
+                               std::to_string(dds.domain), "--partition", dds.partition});
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("Training houses"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("Test houses (episodic on, semantic on)"), std::string::npos);
+  EXPECT_NE(r.out.find("rules extracted"), std::string::npos);
+  std::ifstream records(out + "/results.jsonl");
+  int lines = 0;
+  for (std::string line; std::getline(records, line);) {
+    if (line.empty()) continue;
+    ++lines;
+    EXPECT_TRUE(fs::exists(out + "/png/" +
+                           nlohmann::json::parse(line)["episode_id"].get<std::string>() + ".png"));
+  }
+  EXPECT_EQ(lines, 2 * (1 + 3)) << "per phase: one EQA question and three GOAT subtasks";
+  EXPECT_TRUE(fs::exists(out + "/himm.db"));
+
+  // The database is left for himmctl.
+  Himmd server(out + "/himm.db", dds);
+  server.Start();
+  const ProcessResult list = Himmctl(dds, {"--json", "episodes", "list"});
+  ASSERT_EQ(list.exit_code, 0) << list.err;
+  EXPECT_EQ(nlohmann::json::parse(list.out).size(), 8u) << list.out;
+
+  // A second run starts over; a database given by name is never overwritten unasked.
+  const ProcessResult refused =
+      himm::Run(HIMM_SIM_BIN, {"fleet", "--out", out, "--db", out + "/himm.db", "--domain",
+                               std::to_string(dds.domain), "--partition", dds.partition});
+  EXPECT_EQ(refused.exit_code, 1);
+  EXPECT_NE(refused.err.find("exists"), std::string::npos) << refused.err;
+}
+
+}  // namespace
+}  // namespace himm::testing
