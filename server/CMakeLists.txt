@@ -33,6 +33,7 @@ add_library(himm_server_core STATIC
   src/prompts.cc
   ${CMAKE_CURRENT_BINARY_DIR}/prompts_data.cc
   src/remote_embedder.cc
+  src/chat_client.cc
   src/remote_reasoner.cc
   src/builtin_reasoner.cc
   src/semantic.cc

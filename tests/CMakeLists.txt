@@ -65,11 +65,13 @@ target_link_libraries(himm_integration_tests PRIVATE
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim)
 # Model endpoints: the remote clients against local servers speaking their protocols.
 add_executable(himm_endpoint_tests integration/remote_embedder_test.cc
-  integration/remote_reasoner_test.cc)
-target_compile_definitions(himm_endpoint_tests PRIVATE HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  integration/remote_reasoner_test.cc integration/scoring_test.cc)
+target_compile_definitions(himm_endpoint_tests PRIVATE HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  HIMM_SCORE_BIN="$<TARGET_FILE:himm-score>")
 target_link_libraries(himm_endpoint_tests PRIVATE
-  himm_test_util himm_synthetic_room himm_fake_chat opencv_imgcodecs himm_server_core PkgConfig::HTTPLIB nlohmann_json::nlohmann_json
-  GTest::gtest_main)
+  himm_test_util himm_synthetic_room himm_fake_chat opencv_imgcodecs himm_server_core himm_scoring
+  PkgConfig::HTTPLIB nlohmann_json::nlohmann_json GTest::gtest_main)
+add_dependencies(himm_endpoint_tests himm-score)
 gtest_discover_tests(himm_endpoint_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS integration)
 
 gtest_discover_tests(himm_integration_tests DISCOVERY_TIMEOUT 30

@@ -12,52 +12,9 @@
 
 namespace himm::server {
 
-std::string_view ChatPromptVersion() { return "v1"; }
-
 namespace {
 
 using nlohmann::json;
-
-// Checks `v` against the subset of JSON Schema the decisions use: type (object, array,
-// string, boolean, integer), properties, required, additionalProperties false, items.
-Status CheckSchema(const json& v, const json& schema, const std::string& at) {
-  const std::string type = schema.value("type", "");
-  auto bad = [&](const std::string& what) {
-    return Status::InvalidArgument((at.empty() ? "answer" : at) + " " + what);
-  };
-  if (type == "object") {
-    if (!v.is_object()) return bad("is not an object");
-    const json props = schema.value("properties", json::object());
-    for (const auto& r : schema.value("required", json::array())) {
-      if (!v.contains(r.get<std::string>())) return bad("lacks '" + r.get<std::string>() + "'");
-    }
-    for (const auto& [key, value] : v.items()) {
-      if (!props.contains(key)) return bad("has an unexpected field '" + key + "'");
-      HIMM_RETURN_IF_ERROR(CheckSchema(value, props[key], at + (at.empty() ? "" : ".") + key));
-    }
-    return Status::Ok();
-  }
-  if (type == "array") {
-    if (!v.is_array()) return bad("is not an array");
-    for (size_t i = 0; i < v.size(); ++i) {
-      HIMM_RETURN_IF_ERROR(CheckSchema(v[i], schema["items"], at + "[" + std::to_string(i) + "]"));
-    }
-    return Status::Ok();
-  }
-  if (type == "string" && !v.is_string()) return bad("is not a string");
-  if (type == "boolean" && !v.is_boolean()) return bad("is not a boolean");
-  if (type == "integer" && !v.is_number_integer()) return bad("is not an integer");
-  return Status::Ok();
-}
-
-json Object(json properties) {
-  json required = json::array();
-  for (const auto& [key, value] : properties.items()) required.push_back(key);
-  return {{"type", "object"},
-          {"properties", std::move(properties)},
-          {"required", std::move(required)},
-          {"additionalProperties", false}};
-}
 
 const json kString = {{"type", "string"}};
 const json kStrings = {{"type", "array"}, {"items", {{"type", "string"}}}};
@@ -72,18 +29,18 @@ std::string Fixed(double v) {
 
 class RemoteReasoner final : public Reasoner {
  public:
-  RemoteReasoner(ChatEndpoint e, std::map<std::string, Prompt> prompts)
-      : e_(std::move(e)), prompts_(std::move(prompts)), slots_(std::max(1, e_.max_concurrency)) {}
+  explicit RemoteReasoner(std::unique_ptr<ChatClient> chat) : chat_(std::move(chat)) {}
 
   std::string_view name() const override { return "remote"; }
   bool SeesImages(std::string_view) const override { return true; }
 
   Result<Decomposition> Decompose(const std::string& instruction) override {
-    static const json schema = Object({{"target_object", kString},
-                                       {"relative_objects", kStrings},
-                                       {"relative_areas", kStrings},
-                                       {"attributes", kStrings}});
-    HIMM_ASSIGN_OR_RETURN(json a, Ask("decompose", {{"instruction", instruction}}, {}, schema));
+    static const json schema = ObjectSchema({{"target_object", kString},
+                                             {"relative_objects", kStrings},
+                                             {"relative_areas", kStrings},
+                                             {"attributes", kStrings}});
+    HIMM_ASSIGN_OR_RETURN(json a,
+                          chat_->Ask("decompose", {{"instruction", instruction}}, {}, schema));
     Decomposition d;
     d.target_object = a["target_object"].get<std::string>();
     d.relative_objects = a["relative_objects"].get<std::vector<std::string>>();
@@ -94,31 +51,33 @@ class RemoteReasoner final : public Reasoner {
 
   Result<PlaceVerdict> VerifyPlace(const View& current, const View& recalled,
                                    float similarity) override {
-    static const json schema = Object({{"same_place", {{"type", "boolean"}}}, {"reason", kString}});
-    HIMM_ASSIGN_OR_RETURN(json a, Ask("verify_place",
-                                      {{"recalled_episode", recalled.episode_id},
-                                       {"recalled_step", std::to_string(recalled.step)},
-                                       {"similarity", Fixed(similarity)}},
-                                      {current.rgb, recalled.rgb}, schema));
+    static const json schema =
+        ObjectSchema({{"same_place", {{"type", "boolean"}}}, {"reason", kString}});
+    HIMM_ASSIGN_OR_RETURN(json a, chat_->Ask("verify_place",
+                                             {{"recalled_episode", recalled.episode_id},
+                                              {"recalled_step", std::to_string(recalled.step)},
+                                              {"similarity", Fixed(similarity)}},
+                                             {current.rgb, recalled.rgb}, schema));
     return PlaceVerdict{a["same_place"].get<bool>(), a["reason"].get<std::string>()};
   }
 
   Result<ExploreDecision> DecideExplore(const ExploreInput& in) override {
-    static const json schema = Object({{"explore", {{"type", "boolean"}}}, {"reason", kString}});
+    static const json schema =
+        ObjectSchema({{"explore", {{"type", "boolean"}}}, {"reason", kString}});
     std::ostringstream evidence;
     for (const Evidence& e : in.evidence) {
       evidence << "- " << ToString(e.tier) << " '" << e.query << "': '" << e.region.label
                << "' at step " << e.region.step << ", similarity " << Fixed(e.similarity) << "\n";
     }
     if (in.evidence.empty()) evidence << "(nothing)\n";
-    HIMM_ASSIGN_OR_RETURN(json a,
-                          Ask("decide_explore",
-                              {{"instruction", in.instruction},
-                               {"target_object", in.decomposition.target_object},
-                               {"recalled_episode",
-                                in.recalled_episode_id.empty() ? "(none)" : in.recalled_episode_id},
-                               {"evidence", evidence.str()}},
-                              in.evidence_images, schema));
+    HIMM_ASSIGN_OR_RETURN(
+        json a, chat_->Ask("decide_explore",
+                           {{"instruction", in.instruction},
+                            {"target_object", in.decomposition.target_object},
+                            {"recalled_episode",
+                             in.recalled_episode_id.empty() ? "(none)" : in.recalled_episode_id},
+                            {"evidence", evidence.str()}},
+                           in.evidence_images, schema));
     return ExploreDecision{a["explore"].get<bool>(), a["reason"].get<std::string>()};
   }
 
@@ -136,7 +95,7 @@ class RemoteReasoner final : public Reasoner {
 
   Result<Workflow> WritePseudocode(const ExtractionInput& in) override {
     static const json schema =
-        Object({{"pseudocode", kString}, {"variables", kStrings}, {"functions", kStrings}});
+        ObjectSchema({{"pseudocode", kString}, {"variables", kStrings}, {"functions", kStrings}});
     auto check = [](const json& a) -> Status {
       if (a["functions"].empty()) return Status::InvalidArgument("P names no function");
       for (const char* list : {"variables", "functions"}) {
@@ -148,9 +107,10 @@ class RemoteReasoner final : public Reasoner {
       }
       return Status::Ok();
     };
-    HIMM_ASSIGN_OR_RETURN(json a, Ask("write_pseudocode",
-                                      {{"question", in.episode.instruction}, {"log", StepLog(in)}},
-                                      {}, schema, check));
+    HIMM_ASSIGN_OR_RETURN(
+        json a,
+        chat_->Ask("write_pseudocode", {{"question", in.episode.instruction}, {"log", StepLog(in)}},
+                   {}, schema, check));
     Workflow w;
     w.pseudocode = a["pseudocode"].get<std::string>();
     w.variables = a["variables"].get<std::vector<std::string>>();
@@ -160,12 +120,12 @@ class RemoteReasoner final : public Reasoner {
 
   Result<std::vector<RuleDraft>> ExtractRules(const ExtractionInput& in) override {
     static const json kRule =
-        Object({{"key", kString},
-                {"form", kString},
-                {"when", kString},
-                {"then", kString},
-                {"steps", {{"type", "array"}, {"items", {{"type", "integer"}}}}}});
-    static const json schema = Object({{"rules", {{"type", "array"}, {"items", kRule}}}});
+        ObjectSchema({{"key", kString},
+                      {"form", kString},
+                      {"when", kString},
+                      {"then", kString},
+                      {"steps", {{"type", "array"}, {"items", {{"type", "integer"}}}}}});
+    static const json schema = ObjectSchema({{"rules", {{"type", "array"}, {"items", kRule}}}});
     std::ostringstream deviations;
     std::vector<Image> images;
     for (uint32_t t : in.deviations.deviations) {
@@ -188,17 +148,17 @@ class RemoteReasoner final : public Reasoner {
     };
     HIMM_ASSIGN_OR_RETURN(
         json a,
-        Ask("extract_rules",
-            {{"pseudocode", in.workflow.pseudocode},
-             {"question", in.episode.instruction},
-             {"category", in.episode.category.empty() ? "-" : in.episode.category},
-             {"ground_truth_answer",
-              in.episode.ground_truth_answer.empty() ? "-" : in.episode.ground_truth_answer},
-             {"answer", in.episode.outcome.answer.empty() ? "-" : in.episode.outcome.answer},
-             {"threshold", Fixed(in.deviations.threshold)},
-             {"deviations", deviations.str().empty() ? "(none)\n" : deviations.str()},
-             {"log", StepLog(in)}},
-            images, schema, check));
+        chat_->Ask("extract_rules",
+                   {{"pseudocode", in.workflow.pseudocode},
+                    {"question", in.episode.instruction},
+                    {"category", in.episode.category.empty() ? "-" : in.episode.category},
+                    {"ground_truth_answer",
+                     in.episode.ground_truth_answer.empty() ? "-" : in.episode.ground_truth_answer},
+                    {"answer", in.episode.outcome.answer.empty() ? "-" : in.episode.outcome.answer},
+                    {"threshold", Fixed(in.deviations.threshold)},
+                    {"deviations", deviations.str().empty() ? "(none)\n" : deviations.str()},
+                    {"log", StepLog(in)}},
+                   images, schema, check));
     std::vector<RuleDraft> out;
     for (const auto& r : a["rules"]) {
       RuleDraft d;
@@ -213,7 +173,7 @@ class RemoteReasoner final : public Reasoner {
   }
 
   Result<FrontierChoice> ChooseFrontiers(const FrontierInput& in) override {
-    static const json schema = Object(
+    static const json schema = ObjectSchema(
         {{"keep", {{"type", "array"}, {"items", {{"type", "integer"}}}}}, {"reason", kString}});
     std::ostringstream frontiers, poses;
     std::set<int64_t> ids;
@@ -241,13 +201,13 @@ class RemoteReasoner final : public Reasoner {
       return Status::Ok();
     };
     HIMM_ASSIGN_OR_RETURN(
-        json a, Ask("choose_frontiers",
-                    {{"instruction", in.instruction},
-                     {"explore", in.explore ? "1 (yes)" : "0 (no)"},
-                     {"frontiers", frontiers.str().empty() ? "(none)\n" : frontiers.str()},
-                     {"recalled_poses", poses.str().empty() ? "(none)\n" : poses.str()},
-                     {"rule", rule}},
-                    images, schema, check_ids));
+        json a, chat_->Ask("choose_frontiers",
+                           {{"instruction", in.instruction},
+                            {"explore", in.explore ? "1 (yes)" : "0 (no)"},
+                            {"frontiers", frontiers.str().empty() ? "(none)\n" : frontiers.str()},
+                            {"recalled_poses", poses.str().empty() ? "(none)\n" : poses.str()},
+                            {"rule", rule}},
+                           images, schema, check_ids));
     FrontierChoice c;
     for (const auto& id : a["keep"]) c.keep.push_back(id.get<uint32_t>());
     c.reason = a["reason"].get<std::string>();
@@ -255,73 +215,7 @@ class RemoteReasoner final : public Reasoner {
   }
 
  private:
-  // One decision: the request built from the template, sent until an answer passes the
-  // schema and `check`, or the attempts run out.
-  Result<json> Ask(const std::string& decision, const std::map<std::string, std::string>& values,
-                   const std::vector<Image>& images, const json& schema,
-                   const std::function<Status(const json&)>& check = nullptr) {
-    const Prompt& prompt = prompts_.at(decision);
-    HIMM_ASSIGN_OR_RETURN(std::string user, FillPrompt(prompt.user, values));
-    json content = json::array({{{"type", "text"}, {"text", user}}});
-    for (const Image& image : images) {
-      HIMM_ASSIGN_OR_RETURN(std::string url, ImageDataUrl(image));
-      content.push_back({{"type", "image_url"}, {"image_url", {{"url", url}}}});
-    }
-    const json body = {
-        {"model", e_.model},
-        {"temperature", 0},
-        {"messages", json::array({{{"role", "system"}, {"content", prompt.system}},
-                                  {{"role", "user"}, {"content", content}}})},
-        {"response_format",
-         {{"type", "json_schema"},
-          {"json_schema", {{"name", decision}, {"strict", true}, {"schema", schema}}}}}};
-    const std::string text = body.dump();
-
-    slots_.acquire();
-    struct Release {
-      std::counting_semaphore<>& s;
-      ~Release() { s.release(); }
-    } release{slots_};
-    Status last = Status::Unavailable("no attempt made");
-    for (int attempt = 0; attempt < std::max(1, e_.max_attempts); ++attempt) {
-      auto reply = PostJson(e_.base_url + "/chat/completions", text, e_.api_key_env, e_.timeout_ms);
-      if (!reply.ok()) {
-        last = reply.status();
-        continue;  // transport failure or time-out: try again
-      }
-      if (reply->status != 200) {
-        last = HttpStatusError(*reply, "chat endpoint", e_.api_key_env);
-        if (last.code() == Code::kUnavailable) continue;
-        return last;  // 4xx: asking again will not help
-      }
-      auto answer = Parse(reply->body, schema, check);
-      if (answer.ok()) return answer;
-      last = answer.status().WithContext("model " + e_.model + " gave a malformed " + decision +
-                                         " answer");
-      spdlog::warn("event=reasoner_malformed decision={} attempt={} reason=\"{}\"", decision,
-                   attempt + 1, last.message());
-    }
-    return last;
-  }
-
-  static Result<json> Parse(const std::string& body, const json& schema,
-                            const std::function<Status(const json&)>& check) {
-    json answer;
-    try {
-      const json reply = json::parse(body);
-      const std::string content = reply.at("choices").at(0).at("message").at("content");
-      answer = json::parse(content);
-    } catch (const json::exception& e) {
-      return Status::InvalidArgument(std::string("no JSON answer: ") + e.what());
-    }
-    HIMM_RETURN_IF_ERROR(CheckSchema(answer, schema, ""));
-    if (check) HIMM_RETURN_IF_ERROR(check(answer));
-    return answer;
-  }
-
-  const ChatEndpoint e_;
-  const std::map<std::string, Prompt> prompts_;
-  std::counting_semaphore<> slots_;
+  const std::unique_ptr<ChatClient> chat_;
 };
 
 // Sends each decision where the routes say, falling back or failing as configured.
@@ -392,15 +286,11 @@ class RoutedReasoner final : public Reasoner {
 }  // namespace
 
 Result<std::unique_ptr<Reasoner>> MakeRemoteReasoner(ChatEndpoint endpoint) {
-  HIMM_ASSIGN_OR_RETURN(endpoint.base_url, NormalizeBaseUrl(std::move(endpoint.base_url), "chat"));
-  std::map<std::string, Prompt> prompts;
-  for (const char* decision : {"decompose", "verify_place", "decide_explore", "choose_frontiers",
-                               "write_pseudocode", "extract_rules"}) {
-    const std::string file =
-        std::string(decision) + "." + std::string(ChatPromptVersion()) + ".txt";
-    HIMM_ASSIGN_OR_RETURN(prompts[decision], LoadPrompt(file, endpoint.prompt_dir));
-  }
-  return std::unique_ptr<Reasoner>(new RemoteReasoner(std::move(endpoint), std::move(prompts)));
+  HIMM_ASSIGN_OR_RETURN(
+      auto chat, ChatClient::Make(std::move(endpoint),
+                                  {"decompose", "verify_place", "decide_explore",
+                                   "choose_frontiers", "write_pseudocode", "extract_rules"}));
+  return std::unique_ptr<Reasoner>(new RemoteReasoner(std::move(chat)));
 }
 
 std::unique_ptr<Reasoner> MakeRoutedReasoner(std::unique_ptr<Reasoner> builtin,

@@ -1,5 +1,7 @@
 #include "himm/sim/tasks.h"
 
+#include "himm/common/metrics.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -141,10 +143,7 @@ TaskScore Score(const House& h, const SimTask& task, double shortest, double pat
   for (const auto& [lo, hi] : TargetBoxes(h, task)) {
     s.final_distance = std::min(s.final_distance, (stop.cwiseMax(lo).cwiseMin(hi) - stop).norm());
   }
-  // l_gt / max(l_gt, p); a robot that starts at its goal and stays is perfectly efficient,
-  // and an unreachable goal (no l_gt) scores nothing.
-  const double longest = std::max(shortest, path);
-  const double efficiency = !std::isfinite(shortest) ? 0.0 : longest > 0 ? shortest / longest : 1.0;
+  const double efficiency = PathEfficiency(shortest, path);
   if (task.kind == TaskKind::kEqa) {
     s.answered = !answer.empty();
     s.correct = s.answered && SameAnswer(answer, task.answer);

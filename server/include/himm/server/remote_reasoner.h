@@ -13,29 +13,10 @@
 #include <semaphore>
 #include <string>
 
+#include "himm/server/chat_client.h"
 #include "himm/server/reasoner.h"
 
 namespace himm::server {
-
-struct ChatEndpoint {
-  // Base URL up to and including /v1. Default: http://127.0.0.1:8000/v1 (vLLM).
-  std::string base_url = "http://127.0.0.1:8000/v1";
-  // Model name sent with each request. Default: Qwen/Qwen2.5-VL-7B-Instruct.
-  std::string model = "Qwen/Qwen2.5-VL-7B-Instruct";
-  // Environment variable holding the API key (a Bearer token when set). Default:
-  // OPENAI_API_KEY.
-  std::string api_key_env = "OPENAI_API_KEY";
-  // Deadline of one HTTP attempt. Default: 60000 ms.
-  int timeout_ms = 60000;
-  // Attempts per decision (malformed answers, 5xx, time-outs). Default: 3.
-  int max_attempts = 3;
-  // Decisions in flight at once; more wait. Default: 4.
-  int max_concurrency = 4;
-  // Directory to read prompt templates from instead of the compiled-in ones. Default: empty.
-  std::string prompt_dir;
-};
-
-std::string_view ChatPromptVersion();  // "v1": the template generation requests use
 
 // INVALID_ARGUMENT for a bad URL or a missing or broken prompt template.
 Result<std::unique_ptr<Reasoner>> MakeRemoteReasoner(ChatEndpoint endpoint);
