@@ -54,15 +54,6 @@ Status CheckSchema(const json& v, const json& schema, const std::string& at) {
   return Status::Ok();
 }
 
-json Object(json properties) {
-  json required = json::array();
-  for (const auto& [key, value] : properties.items()) required.push_back(key);
-  return {{"type", "object"},
-          {"properties", std::move(properties)},
-          {"required", std::move(required)},
-          {"additionalProperties", false}};
-}
-
 json ObjectSchema(json properties) {
   json required = json::array();
   for (const auto& [key, value] : properties.items()) required.push_back(key);
