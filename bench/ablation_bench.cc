@@ -190,6 +190,7 @@ int main(int argc, char** argv) {
       std::printf("seed %llu: %zu training tasks, %u rules added, %u merged\n",
                   static_cast<unsigned long long>(seed), r->train.size(), r->rules_added,
                   r->rules_merged);
+      std::fflush(stdout);
     }
     for (const Condition& c : kConditions) {
       const std::string db = dir + "/" + c.name + ".db";
