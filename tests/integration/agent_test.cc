@@ -13,6 +13,8 @@
 #include "himm/common/clock.h"
 #include "himm/sim/episode_runner.h"
 #include "himm/sim/fleet.h"
+// httplib (in fake_chat.h) comes last: its resolv.h defines a macro that breaks Eigen.
+#include "fake_chat.h"
 
 namespace himm::testing {
 namespace {
@@ -28,9 +30,10 @@ class AgentTest : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   // himmd on a fresh database of this test.
-  std::unique_ptr<Himmd> Serve(const std::string& name, wire::DdsOptions* dds) {
+  std::unique_ptr<Himmd> Serve(const std::string& name, wire::DdsOptions* dds,
+                               std::vector<std::string> extra = {}) {
     *dds = IsolatedDds();
-    auto server = std::make_unique<Himmd>((dir_ / (name + ".db")).string(), *dds);
+    auto server = std::make_unique<Himmd>((dir_ / (name + ".db")).string(), *dds, std::move(extra));
     server->Start();
     return server;
   }
@@ -125,6 +128,38 @@ TEST_F(AgentTest, ASecondVisitRecallsTheTargetAndWalksLess) {
   }
   EXPECT_LT(with_memory, without * 0.85)
       << "with memory " << with_memory << " m, without " << without << " m";
+}
+
+// The same agent with himmd's recall decisions taken by a remote multimodal model (a local
+// server speaking the OpenAI protocol): verification sees both views, the explore decision
+// the evidence, and the agent heads for the target the model's verdicts selected.
+TEST_F(AgentTest, WorksWithTheRemoteReasonerBehindHimmd) {
+  FakeChat chat;
+  chat.Answer("verify_place", {R"({"same_place": true, "reason": "the same room"})"});
+  chat.Answer("decide_explore", {R"({"explore": false, "reason": "the target is in view"})"});
+  chat.Answer("choose_frontiers", {R"({"keep": [], "reason": "follow memory"})"});
+  wire::DdsOptions dds;
+  auto server = Serve(
+      "remote", &dds,
+      {"--set", "reasoner.verify_place=remote", "--set", "reasoner.decide_explore=remote", "--set",
+       "reasoner.choose_frontiers=remote", "--set", "reasoner.on_remote_failure=fail", "--set",
+       "reasoner.base_url=" + chat.base_url(), "--set", "reasoner.model=gpt-4o"});
+  auto client = ConnectClient(dds);
+  ASSERT_TRUE(sim::RunEpisode(*client, Plan(1, 0), Memory(false, false), "").ok());
+  auto reports = sim::RunEpisode(*client, Plan(1, 1), Memory(true, false), "");
+  ASSERT_TRUE(reports.ok()) << reports.status().ToString();
+  EXPECT_TRUE(reports->front().recall_goal);
+  size_t verify = 0, explore = 0;
+  for (const auto& s : chat.seen()) {
+    EXPECT_EQ(s.images, s.decodable_images) << s.schema_name;
+    if (s.schema_name == "verify_place") {
+      ++verify;
+      EXPECT_EQ(s.images, 2) << "the robot's view and the recalled one";
+    }
+    explore += s.schema_name == "decide_explore";
+  }
+  EXPECT_GE(verify, 1u);
+  EXPECT_GE(explore, 1u);
 }
 
 // A check_ready_to_answer rule for a question makes the agent approach and collect several
