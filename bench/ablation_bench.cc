@@ -121,11 +121,26 @@ void Plot(const std::map<std::string, std::vector<Metrics>>& by, const std::stri
       cv::line(img, {bx + bw / 2, lo}, {bx + bw / 2, hi}, cv::Scalar(0, 0, 0), 2);
       cv::line(img, {bx + bw / 2 - 6, lo}, {bx + bw / 2 + 6, lo}, cv::Scalar(0, 0, 0), 2);
       cv::line(img, {bx + bw / 2 - 6, hi}, {bx + bw / 2 + 6, hi}, cv::Scalar(0, 0, 0), 2);
-      cv::putText(img, kConditions[c].name, {bx - 2, y0 + h + 18}, cv::FONT_HERSHEY_PLAIN, 0.95,
-                  cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+      const cv::Size text = cv::getTextSize(kConditions[c].name, cv::FONT_HERSHEY_PLAIN, 0.85, 1, nullptr);
+      cv::putText(img, kConditions[c].name, {bx + bw / 2 - text.width / 2, y0 + h + 16 + 14 * static_cast<int>(c % 2)},
+                  cv::FONT_HERSHEY_PLAIN, 0.85, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
     }
   }
   cv::imwrite(file, img);
+}
+
+// The test records a fleet run left (results.jsonl).
+Result<std::vector<sim::SubtaskReport>> ReadRecords(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) return Status::NotFound("no records at " + file);
+  std::vector<sim::SubtaskReport> out;
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty()) continue;
+    auto r = sim::ReportFromJson(nlohmann::json::parse(line));
+    if (!r.ok()) return r.status();
+    if (r->plan.split == Split::kTest) out.push_back(std::move(*r));
+  }
+  return out;
 }
 
 void CopyDatabase(const std::string& from, const std::string& to) {
@@ -158,6 +173,9 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "Working directory (default bench-ablation)");
   app.add_option("--table", table_file, "Write the Markdown tables here");
   app.add_option("--plots", plots_dir, "Write ablation.png here (e.g. docs)");
+  bool report_only = false;
+  app.add_flag("--report-only", report_only,
+               "Run nothing: tabulate and plot the records an earlier run left in --out");
   CLI11_PARSE(app, argc, argv);
 
   const std::string program = argv[0];
@@ -171,6 +189,15 @@ int main(int argc, char** argv) {
   for (int s = 0; s < seeds; ++s) {
     const uint64_t seed = first_seed + static_cast<uint64_t>(s);
     const std::string dir = out + "/seed-" + std::to_string(seed);
+    if (report_only) {
+      for (const Condition& c : kConditions) {
+        auto r = ReadRecords(dir + "/" + c.name + "/results.jsonl");
+        if (!r.ok()) bench::Die(program.c_str(), "reading the records of seed " + std::to_string(seed), r.status());
+        by[c.name].push_back(Measure(*r));
+        pooled[c.name].insert(pooled[c.name].end(), r->begin(), r->end());
+      }
+      continue;
+    }
     fs::create_directories(dir);
     sim::FleetOptions o = base;
     o.seed = seed;
@@ -243,8 +270,9 @@ int main(int argc, char** argv) {
   md << "\nPer seed: " << base.test_houses << " test houses × " << base.episodes_per_house
      << " episodes (" << pooled_none.goat / seeds << " GOAT subtasks and "
      << pooled_none.eqa / seeds << " EQA questions on average), after " << base.train_houses
-     << " training houses × " << base.episodes_per_house << " episodes. " << seeds << " seeds, "
-     << static_cast<int>(seconds) << " s.\n";
+     << " training houses × " << base.episodes_per_house << " episodes. " << seeds << " seeds";
+  if (!report_only) md << ", " << static_cast<int>(seconds) << " s";
+  md << ".\n";
   std::printf("\n%s", md.str().c_str());
   if (!plots_dir.empty()) {
     fs::create_directories(plots_dir);
