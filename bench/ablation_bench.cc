@@ -121,8 +121,10 @@ void Plot(const std::map<std::string, std::vector<Metrics>>& by, const std::stri
       cv::line(img, {bx + bw / 2, lo}, {bx + bw / 2, hi}, cv::Scalar(0, 0, 0), 2);
       cv::line(img, {bx + bw / 2 - 6, lo}, {bx + bw / 2 + 6, lo}, cv::Scalar(0, 0, 0), 2);
       cv::line(img, {bx + bw / 2 - 6, hi}, {bx + bw / 2 + 6, hi}, cv::Scalar(0, 0, 0), 2);
-      const cv::Size text = cv::getTextSize(kConditions[c].name, cv::FONT_HERSHEY_PLAIN, 0.85, 1, nullptr);
-      cv::putText(img, kConditions[c].name, {bx + bw / 2 - text.width / 2, y0 + h + 16 + 14 * static_cast<int>(c % 2)},
+      const cv::Size text =
+          cv::getTextSize(kConditions[c].name, cv::FONT_HERSHEY_PLAIN, 0.85, 1, nullptr);
+      cv::putText(img, kConditions[c].name,
+                  {bx + bw / 2 - text.width / 2, y0 + h + 16 + 14 * static_cast<int>(c % 2)},
                   cv::FONT_HERSHEY_PLAIN, 0.85, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
     }
   }
@@ -192,7 +194,9 @@ int main(int argc, char** argv) {
     if (report_only) {
       for (const Condition& c : kConditions) {
         auto r = ReadRecords(dir + "/" + c.name + "/results.jsonl");
-        if (!r.ok()) bench::Die(program.c_str(), "reading the records of seed " + std::to_string(seed), r.status());
+        if (!r.ok())
+          bench::Die(program.c_str(), "reading the records of seed " + std::to_string(seed),
+                     r.status());
         by[c.name].push_back(Measure(*r));
         pooled[c.name].insert(pooled[c.name].end(), r->begin(), r->end());
       }

@@ -56,6 +56,24 @@ void WriteTrajectoryPng(const House& house, const SimTask& task,
   cv::imwrite(file, img);
 }
 
+// The agent's map, cropped to what it has seen (the grid grows in chunks) with a margin.
+void WriteMapPng(const OccupancyMap& map, const std::string& file) {
+  RenderOptions ro;
+  const cv::Mat img = map.Render(ro);
+  std::vector<cv::Point> known;
+  cv::findNonZero(map.cells() != static_cast<uint8_t>(CellState::kUnknown), known);
+  if (known.empty()) {
+    cv::imwrite(file, img);
+    return;
+  }
+  const cv::Rect cells = cv::boundingRect(known);
+  const int ppc = ro.pixels_per_cell, margin = 12 * ppc;
+  // Row 0 of the grid is the lowest y; the image has north up.
+  const cv::Rect px(cells.x * ppc - margin, (map.height() - cells.y - cells.height) * ppc - margin,
+                    cells.width * ppc + 2 * margin, cells.height * ppc + 2 * margin);
+  cv::imwrite(file, img(px & cv::Rect(0, 0, img.cols, img.rows)));
+}
+
 }  // namespace
 
 json ToJson(const EpisodePlan& p) {
@@ -229,9 +247,7 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
       const auto& traj = robot.true_trajectory();
       WriteTrajectoryPng(house, t, {traj.begin() + static_cast<long>(path_start), traj.end()},
                          png_dir + "/" + task.episode_id + ".png");
-      const std::vector<uint8_t> png = result->map->RenderPng();
-      cv::imwrite(png_dir + "/" + task.episode_id + "-map.png",
-                  cv::imdecode(png, cv::IMREAD_COLOR));
+      WriteMapPng(*result->map, png_dir + "/" + task.episode_id + "-map.png");
     }
     out.push_back(std::move(r));
   }

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <memory>
@@ -178,6 +179,11 @@ std::vector<RoundPlan> Schedule(const FleetOptions& o, Split split) {
 
 Result<FleetReport> RunFleet(const FleetOptions& o) {
   const int64_t t0 = SystemClock().MonotonicNs();
+  // A run's outputs replace the previous run's.
+  for (const char* sub : {"/plans", "/results", "/logs", "/png"}) {
+    std::error_code ec;
+    std::filesystem::remove_all(o.out_dir + sub, ec);
+  }
   for (const char* sub : {"", "/plans", "/results", "/logs", "/png"}) {
     ::mkdir((o.out_dir + sub).c_str(), 0755);
   }
