@@ -7,6 +7,7 @@
 //   himm-bench-ablation --seeds 5 --out bench-ablation --table docs/results-table.md --plots docs
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -175,12 +176,33 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "Working directory (default bench-ablation)");
   app.add_option("--table", table_file, "Write the Markdown tables here");
   app.add_option("--plots", plots_dir, "Write ablation.png here (e.g. docs)");
+  std::vector<std::string> conditions, settings;
+  app.add_option("--conditions", conditions, "Run only these of none, episodic, semantic, both");
+  app.add_option("--recall-k", base.recall_k, "K of the test robots' episodic recall (default 10)");
+  app.add_option("--himmd-set", settings,
+                 "KEY=VALUE for the test phases' himmd (repeatable), "
+                 "e.g. episodic.frontier_rule=within");
   bool report_only = false;
   app.add_flag("--report-only", report_only,
                "Run nothing: tabulate and plot the records an earlier run left in --out");
   CLI11_PARSE(app, argc, argv);
 
   const std::string program = argv[0];
+  std::vector<Condition> selected;
+  for (const Condition& c : kConditions) {
+    if (conditions.empty() ||
+        std::find(conditions.begin(), conditions.end(), c.name) != conditions.end()) {
+      selected.push_back(c);
+    }
+  }
+  if (selected.empty()) {
+    std::fprintf(stderr, "%s: --conditions names none of none, episodic, semantic, both\n",
+                 program.c_str());
+    return 2;
+  }
+  // Rules are extracted only when a condition uses them.
+  const bool needs_rules =
+      std::any_of(selected.begin(), selected.end(), [](const Condition& c) { return c.semantic; });
   base.robot_program = HIMM_SIM_BIN;
   fs::create_directories(out);
   base.dds = bench::LoopbackDds();
@@ -192,7 +214,7 @@ int main(int argc, char** argv) {
     const uint64_t seed = first_seed + static_cast<uint64_t>(s);
     const std::string dir = out + "/seed-" + std::to_string(seed);
     if (report_only) {
-      for (const Condition& c : kConditions) {
+      for (const Condition& c : selected) {
         auto r = ReadRecords(dir + "/" + c.name + "/results.jsonl");
         if (!r.ok())
           bench::Die(program.c_str(), "reading the records of seed " + std::to_string(seed),
@@ -209,7 +231,7 @@ int main(int argc, char** argv) {
     o.test = false;
     const std::string train_db = dir + "/train.db";
     CopyDatabase("/nonexistent", train_db);  // start empty
-    {
+    if (needs_rules) {
       auto server = sim::ServeDatabase(HIMMD_BIN, train_db, o.dds, dir + "/himmd-train.log");
       if (!server.ok()) bench::Die(program.c_str(), "himmd", server.status());
       auto r = sim::RunFleet(o);
@@ -223,7 +245,7 @@ int main(int argc, char** argv) {
                   r->rules_merged);
       std::fflush(stdout);
     }
-    for (const Condition& c : kConditions) {
+    for (const Condition& c : selected) {
       const std::string db = dir + "/" + c.name + ".db";
       CopyDatabase(train_db, db);
       sim::FleetOptions t = base;
@@ -232,7 +254,8 @@ int main(int argc, char** argv) {
       t.train = false;
       t.episodic = c.episodic;
       t.semantic = c.semantic;
-      auto server = sim::ServeDatabase(HIMMD_BIN, db, t.dds, dir + "/himmd-" + c.name + ".log");
+      auto server =
+          sim::ServeDatabase(HIMMD_BIN, db, t.dds, dir + "/himmd-" + c.name + ".log", settings);
       if (!server.ok()) bench::Die(program.c_str(), "himmd", server.status());
       auto r = sim::RunFleet(t);
       if (!r.ok())
@@ -257,20 +280,22 @@ int main(int argc, char** argv) {
   std::ostringstream md;
   md << "| memory | Success | SPL | Answer accuracy | Answer × SPL | recalled target |\n"
         "|---|---|---|---|---|---|\n";
-  for (const Condition& c : kConditions) {
+  for (const Condition& c : selected) {
     md << "| " << c.name;
     for (const auto& [name, g] : kMetrics) md << " | " << Pct(Over(by[c.name], g));
     md << " | " << Pct(Over(by[c.name], &Metrics::recalled)) << " |\n";
   }
-  md << "\nPaired gain over no memory (same seeds, houses and tasks), percentage points:\n\n"
-        "| memory | Success | SPL | Answer accuracy | Answer × SPL |\n|---|---|---|---|---|\n";
-  for (const Condition& c : kConditions) {
-    if (c.name == "none") continue;
+  if (by.contains("none") && selected.size() > 1) {
+    md << "\nPaired gain over no memory (same seeds, houses and tasks), percentage points:\n\n"
+          "| memory | Success | SPL | Answer accuracy | Answer × SPL |\n|---|---|---|---|---|\n";
+  }
+  for (const Condition& c : selected) {
+    if (c.name == "none" || !by.contains("none")) continue;
     md << "| " << c.name;
     for (const auto& [name, g] : kMetrics) md << " | " << Pct(Gain(by[c.name], by["none"], g));
     md << " |\n";
   }
-  const Metrics pooled_none = Measure(pooled["none"]);
+  const Metrics pooled_none = Measure(pooled[selected.front().name]);
   md << "\nPer seed: " << base.test_houses << " test houses × " << base.episodes_per_house
      << " episodes (" << pooled_none.goat / seeds << " GOAT subtasks and "
      << pooled_none.eqa / seeds << " EQA questions on average), after " << base.train_houses

@@ -69,7 +69,9 @@ Result<std::vector<SubtaskReport>> RunRound(const FleetOptions& o, const std::st
                                      "--partition",
                                      o.dds.partition,
                                      "--max-steps",
-                                     std::to_string(o.max_steps)};
+                                     std::to_string(o.max_steps),
+                                     "--recall-k",
+                                     std::to_string(o.recall_k)};
     for (const std::string& i : o.dds.interfaces) args.insert(args.end(), {"--interface", i});
     for (const std::string& p : o.dds.initial_peers) args.insert(args.end(), {"--peer", p});
     if (episodic) args.push_back("--episodic");
@@ -227,9 +229,11 @@ Result<FleetReport> RunFleet(const FleetOptions& o) {
 
 Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, const std::string& db,
                                                     const wire::DdsOptions& dds,
-                                                    const std::string& log) {
+                                                    const std::string& log,
+                                                    const std::vector<std::string>& settings) {
   std::vector<std::string> args = {
       "--db", db, "--domain", std::to_string(dds.domain), "--partition", dds.partition};
+  for (const std::string& kv : settings) args.insert(args.end(), {"--set", kv});
   auto list = [](const std::vector<std::string>& v) {
     std::string out;
     for (const std::string& x : v) out += (out.empty() ? "" : ",") + x;

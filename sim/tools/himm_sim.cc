@@ -212,6 +212,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 50));
   f->add_option("--seed", fleet.seed, "Seed of houses, tasks and noise (default 1)");
   f->add_option("--max-steps", fleet.max_steps, "Step budget per task (default 150)");
+  f->add_option("--recall-k", fleet.recall_k, "K of the test robots' episodic recall (default 10)");
   f->add_flag("--no-episodic", no_episodic, "Test robots do not use episodic memory");
   f->add_flag("--no-semantic", no_semantic, "Test robots do not use rules");
   f->add_flag("--json", json_out, "Print the report as JSON instead of the tables");
@@ -228,6 +229,7 @@ int main(int argc, char** argv) {
   r->add_option("--out", out, "Append a JSON line per subtask here")->required();
   r->add_option("--png-dir", png_dir, "Write trajectory and map PNGs here");
   r->add_option("--max-steps", agent_options.max_steps, "Step budget per task");
+  r->add_option("--recall-k", agent_options.recall_k, "K of episodic recall (default 10)");
   r->add_flag("--episodic", episodic, "Use episodic memory (recall, frontier pruning)");
   r->add_flag("--semantic", semantic, "Use semantic memory (rules)");
   r->add_flag("--trace", trace, "Print every step's cognitive state and decision");

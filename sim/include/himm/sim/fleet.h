@@ -34,6 +34,7 @@ struct FleetOptions {
   bool episodic = true;
   bool semantic = true;
   uint32_t max_steps = 150;
+  uint32_t recall_k = 10;     // K of the test agents' episodic recall
   std::string robot_program;  // himm-sim, run as `robot`
   std::string out_dir;        // results.jsonl, robot logs, PNGs
   bool pngs = true;
@@ -62,11 +63,12 @@ struct FleetReport {
 // Runs the phases against the himmd serving on `o.dds` (already running).
 Result<FleetReport> RunFleet(const FleetOptions& o);
 
-// Starts `himmd` serving `db` on `dds` (loopback peers as given), its log in `log`, and
-// waits until it answers.
+// Starts `himmd` serving `db` on `dds` (loopback peers as given), its log in `log`, with
+// `settings` ("KEY=VALUE", as `himmd --set` takes them), and waits until it answers.
 Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, const std::string& db,
                                                     const wire::DdsOptions& dds,
-                                                    const std::string& log);
+                                                    const std::string& log,
+                                                    const std::vector<std::string>& settings = {});
 // Stops it (SIGTERM, then waits); an error when it did not exit cleanly.
 Status StopServing(ChildProcess& himmd, const std::string& log);
 
