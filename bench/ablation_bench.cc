@@ -298,8 +298,12 @@ int main(int argc, char** argv) {
   const Metrics pooled_none = Measure(pooled[selected.front().name]);
   md << "\nPer seed: " << base.test_houses << " test houses × " << base.episodes_per_house
      << " episodes (" << pooled_none.goat / seeds << " GOAT subtasks and "
-     << pooled_none.eqa / seeds << " EQA questions on average), after " << base.train_houses
-     << " training houses × " << base.episodes_per_house << " episodes. " << seeds << " seeds";
+     << pooled_none.eqa / seeds << " EQA questions on average)";
+  if (needs_rules) {
+    md << ", after " << base.train_houses << " training houses × " << base.episodes_per_house
+       << " episodes";
+  }
+  md << ". " << seeds << " seeds, recall K = " << base.recall_k;
   if (!report_only) md << ", " << static_cast<int>(seconds) << " s";
   md << ".\n";
   std::printf("\n%s", md.str().c_str());
