@@ -146,10 +146,17 @@ Result<std::vector<sim::SubtaskReport>> ReadRecords(const std::string& file) {
   return out;
 }
 
-void CopyDatabase(const std::string& from, const std::string& to) {
+void RemoveDatabase(const std::string& db) {
   for (const char* suffix : {"", "-wal", "-shm"}) {
     std::error_code ec;
-    fs::remove(to + suffix, ec);
+    fs::remove(db + suffix, ec);
+  }
+}
+
+void CopyDatabase(const std::string& from, const std::string& to) {
+  RemoveDatabase(to);
+  for (const char* suffix : {"", "-wal", "-shm"}) {
+    std::error_code ec;
     if (fs::exists(from + suffix)) fs::copy_file(from + suffix, to + suffix, ec);
   }
 }
@@ -230,7 +237,7 @@ int main(int argc, char** argv) {
     o.out_dir = dir + "/train";
     o.test = false;
     const std::string train_db = dir + "/train.db";
-    CopyDatabase("/nonexistent", train_db);  // start empty
+    RemoveDatabase(train_db);
     if (needs_rules) {
       auto server = sim::ServeDatabase(HIMMD_BIN, train_db, o.dds, dir + "/himmd-train.log");
       if (!server.ok()) bench::Die(program.c_str(), "himmd", server.status());

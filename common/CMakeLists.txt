@@ -10,6 +10,7 @@ add_library(himm::proto ALIAS himm_proto)
 
 # himm_common: domain model, Status, codecs, validation, the recorded-episode format.
 add_library(himm_common STATIC
+  src/camera.cc
   src/child_process.cc
   src/clock.cc
   src/digest.cc

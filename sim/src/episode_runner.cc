@@ -6,7 +6,6 @@
 #include <opencv2/imgproc.hpp>
 
 #include "himm/common/clock.h"
-#include "himm/common/digest.h"
 
 namespace himm::sim {
 namespace {
@@ -17,11 +16,6 @@ using nlohmann::json;
 json Metres(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 double MetresFrom(const json& j) {
   return j.is_null() ? std::numeric_limits<double>::infinity() : j.get<double>();
-}
-
-uint64_t Mix(uint64_t seed, uint64_t salt) {
-  const uint64_t v[2] = {seed, salt};
-  return Fnv1a64(v, sizeof v, kFnvOffsetBasis);
 }
 
 std::string EpisodeId(const EpisodePlan& p, int subtask) {
@@ -106,7 +100,7 @@ Result<EpisodePlan> PlanFromJson(const json& j) {
 House HouseAt(const std::string& id, uint64_t seed, int episode) {
   House h = GenerateHouse(id, seed);
   for (int e = 1; e <= episode; ++e)
-    MoveObjects(h, Mix(seed, static_cast<uint64_t>(e)), kMoveProbability);
+    MoveObjects(h, SeedOf({seed, static_cast<uint64_t>(e)}), kMoveProbability);
   return h;
 }
 
@@ -183,7 +177,7 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
         moved.push_back(house.objects[i].id);
     }
   }
-  std::mt19937_64 rng(Mix(plan.seed, 1));
+  std::mt19937_64 rng(SeedOf({plan.seed, 1}));
   std::vector<SimTask> tasks;
   if (plan.kind == TaskKind::kGoat) {
     tasks = MakeGoatTasks(house, rng, plan.goat_subtasks);
@@ -200,7 +194,7 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
     if (std::isfinite(d) && (d > 2.0 || attempt > 50)) break;
   }
   SimRobot robot(house, start, std::uniform_real_distribution<double>(-M_PI, M_PI)(rng),
-                 Mix(plan.seed, 2));
+                 SeedOf({plan.seed, 2}));
   robot.set_clock(SystemClock().NowNs());
   agent::Agent agent(client, robot, options);
   std::vector<SubtaskReport> out;

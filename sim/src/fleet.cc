@@ -16,7 +16,6 @@
 #include "himm/client/client.h"
 #include "himm/common/child_process.h"
 #include "himm/common/clock.h"
-#include "himm/common/digest.h"
 
 namespace himm::sim {
 namespace {
@@ -150,8 +149,7 @@ std::string HouseId(Split split, int index) {
 }
 
 uint64_t HouseSeed(uint64_t fleet_seed, Split split, int index) {
-  const uint64_t v[3] = {fleet_seed, static_cast<uint64_t>(split), static_cast<uint64_t>(index)};
-  return Fnv1a64(v, sizeof v, kFnvOffsetBasis);
+  return SeedOf({fleet_seed, static_cast<uint64_t>(split), static_cast<uint64_t>(index)});
 }
 
 std::vector<RoundPlan> Schedule(const FleetOptions& o, Split split) {
@@ -170,7 +168,8 @@ std::vector<RoundPlan> Schedule(const FleetOptions& o, Split split) {
       p.kind = r % 2 == 0 ? TaskKind::kEqa : TaskKind::kGoat;
       p.split = split;
       p.robot_id = "robot-" + std::to_string(robot);
-      p.seed = HouseSeed(p.house_seed, split, 1000 + r);
+      p.seed =
+          SeedOf({p.house_seed, static_cast<uint64_t>(split), static_cast<uint64_t>(1000 + r)});
       p.goat_subtasks = o.goat_subtasks;
       round.per_robot[static_cast<size_t>(robot)].push_back(p);
     }

@@ -1,5 +1,7 @@
 #include "himm/sim/house.h"
 
+#include "himm/common/digest.h"
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -389,6 +391,10 @@ cv::Mat House::RenderPlan(int ppm) const {
                 cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
   }
   return img;
+}
+
+uint64_t SeedOf(std::initializer_list<uint64_t> parts) {
+  return Fnv1a64(parts.begin(), parts.size() * sizeof(uint64_t), kFnvOffsetBasis);
 }
 
 House GenerateHouse(const std::string& id, uint64_t seed, const HouseOptions& o) {

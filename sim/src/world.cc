@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "himm/common/camera.h"
 #include "himm/common/grid_path.h"
 
 namespace himm::sim {
@@ -111,24 +112,11 @@ double Uniform01(std::mt19937_64& rng) { return std::uniform_real_distribution<d
 }  // namespace
 
 Pose CameraPose(const Vector2d& xy, double yaw, double mount_height) {
-  Eigen::Matrix3d r;
-  r.col(0) = Eigen::Vector3d(std::sin(yaw), -std::cos(yaw), 0);  // camera x: right
-  r.col(1) = Eigen::Vector3d(0, 0, -1);                          // camera y: down
-  r.col(2) = Eigen::Vector3d(std::cos(yaw), std::sin(yaw), 0);   // camera z: forward
-  Pose p;
-  p.position = Eigen::Vector3d(xy.x(), xy.y(), mount_height);
-  p.orientation = Eigen::Quaterniond(r).normalized();
-  return p;
+  return LevelCamera(Eigen::Vector3d(xy.x(), xy.y(), mount_height), yaw);
 }
 
 Intrinsics CameraIntrinsics(const CameraSpec& spec) {
-  Intrinsics k;
-  k.width = static_cast<uint32_t>(spec.width);
-  k.height = static_cast<uint32_t>(spec.height);
-  k.fx = k.fy = 0.5 * spec.width / std::tan(0.5 * spec.hfov_deg * M_PI / 180.0);
-  k.cx = 0.5 * spec.width;
-  k.cy = 0.5 * spec.height;
-  return k;
+  return PinholeIntrinsics(spec.width, spec.height, spec.hfov_deg);
 }
 
 RenderedView RenderView(const House& house, const Vector2d& xy, double yaw,
@@ -263,35 +251,35 @@ Geodesic::Geodesic(const House& house, const std::vector<std::pair<Vector2d, Vec
   field_ = DistanceField(cost, sources);
 }
 
-double Geodesic::DistanceFrom(const Vector2d& xy) const {
+std::pair<cv::Point, double> Geodesic::Entry(const Vector2d& xy) const {
+  // A robot's cell may lie just inside the clearance its centre keeps (localisation, or a
+  // point given by hand): then the best reachable cell within two cells, plus the step to it.
   const cv::Point c = house_.CellOf(xy);
-  double best = kInf;
+  cv::Point best = c;
+  double best_d = kInf;
   for (int dy = -2; dy <= 2; ++dy) {
     for (int dx = -2; dx <= 2; ++dx) {
       const cv::Point n(c.x + dx, c.y + dy);
       if (!OnGrid(field_, n)) continue;
       const double d = field_.at<float>(n) + std::hypot(dx, dy);
-      if (dx == 0 && dy == 0 && std::isfinite(field_.at<float>(n)))
-        return field_.at<float>(n) * house_.options.grid_cell;
-      best = std::min(best, d);
+      if (d < best_d) {
+        best_d = d;
+        best = n;
+      }
     }
   }
-  return best * house_.options.grid_cell;
+  if (OnGrid(field_, c) && std::isfinite(field_.at<float>(c))) return {c, field_.at<float>(c)};
+  return {best, best_d};
+}
+
+double Geodesic::DistanceFrom(const Vector2d& xy) const {
+  return Entry(xy).second * house_.options.grid_cell;
 }
 
 std::vector<Eigen::Vector3d> Geodesic::PathFrom(const Vector2d& xy) const {
   std::vector<Eigen::Vector3d> out;
-  cv::Point start = house_.CellOf(xy);
-  if (!OnGrid(field_, start) || !std::isfinite(field_.at<float>(start))) {
-    for (int dy = -2; dy <= 2; ++dy) {
-      for (int dx = -2; dx <= 2; ++dx) {
-        const cv::Point n(start.x + dx, start.y + dy);
-        if (OnGrid(field_, n) && std::isfinite(field_.at<float>(n))) start = n;
-      }
-    }
-  }
   out.emplace_back(xy.x(), xy.y(), 0);
-  for (const cv::Point& c : DescendField(field_, start)) {
+  for (const cv::Point& c : DescendField(field_, Entry(xy).first)) {
     const Vector2d p = house_.CentreOf(c);
     out.emplace_back(p.x(), p.y(), 0);
   }

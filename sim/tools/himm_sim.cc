@@ -94,25 +94,23 @@ int RunRobot(const DdsArgs& dds, const std::string& plans_file, const std::strin
 }
 
 // The directory of this program, to find himmd beside it in the build tree.
+// This program's path.
+std::string Self() {
+  char buf[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
+  return n > 0 ? std::string(buf, static_cast<size_t>(n)) : "himm-sim";
+}
+
 // A program of the build tree, found from this one's place in it (`relative` to sim/), else
 // `fallback`.
 std::string Beside(const std::string& relative, const std::string& fallback) {
-  char buf[4096];
-  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
-  if (n <= 0) return fallback;
-  const std::string self(buf, static_cast<size_t>(n));
-  const std::string candidate = self.substr(0, self.rfind('/')) + "/../" + relative;
+  const std::string self = Self();
+  const std::string candidate = self.substr(0, self.rfind('/') + 1) + "../" + relative;
   char resolved[4096];
   if (::realpath(candidate.c_str(), resolved) == nullptr || ::access(resolved, X_OK) != 0) {
     return fallback;
   }
   return resolved;
-}
-
-std::string Self() {
-  char buf[4096];
-  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
-  return n > 0 ? std::string(buf, static_cast<size_t>(n)) : "himm-sim";
 }
 
 int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std::string& himmd,

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "himm/common/camera.h"
 #include "himm/common/types.h"
 
 namespace himm::testing {
@@ -30,10 +31,8 @@ struct RoomView {
   std::vector<cv::Mat> masks;  // CV_8UC1 per RoomObjects() entry, 255 where it is visible
 };
 
-// A camera at `position` looking horizontally along `yaw` (radians from +x, counter-clockwise).
-Pose LevelCamera(const Eigen::Vector3d& position, double yaw);
-// Pinhole intrinsics with a horizontal field of view in degrees.
-Intrinsics PinholeIntrinsics(int width, int height, double fov_deg);
+using himm::LevelCamera;
+using himm::PinholeIntrinsics;
 // Ray-casts the room as seen from `pose`.
 RoomView RenderRoom(const Pose& pose, const Intrinsics& k);
 

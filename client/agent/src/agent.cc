@@ -328,7 +328,8 @@ class Planner {
 
 struct Decision {
   double turn = 0, forward = 0;
-  bool stop = false;
+  bool stop = false;      // the task ends here
+  bool declared = false;  // ... with the target declared reached or an answer given
   std::string text;
 };
 
@@ -366,6 +367,10 @@ class TaskRun {
 
     for (step_ = 0; step_ < o_.max_steps; ++step_) {
       const Frame frame = robot_.Sense();
+      // Encoded once: stored with the step and sent with any recall it makes.
+      auto view = EncodeRgb(frame.bgr, ImageEncoding::kJpeg);
+      if (!view.ok()) return view.status();
+      view_ = std::move(*view);
       Perceive(frame);
       if (step_ == 0 && o_.episodic) RecallMemory(frame, "start of the task");
       Decision d = Decide(frame);
@@ -375,7 +380,7 @@ class TaskRun {
       if (Status st = Store(frame, d); !st.ok()) return st;
       result_.log.push_back({step_, acting_, position_, d.text});
       if (d.stop) {
-        result_.stopped = true;
+        result_.stopped = d.declared;
         break;
       }
       const MotionResult m = robot_.Move(d.turn, d.forward);
@@ -484,13 +489,12 @@ class TaskRun {
     return !h.rejected && h.best_score >= o_.min_detection_score && Mentions(h.category, target_);
   }
 
+  // Recalls with this step's view, view_.
   void RecallMemory(const Frame& f, const std::string& why) {
     RecallQuery q;
     q.environment_id = task_.environment_id;
     q.episode_id = task_.episode_id;
-    auto rgb = EncodeRgb(f.bgr, ImageEncoding::kJpeg);
-    if (!rgb.ok()) return;
-    q.rgb = std::move(*rgb);
+    q.rgb = view_;
     q.pose = f.pose;
     q.instruction = task_.instruction;
     q.decomposition = result_.decomposition;
@@ -695,7 +699,6 @@ class TaskRun {
     d.stop = true;
     if (ask_ == Ask::kFind) {
       d.text = "give up: " + why;
-      result_.stopped = false;
       return d;
     }
     // Answer from whatever was seen of the target, or not at all.
@@ -706,6 +709,7 @@ class TaskRun {
     if (best != nullptr) {
       result_.answer = Majority(ask_ == Ask::kColour ? best->colours : best->rooms, kInf, nullptr);
     }
+    d.declared = !result_.answer.empty();
     d.text = "answer: " + (result_.answer.empty() ? std::string("(none)") : result_.answer) + " (" +
              why + ")";
     return d;
@@ -817,7 +821,7 @@ class TaskRun {
     acting_ = CognitiveState::kCheckReadyToAnswer;
     // Check ready to answer.
     if (ask_ == Ask::kFind) {
-      d.stop = true;
+      d.stop = d.declared = true;
       d.text = "check_ready_to_answer: at the " + h->category + " (" + Fixed(dist) + " m): done";
       return WithNotes(d);
     }
@@ -839,7 +843,7 @@ class TaskRun {
     if (n >= AnswerVotes() || checks_ >= 6) {
       if (answer.empty()) answer = Majority(votes, kInf, nullptr);
       result_.answer = answer;
-      d.stop = true;
+      d.stop = d.declared = true;
       d.text = "check_ready_to_answer: " + std::to_string(n) + " view(s) within " +
                Fixed(AnswerDistance()) + " m say " + answer + "; answer";
       return WithNotes(d);
@@ -874,9 +878,7 @@ class TaskRun {
     obs.stamp_ns = f.stamp_ns;
     obs.pose = f.pose;
     obs.intrinsics = f.intrinsics;
-    auto rgb = EncodeRgb(f.bgr, ImageEncoding::kJpeg);
-    if (!rgb.ok()) return rgb.status();
-    obs.rgb = std::move(*rgb);
+    obs.rgb = view_;
     auto depth = EncodeDepth(f.depth_m, ImageEncoding::kPng16Mm);
     if (!depth.ok()) return depth.status();
     obs.depth = std::move(*depth);
@@ -937,6 +939,7 @@ class TaskRun {
   int retries_ = 0;
   std::deque<Vector2d> recent_;
   std::vector<Vector2d> bumps_;
+  Image view_;  // this step's colour image, JPEG
 };
 
 }  // namespace

@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <initializer_list>
 #include <opencv2/core.hpp>
 #include <optional>
 #include <random>
@@ -111,6 +112,10 @@ class House {
  private:
   cv::Mat walls_, obstacles_, inflated_;  // CV_8UC1 0/1
 };
+
+// A seed derived from others (FNV-1a over the values): houses, episodes, tasks and noise each
+// get their own stream from the fleet seed.
+uint64_t SeedOf(std::initializer_list<uint64_t> parts);
 
 // Generates the house for `seed`; `id` names it.
 House GenerateHouse(const std::string& id, uint64_t seed, const HouseOptions& options = {});

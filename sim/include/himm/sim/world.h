@@ -86,6 +86,9 @@ class Geodesic {
   std::vector<Eigen::Vector3d> PathFrom(const Eigen::Vector2d& xy) const;
 
  private:
+  // The cell a path from `xy` starts at, and its field value (cells).
+  std::pair<cv::Point, double> Entry(const Eigen::Vector2d& xy) const;
+
   const House& house_;
   cv::Mat field_;
 };
