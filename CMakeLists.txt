@@ -11,6 +11,9 @@ endif()
 
 option(HIMM_BUILD_TESTS "Build the unit and integration tests" ON)
 option(HIMM_WERROR "Treat compiler warnings as errors" OFF)
+option(HIMM_BUILD_FUZZERS "Build the libFuzzer targets (clang)" OFF)
+set(HIMM_SANITIZE "" CACHE STRING
+    "Sanitizers for every target: address,undefined or thread (empty = none)")
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -18,6 +21,18 @@ if(CCACHE_PROGRAM)
 endif()
 
 add_compile_options(-Wall -Wextra)
+if(HIMM_SANITIZE)
+  add_compile_options(-fsanitize=${HIMM_SANITIZE} -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${HIMM_SANITIZE})
+  if(HIMM_SANITIZE MATCHES "undefined")
+    # A report fails the run instead of scrolling past.
+    add_compile_options(-fno-sanitize-recover=undefined)
+  endif()
+endif()
+if(HIMM_BUILD_FUZZERS)
+  # Coverage for libFuzzer in every library the targets link; the targets add the driver.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 if(HIMM_WERROR)
   add_compile_options(-Werror)
 endif()
@@ -46,6 +61,9 @@ add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(sim)
 
+if(HIMM_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
+endif()
 if(HIMM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -1,7 +1,4 @@
-# himm_idl: the DDS types generated from the IDL at build time.
-himm_generate_idl(TARGET himm_idl
-  INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}"
-  FILES
+set(HIMM_IDL_FILES
     himm_msgs/msg/Types.idl
     himm_msgs/srv/Episodes.idl
     himm_msgs/srv/Episodic.idl
@@ -10,11 +7,29 @@ himm_generate_idl(TARGET himm_idl
     himm_msgs/srv/Query.idl
     himm_msgs/srv/Rules.idl
     himm_msgs/srv/Server.idl)
+
+# himm_idl: the DDS types generated from the IDL at build time.
+himm_generate_idl(TARGET himm_idl
+  INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}"
+  FILES ${HIMM_IDL_FILES})
 add_library(himm::idl ALIAS himm_idl)
+
+# The layout of every IDL struct as tables, for checking received samples before decoding
+# (himm/wire/cdr_check.h). Generated at build time by himm-cdr-schema from the same files.
+add_executable(himm-cdr-schema tools/cdr_schema_gen.cc)
+set(cdr_schema_cc "${CMAKE_CURRENT_BINARY_DIR}/generated/cdr_schema.cc")
+list(TRANSFORM HIMM_IDL_FILES PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/" OUTPUT_VARIABLE idl_paths)
+add_custom_command(
+  OUTPUT "${cdr_schema_cc}"
+  COMMAND ${CMAKE_COMMAND} -E make_directory "${CMAKE_CURRENT_BINARY_DIR}/generated"
+  COMMAND himm-cdr-schema "${cdr_schema_cc}" "${CMAKE_CURRENT_SOURCE_DIR}" ${HIMM_IDL_FILES}
+  DEPENDS himm-cdr-schema ${idl_paths}
+  COMMENT "himm-cdr-schema: CDR layout tables"
+  VERBATIM)
 
 # himm_wire: the protocol edge shared by server and clients: conversions between wire and
 # domain types, participant set-up, QoS, the client-id filter.
-add_library(himm_wire STATIC src/convert.cc src/dds.cc)
+add_library(himm_wire STATIC src/convert.cc src/dds.cc src/cdr_check.cc "${cdr_schema_cc}")
 target_include_directories(himm_wire PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(himm_wire PUBLIC himm_idl himm_common fastrtps)

@@ -9,6 +9,12 @@ add_executable(himm-make-episode tools/make_episode.cc)
 target_link_libraries(himm-make-episode PRIVATE himm_synthetic_room himm_common opencv_imgcodecs opencv_imgproc CLI11::CLI11)
 
 add_library(himm_test_util STATIC unit/test_util.cc)
+# Well-formed random samples of every wire type, and the type supports to decode them.
+add_library(himm_cdr_samples STATIC tools/cdr_samples.cc)
+target_include_directories(himm_cdr_samples PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+target_link_libraries(himm_cdr_samples PUBLIC himm_wire)
+add_executable(himm-fuzz-seeds tools/fuzz_seeds.cc)
+target_link_libraries(himm-fuzz-seeds PRIVATE himm_cdr_samples)
 # A local OpenAI chat-completions server for the remote reasoner's tests.
 add_library(himm_fake_chat STATIC tools/fake_chat.cc)
 target_include_directories(himm_fake_chat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
@@ -18,6 +24,7 @@ target_link_libraries(himm_test_util PUBLIC himm_common GTest::gtest opencv_core
 
 # Unit tests: white-box, they may include private headers of the libraries under test.
 add_executable(himm_unit_tests
+  unit/cdr_check_test.cc
   unit/codec_test.cc
   unit/config_test.cc
   unit/decomposition_test.cc
@@ -39,7 +46,8 @@ add_executable(himm_unit_tests
 target_include_directories(himm_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_compile_definitions(himm_unit_tests PRIVATE HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_unit_tests PRIVATE
-  himm_test_util himm_synthetic_room himm_server_core himm_store himm_wire himm_sim SQLite::SQLite3
+  himm_test_util himm_synthetic_room himm_cdr_samples himm_server_core himm_store himm_wire himm_sim
+  SQLite::SQLite3
   opencv_imgcodecs
   GTest::gtest_main)
 gtest_discover_tests(himm_unit_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit)
@@ -63,6 +71,19 @@ target_link_libraries(himm_integration_tests PRIVATE
   opencv_imgcodecs
   GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim)
+# Robustness: himmd against hostile and careless clients (raw CDR, geometry, images).
+add_executable(himm_robustness_tests integration/harness.cc integration/robustness_test.cc)
+target_compile_definitions(himm_robustness_tests PRIVATE
+  HIMMD_BIN="$<TARGET_FILE:himmd>"
+  HIMMCTL_BIN="$<TARGET_FILE:himmctl>"
+  MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
+  HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(himm_robustness_tests PRIVATE
+  himm_test_util himm_cdr_samples himm_client opencv_imgcodecs GTest::gtest_main)
+add_dependencies(himm_robustness_tests himmd)
+gtest_discover_tests(himm_robustness_tests DISCOVERY_TIMEOUT 30
+  PROPERTIES LABELS "integration;robustness" TIMEOUT 180)
+
 # Model endpoints: the remote clients against local servers speaking their protocols.
 add_executable(himm_endpoint_tests integration/remote_embedder_test.cc
   integration/remote_reasoner_test.cc integration/scoring_test.cc)

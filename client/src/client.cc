@@ -18,12 +18,14 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <functional>
 #include <mutex>
+#include <random>
 #include <semaphore>
 #include <thread>
 #include <unordered_map>
 
 #include "himm/common/clock.h"
 #include "himm/common/validation.h"
+#include "himm/wire/checked_type.h"
 #include "himm/wire/convert.h"
 #include "himm/wire/services.h"
 
@@ -37,7 +39,15 @@ namespace {
 
 int64_t NowMs() { return SystemClock().MonotonicNs() / 1000000; }
 
-bool Retryable(Code code) { return code == Code::kResourceExhausted || code == Code::kUnavailable; }
+// Pause before the n-th re-send of a call answered UNAVAILABLE: exponential, capped, with
+// jitter between half and all of it.
+int64_t BusyBackoffMs(const ClientOptions& o, int retries) {
+  const int64_t base = std::max(1, o.retry_backoff_ms);
+  const int64_t cap = std::max<int64_t>(base, o.max_retry_backoff_ms);
+  const int64_t full = std::min(cap, base << std::min(retries, 20));
+  thread_local std::minstd_rand rng(std::random_device{}());
+  return full / 2 + static_cast<int64_t>(rng() % static_cast<uint64_t>(full / 2 + 1));
+}
 
 // What every requester offers the client: matching state and the retry/timeout sweep.
 class RequesterBase {
@@ -76,7 +86,10 @@ class Requester final : public RequesterBase,
     publisher_ = pub;
     subscriber_ = sub;
     dds::TypeSupport req_type(new typename Svc::RequestType());
-    dds::TypeSupport rep_type(new typename Svc::ResponseType());
+    wire::CdrLimits reply_limits;
+    reply_limits.max_bytes = shared_.options.max_reply_bytes;
+    dds::TypeSupport rep_type(
+        new wire::CheckedType<Response, typename Svc::ResponseType>(reply_limits));
     req_type.register_type(p);
     rep_type.register_type(p);
     req_topic_ = p->create_topic(wire::RequestTopic(Svc::kName), req_type.get_type_name(),
@@ -173,6 +186,7 @@ class Requester final : public RequesterBase,
       dds::SampleInfo info;
       if (reader->take_next_sample(&response, &info) != ReturnCode_t::RETCODE_OK) break;
       if (!info.valid_data) continue;
+      const Status decoded = wire::TakeDecodeError();
       if (response.header().client_id() != shared_.client_id) {
         ++shared_.foreign;
         continue;
@@ -191,13 +205,18 @@ class Requester final : public RequesterBase,
             !p.Sent(info.related_sample_identity)) {
           continue;  // same ids but not a reply to any of our sends: not ours
         }
-        const Status status = wire::FromWire(response.status());
+        const Status status =
+            decoded.ok()
+                ? wire::FromWire(response.status())
+                : Status::DataLoss("himmd's reply could not be decoded: " + decoded.message());
         const int64_t now = NowMs();
-        if (!status.ok() && Retryable(status.code()) && p.attempts < MaxAttempts() &&
-            now + Backoff(p) < p.deadline_ms) {
-          p.resend_at_ms = now + Backoff(p);
-          if (shared_.sweep_cv) shared_.sweep_cv->notify_one();
-          continue;
+        if (status.code() == Code::kUnavailable && shared_.options.retry_unavailable) {
+          const int64_t pause = BusyBackoffMs(shared_.options, p.busy_replies++);
+          if (now + pause < p.deadline_ms) {
+            p.resend_at_ms = now + pause;
+            if (shared_.sweep_cv) shared_.sweep_cv->notify_one();
+            continue;
+          }
         }
         if (status.ok()) {
           result = std::move(response);
@@ -246,7 +265,9 @@ class Requester final : public RequesterBase,
   struct Pending {
     Request request;
     Callback callback;
-    int attempts = 0;
+    int attempts = 0;      // sends that waited for a reply that did not come
+    int sends = 0;         // all sends
+    int busy_replies = 0;  // UNAVAILABLE answers so far
     int64_t deadline_ms = 0;
     int64_t attempt_deadline_ms = 0;
     int64_t resend_at_ms = 0;
@@ -259,13 +280,12 @@ class Requester final : public RequesterBase,
   };
 
   int MaxAttempts() const { return std::max(1, shared_.options.max_attempts); }
-  int64_t Backoff(const Pending& p) const {
-    return int64_t{shared_.options.retry_backoff_ms} << std::min(p.attempts - 1, 6);
-  }
 
-  // Writes the request once more. Caller holds mu_.
+  // Writes the request once more: a first send, a re-send after a lost reply (counted in
+  // attempts), or after an UNAVAILABLE answer (resend_at_ms set; not counted, the server is
+  // there). Caller holds mu_.
   void Transmit(Pending& p, int64_t now) {
-    ++p.attempts;
+    if (p.resend_at_ms == 0) ++p.attempts;
     p.resend_at_ms = 0;
     const int64_t left = p.deadline_ms - now;
     p.attempt_deadline_ms = now + left / std::max(1, MaxAttempts() - p.attempts + 1);
@@ -275,7 +295,7 @@ class Requester final : public RequesterBase,
     params.related_sample_identity().writer_guid(reader_->guid());
     if (writer_->write(&p.request, params)) p.sent.push_back(params.sample_identity());
     ++shared_.sent;
-    if (p.attempts > 1) ++shared_.retries;
+    if (++p.sends > 1) ++shared_.retries;
   }
 
   Shared& shared_;

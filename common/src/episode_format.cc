@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "himm/common/json_codec.h"
@@ -40,6 +41,25 @@ Result<Eigen::Vector3d> ParseVec(const json& j, const std::string& where) {
 
 json EmbeddingJson(const Embedding& e) { return {{"space", e.space}, {"values", e.values}}; }
 
+// An integer member within T's range: nlohmann's get<uint32_t>() would turn -1 into
+// 4294967295 and 2^32 + 5 into 5.
+template <typename T>
+Result<T> Integer(const json& v, const std::string& path) {
+  if (!v.is_number_integer()) return Status::InvalidArgument(path + " must be an integer");
+  const bool fits =
+      v.is_number_unsigned()
+          ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
+          : v.get<int64_t>() >= static_cast<int64_t>(std::numeric_limits<T>::min()) &&
+                (std::is_unsigned_v<T> ||
+                 v.get<int64_t>() <= static_cast<int64_t>(std::numeric_limits<T>::max()));
+  if (!fits) {
+    return Status::InvalidArgument(path + " = " + v.dump() + " is outside " +
+                                   std::to_string(std::numeric_limits<T>::min()) + ".." +
+                                   std::to_string(std::numeric_limits<T>::max()));
+  }
+  return v.get<T>();
+}
+
 // Typed access to JSON members with errors that name the path.
 class Fields {
  public:
@@ -53,7 +73,11 @@ class Fields {
       return Status::InvalidArgument(path + " is missing");
     }
     try {
-      return j_[key].get<T>();
+      if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+        return Integer<T>(j_[key], path);
+      } else {
+        return j_[key].get<T>();
+      }
     } catch (const json::exception& e) {
       return Status::InvalidArgument(path + " has the wrong type: " + e.what());
     }
@@ -92,6 +116,11 @@ Result<Embedding> ParseEmbedding(const json* j, const std::string& where) {
 }  // namespace
 
 Result<std::vector<uint8_t>> ReadFileBytes(const fs::path& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) {
+    return fs::exists(path, ec) ? Status::InvalidArgument(path.string() + " is not a regular file")
+                                : Status::NotFound("cannot open " + path.string());
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) return Status::NotFound("cannot open " + path.string());
   std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)),
@@ -130,7 +159,7 @@ Result<std::unique_ptr<EpisodeReader>> EpisodeReader::Open(const fs::path& dir) 
   json root;
   try {
     root = json::parse(bytes.begin(), bytes.end());
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse errors, and numbers such as 1e999
     return Status::InvalidArgument(file.string() + " is not valid JSON: " + e.what());
   }
   auto impl = std::make_unique<Impl>();

@@ -17,7 +17,65 @@ bool IsPng(const std::vector<uint8_t>& b) {
   return b.size() >= 8 && std::memcmp(b.data(), kMagic, 8) == 0;
 }
 
-Result<cv::Mat> Decode(const std::vector<uint8_t>& bytes, int flags, std::string_view what) {
+uint32_t BigEndian(const uint8_t* p, int n) {
+  uint32_t v = 0;
+  for (int i = 0; i < n; ++i) v = v << 8 | p[i];
+  return v;
+}
+
+Result<cv::Size> PngSize(const std::vector<uint8_t>& b) {
+  // Signature, then the IHDR chunk: length, "IHDR", width, height (big endian).
+  if (b.size() < 24 || std::memcmp(b.data() + 12, "IHDR", 4) != 0) {
+    return Status::InvalidArgument("PNG has no IHDR header");
+  }
+  return cv::Size(static_cast<int>(std::min<uint32_t>(BigEndian(&b[16], 4), 1u << 30)),
+                  static_cast<int>(std::min<uint32_t>(BigEndian(&b[20], 4), 1u << 30)));
+}
+
+Result<cv::Size> JpegSize(const std::vector<uint8_t>& b) {
+  // Markers after SOI until a start-of-frame: SOF0..SOF15 except DHT (C4), JPG (C8) and
+  // DAC (CC) carry precision, height, width.
+  size_t i = 2;
+  while (i + 4 <= b.size()) {
+    if (b[i] != 0xFF) return Status::InvalidArgument("JPEG marker stream is corrupt");
+    const uint8_t marker = b[i + 1];
+    if (marker == 0xFF) {  // fill byte
+      ++i;
+      continue;
+    }
+    if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD8)) {  // no length
+      i += 2;
+      continue;
+    }
+    const size_t length = BigEndian(&b[i + 2], 2);
+    if (length < 2) return Status::InvalidArgument("JPEG segment length is corrupt");
+    const bool sof =
+        marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC;
+    if (sof) {
+      if (i + 9 > b.size() || length < 7) break;
+      return cv::Size(static_cast<int>(BigEndian(&b[i + 7], 2)),
+                      static_cast<int>(BigEndian(&b[i + 5], 2)));
+    }
+    if (marker == 0xD9 || marker == 0xDA) break;  // end of image, or scan data before a frame
+    i += 2 + length;
+  }
+  return Status::InvalidArgument("JPEG has no frame header");
+}
+
+Result<cv::Mat> Decode(const std::vector<uint8_t>& bytes, int flags, std::string_view what,
+                       uint32_t max_side) {
+  auto header = ImageHeaderSize(bytes);
+  if (!header.ok()) {
+    return Status::InvalidArgument(std::string(what) +
+                                   " cannot be decoded: " + header.status().message());
+  }
+  const cv::Size size = *header;
+  if (size.width <= 0 || size.height <= 0 || static_cast<uint32_t>(size.width) > max_side ||
+      static_cast<uint32_t>(size.height) > max_side) {
+    return Status::InvalidArgument(std::string(what) + " declares " + std::to_string(size.width) +
+                                   "x" + std::to_string(size.height) + " pixels; at most " +
+                                   std::to_string(max_side) + " a side are accepted");
+  }
   cv::Mat decoded;
   try {
     decoded = cv::imdecode(cv::_InputArray(bytes.data(), static_cast<int>(bytes.size())), flags);
@@ -33,13 +91,19 @@ Result<cv::Mat> Decode(const std::vector<uint8_t>& bytes, int flags, std::string
 
 }  // namespace
 
+Result<cv::Size> ImageHeaderSize(const std::vector<uint8_t>& bytes) {
+  if (IsPng(bytes)) return PngSize(bytes);
+  if (IsJpeg(bytes)) return JpegSize(bytes);
+  return Status::InvalidArgument("image is neither JPEG nor PNG");
+}
+
 ImageEncoding SniffRgbEncoding(const std::vector<uint8_t>& bytes) {
   if (IsJpeg(bytes)) return ImageEncoding::kJpeg;
   if (IsPng(bytes)) return ImageEncoding::kPng;
   return ImageEncoding::kNone;
 }
 
-Result<cv::Mat> DecodeRgb(const Image& image) {
+Result<cv::Mat> DecodeRgb(const Image& image, uint32_t max_side) {
   if (image.encoding != ImageEncoding::kJpeg && image.encoding != ImageEncoding::kPng) {
     return Status::InvalidArgument("rgb encoding must be jpeg or png, not '" +
                                    std::string(ToString(image.encoding)) + "'");
@@ -48,15 +112,16 @@ Result<cv::Mat> DecodeRgb(const Image& image) {
     return Status::InvalidArgument("rgb bytes are not a " + std::string(ToString(image.encoding)) +
                                    " image");
   }
-  HIMM_ASSIGN_OR_RETURN(cv::Mat bgr, Decode(image.data, cv::IMREAD_COLOR, "rgb image"));
+  HIMM_ASSIGN_OR_RETURN(cv::Mat bgr, Decode(image.data, cv::IMREAD_COLOR, "rgb image", max_side));
   return bgr;
 }
 
-Result<cv::Mat> DecodeDepth(const Image& image, int width, int height) {
+Result<cv::Mat> DecodeDepth(const Image& image, int width, int height, uint32_t max_side) {
   switch (image.encoding) {
     case ImageEncoding::kPng16Mm: {
       if (!IsPng(image.data)) return Status::InvalidArgument("depth bytes are not a PNG image");
-      HIMM_ASSIGN_OR_RETURN(cv::Mat raw, Decode(image.data, cv::IMREAD_UNCHANGED, "depth image"));
+      HIMM_ASSIGN_OR_RETURN(cv::Mat raw,
+                            Decode(image.data, cv::IMREAD_UNCHANGED, "depth image", max_side));
       if (raw.type() != CV_16UC1) {
         return Status::InvalidArgument("depth png16_mm must be a 16-bit single-channel PNG, got " +
                                        std::to_string(raw.channels()) + " channel(s) of " +

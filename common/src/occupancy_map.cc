@@ -22,37 +22,66 @@ uint8_t Byte(CellState s) { return static_cast<uint8_t>(s); }
 OccupancyMap::OccupancyMap(MapOptions options) : options_(options) {}
 
 cv::Point OccupancyMap::CellOf(const Eigen::Vector2d& xy) const {
-  return {static_cast<int>(std::floor((xy.x() - origin_.x()) / options_.cell_size)),
-          static_cast<int>(std::floor((xy.y() - origin_.y()) / options_.cell_size))};
+  // Clamped far outside any grid, so that no coordinate overflows the conversion to int.
+  auto cell = [this](double v, double origin) {
+    const double c = std::floor((v - origin) / options_.cell_size);
+    return static_cast<int>(std::isnan(c) ? -1e9 : std::clamp(c, -1e9, 1e9));
+  };
+  return {cell(xy.x(), origin_.x()), cell(xy.y(), origin_.y())};
 }
 
 Eigen::Vector2d OccupancyMap::CentreOf(const cv::Point& c) const {
   return origin_ + options_.cell_size * Eigen::Vector2d(c.x + 0.5, c.y + 0.5);
 }
 
-void OccupancyMap::EnsureContains(const Eigen::Vector2d& xy) {
+Status OccupancyMap::Cover(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi) {
+  if (!lo.allFinite() || !hi.allFinite()) {
+    return Status::InvalidArgument("the observation's map footprint is not finite");
+  }
+  const double cell = options_.cell_size;
+  const double most = options_.max_cells_per_side;
+  Eigen::Vector2d origin = origin_;
+  double cols = cells_.cols, rows = cells_.rows;
   if (cells_.empty()) {
-    const double half = kGrowChunk * options_.cell_size / 2;
-    origin_ = Eigen::Vector2d(std::floor((xy.x() - half) / options_.cell_size),
-                              std::floor((xy.y() - half) / options_.cell_size)) *
-              options_.cell_size;
+    const double half = kGrowChunk * cell / 2;
+    origin =
+        Eigen::Vector2d(std::floor((lo.x() - half) / cell), std::floor((lo.y() - half) / cell)) *
+        cell;
+    cols = rows = kGrowChunk;
+  }
+  // Growth in whole chunks on each side, computed in floating point so that no far-off
+  // coordinate can overflow an int.
+  auto chunks_below = [](double c) { return c < 0 ? std::floor(-c / kGrowChunk) + 1 : 0.0; };
+  auto chunks_above = [](double c, double n) {
+    return c >= n ? std::floor((c - n) / kGrowChunk) + 1 : 0.0;
+  };
+  const double left = kGrowChunk * chunks_below(std::floor((lo.x() - origin.x()) / cell));
+  const double bottom = kGrowChunk * chunks_below(std::floor((lo.y() - origin.y()) / cell));
+  const double right = kGrowChunk * chunks_above(std::floor((hi.x() - origin.x()) / cell), cols);
+  const double top = kGrowChunk * chunks_above(std::floor((hi.y() - origin.y()) / cell), rows);
+  if (cols + left + right > most || rows + bottom + top > most) {
+    char msg[192];
+    std::snprintf(msg, sizeof msg,
+                  "the map would grow to %.0fx%.0f cells, over maps.max_cells_per_side (%d)",
+                  cols + left + right, rows + bottom + top, options_.max_cells_per_side);
+    return Status(Code::kOutOfRange, msg);
+  }
+  if (cells_.empty()) {
+    origin_ = origin;
     cells_ = cv::Mat(kGrowChunk, kGrowChunk, CV_8UC1, cv::Scalar(Byte(CellState::kUnknown)));
     explored_ = cv::Mat::zeros(kGrowChunk, kGrowChunk, CV_8UC1);
   }
-  const cv::Point c = CellOf(xy);
-  const int left = c.x < 0 ? ((-c.x) / kGrowChunk + 1) * kGrowChunk : 0;
-  const int bottom = c.y < 0 ? ((-c.y) / kGrowChunk + 1) * kGrowChunk : 0;
-  const int right = c.x >= cells_.cols ? ((c.x - cells_.cols) / kGrowChunk + 1) * kGrowChunk : 0;
-  const int top = c.y >= cells_.rows ? ((c.y - cells_.rows) / kGrowChunk + 1) * kGrowChunk : 0;
-  if (left == 0 && bottom == 0 && right == 0 && top == 0) return;
+  if (left == 0 && bottom == 0 && right == 0 && top == 0) return Status::Ok();
+  const int l = static_cast<int>(left), b = static_cast<int>(bottom);
+  const int r = static_cast<int>(right), t = static_cast<int>(top);
   cv::Mat cells, explored;
-  cv::copyMakeBorder(cells_, cells, bottom, top, left, right, cv::BORDER_CONSTANT,
+  cv::copyMakeBorder(cells_, cells, b, t, l, r, cv::BORDER_CONSTANT,
                      cv::Scalar(Byte(CellState::kUnknown)));
-  cv::copyMakeBorder(explored_, explored, bottom, top, left, right, cv::BORDER_CONSTANT,
-                     cv::Scalar(0));
+  cv::copyMakeBorder(explored_, explored, b, t, l, r, cv::BORDER_CONSTANT, cv::Scalar(0));
   cells_ = cells;
   explored_ = explored;
-  origin_ -= options_.cell_size * Eigen::Vector2d(left, bottom);
+  origin_ -= cell * Eigen::Vector2d(l, b);
+  return Status::Ok();
 }
 
 Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::Mat& depth) {
@@ -61,6 +90,10 @@ Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::
     return Status::InvalidArgument("depth must be CV_32FC1 of the intrinsics' size");
   }
   if (!(k.fx > 0) || !(k.fy > 0)) return Status::InvalidArgument("focal lengths must be positive");
+  if (!pose.position.allFinite() || !pose.orientation.coeffs().allFinite() ||
+      !(pose.orientation.norm() > 0)) {
+    return Status::InvalidArgument("the camera pose is not finite");
+  }
   const Eigen::Matrix3d r = pose.orientation.normalized().toRotationMatrix();
   const Eigen::Vector3d& t = pose.position;
   const Eigen::Vector2d cam(t.x(), t.y());
@@ -71,8 +104,8 @@ Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::
   const double reach =
       options_.max_depth * std::sqrt(1 + corner_x * corner_x + corner_y * corner_y) +
       options_.cell_size;
-  EnsureContains(cam - Eigen::Vector2d(reach, reach));
-  EnsureContains(cam + Eigen::Vector2d(reach, reach));
+  HIMM_RETURN_IF_ERROR(
+      Cover(cam - Eigen::Vector2d(reach, reach), cam + Eigen::Vector2d(reach, reach)));
 
   // Endpoints of this frame, one per cell, by what they hit: obstacle wins over floor, floor
   // over ceiling.
@@ -140,6 +173,7 @@ Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::
     for (int dx = -robot; dx <= robot; ++dx) {
       if (dx * dx + dy * dy > robot * robot) continue;
       const cv::Point c(cam_cell.x + dx, cam_cell.y + dy);
+      if (c.x < 0 || c.y < 0 || c.x >= cells_.cols || c.y >= cells_.rows) continue;
       uint8_t& cell = cells_.at<uint8_t>(c);
       if (cell == Byte(CellState::kUnknown)) cell = Byte(CellState::kFree);
       explored_.at<uint8_t>(c) = 1;
@@ -190,7 +224,8 @@ void OccupancyMap::UpdateFrontiers() {
   // Free space reachable from where the robot is now.
   cv::Mat reachable = (cells_ == kFree) / 255;  // 1 = free
   const cv::Point start = CellOf(trajectory_.back().position.head<2>());
-  if (reachable.at<uint8_t>(start) == 1) {
+  if (cv::Rect(0, 0, reachable.cols, reachable.rows).contains(start) &&
+      reachable.at<uint8_t>(start) == 1) {
     cv::floodFill(reachable, start, cv::Scalar(2), nullptr, cv::Scalar(0), cv::Scalar(0), 8);
   }
 
@@ -358,6 +393,7 @@ std::vector<uint8_t> OccupancyMap::Serialize() const {
     r->set_centroid_y(f.centroid.y());
   }
   m.set_next_frontier_id(next_frontier_id_);
+  m.set_refused_observations(refused_);
   for (const Pose& p : trajectory_) {
     auto* r = m.add_trajectory();
     r->mutable_position()->set_x(p.position.x());
@@ -373,17 +409,18 @@ std::vector<uint8_t> OccupancyMap::Serialize() const {
   return out;
 }
 
-Result<OccupancyMap> OccupancyMap::Deserialize(const std::vector<uint8_t>& bytes) {
+Result<OccupancyMap> OccupancyMap::Deserialize(const std::vector<uint8_t>& bytes,
+                                               const MapOptions& base) {
   proto::OccupancyMapState m;
   if (!m.ParseFromArray(bytes.data(), static_cast<int>(bytes.size()))) {
     return Status::DataLoss("occupancy map record is corrupt");
   }
   const size_t n = static_cast<size_t>(m.width()) * static_cast<size_t>(m.height());
   if (m.width() < 0 || m.height() < 0 || m.cells().size() != n || m.explored().size() != n ||
-      !(m.cell_size() > 0)) {
+      !(m.cell_size() > 0) || !std::isfinite(m.origin_x()) || !std::isfinite(m.origin_y())) {
     return Status::DataLoss("occupancy map record has inconsistent sizes");
   }
-  MapOptions o;
+  MapOptions o = base;
   o.cell_size = m.cell_size();
   o.floor_z = m.floor_z();
   o.min_obstacle_height = m.min_obstacle_height();
@@ -406,6 +443,7 @@ Result<OccupancyMap> OccupancyMap::Deserialize(const std::vector<uint8_t>& bytes
     map.frontiers_.push_back({r.id(), {r.x(), r.y()}, r.cells(), {r.centroid_x(), r.centroid_y()}});
   }
   map.next_frontier_id_ = m.next_frontier_id();
+  map.refused_ = m.refused_observations();
   for (const auto& r : m.trajectory()) {
     Pose p;
     p.position = {r.position().x(), r.position().y(), r.position().z()};

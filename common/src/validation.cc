@@ -38,6 +38,12 @@ Status CheckPoint(const Eigen::Vector3d& p, const std::string& field) {
 
 Status CheckPose(const Pose& pose, const ValidationLimits& limits) {
   HIMM_RETURN_IF_ERROR(CheckPoint(pose.position, "pose.position"));
+  if (pose.position.cwiseAbs().maxCoeff() > limits.max_coordinate_m) {
+    return Status::InvalidArgument("pose.position (" + Str(pose.position.x()) + ", " +
+                                   Str(pose.position.y()) + ", " + Str(pose.position.z()) +
+                                   ") is farther than limits.max_coordinate_m (" +
+                                   Str(limits.max_coordinate_m) + " m) from the origin");
+  }
   const auto& q = pose.orientation;
   HIMM_RETURN_IF_ERROR(CheckFinite(q.x(), "pose.orientation.x"));
   HIMM_RETURN_IF_ERROR(CheckFinite(q.y(), "pose.orientation.y"));
@@ -51,9 +57,14 @@ Status CheckPose(const Pose& pose, const ValidationLimits& limits) {
   return Status::Ok();
 }
 
-Status CheckIntrinsics(const Intrinsics& k) {
+Status CheckIntrinsics(const Intrinsics& k, const ValidationLimits& limits) {
   if (k.width == 0 || k.height == 0) {
     return Status::InvalidArgument("intrinsics.width and intrinsics.height must be positive");
+  }
+  if (k.width > limits.max_image_side || k.height > limits.max_image_side) {
+    return Status::InvalidArgument("intrinsics say " + std::to_string(k.width) + "x" +
+                                   std::to_string(k.height) + " pixels; limits.max_image_side is " +
+                                   std::to_string(limits.max_image_side));
   }
   for (auto [v, name] : {std::pair{k.fx, "fx"}, {k.fy, "fy"}, {k.cx, "cx"}, {k.cy, "cy"}}) {
     HIMM_RETURN_IF_ERROR(CheckFinite(v, std::string("intrinsics.") + name));
@@ -66,6 +77,33 @@ Status CheckIntrinsics(const Intrinsics& k) {
     return Status::InvalidArgument("intrinsics principal point (" + Str(k.cx) + ", " + Str(k.cy) +
                                    ") lies outside the " + std::to_string(k.width) + "x" +
                                    std::to_string(k.height) + " image");
+  }
+  // Field of view across the image through the principal point, in degrees.
+  constexpr double kDeg = 180.0 / 3.14159265358979323846;
+  const double fov_x = (std::atan(k.cx / k.fx) + std::atan((k.width - k.cx) / k.fx)) * kDeg;
+  const double fov_y = (std::atan(k.cy / k.fy) + std::atan((k.height - k.cy) / k.fy)) * kDeg;
+  for (auto [fov, axis] : {std::pair{fov_x, "horizontal"}, {fov_y, "vertical"}}) {
+    if (fov < limits.min_field_of_view_deg || fov > limits.max_field_of_view_deg) {
+      return Status::InvalidArgument(
+          std::string("intrinsics give a ") + axis + " field of view of " + Str(fov) +
+          " degrees, outside limits.min/max_field_of_view_deg (" +
+          Str(limits.min_field_of_view_deg) + " to " + Str(limits.max_field_of_view_deg) +
+          "); fx = " + Str(k.fx) + ", fy = " + Str(k.fy) + " are not a pinhole camera's");
+    }
+  }
+  return Status::Ok();
+}
+
+// The size an image's header declares must be the intrinsics' before the image is decoded.
+// A header that cannot be read is left to the decoder to report.
+Status CheckHeaderSize(const std::vector<uint8_t>& bytes, const Intrinsics& k,
+                       const std::string& what) {
+  auto size = ImageHeaderSize(bytes);
+  if (!size.ok()) return Status::Ok();
+  if (size->width != static_cast<int>(k.width) || size->height != static_cast<int>(k.height)) {
+    return Status::InvalidArgument(what + " is " + std::to_string(size->width) + "x" +
+                                   std::to_string(size->height) + " but intrinsics say " +
+                                   std::to_string(k.width) + "x" + std::to_string(k.height));
   }
   return Status::Ok();
 }
@@ -124,6 +162,10 @@ Status CheckRegion(const Region& r, const std::string& field, const Intrinsics& 
                                    " image");
   }
   if (!r.mask_png.empty()) {
+    if (SniffRgbEncoding(r.mask_png) != ImageEncoding::kPng) {
+      return Status::InvalidArgument(field + ".mask_png is not a PNG image");
+    }
+    HIMM_RETURN_IF_ERROR(CheckHeaderSize(r.mask_png, k, field + ".mask_png"));
     cv::Mat mask;
     try {
       mask = cv::imdecode(r.mask_png, cv::IMREAD_UNCHANGED);
@@ -210,25 +252,31 @@ Status ValidateObservation(const Observation& obs, const ValidationLimits& limit
   HIMM_RETURN_IF_ERROR(ValidateId(obs.episode_id, "episode_id", limits));
   if (obs.stamp_ns < 0) return Status::InvalidArgument("stamp_ns is negative");
   HIMM_RETURN_IF_ERROR(CheckPose(obs.pose, limits));
-  HIMM_RETURN_IF_ERROR(CheckIntrinsics(obs.intrinsics));
+  HIMM_RETURN_IF_ERROR(CheckIntrinsics(obs.intrinsics, limits));
   HIMM_RETURN_IF_ERROR(CheckText(obs.decision_log, "decision_log", limits));
-
-  if (obs.rgb.empty()) return Status::InvalidArgument("rgb image is missing");
-  HIMM_ASSIGN_OR_RETURN(cv::Mat rgb, DecodeRgb(obs.rgb));
-  HIMM_RETURN_IF_ERROR(CheckSize(rgb, obs.intrinsics, "rgb image"));
-  cv::Mat depth;
-  if (!obs.depth.empty()) {
-    HIMM_ASSIGN_OR_RETURN(depth,
-                          DecodeDepth(obs.depth, obs.intrinsics.width, obs.intrinsics.height));
-    HIMM_RETURN_IF_ERROR(CheckSize(depth, obs.intrinsics, "depth image"));
-  }
-
-  HIMM_RETURN_IF_ERROR(CheckEmbedding(obs.global_embedding, "global_embedding", dimension_of));
   if (obs.regions.size() > limits.max_regions) {
     return Status::InvalidArgument("observation has " + std::to_string(obs.regions.size()) +
                                    " regions, over the limit of " +
                                    std::to_string(limits.max_regions));
   }
+
+  if (obs.rgb.empty()) return Status::InvalidArgument("rgb image is missing");
+  if (obs.rgb.encoding == ImageEncoding::kJpeg || obs.rgb.encoding == ImageEncoding::kPng) {
+    HIMM_RETURN_IF_ERROR(CheckHeaderSize(obs.rgb.data, obs.intrinsics, "rgb image"));
+  }
+  HIMM_ASSIGN_OR_RETURN(cv::Mat rgb, DecodeRgb(obs.rgb, limits.max_image_side));
+  HIMM_RETURN_IF_ERROR(CheckSize(rgb, obs.intrinsics, "rgb image"));
+  cv::Mat depth;
+  if (!obs.depth.empty()) {
+    if (obs.depth.encoding == ImageEncoding::kPng16Mm) {
+      HIMM_RETURN_IF_ERROR(CheckHeaderSize(obs.depth.data, obs.intrinsics, "depth image"));
+    }
+    HIMM_ASSIGN_OR_RETURN(depth, DecodeDepth(obs.depth, obs.intrinsics.width, obs.intrinsics.height,
+                                             limits.max_image_side));
+    HIMM_RETURN_IF_ERROR(CheckSize(depth, obs.intrinsics, "depth image"));
+  }
+
+  HIMM_RETURN_IF_ERROR(CheckEmbedding(obs.global_embedding, "global_embedding", dimension_of));
   for (size_t i = 0; i < obs.regions.size(); ++i) {
     HIMM_RETURN_IF_ERROR(CheckRegion(obs.regions[i], "regions[" + std::to_string(i) + "]",
                                      obs.intrinsics, limits, dimension_of));

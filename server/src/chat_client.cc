@@ -106,7 +106,7 @@ struct ChatClient::Impl {
         if (last.code() == Code::kUnavailable) continue;
         return last;  // 4xx: asking again will not help
       }
-      auto answer = Parse(reply->body, schema, check);
+      auto answer = ParseChatAnswer(reply->body, schema, check);
       if (answer.ok()) return answer;
       last = answer.status().WithContext("model " + e_.model + " gave a malformed " + decision +
                                          " answer");
@@ -116,25 +116,25 @@ struct ChatClient::Impl {
     return last;
   }
 
-  static Result<json> Parse(const std::string& body, const json& schema,
-                            const std::function<Status(const json&)>& check) {
-    json answer;
-    try {
-      const json reply = json::parse(body);
-      const std::string content = reply.at("choices").at(0).at("message").at("content");
-      answer = json::parse(content);
-    } catch (const json::exception& e) {
-      return Status::InvalidArgument(std::string("no JSON answer: ") + e.what());
-    }
-    HIMM_RETURN_IF_ERROR(CheckSchema(answer, schema, ""));
-    if (check) HIMM_RETURN_IF_ERROR(check(answer));
-    return answer;
-  }
-
   const ChatEndpoint e_;
   const std::map<std::string, Prompt> prompts_;
   std::counting_semaphore<> slots_;
 };
+
+Result<json> ParseChatAnswer(const std::string& body, const json& schema,
+                             const std::function<Status(const json&)>& check) {
+  json answer;
+  try {
+    const json reply = json::parse(body);
+    const std::string content = reply.at("choices").at(0).at("message").at("content");
+    answer = json::parse(content);
+  } catch (const json::exception& e) {
+    return Status::InvalidArgument(std::string("no JSON answer: ") + e.what());
+  }
+  HIMM_RETURN_IF_ERROR(CheckSchema(answer, schema, ""));
+  if (check) HIMM_RETURN_IF_ERROR(check(answer));
+  return answer;
+}
 
 Result<std::unique_ptr<ChatClient>> ChatClient::Make(ChatEndpoint endpoint,
                                                      const std::vector<std::string>& names) {

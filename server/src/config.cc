@@ -39,6 +39,13 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("max_trajectory_points", c.limits.max_trajectory_points);
   v.Field("quaternion_tolerance", c.limits.quaternion_tolerance);
   v.Field("max_id_bytes", c.limits.max_id_bytes);
+  v.Field("max_request_bytes", c.limits.max_request_bytes);
+  v.Field("max_bulk_request_bytes", c.limits.max_bulk_request_bytes);
+  v.Field("max_coordinate_m", c.limits.max_coordinate_m);
+  v.Field("max_map_radius_m", c.limits.max_map_radius_m);
+  v.Field("max_image_side", c.limits.max_image_side);
+  v.Field("min_field_of_view_deg", c.limits.min_field_of_view_deg);
+  v.Field("max_field_of_view_deg", c.limits.max_field_of_view_deg);
   v.Section("maps");
   v.Field("cell_size", c.maps.map.cell_size);
   v.Field("floor_z", c.maps.map.floor_z);
@@ -50,6 +57,7 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("min_frontier_cells", c.maps.map.min_frontier_cells);
   v.Field("min_unknown_region", c.maps.map.min_unknown_region);
   v.Field("frontier_match_distance", c.maps.map.frontier_match_distance);
+  v.Field("max_cells_per_side", c.maps.map.max_cells_per_side);
   v.Field("batch", c.maps.batch);
   v.Field("cache_size", c.maps.cache_size);
   v.Section("semantic");

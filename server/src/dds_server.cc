@@ -15,6 +15,7 @@
 #include <functional>
 
 #include "himm/common/clock.h"
+#include "himm/wire/checked_type.h"
 #include "himm/wire/convert.h"
 #include "himm/wire/services.h"
 
@@ -25,6 +26,28 @@ namespace rtps = eprosima::fastrtps::rtps;
 using ReturnCode_t = eprosima::fastrtps::types::ReturnCode_t;
 
 namespace {
+
+// Counts samples dropped undecodable (their header broken too, so nobody can be answered)
+// and logs them at most once a second, so that a flood of garbage cannot flood the log.
+class DropLog {
+ public:
+  explicit DropLog(std::string_view service) : service_(service) {}
+
+  void Dropped(const Status& why) {
+    const uint64_t total = ++dropped_;
+    const int64_t now = SystemClock().MonotonicNs();
+    int64_t last = last_log_ns_.load();
+    if (now - last < 1'000'000'000 && total > 1) return;
+    if (!last_log_ns_.compare_exchange_strong(last, now)) return;
+    spdlog::warn("event=request_dropped service={} dropped_total={} reason=\"{}\"", service_, total,
+                 why.ToString());
+  }
+
+ private:
+  std::string_view service_;
+  std::atomic<uint64_t> dropped_{0};
+  std::atomic<int64_t> last_log_ns_{0};
+};
 
 // Type-erased endpoint so the server can hold all of them in one list.
 class Endpoint {
@@ -44,8 +67,9 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
 
   ServiceEndpoint(dds::DomainParticipant* participant, dds::Publisher* publisher,
                   dds::Subscriber* subscriber, WorkerPool& pool, std::atomic<bool>& accepting,
-                  Handler handler)
-      : participant_(participant),
+                  const wire::CdrLimits& limits, Handler handler)
+      : limits_(limits),
+        participant_(participant),
         publisher_(publisher),
         subscriber_(subscriber),
         pool_(pool),
@@ -53,7 +77,8 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
         handler_(std::move(handler)) {}
 
   Status Create() {
-    dds::TypeSupport req_type(new typename Svc::RequestType());
+    dds::TypeSupport req_type(new wire::CheckedType<Request, typename Svc::RequestType>(
+        limits_, [this](const Status& s) { drops_.Dropped(s); }));
     dds::TypeSupport rep_type(new typename Svc::ResponseType());
     if (req_type.register_type(participant_) != ReturnCode_t::RETCODE_OK ||
         rep_type.register_type(participant_) != ReturnCode_t::RETCODE_OK) {
@@ -92,6 +117,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
       dds::SampleInfo info;
       if (reader->take_next_sample(request.get(), &info) != ReturnCode_t::RETCODE_OK) break;
       if (!info.valid_data) continue;
+      const Status decoded = wire::TakeDecodeError();
       // rmw_fastrtps correlation: the reply's related identity is the request's sample
       // identity, with the writer GUID replaced by the requester's reply-reader GUID when the
       // request carried one.
@@ -99,24 +125,34 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
       if (info.related_sample_identity.writer_guid() != rtps::GUID_t::unknown()) {
         related.writer_guid(info.related_sample_identity.writer_guid());
       }
+      if (!decoded.ok()) {
+        Refuse(*request, related, decoded.WithContext("request could not be decoded"));
+        continue;
+      }
       const int64_t received_ns = SystemClock().MonotonicNs();
       if (!accepting_.load()) {
-        Reply(*request, related, Status::Unavailable("himmd is shutting down; retry on restart"),
-              Response());
+        Refuse(*request, related, Status::Unavailable("himmd is shutting down; retry on restart"));
         continue;
       }
       const bool queued = pool_.TrySubmit(
           [this, request, related, received_ns] { Execute(*request, related, received_ns); });
       if (!queued) {
-        Reply(*request, related,
-              Status::ResourceExhausted("himmd is busy (" + std::to_string(pool_.capacity()) +
-                                        " requests queued); retry with backoff"),
-              Response());
+        Refuse(*request, related,
+               Status::Unavailable("himmd is busy (" + std::to_string(pool_.capacity()) +
+                                   " requests queued); retry with backoff"));
       }
     }
   }
 
  private:
+  // Answers a request that will not run, and says so in the log.
+  void Refuse(const Request& request, const rtps::SampleIdentity& related, const Status& status) {
+    spdlog::info("event=request_refused service={} client={} request={} code={} message=\"{}\"",
+                 Svc::kName, request.header().client_id(), request.header().request_id(),
+                 CodeName(status.code()), status.message());
+    Reply(request, related, status, Response());
+  }
+
   void Execute(const Request& request, const rtps::SampleIdentity& related, int64_t received_ns) {
     Response response;
     Status status;
@@ -159,6 +195,8 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     }
   }
 
+  wire::CdrLimits limits_;
+  DropLog drops_{Svc::kName};
   dds::DomainParticipant* participant_;
   dds::Publisher* publisher_;
   dds::Subscriber* subscriber_;
@@ -195,10 +233,14 @@ struct DdsServer::Impl {
   std::atomic<bool> accepting{true};
   std::vector<std::unique_ptr<Endpoint>> endpoints;
 
+  wire::CdrLimits small_requests;
+  wire::CdrLimits bulk_requests;
+
   template <typename Svc>
   Status Add(WorkerPool& pool, typename ServiceEndpoint<Svc>::Handler handler) {
-    auto ep = std::make_unique<ServiceEndpoint<Svc>>(participant, publisher, subscriber, pool,
-                                                     accepting, std::move(handler));
+    auto ep = std::make_unique<ServiceEndpoint<Svc>>(
+        participant, publisher, subscriber, pool, accepting,
+        Svc::kBulkRequest ? bulk_requests : small_requests, std::move(handler));
     HIMM_RETURN_IF_ERROR(ep->Create());
     endpoints.push_back(std::move(ep));
     return Status::Ok();
@@ -219,8 +261,11 @@ void DdsServer::Close() {
 }
 
 Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& options,
+                                                    const ValidationLimits& limits,
                                                     MemoryService& service, WorkerPool& pool) {
   auto impl = std::make_unique<Impl>();
+  impl->small_requests.max_bytes = limits.max_request_bytes;
+  impl->bulk_requests.max_bytes = limits.max_bulk_request_bytes;
   HIMM_ASSIGN_OR_RETURN(impl->participant, wire::CreateParticipant(options, "himmd"));
   std::unique_ptr<DdsServer> server(new DdsServer(std::move(impl)));
   Impl& s = *server->impl_;
@@ -264,6 +309,8 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   }));
   HIMM_RETURN_IF_ERROR(s.Add<DeleteEpisodeService>(pool, [&service](const auto& req, auto& rep) {
     HIMM_ASSIGN_OR_RETURN(uint32_t n, service.DeleteEpisode(req.episode_id()));
+    spdlog::info("event=episode_deleted episode={} observations={} client={}", req.episode_id(), n,
+                 req.header().client_id());
     rep.observations_deleted(n);
     return Status::Ok();
   }));
@@ -430,6 +477,9 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   }));
   HIMM_RETURN_IF_ERROR(s.Add<DeleteRuleService>(pool, [&service](const auto& req, auto& rep) {
     HIMM_ASSIGN_OR_RETURN(bool deleted, service.DeleteRule(req.rule_id()));
+    if (deleted) {
+      spdlog::info("event=rule_deleted rule={} client={}", req.rule_id(), req.header().client_id());
+    }
     rep.deleted(deleted);
     return Status::Ok();
   }));

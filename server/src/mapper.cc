@@ -53,8 +53,16 @@ void Mapper::Run() {
       queued_.erase(id);
     }
     std::lock_guard work(work_mu_);
-    if (auto r = CatchUp(id); !r.ok() && !r.status().IsNotFound()) {
-      spdlog::warn("event=map_update_failed episode={} reason=\"{}\"", id, r.status().ToString());
+    Status st;
+    try {
+      st = CatchUp(id).status();
+    } catch (const std::exception& ex) {  // e.g. bad_alloc: drop the cached map, keep serving
+      st = Status::Internal(std::string("map update threw: ") + ex.what());
+      cache_.erase(id);
+      lru_.remove(id);
+    }
+    if (!st.ok() && !st.IsNotFound()) {
+      spdlog::warn("event=map_update_failed episode={} reason=\"{}\"", id, st.ToString());
     }
   }
 }
@@ -68,7 +76,7 @@ Result<Mapper::Entry*> Mapper::Load(const std::string& episode_id) {
   HIMM_ASSIGN_OR_RETURN(auto stored, store_.GetMap(episode_id));
   Entry entry{OccupancyMap(options_.map), StoredMap{}};
   if (stored) {
-    HIMM_ASSIGN_OR_RETURN(entry.map, OccupancyMap::Deserialize(stored->state));
+    HIMM_ASSIGN_OR_RETURN(entry.map, OccupancyMap::Deserialize(stored->state, options_.map));
     entry.stored = std::move(*stored);
     entry.stored.state.clear();
   }
@@ -94,9 +102,23 @@ Result<Mapper::Entry*> Mapper::CatchUp(const std::string& episode_id) {
         auto decoded = DecodeDepth(in.depth, depth.cols, depth.rows);
         if (decoded.ok()) depth = *decoded;
       }
-      HIMM_RETURN_IF_ERROR(e->map.Integrate(in.pose, in.intrinsics, depth));
+      // An observation the map cannot take (validation refuses such geometry at ingest, but
+      // older databases or other limits may hold one) is skipped and counted, never retried:
+      // replaying it would fail again at every start.
+      Status integrated;
+      try {
+        integrated = e->map.Integrate(in.pose, in.intrinsics, depth);
+      } catch (const std::exception& ex) {
+        integrated = Status::Internal(std::string("map update threw: ") + ex.what());
+      }
+      if (integrated.ok()) {
+        ++e->stored.observations;
+      } else {
+        e->map.NoteRefused();
+        spdlog::warn("event=map_observation_skipped episode={} observation_id={} reason=\"{}\"",
+                     episode_id, in.observation_id, integrated.ToString());
+      }
       e->stored.last_observation_id = in.observation_id;
-      ++e->stored.observations;
     }
     StoredMap out{e->map.Serialize(), e->stored.last_observation_id, e->stored.observations};
     if (Status st = store_.PutMap(episode_id, out); !st.ok()) {

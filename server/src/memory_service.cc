@@ -94,6 +94,7 @@ Result<IngestResult> MemoryService::IngestObservation(const Observation& sent) {
   HIMM_RETURN_IF_ERROR(ValidateObservation(
       sent, limits_, [this](std::string_view space) { return store_.SpaceDimension(space); },
       &images));
+  HIMM_RETURN_IF_ERROR(CheckMapRadius(sent));
   Observation obs = sent;
   Enrich(obs, images);
   HIMM_ASSIGN_OR_RETURN(IngestResult r, store_.PutObservation(obs));
@@ -102,6 +103,34 @@ Result<IngestResult> MemoryService::IngestObservation(const Observation& sent) {
     if (index_ != nullptr) index_->Notify();
   }
   return r;
+}
+
+Status MemoryService::CheckMapRadius(const Observation& obs) {
+  const Eigen::Vector2d here = obs.pose.position.head<2>();
+  std::optional<Eigen::Vector2d> anchor;
+  {
+    std::lock_guard lock(anchors_mu_);
+    if (auto it = anchors_.find(obs.episode_id); it != anchors_.end()) anchor = it->second;
+  }
+  if (!anchor) {
+    auto first = store_.GetObservation(obs.episode_id, 0, false, /*at_or_after=*/true);
+    if (!first.ok()) return first.status().IsNotFound() ? Status::Ok() : first.status();
+    anchor = first->observation.pose.position.head<2>();
+    std::lock_guard lock(anchors_mu_);
+    if (anchors_.size() >= 4096) anchors_.clear();  // a cache; entries are cheap to refetch
+    anchors_.emplace(obs.episode_id, *anchor);
+  }
+  const double distance = (here - *anchor).norm();
+  if (distance > limits_.max_map_radius_m) {
+    char msg[256];
+    std::snprintf(msg, sizeof msg,
+                  "pose.position is %.1f m from where episode '%s' began (%.1f, %.1f); "
+                  "limits.max_map_radius_m is %.1f m",
+                  distance, obs.episode_id.c_str(), anchor->x(), anchor->y(),
+                  limits_.max_map_radius_m);
+    return Status::InvalidArgument(msg);
+  }
+  return Status::Ok();
 }
 
 Result<MapSnapshot> MemoryService::GetMap(const std::string& episode_id) {
@@ -133,6 +162,10 @@ Result<uint32_t> MemoryService::DeleteEpisode(const std::string& episode_id) {
   HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
   HIMM_ASSIGN_OR_RETURN(uint32_t deleted, store_.DeleteEpisode(episode_id));
   if (index_ != nullptr) index_->EpisodeDeleted(episode_id);
+  {
+    std::lock_guard lock(anchors_mu_);
+    anchors_.erase(episode_id);
+  }
   return deleted;
 }
 

@@ -64,16 +64,12 @@ Result<std::vector<std::vector<float>>> RemoteEmbedder::Call(const std::string& 
   return last;
 }
 
-Result<std::vector<std::vector<float>>> RemoteEmbedder::Attempt(const std::string& body,
-                                                                size_t count) const {
-  HIMM_ASSIGN_OR_RETURN(HttpReply reply, PostJson(endpoint_.base_url + "/embeddings", body,
-                                                   endpoint_.api_key_env, endpoint_.timeout_ms));
-  if (reply.status != 200) {
-    return HttpStatusError(reply, "embeddings endpoint", endpoint_.api_key_env);
-  }
+Result<std::vector<std::vector<float>>> ParseEmbeddingsReply(const std::string& body, size_t count,
+                                                             uint32_t dimension,
+                                                             const std::string& model) {
   std::vector<std::vector<float>> out(count);
   try {
-    const auto j = json::parse(reply.body);
+    const auto j = json::parse(body);
     const auto& data = j.at("data");
     if (!data.is_array() || data.size() != count) {
       return Status::Internal("embeddings reply holds " +
@@ -87,11 +83,10 @@ Result<std::vector<std::vector<float>>> RemoteEmbedder::Attempt(const std::strin
                                 std::to_string(index));
       }
       out[index] = item.at("embedding").get<std::vector<float>>();
-      if (out[index].size() != endpoint_.dimension) {
+      if (out[index].size() != dimension) {
         return Status::Internal("embeddings reply vector " + std::to_string(index) + " has " +
                                 std::to_string(out[index].size()) + " values, expected " +
-                                std::to_string(endpoint_.dimension) + " (model " + endpoint_.model +
-                                ")");
+                                std::to_string(dimension) + " (model " + model + ")");
       }
       for (float v : out[index]) {
         if (!std::isfinite(v)) return Status::Internal("embeddings reply has a non-finite value");
@@ -101,6 +96,16 @@ Result<std::vector<std::vector<float>>> RemoteEmbedder::Attempt(const std::strin
     return Status::Internal(std::string("embeddings reply is malformed: ") + e.what());
   }
   return out;
+}
+
+Result<std::vector<std::vector<float>>> RemoteEmbedder::Attempt(const std::string& body,
+                                                                size_t count) const {
+  HIMM_ASSIGN_OR_RETURN(HttpReply reply, PostJson(endpoint_.base_url + "/embeddings", body,
+                                                  endpoint_.api_key_env, endpoint_.timeout_ms));
+  if (reply.status != 200) {
+    return HttpStatusError(reply, "embeddings endpoint", endpoint_.api_key_env);
+  }
+  return ParseEmbeddingsReply(reply.body, count, endpoint_.dimension, endpoint_.model);
 }
 
 }  // namespace himm::server

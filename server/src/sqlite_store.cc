@@ -1116,9 +1116,9 @@ class SqliteStore final : public Store {
       std::lock_guard lock(queue_mu_);
       if (closed_) return Status::Unavailable("store is shutting down");
       if (queue_.size() >= options_.write_queue_capacity) {
-        return Status::ResourceExhausted("write queue is full (" +
-                                         std::to_string(options_.write_queue_capacity) +
-                                         " pending writes); retry later");
+        return Status::Unavailable("write queue is full (" +
+                                   std::to_string(options_.write_queue_capacity) +
+                                   " pending writes); retry later");
       }
       queue_.push_back(std::move(op));
     }

@@ -94,7 +94,14 @@ Result<std::vector<SubtaskReport>> RunRound(const FleetOptions& o, const std::st
     std::string line;
     while (std::getline(in, line)) {
       if (line.empty()) continue;
-      auto r = ReportFromJson(json::parse(line));
+      json parsed;
+      try {
+        parsed = json::parse(line);
+      } catch (const json::exception& e) {
+        return Status::Internal("robot process wrote a line that is not JSON (" + run.out +
+                                "): " + e.what());
+      }
+      auto r = ReportFromJson(parsed);
       if (!r.ok()) return r.status();
       Progress(o, EpisodeLine(*r));
       reports.push_back(std::move(*r));

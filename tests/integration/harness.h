@@ -31,6 +31,7 @@ class Himmd {
   // Waits for the process to exit by itself; returns as Stop does.
   int Wait() { return process_.Wait(); }
   bool running() const { return process_.running(); }
+  pid_t pid() const { return process_.pid(); }
   const std::string& log_path() const { return log_path_; }
   std::string Log() const;
 

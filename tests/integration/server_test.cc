@@ -270,6 +270,7 @@ TEST_F(ServerTest, OverloadedServerAnswersBusy) {
   auto server = StartServer({"--set", "workers.threads=1", "--set", "workers.queue_capacity=2"});
   client::ClientOptions opts;
   opts.max_attempts = 1;
+  opts.retry_unavailable = false;
   opts.ingest_window = 64;
   auto c = ConnectClient(dds_, opts);
   ASSERT_TRUE(c);
@@ -284,7 +285,7 @@ TEST_F(ServerTest, OverloadedServerAnswersBusy) {
     if (r.ok()) {
       ++ok;
     } else {
-      EXPECT_EQ(r.status().code(), Code::kResourceExhausted) << r.status().ToString();
+      EXPECT_EQ(r.status().code(), Code::kUnavailable) << r.status().ToString();
       EXPECT_NE(r.status().message().find("busy"), std::string::npos);
       ++busy;
     }

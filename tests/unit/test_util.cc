@@ -23,7 +23,9 @@ Observation SampleObservation(const std::string& episode, uint32_t step, int w, 
   o.stamp_ns = 1700000000000000000 + step;
   o.pose.position = {1.0 + step, 2.0, 1.2};
   o.pose.orientation = Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * step, Eigen::Vector3d::UnitZ()));
-  o.intrinsics = {static_cast<uint32_t>(w), static_cast<uint32_t>(h), 50.0, 50.0, w / 2.0, h / 2.0};
+  // A 65-degree horizontal field of view at every size.
+  const double f = 50.0 * w / 64.0;
+  o.intrinsics = {static_cast<uint32_t>(w), static_cast<uint32_t>(h), f, f, w / 2.0, h / 2.0};
   cv::Mat bgr(h, w, CV_8UC3);
   cv::RNG rng(step + 1);  // the same step always has the same image
   rng.fill(bgr, cv::RNG::UNIFORM, cv::Scalar::all(0), cv::Scalar::all(255));

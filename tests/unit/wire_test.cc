@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "cdr_samples.h"
 #include "himm/wire/convert.h"
 #include "himm/wire/dds.h"
 #include "himm/wire/services.h"
@@ -13,9 +14,7 @@ namespace {
 template <typename Svc>
 std::vector<uint8_t> Serialize(typename Svc::Response& rep) {
   typename Svc::ResponseType type;
-  eprosima::fastrtps::rtps::SerializedPayload_t payload(type.getSerializedSizeProvider(&rep)());
-  EXPECT_TRUE(type.serialize(&rep, &payload));
-  return {payload.data, payload.data + payload.length};
+  return himm::testing::EncodeSample(type, rep);
 }
 
 TEST(WireTest, ClientIdFilterMatchesOnlyTheNamedClient) {

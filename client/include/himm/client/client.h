@@ -26,10 +26,18 @@ struct ClientOptions {
   std::string client_id;
   // Deadline of a call when the caller gives none. Default: 5000 ms.
   int default_timeout_ms = 5000;
-  // Sends per call before giving up (on no reply, "busy" or "unavailable"). Default: 3.
+  // Sends per call while no reply comes; each waits its share of the deadline. Default: 3.
   int max_attempts = 3;
-  // Pause before re-sending after a "busy" reply, doubled each time. Default: 50 ms.
+  // A call answered UNAVAILABLE (server busy or restarting) is re-sent until its deadline,
+  // after a pause that starts at retry_backoff_ms and doubles up to max_retry_backoff_ms,
+  // each drawn at random between half and all of it (jitter, so that a fleet's retries do
+  // not arrive together). Default: on, 50 ms, 2000 ms. No other code is retried.
+  bool retry_unavailable = true;
   int retry_backoff_ms = 50;
+  int max_retry_backoff_ms = 2000;
+  // Largest reply accepted; bigger or malformed replies fail the call with DATA_LOSS.
+  // Default: 256 MiB.
+  size_t max_reply_bytes = 256u << 20;
   // Most IngestAsync calls in flight (at most wire::kServiceHistoryDepth, 64); the next one
   // blocks until a reply frees a slot. Default: 16.
   size_t ingest_window = 16;

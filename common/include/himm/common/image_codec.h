@@ -9,15 +9,26 @@
 
 namespace himm {
 
+// Largest image side decoded unless the caller says otherwise (ValidationLimits has the
+// configured one).
+inline constexpr uint32_t kDefaultMaxImageSide = 8192;
+
+// The width and height a JPEG or PNG declares in its header, read without decoding it.
+// INVALID_ARGUMENT when the header is missing or corrupt.
+Result<cv::Size> ImageHeaderSize(const std::vector<uint8_t>& bytes);
+
 // Decodes a JPEG or PNG colour image into an 8-bit BGR matrix.
-// Fails with INVALID_ARGUMENT when the bytes do not match the declared encoding or cannot be
-// decoded.
-Result<cv::Mat> DecodeRgb(const Image& image);
+// Fails with INVALID_ARGUMENT when the bytes do not match the declared encoding, declare more
+// than `max_side` pixels on a side (checked from the header, before anything is decoded), or
+// cannot be decoded.
+Result<cv::Mat> DecodeRgb(const Image& image, uint32_t max_side = kDefaultMaxImageSide);
 
 // Decodes a depth image into CV_32FC1 metres (0 = no reading). "png16_mm" must be a 16-bit
-// single-channel PNG; "f32_m" must hold exactly width*height little-endian floats, so the
-// expected size is needed. Fails with INVALID_ARGUMENT otherwise.
-Result<cv::Mat> DecodeDepth(const Image& image, int width, int height);
+// single-channel PNG of at most `max_side` pixels a side; "f32_m" must hold exactly
+// width*height little-endian floats, so the expected size is needed. Fails with
+// INVALID_ARGUMENT otherwise.
+Result<cv::Mat> DecodeDepth(const Image& image, int width, int height,
+                            uint32_t max_side = kDefaultMaxImageSide);
 
 // Encodes an 8-bit BGR (or grey) matrix as JPEG (quality 90) or PNG.
 Result<Image> EncodeRgb(const cv::Mat& bgr, ImageEncoding encoding);

@@ -42,6 +42,9 @@ struct MapOptions {
   // A frontier keeps its id when its new representative lies this close to its old one.
   // Default: 1.0 m.
   double frontier_match_distance = 1.0;
+  // The grid never grows past this many cells on a side (409.6 m at 0.1 m cells); an
+  // observation that would grow it further is refused by Integrate. Default: 4096.
+  int max_cells_per_side = 4096;
 };
 
 enum class CellState : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
@@ -69,13 +72,17 @@ class OccupancyMap {
 
   // Adds one observation: `depth_m` is CV_32FC1 metres (0 = no reading) of the image the
   // intrinsics describe; `pose` is the camera's. Updates the frontiers. INVALID_ARGUMENT
-  // when the depth does not match the intrinsics.
+  // when the depth does not match the intrinsics or the pose is not finite, OUT_OF_RANGE
+  // when the map would grow past max_cells_per_side; the map is unchanged then.
   Status Integrate(const Pose& pose, const Intrinsics& intrinsics, const cv::Mat& depth_m);
 
   CellState At(const Eigen::Vector2d& xy) const;
   bool Explored(const Eigen::Vector2d& xy) const;
   const std::vector<Frontier>& frontiers() const { return frontiers_; }
   const std::vector<Pose>& trajectory() const { return trajectory_; }
+  // Observations Integrate refused and the mapper skipped, recorded with the map.
+  uint32_t refused_observations() const { return refused_; }
+  void NoteRefused() { ++refused_; }
   const MapOptions& options() const { return options_; }
   // World coordinates of the grid's lower-left corner, and its size in cells.
   Eigen::Vector2d origin() const { return origin_; }
@@ -96,15 +103,21 @@ class OccupancyMap {
 
   // A compact binary form (protobuf himm.proto.OccupancyMapState), and back.
   std::vector<uint8_t> Serialize() const;
-  static Result<OccupancyMap> Deserialize(const std::vector<uint8_t>& bytes);
+  // Reads what Serialize wrote; options the record does not hold (max_cells_per_side) come
+  // from `base`. DATA_LOSS when the record is corrupt or inconsistent.
+  static Result<OccupancyMap> Deserialize(const std::vector<uint8_t>& bytes,
+                                          const MapOptions& base = {});
 
  private:
   cv::Point CellOf(const Eigen::Vector2d& xy) const;  // may lie outside the grid
   Eigen::Vector2d CentreOf(const cv::Point& cell) const;
-  void EnsureContains(const Eigen::Vector2d& xy);
+  // Grows the grid to hold the box [lo, hi]; OUT_OF_RANGE (nothing changed) when it would
+  // grow past max_cells_per_side, INVALID_ARGUMENT when the box is not finite.
+  Status Cover(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi);
   void UpdateFrontiers();
 
   MapOptions options_;
+  uint32_t refused_ = 0;
   Eigen::Vector2d origin_ = Eigen::Vector2d::Zero();
   cv::Mat cells_;     // CV_8UC1 CellState, row 0 = lowest y
   cv::Mat explored_;  // CV_8UC1 0/1

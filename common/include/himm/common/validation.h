@@ -28,6 +28,26 @@ struct ValidationLimits {
   double quaternion_tolerance = 1e-3;
   // Longest id (episode, environment, robot). Default: 128 bytes.
   size_t max_id_bytes = 128;
+  // Plausible geometry; anything outside is refused at ingest, before it is stored, so that
+  // no background work (maps, boxes) ever meets it.
+  // Largest |x|, |y| or |z| of a camera position. Default: 100000 m.
+  double max_coordinate_m = 1e5;
+  // Farthest a camera may be (horizontally) from its episode's first observation: bounds
+  // the episode's map. Default: 100 m.
+  double max_map_radius_m = 100.0;
+  // Largest image width or height, checked from the image header before decoding.
+  // Default: 8192 pixels.
+  uint32_t max_image_side = 8192;
+  // Narrowest and widest field of view of the pinhole intrinsics, in both directions.
+  // Default: 1 and 170 degrees.
+  double min_field_of_view_deg = 1.0;
+  double max_field_of_view_deg = 170.0;
+  // Largest request of a service without bulk data (all but ingest_observation, recall and
+  // import_rules), serialized. Default: 1 MiB.
+  size_t max_request_bytes = 1u << 20;
+  // Largest ingest_observation, recall or import_rules request, serialized. Default: 17 MiB
+  // (max_observation_bytes and 1 MiB of headers, poses and text).
+  size_t max_bulk_request_bytes = 17u << 20;
 };
 
 // Returns the declared dimension of an embedding space, or nullopt when it is unknown.

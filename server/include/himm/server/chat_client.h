@@ -49,6 +49,13 @@ Status CheckSchema(const nlohmann::json& v, const nlohmann::json& schema,
 // An object schema: these properties, all required, no others.
 nlohmann::json ObjectSchema(nlohmann::json properties);
 
+// The answer in a chat-completions reply body: choices[0].message.content parsed as JSON
+// and checked against `schema` and `check`. INVALID_ARGUMENT (naming what is wrong) for
+// anything else; never throws, whatever the body holds.
+Result<nlohmann::json> ParseChatAnswer(
+    const std::string& body, const nlohmann::json& schema,
+    const std::function<Status(const nlohmann::json&)>& check = nullptr);
+
 class ChatClient {
  public:
   // A client asking with the templates "<name>.<version>.txt" of `names` (from

@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "himm/common/status.h"
+#include "himm/common/validation.h"
 #include "himm/server/memory_service.h"
 #include "himm/server/worker_pool.h"
 #include "himm/wire/dds.h"
@@ -15,8 +16,13 @@ namespace himm::server {
 
 class DdsServer {
  public:
-  // Creates the participant and every endpoint; requests are served from then on.
+  // Creates the participant and every endpoint; requests are served from then on. Every
+  // request is checked against its IDL layout and `limits` (max_request_bytes,
+  // max_bulk_request_bytes) before it is decoded: a malformed one is answered
+  // INVALID_ARGUMENT, an oversized one RESOURCE_EXHAUSTED, and one whose header cannot be
+  // read either is dropped and logged.
   static Result<std::unique_ptr<DdsServer>> Start(const wire::DdsOptions& options,
+                                                  const ValidationLimits& limits,
                                                   MemoryService& service, WorkerPool& pool);
   ~DdsServer();
 

@@ -5,6 +5,7 @@
 
 #include <mutex>
 #include <string>
+#include <unordered_map>
 
 #include "himm/common/clock.h"
 #include "himm/common/status.h"
@@ -105,6 +106,9 @@ class MemoryService {
   const ValidationLimits& limits() const { return limits_; }
 
  private:
+  // INVALID_ARGUMENT when the observation's camera lies farther than
+  // limits.max_map_radius_m from where its episode's first stored observation was taken.
+  Status CheckMapRadius(const Observation& obs);
   Store& store_;
   // Fills in the embeddings and boxes the client left out (see SemanticOptions).
   void Enrich(Observation& obs, const DecodedImages& images) const;
@@ -121,6 +125,9 @@ class MemoryService {
   const SpaceEmbedders* const embedders_;
   const SemanticOptions semantic_;
   const ValidationLimits limits_;
+  // Where each episode's first stored observation was taken, as CheckMapRadius needs it.
+  std::mutex anchors_mu_;
+  std::unordered_map<std::string, Eigen::Vector2d> anchors_;  // GUARDED_BY(anchors_mu_)
   const Clock& clock_;
   const int64_t started_ns_;
 };

@@ -35,6 +35,13 @@ struct EmbeddingEndpoint {
   bool images = false;
 };
 
+// The vectors of an embeddings reply body: exactly `count`, each index once, each of
+// `dimension` finite values. INTERNAL naming what is wrong otherwise (`model` goes in the
+// message); never throws, whatever the body holds.
+Result<std::vector<std::vector<float>>> ParseEmbeddingsReply(const std::string& body, size_t count,
+                                                             uint32_t dimension,
+                                                             const std::string& model);
+
 class RemoteEmbedder {
  public:
   // INVALID_ARGUMENT for a URL that is not http(s)://.

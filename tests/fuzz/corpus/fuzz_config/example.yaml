@@ -1,0 +1,92 @@
+# himmd configuration with every field at its default (himmd --print-config).
+# See docs/operations.md for what each field means.
+store:
+  path: himm.db
+  synchronous: full
+  busy_timeout_ms: 5000
+  write_queue_capacity: 1024
+  max_batch: 128
+  read_connections: 4
+dds:
+  domain: 0
+  partition: ""
+  shm_segment_bytes: 16777216
+  socket_buffer_bytes: 4194304
+  interfaces: []
+  initial_peers: []
+  shared_memory: true
+workers:
+  threads: 4
+  queue_capacity: 256
+  drain_timeout_ms: 10000
+limits:
+  max_observation_bytes: 16777216
+  max_regions: 256
+  max_text_bytes: 65536
+  max_trajectory_points: 100000
+  quaternion_tolerance: 0.001
+  max_id_bytes: 128
+  max_request_bytes: 1048576
+  max_bulk_request_bytes: 17825792
+maps:
+  cell_size: 0.10000000000000001
+  floor_z: 0
+  min_obstacle_height: 0.20000000000000001
+  max_obstacle_height: 1.8
+  max_depth: 5
+  explored_radius: 1.7
+  pixel_stride: 0
+  min_frontier_cells: 5
+  min_unknown_region: 1
+  frontier_match_distance: 1
+  batch: 16
+  cache_size: 64
+semantic:
+  embed_images: true
+  image_space: himm-image-v1
+  embed_region_labels: true
+  compute_region_boxes: true
+  region_label_space: himm-text-v1
+  min_region_similarity: 0.5
+  rule_space: himm-text-v1
+  rule_merge_similarity: 0.90000000000000002
+index:
+  kind: auto
+  hnsw_min_vectors: 20000
+  hnsw_m: 16
+  hnsw_ef_construction: 100
+  hnsw_ef_search: 64
+  snapshot_dir: ""
+  snapshot_interval_s: 300
+episodic:
+  verify_min_similarity: 0.80000000000000004
+  verify_max_distance: 2.5
+  explore_min_similarity: 0.80000000000000004
+  explored_share: 0.5
+  frontier_radius: 1
+  d_min: 1.5
+  frontier_rule: beyond
+reasoner:
+  decompose: builtin
+  verify_place: builtin
+  decide_explore: builtin
+  choose_frontiers: builtin
+  extract_rules: builtin
+  on_remote_failure: fallback
+  base_url: http://127.0.0.1:8000/v1
+  model: Qwen/Qwen2.5-VL-7B-Instruct
+  api_key_env: OPENAI_API_KEY
+  timeout_ms: 60000
+  max_attempts: 3
+  max_concurrency: 4
+  prompt_dir: ""
+log:
+  level: info
+  format: text
+embedding_spaces:
+  - {name: himm-image-v1, dimension: 256, provider: builtin}
+  - {name: himm-text-v1, dimension: 256, provider: builtin}
+  - {name: clip-vit-b32, dimension: 512, provider: client}
+  - {name: minilm-l6-v2, dimension: 384, provider: client}
+embedding_endpoints:
+  []

@@ -1,0 +1,5 @@
+limits:
+  max_regions: 8
+embedding_spaces:
+  - name: clip
+    dimension: 512

@@ -1,0 +1,269 @@
+// The CDR check: its tables agree with the code fastddsgen generates from the same IDL, it
+// accepts every well-formed sample, and it refuses each malformed one that made Fast CDR
+// throw or over-allocate, before anything is decoded.
+
+#include "himm/wire/cdr_check.h"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <random>
+#include <string>
+
+#include "cdr_samples.h"
+#include "himm/wire/checked_type.h"
+#include "himm/wire/services.h"
+
+namespace himm::wire {
+namespace {
+
+using himm::testing::AllServiceTypes;
+using himm::testing::DecodeAndEncode;
+using himm::testing::RandomCdr;
+
+const CdrStruct& Schema(std::string_view name) {
+  const CdrStruct* s = FindCdrStruct(name);
+  EXPECT_NE(s, nullptr) << name;
+  static const CdrStruct kNone{"none", 0, 0, 0};
+  return s == nullptr ? kNone : *s;
+}
+
+std::vector<uint8_t> Serialize(auto& type, auto& msg) {
+  auto bytes = himm::testing::EncodeSample(type, msg);
+  EXPECT_FALSE(bytes.empty());
+  return bytes;
+}
+
+void PutU32(std::vector<uint8_t>& b, size_t at, uint32_t v) {
+  for (int i = 0; i < 4; ++i) b[at + i] = static_cast<uint8_t>(v >> (8 * i));
+}
+
+TEST(CdrCheckTest, EveryServiceTypeHasALayout) {
+  for (const auto& type : AllServiceTypes()) {
+    EXPECT_NE(FindCdrStruct(type->getName()), nullptr) << type->getName();
+  }
+  EXPECT_EQ(FindCdrStruct("himm_msgs::srv::Recall_Request"),
+            FindCdrStruct("himm_msgs::srv::dds_::Recall_Request_"));
+  EXPECT_EQ(FindCdrStruct("himm_msgs::srv::NoSuch_Request"), nullptr);
+  EXPECT_GE(CdrStructs().size(), 36u + 20u);
+}
+
+// Random samples written from the tables decode with the generated code and encode back to
+// the same bytes: the tables describe exactly what fastddsgen generated, field by field.
+TEST(CdrCheckTest, TablesAgreeWithTheGeneratedCode) {
+  std::mt19937 rng(7);
+  int round_trips = 0;
+  for (const auto& type : AllServiceTypes()) {
+    const CdrStruct& schema = Schema(type->getName());
+    for (int i = 0; i < 40; ++i) {
+      const uint32_t seed = rng();
+      std::mt19937 a(seed), b(seed);
+      const auto little = RandomCdr(schema, a, true);
+      const auto big = RandomCdr(schema, b, false);
+      ASSERT_TRUE(CheckCdr(schema, little).ok())
+          << schema.name << ": " << CheckCdr(schema, little).ToString();
+      ASSERT_TRUE(CheckCdr(schema, big).ok()) << CheckCdr(schema, big).ToString();
+      std::vector<uint8_t> again_le, again_be;
+      ASSERT_TRUE(DecodeAndEncode(*type, little, &again_le)) << schema.name;
+      ASSERT_TRUE(DecodeAndEncode(*type, big, &again_be)) << schema.name;
+      // The generated code writes little endian; a writer may pad the end to four bytes.
+      EXPECT_EQ(again_le, little) << schema.name << " sample " << i;
+      EXPECT_EQ(again_be, little) << schema.name << " (big endian) sample " << i;
+      ++round_trips;
+    }
+  }
+  EXPECT_EQ(round_trips, 36 * 40);
+}
+
+TEST(CdrCheckTest, AcceptsWhatTheGeneratedCodeWrites) {
+  himm_msgs::srv::IngestObservation_RequestPubSubType type;
+  himm_msgs::srv::IngestObservation_Request req;
+  req.header().client_id("cl-1");
+  req.observation().episode_id("ep-1");
+  req.observation().regions().resize(3);
+  req.observation().regions()[1].box_3d().resize(1);
+  req.observation().rgb().data().assign(1000, 7);
+  EXPECT_TRUE(CheckCdr(Schema(type.getName()), Serialize(type, req)).ok());
+}
+
+class MalformedTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    himm_msgs::srv::ServerStatus_Request req;
+    req.header().client_id("cl-x");
+    req.header().request_id(9);
+    req.check_integrity(true);
+    status_bytes_ = Serialize(status_type_, req);
+  }
+  Status CheckStatusRequest(const std::vector<uint8_t>& b) {
+    return CheckCdr(Schema(status_type_.getName()), b);
+  }
+  himm_msgs::srv::ServerStatus_RequestPubSubType status_type_;
+  std::vector<uint8_t> status_bytes_;
+};
+
+TEST_F(MalformedTest, BooleanByteOtherThanZeroOrOne) {
+  // The 33-byte request: header {client_id, request_id, deadline_ms}, then the boolean.
+  auto b = status_bytes_;
+  ASSERT_EQ(b.size(), 33u);
+  ASSERT_EQ(b.back(), 1);
+  b.back() = 2;
+  const Status st = CheckStatusRequest(b);
+  EXPECT_EQ(st.code(), Code::kInvalidArgument);
+  EXPECT_NE(st.message().find("check_integrity: boolean byte is 2"), std::string::npos)
+      << st.message();
+}
+
+TEST_F(MalformedTest, EncapsulationKinds) {
+  for (auto [b0, b1] : {std::pair{1, 1}, {0xff, 0}, {0, 7}, {0, 0x10}, {0, 2}, {0, 3}}) {
+    auto b = status_bytes_;
+    b[0] = static_cast<uint8_t>(b0);
+    b[1] = static_cast<uint8_t>(b1);
+    const Status st = CheckStatusRequest(b);
+    EXPECT_EQ(st.code(), Code::kInvalidArgument) << b0 << " " << b1;
+    EXPECT_NE(st.message().find("encapsulation kind"), std::string::npos) << st.message();
+  }
+  EXPECT_EQ(CheckStatusRequest({0, 1}).code(), Code::kInvalidArgument);
+}
+
+TEST_F(MalformedTest, TruncatedAnywhere) {
+  for (size_t n = 0; n < status_bytes_.size(); ++n) {
+    std::vector<uint8_t> b(status_bytes_.begin(), status_bytes_.begin() + static_cast<long>(n));
+    EXPECT_FALSE(CheckStatusRequest(b).ok()) << n;
+  }
+  EXPECT_TRUE(CheckStatusRequest(status_bytes_).ok());
+}
+
+TEST_F(MalformedTest, StringsMustEndInTheirOnlyNul) {
+  // client_id "cl-x": length 5 at byte 4, characters from byte 8.
+  auto no_nul = status_bytes_;
+  no_nul[12] = 'y';
+  EXPECT_NE(CheckStatusRequest(no_nul).message().find("not NUL-terminated"), std::string::npos);
+  auto inner_nul = status_bytes_;
+  inner_nul[9] = 0;
+  const Status st = CheckStatusRequest(inner_nul);
+  EXPECT_NE(st.message().find("header.client_id: string holds a NUL"), std::string::npos)
+      << st.message();
+  auto long_string = status_bytes_;
+  PutU32(long_string, 4, 1u << 30);
+  EXPECT_EQ(CheckStatusRequest(long_string).code(), Code::kInvalidArgument);
+}
+
+// A regions sequence whose declared length equals the bytes that follow passes Fast CDR's
+// own length check and then allocates every element at its C++ size.
+TEST(CdrCheckTest, SequenceLengthsAreHeldAgainstTheBytesLeft) {
+  himm_msgs::srv::IngestObservation_RequestPubSubType type;
+  himm_msgs::srv::IngestObservation_Request req;
+  req.header().client_id("cl-1");
+  req.observation().regions().resize(1);
+  auto b = Serialize(type, req);
+  // Find the regions count: the one-region sample differs from a zero-region one there.
+  req.observation().regions().clear();
+  const auto empty = Serialize(type, req);
+  size_t at = 0;
+  while (at < empty.size() && b[at] == empty[at]) ++at;
+  ASSERT_LT(at, empty.size());
+  at &= ~size_t{3};
+  b.resize(b.size() + (1u << 20), 0);
+  PutU32(b, at, static_cast<uint32_t>(b.size() - at - 4));
+  const Status st = CheckCdr(Schema(type.getName()), b);
+  EXPECT_EQ(st.code(), Code::kInvalidArgument);
+  EXPECT_NE(st.message().find("observation.regions: sequence claims"), std::string::npos)
+      << st.message();
+}
+
+TEST(CdrCheckTest, DecodedSizeIsBoundedByTheSampleSize) {
+  // 200k empty strings in sequence<string> relative_objects: 4 bytes each on the wire, 32
+  // each decoded. Allowed only with a decoded budget to match.
+  himm_msgs::srv::Decompose_ResponsePubSubType type;
+  himm_msgs::srv::Decompose_Response rep;
+  rep.decomposition().relative_objects().assign(200000, "");
+  const auto b = Serialize(type, rep);
+  const CdrStruct& schema = Schema(type.getName());
+  EXPECT_TRUE(CheckCdr(schema, b).ok()) << CheckCdr(schema, b).ToString();
+  CdrLimits tight;
+  tight.max_decoded_bytes = 1u << 20;
+  EXPECT_EQ(CheckCdr(schema, b, tight).code(), Code::kResourceExhausted);
+  CdrLimits small;
+  small.max_bytes = b.size() - 1;
+  EXPECT_EQ(CheckCdr(schema, b, small).code(), Code::kResourceExhausted);
+}
+
+TEST(CdrCheckTest, BoundedSequencesKeepTheirBound) {
+  himm_msgs::srv::Recall_RequestPubSubType type;
+  himm_msgs::srv::Recall_Request req;
+  req.pose().resize(2);  // sequence<Pose, 1>
+  const Status st = CheckCdr(Schema(type.getName()), Serialize(type, req));
+  EXPECT_EQ(st.code(), Code::kInvalidArgument);
+  EXPECT_NE(st.message().find("pose: sequence of 2 elements, over its bound of 1"),
+            std::string::npos)
+      << st.message();
+}
+
+// Whatever the check lets through, the generated code decodes without throwing: random
+// bytes and random mutations of well-formed samples of every type.
+TEST(CdrCheckTest, NothingItAcceptsMakesTheGeneratedCodeThrow) {
+  std::mt19937 rng(11);
+  int accepted = 0, refused = 0;
+  for (const auto& type : AllServiceTypes()) {
+    const CdrStruct& schema = Schema(type->getName());
+    for (int i = 0; i < 300; ++i) {
+      std::vector<uint8_t> b = RandomCdr(schema, rng, (rng() & 1) != 0, 4);
+      const int flips = 1 + static_cast<int>(rng() % 4);
+      for (int f = 0; f < flips; ++f) {
+        switch (rng() % 3) {
+          case 0:
+            if (!b.empty()) b[rng() % b.size()] = static_cast<uint8_t>(rng());
+            break;
+          case 1:
+            b.resize(rng() % (b.size() + 1));
+            break;
+          default:
+            if (b.size() >= 8) PutU32(b, 4 + (rng() % (b.size() - 7)) / 4 * 4, rng());
+        }
+      }
+      if (CheckCdr(schema, b).ok()) {
+        std::vector<uint8_t> again;
+        EXPECT_TRUE(DecodeAndEncode(*type, b, &again)) << schema.name << " sample " << i;
+        ++accepted;
+      } else {
+        ++refused;
+      }
+    }
+  }
+  EXPECT_GT(accepted, 1000);
+  EXPECT_GT(refused, 1000);
+}
+
+// The type support used by himmd and the client: a broken body with a readable header is
+// delivered with its header only and the error; a broken header is dropped.
+TEST(CheckedTypeTest, SalvagesTheHeaderAndReportsTheError) {
+  using Type = CheckedType<himm_msgs::srv::ServerStatus_Request,
+                           himm_msgs::srv::ServerStatus_RequestPubSubType>;
+  int dropped = 0;
+  Type type(CdrLimits{}, [&dropped](const Status&) { ++dropped; });
+  himm_msgs::srv::ServerStatus_Request req;
+  req.header().client_id("cl-7");
+  req.header().request_id(42);
+  auto bytes = Serialize(type, req);
+  bytes.back() = 2;  // check_integrity
+  eprosima::fastrtps::rtps::SerializedPayload_t payload(static_cast<uint32_t>(bytes.size()));
+  std::memcpy(payload.data, bytes.data(), bytes.size());
+  payload.length = static_cast<uint32_t>(bytes.size());
+  himm_msgs::srv::ServerStatus_Request out;
+  ASSERT_TRUE(type.deserialize(&payload, &out));
+  EXPECT_EQ(out.header().client_id(), "cl-7");
+  EXPECT_EQ(out.header().request_id(), 42u);
+  const Status error = TakeDecodeError();
+  EXPECT_EQ(error.code(), Code::kInvalidArgument);
+  EXPECT_TRUE(TakeDecodeError().ok()) << "taking the error clears it";
+  EXPECT_EQ(dropped, 0);
+
+  payload.data[0] = 0x07;  // the encapsulation: nothing can be read
+  EXPECT_FALSE(type.deserialize(&payload, &out));
+  EXPECT_EQ(dropped, 1);
+  EXPECT_EQ(out.header().client_id(), "");
+}
+
+}  // namespace
+}  // namespace himm::wire
