@@ -29,3 +29,10 @@ target_include_directories(himm_scoring PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(himm_scoring PUBLIC himm_server_core nlohmann_json::nlohmann_json)
 add_executable(himm-score score_main.cc)
 target_link_libraries(himm-score PRIVATE himm_scoring CLI11::CLI11)
+
+# Crash cycles: kill -9 at random moments under write load, restart, check durability.
+add_executable(himm-crash-cycles crash_cycles.cc)
+target_compile_definitions(himm-crash-cycles PRIVATE HIMMD_BIN="$<TARGET_FILE:himmd>")
+target_link_libraries(himm-crash-cycles PRIVATE
+  himm_client himm_common CLI11::CLI11 nlohmann_json::nlohmann_json opencv_core Threads::Threads)
+add_dependencies(himm-crash-cycles himmd)

@@ -80,7 +80,7 @@ target_compile_definitions(himm_robustness_tests PRIVATE
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_robustness_tests PRIVATE
   himm_test_util himm_cdr_samples himm_client opencv_imgcodecs GTest::gtest_main)
-add_dependencies(himm_robustness_tests himmd)
+add_dependencies(himm_robustness_tests himmd himmctl himm-make-episode)
 gtest_discover_tests(himm_robustness_tests DISCOVERY_TIMEOUT 30
   PROPERTIES LABELS "integration;robustness" TIMEOUT 180)
 

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <thread>
 #include <tuple>
 
 #include "../unit/test_util.h"
@@ -202,6 +203,33 @@ TEST_F(RobustnessTest, NulInsideAnIdIsRefused) {
   EXPECT_NE(reply->message().find("episode_id: string holds a NUL"), std::string::npos)
       << reply->message();
   EXPECT_TRUE(client_->GetEpisode("ep").ok()) << "the episode named by the prefix is intact";
+}
+
+// A client killed in the middle of its calls must not cut later clients off. With Fast DDS
+// 2.9's shared-memory transport it could (a port left mid-transfer); himm's default
+// transport on one host is UDP on loopback, where it cannot.
+TEST_F(RobustnessTest, AClientKilledMidCallDoesNotCutOffTheNextOnes) {
+  const std::string dir = tmp_.file("vga");
+  MakeEpisode(dir, {"--steps", "40", "--width", "640", "--height", "480", "--rgb-noise", "6",
+                    "--episode-id", "ep-killed-client"});
+  for (int round = 0; round < 3; ++round) {
+    ChildProcess ingest;
+    std::vector<std::string> args = DdsArgs(dds_, true);
+    args.insert(args.end(), {"ingest", dir});
+    const std::string log = tmp_.file("ingest.log");
+    ASSERT_TRUE(ingest.Start(HIMMCTL_BIN, args, log, log, true));
+    std::this_thread::sleep_for(std::chrono::milliseconds(400 + 300 * round));
+    ingest.Stop(SIGKILL);
+    const auto status = Himmctl(dds_, {"--timeout", "5000", "status"});
+    EXPECT_EQ(status.exit_code, 0) << "round " << round << ": " << status.err;
+  }
+  ExpectServing();
+  // What the killed clients had acknowledged is there, and ingesting again completes it.
+  const auto again = Himmctl(dds_, {"ingest", dir});
+  EXPECT_EQ(again.exit_code, 0) << again.err;
+  auto e = client_->GetEpisode("ep-killed-client");
+  ASSERT_TRUE(e.ok());
+  EXPECT_EQ(e->observation_count, 40u);
 }
 
 class GeometryTest : public RobustnessTest {

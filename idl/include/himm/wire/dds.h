@@ -28,8 +28,11 @@ struct DdsOptions {
   std::vector<std::string> interfaces;
   // Unicast discovery peers ("127.0.0.1"); empty = multicast discovery. Default: none.
   std::vector<std::string> initial_peers;
-  // Use the shared-memory transport for peers on the same host. Default: true.
-  bool shared_memory = true;
+  // Use the shared-memory transport for peers on the same host. Default: false. Fast DDS
+  // 2.9's shared-memory ports do not survive a peer killed mid-transfer: after a kill -9
+  // of himmd or of a client, later processes on the host can stay cut off until every one
+  // of them restarts (docs/robustness.md). UDP on loopback costs about 0.2 ms per MB.
+  bool shared_memory = false;
 
   static int DefaultDomain();
 };

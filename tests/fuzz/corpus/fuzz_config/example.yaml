@@ -14,7 +14,7 @@ dds:
   socket_buffer_bytes: 4194304
   interfaces: []
   initial_peers: []
-  shared_memory: true
+  shared_memory: false
 workers:
   threads: 4
   queue_capacity: 256
