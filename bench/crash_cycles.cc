@@ -200,8 +200,7 @@ class Harness {
     const Observation& o = got->observation;
     if (o.rgb.data != want.rgb.data || o.depth.data != want.depth.data ||
         o.decision_log != want.decision_log || o.pose.position != want.pose.position) {
-      std::fprintf(stderr, "HALF-WRITTEN: writer %d step %u differs from what was sent\n", w,
-                   step);
+      std::fprintf(stderr, "HALF-WRITTEN: writer %d step %u differs from what was sent\n", w, step);
       return kCorrupt;
     }
     return kIntact;
@@ -313,7 +312,8 @@ int main(int argc, char** argv) {
   Totals totals;
   for (int cycle = 1; cycle <= cycles; ++cycle) {
     std::atomic<bool> stop{false};
-    const int kill_after = min_ms + static_cast<int>(rng() % static_cast<uint32_t>(max_ms - min_ms + 1));
+    const int kill_after =
+        min_ms + static_cast<int>(rng() % static_cast<uint32_t>(max_ms - min_ms + 1));
     std::thread load([&] { h.Load(stop); });
     std::this_thread::sleep_for(std::chrono::milliseconds(kill_after));
     h.Kill();
@@ -327,29 +327,29 @@ int main(int argc, char** argv) {
     }
     h.Verify(totals);
     totals.cycles = cycle;
-    std::fprintf(stderr,
-                 "cycle %d/%d: killed after %d ms, %llu steps acknowledged (%llu in all), lost %llu, "
-                 "half-written %llu, integrity errors %llu\n",
-                 cycle, cycles, kill_after, static_cast<unsigned long long>(h.TakeCycleAcks()),
-                 static_cast<unsigned long long>(totals.acked),
-                 static_cast<unsigned long long>(totals.lost),
-                 static_cast<unsigned long long>(totals.corrupt),
-                 static_cast<unsigned long long>(totals.integrity_errors));
+    std::fprintf(
+        stderr,
+        "cycle %d/%d: killed after %d ms, %llu steps acknowledged (%llu in all), lost %llu, "
+        "half-written %llu, integrity errors %llu\n",
+        cycle, cycles, kill_after, static_cast<unsigned long long>(h.TakeCycleAcks()),
+        static_cast<unsigned long long>(totals.acked), static_cast<unsigned long long>(totals.lost),
+        static_cast<unsigned long long>(totals.corrupt),
+        static_cast<unsigned long long>(totals.integrity_errors));
   }
   h.StopServer();
   const nlohmann::json result = ToJson(totals, writers, seed);
   if (json_out) {
     std::printf("%s\n", result.dump().c_str());
   } else {
-    std::printf("%d/%d cycles, %llu acknowledged steps, %llu lost, %llu half-written, "
-                "%llu resurrected deletes, %llu count mismatches, %llu integrity errors: %s\n",
-                totals.cycles, cycles, static_cast<unsigned long long>(totals.acked),
-                static_cast<unsigned long long>(totals.lost),
-                static_cast<unsigned long long>(totals.corrupt),
-                static_cast<unsigned long long>(totals.resurrected),
-                static_cast<unsigned long long>(totals.count_mismatch),
-                static_cast<unsigned long long>(totals.integrity_errors),
-                totals.ok() ? "ok" : "FAILED");
+    std::printf(
+        "%d/%d cycles, %llu acknowledged steps, %llu lost, %llu half-written, "
+        "%llu resurrected deletes, %llu count mismatches, %llu integrity errors: %s\n",
+        totals.cycles, cycles, static_cast<unsigned long long>(totals.acked),
+        static_cast<unsigned long long>(totals.lost),
+        static_cast<unsigned long long>(totals.corrupt),
+        static_cast<unsigned long long>(totals.resurrected),
+        static_cast<unsigned long long>(totals.count_mismatch),
+        static_cast<unsigned long long>(totals.integrity_errors), totals.ok() ? "ok" : "FAILED");
   }
   if (totals.ok() && totals.cycles == cycles) fs::remove_all(dir);
   return totals.ok() && totals.cycles == cycles ? 0 : 1;

@@ -7,6 +7,7 @@ store:
   write_queue_capacity: 1024
   max_batch: 128
   read_connections: 4
+  reserve_bytes: 33554432
 dds:
   domain: 0
   partition: ""

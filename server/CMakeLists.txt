@@ -1,9 +1,11 @@
 # himm_store: the SQLite store (schema, migrations, group-commit writer).
-add_library(himm_store STATIC src/sqlite.cc src/migrations.cc src/sqlite_store.cc)
+add_library(himm_store STATIC src/sqlite.cc src/migrations.cc src/space_reserve.cc
+                              src/sqlite_store.cc)
 target_include_directories(himm_store
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(himm_store PUBLIC himm_common PRIVATE himm_proto SQLite::SQLite3 Threads::Threads)
+target_link_libraries(himm_store PUBLIC himm_common
+  PRIVATE himm_proto SQLite::SQLite3 Threads::Threads spdlog::spdlog)
 add_library(himm::store ALIAS himm_store)
 
 # The reasoner's prompt templates, compiled in (server/prompts/*.txt -> prompts_data.cc).

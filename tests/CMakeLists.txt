@@ -31,6 +31,8 @@ add_executable(himm_unit_tests
   unit/deviation_test.cc
   unit/embedders_test.cc
   unit/episode_format_test.cc
+  unit/fault_injection_test.cc
+  tools/fault_vfs.cc
   unit/mapper_test.cc
   unit/occupancy_map_test.cc
   unit/reasoner_test.cc

@@ -20,6 +20,7 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("write_queue_capacity", c.store.write_queue_capacity);
   v.Field("max_batch", c.store.max_batch);
   v.Field("read_connections", c.store.read_connections);
+  v.Field("reserve_bytes", c.store.reserve_bytes);
   v.Section("dds");
   v.Field("domain", c.dds.domain);
   v.Field("partition", c.dds.partition);

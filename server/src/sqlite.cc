@@ -4,10 +4,11 @@ namespace himm::server {
 
 Result<std::unique_ptr<Connection>> Connection::Open(const std::string& path, bool create,
                                                      int busy_timeout_ms,
-                                                     std::string_view synchronous) {
+                                                     std::string_view synchronous,
+                                                     const std::string& vfs) {
   sqlite3* db = nullptr;
   const int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX | (create ? SQLITE_OPEN_CREATE : 0);
-  const int rc = sqlite3_open_v2(path.c_str(), &db, flags, nullptr);
+  const int rc = sqlite3_open_v2(path.c_str(), &db, flags, vfs.empty() ? nullptr : vfs.c_str());
   if (rc != SQLITE_OK) {
     std::string msg = db ? sqlite3_errmsg(db) : sqlite3_errstr(rc);
     sqlite3_close(db);
@@ -32,6 +33,7 @@ Status Connection::Error(std::string_view what) const {
   if ((rc & 0xff) == SQLITE_CORRUPT || (rc & 0xff) == SQLITE_NOTADB) return Status::DataLoss(msg);
   if ((rc & 0xff) == SQLITE_FULL) return Status::ResourceExhausted(msg);
   if ((rc & 0xff) == SQLITE_BUSY || (rc & 0xff) == SQLITE_LOCKED) return Status::Unavailable(msg);
+  if ((rc & 0xff) == SQLITE_READONLY) return Status::FailedPrecondition(msg);
   return Status::Internal(msg);
 }
 

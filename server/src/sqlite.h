@@ -21,11 +21,12 @@ class Statement;
 // One SQLite connection. Thread-compatible: callers make sure one thread uses it at a time.
 class Connection {
  public:
-  // Opens (creating if asked) the database at `path` and applies the per-connection pragmas
-  // (foreign keys, busy timeout, synchronous level).
+  // Opens (creating if asked) the database at `path` through the SQLite VFS named `vfs`
+  // (empty: the default) and applies the per-connection pragmas (foreign keys, busy
+  // timeout, synchronous level).
   static Result<std::unique_ptr<Connection>> Open(const std::string& path, bool create,
-                                                  int busy_timeout_ms,
-                                                  std::string_view synchronous);
+                                                  int busy_timeout_ms, std::string_view synchronous,
+                                                  const std::string& vfs = "");
   ~Connection();
   Connection(const Connection&) = delete;
   Connection& operator=(const Connection&) = delete;

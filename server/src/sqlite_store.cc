@@ -1,7 +1,9 @@
 #include <fcntl.h>
+#include <spdlog/spdlog.h>
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <condition_variable>
 #include <cstring>
 #include <deque>
@@ -16,6 +18,7 @@
 #include "himm/server/store.h"
 #include "migrations.h"
 #include "proto/himm_store.pb.h"
+#include "space_reserve.h"
 #include "sqlite.h"
 
 namespace himm::server {
@@ -121,7 +124,8 @@ class SqliteStore final : public Store {
       : options_(std::move(options)),
         clock_(clock),
         lock_(std::move(lock)),
-        writer_conn_(std::move(writer)) {}
+        writer_conn_(std::move(writer)),
+        reserve_(options_.path + ".reserve", options_.reserve_bytes, options_.vfs) {}
 
   ~SqliteStore() override { (void)Close(); }
 
@@ -129,11 +133,17 @@ class SqliteStore final : public Store {
     for (size_t i = 0; i < std::max<size_t>(1, options_.read_connections); ++i) {
       HIMM_ASSIGN_OR_RETURN(auto conn,
                             Connection::Open(options_.path, false, options_.busy_timeout_ms,
-                                             SyncPragma(options_.synchronous)));
+                                             SyncPragma(options_.synchronous), options_.vfs));
       HIMM_RETURN_IF_ERROR(conn->Exec("PRAGMA query_only = ON"));
       idle_readers_.push_back(std::move(conn));
     }
     HIMM_RETURN_IF_ERROR(LoadSpaces());
+    if (options_.reserve_bytes > 0 && !reserve_.Take()) {
+      spdlog::warn(
+          "event=reserve_unavailable path={}.reserve bytes={} (disk full?); deletes "
+          "may fail while the disk is full",
+          options_.path, options_.reserve_bytes);
+    }
     writer_ = std::thread([this] { WriterLoop(); });
     return Status::Ok();
   }
@@ -371,7 +381,7 @@ class SqliteStore final : public Store {
 
   Result<uint32_t> DeleteEpisode(const std::string& id) override {
     uint32_t deleted = 0;
-    HIMM_RETURN_IF_ERROR(Write([&](Connection& c) -> Status {
+    auto apply = [&](Connection& c) -> Status {
       HIMM_ASSIGN_OR_RETURN(Statement * q,
                             c.Prepare("SELECT observation_count FROM episodes WHERE uid = ?"));
       q->Bind(1, id);
@@ -381,7 +391,16 @@ class SqliteStore final : public Store {
       q->Reset();
       HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare("DELETE FROM episodes WHERE uid = ?"));
       return st->Bind(1, id).Run();
-    }));
+    };
+    Status st = Write(apply);
+    // The disk is full: give up the reserve so that this delete, which wins space back, can
+    // write its transaction.
+    if (st.code() == Code::kResourceExhausted && reserve_.Release()) {
+      spdlog::warn("event=reserve_released bytes={} reason=\"{}\"", reserve_.bytes(), st.message());
+      reserve_retry_ns_ = clock_.MonotonicNs() + 30'000'000'000;
+      st = Write(apply);
+    }
+    HIMM_RETURN_IF_ERROR(st);
     return deleted;
   }
 
@@ -1123,7 +1142,19 @@ class SqliteStore final : public Store {
       queue_.push_back(std::move(op));
     }
     queue_cv_.notify_one();
-    return done.get();
+    Status st = done.get();
+    if (st.ok()) RetakeReserve();
+    return st;
+  }
+
+  // After a successful write, takes the reserve again if it was given up, at most every 30 s
+  // (a disk that is still full fails the attempt quickly and harmlessly).
+  void RetakeReserve() {
+    if (options_.reserve_bytes == 0 || reserve_.held()) return;
+    const int64_t now = clock_.MonotonicNs();
+    int64_t due = reserve_retry_ns_.load();
+    if (now < due || !reserve_retry_ns_.compare_exchange_strong(due, now + 30'000'000'000)) return;
+    if (reserve_.Take()) spdlog::info("event=reserve_taken bytes={}", reserve_.bytes());
   }
 
   void WriterLoop() {
@@ -1157,11 +1188,17 @@ class SqliteStore final : public Store {
           continue;
         }
         results[i] = batch[i]->apply(c);
+        if (!results[i].ok() && sqlite3_get_autocommit(c.raw()) != 0) {
+          // SQLite rolled the whole transaction back (a full disk, an I/O error): nothing of
+          // this batch is stored, and the op's error is why.
+          txn = results[i];
+          break;
+        }
         if (!results[i].ok()) (void)c.Exec("ROLLBACK TO op");
         (void)c.Exec("RELEASE op");
       }
-      txn = c.Exec("COMMIT");
-      if (!txn.ok()) (void)c.Exec("ROLLBACK");
+      if (txn.ok()) txn = c.Exec("COMMIT");
+      if (!txn.ok() && sqlite3_get_autocommit(c.raw()) == 0) (void)c.Exec("ROLLBACK");
     }
     for (size_t i = 0; i < batch.size(); ++i) {
       batch[i]->done.set_value(txn.ok() ? results[i] : txn.WithContext("commit failed"));
@@ -1172,6 +1209,8 @@ class SqliteStore final : public Store {
   const Clock& clock_;
   std::unique_ptr<LockFile> lock_;
   std::unique_ptr<Connection> writer_conn_;  // used by the writer thread only
+  SpaceReserve reserve_;
+  std::atomic<int64_t> reserve_retry_ns_{0};  // when RetakeReserve may try next
   std::thread writer_;
 
   mutable std::mutex queue_mu_;
@@ -1199,8 +1238,9 @@ Result<std::unique_ptr<Store>> Store::Open(const StoreOptions& options, const Cl
   const fs::path parent = fs::path(options.path).parent_path();
   if (!parent.empty()) fs::create_directories(parent, ec);
   HIMM_ASSIGN_OR_RETURN(auto lock, LockFile::Acquire(options.path));
-  HIMM_ASSIGN_OR_RETURN(auto writer, Connection::Open(options.path, true, options.busy_timeout_ms,
-                                                      SyncPragma(options.synchronous)));
+  HIMM_ASSIGN_OR_RETURN(auto writer,
+                        Connection::Open(options.path, true, options.busy_timeout_ms,
+                                         SyncPragma(options.synchronous), options.vfs));
   HIMM_RETURN_IF_ERROR(writer->Exec("PRAGMA journal_mode = WAL"));
   HIMM_RETURN_IF_ERROR(Migrate(*writer));
   auto store = std::make_unique<SqliteStore>(options, clock, std::move(lock), std::move(writer));

@@ -32,6 +32,14 @@ struct StoreOptions {
   size_t max_batch = 128;
   // Reader connections (one per concurrent read). Default: 4.
   size_t read_connections = 4;
+  // Space kept in `<path>.reserve` so that episodes can still be deleted, and space won
+  // back, when the disk is full: a delete that fails for want of space releases the
+  // reserve and tries again; the reserve is taken again once writes succeed. 0 = none.
+  // Default: 32 MiB.
+  uint64_t reserve_bytes = 32u << 20;
+  // SQLite VFS the database and the reserve are written through (tests inject faults with
+  // their own). Default: empty, SQLite's default for the platform.
+  std::string vfs;
 };
 
 struct StoreStats {

@@ -7,6 +7,7 @@ store:
   write_queue_capacity: 1024
   max_batch: 128
   read_connections: 4
+  reserve_bytes: 33554432
 dds:
   domain: 0
   partition: ""
@@ -28,6 +29,11 @@ limits:
   max_id_bytes: 128
   max_request_bytes: 1048576
   max_bulk_request_bytes: 17825792
+  max_coordinate_m: 100000
+  max_map_radius_m: 100
+  max_image_side: 8192
+  min_field_of_view_deg: 1
+  max_field_of_view_deg: 170
 maps:
   cell_size: 0.10000000000000001
   floor_z: 0
@@ -39,6 +45,7 @@ maps:
   min_frontier_cells: 5
   min_unknown_region: 1
   frontier_match_distance: 1
+  max_cells_per_side: 4096
   batch: 16
   cache_size: 64
 semantic:
