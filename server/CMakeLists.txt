@@ -54,6 +54,13 @@ target_link_libraries(himm_server_core
 add_library(himm::server_core ALIAS himm_server_core)
 # The scan loop of the exact index wants the full vectoriser.
 set_source_files_properties(src/vector_index.cc PROPERTIES COMPILE_OPTIONS "-O3")
+if(HIMM_SANITIZE)
+  # hnswlib 0.6.2's SSE prefetches read one element past the end of a link list (harmless
+  # in practice, a heap-buffer-overflow to ASan). Sanitizer builds compile the one file that
+  # instantiates hnswlib without its hand-written SSE.
+  set_source_files_properties(src/semantic_index.cc PROPERTIES
+    COMPILE_DEFINITIONS NO_MANUAL_VECTORIZATION)
+endif()
 
 add_executable(himmd himmd/main.cc)
 target_link_libraries(himmd PRIVATE himm_server_core CLI11::CLI11 spdlog::spdlog)

@@ -4,6 +4,8 @@
 #include <signal.h>
 
 #include <filesystem>
+#include <fstream>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -157,6 +159,47 @@ TEST_F(HimmctlTest, ErrorsHaveMeaningfulExitCodesAndMessages) {
   auto unreachable = Himmctl(nobody, {"--timeout", "400", "status"});
   EXPECT_EQ(unreachable.exit_code, 3);
   EXPECT_NE(unreachable.err.find("no himmd found"), std::string::npos) << unreachable.err;
+}
+
+// A careless recording: numbers out of range and paths that are not image files. Each is
+// refused with exit code 5 (input invalid), naming the field, and the bad step is not stored
+// (they used to wrap around, or abort himmctl with rc 134).
+TEST_F(HimmctlTest, BrokenRecordingsAreRefusedNotStoredNotFatal) {
+  const fs::path shipped = fs::path(HIMM_SOURCE_DIR) / "tests/data/room-train-0001";
+  const std::string text = ReadTextFile((shipped / "episode.json").string());
+  auto broken = [&](const std::string& name, const std::function<void(std::string&)>& edit) {
+    const fs::path dir = tmp_.path() / name;
+    fs::copy(shipped, dir, fs::copy_options::recursive);
+    std::string t = text;
+    edit(t);
+    std::ofstream(dir / "episode.json") << t;
+    return dir.string();
+  };
+  auto replace = [](std::string& t, const std::string& from, const std::string& to) {
+    const auto at = t.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    t.replace(at, from.size(), to);
+  };
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {broken("negative-step", [&](std::string& t) { replace(t, "\"step\": 0", "\"step\": -1"); }),
+       "steps[0].step = -1 is outside 0..4294967295"},
+      {broken("wrapped-step",
+              [&](std::string& t) { replace(t, "\"step\": 0", "\"step\": 4294967301"); }),
+       "steps[0].step = 4294967301 is outside 0..4294967295"},
+      {broken("huge-number", [&](std::string& t) { replace(t, "\"cx\": 80.0", "\"cx\": 1e999"); }),
+       "episode.json"},
+      {broken("directory-image",
+              [&](std::string& t) { replace(t, "\"rgb/000000.jpg\"", "\"rgb\""); }),
+       "is not a regular file"}};
+  for (const auto& [dir, why] : cases) {
+    const auto r = Ctl({"ingest", dir});
+    EXPECT_EQ(r.exit_code, 5) << dir << ": " << r.err;
+    EXPECT_NE(r.err.find(why), std::string::npos) << r.err;
+  }
+  // Each broke at its first step: no observation was stored.
+  auto status = Ctl({"--json", "status"});
+  ASSERT_EQ(status.exit_code, 0) << status.err;
+  EXPECT_EQ(Parse(status)["observations"], 0) << status.out;
 }
 
 }  // namespace

@@ -125,7 +125,7 @@ TEST_F(RobustnessTest, RandomPayloadsOnEveryService) {
           RawRequester<Svc> raw(dds_);
           ASSERT_TRUE(raw.WaitMatched()) << Svc::kName;
           for (int i = 0; i < 256; ++i) {
-            std::vector<uint8_t> bytes(1 + rng() % 200);
+            std::vector<uint8_t> bytes(2 + rng() % 200);
             for (auto& b : bytes) b = static_cast<uint8_t>(rng());
             if (i % 2 == 0) bytes[0] = 0, bytes[1] = static_cast<uint8_t>(rng() & 1);
             raw.Send(bytes);
