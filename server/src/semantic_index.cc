@@ -461,8 +461,12 @@ void SemanticIndex::LoadSnapshot(const Key& key, Partition& p) const {
     return reject("checksum mismatch");
   }
   try {
-    p.graph = std::make_unique<hnswlib::HierarchicalNSW<float>>(&p.metric, base + ".hnsw", false,
-                                                                p.exact.size() + 1024);
+    // Not the loading constructor: hnswlib 0.6.2's loadIndex counts deleted elements into
+    // num_deleted_ without zeroing it first, and that constructor leaves it uninitialised
+    // (seen under ASan as a live count of 9e18).
+    p.graph = std::make_unique<hnswlib::HierarchicalNSW<float>>(&p.metric);
+    p.graph->num_deleted_ = 0;
+    p.graph->loadIndex(base + ".hnsw", &p.metric, p.exact.size() + 1024);
   } catch (const std::exception& e) {
     p.graph.reset();
     return reject(std::string("hnswlib: ") + e.what());
