@@ -73,6 +73,7 @@ TEST(WireTest, StatusCodesCrossTheWireUnchanged) {
 }  // namespace
 }  // namespace himm::wire
 
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 
 namespace himm::wire {
@@ -85,7 +86,11 @@ TEST(WireTest, ShippedFastDdsProfileLoads) {
   eprosima::fastdds::dds::DomainParticipantQos qos;
   EXPECT_EQ(factory->get_participant_qos_from_profile("himm_participant", qos),
             ReturnCode_t::RETCODE_OK);
-  EXPECT_EQ(qos.transport().user_transports.size(), 2u);
+  // UDPv4 only, as himmd by default: no shared memory (docs/robustness.md).
+  ASSERT_EQ(qos.transport().user_transports.size(), 1u);
+  EXPECT_NE(std::dynamic_pointer_cast<eprosima::fastdds::rtps::UDPv4TransportDescriptor>(
+                qos.transport().user_transports[0]),
+            nullptr);
   EXPECT_FALSE(qos.transport().use_builtin_transports);
 }
 
