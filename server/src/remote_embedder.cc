@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "himm/common/image_codec.h"
@@ -77,19 +78,26 @@ Result<std::vector<std::vector<float>>> ParseEmbeddingsReply(const std::string& 
                               std::to_string(count) + " inputs");
     }
     for (const auto& item : data) {
-      const size_t index = item.at("index").get<size_t>();
-      if (index >= count || !out[index].empty()) {
-        return Status::Internal("embeddings reply has a bad or repeated index " +
-                                std::to_string(index));
+      // Checked before converting: get<size_t>() of 5e50 or -1 is undefined or wraps.
+      const json& index_json = item.at("index");
+      if (!index_json.is_number_unsigned() || index_json.get<uint64_t>() >= count) {
+        return Status::Internal("embeddings reply has a bad index " + index_json.dump());
       }
-      out[index] = item.at("embedding").get<std::vector<float>>();
+      const auto index = static_cast<size_t>(index_json.get<uint64_t>());
+      if (!out[index].empty()) {
+        return Status::Internal("embeddings reply repeats index " + std::to_string(index));
+      }
+      // Read as doubles: a value beyond float's range is refused, not converted.
+      for (double v : item.at("embedding").get<std::vector<double>>()) {
+        if (!std::isfinite(v) || std::abs(v) > std::numeric_limits<float>::max()) {
+          return Status::Internal("embeddings reply has a non-finite value");
+        }
+        out[index].push_back(static_cast<float>(v));
+      }
       if (out[index].size() != dimension) {
         return Status::Internal("embeddings reply vector " + std::to_string(index) + " has " +
                                 std::to_string(out[index].size()) + " values, expected " +
                                 std::to_string(dimension) + " (model " + model + ")");
-      }
-      for (float v : out[index]) {
-        if (!std::isfinite(v)) return Status::Internal("embeddings reply has a non-finite value");
       }
     }
   } catch (const json::exception& e) {

@@ -166,6 +166,25 @@ TEST(RemoteEmbedderTest, RejectsMalformedRepliesWithClearErrors) {
   }
 }
 
+// Found by fuzz_model_replies: an index of 5e50 or a value beyond float's range used to be
+// converted (undefined behaviour) instead of refused.
+TEST(RemoteEmbedderTest, ParsesRepliesWithoutTrustingTheirNumbers) {
+  auto reply = [](const std::string& index, const std::string& value) {
+    return R"({"data":[{"index":)" + index + R"(,"embedding":[)" + value + R"(,0,0,0]}]})";
+  };
+  EXPECT_TRUE(ParseEmbeddingsReply(reply("0", "0.5"), 1, 4, "m").ok());
+  for (const auto& [index, value, fragment] : {std::tuple{"5e50", "0.5", "bad index 5e+50"},
+                                               {"-1", "0.5", "bad index -1"},
+                                               {"1", "0.5", "bad index 1"},
+                                               {"0.0", "0.5", "bad index"},
+                                               {"77777777777777777777777777", "0.5", "bad index"},
+                                               {"0", "1e39", "non-finite"}}) {
+    auto v = ParseEmbeddingsReply(reply(index, value), 1, 4, "m");
+    ASSERT_FALSE(v.ok()) << index << " " << value;
+    EXPECT_NE(v.status().message().find(fragment), std::string::npos) << v.status().message();
+  }
+}
+
 TEST(RemoteEmbedderTest, ReportsAnUnreachableEndpoint) {
   EmbeddingEndpoint e;
   e.base_url = "http://127.0.0.1:1/v1";  // nothing listens on port 1
