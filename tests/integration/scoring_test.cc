@@ -104,7 +104,7 @@ TEST(ScoringTest, AMarkOutOfRangeIsAskedAgainAndAFailingJudgeIsAnError) {
 
 TEST(ScoringTest, ReadsTheRealAeqaQuestionsAndRejectsBadPredictions) {
   auto qs =
-      LoadEqaQuestions(std::string(HIMM_SOURCE_DIR) + "/../shared/data/aeqa_questions-184.json");
+      LoadEqaQuestions(std::string(HIMM_SOURCE_DIR) + "/tests/data/benchmarks/aeqa_questions-184.json");
   ASSERT_TRUE(qs.ok()) << qs.status().ToString();
   EXPECT_EQ(qs->size(), 184u);
   EXPECT_FALSE(qs->front().category.empty());

@@ -143,8 +143,8 @@ TEST(DecompositionTest, FindsTheTargetOfRealAeqaQuestions) {
 
 TEST(DecompositionTest, FindsTheTargetOfGoatBenchDescriptions) {
   const fs::path file =
-      fs::path(HIMM_SOURCE_DIR) / "../shared/data/goat_bench_val_unseen_tasks.json";
-  if (!fs::exists(file)) GTEST_SKIP() << file << " is missing (shared data not beside the repo)";
+      fs::path(HIMM_SOURCE_DIR) / "tests/data/benchmarks/goat_bench_val_unseen_tasks.json";
+  ASSERT_TRUE(fs::exists(file)) << file;
   std::ifstream in(file);
   const auto root = nlohmann::json::parse(in);
   int total = 0, right = 0;

@@ -18,8 +18,8 @@ namespace {
 namespace fs = std::filesystem;
 
 TEST(RuleRetrievalTest, HeldOutAeqaQuestionsRetrieveRulesOfTheirOwnCategory) {
-  const fs::path file = fs::path(HIMM_SOURCE_DIR) / "../shared/data/aeqa_questions-184.json";
-  if (!fs::exists(file)) GTEST_SKIP() << file << " is missing (shared data not beside the repo)";
+  const fs::path file = fs::path(HIMM_SOURCE_DIR) / "tests/data/benchmarks/aeqa_questions-184.json";
+  ASSERT_TRUE(fs::exists(file)) << file;
   std::ifstream in(file);
   const auto questions = nlohmann::json::parse(in);
   ASSERT_EQ(questions.size(), 184u);
