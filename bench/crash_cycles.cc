@@ -74,8 +74,8 @@ struct Ledger {
   std::mutex mu;
   std::map<int, std::set<uint32_t>> acked;    // writer -> steps acknowledged (ever)
   std::map<int, std::set<uint32_t>> unacked;  // writer -> steps sent this cycle, no answer
-  std::set<std::string> deleted;              // deletes acknowledged (ever)
-  std::set<std::string> delete_unknown;       // deletes sent this cycle, no answer
+  std::set<std::string> deleted;              // deletes acknowledged (ever); unanswered
+                                              // ones may have happened or not
   uint64_t acks_this_cycle = 0;
 };
 
@@ -170,7 +170,6 @@ class Harness {
         std::fprintf(stderr, "RESURRECTED: %s was deleted\n", id.c_str());
       }
     }
-    ledger_.delete_unknown.clear();
     auto st = d.ServerStatus(/*check_integrity=*/true, {60000});
     if (!st.ok() || st->integrity != "ok") {
       ++t.integrity_errors;
@@ -242,13 +241,8 @@ class Harness {
       Observation o = Sample(0, 0);
       o.episode_id = id;
       (void)c.Ingest(o);
-      {
-        std::lock_guard lock(ledger_.mu);
-        ledger_.delete_unknown.insert(id);
-      }
       if (c.DeleteEpisode(id).ok()) {
         std::lock_guard lock(ledger_.mu);
-        ledger_.delete_unknown.erase(id);
         ledger_.deleted.insert(id);
       }
     }
