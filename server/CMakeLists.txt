@@ -60,6 +60,8 @@ if(HIMM_SANITIZE)
   # instantiates hnswlib without its hand-written SSE.
   set_source_files_properties(src/semantic_index.cc PROPERTIES
     COMPILE_DEFINITIONS NO_MANUAL_VECTORIZATION)
+  # No function multi-versioning (ifunc resolvers run before the sanitizer runtime).
+  set_source_files_properties(src/vector_index.cc PROPERTIES COMPILE_DEFINITIONS HIMM_NO_IFUNC)
 endif()
 
 add_executable(himmd himmd/main.cc)

@@ -6,9 +6,13 @@
 
 namespace himm::server {
 
-// Compiled for AVX2+FMA and for baseline x86-64; the loader picks what the CPU has.
-__attribute__((target_clones("avx2,fma", "default"))) float Dot(const float* a, const float* b,
-                                                                size_t n) {
+// Compiled for AVX2+FMA and for baseline x86-64; the loader picks what the CPU has. Not in
+// sanitizer builds: the loader runs the clone resolver before ThreadSanitizer is set up, and
+// the instrumented resolver crashes the program before main.
+#ifndef HIMM_NO_IFUNC
+__attribute__((target_clones("avx2,fma", "default")))
+#endif
+float Dot(const float* a, const float* b, size_t n) {
   // Eight independent partial sums: no reassociation is needed for the compiler to keep them
   // in vector registers.
   float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};

@@ -11,6 +11,10 @@
 namespace himm::server {
 namespace {
 
+// A guard against a hang, not a speed target: ThreadSanitizer builds take about a minute to
+// build a 3000-vector graph on two cores.
+constexpr int kIndexedWithinMs = 600000;
+
 constexpr uint32_t kDim = 24;
 const char* const kSpace = "test-24";
 
@@ -129,7 +133,7 @@ TEST_F(SemanticIndexTest, GraphSearchAgreesWithTheExactScan) {
   for (uint32_t s = 0; s < 3000; ++s) Put("a-1", s, gen.Next());
   auto exact = StartIndex("exact");
   auto graph = StartIndex("hnsw");
-  ASSERT_TRUE(graph->WaitIndexed(60000));
+  ASSERT_TRUE(graph->WaitIndexed(kIndexedWithinMs));
   const IndexStats stats = graph->Stats();
   EXPECT_EQ(stats.graphs, 2u);  // global and region partitions
   EXPECT_EQ(stats.graph_vectors, 6000u);
@@ -156,7 +160,7 @@ TEST_F(SemanticIndexTest, FiltersNeverLoseResultsOfTheGraph) {
   for (uint32_t s = 0; s < 1500; ++s) Put("big", s, gen.Next());
   for (uint32_t s = 0; s < 8; ++s) small.insert(Put("small", s, gen.Next()));
   auto graph = StartIndex("hnsw");
-  ASSERT_TRUE(graph->WaitIndexed(60000));
+  ASSERT_TRUE(graph->WaitIndexed(kIndexedWithinMs));
   SearchFilter others;
   others.environment_id = "house-a";
   others.excluded_episode_id = "big";
@@ -175,7 +179,7 @@ TEST_F(SemanticIndexTest, SnapshotsAreReloadedAndReconciledWithTheRows) {
   for (uint32_t s = 0; s < 800; ++s) Put(s < 400 ? "a-1" : "a-2", s, gen.Next());
   {
     auto index = StartIndex("hnsw");
-    ASSERT_TRUE(index->WaitIndexed(60000));
+    ASSERT_TRUE(index->WaitIndexed(kIndexedWithinMs));
     index->Stop();  // writes the snapshots
   }
   // While the server is down: one episode goes, new rows come.
@@ -186,7 +190,7 @@ TEST_F(SemanticIndexTest, SnapshotsAreReloadedAndReconciledWithTheRows) {
 
   auto index = StartIndex("hnsw");
   EXPECT_EQ(index->Stats().snapshots_loaded, 2u);
-  ASSERT_TRUE(index->WaitIndexed(60000));
+  ASSERT_TRUE(index->WaitIndexed(kIndexedWithinMs));
   const IndexStats stats = index->Stats();
   EXPECT_EQ(stats.vectors, 2u * 401);
   EXPECT_EQ(stats.graph_vectors, 2u * 401);
@@ -205,7 +209,7 @@ TEST_F(SemanticIndexTest, ACorruptSnapshotIsRebuiltNotTrusted) {
   }
   {
     auto index = StartIndex("hnsw");
-    ASSERT_TRUE(index->WaitIndexed(60000));
+    ASSERT_TRUE(index->WaitIndexed(kIndexedWithinMs));
   }  // the destructor stops the index and writes the snapshots
   size_t corrupted = 0;
   for (const auto& entry : std::filesystem::directory_iterator(tmp_.file("index"))) {
@@ -218,7 +222,7 @@ TEST_F(SemanticIndexTest, ACorruptSnapshotIsRebuiltNotTrusted) {
   ASSERT_EQ(corrupted, 2u);
   auto index = StartIndex("hnsw");
   EXPECT_EQ(index->Stats().snapshots_loaded, 0u);
-  ASSERT_TRUE(index->WaitIndexed(60000));
+  ASSERT_TRUE(index->WaitIndexed(kIndexedWithinMs));
   EXPECT_EQ(Ids(*index, stored[123], 1), std::vector<int64_t>{124});
 }
 
