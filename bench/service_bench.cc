@@ -113,7 +113,8 @@ int main(int argc, char** argv) {
     }
     for (auto& th : pool) th.join();
     inproc_rate = static_cast<double>(obs.size()) / Seconds(SystemClock().MonotonicNs() - t0);
-    if (auto m = svc.GetMap("bench-inproc"); !m.ok()) Die("get map", m.status());
+    if (auto m = svc.GetMap(himm::MapQuery{"bench-inproc", {}}); !m.ok())
+      Die("get map", m.status());
     inproc_status = Time(status_calls, [&] {
       if (auto r = svc.ServerStatus(false); !r.ok()) Die("in-process status", r.status());
     });

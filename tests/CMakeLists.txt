@@ -38,6 +38,7 @@ add_executable(himm_unit_tests
   unit/reasoner_test.cc
   unit/ros_interface_test.cc
   unit/rule_retrieval_test.cc
+  unit/service_codec_test.cc
   unit/semantic_index_test.cc
   unit/sim_test.cc
   unit/store_test.cc
@@ -99,3 +100,25 @@ gtest_discover_tests(himm_endpoint_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS 
 
 gtest_discover_tests(himm_integration_tests DISCOVERY_TIMEOUT 30
   PROPERTIES LABELS integration TIMEOUT 180)
+
+# Public headers stand alone and need no Fast DDS (client.h needs nothing beyond the standard
+# library, Eigen and himm): tests/tools/check_headers.cmake, one test per library.
+find_path(HIMM_EIGEN_DIR Eigen/Core PATH_SUFFIXES eigen3 REQUIRED)
+set(himm_header_includes
+    ${PROJECT_SOURCE_DIR}/common/include ${PROJECT_SOURCE_DIR}/idl/include
+    ${PROJECT_SOURCE_DIR}/client/include ${PROJECT_SOURCE_DIR}/client/agent/include
+    ${PROJECT_SOURCE_DIR}/server/include ${PROJECT_SOURCE_DIR}/sim/include
+    ${HIMM_EIGEN_DIR} ${OpenCV_INCLUDE_DIRS})
+foreach(dir common client client/agent server sim)
+  file(GLOB headers CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/${dir}/include/himm/*/*.h)
+  if(dir STREQUAL "common")
+    list(APPEND headers ${PROJECT_SOURCE_DIR}/idl/include/himm/wire/dds_options.h)
+  endif()
+  string(REPLACE "/" "_" name "${dir}")
+  add_test(NAME PublicHeaders.${name}
+           COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER} "-DINCLUDES=${himm_header_includes}"
+                   "-DHEADERS=${headers}"
+                   "-DSTRICT=${PROJECT_SOURCE_DIR}/client/include/himm/client/client.h;${PROJECT_SOURCE_DIR}/idl/include/himm/wire/dds_options.h"
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_headers.cmake)
+  set_tests_properties(PublicHeaders.${name} PROPERTIES LABELS headers)
+endforeach()

@@ -79,6 +79,12 @@ std::unique_ptr<Command> MakeQueryCommand();
 std::unique_ptr<Command> MakeDecomposeCommand();
 std::unique_ptr<Command> MakeRecallCommand();
 std::unique_ptr<Command> MakeFrontiersPruneCommand();
-std::vector<std::unique_ptr<Command>> MakeRulesCommands();
+std::unique_ptr<Command> MakeRulesExtractCommand();
+std::unique_ptr<Command> MakeRulesListCommand();
+std::unique_ptr<Command> MakeRulesShowCommand();
+std::unique_ptr<Command> MakeRulesQueryCommand();
+std::unique_ptr<Command> MakeRulesDeleteCommand();
+std::unique_ptr<Command> MakeRulesExportCommand();
+std::unique_ptr<Command> MakeRulesImportCommand();
 
 }  // namespace himm::ctl

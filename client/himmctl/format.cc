@@ -92,7 +92,7 @@ json ObservationJson(int64_t id, const Observation& o) {
           {"decision_log", o.decision_log}};
 }
 
-json ServerInfoJson(const client::ServerInfo& s) {
+json ServerInfoJson(const ServerInfo& s) {
   json queues = json::array();
   for (const auto& q : s.queues) {
     queues.push_back({{"name", q.name}, {"depth", q.depth}, {"capacity", q.capacity}});
@@ -168,6 +168,111 @@ std::string FrontierLines(const std::vector<Frontier>& frontiers) {
     out += line;
   }
   return out;
+}
+
+json RuleJson(const Rule& r) {
+  json sources = json::array();
+  for (const auto& s : r.sources)
+    sources.push_back({{"episode_id", s.episode_id}, {"steps", s.steps}});
+  return {{"rule_id", r.rule_id},
+          {"key", r.key},
+          {"form", ToString(r.form)},
+          {"when", r.when},
+          {"then", r.then},
+          {"category", r.category},
+          {"question", r.question},
+          {"sources", sources},
+          {"support", r.support},
+          {"retrieved", r.retrieved},
+          {"created", FormatTime(r.created_ns)},
+          {"updated", FormatTime(r.updated_ns)}};
+}
+
+// The export format is RuleJson's; embeddings are not exported (each server embeds the
+// questions in its own rule space on import).
+Result<Rule> RuleFromJson(const nlohmann::json& j, size_t index) {
+  const std::string where = "rule " + std::to_string(index);
+  try {
+    Rule r;
+    r.key = j.at("key").get<std::string>();
+    auto form = ParseRuleForm(j.at("form").get<std::string>());
+    if (!form.ok()) return form.status().WithContext(where);
+    r.form = *form;
+    r.when = j.at("when").get<std::string>();
+    r.then = j.at("then").get<std::string>();
+    r.category = j.value("category", "");
+    r.question = j.value("question", "");
+    for (const auto& s : j.value("sources", json::array())) {
+      r.sources.push_back(
+          {s.at("episode_id").get<std::string>(), s.value("steps", std::vector<uint32_t>{})});
+    }
+    return r;
+  } catch (const json::exception& e) {
+    return Status::InvalidArgument(where + ": " + e.what());
+  }
+}
+
+std::string RuleLine(const Rule& r) {
+  char head[160];
+  std::snprintf(head, sizeof head, "%-22s %-22s support %-3u retrieved %-4u %s\n",
+                r.rule_id.c_str(), r.key.c_str(), r.support, r.retrieved,
+                r.category.empty() ? "-" : r.category.c_str());
+  return std::string(head) + "    " + RuleText(r) + "\n";
+}
+nlohmann::json MapJson(const MapView& m) {
+  return {{"cell_size", m.cell_size},
+          {"origin", {m.origin.x(), m.origin.y()}},
+          {"width", m.width},
+          {"height", m.height},
+          {"observations", m.observations},
+          {"frontiers", FrontiersJson(m.frontiers)}};
+}
+nlohmann::json RecallJson(const RecallResult& r) {
+  nlohmann::json candidates = nlohmann::json::array();
+  for (const RecallCandidate& c : r.candidates) {
+    candidates.push_back({{"observation_id", c.observation_id},
+                          {"episode_id", c.episode_id},
+                          {"step", c.step},
+                          {"pose", ToJson(c.pose)},
+                          {"similarity", c.similarity},
+                          {"verified", c.verified},
+                          {"reason", c.reason}});
+  }
+  nlohmann::json evidence = nlohmann::json::array();
+  for (const Evidence& e : r.evidence) evidence.push_back(EvidenceJson(e));
+  nlohmann::json j = {{"decomposition", DecompositionJson(r.decomposition)},
+                      {"candidates", candidates},
+                      {"selected_episode_id", r.selected_episode_id},
+                      {"evidence", evidence},
+                      {"explore", r.explore},
+                      {"explore_reason", r.explore_reason}};
+  if (r.target) j["target"] = ToJson(*r.target);
+  return j;
+}
+
+std::string RecallText(const RecallResult& r) {
+  std::ostringstream t;
+  t << DecompositionText(r.decomposition);
+  char line[256];
+  std::snprintf(line, sizeof line, "%-3s %-24s %5s %5s  %-8s %s\n", "#", "episode", "step", "sim",
+                "verified", "reason");
+  t << r.candidates.size() << " candidates\n" << line;
+  for (size_t i = 0; i < r.candidates.size(); ++i) {
+    const RecallCandidate& c = r.candidates[i];
+    std::snprintf(line, sizeof line, "%-3zu %-24.24s %5u %5.2f  %-8s %s\n", i + 1,
+                  c.episode_id.c_str(), c.step, c.similarity, c.verified ? "yes" : "no",
+                  c.reason.c_str());
+    t << line;
+  }
+  t << "selected episode: " << (r.selected_episode_id.empty() ? "-" : r.selected_episode_id) << " ("
+    << r.evidence.size() << " target evidence)\n";
+  if (r.target) {
+    std::snprintf(line, sizeof line, "target seen at (%.2f, %.2f, %.2f)\n", r.target->x(),
+                  r.target->y(), r.target->z());
+    t << line;
+  }
+  t << "I_explore = " << (r.explore ? 1 : 0) << ": " << r.explore_reason << "\n";
+  return t.str();
 }
 
 }  // namespace himm::ctl

@@ -14,7 +14,7 @@ namespace himm::ctl {
 nlohmann::json EpisodeJson(const Episode& e);
 // Image payloads appear as their encoding and size only.
 nlohmann::json ObservationJson(int64_t observation_id, const Observation& o);
-nlohmann::json ServerInfoJson(const client::ServerInfo& s);
+nlohmann::json ServerInfoJson(const ServerInfo& s);
 
 // "a, b, c", or "-" for none.
 std::string JoinOrDash(const std::vector<std::string>& v);
@@ -32,5 +32,17 @@ std::string FormatTime(int64_t unix_ns);
 std::string FormatBytes(uint64_t bytes);
 // Parses "2026-12-13T05:40:01Z", "2026-12-13" or a UNIX time in seconds into ns.
 Result<int64_t> ParseTime(const std::string& text);
+
+// A rule as himmctl prints and exports it.
+nlohmann::json RuleJson(const Rule& r);
+// The export format is RuleJson's; embeddings are not exported (each server embeds the
+// questions in its own rule space on import). `index` names the rule in errors.
+Result<Rule> RuleFromJson(const nlohmann::json& j, size_t index);
+// "r-1  select_frontier  support 2 ..." and the rule's text on a second line.
+std::string RuleLine(const Rule& r);
+// A map's geometry and frontiers (not its cells).
+nlohmann::json MapJson(const MapView& m);
+nlohmann::json RecallJson(const RecallResult& r);
+std::string RecallText(const RecallResult& r);
 
 }  // namespace himm::ctl

@@ -9,6 +9,8 @@ int main(int argc, char** argv) {
 
   CLI::App app{"himmctl - inspect and manage the episodes stored by himmd (over DDS)."};
   app.require_subcommand(1);
+  // Global options are also accepted after the command: `himmctl status --json`.
+  app.fallthrough();
   app.footer(
       "Exit codes: 0 ok, 1 failed, 2 usage error, 3 no server answered in time,\n"
       "            4 not found, 5 input rejected as invalid.");
@@ -38,7 +40,13 @@ int main(int argc, char** argv) {
   commands.push_back(MakeDecomposeCommand());
   commands.push_back(MakeRecallCommand());
   commands.push_back(MakeFrontiersPruneCommand());
-  for (auto& c : MakeRulesCommands()) commands.push_back(std::move(c));
+  commands.push_back(MakeRulesExtractCommand());
+  commands.push_back(MakeRulesListCommand());
+  commands.push_back(MakeRulesShowCommand());
+  commands.push_back(MakeRulesQueryCommand());
+  commands.push_back(MakeRulesDeleteCommand());
+  commands.push_back(MakeRulesExportCommand());
+  commands.push_back(MakeRulesImportCommand());
 
   auto* episodes = app.add_subcommand("episodes", "List, show and delete episodes");
   auto* observations = app.add_subcommand("observations", "Show observation steps");

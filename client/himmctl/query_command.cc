@@ -1,5 +1,5 @@
-// himmctl query TEXT and himmctl decompose TEXT: the goal query over the semantic space, the
-// ranked evidence as a table or JSON, optionally drawn onto the map of the best episode.
+// himmctl query TEXT: where the parts of an instruction were seen, target object first, as
+// a table or JSON, optionally drawn onto the map of the best episode.
 
 #include <cstdio>
 #include <sstream>
@@ -78,7 +78,7 @@ class QueryCommand final : public Command {
       }
       // The map of the best evidence's episode, with every evidence pose of that episode.
       const std::string& episode = r->evidence.front().region.episode_id;
-      client::MapRequest req;
+      MapRequest req;
       req.include_png = true;
       for (const Evidence& e : r->evidence) {
         if (e.region.episode_id == episode) req.highlight.push_back(e.region.pose);
@@ -98,29 +98,8 @@ class QueryCommand final : public Command {
   std::string render_;
 };
 
-class DecomposeCommand final : public Command {
- public:
-  CLI::App* Register(CLI::App& parent) override {
-    auto* app = parent.add_subcommand(
-        "decompose", "Split an instruction into target object, relative objects and areas");
-    app->add_option("TEXT", text_, "Instruction or question")->required();
-    return app;
-  }
-  int Run(Context& ctx) override {
-    auto client = ctx.Client();
-    if (!client.ok()) return ctx.Fail(client.status());
-    auto d = (*client)->Decompose(text_, ctx.Call());
-    if (!d.ok()) return ctx.Fail(d.status());
-    return ctx.Print(DecompositionJson(*d), DecompositionText(*d));
-  }
-
- private:
-  std::string text_;
-};
-
 }  // namespace
 
 std::unique_ptr<Command> MakeQueryCommand() { return std::make_unique<QueryCommand>(); }
-std::unique_ptr<Command> MakeDecomposeCommand() { return std::make_unique<DecomposeCommand>(); }
 
 }  // namespace himm::ctl

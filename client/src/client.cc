@@ -18,15 +18,19 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <functional>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <semaphore>
 #include <thread>
+#include <tuple>
+#include <type_traits>
 #include <unordered_map>
 
 #include "himm/common/clock.h"
 #include "himm/common/validation.h"
 #include "himm/wire/checked_type.h"
 #include "himm/wire/convert.h"
+#include "himm/wire/dds.h"
 #include "himm/wire/services.h"
 
 namespace himm::client {
@@ -192,7 +196,7 @@ class Requester final : public RequesterBase,
         continue;
       }
       Callback done;
-      Result<Response> result = Status::Ok();
+      std::optional<Result<Response>> result;
       {
         std::lock_guard lock(mu_);
         auto it = pending_.find(response.header().request_id());
@@ -219,15 +223,15 @@ class Requester final : public RequesterBase,
           }
         }
         if (status.ok()) {
-          result = std::move(response);
+          result.emplace(std::move(response));
         } else {
-          result = status;
+          result.emplace(status);
         }
         done = std::move(p.callback);
         pending_.erase(it);
         ++shared_.replies;
       }
-      done(std::move(result));
+      done(std::move(*result));
     }
   }
 
@@ -316,28 +320,19 @@ class Requester final : public RequesterBase,
 
 }  // namespace
 
+// One requester per service of wire::AllServices.
+template <typename Services>
+struct RequesterTuple;
+template <typename... Svcs>
+struct RequesterTuple<std::tuple<Svcs...>> {
+  using type = std::tuple<std::unique_ptr<Requester<Svcs>>...>;
+};
+
 struct Client::Impl {
   Shared shared;
   dds::DomainParticipant* participant = nullptr;
-  std::vector<std::unique_ptr<RequesterBase>> all;
-  Requester<wire::BeginEpisodeService>* begin = nullptr;
-  Requester<wire::EndEpisodeService>* end = nullptr;
-  Requester<wire::GetEpisodeService>* get_episode = nullptr;
-  Requester<wire::ListEpisodesService>* list = nullptr;
-  Requester<wire::DeleteEpisodeService>* del = nullptr;
-  Requester<wire::IngestObservationService>* ingest = nullptr;
-  Requester<wire::GetObservationService>* get_obs = nullptr;
-  Requester<wire::ServerStatusService>* status = nullptr;
-  Requester<wire::GetMapService>* map = nullptr;
-  Requester<wire::DecomposeService>* decompose = nullptr;
-  Requester<wire::QueryRegionsService>* query_regions = nullptr;
-  Requester<wire::RecallService>* recall = nullptr;
-  Requester<wire::PruneFrontiersService>* prune = nullptr;
-  Requester<wire::ExtractRulesService>* extract_rules = nullptr;
-  Requester<wire::QueryRulesService>* query_rules = nullptr;
-  Requester<wire::ListRulesService>* list_rules = nullptr;
-  Requester<wire::DeleteRuleService>* delete_rule = nullptr;
-  Requester<wire::ImportRulesService>* import_rules = nullptr;
+  RequesterTuple<wire::AllServices>::type requesters;
+  std::vector<RequesterBase*> all;
 
   std::unique_ptr<std::counting_semaphore<>> window;
   std::mutex sweep_mu;
@@ -345,28 +340,56 @@ struct Client::Impl {
   bool stopping = false;  // GUARDED_BY(sweep_mu)
   std::thread sweeper;
 
+  // Creates every service's requester.
+  Status CreateRequesters(dds::Publisher* pub, dds::Subscriber* sub) {
+    Status status;
+    std::apply(
+        [&](auto&... r) {
+          auto create = [&](auto& slot) {
+            using R = typename std::remove_reference_t<decltype(slot)>::element_type;
+            if (!status.ok()) return;
+            slot = std::make_unique<R>(shared);
+            status = slot->Create(participant, pub, sub);
+            all.push_back(slot.get());
+          };
+          (create(r), ...);
+        },
+        requesters);
+    return status;
+  }
+
   template <typename Svc>
-  Result<Requester<Svc>*> Add(dds::Publisher* pub, dds::Subscriber* sub) {
-    auto r = std::make_unique<Requester<Svc>>(shared);
-    HIMM_RETURN_IF_ERROR(r->Create(participant, pub, sub));
-    auto* raw = r.get();
-    all.push_back(std::move(r));
-    return raw;
+  Requester<Svc>& Of() {
+    return *std::get<std::unique_ptr<Requester<Svc>>>(requesters);
   }
 
   int Timeout(const CallOptions& c) const {
     return c.timeout_ms > 0 ? c.timeout_ms : shared.options.default_timeout_ms;
   }
 
-  // Sends and waits: the reply with an OK status, or the failure.
-  template <typename Svc>
-  Result<typename Svc::Response> Call(Requester<Svc>* r, typename Svc::Request req,
-                                      const CallOptions& call) {
-    auto promise = std::make_shared<std::promise<Result<typename Svc::Response>>>();
-    auto future = promise->get_future();
-    r->Send(std::move(req), Timeout(call),
-            [promise](Result<typename Svc::Response> res) { promise->set_value(std::move(res)); });
+  // Encodes `query`, sends it and calls `done` once with the decoded reply or the failure.
+  template <typename Svc, typename Done>
+  void Start(const typename Svc::Query& query, const CallOptions& call, Done done) {
+    typename Svc::Request request;
+    Svc::Encode(query, &request);
+    Of<Svc>().Send(std::move(request), Timeout(call),
+                   [done = std::move(done)](Result<typename Svc::Response> res) mutable {
+                     if (!res.ok()) {
+                       done(Result<typename Svc::Reply>(res.status()));
+                     } else {
+                       done(Svc::Decode(std::move(res).value()));
+                     }
+                   });
     sweep_cv.notify_one();
+  }
+
+  // Sends and waits: the decoded reply, or the failure.
+  template <typename Svc>
+  Result<typename Svc::Reply> Call(const typename Svc::Query& query, const CallOptions& call) {
+    auto promise = std::make_shared<std::promise<Result<typename Svc::Reply>>>();
+    auto future = promise->get_future();
+    Start<Svc>(query, call,
+               [promise](Result<typename Svc::Reply> r) { promise->set_value(std::move(r)); });
     return future.get();
   }
 
@@ -376,7 +399,7 @@ struct Client::Impl {
       lock.unlock();
       const int64_t now = NowMs();
       int64_t next = now + 50;
-      for (auto& r : all) next = std::min(next, r->Sweep(now));
+      for (auto* r : all) next = std::min(next, r->Sweep(now));
       lock.lock();
       const int64_t wait = std::clamp<int64_t>(next - NowMs(), 1, 50);
       sweep_cv.wait_for(lock, std::chrono::milliseconds(wait));
@@ -393,7 +416,7 @@ Client::~Client() {
   }
   impl_->sweep_cv.notify_all();
   if (impl_->sweeper.joinable()) impl_->sweeper.join();
-  for (auto& r : impl_->all) r->Close();
+  for (auto* r : impl_->all) r->Close();
   wire::DeleteParticipant(impl_->participant);
 }
 
@@ -417,24 +440,7 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
   auto* pub = s.participant->create_publisher(pub_qos);
   auto* sub = s.participant->create_subscriber(sub_qos);
   if (pub == nullptr || sub == nullptr) return Status::Internal("cannot create DDS publisher");
-  HIMM_ASSIGN_OR_RETURN(s.begin, s.Add<wire::BeginEpisodeService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.end, s.Add<wire::EndEpisodeService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.get_episode, s.Add<wire::GetEpisodeService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.list, s.Add<wire::ListEpisodesService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.del, s.Add<wire::DeleteEpisodeService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.ingest, s.Add<wire::IngestObservationService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.get_obs, s.Add<wire::GetObservationService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.status, s.Add<wire::ServerStatusService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.map, s.Add<wire::GetMapService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.decompose, s.Add<wire::DecomposeService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.query_regions, s.Add<wire::QueryRegionsService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.recall, s.Add<wire::RecallService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.prune, s.Add<wire::PruneFrontiersService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.extract_rules, s.Add<wire::ExtractRulesService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.query_rules, s.Add<wire::QueryRulesService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.list_rules, s.Add<wire::ListRulesService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.delete_rule, s.Add<wire::DeleteRuleService>(pub, sub));
-  HIMM_ASSIGN_OR_RETURN(s.import_rules, s.Add<wire::ImportRulesService>(pub, sub));
+  HIMM_RETURN_IF_ERROR(s.CreateRequesters(pub, sub));
   s.window = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(
       std::clamp<size_t>(options.ingest_window, 1, wire::kServiceHistoryDepth)));
   s.sweeper = std::thread([&s] { s.SweepLoop(); });
@@ -451,10 +457,7 @@ ClientStats Client::stats() const {
 Status Client::WaitForServer(int timeout_ms) {
   std::unique_lock lock(impl_->shared.match_mu);
   const bool ok = impl_->shared.match_cv.wait_for(lock, std::chrono::milliseconds(timeout_ms), [&] {
-    for (const auto& r : impl_->all) {
-      if (!r->matched()) return false;
-    }
-    return true;
+    return std::ranges::all_of(impl_->all, [](const RequesterBase* r) { return r->matched(); });
   });
   if (ok) return Status::Ok();
   const auto& dds = impl_->shared.options.dds;
@@ -463,24 +466,20 @@ Status Client::WaitForServer(int timeout_ms) {
                              " within " + std::to_string(timeout_ms) + " ms");
 }
 
+// Every call below is one service of himm/wire/services.h through Impl::Call.
+
 Result<BeginResult> Client::BeginEpisode(const Episode& episode, CallOptions call) {
-  wire::BeginEpisodeService::Request req;
-  Episode e = episode;
   // The client picks the id, so that a retried BeginEpisode is recognised as a duplicate.
-  if (e.episode_id.empty()) e.episode_id = RandomId("ep-");
-  wire::ToWire(e, &req.episode());
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->begin, std::move(req), call));
-  return BeginResult{rep.episode_id(), rep.duplicate()};
+  if (!episode.episode_id.empty()) return impl_->Call<wire::BeginEpisodeService>(episode, call);
+  Episode named = episode;
+  named.episode_id = RandomId("ep-");
+  return impl_->Call<wire::BeginEpisodeService>(named, call);
 }
 
 Result<bool> Client::EndEpisode(const std::string& episode_id, const Outcome& outcome,
                                 int64_t end_ns, CallOptions call) {
-  wire::EndEpisodeService::Request req;
-  req.episode_id(episode_id);
-  req.end_ns(end_ns == 0 ? SystemClock().NowNs() : end_ns);
-  wire::ToWire(outcome, &req.outcome());
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->end, std::move(req), call));
-  return rep.duplicate();
+  const int64_t end = end_ns == 0 ? SystemClock().NowNs() : end_ns;
+  return impl_->Call<wire::EndEpisodeService>({episode_id, outcome, end}, call);
 }
 
 Result<IngestResult> Client::Ingest(const Observation& obs, CallOptions call) {
@@ -489,251 +488,80 @@ Result<IngestResult> Client::Ingest(const Observation& obs, CallOptions call) {
 
 std::future<Result<IngestResult>> Client::IngestAsync(const Observation& obs, CallOptions call) {
   impl_->window->acquire();
-  wire::IngestObservationService::Request req;
-  wire::ToWire(obs, &req.observation());
   auto promise = std::make_shared<std::promise<Result<IngestResult>>>();
   auto future = promise->get_future();
-  auto* window = impl_->window.get();
-  impl_->ingest->Send(std::move(req), impl_->Timeout(call),
-                      [promise, window](Result<wire::IngestObservationService::Response> res) {
-                        window->release();
-                        if (!res.ok()) {
-                          promise->set_value(res.status());
-                        } else {
-                          promise->set_value(IngestResult{
-                              static_cast<int64_t>(res->observation_id()), res->duplicate()});
-                        }
-                      });
-  impl_->sweep_cv.notify_one();
+  impl_->Start<wire::IngestObservationService>(
+      obs, call, [promise, window = impl_->window.get()](Result<IngestResult> r) {
+        window->release();
+        promise->set_value(std::move(r));
+      });
   return future;
 }
 
 Result<Episode> Client::GetEpisode(const std::string& episode_id, CallOptions call) {
-  wire::GetEpisodeService::Request req;
-  req.episode_id(episode_id);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->get_episode, std::move(req), call));
-  return wire::FromWire(rep.episode());
+  return impl_->Call<wire::GetEpisodeService>(episode_id, call);
 }
 
-Result<EpisodePage> Client::ListEpisodes(const EpisodeFilter& f, CallOptions call) {
-  wire::ListEpisodesService::Request req;
-  req.environment_id(f.environment_id);
-  req.robot_id(f.robot_id);
-  req.split(f.split ? std::string(ToString(*f.split)) : std::string());
-  req.started_after_ns(f.started_after_ns);
-  req.started_before_ns(f.started_before_ns);
-  req.page_size(f.page_size);
-  req.page_token(f.page_token);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->list, std::move(req), call));
-  EpisodePage page;
-  page.next_page_token = rep.next_page_token();
-  for (const auto& w : rep.episodes()) {
-    HIMM_ASSIGN_OR_RETURN(Episode e, wire::FromWire(w));
-    page.episodes.push_back(std::move(e));
-  }
-  return page;
+Result<EpisodePage> Client::ListEpisodes(const EpisodeFilter& filter, CallOptions call) {
+  return impl_->Call<wire::ListEpisodesService>(filter, call);
 }
 
 Result<StoredObservation> Client::GetObservation(const std::string& episode_id, uint32_t step,
                                                  bool include_images, bool at_or_after,
                                                  CallOptions call) {
-  wire::GetObservationService::Request req;
-  req.episode_id(episode_id);
-  req.step(step);
-  req.include_images(include_images);
-  req.at_or_after(at_or_after);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->get_obs, std::move(req), call));
-  HIMM_ASSIGN_OR_RETURN(Observation o, wire::FromWire(rep.observation()));
-  return StoredObservation{static_cast<int64_t>(rep.observation_id()), std::move(o)};
+  return impl_->Call<wire::GetObservationService>({episode_id, step, include_images, at_or_after},
+                                                  call);
 }
 
 Result<uint32_t> Client::DeleteEpisode(const std::string& episode_id, CallOptions call) {
-  wire::DeleteEpisodeService::Request req;
-  req.episode_id(episode_id);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->del, std::move(req), call));
-  return rep.observations_deleted();
+  return impl_->Call<wire::DeleteEpisodeService>(episode_id, call);
 }
 
 Result<ServerInfo> Client::ServerStatus(bool check_integrity, CallOptions call) {
-  wire::ServerStatusService::Request req;
-  req.check_integrity(check_integrity);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->status, std::move(req), call));
-  ServerInfo info;
-  info.version = rep.version();
-  info.uptime_s = rep.uptime_s();
-  info.episodes = rep.episodes();
-  info.open_episodes = rep.open_episodes();
-  info.observations = rep.observations();
-  info.database_bytes = rep.database_bytes();
-  info.schema_version = rep.schema_version();
-  for (const auto& q : rep.queues()) info.queues.push_back({q.name(), q.depth(), q.capacity()});
-  info.integrity = rep.integrity();
-  return info;
+  return impl_->Call<wire::ServerStatusService>(check_integrity, call);
 }
 
 Result<MapView> Client::GetMap(const std::string& episode_id, const MapRequest& request,
                                CallOptions call) {
-  wire::GetMapService::Request req;
-  req.episode_id(episode_id);
-  req.include_grid(request.include_grid);
-  req.include_png(request.include_png);
-  req.pixels_per_cell(static_cast<uint32_t>(std::max(0, request.pixels_per_cell)));
-  req.draw_frontiers(request.draw_frontiers);
-  wire::ToWireAll(request.highlight, &req.highlight());
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->map, std::move(req), call));
-  MapView v;
-  v.cell_size = rep.cell_size();
-  v.origin = {rep.origin_x(), rep.origin_y()};
-  v.width = rep.width();
-  v.height = rep.height();
-  v.cells = std::move(rep.cells());
-  v.explored = std::move(rep.explored());
-  for (const auto& f : rep.frontiers()) v.frontiers.push_back(wire::FromWire(f));
-  v.observations = rep.observations();
-  v.png = std::move(rep.png());
-  return v;
+  return impl_->Call<wire::GetMapService>({episode_id, request}, call);
 }
 
 Result<Decomposition> Client::Decompose(const std::string& text, CallOptions call) {
-  wire::DecomposeService::Request req;
-  req.text(text);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->decompose, std::move(req), call));
-  return wire::FromWire(rep.decomposition());
+  return impl_->Call<wire::DecomposeService>(text, call);
 }
 
 Result<GoalQueryResult> Client::QueryRegions(const GoalQuery& query, CallOptions call) {
-  wire::QueryRegionsService::Request req;
-  req.text(query.text);
-  wire::ToWireOptional(query.decomposition, &req.decomposition());
-  req.environment_id(query.environment_id);
-  req.episode_ids(query.episode_ids);
-  req.excluded_episode_id(query.excluded_episode_id);
-  req.k(query.k);
-  req.space(query.space);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->query_regions, std::move(req), call));
-  GoalQueryResult out;
-  out.decomposition = wire::FromWire(rep.decomposition());
-  out.space = rep.space();
-  for (const auto& w : rep.evidence()) {
-    HIMM_ASSIGN_OR_RETURN(Evidence e, wire::FromWire(w));
-    out.evidence.push_back(std::move(e));
-  }
-  return out;
+  return impl_->Call<wire::QueryRegionsService>(query, call);
 }
 
 Result<RecallResult> Client::Recall(const RecallQuery& query, CallOptions call) {
-  wire::RecallService::Request req;
-  req.environment_id(query.environment_id);
-  req.episode_id(query.episode_id);
-  wire::ToWire(query.rgb, &req.rgb());
-  wire::ToWire(query.global_embedding, &req.global_embedding());
-  wire::ToWireOptional(query.pose, &req.pose());
-  req.instruction(query.instruction);
-  wire::ToWireOptional(query.decomposition, &req.decomposition());
-  req.k(query.k);
-  req.evidence_k(query.evidence_k);
-  req.render_map(query.render_map);
-  if (query.replay_step) req.replay_step({*query.replay_step});
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->recall, std::move(req), call));
-  RecallResult out;
-  out.decomposition = wire::FromWire(rep.decomposition());
-  for (const auto& c : rep.candidates()) out.candidates.push_back(wire::FromWire(c));
-  out.selected_episode_id = rep.selected_episode_id();
-  for (const auto& w : rep.evidence()) {
-    HIMM_ASSIGN_OR_RETURN(Evidence e, wire::FromWire(w));
-    out.evidence.push_back(std::move(e));
-  }
-  out.explore = rep.explore();
-  out.explore_reason = rep.explore_reason();
-  out.target = wire::FromWire(rep.target());
-  out.map_png = std::move(rep.map_png());
-  return out;
+  return impl_->Call<wire::RecallService>(query, call);
 }
 
 Result<PruneResult> Client::PruneFrontiers(const PruneQuery& query, CallOptions call) {
-  wire::PruneFrontiersService::Request req;
-  req.episode_id(query.episode_id);
-  wire::ToWireAll(query.frontiers, &req.frontiers());
-  req.instruction(query.instruction);
-  req.explore(query.explore);
-  req.recalled_episode_id(query.recalled_episode_id);
-  wire::ToWireAll(query.recalled_poses, &req.recalled_poses());
-  wire::ToWire(query.target, &req.target());
-  req.render(query.render);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->prune, std::move(req), call));
-  PruneResult out;
-  for (const auto& f : rep.kept()) out.kept.push_back(wire::FromWire(f));
-  for (const auto& f : rep.pruned()) out.pruned.push_back(wire::FromWire(f));
-  out.reason = rep.reason();
-  out.goal = wire::FromWire(rep.goal());
-  out.current_png = std::move(rep.current_png());
-  out.recalled_png = std::move(rep.recalled_png());
-  return out;
+  return impl_->Call<wire::PruneFrontiersService>(query, call);
 }
-
-namespace {
-
-Result<std::vector<Rule>> RulesFromWire(const std::vector<himm_msgs::msg::Rule>& in) {
-  std::vector<Rule> out;
-  for (const auto& w : in) {
-    HIMM_ASSIGN_OR_RETURN(Rule r, wire::FromWire(w));
-    out.push_back(std::move(r));
-  }
-  return out;
-}
-
-}  // namespace
 
 Result<ExtractionResult> Client::ExtractRules(const std::string& episode_id, CallOptions call) {
-  wire::ExtractRulesService::Request req;
-  req.episode_id(episode_id);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->extract_rules, std::move(req), call));
-  ExtractionResult out;
-  out.record = wire::FromWire(rep.record());
-  out.already_extracted = rep.already_extracted();
-  HIMM_ASSIGN_OR_RETURN(out.added, RulesFromWire(rep.added()));
-  HIMM_ASSIGN_OR_RETURN(out.merged, RulesFromWire(rep.merged()));
-  return out;
+  return impl_->Call<wire::ExtractRulesService>(episode_id, call);
 }
 
 Result<RuleQueryResult> Client::QueryRules(const RuleQuery& query, CallOptions call) {
-  wire::QueryRulesService::Request req;
-  req.question(query.question);
-  wire::ToWire(query.question_embedding, &req.question_embedding());
-  req.k(query.k);
-  req.category(query.category);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->query_rules, std::move(req), call));
-  HIMM_ASSIGN_OR_RETURN(auto rules, RulesFromWire(rep.rules()));
-  RuleQueryResult out;
-  for (size_t i = 0; i < rules.size(); ++i) {
-    out.rules.push_back(
-        {std::move(rules[i]), i < rep.similarities().size() ? rep.similarities()[i] : 0.0f});
-  }
-  out.prompt = rep.prompt();
-  return out;
+  return impl_->Call<wire::QueryRulesService>(query, call);
 }
 
 Result<std::vector<Rule>> Client::ListRules(const std::string& category, const std::string& key,
                                             CallOptions call) {
-  wire::ListRulesService::Request req;
-  req.category(category);
-  req.key(key);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->list_rules, std::move(req), call));
-  return RulesFromWire(rep.rules());
+  return impl_->Call<wire::ListRulesService>({category, key}, call);
 }
 
 Result<bool> Client::DeleteRule(const std::string& rule_id, CallOptions call) {
-  wire::DeleteRuleService::Request req;
-  req.rule_id(rule_id);
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->delete_rule, std::move(req), call));
-  return rep.deleted();
+  return impl_->Call<wire::DeleteRuleService>(rule_id, call);
 }
 
 Result<uint32_t> Client::ImportRules(const std::vector<Rule>& rules, CallOptions call) {
-  wire::ImportRulesService::Request req;
-  wire::ToWireAll(rules, &req.rules());
-  HIMM_ASSIGN_OR_RETURN(auto rep, impl_->Call(impl_->import_rules, std::move(req), call));
-  return rep.added();
+  HIMM_ASSIGN_OR_RETURN(ImportResult r, impl_->Call<wire::ImportRulesService>(rules, call));
+  return r.added;
 }
 
 }  // namespace himm::client

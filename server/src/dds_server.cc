@@ -13,10 +13,13 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <functional>
+#include <tuple>
+#include <type_traits>
 
 #include "himm/common/clock.h"
 #include "himm/wire/checked_type.h"
 #include "himm/wire/convert.h"
+#include "himm/wire/dds.h"
 #include "himm/wire/services.h"
 
 namespace himm::server {
@@ -56,14 +59,21 @@ class Endpoint {
   virtual void Close() = 0;
 };
 
-// Serves one service: takes requests, runs `handler` on the pool, writes the replies.
+// Who asked, for the handlers that log or (later) authorise by it.
+struct CallContext {
+  const std::string& client_id;
+  uint64_t request_id = 0;
+};
+
+// Serves one service: takes requests, decodes them with the service's codec, runs the
+// handler on the pool and writes the encoded replies.
 template <typename Svc>
 class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
  public:
   using Request = typename Svc::Request;
   using Response = typename Svc::Response;
-  // Fills the response (except header and status) and returns the call's status.
-  using Handler = std::function<Status(const Request&, Response&)>;
+  using Handler =
+      std::function<Result<typename Svc::Reply>(const typename Svc::Query&, const CallContext&)>;
 
   ServiceEndpoint(dds::DomainParticipant* participant, dds::Publisher* publisher,
                   dds::Subscriber* subscriber, WorkerPool& pool, std::atomic<bool>& accepting,
@@ -164,7 +174,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
           " ms in the queue, past its deadline of " + std::to_string(deadline_ms) + " ms");
     } else {
       try {
-        status = handler_(request, response);
+        status = Run(request, response);
       } catch (const std::exception& e) {
         status = Status::Internal(std::string("unexpected error: ") + e.what());
       }
@@ -179,6 +189,17 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
                    CodeName(status.code()), ms, status.message());
     }
     Reply(request, related, status, std::move(response));
+  }
+
+  // Decodes, handles, encodes; the call's status.
+  Status Run(const Request& request, Response& response) {
+    Result<typename Svc::Query> query = Svc::Decode(request);
+    if (!query.ok()) return query.status();
+    const CallContext context{request.header().client_id(), request.header().request_id()};
+    Result<typename Svc::Reply> reply = handler_(*query, context);
+    if (!reply.ok()) return reply.status();
+    Svc::Encode(std::move(reply).value(), &response);
+    return Status::Ok();
   }
 
   void Reply(const Request& request, const rtps::SampleIdentity& related, const Status& status,
@@ -210,20 +231,6 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
   std::mutex write_mu_;
 };
 
-Result<EpisodeFilter> FilterFromWire(const himm_msgs::srv::ListEpisodes_Request& r) {
-  EpisodeFilter f;
-  f.environment_id = r.environment_id();
-  f.robot_id = r.robot_id();
-  if (!r.split().empty()) {
-    HIMM_ASSIGN_OR_RETURN(f.split, ParseSplit(r.split()));
-  }
-  f.started_after_ns = r.started_after_ns();
-  f.started_before_ns = r.started_before_ns();
-  f.page_size = r.page_size();
-  f.page_token = r.page_token();
-  return f;
-}
-
 }  // namespace
 
 struct DdsServer::Impl {
@@ -232,20 +239,84 @@ struct DdsServer::Impl {
   dds::Subscriber* subscriber = nullptr;
   std::atomic<bool> accepting{true};
   std::vector<std::unique_ptr<Endpoint>> endpoints;
+  Status first_error;  // of the Serve calls
 
   wire::CdrLimits small_requests;
   wire::CdrLimits bulk_requests;
+  WorkerPool* pool = nullptr;
+  MemoryService* service = nullptr;
 
-  template <typename Svc>
-  Status Add(WorkerPool& pool, typename ServiceEndpoint<Svc>::Handler handler) {
+  // Serves `Svc` with `handler`: a MemoryService member taking the service's Query, or any
+  // callable taking the Query and, optionally, the CallContext.
+  template <typename Svc, typename F>
+  void Serve(F handler) {
+    using Query = typename Svc::Query;
+    typename ServiceEndpoint<Svc>::Handler h;
+    if constexpr (std::is_member_function_pointer_v<F>) {
+      h = [s = service, handler](const Query& q, const CallContext&) { return (s->*handler)(q); };
+    } else if constexpr (std::is_invocable_v<F, const Query&, const CallContext&>) {
+      h = std::move(handler);
+    } else {
+      h = [handler](const Query& q, const CallContext&) { return handler(q); };
+    }
+    if (!first_error.ok()) return;
     auto ep = std::make_unique<ServiceEndpoint<Svc>>(
-        participant, publisher, subscriber, pool, accepting,
-        Svc::kBulkRequest ? bulk_requests : small_requests, std::move(handler));
-    HIMM_RETURN_IF_ERROR(ep->Create());
+        participant, publisher, subscriber, *pool, accepting,
+        Svc::kBulkRequest ? bulk_requests : small_requests, std::move(h));
+    first_error = ep->Create();
     endpoints.push_back(std::move(ep));
-    return Status::Ok();
   }
+
+  // The service table: every service of wire::AllServices, one line each.
+  Status ServeAll();
 };
+
+Status DdsServer::Impl::ServeAll() {
+  using namespace himm::wire;  // NOLINT: the service declarations
+  MemoryService& m = *service;
+  Serve<BeginEpisodeService>(&MemoryService::BeginEpisode);
+  Serve<EndEpisodeService>(
+      [&m](const EndEpisodeQuery& q) { return m.EndEpisode(q.episode_id, q.end_ns, q.outcome); });
+  Serve<GetEpisodeService>(&MemoryService::GetEpisode);
+  Serve<ListEpisodesService>(&MemoryService::ListEpisodes);
+  Serve<DeleteEpisodeService>([&m](const EpisodeId& id, const CallContext& c) -> Result<Count> {
+    HIMM_ASSIGN_OR_RETURN(Count n, m.DeleteEpisode(id));
+    spdlog::info("event=episode_deleted episode={} observations={} client={}", id, n, c.client_id);
+    return n;
+  });
+  Serve<IngestObservationService>(&MemoryService::IngestObservation);
+  Serve<GetObservationService>([&m](const ObservationQuery& q) {
+    return m.GetObservation(q.episode_id, q.step, q.include_images, q.at_or_after);
+  });
+  Serve<ServerStatusService>([&m, p = pool](CheckIntegrity check) -> Result<ServerInfo> {
+    HIMM_ASSIGN_OR_RETURN(ServerInfo info, m.ServerStatus(check));
+    info.queues.insert(info.queues.begin(), {"requests", static_cast<uint32_t>(p->depth()),
+                                             static_cast<uint32_t>(p->capacity())});
+    return info;
+  });
+  Serve<GetMapService>(&MemoryService::GetMap);
+  Serve<DecomposeService>(&MemoryService::Decompose);
+  Serve<QueryRegionsService>(&MemoryService::QueryRegions);
+  Serve<RecallService>(&MemoryService::Recall);
+  Serve<PruneFrontiersService>(&MemoryService::PruneFrontiers);
+  Serve<ExtractRulesService>(&MemoryService::ExtractRules);
+  Serve<QueryRulesService>(&MemoryService::QueryRules);
+  Serve<ListRulesService>([&m](const RuleFilter& f) { return m.ListRules(f.category, f.key); });
+  Serve<DeleteRuleService>([&m](const wire::RuleId& id, const CallContext& c) -> Result<Deleted> {
+    HIMM_ASSIGN_OR_RETURN(Deleted deleted, m.DeleteRule(id));
+    if (deleted) spdlog::info("event=rule_deleted rule={} client={}", id, c.client_id);
+    return deleted;
+  });
+  Serve<ImportRulesService>([&m](const Rules& rules) -> Result<ImportResult> {
+    HIMM_ASSIGN_OR_RETURN(Count added, m.ImportRules(rules));
+    return ImportResult{added, static_cast<Count>(rules.size()) - added};
+  });
+  if (first_error.ok() && endpoints.size() != std::tuple_size_v<AllServices>) {
+    return Status::Internal("the service table serves " + std::to_string(endpoints.size()) +
+                            " of " + std::to_string(std::tuple_size_v<AllServices>) + " services");
+  }
+  return first_error;
+}
 
 DdsServer::DdsServer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 DdsServer::~DdsServer() { Close(); }
@@ -266,6 +337,8 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   auto impl = std::make_unique<Impl>();
   impl->small_requests.max_bytes = limits.max_request_bytes;
   impl->bulk_requests.max_bytes = limits.max_bulk_request_bytes;
+  impl->pool = &pool;
+  impl->service = &service;
   HIMM_ASSIGN_OR_RETURN(impl->participant, wire::CreateParticipant(options, "himmd"));
   std::unique_ptr<DdsServer> server(new DdsServer(std::move(impl)));
   Impl& s = *server->impl_;
@@ -280,220 +353,7 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   if (s.publisher == nullptr || s.subscriber == nullptr) {
     return Status::Internal("cannot create the DDS publisher and subscriber");
   }
-
-  using namespace himm::wire;  // NOLINT: the service traits
-  HIMM_RETURN_IF_ERROR(s.Add<BeginEpisodeService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(Episode e, FromWire(req.episode()));
-    HIMM_ASSIGN_OR_RETURN(BeginResult r, service.BeginEpisode(e));
-    rep.episode_id(r.episode_id);
-    rep.duplicate(r.duplicate);
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<EndEpisodeService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(
-        bool dup, service.EndEpisode(req.episode_id(), req.end_ns(), FromWire(req.outcome())));
-    rep.duplicate(dup);
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<GetEpisodeService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(Episode e, service.GetEpisode(req.episode_id()));
-    ToWire(e, &rep.episode());
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<ListEpisodesService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(EpisodeFilter f, FilterFromWire(req));
-    HIMM_ASSIGN_OR_RETURN(EpisodePage page, service.ListEpisodes(f));
-    ToWireAll(page.episodes, &rep.episodes());
-    rep.next_page_token(page.next_page_token);
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<DeleteEpisodeService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(uint32_t n, service.DeleteEpisode(req.episode_id()));
-    spdlog::info("event=episode_deleted episode={} observations={} client={}", req.episode_id(), n,
-                 req.header().client_id());
-    rep.observations_deleted(n);
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(
-      s.Add<IngestObservationService>(pool, [&service](const auto& req, auto& rep) {
-        HIMM_ASSIGN_OR_RETURN(Observation o, FromWire(req.observation()));
-        HIMM_ASSIGN_OR_RETURN(IngestResult r, service.IngestObservation(o));
-        rep.observation_id(static_cast<uint64_t>(r.observation_id));
-        rep.duplicate(r.duplicate);
-        return Status::Ok();
-      }));
-  HIMM_RETURN_IF_ERROR(s.Add<GetObservationService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(StoredObservation o,
-                          service.GetObservation(req.episode_id(), req.step(), req.include_images(),
-                                                 req.at_or_after()));
-    rep.observation_id(static_cast<uint64_t>(o.observation_id));
-    ToWire(o.observation, &rep.observation());
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(
-      s.Add<ServerStatusService>(pool, [&service, &pool](const auto& req, auto& rep) {
-        HIMM_ASSIGN_OR_RETURN(StatusReport r, service.ServerStatus(req.check_integrity()));
-        rep.version(r.version);
-        rep.uptime_s(r.uptime_s);
-        rep.episodes(r.store.episodes);
-        rep.open_episodes(r.store.open_episodes);
-        rep.observations(r.store.observations);
-        rep.database_bytes(r.store.database_bytes);
-        rep.schema_version(r.store.schema_version);
-        himm_msgs::msg::QueueDepth workers, writes;
-        workers.name("requests");
-        workers.depth(static_cast<uint32_t>(pool.depth()));
-        workers.capacity(static_cast<uint32_t>(pool.capacity()));
-        writes.name("store_writes");
-        writes.depth(r.store.write_queue_depth);
-        writes.capacity(r.store.write_queue_capacity);
-        himm_msgs::msg::QueueDepth maps;
-        maps.name("map_updates");
-        maps.depth(r.map_updates_pending);
-        maps.capacity(0);  // unbounded: one entry per episode at most
-        himm_msgs::msg::QueueDepth index;
-        index.name("index_pending");  // vectors waiting for their HNSW graph
-        index.depth(static_cast<uint32_t>(r.index.pending));
-        index.capacity(0);  // unbounded
-        rep.queues({workers, writes, maps, index});
-        rep.integrity(r.integrity);
-        return Status::Ok();
-      }));
-  HIMM_RETURN_IF_ERROR(s.Add<GetMapService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(MapSnapshot snap, service.GetMap(req.episode_id()));
-    const OccupancyMap& m = snap.map;
-    rep.cell_size(m.options().cell_size);
-    rep.origin_x(m.origin().x());
-    rep.origin_y(m.origin().y());
-    rep.width(static_cast<uint32_t>(m.width()));
-    rep.height(static_cast<uint32_t>(m.height()));
-    if (req.include_grid() && !m.cells().empty()) {
-      rep.cells().assign(m.cells().datastart, m.cells().dataend);
-      rep.explored().assign(m.explored().datastart, m.explored().dataend);
-    }
-    ToWireAll(m.frontiers(), &rep.frontiers());
-    rep.observations(snap.observations);
-    if (req.include_png()) {
-      RenderOptions ro;
-      ro.pixels_per_cell =
-          req.pixels_per_cell() == 0 ? 4 : static_cast<int>(std::min(req.pixels_per_cell(), 32u));
-      ro.frontiers = req.draw_frontiers();
-      for (const auto& p : req.highlight()) ro.highlighted.push_back(FromWire(p));
-      rep.png(m.RenderPng(ro));
-    }
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<DecomposeService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(Decomposition d, service.Decompose(req.text()));
-    ToWire(d, &rep.decomposition());
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<QueryRegionsService>(pool, [&service](const auto& req, auto& rep) {
-    GoalQuery q;
-    q.text = req.text();
-    if (!req.decomposition().empty()) q.decomposition = FromWire(req.decomposition()[0]);
-    q.environment_id = req.environment_id();
-    q.episode_ids = req.episode_ids();
-    q.excluded_episode_id = req.excluded_episode_id();
-    q.k = req.k() == 0 ? 5 : req.k();
-    q.space = req.space();
-    HIMM_ASSIGN_OR_RETURN(GoalQueryResult r, service.QueryRegions(q));
-    ToWire(r.decomposition, &rep.decomposition());
-    rep.space(r.space);
-    ToWireAll(r.evidence, &rep.evidence());
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<RecallService>(pool, [&service](const auto& req, auto& rep) {
-    RecallQuery q;
-    q.environment_id = req.environment_id();
-    q.episode_id = req.episode_id();
-    HIMM_ASSIGN_OR_RETURN(q.rgb, FromWire(req.rgb()));
-    q.global_embedding = FromWire(req.global_embedding());
-    if (!req.pose().empty()) q.pose = FromWire(req.pose()[0]);
-    q.instruction = req.instruction();
-    if (!req.decomposition().empty()) q.decomposition = FromWire(req.decomposition()[0]);
-    q.k = req.k() == 0 ? 10 : req.k();
-    q.evidence_k = req.evidence_k() == 0 ? 5 : req.evidence_k();
-    q.render_map = req.render_map();
-    if (!req.replay_step().empty()) q.replay_step = req.replay_step()[0];
-    HIMM_ASSIGN_OR_RETURN(RecallResult r, service.Recall(q));
-    ToWire(r.decomposition, &rep.decomposition());
-    ToWireAll(r.candidates, &rep.candidates());
-    rep.selected_episode_id(r.selected_episode_id);
-    ToWireAll(r.evidence, &rep.evidence());
-    rep.explore(r.explore);
-    rep.explore_reason(r.explore_reason);
-    ToWire(r.target, &rep.target());
-    rep.map_png(std::move(r.map_png));
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<PruneFrontiersService>(pool, [&service](const auto& req, auto& rep) {
-    PruneQuery q;
-    q.episode_id = req.episode_id();
-    for (const auto& f : req.frontiers()) q.frontiers.push_back(FromWire(f));
-    q.instruction = req.instruction();
-    q.explore = req.explore();
-    q.recalled_episode_id = req.recalled_episode_id();
-    for (const auto& p : req.recalled_poses()) q.recalled_poses.push_back(FromWire(p));
-    q.target = FromWire(req.target());
-    q.render = req.render();
-    HIMM_ASSIGN_OR_RETURN(PruneResult r, service.PruneFrontiers(q));
-    ToWireAll(r.kept, &rep.kept());
-    ToWireAll(r.pruned, &rep.pruned());
-    rep.reason(r.reason);
-    ToWire(r.goal, &rep.goal());
-    rep.current_png(std::move(r.current_png));
-    rep.recalled_png(std::move(r.recalled_png));
-    return Status::Ok();
-  }));
-
-  HIMM_RETURN_IF_ERROR(s.Add<ExtractRulesService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(ExtractionResult r, service.ExtractRules(req.episode_id()));
-    ToWire(r.record, &rep.record());
-    rep.already_extracted(r.already_extracted);
-    ToWireAll(r.added, &rep.added());
-    ToWireAll(r.merged, &rep.merged());
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<QueryRulesService>(pool, [&service](const auto& req, auto& rep) {
-    RuleQuery q;
-    q.question = req.question();
-    q.question_embedding = FromWire(req.question_embedding());
-    q.k = req.k() == 0 ? 5 : req.k();
-    q.category = req.category();
-    HIMM_ASSIGN_OR_RETURN(RuleQueryResult r, service.QueryRules(q));
-    rep.rules().resize(r.rules.size());
-    for (size_t i = 0; i < r.rules.size(); ++i) {
-      ToWire(r.rules[i].rule, &rep.rules()[i]);
-      rep.similarities().push_back(r.rules[i].similarity);
-    }
-    rep.prompt(r.prompt);
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<ListRulesService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(auto rules, service.ListRules(req.category(), req.key()));
-    ToWireAll(rules, &rep.rules());
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<DeleteRuleService>(pool, [&service](const auto& req, auto& rep) {
-    HIMM_ASSIGN_OR_RETURN(bool deleted, service.DeleteRule(req.rule_id()));
-    if (deleted) {
-      spdlog::info("event=rule_deleted rule={} client={}", req.rule_id(), req.header().client_id());
-    }
-    rep.deleted(deleted);
-    return Status::Ok();
-  }));
-  HIMM_RETURN_IF_ERROR(s.Add<ImportRulesService>(pool, [&service](const auto& req, auto& rep) {
-    std::vector<Rule> rules;
-    for (const auto& w : req.rules()) {
-      HIMM_ASSIGN_OR_RETURN(Rule r, FromWire(w));
-      rules.push_back(std::move(r));
-    }
-    HIMM_ASSIGN_OR_RETURN(uint32_t added, service.ImportRules(rules));
-    rep.added(added);
-    rep.merged(static_cast<uint32_t>(rules.size()) - added);
-    return Status::Ok();
-  }));
+  HIMM_RETURN_IF_ERROR(s.ServeAll());
   return server;
 }
 

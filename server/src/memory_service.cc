@@ -133,10 +133,31 @@ Status MemoryService::CheckMapRadius(const Observation& obs) {
   return Status::Ok();
 }
 
-Result<MapSnapshot> MemoryService::GetMap(const std::string& episode_id) {
-  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+Result<MapView> MemoryService::GetMap(const MapQuery& query) {
+  HIMM_RETURN_IF_ERROR(ValidateId(query.episode_id, "episode_id", limits_));
   if (mapper_ == nullptr) return Status(Code::kUnimplemented, "this server builds no maps");
-  return mapper_->Get(episode_id);
+  HIMM_ASSIGN_OR_RETURN(MapSnapshot snap, mapper_->Get(query.episode_id));
+  const OccupancyMap& m = snap.map;
+  const MapRequest& want = query.options;
+  MapView v;
+  v.cell_size = m.options().cell_size;
+  v.origin = m.origin();
+  v.width = static_cast<uint32_t>(m.width());
+  v.height = static_cast<uint32_t>(m.height());
+  if (want.include_grid && !m.cells().empty()) {
+    v.cells.assign(m.cells().datastart, m.cells().dataend);
+    v.explored.assign(m.explored().datastart, m.explored().dataend);
+  }
+  v.frontiers = m.frontiers();
+  v.observations = snap.observations;
+  if (want.include_png) {
+    RenderOptions ro;
+    ro.pixels_per_cell = std::clamp(want.pixels_per_cell, 1, kMaxPixelsPerCell);
+    ro.frontiers = want.draw_frontiers;
+    ro.highlighted = want.highlight;
+    v.png = m.RenderPng(ro);
+  }
+  return v;
 }
 
 Result<Episode> MemoryService::GetEpisode(const std::string& episode_id) {
@@ -259,13 +280,22 @@ Result<GoalQueryResult> MemoryService::QueryRegions(const GoalQuery& q) {
   return out;
 }
 
-Result<StatusReport> MemoryService::ServerStatus(bool check_integrity) {
-  StatusReport r;
+Result<ServerInfo> MemoryService::ServerStatus(bool check_integrity) {
+  ServerInfo r;
   r.version = std::string(Version());
   r.uptime_s = static_cast<double>(clock_.MonotonicNs() - started_ns_) * 1e-9;
-  HIMM_ASSIGN_OR_RETURN(r.store, store_.Stats());
-  if (mapper_ != nullptr) r.map_updates_pending = static_cast<uint32_t>(mapper_->pending());
-  if (index_ != nullptr) r.index = index_->Stats();
+  HIMM_ASSIGN_OR_RETURN(StoreStats store, store_.Stats());
+  r.episodes = store.episodes;
+  r.open_episodes = store.open_episodes;
+  r.observations = store.observations;
+  r.database_bytes = store.database_bytes;
+  r.schema_version = store.schema_version;
+  r.queues.push_back({"store_writes", store.write_queue_depth, store.write_queue_capacity});
+  // Capacity 0: unbounded (one entry per episode at most; one per vector not yet in a graph).
+  const auto maps = mapper_ != nullptr ? static_cast<uint32_t>(mapper_->pending()) : 0u;
+  r.queues.push_back({"map_updates", maps, 0});
+  const auto vectors = index_ != nullptr ? static_cast<uint32_t>(index_->Stats().pending) : 0u;
+  r.queues.push_back({"index_pending", vectors, 0});
   if (check_integrity) {
     HIMM_ASSIGN_OR_RETURN(r.integrity, store_.IntegrityCheck());
   }

@@ -63,32 +63,34 @@ Result<Statement*> Connection::Prepare(const std::string& sql) {
   return it->second.get();
 }
 
-Statement& Statement::Bind(int i, int64_t v) {
-  sqlite3_bind_int64(stmt_, i, v);
-  return *this;
-}
-Statement& Statement::Bind(int i, double v) {
-  sqlite3_bind_double(stmt_, i, v);
-  return *this;
-}
-Statement& Statement::Bind(int i, std::string_view v) {
-  sqlite3_bind_text(stmt_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
-  return *this;
-}
-Statement& Statement::BindBlob(int i, const void* data, size_t n) {
-  if (n == 0) {
-    sqlite3_bind_zeroblob(stmt_, i, 0);
-  } else {
-    sqlite3_bind_blob64(stmt_, i, data, n, SQLITE_STATIC);
+Statement& Statement::Check(int rc, int i) {
+  if (rc != SQLITE_OK && bind_rc_ == SQLITE_OK) {
+    bind_rc_ = rc;
+    bind_index_ = i;
   }
   return *this;
 }
-Statement& Statement::BindNull(int i) {
-  sqlite3_bind_null(stmt_, i);
-  return *this;
+
+Statement& Statement::Bind(int i, int64_t v) { return Check(sqlite3_bind_int64(stmt_, i, v), i); }
+Statement& Statement::Bind(int i, double v) { return Check(sqlite3_bind_double(stmt_, i, v), i); }
+Statement& Statement::Bind(int i, std::string_view v) {
+  return Check(sqlite3_bind_text64(stmt_, i, v.data(), v.size(), SQLITE_TRANSIENT, SQLITE_UTF8), i);
 }
+Statement& Statement::BindBlob(int i, const void* data, size_t n) {
+  if (n == 0) return Check(sqlite3_bind_zeroblob(stmt_, i, 0), i);
+  return Check(sqlite3_bind_blob64(stmt_, i, data, n, SQLITE_STATIC), i);
+}
+Statement& Statement::BindNull(int i) { return Check(sqlite3_bind_null(stmt_, i), i); }
 
 Result<bool> Statement::Step() {
+  if (bind_rc_ != SQLITE_OK) {
+    const Code code = bind_rc_ == SQLITE_TOOBIG  ? Code::kResourceExhausted
+                      : bind_rc_ == SQLITE_NOMEM ? Code::kUnavailable
+                                                 : Code::kInternal;
+    return Status(code, "cannot bind parameter " + std::to_string(bind_index_) + " of '" +
+                            std::string(sqlite3_sql(stmt_)).substr(0, 60) +
+                            "': " + sqlite3_errstr(bind_rc_));
+  }
   const int rc = sqlite3_step(stmt_);
   if (rc == SQLITE_ROW) return true;
   if (rc == SQLITE_DONE) return false;
@@ -118,6 +120,8 @@ std::vector<uint8_t> Statement::Blob(int col) const {
 void Statement::Reset() {
   sqlite3_reset(stmt_);
   sqlite3_clear_bindings(stmt_);
+  bind_rc_ = SQLITE_OK;
+  bind_index_ = 0;
 }
 
 }  // namespace himm::server

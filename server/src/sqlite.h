@@ -52,6 +52,8 @@ class Statement {
   Statement(Connection* conn, sqlite3_stmt* stmt) : conn_(conn), stmt_(stmt) {}
   ~Statement() { sqlite3_finalize(stmt_); }
 
+  // Binds parameter i (from 1). A failed bind (a wrong index, a value over SQLite's length
+  // limit, no memory) is kept and returned by the next Step or Run, which then does not step.
   Statement& Bind(int i, int64_t v);
   Statement& Bind(int i, double v);
   Statement& Bind(int i, std::string_view v);
@@ -71,8 +73,12 @@ class Statement {
   void Reset();
 
  private:
+  Statement& Check(int rc, int i);
+
   Connection* conn_;
   sqlite3_stmt* stmt_;
+  int bind_rc_ = SQLITE_OK;  // the first failed bind since the last Reset
+  int bind_index_ = 0;
 };
 
 }  // namespace himm::server

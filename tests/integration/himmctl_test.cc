@@ -127,6 +127,13 @@ TEST_F(HimmctlTest, StatusAndDeleteAndRestart) {
   for (const auto& q : s["queues"]) queues.insert(q["name"].get<std::string>());
   EXPECT_EQ(queues,
             (std::set<std::string>{"requests", "store_writes", "map_updates", "index_pending"}));
+  // Global options may follow the command, also inside a group.
+  auto after = Ctl({"status", "--json", "--timeout", "10000"});
+  ASSERT_EQ(after.exit_code, 0) << after.err;
+  EXPECT_EQ(Parse(after)["observations"], 6);
+  auto listed = Ctl({"episodes", "list", "--json"});
+  ASSERT_EQ(listed.exit_code, 0) << listed.err;
+  EXPECT_EQ(Parse(listed).size(), 1u);
 
   ASSERT_EQ(server_->Stop(SIGTERM), 0);
   server_->Start();

@@ -194,8 +194,9 @@ TEST_F(StoreTest, CursorWalksSparseSteps) {
     next = o->observation.step + 1;
   }
   EXPECT_EQ(steps, (std::vector<uint32_t>{2, 5, 9}));
-  EXPECT_NE(store_->GetObservation("ep-1", 3, false, false).status().message().find("has no step 3"),
-            std::string::npos);
+  EXPECT_NE(
+      store_->GetObservation("ep-1", 3, false, false).status().message().find("has no step 3"),
+      std::string::npos);
 }
 
 TEST_F(StoreTest, SurvivesReopenAndRefusesASecondOwner) {
@@ -277,6 +278,27 @@ TEST_F(MigrationTest, AFailedMigrationLeavesTheVersionUntouched) {
   ASSERT_TRUE(*(*st)->Step());
   EXPECT_EQ((*st)->Int(0), 0);
   (*st)->Reset();
+}
+
+TEST_F(MigrationTest, AFailedBindIsReportedByTheStepNotLost) {
+  auto conn = Connection::Open(tmp_.file("b.db"), true, 1000, "FULL");
+  ASSERT_TRUE(conn.ok());
+  ASSERT_TRUE((*conn)->Exec("CREATE TABLE t (a, b)").ok());
+  auto st = (*conn)->Prepare("INSERT INTO t VALUES (?, ?)");
+  ASSERT_TRUE(st.ok());
+  // Parameter 3 does not exist: SQLITE_RANGE, which the insert must not step past.
+  const Status run = (*st)->Bind(1, int64_t{1}).Bind(3, int64_t{2}).Run();
+  EXPECT_EQ(run.code(), Code::kInternal);
+  EXPECT_NE(run.message().find("cannot bind parameter 3"), std::string::npos) << run.message();
+  auto count = (*conn)->Prepare("SELECT COUNT(*) FROM t");
+  ASSERT_TRUE(count.ok());
+  ASSERT_TRUE(*(*count)->Step());
+  EXPECT_EQ((*count)->Int(0), 0);
+  (*count)->Reset();
+  // After the reset the statement is usable again.
+  auto again = (*conn)->Prepare("INSERT INTO t VALUES (?, ?)");
+  ASSERT_TRUE(again.ok());
+  EXPECT_TRUE((*again)->Bind(1, int64_t{1}).Bind(2, int64_t{2}).Run().ok());
 }
 
 }  // namespace

@@ -27,6 +27,22 @@ void ExpectInvalid(const Observation& o, const std::string& fragment) {
   EXPECT_NE(st.message().find(fragment), std::string::npos) << st.message();
 }
 
+TEST(ResultTest, AnOkStatusWithoutAValueIsAnError) {
+  const Result<int> r = Status::Ok();
+  EXPECT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), Code::kInternal);
+  const Result<int> nope = Status::NotFound("no episode 'ep-1'");
+  try {
+    (void)nope.value();
+    ADD_FAILURE() << "value() of an error returned";
+  } catch (const BadResultAccess& e) {
+    EXPECT_NE(std::string(e.what()).find("NOT_FOUND: no episode 'ep-1'"), std::string::npos);
+  }
+  EXPECT_THROW((void)*nope, BadResultAccess);
+  const Result<int> seven = 7;
+  EXPECT_EQ(seven.value(), 7);
+}
+
 TEST(ValidationTest, AcceptsAValidObservation) {
   EXPECT_TRUE(Check(SampleObservation("ep-1", 0)).ok())
       << Check(SampleObservation("ep-1", 0)).ToString();

@@ -433,7 +433,12 @@ class TaskRun {
   void Perceive(const Frame& f) {
     position_ = f.pose.position.head<2>();
     yaw_ = YawOf(f.pose);
-    result_.map->Integrate(f.pose, f.intrinsics, f.depth_m).ok();
+    // A frame the map refuses (a pose or depth out of range) is left out of the map and said
+    // so in the step's decision; the robot carries on.
+    if (const Status s = result_.map->Integrate(f.pose, f.intrinsics, f.depth_m); !s.ok()) {
+      ++result_.map_refusals;
+      map_note_ = "frame left out of the map (" + s.message() + ")";
+    }
     seen_now_.clear();
     if (f.room != last_room_) {
       room_changed_ = !last_room_.empty();
@@ -867,6 +872,10 @@ class TaskRun {
       d.text = memory_note_ + "; " + d.text;
       memory_note_.clear();
     }
+    if (!map_note_.empty()) {
+      d.text = map_note_ + "; " + d.text;
+      map_note_.clear();
+    }
     if (bumped_) d.text = "bumped; " + d.text;
     return d;
   }
@@ -911,7 +920,7 @@ class TaskRun {
   TaskResult result_;
   std::string target_, want_colour_, want_room_;
   RulePolicy rules_;
-  std::string rules_note_, memory_note_;
+  std::string rules_note_, memory_note_, map_note_;
   uint32_t step_ = 0;
   Vector2d position_ = Vector2d::Zero();
   double yaw_ = 0;

@@ -16,7 +16,7 @@
 #include "himm/common/service_types.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
-#include "himm/wire/dds.h"
+#include "himm/wire/dds_options.h"
 
 namespace himm::client {
 
@@ -38,7 +38,7 @@ struct ClientOptions {
   // Largest reply accepted; bigger or malformed replies fail the call with DATA_LOSS.
   // Default: 256 MiB.
   size_t max_reply_bytes = 256u << 20;
-  // Most IngestAsync calls in flight (at most wire::kServiceHistoryDepth, 64); the next one
+  // Most IngestAsync calls in flight (at most 64, the service history depth); the next one
   // blocks until a reply frees a slot. Default: 16.
   size_t ingest_window = 16;
 };
@@ -46,43 +46,6 @@ struct ClientOptions {
 struct CallOptions {
   // Deadline of this call in ms; 0 = ClientOptions::default_timeout_ms.
   int timeout_ms = 0;
-};
-
-struct ServerInfo {
-  std::string version;
-  double uptime_s = 0;
-  uint64_t episodes = 0;
-  uint64_t open_episodes = 0;
-  uint64_t observations = 0;
-  uint64_t database_bytes = 0;
-  uint32_t schema_version = 0;
-  struct Queue {
-    std::string name;
-    uint32_t depth = 0;
-    uint32_t capacity = 0;
-  };
-  std::vector<Queue> queues;
-  std::string integrity;
-};
-
-struct MapRequest {
-  bool include_grid = false;  // cells and explored mask
-  bool include_png = false;
-  int pixels_per_cell = 4;
-  bool draw_frontiers = true;
-  std::vector<Pose> highlight;  // drawn in red on the PNG
-};
-
-// An episode's occupancy exploration map as the server holds it.
-struct MapView {
-  double cell_size = 0;
-  Eigen::Vector2d origin = Eigen::Vector2d::Zero();
-  uint32_t width = 0, height = 0;
-  std::vector<uint8_t> cells;  // row-major from the lowest y: 0 unknown, 1 free, 2 occupied
-  std::vector<uint8_t> explored;
-  std::vector<Frontier> frontiers;  // centroid = point (the wire carries the point only)
-  uint32_t observations = 0;        // observations integrated
-  std::vector<uint8_t> png;
 };
 
 // What a client has seen on the wire, for operators and tests.

@@ -49,14 +49,6 @@ struct MapOptions {
 
 enum class CellState : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
 
-// A cluster of free cells bordering unknown space.
-struct Frontier {
-  uint32_t id = 0;  // stable across updates while the frontier persists
-  Eigen::Vector2d point = Eigen::Vector2d::Zero();     // reachable representative, metres
-  uint32_t cells = 0;                                  // cluster size
-  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();  // metres
-};
-
 // Drawing options for OccupancyMap::Render.
 struct RenderOptions {
   int pixels_per_cell = 4;

@@ -9,7 +9,6 @@
 #include <string_view>
 #include <vector>
 
-#include "himm/common/occupancy_map.h"
 #include "himm/common/types.h"
 
 namespace himm {
@@ -17,11 +16,34 @@ namespace himm {
 struct BeginResult {
   std::string episode_id;
   bool duplicate = false;
+
+  bool operator==(const BeginResult&) const = default;
 };
 
 struct IngestResult {
   int64_t observation_id = 0;
   bool duplicate = false;
+
+  bool operator==(const IngestResult&) const = default;
+};
+
+// Closing an episode.
+struct EndEpisodeQuery {
+  std::string episode_id;
+  Outcome outcome;
+  int64_t end_ns = 0;  // 0 = now
+
+  bool operator==(const EndEpisodeQuery&) const = default;
+};
+
+// One stored step of an episode.
+struct ObservationQuery {
+  std::string episode_id;
+  uint32_t step = 0;
+  bool include_images = false;  // false leaves rgb, depth and region masks empty
+  bool at_or_after = false;     // the first stored step >= step (a cursor over the steps)
+
+  bool operator==(const ObservationQuery&) const = default;
 };
 
 struct EpisodeFilter {
@@ -32,11 +54,73 @@ struct EpisodeFilter {
   int64_t started_before_ns = 0;  // 0 = unbounded
   uint32_t page_size = 100;
   std::string page_token;  // from EpisodePage::next_page_token
+
+  bool operator==(const EpisodeFilter&) const = default;
 };
 
 struct EpisodePage {
   std::vector<Episode> episodes;
   std::string next_page_token;  // empty on the last page
+
+  bool operator==(const EpisodePage&) const = default;
+};
+
+// What GetMap returns besides the map's geometry and frontiers.
+struct MapRequest {
+  bool include_grid = false;  // cells and explored mask
+  bool include_png = false;
+  int pixels_per_cell = 4;      // of the PNG, 1..kMaxPixelsPerCell (larger asks get the most)
+  bool draw_frontiers = true;   // on the PNG
+  std::vector<Pose> highlight;  // drawn in red on the PNG
+
+  bool operator==(const MapRequest&) const = default;
+};
+inline constexpr int kMaxPixelsPerCell = 32;
+
+struct MapQuery {
+  std::string episode_id;
+  MapRequest options;
+
+  bool operator==(const MapQuery&) const = default;
+};
+
+// An episode's occupancy exploration map as the server holds it.
+struct MapView {
+  double cell_size = 0;
+  Eigen::Vector2d origin = Eigen::Vector2d::Zero();  // world x, y of cell (0, 0)'s corner
+  uint32_t width = 0, height = 0;
+  std::vector<uint8_t> cells;  // row-major from the lowest y: 0 unknown, 1 free, 2 occupied
+  std::vector<uint8_t> explored;
+  std::vector<Frontier> frontiers;  // centroid = point (the wire carries the point only)
+  uint32_t observations = 0;        // observations integrated
+  std::vector<uint8_t> png;
+
+  bool operator==(const MapView&) const = default;
+};
+
+// What himmd reports about itself (ServerStatus).
+struct ServerInfo {
+  std::string version;
+  double uptime_s = 0;
+  uint64_t episodes = 0;
+  uint64_t open_episodes = 0;
+  uint64_t observations = 0;
+  uint64_t database_bytes = 0;  // main file plus WAL
+  uint32_t schema_version = 0;
+  // Work waiting inside himmd: "requests" (the worker pool), "store_writes", "map_updates",
+  // "index_pending" (vectors searched exactly until their graph has them). Capacity 0 =
+  // unbounded.
+  struct Queue {
+    std::string name;
+    uint32_t depth = 0;
+    uint32_t capacity = 0;
+
+    bool operator==(const Queue&) const = default;
+  };
+  std::vector<Queue> queues;
+  std::string integrity;  // PRAGMA integrity_check, when asked
+
+  bool operator==(const ServerInfo&) const = default;
 };
 
 // An episode's map as persisted: the OccupancyMap record and how far it got.
@@ -44,6 +128,8 @@ struct StoredMap {
   std::vector<uint8_t> state;       // OccupancyMap::Serialize()
   int64_t last_observation_id = 0;  // observations with larger ids are not in it yet
   uint32_t observations = 0;
+
+  bool operator==(const StoredMap&) const = default;
 };
 
 // What map building needs of an observation.
@@ -52,6 +138,8 @@ struct MapInput {
   Pose pose;
   Intrinsics intrinsics;
   Image depth;
+
+  bool operator==(const MapInput&) const = default;
 };
 
 // The two kinds of vectors the semantic space indexes: an observation's global embedding
@@ -66,6 +154,8 @@ struct VectorRow {
   std::string episode_id;
   int64_t stamp_ns = 0;
   std::vector<float> values;
+
+  bool operator==(const VectorRow&) const = default;
 };
 
 // A stored region with where it was seen: what a goal query returns as evidence.
@@ -81,6 +171,8 @@ struct RegionRecord {
   float score = 0;  // detection confidence
   Box2D box;
   std::optional<Box3D> box_3d;
+
+  bool operator==(const RegionRecord&) const = default;
 };
 
 // An instruction or question split into what the robot must find (HIMM, "Semantic and
@@ -90,6 +182,8 @@ struct Decomposition {
   std::vector<std::string> relative_objects;
   std::vector<std::string> relative_areas;
   std::vector<std::string> attributes;  // of the target: "white", "wooden"
+
+  bool operator==(const Decomposition&) const = default;
 };
 
 // Goal-query evidence comes in three tiers, ranked in this order.
@@ -115,6 +209,8 @@ struct GoalQuery {
   std::string excluded_episode_id;             // empty = none
   uint32_t k = 5;                              // evidence per component
   std::string space;                           // region space; empty = the server's default
+
+  bool operator==(const GoalQuery&) const = default;
 };
 
 struct Evidence {
@@ -122,12 +218,16 @@ struct Evidence {
   std::string query;     // the component it answers: "fridge", "kitchen"
   float similarity = 0;  // cosine of the component and the region embedding
   RegionRecord region;
+
+  bool operator==(const Evidence&) const = default;
 };
 
 struct GoalQueryResult {
   Decomposition decomposition;
   std::string space;
   std::vector<Evidence> evidence;  // target first, then relative objects, then areas
+
+  bool operator==(const GoalQueryResult&) const = default;
 };
 
 // Episodic recall (HIMM, "Episodic Memory"): what a robot sees now, where, and what it must
@@ -146,6 +246,8 @@ struct RecallQuery {
   // Replay: take the view, pose, episode, environment and instruction from this stored step
   // of `episode_id` (what `himmctl recall --episode E --step S` does).
   std::optional<uint32_t> replay_step;
+
+  bool operator==(const RecallQuery&) const = default;
 };
 
 struct RecallCandidate {
@@ -156,6 +258,8 @@ struct RecallCandidate {
   float similarity = 0;   // of the global image embeddings
   bool verified = false;  // taken near the current view (the reasoner's verdict)
   std::string reason;
+
+  bool operator==(const RecallCandidate&) const = default;
 };
 
 struct RecallResult {
@@ -167,6 +271,8 @@ struct RecallResult {
   std::string explore_reason;
   std::optional<Eigen::Vector3d> target;  // where the selected episode saw the target
   std::vector<uint8_t> map_png;           // when asked
+
+  bool operator==(const RecallResult&) const = default;
 };
 
 // Frontier pruning: the current episode's frontiers (the server's, or the client's) judged
@@ -180,6 +286,8 @@ struct PruneQuery {
   std::vector<Pose> recalled_poses;       // T^r: the recalled target evidence poses
   std::optional<Eigen::Vector3d> target;  // the recalled target, the goal when I_explore = 0
   bool render = false;                    // return the two rendered maps
+
+  bool operator==(const PruneQuery&) const = default;
 };
 
 struct PruneResult {
@@ -189,6 +297,8 @@ struct PruneResult {
   std::optional<Eigen::Vector3d> goal;  // navigate here (I_explore = 0)
   std::vector<uint8_t> current_png;     // when asked
   std::vector<uint8_t> recalled_png;
+
+  bool operator==(const PruneResult&) const = default;
 };
 
 // Semantic memory (HIMM, "Program-Style Enhanced Rule Extraction"): a rule keyed to one
@@ -220,6 +330,8 @@ inline Result<RuleForm> ParseRuleForm(std::string_view s) {
 struct RuleSource {
   std::string episode_id;
   std::vector<uint32_t> steps;
+
+  bool operator==(const RuleSource&) const = default;
 };
 
 struct Rule {
@@ -235,6 +347,8 @@ struct Rule {
   uint32_t support = 1;    // episodes it was extracted from
   uint32_t retrieved = 0;  // times a query returned it
   int64_t created_ns = 0, updated_ns = 0;
+
+  bool operator==(const Rule&) const = default;
 };
 
 // "IF ... THEN ...", "SITUATION: ... SUGGESTION: ...", "PROBLEM: ... SOLUTION: ...".
@@ -261,6 +375,8 @@ struct ExtractionRecord {
   uint32_t rules_added = 0;
   uint32_t rules_merged = 0;
   int64_t extracted_ns = 0;
+
+  bool operator==(const ExtractionRecord&) const = default;
 };
 
 // One change of an extraction: a new rule, or a new source of an existing (near-duplicate)
@@ -268,6 +384,8 @@ struct ExtractionRecord {
 struct RuleWrite {
   Rule rule;  // new: the whole rule; merge: rule_id and the source
   bool merge = false;
+
+  bool operator==(const RuleWrite&) const = default;
 };
 
 struct ExtractionResult {
@@ -275,6 +393,8 @@ struct ExtractionResult {
   bool already_extracted = false;  // nothing done: the record is the earlier extraction's
   std::vector<Rule> added;
   std::vector<Rule> merged;  // the stored rules that got this episode as a source
+
+  bool operator==(const ExtractionResult&) const = default;
 };
 
 struct RuleQuery {
@@ -282,21 +402,44 @@ struct RuleQuery {
   Embedding question_embedding;  // optional, in the server's rule space
   uint32_t k = 5;
   std::string category;  // empty = any
+
+  bool operator==(const RuleQuery&) const = default;
+};
+
+// Which rules ListRules returns.
+struct RuleFilter {
+  std::string category;  // empty = any
+  std::string key;       // empty = any
+
+  bool operator==(const RuleFilter&) const = default;
+};
+
+struct ImportResult {
+  uint32_t added = 0;
+  uint32_t merged = 0;  // into near-duplicates already stored
+
+  bool operator==(const ImportResult&) const = default;
 };
 
 struct ScoredRule {
   Rule rule;
   float similarity = 0;  // of the question embeddings
+
+  bool operator==(const ScoredRule&) const = default;
 };
 
 struct RuleQueryResult {
   std::vector<ScoredRule> rules;  // most similar first
   std::string prompt;             // the rules as a system-prompt block
+
+  bool operator==(const RuleQueryResult&) const = default;
 };
 
 struct StoredObservation {
   int64_t observation_id = 0;
   Observation observation;
+
+  bool operator==(const StoredObservation&) const = default;
 };
 
 }  // namespace himm

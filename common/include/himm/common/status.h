@@ -2,6 +2,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -72,26 +73,42 @@ class [[nodiscard]] Status {
   std::string message_;
 };
 
-// A value or the Status explaining why there is none.
+// A value or the Status explaining why there is none. Built from a Status, that Status must
+// be an error: an OK Status without a value becomes INTERNAL, so that the mistake reaches
+// the caller as an error instead of as a value nobody set. value() on an error throws
+// BadResultAccess with the error (the service edge answers INTERNAL; nothing reads garbage).
+class BadResultAccess : public std::logic_error {
+ public:
+  explicit BadResultAccess(const Status& s)
+      : std::logic_error("value() of a failed Result: " + s.ToString()) {}
+};
+
 template <typename T>
 class [[nodiscard]] Result {
  public:
   // NOLINTNEXTLINE(google-explicit-constructor)
   Result(T value) : value_(std::move(value)), status_(Status::Ok()) {}
-  Result(Status status) : status_(std::move(status)) {}  // NOLINT(google-explicit-constructor)
+  // NOLINTNEXTLINE(google-explicit-constructor)
+  Result(Status status)
+      : status_(status.ok() ? Status::Internal("a Result was built from an OK status and no value")
+                            : std::move(status)) {}
 
   bool ok() const { return value_.has_value(); }
   // OK when there is a value.
   const Status& status() const { return status_; }
-  T& value() & { return *value_; }
-  const T& value() const& { return *value_; }
-  T&& value() && { return std::move(*value_); }
-  T* operator->() { return &*value_; }
-  const T* operator->() const { return &*value_; }
-  T& operator*() & { return *value_; }
-  const T& operator*() const& { return *value_; }
+  T& value() & { return Checked(), *value_; }
+  const T& value() const& { return Checked(), *value_; }
+  T&& value() && { return Checked(), std::move(*value_); }
+  T* operator->() { return &value(); }
+  const T* operator->() const { return &value(); }
+  T& operator*() & { return value(); }
+  const T& operator*() const& { return value(); }
 
  private:
+  void Checked() const {
+    if (!value_) throw BadResultAccess(status_);
+  }
+
   std::optional<T> value_;
   Status status_;
 };

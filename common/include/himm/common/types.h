@@ -40,6 +40,11 @@ Result<CognitiveState> ParseCognitiveState(std::string_view s);
 struct Pose {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();
   Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+
+  // The same numbers (not the same rotation: q and -q are unequal).
+  bool operator==(const Pose& o) const {
+    return position == o.position && orientation.coeffs() == o.orientation.coeffs();
+  }
 };
 
 // Pinhole intrinsics in pixels.
@@ -47,16 +52,22 @@ struct Intrinsics {
   uint32_t width = 0;
   uint32_t height = 0;
   double fx = 0, fy = 0, cx = 0, cy = 0;
+
+  bool operator==(const Intrinsics&) const = default;
 };
 
 struct Box2D {
   float x = 0, y = 0, width = 0, height = 0;
+
+  bool operator==(const Box2D&) const = default;
 };
 
 // Axis-aligned box in the environment frame, metres.
 struct Box3D {
   Eigen::Vector3d min = Eigen::Vector3d::Zero();
   Eigen::Vector3d max = Eigen::Vector3d::Zero();
+
+  bool operator==(const Box3D&) const = default;
 };
 
 // A vector in a named space. An empty space means "absent".
@@ -64,6 +75,8 @@ struct Embedding {
   std::string space;
   std::vector<float> values;
   bool empty() const { return space.empty(); }
+
+  bool operator==(const Embedding&) const = default;
 };
 
 enum class ImageEncoding { kNone, kJpeg, kPng, kPng16Mm, kFloat32M };
@@ -76,6 +89,8 @@ struct Image {
   ImageEncoding encoding = ImageEncoding::kNone;
   std::vector<uint8_t> data;
   bool empty() const { return data.empty(); }
+
+  bool operator==(const Image&) const = default;
 };
 
 struct Region {
@@ -85,6 +100,8 @@ struct Region {
   std::vector<uint8_t> mask_png;  // optional 8-bit PNG mask of the image's size
   std::optional<Box3D> box_3d;
   Embedding embedding;  // optional
+
+  bool operator==(const Region&) const = default;
 };
 
 // One observation step of an episode.
@@ -100,12 +117,16 @@ struct Observation {
   std::vector<Region> regions;
   CognitiveState cognitive_state = CognitiveState::kUnspecified;
   std::string decision_log;
+
+  bool operator==(const Observation&) const = default;
 };
 
 struct Outcome {
   bool success = false;
   std::string answer;
   double path_length = 0;  // metres
+
+  bool operator==(const Outcome&) const = default;
 };
 
 struct Episode {
@@ -126,6 +147,18 @@ struct Episode {
   uint32_t observation_count = 0;  // maintained by the store
 
   bool ended() const { return end_ns != 0; }
+
+  bool operator==(const Episode&) const = default;
+};
+
+// A cluster of free cells bordering unknown space on an episode's exploration map.
+struct Frontier {
+  uint32_t id = 0;  // stable across updates while the frontier persists
+  Eigen::Vector2d point = Eigen::Vector2d::Zero();     // reachable representative, metres
+  uint32_t cells = 0;                                  // cluster size
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();  // metres
+
+  bool operator==(const Frontier&) const = default;
 };
 
 // An embedding space: its name, fixed dimension and who provides the vectors.
@@ -133,6 +166,8 @@ struct EmbeddingSpace {
   std::string name;
   uint32_t dimension = 0;
   std::string provider;  // "client", "builtin", or an endpoint name
+
+  bool operator==(const EmbeddingSpace&) const = default;
 };
 
 }  // namespace himm

@@ -5,6 +5,7 @@
 // INVALID_ARGUMENT; range and consistency checks are himm/common/validation.h's job.
 
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "himm/common/occupancy_map.h"
@@ -66,6 +67,46 @@ void ToWireOptional(const std::optional<In>& in, std::vector<Out>* out) {
   if (!in) return;
   out->emplace_back();
   ToWire(*in, &out->back());
+}
+
+namespace detail {
+template <typename T>
+struct Unwrap {
+  using type = T;
+  static constexpr bool kResult = false;
+};
+template <typename T>
+struct Unwrap<Result<T>> {
+  using type = T;
+  static constexpr bool kResult = true;
+};
+template <typename In>
+using FromWireOf = Unwrap<decltype(FromWire(std::declval<const In&>()))>;
+}  // namespace detail
+
+// Every element of `in` with its FromWire; the first failure when one fails.
+template <typename In>
+Result<std::vector<typename detail::FromWireOf<In>::type>> FromWireAll(const std::vector<In>& in) {
+  std::vector<typename detail::FromWireOf<In>::type> out;
+  out.reserve(in.size());
+  for (const auto& w : in) {
+    if constexpr (detail::FromWireOf<In>::kResult) {
+      HIMM_ASSIGN_OR_RETURN(auto v, FromWire(w));
+      out.push_back(std::move(v));
+    } else {
+      out.push_back(FromWire(w));
+    }
+  }
+  return out;
+}
+
+// The optional value a sequence bounded to one element carries (conversions that cannot
+// fail).
+template <typename In>
+std::optional<typename detail::FromWireOf<In>::type> FromWireOptional(const std::vector<In>& in) {
+  static_assert(!detail::FromWireOf<In>::kResult);
+  if (in.empty()) return std::nullopt;
+  return FromWire(in.front());
 }
 
 // An optional point is a sequence bounded to one element.

@@ -17,7 +17,7 @@
 #include "himm/server/semantic_index.h"
 #include "himm/server/space_embedders.h"
 #include "himm/server/store.h"
-#include "himm/wire/dds.h"
+#include "himm/wire/dds_options.h"
 
 namespace himm::server {
 

@@ -10,7 +10,7 @@
 #include "himm/common/validation.h"
 #include "himm/server/memory_service.h"
 #include "himm/server/worker_pool.h"
-#include "himm/wire/dds.h"
+#include "himm/wire/dds_options.h"
 
 namespace himm::server {
 

@@ -54,15 +54,6 @@ struct ServiceParts {
   const SpaceEmbedders* embedders = nullptr;  // embeds images, region labels, query parts
 };
 
-struct StatusReport {
-  std::string version;
-  double uptime_s = 0;
-  StoreStats store;
-  std::string integrity;             // empty unless asked
-  uint32_t map_updates_pending = 0;  // episodes waiting for the mapper
-  IndexStats index;                  // the semantic index
-};
-
 // Thread-safe: every operation may run on any worker thread.
 class MemoryService {
  public:
@@ -77,9 +68,12 @@ class MemoryService {
   Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
                                            bool include_images, bool at_or_after = false);
   Result<uint32_t> DeleteEpisode(const std::string& episode_id);
-  Result<StatusReport> ServerStatus(bool check_integrity);
+  // Version, uptime, store counts and the queues behind the service ("store_writes",
+  // "map_updates", "index_pending"); the integrity check only when asked (it reads the whole
+  // database).
+  Result<ServerInfo> ServerStatus(bool check_integrity);
   // The episode's occupancy map with every observation stored so far.
-  Result<MapSnapshot> GetMap(const std::string& episode_id);
+  Result<MapView> GetMap(const MapQuery& query);
   // Splits an instruction into target object, relative objects and relative areas (with the
   // reasoner when there is one, else the built-in parser).
   Result<Decomposition> Decompose(const std::string& text);

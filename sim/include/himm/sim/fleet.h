@@ -16,7 +16,7 @@
 
 #include "himm/common/child_process.h"
 #include "himm/sim/episode_runner.h"
-#include "himm/wire/dds.h"
+#include "himm/wire/dds_options.h"
 
 namespace himm::sim {
 

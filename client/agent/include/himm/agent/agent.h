@@ -80,6 +80,7 @@ struct TaskResult {
   bool recall_goal = false;        // a recalled target became the goal
   bool recall_stale = false;       // ... and the target was not there any more
   std::vector<std::string> rules;  // the rules applied, as text
+  uint32_t map_refusals = 0;       // frames the agent's map could not integrate
   std::vector<StepRecord> log;
   std::optional<OccupancyMap> map;
 };
