@@ -19,20 +19,17 @@ class RulesShowCommand final : public Command {
   int Run(Context& ctx) override {
     auto client = ctx.Client();
     if (!client.ok()) return ctx.Fail(client.status());
-    auto rules = (*client)->ListRules("", "", ctx.Call());
-    if (!rules.ok()) return ctx.Fail(rules.status());
-    for (const Rule& r : *rules) {
-      if (r.rule_id != rule_id_) continue;
-      std::ostringstream t;
-      t << RuleLine(r) << "question  " << r.question << "\n";
-      for (const auto& s : r.sources) {
-        t << "source    " << s.episode_id << " steps";
-        for (uint32_t step : s.steps) t << " " << step;
-        t << "\n";
-      }
-      return ctx.Print(RuleJson(r), t.str());
+    auto rule = (*client)->GetRule(rule_id_, ctx.Call());
+    if (!rule.ok()) return ctx.Fail(rule.status());
+    const Rule& r = *rule;
+    std::ostringstream t;
+    t << RuleLine(r) << "question  " << r.question << "\n";
+    for (const auto& s : r.sources) {
+      t << "source    " << s.episode_id << " steps";
+      for (uint32_t step : s.steps) t << " " << step;
+      t << "\n";
     }
-    return ctx.Fail(Status::NotFound("unknown rule '" + rule_id_ + "'"));
+    return ctx.Print(RuleJson(r), t.str());
   }
 
  private:

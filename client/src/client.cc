@@ -555,6 +555,10 @@ Result<std::vector<Rule>> Client::ListRules(const std::string& category, const s
   return impl_->Call<wire::ListRulesService>({category, key}, call);
 }
 
+Result<Rule> Client::GetRule(const std::string& rule_id, CallOptions call) {
+  return impl_->Call<wire::GetRuleService>(rule_id, call);
+}
+
 Result<bool> Client::DeleteRule(const std::string& rule_id, CallOptions call) {
   return impl_->Call<wire::DeleteRuleService>(rule_id, call);
 }

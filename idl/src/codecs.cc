@@ -406,6 +406,11 @@ Result<RuleFilter> ListRulesService::Decode(const Request& in) {
 void ListRulesService::Encode(Reply in, Response* out) { ToWireAll(in, &out->rules()); }
 Result<Rules> ListRulesService::Decode(Response in) { return FromWireAll(in.rules()); }
 
+void GetRuleService::Encode(const Query& in, Request* out) { out->rule_id(in); }
+Result<RuleId> GetRuleService::Decode(const Request& in) { return in.rule_id(); }
+void GetRuleService::Encode(Reply in, Response* out) { ToWire(in, &out->rule()); }
+Result<Rule> GetRuleService::Decode(Response in) { return FromWire(in.rule()); }
+
 void DeleteRuleService::Encode(const Query& in, Request* out) { out->rule_id(in); }
 Result<RuleId> DeleteRuleService::Decode(const Request& in) { return in.rule_id(); }
 void DeleteRuleService::Encode(Reply in, Response* out) { out->deleted(in); }

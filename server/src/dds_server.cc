@@ -302,6 +302,7 @@ Status DdsServer::Impl::ServeAll() {
   Serve<ExtractRulesService>(&MemoryService::ExtractRules);
   Serve<QueryRulesService>(&MemoryService::QueryRules);
   Serve<ListRulesService>([&m](const RuleFilter& f) { return m.ListRules(f.category, f.key); });
+  Serve<GetRuleService>(&MemoryService::GetRule);
   Serve<DeleteRuleService>([&m](const wire::RuleId& id, const CallContext& c) -> Result<Deleted> {
     HIMM_ASSIGN_OR_RETURN(Deleted deleted, m.DeleteRule(id));
     if (deleted) spdlog::info("event=rule_deleted rule={} client={}", id, c.client_id);

@@ -212,6 +212,11 @@ Result<std::vector<Rule>> MemoryService::ListRules(const std::string& category,
   return store_.ListRules(category, key);
 }
 
+Result<Rule> MemoryService::GetRule(const std::string& rule_id) {
+  HIMM_RETURN_IF_ERROR(ValidateId(rule_id, "rule_id", limits_));
+  return store_.GetRule(rule_id);
+}
+
 Result<bool> MemoryService::DeleteRule(const std::string& rule_id) {
   HIMM_RETURN_IF_ERROR(ValidateId(rule_id, "rule_id", limits_));
   return store_.DeleteRule(rule_id);

@@ -1,5 +1,5 @@
 // libFuzzer target: every request and reply decoder himmd and libhimm_client use. The
-// first byte picks one of the 36 types (18 services, request or reply); the rest is the
+// first byte picks one of the types (each service's request and reply); the rest is the
 // serialized sample as it would arrive from DDS. The check plus the generated decoding must
 // never crash, throw or allocate out of proportion to the input.
 

@@ -163,7 +163,10 @@ TEST_F(RulesTest, ExtractOverTrainingEpisodesThenQueryPersistedRulesKeyedToTheWo
   ASSERT_EQ(imported.exit_code, 0) << imported.err;
   EXPECT_EQ(Parse(imported)["added"], 1);
   EXPECT_EQ(Parse(imported)["merged"], rules.size() - 1);
-  EXPECT_EQ(Ctl({"rules", "show", gone}).exit_code, 0);
+  auto shown = Ctl({"rules", "show", gone, "--json"});
+  ASSERT_EQ(shown.exit_code, 0) << shown.err;
+  EXPECT_EQ(Parse(shown)["rule_id"], gone);
+  EXPECT_EQ(Parse(shown)["key"], rules[0]["key"]);
 
   // Bad input: an open episode, an unknown one, a broken import.
   EXPECT_EQ(Ctl({"rules", "extract", "--episodes", "live-1"}).exit_code, 1);

@@ -72,7 +72,7 @@ TEST(CdrCheckTest, TablesAgreeWithTheGeneratedCode) {
       ++round_trips;
     }
   }
-  EXPECT_EQ(round_trips, 36 * 40);
+  EXPECT_EQ(round_trips, 2 * std::tuple_size_v<wire::AllServices> * 40);
 }
 
 TEST(CdrCheckTest, AcceptsWhatTheGeneratedCodeWrites) {

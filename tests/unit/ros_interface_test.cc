@@ -8,6 +8,9 @@
 #include <map>
 #include <regex>
 #include <sstream>
+#include <tuple>
+
+#include "himm/wire/services.h"
 
 namespace himm {
 namespace {
@@ -107,7 +110,7 @@ TEST_F(RosInterfaceTest, EveryServiceMatchesItsIdlRequestAndResponse) {
     EXPECT_EQ(ParseRos(text.substr(split + 5)), idl_[name + "_Response"]) << name << " response";
     ++seen;
   }
-  EXPECT_EQ(seen, 18u);
+  EXPECT_EQ(seen, std::tuple_size_v<wire::AllServices>) << "a .srv file per service";
 }
 
 TEST_F(RosInterfaceTest, EveryIdlStructHasARosCounterpart) {

@@ -263,6 +263,7 @@ TEST(ServiceCodecTest, RuleServicesRoundTrip) {
   ExpectRoundTrip<QueryRulesService>(q, r);
   ExpectRoundTrip<ListRulesService>({"object localization", "select_frontier"},
                                     Rules{SomeRule("r-1")});
+  ExpectRoundTrip<GetRuleService>("r-1", SomeRule("r-1"));
   ExpectRoundTrip<DeleteRuleService>("r-1", true);
   ExpectRoundTrip<ImportRulesService>(Rules{SomeRule("r-1"), SomeRule("r-2")}, ImportResult{1, 1});
 }

@@ -102,6 +102,8 @@ class Client {
   Result<RuleQueryResult> QueryRules(const RuleQuery& query, CallOptions call = {});
   Result<std::vector<Rule>> ListRules(const std::string& category = "", const std::string& key = "",
                                       CallOptions call = {});
+  // NOT_FOUND when no rule has this id.
+  Result<Rule> GetRule(const std::string& rule_id, CallOptions call = {});
   Result<bool> DeleteRule(const std::string& rule_id, CallOptions call = {});
   // Returns how many were added; the rest merged into near-duplicates.
   Result<uint32_t> ImportRules(const std::vector<Rule>& rules, CallOptions call = {});

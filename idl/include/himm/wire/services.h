@@ -72,6 +72,7 @@ HIMM_WIRE_SERVICE(PruneFrontiers, "prune_frontiers", false, PruneQuery, PruneRes
 HIMM_WIRE_SERVICE(ExtractRules, "extract_rules", false, EpisodeId, ExtractionResult);
 HIMM_WIRE_SERVICE(QueryRules, "query_rules", false, RuleQuery, RuleQueryResult);
 HIMM_WIRE_SERVICE(ListRules, "list_rules", false, RuleFilter, Rules);
+HIMM_WIRE_SERVICE(GetRule, "get_rule", false, RuleId, Rule);
 HIMM_WIRE_SERVICE(DeleteRule, "delete_rule", false, RuleId, Deleted);
 HIMM_WIRE_SERVICE(ImportRules, "import_rules", true, Rules, ImportResult);
 
@@ -84,6 +85,6 @@ using AllServices =
                DeleteEpisodeService, IngestObservationService, GetObservationService,
                ServerStatusService, GetMapService, DecomposeService, QueryRegionsService,
                RecallService, PruneFrontiersService, ExtractRulesService, QueryRulesService,
-               ListRulesService, DeleteRuleService, ImportRulesService>;
+               ListRulesService, GetRuleService, DeleteRuleService, ImportRulesService>;
 
 }  // namespace himm::wire

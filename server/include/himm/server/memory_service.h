@@ -89,6 +89,7 @@ class MemoryService {
   // The top-k rules for a question (cosine of question embeddings), counted as retrieved.
   Result<RuleQueryResult> QueryRules(const RuleQuery& query);
   Result<std::vector<Rule>> ListRules(const std::string& category, const std::string& key);
+  Result<Rule> GetRule(const std::string& rule_id);
   Result<bool> DeleteRule(const std::string& rule_id);
   // Stores rules from elsewhere (an export); near-duplicates merge as in extraction. Returns
   // how many were added (the rest merged).
