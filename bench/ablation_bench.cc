@@ -161,13 +161,132 @@ void CopyDatabase(const std::string& from, const std::string& to) {
   }
 }
 
+// One ablation: the conditions over seeds, and the metrics gathered.
+struct Ablation {
+  std::string program;
+  sim::FleetOptions base;
+  std::vector<Condition> selected;
+  std::vector<std::string> settings;  // --himmd-set for the test phases
+  bool needs_rules = false;           // a condition uses semantic memory
+  int64_t t0 = 0;
+  std::map<std::string, std::vector<Metrics>> by;  // per condition, one per seed
+  std::map<std::string, std::vector<sim::SubtaskReport>> pooled;
+
+  void Add(const std::string& condition, const std::vector<sim::SubtaskReport>& reports) {
+    by[condition].push_back(Measure(reports));
+    pooled[condition].insert(pooled[condition].end(), reports.begin(), reports.end());
+  }
+
+  // The records an earlier run left for `seed`.
+  void ReadSeed(const std::string& dir, uint64_t seed) {
+    for (const Condition& c : selected) {
+      auto r = ReadRecords(dir + "/" + c.name + "/results.jsonl");
+      if (!r.ok()) {
+        bench::Die(program.c_str(), "reading the records of seed " + std::to_string(seed),
+                   r.status());
+      }
+      Add(c.name, *r);
+    }
+  }
+
+  // Training (when rules are needed) into train.db, then each condition on a copy of it.
+  void RunSeed(const std::string& dir, uint64_t seed) {
+    fs::create_directories(dir);
+    const std::string train_db = dir + "/train.db";
+    RemoveDatabase(train_db);
+    if (needs_rules) Train(dir, seed, train_db);
+    for (const Condition& c : selected) {
+      const std::string db = dir + "/" + c.name + ".db";
+      CopyDatabase(train_db, db);
+      sim::FleetOptions t = base;
+      t.seed = seed;
+      t.out_dir = dir + "/" + c.name;
+      t.train = false;
+      t.episodic = c.episodic;
+      t.semantic = c.semantic;
+      const std::string log = dir + "/himmd-" + c.name + ".log";
+      auto server = sim::ServeDatabase(HIMMD_BIN, db, t.dds, log, settings);
+      if (!server.ok()) bench::Die(program.c_str(), "himmd", server.status());
+      auto r = sim::RunFleet(t);
+      if (!r.ok()) {
+        bench::Die(program.c_str(), c.name + ", seed " + std::to_string(seed), r.status());
+      }
+      if (Status st = sim::StopServing(**server, log); !st.ok()) {
+        bench::Die(program.c_str(), "himmd", st);
+      }
+      Add(c.name, r->test);
+      const Metrics& m = by[c.name].back();
+      std::printf(
+          "seed %llu %-9s success %5.1f  SPL %5.1f  answer %5.1f  answer*SPL %5.1f  (%g GOAT, %g "
+          "EQA; %.0f s so far)\n",
+          static_cast<unsigned long long>(seed), c.name.c_str(), 100 * m.success, 100 * m.spl,
+          100 * m.answer, 100 * m.answer_spl, m.goat, m.eqa,
+          static_cast<double>(SystemClock().MonotonicNs() - t0) * 1e-9);
+      std::fflush(stdout);
+    }
+  }
+
+  void Train(const std::string& dir, uint64_t seed, const std::string& train_db) {
+    sim::FleetOptions o = base;
+    o.seed = seed;
+    o.out_dir = dir + "/train";
+    o.test = false;
+    auto server = sim::ServeDatabase(HIMMD_BIN, train_db, o.dds, dir + "/himmd-train.log");
+    if (!server.ok()) bench::Die(program.c_str(), "himmd", server.status());
+    auto r = sim::RunFleet(o);
+    if (!r.ok()) bench::Die(program.c_str(), "training, seed " + std::to_string(seed), r.status());
+    if (Status st = sim::StopServing(**server, dir + "/himmd-train.log"); !st.ok()) {
+      bench::Die(program.c_str(), "himmd", st);
+    }
+    std::printf("seed %llu: %zu training tasks, %u rules added, %u merged\n",
+                static_cast<unsigned long long>(seed), r->train.size(), r->rules_added,
+                r->rules_merged);
+    std::fflush(stdout);
+  }
+
+  // The Markdown tables: each condition's metrics, and the paired gains over no memory.
+  std::string Tables(int seeds, bool report_only, double seconds) {
+    std::ostringstream md;
+    md << "| memory | Success | SPL | Answer accuracy | Answer × SPL | recalled target |\n"
+          "|---|---|---|---|---|---|\n";
+    for (const Condition& c : selected) {
+      md << "| " << c.name;
+      for (const auto& [name, g] : kMetrics) md << " | " << Pct(Over(by[c.name], g));
+      md << " | " << Pct(Over(by[c.name], &Metrics::recalled)) << " |\n";
+    }
+    if (by.contains("none") && selected.size() > 1) {
+      md << "\nPaired gain over no memory (same seeds, houses and tasks), percentage points:\n\n"
+            "| memory | Success | SPL | Answer accuracy | Answer × SPL |\n|---|---|---|---|---|\n";
+    }
+    for (const Condition& c : selected) {
+      if (c.name == "none" || !by.contains("none")) continue;
+      md << "| " << c.name;
+      for (const auto& [name, g] : kMetrics) md << " | " << Pct(Gain(by[c.name], by["none"], g));
+      md << " |\n";
+    }
+    const Metrics pooled_none = Measure(pooled[selected.front().name]);
+    md << "\nPer seed: " << base.test_houses << " test houses × " << base.episodes_per_house
+       << " episodes (" << pooled_none.goat / seeds << " GOAT subtasks and "
+       << pooled_none.eqa / seeds << " EQA questions on average)";
+    if (needs_rules) {
+      md << ", after " << base.train_houses << " training houses × " << base.episodes_per_house
+         << " episodes";
+    }
+    md << ". " << seeds << " seeds, recall K = " << base.recall_k;
+    if (!report_only) md << ", " << static_cast<int>(seconds) << " s";
+    md << ".\n";
+    return md.str();
+  }
+};
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"himm-bench-ablation: memory ablation on simulated houses"};
   int seeds = 5;
   uint64_t first_seed = 1;
-  sim::FleetOptions base;
+  Ablation run;
+  sim::FleetOptions& base = run.base;
   base.train_houses = 4;
   base.test_houses = 4;
   base.episodes_per_house = 4;
@@ -183,10 +302,10 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "Working directory (default bench-ablation)");
   app.add_option("--table", table_file, "Write the Markdown tables here");
   app.add_option("--plots", plots_dir, "Write ablation.png here (e.g. docs)");
-  std::vector<std::string> conditions, settings;
+  std::vector<std::string> conditions;
   app.add_option("--conditions", conditions, "Run only these of none, episodic, semantic, both");
   app.add_option("--recall-k", base.recall_k, "K of the test robots' episodic recall (default 10)");
-  app.add_option("--himmd-set", settings,
+  app.add_option("--himmd-set", run.settings,
                  "KEY=VALUE for the test phases' himmd (repeatable), "
                  "e.g. episodic.frontier_rule=within");
   bool report_only = false;
@@ -194,133 +313,45 @@ int main(int argc, char** argv) {
                "Run nothing: tabulate and plot the records an earlier run left in --out");
   CLI11_PARSE(app, argc, argv);
 
-  const std::string program = argv[0];
-  std::vector<Condition> selected;
+  run.program = argv[0];
   for (const Condition& c : kConditions) {
     if (conditions.empty() ||
         std::find(conditions.begin(), conditions.end(), c.name) != conditions.end()) {
-      selected.push_back(c);
+      run.selected.push_back(c);
     }
   }
-  if (selected.empty()) {
+  if (run.selected.empty()) {
     std::fprintf(stderr, "%s: --conditions names none of none, episodic, semantic, both\n",
-                 program.c_str());
+                 run.program.c_str());
     return 2;
   }
   // Rules are extracted only when a condition uses them.
-  const bool needs_rules =
-      std::any_of(selected.begin(), selected.end(), [](const Condition& c) { return c.semantic; });
+  run.needs_rules = std::any_of(run.selected.begin(), run.selected.end(),
+                                [](const Condition& c) { return c.semantic; });
   base.robot_program = HIMM_SIM_BIN;
   fs::create_directories(out);
   base.dds = bench::LoopbackDds();
 
-  std::map<std::string, std::vector<Metrics>> by;
-  std::map<std::string, std::vector<sim::SubtaskReport>> pooled;
-  const int64_t t0 = SystemClock().MonotonicNs();
+  run.t0 = SystemClock().MonotonicNs();
   for (int s = 0; s < seeds; ++s) {
     const uint64_t seed = first_seed + static_cast<uint64_t>(s);
     const std::string dir = out + "/seed-" + std::to_string(seed);
     if (report_only) {
-      for (const Condition& c : selected) {
-        auto r = ReadRecords(dir + "/" + c.name + "/results.jsonl");
-        if (!r.ok())
-          bench::Die(program.c_str(), "reading the records of seed " + std::to_string(seed),
-                     r.status());
-        by[c.name].push_back(Measure(*r));
-        pooled[c.name].insert(pooled[c.name].end(), r->begin(), r->end());
-      }
-      continue;
-    }
-    fs::create_directories(dir);
-    sim::FleetOptions o = base;
-    o.seed = seed;
-    o.out_dir = dir + "/train";
-    o.test = false;
-    const std::string train_db = dir + "/train.db";
-    RemoveDatabase(train_db);
-    if (needs_rules) {
-      auto server = sim::ServeDatabase(HIMMD_BIN, train_db, o.dds, dir + "/himmd-train.log");
-      if (!server.ok()) bench::Die(program.c_str(), "himmd", server.status());
-      auto r = sim::RunFleet(o);
-      if (!r.ok())
-        bench::Die(program.c_str(), "training, seed " + std::to_string(seed), r.status());
-      if (Status st = sim::StopServing(**server, dir + "/himmd-train.log"); !st.ok()) {
-        bench::Die(program.c_str(), "himmd", st);
-      }
-      std::printf("seed %llu: %zu training tasks, %u rules added, %u merged\n",
-                  static_cast<unsigned long long>(seed), r->train.size(), r->rules_added,
-                  r->rules_merged);
-      std::fflush(stdout);
-    }
-    for (const Condition& c : selected) {
-      const std::string db = dir + "/" + c.name + ".db";
-      CopyDatabase(train_db, db);
-      sim::FleetOptions t = base;
-      t.seed = seed;
-      t.out_dir = dir + "/" + c.name;
-      t.train = false;
-      t.episodic = c.episodic;
-      t.semantic = c.semantic;
-      auto server =
-          sim::ServeDatabase(HIMMD_BIN, db, t.dds, dir + "/himmd-" + c.name + ".log", settings);
-      if (!server.ok()) bench::Die(program.c_str(), "himmd", server.status());
-      auto r = sim::RunFleet(t);
-      if (!r.ok())
-        bench::Die(program.c_str(), c.name + ", seed " + std::to_string(seed), r.status());
-      if (Status st = sim::StopServing(**server, dir + "/himmd-" + c.name + ".log"); !st.ok()) {
-        bench::Die(program.c_str(), "himmd", st);
-      }
-      const Metrics m = Measure(r->test);
-      by[c.name].push_back(m);
-      pooled[c.name].insert(pooled[c.name].end(), r->test.begin(), r->test.end());
-      std::printf(
-          "seed %llu %-9s success %5.1f  SPL %5.1f  answer %5.1f  answer*SPL %5.1f  (%g GOAT, %g "
-          "EQA; %.0f s so far)\n",
-          static_cast<unsigned long long>(seed), c.name.c_str(), 100 * m.success, 100 * m.spl,
-          100 * m.answer, 100 * m.answer_spl, m.goat, m.eqa,
-          static_cast<double>(SystemClock().MonotonicNs() - t0) * 1e-9);
-      std::fflush(stdout);
+      run.ReadSeed(dir, seed);
+    } else {
+      run.RunSeed(dir, seed);
     }
   }
-  const double seconds = static_cast<double>(SystemClock().MonotonicNs() - t0) * 1e-9;
-
-  std::ostringstream md;
-  md << "| memory | Success | SPL | Answer accuracy | Answer × SPL | recalled target |\n"
-        "|---|---|---|---|---|---|\n";
-  for (const Condition& c : selected) {
-    md << "| " << c.name;
-    for (const auto& [name, g] : kMetrics) md << " | " << Pct(Over(by[c.name], g));
-    md << " | " << Pct(Over(by[c.name], &Metrics::recalled)) << " |\n";
-  }
-  if (by.contains("none") && selected.size() > 1) {
-    md << "\nPaired gain over no memory (same seeds, houses and tasks), percentage points:\n\n"
-          "| memory | Success | SPL | Answer accuracy | Answer × SPL |\n|---|---|---|---|---|\n";
-  }
-  for (const Condition& c : selected) {
-    if (c.name == "none" || !by.contains("none")) continue;
-    md << "| " << c.name;
-    for (const auto& [name, g] : kMetrics) md << " | " << Pct(Gain(by[c.name], by["none"], g));
-    md << " |\n";
-  }
-  const Metrics pooled_none = Measure(pooled[selected.front().name]);
-  md << "\nPer seed: " << base.test_houses << " test houses × " << base.episodes_per_house
-     << " episodes (" << pooled_none.goat / seeds << " GOAT subtasks and "
-     << pooled_none.eqa / seeds << " EQA questions on average)";
-  if (needs_rules) {
-    md << ", after " << base.train_houses << " training houses × " << base.episodes_per_house
-       << " episodes";
-  }
-  md << ". " << seeds << " seeds, recall K = " << base.recall_k;
-  if (!report_only) md << ", " << static_cast<int>(seconds) << " s";
-  md << ".\n";
-  std::printf("\n%s", md.str().c_str());
+  const double seconds = static_cast<double>(SystemClock().MonotonicNs() - run.t0) * 1e-9;
+  const std::string md = run.Tables(seeds, report_only, seconds);
+  std::printf("\n%s", md.c_str());
   if (!plots_dir.empty()) {
     fs::create_directories(plots_dir);
-    Plot(by, plots_dir + "/ablation.png");
+    Plot(run.by, plots_dir + "/ablation.png");
     std::printf("plot: %s/ablation.png\n", plots_dir.c_str());
   }
   if (!table_file.empty()) {
-    std::ofstream(table_file) << md.str();
+    std::ofstream(table_file) << md;
     std::printf("tables: %s\n", table_file.c_str());
   }
   return 0;

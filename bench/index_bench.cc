@@ -8,6 +8,7 @@
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <numeric>
@@ -45,6 +46,80 @@ double ReadBandwidth() {
   return best;
 }
 
+// Data with structure, as embeddings have: a random 16-dimensional subspace of the `dim`
+// dimensions plus a little noise. (On uniform random vectors every graph index collapses,
+// which says nothing about real use.)
+class StructuredVectors {
+ public:
+  explicit StructuredVectors(uint32_t dim) : dim_(dim), basis_(static_cast<size_t>(dim) * kRank) {
+    for (float& x : basis_) x = normal_(rng_);
+  }
+  void Sample(std::vector<float>& v) {
+    float z[kRank];
+    for (float& x : z) x = normal_(rng_);
+    for (uint32_t j = 0; j < dim_; ++j) {
+      float s = 0.05f * normal_(rng_);
+      for (int r = 0; r < kRank; ++r) s += basis_[static_cast<size_t>(j) * kRank + r] * z[r];
+      v[j] = s;
+    }
+  }
+
+ private:
+  static constexpr int kRank = 16;
+  uint32_t dim_;
+  std::mt19937 rng_{42};
+  std::normal_distribution<float> normal_;
+  std::vector<float> basis_;
+};
+
+// hnswlib's inner-product space returns 1 - dot: normalise for cosine.
+std::vector<float> Normalised(std::vector<float> x) {
+  double norm = 0;
+  for (float f : x) norm += static_cast<double>(f) * f;
+  for (float& f : x) f = static_cast<float>(f / std::sqrt(norm));
+  return x;
+}
+
+// HNSW (M=16) built over `stored`, searched with three ef values: latency, recall@10 against
+// the exact results `truth`, and speed-up over the exact p50.
+void BenchHnsw(const std::vector<std::vector<float>>& stored,
+               const std::vector<std::vector<float>>& queries,
+               const std::vector<std::set<int64_t>>& truth, uint32_t dim, double exact_p50,
+               bool json_out, nlohmann::json& row) {
+  const size_t n = stored.size();
+  hnswlib::InnerProductSpace space(dim);
+  hnswlib::HierarchicalNSW<float> graph(&space, n, 16, 100);
+  const double b0 = NowS();
+  for (size_t i = 0; i < n; ++i) graph.addPoint(Normalised(stored[i]).data(), i + 1);
+  const double build_s = NowS() - b0;
+  row["hnsw_build_inserts_per_s"] = static_cast<double>(n) / build_s;
+  for (size_t ef : {32, 64, 128}) {
+    graph.setEf(ef);
+    std::vector<double> hms;
+    size_t found = 0;
+    for (size_t qi = 0; qi < queries.size(); ++qi) {
+      const std::vector<float> q = Normalised(queries[qi]);
+      const double t0 = NowS();
+      auto top = graph.searchKnn(q.data(), 10);
+      hms.push_back((NowS() - t0) * 1e3);
+      for (; !top.empty(); top.pop()) {
+        found += truth[qi].count(static_cast<int64_t>(top.top().second));
+      }
+    }
+    std::sort(hms.begin(), hms.end());
+    const double recall = static_cast<double>(found) / (10.0 * static_cast<double>(queries.size()));
+    const double hp50 = hms[hms.size() / 2];
+    row["hnsw_ef" + std::to_string(ef)] = {
+        {"p50_ms", hp50}, {"recall_at_10", recall}, {"speedup_vs_exact", exact_p50 / hp50}};
+    if (!json_out) {
+      std::printf(
+          "           HNSW M=16 ef=%-4zu p50 %8.3f ms   recall@10 %.3f   %5.1fx "
+          "faster than exact (build %.0f inserts/s)\n",
+          ef, hp50, recall, exact_p50 / hp50, static_cast<double>(n) / build_s);
+    }
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -64,36 +139,20 @@ int main(int argc, char** argv) {
   const double bandwidth = ReadBandwidth();
   std::fprintf(stderr, "streaming read bandwidth: %.2f GB/s\n", bandwidth * 1e-9);
   nlohmann::json results = nlohmann::json::array();
-  std::mt19937 rng(42);
-  std::normal_distribution<float> normal;
-  // Data with structure, as embeddings have: a random 16-dimensional subspace of the 512
-  // dimensions plus a little noise. (On uniform random vectors every graph index collapses,
-  // which says nothing about real use.)
-  constexpr int kRank = 16;
-  std::vector<float> basis(static_cast<size_t>(dim) * kRank);
-  for (float& x : basis) x = normal(rng);
-  auto sample = [&](std::vector<float>& v) {
-    float z[kRank];
-    for (float& x : z) x = normal(rng);
-    for (uint32_t j = 0; j < dim; ++j) {
-      float s = 0.05f * normal(rng);
-      for (int r = 0; r < kRank; ++r) s += basis[static_cast<size_t>(j) * kRank + r] * z[r];
-      v[j] = s;
-    }
-  };
+  StructuredVectors vectors(dim);
   for (size_t n : sizes) {
     himm::server::ExactIndex index(dim);
     std::vector<std::vector<float>> stored;  // kept for the HNSW build
     std::vector<float> v(dim);
     const bool hnsw = n <= hnsw_max_n;
     for (size_t i = 0; i < n; ++i) {
-      sample(v);
+      vectors.Sample(v);
       (void)index.Add(static_cast<int64_t>(i) + 1, v, {"bench", "ep", 0});
       if (hnsw) stored.push_back(v);
     }
     std::vector<std::vector<float>> query_set(static_cast<size_t>(queries),
                                               std::vector<float>(dim));
-    for (auto& q : query_set) sample(q);
+    for (auto& q : query_set) vectors.Sample(q);
     std::vector<double> ms;
     std::vector<std::set<int64_t>> truth;
     for (const auto& q : query_set) {
@@ -117,46 +176,7 @@ int main(int argc, char** argv) {
       std::printf("N=%-8zu exact top-10 p50 %9.3f ms   floor %9.3f ms   ratio %.2f\n", n, p50,
                   floor_ms, p50 / floor_ms);
     }
-    if (hnsw) {
-      // hnswlib's inner-product space returns 1 - dot: normalise for cosine.
-      auto normalised = [](std::vector<float> x) {
-        double norm = 0;
-        for (float f : x) norm += static_cast<double>(f) * f;
-        for (float& f : x) f = static_cast<float>(f / std::sqrt(norm));
-        return x;
-      };
-      hnswlib::InnerProductSpace space(dim);
-      hnswlib::HierarchicalNSW<float> graph(&space, n, 16, 100);
-      const double b0 = NowS();
-      for (size_t i = 0; i < n; ++i) graph.addPoint(normalised(stored[i]).data(), i + 1);
-      const double build_s = NowS() - b0;
-      row["hnsw_build_inserts_per_s"] = static_cast<double>(n) / build_s;
-      for (size_t ef : {32, 64, 128}) {
-        graph.setEf(ef);
-        std::vector<double> hms;
-        size_t found = 0;
-        for (size_t qi = 0; qi < query_set.size(); ++qi) {
-          const std::vector<float> q = normalised(query_set[qi]);
-          const double t0 = NowS();
-          auto top = graph.searchKnn(q.data(), 10);
-          hms.push_back((NowS() - t0) * 1e3);
-          for (; !top.empty(); top.pop()) {
-            found += truth[qi].count(static_cast<int64_t>(top.top().second));
-          }
-        }
-        std::sort(hms.begin(), hms.end());
-        const double recall = static_cast<double>(found) / (10.0 * query_set.size());
-        const double hp50 = hms[hms.size() / 2];
-        row["hnsw_ef" + std::to_string(ef)] = {
-            {"p50_ms", hp50}, {"recall_at_10", recall}, {"speedup_vs_exact", p50 / hp50}};
-        if (!json_out) {
-          std::printf(
-              "           HNSW M=16 ef=%-4zu p50 %8.3f ms   recall@10 %.3f   %5.1fx "
-              "faster than exact (build %.0f inserts/s)\n",
-              ef, hp50, recall, p50 / hp50, static_cast<double>(n) / build_s);
-        }
-      }
-    }
+    if (hnsw) BenchHnsw(stored, query_set, truth, dim, p50, json_out, row);
     results.push_back(row);
   }
   if (json_out) {

@@ -172,6 +172,87 @@ void Fill(const std::string& db, size_t n, size_t episodes, const PlaceEmbedding
   if (auto st = (*store)->Close(); !st.ok()) Die("close", st);
 }
 
+// Waits until himmd's graphs hold every vector; returns how long that took, in seconds.
+double WaitForIndex(himm::client::Client& client) {
+  const int64_t t0 = himm::SystemClock().MonotonicNs();
+  while (true) {
+    auto info = client.ServerStatus();
+    if (!info.ok()) Die("status", info.status());
+    uint32_t pending = 0;
+    for (const auto& q : info->queues) pending += q.name == "index_pending" ? q.depth : 0;
+    if (pending == 0) break;
+    std::fprintf(stderr, "\r  himmd indexing: %u vectors pending   ", pending);
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+  }
+  const double index_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
+  std::fprintf(stderr, "\n  index ready after %.1f s\n", index_s);
+  return index_s;
+}
+
+// The current views: a new robot somewhere on the paths, with a slightly different pose.
+std::vector<himm::RecallQuery> CurrentViews(int calls, const PlaceEmbedding& embed) {
+  std::mt19937 rng(99);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<himm::RecallQuery> queries;
+  for (int i = 0; i < calls; ++i) {
+    const Step s{2 + 36 * u(rng), 2 + 36 * u(rng), 2 * M_PI * u(rng)};
+    himm::RecallQuery q;
+    q.environment_id = kEnvironment;
+    q.episode_id = "bench-new-episode";
+    q.global_embedding = {"himm-image-v1", embed(s.x, s.y, s.yaw)};
+    q.pose = PoseOf(s);
+    q.instruction = "where is the refrigerator?";
+    q.k = 10;
+    queries.push_back(std::move(q));
+  }
+  return queries;
+}
+
+// Recall over DDS against himmd serving `db`: latency against the ServerStatus round trip of
+// the same run, and what the recalls decided.
+nlohmann::json BenchSize(const fs::path& tmp, const std::string& db, size_t n,
+                         const std::string& index, int calls, const PlaceEmbedding& embed) {
+  const himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
+  himm::ChildProcess server;
+  const std::string log = (tmp / ("himmd-" + std::to_string(n) + ".log")).string();
+  auto args = himm::bench::HimmdArgs(db, dds);
+  args.insert(args.end(), {"--set", "index.kind=" + index});
+  server.Start(HIMMD_BIN, args, log, log);
+  himm::client::ClientOptions co;
+  co.dds = dds;
+  co.default_timeout_ms = 60000;
+  auto client = himm::client::Client::Connect(co);
+  if (!client.ok()) Die("connect", client.status());
+  if (auto st = (*client)->WaitForServer(60000); !st.ok()) Die("wait for himmd", st);
+  // Graphs are built in the background; time recall once they are complete.
+  const double index_s = WaitForIndex(**client);
+  const std::vector<himm::RecallQuery> queries = CurrentViews(calls, embed);
+  size_t verified = 0, selected = 0, explore0 = 0;
+  for (int i = 0; i < 20; ++i) (void)(*client)->Recall(queries[static_cast<size_t>(i)]);  // warm
+  const Latency recall = himm::bench::Time(calls, [&](int i) {
+    auto r = (*client)->Recall(queries[static_cast<size_t>(i)]);
+    if (!r.ok()) Die("recall", r.status());
+    for (const auto& c : r->candidates) verified += c.verified ? 1 : 0;
+    selected += r->selected_episode_id.empty() ? 0 : 1;
+    explore0 += r->explore ? 0 : 1;
+  });
+  const Latency status = himm::bench::Time(calls * 3, [&](int) {
+    if (auto r = (*client)->ServerStatus(); !r.ok()) Die("status", r.status());
+  });
+  (*client).reset();  // leave the DDS domain before himmd stops
+  server.Stop(SIGTERM);
+  return {{"observations", n},
+          {"index", index},
+          {"index_ready_s", index_s},
+          {"recall_p50_ms", recall.p50_us / 1000},
+          {"recall_p99_ms", recall.p99_us / 1000},
+          {"status_p50_ms", status.p50_us / 1000},
+          {"ratio_p50", recall.p50_us / status.p50_us},
+          {"verified_per_call", static_cast<double>(verified) / calls},
+          {"selected_share", static_cast<double>(selected) / calls},
+          {"no_explore_share", static_cast<double>(explore0) / calls}};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -196,83 +277,17 @@ int main(int argc, char** argv) {
   for (size_t n : sizes) {
     const std::string db = (tmp / ("recall-" + std::to_string(n) + ".db")).string();
     Fill(db, n, episodes, embed);
-
-    const himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
-    himm::ChildProcess server;
-    const std::string log = (tmp / ("himmd-" + std::to_string(n) + ".log")).string();
-    auto args = himm::bench::HimmdArgs(db, dds);
-    args.insert(args.end(), {"--set", "index.kind=" + index});
-    server.Start(HIMMD_BIN, args, log, log);
-    himm::client::ClientOptions co;
-    co.dds = dds;
-    co.default_timeout_ms = 60000;
-    auto client = himm::client::Client::Connect(co);
-    if (!client.ok()) Die("connect", client.status());
-    if (auto st = (*client)->WaitForServer(60000); !st.ok()) Die("wait for himmd", st);
-    // Graphs are built in the background; time recall once they are complete.
-    const int64_t t0 = himm::SystemClock().MonotonicNs();
-    while (true) {
-      auto info = (*client)->ServerStatus();
-      if (!info.ok()) Die("status", info.status());
-      uint32_t pending = 0;
-      for (const auto& q : info->queues) pending += q.name == "index_pending" ? q.depth : 0;
-      if (pending == 0) break;
-      std::fprintf(stderr, "\r  himmd indexing: %u vectors pending   ", pending);
-      std::this_thread::sleep_for(std::chrono::seconds(1));
-    }
-    const double index_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
-    std::fprintf(stderr, "\n  index ready after %.1f s\n", index_s);
-
-    // The current views: a new robot somewhere on the paths, with a slightly different pose.
-    std::mt19937 rng(99);
-    std::uniform_real_distribution<double> u(0, 1);
-    std::vector<himm::RecallQuery> queries;
-    for (int i = 0; i < calls; ++i) {
-      const Step s{2 + 36 * u(rng), 2 + 36 * u(rng), 2 * M_PI * u(rng)};
-      himm::RecallQuery q;
-      q.environment_id = kEnvironment;
-      q.episode_id = "bench-new-episode";
-      q.global_embedding = {"himm-image-v1", embed(s.x, s.y, s.yaw)};
-      q.pose = PoseOf(s);
-      q.instruction = "where is the refrigerator?";
-      q.k = 10;
-      queries.push_back(std::move(q));
-    }
-    size_t verified = 0, selected = 0, explore0 = 0;
-    for (int i = 0; i < 20; ++i) (void)(*client)->Recall(queries[static_cast<size_t>(i)]);  // warm
-    const Latency recall = himm::bench::Time(calls, [&](int i) {
-      auto r = (*client)->Recall(queries[static_cast<size_t>(i)]);
-      if (!r.ok()) Die("recall", r.status());
-      for (const auto& c : r->candidates) verified += c.verified ? 1 : 0;
-      selected += r->selected_episode_id.empty() ? 0 : 1;
-      explore0 += r->explore ? 0 : 1;
-    });
-    const Latency status = himm::bench::Time(calls * 3, [&](int) {
-      if (auto r = (*client)->ServerStatus(); !r.ok()) Die("status", r.status());
-    });
-    (*client).reset();  // leave the DDS domain before himmd stops
-    server.Stop(SIGTERM);
-
-    const nlohmann::json row = {{"observations", n},
-                                {"index", index},
-                                {"index_ready_s", index_s},
-                                {"recall_p50_ms", recall.p50_us / 1000},
-                                {"recall_p99_ms", recall.p99_us / 1000},
-                                {"status_p50_ms", status.p50_us / 1000},
-                                {"ratio_p50", recall.p50_us / status.p50_us},
-                                {"verified_per_call", static_cast<double>(verified) / calls},
-                                {"selected_share", static_cast<double>(selected) / calls},
-                                {"no_explore_share", static_cast<double>(explore0) / calls}};
+    const nlohmann::json row = BenchSize(tmp, db, n, index, calls, embed);
     results.push_back(row);
     if (!json_out) {
       std::printf(
           "N=%-7zu index=%-5s recall p50 %7.2f ms  p99 %7.2f ms  (%.1fx the ServerStatus round "
           "trip, p50 %.3f ms)  verified %.1f of 10, episode selected %.0f%%, I_explore=0 "
           "%.0f%%\n",
-          n, index.c_str(), recall.p50_us / 1000, recall.p99_us / 1000,
-          recall.p50_us / status.p50_us, status.p50_us / 1000,
-          static_cast<double>(verified) / calls, 100.0 * selected / calls,
-          100.0 * explore0 / calls);
+          n, index.c_str(), row["recall_p50_ms"].get<double>(), row["recall_p99_ms"].get<double>(),
+          row["ratio_p50"].get<double>(), row["status_p50_ms"].get<double>(),
+          row["verified_per_call"].get<double>(), 100 * row["selected_share"].get<double>(),
+          100 * row["no_explore_share"].get<double>());
       std::fflush(stdout);
     }
   }

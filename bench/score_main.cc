@@ -23,6 +23,83 @@ int Fail(const Status& st) {
   return st.code() == Code::kInvalidArgument || st.code() == Code::kNotFound ? 5 : 1;
 }
 
+int RunGoat(const std::string& runs, double success_distance, bool json_out) {
+  auto subtasks = scoring::LoadGoatSubtasks(runs);
+  if (!subtasks.ok()) return Fail(subtasks.status());
+  const scoring::GoatSummary m = scoring::ScoreGoat(*subtasks, success_distance);
+  if (json_out) {
+    std::printf("%s\n", json({{"subtasks", m.subtasks},
+                              {"episodes", m.episodes},
+                              {"success", m.success},
+                              {"spl", m.spl}})
+                            .dump(2)
+                            .c_str());
+  } else {
+    std::printf("GOAT-Bench: %zu subtasks in %zu episodes\n  success %.1f%%\n  SPL     %.1f%%\n",
+                m.subtasks, m.episodes, 100 * m.success, 100 * m.spl);
+  }
+  return 0;
+}
+
+void WriteEqaScores(const std::string& path, const std::vector<scoring::EqaScore>& scores) {
+  std::ofstream out(path);
+  for (const auto& s : scores) {
+    out << json({{"question_id", s.question_id},
+                 {"category", s.category},
+                 {"answered", s.answered},
+                 {"mark", s.mark},
+                 {"points", s.points},
+                 {"spl", s.spl},
+                 {"points_spl", s.points_spl}})
+               .dump()
+        << "\n";
+  }
+}
+
+void PrintEqaSummary(const scoring::EqaSummary& m, bool json_out) {
+  if (json_out) {
+    json cats = json::object();
+    for (const auto& [c, v] : m.per_category) {
+      cats[c] = {{"llm_match", v.first}, {"questions", v.second}};
+    }
+    std::printf("%s\n", json({{"questions", m.questions},
+                              {"answered", m.answered},
+                              {"with_paths", m.with_paths},
+                              {"llm_match", m.llm_match},
+                              {"llm_match_spl", m.llm_match_spl},
+                              {"per_category", cats}})
+                            .dump(2)
+                            .c_str());
+    return;
+  }
+  std::printf(
+      "OpenEQA: %zu questions, %zu answered, %zu with paths\n  LLM-Match        %.1f\n"
+      "  LLM-Match x SPL  %.1f\n",
+      m.questions, m.answered, m.with_paths, m.llm_match, m.llm_match_spl);
+  for (const auto& [c, v] : m.per_category) {
+    std::printf("  %-28s %5.1f  (%zu)\n", c.empty() ? "(no category)" : c.c_str(), v.first,
+                v.second);
+  }
+}
+
+int RunEqa(const std::string& questions, const std::string& predictions,
+           const server::ChatEndpoint& judge, const std::string& scores_out, bool json_out) {
+  auto qs = scoring::LoadEqaQuestions(questions);
+  if (!qs.ok()) return Fail(qs.status());
+  auto ps = scoring::LoadEqaPredictions(predictions);
+  if (!ps.ok()) return Fail(ps.status());
+  auto j = scoring::MakeLlmJudge(judge);
+  if (!j.ok()) return Fail(j.status());
+  auto scores = scoring::ScoreEqa(*qs, *ps, **j, [](size_t done, size_t total) {
+    std::fprintf(stderr, "\rjudging %zu/%zu", done, total);
+    if (done == total) std::fprintf(stderr, "\n");
+  });
+  if (!scores.ok()) return Fail(scores.status());
+  if (!scores_out.empty()) WriteEqaScores(scores_out, *scores);
+  PrintEqaSummary(scoring::Summarise(*scores), json_out);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -65,71 +142,6 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : 2;
   }
 
-  if (goat->parsed()) {
-    auto subtasks = scoring::LoadGoatSubtasks(runs);
-    if (!subtasks.ok()) return Fail(subtasks.status());
-    const scoring::GoatSummary m = scoring::ScoreGoat(*subtasks, success_distance);
-    if (json_out) {
-      std::printf("%s\n", json({{"subtasks", m.subtasks},
-                                {"episodes", m.episodes},
-                                {"success", m.success},
-                                {"spl", m.spl}})
-                              .dump(2)
-                              .c_str());
-    } else {
-      std::printf("GOAT-Bench: %zu subtasks in %zu episodes\n  success %.1f%%\n  SPL     %.1f%%\n",
-                  m.subtasks, m.episodes, 100 * m.success, 100 * m.spl);
-    }
-    return 0;
-  }
-
-  auto qs = scoring::LoadEqaQuestions(questions);
-  if (!qs.ok()) return Fail(qs.status());
-  auto ps = scoring::LoadEqaPredictions(predictions);
-  if (!ps.ok()) return Fail(ps.status());
-  auto j = scoring::MakeLlmJudge(judge);
-  if (!j.ok()) return Fail(j.status());
-  auto scores = scoring::ScoreEqa(*qs, *ps, **j, [](size_t done, size_t total) {
-    std::fprintf(stderr, "\rjudging %zu/%zu", done, total);
-    if (done == total) std::fprintf(stderr, "\n");
-  });
-  if (!scores.ok()) return Fail(scores.status());
-  if (!scores_out.empty()) {
-    std::ofstream out(scores_out);
-    for (const auto& s : *scores) {
-      out << json({{"question_id", s.question_id},
-                   {"category", s.category},
-                   {"answered", s.answered},
-                   {"mark", s.mark},
-                   {"points", s.points},
-                   {"spl", s.spl},
-                   {"points_spl", s.points_spl}})
-                 .dump()
-          << "\n";
-    }
-  }
-  const scoring::EqaSummary m = scoring::Summarise(*scores);
-  if (json_out) {
-    json cats = json::object();
-    for (const auto& [c, v] : m.per_category)
-      cats[c] = {{"llm_match", v.first}, {"questions", v.second}};
-    std::printf("%s\n", json({{"questions", m.questions},
-                              {"answered", m.answered},
-                              {"with_paths", m.with_paths},
-                              {"llm_match", m.llm_match},
-                              {"llm_match_spl", m.llm_match_spl},
-                              {"per_category", cats}})
-                            .dump(2)
-                            .c_str());
-  } else {
-    std::printf(
-        "OpenEQA: %zu questions, %zu answered, %zu with paths\n  LLM-Match        %.1f\n"
-        "  LLM-Match x SPL  %.1f\n",
-        m.questions, m.answered, m.with_paths, m.llm_match, m.llm_match_spl);
-    for (const auto& [c, v] : m.per_category) {
-      std::printf("  %-28s %5.1f  (%zu)\n", c.empty() ? "(no category)" : c.c_str(), v.first,
-                  v.second);
-    }
-  }
-  return 0;
+  if (goat->parsed()) return RunGoat(runs, success_distance, json_out);
+  return RunEqa(questions, predictions, judge, scores_out, json_out);
 }

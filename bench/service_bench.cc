@@ -50,26 +50,10 @@ himm::Episode BenchEpisode(const std::string& id) {
   return e;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"himm-bench-service - himmd ingest rate and call latency over DDS vs in-process"};
-  int observations = 300, width = 640, height = 480, status_calls = 2000;
-  size_t window = 16;
-  bool json_out = false;
-  app.add_option("--observations", observations, "Observations to ingest per run");
-  app.add_option("--width", width, "Image width");
-  app.add_option("--height", height, "Image height");
-  app.add_option("--status-calls", status_calls, "ServerStatus calls to time");
-  app.add_option("--window", window, "Async ingest window over DDS");
-  app.add_flag("--json", json_out, "Print the results as one JSON object");
-  CLI11_PARSE(app, argc, argv);
-
-  const fs::path tmp = fs::temp_directory_path() / himm::RandomId("himm-bench-");
-  fs::create_directories(tmp);
-
-  // The workload: a recorded synthetic episode with sensor noise, so the JPEGs are the size
-  // of a real camera's (about 65 KB at 640x480) and the depth PNGs 5-35 KB.
+// The workload: a recorded synthetic episode with sensor noise, so the JPEGs are the size of
+// a real camera's (about 65 KB at 640x480) and the depth PNGs 5-35 KB.
+std::vector<himm::Observation> Workload(const fs::path& tmp, int observations, int width,
+                                        int height) {
   std::fprintf(stderr, "generating %d observations of %dx%d ...\n", observations, width, height);
   const auto gen = himm::Run(
       MAKE_EPISODE_BIN,
@@ -79,48 +63,58 @@ int main(int argc, char** argv) {
   auto reader = himm::EpisodeReader::Open(tmp / "episode");
   if (!reader.ok()) Die("read episode", reader.status());
   std::vector<himm::Observation> obs;
-  size_t payload = 0;
   for (size_t i = 0; i < (*reader)->step_count(); ++i) {
     auto o = (*reader)->LoadStep(i);
     if (!o.ok()) Die("load step", o.status());
-    payload += o->rgb.data.size() + o->depth.data.size();
     obs.push_back(std::move(o).value());
   }
-  const double mean_kb = static_cast<double>(payload) / static_cast<double>(obs.size()) / 1024;
+  return obs;
+}
 
-  // Baseline: the same validation, enrichment, store and map building, in-process, with as
-  // many threads as himmd has workers.
-  double inproc_rate = 0;
-  Latency inproc_status;
-  {
-    himm::server::ServerConfig config;
-    config.store.path = (tmp / "inproc.db").string();
-    auto core = himm::server::Core::Start(config);
-    if (!core.ok()) Die("start the server core", core.status());
-    himm::server::MemoryService& svc = (*core)->service();
-    if (auto r = svc.BeginEpisode(BenchEpisode("bench-inproc")); !r.ok()) Die("begin", r.status());
-    const int threads = 4;
-    const int64_t t0 = SystemClock().MonotonicNs();
-    std::vector<std::thread> pool;
-    for (int t = 0; t < threads; ++t) {
-      pool.emplace_back([&, t] {
-        for (size_t i = static_cast<size_t>(t); i < obs.size(); i += threads) {
-          himm::Observation o = obs[i];
-          o.episode_id = "bench-inproc";
-          if (auto r = svc.IngestObservation(o); !r.ok()) Die("in-process ingest", r.status());
-        }
-      });
-    }
-    for (auto& th : pool) th.join();
-    inproc_rate = static_cast<double>(obs.size()) / Seconds(SystemClock().MonotonicNs() - t0);
-    if (auto m = svc.GetMap(himm::MapQuery{"bench-inproc", {}}); !m.ok())
-      Die("get map", m.status());
-    inproc_status = Time(status_calls, [&] {
-      if (auto r = svc.ServerStatus(false); !r.ok()) Die("in-process status", r.status());
+struct Figures {
+  double ingest_rate = 0;  // observations/s
+  Latency sync_ingest;     // over DDS only
+  Latency status;
+};
+
+// Baseline: the same validation, enrichment, store and map building, in-process, with as many
+// threads as himmd has workers.
+Figures InProcess(const fs::path& tmp, const std::vector<himm::Observation>& obs,
+                  int status_calls) {
+  Figures f;
+  himm::server::ServerConfig config;
+  config.store.path = (tmp / "inproc.db").string();
+  auto core = himm::server::Core::Start(config);
+  if (!core.ok()) Die("start the server core", core.status());
+  himm::server::MemoryService& svc = (*core)->service();
+  if (auto r = svc.BeginEpisode(BenchEpisode("bench-inproc")); !r.ok()) Die("begin", r.status());
+  const int threads = 4;
+  const int64_t t0 = SystemClock().MonotonicNs();
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t) {
+    pool.emplace_back([&, t] {
+      for (size_t i = static_cast<size_t>(t); i < obs.size(); i += threads) {
+        himm::Observation o = obs[i];
+        o.episode_id = "bench-inproc";
+        if (auto r = svc.IngestObservation(o); !r.ok()) Die("in-process ingest", r.status());
+      }
     });
   }
+  for (auto& th : pool) th.join();
+  f.ingest_rate = static_cast<double>(obs.size()) / Seconds(SystemClock().MonotonicNs() - t0);
+  if (auto m = svc.GetMap(himm::MapQuery{"bench-inproc", {}}); !m.ok()) {
+    Die("get map", m.status());
+  }
+  f.status = Time(status_calls, [&] {
+    if (auto r = svc.ServerStatus(false); !r.ok()) Die("in-process status", r.status());
+  });
+  return f;
+}
 
-  // Over DDS: himmd as its own process, a client in this one, loopback only.
+// Over DDS: himmd as its own process, a client in this one, loopback only.
+Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, size_t window,
+                int status_calls) {
+  Figures f;
   const himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
   himm::ChildProcess server;
   const std::string log = (tmp / "himmd.log").string();
@@ -144,11 +138,10 @@ int main(int argc, char** argv) {
     copy.episode_id = "bench-dds";
     inflight.push_back(c.IngestAsync(copy));
   }
-  for (auto& f : inflight) {
-    if (auto r = f.get(); !r.ok()) Die("ingest over DDS", r.status());
+  for (auto& fut : inflight) {
+    if (auto r = fut.get(); !r.ok()) Die("ingest over DDS", r.status());
   }
-  const double dds_rate =
-      static_cast<double>(obs.size()) / Seconds(SystemClock().MonotonicNs() - t0);
+  f.ingest_rate = static_cast<double>(obs.size()) / Seconds(SystemClock().MonotonicNs() - t0);
 
   // The map builder works behind the acknowledgements; let it finish before the next phase.
   if (auto m = c.GetMap("bench-dds", {}, {60000}); !m.ok()) Die("get map", m.status());
@@ -156,32 +149,58 @@ int main(int argc, char** argv) {
   // One at a time: the latency a robot sees per acknowledged observation.
   if (auto r = c.BeginEpisode(BenchEpisode("bench-dds-sync")); !r.ok()) Die("begin", r.status());
   size_t next = 0;
-  const Latency sync_ingest = Time(std::min<int>(100, observations), [&] {
+  f.sync_ingest = Time(std::min<int>(100, static_cast<int>(obs.size())), [&] {
     himm::Observation copy = obs[next++ % obs.size()];
     copy.episode_id = "bench-dds-sync";
     if (auto r = c.Ingest(copy); !r.ok()) Die("sync ingest", r.status());
   });
   // Let the map builder catch up, so that the round trips below measure the call alone.
   if (auto m = c.GetMap("bench-dds-sync", {}, {60000}); !m.ok()) Die("get map", m.status());
-  const Latency dds_status = Time(status_calls, [&] {
+  f.status = Time(status_calls, [&] {
     if (auto r = c.ServerStatus(); !r.ok()) Die("status over DDS", r.status());
   });
   server.Stop(SIGTERM);
+  return f;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"himm-bench-service - himmd ingest rate and call latency over DDS vs in-process"};
+  int observations = 300, width = 640, height = 480, status_calls = 2000;
+  size_t window = 16;
+  bool json_out = false;
+  app.add_option("--observations", observations, "Observations to ingest per run");
+  app.add_option("--width", width, "Image width");
+  app.add_option("--height", height, "Image height");
+  app.add_option("--status-calls", status_calls, "ServerStatus calls to time");
+  app.add_option("--window", window, "Async ingest window over DDS");
+  app.add_flag("--json", json_out, "Print the results as one JSON object");
+  CLI11_PARSE(app, argc, argv);
+
+  const fs::path tmp = fs::temp_directory_path() / himm::RandomId("himm-bench-");
+  fs::create_directories(tmp);
+  const std::vector<himm::Observation> obs = Workload(tmp, observations, width, height);
+  size_t payload = 0;
+  for (const auto& o : obs) payload += o.rgb.data.size() + o.depth.data.size();
+  const double mean_kb = static_cast<double>(payload) / static_cast<double>(obs.size()) / 1024;
+  const Figures inproc = InProcess(tmp, obs, status_calls);
+  const Figures dds = OverDds(tmp, obs, window, status_calls);
 
   nlohmann::json j = {
       {"observations", obs.size()},
       {"image", std::to_string(width) + "x" + std::to_string(height)},
       {"mean_payload_kib", mean_kb},
-      {"ingest_dds_obs_per_s", dds_rate},
-      {"ingest_inprocess_obs_per_s", inproc_rate},
-      {"ingest_ratio_dds_vs_inprocess", dds_rate / inproc_rate},
-      {"ingest_sync_p50_us", sync_ingest.p50_us},
-      {"ingest_sync_p99_us", sync_ingest.p99_us},
-      {"status_dds_p50_us", dds_status.p50_us},
-      {"status_dds_p99_us", dds_status.p99_us},
-      {"status_inprocess_p50_us", inproc_status.p50_us},
-      {"status_inprocess_p99_us", inproc_status.p99_us},
-      {"status_ratio_p50_dds_vs_inprocess", dds_status.p50_us / inproc_status.p50_us},
+      {"ingest_dds_obs_per_s", dds.ingest_rate},
+      {"ingest_inprocess_obs_per_s", inproc.ingest_rate},
+      {"ingest_ratio_dds_vs_inprocess", dds.ingest_rate / inproc.ingest_rate},
+      {"ingest_sync_p50_us", dds.sync_ingest.p50_us},
+      {"ingest_sync_p99_us", dds.sync_ingest.p99_us},
+      {"status_dds_p50_us", dds.status.p50_us},
+      {"status_dds_p99_us", dds.status.p99_us},
+      {"status_inprocess_p50_us", inproc.status.p50_us},
+      {"status_inprocess_p99_us", inproc.status.p99_us},
+      {"status_ratio_p50_dds_vs_inprocess", dds.status.p50_us / inproc.status.p50_us},
       {"window", window}};
   if (json_out) {
     std::printf("%s\n", j.dump(2).c_str());
@@ -189,14 +208,14 @@ int main(int argc, char** argv) {
     std::printf("workload: %zu observations, %dx%d JPEG + 16-bit depth PNG, %.1f KiB each\n",
                 obs.size(), width, height, mean_kb);
     std::printf("%-38s %12s %12s %8s\n", "", "over DDS", "in-process", "ratio");
-    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest (obs/s, window / 4 threads)", dds_rate,
-                inproc_rate, dds_rate / inproc_rate);
-    std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p50 (us)", dds_status.p50_us,
-                inproc_status.p50_us, dds_status.p50_us / inproc_status.p50_us);
-    std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p99 (us)", dds_status.p99_us,
-                inproc_status.p99_us, dds_status.p99_us / inproc_status.p99_us);
-    std::printf("%-38s %12.0f %12s\n", "ingest one at a time p50 (us)", sync_ingest.p50_us, "");
-    std::printf("%-38s %12.0f %12s\n", "ingest one at a time p99 (us)", sync_ingest.p99_us, "");
+    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest (obs/s, window / 4 threads)",
+                dds.ingest_rate, inproc.ingest_rate, dds.ingest_rate / inproc.ingest_rate);
+    std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p50 (us)", dds.status.p50_us,
+                inproc.status.p50_us, dds.status.p50_us / inproc.status.p50_us);
+    std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p99 (us)", dds.status.p99_us,
+                inproc.status.p99_us, dds.status.p99_us / inproc.status.p99_us);
+    std::printf("%-38s %12.0f %12s\n", "ingest one at a time p50 (us)", dds.sync_ingest.p50_us, "");
+    std::printf("%-38s %12.0f %12s\n", "ingest one at a time p99 (us)", dds.sync_ingest.p99_us, "");
   }
   std::error_code ec;
   fs::remove_all(tmp, ec);

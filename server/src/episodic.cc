@@ -54,12 +54,39 @@ Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
   if (index_ == nullptr || embedders_ == nullptr || reasoner_ == nullptr) {
     return Status(Code::kUnimplemented, "this server has no episodic memory");
   }
+  uint32_t current_step = 0;
+  HIMM_ASSIGN_OR_RETURN(RecallQuery q, ResolveRecall(in, &current_step));
+  RecallResult out;
+  if (q.decomposition) {
+    out.decomposition = *q.decomposition;
+  } else {
+    HIMM_ASSIGN_OR_RETURN(out.decomposition, Decompose(q.instruction));
+  }
+  if (out.decomposition.target_object.empty()) {
+    return Status::InvalidArgument("found no target object in '" + q.instruction +
+                                   "'; name one, or send a decomposition");
+  }
+  HIMM_ASSIGN_OR_RETURN(auto verified_per_episode, RecallCandidates(q, current_step, out));
+  if (!verified_per_episode.empty()) {
+    HIMM_RETURN_IF_ERROR(SelectRecalledEpisode(q, verified_per_episode, out));
+  }
+  HIMM_RETURN_IF_ERROR(DecideExplore(q, out));
+  if (q.render_map && !out.selected_episode_id.empty() && mapper_ != nullptr) {
+    HIMM_ASSIGN_OR_RETURN(MapSnapshot snap, mapper_->Get(out.selected_episode_id));
+    RenderOptions ro;
+    for (const Evidence& e : out.evidence) ro.highlighted.push_back(e.region.pose);
+    out.map_png = snap.map.RenderPng(ro);
+  }
+  return out;
+}
+
+Result<RecallQuery> MemoryService::ResolveRecall(const RecallQuery& in,
+                                                 uint32_t* current_step) const {
   if (in.k == 0 || in.k > 100) return Status::InvalidArgument("k must be within 1..100");
   if (in.evidence_k == 0 || in.evidence_k > 100) {
     return Status::InvalidArgument("evidence_k must be within 1..100");
   }
   RecallQuery q = in;
-  uint32_t current_step = 0;
   if (q.replay_step) {
     // Replay recall for a stored step: its view, pose and episode.
     HIMM_RETURN_IF_ERROR(ValidateId(q.episode_id, "episode_id", limits_));
@@ -71,24 +98,19 @@ Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
     q.rgb = stored.observation.rgb;
     q.global_embedding = stored.observation.global_embedding;
     q.pose = stored.observation.pose;
-    current_step = *q.replay_step;
+    *current_step = *q.replay_step;
   }
   HIMM_RETURN_IF_ERROR(ValidateId(q.environment_id, "environment_id", limits_));
   if (!q.episode_id.empty()) HIMM_RETURN_IF_ERROR(ValidateId(q.episode_id, "episode_id", limits_));
   if (q.pose && !Finite(*q.pose)) return Status::InvalidArgument("pose has a NaN or infinity");
+  return q;
+}
 
-  RecallResult out;
-  if (q.decomposition) {
-    out.decomposition = *q.decomposition;
-  } else {
-    HIMM_ASSIGN_OR_RETURN(out.decomposition, Decompose(q.instruction));
-  }
-  if (out.decomposition.target_object.empty()) {
-    return Status::InvalidArgument("found no target object in '" + q.instruction +
-                                   "'; name one, or send a decomposition");
-  }
-
-  // (a) The top-K past views most similar to the current one, from other episodes.
+// (a) The top-K past views most similar to the current one, from other episodes; (b) each
+// verified: taken near the current view? Returns the verified views per episode.
+Result<std::map<std::string, int>> MemoryService::RecallCandidates(const RecallQuery& q,
+                                                                   uint32_t current_step,
+                                                                   RecallResult& out) {
   const std::string& space = semantic_.image_space;
   std::vector<float> query;
   if (!q.global_embedding.empty() && q.global_embedding.space == space) {
@@ -109,7 +131,6 @@ Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
   HIMM_ASSIGN_OR_RETURN(auto recalled,
                         store_.GetObservations(ids, reasoner_->SeesImages("verify_place")));
 
-  // (b) Each verified: taken near the current view?
   View current;
   current.rgb = q.rgb;
   current.pose_known = q.pose.has_value();
@@ -134,48 +155,53 @@ Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
     if (c.verified) ++verified_per_episode[c.episode_id];
     out.candidates.push_back(std::move(c));
   }
+  return verified_per_episode;
+}
 
-  // (c) The target queried within the verified episodes; (d) the episode with the most
-  // top-K target matches is the prior experience (ties: more verified views, then the best
-  // match).
-  if (!verified_per_episode.empty()) {
-    GoalQuery goal;
-    goal.decomposition = out.decomposition;
-    goal.environment_id = q.environment_id;
-    for (const auto& [episode, n] : verified_per_episode) goal.episode_ids.push_back(episode);
-    goal.k = q.evidence_k;
-    HIMM_ASSIGN_OR_RETURN(GoalQueryResult found, QueryRegions(goal));
-    struct Tally {
-      int target = 0;
-      int verified = 0;
-      float best = 0;
-    };
-    std::map<std::string, Tally> tally;
-    for (const Evidence& e : found.evidence) {
-      if (e.tier != EvidenceTier::kTarget) continue;
-      Tally& t = tally[e.region.episode_id];
-      ++t.target;
-      t.best = std::max(t.best, e.similarity);
-    }
-    for (auto& [episode, t] : tally) t.verified = verified_per_episode[episode];
-    auto better = [](const Tally& a, const Tally& b) {
-      if (a.target != b.target) return a.target > b.target;
-      if (a.verified != b.verified) return a.verified > b.verified;
-      return a.best > b.best;
-    };
-    const Tally* chosen = nullptr;
-    for (const auto& [episode, t] : tally) {
-      if (chosen == nullptr || better(t, *chosen)) {
-        chosen = &t;
-        out.selected_episode_id = episode;
-      }
-    }
-    for (const Evidence& e : found.evidence) {
-      if (e.region.episode_id == out.selected_episode_id) out.evidence.push_back(e);
+// (c) The target queried within the verified episodes; (d) the episode with the most top-K
+// target matches is the prior experience (ties: more verified views, then the best match).
+Status MemoryService::SelectRecalledEpisode(const RecallQuery& q,
+                                            const std::map<std::string, int>& verified,
+                                            RecallResult& out) {
+  GoalQuery goal;
+  goal.decomposition = out.decomposition;
+  goal.environment_id = q.environment_id;
+  for (const auto& [episode, n] : verified) goal.episode_ids.push_back(episode);
+  goal.k = q.evidence_k;
+  HIMM_ASSIGN_OR_RETURN(GoalQueryResult found, QueryRegions(goal));
+  struct Tally {
+    int target = 0;
+    int verified = 0;
+    float best = 0;
+  };
+  std::map<std::string, Tally> tally;
+  for (const Evidence& e : found.evidence) {
+    if (e.tier != EvidenceTier::kTarget) continue;
+    Tally& t = tally[e.region.episode_id];
+    ++t.target;
+    t.best = std::max(t.best, e.similarity);
+  }
+  for (auto& [episode, t] : tally) t.verified = verified.at(episode);
+  auto better = [](const Tally& a, const Tally& b) {
+    if (a.target != b.target) return a.target > b.target;
+    if (a.verified != b.verified) return a.verified > b.verified;
+    return a.best > b.best;
+  };
+  const Tally* chosen = nullptr;
+  for (const auto& [episode, t] : tally) {
+    if (chosen == nullptr || better(t, *chosen)) {
+      chosen = &t;
+      out.selected_episode_id = episode;
     }
   }
+  for (const Evidence& e : found.evidence) {
+    if (e.region.episode_id == out.selected_episode_id) out.evidence.push_back(e);
+  }
+  return Status::Ok();
+}
 
-  // (e) I_explore.
+// (e) I_explore, and where the recalled episode saw the target.
+Status MemoryService::DecideExplore(const RecallQuery& q, RecallResult& out) {
   ExploreInput explore;
   explore.instruction = q.instruction;
   explore.decomposition = out.decomposition;
@@ -193,14 +219,7 @@ Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
   out.explore = decision.explore;
   out.explore_reason = std::move(decision.reason);
   out.target = ConsensusTarget(out.evidence);
-
-  if (q.render_map && !out.selected_episode_id.empty() && mapper_ != nullptr) {
-    HIMM_ASSIGN_OR_RETURN(MapSnapshot snap, mapper_->Get(out.selected_episode_id));
-    RenderOptions ro;
-    for (const Evidence& e : out.evidence) ro.highlighted.push_back(e.region.pose);
-    out.map_png = snap.map.RenderPng(ro);
-  }
-  return out;
+  return Status::Ok();
 }
 
 Result<PruneResult> MemoryService::PruneFrontiers(const PruneQuery& q) {

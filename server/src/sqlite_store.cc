@@ -313,65 +313,8 @@ class SqliteStore final : public Store {
         return Status::FailedPrecondition("episode '" + o.episode_id +
                                           "' has ended; begin a new episode to ingest more");
       }
-      HIMM_ASSIGN_OR_RETURN(
-          Statement * st,
-          c.Prepare("INSERT INTO observations (episode_id, step, stamp_ns, px, py, pz, qx, qy, "
-                    "qz, qw, width, height, fx, fy, cx, cy, cognitive_state, log, digest) "
-                    "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)"));
-      const auto& p = o.pose.position;
-      const auto& r = o.pose.orientation;
-      const auto& k = o.intrinsics;
-      st->Bind(1, episode_row)
-          .Bind(2, int64_t{o.step})
-          .Bind(3, o.stamp_ns)
-          .Bind(4, p.x())
-          .Bind(5, p.y())
-          .Bind(6, p.z())
-          .Bind(7, r.x())
-          .Bind(8, r.y())
-          .Bind(9, r.z())
-          .Bind(10, r.w())
-          .Bind(11, int64_t{k.width})
-          .Bind(12, int64_t{k.height})
-          .Bind(13, k.fx)
-          .Bind(14, k.fy)
-          .Bind(15, k.cx)
-          .Bind(16, k.cy)
-          .Bind(17, ToString(o.cognitive_state))
-          .BindBlob(18, log_blob.data(), log_blob.size())
-          .Bind(19, digest);
-      HIMM_RETURN_IF_ERROR(st->Run());
-      const int64_t obs_id = c.LastInsertRowid();
-      result.observation_id = obs_id;
-
-      HIMM_ASSIGN_OR_RETURN(Statement * im,
-                            c.Prepare("INSERT INTO observation_images (observation_id, "
-                                      "rgb_encoding, rgb, depth_encoding, depth) "
-                                      "VALUES (?,?,?,?,?)"));
-      im->Bind(1, obs_id)
-          .Bind(2, ToString(o.rgb.encoding))
-          .BindBlob(3, o.rgb.data.data(), o.rgb.data.size())
-          .Bind(4, ToString(o.depth.encoding));
-      if (o.depth.empty()) {
-        im->BindNull(5);
-      } else {
-        im->BindBlob(5, o.depth.data.data(), o.depth.data.size());
-      }
-      HIMM_RETURN_IF_ERROR(im->Run());
-
-      if (!o.global_embedding.empty()) {
-        const auto blob = FloatBlob(o.global_embedding.values);
-        HIMM_ASSIGN_OR_RETURN(Statement * ge,
-                              c.Prepare("INSERT INTO global_embeddings (observation_id, space, "
-                                        "vector) VALUES (?,?,?)"));
-        HIMM_RETURN_IF_ERROR(ge->Bind(1, obs_id)
-                                 .Bind(2, o.global_embedding.space)
-                                 .BindBlob(3, blob.data(), blob.size())
-                                 .Run());
-      }
-      for (size_t i = 0; i < o.regions.size(); ++i) {
-        HIMM_RETURN_IF_ERROR(InsertRegion(c, obs_id, static_cast<int64_t>(i), o.regions[i]));
-      }
+      HIMM_ASSIGN_OR_RETURN(result.observation_id,
+                            InsertObservation(c, episode_row, o, digest, log_blob));
       HIMM_ASSIGN_OR_RETURN(Statement * up, c.Prepare("UPDATE episodes SET observation_count = "
                                                       "observation_count + 1 WHERE id = ?"));
       return up->Bind(1, episode_row).Run();
@@ -1019,6 +962,70 @@ class SqliteStore final : public Store {
     HIMM_RETURN_IF_ERROR(parsed);
     HIMM_ASSIGN_OR_RETURN(o.regions, ReadRegions(c, out.observation_id, include_images));
     return out;
+  }
+
+  // The observation's rows: metadata, images, global embedding, regions. Returns its id.
+  static Result<int64_t> InsertObservation(Connection& c, int64_t episode_row, const Observation& o,
+                                           int64_t digest, const std::vector<uint8_t>& log_blob) {
+    HIMM_ASSIGN_OR_RETURN(
+        Statement * st,
+        c.Prepare("INSERT INTO observations (episode_id, step, stamp_ns, px, py, pz, qx, qy, "
+                  "qz, qw, width, height, fx, fy, cx, cy, cognitive_state, log, digest) "
+                  "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)"));
+    const auto& p = o.pose.position;
+    const auto& r = o.pose.orientation;
+    const auto& k = o.intrinsics;
+    st->Bind(1, episode_row)
+        .Bind(2, int64_t{o.step})
+        .Bind(3, o.stamp_ns)
+        .Bind(4, p.x())
+        .Bind(5, p.y())
+        .Bind(6, p.z())
+        .Bind(7, r.x())
+        .Bind(8, r.y())
+        .Bind(9, r.z())
+        .Bind(10, r.w())
+        .Bind(11, int64_t{k.width})
+        .Bind(12, int64_t{k.height})
+        .Bind(13, k.fx)
+        .Bind(14, k.fy)
+        .Bind(15, k.cx)
+        .Bind(16, k.cy)
+        .Bind(17, ToString(o.cognitive_state))
+        .BindBlob(18, log_blob.data(), log_blob.size())
+        .Bind(19, digest);
+    HIMM_RETURN_IF_ERROR(st->Run());
+    const int64_t obs_id = c.LastInsertRowid();
+
+    HIMM_ASSIGN_OR_RETURN(Statement * im,
+                          c.Prepare("INSERT INTO observation_images (observation_id, "
+                                    "rgb_encoding, rgb, depth_encoding, depth) "
+                                    "VALUES (?,?,?,?,?)"));
+    im->Bind(1, obs_id)
+        .Bind(2, ToString(o.rgb.encoding))
+        .BindBlob(3, o.rgb.data.data(), o.rgb.data.size())
+        .Bind(4, ToString(o.depth.encoding));
+    if (o.depth.empty()) {
+      im->BindNull(5);
+    } else {
+      im->BindBlob(5, o.depth.data.data(), o.depth.data.size());
+    }
+    HIMM_RETURN_IF_ERROR(im->Run());
+
+    if (!o.global_embedding.empty()) {
+      const auto blob = FloatBlob(o.global_embedding.values);
+      HIMM_ASSIGN_OR_RETURN(Statement * ge,
+                            c.Prepare("INSERT INTO global_embeddings (observation_id, space, "
+                                      "vector) VALUES (?,?,?)"));
+      HIMM_RETURN_IF_ERROR(ge->Bind(1, obs_id)
+                               .Bind(2, o.global_embedding.space)
+                               .BindBlob(3, blob.data(), blob.size())
+                               .Run());
+    }
+    for (size_t i = 0; i < o.regions.size(); ++i) {
+      HIMM_RETURN_IF_ERROR(InsertRegion(c, obs_id, static_cast<int64_t>(i), o.regions[i]));
+    }
+    return obs_id;
   }
 
   static Status InsertRegion(Connection& c, int64_t obs_id, int64_t idx, const Region& r) {

@@ -299,6 +299,17 @@ agent::Frame SimRobot::Sense() {
   f.stamp_ns = clock_ns_;
   f.intrinsics = CameraIntrinsics(camera_);
 
+  // In this order, which fixes the random sequence: noise, detections, false detections,
+  // the place classifier.
+  AddSensorNoise(view, f);
+  DetectObjects(view, f);
+  AddFalseDetections(f);
+  ClassifyRoom(f);
+  return f;
+}
+
+// Localisation drift (AR(1)), depth noise growing with range, colour noise.
+void SimRobot::AddSensorNoise(const RenderedView& view, agent::Frame& f) {
   const double a = noise_.localisation_ar;
   position_error_ = a * position_error_ + Vector2d(Gauss(rng_, noise_.position_sigma),
                                                    Gauss(rng_, noise_.position_sigma));
@@ -320,8 +331,11 @@ agent::Frame SimRobot::Sense() {
   f.bgr.convertTo(bgr16, CV_16SC3);
   bgr16 += noise;
   bgr16.convertTo(f.bgr, CV_8UC3);
+}
 
-  // Detections of the visible objects.
+// Detections of the visible objects: more likely near and large, sometimes mislabelled or
+// with the wrong colour, boxes jittered.
+void SimRobot::DetectObjects(const RenderedView& view, agent::Frame& f) {
   struct Seen {
     int pixels = 0;
     int x0 = 1 << 20, y0 = 1 << 20, x1 = -1, y1 = -1;
@@ -368,6 +382,9 @@ agent::Frame SimRobot::Sense() {
                static_cast<float>(y1 - y0)};
     f.detections.push_back(det);
   }
+}
+
+void SimRobot::AddFalseDetections(agent::Frame& f) {
   const int false_count = std::poisson_distribution<int>(noise_.false_detections)(rng_);
   for (int n = 0; n < false_count; ++n) {
     const auto& cats = Categories();
@@ -382,8 +399,10 @@ agent::Frame SimRobot::Sense() {
                static_cast<float>((camera_.height - bh) * Uniform01(rng_)), bw, bh};
     f.detections.push_back(det);
   }
+}
 
-  // The place classifier.
+// The place classifier: the room's type, or another with a lower score.
+void SimRobot::ClassifyRoom(agent::Frame& f) {
   const auto room = house_.RoomAt(xy_);
   const RoomType truth = room ? house_.rooms[static_cast<size_t>(*room)].type : RoomType::kCorridor;
   if (Uniform01(rng_) < noise_.room_accuracy) {
@@ -395,7 +414,6 @@ agent::Frame SimRobot::Sense() {
     f.room = std::string(ToString(other));
     f.room_score = static_cast<float>(0.4 + 0.3 * Uniform01(rng_));
   }
-  return f;
 }
 
 agent::MotionResult SimRobot::Move(double turn, double forward) {

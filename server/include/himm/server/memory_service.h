@@ -3,6 +3,7 @@
 // The core of himmd: every service operation on domain types, validated, against the
 // store. It knows nothing of DDS; the endpoints in dds_server convert at the edge.
 
+#include <map>
 #include <mutex>
 #include <string>
 #include <unordered_map>
@@ -101,6 +102,14 @@ class MemoryService {
   const ValidationLimits& limits() const { return limits_; }
 
  private:
+  // Recall's steps (episodic.cc): the query checked and, when replaying, filled from the
+  // stored step; the candidates verified; the recalled episode chosen; I_explore decided.
+  Result<RecallQuery> ResolveRecall(const RecallQuery& in, uint32_t* current_step) const;
+  Result<std::map<std::string, int>> RecallCandidates(const RecallQuery& q, uint32_t current_step,
+                                                      RecallResult& out);
+  Status SelectRecalledEpisode(const RecallQuery& q, const std::map<std::string, int>& verified,
+                               RecallResult& out);
+  Status DecideExplore(const RecallQuery& q, RecallResult& out);
   // INVALID_ARGUMENT when the observation's camera lies farther than
   // limits.max_map_radius_m from where its episode's first stored observation was taken.
   Status CheckMapRadius(const Observation& obs);

@@ -112,6 +112,11 @@ class SimRobot final : public agent::Robot {
   void set_clock(int64_t ns) { clock_ns_ = ns; }
 
  private:
+  void AddSensorNoise(const RenderedView& view, agent::Frame& f);
+  void DetectObjects(const RenderedView& view, agent::Frame& f);
+  void AddFalseDetections(agent::Frame& f);
+  void ClassifyRoom(agent::Frame& f);
+
   const House& house_;
   Eigen::Vector2d xy_;
   double yaw_;
