@@ -5,6 +5,7 @@
 
 #include <thread>
 
+#include "himm/server/memory_service.h"
 #include "migrations.h"
 #include "test_util.h"
 
@@ -106,6 +107,53 @@ TEST_F(StoreTest, IngestRefusesUnknownAndEndedEpisodes) {
   auto e = store_->GetEpisode("ep-1");
   EXPECT_TRUE(e->ended());
   EXPECT_EQ(e->outcome.answer, "kitchen");
+}
+
+// The store stamps episodes the client left unstamped with its clock; the time filters then
+// select by those stamps.
+TEST_F(StoreTest, ServerStampsFollowTheInjectedClockAndTheTimeFiltersUseThem) {
+  store_.reset();
+  testing::FakeClock clock;
+  StoreOptions o;
+  o.path = tmp_.file("clocked.db");
+  auto opened = Store::Open(o, clock);
+  ASSERT_TRUE(opened.ok()) << opened.status().ToString();
+  std::unique_ptr<Store> store = std::move(opened).value();
+  const int64_t t0 = clock.NowNs();
+  for (int i = 0; i < 4; ++i) {
+    auto e = SampleEpisode("ep-t" + std::to_string(i));
+    e.start_ns = 0;  // the server's clock decides
+    ASSERT_TRUE(store->BeginEpisode(e).ok());
+    clock.Advance(60'000'000'000);  // a minute between starts
+  }
+  ASSERT_TRUE(store->EndEpisode("ep-t0", 0, {true, "", 1}).ok());
+  EXPECT_EQ(store->GetEpisode("ep-t0")->start_ns, t0);
+  EXPECT_EQ(store->GetEpisode("ep-t0")->end_ns, t0 + 4 * 60'000'000'000);
+  EXPECT_EQ(store->GetEpisode("ep-t3")->start_ns, t0 + 3 * 60'000'000'000);
+
+  EpisodeFilter middle;  // started after the first minute, before the third
+  middle.started_after_ns = t0 + 30'000'000'000;
+  middle.started_before_ns = t0 + 150'000'000'000;
+  auto page = store->ListEpisodes(middle);
+  ASSERT_TRUE(page.ok()) << page.status().ToString();
+  std::vector<std::string> ids;
+  for (const auto& e : page->episodes) ids.push_back(e.episode_id);
+  EXPECT_EQ(ids, (std::vector<std::string>{"ep-t2", "ep-t1"}));
+}
+
+TEST_F(StoreTest, ServiceUptimeAndQueuesComeFromTheInjectedClockAndStore) {
+  testing::FakeClock clock;
+  MemoryService service(*store_, ValidationLimits{}, {}, {}, clock);
+  clock.Advance(90'500'000'000);
+  auto info = service.ServerStatus(/*check_integrity=*/true);
+  ASSERT_TRUE(info.ok()) << info.status().ToString();
+  EXPECT_DOUBLE_EQ(info->uptime_s, 90.5);
+  EXPECT_EQ(info->integrity, "ok");
+  ASSERT_EQ(info->queues.size(), 3u);  // the DDS edge adds "requests" in front
+  EXPECT_EQ(info->queues[0].name, "store_writes");
+  EXPECT_GT(info->queues[0].capacity, 0u);
+  EXPECT_EQ(info->queues[1].name, "map_updates");
+  EXPECT_EQ(info->queues[2].name, "index_pending");
 }
 
 TEST_F(StoreTest, ListFiltersAndPages) {
