@@ -41,8 +41,6 @@ using ReturnCode_t = eprosima::fastrtps::types::ReturnCode_t;
 
 namespace {
 
-int64_t NowMs() { return SystemClock().MonotonicNs() / 1000000; }
-
 // Pause before the n-th re-send of a call answered UNAVAILABLE: exponential, capped, with
 // jitter between half and all of it.
 int64_t BusyBackoffMs(const ClientOptions& o, int retries) {
@@ -69,6 +67,10 @@ struct Shared {
   std::atomic<uint64_t> next_request_id{1};
   ClientOptions options;
   std::mutex match_mu;
+  // Milliseconds on the client's monotonic clock (ClientOptions::clock).
+  int64_t NowMs() const {
+    return (options.clock != nullptr ? *options.clock : SystemClock()).MonotonicNs() / 1000000;
+  }
   std::condition_variable match_cv;
   std::condition_variable* sweep_cv = nullptr;
 };
@@ -134,7 +136,7 @@ class Requester final : public RequesterBase,
 
   // Sends `request` and calls `callback` exactly once with the reply or the failure.
   void Send(Request request, int timeout_ms, Callback callback) {
-    const int64_t now = NowMs();
+    const int64_t now = shared_.NowMs();
     const int64_t deadline = now + timeout_ms;
     {
       std::unique_lock lock(shared_.match_mu);
@@ -213,7 +215,7 @@ class Requester final : public RequesterBase,
             decoded.ok()
                 ? wire::FromWire(response.status())
                 : Status::DataLoss("himmd's reply could not be decoded: " + decoded.message());
-        const int64_t now = NowMs();
+        const int64_t now = shared_.NowMs();
         if (status.code() == Code::kUnavailable && shared_.options.retry_unavailable) {
           const int64_t pause = BusyBackoffMs(shared_.options, p.busy_replies++);
           if (now + pause < p.deadline_ms) {
@@ -397,11 +399,11 @@ struct Client::Impl {
     std::unique_lock lock(sweep_mu);
     while (!stopping) {
       lock.unlock();
-      const int64_t now = NowMs();
+      const int64_t now = shared.NowMs();
       int64_t next = now + 50;
       for (auto* r : all) next = std::min(next, r->Sweep(now));
       lock.lock();
-      const int64_t wait = std::clamp<int64_t>(next - NowMs(), 1, 50);
+      const int64_t wait = std::clamp<int64_t>(next - shared.NowMs(), 1, 50);
       sweep_cv.wait_for(lock, std::chrono::milliseconds(wait));
     }
   }

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <mutex>
 #include <set>
 #include <thread>
@@ -385,6 +386,36 @@ TEST_F(ServerTest, NoServerIsReportedAsUnavailable) {
   auto r = (*c)->ServerStatus(false, {300});
   EXPECT_EQ(r.status().code(), Code::kUnavailable);
   EXPECT_NE(r.status().message().find("is the server running"), std::string::npos);
+}
+
+// A call's deadline is measured on the client's clock: with himmd frozen (SIGSTOP), a call
+// given a minute fails DEADLINE_EXCEEDED as soon as the injected clock passes the minute,
+// after a few real milliseconds, not a real minute.
+TEST_F(ServerTest, DeadlinesRunOnTheInjectedClock) {
+  auto server = StartServer();
+  FakeClock clock;
+  client::ClientOptions opts;
+  opts.dds = dds_;
+  opts.clock = &clock;
+  auto c = Client::Connect(opts);
+  ASSERT_TRUE(c.ok());
+  ASSERT_TRUE((*c)->WaitForServer(15000).ok());
+  ASSERT_TRUE((*c)->ServerStatus(false, {10000}).ok());
+  ASSERT_EQ(kill(server->pid(), SIGSTOP), 0);
+  auto call = std::async(std::launch::async, [&] { return (*c)->ServerStatus(false, {60000}); });
+  EXPECT_EQ(call.wait_for(std::chrono::milliseconds(500)), std::future_status::timeout)
+      << "answered although himmd is stopped and the clock has not moved";
+  const auto real_start = std::chrono::steady_clock::now();
+  clock.Advance(61'000'000'000);
+  ASSERT_EQ(call.wait_for(std::chrono::seconds(10)), std::future_status::ready);
+  const auto real_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                           std::chrono::steady_clock::now() - real_start)
+                           .count();
+  auto r = call.get();
+  EXPECT_EQ(r.status().code(), Code::kDeadlineExceeded) << r.status().ToString();
+  EXPECT_LT(real_ms, 2000) << "the deadline waited on the real clock";
+  ASSERT_EQ(kill(server->pid(), SIGCONT), 0);
+  EXPECT_TRUE((*c)->ServerStatus(false, {10000}).ok()) << "himmd serves again once resumed";
 }
 
 }  // namespace

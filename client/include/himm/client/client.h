@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "himm/common/clock.h"
 #include "himm/common/service_types.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
@@ -38,6 +39,9 @@ struct ClientOptions {
   // Largest reply accepted; bigger or malformed replies fail the call with DATA_LOSS.
   // Default: 256 MiB.
   size_t max_reply_bytes = 256u << 20;
+  // The clock deadlines, attempts and backoff are measured on (its MonotonicNs); must
+  // outlive the client. Default: nullptr, the system clock.
+  const Clock* clock = nullptr;
   // Most IngestAsync calls in flight (at most 64, the service history depth); the next one
   // blocks until a reply frees a slot. Default: 16.
   size_t ingest_window = 16;
