@@ -26,6 +26,50 @@
 
 namespace himm::agent {
 
+// Navigation on the agent's own map, and when a drive counts as stuck.
+struct NavigationOptions {
+  double blocked_distance = 0.15;  // cells this near an obstacle cannot be entered (m)
+  double clearance = 0.35;         // cells nearer than this to an obstacle cost more (m) ...
+  double clearance_cost = 6.0;     // ... up to 1 + this many times more, at blocked_distance
+  double unknown_cost = 1.5;       // an unknown cell costs this many free ones
+  double leave_cost = 2.0;      // cost of the blocked cells around the robot, so it can leave them
+  double max_drive_turn = 0.9;  // with the heading off by more, turn in place first (rad)
+  double bump_ahead = 0.25;     // a bump marks an obstacle this far past the drive (m)
+  int stuck_bumps = 3;          // bumps in a row that make a drive stuck
+  int stuck_window = 8;         // ... or less than stuck_progress metres in this many steps
+  double stuck_progress = 0.2;  // (m)
+  double look_turn = 1.5707963267948966;  // one look-around step turns this far (rad, pi/2)
+};
+
+// Exploration: the opening look-around, frontiers, floor seen from afar, a recalled goal.
+struct ExplorationOptions {
+  uint32_t look_around_steps = 3;   // the task opens with this many look-around steps
+  uint32_t patience_steps = 8;      // before this step no frontier means look, not finish
+  double frontier_reach = 0.5;      // a frontier counts as reached this near its point (m)
+  int frontier_step_budget = 25;    // steps toward one frontier before choosing again
+  double dead_end_radius = 0.6;     // frontiers this near a given-up one are left out (m)
+  int frontier_retries = 2;         // times the given-up frontiers are tried once more
+  int min_floor_cells = 30;         // floor seen from afar: the smallest cluster worth a visit
+  double floor_penalty = 2.0;       // metres of path added to floor seen from afar
+  double recall_goal_radius = 1.0;  // a recalled target counts as reached this near (m)
+  int recall_goal_looks = 4;        // look-around steps at a recalled target before giving up
+};
+
+// Target verification: which sightings are one object, and when a candidate is rejected.
+struct VerificationOptions {
+  double merge_radius = 1.2;        // sightings of one category this near are one object (m)
+  double approach_margin = 0.9;     // approach to this fraction of the verify distance
+  int max_unseen_steps = 3;         // steps in reach without seeing it before rejecting it
+  double room_view_distance = 1.5;  // farther views say nothing of the object's room (m)
+  int min_room_views = 2;           // a room is rejected only on at least this many views
+};
+
+// Check ready to answer (EQA).
+struct AnsweringOptions {
+  int max_checks = 6;         // extra looks before answering with what the views say
+  double look_offset = 0.25;  // each look turns this far left, then right, of the target (rad)
+};
+
 struct AgentOptions {
   bool episodic = true;  // recall and frontier pruning
   bool semantic = true;  // rules
@@ -44,7 +88,11 @@ struct AgentOptions {
   double step_length = 0.5;         // longest drive per step (m)
   double landmark_radius = 2.5;     // a rule's landmark this near a frontier favours it (m)
   double landmark_bonus = 1.5;      // metres of path a favoured frontier is worth
-  MapOptions map;                   // the agent's own occupancy map
+  NavigationOptions navigation;
+  ExplorationOptions exploration;
+  VerificationOptions verification;
+  AnsweringOptions answering;
+  MapOptions map;  // the agent's own occupancy map
   client::CallOptions call;
 };
 

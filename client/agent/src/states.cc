@@ -1,0 +1,384 @@
+// The agent's decision as a state machine over the four cognitive states of meta memory:
+// one function per state, the transitions in one table, the entry actions in Enter.
+
+#include <algorithm>
+#include <cmath>
+
+#include "task_run.h"
+#include "text.h"
+
+namespace himm::agent {
+namespace {
+
+using Eigen::Vector2d;
+using S = CognitiveState;
+
+struct Transition {
+  CognitiveState from;
+  Event on;
+  CognitiveState to;
+};
+
+// Every transition of the agent; an event a state does not list here leaves it unchanged.
+constexpr Transition kTransitions[] = {
+    {S::kExploration, Event::kCandidateFound, S::kTargetVerification},
+    {S::kTargetVerification, Event::kRejected, S::kExploration},
+    {S::kTargetVerification, Event::kVerified, S::kTargetApproaching},
+    {S::kTargetApproaching, Event::kArrived, S::kCheckReadyToAnswer},
+};
+
+CognitiveState Next(CognitiveState from, Event on) {
+  for (const Transition& t : kTransitions) {
+    if (t.from == from && t.on == on) return t.to;
+  }
+  return from;
+}
+
+std::string FrontierName(const Frontier& f) {
+  return f.id >= kFloorIds ? "floor seen from afar" : "frontier " + std::to_string(f.id);
+}
+
+StateStep Stay(Decision d) { return {Event::kNone, std::move(d)}; }
+
+}  // namespace
+
+Decision TaskRun::Decide(const Frame& f) {
+  // A state that raises an event without a decision hands the step on to the next state;
+  // each such hand-on moves forward through the table, so the loop ends within a step.
+  for (;;) {
+    acting_ = state_;
+    StateStep s = InState(f);
+    if (s.event != Event::kNone) Enter(Next(state_, s.event));
+    if (s.act) return WithNotes(std::move(*s.act));
+  }
+}
+
+StateStep TaskRun::InState(const Frame& f) {
+  switch (state_) {
+    case S::kTargetVerification:
+      return TargetVerification();
+    case S::kTargetApproaching:
+      return TargetApproaching();
+    case S::kCheckReadyToAnswer:
+      return CheckReadyToAnswer();
+    case S::kExploration:
+    case S::kUnspecified:
+      break;
+  }
+  return Exploration(f);
+}
+
+void TaskRun::Enter(CognitiveState next) {
+  if (next == state_) return;
+  state_ = next;
+  recent_.clear();  // progress is measured toward the new state's goal
+  switch (next) {
+    case S::kExploration:
+      candidate_ = -1;
+      break;
+    case S::kTargetVerification:
+      unseen_ = 0;
+      break;
+    case S::kCheckReadyToAnswer:
+      checks_ = 0;
+      break;
+    case S::kTargetApproaching:
+    case S::kUnspecified:
+      break;
+  }
+}
+
+// Exploration: the nearest hypothesis of the target becomes the candidate; without one,
+// explore.
+StateStep TaskRun::Exploration(const Frame& f) {
+  double nearest = kInf;
+  for (size_t i = 0; i < objects_.size(); ++i) {
+    if (!IsTarget(objects_[i])) continue;
+    const double dist = (objects_[i].xy - position_).norm();
+    if (dist < nearest) {
+      nearest = dist;
+      candidate_ = static_cast<int>(i);
+    }
+  }
+  if (candidate_ >= 0) return {Event::kCandidateFound, std::nullopt};
+  return Stay(Explore(f));
+}
+
+// Target verification: approach to the verify distance, face the candidate, and check its
+// colour and room against the instruction.
+StateStep TaskRun::TargetVerification() {
+  Hypothesis& h = Candidate();
+  const VerificationOptions& v = o_.verification;
+  if ((h.xy - position_).norm() > VerifyDistance()) {
+    Planner plan(*result_.map, position_, {h.xy}, bumps_, o_.navigation);
+    const Planner::Step s =
+        plan.Toward(position_, yaw_, h.xy, VerifyDistance() * v.approach_margin, o_.step_length);
+    if (!s.ok || Stuck()) return Reject(h, "cannot get close enough");
+    return Stay(Drive(s, "verify_target: approach the " + h.category + " at " + At(h.xy)));
+  }
+  if (!SeenNow(h)) {
+    if (++unseen_ > v.max_unseen_steps) return Reject(h, "not seen from close");
+    return Stay(Face(h, 0, "verify_target: face the " + h.category + " at " + At(h.xy)));
+  }
+  const std::string colour = Majority(h.colours, VerifyDistance(), nullptr);
+  // The place classifier reads the camera's room, not the object's: only views from close
+  // count, and the target is rejected only when none of enough views says the room asked for.
+  int room_views = 0;
+  const std::string room = Majority(h.rooms, v.room_view_distance, &room_views);
+  const bool room_seen = std::any_of(h.rooms.begin(), h.rooms.end(), [&](const Vote& vote) {
+    return vote.distance <= v.room_view_distance && vote.value == want_room_;
+  });
+  if (!want_colour_.empty() && !colour.empty() && colour != want_colour_) {
+    return Reject(h, "it is " + colour + ", not " + want_colour_);
+  }
+  if (!want_room_.empty() && room_views >= v.min_room_views && !room_seen) {
+    return Reject(h, "it is in the " + room + ", not the " + want_room_);
+  }
+  return {Event::kVerified, Face(h, 0,
+                                 "verify_target: the " + (colour.empty() ? "" : colour + " ") +
+                                     h.category + " at " + At(h.xy) + " is the target")};
+}
+
+StateStep TaskRun::Reject(Hypothesis& h, const std::string& why) {
+  h.rejected = true;
+  Decision d;
+  d.text = "verify_target: rejected the " + h.category + " at " + At(h.xy) + ": " + why;
+  return {Event::kRejected, std::move(d)};
+}
+
+// Target approaching: drive to the stop distance (find) or the answer distance (answer).
+StateStep TaskRun::TargetApproaching() {
+  const Hypothesis& h = Candidate();
+  const double approach =
+      ask_ == Ask::kFind ? o_.stop_distance : std::min(AnswerDistance(), o_.verify_distance);
+  Planner plan(*result_.map, position_, {h.xy}, bumps_, o_.navigation);
+  const Planner::Step s = plan.Toward(position_, yaw_, h.xy, approach, o_.step_length);
+  if (s.ok && !s.reached && (h.xy - position_).norm() > approach && !Stuck()) {
+    return Stay(Drive(s, "approach_target: the " + h.category + " at " + At(h.xy)));
+  }
+  return {Event::kArrived, std::nullopt};
+}
+
+// Check ready to answer: a found target is declared reached; a question is answered when
+// enough views within the answer distance agree, or after the last extra look.
+StateStep TaskRun::CheckReadyToAnswer() {
+  const Hypothesis& h = Candidate();
+  if (ask_ == Ask::kFind) {
+    Decision d;
+    d.stop = d.declared = true;
+    d.text = "check_ready_to_answer: at the " + h.category + " (" +
+             Fixed((h.xy - position_).norm()) + " m): done";
+    return Stay(std::move(d));
+  }
+  int n = 0;
+  const std::vector<Vote>& votes = ask_ == Ask::kColour ? h.colours : h.rooms;
+  std::string answer;
+  if (AnswerVotes() <= 1) {
+    // The latest view within reach answers.
+    const auto latest = std::find_if(votes.rbegin(), votes.rend(),
+                                     [&](const Vote& v) { return v.distance <= AnswerDistance(); });
+    if (latest != votes.rend()) {
+      answer = latest->value;
+      n = 1;
+    }
+  } else {
+    answer = Majority(votes, AnswerDistance(), &n);
+  }
+  if (n >= AnswerVotes() || checks_ >= o_.answering.max_checks) {
+    if (answer.empty()) answer = Majority(votes, kInf, nullptr);
+    result_.answer = answer;
+    Decision d;
+    d.stop = d.declared = true;
+    d.text = "check_ready_to_answer: " + std::to_string(n) + " view(s) within " +
+             Fixed(AnswerDistance()) + " m say " + answer + "; answer";
+    return Stay(std::move(d));
+  }
+  ++checks_;
+  const double offset = checks_ % 2 ? o_.answering.look_offset : -o_.answering.look_offset;
+  return Stay(Face(h, offset,
+                   "check_ready_to_answer: " + std::to_string(n) + "/" +
+                       std::to_string(AnswerVotes()) + " views agree; look again"));
+}
+
+// Exploration's step: a re-entry recall, the opening look-around, a recalled goal, the
+// frontier being driven to, or a new one.
+Decision TaskRun::Explore(const Frame& f) {
+  // Re-entering known space: a new room since the last recall.
+  if (o_.episodic && room_changed_ && !goal_ &&
+      static_cast<int>(step_ - last_recall_step_) >= o_.recall_cooldown_steps) {
+    RecallMemory(f, "entered the " + last_room_);
+  }
+  room_changed_ = false;
+  if (step_ < o_.exploration.look_around_steps && !goal_) return LookAround("look around");
+  Planner plan(*result_.map, position_,
+               goal_ ? std::vector<Vector2d>{*goal_} : std::vector<Vector2d>{}, bumps_,
+               o_.navigation);
+  if (goal_) {
+    if (std::optional<Decision> d = TowardRecalledGoal(plan)) return *d;
+  }
+  if (std::optional<Decision> d = ContinueFrontier(plan)) return *d;
+  return SelectFrontier(plan);
+}
+
+// With I_explore = 0: drive to the recalled target and look around there; nothing when the
+// goal is given up (the memory is stale).
+std::optional<Decision> TaskRun::TowardRecalledGoal(Planner& plan) {
+  const Planner::Step s =
+      plan.Toward(position_, yaw_, *goal_, o_.exploration.recall_goal_radius, o_.step_length);
+  if (!s.ok || Stuck()) {
+    GiveUpGoal("the recalled target cannot be reached");
+    return std::nullopt;
+  }
+  if (!s.reached) return Drive(s, "go to the recalled " + target_ + " at " + At(*goal_));
+  if (goal_look_ < o_.exploration.recall_goal_looks) {
+    ++goal_look_;
+    return LookAround("at the recalled " + target_ + ": look around");
+  }
+  GiveUpGoal("the " + target_ + " is not where episode " + recall_->selected_episode_id +
+             " saw it");
+  return std::nullopt;
+}
+
+// The next drive toward the frontier chosen earlier; nothing when it is gone, reached
+// without clearing, unreachable, or has had its budget of steps.
+std::optional<Decision> TaskRun::ContinueFrontier(Planner& plan) {
+  // Floor seen from afar is a goal until it is explored.
+  const std::vector<Frontier>& map_frontiers = result_.map->frontiers();
+  const bool have =
+      frontier_ && (frontier_->id >= kFloorIds
+                        ? !result_.map->Explored(frontier_->point)
+                        : std::any_of(map_frontiers.begin(), map_frontiers.end(),
+                                      [&](const Frontier& f) { return f.id == frontier_->id; }));
+  if (!have || frontier_steps_ > o_.exploration.frontier_step_budget) frontier_.reset();
+  if (!frontier_) return std::nullopt;
+  const Planner::Step s =
+      plan.Toward(position_, yaw_, frontier_->point, o_.exploration.frontier_reach, o_.step_length);
+  if (!s.ok || s.reached || Stuck()) {
+    // Reached without the frontier clearing, or unreachable: do not pick it again.
+    dead_ends_.push_back(frontier_->point);
+    frontier_.reset();
+    return std::nullopt;
+  }
+  ++frontier_steps_;
+  return Drive(s, "explore " + FrontierName(*frontier_) + " at " + At(frontier_->point));
+}
+
+// select_frontier: the candidate nearest along a path, rules' landmarks favouring some and
+// floor seen from afar coming after the frontiers to unknown space nearby.
+Decision TaskRun::SelectFrontier(Planner& plan) {
+  std::string note;
+  const std::vector<Frontier> candidates = CandidateFrontiers(plan, &note);
+  const ExplorationOptions& x = o_.exploration;
+  double best = kInf;
+  std::string why;
+  size_t unreachable = 0;
+  for (const Frontier& fr : candidates) {
+    double cost = plan.PathLengthTo(fr.point, x.frontier_reach);
+    if (!std::isfinite(cost)) {
+      ++unreachable;
+      continue;
+    }
+    std::string favour;
+    for (const Hypothesis& h : objects_) {
+      if ((h.xy - fr.point).norm() > o_.landmark_radius) continue;
+      for (const std::string& l : rules_.landmarks) {
+        if (Mentions(l, h.category)) favour = h.category;
+      }
+    }
+    if (!favour.empty()) cost -= o_.landmark_bonus;
+    if (fr.id >= kFloorIds) cost += x.floor_penalty;
+    if (cost < best) {
+      best = cost;
+      frontier_ = fr;
+      why = favour.empty() ? "nearest" : "toward the " + favour + " (rule)";
+    }
+  }
+  if (!frontier_) return NoFrontierLeft(std::move(note), unreachable);
+  frontier_steps_ = 0;
+  recent_.clear();
+  const Planner::Step s =
+      plan.Toward(position_, yaw_, frontier_->point, x.frontier_reach, o_.step_length);
+  return Drive(s, "select_frontier: " + FrontierName(*frontier_) + " at " + At(frontier_->point) +
+                      " (" + why + ", " + std::to_string(candidates.size()) + " candidates" + note +
+                      ")");
+}
+
+// No frontier to choose: look around while the map may still show some, retry the ones
+// given up on, or end the task.
+Decision TaskRun::NoFrontierLeft(std::string note, size_t unreachable) {
+  recent_.clear();
+  note += "; " + std::to_string(result_.map->frontiers().size()) + " frontiers, " +
+          std::to_string(dead_ends_.size()) + " given up on, " + std::to_string(unreachable) +
+          " unreachable";
+  if (step_ < o_.exploration.patience_steps)
+    return LookAround("no frontier yet: look around" + note);
+  if (!dead_ends_.empty() && retries_ < o_.exploration.frontier_retries) {
+    // Frontiers given up on may be reachable from here: try them once more.
+    ++retries_;
+    dead_ends_.clear();
+    return LookAround("no frontier left: look around and retry the ones given up on" + note);
+  }
+  return Finish("nothing left to explore" + note);
+}
+
+void TaskRun::GiveUpGoal(const std::string& why) {
+  memory_note_ = "memory stale: " + why;
+  goal_.reset();
+  goal_failed_ = true;
+  result_.recall_stale = true;
+  if (recall_) stale_episode_ = recall_->selected_episode_id;
+  recall_.reset();
+  recent_.clear();
+}
+
+Decision TaskRun::Finish(const std::string& why) {
+  Decision d;
+  d.stop = true;
+  if (ask_ == Ask::kFind) {
+    d.text = "give up: " + why;
+    return d;
+  }
+  // Answer from whatever was seen of the target, or not at all.
+  const Hypothesis* best = nullptr;
+  for (const Hypothesis& h : objects_) {
+    if (Mentions(h.category, target_) && (best == nullptr || h.weight > best->weight)) best = &h;
+  }
+  if (best != nullptr) {
+    result_.answer = Majority(ask_ == Ask::kColour ? best->colours : best->rooms, kInf, nullptr);
+  }
+  d.declared = !result_.answer.empty();
+  d.text = "answer: " + (result_.answer.empty() ? std::string("(none)") : result_.answer) + " (" +
+           why + ")";
+  return d;
+}
+
+Decision TaskRun::OutOfSteps() {
+  Decision d = Finish("out of steps");
+  if (ask_ == Ask::kFind) d.stop = false;
+  return d;
+}
+
+Decision TaskRun::Drive(const Planner::Step& s, const std::string& what) const {
+  Decision d;
+  d.turn = s.turn;
+  d.forward = s.forward;
+  d.text = what + ", " + Fixed(s.distance) + " m to go";
+  return d;
+}
+
+Decision TaskRun::LookAround(const std::string& what) const {
+  Decision d;
+  d.turn = o_.navigation.look_turn;
+  d.text = what;
+  return d;
+}
+
+Decision TaskRun::Face(const Hypothesis& h, double offset, const std::string& what) const {
+  const Vector2d to = h.xy - position_;
+  Decision d;
+  d.turn = Wrap(std::atan2(to.y(), to.x()) - yaw_) + offset;
+  d.text = what;
+  return d;
+}
+
+}  // namespace himm::agent

@@ -1,0 +1,134 @@
+#pragma once
+
+// One task run by the agent: the step loop, perception, the memory calls and the decision
+// state machine (private to himm_agent). Not thread-safe; one TaskRun per task.
+
+#include <Eigen/Core>
+#include <deque>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "himm/agent/agent.h"
+#include "objects.h"
+#include "planner.h"
+#include "rule_policy.h"
+
+namespace himm::agent {
+
+// What the instruction asks for.
+enum class Ask { kFind, kColour, kRoom };
+
+// One step's decision: the drive, or the end of the task.
+struct Decision {
+  double turn = 0, forward = 0;
+  bool stop = false;      // the task ends here
+  bool declared = false;  // ... with the target declared reached or an answer given
+  std::string text;
+};
+
+// What moves the agent from one cognitive state to the next (the table in states.cc).
+enum class Event {
+  kNone,
+  kCandidateFound,  // exploration: a hypothesis of the target exists
+  kRejected,        // target verification: the candidate is not the target
+  kVerified,        // target verification: it is
+  kArrived,         // target approaching: as near as the task needs, or as the robot gets
+};
+
+// A state's part in one step: the event it raises (the state machine then enters the next
+// state) and the step's decision when the step ends in this state.
+struct StateStep {
+  Event event = Event::kNone;
+  std::optional<Decision> act;
+};
+
+class TaskRun {
+ public:
+  TaskRun(client::Client& client, Robot& robot, const AgentOptions& options, const Task& task);
+
+  // Decomposes the instruction, loads rules, begins the episode, steps until the task ends or
+  // the step budget is spent, ends the episode. Fails with the first failed call.
+  Result<TaskResult> Run();
+
+ private:
+  // task_run.cc: the loop, perception and the memory calls.
+  void LoadRules();
+  Episode EpisodeOfTask() const;
+  void Act(const Decision& d);
+  void Perceive(const Frame& f);
+  void RecallMemory(const Frame& f, const std::string& why);
+  std::vector<Frontier> CandidateFrontiers(Planner& plan, std::string* note);
+  Status Store(const Frame& f, const Decision& d);
+  Decision WithNotes(Decision d);
+  bool SeenNow(const Hypothesis& h) const;
+  bool IsTarget(const Hypothesis& h) const;
+  bool Stuck();
+  double AnswerDistance() const;
+  double VerifyDistance() const;
+  int AnswerVotes() const;
+
+  // states.cc: the decision, one function per cognitive state, transitions in one table.
+  Decision Decide(const Frame& f);
+  StateStep InState(const Frame& f);
+  void Enter(CognitiveState next);
+  StateStep Exploration(const Frame& f);
+  StateStep TargetVerification();
+  StateStep TargetApproaching();
+  StateStep CheckReadyToAnswer();
+  StateStep Reject(Hypothesis& h, const std::string& why);
+  // Exploration's steps.
+  Decision Explore(const Frame& f);
+  std::optional<Decision> TowardRecalledGoal(Planner& plan);
+  std::optional<Decision> ContinueFrontier(Planner& plan);
+  Decision SelectFrontier(Planner& plan);
+  Decision NoFrontierLeft(std::string note, size_t unreachable);
+  void GiveUpGoal(const std::string& why);
+  Decision Finish(const std::string& why);
+  Decision OutOfSteps();
+  // Decisions.
+  Decision Drive(const Planner::Step& s, const std::string& what) const;
+  Decision LookAround(const std::string& what) const;
+  Decision Face(const Hypothesis& h, double offset, const std::string& what) const;
+  Hypothesis& Candidate() { return objects_[static_cast<size_t>(candidate_)]; }
+
+  client::Client& client_;
+  Robot& robot_;
+  const AgentOptions& o_;
+  const Task& task_;
+  const Ask ask_;
+  TaskResult result_;
+  std::string target_, want_colour_, want_room_;
+  RulePolicy rules_;
+  std::string rules_note_, memory_note_, map_note_;
+  uint32_t step_ = 0;
+  Eigen::Vector2d position_ = Eigen::Vector2d::Zero();
+  double yaw_ = 0;
+  bool bumped_ = false;
+  int bumps_in_a_row_ = 0;
+  std::string last_room_;
+  bool room_changed_ = false;
+  uint32_t last_recall_step_ = 0;
+  std::vector<Hypothesis> objects_;
+  std::vector<size_t> seen_now_;
+  CognitiveState state_ = CognitiveState::kExploration;
+  // The state the step's decision was taken in (a step may end in the next state).
+  CognitiveState acting_ = CognitiveState::kExploration;
+  int candidate_ = -1;  // index into objects_ outside exploration
+  int unseen_ = 0;
+  int checks_ = 0;
+  std::optional<RecallResult> recall_;
+  std::optional<Eigen::Vector2d> goal_;
+  int goal_look_ = 0;
+  bool goal_failed_ = false;
+  std::string stale_episode_;
+  std::optional<Frontier> frontier_;
+  int frontier_steps_ = 0;
+  std::vector<Eigen::Vector2d> dead_ends_;
+  int retries_ = 0;
+  std::deque<Eigen::Vector2d> recent_;
+  std::vector<Eigen::Vector2d> bumps_;
+  Image view_;  // this step's colour image, JPEG
+};
+
+}  // namespace himm::agent
