@@ -26,7 +26,7 @@ add_dependencies(himm-bench-ablation himmd himm-sim)
 # Real-benchmark scoring: OpenEQA LLM-Match (an OpenAI-compatible judge) and GOAT-Bench.
 add_library(himm_scoring STATIC scoring.cc)
 target_include_directories(himm_scoring PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(himm_scoring PUBLIC himm_server_core nlohmann_json::nlohmann_json)
+target_link_libraries(himm_scoring PUBLIC himm_reasoning nlohmann_json::nlohmann_json)
 add_executable(himm-score score_main.cc)
 target_link_libraries(himm-score PRIVATE himm_scoring CLI11::CLI11)
 

@@ -121,7 +121,8 @@ void Fill(const std::string& db, size_t n, size_t episodes, const PlaceEmbedding
   so.write_queue_capacity = 4096;
   auto store = himm::server::Store::Open(so);
   if (!store.ok()) Die("open store", store.status());
-  if (auto st = (*store)->RegisterSpaces(himm::server::ServerConfig{}.embedding_spaces); !st.ok()) {
+  if (auto st = (*store)->vectors().RegisterSpaces(himm::server::ServerConfig{}.embedding_spaces);
+      !st.ok()) {
     Die("register spaces", st);
   }
   cv::Mat bgr(48, 64, CV_8UC3, cv::Scalar(90, 120, 150));
@@ -137,7 +138,7 @@ void Fill(const std::string& db, size_t n, size_t episodes, const PlaceEmbedding
     ep.robot_id = "robot-" + std::to_string(e % 8);
     ep.instruction = "where is the refrigerator?";
     ep.start_ns = 1765600000000000000 + static_cast<int64_t>(e) * 1000000000000;
-    if (auto r = (*store)->BeginEpisode(ep); !r.ok()) Die("begin", r.status());
+    if (auto r = (*store)->episodes().BeginEpisode(ep); !r.ok()) Die("begin", r.status());
     const auto path = Walk(rng, per_episode);
     std::vector<std::thread> writers;
     for (int t = 0; t < 8; ++t) {
@@ -162,7 +163,8 @@ void Fill(const std::string& db, size_t n, size_t episodes, const PlaceEmbedding
                                  {path[i].x + 1.1, path[i].y + 0.3, 1.0}};
           r.embedding = himm::server::EmbedText(r.label);
           o.regions.push_back(std::move(r));
-          if (auto res = (*store)->PutObservation(o); !res.ok()) Die("put", res.status());
+          if (auto res = (*store)->episodes().PutObservation(o); !res.ok())
+            Die("put", res.status());
         }
       });
     }

@@ -27,6 +27,12 @@ add_custom_command(
   COMMENT "himm-cdr-schema: CDR layout tables"
   VERBATIM)
 
+# himm_wire_options: the edge's plain option structs (himm/wire/dds_options.h), for
+# configuration code that must not pull in Fast DDS.
+add_library(himm_wire_options INTERFACE)
+target_include_directories(himm_wire_options INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+
 # himm_wire: the protocol edge shared by server and clients: conversions between wire and
 # domain types, participant set-up, QoS, the client-id filter.
 add_library(himm_wire STATIC src/codecs.cc src/convert.cc src/dds.cc src/cdr_check.cc "${cdr_schema_cc}")

@@ -1,12 +1,58 @@
-# himm_store: the SQLite store (schema, migrations, group-commit writer).
-add_library(himm_store STATIC src/sqlite.cc src/migrations.cc src/space_reserve.cc
-                              src/sqlite_store.cc)
-target_include_directories(himm_store
-  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+# himmd's subsystems, one folder and one static library each, linking only what they use.
+# Public headers live in server/include/himm/server; each folder's private headers stay in
+# the folder. From the bottom up:
+#
+#   storage    himm_store      SQLite: episodes, maps, vectors, rules over one writer
+#   index      himm_index      exact scan and HNSW graphs over the stored vectors
+#   http       himm_http       the libcurl client (the only target that links libcurl)
+#   embedders  himm_embedders  built-in and remote embedding spaces
+#   semantic   himm_rules      P, deviations and the built-in rule extractor (pure functions)
+#   reasoning  himm_reasoning  built-in and remote reasoners, the chat client, prompts
+#   episodic   himm_episodic   maps, recall, I_explore, pruning, the goal query
+#   semantic   himm_semantic   rule extraction, retrieval and import as a service
+#   service    himm_service    the memory service, ingest, configuration, the core
+#   dds        himm_dds_edge   the DDS endpoints: one table over himm::wire's codecs
+set(HIMM_SERVER_INCLUDE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+
+add_library(himm_store STATIC
+  storage/migrations.cc storage/observation_rows.cc storage/space_reserve.cc storage/sqlite.cc
+  storage/sqlite_db.cc storage/sqlite_episodes.cc storage/sqlite_maps.cc storage/sqlite_rules.cc
+  storage/sqlite_store.cc storage/sqlite_vectors.cc)
+target_include_directories(himm_store PUBLIC ${HIMM_SERVER_INCLUDE}
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/storage)
 target_link_libraries(himm_store PUBLIC himm_common
   PRIVATE himm_proto SQLite::SQLite3 Threads::Threads spdlog::spdlog)
 add_library(himm::store ALIAS himm_store)
+
+add_library(himm_index STATIC index/vector_index.cc index/semantic_index.cc)
+target_include_directories(himm_index PUBLIC ${HIMM_SERVER_INCLUDE})
+target_link_libraries(himm_index PUBLIC himm_store
+  PRIVATE spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads)
+# The scan loop of the exact index wants the full vectoriser.
+set_source_files_properties(index/vector_index.cc PROPERTIES COMPILE_OPTIONS "-O3")
+if(HIMM_SANITIZE)
+  # hnswlib 0.6.2's SSE prefetches read one element past the end of a link list (harmless
+  # in practice, a heap-buffer-overflow to ASan). Sanitizer builds compile the one file that
+  # instantiates hnswlib without its hand-written SSE.
+  set_source_files_properties(index/semantic_index.cc PROPERTIES
+    COMPILE_DEFINITIONS NO_MANUAL_VECTORIZATION)
+  # No function multi-versioning (ifunc resolvers run before the sanitizer runtime).
+  set_source_files_properties(index/vector_index.cc PROPERTIES COMPILE_DEFINITIONS HIMM_NO_IFUNC)
+endif()
+
+add_library(himm_http STATIC http/http_client.cc)
+target_include_directories(himm_http PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/http)
+target_link_libraries(himm_http PUBLIC himm_common PRIVATE CURL::libcurl)
+
+add_library(himm_embedders STATIC
+  embedders/embedders.cc embedders/remote_embedder.cc embedders/space_embedders.cc)
+target_include_directories(himm_embedders PUBLIC ${HIMM_SERVER_INCLUDE})
+target_link_libraries(himm_embedders PUBLIC himm_common
+  PRIVATE himm_index himm_http opencv_imgproc nlohmann_json::nlohmann_json)
+
+add_library(himm_rules STATIC semantic/semantic_memory.cc semantic/deviation.cc)
+target_include_directories(himm_rules PUBLIC ${HIMM_SERVER_INCLUDE})
+target_link_libraries(himm_rules PUBLIC himm_common)
 
 # The reasoner's prompt templates, compiled in (server/prompts/*.txt -> prompts_data.cc).
 file(GLOB HIMM_PROMPT_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/prompts/*.txt)
@@ -20,49 +66,37 @@ endforeach()
 string(APPEND HIMM_PROMPTS_CC "  };\n  return kPrompts;\n}\n}  // namespace himm::server\n")
 file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/prompts_data.cc CONTENT "${HIMM_PROMPTS_CC}" @ONLY)
 
-# himm_server_core: configuration, the memory service, the worker pool and the DDS edge.
-add_library(himm_server_core STATIC
-  src/config.cc
-  src/core.cc
-  src/dds_server.cc
-  src/decomposition.cc
-  src/deviation.cc
-  src/embedders.cc
-  src/episodic.cc
-  src/mapper.cc
-  src/memory_service.cc
-  src/http_client.cc
-  src/prompts.cc
-  ${CMAKE_CURRENT_BINARY_DIR}/prompts_data.cc
-  src/remote_embedder.cc
-  src/chat_client.cc
-  src/remote_reasoner.cc
-  src/builtin_reasoner.cc
-  src/semantic.cc
-  src/semantic_index.cc
-  src/semantic_memory.cc
-  src/space_embedders.cc
-  src/vector_index.cc
-  src/worker_pool.cc)
-target_include_directories(himm_server_core PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_compile_definitions(himm_server_core PRIVATE HIMM_VERSION="${PROJECT_VERSION}")
-target_link_libraries(himm_server_core
-  PUBLIC himm_store himm_wire
-  PRIVATE yaml-cpp spdlog::spdlog opencv_imgcodecs opencv_imgproc CURL::libcurl
-          nlohmann_json::nlohmann_json Threads::Threads)
+add_library(himm_reasoning STATIC
+  reasoning/builtin_reasoner.cc reasoning/chat_client.cc reasoning/decomposition.cc
+  reasoning/prompts.cc ${CMAKE_CURRENT_BINARY_DIR}/prompts_data.cc reasoning/remote_reasoner.cc)
+target_include_directories(himm_reasoning PUBLIC ${HIMM_SERVER_INCLUDE})
+target_link_libraries(himm_reasoning PUBLIC himm_rules himm_common nlohmann_json::nlohmann_json
+  PRIVATE himm_http spdlog::spdlog)
+
+add_library(himm_episodic STATIC episodic/mapper.cc episodic/episodic_memory.cc)
+target_include_directories(himm_episodic PUBLIC ${HIMM_SERVER_INCLUDE})
+target_link_libraries(himm_episodic PUBLIC himm_store himm_index himm_embedders himm_reasoning
+  PRIVATE spdlog::spdlog Threads::Threads)
+
+add_library(himm_semantic STATIC semantic/semantic_service.cc)
+target_include_directories(himm_semantic PUBLIC ${HIMM_SERVER_INCLUDE})
+target_link_libraries(himm_semantic PUBLIC himm_store himm_embedders himm_reasoning)
+
+add_library(himm_service STATIC
+  service/config.cc service/core.cc service/memory_service.cc service/worker_pool.cc)
+target_include_directories(himm_service PUBLIC ${HIMM_SERVER_INCLUDE})
+target_compile_definitions(himm_service PRIVATE HIMM_VERSION="${PROJECT_VERSION}")
+target_link_libraries(himm_service PUBLIC himm_episodic himm_semantic himm_wire_options
+  PRIVATE yaml-cpp spdlog::spdlog opencv_imgcodecs Threads::Threads)
+
+add_library(himm_dds_edge STATIC dds/dds_server.cc)
+target_include_directories(himm_dds_edge PUBLIC ${HIMM_SERVER_INCLUDE})
+target_link_libraries(himm_dds_edge PUBLIC himm_service himm_wire PRIVATE spdlog::spdlog)
+
+# Everything himmd runs: what the daemon, the tests and the benchmarks link.
+add_library(himm_server_core INTERFACE)
+target_link_libraries(himm_server_core INTERFACE himm_service himm_dds_edge)
 add_library(himm::server_core ALIAS himm_server_core)
-# The scan loop of the exact index wants the full vectoriser.
-set_source_files_properties(src/vector_index.cc PROPERTIES COMPILE_OPTIONS "-O3")
-if(HIMM_SANITIZE)
-  # hnswlib 0.6.2's SSE prefetches read one element past the end of a link list (harmless
-  # in practice, a heap-buffer-overflow to ASan). Sanitizer builds compile the one file that
-  # instantiates hnswlib without its hand-written SSE.
-  set_source_files_properties(src/semantic_index.cc PROPERTIES
-    COMPILE_DEFINITIONS NO_MANUAL_VECTORIZATION)
-  # No function multi-versioning (ifunc resolvers run before the sanitizer runtime).
-  set_source_files_properties(src/vector_index.cc PROPERTIES COMPILE_DEFINITIONS HIMM_NO_IFUNC)
-endif()
 
 add_executable(himmd himmd/main.cc)
 target_link_libraries(himmd PRIVATE himm_server_core CLI11::CLI11 spdlog::spdlog)

@@ -188,6 +188,17 @@ Status CheckRegion(const Region& r, const std::string& field, const Intrinsics& 
 
 }  // namespace
 
+Status ValidateQueryText(std::string_view text, const ValidationLimits& limits) {
+  if (text.size() > limits.max_text_bytes) {
+    return Status::InvalidArgument("text has " + std::to_string(text.size()) +
+                                   " bytes; the limit is " + std::to_string(limits.max_text_bytes));
+  }
+  if (text.find_first_not_of(" \t\r\n") == std::string_view::npos) {
+    return Status::InvalidArgument("text is empty; say what to look for");
+  }
+  return Status::Ok();
+}
+
 Status ValidateId(std::string_view id, std::string_view field, const ValidationLimits& limits) {
   if (id.empty()) return Status::InvalidArgument(std::string(field) + " is empty");
   if (id.size() > limits.max_id_bytes) {

@@ -39,7 +39,7 @@ class FaultInjectionTest : public ::testing::Test {
   std::vector<Status> Ingest(Store& store, const std::string& episode, uint32_t from, uint32_t to) {
     std::vector<Status> errors;
     for (uint32_t s = from; s < to; ++s) {
-      auto r = store.PutObservation(SampleObservation(episode, s));
+      auto r = store.episodes().PutObservation(SampleObservation(episode, s));
       if (r.ok()) {
         acked_[episode].push_back(s);
       } else {
@@ -58,12 +58,12 @@ class FaultInjectionTest : public ::testing::Test {
     EXPECT_EQ(*integrity, "ok");
     for (const auto& [episode, steps] : acked_) {
       for (uint32_t s : steps) {
-        auto o = store->GetObservation(episode, s, /*include_images=*/true, false);
+        auto o = store->episodes().GetObservation(episode, s, /*include_images=*/true, false);
         ASSERT_TRUE(o.ok()) << episode << " step " << s
                             << " was acknowledged: " << o.status().ToString();
         EXPECT_EQ(o->observation.rgb.data, SampleObservation(episode, s).rgb.data);
       }
-      auto e = store->GetEpisode(episode);
+      auto e = store->episodes().GetEpisode(episode);
       ASSERT_TRUE(e.ok());
       EXPECT_GE(e->observation_count, steps.size());
     }
@@ -86,7 +86,7 @@ void FaultRounds(FaultInjectionTest& t, const std::string& name, uint32_t seed,
       auto store = t.Open(vfs.name());
       ASSERT_TRUE(store);
       const std::string ep = name + "-" + std::to_string(round);
-      ASSERT_TRUE(store->BeginEpisode(SampleEpisode(ep)).ok());
+      ASSERT_TRUE(store->episodes().BeginEpisode(SampleEpisode(ep)).ok());
       ASSERT_TRUE(t.Ingest(*store, ep, 0, 5).empty());
       arm(vfs, rng);
       const auto errors = t.Ingest(*store, ep, 5, 25);
@@ -126,7 +126,7 @@ TEST_F(FaultInjectionTest, AFullDiskRefusesWritesButStillDeletes) {
     auto store = Open(vfs.name(), /*reserve=*/1u << 20);
     ASSERT_TRUE(store);
     for (const char* ep : {"ep-old", "ep-new"})
-      ASSERT_TRUE(store->BeginEpisode(SampleEpisode(ep)).ok());
+      ASSERT_TRUE(store->episodes().BeginEpisode(SampleEpisode(ep)).ok());
     ASSERT_TRUE(Ingest(*store, "ep-old", 0, 40).empty());
     // The disk is full from here on: nothing more fits.
     vfs.SetQuota(vfs.used_bytes());
@@ -137,7 +137,7 @@ TEST_F(FaultInjectionTest, AFullDiskRefusesWritesButStillDeletes) {
       EXPECT_NE(e.message().find("full"), std::string::npos) << e.message();
     }
     // Deleting wins space back: the reserve gives the delete room to commit.
-    auto deleted = store->DeleteEpisode("ep-old");
+    auto deleted = store->episodes().DeleteEpisode("ep-old");
     ASSERT_TRUE(deleted.ok()) << deleted.status().ToString();
     EXPECT_EQ(*deleted, 40u);
     acked_.erase("ep-old");
@@ -148,7 +148,7 @@ TEST_F(FaultInjectionTest, AFullDiskRefusesWritesButStillDeletes) {
   ExpectAcknowledgedIntact();
   auto store = Open("");
   ASSERT_TRUE(store);
-  EXPECT_TRUE(store->GetEpisode("ep-old").status().IsNotFound());
+  EXPECT_TRUE(store->episodes().GetEpisode("ep-old").status().IsNotFound());
 }
 
 TEST_F(FaultInjectionTest, AMediumTurnedReadOnlyRefusesWritesAndKeepsServingReads) {
@@ -156,7 +156,7 @@ TEST_F(FaultInjectionTest, AMediumTurnedReadOnlyRefusesWritesAndKeepsServingRead
   {
     auto store = Open(vfs.name());
     ASSERT_TRUE(store);
-    ASSERT_TRUE(store->BeginEpisode(SampleEpisode("ep-ro")).ok());
+    ASSERT_TRUE(store->episodes().BeginEpisode(SampleEpisode("ep-ro")).ok());
     ASSERT_TRUE(Ingest(*store, "ep-ro", 0, 5).empty());
     vfs.FailWritesAfter(0, SQLITE_READONLY);
     const auto errors = Ingest(*store, "ep-ro", 5, 8);
@@ -164,8 +164,8 @@ TEST_F(FaultInjectionTest, AMediumTurnedReadOnlyRefusesWritesAndKeepsServingRead
     for (const Status& e : errors) {
       EXPECT_NE(e.message().find("readonly"), std::string::npos) << e.ToString();
     }
-    EXPECT_TRUE(store->DeleteEpisode("ep-ro").status().code() != Code::kOk);
-    auto read = store->GetObservation("ep-ro", 4, true, false);
+    EXPECT_TRUE(store->episodes().DeleteEpisode("ep-ro").status().code() != Code::kOk);
+    auto read = store->episodes().GetObservation("ep-ro", 4, true, false);
     EXPECT_TRUE(read.ok()) << read.status().ToString();
     vfs.ClearFaults();
   }

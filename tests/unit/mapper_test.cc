@@ -43,11 +43,11 @@ class MapperTest : public ::testing::Test {
 };
 
 TEST_F(MapperTest, MapHoldsEveryStoredObservationAndSurvivesRestart) {
-  ASSERT_TRUE(store_->BeginEpisode(testing::SampleEpisode("ep-map")).ok());
-  mapper_ = std::make_unique<Mapper>(*store_, MapperOptions{});
+  ASSERT_TRUE(store_->episodes().BeginEpisode(testing::SampleEpisode("ep-map")).ok());
+  mapper_ = std::make_unique<Mapper>(store_->maps(), MapperOptions{});
   ASSERT_TRUE(mapper_->Start().ok());
   for (uint32_t s = 0; s < 4; ++s) {
-    ASSERT_TRUE(store_->PutObservation(RoomStep("ep-map", s, 8)).ok());
+    ASSERT_TRUE(store_->episodes().PutObservation(RoomStep("ep-map", s, 8)).ok());
     mapper_->Notify("ep-map");
   }
   auto snap = mapper_->Get("ep-map");
@@ -61,43 +61,43 @@ TEST_F(MapperTest, MapHoldsEveryStoredObservationAndSurvivesRestart) {
   // start, and nothing is integrated twice.
   mapper_->Stop();
   for (uint32_t s = 4; s < 8; ++s)
-    ASSERT_TRUE(store_->PutObservation(RoomStep("ep-map", s, 8)).ok());
+    ASSERT_TRUE(store_->episodes().PutObservation(RoomStep("ep-map", s, 8)).ok());
   Open();
-  EXPECT_EQ(*store_->EpisodesWithStaleMaps(), std::vector<std::string>{"ep-map"});
-  mapper_ = std::make_unique<Mapper>(*store_, MapperOptions{});
+  EXPECT_EQ(*store_->maps().EpisodesWithStaleMaps(), std::vector<std::string>{"ep-map"});
+  mapper_ = std::make_unique<Mapper>(store_->maps(), MapperOptions{});
   ASSERT_TRUE(mapper_->Start().ok());
   auto after = mapper_->Get("ep-map");
   ASSERT_TRUE(after.ok());
   EXPECT_EQ(after->observations, 8u);
   EXPECT_EQ(after->map.trajectory().size(), 8u) << "an observation was integrated twice";
   EXPECT_GT(after->map.CountCells(CellState::kFree), free_after_four);
-  EXPECT_TRUE(store_->EpisodesWithStaleMaps()->empty());
-  auto stored = store_->GetMap("ep-map");
+  EXPECT_TRUE(store_->maps().EpisodesWithStaleMaps()->empty());
+  auto stored = store_->maps().GetMap("ep-map");
   ASSERT_TRUE(stored.ok() && stored->has_value());
   EXPECT_EQ((*stored)->observations, 8u);
   EXPECT_EQ(mapper_->Get("nope").status().code(), Code::kNotFound);
 }
 
 TEST_F(MapperTest, BackgroundThreadKeepsTheStoredMapCurrent) {
-  ASSERT_TRUE(store_->BeginEpisode(testing::SampleEpisode("ep-bg")).ok());
-  mapper_ = std::make_unique<Mapper>(*store_, MapperOptions{});
+  ASSERT_TRUE(store_->episodes().BeginEpisode(testing::SampleEpisode("ep-bg")).ok());
+  mapper_ = std::make_unique<Mapper>(store_->maps(), MapperOptions{});
   ASSERT_TRUE(mapper_->Start().ok());
   for (uint32_t s = 0; s < 3; ++s) {
-    ASSERT_TRUE(store_->PutObservation(RoomStep("ep-bg", s, 3)).ok());
+    ASSERT_TRUE(store_->episodes().PutObservation(RoomStep("ep-bg", s, 3)).ok());
     mapper_->Notify("ep-bg");
   }
-  for (int i = 0; i < 200 && !store_->EpisodesWithStaleMaps()->empty(); ++i) {
+  for (int i = 0; i < 200 && !store_->maps().EpisodesWithStaleMaps()->empty(); ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  auto stored = store_->GetMap("ep-bg");
+  auto stored = store_->maps().GetMap("ep-bg");
   ASSERT_TRUE(stored.ok() && stored->has_value()) << "the mapper never wrote the map";
   EXPECT_EQ((*stored)->observations, 3u);
   auto map = OccupancyMap::Deserialize((*stored)->state);
   ASSERT_TRUE(map.ok());
   EXPECT_EQ(map->trajectory().size(), 3u);
   // Deleting the episode deletes its map.
-  ASSERT_TRUE(store_->DeleteEpisode("ep-bg").ok());
-  EXPECT_EQ(store_->GetMap("ep-bg").status().code(), Code::kNotFound);
+  ASSERT_TRUE(store_->episodes().DeleteEpisode("ep-bg").ok());
+  EXPECT_EQ(store_->maps().GetMap("ep-bg").status().code(), Code::kNotFound);
 }
 
 }  // namespace

@@ -49,7 +49,7 @@ class SemanticIndexTest : public ::testing::Test {
     o.path = tmp_.file("himm.db");
     o.synchronous = "normal";  // thousands of single-row commits; durability is not under test
     store_ = std::move(Store::Open(o)).value();
-    ASSERT_TRUE(store_->RegisterSpaces({{kSpace, kDim, "client"}}).ok());
+    ASSERT_TRUE(store_->vectors().RegisterSpaces({{kSpace, kDim, "client"}}).ok());
     sample_ = testing::SampleObservation("", 0);
   }
 
@@ -62,13 +62,13 @@ class SemanticIndexTest : public ::testing::Test {
 
   std::unique_ptr<SemanticIndex> StartIndex(const std::string& kind) {
     auto index = std::make_unique<SemanticIndex>(
-        *store_, Options(kind), std::vector<EmbeddingSpace>{{kSpace, kDim, "client"}});
+        store_->vectors(), Options(kind), std::vector<EmbeddingSpace>{{kSpace, kDim, "client"}});
     EXPECT_TRUE(index->Start().ok());
     return index;
   }
 
   void Begin(const std::string& episode, const std::string& env) {
-    ASSERT_TRUE(store_->BeginEpisode(testing::SampleEpisode(episode, env)).ok());
+    ASSERT_TRUE(store_->episodes().BeginEpisode(testing::SampleEpisode(episode, env)).ok());
   }
 
   // Stores one observation whose global and region embeddings are `v`; returns its rowid.
@@ -78,7 +78,7 @@ class SemanticIndexTest : public ::testing::Test {
     o.step = step;
     o.global_embedding = {kSpace, v};
     o.regions[0].embedding = {kSpace, v};
-    auto r = store_->PutObservation(o);
+    auto r = store_->episodes().PutObservation(o);
     EXPECT_TRUE(r.ok()) << r.status().ToString();
     return r.ok() ? r->observation_id : 0;
   }
@@ -183,7 +183,7 @@ TEST_F(SemanticIndexTest, SnapshotsAreReloadedAndReconciledWithTheRows) {
     index->Stop();  // writes the snapshots
   }
   // While the server is down: one episode goes, new rows come.
-  ASSERT_TRUE(store_->DeleteEpisode("a-1").ok());
+  ASSERT_TRUE(store_->episodes().DeleteEpisode("a-1").ok());
   Begin("a-3", "house-a");
   std::vector<float> late = gen.Next();
   const int64_t late_id = Put("a-3", 0, late);
@@ -234,7 +234,7 @@ TEST_F(SemanticIndexTest, RowidsGivenOutAgainAfterADeletionAreIndexed) {
   const int64_t old_id = Put("old", 0, old_vector);
   index->Notify();
   ASSERT_EQ(Ids(*index, old_vector, 1), std::vector<int64_t>{old_id});
-  ASSERT_TRUE(store_->DeleteEpisode("old").ok());
+  ASSERT_TRUE(store_->episodes().DeleteEpisode("old").ok());
   index->EpisodeDeleted("old");
   Begin("new", "house-a");
   const std::vector<float> new_vector = gen.Next();

@@ -26,7 +26,7 @@ class StoreTest : public ::testing::Test {
     auto s = Store::Open(o);
     ASSERT_TRUE(s.ok()) << s.status().ToString();
     store_ = std::move(s).value();
-    ASSERT_TRUE(store_->RegisterSpaces({{"clip", 4, "client"}}).ok());
+    ASSERT_TRUE(store_->vectors().RegisterSpaces({{"clip", 4, "client"}}).ok());
   }
 
   testing::TempDir tmp_;
@@ -34,37 +34,37 @@ class StoreTest : public ::testing::Test {
 };
 
 TEST_F(StoreTest, BeginIsIdempotentAndDetectsConflicts) {
-  auto a = store_->BeginEpisode(SampleEpisode("ep-1"));
+  auto a = store_->episodes().BeginEpisode(SampleEpisode("ep-1"));
   ASSERT_TRUE(a.ok()) << a.status().ToString();
   EXPECT_FALSE(a->duplicate);
-  auto again = store_->BeginEpisode(SampleEpisode("ep-1"));
+  auto again = store_->episodes().BeginEpisode(SampleEpisode("ep-1"));
   ASSERT_TRUE(again.ok());
   EXPECT_TRUE(again->duplicate);
   auto other = SampleEpisode("ep-1");
   other.instruction = "something else";
-  EXPECT_EQ(store_->BeginEpisode(other).status().code(), Code::kAlreadyExists);
+  EXPECT_EQ(store_->episodes().BeginEpisode(other).status().code(), Code::kAlreadyExists);
   auto fresh = SampleEpisode("");
-  auto generated = store_->BeginEpisode(fresh);
+  auto generated = store_->episodes().BeginEpisode(fresh);
   ASSERT_TRUE(generated.ok());
   EXPECT_EQ(generated->episode_id.rfind("ep-", 0), 0u);
 }
 
 TEST_F(StoreTest, IngestStoresOnceAndRoundTrips) {
-  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   auto obs = SampleObservation("ep-1", 3);
   obs.global_embedding = {"clip", {1, 2, 3, 4}};
-  auto first = store_->PutObservation(obs);
+  auto first = store_->episodes().PutObservation(obs);
   ASSERT_TRUE(first.ok()) << first.status().ToString();
   EXPECT_FALSE(first->duplicate);
-  auto second = store_->PutObservation(obs);
+  auto second = store_->episodes().PutObservation(obs);
   ASSERT_TRUE(second.ok());
   EXPECT_TRUE(second->duplicate);
   EXPECT_EQ(second->observation_id, first->observation_id);
   auto changed = obs;
   changed.pose.position.x() += 1;
-  EXPECT_EQ(store_->PutObservation(changed).status().code(), Code::kAlreadyExists);
+  EXPECT_EQ(store_->episodes().PutObservation(changed).status().code(), Code::kAlreadyExists);
 
-  auto got = store_->GetObservation("ep-1", 3, true, false);
+  auto got = store_->episodes().GetObservation("ep-1", 3, true, false);
   ASSERT_TRUE(got.ok()) << got.status().ToString();
   const Observation& o = got->observation;
   EXPECT_EQ(got->observation_id, first->observation_id);
@@ -79,32 +79,33 @@ TEST_F(StoreTest, IngestStoresOnceAndRoundTrips) {
   EXPECT_EQ(o.decision_log, obs.decision_log);
   EXPECT_EQ(o.cognitive_state, CognitiveState::kExploration);
 
-  auto light = store_->GetObservation("ep-1", 3, false, false);
+  auto light = store_->episodes().GetObservation("ep-1", 3, false, false);
   ASSERT_TRUE(light.ok());
   EXPECT_TRUE(light->observation.rgb.data.empty());
   EXPECT_EQ(light->observation.rgb.encoding, ImageEncoding::kJpeg);
-  EXPECT_EQ(store_->GetEpisode("ep-1")->observation_count, 1u);
+  EXPECT_EQ(store_->episodes().GetEpisode("ep-1")->observation_count, 1u);
 }
 
 TEST_F(StoreTest, IngestRefusesUnknownAndEndedEpisodes) {
-  EXPECT_EQ(store_->PutObservation(SampleObservation("nope", 0)).status().code(), Code::kNotFound);
-  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  EXPECT_EQ(store_->episodes().PutObservation(SampleObservation("nope", 0)).status().code(),
+            Code::kNotFound);
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   auto obs = SampleObservation("ep-1", 0);
-  ASSERT_TRUE(store_->PutObservation(obs).ok());
-  auto ended = store_->EndEpisode("ep-1", 0, {true, "kitchen", 3.5});
+  ASSERT_TRUE(store_->episodes().PutObservation(obs).ok());
+  auto ended = store_->episodes().EndEpisode("ep-1", 0, {true, "kitchen", 3.5});
   ASSERT_TRUE(ended.ok());
   EXPECT_FALSE(*ended);
-  EXPECT_EQ(store_->PutObservation(SampleObservation("ep-1", 1)).status().code(),
+  EXPECT_EQ(store_->episodes().PutObservation(SampleObservation("ep-1", 1)).status().code(),
             Code::kFailedPrecondition);
   // A late re-send of an acknowledged step is still a duplicate, not an error.
-  auto resent = store_->PutObservation(obs);
+  auto resent = store_->episodes().PutObservation(obs);
   ASSERT_TRUE(resent.ok());
   EXPECT_TRUE(resent->duplicate);
-  EXPECT_TRUE(*store_->EndEpisode("ep-1", 0, {true, "kitchen", 3.5}));
-  EXPECT_EQ(store_->EndEpisode("ep-1", 0, {false, "garage", 1}).status().code(),
+  EXPECT_TRUE(*store_->episodes().EndEpisode("ep-1", 0, {true, "kitchen", 3.5}));
+  EXPECT_EQ(store_->episodes().EndEpisode("ep-1", 0, {false, "garage", 1}).status().code(),
             Code::kFailedPrecondition);
-  EXPECT_EQ(store_->EndEpisode("nope", 0, {}).status().code(), Code::kNotFound);
-  auto e = store_->GetEpisode("ep-1");
+  EXPECT_EQ(store_->episodes().EndEpisode("nope", 0, {}).status().code(), Code::kNotFound);
+  auto e = store_->episodes().GetEpisode("ep-1");
   EXPECT_TRUE(e->ended());
   EXPECT_EQ(e->outcome.answer, "kitchen");
 }
@@ -123,18 +124,18 @@ TEST_F(StoreTest, ServerStampsFollowTheInjectedClockAndTheTimeFiltersUseThem) {
   for (int i = 0; i < 4; ++i) {
     auto e = SampleEpisode("ep-t" + std::to_string(i));
     e.start_ns = 0;  // the server's clock decides
-    ASSERT_TRUE(store->BeginEpisode(e).ok());
+    ASSERT_TRUE(store->episodes().BeginEpisode(e).ok());
     clock.Advance(60'000'000'000);  // a minute between starts
   }
-  ASSERT_TRUE(store->EndEpisode("ep-t0", 0, {true, "", 1}).ok());
-  EXPECT_EQ(store->GetEpisode("ep-t0")->start_ns, t0);
-  EXPECT_EQ(store->GetEpisode("ep-t0")->end_ns, t0 + 4 * 60'000'000'000);
-  EXPECT_EQ(store->GetEpisode("ep-t3")->start_ns, t0 + 3 * 60'000'000'000);
+  ASSERT_TRUE(store->episodes().EndEpisode("ep-t0", 0, {true, "", 1}).ok());
+  EXPECT_EQ(store->episodes().GetEpisode("ep-t0")->start_ns, t0);
+  EXPECT_EQ(store->episodes().GetEpisode("ep-t0")->end_ns, t0 + 4 * 60'000'000'000);
+  EXPECT_EQ(store->episodes().GetEpisode("ep-t3")->start_ns, t0 + 3 * 60'000'000'000);
 
   EpisodeFilter middle;  // started after the first minute, before the third
   middle.started_after_ns = t0 + 30'000'000'000;
   middle.started_before_ns = t0 + 150'000'000'000;
-  auto page = store->ListEpisodes(middle);
+  auto page = store->episodes().ListEpisodes(middle);
   ASSERT_TRUE(page.ok()) << page.status().ToString();
   std::vector<std::string> ids;
   for (const auto& e : page->episodes) ids.push_back(e.episode_id);
@@ -162,52 +163,53 @@ TEST_F(StoreTest, ListFiltersAndPages) {
                            i < 3 ? "r1" : "r2");
     e.start_ns = 1000 + i;
     e.split = i == 6 ? Split::kTest : Split::kTrain;
-    ASSERT_TRUE(store_->BeginEpisode(e).ok());
+    ASSERT_TRUE(store_->episodes().BeginEpisode(e).ok());
   }
   EpisodeFilter f;
   f.page_size = 3;
   std::vector<std::string> seen;
   do {
-    auto page = store_->ListEpisodes(f);
+    auto page = store_->episodes().ListEpisodes(f);
     ASSERT_TRUE(page.ok()) << page.status().ToString();
     for (const auto& e : page->episodes) seen.push_back(e.episode_id);
     f.page_token = page->next_page_token;
   } while (!f.page_token.empty());
   EXPECT_EQ(seen,
             (std::vector<std::string>{"ep-6", "ep-5", "ep-4", "ep-3", "ep-2", "ep-1", "ep-0"}));
-  EXPECT_TRUE(store_->ListEpisodes({})->episodes[0].ground_truth_trajectory.empty());
-  EXPECT_EQ(store_->GetEpisode("ep-0")->ground_truth_trajectory.size(), 3u);
+  EXPECT_TRUE(store_->episodes().ListEpisodes({})->episodes[0].ground_truth_trajectory.empty());
+  EXPECT_EQ(store_->episodes().GetEpisode("ep-0")->ground_truth_trajectory.size(), 3u);
 
   EpisodeFilter odd;
   odd.environment_id = "env-odd";
-  EXPECT_EQ(store_->ListEpisodes(odd)->episodes.size(), 3u);
+  EXPECT_EQ(store_->episodes().ListEpisodes(odd)->episodes.size(), 3u);
   EpisodeFilter robot;
   robot.robot_id = "r1";
-  EXPECT_EQ(store_->ListEpisodes(robot)->episodes.size(), 3u);
+  EXPECT_EQ(store_->episodes().ListEpisodes(robot)->episodes.size(), 3u);
   EpisodeFilter test;
   test.split = Split::kTest;
-  ASSERT_EQ(store_->ListEpisodes(test)->episodes.size(), 1u);
+  ASSERT_EQ(store_->episodes().ListEpisodes(test)->episodes.size(), 1u);
   EpisodeFilter range;
   range.started_after_ns = 1002;
   range.started_before_ns = 1005;
-  EXPECT_EQ(store_->ListEpisodes(range)->episodes.size(), 2u);
+  EXPECT_EQ(store_->episodes().ListEpisodes(range)->episodes.size(), 2u);
   EpisodeFilter bad;
   bad.page_token = "garbage";
-  EXPECT_EQ(store_->ListEpisodes(bad).status().code(), Code::kInvalidArgument);
+  EXPECT_EQ(store_->episodes().ListEpisodes(bad).status().code(), Code::kInvalidArgument);
 }
 
 TEST_F(StoreTest, DeleteRemovesEverythingOfTheEpisode) {
-  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
-  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-2")).ok());
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-2")).ok());
   for (uint32_t s = 0; s < 3; ++s)
-    ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-1", s)).ok());
-  ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-2", 0)).ok());
-  auto n = store_->DeleteEpisode("ep-1");
+    ASSERT_TRUE(store_->episodes().PutObservation(SampleObservation("ep-1", s)).ok());
+  ASSERT_TRUE(store_->episodes().PutObservation(SampleObservation("ep-2", 0)).ok());
+  auto n = store_->episodes().DeleteEpisode("ep-1");
   ASSERT_TRUE(n.ok());
   EXPECT_EQ(*n, 3u);
-  EXPECT_EQ(store_->GetEpisode("ep-1").status().code(), Code::kNotFound);
-  EXPECT_EQ(store_->GetObservation("ep-1", 0, false, false).status().code(), Code::kNotFound);
-  EXPECT_EQ(store_->DeleteEpisode("ep-1").status().code(), Code::kNotFound);
+  EXPECT_EQ(store_->episodes().GetEpisode("ep-1").status().code(), Code::kNotFound);
+  EXPECT_EQ(store_->episodes().GetObservation("ep-1", 0, false, false).status().code(),
+            Code::kNotFound);
+  EXPECT_EQ(store_->episodes().DeleteEpisode("ep-1").status().code(), Code::kNotFound);
   auto stats = store_->Stats();
   EXPECT_EQ(stats->episodes, 1u);
   EXPECT_EQ(stats->observations, 1u);
@@ -227,13 +229,13 @@ TEST_F(StoreTest, DeleteRemovesEverythingOfTheEpisode) {
 }
 
 TEST_F(StoreTest, CursorWalksSparseSteps) {
-  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   for (uint32_t s : {2u, 5u, 9u})
-    ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-1", s)).ok());
+    ASSERT_TRUE(store_->episodes().PutObservation(SampleObservation("ep-1", s)).ok());
   std::vector<uint32_t> steps;
   uint32_t next = 0;
   while (true) {
-    auto o = store_->GetObservation("ep-1", next, false, true);
+    auto o = store_->episodes().GetObservation("ep-1", next, false, true);
     if (!o.ok()) {
       EXPECT_EQ(o.status().code(), Code::kNotFound);
       break;
@@ -242,14 +244,17 @@ TEST_F(StoreTest, CursorWalksSparseSteps) {
     next = o->observation.step + 1;
   }
   EXPECT_EQ(steps, (std::vector<uint32_t>{2, 5, 9}));
-  EXPECT_NE(
-      store_->GetObservation("ep-1", 3, false, false).status().message().find("has no step 3"),
-      std::string::npos);
+  EXPECT_NE(store_->episodes()
+                .GetObservation("ep-1", 3, false, false)
+                .status()
+                .message()
+                .find("has no step 3"),
+            std::string::npos);
 }
 
 TEST_F(StoreTest, SurvivesReopenAndRefusesASecondOwner) {
-  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
-  ASSERT_TRUE(store_->PutObservation(SampleObservation("ep-1", 0)).ok());
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
+  ASSERT_TRUE(store_->episodes().PutObservation(SampleObservation("ep-1", 0)).ok());
   StoreOptions o;
   o.path = tmp_.file("himm.db");
   auto second = Store::Open(o);
@@ -257,35 +262,36 @@ TEST_F(StoreTest, SurvivesReopenAndRefusesASecondOwner) {
   EXPECT_EQ(second.status().code(), Code::kFailedPrecondition);
   EXPECT_NE(second.status().message().find("in use by another himmd"), std::string::npos);
   Reopen();
-  EXPECT_EQ(store_->GetEpisode("ep-1")->observation_count, 1u);
+  EXPECT_EQ(store_->episodes().GetEpisode("ep-1")->observation_count, 1u);
   EXPECT_EQ(*store_->IntegrityCheck(), "ok");
 }
 
 TEST_F(StoreTest, RefusesToChangeASpaceDimension) {
-  EXPECT_EQ(store_->SpaceDimension("clip"), 4u);
-  EXPECT_EQ(store_->RegisterSpaces({{"clip", 8, ""}}).code(), Code::kFailedPrecondition);
-  EXPECT_TRUE(store_->RegisterSpaces({{"text", 16, "builtin"}}).ok());
-  EXPECT_EQ(store_->SpaceDimension("text"), 16u);
+  EXPECT_EQ(store_->vectors().SpaceDimension("clip"), 4u);
+  EXPECT_EQ(store_->vectors().RegisterSpaces({{"clip", 8, ""}}).code(), Code::kFailedPrecondition);
+  EXPECT_TRUE(store_->vectors().RegisterSpaces({{"text", 16, "builtin"}}).ok());
+  EXPECT_EQ(store_->vectors().SpaceDimension("text"), 16u);
 }
 
 TEST_F(StoreTest, ConcurrentWritersAreGroupCommitted) {
-  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   std::vector<std::thread> threads;
   std::atomic<int> ok{0};
   for (int t = 0; t < 8; ++t) {
     threads.emplace_back([&, t] {
       for (uint32_t s = 0; s < 25; ++s) {
-        if (store_->PutObservation(SampleObservation("ep-1", t * 100 + s, 16, 12)).ok()) ++ok;
+        if (store_->episodes().PutObservation(SampleObservation("ep-1", t * 100 + s, 16, 12)).ok())
+          ++ok;
       }
     });
   }
   for (auto& th : threads) th.join();
   EXPECT_EQ(ok.load(), 200);
-  EXPECT_EQ(store_->GetEpisode("ep-1")->observation_count, 200u);
+  EXPECT_EQ(store_->episodes().GetEpisode("ep-1")->observation_count, 200u);
 }
 
 TEST_F(StoreTest, CloseCheckpointsTheWal) {
-  ASSERT_TRUE(store_->BeginEpisode(SampleEpisode("ep-1")).ok());
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   ASSERT_TRUE(store_->Close().ok());
   std::error_code ec;
   const auto wal = std::filesystem::file_size(tmp_.file("himm.db-wal"), ec);

@@ -56,6 +56,10 @@ using SpaceDimension = std::function<std::optional<uint32_t>(std::string_view sp
 // Checks an id: 1..max_id_bytes of [A-Za-z0-9._:/-]. `field` names it in the message.
 Status ValidateId(std::string_view id, std::string_view field, const ValidationLimits& limits);
 
+// Checks a query's free text (an instruction, a question): at most max_text_bytes, and not
+// blank.
+Status ValidateQueryText(std::string_view text, const ValidationLimits& limits);
+
 // Checks a new episode as sent to BeginEpisode (its episode_id may be empty).
 Status ValidateNewEpisode(const Episode& episode, const ValidationLimits& limits);
 

@@ -5,7 +5,7 @@
 // rule sets) and so get the larger request size limit, the domain types it carries (Query
 // in, Reply out) and its codec, the four conversions between them (src/codecs.cc).
 //
-// The server (server/src/dds_server.cc) serves a service from one line of its table and the
+// The server (server/dds/dds_server.cc) serves a service from one line of its table and the
 // client (client/src/client.cc) calls it through one template; docs/architecture.md shows
 // how to add one. A wire field left 0 or empty means "the default", and the defaults are
 // the domain structs' (himm/common/service_types.h), nowhere else.

@@ -6,6 +6,7 @@
 
 #include <memory>
 
+#include "himm/common/clock.h"
 #include "himm/common/status.h"
 #include "himm/common/validation.h"
 #include "himm/server/memory_service.h"
@@ -20,10 +21,12 @@ class DdsServer {
   // request is checked against its IDL layout and `limits` (max_request_bytes,
   // max_bulk_request_bytes) before it is decoded: a malformed one is answered
   // INVALID_ARGUMENT, an oversized one RESOURCE_EXHAUSTED, and one whose header cannot be
-  // read either is dropped and logged.
+  // read either is dropped and logged. `clock` measures how long a request waited in the
+  // queue against its deadline_ms (a request past it is answered DEADLINE_EXCEEDED unrun).
   static Result<std::unique_ptr<DdsServer>> Start(const wire::DdsOptions& options,
                                                   const ValidationLimits& limits,
-                                                  MemoryService& service, WorkerPool& pool);
+                                                  MemoryService& service, WorkerPool& pool,
+                                                  const Clock& clock = SystemClock());
   ~DdsServer();
 
   // From now on new requests are answered UNAVAILABLE ("shutting down"); in-flight ones

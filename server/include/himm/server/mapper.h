@@ -39,7 +39,7 @@ struct MapSnapshot {
 // Thread-safe.
 class Mapper {
  public:
-  Mapper(Store& store, MapperOptions options);
+  Mapper(MapStore& store, MapperOptions options);
   ~Mapper();  // Stops the thread; what was not integrated yet is caught up at the next start.
 
   // Queues every episode whose stored map is behind, and starts the thread.
@@ -61,7 +61,7 @@ class Mapper {
   Result<Entry*> CatchUp(const std::string& episode_id);
   Result<Entry*> Load(const std::string& episode_id);
 
-  Store& store_;
+  MapStore& store_;
   const MapperOptions options_;
 
   std::mutex work_mu_;  // serialises map updates; guards cache_ and lru_

@@ -14,6 +14,7 @@
 #include "himm/common/service_types.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
+#include "himm/common/validation.h"
 #include "himm/server/semantic_memory.h"
 
 namespace himm::server {
@@ -113,6 +114,12 @@ struct BuiltinReasonerOptions {
 };
 
 std::unique_ptr<Reasoner> MakeBuiltinReasoner(BuiltinReasonerOptions options);
+
+// Splits an instruction into target object, relative objects and relative areas: with
+// `reasoner` when there is one, else the built-in parser. INVALID_ARGUMENT for text that is
+// blank or over limits.max_text_bytes.
+Result<Decomposition> DecomposeWith(Reasoner* reasoner, const std::string& text,
+                                    const ValidationLimits& limits);
 
 // d(f, T^r): the horizontal distance from `point` to the nearest of `poses`; infinity for none.
 double DistanceToPoses(const Eigen::Vector2d& point, const std::vector<Pose>& poses);

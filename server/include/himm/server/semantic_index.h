@@ -71,7 +71,7 @@ struct IndexStats {
 class SemanticIndex {
  public:
   // `spaces` gives each space's dimension; vectors of other spaces are not indexed.
-  SemanticIndex(Store& store, IndexOptions options, std::vector<EmbeddingSpace> spaces);
+  SemanticIndex(VectorStore& store, IndexOptions options, std::vector<EmbeddingSpace> spaces);
   ~SemanticIndex();
   SemanticIndex(const SemanticIndex&) = delete;
   SemanticIndex& operator=(const SemanticIndex&) = delete;
@@ -113,7 +113,7 @@ class SemanticIndex {
   std::string SnapshotPath(const Key& key) const;
   bool WantsGraph(const Partition& p) const;
 
-  Store& store_;
+  VectorStore& store_;
   const IndexOptions options_;
   std::map<std::string, uint32_t, std::less<>> dimensions_;
 

@@ -1,13 +1,15 @@
 #pragma once
 
-// The durable store of episodes and observations: SQLite in WAL mode, one writer thread
-// that groups concurrent writes into one transaction (group commit), readers on their own
-// connections. A write that returned OK is committed with the configured synchronous level.
+// The durable store: episodes and observations, maps, vectors and regions, rules. SQLite in
+// WAL mode, one writer thread that groups concurrent writes of every interface into one
+// transaction (group commit), readers on their own connections. A write that returned OK is
+// committed with the configured synchronous level.
 
 #include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "himm/common/clock.h"
@@ -52,22 +54,10 @@ struct StoreStats {
   uint32_t write_queue_capacity = 0;
 };
 
-// Thread-safe: every method may be called from any thread.
-class Store {
+// Episodes and their observations. Thread-safe.
+class EpisodeStore {
  public:
-  // Opens or creates the database, takes the exclusive lock file `<path>.lock` (fails with
-  // FAILED_PRECONDITION when another process holds it), applies pending migrations and
-  // starts the writer thread.
-  static Result<std::unique_ptr<Store>> Open(const StoreOptions& options,
-                                             const Clock& clock = SystemClock());
-  virtual ~Store() = default;
-
-  // Records the embedding spaces the server accepts. A space already stored with another
-  // dimension fails with FAILED_PRECONDITION (its vectors would no longer fit).
-  virtual Status RegisterSpaces(const std::vector<EmbeddingSpace>& spaces) = 0;
-  // Dimension of a registered space, or nullopt.
-  virtual std::optional<uint32_t> SpaceDimension(std::string_view space) const = 0;
-  virtual std::vector<EmbeddingSpace> Spaces() const = 0;
+  virtual ~EpisodeStore() = default;
 
   // Opens an episode; an empty episode_id gets a fresh one. The same episode again is a
   // duplicate; the same id with other content is ALREADY_EXISTS.
@@ -80,7 +70,8 @@ class Store {
   // Stores a validated observation. Same (episode, step) and content: duplicate; other
   // content: ALREADY_EXISTS; unknown episode: NOT_FOUND; ended episode: FAILED_PRECONDITION.
   virtual Result<IngestResult> PutObservation(const Observation& obs) = 0;
-  // Deletes an episode with its observations; returns how many observations went.
+  // Deletes an episode with its observations, maps and vectors; returns how many
+  // observations went. On a full disk the store gives up its reserve for it (StoreOptions).
   virtual Result<uint32_t> DeleteEpisode(const std::string& episode_id) = 0;
 
   virtual Result<Episode> GetEpisode(const std::string& episode_id) const = 0;
@@ -94,6 +85,13 @@ class Store {
   // The observations with these rowids, in the order asked; ids no longer stored are left out.
   virtual Result<std::vector<StoredObservation>> GetObservations(const std::vector<int64_t>& ids,
                                                                  bool include_images) const = 0;
+};
+
+// The episodes' persisted 2D maps, and the observations they are built from. Thread-safe.
+class MapStore {
+ public:
+  virtual ~MapStore() = default;
+
   // The persisted map of an episode, or nullopt when none was stored yet. NOT_FOUND for
   // unknown episodes.
   virtual Result<std::optional<StoredMap>> GetMap(const std::string& episode_id) const = 0;
@@ -104,6 +102,20 @@ class Store {
                                                   uint32_t limit) const = 0;
   // Episodes holding observations that their stored map does not include yet.
   virtual Result<std::vector<std::string>> EpisodesWithStaleMaps() const = 0;
+};
+
+// Embedding spaces, the stored vectors (global and region embeddings) and regions.
+// Thread-safe.
+class VectorStore {
+ public:
+  virtual ~VectorStore() = default;
+
+  // Records the embedding spaces the server accepts. A space already stored with another
+  // dimension fails with FAILED_PRECONDITION (its vectors would no longer fit).
+  virtual Status RegisterSpaces(const std::vector<EmbeddingSpace>& spaces) = 0;
+  // Dimension of a registered space, or nullopt.
+  virtual std::optional<uint32_t> SpaceDimension(std::string_view space) const = 0;
+  virtual std::vector<EmbeddingSpace> Spaces() const = 0;
 
   // Up to `limit` vectors of `kind` with ids above `after_id`, in id order, tagged with their
   // episode's environment and id and their observation's stamp. Ids are rowids: after a
@@ -113,8 +125,15 @@ class Store {
                                                       uint32_t limit) const = 0;
   // The regions with these ids, in the order asked; ids no longer stored are left out.
   virtual Result<std::vector<RegionRecord>> GetRegions(const std::vector<int64_t>& ids) const = 0;
+};
 
-  // Semantic memory. Rules with their sources, filtered by category and key (empty = any).
+// Semantic memory: rules with their sources, and the record of each episode's extraction.
+// Thread-safe.
+class RuleStore {
+ public:
+  virtual ~RuleStore() = default;
+
+  // Rules with their sources, filtered by category and key (empty = any).
   virtual Result<std::vector<Rule>> ListRules(const std::string& category,
                                               const std::string& key) const = 0;
   virtual Result<Rule> GetRule(const std::string& rule_id) const = 0;
@@ -130,14 +149,48 @@ class Store {
   virtual Result<bool> DeleteRule(const std::string& rule_id) = 0;
   // Counts one retrieval of each rule.
   virtual Status CountRetrievals(const std::vector<std::string>& rule_ids) = 0;
+};
 
-  virtual Result<StoreStats> Stats() const = 0;
+class SqliteDb;
+
+// The store: one SQLite database, its four interfaces sharing the one writer, and the
+// database-wide operations. Thread-safe: every method may be called from any thread.
+class Store {
+ public:
+  // Opens or creates the database, takes the exclusive lock file `<path>.lock` (fails with
+  // FAILED_PRECONDITION when another process holds it), applies pending migrations and
+  // starts the writer thread.
+  static Result<std::unique_ptr<Store>> Open(const StoreOptions& options,
+                                             const Clock& clock = SystemClock());
+  ~Store();
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+
+  EpisodeStore& episodes() { return *episodes_; }
+  const EpisodeStore& episodes() const { return *episodes_; }
+  MapStore& maps() { return *maps_; }
+  const MapStore& maps() const { return *maps_; }
+  VectorStore& vectors() { return *vectors_; }
+  const VectorStore& vectors() const { return *vectors_; }
+  RuleStore& rules() { return *rules_; }
+  const RuleStore& rules() const { return *rules_; }
+
+  Result<StoreStats> Stats() const;
   // Runs PRAGMA integrity_check: "ok" or the problems found.
-  virtual Result<std::string> IntegrityCheck() const = 0;
+  Result<std::string> IntegrityCheck() const;
 
   // Stops accepting writes, commits everything queued, checkpoints the WAL into the main
-  // file and closes. Idempotent.
-  virtual Status Close() = 0;
+  // file and closes. Idempotent; reads and writes afterwards fail with UNAVAILABLE.
+  Status Close();
+
+ private:
+  explicit Store(std::unique_ptr<SqliteDb> db);
+
+  std::unique_ptr<SqliteDb> db_;
+  std::unique_ptr<EpisodeStore> episodes_;
+  std::unique_ptr<MapStore> maps_;
+  std::unique_ptr<VectorStore> vectors_;
+  std::unique_ptr<RuleStore> rules_;
 };
 
 }  // namespace himm::server

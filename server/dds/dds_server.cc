@@ -34,11 +34,11 @@ namespace {
 // and logs them at most once a second, so that a flood of garbage cannot flood the log.
 class DropLog {
  public:
-  explicit DropLog(std::string_view service) : service_(service) {}
+  DropLog(std::string_view service, const Clock& clock) : service_(service), clock_(clock) {}
 
   void Dropped(const Status& why) {
     const uint64_t total = ++dropped_;
-    const int64_t now = SystemClock().MonotonicNs();
+    const int64_t now = clock_.MonotonicNs();
     int64_t last = last_log_ns_.load();
     if (now - last < 1'000'000'000 && total > 1) return;
     if (!last_log_ns_.compare_exchange_strong(last, now)) return;
@@ -48,6 +48,7 @@ class DropLog {
 
  private:
   std::string_view service_;
+  const Clock& clock_;
   std::atomic<uint64_t> dropped_{0};
   std::atomic<int64_t> last_log_ns_{0};
 };
@@ -77,8 +78,10 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
 
   ServiceEndpoint(dds::DomainParticipant* participant, dds::Publisher* publisher,
                   dds::Subscriber* subscriber, WorkerPool& pool, std::atomic<bool>& accepting,
-                  const wire::CdrLimits& limits, Handler handler)
+                  const Clock& clock, const wire::CdrLimits& limits, Handler handler)
       : limits_(limits),
+        clock_(clock),
+        drops_(Svc::kName, clock),
         participant_(participant),
         publisher_(publisher),
         subscriber_(subscriber),
@@ -139,7 +142,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
         Refuse(*request, related, decoded.WithContext("request could not be decoded"));
         continue;
       }
-      const int64_t received_ns = SystemClock().MonotonicNs();
+      const int64_t received_ns = clock_.MonotonicNs();
       if (!accepting_.load()) {
         Refuse(*request, related, Status::Unavailable("himmd is shutting down; retry on restart"));
         continue;
@@ -167,7 +170,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     Response response;
     Status status;
     const uint32_t deadline_ms = request.header().deadline_ms();
-    const double waited_ms = static_cast<double>(SystemClock().MonotonicNs() - received_ns) * 1e-6;
+    const double waited_ms = static_cast<double>(clock_.MonotonicNs() - received_ns) * 1e-6;
     if (deadline_ms != 0 && waited_ms > deadline_ms) {
       status = Status::DeadlineExceeded(
           "request waited " + std::to_string(static_cast<int>(waited_ms)) +
@@ -179,7 +182,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
         status = Status::Internal(std::string("unexpected error: ") + e.what());
       }
     }
-    const double ms = static_cast<double>(SystemClock().MonotonicNs() - received_ns) * 1e-6;
+    const double ms = static_cast<double>(clock_.MonotonicNs() - received_ns) * 1e-6;
     if (status.ok()) {
       spdlog::debug("event=request service={} client={} request={} code=OK ms={:.2f}", Svc::kName,
                     request.header().client_id(), request.header().request_id(), ms);
@@ -217,7 +220,8 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
   }
 
   wire::CdrLimits limits_;
-  DropLog drops_{Svc::kName};
+  const Clock& clock_;  // measures queue time against the request's deadline
+  DropLog drops_;
   dds::DomainParticipant* participant_;
   dds::Publisher* publisher_;
   dds::Subscriber* subscriber_;
@@ -245,6 +249,7 @@ struct DdsServer::Impl {
   wire::CdrLimits bulk_requests;
   WorkerPool* pool = nullptr;
   MemoryService* service = nullptr;
+  const Clock* clock = nullptr;
 
   // Serves `Svc` with `handler`: a MemoryService member taking the service's Query, or any
   // callable taking the Query and, optionally, the CallContext.
@@ -261,7 +266,7 @@ struct DdsServer::Impl {
     }
     if (!first_error.ok()) return;
     auto ep = std::make_unique<ServiceEndpoint<Svc>>(
-        participant, publisher, subscriber, *pool, accepting,
+        participant, publisher, subscriber, *pool, accepting, *clock,
         Svc::kBulkRequest ? bulk_requests : small_requests, std::move(h));
     first_error = ep->Create();
     endpoints.push_back(std::move(ep));
@@ -334,12 +339,14 @@ void DdsServer::Close() {
 
 Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& options,
                                                     const ValidationLimits& limits,
-                                                    MemoryService& service, WorkerPool& pool) {
+                                                    MemoryService& service, WorkerPool& pool,
+                                                    const Clock& clock) {
   auto impl = std::make_unique<Impl>();
   impl->small_requests.max_bytes = limits.max_request_bytes;
   impl->bulk_requests.max_bytes = limits.max_bulk_request_bytes;
   impl->pool = &pool;
   impl->service = &service;
+  impl->clock = &clock;
   HIMM_ASSIGN_OR_RETURN(impl->participant, wire::CreateParticipant(options, "himmd"));
   std::unique_ptr<DdsServer> server(new DdsServer(std::move(impl)));
   Impl& s = *server->impl_;

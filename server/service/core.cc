@@ -9,12 +9,13 @@ Result<std::unique_ptr<Core>> Core::Start(ServerConfig config) {
   auto core = std::unique_ptr<Core>(new Core(std::move(config)));
   const ServerConfig& c = core->config_;
   HIMM_ASSIGN_OR_RETURN(core->store_, Store::Open(c.store));
-  HIMM_RETURN_IF_ERROR(core->store_->RegisterSpaces(c.embedding_spaces));
+  HIMM_RETURN_IF_ERROR(core->store_->vectors().RegisterSpaces(c.embedding_spaces));
   HIMM_ASSIGN_OR_RETURN(core->embedders_,
                         SpaceEmbedders::Create(c.embedding_spaces, c.embedding_endpoints));
-  core->mapper_ = std::make_unique<Mapper>(*core->store_, c.maps);
+  core->mapper_ = std::make_unique<Mapper>(core->store_->maps(), c.maps);
   HIMM_RETURN_IF_ERROR(core->mapper_->Start());
-  core->index_ = std::make_unique<SemanticIndex>(*core->store_, c.index, c.embedding_spaces);
+  core->index_ =
+      std::make_unique<SemanticIndex>(core->store_->vectors(), c.index, c.embedding_spaces);
   HIMM_RETURN_IF_ERROR(core->index_->Start());
   std::unique_ptr<Reasoner> remote;
   const ReasonerRoutes& routes = c.reasoner;

@@ -148,4 +148,11 @@ std::unique_ptr<Reasoner> MakeBuiltinReasoner(BuiltinReasonerOptions options) {
   return std::make_unique<BuiltinReasoner>(std::move(options));
 }
 
+Result<Decomposition> DecomposeWith(Reasoner* reasoner, const std::string& text,
+                                    const ValidationLimits& limits) {
+  HIMM_RETURN_IF_ERROR(ValidateQueryText(text, limits));
+  if (reasoner != nullptr) return reasoner->Decompose(text);
+  return DecomposeInstruction(text);
+}
+
 }  // namespace himm::server

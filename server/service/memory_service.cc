@@ -18,10 +18,13 @@ MemoryService::MemoryService(Store& store, ValidationLimits limits, ServiceParts
     : store_(store),
       mapper_(parts.mapper),
       index_(parts.index),
-      reasoner_(parts.reasoner),
       embedders_(parts.embedders),
       semantic_(semantic),
       limits_(limits),
+      episodic_(store.episodes(), store.vectors(),
+                {parts.mapper, parts.index, parts.reasoner, parts.embedders}, limits_, semantic_),
+      semantic_memory_(store.rules(), store.episodes(), parts.reasoner, parts.embedders, limits_,
+                       semantic_),
       clock_(clock),
       started_ns_(clock.MonotonicNs()) {}
 
@@ -30,7 +33,7 @@ Result<BeginResult> MemoryService::BeginEpisode(const Episode& episode) {
   if (episode.ended()) {
     return Status::InvalidArgument("a new episode cannot carry end_ns; call EndEpisode");
   }
-  return store_.BeginEpisode(episode);
+  return store_.episodes().BeginEpisode(episode);
 }
 
 Result<bool> MemoryService::EndEpisode(const std::string& episode_id, int64_t end_ns,
@@ -38,13 +41,13 @@ Result<bool> MemoryService::EndEpisode(const std::string& episode_id, int64_t en
   HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
   if (end_ns < 0) return Status::InvalidArgument("end_ns is negative");
   HIMM_RETURN_IF_ERROR(ValidateOutcome(outcome, limits_));
-  return store_.EndEpisode(episode_id, end_ns, outcome);
+  return store_.episodes().EndEpisode(episode_id, end_ns, outcome);
 }
 
 void MemoryService::Enrich(Observation& o, const DecodedImages& images) const {
   const std::string& image_space = semantic_.image_space;
   if (semantic_.embed_images && o.global_embedding.empty() && embedders_ != nullptr &&
-      embedders_->CanEmbedImages(image_space) && store_.SpaceDimension(image_space)) {
+      embedders_->CanEmbedImages(image_space) && store_.vectors().SpaceDimension(image_space)) {
     if (auto v = embedders_->EmbedImage(image_space, o.rgb, images.bgr); v.ok()) {
       o.global_embedding = Embedding{image_space, std::move(v).value()};
     } else {
@@ -65,7 +68,7 @@ void MemoryService::Enrich(Observation& o, const DecodedImages& images) const {
 void MemoryService::EmbedRegionLabels(Observation& o) const {
   const std::string& space = semantic_.region_label_space;
   if (!semantic_.embed_region_labels || embedders_ == nullptr || !embedders_->CanEmbedText(space) ||
-      !store_.SpaceDimension(space)) {
+      !store_.vectors().SpaceDimension(space)) {
     return;
   }
   std::vector<Region*> todo;
@@ -92,12 +95,12 @@ void MemoryService::EmbedRegionLabels(Observation& o) const {
 Result<IngestResult> MemoryService::IngestObservation(const Observation& sent) {
   DecodedImages images;
   HIMM_RETURN_IF_ERROR(ValidateObservation(
-      sent, limits_, [this](std::string_view space) { return store_.SpaceDimension(space); },
-      &images));
+      sent, limits_,
+      [this](std::string_view space) { return store_.vectors().SpaceDimension(space); }, &images));
   HIMM_RETURN_IF_ERROR(CheckMapRadius(sent));
   Observation obs = sent;
   Enrich(obs, images);
-  HIMM_ASSIGN_OR_RETURN(IngestResult r, store_.PutObservation(obs));
+  HIMM_ASSIGN_OR_RETURN(IngestResult r, store_.episodes().PutObservation(obs));
   if (!r.duplicate) {
     if (mapper_ != nullptr) mapper_->Notify(obs.episode_id);
     if (index_ != nullptr) index_->Notify();
@@ -113,7 +116,7 @@ Status MemoryService::CheckMapRadius(const Observation& obs) {
     if (auto it = anchors_.find(obs.episode_id); it != anchors_.end()) anchor = it->second;
   }
   if (!anchor) {
-    auto first = store_.GetObservation(obs.episode_id, 0, false, /*at_or_after=*/true);
+    auto first = store_.episodes().GetObservation(obs.episode_id, 0, false, /*at_or_after=*/true);
     if (!first.ok()) return first.status().IsNotFound() ? Status::Ok() : first.status();
     anchor = first->observation.pose.position.head<2>();
     std::lock_guard lock(anchors_mu_);
@@ -162,122 +165,32 @@ Result<MapView> MemoryService::GetMap(const MapQuery& query) {
 
 Result<Episode> MemoryService::GetEpisode(const std::string& episode_id) {
   HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
-  return store_.GetEpisode(episode_id);
+  return store_.episodes().GetEpisode(episode_id);
 }
 
 Result<EpisodePage> MemoryService::ListEpisodes(const EpisodeFilter& filter) {
   if (filter.started_after_ns < 0 || filter.started_before_ns < 0) {
     return Status::InvalidArgument("time range bounds must not be negative");
   }
-  return store_.ListEpisodes(filter);
+  return store_.episodes().ListEpisodes(filter);
 }
 
 Result<StoredObservation> MemoryService::GetObservation(const std::string& episode_id,
                                                         uint32_t step, bool include_images,
                                                         bool at_or_after) {
   HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
-  return store_.GetObservation(episode_id, step, include_images, at_or_after);
+  return store_.episodes().GetObservation(episode_id, step, include_images, at_or_after);
 }
 
 Result<uint32_t> MemoryService::DeleteEpisode(const std::string& episode_id) {
   HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
-  HIMM_ASSIGN_OR_RETURN(uint32_t deleted, store_.DeleteEpisode(episode_id));
+  HIMM_ASSIGN_OR_RETURN(uint32_t deleted, store_.episodes().DeleteEpisode(episode_id));
   if (index_ != nullptr) index_->EpisodeDeleted(episode_id);
   {
     std::lock_guard lock(anchors_mu_);
     anchors_.erase(episode_id);
   }
   return deleted;
-}
-
-Result<Decomposition> MemoryService::Decompose(const std::string& text) {
-  HIMM_RETURN_IF_ERROR(ValidateQueryText(text));
-  if (reasoner_ != nullptr) return reasoner_->Decompose(text);
-  return DecomposeInstruction(text);
-}
-
-Status MemoryService::ValidateQueryText(const std::string& text) const {
-  if (text.size() > limits_.max_text_bytes) {
-    return Status::InvalidArgument("text has " + std::to_string(text.size()) +
-                                   " bytes; the limit is " +
-                                   std::to_string(limits_.max_text_bytes));
-  }
-  if (text.find_first_not_of(" \t\r\n") == std::string::npos) {
-    return Status::InvalidArgument("text is empty; say what to look for");
-  }
-  return Status::Ok();
-}
-
-Result<GoalQueryResult> MemoryService::QueryRegions(const GoalQuery& q) {
-  if (index_ == nullptr || embedders_ == nullptr) {
-    return Status(Code::kUnimplemented, "this server has no semantic index");
-  }
-  if (q.k == 0 || q.k > 100) return Status::InvalidArgument("k must be within 1..100");
-  if (!q.environment_id.empty()) {
-    HIMM_RETURN_IF_ERROR(ValidateId(q.environment_id, "environment_id", limits_));
-  }
-  for (const std::string& e : q.episode_ids) {
-    HIMM_RETURN_IF_ERROR(ValidateId(e, "episode_ids", limits_));
-  }
-  GoalQueryResult out;
-  if (q.decomposition) {
-    out.decomposition = *q.decomposition;
-    if (out.decomposition.target_object.empty()) {
-      return Status::InvalidArgument("the decomposition has no target_object");
-    }
-  } else {
-    HIMM_ASSIGN_OR_RETURN(out.decomposition, Decompose(q.text));
-    if (out.decomposition.target_object.empty()) {
-      return Status::InvalidArgument("found no object to look for in '" + q.text +
-                                     "'; name one, or send a decomposition");
-    }
-  }
-  out.space = q.space.empty() ? semantic_.region_label_space : q.space;
-  if (!store_.SpaceDimension(out.space)) {
-    return Status::InvalidArgument("unknown embedding space '" + out.space + "'");
-  }
-
-  // The components in rank order; each is searched on its own.
-  const Decomposition& d = out.decomposition;
-  std::vector<std::pair<EvidenceTier, std::string>> components = {
-      {EvidenceTier::kTarget, d.target_object}};
-  for (const auto& o : d.relative_objects)
-    components.emplace_back(EvidenceTier::kRelativeObject, o);
-  for (const auto& a : d.relative_areas) components.emplace_back(EvidenceTier::kRelativeArea, a);
-  std::vector<std::string> texts;
-  for (const auto& c : components) texts.push_back(c.second);
-  HIMM_ASSIGN_OR_RETURN(auto vectors, embedders_->EmbedTexts(out.space, texts));
-
-  SearchFilter filter;
-  if (!q.environment_id.empty()) filter.environment_id = q.environment_id;
-  filter.episode_ids = q.episode_ids;
-  if (!q.excluded_episode_id.empty()) filter.excluded_episode_id = q.excluded_episode_id;
-  std::set<int64_t> taken;  // a region answers the highest-ranked component it matches
-  for (size_t i = 0; i < components.size(); ++i) {
-    HIMM_ASSIGN_OR_RETURN(auto hits,
-                          index_->Search(VectorKind::kRegion, out.space, vectors[i], q.k, filter));
-    std::vector<int64_t> ids;
-    std::vector<float> scores;
-    for (const SearchHit& h : hits) {
-      if (h.score < semantic_.min_region_similarity || !taken.insert(h.id).second) continue;
-      ids.push_back(h.id);
-      scores.push_back(h.score);
-    }
-    HIMM_ASSIGN_OR_RETURN(auto regions, store_.GetRegions(ids));
-    const size_t first = out.evidence.size();
-    for (RegionRecord& r : regions) {
-      const auto at = std::find(ids.begin(), ids.end(), r.region_id) - ids.begin();
-      out.evidence.push_back({components[i].first, components[i].second,
-                              scores[static_cast<size_t>(at)], std::move(r)});
-    }
-    // Equally similar labels (every view of the same object): the surest detection first.
-    std::stable_sort(out.evidence.begin() + static_cast<std::ptrdiff_t>(first), out.evidence.end(),
-                     [](const Evidence& a, const Evidence& b) {
-                       if (a.similarity != b.similarity) return a.similarity > b.similarity;
-                       return a.region.score > b.region.score;
-                     });
-  }
-  return out;
 }
 
 Result<ServerInfo> MemoryService::ServerStatus(bool check_integrity) {

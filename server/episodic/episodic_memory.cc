@@ -5,10 +5,11 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <set>
 
 #include "himm/common/image_codec.h"
 #include "himm/common/validation.h"
-#include "himm/server/memory_service.h"
+#include "himm/server/episodic_memory.h"
 
 namespace himm::server {
 namespace {
@@ -50,7 +51,23 @@ std::optional<Eigen::Vector3d> ConsensusTarget(const std::vector<Evidence>& evid
 
 }  // namespace
 
-Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
+EpisodicMemory::EpisodicMemory(const EpisodeStore& episodes, const VectorStore& vectors,
+                               EpisodicParts parts, const ValidationLimits& limits,
+                               const SemanticOptions& options)
+    : episodes_(episodes),
+      vectors_(vectors),
+      mapper_(parts.mapper),
+      index_(parts.index),
+      reasoner_(parts.reasoner),
+      embedders_(parts.embedders),
+      limits_(limits),
+      options_(options) {}
+
+Result<Decomposition> EpisodicMemory::Decompose(const std::string& text) const {
+  return DecomposeWith(reasoner_, text, limits_);
+}
+
+Result<RecallResult> EpisodicMemory::Recall(const RecallQuery& in) const {
   if (index_ == nullptr || embedders_ == nullptr || reasoner_ == nullptr) {
     return Status(Code::kUnimplemented, "this server has no episodic memory");
   }
@@ -80,8 +97,8 @@ Result<RecallResult> MemoryService::Recall(const RecallQuery& in) {
   return out;
 }
 
-Result<RecallQuery> MemoryService::ResolveRecall(const RecallQuery& in,
-                                                 uint32_t* current_step) const {
+Result<RecallQuery> EpisodicMemory::ResolveRecall(const RecallQuery& in,
+                                                  uint32_t* current_step) const {
   if (in.k == 0 || in.k > 100) return Status::InvalidArgument("k must be within 1..100");
   if (in.evidence_k == 0 || in.evidence_k > 100) {
     return Status::InvalidArgument("evidence_k must be within 1..100");
@@ -90,9 +107,9 @@ Result<RecallQuery> MemoryService::ResolveRecall(const RecallQuery& in,
   if (q.replay_step) {
     // Replay recall for a stored step: its view, pose and episode.
     HIMM_RETURN_IF_ERROR(ValidateId(q.episode_id, "episode_id", limits_));
-    HIMM_ASSIGN_OR_RETURN(Episode episode, store_.GetEpisode(q.episode_id));
+    HIMM_ASSIGN_OR_RETURN(Episode episode, episodes_.GetEpisode(q.episode_id));
     HIMM_ASSIGN_OR_RETURN(StoredObservation stored,
-                          store_.GetObservation(q.episode_id, *q.replay_step, true, false));
+                          episodes_.GetObservation(q.episode_id, *q.replay_step, true, false));
     q.environment_id = episode.environment_id;
     if (q.instruction.empty()) q.instruction = episode.instruction;
     q.rgb = stored.observation.rgb;
@@ -108,10 +125,10 @@ Result<RecallQuery> MemoryService::ResolveRecall(const RecallQuery& in,
 
 // (a) The top-K past views most similar to the current one, from other episodes; (b) each
 // verified: taken near the current view? Returns the verified views per episode.
-Result<std::map<std::string, int>> MemoryService::RecallCandidates(const RecallQuery& q,
-                                                                   uint32_t current_step,
-                                                                   RecallResult& out) {
-  const std::string& space = semantic_.image_space;
+Result<std::map<std::string, int>> EpisodicMemory::RecallCandidates(const RecallQuery& q,
+                                                                    uint32_t current_step,
+                                                                    RecallResult& out) const {
+  const std::string& space = options_.image_space;
   std::vector<float> query;
   if (!q.global_embedding.empty() && q.global_embedding.space == space) {
     query = q.global_embedding.values;
@@ -129,7 +146,7 @@ Result<std::map<std::string, int>> MemoryService::RecallCandidates(const RecallQ
   std::vector<int64_t> ids;
   for (const SearchHit& h : hits) ids.push_back(h.id);
   HIMM_ASSIGN_OR_RETURN(auto recalled,
-                        store_.GetObservations(ids, reasoner_->SeesImages("verify_place")));
+                        episodes_.GetObservations(ids, reasoner_->SeesImages("verify_place")));
 
   View current;
   current.rgb = q.rgb;
@@ -160,9 +177,9 @@ Result<std::map<std::string, int>> MemoryService::RecallCandidates(const RecallQ
 
 // (c) The target queried within the verified episodes; (d) the episode with the most top-K
 // target matches is the prior experience (ties: more verified views, then the best match).
-Status MemoryService::SelectRecalledEpisode(const RecallQuery& q,
-                                            const std::map<std::string, int>& verified,
-                                            RecallResult& out) {
+Status EpisodicMemory::SelectRecalledEpisode(const RecallQuery& q,
+                                             const std::map<std::string, int>& verified,
+                                             RecallResult& out) const {
   GoalQuery goal;
   goal.decomposition = out.decomposition;
   goal.environment_id = q.environment_id;
@@ -201,7 +218,7 @@ Status MemoryService::SelectRecalledEpisode(const RecallQuery& q,
 }
 
 // (e) I_explore, and where the recalled episode saw the target.
-Status MemoryService::DecideExplore(const RecallQuery& q, RecallResult& out) {
+Status EpisodicMemory::DecideExplore(const RecallQuery& q, RecallResult& out) const {
   ExploreInput explore;
   explore.instruction = q.instruction;
   explore.decomposition = out.decomposition;
@@ -212,7 +229,7 @@ Status MemoryService::DecideExplore(const RecallQuery& q, RecallResult& out) {
     for (size_t i = 0; i < out.evidence.size() && evidence_ids.size() < kExploreImages; ++i) {
       evidence_ids.push_back(out.evidence[i].region.observation_id);
     }
-    HIMM_ASSIGN_OR_RETURN(auto evidence_views, store_.GetObservations(evidence_ids, true));
+    HIMM_ASSIGN_OR_RETURN(auto evidence_views, episodes_.GetObservations(evidence_ids, true));
     for (const auto& v : evidence_views) explore.evidence_images.push_back(v.observation.rgb);
   }
   HIMM_ASSIGN_OR_RETURN(ExploreDecision decision, reasoner_->DecideExplore(explore));
@@ -222,7 +239,7 @@ Status MemoryService::DecideExplore(const RecallQuery& q, RecallResult& out) {
   return Status::Ok();
 }
 
-Result<PruneResult> MemoryService::PruneFrontiers(const PruneQuery& q) {
+Result<PruneResult> EpisodicMemory::PruneFrontiers(const PruneQuery& q) const {
   if (mapper_ == nullptr || reasoner_ == nullptr) {
     return Status(Code::kUnimplemented, "this server has no maps or no reasoner");
   }
@@ -271,6 +288,78 @@ Result<PruneResult> MemoryService::PruneFrontiers(const PruneQuery& q) {
   if (q.render) {
     out.current_png = std::move(in.current_png);
     out.recalled_png = std::move(in.recalled_png);
+  }
+  return out;
+}
+
+Result<GoalQueryResult> EpisodicMemory::QueryRegions(const GoalQuery& q) const {
+  if (index_ == nullptr || embedders_ == nullptr) {
+    return Status(Code::kUnimplemented, "this server has no semantic index");
+  }
+  if (q.k == 0 || q.k > 100) return Status::InvalidArgument("k must be within 1..100");
+  if (!q.environment_id.empty()) {
+    HIMM_RETURN_IF_ERROR(ValidateId(q.environment_id, "environment_id", limits_));
+  }
+  for (const std::string& e : q.episode_ids) {
+    HIMM_RETURN_IF_ERROR(ValidateId(e, "episode_ids", limits_));
+  }
+  GoalQueryResult out;
+  if (q.decomposition) {
+    out.decomposition = *q.decomposition;
+    if (out.decomposition.target_object.empty()) {
+      return Status::InvalidArgument("the decomposition has no target_object");
+    }
+  } else {
+    HIMM_ASSIGN_OR_RETURN(out.decomposition, Decompose(q.text));
+    if (out.decomposition.target_object.empty()) {
+      return Status::InvalidArgument("found no object to look for in '" + q.text +
+                                     "'; name one, or send a decomposition");
+    }
+  }
+  out.space = q.space.empty() ? options_.region_label_space : q.space;
+  if (!vectors_.SpaceDimension(out.space)) {
+    return Status::InvalidArgument("unknown embedding space '" + out.space + "'");
+  }
+
+  // The components in rank order; each is searched on its own.
+  const Decomposition& d = out.decomposition;
+  std::vector<std::pair<EvidenceTier, std::string>> components = {
+      {EvidenceTier::kTarget, d.target_object}};
+  for (const auto& o : d.relative_objects)
+    components.emplace_back(EvidenceTier::kRelativeObject, o);
+  for (const auto& a : d.relative_areas) components.emplace_back(EvidenceTier::kRelativeArea, a);
+  std::vector<std::string> texts;
+  for (const auto& c : components) texts.push_back(c.second);
+  HIMM_ASSIGN_OR_RETURN(auto vectors, embedders_->EmbedTexts(out.space, texts));
+
+  SearchFilter filter;
+  if (!q.environment_id.empty()) filter.environment_id = q.environment_id;
+  filter.episode_ids = q.episode_ids;
+  if (!q.excluded_episode_id.empty()) filter.excluded_episode_id = q.excluded_episode_id;
+  std::set<int64_t> taken;  // a region answers the highest-ranked component it matches
+  for (size_t i = 0; i < components.size(); ++i) {
+    HIMM_ASSIGN_OR_RETURN(auto hits,
+                          index_->Search(VectorKind::kRegion, out.space, vectors[i], q.k, filter));
+    std::vector<int64_t> ids;
+    std::vector<float> scores;
+    for (const SearchHit& h : hits) {
+      if (h.score < options_.min_region_similarity || !taken.insert(h.id).second) continue;
+      ids.push_back(h.id);
+      scores.push_back(h.score);
+    }
+    HIMM_ASSIGN_OR_RETURN(auto regions, vectors_.GetRegions(ids));
+    const size_t first = out.evidence.size();
+    for (RegionRecord& r : regions) {
+      const auto at = std::find(ids.begin(), ids.end(), r.region_id) - ids.begin();
+      out.evidence.push_back({components[i].first, components[i].second,
+                              scores[static_cast<size_t>(at)], std::move(r)});
+    }
+    // Equally similar labels (every view of the same object): the surest detection first.
+    std::stable_sort(out.evidence.begin() + static_cast<std::ptrdiff_t>(first), out.evidence.end(),
+                     [](const Evidence& a, const Evidence& b) {
+                       if (a.similarity != b.similarity) return a.similarity > b.similarity;
+                       return a.region.score > b.region.score;
+                     });
   }
   return out;
 }

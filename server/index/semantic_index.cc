@@ -99,7 +99,8 @@ struct SemanticIndex::Partition {
   Clock::time_point build_started{};
 };
 
-SemanticIndex::SemanticIndex(Store& store, IndexOptions options, std::vector<EmbeddingSpace> spaces)
+SemanticIndex::SemanticIndex(VectorStore& store, IndexOptions options,
+                             std::vector<EmbeddingSpace> spaces)
     : store_(store), options_(std::move(options)) {
   for (const auto& s : spaces) dimensions_[s.name] = s.dimension;
 }

@@ -5,8 +5,8 @@
 
 #include "himm/common/digest.h"
 #include "himm/server/embedders.h"
-#include "himm/server/memory_service.h"
 #include "himm/server/semantic_memory.h"
+#include "himm/server/semantic_service.h"
 
 namespace himm::server {
 namespace {
@@ -17,13 +17,50 @@ float CosineOf(const std::vector<float>& a, const std::vector<float>& b) {
 
 std::vector<float> RuleTextVector(const Rule& r) { return EmbedText(r.when + " " + r.then).values; }
 
+// The extractor's drafts as rules of `episode`: the same rule drawn from several deviations
+// is one rule explaining all their steps.
+std::vector<Rule> RulesOfDrafts(std::vector<RuleDraft> drafts, const Episode& episode) {
+  std::vector<Rule> rules;
+  for (RuleDraft& d : drafts) {
+    const std::string id = RuleId(d.key, d.form, d.when, d.then);
+    auto same =
+        std::find_if(rules.begin(), rules.end(), [&](const Rule& r) { return r.rule_id == id; });
+    if (same != rules.end()) {
+      auto& steps = same->sources[0].steps;
+      steps.insert(steps.end(), d.steps.begin(), d.steps.end());
+      continue;
+    }
+    Rule r;
+    r.rule_id = id;
+    r.key = std::move(d.key);
+    r.form = d.form;
+    r.when = std::move(d.when);
+    r.then = std::move(d.then);
+    r.category = episode.category;
+    r.question = episode.instruction;
+    r.sources = {{episode.episode_id, d.steps}};
+    rules.push_back(std::move(r));
+  }
+  return rules;
+}
+
 }  // namespace
 
-Result<std::vector<RuleWrite>> MemoryService::RuleWrites(std::vector<Rule> rules, uint32_t* added,
-                                                         uint32_t* merged) {
+SemanticMemory::SemanticMemory(RuleStore& rules, const EpisodeStore& episodes, Reasoner* reasoner,
+                               const SpaceEmbedders* embedders, const ValidationLimits& limits,
+                               const SemanticOptions& options)
+    : rules_(rules),
+      episodes_(episodes),
+      reasoner_(reasoner),
+      embedders_(embedders),
+      limits_(limits),
+      options_(options) {}
+
+Result<std::vector<RuleWrite>> SemanticMemory::RuleWrites(std::vector<Rule> rules, uint32_t* added,
+                                                          uint32_t* merged) {
   std::vector<RuleWrite> writes;
   std::vector<Rule> known;  // stored rules and those of this batch
-  HIMM_ASSIGN_OR_RETURN(known, store_.ListRules("", ""));
+  HIMM_ASSIGN_OR_RETURN(known, rules_.ListRules("", ""));
   std::vector<std::vector<float>> known_text;  // RuleTextVector of each, computed once
   for (const Rule& k : known) known_text.push_back(RuleTextVector(k));
   for (Rule& r : rules) {
@@ -36,8 +73,8 @@ Result<std::vector<RuleWrite>> MemoryService::RuleWrites(std::vector<Rule> rules
     }
     r.rule_id = RuleId(r.key, r.form, r.when, r.then);
     if (r.question_embedding.empty()) {
-      HIMM_ASSIGN_OR_RETURN(auto v, embedders_->EmbedTexts(semantic_.rule_space, {r.question}));
-      r.question_embedding = {semantic_.rule_space, std::move(v[0])};
+      HIMM_ASSIGN_OR_RETURN(auto v, embedders_->EmbedTexts(options_.rule_space, {r.question}));
+      r.question_embedding = {options_.rule_space, std::move(v[0])};
     }
     // Near-duplicates (same key and form, nearly the same text) merge instead of piling up.
     const auto text = RuleTextVector(r);
@@ -46,7 +83,7 @@ Result<std::vector<RuleWrite>> MemoryService::RuleWrites(std::vector<Rule> rules
       const Rule& k = known[i];
       if (k.rule_id == r.rule_id ||
           (k.key == r.key && k.form == r.form &&
-           CosineOf(known_text[i], text) >= semantic_.rule_merge_similarity)) {
+           CosineOf(known_text[i], text) >= options_.rule_merge_similarity)) {
         twin = &k;
       }
     }
@@ -67,38 +104,18 @@ Result<std::vector<RuleWrite>> MemoryService::RuleWrites(std::vector<Rule> rules
   return writes;
 }
 
-Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_id) {
-  if (reasoner_ == nullptr || embedders_ == nullptr) {
-    return Status(Code::kUnimplemented, "this server has no semantic memory");
-  }
-  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
-  std::lock_guard lock(rules_mu_);
-  ExtractionResult out;
-  HIMM_ASSIGN_OR_RETURN(auto done, store_.GetExtraction(episode_id));
-  HIMM_ASSIGN_OR_RETURN(Episode episode, store_.GetEpisode(episode_id));
-  if (done) {
-    out.record = *done;
-    out.already_extracted = true;
-    return out;
-  }
-  if (!episode.ended()) {
-    return Status::FailedPrecondition("episode '" + episode_id +
-                                      "' is still open; rules come from ended episodes");
-  }
-  if (episode.ground_truth_trajectory.empty() && episode.ground_truth_answer.empty()) {
-    return Status::FailedPrecondition("episode '" + episode_id +
-                                      "' has no ground truth (trajectory or answer) to learn from");
-  }
-
+// What the extractor reads of an episode: its decomposition, every step in order (images
+// only of the deviation steps, and only for a model that looks), the deviations, and P.
+Result<ExtractionInput> SemanticMemory::ExtractionInputOf(const Episode& episode) const {
+  const std::string& episode_id = episode.episode_id;
   ExtractionInput in;
   in.episode = episode;
   if (!episode.instruction.empty()) {
-    HIMM_ASSIGN_OR_RETURN(in.decomposition, Decompose(episode.instruction));
+    HIMM_ASSIGN_OR_RETURN(in.decomposition, DecomposeWith(reasoner_, episode.instruction, limits_));
   }
-  // Every step in order; images only of the deviation steps, and only for a model.
   uint32_t next = 0;
   while (true) {
-    auto s = store_.GetObservation(episode_id, next, false, true);
+    auto s = episodes_.GetObservation(episode_id, next, false, true);
     if (!s.ok()) {
       if (s.status().code() == Code::kNotFound) break;
       return s.status();
@@ -115,12 +132,39 @@ Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_
   if (reasoner_->SeesImages("extract_rules")) {
     std::vector<int64_t> ids;
     for (uint32_t t : in.deviations.deviations) ids.push_back(in.steps[t].observation_id);
-    HIMM_ASSIGN_OR_RETURN(auto with_images, store_.GetObservations(ids, true));
+    HIMM_ASSIGN_OR_RETURN(auto with_images, episodes_.GetObservations(ids, true));
     for (size_t i = 0; i < with_images.size(); ++i) {
       in.steps[in.deviations.deviations[i]].observation.rgb = with_images[i].observation.rgb;
     }
   }
   HIMM_ASSIGN_OR_RETURN(in.workflow, reasoner_->WritePseudocode(in));
+  return in;
+}
+
+Result<ExtractionResult> SemanticMemory::ExtractRules(const std::string& episode_id) {
+  if (reasoner_ == nullptr || embedders_ == nullptr) {
+    return Status(Code::kUnimplemented, "this server has no semantic memory");
+  }
+  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+  std::lock_guard lock(write_mu_);
+  ExtractionResult out;
+  HIMM_ASSIGN_OR_RETURN(auto done, rules_.GetExtraction(episode_id));
+  HIMM_ASSIGN_OR_RETURN(Episode episode, episodes_.GetEpisode(episode_id));
+  if (done) {
+    out.record = *done;
+    out.already_extracted = true;
+    return out;
+  }
+  if (!episode.ended()) {
+    return Status::FailedPrecondition("episode '" + episode_id +
+                                      "' is still open; rules come from ended episodes");
+  }
+  if (episode.ground_truth_trajectory.empty() && episode.ground_truth_answer.empty()) {
+    return Status::FailedPrecondition("episode '" + episode_id +
+                                      "' has no ground truth (trajectory or answer) to learn from");
+  }
+
+  HIMM_ASSIGN_OR_RETURN(ExtractionInput in, ExtractionInputOf(episode));
   HIMM_ASSIGN_OR_RETURN(auto drafts, reasoner_->ExtractRules(in));
   for (const RuleDraft& d : drafts) {
     if (!in.workflow.Has(d.key)) {
@@ -128,28 +172,7 @@ Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_
     }
   }
 
-  std::vector<Rule> rules;
-  for (RuleDraft& d : drafts) {
-    // The same rule drawn from several deviations is one rule explaining all their steps.
-    const std::string id = RuleId(d.key, d.form, d.when, d.then);
-    auto same =
-        std::find_if(rules.begin(), rules.end(), [&](const Rule& r) { return r.rule_id == id; });
-    if (same != rules.end()) {
-      auto& steps = same->sources[0].steps;
-      steps.insert(steps.end(), d.steps.begin(), d.steps.end());
-      continue;
-    }
-    Rule r;
-    r.rule_id = id;
-    r.key = std::move(d.key);
-    r.form = d.form;
-    r.when = std::move(d.when);
-    r.then = std::move(d.then);
-    r.category = episode.category;
-    r.question = episode.instruction;
-    r.sources = {{episode_id, d.steps}};
-    rules.push_back(std::move(r));
-  }
+  const std::vector<Rule> rules = RulesOfDrafts(std::move(drafts), episode);
   ExtractionRecord& rec = out.record;
   rec.episode_id = episode_id;
   rec.extractor = reasoner_->name() == "router" ? "reasoner" : std::string(reasoner_->name());
@@ -159,33 +182,33 @@ Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_
   for (uint32_t t : in.deviations.deviations)
     rec.deviations.push_back(in.steps[t].observation.step);
   HIMM_ASSIGN_OR_RETURN(auto writes, RuleWrites(rules, &rec.rules_added, &rec.rules_merged));
-  HIMM_RETURN_IF_ERROR(store_.ApplyRules(writes, rec));
+  HIMM_RETURN_IF_ERROR(rules_.ApplyRules(writes, rec));
   for (const RuleWrite& w : writes) {
-    HIMM_ASSIGN_OR_RETURN(Rule stored, store_.GetRule(w.rule.rule_id));
+    HIMM_ASSIGN_OR_RETURN(Rule stored, rules_.GetRule(w.rule.rule_id));
     (w.merge ? out.merged : out.added).push_back(std::move(stored));
   }
   return out;
 }
 
-Result<RuleQueryResult> MemoryService::QueryRules(const RuleQuery& q) {
+Result<RuleQueryResult> SemanticMemory::QueryRules(const RuleQuery& q) {
   if (embedders_ == nullptr) return Status(Code::kUnimplemented, "this server has no embedders");
   if (q.k == 0 || q.k > 100) return Status::InvalidArgument("k must be within 1..100");
   std::vector<float> query;
   if (!q.question_embedding.empty()) {
-    if (q.question_embedding.space != semantic_.rule_space) {
+    if (q.question_embedding.space != options_.rule_space) {
       return Status::InvalidArgument("the question embedding is in '" + q.question_embedding.space +
-                                     "'; rules are searched in '" + semantic_.rule_space + "'");
+                                     "'; rules are searched in '" + options_.rule_space + "'");
     }
     query = q.question_embedding.values;
   } else {
-    HIMM_RETURN_IF_ERROR(ValidateQueryText(q.question));
-    HIMM_ASSIGN_OR_RETURN(auto v, embedders_->EmbedTexts(semantic_.rule_space, {q.question}));
+    HIMM_RETURN_IF_ERROR(ValidateQueryText(q.question, limits_));
+    HIMM_ASSIGN_OR_RETURN(auto v, embedders_->EmbedTexts(options_.rule_space, {q.question}));
     query = std::move(v[0]);
   }
-  HIMM_ASSIGN_OR_RETURN(auto rules, store_.ListRules(q.category, ""));
+  HIMM_ASSIGN_OR_RETURN(auto rules, rules_.ListRules(q.category, ""));
   RuleQueryResult out;
   for (Rule& r : rules) {
-    if (r.question_embedding.space != semantic_.rule_space) continue;
+    if (r.question_embedding.space != options_.rule_space) continue;
     const float s = CosineOf(query, r.question_embedding.values);
     out.rules.push_back({std::move(r), s});
   }
@@ -202,37 +225,37 @@ Result<RuleQueryResult> MemoryService::QueryRules(const RuleQuery& q) {
     ++s.rule.retrieved;
     chosen.push_back(s.rule);
   }
-  HIMM_RETURN_IF_ERROR(store_.CountRetrievals(ids));
+  HIMM_RETURN_IF_ERROR(rules_.CountRetrievals(ids));
   out.prompt = RulesPromptBlock(chosen);
   return out;
 }
 
-Result<std::vector<Rule>> MemoryService::ListRules(const std::string& category,
-                                                   const std::string& key) {
-  return store_.ListRules(category, key);
+Result<std::vector<Rule>> SemanticMemory::ListRules(const std::string& category,
+                                                    const std::string& key) const {
+  return rules_.ListRules(category, key);
 }
 
-Result<Rule> MemoryService::GetRule(const std::string& rule_id) {
+Result<Rule> SemanticMemory::GetRule(const std::string& rule_id) const {
   HIMM_RETURN_IF_ERROR(ValidateId(rule_id, "rule_id", limits_));
-  return store_.GetRule(rule_id);
+  return rules_.GetRule(rule_id);
 }
 
-Result<bool> MemoryService::DeleteRule(const std::string& rule_id) {
+Result<bool> SemanticMemory::DeleteRule(const std::string& rule_id) {
   HIMM_RETURN_IF_ERROR(ValidateId(rule_id, "rule_id", limits_));
-  return store_.DeleteRule(rule_id);
+  return rules_.DeleteRule(rule_id);
 }
 
-Result<uint32_t> MemoryService::ImportRules(const std::vector<Rule>& rules) {
+Result<uint32_t> SemanticMemory::ImportRules(const std::vector<Rule>& rules) {
   if (embedders_ == nullptr) return Status(Code::kUnimplemented, "this server has no embedders");
-  std::lock_guard lock(rules_mu_);
+  std::lock_guard lock(write_mu_);
   uint32_t added = 0, merged = 0;
   std::vector<Rule> fresh = rules;
   for (Rule& r : fresh) {
     // Embeddings from another server's space are recomputed in this one's.
-    if (r.question_embedding.space != semantic_.rule_space) r.question_embedding = {};
+    if (r.question_embedding.space != options_.rule_space) r.question_embedding = {};
   }
   HIMM_ASSIGN_OR_RETURN(auto writes, RuleWrites(std::move(fresh), &added, &merged));
-  HIMM_RETURN_IF_ERROR(store_.ApplyRules(writes, std::nullopt));
+  HIMM_RETURN_IF_ERROR(rules_.ApplyRules(writes, std::nullopt));
   return added;
 }
 

@@ -6,7 +6,7 @@
 
 namespace himm::server {
 
-Mapper::Mapper(Store& store, MapperOptions options) : store_(store), options_(options) {}
+Mapper::Mapper(MapStore& store, MapperOptions options) : store_(store), options_(options) {}
 
 Mapper::~Mapper() { Stop(); }
 

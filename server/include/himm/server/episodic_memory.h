@@ -1,0 +1,69 @@
+#pragma once
+
+// Episodic memory (HIMM, "Episodic Memory: Visual Reasoning for Episodic Recall"): past views
+// recalled by similarity and verified by the reasoner, the episode that saw the target, the
+// explore decision I_explore, frontier pruning against the recalled map, and the goal query
+// over stored regions. docs/episodic.md walks through the steps.
+
+#include <map>
+#include <string>
+
+#include "himm/common/service_types.h"
+#include "himm/common/status.h"
+#include "himm/common/validation.h"
+#include "himm/server/mapper.h"
+#include "himm/server/reasoner.h"
+#include "himm/server/semantic_index.h"
+#include "himm/server/semantic_options.h"
+#include "himm/server/space_embedders.h"
+#include "himm/server/store.h"
+
+namespace himm::server {
+
+// What episodic memory reads. Any pointer may be null; the calls that need it then fail
+// with UNIMPLEMENTED.
+struct EpisodicParts {
+  Mapper* mapper = nullptr;
+  SemanticIndex* index = nullptr;
+  Reasoner* reasoner = nullptr;
+  const SpaceEmbedders* embedders = nullptr;
+};
+
+// Thread-safe: every operation may run on any worker thread. Reads only.
+class EpisodicMemory {
+ public:
+  EpisodicMemory(const EpisodeStore& episodes, const VectorStore& vectors, EpisodicParts parts,
+                 const ValidationLimits& limits, const SemanticOptions& options);
+
+  // Similar past views of the environment, verified, the episode that saw the target most,
+  // and whether exploring is still needed (I_explore).
+  Result<RecallResult> Recall(const RecallQuery& query) const;
+  // Frontier pruning against a recall result.
+  Result<PruneResult> PruneFrontiers(const PruneQuery& query) const;
+  // Embeds each component of the (decomposed) instruction and returns the stored regions
+  // that match it, target first, then relative objects, then relative areas.
+  Result<GoalQueryResult> QueryRegions(const GoalQuery& query) const;
+  // The instruction split into target, relative objects and areas (DecomposeWith).
+  Result<Decomposition> Decompose(const std::string& text) const;
+
+ private:
+  // Recall's steps: the query checked and, when replaying, filled from the stored step; the
+  // candidates verified; the recalled episode chosen; I_explore decided.
+  Result<RecallQuery> ResolveRecall(const RecallQuery& in, uint32_t* current_step) const;
+  Result<std::map<std::string, int>> RecallCandidates(const RecallQuery& q, uint32_t current_step,
+                                                      RecallResult& out) const;
+  Status SelectRecalledEpisode(const RecallQuery& q, const std::map<std::string, int>& verified,
+                               RecallResult& out) const;
+  Status DecideExplore(const RecallQuery& q, RecallResult& out) const;
+
+  const EpisodeStore& episodes_;
+  const VectorStore& vectors_;
+  Mapper* const mapper_;
+  SemanticIndex* const index_;
+  Reasoner* const reasoner_;
+  const SpaceEmbedders* const embedders_;
+  const ValidationLimits limits_;
+  const SemanticOptions options_;
+};
+
+}  // namespace himm::server

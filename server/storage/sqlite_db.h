@@ -1,0 +1,118 @@
+#pragma once
+
+// The SQLite database behind the store (private to himm_store): the lock file, one writer
+// connection on a writer thread that groups queued writes into one transaction (group
+// commit), a pool of read-only connections, and the disk-space reserve. Every store
+// interface (episodes, maps, vectors, rules) reads and writes through one SqliteDb.
+// Thread-safe.
+
+#include <atomic>
+#include <condition_variable>
+#include <cstring>
+#include <deque>
+#include <functional>
+#include <future>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "himm/common/clock.h"
+#include "himm/server/store.h"
+#include "space_reserve.h"
+#include "sqlite.h"
+
+namespace himm::server {
+
+class LockFile;
+
+class SqliteDb {
+ public:
+  // Takes the lock file, opens the writer connection, applies the migrations, opens the
+  // readers and the reserve and starts the writer thread.
+  static Result<std::unique_ptr<SqliteDb>> Open(const StoreOptions& options, const Clock& clock);
+  ~SqliteDb();
+  SqliteDb(const SqliteDb&) = delete;
+  SqliteDb& operator=(const SqliteDb&) = delete;
+
+  // Runs `fn` on an idle reader connection, waiting for one if all are busy. UNAVAILABLE
+  // once closed.
+  template <typename Fn>
+  auto Read(Fn&& fn) const -> decltype(fn(std::declval<Connection&>()));
+
+  // Queues `apply` for the writer thread and waits until its transaction is durable; `apply`
+  // runs in its own savepoint, so a failing one rolls back alone. UNAVAILABLE when the queue
+  // is full or the database is closing.
+  Status Write(std::function<Status(Connection&)> apply);
+  // Write, but a write that fails for want of disk space gives up the reserve and is tried
+  // once more (for deletes, which win space back).
+  Status WriteUsingReserve(const std::function<Status(Connection&)>& apply);
+
+  // Stops accepting writes, commits everything queued, checkpoints the WAL into the main
+  // file and closes. Idempotent.
+  Status Close();
+
+  size_t queue_depth() const;
+  const StoreOptions& options() const { return options_; }
+  const Clock& clock() const { return clock_; }
+
+ private:
+  struct WriteOp;
+  SqliteDb(StoreOptions options, const Clock& clock, std::unique_ptr<LockFile> lock,
+           std::unique_ptr<Connection> writer);
+  Status Start();
+  std::unique_ptr<Connection> TakeReader() const;
+  void ReturnReader(std::unique_ptr<Connection> conn) const;
+  void RetakeReserve();
+  void WriterLoop();
+  void CommitBatch(std::vector<std::unique_ptr<WriteOp>>& batch);
+
+  const StoreOptions options_;
+  const Clock& clock_;
+  std::unique_ptr<LockFile> lock_;
+  std::unique_ptr<Connection> writer_conn_;  // used by the writer thread only
+  SpaceReserve reserve_;
+  std::atomic<int64_t> reserve_retry_ns_{0};  // when RetakeReserve may try next
+  std::thread writer_;
+
+  mutable std::mutex queue_mu_;
+  std::condition_variable queue_cv_;
+  std::deque<std::unique_ptr<WriteOp>> queue_;  // GUARDED_BY(queue_mu_)
+  bool closed_ = false;                         // GUARDED_BY(queue_mu_)
+
+  mutable std::mutex readers_mu_;
+  mutable std::condition_variable readers_cv_;
+  mutable std::vector<std::unique_ptr<Connection>> idle_readers_;  // GUARDED_BY(readers_mu_)
+  bool readers_closed_ = false;                                    // GUARDED_BY(readers_mu_)
+};
+
+template <typename Fn>
+auto SqliteDb::Read(Fn&& fn) const -> decltype(fn(std::declval<Connection&>())) {
+  std::unique_ptr<Connection> conn = TakeReader();
+  if (!conn) return Status::Unavailable("store is closed");
+  auto result = fn(*conn);
+  ReturnReader(std::move(conn));
+  return result;
+}
+
+// Blob encodings shared by the store's tables.
+inline std::vector<uint8_t> FloatBlob(const std::vector<float>& v) {
+  const auto* p = reinterpret_cast<const uint8_t*>(v.data());
+  return {p, p + v.size() * sizeof(float)};
+}
+
+inline std::vector<float> BlobFloats(const std::vector<uint8_t>& b) {
+  std::vector<float> v(b.size() / sizeof(float));
+  std::memcpy(v.data(), b.data(), v.size() * sizeof(float));
+  return v;
+}
+
+template <typename Msg>
+std::vector<uint8_t> ProtoBlob(const Msg& m) {
+  std::vector<uint8_t> out(m.ByteSizeLong());
+  m.SerializeToArray(out.data(), static_cast<int>(out.size()));
+  return out;
+}
+
+}  // namespace himm::server

@@ -1,0 +1,80 @@
+#pragma once
+
+// The store's interfaces over one SqliteDb (private to himm_store): each class reads on the
+// database's reader pool and writes through its one writer. Thread-safe.
+
+#include <mutex>
+
+#include "himm/server/store.h"
+#include "sqlite_db.h"
+
+namespace himm::server {
+
+class SqliteEpisodes final : public EpisodeStore {
+ public:
+  explicit SqliteEpisodes(SqliteDb& db) : db_(db) {}
+  Result<BeginResult> BeginEpisode(const Episode& episode) override;
+  Result<bool> EndEpisode(const std::string& episode_id, int64_t end_ns,
+                          const Outcome& outcome) override;
+  Result<IngestResult> PutObservation(const Observation& obs) override;
+  Result<uint32_t> DeleteEpisode(const std::string& episode_id) override;
+  Result<Episode> GetEpisode(const std::string& episode_id) const override;
+  Result<EpisodePage> ListEpisodes(const EpisodeFilter& filter) const override;
+  Result<StoredObservation> GetObservation(const std::string& episode_id, uint32_t step,
+                                           bool include_images, bool at_or_after) const override;
+  Result<std::vector<StoredObservation>> GetObservations(const std::vector<int64_t>& ids,
+                                                         bool include_images) const override;
+
+ private:
+  SqliteDb& db_;
+};
+
+class SqliteMaps final : public MapStore {
+ public:
+  explicit SqliteMaps(SqliteDb& db) : db_(db) {}
+  Result<std::optional<StoredMap>> GetMap(const std::string& episode_id) const override;
+  Status PutMap(const std::string& episode_id, const StoredMap& map) override;
+  Result<std::vector<MapInput>> MapInputs(const std::string& episode_id, int64_t after_id,
+                                          uint32_t limit) const override;
+  Result<std::vector<std::string>> EpisodesWithStaleMaps() const override;
+
+ private:
+  SqliteDb& db_;
+};
+
+class SqliteVectors final : public VectorStore {
+ public:
+  explicit SqliteVectors(SqliteDb& db) : db_(db) {}
+  // Reads the registered spaces into the cache SpaceDimension and Spaces answer from.
+  Status LoadSpaces();
+  Status RegisterSpaces(const std::vector<EmbeddingSpace>& spaces) override;
+  std::optional<uint32_t> SpaceDimension(std::string_view space) const override;
+  std::vector<EmbeddingSpace> Spaces() const override;
+  Result<std::vector<VectorRow>> VectorsAfter(VectorKind kind, int64_t after_id,
+                                              uint32_t limit) const override;
+  Result<std::vector<RegionRecord>> GetRegions(const std::vector<int64_t>& ids) const override;
+
+ private:
+  SqliteDb& db_;
+  mutable std::mutex spaces_mu_;
+  std::vector<EmbeddingSpace> spaces_;  // GUARDED_BY(spaces_mu_)
+};
+
+class SqliteRules final : public RuleStore {
+ public:
+  explicit SqliteRules(SqliteDb& db) : db_(db) {}
+  Result<std::vector<Rule>> ListRules(const std::string& category,
+                                      const std::string& key) const override;
+  Result<Rule> GetRule(const std::string& rule_id) const override;
+  Result<std::optional<ExtractionRecord>> GetExtraction(
+      const std::string& episode_id) const override;
+  Status ApplyRules(const std::vector<RuleWrite>& writes,
+                    const std::optional<ExtractionRecord>& record) override;
+  Result<bool> DeleteRule(const std::string& rule_id) override;
+  Status CountRetrievals(const std::vector<std::string>& rule_ids) override;
+
+ private:
+  SqliteDb& db_;
+};
+
+}  // namespace himm::server
