@@ -13,7 +13,7 @@ packages=(
   libcurl4-openssl-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libyaml-cpp-dev libspdlog-dev libfmt-dev
-  libhnswlib-dev libcpp-httplib-dev libssl-dev
+  libhnswlib-dev libcpp-httplib-dev libssl-dev openssl
 )
 
 if [ "$(id -u)" -ne 0 ]; then

@@ -29,8 +29,8 @@ add_custom_command(
 
 # himm_wire_options: the edge's plain option structs (himm/wire/dds_options.h), for
 # configuration code that must not pull in Fast DDS.
-add_library(himm_wire_options INTERFACE)
-target_include_directories(himm_wire_options INTERFACE
+add_library(himm_wire_options STATIC src/dds_options.cc)
+target_include_directories(himm_wire_options PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 
 # himm_wire: the protocol edge shared by server and clients: conversions between wire and
@@ -38,5 +38,6 @@ target_include_directories(himm_wire_options INTERFACE
 add_library(himm_wire STATIC src/codecs.cc src/convert.cc src/dds.cc src/cdr_check.cc "${cdr_schema_cc}")
 target_include_directories(himm_wire PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_link_libraries(himm_wire PUBLIC himm_idl himm_common fastrtps)
+target_link_libraries(himm_wire PUBLIC himm_wire_options himm_idl himm_common fastrtps
+  PRIVATE spdlog::spdlog)
 add_library(himm::wire ALIAS himm_wire)

@@ -62,6 +62,7 @@ add_executable(himm_integration_tests
   integration/harness.cc
   integration/rules_test.cc
   integration/himmctl_test.cc
+  integration/security_test.cc
   integration/server_test.cc)
 target_compile_definitions(himm_integration_tests PRIVATE
   HIMMD_BIN="$<TARGET_FILE:himmd>"

@@ -22,6 +22,7 @@ enum ExitCode : int {
   kExitUnavailable = 3,  // no server answered in time
   kExitNotFound = 4,     // the episode or step does not exist
   kExitInvalid = 5,      // the server rejected the input as invalid
+  kExitDenied = 6,       // this identity may not do that (DDS Security)
 };
 
 int ExitCodeFor(const Status& status);
@@ -33,6 +34,8 @@ struct GlobalOptions {
   bool json = false;
   std::vector<std::string> peers;
   std::vector<std::string> interfaces;
+  // DDS Security: defaults from ROS_SECURITY_ENABLE, _KEYSTORE, _ENCLAVE and _STRATEGY.
+  wire::SecurityOptions security = wire::SecurityOptions::FromEnvironment();
 };
 
 // What a command runs with: the global options, a lazily connected client, and output.

@@ -15,6 +15,8 @@ int ExitCodeFor(const Status& status) {
       return kExitNotFound;
     case Code::kInvalidArgument:
       return kExitInvalid;
+    case Code::kPermissionDenied:
+      return kExitDenied;
     default:
       return kExitFailed;
   }
@@ -27,6 +29,7 @@ Result<client::Client*> Context::Client() {
     o.dds.partition = options_.partition;
     o.dds.initial_peers = options_.peers;
     o.dds.interfaces = options_.interfaces;
+    o.dds.security = options_.security;
     o.default_timeout_ms = options_.timeout_ms;
     HIMM_ASSIGN_OR_RETURN(client_, client::Client::Connect(o));
     HIMM_RETURN_IF_ERROR(client_->WaitForServer(options_.timeout_ms));

@@ -13,7 +13,7 @@ int main(int argc, char** argv) {
   app.fallthrough();
   app.footer(
       "Exit codes: 0 ok, 1 failed, 2 usage error, 3 no server answered in time,\n"
-      "            4 not found, 5 input rejected as invalid.");
+      "            4 not found, 5 input rejected as invalid, 6 permission denied.");
   GlobalOptions global;
   app.add_option("--domain", global.domain, "DDS domain (default $ROS_DOMAIN_ID, else 0)")
       ->check(CLI::Range(0, 232));
@@ -23,6 +23,12 @@ int main(int argc, char** argv) {
                  "Network interface address to use (repeatable; default all)");
   app.add_option("--timeout", global.timeout_ms, "Per-call deadline in ms (default 5000)")
       ->check(CLI::PositiveNumber);
+  app.add_flag("--secure", global.security.enable,
+               "Use DDS Security with --keystore and --enclave (default $ROS_SECURITY_ENABLE)");
+  app.add_option("--keystore", global.security.keystore,
+                 "Security keystore directory (default $ROS_SECURITY_KEYSTORE)");
+  app.add_option("--enclave", global.security.enclave,
+                 "This identity's enclave, e.g. /himm/admins/ops (default $ROS_SECURITY_ENCLAVE)");
   app.add_flag("--json", global.json, "Print machine-readable JSON on stdout");
   app.set_version_flag("--version", HIMM_VERSION);
 

@@ -114,9 +114,17 @@ class Requester final : public RequesterBase,
     }
     reader_ = sub->create_datareader(filtered_, wire::ServiceReaderQos(), this);
     writer_ = pub->create_datawriter(req_topic_, wire::ServiceWriterQos(), this);
-    if (reader_ == nullptr || writer_ == nullptr) {
+    if (reader_ != nullptr && writer_ != nullptr) return Status::Ok();
+    const wire::SecurityOptions& sec = shared_.options.dds.security;
+    if (!sec.enable) {
       return Status::Internal("cannot create the endpoints of " + std::string(Svc::kName));
     }
+    // Under DDS Security the identity's permissions decide which services it may call:
+    // the others fail at once, with the reason, instead of waiting for a server.
+    denied_ = Status::PermissionDenied(
+        "the identity " + sec.enclave + " may not call " + std::string(Svc::kName) +
+        ": its DDS permissions do not grant " + wire::RequestTopic(Svc::kName) +
+        " (deploy/security/roles.txt; an admin identity may)");
     return Status::Ok();
   }
 
@@ -132,10 +140,15 @@ class Requester final : public RequesterBase,
     for (auto& [id, p] : orphans) p.callback(Status(Code::kCancelled, "client closed"));
   }
 
-  bool matched() const override { return pub_matched_ > 0 && sub_matched_ > 0; }
+  // A requester its permissions refuse counts as matched: there is nothing to wait for.
+  bool matched() const override { return !denied_.ok() || (pub_matched_ > 0 && sub_matched_ > 0); }
 
   // Sends `request` and calls `callback` exactly once with the reply or the failure.
   void Send(Request request, int timeout_ms, Callback callback) {
+    if (!denied_.ok()) {
+      callback(denied_);
+      return;
+    }
     const int64_t now = shared_.NowMs();
     const int64_t deadline = now + timeout_ms;
     {
@@ -313,6 +326,7 @@ class Requester final : public RequesterBase,
   dds::ContentFilteredTopic* filtered_ = nullptr;
   dds::DataReader* reader_ = nullptr;
   dds::DataWriter* writer_ = nullptr;
+  Status denied_;  // set once by Create when the permissions refuse this service
   std::atomic<int> pub_matched_{0};
   std::atomic<int> sub_matched_{0};
   std::mutex mu_;

@@ -18,6 +18,8 @@ std::string_view CodeName(Code code) {
       return "NOT_FOUND";
     case Code::kAlreadyExists:
       return "ALREADY_EXISTS";
+    case Code::kPermissionDenied:
+      return "PERMISSION_DENIED";
     case Code::kResourceExhausted:
       return "RESOURCE_EXHAUSTED";
     case Code::kFailedPrecondition:

@@ -3,12 +3,18 @@
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/log/Log.hpp>
 #include <fastdds/dds/topic/IContentFilter.hpp>
 #include <fastdds/dds/topic/IContentFilterFactory.hpp>
+#include <filesystem>
+#include <iostream>
+#include <mutex>
 
 namespace himm::wire {
 
@@ -68,6 +74,76 @@ ClientIdFilterFactory& FilterFactory() {
   return factory;
 }
 
+// Fast DDS's own log, on stderr as key=value lines like himm's (stdout stays for --json).
+// A client whose DDS permissions refuse a service's topics reports PERMISSION_DENIED for
+// it; Fast DDS's errors about that one refusal are left out, everything else is kept.
+class StderrLog final : public eprosima::fastdds::dds::LogConsumer {
+ public:
+  void Consume(const eprosima::fastdds::dds::Log::Entry& e) override {
+    using Kind = eprosima::fastdds::dds::Log::Kind;
+    const std::string_view m = e.message;
+    if (m.find("topic not found in allow rule") != std::string_view::npos ||
+        m.find("Error checking creation of local") != std::string_view::npos ||
+        m.find("Problem creating associated") != std::string_view::npos) {
+      return;
+    }
+    const char* level = e.kind == Kind::Error ? "error" : e.kind == Kind::Warning ? "warn" : "info";
+    std::string text(m);
+    for (char& c : text) {
+      if (c == '"' || c == '\n') c = '\'';
+    }
+    std::lock_guard lock(mu_);
+    std::cerr << "ts=" << e.timestamp << " level=" << level << " event=fastdds category="
+              << (e.context.category != nullptr ? e.context.category : "") << " message=\"" << text
+              << "\"\n";
+  }
+
+ private:
+  std::mutex mu_;
+};
+
+void RouteFastDdsLog() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    using eprosima::fastdds::dds::Log;
+    Log::ClearConsumers();
+    Log::RegisterConsumer(std::make_unique<StderrLog>());
+  });
+}
+
+// The DDS Security properties of an enclave: PKI-DH, Access-Permissions and AES-GCM-GMAC
+// with the enclave's files. FAILED_PRECONDITION names a file that is missing.
+Status AddSecurity(const SecurityOptions& sec, dds::DomainParticipantQos& qos) {
+  if (sec.keystore.empty() || sec.enclave.empty()) {
+    return Status::FailedPrecondition(
+        "security is on but no keystore or enclave is set (security.keystore and "
+        "security.enclave, or ROS_SECURITY_KEYSTORE and ROS_SECURITY_ENCLAVE)");
+  }
+  std::error_code ec;
+  const std::filesystem::path dir = std::filesystem::absolute(sec.EnclaveDir(), ec);
+  const std::pair<const char*, const char*> files[] = {
+      {"dds.sec.auth.builtin.PKI-DH.identity_ca", "identity_ca.cert.pem"},
+      {"dds.sec.auth.builtin.PKI-DH.identity_certificate", "cert.pem"},
+      {"dds.sec.auth.builtin.PKI-DH.private_key", "key.pem"},
+      {"dds.sec.access.builtin.Access-Permissions.permissions_ca", "permissions_ca.cert.pem"},
+      {"dds.sec.access.builtin.Access-Permissions.governance", "governance.p7s"},
+      {"dds.sec.access.builtin.Access-Permissions.permissions", "permissions.p7s"},
+  };
+  auto& props = qos.properties().properties();
+  props.emplace_back("dds.sec.auth.plugin", "builtin.PKI-DH");
+  props.emplace_back("dds.sec.access.plugin", "builtin.Access-Permissions");
+  props.emplace_back("dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC");
+  for (const auto& [property, file] : files) {
+    const std::filesystem::path path = dir / file;
+    if (!std::filesystem::is_regular_file(path, ec)) {
+      return Status::FailedPrecondition("enclave " + sec.enclave + ": " + path.string() +
+                                        " is missing (deploy/himm-keystore add)");
+    }
+    props.emplace_back(property, "file://" + path.string());
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 bool ReplyIsFor(const uint8_t* data, uint32_t length, std::string_view client_id) {
@@ -84,18 +160,11 @@ bool ReplyIsFor(const uint8_t* data, uint32_t length, std::string_view client_id
   return chars == client_id.size() && std::memcmp(data + 8, client_id.data(), chars) == 0;
 }
 
-int DdsOptions::DefaultDomain() {
-  const char* env = std::getenv("ROS_DOMAIN_ID");
-  if (env == nullptr || *env == '\0') return 0;
-  char* end = nullptr;
-  const long v = std::strtol(env, &end, 10);
-  return (end != nullptr && *end == '\0' && v >= 0 && v <= 232) ? static_cast<int>(v) : 0;
-}
-
 Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std::string& name) {
   if (o.domain < 0 || o.domain > 232) {
     return Status::InvalidArgument("DDS domain " + std::to_string(o.domain) + " is outside 0..232");
   }
+  RouteFastDdsLog();
   dds::DomainParticipantQos qos;
   qos.name(name);
   qos.transport().use_builtin_transports = false;
@@ -119,8 +188,30 @@ Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std
     }
     qos.wire_protocol().builtin.initialPeersList.push_back(loc);
   }
+  const SecurityOptions& sec = o.security;
+  bool secure = false;
+  if (sec.enable) {
+    if (sec.strategy != "Enforce" && sec.strategy != "Permissive") {
+      return Status::InvalidArgument("security strategy '" + sec.strategy +
+                                     "' is neither Enforce nor Permissive");
+    }
+    if (Status st = AddSecurity(sec, qos); st.ok()) {
+      secure = true;
+    } else if (sec.strategy == "Enforce") {
+      return st;
+    } else {
+      qos.properties().properties().clear();
+      spdlog::warn("event=security_off strategy=Permissive reason=\"{}\"", st.message());
+    }
+  }
   auto* participant =
       dds::DomainParticipantFactory::get_instance()->create_participant(o.domain, qos);
+  if (participant == nullptr && secure) {
+    return Status::FailedPrecondition(
+        "Fast DDS refused the security files of enclave " + sec.enclave + " in " + sec.keystore +
+        " (a certificate expired or not yet valid, a key that does not match, "
+        "a document not signed by the permissions CA, or no grant for this identity)");
+  }
   if (participant == nullptr) {
     return Status::Unavailable("Fast DDS could not create a participant on domain " +
                                std::to_string(o.domain));
@@ -151,8 +242,7 @@ Qos ServiceQos(Qos qos, int depth) {
   qos.history().kind = dds::KEEP_LAST_HISTORY_QOS;
   qos.history().depth = depth;
   qos.resource_limits().allocated_samples = std::min(depth, 16);
-  qos.endpoint().history_memory_policy =
-      eprosima::fastrtps::rtps::DYNAMIC_REUSABLE_MEMORY_MODE;
+  qos.endpoint().history_memory_policy = eprosima::fastrtps::rtps::DYNAMIC_REUSABLE_MEMORY_MODE;
   return qos;
 }
 

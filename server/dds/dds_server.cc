@@ -5,6 +5,7 @@
 #include <fastdds/rtps/common/WriteParams.h>
 #include <atomic>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
@@ -13,6 +14,7 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <functional>
+#include <sstream>
 #include <tuple>
 #include <type_traits>
 
@@ -51,6 +53,22 @@ class DropLog {
   const Clock& clock_;
   std::atomic<uint64_t> dropped_{0};
   std::atomic<int64_t> last_log_ns_{0};
+};
+
+// Logs each remote participant's DDS Security authentication: refused ones as warnings (a
+// participant without certificates from this keystore's CA, or with an expired one).
+class AuthenticationLog final : public dds::DomainParticipantListener {
+ public:
+  void onParticipantAuthentication(dds::DomainParticipant* /*participant*/,
+                                   rtps::ParticipantAuthenticationInfo&& info) override {
+    std::ostringstream guid;
+    guid << info.guid;
+    if (info.status == rtps::ParticipantAuthenticationInfo::AUTHORIZED_PARTICIPANT) {
+      spdlog::info("event=authenticated participant={}", guid.str());
+    } else {
+      spdlog::warn("event=authentication_refused participant={}", guid.str());
+    }
+  }
 };
 
 // Type-erased endpoint so the server can hold all of them in one list.
@@ -242,6 +260,7 @@ struct DdsServer::Impl {
   dds::Publisher* publisher = nullptr;
   dds::Subscriber* subscriber = nullptr;
   std::atomic<bool> accepting{true};
+  AuthenticationLog authentication_log;
   std::vector<std::unique_ptr<Endpoint>> endpoints;
   Status first_error;  // of the Serve calls
 
@@ -350,6 +369,7 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   HIMM_ASSIGN_OR_RETURN(impl->participant, wire::CreateParticipant(options, "himmd"));
   std::unique_ptr<DdsServer> server(new DdsServer(std::move(impl)));
   Impl& s = *server->impl_;
+  s.participant->set_listener(&s.authentication_log, dds::StatusMask::none());
   dds::PublisherQos pub_qos = dds::PUBLISHER_QOS_DEFAULT;
   dds::SubscriberQos sub_qos = dds::SUBSCRIBER_QOS_DEFAULT;
   if (!options.partition.empty()) {

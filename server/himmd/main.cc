@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 
@@ -27,6 +28,27 @@ void SetUpLogging(const himm::server::LogOptions& log) {
   spdlog::set_default_logger(logger);
   spdlog::set_level(spdlog::level::from_str(log.level));
   spdlog::flush_on(spdlog::level::info);
+}
+
+// Without DDS Security anyone on the network who joins the domain may read and change the
+// fleet's memory: say so at start unless himmd listens on loopback alone.
+void WarnIfOpen(const himm::wire::DdsOptions& dds) {
+  if (dds.security.enable) {
+    spdlog::info("event=security_on keystore={} enclave={} strategy={}", dds.security.keystore,
+                 dds.security.enclave, dds.security.strategy);
+    return;
+  }
+  const bool loopback_only =
+      !dds.interfaces.empty() &&
+      std::all_of(dds.interfaces.begin(), dds.interfaces.end(),
+                  [](const std::string& a) { return a.rfind("127.", 0) == 0; });
+  if (!loopback_only) {
+    spdlog::warn(
+        "event=security_off reachable=network: any participant on DDS domain {} can read and "
+        "change every episode; turn on security (docs/security.md) or set dds.interfaces to "
+        "127.0.0.1",
+        dds.domain);
+  }
 }
 
 }  // namespace
@@ -102,6 +124,7 @@ int main(int argc, char** argv) {
     spdlog::error("event=start_failed reason=\"{}\"", dds.status().ToString());
     return 1;
   }
+  WarnIfOpen(config.dds);
   auto stats = (*core)->store().Stats();
   spdlog::info("event=serving episodes={} observations={} schema_version={}",
                stats.ok() ? stats->episodes : 0, stats.ok() ? stats->observations : 0,

@@ -29,6 +29,11 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("interfaces", c.dds.interfaces);
   v.Field("initial_peers", c.dds.initial_peers);
   v.Field("shared_memory", c.dds.shared_memory);
+  v.Section("security");
+  v.Field("enable", c.dds.security.enable);
+  v.Field("keystore", c.dds.security.keystore);
+  v.Field("enclave", c.dds.security.enclave);
+  v.Field("strategy", c.dds.security.strategy);
   v.Section("workers");
   v.Field("threads", c.workers.threads);
   v.Field("queue_capacity", c.workers.queue_capacity);

@@ -13,16 +13,26 @@ wire::DdsOptions IsolatedDds() {
   dds.partition = RandomId("himm-test-");
   dds.interfaces = {"127.0.0.1"};
   dds.initial_peers = {"127.0.0.1"};
+  dds.security = {};  // off unless the test turns it on, whatever the environment says
   return dds;
 }
 
 std::vector<std::string> DdsArgs(const wire::DdsOptions& dds, bool for_himmctl) {
   std::vector<std::string> a = {"--domain", std::to_string(dds.domain), "--partition",
                                 dds.partition};
+  const wire::SecurityOptions& sec = dds.security;
   if (for_himmctl) {
     for (const auto& i : dds.interfaces) a.insert(a.end(), {"--interface", i});
     for (const auto& p : dds.initial_peers) a.insert(a.end(), {"--peer", p});
+    if (sec.enable) {
+      a.insert(a.end(), {"--secure", "--keystore", sec.keystore, "--enclave", sec.enclave});
+    }
   } else {
+    if (sec.enable) {
+      a.insert(a.end(),
+               {"--set", "security.enable=true", "--set", "security.keystore=" + sec.keystore,
+                "--set", "security.enclave=" + sec.enclave});
+    }
     std::string ifaces, peers;
     for (const auto& i : dds.interfaces) ifaces += (ifaces.empty() ? "" : ",") + i;
     for (const auto& p : dds.initial_peers) peers += (peers.empty() ? "" : ",") + p;

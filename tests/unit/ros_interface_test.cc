@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -122,6 +123,33 @@ TEST_F(RosInterfaceTest, EveryIdlStructHasARosCounterpart) {
                               ? root_ / "ros/himm_msgs/srv" / (name.substr(0, under) + ".srv")
                               : root_ / "ros/himm_msgs/msg" / (name + ".msg");
     EXPECT_TRUE(fs::exists(file)) << name << " has no " << file;
+  }
+}
+
+// deploy/security/roles.txt, from which himm-keystore grants topics, names every service
+// once; the admin-only services are exactly the destructive and bulk ones.
+TEST(SecurityRolesTest, EveryServiceHasItsRoles) {
+  std::ifstream in(fs::path(HIMM_SOURCE_DIR) / "deploy/security/roles.txt");
+  ASSERT_TRUE(in) << "deploy/security/roles.txt is missing";
+  std::map<std::string, std::string> roles;
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream words(line);
+    std::string service, role, all;
+    words >> service;
+    while (words >> role) all += (all.empty() ? "" : " ") + role;
+    EXPECT_TRUE(roles.emplace(service, all).second) << service << " is listed twice";
+  }
+  std::vector<std::string> names;
+  std::apply([&](auto... svc) { (names.emplace_back(decltype(svc)::kName), ...); },
+             wire::AllServices{});
+  EXPECT_EQ(roles.size(), names.size());
+  const std::vector<std::string> admin_only = {"delete_episode", "extract_rules", "delete_rule",
+                                               "import_rules"};
+  for (const std::string& name : names) {
+    ASSERT_TRUE(roles.count(name)) << name << " has no roles in deploy/security/roles.txt";
+    const bool admin = std::find(admin_only.begin(), admin_only.end(), name) != admin_only.end();
+    EXPECT_EQ(roles[name], admin ? "admin" : "robot admin") << name;
   }
 }
 

@@ -20,6 +20,7 @@ enum class Code : int32_t {
   kDeadlineExceeded = 4,
   kNotFound = 5,
   kAlreadyExists = 6,
+  kPermissionDenied = 7,    // the caller's identity may not do this (DDS Security)
   kResourceExhausted = 8,   // server busy or payload over a limit
   kFailedPrecondition = 9,  // e.g. ingest into an ended episode
   kAborted = 10,
@@ -52,6 +53,7 @@ class [[nodiscard]] Status {
   }
   static Status DeadlineExceeded(std::string m) { return {Code::kDeadlineExceeded, std::move(m)}; }
   static Status Unavailable(std::string m) { return {Code::kUnavailable, std::move(m)}; }
+  static Status PermissionDenied(std::string m) { return {Code::kPermissionDenied, std::move(m)}; }
   static Status Internal(std::string m) { return {Code::kInternal, std::move(m)}; }
   static Status DataLoss(std::string m) { return {Code::kDataLoss, std::move(m)}; }
 

@@ -9,6 +9,29 @@
 
 namespace himm::wire {
 
+// DDS Security with an SROS2-layout keystore (docs/security.md): authentication (PKI-DH),
+// access control (signed governance and permissions) and encryption (AES-GCM). The defaults
+// come from the environment ROS 2 nodes read, so a himm process and an SROS2 node can use
+// the same files.
+struct SecurityOptions {
+  // Turn DDS Security on. Default: $ROS_SECURITY_ENABLE is "true", else off.
+  bool enable = false;
+  // The keystore directory (deploy/himm-keystore create). Default: $ROS_SECURITY_KEYSTORE.
+  std::string keystore;
+  // This process's identity in it, e.g. "/himm/robots/tb4-02": the files are read from
+  // <keystore>/enclaves<enclave>/. Default: $ROS_SECURITY_ENCLAVE.
+  std::string enclave;
+  // "Enforce": a missing or unusable security file is an error; "Permissive": the process
+  // runs without security when its files are missing, and says so. Default:
+  // $ROS_SECURITY_STRATEGY, else "Enforce".
+  std::string strategy = "Enforce";
+
+  // The options the SROS2 environment variables give.
+  static SecurityOptions FromEnvironment();
+  // <keystore>/enclaves<enclave>.
+  std::string EnclaveDir() const;
+};
+
 struct DdsOptions {
   // DDS domain. Default: $ROS_DOMAIN_ID, else 0.
   int domain = DefaultDomain();
@@ -28,6 +51,8 @@ struct DdsOptions {
   // of himmd or of a client, later processes on the host can stay cut off until every one
   // of them restarts (docs/robustness.md). UDP on loopback costs about 0.2 ms per MB.
   bool shared_memory = false;
+  // DDS Security. Default: from the SROS2 environment variables.
+  SecurityOptions security = SecurityOptions::FromEnvironment();
 
   static int DefaultDomain();
 };

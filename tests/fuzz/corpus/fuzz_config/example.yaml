@@ -16,6 +16,11 @@ dds:
   interfaces: []
   initial_peers: []
   shared_memory: false
+security:
+  enable: false
+  keystore: ""
+  enclave: ""
+  strategy: Enforce
 workers:
   threads: 4
   queue_capacity: 256
