@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstring>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -66,14 +67,18 @@ class LoopbackCapture {
       const ssize_t n = ::recv(fd_, frame.data(), frame.size(), 0);
       constexpr size_t kEth = sizeof(ether_header);
       if (n < static_cast<ssize_t>(kEth + sizeof(iphdr) + sizeof(udphdr))) continue;
-      const auto* eth = reinterpret_cast<const ether_header*>(frame.data());
-      if (ntohs(eth->ether_type) != ETHERTYPE_IP) continue;
-      const auto* ip = reinterpret_cast<const iphdr*>(frame.data() + kEth);
-      if (ip->protocol != IPPROTO_UDP) continue;
-      const size_t udp_at = kEth + ip->ihl * 4u;
+      // Copied out: the headers in the frame are not aligned for their structs.
+      ether_header eth;
+      std::memcpy(&eth, frame.data(), sizeof eth);
+      if (ntohs(eth.ether_type) != ETHERTYPE_IP) continue;
+      iphdr ip;
+      std::memcpy(&ip, frame.data() + kEth, sizeof ip);
+      if (ip.protocol != IPPROTO_UDP) continue;
+      const size_t udp_at = kEth + ip.ihl * 4u;
       if (static_cast<size_t>(n) < udp_at + sizeof(udphdr)) continue;
-      const auto* udp = reinterpret_cast<const udphdr*>(frame.data() + udp_at);
-      const int port = ntohs(udp->dest);
+      udphdr udp;
+      std::memcpy(&udp, frame.data() + udp_at, sizeof udp);
+      const int port = ntohs(udp.dest);
       if (port < low_ || port > high_) continue;
       std::lock_guard lock(mu_);
       payloads_.emplace_back(frame.data() + udp_at + sizeof(udphdr),
