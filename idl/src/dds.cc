@@ -6,6 +6,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cstdlib>
 #include <cstring>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
@@ -82,9 +83,9 @@ class StderrLog final : public eprosima::fastdds::dds::LogConsumer {
   void Consume(const eprosima::fastdds::dds::Log::Entry& e) override {
     using Kind = eprosima::fastdds::dds::Log::Kind;
     const std::string_view m = e.message;
-    if (m.find("topic not found in allow rule") != std::string_view::npos ||
-        m.find("Error checking creation of local") != std::string_view::npos ||
-        m.find("Problem creating associated") != std::string_view::npos) {
+    if (secured_.load() && (m.find("topic not found in allow rule") != std::string_view::npos ||
+                            m.find("Error checking creation of local") != std::string_view::npos ||
+                            m.find("Problem creating associated") != std::string_view::npos)) {
       return;
     }
     const char* level = e.kind == Kind::Error ? "error" : e.kind == Kind::Warning ? "warn" : "info";
@@ -97,6 +98,10 @@ class StderrLog final : public eprosima::fastdds::dds::LogConsumer {
               << (e.context.category != nullptr ? e.context.category : "") << " message=\"" << text
               << "\"\n";
   }
+
+  // Set once a participant of this process uses DDS Security: only then are refused topics
+  // expected, and their errors left out.
+  static inline std::atomic<bool> secured_{false};
 
  private:
   std::mutex mu_;
@@ -197,6 +202,7 @@ Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std
     }
     if (Status st = AddSecurity(sec, qos); st.ok()) {
       secure = true;
+      StderrLog::secured_ = true;
     } else if (sec.strategy == "Enforce") {
       return st;
     } else {
