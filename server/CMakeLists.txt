@@ -83,7 +83,7 @@ target_include_directories(himm_semantic PUBLIC ${HIMM_SERVER_INCLUDE})
 target_link_libraries(himm_semantic PUBLIC himm_store himm_embedders himm_reasoning)
 
 add_library(himm_service STATIC
-  service/config.cc service/core.cc service/memory_service.cc service/worker_pool.cc)
+  service/access_policy.cc service/config.cc service/core.cc service/memory_service.cc service/worker_pool.cc)
 target_include_directories(himm_service PUBLIC ${HIMM_SERVER_INCLUDE})
 target_compile_definitions(himm_service PRIVATE HIMM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(himm_service PUBLIC himm_episodic himm_semantic himm_wire_options

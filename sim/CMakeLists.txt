@@ -12,6 +12,7 @@ target_link_libraries(himm_sim PUBLIC himm_agent himm_common opencv_core nlohman
 target_sources(himm_sim PRIVATE src/fleet.cc)
 
 add_executable(himm-sim tools/himm_sim.cc)
-target_compile_definitions(himm-sim PRIVATE HIMMD_BIN="$<TARGET_FILE:himmd>")
+target_compile_definitions(himm-sim PRIVATE HIMMD_BIN="$<TARGET_FILE:himmd>"
+  HIMM_KEYSTORE_TOOL="${PROJECT_SOURCE_DIR}/deploy/himm-keystore")
 target_link_libraries(himm-sim PRIVATE himm_sim CLI11::CLI11 opencv_imgcodecs Threads::Threads)
 add_dependencies(himm-sim himmd)

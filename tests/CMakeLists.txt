@@ -24,6 +24,7 @@ target_link_libraries(himm_test_util PUBLIC himm_common GTest::gtest opencv_core
 
 # Unit tests: white-box, they may include private headers of the libraries under test.
 add_executable(himm_unit_tests
+  unit/access_policy_test.cc
   unit/cdr_check_test.cc
   unit/codec_test.cc
   unit/config_test.cc

@@ -41,6 +41,12 @@ using ReturnCode_t = eprosima::fastrtps::types::ReturnCode_t;
 
 namespace {
 
+// " partition 'robots/tb4-02'" for messages; empty in the default partition.
+std::string PartitionsText(const wire::DdsOptions& dds) {
+  const std::vector<std::string> parts = wire::ClientPartitions(dds);
+  return parts.empty() ? std::string() : " partition '" + parts.front() + "'";
+}
+
 // Pause before the n-th re-send of a call answered UNAVAILABLE: exponential, capped, with
 // jitter between half and all of it.
 int64_t BusyBackoffMs(const ClientOptions& o, int retries) {
@@ -121,10 +127,13 @@ class Requester final : public RequesterBase,
     }
     // Under DDS Security the identity's permissions decide which services it may call:
     // the others fail at once, with the reason, instead of waiting for a server.
+    const std::string where = PartitionsText(shared_.options.dds);
     denied_ = Status::PermissionDenied(
         "the identity " + sec.enclave + " may not call " + std::string(Svc::kName) +
-        ": its DDS permissions do not grant " + wire::RequestTopic(Svc::kName) +
-        " (deploy/security/roles.txt; an admin identity may)");
+        ": its DDS permissions do not grant " + wire::RequestTopic(Svc::kName) + " in" +
+        (where.empty() ? " the default partition" : where) +
+        " (deploy/security/roles.txt: admins may; or the identity was added for another "
+        "dds.partition)");
     return Status::Ok();
   }
 
@@ -159,11 +168,10 @@ class Requester final : public RequesterBase,
     }
     if (!matched()) {
       const auto& dds = shared_.options.dds;
-      callback(Status::Unavailable(
-          "no himmd answers " + std::string(Svc::kName) + " on DDS domain " +
-          std::to_string(dds.domain) +
-          (dds.partition.empty() ? "" : " partition '" + dds.partition + "'") + " (waited " +
-          std::to_string(timeout_ms) + " ms); is the server running?"));
+      callback(Status::Unavailable("no himmd answers " + std::string(Svc::kName) +
+                                   " on DDS domain " + std::to_string(dds.domain) +
+                                   PartitionsText(dds) + " (waited " + std::to_string(timeout_ms) +
+                                   " ms); is the server running?"));
       return;
     }
     request.header().client_id(shared_.client_id);
@@ -449,10 +457,7 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
   Impl& s = *client->impl_;
   dds::PublisherQos pub_qos = dds::PUBLISHER_QOS_DEFAULT;
   dds::SubscriberQos sub_qos = dds::SUBSCRIBER_QOS_DEFAULT;
-  if (!options.dds.partition.empty()) {
-    pub_qos.partition().push_back(options.dds.partition.c_str());
-    sub_qos.partition().push_back(options.dds.partition.c_str());
-  }
+  wire::SetPartitions(wire::ClientPartitions(options.dds), pub_qos, sub_qos);
   auto* pub = s.participant->create_publisher(pub_qos);
   auto* sub = s.participant->create_subscriber(sub_qos);
   if (pub == nullptr || sub == nullptr) return Status::Internal("cannot create DDS publisher");
@@ -478,8 +483,7 @@ Status Client::WaitForServer(int timeout_ms) {
   if (ok) return Status::Ok();
   const auto& dds = impl_->shared.options.dds;
   return Status::Unavailable("no himmd found on DDS domain " + std::to_string(dds.domain) +
-                             (dds.partition.empty() ? "" : " partition '" + dds.partition + "'") +
-                             " within " + std::to_string(timeout_ms) + " ms");
+                             PartitionsText(dds) + " within " + std::to_string(timeout_ms) + " ms");
 }
 
 // Every call below is one service of himm/wire/services.h through Impl::Call.

@@ -76,27 +76,35 @@ ClientIdFilterFactory& FilterFactory() {
 }
 
 // Fast DDS's own log, on stderr as key=value lines like himm's (stdout stays for --json).
-// A client whose DDS permissions refuse a service's topics reports PERMISSION_DENIED for
-// it; Fast DDS's errors about that one refusal are left out, everything else is kept.
+// Under DDS Security, access control refusing a remote participant's endpoint is an audit
+// line (event=denied); a client whose own permissions refuse a service's topics reports
+// PERMISSION_DENIED for it, and Fast DDS's errors about that refusal are left out.
+// Everything else is kept.
 class StderrLog final : public eprosima::fastdds::dds::LogConsumer {
  public:
   void Consume(const eprosima::fastdds::dds::Log::Entry& e) override {
     using Kind = eprosima::fastdds::dds::Log::Kind;
     const std::string_view m = e.message;
-    if (secured_.load() && (m.find("topic not found in allow rule") != std::string_view::npos ||
-                            m.find("Error checking creation of local") != std::string_view::npos ||
-                            m.find("Problem creating associated") != std::string_view::npos)) {
-      return;
-    }
     const char* level = e.kind == Kind::Error ? "error" : e.kind == Kind::Warning ? "warn" : "info";
+    const char* event = "fastdds";
+    if (secured_.load()) {
+      if (m.find("Error checking create remote") != std::string_view::npos) {
+        level = "warn";
+        event = "denied source=access_control";
+      } else if (m.find("topic not found in allow rule") != std::string_view::npos ||
+                 m.find("Error checking creation of local") != std::string_view::npos ||
+                 m.find("Problem creating associated") != std::string_view::npos) {
+        return;
+      }
+    }
     std::string text(m);
     for (char& c : text) {
       if (c == '"' || c == '\n') c = '\'';
     }
     std::lock_guard lock(mu_);
-    std::cerr << "ts=" << e.timestamp << " level=" << level << " event=fastdds category="
-              << (e.context.category != nullptr ? e.context.category : "") << " message=\"" << text
-              << "\"\n";
+    std::cerr << "ts=" << e.timestamp << " level=" << level << " event=" << event
+              << " category=" << (e.context.category != nullptr ? e.context.category : "")
+              << " message=\"" << text << "\"\n";
   }
 
   // Set once a participant of this process uses DDS Security: only then are refused topics
@@ -165,7 +173,8 @@ bool ReplyIsFor(const uint8_t* data, uint32_t length, std::string_view client_id
   return chars == client_id.size() && std::memcmp(data + 8, client_id.data(), chars) == 0;
 }
 
-Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std::string& name) {
+Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std::string& name,
+                                                  dds::DomainParticipantListener* listener) {
   if (o.domain < 0 || o.domain > 232) {
     return Status::InvalidArgument("DDS domain " + std::to_string(o.domain) + " is outside 0..232");
   }
@@ -210,8 +219,8 @@ Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std
       spdlog::warn("event=security_off strategy=Permissive reason=\"{}\"", st.message());
     }
   }
-  auto* participant =
-      dds::DomainParticipantFactory::get_instance()->create_participant(o.domain, qos);
+  auto* participant = dds::DomainParticipantFactory::get_instance()->create_participant(
+      o.domain, qos, listener, dds::StatusMask::none());
   if (participant == nullptr && secure) {
     return Status::FailedPrecondition(
         "Fast DDS refused the security files of enclave " + sec.enclave + " in " + sec.keystore +
@@ -228,6 +237,20 @@ Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std
     return Status::Internal("cannot register the client-id content filter");
   }
   return participant;
+}
+
+bool UsesSecurity(const dds::DomainParticipant* participant) {
+  const auto& props = participant->get_qos().properties().properties();
+  return std::any_of(props.begin(), props.end(),
+                     [](const auto& p) { return p.name() == "dds.sec.auth.plugin"; });
+}
+
+void SetPartitions(const std::vector<std::string>& partitions, dds::PublisherQos& publisher,
+                   dds::SubscriberQos& subscriber) {
+  for (const std::string& p : partitions) {
+    publisher.partition().push_back(p.c_str());
+    subscriber.partition().push_back(p.c_str());
+  }
 }
 
 void DeleteParticipant(dds::DomainParticipant* participant) {

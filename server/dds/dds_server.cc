@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <fastdds/rtps/common/WriteParams.h>
+#include <fastdds/rtps/writer/WriterDiscoveryInfo.h>
 #include <atomic>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
@@ -14,11 +15,14 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <functional>
+#include <map>
+#include <mutex>
 #include <sstream>
 #include <tuple>
 #include <type_traits>
 
 #include "himm/common/clock.h"
+#include "himm/server/access_policy.h"
 #include "himm/wire/checked_type.h"
 #include "himm/wire/convert.h"
 #include "himm/wire/dds.h"
@@ -55,10 +59,17 @@ class DropLog {
   std::atomic<int64_t> last_log_ns_{0};
 };
 
-// Logs each remote participant's DDS Security authentication: refused ones as warnings (a
-// participant without certificates from this keystore's CA, or with an expired one).
-class AuthenticationLog final : public dds::DomainParticipantListener {
+// Watches the remote participants and writers: logs each DDS Security authentication
+// (refused ones as warnings: no certificate of this keystore's CA, or an expired one), and
+// under security knows every remote writer's caller by the partitions it announced, which
+// access control checked against its signed permissions before it could match. Fast DDS
+// reports a writer before pairing it, so its caller is known before its first sample.
+class ParticipantWatch final : public dds::DomainParticipantListener {
  public:
+  explicit ParticipantWatch(std::string base) : base_(std::move(base)) {}
+  // Set once the participant exists: whether it runs DDS Security.
+  void set_secure(bool secure) { secure_ = secure; }
+
   void onParticipantAuthentication(dds::DomainParticipant* /*participant*/,
                                    rtps::ParticipantAuthenticationInfo&& info) override {
     std::ostringstream guid;
@@ -69,6 +80,38 @@ class AuthenticationLog final : public dds::DomainParticipantListener {
       spdlog::warn("event=authentication_refused participant={}", guid.str());
     }
   }
+
+  void on_publisher_discovery(dds::DomainParticipant* /*participant*/,
+                              rtps::WriterDiscoveryInfo&& info) override {
+    const rtps::GUID_t& guid = info.info.guid();
+    std::lock_guard lock(mu_);
+    switch (info.status) {
+      case rtps::WriterDiscoveryInfo::DISCOVERED_WRITER:
+      case rtps::WriterDiscoveryInfo::CHANGED_QOS_WRITER:
+        callers_[guid] = AuthenticatedCaller(base_, info.info.m_qos.m_partition.getNames());
+        break;
+      case rtps::WriterDiscoveryInfo::REMOVED_WRITER:
+        callers_.erase(guid);
+        break;
+    }
+  }
+
+  // The caller behind a request's writer; without security anyone.
+  Caller CallerOf(const rtps::GUID_t& writer) const {
+    if (!secure_) return Caller{};
+    std::lock_guard lock(mu_);
+    if (auto it = callers_.find(writer); it != callers_.end()) return it->second;
+    Caller unknown;
+    unknown.kind = Caller::Kind::kOther;
+    unknown.partitions = "<undiscovered writer>";
+    return unknown;
+  }
+
+ private:
+  std::atomic<bool> secure_{false};
+  const std::string base_;
+  mutable std::mutex mu_;
+  std::map<rtps::GUID_t, Caller> callers_;  // GUARDED_BY(mu_)
 };
 
 // Type-erased endpoint so the server can hold all of them in one list.
@@ -78,10 +121,11 @@ class Endpoint {
   virtual void Close() = 0;
 };
 
-// Who asked, for the handlers that log or (later) authorise by it.
+// Who asked, for the handlers that log or authorise by it.
 struct CallContext {
   const std::string& client_id;
   uint64_t request_id = 0;
+  const Caller& caller;
 };
 
 // Serves one service: takes requests, decodes them with the service's codec, runs the
@@ -96,7 +140,8 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
 
   ServiceEndpoint(dds::DomainParticipant* participant, dds::Publisher* publisher,
                   dds::Subscriber* subscriber, WorkerPool& pool, std::atomic<bool>& accepting,
-                  const Clock& clock, const wire::CdrLimits& limits, Handler handler)
+                  const Clock& clock, const wire::CdrLimits& limits, const ParticipantWatch& watch,
+                  Handler handler)
       : limits_(limits),
         clock_(clock),
         drops_(Svc::kName, clock),
@@ -105,6 +150,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
         subscriber_(subscriber),
         pool_(pool),
         accepting_(accepting),
+        watch_(watch),
         handler_(std::move(handler)) {}
 
   Status Create() {
@@ -165,8 +211,11 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
         Refuse(*request, related, Status::Unavailable("himmd is shutting down; retry on restart"));
         continue;
       }
-      const bool queued = pool_.TrySubmit(
-          [this, request, related, received_ns] { Execute(*request, related, received_ns); });
+      const bool queued =
+          pool_.TrySubmit([this, request, related, received_ns,
+                           caller = watch_.CallerOf(info.sample_identity.writer_guid())] {
+            Execute(*request, caller, related, received_ns);
+          });
       if (!queued) {
         Refuse(*request, related,
                Status::Unavailable("himmd is busy (" + std::to_string(pool_.capacity()) +
@@ -184,7 +233,8 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     Reply(request, related, status, Response());
   }
 
-  void Execute(const Request& request, const rtps::SampleIdentity& related, int64_t received_ns) {
+  void Execute(const Request& request, const Caller& caller, const rtps::SampleIdentity& related,
+               int64_t received_ns) {
     Response response;
     Status status;
     const uint32_t deadline_ms = request.header().deadline_ms();
@@ -195,7 +245,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
           " ms in the queue, past its deadline of " + std::to_string(deadline_ms) + " ms");
     } else {
       try {
-        status = Run(request, response);
+        status = Run(request, caller, response);
       } catch (const std::exception& e) {
         status = Status::Internal(std::string("unexpected error: ") + e.what());
       }
@@ -204,6 +254,10 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     if (status.ok()) {
       spdlog::debug("event=request service={} client={} request={} code=OK ms={:.2f}", Svc::kName,
                     request.header().client_id(), request.header().request_id(), ms);
+    } else if (status.code() == Code::kPermissionDenied) {
+      spdlog::warn("event=denied service={} identity=\"{}\" client={} request={} message=\"{}\"",
+                   Svc::kName, caller.ToString(), request.header().client_id(),
+                   request.header().request_id(), status.message());
     } else {
       spdlog::info("event=request service={} client={} request={} code={} ms={:.2f} message=\"{}\"",
                    Svc::kName, request.header().client_id(), request.header().request_id(),
@@ -213,10 +267,10 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
   }
 
   // Decodes, handles, encodes; the call's status.
-  Status Run(const Request& request, Response& response) {
+  Status Run(const Request& request, const Caller& caller, Response& response) {
     Result<typename Svc::Query> query = Svc::Decode(request);
     if (!query.ok()) return query.status();
-    const CallContext context{request.header().client_id(), request.header().request_id()};
+    const CallContext context{request.header().client_id(), request.header().request_id(), caller};
     Result<typename Svc::Reply> reply = handler_(*query, context);
     if (!reply.ok()) return reply.status();
     Svc::Encode(std::move(reply).value(), &response);
@@ -245,6 +299,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
   dds::Subscriber* subscriber_;
   WorkerPool& pool_;
   std::atomic<bool>& accepting_;
+  const ParticipantWatch& watch_;
   Handler handler_;
   dds::Topic* req_topic_ = nullptr;
   dds::Topic* rep_topic_ = nullptr;
@@ -260,7 +315,7 @@ struct DdsServer::Impl {
   dds::Publisher* publisher = nullptr;
   dds::Subscriber* subscriber = nullptr;
   std::atomic<bool> accepting{true};
-  AuthenticationLog authentication_log;
+  std::unique_ptr<ParticipantWatch> watch;
   std::vector<std::unique_ptr<Endpoint>> endpoints;
   Status first_error;  // of the Serve calls
 
@@ -286,7 +341,7 @@ struct DdsServer::Impl {
     if (!first_error.ok()) return;
     auto ep = std::make_unique<ServiceEndpoint<Svc>>(
         participant, publisher, subscriber, *pool, accepting, *clock,
-        Svc::kBulkRequest ? bulk_requests : small_requests, std::move(h));
+        Svc::kBulkRequest ? bulk_requests : small_requests, *watch, std::move(h));
     first_error = ep->Create();
     endpoints.push_back(std::move(ep));
   }
@@ -298,17 +353,29 @@ struct DdsServer::Impl {
 Status DdsServer::Impl::ServeAll() {
   using namespace himm::wire;  // NOLINT: the service declarations
   MemoryService& m = *service;
-  Serve<BeginEpisodeService>(&MemoryService::BeginEpisode);
-  Serve<EndEpisodeService>(
-      [&m](const EndEpisodeQuery& q) { return m.EndEpisode(q.episode_id, q.end_ns, q.outcome); });
+  const AccessPolicy& access = m.access();
+  Serve<BeginEpisodeService>([&](const Episode& e, const CallContext& c) -> Result<BeginResult> {
+    HIMM_RETURN_IF_ERROR(access.MayBegin(c.caller, e));
+    return m.BeginEpisode(e);
+  });
+  Serve<EndEpisodeService>([&](const EndEpisodeQuery& q, const CallContext& c) -> Result<bool> {
+    HIMM_RETURN_IF_ERROR(access.MayWrite(c.caller, EndEpisodeService::kName, q.episode_id));
+    return m.EndEpisode(q.episode_id, q.end_ns, q.outcome);
+  });
   Serve<GetEpisodeService>(&MemoryService::GetEpisode);
   Serve<ListEpisodesService>(&MemoryService::ListEpisodes);
-  Serve<DeleteEpisodeService>([&m](const EpisodeId& id, const CallContext& c) -> Result<Count> {
+  Serve<DeleteEpisodeService>([&](const EpisodeId& id, const CallContext& c) -> Result<Count> {
+    HIMM_RETURN_IF_ERROR(access.MayAdminister(c.caller, DeleteEpisodeService::kName));
     HIMM_ASSIGN_OR_RETURN(Count n, m.DeleteEpisode(id));
-    spdlog::info("event=episode_deleted episode={} observations={} client={}", id, n, c.client_id);
+    spdlog::info("event=episode_deleted episode={} observations={} client={} identity=\"{}\"", id,
+                 n, c.client_id, c.caller.ToString());
     return n;
   });
-  Serve<IngestObservationService>(&MemoryService::IngestObservation);
+  Serve<IngestObservationService>([&](const Observation& o,
+                                      const CallContext& c) -> Result<IngestResult> {
+    HIMM_RETURN_IF_ERROR(access.MayWrite(c.caller, IngestObservationService::kName, o.episode_id));
+    return m.IngestObservation(o);
+  });
   Serve<GetObservationService>([&m](const ObservationQuery& q) {
     return m.GetObservation(q.episode_id, q.step, q.include_images, q.at_or_after);
   });
@@ -323,16 +390,25 @@ Status DdsServer::Impl::ServeAll() {
   Serve<QueryRegionsService>(&MemoryService::QueryRegions);
   Serve<RecallService>(&MemoryService::Recall);
   Serve<PruneFrontiersService>(&MemoryService::PruneFrontiers);
-  Serve<ExtractRulesService>(&MemoryService::ExtractRules);
+  Serve<ExtractRulesService>(
+      [&](const EpisodeId& id, const CallContext& c) -> Result<ExtractionResult> {
+        HIMM_RETURN_IF_ERROR(access.MayAdminister(c.caller, ExtractRulesService::kName));
+        return m.ExtractRules(id);
+      });
   Serve<QueryRulesService>(&MemoryService::QueryRules);
   Serve<ListRulesService>([&m](const RuleFilter& f) { return m.ListRules(f.category, f.key); });
   Serve<GetRuleService>(&MemoryService::GetRule);
-  Serve<DeleteRuleService>([&m](const wire::RuleId& id, const CallContext& c) -> Result<Deleted> {
+  Serve<DeleteRuleService>([&](const wire::RuleId& id, const CallContext& c) -> Result<Deleted> {
+    HIMM_RETURN_IF_ERROR(access.MayAdminister(c.caller, DeleteRuleService::kName));
     HIMM_ASSIGN_OR_RETURN(Deleted deleted, m.DeleteRule(id));
-    if (deleted) spdlog::info("event=rule_deleted rule={} client={}", id, c.client_id);
+    if (deleted) {
+      spdlog::info("event=rule_deleted rule={} client={} identity=\"{}\"", id, c.client_id,
+                   c.caller.ToString());
+    }
     return deleted;
   });
-  Serve<ImportRulesService>([&m](const Rules& rules) -> Result<ImportResult> {
+  Serve<ImportRulesService>([&](const Rules& rules, const CallContext& c) -> Result<ImportResult> {
+    HIMM_RETURN_IF_ERROR(access.MayAdminister(c.caller, ImportRulesService::kName));
     HIMM_ASSIGN_OR_RETURN(Count added, m.ImportRules(rules));
     return ImportResult{added, static_cast<Count>(rules.size()) - added};
   });
@@ -366,16 +442,18 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   impl->pool = &pool;
   impl->service = &service;
   impl->clock = &clock;
-  HIMM_ASSIGN_OR_RETURN(impl->participant, wire::CreateParticipant(options, "himmd"));
+  impl->watch = std::make_unique<ParticipantWatch>(options.partition);
+  HIMM_ASSIGN_OR_RETURN(impl->participant,
+                        wire::CreateParticipant(options, "himmd", impl->watch.get()));
   std::unique_ptr<DdsServer> server(new DdsServer(std::move(impl)));
   Impl& s = *server->impl_;
-  s.participant->set_listener(&s.authentication_log, dds::StatusMask::none());
+  const bool secure = wire::UsesSecurity(s.participant);
+  s.watch->set_secure(secure);
   dds::PublisherQos pub_qos = dds::PUBLISHER_QOS_DEFAULT;
   dds::SubscriberQos sub_qos = dds::SUBSCRIBER_QOS_DEFAULT;
-  if (!options.partition.empty()) {
-    pub_qos.partition().push_back(options.partition.c_str());
-    sub_qos.partition().push_back(options.partition.c_str());
-  }
+  wire::DdsOptions served = options;
+  served.security.enable = secure;
+  wire::SetPartitions(wire::ServerPartitions(served), pub_qos, sub_qos);
   s.publisher = s.participant->create_publisher(pub_qos);
   s.subscriber = s.participant->create_subscriber(sub_qos);
   if (s.publisher == nullptr || s.subscriber == nullptr) {

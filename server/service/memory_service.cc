@@ -25,6 +25,7 @@ MemoryService::MemoryService(Store& store, ValidationLimits limits, ServiceParts
                 {parts.mapper, parts.index, parts.reasoner, parts.embedders}, limits_, semantic_),
       semantic_memory_(store.rules(), store.episodes(), parts.reasoner, parts.embedders, limits_,
                        semantic_),
+      access_(store.episodes()),
       clock_(clock),
       started_ns_(clock.MonotonicNs()) {}
 

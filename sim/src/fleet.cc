@@ -73,6 +73,10 @@ Result<std::vector<SubtaskReport>> RunRound(const FleetOptions& o, const std::st
                                      std::to_string(o.recall_k)};
     for (const std::string& i : o.dds.interfaces) args.insert(args.end(), {"--interface", i});
     for (const std::string& p : o.dds.initial_peers) args.insert(args.end(), {"--peer", p});
+    if (o.dds.security.enable) {
+      args.insert(args.end(), {"--secure", "--keystore", o.dds.security.keystore, "--enclave",
+                               RobotEnclave(round.per_robot[r].front().robot_id)});
+    }
     if (episodic) args.push_back("--episodic");
     if (semantic) args.push_back("--semantic");
     if (o.pngs) args.insert(args.end(), {"--png-dir", o.out_dir + "/png"});
@@ -174,7 +178,7 @@ std::vector<RoundPlan> Schedule(const FleetOptions& o, Split split) {
       p.episode = r;
       p.kind = r % 2 == 0 ? TaskKind::kEqa : TaskKind::kGoat;
       p.split = split;
-      p.robot_id = "robot-" + std::to_string(robot);
+      p.robot_id = RobotId(robot);
       p.seed =
           SeedOf({p.house_seed, static_cast<uint64_t>(split), static_cast<uint64_t>(1000 + r)});
       p.goat_subtasks = o.goat_subtasks;
@@ -250,6 +254,11 @@ Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, co
   if (!dds.initial_peers.empty()) {
     args.insert(args.end(), {"--set", "dds.initial_peers=" + list(dds.initial_peers)});
   }
+  if (dds.security.enable) {
+    args.insert(args.end(), {"--set", "security.enable=true", "--set",
+                             "security.keystore=" + dds.security.keystore, "--set",
+                             std::string("security.enclave=") + kServerEnclave});
+  }
   auto server = std::make_unique<ChildProcess>();
   if (!server->Start(himmd, args, log, log)) return Status::Internal("cannot start " + himmd);
   client::ClientOptions co;
@@ -263,6 +272,34 @@ Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, co
                   "himmd did not answer: " + st.message() + "\n" + Tail(ReadTextFile(log), 8));
   }
   return server;
+}
+
+std::string RobotEnclave(const std::string& robot_id) { return "/himm/robots/" + robot_id; }
+
+std::string RobotId(int index) { return "robot-" + std::to_string(index); }
+
+Status MakeFleetKeystore(const std::string& tool, const std::string& dir,
+                         const std::string& partition, int robots) {
+  std::error_code ec;
+  std::filesystem::remove_all(dir, ec);
+  auto keystore = [&](std::vector<std::string> args) -> Status {
+    args.insert(args.begin(), tool);
+    const ProcessResult r = Run("/bin/bash", args);
+    if (r.exit_code == 0) return Status::Ok();
+    return Status::Internal("himm-keystore " + args[1] + " failed: " + Tail(r.err, 6));
+  };
+  HIMM_RETURN_IF_ERROR(keystore({"create", dir}));
+  std::vector<std::pair<std::string, std::string>> identities = {{kServerEnclave, "server"},
+                                                                 {kFleetAdminEnclave, "admin"}};
+  for (int r = 0; r < robots; ++r) {
+    identities.emplace_back(RobotEnclave(RobotId(r)), "robot");
+  }
+  for (const auto& [enclave, role] : identities) {
+    std::vector<std::string> args = {"add", dir, enclave, "--role", role};
+    if (!partition.empty()) args.insert(args.end(), {"--partition", partition});
+    HIMM_RETURN_IF_ERROR(keystore(args));
+  }
+  return Status::Ok();
 }
 
 Status StopServing(ChildProcess& himmd, const std::string& log) {

@@ -31,6 +31,7 @@ struct DdsArgs {
   std::string partition;
   std::vector<std::string> interfaces = {"127.0.0.1"};
   std::vector<std::string> peers = {"127.0.0.1"};
+  wire::SecurityOptions security = wire::SecurityOptions::FromEnvironment();
 
   void Add(CLI::App* app) {
     app->add_option("--domain", domain, "DDS domain (default 42)");
@@ -38,12 +39,19 @@ struct DdsArgs {
     app->add_option("--interface", interfaces, "Network interface to use (default 127.0.0.1)");
     app->add_option("--peer", peers, "Unicast discovery peer (default 127.0.0.1)");
   }
+  // The robot's identity (the fleet passes each robot its own).
+  void AddSecurity(CLI::App* app) {
+    app->add_flag("--secure", security.enable, "Use DDS Security (default: $ROS_SECURITY_ENABLE)");
+    app->add_option("--keystore", security.keystore, "Keystore (default: $ROS_SECURITY_KEYSTORE)");
+    app->add_option("--enclave", security.enclave, "Identity (default: $ROS_SECURITY_ENCLAVE)");
+  }
   wire::DdsOptions Options() const {
     wire::DdsOptions d;
     d.domain = domain;
     d.partition = partition;
     d.interfaces = interfaces;
     d.initial_peers = peers;
+    d.security = security;
     return d;
   }
 };
@@ -93,7 +101,6 @@ int RunRobot(const DdsArgs& dds, const std::string& plans_file, const std::strin
   return 0;
 }
 
-// The directory of this program, to find himmd beside it in the build tree.
 // This program's path.
 std::string Self() {
   char buf[4096];
@@ -114,8 +121,23 @@ std::string Beside(const std::string& relative, const std::string& fallback) {
 }
 
 int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std::string& himmd,
-                    bool overwrite, bool json_out) {
+                    const std::string& keystore_tool, bool secure, bool overwrite, bool json_out) {
   if (dds.partition.empty()) dds.partition = RandomId("himm-fleet-");
+  ::mkdir(o.out_dir.c_str(), 0755);
+  // The fleet decides its own security: its himmd and robots do not follow the SROS2
+  // environment of the shell that started it.
+  dds.security = {};
+  ::unsetenv("ROS_SECURITY_ENABLE");
+  if (secure) {
+    const std::string keystore = o.out_dir + "/keystore";
+    if (Status st = sim::MakeFleetKeystore(keystore_tool, keystore, dds.partition, o.robots);
+        !st.ok()) {
+      return Fail("making the fleet's keystore", st);
+    }
+    char resolved[4096];
+    dds.security = {true, ::realpath(keystore.c_str(), resolved) ? resolved : keystore,
+                    sim::kFleetAdminEnclave, "Enforce"};
+  }
   o.dds = dds.Options();
   o.robot_program = Self();
   auto say = [&](const std::string& line) {
@@ -125,7 +147,6 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
     }
   };
   o.progress = say;
-  ::mkdir(o.out_dir.c_str(), 0755);
   const std::string log = o.out_dir + "/himmd.log";
   if (db.empty()) db = o.out_dir + "/himm.db";
   if (::access(db.c_str(), F_OK) == 0) {
@@ -141,6 +162,10 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
   if (!server.ok()) return Fail("starting " + himmd, server.status());
   say("himmd serving " + db + " on DDS domain " + std::to_string(dds.domain) + ", partition " +
       dds.partition + " (log " + log + ")");
+  if (secure) {
+    say("DDS Security on: keystore " + dds.security.keystore + ", himmd as " + sim::kServerEnclave +
+        ", each robot as " + sim::RobotEnclave("<robot id>"));
+  }
   say(std::to_string(o.robots) + " robots, " + std::to_string(o.train_houses) + " training and " +
       std::to_string(o.test_houses) + " test houses, " + std::to_string(o.episodes_per_house) +
       " episodes per house, seed " + std::to_string(o.seed) + "; memory at test: episodic " +
@@ -201,6 +226,13 @@ int main(int argc, char** argv) {
   f->add_option("--out", fleet.out_dir,
                 "Directory for PNGs, records and logs (default himm-fleet)");
   f->add_option("--himmd", himmd, "The himmd program")->capture_default_str();
+  bool secure = false;
+  std::string keystore_tool = Beside("deploy/himm-keystore", HIMM_KEYSTORE_TOOL);
+  f->add_flag("--secure", secure,
+              "Run under DDS Security: make a keystore in OUT/keystore, with an identity for "
+              "himmd and each robot");
+  f->add_option("--keystore-tool", keystore_tool, "The himm-keystore program")
+      ->capture_default_str();
   f->add_option("--robots", fleet.robots, "Robot processes (default 2)")->check(CLI::Range(1, 16));
   f->add_option("--train-houses", fleet.train_houses, "Training houses (default 2)")
       ->check(CLI::Range(0, 100));
@@ -223,6 +255,7 @@ int main(int argc, char** argv) {
   bool episodic = false, semantic = false, trace = false;
   CLI::App* r = app.add_subcommand("robot", "Run one robot's episode plans against himmd");
   robot_dds.Add(r);
+  robot_dds.AddSecurity(r);
   r->add_option("--plans", plans, "JSON array of episode plans")->required();
   r->add_option("--out", out, "Append a JSON line per subtask here")->required();
   r->add_option("--png-dir", png_dir, "Write trajectory and map PNGs here");
@@ -247,7 +280,8 @@ int main(int argc, char** argv) {
   if (f->parsed()) {
     fleet.episodic = !no_episodic;
     fleet.semantic = !no_semantic;
-    return RunFleetCommand(dds, fleet, db, himmd, overwrite || db.empty(), json_out);
+    return RunFleetCommand(dds, fleet, db, himmd, keystore_tool, secure, overwrite || db.empty(),
+                           json_out);
   }
   if (r->parsed()) {
     agent_options.episodic = episodic;

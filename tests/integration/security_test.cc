@@ -16,6 +16,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstring>
+#include <filesystem>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -25,6 +26,8 @@
 
 namespace himm::testing {
 namespace {
+
+namespace fs = std::filesystem;
 
 // Captures the UDP payloads that cross the loopback interface to one DDS domain's ports
 // (7400 + 250 * domain, 250 ports), with a raw packet socket (root, as in CI).
@@ -107,7 +110,7 @@ class SecurityTest : public ::testing::Test {
     Keystore({"create", keystore_});
     for (const auto& [enclave, role] :
          {std::pair{"/himm/server", "server"}, std::pair{"/himm/robots/r1", "robot"},
-          std::pair{"/himm/admins/ops", "admin"}}) {
+          std::pair{"/himm/robots/r2", "robot"}, std::pair{"/himm/admins/ops", "admin"}}) {
       Keystore({"add", keystore_, enclave, "--role", role, "--partition", dds_.partition});
     }
     server_ = std::make_unique<Himmd>(tmp_.file("himm.db"), As("/himm/server"));
@@ -199,6 +202,72 @@ TEST_F(SecurityTest, ARobotMayNotCallTheAdminServices) {
   EXPECT_EQ(admin.exit_code, 4) << admin.out << admin.err;
 }
 
+// Robot r1 and robot r2 each store their own episode; r1 can read r2's but not begin,
+// ingest into, end or delete it; the admin can delete it. himmd's audit log names each
+// refusal, and r2's episode is unchanged by all of them.
+TEST_F(SecurityTest, ARobotWritesOnlyItsOwnEpisodes) {
+  MakeEpisode(tmp_.file("rec-a"), {"--steps", "3", "--episode-id", "ep-a", "--robot", "r1"});
+  MakeEpisode(tmp_.file("rec-b"), {"--steps", "3", "--episode-id", "ep-b", "--robot", "r2"});
+  const wire::DdsOptions r1 = As("/himm/robots/r1");
+  const wire::DdsOptions admin = As("/himm/admins/ops");
+  ProcessResult own = Ctl(r1, {"ingest", "--no-progress", tmp_.file("rec-a")});
+  ASSERT_EQ(own.exit_code, 0) << own.err << server_->Log();
+  ProcessResult theirs =
+      Ctl(As("/himm/robots/r2"), {"ingest", "--no-progress", tmp_.file("rec-b")});
+  ASSERT_EQ(theirs.exit_code, 0) << theirs.err << server_->Log();
+
+  // r1 replaying r2's recording: the episode names robot r2.
+  ProcessResult begin = Ctl(r1, {"--json", "ingest", "--no-progress", tmp_.file("rec-b")});
+  EXPECT_EQ(begin.exit_code, 6) << begin.out << begin.err;
+  EXPECT_NE(begin.out.find("PERMISSION_DENIED"), std::string::npos) << begin.out;
+  EXPECT_NE(begin.out.find("robot 'r1'"), std::string::npos) << begin.out;
+  // The same recording under r1's own name, into r2's episode id.
+  MakeEpisode(tmp_.file("rec-c"), {"--steps", "2", "--episode-id", "ep-b", "--robot", "r1"});
+  ProcessResult into = Ctl(r1, {"--json", "ingest", "--no-progress", tmp_.file("rec-c")});
+  EXPECT_EQ(into.exit_code, 6) << into.out << into.err;
+  EXPECT_NE(into.out.find("belongs to robot 'r2'"), std::string::npos) << into.out;
+
+  // Direct calls: reading r2's episode works, writing into it does not.
+  auto client = ConnectClient(r1);
+  ASSERT_NE(client, nullptr);
+  Result<StoredObservation> read = client->GetObservation("ep-b", 0, /*include_images=*/true);
+  ASSERT_TRUE(read.ok()) << read.status().ToString();
+  Observation forged = read->observation;
+  forged.step = 50;
+  Result<IngestResult> ingest = client->Ingest(forged);
+  EXPECT_EQ(ingest.status().code(), Code::kPermissionDenied) << ingest.status().ToString();
+  EXPECT_NE(ingest.status().message().find("episode 'ep-b'"), std::string::npos);
+  Result<bool> end = client->EndEpisode("ep-b", Outcome{false, "forged", 0});
+  EXPECT_EQ(end.status().code(), Code::kPermissionDenied) << end.status().ToString();
+  client.reset();
+  ProcessResult del = Ctl(r1, {"--json", "episodes", "delete", "ep-b"});
+  EXPECT_EQ(del.exit_code, 6) << del.out << del.err;
+
+  // Nothing changed: r2's episode has its 3 observations and its own outcome.
+  ProcessResult show = Ctl(admin, {"--json", "episodes", "show", "ep-b"});
+  ASSERT_EQ(show.exit_code, 0) << show.err;
+  const nlohmann::json episode = nlohmann::json::parse(show.out);
+  EXPECT_EQ(episode["observation_count"], 3) << show.out;
+  EXPECT_EQ(episode["robot_id"], "r2");
+  EXPECT_EQ(show.out.find("forged"), std::string::npos) << show.out;
+
+  ProcessResult admin_del = Ctl(admin, {"episodes", "delete", "ep-b"});
+  EXPECT_EQ(admin_del.exit_code, 0) << admin_del.out << admin_del.err;
+
+  const std::string log = server_->Log();
+  size_t denials = 0;
+  for (size_t at = log.find("event=denied"); at != std::string::npos;
+       at = log.find("event=denied", at + 1)) {
+    ++denials;
+  }
+  EXPECT_EQ(denials, 4u) << log;  // begin, begin, ingest, end
+  EXPECT_NE(log.find("event=denied service=ingest_observation identity=\"robot 'r1'\""),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("event=episode_deleted episode=ep-b"), std::string::npos) << log;
+  EXPECT_NE(log.find("identity=\"admin"), std::string::npos) << log;
+}
+
 // The instruction of the recorded episode and the start of its JPEG images (start of image
 // and the JFIF header: 11 bytes, which ciphertext does not repeat by chance) travel in
 // plaintext without security and not at all with it; the plain run shows that the check
@@ -229,6 +298,54 @@ TEST_F(SecurityTest, ASecureRunCarriesNoPlaintextAndAPlainRunDoes) {
   EXPECT_FALSE(AnyContains(encrypted, jpeg_start)) << "an image crossed in plaintext";
   EXPECT_TRUE(AnyContains(clear, instruction)) << "the check cannot see a plaintext instruction";
   EXPECT_TRUE(AnyContains(clear, jpeg_start)) << "the check cannot see a plaintext JPEG";
+}
+
+// himm-sim fleet --secure: a keystore of its own, himmd and every robot under their own
+// identity, and the same results as the plain run of the same seed.
+TEST(SecureFleetTest, RunsTheSameDemoUnderEveryRobotsOwnIdentity) {
+  TempDir tmp;
+  auto fleet = [&](const std::string& out, bool secure) {
+    const wire::DdsOptions dds = IsolatedDds();
+    std::vector<std::string> args = {"fleet",
+                                     "--out",
+                                     out,
+                                     "--train-houses",
+                                     "1",
+                                     "--test-houses",
+                                     "1",
+                                     "--episodes",
+                                     "2",
+                                     "--robots",
+                                     "2",
+                                     "--seed",
+                                     "5",
+                                     "--domain",
+                                     std::to_string(dds.domain),
+                                     "--partition",
+                                     dds.partition};
+    if (secure) args.push_back("--secure");
+    return himm::Run(HIMM_SIM_BIN, args);
+  };
+  const std::string secure_out = tmp.file("secure"), plain_out = tmp.file("plain");
+  const ProcessResult secure = fleet(secure_out, true);
+  ASSERT_EQ(secure.exit_code, 0) << secure.out << secure.err;
+  EXPECT_NE(secure.out.find("DDS Security on"), std::string::npos) << secure.out;
+  const ProcessResult plain = fleet(plain_out, false);
+  ASSERT_EQ(plain.exit_code, 0) << plain.out << plain.err;
+
+  for (const char* enclave :
+       {"/himm/server", "/himm/admins/fleet", "/himm/robots/robot-0", "/himm/robots/robot-1"}) {
+    EXPECT_TRUE(fs::exists(secure_out + "/keystore/enclaves" + enclave + "/permissions.p7s"))
+        << enclave;
+  }
+  const std::string log = ReadTextFile(secure_out + "/himmd.log");
+  EXPECT_NE(log.find("event=security_on"), std::string::npos) << log;
+  EXPECT_EQ(log.find("event=denied"), std::string::npos) << log;
+  EXPECT_EQ(ReadTextFile(plain_out + "/himmd.log").find("event=security_on"), std::string::npos);
+  // Each robot stored its episodes under its own identity, which ownership checked.
+  const std::string results = ReadTextFile(secure_out + "/results.jsonl");
+  EXPECT_NE(results.find("\"robot_id\":\"robot-1\""), std::string::npos);
+  EXPECT_EQ(results, ReadTextFile(plain_out + "/results.jsonl"));
 }
 
 }  // namespace

@@ -5,8 +5,11 @@
 // Internal to the edge; public headers use himm/wire/dds_options.h.
 
 #include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/publisher/qos/PublisherQos.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+#include <fastdds/dds/subscriber/qos/SubscriberQos.hpp>
 #include <memory>
 #include <string>
 #include <vector>
@@ -18,8 +21,18 @@ namespace himm::wire {
 
 // Creates a participant with explicit transports (SHM and UDPv4 sized per the options) and
 // registers the client-id filter factory. UNAVAILABLE when Fast DDS refuses.
-Result<eprosima::fastdds::dds::DomainParticipant*> CreateParticipant(const DdsOptions& options,
-                                                                     const std::string& name);
+// `listener`, when given, hears the participant's events from its first discovery on (no
+// status callbacks: StatusMask none).
+Result<eprosima::fastdds::dds::DomainParticipant*> CreateParticipant(
+    const DdsOptions& options, const std::string& name,
+    eprosima::fastdds::dds::DomainParticipantListener* listener = nullptr);
+// True when the participant runs DDS Security (false also when a Permissive strategy fell
+// back to running without it).
+bool UsesSecurity(const eprosima::fastdds::dds::DomainParticipant* participant);
+// Puts publisher and subscriber QoS in `partitions` (none: the default partition).
+void SetPartitions(const std::vector<std::string>& partitions,
+                   eprosima::fastdds::dds::PublisherQos& publisher,
+                   eprosima::fastdds::dds::SubscriberQos& subscriber);
 // Deletes the participant and every entity it holds.
 void DeleteParticipant(eprosima::fastdds::dds::DomainParticipant* participant);
 

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace himm::wire {
@@ -56,5 +57,23 @@ struct DdsOptions {
 
   static int DefaultDomain();
 };
+
+// Robot identities (docs/security.md, "Ownership"). Under DDS Security a robot's signed
+// permissions confine its endpoints to its own partition, "<partition>/robots/<robot id>"
+// ("robots/<robot id>" when dds.partition is empty); himmd serves that partition of every
+// robot besides dds.partition itself, and knows each request's robot by the partition its
+// writer announced, which access control has checked against the robot's permissions.
+std::string RobotPartition(std::string_view base, std::string_view robot_id);
+// The robot id of a robot's enclave ".../robots/<id>"; empty for any other enclave.
+std::string RobotOfEnclave(std::string_view enclave);
+// The robot id that a writer's partitions prove under `base`: set when they are exactly
+// one robot's partition, empty otherwise.
+std::string RobotOfPartitions(std::string_view base, const std::vector<std::string>& partitions);
+// The partitions of a client's endpoints: its robot partition when security is on and its
+// enclave is a robot's, else dds.partition (none when empty).
+std::vector<std::string> ClientPartitions(const DdsOptions& options);
+// The partitions of himmd's endpoints: dds.partition (none when empty), and with security
+// every robot partition below it.
+std::vector<std::string> ServerPartitions(const DdsOptions& options);
 
 }  // namespace himm::wire

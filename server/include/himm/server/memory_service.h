@@ -14,6 +14,7 @@
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 #include "himm/common/validation.h"
+#include "himm/server/access_policy.h"
 #include "himm/server/episodic_memory.h"
 #include "himm/server/mapper.h"
 #include "himm/server/reasoner.h"
@@ -76,6 +77,8 @@ class MemoryService {
   }
 
   const ValidationLimits& limits() const { return limits_; }
+  // Who may write which episodes; the DDS edge asks it per request.
+  const AccessPolicy& access() const { return access_; }
 
  private:
   // INVALID_ARGUMENT when the observation's camera lies farther than
@@ -93,6 +96,7 @@ class MemoryService {
   const ValidationLimits limits_;
   EpisodicMemory episodic_;
   SemanticMemory semantic_memory_;
+  AccessPolicy access_;
   // Where each episode's first stored observation was taken, as CheckMapRadius needs it.
   std::mutex anchors_mu_;
   std::unordered_map<std::string, Eigen::Vector2d> anchors_;  // GUARDED_BY(anchors_mu_)

@@ -60,11 +60,28 @@ struct FleetReport {
   double seconds = 0;
 };
 
-// Runs the phases against the himmd serving on `o.dds` (already running).
+// A secure fleet (himm-sim fleet --secure): himmd, the fleet's admin (rule extraction) and
+// every robot run under their own DDS Security identity from one keystore, each robot as
+// "/himm/robots/<robot id>", so that himmd lets it write only its own episodes.
+inline constexpr const char* kServerEnclave = "/himm/server";
+inline constexpr const char* kFleetAdminEnclave = "/himm/admins/fleet";
+std::string RobotEnclave(const std::string& robot_id);
+// The robot id of the fleet's robot process `index`: "robot-<index>".
+std::string RobotId(int index);
+// Makes a keystore in `dir` (replacing one there) with the server's, the fleet admin's and
+// robots robot-0 .. robot-(robots-1)'s identities for DDS partition `partition`, with the
+// himm-keystore program `tool`.
+Status MakeFleetKeystore(const std::string& tool, const std::string& dir,
+                         const std::string& partition, int robots);
+
+// Runs the phases against the himmd serving on `o.dds` (already running). With
+// o.dds.security on, o.dds is the fleet admin's identity and each robot runs as its own.
 Result<FleetReport> RunFleet(const FleetOptions& o);
 
 // Starts `himmd` serving `db` on `dds` (loopback peers as given), its log in `log`, with
-// `settings` ("KEY=VALUE", as `himmd --set` takes them), and waits until it answers.
+// `settings` ("KEY=VALUE", as `himmd --set` takes them), and waits until it answers. With
+// dds.security on, himmd runs as kServerEnclave of the same keystore and `dds` is the
+// identity that waits for it.
 Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, const std::string& db,
                                                     const wire::DdsOptions& dds,
                                                     const std::string& log,
