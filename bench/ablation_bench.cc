@@ -19,6 +19,7 @@
 
 #include "bench_util.h"
 #include "himm/common/clock.h"
+#include "himm/common/logging.h"
 #include "himm/sim/fleet.h"
 
 namespace {
@@ -282,6 +283,7 @@ struct Ablation {
 }  // namespace
 
 int main(int argc, char** argv) {
+  himm::LogToStderr("himm-bench-ablation", "warn");
   CLI::App app{"himm-bench-ablation: memory ablation on simulated houses"};
   int seeds = 5;
   uint64_t first_seed = 1;

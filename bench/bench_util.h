@@ -57,6 +57,7 @@ inline wire::DdsOptions LoopbackDds() {
   dds.partition = RandomId("himm-bench-");
   dds.interfaces = {"127.0.0.1"};
   dds.initial_peers = {"127.0.0.1"};
+  dds.security = {};  // plain, whatever the environment says
   return dds;
 }
 

@@ -30,6 +30,7 @@
 #include "himm/common/child_process.h"
 #include "himm/common/clock.h"
 #include "himm/common/image_codec.h"
+#include "himm/common/logging.h"
 
 namespace {
 
@@ -277,6 +278,7 @@ nlohmann::json ToJson(const Totals& t, int writers, uint32_t seed) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  himm::LogToStderr("himm-crash-cycles", "warn");
   CLI::App app{
       "himm-crash-cycles - kill -9 himmd at random moments under write load, restart it and "
       "check that nothing acknowledged is lost and nothing half-written is visible"};

@@ -19,6 +19,7 @@
 #include <set>
 
 #include "himm/common/clock.h"
+#include "himm/common/logging.h"
 #include "himm/server/vector_index.h"
 
 namespace {
@@ -123,6 +124,7 @@ void BenchHnsw(const std::vector<std::vector<float>>& stored,
 }  // namespace
 
 int main(int argc, char** argv) {
+  himm::LogToStderr("himm-bench-index", "warn");
   CLI::App app{"himm-bench-index - exact top-10 latency against the memory-bandwidth floor"};
   std::vector<size_t> sizes = {10000, 100000, 1000000};
   int queries = 20;

@@ -27,6 +27,7 @@
 #include "himm/client/client.h"
 #include "himm/common/child_process.h"
 #include "himm/common/image_codec.h"
+#include "himm/common/logging.h"
 #include "himm/server/config.h"
 #include "himm/server/embedders.h"
 #include "himm/server/store.h"
@@ -258,6 +259,7 @@ nlohmann::json BenchSize(const fs::path& tmp, const std::string& db, size_t n,
 }  // namespace
 
 int main(int argc, char** argv) {
+  himm::LogToStderr("himm-bench-recall", "warn");
   CLI::App app{"himm-bench-recall - episodic recall latency over DDS at N stored observations"};
   std::vector<size_t> sizes = {10000, 100000};
   size_t episodes = 100;

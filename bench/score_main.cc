@@ -11,6 +11,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "himm/common/logging.h"
 #include "scoring.h"
 
 namespace {
@@ -103,6 +104,7 @@ int RunEqa(const std::string& questions, const std::string& predictions,
 }  // namespace
 
 int main(int argc, char** argv) {
+  himm::LogToStderr("himm-score", "warn");
   CLI::App app{"himm-score: LLM-Match (OpenEQA), LLM-Match x SPL and GOAT-Bench success/SPL"};
   app.require_subcommand(1);
   bool json_out = false;

@@ -1,9 +1,10 @@
 // himm-bench-service: ingest throughput and call latency of himmd over DDS, each printed as
 // a ratio against the same work done in-process (MemoryService on the same store code, no
-// DDS) measured in the same run.
+// DDS) measured in the same run; with --secure also under DDS Security (authentication,
+// access control, AES-GCM), as a ratio against the plain DDS run.
 //
 //   himm-bench-service [--observations N] [--width W] [--height H] [--status-calls N]
-//                      [--window N] [--json]
+//                      [--window N] [--secure] [--json]
 
 #include <signal.h>
 #include <unistd.h>
@@ -21,9 +22,11 @@
 #include "himm/common/child_process.h"
 #include "himm/common/clock.h"
 #include "himm/common/episode_format.h"
+#include "himm/common/logging.h"
 #include "himm/server/config.h"
 #include "himm/server/core.h"
 #include "himm/server/memory_service.h"
+#include "himm/sim/fleet.h"
 
 namespace {
 
@@ -46,7 +49,7 @@ himm::Episode BenchEpisode(const std::string& id) {
   himm::Episode e;
   e.episode_id = id;
   e.environment_id = "bench-room";
-  e.robot_id = "bench-robot";
+  e.robot_id = himm::sim::RobotId(0);  // the robot identity of a secure run
   return e;
 }
 
@@ -111,14 +114,28 @@ Figures InProcess(const fs::path& tmp, const std::vector<himm::Observation>& obs
   return f;
 }
 
-// Over DDS: himmd as its own process, a client in this one, loopback only.
+// Over DDS: himmd as its own process, a client in this one, loopback only. `secure`: with a
+// keystore made for the run, himmd as its server identity and the client as robot-0.
 Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, size_t window,
-                int status_calls) {
+                int status_calls, bool secure = false) {
   Figures f;
-  const himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
+  himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
+  const std::string name = secure ? "secure" : "dds";
+  std::vector<std::string> args = himm::bench::HimmdArgs((tmp / (name + ".db")).string(), dds);
+  if (secure) {
+    const std::string keystore = (tmp / "keystore").string();
+    if (auto st = himm::sim::MakeFleetKeystore(HIMM_KEYSTORE_TOOL, keystore, dds.partition, 1);
+        !st.ok()) {
+      Die("make the keystore", st);
+    }
+    dds.security = {true, keystore, himm::sim::RobotEnclave(himm::sim::RobotId(0)), "Enforce"};
+    args.insert(args.end(),
+                {"--set", "security.enable=true", "--set", "security.keystore=" + keystore, "--set",
+                 std::string("security.enclave=") + himm::sim::kServerEnclave});
+  }
   himm::ChildProcess server;
-  const std::string log = (tmp / "himmd.log").string();
-  server.Start(HIMMD_BIN, himm::bench::HimmdArgs((tmp / "dds.db").string(), dds), log, log);
+  const std::string log = (tmp / (name + "-himmd.log")).string();
+  server.Start(HIMMD_BIN, args, log, log);
   himm::client::ClientOptions co;
   co.dds = dds;
   co.ingest_window = window;
@@ -166,15 +183,18 @@ Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, 
 }  // namespace
 
 int main(int argc, char** argv) {
+  himm::LogToStderr("himm-bench-service", "warn");
   CLI::App app{"himm-bench-service - himmd ingest rate and call latency over DDS vs in-process"};
   int observations = 300, width = 640, height = 480, status_calls = 2000;
   size_t window = 16;
-  bool json_out = false;
+  bool json_out = false, secure = false;
   app.add_option("--observations", observations, "Observations to ingest per run");
   app.add_option("--width", width, "Image width");
   app.add_option("--height", height, "Image height");
   app.add_option("--status-calls", status_calls, "ServerStatus calls to time");
   app.add_option("--window", window, "Async ingest window over DDS");
+  app.add_flag("--secure", secure,
+               "Also run over DDS Security (a keystore made with deploy/himm-keystore)");
   app.add_flag("--json", json_out, "Print the results as one JSON object");
   CLI11_PARSE(app, argc, argv);
 
@@ -186,6 +206,7 @@ int main(int argc, char** argv) {
   const double mean_kb = static_cast<double>(payload) / static_cast<double>(obs.size()) / 1024;
   const Figures inproc = InProcess(tmp, obs, status_calls);
   const Figures dds = OverDds(tmp, obs, window, status_calls);
+  const Figures sec = secure ? OverDds(tmp, obs, window, status_calls, true) : Figures{};
 
   nlohmann::json j = {
       {"observations", obs.size()},
@@ -202,6 +223,14 @@ int main(int argc, char** argv) {
       {"status_inprocess_p99_us", inproc.status.p99_us},
       {"status_ratio_p50_dds_vs_inprocess", dds.status.p50_us / inproc.status.p50_us},
       {"window", window}};
+  if (secure) {
+    j["ingest_secure_obs_per_s"] = sec.ingest_rate;
+    j["ingest_ratio_secure_vs_dds"] = sec.ingest_rate / dds.ingest_rate;
+    j["ingest_sync_secure_p50_us"] = sec.sync_ingest.p50_us;
+    j["status_secure_p50_us"] = sec.status.p50_us;
+    j["status_secure_p99_us"] = sec.status.p99_us;
+    j["status_ratio_p50_secure_vs_dds"] = sec.status.p50_us / dds.status.p50_us;
+  }
   if (json_out) {
     std::printf("%s\n", j.dump(2).c_str());
   } else {
@@ -216,6 +245,18 @@ int main(int argc, char** argv) {
                 inproc.status.p99_us, dds.status.p99_us / inproc.status.p99_us);
     std::printf("%-38s %12.0f %12s\n", "ingest one at a time p50 (us)", dds.sync_ingest.p50_us, "");
     std::printf("%-38s %12.0f %12s\n", "ingest one at a time p99 (us)", dds.sync_ingest.p99_us, "");
+    if (secure) {
+      std::printf("\n%-38s %12s %12s %8s\n", "", "secure DDS", "plain DDS", "ratio");
+      std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest (obs/s, window)", sec.ingest_rate,
+                  dds.ingest_rate, sec.ingest_rate / dds.ingest_rate);
+      std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p50 (us)", sec.status.p50_us,
+                  dds.status.p50_us, sec.status.p50_us / dds.status.p50_us);
+      std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p99 (us)", sec.status.p99_us,
+                  dds.status.p99_us, sec.status.p99_us / dds.status.p99_us);
+      std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest one at a time p50 (us)",
+                  sec.sync_ingest.p50_us, dds.sync_ingest.p50_us,
+                  sec.sync_ingest.p50_us / dds.sync_ingest.p50_us);
+    }
   }
   std::error_code ec;
   fs::remove_all(tmp, ec);

@@ -18,6 +18,7 @@ add_library(himm_common STATIC
   src/grid_path.cc
   src/image_codec.cc
   src/json_codec.cc
+  src/logging.cc
   src/occupancy_map.cc
   src/status.cc
   src/types.cc
@@ -27,6 +28,6 @@ target_include_directories(himm_common PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(himm_common
   PUBLIC Eigen3::Eigen opencv_core nlohmann_json::nlohmann_json
-  PRIVATE opencv_imgcodecs opencv_imgproc himm_proto)
+  PRIVATE opencv_imgcodecs opencv_imgproc himm_proto spdlog::spdlog)
 set_target_properties(himm_common PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(himm::common ALIAS himm_common)

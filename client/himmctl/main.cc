@@ -3,8 +3,10 @@
 #include <iostream>
 
 #include "command.h"
+#include "himm/common/logging.h"
 
 int main(int argc, char** argv) {
+  himm::LogToStderr("himmctl", "warn");
   using namespace himm::ctl;  // NOLINT
 
   CLI::App app{"himmctl - inspect and manage the episodes stored by himmd (over DDS)."};

@@ -1,7 +1,6 @@
 // himmd: the himm memory server. Lifecycle: configure -> serve -> drain -> close.
 
 #include <signal.h>
-#include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
@@ -9,6 +8,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "himm/common/logging.h"
 #include "himm/server/config.h"
 #include "himm/server/core.h"
 #include "himm/server/dds_server.h"
@@ -16,19 +16,6 @@
 #include "himm/server/worker_pool.h"
 
 namespace {
-
-void SetUpLogging(const himm::server::LogOptions& log) {
-  auto logger = spdlog::stderr_logger_mt("himmd");
-  if (log.format == "json") {
-    logger->set_pattern(R"({"ts":"%Y-%m-%dT%H:%M:%S.%fZ","level":"%l","msg":"%v"})",
-                        spdlog::pattern_time_type::utc);
-  } else {
-    logger->set_pattern("ts=%Y-%m-%dT%H:%M:%S.%fZ level=%l %v", spdlog::pattern_time_type::utc);
-  }
-  spdlog::set_default_logger(logger);
-  spdlog::set_level(spdlog::level::from_str(log.level));
-  spdlog::flush_on(spdlog::level::info);
-}
 
 // Without DDS Security anyone on the network who joins the domain may read and change the
 // fleet's memory: say so at start unless himmd listens on loopback alone.
@@ -108,7 +95,7 @@ int main(int argc, char** argv) {
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  SetUpLogging(config.log);
+  himm::LogToStderr("himmd", config.log.level, config.log.format);
   spdlog::info("event=starting version={} db={} domain={} partition=\"{}\" workers={}", Version(),
                config.store.path, config.dds.domain, config.dds.partition, config.workers.threads);
 

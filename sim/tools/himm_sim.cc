@@ -19,6 +19,7 @@
 #include "himm/client/client.h"
 #include "himm/common/child_process.h"
 #include "himm/common/clock.h"
+#include "himm/common/logging.h"
 #include "himm/sim/fleet.h"
 
 namespace {
@@ -209,6 +210,7 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
 }  // namespace
 
 int main(int argc, char** argv) {
+  himm::LogToStderr("himm-sim", "info");
   CLI::App app{"himm-sim: simulated robots using the himm memory service"};
   app.require_subcommand(1);
 

@@ -192,6 +192,17 @@ TEST_F(SecurityTest, AnExpiredCertificateIsRefused) {
   EXPECT_EQ(r.out.find("episodes"), std::string::npos) << "an expired identity was answered";
 }
 
+// Permissive: an identity whose files are missing runs without security and says so on
+// stderr; stdout stays JSON alone. The plain run reaches no secured himmd.
+TEST_F(SecurityTest, PermissiveRunsPlainWhenItsFilesAreMissingAndSaysSoOnStderr) {
+  ::setenv("ROS_SECURITY_STRATEGY", "Permissive", 1);
+  ProcessResult r = Ctl(As("/himm/robots/nobody"), {"--json", "status"});
+  ::unsetenv("ROS_SECURITY_STRATEGY");
+  EXPECT_EQ(r.exit_code, 3) << r.out << r.err;
+  EXPECT_NE(r.err.find("event=security_off strategy=Permissive"), std::string::npos) << r.err;
+  EXPECT_TRUE(nlohmann::json::accept(r.out)) << "stdout is not JSON alone: " << r.out;
+}
+
 TEST_F(SecurityTest, ARobotMayNotCallTheAdminServices) {
   ProcessResult del = Ctl(As("/himm/robots/r1"), {"--json", "episodes", "delete", "ep-1"});
   EXPECT_EQ(del.exit_code, 6) << del.out << del.err;
