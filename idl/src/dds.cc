@@ -76,10 +76,10 @@ ClientIdFilterFactory& FilterFactory() {
 }
 
 // Fast DDS's own log, on stderr as key=value lines like himm's (stdout stays for --json).
-// Under DDS Security, access control refusing a remote participant's endpoint is an audit
-// line (event=denied); a client whose own permissions refuse a service's topics reports
-// PERMISSION_DENIED for it, and Fast DDS's errors about that refusal are left out.
-// Everything else is kept.
+// Under DDS Security, access control refusing a remote participant's permissions or one of
+// its endpoints is an audit line (event=authentication_refused, event=denied); a client whose own
+// permissions refuse a service's topics reports PERMISSION_DENIED for it, and Fast DDS's errors
+// about that refusal are left out. Everything else is kept.
 class StderrLog final : public eprosima::fastdds::dds::LogConsumer {
  public:
   void Consume(const eprosima::fastdds::dds::Log::Entry& e) override {
@@ -91,6 +91,10 @@ class StderrLog final : public eprosima::fastdds::dds::LogConsumer {
       if (m.find("Error checking create remote") != std::string_view::npos) {
         level = "warn";
         event = "denied source=access_control";
+      } else if (m.find("Error validating remote permissions") != std::string_view::npos) {
+        // Permissions not signed by this process's permissions CA (e.g. a revoked identity).
+        level = "warn";
+        event = "authentication_refused source=access_control";
       } else if (m.find("topic not found in allow rule") != std::string_view::npos ||
                  m.find("Error checking creation of local") != std::string_view::npos ||
                  m.find("Problem creating associated") != std::string_view::npos) {

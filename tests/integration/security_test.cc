@@ -192,6 +192,30 @@ TEST_F(SecurityTest, AnExpiredCertificateIsRefused) {
   EXPECT_EQ(r.out.find("episodes"), std::string::npos) << "an expired identity was answered";
 }
 
+// Revoking r2 re-issues everyone else's permissions under a new permissions CA: after the
+// restart r1 is served as before, and r2 with the files it kept gets no answer.
+TEST_F(SecurityTest, ARevokedRobotIsRefusedAndTheOthersStayServed) {
+  const std::string kept = tmp_.file("r2-kept");
+  fs::create_directories(kept + "/enclaves/himm/robots");
+  fs::copy(keystore_ + "/enclaves/himm/robots/r2", kept + "/enclaves/himm/robots/r2",
+           fs::copy_options::recursive);
+  ASSERT_EQ(Ctl(As("/himm/robots/r2"), {"status"}).exit_code, 0);
+  Keystore({"revoke", keystore_, "/himm/robots/r2"});
+  EXPECT_FALSE(fs::exists(keystore_ + "/enclaves/himm/robots/r2"));
+  server_.reset();
+  server_ = std::make_unique<Himmd>(tmp_.file("himm.db"), As("/himm/server"));
+  server_->Start();
+
+  ProcessResult r1 = Ctl(As("/himm/robots/r1"), {"status"});
+  EXPECT_EQ(r1.exit_code, 0) << r1.out << r1.err << server_->Log();
+  double seconds = 0;
+  ProcessResult r2 = Ctl(As("/himm/robots/r2", kept), {"status"}, &seconds);
+  EXPECT_EQ(r2.exit_code, 3) << r2.out << r2.err;
+  EXPECT_LT(seconds, 30);
+  EXPECT_NE(server_->Log().find("event=authentication_refused"), std::string::npos)
+      << server_->Log();
+}
+
 // Permissive: an identity whose files are missing runs without security and says so on
 // stderr; stdout stays JSON alone. The plain run reaches no secured himmd.
 TEST_F(SecurityTest, PermissiveRunsPlainWhenItsFilesAreMissingAndSaysSoOnStderr) {
