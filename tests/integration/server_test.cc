@@ -388,6 +388,28 @@ TEST_F(ServerTest, NoServerIsReportedAsUnavailable) {
   EXPECT_NE(r.status().message().find("is the server running"), std::string::npos);
 }
 
+// True once every thread of `pid` is stopped (state T in /proc), false after 10 s.
+bool WaitStopped(pid_t pid) {
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  const std::filesystem::path tasks = "/proc/" + std::to_string(pid) + "/task";
+  while (std::chrono::steady_clock::now() < until) {
+    bool all = true;
+    std::error_code ec;
+    for (const auto& task : std::filesystem::directory_iterator(tasks, ec)) {
+      // "pid (comm) S ...": the state follows the last ')'.
+      const std::string stat = ReadTextFile((task.path() / "stat").string());
+      const size_t paren = stat.rfind(')');
+      if (paren == std::string::npos || paren + 2 >= stat.size() || stat[paren + 2] != 'T') {
+        all = false;
+        break;
+      }
+    }
+    if (all && !ec) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return false;
+}
+
 // A call's deadline is measured on the client's clock: with himmd frozen (SIGSTOP), a call
 // given a minute fails DEADLINE_EXCEEDED as soon as the injected clock passes the minute,
 // after a few real milliseconds, not a real minute.
@@ -402,6 +424,9 @@ TEST_F(ServerTest, DeadlinesRunOnTheInjectedClock) {
   ASSERT_TRUE((*c)->WaitForServer(15000).ok());
   ASSERT_TRUE((*c)->ServerStatus(false, {10000}).ok());
   ASSERT_EQ(kill(server->pid(), SIGSTOP), 0);
+  // SIGSTOP stops the process only once one of its threads takes the signal: on a loaded
+  // machine another thread can still answer in the meantime.
+  ASSERT_TRUE(WaitStopped(server->pid())) << "himmd did not stop within 10 s";
   auto call = std::async(std::launch::async, [&] { return (*c)->ServerStatus(false, {60000}); });
   EXPECT_EQ(call.wait_for(std::chrono::milliseconds(500)), std::future_status::timeout)
       << "answered although himmd is stopped and the clock has not moved";
