@@ -14,6 +14,7 @@ packages=(
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libyaml-cpp-dev libspdlog-dev libfmt-dev
   libhnswlib-dev libcpp-httplib-dev libssl-dev openssl
+  iproute2 nftables
 )
 
 if [ "$(id -u)" -ne 0 ]; then

@@ -64,7 +64,9 @@ add_executable(himm_integration_tests
   integration/rules_test.cc
   integration/himmctl_test.cc
   integration/security_test.cc
-  integration/server_test.cc)
+  integration/server_test.cc
+  integration/testbed.cc
+  integration/testbed_test.cc)
 target_compile_definitions(himm_integration_tests PRIVATE
   HIMMD_BIN="$<TARGET_FILE:himmd>"
   HIMMCTL_BIN="$<TARGET_FILE:himmctl>"

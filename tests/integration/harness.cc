@@ -51,16 +51,29 @@ void Himmd::Start() {
   std::vector<std::string> args = {"--db", db_path_};
   for (auto& a : DdsArgs(dds_, false)) args.push_back(a);
   for (auto& a : extra_) args.push_back(a);
+  const auto [program, all] = Wrapped(wrapper_, HIMMD_BIN, std::move(args));
   // Appended to, so that restarts keep the earlier runs' lines.
-  ASSERT_TRUE(process_.Start(HIMMD_BIN, args, log_path_, log_path_, true));
+  ASSERT_TRUE(process_.Start(program, all, log_path_, log_path_, true));
+}
+
+std::pair<std::string, std::vector<std::string>> Wrapped(const std::vector<std::string>& wrapper,
+                                                         const std::string& program,
+                                                         std::vector<std::string> args) {
+  if (wrapper.empty()) return {program, std::move(args)};
+  std::vector<std::string> all(wrapper.begin() + 1, wrapper.end());
+  all.push_back(program);
+  all.insert(all.end(), args.begin(), args.end());
+  return {wrapper.front(), std::move(all)};
 }
 
 std::string Himmd::Log() const { return ReadTextFile(log_path_); }
 
-ProcessResult Himmctl(const wire::DdsOptions& dds, const std::vector<std::string>& args) {
+ProcessResult Himmctl(const wire::DdsOptions& dds, const std::vector<std::string>& args,
+                      const std::vector<std::string>& wrapper) {
   std::vector<std::string> all = DdsArgs(dds, true);
   all.insert(all.end(), args.begin(), args.end());
-  return Run(HIMMCTL_BIN, all);
+  const auto [program, wrapped] = Wrapped(wrapper, HIMMCTL_BIN, std::move(all));
+  return Run(program, wrapped);
 }
 
 void MakeEpisode(const std::string& dir, const std::vector<std::string>& args) {

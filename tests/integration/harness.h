@@ -25,6 +25,8 @@ class Himmd {
  public:
   Himmd(std::string db_path, wire::DdsOptions dds, std::vector<std::string> extra_args = {});
 
+  // Runs himmd under `wrapper` from the next Start on, e.g. {"ip", "netns", "exec", NS}.
+  void set_wrapper(std::vector<std::string> wrapper) { wrapper_ = std::move(wrapper); }
   void Start();
   // Sends `sig` and waits; returns the exit code, or 128 + signal when killed.
   int Stop(int sig) { return process_.Stop(sig); }
@@ -39,11 +41,17 @@ class Himmd {
   std::string db_path_;
   wire::DdsOptions dds_;
   std::vector<std::string> extra_;
+  std::vector<std::string> wrapper_;
   std::string log_path_;
   ChildProcess process_;
 };
-// Runs himmctl with the test's DDS arguments in front of `args`.
-ProcessResult Himmctl(const wire::DdsOptions& dds, const std::vector<std::string>& args);
+// Runs himmctl with the test's DDS arguments in front of `args`, under `wrapper` if given.
+ProcessResult Himmctl(const wire::DdsOptions& dds, const std::vector<std::string>& args,
+                      const std::vector<std::string>& wrapper = {});
+// `program args` run under `wrapper`: the program to start and its arguments.
+std::pair<std::string, std::vector<std::string>> Wrapped(const std::vector<std::string>& wrapper,
+                                                         const std::string& program,
+                                                         std::vector<std::string> args);
 // Writes a synthetic recorded episode with himm-make-episode.
 void MakeEpisode(const std::string& dir, const std::vector<std::string>& args = {});
 

@@ -1,0 +1,61 @@
+#include "testbed.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <sstream>
+
+namespace himm::testing {
+namespace {
+
+const std::string kScript = std::string(HIMM_SOURCE_DIR) + "/deploy/himm-testbed";
+
+}  // namespace
+
+std::optional<std::string> Testbed::Unavailable() {
+  if (::geteuid() != 0) return "network namespaces need root";
+  if (::access("/usr/sbin/ip", X_OK) != 0 && ::access("/sbin/ip", X_OK) != 0) {
+    return "iproute2 is not installed";
+  }
+  return std::nullopt;
+}
+
+Testbed::Testbed(const std::vector<std::string>& options) {
+  char name[16];
+  std::snprintf(name, sizeof name, "t%07x", static_cast<unsigned>(::getpid()) & 0xfffffffu);
+  name_ = name;
+  std::vector<std::string> args = {"up", name_};
+  args.insert(args.end(), options.begin(), options.end());
+  up_ = Script(args);
+}
+
+Testbed::~Testbed() { Script({"down", name_}); }
+
+ProcessResult Testbed::Script(const std::vector<std::string>& args) const {
+  std::vector<std::string> all = {kScript};
+  all.insert(all.end(), args.begin(), args.end());
+  return Run("/bin/bash", all);
+}
+
+std::vector<std::string> Testbed::On(const std::string& host) const {
+  return {"/bin/bash", kScript, "exec", name_, host};
+}
+
+std::string Testbed::Address(const std::string& host) const {
+  std::string out = Script({"address", name_, host}).out;
+  while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
+  return out;
+}
+
+std::pair<uint64_t, uint64_t> Testbed::Bytes(const std::string& host) const {
+  std::istringstream in(Script({"bytes", name_, host}).out);
+  uint64_t rx = 0, tx = 0;
+  in >> rx >> tx;
+  return {rx, tx};
+}
+
+bool Testbed::SetLink(const std::string& host, bool up) const {
+  return Script({"link", name_, host, up ? "up" : "down"}).exit_code == 0;
+}
+
+}  // namespace himm::testing

@@ -1,0 +1,102 @@
+// A fleet across hosts: himmd and robots in network namespaces of deploy/himm-testbed,
+// joined by veth links and a bridge, so that every request and image crosses a real link.
+
+#include "testbed.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <future>
+#include <nlohmann/json.hpp>
+
+#include "../unit/test_util.h"
+#include "harness.h"
+
+namespace himm::testing {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Bytes of the images of a recorded episode: what has to cross the robot's link.
+uint64_t ImageBytes(const std::string& dir) {
+  uint64_t total = 0;
+  for (const char* sub : {"/rgb", "/depth"}) {
+    for (const auto& f : fs::directory_iterator(dir + sub)) total += f.file_size();
+  }
+  return total;
+}
+
+class TestbedTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (auto why = Testbed::Unavailable()) GTEST_SKIP() << "no network test bed: " << *why;
+    // Every host has its own network: no loopback pinning, multicast discovery on the link.
+    dds_ = IsolatedDds();
+    dds_.interfaces.clear();
+    dds_.initial_peers.clear();
+  }
+
+  // A robot's session from `host`: its recorded VGA episode ingested (begin, observations,
+  // end), then recall and frontier pruning on it and a rules query. Returns the
+  // observations himmd acknowledged.
+  int RobotSession(const Testbed& tb, const std::string& host, const std::string& recording,
+                   const std::string& episode) {
+    const std::vector<std::string> on = tb.On(host);
+    const ProcessResult ingest =
+        Himmctl(dds_, {"--timeout", "20000", "--json", "ingest", "--no-progress", recording}, on);
+    EXPECT_EQ(ingest.exit_code, 0) << host << ": " << ingest.out << ingest.err;
+    if (ingest.exit_code != 0) return 0;
+    for (const std::vector<std::string>& call :
+         {std::vector<std::string>{"recall", "--episode", episode, "--step", "1"},
+          std::vector<std::string>{"frontiers", "prune", "--episode", episode, "--step", "1"},
+          std::vector<std::string>{"rules", "query", "where is the refrigerator"}}) {
+      std::vector<std::string> args = {"--timeout", "20000", "--json"};
+      args.insert(args.end(), call.begin(), call.end());
+      const ProcessResult r = Himmctl(dds_, args, on);
+      EXPECT_EQ(r.exit_code, 0) << host << " " << call.front() << ": " << r.out << r.err;
+      EXPECT_TRUE(nlohmann::json::accept(r.out)) << r.out;
+    }
+    return nlohmann::json::parse(ingest.out).value("stored", 0);
+  }
+
+  TempDir tmp_;
+  wire::DdsOptions dds_;
+};
+
+// LAN: multicast discovery on the bridge, two robots at once, each on its own host.
+TEST_F(TestbedTest, RobotsOnOtherHostsAreServedOverTheLan) {
+  Testbed tb({"--robots", "2"});
+  ASSERT_TRUE(tb.ok()) << tb.up().err;
+  Himmd server(tmp_.file("himm.db"), dds_);
+  server.set_wrapper(tb.On("server"));
+  server.Start();
+
+  std::vector<std::string> recordings;
+  for (int r = 1; r <= 2; ++r) {
+    recordings.push_back(tmp_.file("rec" + std::to_string(r)));
+    MakeEpisode(recordings.back(),
+                {"--steps", "6", "--width", "640", "--height", "480", "--rgb-noise", "6",
+                 "--episode-id", "ep-r" + std::to_string(r), "--robot", "r" + std::to_string(r)});
+  }
+  const auto [rx_before, tx_before] = tb.Bytes("robot1");
+  auto second = std::async(std::launch::async,
+                           [&] { return RobotSession(tb, "robot2", recordings[1], "ep-r2"); });
+  const int first = RobotSession(tb, "robot1", recordings[0], "ep-r1");
+  EXPECT_EQ(first, 6);
+  EXPECT_EQ(second.get(), 6);
+  const auto [rx_after, tx_after] = tb.Bytes("robot1");
+
+  // The images crossed robot1's link: its sent bytes grew by at least their size.
+  EXPECT_GE(tx_after - tx_before, ImageBytes(recordings[0]))
+      << "robot1 sent less than its images over its link; did traffic bypass it?";
+  EXPECT_GT(rx_after, rx_before);
+
+  const ProcessResult status =
+      Himmctl(dds_, {"--timeout", "20000", "--json", "status"}, tb.On("robot1"));
+  ASSERT_EQ(status.exit_code, 0) << status.err << server.Log();
+  EXPECT_EQ(nlohmann::json::parse(status.out)["observations"], 12) << status.out;
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+}
+
+}  // namespace
+}  // namespace himm::testing
