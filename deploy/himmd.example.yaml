@@ -15,6 +15,7 @@ dds:
   socket_buffer_bytes: 4194304
   interfaces: []
   initial_peers: []
+  discovery_servers: []
   shared_memory: false
 security:
   enable: false

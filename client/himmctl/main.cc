@@ -23,6 +23,9 @@ int main(int argc, char** argv) {
   app.add_option("--peer", global.peers, "Unicast discovery peer address (repeatable)");
   app.add_option("--interface", global.interfaces,
                  "Network interface address to use (repeatable; default all)");
+  app.add_option("--discovery-server", global.discovery_servers,
+                 "Discover through this Fast DDS Discovery Server, IP:PORT, repeatable in id "
+                 "order (default $ROS_DISCOVERY_SERVER)");
   app.add_option("--timeout", global.timeout_ms, "Per-call deadline in ms (default 5000)")
       ->check(CLI::PositiveNumber);
   app.add_flag("--secure", global.security.enable,

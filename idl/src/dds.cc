@@ -1,5 +1,6 @@
 #include "himm/wire/dds.h"
 
+#include <fastdds/rtps/attributes/ServerAttributes.h>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
@@ -161,6 +162,45 @@ Status AddSecurity(const SecurityOptions& sec, dds::DomainParticipantQos& qos) {
   return Status::Ok();
 }
 
+// Makes the participant a discovery client of `servers` ("IP:PORT", the position is the id).
+Status AddDiscoveryServers(const std::vector<std::string>& servers,
+                           dds::DomainParticipantQos& qos) {
+  auto& discovery = qos.wire_protocol().builtin.discovery_config;
+  for (size_t id = 0; id < servers.size(); ++id) {
+    const std::string& entry = servers[id];
+    if (entry.empty()) continue;
+    const size_t colon = entry.rfind(':');
+    const std::string ip = entry.substr(0, colon);
+    int port = 11811;
+    if (colon != std::string::npos) {
+      char* end = nullptr;
+      const long p = std::strtol(entry.c_str() + colon + 1, &end, 10);
+      if (end == entry.c_str() + colon + 1 || *end != '\0' || p < 1 || p > 65535) {
+        return Status::InvalidArgument("discovery server '" + entry + "' is not IP:PORT");
+      }
+      port = static_cast<int>(p);
+    }
+    eprosima::fastdds::rtps::RemoteServerAttributes server;
+    eprosima::fastrtps::rtps::Locator_t locator;
+    if (!eprosima::fastrtps::rtps::IPLocator::setIPv4(locator, ip) ||
+        !eprosima::fastrtps::rtps::IPLocator::isIPv4(ip)) {
+      return Status::InvalidArgument("discovery server '" + entry + "' is not an IPv4 address");
+    }
+    locator.port = static_cast<uint32_t>(port);
+    server.metatrafficUnicastLocatorList.push_back(locator);
+    if (!eprosima::fastdds::rtps::get_server_client_default_guidPrefix(static_cast<int>(id),
+                                                                       server.guidPrefix)) {
+      return Status::InvalidArgument("discovery server id " + std::to_string(id) +
+                                     " is out of range");
+    }
+    discovery.m_DiscoveryServers.push_back(server);
+  }
+  if (!discovery.m_DiscoveryServers.empty()) {
+    discovery.discoveryProtocol = eprosima::fastrtps::rtps::DiscoveryProtocol_t::CLIENT;
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 bool ReplyIsFor(const uint8_t* data, uint32_t length, std::string_view client_id) {
@@ -206,6 +246,7 @@ Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std
     }
     qos.wire_protocol().builtin.initialPeersList.push_back(loc);
   }
+  HIMM_RETURN_IF_ERROR(AddDiscoveryServers(o.discovery_servers, qos));
   const SecurityOptions& sec = o.security;
   bool secure = false;
   if (sec.enable) {

@@ -23,6 +23,21 @@ int DdsOptions::DefaultDomain() {
   return (end != nullptr && *end == '\0' && v >= 0 && v <= 232) ? static_cast<int>(v) : 0;
 }
 
+std::vector<std::string> DdsOptions::DiscoveryServersFromEnvironment() {
+  const std::string env = Env("ROS_DISCOVERY_SERVER");
+  std::vector<std::string> servers;
+  if (env.empty()) return servers;
+  size_t start = 0;
+  while (true) {
+    const size_t end = env.find(';', start);
+    servers.push_back(env.substr(start, end == std::string::npos ? end : end - start));
+    if (end == std::string::npos) break;
+    start = end + 1;
+  }
+  while (!servers.empty() && servers.back().empty()) servers.pop_back();
+  return servers;
+}
+
 SecurityOptions SecurityOptions::FromEnvironment() {
   SecurityOptions o;
   o.enable = Env("ROS_SECURITY_ENABLE") == "true";

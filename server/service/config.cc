@@ -28,6 +28,7 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("socket_buffer_bytes", c.dds.socket_buffer_bytes);
   v.Field("interfaces", c.dds.interfaces);
   v.Field("initial_peers", c.dds.initial_peers);
+  v.Field("discovery_servers", c.dds.discovery_servers);
   v.Field("shared_memory", c.dds.shared_memory);
   v.Section("security");
   v.Field("enable", c.dds.security.enable);

@@ -98,5 +98,40 @@ TEST_F(TestbedTest, RobotsOnOtherHostsAreServedOverTheLan) {
   EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
 }
 
+// Discovery Server: the switch drops multicast, so robots find himmd only through a
+// `fastdds discovery` server on its own host, named by himmd's config
+// (dds.discovery_servers) and the robots' ROS_DISCOVERY_SERVER.
+TEST_F(TestbedTest, RobotsFindHimmdThroughADiscoveryServerWithoutMulticast) {
+  Testbed tb({"--robots", "1", "--no-multicast"});
+  ASSERT_TRUE(tb.ok()) << tb.up().err;
+  const std::string ds = tb.Address("ds") + ":11811";
+  MakeEpisode(tmp_.file("rec"), {"--steps", "4", "--width", "640", "--height", "480",
+                                 "--episode-id", "ep-ds", "--robot", "r1"});
+
+  // Without the Discovery Server nothing is found: multicast discovery is really gone.
+  Himmd lan(tmp_.file("lan.db"), dds_);
+  lan.set_wrapper(tb.On("server"));
+  lan.Start();
+  const ProcessResult unseen = Himmctl(dds_, {"--timeout", "3000", "status"}, tb.On("robot1"));
+  EXPECT_EQ(unseen.exit_code, 3) << unseen.out << unseen.err;
+  EXPECT_EQ(lan.Stop(SIGTERM), 0);
+
+  ChildProcess discovery;
+  const std::string ds_log = tmp_.file("ds.log");
+  auto [program, args] = Wrapped(tb.On("ds"), "/usr/bin/fast-discovery-server",
+                                 {"-i", "0", "-l", tb.Address("ds"), "-p", "11811"});
+  ASSERT_TRUE(discovery.Start(program, args, ds_log, ds_log));
+  Himmd server(tmp_.file("himm.db"), dds_, {"--set", "dds.discovery_servers=[" + ds + "]"});
+  server.set_wrapper(tb.On("server"));
+  server.Start();
+
+  ::setenv("ROS_DISCOVERY_SERVER", ds.c_str(), 1);
+  const int stored = RobotSession(tb, "robot1", tmp_.file("rec"), "ep-ds");
+  ::unsetenv("ROS_DISCOVERY_SERVER");
+  EXPECT_EQ(stored, 4) << server.Log() << ReadTextFile(ds_log);
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+  discovery.Stop(SIGTERM);
+}
+
 }  // namespace
 }  // namespace himm::testing

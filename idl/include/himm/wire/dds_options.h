@@ -47,6 +47,11 @@ struct DdsOptions {
   std::vector<std::string> interfaces;
   // Unicast discovery peers ("127.0.0.1"); empty = multicast discovery. Default: none.
   std::vector<std::string> initial_peers;
+  // Fast DDS Discovery Servers to discover through instead of multicast, "IP:PORT" (PORT
+  // default 11811), each list position the server's id (`fastdds discovery -i ID`; an empty
+  // entry skips an id), as in ROS_DISCOVERY_SERVER. Default: $ROS_DISCOVERY_SERVER
+  // ("IP:PORT;IP:PORT"), else none (multicast discovery).
+  std::vector<std::string> discovery_servers = DiscoveryServersFromEnvironment();
   // Use the shared-memory transport for peers on the same host. Default: false. Fast DDS
   // 2.9's shared-memory ports do not survive a peer killed mid-transfer: after a kill -9
   // of himmd or of a client, later processes on the host can stay cut off until every one
@@ -56,6 +61,7 @@ struct DdsOptions {
   SecurityOptions security = SecurityOptions::FromEnvironment();
 
   static int DefaultDomain();
+  static std::vector<std::string> DiscoveryServersFromEnvironment();
 };
 
 // Robot identities (docs/security.md, "Ownership"). Under DDS Security a robot's signed
