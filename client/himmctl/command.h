@@ -34,6 +34,7 @@ struct GlobalOptions {
   bool json = false;
   std::vector<std::string> peers;
   std::vector<std::string> interfaces;
+  std::string transport = "udp";
   std::vector<std::string> discovery_servers = wire::DdsOptions::DiscoveryServersFromEnvironment();
   // DDS Security: defaults from ROS_SECURITY_ENABLE, _KEYSTORE, _ENCLAVE and _STRATEGY.
   wire::SecurityOptions security = wire::SecurityOptions::FromEnvironment();

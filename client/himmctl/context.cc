@@ -30,6 +30,7 @@ Result<client::Client*> Context::Client() {
     o.dds.initial_peers = options_.peers;
     o.dds.interfaces = options_.interfaces;
     o.dds.discovery_servers = options_.discovery_servers;
+    o.dds.transport = options_.transport;
     o.dds.security = options_.security;
     o.default_timeout_ms = options_.timeout_ms;
     HIMM_ASSIGN_OR_RETURN(client_, client::Client::Connect(o));

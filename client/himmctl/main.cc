@@ -20,9 +20,14 @@ int main(int argc, char** argv) {
   app.add_option("--domain", global.domain, "DDS domain (default $ROS_DOMAIN_ID, else 0)")
       ->check(CLI::Range(0, 232));
   app.add_option("--partition", global.partition, "DDS partition of the server (default none)");
-  app.add_option("--peer", global.peers, "Unicast discovery peer address (repeatable)");
+  app.add_option("--peer", global.peers,
+                 "Unicast discovery peer, IP or IP:PORT (repeatable; with --transport tcp, "
+                 "himmd's IP:PORT)");
   app.add_option("--interface", global.interfaces,
                  "Network interface address to use (repeatable; default all)");
+  app.add_option("--transport", global.transport,
+                 "udp (default), or tcp to connect to a himmd listening on TCP (--peer IP:PORT)")
+      ->check(CLI::IsMember({"udp", "tcp"}));
   app.add_option("--discovery-server", global.discovery_servers,
                  "Discover through this Fast DDS Discovery Server, IP:PORT, repeatable in id "
                  "order (default $ROS_DISCOVERY_SERVER)");

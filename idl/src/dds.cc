@@ -1,6 +1,7 @@
 #include "himm/wire/dds.h"
 
 #include <fastdds/rtps/attributes/ServerAttributes.h>
+#include <fastdds/rtps/transport/TCPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
@@ -162,6 +163,39 @@ Status AddSecurity(const SecurityOptions& sec, dds::DomainParticipantQos& qos) {
   return Status::Ok();
 }
 
+// "IP" or "IP:PORT" as a unicast locator of the transport (PORT default_port if left out).
+Result<eprosima::fastrtps::rtps::Locator_t> PeerLocator(const std::string& peer, bool tcp,
+                                                        uint32_t default_port = 0) {
+  namespace rtps = eprosima::fastrtps::rtps;
+  const size_t colon = peer.rfind(':');
+  const std::string ip = peer.substr(0, colon);
+  uint32_t port = default_port;
+  if (colon != std::string::npos) {
+    char* end = nullptr;
+    const long p = std::strtol(peer.c_str() + colon + 1, &end, 10);
+    if (end == peer.c_str() + colon + 1 || *end != '\0' || p < 1 || p > 65535) {
+      return Status::InvalidArgument("DDS address '" + peer + "' is not IP or IP:PORT");
+    }
+    port = static_cast<uint32_t>(p);
+  }
+  rtps::Locator_t loc;
+  loc.kind = tcp ? LOCATOR_KIND_TCPv4 : LOCATOR_KIND_UDPv4;
+  if (!rtps::IPLocator::isIPv4(ip) || !rtps::IPLocator::setIPv4(loc, ip)) {
+    return Status::InvalidArgument("DDS address '" + peer + "' is not an IPv4 address");
+  }
+  if (tcp && port == 0) {
+    return Status::InvalidArgument("TCP peer '" + peer +
+                                   "' needs the port himmd listens on "
+                                   "(IP:PORT, dds.tcp_port)");
+  }
+  if (tcp) {
+    rtps::IPLocator::setPhysicalPort(loc, static_cast<uint16_t>(port));
+  } else {
+    loc.port = port;
+  }
+  return loc;
+}
+
 // Makes the participant a discovery client of `servers` ("IP:PORT", the position is the id).
 Status AddDiscoveryServers(const std::vector<std::string>& servers,
                            dds::DomainParticipantQos& qos) {
@@ -169,24 +203,9 @@ Status AddDiscoveryServers(const std::vector<std::string>& servers,
   for (size_t id = 0; id < servers.size(); ++id) {
     const std::string& entry = servers[id];
     if (entry.empty()) continue;
-    const size_t colon = entry.rfind(':');
-    const std::string ip = entry.substr(0, colon);
-    int port = 11811;
-    if (colon != std::string::npos) {
-      char* end = nullptr;
-      const long p = std::strtol(entry.c_str() + colon + 1, &end, 10);
-      if (end == entry.c_str() + colon + 1 || *end != '\0' || p < 1 || p > 65535) {
-        return Status::InvalidArgument("discovery server '" + entry + "' is not IP:PORT");
-      }
-      port = static_cast<int>(p);
-    }
     eprosima::fastdds::rtps::RemoteServerAttributes server;
-    eprosima::fastrtps::rtps::Locator_t locator;
-    if (!eprosima::fastrtps::rtps::IPLocator::setIPv4(locator, ip) ||
-        !eprosima::fastrtps::rtps::IPLocator::isIPv4(ip)) {
-      return Status::InvalidArgument("discovery server '" + entry + "' is not an IPv4 address");
-    }
-    locator.port = static_cast<uint32_t>(port);
+    HIMM_ASSIGN_OR_RETURN(eprosima::fastrtps::rtps::Locator_t locator,
+                          PeerLocator(entry, /*tcp=*/false, /*default_port=*/11811));
     server.metatrafficUnicastLocatorList.push_back(locator);
     if (!eprosima::fastdds::rtps::get_server_client_default_guidPrefix(static_cast<int>(id),
                                                                        server.guidPrefix)) {
@@ -226,24 +245,38 @@ Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std
   dds::DomainParticipantQos qos;
   qos.name(name);
   qos.transport().use_builtin_transports = false;
-  if (o.shared_memory) {
+  const bool tcp = o.transport == "tcp";
+  if (!tcp && o.transport != "udp") {
+    return Status::InvalidArgument("DDS transport '" + o.transport + "' is neither udp nor tcp");
+  }
+  if (o.shared_memory && !tcp) {
     auto shm = std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>();
     shm->segment_size(o.shm_segment_bytes);
     qos.transport().user_transports.push_back(shm);
   }
-  auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
-  udp->sendBufferSize = o.socket_buffer_bytes;
-  udp->receiveBufferSize = o.socket_buffer_bytes;
-  udp->interfaceWhiteList = o.interfaces;
-  udp->maxInitialPeersRange = 32;
-  qos.transport().user_transports.push_back(udp);
+  if (tcp) {
+    auto t = std::make_shared<eprosima::fastdds::rtps::TCPv4TransportDescriptor>();
+    t->sendBufferSize = o.socket_buffer_bytes;
+    t->receiveBufferSize = o.socket_buffer_bytes;
+    t->interfaceWhiteList = o.interfaces;
+    if (o.tcp_port > 65535) {
+      return Status::InvalidArgument("dds.tcp_port " + std::to_string(o.tcp_port) +
+                                     " is outside 0..65535");
+    }
+    if (o.tcp_port != 0) t->add_listener_port(static_cast<uint16_t>(o.tcp_port));
+    qos.transport().user_transports.push_back(t);
+  } else {
+    auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
+    udp->sendBufferSize = o.socket_buffer_bytes;
+    udp->receiveBufferSize = o.socket_buffer_bytes;
+    udp->interfaceWhiteList = o.interfaces;
+    udp->maxInitialPeersRange = 32;
+    qos.transport().user_transports.push_back(udp);
+  }
   qos.transport().send_socket_buffer_size = o.socket_buffer_bytes;
   qos.transport().listen_socket_buffer_size = o.socket_buffer_bytes;
   for (const std::string& peer : o.initial_peers) {
-    eprosima::fastrtps::rtps::Locator_t loc;
-    if (!eprosima::fastrtps::rtps::IPLocator::setIPv4(loc, peer)) {
-      return Status::InvalidArgument("initial peer '" + peer + "' is not an IPv4 address");
-    }
+    HIMM_ASSIGN_OR_RETURN(eprosima::fastrtps::rtps::Locator_t loc, PeerLocator(peer, tcp));
     qos.wire_protocol().builtin.initialPeersList.push_back(loc);
   }
   HIMM_RETURN_IF_ERROR(AddDiscoveryServers(o.discovery_servers, qos));

@@ -29,6 +29,8 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("interfaces", c.dds.interfaces);
   v.Field("initial_peers", c.dds.initial_peers);
   v.Field("discovery_servers", c.dds.discovery_servers);
+  v.Field("transport", c.dds.transport);
+  v.Field("tcp_port", c.dds.tcp_port);
   v.Field("shared_memory", c.dds.shared_memory);
   v.Section("security");
   v.Field("enable", c.dds.security.enable);

@@ -22,6 +22,7 @@ std::vector<std::string> DdsArgs(const wire::DdsOptions& dds, bool for_himmctl) 
                                 dds.partition};
   const wire::SecurityOptions& sec = dds.security;
   if (for_himmctl) {
+    if (dds.transport != "udp") a.insert(a.end(), {"--transport", dds.transport});
     for (const auto& i : dds.interfaces) a.insert(a.end(), {"--interface", i});
     for (const auto& p : dds.initial_peers) a.insert(a.end(), {"--peer", p});
     if (sec.enable) {

@@ -133,5 +133,28 @@ TEST_F(TestbedTest, RobotsFindHimmdThroughADiscoveryServerWithoutMulticast) {
   discovery.Stop(SIGTERM);
 }
 
+// WAN: the TCP transport on a robot link limited to 10 Mbit/s that loses 1 % of its
+// packets each way, no multicast: himmd listens on a TCP port, the robot connects to it.
+// Every VGA observation arrives whole and is stored once.
+TEST_F(TestbedTest, ARobotOnALossyRateLimitedWanLinkIsServedOverTcp) {
+  Testbed tb({"--robots", "1", "--rate", "10mbit", "--loss", "1", "--no-multicast"});
+  ASSERT_TRUE(tb.ok()) << tb.up().err;
+  MakeEpisode(tmp_.file("rec"), {"--steps", "8", "--width", "640", "--height", "480", "--rgb-noise",
+                                 "6", "--episode-id", "ep-wan", "--robot", "r1"});
+  Himmd server(tmp_.file("himm.db"), dds_,
+               {"--set", "dds.transport=tcp", "--set", "dds.tcp_port=7410"});
+  server.set_wrapper(tb.On("server"));
+  server.Start();
+  dds_.transport = "tcp";
+  dds_.initial_peers = {tb.Address("server") + ":7410"};
+
+  const auto [rx_before, tx_before] = tb.Bytes("robot1");
+  EXPECT_EQ(RobotSession(tb, "robot1", tmp_.file("rec"), "ep-wan"), 8) << server.Log();
+  const auto [rx_after, tx_after] = tb.Bytes("robot1");
+  EXPECT_GE(tx_after - tx_before, ImageBytes(tmp_.file("rec")));
+  EXPECT_GT(rx_after, rx_before);
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+}
+
 }  // namespace
 }  // namespace himm::testing

@@ -45,8 +45,15 @@ struct DdsOptions {
   uint32_t socket_buffer_bytes = 4u << 20;
   // Network interfaces to use (addresses); empty = all. Default: all.
   std::vector<std::string> interfaces;
-  // Unicast discovery peers ("127.0.0.1"); empty = multicast discovery. Default: none.
+  // Unicast discovery peers, "IP" or "IP:PORT" ("127.0.0.1"); empty = multicast
+  // discovery. With the TCP transport, himmd's "IP:tcp_port". Default: none.
   std::vector<std::string> initial_peers;
+  // "udp" (default), or "tcp" for WAN links and networks that carry no UDP: himmd listens on
+  // tcp_port and clients connect to the initial_peers; no multicast, no UDP.
+  std::string transport = "udp";
+  // TCP: the port this participant listens on (himmd); 0 = it only connects (clients).
+  // Default: 0.
+  uint32_t tcp_port = 0;
   // Fast DDS Discovery Servers to discover through instead of multicast, "IP:PORT" (PORT
   // default 11811), each list position the server's id (`fastdds discovery -i ID`; an empty
   // entry skips an id), as in ROS_DISCOVERY_SERVER. Default: $ROS_DISCOVERY_SERVER

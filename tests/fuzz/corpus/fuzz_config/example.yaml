@@ -16,6 +16,8 @@ dds:
   interfaces: []
   initial_peers: []
   discovery_servers: []
+  transport: udp
+  tcp_port: 0
   shared_memory: false
 security:
   enable: false
