@@ -8,6 +8,10 @@ target_link_libraries(himm_synthetic_room PUBLIC himm_common opencv_core)
 add_executable(himm-make-episode tools/make_episode.cc)
 target_link_libraries(himm-make-episode PRIVATE himm_synthetic_room himm_common opencv_imgcodecs opencv_imgproc CLI11::CLI11)
 
+add_executable(himm-steady-robot tools/steady_robot.cc)
+target_link_libraries(himm-steady-robot PRIVATE himm_client himm_common CLI11::CLI11
+                      nlohmann_json::nlohmann_json)
+
 add_library(himm_test_util STATIC unit/test_util.cc)
 # Well-formed random samples of every wire type, and the type supports to decode them.
 add_library(himm_cdr_samples STATIC tools/cdr_samples.cc)
@@ -72,12 +76,13 @@ target_compile_definitions(himm_integration_tests PRIVATE
   HIMMCTL_BIN="$<TARGET_FILE:himmctl>"
   HIMM_SIM_BIN="$<TARGET_FILE:himm-sim>"
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
+  STEADY_ROBOT_BIN="$<TARGET_FILE:himm-steady-robot>"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
   himm_test_util himm_synthetic_room himm_fake_chat himm_client himm_sim nlohmann_json::nlohmann_json
   opencv_imgcodecs
   GTest::gtest_main)
-add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim)
+add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim himm-steady-robot)
 # Robustness: himmd against hostile and careless clients (raw CDR, geometry, images).
 add_executable(himm_robustness_tests integration/harness.cc integration/robustness_test.cc)
 target_compile_definitions(himm_robustness_tests PRIVATE

@@ -5,9 +5,14 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
 #include <future>
+#include <iostream>
 #include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <thread>
 
 #include "../unit/test_util.h"
 #include "harness.h"
@@ -57,6 +62,66 @@ class TestbedTest : public ::testing::Test {
       EXPECT_TRUE(nlohmann::json::accept(r.out)) << r.out;
     }
     return nlohmann::json::parse(ingest.out).value("stored", 0);
+  }
+
+  // himm-steady-robot on `host`, ingesting `recording` into `episode` through outages; its
+  // JSON lines go to `out`.
+  void StartSteadyRobot(ChildProcess& robot, const Testbed& tb, const std::string& host,
+                        const std::string& recording, const std::string& episode,
+                        const std::string& out, std::vector<std::string> extra = {}) {
+    std::vector<std::string> args = {
+        recording,     "--episode-id", episode,       "--domain", std::to_string(dds_.domain),
+        "--partition", dds_.partition, "--period-ms", "150",      "--call-timeout-ms",
+        "2000",        "--give-up-s",  "120"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    auto [program, all] = Wrapped(tb.On(host), STEADY_ROBOT_BIN, std::move(args));
+    ASSERT_TRUE(robot.Start(program, all, out, out + ".err"));
+  }
+
+  // The acknowledgements the robot printed so far.
+  static std::vector<nlohmann::json> Acks(const std::string& out) {
+    std::vector<nlohmann::json> acks;
+    std::istringstream in(ReadTextFile(out));
+    for (std::string line; std::getline(in, line);) {
+      if (nlohmann::json::accept(line)) {
+        nlohmann::json j = nlohmann::json::parse(line);
+        if (j.contains("step")) acks.push_back(std::move(j));
+      }
+    }
+    return acks;
+  }
+
+  // Waits until the robot acknowledged `n` observations (false after 60 s).
+  static bool WaitAcks(const std::string& out, size_t n) {
+    for (int i = 0; i < 600; ++i) {
+      if (Acks(out).size() >= n) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    return false;
+  }
+
+  // After an outage: every step acknowledged exactly once, some of them only after failed
+  // calls with clear codes, and himmd stores each step once — none lost, none twice.
+  void ExpectNothingLostNothingTwice(const std::string& out, const Testbed& tb, size_t steps,
+                                     const std::string& episode) {
+    const std::vector<nlohmann::json> acks = Acks(out);
+    std::set<uint32_t> acked;
+    size_t retried = 0;
+    for (const nlohmann::json& a : acks) {
+      EXPECT_TRUE(acked.insert(a["step"].get<uint32_t>()).second) << "acknowledged twice: " << a;
+      if (!a["errors"].empty()) ++retried;
+      for (const auto& code : a["errors"]) {
+        EXPECT_TRUE(code == "DEADLINE_EXCEEDED" || code == "UNAVAILABLE") << a;
+      }
+    }
+    EXPECT_EQ(acked.size(), steps) << ReadTextFile(out) << ReadTextFile(out + ".err");
+    EXPECT_GT(retried, 0u) << "no call failed: the outage did not reach the robot";
+    const ProcessResult show = Himmctl(
+        dds_, {"--timeout", "20000", "--json", "episodes", "show", episode}, tb.On("robot1"));
+    ASSERT_EQ(show.exit_code, 0) << show.out << show.err;
+    const nlohmann::json e = nlohmann::json::parse(show.out);
+    EXPECT_EQ(e["observation_count"], steps) << show.out;
+    EXPECT_EQ(e["ended"], true) << show.out;
   }
 
   TempDir tmp_;
@@ -154,6 +219,92 @@ TEST_F(TestbedTest, ARobotOnALossyRateLimitedWanLinkIsServedOverTcp) {
   EXPECT_GE(tx_after - tx_before, ImageBytes(tmp_.file("rec")));
   EXPECT_GT(rx_after, rx_before);
   EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+}
+
+// Outage: himmd killed (-9) while the robot is mid-episode and started again 3 s later on
+// the same database. The robot's calls fail during the outage and go on after it.
+TEST_F(TestbedTest, AHimmdRestartMidEpisodeLosesNothingAndStoresNothingTwice) {
+  Testbed tb({"--robots", "1"});
+  ASSERT_TRUE(tb.ok()) << tb.up().err;
+  MakeEpisode(tmp_.file("rec"), {"--steps", "30", "--episode-id", "ep-restart", "--robot", "r1"});
+  Himmd server(tmp_.file("himm.db"), dds_);
+  server.set_wrapper(tb.On("server"));
+  server.Start();
+  ChildProcess robot;
+  const std::string out = tmp_.file("robot.jsonl");
+  StartSteadyRobot(robot, tb, "robot1", tmp_.file("rec"), "ep-restart", out);
+  ASSERT_TRUE(WaitAcks(out, 8)) << ReadTextFile(out + ".err");
+  server.Stop(SIGKILL);
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  server.Start();
+  EXPECT_EQ(robot.Wait(), 0) << ReadTextFile(out + ".err");
+  ExpectNothingLostNothingTwice(out, tb, 30, "ep-restart");
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+}
+
+// Outage: the robot's link pulled for 30 s mid-episode, then plugged back in.
+TEST_F(TestbedTest, ARobotsLinkDownFor30SecondsLosesNothingAndStoresNothingTwice) {
+  Testbed tb({"--robots", "1"});
+  ASSERT_TRUE(tb.ok()) << tb.up().err;
+  MakeEpisode(tmp_.file("rec"), {"--steps", "30", "--episode-id", "ep-link", "--robot", "r1"});
+  Himmd server(tmp_.file("himm.db"), dds_);
+  server.set_wrapper(tb.On("server"));
+  server.Start();
+  ChildProcess robot;
+  const std::string out = tmp_.file("robot.jsonl");
+  StartSteadyRobot(robot, tb, "robot1", tmp_.file("rec"), "ep-link", out);
+  ASSERT_TRUE(WaitAcks(out, 8)) << ReadTextFile(out + ".err");
+  ASSERT_TRUE(tb.SetLink("robot1", false));
+  std::this_thread::sleep_for(std::chrono::seconds(30));
+  const size_t during = Acks(out).size();
+  ASSERT_TRUE(tb.SetLink("robot1", true));
+  EXPECT_EQ(robot.Wait(), 0) << ReadTextFile(out + ".err");
+  EXPECT_LT(during, 30u) << "the robot finished although its link was down";
+  ExpectNothingLostNothingTwice(out, tb, 30, "ep-link");
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+}
+
+// Outage: the Discovery Server killed mid-episode and started again 3 s later. Matched
+// participants keep talking; a robot that starts afterwards discovers himmd again.
+TEST_F(TestbedTest, ADiscoveryServerRestartLosesNothingAndStoresNothingTwice) {
+  Testbed tb({"--robots", "1", "--no-multicast"});
+  ASSERT_TRUE(tb.ok()) << tb.up().err;
+  const std::string ds = tb.Address("ds") + ":11811";
+  MakeEpisode(tmp_.file("rec"), {"--steps", "30", "--episode-id", "ep-ds", "--robot", "r1"});
+  ChildProcess discovery;
+  const std::string ds_log = tmp_.file("ds.log");
+  auto [program, args] = Wrapped(tb.On("ds"), "/usr/bin/fast-discovery-server",
+                                 {"-i", "0", "-l", tb.Address("ds"), "-p", "11811"});
+  ASSERT_TRUE(discovery.Start(program, args, ds_log, ds_log, true));
+  Himmd server(tmp_.file("himm.db"), dds_, {"--set", "dds.discovery_servers=[" + ds + "]"});
+  server.set_wrapper(tb.On("server"));
+  server.Start();
+  ChildProcess robot;
+  const std::string out = tmp_.file("robot.jsonl");
+  StartSteadyRobot(robot, tb, "robot1", tmp_.file("rec"), "ep-ds", out, {"--discovery-server", ds});
+  ASSERT_TRUE(WaitAcks(out, 8)) << ReadTextFile(out + ".err") << server.Log();
+  discovery.Stop(SIGKILL);
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  ASSERT_TRUE(discovery.Start(program, args, ds_log, ds_log, true));
+  EXPECT_EQ(robot.Wait(), 0) << ReadTextFile(out + ".err");
+  const std::vector<nlohmann::json> acks = Acks(out);
+  EXPECT_EQ(acks.size(), 30u) << ReadTextFile(out + ".err");
+  // Through the restarted server a new participant finds himmd again, once himmd noticed
+  // that its server went away (the server's lease, 20 s by default) and announced itself to
+  // the new one.
+  const auto restarted = std::chrono::steady_clock::now();
+  ProcessResult status;
+  for (int attempt = 0; attempt < 8 && status.exit_code != 0; ++attempt) {
+    status = Himmctl(dds_, {"--discovery-server", ds, "--timeout", "8000", "--json", "status"},
+                     tb.On("robot1"));
+  }
+  ASSERT_EQ(status.exit_code, 0) << status.out << status.err << ReadTextFile(ds_log);
+  EXPECT_EQ(nlohmann::json::parse(status.out)["observations"], 30) << status.out;
+  std::cerr << "himmd found again through the restarted Discovery Server after "
+            << std::chrono::duration<double>(std::chrono::steady_clock::now() - restarted).count()
+            << " s\n";
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+  discovery.Stop(SIGTERM);
 }
 
 }  // namespace
