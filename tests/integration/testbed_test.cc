@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <future>
@@ -78,6 +79,19 @@ class TestbedTest : public ::testing::Test {
     ASSERT_TRUE(robot.Start(program, all, out, out + ".err"));
   }
 
+  // The start of an outage test: himmd (made with its arguments by the test) on the server
+  // host, and himm-steady-robot on robot1 ingesting a 30-step recording into `episode`;
+  // returns once 8 steps are acknowledged. The robot's lines go to out_.
+  void StartMidEpisode(const Testbed& tb, Himmd& server, ChildProcess& robot,
+                       const std::string& episode, std::vector<std::string> robot_extra = {}) {
+    MakeEpisode(tmp_.file("rec"), {"--steps", "30", "--episode-id", episode, "--robot", "r1"});
+    server.set_wrapper(tb.On("server"));
+    server.Start();
+    out_ = tmp_.file("robot.jsonl");
+    StartSteadyRobot(robot, tb, "robot1", tmp_.file("rec"), episode, out_, std::move(robot_extra));
+    ASSERT_TRUE(WaitAcks(out_, 8)) << ReadTextFile(out_ + ".err") << server.Log();
+  }
+
   // The acknowledgements the robot printed so far.
   static std::vector<nlohmann::json> Acks(const std::string& out) {
     std::vector<nlohmann::json> acks;
@@ -116,6 +130,14 @@ class TestbedTest : public ::testing::Test {
     }
     EXPECT_EQ(acked.size(), steps) << ReadTextFile(out) << ReadTextFile(out + ".err");
     EXPECT_GT(retried, 0u) << "no call failed: the outage did not reach the robot";
+    double longest = 0;
+    size_t failed_calls = 0;
+    for (const nlohmann::json& a : acks) {
+      longest = std::max(longest, a["waited_s"].get<double>());
+      failed_calls += a["errors"].size();
+    }
+    std::cerr << "outage: " << failed_calls << " failed calls over " << retried
+              << " steps, the longest step waited " << longest << " s\n";
     const ProcessResult show = Himmctl(
         dds_, {"--timeout", "20000", "--json", "episodes", "show", episode}, tb.On("robot1"));
     ASSERT_EQ(show.exit_code, 0) << show.out << show.err;
@@ -126,6 +148,7 @@ class TestbedTest : public ::testing::Test {
 
   TempDir tmp_;
   wire::DdsOptions dds_;
+  std::string out_;  // the steady robot's lines (StartMidEpisode)
 };
 
 // LAN: multicast discovery on the bridge, two robots at once, each on its own host.
@@ -226,19 +249,14 @@ TEST_F(TestbedTest, ARobotOnALossyRateLimitedWanLinkIsServedOverTcp) {
 TEST_F(TestbedTest, AHimmdRestartMidEpisodeLosesNothingAndStoresNothingTwice) {
   Testbed tb({"--robots", "1"});
   ASSERT_TRUE(tb.ok()) << tb.up().err;
-  MakeEpisode(tmp_.file("rec"), {"--steps", "30", "--episode-id", "ep-restart", "--robot", "r1"});
   Himmd server(tmp_.file("himm.db"), dds_);
-  server.set_wrapper(tb.On("server"));
-  server.Start();
   ChildProcess robot;
-  const std::string out = tmp_.file("robot.jsonl");
-  StartSteadyRobot(robot, tb, "robot1", tmp_.file("rec"), "ep-restart", out);
-  ASSERT_TRUE(WaitAcks(out, 8)) << ReadTextFile(out + ".err");
+  ASSERT_NO_FATAL_FAILURE(StartMidEpisode(tb, server, robot, "ep-restart"));
   server.Stop(SIGKILL);
   std::this_thread::sleep_for(std::chrono::seconds(3));
   server.Start();
-  EXPECT_EQ(robot.Wait(), 0) << ReadTextFile(out + ".err");
-  ExpectNothingLostNothingTwice(out, tb, 30, "ep-restart");
+  EXPECT_EQ(robot.Wait(), 0) << ReadTextFile(out_ + ".err");
+  ExpectNothingLostNothingTwice(out_, tb, 30, "ep-restart");
   EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
 }
 
@@ -246,21 +264,16 @@ TEST_F(TestbedTest, AHimmdRestartMidEpisodeLosesNothingAndStoresNothingTwice) {
 TEST_F(TestbedTest, ARobotsLinkDownFor30SecondsLosesNothingAndStoresNothingTwice) {
   Testbed tb({"--robots", "1"});
   ASSERT_TRUE(tb.ok()) << tb.up().err;
-  MakeEpisode(tmp_.file("rec"), {"--steps", "30", "--episode-id", "ep-link", "--robot", "r1"});
   Himmd server(tmp_.file("himm.db"), dds_);
-  server.set_wrapper(tb.On("server"));
-  server.Start();
   ChildProcess robot;
-  const std::string out = tmp_.file("robot.jsonl");
-  StartSteadyRobot(robot, tb, "robot1", tmp_.file("rec"), "ep-link", out);
-  ASSERT_TRUE(WaitAcks(out, 8)) << ReadTextFile(out + ".err");
+  ASSERT_NO_FATAL_FAILURE(StartMidEpisode(tb, server, robot, "ep-link"));
   ASSERT_TRUE(tb.SetLink("robot1", false));
   std::this_thread::sleep_for(std::chrono::seconds(30));
-  const size_t during = Acks(out).size();
+  const size_t during = Acks(out_).size();
   ASSERT_TRUE(tb.SetLink("robot1", true));
-  EXPECT_EQ(robot.Wait(), 0) << ReadTextFile(out + ".err");
+  EXPECT_EQ(robot.Wait(), 0) << ReadTextFile(out_ + ".err");
   EXPECT_LT(during, 30u) << "the robot finished although its link was down";
-  ExpectNothingLostNothingTwice(out, tb, 30, "ep-link");
+  ExpectNothingLostNothingTwice(out_, tb, 30, "ep-link");
   EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
 }
 
@@ -270,25 +283,19 @@ TEST_F(TestbedTest, ADiscoveryServerRestartLosesNothingAndStoresNothingTwice) {
   Testbed tb({"--robots", "1", "--no-multicast"});
   ASSERT_TRUE(tb.ok()) << tb.up().err;
   const std::string ds = tb.Address("ds") + ":11811";
-  MakeEpisode(tmp_.file("rec"), {"--steps", "30", "--episode-id", "ep-ds", "--robot", "r1"});
   ChildProcess discovery;
   const std::string ds_log = tmp_.file("ds.log");
   auto [program, args] = Wrapped(tb.On("ds"), "/usr/bin/fast-discovery-server",
                                  {"-i", "0", "-l", tb.Address("ds"), "-p", "11811"});
   ASSERT_TRUE(discovery.Start(program, args, ds_log, ds_log, true));
   Himmd server(tmp_.file("himm.db"), dds_, {"--set", "dds.discovery_servers=[" + ds + "]"});
-  server.set_wrapper(tb.On("server"));
-  server.Start();
   ChildProcess robot;
-  const std::string out = tmp_.file("robot.jsonl");
-  StartSteadyRobot(robot, tb, "robot1", tmp_.file("rec"), "ep-ds", out, {"--discovery-server", ds});
-  ASSERT_TRUE(WaitAcks(out, 8)) << ReadTextFile(out + ".err") << server.Log();
+  ASSERT_NO_FATAL_FAILURE(StartMidEpisode(tb, server, robot, "ep-ds", {"--discovery-server", ds}));
   discovery.Stop(SIGKILL);
   std::this_thread::sleep_for(std::chrono::seconds(3));
   ASSERT_TRUE(discovery.Start(program, args, ds_log, ds_log, true));
-  EXPECT_EQ(robot.Wait(), 0) << ReadTextFile(out + ".err");
-  const std::vector<nlohmann::json> acks = Acks(out);
-  EXPECT_EQ(acks.size(), 30u) << ReadTextFile(out + ".err");
+  EXPECT_EQ(robot.Wait(), 0) << ReadTextFile(out_ + ".err");
+  EXPECT_EQ(Acks(out_).size(), 30u) << ReadTextFile(out_ + ".err");
   // Through the restarted server a new participant finds himmd again, once himmd noticed
   // that its server went away (the server's lease, 20 s by default) and announced itself to
   // the new one.
