@@ -17,6 +17,7 @@
 
 #include "../unit/test_util.h"
 #include "harness.h"
+#include "himm/sim/fleet.h"
 
 namespace himm::testing {
 namespace {
@@ -241,6 +242,29 @@ TEST_F(TestbedTest, ARobotOnALossyRateLimitedWanLinkIsServedOverTcp) {
   const auto [rx_after, tx_after] = tb.Bytes("robot1");
   EXPECT_GE(tx_after - tx_before, ImageBytes(tmp_.file("rec")));
   EXPECT_GT(rx_after, rx_before);
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+}
+
+// DDS Security across hosts: himmd and the robot under their own identities of one
+// keystore, on a lossy, rate-limited link; the robot's session works as in plain mode.
+TEST_F(TestbedTest, ASecuredRobotIsServedAcrossHosts) {
+  Testbed tb({"--robots", "1", "--rate", "10mbit", "--loss", "1"});
+  ASSERT_TRUE(tb.ok()) << tb.up().err;
+  const std::string keystore = tmp_.file("keystore");
+  ASSERT_TRUE(sim::MakeFleetKeystore(std::string(HIMM_SOURCE_DIR) + "/deploy/himm-keystore",
+                                     keystore, dds_.partition, 1)
+                  .ok());
+  wire::DdsOptions server_dds = dds_;
+  server_dds.security = {true, keystore, sim::kServerEnclave, "Enforce"};
+  Himmd server(tmp_.file("himm.db"), server_dds);
+  server.set_wrapper(tb.On("server"));
+  server.Start();
+  dds_.security = {true, keystore, sim::RobotEnclave(sim::RobotId(0)), "Enforce"};
+  MakeEpisode(tmp_.file("rec"), {"--steps", "4", "--width", "640", "--height", "480",
+                                 "--episode-id", "ep-secure", "--robot", sim::RobotId(0)});
+  EXPECT_EQ(RobotSession(tb, "robot1", tmp_.file("rec"), "ep-secure"), 4) << server.Log();
+  EXPECT_NE(server.Log().find("event=authenticated"), std::string::npos) << server.Log();
+  EXPECT_EQ(server.Log().find("event=denied"), std::string::npos) << server.Log();
   EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
 }
 
