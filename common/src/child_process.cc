@@ -80,4 +80,14 @@ ProcessResult Run(const std::string& program, const std::vector<std::string>& ar
   return r;
 }
 
+std::pair<std::string, std::vector<std::string>> Wrapped(const std::vector<std::string>& wrapper,
+                                                         const std::string& program,
+                                                         std::vector<std::string> args) {
+  if (wrapper.empty()) return {program, std::move(args)};
+  std::vector<std::string> all(wrapper.begin() + 1, wrapper.end());
+  all.push_back(program);
+  all.insert(all.end(), args.begin(), args.end());
+  return {wrapper.front(), std::move(all)};
+}
+
 }  // namespace himm

@@ -73,6 +73,10 @@ Result<std::vector<SubtaskReport>> RunRound(const FleetOptions& o, const std::st
                                      std::to_string(o.recall_k)};
     for (const std::string& i : o.dds.interfaces) args.insert(args.end(), {"--interface", i});
     for (const std::string& p : o.dds.initial_peers) args.insert(args.end(), {"--peer", p});
+    if (o.dds.transport != "udp") args.insert(args.end(), {"--transport", o.dds.transport});
+    for (const std::string& d : o.dds.discovery_servers) {
+      args.insert(args.end(), {"--discovery-server", d});
+    }
     if (o.dds.security.enable) {
       args.insert(args.end(), {"--secure", "--keystore", o.dds.security.keystore, "--enclave",
                                RobotEnclave(round.per_robot[r].front().robot_id)});
@@ -82,7 +86,10 @@ Result<std::vector<SubtaskReport>> RunRound(const FleetOptions& o, const std::st
     if (o.pngs) args.insert(args.end(), {"--png-dir", o.out_dir + "/png"});
     if (o.trace) args.push_back("--trace");
     run.process = std::make_unique<ChildProcess>();
-    if (!run.process->Start(o.robot_program, args, run.log, run.log)) {
+    const auto [program, all] =
+        Wrapped(o.robot_wrapper ? o.robot_wrapper(static_cast<int>(r)) : std::vector<std::string>{},
+                o.robot_program, std::move(args));
+    if (!run.process->Start(program, all, run.log, run.log)) {
       return Status::Internal("cannot start " + o.robot_program);
     }
     running.push_back(std::move(run));
@@ -240,7 +247,8 @@ Result<FleetReport> RunFleet(const FleetOptions& o) {
 Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, const std::string& db,
                                                     const wire::DdsOptions& dds,
                                                     const std::string& log,
-                                                    const std::vector<std::string>& settings) {
+                                                    const std::vector<std::string>& settings,
+                                                    const std::vector<std::string>& wrapper) {
   std::vector<std::string> args = {
       "--db", db, "--domain", std::to_string(dds.domain), "--partition", dds.partition};
   for (const std::string& kv : settings) args.insert(args.end(), {"--set", kv});
@@ -254,13 +262,18 @@ Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, co
   if (!dds.initial_peers.empty()) {
     args.insert(args.end(), {"--set", "dds.initial_peers=" + list(dds.initial_peers)});
   }
+  if (!dds.discovery_servers.empty()) {
+    args.insert(args.end(), {"--set", "dds.discovery_servers=" + list(dds.discovery_servers)});
+  }
+  if (dds.transport != "udp") args.insert(args.end(), {"--set", "dds.transport=" + dds.transport});
   if (dds.security.enable) {
     args.insert(args.end(), {"--set", "security.enable=true", "--set",
                              "security.keystore=" + dds.security.keystore, "--set",
                              std::string("security.enclave=") + kServerEnclave});
   }
   auto server = std::make_unique<ChildProcess>();
-  if (!server->Start(himmd, args, log, log)) return Status::Internal("cannot start " + himmd);
+  const auto [program, all] = Wrapped(wrapper, himmd, std::move(args));
+  if (!server->Start(program, all, log, log)) return Status::Internal("cannot start " + himmd);
   client::ClientOptions co;
   co.dds = dds;
   co.client_id = RandomId("himm-fleet-");

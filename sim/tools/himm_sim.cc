@@ -5,9 +5,12 @@
 //   himm-sim robot   one robot process: runs its episode plans against himmd
 //   himm-sim house   renders a house's plan
 
+#include <spawn.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <csignal>
 
 #include <CLI/CLI.hpp>
@@ -30,15 +33,27 @@ using nlohmann::json;
 struct DdsArgs {
   int domain = 42;
   std::string partition;
-  std::vector<std::string> interfaces = {"127.0.0.1"};
-  std::vector<std::string> peers = {"127.0.0.1"};
+  std::vector<std::string> interfaces;
+  std::vector<std::string> peers;
+  std::string transport = "udp";
+  std::vector<std::string> discovery_servers;
   wire::SecurityOptions security = wire::SecurityOptions::FromEnvironment();
 
-  void Add(CLI::App* app) {
+  // `loopback`: the fleet's defaults, everything on 127.0.0.1; else every interface and
+  // multicast discovery (a robot the fleet starts is always told).
+  void Add(CLI::App* app, bool loopback) {
+    if (loopback) interfaces = peers = {"127.0.0.1"};
+    const std::string def = loopback ? "127.0.0.1" : "none";
     app->add_option("--domain", domain, "DDS domain (default 42)");
     app->add_option("--partition", partition, "DDS partition (default: a fresh one per fleet run)");
-    app->add_option("--interface", interfaces, "Network interface to use (default 127.0.0.1)");
-    app->add_option("--peer", peers, "Unicast discovery peer (default 127.0.0.1)");
+    app->add_option("--interface", interfaces,
+                    "Network interface to use (default " + (loopback ? def : "all") + ")");
+    app->add_option("--peer", peers, "Unicast discovery peer IP[:PORT] (default " + def + ")");
+  }
+  // How a robot reaches himmd across a network (the fleet passes its own).
+  void AddNetwork(CLI::App* app) {
+    app->add_option("--transport", transport, "udp (default) or tcp");
+    app->add_option("--discovery-server", discovery_servers, "Fast DDS Discovery Server IP:PORT");
   }
   // The robot's identity (the fleet passes each robot its own).
   void AddSecurity(CLI::App* app) {
@@ -52,6 +67,8 @@ struct DdsArgs {
     d.partition = partition;
     d.interfaces = interfaces;
     d.initial_peers = peers;
+    d.transport = transport;
+    d.discovery_servers = discovery_servers;
     d.security = security;
     return d;
   }
@@ -121,9 +138,77 @@ std::string Beside(const std::string& relative, const std::string& fallback) {
   return resolved;
 }
 
+// The fleet across a network test bed (deploy/himm-testbed): `mode` lan, ds or wan.
+struct TestbedRun {
+  std::string tool;  // himm-testbed
+  std::string mode;  // empty: loopback
+  std::string name;  // set inside the test bed
+
+  std::vector<std::string> On(const std::string& host) const {
+    return {"/bin/bash", tool, "exec", name, host};
+  }
+};
+
+// Brings the test bed up, runs this same command again on its "ops" host (with
+// --in-testbed), and removes the test bed; the inner run's exit code.
+int RunInTestbed(const TestbedRun& bed, int robots, int argc, char** argv) {
+  if (::geteuid() != 0) {
+    return Fail("--testbed", Status::FailedPrecondition("network namespaces need root"));
+  }
+  char name[16];
+  std::snprintf(name, sizeof name, "f%07x", static_cast<unsigned>(::getpid()) & 0xfffffffu);
+  std::vector<std::string> up = {bed.tool, "up", name, "--robots", std::to_string(robots)};
+  if (bed.mode != "lan") up.push_back("--no-multicast");
+  if (bed.mode == "wan") up.insert(up.end(), {"--rate", "10mbit", "--loss", "1"});
+  const ProcessResult made = Run("/bin/bash", up);
+  if (made.exit_code != 0) return Fail("--testbed", Status::Internal(made.err));
+  std::fprintf(stderr, "%s", made.out.c_str());
+  std::vector<std::string> args = {"/bin/bash", bed.tool, "exec", name, "ops", Self()};
+  for (int i = 1; i < argc; ++i) args.emplace_back(argv[i]);
+  args.insert(args.end(), {"--in-testbed", name});
+  std::vector<char*> cargv;
+  for (std::string& a : args) cargv.push_back(a.data());
+  cargv.push_back(nullptr);
+  pid_t pid = -1;
+  int code = 1;
+  if (::posix_spawn(&pid, "/bin/bash", nullptr, nullptr, cargv.data(), environ) == 0) {
+    int status = 0;
+    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
+    code = WIFEXITED(status) ? WEXITSTATUS(status) : 1;
+  }
+  Run("/bin/bash", {bed.tool, "down", name});
+  return code;
+}
+
 int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std::string& himmd,
-                    const std::string& keystore_tool, bool secure, bool overwrite, bool json_out) {
+                    const std::string& keystore_tool, bool secure, bool overwrite, bool json_out,
+                    const TestbedRun& bed) {
   if (dds.partition.empty()) dds.partition = RandomId("himm-fleet-");
+  std::vector<std::string> server_settings, server_wrapper;
+  std::unique_ptr<ChildProcess> discovery;
+  if (!bed.name.empty()) {
+    // Every host has its own network: discovery on the test bed's links.
+    dds.interfaces.clear();
+    dds.peers.clear();
+    server_wrapper = bed.On("server");
+    o.robot_wrapper = [bed](int robot) { return bed.On("robot" + std::to_string(robot + 1)); };
+    if (bed.mode == "ds") {
+      discovery = std::make_unique<ChildProcess>();
+      const std::string log = o.out_dir + "/discovery-server.log";
+      const auto [program, args] = Wrapped(bed.On("ds"), "/usr/bin/fast-discovery-server",
+                                           {"-i", "0", "-l", "10.77.0.2", "-p", "11811"});
+      ::mkdir(o.out_dir.c_str(), 0755);
+      if (!discovery->Start(program, args, log, log)) {
+        return Fail("--testbed ds", Status::Internal("cannot start fast-discovery-server"));
+      }
+      dds.discovery_servers = {"10.77.0.2:11811"};
+    } else if (bed.mode == "wan") {
+      dds.transport = "tcp";
+      dds.peers = {"10.77.0.1:7410"};
+      server_settings = {"dds.tcp_port=7410"};
+    }
+  }
   ::mkdir(o.out_dir.c_str(), 0755);
   // The fleet decides its own security: its himmd and robots do not follow the SROS2
   // environment of the shell that started it.
@@ -159,10 +244,17 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
     }
     for (const char* suffix : {"", "-wal", "-shm"}) std::remove((db + suffix).c_str());
   }
-  auto server = sim::ServeDatabase(himmd, db, o.dds, log);
+  auto server = sim::ServeDatabase(himmd, db, o.dds, log, server_settings, server_wrapper);
   if (!server.ok()) return Fail("starting " + himmd, server.status());
   say("himmd serving " + db + " on DDS domain " + std::to_string(dds.domain) + ", partition " +
       dds.partition + " (log " + log + ")");
+  if (!bed.name.empty()) {
+    say("network test bed " + bed.name + " (" + bed.mode + "): himmd on 10.77.0.1, robot i on " +
+        "10.77.0.(11+i)" +
+        (bed.mode == "ds"    ? ", discovery through the Discovery Server on 10.77.0.2"
+         : bed.mode == "wan" ? ", TCP over 10 Mbit/s robot links losing 1 % each way"
+                             : ", multicast discovery"));
+  }
   if (secure) {
     say("DDS Security on: keystore " + dds.security.keystore + ", himmd as " + sim::kServerEnclave +
         ", each robot as " + sim::RobotEnclave("<robot id>"));
@@ -221,7 +313,7 @@ int main(int argc, char** argv) {
   std::string himmd = Beside("server/himmd", HIMMD_BIN);
   bool no_episodic = false, no_semantic = false, json_out = false, overwrite = false;
   CLI::App* f = app.add_subcommand("fleet", "Run the simulated fleet against a himmd it starts");
-  dds.Add(f);
+  dds.Add(f, /*loopback=*/true);
   f->add_option("--db", db,
                 "Database himmd keeps, left for himmctl (default OUT/himm.db, replaced each run)");
   f->add_flag("--overwrite", overwrite, "Replace --db if it exists");
@@ -235,6 +327,15 @@ int main(int argc, char** argv) {
               "himmd and each robot");
   f->add_option("--keystore-tool", keystore_tool, "The himm-keystore program")
       ->capture_default_str();
+  TestbedRun bed;
+  bed.tool = Beside("deploy/himm-testbed", HIMM_TESTBED_TOOL);
+  f->add_option("--testbed", bed.mode,
+                "Run himmd and every robot on their own hosts of a network test bed (root): "
+                "lan (multicast discovery), ds (a Discovery Server, no multicast) or wan (TCP, "
+                "10 Mbit/s robot links losing 1 %)")
+      ->check(CLI::IsMember({"lan", "ds", "wan"}));
+  f->add_option("--in-testbed", bed.name, "(internal) the test bed this run is inside")->group("");
+  f->add_option("--testbed-tool", bed.tool, "The himm-testbed program")->capture_default_str();
   f->add_option("--robots", fleet.robots, "Robot processes (default 2)")->check(CLI::Range(1, 16));
   f->add_option("--train-houses", fleet.train_houses, "Training houses (default 2)")
       ->check(CLI::Range(0, 100));
@@ -256,8 +357,9 @@ int main(int argc, char** argv) {
   agent::AgentOptions agent_options;
   bool episodic = false, semantic = false, trace = false;
   CLI::App* r = app.add_subcommand("robot", "Run one robot's episode plans against himmd");
-  robot_dds.Add(r);
+  robot_dds.Add(r, /*loopback=*/false);
   robot_dds.AddSecurity(r);
+  robot_dds.AddNetwork(r);
   r->add_option("--plans", plans, "JSON array of episode plans")->required();
   r->add_option("--out", out, "Append a JSON line per subtask here")->required();
   r->add_option("--png-dir", png_dir, "Write trajectory and map PNGs here");
@@ -282,8 +384,9 @@ int main(int argc, char** argv) {
   if (f->parsed()) {
     fleet.episodic = !no_episodic;
     fleet.semantic = !no_semantic;
+    if (!bed.mode.empty() && bed.name.empty()) return RunInTestbed(bed, fleet.robots, argc, argv);
     return RunFleetCommand(dds, fleet, db, himmd, keystore_tool, secure, overwrite || db.empty(),
-                           json_out);
+                           json_out, bed);
   }
   if (r->parsed()) {
     agent_options.episodic = episodic;

@@ -57,16 +57,6 @@ void Himmd::Start() {
   ASSERT_TRUE(process_.Start(program, all, log_path_, log_path_, true));
 }
 
-std::pair<std::string, std::vector<std::string>> Wrapped(const std::vector<std::string>& wrapper,
-                                                         const std::string& program,
-                                                         std::vector<std::string> args) {
-  if (wrapper.empty()) return {program, std::move(args)};
-  std::vector<std::string> all(wrapper.begin() + 1, wrapper.end());
-  all.push_back(program);
-  all.insert(all.end(), args.begin(), args.end());
-  return {wrapper.front(), std::move(all)};
-}
-
 std::string Himmd::Log() const { return ReadTextFile(log_path_); }
 
 ProcessResult Himmctl(const wire::DdsOptions& dds, const std::vector<std::string>& args,

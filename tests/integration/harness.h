@@ -48,10 +48,6 @@ class Himmd {
 // Runs himmctl with the test's DDS arguments in front of `args`, under `wrapper` if given.
 ProcessResult Himmctl(const wire::DdsOptions& dds, const std::vector<std::string>& args,
                       const std::vector<std::string>& wrapper = {});
-// `program args` run under `wrapper`: the program to start and its arguments.
-std::pair<std::string, std::vector<std::string>> Wrapped(const std::vector<std::string>& wrapper,
-                                                         const std::string& program,
-                                                         std::vector<std::string> args);
 // Writes a synthetic recorded episode with himm-make-episode.
 void MakeEpisode(const std::string& dir, const std::vector<std::string>& args = {});
 

@@ -338,5 +338,49 @@ TEST_F(TestbedTest, ADiscoveryServerRestartLosesNothingAndStoresNothingTwice) {
   discovery.Stop(SIGTERM);
 }
 
+// The fleet demo across hosts: himm-sim fleet --testbed puts himmd, the Discovery Server
+// and every robot on their own hosts; with the same seed it prints the same tables and
+// writes the same records as on loopback, over the LAN, a Discovery Server and TCP on the
+// lossy, rate-limited WAN links.
+TEST_F(TestbedTest, TheFleetDemoAcrossHostsPrintsTheLoopbackTables) {
+  auto fleet = [&](const std::string& mode) {
+    const std::string out = tmp_.file("fleet-" + (mode.empty() ? "loopback" : mode));
+    std::vector<std::string> args = {"fleet",
+                                     "--out",
+                                     out,
+                                     "--train-houses",
+                                     "1",
+                                     "--test-houses",
+                                     "1",
+                                     "--episodes",
+                                     "2",
+                                     "--robots",
+                                     "2",
+                                     "--seed",
+                                     "5",
+                                     "--domain",
+                                     std::to_string(dds_.domain),
+                                     "--partition",
+                                     dds_.partition};
+    if (!mode.empty()) args.insert(args.end(), {"--testbed", mode});
+    ProcessResult r = himm::Run(HIMM_SIM_BIN, args);
+    EXPECT_EQ(r.exit_code, 0) << mode << ": " << r.out << r.err;
+    // The tables: from the first one to the summary line, which has the run's seconds.
+    const size_t from = r.out.find("Training houses");
+    const size_t to = r.out.find("success and SPL:");
+    return std::pair{from == std::string::npos || to == std::string::npos
+                         ? std::string()
+                         : r.out.substr(from, to - from),
+                     ReadTextFile(out + "/results.jsonl")};
+  };
+  const auto loopback = fleet("");
+  ASSERT_FALSE(loopback.first.empty());
+  for (const char* mode : {"lan", "ds", "wan"}) {
+    const auto across = fleet(mode);
+    EXPECT_EQ(across.first, loopback.first) << mode;
+    EXPECT_EQ(across.second, loopback.second) << mode;
+  }
+}
+
 }  // namespace
 }  // namespace himm::testing

@@ -1,11 +1,12 @@
 #pragma once
 
-// Child processes for tests, benchmarks and the simulated fleet: start a program with its output captured in
-// files, signal it, wait for it.
+// Child processes for tests, benchmarks and the simulated fleet: start a program with its output
+// captured in files, signal it, wait for it.
 
 #include <sys/types.h>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace himm {
@@ -40,6 +41,12 @@ struct ProcessResult {
 
 // Runs a program to completion, capturing stdout and stderr.
 ProcessResult Run(const std::string& program, const std::vector<std::string>& args);
+
+// `program args` run under `wrapper` (e.g. {"/usr/sbin/ip", "netns", "exec", "NS"}; {} =
+// directly): the program to start and its arguments.
+std::pair<std::string, std::vector<std::string>> Wrapped(const std::vector<std::string>& wrapper,
+                                                         const std::string& program,
+                                                         std::vector<std::string> args);
 
 std::string ReadTextFile(const std::string& path);
 

@@ -40,6 +40,9 @@ struct FleetOptions {
   bool pngs = true;
   bool trace = false;  // robots log every step's decision to their log files
   wire::DdsOptions dds;
+  // Runs each robot process under this wrapper, given the robot's index (e.g. into its
+  // host of a network test bed); none = directly.
+  std::function<std::vector<std::string>(int robot)> robot_wrapper;
   // Called with a line of progress.
   std::function<void(const std::string&)> progress;
 };
@@ -79,13 +82,15 @@ Status MakeFleetKeystore(const std::string& tool, const std::string& dir,
 Result<FleetReport> RunFleet(const FleetOptions& o);
 
 // Starts `himmd` serving `db` on `dds` (loopback peers as given), its log in `log`, with
-// `settings` ("KEY=VALUE", as `himmd --set` takes them), and waits until it answers. With
+// `settings` ("KEY=VALUE", as `himmd --set` takes them), under `wrapper`, and waits until
+// it answers. With
 // dds.security on, himmd runs as kServerEnclave of the same keystore and `dds` is the
 // identity that waits for it.
 Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, const std::string& db,
                                                     const wire::DdsOptions& dds,
                                                     const std::string& log,
-                                                    const std::vector<std::string>& settings = {});
+                                                    const std::vector<std::string>& settings = {},
+                                                    const std::vector<std::string>& wrapper = {});
 // Stops it (SIGTERM, then waits); an error when it did not exit cleanly.
 Status StopServing(ChildProcess& himmd, const std::string& log);
 
