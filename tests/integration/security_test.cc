@@ -23,6 +23,7 @@
 
 #include "../unit/test_util.h"
 #include "harness.h"
+#include "small_fleet.h"
 
 namespace himm::testing {
 namespace {
@@ -340,27 +341,11 @@ TEST_F(SecurityTest, ASecureRunCarriesNoPlaintextAndAPlainRunDoes) {
 TEST(SecureFleetTest, RunsTheSameDemoUnderEveryRobotsOwnIdentity) {
   TempDir tmp;
   auto fleet = [&](const std::string& out, bool secure) {
-    const wire::DdsOptions dds = IsolatedDds();
-    std::vector<std::string> args = {"fleet",
-                                     "--out",
-                                     out,
-                                     "--train-houses",
-                                     "1",
-                                     "--test-houses",
-                                     "1",
-                                     "--episodes",
-                                     "2",
-                                     "--robots",
-                                     "2",
-                                     "--seed",
-                                     "5",
-                                     "--domain",
-                                     std::to_string(dds.domain),
-                                     "--partition",
-                                     dds.partition};
-    if (secure) args.push_back("--secure");
-    return himm::Run(HIMM_SIM_BIN, args);
+    return RunSmallFleet(
+        out, IsolatedDds(),
+        secure ? std::vector<std::string>{"--secure"} : std::vector<std::string>{});
   };
+
   const std::string secure_out = tmp.file("secure"), plain_out = tmp.file("plain");
   const ProcessResult secure = fleet(secure_out, true);
   ASSERT_EQ(secure.exit_code, 0) << secure.out << secure.err;

@@ -18,6 +18,7 @@
 #include "../unit/test_util.h"
 #include "harness.h"
 #include "himm/sim/fleet.h"
+#include "small_fleet.h"
 
 namespace himm::testing {
 namespace {
@@ -345,25 +346,9 @@ TEST_F(TestbedTest, ADiscoveryServerRestartLosesNothingAndStoresNothingTwice) {
 TEST_F(TestbedTest, TheFleetDemoAcrossHostsPrintsTheLoopbackTables) {
   auto fleet = [&](const std::string& mode) {
     const std::string out = tmp_.file("fleet-" + (mode.empty() ? "loopback" : mode));
-    std::vector<std::string> args = {"fleet",
-                                     "--out",
-                                     out,
-                                     "--train-houses",
-                                     "1",
-                                     "--test-houses",
-                                     "1",
-                                     "--episodes",
-                                     "2",
-                                     "--robots",
-                                     "2",
-                                     "--seed",
-                                     "5",
-                                     "--domain",
-                                     std::to_string(dds_.domain),
-                                     "--partition",
-                                     dds_.partition};
-    if (!mode.empty()) args.insert(args.end(), {"--testbed", mode});
-    ProcessResult r = himm::Run(HIMM_SIM_BIN, args);
+    ProcessResult r = RunSmallFleet(
+        out, dds_,
+        mode.empty() ? std::vector<std::string>{} : std::vector<std::string>{"--testbed", mode});
     EXPECT_EQ(r.exit_code, 0) << mode << ": " << r.out << r.err;
     // The tables: from the first one to the summary line, which has the run's seconds.
     const size_t from = r.out.find("Training houses");
