@@ -50,15 +50,15 @@ class TestbedTest : public ::testing::Test {
   int RobotSession(const Testbed& tb, const std::string& host, const std::string& recording,
                    const std::string& episode) {
     const std::vector<std::string> on = tb.On(host);
-    const ProcessResult ingest =
-        Himmctl(dds_, {"--timeout", "20000", "--json", "ingest", "--no-progress", recording}, on);
+    const ProcessResult ingest = Himmctl(
+        dds_, {"--timeout", call_timeout_ms_, "--json", "ingest", "--no-progress", recording}, on);
     EXPECT_EQ(ingest.exit_code, 0) << host << ": " << ingest.out << ingest.err;
     if (ingest.exit_code != 0) return 0;
     for (const std::vector<std::string>& call :
          {std::vector<std::string>{"recall", "--episode", episode, "--step", "1"},
           std::vector<std::string>{"frontiers", "prune", "--episode", episode, "--step", "1"},
           std::vector<std::string>{"rules", "query", "where is the refrigerator"}}) {
-      std::vector<std::string> args = {"--timeout", "20000", "--json"};
+      std::vector<std::string> args = {"--timeout", call_timeout_ms_, "--json"};
       args.insert(args.end(), call.begin(), call.end());
       const ProcessResult r = Himmctl(dds_, args, on);
       EXPECT_EQ(r.exit_code, 0) << host << " " << call.front() << ": " << r.out << r.err;
@@ -151,6 +151,8 @@ class TestbedTest : public ::testing::Test {
   TempDir tmp_;
   wire::DdsOptions dds_;
   std::string out_;  // the steady robot's lines (StartMidEpisode)
+  // The deadline of RobotSession's calls, discovery included.
+  std::string call_timeout_ms_ = "20000";
 };
 
 // LAN: multicast discovery on the bridge, two robots at once, each on its own host.
@@ -237,6 +239,9 @@ TEST_F(TestbedTest, ARobotOnALossyRateLimitedWanLinkIsServedOverTcp) {
   server.Start();
   dds_.transport = "tcp";
   dds_.initial_peers = {tb.Address("server") + ":7410"};
+  // A new participant finds himmd over this link in 2-6 s on an idle machine; allow for a
+  // loaded one (CI runs two tests at once).
+  call_timeout_ms_ = "60000";
 
   const auto [rx_before, tx_before] = tb.Bytes("robot1");
   EXPECT_EQ(RobotSession(tb, "robot1", tmp_.file("rec"), "ep-wan"), 8) << server.Log();
