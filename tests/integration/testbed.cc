@@ -14,9 +14,14 @@ const std::string kScript = std::string(HIMM_SOURCE_DIR) + "/deploy/himm-testbed
 
 std::optional<std::string> Testbed::Unavailable() {
   if (::geteuid() != 0) return "network namespaces need root";
-  if (::access("/usr/sbin/ip", X_OK) != 0 && ::access("/sbin/ip", X_OK) != 0) {
-    return "iproute2 is not installed";
-  }
+  const char* ip = ::access("/usr/sbin/ip", X_OK) == 0 ? "/usr/sbin/ip" : "/sbin/ip";
+  if (::access(ip, X_OK) != 0) return "iproute2 is not installed";
+  // Root may still be refused namespaces (a container without CAP_SYS_ADMIN): try one.
+  char probe[32];
+  std::snprintf(probe, sizeof probe, "himm-probe-%d", static_cast<int>(::getpid()));
+  const ProcessResult made = Run(ip, {"netns", "add", probe});
+  if (made.exit_code != 0) return "this machine refuses network namespaces: " + made.err;
+  Run(ip, {"netns", "delete", probe});
   return std::nullopt;
 }
 
