@@ -78,7 +78,7 @@ Status AccessPolicy::MayWrite(const Caller& caller, std::string_view service,
                                   stored->robot_id + "'");
 }
 
-Status AccessPolicy::MayAdminister(const Caller& caller, std::string_view service) const {
+Status AccessPolicy::MayAdminister(const Caller& caller, std::string_view service) {
   if (caller.kind == Caller::Kind::kAnyone || caller.kind == Caller::Kind::kAdmin) {
     return Status::Ok();
   }

@@ -46,7 +46,7 @@ class AccessPolicy {
   Status MayWrite(const Caller& caller, std::string_view service,
                   const std::string& episode_id) const;
   // Deleting episodes and rules, importing and extracting rules: admins only.
-  Status MayAdminister(const Caller& caller, std::string_view service) const;
+  static Status MayAdminister(const Caller& caller, std::string_view service);
 
  private:
   const EpisodeStore& episodes_;
