@@ -8,7 +8,7 @@
 namespace himm::testing {
 namespace {
 
-const std::string kScript = std::string(HIMM_SOURCE_DIR) + "/deploy/himm-testbed";
+std::string ScriptPath() { return std::string(HIMM_SOURCE_DIR) + "/deploy/himm-testbed"; }
 
 }  // namespace
 
@@ -36,14 +36,14 @@ Testbed::Testbed(const std::vector<std::string>& options) {
 
 Testbed::~Testbed() { Script({"down", name_}); }
 
-ProcessResult Testbed::Script(const std::vector<std::string>& args) const {
-  std::vector<std::string> all = {kScript};
+ProcessResult Testbed::Script(const std::vector<std::string>& args) {
+  std::vector<std::string> all = {ScriptPath()};
   all.insert(all.end(), args.begin(), args.end());
   return Run("/bin/bash", all);
 }
 
 std::vector<std::string> Testbed::On(const std::string& host) const {
-  return {"/bin/bash", kScript, "exec", name_, host};
+  return {"/bin/bash", ScriptPath(), "exec", name_, host};
 }
 
 std::string Testbed::Address(const std::string& host) const {

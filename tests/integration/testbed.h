@@ -37,7 +37,7 @@ class Testbed {
   bool SetLink(const std::string& host, bool up) const;
 
  private:
-  ProcessResult Script(const std::vector<std::string>& args) const;
+  static ProcessResult Script(const std::vector<std::string>& args);
 
   std::string name_;
   ProcessResult up_;

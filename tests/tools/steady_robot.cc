@@ -20,8 +20,6 @@
 
 namespace {
 
-using himm::Result;
-using himm::Status;
 using nlohmann::json;
 
 // Calls `fn` until it succeeds or `give_up_at` passes; the codes of the failures, in order.
