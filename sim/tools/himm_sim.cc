@@ -299,6 +299,30 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
   return 0;
 }
 
+// Renders house `index` of `split` after `episode` episodes to `plan_png` and lists it.
+int RunHouse(uint64_t seed, const std::string& split, int index, int episode,
+             const std::string& plan_png) {
+  auto s = ParseSplit(split);
+  if (!s.ok()) return Fail("--split", s.status());
+  const sim::House house =
+      sim::HouseAt(sim::HouseId(*s, index), sim::HouseSeed(seed, *s, index), episode);
+  if (!cv::imwrite(plan_png, house.RenderPlan()))
+    return Fail("writing " + plan_png, Status::Internal("imwrite failed"));
+  std::printf("%s: %.1f x %.1f m, %zu rooms, %zu doors, %zu objects -> %s\n", house.id.c_str(),
+              house.width, house.depth, house.rooms.size(), house.doors.size(),
+              house.objects.size(), plan_png.c_str());
+  for (const sim::Room& room : house.rooms) {
+    std::printf("  room %d %-12s [%.1f, %.1f] x [%.1f, %.1f]\n", room.index,
+                std::string(sim::ToString(room.type)).c_str(), room.min.x(), room.max.x(),
+                room.min.y(), room.max.y());
+  }
+  for (const sim::Object& o : house.objects) {
+    std::printf("  %s %s %s in room %d at (%.1f, %.1f)\n", o.id.c_str(), o.colour.c_str(),
+                o.category.c_str(), o.room, o.centre().x(), o.centre().y());
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -393,23 +417,5 @@ int main(int argc, char** argv) {
     agent_options.semantic = semantic;
     return RunRobot(robot_dds, plans, out, agent_options, png_dir, trace);
   }
-  auto s = ParseSplit(split);
-  if (!s.ok()) return Fail("--split", s.status());
-  const sim::House house =
-      sim::HouseAt(sim::HouseId(*s, index), sim::HouseSeed(seed, *s, index), episode);
-  if (!cv::imwrite(plan_png, house.RenderPlan()))
-    return Fail("writing " + plan_png, Status::Internal("imwrite failed"));
-  std::printf("%s: %.1f x %.1f m, %zu rooms, %zu doors, %zu objects -> %s\n", house.id.c_str(),
-              house.width, house.depth, house.rooms.size(), house.doors.size(),
-              house.objects.size(), plan_png.c_str());
-  for (const sim::Room& room : house.rooms) {
-    std::printf("  room %d %-12s [%.1f, %.1f] x [%.1f, %.1f]\n", room.index,
-                std::string(sim::ToString(room.type)).c_str(), room.min.x(), room.max.x(),
-                room.min.y(), room.max.y());
-  }
-  for (const sim::Object& o : house.objects) {
-    std::printf("  %s %s %s in room %d at (%.1f, %.1f)\n", o.id.c_str(), o.colour.c_str(),
-                o.category.c_str(), o.room, o.centre().x(), o.centre().y());
-  }
-  return 0;
+  return RunHouse(seed, split, index, episode, plan_png);
 }
