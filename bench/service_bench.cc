@@ -121,7 +121,6 @@ Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, 
   Figures f;
   himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
   const std::string name = secure ? "secure" : "dds";
-  std::vector<std::string> args = himm::bench::HimmdArgs((tmp / (name + ".db")).string(), dds);
   if (secure) {
     const std::string keystore = (tmp / "keystore").string();
     if (auto st = himm::sim::MakeFleetKeystore(HIMM_KEYSTORE_TOOL, keystore, dds.partition, 1);
@@ -129,13 +128,11 @@ Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, 
       Die("make the keystore", st);
     }
     dds.security = {true, keystore, himm::sim::RobotEnclave(himm::sim::RobotId(0)), "Enforce"};
-    args.insert(args.end(),
-                {"--set", "security.enable=true", "--set", "security.keystore=" + keystore, "--set",
-                 std::string("security.enclave=") + himm::sim::kServerEnclave});
   }
-  himm::ChildProcess server;
-  const std::string log = (tmp / (name + "-himmd.log")).string();
-  server.Start(HIMMD_BIN, args, log, log);
+  // himmd as the keystore's server identity when secure; waited for by the client's.
+  auto server = himm::sim::ServeDatabase(HIMMD_BIN, (tmp / (name + ".db")).string(), dds,
+                                         (tmp / (name + "-himmd.log")).string());
+  if (!server.ok()) Die("start himmd", server.status());
   himm::client::ClientOptions co;
   co.dds = dds;
   co.ingest_window = window;
@@ -176,7 +173,7 @@ Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, 
   f.status = Time(status_calls, [&] {
     if (auto r = c.ServerStatus(); !r.ok()) Die("status over DDS", r.status());
   });
-  server.Stop(SIGTERM);
+  (*server)->Stop(SIGTERM);
   return f;
 }
 
