@@ -1,11 +1,29 @@
+# himm_bench_support: what the DDS benchmarks share: the recorded-episode workload and the raw
+# Fast DDS echo that himm's calls are measured against (its type generated from bench/idl).
+himm_generate_idl(TARGET himm_bench_echo_idl
+  INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/idl"
+  FILES idl/Echo.idl)
+add_library(himm_bench_support STATIC workload.cc raw_echo.cc)
+target_include_directories(himm_bench_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(himm_bench_support PUBLIC himm_wire himm_common PRIVATE himm_bench_echo_idl)
+
 add_executable(himm-bench-service service_bench.cc)
 target_compile_definitions(himm-bench-service PRIVATE
   HIMMD_BIN="$<TARGET_FILE:himmd>"
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
   HIMM_KEYSTORE_TOOL="${PROJECT_SOURCE_DIR}/deploy/himm-keystore")
 target_link_libraries(himm-bench-service PRIVATE
-  himm_client himm_server_core himm_sim CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
+  himm_bench_support himm_client himm_server_core himm_sim CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 add_dependencies(himm-bench-service himmd himm-make-episode)
+
+add_executable(himm-bench-link link_bench.cc)
+target_compile_definitions(himm-bench-link PRIVATE
+  HIMMD_BIN="$<TARGET_FILE:himmd>"
+  MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
+  HIMM_TESTBED_TOOL="${PROJECT_SOURCE_DIR}/deploy/himm-testbed")
+target_link_libraries(himm-bench-link PRIVATE
+  himm_bench_support himm_client himm_sim CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
+add_dependencies(himm-bench-link himmd himm-make-episode)
 
 add_executable(himm-bench-index index_bench.cc)
 set_source_files_properties(index_bench.cc PROPERTIES COMPILE_OPTIONS "-O3")

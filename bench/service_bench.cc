@@ -21,12 +21,12 @@
 #include "himm/client/client.h"
 #include "himm/common/child_process.h"
 #include "himm/common/clock.h"
-#include "himm/common/episode_format.h"
 #include "himm/common/logging.h"
 #include "himm/server/config.h"
 #include "himm/server/core.h"
 #include "himm/server/memory_service.h"
 #include "himm/sim/fleet.h"
+#include "workload.h"
 
 namespace {
 
@@ -51,27 +51,6 @@ himm::Episode BenchEpisode(const std::string& id) {
   e.environment_id = "bench-room";
   e.robot_id = himm::sim::RobotId(0);  // the robot identity of a secure run
   return e;
-}
-
-// The workload: a recorded synthetic episode with sensor noise, so the JPEGs are the size of
-// a real camera's (about 65 KB at 640x480) and the depth PNGs 5-35 KB.
-std::vector<himm::Observation> Workload(const fs::path& tmp, int observations, int width,
-                                        int height) {
-  std::fprintf(stderr, "generating %d observations of %dx%d ...\n", observations, width, height);
-  const auto gen = himm::Run(
-      MAKE_EPISODE_BIN,
-      {(tmp / "episode").string(), "--steps", std::to_string(observations), "--width",
-       std::to_string(width), "--height", std::to_string(height), "--rgb-noise", "6", "--open"});
-  if (gen.exit_code != 0) Die("generator", himm::Status::Internal(gen.err));
-  auto reader = himm::EpisodeReader::Open(tmp / "episode");
-  if (!reader.ok()) Die("read episode", reader.status());
-  std::vector<himm::Observation> obs;
-  for (size_t i = 0; i < (*reader)->step_count(); ++i) {
-    auto o = (*reader)->LoadStep(i);
-    if (!o.ok()) Die("load step", o.status());
-    obs.push_back(std::move(o).value());
-  }
-  return obs;
 }
 
 struct Figures {
@@ -197,7 +176,15 @@ int main(int argc, char** argv) {
 
   const fs::path tmp = fs::temp_directory_path() / himm::RandomId("himm-bench-");
   fs::create_directories(tmp);
-  const std::vector<himm::Observation> obs = Workload(tmp, observations, width, height);
+  std::fprintf(stderr, "generating %d observations of %dx%d ...\n", observations, width, height);
+  if (himm::Status st = himm::bench::MakeWorkload(MAKE_EPISODE_BIN, (tmp / "episode").string(),
+                                                  observations, width, height);
+      !st.ok()) {
+    Die("generator", st);
+  }
+  auto loaded = himm::bench::LoadWorkload((tmp / "episode").string());
+  if (!loaded.ok()) Die("read episode", loaded.status());
+  const std::vector<himm::Observation> obs = std::move(loaded).value();
   size_t payload = 0;
   for (const auto& o : obs) payload += o.rgb.data.size() + o.depth.data.size();
   const double mean_kb = static_cast<double>(payload) / static_cast<double>(obs.size()) / 1024;

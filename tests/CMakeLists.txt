@@ -69,7 +69,6 @@ add_executable(himm_integration_tests
   integration/himmctl_test.cc
   integration/security_test.cc
   integration/server_test.cc
-  integration/testbed.cc
   integration/testbed_test.cc)
 target_compile_definitions(himm_integration_tests PRIVATE
   HIMMD_BIN="$<TARGET_FILE:himmd>"

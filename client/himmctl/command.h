@@ -36,6 +36,9 @@ struct GlobalOptions {
   std::vector<std::string> interfaces;
   std::string transport = "udp";
   std::vector<std::string> discovery_servers = wire::DdsOptions::DiscoveryServersFromEnvironment();
+  // Link tuning for UDP over lossy, rate-limited links (docs/operations.md).
+  uint32_t udp_max_message_bytes = wire::DdsOptions().udp_max_message_bytes;
+  uint64_t max_bytes_per_second = 0;
   // DDS Security: defaults from ROS_SECURITY_ENABLE, _KEYSTORE, _ENCLAVE and _STRATEGY.
   wire::SecurityOptions security = wire::SecurityOptions::FromEnvironment();
 };

@@ -31,6 +31,8 @@ Result<client::Client*> Context::Client() {
     o.dds.interfaces = options_.interfaces;
     o.dds.discovery_servers = options_.discovery_servers;
     o.dds.transport = options_.transport;
+    o.dds.udp_max_message_bytes = options_.udp_max_message_bytes;
+    o.dds.max_bytes_per_second = options_.max_bytes_per_second;
     o.dds.security = options_.security;
     o.default_timeout_ms = options_.timeout_ms;
     HIMM_ASSIGN_OR_RETURN(client_, client::Client::Connect(o));

@@ -31,6 +31,12 @@ int main(int argc, char** argv) {
   app.add_option("--discovery-server", global.discovery_servers,
                  "Discover through this Fast DDS Discovery Server, IP:PORT, repeatable in id "
                  "order (default $ROS_DISCOVERY_SERVER)");
+  app.add_option("--udp-max-message-bytes", global.udp_max_message_bytes,
+                 "Largest UDP datagram to send; 1400 on lossy links (default 65500)")
+      ->check(CLI::Range(1000, 65500));
+  app.add_option("--max-bytes-per-second", global.max_bytes_per_second,
+                 "Send at most this many bytes per second; below the link's rate on slow UDP "
+                 "links (default 0: no limit)");
   app.add_option("--timeout", global.timeout_ms, "Per-call deadline in ms (default 5000)")
       ->check(CLI::PositiveNumber);
   app.add_flag("--secure", global.security.enable,

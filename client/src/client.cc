@@ -119,7 +119,7 @@ class Requester final : public RequesterBase,
       return Status::Internal("cannot create the reply filter of " + std::string(Svc::kName));
     }
     reader_ = sub->create_datareader(filtered_, wire::ServiceReaderQos(), this);
-    writer_ = pub->create_datawriter(req_topic_, wire::ServiceWriterQos(), this);
+    writer_ = pub->create_datawriter(req_topic_, wire::ServiceWriterQos(shared_.options.dds), this);
     if (reader_ != nullptr && writer_ != nullptr) return Status::Ok();
     const wire::SecurityOptions& sec = shared_.options.dds.security;
     if (!sec.enable) {

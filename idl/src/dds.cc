@@ -6,6 +6,7 @@
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
 #include <spdlog/spdlog.h>
+#include <fastdds/rtps/flowcontrol/FlowControllerDescriptor.hpp>
 
 #include <algorithm>
 #include <atomic>
@@ -236,11 +237,39 @@ bool ReplyIsFor(const uint8_t* data, uint32_t length, std::string_view client_id
   return chars == client_id.size() && std::memcmp(data + 8, client_id.data(), chars) == 0;
 }
 
+namespace {
+
+// The flow controller of max_bytes_per_second, shared by a participant's service writers;
+// its budget is handed out every kFlowPeriodMs, so bursts stay within a link queue's depth.
+constexpr const char* kLinkFlowController = "himm_link";
+constexpr uint64_t kFlowPeriodMs = 10;
+
+Status CheckLinkTuning(const DdsOptions& o) {
+  if (o.udp_max_message_bytes < 1000 || o.udp_max_message_bytes > 65500) {
+    return Status::InvalidArgument("dds.udp_max_message_bytes " +
+                                   std::to_string(o.udp_max_message_bytes) +
+                                   " is outside 1000..65500 (1400 fits a 1500-byte MTU)");
+  }
+  if (o.max_bytes_per_second * kFlowPeriodMs / 1000 > uint64_t{INT32_MAX}) {
+    return Status::InvalidArgument("dds.max_bytes_per_second " +
+                                   std::to_string(o.max_bytes_per_second) +
+                                   " is above 214748364700 (0 = no limit)");
+  }
+  if (o.heartbeat_period_ms < 1 || o.heartbeat_period_ms > 60000) {
+    return Status::InvalidArgument("dds.heartbeat_period_ms " +
+                                   std::to_string(o.heartbeat_period_ms) + " is outside 1..60000");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std::string& name,
                                                   dds::DomainParticipantListener* listener) {
   if (o.domain < 0 || o.domain > 232) {
     return Status::InvalidArgument("DDS domain " + std::to_string(o.domain) + " is outside 0..232");
   }
+  HIMM_RETURN_IF_ERROR(CheckLinkTuning(o));
   RouteFastDdsLog();
   dds::DomainParticipantQos qos;
   qos.name(name);
@@ -271,7 +300,16 @@ Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std
     udp->receiveBufferSize = o.socket_buffer_bytes;
     udp->interfaceWhiteList = o.interfaces;
     udp->maxInitialPeersRange = 32;
+    udp->maxMessageSize = o.udp_max_message_bytes;
     qos.transport().user_transports.push_back(udp);
+  }
+  if (o.max_bytes_per_second > 0) {
+    auto flow = std::make_shared<eprosima::fastdds::rtps::FlowControllerDescriptor>();
+    flow->name = kLinkFlowController;
+    flow->period_ms = kFlowPeriodMs;
+    flow->max_bytes_per_period =
+        static_cast<int32_t>(std::max<uint64_t>(1, o.max_bytes_per_second * kFlowPeriodMs / 1000));
+    qos.flow_controllers().push_back(flow);
   }
   qos.transport().send_socket_buffer_size = o.socket_buffer_bytes;
   qos.transport().listen_socket_buffer_size = o.socket_buffer_bytes;
@@ -355,9 +393,16 @@ Qos ServiceQos(Qos qos, int depth) {
 
 }  // namespace
 
-dds::DataWriterQos ServiceWriterQos(int depth) {
+dds::DataWriterQos ServiceWriterQos(const DdsOptions& options, int depth) {
   dds::DataWriterQos qos = ServiceQos(dds::DATAWRITER_QOS_DEFAULT, depth);
   qos.publish_mode().kind = dds::SYNCHRONOUS_PUBLISH_MODE;
+  if (options.max_bytes_per_second > 0) {
+    qos.publish_mode().kind = dds::ASYNCHRONOUS_PUBLISH_MODE;
+    qos.publish_mode().flow_controller_name = kLinkFlowController;
+  }
+  const uint32_t hb = std::clamp<uint32_t>(options.heartbeat_period_ms, 1, 60000);
+  qos.reliable_writer_qos().times.heartbeatPeriod =
+      eprosima::fastrtps::Duration_t(static_cast<int32_t>(hb / 1000), (hb % 1000) * 1000000u);
   // Filter on the writer side for up to 256 clients; more still work, filtered by the reader.
   qos.writer_resource_limits().reader_filters_allocation =
       eprosima::fastrtps::ResourceLimitedContainerConfig(0, 256u, 1u);

@@ -141,8 +141,9 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
   ServiceEndpoint(dds::DomainParticipant* participant, dds::Publisher* publisher,
                   dds::Subscriber* subscriber, WorkerPool& pool, std::atomic<bool>& accepting,
                   const Clock& clock, const wire::CdrLimits& limits, const ParticipantWatch& watch,
-                  Handler handler)
+                  const dds::DataWriterQos& writer_qos, Handler handler)
       : limits_(limits),
+        writer_qos_(writer_qos),
         clock_(clock),
         drops_(Svc::kName, clock),
         participant_(participant),
@@ -168,7 +169,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     if (req_topic_ == nullptr || rep_topic_ == nullptr) {
       return Status::Internal("cannot create the topics of " + std::string(Svc::kName));
     }
-    writer_ = publisher_->create_datawriter(rep_topic_, wire::ServiceWriterQos());
+    writer_ = publisher_->create_datawriter(rep_topic_, writer_qos_);
     reader_ = subscriber_->create_datareader(req_topic_, wire::ServiceReaderQos(), this);
     if (writer_ == nullptr || reader_ == nullptr) {
       return Status::Internal("cannot create the endpoints of " + std::string(Svc::kName));
@@ -292,6 +293,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
   }
 
   wire::CdrLimits limits_;
+  dds::DataWriterQos writer_qos_;
   const Clock& clock_;  // measures queue time against the request's deadline
   DropLog drops_;
   dds::DomainParticipant* participant_;
@@ -321,6 +323,7 @@ struct DdsServer::Impl {
 
   wire::CdrLimits small_requests;
   wire::CdrLimits bulk_requests;
+  dds::DataWriterQos writer_qos;  // of every reply writer
   WorkerPool* pool = nullptr;
   MemoryService* service = nullptr;
   const Clock* clock = nullptr;
@@ -341,7 +344,7 @@ struct DdsServer::Impl {
     if (!first_error.ok()) return;
     auto ep = std::make_unique<ServiceEndpoint<Svc>>(
         participant, publisher, subscriber, *pool, accepting, *clock,
-        Svc::kBulkRequest ? bulk_requests : small_requests, *watch, std::move(h));
+        Svc::kBulkRequest ? bulk_requests : small_requests, *watch, writer_qos, std::move(h));
     first_error = ep->Create();
     endpoints.push_back(std::move(ep));
   }
@@ -442,6 +445,7 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   impl->pool = &pool;
   impl->service = &service;
   impl->clock = &clock;
+  impl->writer_qos = wire::ServiceWriterQos(options);
   impl->watch = std::make_unique<ParticipantWatch>(options.partition);
   HIMM_ASSIGN_OR_RETURN(impl->participant,
                         wire::CreateParticipant(options, "himmd", impl->watch.get()));

@@ -31,6 +31,9 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("discovery_servers", c.dds.discovery_servers);
   v.Field("transport", c.dds.transport);
   v.Field("tcp_port", c.dds.tcp_port);
+  v.Field("udp_max_message_bytes", c.dds.udp_max_message_bytes);
+  v.Field("max_bytes_per_second", c.dds.max_bytes_per_second);
+  v.Field("heartbeat_period_ms", c.dds.heartbeat_period_ms);
   v.Field("shared_memory", c.dds.shared_memory);
   v.Section("security");
   v.Field("enable", c.dds.security.enable);

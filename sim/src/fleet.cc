@@ -251,7 +251,6 @@ Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, co
                                                     const std::vector<std::string>& wrapper) {
   std::vector<std::string> args = {
       "--db", db, "--domain", std::to_string(dds.domain), "--partition", dds.partition};
-  for (const std::string& kv : settings) args.insert(args.end(), {"--set", kv});
   auto list = [](const std::vector<std::string>& v) {
     std::string out;
     for (const std::string& x : v) out += (out.empty() ? "" : ",") + x;
@@ -266,11 +265,21 @@ Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, co
     args.insert(args.end(), {"--set", "dds.discovery_servers=" + list(dds.discovery_servers)});
   }
   if (dds.transport != "udp") args.insert(args.end(), {"--set", "dds.transport=" + dds.transport});
+  const wire::DdsOptions defaults;
+  auto tuned = [&](const char* key, auto value, auto fallback) {
+    if (value != fallback) {
+      args.insert(args.end(), {"--set", std::string("dds.") + key + "=" + std::to_string(value)});
+    }
+  };
+  tuned("udp_max_message_bytes", dds.udp_max_message_bytes, defaults.udp_max_message_bytes);
+  tuned("max_bytes_per_second", dds.max_bytes_per_second, defaults.max_bytes_per_second);
+  tuned("heartbeat_period_ms", dds.heartbeat_period_ms, defaults.heartbeat_period_ms);
   if (dds.security.enable) {
     args.insert(args.end(), {"--set", "security.enable=true", "--set",
                              "security.keystore=" + dds.security.keystore, "--set",
                              std::string("security.enclave=") + kServerEnclave});
   }
+  for (const std::string& kv : settings) args.insert(args.end(), {"--set", kv});
   auto server = std::make_unique<ChildProcess>();
   const auto [program, all] = Wrapped(wrapper, himmd, std::move(args));
   if (!server->Start(program, all, log, log)) return Status::Internal("cannot start " + himmd);

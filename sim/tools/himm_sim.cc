@@ -24,6 +24,7 @@
 #include "himm/common/clock.h"
 #include "himm/common/logging.h"
 #include "himm/sim/fleet.h"
+#include "himm/sim/testbed.h"
 
 namespace {
 
@@ -155,17 +156,16 @@ int RunInTestbed(const TestbedRun& bed, int robots, int argc, char** argv) {
   if (::geteuid() != 0) {
     return Fail("--testbed", Status::FailedPrecondition("network namespaces need root"));
   }
-  char name[16];
-  std::snprintf(name, sizeof name, "f%07x", static_cast<unsigned>(::getpid()) & 0xfffffffu);
-  std::vector<std::string> up = {bed.tool, "up", name, "--robots", std::to_string(robots)};
+  std::vector<std::string> up = {"--robots", std::to_string(robots)};
   if (bed.mode != "lan") up.push_back("--no-multicast");
   if (bed.mode == "wan") up.insert(up.end(), {"--rate", "10mbit", "--loss", "1"});
-  const ProcessResult made = Run("/bin/bash", up);
-  if (made.exit_code != 0) return Fail("--testbed", Status::Internal(made.err));
-  std::fprintf(stderr, "%s", made.out.c_str());
-  std::vector<std::string> args = {"/bin/bash", bed.tool, "exec", name, "ops", Self()};
+  const sim::Testbed testbed(bed.tool, up, 'f');
+  if (!testbed.ok()) return Fail("--testbed", Status::Internal(testbed.up().err));
+  std::fprintf(stderr, "%s", testbed.up().out.c_str());
+  std::vector<std::string> args = testbed.On("ops");
+  args.push_back(Self());
   for (int i = 1; i < argc; ++i) args.emplace_back(argv[i]);
-  args.insert(args.end(), {"--in-testbed", name});
+  args.insert(args.end(), {"--in-testbed", testbed.name()});
   std::vector<char*> cargv;
   for (std::string& a : args) cargv.push_back(a.data());
   cargv.push_back(nullptr);
@@ -177,7 +177,6 @@ int RunInTestbed(const TestbedRun& bed, int robots, int argc, char** argv) {
     }
     code = WIFEXITED(status) ? WEXITSTATUS(status) : 1;
   }
-  Run("/bin/bash", {bed.tool, "down", name});
   return code;
 }
 

@@ -21,10 +21,17 @@ std::vector<std::string> DdsArgs(const wire::DdsOptions& dds, bool for_himmctl) 
   std::vector<std::string> a = {"--domain", std::to_string(dds.domain), "--partition",
                                 dds.partition};
   const wire::SecurityOptions& sec = dds.security;
+  const wire::DdsOptions defaults;
   if (for_himmctl) {
     if (dds.transport != "udp") a.insert(a.end(), {"--transport", dds.transport});
     for (const auto& i : dds.interfaces) a.insert(a.end(), {"--interface", i});
     for (const auto& p : dds.initial_peers) a.insert(a.end(), {"--peer", p});
+    if (dds.udp_max_message_bytes != defaults.udp_max_message_bytes) {
+      a.insert(a.end(), {"--udp-max-message-bytes", std::to_string(dds.udp_max_message_bytes)});
+    }
+    if (dds.max_bytes_per_second != 0) {
+      a.insert(a.end(), {"--max-bytes-per-second", std::to_string(dds.max_bytes_per_second)});
+    }
     if (sec.enable) {
       a.insert(a.end(), {"--secure", "--keystore", sec.keystore, "--enclave", sec.enclave});
     }
@@ -39,6 +46,14 @@ std::vector<std::string> DdsArgs(const wire::DdsOptions& dds, bool for_himmctl) 
     for (const auto& p : dds.initial_peers) peers += (peers.empty() ? "" : ",") + p;
     a.insert(a.end(), {"--set", "dds.interfaces=[" + ifaces + "]", "--set",
                        "dds.initial_peers=[" + peers + "]"});
+    if (dds.udp_max_message_bytes != defaults.udp_max_message_bytes) {
+      a.insert(a.end(),
+               {"--set", "dds.udp_max_message_bytes=" + std::to_string(dds.udp_max_message_bytes)});
+    }
+    if (dds.max_bytes_per_second != 0) {
+      a.insert(a.end(),
+               {"--set", "dds.max_bytes_per_second=" + std::to_string(dds.max_bytes_per_second)});
+    }
   }
   return a;
 }

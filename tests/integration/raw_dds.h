@@ -75,7 +75,7 @@ class RawRequester {
                                                  req.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
     auto* rep_topic = participant_->create_topic(wire::ReplyTopic(Svc::kName), rep.get_type_name(),
                                                  fdds::TOPIC_QOS_DEFAULT);
-    writer_ = pub->create_datawriter(req_topic, wire::ServiceWriterQos());
+    writer_ = pub->create_datawriter(req_topic, wire::ServiceWriterQos(dds));
     reader_ = sub->create_datareader(rep_topic, wire::ServiceReaderQos());
     EXPECT_NE(writer_, nullptr);
     EXPECT_NE(reader_, nullptr);

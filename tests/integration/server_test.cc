@@ -318,27 +318,57 @@ TEST_F(ServerTest, RetriesGetThroughABusyServer) {
   EXPECT_EQ(c->GetEpisode("ep-retry")->observation_count, 32u);
 }
 
-TEST_F(ServerTest, LargeImagesRoundTrip) {
-  auto server = StartServer();
-  MakeEpisode(tmp_.file("vga"), {"--steps", "3", "--width", "640", "--height", "480", "--rgb-noise",
-                                 "6", "--episode-id", "ep-vga"});
-  auto reader = EpisodeReader::Open(tmp_.file("vga"));
-  ASSERT_TRUE(reader.ok());
-  auto c = ConnectClient(dds_);
-  ASSERT_TRUE(c);
+// Three VGA observations (each above 64 KB, so fragmented) ingested and read back byte for
+// byte; the seconds the ingest calls took.
+double LargeImagesRoundTrip(const std::string& dir, const wire::DdsOptions& dds,
+                            size_t* image_bytes) {
+  MakeEpisode(dir, {"--steps", "3", "--width", "640", "--height", "480", "--rgb-noise", "6",
+                    "--episode-id", "ep-vga"});
+  auto reader = EpisodeReader::Open(dir);
+  EXPECT_TRUE(reader.ok());
+  if (!reader.ok()) return 0;
+  auto c = ConnectClient(dds);
+  EXPECT_TRUE(c);
+  if (!c) return 0;
   Episode episode = (*reader)->episode();
   episode.end_ns = 0;  // begun open, like himmctl ingest does
-  ASSERT_TRUE(c->BeginEpisode(episode).ok());
+  EXPECT_TRUE(c->BeginEpisode(episode).ok());
+  double ingest_s = 0;
+  *image_bytes = 0;
   for (size_t i = 0; i < (*reader)->step_count(); ++i) {
     auto o = (*reader)->LoadStep(i);
-    ASSERT_TRUE(o.ok());
-    ASSERT_TRUE(c->Ingest(*o).ok());
+    EXPECT_TRUE(o.ok());
+    if (!o.ok()) return 0;
+    const auto t0 = std::chrono::steady_clock::now();
+    EXPECT_TRUE(c->Ingest(*o).ok());
+    ingest_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     auto back = c->GetObservation("ep-vga", o->step, true);
-    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    EXPECT_TRUE(back.ok()) << back.status().ToString();
+    if (!back.ok()) return 0;
     EXPECT_EQ(back->observation.rgb.data, o->rgb.data);
     EXPECT_EQ(back->observation.depth.data, o->depth.data);
     EXPECT_GT(o->depth.data.size() + o->rgb.data.size(), 64u * 1024) << "not a large sample";
+    *image_bytes += o->depth.data.size() + o->rgb.data.size();
   }
+  return ingest_s;
+}
+
+TEST_F(ServerTest, LargeImagesRoundTrip) {
+  auto server = StartServer();
+  size_t bytes = 0;
+  LargeImagesRoundTrip(tmp_.file("vga"), dds_, &bytes);
+}
+
+// The lossy-link tuning on both ends (docs/operations.md): 1400-byte datagrams and writers
+// paced by a flow controller. Samples still arrive whole, and no faster than the pace:
+// the robot's ingest requests carry the images at 500 KB/s at most.
+TEST_F(ServerTest, LargeImagesRoundTripInSmallDatagramsThroughPacedWriters) {
+  dds_.udp_max_message_bytes = 1400;
+  dds_.max_bytes_per_second = 500'000;
+  auto server = StartServer();
+  size_t bytes = 0;
+  const double seconds = LargeImagesRoundTrip(tmp_.file("vga"), dds_, &bytes);
+  EXPECT_GE(seconds, 0.9 * static_cast<double>(bytes) / 500'000) << bytes << " bytes";
 }
 
 TEST_F(ServerTest, ShutdownDrainsCheckpointsAndExitsZero) {

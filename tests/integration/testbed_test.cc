@@ -67,6 +67,18 @@ class TestbedTest : public ::testing::Test {
     return nlohmann::json::parse(ingest.out).value("stored", 0);
   }
 
+  // RobotSession of the recording tmp_/rec on robot1: all `steps` stored, its images
+  // really crossed robot1's link; then himmd stops cleanly.
+  void ExpectSessionAcrossTheLink(const Testbed& tb, Himmd& server, const std::string& episode,
+                                  int steps) {
+    const auto [rx_before, tx_before] = tb.Bytes("robot1");
+    EXPECT_EQ(RobotSession(tb, "robot1", tmp_.file("rec"), episode), steps) << server.Log();
+    const auto [rx_after, tx_after] = tb.Bytes("robot1");
+    EXPECT_GE(tx_after - tx_before, ImageBytes(tmp_.file("rec")));
+    EXPECT_GT(rx_after, rx_before);
+    EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+  }
+
   // himm-steady-robot on `host`, ingesting `recording` into `episode` through outages; its
   // JSON lines go to `out`.
   void StartSteadyRobot(ChildProcess& robot, const Testbed& tb, const std::string& host,
@@ -243,12 +255,29 @@ TEST_F(TestbedTest, ARobotOnALossyRateLimitedWanLinkIsServedOverTcp) {
   // loaded one (CI runs two tests at once).
   call_timeout_ms_ = "60000";
 
-  const auto [rx_before, tx_before] = tb.Bytes("robot1");
-  EXPECT_EQ(RobotSession(tb, "robot1", tmp_.file("rec"), "ep-wan"), 8) << server.Log();
-  const auto [rx_after, tx_after] = tb.Bytes("robot1");
-  EXPECT_GE(tx_after - tx_before, ImageBytes(tmp_.file("rec")));
-  EXPECT_GT(rx_after, rx_before);
-  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+  ExpectSessionAcrossTheLink(tb, server, "ep-wan", 8);
+}
+
+// WAN over UDP: the same lossy, rate-limited link with DDS's own reliability alone. With the
+// lossy-link tuning on both ends (1400-byte datagrams, so a lost packet costs one fragment;
+// 8 Mbit/s sending, below the link's rate) every VGA observation arrives and is stored
+// once, and the calls after the images are answered as over TCP.
+TEST_F(TestbedTest, ARobotOnALossyRateLimitedWanLinkIsServedOverTunedUdp) {
+  Testbed tb({"--robots", "1", "--rate", "10mbit", "--loss", "1", "--no-multicast"});
+  ASSERT_TRUE(tb.ok()) << tb.up().err;
+  MakeEpisode(tmp_.file("rec"), {"--steps", "8", "--width", "640", "--height", "480", "--rgb-noise",
+                                 "6", "--episode-id", "ep-udp", "--robot", "r1"});
+  dds_.udp_max_message_bytes = 1400;
+  dds_.max_bytes_per_second = 1'000'000;
+  wire::DdsOptions server_dds = dds_;
+  server_dds.initial_peers = {tb.Address("robot1")};
+  Himmd server(tmp_.file("himm.db"), server_dds);
+  server.set_wrapper(tb.On("server"));
+  server.Start();
+  dds_.initial_peers = {tb.Address("server")};
+  call_timeout_ms_ = "60000";
+
+  ExpectSessionAcrossTheLink(tb, server, "ep-udp", 8);
 }
 
 // DDS Security across hosts: himmd and the robot under their own identities of one

@@ -74,10 +74,24 @@ TEST(WireTest, StatusCodesCrossTheWireUnchanged) {
 }  // namespace himm::wire
 
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastrtps/xmlparser/XMLProfileManager.h>
+
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 
 namespace himm::wire {
 namespace {
+
+// A data_writer profile of the loaded XML files, as Fast DDS 2.9 keeps it.
+struct WriterProfile {
+  bool ok = false;
+  eprosima::fastrtps::PublisherAttributes atts;
+};
+WriterProfile LoadWriterProfile(const std::string& name) {
+  WriterProfile p;
+  p.ok = eprosima::fastrtps::xmlparser::XMLProfileManager::fillPublisherAttributes(name, p.atts) ==
+         eprosima::fastrtps::xmlparser::XMLP_ret::XML_OK;
+  return p;
+}
 
 TEST(WireTest, ShippedFastDdsProfileLoads) {
   auto* factory = eprosima::fastdds::dds::DomainParticipantFactory::get_instance();
@@ -92,6 +106,70 @@ TEST(WireTest, ShippedFastDdsProfileLoads) {
                 qos.transport().user_transports[0]),
             nullptr);
   EXPECT_FALSE(qos.transport().use_builtin_transports);
+  // Writers: himm's 100 ms heartbeat (dds.heartbeat_period_ms), synchronous.
+  const WriterProfile writer = LoadWriterProfile("himm_writer");
+  ASSERT_TRUE(writer.ok);
+  EXPECT_EQ(writer.atts.times.heartbeatPeriod, eprosima::fastrtps::Duration_t(0, 100000000u));
+  EXPECT_EQ(writer.atts.qos.m_publishMode.kind, eprosima::fastdds::dds::SYNCHRONOUS_PUBLISH_MODE);
+}
+
+TEST(WireTest, LinkTuningOutOfRangeIsRefusedWithTheSettingNamed) {
+  struct Case {
+    const char* setting;
+    void (*set)(DdsOptions&);
+  };
+  const Case cases[] = {
+      {"dds.udp_max_message_bytes", [](DdsOptions& o) { o.udp_max_message_bytes = 999; }},
+      {"dds.udp_max_message_bytes", [](DdsOptions& o) { o.udp_max_message_bytes = 65501; }},
+      {"dds.max_bytes_per_second", [](DdsOptions& o) { o.max_bytes_per_second = 1ull << 40; }},
+      {"dds.heartbeat_period_ms", [](DdsOptions& o) { o.heartbeat_period_ms = 0; }},
+      {"dds.heartbeat_period_ms", [](DdsOptions& o) { o.heartbeat_period_ms = 60001; }},
+  };
+  for (const Case& c : cases) {
+    DdsOptions o;
+    o.security = {};
+    c.set(o);
+    auto p = CreateParticipant(o, "himm-test");
+    ASSERT_FALSE(p.ok()) << c.setting;
+    EXPECT_EQ(p.status().code(), Code::kInvalidArgument);
+    EXPECT_NE(p.status().message().find(c.setting), std::string::npos) << p.status().message();
+  }
+}
+
+TEST(WireTest, ServiceWritersFollowTheLinkTuning) {
+  DdsOptions o;
+  const auto plain = ServiceWriterQos(o);
+  EXPECT_EQ(plain.publish_mode().kind, eprosima::fastdds::dds::SYNCHRONOUS_PUBLISH_MODE);
+  EXPECT_EQ(plain.reliable_writer_qos().times.heartbeatPeriod,
+            eprosima::fastrtps::Duration_t(0, 100000000u));
+  o.max_bytes_per_second = 1'000'000;
+  o.heartbeat_period_ms = 2500;
+  const auto paced = ServiceWriterQos(o);
+  EXPECT_EQ(paced.publish_mode().kind, eprosima::fastdds::dds::ASYNCHRONOUS_PUBLISH_MODE);
+  EXPECT_STRNE(paced.publish_mode().flow_controller_name, "");
+  EXPECT_EQ(paced.reliable_writer_qos().times.heartbeatPeriod,
+            eprosima::fastrtps::Duration_t(2, 500000000u));
+}
+
+TEST(WireTest, ShippedLossyLinkProfileMatchesTheLossyLinkOptions) {
+  auto* factory = eprosima::fastdds::dds::DomainParticipantFactory::get_instance();
+  const std::string path = std::string(HIMM_SOURCE_DIR) + "/deploy/fastdds-profiles.xml";
+  ASSERT_EQ(factory->load_XML_profiles_file(path), ReturnCode_t::RETCODE_OK) << path;
+  eprosima::fastdds::dds::DomainParticipantQos qos;
+  ASSERT_EQ(factory->get_participant_qos_from_profile("himm_participant_lossy_link", qos),
+            ReturnCode_t::RETCODE_OK);
+  // dds.udp_max_message_bytes: 1400 and dds.max_bytes_per_second: 1000000 (10 ms slices).
+  ASSERT_EQ(qos.transport().user_transports.size(), 1u);
+  auto udp = std::dynamic_pointer_cast<eprosima::fastdds::rtps::UDPv4TransportDescriptor>(
+      qos.transport().user_transports[0]);
+  ASSERT_NE(udp, nullptr);
+  EXPECT_EQ(udp->maxMessageSize, 1400u);
+  EXPECT_EQ(qos.wire_protocol().throughput_controller.bytesPerPeriod, 10000u);
+  EXPECT_EQ(qos.wire_protocol().throughput_controller.periodMillisecs, 10u);
+  const WriterProfile writer = LoadWriterProfile("himm_writer_lossy_link");
+  ASSERT_TRUE(writer.ok);
+  EXPECT_EQ(writer.atts.times.heartbeatPeriod, eprosima::fastrtps::Duration_t(0, 100000000u));
+  EXPECT_EQ(writer.atts.qos.m_publishMode.kind, eprosima::fastdds::dds::ASYNCHRONOUS_PUBLISH_MODE);
 }
 
 }  // namespace

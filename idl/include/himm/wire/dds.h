@@ -42,7 +42,10 @@ void DeleteParticipant(eprosima::fastdds::dds::DomainParticipant* participant);
 // for up to 256 filtered readers. History depth does not take part in QoS matching, so ROS 2
 // clients with depth 10 match.
 inline constexpr int kServiceHistoryDepth = 64;
-eprosima::fastdds::dds::DataWriterQos ServiceWriterQos(int depth = kServiceHistoryDepth);
+// The writer follows the options' link tuning: heartbeat period, and the participant's flow
+// controller when max_bytes_per_second is set (CreateParticipant registers it).
+eprosima::fastdds::dds::DataWriterQos ServiceWriterQos(const DdsOptions& options,
+                                                       int depth = kServiceHistoryDepth);
 eprosima::fastdds::dds::DataReaderQos ServiceReaderQos(int depth = kServiceHistoryDepth);
 
 // ROS 2 names: service "begin_episode" -> "rq/himm/begin_episodeRequest" and

@@ -59,6 +59,24 @@ struct DdsOptions {
   // entry skips an id), as in ROS_DISCOVERY_SERVER. Default: $ROS_DISCOVERY_SERVER
   // ("IP:PORT;IP:PORT"), else none (multicast discovery).
   std::vector<std::string> discovery_servers = DiscoveryServersFromEnvironment();
+  // Link tuning for UDP over lossy or rate-limited links (docs/operations.md, "Slow and
+  // lossy links"); the defaults suit a LAN and loopback.
+  // UDP: the largest datagram this participant sends, in bytes (1000..65500); larger samples
+  // go out in fragments of this size. Default: 65500, one datagram per 64 KB fragment. A
+  // datagram above the path MTU travels as IP fragments and is lost whole when one of them
+  // is, so on a lossy link use 1400: each DDS fragment fits one packet and a lost packet
+  // costs one fragment to repair.
+  uint32_t udp_max_message_bytes = 65500;
+  // The most bytes per second this participant's service writers send together (a Fast DDS
+  // flow controller; the writers then publish from its thread); 0 = no limit. Default: 0.
+  // Set it somewhat below the narrowest link's rate where UDP crosses a rate-limited link:
+  // a burst larger than the link's queue is dropped at the tail, and every loss waits for
+  // a repair.
+  uint64_t max_bytes_per_second = 0;
+  // How often a reliable service writer with unacknowledged samples sends a heartbeat, the
+  // message that makes readers ask for what they lost (1..60000 ms). Default: 100; Fast
+  // DDS's own 3 s leaves a sample whose last fragment was lost waiting that long.
+  uint32_t heartbeat_period_ms = 100;
   // Use the shared-memory transport for peers on the same host. Default: false. Fast DDS
   // 2.9's shared-memory ports do not survive a peer killed mid-transfer: after a kill -9
   // of himmd or of a client, later processes on the host can stay cut off until every one

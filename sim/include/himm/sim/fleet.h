@@ -81,11 +81,11 @@ Status MakeFleetKeystore(const std::string& tool, const std::string& dir,
 // o.dds.security on, o.dds is the fleet admin's identity and each robot runs as its own.
 Result<FleetReport> RunFleet(const FleetOptions& o);
 
-// Starts `himmd` serving `db` on `dds` (loopback peers as given), its log in `log`, with
-// `settings` ("KEY=VALUE", as `himmd --set` takes them), under `wrapper`, and waits until
-// it answers. With
-// dds.security on, himmd runs as kServerEnclave of the same keystore and `dds` is the
-// identity that waits for it.
+// Starts `himmd` serving `db` on `dds` (its domain, partition, interfaces, peers, discovery
+// servers, transport and link tuning), its log in `log`, under `wrapper`, and waits until it
+// answers. `settings` ("KEY=VALUE", as `himmd --set` takes them) come last, so they override
+// what `dds` gives, e.g. the server's own peers. With dds.security on, himmd runs as
+// kServerEnclave of the same keystore and `dds` is the identity that waits for it.
 Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, const std::string& db,
                                                     const wire::DdsOptions& dds,
                                                     const std::string& log,

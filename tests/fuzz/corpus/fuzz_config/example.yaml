@@ -18,6 +18,9 @@ dds:
   discovery_servers: []
   transport: udp
   tcp_port: 0
+  udp_max_message_bytes: 65500
+  max_bytes_per_second: 0
+  heartbeat_period_ms: 100
   shared_memory: false
 security:
   enable: false

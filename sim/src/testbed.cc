@@ -1,16 +1,11 @@
-#include "testbed.h"
+#include "himm/sim/testbed.h"
 
 #include <unistd.h>
 
 #include <cstdio>
 #include <sstream>
 
-namespace himm::testing {
-namespace {
-
-std::string ScriptPath() { return std::string(HIMM_SOURCE_DIR) + "/deploy/himm-testbed"; }
-
-}  // namespace
+namespace himm::sim {
 
 std::optional<std::string> Testbed::Unavailable() {
   if (::geteuid() != 0) return "network namespaces need root";
@@ -25,9 +20,11 @@ std::optional<std::string> Testbed::Unavailable() {
   return std::nullopt;
 }
 
-Testbed::Testbed(const std::vector<std::string>& options) {
+Testbed::Testbed(std::string tool, const std::vector<std::string>& options, char prefix)
+    : tool_(std::move(tool)) {
   char name[16];
-  std::snprintf(name, sizeof name, "t%07x", static_cast<unsigned>(::getpid()) & 0xfffffffu);
+  std::snprintf(name, sizeof name, "%c%07x", prefix,
+                static_cast<unsigned>(::getpid()) & 0xfffffffu);
   name_ = name;
   std::vector<std::string> args = {"up", name_};
   args.insert(args.end(), options.begin(), options.end());
@@ -36,14 +33,14 @@ Testbed::Testbed(const std::vector<std::string>& options) {
 
 Testbed::~Testbed() { Script({"down", name_}); }
 
-ProcessResult Testbed::Script(const std::vector<std::string>& args) {
-  std::vector<std::string> all = {ScriptPath()};
+ProcessResult Testbed::Script(const std::vector<std::string>& args) const {
+  std::vector<std::string> all = {tool_};
   all.insert(all.end(), args.begin(), args.end());
   return Run("/bin/bash", all);
 }
 
 std::vector<std::string> Testbed::On(const std::string& host) const {
-  return {"/bin/bash", ScriptPath(), "exec", name_, host};
+  return {"/bin/bash", tool_, "exec", name_, host};
 }
 
 std::string Testbed::Address(const std::string& host) const {
@@ -63,4 +60,4 @@ bool Testbed::SetLink(const std::string& host, bool up) const {
   return Script({"link", name_, host, up ? "up" : "down"}).exit_code == 0;
 }
 
-}  // namespace himm::testing
+}  // namespace himm::sim

@@ -1,0 +1,56 @@
+#pragma once
+
+// The raw Fast DDS round trip that himm's calls are measured against (himm-bench-link,
+// himm-bench-service): a requester and an echo server with the same participant set-up
+// (wire::CreateParticipant, so the same transport and link tuning) and the same service QoS
+// (reliable, volatile, keep-last 64) as himm's endpoints, and nothing of himm in between: no
+// content filter, worker pool, codec or store. Replies are written from the echo server's
+// listener thread.
+
+#include <cstddef>
+#include <memory>
+
+#include "bench_util.h"
+#include "himm/common/status.h"
+#include "himm/wire/dds_options.h"
+
+namespace himm::bench {
+
+class EchoServer {
+ public:
+  static Result<std::unique_ptr<EchoServer>> Start(const wire::DdsOptions& dds);
+  ~EchoServer();
+  EchoServer(const EchoServer&) = delete;
+  EchoServer& operator=(const EchoServer&) = delete;
+
+  struct Impl;
+
+ private:
+  explicit EchoServer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+class EchoClient {
+ public:
+  // Joins `dds` and waits up to `timeout_ms` until an echo server answers.
+  static Result<std::unique_ptr<EchoClient>> Connect(const wire::DdsOptions& dds, int timeout_ms);
+  ~EchoClient();
+  EchoClient(const EchoClient&) = delete;
+  EchoClient& operator=(const EchoClient&) = delete;
+
+  // `calls` round trips one at a time: requests of `request_bytes` of payload answered with
+  // `reply_bytes`. DEADLINE_EXCEEDED when a reply takes over `timeout_ms`.
+  Result<Latency> RoundTrips(int calls, size_t request_bytes, size_t reply_bytes,
+                             int timeout_ms = 60000);
+  // `samples` requests of `request_bytes`, up to `window` unanswered at a time, each answered
+  // with an empty payload: the rate, samples/s.
+  Result<double> Stream(int samples, size_t request_bytes, size_t window, int timeout_ms = 60000);
+
+  struct Impl;
+
+ private:
+  explicit EchoClient(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace himm::bench
