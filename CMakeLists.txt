@@ -51,6 +51,7 @@ find_package(Threads REQUIRED)
 find_package(CURL REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 
 include(GNUInstallDirs)
 include(idl/himm_idl.cmake)
@@ -60,6 +61,11 @@ add_subdirectory(common)
 add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(sim)
+
+# The systemd unit, with this build's install paths.
+configure_file(deploy/himmd.service.in "${CMAKE_BINARY_DIR}/deploy/himmd.service" @ONLY)
+install(FILES "${CMAKE_BINARY_DIR}/deploy/himmd.service"
+        DESTINATION "${CMAKE_INSTALL_PREFIX}/lib/systemd/system")
 
 if(HIMM_BUILD_FUZZERS)
   add_subdirectory(tests/fuzz)

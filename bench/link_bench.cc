@@ -266,11 +266,12 @@ int RobotMain(const RunArgs& a) {
   }
   const double ingest_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
   const size_t ingest_mean = ingest_bytes / obs->size();
-  out["ingest"] = {{"obs_per_s", ingest_error.ok() ? obs->size() / ingest_s : 0.0},
-                   {"acknowledged", acknowledged},
-                   {"seconds", ingest_s},
-                   {"request_bytes", ingest_mean},
-                   {"window", co.ingest_window}};
+  out["ingest"] = {
+      {"obs_per_s", ingest_error.ok() ? static_cast<double>(obs->size()) / ingest_s : 0.0},
+      {"acknowledged", acknowledged},
+      {"seconds", ingest_s},
+      {"request_bytes", ingest_mean},
+      {"window", co.ingest_window}};
   if (!ingest_error.ok()) {
     std::fprintf(stderr, "[%s] ingest stalled: %s\n", link.name.c_str(),
                  ingest_error.ToString().c_str());
@@ -327,9 +328,8 @@ int RobotMain(const RunArgs& a) {
   auto raw = [&](const himm::Result<himm::bench::Latency>& r) {
     return r.ok() ? LatencyJson(*r) : json{{"error", r.status().ToString()}};
   };
-  out["status"]["raw"] =
-      raw((*echo)->RoundTrips(a.status_calls, status_sizes.first, status_sizes.second,
-                              a.call_timeout_ms));
+  out["status"]["raw"] = raw((*echo)->RoundTrips(a.status_calls, status_sizes.first,
+                                                 status_sizes.second, a.call_timeout_ms));
   if (recalled > 0) {
     out["recall"]["raw"] =
         raw((*echo)->RoundTrips(a.recalls, recall_req, recall_rep, a.call_timeout_ms));
@@ -463,8 +463,7 @@ void PrintTable(const json& results, int observations, int width, int height) {
     const json& sh = r["status"]["himm"];
     const json& sr = r["status"]["raw"];
     std::printf("%-24s %8s %8s %5s %7s %7s %7s %7s %5s %7s %7s %5s\n",
-                r["link"].get<std::string>().c_str(),
-                Cell(ingest_himm, "rate", 1, "%.1f").c_str(),
+                r["link"].get<std::string>().c_str(), Cell(ingest_himm, "rate", 1, "%.1f").c_str(),
                 Cell(ingest_raw, "rate", 1, "%.1f").c_str(),
                 Ratio(ingest_himm, ingest_raw, "rate").c_str(),
                 Cell(rh, "p50_us", 1e-3, "%.2f").c_str(), Cell(rh, "p99_us", 1e-3, "%.2f").c_str(),

@@ -183,7 +183,7 @@ Result<Latency> EchoClient::RoundTrips(int calls, size_t request_bytes, size_t r
     const uint64_t id = c.next_id++;
     c.Send(id, static_cast<uint32_t>(reply_bytes));
     std::unique_lock<std::mutex> lock(c.mu);
-    if (!c.WaitUntil(lock, timeout_ms, [&] { return c.replied.count(id) > 0; })) {
+    if (!c.WaitUntil(lock, timeout_ms, [&] { return c.replied.contains(id); })) {
       failed = Status::DeadlineExceeded("echo " + std::to_string(id) + " had no reply within " +
                                         std::to_string(timeout_ms) + " ms");
     }

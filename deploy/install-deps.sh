@@ -15,6 +15,7 @@ packages=(
   libcli11-dev nlohmann-json3-dev libyaml-cpp-dev libspdlog-dev libfmt-dev
   libhnswlib-dev libcpp-httplib-dev libssl-dev openssl
   iproute2 nftables
+  libsystemd-dev systemd
 )
 
 if [ "$(id -u)" -ne 0 ]; then

@@ -69,6 +69,7 @@ add_executable(himm_integration_tests
   integration/himmctl_test.cc
   integration/security_test.cc
   integration/server_test.cc
+  integration/systemd_test.cc
   integration/testbed_test.cc)
 target_compile_definitions(himm_integration_tests PRIVATE
   HIMMD_BIN="$<TARGET_FILE:himmd>"
@@ -76,6 +77,7 @@ target_compile_definitions(himm_integration_tests PRIVATE
   HIMM_SIM_BIN="$<TARGET_FILE:himm-sim>"
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
   STEADY_ROBOT_BIN="$<TARGET_FILE:himm-steady-robot>"
+  HIMM_UNIT_FILE="${CMAKE_BINARY_DIR}/deploy/himmd.service"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
   himm_test_util himm_synthetic_room himm_fake_chat himm_client himm_sim nlohmann_json::nlohmann_json

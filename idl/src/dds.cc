@@ -243,12 +243,23 @@ namespace {
 // its budget is handed out every kFlowPeriodMs, so bursts stay within a link queue's depth.
 constexpr const char* kLinkFlowController = "himm_link";
 constexpr uint64_t kFlowPeriodMs = 10;
+constexpr uint32_t kSecureMinMessageBytes = 16384;
 
 Status CheckLinkTuning(const DdsOptions& o) {
   if (o.udp_max_message_bytes < 1000 || o.udp_max_message_bytes > 65500) {
     return Status::InvalidArgument("dds.udp_max_message_bytes " +
                                    std::to_string(o.udp_max_message_bytes) +
                                    " is outside 1000..65500 (1400 fits a 1500-byte MTU)");
+  }
+  // The DDS Security handshake (certificates, signed permissions) travels on builtin
+  // writers that do not fragment: below about 9 KB datagrams it never completes.
+  if (o.security.enable && o.transport == "udp" &&
+      o.udp_max_message_bytes < kSecureMinMessageBytes) {
+    return Status::InvalidArgument(
+        "dds.udp_max_message_bytes " + std::to_string(o.udp_max_message_bytes) + " is below " +
+        std::to_string(kSecureMinMessageBytes) +
+        ", the least DDS Security's unfragmented handshake needs; pace the writers with "
+        "dds.max_bytes_per_second instead");
   }
   if (o.max_bytes_per_second * kFlowPeriodMs / 1000 > uint64_t{INT32_MAX}) {
     return Status::InvalidArgument("dds.max_bytes_per_second " +

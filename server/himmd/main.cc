@@ -3,6 +3,9 @@
 #include <signal.h>
 #include <spdlog/spdlog.h>
 
+#include <cerrno>
+#include <ctime>
+
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
@@ -14,6 +17,7 @@
 #include "himm/server/dds_server.h"
 #include "himm/server/memory_service.h"
 #include "himm/server/worker_pool.h"
+#include "service_manager.h"
 
 namespace {
 
@@ -35,6 +39,32 @@ void WarnIfOpen(const himm::wire::DdsOptions& dds) {
         "change every episode; turn on security (docs/security.md) or set dds.interfaces to "
         "127.0.0.1",
         dds.domain);
+  }
+}
+
+// The serving loop: waits for SIGINT or SIGTERM and returns it. Under a systemd watchdog it
+// wakes every ping interval and pings only when the service still answers a ServerStatus
+// (the read path, the store): a wedged himmd stops pinging and systemd restarts it.
+int WaitForShutdown(const sigset_t& signals, const himm::server::ServiceManager& manager,
+                    himm::server::MemoryService& service) {
+  const auto interval = manager.ping_interval();
+  if (!interval) {
+    int sig = 0;
+    sigwait(&signals, &sig);
+    return sig;
+  }
+  timespec wait{};
+  wait.tv_sec = static_cast<time_t>(interval->count() / 1000);
+  wait.tv_nsec = static_cast<decltype(wait.tv_nsec)>(interval->count() % 1000 * 1000000);
+  for (;;) {
+    const int sig = sigtimedwait(&signals, nullptr, &wait);
+    if (sig > 0) return sig;
+    if (errno != EAGAIN) continue;  // EINTR
+    if (auto st = service.ServerStatus(false); st.ok()) {
+      manager.Ping();
+    } else {
+      spdlog::warn("event=watchdog_skipped reason=\"{}\"", st.status().ToString());
+    }
   }
 }
 
@@ -116,10 +146,13 @@ int main(int argc, char** argv) {
   spdlog::info("event=serving episodes={} observations={} schema_version={}",
                stats.ok() ? stats->episodes : 0, stats.ok() ? stats->observations : 0,
                stats.ok() ? stats->schema_version : 0);
+  const ServiceManager manager;
+  manager.Ready("serving " + config.store.path + " on DDS domain " +
+                std::to_string(config.dds.domain));
 
-  int sig = 0;
-  sigwait(&signals, &sig);
+  const int sig = WaitForShutdown(signals, manager, service);
   spdlog::info("event=draining signal={}", sig == SIGINT ? "SIGINT" : "SIGTERM");
+  manager.Stopping("draining requests");
   (*dds)->StopAccepting();
   const size_t dropped = pool.Drain(std::chrono::milliseconds(config.workers.drain_timeout_ms));
   if (dropped > 0) {

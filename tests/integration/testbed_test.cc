@@ -281,10 +281,13 @@ TEST_F(TestbedTest, ARobotOnALossyRateLimitedWanLinkIsServedOverTunedUdp) {
 }
 
 // DDS Security across hosts: himmd and the robot under their own identities of one
-// keystore, on a lossy, rate-limited link; the robot's session works as in plain mode.
+// keystore, on a lossy, rate-limited link (UDP, writers paced below the link's rate; the
+// authentication handshake is not fragmented, so datagrams stay large); the robot's
+// session works as in plain mode.
 TEST_F(TestbedTest, ASecuredRobotIsServedAcrossHosts) {
   Testbed tb({"--robots", "1", "--rate", "10mbit", "--loss", "1"});
   ASSERT_TRUE(tb.ok()) << tb.up().err;
+  dds_.max_bytes_per_second = 1'000'000;
   const std::string keystore = tmp_.file("keystore");
   ASSERT_TRUE(sim::MakeFleetKeystore(std::string(HIMM_SOURCE_DIR) + "/deploy/himm-keystore",
                                      keystore, dds_.partition, 1)

@@ -136,6 +136,18 @@ TEST(WireTest, LinkTuningOutOfRangeIsRefusedWithTheSettingNamed) {
   }
 }
 
+// The DDS Security handshake is not fragmented: small datagrams under security are refused
+// before Fast DDS gets to fail every authentication (TestbedTest measured 4000 failing).
+TEST(WireTest, SmallDatagramsUnderSecurityAreRefusedWithTheReason) {
+  DdsOptions o;
+  o.security = {true, "/nonexistent-keystore", "/himm/robots/r1", "Enforce"};
+  o.udp_max_message_bytes = 1400;
+  auto p = CreateParticipant(o, "himm-test");
+  ASSERT_FALSE(p.ok());
+  EXPECT_EQ(p.status().code(), Code::kInvalidArgument);
+  EXPECT_NE(p.status().message().find("handshake"), std::string::npos) << p.status().message();
+}
+
 TEST(WireTest, ServiceWritersFollowTheLinkTuning) {
   DdsOptions o;
   const auto plain = ServiceWriterQos(o);

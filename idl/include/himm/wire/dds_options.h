@@ -65,7 +65,8 @@ struct DdsOptions {
   // go out in fragments of this size. Default: 65500, one datagram per 64 KB fragment. A
   // datagram above the path MTU travels as IP fragments and is lost whole when one of them
   // is, so on a lossy link use 1400: each DDS fragment fits one packet and a lost packet
-  // costs one fragment to repair.
+  // costs one fragment to repair. Under DDS Security at least 16384: the authentication
+  // handshake is not fragmented.
   uint32_t udp_max_message_bytes = 65500;
   // The most bytes per second this participant's service writers send together (a Fast DDS
   // flow controller; the writers then publish from its thread); 0 = no limit. Default: 0.
