@@ -62,10 +62,20 @@ add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(sim)
 
-# The systemd unit, with this build's install paths.
+# What an operator installs beside the programs (docs/sdk.md lists every path): the systemd
+# unit with this build's paths, an example configuration, the Fast DDS profiles, the
+# reasoner's prompt templates (himmd has them compiled in; these are for chat.prompt_dir),
+# the ROS 2 interface package and the documentation.
 configure_file(deploy/himmd.service.in "${CMAKE_BINARY_DIR}/deploy/himmd.service" @ONLY)
 install(FILES "${CMAKE_BINARY_DIR}/deploy/himmd.service"
-        DESTINATION "${CMAKE_INSTALL_PREFIX}/lib/systemd/system")
+        DESTINATION lib/systemd/system)
+install(FILES deploy/himmd.example.yaml DESTINATION ${CMAKE_INSTALL_DATADIR}/himm)
+install(FILES deploy/fastdds-profiles.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/himm)
+install(PROGRAMS deploy/himm-keystore DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY deploy/security/ DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/security)
+install(DIRECTORY server/prompts/ DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/prompts)
+install(DIRECTORY ros/himm_msgs DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/ros)
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} FILES_MATCHING PATTERN "*.md")
 
 if(HIMM_BUILD_FUZZERS)
   add_subdirectory(tests/fuzz)

@@ -8,3 +8,4 @@ add_library(himm::client ALIAS himm_client)
 
 add_subdirectory(himmctl)
 add_subdirectory(agent)
+add_subdirectory(sdk)

@@ -132,3 +132,11 @@ foreach(dir common client client/agent server sim)
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_headers.cmake)
   set_tests_properties(PublicHeaders.${name} PROPERTIES LABELS headers)
 endforeach()
+
+# The SDK: installed into an empty prefix, the out-of-tree example built against it alone
+# (find_package, shared and static, and pkg-config) and run against the installed himmd.
+add_test(NAME SdkTest.AnOutOfTreeRobotBuildsAgainstTheInstalledSdkAndRuns
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/sdk_test.sh ${CMAKE_BINARY_DIR}
+                 ${PROJECT_SOURCE_DIR} $<TARGET_FILE:himm-make-episode>)
+set_tests_properties(SdkTest.AnOutOfTreeRobotBuildsAgainstTheInstalledSdkAndRuns
+                     PROPERTIES LABELS sdk TIMEOUT 600)
