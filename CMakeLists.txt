@@ -62,20 +62,26 @@ add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(sim)
 
-# What an operator installs beside the programs (docs/sdk.md lists every path): the systemd
-# unit with this build's paths, an example configuration, the Fast DDS profiles, the
-# reasoner's prompt templates (himmd has them compiled in; these are for chat.prompt_dir),
-# the ROS 2 interface package and the documentation.
+# What an operator installs beside the programs (docs/sdk.md lists every path), in the
+# components the Debian packages are made of (deploy/packaging.cmake): server, tools, dev.
+# The systemd unit is written at install time for the prefix it goes to (a package's /usr:
+# configuration in /etc; any other prefix: PREFIX/etc); the build tree's copy, for the
+# tests, has this build's install paths.
 configure_file(deploy/himmd.service.in "${CMAKE_BINARY_DIR}/deploy/himmd.service" @ONLY)
-install(FILES "${CMAKE_BINARY_DIR}/deploy/himmd.service"
-        DESTINATION lib/systemd/system)
-install(FILES deploy/himmd.example.yaml DESTINATION ${CMAKE_INSTALL_DATADIR}/himm)
-install(FILES deploy/fastdds-profiles.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/himm)
-install(PROGRAMS deploy/himm-keystore DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(DIRECTORY deploy/security/ DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/security)
-install(DIRECTORY server/prompts/ DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/prompts)
-install(DIRECTORY ros/himm_msgs DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/ros)
-install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} FILES_MATCHING PATTERN "*.md")
+install(CODE "set(HIMM_UNIT_TEMPLATE \"${PROJECT_SOURCE_DIR}/deploy/himmd.service.in\")
+              set(HIMM_DOCDIR_NAME \"${CMAKE_INSTALL_DOCDIR}\")" COMPONENT server)
+install(SCRIPT deploy/install_unit.cmake COMPONENT server)
+install(FILES deploy/himmd.example.yaml deploy/fastdds-profiles.xml
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/himm COMPONENT server)
+install(DIRECTORY server/prompts/ DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/prompts
+        COMPONENT server)
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT server
+        FILES_MATCHING PATTERN "*.md")
+install(PROGRAMS deploy/himm-keystore DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT tools)
+install(DIRECTORY deploy/security/ DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/security
+        COMPONENT tools)
+install(DIRECTORY ros/himm_msgs DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/ros COMPONENT dev)
+include(deploy/packaging.cmake)
 
 if(HIMM_BUILD_FUZZERS)
   add_subdirectory(tests/fuzz)

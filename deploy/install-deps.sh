@@ -16,6 +16,7 @@ packages=(
   libhnswlib-dev libcpp-httplib-dev libssl-dev openssl
   iproute2 nftables
   libsystemd-dev systemd
+  adduser file dpkg-dev util-linux
 )
 
 if [ "$(id -u)" -ne 0 ]; then

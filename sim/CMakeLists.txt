@@ -18,4 +18,4 @@ target_compile_definitions(himm-sim PRIVATE HIMMD_BIN="$<TARGET_FILE:himmd>"
   HIMM_TESTBED_TOOL="${PROJECT_SOURCE_DIR}/deploy/himm-testbed")
 target_link_libraries(himm-sim PRIVATE himm_sim CLI11::CLI11 opencv_imgcodecs Threads::Threads)
 add_dependencies(himm-sim himmd)
-install(TARGETS himm-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS himm-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT tools)

@@ -140,3 +140,10 @@ add_test(NAME SdkTest.AnOutOfTreeRobotBuildsAgainstTheInstalledSdkAndRuns
                  ${PROJECT_SOURCE_DIR} $<TARGET_FILE:himm-make-episode>)
 set_tests_properties(SdkTest.AnOutOfTreeRobotBuildsAgainstTheInstalledSdkAndRuns
                      PROPERTIES LABELS sdk TIMEOUT 600)
+
+# The Debian packages: made with cpack, installed with dpkg -i on this (root) machine, himmd
+# run with the unit's command line as the package's himm user, then purged.
+add_test(NAME DebTest.ThePackagesInstallAndHimmdServesAsItsUnitRunsIt
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/deb_test.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(DebTest.ThePackagesInstallAndHimmdServesAsItsUnitRunsIt
+                     PROPERTIES LABELS sdk TIMEOUT 600)

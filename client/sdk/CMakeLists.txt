@@ -59,23 +59,24 @@ function(himm_merged_archive name)
     COMMENT "merging lib${name}.a"
     VERBATIM)
   add_custom_target(${name}_archive ALL DEPENDS "${out}")
-  install(FILES "${out}" DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(FILES "${out}" DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev)
 endfunction()
 himm_merged_archive(himm_client ${internal})
 himm_merged_archive(himm_agent himm_agent)
 
 install(TARGETS himm_client_shared himm_agent_shared EXPORT himmTargets
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(EXPORT himmTargets NAMESPACE himm:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/himm)
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev)
+install(EXPORT himmTargets NAMESPACE himm:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/himm
+        COMPONENT dev)
 
 # Public headers: the client, the agent, the common model, and the DDS option structs (not
 # himm/wire/dds.h, which is Fast DDS's side of the edge).
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/client/include/himm/client
                   ${PROJECT_SOURCE_DIR}/client/agent/include/himm/agent
                   ${PROJECT_SOURCE_DIR}/common/include/himm/common
-        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/himm)
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/himm COMPONENT dev)
 install(FILES ${PROJECT_SOURCE_DIR}/idl/include/himm/wire/dds_options.h
-        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/himm/wire)
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/himm/wire COMPONENT dev)
 
 include(CMakePackageConfigHelpers)
 configure_package_config_file(himmConfig.cmake.in "${CMAKE_CURRENT_BINARY_DIR}/himmConfig.cmake"
@@ -85,10 +86,10 @@ write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/himmConfigVersion.
   COMPATIBILITY SameMinorVersion)
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/himmConfig.cmake"
               "${CMAKE_CURRENT_BINARY_DIR}/himmConfigVersion.cmake"
-        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/himm)
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/himm COMPONENT dev)
 
 get_target_property(eigen_include Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
 list(GET OpenCV_INCLUDE_DIRS 0 opencv_include)
 configure_file(himm-client.pc.in "${CMAKE_CURRENT_BINARY_DIR}/himm-client.pc" @ONLY)
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/himm-client.pc"
-        DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT dev)
