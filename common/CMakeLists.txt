@@ -14,6 +14,7 @@ add_library(himm_common STATIC
   src/child_process.cc
   src/clock.cc
   src/digest.cc
+  src/durable_file.cc
   src/episode_format.cc
   src/grid_path.cc
   src/image_codec.cc

@@ -75,6 +75,7 @@ class Command {
 };
 
 std::unique_ptr<Command> MakeStatusCommand();
+std::unique_ptr<Command> MakeBackupCommand();
 std::unique_ptr<Command> MakeEpisodesListCommand();
 std::unique_ptr<Command> MakeEpisodesShowCommand();
 std::unique_ptr<Command> MakeEpisodesDeleteCommand();

@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
 
   std::vector<std::unique_ptr<Command>> commands;
   commands.push_back(MakeStatusCommand());
+  commands.push_back(MakeBackupCommand());
   commands.push_back(MakeEpisodesListCommand());
   commands.push_back(MakeEpisodesShowCommand());
   commands.push_back(MakeEpisodesDeleteCommand());

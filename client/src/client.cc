@@ -537,6 +537,10 @@ Result<uint32_t> Client::DeleteEpisode(const std::string& episode_id, CallOption
   return impl_->Call<wire::DeleteEpisodeService>(episode_id, call);
 }
 
+Result<BackupResult> Client::BackupDatabase(const std::string& path, CallOptions call) {
+  return impl_->Call<wire::BackupDatabaseService>(path, call);
+}
+
 Result<ServerInfo> Client::ServerStatus(bool check_integrity, CallOptions call) {
   return impl_->Call<wire::ServerStatusService>(check_integrity, call);
 }

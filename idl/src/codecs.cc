@@ -157,6 +157,27 @@ Result<ServerInfo> ServerStatusService::Decode(Response in) {
   return info;
 }
 
+void BackupDatabaseService::Encode(const Query& in, Request* out) { out->path(in); }
+Result<BackupPath> BackupDatabaseService::Decode(const Request& in) { return in.path(); }
+void BackupDatabaseService::Encode(Reply in, Response* out) {
+  out->path(std::move(in.path));
+  out->bytes(in.bytes);
+  out->episodes(in.episodes);
+  out->observations(in.observations);
+  out->seconds(in.seconds);
+  out->integrity(std::move(in.integrity));
+}
+Result<BackupResult> BackupDatabaseService::Decode(Response in) {
+  BackupResult r;
+  r.path = std::move(in.path());
+  r.bytes = in.bytes();
+  r.episodes = in.episodes();
+  r.observations = in.observations();
+  r.seconds = in.seconds();
+  r.integrity = std::move(in.integrity());
+  return r;
+}
+
 // --- Maps -------------------------------------------------------------------------------
 
 void GetMapService::Encode(const Query& in, Request* out) {

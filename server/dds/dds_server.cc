@@ -415,6 +415,11 @@ Status DdsServer::Impl::ServeAll() {
     HIMM_ASSIGN_OR_RETURN(Count added, m.ImportRules(rules));
     return ImportResult{added, static_cast<Count>(rules.size()) - added};
   });
+  Serve<BackupDatabaseService>(
+      [&](const BackupPath& path, const CallContext& c) -> Result<BackupResult> {
+        HIMM_RETURN_IF_ERROR(access.MayAdminister(c.caller, BackupDatabaseService::kName));
+        return m.BackupDatabase(path);
+      });
   if (first_error.ok() && endpoints.size() != std::tuple_size_v<AllServices>) {
     return Status::Internal("the service table serves " + std::to_string(endpoints.size()) +
                             " of " + std::to_string(std::tuple_size_v<AllServices>) + " services");

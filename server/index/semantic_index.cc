@@ -1,9 +1,7 @@
 #include "himm/server/semantic_index.h"
 
-#include <fcntl.h>
 #include <hnswlib/hnswlib.h>
 #include <spdlog/spdlog.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -14,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "himm/common/digest.h"
+#include "himm/common/durable_file.h"
 
 namespace himm::server {
 namespace {
@@ -43,15 +42,6 @@ Result<uint64_t> FileChecksum(const std::string& path) {
     h = Fnv1a64(buf.data(), static_cast<size_t>(in.gcount()), h);
   }
   return h;
-}
-
-Status FsyncPath(const std::string& path, bool directory) {
-  const int fd = ::open(path.c_str(), (directory ? O_RDONLY | O_DIRECTORY : O_RDONLY) | O_CLOEXEC);
-  if (fd < 0) return Status::Unavailable("cannot open " + path + " to sync it");
-  const int rc = ::fsync(fd);
-  ::close(fd);
-  if (rc != 0) return Status::Unavailable("fsync of " + path + " failed");
-  return Status::Ok();
 }
 
 void MergeTop(std::vector<SearchHit>& into, std::vector<SearchHit> more, size_t k) {

@@ -194,6 +194,13 @@ Result<uint32_t> MemoryService::DeleteEpisode(const std::string& episode_id) {
   return deleted;
 }
 
+Result<BackupResult> MemoryService::BackupDatabase(const std::string& path) {
+  HIMM_ASSIGN_OR_RETURN(BackupResult r, store_.Backup(path));
+  spdlog::info("event=backup path={} bytes={} episodes={} observations={} took_s={:.2f}", r.path,
+               r.bytes, r.episodes, r.observations, r.seconds);
+  return r;
+}
+
 Result<ServerInfo> MemoryService::ServerStatus(bool check_integrity) {
   ServerInfo r;
   r.version = std::string(Version());

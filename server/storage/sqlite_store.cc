@@ -1,5 +1,6 @@
 #include <filesystem>
 
+#include "himm/common/durable_file.h"
 #include "migrations.h"
 #include "sqlite_stores.h"
 
@@ -60,6 +61,106 @@ Result<std::string> Store::IntegrityCheck() const {
     st->Reset();
     return out;
   });
+}
+
+namespace {
+
+// The path checks of Store::Backup.
+Status CheckBackupPath(const std::filesystem::path& target, const std::string& live) {
+  namespace fs = std::filesystem;
+  const std::string path = target.string();
+  if (!target.is_absolute()) {
+    return Status::InvalidArgument("backup path '" + path +
+                                   "' is not absolute (it is a path on himmd's host)");
+  }
+  if (target.extension() != ".db") {
+    return Status::InvalidArgument("backup path '" + path + "' does not end in .db");
+  }
+  std::error_code ec;
+  if (fs::weakly_canonical(target, ec) == fs::weakly_canonical(live, ec)) {
+    return Status::InvalidArgument("backup path '" + path + "' is the live database");
+  }
+  if (fs::exists(target, ec)) {
+    return Status::AlreadyExists("backup path " + path +
+                                 " exists; a backup never replaces a file (pick a new name)");
+  }
+  if (!fs::is_directory(target.parent_path(), ec)) {
+    return Status::NotFound("directory " + target.parent_path().string() +
+                            " does not exist on himmd's host");
+  }
+  return Status::Ok();
+}
+
+// The copy's integrity_check and counts, from a connection of its own; then the copy is made
+// one self-contained file (journal_mode DELETE: no -wal beside it).
+Status CheckBackup(const std::string& partial, int busy_timeout_ms, BackupResult& r) {
+  HIMM_ASSIGN_OR_RETURN(auto copy, Connection::Open(partial, false, busy_timeout_ms, "full"));
+  HIMM_ASSIGN_OR_RETURN(Statement * check, copy->Prepare("PRAGMA integrity_check(20)"));
+  while (true) {
+    HIMM_ASSIGN_OR_RETURN(bool row, check->Step());
+    if (!row) break;
+    r.integrity += (r.integrity.empty() ? "" : "; ") + check->Text(0);
+  }
+  check->Reset();
+  if (r.integrity != "ok") return Status::DataLoss("the backup failed its check: " + r.integrity);
+  HIMM_ASSIGN_OR_RETURN(Statement * count,
+                        copy->Prepare("SELECT COUNT(*), COALESCE(SUM(observation_count), 0) "
+                                      "FROM episodes"));
+  HIMM_ASSIGN_OR_RETURN(bool row, count->Step());
+  if (row) {
+    r.episodes = static_cast<uint64_t>(count->Int(0));
+    r.observations = static_cast<uint64_t>(count->Int(1));
+  }
+  count->Reset();
+  return copy->Exec("PRAGMA journal_mode = DELETE");
+}
+
+}  // namespace
+
+Result<BackupResult> Store::Backup(const std::string& path) const {
+  namespace fs = std::filesystem;
+  const StoreOptions& o = db_->options();
+  HIMM_RETURN_IF_ERROR(CheckBackupPath(fs::path(path), o.path));
+  const std::string partial = path + ".partial";
+  std::error_code ec;
+  for (const char* suffix : {"", "-wal", "-shm", "-journal"}) fs::remove(partial + suffix, ec);
+  const int64_t t0 = db_->clock().MonotonicNs();
+  // One backup step over every page from a reader: one read transaction, so the copy is the
+  // database as of one commit, while the writer goes on (WAL).
+  Status copied = db_->Read([&](Connection& source) -> Status {
+    sqlite3* dest = nullptr;
+    int rc = sqlite3_open_v2(partial.c_str(), &dest, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
+                             nullptr);
+    if (rc == SQLITE_OK) {
+      sqlite3_backup* backup = sqlite3_backup_init(dest, "main", source.raw(), "main");
+      if (backup == nullptr) {
+        rc = sqlite3_errcode(dest);
+      } else {
+        rc = sqlite3_backup_step(backup, -1);
+        sqlite3_backup_finish(backup);
+      }
+    }
+    const std::string why = dest != nullptr ? sqlite3_errmsg(dest) : "out of memory";
+    sqlite3_close(dest);
+    if (rc != SQLITE_DONE) return Status::Unavailable("backup to " + partial + " failed: " + why);
+    return Status::Ok();
+  });
+  BackupResult r;
+  r.path = path;
+  if (copied.ok()) copied = CheckBackup(partial, o.busy_timeout_ms, r);
+  if (copied.ok()) copied = FsyncPath(partial, false);
+  if (copied.ok()) {
+    fs::rename(partial, path, ec);
+    if (ec) copied = Status::Unavailable("cannot rename " + partial + ": " + ec.message());
+  }
+  if (copied.ok()) copied = FsyncPath(fs::path(path).parent_path().string(), true);
+  if (!copied.ok()) {
+    for (const char* suffix : {"", "-wal", "-shm", "-journal"}) fs::remove(partial + suffix, ec);
+    return copied;
+  }
+  r.bytes = fs::file_size(path, ec);
+  r.seconds = static_cast<double>(db_->clock().MonotonicNs() - t0) * 1e-9;
+  return r;
 }
 
 Status Store::Close() { return db_->Close(); }

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -10,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
+#include <thread>
 
 #include "../unit/test_util.h"
 #include "harness.h"
@@ -112,6 +114,56 @@ TEST_F(HimmctlTest, IngestListShowExportRoundTrip) {
   EXPECT_EQ(j2["stored"], 0);
   EXPECT_EQ(j2["duplicates"], 6);
   EXPECT_EQ(j2["episode_duplicate"], true);
+}
+
+// An online backup while a robot keeps ingesting: himmctl backup answers with a copy that
+// passed its check, and a himmd started on the copy (restore by path) serves what it holds.
+TEST_F(HimmctlTest, ABackupUnderWriteLoadIsWholeAndServesWhenRestoredByPath) {
+  ASSERT_EQ(Ctl({"ingest", "--no-progress", tmp_.file("recorded")}).exit_code, 0);
+  auto robot = ConnectClient(dds_);
+  ASSERT_TRUE(robot);
+  ASSERT_TRUE(robot->BeginEpisode(SampleEpisode("ep-load")).ok());
+  std::atomic<bool> stop{false};
+  std::atomic<int> acked{0};
+  std::thread load([&] {
+    for (uint32_t step = 0; !stop; ++step) {
+      if (robot->Ingest(SampleObservation("ep-load", step)).ok()) ++acked;
+    }
+  });
+  while (acked < 20) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  const std::string copy = tmp_.file("backup.db");
+  const ProcessResult backup = Ctl({"--json", "backup", copy});
+  const int acked_after = acked.load();
+  stop = true;
+  load.join();
+  ASSERT_EQ(backup.exit_code, 0) << backup.out << backup.err;
+  const json b = Parse(backup);
+  EXPECT_EQ(b["integrity"], "ok");
+  EXPECT_EQ(b["episodes"], 2);
+  EXPECT_GE(b["observations"].get<int>(), 6 + 20);
+  EXPECT_LE(b["observations"].get<int>(), 6 + acked_after);
+  EXPECT_NE(server_->Log().find("event=backup"), std::string::npos);
+
+  // Refused, with the reason: a relative path, an existing file.
+  const ProcessResult relative = Ctl({"backup", "backup.db"});
+  EXPECT_EQ(relative.exit_code, 5) << relative.err;
+  EXPECT_NE(relative.err.find("not absolute"), std::string::npos) << relative.err;
+  const ProcessResult again = Ctl({"backup", copy});
+  EXPECT_EQ(again.exit_code, 1) << again.err;
+  EXPECT_NE(again.err.find("never replaces"), std::string::npos) << again.err;
+
+  wire::DdsOptions restored_dds = dds_;
+  restored_dds.partition += "-restored";
+  Himmd restored(copy, restored_dds);
+  restored.Start();
+  const ProcessResult show =
+      Himmctl(restored_dds, {"--timeout", "20000", "--json", "episodes", "show", "ep-ctl-1"});
+  ASSERT_EQ(show.exit_code, 0) << show.err;
+  EXPECT_EQ(Parse(show)["observation_count"], 6);
+  const ProcessResult status = Himmctl(restored_dds, {"--json", "status"});
+  ASSERT_EQ(status.exit_code, 0) << status.err;
+  EXPECT_EQ(Parse(status)["observations"], b["observations"]);
+  EXPECT_EQ(restored.Stop(SIGTERM), 0) << restored.Log();
 }
 
 TEST_F(HimmctlTest, StatusAndDeleteAndRestart) {

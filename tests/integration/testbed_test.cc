@@ -50,8 +50,8 @@ class TestbedTest : public ::testing::Test {
   int RobotSession(const Testbed& tb, const std::string& host, const std::string& recording,
                    const std::string& episode) {
     const std::vector<std::string> on = tb.On(host);
-    const ProcessResult ingest = Himmctl(
-        dds_, {"--timeout", call_timeout_ms_, "--json", "ingest", "--no-progress", recording}, on);
+    const ProcessResult ingest =
+        Call(on, {"--timeout", call_timeout_ms_, "--json", "ingest", "--no-progress", recording});
     EXPECT_EQ(ingest.exit_code, 0) << host << ": " << ingest.out << ingest.err;
     if (ingest.exit_code != 0) return 0;
     for (const std::vector<std::string>& call :
@@ -60,11 +60,25 @@ class TestbedTest : public ::testing::Test {
           std::vector<std::string>{"rules", "query", "where is the refrigerator"}}) {
       std::vector<std::string> args = {"--timeout", call_timeout_ms_, "--json"};
       args.insert(args.end(), call.begin(), call.end());
-      const ProcessResult r = Himmctl(dds_, args, on);
+      const ProcessResult r = Call(on, args);
       EXPECT_EQ(r.exit_code, 0) << host << " " << call.front() << ": " << r.out << r.err;
       EXPECT_TRUE(nlohmann::json::accept(r.out)) << r.out;
     }
     return nlohmann::json::parse(ingest.out).value("stored", 0);
+  }
+
+  // One himmctl run under `on`. Each is a new DDS participant that must discover himmd
+  // first; over the lossy TCP link that has once taken more than the 60 s deadline on a
+  // loaded CI machine, so with discovery_attempts_ > 1 a run that found no himmd (exit 3)
+  // is started again, as a robot would, and says so. Other failures are not retried.
+  ProcessResult Call(const std::vector<std::string>& on, const std::vector<std::string>& args) {
+    ProcessResult r;
+    for (int attempt = 1; attempt <= discovery_attempts_; ++attempt) {
+      r = Himmctl(dds_, args, on);
+      if (r.exit_code != 3) break;
+      std::cerr << "himmctl " << args[3] << ": no himmd found (attempt " << attempt << ")\n";
+    }
+    return r;
   }
 
   // RobotSession of the recording tmp_/rec on robot1: all `steps` stored, its images
@@ -163,8 +177,10 @@ class TestbedTest : public ::testing::Test {
   TempDir tmp_;
   wire::DdsOptions dds_;
   std::string out_;  // the steady robot's lines (StartMidEpisode)
-  // The deadline of RobotSession's calls, discovery included.
+  // The deadline of RobotSession's calls, discovery included, and how many times a call
+  // that found no himmd is started again (Call).
   std::string call_timeout_ms_ = "20000";
+  int discovery_attempts_ = 1;
 };
 
 // LAN: multicast discovery on the bridge, two robots at once, each on its own host.
@@ -254,6 +270,7 @@ TEST_F(TestbedTest, ARobotOnALossyRateLimitedWanLinkIsServedOverTcp) {
   // A new participant finds himmd over this link in 2-6 s on an idle machine; allow for a
   // loaded one (CI runs two tests at once).
   call_timeout_ms_ = "60000";
+  discovery_attempts_ = 2;
 
   ExpectSessionAcrossTheLink(tb, server, "ep-wan", 8);
 }

@@ -145,7 +145,7 @@ TEST(SecurityRolesTest, EveryServiceHasItsRoles) {
              wire::AllServices{});
   EXPECT_EQ(roles.size(), names.size());
   const std::vector<std::string> admin_only = {"delete_episode", "extract_rules", "delete_rule",
-                                               "import_rules"};
+                                               "import_rules", "backup_database"};
   for (const std::string& name : names) {
     ASSERT_TRUE(roles.count(name)) << name << " has no roles in deploy/security/roles.txt";
     const bool admin = std::find(admin_only.begin(), admin_only.end(), name) != admin_only.end();

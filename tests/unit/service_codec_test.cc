@@ -174,6 +174,9 @@ TEST(ServiceCodecTest, ServerAndMapServicesRoundTrip) {
   info.queues = {{"requests", 2, 256}, {"store_writes", 1, 64}, {"map_updates", 5, 0}};
   info.integrity = "ok";
   ExpectRoundTrip<ServerStatusService>(true, info);
+  ExpectRoundTrip<BackupDatabaseService>("/var/backups/himm-1.db",
+                                         BackupResult{"/var/backups/himm-1.db", 1 << 20, 3, 300,
+                                                      1.25, "ok"});
 
   MapQuery q{"ep-1", {}};
   q.options = {true, true, 8, false, {SomePose(1), SomePose(2)}};

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
+#include <atomic>
+#include <filesystem>
 #include <thread>
 
 #include "himm/server/memory_service.h"
@@ -353,6 +355,73 @@ TEST_F(MigrationTest, AFailedBindIsReportedByTheStepNotLost) {
   auto again = (*conn)->Prepare("INSERT INTO t VALUES (?, ?)");
   ASSERT_TRUE(again.ok());
   EXPECT_TRUE((*again)->Bind(1, int64_t{1}).Bind(2, int64_t{2}).Run().ok());
+}
+
+}  // namespace
+}  // namespace himm::server
+
+namespace himm::server {
+namespace {
+
+// An online backup while a writer goes on: the copy is one consistent moment (its count of
+// observations matches its episodes' counters, and lies between the store's before and after),
+// passes its check, is one file (no WAL beside it), and opens as a store of its own.
+TEST_F(StoreTest, ABackupWhileWritingIsConsistentAndOpensAsAStore) {
+  for (int e = 0; e < 4; ++e) {
+    ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-" + std::to_string(e))).ok());
+  }
+  std::atomic<bool> stop{false};
+  std::atomic<int> written{0};
+  std::thread writer([&] {
+    for (uint32_t step = 0; !stop; ++step) {
+      if (store_->episodes()
+              .PutObservation(SampleObservation("ep-" + std::to_string(step % 4), step))
+              .ok()) {
+        ++written;
+      }
+    }
+  });
+  while (written < 50) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  const std::string path = tmp_.file("backup.db");
+  auto r = store_->Backup(path);
+  const int after = written.load();
+  stop = true;
+  writer.join();
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(r->integrity, "ok");
+  EXPECT_EQ(r->episodes, 4u);
+  EXPECT_GE(r->observations, 50u);
+  EXPECT_LE(r->observations, static_cast<uint64_t>(after));
+  EXPECT_EQ(r->bytes, std::filesystem::file_size(path));
+  EXPECT_FALSE(std::filesystem::exists(path + "-wal"));
+  EXPECT_FALSE(std::filesystem::exists(path + ".partial"));
+
+  StoreOptions o;
+  o.path = path;
+  auto copy = Store::Open(o);
+  ASSERT_TRUE(copy.ok()) << copy.status().ToString();
+  auto stats = (*copy)->Stats();
+  ASSERT_TRUE(stats.ok());
+  EXPECT_EQ(stats->episodes, 4u);
+  EXPECT_EQ(stats->observations, r->observations);
+  uint64_t rows = 0;
+  for (int e = 0; e < 4; ++e) {
+    auto ep = (*copy)->episodes().GetEpisode("ep-" + std::to_string(e));
+    ASSERT_TRUE(ep.ok());
+    rows += ep->observation_count;
+  }
+  EXPECT_EQ(rows, r->observations);
+}
+
+TEST_F(StoreTest, ABackupRefusesPathsItMustNotWrite) {
+  EXPECT_EQ(store_->Backup("relative.db").status().code(), Code::kInvalidArgument);
+  EXPECT_EQ(store_->Backup(tmp_.file("backup.sqlite")).status().code(), Code::kInvalidArgument);
+  EXPECT_EQ(store_->Backup(tmp_.file("himm.db")).status().code(), Code::kInvalidArgument);
+  EXPECT_EQ(store_->Backup(tmp_.file("no-such-dir/backup.db")).status().code(), Code::kNotFound);
+  ASSERT_TRUE(store_->Backup(tmp_.file("backup.db")).ok());
+  const auto again = store_->Backup(tmp_.file("backup.db"));
+  EXPECT_EQ(again.status().code(), Code::kAlreadyExists);
+  EXPECT_NE(again.status().message().find("never replaces"), std::string::npos);
 }
 
 }  // namespace

@@ -87,6 +87,9 @@ class Client {
                                            CallOptions call = {});
   Result<uint32_t> DeleteEpisode(const std::string& episode_id, CallOptions call = {});
   Result<ServerInfo> ServerStatus(bool check_integrity = false, CallOptions call = {});
+  // Online backup into `path` on himmd's host (absolute, ending in .db, not existing): a
+  // consistent copy while robots write. Give it a deadline long enough for the database.
+  Result<BackupResult> BackupDatabase(const std::string& path, CallOptions call = {});
   // The episode's map with every observation stored so far.
   Result<MapView> GetMap(const std::string& episode_id, const MapRequest& request = {},
                          CallOptions call = {});

@@ -99,6 +99,19 @@ struct MapView {
 };
 
 // What himmd reports about itself (ServerStatus).
+// An online backup (BackupDatabase): a consistent copy of the database made while robots
+// write, in a new file on himmd's host.
+struct BackupResult {
+  std::string path;
+  uint64_t bytes = 0;
+  uint64_t episodes = 0;      // in the copy
+  uint64_t observations = 0;  // in the copy
+  double seconds = 0;
+  std::string integrity;  // PRAGMA integrity_check of the copy: "ok"
+
+  bool operator==(const BackupResult&) const = default;
+};
+
 struct ServerInfo {
   std::string version;
   double uptime_s = 0;

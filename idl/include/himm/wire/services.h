@@ -36,6 +36,7 @@ using CheckIntegrity = bool;
 using Duplicate = bool;
 using Deleted = bool;
 using Count = uint32_t;
+using BackupPath = std::string;
 using Rules = std::vector<Rule>;
 
 #define HIMM_WIRE_SERVICE(Name, ros_name, bulk, QueryType, ReplyType)     \
@@ -64,6 +65,7 @@ HIMM_WIRE_SERVICE(DeleteEpisode, "delete_episode", false, EpisodeId, Count);
 HIMM_WIRE_SERVICE(IngestObservation, "ingest_observation", true, Observation, IngestResult);
 HIMM_WIRE_SERVICE(GetObservation, "get_observation", false, ObservationQuery, StoredObservation);
 HIMM_WIRE_SERVICE(ServerStatus, "server_status", false, CheckIntegrity, ServerInfo);
+HIMM_WIRE_SERVICE(BackupDatabase, "backup_database", false, BackupPath, BackupResult);
 HIMM_WIRE_SERVICE(GetMap, "get_map", false, MapQuery, MapView);
 HIMM_WIRE_SERVICE(Decompose, "decompose", false, Text, Decomposition);
 HIMM_WIRE_SERVICE(QueryRegions, "query_regions", false, GoalQuery, GoalQueryResult);
@@ -85,6 +87,7 @@ using AllServices =
                DeleteEpisodeService, IngestObservationService, GetObservationService,
                ServerStatusService, GetMapService, DecomposeService, QueryRegionsService,
                RecallService, PruneFrontiersService, ExtractRulesService, QueryRulesService,
-               ListRulesService, GetRuleService, DeleteRuleService, ImportRulesService>;
+               ListRulesService, GetRuleService, DeleteRuleService, ImportRulesService,
+               BackupDatabaseService>;
 
 }  // namespace himm::wire

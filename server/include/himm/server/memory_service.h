@@ -52,6 +52,8 @@ class MemoryService {
   // "map_updates", "index_pending"); the integrity check only when asked (it reads the whole
   // database).
   Result<ServerInfo> ServerStatus(bool check_integrity);
+  // Online backup of the database into `path` on this host (Store::Backup).
+  Result<BackupResult> BackupDatabase(const std::string& path);
   // The episode's occupancy map with every observation stored so far.
   Result<MapView> GetMap(const MapQuery& query);
   // Episodic memory (EpisodicMemory).

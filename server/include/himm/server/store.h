@@ -178,6 +178,13 @@ class Store {
   Result<StoreStats> Stats() const;
   // Runs PRAGMA integrity_check: "ok" or the problems found.
   Result<std::string> IntegrityCheck() const;
+  // Online backup: a consistent copy of the database as of one moment, made with SQLite's
+  // backup API from a reader connection while writes go on, into `path` (absolute, ending
+  // in .db, not existing: INVALID_ARGUMENT, ALREADY_EXISTS; its directory must exist:
+  // NOT_FOUND). Written to `path`.partial, checked (integrity_check, counts) from a
+  // connection of its own, made one self-contained file (no WAL), synced and renamed into
+  // place, so a file at `path` is always a whole backup. DATA_LOSS when the check fails.
+  Result<BackupResult> Backup(const std::string& path) const;
 
   // Stops accepting writes, commits everything queued, checkpoints the WAL into the main
   // file and closes. Idempotent; reads and writes afterwards fail with UNAVAILABLE.
