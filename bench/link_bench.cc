@@ -97,13 +97,10 @@ himm::Result<Link> MakeLink(const std::string& name, int domain, const std::stri
       l.what = "10 Mbit/s, 1 % loss each way, UDP tuned (1400-byte datagrams, 8 Mbit/s cap)";
     } else if (name == "wan-udp-untuned") {
       l.what = "10 Mbit/s, 1 % loss each way, UDP with Fast DDS's defaults";
-      d = {};
-      d.domain = domain;
-      d.partition = partition;
-      d.security = {};
-      d.discovery_servers.clear();
-      d.initial_peers = {kServerAddress};
-      d.heartbeat_period_ms = 3000;
+      const himm::wire::DdsOptions defaults;
+      d.udp_max_message_bytes = defaults.udp_max_message_bytes;
+      d.max_bytes_per_second = defaults.max_bytes_per_second;
+      d.heartbeat_period_ms = 3000;  // Fast DDS's own
     } else if (name == "wan-udp-small-datagrams") {
       l.what = "10 Mbit/s, 1 % loss each way, UDP, 1400-byte datagrams only";
       d.max_bytes_per_second = 0;

@@ -48,19 +48,26 @@ Result<StoreStats> Store::Stats() const {
   return s;
 }
 
+namespace {
+
+// PRAGMA integrity_check on `c`: "ok" or the problems found (the first 20).
+Result<std::string> RunIntegrityCheck(Connection& c) {
+  HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare("PRAGMA integrity_check(20)"));
+  std::string out;
+  while (true) {
+    HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
+    if (!row) break;
+    if (!out.empty()) out += "; ";
+    out += st->Text(0);
+  }
+  st->Reset();
+  return out;
+}
+
+}  // namespace
+
 Result<std::string> Store::IntegrityCheck() const {
-  return db_->Read([&](Connection& c) -> Result<std::string> {
-    HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare("PRAGMA integrity_check(20)"));
-    std::string out;
-    while (true) {
-      HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
-      if (!row) break;
-      if (!out.empty()) out += "; ";
-      out += st->Text(0);
-    }
-    st->Reset();
-    return out;
-  });
+  return db_->Read([](Connection& c) { return RunIntegrityCheck(c); });
 }
 
 namespace {
@@ -95,13 +102,7 @@ Status CheckBackupPath(const std::filesystem::path& target, const std::string& l
 // one self-contained file (journal_mode DELETE: no -wal beside it).
 Status CheckBackup(const std::string& partial, int busy_timeout_ms, BackupResult& r) {
   HIMM_ASSIGN_OR_RETURN(auto copy, Connection::Open(partial, false, busy_timeout_ms, "full"));
-  HIMM_ASSIGN_OR_RETURN(Statement * check, copy->Prepare("PRAGMA integrity_check(20)"));
-  while (true) {
-    HIMM_ASSIGN_OR_RETURN(bool row, check->Step());
-    if (!row) break;
-    r.integrity += (r.integrity.empty() ? "" : "; ") + check->Text(0);
-  }
-  check->Reset();
+  HIMM_ASSIGN_OR_RETURN(r.integrity, RunIntegrityCheck(*copy));
   if (r.integrity != "ok") return Status::DataLoss("the backup failed its check: " + r.integrity);
   HIMM_ASSIGN_OR_RETURN(Statement * count,
                         copy->Prepare("SELECT COUNT(*), COALESCE(SUM(observation_count), 0) "
@@ -123,7 +124,10 @@ Result<BackupResult> Store::Backup(const std::string& path) const {
   HIMM_RETURN_IF_ERROR(CheckBackupPath(fs::path(path), o.path));
   const std::string partial = path + ".partial";
   std::error_code ec;
-  for (const char* suffix : {"", "-wal", "-shm", "-journal"}) fs::remove(partial + suffix, ec);
+  auto remove_partial = [&] {
+    for (const char* suffix : {"", "-wal", "-shm", "-journal"}) fs::remove(partial + suffix, ec);
+  };
+  remove_partial();
   const int64_t t0 = db_->clock().MonotonicNs();
   // One backup step over every page from a reader: one read transaction, so the copy is the
   // database as of one commit, while the writer goes on (WAL).
@@ -155,7 +159,7 @@ Result<BackupResult> Store::Backup(const std::string& path) const {
   }
   if (copied.ok()) copied = FsyncPath(fs::path(path).parent_path().string(), true);
   if (!copied.ok()) {
-    for (const char* suffix : {"", "-wal", "-shm", "-journal"}) fs::remove(partial + suffix, ec);
+    remove_partial();
     return copied;
   }
   r.bytes = fs::file_size(path, ec);
