@@ -242,14 +242,16 @@ int RobotMain(const RunArgs& a) {
   json out = {{"link", link.name}};
 
   std::fprintf(stderr, "[%s] ingest of %zu observations ...\n", link.name.c_str(), obs->size());
+  for (himm::Observation& o : *obs) o.episode_id = e.episode_id;
+  // The request size the raw echo repeats, taken outside the timed loop.
   size_t ingest_bytes = 0;
+  for (const himm::Observation& o : *obs) {
+    ingest_bytes += WireSizes<himm::wire::IngestObservationService>(o, {}).first;
+  }
+  const size_t ingest_mean = ingest_bytes / obs->size();
   const int64_t t0 = himm::SystemClock().MonotonicNs();
   std::vector<std::future<himm::Result<himm::IngestResult>>> inflight;
-  for (himm::Observation o : *obs) {
-    o.episode_id = e.episode_id;
-    ingest_bytes += WireSizes<himm::wire::IngestObservationService>(o, {}).first;
-    inflight.push_back(c.IngestAsync(o));
-  }
+  for (const himm::Observation& o : *obs) inflight.push_back(c.IngestAsync(o));
   // A link that stalls is a result, not a failure of the benchmark: it is reported with
   // what was acknowledged before the first call ran out of time.
   size_t acknowledged = 0;
@@ -262,7 +264,6 @@ int RobotMain(const RunArgs& a) {
     }
   }
   const double ingest_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
-  const size_t ingest_mean = ingest_bytes / obs->size();
   out["ingest"] = {
       {"obs_per_s", ingest_error.ok() ? static_cast<double>(obs->size()) / ingest_s : 0.0},
       {"acknowledged", acknowledged},
