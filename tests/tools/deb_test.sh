@@ -61,7 +61,7 @@ himmd_pid=$!
 status="$(/usr/bin/himmctl --domain "$domain" --partition "$partition" --peer 127.0.0.1 \
             --interface 127.0.0.1 --timeout 20000 --json status)" ||
   fail "himmctl status did not get an answer: $status"
-echo "$status" | grep -q '"version": "0.1.0"' || fail "unexpected status: $status"
+grep -q '"version": "0.1.0"' <<< "$status" || fail "unexpected status: $status"
 [ "$(stat -c %U /var/lib/himm/himm.db)" = himm ] || fail "the database is not the himm user's"
 kill -TERM "$himmd_pid"
 wait "$himmd_pid" || fail "himmd did not stop cleanly"

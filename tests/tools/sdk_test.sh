@@ -60,9 +60,13 @@ for variant in shared static; do
   run_example "find_package-$variant" "$work/build-$variant/robot_client"
 done
 # Shared: the program loads the installed library, with its SOVERSION.
-ldd "$work/build-shared/robot_client" | grep -q "libhimm_client.so.0.1 => $prefix/lib/" ||
-  fail "the shared build does not load the prefix's libhimm_client.so.0.1: $(ldd "$work/build-shared/robot_client")"
-! ldd "$work/build-static/robot_client" | grep -q libhimm_client || fail "the static build loads libhimm_client.so"
+# (ldd's output is taken whole first: `ldd | grep -q` under pipefail fails when grep stops
+# reading early and ldd dies of SIGPIPE, as it does with a long dependency list.)
+shared_libs=$(ldd "$work/build-shared/robot_client")
+grep -q "libhimm_client.so.0.1 => $prefix/lib/" <<< "$shared_libs" ||
+  fail "the shared build does not load the prefix's libhimm_client.so.0.1: $shared_libs"
+static_libs=$(ldd "$work/build-static/robot_client")
+! grep -q libhimm_client <<< "$static_libs" || fail "the static build loads libhimm_client.so"
 
 export PKG_CONFIG_PATH="$prefix/lib/pkgconfig"
 flags="$(pkg-config --cflags --libs himm-client)" || fail "pkg-config himm-client"
