@@ -114,6 +114,34 @@ class ParticipantWatch final : public dds::DomainParticipantListener {
   std::map<rtps::GUID_t, Caller> callers_;  // GUARDED_BY(mu_)
 };
 
+// The longest deadline a request may ask for; beyond it the field is garbage, not a wish.
+constexpr uint32_t kMaxDeadlineMs = 24u * 3600u * 1000u;
+
+// The request header's fields, checked before anything runs: the reply goes back to
+// client_id, so it must name one client the way an id does; request_id 0 is no id at all
+// (retries are recognised by it); a deadline is at most a day.
+Status CheckHeader(const himm_msgs::msg::RequestHeader& header, const ValidationLimits& limits) {
+  Status id = ValidateId(header.client_id(), "header.client_id", limits);
+  if (!id.ok()) {
+    return header.client_id().empty()
+               ? Status::InvalidArgument(
+                     "header.client_id is empty: set it to an id unique to this client process "
+                     "(letters, digits and . _ : / -); replies are addressed to it")
+               : id;
+  }
+  if (header.request_id() == 0) {
+    return Status::InvalidArgument(
+        "header.request_id is 0: number the requests of a client from 1 and resend the same id "
+        "on a retry");
+  }
+  if (header.deadline_ms() > kMaxDeadlineMs) {
+    return Status::InvalidArgument("header.deadline_ms is " +
+                                   std::to_string(header.deadline_ms()) + ", over a day (" +
+                                   std::to_string(kMaxDeadlineMs) + "); 0 means no deadline");
+  }
+  return Status::Ok();
+}
+
 // Type-erased endpoint so the server can hold all of them in one list.
 class Endpoint {
  public:
@@ -140,9 +168,11 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
 
   ServiceEndpoint(dds::DomainParticipant* participant, dds::Publisher* publisher,
                   dds::Subscriber* subscriber, WorkerPool& pool, std::atomic<bool>& accepting,
-                  const Clock& clock, const wire::CdrLimits& limits, const ParticipantWatch& watch,
+                  const Clock& clock, const wire::CdrLimits& limits,
+                  const ValidationLimits& header_limits, const ParticipantWatch& watch,
                   const dds::DataWriterQos& writer_qos, Handler handler)
       : limits_(limits),
+        header_limits_(header_limits),
         writer_qos_(writer_qos),
         clock_(clock),
         drops_(Svc::kName, clock),
@@ -205,6 +235,10 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
       }
       if (!decoded.ok()) {
         Refuse(*request, related, decoded.WithContext("request could not be decoded"));
+        continue;
+      }
+      if (Status header = CheckHeader(request->header(), header_limits_); !header.ok()) {
+        Refuse(*request, related, header);
         continue;
       }
       const int64_t received_ns = clock_.MonotonicNs();
@@ -293,6 +327,7 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
   }
 
   wire::CdrLimits limits_;
+  const ValidationLimits& header_limits_;
   dds::DataWriterQos writer_qos_;
   const Clock& clock_;  // measures queue time against the request's deadline
   DropLog drops_;
@@ -323,6 +358,7 @@ struct DdsServer::Impl {
 
   wire::CdrLimits small_requests;
   wire::CdrLimits bulk_requests;
+  ValidationLimits limits;  // of the request headers
   dds::DataWriterQos writer_qos;  // of every reply writer
   WorkerPool* pool = nullptr;
   MemoryService* service = nullptr;
@@ -344,7 +380,8 @@ struct DdsServer::Impl {
     if (!first_error.ok()) return;
     auto ep = std::make_unique<ServiceEndpoint<Svc>>(
         participant, publisher, subscriber, *pool, accepting, *clock,
-        Svc::kBulkRequest ? bulk_requests : small_requests, *watch, writer_qos, std::move(h));
+        Svc::kBulkRequest ? bulk_requests : small_requests, limits, *watch, writer_qos,
+        std::move(h));
     first_error = ep->Create();
     endpoints.push_back(std::move(ep));
   }
@@ -447,6 +484,7 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   auto impl = std::make_unique<Impl>();
   impl->small_requests.max_bytes = limits.max_request_bytes;
   impl->bulk_requests.max_bytes = limits.max_bulk_request_bytes;
+  impl->limits = limits;
   impl->pool = &pool;
   impl->service = &service;
   impl->clock = &clock;

@@ -205,6 +205,43 @@ TEST_F(RobustnessTest, NulInsideAnIdIsRefused) {
   EXPECT_TRUE(client_->GetEpisode("ep").ok()) << "the episode named by the prefix is intact";
 }
 
+// Every header field is checked before the request runs: an empty or malformed client_id,
+// request_id 0 and a deadline past a day are refused with the field named, and nothing runs.
+TEST_F(RobustnessTest, HeaderFieldsAreCheckedBeforeAnythingRuns) {
+  RawRequester<wire::BeginEpisodeService> raw(dds_);
+  ASSERT_TRUE(raw.WaitMatched());
+  struct Case {
+    std::string client_id;
+    uint64_t request_id;
+    uint32_t deadline_ms;
+    std::string expected;
+  };
+  const std::vector<Case> cases = {
+      {"", 1, 0, "header.client_id is empty"},
+      {"cl raw", 2, 0, "header.client_id 'cl raw' may only hold"},
+      {std::string(200, 'c'), 3, 0, "header.client_id is longer than 128 bytes"},
+      {"cl-raw", 0, 0, "header.request_id is 0"},
+      {"cl-raw", 4, 90'000'000, "header.deadline_ms is 90000000, over a day"},
+  };
+  for (const Case& c : cases) {
+    auto req = RequestWithIds<wire::BeginEpisodeService>(c.client_id, c.request_id);
+    req.header().deadline_ms(c.deadline_ms);
+    req.episode().environment_id("env");
+    req.episode().robot_id("robot");
+    auto bytes = Encode<wire::BeginEpisodeService>(req);
+    auto reply = raw.Call(bytes, c.client_id, c.request_id);
+    ASSERT_TRUE(reply) << c.expected;
+    EXPECT_EQ(reply->code(), Code::kInvalidArgument) << reply->ToString();
+    EXPECT_NE(reply->message().find(c.expected), std::string::npos) << reply->message();
+  }
+  auto episodes = client_->ListEpisodes({});
+  ASSERT_TRUE(episodes.ok()) << episodes.status().ToString();
+  EXPECT_TRUE(episodes->episodes.empty()) << "a refused request began an episode";
+  EXPECT_NE(server_->Log().find("event=request_refused service=begin_episode client= request=1"),
+            std::string::npos);
+  ExpectServing();
+}
+
 // A client killed in the middle of its calls must not cut later clients off. With Fast DDS
 // 2.9's shared-memory transport it could (a port left mid-transfer); himm's default
 // transport on one host is UDP on loopback, where it cannot.
