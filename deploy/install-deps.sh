@@ -7,6 +7,7 @@ packages=(
   build-essential cmake ninja-build ccache pkg-config git
   clang-format clang-tidy clang-14 libclang-rt-14-dev
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
+  cyclonedds-dev cyclonedds-tools
   libeigen3-dev libopencv-dev
   libsqlite3-dev sqlite3
   libprotobuf-dev protobuf-compiler

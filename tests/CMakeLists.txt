@@ -5,6 +5,8 @@ add_library(himm_synthetic_room STATIC tools/synthetic_room.cc)
 target_include_directories(himm_synthetic_room PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_link_libraries(himm_synthetic_room PUBLIC himm_common opencv_core)
 
+add_subdirectory(interop)
+
 add_executable(himm-make-episode tools/make_episode.cc)
 target_link_libraries(himm-make-episode PRIVATE himm_synthetic_room himm_common opencv_imgcodecs opencv_imgproc CLI11::CLI11)
 

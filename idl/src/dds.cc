@@ -270,6 +270,10 @@ Status CheckLinkTuning(const DdsOptions& o) {
     return Status::InvalidArgument("dds.heartbeat_period_ms " +
                                    std::to_string(o.heartbeat_period_ms) + " is outside 1..60000");
   }
+  if (o.reply_wait_ms > 60000) {
+    return Status::InvalidArgument("dds.reply_wait_ms " + std::to_string(o.reply_wait_ms) +
+                                   " is outside 0..60000");
+  }
   return Status::Ok();
 }
 

@@ -2,12 +2,15 @@
 
 #include <spdlog/spdlog.h>
 
+#include <fastdds/rtps/common/InstanceHandle.h>
 #include <fastdds/rtps/common/WriteParams.h>
 #include <fastdds/rtps/writer/WriterDiscoveryInfo.h>
 #include <atomic>
+#include <deque>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/DataWriterListener.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
@@ -17,6 +20,7 @@
 #include <functional>
 #include <map>
 #include <mutex>
+#include <set>
 #include <sstream>
 #include <tuple>
 #include <type_traits>
@@ -135,12 +139,153 @@ Status CheckHeader(const himm_msgs::msg::RequestHeader& header, const Validation
         "on a retry");
   }
   if (header.deadline_ms() > kMaxDeadlineMs) {
-    return Status::InvalidArgument("header.deadline_ms is " +
-                                   std::to_string(header.deadline_ms()) + ", over a day (" +
-                                   std::to_string(kMaxDeadlineMs) + "); 0 means no deadline");
+    return Status::InvalidArgument("header.deadline_ms is " + std::to_string(header.deadline_ms()) +
+                                   ", over a day (" + std::to_string(kMaxDeadlineMs) +
+                                   "); 0 means no deadline");
   }
   return Status::Ok();
 }
+
+// Gets each reply to its requester's reply reader, whatever the requester's DDS vendor.
+//
+// Two things lose a VOLATILE reply that is simply written. Discovery is not symmetric: a
+// client sends its first request as soon as it has matched himmd's request reader, which
+// can be before himmd's reply writer has matched the client's reply reader, and a reply
+// written then reaches no one. And a reader of another vendor can miss the one heartbeat a
+// Fast DDS writer sends on matching (it had not discovered the writer yet); Fast DDS
+// ignores the heartbeat request such a reader then sends (count 0) and heartbeats again
+// only for unacknowledged data, so the first heartbeat the reader sees comes with the
+// reply — and Cyclone DDS takes everything up to a writer's first heartbeat as history a
+// VOLATILE reader skips, the reply with it (cyclonedds q_receive.c, handle_Heartbeat).
+//
+// So the gate knows the writer's matched readers, holds a reply until its requester's
+// reader is matched (or the wait is over: it goes out unmatched), and before the first
+// reply to a requester participant has the writer send a heartbeat (a MANUAL_BY_TOPIC
+// liveliness assertion): a requester that waited for its own matches, as docs/protocol.md
+// asks, knows the writer by then and syncs to it before the reply arrives.
+class ReplyGate final : public dds::DataWriterListener {
+ public:
+  // `send(first)` writes one reply; `first` asks for the heartbeat before it.
+  using Send = std::function<void(bool first)>;
+
+  ReplyGate(std::string_view service, const Clock& clock, uint32_t wait_ms, WorkerPool& pool)
+      : service_(service), clock_(clock), wait_ns_(int64_t{wait_ms} * 1'000'000), pool_(pool) {}
+
+  // Runs `send` now if the requester's reply reader is matched — `reader` when the request
+  // named it (rmw_fastrtps and libhimm_client do), else any reader of the participant
+  // behind `request_writer` — and otherwise once it is, or when the wait is over.
+  void SendWhenMatched(const rtps::GUID_t& reader, const rtps::GUID_t& request_writer, Send send) {
+    std::vector<Due> due;
+    {
+      std::lock_guard lock(mu_);
+      const int64_t now = clock_.MonotonicNs();
+      TakeExpired(now, due);
+      Held h{reader, request_writer.guidPrefix, now + wait_ns_, std::move(send)};
+      if (wait_ns_ == 0 || MatchedLocked(reader, h.prefix)) {
+        due.push_back(Release(std::move(h)));
+      } else {
+        spdlog::debug("event=reply_held service={} held={}", service_, held_.size() + 1);
+        held_.push_back(std::move(h));
+        if (held_.size() > kMaxHeld) {  // a flood of requesters that never match
+          due.push_back(Release(std::move(held_.front())));
+          held_.pop_front();
+        }
+      }
+    }
+    for (Due& d : due) d.send(d.first);
+  }
+
+  void on_publication_matched(dds::DataWriter* /*writer*/,
+                              const dds::PublicationMatchedStatus& status) override {
+    const rtps::GUID_t guid = rtps::iHandle2GUID(status.last_subscription_handle);
+    std::vector<Due> due;
+    {
+      std::lock_guard lock(mu_);
+      if (status.current_count_change > 0) {
+        matched_.insert(guid);
+      } else if (status.current_count_change < 0) {
+        if (auto it = matched_.find(guid); it != matched_.end()) matched_.erase(it);
+        if (!MatchedLocked(rtps::GUID_t::unknown(), guid.guidPrefix)) {
+          primed_.erase(guid.guidPrefix);  // a requester that returns syncs anew
+        }
+      }
+      TakeExpired(clock_.MonotonicNs(), due);
+      for (auto it = held_.begin(); it != held_.end();) {
+        if (MatchedLocked(it->reader, it->prefix)) {
+          due.push_back(Release(std::move(*it)));
+          it = held_.erase(it);
+        } else {
+          ++it;
+        }
+      }
+    }
+    if (due.empty()) return;
+    // Matching is reported from discovery's thread: the writes go to the workers.
+    auto jobs = std::make_shared<std::vector<Due>>(std::move(due));
+    if (!pool_.TrySubmit([jobs] {
+          for (Due& d : *jobs) d.send(d.first);
+        })) {
+      for (Due& d : *jobs) d.send(d.first);
+    }
+  }
+
+ private:
+  static constexpr size_t kMaxHeld = 1024;
+  struct Held {
+    rtps::GUID_t reader;
+    rtps::GuidPrefix_t prefix;
+    int64_t until_ns;
+    Send send;
+  };
+  struct Due {
+    Send send;
+    bool first;
+  };
+
+  bool MatchedLocked(const rtps::GUID_t& reader, const rtps::GuidPrefix_t& prefix) const {
+    if (reader != rtps::GUID_t::unknown()) return matched_.count(reader) > 0;
+    auto it = matched_.lower_bound(rtps::GUID_t(prefix, rtps::EntityId_t()));
+    return it != matched_.end() && it->guidPrefix == prefix;
+  }
+
+  // A reply ready to go; the first to its requester participant brings the heartbeat.
+  Due Release(Held h) {
+    const bool first = primed_.insert(h.prefix).second;
+    return {std::move(h.send), first};
+  }
+
+  // Moves the held replies whose wait is over to `due` (they go out unmatched).
+  void TakeExpired(int64_t now, std::vector<Due>& due) {
+    while (!held_.empty() && held_.front().until_ns <= now) {
+      ++unmatched_;
+      spdlog::info(
+          "event=reply_unmatched service={} unmatched_total={} message=\"the requester's reply "
+          "reader did not match within dds.reply_wait_ms; sent anyway\"",
+          service_, unmatched_);
+      due.push_back(Release(std::move(held_.front())));
+      held_.pop_front();
+    }
+  }
+
+  std::string_view service_;
+  const Clock& clock_;
+  const int64_t wait_ns_;
+  WorkerPool& pool_;
+  std::mutex mu_;
+  std::multiset<rtps::GUID_t> matched_;  // GUARDED_BY(mu_)
+  std::set<rtps::GuidPrefix_t> primed_;  // GUARDED_BY(mu_): requesters sent a heartbeat
+  std::deque<Held> held_;                // GUARDED_BY(mu_), oldest first
+  uint64_t unmatched_ = 0;               // GUARDED_BY(mu_)
+};
+
+// Where a request came from, for its reply: the related identity to write the reply with
+// (rmw_fastrtps correlation), the reply reader the request named (unknown when it named
+// none) and the request's writer.
+struct Requester {
+  rtps::SampleIdentity related;
+  rtps::GUID_t reply_reader;
+  rtps::GUID_t request_writer;
+};
 
 // Type-erased endpoint so the server can hold all of them in one list.
 class Endpoint {
@@ -170,8 +315,9 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
                   dds::Subscriber* subscriber, WorkerPool& pool, std::atomic<bool>& accepting,
                   const Clock& clock, const wire::CdrLimits& limits,
                   const ValidationLimits& header_limits, const ParticipantWatch& watch,
-                  const dds::DataWriterQos& writer_qos, Handler handler)
-      : limits_(limits),
+                  const dds::DataWriterQos& writer_qos, uint32_t reply_wait_ms, Handler handler)
+      : gate_(Svc::kName, clock, reply_wait_ms, pool),
+        limits_(limits),
         header_limits_(header_limits),
         writer_qos_(writer_qos),
         clock_(clock),
@@ -199,7 +345,8 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     if (req_topic_ == nullptr || rep_topic_ == nullptr) {
       return Status::Internal("cannot create the topics of " + std::string(Svc::kName));
     }
-    writer_ = publisher_->create_datawriter(rep_topic_, writer_qos_);
+    writer_ = publisher_->create_datawriter(rep_topic_, writer_qos_, &gate_,
+                                            dds::StatusMask::publication_matched());
     reader_ = subscriber_->create_datareader(req_topic_, wire::ServiceReaderQos(), this);
     if (writer_ == nullptr || reader_ == nullptr) {
       return Status::Internal("cannot create the endpoints of " + std::string(Svc::kName));
@@ -229,9 +376,10 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
       // rmw_fastrtps correlation: the reply's related identity is the request's sample
       // identity, with the writer GUID replaced by the requester's reply-reader GUID when the
       // request carried one.
-      rtps::SampleIdentity related = info.sample_identity;
-      if (info.related_sample_identity.writer_guid() != rtps::GUID_t::unknown()) {
-        related.writer_guid(info.related_sample_identity.writer_guid());
+      Requester related{info.sample_identity, info.related_sample_identity.writer_guid(),
+                        info.sample_identity.writer_guid()};
+      if (related.reply_reader != rtps::GUID_t::unknown()) {
+        related.related.writer_guid(related.reply_reader);
       }
       if (!decoded.ok()) {
         Refuse(*request, related, decoded.WithContext("request could not be decoded"));
@@ -261,14 +409,14 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
 
  private:
   // Answers a request that will not run, and says so in the log.
-  void Refuse(const Request& request, const rtps::SampleIdentity& related, const Status& status) {
+  void Refuse(const Request& request, const Requester& related, const Status& status) {
     spdlog::info("event=request_refused service={} client={} request={} code={} message=\"{}\"",
                  Svc::kName, request.header().client_id(), request.header().request_id(),
                  CodeName(status.code()), status.message());
     Reply(request, related, status, Response());
   }
 
-  void Execute(const Request& request, const Caller& caller, const rtps::SampleIdentity& related,
+  void Execute(const Request& request, const Caller& caller, const Requester& related,
                int64_t received_ns) {
     Response response;
     Status status;
@@ -312,20 +460,31 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     return Status::Ok();
   }
 
-  void Reply(const Request& request, const rtps::SampleIdentity& related, const Status& status,
-             Response response) {
-    response.header().client_id(request.header().client_id());
-    response.header().request_id(request.header().request_id());
-    wire::ToWire(status, &response.status());
+  // Writes the reply once the requester's reply reader is matched (ReplyGate).
+  void Reply(const Request& request, const Requester& to, const Status& status, Response response) {
+    auto reply = std::make_shared<Response>(std::move(response));
+    reply->header().client_id(request.header().client_id());
+    reply->header().request_id(request.header().request_id());
+    wire::ToWire(status, &reply->status());
+    gate_.SendWhenMatched(
+        to.reply_reader, to.request_writer,
+        [this, reply, related = to.related](bool first) { Write(*reply, related, first); });
+  }
+
+  // `heartbeat_first`: assert the writer's liveliness first, which sends a heartbeat to
+  // every matched reader (ReplyGate says why).
+  void Write(Response& reply, const rtps::SampleIdentity& related, bool heartbeat_first) {
     rtps::WriteParams params;
     params.related_sample_identity(related);
     std::lock_guard lock(write_mu_);
-    if (writer_ == nullptr || !writer_->write(&response, params)) {
+    if (writer_ != nullptr && heartbeat_first) writer_->assert_liveliness();
+    if (writer_ == nullptr || !writer_->write(&reply, params)) {
       spdlog::warn("event=reply_failed service={} client={} request={}", Svc::kName,
-                   request.header().client_id(), request.header().request_id());
+                   reply.header().client_id(), reply.header().request_id());
     }
   }
 
+  ReplyGate gate_;  // before the writer it listens to
   wire::CdrLimits limits_;
   const ValidationLimits& header_limits_;
   dds::DataWriterQos writer_qos_;
@@ -359,6 +518,7 @@ struct DdsServer::Impl {
   wire::CdrLimits small_requests;
   wire::CdrLimits bulk_requests;
   ValidationLimits limits;  // of the request headers
+  uint32_t reply_wait_ms = 0;
   dds::DataWriterQos writer_qos;  // of every reply writer
   WorkerPool* pool = nullptr;
   MemoryService* service = nullptr;
@@ -381,7 +541,7 @@ struct DdsServer::Impl {
     auto ep = std::make_unique<ServiceEndpoint<Svc>>(
         participant, publisher, subscriber, *pool, accepting, *clock,
         Svc::kBulkRequest ? bulk_requests : small_requests, limits, *watch, writer_qos,
-        std::move(h));
+        reply_wait_ms, std::move(h));
     first_error = ep->Create();
     endpoints.push_back(std::move(ep));
   }
@@ -485,10 +645,14 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   impl->small_requests.max_bytes = limits.max_request_bytes;
   impl->bulk_requests.max_bytes = limits.max_bulk_request_bytes;
   impl->limits = limits;
+  impl->reply_wait_ms = options.reply_wait_ms;
   impl->pool = &pool;
   impl->service = &service;
   impl->clock = &clock;
   impl->writer_qos = wire::ServiceWriterQos(options);
+  // Liveliness asserted by hand, with no lease: assert_liveliness() then sends a heartbeat
+  // (ReplyGate). Offered MANUAL_BY_TOPIC matches every requested kind.
+  impl->writer_qos.liveliness().kind = dds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
   impl->watch = std::make_unique<ParticipantWatch>(options.partition);
   HIMM_ASSIGN_OR_RETURN(impl->participant,
                         wire::CreateParticipant(options, "himmd", impl->watch.get()));

@@ -34,6 +34,7 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("udp_max_message_bytes", c.dds.udp_max_message_bytes);
   v.Field("max_bytes_per_second", c.dds.max_bytes_per_second);
   v.Field("heartbeat_period_ms", c.dds.heartbeat_period_ms);
+  v.Field("reply_wait_ms", c.dds.reply_wait_ms);
   v.Field("shared_memory", c.dds.shared_memory);
   v.Section("security");
   v.Field("enable", c.dds.security.enable);

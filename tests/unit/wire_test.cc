@@ -124,6 +124,7 @@ TEST(WireTest, LinkTuningOutOfRangeIsRefusedWithTheSettingNamed) {
       {"dds.max_bytes_per_second", [](DdsOptions& o) { o.max_bytes_per_second = 1ull << 40; }},
       {"dds.heartbeat_period_ms", [](DdsOptions& o) { o.heartbeat_period_ms = 0; }},
       {"dds.heartbeat_period_ms", [](DdsOptions& o) { o.heartbeat_period_ms = 60001; }},
+      {"dds.reply_wait_ms", [](DdsOptions& o) { o.reply_wait_ms = 60001; }},
   };
   for (const Case& c : cases) {
     DdsOptions o;

@@ -78,6 +78,12 @@ struct DdsOptions {
   // message that makes readers ask for what they lost (1..60000 ms). Default: 100; Fast
   // DDS's own 3 s leaves a sample whose last fragment was lost waiting that long.
   uint32_t heartbeat_period_ms = 100;
+  // himmd: how long a reply is held for a requester whose reply reader the reply writer has
+  // not matched yet (0..60000 ms). A request can arrive before discovery has finished on
+  // himmd's side — a client of another vendor sends as soon as it has matched himmd — and
+  // a reply written then reaches no one (VOLATILE). Held replies go out the moment the
+  // reader matches, or unmatched when the wait is over. Default: 2000; 0 writes at once.
+  uint32_t reply_wait_ms = 2000;
   // Use the shared-memory transport for peers on the same host. Default: false. Fast DDS
   // 2.9's shared-memory ports do not survive a peer killed mid-transfer: after a kill -9
   // of himmd or of a client, later processes on the host can stay cut off until every one

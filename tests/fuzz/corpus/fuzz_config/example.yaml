@@ -21,6 +21,7 @@ dds:
   udp_max_message_bytes: 65500
   max_bytes_per_second: 0
   heartbeat_period_ms: 100
+  reply_wait_ms: 2000
   shared_memory: false
 security:
   enable: false

@@ -1,0 +1,34 @@
+# Clients on other DDS stacks, built from the project's IDL by their own tools: what a robot
+# team without libhimm_client writes (docs/protocol.md, "Any DDS client").
+find_package(CycloneDDS 0.10 CONFIG REQUIRED)
+
+# Cyclone's idlc on the same IDL himmd is built from: @final classic CDR, no type information
+# (Fast DDS 2.9 sends none either); types registered under the ROS 2 names at run time.
+idlc_generate(TARGET himm_cyclone_types
+  FILES ${PROJECT_SOURCE_DIR}/idl/himm_msgs/msg/Types.idl
+        ${PROJECT_SOURCE_DIR}/idl/himm_msgs/srv/Server.idl
+        ${PROJECT_SOURCE_DIR}/idl/himm_msgs/srv/Episodes.idl
+        ${PROJECT_SOURCE_DIR}/idl/himm_msgs/srv/Episodic.idl
+  INCLUDES ${PROJECT_SOURCE_DIR}/idl
+  BASE_DIR ${PROJECT_SOURCE_DIR}/idl
+  DEFAULT_EXTENSIBILITY final
+  NO_TYPE_INFO)
+
+add_executable(himm-cyclone-client cyclone_client.c)
+set_target_properties(himm-cyclone-client PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+target_link_libraries(himm-cyclone-client PRIVATE himm_cyclone_types CycloneDDS::ddsc)
+
+# The Cyclone client against himmd, as fresh processes: first call answered, answers as
+# himmctl's.
+add_executable(himm_interop_tests cyclone_test.cc ${PROJECT_SOURCE_DIR}/tests/integration/harness.cc)
+target_compile_definitions(himm_interop_tests PRIVATE
+  HIMMD_BIN="$<TARGET_FILE:himmd>"
+  HIMMCTL_BIN="$<TARGET_FILE:himmctl>"
+  MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
+  HIMM_CYCLONE_CLIENT_BIN="$<TARGET_FILE:himm-cyclone-client>"
+  HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(himm_interop_tests PRIVATE
+  himm_test_util himm_client nlohmann_json::nlohmann_json GTest::gtest_main)
+add_dependencies(himm_interop_tests himmd himmctl himm-make-episode himm-cyclone-client)
+gtest_discover_tests(himm_interop_tests DISCOVERY_TIMEOUT 30
+  PROPERTIES LABELS "integration;interop" TIMEOUT 300)

@@ -1,0 +1,142 @@
+// A robot on another DDS vendor: himm-cyclone-client (a plain Cyclone DDS C program on types
+// idlc generated from the project's IDL) against a real himmd, as fresh processes. Its first
+// call after discovery must be answered at once, with no resend — himmd heartbeats a new
+// requester's reply reader before its first reply and holds a reply until that reader is
+// matched (docs/protocol.md, "Any DDS client: the first call") — and every answer must be
+// what himmctl gets from the same store.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "../integration/harness.h"
+#include "../unit/test_util.h"
+
+namespace himm::testing {
+namespace {
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+class CycloneClientTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dds_ = IsolatedDds();
+    server_ = std::make_unique<Himmd>(tmp_.file("himm.db"), dds_);
+    server_->Start();
+    const fs::path shipped = fs::path(HIMM_SOURCE_DIR) / "tests/data";
+    for (const char* name : {"room-train-0001", "room-live-0002"}) {
+      const auto r = Himmctl(dds_, {"ingest", (shipped / name).string(), "--no-progress"});
+      ASSERT_EQ(r.exit_code, 0) << r.err;
+    }
+  }
+
+  void TearDown() override {
+    if (HasFailure()) std::cerr << "---- himmd log\n" << server_->Log() << "\n";
+  }
+
+  // One fresh himm-cyclone-client process; its JSON, or null with the failure recorded.
+  json Cyclone(const std::vector<std::string>& extra) {
+    std::vector<std::string> args = {"--domain",    std::to_string(dds_.domain),
+                                     "--partition", dds_.partition,
+                                     "--interface", "127.0.0.1",
+                                     "--peer",      "127.0.0.1",
+                                     "--episode",   "room-live-0002",
+                                     "--step",      "2"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const auto r = himm::Run(HIMM_CYCLONE_CLIENT_BIN, args);
+    EXPECT_EQ(r.exit_code, 0) << r.out << "\n" << r.err;
+    const json j = json::parse(r.out, nullptr, /*allow_exceptions=*/false);
+    EXPECT_FALSE(j.is_discarded()) << r.out;
+    return j.is_discarded() ? json() : j;
+  }
+
+  json Ctl(const std::vector<std::string>& args) {
+    std::vector<std::string> all = {"--json"};
+    all.insert(all.end(), args.begin(), args.end());
+    const auto r = Himmctl(dds_, all);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return json::parse(r.out, nullptr, false);
+  }
+
+  TempDir tmp_;
+  wire::DdsOptions dds_;
+  std::unique_ptr<Himmd> server_;
+};
+
+// 20 fresh clients, each sending its first request once (no resend): every one is answered
+// within a second of discovery. Without the heartbeat before a first reply none was.
+TEST_F(CycloneClientTest, FirstCallAfterDiscoveryIsAnsweredInTwentyOfTwentyFreshRuns) {
+  constexpr int kRuns = 20;
+  int answered = 0;
+  double worst_ms = 0;
+  for (int run = 0; run < kRuns; ++run) {
+    const json j = Cyclone({"--resend-ms", "0", "--deadline-ms", "5000"});
+    if (j.is_null()) continue;
+    const json& first = j["server_status_call"];
+    EXPECT_EQ(first["code"], 0) << "run " << run << ": " << first.dump();
+    EXPECT_EQ(first["attempts"], 1) << "run " << run;
+    const double ms = first["ms"].get<double>();
+    EXPECT_LT(ms, 1000.0) << "run " << run << ": the first call took " << ms << " ms";
+    if (first["code"] == 0 && ms < 1000.0) ++answered;
+    worst_ms = std::max(worst_ms, ms);
+    for (const char* call : {"list_episodes_call", "get_episode_call", "recall_call"}) {
+      EXPECT_EQ(j[call]["code"], 0) << "run " << run << ": " << j[call].dump();
+    }
+  }
+  EXPECT_EQ(answered, kRuns);
+  std::cout << "first calls answered within 1 s: " << answered << "/" << kRuns << ", slowest "
+            << worst_ms << " ms\n";
+}
+
+// What the Cyclone client gets is what himmctl (libhimm_client on Fast DDS) gets: the server
+// status, the episode list, one episode, and recall replayed for a stored step.
+TEST_F(CycloneClientTest, AnswersMatchHimmctl) {
+  const json c = Cyclone({});
+  ASSERT_FALSE(c.is_null());
+
+  const json status = Ctl({"status"});
+  EXPECT_EQ(c["server_status"]["version"], status["version"]);
+  EXPECT_EQ(c["server_status"]["episodes"], status["episodes"]);
+  EXPECT_EQ(c["server_status"]["observations"], status["observations"]);
+  EXPECT_EQ(c["server_status"]["schema_version"], status["schema_version"]);
+  EXPECT_EQ(c["server_status"]["episodes"], 2);
+
+  const json list = Ctl({"episodes", "list"});
+  ASSERT_EQ(c["episodes"].size(), list.size());
+  ASSERT_EQ(list.size(), 2u);
+  for (size_t i = 0; i < list.size(); ++i) {
+    EXPECT_EQ(c["episodes"][i]["episode_id"], list[i]["episode_id"]);
+    EXPECT_EQ(c["episodes"][i]["environment_id"], list[i]["environment_id"]);
+    EXPECT_EQ(c["episodes"][i]["observation_count"], list[i]["observation_count"]);
+  }
+
+  const json episode = Ctl({"episodes", "show", "room-live-0002"});
+  EXPECT_EQ(c["episode"]["episode_id"], "room-live-0002");
+  EXPECT_EQ(c["episode"]["robot_id"], episode["robot_id"]);
+  EXPECT_EQ(c["episode"]["instruction"], episode["instruction"]);
+  EXPECT_EQ(c["episode"]["start_ns"], episode["start_ns"]);
+  EXPECT_EQ(c["episode"]["trajectory_points"], episode["ground_truth"]["trajectory"].size());
+
+  const json recall = Ctl({"recall", "--episode", "room-live-0002", "--step", "2"});
+  EXPECT_EQ(c["recall"]["selected_episode_id"], recall["selected_episode_id"]);
+  EXPECT_EQ(c["recall"]["selected_episode_id"], "room-train-0001");
+  EXPECT_EQ(c["recall"]["explore"], recall["explore"]);
+  EXPECT_EQ(c["recall"]["evidence"], recall["evidence"].size());
+  ASSERT_EQ(c["recall"]["candidates"].size(), recall["candidates"].size());
+  ASSERT_FALSE(recall["candidates"].empty());
+  for (size_t i = 0; i < recall["candidates"].size(); ++i) {
+    const json& a = c["recall"]["candidates"][i];
+    const json& b = recall["candidates"][i];
+    EXPECT_EQ(a["episode_id"], b["episode_id"]) << i;
+    EXPECT_EQ(a["step"], b["step"]) << i;
+    EXPECT_EQ(a["verified"], b["verified"]) << i;
+    EXPECT_NEAR(a["similarity"].get<double>(), b["similarity"].get<double>(), 1e-5) << i;
+  }
+}
+
+}  // namespace
+}  // namespace himm::testing
