@@ -344,6 +344,15 @@ static dds_entity_t CreateParticipant(const Options* o) {
   return participant;
 }
 
+/* Deletes the participant, then the renamed descriptors its topics used. */
+static void DeleteAll(dds_entity_t participant, Service services[4]) {
+  dds_delete(participant);
+  for (int i = 0; i < 4; ++i) {
+    free((void*)services[i].request_type);
+    free((void*)services[i].reply_type);
+  }
+}
+
 int main(int argc, char** argv) {
   const Options o = ParseOptions(argc, argv);
   char client_id[64];
@@ -388,7 +397,7 @@ int main(int argc, char** argv) {
   const double discovery_ms = NowMs() - t0;
   if (!all) {
     fprintf(stderr, "himm-cyclone-client: no himmd matched within %d ms\n", o.discovery_ms);
-    dds_delete(participant);
+    DeleteAll(participant, services);
     return 3;
   }
 
@@ -441,6 +450,6 @@ int main(int argc, char** argv) {
   }
   fputc('\n', out);
   fflush(out);
-  dds_delete(participant);
+  DeleteAll(participant, services);
   return failed == 0 ? 0 : 1;
 }
