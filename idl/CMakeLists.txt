@@ -1,5 +1,6 @@
 set(HIMM_IDL_FILES
     himm_msgs/msg/Types.idl
+    himm_msgs/msg/Events.idl
     himm_msgs/srv/Episodes.idl
     himm_msgs/srv/Episodic.idl
     himm_msgs/srv/Maps.idl

@@ -23,7 +23,8 @@ add_executable(himmctl
   rules_query_command.cc
   rules_show_command.cc
   status_command.cc
-  backup_command.cc)
+  backup_command.cc
+  watch_command.cc)
 target_compile_definitions(himmctl PRIVATE HIMM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(himmctl PRIVATE himm_client himm_common CLI11::CLI11 nlohmann_json::nlohmann_json)
 install(TARGETS himmctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT tools)

@@ -95,5 +95,6 @@ std::unique_ptr<Command> MakeRulesQueryCommand();
 std::unique_ptr<Command> MakeRulesDeleteCommand();
 std::unique_ptr<Command> MakeRulesExportCommand();
 std::unique_ptr<Command> MakeRulesImportCommand();
+std::unique_ptr<Command> MakeWatchCommand();
 
 }  // namespace himm::ctl

@@ -70,6 +70,7 @@ int main(int argc, char** argv) {
   commands.push_back(MakeRulesDeleteCommand());
   commands.push_back(MakeRulesExportCommand());
   commands.push_back(MakeRulesImportCommand());
+  commands.push_back(MakeWatchCommand());
 
   auto* episodes = app.add_subcommand("episodes", "List, show and delete episodes");
   auto* observations = app.add_subcommand("observations", "Show observation steps");

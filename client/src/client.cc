@@ -32,6 +32,7 @@
 #include "himm/wire/convert.h"
 #include "himm/wire/dds.h"
 #include "himm/wire/services.h"
+#include "himm_msgs/msg/EventsPubSubTypes.h"
 
 namespace himm::client {
 
@@ -344,6 +345,59 @@ class Requester final : public RequesterBase,
 
 }  // namespace
 
+// Client::WatchEvents: a TRANSIENT_LOCAL reader of the change-event topic.
+class EventReader final : public EventWatch, public dds::DataReaderListener {
+ public:
+  using OnEvent = std::function<void(const MemoryEvent&)>;
+  // `dropped`: the client's count of event samples its type support dropped.
+  EventReader(dds::Subscriber* sub, OnEvent on_event, const std::atomic<uint64_t>& dropped)
+      : subscriber_(sub), on_event_(std::move(on_event)), dropped_(dropped) {}
+
+  ~EventReader() override {
+    if (reader_ == nullptr) return;
+    reader_->set_listener(nullptr);
+    subscriber_->delete_datareader(reader_);
+  }
+
+  // `topic`: the client's change-event topic, registered with a CheckedType.
+  Status Create(dds::Topic* topic) {
+    reader_ =
+        subscriber_->create_datareader(topic, wire::TopicReaderQos(wire::kEventHistoryDepth), this);
+    if (reader_ == nullptr) {
+      return Status::PermissionDenied(
+          "cannot subscribe to " + std::string(wire::kEventTopic) +
+          " (under DDS Security the identity's permissions must grant it)");
+    }
+    return Status::Ok();
+  }
+
+  void on_data_available(dds::DataReader* reader) override {
+    himm_msgs::msg::MemoryEvent sample;
+    dds::SampleInfo info;
+    while (reader->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK) {
+      if (!info.valid_data) continue;
+      auto event = wire::FromWire(sample);
+      if (!event.ok()) {
+        ++unreadable_;
+        continue;
+      }
+      ++received_;
+      on_event_(*event);
+    }
+  }
+
+  uint64_t received() const override { return received_.load(); }
+  uint64_t unreadable() const override { return unreadable_.load() + dropped_.load(); }
+
+ private:
+  dds::Subscriber* subscriber_;
+  OnEvent on_event_;
+  const std::atomic<uint64_t>& dropped_;
+  dds::DataReader* reader_ = nullptr;
+  std::atomic<uint64_t> received_{0};
+  std::atomic<uint64_t> unreadable_{0};
+};
+
 // One requester per service of wire::AllServices.
 template <typename Services>
 struct RequesterTuple;
@@ -355,6 +409,11 @@ struct RequesterTuple<std::tuple<Svcs...>> {
 struct Client::Impl {
   Shared shared;
   dds::DomainParticipant* participant = nullptr;
+  dds::Subscriber* subscriber = nullptr;
+  // WatchEvents: one topic for every watch, made by the first.
+  std::mutex events_mu;
+  dds::Topic* event_topic = nullptr;  // GUARDED_BY(events_mu)
+  std::atomic<uint64_t> unreadable_events{0};
   RequesterTuple<wire::AllServices>::type requesters;
   std::vector<RequesterBase*> all;
 
@@ -441,6 +500,7 @@ Client::~Client() {
   impl_->sweep_cv.notify_all();
   if (impl_->sweeper.joinable()) impl_->sweeper.join();
   for (auto* r : impl_->all) r->Close();
+  if (impl_->event_topic != nullptr) impl_->participant->delete_topic(impl_->event_topic);
   wire::DeleteParticipant(impl_->participant);
 }
 
@@ -461,11 +521,39 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
   auto* pub = s.participant->create_publisher(pub_qos);
   auto* sub = s.participant->create_subscriber(sub_qos);
   if (pub == nullptr || sub == nullptr) return Status::Internal("cannot create DDS publisher");
+  s.subscriber = sub;
   HIMM_RETURN_IF_ERROR(s.CreateRequesters(pub, sub));
   s.window = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(
       std::clamp<size_t>(options.ingest_window, 1, wire::kServiceHistoryDepth)));
   s.sweeper = std::thread([&s] { s.SweepLoop(); });
   return client;
+}
+
+Result<std::unique_ptr<EventWatch>> Client::WatchEvents(
+    std::function<void(const MemoryEvent&)> on_event) {
+  Impl& s = *impl_;
+  dds::Topic* topic = nullptr;
+  {
+    std::lock_guard lock(s.events_mu);
+    if (s.event_topic == nullptr) {
+      wire::CdrLimits limits;
+      limits.max_bytes = s.shared.options.max_reply_bytes;
+      dds::TypeSupport type(
+          new wire::CheckedType<himm_msgs::msg::MemoryEvent, himm_msgs::msg::MemoryEventPubSubType>(
+              limits, [&s](const Status&) { ++s.unreadable_events; }));
+      type.register_type(s.participant);
+      s.event_topic = s.participant->create_topic(wire::kEventTopic, type.get_type_name(),
+                                                  dds::TOPIC_QOS_DEFAULT);
+      if (s.event_topic == nullptr) {
+        return Status::Internal("cannot create the change-event topic");
+      }
+    }
+    topic = s.event_topic;
+  }
+  auto watch =
+      std::make_unique<EventReader>(s.subscriber, std::move(on_event), s.unreadable_events);
+  HIMM_RETURN_IF_ERROR(watch->Create(topic));
+  return std::unique_ptr<EventWatch>(std::move(watch));
 }
 
 const std::string& Client::client_id() const { return impl_->shared.client_id; }

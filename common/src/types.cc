@@ -19,6 +19,11 @@ constexpr NameTable<CognitiveState, 5> kStates{
      {CognitiveState::kTargetVerification, "target_verification"},
      {CognitiveState::kTargetApproaching, "target_approaching"},
      {CognitiveState::kCheckReadyToAnswer, "check_ready_to_answer"}}};
+constexpr NameTable<EventKind, 5> kEventKinds{{{EventKind::kEpisodeBegun, "episode_begun"},
+                                               {EventKind::kEpisodeEnded, "episode_ended"},
+                                               {EventKind::kEpisodeDeleted, "episode_deleted"},
+                                               {EventKind::kRulesAdded, "rules_added"},
+                                               {EventKind::kRuleDeleted, "rule_deleted"}}};
 constexpr NameTable<ImageEncoding, 5> kEncodings{{{ImageEncoding::kNone, ""},
                                                   {ImageEncoding::kJpeg, "jpeg"},
                                                   {ImageEncoding::kPng, "png"},
@@ -52,9 +57,11 @@ std::string_view ToString(TaskKind v) { return NameOf(kTaskKinds, v); }
 std::string_view ToString(Split v) { return NameOf(kSplits, v); }
 std::string_view ToString(CognitiveState v) { return NameOf(kStates, v); }
 std::string_view ToString(ImageEncoding v) { return NameOf(kEncodings, v); }
+std::string_view ToString(EventKind v) { return NameOf(kEventKinds, v); }
 
 Result<TaskKind> ParseTaskKind(std::string_view s) { return Parse(kTaskKinds, s, "task kind"); }
 Result<Split> ParseSplit(std::string_view s) { return Parse(kSplits, s, "split"); }
+Result<EventKind> ParseEventKind(std::string_view s) { return Parse(kEventKinds, s, "event kind"); }
 Result<CognitiveState> ParseCognitiveState(std::string_view s) {
   return Parse(kStates, s, "cognitive state");
 }

@@ -1,5 +1,7 @@
 #include "himm/wire/convert.h"
 
+#include <algorithm>
+
 namespace himm::wire {
 
 namespace msg = himm_msgs::msg;
@@ -203,6 +205,33 @@ void ToWire(const Decomposition& in, msg::Decomposition* out) {
 
 Decomposition FromWire(const msg::Decomposition& in) {
   return {in.target_object(), in.relative_objects(), in.relative_areas(), in.attributes()};
+}
+
+void ToWire(const MemoryEvent& in, msg::MemoryEvent* out) {
+  out->seq(in.sequence);
+  out->server_start_ns(in.server_start_ns);
+  out->stamp_ns(in.stamp_ns);
+  out->kind(std::string(ToString(in.kind)));
+  out->episode_id(in.episode_id);
+  out->environment_id(in.environment_id);
+  out->robot_id(in.robot_id);
+  const size_t named = std::min(in.rule_ids.size(), MemoryEvent::kMaxRuleIds);
+  out->rule_ids().assign(in.rule_ids.begin(), in.rule_ids.begin() + static_cast<long>(named));
+  out->count(in.count);
+}
+
+Result<MemoryEvent> FromWire(const msg::MemoryEvent& in) {
+  MemoryEvent e;
+  e.sequence = in.seq();
+  e.server_start_ns = in.server_start_ns();
+  e.stamp_ns = in.stamp_ns();
+  HIMM_ASSIGN_OR_RETURN(e.kind, ParseEventKind(in.kind()));
+  e.episode_id = in.episode_id();
+  e.environment_id = in.environment_id();
+  e.robot_id = in.robot_id();
+  e.rule_ids = in.rule_ids();
+  e.count = in.count();
+  return e;
 }
 
 void ToWire(const Evidence& in, msg::Evidence* out) {

@@ -428,6 +428,18 @@ dds::DataReaderQos ServiceReaderQos(int depth) {
   return ServiceQos(dds::DATAREADER_QOS_DEFAULT, depth);
 }
 
+dds::DataWriterQos TopicWriterQos(const DdsOptions& options, int depth) {
+  dds::DataWriterQos qos = ServiceWriterQos(options, depth);
+  qos.durability().kind = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
+  return qos;
+}
+
+dds::DataReaderQos TopicReaderQos(int depth) {
+  dds::DataReaderQos qos = ServiceReaderQos(depth);
+  qos.durability().kind = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
+  return qos;
+}
+
 std::string RequestTopic(std::string_view service) {
   return "rq/himm/" + std::string(service) + "Request";
 }

@@ -31,6 +31,7 @@
 #include "himm/wire/convert.h"
 #include "himm/wire/dds.h"
 #include "himm/wire/services.h"
+#include "himm_msgs/msg/EventsPubSubTypes.h"
 
 namespace himm::server {
 
@@ -504,6 +505,58 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
   std::mutex write_mu_;
 };
 
+// The change-event topic (docs/protocol.md, "Change events"): numbers, stamps with the run
+// and writes each change MemoryService reports, in commit order per writer lock.
+class EventTopic {
+ public:
+  Status Create(dds::DomainParticipant* participant, dds::Publisher* publisher,
+                const wire::DdsOptions& options, int64_t server_start_ns) {
+    server_start_ns_ = server_start_ns;
+    dds::TypeSupport type(new himm_msgs::msg::MemoryEventPubSubType());
+    if (type.register_type(participant) != ReturnCode_t::RETCODE_OK) {
+      return Status::Internal("cannot register the change-event type");
+    }
+    topic_ =
+        participant->create_topic(wire::kEventTopic, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
+    if (topic_ == nullptr) return Status::Internal("cannot create the change-event topic");
+    writer_ = publisher->create_datawriter(topic_,
+                                           wire::TopicWriterQos(options, wire::kEventHistoryDepth));
+    if (writer_ == nullptr) return Status::Internal("cannot create the change-event writer");
+    participant_ = participant;
+    publisher_ = publisher;
+    return Status::Ok();
+  }
+
+  void Publish(MemoryEvent e) {
+    std::lock_guard lock(mu_);
+    if (writer_ == nullptr) return;
+    e.sequence = next_++;
+    e.server_start_ns = server_start_ns_;
+    himm_msgs::msg::MemoryEvent sample;
+    wire::ToWire(e, &sample);
+    if (!writer_->write(&sample)) {
+      spdlog::warn("event=change_event_failed sequence={} kind={}", e.sequence, ToString(e.kind));
+    }
+  }
+
+  void Close() {
+    std::lock_guard lock(mu_);
+    if (writer_ != nullptr) publisher_->delete_datawriter(writer_);
+    if (topic_ != nullptr) participant_->delete_topic(topic_);
+    writer_ = nullptr;
+    topic_ = nullptr;
+  }
+
+ private:
+  std::mutex mu_;
+  uint64_t next_ = 1;  // GUARDED_BY(mu_)
+  int64_t server_start_ns_ = 0;
+  dds::DomainParticipant* participant_ = nullptr;
+  dds::Publisher* publisher_ = nullptr;
+  dds::Topic* topic_ = nullptr;
+  dds::DataWriter* writer_ = nullptr;  // GUARDED_BY(mu_)
+};
+
 }  // namespace
 
 struct DdsServer::Impl {
@@ -513,6 +566,7 @@ struct DdsServer::Impl {
   std::atomic<bool> accepting{true};
   std::unique_ptr<ParticipantWatch> watch;
   std::vector<std::unique_ptr<Endpoint>> endpoints;
+  EventTopic events;
   Status first_error;  // of the Serve calls
 
   wire::CdrLimits small_requests;
@@ -633,6 +687,8 @@ void DdsServer::Close() {
   if (impl_->participant == nullptr) return;
   for (auto& ep : impl_->endpoints) ep->Close();
   impl_->endpoints.clear();
+  impl_->service->SetEventSink(nullptr);  // the pool has drained: no change is in flight
+  impl_->events.Close();
   wire::DeleteParticipant(impl_->participant);
   impl_->participant = nullptr;
 }
@@ -670,6 +726,9 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   if (s.publisher == nullptr || s.subscriber == nullptr) {
     return Status::Internal("cannot create the DDS publisher and subscriber");
   }
+  // Events first: a change made by the first request served is published.
+  HIMM_RETURN_IF_ERROR(s.events.Create(s.participant, s.publisher, options, clock.NowNs()));
+  service.SetEventSink([&events = s.events](MemoryEvent e) { events.Publish(std::move(e)); });
   HIMM_RETURN_IF_ERROR(s.ServeAll());
   return server;
 }

@@ -34,7 +34,10 @@ Result<BeginResult> MemoryService::BeginEpisode(const Episode& episode) {
   if (episode.ended()) {
     return Status::InvalidArgument("a new episode cannot carry end_ns; call EndEpisode");
   }
-  return store_.episodes().BeginEpisode(episode);
+  HIMM_ASSIGN_OR_RETURN(BeginResult r, store_.episodes().BeginEpisode(episode));
+  if (!r.duplicate)
+    EmitForEpisode({.kind = EventKind::kEpisodeBegun, .episode_id = r.episode_id}, &episode);
+  return r;
 }
 
 Result<bool> MemoryService::EndEpisode(const std::string& episode_id, int64_t end_ns,
@@ -42,7 +45,29 @@ Result<bool> MemoryService::EndEpisode(const std::string& episode_id, int64_t en
   HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
   if (end_ns < 0) return Status::InvalidArgument("end_ns is negative");
   HIMM_RETURN_IF_ERROR(ValidateOutcome(outcome, limits_));
-  return store_.episodes().EndEpisode(episode_id, end_ns, outcome);
+  HIMM_ASSIGN_OR_RETURN(bool already_ended,
+                        store_.episodes().EndEpisode(episode_id, end_ns, outcome));
+  if (!already_ended) EmitForEpisode({.kind = EventKind::kEpisodeEnded, .episode_id = episode_id});
+  return already_ended;
+}
+
+void MemoryService::Emit(MemoryEvent e) const {
+  if (!events_) return;
+  e.stamp_ns = clock_.NowNs();
+  events_(std::move(e));
+}
+
+void MemoryService::EmitForEpisode(MemoryEvent e, const Episode* episode) {
+  if (!events_) return;
+  Result<Episode> read = Status::NotFound("");
+  if (episode == nullptr && (read = store_.episodes().GetEpisode(e.episode_id)).ok()) {
+    episode = &*read;
+  }
+  if (episode != nullptr) {
+    e.environment_id = episode->environment_id;
+    e.robot_id = episode->robot_id;
+  }
+  Emit(std::move(e));
 }
 
 void MemoryService::Enrich(Observation& o, const DecodedImages& images) const {
@@ -185,13 +210,43 @@ Result<StoredObservation> MemoryService::GetObservation(const std::string& episo
 
 Result<uint32_t> MemoryService::DeleteEpisode(const std::string& episode_id) {
   HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+  // Read first: the event names the episode's robot and environment.
+  auto before = store_.episodes().GetEpisode(episode_id);
   HIMM_ASSIGN_OR_RETURN(uint32_t deleted, store_.episodes().DeleteEpisode(episode_id));
   if (index_ != nullptr) index_->EpisodeDeleted(episode_id);
   {
     std::lock_guard lock(anchors_mu_);
     anchors_.erase(episode_id);
   }
+  if (before.ok()) {
+    EmitForEpisode({.kind = EventKind::kEpisodeDeleted, .episode_id = episode_id, .count = deleted},
+                   &*before);
+  }
   return deleted;
+}
+
+Result<ExtractionResult> MemoryService::ExtractRules(const std::string& episode_id) {
+  HIMM_ASSIGN_OR_RETURN(ExtractionResult r, semantic_memory_.ExtractRules(episode_id));
+  if (!r.already_extracted && !r.added.empty()) {
+    MemoryEvent e{.kind = EventKind::kRulesAdded,
+                  .episode_id = episode_id,
+                  .count = static_cast<uint32_t>(r.added.size())};
+    for (const Rule& rule : r.added) e.rule_ids.push_back(rule.rule_id);
+    EmitForEpisode(std::move(e));
+  }
+  return r;
+}
+
+Result<bool> MemoryService::DeleteRule(const std::string& rule_id) {
+  HIMM_ASSIGN_OR_RETURN(bool deleted, semantic_memory_.DeleteRule(rule_id));
+  if (deleted) Emit({.kind = EventKind::kRuleDeleted, .rule_ids = {rule_id}, .count = 1});
+  return deleted;
+}
+
+Result<uint32_t> MemoryService::ImportRules(const std::vector<Rule>& rules) {
+  HIMM_ASSIGN_OR_RETURN(uint32_t added, semantic_memory_.ImportRules(rules));
+  if (added > 0) Emit({.kind = EventKind::kRulesAdded, .count = added});
+  return added;
 }
 
 Result<BackupResult> MemoryService::BackupDatabase(const std::string& path) {

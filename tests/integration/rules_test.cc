@@ -8,12 +8,15 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <sstream>
 
 #include "../unit/test_util.h"
 #include "harness.h"
 #include "himm/common/episode_format.h"
 #include "himm/common/image_codec.h"
+#include "himm_msgs/msg/EventsPubSubTypes.h"
 #include "synthetic_room.h"
+#include "topic_reader.h"
 // Last: httplib.h's <resolv.h> defines a macro `_res` that breaks Eigen headers.
 #include "fake_chat.h"
 
@@ -180,6 +183,84 @@ TEST_F(RulesTest, ExtractOverTrainingEpisodesThenQueryPersistedRulesKeyedToTheWo
   bad.when = "x";
   bad.then = "y";
   EXPECT_EQ(client_->ImportRules({bad}).status().code(), Code::kInvalidArgument);
+}
+
+// Every committed change is a change event: himmctl watch, started before the changes, prints
+// them as they happen; a plain DDS reader that joins after them all still gets them, in
+// order, from the topic's history. Repeats that change nothing are no events.
+TEST_F(RulesTest, ChangeEventsReachHimmctlWatchLiveAndAPlainReaderThatJoinsLate) {
+  StartServer();
+  ChildProcess watch;
+  const std::string watch_out = tmp_.file("watch.jsonl");
+  std::vector<std::string> args = DdsArgs(dds_, true);
+  args.insert(args.end(), {"--json", "watch", "--count", "6", "--for", "60"});
+  ASSERT_TRUE(watch.Start(HIMMCTL_BIN, args, watch_out, tmp_.file("watch.err")));
+
+  StoreDeviatingEpisode("train-dev-1");  // begun, ended
+  Outcome wrong;
+  wrong.success = false;
+  wrong.answer = "red";
+  wrong.path_length = 9.0;
+  ASSERT_TRUE(client_->EndEpisode("train-dev-1", wrong).ok());     // the same end: no event
+  auto extracted = client_->ExtractRules("train-dev-1", {60000});  // rules added
+  ASSERT_TRUE(extracted.ok()) << extracted.status().ToString();
+  ASSERT_FALSE(extracted->added.empty());
+  ASSERT_TRUE(client_->ExtractRules("train-dev-1", {60000}).ok());  // again: no event
+  const Rule first = extracted->added.front();
+  ASSERT_TRUE(client_->DeleteRule(first.rule_id).ok());  // rule deleted
+  auto imported = client_->ImportRules({first});         // rules added (imported)
+  ASSERT_TRUE(imported.ok()) << imported.status().ToString();
+  ASSERT_EQ(*imported, 1u);
+  ASSERT_TRUE(client_->DeleteEpisode("train-dev-1").ok());  // episode deleted
+
+  struct Expected {
+    std::string kind, episode_id, robot_id;
+    uint32_t count;
+  };
+  const uint32_t added = static_cast<uint32_t>(extracted->added.size());
+  const std::vector<Expected> expected = {{"episode_begun", "train-dev-1", "robot-1", 0},
+                                          {"episode_ended", "train-dev-1", "robot-1", 0},
+                                          {"rules_added", "train-dev-1", "robot-1", added},
+                                          {"rule_deleted", "", "", 1},
+                                          {"rules_added", "", "", 1},
+                                          {"episode_deleted", "train-dev-1", "robot-1", 11}};
+
+  TopicReader<himm_msgs::msg::MemoryEvent, himm_msgs::msg::MemoryEventPubSubType> late(
+      dds_, "rt/himm/events", wire::TopicReaderQos(wire::kEventHistoryDepth));
+  const auto events = late.WaitFor(expected.size(), 20000);
+  ASSERT_EQ(events.size(), expected.size());
+  for (size_t i = 0; i < events.size(); ++i) {
+    const auto& e = events[i];
+    EXPECT_EQ(e.seq(), i + 1);
+    EXPECT_EQ(e.kind(), expected[i].kind) << i;
+    EXPECT_EQ(e.episode_id(), expected[i].episode_id) << i;
+    EXPECT_EQ(e.robot_id(), expected[i].robot_id) << i;
+    EXPECT_EQ(e.environment_id(), expected[i].robot_id.empty() ? "" : "synthetic-room") << i;
+    EXPECT_EQ(e.count(), expected[i].count) << i;
+    EXPECT_EQ(e.server_start_ns(), events[0].server_start_ns());
+    EXPECT_GT(e.stamp_ns(), e.server_start_ns()) << i;
+    if (i > 0) {
+      EXPECT_GE(e.stamp_ns(), events[i - 1].stamp_ns()) << i;
+    }
+  }
+  std::vector<std::string> added_ids;
+  for (const Rule& r : extracted->added) added_ids.push_back(r.rule_id);
+  EXPECT_EQ(events[2].rule_ids(), added_ids);
+  EXPECT_EQ(events[3].rule_ids(), std::vector<std::string>{first.rule_id});
+
+  // himmctl watch printed the same six, one JSON object per line, and ended by itself.
+  EXPECT_EQ(watch.Wait(), 0) << ReadTextFile(tmp_.file("watch.err"));
+  std::istringstream lines(ReadTextFile(watch_out));
+  std::vector<json> printed;
+  for (std::string line; std::getline(lines, line);) printed.push_back(json::parse(line));
+  ASSERT_EQ(printed.size(), expected.size()) << ReadTextFile(watch_out);
+  for (size_t i = 0; i < printed.size(); ++i) {
+    EXPECT_EQ(printed[i]["sequence"], i + 1);
+    EXPECT_EQ(printed[i]["kind"], expected[i].kind);
+    EXPECT_EQ(printed[i]["episode_id"], expected[i].episode_id);
+    EXPECT_EQ(printed[i]["count"], expected[i].count);
+    EXPECT_EQ(printed[i]["stamp_ns"], events[i].stamp_ns());
+  }
 }
 
 TEST_F(RulesTest, TheRemoteExtractorWritesPAndIsSentItTheLogTheGroundTruthAndTheImages) {

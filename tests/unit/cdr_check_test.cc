@@ -13,6 +13,7 @@
 #include "cdr_samples.h"
 #include "himm/wire/checked_type.h"
 #include "himm/wire/services.h"
+#include "himm_msgs/msg/EventsPubSubTypes.h"
 
 namespace himm::wire {
 namespace {
@@ -263,6 +264,38 @@ TEST(CheckedTypeTest, SalvagesTheHeaderAndReportsTheError) {
   EXPECT_FALSE(type.deserialize(&payload, &out));
   EXPECT_EQ(dropped, 1);
   EXPECT_EQ(out.header().client_id(), "");
+}
+
+// Change events have no header: a sample is delivered whole or dropped. One claiming 2^31
+// rule ids in a few bytes is dropped before Fast CDR would allocate for them.
+TEST(CheckedTypeTest, DropsABrokenChangeEventWhole) {
+  using Type = CheckedType<himm_msgs::msg::MemoryEvent, himm_msgs::msg::MemoryEventPubSubType>;
+  int dropped = 0;
+  Type type(CdrLimits{}, [&dropped](const Status&) { ++dropped; });
+  himm_msgs::msg::MemoryEvent event;
+  event.seq(7);
+  event.kind("rules_added");
+  event.rule_ids({"r-1"});
+  auto bytes = Serialize(type, event);
+  eprosima::fastrtps::rtps::SerializedPayload_t payload(static_cast<uint32_t>(bytes.size()));
+  std::memcpy(payload.data, bytes.data(), bytes.size());
+  payload.length = static_cast<uint32_t>(bytes.size());
+  himm_msgs::msg::MemoryEvent out;
+  ASSERT_TRUE(type.deserialize(&payload, &out));
+  EXPECT_EQ(out.seq(), 7u);
+  EXPECT_EQ(out.rule_ids(), std::vector<std::string>{"r-1"});
+
+  // After the encapsulation (4), seq and two int64s (24), "rules_added" (4 + 12) and three
+  // empty strings (4 + 1, each padded to 4): the rule_ids count, little-endian 1.
+  constexpr size_t kCountAt = 4 + 24 + 16 + 3 * 8;
+  ASSERT_GT(bytes.size(), kCountAt + 4);
+  ASSERT_EQ(bytes[kCountAt], 1);
+  bytes[kCountAt] = 0;
+  bytes[kCountAt + 3] = 0x80;
+  std::memcpy(payload.data, bytes.data(), bytes.size());
+  EXPECT_FALSE(type.deserialize(&payload, &out));
+  EXPECT_EQ(dropped, 1);
+  EXPECT_TRUE(out.rule_ids().empty());
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 // bounded number in flight.
 
 #include <cstdint>
+#include <functional>
 #include <future>
 #include <memory>
 #include <string>
@@ -59,6 +60,16 @@ struct ClientStats {
   uint64_t replies = 0;          // replies matched to a waiting call
   uint64_t foreign_replies = 0;  // replies for another client (the filter should stop them)
   uint64_t late_replies = 0;     // replies to calls already answered or given up
+};
+
+// A subscription to himmd's change events (Client::WatchEvents); destroying it stops the
+// callbacks. Destroy it before its Client.
+class EventWatch {
+ public:
+  virtual ~EventWatch() = default;
+  // Events received so far, and samples that could not be read (skipped).
+  virtual uint64_t received() const = 0;
+  virtual uint64_t unreadable() const = 0;
 };
 
 // Thread-safe: calls may be made from any number of threads at once.
@@ -114,6 +125,12 @@ class Client {
   Result<bool> DeleteRule(const std::string& rule_id, CallOptions call = {});
   // Returns how many were added; the rest merged into near-duplicates.
   Result<uint32_t> ImportRules(const std::vector<Rule>& rules, CallOptions call = {});
+
+  // Subscribes to himmd's change events (/himm/events: episodes begun, ended and deleted,
+  // rules added and deleted). `on_event` runs on a DDS thread, one event at a time in
+  // himmd's order; a new subscriber first gets the last 256 himmd still holds. A sample that
+  // cannot be read is skipped and counted.
+  Result<std::unique_ptr<EventWatch>> WatchEvents(std::function<void(const MemoryEvent&)> on_event);
 
   const std::string& client_id() const;
   ClientStats stats() const;

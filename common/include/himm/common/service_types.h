@@ -455,4 +455,22 @@ struct StoredObservation {
   bool operator==(const StoredObservation&) const = default;
 };
 
+// One committed change to the memory, as himmd publishes it on /himm/events
+// (docs/protocol.md, "Change events").
+struct MemoryEvent {
+  static constexpr size_t kMaxRuleIds = 64;  // rules named per event; `count` has them all
+
+  uint64_t sequence = 0;        // 1, 2, ... within one himmd run, without gaps
+  int64_t server_start_ns = 0;  // the run: sequences restart with it
+  int64_t stamp_ns = 0;         // UNIX ns of the commit
+  EventKind kind = EventKind::kEpisodeBegun;
+  std::string episode_id{};  // the episode, or the one rules were extracted from
+  std::string environment_id{};
+  std::string robot_id{};
+  std::vector<std::string> rule_ids{};  // rules added, or the rule deleted
+  uint32_t count = 0;                   // observations deleted; rules added
+
+  bool operator==(const MemoryEvent&) const = default;
+};
+
 }  // namespace himm

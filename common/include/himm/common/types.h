@@ -29,6 +29,11 @@ enum class CognitiveState {
 std::string_view ToString(TaskKind v);
 std::string_view ToString(Split v);
 std::string_view ToString(CognitiveState v);
+// What a change event reports (MemoryEvent): "episode_begun", "episode_ended",
+// "episode_deleted", "rules_added", "rule_deleted".
+enum class EventKind { kEpisodeBegun, kEpisodeEnded, kEpisodeDeleted, kRulesAdded, kRuleDeleted };
+std::string_view ToString(EventKind v);
+Result<EventKind> ParseEventKind(std::string_view s);
 // Parse the lower-case wire names ("eqa", "train", "target_verification", ...).
 // Return INVALID_ARGUMENT naming the accepted values otherwise.
 Result<TaskKind> ParseTaskKind(std::string_view s);

@@ -32,9 +32,10 @@ namespace internal {
 void SetDecodeError(Status status);
 }  // namespace internal
 
-// `Msg` is a generated message whose first field is `header`; `Base` its generated
-// PubSubType. Thread-safe as Fast DDS requires of type supports: no mutable state besides
-// the thread-local decode error.
+// `Msg` is a generated message, `Base` its generated PubSubType. When its first field is
+// `header` (every request and reply) a sample with an intact header is salvaged as above;
+// other messages (change events) are delivered whole or dropped. Thread-safe as Fast DDS requires
+// of type supports: no mutable state besides the thread-local decode error.
 template <typename Msg, typename Base>
 class CheckedType final : public Base {
  public:
@@ -68,8 +69,18 @@ class CheckedType final : public Base {
     }
     auto* msg = static_cast<Msg*>(data);
     *msg = Msg();
-    // The header is read even from an oversized sample: it is received already, and its
-    // sender deserves to hear why nothing happens.
+    if constexpr (requires { msg->header(); }) {
+      if (Salvage(payload, bytes, msg, status)) return true;
+    }
+    if (on_dropped_) on_dropped_(status);
+    return false;
+  }
+
+ private:
+  // The header is read even from an oversized sample: it is received already, and its
+  // sender deserves to hear why nothing happens.
+  bool Salvage(eprosima::fastrtps::rtps::SerializedPayload_t* payload,
+               std::span<const uint8_t> bytes, Msg* msg, Status& status) {
     if (header_ != nullptr && CheckCdr(*header_, bytes, CdrLimits{SIZE_MAX, 1u << 20}).ok()) {
       try {
         eprosima::fastcdr::FastBuffer buffer(reinterpret_cast<char*>(payload->data),
@@ -84,11 +95,9 @@ class CheckedType final : public Base {
         *msg = Msg();
       }
     }
-    if (on_dropped_) on_dropped_(status);
     return false;
   }
 
- private:
   CdrLimits limits_;
   Dropped on_dropped_;
   const CdrStruct* schema_ = nullptr;

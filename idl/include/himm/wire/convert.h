@@ -12,6 +12,7 @@
 #include "himm/common/service_types.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
+#include "himm_msgs/msg/Events.h"
 #include "himm_msgs/msg/Types.h"
 
 namespace himm::wire {
@@ -52,6 +53,10 @@ void ToWire(const Rule& in, himm_msgs::msg::Rule* out);
 Result<Rule> FromWire(const himm_msgs::msg::Rule& in);
 void ToWire(const ExtractionRecord& in, himm_msgs::msg::ExtractionRecord* out);
 ExtractionRecord FromWire(const himm_msgs::msg::ExtractionRecord& in);
+
+// At most MemoryEvent::kMaxRuleIds rule ids go on the wire; `count` keeps the total.
+void ToWire(const MemoryEvent& in, himm_msgs::msg::MemoryEvent* out);
+Result<MemoryEvent> FromWire(const himm_msgs::msg::MemoryEvent& in);
 
 // Every element of `in` with its ToWire.
 template <typename In, typename Out>

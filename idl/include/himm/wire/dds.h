@@ -48,6 +48,14 @@ eprosima::fastdds::dds::DataWriterQos ServiceWriterQos(const DdsOptions& options
                                                        int depth = kServiceHistoryDepth);
 eprosima::fastdds::dds::DataReaderQos ServiceReaderQos(int depth = kServiceHistoryDepth);
 
+// Published topics (docs/protocol.md, "Change events" and "Diagnostics"): RELIABLE,
+// TRANSIENT_LOCAL and KEEP_LAST `depth` on both ends, so a reader that joins late gets the
+// last `depth` samples; the writer follows the link tuning as ServiceWriterQos does.
+inline constexpr int kEventHistoryDepth = 256;
+inline constexpr const char* kEventTopic = "rt/himm/events";  // ROS 2 topic /himm/events
+eprosima::fastdds::dds::DataWriterQos TopicWriterQos(const DdsOptions& options, int depth);
+eprosima::fastdds::dds::DataReaderQos TopicReaderQos(int depth);
+
 // ROS 2 names: service "begin_episode" -> "rq/himm/begin_episodeRequest" and
 // "rr/himm/begin_episodeReply".
 std::string RequestTopic(std::string_view service);

@@ -5,6 +5,7 @@
 // episodic memory's, rules semantic memory's. It knows nothing of DDS; the endpoints in
 // dds_server convert at the edge.
 
+#include <functional>
 #include <map>
 #include <mutex>
 #include <string>
@@ -63,20 +64,21 @@ class MemoryService {
   Result<GoalQueryResult> QueryRegions(const GoalQuery& q) { return episodic_.QueryRegions(q); }
 
   // Semantic memory (SemanticMemory).
-  Result<ExtractionResult> ExtractRules(const std::string& episode_id) {
-    return semantic_memory_.ExtractRules(episode_id);
-  }
+  Result<ExtractionResult> ExtractRules(const std::string& episode_id);
   Result<RuleQueryResult> QueryRules(const RuleQuery& q) { return semantic_memory_.QueryRules(q); }
   Result<std::vector<Rule>> ListRules(const std::string& category, const std::string& key) {
     return semantic_memory_.ListRules(category, key);
   }
   Result<Rule> GetRule(const std::string& rule_id) { return semantic_memory_.GetRule(rule_id); }
-  Result<bool> DeleteRule(const std::string& rule_id) {
-    return semantic_memory_.DeleteRule(rule_id);
-  }
-  Result<uint32_t> ImportRules(const std::vector<Rule>& rules) {
-    return semantic_memory_.ImportRules(rules);
-  }
+  Result<bool> DeleteRule(const std::string& rule_id);
+  Result<uint32_t> ImportRules(const std::vector<Rule>& rules);
+
+  // Told of every committed change — an episode begun, ended or deleted, rules added or
+  // deleted; duplicates and failures are not changes — on the thread that made it, after
+  // the commit. The sink numbers and stamps nothing: `sequence` and `server_start_ns` are
+  // left 0. Set it before serving; an empty one tells no one.
+  using EventSink = std::function<void(MemoryEvent)>;
+  void SetEventSink(EventSink sink) { events_ = std::move(sink); }
 
   const ValidationLimits& limits() const { return limits_; }
   // Who may write which episodes; the DDS edge asks it per request.
@@ -91,6 +93,12 @@ class MemoryService {
   void Enrich(Observation& obs, const DecodedImages& images) const;
   void EmbedRegionLabels(Observation& obs) const;
 
+  // Tells the sink about a change, stamped now; ForEpisode adds the robot and environment
+  // of e.episode_id, from `episode` or else the store.
+  void Emit(MemoryEvent e) const;
+  void EmitForEpisode(MemoryEvent e, const Episode* episode = nullptr);
+
+  EventSink events_;
   Mapper* const mapper_;
   SemanticIndex* const index_;
   const SpaceEmbedders* const embedders_;
