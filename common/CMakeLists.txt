@@ -22,6 +22,7 @@ add_library(himm_common STATIC
   src/logging.cc
   src/occupancy_map.cc
   src/status.cc
+  src/health.cc
   src/types.cc
   src/validation.cc)
 target_include_directories(himm_common PUBLIC

@@ -15,6 +15,12 @@ himm_generate_idl(TARGET himm_idl
   FILES ${HIMM_IDL_FILES})
 add_library(himm::idl ALIAS himm_idl)
 
+# himm_ros_idl: the standard ROS 2 interfaces himmd publishes besides its own (/diagnostics).
+# Not in the CDR schema: himm writes them and never decodes one.
+himm_generate_idl(TARGET himm_ros_idl
+  INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/ros2"
+  FILES ros2/ros_diagnostics.idl)
+
 # The layout of every IDL struct as tables, for checking received samples before decoding
 # (himm/wire/cdr_check.h). Generated at build time by himm-cdr-schema from the same files.
 add_executable(himm-cdr-schema tools/cdr_schema_gen.cc)

@@ -5,7 +5,10 @@
 #include <fastdds/rtps/common/InstanceHandle.h>
 #include <fastdds/rtps/common/WriteParams.h>
 #include <fastdds/rtps/writer/WriterDiscoveryInfo.h>
+#include <unistd.h>
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <deque>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
@@ -22,6 +25,7 @@
 #include <mutex>
 #include <set>
 #include <sstream>
+#include <thread>
 #include <tuple>
 #include <type_traits>
 
@@ -32,6 +36,7 @@
 #include "himm/wire/dds.h"
 #include "himm/wire/services.h"
 #include "himm_msgs/msg/EventsPubSubTypes.h"
+#include "ros_diagnosticsPubSubTypes.h"
 
 namespace himm::server {
 
@@ -557,6 +562,92 @@ class EventTopic {
   dds::DataWriter* writer_ = nullptr;  // GUARDED_BY(mu_)
 };
 
+// /diagnostics (docs/operations.md, "Diagnostics"): once a second, MemoryService::Diagnose
+// with the edge's request queue, as one diagnostic_msgs/DiagnosticArray.
+class DiagnosticsTopic {
+ public:
+  static constexpr int kPeriodMs = 1000;
+
+  Status Create(dds::DomainParticipant* participant, dds::Publisher* publisher,
+                const wire::DdsOptions& options, MemoryService& service, WorkerPool& pool,
+                const Clock& clock) {
+    dds::TypeSupport type(new diagnostic_msgs::msg::DiagnosticArrayPubSubType());
+    if (type.register_type(participant) != ReturnCode_t::RETCODE_OK) {
+      return Status::Internal("cannot register the diagnostics type");
+    }
+    topic_ = participant->create_topic(kTopic, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
+    if (topic_ == nullptr) return Status::Internal("cannot create the diagnostics topic");
+    // The last array stays for readers that join late; VOLATILE readers (rqt, the
+    // aggregator) match too.
+    writer_ = publisher->create_datawriter(topic_, wire::TopicWriterQos(options, 1));
+    if (writer_ == nullptr) return Status::Internal("cannot create the diagnostics writer");
+    participant_ = participant;
+    publisher_ = publisher;
+    char host[256] = {};
+    gethostname(host, sizeof host - 1);
+    hardware_id_ = host;
+    thread_ = std::thread([this, &service, &pool, &clock] { Loop(service, pool, clock); });
+    return Status::Ok();
+  }
+
+  void Close() {
+    {
+      std::lock_guard lock(mu_);
+      stopping_ = true;
+    }
+    cv_.notify_all();
+    if (thread_.joinable()) thread_.join();
+    if (writer_ != nullptr) publisher_->delete_datawriter(writer_);
+    if (topic_ != nullptr) participant_->delete_topic(topic_);
+    writer_ = nullptr;
+    topic_ = nullptr;
+  }
+
+ private:
+  static constexpr const char* kTopic = "rt/diagnostics";  // ROS 2 topic /diagnostics
+
+  void Loop(MemoryService& service, WorkerPool& pool, const Clock& clock) {
+    std::unique_lock lock(mu_);
+    while (!stopping_) {
+      lock.unlock();
+      Publish(service.Diagnose({{"requests", static_cast<uint32_t>(pool.depth()),
+                                 static_cast<uint32_t>(pool.capacity())}}),
+              clock.NowNs());
+      lock.lock();
+      cv_.wait_for(lock, std::chrono::milliseconds(kPeriodMs), [&] { return stopping_; });
+    }
+  }
+
+  void Publish(const std::vector<ComponentHealth>& parts, int64_t now_ns) {
+    diagnostic_msgs::msg::DiagnosticArray array;
+    array.header().stamp().sec(static_cast<int32_t>(now_ns / 1'000'000'000));
+    array.header().stamp().nanosec(static_cast<uint32_t>(now_ns % 1'000'000'000));
+    for (const ComponentHealth& part : parts) {
+      diagnostic_msgs::msg::DiagnosticStatus& s = array.status().emplace_back();
+      s.level(static_cast<uint8_t>(part.level));
+      s.name("himmd: " + part.name);
+      s.message(part.message);
+      s.hardware_id(hardware_id_);
+      for (const auto& [key, value] : part.values) {
+        diagnostic_msgs::msg::KeyValue& kv = s.values().emplace_back();
+        kv.key(key);
+        kv.value(value);
+      }
+    }
+    if (!writer_->write(&array)) spdlog::warn("event=diagnostics_failed");
+  }
+
+  dds::DomainParticipant* participant_ = nullptr;
+  dds::Publisher* publisher_ = nullptr;
+  dds::Topic* topic_ = nullptr;
+  dds::DataWriter* writer_ = nullptr;
+  std::string hardware_id_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool stopping_ = false;  // GUARDED_BY(mu_)
+  std::thread thread_;
+};
+
 }  // namespace
 
 struct DdsServer::Impl {
@@ -567,6 +658,7 @@ struct DdsServer::Impl {
   std::unique_ptr<ParticipantWatch> watch;
   std::vector<std::unique_ptr<Endpoint>> endpoints;
   EventTopic events;
+  DiagnosticsTopic diagnostics;
   Status first_error;  // of the Serve calls
 
   wire::CdrLimits small_requests;
@@ -689,6 +781,7 @@ void DdsServer::Close() {
   impl_->endpoints.clear();
   impl_->service->SetEventSink(nullptr);  // the pool has drained: no change is in flight
   impl_->events.Close();
+  impl_->diagnostics.Close();
   wire::DeleteParticipant(impl_->participant);
   impl_->participant = nullptr;
 }
@@ -730,6 +823,8 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   HIMM_RETURN_IF_ERROR(s.events.Create(s.participant, s.publisher, options, clock.NowNs()));
   service.SetEventSink([&events = s.events](MemoryEvent e) { events.Publish(std::move(e)); });
   HIMM_RETURN_IF_ERROR(s.ServeAll());
+  HIMM_RETURN_IF_ERROR(
+      s.diagnostics.Create(s.participant, s.publisher, options, service, pool, clock));
   return server;
 }
 

@@ -57,11 +57,15 @@ Result<std::vector<std::vector<float>>> RemoteEmbedder::Call(const std::string& 
   Status last = Status::Unavailable("no attempt made");
   for (int attempt = 0; attempt < std::max(1, endpoint_.max_attempts); ++attempt) {
     auto r = Attempt(body, count);
-    if (r.ok()) return r;
+    if (r.ok()) {
+      health_.Record(Status::Ok());
+      return r;
+    }
     last = r.status();
     const Code c = last.code();
     if (c != Code::kUnavailable && c != Code::kDeadlineExceeded) break;  // not worth retrying
   }
+  health_.Record(last);
   return last;
 }
 

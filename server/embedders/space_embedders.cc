@@ -12,6 +12,7 @@ Result<std::unique_ptr<SpaceEmbedders>> SpaceEmbedders::Create(
   for (const EmbeddingSpace& s : spaces) {
     if (s.provider == "client" || s.provider.empty()) continue;
     Provider p;
+    p.name = s.provider;
     if (s.provider == "builtin") {
       p.builtin_text = s.name == kBuiltinTextSpace && s.dimension == kBuiltinTextDimension;
       p.builtin_image = s.name == kBuiltinImageSpace && s.dimension == kBuiltinImageDimension;
@@ -37,6 +38,22 @@ Result<std::unique_ptr<SpaceEmbedders>> SpaceEmbedders::Create(
     out->providers_[s.name] = std::move(p);
   }
   return out;
+}
+
+void SpaceEmbedders::Report(std::vector<ComponentHealth>& out) const {
+  for (const auto& [space, p] : providers_) {
+    ComponentHealth h{.name = "embedder " + space};
+    h.Add("provider", p.name);
+    const bool images = p.remote ? p.remote->endpoint().images : p.builtin_image;
+    const bool text = p.remote != nullptr || p.builtin_text;
+    h.Add("embeds", std::string(text && images ? "text and images" : images ? "images" : "text"));
+    if (p.remote) {
+      h.Add("url", p.remote->endpoint().base_url);
+      h.Add("model", p.remote->endpoint().model);
+      p.remote->health().Report(h);
+    }
+    out.push_back(std::move(h));
+  }
 }
 
 const SpaceEmbedders::Provider* SpaceEmbedders::Find(const std::string& space) const {

@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <atomic>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
@@ -226,6 +227,22 @@ class RoutedReasoner final : public Reasoner {
       : builtin_(std::move(builtin)), remote_(std::move(remote)), routes_(std::move(routes)) {}
 
   std::string_view name() const override { return "router"; }
+  // The routes, and the remote decisions' outcomes: WARN while the latest failed (the
+  // built-in reasoner answered if on_remote_failure is fallback), ERROR from three in a row.
+  void Report(ComponentHealth& h) const override {
+    h.Add("backend", remote_ ? "remote, routed" : "builtin");
+    for (const auto& [decision, route] : {std::pair{"decompose", &routes_.decompose},
+                                          {"verify_place", &routes_.verify_place},
+                                          {"decide_explore", &routes_.decide_explore},
+                                          {"choose_frontiers", &routes_.choose_frontiers},
+                                          {"extract_rules", &routes_.extract_rules}}) {
+      h.Add(std::string("route ") + decision, remote_ ? *route : std::string("builtin"));
+    }
+    if (!remote_) return;
+    h.Add("on remote failure", routes_.on_remote_failure);
+    h.Add("fallbacks", fallbacks_.load());
+    remote_health_.Report(h);
+  }
   bool SeesImages(std::string_view decision) const override {
     return remote_ && RouteOf(decision) == "remote" && remote_->SeesImages(decision);
   }
@@ -270,17 +287,21 @@ class RoutedReasoner final : public Reasoner {
   Result<T> Route(const std::string& route, const char* decision, Fn&& fn) {
     if (route != "remote" || !remote_) return fn(*builtin_);
     Result<T> r = fn(*remote_);
+    remote_health_.Record(r.status());
     if (r.ok() || routes_.on_remote_failure == "fail") {
       if (!r.ok()) return r.status().WithContext("remote reasoner, " + std::string(decision));
       return r;
     }
     spdlog::warn("event=reasoner_fallback decision={} reason=\"{}\"", decision,
                  r.status().ToString());
+    ++fallbacks_;
     return fn(*builtin_);
   }
 
   std::unique_ptr<Reasoner> builtin_, remote_;
   const ReasonerRoutes routes_;
+  CallHealth remote_health_;
+  std::atomic<uint64_t> fallbacks_{0};
 };
 
 }  // namespace

@@ -16,6 +16,7 @@ std::string_view Version() { return HIMM_VERSION; }
 MemoryService::MemoryService(Store& store, ValidationLimits limits, ServiceParts parts,
                              SemanticOptions semantic, const Clock& clock)
     : store_(store),
+      reasoner_(parts.reasoner),
       mapper_(parts.mapper),
       index_(parts.index),
       embedders_(parts.embedders),
@@ -247,6 +248,67 @@ Result<uint32_t> MemoryService::ImportRules(const std::vector<Rule>& rules) {
   HIMM_ASSIGN_OR_RETURN(uint32_t added, semantic_memory_.ImportRules(rules));
   if (added > 0) Emit({.kind = EventKind::kRulesAdded, .count = added});
   return added;
+}
+
+std::vector<ComponentHealth> MemoryService::Diagnose(
+    const std::vector<ServerInfo::Queue>& edge_queues) {
+  std::vector<ComponentHealth> out;
+  ComponentHealth store{.name = "store"};
+  auto info = ServerStatus(/*check_integrity=*/false);
+  if (!info.ok()) {
+    store.Raise(HealthLevel::kError, "the store cannot be read: " + info.status().ToString());
+    out.push_back(std::move(store));
+  } else {
+    store.Add("episodes", info->episodes);
+    store.Add("open episodes", info->open_episodes);
+    store.Add("observations", info->observations);
+    store.Add("database bytes", info->database_bytes);
+    store.Add("schema version", info->schema_version);
+    store.Add("uptime s", static_cast<int64_t>(info->uptime_s));
+    out.push_back(std::move(store));
+    // A bounded queue at 80 % is a warning: full, it refuses requests RESOURCE_EXHAUSTED.
+    ComponentHealth queues{.name = "queues"};
+    std::vector<ServerInfo::Queue> all = info->queues;
+    all.insert(all.end(), edge_queues.begin(), edge_queues.end());
+    for (const ServerInfo::Queue& q : all) {
+      queues.Add(q.name, q.capacity > 0 ? std::to_string(q.depth) + "/" + std::to_string(q.capacity)
+                                        : std::to_string(q.depth));
+      if (q.capacity > 0 && uint64_t{q.depth} * 5 >= uint64_t{q.capacity} * 4) {
+        queues.Raise(HealthLevel::kWarn, q.name + " is " + std::to_string(q.depth) + "/" +
+                                             std::to_string(q.capacity) +
+                                             " full; when full, writes are refused");
+      }
+    }
+    out.push_back(std::move(queues));
+  }
+  ComponentHealth mapper{.name = "mapper"};
+  if (mapper_ == nullptr) {
+    mapper.message = "no mapper: maps are not kept";
+  } else {
+    mapper.Add("pending updates", mapper_->pending());
+  }
+  out.push_back(std::move(mapper));
+  ComponentHealth index{.name = "index"};
+  if (index_ == nullptr) {
+    index.message = "no index: searches scan the store";
+  } else {
+    const IndexStats s = index_->Stats();
+    index.Add("vectors", s.vectors);
+    index.Add("partitions", s.partitions);
+    index.Add("graphs", s.graphs);
+    index.Add("graph vectors", s.graph_vectors);
+    index.Add("pending", s.pending);
+  }
+  out.push_back(std::move(index));
+  ComponentHealth reasoner{.name = "reasoner"};
+  if (reasoner_ == nullptr) {
+    reasoner.Raise(HealthLevel::kWarn, "no reasoner: recall is not verified");
+  } else {
+    reasoner_->Report(reasoner);
+  }
+  out.push_back(std::move(reasoner));
+  if (embedders_ != nullptr) embedders_->Report(out);
+  return out;
 }
 
 Result<BackupResult> MemoryService::BackupDatabase(const std::string& path) {

@@ -20,6 +20,10 @@
 namespace himm::sim {
 namespace {
 
+// How long a fresh participant of the fleet waits for himmd: discovery of every service over
+// the test bed's lossy, rate-limited TCP link takes seconds to tens of seconds.
+constexpr int kServerWaitMs = 30000;
+
 using nlohmann::json;
 
 std::string Fixed(double v, int digits) {
@@ -216,7 +220,7 @@ Result<FleetReport> RunFleet(const FleetOptions& o) {
     co.client_id = "himm-fleet";
     auto client = client::Client::Connect(co);
     if (!client.ok()) return client.status();
-    if (Status st = (*client)->WaitForServer(10000); !st.ok()) return st;
+    if (Status st = (*client)->WaitForServer(kServerWaitMs); !st.ok()) return st;
     size_t done = 0;
     for (const SubtaskReport& r : report.train) {
       auto x = (*client)->ExtractRules(r.episode_id, {30000});
@@ -288,7 +292,7 @@ Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, co
   co.client_id = RandomId("himm-fleet-");
   auto client = client::Client::Connect(co);
   if (!client.ok()) return client.status();
-  if (Status st = (*client)->WaitForServer(20000); !st.ok()) {
+  if (Status st = (*client)->WaitForServer(kServerWaitMs); !st.ok()) {
     server->Stop(SIGKILL);
     return Status(st.code(),
                   "himmd did not answer: " + st.message() + "\n" + Tail(ReadTextFile(log), 8));

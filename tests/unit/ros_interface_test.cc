@@ -82,7 +82,7 @@ class RosInterfaceTest : public ::testing::Test {
  protected:
   void SetUp() override {
     root_ = fs::path(HIMM_SOURCE_DIR);
-    idl_ = ParseIdl(root_ / "idl");
+    idl_ = ParseIdl(root_ / "idl/himm_msgs");  // idl/ros2 holds ROS 2's own packages
     ASSERT_FALSE(idl_.empty());
   }
   fs::path root_;

@@ -12,6 +12,7 @@
 #include <unordered_map>
 
 #include "himm/common/clock.h"
+#include "himm/common/health.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 #include "himm/common/validation.h"
@@ -53,6 +54,11 @@ class MemoryService {
   // "map_updates", "index_pending"); the integrity check only when asked (it reads the whole
   // database).
   Result<ServerInfo> ServerStatus(bool check_integrity);
+  // How each part is doing, for /diagnostics: "store", "queues", "mapper", "index",
+  // "reasoner" and one "embedder <space>" per embedded space, each OK, WARN or ERROR with
+  // the figures behind it (docs/operations.md, "Diagnostics"). `edge_queues` (the DDS
+  // edge's request queue) are judged with the service's own.
+  std::vector<ComponentHealth> Diagnose(const std::vector<ServerInfo::Queue>& edge_queues = {});
   // Online backup of the database into `path` on this host (Store::Backup).
   Result<BackupResult> BackupDatabase(const std::string& path);
   // The episode's occupancy map with every observation stored so far.
@@ -99,6 +105,7 @@ class MemoryService {
   void EmitForEpisode(MemoryEvent e, const Episode* episode = nullptr);
 
   EventSink events_;
+  Reasoner* const reasoner_;
   Mapper* const mapper_;
   SemanticIndex* const index_;
   const SpaceEmbedders* const embedders_;

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "himm/common/health.h"
 #include "himm/common/occupancy_map.h"
 #include "himm/common/service_types.h"
 #include "himm/common/status.h"
@@ -71,6 +72,8 @@ class Reasoner {
   virtual ~Reasoner() = default;
   // "builtin", "remote" or "router".
   virtual std::string_view name() const = 0;
+  // How the backend is doing, for /diagnostics (MemoryService::Diagnose).
+  virtual void Report(ComponentHealth& h) const { h.Add("backend", std::string(name())); }
   // Whether the decision ("verify_place", "decide_explore", "choose_frontiers",
   // "extract_rules") looks at images, so that callers read and render them only then.
   virtual bool SeesImages(std::string_view decision) const = 0;

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "himm/common/health.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 
@@ -56,12 +57,15 @@ class RemoteEmbedder {
   // to take images; otherwise as EmbedTexts.
   Result<std::vector<std::vector<float>>> EmbedImages(const std::vector<Image>& images) const;
   const EmbeddingEndpoint& endpoint() const { return endpoint_; }
+  // The outcomes of its calls (after retries), for /diagnostics.
+  const CallHealth& health() const { return health_; }
 
  private:
   explicit RemoteEmbedder(EmbeddingEndpoint endpoint);
   Result<std::vector<std::vector<float>>> Call(const std::string& body, size_t count) const;
   Result<std::vector<std::vector<float>>> Attempt(const std::string& body, size_t count) const;
   EmbeddingEndpoint endpoint_;
+  mutable CallHealth health_;
 };
 
 }  // namespace himm::server

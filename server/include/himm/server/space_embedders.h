@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "himm/common/health.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 #include "himm/server/remote_embedder.h"
@@ -43,9 +44,13 @@ class SpaceEmbedders {
   // built-in embedder. FAILED_PRECONDITION for a space images cannot be embedded into here.
   Result<std::vector<float>> EmbedImage(const std::string& space, const Image& encoded,
                                         const cv::Mat& bgr) const;
+  // One "embedder <space>" per space the server embeds into, for /diagnostics: its provider
+  // and, for an endpoint, its calls' outcomes.
+  void Report(std::vector<ComponentHealth>& out) const;
 
  private:
   struct Provider {
+    std::string name;  // as configured: builtin or an endpoint's name
     bool builtin_text = false;
     bool builtin_image = false;
     std::unique_ptr<RemoteEmbedder> remote;
