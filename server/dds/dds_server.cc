@@ -23,6 +23,7 @@
 #include <functional>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -34,6 +35,7 @@
 #include "himm/wire/checked_type.h"
 #include "himm/wire/convert.h"
 #include "himm/wire/dds.h"
+#include "himm/wire/rmw_samples.h"
 #include "himm/wire/services.h"
 #include "himm_msgs/msg/EventsPubSubTypes.h"
 #include "ros_diagnosticsPubSubTypes.h"
@@ -97,13 +99,29 @@ class ParticipantWatch final : public dds::DomainParticipantListener {
     std::lock_guard lock(mu_);
     switch (info.status) {
       case rtps::WriterDiscoveryInfo::DISCOVERED_WRITER:
-      case rtps::WriterDiscoveryInfo::CHANGED_QOS_WRITER:
+      case rtps::WriterDiscoveryInfo::CHANGED_QOS_WRITER: {
         callers_[guid] = AuthenticatedCaller(base_, info.info.m_qos.m_partition.getNames());
+        const auto& user_data = info.info.m_qos.m_userData;
+        const std::vector<uint8_t> bytes(user_data.begin(), user_data.end());
+        if (wire::IsRmwCycloneClient(bytes)) {
+          rmw_cyclone_.insert(guid);
+        } else {
+          rmw_cyclone_.erase(guid);
+        }
         break;
+      }
       case rtps::WriterDiscoveryInfo::REMOVED_WRITER:
         callers_.erase(guid);
+        rmw_cyclone_.erase(guid);
         break;
     }
+  }
+
+  // Whether a request's writer announced itself as an rmw_cyclonedds client: its samples
+  // carry rmw_cyclonedds's request header (himm/wire/rmw_samples.h).
+  bool IsRmwCyclone(const rtps::GUID_t& writer) const {
+    std::lock_guard lock(mu_);
+    return rmw_cyclone_.count(writer) > 0;
   }
 
   // The caller behind a request's writer; without security anyone.
@@ -122,6 +140,7 @@ class ParticipantWatch final : public dds::DomainParticipantListener {
   const std::string base_;
   mutable std::mutex mu_;
   std::map<rtps::GUID_t, Caller> callers_;  // GUARDED_BY(mu_)
+  std::set<rtps::GUID_t> rmw_cyclone_;      // GUARDED_BY(mu_)
 };
 
 // The longest deadline a request may ask for; beyond it the field is garbage, not a wish.
@@ -291,6 +310,7 @@ struct Requester {
   rtps::SampleIdentity related;
   rtps::GUID_t reply_reader;
   rtps::GUID_t request_writer;
+  std::optional<wire::RmwCycloneHeader> rmw_header;  // an rmw_cyclonedds client's, echoed
 };
 
 // Type-erased endpoint so the server can hold all of them in one list.
@@ -337,9 +357,9 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
         handler_(std::move(handler)) {}
 
   Status Create() {
-    dds::TypeSupport req_type(new wire::CheckedType<Request, typename Svc::RequestType>(
+    dds::TypeSupport req_type(new wire::RequestType<Request, typename Svc::RequestType>(
         limits_, [this](const Status& s) { drops_.Dropped(s); }));
-    dds::TypeSupport rep_type(new typename Svc::ResponseType());
+    dds::TypeSupport rep_type(new wire::ReplyType<Response, typename Svc::ResponseType>());
     if (req_type.register_type(participant_) != ReturnCode_t::RETCODE_OK ||
         rep_type.register_type(participant_) != ReturnCode_t::RETCODE_OK) {
       return Status::Internal("cannot register the types of " + std::string(Svc::kName));
@@ -374,39 +394,43 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
 
   void on_data_available(dds::DataReader* reader) override {
     while (true) {
-      auto request = std::make_shared<Request>();
+      auto sample = std::make_shared<wire::RequestSample<Request>>();
+      // The sample's layout follows its writer's middleware: look before taking it.
       dds::SampleInfo info;
-      if (reader->take_next_sample(request.get(), &info) != ReturnCode_t::RETCODE_OK) break;
+      if (reader->get_first_untaken_info(&info) != ReturnCode_t::RETCODE_OK) break;
+      sample->strip = watch_.IsRmwCyclone(info.sample_identity.writer_guid());
+      if (reader->take_next_sample(sample.get(), &info) != ReturnCode_t::RETCODE_OK) break;
       if (!info.valid_data) continue;
+      const Request& request = sample->msg;
       const Status decoded = wire::TakeDecodeError();
       // rmw_fastrtps correlation: the reply's related identity is the request's sample
       // identity, with the writer GUID replaced by the requester's reply-reader GUID when the
       // request carried one.
       Requester related{info.sample_identity, info.related_sample_identity.writer_guid(),
-                        info.sample_identity.writer_guid()};
+                        info.sample_identity.writer_guid(), sample->header};
       if (related.reply_reader != rtps::GUID_t::unknown()) {
         related.related.writer_guid(related.reply_reader);
       }
       if (!decoded.ok()) {
-        Refuse(*request, related, decoded.WithContext("request could not be decoded"));
+        Refuse(request, related, decoded.WithContext("request could not be decoded"));
         continue;
       }
-      if (Status header = CheckHeader(request->header(), header_limits_); !header.ok()) {
-        Refuse(*request, related, header);
+      if (Status header = CheckHeader(request.header(), header_limits_); !header.ok()) {
+        Refuse(request, related, header);
         continue;
       }
       const int64_t received_ns = clock_.MonotonicNs();
       if (!accepting_.load()) {
-        Refuse(*request, related, Status::Unavailable("himmd is shutting down; retry on restart"));
+        Refuse(request, related, Status::Unavailable("himmd is shutting down; retry on restart"));
         continue;
       }
       const bool queued =
-          pool_.TrySubmit([this, request, related, received_ns,
+          pool_.TrySubmit([this, sample, related, received_ns,
                            caller = watch_.CallerOf(info.sample_identity.writer_guid())] {
-            Execute(*request, caller, related, received_ns);
+            Execute(sample->msg, caller, related, received_ns);
           });
       if (!queued) {
-        Refuse(*request, related,
+        Refuse(request, related,
                Status::Unavailable("himmd is busy (" + std::to_string(pool_.capacity()) +
                                    " requests queued); retry with backoff"));
       }
@@ -472,19 +496,23 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     reply->header().client_id(request.header().client_id());
     reply->header().request_id(request.header().request_id());
     wire::ToWire(status, &reply->status());
-    gate_.SendWhenMatched(
-        to.reply_reader, to.request_writer,
-        [this, reply, related = to.related](bool first) { Write(*reply, related, first); });
+    gate_.SendWhenMatched(to.reply_reader, to.request_writer,
+                          [this, reply, related = to.related, header = to.rmw_header](bool first) {
+                            Write(*reply, related, header, first);
+                          });
   }
 
-  // `heartbeat_first`: assert the writer's liveliness first, which sends a heartbeat to
-  // every matched reader (ReplyGate says why).
-  void Write(Response& reply, const rtps::SampleIdentity& related, bool heartbeat_first) {
+  // `rmw_header` goes in front of the reply for an rmw_cyclonedds client. `heartbeat_first`:
+  // assert the writer's liveliness first, which sends a heartbeat to every matched reader
+  // (ReplyGate says why).
+  void Write(const Response& reply, const rtps::SampleIdentity& related,
+             const std::optional<wire::RmwCycloneHeader>& rmw_header, bool heartbeat_first) {
     rtps::WriteParams params;
     params.related_sample_identity(related);
+    wire::ReplySample<Response> sample{&reply, rmw_header};
     std::lock_guard lock(write_mu_);
     if (writer_ != nullptr && heartbeat_first) writer_->assert_liveliness();
-    if (writer_ == nullptr || !writer_->write(&reply, params)) {
+    if (writer_ == nullptr || !writer_->write(&sample, params)) {
       spdlog::warn("event=reply_failed service={} client={} request={}", Svc::kName,
                    reply.header().client_id(), reply.header().request_id());
     }

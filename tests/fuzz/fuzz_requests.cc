@@ -1,13 +1,15 @@
 // libFuzzer target: every request and reply decoder himmd and libhimm_client use. The
-// first byte picks one of the types (each service's request and reply); the rest is the
-// serialized sample as it would arrive from DDS. The check plus the generated decoding must
-// never crash, throw or allocate out of proportion to the input.
+// first byte picks one of the types (each service's request and reply) and, for requests,
+// whether himmd reads the sample as an rmw_cyclonedds client's (its header taken off first);
+// the rest is the serialized sample as it would arrive from DDS. The check plus the generated
+// decoding must never crash, throw or allocate out of proportion to the input.
 
 #include <cstdint>
 #include <cstring>
 #include <tuple>
 
 #include "himm/wire/checked_type.h"
+#include "himm/wire/rmw_samples.h"
 #include "himm/wire/services.h"
 
 namespace {
@@ -23,6 +25,19 @@ void Decode(const uint8_t* data, size_t size) {
   (void)himm::wire::TakeDecodeError();
 }
 
+// As himmd's request readers take a request.
+template <typename Msg, typename Base>
+void DecodeRequest(const uint8_t* data, size_t size, bool strip) {
+  static himm::wire::RequestType<Msg, Base> type(himm::wire::CdrLimits{});
+  eprosima::fastrtps::rtps::SerializedPayload_t payload(static_cast<uint32_t>(size));
+  if (size > 0) std::memcpy(payload.data, data, size);
+  payload.length = static_cast<uint32_t>(size);
+  himm::wire::RequestSample<Msg> sample;
+  sample.strip = strip;
+  (void)type.deserialize(&payload, &sample);
+  (void)himm::wire::TakeDecodeError();
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -35,7 +50,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         auto one = [&](auto s) {
           using Svc = decltype(s);
           if (pick == 2 * i) {
-            Decode<typename Svc::Request, typename Svc::RequestType>(data + 1, size - 1);
+            DecodeRequest<typename Svc::Request, typename Svc::RequestType>(
+                data + 1, size - 1, (data[0] / (2 * kServices)) % 2 == 1);
           } else if (pick == 2 * i + 1) {
             Decode<typename Svc::Response, typename Svc::ResponseType>(data + 1, size - 1);
           }

@@ -14,21 +14,40 @@ idlc_generate(TARGET himm_cyclone_types
   DEFAULT_EXTENSIBILITY final
   NO_TYPE_INFO)
 
+# rmw_cyclonedds_cpp's service layout around the same messages, one file per included IDL
+# (the project's IDL files have no include guards).
+idlc_generate(TARGET himm_rmw_cyclonedds_types
+  FILES ${CMAKE_CURRENT_SOURCE_DIR}/rmw_server.idl
+        ${CMAKE_CURRENT_SOURCE_DIR}/rmw_episodes.idl
+        ${CMAKE_CURRENT_SOURCE_DIR}/rmw_episodic.idl
+  INCLUDES ${PROJECT_SOURCE_DIR}/idl
+  DEFAULT_EXTENSIBILITY final
+  NO_TYPE_INFO)
+target_link_libraries(himm_rmw_cyclonedds_types INTERFACE himm_cyclone_types)
+
 add_executable(himm-cyclone-client cyclone_client.c)
 set_target_properties(himm-cyclone-client PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
-target_link_libraries(himm-cyclone-client PRIVATE himm_cyclone_types CycloneDDS::ddsc)
+target_link_libraries(himm-cyclone-client PRIVATE himm_cyclone_types himm_rmw_cyclonedds_types
+                      CycloneDDS::ddsc)
 
 # The Cyclone client against himmd, as fresh processes: first call answered, answers as
 # himmctl's.
-add_executable(himm_interop_tests cyclone_test.cc ${PROJECT_SOURCE_DIR}/tests/integration/harness.cc)
+add_executable(himm_interop_tests interop_test.cc ${PROJECT_SOURCE_DIR}/tests/integration/harness.cc)
 target_compile_definitions(himm_interop_tests PRIVATE
   HIMMD_BIN="$<TARGET_FILE:himmd>"
   HIMMCTL_BIN="$<TARGET_FILE:himmctl>"
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
   HIMM_CYCLONE_CLIENT_BIN="$<TARGET_FILE:himm-cyclone-client>"
+  HIMM_RMW_FASTRTPS_CLIENT_BIN="$<TARGET_FILE:himm-rmw-fastrtps-client>"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_interop_tests PRIVATE
   himm_test_util himm_client nlohmann_json::nlohmann_json GTest::gtest_main)
-add_dependencies(himm_interop_tests himmd himmctl himm-make-episode himm-cyclone-client)
+add_dependencies(himm_interop_tests himmd himmctl himm-make-episode himm-cyclone-client
+                 himm-rmw-fastrtps-client)
 gtest_discover_tests(himm_interop_tests DISCOVERY_TIMEOUT 30
   PROPERTIES LABELS "integration;interop" TIMEOUT 300)
+
+# rmw_fastrtps_cpp's service behaviour on Fast DDS, with the project's generated types.
+add_executable(himm-rmw-fastrtps-client rmw_fastrtps_client.cc)
+target_link_libraries(himm-rmw-fastrtps-client PRIVATE himm_wire himm_common CLI11::CLI11
+                      nlohmann_json::nlohmann_json)

@@ -8,6 +8,11 @@
  *   3. send; take replies until one carries this client_id and request_id; if none came
  *      within the resend interval, send the same request again (same request_id), doubling
  *      the interval, until the call's deadline.
+ * * With --rmw cyclonedds it speaks as a ROS 2 node on rmw_cyclonedds_cpp does instead: each
+ * sample carries rmw_cyclonedds's {guid, seq} request header before the message
+ * (rmw_server.idl and the others), both endpoints announce "clientid=...;" in their user data, and
+ * a reply is this client's when its guid is the request writer's instance handle and its seq the
+ * request's.
  *
  * It calls ServerStatus, ListEpisodes, GetEpisode and Recall (replayed for a stored step)
  * and prints what it got, with the time of discovery and of each call, as one JSON object
@@ -29,6 +34,9 @@
 #include "himm_msgs/srv/Episodes.h"
 #include "himm_msgs/srv/Episodic.h"
 #include "himm_msgs/srv/Server.h"
+#include "rmw_episodes.h"
+#include "rmw_episodic.h"
+#include "rmw_server.h"
 
 typedef struct Options {
   uint32_t domain;
@@ -40,7 +48,15 @@ typedef struct Options {
   int resend_ms; /* first resend interval; 0 = never resend */
   int deadline_ms;
   int discovery_ms;
+  bool rmw_cyclonedds; /* rmw_cyclonedds_cpp's sample layout and correlation */
 } Options;
+
+/* rmw_cyclonedds's request header, in front of every request and reply message. */
+typedef struct RmwHeader {
+  uint64_t guid;
+  int64_t seq;
+} RmwHeader;
+#define RMW_PREFIX sizeof(RmwHeader)
 
 /* One service as seen from a client: its topics under ROS 2 names and types. */
 typedef struct Service {
@@ -53,6 +69,7 @@ typedef struct Service {
   dds_entity_t writer;
   dds_entity_t reader;
   dds_entity_t waitset;
+  uint64_t writer_iid; /* rmw_cyclonedds: the guid of this client's requests */
 } Service;
 
 typedef struct CallResult {
@@ -73,13 +90,15 @@ static void Die(int code, const char* what, dds_return_t rc) {
   exit(code);
 }
 
-/* The descriptor idlc generated, under the type name ROS 2 registers: "himm_msgs::srv::X"
- * becomes "himm_msgs::srv::dds_::X_". Type information stays out (idlc -t). */
-static const dds_topic_descriptor_t* Renamed(const dds_topic_descriptor_t* d, char* name,
+/* The descriptor idlc generated for `d` (the message, or its rmw_cyclonedds wrapper), under
+ * the type name ROS 2 registers for the message `plain`: "himm_msgs::srv::X" becomes
+ * "himm_msgs::srv::dds_::X_". Type information stays out (idlc -t). */
+static const dds_topic_descriptor_t* Renamed(const dds_topic_descriptor_t* d,
+                                             const dds_topic_descriptor_t* plain, char* name,
                                              size_t cap) {
-  const char* sep = strrchr(d->m_typename, ':');
-  const size_t module_len = (size_t)(sep - d->m_typename) + 1;
-  snprintf(name, cap, "%.*sdds_::%s_", (int)module_len, d->m_typename, sep + 1);
+  const char* sep = strrchr(plain->m_typename, ':');
+  const size_t module_len = (size_t)(sep - plain->m_typename) + 1;
+  snprintf(name, cap, "%.*sdds_::%s_", (int)module_len, plain->m_typename, sep + 1);
   dds_topic_descriptor_t r = {
       .m_size = d->m_size,
       .m_align = d->m_align,
@@ -98,13 +117,14 @@ static const dds_topic_descriptor_t* Renamed(const dds_topic_descriptor_t* d, ch
 }
 
 static void CreateService(dds_entity_t participant, dds_entity_t publisher, dds_entity_t subscriber,
-                          Service* s) {
+                          const char* user_data, Service* s) {
   char topic[160];
   dds_qos_t* qos = dds_create_qos();
   /* docs/protocol.md's service QoS: ROS 2 services_default (depth 10 matches himmd's 64). */
   dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
   dds_qset_durability(qos, DDS_DURABILITY_VOLATILE);
   dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 10);
+  if (user_data != NULL) dds_qset_userdata(qos, user_data, strlen(user_data));
   snprintf(topic, sizeof topic, "rq/himm/%sRequest", s->name);
   dds_entity_t req = dds_create_topic(participant, s->request_type, topic, NULL, NULL);
   if (req < 0) Die(1, "create the request topic", req);
@@ -116,6 +136,7 @@ static void CreateService(dds_entity_t participant, dds_entity_t publisher, dds_
   s->reader = dds_create_reader(subscriber, rep, qos, NULL);
   if (s->reader < 0) Die(1, "create the reply reader", s->reader);
   dds_delete_qos(qos);
+  if (dds_get_instance_handle(s->writer, &s->writer_iid) < 0) Die(1, "read the writer's handle", 0);
   s->waitset = dds_create_waitset(participant);
   dds_entity_t cond = dds_create_readcondition(s->reader, DDS_ANY_STATE);
   dds_waitset_attach(s->waitset, cond, 0);
@@ -133,7 +154,15 @@ static bool Matched(const Service* s) {
  * `use` on the reply before the loan is returned. */
 static CallResult Call(Service* s, void* request, const Options* o,
                        void (*use)(const void* reply, void* ctx), void* ctx) {
-  const himm_msgs_msg_RequestHeader* header = (const himm_msgs_msg_RequestHeader*)request;
+  static int64_t next_seq = 0; /* rmw_cyclonedds numbers a process's requests */
+  const size_t prefix = o->rmw_cyclonedds ? RMW_PREFIX : 0;
+  const himm_msgs_msg_RequestHeader* header =
+      (const himm_msgs_msg_RequestHeader*)((const char*)request + prefix);
+  if (o->rmw_cyclonedds) {
+    RmwHeader* rh = (RmwHeader*)request;
+    rh->guid = s->writer_iid;
+    rh->seq = ++next_seq;
+  }
   CallResult r = {.code = -1, .message = "no reply before the deadline"};
   const double t0 = NowMs();
   const double deadline = t0 + o->deadline_ms;
@@ -152,16 +181,24 @@ static CallResult Call(Service* s, void* request, const Options* o,
     void* samples[1] = {NULL};
     dds_sample_info_t info;
     while (dds_take(s->reader, samples, &info, 1, 1) > 0) {
-      const himm_msgs_msg_ReplyHeader* rh = (const himm_msgs_msg_ReplyHeader*)samples[0];
-      const bool mine = info.valid_data && strcmp(rh->client_id, header->client_id) == 0 &&
-                        rh->request_id == header->request_id;
+      const char* reply = (const char*)samples[0] + prefix;
+      const himm_msgs_msg_ReplyHeader* rh = (const himm_msgs_msg_ReplyHeader*)reply;
+      bool mine = info.valid_data;
+      if (mine && o->rmw_cyclonedds) {
+        const RmwHeader* got = (const RmwHeader*)samples[0];
+        const RmwHeader* sent = (const RmwHeader*)request;
+        mine = got->guid == sent->guid && got->seq == sent->seq;
+      } else if (mine) {
+        mine =
+            strcmp(rh->client_id, header->client_id) == 0 && rh->request_id == header->request_id;
+      }
       if (mine) {
         const himm_msgs_msg_ReplyStatus* st =
-            (const himm_msgs_msg_ReplyStatus*)((const char*)samples[0] + s->reply_status_offset);
+            (const himm_msgs_msg_ReplyStatus*)(reply + s->reply_status_offset);
         r.ms = NowMs() - t0;
         r.code = st->code;
         snprintf(r.message, sizeof r.message, "%s", st->message);
-        if (st->code == 0 && use != NULL) use(samples[0], ctx);
+        if (st->code == 0 && use != NULL) use(reply, ctx);
       }
       dds_return_loan(s->reader, samples, 1);
       samples[0] = NULL;
@@ -252,10 +289,11 @@ static void Usage(void) {
   fprintf(stderr,
           "usage: himm-cyclone-client --domain N --partition P --episode E --step S\n"
           "         [--interface ADDR] [--peer ADDR] [--resend-ms MS] [--deadline-ms MS]\n"
-          "         [--discovery-ms MS]\n"
+          "         [--discovery-ms MS] [--rmw cyclonedds|none]\n"
           "Calls himmd's server_status, list_episodes, get_episode and recall (replayed for\n"
           "step S of episode E) over Cyclone DDS; prints one JSON object on stdout.\n"
-          "--resend-ms 0 never resends (to measure the first reply alone).\n");
+          "--resend-ms 0 never resends (to measure the first reply alone). --rmw cyclonedds\n"
+          "sends and takes samples as rmw_cyclonedds_cpp lays them out.\n");
 }
 
 static bool ParseInt(const char* s, long lo, long hi, long* out) {
@@ -295,6 +333,9 @@ static Options ParseOptions(int argc, char** argv) {
       o.episode = v;
     } else if (strcmp(a, "--step") == 0 && ParseInt(v, 0, 1L << 31, &n)) {
       o.step = (uint32_t)n;
+    } else if (strcmp(a, "--rmw") == 0 &&
+               (strcmp(v, "cyclonedds") == 0 || strcmp(v, "none") == 0)) {
+      o.rmw_cyclonedds = strcmp(v, "cyclonedds") == 0;
     } else if (strcmp(a, "--resend-ms") == 0 && ParseInt(v, 0, 600000, &n)) {
       o.resend_ms = (int)n;
     } else if (strcmp(a, "--deadline-ms") == 0 && ParseInt(v, 1, 600000, &n)) {
@@ -344,9 +385,11 @@ static dds_entity_t CreateParticipant(const Options* o) {
   return participant;
 }
 
-/* Deletes the participant, then the renamed descriptors its topics used. */
+/* Deletes the participant and the domain made for it (every Cyclone entity), then the renamed
+ * descriptors its topics used. */
 static void DeleteAll(dds_entity_t participant, Service services[4]) {
   dds_delete(participant);
+  dds_delete(DDS_CYCLONEDDS_HANDLE);
   for (int i = 0; i < 4; ++i) {
     free((void*)services[i].request_type);
     free((void*)services[i].reply_type);
@@ -373,6 +416,20 @@ int main(int argc, char** argv) {
       {&himm_msgs_srv_GetEpisode_Request_desc, &himm_msgs_srv_GetEpisode_Response_desc},
       {&himm_msgs_srv_Recall_Request_desc, &himm_msgs_srv_Recall_Response_desc},
   };
+  const dds_topic_descriptor_t* rmw_types[4][2] = {
+      {&himm_interop_ServerStatusRequest_desc, &himm_interop_ServerStatusReply_desc},
+      {&himm_interop_ListEpisodesRequest_desc, &himm_interop_ListEpisodesReply_desc},
+      {&himm_interop_GetEpisodeRequest_desc, &himm_interop_GetEpisodeReply_desc},
+      {&himm_interop_RecallRequest_desc, &himm_interop_RecallReply_desc},
+  };
+  /* rmw_cyclonedds announces a client's id in the user data of both its endpoints. */
+  char user_data[80];
+  srand((unsigned)getpid() ^ (unsigned)time(NULL));
+  int len = snprintf(user_data, sizeof user_data, "clientid=%02x", rand() & 0xff);
+  for (int i = 1; i < 16; ++i) {
+    len += snprintf(user_data + len, sizeof user_data - (size_t)len, ".%x", rand() & 0xff);
+  }
+  snprintf(user_data + len, sizeof user_data - (size_t)len, ";");
 
   const double t0 = NowMs();
   const dds_entity_t participant = CreateParticipant(&o);
@@ -384,9 +441,11 @@ int main(int argc, char** argv) {
   if (publisher < 0 || subscriber < 0) Die(1, "create the publisher and subscriber", -1);
   for (int i = 0; i < 4; ++i) {
     Service* s = &services[i];
-    s->request_type = Renamed(types[i][0], s->request_type_name, sizeof s->request_type_name);
-    s->reply_type = Renamed(types[i][1], s->reply_type_name, sizeof s->reply_type_name);
-    CreateService(participant, publisher, subscriber, s);
+    const dds_topic_descriptor_t* const* layout = o.rmw_cyclonedds ? rmw_types[i] : types[i];
+    s->request_type =
+        Renamed(layout[0], types[i][0], s->request_type_name, sizeof s->request_type_name);
+    s->reply_type = Renamed(layout[1], types[i][1], s->reply_type_name, sizeof s->reply_type_name);
+    CreateService(participant, publisher, subscriber, o.rmw_cyclonedds ? user_data : NULL, s);
   }
   bool all = false;
   while (!all && NowMs() - t0 < o.discovery_ms) {
@@ -406,39 +465,46 @@ int main(int argc, char** argv) {
   CallResult results[4];
   uint64_t request_id = 0;
 
-  himm_msgs_srv_ServerStatus_Request status = {
-      .header = {.client_id = client_id, .request_id = ++request_id},
-      .check_integrity = false,
-  };
-  results[0] = Call(&services[0], &status, &o, UseStatus, out);
+  /* Each request in its rmw_cyclonedds wrapper; the plain layout sends the message alone. */
+#define SAMPLE(w) (o.rmw_cyclonedds ? (void*)&(w) : (void*)&(w).msg)
+  himm_interop_ServerStatusRequest status = {
+      .msg = {
+          .header = {.client_id = client_id, .request_id = ++request_id},
+          .check_integrity = false,
+      }};
+  results[0] = Call(&services[0], SAMPLE(status), &o, UseStatus, out);
 
-  himm_msgs_srv_ListEpisodes_Request list = {
-      .header = {.client_id = client_id, .request_id = ++request_id},
-      .environment_id = "",
-      .robot_id = "",
-      .split = "",
-      .page_token = "",
-  };
-  results[1] = Call(&services[1], &list, &o, UseList, out);
+  himm_interop_ListEpisodesRequest list = {
+      .msg = {
+          .header = {.client_id = client_id, .request_id = ++request_id},
+          .environment_id = "",
+          .robot_id = "",
+          .split = "",
+          .page_token = "",
+      }};
+  results[1] = Call(&services[1], SAMPLE(list), &o, UseList, out);
 
-  himm_msgs_srv_GetEpisode_Request get = {
-      .header = {.client_id = client_id, .request_id = ++request_id},
-      .episode_id = (char*)o.episode,
-  };
-  results[2] = Call(&services[2], &get, &o, UseEpisode, out);
+  himm_interop_GetEpisodeRequest get = {
+      .msg = {
+          .header = {.client_id = client_id, .request_id = ++request_id},
+          .episode_id = (char*)o.episode,
+      }};
+  results[2] = Call(&services[2], SAMPLE(get), &o, UseEpisode, out);
 
   uint32_t step = o.step;
-  himm_msgs_srv_Recall_Request recall = {
-      .header = {.client_id = client_id, .request_id = ++request_id},
-      .environment_id = "",
-      .episode_id = (char*)o.episode,
-      .rgb = {.encoding = ""},
-      .global_embedding = {.space = ""},
-      .instruction = "",
-      .k = 10,
-      .replay_step = {._maximum = 1, ._length = 1, ._buffer = &step},
-  };
-  results[3] = Call(&services[3], &recall, &o, UseRecall, out);
+  himm_interop_RecallRequest recall = {
+      .msg = {
+          .header = {.client_id = client_id, .request_id = ++request_id},
+          .environment_id = "",
+          .episode_id = (char*)o.episode,
+          .rgb = {.encoding = ""},
+          .global_embedding = {.space = ""},
+          .instruction = "",
+          .k = 10,
+          .replay_step = {._maximum = 1, ._length = 1, ._buffer = &step},
+      }};
+  results[3] = Call(&services[3], SAMPLE(recall), &o, UseRecall, out);
+#undef SAMPLE
 
   const char* names[4] = {"server_status_call", "list_episodes_call", "get_episode_call",
                           "recall_call"};

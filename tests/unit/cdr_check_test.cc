@@ -12,6 +12,7 @@
 
 #include "cdr_samples.h"
 #include "himm/wire/checked_type.h"
+#include "himm/wire/rmw_samples.h"
 #include "himm/wire/services.h"
 #include "himm_msgs/msg/EventsPubSubTypes.h"
 
@@ -296,6 +297,92 @@ TEST(CheckedTypeTest, DropsABrokenChangeEventWhole) {
   EXPECT_FALSE(type.deserialize(&payload, &out));
   EXPECT_EQ(dropped, 1);
   EXPECT_TRUE(out.rule_ids().empty());
+}
+
+// rmw_cyclonedds_cpp's layout: {guid, seq} between the encapsulation and the message. A
+// request in it decodes to the same message with the header taken out; the reply gets the
+// header back in front, in the reply's byte order, and is otherwise the plain serialisation.
+TEST(RmwSamplesTest, TheRmwCycloneddsHeaderIsTakenOffRequestsAndPutBackOnReplies) {
+  using Req = himm_msgs::srv::ServerStatus_Request;
+  using Rep = himm_msgs::srv::ServerStatus_Response;
+  himm_msgs::srv::ServerStatus_RequestPubSubType plain_req;
+  Req req;
+  req.header().client_id("ros-node-1");
+  req.header().request_id(9);
+  req.check_integrity(true);
+  const auto plain = Serialize(plain_req, req);
+  ASSERT_EQ(plain[1], 1) << "little-endian CDR";
+  const RmwCycloneHeader header{0x1122334455667788ull, 42};
+  std::vector<uint8_t> wrapped(plain.begin(), plain.begin() + 4);
+  for (int i = 0; i < 8; ++i) wrapped.push_back(static_cast<uint8_t>(header.guid >> (8 * i)));
+  for (int i = 0; i < 8; ++i) wrapped.push_back(static_cast<uint8_t>(header.seq >> (8 * i)));
+  wrapped.insert(wrapped.end(), plain.begin() + 4, plain.end());
+
+  RequestType<Req, himm_msgs::srv::ServerStatus_RequestPubSubType> type(CdrLimits{});
+  struct Taken {
+    bool delivered;
+    RequestSample<Req> sample;
+    Status error;
+  };
+  auto take = [&](const std::vector<uint8_t>& bytes, bool strip) {
+    eprosima::fastrtps::rtps::SerializedPayload_t payload(static_cast<uint32_t>(bytes.size()));
+    std::memcpy(payload.data, bytes.data(), bytes.size());
+    payload.length = static_cast<uint32_t>(bytes.size());
+    Taken t{false, {}, Status::Ok()};
+    t.sample.strip = strip;
+    t.delivered = type.deserialize(&payload, &t.sample);
+    t.error = TakeDecodeError();
+    return t;
+  };
+  const Taken stripped = take(wrapped, true);
+  ASSERT_TRUE(stripped.delivered);
+  EXPECT_TRUE(stripped.error.ok()) << stripped.error.ToString();
+  EXPECT_EQ(stripped.sample.msg, req);
+  ASSERT_TRUE(stripped.sample.header.has_value());
+  EXPECT_EQ(*stripped.sample.header, header);
+  // The same bytes read as a plain request: the header is the guid's bytes, no client_id can
+  // be read from it, so the sample is dropped (there is no one to answer).
+  EXPECT_FALSE(take(wrapped, false).delivered);
+  // A plain request read plainly has no header.
+  const Taken same = take(plain, false);
+  ASSERT_TRUE(same.delivered);
+  EXPECT_TRUE(same.error.ok());
+  EXPECT_EQ(same.sample.msg, req);
+  EXPECT_FALSE(same.sample.header.has_value());
+
+  Rep rep;
+  rep.header().client_id("ros-node-1");
+  rep.header().request_id(9);
+  rep.version("0.1.0");
+  himm_msgs::srv::ServerStatus_ResponsePubSubType plain_rep;
+  const auto expected_body = Serialize(plain_rep, rep);
+  ReplyType<Rep, himm_msgs::srv::ServerStatus_ResponsePubSubType> reply_type;
+  for (const bool with_header : {false, true}) {
+    ReplySample<Rep> out{&rep, with_header ? std::optional(header) : std::nullopt};
+    eprosima::fastrtps::rtps::SerializedPayload_t payload(
+        reply_type.getSerializedSizeProvider(&out)());
+    ASSERT_TRUE(reply_type.serialize(&out, &payload));
+    std::vector<uint8_t> got(payload.data, payload.data + payload.length);
+    if (!with_header) {
+      EXPECT_EQ(got, expected_body);
+      continue;
+    }
+    ASSERT_EQ(got.size(), expected_body.size() + RmwCycloneHeader::kBytes);
+    EXPECT_EQ(internal::ReadRmwHeader(got.data()), header);
+    EXPECT_TRUE(std::equal(got.begin(), got.begin() + 4, expected_body.begin()));
+    EXPECT_TRUE(std::equal(got.begin() + 20, got.end(), expected_body.begin() + 4));
+  }
+}
+
+TEST(RmwSamplesTest, OnlyTheClientidAnnouncementMarksAnRmwCycloneddsClient) {
+  auto is = [](std::string_view s) {
+    return IsRmwCycloneClient({reinterpret_cast<const uint8_t*>(s.data()), s.size()});
+  };
+  EXPECT_TRUE(is("clientid=01.0f.2a.00.00.00.00.00.00.00.00.00.00.00.00.00;"));
+  EXPECT_TRUE(is("typehash=RIHS01_ab;clientid=01.02;"));
+  EXPECT_FALSE(is("serviceid=01.02;"));
+  EXPECT_FALSE(is(""));
+  EXPECT_FALSE(is("enclave=/himm;"));
 }
 
 }  // namespace

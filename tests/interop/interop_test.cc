@@ -1,5 +1,7 @@
-// A robot on another DDS vendor: himm-cyclone-client (a plain Cyclone DDS C program on types
-// idlc generated from the project's IDL) against a real himmd, as fresh processes. Its first
+// Robots on other stacks against a real himmd, as fresh processes: himm-cyclone-client (a
+// plain Cyclone DDS C program on types idlc generated from the project's IDL, and with
+// --rmw cyclonedds the sample layout of rmw_cyclonedds_cpp) and himm-rmw-fastrtps-client
+// (rmw_fastrtps_cpp's correlation on Fast DDS). The plain client's first
 // call after discovery must be answered at once, with no resend — himmd heartbeats a new
 // requester's reply reader before its first reply and holds a reply until that reader is
 // matched (docs/protocol.md, "Any DDS client: the first call") — and every answer must be
@@ -38,8 +40,8 @@ class CycloneClientTest : public ::testing::Test {
     if (HasFailure()) std::cerr << "---- himmd log\n" << server_->Log() << "\n";
   }
 
-  // One fresh himm-cyclone-client process; its JSON, or null with the failure recorded.
-  json Cyclone(const std::vector<std::string>& extra) {
+  // The client program's arguments for the test's himmd and the replayed step.
+  std::vector<std::string> ClientArgs(const std::vector<std::string>& extra) const {
     std::vector<std::string> args = {"--domain",    std::to_string(dds_.domain),
                                      "--partition", dds_.partition,
                                      "--interface", "127.0.0.1",
@@ -47,11 +49,38 @@ class CycloneClientTest : public ::testing::Test {
                                      "--episode",   "room-live-0002",
                                      "--step",      "2"};
     args.insert(args.end(), extra.begin(), extra.end());
-    const auto r = himm::Run(HIMM_CYCLONE_CLIENT_BIN, args);
+    return args;
+  }
+
+  // One fresh client process; its JSON, or null with the failure recorded.
+  static json Parse(const ProcessResult& r) {
     EXPECT_EQ(r.exit_code, 0) << r.out << "\n" << r.err;
     const json j = json::parse(r.out, nullptr, /*allow_exceptions=*/false);
     EXPECT_FALSE(j.is_discarded()) << r.out;
     return j.is_discarded() ? json() : j;
+  }
+  json Cyclone(const std::vector<std::string>& extra) {
+    return Parse(himm::Run(HIMM_CYCLONE_CLIENT_BIN, ClientArgs(extra)));
+  }
+  json RmwFastrtps() { return Parse(himm::Run(HIMM_RMW_FASTRTPS_CLIENT_BIN, ClientArgs({}))); }
+
+  // A client's recall equals himmctl's for the same step.
+  void ExpectRecallAsHimmctl(const json& got) {
+    const json recall = Ctl({"recall", "--episode", "room-live-0002", "--step", "2"});
+    EXPECT_EQ(got["selected_episode_id"], recall["selected_episode_id"]);
+    EXPECT_EQ(got["selected_episode_id"], "room-train-0001");
+    EXPECT_EQ(got["explore"], recall["explore"]);
+    EXPECT_EQ(got["evidence"], recall["evidence"].size());
+    ASSERT_EQ(got["candidates"].size(), recall["candidates"].size());
+    ASSERT_FALSE(recall["candidates"].empty());
+    for (size_t i = 0; i < recall["candidates"].size(); ++i) {
+      const json& a = got["candidates"][i];
+      const json& b = recall["candidates"][i];
+      EXPECT_EQ(a["episode_id"], b["episode_id"]) << i;
+      EXPECT_EQ(a["step"], b["step"]) << i;
+      EXPECT_EQ(a["verified"], b["verified"]) << i;
+      EXPECT_NEAR(a["similarity"].get<double>(), b["similarity"].get<double>(), 1e-5) << i;
+    }
   }
 
   json Ctl(const std::vector<std::string>& args) {
@@ -121,20 +150,59 @@ TEST_F(CycloneClientTest, AnswersMatchHimmctl) {
   EXPECT_EQ(c["episode"]["start_ns"], episode["start_ns"]);
   EXPECT_EQ(c["episode"]["trajectory_points"], episode["ground_truth"]["trajectory"].size());
 
-  const json recall = Ctl({"recall", "--episode", "room-live-0002", "--step", "2"});
-  EXPECT_EQ(c["recall"]["selected_episode_id"], recall["selected_episode_id"]);
-  EXPECT_EQ(c["recall"]["selected_episode_id"], "room-train-0001");
-  EXPECT_EQ(c["recall"]["explore"], recall["explore"]);
-  EXPECT_EQ(c["recall"]["evidence"], recall["evidence"].size());
-  ASSERT_EQ(c["recall"]["candidates"].size(), recall["candidates"].size());
-  ASSERT_FALSE(recall["candidates"].empty());
-  for (size_t i = 0; i < recall["candidates"].size(); ++i) {
-    const json& a = c["recall"]["candidates"][i];
-    const json& b = recall["candidates"][i];
-    EXPECT_EQ(a["episode_id"], b["episode_id"]) << i;
-    EXPECT_EQ(a["step"], b["step"]) << i;
-    EXPECT_EQ(a["verified"], b["verified"]) << i;
-    EXPECT_NEAR(a["similarity"].get<double>(), b["similarity"].get<double>(), 1e-5) << i;
+  ExpectRecallAsHimmctl(c["recall"]);
+}
+
+// A ROS 2 node on rmw_cyclonedds_cpp: each sample carries its {guid, seq} header before the
+// message and its endpoints announce clientid=; himmd takes the header off, answers, and
+// puts it back in front of the reply, which the client takes by guid and seq alone.
+TEST_F(CycloneClientTest, ANodeOnRmwCycloneddsGetsItsRecall) {
+  for (int run = 0; run < 3; ++run) {
+    const json c = Cyclone({"--rmw", "cyclonedds", "--resend-ms", "0"});
+    ASSERT_FALSE(c.is_null());
+    for (const char* call :
+         {"server_status_call", "list_episodes_call", "get_episode_call", "recall_call"}) {
+      EXPECT_EQ(c[call]["code"], 0) << "run " << run << ": " << c[call].dump();
+      EXPECT_EQ(c[call]["attempts"], 1) << "run " << run << ": " << call;
+    }
+    EXPECT_EQ(c["server_status"]["episodes"], 2);
+    EXPECT_EQ(c["episode"]["episode_id"], "room-live-0002");
+    ExpectRecallAsHimmctl(c["recall"]);
+  }
+}
+
+// A ROS 2 node on rmw_fastrtps_cpp: the message alone, correlated by the related sample
+// identity; it gets every reply of the service and keeps its own.
+TEST_F(CycloneClientTest, ANodeOnRmwFastrtpsGetsItsRecall) {
+  for (int run = 0; run < 3; ++run) {
+    const json f = RmwFastrtps();
+    ASSERT_FALSE(f.is_null());
+    EXPECT_EQ(f["server_status_call"]["code"], 0) << f.dump();
+    EXPECT_EQ(f["recall_call"]["code"], 0) << f.dump();
+    EXPECT_EQ(f["server_status"]["episodes"], 2);
+    ExpectRecallAsHimmctl(f["recall"]);
+  }
+}
+
+// Both layouts and a plain client on the same services at once: each takes only its own
+// replies (a reply with rmw_cyclonedds's header is garbage to the others, and theirs to it).
+TEST_F(CycloneClientTest, BothMiddlewaresAndPlainClientsAtOnceEachGetTheirOwnReplies) {
+  ChildProcess rmw_cyclone, rmw_fastrtps, plain;
+  const std::string dir = tmp_.path().string();
+  ASSERT_TRUE(rmw_cyclone.Start(HIMM_CYCLONE_CLIENT_BIN, ClientArgs({"--rmw", "cyclonedds"}),
+                                dir + "/rmw-cyclone.json", dir + "/rmw-cyclone.err"));
+  ASSERT_TRUE(rmw_fastrtps.Start(HIMM_RMW_FASTRTPS_CLIENT_BIN, ClientArgs({}),
+                                 dir + "/rmw-fastrtps.json", dir + "/rmw-fastrtps.err"));
+  ASSERT_TRUE(plain.Start(HIMM_CYCLONE_CLIENT_BIN, ClientArgs({}), dir + "/plain.json",
+                          dir + "/plain.err"));
+  for (auto [child, name] : {std::pair{&rmw_cyclone, "rmw-cyclone"},
+                             {&rmw_fastrtps, "rmw-fastrtps"},
+                             {&plain, "plain"}}) {
+    EXPECT_EQ(child->Wait(), 0) << name << ": " << ReadTextFile(dir + "/" + name + ".err");
+    const json j = json::parse(ReadTextFile(dir + "/" + name + ".json"), nullptr, false);
+    ASSERT_FALSE(j.is_discarded()) << name;
+    EXPECT_EQ(j["recall_call"]["code"], 0) << name << ": " << j.dump();
+    ExpectRecallAsHimmctl(j["recall"]);
   }
 }
 
