@@ -29,6 +29,7 @@
 #include <thread>
 #include <tuple>
 #include <type_traits>
+#include <utility>
 
 #include "himm/common/clock.h"
 #include "himm/server/access_policy.h"
@@ -386,9 +387,17 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
       subscriber_->delete_datareader(reader_);
       reader_ = nullptr;
     }
-    if (writer_ != nullptr) {
-      publisher_->delete_datawriter(writer_);
-      writer_ = nullptr;
+    // A reply the gate releases on a late match may be writing now: the writer is taken out
+    // under the write lock (later writes find none) and deleted after it, so that a
+    // discovery thread waiting for the lock cannot hold up the deletion.
+    dds::DataWriter* writer = nullptr;
+    {
+      std::lock_guard lock(write_mu_);
+      std::swap(writer, writer_);
+    }
+    if (writer != nullptr) {
+      writer->set_listener(nullptr);
+      publisher_->delete_datawriter(writer);
     }
   }
 
