@@ -14,8 +14,19 @@
 #include <string>
 #include <vector>
 
+#include <fastdds/rtps/common/WriteParams.h>
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <thread>
+
 #include "../integration/harness.h"
 #include "../unit/test_util.h"
+#include "himm/wire/services.h"
 
 namespace himm::testing {
 namespace {
@@ -204,6 +215,86 @@ TEST_F(CycloneClientTest, BothMiddlewaresAndPlainClientsAtOnceEachGetTheirOwnRep
     EXPECT_EQ(j["recall_call"]["code"], 0) << name << ": " << j.dump();
     ExpectRecallAsHimmctl(j["recall"]);
   }
+}
+
+// The reply gate on its own: a requester whose reply reader himmd has not matched when the
+// request arrives. Its reader starts in another partition and joins the test's only after
+// the request went out; the request names it (related sample identity, as rmw_fastrtps and
+// libhimm_client do). himmd holds the reply and writes it the moment the reader matches;
+// with dds.reply_wait_ms 0 it writes at once, to no one, and the reply is lost.
+class ReplyGateTest : public ::testing::Test {
+ protected:
+  // Sends one ServerStatus request before its reply reader can match, moves the reader into
+  // the test's partition 300 ms later and returns whether the reply came within 3 s.
+  bool ReplyArrivesForALateReader(const std::vector<std::string>& himmd_args) {
+    namespace fdds = eprosima::fastdds::dds;
+    const wire::DdsOptions dds = IsolatedDds();
+    Himmd server(tmp_.file("himm.db"), dds, himmd_args);
+    server.Start();
+    EXPECT_TRUE(ConnectClient(dds)) << "himmd serves";
+    auto p = wire::CreateParticipant(dds, "himm-test-late-reader");
+    EXPECT_TRUE(p.ok());
+    if (!p.ok()) return false;
+    using Svc = wire::ServerStatusService;
+    fdds::TypeSupport req(new Svc::RequestType());
+    fdds::TypeSupport rep(new Svc::ResponseType());
+    req.register_type(*p);
+    rep.register_type(*p);
+    fdds::PublisherQos pub_qos = fdds::PUBLISHER_QOS_DEFAULT;
+    pub_qos.partition().push_back(dds.partition.c_str());
+    fdds::SubscriberQos sub_qos = fdds::SUBSCRIBER_QOS_DEFAULT;
+    sub_qos.partition().push_back((dds.partition + "-not-yet").c_str());
+    auto* pub = (*p)->create_publisher(pub_qos);
+    auto* sub = (*p)->create_subscriber(sub_qos);
+    auto* writer =
+        pub->create_datawriter((*p)->create_topic(wire::RequestTopic(Svc::kName),
+                                                  req.get_type_name(), fdds::TOPIC_QOS_DEFAULT),
+                               wire::ServiceWriterQos(dds));
+    auto* reader =
+        sub->create_datareader((*p)->create_topic(wire::ReplyTopic(Svc::kName), rep.get_type_name(),
+                                                  fdds::TOPIC_QOS_DEFAULT),
+                               wire::ServiceReaderQos());
+    for (int i = 0; i < 500; ++i) {
+      fdds::PublicationMatchedStatus matched;
+      writer->get_publication_matched_status(matched);
+      if (matched.current_count > 0) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    Svc::Request request;
+    request.header().client_id("late-reader");
+    request.header().request_id(1);
+    eprosima::fastrtps::rtps::WriteParams params;
+    params.related_sample_identity().writer_guid() = reader->guid();
+    EXPECT_TRUE(writer->write(&request, params));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    sub_qos.partition().clear();
+    sub_qos.partition().push_back(dds.partition.c_str());
+    EXPECT_EQ(sub->set_qos(sub_qos), ReturnCode_t::RETCODE_OK);
+    bool answered = false;
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+    while (!answered && std::chrono::steady_clock::now() < until) {
+      Svc::Response reply;
+      fdds::SampleInfo info;
+      while (reader->take_next_sample(&reply, &info) == ReturnCode_t::RETCODE_OK) {
+        answered |= info.valid_data && reply.header().client_id() == "late-reader" &&
+                    reply.status().code() == 0;
+      }
+      reader->wait_for_unread_message(eprosima::fastrtps::Duration_t(0, 50'000'000));
+    }
+    wire::DeleteParticipant(*p);
+    if (HasFailure()) std::cerr << "---- himmd log\n" << server.Log() << "\n";
+    return answered;
+  }
+
+  TempDir tmp_;
+};
+
+TEST_F(ReplyGateTest, AReplyWaitsForItsReaderToMatch) {
+  EXPECT_TRUE(ReplyArrivesForALateReader({}));
+}
+
+TEST_F(ReplyGateTest, WithoutTheWaitTheReplyToALateReaderIsLost) {
+  EXPECT_FALSE(ReplyArrivesForALateReader({"--set", "dds.reply_wait_ms=0"}));
 }
 
 }  // namespace
