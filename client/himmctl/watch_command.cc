@@ -3,7 +3,7 @@
 // event; with --json one JSON object per line (JSON Lines). Ends on Ctrl-C or SIGTERM
 // (exit 0), after --count events, or after --for seconds.
 
-#include <signal.h>
+#include <csignal>
 
 #include <chrono>
 #include <iostream>

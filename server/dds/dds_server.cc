@@ -122,7 +122,7 @@ class ParticipantWatch final : public dds::DomainParticipantListener {
   // carry rmw_cyclonedds's request header (himm/wire/rmw_samples.h).
   bool IsRmwCyclone(const rtps::GUID_t& writer) const {
     std::lock_guard lock(mu_);
-    return rmw_cyclone_.count(writer) > 0;
+    return rmw_cyclone_.contains(writer);
   }
 
   // The caller behind a request's writer; without security anyone.
@@ -269,7 +269,7 @@ class ReplyGate final : public dds::DataWriterListener {
   };
 
   bool MatchedLocked(const rtps::GUID_t& reader, const rtps::GuidPrefix_t& prefix) const {
-    if (reader != rtps::GUID_t::unknown()) return matched_.count(reader) > 0;
+    if (reader != rtps::GUID_t::unknown()) return matched_.contains(reader);
     auto it = matched_.lower_bound(rtps::GUID_t(prefix, rtps::EntityId_t()));
     return it != matched_.end() && it->guidPrefix == prefix;
   }
