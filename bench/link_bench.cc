@@ -174,11 +174,8 @@ struct RunArgs {
   std::string Workload() const { return dir + "/episode"; }
 };
 
-std::string Self() {
-  char buf[4096];
-  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
-  return n > 0 ? std::string(buf, static_cast<size_t>(n)) : "himm-bench-link";
-}
+// This program's path.
+std::string Self() { return himm::SelfPath("himm-bench-link"); }
 
 // The wrapper that runs a program on `host` of the test bed `name`; none on loopback.
 std::vector<std::string> On(const RunArgs& a, const std::string& host) {

@@ -90,4 +90,10 @@ std::pair<std::string, std::vector<std::string>> Wrapped(const std::vector<std::
   return {wrapper.front(), std::move(all)};
 }
 
+std::string SelfPath(const std::string& fallback) {
+  char buf[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
+  return n > 0 ? std::string(buf, static_cast<size_t>(n)) : fallback;
+}
+
 }  // namespace himm

@@ -121,11 +121,7 @@ int RunRobot(const DdsArgs& dds, const std::string& plans_file, const std::strin
 }
 
 // This program's path.
-std::string Self() {
-  char buf[4096];
-  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
-  return n > 0 ? std::string(buf, static_cast<size_t>(n)) : "himm-sim";
-}
+std::string Self() { return himm::SelfPath("himm-sim"); }
 
 // A program of the build tree, found from this one's place in it (`relative` to sim/), else
 // `fallback`.

@@ -50,4 +50,8 @@ std::pair<std::string, std::vector<std::string>> Wrapped(const std::vector<std::
 
 std::string ReadTextFile(const std::string& path);
 
+// This program's own executable (from /proc/self/exe), for starting itself as a child;
+// `fallback` when that cannot be read.
+std::string SelfPath(const std::string& fallback);
+
 }  // namespace himm
