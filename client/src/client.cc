@@ -343,8 +343,6 @@ class Requester final : public RequesterBase,
   bool closed_ = false;                            // GUARDED_BY(mu_)
 };
 
-}  // namespace
-
 // Client::WatchEvents: a TRANSIENT_LOCAL reader of the change-event topic.
 class EventReader final : public EventWatch, public dds::DataReaderListener {
  public:
@@ -397,6 +395,8 @@ class EventReader final : public EventWatch, public dds::DataReaderListener {
   std::atomic<uint64_t> received_{0};
   std::atomic<uint64_t> unreadable_{0};
 };
+
+}  // namespace
 
 // One requester per service of wire::AllServices.
 template <typename Services>

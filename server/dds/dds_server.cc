@@ -547,42 +547,27 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
   std::mutex write_mu_;
 };
 
-// The change-event topic (docs/protocol.md, "Change events"): numbers, stamps with the run
-// and writes each change MemoryService reports, in commit order per writer lock.
-class EventTopic {
+// One topic himmd publishes and its writer: made together, deleted together.
+class PublishedTopic {
  public:
+  // `what` names the topic in errors ("change-event").
   Status Create(dds::DomainParticipant* participant, dds::Publisher* publisher,
-                const wire::DdsOptions& options, int64_t server_start_ns) {
-    server_start_ns_ = server_start_ns;
-    dds::TypeSupport type(new himm_msgs::msg::MemoryEventPubSubType());
+                dds::TypeSupport type, const std::string& name, const dds::DataWriterQos& qos,
+                const std::string& what) {
     if (type.register_type(participant) != ReturnCode_t::RETCODE_OK) {
-      return Status::Internal("cannot register the change-event type");
+      return Status::Internal("cannot register the " + what + " type");
     }
-    topic_ =
-        participant->create_topic(wire::kEventTopic, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
-    if (topic_ == nullptr) return Status::Internal("cannot create the change-event topic");
-    writer_ = publisher->create_datawriter(topic_,
-                                           wire::TopicWriterQos(options, wire::kEventHistoryDepth));
-    if (writer_ == nullptr) return Status::Internal("cannot create the change-event writer");
+    topic_ = participant->create_topic(name, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
+    if (topic_ == nullptr) return Status::Internal("cannot create the " + what + " topic");
     participant_ = participant;
     publisher_ = publisher;
+    writer_ = publisher->create_datawriter(topic_, qos);
+    if (writer_ == nullptr) return Status::Internal("cannot create the " + what + " writer");
     return Status::Ok();
   }
-
-  void Publish(MemoryEvent e) {
-    std::lock_guard lock(mu_);
-    if (writer_ == nullptr) return;
-    e.sequence = next_++;
-    e.server_start_ns = server_start_ns_;
-    himm_msgs::msg::MemoryEvent sample;
-    wire::ToWire(e, &sample);
-    if (!writer_->write(&sample)) {
-      spdlog::warn("event=change_event_failed sequence={} kind={}", e.sequence, ToString(e.kind));
-    }
-  }
-
+  // False when there is no writer or the write failed.
+  bool Write(void* sample) { return writer_ != nullptr && writer_->write(sample); }
   void Close() {
-    std::lock_guard lock(mu_);
     if (writer_ != nullptr) publisher_->delete_datawriter(writer_);
     if (topic_ != nullptr) participant_->delete_topic(topic_);
     writer_ = nullptr;
@@ -590,14 +575,52 @@ class EventTopic {
   }
 
  private:
-  std::mutex mu_;
-  uint64_t next_ = 1;  // GUARDED_BY(mu_)
-  int64_t server_start_ns_ = 0;
   dds::DomainParticipant* participant_ = nullptr;
   dds::Publisher* publisher_ = nullptr;
   dds::Topic* topic_ = nullptr;
-  dds::DataWriter* writer_ = nullptr;  // GUARDED_BY(mu_)
+  dds::DataWriter* writer_ = nullptr;
 };
+
+// The change-event topic (docs/protocol.md, "Change events"): numbers, stamps with the run
+// and writes each change MemoryService reports, in commit order.
+class EventTopic {
+ public:
+  Status Create(dds::DomainParticipant* participant, dds::Publisher* publisher,
+                const wire::DdsOptions& options, int64_t server_start_ns) {
+    server_start_ns_ = server_start_ns;
+    std::lock_guard lock(mu_);
+    return topic_.Create(
+        participant, publisher, dds::TypeSupport(new himm_msgs::msg::MemoryEventPubSubType()),
+        wire::kEventTopic, wire::TopicWriterQos(options, wire::kEventHistoryDepth), "change-event");
+  }
+
+  void Publish(MemoryEvent e) {
+    std::lock_guard lock(mu_);
+    e.sequence = next_++;
+    e.server_start_ns = server_start_ns_;
+    himm_msgs::msg::MemoryEvent sample;
+    wire::ToWire(e, &sample);
+    if (!topic_.Write(&sample)) {
+      spdlog::warn("event=change_event_failed sequence={} kind={}", e.sequence, ToString(e.kind));
+    }
+  }
+
+  void Close() {
+    std::lock_guard lock(mu_);
+    topic_.Close();
+  }
+
+ private:
+  std::mutex mu_;
+  uint64_t next_ = 1;  // GUARDED_BY(mu_)
+  int64_t server_start_ns_ = 0;
+  PublishedTopic topic_;  // GUARDED_BY(mu_)
+};
+
+// The request queue behind the DDS edge, as ServerStatus and /diagnostics report it.
+ServerInfo::Queue RequestQueue(const WorkerPool& pool) {
+  return {"requests", static_cast<uint32_t>(pool.depth()), static_cast<uint32_t>(pool.capacity())};
+}
 
 // /diagnostics (docs/operations.md, "Diagnostics"): once a second, MemoryService::Diagnose
 // with the edge's request queue, as one diagnostic_msgs/DiagnosticArray.
@@ -608,18 +631,12 @@ class DiagnosticsTopic {
   Status Create(dds::DomainParticipant* participant, dds::Publisher* publisher,
                 const wire::DdsOptions& options, MemoryService& service, WorkerPool& pool,
                 const Clock& clock) {
-    dds::TypeSupport type(new diagnostic_msgs::msg::DiagnosticArrayPubSubType());
-    if (type.register_type(participant) != ReturnCode_t::RETCODE_OK) {
-      return Status::Internal("cannot register the diagnostics type");
-    }
-    topic_ = participant->create_topic(kTopic, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
-    if (topic_ == nullptr) return Status::Internal("cannot create the diagnostics topic");
     // The last array stays for readers that join late; VOLATILE readers (rqt, the
     // aggregator) match too.
-    writer_ = publisher->create_datawriter(topic_, wire::TopicWriterQos(options, 1));
-    if (writer_ == nullptr) return Status::Internal("cannot create the diagnostics writer");
-    participant_ = participant;
-    publisher_ = publisher;
+    HIMM_RETURN_IF_ERROR(topic_.Create(
+        participant, publisher,
+        dds::TypeSupport(new diagnostic_msgs::msg::DiagnosticArrayPubSubType()), "rt/diagnostics",
+        wire::TopicWriterQos(options, 1), "diagnostics"));  // ROS 2 /diagnostics
     char host[256] = {};
     gethostname(host, sizeof host - 1);
     hardware_id_ = host;
@@ -634,22 +651,15 @@ class DiagnosticsTopic {
     }
     cv_.notify_all();
     if (thread_.joinable()) thread_.join();
-    if (writer_ != nullptr) publisher_->delete_datawriter(writer_);
-    if (topic_ != nullptr) participant_->delete_topic(topic_);
-    writer_ = nullptr;
-    topic_ = nullptr;
+    topic_.Close();
   }
 
  private:
-  static constexpr const char* kTopic = "rt/diagnostics";  // ROS 2 topic /diagnostics
-
-  void Loop(MemoryService& service, WorkerPool& pool, const Clock& clock) {
+  void Loop(MemoryService& service, const WorkerPool& pool, const Clock& clock) {
     std::unique_lock lock(mu_);
     while (!stopping_) {
       lock.unlock();
-      Publish(service.Diagnose({{"requests", static_cast<uint32_t>(pool.depth()),
-                                 static_cast<uint32_t>(pool.capacity())}}),
-              clock.NowNs());
+      Publish(service.Diagnose({RequestQueue(pool)}), clock.NowNs());
       lock.lock();
       cv_.wait_for(lock, std::chrono::milliseconds(kPeriodMs), [&] { return stopping_; });
     }
@@ -671,13 +681,10 @@ class DiagnosticsTopic {
         kv.value(value);
       }
     }
-    if (!writer_->write(&array)) spdlog::warn("event=diagnostics_failed");
+    if (!topic_.Write(&array)) spdlog::warn("event=diagnostics_failed");
   }
 
-  dds::DomainParticipant* participant_ = nullptr;
-  dds::Publisher* publisher_ = nullptr;
-  dds::Topic* topic_ = nullptr;
-  dds::DataWriter* writer_ = nullptr;
+  PublishedTopic topic_;  // written by the thread only, closed after it stopped
   std::string hardware_id_;
   std::mutex mu_;
   std::condition_variable cv_;
@@ -764,8 +771,7 @@ Status DdsServer::Impl::ServeAll() {
   });
   Serve<ServerStatusService>([&m, p = pool](CheckIntegrity check) -> Result<ServerInfo> {
     HIMM_ASSIGN_OR_RETURN(ServerInfo info, m.ServerStatus(check));
-    info.queues.insert(info.queues.begin(), {"requests", static_cast<uint32_t>(p->depth()),
-                                             static_cast<uint32_t>(p->capacity())});
+    info.queues.insert(info.queues.begin(), RequestQueue(*p));
     return info;
   });
   Serve<GetMapService>(&MemoryService::GetMap);

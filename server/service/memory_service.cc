@@ -211,8 +211,9 @@ Result<StoredObservation> MemoryService::GetObservation(const std::string& episo
 
 Result<uint32_t> MemoryService::DeleteEpisode(const std::string& episode_id) {
   HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
-  // Read first: the event names the episode's robot and environment.
-  auto before = store_.episodes().GetEpisode(episode_id);
+  // Read first when someone listens: the event names the episode's robot and environment.
+  Result<Episode> before = Status::NotFound("no event sink");
+  if (events_) before = store_.episodes().GetEpisode(episode_id);
   HIMM_ASSIGN_OR_RETURN(uint32_t deleted, store_.episodes().DeleteEpisode(episode_id));
   if (index_ != nullptr) index_->EpisodeDeleted(episode_id);
   {

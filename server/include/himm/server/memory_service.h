@@ -81,8 +81,8 @@ class MemoryService {
 
   // Told of every committed change — an episode begun, ended or deleted, rules added or
   // deleted; duplicates and failures are not changes — on the thread that made it, after
-  // the commit. The sink numbers and stamps nothing: `sequence` and `server_start_ns` are
-  // left 0. Set it before serving; an empty one tells no one.
+  // the commit, with `stamp_ns` set; `sequence` and `server_start_ns` are the sink's to
+  // fill. Set it before serving; an empty one tells no one.
   using EventSink = std::function<void(MemoryEvent)>;
   void SetEventSink(EventSink sink) { events_ = std::move(sink); }
 
