@@ -20,10 +20,6 @@
 namespace himm::sim {
 namespace {
 
-// How long a fresh participant of the fleet waits for himmd: discovery of every service over
-// the test bed's lossy, rate-limited TCP link takes seconds to tens of seconds.
-constexpr int kServerWaitMs = 30000;
-
 using nlohmann::json;
 
 std::string Fixed(double v, int digits) {

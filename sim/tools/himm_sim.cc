@@ -96,7 +96,9 @@ int RunRobot(const DdsArgs& dds, const std::string& plans_file, const std::strin
   co.default_timeout_ms = 10000;
   auto client = client::Client::Connect(co);
   if (!client.ok()) return Fail("connecting", client.status());
-  if (Status st = (*client)->WaitForServer(15000); !st.ok()) return Fail("waiting for himmd", st);
+  if (Status st = (*client)->WaitForServer(sim::kServerWaitMs); !st.ok()) {
+    return Fail("waiting for himmd", st);
+  }
   std::ofstream out(out_file, std::ios::app);
   for (const json& j : plans) {
     auto plan = sim::PlanFromJson(j);

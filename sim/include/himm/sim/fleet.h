@@ -20,6 +20,11 @@
 
 namespace himm::sim {
 
+// How long a fresh participant of the fleet (a robot process, the rule extraction) waits for
+// himmd: discovery of every service over the test bed's lossy, rate-limited TCP link takes
+// seconds to tens of seconds.
+inline constexpr int kServerWaitMs = 30000;
+
 struct FleetOptions {
   uint64_t seed = 1;
   int robots = 2;
