@@ -1,4 +1,9 @@
+# In dependency order (the CDR schema resolves a type where it is declared). ros2/ holds
+# ROS 2's own interfaces himm uses: builtin_interfaces, diagnostic_msgs, action_msgs.
 set(HIMM_IDL_FILES
+    ros2/builtin_interfaces.idl
+    ros2/diagnostic_msgs.idl
+    ros2/action_msgs.idl
     himm_msgs/msg/Types.idl
     himm_msgs/msg/Events.idl
     himm_msgs/srv/Episodes.idl
@@ -7,19 +12,14 @@ set(HIMM_IDL_FILES
     himm_msgs/srv/Observations.idl
     himm_msgs/srv/Query.idl
     himm_msgs/srv/Rules.idl
-    himm_msgs/srv/Server.idl)
+    himm_msgs/srv/Server.idl
+    himm_msgs/action/RuleActions.idl)
 
 # himm_idl: the DDS types generated from the IDL at build time.
 himm_generate_idl(TARGET himm_idl
   INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}"
   FILES ${HIMM_IDL_FILES})
 add_library(himm::idl ALIAS himm_idl)
-
-# himm_ros_idl: the standard ROS 2 interfaces himmd publishes besides its own (/diagnostics).
-# Not in the CDR schema: himm writes them and never decodes one.
-himm_generate_idl(TARGET himm_ros_idl
-  INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/ros2"
-  FILES ros2/ros_diagnostics.idl)
 
 # The layout of every IDL struct as tables, for checking received samples before decoding
 # (himm/wire/cdr_check.h). Generated at build time by himm-cdr-schema from the same files.
@@ -42,7 +42,7 @@ target_include_directories(himm_wire_options PUBLIC
 
 # himm_wire: the protocol edge shared by server and clients: conversions between wire and
 # domain types, participant set-up, QoS, the client-id filter.
-add_library(himm_wire STATIC src/codecs.cc src/convert.cc src/dds.cc src/cdr_check.cc src/rmw_samples.cc "${cdr_schema_cc}")
+add_library(himm_wire STATIC src/codecs.cc src/action_codecs.cc src/convert.cc src/dds.cc src/cdr_check.cc src/rmw_samples.cc "${cdr_schema_cc}")
 target_include_directories(himm_wire PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(himm_wire PUBLIC himm_wire_options himm_idl himm_common fastrtps

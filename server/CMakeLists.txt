@@ -91,7 +91,7 @@ target_link_libraries(himm_service PUBLIC himm_episodic himm_semantic himm_wire_
 
 add_library(himm_dds_edge STATIC dds/dds_server.cc)
 target_include_directories(himm_dds_edge PUBLIC ${HIMM_SERVER_INCLUDE})
-target_link_libraries(himm_dds_edge PUBLIC himm_service himm_wire PRIVATE himm_ros_idl spdlog::spdlog)
+target_link_libraries(himm_dds_edge PUBLIC himm_service himm_wire PRIVATE spdlog::spdlog)
 
 # Everything himmd runs: what the daemon, the tests and the benchmarks link.
 add_library(himm_server_core INTERFACE)

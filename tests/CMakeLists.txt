@@ -84,7 +84,7 @@ target_compile_definitions(himm_integration_tests PRIVATE
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
   himm_test_util himm_synthetic_room himm_fake_chat himm_client himm_sim nlohmann_json::nlohmann_json
-  himm_ros_idl opencv_imgcodecs
+  opencv_imgcodecs
   GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim himm-steady-robot)
 # Robustness: himmd against hostile and careless clients (raw CDR, geometry, images).

@@ -4,6 +4,7 @@
 // options on a CLI11 (sub)app and runs against a Context.
 
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -23,6 +24,19 @@ enum ExitCode : int {
   kExitNotFound = 4,     // the episode or step does not exist
   kExitInvalid = 5,      // the server rejected the input as invalid
   kExitDenied = 6,       // this identity may not do that (DDS Security)
+  kExitCanceled = 130,   // Ctrl-C (or SIGTERM) canceled a long operation; what finished stays
+};
+
+// SIGINT and SIGTERM held for the command to take when it asks, instead of ending himmctl:
+// make it before the client (the DDS threads inherit the mask, so the signals come here).
+class StopSignals {
+ public:
+  StopSignals();
+  // Whether one came, waiting up to `wait_ms` for it.
+  bool Came(int wait_ms = 0);
+
+ private:
+  sigset_t set_;
 };
 
 int ExitCodeFor(const Status& status);

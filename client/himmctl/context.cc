@@ -62,4 +62,16 @@ int Context::Fail(const Status& status) const {
   return ExitCodeFor(status);
 }
 
+StopSignals::StopSignals() {
+  sigemptyset(&set_);
+  sigaddset(&set_, SIGINT);
+  sigaddset(&set_, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &set_, nullptr);
+}
+
+bool StopSignals::Came(int wait_ms) {
+  const timespec wait{wait_ms / 1000, static_cast<long>(wait_ms % 1000) * 1'000'000};
+  return sigtimedwait(&set_, nullptr, &wait) > 0;
+}
+
 }  // namespace himm::ctl

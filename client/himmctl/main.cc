@@ -15,7 +15,8 @@ int main(int argc, char** argv) {
   app.fallthrough();
   app.footer(
       "Exit codes: 0 ok, 1 failed, 2 usage error, 3 no server answered in time,\n"
-      "            4 not found, 5 input rejected as invalid, 6 permission denied.");
+      "            4 not found, 5 input rejected as invalid, 6 permission denied,\n"
+      "            130 canceled by Ctrl-C (what finished stays).");
   GlobalOptions global;
   app.add_option("--domain", global.domain, "DDS domain (default $ROS_DOMAIN_ID, else 0)")
       ->check(CLI::Range(0, 232));

@@ -1,11 +1,12 @@
-// himmctl rules extract: extract rules from ended episodes with ground truth; resumable,
-// episodes already extracted are skipped.
+// himmctl rules extract: extract rules from ended episodes with ground truth through the
+// action /himm/distill_rules; resumable, episodes already extracted are skipped; its progress
+// bar follows the action's feedback and Ctrl-C cancels it.
 
 #include <sstream>
 
+#include "action_progress.h"
 #include "command.h"
 #include "format.h"
-#include "progress.h"
 
 namespace himm::ctl {
 namespace {
@@ -19,7 +20,7 @@ class RulesExtractCommand final : public Command {
     auto* app = parent.add_subcommand(
         "extract",
         "Extract rules from ended episodes with ground truth; resumable: episodes already "
-        "extracted are skipped");
+        "extracted are skipped; Ctrl-C cancels, keeping the episodes extracted so far");
     app->add_option("--split", split_, "Only episodes of this split (default train)");
     app->add_option("--env", env_, "Only episodes of this environment");
     app->add_option("--episodes", episodes_, "Exactly these episodes (repeatable)");
@@ -27,65 +28,55 @@ class RulesExtractCommand final : public Command {
     return app;
   }
   int Run(Context& ctx) override {
+    StopSignals stop;  // Ctrl-C cancels the goal instead of ending himmctl
     auto client = ctx.Client();
     if (!client.ok()) return ctx.Fail(client.status());
-    std::vector<std::string> ids = episodes_;
-    if (ids.empty()) {
-      EpisodeFilter f;
-      f.environment_id = env_;
-      auto split = ParseSplit(split_);
-      if (!split.ok()) return ctx.Fail(split.status());
-      f.split = *split;
-      f.page_size = 1000;
-      do {
-        auto page = (*client)->ListEpisodes(f, ctx.Call());
-        if (!page.ok()) return ctx.Fail(page.status());
-        for (const Episode& e : page->episodes) {
-          if (e.ended()) ids.push_back(e.episode_id);
-        }
-        f.page_token = page->next_page_token;
-      } while (!f.page_token.empty());
-    }
-    std::unique_ptr<Progress> bar;
-    if (!no_progress_ && !ctx.json()) bar = std::make_unique<Progress>("rules", ids.size());
+    DistillGoal goal;
+    goal.episode_ids = episodes_;
+    goal.environment_id = env_;
+    auto split = ParseSplit(split_);
+    if (!split.ok()) return ctx.Fail(split.status());
+    goal.split = *split;
+
+    // The bar follows the action's feedback, one step per episode.
+    ActionProgress<DistillProgress> progress(stop, "rules", !no_progress_ && !ctx.json(),
+                                             "the episodes extracted so far stay extracted");
+    auto r = (*client)->DistillRules(goal, progress.Control(), ctx.Call());
+    progress.Finish();
+    if (!r.ok()) return ctx.Fail(r.status());
+
     json done = json::array();
-    size_t extracted = 0, skipped = 0, failed = 0, added = 0, merged = 0;
     std::ostringstream errors;
-    for (size_t i = 0; i < ids.size(); ++i) {
-      // Extraction may call a model: allow it time.
-      auto r = (*client)->ExtractRules(ids[i], {std::max(ctx.options().timeout_ms, 120000)});
-      if (!r.ok()) {
-        ++failed;
-        errors << "  " << ids[i] << ": " << r.status().ToString() << "\n";
-        done.push_back({{"episode_id", ids[i]}, {"error", r.status().ToString()}});
-      } else {
-        (r->already_extracted ? skipped : extracted) += 1;
-        added += r->added.size();
-        merged += r->merged.size();
-        done.push_back({{"episode_id", ids[i]},
-                        {"already_extracted", r->already_extracted},
-                        {"threshold", r->record.threshold},
-                        {"outcome", r->record.outcome},
-                        {"deviations", r->record.deviations},
-                        {"added", r->added.size()},
-                        {"merged", r->merged.size()}});
+    for (const EpisodeExtraction& e : r->episodes) {
+      if (!e.status.ok()) {
+        errors << "  " << e.episode_id << ": " << e.status.ToString() << "\n";
+        done.push_back({{"episode_id", e.episode_id}, {"error", e.status.ToString()}});
+        continue;
       }
-      if (bar) bar->Update(i + 1);
+      done.push_back({{"episode_id", e.episode_id},
+                      {"already_extracted", e.already_extracted},
+                      {"threshold", e.record.threshold},
+                      {"outcome", e.record.outcome},
+                      {"deviations", e.record.deviations},
+                      {"added", e.added},
+                      {"merged", e.merged}});
     }
-    if (bar) bar->Finish();
-    std::ostringstream t;
-    t << ids.size() << " episodes: " << extracted << " extracted, " << skipped
-      << " already extracted, " << failed << " failed; " << added << " rules added, " << merged
-      << " merged into near-duplicates\n"
-      << errors.str();
+    const ExtractionTally& t = r->tally;
+    std::ostringstream text;
+    text << r->episodes.size() << " episodes: " << t.extracted << " extracted, " << t.skipped
+         << " already extracted, " << t.failed << " failed; " << t.added << " rules added, "
+         << t.merged << " merged into near-duplicates" << (r->canceled ? "; canceled" : "") << "\n"
+         << errors.str();
     const int rc = ctx.Print({{"episodes", done},
-                              {"extracted", extracted},
-                              {"skipped", skipped},
-                              {"failed", failed},
-                              {"added", added},
-                              {"merged", merged}},
-                             t.str());
-    return failed > 0 ? kExitFailed : rc;
+                              {"extracted", t.extracted},
+                              {"skipped", t.skipped},
+                              {"failed", t.failed},
+                              {"added", t.added},
+                              {"merged", t.merged},
+                              {"canceled", r->canceled}},
+                             text.str());
+    if (r->canceled) return kExitCanceled;
+    return t.failed > 0 ? kExitFailed : rc;
   }
 
  private:

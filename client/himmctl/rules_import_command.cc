@@ -1,8 +1,10 @@
-// himmctl rules import: store the rules of an export; near-duplicates merge into stored
-// rules.
+// himmctl rules import: store the rules of an export through the action
+// /himm/import_rule_set, in batches with a progress bar; near-duplicates merge into stored
+// rules; Ctrl-C stops before the next batch.
 
 #include <cstdio>
 
+#include "action_progress.h"
 #include "command.h"
 #include "format.h"
 #include "himm/common/episode_format.h"
@@ -19,9 +21,11 @@ class RulesImportCommand final : public Command {
     auto* app = parent.add_subcommand(
         "import", "Store the rules of an export; near-duplicates merge into stored rules");
     app->add_option("FILE", file_, "A file written by rules export")->required();
+    app->add_flag("--no-progress", no_progress_, "No progress bar");
     return app;
   }
   int Run(Context& ctx) override {
+    StopSignals stop;  // Ctrl-C cancels the import instead of ending himmctl
     auto bytes = ReadFileBytes(file_);
     if (!bytes.ok()) return ctx.Fail(bytes.status());
     json j;
@@ -41,16 +45,27 @@ class RulesImportCommand final : public Command {
     }
     auto client = ctx.Client();
     if (!client.ok()) return ctx.Fail(client.status());
-    auto added = (*client)->ImportRules(rules, ctx.Call());
-    if (!added.ok()) return ctx.Fail(added.status());
-    const size_t merged = rules.size() - *added;
-    return ctx.Print({{"added", *added}, {"merged", merged}},
-                     std::to_string(*added) + " rules added, " + std::to_string(merged) +
-                         " merged into stored rules\n");
+    // Through the action /himm/import_rule_set: the bar follows its feedback, one step per
+    // batch, and Ctrl-C stops before the next batch.
+    ActionProgress<ImportProgress> progress(stop, "rules", !no_progress_ && !ctx.json(),
+                                            "the rules stored so far stay");
+    auto r = (*client)->ImportRuleSet(rules, progress.Control(), ctx.Call());
+    progress.Finish();
+    if (!r.ok()) return ctx.Fail(r.status());
+    const int rc = ctx.Print(
+        {{"added", r->added}, {"merged", r->merged}, {"done", r->done}, {"canceled", r->canceled}},
+        std::to_string(r->added) + " rules added, " + std::to_string(r->merged) +
+            " merged into stored rules" +
+            (r->canceled ? "; canceled after " + std::to_string(r->done) + " of " +
+                               std::to_string(rules.size())
+                         : std::string()) +
+            "\n");
+    return r->canceled ? kExitCanceled : rc;
   }
 
  private:
   std::string file_;
+  bool no_progress_ = false;
 };
 
 }  // namespace

@@ -66,13 +66,7 @@ class WatchCommand final : public Command {
   }
 
   int Run(Context& ctx) override {
-    // Blocked before the DDS threads exist, so that they inherit the mask and the signals
-    // come to sigtimedwait below.
-    sigset_t stop;
-    sigemptyset(&stop);
-    sigaddset(&stop, SIGINT);
-    sigaddset(&stop, SIGTERM);
-    pthread_sigmask(SIG_BLOCK, &stop, nullptr);
+    StopSignals stop;
 
     auto client = ctx.Client();
     if (!client.ok()) return ctx.Fail(client.status());
@@ -93,9 +87,8 @@ class WatchCommand final : public Command {
     if (!json) std::cerr << "himmctl: watching himmd's change events; Ctrl-C ends\n";
 
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds_);
-    const timespec tick{0, 100'000'000};
     while (true) {
-      if (sigtimedwait(&stop, nullptr, &tick) > 0) break;
+      if (stop.Came(100)) break;
       {
         std::lock_guard lock(mu);
         if (count_ > 0 && seen >= count_) break;

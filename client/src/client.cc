@@ -26,6 +26,7 @@
 #include <type_traits>
 #include <unordered_map>
 
+#include "action_call.h"
 #include "himm/common/clock.h"
 #include "himm/common/validation.h"
 #include "himm/wire/checked_type.h"
@@ -409,6 +410,7 @@ struct RequesterTuple<std::tuple<Svcs...>> {
 struct Client::Impl {
   Shared shared;
   dds::DomainParticipant* participant = nullptr;
+  dds::Publisher* publisher = nullptr;
   dds::Subscriber* subscriber = nullptr;
   // WatchEvents: one topic for every watch, made by the first.
   std::mutex events_mu;
@@ -521,6 +523,7 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
   auto* pub = s.participant->create_publisher(pub_qos);
   auto* sub = s.participant->create_subscriber(sub_qos);
   if (pub == nullptr || sub == nullptr) return Status::Internal("cannot create DDS publisher");
+  s.publisher = pub;
   s.subscriber = sub;
   HIMM_RETURN_IF_ERROR(s.CreateRequesters(pub, sub));
   s.window = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(
@@ -678,6 +681,28 @@ Result<bool> Client::DeleteRule(const std::string& rule_id, CallOptions call) {
 Result<uint32_t> Client::ImportRules(const std::vector<Rule>& rules, CallOptions call) {
   HIMM_ASSIGN_OR_RETURN(ImportResult r, impl_->Call<wire::ImportRulesService>(rules, call));
   return r.added;
+}
+
+// The actions of himm/wire/actions.h, each one goal through internal::ActionCall.
+
+Result<DistillResult> Client::DistillRules(const DistillGoal& goal,
+                                           const ActionControl<DistillProgress>& control,
+                                           CallOptions call) {
+  const internal::ActionSite site{impl_->participant, impl_->publisher, impl_->subscriber,
+                                  &impl_->shared.options};
+  internal::ActionCall<wire::DistillRulesAction> action(site, control);
+  return action.Run(goal, impl_->Timeout(call));
+}
+
+Result<ImportProgress> Client::ImportRuleSet(const std::vector<Rule>& rules,
+                                             const ActionControl<ImportProgress>& control,
+                                             CallOptions call) {
+  const internal::ActionSite site{impl_->participant, impl_->publisher, impl_->subscriber,
+                                  &impl_->shared.options};
+  internal::ActionCall<wire::ImportRuleSetAction> action(site, control);
+  HIMM_ASSIGN_OR_RETURN(ImportProgress done, action.Run(rules, impl_->Timeout(call)));
+  done.total = static_cast<uint32_t>(rules.size());
+  return done;
 }
 
 }  // namespace himm::client

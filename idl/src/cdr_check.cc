@@ -1,5 +1,6 @@
 #include "himm/wire/cdr_check.h"
 
+#include <algorithm>
 #include <cstring>
 #include <string>
 #include <utility>
@@ -15,6 +16,7 @@ constexpr size_t kSmallString = 15;
 size_t WireSize(CdrKind kind) {
   switch (kind) {
     case CdrKind::kBool:
+    case CdrKind::kInt8:
     case CdrKind::kUint8:
       return 1;
     case CdrKind::kInt32:
@@ -51,7 +53,7 @@ size_t MinStructSize(const CdrStruct& s) {
   size_t n = 0;
   for (uint32_t i = 0; i < s.field_count; ++i) {
     const CdrField& f = CdrFields()[s.first_field + i];
-    n += f.sequence ? 4 : MinWireSize(f);
+    n += f.sequence ? 4 : MinWireSize(f) * std::max<uint32_t>(f.array, 1);
   }
   return n;
 }
@@ -78,7 +80,7 @@ class Walker {
     for (uint32_t i = 0; i < s.field_count; ++i) {
       const CdrField& f = CdrFields()[s.first_field + i];
       path_.push_back(f.name);
-      HIMM_RETURN_IF_ERROR(f.sequence ? Sequence(f) : Value(f));
+      HIMM_RETURN_IF_ERROR(f.sequence ? Sequence(f) : f.array != 0 ? Array(f) : Value(f));
       path_.pop_back();
     }
     return Status::Ok();
@@ -164,6 +166,16 @@ class Walker {
         return Status::Ok();
       }
     }
+  }
+
+  // A fixed array: its elements one after the other, with no length before them.
+  Status Array(const CdrField& f) {
+    for (uint32_t i = 0; i < f.array; ++i) {
+      path_.push_back("[" + std::to_string(i) + "]");
+      HIMM_RETURN_IF_ERROR(Value(f));
+      path_.pop_back();
+    }
+    return Status::Ok();
   }
 
   Status Sequence(const CdrField& f) {

@@ -3,9 +3,9 @@
 // checked byte by byte against its type before Fast CDR decodes it.
 //
 // It understands the subset of IDL the project uses (docs/protocol.md): nested modules,
-// structs of primitive, string, struct and sequence<T[, N]> fields, line and block comments,
-// #include lines. Anything else is an error, so a new IDL construct cannot slip past the
-// check unnoticed.
+// structs of primitive, string, struct, sequence<T[, N]> and fixed array T name[N] fields,
+// line and block comments, preprocessor lines. Anything else is an error, so a new IDL construct
+// cannot slip past the check unnoticed.
 //
 // Usage: himm-cdr-schema OUT.cc IDL_ROOT FILE.idl...   (FILE paths relative to IDL_ROOT)
 // Exit codes: 0 written, 1 parse error, 2 usage or I/O error.
@@ -27,6 +27,7 @@ struct Field {
   std::string type;  // struct name when kind is kStruct
   bool sequence = false;
   unsigned long bound = 0;  // 0 = unbounded
+  unsigned long array = 0;  // T name[array]; 0 = not an array
 };
 
 struct Struct {
@@ -81,9 +82,9 @@ std::vector<std::string> Tokenize(const std::string& text) {
 
 const std::map<std::string, std::string>& Primitives() {
   static const std::map<std::string, std::string> kinds = {
-      {"boolean", "kBool"},  {"uint8", "kUint8"},  {"octet", "kUint8"},   {"int32", "kInt32"},
-      {"uint32", "kUint32"}, {"int64", "kInt64"},  {"uint64", "kUint64"}, {"float", "kFloat"},
-      {"double", "kDouble"}, {"string", "kString"}};
+      {"boolean", "kBool"}, {"int8", "kInt8"},     {"uint8", "kUint8"},  {"octet", "kUint8"},
+      {"int32", "kInt32"},  {"uint32", "kUint32"}, {"int64", "kInt64"},  {"uint64", "kUint64"},
+      {"float", "kFloat"},  {"double", "kDouble"}, {"string", "kString"}};
   return kinds;
 }
 
@@ -181,6 +182,13 @@ class Parser {
         ElementType(&f);
       }
       f.name = Next();
+      if (Peek() == "[") {
+        if (f.sequence) throw ParseError("arrays of sequences are not supported");
+        Next();
+        f.array = std::stoul(Next());
+        if (f.array == 0) throw ParseError("array '" + f.name + "' has no elements");
+        Expect("]");
+      }
       Expect(";");
       s.fields.push_back(std::move(f));
     }
@@ -212,7 +220,7 @@ std::string Emit(const std::vector<Struct>& structs, const std::vector<std::stri
     for (const Field& f : s.fields) {
       o << "    {\"" << f.name << "\", CdrKind::" << f.kind << ", "
         << (f.sequence ? "true" : "false") << ", " << f.bound << "u, "
-        << (f.type.empty() ? -1 : IndexOf(structs, f.type)) << "},\n";
+        << (f.type.empty() ? -1 : IndexOf(structs, f.type)) << ", " << f.array << "u},\n";
     }
   }
   o << "};\n\nconstexpr CdrStruct kStructs[] = {\n";

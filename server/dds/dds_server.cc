@@ -1,148 +1,43 @@
 #include "himm/server/dds_server.h"
 
 #include <spdlog/spdlog.h>
-
-#include <fastdds/rtps/common/InstanceHandle.h>
-#include <fastdds/rtps/common/WriteParams.h>
-#include <fastdds/rtps/writer/WriterDiscoveryInfo.h>
 #include <unistd.h>
+
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
-#include <deque>
-#include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
-#include <fastdds/dds/domain/DomainParticipantListener.hpp>
-#include <fastdds/dds/publisher/DataWriter.hpp>
-#include <fastdds/dds/publisher/DataWriterListener.hpp>
-#include <fastdds/dds/publisher/Publisher.hpp>
-#include <fastdds/dds/subscriber/DataReader.hpp>
-#include <fastdds/dds/subscriber/DataReaderListener.hpp>
-#include <fastdds/dds/subscriber/SampleInfo.hpp>
-#include <fastdds/dds/subscriber/Subscriber.hpp>
-#include <fastdds/dds/topic/Topic.hpp>
 #include <functional>
-#include <map>
+#include <memory>
 #include <mutex>
-#include <optional>
-#include <set>
-#include <sstream>
 #include <thread>
 #include <tuple>
 #include <type_traits>
 #include <utility>
 
+#include "action_endpoint.h"
+#include "edge.h"
 #include "himm/common/clock.h"
 #include "himm/server/access_policy.h"
-#include "himm/wire/checked_type.h"
+#include "himm/wire/actions.h"
 #include "himm/wire/convert.h"
 #include "himm/wire/dds.h"
-#include "himm/wire/rmw_samples.h"
 #include "himm/wire/services.h"
 #include "himm_msgs/msg/EventsPubSubTypes.h"
-#include "ros_diagnosticsPubSubTypes.h"
+#include "ros2/diagnostic_msgsPubSubTypes.h"
 
 namespace himm::server {
 
 namespace dds = eprosima::fastdds::dds;
 namespace rtps = eprosima::fastrtps::rtps;
 using ReturnCode_t = eprosima::fastrtps::types::ReturnCode_t;
+using edge::Edge;
+using edge::Endpoint;
+using edge::ParticipantWatch;
+using edge::PublishedTopic;
+using edge::Requester;
+using edge::ServiceChannel;
 
 namespace {
-
-// Counts samples dropped undecodable (their header broken too, so nobody can be answered)
-// and logs them at most once a second, so that a flood of garbage cannot flood the log.
-class DropLog {
- public:
-  DropLog(std::string_view service, const Clock& clock) : service_(service), clock_(clock) {}
-
-  void Dropped(const Status& why) {
-    const uint64_t total = ++dropped_;
-    const int64_t now = clock_.MonotonicNs();
-    int64_t last = last_log_ns_.load();
-    if (now - last < 1'000'000'000 && total > 1) return;
-    if (!last_log_ns_.compare_exchange_strong(last, now)) return;
-    spdlog::warn("event=request_dropped service={} dropped_total={} reason=\"{}\"", service_, total,
-                 why.ToString());
-  }
-
- private:
-  std::string_view service_;
-  const Clock& clock_;
-  std::atomic<uint64_t> dropped_{0};
-  std::atomic<int64_t> last_log_ns_{0};
-};
-
-// Watches the remote participants and writers: logs each DDS Security authentication
-// (refused ones as warnings: no certificate of this keystore's CA, or an expired one), and
-// under security knows every remote writer's caller by the partitions it announced, which
-// access control checked against its signed permissions before it could match. Fast DDS
-// reports a writer before pairing it, so its caller is known before its first sample.
-class ParticipantWatch final : public dds::DomainParticipantListener {
- public:
-  explicit ParticipantWatch(std::string base) : base_(std::move(base)) {}
-  // Set once the participant exists: whether it runs DDS Security.
-  void set_secure(bool secure) { secure_ = secure; }
-
-  void onParticipantAuthentication(dds::DomainParticipant* /*participant*/,
-                                   rtps::ParticipantAuthenticationInfo&& info) override {
-    std::ostringstream guid;
-    guid << info.guid;
-    if (info.status == rtps::ParticipantAuthenticationInfo::AUTHORIZED_PARTICIPANT) {
-      spdlog::info("event=authenticated participant={}", guid.str());
-    } else {
-      spdlog::warn("event=authentication_refused participant={}", guid.str());
-    }
-  }
-
-  void on_publisher_discovery(dds::DomainParticipant* /*participant*/,
-                              rtps::WriterDiscoveryInfo&& info) override {
-    const rtps::GUID_t& guid = info.info.guid();
-    std::lock_guard lock(mu_);
-    switch (info.status) {
-      case rtps::WriterDiscoveryInfo::DISCOVERED_WRITER:
-      case rtps::WriterDiscoveryInfo::CHANGED_QOS_WRITER: {
-        callers_[guid] = AuthenticatedCaller(base_, info.info.m_qos.m_partition.getNames());
-        const auto& user_data = info.info.m_qos.m_userData;
-        const std::vector<uint8_t> bytes(user_data.begin(), user_data.end());
-        if (wire::IsRmwCycloneClient(bytes)) {
-          rmw_cyclone_.insert(guid);
-        } else {
-          rmw_cyclone_.erase(guid);
-        }
-        break;
-      }
-      case rtps::WriterDiscoveryInfo::REMOVED_WRITER:
-        callers_.erase(guid);
-        rmw_cyclone_.erase(guid);
-        break;
-    }
-  }
-
-  // Whether a request's writer announced itself as an rmw_cyclonedds client: its samples
-  // carry rmw_cyclonedds's request header (himm/wire/rmw_samples.h).
-  bool IsRmwCyclone(const rtps::GUID_t& writer) const {
-    std::lock_guard lock(mu_);
-    return rmw_cyclone_.contains(writer);
-  }
-
-  // The caller behind a request's writer; without security anyone.
-  Caller CallerOf(const rtps::GUID_t& writer) const {
-    if (!secure_) return Caller{};
-    std::lock_guard lock(mu_);
-    if (auto it = callers_.find(writer); it != callers_.end()) return it->second;
-    Caller unknown;
-    unknown.kind = Caller::Kind::kOther;
-    unknown.partitions = "<undiscovered writer>";
-    return unknown;
-  }
-
- private:
-  std::atomic<bool> secure_{false};
-  const std::string base_;
-  mutable std::mutex mu_;
-  std::map<rtps::GUID_t, Caller> callers_;  // GUARDED_BY(mu_)
-  std::set<rtps::GUID_t> rmw_cyclone_;      // GUARDED_BY(mu_)
-};
 
 // The longest deadline a request may ask for; beyond it the field is garbage, not a wish.
 constexpr uint32_t kMaxDeadlineMs = 24u * 3600u * 1000u;
@@ -172,155 +67,6 @@ Status CheckHeader(const himm_msgs::msg::RequestHeader& header, const Validation
   return Status::Ok();
 }
 
-// Gets each reply to its requester's reply reader, whatever the requester's DDS vendor.
-//
-// Two things lose a VOLATILE reply that is simply written. Discovery is not symmetric: a
-// client sends its first request as soon as it has matched himmd's request reader, which
-// can be before himmd's reply writer has matched the client's reply reader, and a reply
-// written then reaches no one. And a reader of another vendor can miss the one heartbeat a
-// Fast DDS writer sends on matching (it had not discovered the writer yet); Fast DDS
-// ignores the heartbeat request such a reader then sends (count 0) and heartbeats again
-// only for unacknowledged data, so the first heartbeat the reader sees comes with the
-// reply — and Cyclone DDS takes everything up to a writer's first heartbeat as history a
-// VOLATILE reader skips, the reply with it (cyclonedds q_receive.c, handle_Heartbeat).
-//
-// So the gate knows the writer's matched readers, holds a reply until its requester's
-// reader is matched (or the wait is over: it goes out unmatched), and before the first
-// reply to a requester participant has the writer send a heartbeat (a MANUAL_BY_TOPIC
-// liveliness assertion): a requester that waited for its own matches, as docs/protocol.md
-// asks, knows the writer by then and syncs to it before the reply arrives.
-class ReplyGate final : public dds::DataWriterListener {
- public:
-  // `send(first)` writes one reply; `first` asks for the heartbeat before it.
-  using Send = std::function<void(bool first)>;
-
-  ReplyGate(std::string_view service, const Clock& clock, uint32_t wait_ms, WorkerPool& pool)
-      : service_(service), clock_(clock), wait_ns_(int64_t{wait_ms} * 1'000'000), pool_(pool) {}
-
-  // Runs `send` now if the requester's reply reader is matched — `reader` when the request
-  // named it (rmw_fastrtps and libhimm_client do), else any reader of the participant
-  // behind `request_writer` — and otherwise once it is, or when the wait is over.
-  void SendWhenMatched(const rtps::GUID_t& reader, const rtps::GUID_t& request_writer, Send send) {
-    std::vector<Due> due;
-    {
-      std::lock_guard lock(mu_);
-      const int64_t now = clock_.MonotonicNs();
-      TakeExpired(now, due);
-      Held h{reader, request_writer.guidPrefix, now + wait_ns_, std::move(send)};
-      if (wait_ns_ == 0 || MatchedLocked(reader, h.prefix)) {
-        due.push_back(Release(std::move(h)));
-      } else {
-        spdlog::debug("event=reply_held service={} held={}", service_, held_.size() + 1);
-        held_.push_back(std::move(h));
-        if (held_.size() > kMaxHeld) {  // a flood of requesters that never match
-          due.push_back(Release(std::move(held_.front())));
-          held_.pop_front();
-        }
-      }
-    }
-    for (Due& d : due) d.send(d.first);
-  }
-
-  void on_publication_matched(dds::DataWriter* /*writer*/,
-                              const dds::PublicationMatchedStatus& status) override {
-    const rtps::GUID_t guid = rtps::iHandle2GUID(status.last_subscription_handle);
-    std::vector<Due> due;
-    {
-      std::lock_guard lock(mu_);
-      if (status.current_count_change > 0) {
-        matched_.insert(guid);
-      } else if (status.current_count_change < 0) {
-        if (auto it = matched_.find(guid); it != matched_.end()) matched_.erase(it);
-        if (!MatchedLocked(rtps::GUID_t::unknown(), guid.guidPrefix)) {
-          primed_.erase(guid.guidPrefix);  // a requester that returns syncs anew
-        }
-      }
-      TakeExpired(clock_.MonotonicNs(), due);
-      for (auto it = held_.begin(); it != held_.end();) {
-        if (MatchedLocked(it->reader, it->prefix)) {
-          due.push_back(Release(std::move(*it)));
-          it = held_.erase(it);
-        } else {
-          ++it;
-        }
-      }
-    }
-    if (due.empty()) return;
-    // Matching is reported from discovery's thread: the writes go to the workers.
-    auto jobs = std::make_shared<std::vector<Due>>(std::move(due));
-    if (!pool_.TrySubmit([jobs] {
-          for (Due& d : *jobs) d.send(d.first);
-        })) {
-      for (Due& d : *jobs) d.send(d.first);
-    }
-  }
-
- private:
-  static constexpr size_t kMaxHeld = 1024;
-  struct Held {
-    rtps::GUID_t reader;
-    rtps::GuidPrefix_t prefix;
-    int64_t until_ns;
-    Send send;
-  };
-  struct Due {
-    Send send;
-    bool first;
-  };
-
-  bool MatchedLocked(const rtps::GUID_t& reader, const rtps::GuidPrefix_t& prefix) const {
-    if (reader != rtps::GUID_t::unknown()) return matched_.contains(reader);
-    auto it = matched_.lower_bound(rtps::GUID_t(prefix, rtps::EntityId_t()));
-    return it != matched_.end() && it->guidPrefix == prefix;
-  }
-
-  // A reply ready to go; the first to its requester participant brings the heartbeat.
-  Due Release(Held h) {
-    const bool first = primed_.insert(h.prefix).second;
-    return {std::move(h.send), first};
-  }
-
-  // Moves the held replies whose wait is over to `due` (they go out unmatched).
-  void TakeExpired(int64_t now, std::vector<Due>& due) {
-    while (!held_.empty() && held_.front().until_ns <= now) {
-      ++unmatched_;
-      spdlog::info(
-          "event=reply_unmatched service={} unmatched_total={} message=\"the requester's reply "
-          "reader did not match within dds.reply_wait_ms; sent anyway\"",
-          service_, unmatched_);
-      due.push_back(Release(std::move(held_.front())));
-      held_.pop_front();
-    }
-  }
-
-  std::string_view service_;
-  const Clock& clock_;
-  const int64_t wait_ns_;
-  WorkerPool& pool_;
-  std::mutex mu_;
-  std::multiset<rtps::GUID_t> matched_;  // GUARDED_BY(mu_)
-  std::set<rtps::GuidPrefix_t> primed_;  // GUARDED_BY(mu_): requesters sent a heartbeat
-  std::deque<Held> held_;                // GUARDED_BY(mu_), oldest first
-  uint64_t unmatched_ = 0;               // GUARDED_BY(mu_)
-};
-
-// Where a request came from, for its reply: the related identity to write the reply with
-// (rmw_fastrtps correlation), the reply reader the request named (unknown when it named
-// none) and the request's writer.
-struct Requester {
-  rtps::SampleIdentity related;
-  rtps::GUID_t reply_reader;
-  rtps::GUID_t request_writer;
-  std::optional<wire::RmwCycloneHeader> rmw_header;  // an rmw_cyclonedds client's, echoed
-};
-
-// Type-erased endpoint so the server can hold all of them in one list.
-class Endpoint {
- public:
-  virtual ~Endpoint() = default;
-  virtual void Close() = 0;
-};
-
 // Who asked, for the handlers that log or authorise by it.
 struct CallContext {
   const std::string& client_id;
@@ -328,164 +74,96 @@ struct CallContext {
   const Caller& caller;
 };
 
-// Serves one service: takes requests, decodes them with the service's codec, runs the
-// handler on the pool and writes the encoded replies.
+// Serves one service: checks each request's header, runs the handler on the pool with the
+// request decoded by the service's codec and replies with the encoded result.
 template <typename Svc>
-class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
+class ServiceEndpoint final : public Endpoint {
  public:
   using Request = typename Svc::Request;
   using Response = typename Svc::Response;
   using Handler =
       std::function<Result<typename Svc::Reply>(const typename Svc::Query&, const CallContext&)>;
 
-  ServiceEndpoint(dds::DomainParticipant* participant, dds::Publisher* publisher,
-                  dds::Subscriber* subscriber, WorkerPool& pool, std::atomic<bool>& accepting,
-                  const Clock& clock, const wire::CdrLimits& limits,
-                  const ValidationLimits& header_limits, const ParticipantWatch& watch,
-                  const dds::DataWriterQos& writer_qos, uint32_t reply_wait_ms, Handler handler)
-      : gate_(Svc::kName, clock, reply_wait_ms, pool),
-        limits_(limits),
+  ServiceEndpoint(const Edge& edge, const wire::CdrLimits& limits,
+                  const ValidationLimits& header_limits, Handler handler)
+      : edge_(edge),
         header_limits_(header_limits),
-        writer_qos_(writer_qos),
-        clock_(clock),
-        drops_(Svc::kName, clock),
-        participant_(participant),
-        publisher_(publisher),
-        subscriber_(subscriber),
-        pool_(pool),
-        accepting_(accepting),
-        watch_(watch),
-        handler_(std::move(handler)) {}
+        handler_(std::move(handler)),
+        channel_(std::string(Svc::kName), edge, limits,
+                 [this](auto sample, const Status& decoded, Requester from) {
+                   OnRequest(std::move(sample), decoded, from);
+                 }) {}
 
-  Status Create() {
-    dds::TypeSupport req_type(new wire::RequestType<Request, typename Svc::RequestType>(
-        limits_, [this](const Status& s) { drops_.Dropped(s); }));
-    dds::TypeSupport rep_type(new wire::ReplyType<Response, typename Svc::ResponseType>());
-    if (req_type.register_type(participant_) != ReturnCode_t::RETCODE_OK ||
-        rep_type.register_type(participant_) != ReturnCode_t::RETCODE_OK) {
-      return Status::Internal("cannot register the types of " + std::string(Svc::kName));
-    }
-    req_topic_ = participant_->create_topic(wire::RequestTopic(Svc::kName),
-                                            req_type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
-    rep_topic_ = participant_->create_topic(wire::ReplyTopic(Svc::kName), rep_type.get_type_name(),
-                                            dds::TOPIC_QOS_DEFAULT);
-    if (req_topic_ == nullptr || rep_topic_ == nullptr) {
-      return Status::Internal("cannot create the topics of " + std::string(Svc::kName));
-    }
-    writer_ = publisher_->create_datawriter(rep_topic_, writer_qos_, &gate_,
-                                            dds::StatusMask::publication_matched());
-    reader_ = subscriber_->create_datareader(req_topic_, wire::ServiceReaderQos(), this);
-    if (writer_ == nullptr || reader_ == nullptr) {
-      return Status::Internal("cannot create the endpoints of " + std::string(Svc::kName));
-    }
-    return Status::Ok();
-  }
-
-  void Close() override {
-    if (reader_ != nullptr) {
-      reader_->set_listener(nullptr);
-      subscriber_->delete_datareader(reader_);
-      reader_ = nullptr;
-    }
-    // A reply the gate releases on a late match may be writing now: the writer is taken out
-    // under the write lock (later writes find none) and deleted after it, so that a
-    // discovery thread waiting for the lock cannot hold up the deletion.
-    dds::DataWriter* writer = nullptr;
-    {
-      std::lock_guard lock(write_mu_);
-      std::swap(writer, writer_);
-    }
-    if (writer != nullptr) {
-      writer->set_listener(nullptr);
-      publisher_->delete_datawriter(writer);
-    }
-  }
-
-  void on_data_available(dds::DataReader* reader) override {
-    while (true) {
-      auto sample = std::make_shared<wire::RequestSample<Request>>();
-      // The sample's layout follows its writer's middleware: look before taking it.
-      dds::SampleInfo info;
-      if (reader->get_first_untaken_info(&info) != ReturnCode_t::RETCODE_OK) break;
-      sample->strip = watch_.IsRmwCyclone(info.sample_identity.writer_guid());
-      if (reader->take_next_sample(sample.get(), &info) != ReturnCode_t::RETCODE_OK) break;
-      if (!info.valid_data) continue;
-      const Request& request = sample->msg;
-      const Status decoded = wire::TakeDecodeError();
-      // rmw_fastrtps correlation: the reply's related identity is the request's sample
-      // identity, with the writer GUID replaced by the requester's reply-reader GUID when the
-      // request carried one.
-      Requester related{info.sample_identity, info.related_sample_identity.writer_guid(),
-                        info.sample_identity.writer_guid(), sample->header};
-      if (related.reply_reader != rtps::GUID_t::unknown()) {
-        related.related.writer_guid(related.reply_reader);
-      }
-      if (!decoded.ok()) {
-        Refuse(request, related, decoded.WithContext("request could not be decoded"));
-        continue;
-      }
-      if (Status header = CheckHeader(request.header(), header_limits_); !header.ok()) {
-        Refuse(request, related, header);
-        continue;
-      }
-      const int64_t received_ns = clock_.MonotonicNs();
-      if (!accepting_.load()) {
-        Refuse(request, related, Status::Unavailable("himmd is shutting down; retry on restart"));
-        continue;
-      }
-      const bool queued =
-          pool_.TrySubmit([this, sample, related, received_ns,
-                           caller = watch_.CallerOf(info.sample_identity.writer_guid())] {
-            Execute(sample->msg, caller, related, received_ns);
-          });
-      if (!queued) {
-        Refuse(request, related,
-               Status::Unavailable("himmd is busy (" + std::to_string(pool_.capacity()) +
-                                   " requests queued); retry with backoff"));
-      }
-    }
-  }
+  Status Create() { return channel_.Create(); }
+  void Close() override { channel_.Close(); }
 
  private:
+  using Channel =
+      ServiceChannel<Request, typename Svc::RequestType, Response, typename Svc::ResponseType>;
+
+  void OnRequest(std::shared_ptr<typename Channel::Sample> sample, const Status& decoded,
+                 const Requester& from) {
+    const Request& request = sample->msg;
+    if (!decoded.ok()) {
+      Refuse(request, from, decoded.WithContext("request could not be decoded"));
+      return;
+    }
+    if (Status header = CheckHeader(request.header(), header_limits_); !header.ok()) {
+      Refuse(request, from, header);
+      return;
+    }
+    const int64_t received_ns = edge_.clock->MonotonicNs();
+    if (!edge_.accepting->load()) {
+      Refuse(request, from, Status::Unavailable("himmd is shutting down; retry on restart"));
+      return;
+    }
+    if (!edge_.pool->TrySubmit(
+            [this, sample, from, received_ns] { Execute(sample->msg, from, received_ns); })) {
+      Refuse(request, from,
+             Status::Unavailable("himmd is busy (" + std::to_string(edge_.pool->capacity()) +
+                                 " requests queued); retry with backoff"));
+    }
+  }
+
   // Answers a request that will not run, and says so in the log.
-  void Refuse(const Request& request, const Requester& related, const Status& status) {
+  void Refuse(const Request& request, const Requester& from, const Status& status) {
     spdlog::info("event=request_refused service={} client={} request={} code={} message=\"{}\"",
                  Svc::kName, request.header().client_id(), request.header().request_id(),
                  CodeName(status.code()), status.message());
-    Reply(request, related, status, Response());
+    Reply(request, from, status, Response());
   }
 
-  void Execute(const Request& request, const Caller& caller, const Requester& related,
-               int64_t received_ns) {
+  void Execute(const Request& request, const Requester& from, int64_t received_ns) {
+    const Clock& clock = *edge_.clock;
     Response response;
     Status status;
     const uint32_t deadline_ms = request.header().deadline_ms();
-    const double waited_ms = static_cast<double>(clock_.MonotonicNs() - received_ns) * 1e-6;
+    const double waited_ms = static_cast<double>(clock.MonotonicNs() - received_ns) * 1e-6;
     if (deadline_ms != 0 && waited_ms > deadline_ms) {
       status = Status::DeadlineExceeded(
           "request waited " + std::to_string(static_cast<int>(waited_ms)) +
           " ms in the queue, past its deadline of " + std::to_string(deadline_ms) + " ms");
     } else {
       try {
-        status = Run(request, caller, response);
+        status = Run(request, from.caller, response);
       } catch (const std::exception& e) {
         status = Status::Internal(std::string("unexpected error: ") + e.what());
       }
     }
-    const double ms = static_cast<double>(clock_.MonotonicNs() - received_ns) * 1e-6;
+    const double ms = static_cast<double>(clock.MonotonicNs() - received_ns) * 1e-6;
     if (status.ok()) {
       spdlog::debug("event=request service={} client={} request={} code=OK ms={:.2f}", Svc::kName,
                     request.header().client_id(), request.header().request_id(), ms);
     } else if (status.code() == Code::kPermissionDenied) {
       spdlog::warn("event=denied service={} identity=\"{}\" client={} request={} message=\"{}\"",
-                   Svc::kName, caller.ToString(), request.header().client_id(),
+                   Svc::kName, from.caller.ToString(), request.header().client_id(),
                    request.header().request_id(), status.message());
     } else {
       spdlog::info("event=request service={} client={} request={} code={} ms={:.2f} message=\"{}\"",
                    Svc::kName, request.header().client_id(), request.header().request_id(),
                    CodeName(status.code()), ms, status.message());
     }
-    Reply(request, related, status, std::move(response));
+    Reply(request, from, status, std::move(response));
   }
 
   // Decodes, handles, encodes; the call's status.
@@ -499,86 +177,20 @@ class ServiceEndpoint final : public Endpoint, public dds::DataReaderListener {
     return Status::Ok();
   }
 
-  // Writes the reply once the requester's reply reader is matched (ReplyGate).
   void Reply(const Request& request, const Requester& to, const Status& status, Response response) {
     auto reply = std::make_shared<Response>(std::move(response));
     reply->header().client_id(request.header().client_id());
     reply->header().request_id(request.header().request_id());
     wire::ToWire(status, &reply->status());
-    gate_.SendWhenMatched(to.reply_reader, to.request_writer,
-                          [this, reply, related = to.related, header = to.rmw_header](bool first) {
-                            Write(*reply, related, header, first);
-                          });
+    channel_.Reply(to, std::move(reply),
+                   "client=" + request.header().client_id() +
+                       " request=" + std::to_string(request.header().request_id()));
   }
 
-  // `rmw_header` goes in front of the reply for an rmw_cyclonedds client. `heartbeat_first`:
-  // assert the writer's liveliness first, which sends a heartbeat to every matched reader
-  // (ReplyGate says why).
-  void Write(const Response& reply, const rtps::SampleIdentity& related,
-             const std::optional<wire::RmwCycloneHeader>& rmw_header, bool heartbeat_first) {
-    rtps::WriteParams params;
-    params.related_sample_identity(related);
-    wire::ReplySample<Response> sample{&reply, rmw_header};
-    std::lock_guard lock(write_mu_);
-    if (writer_ != nullptr && heartbeat_first) writer_->assert_liveliness();
-    if (writer_ == nullptr || !writer_->write(&sample, params)) {
-      spdlog::warn("event=reply_failed service={} client={} request={}", Svc::kName,
-                   reply.header().client_id(), reply.header().request_id());
-    }
-  }
-
-  ReplyGate gate_;  // before the writer it listens to
-  wire::CdrLimits limits_;
+  const Edge& edge_;
   const ValidationLimits& header_limits_;
-  dds::DataWriterQos writer_qos_;
-  const Clock& clock_;  // measures queue time against the request's deadline
-  DropLog drops_;
-  dds::DomainParticipant* participant_;
-  dds::Publisher* publisher_;
-  dds::Subscriber* subscriber_;
-  WorkerPool& pool_;
-  std::atomic<bool>& accepting_;
-  const ParticipantWatch& watch_;
   Handler handler_;
-  dds::Topic* req_topic_ = nullptr;
-  dds::Topic* rep_topic_ = nullptr;
-  dds::DataWriter* writer_ = nullptr;
-  dds::DataReader* reader_ = nullptr;
-  std::mutex write_mu_;
-};
-
-// One topic himmd publishes and its writer: made together, deleted together.
-class PublishedTopic {
- public:
-  // `what` names the topic in errors ("change-event").
-  Status Create(dds::DomainParticipant* participant, dds::Publisher* publisher,
-                dds::TypeSupport type, const std::string& name, const dds::DataWriterQos& qos,
-                const std::string& what) {
-    if (type.register_type(participant) != ReturnCode_t::RETCODE_OK) {
-      return Status::Internal("cannot register the " + what + " type");
-    }
-    topic_ = participant->create_topic(name, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
-    if (topic_ == nullptr) return Status::Internal("cannot create the " + what + " topic");
-    participant_ = participant;
-    publisher_ = publisher;
-    writer_ = publisher->create_datawriter(topic_, qos);
-    if (writer_ == nullptr) return Status::Internal("cannot create the " + what + " writer");
-    return Status::Ok();
-  }
-  // False when there is no writer or the write failed.
-  bool Write(void* sample) { return writer_ != nullptr && writer_->write(sample); }
-  void Close() {
-    if (writer_ != nullptr) publisher_->delete_datawriter(writer_);
-    if (topic_ != nullptr) participant_->delete_topic(topic_);
-    writer_ = nullptr;
-    topic_ = nullptr;
-  }
-
- private:
-  dds::DomainParticipant* participant_ = nullptr;
-  dds::Publisher* publisher_ = nullptr;
-  dds::Topic* topic_ = nullptr;
-  dds::DataWriter* writer_ = nullptr;
+  Channel channel_;  // last: its listener calls into the members above
 };
 
 // The change-event topic (docs/protocol.md, "Change events"): numbers, stamps with the run
@@ -696,10 +308,9 @@ class DiagnosticsTopic {
 
 struct DdsServer::Impl {
   dds::DomainParticipant* participant = nullptr;
-  dds::Publisher* publisher = nullptr;
-  dds::Subscriber* subscriber = nullptr;
   std::atomic<bool> accepting{true};
   std::unique_ptr<ParticipantWatch> watch;
+  Edge edge;  // set up by Start before anything is served
   std::vector<std::unique_ptr<Endpoint>> endpoints;
   EventTopic events;
   DiagnosticsTopic diagnostics;
@@ -707,12 +318,10 @@ struct DdsServer::Impl {
 
   wire::CdrLimits small_requests;
   wire::CdrLimits bulk_requests;
-  ValidationLimits limits;  // of the request headers
-  uint32_t reply_wait_ms = 0;
-  dds::DataWriterQos writer_qos;  // of every reply writer
-  WorkerPool* pool = nullptr;
+  ValidationLimits limits;          // of the request headers
+  dds::DataWriterQos feedback_qos;  // of the actions' feedback and status topics
+  dds::DataWriterQos status_qos;
   MemoryService* service = nullptr;
-  const Clock* clock = nullptr;
 
   // Serves `Svc` with `handler`: a MemoryService member taking the service's Query, or any
   // callable taking the Query and, optionally, the CallContext.
@@ -729,14 +338,24 @@ struct DdsServer::Impl {
     }
     if (!first_error.ok()) return;
     auto ep = std::make_unique<ServiceEndpoint<Svc>>(
-        participant, publisher, subscriber, *pool, accepting, *clock,
-        Svc::kBulkRequest ? bulk_requests : small_requests, limits, *watch, writer_qos,
-        reply_wait_ms, std::move(h));
+        edge, Svc::kBulkRequest ? bulk_requests : small_requests, limits, std::move(h));
     first_error = ep->Create();
     endpoints.push_back(std::move(ep));
   }
 
-  // The service table: every service of wire::AllServices, one line each.
+  // Serves the action `Act` with `handler` (edge::ActionEndpoint::Handler).
+  template <typename Act>
+  void ServeAction(typename edge::ActionEndpoint<Act>::Handler handler) {
+    if (!first_error.ok()) return;
+    auto ep = std::make_unique<edge::ActionEndpoint<Act>>(
+        edge, Act::kBulkGoal ? bulk_requests : small_requests, small_requests, feedback_qos,
+        status_qos, std::move(handler));
+    first_error = ep->Create();
+    endpoints.push_back(std::move(ep));
+  }
+
+  // The service table: every service of wire::AllServices and every action of
+  // wire::AllActions, one line each.
   Status ServeAll();
 };
 
@@ -769,7 +388,7 @@ Status DdsServer::Impl::ServeAll() {
   Serve<GetObservationService>([&m](const ObservationQuery& q) {
     return m.GetObservation(q.episode_id, q.step, q.include_images, q.at_or_after);
   });
-  Serve<ServerStatusService>([&m, p = pool](CheckIntegrity check) -> Result<ServerInfo> {
+  Serve<ServerStatusService>([&m, p = edge.pool](CheckIntegrity check) -> Result<ServerInfo> {
     HIMM_ASSIGN_OR_RETURN(ServerInfo info, m.ServerStatus(check));
     info.queues.insert(info.queues.begin(), RequestQueue(*p));
     return info;
@@ -806,9 +425,22 @@ Status DdsServer::Impl::ServeAll() {
         HIMM_RETURN_IF_ERROR(access.MayAdminister(c.caller, BackupDatabaseService::kName));
         return m.BackupDatabase(path);
       });
-  if (first_error.ok() && endpoints.size() != std::tuple_size_v<AllServices>) {
+  ServeAction<DistillRulesAction>([&](const DistillGoal& goal, const Caller& caller,
+                                      const auto& progress,
+                                      const auto& canceled) -> Result<DistillResult> {
+    HIMM_RETURN_IF_ERROR(access.MayAdminister(caller, DistillRulesAction::kName));
+    return m.DistillRules(goal, progress, canceled);
+  });
+  ServeAction<ImportRuleSetAction>([&](const Rules& rules, const Caller& caller,
+                                       const auto& progress,
+                                       const auto& canceled) -> Result<ImportProgress> {
+    HIMM_RETURN_IF_ERROR(access.MayAdminister(caller, ImportRuleSetAction::kName));
+    return m.ImportRuleSet(rules, progress, canceled);
+  });
+  constexpr size_t kServed = std::tuple_size_v<AllServices> + std::tuple_size_v<AllActions>;
+  if (first_error.ok() && endpoints.size() != kServed) {
     return Status::Internal("the service table serves " + std::to_string(endpoints.size()) +
-                            " of " + std::to_string(std::tuple_size_v<AllServices>) + " services");
+                            " of " + std::to_string(kServed) + " services and actions");
   }
   return first_error;
 }
@@ -837,17 +469,25 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   impl->small_requests.max_bytes = limits.max_request_bytes;
   impl->bulk_requests.max_bytes = limits.max_bulk_request_bytes;
   impl->limits = limits;
-  impl->reply_wait_ms = options.reply_wait_ms;
-  impl->pool = &pool;
   impl->service = &service;
-  impl->clock = &clock;
-  impl->writer_qos = wire::ServiceWriterQos(options);
+  Edge& edge = impl->edge;
+  edge.pool = &pool;
+  edge.clock = &clock;
+  edge.accepting = &impl->accepting;
+  edge.reply_wait_ms = options.reply_wait_ms;
+  edge.reply_qos = wire::ServiceWriterQos(options);
   // Liveliness asserted by hand, with no lease: assert_liveliness() then sends a heartbeat
   // (ReplyGate). Offered MANUAL_BY_TOPIC matches every requested kind.
-  impl->writer_qos.liveliness().kind = dds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
+  edge.reply_qos.liveliness().kind = dds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
+  // ROS 2's defaults: feedback like any topic (RELIABLE, VOLATILE, 10 deep), status
+  // TRANSIENT_LOCAL and 1 deep (rcl_action_qos_profile_status_default).
+  impl->feedback_qos = wire::ServiceWriterQos(options, 10);
+  impl->status_qos = wire::TopicWriterQos(options, 1);
   impl->watch = std::make_unique<ParticipantWatch>(options.partition);
+  edge.watch = impl->watch.get();
   HIMM_ASSIGN_OR_RETURN(impl->participant,
                         wire::CreateParticipant(options, "himmd", impl->watch.get()));
+  edge.participant = impl->participant;
   std::unique_ptr<DdsServer> server(new DdsServer(std::move(impl)));
   Impl& s = *server->impl_;
   const bool secure = wire::UsesSecurity(s.participant);
@@ -857,17 +497,17 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   wire::DdsOptions served = options;
   served.security.enable = secure;
   wire::SetPartitions(wire::ServerPartitions(served), pub_qos, sub_qos);
-  s.publisher = s.participant->create_publisher(pub_qos);
-  s.subscriber = s.participant->create_subscriber(sub_qos);
-  if (s.publisher == nullptr || s.subscriber == nullptr) {
+  s.edge.publisher = s.participant->create_publisher(pub_qos);
+  s.edge.subscriber = s.participant->create_subscriber(sub_qos);
+  if (s.edge.publisher == nullptr || s.edge.subscriber == nullptr) {
     return Status::Internal("cannot create the DDS publisher and subscriber");
   }
   // Events first: a change made by the first request served is published.
-  HIMM_RETURN_IF_ERROR(s.events.Create(s.participant, s.publisher, options, clock.NowNs()));
+  HIMM_RETURN_IF_ERROR(s.events.Create(s.participant, s.edge.publisher, options, clock.NowNs()));
   service.SetEventSink([&events = s.events](MemoryEvent e) { events.Publish(std::move(e)); });
   HIMM_RETURN_IF_ERROR(s.ServeAll());
   HIMM_RETURN_IF_ERROR(
-      s.diagnostics.Create(s.participant, s.publisher, options, service, pool, clock));
+      s.diagnostics.Create(s.participant, s.edge.publisher, options, service, pool, clock));
   return server;
 }
 

@@ -251,6 +251,79 @@ Result<uint32_t> MemoryService::ImportRules(const std::vector<Rule>& rules) {
   return added;
 }
 
+Result<DistillResult> MemoryService::DistillRules(
+    const DistillGoal& goal, const std::function<void(const DistillProgress&)>& progress,
+    const Canceled& canceled) {
+  std::vector<std::string> ids = goal.episode_ids;
+  for (const std::string& id : ids) {
+    HIMM_RETURN_IF_ERROR(ValidateId(id, "goal.episode_ids", limits_));
+  }
+  if (ids.empty()) {
+    EpisodeFilter f;
+    f.split = goal.split;
+    f.environment_id = goal.environment_id;
+    f.page_size = 1000;
+    do {
+      HIMM_ASSIGN_OR_RETURN(EpisodePage page, ListEpisodes(f));
+      for (const Episode& e : page.episodes) {
+        if (e.ended()) ids.push_back(e.episode_id);
+      }
+      f.page_token = page.next_page_token;
+    } while (!f.page_token.empty());
+  }
+  DistillResult result;
+  DistillProgress p{.total = static_cast<uint32_t>(ids.size())};
+  for (const std::string& id : ids) {
+    if (canceled && canceled()) {
+      result.canceled = true;
+      break;
+    }
+    EpisodeExtraction e{.episode_id = id};
+    Result<ExtractionResult> r = ExtractRules(id);
+    if (!r.ok()) {
+      e.status = r.status();
+    } else {
+      e.already_extracted = r->already_extracted;
+      e.record = std::move(r->record);
+      e.added = static_cast<uint32_t>(r->added.size());
+      e.merged = static_cast<uint32_t>(r->merged.size());
+    }
+    result.tally.Count(e);
+    ++p.done;
+    p.tally = result.tally;
+    p.last = e;
+    result.episodes.push_back(std::move(e));
+    if (progress) progress(p);
+  }
+  return result;
+}
+
+Result<ImportProgress> MemoryService::ImportRuleSet(
+    const std::vector<Rule>& rules, const std::function<void(const ImportProgress&)>& progress,
+    const Canceled& canceled) {
+  ImportProgress p{.total = static_cast<uint32_t>(rules.size())};
+  for (size_t at = 0; at < rules.size(); at += kImportBatch) {
+    if (canceled && canceled()) {
+      p.canceled = true;
+      break;
+    }
+    const auto first = rules.begin() + static_cast<std::ptrdiff_t>(at);
+    const std::vector<Rule> batch(
+        first, first + static_cast<std::ptrdiff_t>(std::min(kImportBatch, rules.size() - at)));
+    Result<uint32_t> added = ImportRules(batch);
+    if (!added.ok()) {
+      return added.status().WithContext("rules " + std::to_string(at) + ".." +
+                                        std::to_string(at + batch.size() - 1) + " (the " +
+                                        std::to_string(p.done) + " before are stored)");
+    }
+    p.done += static_cast<uint32_t>(batch.size());
+    p.added += *added;
+    p.merged += static_cast<uint32_t>(batch.size()) - *added;
+    if (progress) progress(p);
+  }
+  return p;
+}
+
 std::vector<ComponentHealth> MemoryService::Diagnose(
     const std::vector<ServerInfo::Queue>& edge_queues) {
   std::vector<ComponentHealth> out;

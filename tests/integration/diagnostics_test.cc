@@ -10,7 +10,7 @@
 
 #include "../unit/test_util.h"
 #include "harness.h"
-#include "ros_diagnosticsPubSubTypes.h"
+#include "ros2/diagnostic_msgsPubSubTypes.h"
 #include "topic_reader.h"
 
 namespace himm::testing {

@@ -9,11 +9,13 @@
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "../unit/test_util.h"
 #include "harness.h"
 #include "himm/common/episode_format.h"
 #include "himm/common/image_codec.h"
+#include "himm/wire/actions.h"
 #include "himm_msgs/msg/EventsPubSubTypes.h"
 #include "synthetic_room.h"
 #include "topic_reader.h"
@@ -261,6 +263,87 @@ TEST_F(RulesTest, ChangeEventsReachHimmctlWatchLiveAndAPlainReaderThatJoinsLate)
     EXPECT_EQ(printed[i]["count"], expected[i].count);
     EXPECT_EQ(printed[i]["stamp_ns"], events[i].stamp_ns());
   }
+}
+
+// Rule extraction over a split is the ROS 2 action /himm/distill_rules: himmctl's progress
+// bar follows the goal's feedback, Ctrl-C cancels the goal after the episode in hand, and the
+// episodes extracted before the cancel stay extracted (a second run skips them). A plain
+// reader of the action's status topic sees both goals end, canceled and succeeded.
+TEST_F(RulesTest, RulesExtractFollowsTheActionsFeedbackAndCtrlCCancelsKeepingWhatWasDone) {
+  FakeChat chat;  // a slow model: each episode's extraction takes two answers of 300 ms
+  chat.Answer("write_pseudocode", {R"j({"pseudocode": "while not done: go(pick_frontier())",
+                  "variables": ["frontiers"], "functions": ["pick_frontier", "go"]})j",
+                                   200, 300});
+  chat.Answer("extract_rules", {R"({"rules": [{"key": "pick_frontier", "form": "if_then",
+                  "when": "the target is a sofa", "then": "search the living room first",
+                  "steps": [2]}]})",
+                                200, 300});
+  StartServer({"--set", "reasoner.extract_rules=remote", "--set", "reasoner.on_remote_failure=fail",
+               "--set", "reasoner.base_url=" + chat.base_url()});
+  constexpr uint32_t kEpisodes = 6;
+  for (uint32_t i = 1; i <= kEpisodes; ++i) StoreDeviatingEpisode("train-c-" + std::to_string(i));
+
+  ChildProcess ctl;
+  std::vector<std::string> args = DdsArgs(dds_, true);
+  args.insert(args.end(), {"rules", "extract", "--split", "train"});
+  const std::string out = tmp_.file("extract.out"), err = tmp_.file("extract.err");
+  ASSERT_TRUE(ctl.Start(HIMMCTL_BIN, args, out, err));
+  // Ctrl-C once the first episode's rule is stored.
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (std::chrono::steady_clock::now() < until) {
+    auto rules = client_->ListRules();
+    if (rules.ok() && !rules->empty()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_EQ(ctl.Stop(SIGINT), 130) << ReadTextFile(out) << ReadTextFile(err);
+  const std::string printed = ReadTextFile(out), logged = ReadTextFile(err);
+  EXPECT_NE(logged.find("canceling; the episodes extracted so far stay extracted"),
+            std::string::npos)
+      << logged;
+  EXPECT_NE(logged.find("/" + std::to_string(kEpisodes)), std::string::npos)
+      << "the progress bar, from the feedback: " << logged;
+  EXPECT_NE(printed.find("; canceled"), std::string::npos) << printed;
+
+  // What the canceled run finished stays: the second run skips exactly those.
+  std::vector<DistillProgress> feedback;
+  client::ActionControl<DistillProgress> control;
+  control.on_progress = [&](const DistillProgress& p) { feedback.push_back(p); };
+  auto again = client_->DistillRules({}, control, {10000});
+  ASSERT_TRUE(again.ok()) << again.status().ToString();
+  EXPECT_FALSE(again->canceled);
+  ASSERT_EQ(again->episodes.size(), kEpisodes);
+  const uint32_t before = again->tally.skipped;
+  EXPECT_GE(before, 1u) << "at least the episode whose rule was stored";
+  EXPECT_LT(before, kEpisodes) << "canceled mid-way, not at the end";
+  EXPECT_EQ(again->tally.extracted, kEpisodes - before);
+  EXPECT_EQ(again->tally.failed, 0u);
+  for (uint32_t i = 0; i < before; ++i) EXPECT_TRUE(again->episodes[i].already_extracted) << i;
+  ASSERT_EQ(feedback.size(), kEpisodes) << "one feedback per episode";
+  for (uint32_t i = 0; i < kEpisodes; ++i) {
+    EXPECT_EQ(feedback[i].done, i + 1);
+    EXPECT_EQ(feedback[i].total, kEpisodes);
+    EXPECT_EQ(feedback[i].last.episode_id, again->episodes[i].episode_id);
+  }
+  EXPECT_EQ(feedback.back().tally, again->tally);
+  auto records = client_->ListRules();
+  ASSERT_TRUE(records.ok());
+  EXPECT_EQ(records->size(), 1u) << "the same rule from every episode merges into one";
+  EXPECT_EQ(records->front().support, kEpisodes) << "each episode counted once";
+
+  // The status topic: the last array, kept for a late reader, has both goals ended.
+  TopicReader<wire::StatusArray, wire::StatusArrayType> status(
+      dds_, wire::ActionTopic("distill_rules", "status"), wire::TopicReaderQos(1));
+  const auto arrays = status.WaitFor(1, 10000);
+  ASSERT_FALSE(arrays.empty());
+  std::multiset<int> states;
+  for (const auto& g : arrays.back().status_list()) states.insert(g.status());
+  EXPECT_EQ(states, (std::multiset<int>{static_cast<int>(wire::GoalState::kSucceeded),
+                                        static_cast<int>(wire::GoalState::kCanceled)}));
+
+  // A goal that is not valid is accepted and ends aborted, with the reason.
+  auto bad = client_->DistillRules({.episode_ids = {"not an id!"}});
+  EXPECT_EQ(bad.status().code(), Code::kInvalidArgument) << bad.status().ToString();
+  EXPECT_NE(bad.status().message().find("goal.episode_ids"), std::string::npos);
 }
 
 TEST_F(RulesTest, TheRemoteExtractorWritesPAndIsSentItTheLogTheGroundTruthAndTheImages) {

@@ -5,10 +5,13 @@ find_package(CycloneDDS 0.10 CONFIG REQUIRED)
 # Cyclone's idlc on the same IDL himmd is built from: @final classic CDR, no type information
 # (Fast DDS 2.9 sends none either); types registered under the ROS 2 names at run time.
 idlc_generate(TARGET himm_cyclone_types
-  FILES ${PROJECT_SOURCE_DIR}/idl/himm_msgs/msg/Types.idl
+  FILES ${PROJECT_SOURCE_DIR}/idl/ros2/builtin_interfaces.idl
+        ${PROJECT_SOURCE_DIR}/idl/ros2/action_msgs.idl
+        ${PROJECT_SOURCE_DIR}/idl/himm_msgs/msg/Types.idl
         ${PROJECT_SOURCE_DIR}/idl/himm_msgs/srv/Server.idl
         ${PROJECT_SOURCE_DIR}/idl/himm_msgs/srv/Episodes.idl
         ${PROJECT_SOURCE_DIR}/idl/himm_msgs/srv/Episodic.idl
+        ${PROJECT_SOURCE_DIR}/idl/himm_msgs/action/RuleActions.idl
   INCLUDES ${PROJECT_SOURCE_DIR}/idl
   BASE_DIR ${PROJECT_SOURCE_DIR}/idl
   DEFAULT_EXTENSIBILITY final
@@ -20,15 +23,28 @@ idlc_generate(TARGET himm_rmw_cyclonedds_types
   FILES ${CMAKE_CURRENT_SOURCE_DIR}/rmw_server.idl
         ${CMAKE_CURRENT_SOURCE_DIR}/rmw_episodes.idl
         ${CMAKE_CURRENT_SOURCE_DIR}/rmw_episodic.idl
+        ${CMAKE_CURRENT_SOURCE_DIR}/rmw_actions.idl
   INCLUDES ${PROJECT_SOURCE_DIR}/idl
   DEFAULT_EXTENSIBILITY final
   NO_TYPE_INFO)
 target_link_libraries(himm_rmw_cyclonedds_types INTERFACE himm_cyclone_types)
 
+add_library(himm_cyclone_common STATIC cyclone_common.c)
+set_target_properties(himm_cyclone_common PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+target_link_libraries(himm_cyclone_common PUBLIC CycloneDDS::ddsc)
+
 add_executable(himm-cyclone-client cyclone_client.c)
 set_target_properties(himm-cyclone-client PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
-target_link_libraries(himm-cyclone-client PRIVATE himm_cyclone_types himm_rmw_cyclonedds_types
-                      CycloneDDS::ddsc)
+target_link_libraries(himm-cyclone-client PRIVATE himm_cyclone_common himm_cyclone_types
+                      himm_rmw_cyclonedds_types)
+
+# A ROS 2 action client on rmw_cyclonedds_cpp's layout, running /himm/distill_rules.
+add_executable(himm-cyclone-action-client cyclone_action_client.c)
+# open_memstream is POSIX 2008.
+set_target_properties(himm-cyclone-action-client PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+target_compile_definitions(himm-cyclone-action-client PRIVATE _POSIX_C_SOURCE=200809L)
+target_link_libraries(himm-cyclone-action-client PRIVATE himm_cyclone_common himm_cyclone_types
+                      himm_rmw_cyclonedds_types)
 
 # The Cyclone client against himmd, as fresh processes: first call answered, answers as
 # himmctl's.
@@ -38,12 +54,13 @@ target_compile_definitions(himm_interop_tests PRIVATE
   HIMMCTL_BIN="$<TARGET_FILE:himmctl>"
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
   HIMM_CYCLONE_CLIENT_BIN="$<TARGET_FILE:himm-cyclone-client>"
+  HIMM_CYCLONE_ACTION_CLIENT_BIN="$<TARGET_FILE:himm-cyclone-action-client>"
   HIMM_RMW_FASTRTPS_CLIENT_BIN="$<TARGET_FILE:himm-rmw-fastrtps-client>"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_interop_tests PRIVATE
   himm_test_util himm_client nlohmann_json::nlohmann_json GTest::gtest_main)
 add_dependencies(himm_interop_tests himmd himmctl himm-make-episode himm-cyclone-client
-                 himm-rmw-fastrtps-client)
+                 himm-cyclone-action-client himm-rmw-fastrtps-client)
 gtest_discover_tests(himm_interop_tests DISCOVERY_TIMEOUT 30
   PROPERTIES LABELS "integration;interop" TIMEOUT 300)
 

@@ -30,6 +30,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "cyclone_common.h"
 #include "dds/dds.h"
 #include "himm_msgs/srv/Episodes.h"
 #include "himm_msgs/srv/Episodic.h"
@@ -39,38 +40,12 @@
 #include "rmw_server.h"
 
 typedef struct Options {
-  uint32_t domain;
-  const char* partition;
-  const char* interface;
-  const char* peer;
+  Connection c;
   const char* episode;
   uint32_t step;
-  int resend_ms; /* first resend interval; 0 = never resend */
-  int deadline_ms;
-  int discovery_ms;
+  int resend_ms;       /* first resend interval; 0 = never resend */
   bool rmw_cyclonedds; /* rmw_cyclonedds_cpp's sample layout and correlation */
 } Options;
-
-/* rmw_cyclonedds's request header, in front of every request and reply message. */
-typedef struct RmwHeader {
-  uint64_t guid;
-  int64_t seq;
-} RmwHeader;
-#define RMW_PREFIX sizeof(RmwHeader)
-
-/* One service as seen from a client: its topics under ROS 2 names and types. */
-typedef struct Service {
-  const char* name; /* "server_status" */
-  const dds_topic_descriptor_t* request_type;
-  const dds_topic_descriptor_t* reply_type;
-  char request_type_name[128];
-  char reply_type_name[128];
-  size_t reply_status_offset; /* of ReplyStatus in the reply struct */
-  dds_entity_t writer;
-  dds_entity_t reader;
-  dds_entity_t waitset;
-  uint64_t writer_iid; /* rmw_cyclonedds: the guid of this client's requests */
-} Service;
 
 typedef struct CallResult {
   double ms;
@@ -78,77 +53,6 @@ typedef struct CallResult {
   int32_t code;
   char message[512];
 } CallResult;
-
-static double NowMs(void) {
-  struct timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
-}
-
-static void Die(int code, const char* what, dds_return_t rc) {
-  fprintf(stderr, "himm-cyclone-client: %s: %s\n", what, rc < 0 ? dds_strretcode(rc) : "");
-  exit(code);
-}
-
-/* The descriptor idlc generated for `d` (the message, or its rmw_cyclonedds wrapper), under
- * the type name ROS 2 registers for the message `plain`: "himm_msgs::srv::X" becomes
- * "himm_msgs::srv::dds_::X_". Type information stays out (idlc -t). */
-static const dds_topic_descriptor_t* Renamed(const dds_topic_descriptor_t* d,
-                                             const dds_topic_descriptor_t* plain, char* name,
-                                             size_t cap) {
-  const char* sep = strrchr(plain->m_typename, ':');
-  const size_t module_len = (size_t)(sep - plain->m_typename) + 1;
-  snprintf(name, cap, "%.*sdds_::%s_", (int)module_len, plain->m_typename, sep + 1);
-  dds_topic_descriptor_t r = {
-      .m_size = d->m_size,
-      .m_align = d->m_align,
-      .m_flagset = d->m_flagset,
-      .m_nkeys = d->m_nkeys,
-      .m_typename = name,
-      .m_keys = d->m_keys,
-      .m_nops = d->m_nops,
-      .m_ops = d->m_ops,
-      .m_meta = d->m_meta,
-  };
-  dds_topic_descriptor_t* copy = malloc(sizeof *copy); /* lives as long as the process */
-  if (copy == NULL) Die(1, "allocate a type descriptor", 0);
-  memcpy(copy, &r, sizeof r);
-  return copy;
-}
-
-static void CreateService(dds_entity_t participant, dds_entity_t publisher, dds_entity_t subscriber,
-                          const char* user_data, Service* s) {
-  char topic[160];
-  dds_qos_t* qos = dds_create_qos();
-  /* docs/protocol.md's service QoS: ROS 2 services_default (depth 10 matches himmd's 64). */
-  dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
-  dds_qset_durability(qos, DDS_DURABILITY_VOLATILE);
-  dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 10);
-  if (user_data != NULL) dds_qset_userdata(qos, user_data, strlen(user_data));
-  snprintf(topic, sizeof topic, "rq/himm/%sRequest", s->name);
-  dds_entity_t req = dds_create_topic(participant, s->request_type, topic, NULL, NULL);
-  if (req < 0) Die(1, "create the request topic", req);
-  snprintf(topic, sizeof topic, "rr/himm/%sReply", s->name);
-  dds_entity_t rep = dds_create_topic(participant, s->reply_type, topic, NULL, NULL);
-  if (rep < 0) Die(1, "create the reply topic", rep);
-  s->writer = dds_create_writer(publisher, req, qos, NULL);
-  if (s->writer < 0) Die(1, "create the request writer", s->writer);
-  s->reader = dds_create_reader(subscriber, rep, qos, NULL);
-  if (s->reader < 0) Die(1, "create the reply reader", s->reader);
-  dds_delete_qos(qos);
-  if (dds_get_instance_handle(s->writer, &s->writer_iid) < 0) Die(1, "read the writer's handle", 0);
-  s->waitset = dds_create_waitset(participant);
-  dds_entity_t cond = dds_create_readcondition(s->reader, DDS_ANY_STATE);
-  dds_waitset_attach(s->waitset, cond, 0);
-}
-
-static bool Matched(const Service* s) {
-  dds_publication_matched_status_t pub;
-  dds_subscription_matched_status_t sub;
-  if (dds_get_publication_matched_status(s->writer, &pub) < 0) return false;
-  if (dds_get_subscription_matched_status(s->reader, &sub) < 0) return false;
-  return pub.current_count > 0 && sub.current_count > 0;
-}
 
 /* Sends `request` (whose first member is its RequestHeader) and waits for its reply; calls
  * `use` on the reply before the loan is returned. */
@@ -165,7 +69,7 @@ static CallResult Call(Service* s, void* request, const Options* o,
   }
   CallResult r = {.code = -1, .message = "no reply before the deadline"};
   const double t0 = NowMs();
-  const double deadline = t0 + o->deadline_ms;
+  const double deadline = t0 + o->c.deadline_ms;
   int interval = o->resend_ms;
   double next_send = t0;
   while (NowMs() < deadline) {
@@ -210,20 +114,6 @@ static CallResult Call(Service* s, void* request, const Options* o,
 }
 
 /* JSON output. */
-static void JsonString(FILE* f, const char* s) {
-  fputc('"', f);
-  for (const unsigned char* p = (const unsigned char*)(s != NULL ? s : ""); *p != 0; ++p) {
-    if (*p == '"' || *p == '\\') {
-      fprintf(f, "\\%c", *p);
-    } else if (*p < 0x20) {
-      fprintf(f, "\\u%04x", *p);
-    } else {
-      fputc(*p, f);
-    }
-  }
-  fputc('"', f);
-}
-
 static void PrintCall(FILE* f, const char* name, const CallResult* r) {
   fprintf(f, "\"%s\":{\"ms\":%.3f,\"attempts\":%d,\"code\":%" PRId32 ",\"message\":", name, r->ms,
           r->attempts, r->code);
@@ -296,18 +186,9 @@ static void Usage(void) {
           "sends and takes samples as rmw_cyclonedds_cpp lays them out.\n");
 }
 
-static bool ParseInt(const char* s, long lo, long hi, long* out) {
-  char* end = NULL;
-  errno = 0;
-  const long v = strtol(s, &end, 10);
-  if (errno != 0 || end == s || *end != 0 || v < lo || v > hi) return false;
-  *out = v;
-  return true;
-}
-
 static Options ParseOptions(int argc, char** argv) {
-  Options o = {.partition = "", .resend_ms = 250, .deadline_ms = 5000, .discovery_ms = 20000};
-  bool have_domain = false;
+  Options o = {.c = {.partition = "", .deadline_ms = 5000, .discovery_ms = 20000},
+               .resend_ms = 250};
   for (int i = 1; i < argc; ++i) {
     const char* a = argv[i];
     if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
@@ -320,16 +201,8 @@ static Options ParseOptions(int argc, char** argv) {
     }
     const char* v = argv[++i];
     long n = 0;
-    if (strcmp(a, "--domain") == 0 && ParseInt(v, 0, 232, &n)) {
-      o.domain = (uint32_t)n;
-      have_domain = true;
-    } else if (strcmp(a, "--partition") == 0) {
-      o.partition = v;
-    } else if (strcmp(a, "--interface") == 0) {
-      o.interface = v;
-    } else if (strcmp(a, "--peer") == 0) {
-      o.peer = v;
-    } else if (strcmp(a, "--episode") == 0) {
+    if (ParseConnectionOption(a, v, &o.c)) continue;
+    if (strcmp(a, "--episode") == 0) {
       o.episode = v;
     } else if (strcmp(a, "--step") == 0 && ParseInt(v, 0, 1L << 31, &n)) {
       o.step = (uint32_t)n;
@@ -338,51 +211,17 @@ static Options ParseOptions(int argc, char** argv) {
       o.rmw_cyclonedds = strcmp(v, "cyclonedds") == 0;
     } else if (strcmp(a, "--resend-ms") == 0 && ParseInt(v, 0, 600000, &n)) {
       o.resend_ms = (int)n;
-    } else if (strcmp(a, "--deadline-ms") == 0 && ParseInt(v, 1, 600000, &n)) {
-      o.deadline_ms = (int)n;
-    } else if (strcmp(a, "--discovery-ms") == 0 && ParseInt(v, 1, 600000, &n)) {
-      o.discovery_ms = (int)n;
     } else {
       fprintf(stderr, "himm-cyclone-client: bad option or value: %s %s\n", a, v);
       Usage();
       exit(2);
     }
   }
-  if (!have_domain || o.episode == NULL) {
+  if (!o.c.have_domain || o.episode == NULL) {
     Usage();
     exit(2);
   }
   return o;
-}
-
-/* The domain's configuration: loopback interface and unicast peers when given. */
-static dds_entity_t CreateParticipant(const Options* o) {
-  char config[1024] = "";
-  if (o->interface != NULL || o->peer != NULL) {
-    char iface[256] = "";
-    char peers[256] = "";
-    if (o->interface != NULL) {
-      snprintf(iface, sizeof iface,
-               "<Interfaces><NetworkInterface address=\"%s\"/></Interfaces>"
-               "<AllowMulticast>false</AllowMulticast>",
-               o->interface);
-    }
-    if (o->peer != NULL) {
-      snprintf(peers, sizeof peers,
-               "<ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>60"
-               "</MaxAutoParticipantIndex><Peers><Peer address=\"%s\"/></Peers>",
-               o->peer);
-    }
-    snprintf(config, sizeof config,
-             "<CycloneDDS><Domain><General>%s</General><Discovery>%s</Discovery></Domain>"
-             "</CycloneDDS>",
-             iface, peers);
-  }
-  const dds_entity_t domain = dds_create_domain(o->domain, config[0] != 0 ? config : NULL);
-  if (domain < 0) Die(1, "create the domain", domain);
-  const dds_entity_t participant = dds_create_participant(o->domain, NULL, NULL);
-  if (participant < 0) Die(1, "create the participant", participant);
-  return participant;
 }
 
 /* Deletes the participant and the domain made for it (every Cyclone entity), then the renamed
@@ -397,6 +236,7 @@ static void DeleteAll(dds_entity_t participant, Service services[4]) {
 }
 
 int main(int argc, char** argv) {
+  cyclone_program = "himm-cyclone-client";
   const Options o = ParseOptions(argc, argv);
   char client_id[64];
   snprintf(client_id, sizeof client_id, "cyclone-%ld", (long)getpid());
@@ -424,17 +264,12 @@ int main(int argc, char** argv) {
   };
   /* rmw_cyclonedds announces a client's id in the user data of both its endpoints. */
   char user_data[80];
-  srand((unsigned)getpid() ^ (unsigned)time(NULL));
-  int len = snprintf(user_data, sizeof user_data, "clientid=%02x", rand() & 0xff);
-  for (int i = 1; i < 16; ++i) {
-    len += snprintf(user_data + len, sizeof user_data - (size_t)len, ".%x", rand() & 0xff);
-  }
-  snprintf(user_data + len, sizeof user_data - (size_t)len, ";");
+  RmwClientIdUserData(user_data, sizeof user_data);
 
   const double t0 = NowMs();
-  const dds_entity_t participant = CreateParticipant(&o);
+  const dds_entity_t participant = CreateParticipant(o.c.domain, o.c.interface, o.c.peer);
   dds_qos_t* qos = dds_create_qos();
-  if (o.partition[0] != 0) dds_qset_partition1(qos, o.partition);
+  if (o.c.partition[0] != 0) dds_qset_partition1(qos, o.c.partition);
   const dds_entity_t publisher = dds_create_publisher(participant, qos, NULL);
   const dds_entity_t subscriber = dds_create_subscriber(participant, qos, NULL);
   dds_delete_qos(qos);
@@ -448,14 +283,14 @@ int main(int argc, char** argv) {
     CreateService(participant, publisher, subscriber, o.rmw_cyclonedds ? user_data : NULL, s);
   }
   bool all = false;
-  while (!all && NowMs() - t0 < o.discovery_ms) {
+  while (!all && NowMs() - t0 < o.c.discovery_ms) {
     all = true;
     for (int i = 0; i < 4; ++i) all = all && Matched(&services[i]);
     if (!all) dds_sleepfor(DDS_MSECS(2));
   }
   const double discovery_ms = NowMs() - t0;
   if (!all) {
-    fprintf(stderr, "himm-cyclone-client: no himmd matched within %d ms\n", o.discovery_ms);
+    fprintf(stderr, "himm-cyclone-client: no himmd matched within %d ms\n", o.c.discovery_ms);
     DeleteAll(participant, services);
     return 3;
   }

@@ -1,7 +1,9 @@
 #include "cdr_samples.h"
 
+#include <algorithm>
 #include <tuple>
 
+#include "himm/wire/actions.h"
 #include "himm/wire/services.h"
 
 namespace himm::testing {
@@ -45,6 +47,7 @@ class Writer {
       case CdrKind::kBool:
         out_.push_back(static_cast<uint8_t>(rng_() & 1));
         break;
+      case CdrKind::kInt8:
       case CdrKind::kUint8:
         out_.push_back(static_cast<uint8_t>(rng_()));
         break;
@@ -76,7 +79,7 @@ class Writer {
     for (uint32_t i = 0; i < s.field_count; ++i) {
       const CdrField& f = wire::CdrFields()[s.first_field + i];
       if (!f.sequence) {
-        Value(f);
+        for (uint32_t k = 0; k < std::max<uint32_t>(f.array, 1); ++k) Value(f);
         continue;
       }
       const uint32_t n = Count(f.bound);
@@ -106,6 +109,18 @@ std::vector<std::unique_ptr<eprosima::fastdds::dds::TopicDataType>> AllServiceTy
         (types.push_back(std::make_unique<typename decltype(svc)::ResponseType>()), ...);
       },
       wire::AllServices{});
+  std::apply(
+      [&types](auto... act) {
+        (types.push_back(std::make_unique<typename decltype(act)::SendGoalRequestType>()), ...);
+        (types.push_back(std::make_unique<typename decltype(act)::SendGoalResponseType>()), ...);
+        (types.push_back(std::make_unique<typename decltype(act)::GetResultRequestType>()), ...);
+        (types.push_back(std::make_unique<typename decltype(act)::GetResultResponseType>()), ...);
+        (types.push_back(std::make_unique<typename decltype(act)::FeedbackMessageType>()), ...);
+      },
+      wire::AllActions{});
+  types.push_back(std::make_unique<wire::CancelRequestType>());
+  types.push_back(std::make_unique<wire::CancelResponseType>());
+  types.push_back(std::make_unique<wire::StatusArrayType>());
   return types;
 }
 

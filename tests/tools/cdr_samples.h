@@ -21,7 +21,8 @@ namespace himm::testing {
 std::vector<uint8_t> RandomCdr(const wire::CdrStruct& type, std::mt19937& rng, bool little,
                                uint32_t max_elements = 3);
 
-// The generated type support of every request and reply of every service (36 of them).
+// The generated type support of every request and reply of every service, and of every
+// sample of every action (its services' requests and replies, feedback, status).
 std::vector<std::unique_ptr<eprosima::fastdds::dds::TopicDataType>> AllServiceTypes();
 
 // The bytes `type` (a generated or checked type support) writes for `msg`, encapsulation

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "cdr_samples.h"
+#include "himm/wire/actions.h"
 #include "himm/wire/checked_type.h"
 #include "himm/wire/rmw_samples.h"
 #include "himm/wire/services.h"
@@ -74,7 +75,33 @@ TEST(CdrCheckTest, TablesAgreeWithTheGeneratedCode) {
       ++round_trips;
     }
   }
-  EXPECT_EQ(round_trips, 2 * std::tuple_size_v<wire::AllServices> * 40);
+  const size_t types = 2 * std::tuple_size_v<wire::AllServices> +
+                       5 * std::tuple_size_v<wire::AllActions> + 3;  // + cancel, status
+  EXPECT_EQ(AllServiceTypes().size(), types);
+  EXPECT_EQ(round_trips, static_cast<int>(types) * 40);
+}
+
+// A fixed array (an action's goal id, uint8[16]) has no length on the wire: its elements
+// follow one another, every one of them must be there, and the check says which is missing.
+TEST(CdrCheckTest, FixedArraysAreTheirElementsWithNoLength) {
+  DistillRulesAction::GetResultRequestType type;
+  DistillRulesAction::GetResultRequest req;
+  for (uint8_t i = 0; i < 16; ++i) req.goal_id().uuid()[i] = static_cast<uint8_t>(0xa0 + i);
+  auto b = Serialize(type, req);
+  ASSERT_EQ(b.size(), 4u + 16u) << "no length before the 16 bytes";
+  EXPECT_EQ(b[4], 0xa0);
+  EXPECT_EQ(b[19], 0xaf);
+  const CdrStruct& schema = Schema(type.getName());
+  EXPECT_TRUE(CheckCdr(schema, b).ok()) << CheckCdr(schema, b).ToString();
+  b.pop_back();
+  const Status st = CheckCdr(schema, b);
+  EXPECT_EQ(st.code(), Code::kInvalidArgument);
+  EXPECT_NE(st.message().find("goal_id.uuid[15]"), std::string::npos) << st.message();
+  // An int8 field (the goal status) is one byte like uint8.
+  DistillRulesAction::GetResultResponseType reply_type;
+  DistillRulesAction::GetResultResponse reply;
+  reply.status(static_cast<int8_t>(GoalState::kCanceled));
+  EXPECT_TRUE(CheckCdr(Schema(reply_type.getName()), Serialize(reply_type, reply)).ok());
 }
 
 TEST(CdrCheckTest, AcceptsWhatTheGeneratedCodeWrites) {

@@ -1,5 +1,6 @@
 // The ROS 2 interface package (ros/himm_msgs) must describe the same CDR as the IDL that
-// himmd is built from: the same structs, fields in the same order, the same types.
+// himmd is built from: the same structs, fields in the same order, the same types; for
+// actions also the structs rosidl generates around goal, result and feedback.
 
 #include <gtest/gtest.h>
 
@@ -11,6 +12,7 @@
 #include <sstream>
 #include <tuple>
 
+#include "himm/wire/actions.h"
 #include "himm/wire/services.h"
 
 namespace himm {
@@ -30,9 +32,9 @@ std::string Slurp(const fs::path& p) {
 // IDL type as the ROS 2 interface language writes it.
 std::string RosType(std::string idl) {
   static const std::map<std::string, std::string> kPrimitives = {
-      {"string", "string"}, {"boolean", "bool"},  {"uint8", "uint8"},
-      {"int32", "int32"},   {"uint32", "uint32"}, {"int64", "int64"},
-      {"uint64", "uint64"}, {"float", "float32"}, {"double", "float64"}};
+      {"string", "string"}, {"boolean", "bool"},  {"int8", "int8"},   {"uint8", "uint8"},
+      {"int32", "int32"},   {"uint32", "uint32"}, {"int64", "int64"}, {"uint64", "uint64"},
+      {"float", "float32"}, {"double", "float64"}};
   std::smatch m;
   if (std::regex_match(idl, m, std::regex(R"(sequence<\s*([\w:]+)\s*,\s*(\d+)\s*>)"))) {
     return RosType(m[1]) + "[<=" + std::string(m[2]) + "]";
@@ -114,8 +116,57 @@ TEST_F(RosInterfaceTest, EveryServiceMatchesItsIdlRequestAndResponse) {
   EXPECT_EQ(seen, std::tuple_size_v<wire::AllServices>) << "a .srv file per service";
 }
 
+// An .action file holds goal, result and feedback; the IDL has them and the five structs
+// rosidl generates around them for the action's services and feedback topic.
+TEST_F(RosInterfaceTest, EveryActionMatchesItsIdlGoalResultFeedbackAndWrappers) {
+  size_t seen = 0;
+  for (const auto& entry : fs::directory_iterator(root_ / "ros/himm_msgs/action")) {
+    const std::string name = entry.path().stem();
+    const std::string text = Slurp(entry.path());
+    const auto first = text.find("\n---\n");
+    ASSERT_NE(first, std::string::npos) << name;
+    const auto second = text.find("\n---\n", first + 5);
+    ASSERT_NE(second, std::string::npos) << name;
+    EXPECT_EQ(ParseRos(text.substr(0, first)), idl_[name + "_Goal"]) << name << " goal";
+    EXPECT_EQ(ParseRos(text.substr(first + 5, second - first - 5)), idl_[name + "_Result"])
+        << name << " result";
+    EXPECT_EQ(ParseRos(text.substr(second + 5)), idl_[name + "_Feedback"]) << name << " feedback";
+    EXPECT_EQ(idl_[name + "_SendGoal_Request"],
+              (Fields{{"UUID", "goal_id"}, {name + "_Goal", "goal"}}))
+        << name;
+    EXPECT_EQ(idl_[name + "_SendGoal_Response"], (Fields{{"bool", "accepted"}, {"Time", "stamp"}}))
+        << name;
+    EXPECT_EQ(idl_[name + "_GetResult_Request"], (Fields{{"UUID", "goal_id"}})) << name;
+    EXPECT_EQ(idl_[name + "_GetResult_Response"],
+              (Fields{{"int8", "status"}, {name + "_Result", "result"}}))
+        << name;
+    EXPECT_EQ(idl_[name + "_FeedbackMessage"],
+              (Fields{{"UUID", "goal_id"}, {name + "_Feedback", "feedback"}}))
+        << name;
+    ++seen;
+  }
+  EXPECT_EQ(seen, std::tuple_size_v<wire::AllActions>) << "an .action file per action";
+}
+
 TEST_F(RosInterfaceTest, EveryIdlStructHasARosCounterpart) {
+  const std::vector<std::string> kActionParts = {"_SendGoal_Request",
+                                                 "_SendGoal_Response",
+                                                 "_GetResult_Request",
+                                                 "_GetResult_Response",
+                                                 "_FeedbackMessage",
+                                                 "_Goal",
+                                                 "_Result",
+                                                 "_Feedback"};
   for (const auto& [name, fields] : idl_) {
+    const auto part = std::find_if(kActionParts.begin(), kActionParts.end(), [&](const auto& p) {
+      return name.size() > p.size() && name.compare(name.size() - p.size(), p.size(), p) == 0;
+    });
+    if (part != kActionParts.end()) {
+      const fs::path file =
+          root_ / "ros/himm_msgs/action" / (name.substr(0, name.size() - part->size()) + ".action");
+      EXPECT_TRUE(fs::exists(file)) << name << " has no " << file;
+      continue;
+    }
     const auto under = name.rfind('_');
     const bool service_part = under != std::string::npos && (name.substr(under) == "_Request" ||
                                                              name.substr(under) == "_Response");
@@ -143,9 +194,21 @@ TEST(SecurityRolesTest, EveryServiceHasItsRoles) {
   std::vector<std::string> names;
   std::apply([&](auto... svc) { (names.emplace_back(decltype(svc)::kName), ...); },
              wire::AllServices{});
+  std::vector<std::string> admin_only = {"delete_episode", "extract_rules", "delete_rule",
+                                         "import_rules", "backup_database"};
+  // An action's three services; the keystore grants its feedback and status topics with
+  // send_goal.
+  std::apply(
+      [&](auto... act) {
+        for (const std::string_view action : {decltype(act)::kName...}) {
+          for (const char* part : {"send_goal", "get_result", "cancel_goal"}) {
+            names.push_back(wire::ActionService(action, part));
+            admin_only.push_back(names.back());
+          }
+        }
+      },
+      wire::AllActions{});
   EXPECT_EQ(roles.size(), names.size());
-  const std::vector<std::string> admin_only = {"delete_episode", "extract_rules", "delete_rule",
-                                               "import_rules", "backup_database"};
   for (const std::string& name : names) {
     ASSERT_TRUE(roles.count(name)) << name << " has no roles in deploy/security/roles.txt";
     const bool admin = std::find(admin_only.begin(), admin_only.end(), name) != admin_only.end();

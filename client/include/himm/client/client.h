@@ -72,6 +72,18 @@ class EventWatch {
   virtual uint64_t unreadable() const = 0;
 };
 
+// Following and steering one long operation (a ROS 2 action of himmd, docs/protocol.md
+// "Actions"), both optional.
+template <typename Progress>
+struct ActionControl {
+  // After each step, on a DDS thread, in order.
+  std::function<void(const Progress&)> on_progress;
+  // Looked at every 50 ms while the goal runs; once it returns true the goal is canceled
+  // (what its finished steps stored stays) and the call returns what was done, `canceled`
+  // set.
+  std::function<bool()> cancel;
+};
+
 // Thread-safe: calls may be made from any number of threads at once.
 class Client {
  public:
@@ -125,6 +137,19 @@ class Client {
   Result<bool> DeleteRule(const std::string& rule_id, CallOptions call = {});
   // Returns how many were added; the rest merged into near-duplicates.
   Result<uint32_t> ImportRules(const std::vector<Rule>& rules, CallOptions call = {});
+
+  // The long operations, as himmd's actions. `call.timeout_ms` bounds finding himmd and
+  // each of its answers, not the goal, which runs as long as it takes.
+  // Rule extraction over many episodes (/himm/distill_rules): each episode's outcome, a
+  // failed one included; an error only when the goal itself is refused.
+  Result<DistillResult> DistillRules(const DistillGoal& goal,
+                                     const ActionControl<DistillProgress>& control = {},
+                                     CallOptions call = {});
+  // A large rule set stored in batches (/himm/import_rule_set); `done` counts the rules
+  // stored or merged.
+  Result<ImportProgress> ImportRuleSet(const std::vector<Rule>& rules,
+                                       const ActionControl<ImportProgress>& control = {},
+                                       CallOptions call = {});
 
   // Subscribes to himmd's change events (/himm/events: episodes begun, ended and deleted,
   // rules added and deleted). `on_event` runs on a DDS thread, one event at a time in

@@ -410,6 +410,78 @@ struct ExtractionResult {
   bool operator==(const ExtractionResult&) const = default;
 };
 
+// The episodes rule extraction over many runs through (the action /himm/distill_rules):
+// `episode_ids` exactly, or else the ended episodes of `split` (and `environment_id`).
+struct DistillGoal {
+  Split split = Split::kTrain;
+  std::string environment_id{};  // empty = any
+  std::vector<std::string> episode_ids{};
+
+  bool operator==(const DistillGoal&) const = default;
+};
+
+// What rule extraction over many episodes did with one; a failure does not stop the others.
+struct EpisodeExtraction {
+  std::string episode_id{};
+  Status status{};
+  bool already_extracted = false;
+  ExtractionRecord record{};
+  uint32_t added = 0;
+  uint32_t merged = 0;
+
+  bool operator==(const EpisodeExtraction&) const = default;
+};
+
+// Episodes extracted, skipped (extracted before), failed, and the rules they added and
+// merged into near-duplicates.
+struct ExtractionTally {
+  uint32_t extracted = 0;
+  uint32_t skipped = 0;
+  uint32_t failed = 0;
+  uint32_t added = 0;
+  uint32_t merged = 0;
+
+  void Count(const EpisodeExtraction& e) {
+    if (!e.status.ok()) {
+      ++failed;
+    } else {
+      ++(e.already_extracted ? skipped : extracted);
+    }
+    added += e.added;
+    merged += e.merged;
+  }
+  bool operator==(const ExtractionTally&) const = default;
+};
+
+// After each episode of a DistillGoal.
+struct DistillProgress {
+  uint32_t done = 0;
+  uint32_t total = 0;
+  EpisodeExtraction last{};
+  ExtractionTally tally{};
+
+  bool operator==(const DistillProgress&) const = default;
+};
+
+struct DistillResult {
+  std::vector<EpisodeExtraction> episodes{};  // in the order they ran
+  ExtractionTally tally{};
+  bool canceled = false;  // stopped before the last episode; the finished ones stay
+
+  bool operator==(const DistillResult&) const = default;
+};
+
+// After each batch of a rule-set import (the action /himm/import_rule_set), and at its end.
+struct ImportProgress {
+  uint32_t done = 0;  // rules stored or merged
+  uint32_t total = 0;
+  uint32_t added = 0;
+  uint32_t merged = 0;
+  bool canceled = false;  // at the end: stopped before the last batch; the stored ones stay
+
+  bool operator==(const ImportProgress&) const = default;
+};
+
 struct RuleQuery {
   std::string question;
   Embedding question_embedding;  // optional, in the server's rule space

@@ -64,6 +64,8 @@ class [[nodiscard]] Status {
   bool IsNotFound() const { return code_ == Code::kNotFound; }
   bool IsInvalidArgument() const { return code_ == Code::kInvalidArgument; }
 
+  bool operator==(const Status&) const = default;
+
   // "INVALID_ARGUMENT: pose.position.x is NaN", or "OK".
   std::string ToString() const;
 

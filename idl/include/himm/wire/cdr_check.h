@@ -24,6 +24,7 @@ namespace himm::wire {
 // The kinds of field the himm IDL uses.
 enum class CdrKind : uint8_t {
   kBool,
+  kInt8,
   kUint8,
   kInt32,
   kUint32,
@@ -38,9 +39,10 @@ enum class CdrKind : uint8_t {
 struct CdrField {
   const char* name;
   CdrKind kind;
-  bool sequence;   // sequence<kind>
-  uint32_t bound;  // most elements of a bounded sequence; 0 = unbounded
-  int32_t type;    // index into CdrStructs() when kind is kStruct, else -1
+  bool sequence;       // sequence<kind>
+  uint32_t bound;      // most elements of a bounded sequence; 0 = unbounded
+  int32_t type;        // index into CdrStructs() when kind is kStruct, else -1
+  uint32_t array = 0;  // elements of a fixed array kind[array] (no length on the wire); 0 = none
 };
 
 struct CdrStruct {

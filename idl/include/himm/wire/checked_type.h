@@ -33,7 +33,8 @@ void SetDecodeError(Status status);
 }  // namespace internal
 
 // `Msg` is a generated message, `Base` its generated PubSubType. When its first field is
-// `header` (every request and reply) a sample with an intact header is salvaged as above;
+// `header` (every request and reply) or an action goal's `goal_id`, a sample with that field
+// intact is salvaged as above;
 // other messages (change events) are delivered whole or dropped. Thread-safe as Fast DDS requires
 // of type supports: no mutable state besides the thread-local decode error.
 template <typename Msg, typename Base>
@@ -70,7 +71,9 @@ class CheckedType final : public Base {
     auto* msg = static_cast<Msg*>(data);
     *msg = Msg();
     if constexpr (requires { msg->header(); }) {
-      if (Salvage(payload, bytes, msg, status)) return true;
+      if (Salvage(payload, bytes, msg, msg->header(), status)) return true;
+    } else if constexpr (requires { msg->goal_id(); }) {  // an action's goal
+      if (Salvage(payload, bytes, msg, msg->goal_id(), status)) return true;
     }
     if (on_dropped_) on_dropped_(status);
     return false;
@@ -79,8 +82,9 @@ class CheckedType final : public Base {
  private:
   // The header is read even from an oversized sample: it is received already, and its
   // sender deserves to hear why nothing happens.
+  template <typename Field>
   bool Salvage(eprosima::fastrtps::rtps::SerializedPayload_t* payload,
-               std::span<const uint8_t> bytes, Msg* msg, Status& status) {
+               std::span<const uint8_t> bytes, Msg* msg, Field& first, Status& status) {
     if (header_ != nullptr && CheckCdr(*header_, bytes, CdrLimits{SIZE_MAX, 1u << 20}).ok()) {
       try {
         eprosima::fastcdr::FastBuffer buffer(reinterpret_cast<char*>(payload->data),
@@ -88,7 +92,7 @@ class CheckedType final : public Base {
         eprosima::fastcdr::Cdr cdr(buffer, eprosima::fastcdr::Cdr::DEFAULT_ENDIAN,
                                    eprosima::fastcdr::Cdr::DDS_CDR);
         cdr.read_encapsulation();
-        msg->header().deserialize(cdr);
+        first.deserialize(cdr);
         internal::SetDecodeError(std::move(status));
         return true;
       } catch (const std::exception&) {

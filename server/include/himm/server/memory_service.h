@@ -79,6 +79,24 @@ class MemoryService {
   Result<bool> DeleteRule(const std::string& rule_id);
   Result<uint32_t> ImportRules(const std::vector<Rule>& rules);
 
+  // The long operations (the actions /himm/distill_rules and /himm/import_rule_set). Each
+  // reports after every step and checks `canceled` before the next; a cancel keeps what the
+  // finished steps stored. `progress` and `canceled` may be empty.
+  //
+  // DistillRules runs ExtractRules over the goal's episodes in turn (the ended ones of its
+  // split, when it names none); an episode that fails is counted and the others go on.
+  // INVALID_ARGUMENT / NOT_FOUND only for the goal itself.
+  using Canceled = std::function<bool()>;
+  Result<DistillResult> DistillRules(const DistillGoal& goal,
+                                     const std::function<void(const DistillProgress&)>& progress,
+                                     const Canceled& canceled);
+  // ImportRules in batches of kImportBatch rules, each one transaction. Stops at the first
+  // batch that fails (its error; the batches before stay).
+  static constexpr size_t kImportBatch = 64;
+  Result<ImportProgress> ImportRuleSet(const std::vector<Rule>& rules,
+                                       const std::function<void(const ImportProgress&)>& progress,
+                                       const Canceled& canceled);
+
   // Told of every committed change — an episode begun, ended or deleted, rules added or
   // deleted; duplicates and failures are not changes — on the thread that made it, after
   // the commit, with `stamp_ns` set; `sequence` and `server_start_ns` are the sink's to
