@@ -15,6 +15,9 @@ idlc_generate(TARGET himm_cyclone_types
   INCLUDES ${PROJECT_SOURCE_DIR}/idl
   BASE_DIR ${PROJECT_SOURCE_DIR}/idl
   DEFAULT_EXTENSIBILITY final
+  # ROS 2's unique_identifier_msgs/UUID has a member uuid, which IDL's case-insensitive
+  # rules forbid; fastddsgen runs case-sensitive too (-cs).
+  FEATURES case-sensitive
   NO_TYPE_INFO)
 
 # rmw_cyclonedds_cpp's service layout around the same messages, one file per included IDL
@@ -26,6 +29,7 @@ idlc_generate(TARGET himm_rmw_cyclonedds_types
         ${CMAKE_CURRENT_SOURCE_DIR}/rmw_actions.idl
   INCLUDES ${PROJECT_SOURCE_DIR}/idl
   DEFAULT_EXTENSIBILITY final
+  FEATURES case-sensitive
   NO_TYPE_INFO)
 target_link_libraries(himm_rmw_cyclonedds_types INTERFACE himm_cyclone_types)
 

@@ -1,6 +1,7 @@
 // Robots on other stacks against a real himmd, as fresh processes: himm-cyclone-client (a
 // plain Cyclone DDS C program on types idlc generated from the project's IDL, and with
-// --rmw cyclonedds the sample layout of rmw_cyclonedds_cpp) and himm-rmw-fastrtps-client
+// --rmw cyclonedds the sample layout of rmw_cyclonedds_cpp), himm-cyclone-action-client (a
+// ROS 2 action client on rmw_cyclonedds_cpp's layout) and himm-rmw-fastrtps-client
 // (rmw_fastrtps_cpp's correlation on Fast DDS). The plain client's first
 // call after discovery must be answered at once, with no resend — himmd heartbeats a new
 // requester's reply reader before its first reply and holds a reply until that reader is
@@ -72,6 +73,15 @@ class CycloneClientTest : public ::testing::Test {
   }
   json Cyclone(const std::vector<std::string>& extra) {
     return Parse(himm::Run(HIMM_CYCLONE_CLIENT_BIN, ClientArgs(extra)));
+  }
+  // The action client's arguments for the test's himmd.
+  std::vector<std::string> ActionArgs(const std::vector<std::string>& extra) const {
+    std::vector<std::string> args = {"--domain",    std::to_string(dds_.domain),
+                                     "--partition", dds_.partition,
+                                     "--interface", "127.0.0.1",
+                                     "--peer",      "127.0.0.1"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return args;
   }
   json RmwFastrtps() { return Parse(himm::Run(HIMM_RMW_FASTRTPS_CLIENT_BIN, ClientArgs({}))); }
 
@@ -180,6 +190,35 @@ TEST_F(CycloneClientTest, ANodeOnRmwCycloneddsGetsItsRecall) {
     EXPECT_EQ(c["episode"]["episode_id"], "room-live-0002");
     ExpectRecallAsHimmctl(c["recall"]);
   }
+}
+
+// A ROS 2 action client on rmw_cyclonedds_cpp runs /himm/distill_rules: send_goal,
+// feedback, get_result and the status topic, each service sample behind rmw_cyclonedds's
+// header; get_result and cancel_goal about an id never sent answer UNKNOWN and
+// ERROR_UNKNOWN_GOAL_ID. The extraction it ran stays: himmctl and a second goal skip it.
+TEST_F(CycloneClientTest, ANodeOnRmwCycloneddsRunsTheDistillRulesAction) {
+  const auto first = himm::Run(HIMM_CYCLONE_ACTION_CLIENT_BIN, ActionArgs({"--probe-unknown"}));
+  const json a = Parse(first);
+  ASSERT_FALSE(a.is_null());
+  EXPECT_EQ(a["unknown"]["answered"], true);
+  EXPECT_EQ(a["unknown"]["get_result_status"], 0) << "action_msgs/GoalStatus STATUS_UNKNOWN";
+  EXPECT_EQ(a["unknown"]["cancel_return_code"], 2) << "ERROR_UNKNOWN_GOAL_ID";
+  EXPECT_EQ(a["unknown"]["canceling"], 0);
+  EXPECT_EQ(a["accepted"], true);
+  ASSERT_EQ(a["feedback"].size(), 1u) << a.dump();
+  EXPECT_EQ(a["feedback"][0], json({{"done", 1}, {"total", 1}, {"episode_id", "room-train-0001"}}));
+  EXPECT_EQ(a["result"]["status"], 4) << "SUCCEEDED: " << a.dump();
+  EXPECT_EQ(a["result"]["code"], 0);
+  EXPECT_EQ(a["result"]["extracted"], 1);
+  EXPECT_EQ(a["result"]["episodes"], json::array({"room-train-0001"}));
+  EXPECT_EQ(a["status_topic"], 4) << "the goal's state on the status topic";
+
+  const json ctl = Ctl({"rules", "extract", "--split", "train"});
+  EXPECT_EQ(ctl["skipped"], 1) << ctl.dump();
+  const json again = Parse(himm::Run(HIMM_CYCLONE_ACTION_CLIENT_BIN, ActionArgs({})));
+  ASSERT_FALSE(again.is_null());
+  EXPECT_EQ(again["result"]["skipped"], 1) << again.dump();
+  EXPECT_EQ(again["result"]["extracted"], 0);
 }
 
 // A ROS 2 node on rmw_fastrtps_cpp: the message alone, correlated by the related sample
