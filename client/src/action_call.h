@@ -245,7 +245,10 @@ class ActionCall final : public dds::DataReaderListener {
         std::unique_lock lock(mu_);
         cv_.wait_for(lock, std::chrono::milliseconds(kCancelPollMs));
       }
-      if ((result = get_result_.TakeReply())) return Finish(*result);
+      if ((result = get_result_.TakeReply())) {
+        TakeFeedback(feedback_);
+        return Finish(*result);
+      }
       if (get_result_.server_gone()) {
         return Status::Unavailable("himmd went away while running goal " + wire::ToHex(id_) +
                                    " of /himm/" + std::string(Act::kName));
@@ -259,7 +262,16 @@ class ActionCall final : public dds::DataReaderListener {
     }
   }
 
-  void on_data_available(dds::DataReader* reader) override {
+  void on_data_available(dds::DataReader* reader) override { TakeFeedback(reader); }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+
+  // Takes the goal's feedback samples and reports them, in order: from the listener and, once
+  // the result is in, from the calling thread for what is still unread (himmd sends the
+  // result after its feedback is acknowledged, so by then every step is in the reader).
+  void TakeFeedback(dds::DataReader* reader) {
+    std::lock_guard lock(feedback_mu_);
     typename Act::FeedbackMessage msg;
     dds::SampleInfo info;
     while (reader->take_next_sample(&msg, &info) ==
@@ -270,9 +282,6 @@ class ActionCall final : public dds::DataReaderListener {
       if (p.ok() && control_.on_progress) control_.on_progress(*p);
     }
   }
-
- private:
-  using Clock = std::chrono::steady_clock;
 
   Status CreateFeedbackReader() {
     dds::TypeSupport type(
@@ -352,6 +361,7 @@ class ActionCall final : public dds::DataReaderListener {
                 wire::CancelResponseType>
       cancel_goal_;
   dds::DataReader* feedback_ = nullptr;
+  std::mutex feedback_mu_;  // one taker at a time, so that feedback is reported in order
 };
 
 }  // namespace himm::client::internal

@@ -6,10 +6,11 @@
 // accepted with its time stamp and queued; goals run one at a time in the order accepted, on
 // the action's own thread (they are long: they must not hold a request worker); each step
 // reports on <name>/_action/feedback; <name>/_action/get_result answers when the goal has
-// ended; <name>/_action/cancel_goal cancels one goal, all goals accepted up to a time, or
-// all, with CancelGoal's return codes; <name>/_action/status carries every goal's state
-// whenever one changes, the last array kept for late readers. An ended goal's result is kept
-// for kResultKeepNs (at most kMaxEnded goals), then forgotten: get_result answers UNKNOWN.
+// ended (after its feedback has been acknowledged, for up to a second); <name>/_action/cancel_goal
+// cancels one goal, all goals accepted up to a time, or all, with CancelGoal's return codes;
+// <name>/_action/status carries every goal's state whenever one changes, the last array kept for
+// late readers. An ended goal's result is kept for kResultKeepNs (at most kMaxEnded goals), then
+// forgotten: get_result answers UNKNOWN.
 //
 // What a client cannot learn from send_goal's bare `accepted` it gets from the result: a goal
 // that cannot be decoded, is invalid or is not the caller's to run is accepted and ends at
@@ -52,6 +53,7 @@ class ActionEndpoint final : public Endpoint {
   static constexpr int64_t kResultKeepNs = int64_t{600} * 1'000'000'000;  // 10 minutes
   static constexpr size_t kMaxEnded = 64;
   static constexpr size_t kMaxQueued = 16;
+  static constexpr int kFeedbackAckWaitMs = 1000;
 
   // `goal_limits`: of send_goal requests; the other services' requests are small.
   // `feedback_qos` and `status_qos`: ROS 2's defaults for those topics (see DdsServer).
@@ -288,6 +290,13 @@ class ActionEndpoint final : public Endpoint {
       PublishStatus();
       lock.unlock();
       Result<Final> final = Run(*g);
+      // The goal's feedback reaches its readers before its result does: a client then has
+      // every step's feedback in hand when the result comes (the wait is bounded: a reader
+      // that stopped acknowledging holds no one up for long).
+      if (!feedback_.WaitForAcknowledgments(kFeedbackAckWaitMs)) {
+        spdlog::debug("event=feedback_unacknowledged action={} goal={}", Act::kName,
+                      wire::ToHex(g->id));
+      }
       lock.lock();
       if (!final.ok()) {
         End(*g, wire::GoalState::kAborted, final.status(), Final());

@@ -455,6 +455,12 @@ class PublishedTopic {
   }
   // False when there is no writer or the write failed.
   bool Write(void* sample) { return writer_ != nullptr && writer_->write(sample); }
+  // Waits up to `ms` until every matched reader has acknowledged every sample written.
+  bool WaitForAcknowledgments(int ms) {
+    return writer_ != nullptr &&
+           writer_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(
+               ms / 1000, (ms % 1000) * 1'000'000u)) == ReturnCode_t::RETCODE_OK;
+  }
   void Close() {
     if (writer_ != nullptr) publisher_->delete_datawriter(writer_);
     if (topic_ != nullptr) participant_->delete_topic(topic_);
