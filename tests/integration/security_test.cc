@@ -228,7 +228,7 @@ TEST_F(SecurityTest, PermissiveRunsPlainWhenItsFilesAreMissingAndSaysSoOnStderr)
   EXPECT_TRUE(nlohmann::json::accept(r.out)) << "stdout is not JSON alone: " << r.out;
 }
 
-TEST_F(SecurityTest, ARobotMayNotCallTheAdminServices) {
+TEST_F(SecurityTest, ARobotMayNotCallTheAdminServicesOrActions) {
   ProcessResult del = Ctl(As("/himm/robots/r1"), {"--json", "episodes", "delete", "ep-1"});
   EXPECT_EQ(del.exit_code, 6) << del.out << del.err;
   EXPECT_NE(del.out.find("PERMISSION_DENIED"), std::string::npos) << del.out;
@@ -236,6 +236,14 @@ TEST_F(SecurityTest, ARobotMayNotCallTheAdminServices) {
   // The same call from an admin reaches himmd (and finds nothing to delete).
   ProcessResult admin = Ctl(As("/himm/admins/ops"), {"episodes", "delete", "ep-1"});
   EXPECT_EQ(admin.exit_code, 4) << admin.out << admin.err;
+  // The actions too: their services, feedback and status topics are granted to admins only.
+  ProcessResult extract = Ctl(As("/himm/robots/r1"), {"--json", "rules", "extract"});
+  EXPECT_EQ(extract.exit_code, 6) << extract.out << extract.err;
+  EXPECT_NE(extract.out.find("distill_rules/_action/"), std::string::npos) << extract.out;
+  ProcessResult admin_extract = Ctl(As("/himm/admins/ops"), {"--json", "rules", "extract"});
+  EXPECT_EQ(admin_extract.exit_code, 0) << admin_extract.out << admin_extract.err;
+  EXPECT_NE(admin_extract.out.find("\"canceled\": false"), std::string::npos)
+      << admin_extract.out;
 }
 
 // Robot r1 and robot r2 each store their own episode; r1 can read r2's but not begin,
