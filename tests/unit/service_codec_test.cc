@@ -9,6 +9,8 @@
 #include <tuple>
 
 #include "cdr_samples.h"
+#include "himm/wire/actions.h"
+#include "himm/wire/dds.h"
 #include "himm/wire/services.h"
 #include "test_util.h"
 
@@ -174,9 +176,9 @@ TEST(ServiceCodecTest, ServerAndMapServicesRoundTrip) {
   info.queues = {{"requests", 2, 256}, {"store_writes", 1, 64}, {"map_updates", 5, 0}};
   info.integrity = "ok";
   ExpectRoundTrip<ServerStatusService>(true, info);
-  ExpectRoundTrip<BackupDatabaseService>("/var/backups/himm-1.db",
-                                         BackupResult{"/var/backups/himm-1.db", 1 << 20, 3, 300,
-                                                      1.25, "ok"});
+  ExpectRoundTrip<BackupDatabaseService>(
+      "/var/backups/himm-1.db",
+      BackupResult{"/var/backups/himm-1.db", 1 << 20, 3, 300, 1.25, "ok"});
 
   MapQuery q{"ep-1", {}};
   q.options = {true, true, 8, false, {SomePose(1), SomePose(2)}};
@@ -337,6 +339,71 @@ TEST(ServiceCodecTest, LimitsAndBadValuesAreAppliedWhereBothEndsSeeThem) {
   uneven.rules().emplace_back();
   uneven.rules().back().form("if_then");
   EXPECT_EQ(QueryRulesService::Decode(uneven).status().code(), Code::kDataLoss);
+}
+
+// The actions' codecs (himm/wire/actions.h): goal, feedback and result through real CDR,
+// each inside the message rosidl wraps it in.
+template <typename Act>
+void ExpectActionRoundTrip(const typename Act::Goal& goal, const typename Act::Progress& progress,
+                           const typename Act::Final& final) {
+  typename Act::SendGoalRequest send;
+  send.goal_id().uuid()[3] = 7;
+  Act::Encode(goal, &send.goal());
+  const auto send_back = ThroughCdr<typename Act::SendGoalRequestType>(send);
+  EXPECT_EQ(send_back.goal_id().uuid()[3], 7);
+  auto g = Act::Decode(send_back.goal());
+  ASSERT_TRUE(g.ok()) << Act::kName << ": " << g.status().ToString();
+  EXPECT_TRUE(*g == goal) << Act::kName << ": the goal changed on the way";
+  typename Act::FeedbackMessage feedback;
+  Act::Encode(progress, &feedback.feedback());
+  auto p = Act::Decode(ThroughCdr<typename Act::FeedbackMessageType>(feedback).feedback());
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  EXPECT_TRUE(*p == progress) << Act::kName << ": the feedback changed on the way";
+  typename Act::GetResultResponse result;
+  result.status(static_cast<int8_t>(GoalState::kSucceeded));
+  Act::Encode(final, &result.result());
+  const auto result_back = ThroughCdr<typename Act::GetResultResponseType>(result);
+  EXPECT_EQ(result_back.status(), static_cast<int8_t>(GoalState::kSucceeded));
+  auto f = Act::Decode(result_back.result());
+  ASSERT_TRUE(f.ok()) << f.status().ToString();
+  EXPECT_TRUE(*f == final) << Act::kName << ": the result changed on the way";
+}
+
+TEST(ActionCodecTest, GoalsFeedbackAndResultsComeBackEqual) {
+  ExtractionRecord record{"ep-7", "builtin", 0.75, "in_range", {2, 5}, "P", 1, 2, 99};
+  const EpisodeExtraction done{.episode_id = "ep-7",
+                               .status = Status::Ok(),
+                               .already_extracted = false,
+                               .record = record,
+                               .added = 1,
+                               .merged = 2};
+  const EpisodeExtraction failed{.episode_id = "ep-8",
+                                 .status = Status::NotFound("unknown episode 'ep-8'")};
+  ExtractionTally tally;
+  tally.Count(done);
+  tally.Count(failed);
+  EXPECT_EQ(tally, (ExtractionTally{.extracted = 1, .failed = 1, .added = 1, .merged = 2}));
+  ExpectActionRoundTrip<DistillRulesAction>(
+      DistillGoal{.split = Split::kTest, .environment_id = "env-1", .episode_ids = {"a", "b"}},
+      DistillProgress{.done = 2, .total = 3, .last = failed, .tally = tally},
+      DistillResult{.episodes = {done, failed}, .tally = tally});
+  ExpectActionRoundTrip<DistillRulesAction>({}, {}, {});
+  ExpectActionRoundTrip<ImportRuleSetAction>(
+      Rules{SomeRule("r-1"), SomeRule("r-2")},
+      ImportProgress{.done = 64, .total = 100, .added = 60, .merged = 4},
+      ImportProgress{.done = 100, .added = 90, .merged = 10});
+
+  DistillRulesAction::WireGoal bad;
+  bad.split("holdout");
+  EXPECT_EQ(DistillRulesAction::Decode(bad).status().code(), Code::kInvalidArgument);
+  EXPECT_EQ(ActionService("distill_rules", "send_goal"), "distill_rules/_action/send_goal");
+  EXPECT_EQ(RequestTopic(ActionService("distill_rules", "send_goal")),
+            "rq/himm/distill_rules/_action/send_goalRequest");
+  EXPECT_EQ(ActionTopic("distill_rules", "status"), "rt/himm/distill_rules/_action/status");
+  GoalId id{};
+  id[0] = 0xab;
+  id[15] = 0x01;
+  EXPECT_EQ(ToHex(id), "ab000000000000000000000000000001");
 }
 
 }  // namespace
