@@ -218,7 +218,8 @@ class ActionCall final : public dds::DataReaderListener {
     HIMM_RETURN_IF_ERROR(CreateFeedbackReader());
     const auto until = Clock::now() + std::chrono::milliseconds(timeout_ms);
     if (!WaitUntil(until, [&] {
-          return send_goal_.matched() && get_result_.matched() && cancel_goal_.matched();
+          return send_goal_.matched() && get_result_.matched() && cancel_goal_.matched() &&
+                 feedback_matched_ > 0;
         })) {
       return Status::Unavailable("no himmd serves the action /himm/" + std::string(Act::kName) +
                                  " on DDS domain " + std::to_string(site_.options->dds.domain) +
@@ -263,6 +264,13 @@ class ActionCall final : public dds::DataReaderListener {
   }
 
   void on_data_available(dds::DataReader* reader) override { TakeFeedback(reader); }
+  void on_subscription_matched(dds::DataReader*, const dds::SubscriptionMatchedStatus& s) override {
+    {
+      std::lock_guard lock(mu_);
+      feedback_matched_ = s.current_count;
+    }
+    cv_.notify_all();
+  }
 
  private:
   using Clock = std::chrono::steady_clock;
@@ -361,6 +369,7 @@ class ActionCall final : public dds::DataReaderListener {
                 wire::CancelResponseType>
       cancel_goal_;
   dds::DataReader* feedback_ = nullptr;
+  std::atomic<int> feedback_matched_{0};
   std::mutex feedback_mu_;  // one taker at a time, so that feedback is reported in order
 };
 

@@ -4,13 +4,14 @@
 //
 // The goal lifecycle is ROS 2's (rcl_action): a goal sent to <name>/_action/send_goal is
 // accepted with its time stamp and queued; goals run one at a time in the order accepted, on
-// the action's own thread (they are long: they must not hold a request worker); each step
-// reports on <name>/_action/feedback; <name>/_action/get_result answers when the goal has
-// ended (after its feedback has been acknowledged, for up to a second); <name>/_action/cancel_goal
-// cancels one goal, all goals accepted up to a time, or all, with CancelGoal's return codes;
-// <name>/_action/status carries every goal's state whenever one changes, the last array kept for
-// late readers. An ended goal's result is kept for kResultKeepNs (at most kMaxEnded goals), then
-// forgotten: get_result answers UNKNOWN.
+// the action's own thread (they are long: they must not hold a request worker), each once
+// the feedback writer has matched its client's reader (or after dds.reply_wait_ms); each
+// step reports on <name>/_action/feedback; <name>/_action/get_result answers when the goal
+// has ended, after its feedback has been acknowledged (for up to a second);
+// <name>/_action/cancel_goal cancels one goal, all goals accepted up to a time, or all, with
+// CancelGoal's return codes; <name>/_action/status carries every goal's state whenever one
+// changes, the last array kept for late readers. An ended goal's result is kept for
+// kResultKeepNs (at most kMaxEnded goals), then forgotten: get_result answers UNKNOWN.
 //
 // What a client cannot learn from send_goal's bare `accepted` it gets from the result: a goal
 // that cannot be decoded, is invalid or is not the caller's to run is accepted and ends at
@@ -21,12 +22,14 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 #include <utility>
@@ -85,7 +88,8 @@ class ActionEndpoint final : public Endpoint {
     HIMM_RETURN_IF_ERROR(feedback_.Create(edge_.participant, edge_.publisher,
                                           dds::TypeSupport(new typename Act::FeedbackMessageType()),
                                           wire::ActionTopic(Act::kName, "feedback"), feedback_qos_,
-                                          std::string(Act::kName) + " feedback"));
+                                          std::string(Act::kName) + " feedback",
+                                          &feedback_readers_));
     HIMM_RETURN_IF_ERROR(status_.Create(
         edge_.participant, edge_.publisher, dds::TypeSupport(new wire::StatusArrayType()),
         wire::ActionTopic(Act::kName, "status"), status_qos_, std::string(Act::kName) + " status"));
@@ -134,6 +138,7 @@ class ActionEndpoint final : public Endpoint {
     wire::GoalState state = wire::GoalState::kAccepted;
     Goal goal;
     Caller caller;
+    rtps::GuidPrefix_t requester;  // the participant that sent it, to hear its feedback
     bool cancel = false;
     int64_t ended_ns = 0;
     std::shared_ptr<typename Act::GetResultResponse> result;  // once ended
@@ -171,6 +176,7 @@ class ActionEndpoint final : public Endpoint {
         g->stamp.sec(static_cast<int32_t>(now / 1'000'000'000));
         g->stamp.nanosec(static_cast<uint32_t>(now % 1'000'000'000));
         g->caller = from.caller;
+        g->requester = from.request_writer.guidPrefix;
         goals_[id] = g;
         reply->accepted(true);
         reply->stamp(g->stamp);
@@ -289,6 +295,14 @@ class ActionEndpoint final : public Endpoint {
       g->state = wire::GoalState::kExecuting;
       PublishStatus();
       lock.unlock();
+      // A client makes its feedback reader with the goal, so the feedback writer may not have
+      // matched it yet: the first steps' feedback would reach no one. Wait for it a while.
+      if (!feedback_readers_.WaitFor(g->requester, edge_.reply_wait_ms)) {
+        spdlog::info(
+            "event=feedback_unmatched action={} goal={} message=\"the requester's "
+            "feedback reader did not match within dds.reply_wait_ms; running anyway\"",
+            Act::kName, wire::ToHex(g->id));
+      }
       Result<Final> final = Run(*g);
       // The goal's feedback reaches its readers before its result does: a client then has
       // every step's feedback in hand when the result comes (the wait is bounded: a reader
@@ -388,7 +402,37 @@ class ActionEndpoint final : public Endpoint {
   std::map<wire::GoalId, GoalPtr> goals_;  // GUARDED_BY(mu_)
   std::deque<GoalPtr> queue_;              // GUARDED_BY(mu_): accepted, not yet running
   bool closed_ = false;                    // GUARDED_BY(mu_)
-  PublishedTopic feedback_;                // written by the runner; status_ under mu_
+  // The feedback writer's matched readers, by participant.
+  class MatchedReaders final : public dds::DataWriterListener {
+   public:
+    void on_publication_matched(dds::DataWriter* /*writer*/,
+                                const dds::PublicationMatchedStatus& status) override {
+      const rtps::GUID_t guid = rtps::iHandle2GUID(status.last_subscription_handle);
+      {
+        std::lock_guard lock(mu_);
+        if (status.current_count_change > 0) {
+          prefixes_.insert(guid.guidPrefix);
+        } else if (status.current_count_change < 0) {
+          if (auto it = prefixes_.find(guid.guidPrefix); it != prefixes_.end()) prefixes_.erase(it);
+        }
+      }
+      cv_.notify_all();
+    }
+    // Whether a reader of participant `prefix` is matched, waiting up to `ms` for one.
+    bool WaitFor(const rtps::GuidPrefix_t& prefix, uint32_t ms) {
+      std::unique_lock lock(mu_);
+      return cv_.wait_for(lock, std::chrono::milliseconds(ms),
+                          [&] { return prefixes_.contains(prefix); });
+    }
+
+   private:
+    std::mutex mu_;
+    std::condition_variable cv_;
+    std::multiset<rtps::GuidPrefix_t> prefixes_;  // GUARDED_BY(mu_)
+  };
+
+  MatchedReaders feedback_readers_;  // before the writer it listens to
+  PublishedTopic feedback_;          // written by the runner; status_ under mu_
   PublishedTopic status_;
   SendGoalChannel send_goal_;  // the channels last: their listeners call into the above
   GetResultChannel get_result_;

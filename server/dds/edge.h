@@ -438,10 +438,11 @@ class ServiceChannel final : public dds::DataReaderListener {
 // One topic himmd publishes and its writer: made together, deleted together.
 class PublishedTopic {
  public:
-  // `what` names the topic in errors ("change-event").
+  // `what` names the topic in errors ("change-event"); `listener`, when given, hears the
+  // writer's matches.
   Status Create(dds::DomainParticipant* participant, dds::Publisher* publisher,
                 dds::TypeSupport type, const std::string& name, const dds::DataWriterQos& qos,
-                const std::string& what) {
+                const std::string& what, dds::DataWriterListener* listener = nullptr) {
     if (type.register_type(participant) != ReturnCode_t::RETCODE_OK) {
       return Status::Internal("cannot register the " + what + " type");
     }
@@ -449,7 +450,9 @@ class PublishedTopic {
     if (topic_ == nullptr) return Status::Internal("cannot create the " + what + " topic");
     participant_ = participant;
     publisher_ = publisher;
-    writer_ = publisher->create_datawriter(topic_, qos);
+    writer_ = publisher->create_datawriter(
+        topic_, qos, listener,
+        listener != nullptr ? dds::StatusMask::publication_matched() : dds::StatusMask::none());
     if (writer_ == nullptr) return Status::Internal("cannot create the " + what + " writer");
     return Status::Ok();
   }
@@ -462,6 +465,7 @@ class PublishedTopic {
                ms / 1000, (ms % 1000) * 1'000'000u)) == ReturnCode_t::RETCODE_OK;
   }
   void Close() {
+    if (writer_ != nullptr) writer_->set_listener(nullptr);
     if (writer_ != nullptr) publisher_->delete_datawriter(writer_);
     if (topic_ != nullptr) participant_->delete_topic(topic_);
     writer_ = nullptr;
