@@ -25,9 +25,16 @@ target_link_libraries(himm-bench-link PRIVATE
   himm_bench_support himm_client himm_sim CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 add_dependencies(himm-bench-link himmd himm-make-episode)
 
+# The memory floor every scan bench is held to (read_floor.h).
+add_library(himm_bench_floor STATIC read_floor.cc)
+set_source_files_properties(read_floor.cc PROPERTIES COMPILE_OPTIONS "-O3")
+target_include_directories(himm_bench_floor PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(himm_bench_floor PUBLIC himm_common)
+
 add_executable(himm-bench-index index_bench.cc)
 set_source_files_properties(index_bench.cc PROPERTIES COMPILE_OPTIONS "-O3")
-target_link_libraries(himm-bench-index PRIVATE himm_server_core CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(himm-bench-index PRIVATE himm_bench_floor himm_server_core CLI11::CLI11
+                      nlohmann_json::nlohmann_json)
 
 add_executable(himm-bench-recall recall_bench.cc)
 target_compile_definitions(himm-bench-recall PRIVATE HIMMD_BIN="$<TARGET_FILE:himmd>")

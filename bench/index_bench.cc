@@ -1,6 +1,7 @@
 // himm-bench-index: exact top-10 search latency of himm's ExactIndex for N vectors of 512
-// dimensions, against the memory-bandwidth floor (bytes scanned / streaming-read bandwidth,
-// measured in the same run); and HNSW (hnswlib) build rate, latency and recall@10 against the
+// dimensions, against the memory-bandwidth floor (bytes scanned / streaming-read bandwidth of
+// a buffer of the same size, measured in the same run; read_floor.h); a ratio below 1.0
+// fails the bench; and HNSW (hnswlib) build rate, latency and recall@10 against the
 // exact results, for sizes up to --hnsw-max-n.
 //
 //   himm-bench-index [--sizes 10000,100000,1000000] [--queries 20] [--dim 512]
@@ -11,7 +12,6 @@
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
-#include <numeric>
 #include <random>
 
 #include <hnswlib/hnswlib.h>
@@ -21,31 +21,13 @@
 #include "himm/common/clock.h"
 #include "himm/common/logging.h"
 #include "himm/server/vector_index.h"
+#include "read_floor.h"
 
 namespace {
 
 using himm::SystemClock;
 
 double NowS() { return static_cast<double>(SystemClock().MonotonicNs()) * 1e-9; }
-
-// Streaming-read bandwidth in bytes/s: the best of 5 passes summing a 512 MiB array of
-// 64-bit integers with independent accumulators (integer sums vectorise freely, so the loop is
-// bound by memory, not arithmetic).
-double ReadBandwidth() {
-  std::vector<uint64_t> big(64u << 20, 1);
-  double best = 0;
-  volatile uint64_t sink = 0;
-  for (int pass = 0; pass < 5; ++pass) {
-    const double t0 = NowS();
-    uint64_t acc[8] = {};
-    for (size_t i = 0; i + 8 <= big.size(); i += 8) {
-      for (size_t j = 0; j < 8; ++j) acc[j] += big[i + j];
-    }
-    sink = sink + std::accumulate(acc, acc + 8, uint64_t{0});
-    best = std::max(best, static_cast<double>(big.size() * sizeof(uint64_t)) / (NowS() - t0));
-  }
-  return best;
-}
 
 // Data with structure, as embeddings have: a random 16-dimensional subspace of the `dim`
 // dimensions plus a little noise. (On uniform random vectors every graph index collapses,
@@ -138,8 +120,6 @@ int main(int argc, char** argv) {
   app.add_option("--hnsw-max-n", hnsw_max_n, "Largest size HNSW is built for (builds are slow)");
   CLI11_PARSE(app, argc, argv);
 
-  const double bandwidth = ReadBandwidth();
-  std::fprintf(stderr, "streaming read bandwidth: %.2f GB/s\n", bandwidth * 1e-9);
   nlohmann::json results = nlohmann::json::array();
   StructuredVectors vectors(dim);
   for (size_t n : sizes) {
@@ -168,24 +148,34 @@ int main(int argc, char** argv) {
     }
     std::sort(ms.begin(), ms.end());
     const double p50 = ms[ms.size() / 2];
-    const double floor_ms = static_cast<double>(n) * dim * sizeof(float) / bandwidth * 1e3;
+    // The floor: streaming the index's bytes, in a buffer of their size (so in the same
+    // level of the caches), measured now.
+    const size_t bytes = n * dim * sizeof(float);
+    const himm::bench::ReadFloor floor = himm::bench::MeasureReadFloor(bytes);
+    const double floor_ms = static_cast<double>(bytes) / floor.bytes_per_s * 1e3;
+    nlohmann::json kernels = nlohmann::json::object();
+    for (const auto& k : floor.kernels) kernels[k.name] = k.bytes_per_s * 1e-9;
     nlohmann::json row = {{"n", n},
                           {"dim", dim},
                           {"exact_top10_p50_ms", p50},
                           {"bandwidth_floor_ms", floor_ms},
+                          {"read_bandwidth_gb_s", floor.bytes_per_s * 1e-9},
+                          {"floor_kernel", floor.kernel},
+                          {"floor_kernels_gb_s", kernels},
                           {"ratio_to_floor", p50 / floor_ms}};
+    himm::bench::RequireAtOrAboveFloor("himm-bench-index",
+                                       "exact top-10 over " + std::to_string(n) + " vectors",
+                                       p50 / floor_ms, floor);
     if (!json_out) {
-      std::printf("N=%-8zu exact top-10 p50 %9.3f ms   floor %9.3f ms   ratio %.2f\n", n, p50,
-                  floor_ms, p50 / floor_ms);
+      std::printf(
+          "N=%-8zu exact top-10 p50 %9.3f ms   floor %9.3f ms (%.1f GB/s, %s)   ratio %.2f\n", n,
+          p50, floor_ms, floor.bytes_per_s * 1e-9, floor.kernel.c_str(), p50 / floor_ms);
     }
     if (hnsw) BenchHnsw(stored, query_set, truth, dim, p50, json_out, row);
     results.push_back(row);
   }
   if (json_out) {
-    std::printf("%s\n",
-                nlohmann::json{{"read_bandwidth_gb_s", bandwidth * 1e-9}, {"results", results}}
-                    .dump(2)
-                    .c_str());
+    std::printf("%s\n", nlohmann::json{{"results", results}}.dump(2).c_str());
   }
   return 0;
 }
