@@ -66,6 +66,18 @@ int ChildProcess::Wait() {
   return DecodeWaitStatus(status);
 }
 
+std::string TailLines(const std::string& text, size_t lines) {
+  // A last line without its newline counts as a line too.
+  size_t at = text.size();
+  if (at > 0 && text.back() == '\n') --at;
+  for (size_t n = 0; n < lines; ++n) {
+    if (at == 0) return text;
+    at = text.rfind('\n', at - 1);
+    if (at == std::string::npos) return text;
+  }
+  return text.substr(at + 1);
+}
+
 ProcessResult Run(const std::string& program, const std::vector<std::string>& args) {
   const std::string base =
       (std::filesystem::temp_directory_path() / RandomId("himm-proc-")).string();

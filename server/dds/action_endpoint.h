@@ -56,6 +56,7 @@ class ActionEndpoint final : public Endpoint {
   static constexpr int64_t kResultKeepNs = int64_t{600} * 1'000'000'000;  // 10 minutes
   static constexpr size_t kMaxEnded = 64;
   static constexpr size_t kMaxQueued = 16;
+  static constexpr size_t kMaxWaiting = 64;  // get_result requests held per goal
   static constexpr int kFeedbackAckWaitMs = 1000;
 
   // `goal_limits`: of send_goal requests; the other services' requests are small.
@@ -216,6 +217,14 @@ class ActionEndpoint final : public Endpoint {
         reply = std::move(unknown);
       } else if (it->second->result != nullptr) {
         reply = it->second->result;
+      } else if (it->second->waiting.size() >= kMaxWaiting) {  // a flood: answered "not yet"
+        auto busy = std::make_shared<typename Act::GetResultResponse>();
+        busy->status(static_cast<int8_t>(it->second->state));
+        wire::ToWire(Status::Unavailable(std::to_string(kMaxWaiting) +
+                                         " get_result requests wait for this goal already; "
+                                         "ask again later"),
+                     &busy->result().status());
+        reply = std::move(busy);
       } else {
         it->second->waiting.push_back(from);  // answered when it ends
         return;

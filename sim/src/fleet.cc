@@ -32,12 +32,6 @@ void Progress(const FleetOptions& o, const std::string& line) {
   if (o.progress) o.progress(line);
 }
 
-std::string Tail(const std::string& text, size_t lines) {
-  size_t at = text.size();
-  for (size_t n = 0; n <= lines && at > 0; ++n) at = text.rfind('\n', at - 1);
-  return at == std::string::npos ? text : text.substr(at + 1);
-}
-
 // Runs one round: a robot process per robot with plans, all at once.
 Result<std::vector<SubtaskReport>> RunRound(const FleetOptions& o, const std::string& phase,
                                             const RoundPlan& round, bool episodic, bool semantic) {
@@ -99,7 +93,7 @@ Result<std::vector<SubtaskReport>> RunRound(const FleetOptions& o, const std::st
     const int code = run.process->Wait();
     if (code != 0) {
       return Status::Internal("robot process exited with " + std::to_string(code) + " (" + run.log +
-                              "):\n" + Tail(ReadTextFile(run.log), 12));
+                              "):\n" + TailLines(ReadTextFile(run.log), 12));
     }
     std::ifstream in(run.out);
     std::string line;
@@ -291,7 +285,7 @@ Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, co
   if (Status st = (*client)->WaitForServer(kServerWaitMs); !st.ok()) {
     server->Stop(SIGKILL);
     return Status(st.code(),
-                  "himmd did not answer: " + st.message() + "\n" + Tail(ReadTextFile(log), 8));
+                  "himmd did not answer: " + st.message() + "\n" + TailLines(ReadTextFile(log), 8));
   }
   return server;
 }
@@ -308,7 +302,7 @@ Status MakeFleetKeystore(const std::string& tool, const std::string& dir,
     args.insert(args.begin(), tool);
     const ProcessResult r = Run("/bin/bash", args);
     if (r.exit_code == 0) return Status::Ok();
-    return Status::Internal("himm-keystore " + args[1] + " failed: " + Tail(r.err, 6));
+    return Status::Internal("himm-keystore " + args[1] + " failed: " + TailLines(r.err, 6));
   };
   HIMM_RETURN_IF_ERROR(keystore({"create", dir}));
   std::vector<std::pair<std::string, std::string>> identities = {{kServerEnclave, "server"},
@@ -328,7 +322,7 @@ Status StopServing(ChildProcess& himmd, const std::string& log) {
   const int code = himmd.Stop(SIGTERM);
   if (code != 0) {
     return Status::Internal("himmd exited with " + std::to_string(code) + ":\n" +
-                            Tail(ReadTextFile(log), 8));
+                            TailLines(ReadTextFile(log), 8));
   }
   return Status::Ok();
 }

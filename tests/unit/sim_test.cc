@@ -5,6 +5,7 @@
 #include <cmath>
 #include <set>
 
+#include "himm/common/child_process.h"
 #include "himm/server/embedders.h"
 #include "himm/sim/episode_runner.h"
 #include "himm/sim/fleet.h"
@@ -310,6 +311,18 @@ TEST(SimFleetTest, RobotsTakeTurnsInEachHouse) {
   const sim::Estimate e = MeanCi({0.5, 0.7, 0.6, 0.4, 0.8});
   EXPECT_NEAR(e.mean, 0.6, 1e-12);
   EXPECT_NEAR(e.half_width, 2.776 * std::sqrt(0.025) / std::sqrt(5.0), 1e-3);
+}
+
+// A robot's or himmd's failure is quoted from the end of its log: the last lines, or all of
+// a shorter log (which an earlier version returned empty).
+TEST(TailLinesTest, TheLastLinesOrAllOfAShorterText) {
+  EXPECT_EQ(TailLines("a\nb\nc\n", 2), "b\nc\n");
+  EXPECT_EQ(TailLines("a\nb\nc", 2), "b\nc");
+  EXPECT_EQ(TailLines("himm-sim: waiting for himmd: UNAVAILABLE\n", 12),
+            "himm-sim: waiting for himmd: UNAVAILABLE\n");
+  EXPECT_EQ(TailLines("one\ntwo\n", 12), "one\ntwo\n");
+  EXPECT_EQ(TailLines("", 3), "");
+  EXPECT_EQ(TailLines("a\nb\n", 0), "");
 }
 
 }  // namespace

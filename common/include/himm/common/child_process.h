@@ -49,6 +49,8 @@ std::pair<std::string, std::vector<std::string>> Wrapped(const std::vector<std::
                                                          std::vector<std::string> args);
 
 std::string ReadTextFile(const std::string& path);
+// The last `lines` lines of `text` (all of it when it has fewer), for quoting a log.
+std::string TailLines(const std::string& text, size_t lines);
 
 // This program's own executable (from /proc/self/exe), for starting itself as a child;
 // `fallback` when that cannot be read.
