@@ -22,8 +22,9 @@ namespace himm::sim {
 
 // How long a fresh participant of the fleet (a robot process, the rule extraction) waits for
 // himmd: discovery of every service over the test bed's lossy, rate-limited TCP link takes
-// seconds to tens of seconds.
-inline constexpr int kServerWaitMs = 30000;
+// 1-3 s, but a lost connection attempt or two (TCP's SYN retries back off to 15 s and more)
+// made it take over 30 s in about one of three loaded test runs.
+inline constexpr int kServerWaitMs = 90000;
 
 struct FleetOptions {
   uint64_t seed = 1;
