@@ -573,12 +573,17 @@ Status Client::WaitForServer(int timeout_ms) {
   });
   if (ok) return Status::Ok();
   const auto& dds = impl_->shared.options.dds;
-  const auto matched =
-      std::ranges::count_if(impl_->all, [](const RequesterBase* r) { return r->matched(); });
+  const auto [matched, all] = MatchedServices();
   return Status::Unavailable("no himmd found on DDS domain " + std::to_string(dds.domain) +
                              PartitionsText(dds) + " within " + std::to_string(timeout_ms) +
-                             " ms (" + std::to_string(matched) + " of " +
-                             std::to_string(impl_->all.size()) + " services matched)");
+                             " ms (" + std::to_string(matched) + " of " + std::to_string(all) +
+                             " services matched)");
+}
+
+std::pair<size_t, size_t> Client::MatchedServices() const {
+  const auto matched =
+      std::ranges::count_if(impl_->all, [](const RequesterBase* r) { return r->matched(); });
+  return {static_cast<size_t>(matched), impl_->all.size()};
 }
 
 // Every call below is one service of himm/wire/services.h through Impl::Call.

@@ -208,9 +208,8 @@ Result<FleetReport> RunFleet(const FleetOptions& o) {
     client::ClientOptions co;
     co.dds = o.dds;
     co.client_id = "himm-fleet";
-    auto client = client::Client::Connect(co);
+    auto client = ConnectToHimmd(co);
     if (!client.ok()) return client.status();
-    if (Status st = (*client)->WaitForServer(kServerWaitMs); !st.ok()) return st;
     size_t done = 0;
     for (const SubtaskReport& r : report.train) {
       auto x = (*client)->ExtractRules(r.episode_id, {30000});
@@ -280,14 +279,34 @@ Result<std::unique_ptr<ChildProcess>> ServeDatabase(const std::string& himmd, co
   client::ClientOptions co;
   co.dds = dds;
   co.client_id = RandomId("himm-fleet-");
-  auto client = client::Client::Connect(co);
-  if (!client.ok()) return client.status();
-  if (Status st = (*client)->WaitForServer(kServerWaitMs); !st.ok()) {
+  auto client = ConnectToHimmd(co);
+  if (!client.ok()) {
     server->Stop(SIGKILL);
-    return Status(st.code(),
-                  "himmd did not answer: " + st.message() + "\n" + TailLines(ReadTextFile(log), 8));
+    return Status(client.status().code(), "himmd did not answer: " + client.status().message() +
+                                              "\n" + TailLines(ReadTextFile(log), 8));
   }
   return server;
+}
+
+Result<std::unique_ptr<client::Client>> ConnectToHimmd(const client::ClientOptions& options,
+                                                       int wait_ms) {
+  constexpr int kFreshAfterMs = 20000;
+  const int64_t until = SystemClock().MonotonicNs() / 1'000'000 + wait_ms;
+  Status last = Status::Unavailable("no time to wait for himmd");
+  while (true) {
+    const int64_t left = until - SystemClock().MonotonicNs() / 1'000'000;
+    if (left <= 0) return last;
+    HIMM_ASSIGN_OR_RETURN(std::unique_ptr<client::Client> client, client::Client::Connect(options));
+    last = client->WaitForServer(static_cast<int>(std::min<int64_t>(left, kFreshAfterMs)));
+    if (last.ok()) return client;
+    if (client->MatchedServices().first > 0) {
+      // Some services matched: discovery is under way on this participant; keep it.
+      last = client->WaitForServer(
+          static_cast<int>(std::max<int64_t>(1, until - SystemClock().MonotonicNs() / 1'000'000)));
+      if (last.ok()) return client;
+      return last;
+    }
+  }
 }
 
 std::string RobotEnclave(const std::string& robot_id) { return "/himm/robots/" + robot_id; }

@@ -94,11 +94,8 @@ int RunRobot(const DdsArgs& dds, const std::string& plans_file, const std::strin
   co.dds = dds.Options();
   co.client_id = RandomId("himm-robot-");
   co.default_timeout_ms = 10000;
-  auto client = client::Client::Connect(co);
-  if (!client.ok()) return Fail("connecting", client.status());
-  if (Status st = (*client)->WaitForServer(sim::kServerWaitMs); !st.ok()) {
-    return Fail("waiting for himmd", st);
-  }
+  auto client = sim::ConnectToHimmd(co);
+  if (!client.ok()) return Fail("waiting for himmd", client.status());
   std::ofstream out(out_file, std::ios::app);
   for (const json& j : plans) {
     auto plan = sim::PlanFromJson(j);

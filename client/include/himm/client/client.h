@@ -12,6 +12,7 @@
 #include <future>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "himm/common/clock.h"
@@ -94,6 +95,8 @@ class Client {
 
   // Waits until a server's endpoints for every service are matched. UNAVAILABLE on timeout.
   Status WaitForServer(int timeout_ms);
+  // How many services have matched a server's endpoints so far, of how many.
+  std::pair<size_t, size_t> MatchedServices() const;
 
   Result<BeginResult> BeginEpisode(const Episode& episode, CallOptions call = {});
   // Returns true when the episode had already ended with this outcome.

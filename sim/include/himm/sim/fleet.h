@@ -26,6 +26,13 @@ namespace himm::sim {
 // made it take over 30 s in about one of three loaded test runs.
 inline constexpr int kServerWaitMs = 90000;
 
+// A client of the fleet that has found himmd: connects, and when no service has matched
+// within 20 s starts again with a fresh participant (a new connection: under load a TCP
+// participant over the lossy test bed once matched nothing at all in 90 s), until
+// `wait_ms` is spent. The last UNAVAILABLE when himmd was never found.
+Result<std::unique_ptr<client::Client>> ConnectToHimmd(const client::ClientOptions& options,
+                                                       int wait_ms = kServerWaitMs);
+
 struct FleetOptions {
   uint64_t seed = 1;
   int robots = 2;
