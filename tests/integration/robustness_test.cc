@@ -14,6 +14,7 @@
 
 #include "../unit/test_util.h"
 #include "harness.h"
+#include "himm/wire/actions.h"
 #include "himm/wire/convert.h"
 #include "himm/wire/services.h"
 #include "raw_dds.h"
@@ -112,6 +113,63 @@ TEST_F(RobustnessTest, UnreadableSamplesAreDroppedAndLogged) {
   EXPECT_FALSE(raw.WaitReply("cl-raw", 2, 1000)) << "nobody can be answered";
   ExpectServing();
   EXPECT_NE(server_->Log().find("event=request_dropped service=server_status"), std::string::npos);
+  ExpectCleanRestart();
+}
+
+// An action's samples as a hostile client sends them. A goal whose body cannot be decoded
+// (its goal id can) is accepted and ends ABORTED, get_result giving the reason; garbage on
+// the cancel service is dropped, a cancel of the ended goal answered ERROR_GOAL_TERMINATED;
+// himmd keeps serving and restarts clean.
+TEST_F(RobustnessTest, HostileActionSamplesAreAnsweredOrDroppedNotFatal) {
+  using Act = wire::DistillRulesAction;
+  RawActionRequester<Act::SendGoalRequestType, Act::SendGoalResponseType, Act::SendGoalResponse>
+      send_goal(dds_, wire::ActionService(Act::kName, "send_goal"));
+  RawActionRequester<Act::GetResultRequestType, Act::GetResultResponseType, Act::GetResultResponse>
+      get_result(dds_, wire::ActionService(Act::kName, "get_result"));
+  RawActionRequester<wire::CancelRequestType, wire::CancelResponseType, wire::CancelResponse>
+      cancel(dds_, wire::ActionService(Act::kName, "cancel_goal"));
+  ASSERT_TRUE(send_goal.WaitMatched());
+  ASSERT_TRUE(get_result.WaitMatched());
+  ASSERT_TRUE(cancel.WaitMatched());
+
+  Act::SendGoalRequest goal;
+  for (uint8_t i = 0; i < 16; ++i) goal.goal_id().uuid()[i] = static_cast<uint8_t>(0x40 + i);
+  goal.goal().split("train");
+  Act::SendGoalRequestType goal_type;
+  std::vector<uint8_t> bytes = EncodeSample(goal_type, goal);
+  ASSERT_EQ(bytes.size(), 4u + 16u + 4u + 6u + 2u + 4u + 1u + 3u + 4u);
+  // The split's length, after the 16 bytes of goal id: far past the end of the sample.
+  bytes[20] = 0xff;
+  bytes[21] = 0xff;
+  bytes[22] = 0xff;
+  bytes[23] = 0x7f;
+  const auto accepted = send_goal.Call(bytes);
+  ASSERT_FALSE(accepted.empty()) << "a goal with a readable id is answered";
+  EXPECT_TRUE(accepted.front().accepted()) << "accepted, and ended at once with the reason";
+  Act::GetResultRequest ask;
+  ask.goal_id() = goal.goal_id();
+  Act::GetResultRequestType ask_type;
+  const auto result = get_result.Call(EncodeSample(ask_type, ask));
+  ASSERT_FALSE(result.empty());
+  EXPECT_EQ(result.front().status(), static_cast<int8_t>(wire::GoalState::kAborted));
+  const Status why = wire::FromWire(result.front().result().status());
+  EXPECT_EQ(why.code(), Code::kInvalidArgument) << why.ToString();
+  EXPECT_NE(why.message().find("goal could not be decoded"), std::string::npos) << why.ToString();
+  EXPECT_NE(why.message().find("split"), std::string::npos)
+      << "names the field: " << why.ToString();
+
+  // Garbage on the cancel service: nobody to answer (no goal id to read), nothing breaks.
+  for (int i = 0; i < 50; ++i) cancel.Send({0, 1, 0, 0, 0xde, 0xad, static_cast<uint8_t>(i)});
+  EXPECT_TRUE(cancel.Take(500).empty());
+  // A cancel of that ended goal: ERROR_GOAL_TERMINATED.
+  wire::CancelRequest stop;
+  stop.goal_info().goal_id() = goal.goal_id();
+  wire::CancelRequestType stop_type;
+  const auto canceled = cancel.Call(EncodeSample(stop_type, stop));
+  ASSERT_FALSE(canceled.empty());
+  EXPECT_EQ(canceled.front().return_code(), static_cast<int8_t>(wire::CancelCode::kTerminated));
+  ExpectServing();
+  EXPECT_NE(server_->Log().find("event=goal_aborted action=distill_rules"), std::string::npos);
   ExpectCleanRestart();
 }
 
