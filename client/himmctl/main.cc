@@ -5,19 +5,12 @@
 #include "command.h"
 #include "himm/common/logging.h"
 
-int main(int argc, char** argv) {
-  himm::LogToStderr("himmctl", "warn");
-  using namespace himm::ctl;  // NOLINT
+namespace {
 
-  CLI::App app{"himmctl - inspect and manage the episodes stored by himmd (over DDS)."};
-  app.require_subcommand(1);
-  // Global options are also accepted after the command: `himmctl status --json`.
-  app.fallthrough();
-  app.footer(
-      "Exit codes: 0 ok, 1 failed, 2 usage error, 3 no server answered in time,\n"
-      "            4 not found, 5 input rejected as invalid, 6 permission denied,\n"
-      "            130 canceled by Ctrl-C (what finished stays).");
-  GlobalOptions global;
+using namespace himm::ctl;  // NOLINT
+
+// The options every command takes, into `global`.
+void AddGlobalOptions(CLI::App& app, GlobalOptions& global) {
   app.add_option("--domain", global.domain, "DDS domain (default $ROS_DOMAIN_ID, else 0)")
       ->check(CLI::Range(0, 232));
   app.add_option("--partition", global.partition, "DDS partition of the server (default none)");
@@ -48,7 +41,36 @@ int main(int argc, char** argv) {
                  "This identity's enclave, e.g. /himm/admins/ops (default $ROS_SECURITY_ENCLAVE)");
   app.add_flag("--json", global.json, "Print machine-readable JSON on stdout");
   app.set_version_flag("--version", HIMM_VERSION);
+}
 
+// Every command, each registered under its group's subcommand (or at the top level);
+// returns the CLI11 app each one got.
+std::vector<std::pair<CLI::App*, Command*>> RegisterCommands(
+    CLI::App& app, const std::vector<std::unique_ptr<Command>>& commands) {
+  auto* episodes = app.add_subcommand("episodes", "List, show and delete episodes");
+  auto* observations = app.add_subcommand("observations", "Show observation steps");
+  auto* map = app.add_subcommand("map", "Show and render episodes' occupancy maps");
+  auto* frontiers = app.add_subcommand("frontiers", "Prune an episode's frontiers with recall");
+  frontiers->require_subcommand(1);
+  auto* rules = app.add_subcommand("rules", "Extract, query and manage semantic-memory rules");
+  rules->require_subcommand(1);
+  map->require_subcommand(1);
+  episodes->require_subcommand(1);
+  observations->require_subcommand(1);
+  std::vector<std::pair<CLI::App*, Command*>> registered;
+  for (auto& c : commands) {
+    CLI::App* parent = &app;
+    if (c->group() == "episodes") parent = episodes;
+    if (c->group() == "observations") parent = observations;
+    if (c->group() == "map") parent = map;
+    if (c->group() == "frontiers") parent = frontiers;
+    if (c->group() == "rules") parent = rules;
+    registered.emplace_back(c->Register(*parent), c.get());
+  }
+  return registered;
+}
+
+std::vector<std::unique_ptr<Command>> AllCommands() {
   std::vector<std::unique_ptr<Command>> commands;
   commands.push_back(MakeStatusCommand());
   commands.push_back(MakeBackupCommand());
@@ -72,27 +94,26 @@ int main(int argc, char** argv) {
   commands.push_back(MakeRulesExportCommand());
   commands.push_back(MakeRulesImportCommand());
   commands.push_back(MakeWatchCommand());
+  return commands;
+}
 
-  auto* episodes = app.add_subcommand("episodes", "List, show and delete episodes");
-  auto* observations = app.add_subcommand("observations", "Show observation steps");
-  auto* map = app.add_subcommand("map", "Show and render episodes' occupancy maps");
-  auto* frontiers = app.add_subcommand("frontiers", "Prune an episode's frontiers with recall");
-  frontiers->require_subcommand(1);
-  auto* rules = app.add_subcommand("rules", "Extract, query and manage semantic-memory rules");
-  rules->require_subcommand(1);
-  map->require_subcommand(1);
-  episodes->require_subcommand(1);
-  observations->require_subcommand(1);
-  std::vector<std::pair<CLI::App*, Command*>> registered;
-  for (auto& c : commands) {
-    CLI::App* parent = &app;
-    if (c->group() == "episodes") parent = episodes;
-    if (c->group() == "observations") parent = observations;
-    if (c->group() == "map") parent = map;
-    if (c->group() == "frontiers") parent = frontiers;
-    if (c->group() == "rules") parent = rules;
-    registered.emplace_back(c->Register(*parent), c.get());
-  }
+}  // namespace
+
+int main(int argc, char** argv) {
+  himm::LogToStderr("himmctl", "warn");
+
+  CLI::App app{"himmctl - inspect and manage the episodes stored by himmd (over DDS)."};
+  app.require_subcommand(1);
+  // Global options are also accepted after the command: `himmctl status --json`.
+  app.fallthrough();
+  app.footer(
+      "Exit codes: 0 ok, 1 failed, 2 usage error, 3 no server answered in time,\n"
+      "            4 not found, 5 input rejected as invalid, 6 permission denied,\n"
+      "            130 canceled by Ctrl-C (what finished stays).");
+  GlobalOptions global;
+  AddGlobalOptions(app, global);
+  const std::vector<std::unique_ptr<Command>> commands = AllCommands();
+  const auto registered = RegisterCommands(app, commands);
 
   try {
     app.parse(argc, argv);

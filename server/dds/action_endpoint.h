@@ -135,7 +135,6 @@ class ActionEndpoint final : public Endpoint {
   struct GoalRecord {
     wire::GoalId id{};
     builtin_interfaces::msg::Time stamp;  // when accepted
-    int64_t accepted_ns = 0;
     wire::GoalState state = wire::GoalState::kAccepted;
     Goal goal;
     Caller caller;
@@ -150,7 +149,6 @@ class ActionEndpoint final : public Endpoint {
   static int64_t StampNs(const builtin_interfaces::msg::Time& t) {
     return int64_t{t.sec()} * 1'000'000'000 + t.nanosec();
   }
-  static std::string Who(const wire::GoalId& id) { return "goal=" + wire::ToHex(id); }
 
   void OnSendGoal(const typename Act::SendGoalRequest& request, const Status& decoded,
                   const Requester& from) {
@@ -173,7 +171,6 @@ class ActionEndpoint final : public Endpoint {
         auto g = std::make_shared<GoalRecord>();
         g->id = id;
         const int64_t now = edge_.clock->NowNs();
-        g->accepted_ns = now;
         g->stamp.sec(static_cast<int32_t>(now / 1'000'000'000));
         g->stamp.nanosec(static_cast<uint32_t>(now % 1'000'000'000));
         g->caller = from.caller;
@@ -198,7 +195,7 @@ class ActionEndpoint final : public Endpoint {
       }
     }
     cv_.notify_all();
-    send_goal_.Reply(from, std::move(reply), Who(id));
+    send_goal_.Reply(from, std::move(reply));
   }
 
   void OnGetResult(const typename Act::GetResultRequest& request, const Requester& from) {
@@ -230,7 +227,7 @@ class ActionEndpoint final : public Endpoint {
         return;
       }
     }
-    get_result_.Reply(from, std::move(reply), Who(id));
+    get_result_.Reply(from, std::move(reply));
   }
 
   // rcl_action's rules: a zero id and zero stamp cancel every goal; a zero id and a stamp,
@@ -279,7 +276,7 @@ class ActionEndpoint final : public Endpoint {
         if (!chosen.empty()) PublishStatus();
       }
     }
-    cancel_goal_.Reply(from, std::move(reply), Who(id));
+    cancel_goal_.Reply(from, std::move(reply));
   }
 
   // A queued goal ends CANCELED at once; a running one is told to stop. Caller holds mu_.
@@ -365,7 +362,7 @@ class ActionEndpoint final : public Endpoint {
                  wire::ToHex(g.id), wire::ToString(state), CodeName(status.code()),
                  status.message());
     for (const Requester& r : std::exchange(g.waiting, {})) {
-      get_result_.Reply(r, result, Who(g.id));
+      get_result_.Reply(r, result);
     }
     PublishStatus();
   }

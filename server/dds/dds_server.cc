@@ -182,9 +182,7 @@ class ServiceEndpoint final : public Endpoint {
     reply->header().client_id(request.header().client_id());
     reply->header().request_id(request.header().request_id());
     wire::ToWire(status, &reply->status());
-    channel_.Reply(to, std::move(reply),
-                   "client=" + request.header().client_id() +
-                       " request=" + std::to_string(request.header().request_id()));
+    channel_.Reply(to, std::move(reply));
   }
 
   const Edge& edge_;

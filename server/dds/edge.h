@@ -396,13 +396,12 @@ class ServiceChannel final : public dds::DataReaderListener {
     }
   }
 
-  // Writes `reply` to `to` once its reply reader is matched (ReplyGate). `who` names the
-  // call in the log should the write fail ("client=... request=...", "goal=...").
-  void Reply(const Requester& to, std::shared_ptr<const Response> reply, std::string who) {
-    gate_.SendWhenMatched(
-        to.reply_reader, to.request_writer,
-        [this, reply, related = to.related, header = to.rmw_header,
-         who = std::move(who)](bool first) { Write(*reply, related, header, first, who); });
+  // Writes `reply` to `to` once its reply reader is matched (ReplyGate).
+  void Reply(const Requester& to, std::shared_ptr<const Response> reply) {
+    gate_.SendWhenMatched(to.reply_reader, to.request_writer,
+                          [this, reply, related = to.related, header = to.rmw_header](bool first) {
+                            Write(*reply, related, header, first);
+                          });
   }
 
  private:
@@ -410,15 +409,20 @@ class ServiceChannel final : public dds::DataReaderListener {
   // assert the writer's liveliness first, which sends a heartbeat to every matched reader
   // (ReplyGate says why).
   void Write(const Response& reply, const rtps::SampleIdentity& related,
-             const std::optional<wire::RmwCycloneHeader>& rmw_header, bool heartbeat_first,
-             const std::string& who) {
+             const std::optional<wire::RmwCycloneHeader>& rmw_header, bool heartbeat_first) {
     rtps::WriteParams params;
     params.related_sample_identity(related);
     wire::ReplySample<Response> sample{&reply, rmw_header};
     std::lock_guard lock(write_mu_);
     if (writer_ != nullptr && heartbeat_first) writer_->assert_liveliness();
-    if (writer_ == nullptr || !writer_->write(&sample, params)) {
-      spdlog::warn("event=reply_failed service={} {}", name_, who);
+    if (writer_ != nullptr && writer_->write(&sample, params)) return;
+    // The call in the log: a himm reply's ids, else (an action's) the request's number.
+    if constexpr (requires { reply.header().client_id(); }) {
+      spdlog::warn("event=reply_failed service={} client={} request={}", name_,
+                   reply.header().client_id(), reply.header().request_id());
+    } else {
+      spdlog::warn("event=reply_failed service={} request_sequence={}", name_,
+                   related.sequence_number().to64long());
     }
   }
 

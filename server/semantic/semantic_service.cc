@@ -56,6 +56,28 @@ SemanticMemory::SemanticMemory(RuleStore& rules, const EpisodeStore& episodes, R
       limits_(limits),
       options_(options) {}
 
+namespace {
+
+Status CheckRule(const Rule& r) {
+  if (!IsSymbolName(r.key)) {
+    return Status::InvalidArgument("rule key '" + r.key +
+                                   "' is not the name of a variable or function of P");
+  }
+  if (r.when.empty() || r.then.empty()) {
+    return Status::InvalidArgument("a rule needs both its condition and its consequence");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status SemanticMemory::CheckRules(const std::vector<Rule>& rules) {
+  for (size_t i = 0; i < rules.size(); ++i) {
+    HIMM_RETURN_IF_ERROR(CheckRule(rules[i]).WithContext("rules[" + std::to_string(i) + "]"));
+  }
+  return Status::Ok();
+}
+
 Result<std::vector<RuleWrite>> SemanticMemory::RuleWrites(std::vector<Rule> rules, uint32_t* added,
                                                           uint32_t* merged) {
   std::vector<RuleWrite> writes;
@@ -64,13 +86,7 @@ Result<std::vector<RuleWrite>> SemanticMemory::RuleWrites(std::vector<Rule> rule
   std::vector<std::vector<float>> known_text;  // RuleTextVector of each, computed once
   for (const Rule& k : known) known_text.push_back(RuleTextVector(k));
   for (Rule& r : rules) {
-    if (!IsSymbolName(r.key)) {
-      return Status::InvalidArgument("rule key '" + r.key +
-                                     "' is not the name of a variable or function of P");
-    }
-    if (r.when.empty() || r.then.empty()) {
-      return Status::InvalidArgument("a rule needs both its condition and its consequence");
-    }
+    HIMM_RETURN_IF_ERROR(CheckRule(r));
     r.rule_id = RuleId(r.key, r.form, r.when, r.then);
     if (r.question_embedding.empty()) {
       HIMM_ASSIGN_OR_RETURN(auto v, embedders_->EmbedTexts(options_.rule_space, {r.question}));

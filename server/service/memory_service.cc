@@ -301,6 +301,8 @@ Result<DistillResult> MemoryService::DistillRules(
 Result<ImportProgress> MemoryService::ImportRuleSet(
     const std::vector<Rule>& rules, const std::function<void(const ImportProgress&)>& progress,
     const Canceled& canceled) {
+  // Every rule is checked first, so that a bad one refuses the set before any batch stays.
+  HIMM_RETURN_IF_ERROR(SemanticMemory::CheckRules(rules));
   ImportProgress p{.total = static_cast<uint32_t>(rules.size())};
   for (size_t at = 0; at < rules.size(); at += kImportBatch) {
     if (canceled && canceled()) {

@@ -185,6 +185,24 @@ TEST_F(RulesTest, ExtractOverTrainingEpisodesThenQueryPersistedRulesKeyedToTheWo
   bad.when = "x";
   bad.then = "y";
   EXPECT_EQ(client_->ImportRules({bad}).status().code(), Code::kInvalidArgument);
+  // The import action checks every rule before it stores a batch: one bad rule past the
+  // first batch refuses the set, and nothing of it stays.
+  const auto before = client_->ListRules();
+  ASSERT_TRUE(before.ok() && !before->empty());
+  const size_t stored = before->size();
+  std::vector<Rule> set;
+  for (int i = 0; i < 100; ++i) {
+    Rule r = before->front();
+    r.when = "the robot sees landmark " + std::to_string(i);
+    r.then = "turn toward landmark " + std::to_string(i);
+    set.push_back(r);
+  }
+  set.push_back(bad);
+  auto refused = client_->ImportRuleSet(set);
+  EXPECT_EQ(refused.status().code(), Code::kInvalidArgument) << refused.status().ToString();
+  EXPECT_NE(refused.status().message().find("rules[100]"), std::string::npos)
+      << refused.status().ToString();
+  EXPECT_EQ(client_->ListRules()->size(), stored) << "no batch of the refused set stayed";
 }
 
 // Every committed change is a change event: himmctl watch, started before the changes, prints

@@ -229,30 +229,24 @@ int main(int argc, char** argv) {
   RmwClientIdUserData(user_data, sizeof user_data);
 
   const double t0 = NowMs();
-  const dds_entity_t participant = CreateParticipant(o.c.domain, o.c.interface, o.c.peer);
-  dds_qos_t* qos = dds_create_qos();
-  if (o.c.partition[0] != 0) dds_qset_partition1(qos, o.c.partition);
-  const dds_entity_t publisher = dds_create_publisher(participant, qos, NULL);
-  const dds_entity_t subscriber = dds_create_subscriber(participant, qos, NULL);
-  dds_delete_qos(qos);
-  if (publisher < 0 || subscriber < 0) Die(1, "create the publisher and subscriber", -1);
+  const Site site = CreateSite(&o.c);
   for (int i = 0; i < kServices; ++i) {
     Service* s = &services[i];
     s->request_type =
         Renamed(layouts[i][0], plain[i][0], s->request_type_name, sizeof s->request_type_name);
     s->reply_type =
         Renamed(layouts[i][1], plain[i][1], s->reply_type_name, sizeof s->reply_type_name);
-    CreateService(participant, publisher, subscriber, user_data, s);
+    CreateService(site.participant, site.publisher, site.subscriber, user_data, s);
   }
   char feedback_type[128], status_type[128];
   const dds_topic_descriptor_t* topic_types[2] = {NULL, NULL};
   Run run = {.out = stdout};
-  run.feedback = TopicReader(participant, subscriber, "feedback",
+  run.feedback = TopicReader(site.participant, site.subscriber, "feedback",
                              &himm_msgs_action_DistillRules_FeedbackMessage_desc, feedback_type,
                              sizeof feedback_type, false, 10, &topic_types[0]);
-  const dds_entity_t status =
-      TopicReader(participant, subscriber, "status", &action_msgs_msg_GoalStatusArray_desc,
-                  status_type, sizeof status_type, true, 1, &topic_types[1]);
+  const dds_entity_t status = TopicReader(site.participant, site.subscriber, "status",
+                                          &action_msgs_msg_GoalStatusArray_desc, status_type,
+                                          sizeof status_type, true, 1, &topic_types[1]);
   bool all = false;
   while (!all && NowMs() - t0 < o.c.discovery_ms) {
     all = ReaderMatched(run.feedback) && ReaderMatched(status);
@@ -262,8 +256,9 @@ int main(int argc, char** argv) {
   if (!all) {
     fprintf(stderr, "himm-cyclone-action-client: no himmd matched within %d ms\n",
             o.c.discovery_ms);
-    dds_delete(participant);
-    dds_delete(DDS_CYCLONEDDS_HANDLE);
+    DeleteSite(site, services, kServices);
+    free((void*)topic_types[0]);
+    free((void*)topic_types[1]);
     return 3;
   }
   fprintf(run.out, "{\"discovery_ms\":%.3f,", NowMs() - t0);
@@ -340,12 +335,7 @@ int main(int argc, char** argv) {
   }
   fprintf(run.out, "\"status_topic\":%d,\"feedback_count\":%d}\n", topic_state, run.feedback_count);
   fflush(run.out);
-  dds_delete(participant);
-  dds_delete(DDS_CYCLONEDDS_HANDLE);
-  for (int i = 0; i < kServices; ++i) {
-    free((void*)services[i].request_type);
-    free((void*)services[i].reply_type);
-  }
+  DeleteSite(site, services, kServices);
   free((void*)topic_types[0]);
   free((void*)topic_types[1]);
   return answered && run.status == 4 ? 0 : 1; /* action_msgs/GoalStatus SUCCEEDED */

@@ -224,17 +224,6 @@ static Options ParseOptions(int argc, char** argv) {
   return o;
 }
 
-/* Deletes the participant and the domain made for it (every Cyclone entity), then the renamed
- * descriptors its topics used. */
-static void DeleteAll(dds_entity_t participant, Service services[4]) {
-  dds_delete(participant);
-  dds_delete(DDS_CYCLONEDDS_HANDLE);
-  for (int i = 0; i < 4; ++i) {
-    free((void*)services[i].request_type);
-    free((void*)services[i].reply_type);
-  }
-}
-
 int main(int argc, char** argv) {
   cyclone_program = "himm-cyclone-client";
   const Options o = ParseOptions(argc, argv);
@@ -267,20 +256,15 @@ int main(int argc, char** argv) {
   RmwClientIdUserData(user_data, sizeof user_data);
 
   const double t0 = NowMs();
-  const dds_entity_t participant = CreateParticipant(o.c.domain, o.c.interface, o.c.peer);
-  dds_qos_t* qos = dds_create_qos();
-  if (o.c.partition[0] != 0) dds_qset_partition1(qos, o.c.partition);
-  const dds_entity_t publisher = dds_create_publisher(participant, qos, NULL);
-  const dds_entity_t subscriber = dds_create_subscriber(participant, qos, NULL);
-  dds_delete_qos(qos);
-  if (publisher < 0 || subscriber < 0) Die(1, "create the publisher and subscriber", -1);
+  const Site site = CreateSite(&o.c);
   for (int i = 0; i < 4; ++i) {
     Service* s = &services[i];
     const dds_topic_descriptor_t* const* layout = o.rmw_cyclonedds ? rmw_types[i] : types[i];
     s->request_type =
         Renamed(layout[0], types[i][0], s->request_type_name, sizeof s->request_type_name);
     s->reply_type = Renamed(layout[1], types[i][1], s->reply_type_name, sizeof s->reply_type_name);
-    CreateService(participant, publisher, subscriber, o.rmw_cyclonedds ? user_data : NULL, s);
+    CreateService(site.participant, site.publisher, site.subscriber,
+                  o.rmw_cyclonedds ? user_data : NULL, s);
   }
   bool all = false;
   while (!all && NowMs() - t0 < o.c.discovery_ms) {
@@ -291,7 +275,7 @@ int main(int argc, char** argv) {
   const double discovery_ms = NowMs() - t0;
   if (!all) {
     fprintf(stderr, "himm-cyclone-client: no himmd matched within %d ms\n", o.c.discovery_ms);
-    DeleteAll(participant, services);
+    DeleteSite(site, services, 4);
     return 3;
   }
 
@@ -351,6 +335,6 @@ int main(int argc, char** argv) {
   }
   fputc('\n', out);
   fflush(out);
-  DeleteAll(participant, services);
+  DeleteSite(site, services, 4);
   return failed == 0 ? 0 : 1;
 }

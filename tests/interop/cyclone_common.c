@@ -41,7 +41,7 @@ const dds_topic_descriptor_t* Renamed(const dds_topic_descriptor_t* d,
   return copy;
 }
 
-dds_entity_t CreateParticipant(uint32_t domain_id, const char* interface, const char* peer) {
+static dds_entity_t CreateParticipant(uint32_t domain_id, const char* interface, const char* peer) {
   char config[1024] = "";
   if (interface != NULL || peer != NULL) {
     char iface[256] = "";
@@ -68,6 +68,28 @@ dds_entity_t CreateParticipant(uint32_t domain_id, const char* interface, const 
   const dds_entity_t participant = dds_create_participant(domain_id, NULL, NULL);
   if (participant < 0) Die(1, "create the participant", participant);
   return participant;
+}
+
+Site CreateSite(const Connection* c) {
+  Site site = {.participant = CreateParticipant(c->domain, c->interface, c->peer)};
+  dds_qos_t* qos = dds_create_qos();
+  if (c->partition[0] != 0) dds_qset_partition1(qos, c->partition);
+  site.publisher = dds_create_publisher(site.participant, qos, NULL);
+  site.subscriber = dds_create_subscriber(site.participant, qos, NULL);
+  dds_delete_qos(qos);
+  if (site.publisher < 0 || site.subscriber < 0) {
+    Die(1, "create the publisher and subscriber", -1);
+  }
+  return site;
+}
+
+void DeleteSite(Site site, Service* services, int n) {
+  dds_delete(site.participant);
+  dds_delete(DDS_CYCLONEDDS_HANDLE);
+  for (int i = 0; i < n; ++i) {
+    free((void*)services[i].request_type);
+    free((void*)services[i].reply_type);
+  }
 }
 
 void RmwClientIdUserData(char* out, size_t cap) {

@@ -60,11 +60,20 @@ void Die(int code, const char* what, dds_return_t rc);
 const dds_topic_descriptor_t* Renamed(const dds_topic_descriptor_t* d,
                                       const dds_topic_descriptor_t* plain, char* name, size_t cap);
 
-/* A participant on `domain`, on the loopback `interface` and unicast `peer` when given. */
-dds_entity_t CreateParticipant(uint32_t domain, const char* interface, const char* peer);
-
 /* rmw_cyclonedds's "clientid=xx.xx...;" user data, random per process, into `out`. */
 void RmwClientIdUserData(char* out, size_t cap);
+
+/* A participant on the connection's domain (on its interface and unicast peer when given)
+ * with a publisher and a subscriber in its partition. */
+typedef struct Site {
+  dds_entity_t participant;
+  dds_entity_t publisher;
+  dds_entity_t subscriber;
+} Site;
+Site CreateSite(const Connection* c);
+/* Deletes the site's participant and the domain made for it (every Cyclone entity), then the
+ * renamed descriptors of the `n` services. */
+void DeleteSite(Site site, Service* services, int n);
 
 /* The service's topics (rq/himm/<name>Request, rr/himm/<name>Reply), writer and reader with
  * ROS 2's service QoS, `user_data` on both when given, and a waitset on the reader. */

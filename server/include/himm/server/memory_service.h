@@ -90,8 +90,9 @@ class MemoryService {
   Result<DistillResult> DistillRules(const DistillGoal& goal,
                                      const std::function<void(const DistillProgress&)>& progress,
                                      const Canceled& canceled);
-  // ImportRules in batches of kImportBatch rules, each one transaction. Stops at the first
-  // batch that fails (its error; the batches before stay).
+  // ImportRules in batches of kImportBatch rules, each one transaction, after every rule's
+  // own fields are checked (a bad one refuses the set, nothing stored). Stops at the first
+  // batch that fails to store (its error; the batches before stay).
   static constexpr size_t kImportBatch = 64;
   Result<ImportProgress> ImportRuleSet(const std::vector<Rule>& rules,
                                        const std::function<void(const ImportProgress&)>& progress,

@@ -41,6 +41,10 @@ class SemanticMemory {
   // Stores rules from elsewhere (an export); near-duplicates merge as in extraction. Returns
   // how many were added (the rest merged).
   Result<uint32_t> ImportRules(const std::vector<Rule>& rules);
+  // What ImportRules refuses in a rule's own fields (a key that names nothing of P, an empty
+  // condition or consequence), checked for all of them before any is stored; the first
+  // error names the rule's index.
+  static Status CheckRules(const std::vector<Rule>& rules);
 
  private:
   Result<ExtractionInput> ExtractionInputOf(const Episode& episode) const;
