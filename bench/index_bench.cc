@@ -1,11 +1,13 @@
 // himm-bench-index: exact top-10 search latency of himm's ExactIndex for N vectors of 512
 // dimensions, against the memory-bandwidth floor (bytes scanned / streaming-read bandwidth of
 // a buffer of the same size, measured in the same run; read_floor.h); a ratio below 1.0
-// fails the bench; and HNSW (hnswlib) build rate, latency and recall@10 against the
-// exact results, for sizes up to --hnsw-max-n.
+// fails the bench. Then the int8 index: its scan and the float32 re-ranking of its
+// candidates, recall@10 against the float32 results, its speed against the float32 floor and
+// against its own; and HNSW (hnswlib) build rate, latency and recall@10 against the exact
+// results, for sizes up to --hnsw-max-n.
 //
 //   himm-bench-index [--sizes 10000,100000,1000000] [--queries 20] [--dim 512]
-//                    [--hnsw-max-n 100000] [--json]
+//                    [--candidates 2,4,8] [--hnsw-max-n 100000] [--json]
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
@@ -63,17 +65,96 @@ std::vector<float> Normalised(std::vector<float> x) {
   return x;
 }
 
+using himm::server::ExactIndex;
+using himm::server::SearchHit;
+
+double P50(std::vector<double> ms) {
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
+double RecallAt10(const std::vector<SearchHit>& hits, const std::set<int64_t>& truth) {
+  size_t found = 0;
+  for (const SearchHit& h : hits) found += truth.count(h.id);
+  return static_cast<double>(found) / 10.0;
+}
+
+// The int8 index over the same vectors: for each candidate count (per result kept), the p50
+// of its scan plus the float32 re-ranking of its candidates from `originals` (row i-1 is id
+// i), recall@10 against the float32 results `truth`, and the ratios to both floors.
+void BenchInt8(const std::vector<float>& originals, const std::vector<std::vector<float>>& queries,
+               const std::vector<std::set<int64_t>>& truth, uint32_t dim,
+               const std::vector<size_t>& candidates, double f32_floor_ms, bool json_out,
+               nlohmann::json& row) {
+  const size_t n = originals.size() / dim;
+  ExactIndex index(dim, himm::server::Precision::kInt8);
+  for (size_t i = 0; i < n; ++i) {
+    (void)index.Add(static_cast<int64_t>(i) + 1, {originals.data() + i * dim, dim},
+                    {"bench", "ep", 0});
+  }
+  const size_t bytes = n * himm::server::BytesPerVector(himm::server::Precision::kInt8, dim);
+  const himm::bench::ReadFloor floor = himm::bench::MeasureReadFloor(bytes);
+  const double floor_ms = static_cast<double>(bytes) / floor.bytes_per_s * 1e3;
+  row["int8"] = {
+      {"bytes_per_vector", himm::server::BytesPerVector(himm::server::Precision::kInt8, dim)},
+      {"f32_bytes_per_vector",
+       himm::server::BytesPerVector(himm::server::Precision::kFloat32, dim)},
+      {"bandwidth_floor_ms", floor_ms},
+      {"read_bandwidth_gb_s", floor.bytes_per_s * 1e-9},
+      {"floor_kernel", floor.kernel}};
+  auto original = [&](int64_t id) {
+    return std::span<const float>(originals.data() + static_cast<size_t>(id - 1) * dim, dim);
+  };
+  for (size_t per : candidates) {
+    std::vector<double> scan_ms, total_ms;
+    double recall = 0;
+    for (size_t qi = 0; qi < queries.size(); ++qi) {
+      const std::vector<float> q = himm::server::Normalized(queries[qi]);
+      const double t0 = NowS();
+      const auto found = index.Search(q, 10 * per);
+      const double t1 = NowS();
+      const auto hits = himm::server::Rescore(q, found, 10, original);
+      const double t2 = NowS();
+      scan_ms.push_back((t1 - t0) * 1e3);
+      total_ms.push_back((t2 - t0) * 1e3);
+      recall += RecallAt10(hits, truth[qi]);
+    }
+    recall /= static_cast<double>(queries.size());
+    const double p50 = P50(total_ms), scan_p50 = P50(scan_ms);
+    himm::bench::RequireAtOrAboveFloor("himm-bench-index",
+                                       "the int8 scan over " + std::to_string(n) + " vectors",
+                                       scan_p50 / floor_ms, floor);
+    row["int8"]["candidates_" + std::to_string(per) + "k"] = {
+        {"p50_ms", p50},
+        {"scan_p50_ms", scan_p50},
+        {"recall_at_10", recall},
+        {"speedup_vs_f32_floor", f32_floor_ms / p50},
+        {"ratio_to_int8_floor", scan_p50 / floor_ms}};
+    if (!json_out) {
+      std::printf(
+          "           int8 %zux%-3zu candidates p50 %8.3f ms (scan %.3f, %.2f x its floor %.3f ms)"
+          "   recall@10 %.3f   %4.1fx faster than the f32 floor\n",
+          per, size_t{10}, p50, scan_p50, scan_p50 / floor_ms, floor_ms, recall,
+          f32_floor_ms / p50);
+    }
+  }
+}
+
 // HNSW (M=16) built over `stored`, searched with three ef values: latency, recall@10 against
 // the exact results `truth`, and speed-up over the exact p50.
-void BenchHnsw(const std::vector<std::vector<float>>& stored,
-               const std::vector<std::vector<float>>& queries,
+void BenchHnsw(const std::vector<float>& stored, const std::vector<std::vector<float>>& queries,
                const std::vector<std::set<int64_t>>& truth, uint32_t dim, double exact_p50,
                bool json_out, nlohmann::json& row) {
-  const size_t n = stored.size();
+  const size_t n = stored.size() / dim;
   hnswlib::InnerProductSpace space(dim);
   hnswlib::HierarchicalNSW<float> graph(&space, n, 16, 100);
   const double b0 = NowS();
-  for (size_t i = 0; i < n; ++i) graph.addPoint(Normalised(stored[i]).data(), i + 1);
+  for (size_t i = 0; i < n; ++i) {
+    graph.addPoint(Normalised({stored.begin() + static_cast<std::ptrdiff_t>(i * dim),
+                               stored.begin() + static_cast<std::ptrdiff_t>((i + 1) * dim)})
+                       .data(),
+                   i + 1);
+  }
   const double build_s = NowS() - b0;
   row["hnsw_build_inserts_per_s"] = static_cast<double>(n) / build_s;
   for (size_t ef : {32, 64, 128}) {
@@ -113,7 +194,11 @@ int main(int argc, char** argv) {
   uint32_t dim = 512;
   bool json_out = false;
   size_t hnsw_max_n = 100000;
+  std::vector<size_t> candidates = {2, 4, 8};
   app.add_option("--sizes", sizes, "Index sizes")->delimiter(',');
+  app.add_option("--candidates", candidates,
+                 "int8: candidates re-ranked in float32, per result kept")
+      ->delimiter(',');
   app.add_option("--queries", queries, "Queries per size");
   app.add_option("--dim", dim, "Dimensions");
   app.add_flag("--json", json_out, "Print JSON");
@@ -123,14 +208,13 @@ int main(int argc, char** argv) {
   nlohmann::json results = nlohmann::json::array();
   StructuredVectors vectors(dim);
   for (size_t n : sizes) {
-    himm::server::ExactIndex index(dim);
-    std::vector<std::vector<float>> stored;  // kept for the HNSW build
+    ExactIndex index(dim);
+    std::vector<float> stored(n * dim);  // the originals: id i is row i-1
     std::vector<float> v(dim);
-    const bool hnsw = n <= hnsw_max_n;
     for (size_t i = 0; i < n; ++i) {
       vectors.Sample(v);
       (void)index.Add(static_cast<int64_t>(i) + 1, v, {"bench", "ep", 0});
-      if (hnsw) stored.push_back(v);
+      std::copy(v.begin(), v.end(), stored.begin() + static_cast<std::ptrdiff_t>(i * dim));
     }
     std::vector<std::vector<float>> query_set(static_cast<size_t>(queries),
                                               std::vector<float>(dim));
@@ -146,8 +230,7 @@ int main(int argc, char** argv) {
       for (const auto& h : hits) ids.insert(h.id);
       truth.push_back(std::move(ids));
     }
-    std::sort(ms.begin(), ms.end());
-    const double p50 = ms[ms.size() / 2];
+    const double p50 = P50(ms);
     // The floor: streaming the index's bytes, in a buffer of their size (so in the same
     // level of the caches), measured now.
     const size_t bytes = n * dim * sizeof(float);
@@ -171,7 +254,8 @@ int main(int argc, char** argv) {
           "N=%-8zu exact top-10 p50 %9.3f ms   floor %9.3f ms (%.1f GB/s, %s)   ratio %.2f\n", n,
           p50, floor_ms, floor.bytes_per_s * 1e-9, floor.kernel.c_str(), p50 / floor_ms);
     }
-    if (hnsw) BenchHnsw(stored, query_set, truth, dim, p50, json_out, row);
+    BenchInt8(stored, query_set, truth, dim, candidates, floor_ms, json_out, row);
+    if (n <= hnsw_max_n) BenchHnsw(stored, query_set, truth, dim, p50, json_out, row);
     results.push_back(row);
   }
   if (json_out) {

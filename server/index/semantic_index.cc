@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <unordered_map>
 
 #include "himm/common/digest.h"
 #include "himm/common/durable_file.h"
@@ -55,7 +56,11 @@ void MergeTop(std::vector<SearchHit>& into, std::vector<SearchHit> more, size_t 
 }  // namespace
 
 struct SemanticIndex::Partition {
-  explicit Partition(uint32_t dim) : exact(dim), tail(dim), metric(dim) {}
+  Partition(uint32_t dim, Precision precision)
+      : exact(dim, precision), tail(dim, precision), metric(dim) {}
+
+  // An empty tail of the partition's dimension and precision.
+  ExactIndex EmptyTail() const { return ExactIndex(exact.dimension(), exact.precision()); }
 
   size_t GraphLive() const { return graph ? graph->cur_element_count - graph->num_deleted_ : 0; }
   bool GraphHolds(int64_t id) const {
@@ -116,8 +121,9 @@ Status SemanticIndex::Start() {
   snapshots_loaded_ = loaded;
   const IndexStats stats = Stats();
   spdlog::info(
-      "event=index_ready vectors={} partitions={} graphs_loaded={} pending={} took_s={:.2f}",
-      stats.vectors, stats.partitions, loaded, stats.pending,
+      "event=index_ready vectors={} int8_vectors={} exact_bytes={} partitions={} graphs_loaded={} "
+      "pending={} took_s={:.2f}",
+      stats.vectors, stats.int8_vectors, stats.exact_bytes, stats.partitions, loaded, stats.pending,
       std::chrono::duration<double>(Clock::now() - t0).count());
   std::lock_guard lock(indexer_mu_);
   started_ = true;
@@ -167,7 +173,7 @@ Status SemanticIndex::Apply(VectorKind kind, std::vector<VectorRow> rows) {
     auto dim = dimensions_.find(row.space);
     if (dim == dimensions_.end() || row.values.size() != dim->second) continue;
     auto& slot = partitions_[Key{kind, row.space, row.environment_id}];
-    if (!slot) slot = std::make_unique<Partition>(dim->second);
+    if (!slot) slot = std::make_unique<Partition>(dim->second, PrecisionOf(row.space));
     Partition& p = *slot;
     // A row seen again (the watermark stepped back after a deletion) is already here.
     if (p.exact.Contains(row.id)) continue;
@@ -195,7 +201,7 @@ void SemanticIndex::EpisodeDeleted(const std::string& episode_id) {
     if (p->graph && p->graph->num_deleted_ > 1000 &&
         p->graph->num_deleted_ * 4 > p->graph->cur_element_count) {
       p->graph.reset();
-      p->tail = ExactIndex(p->exact.dimension());
+      p->tail = p->EmptyTail();
       p->dirty = true;
     }
     int64_t& m = max_id[static_cast<int>(std::get<0>(key))];
@@ -221,43 +227,70 @@ Result<std::vector<SearchHit>> SemanticIndex::Search(VectorKind kind, const std:
   if (applied_.load() != committed_.load()) HIMM_RETURN_IF_ERROR(CatchUp());
 
   const std::vector<float> q = Normalized(query);
+  // int8 codes rank within about 1 % of the cosine: take more candidates, re-rank them below.
+  const bool int8 = PrecisionOf(space) == Precision::kInt8;
+  const size_t want = int8 ? k * options_.int8_candidates : k;
   std::vector<SearchHit> best;
-  std::shared_lock lock(mu_);
-  auto search_partition = [&](const Partition& p) {
-    // A selective filter (named episodes) or a small graph: the exact scan is right and fast.
-    const size_t fetch = std::max(k * 4, options_.hnsw_ef_search);
-    if (!p.graph || !filter.episode_ids.empty() || p.GraphLive() <= fetch) {
-      MergeTop(best, p.exact.Search(q, k, filter), k);
-      return;
-    }
-    auto found = p.graph->searchKnn(q.data(), fetch);
-    std::vector<SearchHit> hits;
-    hits.reserve(found.size());
-    for (; !found.empty(); found.pop()) {
-      hits.push_back({static_cast<int64_t>(found.top().second), 1.0f - found.top().first});
-    }
-    const size_t before = hits.size();
-    hits = p.exact.Filter(std::move(hits), filter);
-    if (hits.size() < k && hits.size() < before) {
-      // The filters left too few graph hits: an exact scan cannot miss any.
-      MergeTop(best, p.exact.Search(q, k, filter), k);
-      return;
-    }
-    MergeTop(best, std::move(hits), k);
-    MergeTop(best, p.tail.Search(q, k, filter), k);
-  };
-  if (filter.environment_id) {
-    auto it = partitions_.find(Key{kind, space, *filter.environment_id});
-    if (it != partitions_.end()) search_partition(*it->second);
-  } else {
-    for (auto it = partitions_.lower_bound(Key{kind, space, ""});
-         it != partitions_.end() && std::get<0>(it->first) == kind &&
-         std::get<1>(it->first) == space;
-         ++it) {
-      search_partition(*it->second);
+  {
+    std::shared_lock lock(mu_);
+    auto search_partition = [&](const Partition& p) {
+      // A selective filter (named episodes) or a small graph: the exact scan is right and fast.
+      const size_t fetch = std::max(want * 4, options_.hnsw_ef_search);
+      if (!p.graph || !filter.episode_ids.empty() || p.GraphLive() <= fetch) {
+        MergeTop(best, p.exact.Search(q, want, filter), want);
+        return;
+      }
+      auto found = p.graph->searchKnn(q.data(), fetch);
+      std::vector<SearchHit> hits;
+      hits.reserve(found.size());
+      for (; !found.empty(); found.pop()) {
+        hits.push_back({static_cast<int64_t>(found.top().second), 1.0f - found.top().first});
+      }
+      const size_t before = hits.size();
+      hits = p.exact.Filter(std::move(hits), filter);
+      if (hits.size() < want && hits.size() < before) {
+        // The filters left too few graph hits: an exact scan cannot miss any.
+        MergeTop(best, p.exact.Search(q, want, filter), want);
+        return;
+      }
+      MergeTop(best, std::move(hits), want);
+      MergeTop(best, p.tail.Search(q, want, filter), want);
+    };
+    if (filter.environment_id) {
+      auto it = partitions_.find(Key{kind, space, *filter.environment_id});
+      if (it != partitions_.end()) search_partition(*it->second);
+    } else {
+      for (auto it = partitions_.lower_bound(Key{kind, space, ""});
+           it != partitions_.end() && std::get<0>(it->first) == kind &&
+           std::get<1>(it->first) == space;
+           ++it) {
+        search_partition(*it->second);
+      }
     }
   }
-  return best;
+  if (!int8 || best.empty()) return best;
+  return Rescored(kind, q, best, k);
+}
+
+Result<std::vector<SearchHit>> SemanticIndex::Rescored(VectorKind kind,
+                                                       std::span<const float> query,
+                                                       const std::vector<SearchHit>& candidates,
+                                                       size_t k) const {
+  std::vector<int64_t> ids;
+  ids.reserve(candidates.size());
+  for (const SearchHit& h : candidates) ids.push_back(h.id);
+  HIMM_ASSIGN_OR_RETURN(auto values, store_.VectorValues(kind, ids));
+  std::unordered_map<int64_t, size_t> row;
+  for (size_t i = 0; i < ids.size(); ++i) row[ids[i]] = i;
+  // A candidate deleted since the scan has no values and drops out.
+  return Rescore(query, candidates, k,
+                 [&](int64_t id) { return std::span<const float>(values[row.at(id)]); });
+}
+
+Precision SemanticIndex::PrecisionOf(std::string_view space) const {
+  const auto& spaces = options_.int8_spaces;
+  return std::find(spaces.begin(), spaces.end(), space) != spaces.end() ? Precision::kInt8
+                                                                        : Precision::kFloat32;
 }
 
 IndexStats SemanticIndex::Stats() const {
@@ -267,6 +300,9 @@ IndexStats SemanticIndex::Stats() const {
   s.snapshots_loaded = snapshots_loaded_;
   for (const auto& [key, p] : partitions_) {
     s.vectors += p->exact.size();
+    if (p->exact.precision() == Precision::kInt8) s.int8_vectors += p->exact.size();
+    s.exact_bytes += (p->exact.size() + p->tail.size()) *
+                     BytesPerVector(p->exact.precision(), p->exact.dimension());
     if (p->graph) {
       ++s.graphs;
       s.graph_vectors += p->GraphLive();
@@ -327,7 +363,7 @@ size_t SemanticIndex::IndexSome(size_t budget) {
       p.graph = std::make_unique<hnswlib::HierarchicalNSW<float>>(
           &p.metric, capacity, options_.hnsw_m, options_.hnsw_ef_construction);
       p.graph->setEf(options_.hnsw_ef_search);
-      p.tail = ExactIndex(p.exact.dimension());
+      p.tail = p.EmptyTail();
       p.QueueMissing();
       p.build_started = Clock::now();
       spdlog::info("event=index_graph_building kind={} space={} environment={} vectors={}",
@@ -471,7 +507,7 @@ void SemanticIndex::LoadSnapshot(const Key& key, Partition& p) const {
     }
   }
   for (int64_t id : gone) p.GraphForget(id);
-  p.tail = ExactIndex(p.exact.dimension());
+  p.tail = p.EmptyTail();
   p.QueueMissing();
   p.dirty = !gone.empty() || p.tail.size() > 0;
 }

@@ -4,6 +4,10 @@
 #include <cmath>
 #include <queue>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 namespace himm::server {
 
 // Compiled for AVX2+FMA and for baseline x86-64; the loader picks what the CPU has. Not in
@@ -25,6 +29,97 @@ float Dot(const float* a, const float* b, size_t n) {
   return sum;
 }
 
+namespace {
+
+int32_t DotInt8Portable(const int16_t* q, const int8_t* codes, size_t n) {
+  int32_t sum = 0;
+  for (size_t i = 0; i < n; ++i) sum += int32_t{q[i]} * int32_t{codes[i]};
+  return sum;
+}
+
+void DotInt8RowsPortable(const int16_t* q, const int8_t* codes, size_t rows, size_t n,
+                         int32_t* out) {
+  for (size_t r = 0; r < rows; ++r) out[r] = DotInt8Portable(q, codes + r * n, n);
+}
+
+#if defined(__x86_64__)
+__attribute__((target("avx2"))) int32_t HorizontalSum(__m256i v) {
+  __m128i s = _mm_add_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0x4E));
+  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0xB1));
+  return _mm_cvtsi128_si32(s);
+}
+
+__attribute__((target("avx2"))) __m256i Widened(const int8_t* codes) {
+  return _mm256_cvtepi8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(codes)));
+}
+
+// Four rows at a time, so that each load of the query serves four rows: 16 codes of each
+// row widened to int16 (vpmovsxbw), multiplied with the query's int16 values and summed in
+// pairs into int32 lanes (vpmaddwd), one accumulator per row.
+__attribute__((target("avx2"))) void DotInt8RowsAvx2(const int16_t* q, const int8_t* codes,
+                                                     size_t rows, size_t n, int32_t* out) {
+  const size_t body = n / 16 * 16;
+  size_t r = 0;
+  for (; r + 4 <= rows; r += 4) {
+    const int8_t* c = codes + r * n;
+    __m256i a0 = _mm256_setzero_si256(), a1 = a0, a2 = a0, a3 = a0;
+    // The four rows 16 rows ahead, a cache line per step (16 int8 steps of 4 rows are 64
+    // bytes of codes): without it the scan is bound by DRAM latency, not by its bandwidth.
+    const int8_t* ahead = c + 16 * n;
+    for (size_t i = 0; i < body; i += 16) {
+      _mm_prefetch(reinterpret_cast<const char*>(ahead + 4 * i), _MM_HINT_T0);
+      const __m256i qv = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + i));
+      a0 = _mm256_add_epi32(a0, _mm256_madd_epi16(Widened(c + i), qv));
+      a1 = _mm256_add_epi32(a1, _mm256_madd_epi16(Widened(c + n + i), qv));
+      a2 = _mm256_add_epi32(a2, _mm256_madd_epi16(Widened(c + 2 * n + i), qv));
+      a3 = _mm256_add_epi32(a3, _mm256_madd_epi16(Widened(c + 3 * n + i), qv));
+    }
+    const __m256i sums[4] = {a0, a1, a2, a3};
+    for (size_t k = 0; k < 4; ++k) {
+      out[r + k] = HorizontalSum(sums[k]) + DotInt8Portable(q + body, c + k * n + body, n - body);
+    }
+  }
+  DotInt8RowsPortable(q, codes + r * n, rows - r, n, out + r);
+}
+#endif
+
+using DotInt8RowsKernel = void (*)(const int16_t*, const int8_t*, size_t, size_t, int32_t*);
+
+DotInt8RowsKernel ChooseDotInt8Rows() {
+#if defined(__x86_64__)
+  if (__builtin_cpu_supports("avx2")) return DotInt8RowsAvx2;
+#endif
+  return DotInt8RowsPortable;
+}
+
+}  // namespace
+
+void DotInt8Rows(const int16_t* q, const int8_t* codes, size_t rows, size_t n, int32_t* out) {
+  static const DotInt8RowsKernel kernel = ChooseDotInt8Rows();
+  kernel(q, codes, rows, n, out);
+}
+
+std::string_view PrecisionName(Precision p) { return p == Precision::kInt8 ? "int8" : "f32"; }
+
+size_t BytesPerVector(Precision p, uint32_t dimension) {
+  return p == Precision::kInt8 ? dimension + sizeof(float) : dimension * sizeof(float);
+}
+
+namespace {
+
+constexpr float kCodeMax = 127.0f;
+constexpr size_t kBlockRows = 64;  // rows scored per kernel call
+
+// The scale that maps `v`'s largest magnitude to 127 (1 for a zero vector).
+float CodeScale(std::span<const float> v) {
+  float max = 0;
+  for (float x : v) max = std::max(max, std::fabs(x));
+  return max > 0 ? max / kCodeMax : 1.0f;
+}
+
+}  // namespace
+
 std::vector<float> Normalized(std::span<const float> v) {
   double norm = 0;
   for (float x : v) norm += static_cast<double>(x) * x;
@@ -36,7 +131,8 @@ std::vector<float> Normalized(std::span<const float> v) {
   return out;
 }
 
-ExactIndex::ExactIndex(uint32_t dimension) : dim_(dimension) {}
+ExactIndex::ExactIndex(uint32_t dimension, Precision precision)
+    : dim_(dimension), precision_(precision) {}
 
 uint32_t ExactIndex::Intern(const std::string& s) {
   auto [it, inserted] = strings_.emplace(s, static_cast<uint32_t>(strings_.size()));
@@ -72,9 +168,24 @@ Status ExactIndex::Add(int64_t id, std::span<const float> v, const VectorTags& t
     environment_.push_back(0);
     episode_.push_back(0);
     stamp_.push_back(0);
-    data_.resize(data_.size() + dim_);
+    if (precision_ == Precision::kInt8) {
+      codes_.resize(codes_.size() + dim_);
+      scales_.push_back(0);
+    } else {
+      data_.resize(data_.size() + dim_);
+    }
   }
-  for (uint32_t j = 0; j < dim_; ++j) data_[pos * dim_ + j] = v[j] * inv;
+  if (precision_ == Precision::kInt8) {
+    std::vector<float> unit(v.begin(), v.end());
+    for (float& x : unit) x *= inv;
+    const float scale = CodeScale(unit);
+    scales_[pos] = scale;
+    for (uint32_t j = 0; j < dim_; ++j) {
+      codes_[pos * dim_ + j] = static_cast<int8_t>(std::lrint(unit[j] / scale));
+    }
+  } else {
+    for (uint32_t j = 0; j < dim_; ++j) data_[pos * dim_ + j] = v[j] * inv;
+  }
   environment_[pos] = Intern(tags.environment_id);
   episode_[pos] = Intern(tags.episode_id);
   stamp_[pos] = tags.stamp_ns;
@@ -86,9 +197,19 @@ bool ExactIndex::Remove(int64_t id) {
   if (it == position_.end()) return false;
   const size_t pos = it->second, last = ids_.size() - 1;
   position_.erase(it);
+  auto move_last = [&](auto& values) {
+    std::copy_n(values.begin() + static_cast<std::ptrdiff_t>(last * dim_), dim_,
+                values.begin() + static_cast<std::ptrdiff_t>(pos * dim_));
+    values.resize(values.size() - dim_);
+  };
+  if (precision_ == Precision::kInt8) {
+    if (pos != last) scales_[pos] = scales_[last];
+    scales_.pop_back();
+    move_last(codes_);
+  } else {
+    move_last(data_);
+  }
   if (pos != last) {
-    std::copy_n(data_.begin() + static_cast<std::ptrdiff_t>(last * dim_), dim_,
-                data_.begin() + static_cast<std::ptrdiff_t>(pos * dim_));
     ids_[pos] = ids_[last];
     environment_[pos] = environment_[last];
     episode_[pos] = episode_[last];
@@ -99,7 +220,6 @@ bool ExactIndex::Remove(int64_t id) {
   environment_.pop_back();
   episode_.pop_back();
   stamp_.pop_back();
-  data_.resize(data_.size() - dim_);
   return true;
 }
 
@@ -114,10 +234,17 @@ std::vector<int64_t> ExactIndex::RemoveEpisode(const std::string& episode_id) {
   return removed;
 }
 
-std::span<const float> ExactIndex::Vector(int64_t id) const {
+std::vector<float> ExactIndex::Vector(int64_t id) const {
   auto it = position_.find(id);
   if (it == position_.end()) return {};
-  return {data_.data() + it->second * dim_, dim_};
+  const size_t at = it->second * dim_;
+  if (precision_ == Precision::kFloat32) {
+    return {data_.begin() + static_cast<std::ptrdiff_t>(at),
+            data_.begin() + static_cast<std::ptrdiff_t>(at + dim_)};
+  }
+  std::vector<float> out(dim_);
+  for (uint32_t j = 0; j < dim_; ++j) out[j] = codes_[at + j] * scales_[it->second];
+  return out;
 }
 
 std::optional<VectorTags> ExactIndex::Tags(int64_t id) const {
@@ -165,36 +292,73 @@ std::vector<SearchHit> ExactIndex::Filter(std::vector<SearchHit> hits,
   return hits;
 }
 
-std::vector<SearchHit> ExactIndex::Search(std::span<const float> query, size_t k,
-                                          const SearchFilter& f) const {
-  std::vector<SearchHit> out;
-  if (query.size() != dim_ || k == 0 || ids_.empty()) return out;
-  const Compiled c = Compile(f);
-  if (c.nothing) return out;
+// `score(begin, rows, out)` writes the scores of rows [begin, begin + rows), at most
+// kBlockRows at a time: unfiltered searches score whole blocks, filtered ones only the rows
+// that pass.
+template <typename Score>
+std::vector<SearchHit> ExactIndex::TopK(size_t k, const Compiled& c, Score score) const {
   const bool unfiltered =
       !c.environment && c.episodes.empty() && !c.excluded && !c.from_ns && !c.to_ns;
-
-  const std::vector<float> q = Normalized(query);
-  if (std::all_of(q.begin(), q.end(), [](float x) { return x == 0; })) return out;
-
   auto worse = [](const SearchHit& a, const SearchHit& b) { return a.score > b.score; };
   std::priority_queue<SearchHit, std::vector<SearchHit>, decltype(worse)> best(worse);
-  for (size_t i = 0; i < ids_.size(); ++i) {
-    if (!unfiltered && !Passes(i, c)) continue;
-    const float s = Dot(q.data(), data_.data() + i * dim_, dim_);
+  auto offer = [&](size_t i, float s) {
     if (best.size() < k) {
       best.push({ids_[i], s});
     } else if (s > best.top().score) {
       best.pop();
       best.push({ids_[i], s});
     }
+  };
+  float scores[kBlockRows];
+  for (size_t begin = 0; begin < ids_.size(); begin += kBlockRows) {
+    const size_t rows = std::min(kBlockRows, ids_.size() - begin);
+    if (unfiltered) {
+      score(begin, rows, scores);
+      for (size_t r = 0; r < rows; ++r) offer(begin + r, scores[r]);
+      continue;
+    }
+    for (size_t i = begin; i < begin + rows; ++i) {
+      if (!Passes(i, c)) continue;
+      score(i, 1, scores);
+      offer(i, scores[0]);
+    }
   }
-  out.resize(best.size());
+  std::vector<SearchHit> out(best.size());
   for (size_t i = out.size(); i-- > 0;) {
     out[i] = best.top();
     best.pop();
   }
   return out;
+}
+
+std::vector<SearchHit> ExactIndex::Search(std::span<const float> query, size_t k,
+                                          const SearchFilter& f) const {
+  if (query.size() != dim_ || k == 0 || ids_.empty()) return {};
+  const Compiled c = Compile(f);
+  if (c.nothing) return {};
+  const std::vector<float> q = Normalized(query);
+  if (std::all_of(q.begin(), q.end(), [](float x) { return x == 0; })) return {};
+  if (precision_ == Precision::kFloat32) {
+    return TopK(k, c, [&](size_t begin, size_t rows, float* out) {
+      for (size_t r = 0; r < rows; ++r) {
+        out[r] = Dot(q.data(), data_.data() + (begin + r) * dim_, dim_);
+      }
+    });
+  }
+  // The query is quantised as the vectors are, but to int16 values, as fine as int32 sums of
+  // `dim_` products allow (15 bits up to 520 dimensions): next to the codes' 8 bits it loses
+  // nothing, and the kernel needs no widening of it.
+  const double q_levels = std::min(32512.0, std::floor(2147483647.0 / (kCodeMax * dim_)));
+  const float q_scale = CodeScale(q) * kCodeMax / static_cast<float>(q_levels);
+  std::vector<int16_t> q16(dim_);
+  for (uint32_t j = 0; j < dim_; ++j) q16[j] = static_cast<int16_t>(std::lrint(q[j] / q_scale));
+  return TopK(k, c, [&](size_t begin, size_t rows, float* out) {
+    int32_t dots[kBlockRows];
+    DotInt8Rows(q16.data(), codes_.data() + begin * dim_, rows, dim_, dots);
+    for (size_t r = 0; r < rows; ++r) {
+      out[r] = static_cast<float>(dots[r]) * (scales_[begin + r] * q_scale);
+    }
+  });
 }
 
 }  // namespace himm::server

@@ -88,6 +88,8 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("hnsw_m", c.index.hnsw_m);
   v.Field("hnsw_ef_construction", c.index.hnsw_ef_construction);
   v.Field("hnsw_ef_search", c.index.hnsw_ef_search);
+  v.Field("int8_spaces", c.index.int8_spaces);
+  v.Field("int8_candidates", c.index.int8_candidates);
   v.Field("snapshot_dir", c.index.snapshot_dir);
   v.Field("snapshot_interval_s", c.index.snapshot_interval_s);
   v.Section("episodic");
@@ -328,6 +330,16 @@ Status Check(const ServerConfig& c) {
     return Status::InvalidArgument(
         "index: hnsw_m must be >= 2, hnsw_ef_construction, hnsw_ef_search and "
         "snapshot_interval_s positive");
+  }
+  if (c.index.int8_candidates == 0 || c.index.int8_candidates > 100) {
+    return Status::InvalidArgument("index.int8_candidates must be 1 to 100");
+  }
+  for (const std::string& space : c.index.int8_spaces) {
+    if (std::none_of(c.embedding_spaces.begin(), c.embedding_spaces.end(),
+                     [&](const EmbeddingSpace& s) { return s.name == space; })) {
+      return Status::InvalidArgument("index.int8_spaces names '" + space +
+                                     "', which is not one of embedding_spaces");
+    }
   }
   if (c.episodic.frontier_rule != "beyond" && c.episodic.frontier_rule != "within") {
     return Status::InvalidArgument("episodic.frontier_rule must be beyond or within");

@@ -374,6 +374,8 @@ std::vector<ComponentHealth> MemoryService::Diagnose(
     index.Add("graphs", s.graphs);
     index.Add("graph vectors", s.graph_vectors);
     index.Add("pending", s.pending);
+    index.Add("int8 vectors", s.int8_vectors);
+    index.Add("exact index bytes", s.exact_bytes);
   }
   out.push_back(std::move(index));
   ComponentHealth reasoner{.name = "reasoner"};

@@ -53,6 +53,8 @@ class SqliteVectors final : public VectorStore {
   Result<std::vector<VectorRow>> VectorsAfter(VectorKind kind, int64_t after_id,
                                               uint32_t limit) const override;
   Result<std::vector<RegionRecord>> GetRegions(const std::vector<int64_t>& ids) const override;
+  Result<std::vector<std::vector<float>>> VectorValues(
+      VectorKind kind, const std::vector<int64_t>& ids) const override;
 
  private:
   SqliteDb& db_;

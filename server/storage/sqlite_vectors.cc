@@ -124,4 +124,22 @@ Result<std::vector<RegionRecord>> SqliteVectors::GetRegions(const std::vector<in
   });
 }
 
+Result<std::vector<std::vector<float>>> SqliteVectors::VectorValues(
+    VectorKind kind, const std::vector<int64_t>& ids) const {
+  const char* sql = kind == VectorKind::kGlobal
+                        ? "SELECT vector FROM global_embeddings WHERE observation_id = ?"
+                        : "SELECT embedding FROM regions WHERE id = ? AND embedding IS NOT NULL";
+  return db_.Read([&](Connection& c) -> Result<std::vector<std::vector<float>>> {
+    HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare(sql));
+    std::vector<std::vector<float>> out(ids.size());
+    for (size_t i = 0; i < ids.size(); ++i) {
+      st->Bind(1, ids[i]);
+      HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
+      if (row) out[i] = BlobFloats(st->Blob(0));
+      st->Reset();
+    }
+    return out;
+  });
+}
+
 }  // namespace himm::server

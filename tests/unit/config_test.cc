@@ -54,13 +54,15 @@ TEST(ConfigTest, RejectsUnknownKeysAndBadValues) {
 
 TEST(ConfigTest, MemorySectionsParseAndCheckTheirValues) {
   auto c = ParseConfig(
-      "index: {kind: hnsw, hnsw_ef_search: 128}\n"
+      "index: {kind: hnsw, hnsw_ef_search: 128, int8_spaces: [himm-image-v1]}\n"
       "episodic: {d_min: 2.0, frontier_rule: within}\n"
       "reasoner: {verify_place: remote, model: gpt-4o, on_remote_failure: fail}\n"
       "semantic: {region_label_space: minilm-l6-v2}\n");
   ASSERT_TRUE(c.ok()) << c.status().ToString();
   EXPECT_EQ(c->index.kind, "hnsw");
   EXPECT_EQ(c->index.hnsw_ef_search, 128u);
+  EXPECT_EQ(c->index.int8_spaces, std::vector<std::string>{"himm-image-v1"});
+  EXPECT_EQ(c->index.int8_candidates, 4u);
   EXPECT_DOUBLE_EQ(c->episodic.d_min, 2.0);
   EXPECT_EQ(c->episodic.frontier_rule, "within");
   EXPECT_EQ(c->reasoner.verify_place, "remote");
@@ -68,7 +70,8 @@ TEST(ConfigTest, MemorySectionsParseAndCheckTheirValues) {
   EXPECT_EQ(c->chat.model, "gpt-4o");
   EXPECT_EQ(c->semantic.region_label_space, "minilm-l6-v2");
   for (const char* bad :
-       {"index: {kind: faiss}\n", "episodic: {frontier_rule: sideways}\n",
+       {"index: {kind: faiss}\n", "index: {int8_spaces: [no-such-space]}\n",
+        "index: {int8_candidates: 0}\n", "episodic: {frontier_rule: sideways}\n",
         "episodic: {d_min: -1}\n", "reasoner: {decompose: oracle}\n",
         "reasoner: {on_remote_failure: retry}\n", "reasoner: {max_concurrency: 0}\n",
         "embedding_endpoints: [{name: builtin, base_url: x}]\n"}) {

@@ -150,6 +150,48 @@ TEST_F(SemanticIndexTest, GraphSearchAgreesWithTheExactScan) {
   EXPECT_GE(static_cast<double>(found) / static_cast<double>(wanted), 0.95);
 }
 
+TEST_F(SemanticIndexTest, AnInt8SpaceHoldsAQuarterOfTheBytesAndRanksAsFloat32) {
+  Begin("a-1", "house-a");
+  Begin("a-2", "house-a");
+  Vectors gen(4);
+  for (uint32_t s = 0; s < 1500; ++s) Put(s % 3 ? "a-1" : "a-2", s, gen.Next());
+  auto f32 = StartIndex("exact");
+  IndexOptions o = Options("exact");
+  o.int8_spaces = {kSpace};
+  auto int8 = std::make_unique<SemanticIndex>(
+      store_->vectors(), o, std::vector<EmbeddingSpace>{{kSpace, kDim, "client"}});
+  ASSERT_TRUE(int8->Start().ok());
+  const IndexStats a = f32->Stats(), b = int8->Stats();
+  EXPECT_EQ(a.int8_vectors, 0u);
+  EXPECT_EQ(b.int8_vectors, 3000u);  // global and region vectors
+  EXPECT_EQ(a.exact_bytes, 3000u * kDim * 4);
+  EXPECT_EQ(b.exact_bytes, 3000u * (kDim + 4));
+  for (int i = 0; i < 30; ++i) {
+    const auto q = gen.Next();
+    for (VectorKind kind : {VectorKind::kGlobal, VectorKind::kRegion}) {
+      auto want = f32->Search(kind, kSpace, q, 10), got = int8->Search(kind, kSpace, q, 10);
+      ASSERT_TRUE(want.ok() && got.ok());
+      ASSERT_EQ(got->size(), want->size());
+      for (size_t j = 0; j < want->size(); ++j) {
+        EXPECT_EQ((*got)[j].id, (*want)[j].id) << "query " << i << " rank " << j;
+        // Rescored on the stored float32 vectors: the cosine itself, not the codes' estimate.
+        EXPECT_NEAR((*got)[j].score, (*want)[j].score, 1e-5);
+      }
+    }
+  }
+  // Candidates whose rows were deleted after the index took them (it is not told here) have
+  // no stored values to be rescored on: they drop out, and the rest still rank.
+  SearchFilter house_a;
+  house_a.environment_id = "house-a";
+  ASSERT_TRUE(store_->episodes().DeleteEpisode("a-2").ok());
+  const auto q = gen.Next();
+  SearchFilter kept = house_a;
+  kept.episode_ids = {"a-1"};
+  const auto hits = Ids(*int8, q, 10, house_a);
+  EXPECT_EQ(hits.size(), 10u);
+  EXPECT_EQ(hits, Ids(*f32, q, 10, kept));
+}
+
 TEST_F(SemanticIndexTest, FiltersNeverLoseResultsOfTheGraph) {
   // One big episode and a small one in the same building: excluding the big one leaves
   // almost nothing of what the graph returns first, and the search must still find the rest.

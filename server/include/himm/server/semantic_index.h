@@ -24,6 +24,7 @@
 #include <shared_mutex>
 #include <span>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <tuple>
 #include <vector>
@@ -53,6 +54,14 @@ struct IndexOptions {
   // Where graph snapshots live; empty = "<store.path>.index" (himmd fills it in; a library
   // user who leaves it empty gets no snapshots). Default: empty.
   std::string snapshot_dir;
+  // Spaces whose vectors the index holds as int8 codes (a quarter of the memory and of the
+  // bytes each exact scan streams); their searches re-rank int8_candidates x k candidates on
+  // the float32 vectors read back from the store. Graphs of these spaces are built from the
+  // decoded codes. Default: none.
+  std::vector<std::string> int8_spaces;
+  // Candidates per result an int8 search re-ranks in float32. Default: 4; recall@10 1.000 on
+  // structured 512-d data at 10k to 1M (docs/benchmarks.md).
+  size_t int8_candidates = 4;
   // How often the indexer writes snapshots of graphs that changed (they are also written at
   // shutdown). Default: 300 s.
   int snapshot_interval_s = 300;
@@ -65,6 +74,8 @@ struct IndexStats {
   uint64_t graph_vectors = 0;     // live vectors inside graphs
   uint64_t pending = 0;           // vectors waiting for their graph (searched exactly)
   uint64_t snapshots_loaded = 0;  // graphs taken from snapshots at start
+  uint64_t int8_vectors = 0;      // of `vectors`, those held as int8 codes
+  uint64_t exact_bytes = 0;       // held by the exact indexes (values and scales)
 };
 
 // Thread-safe.
@@ -112,6 +123,10 @@ class SemanticIndex {
   void LoadSnapshot(const Key& key, Partition& p) const;
   std::string SnapshotPath(const Key& key) const;
   bool WantsGraph(const Partition& p) const;
+  Precision PrecisionOf(std::string_view space) const;
+  // `candidates` (of an int8 search) scored again on their float32 vectors from the store.
+  Result<std::vector<SearchHit>> Rescored(VectorKind kind, std::span<const float> query,
+                                          const std::vector<SearchHit>& candidates, size_t k) const;
 
   VectorStore& store_;
   const IndexOptions options_;

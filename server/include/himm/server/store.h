@@ -125,6 +125,10 @@ class VectorStore {
                                                       uint32_t limit) const = 0;
   // The regions with these ids, in the order asked; ids no longer stored are left out.
   virtual Result<std::vector<RegionRecord>> GetRegions(const std::vector<int64_t>& ids) const = 0;
+  // The stored float32 values of the vectors of `kind` with these ids (the rows' ids, as
+  // VectorsAfter gives them), in the order asked; an id no longer stored gets no values.
+  virtual Result<std::vector<std::vector<float>>> VectorValues(
+      VectorKind kind, const std::vector<int64_t>& ids) const = 0;
 };
 
 // Semantic memory: rules with their sources, and the record of each episode's extraction.
