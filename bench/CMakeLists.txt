@@ -35,6 +35,17 @@ add_executable(himm-bench-index index_bench.cc)
 set_source_files_properties(index_bench.cc PROPERTIES COMPILE_OPTIONS "-O3")
 target_link_libraries(himm-bench-index PRIVATE himm_bench_floor himm_server_core CLI11::CLI11
                       nlohmann_json::nlohmann_json)
+# FAISS's HNSW beside himm's, where Debian's libfaiss-dev is installed (deploy/install-deps.sh
+# installs it; nothing but this bench links it).
+find_package(OpenMP QUIET)
+find_package(faiss CONFIG QUIET)
+if(faiss_FOUND AND OpenMP_CXX_FOUND)
+  target_sources(himm-bench-index PRIVATE faiss_hnsw.cc)
+  target_compile_definitions(himm-bench-index PRIVATE HIMM_BENCH_FAISS)
+  target_link_libraries(himm-bench-index PRIVATE faiss OpenMP::OpenMP_CXX)
+else()
+  message(STATUS "himm-bench-index: libfaiss-dev not found, the bench runs without FAISS")
+endif()
 
 add_executable(himm-bench-recall recall_bench.cc)
 target_compile_definitions(himm-bench-recall PRIVATE HIMMD_BIN="$<TARGET_FILE:himmd>")

@@ -9,21 +9,26 @@
 //   himm-bench-index [--sizes 10000,100000,1000000] [--queries 20] [--dim 512]
 //                    [--candidates 2,4,8] [--hnsw-max-n 100000] [--json]
 
+#include <unistd.h>
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <random>
-
-#include <hnswlib/hnswlib.h>
 
 #include <set>
 
 #include "himm/common/clock.h"
+#include "himm/common/digest.h"
 #include "himm/common/logging.h"
+#include "himm/server/hnsw_graph.h"
 #include "himm/server/vector_index.h"
 #include "read_floor.h"
+#ifdef HIMM_BENCH_FAISS
+#include "faiss_hnsw.h"
+#endif
 
 namespace {
 
@@ -56,14 +61,6 @@ class StructuredVectors {
   std::normal_distribution<float> normal_;
   std::vector<float> basis_;
 };
-
-// hnswlib's inner-product space returns 1 - dot: normalise for cosine.
-std::vector<float> Normalised(std::vector<float> x) {
-  double norm = 0;
-  for (float f : x) norm += static_cast<double>(f) * f;
-  for (float& f : x) f = static_cast<float>(f / std::sqrt(norm));
-  return x;
-}
 
 using himm::server::ExactIndex;
 using himm::server::SearchHit;
@@ -140,48 +137,146 @@ void BenchInt8(const std::vector<float>& originals, const std::vector<std::vecto
   }
 }
 
-// HNSW (M=16) built over `stored`, searched with three ef values: latency, recall@10 against
-// the exact results `truth`, and speed-up over the exact p50.
-void BenchHnsw(const std::vector<float>& stored, const std::vector<std::vector<float>>& queries,
-               const std::vector<std::set<int64_t>>& truth, uint32_t dim, double exact_p50,
-               bool json_out, nlohmann::json& row) {
-  const size_t n = stored.size() / dim;
-  hnswlib::InnerProductSpace space(dim);
-  hnswlib::HierarchicalNSW<float> graph(&space, n, 16, 100);
-  const double b0 = NowS();
-  for (size_t i = 0; i < n; ++i) {
-    graph.addPoint(Normalised({stored.begin() + static_cast<std::ptrdiff_t>(i * dim),
-                               stored.begin() + static_cast<std::ptrdiff_t>((i + 1) * dim)})
-                       .data(),
-                   i + 1);
+// The ef values both graphs are searched with.
+const std::vector<size_t> kEfs = {16, 32, 64, 128};
+
+struct EfResult {
+  size_t ef = 0;
+  double p50_ms = 0, recall = 0;
+};
+
+// The first ef (the fastest) reaching `recall`, or nullptr.
+const EfResult* AtRecall(const std::vector<EfResult>& runs, double recall) {
+  for (const EfResult& r : runs) {
+    if (r.recall >= recall) return &r;
   }
-  const double build_s = NowS() - b0;
-  row["hnsw_build_inserts_per_s"] = static_cast<double>(n) / build_s;
-  for (size_t ef : {32, 64, 128}) {
-    graph.setEf(ef);
-    std::vector<double> hms;
-    size_t found = 0;
-    for (size_t qi = 0; qi < queries.size(); ++qi) {
-      const std::vector<float> q = Normalised(queries[qi]);
-      const double t0 = NowS();
-      auto top = graph.searchKnn(q.data(), 10);
-      hms.push_back((NowS() - t0) * 1e3);
-      for (; !top.empty(); top.pop()) {
-        found += truth[qi].count(static_cast<int64_t>(top.top().second));
-      }
+  return nullptr;
+}
+
+// The graph saved as a snapshot, then read back as himmd does at start (its checksum, then
+// hnswlib's load).
+void BenchSnapshot(std::unique_ptr<himm::server::HnswGraph> graph, size_t n, uint32_t dim,
+                   bool json_out, nlohmann::json& row) {
+  const std::string path = (std::filesystem::temp_directory_path() /
+                            ("himm-bench-index-" + std::to_string(getpid()) + ".hnsw"))
+                               .string();
+  const double s0 = NowS();
+  const himm::Status saved = graph->Save(path);
+  const double save_s = NowS() - s0;
+  graph.reset();
+  const double l0 = NowS();
+  const auto checksum = himm::FileFnv1a64(path);
+  auto loaded = himm::server::HnswGraph::Load(path, dim, n + 1024);
+  const double load_s = NowS() - l0;
+  const auto file_bytes = std::filesystem::file_size(path);
+  std::filesystem::remove(path);
+  if (!saved.ok() || !checksum.ok() || !loaded.ok() || (*loaded)->live() != n) {
+    std::fprintf(stderr, "himm-bench-index: the graph snapshot did not round-trip\n");
+    std::exit(1);
+  }
+  row["hnsw_snapshot"] = {{"bytes", file_bytes}, {"save_s", save_s}, {"load_s", load_s}};
+  if (!json_out) {
+    std::printf("           HNSW snapshot %.2f GB, saved in %.1f s, checked and loaded in %.1f s\n",
+                static_cast<double>(file_bytes) * 1e-9, save_s, load_s);
+  }
+}
+
+#ifdef HIMM_BENCH_FAISS
+// FAISS's IndexHNSWFlat with the same parameters on the same data, and both graphs at equal
+// recall: each one's fastest ef reaching 0.95.
+void BenchFaiss(const std::vector<float>& unit, const std::vector<std::vector<float>>& queries,
+                const std::vector<std::set<int64_t>>& truth, uint32_t dim,
+                const std::vector<EfResult>& himm_runs, bool json_out, nlohmann::json& row) {
+  const himm::bench::FaissHnswRun faiss =
+      himm::bench::RunFaissHnsw(unit, dim, 16, 100, queries, truth, kEfs);
+  std::vector<EfResult> faiss_runs;
+  nlohmann::json fj = {{"build_s", faiss.build_s}, {"build_threads", faiss.threads}};
+  for (const auto& e : faiss.efs) {
+    faiss_runs.push_back({e.ef, e.p50_ms, e.recall_at_10});
+    fj["ef" + std::to_string(e.ef)] = {{"p50_ms", e.p50_ms}, {"recall_at_10", e.recall_at_10}};
+    if (!json_out) {
+      std::printf("           FAISS IndexHNSWFlat ef=%-4zu p50 %8.3f ms   recall@10 %.3f\n", e.ef,
+                  e.p50_ms, e.recall_at_10);
     }
-    std::sort(hms.begin(), hms.end());
-    const double recall = static_cast<double>(found) / (10.0 * static_cast<double>(queries.size()));
-    const double hp50 = hms[hms.size() / 2];
-    row["hnsw_ef" + std::to_string(ef)] = {
-        {"p50_ms", hp50}, {"recall_at_10", recall}, {"speedup_vs_exact", exact_p50 / hp50}};
+  }
+  row["faiss_hnsw_flat"] = fj;
+  const EfResult* h = AtRecall(himm_runs, 0.95);
+  const EfResult* f = AtRecall(faiss_runs, 0.95);
+  if (h && f) {
+    row["at_recall_0_95"] = {{"himm_ef", h->ef},         {"himm_qps", 1e3 / h->p50_ms},
+                             {"faiss_ef", f->ef},        {"faiss_qps", 1e3 / f->p50_ms},
+                             {"himm_recall", h->recall}, {"faiss_recall", f->recall}};
     if (!json_out) {
       std::printf(
-          "           HNSW M=16 ef=%-4zu p50 %8.3f ms   recall@10 %.3f   %5.1fx "
-          "faster than exact (build %.0f inserts/s)\n",
-          ef, hp50, recall, exact_p50 / hp50, static_cast<double>(n) / build_s);
+          "           at recall@10 >= 0.95: himm ef=%zu %.0f queries/s (%.3f), FAISS ef=%zu "
+          "%.0f queries/s (%.3f); FAISS build %.1f s on %u threads\n",
+          h->ef, 1e3 / h->p50_ms, h->recall, f->ef, 1e3 / f->p50_ms, f->recall, faiss.build_s,
+          faiss.threads);
     }
   }
+}
+#endif
+
+// HNSW (M=16, ef_construction=100) built over `stored` by himm's HnswGraph on `threads`
+// threads (as himmd builds a partition's graph), searched with every ef in kEfs: latency,
+// recall@10 against the exact results `truth`, speed-up over the exact p50; then saved and
+// loaded again as a snapshot is (the file, then its FNV-1a checksum and hnswlib's load); then,
+// where the bench has FAISS, IndexHNSWFlat with the same parameters on the same data.
+void BenchHnsw(const std::vector<float>& stored, const std::vector<std::vector<float>>& queries,
+               const std::vector<std::set<int64_t>>& truth, uint32_t dim, unsigned threads,
+               double exact_p50, bool json_out, nlohmann::json& row) {
+  const size_t n = stored.size() / dim;
+  std::vector<int64_t> ids(n);
+  std::vector<float> unit(stored.size());
+  for (size_t i = 0; i < n; ++i) {
+    ids[i] = static_cast<int64_t>(i) + 1;
+    const auto v = himm::server::Normalized({stored.data() + i * dim, dim});
+    std::copy(v.begin(), v.end(), unit.begin() + static_cast<std::ptrdiff_t>(i * dim));
+  }
+  const himm::server::HnswOptions options{.m = 16, .ef_construction = 100, .threads = threads};
+  const double b0 = NowS();
+  auto graph =
+      himm::server::HnswGraph::Build(dim, ids, unit, options, {}, [&](size_t done, size_t total) {
+        std::fprintf(stderr, "\r  HNSW build: %zu of %zu", done, total);
+      });
+  const double build_s = NowS() - b0;
+  std::fprintf(stderr, "\r%60s\r", "");
+  const unsigned used = himm::server::HnswBuildThreads(threads);
+  row["hnsw_build_threads"] = used;
+  row["hnsw_build_s"] = build_s;
+  row["hnsw_build_inserts_per_s"] = static_cast<double>(n) / build_s;
+  if (!json_out) {
+    std::printf("           HNSW M=16 build %.1f s, %.0f inserts/s on %u threads\n", build_s,
+                static_cast<double>(n) / build_s, used);
+  }
+  std::vector<EfResult> himm_runs;
+  for (size_t ef : kEfs) {
+    graph->SetEf(ef);
+    std::vector<double> hms;
+    double recall = 0;
+    for (size_t qi = 0; qi < queries.size(); ++qi) {
+      const std::vector<float> q = himm::server::Normalized(queries[qi]);
+      const double t0 = NowS();
+      const auto hits = graph->Search(q, 10);
+      hms.push_back((NowS() - t0) * 1e3);
+      recall += RecallAt10(hits, truth[qi]);
+    }
+    himm_runs.push_back({ef, P50(hms), recall / static_cast<double>(queries.size())});
+    const EfResult& r = himm_runs.back();
+    row["hnsw_ef" + std::to_string(ef)] = {{"p50_ms", r.p50_ms},
+                                           {"recall_at_10", r.recall},
+                                           {"speedup_vs_exact", exact_p50 / r.p50_ms}};
+    if (!json_out) {
+      std::printf(
+          "           HNSW M=16 ef=%-4zu p50 %8.3f ms   recall@10 %.3f   %6.1fx faster than "
+          "exact\n",
+          ef, r.p50_ms, r.recall, exact_p50 / r.p50_ms);
+    }
+  }
+  BenchSnapshot(std::move(graph), n, dim, json_out, row);
+#ifdef HIMM_BENCH_FAISS
+  BenchFaiss(unit, queries, truth, dim, himm_runs, json_out, row);
+#endif
 }
 
 }  // namespace
@@ -194,6 +289,7 @@ int main(int argc, char** argv) {
   uint32_t dim = 512;
   bool json_out = false;
   size_t hnsw_max_n = 100000;
+  unsigned threads = 0;
   std::vector<size_t> candidates = {2, 4, 8};
   app.add_option("--sizes", sizes, "Index sizes")->delimiter(',');
   app.add_option("--candidates", candidates,
@@ -203,6 +299,7 @@ int main(int argc, char** argv) {
   app.add_option("--dim", dim, "Dimensions");
   app.add_flag("--json", json_out, "Print JSON");
   app.add_option("--hnsw-max-n", hnsw_max_n, "Largest size HNSW is built for (builds are slow)");
+  app.add_option("--threads", threads, "HNSW build threads (default 0: one per core)");
   CLI11_PARSE(app, argc, argv);
 
   nlohmann::json results = nlohmann::json::array();
@@ -255,7 +352,7 @@ int main(int argc, char** argv) {
           p50, floor_ms, floor.bytes_per_s * 1e-9, floor.kernel.c_str(), p50 / floor_ms);
     }
     BenchInt8(stored, query_set, truth, dim, candidates, floor_ms, json_out, row);
-    if (n <= hnsw_max_n) BenchHnsw(stored, query_set, truth, dim, p50, json_out, row);
+    if (n <= hnsw_max_n) BenchHnsw(stored, query_set, truth, dim, threads, p50, json_out, row);
     results.push_back(row);
   }
   if (json_out) {

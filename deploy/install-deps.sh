@@ -15,6 +15,7 @@ packages=(
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libyaml-cpp-dev libspdlog-dev libfmt-dev
   libhnswlib-dev libcpp-httplib-dev libssl-dev openssl
+  libfaiss-dev  # himm-bench-index only: FAISS HNSW beside himm's
   iproute2 nftables
   libsystemd-dev systemd
   adduser file dpkg-dev util-linux

@@ -24,7 +24,8 @@ target_link_libraries(himm_store PUBLIC himm_common
   PRIVATE himm_proto SQLite::SQLite3 Threads::Threads spdlog::spdlog)
 add_library(himm::store ALIAS himm_store)
 
-add_library(himm_index STATIC index/vector_index.cc index/semantic_index.cc)
+add_library(himm_index STATIC index/vector_index.cc index/semantic_index.cc
+            index/hnsw_graph.cc)
 target_include_directories(himm_index PUBLIC ${HIMM_SERVER_INCLUDE})
 target_link_libraries(himm_index PUBLIC himm_store
   PRIVATE spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads)
@@ -34,7 +35,7 @@ if(HIMM_SANITIZE)
   # hnswlib 0.6.2's SSE prefetches read one element past the end of a link list (harmless
   # in practice, a heap-buffer-overflow to ASan). Sanitizer builds compile the one file that
   # instantiates hnswlib without its hand-written SSE.
-  set_source_files_properties(index/semantic_index.cc PROPERTIES
+  set_source_files_properties(index/hnsw_graph.cc PROPERTIES
     COMPILE_DEFINITIONS NO_MANUAL_VECTORIZATION)
   # No function multi-versioning (ifunc resolvers run before the sanitizer runtime).
   set_source_files_properties(index/vector_index.cc PROPERTIES COMPILE_DEFINITIONS HIMM_NO_IFUNC)

@@ -1,7 +1,9 @@
 #include "himm/common/digest.h"
 
 #include <cstring>
+#include <fstream>
 #include <string_view>
+#include <vector>
 
 namespace himm {
 
@@ -12,6 +14,18 @@ uint64_t Fnv1a64(const void* data, size_t n, uint64_t state) {
     state *= 0x100000001b3ULL;
   }
   return state;
+}
+
+Result<uint64_t> FileFnv1a64(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status::NotFound("cannot read " + path);
+  std::vector<char> buf(1 << 20);
+  uint64_t h = kFnvOffsetBasis;
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    h = Fnv1a64(buf.data(), static_cast<size_t>(in.gcount()), h);
+  }
+  return h;
 }
 
 namespace {

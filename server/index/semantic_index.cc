@@ -1,6 +1,5 @@
 #include "himm/server/semantic_index.h"
 
-#include <hnswlib/hnswlib.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -14,6 +13,7 @@
 
 #include "himm/common/digest.h"
 #include "himm/common/durable_file.h"
+#include "himm/server/hnsw_graph.h"
 
 namespace himm::server {
 namespace {
@@ -33,18 +33,6 @@ std::string Hex(uint64_t v) {
   return buf;
 }
 
-Result<uint64_t> FileChecksum(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::NotFound("cannot read " + path);
-  std::vector<char> buf(1 << 20);
-  uint64_t h = kFnvOffsetBasis;
-  while (in) {
-    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
-    h = Fnv1a64(buf.data(), static_cast<size_t>(in.gcount()), h);
-  }
-  return h;
-}
-
 void MergeTop(std::vector<SearchHit>& into, std::vector<SearchHit> more, size_t k) {
   into.insert(into.end(), more.begin(), more.end());
   std::sort(into.begin(), into.end(), [](const SearchHit& a, const SearchHit& b) {
@@ -56,29 +44,33 @@ void MergeTop(std::vector<SearchHit>& into, std::vector<SearchHit> more, size_t 
 }  // namespace
 
 struct SemanticIndex::Partition {
-  Partition(uint32_t dim, Precision precision)
-      : exact(dim, precision), tail(dim, precision), metric(dim) {}
+  Partition(uint32_t dim, Precision precision) : exact(dim, precision), tail(dim, precision) {}
 
   // An empty tail of the partition's dimension and precision.
   ExactIndex EmptyTail() const { return ExactIndex(exact.dimension(), exact.precision()); }
 
-  size_t GraphLive() const { return graph ? graph->cur_element_count - graph->num_deleted_ : 0; }
-  bool GraphHolds(int64_t id) const {
-    if (!graph) return false;
-    auto it = graph->label_lookup_.find(static_cast<hnswlib::labeltype>(id));
-    return it != graph->label_lookup_.end() && !graph->isMarkedDeleted(it->second);
-  }
+  size_t GraphLive() const { return graph ? graph->live() : 0; }
+  bool GraphHolds(int64_t id) const { return graph && graph->Holds(id); }
   void GraphForget(int64_t id) {
-    if (GraphHolds(id)) {
-      graph->markDelete(static_cast<hnswlib::labeltype>(id));
-      dirty = true;
+    if (graph && graph->Forget(id)) dirty = true;
+  }
+  // Makes a graph built or loaded earlier agree with the exact index: nodes of rows deleted
+  // since are forgotten, rows added or changed since are queued. True when anything was.
+  bool Reconcile() {
+    std::vector<int64_t> gone;
+    for (int64_t id : graph->Labels()) {
+      if (!exact.Contains(id)) gone.push_back(id);
     }
+    for (int64_t id : gone) GraphForget(id);
+    tail = EmptyTail();
+    QueueMissing();
+    return !gone.empty() || tail.size() > 0;
   }
   // Queues every exact vector the graph does not hold (with the same vector) for insertion.
   void QueueMissing() {
     for (int64_t id : exact.ids()) {
       if (GraphHolds(id)) {
-        const auto stored = graph->getDataByLabel<float>(static_cast<hnswlib::labeltype>(id));
+        const auto stored = graph->Values(id);
         const auto want = exact.Vector(id);
         if (std::equal(stored.begin(), stored.end(), want.begin(), want.end())) continue;
       }
@@ -88,10 +80,8 @@ struct SemanticIndex::Partition {
 
   ExactIndex exact;  // every vector of the partition
   ExactIndex tail;   // vectors waiting for the graph (used only while a graph exists)
-  hnswlib::InnerProductSpace metric;  // must outlive the graph
-  std::unique_ptr<hnswlib::HierarchicalNSW<float>> graph;
+  std::unique_ptr<HnswGraph> graph;
   bool dirty = false;  // the graph changed since its snapshot
-  Clock::time_point build_started{};
 };
 
 SemanticIndex::SemanticIndex(VectorStore& store, IndexOptions options,
@@ -198,8 +188,7 @@ void SemanticIndex::EpisodeDeleted(const std::string& episode_id) {
       p->GraphForget(id);
     }
     // Graphs with many deleted nodes search slower and hold dead memory: rebuild them.
-    if (p->graph && p->graph->num_deleted_ > 1000 &&
-        p->graph->num_deleted_ * 4 > p->graph->cur_element_count) {
+    if (p->graph && p->graph->deleted() > 1000 && p->graph->deleted() * 4 > p->graph->elements()) {
       p->graph.reset();
       p->tail = p->EmptyTail();
       p->dirty = true;
@@ -240,12 +229,7 @@ Result<std::vector<SearchHit>> SemanticIndex::Search(VectorKind kind, const std:
         MergeTop(best, p.exact.Search(q, want, filter), want);
         return;
       }
-      auto found = p.graph->searchKnn(q.data(), fetch);
-      std::vector<SearchHit> hits;
-      hits.reserve(found.size());
-      for (; !found.empty(); found.pop()) {
-        hits.push_back({static_cast<int64_t>(found.top().second), 1.0f - found.top().first});
-      }
+      std::vector<SearchHit> hits = p.graph->Search(q, fetch);
       const size_t before = hits.size();
       hits = p.exact.Filter(std::move(hits), filter);
       if (hits.size() < want && hits.size() < before) {
@@ -341,6 +325,7 @@ void SemanticIndex::IndexerLoop() {
       if (Status st = CatchUp(); !st.ok())
         spdlog::warn("event=index_catch_up_failed reason=\"{}\"", st.ToString());
     }
+    if (BuildWaitingGraph()) continue;
     const size_t moved = IndexSome(kInsertsPerLock);
     if (Clock::now() >= next_snapshot) {
       WriteSnapshots();
@@ -353,39 +338,82 @@ void SemanticIndex::IndexerLoop() {
   }
 }
 
+bool SemanticIndex::BuildWaitingGraph() {
+  Partition* target = nullptr;
+  Key key;
+  std::vector<int64_t> ids;
+  std::vector<float> vectors;
+  {
+    std::shared_lock lock(mu_);
+    for (auto& [k, slot] : partitions_) {
+      if (slot->graph || !WantsGraph(*slot)) continue;
+      target = slot.get();
+      key = k;
+      break;
+    }
+    if (target == nullptr) return false;
+    // A copy, so that ingest and searches go on while the graph is built.
+    ids = target->exact.ids();
+    vectors.reserve(ids.size() * target->exact.dimension());
+    for (int64_t id : ids) {
+      const std::vector<float> v = target->exact.Vector(id);
+      vectors.insert(vectors.end(), v.begin(), v.end());
+    }
+  }
+  const unsigned threads = HnswBuildThreads(options_.build_threads);
+  spdlog::info("event=index_graph_building kind={} space={} environment={} vectors={} threads={}",
+               KindName(std::get<0>(key)), std::get<1>(key), std::get<2>(key), ids.size(), threads);
+  const auto t0 = Clock::now();
+  const HnswOptions build{.m = options_.hnsw_m,
+                          .ef_construction = options_.hnsw_ef_construction,
+                          .threads = threads,
+                          .capacity = std::max<size_t>(1024, ids.size() + ids.size() / 4)};
+  std::unique_ptr<HnswGraph> graph;
+  try {
+    graph = HnswGraph::Build(
+        target->exact.dimension(), ids, vectors, build,
+        [this] {
+          std::lock_guard lock(indexer_mu_);
+          return stopping_;
+        },
+        [&](size_t done, size_t total) {
+          if (Clock::now() - t0 < std::chrono::seconds(10)) return;  // only long builds
+          spdlog::info("event=index_graph_progress space={} environment={} inserted={} of={}",
+                       std::get<1>(key), std::get<2>(key), done, total);
+        });
+  } catch (const std::exception& e) {
+    spdlog::error("event=index_graph_failed space={} environment={} reason=\"{}\"",
+                  std::get<1>(key), std::get<2>(key), e.what());
+    return false;
+  }
+  if (!graph) return false;  // stopping
+  const double took_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  std::unique_lock lock(mu_);
+  Partition& p = *target;
+  p.graph = std::move(graph);
+  p.graph->SetEf(options_.hnsw_ef_search);
+  p.Reconcile();  // what was written or deleted during the build
+  p.dirty = true;
+  spdlog::info(
+      "event=index_graph_ready kind={} space={} environment={} vectors={} queued_since={} "
+      "took_s={:.1f} inserts_per_s={:.0f}",
+      KindName(std::get<0>(key)), std::get<1>(key), std::get<2>(key), p.GraphLive(), p.tail.size(),
+      took_s, static_cast<double>(ids.size()) / std::max(took_s, 1e-9));
+  return true;
+}
+
 size_t SemanticIndex::IndexSome(size_t budget) {
   std::unique_lock lock(mu_);
   size_t moved = 0;
   for (auto& [key, slot] : partitions_) {
     Partition& p = *slot;
-    if (!p.graph && WantsGraph(p)) {
-      const size_t capacity = std::max<size_t>(1024, p.exact.size() + p.exact.size() / 4);
-      p.graph = std::make_unique<hnswlib::HierarchicalNSW<float>>(
-          &p.metric, capacity, options_.hnsw_m, options_.hnsw_ef_construction);
-      p.graph->setEf(options_.hnsw_ef_search);
-      p.tail = p.EmptyTail();
-      p.QueueMissing();
-      p.build_started = Clock::now();
-      spdlog::info("event=index_graph_building kind={} space={} environment={} vectors={}",
-                   KindName(std::get<0>(key)), std::get<1>(key), std::get<2>(key), p.exact.size());
-    }
     if (!p.graph) continue;
     while (moved < budget && p.tail.size() > 0) {
       const int64_t id = p.tail.ids().back();
-      if (p.graph->cur_element_count >= p.graph->max_elements_) {
-        p.graph->resizeIndex(p.graph->max_elements_ * 2);
-      }
-      p.graph->addPoint(p.tail.Vector(id).data(), static_cast<hnswlib::labeltype>(id));
+      p.graph->Add(id, p.tail.Vector(id));
       p.tail.Remove(id);
       p.dirty = true;
       ++moved;
-      if (p.tail.size() == 0 && p.build_started != Clock::time_point{}) {
-        spdlog::info(
-            "event=index_graph_ready kind={} space={} environment={} vectors={} took_s={:.1f}",
-            KindName(std::get<0>(key)), std::get<1>(key), std::get<2>(key), p.GraphLive(),
-            std::chrono::duration<double>(Clock::now() - p.build_started).count());
-        p.build_started = {};
-      }
     }
     if (moved >= budget) break;
   }
@@ -430,20 +458,16 @@ Status SemanticIndex::WriteSnapshot(const Key& key, Partition& p) const {
   fs::create_directories(fs::path(base).parent_path(), ec);
   if (ec) return Status::Unavailable("cannot create " + fs::path(base).parent_path().string());
   const std::string graph_tmp = base + ".hnsw.tmp", manifest_tmp = base + ".json.tmp";
-  try {
-    p.graph->saveIndex(graph_tmp);
-  } catch (const std::exception& e) {
-    return Status::Unavailable(std::string("saving the graph failed: ") + e.what());
-  }
+  HIMM_RETURN_IF_ERROR(p.graph->Save(graph_tmp));
   HIMM_RETURN_IF_ERROR(FsyncPath(graph_tmp, false));
-  HIMM_ASSIGN_OR_RETURN(uint64_t checksum, FileChecksum(graph_tmp));
+  HIMM_ASSIGN_OR_RETURN(uint64_t checksum, FileFnv1a64(graph_tmp));
   const nlohmann::json manifest = {
       {"format", kSnapshotFormat},
       {"kind", KindName(std::get<0>(key))},
       {"space", std::get<1>(key)},
       {"environment", std::get<2>(key)},
       {"dimension", p.exact.dimension()},
-      {"elements", p.graph->cur_element_count},
+      {"elements", p.graph->elements()},
       {"m", options_.hnsw_m},
       {"fnv1a64", Hex(checksum)},
   };
@@ -483,33 +507,15 @@ void SemanticIndex::LoadSnapshot(const Key& key, Partition& p) const {
       manifest.value("dimension", 0u) != p.exact.dimension()) {
     return reject("manifest is for another partition or format");
   }
-  auto checksum = FileChecksum(base + ".hnsw");
+  auto checksum = FileFnv1a64(base + ".hnsw");
   if (!checksum.ok() || Hex(*checksum) != manifest.value("fnv1a64", "")) {
     return reject("checksum mismatch");
   }
-  try {
-    // Not the loading constructor: hnswlib 0.6.2's loadIndex counts deleted elements into
-    // num_deleted_ without zeroing it first, and that constructor leaves it uninitialised
-    // (seen under ASan as a live count of 9e18).
-    p.graph = std::make_unique<hnswlib::HierarchicalNSW<float>>(&p.metric);
-    p.graph->num_deleted_ = 0;
-    p.graph->loadIndex(base + ".hnsw", &p.metric, p.exact.size() + 1024);
-  } catch (const std::exception& e) {
-    p.graph.reset();
-    return reject(std::string("hnswlib: ") + e.what());
-  }
-  p.graph->setEf(options_.hnsw_ef_search);
-  // Reconcile with the rows: forget what was deleted since, queue what came after.
-  std::vector<int64_t> gone;
-  for (const auto& [label, internal] : p.graph->label_lookup_) {
-    if (!p.exact.Contains(static_cast<int64_t>(label)) && !p.graph->isMarkedDeleted(internal)) {
-      gone.push_back(static_cast<int64_t>(label));
-    }
-  }
-  for (int64_t id : gone) p.GraphForget(id);
-  p.tail = p.EmptyTail();
-  p.QueueMissing();
-  p.dirty = !gone.empty() || p.tail.size() > 0;
+  auto graph = HnswGraph::Load(base + ".hnsw", p.exact.dimension(), p.exact.size() + 1024);
+  if (!graph.ok()) return reject(graph.status().message());
+  p.graph = std::move(graph).value();
+  p.graph->SetEf(options_.hnsw_ef_search);
+  p.dirty = p.Reconcile();
 }
 
 }  // namespace himm::server

@@ -88,6 +88,7 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("hnsw_m", c.index.hnsw_m);
   v.Field("hnsw_ef_construction", c.index.hnsw_ef_construction);
   v.Field("hnsw_ef_search", c.index.hnsw_ef_search);
+  v.Field("build_threads", c.index.build_threads);
   v.Field("int8_spaces", c.index.int8_spaces);
   v.Field("int8_candidates", c.index.int8_candidates);
   v.Field("snapshot_dir", c.index.snapshot_dir);

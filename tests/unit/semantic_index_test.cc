@@ -60,11 +60,21 @@ class SemanticIndexTest : public ::testing::Test {
     return o;
   }
 
-  std::unique_ptr<SemanticIndex> StartIndex(const std::string& kind) {
+  std::unique_ptr<SemanticIndex> StartIndex(const IndexOptions& options) {
     auto index = std::make_unique<SemanticIndex>(
-        store_->vectors(), Options(kind), std::vector<EmbeddingSpace>{{kSpace, kDim, "client"}});
+        store_->vectors(), options, std::vector<EmbeddingSpace>{{kSpace, kDim, "client"}});
     EXPECT_TRUE(index->Start().ok());
     return index;
+  }
+  std::unique_ptr<SemanticIndex> StartIndex(const std::string& kind) {
+    return StartIndex(Options(kind));
+  }
+
+  // Puts `n` observations, every `every`-th in `b`, the others in `a`.
+  void Fill(Vectors& gen, uint32_t n, uint32_t every, const std::string& a, const std::string& b) {
+    Begin(a, "house-a");
+    Begin(b, "house-a");
+    for (uint32_t s = 0; s < n; ++s) Put(s % every ? a : b, s, gen.Next());
   }
 
   void Begin(const std::string& episode, const std::string& env) {
@@ -151,16 +161,12 @@ TEST_F(SemanticIndexTest, GraphSearchAgreesWithTheExactScan) {
 }
 
 TEST_F(SemanticIndexTest, AnInt8SpaceHoldsAQuarterOfTheBytesAndRanksAsFloat32) {
-  Begin("a-1", "house-a");
-  Begin("a-2", "house-a");
   Vectors gen(4);
-  for (uint32_t s = 0; s < 1500; ++s) Put(s % 3 ? "a-1" : "a-2", s, gen.Next());
+  Fill(gen, 1500, 3, "a-1", "a-2");
   auto f32 = StartIndex("exact");
   IndexOptions o = Options("exact");
   o.int8_spaces = {kSpace};
-  auto int8 = std::make_unique<SemanticIndex>(
-      store_->vectors(), o, std::vector<EmbeddingSpace>{{kSpace, kDim, "client"}});
-  ASSERT_TRUE(int8->Start().ok());
+  auto int8 = StartIndex(o);
   const IndexStats a = f32->Stats(), b = int8->Stats();
   EXPECT_EQ(a.int8_vectors, 0u);
   EXPECT_EQ(b.int8_vectors, 3000u);  // global and region vectors
@@ -288,6 +294,43 @@ TEST_F(SemanticIndexTest, RowidsGivenOutAgainAfterADeletionAreIndexed) {
   SearchFilter old_episode;
   old_episode.episode_ids = {"old"};
   EXPECT_TRUE(Ids(*index, old_vector, 5, old_episode).empty());
+}
+
+TEST_F(SemanticIndexTest, WritesAndDeletionsDuringAGraphBuildAreInTheInstalledGraph) {
+  Vectors gen(8);
+  Fill(gen, 4000, 4, "a-1", "a-2");
+  IndexOptions o = Options("hnsw");
+  o.build_threads = 2;
+  auto index = StartIndex(o);
+  // The graphs are built off the lock from a copy of the rows: keep writing (and delete an
+  // episode) until both are installed, so that rows arrive between the copy and the install.
+  std::vector<std::pair<int64_t, std::vector<float>>> written;
+  bool deleted = false;
+  for (uint32_t s = 4000; index->Stats().graphs < 2 || written.size() < 20; ++s) {
+    ASSERT_LT(s, 400000u) << "the graphs were never installed";
+    written.emplace_back(0, gen.Next());
+    written.back().first = Put("a-1", s, written.back().second);
+    index->Notify();
+    if (!deleted) {
+      ASSERT_TRUE(store_->episodes().DeleteEpisode("a-2").ok());
+      index->EpisodeDeleted("a-2");
+      deleted = true;
+    }
+    // Read your writes holds while the graph is built.
+    ASSERT_EQ(Ids(*index, written.back().second, 1), std::vector<int64_t>{written.back().first});
+  }
+  ASSERT_TRUE(index->WaitIndexed(kIndexedWithinMs));
+  const IndexStats stats = index->Stats();
+  const uint64_t live = 3000 + written.size();  // a-2 held every fourth of the 4000
+  EXPECT_EQ(stats.vectors, 2 * live);
+  EXPECT_EQ(stats.graph_vectors, 2 * live) << "every row written during the build is a node";
+  EXPECT_EQ(stats.pending, 0u);
+  for (const auto& [id, v] : written) {
+    ASSERT_EQ(Ids(*index, v, 1), std::vector<int64_t>{id}) << "row " << id;
+  }
+  SearchFilter gone;
+  gone.episode_ids = {"a-2"};
+  EXPECT_TRUE(Ids(*index, gen.Next(), 10, gone).empty());
 }
 
 }  // namespace

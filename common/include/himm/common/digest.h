@@ -6,7 +6,9 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <string>
 
+#include "himm/common/status.h"
 #include "himm/common/types.h"
 
 namespace himm {
@@ -14,6 +16,9 @@ namespace himm {
 inline constexpr uint64_t kFnvOffsetBasis = 0xcbf29ce484222325ULL;
 // 64-bit FNV-1a of `n` bytes, continuing from `state` (chain calls to hash a stream).
 uint64_t Fnv1a64(const void* data, size_t n, uint64_t state = kFnvOffsetBasis);
+// 64-bit FNV-1a of a whole file (index snapshots carry it in their manifest). NOT_FOUND when
+// it cannot be read.
+Result<uint64_t> FileFnv1a64(const std::string& path);
 
 uint64_t ContentDigest(const Observation& obs);
 // Covers what a client sends to BeginEpisode (ids, task, instruction, split, start time,

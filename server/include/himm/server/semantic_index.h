@@ -8,7 +8,8 @@
 //    from their snapshots (checked against a checksum, reconciled with the rows) or built.
 //  - Ingest never waits on a graph: new rows go into the exact index at once; an indexer
 //    thread moves them into the graph in small batches. Until then they are the partition's
-//    tail, searched exactly next to the graph.
+//    tail, searched exactly next to the graph. A partition without a graph gets one built on
+//    every core off the lock (graph_build.h), searched exactly until it is installed.
 //  - Searches see every acknowledged write (read your writes): a search first takes in rows
 //    committed since the last one.
 //  - Partitioning by environment makes the usual filter (this building) free; the other
@@ -51,6 +52,11 @@ struct IndexOptions {
   // HNSW candidate list while searching (at least the k asked for). Default: 64; recall@10
   // 0.99 on structured 512-d data at 100k (docs/benchmarks.md).
   size_t hnsw_ef_search = 64;
+  // Threads that build a partition's graph when it has none (at start without a snapshot,
+  // on crossing hnsw_min_vectors, after a rebuild); the graph is searched once complete, the
+  // partition exactly until then. Vectors arriving afterwards go in one at a time. 0 = one
+  // per core. Default: 0.
+  unsigned build_threads = 0;
   // Where graph snapshots live; empty = "<store.path>.index" (himmd fills it in; a library
   // user who leaves it empty gets no snapshots). Default: empty.
   std::string snapshot_dir;
@@ -115,8 +121,10 @@ class SemanticIndex {
   Status CatchUp();
   Status Apply(VectorKind kind, std::vector<VectorRow> rows);
   void IndexerLoop();
-  // Moves up to `budget` tail vectors into graphs (creating graphs as the options say);
-  // returns how many moved.
+  // Builds the graph of one partition that wants one and has none, off the lock, and
+  // installs it; false when none was waiting (or the build was stopped).
+  bool BuildWaitingGraph();
+  // Moves up to `budget` tail vectors into graphs; returns how many moved.
   size_t IndexSome(size_t budget);
   void WriteSnapshots();
   Status WriteSnapshot(const Key& key, Partition& p) const;
