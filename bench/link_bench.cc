@@ -31,6 +31,7 @@
 #include "himm/sim/testbed.h"
 #include "himm/wire/services.h"
 #include "raw_echo.h"
+#include "wire_sizes.h"
 #include "workload.h"
 
 namespace {
@@ -183,18 +184,7 @@ std::vector<std::string> On(const RunArgs& a, const std::string& host) {
   return {"/bin/bash", HIMM_TESTBED_TOOL, "exec", a.testbed, host};
 }
 
-// The serialized size of a service's request and reply, as Fast DDS puts them on the wire.
-template <typename Svc>
-std::pair<size_t, size_t> WireSizes(const typename Svc::Query& query,
-                                    const typename Svc::Reply& reply) {
-  typename Svc::Request req;
-  typename Svc::Response rep;
-  Svc::Encode(query, &req);
-  Svc::Encode(reply, &rep);
-  typename Svc::RequestType req_type;
-  typename Svc::ResponseType rep_type;
-  return {req_type.getSerializedSizeProvider(&req)(), rep_type.getSerializedSizeProvider(&rep)()};
-}
+using himm::bench::WireSizes;
 
 json LatencyJson(const himm::bench::Latency& l) {
   return {{"p50_us", l.p50_us}, {"p99_us", l.p99_us}};

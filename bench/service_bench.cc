@@ -1,7 +1,9 @@
 // himm-bench-service: ingest throughput and call latency of himmd over DDS, each printed as
 // a ratio against the same work done in-process (MemoryService on the same store code, no
-// DDS) measured in the same run; with --secure also under DDS Security (authentication,
-// access control, AES-GCM), as a ratio against the plain DDS run.
+// DDS) measured in the same run; the ServerStatus round trip also against a raw Fast DDS echo
+// of the same request and reply sizes (raw_echo.h), its server in its own process as himmd
+// is; with --secure also under DDS Security (authentication, access control, AES-GCM), as a
+// ratio against the plain DDS run.
 //
 //   himm-bench-service [--observations N] [--width W] [--height H] [--status-calls N]
 //                      [--window N] [--secure] [--json]
@@ -26,6 +28,9 @@
 #include "himm/server/core.h"
 #include "himm/server/memory_service.h"
 #include "himm/sim/fleet.h"
+#include "himm/wire/services.h"
+#include "raw_echo.h"
+#include "wire_sizes.h"
 #include "workload.h"
 
 namespace {
@@ -57,7 +62,52 @@ struct Figures {
   double ingest_rate = 0;  // observations/s
   Latency sync_ingest;     // over DDS only
   Latency status;
+  Latency raw_echo;                        // over DDS only: the echo of ServerStatus's sizes
+  std::pair<size_t, size_t> status_bytes;  // request, reply
 };
+
+std::string Self() { return himm::SelfPath("himm-bench-service"); }
+
+// The echo server's process: serves until SIGTERM.
+int EchoServerMain(int domain, const std::string& partition) {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGTERM);
+  sigaddset(&set, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
+  dds.domain = domain;
+  dds.partition = partition;
+  auto server = himm::bench::EchoServer::Start(dds);
+  if (!server.ok()) Die("start the echo server", server.status());
+  int sig = 0;
+  sigwait(&set, &sig);
+  return 0;
+}
+
+// `calls` raw Fast DDS round trips of `sizes` (request, reply) against an echo server in
+// its own process, after as many for warm-up.
+Latency RawEcho(const fs::path& tmp, const himm::wire::DdsOptions& dds, int calls,
+                std::pair<size_t, size_t> sizes) {
+  himm::ChildProcess echo;
+  const std::string log = (tmp / "echo.log").string();
+  if (!echo.Start(Self(),
+                  {"--echo-server", "--echo-domain", std::to_string(dds.domain), "--echo-partition",
+                   dds.partition},
+                  log, log)) {
+    Die("start the echo server", himm::Status::Internal("fork failed"));
+  }
+  auto client = himm::bench::EchoClient::Connect(dds, 15000);
+  if (!client.ok()) Die("connect to the echo server", client.status());
+  if (auto warm = (*client)->RoundTrips(calls, sizes.first, sizes.second); !warm.ok()) {
+    Die("raw echo", warm.status());
+  }
+  auto l = (*client)->RoundTrips(calls, sizes.first, sizes.second);
+  if (!l.ok()) Die("raw echo", l.status());
+  client->reset();
+  echo.Stop(SIGTERM);
+  return *l;
+}
 
 // Baseline: the same validation, enrichment, store and map building, in-process, with as many
 // threads as himmd has workers.
@@ -149,9 +199,17 @@ Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, 
   });
   // Let the map builder catch up, so that the round trips below measure the call alone.
   if (auto m = c.GetMap("bench-dds-sync", {}, {60000}); !m.ok()) Die("get map", m.status());
+  himm::ServerInfo info;
   f.status = Time(status_calls, [&] {
-    if (auto r = c.ServerStatus(); !r.ok()) Die("status over DDS", r.status());
+    auto r = c.ServerStatus();
+    if (!r.ok()) Die("status over DDS", r.status());
+    info = std::move(r).value();
   });
+  f.status_bytes = himm::bench::WireSizes<himm::wire::ServerStatusService>(false, info);
+  if (!secure) {
+    // The same sizes through Fast DDS alone, with the same participant set-up and QoS.
+    f.raw_echo = RawEcho(tmp, dds, status_calls, f.status_bytes);
+  }
   (*server)->Stop(SIGTERM);
   return f;
 }
@@ -163,7 +221,9 @@ int main(int argc, char** argv) {
   CLI::App app{"himm-bench-service - himmd ingest rate and call latency over DDS vs in-process"};
   int observations = 300, width = 640, height = 480, status_calls = 2000;
   size_t window = 16;
-  bool json_out = false, secure = false;
+  bool json_out = false, secure = false, echo_server = false;
+  int echo_domain = 0;
+  std::string echo_partition;
   app.add_option("--observations", observations, "Observations to ingest per run");
   app.add_option("--width", width, "Image width");
   app.add_option("--height", height, "Image height");
@@ -172,7 +232,12 @@ int main(int argc, char** argv) {
   app.add_flag("--secure", secure,
                "Also run over DDS Security (a keystore made with deploy/himm-keystore)");
   app.add_flag("--json", json_out, "Print the results as one JSON object");
+  // The raw echo's server process (this program started again by itself).
+  app.add_flag("--echo-server", echo_server)->group("");
+  app.add_option("--echo-domain", echo_domain)->group("");
+  app.add_option("--echo-partition", echo_partition)->group("");
   CLI11_PARSE(app, argc, argv);
+  if (echo_server) return EchoServerMain(echo_domain, echo_partition);
 
   const fs::path tmp = fs::temp_directory_path() / himm::RandomId("himm-bench-");
   fs::create_directories(tmp);
@@ -206,6 +271,12 @@ int main(int argc, char** argv) {
       {"status_inprocess_p50_us", inproc.status.p50_us},
       {"status_inprocess_p99_us", inproc.status.p99_us},
       {"status_ratio_p50_dds_vs_inprocess", dds.status.p50_us / inproc.status.p50_us},
+      {"status_request_bytes", dds.status_bytes.first},
+      {"status_reply_bytes", dds.status_bytes.second},
+      {"raw_echo_p50_us", dds.raw_echo.p50_us},
+      {"raw_echo_p99_us", dds.raw_echo.p99_us},
+      {"status_ratio_p50_dds_vs_raw_echo", dds.status.p50_us / dds.raw_echo.p50_us},
+      {"status_ratio_p99_dds_vs_raw_echo", dds.status.p99_us / dds.raw_echo.p99_us},
       {"window", window}};
   if (secure) {
     j["ingest_secure_obs_per_s"] = sec.ingest_rate;
@@ -227,6 +298,13 @@ int main(int argc, char** argv) {
                 inproc.status.p50_us, dds.status.p50_us / inproc.status.p50_us);
     std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p99 (us)", dds.status.p99_us,
                 inproc.status.p99_us, dds.status.p99_us / inproc.status.p99_us);
+    std::printf("\n%-38s %12s %12s %8s\n", "", "himm", "raw echo", "ratio");
+    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p50 (us)", dds.status.p50_us,
+                dds.raw_echo.p50_us, dds.status.p50_us / dds.raw_echo.p50_us);
+    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p99 (us)", dds.status.p99_us,
+                dds.raw_echo.p99_us, dds.status.p99_us / dds.raw_echo.p99_us);
+    std::printf("  (%zu-byte requests, %zu-byte replies; the echo's server in its own process)\n\n",
+                dds.status_bytes.first, dds.status_bytes.second);
     std::printf("%-38s %12.0f %12s\n", "ingest one at a time p50 (us)", dds.sync_ingest.p50_us, "");
     std::printf("%-38s %12.0f %12s\n", "ingest one at a time p99 (us)", dds.sync_ingest.p99_us, "");
     if (secure) {

@@ -83,12 +83,17 @@ class ServiceEndpoint final : public Endpoint {
   using Response = typename Svc::Response;
   using Handler =
       std::function<Result<typename Svc::Reply>(const typename Svc::Query&, const CallContext&)>;
+  // Says which requests are answered on the DDS thread that received them, with no hand-over
+  // to a worker: only those whose handler takes microseconds and never waits.
+  using RunsInline = bool (*)(const Request&);
 
   ServiceEndpoint(const Edge& edge, const wire::CdrLimits& limits,
-                  const ValidationLimits& header_limits, Handler handler)
+                  const ValidationLimits& header_limits, Handler handler,
+                  RunsInline runs_inline = nullptr)
       : edge_(edge),
         header_limits_(header_limits),
         handler_(std::move(handler)),
+        runs_inline_(runs_inline),
         channel_(std::string(Svc::kName), edge, limits,
                  [this](auto sample, const Status& decoded, Requester from) {
                    OnRequest(std::move(sample), decoded, from);
@@ -115,6 +120,10 @@ class ServiceEndpoint final : public Endpoint {
     const int64_t received_ns = edge_.clock->MonotonicNs();
     if (!edge_.accepting->load()) {
       Refuse(request, from, Status::Unavailable("himmd is shutting down; retry on restart"));
+      return;
+    }
+    if (runs_inline_ != nullptr && runs_inline_(request)) {
+      Execute(request, from, received_ns);
       return;
     }
     if (!edge_.pool->TrySubmit(
@@ -188,6 +197,7 @@ class ServiceEndpoint final : public Endpoint {
   const Edge& edge_;
   const ValidationLimits& header_limits_;
   Handler handler_;
+  RunsInline runs_inline_;
   Channel channel_;  // last: its listener calls into the members above
 };
 
@@ -324,7 +334,7 @@ struct DdsServer::Impl {
   // Serves `Svc` with `handler`: a MemoryService member taking the service's Query, or any
   // callable taking the Query and, optionally, the CallContext.
   template <typename Svc, typename F>
-  void Serve(F handler) {
+  void Serve(F handler, typename ServiceEndpoint<Svc>::RunsInline runs_inline = nullptr) {
     using Query = typename Svc::Query;
     typename ServiceEndpoint<Svc>::Handler h;
     if constexpr (std::is_member_function_pointer_v<F>) {
@@ -336,7 +346,8 @@ struct DdsServer::Impl {
     }
     if (!first_error.ok()) return;
     auto ep = std::make_unique<ServiceEndpoint<Svc>>(
-        edge, Svc::kBulkRequest ? bulk_requests : small_requests, limits, std::move(h));
+        edge, Svc::kBulkRequest ? bulk_requests : small_requests, limits, std::move(h),
+        runs_inline);
     first_error = ep->Create();
     endpoints.push_back(std::move(ep));
   }
@@ -386,11 +397,16 @@ Status DdsServer::Impl::ServeAll() {
   Serve<GetObservationService>([&m](const ObservationQuery& q) {
     return m.GetObservation(q.episode_id, q.step, q.include_images, q.at_or_after);
   });
-  Serve<ServerStatusService>([&m, p = edge.pool](CheckIntegrity check) -> Result<ServerInfo> {
-    HIMM_ASSIGN_OR_RETURN(ServerInfo info, m.ServerStatus(check));
-    info.queues.insert(info.queues.begin(), RequestQueue(*p));
-    return info;
-  });
+  // A status without the integrity check is a few cached counters and SQLite aggregates
+  // (microseconds): answered where it arrives, it skips a thread hand-over that costs more
+  // than the call (docs/benchmarks.md), and it still answers while every worker is busy.
+  Serve<ServerStatusService>(
+      [&m, p = edge.pool](CheckIntegrity check) -> Result<ServerInfo> {
+        HIMM_ASSIGN_OR_RETURN(ServerInfo info, m.ServerStatus(check));
+        info.queues.insert(info.queues.begin(), RequestQueue(*p));
+        return info;
+      },
+      [](const ServerStatusService::Request& r) { return !r.check_integrity(); });
   Serve<GetMapService>(&MemoryService::GetMap);
   Serve<DecomposeService>(&MemoryService::Decompose);
   Serve<QueryRegionsService>(&MemoryService::QueryRegions);

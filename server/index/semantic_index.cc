@@ -102,6 +102,7 @@ Status SemanticIndex::Start() {
   uint64_t loaded = 0;
   {
     std::unique_lock lock(mu_);
+    const PublishPending publish(*this);
     for (auto& [key, p] : partitions_) {
       if (options_.kind == "exact") continue;
       LoadSnapshot(key, *p);
@@ -159,6 +160,7 @@ Status SemanticIndex::CatchUp() {
 
 Status SemanticIndex::Apply(VectorKind kind, std::vector<VectorRow> rows) {
   std::unique_lock lock(mu_);
+  const PublishPending publish(*this);
   for (VectorRow& row : rows) {
     auto dim = dimensions_.find(row.space);
     if (dim == dimensions_.end() || row.values.size() != dim->second) continue;
@@ -181,6 +183,7 @@ Status SemanticIndex::Apply(VectorKind kind, std::vector<VectorRow> rows) {
 void SemanticIndex::EpisodeDeleted(const std::string& episode_id) {
   std::lock_guard catch_up(catch_up_mu_);
   std::unique_lock lock(mu_);
+  const PublishPending publish(*this);
   int64_t max_id[2] = {0, 0};
   for (auto& [key, p] : partitions_) {
     for (int64_t id : p->exact.RemoveEpisode(episode_id)) {
@@ -277,9 +280,22 @@ Precision SemanticIndex::PrecisionOf(std::string_view space) const {
                                                                         : Precision::kFloat32;
 }
 
+uint64_t SemanticIndex::PendingLocked() const {
+  uint64_t pending = 0;
+  for (const auto& [key, p] : partitions_) {
+    if (p->graph) {
+      pending += p->tail.size();
+    } else if (WantsGraph(*p)) {
+      pending += p->exact.size();
+    }
+  }
+  return pending;
+}
+
 IndexStats SemanticIndex::Stats() const {
   std::shared_lock lock(mu_);
   IndexStats s;
+  s.pending = PendingLocked();
   s.partitions = partitions_.size();
   s.snapshots_loaded = snapshots_loaded_;
   for (const auto& [key, p] : partitions_) {
@@ -290,9 +306,6 @@ IndexStats SemanticIndex::Stats() const {
     if (p->graph) {
       ++s.graphs;
       s.graph_vectors += p->GraphLive();
-      s.pending += p->tail.size();
-    } else if (WantsGraph(*p)) {
-      s.pending += p->exact.size();
     }
   }
   return s;
@@ -389,6 +402,7 @@ bool SemanticIndex::BuildWaitingGraph() {
   if (!graph) return false;  // stopping
   const double took_s = std::chrono::duration<double>(Clock::now() - t0).count();
   std::unique_lock lock(mu_);
+  const PublishPending publish(*this);
   Partition& p = *target;
   p.graph = std::move(graph);
   p.graph->SetEf(options_.hnsw_ef_search);
@@ -404,6 +418,7 @@ bool SemanticIndex::BuildWaitingGraph() {
 
 size_t SemanticIndex::IndexSome(size_t budget) {
   std::unique_lock lock(mu_);
+  const PublishPending publish(*this);
   size_t moved = 0;
   for (auto& [key, slot] : partitions_) {
     Partition& p = *slot;

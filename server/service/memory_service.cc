@@ -410,7 +410,7 @@ Result<ServerInfo> MemoryService::ServerStatus(bool check_integrity) {
   // Capacity 0: unbounded (one entry per episode at most; one per vector not yet in a graph).
   const auto maps = mapper_ != nullptr ? static_cast<uint32_t>(mapper_->pending()) : 0u;
   r.queues.push_back({"map_updates", maps, 0});
-  const auto vectors = index_ != nullptr ? static_cast<uint32_t>(index_->Stats().pending) : 0u;
+  const auto vectors = index_ != nullptr ? static_cast<uint32_t>(index_->Pending()) : 0u;
   r.queues.push_back({"index_pending", vectors, 0});
   if (check_integrity) {
     HIMM_ASSIGN_OR_RETURN(r.integrity, store_.IntegrityCheck());

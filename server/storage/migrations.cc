@@ -122,6 +122,34 @@ CREATE TABLE rule_extractions (
   rules_merged INTEGER NOT NULL
 );
 )sql"},
+      // ServerStatus reads these instead of aggregating every episode: kept by triggers in
+      // the writes' own transactions, so they always agree with the rows.
+      {4, "episode totals kept by triggers", R"sql(
+CREATE TABLE episode_totals (
+  id            INTEGER PRIMARY KEY CHECK (id = 1),
+  episodes      INTEGER NOT NULL,
+  open_episodes INTEGER NOT NULL,
+  observations  INTEGER NOT NULL
+);
+INSERT INTO episode_totals
+  SELECT 1, COUNT(*), COALESCE(SUM(end_ns = 0), 0), COALESCE(SUM(observation_count), 0)
+  FROM episodes;
+CREATE TRIGGER episode_totals_insert AFTER INSERT ON episodes BEGIN
+  UPDATE episode_totals SET episodes = episodes + 1,
+    open_episodes = open_episodes + (NEW.end_ns = 0),
+    observations = observations + NEW.observation_count WHERE id = 1;
+END;
+CREATE TRIGGER episode_totals_delete AFTER DELETE ON episodes BEGIN
+  UPDATE episode_totals SET episodes = episodes - 1,
+    open_episodes = open_episodes - (OLD.end_ns = 0),
+    observations = observations - OLD.observation_count WHERE id = 1;
+END;
+CREATE TRIGGER episode_totals_update AFTER UPDATE OF end_ns, observation_count ON episodes BEGIN
+  UPDATE episode_totals SET
+    open_episodes = open_episodes + (NEW.end_ns = 0) - (OLD.end_ns = 0),
+    observations = observations + NEW.observation_count - OLD.observation_count WHERE id = 1;
+END;
+)sql"},
   };
   return kMigrations;
 }

@@ -205,9 +205,18 @@ void SqliteDb::CommitBatch(std::vector<std::unique_ptr<WriteOp>>& batch) {
     if (txn.ok()) txn = c.Exec("COMMIT");
     if (!txn.ok() && sqlite3_get_autocommit(c.raw()) == 0) (void)c.Exec("ROLLBACK");
   }
+  if (txn.ok()) {
+    std::lock_guard lock(observer_mu_);
+    if (observer_) observer_(c);
+  }
   for (size_t i = 0; i < batch.size(); ++i) {
     batch[i]->done.set_value(txn.ok() ? results[i] : txn.WithContext("commit failed"));
   }
+}
+
+void SqliteDb::ObserveCommits(std::function<void(Connection&)> observer) {
+  std::lock_guard lock(observer_mu_);
+  observer_ = std::move(observer);
 }
 
 size_t SqliteDb::queue_depth() const {

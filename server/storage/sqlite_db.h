@@ -53,6 +53,10 @@ class SqliteDb {
   // file and closes. Idempotent.
   Status Close();
 
+  // Runs `observer` on the writer's connection after every commit, before the batch's writes
+  // are acknowledged (it sees them all). One observer; set it before writes begin.
+  void ObserveCommits(std::function<void(Connection&)> observer);
+
   size_t queue_depth() const;
   const StoreOptions& options() const { return options_; }
   const Clock& clock() const { return clock_; }
@@ -80,6 +84,9 @@ class SqliteDb {
   std::condition_variable queue_cv_;
   std::deque<std::unique_ptr<WriteOp>> queue_;  // GUARDED_BY(queue_mu_)
   bool closed_ = false;                         // GUARDED_BY(queue_mu_)
+
+  std::mutex observer_mu_;
+  std::function<void(Connection&)> observer_;  // GUARDED_BY(observer_mu_)
 
   mutable std::mutex readers_mu_;
   mutable std::condition_variable readers_cv_;

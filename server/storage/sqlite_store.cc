@@ -1,3 +1,5 @@
+#include <spdlog/spdlog.h>
+
 #include <filesystem>
 
 #include "himm/common/durable_file.h"
@@ -10,7 +12,34 @@ Result<std::unique_ptr<Store>> Store::Open(const StoreOptions& options, const Cl
   HIMM_ASSIGN_OR_RETURN(std::unique_ptr<SqliteDb> db, SqliteDb::Open(options, clock));
   std::unique_ptr<Store> store(new Store(std::move(db)));
   HIMM_RETURN_IF_ERROR(static_cast<SqliteVectors&>(store->vectors()).LoadSpaces());
+  // Nothing writes before Open returns: the totals read here are current, and every commit
+  // after refreshes them.
+  Store* s = store.get();
+  HIMM_RETURN_IF_ERROR(s->db_->Read([s](Connection& c) { return s->ReadTotals(c); }));
+  s->db_->ObserveCommits([s](Connection& c) {
+    if (Status st = s->ReadTotals(c); !st.ok()) {
+      spdlog::warn("event=episode_totals_unread reason=\"{}\" (kept from the last commit)",
+                   st.ToString());
+    }
+  });
   return store;
+}
+
+Status Store::ReadTotals(Connection& c) {
+  HIMM_ASSIGN_OR_RETURN(
+      Statement * st,
+      c.Prepare("SELECT episodes, open_episodes, observations FROM episode_totals WHERE id = 1"));
+  HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
+  EpisodeTotals t;
+  if (row) {
+    t = {static_cast<uint64_t>(st->Int(0)), static_cast<uint64_t>(st->Int(1)),
+         static_cast<uint64_t>(st->Int(2))};
+  }
+  st->Reset();
+  if (!row) return Status::DataLoss("episode_totals has no row");
+  std::lock_guard lock(totals_mu_);
+  totals_ = t;
+  return Status::Ok();
 }
 
 Store::Store(std::unique_ptr<SqliteDb> db)
@@ -32,19 +61,10 @@ Result<StoreStats> Store::Stats() const {
     const auto n = std::filesystem::file_size(db_->options().path + suffix, ec);
     if (!ec) s.database_bytes += n;
   }
-  HIMM_RETURN_IF_ERROR(db_->Read([&](Connection& c) -> Status {
-    HIMM_ASSIGN_OR_RETURN(Statement * st,
-                          c.Prepare("SELECT COUNT(*), COALESCE(SUM(end_ns = 0), 0), "
-                                    "COALESCE(SUM(observation_count), 0) FROM episodes"));
-    HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
-    if (row) {
-      s.episodes = static_cast<uint64_t>(st->Int(0));
-      s.open_episodes = static_cast<uint64_t>(st->Int(1));
-      s.observations = static_cast<uint64_t>(st->Int(2));
-    }
-    st->Reset();
-    return Status::Ok();
-  }));
+  std::lock_guard lock(totals_mu_);
+  s.episodes = totals_.episodes;
+  s.open_episodes = totals_.open_episodes;
+  s.observations = totals_.observations;
   return s;
 }
 

@@ -280,6 +280,9 @@ TEST_F(ServerTest, OverloadedServerAnswersBusy) {
   const auto batch = SampleBatch("ep-busy", 64);
   std::vector<std::future<Result<IngestResult>>> futures;
   for (const auto& o : batch) futures.push_back(c->IngestAsync(o, {20000}));
+  // A status is answered where it arrives, not queued behind the ingest: it is never busy.
+  auto during = c->ServerStatus();
+  EXPECT_TRUE(during.ok()) << "ServerStatus under overload: " << during.status().ToString();
   int ok = 0, busy = 0;
   for (auto& f : futures) {
     auto r = f.get();

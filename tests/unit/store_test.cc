@@ -300,6 +300,64 @@ TEST_F(StoreTest, CloseCheckpointsTheWal) {
   EXPECT_TRUE(ec || wal == 0) << "WAL still holds " << wal << " bytes";
 }
 
+// What ServerStatus reports, against a count of the rows themselves.
+void ExpectTotalsAgreeWithTheRows(Store& store, const std::string& path, const char* when) {
+  auto stats = store.Stats();
+  ASSERT_TRUE(stats.ok()) << stats.status().ToString();
+  auto conn = Connection::Open(path, false, 1000, "FULL");
+  ASSERT_TRUE(conn.ok());
+  auto st = (*conn)->Prepare(
+      "SELECT COUNT(*), COALESCE(SUM(end_ns = 0), 0), (SELECT COUNT(*) FROM observations) "
+      "FROM episodes");
+  ASSERT_TRUE(st.ok());
+  ASSERT_TRUE(*(*st)->Step());
+  EXPECT_EQ(stats->episodes, static_cast<uint64_t>((*st)->Int(0))) << when;
+  EXPECT_EQ(stats->open_episodes, static_cast<uint64_t>((*st)->Int(1))) << when;
+  EXPECT_EQ(stats->observations, static_cast<uint64_t>((*st)->Int(2))) << when;
+  (*st)->Reset();
+}
+
+TEST_F(StoreTest, TheTotalsAgreeWithTheRowsAfterEveryKindOfWriteAndAnUpgrade) {
+  const std::string path = tmp_.file("himm.db");
+  EpisodeStore& e = store_->episodes();
+  for (const char* id : {"ep-1", "ep-2", "ep-3"})
+    ASSERT_TRUE(e.BeginEpisode(SampleEpisode(id)).ok());
+  ASSERT_TRUE(e.BeginEpisode(SampleEpisode("ep-1")).ok());  // a duplicate begin
+  ExpectTotalsAgreeWithTheRows(*store_, path, "after the begins");
+  for (uint32_t step = 0; step < 5; ++step) {
+    ASSERT_TRUE(e.PutObservation(SampleObservation("ep-1", step)).ok());
+    ASSERT_TRUE(e.PutObservation(SampleObservation("ep-2", step)).ok());
+  }
+  ASSERT_TRUE(e.PutObservation(SampleObservation("ep-1", 0)).ok());   // a duplicate
+  EXPECT_FALSE(e.PutObservation(SampleObservation("nope", 0)).ok());  // rolled back alone
+  ExpectTotalsAgreeWithTheRows(*store_, path, "after ingest");
+  ASSERT_TRUE(e.EndEpisode("ep-2", 0, {}).ok());
+  ASSERT_TRUE(e.EndEpisode("ep-2", 0, {}).ok());  // ended twice
+  ExpectTotalsAgreeWithTheRows(*store_, path, "after the end");
+  ASSERT_TRUE(e.DeleteEpisode("ep-1").ok());
+  ASSERT_TRUE(e.DeleteEpisode("ep-2").ok());
+  ExpectTotalsAgreeWithTheRows(*store_, path, "after the deletions");
+  EXPECT_EQ(store_->Stats()->episodes, 1u);
+  EXPECT_EQ(store_->Stats()->observations, 0u);
+
+  // A database of schema version 3 (no totals) gets them from its rows when it is opened.
+  ASSERT_TRUE(e.PutObservation(SampleObservation("ep-3", 0)).ok());
+  store_.reset();
+  {
+    auto conn = Connection::Open(path, false, 1000, "FULL");
+    ASSERT_TRUE(conn.ok());
+    ASSERT_TRUE(
+        (*conn)
+            ->Exec("DROP TRIGGER episode_totals_insert; DROP TRIGGER episode_totals_delete; "
+                   "DROP TRIGGER episode_totals_update; DROP TABLE episode_totals; "
+                   "PRAGMA user_version = 3")
+            .ok());
+  }
+  Reopen();
+  ExpectTotalsAgreeWithTheRows(*store_, path, "after the upgrade");
+  EXPECT_EQ(store_->Stats()->observations, 1u);
+}
+
 class MigrationTest : public ::testing::Test {
  protected:
   testing::TempDir tmp_;

@@ -111,6 +111,9 @@ class SemanticIndex {
                                         const SearchFilter& filter = {});
 
   IndexStats Stats() const;
+  // Stats().pending as of the last change, without taking the index's lock (which a graph's
+  // installation holds for a while): for ServerStatus, answered on a DDS thread.
+  uint64_t Pending() const { return pending_.load(std::memory_order_relaxed); }
   // Waits until no vector is pending for a graph (tests, benchmarks). False on timeout.
   bool WaitIndexed(int timeout_ms);
 
@@ -131,6 +134,14 @@ class SemanticIndex {
   void LoadSnapshot(const Key& key, Partition& p) const;
   std::string SnapshotPath(const Key& key) const;
   bool WantsGraph(const Partition& p) const;
+  uint64_t PendingLocked() const;
+  // Publishes PendingLocked() into pending_ when it goes out of scope: declared after the
+  // exclusive lock of every change, so that it runs while the lock is still held.
+  struct PublishPending {
+    explicit PublishPending(SemanticIndex& index) : index(index) {}
+    ~PublishPending() { index.pending_.store(index.PendingLocked(), std::memory_order_relaxed); }
+    SemanticIndex& index;
+  };
   Precision PrecisionOf(std::string_view space) const;
   // `candidates` (of an int8 search) scored again on their float32 vectors from the store.
   Result<std::vector<SearchHit>> Rescored(VectorKind kind, std::span<const float> query,
@@ -146,7 +157,8 @@ class SemanticIndex {
   std::mutex catch_up_mu_;         // one catch-up at a time; guards watermark_
   int64_t watermark_[2] = {0, 0};  // per kind: every row up to this id is applied
   std::atomic<uint64_t> committed_{0}, applied_{0};
-  uint64_t snapshots_loaded_ = 0;  // written once in Start
+  std::atomic<uint64_t> pending_{0};  // PendingLocked() after the last change
+  uint64_t snapshots_loaded_ = 0;     // written once in Start
 
   std::mutex indexer_mu_;
   std::condition_variable indexer_cv_;

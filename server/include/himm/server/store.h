@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -156,6 +157,7 @@ class RuleStore {
 };
 
 class SqliteDb;
+class Connection;
 
 // The store: one SQLite database, its four interfaces sharing the one writer, and the
 // database-wide operations. Thread-safe: every method may be called from any thread.
@@ -179,6 +181,9 @@ class Store {
   RuleStore& rules() { return *rules_; }
   const RuleStore& rules() const { return *rules_; }
 
+  // Never waits for a reader connection: the episode totals are kept by triggers in the
+  // writes' own transactions and read by the writer after each commit, before the writes are
+  // acknowledged (an acknowledged write is always counted).
   Result<StoreStats> Stats() const;
   // Runs PRAGMA integrity_check: "ok" or the problems found.
   Result<std::string> IntegrityCheck() const;
@@ -196,7 +201,14 @@ class Store {
 
  private:
   explicit Store(std::unique_ptr<SqliteDb> db);
+  struct EpisodeTotals {
+    uint64_t episodes = 0, open_episodes = 0, observations = 0;
+  };
+  // Reads episode_totals on `c` into totals_.
+  Status ReadTotals(Connection& c);
 
+  mutable std::mutex totals_mu_;
+  EpisodeTotals totals_;  // GUARDED_BY(totals_mu_): as of the last commit
   std::unique_ptr<SqliteDb> db_;
   std::unique_ptr<EpisodeStore> episodes_;
   std::unique_ptr<MapStore> maps_;
