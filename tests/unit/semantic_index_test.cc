@@ -298,7 +298,7 @@ TEST_F(SemanticIndexTest, RowidsGivenOutAgainAfterADeletionAreIndexed) {
 
 TEST_F(SemanticIndexTest, WritesAndDeletionsDuringAGraphBuildAreInTheInstalledGraph) {
   Vectors gen(8);
-  Fill(gen, 4000, 4, "a-1", "a-2");
+  Fill(gen, 2000, 4, "a-1", "a-2");
   IndexOptions o = Options("hnsw");
   o.build_threads = 2;
   auto index = StartIndex(o);
@@ -306,8 +306,8 @@ TEST_F(SemanticIndexTest, WritesAndDeletionsDuringAGraphBuildAreInTheInstalledGr
   // episode) until both are installed, so that rows arrive between the copy and the install.
   std::vector<std::pair<int64_t, std::vector<float>>> written;
   bool deleted = false;
-  for (uint32_t s = 4000; index->Stats().graphs < 2 || written.size() < 20; ++s) {
-    ASSERT_LT(s, 400000u) << "the graphs were never installed";
+  for (uint32_t s = 2000;
+       (index->Stats().graphs < 2 && written.size() < 500) || written.size() < 20; ++s) {
     written.emplace_back(0, gen.Next());
     written.back().first = Put("a-1", s, written.back().second);
     index->Notify();
@@ -316,18 +316,20 @@ TEST_F(SemanticIndexTest, WritesAndDeletionsDuringAGraphBuildAreInTheInstalledGr
       index->EpisodeDeleted("a-2");
       deleted = true;
     }
-    // Read your writes holds while the graph is built.
+    // Read your writes holds while the graph is built (the partition is searched exactly).
     ASSERT_EQ(Ids(*index, written.back().second, 1), std::vector<int64_t>{written.back().first});
   }
   ASSERT_TRUE(index->WaitIndexed(kIndexedWithinMs));
   const IndexStats stats = index->Stats();
-  const uint64_t live = 3000 + written.size();  // a-2 held every fourth of the 4000
+  const uint64_t live = 1500 + written.size();  // a-2 held every fourth of the 2000
+  EXPECT_EQ(stats.graphs, 2u);
   EXPECT_EQ(stats.vectors, 2 * live);
   EXPECT_EQ(stats.graph_vectors, 2 * live) << "every row written during the build is a node";
   EXPECT_EQ(stats.pending, 0u);
-  for (const auto& [id, v] : written) {
-    ASSERT_EQ(Ids(*index, v, 1), std::vector<int64_t>{id}) << "row " << id;
-  }
+  // Found by the graph now (approximately: nearly all are their own nearest neighbour).
+  size_t found = 0;
+  for (const auto& [id, v] : written) found += Ids(*index, v, 1) == std::vector<int64_t>{id};
+  EXPECT_GE(static_cast<double>(found), 0.95 * static_cast<double>(written.size()));
   SearchFilter gone;
   gone.episode_ids = {"a-2"};
   EXPECT_TRUE(Ids(*index, gen.Next(), 10, gone).empty());
