@@ -23,9 +23,13 @@
 #include "himm/client/client.h"
 #include "himm/common/child_process.h"
 #include "himm/common/clock.h"
+#include "himm/common/digest.h"
+#include "himm/common/image_codec.h"
 #include "himm/common/logging.h"
+#include "himm/common/occupancy_map.h"
 #include "himm/server/config.h"
 #include "himm/server/core.h"
+#include "himm/server/embedders.h"
 #include "himm/server/memory_service.h"
 #include "himm/sim/fleet.h"
 #include "himm/wire/services.h"
@@ -107,6 +111,48 @@ Latency RawEcho(const fs::path& tmp, const himm::wire::DdsOptions& dds, int call
   client->reset();
   echo.Stop(SIGTERM);
   return *l;
+}
+
+// The stages himmd runs for each observation, timed one at a time on one thread: where an
+// observation's CPU goes (docs/benchmarks.md). himmd decodes the depth twice: to validate it
+// (and compute region boxes) and again in the map builder, from the stored row.
+struct Stage {
+  std::string name;
+  double ms = 0;  // mean per observation
+  int times = 1;  // runs per observation in himmd
+};
+
+std::vector<Stage> StageBreakdown(const std::vector<himm::Observation>& obs) {
+  std::vector<Stage> stages = {{"rgb JPEG decode"},          {"depth PNG decode", 0, 2},
+                               {"built-in image embedding"}, {"region 3D boxes"},
+                               {"content digest"},           {"map integration"}};
+  himm::OccupancyMap map;
+  for (const himm::Observation& o : obs) {
+    int64_t t = SystemClock().MonotonicNs();
+    auto lap = [&](Stage& s) {
+      const int64_t now = SystemClock().MonotonicNs();
+      s.ms += static_cast<double>(now - t) * 1e-6 / static_cast<double>(obs.size());
+      t = now;
+    };
+    auto bgr = himm::DecodeRgb(o.rgb);
+    lap(stages[0]);
+    auto depth = himm::DecodeDepth(o.depth, static_cast<int>(o.intrinsics.width),
+                                   static_cast<int>(o.intrinsics.height));
+    lap(stages[1]);
+    if (!bgr.ok() || !depth.ok())
+      Die("decode the workload", bgr.ok() ? depth.status() : bgr.status());
+    (void)himm::server::EmbedImage(*bgr);
+    lap(stages[2]);
+    for (const himm::Region& r : o.regions) {
+      (void)himm::server::RegionBox3D(*depth, o.intrinsics, o.pose, r.box, cv::Mat());
+    }
+    lap(stages[3]);
+    (void)himm::ContentDigest(o);
+    lap(stages[4]);
+    (void)map.Integrate(o.pose, o.intrinsics, *depth);
+    lap(stages[5]);
+  }
+  return stages;
 }
 
 // Baseline: the same validation, enrichment, store and map building, in-process, with as many
@@ -253,6 +299,7 @@ int main(int argc, char** argv) {
   size_t payload = 0;
   for (const auto& o : obs) payload += o.rgb.data.size() + o.depth.data.size();
   const double mean_kb = static_cast<double>(payload) / static_cast<double>(obs.size()) / 1024;
+  const std::vector<Stage> stages = StageBreakdown(obs);
   const Figures inproc = InProcess(tmp, obs, status_calls);
   const Figures dds = OverDds(tmp, obs, window, status_calls);
   const Figures sec = secure ? OverDds(tmp, obs, window, status_calls, true) : Figures{};
@@ -278,6 +325,13 @@ int main(int argc, char** argv) {
       {"status_ratio_p50_dds_vs_raw_echo", dds.status.p50_us / dds.raw_echo.p50_us},
       {"status_ratio_p99_dds_vs_raw_echo", dds.status.p99_us / dds.raw_echo.p99_us},
       {"window", window}};
+  double stages_ms = 0;
+  for (const Stage& st : stages) {
+    j["stages_ms"][st.name] = st.ms * st.times;
+    stages_ms += st.ms * st.times;
+  }
+  // Were these stages all an observation cost, two cores would ingest this many per second.
+  j["stages_bound_obs_per_s_2_cores"] = 2e3 / stages_ms;
   if (secure) {
     j["ingest_secure_obs_per_s"] = sec.ingest_rate;
     j["ingest_ratio_secure_vs_dds"] = sec.ingest_rate / dds.ingest_rate;
@@ -305,6 +359,13 @@ int main(int argc, char** argv) {
                 dds.raw_echo.p99_us, dds.status.p99_us / dds.raw_echo.p99_us);
     std::printf("  (%zu-byte requests, %zu-byte replies; the echo's server in its own process)\n\n",
                 dds.status_bytes.first, dds.status_bytes.second);
+    std::printf("per observation, one thread (ms):\n");
+    for (const Stage& st : stages) {
+      std::printf("  %-36s %8.2f%s\n", st.name.c_str(), st.ms * st.times,
+                  st.times > 1 ? "  (twice)" : "");
+    }
+    std::printf("  %-36s %8.2f  -> at most %.0f obs/s on 2 cores\n\n", "these stages", stages_ms,
+                2e3 / stages_ms);
     std::printf("%-38s %12.0f %12s\n", "ingest one at a time p50 (us)", dds.sync_ingest.p50_us, "");
     std::printf("%-38s %12.0f %12s\n", "ingest one at a time p99 (us)", dds.sync_ingest.p99_us, "");
     if (secure) {

@@ -198,9 +198,11 @@ bool ExactIndex::Remove(int64_t id) {
   const size_t pos = it->second, last = ids_.size() - 1;
   position_.erase(it);
   auto move_last = [&](auto& values) {
-    std::copy_n(values.begin() + static_cast<std::ptrdiff_t>(last * dim_), dim_,
-                values.begin() + static_cast<std::ptrdiff_t>(pos * dim_));
-    values.resize(values.size() - dim_);
+    if (pos != last) {
+      std::copy_n(values.begin() + static_cast<std::ptrdiff_t>(last * dim_), dim_,
+                  values.begin() + static_cast<std::ptrdiff_t>(pos * dim_));
+    }
+    values.erase(values.end() - static_cast<std::ptrdiff_t>(dim_), values.end());
   };
   if (precision_ == Precision::kInt8) {
     if (pos != last) scales_[pos] = scales_[last];
