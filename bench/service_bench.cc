@@ -6,7 +6,7 @@
 // ratio against the plain DDS run.
 //
 //   himm-bench-service [--observations N] [--width W] [--height H] [--status-calls N]
-//                      [--window N] [--secure] [--json]
+//                      [--window N] [--set KEY=VALUE]... [--secure] [--json]
 
 #include <signal.h>
 #include <unistd.h>
@@ -157,10 +157,13 @@ std::vector<Stage> StageBreakdown(const std::vector<himm::Observation>& obs) {
 
 // Baseline: the same validation, enrichment, store and map building, in-process, with as many
 // threads as himmd has workers.
-Figures InProcess(const fs::path& tmp, const std::vector<himm::Observation>& obs,
-                  int status_calls) {
+Figures InProcess(const fs::path& tmp, const std::vector<himm::Observation>& obs, int status_calls,
+                  const std::vector<std::string>& settings) {
   Figures f;
   himm::server::ServerConfig config;
+  for (const std::string& s : settings) {
+    if (auto st = himm::server::ApplyOverride(config, s); !st.ok()) Die("--set " + s, st);
+  }
   config.store.path = (tmp / "inproc.db").string();
   auto core = himm::server::Core::Start(config);
   if (!core.ok()) Die("start the server core", core.status());
@@ -192,7 +195,7 @@ Figures InProcess(const fs::path& tmp, const std::vector<himm::Observation>& obs
 // Over DDS: himmd as its own process, a client in this one, loopback only. `secure`: with a
 // keystore made for the run, himmd as its server identity and the client as robot-0.
 Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, size_t window,
-                int status_calls, bool secure = false) {
+                int status_calls, const std::vector<std::string>& settings, bool secure = false) {
   Figures f;
   himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
   const std::string name = secure ? "secure" : "dds";
@@ -206,7 +209,7 @@ Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, 
   }
   // himmd as the keystore's server identity when secure; waited for by the client's.
   auto server = himm::sim::ServeDatabase(HIMMD_BIN, (tmp / (name + ".db")).string(), dds,
-                                         (tmp / (name + "-himmd.log")).string());
+                                         (tmp / (name + "-himmd.log")).string(), settings);
   if (!server.ok()) Die("start himmd", server.status());
   himm::client::ClientOptions co;
   co.dds = dds;
@@ -270,6 +273,7 @@ int main(int argc, char** argv) {
   bool json_out = false, secure = false, echo_server = false;
   int echo_domain = 0;
   std::string echo_partition;
+  std::vector<std::string> settings;
   app.add_option("--observations", observations, "Observations to ingest per run");
   app.add_option("--width", width, "Image width");
   app.add_option("--height", height, "Image height");
@@ -278,6 +282,9 @@ int main(int argc, char** argv) {
   app.add_flag("--secure", secure,
                "Also run over DDS Security (a keystore made with deploy/himm-keystore)");
   app.add_flag("--json", json_out, "Print the results as one JSON object");
+  app.add_option("--set", settings,
+                 "A himmd setting (KEY=VALUE, as himmd --set), for himmd and the in-process "
+                 "baseline alike; repeatable");
   // The raw echo's server process (this program started again by itself).
   app.add_flag("--echo-server", echo_server)->group("");
   app.add_option("--echo-domain", echo_domain)->group("");
@@ -300,9 +307,9 @@ int main(int argc, char** argv) {
   for (const auto& o : obs) payload += o.rgb.data.size() + o.depth.data.size();
   const double mean_kb = static_cast<double>(payload) / static_cast<double>(obs.size()) / 1024;
   const std::vector<Stage> stages = StageBreakdown(obs);
-  const Figures inproc = InProcess(tmp, obs, status_calls);
-  const Figures dds = OverDds(tmp, obs, window, status_calls);
-  const Figures sec = secure ? OverDds(tmp, obs, window, status_calls, true) : Figures{};
+  const Figures inproc = InProcess(tmp, obs, status_calls, settings);
+  const Figures dds = OverDds(tmp, obs, window, status_calls, settings);
+  const Figures sec = secure ? OverDds(tmp, obs, window, status_calls, settings, true) : Figures{};
 
   nlohmann::json j = {
       {"observations", obs.size()},
@@ -324,7 +331,8 @@ int main(int argc, char** argv) {
       {"raw_echo_p99_us", dds.raw_echo.p99_us},
       {"status_ratio_p50_dds_vs_raw_echo", dds.status.p50_us / dds.raw_echo.p50_us},
       {"status_ratio_p99_dds_vs_raw_echo", dds.status.p99_us / dds.raw_echo.p99_us},
-      {"window", window}};
+      {"window", window},
+      {"settings", settings}};
   double stages_ms = 0;
   for (const Stage& st : stages) {
     j["stages_ms"][st.name] = st.ms * st.times;

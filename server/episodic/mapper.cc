@@ -36,6 +36,48 @@ void Mapper::Notify(const std::string& episode_id) {
   queue_cv_.notify_one();
 }
 
+void Mapper::OfferDepth(const std::string& episode_id, int64_t observation_id,
+                        const cv::Mat& depth_m) {
+  if (depth_m.empty()) return;
+  const size_t bytes = depth_m.total() * depth_m.elemSize();
+  std::lock_guard lock(depth_mu_);
+  if (depth_bytes_ + bytes > options_.decoded_depth_bytes) return;  // decoded from the row
+  if (depth_.emplace(observation_id, OfferedDepth{episode_id, depth_m}).second) {
+    depth_bytes_ += bytes;
+  }
+}
+
+cv::Mat Mapper::TakeDepth(int64_t observation_id) {
+  std::lock_guard lock(depth_mu_);
+  auto it = depth_.find(observation_id);
+  if (it == depth_.end()) {
+    ++stats_.depth_decoded;
+    return {};
+  }
+  cv::Mat m = std::move(it->second.depth_m);
+  depth_bytes_ -= m.total() * m.elemSize();
+  depth_.erase(it);
+  ++stats_.depth_reused;
+  return m;
+}
+
+void Mapper::DropDepthUpTo(const std::string& episode_id, int64_t last_observation_id) {
+  std::lock_guard lock(depth_mu_);
+  for (auto it = depth_.begin(); it != depth_.end() && it->first <= last_observation_id;) {
+    if (it->second.episode_id == episode_id) {
+      depth_bytes_ -= it->second.depth_m.total() * it->second.depth_m.elemSize();
+      it = depth_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
+MapperStats Mapper::stats() const {
+  std::lock_guard lock(depth_mu_);
+  return stats_;
+}
+
 size_t Mapper::pending() const {
   std::lock_guard lock(queue_mu_);
   return queue_.size();
@@ -93,14 +135,22 @@ Result<Mapper::Entry*> Mapper::CatchUp(const std::string& episode_id) {
   while (true) {
     HIMM_ASSIGN_OR_RETURN(auto inputs, store_.MapInputs(episode_id, e->stored.last_observation_id,
                                                         std::max<uint32_t>(1, options_.batch)));
-    if (inputs.empty()) return e;
+    if (inputs.empty()) {
+      DropDepthUpTo(episode_id, e->stored.last_observation_id);
+      return e;
+    }
     for (const MapInput& in : inputs) {
       // Observations without depth move the robot but see nothing.
       cv::Mat depth(static_cast<int>(in.intrinsics.height), static_cast<int>(in.intrinsics.width),
                     CV_32FC1, cv::Scalar(0));
       if (!in.depth.empty()) {
-        auto decoded = DecodeDepth(in.depth, depth.cols, depth.rows);
-        if (decoded.ok()) depth = *decoded;
+        // Decoded once, at ingest, when the offer is still here; else from the row.
+        if (cv::Mat offered = TakeDepth(in.observation_id);
+            !offered.empty() && offered.size() == depth.size() && offered.type() == CV_32FC1) {
+          depth = offered;
+        } else if (auto decoded = DecodeDepth(in.depth, depth.cols, depth.rows); decoded.ok()) {
+          depth = *decoded;
+        }
       }
       // An observation the map cannot take (validation refuses such geometry at ingest, but
       // older databases or other limits may hold one) is skipped and counted, never retried:

@@ -73,6 +73,7 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("max_cells_per_side", c.maps.map.max_cells_per_side);
   v.Field("batch", c.maps.batch);
   v.Field("cache_size", c.maps.cache_size);
+  v.Field("decoded_depth_bytes", c.maps.decoded_depth_bytes);
   v.Section("semantic");
   v.Field("embed_images", c.semantic.embed_images);
   v.Field("image_space", c.semantic.image_space);

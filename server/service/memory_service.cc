@@ -129,7 +129,10 @@ Result<IngestResult> MemoryService::IngestObservation(const Observation& sent) {
   Enrich(obs, images);
   HIMM_ASSIGN_OR_RETURN(IngestResult r, store_.episodes().PutObservation(obs));
   if (!r.duplicate) {
-    if (mapper_ != nullptr) mapper_->Notify(obs.episode_id);
+    if (mapper_ != nullptr) {
+      mapper_->OfferDepth(obs.episode_id, r.observation_id, images.depth);
+      mapper_->Notify(obs.episode_id);
+    }
     if (index_ != nullptr) index_->Notify();
   }
   return r;
@@ -362,6 +365,9 @@ std::vector<ComponentHealth> MemoryService::Diagnose(
     mapper.message = "no mapper: maps are not kept";
   } else {
     mapper.Add("pending updates", mapper_->pending());
+    const MapperStats ms = mapper_->stats();
+    mapper.Add("depth reused", ms.depth_reused);
+    mapper.Add("depth decoded", ms.depth_decoded);
   }
   out.push_back(std::move(mapper));
   ComponentHealth index{.name = "index"};

@@ -100,5 +100,59 @@ TEST_F(MapperTest, BackgroundThreadKeepsTheStoredMapCurrent) {
   EXPECT_EQ(store_->maps().GetMap("ep-bg").status().code(), Code::kNotFound);
 }
 
+TEST_F(MapperTest, DepthDecodedAtIngestIsUsedOnceWithinItsBudgetAndLateOffersAreDropped) {
+  const Observation first = RoomStep("ep-a", 0, 8);
+  const cv::Mat one = *DecodeDepth(first.depth, first.intrinsics.width, first.intrinsics.height);
+  MapperOptions options;
+  options.decoded_depth_bytes = one.total() * one.elemSize();   // room for one image
+  mapper_ = std::make_unique<Mapper>(store_->maps(), options);  // not started: Get catches up
+  auto put = [&](const std::string& episode, uint32_t step, bool offer) {
+    const Observation o = RoomStep(episode, step, 8);
+    auto r = store_->episodes().PutObservation(o);
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    if (offer) {
+      mapper_->OfferDepth(episode, r->observation_id,
+                          *DecodeDepth(o.depth, o.intrinsics.width, o.intrinsics.height));
+    }
+  };
+  for (const char* e : {"ep-a", "ep-b"}) {
+    ASSERT_TRUE(store_->episodes().BeginEpisode(testing::SampleEpisode(e)).ok());
+  }
+  // The same four views in two episodes: offered in one, decoded from the rows in the other.
+  for (uint32_t s = 0; s < 4; ++s) {
+    put("ep-a", s, true);
+    ASSERT_TRUE(mapper_->Get("ep-a").ok());
+    put("ep-b", s, false);
+  }
+  auto a = mapper_->Get("ep-a"), b = mapper_->Get("ep-b");
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(mapper_->stats().depth_reused, 4u);
+  EXPECT_EQ(mapper_->stats().depth_decoded, 4u);
+  for (CellState c : {CellState::kFree, CellState::kOccupied}) {
+    EXPECT_EQ(a->map.CountCells(c), b->map.CountCells(c)) << "the offered depth is the row's";
+  }
+  // An offer that comes after its row was integrated is dropped at the next catch-up: it
+  // does not keep the budget from the next one.
+  const int64_t before = static_cast<int64_t>(mapper_->stats().depth_decoded);
+  put("ep-a", 4, false);
+  ASSERT_TRUE(mapper_->Get("ep-a").ok());
+  auto late = store_->episodes().GetObservation("ep-a", 4, false, false);
+  ASSERT_TRUE(late.ok());
+  mapper_->OfferDepth("ep-a", late->observation_id, one);
+  ASSERT_TRUE(mapper_->Get("ep-a").ok());
+  put("ep-a", 5, true);
+  ASSERT_TRUE(mapper_->Get("ep-a").ok());
+  EXPECT_EQ(mapper_->stats().depth_reused, 5u) << "the late offer held the budget";
+  EXPECT_EQ(static_cast<int64_t>(mapper_->stats().depth_decoded), before + 1);
+  // Past the budget an offer is not kept, and its row is decoded as before.
+  put("ep-a", 6, true);
+  put("ep-a", 7, true);
+  auto all = mapper_->Get("ep-a");
+  ASSERT_TRUE(all.ok());
+  EXPECT_EQ(all->observations, 8u);
+  EXPECT_EQ(mapper_->stats().depth_reused, 6u);
+  EXPECT_EQ(static_cast<int64_t>(mapper_->stats().depth_decoded), before + 2);
+}
+
 }  // namespace
 }  // namespace himm::server

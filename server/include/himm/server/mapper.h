@@ -17,6 +17,8 @@
 #include <string>
 #include <thread>
 
+#include <opencv2/core.hpp>
+
 #include "himm/common/occupancy_map.h"
 #include "himm/common/status.h"
 #include "himm/server/store.h"
@@ -29,6 +31,16 @@ struct MapperOptions {
   uint32_t batch = 16;
   // Maps kept in memory. Default: 64.
   size_t cache_size = 64;
+  // Depth images decoded at ingest, held for the map builder so that it need not decode the
+  // stored PNG again (a full inflate, the largest cost of an observation). Beyond this many
+  // bytes an offered image is not kept, and the builder decodes that row as before.
+  // Default: 64 MiB (about 50 VGA depth images).
+  size_t decoded_depth_bytes = size_t{64} << 20;
+};
+
+struct MapperStats {
+  uint64_t depth_reused = 0;   // observations integrated from the depth decoded at ingest
+  uint64_t depth_decoded = 0;  // observations whose stored depth the builder decoded
 };
 
 struct MapSnapshot {
@@ -47,6 +59,11 @@ class Mapper {
   void Stop();
   // The episode has new observations.
   void Notify(const std::string& episode_id);
+  // The depth (metres, CV_32F) of the stored observation `observation_id` of `episode_id`, as
+  // validation decoded it from that row's image: used instead of decoding the row again. An
+  // offer that comes after its row was integrated is dropped at the episode's next catch-up.
+  void OfferDepth(const std::string& episode_id, int64_t observation_id, const cv::Mat& depth_m);
+  MapperStats stats() const;
   // The map with every observation stored so far. NOT_FOUND for unknown episodes.
   Result<MapSnapshot> Get(const std::string& episode_id);
   size_t pending() const;
@@ -67,6 +84,20 @@ class Mapper {
   std::mutex work_mu_;  // serialises map updates; guards cache_ and lru_
   std::map<std::string, Entry> cache_;
   std::list<std::string> lru_;
+
+  struct OfferedDepth {
+    std::string episode_id;
+    cv::Mat depth_m;
+  };
+  // The depth decoded at ingest, taken when its observation is integrated.
+  cv::Mat TakeDepth(int64_t observation_id);
+  // Drops the offers of `episode_id` up to `last_observation_id` (integrated already).
+  void DropDepthUpTo(const std::string& episode_id, int64_t last_observation_id);
+
+  mutable std::mutex depth_mu_;
+  std::map<int64_t, OfferedDepth> depth_;  // GUARDED_BY(depth_mu_), by observation id
+  size_t depth_bytes_ = 0;                 // GUARDED_BY(depth_mu_)
+  MapperStats stats_;                      // GUARDED_BY(depth_mu_)
 
   mutable std::mutex queue_mu_;
   std::condition_variable queue_cv_;
