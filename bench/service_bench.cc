@@ -263,6 +263,104 @@ Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, 
   return f;
 }
 
+// One run's figures, as main prints them.
+struct Results {
+  size_t observations = 0;
+  int width = 0, height = 0;
+  double mean_kb = 0;
+  size_t window = 0;
+  std::vector<std::string> settings;
+  std::vector<Stage> stages;
+  Figures inproc{}, dds{}, sec{};
+  bool secure = false;
+};
+
+// Were the stages all an observation cost: its CPU, ms.
+double StagesMs(const std::vector<Stage>& stages) {
+  double ms = 0;
+  for (const Stage& st : stages) ms += st.ms * st.times;
+  return ms;
+}
+
+nlohmann::json ResultsJson(const Results& r) {
+  const Figures &dds = r.dds, &inproc = r.inproc, &sec = r.sec;
+  nlohmann::json j = {
+      {"observations", r.observations},
+      {"image", std::to_string(r.width) + "x" + std::to_string(r.height)},
+      {"mean_payload_kib", r.mean_kb},
+      {"ingest_dds_obs_per_s", dds.ingest_rate},
+      {"ingest_inprocess_obs_per_s", inproc.ingest_rate},
+      {"ingest_ratio_dds_vs_inprocess", dds.ingest_rate / inproc.ingest_rate},
+      {"ingest_sync_p50_us", dds.sync_ingest.p50_us},
+      {"ingest_sync_p99_us", dds.sync_ingest.p99_us},
+      {"status_dds_p50_us", dds.status.p50_us},
+      {"status_dds_p99_us", dds.status.p99_us},
+      {"status_inprocess_p50_us", inproc.status.p50_us},
+      {"status_inprocess_p99_us", inproc.status.p99_us},
+      {"status_ratio_p50_dds_vs_inprocess", dds.status.p50_us / inproc.status.p50_us},
+      {"status_request_bytes", dds.status_bytes.first},
+      {"status_reply_bytes", dds.status_bytes.second},
+      {"raw_echo_p50_us", dds.raw_echo.p50_us},
+      {"raw_echo_p99_us", dds.raw_echo.p99_us},
+      {"status_ratio_p50_dds_vs_raw_echo", dds.status.p50_us / dds.raw_echo.p50_us},
+      {"status_ratio_p99_dds_vs_raw_echo", dds.status.p99_us / dds.raw_echo.p99_us},
+      {"window", r.window},
+      {"settings", r.settings}};
+  for (const Stage& st : r.stages) j["stages_ms"][st.name] = st.ms * st.times;
+  // Were these stages all an observation cost, two cores would ingest this many per second.
+  j["stages_bound_obs_per_s_2_cores"] = 2e3 / StagesMs(r.stages);
+  if (r.secure) {
+    j["ingest_secure_obs_per_s"] = sec.ingest_rate;
+    j["ingest_ratio_secure_vs_dds"] = sec.ingest_rate / dds.ingest_rate;
+    j["ingest_sync_secure_p50_us"] = sec.sync_ingest.p50_us;
+    j["status_secure_p50_us"] = sec.status.p50_us;
+    j["status_secure_p99_us"] = sec.status.p99_us;
+    j["status_ratio_p50_secure_vs_dds"] = sec.status.p50_us / dds.status.p50_us;
+  }
+  return j;
+}
+
+void PrintResults(const Results& r) {
+  const Figures &dds = r.dds, &inproc = r.inproc, &sec = r.sec;
+  std::printf("workload: %zu observations, %dx%d JPEG + 16-bit depth PNG, %.1f KiB each\n",
+              r.observations, r.width, r.height, r.mean_kb);
+  std::printf("%-38s %12s %12s %8s\n", "", "over DDS", "in-process", "ratio");
+  std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest (obs/s, window / 4 threads)", dds.ingest_rate,
+              inproc.ingest_rate, dds.ingest_rate / inproc.ingest_rate);
+  std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p50 (us)", dds.status.p50_us,
+              inproc.status.p50_us, dds.status.p50_us / inproc.status.p50_us);
+  std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p99 (us)", dds.status.p99_us,
+              inproc.status.p99_us, dds.status.p99_us / inproc.status.p99_us);
+  std::printf("\n%-38s %12s %12s %8s\n", "", "himm", "raw echo", "ratio");
+  std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p50 (us)", dds.status.p50_us,
+              dds.raw_echo.p50_us, dds.status.p50_us / dds.raw_echo.p50_us);
+  std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p99 (us)", dds.status.p99_us,
+              dds.raw_echo.p99_us, dds.status.p99_us / dds.raw_echo.p99_us);
+  std::printf("  (%zu-byte requests, %zu-byte replies; the echo's server in its own process)\n\n",
+              dds.status_bytes.first, dds.status_bytes.second);
+  std::printf("per observation, one thread (ms):\n");
+  for (const Stage& st : r.stages) {
+    std::printf("  %-36s %8.2f%s\n", st.name.c_str(), st.ms * st.times,
+                st.times > 1 ? "  (twice)" : "");
+  }
+  std::printf("  %-36s %8.2f  -> at most %.0f obs/s on 2 cores\n\n", "these stages",
+              StagesMs(r.stages), 2e3 / StagesMs(r.stages));
+  std::printf("%-38s %12.0f %12s\n", "ingest one at a time p50 (us)", dds.sync_ingest.p50_us, "");
+  std::printf("%-38s %12.0f %12s\n", "ingest one at a time p99 (us)", dds.sync_ingest.p99_us, "");
+  if (r.secure) {
+    std::printf("\n%-38s %12s %12s %8s\n", "", "secure DDS", "plain DDS", "ratio");
+    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest (obs/s, window)", sec.ingest_rate,
+                dds.ingest_rate, sec.ingest_rate / dds.ingest_rate);
+    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p50 (us)", sec.status.p50_us,
+                dds.status.p50_us, sec.status.p50_us / dds.status.p50_us);
+    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p99 (us)", sec.status.p99_us,
+                dds.status.p99_us, sec.status.p99_us / dds.status.p99_us);
+    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest one at a time p50 (us)",
+                sec.sync_ingest.p50_us, dds.sync_ingest.p50_us,
+                sec.sync_ingest.p50_us / dds.sync_ingest.p50_us);
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -305,89 +403,21 @@ int main(int argc, char** argv) {
   const std::vector<himm::Observation> obs = std::move(loaded).value();
   size_t payload = 0;
   for (const auto& o : obs) payload += o.rgb.data.size() + o.depth.data.size();
-  const double mean_kb = static_cast<double>(payload) / static_cast<double>(obs.size()) / 1024;
-  const std::vector<Stage> stages = StageBreakdown(obs);
-  const Figures inproc = InProcess(tmp, obs, status_calls, settings);
-  const Figures dds = OverDds(tmp, obs, window, status_calls, settings);
-  const Figures sec = secure ? OverDds(tmp, obs, window, status_calls, settings, true) : Figures{};
-
-  nlohmann::json j = {
-      {"observations", obs.size()},
-      {"image", std::to_string(width) + "x" + std::to_string(height)},
-      {"mean_payload_kib", mean_kb},
-      {"ingest_dds_obs_per_s", dds.ingest_rate},
-      {"ingest_inprocess_obs_per_s", inproc.ingest_rate},
-      {"ingest_ratio_dds_vs_inprocess", dds.ingest_rate / inproc.ingest_rate},
-      {"ingest_sync_p50_us", dds.sync_ingest.p50_us},
-      {"ingest_sync_p99_us", dds.sync_ingest.p99_us},
-      {"status_dds_p50_us", dds.status.p50_us},
-      {"status_dds_p99_us", dds.status.p99_us},
-      {"status_inprocess_p50_us", inproc.status.p50_us},
-      {"status_inprocess_p99_us", inproc.status.p99_us},
-      {"status_ratio_p50_dds_vs_inprocess", dds.status.p50_us / inproc.status.p50_us},
-      {"status_request_bytes", dds.status_bytes.first},
-      {"status_reply_bytes", dds.status_bytes.second},
-      {"raw_echo_p50_us", dds.raw_echo.p50_us},
-      {"raw_echo_p99_us", dds.raw_echo.p99_us},
-      {"status_ratio_p50_dds_vs_raw_echo", dds.status.p50_us / dds.raw_echo.p50_us},
-      {"status_ratio_p99_dds_vs_raw_echo", dds.status.p99_us / dds.raw_echo.p99_us},
-      {"window", window},
-      {"settings", settings}};
-  double stages_ms = 0;
-  for (const Stage& st : stages) {
-    j["stages_ms"][st.name] = st.ms * st.times;
-    stages_ms += st.ms * st.times;
-  }
-  // Were these stages all an observation cost, two cores would ingest this many per second.
-  j["stages_bound_obs_per_s_2_cores"] = 2e3 / stages_ms;
-  if (secure) {
-    j["ingest_secure_obs_per_s"] = sec.ingest_rate;
-    j["ingest_ratio_secure_vs_dds"] = sec.ingest_rate / dds.ingest_rate;
-    j["ingest_sync_secure_p50_us"] = sec.sync_ingest.p50_us;
-    j["status_secure_p50_us"] = sec.status.p50_us;
-    j["status_secure_p99_us"] = sec.status.p99_us;
-    j["status_ratio_p50_secure_vs_dds"] = sec.status.p50_us / dds.status.p50_us;
-  }
+  Results r{.observations = obs.size(),
+            .width = width,
+            .height = height,
+            .mean_kb = static_cast<double>(payload) / static_cast<double>(obs.size()) / 1024,
+            .window = window,
+            .settings = settings,
+            .stages = StageBreakdown(obs),
+            .secure = secure};
+  r.inproc = InProcess(tmp, obs, status_calls, settings);
+  r.dds = OverDds(tmp, obs, window, status_calls, settings);
+  if (secure) r.sec = OverDds(tmp, obs, window, status_calls, settings, true);
   if (json_out) {
-    std::printf("%s\n", j.dump(2).c_str());
+    std::printf("%s\n", ResultsJson(r).dump(2).c_str());
   } else {
-    std::printf("workload: %zu observations, %dx%d JPEG + 16-bit depth PNG, %.1f KiB each\n",
-                obs.size(), width, height, mean_kb);
-    std::printf("%-38s %12s %12s %8s\n", "", "over DDS", "in-process", "ratio");
-    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest (obs/s, window / 4 threads)",
-                dds.ingest_rate, inproc.ingest_rate, dds.ingest_rate / inproc.ingest_rate);
-    std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p50 (us)", dds.status.p50_us,
-                inproc.status.p50_us, dds.status.p50_us / inproc.status.p50_us);
-    std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p99 (us)", dds.status.p99_us,
-                inproc.status.p99_us, dds.status.p99_us / inproc.status.p99_us);
-    std::printf("\n%-38s %12s %12s %8s\n", "", "himm", "raw echo", "ratio");
-    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p50 (us)", dds.status.p50_us,
-                dds.raw_echo.p50_us, dds.status.p50_us / dds.raw_echo.p50_us);
-    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p99 (us)", dds.status.p99_us,
-                dds.raw_echo.p99_us, dds.status.p99_us / dds.raw_echo.p99_us);
-    std::printf("  (%zu-byte requests, %zu-byte replies; the echo's server in its own process)\n\n",
-                dds.status_bytes.first, dds.status_bytes.second);
-    std::printf("per observation, one thread (ms):\n");
-    for (const Stage& st : stages) {
-      std::printf("  %-36s %8.2f%s\n", st.name.c_str(), st.ms * st.times,
-                  st.times > 1 ? "  (twice)" : "");
-    }
-    std::printf("  %-36s %8.2f  -> at most %.0f obs/s on 2 cores\n\n", "these stages", stages_ms,
-                2e3 / stages_ms);
-    std::printf("%-38s %12.0f %12s\n", "ingest one at a time p50 (us)", dds.sync_ingest.p50_us, "");
-    std::printf("%-38s %12.0f %12s\n", "ingest one at a time p99 (us)", dds.sync_ingest.p99_us, "");
-    if (secure) {
-      std::printf("\n%-38s %12s %12s %8s\n", "", "secure DDS", "plain DDS", "ratio");
-      std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest (obs/s, window)", sec.ingest_rate,
-                  dds.ingest_rate, sec.ingest_rate / dds.ingest_rate);
-      std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p50 (us)", sec.status.p50_us,
-                  dds.status.p50_us, sec.status.p50_us / dds.status.p50_us);
-      std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p99 (us)", sec.status.p99_us,
-                  dds.status.p99_us, sec.status.p99_us / dds.status.p99_us);
-      std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest one at a time p50 (us)",
-                  sec.sync_ingest.p50_us, dds.sync_ingest.p50_us,
-                  sec.sync_ingest.p50_us / dds.sync_ingest.p50_us);
-    }
+    PrintResults(r);
   }
   std::error_code ec;
   fs::remove_all(tmp, ec);
