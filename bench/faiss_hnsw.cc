@@ -4,8 +4,9 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <chrono>
-#include <cmath>
+
+#include "himm/common/clock.h"
+#include "himm/server/vector_index.h"
 
 namespace himm::bench {
 namespace {
@@ -37,10 +38,7 @@ FaissHnswRun RunFaissHnsw(const std::vector<float>& unit, uint32_t dim, int m, i
     std::vector<float> distances(10);
     std::vector<faiss::Index::idx_t> labels(10);
     for (size_t qi = 0; qi < queries.size(); ++qi) {
-      std::vector<float> q = queries[qi];
-      double norm = 0;
-      for (float x : q) norm += static_cast<double>(x) * x;
-      for (float& x : q) x = static_cast<float>(x / std::sqrt(norm));
+      const std::vector<float> q = server::Normalized(queries[qi]);
       const double s0 = NowS();
       index.search(1, q.data(), 10, distances.data(), labels.data());
       ms.push_back((NowS() - s0) * 1e3);
