@@ -5,7 +5,8 @@ himm_generate_idl(TARGET himm_bench_echo_idl
   FILES idl/Echo.idl)
 add_library(himm_bench_support STATIC workload.cc raw_echo.cc)
 target_include_directories(himm_bench_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(himm_bench_support PUBLIC himm_wire himm_common PRIVATE himm_bench_echo_idl)
+target_link_libraries(himm_bench_support PUBLIC himm_wire himm_common CLI11::CLI11
+                      PRIVATE himm_bench_echo_idl)
 
 add_executable(himm-bench-service service_bench.cc)
 target_compile_definitions(himm-bench-service PRIVATE
@@ -50,7 +51,7 @@ endif()
 add_executable(himm-bench-recall recall_bench.cc)
 target_compile_definitions(himm-bench-recall PRIVATE HIMMD_BIN="$<TARGET_FILE:himmd>")
 target_link_libraries(himm-bench-recall PRIVATE
-  himm_client himm_server_core CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
+  himm_bench_support himm_client himm_server_core CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 add_dependencies(himm-bench-recall himmd)
 
 add_executable(himm-bench-ablation ablation_bench.cc)
@@ -73,3 +74,18 @@ target_compile_definitions(himm-crash-cycles PRIVATE HIMMD_BIN="$<TARGET_FILE:hi
 target_link_libraries(himm-crash-cycles PRIVATE
   himm_client himm_common CLI11::CLI11 nlohmann_json::nlohmann_json opencv_core Threads::Threads)
 add_dependencies(himm-crash-cycles himmd)
+
+# Fleet load: robot processes ingesting and recalling on one himmd.
+add_executable(himm-bench-fleet fleet_bench.cc)
+target_compile_definitions(himm-bench-fleet PRIVATE
+  HIMMD_BIN="$<TARGET_FILE:himmd>" MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>")
+target_link_libraries(himm-bench-fleet PRIVATE
+  himm_bench_support himm_client himm_sim CLI11::CLI11 nlohmann_json::nlohmann_json
+  opencv_imgcodecs opencv_imgproc Threads::Threads)
+add_dependencies(himm-bench-fleet himmd himm-make-episode)
+# Its own checks at a small size, as a test: robot processes whose every acknowledged
+# observation is stored once and whose every call is answered once (exit code 0).
+add_test(NAME FleetBenchTest.ThreeRobotProcessesLoseAndRepeatNothing
+         COMMAND himm-bench-fleet --robots 3 --duration 10 --json)
+set_tests_properties(FleetBenchTest.ThreeRobotProcessesLoseAndRepeatNothing
+                     PROPERTIES LABELS integration TIMEOUT 300)

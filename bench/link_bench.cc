@@ -330,16 +330,7 @@ int RobotMain(const RunArgs& a) {
 }
 
 int EchoServerMain(const RunArgs& a) {
-  sigset_t set;
-  sigemptyset(&set);
-  sigaddset(&set, SIGTERM);
-  sigaddset(&set, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &set, nullptr);
-  auto server = himm::bench::EchoServer::Start(a.TheLink().echo_server);
-  if (!server.ok()) Die("start the echo server", server.status());
-  int sig = 0;
-  sigwait(&set, &sig);
-  return 0;
+  return himm::bench::ServeEchoUntilSignalled(a.TheLink().echo_server);
 }
 
 // One link's run from the host this process is on: himmd and the echo server on "server",

@@ -1,5 +1,8 @@
 #include "raw_echo.h"
 
+#include <pthread.h>
+#include <signal.h>
+
 #include <algorithm>
 #include <chrono>
 #include <condition_variable>
@@ -15,6 +18,7 @@
 #include <unordered_set>
 
 #include "EchoPubSubTypes.h"
+#include "himm/common/child_process.h"
 #include "himm/wire/dds.h"
 
 namespace himm::bench {
@@ -217,6 +221,53 @@ Result<double> EchoClient::Stream(int samples, size_t request_bytes, size_t wind
                                     std::to_string(timeout_ms) + " ms");
   }
   return static_cast<double>(samples) / Seconds(SystemClock().MonotonicNs() - t0);
+}
+
+void AddEchoServerOptions(CLI::App& app, EchoServerArgs& args) {
+  app.add_flag("--echo-server", args.serve)->group("");
+  app.add_option("--echo-domain", args.domain)->group("");
+  app.add_option("--echo-partition", args.partition)->group("");
+}
+
+int RunEchoServer(const EchoServerArgs& args) {
+  wire::DdsOptions dds = LoopbackDds();
+  dds.domain = args.domain;
+  dds.partition = args.partition;
+  return ServeEchoUntilSignalled(dds);
+}
+
+int ServeEchoUntilSignalled(const wire::DdsOptions& dds) {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGTERM);
+  sigaddset(&set, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  auto server = EchoServer::Start(dds);
+  if (!server.ok()) {
+    std::fprintf(stderr, "echo server: %s\n", server.status().ToString().c_str());
+    return 1;
+  }
+  int sig = 0;
+  sigwait(&set, &sig);
+  return 0;
+}
+
+Result<Latency> RawEchoInChild(const std::string& self, const std::string& log,
+                               const wire::DdsOptions& dds, int calls,
+                               std::pair<size_t, size_t> sizes) {
+  ChildProcess echo;
+  if (!echo.Start(self,
+                  {"--echo-server", "--echo-domain", std::to_string(dds.domain), "--echo-partition",
+                   dds.partition},
+                  log, log)) {
+    return Status::Internal("cannot start the echo server (fork failed)");
+  }
+  HIMM_ASSIGN_OR_RETURN(std::unique_ptr<EchoClient> client, EchoClient::Connect(dds, 15000));
+  HIMM_RETURN_IF_ERROR(client->RoundTrips(calls, sizes.first, sizes.second).status());
+  HIMM_ASSIGN_OR_RETURN(Latency l, client->RoundTrips(calls, sizes.first, sizes.second));
+  client.reset();  // leave the domain before the server does
+  echo.Stop(SIGTERM);
+  return l;
 }
 
 }  // namespace himm::bench

@@ -9,6 +9,10 @@
 
 #include <cstddef>
 #include <memory>
+#include <string>
+#include <utility>
+
+#include <CLI/CLI.hpp>
 
 #include "bench_util.h"
 #include "himm/common/status.h"
@@ -52,5 +56,25 @@ class EchoClient {
   explicit EchoClient(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// The echo server as a process of its own: a bench program starts itself again with hidden
+// options (AddEchoServerOptions) and that process serves until SIGTERM (RunEchoServer).
+struct EchoServerArgs {
+  bool serve = false;
+  int domain = 0;
+  std::string partition;
+};
+void AddEchoServerOptions(CLI::App& app, EchoServerArgs& args);
+// Serves the echo on `dds` until SIGTERM or SIGINT; the process's exit code.
+int ServeEchoUntilSignalled(const wire::DdsOptions& dds);
+// The same on `args`' domain and partition, loopback only.
+int RunEchoServer(const EchoServerArgs& args);
+
+// `calls` round trips of `sizes` (request, reply payload bytes) against an echo server started
+// as `self` (a program that handles AddEchoServerOptions) on `dds`, after as many for warm-up;
+// the server's output goes to `log`.
+Result<Latency> RawEchoInChild(const std::string& self, const std::string& log,
+                               const wire::DdsOptions& dds, int calls,
+                               std::pair<size_t, size_t> sizes);
 
 }  // namespace himm::bench

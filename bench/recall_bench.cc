@@ -1,23 +1,29 @@
 // himm-bench-recall: episodic recall latency over DDS with the built-in reasoner, for a
-// building holding N stored observations, printed as a ratio against the DDS round trip of a
-// ServerStatus call measured in the same run (the floor every call pays).
+// building holding N stored observations, against the floor it cannot beat, measured in the
+// same run: the same recall in-process (the server core on the same store and graphs, no DDS)
+// plus a raw Fast DDS round trip of the same request and reply sizes (raw_echo.h).
 //
 //   himm-bench-recall [--observations 10000,100000] [--episodes 100] [--calls 300]
-//                     [--index auto|exact|hnsw] [--json]
+//                     [--index auto|exact|hnsw] [--workdir DIR] [--json]
 //
 // The store is filled in-process through the same Store code himmd uses (the ingest path is
-// himm-bench-service's subject), then himmd serves it as its own process. Each observation is
-// a pose on a robot's path through a 40 x 40 m building with a global embedding that varies
-// smoothly with the pose (random Fourier features of position and heading, as place
-// embeddings do: near views look alike), one region with a household label, and a small JPEG.
+// himm-bench-service's subject). Each observation is a pose on a robot's path through a
+// 40 x 40 m building with a global embedding that varies smoothly with the pose (random
+// Fourier features of position and heading, as place embeddings do: near views look alike),
+// one region with a household label, and a small JPEG. himmd then serves it as its own
+// process: once to build its graphs (they are snapshotted at its stop), and again for the
+// start that is timed (to serving, and to every vector in its graphs) and the recalls. With
+// --workdir the stores and snapshots are kept and the next run starts from them.
 
 #include <signal.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
@@ -29,8 +35,12 @@
 #include "himm/common/image_codec.h"
 #include "himm/common/logging.h"
 #include "himm/server/config.h"
+#include "himm/server/core.h"
 #include "himm/server/embedders.h"
 #include "himm/server/store.h"
+#include "himm/wire/services.h"
+#include "raw_echo.h"
+#include "wire_sizes.h"
 
 namespace {
 
@@ -175,20 +185,22 @@ void Fill(const std::string& db, size_t n, size_t episodes, const PlaceEmbedding
   if (auto st = (*store)->Close(); !st.ok()) Die("close", st);
 }
 
-// Waits until himmd's graphs hold every vector; returns how long that took, in seconds.
-double WaitForIndex(himm::client::Client& client) {
+// Waits until the index holds every vector in its graphs (the "index_pending" queue that
+// `status()` reports is empty); returns how long that took, in seconds.
+template <typename StatusFn>
+double WaitForIndex(const char* who, StatusFn&& status) {
   const int64_t t0 = himm::SystemClock().MonotonicNs();
   while (true) {
-    auto info = client.ServerStatus();
+    himm::Result<himm::ServerInfo> info = status();
     if (!info.ok()) Die("status", info.status());
     uint32_t pending = 0;
     for (const auto& q : info->queues) pending += q.name == "index_pending" ? q.depth : 0;
     if (pending == 0) break;
-    std::fprintf(stderr, "\r  himmd indexing: %u vectors pending   ", pending);
+    std::fprintf(stderr, "\r  %s indexing: %u vectors pending   ", who, pending);
     std::this_thread::sleep_for(std::chrono::seconds(1));
   }
   const double index_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
-  std::fprintf(stderr, "\n  index ready after %.1f s\n", index_s);
+  std::fprintf(stderr, "\n  %s: index ready after %.1f s\n", who, index_s);
   return index_s;
 }
 
@@ -211,91 +223,275 @@ std::vector<himm::RecallQuery> CurrentViews(int calls, const PlaceEmbedding& emb
   return queries;
 }
 
-// Recall over DDS against himmd serving `db`: latency against the ServerStatus round trip of
-// the same run, and what the recalls decided.
-nlohmann::json BenchSize(const fs::path& tmp, const std::string& db, size_t n,
-                         const std::string& index, int calls, const PlaceEmbedding& embed) {
-  const himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
-  himm::ChildProcess server;
-  const std::string log = (tmp / ("himmd-" + std::to_string(n) + ".log")).string();
-  auto args = himm::bench::HimmdArgs(db, dds);
-  args.insert(args.end(), {"--set", "index.kind=" + index});
-  server.Start(HIMMD_BIN, args, log, log);
+// What a recall decided, summed over the calls.
+struct Decisions {
+  size_t verified = 0, selected = 0, no_explore = 0;
+
+  void Add(const himm::RecallResult& r) {
+    for (const auto& c : r.candidates) verified += c.verified ? 1 : 0;
+    selected += r.selected_episode_id.empty() ? 0 : 1;
+    no_explore += r.explore ? 0 : 1;
+  }
+};
+
+// Times a recall of each of `queries` through `recall(query, timed)`, after 20 untimed ones
+// for warm-up.
+template <typename RecallFn>
+Latency TimeRecalls(const std::vector<himm::RecallQuery>& queries, RecallFn&& recall) {
+  for (size_t i = 0; i < std::min<size_t>(20, queries.size()); ++i) recall(queries[i], false);
+  return himm::bench::Time(static_cast<int>(queries.size()),
+                           [&](int i) { recall(queries[static_cast<size_t>(i)], true); });
+}
+
+// himmd serving a store, and what its start took.
+struct Himmd {
+  himm::ChildProcess process;
+  std::unique_ptr<himm::client::Client> client;
+  double serving_s = 0;      // from the exec to the first ServerStatus answered
+  double index_ready_s = 0;  // from the exec to every vector in its graphs
+  bool from_snapshot = false;
+};
+
+// Starts himmd on `db` and waits until its index is complete.
+std::unique_ptr<Himmd> StartHimmd(const std::string& db, const himm::wire::DdsOptions& dds,
+                                  const std::string& index, const std::string& log) {
+  auto h = std::make_unique<Himmd>();
+  h->from_snapshot = fs::exists(db + ".index");
+  // The client joins first, so that the time measured is himmd's start, not discovery's.
   himm::client::ClientOptions co;
   co.dds = dds;
   co.default_timeout_ms = 60000;
   auto client = himm::client::Client::Connect(co);
   if (!client.ok()) Die("connect", client.status());
-  if (auto st = (*client)->WaitForServer(60000); !st.ok()) Die("wait for himmd", st);
-  // Graphs are built in the background; time recall once they are complete.
-  const double index_s = WaitForIndex(**client);
-  const std::vector<himm::RecallQuery> queries = CurrentViews(calls, embed);
-  size_t verified = 0, selected = 0, explore0 = 0;
-  for (int i = 0; i < 20; ++i) (void)(*client)->Recall(queries[static_cast<size_t>(i)]);  // warm
-  const Latency recall = himm::bench::Time(calls, [&](int i) {
-    auto r = (*client)->Recall(queries[static_cast<size_t>(i)]);
+  h->client = std::move(client).value();
+  auto args = himm::bench::HimmdArgs(db, dds);
+  args.insert(args.end(), {"--set", "index.kind=" + index});
+  const int64_t t0 = himm::SystemClock().MonotonicNs();
+  if (!h->process.Start(HIMMD_BIN, args, log, log, /*append=*/true)) {
+    Die("start himmd", himm::Status::Internal("fork failed"));
+  }
+  if (auto st = h->client->WaitForServer(600000); !st.ok()) Die("wait for himmd", st);
+  h->serving_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
+  std::fprintf(stderr, "  himmd serving after %.1f s (%s)\n", h->serving_s,
+               h->from_snapshot ? "graph snapshots present" : "no graph snapshots");
+  (void)WaitForIndex("himmd", [&] { return h->client->ServerStatus(); });
+  h->index_ready_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
+  return h;
+}
+
+void StopHimmd(std::unique_ptr<Himmd> h) {
+  h->client.reset();  // leave the DDS domain before himmd stops
+  if (int rc = h->process.Stop(SIGTERM); rc != 0) {
+    Die("stop himmd", himm::Status::Internal("exit code " + std::to_string(rc)));
+  }
+}
+
+// The median of the wire sizes of the calls made: what the raw echo repeats.
+std::pair<size_t, size_t> MedianSizes(std::vector<std::pair<size_t, size_t>> sizes) {
+  std::vector<size_t> req, rep;
+  for (const auto& [q, r] : sizes) {
+    req.push_back(q);
+    rep.push_back(r);
+  }
+  std::sort(req.begin(), req.end());
+  std::sort(rep.begin(), rep.end());
+  return {req[req.size() / 2], rep[rep.size() / 2]};
+}
+
+std::string Self() { return himm::SelfPath(kProgram); }
+
+// One size's figures.
+struct SizeFigures {
+  size_t n = 0;
+  double build_s = 0;  // a start without snapshots, to every graph built (0: snapshots existed)
+  double serving_s = 0, index_ready_s = 0;  // a start from the snapshots
+  Latency dds, echo, status;
+  Latency inproc[2];                     // before and after the DDS run
+  std::pair<size_t, size_t> wire_bytes;  // median request, reply
+  double inproc_index_s = 0;             // the in-process core's start, to the index ready
+  Decisions decided;
+
+  // The in-process run of the two with the lower p50: the floor is the best measured.
+  const Latency& BestInProcess() const {
+    return inproc[0].p50_us <= inproc[1].p50_us ? inproc[0] : inproc[1];
+  }
+};
+
+std::string HimmdLog(const fs::path& logs, size_t n) {
+  return (logs / ("himmd-" + std::to_string(n) + ".log")).string();
+}
+
+// A first start of himmd when the store has no graph snapshots yet: it builds the graphs and
+// snapshots them at its stop, so that every run below starts from the same graphs.
+void BuildGraphs(const fs::path& logs, const std::string& db, const std::string& index,
+                 SizeFigures& f) {
+  if (fs::exists(db + ".index")) return;
+  auto build = StartHimmd(db, himm::bench::LoopbackDds(), index, HimmdLog(logs, f.n));
+  f.build_s = build->index_ready_s;
+  StopHimmd(std::move(build));
+}
+
+// Over DDS: himmd as its own process, its start timed, then the raw echo of the same sizes.
+void OverDds(const fs::path& logs, const std::string& db, const std::string& index,
+             const std::vector<himm::RecallQuery>& queries, SizeFigures& f) {
+  const himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
+  auto h = StartHimmd(db, dds, index, HimmdLog(logs, f.n));
+  f.serving_s = h->serving_s;
+  f.index_ready_s = h->index_ready_s;
+  std::vector<std::pair<size_t, size_t>> sizes;
+  f.dds = TimeRecalls(queries, [&](const himm::RecallQuery& q, bool timed) {
+    auto r = h->client->Recall(q);
     if (!r.ok()) Die("recall", r.status());
-    for (const auto& c : r->candidates) verified += c.verified ? 1 : 0;
-    selected += r->selected_episode_id.empty() ? 0 : 1;
-    explore0 += r->explore ? 0 : 1;
+    if (!timed) return;
+    f.decided.Add(*r);
+    sizes.push_back(himm::bench::WireSizes<himm::wire::RecallService>(q, *r));
   });
-  const Latency status = himm::bench::Time(calls * 3, [&](int) {
-    if (auto r = (*client)->ServerStatus(); !r.ok()) Die("status", r.status());
+  f.status = himm::bench::Time(static_cast<int>(queries.size()) * 3, [&](int) {
+    if (auto r = h->client->ServerStatus(); !r.ok()) Die("status", r.status());
   });
-  (*client).reset();  // leave the DDS domain before himmd stops
-  server.Stop(SIGTERM);
-  return {{"observations", n},
+  StopHimmd(std::move(h));
+  f.wire_bytes = MedianSizes(std::move(sizes));
+  auto echo = himm::bench::RawEchoInChild(Self(), (logs / "echo.log").string(), dds,
+                                          static_cast<int>(queries.size()), f.wire_bytes);
+  if (!echo.ok()) Die("raw echo", echo.status());
+  f.echo = *echo;
+}
+
+// In-process: the same server core on the same store (its graphs loaded from the snapshots
+// himmd wrote), the same queries, no DDS.
+Latency InProcess(const std::string& db, const std::string& index,
+                  const std::vector<himm::RecallQuery>& queries, SizeFigures& f) {
+  himm::server::ServerConfig config;
+  config.store.path = db;
+  if (auto st = himm::server::ApplyOverride(config, "index.kind=" + index); !st.ok()) {
+    Die("index.kind", st);
+  }
+  const int64_t t0 = himm::SystemClock().MonotonicNs();
+  auto core = himm::server::Core::Start(config);
+  if (!core.ok()) Die("start the server core", core.status());
+  himm::server::MemoryService& svc = (*core)->service();
+  (void)WaitForIndex("in-process", [&] { return svc.ServerStatus(false); });
+  f.inproc_index_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
+  const Latency l = TimeRecalls(queries, [&](const himm::RecallQuery& q, bool) {
+    if (auto r = svc.Recall(q); !r.ok()) Die("in-process recall", r.status());
+  });
+  if (auto st = (*core)->Stop(); !st.ok()) Die("stop the server core", st);
+  return l;
+}
+
+nlohmann::json ToJson(const SizeFigures& f, const std::string& index, size_t calls) {
+  const Latency& inproc = f.BestInProcess();
+  const double n_calls = static_cast<double>(calls);
+  return {{"observations", f.n},
           {"index", index},
-          {"index_ready_s", index_s},
-          {"recall_p50_ms", recall.p50_us / 1000},
-          {"recall_p99_ms", recall.p99_us / 1000},
-          {"status_p50_ms", status.p50_us / 1000},
-          {"ratio_p50", recall.p50_us / status.p50_us},
-          {"verified_per_call", static_cast<double>(verified) / calls},
-          {"selected_share", static_cast<double>(selected) / calls},
-          {"no_explore_share", static_cast<double>(explore0) / calls}};
+          {"graph_build_s", f.build_s},
+          {"himmd_serving_s", f.serving_s},
+          {"himmd_index_ready_s", f.index_ready_s},
+          {"inprocess_index_ready_s", f.inproc_index_s},
+          {"recall_dds_p50_ms", f.dds.p50_us / 1000},
+          {"recall_dds_p99_ms", f.dds.p99_us / 1000},
+          {"recall_inprocess_p50_ms", inproc.p50_us / 1000},
+          {"recall_inprocess_p99_ms", inproc.p99_us / 1000},
+          {"recall_inprocess_runs_p50_ms", {f.inproc[0].p50_us / 1000, f.inproc[1].p50_us / 1000}},
+          {"raw_echo_p50_ms", f.echo.p50_us / 1000},
+          {"raw_echo_p99_ms", f.echo.p99_us / 1000},
+          {"request_bytes", f.wire_bytes.first},
+          {"reply_bytes", f.wire_bytes.second},
+          {"ratio_p50_vs_echo_plus_inprocess", f.dds.p50_us / (f.echo.p50_us + inproc.p50_us)},
+          // Tails do not add, so p99 has no floor: what the DDS run adds to the in-process one.
+          {"p99_added_ms", (f.dds.p99_us - inproc.p99_us) / 1000},
+          {"status_p50_ms", f.status.p50_us / 1000},
+          {"verified_per_call", static_cast<double>(f.decided.verified) / n_calls},
+          {"selected_share", static_cast<double>(f.decided.selected) / n_calls},
+          {"no_explore_share", static_cast<double>(f.decided.no_explore) / n_calls}};
+}
+
+void Print(const nlohmann::json& r) {
+  std::printf(
+      "N=%zu index=%s\n"
+      "  recall over DDS    p50 %8.2f ms  p99 %8.2f ms\n"
+      "  in-process         p50 %8.2f ms  p99 %8.2f ms  (the better of two runs)\n"
+      "  raw echo           p50 %8.3f ms  p99 %8.3f ms  (%zu B request, %zu B reply)\n"
+      "  DDS / (echo + in-process) at p50: %.2f; DDS adds %.2f ms at p99\n"
+      "  verified %.1f of 10, episode selected %.0f%%, I_explore=0 %.0f%%\n"
+      "  himmd start: serving after %.1f s, index ready after %.1f s (%s)\n",
+      r["observations"].get<size_t>(), r["index"].get<std::string>().c_str(),
+      r["recall_dds_p50_ms"].get<double>(), r["recall_dds_p99_ms"].get<double>(),
+      r["recall_inprocess_p50_ms"].get<double>(), r["recall_inprocess_p99_ms"].get<double>(),
+      r["raw_echo_p50_ms"].get<double>(), r["raw_echo_p99_ms"].get<double>(),
+      r["request_bytes"].get<size_t>(), r["reply_bytes"].get<size_t>(),
+      r["ratio_p50_vs_echo_plus_inprocess"].get<double>(), r["p99_added_ms"].get<double>(),
+      r["verified_per_call"].get<double>(), 100 * r["selected_share"].get<double>(),
+      100 * r["no_explore_share"].get<double>(), r["himmd_serving_s"].get<double>(),
+      r["himmd_index_ready_s"].get<double>(),
+      r["graph_build_s"].get<double>() > 0
+          ? ("graphs built before it in " +
+             std::to_string(static_cast<int>(r["graph_build_s"].get<double>())) + " s")
+                .c_str()
+          : "graphs from the snapshots of an earlier run");
+  std::fflush(stdout);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  himm::LogToStderr("himm-bench-recall", "warn");
+  himm::LogToStderr(kProgram, "warn");
   CLI::App app{"himm-bench-recall - episodic recall latency over DDS at N stored observations"};
   std::vector<size_t> sizes = {10000, 100000};
   size_t episodes = 100;
   int calls = 300;
-  std::string index = "auto";
+  std::string index = "auto", workdir;
   bool json_out = false;
+  himm::bench::EchoServerArgs echo_server;
   app.add_option("--observations", sizes, "Stored observations per run")->delimiter(',');
   app.add_option("--episodes", episodes, "Episodes they are spread over");
-  app.add_option("--calls", calls, "Recall calls timed per size");
+  app.add_option("--calls", calls, "Recall calls timed per size")->check(CLI::PositiveNumber);
   app.add_option("--index", index, "index.kind for himmd")
       ->check(CLI::IsMember({"auto", "exact", "hnsw"}));
+  app.add_option("--workdir", workdir,
+                 "Keep the filled stores and their graph snapshots here and reuse them in the "
+                 "next run (default: a temporary directory, removed at the end)");
   app.add_flag("--json", json_out, "Print the results as one JSON object");
+  himm::bench::AddEchoServerOptions(app, echo_server);
   CLI11_PARSE(app, argc, argv);
+  if (echo_server.serve) return himm::bench::RunEchoServer(echo_server);
 
-  const fs::path tmp = fs::temp_directory_path() / himm::RandomId("himm-bench-recall-");
-  fs::create_directories(tmp);
+  const bool keep = !workdir.empty();
+  const fs::path dir =
+      keep ? fs::path(workdir) : fs::temp_directory_path() / himm::RandomId("himm-bench-recall-");
+  fs::create_directories(dir);
   const PlaceEmbedding embed(11);
+  const std::vector<himm::RecallQuery> queries = CurrentViews(calls, embed);
   nlohmann::json results = nlohmann::json::array();
   for (size_t n : sizes) {
-    const std::string db = (tmp / ("recall-" + std::to_string(n) + ".db")).string();
-    Fill(db, n, episodes, embed);
-    const nlohmann::json row = BenchSize(tmp, db, n, index, calls, embed);
+    const std::string db =
+        (dir / ("recall-" + std::to_string(n) + "x" + std::to_string(episodes) + ".db")).string();
+    // A store is reused only once it was filled completely.
+    if (!fs::exists(db + ".filled")) {
+      fs::remove(db);
+      fs::remove_all(db + ".index");
+      Fill(db, n, episodes, embed);
+      std::ofstream(db + ".filled") << n << " observations\n";
+    }
+    SizeFigures f;
+    f.n = n;
+    BuildGraphs(dir, db, index, f);
+    f.inproc[0] = InProcess(db, index, queries, f);
+    OverDds(dir, db, index, queries, f);
+    f.inproc[1] = InProcess(db, index, queries, f);
+    const nlohmann::json row = ToJson(f, index, queries.size());
     results.push_back(row);
-    if (!json_out) {
-      std::printf(
-          "N=%-7zu index=%-5s recall p50 %7.2f ms  p99 %7.2f ms  (%.1fx the ServerStatus round "
-          "trip, p50 %.3f ms)  verified %.1f of 10, episode selected %.0f%%, I_explore=0 "
-          "%.0f%%\n",
-          n, index.c_str(), row["recall_p50_ms"].get<double>(), row["recall_p99_ms"].get<double>(),
-          row["ratio_p50"].get<double>(), row["status_p50_ms"].get<double>(),
-          row["verified_per_call"].get<double>(), 100 * row["selected_share"].get<double>(),
-          100 * row["no_explore_share"].get<double>());
-      std::fflush(stdout);
+    if (!json_out) Print(row);
+    // The same work plus a round trip cannot take less than the two measured apart.
+    if (row["ratio_p50_vs_echo_plus_inprocess"].get<double>() < 1.0) {
+      std::fprintf(stderr,
+                   "%s: recall over DDS at p50 took less than the in-process recall plus the raw "
+                   "round trip: the floor is measured wrong\n",
+                   kProgram);
+      return 1;
     }
   }
   if (json_out) std::printf("%s\n", results.dump(2).c_str());
-  fs::remove_all(tmp);
+  if (!keep) fs::remove_all(dir);
   return 0;
 }

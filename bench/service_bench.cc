@@ -72,47 +72,6 @@ struct Figures {
 
 std::string Self() { return himm::SelfPath("himm-bench-service"); }
 
-// The echo server's process: serves until SIGTERM.
-int EchoServerMain(int domain, const std::string& partition) {
-  sigset_t set;
-  sigemptyset(&set);
-  sigaddset(&set, SIGTERM);
-  sigaddset(&set, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &set, nullptr);
-  himm::wire::DdsOptions dds = himm::bench::LoopbackDds();
-  dds.domain = domain;
-  dds.partition = partition;
-  auto server = himm::bench::EchoServer::Start(dds);
-  if (!server.ok()) Die("start the echo server", server.status());
-  int sig = 0;
-  sigwait(&set, &sig);
-  return 0;
-}
-
-// `calls` raw Fast DDS round trips of `sizes` (request, reply) against an echo server in
-// its own process, after as many for warm-up.
-Latency RawEcho(const fs::path& tmp, const himm::wire::DdsOptions& dds, int calls,
-                std::pair<size_t, size_t> sizes) {
-  himm::ChildProcess echo;
-  const std::string log = (tmp / "echo.log").string();
-  if (!echo.Start(Self(),
-                  {"--echo-server", "--echo-domain", std::to_string(dds.domain), "--echo-partition",
-                   dds.partition},
-                  log, log)) {
-    Die("start the echo server", himm::Status::Internal("fork failed"));
-  }
-  auto client = himm::bench::EchoClient::Connect(dds, 15000);
-  if (!client.ok()) Die("connect to the echo server", client.status());
-  if (auto warm = (*client)->RoundTrips(calls, sizes.first, sizes.second); !warm.ok()) {
-    Die("raw echo", warm.status());
-  }
-  auto l = (*client)->RoundTrips(calls, sizes.first, sizes.second);
-  if (!l.ok()) Die("raw echo", l.status());
-  client->reset();
-  echo.Stop(SIGTERM);
-  return *l;
-}
-
 // The stages himmd runs for each observation, timed one at a time on one thread: where an
 // observation's CPU goes (docs/benchmarks.md). himmd decodes the depth twice: to validate it
 // (and compute region boxes) and again in the map builder, from the stored row.
@@ -257,7 +216,10 @@ Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, 
   f.status_bytes = himm::bench::WireSizes<himm::wire::ServerStatusService>(false, info);
   if (!secure) {
     // The same sizes through Fast DDS alone, with the same participant set-up and QoS.
-    f.raw_echo = RawEcho(tmp, dds, status_calls, f.status_bytes);
+    auto echo = himm::bench::RawEchoInChild(Self(), (tmp / "echo.log").string(), dds, status_calls,
+                                            f.status_bytes);
+    if (!echo.ok()) Die("raw echo", echo.status());
+    f.raw_echo = *echo;
   }
   (*server)->Stop(SIGTERM);
   return f;
@@ -368,9 +330,8 @@ int main(int argc, char** argv) {
   CLI::App app{"himm-bench-service - himmd ingest rate and call latency over DDS vs in-process"};
   int observations = 300, width = 640, height = 480, status_calls = 2000;
   size_t window = 16;
-  bool json_out = false, secure = false, echo_server = false;
-  int echo_domain = 0;
-  std::string echo_partition;
+  bool json_out = false, secure = false;
+  himm::bench::EchoServerArgs echo_server;
   std::vector<std::string> settings;
   app.add_option("--observations", observations, "Observations to ingest per run");
   app.add_option("--width", width, "Image width");
@@ -384,11 +345,9 @@ int main(int argc, char** argv) {
                  "A himmd setting (KEY=VALUE, as himmd --set), for himmd and the in-process "
                  "baseline alike; repeatable");
   // The raw echo's server process (this program started again by itself).
-  app.add_flag("--echo-server", echo_server)->group("");
-  app.add_option("--echo-domain", echo_domain)->group("");
-  app.add_option("--echo-partition", echo_partition)->group("");
+  himm::bench::AddEchoServerOptions(app, echo_server);
   CLI11_PARSE(app, argc, argv);
-  if (echo_server) return EchoServerMain(echo_domain, echo_partition);
+  if (echo_server.serve) return himm::bench::RunEchoServer(echo_server);
 
   const fs::path tmp = fs::temp_directory_path() / himm::RandomId("himm-bench-");
   fs::create_directories(tmp);
