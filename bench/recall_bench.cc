@@ -11,9 +11,9 @@
 // 40 x 40 m building with a global embedding that varies smoothly with the pose (random
 // Fourier features of position and heading, as place embeddings do: near views look alike),
 // one region with a household label, and a small JPEG. himmd then serves it as its own
-// process: once to build its graphs (they are snapshotted at its stop), and again for the
-// start that is timed (to serving, and to every vector in its graphs) and the recalls. With
-// --workdir the stores and snapshots are kept and the next run starts from them.
+// process: once to build its graphs (they are snapshotted at its stop) and its maps, and
+// again for the start that is timed (to serving, and to every vector in its graphs) and the
+// recalls. With --workdir the stores and snapshots are kept and the next run starts from them.
 
 #include <signal.h>
 #include <unistd.h>
@@ -185,23 +185,27 @@ void Fill(const std::string& db, size_t n, size_t episodes, const PlaceEmbedding
   if (auto st = (*store)->Close(); !st.ok()) Die("close", st);
 }
 
-// Waits until the index holds every vector in its graphs (the "index_pending" queue that
-// `status()` reports is empty); returns how long that took, in seconds.
+// Waits until himmd's background work is done: every vector in its graphs and every map
+// caught up with the stored observations (its "index_pending" and "map_updates" queues, as
+// `status()` reports them, empty); returns how long that took, in seconds.
 template <typename StatusFn>
-double WaitForIndex(const char* who, StatusFn&& status) {
+double WaitForIdle(const char* who, StatusFn&& status) {
   const int64_t t0 = himm::SystemClock().MonotonicNs();
   while (true) {
     himm::Result<himm::ServerInfo> info = status();
     if (!info.ok()) Die("status", info.status());
-    uint32_t pending = 0;
-    for (const auto& q : info->queues) pending += q.name == "index_pending" ? q.depth : 0;
-    if (pending == 0) break;
-    std::fprintf(stderr, "\r  %s indexing: %u vectors pending   ", who, pending);
+    uint32_t vectors = 0, maps = 0;
+    for (const auto& q : info->queues) {
+      vectors += q.name == "index_pending" ? q.depth : 0;
+      maps += q.name == "map_updates" ? q.depth : 0;
+    }
+    if (vectors == 0 && maps == 0) break;
+    std::fprintf(stderr, "\r  %s: %u vectors to index, %u map updates   ", who, vectors, maps);
     std::this_thread::sleep_for(std::chrono::seconds(1));
   }
-  const double index_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
-  std::fprintf(stderr, "\n  %s: index ready after %.1f s\n", who, index_s);
-  return index_s;
+  const double idle_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
+  std::fprintf(stderr, "\n  %s: index and maps ready after %.1f s\n", who, idle_s);
+  return idle_s;
 }
 
 // The current views: a new robot somewhere on the paths, with a slightly different pose.
@@ -248,7 +252,7 @@ struct Himmd {
   himm::ChildProcess process;
   std::unique_ptr<himm::client::Client> client;
   double serving_s = 0;      // from the exec to the first ServerStatus answered
-  double index_ready_s = 0;  // from the exec to every vector in its graphs
+  double index_ready_s = 0;  // from the exec to every vector in its graphs, every map built
   bool from_snapshot = false;
 };
 
@@ -274,7 +278,7 @@ std::unique_ptr<Himmd> StartHimmd(const std::string& db, const himm::wire::DdsOp
   h->serving_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
   std::fprintf(stderr, "  himmd serving after %.1f s (%s)\n", h->serving_s,
                h->from_snapshot ? "graph snapshots present" : "no graph snapshots");
-  (void)WaitForIndex("himmd", [&] { return h->client->ServerStatus(); });
+  (void)WaitForIdle("himmd", [&] { return h->client->ServerStatus(); });
   h->index_ready_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
   return h;
 }
@@ -321,14 +325,17 @@ std::string HimmdLog(const fs::path& logs, size_t n) {
   return (logs / ("himmd-" + std::to_string(n) + ".log")).string();
 }
 
-// A first start of himmd when the store has no graph snapshots yet: it builds the graphs and
-// snapshots them at its stop, so that every run below starts from the same graphs.
-void BuildGraphs(const fs::path& logs, const std::string& db, const std::string& index,
-                 SizeFigures& f) {
-  if (fs::exists(db + ".index")) return;
+// A first start of himmd on a store just filled: it builds the graphs (snapshotted at its
+// stop) and the maps of the episodes, as it would have while they were ingested, so that
+// nothing of that runs behind the recalls timed below and every run starts from the same
+// graphs. A marker file says it was done.
+void Prepare(const fs::path& logs, const std::string& db, const std::string& index,
+             SizeFigures& f) {
+  if (fs::exists(db + ".index") && fs::exists(db + ".prepared")) return;
   auto build = StartHimmd(db, himm::bench::LoopbackDds(), index, HimmdLog(logs, f.n));
   f.build_s = build->index_ready_s;
   StopHimmd(std::move(build));
+  std::ofstream(db + ".prepared") << "graphs and maps built\n";
 }
 
 // Over DDS: himmd as its own process, its start timed, then the raw echo of the same sizes.
@@ -370,7 +377,7 @@ Latency InProcess(const std::string& db, const std::string& index,
   auto core = himm::server::Core::Start(config);
   if (!core.ok()) Die("start the server core", core.status());
   himm::server::MemoryService& svc = (*core)->service();
-  (void)WaitForIndex("in-process", [&] { return svc.ServerStatus(false); });
+  (void)WaitForIdle("in-process", [&] { return svc.ServerStatus(false); });
   f.inproc_index_s = himm::bench::Seconds(himm::SystemClock().MonotonicNs() - t0);
   const Latency l = TimeRecalls(queries, [&](const himm::RecallQuery& q, bool) {
     if (auto r = svc.Recall(q); !r.ok()) Die("in-process recall", r.status());
@@ -406,6 +413,14 @@ nlohmann::json ToJson(const SizeFigures& f, const std::string& index, size_t cal
           {"no_explore_share", static_cast<double>(f.decided.no_explore) / n_calls}};
 }
 
+// Where the graphs of a run came from.
+std::string BuildNote(double build_s) {
+  if (build_s <= 0) return "graphs and maps from an earlier run";
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "a start before it built the graphs and maps in %.1f s", build_s);
+  return buf;
+}
+
 void Print(const nlohmann::json& r) {
   std::printf(
       "N=%zu index=%s\n"
@@ -414,7 +429,7 @@ void Print(const nlohmann::json& r) {
       "  raw echo           p50 %8.3f ms  p99 %8.3f ms  (%zu B request, %zu B reply)\n"
       "  DDS / (echo + in-process) at p50: %.2f; DDS adds %.2f ms at p99\n"
       "  verified %.1f of 10, episode selected %.0f%%, I_explore=0 %.0f%%\n"
-      "  himmd start: serving after %.1f s, index ready after %.1f s (%s)\n",
+      "  himmd start: serving after %.1f s, index and maps ready after %.1f s (%s)\n",
       r["observations"].get<size_t>(), r["index"].get<std::string>().c_str(),
       r["recall_dds_p50_ms"].get<double>(), r["recall_dds_p99_ms"].get<double>(),
       r["recall_inprocess_p50_ms"].get<double>(), r["recall_inprocess_p99_ms"].get<double>(),
@@ -423,12 +438,7 @@ void Print(const nlohmann::json& r) {
       r["ratio_p50_vs_echo_plus_inprocess"].get<double>(), r["p99_added_ms"].get<double>(),
       r["verified_per_call"].get<double>(), 100 * r["selected_share"].get<double>(),
       100 * r["no_explore_share"].get<double>(), r["himmd_serving_s"].get<double>(),
-      r["himmd_index_ready_s"].get<double>(),
-      r["graph_build_s"].get<double>() > 0
-          ? ("graphs built before it in " +
-             std::to_string(static_cast<int>(r["graph_build_s"].get<double>())) + " s")
-                .c_str()
-          : "graphs from the snapshots of an earlier run");
+      r["himmd_index_ready_s"].get<double>(), BuildNote(r["graph_build_s"].get<double>()).c_str());
   std::fflush(stdout);
 }
 
@@ -470,12 +480,13 @@ int main(int argc, char** argv) {
     if (!fs::exists(db + ".filled")) {
       fs::remove(db);
       fs::remove_all(db + ".index");
+      fs::remove(db + ".prepared");
       Fill(db, n, episodes, embed);
       std::ofstream(db + ".filled") << n << " observations\n";
     }
     SizeFigures f;
     f.n = n;
-    BuildGraphs(dir, db, index, f);
+    Prepare(dir, db, index, f);
     f.inproc[0] = InProcess(db, index, queries, f);
     OverDds(dir, db, index, queries, f);
     f.inproc[1] = InProcess(db, index, queries, f);

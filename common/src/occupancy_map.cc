@@ -84,7 +84,8 @@ Status OccupancyMap::Cover(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi)
   return Status::Ok();
 }
 
-Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::Mat& depth) {
+Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::Mat& depth,
+                               bool update_frontiers) {
   if (depth.type() != CV_32FC1 || depth.cols != static_cast<int>(k.width) ||
       depth.rows != static_cast<int>(k.height)) {
     return Status::InvalidArgument("depth must be CV_32FC1 of the intrinsics' size");
@@ -180,11 +181,12 @@ Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::
     }
   }
   trajectory_.push_back(pose);
-  UpdateFrontiers();
+  if (update_frontiers) UpdateFrontiers();
   return Status::Ok();
 }
 
 void OccupancyMap::UpdateFrontiers() {
+  if (trajectory_.empty()) return;
   const uint8_t kFree = Byte(CellState::kFree);
   // Unknown space that leads somewhere: regions touching the grid's edge or large enough.
   cv::Mat open_unknown;

@@ -157,7 +157,7 @@ Result<Mapper::Entry*> Mapper::CatchUp(const std::string& episode_id) {
       // replaying it would fail again at every start.
       Status integrated;
       try {
-        integrated = e->map.Integrate(in.pose, in.intrinsics, depth);
+        integrated = e->map.Integrate(in.pose, in.intrinsics, depth, /*update_frontiers=*/false);
       } catch (const std::exception& ex) {
         integrated = Status::Internal(std::string("map update threw: ") + ex.what());
       }
@@ -170,6 +170,9 @@ Result<Mapper::Entry*> Mapper::CatchUp(const std::string& episode_id) {
       }
       e->stored.last_observation_id = in.observation_id;
     }
+    // Once per batch: nobody sees the map between its observations, and finding the
+    // frontiers scans the whole grid (most of an observation's map time on a large map).
+    e->map.UpdateFrontiers();
     StoredMap out{e->map.Serialize(), e->stored.last_observation_id, e->stored.observations};
     if (Status st = store_.PutMap(episode_id, out); !st.ok()) {
       cache_.erase(episode_id);  // reload from what is durable next time

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <opencv2/imgcodecs.hpp>
 
 #include "synthetic_room.h"
@@ -111,6 +113,38 @@ TEST(OccupancyMapTest, FrontierIdsSurviveUpdatesThatDoNotTouchThem) {
   bool any_new = false;
   for (const auto& f : map.frontiers()) any_new |= f.id > max_before;
   EXPECT_TRUE(any_new);
+}
+
+TEST(OccupancyMapTest, FrontiersFoundOnceAfterABatchAreThoseOfStepByStepUpdates) {
+  OccupancyMap stepwise, batched;
+  // Half a turn: frontiers remain on the unseen side.
+  for (int i = 0; i < 4; ++i) {
+    const Pose pose = LevelCamera({3, 2, 1.2}, M_PI * i / 4);
+    const cv::Mat depth = RenderRoom(pose, kCamera).depth;
+    ASSERT_TRUE(stepwise.Integrate(pose, kCamera, depth).ok());
+    ASSERT_TRUE(batched.Integrate(pose, kCamera, depth, /*update_frontiers=*/false).ok());
+  }
+  EXPECT_TRUE(batched.frontiers().empty()) << "not looked for until asked";
+  batched.UpdateFrontiers();
+  ASSERT_FALSE(stepwise.frontiers().empty());
+  EXPECT_EQ(cv::countNonZero(stepwise.cells() != batched.cells()), 0);
+  // The same frontiers; their ids may differ (matched against different earlier sets).
+  auto by_place = [](std::vector<Frontier> f) {
+    std::sort(f.begin(), f.end(), [](const Frontier& a, const Frontier& b) {
+      return std::make_pair(a.point.x(), a.point.y()) < std::make_pair(b.point.x(), b.point.y());
+    });
+    return f;
+  };
+  const auto a = by_place(batched.frontiers()), b = by_place(stepwise.frontiers());
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_LT((a[i].point - b[i].point).norm(), 1e-9);
+    EXPECT_EQ(a[i].cells, b[i].cells);
+  }
+  // Before any observation there is nothing to look from.
+  OccupancyMap empty;
+  empty.UpdateFrontiers();
+  EXPECT_TRUE(empty.frontiers().empty());
 }
 
 TEST(OccupancyMapTest, GrowsWhenTheRobotGoesFar) {

@@ -63,10 +63,18 @@ class OccupancyMap {
   explicit OccupancyMap(MapOptions options = {});
 
   // Adds one observation: `depth_m` is CV_32FC1 metres (0 = no reading) of the image the
-  // intrinsics describe; `pose` is the camera's. Updates the frontiers. INVALID_ARGUMENT
-  // when the depth does not match the intrinsics or the pose is not finite, OUT_OF_RANGE
-  // when the map would grow past max_cells_per_side; the map is unchanged then.
-  Status Integrate(const Pose& pose, const Intrinsics& intrinsics, const cv::Mat& depth_m);
+  // intrinsics describe; `pose` is the camera's. INVALID_ARGUMENT when the depth does not
+  // match the intrinsics or the pose is not finite, OUT_OF_RANGE when the map would grow past
+  // max_cells_per_side; the map is unchanged then. Updates the frontiers, unless
+  // `update_frontiers` is false: a caller integrating several observations at once (the
+  // mapper's batches) then calls UpdateFrontiers() after the last, which finds the same
+  // frontiers on the same grid; ids are matched against the set before the batch.
+  Status Integrate(const Pose& pose, const Intrinsics& intrinsics, const cv::Mat& depth_m,
+                   bool update_frontiers = true);
+  // Finds the frontiers of the grid as it is, from the last pose's position; a frontier keeps
+  // the id of the one found before it within frontier_match_distance. Nothing before the
+  // first observation.
+  void UpdateFrontiers();
 
   CellState At(const Eigen::Vector2d& xy) const;
   bool Explored(const Eigen::Vector2d& xy) const;
@@ -106,7 +114,6 @@ class OccupancyMap {
   // Grows the grid to hold the box [lo, hi]; OUT_OF_RANGE (nothing changed) when it would
   // grow past max_cells_per_side, INVALID_ARGUMENT when the box is not finite.
   Status Cover(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi);
-  void UpdateFrontiers();
 
   MapOptions options_;
   uint32_t refused_ = 0;
