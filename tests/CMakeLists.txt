@@ -41,6 +41,7 @@ add_executable(himm_unit_tests
   unit/fault_injection_test.cc
   tools/fault_vfs.cc
   unit/mapper_test.cc
+  unit/object_tracker_test.cc
   unit/occupancy_map_test.cc
   unit/reasoner_test.cc
   unit/ros_interface_test.cc

@@ -102,6 +102,7 @@ void Mapper::Run() {
       st = Status::Internal(std::string("map update threw: ") + ex.what());
       cache_.erase(id);
       lru_.remove(id);
+      objects_.clear();  // reloaded from what is durable
     }
     if (!st.ok() && !st.IsNotFound()) {
       spdlog::warn("event=map_update_failed episode={} reason=\"{}\"", id, st.ToString());
@@ -130,6 +131,31 @@ Result<Mapper::Entry*> Mapper::Load(const std::string& episode_id) {
   return &cache_.emplace(episode_id, std::move(entry)).first->second;
 }
 
+Result<std::vector<ObjectInstance>*> Mapper::EnvironmentObjects(const std::string& environment) {
+  if (auto it = objects_.find(environment); it != objects_.end()) return &it->second;
+  HIMM_ASSIGN_OR_RETURN(std::vector<ObjectInstance> stored, store_.Objects(environment));
+  return &objects_.emplace(environment, std::move(stored)).first->second;
+}
+
+void Mapper::TrackObjects(const MapInput& in, const cv::Mat& depth_m,
+                          ObjectEvidence& evidence) const {
+  ObjectView view;
+  view.observation_id = in.observation_id;
+  view.environment_id = in.environment_id;
+  view.step = in.step;
+  view.stamp_ns = in.stamp_ns;
+  view.pose = in.pose;
+  view.intrinsics = in.intrinsics;
+  view.depth_m = depth_m;
+  view.regions = in.regions;
+  const ViewOutcome said = ObserveView(view, *evidence.instances, options_.objects);
+  for (const auto& s : said.sightings) {
+    if (s.created) evidence.created.push_back(s.instance);
+    evidence.sightings.push_back({s.instance, s.region_id});
+  }
+  for (size_t i : said.absent) evidence.absences.push_back({i, in.observation_id});
+}
+
 Result<Mapper::Entry*> Mapper::CatchUp(const std::string& episode_id) {
   HIMM_ASSIGN_OR_RETURN(Entry * e, Load(episode_id));
   while (true) {
@@ -138,6 +164,10 @@ Result<Mapper::Entry*> Mapper::CatchUp(const std::string& episode_id) {
     if (inputs.empty()) {
       DropDepthUpTo(episode_id, e->stored.last_observation_id);
       return e;
+    }
+    ObjectEvidence evidence;
+    if (options_.track_objects) {
+      HIMM_ASSIGN_OR_RETURN(evidence.instances, EnvironmentObjects(inputs.front().environment_id));
     }
     for (const MapInput& in : inputs) {
       // Observations without depth move the robot but see nothing.
@@ -161,6 +191,7 @@ Result<Mapper::Entry*> Mapper::CatchUp(const std::string& episode_id) {
       } catch (const std::exception& ex) {
         integrated = Status::Internal(std::string("map update threw: ") + ex.what());
       }
+      if (evidence.instances != nullptr) TrackObjects(in, depth, evidence);
       if (integrated.ok()) {
         ++e->stored.observations;
       } else {
@@ -174,9 +205,10 @@ Result<Mapper::Entry*> Mapper::CatchUp(const std::string& episode_id) {
     // frontiers scans the whole grid (most of an observation's map time on a large map).
     e->map.UpdateFrontiers();
     StoredMap out{e->map.Serialize(), e->stored.last_observation_id, e->stored.observations};
-    if (Status st = store_.PutMap(episode_id, out); !st.ok()) {
+    if (Status st = store_.PutMap(episode_id, out, &evidence); !st.ok()) {
       cache_.erase(episode_id);  // reload from what is durable next time
       lru_.remove(episode_id);
+      objects_.erase(inputs.front().environment_id);
       return st;
     }
   }

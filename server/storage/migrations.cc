@@ -150,6 +150,32 @@ CREATE TRIGGER episode_totals_update AFTER UPDATE OF end_ns, observation_count O
     observations = observations + NEW.observation_count - OLD.observation_count WHERE id = 1;
 END;
 )sql"},
+      // Object instances are derived from the regions, as maps from the observations: an
+      // instance's sightings are its regions and its absences the observations that showed
+      // its place empty; counts, times and the last box are summed from those rows, so a
+      // deleted episode takes its evidence with it.
+      {5, "object instances, their sightings and absences", R"sql(
+CREATE TABLE objects (
+  id             INTEGER PRIMARY KEY,
+  environment_id TEXT NOT NULL,
+  label          TEXT NOT NULL,           -- the category
+  attributes     TEXT NOT NULL,           -- sorted, space separated
+  created_ns     INTEGER NOT NULL
+);
+CREATE INDEX objects_by_environment ON objects (environment_id, label);
+CREATE TABLE object_sightings (
+  object_id INTEGER NOT NULL REFERENCES objects (id) ON DELETE CASCADE,
+  region_id INTEGER NOT NULL REFERENCES regions (id) ON DELETE CASCADE,
+  PRIMARY KEY (object_id, region_id)
+) WITHOUT ROWID;
+CREATE INDEX object_sightings_by_region ON object_sightings (region_id);
+CREATE TABLE object_absences (
+  object_id      INTEGER NOT NULL REFERENCES objects (id) ON DELETE CASCADE,
+  observation_id INTEGER NOT NULL REFERENCES observations (id) ON DELETE CASCADE,
+  PRIMARY KEY (object_id, observation_id)
+) WITHOUT ROWID;
+CREATE INDEX object_absences_by_observation ON object_absences (observation_id);
+)sql"},
   };
   return kMigrations;
 }

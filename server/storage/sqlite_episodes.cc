@@ -193,7 +193,11 @@ Result<uint32_t> SqliteEpisodes::DeleteEpisode(const std::string& id) {
     deleted = static_cast<uint32_t>(q->Int(0));
     q->Reset();
     HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare("DELETE FROM episodes WHERE uid = ?"));
-    return st->Bind(1, id).Run();
+    HIMM_RETURN_IF_ERROR(st->Bind(1, id).Run());
+    // Object instances seen only in this episode go with it.
+    return c.Exec(
+        "DELETE FROM objects WHERE NOT EXISTS "
+        "(SELECT 1 FROM object_sightings s WHERE s.object_id = objects.id)");
   };
   HIMM_RETURN_IF_ERROR(db_.WriteUsingReserve(apply));
   return deleted;

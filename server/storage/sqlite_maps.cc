@@ -1,5 +1,7 @@
 #include "sqlite_stores.h"
 
+#include <algorithm>
+
 namespace himm::server {
 
 Result<std::optional<StoredMap>> SqliteMaps::GetMap(const std::string& id) const {
@@ -20,7 +22,59 @@ Result<std::optional<StoredMap>> SqliteMaps::GetMap(const std::string& id) const
   });
 }
 
-Status SqliteMaps::PutMap(const std::string& id, const StoredMap& map) {
+namespace {
+
+std::string JoinWords(const std::vector<std::string>& words) {
+  std::string out;
+  for (const std::string& w : words) out += (out.empty() ? "" : " ") + w;
+  return out;
+}
+
+std::vector<std::string> SplitWords(const std::string& text) {
+  std::vector<std::string> out;
+  size_t at = 0;
+  while (at < text.size()) {
+    const size_t end = std::min(text.find(' ', at), text.size());
+    if (end > at) out.push_back(text.substr(at, end - at));
+    at = end + 1;
+  }
+  return out;
+}
+
+// Inserts the instances `e` created (setting their ids), then its sightings and absences;
+// evidence already stored (a batch replayed after a crash between the two) is kept once.
+Status PutObjectEvidence(Connection& c, ObjectEvidence& e, int64_t now_ns) {
+  std::vector<ObjectInstance>& objects = *e.instances;
+  HIMM_ASSIGN_OR_RETURN(Statement * add,
+                        c.Prepare("INSERT INTO objects (environment_id, label, attributes, "
+                                  "created_ns) VALUES (?, ?, ?, ?)"));
+  for (size_t i : e.created) {
+    ObjectInstance& o = objects.at(i);
+    HIMM_RETURN_IF_ERROR(add->Bind(1, o.environment_id)
+                             .Bind(2, o.label)
+                             .Bind(3, JoinWords(o.attributes))
+                             .Bind(4, now_ns)
+                             .Run());
+    o.id = c.LastInsertRowid();
+  }
+  HIMM_ASSIGN_OR_RETURN(
+      Statement * seen,
+      c.Prepare("INSERT OR IGNORE INTO object_sightings (object_id, region_id) VALUES (?, ?)"));
+  for (const auto& s : e.sightings) {
+    HIMM_RETURN_IF_ERROR(seen->Bind(1, objects.at(s.instance).id).Bind(2, s.region_id).Run());
+  }
+  HIMM_ASSIGN_OR_RETURN(Statement * gone,
+                        c.Prepare("INSERT OR IGNORE INTO object_absences (object_id, "
+                                  "observation_id) VALUES (?, ?)"));
+  for (const auto& a : e.absences) {
+    HIMM_RETURN_IF_ERROR(gone->Bind(1, objects.at(a.instance).id).Bind(2, a.observation_id).Run());
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status SqliteMaps::PutMap(const std::string& id, const StoredMap& map, ObjectEvidence* objects) {
   const int64_t now = db_.clock().NowNs();
   return db_.Write([&](Connection& c) -> Status {
     HIMM_ASSIGN_OR_RETURN(
@@ -37,9 +91,42 @@ Status SqliteMaps::PutMap(const std::string& id, const StoredMap& map) {
                              .Bind(5, now)
                              .Run());
     if (c.Changes() == 0) return Status::NotFound("unknown episode '" + id + "'");
-    return Status::Ok();
+    if (objects == nullptr || objects->instances == nullptr) return Status::Ok();
+    return PutObjectEvidence(c, *objects, now);
   });
 }
+
+namespace {
+
+// The regions with a 3D box of the observations in `inputs` (ids ascending), into them.
+Status ReadMapRegions(Connection& c, std::vector<MapInput>& inputs) {
+  if (inputs.empty()) return Status::Ok();
+  HIMM_ASSIGN_OR_RETURN(
+      Statement * st,
+      c.Prepare("SELECT observation_id, id, label, min_x, min_y, min_z, max_x, max_y, max_z, "
+                "embedding_space, embedding FROM regions WHERE observation_id BETWEEN ? AND ? "
+                "AND has_box_3d = 1 ORDER BY observation_id, idx"));
+  st->Bind(1, inputs.front().observation_id).Bind(2, inputs.back().observation_id);
+  size_t at = 0;
+  while (true) {
+    HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
+    if (!row) break;
+    const int64_t obs = st->Int(0);
+    while (at < inputs.size() && inputs[at].observation_id < obs) ++at;
+    if (at == inputs.size()) break;
+    if (inputs[at].observation_id != obs) continue;  // another episode's observation
+    StoredRegion r;
+    r.region_id = st->Int(1);
+    r.label = st->Text(2);
+    r.box = Box3D{{st->Real(3), st->Real(4), st->Real(5)}, {st->Real(6), st->Real(7), st->Real(8)}};
+    if (!st->IsNull(9) && !st->IsNull(10)) r.embedding = {st->Text(9), BlobFloats(st->Blob(10))};
+    inputs[at].regions.push_back(std::move(r));
+  }
+  st->Reset();
+  return Status::Ok();
+}
+
+}  // namespace
 
 Result<std::vector<MapInput>> SqliteMaps::MapInputs(const std::string& id, int64_t after_id,
                                                     uint32_t limit) const {
@@ -47,7 +134,8 @@ Result<std::vector<MapInput>> SqliteMaps::MapInputs(const std::string& id, int64
     HIMM_ASSIGN_OR_RETURN(
         Statement * st,
         c.Prepare("SELECT o.id, o.px, o.py, o.pz, o.qx, o.qy, o.qz, o.qw, o.width, o.height, "
-                  "o.fx, o.fy, o.cx, o.cy, i.depth_encoding, i.depth FROM observations o "
+                  "o.fx, o.fy, o.cx, o.cy, i.depth_encoding, i.depth, e.environment_id, o.step, "
+                  "o.stamp_ns FROM observations o "
                   "JOIN episodes e ON e.id = o.episode_id "
                   "JOIN observation_images i ON i.observation_id = o.id "
                   "WHERE e.uid = ? AND o.id > ? ORDER BY o.id LIMIT ?"));
@@ -68,9 +156,70 @@ Result<std::vector<MapInput>> SqliteMaps::MapInputs(const std::string& id, int64
                        st->Real(13)};
       if (auto e = ParseImageEncoding(st->Text(14)); e.ok()) in.depth.encoding = *e;
       in.depth.data = st->Blob(15);
+      in.environment_id = st->Text(16);
+      in.step = static_cast<uint32_t>(st->Int(17));
+      in.stamp_ns = st->Int(18);
       out.push_back(std::move(in));
     }
     st->Reset();
+    HIMM_RETURN_IF_ERROR(ReadMapRegions(c, out));
+    return out;
+  });
+}
+
+Result<std::vector<ObjectInstance>> SqliteMaps::Objects(const std::string& environment) const {
+  return db_.Read([&](Connection& c) -> Result<std::vector<ObjectInstance>> {
+    // Each instance's sightings in time order: the last one gives its box and embedding.
+    HIMM_ASSIGN_OR_RETURN(
+        Statement * st,
+        c.Prepare("SELECT b.id, b.label, b.attributes, ob.stamp_ns, r.min_x, r.min_y, r.min_z, "
+                  "r.max_x, r.max_y, r.max_z, r.embedding_space, r.embedding FROM objects b "
+                  "JOIN object_sightings s ON s.object_id = b.id "
+                  "JOIN regions r ON r.id = s.region_id "
+                  "JOIN observations ob ON ob.id = r.observation_id "
+                  "WHERE b.environment_id = ? ORDER BY b.id, ob.stamp_ns, r.id"));
+    st->Bind(1, environment);
+    std::vector<ObjectInstance> out;
+    while (true) {
+      HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
+      if (!row) break;
+      if (out.empty() || out.back().id != st->Int(0)) {
+        ObjectInstance o;
+        o.id = st->Int(0);
+        o.environment_id = environment;
+        o.label = st->Text(1);
+        o.attributes = SplitWords(st->Text(2));
+        o.first_seen_ns = st->Int(3);
+        out.push_back(std::move(o));
+      }
+      ObjectInstance& o = out.back();
+      ++o.sightings;
+      o.last_seen_ns = st->Int(3);
+      o.box =
+          Box3D{{st->Real(4), st->Real(5), st->Real(6)}, {st->Real(7), st->Real(8), st->Real(9)}};
+      o.embedding = {};
+      if (!st->IsNull(10) && !st->IsNull(11))
+        o.embedding = {st->Text(10), BlobFloats(st->Blob(11))};
+    }
+    st->Reset();
+    HIMM_ASSIGN_OR_RETURN(Statement * ab,
+                          c.Prepare("SELECT a.object_id, ob.stamp_ns FROM object_absences a "
+                                    "JOIN objects b ON b.id = a.object_id "
+                                    "JOIN observations ob ON ob.id = a.observation_id "
+                                    "WHERE b.environment_id = ? ORDER BY a.object_id"));
+    ab->Bind(1, environment);
+    size_t at = 0;
+    while (true) {
+      HIMM_ASSIGN_OR_RETURN(bool row, ab->Step());
+      if (!row) break;
+      const int64_t object = ab->Int(0), stamp = ab->Int(1);
+      while (at < out.size() && out[at].id < object) ++at;
+      if (at == out.size() || out[at].id != object) continue;
+      ObjectInstance& o = out[at];
+      o.last_absent_ns = std::max(o.last_absent_ns, stamp);
+      if (stamp > o.last_seen_ns) ++o.absences;
+    }
+    ab->Reset();
     return out;
   });
 }

@@ -33,7 +33,9 @@ class SqliteMaps final : public MapStore {
  public:
   explicit SqliteMaps(SqliteDb& db) : db_(db) {}
   Result<std::optional<StoredMap>> GetMap(const std::string& episode_id) const override;
-  Status PutMap(const std::string& episode_id, const StoredMap& map) override;
+  Status PutMap(const std::string& episode_id, const StoredMap& map,
+                ObjectEvidence* objects) override;
+  Result<std::vector<ObjectInstance>> Objects(const std::string& environment_id) const override;
   Result<std::vector<MapInput>> MapInputs(const std::string& episode_id, int64_t after_id,
                                           uint32_t limit) const override;
   Result<std::vector<std::string>> EpisodesWithStaleMaps() const override;

@@ -63,10 +63,13 @@ const std::vector<RoomObject>& RoomObjects() {
 }
 
 RoomView RenderRoom(const Pose& pose, const Intrinsics& k) {
+  return RenderRoom(pose, k, RoomObjects());
+}
+
+RoomView RenderRoom(const Pose& pose, const Intrinsics& k, const std::vector<RoomObject>& objects) {
   const int w = static_cast<int>(k.width), h = static_cast<int>(k.height);
   const Eigen::Matrix3d r = pose.orientation.toRotationMatrix();
   const Vector3d& c = pose.position;
-  const auto& objects = RoomObjects();
   RoomView view{cv::Mat(h, w, CV_8UC3), cv::Mat(h, w, CV_32FC1), {}};
   for (size_t i = 0; i < objects.size(); ++i)
     view.masks.emplace_back(cv::Mat::zeros(h, w, CV_8UC1));

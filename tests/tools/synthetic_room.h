@@ -35,5 +35,8 @@ using himm::LevelCamera;
 using himm::PinholeIntrinsics;
 // Ray-casts the room as seen from `pose`.
 RoomView RenderRoom(const Pose& pose, const Intrinsics& k);
+// The same room furnished with `objects` instead (moved, removed or added ones); masks follow
+// their order.
+RoomView RenderRoom(const Pose& pose, const Intrinsics& k, const std::vector<RoomObject>& objects);
 
 }  // namespace himm::testing

@@ -3,8 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "himm/common/image_codec.h"
+#include "himm/server/embedders.h"
+#include "sqlite.h"
 #include "synthetic_room.h"
 #include "test_util.h"
 
@@ -152,6 +155,101 @@ TEST_F(MapperTest, DepthDecodedAtIngestIsUsedOnceWithinItsBudgetAndLateOffersAre
   EXPECT_EQ(all->observations, 8u);
   EXPECT_EQ(mapper_->stats().depth_reused, 6u);
   EXPECT_EQ(static_cast<int64_t>(mapper_->stats().depth_decoded), before + 2);
+}
+
+}  // namespace
+}  // namespace himm::server
+
+namespace himm::server {
+namespace {
+
+// A view of the synthetic room furnished with `objects` from `pose`, with the region a
+// perfect detector reports for each of them it sees (its mask's box, the 3D box from depth).
+Observation FurnishedView(const std::string& episode, uint32_t step, int64_t stamp_ns,
+                          const Pose& pose, const std::vector<testing::RoomObject>& objects) {
+  const auto view = testing::RenderRoom(pose, kCamera, objects);
+  Observation o;
+  o.episode_id = episode;
+  o.step = step;
+  o.stamp_ns = stamp_ns;
+  o.pose = pose;
+  o.intrinsics = kCamera;
+  o.rgb = *EncodeRgb(view.bgr, ImageEncoding::kJpeg);
+  o.depth = *EncodeDepth(view.depth, ImageEncoding::kPng16Mm);
+  for (size_t i = 0; i < objects.size(); ++i) {
+    if (cv::countNonZero(view.masks[i]) < 30) continue;
+    const cv::Rect r = cv::boundingRect(view.masks[i]);
+    Region region;
+    region.label = objects[i].label;
+    region.score = 0.9f;
+    region.box = {static_cast<float>(r.x), static_cast<float>(r.y), static_cast<float>(r.width),
+                  static_cast<float>(r.height)};
+    region.box_3d = RegionBox3D(view.depth, kCamera, pose, region.box, view.masks[i]);
+    if (region.box_3d) o.regions.push_back(std::move(region));
+  }
+  return o;
+}
+
+TEST_F(MapperTest, ObjectInstancesAreKeptWithTheMapsAndAMovedSofaIsSeenAbsent) {
+  constexpr int64_t kDay = 86400LL * 1000000000;
+  const int64_t t0 = 1765600000LL * 1000000000;
+  const Pose facing_sofa = testing::LevelCamera({3.0, 1.7, 1.2}, M_PI);
+  std::vector<testing::RoomObject> moved = testing::RoomObjects();
+  moved[1].min = {2.0, 0.0, 0.0};  // the sofa now stands by the south wall
+  moved[1].max = {3.8, 0.9, 0.8};
+  EpisodeStore& episodes = store_->episodes();
+  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("monday", "flat")).ok());
+  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("tuesday", "flat")).ok());
+  ASSERT_TRUE(
+      episodes.PutObservation(FurnishedView("monday", 0, t0, facing_sofa, testing::RoomObjects()))
+          .ok());
+  ASSERT_TRUE(
+      episodes.PutObservation(FurnishedView("tuesday", 0, t0 + kDay, facing_sofa, moved)).ok());
+  mapper_ = std::make_unique<Mapper>(store_->maps(), MapperOptions{});
+  ASSERT_TRUE(mapper_->Start().ok());
+  ASSERT_TRUE(mapper_->Get("monday").ok());
+  ASSERT_TRUE(mapper_->Get("tuesday").ok());
+
+  // Monday saw the fridge and the sofa; Tuesday's view of the west wall shows the sofa's
+  // place empty (and the fridge's is out of that view).
+  auto expect_sofa_absent = [&](const char* when) {
+    auto objects = store_->maps().Objects("flat");
+    ASSERT_TRUE(objects.ok()) << objects.status().ToString();
+    const ObjectInstance* sofa = nullptr;
+    // (Tuesday may also see the sofa's new place at the edge of its view: another instance.)
+    for (const auto& o : *objects) sofa = o.label == "sofa" && o.first_seen_ns == t0 ? &o : sofa;
+    ASSERT_NE(sofa, nullptr) << when;
+    EXPECT_EQ(sofa->sightings, 1u) << when;
+    EXPECT_EQ(sofa->absences, 1u) << when;
+    EXPECT_EQ(sofa->last_seen_ns, t0) << when;
+    EXPECT_EQ(sofa->last_absent_ns, t0 + kDay) << when;
+    EXPECT_EQ(Assess(*sofa, t0 + kDay, ObjectOptions{}).state, ObjectState::kAbsent) << when;
+  };
+  expect_sofa_absent("after the map builder ran");
+
+  // Durable, and not counted twice when a restarted builder finds nothing new.
+  mapper_.reset();
+  Open();
+  mapper_ = std::make_unique<Mapper>(store_->maps(), MapperOptions{});
+  ASSERT_TRUE(mapper_->Start().ok());
+  ASSERT_TRUE(mapper_->Get("tuesday").ok());
+  expect_sofa_absent("after a restart");
+
+  // The evidence goes with its episode: without Monday nothing saw the fridge or the sofa
+  // where they stood; what is left was first seen on Tuesday.
+  mapper_.reset();
+  ASSERT_TRUE(store_->episodes().DeleteEpisode("monday").ok());
+  auto left = store_->maps().Objects("flat");
+  ASSERT_TRUE(left.ok());
+  for (const ObjectInstance& o : *left) {
+    EXPECT_EQ(o.first_seen_ns, t0 + kDay) << o.label << " " << o.id;
+    EXPECT_EQ(o.absences, 0u) << o.label << " " << o.id;
+  }
+  auto all = Connection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
+  ASSERT_TRUE(all.ok());
+  auto* count = *(*all)->Prepare("SELECT COUNT(*) FROM objects");
+  ASSERT_TRUE(*count->Step());
+  EXPECT_EQ(static_cast<size_t>(count->Int(0)), left->size()) << "an instance without sightings";
 }
 
 }  // namespace

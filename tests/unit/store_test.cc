@@ -350,7 +350,8 @@ TEST_F(StoreTest, TheTotalsAgreeWithTheRowsAfterEveryKindOfWriteAndAnUpgrade) {
         (*conn)
             ->Exec("DROP TRIGGER episode_totals_insert; DROP TRIGGER episode_totals_delete; "
                    "DROP TRIGGER episode_totals_update; DROP TABLE episode_totals; "
-                   "PRAGMA user_version = 3")
+                   "DROP TABLE object_absences; DROP TABLE object_sightings; "
+                   "DROP TABLE objects; PRAGMA user_version = 3")
             .ok());
   }
   Reopen();

@@ -145,14 +145,47 @@ struct StoredMap {
   bool operator==(const StoredMap&) const = default;
 };
 
-// What map building needs of an observation.
+// A stored region with a 3D box, as object tracking needs it.
+struct StoredRegion {
+  int64_t region_id = 0;
+  std::string label;  // as detected, attributes included ("red armchair")
+  Box3D box;
+  Embedding embedding;  // optional
+
+  bool operator==(const StoredRegion&) const = default;
+};
+
+// What map building and object tracking need of an observation.
 struct MapInput {
   int64_t observation_id = 0;
+  std::string environment_id;
+  uint32_t step = 0;
+  int64_t stamp_ns = 0;
   Pose pose;
   Intrinsics intrinsics;
   Image depth;
+  std::vector<StoredRegion> regions;  // those with a 3D box
 
   bool operator==(const MapInput&) const = default;
+};
+
+// An object instance of an environment: regions of its episodes associated into one object
+// (server/include/himm/server/object_tracker.h says how), with what its sightings and
+// absences sum to.
+struct ObjectInstance {
+  int64_t id = 0;  // 0 until stored
+  std::string environment_id;
+  std::string label;                    // the category ("armchair")
+  std::vector<std::string> attributes;  // sorted, e.g. {"red"}
+  Box3D box;                            // where it was last seen
+  Embedding embedding;                  // of its last sighting's region, if it had one
+  int64_t first_seen_ns = 0;
+  int64_t last_seen_ns = 0;
+  int64_t last_absent_ns = 0;  // 0: never seen absent
+  uint32_t sightings = 0;
+  uint32_t absences = 0;  // since it was last seen
+
+  bool operator==(const ObjectInstance&) const = default;
 };
 
 // The two kinds of vectors the semantic space indexes: an observation's global embedding

@@ -21,6 +21,7 @@
 
 #include "himm/common/occupancy_map.h"
 #include "himm/common/status.h"
+#include "himm/server/object_tracker.h"
 #include "himm/server/store.h"
 
 namespace himm::server {
@@ -36,6 +37,10 @@ struct MapperOptions {
   // bytes an offered image is not kept, and the builder decodes that row as before.
   // Default: 64 MiB (about 50 VGA depth images).
   size_t decoded_depth_bytes = size_t{64} << 20;
+  // Whether the builder also keeps the environments' object instances (object_tracker.h),
+  // from the same observations and depth, stored with the map. Default: true.
+  bool track_objects = true;
+  ObjectOptions objects;
 };
 
 struct MapperStats {
@@ -77,6 +82,12 @@ class Mapper {
   // Integrates what `episode_id`'s map misses and persists it. Caller holds work_mu_.
   Result<Entry*> CatchUp(const std::string& episode_id);
   Result<Entry*> Load(const std::string& episode_id);
+  // The object instances of an environment as tracked so far (loaded from the store on first
+  // use). Caller holds work_mu_.
+  Result<std::vector<ObjectInstance>*> EnvironmentObjects(const std::string& environment_id);
+  // What the observation `in`, its map integrated from `depth_m`, says about the instances of
+  // its environment: appended to `evidence`.
+  void TrackObjects(const MapInput& in, const cv::Mat& depth_m, ObjectEvidence& evidence) const;
 
   MapStore& store_;
   const MapperOptions options_;
@@ -84,6 +95,7 @@ class Mapper {
   std::mutex work_mu_;  // serialises map updates; guards cache_ and lru_
   std::map<std::string, Entry> cache_;
   std::list<std::string> lru_;
+  std::map<std::string, std::vector<ObjectInstance>> objects_;  // by environment
 
   struct OfferedDepth {
     std::string episode_id;

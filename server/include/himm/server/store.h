@@ -88,7 +88,26 @@ class EpisodeStore {
                                                                  bool include_images) const = 0;
 };
 
-// The episodes' persisted 2D maps, and the observations they are built from. Thread-safe.
+// What a batch of an episode's observations said about its environment's object instances:
+// instances it began, regions that were sightings, instances it saw absent. Entries refer to
+// instances by their index in `instances` (the environment's, as the tracker holds them).
+struct ObjectEvidence {
+  std::vector<ObjectInstance>* instances = nullptr;
+  std::vector<size_t> created;  // stored by PutMap, which sets their ids
+  struct Sighting {
+    size_t instance = 0;
+    int64_t region_id = 0;
+  };
+  std::vector<Sighting> sightings;
+  struct Absence {
+    size_t instance = 0;
+    int64_t observation_id = 0;
+  };
+  std::vector<Absence> absences;
+};
+
+// The episodes' persisted 2D maps and the environments' object instances, and the
+// observations both are built from. Thread-safe.
 class MapStore {
  public:
   virtual ~MapStore() = default;
@@ -96,11 +115,19 @@ class MapStore {
   // The persisted map of an episode, or nullopt when none was stored yet. NOT_FOUND for
   // unknown episodes.
   virtual Result<std::optional<StoredMap>> GetMap(const std::string& episode_id) const = 0;
-  virtual Status PutMap(const std::string& episode_id, const StoredMap& map) = 0;
+  // Stores the map and, when `objects` is given, in the same transaction the object evidence
+  // of the observations it integrated: so the evidence of each observation is stored once,
+  // with the map that says it was integrated. Sets the ids of the instances created.
+  virtual Status PutMap(const std::string& episode_id, const StoredMap& map,
+                        ObjectEvidence* objects) = 0;
   // Up to `limit` observations of the episode with ids above `after_id`, in id order, with
-  // their depth images.
+  // their depth images and their regions that have a 3D box.
   virtual Result<std::vector<MapInput>> MapInputs(const std::string& episode_id, int64_t after_id,
                                                   uint32_t limit) const = 0;
+  // The object instances of an environment with what their stored sightings and absences
+  // sum to (counts, first and last seen, last seen absent, the box and embedding of the last
+  // sighting); instances whose every sighting was deleted are left out. Ordered by id.
+  virtual Result<std::vector<ObjectInstance>> Objects(const std::string& environment_id) const = 0;
   // Episodes holding observations that their stored map does not include yet.
   virtual Result<std::vector<std::string>> EpisodesWithStaleMaps() const = 0;
 };

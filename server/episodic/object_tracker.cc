@@ -1,0 +1,215 @@
+#include "himm/server/object_tracker.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <optional>
+#include <sstream>
+#include <tuple>
+
+#include "himm/server/embedders.h"
+
+namespace himm::server {
+namespace {
+
+// Words a detector's label may carry before the category: colours, materials, finishes.
+constexpr std::string_view kAttributeWords[] = {
+    "red",    "green",  "blue",  "yellow",  "white",   "black",  "grey",    "gray",
+    "brown",  "orange", "pink",  "purple",  "beige",   "silver", "golden",  "gold",
+    "wooden", "metal",  "glass", "leather", "plastic", "fabric", "striped", "marble"};
+
+// One absence is good evidence but a detector misses objects: each absence since the last
+// sighting leaves this share of doubt.
+constexpr double kDoubtPerAbsence = 0.3;
+
+Eigen::Vector3d Centre(const Box3D& b) { return (b.min + b.max) / 2; }
+
+// The cost of taking `r` (category `label`, `attributes`) as a sighting of `inst`; none when
+// it cannot be that instance.
+std::optional<double> MatchCost(const ObjectInstance& inst, const std::string& label,
+                                const std::vector<std::string>& attributes, const ViewRegion& r,
+                                const ObjectOptions& o) {
+  if (inst.label != label) return std::nullopt;
+  // A red armchair is not the blue one, wherever it stands.
+  if (!inst.attributes.empty() && !attributes.empty() && inst.attributes != attributes) {
+    return std::nullopt;
+  }
+  const double d = (Centre(inst.box) - Centre(r.box)).norm();
+  if (!(d <= o.match_distance_m)) return std::nullopt;
+  double cost = d / o.match_distance_m;
+  if (!inst.embedding.space.empty() && inst.embedding.space == r.embedding.space) {
+    const float cos = Cosine(inst.embedding.values, r.embedding.values);
+    if (cos < o.match_cosine) return std::nullopt;
+    cost += 1.0 - cos;
+  }
+  return cost;
+}
+
+// The median depth reading over the middle of `box`'s projection, or none without readings.
+std::optional<double> DepthAt(const cv::Mat& depth, double u, double v, double half_px) {
+  std::vector<float> readings;
+  const int step = std::max(1, static_cast<int>(half_px / 4));
+  for (int dv = -static_cast<int>(half_px); dv <= static_cast<int>(half_px); dv += step) {
+    for (int du = -static_cast<int>(half_px); du <= static_cast<int>(half_px); du += step) {
+      const int x = static_cast<int>(u) + du, y = static_cast<int>(v) + dv;
+      if (x < 0 || y < 0 || x >= depth.cols || y >= depth.rows) continue;
+      const float d = depth.at<float>(y, x);
+      if (d > 0 && std::isfinite(d)) readings.push_back(d);
+    }
+  }
+  if (readings.empty()) return std::nullopt;
+  auto mid = readings.begin() + static_cast<std::ptrdiff_t>(readings.size() / 2);
+  std::nth_element(readings.begin(), mid, readings.end());
+  return *mid;
+}
+
+// True when `view` shows the place of `inst`'s box empty: in range and inside the image, and
+// the depth there reads farther than the box (the space it filled is free). A nearer reading
+// is something in front of it, one at the box is something there; neither says absent.
+// `world_to_camera` is the view's rotation, inverted.
+bool SeesPlaceEmpty(const ObjectView& view, const Eigen::Matrix3d& world_to_camera,
+                    const ObjectInstance& inst, const ObjectOptions& o) {
+  const Eigen::Vector3d offset = Centre(inst.box) - view.pose.position;
+  if (!(offset.norm() <= o.absence_range_m)) return false;
+  const Intrinsics& k = view.intrinsics;
+  const Eigen::Vector3d p = world_to_camera * offset;
+  if (!(p.z() > 0.1)) return false;
+  const double u = k.fx * p.x() / p.z() + k.cx, v = k.fy * p.y() / p.z() + k.cy;
+  const double mu = o.absence_image_margin * k.width, mv = o.absence_image_margin * k.height;
+  if (!(u >= mu && u <= k.width - mu && v >= mv && v <= k.height - mv)) return false;
+  // The middle third of the box's projected size, at most 8 pixels either way.
+  const double size = (inst.box.max - inst.box.min).norm();
+  const double half_px = std::clamp(k.fx * size / p.z() / 6, 0.0, 8.0);
+  const std::optional<double> reading = DepthAt(view.depth_m, u, v, half_px);
+  return reading && *reading > p.z() + o.occlusion_tolerance_m;
+}
+
+void NoteSighting(ObjectInstance& inst, const ViewRegion& r,
+                  const std::vector<std::string>& attributes, int64_t stamp_ns) {
+  if (stamp_ns >= inst.last_seen_ns) {
+    inst.box = r.box;
+    if (!r.embedding.space.empty()) inst.embedding = r.embedding;
+    inst.last_seen_ns = stamp_ns;
+  }
+  if (inst.attributes.empty()) inst.attributes = attributes;
+  if (inst.first_seen_ns == 0 || stamp_ns < inst.first_seen_ns) inst.first_seen_ns = stamp_ns;
+  ++inst.sightings;
+  if (inst.last_seen_ns >= inst.last_absent_ns) inst.absences = 0;
+}
+
+}  // namespace
+
+std::string_view ObjectStateName(ObjectState s) {
+  switch (s) {
+    case ObjectState::kPresent:
+      return "present";
+    case ObjectState::kAbsent:
+      return "absent";
+    case ObjectState::kUncertain:
+      return "uncertain";
+  }
+  return "uncertain";
+}
+
+std::pair<std::string, std::vector<std::string>> SplitLabel(std::string_view label) {
+  std::istringstream words{std::string(label)};
+  std::vector<std::string> attributes, rest;
+  std::string w;
+  while (words >> w) {
+    std::transform(w.begin(), w.end(), w.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    const bool attribute =
+        rest.empty() && std::find(std::begin(kAttributeWords), std::end(kAttributeWords), w) !=
+                            std::end(kAttributeWords);
+    (attribute ? attributes : rest).push_back(w);
+  }
+  if (rest.empty() && !attributes.empty()) {  // "orange" alone is the fruit
+    rest.push_back(attributes.back());
+    attributes.pop_back();
+  }
+  std::string category;
+  for (const std::string& r : rest) category += (category.empty() ? "" : " ") + r;
+  std::sort(attributes.begin(), attributes.end());
+  attributes.erase(std::unique(attributes.begin(), attributes.end()), attributes.end());
+  return {category, attributes};
+}
+
+ViewOutcome ObserveView(const ObjectView& view, std::vector<ObjectInstance>& instances,
+                        const ObjectOptions& options) {
+  ViewOutcome out;
+  const size_t known = instances.size();
+  // Every possible pairing, cheapest first; each region and each instance taken once.
+  struct Parsed {
+    std::string label;
+    std::vector<std::string> attributes;
+  };
+  std::vector<Parsed> parsed;
+  std::vector<std::tuple<double, size_t, size_t>> pairs;  // cost, region, instance
+  for (size_t r = 0; r < view.regions.size(); ++r) {
+    auto [label, attributes] = SplitLabel(view.regions[r].label);
+    for (size_t i = 0; i < known; ++i) {
+      if (auto cost = MatchCost(instances[i], label, attributes, view.regions[r], options)) {
+        pairs.emplace_back(*cost, r, i);
+      }
+    }
+    parsed.push_back({std::move(label), std::move(attributes)});
+  }
+  std::sort(pairs.begin(), pairs.end());
+  std::vector<bool> region_done(view.regions.size()), seen(known);
+  for (const auto& [cost, r, i] : pairs) {
+    if (region_done[r] || seen[i]) continue;
+    region_done[r] = seen[i] = true;
+    NoteSighting(instances[i], view.regions[r], parsed[r].attributes, view.stamp_ns);
+    out.sightings.push_back({i, view.regions[r].region_id, false});
+  }
+  for (size_t r = 0; r < view.regions.size(); ++r) {
+    if (region_done[r] || parsed[r].label.empty()) continue;
+    ObjectInstance inst;
+    inst.environment_id = view.environment_id;
+    inst.label = parsed[r].label;
+    NoteSighting(inst, view.regions[r], parsed[r].attributes, view.stamp_ns);
+    instances.push_back(std::move(inst));
+    out.sightings.push_back({instances.size() - 1, view.regions[r].region_id, true});
+  }
+  // Instances known before this view, not detected in it, whose place it shows empty.
+  const Intrinsics& k = view.intrinsics;
+  if (view.depth_m.empty() || view.depth_m.type() != CV_32FC1 ||
+      view.depth_m.cols != static_cast<int>(k.width) ||
+      view.depth_m.rows != static_cast<int>(k.height) || !(k.fx > 0) || !(k.fy > 0) ||
+      !view.pose.position.allFinite() || !(view.pose.orientation.norm() > 0)) {
+    return out;
+  }
+  const Eigen::Matrix3d world_to_camera =
+      view.pose.orientation.normalized().toRotationMatrix().transpose();
+  for (size_t i = 0; i < known; ++i) {
+    ObjectInstance& inst = instances[i];
+    if (seen[i] || view.stamp_ns <= inst.last_seen_ns ||
+        !SeesPlaceEmpty(view, world_to_camera, inst, options)) {
+      continue;
+    }
+    ++inst.absences;
+    inst.last_absent_ns = std::max(inst.last_absent_ns, view.stamp_ns);
+    out.absent.push_back(i);
+  }
+  return out;
+}
+
+ObjectAssessment Assess(const ObjectInstance& inst, int64_t now_ns, const ObjectOptions& o) {
+  auto decay = [&](int64_t since_ns) {
+    const double dt = std::max<double>(0, static_cast<double>(now_ns - since_ns) * 1e-9);
+    return o.confidence_half_life_s > 0 ? std::exp2(-dt / o.confidence_half_life_s) : 1.0;
+  };
+  ObjectAssessment a;
+  if (inst.absences > 0 && inst.last_absent_ns > inst.last_seen_ns) {
+    a.since_ns = inst.last_absent_ns;
+    a.confidence = (1 - std::pow(kDoubtPerAbsence, inst.absences)) * decay(inst.last_absent_ns);
+    a.state = a.confidence >= o.uncertain_below ? ObjectState::kAbsent : ObjectState::kUncertain;
+    return a;
+  }
+  a.since_ns = inst.last_seen_ns;
+  a.confidence = decay(inst.last_seen_ns);
+  a.state = a.confidence >= o.uncertain_below ? ObjectState::kPresent : ObjectState::kUncertain;
+  return a;
+}
+
+}  // namespace himm::server

@@ -1,0 +1,101 @@
+#pragma once
+
+// Object instances of an environment, kept across episodes: the regions robots detect are
+// associated into persistent instances (the same label, overlapping 3D boxes, agreeing
+// attributes and region embeddings), each with its sightings; and a view that covers an
+// instance's last known box (in range, in the image, not occluded by a nearer surface in the
+// depth) without detecting it there records an absence. From those an instance has a state
+// (present, absent since t, uncertain) with a confidence that decays with the time since it
+// was last seen.
+//
+// This file is the decision alone, with no I/O: ObserveView takes one stored view and the
+// environment's instances as they are, updates the instances and says which regions were
+// sightings of which instance and which instances the view saw absent. docs/episodic.md
+// ("Object instances") describes the rules and their settings.
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "himm/common/service_types.h"
+#include "himm/common/types.h"
+
+namespace himm::server {
+
+struct ObjectOptions {
+  // Farthest apart the centres of two boxes of one instance may be, in metres (objects are
+  // measured from depth, so the boxes of one object seen from two places differ). Default:
+  // 0.75.
+  double match_distance_m = 0.75;
+  // Least cosine between the region embeddings of one instance, when both have one in the
+  // same space. Default: 0.8.
+  float match_cosine = 0.8f;
+  // A view judges an instance absent only within this distance of the camera. Default: 4 m.
+  double absence_range_m = 4.0;
+  // ... and only when the box's centre projects this share of the image's size inside its
+  // border. Default: 0.1.
+  double absence_image_margin = 0.1;
+  // A depth reading this much nearer than the box's centre means something stands in front
+  // of it: occluded, not absent. Default: 0.3 m.
+  double occlusion_tolerance_m = 0.3;
+  // The confidence in the last sighting halves every this many seconds. Default: 1 day.
+  double confidence_half_life_s = 86400;
+  // Below this confidence an instance's state is "uncertain". Default: 0.5.
+  double uncertain_below = 0.5;
+};
+
+using ViewRegion = StoredRegion;
+
+// One stored view: what it saw, and from where.
+struct ObjectView {
+  int64_t observation_id = 0;
+  std::string environment_id;
+  std::string episode_id;
+  uint32_t step = 0;
+  int64_t stamp_ns = 0;
+  Pose pose;
+  Intrinsics intrinsics;
+  cv::Mat depth_m;  // CV_32FC1 metres, 0 = no reading; empty: no absence is judged
+  std::vector<ViewRegion> regions;
+};
+
+enum class ObjectState { kPresent, kAbsent, kUncertain };
+std::string_view ObjectStateName(ObjectState s);
+
+struct ObjectAssessment {
+  ObjectState state = ObjectState::kUncertain;
+  int64_t since_ns = 0;   // seen (present), seen absent (absent), last seen (uncertain)
+  double confidence = 0;  // in that state, 0..1
+};
+
+// What one view said.
+struct ViewOutcome {
+  struct Sighting {
+    size_t instance = 0;  // index into the instances ObserveView was given (new ones appended)
+    int64_t region_id = 0;
+    bool created = false;  // the region began a new instance
+  };
+  std::vector<Sighting> sightings;
+  std::vector<size_t> absent;  // indices of instances the view covered and did not detect
+};
+
+// A detector label split into its category and the attribute words it carries ("Red
+// armchair" -> "armchair", {"red"}): colours and materials, lower case.
+std::pair<std::string, std::vector<std::string>> SplitLabel(std::string_view label);
+
+// Updates `instances` (one environment's) with `view`: each tracked region is associated with
+// the instance it most likely is, or begins one; instances the view covered and did not
+// detect get an absence. Regions without a 3D box are not tracked.
+ViewOutcome ObserveView(const ObjectView& view, std::vector<ObjectInstance>& instances,
+                        const ObjectOptions& options);
+
+// The state of `instance` at `now_ns`: absent when it was seen absent after it was last seen;
+// otherwise present with the confidence of its last sighting, decayed by the time since, and
+// uncertain once that falls below options.uncertain_below.
+ObjectAssessment Assess(const ObjectInstance& instance, int64_t now_ns,
+                        const ObjectOptions& options);
+
+}  // namespace himm::server

@@ -1,0 +1,219 @@
+#include "himm/server/object_tracker.h"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "himm/server/embedders.h"
+#include "synthetic_room.h"
+
+namespace himm::server {
+namespace {
+
+using himm::testing::RenderRoom;
+using himm::testing::RoomObject;
+using himm::testing::RoomObjects;
+using himm::testing::RoomView;
+
+const Intrinsics kCamera = PinholeIntrinsics(160, 120, 90);
+constexpr int64_t kSecond = 1000000000;
+constexpr int64_t kT0 = 1765600000 * kSecond;
+
+// The region a perfect detector reports for object `index` of `objects` in `view`: its mask's
+// bounding box, the 3D box measured from the depth as himmd does at ingest.
+std::optional<ViewRegion> Detect(const RoomView& view, size_t index, const Pose& pose,
+                                 const std::string& label, int64_t region_id) {
+  const cv::Mat& mask = view.masks[index];
+  if (cv::countNonZero(mask) < 30) return std::nullopt;
+  const cv::Rect r = cv::boundingRect(mask);
+  auto box = RegionBox3D(view.depth, kCamera, pose,
+                         {static_cast<float>(r.x), static_cast<float>(r.y),
+                          static_cast<float>(r.width), static_cast<float>(r.height)},
+                         mask);
+  if (!box) return std::nullopt;
+  ViewRegion region;
+  region.region_id = region_id;
+  region.label = label;
+  region.box = *box;
+  return region;
+}
+
+// A view of the room furnished with `objects` from `pose` at `stamp_ns`; the detector reports
+// the objects named in `detect` (by index into `objects`) under `labels`.
+ObjectView View(const std::vector<RoomObject>& objects, const Pose& pose, int64_t stamp_ns,
+                const std::vector<std::pair<size_t, std::string>>& detect, int64_t id) {
+  const RoomView rendered = RenderRoom(pose, kCamera, objects);
+  ObjectView v;
+  v.observation_id = id;
+  v.environment_id = "room";
+  v.episode_id = "ep-" + std::to_string(id);
+  v.stamp_ns = stamp_ns;
+  v.pose = pose;
+  v.intrinsics = kCamera;
+  v.depth_m = rendered.depth;
+  for (const auto& [index, label] : detect) {
+    if (auto r = Detect(rendered, index, pose, label, id * 10 + static_cast<int64_t>(index))) {
+      v.regions.push_back(*r);
+    }
+  }
+  return v;
+}
+
+// The room's sofa (index 1) seen from the middle of the room, looking west.
+const Pose kFacingSofa = LevelCamera({3.0, 1.7, 1.2}, M_PI);
+
+TEST(ObjectTrackerTest, TheSameSofaSeenInTwoEpisodesIsOneInstanceWithTwoSightings) {
+  std::vector<ObjectInstance> objects;
+  const ObjectOptions o;
+  auto first = ObserveView(View(RoomObjects(), kFacingSofa, kT0, {{1, "sofa"}}, 1), objects, o);
+  ASSERT_EQ(first.sightings.size(), 1u);
+  EXPECT_TRUE(first.sightings[0].created);
+  // Another robot, another day, from a little to the side.
+  const Pose aside = LevelCamera({3.2, 2.3, 1.2}, M_PI + 0.2);
+  auto second =
+      ObserveView(View(RoomObjects(), aside, kT0 + 86400 * kSecond, {{1, "sofa"}}, 2), objects, o);
+  ASSERT_EQ(second.sightings.size(), 1u);
+  EXPECT_FALSE(second.sightings[0].created);
+  ASSERT_EQ(objects.size(), 1u);
+  EXPECT_EQ(objects[0].label, "sofa");
+  EXPECT_EQ(objects[0].sightings, 2u);
+  EXPECT_EQ(objects[0].first_seen_ns, kT0);
+  EXPECT_EQ(objects[0].last_seen_ns, kT0 + 86400 * kSecond);
+  // Its box is the sofa's (0..0.9 x 0.8..2.6), measured from the depth.
+  EXPECT_NEAR(objects[0].box.max.x(), 0.9, 0.15);
+  EXPECT_LT(objects[0].box.min.y(), 1.3);
+  EXPECT_GT(objects[0].box.max.y(), 2.1);
+  EXPECT_TRUE(second.absent.empty());
+}
+
+TEST(ObjectTrackerTest, AViewShowingTheOldPlaceEmptyIsAnAbsenceAndASightingThereBringsItBack) {
+  std::vector<ObjectInstance> objects;
+  const ObjectOptions o;
+  ObserveView(View(RoomObjects(), kFacingSofa, kT0, {{1, "sofa"}}, 1), objects, o);
+  ASSERT_EQ(objects.size(), 1u);
+  EXPECT_EQ(Assess(objects[0], kT0 + kSecond, o).state, ObjectState::kPresent);
+
+  // The sofa moved to the south wall between the episodes: the next view of the west wall
+  // shows the wall where it stood.
+  std::vector<RoomObject> moved = RoomObjects();
+  moved[1].min = {2.0, 0.0, 0.0};
+  moved[1].max = {3.8, 0.9, 0.8};
+  const int64_t t1 = kT0 + 3600 * kSecond;
+  auto away = ObserveView(View(moved, kFacingSofa, t1, {}, 2), objects, o);
+  ASSERT_EQ(away.absent.size(), 1u);
+  EXPECT_EQ(away.absent[0], 0u);
+  const ObjectAssessment gone = Assess(objects[0], t1 + kSecond, o);
+  EXPECT_EQ(gone.state, ObjectState::kAbsent);
+  EXPECT_EQ(gone.since_ns, t1);
+  EXPECT_GT(gone.confidence, 0.5);
+
+  // Seen at its new place it is another instance (nothing says it is the same sofa); the old
+  // one stays absent.
+  const Pose facing_south = LevelCamera({2.9, 2.8, 1.2}, -M_PI / 2);
+  auto there =
+      ObserveView(View(moved, facing_south, t1 + 60 * kSecond, {{1, "sofa"}}, 3), objects, o);
+  ASSERT_EQ(there.sightings.size(), 1u);
+  EXPECT_TRUE(there.sightings[0].created);
+  EXPECT_EQ(Assess(objects[0], t1 + 120 * kSecond, o).state, ObjectState::kAbsent);
+
+  // Moved back, and seen where it was: present again, its absences forgotten.
+  const int64_t t2 = t1 + 7200 * kSecond;
+  auto back = ObserveView(View(RoomObjects(), kFacingSofa, t2, {{1, "sofa"}}, 4), objects, o);
+  ASSERT_EQ(back.sightings.size(), 1u);
+  EXPECT_EQ(back.sightings[0].instance, 0u);
+  EXPECT_FALSE(back.sightings[0].created);
+  EXPECT_EQ(objects[0].absences, 0u);
+  EXPECT_EQ(Assess(objects[0], t2 + kSecond, o).state, ObjectState::kPresent);
+}
+
+TEST(ObjectTrackerTest, APlaceOutOfViewOutOfRangeOrBehindSomethingIsNotJudgedAbsent) {
+  std::vector<ObjectInstance> objects;
+  const ObjectOptions o;
+  ObserveView(View(RoomObjects(), kFacingSofa, kT0, {{1, "sofa"}}, 1), objects, o);
+  ASSERT_EQ(objects.size(), 1u);
+  std::vector<RoomObject> gone = {RoomObjects()[0]};  // the sofa is not there any more
+  // Looking east: the sofa's place is behind the camera.
+  EXPECT_TRUE(
+      ObserveView(View(gone, LevelCamera({3, 1.7, 1.2}, 0), kT0 + kSecond, {}, 2), objects, o)
+          .absent.empty());
+  // From the east wall, 5 m away: beyond absence_range_m (4 m).
+  EXPECT_TRUE(ObserveView(View(gone, LevelCamera({5.6, 1.7, 1.2}, M_PI), kT0 + 2 * kSecond, {}, 3),
+                          objects, o)
+                  .absent.empty());
+  // A cabinet stands between the camera and where the sofa was.
+  std::vector<RoomObject> blocked = gone;
+  blocked.push_back({{1.8, 1.0, 0.0}, {2.2, 2.4, 1.6}, {90, 90, 90}, "cabinet"});
+  EXPECT_TRUE(
+      ObserveView(View(blocked, kFacingSofa, kT0 + 3 * kSecond, {}, 4), objects, o).absent.empty());
+  // Without depth nothing can be judged.
+  ObjectView blind = View(gone, kFacingSofa, kT0 + 4 * kSecond, {}, 5);
+  blind.depth_m.release();
+  EXPECT_TRUE(ObserveView(blind, objects, o).absent.empty());
+  EXPECT_EQ(objects[0].absences, 0u);
+  EXPECT_EQ(Assess(objects[0], kT0 + 5 * kSecond, o).state, ObjectState::kPresent);
+}
+
+TEST(ObjectTrackerTest, AttributesTellInstancesApartAtTheSamePlace) {
+  std::vector<ObjectInstance> objects;
+  const ObjectOptions o;
+  ObserveView(View(RoomObjects(), kFacingSofa, kT0, {{1, "Blue sofa"}}, 1), objects, o);
+  ASSERT_EQ(objects.size(), 1u);
+  EXPECT_EQ(objects[0].label, "sofa");
+  EXPECT_EQ(objects[0].attributes, std::vector<std::string>{"blue"});
+  // A red sofa where the blue one stood is another sofa ...
+  auto red = ObserveView(View(RoomObjects(), kFacingSofa, kT0 + kSecond, {{1, "red sofa"}}, 2),
+                         objects, o);
+  ASSERT_EQ(red.sightings.size(), 1u);
+  EXPECT_TRUE(red.sightings[0].created);
+  // ... a sofa without a colour is either; the blue one, seen first, is the cheaper match.
+  auto plain = ObserveView(View(RoomObjects(), kFacingSofa, kT0 + 2 * kSecond, {{1, "sofa"}}, 3),
+                           objects, o);
+  ASSERT_EQ(plain.sightings.size(), 1u);
+  EXPECT_FALSE(plain.sightings[0].created);
+  // And the region embeddings, when both have one, must agree.
+  ObjectView other = View(RoomObjects(), kFacingSofa, kT0 + 3 * kSecond, {{1, "sofa"}}, 4);
+  objects[0].embedding = EmbedText("a blue sofa");
+  objects[1].embedding = EmbedText("a red sofa");
+  other.regions[0].embedding = EmbedText("a green armchair with a lamp");
+  auto mismatched = ObserveView(other, objects, o);
+  ASSERT_EQ(mismatched.sightings.size(), 1u);
+  EXPECT_TRUE(mismatched.sightings[0].created);
+}
+
+TEST(ObjectTrackerTest, SplitLabelSeparatesColoursAndMaterialsFromTheCategory) {
+  EXPECT_EQ(SplitLabel("Red Armchair"),
+            (std::pair<std::string, std::vector<std::string>>{"armchair", {"red"}}));
+  EXPECT_EQ(SplitLabel("wooden dining table"),
+            (std::pair<std::string, std::vector<std::string>>{"dining table", {"wooden"}}));
+  EXPECT_EQ(SplitLabel("white leather sofa"),
+            (std::pair<std::string, std::vector<std::string>>{"sofa", {"leather", "white"}}));
+  EXPECT_EQ(SplitLabel("orange"), (std::pair<std::string, std::vector<std::string>>{"orange", {}}));
+  EXPECT_EQ(SplitLabel("  "), (std::pair<std::string, std::vector<std::string>>{"", {}}));
+}
+
+TEST(ObjectTrackerTest, ConfidenceInASightingHalvesEveryHalfLifeUntilItIsUncertain) {
+  ObjectOptions o;
+  o.confidence_half_life_s = 3600;
+  ObjectInstance sofa;
+  sofa.label = "sofa";
+  sofa.last_seen_ns = kT0;
+  sofa.sightings = 1;
+  EXPECT_NEAR(Assess(sofa, kT0, o).confidence, 1.0, 1e-9);
+  const ObjectAssessment hour = Assess(sofa, kT0 + 3600 * kSecond, o);
+  EXPECT_NEAR(hour.confidence, 0.5, 1e-9);
+  EXPECT_EQ(hour.state, ObjectState::kPresent);
+  const ObjectAssessment later = Assess(sofa, kT0 + 3 * 3600 * kSecond, o);
+  EXPECT_NEAR(later.confidence, 0.125, 1e-9);
+  EXPECT_EQ(later.state, ObjectState::kUncertain);
+  EXPECT_EQ(later.since_ns, kT0);
+  // Two absences since are surer than one.
+  sofa.last_absent_ns = kT0 + kSecond;
+  sofa.absences = 1;
+  const double one = Assess(sofa, kT0 + kSecond, o).confidence;
+  sofa.absences = 2;
+  EXPECT_GT(Assess(sofa, kT0 + kSecond, o).confidence, one);
+  EXPECT_EQ(Assess(sofa, kT0 + kSecond, o).state, ObjectState::kAbsent);
+}
+
+}  // namespace
+}  // namespace himm::server
