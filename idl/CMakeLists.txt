@@ -9,6 +9,7 @@ set(HIMM_IDL_FILES
     himm_msgs/srv/Episodes.idl
     himm_msgs/srv/Episodic.idl
     himm_msgs/srv/Maps.idl
+    himm_msgs/srv/Objects.idl
     himm_msgs/srv/Observations.idl
     himm_msgs/srv/Query.idl
     himm_msgs/srv/Rules.idl

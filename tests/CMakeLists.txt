@@ -3,7 +3,8 @@ include(GoogleTest)
 
 add_library(himm_synthetic_room STATIC tools/synthetic_room.cc)
 target_include_directories(himm_synthetic_room PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
-target_link_libraries(himm_synthetic_room PUBLIC himm_common opencv_core)
+target_link_libraries(himm_synthetic_room PUBLIC himm_common opencv_core
+                      PRIVATE opencv_imgcodecs opencv_imgproc)
 
 add_subdirectory(interop)
 

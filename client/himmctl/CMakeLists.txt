@@ -12,6 +12,7 @@ add_executable(himmctl
   ingest_command.cc
   map_render_command.cc
   map_show_command.cc
+  objects_command.cc
   observations_show_command.cc
   query_command.cc
   recall_command.cc

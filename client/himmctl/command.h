@@ -110,5 +110,7 @@ std::unique_ptr<Command> MakeRulesDeleteCommand();
 std::unique_ptr<Command> MakeRulesExportCommand();
 std::unique_ptr<Command> MakeRulesImportCommand();
 std::unique_ptr<Command> MakeWatchCommand();
+std::unique_ptr<Command> MakeObjectsListCommand();
+std::unique_ptr<Command> MakeObjectsShowCommand();
 
 }  // namespace himm::ctl

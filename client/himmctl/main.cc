@@ -54,6 +54,9 @@ std::vector<std::pair<CLI::App*, Command*>> RegisterCommands(
   frontiers->require_subcommand(1);
   auto* rules = app.add_subcommand("rules", "Extract, query and manage semantic-memory rules");
   rules->require_subcommand(1);
+  auto* objects =
+      app.add_subcommand("objects", "Object instances: their states, sightings and absences");
+  objects->require_subcommand(1);
   map->require_subcommand(1);
   episodes->require_subcommand(1);
   observations->require_subcommand(1);
@@ -65,6 +68,7 @@ std::vector<std::pair<CLI::App*, Command*>> RegisterCommands(
     if (c->group() == "map") parent = map;
     if (c->group() == "frontiers") parent = frontiers;
     if (c->group() == "rules") parent = rules;
+    if (c->group() == "objects") parent = objects;
     registered.emplace_back(c->Register(*parent), c.get());
   }
   return registered;
@@ -88,6 +92,8 @@ std::vector<std::unique_ptr<Command>> AllCommands() {
   commands.push_back(MakeFrontiersPruneCommand());
   commands.push_back(MakeRulesExtractCommand());
   commands.push_back(MakeRulesListCommand());
+  commands.push_back(MakeObjectsListCommand());
+  commands.push_back(MakeObjectsShowCommand());
   commands.push_back(MakeRulesShowCommand());
   commands.push_back(MakeRulesQueryCommand());
   commands.push_back(MakeRulesDeleteCommand());

@@ -650,6 +650,14 @@ Result<MapView> Client::GetMap(const std::string& episode_id, const MapRequest& 
   return impl_->Call<wire::GetMapService>({episode_id, request}, call);
 }
 
+Result<ObjectList> Client::ListObjects(const ObjectFilter& filter, CallOptions call) {
+  return impl_->Call<wire::ListObjectsService>(filter, call);
+}
+
+Result<ObjectHistory> Client::GetObject(int64_t object_id, bool include_png, CallOptions call) {
+  return impl_->Call<wire::GetObjectService>({object_id, include_png}, call);
+}
+
 Result<Decomposition> Client::Decompose(const std::string& text, CallOptions call) {
   return impl_->Call<wire::DecomposeService>(text, call);
 }

@@ -225,6 +225,51 @@ Result<MapView> GetMapService::Decode(Response in) {
   return v;
 }
 
+// --- Object instances -------------------------------------------------------------------
+
+void ListObjectsService::Encode(const Query& in, Request* out) {
+  out->environment_id(in.environment_id);
+  out->label(in.label);
+  out->state(in.state);
+}
+Result<ObjectFilter> ListObjectsService::Decode(const Request& in) {
+  return ObjectFilter{in.environment_id(), in.label(), in.state()};
+}
+void ListObjectsService::Encode(Reply in, Response* out) {
+  out->assessed_ns(in.assessed_ns);
+  ToWireAll(in.objects, &out->objects());
+}
+Result<ObjectList> ListObjectsService::Decode(Response in) {
+  ObjectList l;
+  l.assessed_ns = in.assessed_ns();
+  HIMM_ASSIGN_OR_RETURN(l.objects, FromWireAll(in.objects()));
+  return l;
+}
+
+void GetObjectService::Encode(const Query& in, Request* out) {
+  out->object_id(in.object_id);
+  out->include_png(in.include_png);
+}
+Result<ObjectQuery> GetObjectService::Decode(const Request& in) {
+  return ObjectQuery{in.object_id(), in.include_png()};
+}
+void GetObjectService::Encode(Reply in, Response* out) {
+  out->assessed_ns(in.assessed_ns);
+  ToWire(in.object, &out->object());
+  ToWireAll(in.events, &out->events());
+  out->map_episode_id(std::move(in.map_episode_id));
+  out->png(std::move(in.png));
+}
+Result<ObjectHistory> GetObjectService::Decode(Response in) {
+  ObjectHistory h;
+  h.assessed_ns = in.assessed_ns();
+  HIMM_ASSIGN_OR_RETURN(h.object, FromWire(in.object()));
+  HIMM_ASSIGN_OR_RETURN(h.events, FromWireAll(in.events()));
+  h.map_episode_id = std::move(in.map_episode_id());
+  h.png = std::move(in.png());
+  return h;
+}
+
 // --- Goal queries -----------------------------------------------------------------------
 
 void DecomposeService::Encode(const Query& in, Request* out) { out->text(in); }

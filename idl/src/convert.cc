@@ -288,6 +288,68 @@ Result<Image> FromWire(const msg::Image& in) { return ImageFromWire(in, "image")
 void ToWire(const Embedding& in, msg::Embedding* out) { EmbeddingToWire(in, out); }
 Embedding FromWire(const msg::Embedding& in) { return EmbeddingFromWire(in); }
 
+void ToWire(const ObjectReport& in, msg::ObjectInstance* out) {
+  const ObjectInstance& o = in.instance;
+  out->id(o.id);
+  out->environment_id(o.environment_id);
+  out->label(o.label);
+  out->attributes(o.attributes);
+  PointToWire(o.box.min, &out->box().min());
+  PointToWire(o.box.max, &out->box().max());
+  out->state(in.state);
+  out->confidence(in.confidence);
+  out->state_since_ns(in.state_since_ns);
+  out->first_seen_ns(o.first_seen_ns);
+  out->last_seen_ns(o.last_seen_ns);
+  out->last_absent_ns(o.last_absent_ns);
+  out->sightings(o.sightings);
+  out->absences(o.absences);
+}
+
+Result<ObjectReport> FromWire(const msg::ObjectInstance& in) {
+  if (in.state() != "present" && in.state() != "absent" && in.state() != "uncertain") {
+    return Status::InvalidArgument("object state must be present, absent or uncertain, not '" +
+                                   in.state() + "'");
+  }
+  ObjectReport r;
+  ObjectInstance& o = r.instance;
+  o.id = in.id();
+  o.environment_id = in.environment_id();
+  o.label = in.label();
+  o.attributes = in.attributes();
+  o.box = Box3D{PointFromWire(in.box().min()), PointFromWire(in.box().max())};
+  o.first_seen_ns = in.first_seen_ns();
+  o.last_seen_ns = in.last_seen_ns();
+  o.last_absent_ns = in.last_absent_ns();
+  o.sightings = in.sightings();
+  o.absences = in.absences();
+  r.state = in.state();
+  r.confidence = in.confidence();
+  r.state_since_ns = in.state_since_ns();
+  return r;
+}
+
+void ToWire(const ObjectEvent& in, msg::ObjectEvent* out) {
+  out->absent(in.absent);
+  out->episode_id(in.episode_id);
+  out->step(in.step);
+  out->stamp_ns(in.stamp_ns);
+  ToWire(in.pose, &out->pose());
+  PointToWire(in.box.min, &out->box().min());
+  PointToWire(in.box.max, &out->box().max());
+}
+
+ObjectEvent FromWire(const msg::ObjectEvent& in) {
+  ObjectEvent e;
+  e.absent = in.absent();
+  e.episode_id = in.episode_id();
+  e.step = in.step();
+  e.stamp_ns = in.stamp_ns();
+  e.pose = FromWire(in.pose());
+  e.box = Box3D{PointFromWire(in.box().min()), PointFromWire(in.box().max())};
+  return e;
+}
+
 void ToWire(const Frontier& in, msg::Frontier* out) {
   out->id(in.id);
   out->x(in.point.x());

@@ -408,6 +408,8 @@ Status DdsServer::Impl::ServeAll() {
       },
       [](const ServerStatusService::Request& r) { return !r.check_integrity(); });
   Serve<GetMapService>(&MemoryService::GetMap);
+  Serve<ListObjectsService>(&MemoryService::ListObjects);
+  Serve<GetObjectService>(&MemoryService::GetObject);
   Serve<DecomposeService>(&MemoryService::Decompose);
   Serve<QueryRegionsService>(&MemoryService::QueryRegions);
   Serve<RecallService>(&MemoryService::Recall);

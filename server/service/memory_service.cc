@@ -193,6 +193,70 @@ Result<MapView> MemoryService::GetMap(const MapQuery& query) {
   return v;
 }
 
+namespace {
+
+ObjectReport Report(ObjectInstance instance, int64_t now_ns, const ObjectOptions& options) {
+  const ObjectAssessment a = Assess(instance, now_ns, options);
+  return {std::move(instance), std::string(ObjectStateName(a.state)), a.confidence, a.since_ns};
+}
+
+}  // namespace
+
+Result<ObjectList> MemoryService::ListObjects(const ObjectFilter& filter) {
+  HIMM_RETURN_IF_ERROR(ValidateId(filter.environment_id, "environment_id", limits_));
+  if (filter.label.size() > limits_.max_id_bytes) {
+    return Status::InvalidArgument("label is longer than " + std::to_string(limits_.max_id_bytes) +
+                                   " bytes");
+  }
+  if (!filter.state.empty() && filter.state != "present" && filter.state != "absent" &&
+      filter.state != "uncertain") {
+    return Status::InvalidArgument("state must be present, absent or uncertain, not '" +
+                                   filter.state + "'");
+  }
+  if (mapper_ == nullptr || !mapper_->options().track_objects) {
+    return Status(Code::kUnimplemented, "this server keeps no object instances (objects.track)");
+  }
+  // "red sofa": sofas whose attributes include red.
+  const auto [category, attributes] = SplitLabel(filter.label);
+  HIMM_ASSIGN_OR_RETURN(std::vector<ObjectInstance> all,
+                        store_.maps().Objects(filter.environment_id));
+  ObjectList out;
+  out.assessed_ns = clock_.NowNs();
+  for (ObjectInstance& o : all) {
+    if (!category.empty() && o.label != category) continue;
+    if (!std::includes(o.attributes.begin(), o.attributes.end(), attributes.begin(),
+                       attributes.end())) {
+      continue;
+    }
+    ObjectReport r = Report(std::move(o), out.assessed_ns, mapper_->options().objects);
+    if (!filter.state.empty() && r.state != filter.state) continue;
+    r.instance.embedding = {};  // not on the wire
+    out.objects.push_back(std::move(r));
+  }
+  return out;
+}
+
+Result<ObjectHistory> MemoryService::GetObject(const ObjectQuery& query) {
+  if (mapper_ == nullptr || !mapper_->options().track_objects) {
+    return Status(Code::kUnimplemented, "this server keeps no object instances (objects.track)");
+  }
+  HIMM_ASSIGN_OR_RETURN(auto found, store_.maps().ObjectHistory(query.object_id));
+  ObjectHistory h;
+  h.assessed_ns = clock_.NowNs();
+  h.object = Report(std::move(found.first), h.assessed_ns, mapper_->options().objects);
+  h.object.instance.embedding = {};
+  h.events = std::move(found.second);
+  if (query.include_png && !h.events.empty()) {
+    // The newest evidence's episode: its map, with every pose of the history drawn.
+    h.map_episode_id = h.events.back().episode_id;
+    HIMM_ASSIGN_OR_RETURN(MapSnapshot snap, mapper_->Get(h.map_episode_id));
+    RenderOptions ro;
+    for (const ObjectEvent& e : h.events) ro.highlighted.push_back(e.pose);
+    h.png = snap.map.RenderPng(ro);
+  }
+  return h;
+}
+
 Result<Episode> MemoryService::GetEpisode(const std::string& episode_id) {
   HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
   return store_.episodes().GetEpisode(episode_id);

@@ -167,60 +167,111 @@ Result<std::vector<MapInput>> SqliteMaps::MapInputs(const std::string& id, int64
   });
 }
 
+namespace {
+
+// The instances of `where` ("b.environment_id = ?1" or "b.id = ?1", bound by `bind`) with
+// what their stored sightings and absences sum to; see MapStore::Objects.
+template <typename Bind>
+Result<std::vector<ObjectInstance>> ReadObjects(Connection& c, const std::string& where,
+                                                Bind bind) {
+  // Each instance's sightings in time order: the last one gives its box and embedding.
+  HIMM_ASSIGN_OR_RETURN(
+      Statement * st,
+      c.Prepare("SELECT b.id, b.label, b.attributes, ob.stamp_ns, r.min_x, r.min_y, r.min_z, "
+                "r.max_x, r.max_y, r.max_z, r.embedding_space, r.embedding, b.environment_id "
+                "FROM objects b JOIN object_sightings s ON s.object_id = b.id "
+                "JOIN regions r ON r.id = s.region_id "
+                "JOIN observations ob ON ob.id = r.observation_id WHERE " +
+                where + " ORDER BY b.id, ob.stamp_ns, r.id"));
+  bind(*st);
+  std::vector<ObjectInstance> out;
+  while (true) {
+    HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
+    if (!row) break;
+    if (out.empty() || out.back().id != st->Int(0)) {
+      ObjectInstance o;
+      o.id = st->Int(0);
+      o.environment_id = st->Text(12);
+      o.label = st->Text(1);
+      o.attributes = SplitWords(st->Text(2));
+      o.first_seen_ns = st->Int(3);
+      out.push_back(std::move(o));
+    }
+    ObjectInstance& o = out.back();
+    ++o.sightings;
+    o.last_seen_ns = st->Int(3);
+    o.box = Box3D{{st->Real(4), st->Real(5), st->Real(6)}, {st->Real(7), st->Real(8), st->Real(9)}};
+    o.embedding = {};
+    if (!st->IsNull(10) && !st->IsNull(11)) o.embedding = {st->Text(10), BlobFloats(st->Blob(11))};
+  }
+  st->Reset();
+  HIMM_ASSIGN_OR_RETURN(Statement * ab,
+                        c.Prepare("SELECT a.object_id, ob.stamp_ns FROM object_absences a "
+                                  "JOIN objects b ON b.id = a.object_id "
+                                  "JOIN observations ob ON ob.id = a.observation_id WHERE " +
+                                  where + " ORDER BY a.object_id"));
+  bind(*ab);
+  size_t at = 0;
+  while (true) {
+    HIMM_ASSIGN_OR_RETURN(bool row, ab->Step());
+    if (!row) break;
+    const int64_t object = ab->Int(0), stamp = ab->Int(1);
+    while (at < out.size() && out[at].id < object) ++at;
+    if (at == out.size() || out[at].id != object) continue;
+    ObjectInstance& o = out[at];
+    o.last_absent_ns = std::max(o.last_absent_ns, stamp);
+    if (stamp > o.last_seen_ns) ++o.absences;
+  }
+  ab->Reset();
+  return out;
+}
+
+}  // namespace
+
 Result<std::vector<ObjectInstance>> SqliteMaps::Objects(const std::string& environment) const {
-  return db_.Read([&](Connection& c) -> Result<std::vector<ObjectInstance>> {
-    // Each instance's sightings in time order: the last one gives its box and embedding.
+  return db_.Read([&](Connection& c) {
+    return ReadObjects(c, "b.environment_id = ?1", [&](Statement& st) { st.Bind(1, environment); });
+  });
+}
+
+Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> SqliteMaps::ObjectHistory(
+    int64_t id) const {
+  using History = std::pair<ObjectInstance, std::vector<ObjectEvent>>;
+  return db_.Read([&](Connection& c) -> Result<History> {
+    HIMM_ASSIGN_OR_RETURN(auto found,
+                          ReadObjects(c, "b.id = ?1", [&](Statement& st) { st.Bind(1, id); }));
+    if (found.empty()) return Status::NotFound("unknown object " + std::to_string(id));
     HIMM_ASSIGN_OR_RETURN(
         Statement * st,
-        c.Prepare("SELECT b.id, b.label, b.attributes, ob.stamp_ns, r.min_x, r.min_y, r.min_z, "
-                  "r.max_x, r.max_y, r.max_z, r.embedding_space, r.embedding FROM objects b "
-                  "JOIN object_sightings s ON s.object_id = b.id "
-                  "JOIN regions r ON r.id = s.region_id "
+        c.Prepare("SELECT 0, e.uid, ob.step, ob.stamp_ns, ob.px, ob.py, ob.pz, ob.qx, ob.qy, "
+                  "ob.qz, ob.qw, r.min_x, r.min_y, r.min_z, r.max_x, r.max_y, r.max_z, ob.id "
+                  "FROM object_sightings s JOIN regions r ON r.id = s.region_id "
                   "JOIN observations ob ON ob.id = r.observation_id "
-                  "WHERE b.environment_id = ? ORDER BY b.id, ob.stamp_ns, r.id"));
-    st->Bind(1, environment);
-    std::vector<ObjectInstance> out;
+                  "JOIN episodes e ON e.id = ob.episode_id WHERE s.object_id = ?1 "
+                  "UNION ALL "
+                  "SELECT 1, e.uid, ob.step, ob.stamp_ns, ob.px, ob.py, ob.pz, ob.qx, ob.qy, "
+                  "ob.qz, ob.qw, 0, 0, 0, 0, 0, 0, ob.id FROM object_absences a "
+                  "JOIN observations ob ON ob.id = a.observation_id "
+                  "JOIN episodes e ON e.id = ob.episode_id WHERE a.object_id = ?1 "
+                  "ORDER BY 4, 18"));
+    st->Bind(1, id);
+    History h{std::move(found.front()), {}};
     while (true) {
       HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
       if (!row) break;
-      if (out.empty() || out.back().id != st->Int(0)) {
-        ObjectInstance o;
-        o.id = st->Int(0);
-        o.environment_id = environment;
-        o.label = st->Text(1);
-        o.attributes = SplitWords(st->Text(2));
-        o.first_seen_ns = st->Int(3);
-        out.push_back(std::move(o));
-      }
-      ObjectInstance& o = out.back();
-      ++o.sightings;
-      o.last_seen_ns = st->Int(3);
-      o.box =
-          Box3D{{st->Real(4), st->Real(5), st->Real(6)}, {st->Real(7), st->Real(8), st->Real(9)}};
-      o.embedding = {};
-      if (!st->IsNull(10) && !st->IsNull(11))
-        o.embedding = {st->Text(10), BlobFloats(st->Blob(11))};
+      ObjectEvent e;
+      e.absent = st->Int(0) != 0;
+      e.episode_id = st->Text(1);
+      e.step = static_cast<uint32_t>(st->Int(2));
+      e.stamp_ns = st->Int(3);
+      e.pose.position = {st->Real(4), st->Real(5), st->Real(6)};
+      e.pose.orientation = Eigen::Quaterniond(st->Real(10), st->Real(7), st->Real(8), st->Real(9));
+      e.box = Box3D{{st->Real(11), st->Real(12), st->Real(13)},
+                    {st->Real(14), st->Real(15), st->Real(16)}};
+      h.second.push_back(std::move(e));
     }
     st->Reset();
-    HIMM_ASSIGN_OR_RETURN(Statement * ab,
-                          c.Prepare("SELECT a.object_id, ob.stamp_ns FROM object_absences a "
-                                    "JOIN objects b ON b.id = a.object_id "
-                                    "JOIN observations ob ON ob.id = a.observation_id "
-                                    "WHERE b.environment_id = ? ORDER BY a.object_id"));
-    ab->Bind(1, environment);
-    size_t at = 0;
-    while (true) {
-      HIMM_ASSIGN_OR_RETURN(bool row, ab->Step());
-      if (!row) break;
-      const int64_t object = ab->Int(0), stamp = ab->Int(1);
-      while (at < out.size() && out[at].id < object) ++at;
-      if (at == out.size() || out[at].id != object) continue;
-      ObjectInstance& o = out[at];
-      o.last_absent_ns = std::max(o.last_absent_ns, stamp);
-      if (stamp > o.last_seen_ns) ++o.absences;
-    }
-    ab->Reset();
-    return out;
+    return h;
   });
 }
 

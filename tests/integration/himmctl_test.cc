@@ -10,12 +10,14 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <set>
 #include <thread>
 
 #include "../unit/test_util.h"
 #include "harness.h"
 #include "himm/common/episode_format.h"
+#include "himm/common/image_codec.h"
 #include "synthetic_room.h"
 
 namespace himm::testing {
@@ -434,6 +436,76 @@ TEST_F(HimmctlTest, QueryFindsWhereAnObjectOfTheRecordedRoomWasSeen) {
   EXPECT_EQ(Parse(d)["target_object"], "cushion");
   EXPECT_EQ(Parse(d)["relative_objects"], json::array({"sofa"}));
   EXPECT_EQ(Parse(d)["relative_areas"], json::array({"living room"}));
+}
+
+}  // namespace
+}  // namespace himm::testing
+
+namespace himm::testing {
+namespace {
+
+TEST_F(HimmctlTest, ObjectsListAndShowReportASofaThatMovedBetweenEpisodes) {
+  // Yesterday and an hour ago: states decay with time (objects.confidence_half_life_s, a day).
+  const int64_t now = SystemClock().NowNs(), hour = 3600LL * 1000000000;
+  const int64_t monday = now - 24 * hour, tuesday = now - hour;
+  const Pose facing_sofa = LevelCamera({3.0, 1.7, 1.2}, M_PI);
+  std::vector<RoomObject> moved = RoomObjects();
+  moved[1].min = {2.0, 0.0, 0.0};  // the sofa now stands by the south wall
+  moved[1].max = {3.8, 0.9, 0.8};
+  auto client = ConnectClient(dds_);
+  for (auto [id, stamp, objects] :
+       {std::tuple{"monday", monday, RoomObjects()}, std::tuple{"tuesday", tuesday, moved}}) {
+    Episode e = SampleEpisode(id, "flat");
+    e.start_ns = stamp;
+    ASSERT_TRUE(client->BeginEpisode(e).ok());
+    // A perfect detector's regions; himmd measures their 3D boxes in the masks' depth.
+    auto stored = client->Ingest(
+        RoomObservation(id, 0, stamp, facing_sofa, PinholeIntrinsics(160, 120, 90), objects, 30));
+    ASSERT_TRUE(stored.ok()) << stored.status().ToString();
+    ASSERT_TRUE(client->GetMap(id).ok());  // the map builder has taken the view
+  }
+
+  auto absent = Ctl({"--json", "objects", "list", "flat", "--label", "sofa", "--state", "absent"});
+  ASSERT_EQ(absent.exit_code, 0) << absent.err;
+  json list = Parse(absent);
+  ASSERT_EQ(list["objects"].size(), 1u) << absent.out;
+  const json& sofa = list["objects"][0];
+  EXPECT_EQ(sofa["label"], "sofa");
+  EXPECT_EQ(sofa["state"], "absent");
+  EXPECT_EQ(sofa["state_since_ns"], tuesday);
+  EXPECT_EQ(sofa["last_seen_ns"], monday);
+  EXPECT_EQ(sofa["sightings"], 1);
+  EXPECT_EQ(sofa["absences"], 1);
+  // Its last box is where Monday's robot saw it, by the west wall (x < 1 m).
+  EXPECT_LT(sofa["box"]["max"][0].get<double>(), 1.2);
+  auto text = Ctl({"objects", "list", "flat"});
+  EXPECT_NE(text.out.find("absent"), std::string::npos) << text.out;
+
+  const std::string png = tmp_.file("sofa.png");
+  auto shown =
+      Ctl({"--json", "objects", "show", std::to_string(sofa["id"].get<int64_t>()), "--png", png});
+  ASSERT_EQ(shown.exit_code, 0) << shown.err;
+  json h = Parse(shown);
+  ASSERT_EQ(h["events"].size(), 2u);
+  EXPECT_EQ(h["events"][0]["kind"], "seen");
+  EXPECT_EQ(h["events"][0]["episode_id"], "monday");
+  EXPECT_EQ(h["events"][1]["kind"], "absent");
+  EXPECT_EQ(h["events"][1]["episode_id"], "tuesday");
+  EXPECT_EQ(h["map_episode_id"], "tuesday");
+  const cv::Mat img = cv::imread(png, cv::IMREAD_COLOR);
+  ASSERT_FALSE(img.empty()) << "not a PNG";
+  bool red = false;  // the history's camera poses are drawn in red
+  for (int y = 0; y < img.rows && !red; ++y) {
+    for (int x = 0; x < img.cols && !red; ++x) {
+      const auto& p = img.at<cv::Vec3b>(y, x);
+      red = p[2] > 180 && p[1] < 80 && p[0] < 80;
+    }
+  }
+  EXPECT_TRUE(red) << "no pose of the history on the map";
+
+  EXPECT_EQ(Ctl({"objects", "show", "999999"}).exit_code, 4);
+  EXPECT_EQ(Ctl({"objects", "list", "flat", "--state", "gone"}).exit_code, 2);
+  EXPECT_EQ(Ctl({"objects", "list", "bad env!"}).exit_code, 5);
 }
 
 }  // namespace

@@ -79,17 +79,12 @@ int main(int argc, char** argv) {
     o.rgb = *himm::EncodeRgb(
         bgr, rgb_format == "png" ? himm::ImageEncoding::kPng : himm::ImageEncoding::kJpeg);
     o.depth = *himm::EncodeDepth(view.depth, himm::ImageEncoding::kPng16Mm);
-    for (size_t i = 0; i < objects.size(); ++i) {
-      const cv::Rect box = cv::boundingRect(view.masks[i]);
-      if (box.area() < 4) continue;
-      himm::Region region;
-      region.label = objects[i].label;
-      region.score = 0.9f;
-      region.box = {static_cast<float>(box.x), static_cast<float>(box.y),
-                    static_cast<float>(box.width), static_cast<float>(box.height)};
-      cv::imencode(".png", view.masks[i], region.mask_png);
-      region.box_3d = himm::Box3D{objects[i].min, objects[i].max};
-      o.regions.push_back(std::move(region));
+    // The rendered room's boxes are known exactly: give them, as a detector with depth would.
+    o.regions = himm::testing::PerfectDetections(view, objects);
+    for (himm::Region& r : o.regions) {
+      for (const auto& obj : objects) {
+        if (obj.label == r.label) r.box_3d = himm::Box3D{obj.min, obj.max};
+      }
     }
     o.cognitive_state = s + 1 < steps ? himm::CognitiveState::kExploration
                                       : himm::CognitiveState::kCheckReadyToAnswer;

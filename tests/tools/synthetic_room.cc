@@ -1,5 +1,10 @@
 #include "synthetic_room.h"
 
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "himm/common/image_codec.h"
+
 #include <cmath>
 #include <optional>
 
@@ -93,6 +98,41 @@ RoomView RenderRoom(const Pose& pose, const Intrinsics& k, const std::vector<Roo
     }
   }
   return view;
+}
+
+std::vector<Region> PerfectDetections(const RoomView& view, const std::vector<RoomObject>& objects,
+                                      int min_box_area) {
+  std::vector<Region> out;
+  for (size_t i = 0; i < objects.size() && i < view.masks.size(); ++i) {
+    const cv::Rect box = cv::boundingRect(view.masks[i]);
+    if (box.area() < min_box_area) continue;
+    Region region;
+    region.label = objects[i].label;
+    region.score = 0.9f;
+    region.box = {static_cast<float>(box.x), static_cast<float>(box.y),
+                  static_cast<float>(box.width), static_cast<float>(box.height)};
+    cv::imencode(".png", view.masks[i], region.mask_png);
+    out.push_back(std::move(region));
+  }
+  return out;
+}
+
+Observation RoomObservation(const std::string& episode_id, uint32_t step, int64_t stamp_ns,
+                            const Pose& pose, const Intrinsics& k,
+                            const std::vector<RoomObject>& objects, int min_box_area,
+                            RoomView* view) {
+  RoomView rendered = RenderRoom(pose, k, objects);
+  Observation o;
+  o.episode_id = episode_id;
+  o.step = step;
+  o.stamp_ns = stamp_ns;
+  o.pose = pose;
+  o.intrinsics = k;
+  o.rgb = *EncodeRgb(rendered.bgr, ImageEncoding::kJpeg);
+  o.depth = *EncodeDepth(rendered.depth, ImageEncoding::kPng16Mm);
+  o.regions = PerfectDetections(rendered, objects, min_box_area);
+  if (view != nullptr) *view = std::move(rendered);
+  return o;
 }
 
 }  // namespace himm::testing

@@ -39,4 +39,18 @@ RoomView RenderRoom(const Pose& pose, const Intrinsics& k);
 // their order.
 RoomView RenderRoom(const Pose& pose, const Intrinsics& k, const std::vector<RoomObject>& objects);
 
+// What a perfect detector reports of `view` (rendered with `objects`): a region per object
+// whose visible part's bounding box covers at least `min_box_area` pixels, with its label,
+// that box and the PNG of its mask. No 3D box: himmd measures it from the depth in the mask.
+std::vector<Region> PerfectDetections(const RoomView& view, const std::vector<RoomObject>& objects,
+                                      int min_box_area = 4);
+
+// The observation a robot with a perfect detector sends from `pose` in the room furnished with
+// `objects`: JPEG, 16-bit depth PNG and PerfectDetections(view, objects, min_box_area). The
+// rendering goes to `view` when given.
+Observation RoomObservation(const std::string& episode_id, uint32_t step, int64_t stamp_ns,
+                            const Pose& pose, const Intrinsics& k,
+                            const std::vector<RoomObject>& objects, int min_box_area = 4,
+                            RoomView* view = nullptr);
+
 }  // namespace himm::testing

@@ -16,17 +16,12 @@ namespace {
 
 const Intrinsics kCamera = testing::PinholeIntrinsics(96, 72, 90);
 
-// Step `s` of a look-around from the middle of the synthetic room.
+// Step `s` of a look-around from the middle of the synthetic room (no regions).
 Observation RoomStep(const std::string& episode, uint32_t s, uint32_t of) {
-  const Pose pose = testing::LevelCamera({3, 2, 1.2}, 2 * M_PI * s / of);
-  const auto view = testing::RenderRoom(pose, kCamera);
-  Observation o;
-  o.episode_id = episode;
-  o.step = s;
-  o.pose = pose;
-  o.intrinsics = kCamera;
-  o.rgb = *EncodeRgb(view.bgr, ImageEncoding::kJpeg);
-  o.depth = *EncodeDepth(view.depth, ImageEncoding::kPng16Mm);
+  Observation o =
+      testing::RoomObservation(episode, s, 0, testing::LevelCamera({3, 2, 1.2}, 2 * M_PI * s / of),
+                               kCamera, testing::RoomObjects());
+  o.regions.clear();
   return o;
 }
 
@@ -163,30 +158,20 @@ TEST_F(MapperTest, DepthDecodedAtIngestIsUsedOnceWithinItsBudgetAndLateOffersAre
 namespace himm::server {
 namespace {
 
-// A view of the synthetic room furnished with `objects` from `pose`, with the region a
-// perfect detector reports for each of them it sees (its mask's box, the 3D box from depth).
+// A view of the synthetic room furnished with `objects` from `pose`, its regions' 3D boxes
+// measured from the depth inside their masks, as himmd's ingest does.
 Observation FurnishedView(const std::string& episode, uint32_t step, int64_t stamp_ns,
                           const Pose& pose, const std::vector<testing::RoomObject>& objects) {
-  const auto view = testing::RenderRoom(pose, kCamera, objects);
-  Observation o;
-  o.episode_id = episode;
-  o.step = step;
-  o.stamp_ns = stamp_ns;
-  o.pose = pose;
-  o.intrinsics = kCamera;
-  o.rgb = *EncodeRgb(view.bgr, ImageEncoding::kJpeg);
-  o.depth = *EncodeDepth(view.depth, ImageEncoding::kPng16Mm);
-  for (size_t i = 0; i < objects.size(); ++i) {
-    if (cv::countNonZero(view.masks[i]) < 30) continue;
-    const cv::Rect r = cv::boundingRect(view.masks[i]);
-    Region region;
-    region.label = objects[i].label;
-    region.score = 0.9f;
-    region.box = {static_cast<float>(r.x), static_cast<float>(r.y), static_cast<float>(r.width),
-                  static_cast<float>(r.height)};
-    region.box_3d = RegionBox3D(view.depth, kCamera, pose, region.box, view.masks[i]);
-    if (region.box_3d) o.regions.push_back(std::move(region));
+  testing::RoomView view;
+  Observation o =
+      testing::RoomObservation(episode, step, stamp_ns, pose, kCamera, objects, 30, &view);
+  std::vector<Region> measured;
+  for (Region& r : o.regions) {
+    const cv::Mat mask = cv::imdecode(r.mask_png, cv::IMREAD_GRAYSCALE);
+    r.box_3d = RegionBox3D(view.depth, kCamera, pose, r.box, mask);
+    if (r.box_3d) measured.push_back(std::move(r));
   }
+  o.regions = std::move(measured);
   return o;
 }
 

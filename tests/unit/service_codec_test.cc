@@ -195,6 +195,38 @@ TEST(ServiceCodecTest, ServerAndMapServicesRoundTrip) {
   ExpectRoundTrip<GetMapService>(q, v);
 }
 
+TEST(ServiceCodecTest, ObjectServicesRoundTrip) {
+  ObjectReport sofa;
+  sofa.instance.id = 7;
+  sofa.instance.environment_id = "flat";
+  sofa.instance.label = "sofa";
+  sofa.instance.attributes = {"blue", "leather"};
+  sofa.instance.box = Box3D{{0, 0.8, 0}, {0.9, 2.6, 0.8}};
+  sofa.instance.first_seen_ns = 1765600000000000000;
+  sofa.instance.last_seen_ns = 1765610000000000000;
+  sofa.instance.last_absent_ns = 1765620000000000000;
+  sofa.instance.sightings = 3;
+  sofa.instance.absences = 1;
+  sofa.state = "absent";
+  sofa.confidence = 0.7;
+  sofa.state_since_ns = 1765620000000000000;
+  ExpectRoundTrip<ListObjectsService>(ObjectFilter{"flat", "blue sofa", "absent"},
+                                      ObjectList{1765630000000000000, {sofa, sofa}});
+  ObjectHistory h;
+  h.assessed_ns = 1765630000000000000;
+  h.object = sofa;
+  h.events = {{false, "monday", 3, 1765600000000000000, SomePose(1), sofa.instance.box},
+              {true, "tuesday", 0, 1765620000000000000, SomePose(2), {}}};
+  h.map_episode_id = "tuesday";
+  h.png = {0x89, 'P', 'N', 'G'};
+  ExpectRoundTrip<GetObjectService>(ObjectQuery{7, true}, h);
+  // A state the wire does not know is refused, not taken for one.
+  GetObjectService::Response bad;
+  GetObjectService::Encode(h, &bad);
+  bad.object().state("moved away");
+  EXPECT_EQ(GetObjectService::Decode(bad).status().code(), Code::kInvalidArgument);
+}
+
 TEST(ServiceCodecTest, GoalQueryServicesRoundTrip) {
   ExpectRoundTrip<DecomposeService>("find the red armchair", SomeDecomposition());
   GoalQuery q;

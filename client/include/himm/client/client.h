@@ -120,6 +120,12 @@ class Client {
   Result<MapView> GetMap(const std::string& episode_id, const MapRequest& request = {},
                          CallOptions call = {});
 
+  // The object instances of an environment with their states (filter.label and .state
+  // narrow it), and one instance with its sightings and absences (docs/episodic.md).
+  Result<ObjectList> ListObjects(const ObjectFilter& filter, CallOptions call = {});
+  Result<ObjectHistory> GetObject(int64_t object_id, bool include_png = false,
+                                  CallOptions call = {});
+
   // Splits an instruction into target object, relative objects and relative areas.
   Result<Decomposition> Decompose(const std::string& text, CallOptions call = {});
   // Stored regions matching the instruction's components, target first (see GoalQuery).

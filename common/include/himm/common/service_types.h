@@ -188,6 +188,63 @@ struct ObjectInstance {
   bool operator==(const ObjectInstance&) const = default;
 };
 
+// An object instance as himmd assessed it at a time (ListObjects, GetObject).
+struct ObjectReport {
+  ObjectInstance instance;
+  std::string state = "uncertain";  // present | absent | uncertain
+  double confidence = 0;
+  int64_t state_since_ns = 0;  // seen (present), seen absent (absent), last seen (uncertain)
+
+  bool operator==(const ObjectReport&) const = default;
+};
+
+// Which object instances to list: an environment's, by category (attributes may come first:
+// "red sofa") and state; empty = any.
+struct ObjectFilter {
+  std::string environment_id;
+  std::string label;
+  std::string state;
+
+  bool operator==(const ObjectFilter&) const = default;
+};
+
+struct ObjectList {
+  int64_t assessed_ns = 0;  // the time the states are for
+  std::vector<ObjectReport> objects;
+
+  bool operator==(const ObjectList&) const = default;
+};
+
+struct ObjectQuery {
+  int64_t object_id = 0;
+  bool include_png = false;  // the map of its latest evidence's episode with the history drawn
+
+  bool operator==(const ObjectQuery&) const = default;
+};
+
+// A sighting of an object instance (a region of a stored view) or an absence (a view that
+// showed its place empty).
+struct ObjectEvent {
+  bool absent = false;
+  std::string episode_id;
+  uint32_t step = 0;
+  int64_t stamp_ns = 0;
+  Pose pose;  // the camera's
+  Box3D box;  // a sighting's region; zero for an absence
+
+  bool operator==(const ObjectEvent&) const = default;
+};
+
+struct ObjectHistory {
+  int64_t assessed_ns = 0;
+  ObjectReport object;
+  std::vector<ObjectEvent> events;  // oldest first
+  std::string map_episode_id;       // whose map the PNG is
+  std::vector<uint8_t> png;
+
+  bool operator==(const ObjectHistory&) const = default;
+};
+
 // The two kinds of vectors the semantic space indexes: an observation's global embedding
 // (id = observation rowid) and a region's embedding (id = region rowid).
 enum class VectorKind { kGlobal, kRegion };

@@ -46,6 +46,11 @@ Embedding FromWire(const himm_msgs::msg::Embedding& in);
 void ToWire(const Frontier& in, himm_msgs::msg::Frontier* out);
 Frontier FromWire(const himm_msgs::msg::Frontier& in);
 
+void ToWire(const ObjectReport& in, himm_msgs::msg::ObjectInstance* out);
+Result<ObjectReport> FromWire(const himm_msgs::msg::ObjectInstance& in);
+void ToWire(const ObjectEvent& in, himm_msgs::msg::ObjectEvent* out);
+ObjectEvent FromWire(const himm_msgs::msg::ObjectEvent& in);
+
 void ToWire(const RecallCandidate& in, himm_msgs::msg::RecallCandidate* out);
 RecallCandidate FromWire(const himm_msgs::msg::RecallCandidate& in);
 

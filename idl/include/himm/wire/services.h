@@ -21,6 +21,7 @@
 #include "himm_msgs/srv/EpisodesPubSubTypes.h"
 #include "himm_msgs/srv/EpisodicPubSubTypes.h"
 #include "himm_msgs/srv/MapsPubSubTypes.h"
+#include "himm_msgs/srv/ObjectsPubSubTypes.h"
 #include "himm_msgs/srv/ObservationsPubSubTypes.h"
 #include "himm_msgs/srv/QueryPubSubTypes.h"
 #include "himm_msgs/srv/RulesPubSubTypes.h"
@@ -77,6 +78,8 @@ HIMM_WIRE_SERVICE(ListRules, "list_rules", false, RuleFilter, Rules);
 HIMM_WIRE_SERVICE(GetRule, "get_rule", false, RuleId, Rule);
 HIMM_WIRE_SERVICE(DeleteRule, "delete_rule", false, RuleId, Deleted);
 HIMM_WIRE_SERVICE(ImportRules, "import_rules", true, Rules, ImportResult);
+HIMM_WIRE_SERVICE(ListObjects, "list_objects", false, ObjectFilter, ObjectList);
+HIMM_WIRE_SERVICE(GetObject, "get_object", false, ObjectQuery, ObjectHistory);
 
 #undef HIMM_WIRE_SERVICE
 
@@ -88,6 +91,6 @@ using AllServices =
                ServerStatusService, GetMapService, DecomposeService, QueryRegionsService,
                RecallService, PruneFrontiersService, ExtractRulesService, QueryRulesService,
                ListRulesService, GetRuleService, DeleteRuleService, ImportRulesService,
-               BackupDatabaseService>;
+               BackupDatabaseService, ListObjectsService, GetObjectService>;
 
 }  // namespace himm::wire

@@ -69,6 +69,7 @@ class Mapper {
   // offer that comes after its row was integrated is dropped at the episode's next catch-up.
   void OfferDepth(const std::string& episode_id, int64_t observation_id, const cv::Mat& depth_m);
   MapperStats stats() const;
+  const MapperOptions& options() const { return options_; }
   // The map with every observation stored so far. NOT_FOUND for unknown episodes.
   Result<MapSnapshot> Get(const std::string& episode_id);
   size_t pending() const;

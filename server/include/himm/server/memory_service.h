@@ -63,6 +63,12 @@ class MemoryService {
   Result<BackupResult> BackupDatabase(const std::string& path);
   // The episode's occupancy map with every observation stored so far.
   Result<MapView> GetMap(const MapQuery& query);
+  // The object instances of an environment (the map builder keeps them: as current as the
+  // maps, so behind the acknowledged observations by the "map_updates" queue), assessed now.
+  Result<ObjectList> ListObjects(const ObjectFilter& filter);
+  // One instance with its sightings and absences, and optionally the map of the episode of
+  // its latest evidence with the poses of its history drawn in red.
+  Result<ObjectHistory> GetObject(const ObjectQuery& query);
   // Episodic memory (EpisodicMemory).
   Result<Decomposition> Decompose(const std::string& text) { return episodic_.Decompose(text); }
   Result<RecallResult> Recall(const RecallQuery& q) { return episodic_.Recall(q); }

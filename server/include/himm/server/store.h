@@ -128,6 +128,10 @@ class MapStore {
   // sum to (counts, first and last seen, last seen absent, the box and embedding of the last
   // sighting); instances whose every sighting was deleted are left out. Ordered by id.
   virtual Result<std::vector<ObjectInstance>> Objects(const std::string& environment_id) const = 0;
+  // One instance as Objects() sums it, and its sightings and absences oldest first (ties in
+  // storage order). NOT_FOUND for unknown or deleted ids.
+  virtual Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> ObjectHistory(
+      int64_t object_id) const = 0;
   // Episodes holding observations that their stored map does not include yet.
   virtual Result<std::vector<std::string>> EpisodesWithStaleMaps() const = 0;
 };
