@@ -103,9 +103,11 @@ class ObjectsShowCommand final : public Command {
     j["events"] = nlohmann::json::array();
     std::ostringstream text;
     const ObjectReport& r = h->object;
+    char confidence[16];
+    std::snprintf(confidence, sizeof confidence, "%.2f", r.confidence);
     text << "object " << r.instance.id << ": " << Named(r.instance) << " in "
          << r.instance.environment_id << ", " << r.state << " since "
-         << FormatTime(r.state_since_ns) << " (confidence " << r.confidence << "); "
+         << FormatTime(r.state_since_ns) << " (confidence " << confidence << "); "
          << r.instance.sightings << " sightings, " << r.instance.absences
          << " absences since the last\n";
     for (const ObjectEvent& e : h->events) {
