@@ -284,20 +284,22 @@ nlohmann::json ResultsJson(const Results& r) {
 
 void PrintResults(const Results& r) {
   const Figures &dds = r.dds, &inproc = r.inproc, &sec = r.sec;
+  // One figure measured two ways, and the ratio of the first to the second.
+  auto row = [](const char* name, double a, double b) {
+    std::printf("%-38s %12.0f %12.1f %8.2f\n", name, a, b, a / b);
+  };
+  auto head = [](const char* a, const char* b) {
+    std::printf("\n%-38s %12s %12s %8s\n", "", a, b, "ratio");
+  };
   std::printf("workload: %zu observations, %dx%d JPEG + 16-bit depth PNG, %.1f KiB each\n",
               r.observations, r.width, r.height, r.mean_kb);
-  std::printf("%-38s %12s %12s %8s\n", "", "over DDS", "in-process", "ratio");
-  std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest (obs/s, window / 4 threads)", dds.ingest_rate,
-              inproc.ingest_rate, dds.ingest_rate / inproc.ingest_rate);
-  std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p50 (us)", dds.status.p50_us,
-              inproc.status.p50_us, dds.status.p50_us / inproc.status.p50_us);
-  std::printf("%-38s %12.0f %12.1f %8.1f\n", "ServerStatus p99 (us)", dds.status.p99_us,
-              inproc.status.p99_us, dds.status.p99_us / inproc.status.p99_us);
-  std::printf("\n%-38s %12s %12s %8s\n", "", "himm", "raw echo", "ratio");
-  std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p50 (us)", dds.status.p50_us,
-              dds.raw_echo.p50_us, dds.status.p50_us / dds.raw_echo.p50_us);
-  std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p99 (us)", dds.status.p99_us,
-              dds.raw_echo.p99_us, dds.status.p99_us / dds.raw_echo.p99_us);
+  head("over DDS", "in-process");
+  row("ingest (obs/s, window / 4 threads)", dds.ingest_rate, inproc.ingest_rate);
+  row("ServerStatus p50 (us)", dds.status.p50_us, inproc.status.p50_us);
+  row("ServerStatus p99 (us)", dds.status.p99_us, inproc.status.p99_us);
+  head("himm", "raw echo");
+  row("ServerStatus p50 (us)", dds.status.p50_us, dds.raw_echo.p50_us);
+  row("ServerStatus p99 (us)", dds.status.p99_us, dds.raw_echo.p99_us);
   std::printf("  (%zu-byte requests, %zu-byte replies; the echo's server in its own process)\n\n",
               dds.status_bytes.first, dds.status_bytes.second);
   std::printf("per observation, one thread (ms):\n");
@@ -307,19 +309,14 @@ void PrintResults(const Results& r) {
   }
   std::printf("  %-36s %8.2f  -> at most %.0f obs/s on 2 cores\n\n", "these stages",
               StagesMs(r.stages), 2e3 / StagesMs(r.stages));
-  std::printf("%-38s %12.0f %12s\n", "ingest one at a time p50 (us)", dds.sync_ingest.p50_us, "");
-  std::printf("%-38s %12.0f %12s\n", "ingest one at a time p99 (us)", dds.sync_ingest.p99_us, "");
+  std::printf("%-38s %12.0f\n", "ingest one at a time p50 (us)", dds.sync_ingest.p50_us);
+  std::printf("%-38s %12.0f\n", "ingest one at a time p99 (us)", dds.sync_ingest.p99_us);
   if (r.secure) {
-    std::printf("\n%-38s %12s %12s %8s\n", "", "secure DDS", "plain DDS", "ratio");
-    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest (obs/s, window)", sec.ingest_rate,
-                dds.ingest_rate, sec.ingest_rate / dds.ingest_rate);
-    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p50 (us)", sec.status.p50_us,
-                dds.status.p50_us, sec.status.p50_us / dds.status.p50_us);
-    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ServerStatus p99 (us)", sec.status.p99_us,
-                dds.status.p99_us, sec.status.p99_us / dds.status.p99_us);
-    std::printf("%-38s %12.0f %12.0f %8.2f\n", "ingest one at a time p50 (us)",
-                sec.sync_ingest.p50_us, dds.sync_ingest.p50_us,
-                sec.sync_ingest.p50_us / dds.sync_ingest.p50_us);
+    head("secure DDS", "plain DDS");
+    row("ingest (obs/s, window)", sec.ingest_rate, dds.ingest_rate);
+    row("ServerStatus p50 (us)", sec.status.p50_us, dds.status.p50_us);
+    row("ServerStatus p99 (us)", sec.status.p99_us, dds.status.p99_us);
+    row("ingest one at a time p50 (us)", sec.sync_ingest.p50_us, dds.sync_ingest.p50_us);
   }
 }
 

@@ -18,7 +18,7 @@ nlohmann::json ObjectJson(const ObjectReport& r) {
           {"environment_id", o.environment_id},
           {"label", o.label},
           {"attributes", o.attributes},
-          {"state", r.state},
+          {"state", ToString(r.state)},
           {"confidence", r.confidence},
           {"state_since", FormatTime(r.state_since_ns)},
           {"state_since_ns", r.state_since_ns},
@@ -51,11 +51,12 @@ class ObjectsListCommand final : public Command {
     auto* app = parent.add_subcommand("list", "List an environment's object instances and states");
     app->add_option("ENVIRONMENT", filter_.environment_id, "Environment id")->required();
     app->add_option("--label", filter_.label, "Only this category, attributes first: \"red sofa\"");
-    app->add_option("--state", filter_.state, "Only instances in this state")
+    app->add_option("--state", state_, "Only instances in this state")
         ->check(CLI::IsMember({"present", "absent", "uncertain"}));
     return app;
   }
   int Run(Context& ctx) override {
+    if (!state_.empty()) filter_.state = *ParseObjectState(state_);
     auto client = ctx.Client();
     if (!client.ok()) return ctx.Fail(client.status());
     auto list = (*client)->ListObjects(filter_, ctx.Call());
@@ -70,8 +71,9 @@ class ObjectsListCommand final : public Command {
       j["objects"].push_back(ObjectJson(r));
       std::snprintf(line, sizeof line, "%-6lld %-24s %-9s %5.2f %-20s %5u %5u  %s\n",
                     static_cast<long long>(r.instance.id), Named(r.instance).c_str(),
-                    r.state.c_str(), r.confidence, FormatTime(r.state_since_ns).c_str(),
-                    r.instance.sightings, r.instance.absences, Centre(r.instance.box).c_str());
+                    std::string(ToString(r.state)).c_str(), r.confidence,
+                    FormatTime(r.state_since_ns).c_str(), r.instance.sightings, r.instance.absences,
+                    Centre(r.instance.box).c_str());
       text << line;
     }
     if (list->objects.empty()) text.str("no object instances\n");
@@ -80,6 +82,7 @@ class ObjectsListCommand final : public Command {
 
  private:
   ObjectFilter filter_;
+  std::string state_;
 };
 
 class ObjectsShowCommand final : public Command {
@@ -106,7 +109,7 @@ class ObjectsShowCommand final : public Command {
     char confidence[16];
     std::snprintf(confidence, sizeof confidence, "%.2f", r.confidence);
     text << "object " << r.instance.id << ": " << Named(r.instance) << " in "
-         << r.instance.environment_id << ", " << r.state << " since "
+         << r.instance.environment_id << ", " << ToString(r.state) << " since "
          << FormatTime(r.state_since_ns) << " (confidence " << confidence << "); "
          << r.instance.sightings << " sightings, " << r.instance.absences
          << " absences since the last\n";

@@ -29,6 +29,9 @@ constexpr NameTable<ImageEncoding, 5> kEncodings{{{ImageEncoding::kNone, ""},
                                                   {ImageEncoding::kPng, "png"},
                                                   {ImageEncoding::kPng16Mm, "png16_mm"},
                                                   {ImageEncoding::kFloat32M, "f32_m"}}};
+constexpr NameTable<ObjectState, 3> kObjectStates{{{ObjectState::kPresent, "present"},
+                                                   {ObjectState::kAbsent, "absent"},
+                                                   {ObjectState::kUncertain, "uncertain"}}};
 
 template <typename E, size_t N>
 std::string_view NameOf(const NameTable<E, N>& table, E v) {
@@ -58,12 +61,16 @@ std::string_view ToString(Split v) { return NameOf(kSplits, v); }
 std::string_view ToString(CognitiveState v) { return NameOf(kStates, v); }
 std::string_view ToString(ImageEncoding v) { return NameOf(kEncodings, v); }
 std::string_view ToString(EventKind v) { return NameOf(kEventKinds, v); }
+std::string_view ToString(ObjectState v) { return NameOf(kObjectStates, v); }
 
 Result<TaskKind> ParseTaskKind(std::string_view s) { return Parse(kTaskKinds, s, "task kind"); }
 Result<Split> ParseSplit(std::string_view s) { return Parse(kSplits, s, "split"); }
 Result<EventKind> ParseEventKind(std::string_view s) { return Parse(kEventKinds, s, "event kind"); }
 Result<CognitiveState> ParseCognitiveState(std::string_view s) {
   return Parse(kStates, s, "cognitive state");
+}
+Result<ObjectState> ParseObjectState(std::string_view s) {
+  return Parse(kObjectStates, s, "object state");
 }
 Result<ImageEncoding> ParseImageEncoding(std::string_view s) {
   return Parse(kEncodings, s, "image encoding");

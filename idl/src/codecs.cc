@@ -230,10 +230,14 @@ Result<MapView> GetMapService::Decode(Response in) {
 void ListObjectsService::Encode(const Query& in, Request* out) {
   out->environment_id(in.environment_id);
   out->label(in.label);
-  out->state(in.state);
+  if (in.state) out->state(std::string(ToString(*in.state)));
 }
 Result<ObjectFilter> ListObjectsService::Decode(const Request& in) {
-  return ObjectFilter{in.environment_id(), in.label(), in.state()};
+  ObjectFilter f{in.environment_id(), in.label(), std::nullopt};
+  if (!in.state().empty()) {
+    HIMM_ASSIGN_OR_RETURN(f.state, ParseObjectState(in.state()));
+  }
+  return f;
 }
 void ListObjectsService::Encode(Reply in, Response* out) {
   out->assessed_ns(in.assessed_ns);

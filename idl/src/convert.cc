@@ -296,7 +296,7 @@ void ToWire(const ObjectReport& in, msg::ObjectInstance* out) {
   out->attributes(o.attributes);
   PointToWire(o.box.min, &out->box().min());
   PointToWire(o.box.max, &out->box().max());
-  out->state(in.state);
+  out->state(std::string(ToString(in.state)));
   out->confidence(in.confidence);
   out->state_since_ns(in.state_since_ns);
   out->first_seen_ns(o.first_seen_ns);
@@ -307,11 +307,8 @@ void ToWire(const ObjectReport& in, msg::ObjectInstance* out) {
 }
 
 Result<ObjectReport> FromWire(const msg::ObjectInstance& in) {
-  if (in.state() != "present" && in.state() != "absent" && in.state() != "uncertain") {
-    return Status::InvalidArgument("object state must be present, absent or uncertain, not '" +
-                                   in.state() + "'");
-  }
   ObjectReport r;
+  HIMM_ASSIGN_OR_RETURN(r.state, ParseObjectState(in.state()));
   ObjectInstance& o = r.instance;
   o.id = in.id();
   o.environment_id = in.environment_id();
@@ -323,7 +320,6 @@ Result<ObjectReport> FromWire(const msg::ObjectInstance& in) {
   o.last_absent_ns = in.last_absent_ns();
   o.sightings = in.sightings();
   o.absences = in.absences();
-  r.state = in.state();
   r.confidence = in.confidence();
   r.state_since_ns = in.state_since_ns();
   return r;

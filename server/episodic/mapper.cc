@@ -139,16 +139,7 @@ Result<std::vector<ObjectInstance>*> Mapper::EnvironmentObjects(const std::strin
 
 void Mapper::TrackObjects(const MapInput& in, const cv::Mat& depth_m,
                           ObjectEvidence& evidence) const {
-  ObjectView view;
-  view.observation_id = in.observation_id;
-  view.environment_id = in.environment_id;
-  view.step = in.step;
-  view.stamp_ns = in.stamp_ns;
-  view.pose = in.pose;
-  view.intrinsics = in.intrinsics;
-  view.depth_m = depth_m;
-  view.regions = in.regions;
-  const ViewOutcome said = ObserveView(view, *evidence.instances, options_.objects);
+  const ViewOutcome said = ObserveView(in, depth_m, *evidence.instances, options_.objects);
   for (const auto& s : said.sightings) {
     if (s.created) evidence.created.push_back(s.instance);
     evidence.sightings.push_back({s.instance, s.region_id});

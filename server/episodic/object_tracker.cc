@@ -27,7 +27,7 @@ Eigen::Vector3d Centre(const Box3D& b) { return (b.min + b.max) / 2; }
 // The cost of taking `r` (category `label`, `attributes`) as a sighting of `inst`; none when
 // it cannot be that instance.
 std::optional<double> MatchCost(const ObjectInstance& inst, const std::string& label,
-                                const std::vector<std::string>& attributes, const ViewRegion& r,
+                                const std::vector<std::string>& attributes, const StoredRegion& r,
                                 const ObjectOptions& o) {
   if (inst.label != label) return std::nullopt;
   // A red armchair is not the blue one, wherever it stands.
@@ -67,8 +67,9 @@ std::optional<double> DepthAt(const cv::Mat& depth, double u, double v, double h
 // the depth there reads farther than the box (the space it filled is free). A nearer reading
 // is something in front of it, one at the box is something there; neither says absent.
 // `world_to_camera` is the view's rotation, inverted.
-bool SeesPlaceEmpty(const ObjectView& view, const Eigen::Matrix3d& world_to_camera,
-                    const ObjectInstance& inst, const ObjectOptions& o) {
+bool SeesPlaceEmpty(const MapInput& view, const cv::Mat& depth_m,
+                    const Eigen::Matrix3d& world_to_camera, const ObjectInstance& inst,
+                    const ObjectOptions& o) {
   const Eigen::Vector3d offset = Centre(inst.box) - view.pose.position;
   if (!(offset.norm() <= o.absence_range_m)) return false;
   const Intrinsics& k = view.intrinsics;
@@ -80,11 +81,11 @@ bool SeesPlaceEmpty(const ObjectView& view, const Eigen::Matrix3d& world_to_came
   // The middle third of the box's projected size, at most 8 pixels either way.
   const double size = (inst.box.max - inst.box.min).norm();
   const double half_px = std::clamp(k.fx * size / p.z() / 6, 0.0, 8.0);
-  const std::optional<double> reading = DepthAt(view.depth_m, u, v, half_px);
+  const std::optional<double> reading = DepthAt(depth_m, u, v, half_px);
   return reading && *reading > p.z() + o.occlusion_tolerance_m;
 }
 
-void NoteSighting(ObjectInstance& inst, const ViewRegion& r,
+void NoteSighting(ObjectInstance& inst, const StoredRegion& r,
                   const std::vector<std::string>& attributes, int64_t stamp_ns) {
   if (stamp_ns >= inst.last_seen_ns) {
     inst.box = r.box;
@@ -98,18 +99,6 @@ void NoteSighting(ObjectInstance& inst, const ViewRegion& r,
 }
 
 }  // namespace
-
-std::string_view ObjectStateName(ObjectState s) {
-  switch (s) {
-    case ObjectState::kPresent:
-      return "present";
-    case ObjectState::kAbsent:
-      return "absent";
-    case ObjectState::kUncertain:
-      return "uncertain";
-  }
-  return "uncertain";
-}
 
 std::pair<std::string, std::vector<std::string>> SplitLabel(std::string_view label) {
   std::istringstream words{std::string(label)};
@@ -134,8 +123,8 @@ std::pair<std::string, std::vector<std::string>> SplitLabel(std::string_view lab
   return {category, attributes};
 }
 
-ViewOutcome ObserveView(const ObjectView& view, std::vector<ObjectInstance>& instances,
-                        const ObjectOptions& options) {
+ViewOutcome ObserveView(const MapInput& view, const cv::Mat& depth_m,
+                        std::vector<ObjectInstance>& instances, const ObjectOptions& options) {
   ViewOutcome out;
   const size_t known = instances.size();
   // Every possible pairing, cheapest first; each region and each instance taken once.
@@ -173,9 +162,8 @@ ViewOutcome ObserveView(const ObjectView& view, std::vector<ObjectInstance>& ins
   }
   // Instances known before this view, not detected in it, whose place it shows empty.
   const Intrinsics& k = view.intrinsics;
-  if (view.depth_m.empty() || view.depth_m.type() != CV_32FC1 ||
-      view.depth_m.cols != static_cast<int>(k.width) ||
-      view.depth_m.rows != static_cast<int>(k.height) || !(k.fx > 0) || !(k.fy > 0) ||
+  if (depth_m.empty() || depth_m.type() != CV_32FC1 || depth_m.cols != static_cast<int>(k.width) ||
+      depth_m.rows != static_cast<int>(k.height) || !(k.fx > 0) || !(k.fy > 0) ||
       !view.pose.position.allFinite() || !(view.pose.orientation.norm() > 0)) {
     return out;
   }
@@ -184,7 +172,7 @@ ViewOutcome ObserveView(const ObjectView& view, std::vector<ObjectInstance>& ins
   for (size_t i = 0; i < known; ++i) {
     ObjectInstance& inst = instances[i];
     if (seen[i] || view.stamp_ns <= inst.last_seen_ns ||
-        !SeesPlaceEmpty(view, world_to_camera, inst, options)) {
+        !SeesPlaceEmpty(view, depth_m, world_to_camera, inst, options)) {
       continue;
     }
     ++inst.absences;

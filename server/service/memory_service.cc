@@ -197,22 +197,14 @@ namespace {
 
 ObjectReport Report(ObjectInstance instance, int64_t now_ns, const ObjectOptions& options) {
   const ObjectAssessment a = Assess(instance, now_ns, options);
-  return {std::move(instance), std::string(ObjectStateName(a.state)), a.confidence, a.since_ns};
+  return {std::move(instance), a.state, a.confidence, a.since_ns};
 }
 
 }  // namespace
 
 Result<ObjectList> MemoryService::ListObjects(const ObjectFilter& filter) {
   HIMM_RETURN_IF_ERROR(ValidateId(filter.environment_id, "environment_id", limits_));
-  if (filter.label.size() > limits_.max_id_bytes) {
-    return Status::InvalidArgument("label is longer than " + std::to_string(limits_.max_id_bytes) +
-                                   " bytes");
-  }
-  if (!filter.state.empty() && filter.state != "present" && filter.state != "absent" &&
-      filter.state != "uncertain") {
-    return Status::InvalidArgument("state must be present, absent or uncertain, not '" +
-                                   filter.state + "'");
-  }
+  if (!filter.label.empty()) HIMM_RETURN_IF_ERROR(ValidateQueryText(filter.label, limits_));
   if (mapper_ == nullptr || !mapper_->options().track_objects) {
     return Status(Code::kUnimplemented, "this server keeps no object instances (objects.track)");
   }
@@ -229,7 +221,7 @@ Result<ObjectList> MemoryService::ListObjects(const ObjectFilter& filter) {
       continue;
     }
     ObjectReport r = Report(std::move(o), out.assessed_ns, mapper_->options().objects);
-    if (!filter.state.empty() && r.state != filter.state) continue;
+    if (filter.state && r.state != *filter.state) continue;
     r.instance.embedding = {};  // not on the wire
     out.objects.push_back(std::move(r));
   }

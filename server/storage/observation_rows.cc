@@ -59,8 +59,7 @@ Result<std::vector<Region>> ReadRegions(Connection& c, int64_t obs_id, bool incl
              static_cast<float>(st->Real(4)), static_cast<float>(st->Real(5))};
     r.mask_png = st->Blob(6);
     if (st->Int(7)) {
-      r.box_3d = Box3D{{st->Real(8), st->Real(9), st->Real(10)},
-                       {st->Real(11), st->Real(12), st->Real(13)}};
+      r.box_3d = BoxColumns(*st, 8);
     }
     if (!st->IsNull(14)) {
       r.embedding.space = st->Text(14);
@@ -94,8 +93,7 @@ Result<StoredObservation> ReadObservationRow(Connection& c, Statement& row, bool
   o.episode_id = st->Text(24);
   o.step = static_cast<uint32_t>(st->Int(23));
   o.stamp_ns = st->Int(1);
-  o.pose.position = {st->Real(2), st->Real(3), st->Real(4)};
-  o.pose.orientation = Eigen::Quaterniond(st->Real(8), st->Real(5), st->Real(6), st->Real(7));
+  o.pose = PoseColumns(*st, 2);
   o.intrinsics = {static_cast<uint32_t>(st->Int(9)),
                   static_cast<uint32_t>(st->Int(10)),
                   st->Real(11),

@@ -115,6 +115,27 @@ inline std::vector<float> BlobFloats(const std::vector<uint8_t>& b) {
   return v;
 }
 
+// Column layouts the tables share, read from column `first` on: a pose as px, py, pz, qx, qy,
+// qz, qw; a 3D box as min_x, min_y, min_z, max_x, max_y, max_z.
+inline Pose PoseColumns(const Statement& st, int first) {
+  Pose p;
+  p.position = {st.Real(first), st.Real(first + 1), st.Real(first + 2)};
+  p.orientation = Eigen::Quaterniond(st.Real(first + 6), st.Real(first + 3), st.Real(first + 4),
+                                     st.Real(first + 5));
+  return p;
+}
+
+inline Box3D BoxColumns(const Statement& st, int first) {
+  return Box3D{{st.Real(first), st.Real(first + 1), st.Real(first + 2)},
+               {st.Real(first + 3), st.Real(first + 4), st.Real(first + 5)}};
+}
+
+// An embedding from its space and blob columns; none when either is NULL.
+inline Embedding EmbeddingColumns(const Statement& st, int space, int blob) {
+  if (st.IsNull(space) || st.IsNull(blob)) return {};
+  return {st.Text(space), BlobFloats(st.Blob(blob))};
+}
+
 template <typename Msg>
 std::vector<uint8_t> ProtoBlob(const Msg& m) {
   std::vector<uint8_t> out(m.ByteSizeLong());

@@ -118,8 +118,8 @@ Status ReadMapRegions(Connection& c, std::vector<MapInput>& inputs) {
     StoredRegion r;
     r.region_id = st->Int(1);
     r.label = st->Text(2);
-    r.box = Box3D{{st->Real(3), st->Real(4), st->Real(5)}, {st->Real(6), st->Real(7), st->Real(8)}};
-    if (!st->IsNull(9) && !st->IsNull(10)) r.embedding = {st->Text(9), BlobFloats(st->Blob(10))};
+    r.box = BoxColumns(*st, 3);
+    r.embedding = EmbeddingColumns(*st, 9, 10);
     inputs[at].regions.push_back(std::move(r));
   }
   st->Reset();
@@ -146,8 +146,7 @@ Result<std::vector<MapInput>> SqliteMaps::MapInputs(const std::string& id, int64
       if (!row) break;
       MapInput in;
       in.observation_id = st->Int(0);
-      in.pose.position = {st->Real(1), st->Real(2), st->Real(3)};
-      in.pose.orientation = Eigen::Quaterniond(st->Real(7), st->Real(4), st->Real(5), st->Real(6));
+      in.pose = PoseColumns(*st, 1);
       in.intrinsics = {static_cast<uint32_t>(st->Int(8)),
                        static_cast<uint32_t>(st->Int(9)),
                        st->Real(10),
@@ -200,9 +199,8 @@ Result<std::vector<ObjectInstance>> ReadObjects(Connection& c, const std::string
     ObjectInstance& o = out.back();
     ++o.sightings;
     o.last_seen_ns = st->Int(3);
-    o.box = Box3D{{st->Real(4), st->Real(5), st->Real(6)}, {st->Real(7), st->Real(8), st->Real(9)}};
-    o.embedding = {};
-    if (!st->IsNull(10) && !st->IsNull(11)) o.embedding = {st->Text(10), BlobFloats(st->Blob(11))};
+    o.box = BoxColumns(*st, 4);
+    o.embedding = EmbeddingColumns(*st, 10, 11);
   }
   st->Reset();
   HIMM_ASSIGN_OR_RETURN(Statement * ab,
@@ -264,10 +262,8 @@ Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> SqliteMaps::ObjectHi
       e.episode_id = st->Text(1);
       e.step = static_cast<uint32_t>(st->Int(2));
       e.stamp_ns = st->Int(3);
-      e.pose.position = {st->Real(4), st->Real(5), st->Real(6)};
-      e.pose.orientation = Eigen::Quaterniond(st->Real(10), st->Real(7), st->Real(8), st->Real(9));
-      e.box = Box3D{{st->Real(11), st->Real(12), st->Real(13)},
-                    {st->Real(14), st->Real(15), st->Real(16)}};
+      e.pose = PoseColumns(*st, 4);
+      e.box = BoxColumns(*st, 11);
       h.second.push_back(std::move(e));
     }
     st->Reset();

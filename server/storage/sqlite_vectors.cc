@@ -105,16 +105,13 @@ Result<std::vector<RegionRecord>> SqliteVectors::GetRegions(const std::vector<in
         r.environment_id = st->Text(2);
         r.step = static_cast<uint32_t>(st->Int(3));
         r.stamp_ns = st->Int(4);
-        r.pose.position = {st->Real(5), st->Real(6), st->Real(7)};
-        r.pose.orientation =
-            Eigen::Quaterniond(st->Real(11), st->Real(8), st->Real(9), st->Real(10));
+        r.pose = PoseColumns(*st, 5);
         r.label = st->Text(12);
         r.score = static_cast<float>(st->Real(13));
         r.box = {static_cast<float>(st->Real(14)), static_cast<float>(st->Real(15)),
                  static_cast<float>(st->Real(16)), static_cast<float>(st->Real(17))};
         if (st->Int(18)) {
-          r.box_3d = Box3D{{st->Real(19), st->Real(20), st->Real(21)},
-                           {st->Real(22), st->Real(23), st->Real(24)}};
+          r.box_3d = BoxColumns(*st, 19);
         }
         out.push_back(std::move(r));
       }

@@ -21,8 +21,8 @@ constexpr int64_t kT0 = 1765600000 * kSecond;
 
 // The region a perfect detector reports for object `index` of `objects` in `view`: its mask's
 // bounding box, the 3D box measured from the depth as himmd does at ingest.
-std::optional<ViewRegion> Detect(const RoomView& view, size_t index, const Pose& pose,
-                                 const std::string& label, int64_t region_id) {
+std::optional<StoredRegion> Detect(const RoomView& view, size_t index, const Pose& pose,
+                                   const std::string& label, int64_t region_id) {
   const cv::Mat& mask = view.masks[index];
   if (cv::countNonZero(mask) < 30) return std::nullopt;
   const cv::Rect r = cv::boundingRect(mask);
@@ -31,32 +31,42 @@ std::optional<ViewRegion> Detect(const RoomView& view, size_t index, const Pose&
                           static_cast<float>(r.width), static_cast<float>(r.height)},
                          mask);
   if (!box) return std::nullopt;
-  ViewRegion region;
+  StoredRegion region;
   region.region_id = region_id;
   region.label = label;
   region.box = *box;
   return region;
 }
 
+// A stored view and its depth, as the map builder hands them to the tracker.
+struct TestView {
+  MapInput in;
+  cv::Mat depth;
+};
+
 // A view of the room furnished with `objects` from `pose` at `stamp_ns`; the detector reports
 // the objects named in `detect` (by index into `objects`) under `labels`.
-ObjectView View(const std::vector<RoomObject>& objects, const Pose& pose, int64_t stamp_ns,
-                const std::vector<std::pair<size_t, std::string>>& detect, int64_t id) {
+TestView View(const std::vector<RoomObject>& objects, const Pose& pose, int64_t stamp_ns,
+              const std::vector<std::pair<size_t, std::string>>& detect, int64_t id) {
   const RoomView rendered = RenderRoom(pose, kCamera, objects);
-  ObjectView v;
-  v.observation_id = id;
-  v.environment_id = "room";
-  v.episode_id = "ep-" + std::to_string(id);
-  v.stamp_ns = stamp_ns;
-  v.pose = pose;
-  v.intrinsics = kCamera;
-  v.depth_m = rendered.depth;
+  TestView v;
+  v.in.observation_id = id;
+  v.in.environment_id = "room";
+  v.in.stamp_ns = stamp_ns;
+  v.in.pose = pose;
+  v.in.intrinsics = kCamera;
+  v.depth = rendered.depth;
   for (const auto& [index, label] : detect) {
     if (auto r = Detect(rendered, index, pose, label, id * 10 + static_cast<int64_t>(index))) {
-      v.regions.push_back(*r);
+      v.in.regions.push_back(*r);
     }
   }
   return v;
+}
+
+ViewOutcome Observe(const TestView& v, std::vector<ObjectInstance>& objects,
+                    const ObjectOptions& o) {
+  return ObserveView(v.in, v.depth, objects, o);
 }
 
 // The room's sofa (index 1) seen from the middle of the room, looking west.
@@ -65,13 +75,13 @@ const Pose kFacingSofa = LevelCamera({3.0, 1.7, 1.2}, M_PI);
 TEST(ObjectTrackerTest, TheSameSofaSeenInTwoEpisodesIsOneInstanceWithTwoSightings) {
   std::vector<ObjectInstance> objects;
   const ObjectOptions o;
-  auto first = ObserveView(View(RoomObjects(), kFacingSofa, kT0, {{1, "sofa"}}, 1), objects, o);
+  auto first = Observe(View(RoomObjects(), kFacingSofa, kT0, {{1, "sofa"}}, 1), objects, o);
   ASSERT_EQ(first.sightings.size(), 1u);
   EXPECT_TRUE(first.sightings[0].created);
   // Another robot, another day, from a little to the side.
   const Pose aside = LevelCamera({3.2, 2.3, 1.2}, M_PI + 0.2);
   auto second =
-      ObserveView(View(RoomObjects(), aside, kT0 + 86400 * kSecond, {{1, "sofa"}}, 2), objects, o);
+      Observe(View(RoomObjects(), aside, kT0 + 86400 * kSecond, {{1, "sofa"}}, 2), objects, o);
   ASSERT_EQ(second.sightings.size(), 1u);
   EXPECT_FALSE(second.sightings[0].created);
   ASSERT_EQ(objects.size(), 1u);
@@ -89,7 +99,7 @@ TEST(ObjectTrackerTest, TheSameSofaSeenInTwoEpisodesIsOneInstanceWithTwoSighting
 TEST(ObjectTrackerTest, AViewShowingTheOldPlaceEmptyIsAnAbsenceAndASightingThereBringsItBack) {
   std::vector<ObjectInstance> objects;
   const ObjectOptions o;
-  ObserveView(View(RoomObjects(), kFacingSofa, kT0, {{1, "sofa"}}, 1), objects, o);
+  Observe(View(RoomObjects(), kFacingSofa, kT0, {{1, "sofa"}}, 1), objects, o);
   ASSERT_EQ(objects.size(), 1u);
   EXPECT_EQ(Assess(objects[0], kT0 + kSecond, o).state, ObjectState::kPresent);
 
@@ -99,7 +109,7 @@ TEST(ObjectTrackerTest, AViewShowingTheOldPlaceEmptyIsAnAbsenceAndASightingThere
   moved[1].min = {2.0, 0.0, 0.0};
   moved[1].max = {3.8, 0.9, 0.8};
   const int64_t t1 = kT0 + 3600 * kSecond;
-  auto away = ObserveView(View(moved, kFacingSofa, t1, {}, 2), objects, o);
+  auto away = Observe(View(moved, kFacingSofa, t1, {}, 2), objects, o);
   ASSERT_EQ(away.absent.size(), 1u);
   EXPECT_EQ(away.absent[0], 0u);
   const ObjectAssessment gone = Assess(objects[0], t1 + kSecond, o);
@@ -110,15 +120,14 @@ TEST(ObjectTrackerTest, AViewShowingTheOldPlaceEmptyIsAnAbsenceAndASightingThere
   // Seen at its new place it is another instance (nothing says it is the same sofa); the old
   // one stays absent.
   const Pose facing_south = LevelCamera({2.9, 2.8, 1.2}, -M_PI / 2);
-  auto there =
-      ObserveView(View(moved, facing_south, t1 + 60 * kSecond, {{1, "sofa"}}, 3), objects, o);
+  auto there = Observe(View(moved, facing_south, t1 + 60 * kSecond, {{1, "sofa"}}, 3), objects, o);
   ASSERT_EQ(there.sightings.size(), 1u);
   EXPECT_TRUE(there.sightings[0].created);
   EXPECT_EQ(Assess(objects[0], t1 + 120 * kSecond, o).state, ObjectState::kAbsent);
 
   // Moved back, and seen where it was: present again, its absences forgotten.
   const int64_t t2 = t1 + 7200 * kSecond;
-  auto back = ObserveView(View(RoomObjects(), kFacingSofa, t2, {{1, "sofa"}}, 4), objects, o);
+  auto back = Observe(View(RoomObjects(), kFacingSofa, t2, {{1, "sofa"}}, 4), objects, o);
   ASSERT_EQ(back.sightings.size(), 1u);
   EXPECT_EQ(back.sightings[0].instance, 0u);
   EXPECT_FALSE(back.sightings[0].created);
@@ -129,26 +138,25 @@ TEST(ObjectTrackerTest, AViewShowingTheOldPlaceEmptyIsAnAbsenceAndASightingThere
 TEST(ObjectTrackerTest, APlaceOutOfViewOutOfRangeOrBehindSomethingIsNotJudgedAbsent) {
   std::vector<ObjectInstance> objects;
   const ObjectOptions o;
-  ObserveView(View(RoomObjects(), kFacingSofa, kT0, {{1, "sofa"}}, 1), objects, o);
+  Observe(View(RoomObjects(), kFacingSofa, kT0, {{1, "sofa"}}, 1), objects, o);
   ASSERT_EQ(objects.size(), 1u);
   std::vector<RoomObject> gone = {RoomObjects()[0]};  // the sofa is not there any more
   // Looking east: the sofa's place is behind the camera.
-  EXPECT_TRUE(
-      ObserveView(View(gone, LevelCamera({3, 1.7, 1.2}, 0), kT0 + kSecond, {}, 2), objects, o)
-          .absent.empty());
-  // From the east wall, 5 m away: beyond absence_range_m (4 m).
-  EXPECT_TRUE(ObserveView(View(gone, LevelCamera({5.6, 1.7, 1.2}, M_PI), kT0 + 2 * kSecond, {}, 3),
-                          objects, o)
+  EXPECT_TRUE(Observe(View(gone, LevelCamera({3, 1.7, 1.2}, 0), kT0 + kSecond, {}, 2), objects, o)
                   .absent.empty());
+  // From the east wall, 5 m away: beyond absence_range_m (4 m).
+  EXPECT_TRUE(
+      Observe(View(gone, LevelCamera({5.6, 1.7, 1.2}, M_PI), kT0 + 2 * kSecond, {}, 3), objects, o)
+          .absent.empty());
   // A cabinet stands between the camera and where the sofa was.
   std::vector<RoomObject> blocked = gone;
   blocked.push_back({{1.8, 1.0, 0.0}, {2.2, 2.4, 1.6}, {90, 90, 90}, "cabinet"});
   EXPECT_TRUE(
-      ObserveView(View(blocked, kFacingSofa, kT0 + 3 * kSecond, {}, 4), objects, o).absent.empty());
+      Observe(View(blocked, kFacingSofa, kT0 + 3 * kSecond, {}, 4), objects, o).absent.empty());
   // Without depth nothing can be judged.
-  ObjectView blind = View(gone, kFacingSofa, kT0 + 4 * kSecond, {}, 5);
-  blind.depth_m.release();
-  EXPECT_TRUE(ObserveView(blind, objects, o).absent.empty());
+  TestView blind = View(gone, kFacingSofa, kT0 + 4 * kSecond, {}, 5);
+  blind.depth.release();
+  EXPECT_TRUE(Observe(blind, objects, o).absent.empty());
   EXPECT_EQ(objects[0].absences, 0u);
   EXPECT_EQ(Assess(objects[0], kT0 + 5 * kSecond, o).state, ObjectState::kPresent);
 }
@@ -156,26 +164,26 @@ TEST(ObjectTrackerTest, APlaceOutOfViewOutOfRangeOrBehindSomethingIsNotJudgedAbs
 TEST(ObjectTrackerTest, AttributesTellInstancesApartAtTheSamePlace) {
   std::vector<ObjectInstance> objects;
   const ObjectOptions o;
-  ObserveView(View(RoomObjects(), kFacingSofa, kT0, {{1, "Blue sofa"}}, 1), objects, o);
+  Observe(View(RoomObjects(), kFacingSofa, kT0, {{1, "Blue sofa"}}, 1), objects, o);
   ASSERT_EQ(objects.size(), 1u);
   EXPECT_EQ(objects[0].label, "sofa");
   EXPECT_EQ(objects[0].attributes, std::vector<std::string>{"blue"});
   // A red sofa where the blue one stood is another sofa ...
-  auto red = ObserveView(View(RoomObjects(), kFacingSofa, kT0 + kSecond, {{1, "red sofa"}}, 2),
-                         objects, o);
+  auto red =
+      Observe(View(RoomObjects(), kFacingSofa, kT0 + kSecond, {{1, "red sofa"}}, 2), objects, o);
   ASSERT_EQ(red.sightings.size(), 1u);
   EXPECT_TRUE(red.sightings[0].created);
   // ... a sofa without a colour is either; the blue one, seen first, is the cheaper match.
-  auto plain = ObserveView(View(RoomObjects(), kFacingSofa, kT0 + 2 * kSecond, {{1, "sofa"}}, 3),
-                           objects, o);
+  auto plain =
+      Observe(View(RoomObjects(), kFacingSofa, kT0 + 2 * kSecond, {{1, "sofa"}}, 3), objects, o);
   ASSERT_EQ(plain.sightings.size(), 1u);
   EXPECT_FALSE(plain.sightings[0].created);
   // And the region embeddings, when both have one, must agree.
-  ObjectView other = View(RoomObjects(), kFacingSofa, kT0 + 3 * kSecond, {{1, "sofa"}}, 4);
+  TestView other = View(RoomObjects(), kFacingSofa, kT0 + 3 * kSecond, {{1, "sofa"}}, 4);
   objects[0].embedding = EmbedText("a blue sofa");
   objects[1].embedding = EmbedText("a red sofa");
-  other.regions[0].embedding = EmbedText("a green armchair with a lamp");
-  auto mismatched = ObserveView(other, objects, o);
+  other.in.regions[0].embedding = EmbedText("a green armchair with a lamp");
+  auto mismatched = Observe(other, objects, o);
   ASSERT_EQ(mismatched.sightings.size(), 1u);
   EXPECT_TRUE(mismatched.sightings[0].created);
 }

@@ -207,10 +207,10 @@ TEST(ServiceCodecTest, ObjectServicesRoundTrip) {
   sofa.instance.last_absent_ns = 1765620000000000000;
   sofa.instance.sightings = 3;
   sofa.instance.absences = 1;
-  sofa.state = "absent";
+  sofa.state = ObjectState::kAbsent;
   sofa.confidence = 0.7;
   sofa.state_since_ns = 1765620000000000000;
-  ExpectRoundTrip<ListObjectsService>(ObjectFilter{"flat", "blue sofa", "absent"},
+  ExpectRoundTrip<ListObjectsService>(ObjectFilter{"flat", "blue sofa", ObjectState::kAbsent},
                                       ObjectList{1765630000000000000, {sofa, sofa}});
   ObjectHistory h;
   h.assessed_ns = 1765630000000000000;
@@ -225,6 +225,11 @@ TEST(ServiceCodecTest, ObjectServicesRoundTrip) {
   GetObjectService::Encode(h, &bad);
   bad.object().state("moved away");
   EXPECT_EQ(GetObjectService::Decode(bad).status().code(), Code::kInvalidArgument);
+  ListObjectsService::Request filter;
+  filter.environment_id("flat");
+  filter.state("gone");
+  EXPECT_EQ(ListObjectsService::Decode(filter).status().code(), Code::kInvalidArgument);
+  ExpectRoundTrip<ListObjectsService>(ObjectFilter{"flat", "", std::nullopt}, ObjectList{});
 }
 
 TEST(ServiceCodecTest, GoalQueryServicesRoundTrip) {

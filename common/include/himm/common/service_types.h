@@ -191,7 +191,7 @@ struct ObjectInstance {
 // An object instance as himmd assessed it at a time (ListObjects, GetObject).
 struct ObjectReport {
   ObjectInstance instance;
-  std::string state = "uncertain";  // present | absent | uncertain
+  ObjectState state = ObjectState::kUncertain;
   double confidence = 0;
   int64_t state_since_ns = 0;  // seen (present), seen absent (absent), last seen (uncertain)
 
@@ -203,7 +203,7 @@ struct ObjectReport {
 struct ObjectFilter {
   std::string environment_id;
   std::string label;
-  std::string state;
+  std::optional<ObjectState> state;
 
   bool operator==(const ObjectFilter&) const = default;
 };

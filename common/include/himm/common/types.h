@@ -34,6 +34,10 @@ std::string_view ToString(CognitiveState v);
 enum class EventKind { kEpisodeBegun, kEpisodeEnded, kEpisodeDeleted, kRulesAdded, kRuleDeleted };
 std::string_view ToString(EventKind v);
 Result<EventKind> ParseEventKind(std::string_view s);
+// The state of an object instance: "present", "absent", "uncertain".
+enum class ObjectState { kPresent, kAbsent, kUncertain };
+std::string_view ToString(ObjectState v);
+Result<ObjectState> ParseObjectState(std::string_view s);
 // Parse the lower-case wire names ("eqa", "train", "target_verification", ...).
 // Return INVALID_ARGUMENT naming the accepted values otherwise.
 Result<TaskKind> ParseTaskKind(std::string_view s);

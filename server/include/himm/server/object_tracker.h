@@ -8,9 +8,10 @@
 // (present, absent since t, uncertain) with a confidence that decays with the time since it
 // was last seen.
 //
-// This file is the decision alone, with no I/O: ObserveView takes one stored view and the
-// environment's instances as they are, updates the instances and says which regions were
-// sightings of which instance and which instances the view saw absent. docs/episodic.md
+// This file is the decision alone, with no I/O: ObserveView takes one stored view (as the map
+// builder reads it) and the environment's instances as they are, updates the instances and says
+// which regions were sightings of which instance and which instances the view saw absent.
+// docs/episodic.md
 // ("Object instances") describes the rules and their settings.
 
 #include <cstdint>
@@ -47,24 +48,6 @@ struct ObjectOptions {
   double uncertain_below = 0.5;
 };
 
-using ViewRegion = StoredRegion;
-
-// One stored view: what it saw, and from where.
-struct ObjectView {
-  int64_t observation_id = 0;
-  std::string environment_id;
-  std::string episode_id;
-  uint32_t step = 0;
-  int64_t stamp_ns = 0;
-  Pose pose;
-  Intrinsics intrinsics;
-  cv::Mat depth_m;  // CV_32FC1 metres, 0 = no reading; empty: no absence is judged
-  std::vector<ViewRegion> regions;
-};
-
-enum class ObjectState { kPresent, kAbsent, kUncertain };
-std::string_view ObjectStateName(ObjectState s);
-
 struct ObjectAssessment {
   ObjectState state = ObjectState::kUncertain;
   int64_t since_ns = 0;   // seen (present), seen absent (absent), last seen (uncertain)
@@ -86,11 +69,12 @@ struct ViewOutcome {
 // armchair" -> "armchair", {"red"}): colours and materials, lower case.
 std::pair<std::string, std::vector<std::string>> SplitLabel(std::string_view label);
 
-// Updates `instances` (one environment's) with `view`: each tracked region is associated with
-// the instance it most likely is, or begins one; instances the view covered and did not
-// detect get an absence. Regions without a 3D box are not tracked.
-ViewOutcome ObserveView(const ObjectView& view, std::vector<ObjectInstance>& instances,
-                        const ObjectOptions& options);
+// Updates `instances` (one environment's) with the stored view `view` and its depth
+// (CV_32FC1 metres, 0 = no reading; empty: no absence is judged): each region (all have 3D
+// boxes) is associated with the instance it most likely is, or begins one; instances the view
+// covered and did not detect get an absence.
+ViewOutcome ObserveView(const MapInput& view, const cv::Mat& depth_m,
+                        std::vector<ObjectInstance>& instances, const ObjectOptions& options);
 
 // The state of `instance` at `now_ns`: absent when it was seen absent after it was last seen;
 // otherwise present with the confidence of its last sighting, decayed by the time since, and
