@@ -23,6 +23,7 @@ add_library(himm_common STATIC
   src/occupancy_map.cc
   src/status.cc
   src/health.cc
+  src/text.cc
   src/types.cc
   src/validation.cc)
 target_include_directories(himm_common PUBLIC

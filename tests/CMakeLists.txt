@@ -67,6 +67,7 @@ gtest_discover_tests(himm_unit_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit
 # Integration tests: himmd and himmctl as real processes over DDS on loopback.
 add_executable(himm_integration_tests
   integration/agent_test.cc
+  integration/changing_world_test.cc
   integration/diagnostics_test.cc
   integration/episodic_test.cc
   integration/harness.cc

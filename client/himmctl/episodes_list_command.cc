@@ -61,7 +61,7 @@ class EpisodesListCommand final : public Command {
                     e.episode_id.c_str(), e.environment_id.c_str(), e.robot_id.c_str(),
                     std::string(ToString(e.task_kind)).c_str(),
                     std::string(ToString(e.split)).c_str(), e.observation_count,
-                    FormatTime(e.start_ns).c_str(),
+                    FormatUtc(e.start_ns).c_str(),
                     e.ended() ? (e.outcome.success ? "ended, success" : "ended") : "open");
       text << line;
     }

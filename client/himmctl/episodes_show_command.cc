@@ -30,8 +30,8 @@ class EpisodesShowCommand final : public Command {
       << "task          " << ToString(e->task_kind) << " (" << ToString(e->split) << ")\n"
       << "instruction   " << e->instruction << "\n"
       << "category      " << (e->category.empty() ? "-" : e->category) << "\n"
-      << "started       " << FormatTime(e->start_ns) << "\n"
-      << "ended         " << FormatTime(e->end_ns) << "\n"
+      << "started       " << FormatUtc(e->start_ns) << "\n"
+      << "ended         " << FormatUtc(e->end_ns) << "\n"
       << "observations  " << e->observation_count << "\n";
     if (e->ended()) {
       t << "success       " << (e->outcome.success ? "yes" : "no") << "\n"

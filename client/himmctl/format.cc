@@ -20,16 +20,6 @@ json EmbeddingJson(const Embedding& e) {
 }
 }  // namespace
 
-std::string FormatTime(int64_t ns) {
-  if (ns == 0) return "-";
-  const time_t secs = static_cast<time_t>(ns / 1000000000);
-  std::tm tm{};
-  gmtime_r(&secs, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
-
 std::string FormatBytes(uint64_t b) {
   const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
   double v = static_cast<double>(b);
@@ -130,6 +120,24 @@ std::string DecompositionText(const Decomposition& d) {
          "   relative areas: " + JoinOrDash(d.relative_areas) + "\n";
 }
 
+nlohmann::json ObjectJson(const ObjectReport& r) {
+  const ObjectInstance& o = r.instance;
+  return {{"id", o.id},
+          {"environment_id", o.environment_id},
+          {"label", o.label},
+          {"attributes", o.attributes},
+          {"state", ToString(r.state)},
+          {"confidence", r.confidence},
+          {"state_since", FormatUtc(r.state_since_ns)},
+          {"state_since_ns", r.state_since_ns},
+          {"first_seen_ns", o.first_seen_ns},
+          {"last_seen_ns", o.last_seen_ns},
+          {"last_absent_ns", o.last_absent_ns},
+          {"sightings", o.sightings},
+          {"absences", o.absences},
+          {"box", ToJson(o.box)}};
+}
+
 nlohmann::json EvidenceJson(const Evidence& e) {
   const RegionRecord& r = e.region;
   nlohmann::json j = {{"tier", ToString(e.tier)},
@@ -148,7 +156,25 @@ nlohmann::json EvidenceJson(const Evidence& e) {
     j["box_3d"] = {{"min", {r.box_3d->min.x(), r.box_3d->min.y(), r.box_3d->min.z()}},
                    {"max", {r.box_3d->max.x(), r.box_3d->max.y(), r.box_3d->max.z()}}};
   }
+  if (e.object) j["object"] = ObjectJson(*e.object);
+  if (!e.stale_reason.empty()) j["stale_reason"] = e.stale_reason;
   return j;
+}
+
+nlohmann::json EvidenceJson(const std::vector<Evidence>& evidence) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const Evidence& e : evidence) out.push_back(EvidenceJson(e));
+  return out;
+}
+
+std::string StaleText(const std::vector<Evidence>& stale) {
+  std::ostringstream t;
+  if (!stale.empty()) t << stale.size() << " no longer trusted:\n";
+  for (const Evidence& e : stale) {
+    t << "  '" << e.region.label << "' of " << e.region.episode_id << " step " << e.region.step
+      << ": " << e.stale_reason << "\n";
+  }
+  return t.str();
 }
 
 json FrontiersJson(const std::vector<Frontier>& frontiers) {
@@ -184,8 +210,8 @@ json RuleJson(const Rule& r) {
           {"sources", sources},
           {"support", r.support},
           {"retrieved", r.retrieved},
-          {"created", FormatTime(r.created_ns)},
-          {"updated", FormatTime(r.updated_ns)}};
+          {"created", FormatUtc(r.created_ns)},
+          {"updated", FormatUtc(r.updated_ns)}};
 }
 
 // The export format is RuleJson's; embeddings are not exported (each server embeds the
@@ -238,15 +264,15 @@ nlohmann::json RecallJson(const RecallResult& r) {
                           {"verified", c.verified},
                           {"reason", c.reason}});
   }
-  nlohmann::json evidence = nlohmann::json::array();
-  for (const Evidence& e : r.evidence) evidence.push_back(EvidenceJson(e));
   nlohmann::json j = {{"decomposition", DecompositionJson(r.decomposition)},
                       {"candidates", candidates},
                       {"selected_episode_id", r.selected_episode_id},
-                      {"evidence", evidence},
+                      {"evidence", EvidenceJson(r.evidence)},
+                      {"stale", EvidenceJson(r.stale)},
                       {"explore", r.explore},
                       {"explore_reason", r.explore_reason}};
   if (r.target) j["target"] = ToJson(*r.target);
+  if (r.target_object) j["target_object"] = ObjectJson(*r.target_object);
   return j;
 }
 
@@ -271,6 +297,13 @@ std::string RecallText(const RecallResult& r) {
                   r.target->y(), r.target->z());
     t << line;
   }
+  if (r.target_object) {
+    const ObjectReport& o = *r.target_object;
+    t << "target object " << o.instance.id << " (" << o.instance.label << "): " << ToString(o.state)
+      << " since " << FormatUtc(o.state_since_ns) << ", confidence " << Fixed(o.confidence)
+      << ", last seen " << FormatUtc(o.instance.last_seen_ns) << "\n";
+  }
+  t << StaleText(r.stale);
   t << "I_explore = " << (r.explore ? 1 : 0) << ": " << r.explore_reason << "\n";
   return t.str();
 }

@@ -7,6 +7,7 @@
 
 #include "himm/client/client.h"
 #include "himm/common/service_types.h"
+#include "himm/common/text.h"
 #include "himm/common/types.h"
 
 namespace himm::ctl {
@@ -22,12 +23,15 @@ nlohmann::json DecompositionJson(const Decomposition& d);
 // "target: fridge   attributes: -   relative objects: -   relative areas: kitchen\n".
 std::string DecompositionText(const Decomposition& d);
 nlohmann::json EvidenceJson(const Evidence& e);
+nlohmann::json EvidenceJson(const std::vector<Evidence>& evidence);
+// A line per piece of evidence memory no longer trusts, with the reason; empty for none.
+std::string StaleText(const std::vector<Evidence>& stale);
+// An object instance with its state (himmctl objects, and the evidence that names one).
+nlohmann::json ObjectJson(const ObjectReport& r);
 // [{id, x, y, cells}], and a line per frontier ("  frontier 3    at (1.20, 0.50)  42 cells").
 nlohmann::json FrontiersJson(const std::vector<Frontier>& frontiers);
 std::string FrontierLines(const std::vector<Frontier>& frontiers);
 
-// "2026-12-13T05:40:01Z", or "-" for 0.
-std::string FormatTime(int64_t unix_ns);
 // "12.3 MiB".
 std::string FormatBytes(uint64_t bytes);
 // Parses "2026-12-13T05:40:01Z", "2026-12-13" or a UNIX time in seconds into ns.

@@ -12,24 +12,6 @@
 namespace himm::ctl {
 namespace {
 
-nlohmann::json ObjectJson(const ObjectReport& r) {
-  const ObjectInstance& o = r.instance;
-  return {{"id", o.id},
-          {"environment_id", o.environment_id},
-          {"label", o.label},
-          {"attributes", o.attributes},
-          {"state", ToString(r.state)},
-          {"confidence", r.confidence},
-          {"state_since", FormatTime(r.state_since_ns)},
-          {"state_since_ns", r.state_since_ns},
-          {"first_seen_ns", o.first_seen_ns},
-          {"last_seen_ns", o.last_seen_ns},
-          {"last_absent_ns", o.last_absent_ns},
-          {"sightings", o.sightings},
-          {"absences", o.absences},
-          {"box", ToJson(o.box)}};
-}
-
 // "red sofa" from the category and its attributes.
 std::string Named(const ObjectInstance& o) {
   std::string name;
@@ -72,7 +54,7 @@ class ObjectsListCommand final : public Command {
       std::snprintf(line, sizeof line, "%-6lld %-24s %-9s %5.2f %-20s %5u %5u  %s\n",
                     static_cast<long long>(r.instance.id), Named(r.instance).c_str(),
                     std::string(ToString(r.state)).c_str(), r.confidence,
-                    FormatTime(r.state_since_ns).c_str(), r.instance.sightings, r.instance.absences,
+                    FormatUtc(r.state_since_ns).c_str(), r.instance.sightings, r.instance.absences,
                     Centre(r.instance.box).c_str());
       text << line;
     }
@@ -110,7 +92,7 @@ class ObjectsShowCommand final : public Command {
     std::snprintf(confidence, sizeof confidence, "%.2f", r.confidence);
     text << "object " << r.instance.id << ": " << Named(r.instance) << " in "
          << r.instance.environment_id << ", " << ToString(r.state) << " since "
-         << FormatTime(r.state_since_ns) << " (confidence " << confidence << "); "
+         << FormatUtc(r.state_since_ns) << " (confidence " << confidence << "); "
          << r.instance.sightings << " sightings, " << r.instance.absences
          << " absences since the last\n";
     for (const ObjectEvent& e : h->events) {
@@ -120,7 +102,7 @@ class ObjectsShowCommand final : public Command {
                              {"stamp_ns", e.stamp_ns},
                              {"pose", ToJson(e.pose)},
                              {"box", ToJson(e.box)}});
-      text << "  " << FormatTime(e.stamp_ns) << "  " << (e.absent ? "absent" : "seen  ") << "  "
+      text << "  " << FormatUtc(e.stamp_ns) << "  " << (e.absent ? "absent" : "seen  ") << "  "
            << e.episode_id << " step " << e.step;
       if (!e.absent) text << "  box centre " << Centre(e.box);
       text << "\n";

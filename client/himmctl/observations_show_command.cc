@@ -47,7 +47,7 @@ class ObservationsShowCommand final : public Command {
     std::ostringstream t;
     t << "observation   " << obs->observation_id << " (episode " << o.episode_id << ", step "
       << o.step << ")\n"
-      << "stamp         " << FormatTime(o.stamp_ns) << "\n"
+      << "stamp         " << FormatUtc(o.stamp_ns) << "\n"
       << "position      " << p.x() << " " << p.y() << " " << p.z() << "\n"
       << "orientation   " << q.x() << " " << q.y() << " " << q.z() << " " << q.w() << " (xyzw)\n"
       << "intrinsics    " << o.intrinsics.width << "x" << o.intrinsics.height << " fx "

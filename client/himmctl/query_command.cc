@@ -41,8 +41,8 @@ class QueryCommand final : public Command {
     nlohmann::json j = {{"text", query_.text},
                         {"decomposition", DecompositionJson(r->decomposition)},
                         {"space", r->space},
-                        {"evidence", nlohmann::json::array()}};
-    for (const Evidence& e : r->evidence) j["evidence"].push_back(EvidenceJson(e));
+                        {"evidence", EvidenceJson(r->evidence)},
+                        {"stale", EvidenceJson(r->stale)}};
 
     std::ostringstream t;
     t << DecompositionText(r->decomposition);
@@ -72,6 +72,7 @@ class QueryCommand final : public Command {
         t << line;
       }
     }
+    t << StaleText(r->stale);
     if (!render_.empty()) {
       if (r->evidence.empty()) {
         return ctx.Fail(Status::NotFound("no evidence to render; nothing written to " + render_));

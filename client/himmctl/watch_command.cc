@@ -30,7 +30,7 @@ nlohmann::json EventJson(const MemoryEvent& e) {
 
 std::string EventText(const MemoryEvent& e) {
   std::ostringstream t;
-  t << FormatTime(e.stamp_ns) << "  #" << e.sequence << "  " << ToString(e.kind);
+  t << FormatUtc(e.stamp_ns) << "  #" << e.sequence << "  " << ToString(e.kind);
   switch (e.kind) {
     case EventKind::kEpisodeBegun:
     case EventKind::kEpisodeEnded:

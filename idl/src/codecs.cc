@@ -305,12 +305,14 @@ void QueryRegionsService::Encode(Reply in, Response* out) {
   ToWire(in.decomposition, &out->decomposition());
   out->space(std::move(in.space));
   ToWireAll(in.evidence, &out->evidence());
+  ToWireAll(in.stale, &out->stale());
 }
 Result<GoalQueryResult> QueryRegionsService::Decode(Response in) {
   GoalQueryResult r;
   r.decomposition = FromWire(in.decomposition());
   r.space = std::move(in.space());
   HIMM_ASSIGN_OR_RETURN(r.evidence, FromWireAll(in.evidence()));
+  HIMM_ASSIGN_OR_RETURN(r.stale, FromWireAll(in.stale()));
   return r;
 }
 
@@ -353,6 +355,8 @@ void RecallService::Encode(Reply in, Response* out) {
   out->explore(in.explore);
   out->explore_reason(std::move(in.explore_reason));
   ToWire(in.target, &out->target());
+  ToWireOptional(in.target_object, &out->target_object());
+  ToWireAll(in.stale, &out->stale());
   out->map_png(std::move(in.map_png));
 }
 Result<RecallResult> RecallService::Decode(Response in) {
@@ -364,6 +368,8 @@ Result<RecallResult> RecallService::Decode(Response in) {
   r.explore = in.explore();
   r.explore_reason = std::move(in.explore_reason());
   r.target = FromWire(in.target());
+  HIMM_ASSIGN_OR_RETURN(r.target_object, FromWireOptional(in.target_object()));
+  HIMM_ASSIGN_OR_RETURN(r.stale, FromWireAll(in.stale()));
   r.map_png = std::move(in.map_png());
   return r;
 }

@@ -250,6 +250,8 @@ void ToWire(const Evidence& in, msg::Evidence* out) {
   out->score(r.score);
   BoxToWire(r.box, &out->box());
   Box3DToWire(r.box_3d, &out->box_3d());
+  ToWireOptional(in.object, &out->object());
+  out->stale_reason(in.stale_reason);
 }
 
 Result<Evidence> FromWire(const msg::Evidence& in) {
@@ -280,6 +282,8 @@ Result<Evidence> FromWire(const msg::Evidence& in) {
   r.score = in.score();
   r.box = BoxFromWire(in.box());
   r.box_3d = Box3DFromWire(in.box_3d());
+  HIMM_ASSIGN_OR_RETURN(e.object, FromWireOptional(in.object()));
+  e.stale_reason = in.stale_reason();
   return e;
 }
 

@@ -8,8 +8,10 @@
 #include <set>
 
 #include "himm/common/image_codec.h"
+#include "himm/common/text.h"
 #include "himm/common/validation.h"
 #include "himm/server/episodic_memory.h"
+#include "himm/server/object_tracker.h"
 
 namespace himm::server {
 namespace {
@@ -49,6 +51,31 @@ std::optional<Eigen::Vector3d> ConsensusTarget(const std::vector<Evidence>& evid
   return best;
 }
 
+std::string Words(const std::vector<std::string>& words) {
+  std::string out;
+  for (const std::string& w : words) out += (out.empty() ? "" : " ") + w;
+  return out;
+}
+
+// Why memory no longer trusts `e` (its object already assessed), or empty: its instance was
+// seen absent since it was last seen; or, for the target, it is another instance than the one
+// asked for (`asked`: the attributes the instruction gives the target).
+std::string StaleReason(const Evidence& e, const std::vector<std::string>& asked) {
+  if (e.object && e.object->state == ObjectState::kAbsent) {
+    const ObjectInstance& o = e.object->instance;
+    return "object " + std::to_string(o.id) + " (" + o.label + ") was seen absent " +
+           std::to_string(o.absences) + (o.absences == 1 ? " time" : " times") +
+           " since it was last seen at " + FormatUtc(o.last_seen_ns) + ", last at " +
+           FormatUtc(o.last_absent_ns) + " (confidence " + Fixed(e.object->confidence) + ")";
+  }
+  if (e.tier != EvidenceTier::kTarget || asked.empty()) return {};
+  auto [category, attributes] = SplitLabel(e.region.label);
+  if (e.object && !e.object->instance.attributes.empty())
+    attributes = e.object->instance.attributes;
+  if (AttributesAgree(attributes, asked)) return {};
+  return "a " + Words(attributes) + " " + category + ", not the " + Words(asked) + " one asked for";
+}
+
 }  // namespace
 
 EpisodicMemory::EpisodicMemory(const EpisodeStore& episodes, const VectorStore& vectors,
@@ -60,8 +87,15 @@ EpisodicMemory::EpisodicMemory(const EpisodeStore& episodes, const VectorStore& 
       index_(parts.index),
       reasoner_(parts.reasoner),
       embedders_(parts.embedders),
+      maps_(parts.maps),
+      clock_(parts.clock),
       limits_(limits),
       options_(options) {}
+
+const ObjectOptions* EpisodicMemory::object_options() const {
+  if (mapper_ == nullptr || maps_ == nullptr || clock_ == nullptr) return nullptr;
+  return mapper_->options().track_objects ? &mapper_->options().objects : nullptr;
+}
 
 Result<Decomposition> EpisodicMemory::Decompose(const std::string& text) const {
   return DecomposeWith(reasoner_, text, limits_);
@@ -214,6 +248,9 @@ Status EpisodicMemory::SelectRecalledEpisode(const RecallQuery& q,
   for (const Evidence& e : found.evidence) {
     if (e.region.episode_id == out.selected_episode_id) out.evidence.push_back(e);
   }
+  for (Evidence& e : found.stale) {
+    if (e.tier == EvidenceTier::kTarget) out.stale.push_back(std::move(e));
+  }
   return Status::Ok();
 }
 
@@ -224,6 +261,7 @@ Status EpisodicMemory::DecideExplore(const RecallQuery& q, RecallResult& out) co
   explore.decomposition = out.decomposition;
   explore.recalled_episode_id = out.selected_episode_id;
   explore.evidence = out.evidence;
+  explore.stale = out.stale;
   if (reasoner_->SeesImages("decide_explore")) {
     std::vector<int64_t> evidence_ids;
     for (size_t i = 0; i < out.evidence.size() && evidence_ids.size() < kExploreImages; ++i) {
@@ -236,6 +274,25 @@ Status EpisodicMemory::DecideExplore(const RecallQuery& q, RecallResult& out) co
   out.explore = decision.explore;
   out.explore_reason = std::move(decision.reason);
   out.target = ConsensusTarget(out.evidence);
+  // The instance taken for the target: the one nearest where the evidence agrees it is; or,
+  // with no trusted evidence, the one memory last saw and has seen absent since.
+  double nearest = kSameObject;
+  for (const Evidence& e : out.evidence) {
+    if (!out.target || !e.object || !e.region.box_3d || e.tier != EvidenceTier::kTarget) continue;
+    const double d = (Centre(*e.region.box_3d) - *out.target).head<2>().norm();
+    if (d <= nearest) {
+      nearest = d;
+      out.target_object = e.object;
+    }
+  }
+  if (!out.target) {
+    for (const Evidence& e : out.stale) {
+      if (e.object) {
+        out.target_object = e.object;
+        break;
+      }
+    }
+  }
   return Status::Ok();
 }
 
@@ -260,9 +317,16 @@ Result<PruneResult> EpisodicMemory::PruneFrontiers(const PruneQuery& q) const {
     HIMM_ASSIGN_OR_RETURN(recalled, mapper_->Get(q.recalled_episode_id));
   }
 
+  // A target the robot was sent to that has been seen absent since: explore instead.
+  std::string seen_absent;
+  if (!q.explore && q.target) {
+    HIMM_ASSIGN_OR_RETURN(seen_absent, TargetSeenAbsent(q.episode_id, *q.target));
+  }
+
   FrontierInput in;
   in.instruction = q.instruction;
-  in.explore = q.explore;
+  in.explore = q.explore || !seen_absent.empty();
+  in.target_gone = seen_absent;
   in.current = &current.map;
   in.frontiers = q.frontiers.empty() ? current.map.frontiers() : q.frontiers;
   in.recalled = recalled ? &recalled->map : nullptr;
@@ -283,13 +347,92 @@ Result<PruneResult> EpisodicMemory::PruneFrontiers(const PruneQuery& q) const {
     const bool keep = std::find(choice.keep.begin(), choice.keep.end(), f.id) != choice.keep.end();
     (keep ? out.kept : out.pruned).push_back(f);
   }
-  out.reason = std::move(choice.reason);
-  if (!q.explore && q.target) out.goal = q.target;
+  out.reason = seen_absent.empty() ? std::move(choice.reason)
+                                   : seen_absent + "; exploring instead: " + choice.reason;
+  if (!in.explore && q.target) out.goal = q.target;
   if (q.render) {
     out.current_png = std::move(in.current_png);
     out.recalled_png = std::move(in.recalled_png);
   }
   return out;
+}
+
+Result<std::string> EpisodicMemory::TargetSeenAbsent(const std::string& episode_id,
+                                                     const Eigen::Vector3d& target) const {
+  const ObjectOptions* options = object_options();
+  if (options == nullptr) return std::string();
+  HIMM_ASSIGN_OR_RETURN(Episode episode, episodes_.GetEpisode(episode_id));
+  HIMM_ASSIGN_OR_RETURN(std::vector<ObjectInstance> objects,
+                        maps_->Objects(episode.environment_id));
+  const int64_t now = clock_->NowNs();
+  auto near = [&](const ObjectInstance& o) {
+    return (Centre(o.box) - target).head<2>().norm() <= options->match_distance_m;
+  };
+  const ObjectInstance* absent = nullptr;
+  double confidence = 0;
+  for (const ObjectInstance& o : objects) {
+    if (!near(o)) continue;
+    const ObjectAssessment a = Assess(o, now, *options);
+    if (a.state == ObjectState::kAbsent && (absent == nullptr || a.confidence > confidence)) {
+      absent = &o;
+      confidence = a.confidence;
+    }
+  }
+  if (absent == nullptr) return std::string();
+  for (const ObjectInstance& o : objects) {
+    // Another of its kind stands there now: the target is there after all.
+    if (near(o) && o.label == absent->label && o.id != absent->id &&
+        Assess(o, now, *options).state == ObjectState::kPresent) {
+      return std::string();
+    }
+  }
+  return "the " + absent->label + " at (" + Fixed(target.x()) + ", " + Fixed(target.y()) +
+         ") was seen absent at " + FormatUtc(absent->last_absent_ns) +
+         " after it was last seen at " + FormatUtc(absent->last_seen_ns) + " (object " +
+         std::to_string(absent->id) + ", confidence " + Fixed(confidence) + ")";
+}
+
+Status EpisodicMemory::JudgeEvidence(const Decomposition& d, uint32_t k,
+                                     std::vector<Evidence>& evidence,
+                                     std::vector<Evidence>& stale) const {
+  // The attributes asked of the target: the decomposition's, and those its name carries.
+  auto asked = SplitLabel(Words(d.attributes) + " " + d.target_object).second;
+  std::sort(asked.begin(), asked.end());
+  asked.erase(std::unique(asked.begin(), asked.end()), asked.end());
+  std::map<int64_t, ObjectInstance> objects;
+  const ObjectOptions* options = object_options();
+  if (options != nullptr) {
+    std::vector<int64_t> ids;
+    for (const Evidence& e : evidence) ids.push_back(e.region.region_id);
+    HIMM_ASSIGN_OR_RETURN(objects, maps_->ObjectsOfRegions(ids));
+  }
+  const int64_t now = options != nullptr ? clock_->NowNs() : 0;
+  std::vector<Evidence> trusted;
+  std::map<std::pair<EvidenceTier, std::string>, std::pair<uint32_t, uint32_t>> taken;
+  for (Evidence& e : evidence) {
+    if (auto it = objects.find(e.region.region_id); it != objects.end()) {
+      e.object = ReportOn(std::move(it->second), now, *options);
+    }
+    e.stale_reason = StaleReason(e, asked);
+    auto& [n_trusted, n_stale] = taken[{e.tier, e.query}];
+    if (e.stale_reason.empty()) {
+      if (n_trusted++ < k) trusted.push_back(std::move(e));
+    } else if (n_stale++ < k) {
+      stale.push_back(std::move(e));
+    }
+  }
+  // Within each component, instances memory is no longer sure of come after the others.
+  for (auto first = trusted.begin(); first != trusted.end();) {
+    auto last = std::find_if(first, trusted.end(), [&](const Evidence& e) {
+      return e.tier != first->tier || e.query != first->query;
+    });
+    std::stable_partition(first, last, [](const Evidence& e) {
+      return !e.object || e.object->state != ObjectState::kUncertain;
+    });
+    first = last;
+  }
+  evidence = std::move(trusted);
+  return Status::Ok();
 }
 
 Result<GoalQueryResult> EpisodicMemory::QueryRegions(const GoalQuery& q) const {
@@ -336,10 +479,13 @@ Result<GoalQueryResult> EpisodicMemory::QueryRegions(const GoalQuery& q) const {
   if (!q.environment_id.empty()) filter.environment_id = q.environment_id;
   filter.episode_ids = q.episode_ids;
   if (!q.excluded_episode_id.empty()) filter.excluded_episode_id = q.excluded_episode_id;
+  // With object instances kept, twice as many matches are searched for, so that k trusted
+  // ones remain when some are stale.
+  const uint32_t searched = object_options() != nullptr ? std::min(2 * q.k, 200u) : q.k;
   std::set<int64_t> taken;  // a region answers the highest-ranked component it matches
   for (size_t i = 0; i < components.size(); ++i) {
-    HIMM_ASSIGN_OR_RETURN(auto hits,
-                          index_->Search(VectorKind::kRegion, out.space, vectors[i], q.k, filter));
+    HIMM_ASSIGN_OR_RETURN(
+        auto hits, index_->Search(VectorKind::kRegion, out.space, vectors[i], searched, filter));
     std::vector<int64_t> ids;
     std::vector<float> scores;
     for (const SearchHit& h : hits) {
@@ -351,8 +497,11 @@ Result<GoalQueryResult> EpisodicMemory::QueryRegions(const GoalQuery& q) const {
     const size_t first = out.evidence.size();
     for (RegionRecord& r : regions) {
       const auto at = std::find(ids.begin(), ids.end(), r.region_id) - ids.begin();
-      out.evidence.push_back({components[i].first, components[i].second,
-                              scores[static_cast<size_t>(at)], std::move(r)});
+      Evidence& e = out.evidence.emplace_back();
+      e.tier = components[i].first;
+      e.query = components[i].second;
+      e.similarity = scores[static_cast<size_t>(at)];
+      e.region = std::move(r);
     }
     // Equally similar labels (every view of the same object): the surest detection first.
     std::stable_sort(out.evidence.begin() + static_cast<std::ptrdiff_t>(first), out.evidence.end(),
@@ -361,6 +510,7 @@ Result<GoalQueryResult> EpisodicMemory::QueryRegions(const GoalQuery& q) const {
                        return a.region.score > b.region.score;
                      });
   }
+  HIMM_RETURN_IF_ERROR(JudgeEvidence(d, q.k, out.evidence, out.stale));
   return out;
 }
 

@@ -31,9 +31,7 @@ std::optional<double> MatchCost(const ObjectInstance& inst, const std::string& l
                                 const ObjectOptions& o) {
   if (inst.label != label) return std::nullopt;
   // A red armchair is not the blue one, wherever it stands.
-  if (!inst.attributes.empty() && !attributes.empty() && inst.attributes != attributes) {
-    return std::nullopt;
-  }
+  if (!AttributesAgree(inst.attributes, attributes)) return std::nullopt;
   const double d = (Centre(inst.box) - Centre(r.box)).norm();
   if (!(d <= o.match_distance_m)) return std::nullopt;
   double cost = d / o.match_distance_m;
@@ -123,6 +121,11 @@ std::pair<std::string, std::vector<std::string>> SplitLabel(std::string_view lab
   return {category, attributes};
 }
 
+bool AttributesAgree(const std::vector<std::string>& a, const std::vector<std::string>& b) {
+  return std::includes(a.begin(), a.end(), b.begin(), b.end()) ||
+         std::includes(b.begin(), b.end(), a.begin(), a.end());
+}
+
 ViewOutcome ObserveView(const MapInput& view, const cv::Mat& depth_m,
                         std::vector<ObjectInstance>& instances, const ObjectOptions& options) {
   ViewOutcome out;
@@ -198,6 +201,12 @@ ObjectAssessment Assess(const ObjectInstance& inst, int64_t now_ns, const Object
   a.confidence = decay(inst.last_seen_ns);
   a.state = a.confidence >= o.uncertain_below ? ObjectState::kPresent : ObjectState::kUncertain;
   return a;
+}
+
+ObjectReport ReportOn(ObjectInstance instance, int64_t now_ns, const ObjectOptions& options) {
+  const ObjectAssessment a = Assess(instance, now_ns, options);
+  instance.embedding = {};
+  return {std::move(instance), a.state, a.confidence, a.since_ns};
 }
 
 }  // namespace himm::server

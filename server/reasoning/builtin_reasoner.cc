@@ -5,6 +5,7 @@
 #include <limits>
 #include <sstream>
 
+#include "himm/common/text.h"
 #include "himm/server/decomposition.h"
 #include "himm/server/reasoner.h"
 
@@ -17,14 +18,6 @@ double DistanceToPoses(const Eigen::Vector2d& point, const std::vector<Pose>& po
 }
 
 namespace {
-
-std::string Fixed(double v, int digits = 2) {
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(digits);
-  s << v;
-  return s.str();
-}
 
 // Share of the cells within `radius` of `point` that `map` has explored.
 double ExploredShare(const OccupancyMap& map, const Eigen::Vector2d& point, double radius) {
@@ -73,11 +66,18 @@ class BuiltinReasoner final : public Reasoner {
   }
 
   // No exploration when the recalled episode shows the target itself, similar enough and
-  // with a 3D box to go to.
+  // with a 3D box to go to. Evidence memory no longer trusts (the target seen absent since,
+  // another instance) is never gone to; the reason says what memory knows of it.
   Result<ExploreDecision> DecideExplore(const ExploreInput& in) override {
     ExploreDecision d;
+    const std::string stale = in.stale.empty()
+                                  ? ""
+                                  : "; the " + in.stale.front().query + " seen at step " +
+                                        std::to_string(in.stale.front().region.step) +
+                                        " of episode " + in.stale.front().region.episode_id +
+                                        " is no longer there: " + in.stale.front().stale_reason;
     if (in.recalled_episode_id.empty()) {
-      d.reason = "no episode of this environment was recalled";
+      d.reason = "no episode of this environment was recalled" + stale;
       return d;
     }
     for (const Evidence& e : in.evidence) {
@@ -93,7 +93,7 @@ class BuiltinReasoner final : public Reasoner {
     d.reason = "episode " + in.recalled_episode_id + " holds no view of the " +
                (in.decomposition.target_object.empty() ? std::string("target")
                                                        : in.decomposition.target_object) +
-               " with similarity >= " + Fixed(o_.explore_min_similarity);
+               " with similarity >= " + Fixed(o_.explore_min_similarity) + stale;
     return d;
   }
 

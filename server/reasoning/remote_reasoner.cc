@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "himm/common/image_codec.h"
+#include "himm/common/text.h"
 #include "http_client.h"
 #include "prompts.h"
 
@@ -19,14 +20,6 @@ using nlohmann::json;
 
 const json kString = {{"type", "string"}};
 const json kStrings = {{"type", "array"}, {"items", {{"type", "string"}}}};
-
-std::string Fixed(double v) {
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(2);
-  s << v;
-  return s.str();
-}
 
 class RemoteReasoner final : public Reasoner {
  public:
@@ -65,19 +58,31 @@ class RemoteReasoner final : public Reasoner {
   Result<ExploreDecision> DecideExplore(const ExploreInput& in) override {
     static const json schema =
         ObjectSchema({{"explore", {{"type", "boolean"}}}, {"reason", kString}});
-    std::ostringstream evidence;
+    std::ostringstream evidence, stale;
     for (const Evidence& e : in.evidence) {
       evidence << "- " << ToString(e.tier) << " '" << e.query << "': '" << e.region.label
-               << "' at step " << e.region.step << ", similarity " << Fixed(e.similarity) << "\n";
+               << "' at step " << e.region.step << ", similarity " << Fixed(e.similarity);
+      if (e.object) {
+        evidence << ", object " << e.object->instance.id << " " << ToString(e.object->state)
+                 << " (confidence " << Fixed(e.object->confidence) << ", last seen "
+                 << FormatUtc(e.object->instance.last_seen_ns) << ")";
+      }
+      evidence << "\n";
     }
     if (in.evidence.empty()) evidence << "(nothing)\n";
+    for (const Evidence& e : in.stale) {
+      stale << "- '" << e.region.label << "' at step " << e.region.step << " of episode "
+            << e.region.episode_id << ": " << e.stale_reason << "\n";
+    }
+    if (in.stale.empty()) stale << "(nothing)\n";
     HIMM_ASSIGN_OR_RETURN(
         json a, chat_->Ask("decide_explore",
                            {{"instruction", in.instruction},
                             {"target_object", in.decomposition.target_object},
                             {"recalled_episode",
                              in.recalled_episode_id.empty() ? "(none)" : in.recalled_episode_id},
-                            {"evidence", evidence.str()}},
+                            {"evidence", evidence.str()},
+                            {"stale", stale.str()}},
                            in.evidence_images, schema));
     return ExploreDecision{a["explore"].get<bool>(), a["reason"].get<std::string>()};
   }
@@ -186,7 +191,10 @@ class RemoteReasoner final : public Reasoner {
       poses << "- " << Fixed(p.position.x()) << ", " << Fixed(p.position.y()) << "\n";
     }
     const std::string rule =
-        in.explore ? "Keep the frontiers that lead to regions unexplored in both maps."
+        in.explore ? (in.target_gone.empty()
+                          ? ""
+                          : "Memory sent the robot to the target, but " + in.target_gone + ". ") +
+                         "Keep the frontiers that lead to regions unexplored in both maps."
                    : "The target is known from memory: keep only frontiers that are still worth "
                      "visiting given the recalled poses; the robot will head for the target.";
     std::vector<Image> images;

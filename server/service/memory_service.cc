@@ -23,7 +23,8 @@ MemoryService::MemoryService(Store& store, ValidationLimits limits, ServiceParts
       semantic_(semantic),
       limits_(limits),
       episodic_(store.episodes(), store.vectors(),
-                {parts.mapper, parts.index, parts.reasoner, parts.embedders}, limits_, semantic_),
+                {parts.mapper, parts.index, parts.reasoner, parts.embedders, &store.maps(), &clock},
+                limits_, semantic_),
       semantic_memory_(store.rules(), store.episodes(), parts.reasoner, parts.embedders, limits_,
                        semantic_),
       access_(store.episodes()),
@@ -193,15 +194,6 @@ Result<MapView> MemoryService::GetMap(const MapQuery& query) {
   return v;
 }
 
-namespace {
-
-ObjectReport Report(ObjectInstance instance, int64_t now_ns, const ObjectOptions& options) {
-  const ObjectAssessment a = Assess(instance, now_ns, options);
-  return {std::move(instance), a.state, a.confidence, a.since_ns};
-}
-
-}  // namespace
-
 Result<ObjectList> MemoryService::ListObjects(const ObjectFilter& filter) {
   HIMM_RETURN_IF_ERROR(ValidateId(filter.environment_id, "environment_id", limits_));
   if (!filter.label.empty()) HIMM_RETURN_IF_ERROR(ValidateQueryText(filter.label, limits_));
@@ -220,9 +212,8 @@ Result<ObjectList> MemoryService::ListObjects(const ObjectFilter& filter) {
                        attributes.end())) {
       continue;
     }
-    ObjectReport r = Report(std::move(o), out.assessed_ns, mapper_->options().objects);
+    ObjectReport r = ReportOn(std::move(o), out.assessed_ns, mapper_->options().objects);
     if (filter.state && r.state != *filter.state) continue;
-    r.instance.embedding = {};  // not on the wire
     out.objects.push_back(std::move(r));
   }
   return out;
@@ -235,8 +226,7 @@ Result<ObjectHistory> MemoryService::GetObject(const ObjectQuery& query) {
   HIMM_ASSIGN_OR_RETURN(auto found, store_.maps().ObjectHistory(query.object_id));
   ObjectHistory h;
   h.assessed_ns = clock_.NowNs();
-  h.object = Report(std::move(found.first), h.assessed_ns, mapper_->options().objects);
-  h.object.instance.embedding = {};
+  h.object = ReportOn(std::move(found.first), h.assessed_ns, mapper_->options().objects);
   h.events = std::move(found.second);
   if (query.include_png && !h.events.empty()) {
     // The newest evidence's episode: its map, with every pose of the history drawn.

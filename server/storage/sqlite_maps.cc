@@ -232,6 +232,38 @@ Result<std::vector<ObjectInstance>> SqliteMaps::Objects(const std::string& envir
   });
 }
 
+Result<std::map<int64_t, ObjectInstance>> SqliteMaps::ObjectsOfRegions(
+    const std::vector<int64_t>& region_ids) const {
+  std::map<int64_t, ObjectInstance> out;
+  if (region_ids.empty()) return out;
+  // The ids as one JSON array parameter, so that one prepared statement serves any count.
+  std::string ids = "[";
+  for (const int64_t id : region_ids) ids += (ids.size() > 1 ? "," : "") + std::to_string(id);
+  ids += "]";
+  constexpr std::string_view kOfRegions =
+      "SELECT region_id, object_id FROM object_sightings "
+      "WHERE region_id IN (SELECT value FROM json_each(?1))";
+  return db_.Read([&](Connection& c) -> Result<std::map<int64_t, ObjectInstance>> {
+    HIMM_ASSIGN_OR_RETURN(
+        std::vector<ObjectInstance> objects,
+        ReadObjects(c, "b.id IN (SELECT object_id FROM (" + std::string(kOfRegions) + "))",
+                    [&](Statement& st) { st.Bind(1, ids); }));
+    HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare(std::string(kOfRegions)));
+    st->Bind(1, ids);
+    while (true) {
+      HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
+      if (!row) break;
+      const int64_t region = st->Int(0), object = st->Int(1);
+      const auto it =
+          std::lower_bound(objects.begin(), objects.end(), object,
+                           [](const ObjectInstance& o, int64_t id) { return o.id < id; });
+      if (it != objects.end() && it->id == object) out.emplace(region, *it);
+    }
+    st->Reset();
+    return out;
+  });
+}
+
 Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> SqliteMaps::ObjectHistory(
     int64_t id) const {
   using History = std::pair<ObjectInstance, std::vector<ObjectEvent>>;

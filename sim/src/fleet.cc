@@ -16,17 +16,12 @@
 #include "himm/client/client.h"
 #include "himm/common/child_process.h"
 #include "himm/common/clock.h"
+#include "himm/common/text.h"
 
 namespace himm::sim {
 namespace {
 
 using nlohmann::json;
-
-std::string Fixed(double v, int digits) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
-  return buf;
-}
 
 void Progress(const FleetOptions& o, const std::string& line) {
   if (o.progress) o.progress(line);

@@ -32,6 +32,15 @@ idlc_generate(TARGET himm_rmw_cyclonedds_types
   FEATURES case-sensitive
   NO_TYPE_INFO)
 target_link_libraries(himm_rmw_cyclonedds_types INTERFACE himm_cyclone_types)
+# idlc's rules depend only on the files they compile, and idlc writes the types a file
+# includes into its own output: so any change to the project's IDL regenerates them all.
+file(GLOB HIMM_IDL_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/idl/himm_msgs/*/*.idl
+     ${PROJECT_SOURCE_DIR}/idl/ros2/*.idl)
+foreach(out rmw_server rmw_episodes rmw_episodic rmw_actions himm_msgs/msg/Types
+        himm_msgs/srv/Server himm_msgs/srv/Episodes himm_msgs/srv/Episodic
+        himm_msgs/action/RuleActions)
+  add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/${out}.c APPEND DEPENDS ${HIMM_IDL_FILES})
+endforeach()
 
 add_library(himm_cyclone_common STATIC cyclone_common.c)
 set_target_properties(himm_cyclone_common PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)

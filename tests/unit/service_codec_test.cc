@@ -79,6 +79,24 @@ Decomposition SomeDecomposition() {
 
 Embedding SomeEmbedding(const std::string& space) { return {space, {0.25f, -1.0f, 3.5f}}; }
 
+ObjectReport SomeObject() {
+  ObjectReport sofa;
+  sofa.instance.id = 7;
+  sofa.instance.environment_id = "flat";
+  sofa.instance.label = "sofa";
+  sofa.instance.attributes = {"blue", "leather"};
+  sofa.instance.box = Box3D{{0, 0.8, 0}, {0.9, 2.6, 0.8}};
+  sofa.instance.first_seen_ns = 1765600000000000000;
+  sofa.instance.last_seen_ns = 1765610000000000000;
+  sofa.instance.last_absent_ns = 1765620000000000000;
+  sofa.instance.sightings = 3;
+  sofa.instance.absences = 1;
+  sofa.state = ObjectState::kAbsent;
+  sofa.confidence = 0.7;
+  sofa.state_since_ns = 1765620000000000000;
+  return sofa;
+}
+
 Evidence SomeEvidence(EvidenceTier tier) {
   Evidence e;
   e.tier = tier;
@@ -96,6 +114,14 @@ Evidence SomeEvidence(EvidenceTier tier) {
   r.score = 0.9f;
   r.box = {1, 2, 30, 40};
   r.box_3d = Box3D{{0, 0, 0}, {1, 1, 1}};
+  return e;
+}
+
+// Evidence memory no longer trusts: its instance, seen absent since, and the reason.
+Evidence SomeStaleEvidence() {
+  Evidence e = SomeEvidence(EvidenceTier::kTarget);
+  e.object = SomeObject();
+  e.stale_reason = "object 7 (sofa) was seen absent 1 time since it was last seen";
   return e;
 }
 
@@ -196,20 +222,7 @@ TEST(ServiceCodecTest, ServerAndMapServicesRoundTrip) {
 }
 
 TEST(ServiceCodecTest, ObjectServicesRoundTrip) {
-  ObjectReport sofa;
-  sofa.instance.id = 7;
-  sofa.instance.environment_id = "flat";
-  sofa.instance.label = "sofa";
-  sofa.instance.attributes = {"blue", "leather"};
-  sofa.instance.box = Box3D{{0, 0.8, 0}, {0.9, 2.6, 0.8}};
-  sofa.instance.first_seen_ns = 1765600000000000000;
-  sofa.instance.last_seen_ns = 1765610000000000000;
-  sofa.instance.last_absent_ns = 1765620000000000000;
-  sofa.instance.sightings = 3;
-  sofa.instance.absences = 1;
-  sofa.state = ObjectState::kAbsent;
-  sofa.confidence = 0.7;
-  sofa.state_since_ns = 1765620000000000000;
+  const ObjectReport sofa = SomeObject();
   ExpectRoundTrip<ListObjectsService>(ObjectFilter{"flat", "blue sofa", ObjectState::kAbsent},
                                       ObjectList{1765630000000000000, {sofa, sofa}});
   ObjectHistory h;
@@ -245,8 +258,14 @@ TEST(ServiceCodecTest, GoalQueryServicesRoundTrip) {
   GoalQueryResult r{
       SomeDecomposition(),
       "himm-text-v1",
-      {SomeEvidence(EvidenceTier::kTarget), SomeEvidence(EvidenceTier::kRelativeArea)}};
+      {SomeEvidence(EvidenceTier::kTarget), SomeEvidence(EvidenceTier::kRelativeArea)},
+      {SomeStaleEvidence()}};
   ExpectRoundTrip<QueryRegionsService>(q, r);
+  // An instance in a state the codec does not know is refused, not taken as present.
+  QueryRegionsService::Response bad;
+  QueryRegionsService::Encode(r, &bad);
+  bad.stale()[0].object()[0].state("gone away");
+  EXPECT_EQ(QueryRegionsService::Decode(bad).status().code(), Code::kInvalidArgument);
 }
 
 TEST(ServiceCodecTest, EpisodicServicesRoundTripWithAndWithoutTheirOptionalParts) {
@@ -270,6 +289,8 @@ TEST(ServiceCodecTest, EpisodicServicesRoundTripWithAndWithoutTheirOptionalParts
   r.explore = false;
   r.explore_reason = "the target was seen";
   r.target = Eigen::Vector3d(1, 2, 0.5);
+  r.target_object = SomeObject();
+  r.stale = {SomeStaleEvidence()};
   r.map_png = {1, 2, 3};
   ExpectRoundTrip<RecallService>(q, r);
   ExpectRoundTrip<RecallService>(RecallQuery{}, RecallResult{});  // nothing optional set

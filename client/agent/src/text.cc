@@ -3,6 +3,8 @@
 #include <cctype>
 #include <sstream>
 
+#include "himm/common/text.h"
+
 namespace himm::agent {
 
 std::string Lower(std::string s) {
@@ -24,13 +26,7 @@ bool Mentions(const std::string& text, const std::string& word) {
   return false;
 }
 
-std::string Fixed(double v, int digits) {
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(digits);
-  s << v;
-  return s.str();
-}
+std::string Fixed(double v, int digits) { return himm::Fixed(v, digits); }
 
 std::string At(const Eigen::Vector2d& p) { return "(" + Fixed(p.x()) + ", " + Fixed(p.y()) + ")"; }
 

@@ -13,3 +13,5 @@ string label
 float32 score
 Box2D box
 Box3D[<=1] box_3d
+ObjectInstance[<=1] object
+string stale_reason

@@ -321,6 +321,13 @@ struct Evidence {
   std::string query;     // the component it answers: "fridge", "kitchen"
   float similarity = 0;  // cosine of the component and the region embedding
   RegionRecord region;
+  // The object instance the region was a sighting of, as assessed at the query's time; none
+  // when the server keeps no instances or has not associated the region yet.
+  std::optional<ObjectReport> object;
+  // Why memory no longer trusts this evidence (empty: it does): the instance was seen absent
+  // since, it is another instance than the one asked for (other attributes), or its last
+  // sighting is too old to be sure of.
+  std::string stale_reason;
 
   bool operator==(const Evidence&) const = default;
 };
@@ -329,6 +336,9 @@ struct GoalQueryResult {
   Decomposition decomposition;
   std::string space;
   std::vector<Evidence> evidence;  // target first, then relative objects, then areas
+  // Matches memory no longer trusts (instances seen absent since, other instances), each with
+  // its stale_reason: not in `evidence`.
+  std::vector<Evidence> stale;
 
   bool operator==(const GoalQueryResult&) const = default;
 };
@@ -373,7 +383,12 @@ struct RecallResult {
   bool explore = true;                      // I_explore
   std::string explore_reason;
   std::optional<Eigen::Vector3d> target;  // where the selected episode saw the target
-  std::vector<uint8_t> map_png;           // when asked
+  // The instance memory takes for the target: at `target` when there is one; otherwise the
+  // one of the best stale evidence (last seen then, seen absent since). None: no instance
+  // known.
+  std::optional<ObjectReport> target_object;
+  std::vector<Evidence> stale;   // target evidence of the verified episodes memory distrusts
+  std::vector<uint8_t> map_png;  // when asked
 
   bool operator==(const RecallResult&) const = default;
 };

@@ -110,13 +110,20 @@ Result<std::vector<typename detail::FromWireOf<In>::type>> FromWireAll(const std
   return out;
 }
 
-// The optional value a sequence bounded to one element carries (conversions that cannot
-// fail).
+// The optional value a sequence bounded to one element carries; for conversions that check
+// their input, as a Result.
 template <typename In>
-std::optional<typename detail::FromWireOf<In>::type> FromWireOptional(const std::vector<In>& in) {
-  static_assert(!detail::FromWireOf<In>::kResult);
-  if (in.empty()) return std::nullopt;
-  return FromWire(in.front());
+auto FromWireOptional(const std::vector<In>& in) {
+  using T = typename detail::FromWireOf<In>::type;
+  if constexpr (detail::FromWireOf<In>::kResult) {
+    // A checked conversion: its error, or the value.
+    if (in.empty()) return Result<std::optional<T>>(std::optional<T>());
+    Result<T> v = FromWire(in.front());
+    if (!v.ok()) return Result<std::optional<T>>(v.status());
+    return Result<std::optional<T>>(std::optional<T>(std::move(*v)));
+  } else {
+    return in.empty() ? std::nullopt : std::optional<T>(FromWire(in.front()));
+  }
 }
 
 // An optional point is a sequence bounded to one element.

@@ -27,6 +27,10 @@ struct EpisodicParts {
   SemanticIndex* index = nullptr;
   Reasoner* reasoner = nullptr;
   const SpaceEmbedders* embedders = nullptr;
+  // The environments' object instances (kept by `mapper` when it tracks objects), and the
+  // time their states are assessed at; without either, evidence carries no instance.
+  const MapStore* maps = nullptr;
+  const Clock* clock = nullptr;
 };
 
 // Thread-safe: every operation may run on any worker thread. Reads only.
@@ -55,6 +59,16 @@ class EpisodicMemory {
   Status SelectRecalledEpisode(const RecallQuery& q, const std::map<std::string, int>& verified,
                                RecallResult& out) const;
   Status DecideExplore(const RecallQuery& q, RecallResult& out) const;
+  // Goal-query evidence, each with the instance it was a sighting of (assessed now), split
+  // into what memory trusts (left in `evidence`, at most `k` per component) and what it no
+  // longer does (moved to `stale` with the reason).
+  Status JudgeEvidence(const Decomposition& d, uint32_t k, std::vector<Evidence>& evidence,
+                       std::vector<Evidence>& stale) const;
+  // Whether the environment's instances say the object at `target` has been seen absent
+  // since it was seen there, and nothing like it is there now: the reason, or empty.
+  Result<std::string> TargetSeenAbsent(const std::string& episode_id,
+                                       const Eigen::Vector3d& target) const;
+  const ObjectOptions* object_options() const;
 
   const EpisodeStore& episodes_;
   const VectorStore& vectors_;
@@ -62,6 +76,8 @@ class EpisodicMemory {
   SemanticIndex* const index_;
   Reasoner* const reasoner_;
   const SpaceEmbedders* const embedders_;
+  const MapStore* const maps_;
+  const Clock* const clock_;
   const ValidationLimits limits_;
   const SemanticOptions options_;
 };

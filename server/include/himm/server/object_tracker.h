@@ -69,6 +69,11 @@ struct ViewOutcome {
 // armchair" -> "armchair", {"red"}): colours and materials, lower case.
 std::pair<std::string, std::vector<std::string>> SplitLabel(std::string_view label);
 
+// Whether attribute sets (sorted, as SplitLabel gives them) may describe one object: either
+// says nothing, or one includes the other ("red" and "red leather" may; "red" and "blue" may
+// not).
+bool AttributesAgree(const std::vector<std::string>& a, const std::vector<std::string>& b);
+
 // Updates `instances` (one environment's) with the stored view `view` and its depth
 // (CV_32FC1 metres, 0 = no reading; empty: no absence is judged): each region (all have 3D
 // boxes) is associated with the instance it most likely is, or begins one; instances the view
@@ -81,5 +86,8 @@ ViewOutcome ObserveView(const MapInput& view, const cv::Mat& depth_m,
 // uncertain once that falls below options.uncertain_below.
 ObjectAssessment Assess(const ObjectInstance& instance, int64_t now_ns,
                         const ObjectOptions& options);
+
+// `instance` with its state at `now_ns` (Assess), without its embedding: what replies carry.
+ObjectReport ReportOn(ObjectInstance instance, int64_t now_ns, const ObjectOptions& options);
 
 }  // namespace himm::server

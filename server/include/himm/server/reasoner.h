@@ -41,6 +41,7 @@ struct ExploreInput {
   Decomposition decomposition;
   std::string recalled_episode_id;     // empty when no episode was recalled
   std::vector<Evidence> evidence;      // of the recalled episode, ranked
+  std::vector<Evidence> stale;         // target evidence memory distrusts, with the reasons
   std::vector<Image> evidence_images;  // views of the first evidence entries, in order
 };
 
@@ -53,7 +54,9 @@ struct ExploreDecision {
 // episode's map with the recalled poses, both rendered for a model to look at.
 struct FrontierInput {
   std::string instruction;
-  bool explore = true;  // I_explore from recall
+  bool explore = true;  // I_explore from recall, or true when memory has seen the target gone
+  // Why exploring although recall said not to (the target was seen absent since); or empty.
+  std::string target_gone;
   const OccupancyMap* current = nullptr;
   std::vector<Frontier> frontiers;         // to choose from (the map's, or the client's)
   const OccupancyMap* recalled = nullptr;  // may be null: no recalled map

@@ -6,6 +6,7 @@
 // committed with the configured synchronous level.
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -128,6 +129,10 @@ class MapStore {
   // sum to (counts, first and last seen, last seen absent, the box and embedding of the last
   // sighting); instances whose every sighting was deleted are left out. Ordered by id.
   virtual Result<std::vector<ObjectInstance>> Objects(const std::string& environment_id) const = 0;
+  // The instances the regions `region_ids` were sightings of, as Objects() sums them, by
+  // region id; regions that are no instance's sighting (yet) are left out.
+  virtual Result<std::map<int64_t, ObjectInstance>> ObjectsOfRegions(
+      const std::vector<int64_t>& region_ids) const = 0;
   // One instance as Objects() sums it, and its sightings and absences oldest first (ties in
   // storage order). NOT_FOUND for unknown or deleted ids.
   virtual Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> ObjectHistory(
