@@ -40,6 +40,7 @@ struct Metrics {
   double success = 0, spl = 0, answer = 0, answer_spl = 0;
   double goat = 0, eqa = 0;  // tasks
   double recalled = 0;       // share of tasks that navigated to a recalled target
+  double stale = 0;          // share of those recalled targets that were not there
 };
 
 Metrics Measure(const std::vector<sim::SubtaskReport>& reports) {
@@ -55,7 +56,9 @@ Metrics Measure(const std::vector<sim::SubtaskReport>& reports) {
       m.answer_spl += r.score.answer_spl;
     }
     m.recalled += r.recall_goal;
+    m.stale += r.recall_goal && r.recall_stale;
   }
+  if (m.recalled > 0) m.stale /= m.recalled;
   if (m.goat > 0) {
     m.success /= m.goat;
     m.spl /= m.goat;
@@ -248,12 +251,13 @@ struct Ablation {
   // The Markdown tables: each condition's metrics, and the paired gains over no memory.
   std::string Tables(int seeds, bool report_only, double seconds) {
     std::ostringstream md;
-    md << "| memory | Success | SPL | Answer accuracy | Answer × SPL | recalled target |\n"
-          "|---|---|---|---|---|---|\n";
+    md << "| memory | Success | SPL | Answer accuracy | Answer × SPL | recalled target | stale "
+          "recalled target |\n|---|---|---|---|---|---|---|\n";
     for (const Condition& c : selected) {
       md << "| " << c.name;
       for (const auto& [name, g] : kMetrics) md << " | " << Pct(Over(by[c.name], g));
-      md << " | " << Pct(Over(by[c.name], &Metrics::recalled)) << " |\n";
+      md << " | " << Pct(Over(by[c.name], &Metrics::recalled)) << " | "
+         << Pct(Over(by[c.name], &Metrics::stale)) << " |\n";
     }
     if (by.contains("none") && selected.size() > 1) {
       md << "\nPaired gain over no memory (same seeds, houses and tasks), percentage points:\n\n"
@@ -273,7 +277,8 @@ struct Ablation {
       md << ", after " << base.train_houses << " training houses × " << base.episodes_per_house
          << " episodes";
     }
-    md << ". " << seeds << " seeds, recall K = " << base.recall_k;
+    md << ". " << seeds << " seeds, recall K = " << base.recall_k
+       << ", objects move with probability " << base.move_probability << " between episodes";
     if (!report_only) md << ", " << static_cast<int>(seconds) << " s";
     md << ".\n";
     return md.str();
@@ -301,6 +306,10 @@ int main(int argc, char** argv) {
   app.add_option("--test-houses", base.test_houses, "Test houses per seed (default 4)");
   app.add_option("--episodes", base.episodes_per_house, "Episodes per house (default 4)");
   app.add_option("--max-steps", base.max_steps, "Step budget per task (default 150)");
+  app.add_option("--move-probability", base.move_probability,
+                 "Chance that a movable object moves between two episodes of a house (default "
+                 "0.2)")
+      ->check(CLI::Range(0.0, 1.0));
   app.add_option("--out", out, "Working directory (default bench-ablation)");
   app.add_option("--table", table_file, "Write the Markdown tables here");
   app.add_option("--plots", plots_dir, "Write ablation.png here (e.g. docs)");

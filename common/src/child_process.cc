@@ -5,9 +5,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
 #include "himm/common/clock.h"
 
@@ -66,6 +68,20 @@ int ChildProcess::Wait() {
   return DecodeWaitStatus(status);
 }
 
+std::optional<int> ChildProcess::WaitFor(int64_t timeout_ms) {
+  if (pid_ <= 0) return -1;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+  for (;;) {
+    int status = 0;
+    if (waitpid(pid_, &status, WNOHANG) == pid_) {
+      pid_ = -1;
+      return DecodeWaitStatus(status);
+    }
+    if (std::chrono::steady_clock::now() >= deadline) return std::nullopt;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
 std::string TailLines(const std::string& text, size_t lines) {
   // A last line without its newline counts as a line too.
   size_t at = text.size();
@@ -78,15 +94,22 @@ std::string TailLines(const std::string& text, size_t lines) {
   return text.substr(at + 1);
 }
 
-ProcessResult Run(const std::string& program, const std::vector<std::string>& args) {
+ProcessResult Run(const std::string& program, const std::vector<std::string>& args,
+                  int64_t timeout_ms) {
   const std::string base =
       (std::filesystem::temp_directory_path() / RandomId("himm-proc-")).string();
   ChildProcess child;
   ProcessResult r;
   if (!child.Start(program, args, base + ".out", base + ".err")) return r;
-  r.exit_code = child.Wait();
+  std::optional<int> code = timeout_ms > 0 ? child.WaitFor(timeout_ms) : child.Wait();
+  if (!code) child.Stop(SIGKILL);
+  r.exit_code = code.value_or(-1);
   r.out = ReadTextFile(base + ".out");
   r.err = ReadTextFile(base + ".err");
+  if (!code) {
+    r.err += "\n" + program + " was still running after " + std::to_string(timeout_ms) +
+             " ms and was killed\n";
+  }
   std::filesystem::remove(base + ".out");
   std::filesystem::remove(base + ".err");
   return r;

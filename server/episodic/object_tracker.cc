@@ -7,6 +7,7 @@
 #include <sstream>
 #include <tuple>
 
+#include "himm/server/decomposition.h"
 #include "himm/server/embedders.h"
 
 namespace himm::server {
@@ -61,9 +62,11 @@ std::optional<double> DepthAt(const cv::Mat& depth, double u, double v, double h
   return *mid;
 }
 
-// True when `view` shows the place of `inst`'s box empty: in range and inside the image, and
-// the depth there reads farther than the box (the space it filled is free). A nearer reading
-// is something in front of it, one at the box is something there; neither says absent.
+// True when `view` shows the place of `inst`'s box empty or taken: in range and inside the
+// image, and the depth there reads farther than the box (the space it filled is free), or at
+// the box where the view detected another object (something else stands there now). A
+// nearer reading is something in front of it (occluded); a reading at the box with nothing
+// else detected there may be the object missed by the detector; neither says absent.
 // `world_to_camera` is the view's rotation, inverted.
 bool SeesPlaceEmpty(const MapInput& view, const cv::Mat& depth_m,
                     const Eigen::Matrix3d& world_to_camera, const ObjectInstance& inst,
@@ -80,7 +83,21 @@ bool SeesPlaceEmpty(const MapInput& view, const cv::Mat& depth_m,
   const double size = (inst.box.max - inst.box.min).norm();
   const double half_px = std::clamp(k.fx * size / p.z() / 6, 0.0, 8.0);
   const std::optional<double> reading = DepthAt(depth_m, u, v, half_px);
-  return reading && *reading > p.z() + o.occlusion_tolerance_m;
+  // In front of the box's nearest corner: something stands between the camera and the place.
+  double nearest = p.z();
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector3d corner((c & 1) ? inst.box.max.x() : inst.box.min.x(),
+                                 (c & 2) ? inst.box.max.y() : inst.box.min.y(),
+                                 (c & 4) ? inst.box.max.z() : inst.box.min.z());
+    nearest = std::min(nearest, (world_to_camera * (corner - view.pose.position)).z());
+  }
+  if (!reading || *reading < nearest - o.occlusion_tolerance_m) return false;
+  if (*reading > p.z() + o.occlusion_tolerance_m) return true;
+  return std::any_of(view.regions.begin(), view.regions.end(), [&](const StoredRegion& r) {
+    const std::string category = SplitLabel(r.label).first;
+    return category != inst.label && !IsArea(category) &&
+           (Centre(r.box) - Centre(inst.box)).norm() <= o.match_distance_m;
+  });
 }
 
 void NoteSighting(ObjectInstance& inst, const StoredRegion& r,
@@ -139,6 +156,8 @@ ViewOutcome ObserveView(const MapInput& view, const cv::Mat& depth_m,
   std::vector<std::tuple<double, size_t, size_t>> pairs;  // cost, region, instance
   for (size_t r = 0; r < view.regions.size(); ++r) {
     auto [label, attributes] = SplitLabel(view.regions[r].label);
+    // A place classifier's reading ("kitchen") says where the camera is: it is no object.
+    if (IsArea(label)) label.clear();
     for (size_t i = 0; i < known; ++i) {
       if (auto cost = MatchCost(instances[i], label, attributes, view.regions[r], options)) {
         pairs.emplace_back(*cost, r, i);

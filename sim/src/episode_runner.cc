@@ -22,6 +22,7 @@ std::string EpisodeId(const EpisodePlan& p, int subtask) {
   std::string id =
       p.house_id + "-e" + std::to_string(p.episode) + "-" + std::string(ToString(p.kind));
   if (p.kind == TaskKind::kGoat) id += "-" + std::to_string(subtask + 1);
+  if (p.repeat > 0) id += "-r" + std::to_string(p.repeat);
   return id;
 }
 
@@ -71,9 +72,16 @@ void WriteMapPng(const OccupancyMap& map, const std::string& file) {
 }  // namespace
 
 json ToJson(const EpisodePlan& p) {
-  return {{"house_id", p.house_id},   {"house_seed", p.house_seed},      {"episode", p.episode},
-          {"kind", ToString(p.kind)}, {"split", ToString(p.split)},      {"robot_id", p.robot_id},
-          {"seed", p.seed},           {"goat_subtasks", p.goat_subtasks}};
+  return {{"house_id", p.house_id},
+          {"house_seed", p.house_seed},
+          {"episode", p.episode},
+          {"kind", ToString(p.kind)},
+          {"split", ToString(p.split)},
+          {"robot_id", p.robot_id},
+          {"seed", p.seed},
+          {"goat_subtasks", p.goat_subtasks},
+          {"move_probability", p.move_probability},
+          {"repeat", p.repeat}};
 }
 
 Result<EpisodePlan> PlanFromJson(const json& j) {
@@ -91,16 +99,23 @@ Result<EpisodePlan> PlanFromJson(const json& j) {
     p.robot_id = j.at("robot_id").get<std::string>();
     p.seed = j.at("seed").get<uint64_t>();
     p.goat_subtasks = j.value("goat_subtasks", 3);
+    p.move_probability = j.value("move_probability", kMoveProbability);
+    p.repeat = j.value("repeat", 0);
+    if (!(p.move_probability >= 0 && p.move_probability <= 1) || p.repeat < 0) {
+      return Status::InvalidArgument(
+          "episode plan: move_probability must be within 0..1 and "
+          "repeat not negative");
+    }
     return p;
   } catch (const json::exception& e) {
     return Status::InvalidArgument(std::string("episode plan: ") + e.what());
   }
 }
 
-House HouseAt(const std::string& id, uint64_t seed, int episode) {
+House HouseAt(const std::string& id, uint64_t seed, int episode, double move_probability) {
   House h = GenerateHouse(id, seed);
   for (int e = 1; e <= episode; ++e)
-    MoveObjects(h, SeedOf({seed, static_cast<uint64_t>(e)}), kMoveProbability);
+    MoveObjects(h, SeedOf({seed, static_cast<uint64_t>(e)}), move_probability);
   return h;
 }
 
@@ -168,10 +183,10 @@ Result<SubtaskReport> ReportFromJson(const json& j) {
 Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const EpisodePlan& plan,
                                               const agent::AgentOptions& options,
                                               const std::string& png_dir) {
-  House house = HouseAt(plan.house_id, plan.house_seed, plan.episode);
+  House house = HouseAt(plan.house_id, plan.house_seed, plan.episode, plan.move_probability);
   std::vector<std::string> moved;
   if (plan.episode > 0) {
-    House before = HouseAt(plan.house_id, plan.house_seed, plan.episode - 1);
+    House before = HouseAt(plan.house_id, plan.house_seed, plan.episode - 1, plan.move_probability);
     for (size_t i = 0; i < house.objects.size(); ++i) {
       if ((house.objects[i].min - before.objects[i].min).norm() > 1e-9)
         moved.push_back(house.objects[i].id);

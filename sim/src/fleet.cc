@@ -178,6 +178,7 @@ std::vector<RoundPlan> Schedule(const FleetOptions& o, Split split) {
       p.seed =
           SeedOf({p.house_seed, static_cast<uint64_t>(split), static_cast<uint64_t>(1000 + r)});
       p.goat_subtasks = o.goat_subtasks;
+      p.move_probability = o.move_probability;
       round.per_robot[static_cast<size_t>(robot)].push_back(p);
     }
     rounds.push_back(std::move(round));

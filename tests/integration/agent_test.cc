@@ -130,6 +130,36 @@ TEST_F(AgentTest, ASecondVisitRecallsTheTargetAndWalksLess) {
       << "with memory " << with_memory << " m, without " << without << " m";
 }
 
+// Every movable object moves between episodes 0 and 1: the robot of episode 1 is sent by
+// memory to where episode 0 saw the red backpack, finds it gone and explores on; a robot
+// running the same task after it is sent where the first one saw a backpack since, not to
+// the old place.
+TEST_F(AgentTest, AfterARobotFindsAMovedTargetGoneTheNextIsNotSentToTheOldPlace) {
+  sim::EpisodePlan before = Plan(0, 0), visit = Plan(0, 1);
+  before.move_probability = visit.move_probability = 1.0;
+  wire::DdsOptions dds;
+  auto server = Serve("moved", &dds);
+  auto client = ConnectClient(dds);
+  ASSERT_TRUE(sim::RunEpisode(*client, before, Memory(false, false), "").ok());
+  auto first = sim::RunEpisode(*client, visit, Memory(true, false), "");
+  ASSERT_TRUE(first.ok()) << first.status().ToString();
+  const sim::SubtaskReport& misled = first->front();
+  ASSERT_EQ(misled.task.instruction, "Find the red backpack in the corridor.");
+  ASSERT_TRUE(misled.recall_goal && misled.recall_stale)
+      << "memory had not seen the backpack go yet: " << sim::EpisodeLine(misled);
+
+  sim::EpisodePlan again = visit;
+  again.repeat = 1;
+  again.robot_id = "robot-after";
+  auto second = sim::RunEpisode(*client, again, Memory(true, false), "");
+  ASSERT_TRUE(second.ok()) << second.status().ToString();
+  const sim::SubtaskReport& told = second->front();
+  EXPECT_EQ(told.episode_id, misled.episode_id + "-r1");
+  EXPECT_FALSE(told.recall_goal && told.recall_stale)
+      << "sent again to where the backpack was gone: " << sim::EpisodeLine(told);
+  EXPECT_EQ(server->Stop(SIGTERM), 0);
+}
+
 // The same agent with himmd's recall decisions taken by a remote multimodal model (a local
 // server speaking the OpenAI protocol): verification sees both views, the explore decision
 // the evidence, and the agent heads for the target the model's verdicts selected.

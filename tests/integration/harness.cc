@@ -79,7 +79,9 @@ ProcessResult Himmctl(const wire::DdsOptions& dds, const std::vector<std::string
   std::vector<std::string> all = DdsArgs(dds, true);
   all.insert(all.end(), args.begin(), args.end());
   const auto [program, wrapped] = Wrapped(wrapper, HIMMCTL_BIN, std::move(all));
-  return Run(program, wrapped);
+  // No call of a test takes two minutes: one that hangs fails with what himmctl printed, not
+  // with the test's timeout and nothing.
+  return Run(program, wrapped, 120000);
 }
 
 void MakeEpisode(const std::string& dir, const std::vector<std::string>& args) {

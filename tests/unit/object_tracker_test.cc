@@ -161,6 +161,29 @@ TEST(ObjectTrackerTest, APlaceOutOfViewOutOfRangeOrBehindSomethingIsNotJudgedAbs
   EXPECT_EQ(Assess(objects[0], kT0 + 5 * kSecond, o).state, ObjectState::kPresent);
 }
 
+TEST(ObjectTrackerTest, AnotherObjectDetectedWhereItStoodIsAnAbsenceAMissedDetectionIsNot) {
+  std::vector<ObjectInstance> objects;
+  const ObjectOptions o;
+  Observe(View(RoomObjects(), kFacingSofa, kT0, {{1, "sofa"}}, 1), objects, o);
+  ASSERT_EQ(objects.size(), 1u);
+  // A cabinet now stands where the sofa stood: the depth reads at the sofa's box.
+  std::vector<RoomObject> taken = {RoomObjects()[0]};
+  taken.push_back({objects[0].box.min - Eigen::Vector3d(0.05, 0, 0),
+                   objects[0].box.max + Eigen::Vector3d(0.05, 0, 0.4),
+                   {90, 90, 90},
+                   "cabinet"});
+  // Undetected, it may be the sofa the detector missed: no verdict.
+  EXPECT_TRUE(Observe(View(taken, kFacingSofa, kT0 + kSecond, {}, 2), objects, o).absent.empty());
+  // Detected as a cabinet, it took the sofa's place.
+  auto seen = Observe(View(taken, kFacingSofa, kT0 + 2 * kSecond, {{1, "cabinet"}}, 3), objects, o);
+  ASSERT_EQ(seen.absent.size(), 1u);
+  EXPECT_EQ(seen.absent[0], 0u);
+  // A place classifier's room label over the whole view is no object.
+  TestView room = View(RoomObjects(), kFacingSofa, kT0 + 3 * kSecond, {{1, "living room"}}, 4);
+  EXPECT_TRUE(Observe(room, objects, o).sightings.empty());
+  EXPECT_EQ(objects.size(), 2u) << "the sofa and the cabinet";
+}
+
 TEST(ObjectTrackerTest, AttributesTellInstancesApartAtTheSamePlace) {
   std::vector<ObjectInstance> objects;
   const ObjectOptions o;

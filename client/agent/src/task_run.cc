@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "himm/common/image_codec.h"
+#include "himm/common/text.h"
 #include "text.h"
 
 namespace himm::agent {
@@ -209,6 +210,12 @@ void TaskRun::RecallMemory(const Frame& f, const std::string& why) {
   for (const RecallCandidate& c : r->candidates) verified += c.verified ? 1 : 0;
   memory_note_ = "recall (" + why + "): " + std::to_string(r->candidates.size()) + " candidates, " +
                  std::to_string(verified) + " verified";
+  if (!r->target && r->target_object && r->target_object->state == ObjectState::kAbsent) {
+    // Memory saw the target gone from where it was: no place to drive to, explore.
+    const ObjectInstance& o = r->target_object->instance;
+    memory_note_ += ", the " + o.label + " last seen " + FormatUtc(o.last_seen_ns) +
+                    " was seen absent since (" + FormatUtc(o.last_absent_ns) + ")";
+  }
   if (r->selected_episode_id.empty() || r->selected_episode_id == stale_episode_) {
     memory_note_ += ", nothing selected";
     return;

@@ -5,6 +5,8 @@
 
 #include <sys/types.h>
 
+#include <cstdint>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -26,6 +28,8 @@ class ChildProcess {
   int Stop(int sig);
   // Waits for the process to exit by itself; returns as Stop does.
   int Wait();
+  // Waits at most `timeout_ms`: the exit code as Wait returns it, or nullopt while running.
+  std::optional<int> WaitFor(int64_t timeout_ms);
   bool running() const { return pid_ > 0; }
   pid_t pid() const { return pid_; }
 
@@ -39,8 +43,10 @@ struct ProcessResult {
   std::string err;
 };
 
-// Runs a program to completion, capturing stdout and stderr.
-ProcessResult Run(const std::string& program, const std::vector<std::string>& args);
+// Runs a program to completion, capturing stdout and stderr. With `timeout_ms` > 0, a program
+// still running then is killed (SIGKILL): exit code -1, and stderr says so after what it wrote.
+ProcessResult Run(const std::string& program, const std::vector<std::string>& args,
+                  int64_t timeout_ms = 0);
 
 // `program args` run under `wrapper` (e.g. {"/usr/sbin/ip", "netns", "exec", "NS"}; {} =
 // directly): the program to start and its arguments.

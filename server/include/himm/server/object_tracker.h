@@ -39,9 +39,11 @@ struct ObjectOptions {
   // ... and only when the box's centre projects this share of the image's size inside its
   // border. Default: 0.1.
   double absence_image_margin = 0.1;
-  // A depth reading this much nearer than the box's centre means something stands in front
-  // of it: occluded, not absent. Default: 0.3 m.
-  double occlusion_tolerance_m = 0.3;
+  // The place is empty when the depth there reads farther than the box's centre by more than
+  // this. Boxes are measured from the surface a view saw, so an object against a wall has its
+  // centre about its own thickness in front of the wall: this must stay under the thickness
+  // of the objects to be judged (a backpack's 0.25 m). Default: 0.15 m.
+  double occlusion_tolerance_m = 0.15;
   // The confidence in the last sighting halves every this many seconds. Default: 1 day.
   double confidence_half_life_s = 86400;
   // Below this confidence an instance's state is "uncertain". Default: 0.5.

@@ -14,7 +14,8 @@
 
 namespace himm::sim {
 
-inline constexpr double kMoveProbability = 0.2;  // a movable object moves between episodes
+// The default chance that a movable object moves between two episodes of a house.
+inline constexpr double kMoveProbability = 0.2;
 
 struct EpisodePlan {
   std::string house_id;  // "train-00", "test-01"
@@ -25,13 +26,19 @@ struct EpisodePlan {
   std::string robot_id;
   uint64_t seed = 0;  // task, start and sensor noise
   int goat_subtasks = 3;
+  double move_probability = kMoveProbability;  // at each move before `episode`
+  // Another run of the same plan (the same house, tasks and start) by a robot after the
+  // first: 0 for the first, n > 0 appends "-r<n>" to the episode ids.
+  int repeat = 0;
 };
 
 nlohmann::json ToJson(const EpisodePlan& p);
 Result<EpisodePlan> PlanFromJson(const nlohmann::json& j);
 
-// The house of a plan as it stands at the plan's episode.
-House HouseAt(const std::string& id, uint64_t seed, int episode);
+// The house of a plan as it stands at the plan's episode: each movable object moved with
+// `move_probability` between every two episodes before it.
+House HouseAt(const std::string& id, uint64_t seed, int episode,
+              double move_probability = kMoveProbability);
 
 // One subtask's record: what was asked, what the agent did, how it scored.
 struct SubtaskReport {

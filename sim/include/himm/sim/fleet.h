@@ -40,7 +40,8 @@ struct FleetOptions {
   int test_houses = 2;
   int episodes_per_house = 3;  // alternately EQA and GOAT, starting with EQA
   int goat_subtasks = 3;
-  bool train = true;  // run the training houses and extract rules first
+  double move_probability = kMoveProbability;  // between two episodes of a house
+  bool train = true;                           // run the training houses and extract rules first
   bool test = true;
   // The test agents' memory switches (training agents use none: their mistakes are what
   // rules are extracted from).
