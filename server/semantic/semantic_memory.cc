@@ -177,8 +177,9 @@ std::vector<RuleDraft> BuiltinExtractRules(const ExtractionInput& in) {
     for (const auto& s : in.steps) {
       if ((s.observation.pose.position.head<2>() - ahead).norm() > kLandmarkRadius) continue;
       for (const Region& r : s.observation.regions) {
-        const std::string label = Lower(r.label);
-        if (label.empty() || label == Lower(target) || IsArea(label)) continue;
+        // By category: "red armchair" and "armchair" are one landmark to turn toward.
+        const std::string label = SplitLabel(r.label).first;
+        if (label.empty() || label == SplitLabel(target).first || IsArea(label)) continue;
         ++views[label];
       }
     }

@@ -104,7 +104,9 @@ void MemoryService::EmbedRegionLabels(Observation& o) const {
   for (Region& r : o.regions) {
     if (r.embedding.empty() && !r.label.empty()) {
       todo.push_back(&r);
-      labels.push_back(r.label);
+      // The category's embedding: attributes ("red armchair") are compared as words (the
+      // goal query's attribute rule), so the region answers "armchair" as a plain one would.
+      labels.push_back(SplitLabel(r.label).first);
     }
   }
   if (todo.empty()) return;

@@ -131,11 +131,10 @@ TEST_F(AgentTest, ASecondVisitRecallsTheTargetAndWalksLess) {
 }
 
 // Every movable object moves between episodes 0 and 1: the robot of episode 1 is sent by
-// memory to where episode 0 saw the red backpack, finds it gone and explores on; a robot
-// running the same task after it is sent where the first one saw a backpack since, not to
-// the old place.
+// memory to where episode 0 saw the white laundry basket (its second subtask), finds it gone
+// and explores on; a robot running the same tasks after it is not sent to the old place.
 TEST_F(AgentTest, AfterARobotFindsAMovedTargetGoneTheNextIsNotSentToTheOldPlace) {
-  sim::EpisodePlan before = Plan(0, 0), visit = Plan(0, 1);
+  sim::EpisodePlan before = Plan(2, 0), visit = Plan(2, 1);
   before.move_probability = visit.move_probability = 1.0;
   wire::DdsOptions dds;
   auto server = Serve("moved", &dds);
@@ -143,20 +142,22 @@ TEST_F(AgentTest, AfterARobotFindsAMovedTargetGoneTheNextIsNotSentToTheOldPlace)
   ASSERT_TRUE(sim::RunEpisode(*client, before, Memory(false, false), "").ok());
   auto first = sim::RunEpisode(*client, visit, Memory(true, false), "");
   ASSERT_TRUE(first.ok()) << first.status().ToString();
-  const sim::SubtaskReport& misled = first->front();
-  ASSERT_EQ(misled.task.instruction, "Find the red backpack in the corridor.");
+  ASSERT_EQ(first->size(), 3u);
+  const sim::SubtaskReport& misled = (*first)[1];
+  ASSERT_EQ(misled.task.instruction, "Find the white laundry basket in the bathroom.");
   ASSERT_TRUE(misled.recall_goal && misled.recall_stale)
-      << "memory had not seen the backpack go yet: " << sim::EpisodeLine(misled);
+      << "memory had not seen the basket go yet: " << sim::EpisodeLine(misled);
 
   sim::EpisodePlan again = visit;
   again.repeat = 1;
   again.robot_id = "robot-after";
   auto second = sim::RunEpisode(*client, again, Memory(true, false), "");
   ASSERT_TRUE(second.ok()) << second.status().ToString();
-  const sim::SubtaskReport& told = second->front();
+  ASSERT_EQ(second->size(), 3u);
+  const sim::SubtaskReport& told = (*second)[1];
   EXPECT_EQ(told.episode_id, misled.episode_id + "-r1");
   EXPECT_FALSE(told.recall_goal && told.recall_stale)
-      << "sent again to where the backpack was gone: " << sim::EpisodeLine(told);
+      << "sent again to where the basket was gone: " << sim::EpisodeLine(told);
   EXPECT_EQ(server->Stop(SIGTERM), 0);
 }
 

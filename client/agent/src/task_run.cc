@@ -275,7 +275,9 @@ Status TaskRun::Store(const Frame& f, const Decision& d) {
   obs.depth = std::move(*depth);
   for (const Detection& det : f.detections) {
     Region r;
-    r.label = det.category;
+    // "red armchair": himmd keeps the colour as the instance's attribute, so a description
+    // ("the red armchair") is matched against it.
+    r.label = det.colour.empty() ? det.category : det.colour + " " + det.category;
     r.score = det.score;
     r.box = det.box;
     obs.regions.push_back(std::move(r));

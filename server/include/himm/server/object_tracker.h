@@ -23,6 +23,7 @@
 
 #include "himm/common/service_types.h"
 #include "himm/common/types.h"
+#include "himm/server/decomposition.h"
 
 namespace himm::server {
 
@@ -66,15 +67,6 @@ struct ViewOutcome {
   std::vector<Sighting> sightings;
   std::vector<size_t> absent;  // indices of instances the view covered and did not detect
 };
-
-// A detector label split into its category and the attribute words it carries ("Red
-// armchair" -> "armchair", {"red"}): colours and materials, lower case.
-std::pair<std::string, std::vector<std::string>> SplitLabel(std::string_view label);
-
-// Whether attribute sets (sorted, as SplitLabel gives them) may describe one object: either
-// says nothing, or one includes the other ("red" and "red leather" may; "red" and "blue" may
-// not).
-bool AttributesAgree(const std::vector<std::string>& a, const std::vector<std::string>& b);
 
 // Updates `instances` (one environment's) with the stored view `view` and its depth
 // (CV_32FC1 metres, 0 = no reading; empty: no absence is judged): each region (all have 3D
