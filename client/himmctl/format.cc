@@ -120,6 +120,13 @@ std::string DecompositionText(const Decomposition& d) {
          "   relative areas: " + JoinOrDash(d.relative_areas) + "\n";
 }
 
+std::string CentreText(const Box3D& b) {
+  const Eigen::Vector3d c = b.centre();
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "(%.2f, %.2f, %.2f)", c.x(), c.y(), c.z());
+  return buf;
+}
+
 nlohmann::json ObjectJson(const ObjectReport& r) {
   const ObjectInstance& o = r.instance;
   return {{"id", o.id},

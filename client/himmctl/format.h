@@ -28,6 +28,8 @@ nlohmann::json EvidenceJson(const std::vector<Evidence>& evidence);
 std::string StaleText(const std::vector<Evidence>& stale);
 // An object instance with its state (himmctl objects, and the evidence that names one).
 nlohmann::json ObjectJson(const ObjectReport& r);
+// A 3D box's centre as "(1.20, 0.50, 0.40)".
+std::string CentreText(const Box3D& b);
 // [{id, x, y, cells}], and a line per frontier ("  frontier 3    at (1.20, 0.50)  42 cells").
 nlohmann::json FrontiersJson(const std::vector<Frontier>& frontiers);
 std::string FrontierLines(const std::vector<Frontier>& frontiers);

@@ -14,16 +14,7 @@ namespace {
 
 // "red sofa" from the category and its attributes.
 std::string Named(const ObjectInstance& o) {
-  std::string name;
-  for (const std::string& a : o.attributes) name += a + " ";
-  return name + o.label;
-}
-
-std::string Centre(const Box3D& b) {
-  char buf[64];
-  const Eigen::Vector3d c = (b.min + b.max) / 2;
-  std::snprintf(buf, sizeof buf, "(%.2f, %.2f, %.2f)", c.x(), c.y(), c.z());
-  return buf;
+  return o.attributes.empty() ? o.label : JoinWords(o.attributes) + " " + o.label;
 }
 
 class ObjectsListCommand final : public Command {
@@ -55,7 +46,7 @@ class ObjectsListCommand final : public Command {
                     static_cast<long long>(r.instance.id), Named(r.instance).c_str(),
                     std::string(ToString(r.state)).c_str(), r.confidence,
                     FormatUtc(r.state_since_ns).c_str(), r.instance.sightings, r.instance.absences,
-                    Centre(r.instance.box).c_str());
+                    CentreText(r.instance.box).c_str());
       text << line;
     }
     if (list->objects.empty()) text.str("no object instances\n");
@@ -104,7 +95,7 @@ class ObjectsShowCommand final : public Command {
                              {"box", ToJson(e.box)}});
       text << "  " << FormatUtc(e.stamp_ns) << "  " << (e.absent ? "absent" : "seen  ") << "  "
            << e.episode_id << " step " << e.step;
-      if (!e.absent) text << "  box centre " << Centre(e.box);
+      if (!e.absent) text << "  box centre " << CentreText(e.box);
       text << "\n";
     }
     if (!png_.empty()) {

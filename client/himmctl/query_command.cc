@@ -56,13 +56,7 @@ class QueryCommand final : public Command {
       for (size_t i = 0; i < r->evidence.size(); ++i) {
         const Evidence& e = r->evidence[i];
         const auto& p = e.region.pose.position;
-        std::string box = "-";
-        if (e.region.box_3d) {
-          const Eigen::Vector3d c = (e.region.box_3d->min + e.region.box_3d->max) / 2;
-          char b[64];
-          std::snprintf(b, sizeof b, "(%.2f, %.2f, %.2f)", c.x(), c.y(), c.z());
-          box = b;
-        }
+        const std::string box = e.region.box_3d ? CentreText(*e.region.box_3d) : "-";
         std::snprintf(
             line, sizeof line,
             "%-3zu %-16s %-14.14s %5.2f %-14.14s %-24.24s %5u  (%.2f, %.2f, %.2f) -> %s\n", i + 1,

@@ -11,6 +11,12 @@ std::string Fixed(double v, int digits) {
   return buf;
 }
 
+std::string JoinWords(const std::vector<std::string>& words) {
+  std::string out;
+  for (const std::string& w : words) out += (out.empty() ? "" : " ") + w;
+  return out;
+}
+
 std::string FormatUtc(int64_t unix_ns) {
   if (unix_ns == 0) return "-";
   const time_t secs = static_cast<time_t>(unix_ns / 1000000000);

@@ -21,8 +21,6 @@ constexpr size_t kExploreImages = 3;
 
 bool Finite(const Pose& p) { return p.position.allFinite() && p.orientation.coeffs().allFinite(); }
 
-Eigen::Vector3d Centre(const Box3D& b) { return (b.min + b.max) / 2; }
-
 // Target evidence this close together (horizontally, metres) is taken as one object.
 constexpr double kSameObject = 1.0;
 
@@ -35,11 +33,11 @@ std::optional<Eigen::Vector3d> ConsensusTarget(const std::vector<Evidence>& evid
   double best_support = -1;
   for (const Evidence& e : evidence) {
     if (e.tier != EvidenceTier::kTarget || !e.region.box_3d) continue;
-    const Eigen::Vector3d c = Centre(*e.region.box_3d);
+    const Eigen::Vector3d c = e.region.box_3d->centre();
     double support = 0;
     for (const Evidence& o : evidence) {
       if (o.tier != EvidenceTier::kTarget || !o.region.box_3d) continue;
-      if ((Centre(*o.region.box_3d) - c).head<2>().norm() <= kSameObject) {
+      if ((o.region.box_3d->centre() - c).head<2>().norm() <= kSameObject) {
         support += o.similarity * std::max(0.05f, o.region.score);
       }
     }
@@ -49,12 +47,6 @@ std::optional<Eigen::Vector3d> ConsensusTarget(const std::vector<Evidence>& evid
     }
   }
   return best;
-}
-
-std::string Words(const std::vector<std::string>& words) {
-  std::string out;
-  for (const std::string& w : words) out += (out.empty() ? "" : " ") + w;
-  return out;
 }
 
 // Why memory no longer trusts `e` (its object already assessed), or empty: its instance was
@@ -73,7 +65,8 @@ std::string StaleReason(const Evidence& e, const std::vector<std::string>& asked
   if (e.object && !e.object->instance.attributes.empty())
     attributes = e.object->instance.attributes;
   if (AttributesAgree(attributes, asked)) return {};
-  return "a " + Words(attributes) + " " + category + ", not the " + Words(asked) + " one asked for";
+  return "a " + JoinWords(attributes) + " " + category + ", not the " + JoinWords(asked) +
+         " one asked for";
 }
 
 }  // namespace
@@ -279,7 +272,7 @@ Status EpisodicMemory::DecideExplore(const RecallQuery& q, RecallResult& out) co
   double nearest = kSameObject;
   for (const Evidence& e : out.evidence) {
     if (!out.target || !e.object || !e.region.box_3d || e.tier != EvidenceTier::kTarget) continue;
-    const double d = (Centre(*e.region.box_3d) - *out.target).head<2>().norm();
+    const double d = (e.region.box_3d->centre() - *out.target).head<2>().norm();
     if (d <= nearest) {
       nearest = d;
       out.target_object = e.object;
@@ -366,7 +359,7 @@ Result<std::string> EpisodicMemory::TargetSeenAbsent(const std::string& episode_
                         maps_->Objects(episode.environment_id));
   const int64_t now = clock_->NowNs();
   auto near = [&](const ObjectInstance& o) {
-    return (Centre(o.box) - target).head<2>().norm() <= options->match_distance_m;
+    return (o.box.centre() - target).head<2>().norm() <= options->match_distance_m;
   };
   const ObjectInstance* absent = nullptr;
   double confidence = 0;
@@ -395,10 +388,9 @@ Result<std::string> EpisodicMemory::TargetSeenAbsent(const std::string& episode_
 Status EpisodicMemory::JudgeEvidence(const Decomposition& d, uint32_t k,
                                      std::vector<Evidence>& evidence,
                                      std::vector<Evidence>& stale) const {
-  // The attributes asked of the target: the decomposition's, and those its name carries.
-  auto asked = SplitLabel(Words(d.attributes) + " " + d.target_object).second;
-  std::sort(asked.begin(), asked.end());
-  asked.erase(std::unique(asked.begin(), asked.end()), asked.end());
+  // The attributes asked of the target (sorted, unique): the decomposition's, and those its
+  // name carries.
+  const auto asked = SplitLabel(JoinWords(d.attributes) + " " + d.target_object).second;
   std::map<int64_t, ObjectInstance> objects;
   const ObjectOptions* options = object_options();
   if (options != nullptr) {

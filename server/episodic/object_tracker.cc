@@ -17,7 +17,13 @@ namespace {
 // sighting leaves this share of doubt.
 constexpr double kDoubtPerAbsence = 0.3;
 
-Eigen::Vector3d Centre(const Box3D& b) { return (b.min + b.max) / 2; }
+// A region of a view as association reads it: its category (empty for a place, which is no
+// object) and attributes from the label, and where its box is.
+struct ParsedRegion {
+  std::string label;
+  std::vector<std::string> attributes;
+  Eigen::Vector3d centre;
+};
 
 // The cost of taking `r` (category `label`, `attributes`) as a sighting of `inst`; none when
 // it cannot be that instance.
@@ -27,7 +33,7 @@ std::optional<double> MatchCost(const ObjectInstance& inst, const std::string& l
   if (inst.label != label) return std::nullopt;
   // A red armchair is not the blue one, wherever it stands.
   if (!AttributesAgree(inst.attributes, attributes)) return std::nullopt;
-  const double d = (Centre(inst.box) - Centre(r.box)).norm();
+  const double d = (inst.box.centre() - r.box.centre()).norm();
   if (!(d <= o.match_distance_m)) return std::nullopt;
   double cost = d / o.match_distance_m;
   if (!inst.embedding.space.empty() && inst.embedding.space == r.embedding.space) {
@@ -61,11 +67,12 @@ std::optional<double> DepthAt(const cv::Mat& depth, double u, double v, double h
 // the box where the view detected another object (something else stands there now). A
 // nearer reading is something in front of it (occluded); a reading at the box with nothing
 // else detected there may be the object missed by the detector; neither says absent.
-// `world_to_camera` is the view's rotation, inverted.
+// `world_to_camera` is the view's rotation, inverted; `regions` the view's, parsed.
 bool SeesPlaceEmpty(const MapInput& view, const cv::Mat& depth_m,
-                    const Eigen::Matrix3d& world_to_camera, const ObjectInstance& inst,
+                    const Eigen::Matrix3d& world_to_camera,
+                    const std::vector<ParsedRegion>& regions, const ObjectInstance& inst,
                     const ObjectOptions& o) {
-  const Eigen::Vector3d offset = Centre(inst.box) - view.pose.position;
+  const Eigen::Vector3d offset = inst.box.centre() - view.pose.position;
   if (!(offset.norm() <= o.absence_range_m)) return false;
   const Intrinsics& k = view.intrinsics;
   const Eigen::Vector3d p = world_to_camera * offset;
@@ -87,10 +94,9 @@ bool SeesPlaceEmpty(const MapInput& view, const cv::Mat& depth_m,
   }
   if (!reading || *reading < nearest - o.occlusion_tolerance_m) return false;
   if (*reading > p.z() + o.occlusion_tolerance_m) return true;
-  return std::any_of(view.regions.begin(), view.regions.end(), [&](const StoredRegion& r) {
-    const std::string category = SplitLabel(r.label).first;
-    return category != inst.label && !IsArea(category) &&
-           (Centre(r.box) - Centre(inst.box)).norm() <= o.match_distance_m;
+  return std::any_of(regions.begin(), regions.end(), [&](const ParsedRegion& r) {
+    return !r.label.empty() && r.label != inst.label &&
+           (r.centre - inst.box.centre()).norm() <= o.match_distance_m;
   });
 }
 
@@ -114,11 +120,7 @@ ViewOutcome ObserveView(const MapInput& view, const cv::Mat& depth_m,
   ViewOutcome out;
   const size_t known = instances.size();
   // Every possible pairing, cheapest first; each region and each instance taken once.
-  struct Parsed {
-    std::string label;
-    std::vector<std::string> attributes;
-  };
-  std::vector<Parsed> parsed;
+  std::vector<ParsedRegion> parsed;
   std::vector<std::tuple<double, size_t, size_t>> pairs;  // cost, region, instance
   for (size_t r = 0; r < view.regions.size(); ++r) {
     auto [label, attributes] = SplitLabel(view.regions[r].label);
@@ -129,7 +131,7 @@ ViewOutcome ObserveView(const MapInput& view, const cv::Mat& depth_m,
         pairs.emplace_back(*cost, r, i);
       }
     }
-    parsed.push_back({std::move(label), std::move(attributes)});
+    parsed.push_back({std::move(label), std::move(attributes), view.regions[r].box.centre()});
   }
   std::sort(pairs.begin(), pairs.end());
   std::vector<bool> region_done(view.regions.size()), seen(known);
@@ -160,7 +162,7 @@ ViewOutcome ObserveView(const MapInput& view, const cv::Mat& depth_m,
   for (size_t i = 0; i < known; ++i) {
     ObjectInstance& inst = instances[i];
     if (seen[i] || view.stamp_ns <= inst.last_seen_ns ||
-        !SeesPlaceEmpty(view, depth_m, world_to_camera, inst, options)) {
+        !SeesPlaceEmpty(view, depth_m, world_to_camera, parsed, inst, options)) {
       continue;
     }
     ++inst.absences;

@@ -6,6 +6,8 @@
 #include <set>
 #include <sstream>
 
+#include "himm/common/text.h"
+
 namespace himm::server {
 namespace {
 
@@ -234,11 +236,9 @@ std::pair<std::string, std::vector<std::string>> SplitLabel(std::string_view lab
     rest.push_back(attributes.back());
     attributes.pop_back();
   }
-  std::string category;
-  for (const std::string& r : rest) category += (category.empty() ? "" : " ") + r;
   std::sort(attributes.begin(), attributes.end());
   attributes.erase(std::unique(attributes.begin(), attributes.end()), attributes.end());
-  return {category, attributes};
+  return {JoinWords(rest), attributes};
 }
 
 bool AttributesAgree(const std::vector<std::string>& a, const std::vector<std::string>& b) {

@@ -166,6 +166,7 @@ std::vector<RuleDraft> BuiltinExtractRules(const ExtractionInput& in) {
       in.decomposition.target_object.empty() ? "target" : in.decomposition.target_object;
   const std::string about = e.category.empty() ? "" : " (" + e.category + ")";
 
+  const std::string target_category = SplitLabel(target).first;
   // 1. Where the ground truth went on at each deviation.
   for (uint32_t t : in.deviations.deviations) {
     if (t == 0 || t >= in.steps.size() || e.ground_truth_trajectory.size() < 2) continue;
@@ -179,7 +180,7 @@ std::vector<RuleDraft> BuiltinExtractRules(const ExtractionInput& in) {
       for (const Region& r : s.observation.regions) {
         // By category: "red armchair" and "armchair" are one landmark to turn toward.
         const std::string label = SplitLabel(r.label).first;
-        if (label.empty() || label == SplitLabel(target).first || IsArea(label)) continue;
+        if (label.empty() || label == target_category || IsArea(label)) continue;
         ++views[label];
       }
     }

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "himm/common/text.h"
+
 namespace himm::server {
 
 Result<std::optional<StoredMap>> SqliteMaps::GetMap(const std::string& id) const {
@@ -23,12 +25,6 @@ Result<std::optional<StoredMap>> SqliteMaps::GetMap(const std::string& id) const
 }
 
 namespace {
-
-std::string JoinWords(const std::vector<std::string>& words) {
-  std::string out;
-  for (const std::string& w : words) out += (out.empty() ? "" : " ") + w;
-  return out;
-}
 
 std::vector<std::string> SplitWords(const std::string& text) {
   std::vector<std::string> out;

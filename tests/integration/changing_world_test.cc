@@ -26,8 +26,6 @@ std::vector<RoomObject> Without(const std::string& label) {
   return out;
 }
 
-Eigen::Vector3d Centre(const Box3D& b) { return (b.min + b.max) / 2; }
-
 class ChangingWorldTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -101,7 +99,7 @@ TEST_F(ChangingWorldTest, ASofaTakenAwayIsRecalledAbsentIsNotDrivenToAndIsPresen
   p.instruction = "Go to the sofa.";
   p.explore = false;
   p.recalled_episode_id = "first";
-  p.target = Centre(*gone.region.box_3d);
+  p.target = gone.region.box_3d->centre();
   auto pruned = client_->PruneFrontiers(p);
   ASSERT_TRUE(pruned.ok()) << pruned.status().ToString();
   EXPECT_FALSE(pruned->goal.has_value());

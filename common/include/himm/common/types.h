@@ -76,6 +76,8 @@ struct Box3D {
   Eigen::Vector3d min = Eigen::Vector3d::Zero();
   Eigen::Vector3d max = Eigen::Vector3d::Zero();
 
+  Eigen::Vector3d centre() const { return (min + max) / 2; }
+
   bool operator==(const Box3D&) const = default;
 };
 
