@@ -40,11 +40,13 @@ struct Metrics {
   double success = 0, spl = 0, answer = 0, answer_spl = 0;
   double goat = 0, eqa = 0;  // tasks
   double recalled = 0;       // share of tasks that navigated to a recalled target
-  double stale = 0;          // share of those recalled targets that were not there
+  double stale = 0;          // share of the recalled targets that were not there (truth)
+  double given_up = 0;       // share of those tasks that gave a recalled target up
 };
 
 Metrics Measure(const std::vector<sim::SubtaskReport>& reports) {
   Metrics m;
+  double goals = 0;  // recalled targets driven to
   for (const auto& r : reports) {
     if (r.task.kind == TaskKind::kGoat) {
       m.goat += 1;
@@ -56,9 +58,14 @@ Metrics Measure(const std::vector<sim::SubtaskReport>& reports) {
       m.answer_spl += r.score.answer_spl;
     }
     m.recalled += r.recall_goal;
-    m.stale += r.recall_goal && r.recall_stale;
+    m.given_up += r.recall_goal && r.recall_stale;
+    for (const std::string& truth : r.recall_truth) {
+      goals += 1;
+      m.stale += truth != "there";
+    }
   }
-  if (m.recalled > 0) m.stale /= m.recalled;
+  if (m.recalled > 0) m.given_up /= m.recalled;
+  if (goals > 0) m.stale /= goals;
   if (m.goat > 0) {
     m.success /= m.goat;
     m.spl /= m.goat;
@@ -252,12 +259,13 @@ struct Ablation {
   std::string Tables(int seeds, bool report_only, double seconds) {
     std::ostringstream md;
     md << "| memory | Success | SPL | Answer accuracy | Answer × SPL | recalled target | stale "
-          "recalled target |\n|---|---|---|---|---|---|---|\n";
+          "recalled target | recalled target given up |\n|---|---|---|---|---|---|---|---|\n";
     for (const Condition& c : selected) {
       md << "| " << c.name;
       for (const auto& [name, g] : kMetrics) md << " | " << Pct(Over(by[c.name], g));
-      md << " | " << Pct(Over(by[c.name], &Metrics::recalled)) << " | "
-         << Pct(Over(by[c.name], &Metrics::stale)) << " |\n";
+      for (Getter g : {&Metrics::recalled, &Metrics::stale, &Metrics::given_up})
+        md << " | " << Pct(Over(by[c.name], g));
+      md << " |\n";
     }
     if (by.contains("none") && selected.size() > 1) {
       md << "\nPaired gain over no memory (same seeds, houses and tasks), percentage points:\n\n"
@@ -280,7 +288,11 @@ struct Ablation {
     md << ". " << seeds << " seeds, recall K = " << base.recall_k
        << ", objects move with probability " << base.move_probability << " between episodes";
     if (!report_only) md << ", " << static_cast<int>(seconds) << " s";
-    md << ".\n";
+    md << ".\n\nA recalled target is stale when, in the house's truth, no target of the task stood "
+          "within "
+       << sim::kRecallTruthRadius
+       << " m of it (moved, another instance, or never there); it is given up when the "
+          "robot reached it and did not find the target there.\n";
     return md.str();
   }
 };

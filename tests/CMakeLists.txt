@@ -44,6 +44,7 @@ add_executable(himm_unit_tests
   unit/mapper_test.cc
   unit/object_tracker_test.cc
   unit/occupancy_map_test.cc
+  unit/planner_test.cc
   unit/reasoner_test.cc
   unit/ros_interface_test.cc
   unit/rule_retrieval_test.cc
@@ -55,7 +56,8 @@ add_executable(himm_unit_tests
   unit/vector_index_test.cc
   unit/wire_test.cc
   unit/worker_pool_test.cc)
-target_include_directories(himm_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/storage)
+target_include_directories(himm_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/storage
+                           ${PROJECT_SOURCE_DIR}/client/agent/src)
 target_compile_definitions(himm_unit_tests PRIVATE HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_unit_tests PRIVATE
   himm_test_util himm_synthetic_room himm_cdr_samples himm_server_core himm_store himm_wire himm_sim

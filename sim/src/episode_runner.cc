@@ -69,6 +69,13 @@ void WriteMapPng(const OccupancyMap& map, const std::string& file) {
   cv::imwrite(file, img(px & cv::Rect(0, 0, img.cols, img.rows)));
 }
 
+bool TargetNear(const House& house, const SimTask& task, const Eigen::Vector2d& goal) {
+  for (const auto& [lo, hi] : TargetBoxes(house, task)) {
+    if (FootprintDistance(lo, hi, goal) <= kRecallTruthRadius) return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 json ToJson(const EpisodePlan& p) {
@@ -141,6 +148,7 @@ json ToJson(const SubtaskReport& r) {
           {"prunes", r.prunes},
           {"recall_goal", r.recall_goal},
           {"recall_stale", r.recall_stale},
+          {"recall_truth", r.recall_truth},
           {"rules", r.rules},
           {"moved", r.moved}};
 }
@@ -172,12 +180,32 @@ Result<SubtaskReport> ReportFromJson(const json& j) {
     r.prunes = j.at("prunes").get<int>();
     r.recall_goal = j.at("recall_goal").get<bool>();
     r.recall_stale = j.at("recall_stale").get<bool>();
+    r.recall_truth = j.value("recall_truth", std::vector<std::string>{});
     r.rules = j.at("rules").get<int>();
     r.moved = j.at("moved").get<std::vector<std::string>>();
     return r;
   } catch (const json::exception& e) {
     return Status::InvalidArgument(std::string("subtask report: ") + e.what());
   }
+}
+
+std::string RecallTruth(const EpisodePlan& plan, const House& house, const SimTask& task,
+                        const Eigen::Vector2d& goal) {
+  if (TargetNear(house, task, goal)) return "there";
+  for (int e = 0; e < plan.episode; ++e) {
+    if (TargetNear(HouseAt(plan.house_id, plan.house_seed, e, plan.move_probability), task, goal))
+      return "moved";
+  }
+  std::string category;
+  for (const Object& o : house.objects) {
+    if (!task.target_ids.empty() && o.id == task.target_ids.front()) category = o.category;
+  }
+  for (const Object& o : house.objects) {
+    if (o.category == category &&
+        FootprintDistance(o.min.head<2>(), o.max.head<2>(), goal) <= kRecallTruthRadius)
+      return "other instance";
+  }
+  return "nothing";
 }
 
 Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const EpisodePlan& plan,
@@ -249,6 +277,8 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
     r.prunes = result->prunes;
     r.recall_goal = result->recall_goal;
     r.recall_stale = result->recall_stale;
+    for (const Eigen::Vector2d& goal : result->recall_targets)
+      r.recall_truth.push_back(RecallTruth(plan, house, t, goal));
     r.rules = static_cast<int>(result->rules.size());
     r.moved = moved;
     r.log = result->log;

@@ -125,7 +125,7 @@ Result<std::vector<SubtaskReport>> RunPhase(const FleetOptions& o, Split split) 
 }
 
 struct Totals {
-  std::vector<double> success, spl, correct, answer_spl, steps, recall_goal, stale;
+  std::vector<double> success, spl, correct, answer_spl, steps, recall_goal;
 };
 
 void Add(Totals& t, const SubtaskReport& r) {
@@ -138,7 +138,6 @@ void Add(Totals& t, const SubtaskReport& r) {
   }
   t.steps.push_back(r.steps);
   t.recall_goal.push_back(r.recall_goal);
-  t.stale.push_back(r.recall_stale);
 }
 
 std::string Cell(const std::vector<double>& v, double scale, int digits) {
@@ -374,7 +373,7 @@ std::string EpisodeLine(const SubtaskReport& r) {
   }
   s << ", SPL " << Fixed(r.score.spl, 2) << ", " << r.steps << " steps, path "
     << Fixed(r.score.path, 1) << " m / shortest " << Fixed(r.score.shortest, 1) << " m";
-  if (r.recall_goal) s << ", recalled target" << (r.recall_stale ? " (moved)" : "");
+  if (r.recall_goal) s << ", recalled target" << (r.recall_stale ? " (given up)" : "");
   if (r.rules > 0) s << ", " << r.rules << " rules";
   return s.str();
 }

@@ -141,7 +141,7 @@ TaskScore Score(const House& h, const SimTask& task, double shortest, double pat
   s.path = path;
   s.final_distance = std::numeric_limits<double>::infinity();
   for (const auto& [lo, hi] : TargetBoxes(h, task)) {
-    s.final_distance = std::min(s.final_distance, (stop.cwiseMax(lo).cwiseMin(hi) - stop).norm());
+    s.final_distance = std::min(s.final_distance, FootprintDistance(lo, hi, stop));
   }
   const double efficiency = PathEfficiency(shortest, path);
   if (task.kind == TaskKind::kEqa) {

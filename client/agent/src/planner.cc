@@ -17,6 +17,12 @@ double YawOf(const Pose& p) {
   return std::atan2(z.y(), z.x());
 }
 
+Vector2d ApproachPoint(const Vector2d& target, const Vector2d& viewpoint, double standoff) {
+  const Vector2d back = viewpoint - target;
+  if (back.norm() <= standoff) return viewpoint;
+  return target + standoff * back.normalized();
+}
+
 Planner::Planner(const OccupancyMap& map, const Vector2d& robot, const std::vector<Vector2d>& extra,
                  const std::vector<Vector2d>& bumps, const NavigationOptions& options)
     : o_(options), cell_(map.options().cell_size) {

@@ -21,6 +21,13 @@ double Wrap(double a);
 // The heading of the camera's optical axis in the map plane (rad).
 double YawOf(const Pose& p);
 
+// Where to stand to look again at an object remembered at `target` that a camera at
+// `viewpoint` saw: on the line of that view, `standoff` from the target, or the viewpoint itself
+// when it was nearer. The line was open when the view was taken, so the object is in sight
+// from there, not behind a wall that is merely near it.
+Eigen::Vector2d ApproachPoint(const Eigen::Vector2d& target, const Eigen::Vector2d& viewpoint,
+                              double standoff);
+
 // A cost map over the agent's occupancy map: cells near obstacles are blocked or dear,
 // unknown cells cost more than free ones (the robot prefers known floor but may plan
 // through the unseen), and the grid grows to hold goals outside the map. Built for one step;

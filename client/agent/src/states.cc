@@ -118,7 +118,7 @@ StateStep TaskRun::TargetVerification() {
   }
   if (!SeenNow(h)) {
     if (++unseen_ > v.max_unseen_steps) return Reject(h, "not seen from close");
-    return Stay(Face(h, 0, "verify_target: face the " + h.category + " at " + At(h.xy)));
+    return Stay(Face(h.xy, 0, "verify_target: face the " + h.category + " at " + At(h.xy)));
   }
   const std::string colour = Majority(h.colours, VerifyDistance(), nullptr);
   // The place classifier reads the camera's room, not the object's: only views from close
@@ -129,14 +129,43 @@ StateStep TaskRun::TargetVerification() {
     return vote.distance <= v.room_view_distance && vote.value == want_room_;
   });
   if (!want_colour_.empty() && !colour.empty() && colour != want_colour_) {
-    return Reject(h, "it is " + colour + ", not " + want_colour_);
+    if (std::optional<StateStep> s = CloserColourViews(h, colour)) return std::move(*s);
   }
   if (!want_room_.empty() && room_views >= v.min_room_views && !room_seen) {
     return Reject(h, "it is in the " + room + ", not the " + want_room_);
   }
-  return {Event::kVerified, Face(h, 0,
+  return {Event::kVerified, Face(h.xy, 0,
                                  "verify_target: the " + (colour.empty() ? "" : colour + " ") +
                                      h.category + " at " + At(h.xy) + " is the target")};
+}
+
+// The views so far say another colour than the one asked for. Views from within the close
+// distance decide: a rejection when enough of them mostly say another colour, nothing (the
+// candidate passes) when they mostly say the colour asked for, else a step closer or another
+// look.
+std::optional<StateStep> TaskRun::CloserColourViews(Hypothesis& h, const std::string& colour) {
+  const VerificationOptions& v = o_.verification;
+  const double close = std::min(o_.close_distance, VerifyDistance());
+  int views = 0, agree = 0;
+  for (const Vote& vote : h.colours) {
+    if (vote.distance > close || vote.value.empty()) continue;
+    ++views;
+    agree += vote.value == want_colour_ ? 1 : 0;
+  }
+  if (views >= v.min_colour_views) {
+    if (2 * agree >= views) return std::nullopt;
+    return Reject(h, "it is " + Majority(h.colours, close, nullptr) + ", not " + want_colour_ +
+                         " (" + std::to_string(views - agree) + " of " + std::to_string(views) +
+                         " views from within " + Fixed(close) + " m)");
+  }
+  const std::string what = "verify_target: the " + h.category + " at " + At(h.xy) + " looks " +
+                           colour + ", not " + want_colour_ + "; ";
+  if ((h.xy - position_).norm() <= close) return Stay(Face(h.xy, 0, what + "look again"));
+  Planner plan(*result_.map, position_, {h.xy}, bumps_, o_.navigation);
+  const Planner::Step s =
+      plan.Toward(position_, yaw_, h.xy, close * v.approach_margin, o_.step_length);
+  if (!s.ok || Stuck()) return Reject(h, "it is " + colour + ", not " + want_colour_);
+  return Stay(Drive(s, what + "look from closer"));
 }
 
 StateStep TaskRun::Reject(Hypothesis& h, const std::string& why) {
@@ -195,7 +224,7 @@ StateStep TaskRun::CheckReadyToAnswer() {
   }
   ++checks_;
   const double offset = checks_ % 2 ? o_.answering.look_offset : -o_.answering.look_offset;
-  return Stay(Face(h, offset,
+  return Stay(Face(h.xy, offset,
                    "check_ready_to_answer: " + std::to_string(n) + "/" +
                        std::to_string(AnswerVotes()) + " views agree; look again"));
 }
@@ -211,7 +240,7 @@ Decision TaskRun::Explore(const Frame& f) {
   room_changed_ = false;
   if (step_ < o_.exploration.look_around_steps && !goal_) return LookAround("look around");
   Planner plan(*result_.map, position_,
-               goal_ ? std::vector<Vector2d>{*goal_} : std::vector<Vector2d>{}, bumps_,
+               goal_ ? std::vector<Vector2d>{*goal_, goal_view_} : std::vector<Vector2d>{}, bumps_,
                o_.navigation);
   if (goal_) {
     if (std::optional<Decision> d = TowardRecalledGoal(plan)) return *d;
@@ -220,18 +249,20 @@ Decision TaskRun::Explore(const Frame& f) {
   return SelectFrontier(plan);
 }
 
-// With I_explore = 0: drive to the recalled target and look around there; nothing when the
-// goal is given up (the memory is stale).
+// With I_explore = 0: drive to where the recalled target was seen from, face it and look
+// around there; nothing when the goal is given up (the memory is stale).
 std::optional<Decision> TaskRun::TowardRecalledGoal(Planner& plan) {
-  const Planner::Step s =
-      plan.Toward(position_, yaw_, *goal_, o_.exploration.recall_goal_radius, o_.step_length);
+  const ExplorationOptions& x = o_.exploration;
+  Planner::Step s = plan.Toward(position_, yaw_, goal_view_, x.recall_view_reach, o_.step_length);
+  if (!s.ok) s = plan.Toward(position_, yaw_, *goal_, x.recall_goal_radius, o_.step_length);
   if (!s.ok || Stuck()) {
     GiveUpGoal("the recalled target cannot be reached");
     return std::nullopt;
   }
   if (!s.reached) return Drive(s, "go to the recalled " + target_ + " at " + At(*goal_));
-  if (goal_look_ < o_.exploration.recall_goal_looks) {
-    ++goal_look_;
+  if (goal_look_ < x.recall_goal_looks) {
+    // Face the target first: the drive may have ended turned away from it.
+    if (goal_look_++ == 0) return Face(*goal_, 0, "at the recalled " + target_ + ": face it");
     return LookAround("at the recalled " + target_ + ": look around");
   }
   GiveUpGoal("the " + target_ + " is not where episode " + recall_->selected_episode_id +
@@ -373,8 +404,8 @@ Decision TaskRun::LookAround(const std::string& what) const {
   return d;
 }
 
-Decision TaskRun::Face(const Hypothesis& h, double offset, const std::string& what) const {
-  const Vector2d to = h.xy - position_;
+Decision TaskRun::Face(const Vector2d& xy, double offset, const std::string& what) const {
+  const Vector2d to = xy - position_;
   Decision d;
   d.turn = Wrap(std::atan2(to.y(), to.x()) - yaw_) + offset;
   d.text = what;

@@ -19,6 +19,25 @@ Ask AskOf(const Task& task) {
   return Ask::kRoom;
 }
 
+// Where to look at the recalled target from: on the line along which the target evidence
+// nearest it was seen, `radius` beyond the edge of its box.
+Vector2d RecallApproach(const RecallResult& r, double radius) {
+  const Vector2d target = r.target->head<2>();
+  std::optional<Vector2d> seen_from;
+  double nearest = kInf, half_extent = 0;
+  for (const Evidence& e : r.evidence) {
+    if (e.tier != EvidenceTier::kTarget || !e.region.box_3d) continue;
+    const Box3D& b = *e.region.box_3d;
+    const double d = (b.centre().head<2>() - target).norm();
+    if (d >= nearest) continue;
+    nearest = d;
+    seen_from = e.region.pose.position.head<2>();
+    half_extent = 0.5 * (b.max - b.min).head<2>().maxCoeff();
+  }
+  if (!seen_from) return target;
+  return ApproachPoint(target, *seen_from, radius + half_extent);
+}
+
 }  // namespace
 
 TaskRun::TaskRun(client::Client& client, Robot& robot, const AgentOptions& options,
@@ -225,8 +244,10 @@ void TaskRun::RecallMemory(const Frame& f, const std::string& why) {
                   ", I_explore=" + (r->explore ? "1" : "0") + " (" + r->explore_reason + ")";
   if (!r->explore && r->target) {
     goal_ = r->target->head<2>();
+    goal_view_ = RecallApproach(*r, o_.exploration.recall_goal_radius);
     goal_look_ = 0;
     result_.recall_goal = true;
+    result_.recall_targets.push_back(*goal_);
     memory_note_ += ", goal " + At(*goal_);
   }
 }

@@ -76,6 +76,7 @@ class TaskRun {
   StateStep TargetVerification();
   StateStep TargetApproaching();
   StateStep CheckReadyToAnswer();
+  std::optional<StateStep> CloserColourViews(Hypothesis& h, const std::string& colour);
   StateStep Reject(Hypothesis& h, const std::string& why);
   // Exploration's steps.
   Decision Explore(const Frame& f);
@@ -89,7 +90,7 @@ class TaskRun {
   // Decisions.
   Decision Drive(const Planner::Step& s, const std::string& what) const;
   Decision LookAround(const std::string& what) const;
-  Decision Face(const Hypothesis& h, double offset, const std::string& what) const;
+  Decision Face(const Eigen::Vector2d& xy, double offset, const std::string& what) const;
   Hypothesis& Candidate() { return objects_[static_cast<size_t>(candidate_)]; }
 
   client::Client& client_;
@@ -119,6 +120,7 @@ class TaskRun {
   int checks_ = 0;
   std::optional<RecallResult> recall_;
   std::optional<Eigen::Vector2d> goal_;
+  Eigen::Vector2d goal_view_;  // where to look at the recalled target from
   int goal_look_ = 0;
   bool goal_failed_ = false;
   std::string stale_episode_;

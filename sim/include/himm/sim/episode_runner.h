@@ -52,10 +52,20 @@ struct SubtaskReport {
   uint32_t steps = 0;
   int recalls = 0, prunes = 0;
   bool recall_goal = false, recall_stale = false;
+  // What stood at each recalled goal, from the house's truth (RecallTruth).
+  std::vector<std::string> recall_truth;
   int rules = 0;
   std::vector<std::string> moved;      // objects moved before this episode
   std::vector<agent::StepRecord> log;  // the agent's decisions (not in the JSON record)
 };
+
+// What the house held at a goal memory recalled for `task`, within kRecallTruthRadius of it:
+// "there" (a target of the task), "moved" (no target now, but one stood there at an earlier
+// episode of the house), "other instance" (another object of the target's category, e.g. of
+// another colour), "nothing" (memory was wrong: a mislabelled or false detection).
+inline constexpr double kRecallTruthRadius = 1.5;
+std::string RecallTruth(const EpisodePlan& plan, const House& house, const SimTask& task,
+                        const Eigen::Vector2d& goal);
 
 nlohmann::json ToJson(const SubtaskReport& r);
 Result<SubtaskReport> ReportFromJson(const nlohmann::json& j);

@@ -42,6 +42,12 @@ SimTask MakeEqaTask(const House& house, std::mt19937_64& rng);
 std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> TargetBoxes(const House& house,
                                                                      const SimTask& task);
 
+// How far `p` is from the footprint [lo, hi] (0 inside it).
+inline double FootprintDistance(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
+                                const Eigen::Vector2d& p) {
+  return (p.cwiseMax(lo).cwiseMin(hi) - p).norm();
+}
+
 // A free, reachable start for the robot.
 Eigen::Vector2d RandomStart(const House& house, std::mt19937_64& rng);
 

@@ -43,16 +43,20 @@ struct NavigationOptions {
 
 // Exploration: the opening look-around, frontiers, floor seen from afar, a recalled goal.
 struct ExplorationOptions {
-  uint32_t look_around_steps = 3;   // the task opens with this many look-around steps
-  uint32_t patience_steps = 8;      // before this step no frontier means look, not finish
-  double frontier_reach = 0.5;      // a frontier counts as reached this near its point (m)
-  int frontier_step_budget = 25;    // steps toward one frontier before choosing again
-  double dead_end_radius = 0.6;     // frontiers this near a given-up one are left out (m)
-  int frontier_retries = 2;         // times the given-up frontiers are tried once more
-  int min_floor_cells = 30;         // floor seen from afar: the smallest cluster worth a visit
-  double floor_penalty = 2.0;       // metres of path added to floor seen from afar
-  double recall_goal_radius = 1.0;  // a recalled target counts as reached this near (m)
-  int recall_goal_looks = 4;        // look-around steps at a recalled target before giving up
+  uint32_t look_around_steps = 3;  // the task opens with this many look-around steps
+  uint32_t patience_steps = 8;     // before this step no frontier means look, not finish
+  double frontier_reach = 0.5;     // a frontier counts as reached this near its point (m)
+  int frontier_step_budget = 25;   // steps toward one frontier before choosing again
+  double dead_end_radius = 0.6;    // frontiers this near a given-up one are left out (m)
+  int frontier_retries = 2;        // times the given-up frontiers are tried once more
+  int min_floor_cells = 30;        // floor seen from afar: the smallest cluster worth a visit
+  double floor_penalty = 2.0;      // metres of path added to floor seen from afar
+  // A recalled target is looked at from this far beyond its box's edge, on the line along
+  // which memory saw it (reached within recall_view_reach); when that place cannot be reached,
+  // from anywhere this near the target (m).
+  double recall_goal_radius = 1.0;
+  double recall_view_reach = 0.4;
+  int recall_goal_looks = 4;  // look-around steps at a recalled target before giving up
 };
 
 // Target verification: which sightings are one object, and when a candidate is rejected.
@@ -62,6 +66,9 @@ struct VerificationOptions {
   int max_unseen_steps = 3;         // steps in reach without seeing it before rejecting it
   double room_view_distance = 1.5;  // farther views say nothing of the object's room (m)
   int min_room_views = 2;           // a room is rejected only on at least this many views
+  // Colours read from afar are often wrong: a colour other than the one asked for rejects a
+  // candidate only when at least this many views from within close_distance mostly say so.
+  int min_colour_views = 2;
 };
 
 // Check ready to answer (EQA).
@@ -123,12 +130,13 @@ struct TaskResult {
   uint32_t steps = 0;
   double odometry_length = 0;  // metres the drive reported
   Decomposition decomposition;
-  int recalls = 0;                 // Recall calls
-  int prunes = 0;                  // PruneFrontiers calls
-  bool recall_goal = false;        // a recalled target became the goal
-  bool recall_stale = false;       // ... and the target was not there any more
-  std::vector<std::string> rules;  // the rules applied, as text
-  uint32_t map_refusals = 0;       // frames the agent's map could not integrate
+  int recalls = 0;                              // Recall calls
+  int prunes = 0;                               // PruneFrontiers calls
+  bool recall_goal = false;                     // a recalled target became the goal
+  bool recall_stale = false;                    // ... and the target was not there any more
+  std::vector<Eigen::Vector2d> recall_targets;  // every recalled target made the goal
+  std::vector<std::string> rules;               // the rules applied, as text
+  uint32_t map_refusals = 0;                    // frames the agent's map could not integrate
   std::vector<StepRecord> log;
   std::optional<OccupancyMap> map;
 };
