@@ -47,6 +47,7 @@ add_executable(himm_unit_tests
   unit/planner_test.cc
   unit/reasoner_test.cc
   unit/ros_interface_test.cc
+  unit/rule_extraction_test.cc
   unit/rule_retrieval_test.cc
   unit/service_codec_test.cc
   unit/semantic_index_test.cc

@@ -19,6 +19,10 @@ constexpr double kLookAhead = 1.5;
 constexpr double kLandmarkRadius = 1.5;
 // At most this many landmarks per rule: the most often seen.
 constexpr size_t kLandmarks = 3;
+// A target sighting counts as the ground truth's target this near where the ground truth
+// ended; objects and views this near the target are its company. Metres.
+constexpr double kTargetRadius = 2.0;
+constexpr double kCompanyRadius = 2.0;
 
 std::string Lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -33,14 +37,6 @@ std::string Normalised(const std::string& s) {
   }
   while (!out.empty() && out.back() == ' ') out.pop_back();
   while (!out.empty() && out.front() == ' ') out.erase(out.begin());
-  return out;
-}
-
-std::string Join(const std::vector<std::string>& items) {
-  std::string out;
-  for (size_t i = 0; i < items.size(); ++i) {
-    out += (i == 0 ? "" : i + 1 == items.size() ? " and " : ", ") + items[i];
-  }
   return out;
 }
 
@@ -74,8 +70,74 @@ Eigen::Vector2d PointAhead(const std::vector<Eigen::Vector3d>& line, const Eigen
   return at;
 }
 
-std::string StateAt(const ExtractionInput& in, size_t index) {
-  return std::string(ToString(in.steps[index].observation.cognitive_state));
+// The room type most views taken within `radius` of `xy` said (a place classifier's area
+// label); empty when none did.
+std::string RoomAt(const ExtractionInput& in, const Eigen::Vector2d& xy, double radius) {
+  std::map<std::string, int> votes;
+  for (const auto& s : in.steps) {
+    if ((s.observation.pose.position.head<2>() - xy).norm() > radius) continue;
+    for (const Region& r : s.observation.regions) {
+      if (IsArea(r.label)) ++votes[r.label];
+    }
+  }
+  std::string best;
+  int most = 0;
+  for (const auto& [room, n] : votes) {
+    if (n > most) {
+      most = n;
+      best = room;
+    }
+  }
+  return best;
+}
+
+struct Company {
+  std::string room;                  // the room type the target stood in
+  std::vector<std::string> objects;  // categories seen beside it, most often seen first
+  std::vector<uint32_t> steps;       // the steps that saw the target there
+};
+
+// What stood with the target the episode saw within kTargetRadius of where its ground truth
+// ended: the room type of the views that saw it from within kCompanyRadius, and the
+// categories (not areas, not the target's) whose boxes those views placed within
+// kCompanyRadius of it, seen in at least two views; at most kLandmarks.
+Company CompanyOf(const ExtractionInput& in, const std::string& target,
+                  const Eigen::Vector2d& end) {
+  Company c;
+  std::vector<Eigen::Vector2d> at;  // the target's box centres
+  for (const auto& s : in.steps) {
+    for (const Region& r : s.observation.regions) {
+      if (!r.box_3d || SplitLabel(r.label).first != target) continue;
+      const Eigen::Vector2d p = r.box_3d->centre().head<2>();
+      if ((p - end).norm() > kTargetRadius) continue;
+      at.push_back(p);
+      if (c.steps.empty() || c.steps.back() != s.observation.step)
+        c.steps.push_back(s.observation.step);
+    }
+  }
+  if (at.empty()) return c;
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector2d& p : at) centre += p;
+  centre /= static_cast<double>(at.size());
+  c.room = RoomAt(in, centre, kCompanyRadius);
+  std::map<std::string, int> views;
+  for (const auto& s : in.steps) {
+    std::set<std::string> here;
+    for (const Region& r : s.observation.regions) {
+      const std::string label = SplitLabel(r.label).first;
+      if (!r.box_3d || label.empty() || label == target || IsArea(label)) continue;
+      if ((r.box_3d->centre().head<2>() - centre).norm() <= kCompanyRadius) here.insert(label);
+    }
+    for (const std::string& l : here) ++views[l];
+  }
+  std::vector<std::pair<int, std::string>> ranked;
+  for (const auto& [label, n] : views) {
+    if (n >= 2) ranked.emplace_back(-n, label);
+  }
+  std::sort(ranked.begin(), ranked.end());
+  for (size_t k = 0; k < ranked.size() && k < kLandmarks; ++k)
+    c.objects.push_back(ranked[k].second);
+  return c;
 }
 
 }  // namespace
@@ -167,38 +229,45 @@ std::vector<RuleDraft> BuiltinExtractRules(const ExtractionInput& in) {
   const std::string about = e.category.empty() ? "" : " (" + e.category + ")";
 
   const std::string target_category = SplitLabel(target).first;
-  // 1. Where the ground truth went on at each deviation.
+  const std::string looking =
+      "looking for the " + target_category + ", with frontiers leading different ways";
+  // 1. The room type the ground truth went on into at each deviation. Object landmarks seen
+  // there are one house's furniture; the kind of room is what another house shares.
+  std::set<std::string> rooms_ahead;
+  std::vector<uint32_t> deviation_steps;
   for (uint32_t t : in.deviations.deviations) {
     if (t == 0 || t >= in.steps.size() || e.ground_truth_trajectory.size() < 2) continue;
     const Eigen::Vector3d on_track = in.steps[t - 1].observation.pose.position;
     const Eigen::Vector2d ahead = PointAhead(e.ground_truth_trajectory, on_track, kLookAhead);
-    // Objects seen from near that point, by how many views saw them; the target itself and
-    // areas (a place classifier's room labels) are not landmarks to turn toward.
-    std::map<std::string, int> views;
-    for (const auto& s : in.steps) {
-      if ((s.observation.pose.position.head<2>() - ahead).norm() > kLandmarkRadius) continue;
-      for (const Region& r : s.observation.regions) {
-        // By category: "red armchair" and "armchair" are one landmark to turn toward.
-        const std::string label = SplitLabel(r.label).first;
-        if (label.empty() || label == target_category || IsArea(label)) continue;
-        ++views[label];
-      }
+    const std::string room = RoomAt(in, ahead, kLandmarkRadius);
+    if (room.empty()) continue;
+    rooms_ahead.insert(room);
+    deviation_steps.push_back(in.steps[t].observation.step);
+  }
+  for (const std::string& room : rooms_ahead) {
+    out.push_back({"select_frontier", RuleForm::kSituationSuggestion, looking,
+                   "prefer the frontier into the " + room +
+                       ": a successful path went into one next, and turning away cost the search",
+                   deviation_steps, true});
+  }
+  // 4. The company the target keeps, where the ground truth ended: the room type it stood in
+  // and the objects seen beside it. One rule each, so episodes of other houses that agree
+  // merge into it.
+  if (!e.ground_truth_trajectory.empty()) {
+    const Eigen::Vector2d end = e.ground_truth_trajectory.back().head<2>();
+    const Company c = CompanyOf(in, target_category, end);
+    if (!c.room.empty()) {
+      out.push_back(
+          {"select_frontier", RuleForm::kSituationSuggestion, looking,
+           "prefer the frontier into the " + c.room + ": the " + target_category + " stood in one",
+           c.steps, true});
     }
-    std::vector<std::pair<int, std::string>> ranked;
-    for (const auto& [label, n] : views) ranked.emplace_back(-n, label);
-    std::sort(ranked.begin(), ranked.end());
-    std::set<std::string> seen;
-    for (size_t k = 0; k < ranked.size() && k < kLandmarks; ++k) seen.insert(ranked[k].second);
-    if (seen.empty()) continue;
-    RuleDraft d;
-    d.key = "select_frontier";
-    d.form = RuleForm::kSituationSuggestion;
-    d.when = "looking for the " + target + about + " in state " + StateAt(in, t) +
-             ", with frontiers leading different ways";
-    d.then = "prefer the frontier toward the " + Join({seen.begin(), seen.end()}) +
-             ": a successful path went there next, and turning away cost the search";
-    d.steps = {static_cast<uint32_t>(in.steps[t].observation.step)};
-    out.push_back(std::move(d));
+    for (const std::string& o : c.objects) {
+      out.push_back(
+          {"select_frontier", RuleForm::kSituationSuggestion, looking,
+           "prefer the frontier toward the " + o + ": the " + target_category + " stood beside one",
+           c.steps, true});
+    }
   }
 
   // 2 and 3. A wrong answer, with or without verification.
@@ -226,6 +295,7 @@ std::vector<RuleDraft> BuiltinExtractRules(const ExtractionInput& in) {
                e.outcome.answer + "' was wrong where '" + e.ground_truth_answer + "' was right";
       d.steps = verification;
     }
+    d.templated = true;
     out.push_back(std::move(d));
   }
   return out;

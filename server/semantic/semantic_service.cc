@@ -2,6 +2,7 @@
 // "Semantic Memory: Program-Style Enhanced Rule Extraction").
 
 #include <algorithm>
+#include <set>
 
 #include "himm/common/digest.h"
 #include "himm/server/embedders.h"
@@ -79,7 +80,8 @@ Status SemanticMemory::CheckRules(const std::vector<Rule>& rules) {
 }
 
 Result<std::vector<RuleWrite>> SemanticMemory::RuleWrites(std::vector<Rule> rules, uint32_t* added,
-                                                          uint32_t* merged) {
+                                                          uint32_t* merged,
+                                                          const std::set<std::string>& templated) {
   std::vector<RuleWrite> writes;
   std::vector<Rule> known;  // stored rules and those of this batch
   HIMM_ASSIGN_OR_RETURN(known, rules_.ListRules("", ""));
@@ -94,11 +96,12 @@ Result<std::vector<RuleWrite>> SemanticMemory::RuleWrites(std::vector<Rule> rule
     }
     // Near-duplicates (same key and form, nearly the same text) merge instead of piling up.
     const auto text = RuleTextVector(r);
+    const bool exact = templated.contains(r.rule_id);
     const Rule* twin = nullptr;
     for (size_t i = 0; i < known.size() && twin == nullptr; ++i) {
       const Rule& k = known[i];
       if (k.rule_id == r.rule_id ||
-          (k.key == r.key && k.form == r.form &&
+          (!exact && k.key == r.key && k.form == r.form &&
            CosineOf(known_text[i], text) >= options_.rule_merge_similarity)) {
         twin = &k;
       }
@@ -188,6 +191,10 @@ Result<ExtractionResult> SemanticMemory::ExtractRules(const std::string& episode
     }
   }
 
+  std::set<std::string> templated;
+  for (const RuleDraft& d : drafts) {
+    if (d.templated) templated.insert(RuleId(d.key, d.form, d.when, d.then));
+  }
   const std::vector<Rule> rules = RulesOfDrafts(std::move(drafts), episode);
   ExtractionRecord& rec = out.record;
   rec.episode_id = episode_id;
@@ -197,7 +204,8 @@ Result<ExtractionResult> SemanticMemory::ExtractRules(const std::string& episode
   rec.pseudocode = in.workflow.pseudocode;
   for (uint32_t t : in.deviations.deviations)
     rec.deviations.push_back(in.steps[t].observation.step);
-  HIMM_ASSIGN_OR_RETURN(auto writes, RuleWrites(rules, &rec.rules_added, &rec.rules_merged));
+  HIMM_ASSIGN_OR_RETURN(auto writes,
+                        RuleWrites(rules, &rec.rules_added, &rec.rules_merged, templated));
   HIMM_RETURN_IF_ERROR(rules_.ApplyRules(writes, rec));
   for (const RuleWrite& w : writes) {
     HIMM_ASSIGN_OR_RETURN(Rule stored, rules_.GetRule(w.rule.rule_id));

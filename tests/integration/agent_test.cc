@@ -39,9 +39,9 @@ class AgentTest : public ::testing::Test {
   }
 
   // Episode `episode` of test house `house` as the fleet schedules it with seed 3.
-  static sim::EpisodePlan Plan(int house, int episode) {
+  static sim::EpisodePlan Plan(int house, int episode, uint64_t seed = 3) {
     sim::FleetOptions o;
-    o.seed = 3;
+    o.seed = seed;
     o.robots = 1;
     o.test_houses = 3;
     o.episodes_per_house = 2;
@@ -131,10 +131,10 @@ TEST_F(AgentTest, ASecondVisitRecallsTheTargetAndWalksLess) {
 }
 
 // Every movable object moves between episodes 0 and 1: the robot of episode 1 is sent by
-// memory to where episode 0 saw the white laundry basket (its second subtask), finds it gone
-// and explores on; a robot running the same tasks after it is not sent to the old place.
+// memory to where episode 0 saw a backpack (its third subtask), finds it gone and explores
+// on; a robot running the same tasks after it is not sent to the old place.
 TEST_F(AgentTest, AfterARobotFindsAMovedTargetGoneTheNextIsNotSentToTheOldPlace) {
-  sim::EpisodePlan before = Plan(2, 0), visit = Plan(2, 1);
+  sim::EpisodePlan before = Plan(0, 0, 5), visit = Plan(0, 1, 5);
   before.move_probability = visit.move_probability = 1.0;
   wire::DdsOptions dds;
   auto server = Serve("moved", &dds);
@@ -143,10 +143,12 @@ TEST_F(AgentTest, AfterARobotFindsAMovedTargetGoneTheNextIsNotSentToTheOldPlace)
   auto first = sim::RunEpisode(*client, visit, Memory(true, false), "");
   ASSERT_TRUE(first.ok()) << first.status().ToString();
   ASSERT_EQ(first->size(), 3u);
-  const sim::SubtaskReport& misled = (*first)[1];
-  ASSERT_EQ(misled.task.instruction, "Find the white laundry basket in the bathroom.");
+  const sim::SubtaskReport& misled = (*first)[2];
+  ASSERT_EQ(misled.task.instruction, "Find a backpack.");
   ASSERT_TRUE(misled.recall_goal && misled.recall_stale)
-      << "memory had not seen the basket go yet: " << sim::EpisodeLine(misled);
+      << "memory had not seen the backpack go yet: " << sim::EpisodeLine(misled);
+  EXPECT_EQ(misled.recall_truth, std::vector<std::string>{"moved"})
+      << "the recalled backpack was one episode 0 saw, since moved";
 
   sim::EpisodePlan again = visit;
   again.repeat = 1;
@@ -154,10 +156,10 @@ TEST_F(AgentTest, AfterARobotFindsAMovedTargetGoneTheNextIsNotSentToTheOldPlace)
   auto second = sim::RunEpisode(*client, again, Memory(true, false), "");
   ASSERT_TRUE(second.ok()) << second.status().ToString();
   ASSERT_EQ(second->size(), 3u);
-  const sim::SubtaskReport& told = (*second)[1];
+  const sim::SubtaskReport& told = (*second)[2];
   EXPECT_EQ(told.episode_id, misled.episode_id + "-r1");
   EXPECT_FALSE(told.recall_goal && told.recall_stale)
-      << "sent again to where the basket was gone: " << sim::EpisodeLine(told);
+      << "sent again to where the backpack was gone: " << sim::EpisodeLine(told);
   EXPECT_EQ(server->Stop(SIGTERM), 0);
 }
 

@@ -43,7 +43,8 @@ class RulesTest : public ::testing::Test {
   }
 
   // A training episode whose robot left the ground-truth corridor (y = 2) three times, saw a
-  // rug where the corridor went on, and answered wrongly about the sofa without verifying.
+  // rug and a place it classified as a corridor where the corridor went on, and answered
+  // wrongly about the sofa without verifying.
   void StoreDeviatingEpisode(const std::string& id) {
     Episode e = SampleEpisode(id, "synthetic-room", "robot-1");
     e.instruction = "What color is the sofa?";
@@ -70,10 +71,17 @@ class RulesTest : public ::testing::Test {
       o.decision_log = "step " + std::to_string(s) + ": exploring toward the west";
       if (path[s].y() == 2.0) {
         Region r;
-        r.label = "rug";  // a landmark: the target itself is none
+        r.label = "rug";  // one house's furniture: no landmark that transfers
         r.score = 0.9f;
         r.box = {10, 20, 40, 30};
         o.regions.push_back(r);
+        // The place classifier's room, over the whole view: the kind of place the ground
+        // truth went on into.
+        Region room;
+        room.label = "corridor";
+        room.score = 0.8f;
+        room.box = {0, 0, static_cast<float>(kCamera.width), static_cast<float>(kCamera.height)};
+        o.regions.push_back(room);
       }
       auto ack = client_->Ingest(o);
       ASSERT_TRUE(ack.ok()) << ack.status().ToString();
@@ -136,7 +144,13 @@ TEST_F(RulesTest, ExtractOverTrainingEpisodesThenQueryPersistedRulesKeyedToTheWo
     EXPECT_EQ(r["sources"][0]["episode_id"], "train-dev-1");
     keys.insert(r["key"]);
   }
-  EXPECT_TRUE(keys.contains("select_frontier")) << "the deviations toward the rug";
+  EXPECT_TRUE(keys.contains("select_frontier")) << "the deviations into the corridor";
+  for (const auto& r : rules) {
+    if (r["key"] != "select_frontier") continue;
+    const std::string then = r["then"];
+    EXPECT_NE(then.find("into the corridor"), std::string::npos) << then;
+    EXPECT_EQ(then.find("rug"), std::string::npos) << "furniture does not transfer: " << then;
+  }
   EXPECT_TRUE(keys.contains("verify_target")) << "the wrong answer without verification";
 
   auto query = Ctl({"--json", "rules", "query", "What colour is the couch?", "-k", "3"});

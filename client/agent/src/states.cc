@@ -78,6 +78,7 @@ void TaskRun::Enter(CognitiveState next) {
       break;
     case S::kTargetVerification:
       unseen_ = 0;
+      looked_closer_ = false;
       break;
     case S::kCheckReadyToAnswer:
       checks_ = 0;
@@ -117,7 +118,20 @@ StateStep TaskRun::TargetVerification() {
     return Stay(Drive(s, "verify_target: approach the " + h.category + " at " + At(h.xy)));
   }
   if (!SeenNow(h)) {
-    if (++unseen_ > v.max_unseen_steps) return Reject(h, "not seen from close");
+    if (++unseen_ > v.max_unseen_steps) {
+      // Small or far objects are often missed from the verify distance: look from close
+      // before rejecting.
+      const std::string what = "verify_target: the " + h.category + " at " + At(h.xy) +
+                               " not seen from " + Fixed((h.xy - position_).norm()) + " m; ";
+      if (!looked_closer_) {
+        std::optional<StateStep> closer = Closer(h, what + "look from closer");
+        if (closer) return std::move(*closer);
+        looked_closer_ = true;
+        unseen_ = 0;
+      } else {
+        return Reject(h, "not seen from close");
+      }
+    }
     return Stay(Face(h.xy, 0, "verify_target: face the " + h.category + " at " + At(h.xy)));
   }
   const std::string colour = Majority(h.colours, VerifyDistance(), nullptr);
@@ -144,15 +158,14 @@ StateStep TaskRun::TargetVerification() {
 // candidate passes) when they mostly say the colour asked for, else a step closer or another
 // look.
 std::optional<StateStep> TaskRun::CloserColourViews(Hypothesis& h, const std::string& colour) {
-  const VerificationOptions& v = o_.verification;
-  const double close = std::min(o_.close_distance, VerifyDistance());
+  const double close = CloseDistance();
   int views = 0, agree = 0;
   for (const Vote& vote : h.colours) {
     if (vote.distance > close || vote.value.empty()) continue;
     ++views;
     agree += vote.value == want_colour_ ? 1 : 0;
   }
-  if (views >= v.min_colour_views) {
+  if (views >= o_.verification.min_colour_views) {
     if (2 * agree >= views) return std::nullopt;
     return Reject(h, "it is " + Majority(h.colours, close, nullptr) + ", not " + want_colour_ +
                          " (" + std::to_string(views - agree) + " of " + std::to_string(views) +
@@ -160,12 +173,22 @@ std::optional<StateStep> TaskRun::CloserColourViews(Hypothesis& h, const std::st
   }
   const std::string what = "verify_target: the " + h.category + " at " + At(h.xy) + " looks " +
                            colour + ", not " + want_colour_ + "; ";
-  if ((h.xy - position_).norm() <= close) return Stay(Face(h.xy, 0, what + "look again"));
+  if (std::optional<StateStep> closer = Closer(h, what + "look from closer")) {
+    return closer;
+  }
+  return Stay(Face(h.xy, 0, what + "look again"));
+}
+
+// A step to within the close distance of the candidate; nothing when it is there already, a
+// rejection when it cannot get there.
+std::optional<StateStep> TaskRun::Closer(Hypothesis& h, const std::string& what) {
+  const double close = CloseDistance();
+  if ((h.xy - position_).norm() <= close) return std::nullopt;
   Planner plan(*result_.map, position_, {h.xy}, bumps_, o_.navigation);
   const Planner::Step s =
-      plan.Toward(position_, yaw_, h.xy, close * v.approach_margin, o_.step_length);
-  if (!s.ok || Stuck()) return Reject(h, "it is " + colour + ", not " + want_colour_);
-  return Stay(Drive(s, what + "look from closer"));
+      plan.Toward(position_, yaw_, h.xy, close * o_.verification.approach_margin, o_.step_length);
+  if (!s.ok || Stuck()) return Reject(h, "cannot get close enough");
+  return Stay(Drive(s, what));
 }
 
 StateStep TaskRun::Reject(Hypothesis& h, const std::string& why) {
@@ -309,13 +332,7 @@ Decision TaskRun::SelectFrontier(Planner& plan) {
       ++unreachable;
       continue;
     }
-    std::string favour;
-    for (const Hypothesis& h : objects_) {
-      if ((h.xy - fr.point).norm() > o_.landmark_radius) continue;
-      for (const std::string& l : rules_.landmarks) {
-        if (Mentions(l, h.category)) favour = h.category;
-      }
-    }
+    const std::string favour = Favoured(fr);
     if (!favour.empty()) cost -= o_.landmark_bonus;
     if (fr.id >= kFloorIds) cost += x.floor_penalty;
     if (cost < best) {
@@ -332,6 +349,24 @@ Decision TaskRun::SelectFrontier(Planner& plan) {
   return Drive(s, "select_frontier: " + FrontierName(*frontier_) + " at " + At(frontier_->point) +
                       " (" + why + ", " + std::to_string(candidates.size()) + " candidates" + note +
                       ")");
+}
+
+// What a select_frontier rule favours a frontier for: an object it names seen near the
+// frontier ("the sink"), or a room it names (unless the instruction names another) where the
+// robot stood near it ("the kitchen"); empty when none.
+std::string TaskRun::Favoured(const Frontier& fr) const {
+  for (const std::string& l : rules_.landmarks) {
+    for (const Hypothesis& h : objects_) {
+      if ((h.xy - fr.point).norm() <= o_.landmark_radius && Mentions(l, h.category))
+        return h.category;
+    }
+    for (const auto& [xy, room] : room_trail_) {
+      // The room the instruction names outranks the one rules expect the target in.
+      if (!want_room_.empty() && room != want_room_) continue;
+      if ((xy - fr.point).norm() <= o_.landmark_radius && Mentions(l, room)) return room;
+    }
+  }
+  return "";
 }
 
 // No frontier to choose: look around while the map may still show some, retry the ones

@@ -144,6 +144,8 @@ double TaskRun::VerifyDistance() const {
   return rules_.verify_close ? o_.close_distance : o_.verify_distance;
 }
 
+double TaskRun::CloseDistance() const { return std::min(o_.close_distance, VerifyDistance()); }
+
 int TaskRun::AnswerVotes() const {
   return rules_.check_answer ? o_.rule_answer_votes : o_.answer_votes;
 }
@@ -158,6 +160,7 @@ void TaskRun::Perceive(const Frame& f) {
     map_note_ = "frame left out of the map (" + s.message() + ")";
   }
   seen_now_.clear();
+  if (!f.room.empty()) room_trail_.push_back({position_, Lower(f.room)});
   if (f.room != last_room_) {
     room_changed_ = !last_room_.empty();
     last_room_ = f.room;

@@ -66,6 +66,8 @@ class TaskRun {
   bool Stuck();
   double AnswerDistance() const;
   double VerifyDistance() const;
+  // Where colours and misses are judged from: the close distance, or nearer.
+  double CloseDistance() const;
   int AnswerVotes() const;
 
   // states.cc: the decision, one function per cognitive state, transitions in one table.
@@ -77,6 +79,8 @@ class TaskRun {
   StateStep TargetApproaching();
   StateStep CheckReadyToAnswer();
   std::optional<StateStep> CloserColourViews(Hypothesis& h, const std::string& colour);
+  std::string Favoured(const Frontier& fr) const;
+  std::optional<StateStep> Closer(Hypothesis& h, const std::string& what);
   StateStep Reject(Hypothesis& h, const std::string& why);
   // Exploration's steps.
   Decision Explore(const Frame& f);
@@ -111,12 +115,15 @@ class TaskRun {
   bool room_changed_ = false;
   uint32_t last_recall_step_ = 0;
   std::vector<Hypothesis> objects_;
+  // Where the robot stood and the room its place classifier said, every step it said one.
+  std::vector<std::pair<Eigen::Vector2d, std::string>> room_trail_;
   std::vector<size_t> seen_now_;
   CognitiveState state_ = CognitiveState::kExploration;
   // The state the step's decision was taken in (a step may end in the next state).
   CognitiveState acting_ = CognitiveState::kExploration;
   int candidate_ = -1;  // index into objects_ outside exploration
   int unseen_ = 0;
+  bool looked_closer_ = false;  // verification has been to the close distance
   int checks_ = 0;
   std::optional<RecallResult> recall_;
   std::optional<Eigen::Vector2d> goal_;

@@ -57,19 +57,25 @@ struct RuleDraft {
   RuleForm form = RuleForm::kIfThen;
   std::string when, then;
   std::vector<uint32_t> steps;  // the episode steps it explains
+  // From a template (the built-in extractor): only the same text is the same rule, however
+  // near another text of the template is.
+  bool templated = false;
 };
 
-// The built-in extractor's rules, from the deviations and the ground truth:
-//  1. Each deviation step t whose ground truth went on toward places the agent saw objects
-//     at: situation-suggestion on select_frontier — looking for the target, prefer the
-//     frontier toward those objects (the ground-truth path went there; the agent turned away
-//     at t). The landmarks are the (at most three) objects most often seen from near the
-//     ground truth 1.5 m on, less the target and areas. Deviations without such landmarks
-//     give no rule.
+// The built-in extractor's rules, from the deviations and the ground truth. Frontier rules
+// name what another house shares, kinds of room and the company a target keeps, not one
+// house's furniture along one path; their `when` names only the target's category, so
+// episodes of other houses (and other colours) that agree merge into one rule:
+//  1. Each deviation step t whose ground truth went on into a place the views near it
+//     classified (an area label, "kitchen"): situation-suggestion on select_frontier —
+//     looking for the target, prefer the frontier into that kind of room.
 //  2. A wrong answer given without any target-verification step: problem-solution on
 //     verify_target — verify the target from close before answering.
 //  3. A wrong answer given after verifying: situation-suggestion on check_ready_to_answer —
 //     check the answer against what the question asks.
+//  4. The target seen within 2 m of where the ground truth ended: select_frontier rules to
+//     prefer the frontier into the room type the views near it said, and toward each object
+//     (at most three, each seen in two views or more) whose box stood within 2 m of it.
 std::vector<RuleDraft> BuiltinExtractRules(const ExtractionInput& in);
 
 // The rule id for a rule's content: "rule-" and 16 hex digits.

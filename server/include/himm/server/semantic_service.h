@@ -6,6 +6,7 @@
 // semantic_memory.h holds P and the built-in extractor it drives through the reasoner.
 
 #include <mutex>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -48,9 +49,12 @@ class SemanticMemory {
 
  private:
   Result<ExtractionInput> ExtractionInputOf(const Episode& episode) const;
-  // The writes storing `rules` (new rules, or sources merged into near-duplicates).
+  // The writes storing `rules` (new rules, or sources merged into near-duplicates). Rules
+  // whose ids are in `templated` merge only into the same text: a template's texts differ in
+  // the few words that make them other rules ("toward the sink", "toward the refrigerator").
   Result<std::vector<RuleWrite>> RuleWrites(std::vector<Rule> rules, uint32_t* added,
-                                            uint32_t* merged);
+                                            uint32_t* merged,
+                                            const std::set<std::string>& templated = {});
 
   RuleStore& rules_;
   const EpisodeStore& episodes_;
