@@ -70,6 +70,20 @@ Eigen::Vector2d PointAhead(const std::vector<Eigen::Vector3d>& line, const Eigen
   return at;
 }
 
+// The (at most `k`) labels counted at least `min_count` times, most counted first, ties in
+// name order.
+std::vector<std::string> MostCounted(const std::map<std::string, int>& counts, int min_count,
+                                     size_t k) {
+  std::vector<std::pair<int, std::string>> ranked;
+  for (const auto& [label, n] : counts) {
+    if (n >= min_count) ranked.emplace_back(-n, label);
+  }
+  std::sort(ranked.begin(), ranked.end());
+  std::vector<std::string> out;
+  for (size_t i = 0; i < ranked.size() && i < k; ++i) out.push_back(ranked[i].second);
+  return out;
+}
+
 // The room type most views taken within `radius` of `xy` said (a place classifier's area
 // label); empty when none did.
 std::string RoomAt(const ExtractionInput& in, const Eigen::Vector2d& xy, double radius) {
@@ -77,18 +91,12 @@ std::string RoomAt(const ExtractionInput& in, const Eigen::Vector2d& xy, double 
   for (const auto& s : in.steps) {
     if ((s.observation.pose.position.head<2>() - xy).norm() > radius) continue;
     for (const Region& r : s.observation.regions) {
-      if (IsArea(r.label)) ++votes[r.label];
+      const std::string label = SplitLabel(r.label).first;
+      if (IsArea(label)) ++votes[label];
     }
   }
-  std::string best;
-  int most = 0;
-  for (const auto& [room, n] : votes) {
-    if (n > most) {
-      most = n;
-      best = room;
-    }
-  }
-  return best;
+  const std::vector<std::string> best = MostCounted(votes, 1, 1);
+  return best.empty() ? "" : best.front();
 }
 
 struct Company {
@@ -130,13 +138,7 @@ Company CompanyOf(const ExtractionInput& in, const std::string& target,
     }
     for (const std::string& l : here) ++views[l];
   }
-  std::vector<std::pair<int, std::string>> ranked;
-  for (const auto& [label, n] : views) {
-    if (n >= 2) ranked.emplace_back(-n, label);
-  }
-  std::sort(ranked.begin(), ranked.end());
-  for (size_t k = 0; k < ranked.size() && k < kLandmarks; ++k)
-    c.objects.push_back(ranked[k].second);
+  c.objects = MostCounted(views, 2, kLandmarks);
   return c;
 }
 
@@ -232,23 +234,21 @@ std::vector<RuleDraft> BuiltinExtractRules(const ExtractionInput& in) {
   const std::string looking =
       "looking for the " + target_category + ", with frontiers leading different ways";
   // 1. The room type the ground truth went on into at each deviation. Object landmarks seen
-  // there are one house's furniture; the kind of room is what another house shares.
-  std::set<std::string> rooms_ahead;
-  std::vector<uint32_t> deviation_steps;
+  // there are one house's furniture; the kind of room is what another house shares. Drafts
+  // of one room are one rule explaining all their steps (RulesOfDrafts).
   for (uint32_t t : in.deviations.deviations) {
     if (t == 0 || t >= in.steps.size() || e.ground_truth_trajectory.size() < 2) continue;
     const Eigen::Vector3d on_track = in.steps[t - 1].observation.pose.position;
     const Eigen::Vector2d ahead = PointAhead(e.ground_truth_trajectory, on_track, kLookAhead);
     const std::string room = RoomAt(in, ahead, kLandmarkRadius);
     if (room.empty()) continue;
-    rooms_ahead.insert(room);
-    deviation_steps.push_back(in.steps[t].observation.step);
-  }
-  for (const std::string& room : rooms_ahead) {
-    out.push_back({"select_frontier", RuleForm::kSituationSuggestion, looking,
+    out.push_back({"select_frontier",
+                   RuleForm::kSituationSuggestion,
+                   looking,
                    "prefer the frontier into the " + room +
                        ": a successful path went into one next, and turning away cost the search",
-                   deviation_steps, true});
+                   {in.steps[t].observation.step},
+                   true});
   }
   // 4. The company the target keeps, where the ground truth ended: the room type it stood in
   // and the objects seen beside it. One rule each, so episodes of other houses that agree

@@ -19,11 +19,13 @@ float CosineOf(const std::vector<float>& a, const std::vector<float>& b) {
 std::vector<float> RuleTextVector(const Rule& r) { return EmbedText(r.when + " " + r.then).values; }
 
 // The extractor's drafts as rules of `episode`: the same rule drawn from several deviations
-// is one rule explaining all their steps.
-std::vector<Rule> RulesOfDrafts(std::vector<RuleDraft> drafts, const Episode& episode) {
+// is one rule explaining all their steps. The ids of templated drafts go to `templated`.
+std::vector<Rule> RulesOfDrafts(std::vector<RuleDraft> drafts, const Episode& episode,
+                                std::set<std::string>* templated) {
   std::vector<Rule> rules;
   for (RuleDraft& d : drafts) {
     const std::string id = RuleId(d.key, d.form, d.when, d.then);
+    if (d.templated) templated->insert(id);
     auto same =
         std::find_if(rules.begin(), rules.end(), [&](const Rule& r) { return r.rule_id == id; });
     if (same != rules.end()) {
@@ -192,10 +194,7 @@ Result<ExtractionResult> SemanticMemory::ExtractRules(const std::string& episode
   }
 
   std::set<std::string> templated;
-  for (const RuleDraft& d : drafts) {
-    if (d.templated) templated.insert(RuleId(d.key, d.form, d.when, d.then));
-  }
-  const std::vector<Rule> rules = RulesOfDrafts(std::move(drafts), episode);
+  const std::vector<Rule> rules = RulesOfDrafts(std::move(drafts), episode, &templated);
   ExtractionRecord& rec = out.record;
   rec.episode_id = episode_id;
   rec.extractor = reasoner_->name() == "router" ? "reasoner" : std::string(reasoner_->name());

@@ -69,8 +69,9 @@ void WriteMapPng(const OccupancyMap& map, const std::string& file) {
   cv::imwrite(file, img(px & cv::Rect(0, 0, img.cols, img.rows)));
 }
 
-bool TargetNear(const House& house, const SimTask& task, const Eigen::Vector2d& goal) {
-  for (const auto& [lo, hi] : TargetBoxes(house, task)) {
+bool TargetNear(const std::vector<Object>& objects, const SimTask& task,
+                const Eigen::Vector2d& goal) {
+  for (const auto& [lo, hi] : TargetBoxes(objects, task)) {
     if (FootprintDistance(lo, hi, goal) <= kRecallTruthRadius) return true;
   }
   return false;
@@ -189,12 +190,11 @@ Result<SubtaskReport> ReportFromJson(const json& j) {
   }
 }
 
-std::string RecallTruth(const EpisodePlan& plan, const House& house, const SimTask& task,
-                        const Eigen::Vector2d& goal) {
-  if (TargetNear(house, task, goal)) return "there";
-  for (int e = 0; e < plan.episode; ++e) {
-    if (TargetNear(HouseAt(plan.house_id, plan.house_seed, e, plan.move_probability), task, goal))
-      return "moved";
+std::string RecallTruth(const House& house, const std::vector<std::vector<Object>>& earlier,
+                        const SimTask& task, const Eigen::Vector2d& goal) {
+  if (TargetNear(house.objects, task, goal)) return "there";
+  for (const std::vector<Object>& objects : earlier) {
+    if (TargetNear(objects, task, goal)) return "moved";
   }
   std::string category;
   for (const Object& o : house.objects) {
@@ -212,11 +212,16 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
                                               const agent::AgentOptions& options,
                                               const std::string& png_dir) {
   House house = HouseAt(plan.house_id, plan.house_seed, plan.episode, plan.move_probability);
+  // The objects as they stood at each earlier episode: what moved since the last, and what
+  // stood at a recalled goal before.
+  std::vector<std::vector<Object>> earlier;
+  for (int e = 0; e < plan.episode; ++e)
+    earlier.push_back(HouseAt(plan.house_id, plan.house_seed, e, plan.move_probability).objects);
   std::vector<std::string> moved;
-  if (plan.episode > 0) {
-    House before = HouseAt(plan.house_id, plan.house_seed, plan.episode - 1, plan.move_probability);
+  if (!earlier.empty()) {
+    const std::vector<Object>& before = earlier.back();
     for (size_t i = 0; i < house.objects.size(); ++i) {
-      if ((house.objects[i].min - before.objects[i].min).norm() > 1e-9)
+      if ((house.objects[i].min - before[i].min).norm() > 1e-9)
         moved.push_back(house.objects[i].id);
     }
   }
@@ -278,7 +283,7 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
     r.recall_goal = result->recall_goal;
     r.recall_stale = result->recall_stale;
     for (const Eigen::Vector2d& goal : result->recall_targets)
-      r.recall_truth.push_back(RecallTruth(plan, house, t, goal));
+      r.recall_truth.push_back(RecallTruth(house, earlier, t, goal));
     r.rules = static_cast<int>(result->rules.size());
     r.moved = moved;
     r.log = result->log;

@@ -111,8 +111,13 @@ SimTask MakeEqaTask(const House& h, std::mt19937_64& rng) {
 
 std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> TargetBoxes(const House& h,
                                                                      const SimTask& task) {
+  return TargetBoxes(h.objects, task);
+}
+
+std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> TargetBoxes(
+    const std::vector<Object>& objects, const SimTask& task) {
   std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> out;
-  for (const Object& o : h.objects) {
+  for (const Object& o : objects) {
     if (std::find(task.target_ids.begin(), task.target_ids.end(), o.id) != task.target_ids.end()) {
       out.emplace_back(o.min.head<2>(), o.max.head<2>());
     }

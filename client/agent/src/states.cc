@@ -119,18 +119,16 @@ StateStep TaskRun::TargetVerification() {
   }
   if (!SeenNow(h)) {
     if (++unseen_ > v.max_unseen_steps) {
+      if (looked_closer_) return Reject(h, "not seen from close");
       // Small or far objects are often missed from the verify distance: look from close
       // before rejecting.
-      const std::string what = "verify_target: the " + h.category + " at " + At(h.xy) +
-                               " not seen from " + Fixed((h.xy - position_).norm()) + " m; ";
-      if (!looked_closer_) {
-        std::optional<StateStep> closer = Closer(h, what + "look from closer");
-        if (closer) return std::move(*closer);
-        looked_closer_ = true;
-        unseen_ = 0;
-      } else {
-        return Reject(h, "not seen from close");
+      if (std::optional<StateStep> closer =
+              Closer(h, "verify_target: the " + h.category + " at " + At(h.xy) + " not seen from " +
+                            Fixed((h.xy - position_).norm()) + " m; look from closer")) {
+        return std::move(*closer);
       }
+      looked_closer_ = true;
+      unseen_ = 0;
     }
     return Stay(Face(h.xy, 0, "verify_target: face the " + h.category + " at " + At(h.xy)));
   }
@@ -262,9 +260,10 @@ Decision TaskRun::Explore(const Frame& f) {
   }
   room_changed_ = false;
   if (step_ < o_.exploration.look_around_steps && !goal_) return LookAround("look around");
-  Planner plan(*result_.map, position_,
-               goal_ ? std::vector<Vector2d>{*goal_, goal_view_} : std::vector<Vector2d>{}, bumps_,
-               o_.navigation);
+  std::vector<Vector2d> goals;
+  if (goal_) goals.push_back(*goal_);
+  if (goal_ && goal_view_) goals.push_back(*goal_view_);
+  Planner plan(*result_.map, position_, goals, bumps_, o_.navigation);
   if (goal_) {
     if (std::optional<Decision> d = TowardRecalledGoal(plan)) return *d;
   }
@@ -276,7 +275,11 @@ Decision TaskRun::Explore(const Frame& f) {
 // around there; nothing when the goal is given up (the memory is stale).
 std::optional<Decision> TaskRun::TowardRecalledGoal(Planner& plan) {
   const ExplorationOptions& x = o_.exploration;
-  Planner::Step s = plan.Toward(position_, yaw_, goal_view_, x.recall_view_reach, o_.step_length);
+  // Anywhere near the target when there is no place it was seen from, or that place cannot
+  // be reached.
+  Planner::Step s;
+  if (goal_view_)
+    s = plan.Toward(position_, yaw_, *goal_view_, x.recall_view_reach, o_.step_length);
   if (!s.ok) s = plan.Toward(position_, yaw_, *goal_, x.recall_goal_radius, o_.step_length);
   if (!s.ok || Stuck()) {
     GiveUpGoal("the recalled target cannot be reached");

@@ -20,8 +20,8 @@ Ask AskOf(const Task& task) {
 }
 
 // Where to look at the recalled target from: on the line along which the target evidence
-// nearest it was seen, `radius` beyond the edge of its box.
-Vector2d RecallApproach(const RecallResult& r, double radius) {
+// nearest it was seen, `radius` beyond the edge of its box; none when no evidence has a box.
+std::optional<Vector2d> RecallApproach(const RecallResult& r, double radius) {
   const Vector2d target = r.target->head<2>();
   std::optional<Vector2d> seen_from;
   double nearest = kInf, half_extent = 0;
@@ -34,7 +34,7 @@ Vector2d RecallApproach(const RecallResult& r, double radius) {
     seen_from = e.region.pose.position.head<2>();
     half_extent = 0.5 * (b.max - b.min).head<2>().maxCoeff();
   }
-  if (!seen_from) return target;
+  if (!seen_from) return std::nullopt;
   return ApproachPoint(target, *seen_from, radius + half_extent);
 }
 

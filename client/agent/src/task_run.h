@@ -127,7 +127,7 @@ class TaskRun {
   int checks_ = 0;
   std::optional<RecallResult> recall_;
   std::optional<Eigen::Vector2d> goal_;
-  Eigen::Vector2d goal_view_;  // where to look at the recalled target from
+  std::optional<Eigen::Vector2d> goal_view_;  // where to look at the recalled target from
   int goal_look_ = 0;
   bool goal_failed_ = false;
   std::string stale_episode_;

@@ -64,8 +64,9 @@ struct SubtaskReport {
 // episode of the house), "other instance" (another object of the target's category, e.g. of
 // another colour), "nothing" (memory was wrong: a mislabelled or false detection).
 inline constexpr double kRecallTruthRadius = 1.5;
-std::string RecallTruth(const EpisodePlan& plan, const House& house, const SimTask& task,
-                        const Eigen::Vector2d& goal);
+// `earlier`: the house's objects at each episode before this one, oldest first.
+std::string RecallTruth(const House& house, const std::vector<std::vector<Object>>& earlier,
+                        const SimTask& task, const Eigen::Vector2d& goal);
 
 nlohmann::json ToJson(const SubtaskReport& r);
 Result<SubtaskReport> ReportFromJson(const nlohmann::json& j);

@@ -41,6 +41,9 @@ SimTask MakeEqaTask(const House& house, std::mt19937_64& rng);
 // The footprints of a task's targets, as Geodesic takes them.
 std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> TargetBoxes(const House& house,
                                                                      const SimTask& task);
+// ... among `objects` (a house's at some episode of its history).
+std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> TargetBoxes(
+    const std::vector<Object>& objects, const SimTask& task);
 
 // How far `p` is from the footprint [lo, hi] (0 inside it).
 inline double FootprintDistance(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
