@@ -73,16 +73,17 @@ struct Figures {
 std::string Self() { return himm::SelfPath("himm-bench-service"); }
 
 // The stages himmd runs for each observation, timed one at a time on one thread: where an
-// observation's CPU goes (docs/benchmarks.md). himmd decodes the depth twice: to validate it
-// (and compute region boxes) and again in the map builder, from the stored row.
+// observation's CPU goes (docs/benchmarks.md). The depth is decoded once, by validation; the
+// region boxes and the map builder take that decode (the map builder reads the stored row only
+// past its budget, maps.decoded_depth_bytes). The colour image is decoded as large as the
+// built-in image embedder needs.
 struct Stage {
   std::string name;
   double ms = 0;  // mean per observation
-  int times = 1;  // runs per observation in himmd
 };
 
 std::vector<Stage> StageBreakdown(const std::vector<himm::Observation>& obs) {
-  std::vector<Stage> stages = {{"rgb JPEG decode"},          {"depth PNG decode", 0, 2},
+  std::vector<Stage> stages = {{"rgb JPEG decode (scaled)"}, {"depth PNG decode"},
                                {"built-in image embedding"}, {"region 3D boxes"},
                                {"content digest"},           {"map integration"}};
   himm::OccupancyMap map;
@@ -93,7 +94,8 @@ std::vector<Stage> StageBreakdown(const std::vector<himm::Observation>& obs) {
       s.ms += static_cast<double>(now - t) * 1e-6 / static_cast<double>(obs.size());
       t = now;
     };
-    auto bgr = himm::DecodeRgb(o.rgb);
+    auto bgr = himm::DecodeRgbAtLeast(o.rgb, cv::Size(himm::server::kBuiltinImageInputWidth,
+                                                      himm::server::kBuiltinImageInputHeight));
     lap(stages[0]);
     auto depth = himm::DecodeDepth(o.depth, static_cast<int>(o.intrinsics.width),
                                    static_cast<int>(o.intrinsics.height));
@@ -240,7 +242,7 @@ struct Results {
 // Were the stages all an observation cost: its CPU, ms.
 double StagesMs(const std::vector<Stage>& stages) {
   double ms = 0;
-  for (const Stage& st : stages) ms += st.ms * st.times;
+  for (const Stage& st : stages) ms += st.ms;
   return ms;
 }
 
@@ -268,7 +270,7 @@ nlohmann::json ResultsJson(const Results& r) {
       {"status_ratio_p99_dds_vs_raw_echo", dds.status.p99_us / dds.raw_echo.p99_us},
       {"window", r.window},
       {"settings", r.settings}};
-  for (const Stage& st : r.stages) j["stages_ms"][st.name] = st.ms * st.times;
+  for (const Stage& st : r.stages) j["stages_ms"][st.name] = st.ms;
   // Were these stages all an observation cost, two cores would ingest this many per second.
   j["stages_bound_obs_per_s_2_cores"] = 2e3 / StagesMs(r.stages);
   if (r.secure) {
@@ -304,8 +306,7 @@ void PrintResults(const Results& r) {
               dds.status_bytes.first, dds.status_bytes.second);
   std::printf("per observation, one thread (ms):\n");
   for (const Stage& st : r.stages) {
-    std::printf("  %-36s %8.2f%s\n", st.name.c_str(), st.ms * st.times,
-                st.times > 1 ? "  (twice)" : "");
+    std::printf("  %-36s %8.2f\n", st.name.c_str(), st.ms);
   }
   std::printf("  %-36s %8.2f  -> at most %.0f obs/s on 2 cores\n\n", "these stages",
               StagesMs(r.stages), 2e3 / StagesMs(r.stages));

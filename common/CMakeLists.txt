@@ -13,6 +13,7 @@ add_library(himm_common STATIC
   src/camera.cc
   src/child_process.cc
   src/clock.cc
+  src/depth_png.cc
   src/digest.cc
   src/durable_file.cc
   src/episode_format.cc
@@ -31,6 +32,6 @@ target_include_directories(himm_common PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(himm_common
   PUBLIC Eigen3::Eigen opencv_core nlohmann_json::nlohmann_json
-  PRIVATE opencv_imgcodecs opencv_imgproc himm_proto spdlog::spdlog)
+  PRIVATE opencv_imgcodecs opencv_imgproc himm_proto spdlog::spdlog PkgConfig::DEFLATE)
 set_target_properties(himm_common PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(himm::common ALIAS himm_common)

@@ -39,6 +39,6 @@ set(CPACK_COMPONENT_DEV_DESCRIPTION
     "himm SDK: libhimm_client and libhimm_agent, headers, CMake package, pkg-config")
 # What find_package(himm) and the headers need at build time.
 set(CPACK_DEBIAN_DEV_PACKAGE_DEPENDS
-    "libfastrtps-dev, libfastcdr-dev, libeigen3-dev, libopencv-dev, nlohmann-json3-dev, libprotobuf-dev, libspdlog-dev")
+    "libfastrtps-dev, libfastcdr-dev, libeigen3-dev, libopencv-dev, libdeflate-dev, nlohmann-json3-dev, libprotobuf-dev, libspdlog-dev")
 
 include(CPack)

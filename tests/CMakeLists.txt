@@ -36,6 +36,7 @@ add_executable(himm_unit_tests
   unit/codec_test.cc
   unit/config_test.cc
   unit/decomposition_test.cc
+  unit/depth_png_test.cc
   unit/deviation_test.cc
   unit/embedders_test.cc
   unit/episode_format_test.cc
@@ -64,6 +65,7 @@ target_link_libraries(himm_unit_tests PRIVATE
   himm_test_util himm_synthetic_room himm_cdr_samples himm_server_core himm_store himm_wire himm_sim
   SQLite::SQLite3
   opencv_imgcodecs
+  PkgConfig::DEFLATE
   GTest::gtest_main)
 gtest_discover_tests(himm_unit_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit)
 

@@ -2,8 +2,12 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
+
+#include "depth_png.h"
 
 namespace himm {
 namespace {
@@ -62,8 +66,9 @@ Result<cv::Size> JpegSize(const std::vector<uint8_t>& b) {
   return Status::InvalidArgument("JPEG has no frame header");
 }
 
-Result<cv::Mat> Decode(const std::vector<uint8_t>& bytes, int flags, std::string_view what,
-                       uint32_t max_side) {
+// The size the header declares, refused past `max_side` before anything is decoded.
+Result<cv::Size> DeclaredSize(const std::vector<uint8_t>& bytes, std::string_view what,
+                              uint32_t max_side) {
   auto header = ImageHeaderSize(bytes);
   if (!header.ok()) {
     return Status::InvalidArgument(std::string(what) +
@@ -76,6 +81,12 @@ Result<cv::Mat> Decode(const std::vector<uint8_t>& bytes, int flags, std::string
                                    "x" + std::to_string(size.height) + " pixels; at most " +
                                    std::to_string(max_side) + " a side are accepted");
   }
+  return size;
+}
+
+Result<cv::Mat> Decode(const std::vector<uint8_t>& bytes, int flags, std::string_view what,
+                       uint32_t max_side) {
+  HIMM_RETURN_IF_ERROR(DeclaredSize(bytes, what, max_side).status());
   cv::Mat decoded;
   try {
     decoded = cv::imdecode(cv::_InputArray(bytes.data(), static_cast<int>(bytes.size())), flags);
@@ -104,6 +115,10 @@ ImageEncoding SniffRgbEncoding(const std::vector<uint8_t>& bytes) {
 }
 
 Result<cv::Mat> DecodeRgb(const Image& image, uint32_t max_side) {
+  return DecodeRgbAtLeast(image, cv::Size(std::numeric_limits<int>::max(), 0), max_side);
+}
+
+Result<cv::Mat> DecodeRgbAtLeast(const Image& image, cv::Size at_least, uint32_t max_side) {
   if (image.encoding != ImageEncoding::kJpeg && image.encoding != ImageEncoding::kPng) {
     return Status::InvalidArgument("rgb encoding must be jpeg or png, not '" +
                                    std::string(ToString(image.encoding)) + "'");
@@ -112,7 +127,27 @@ Result<cv::Mat> DecodeRgb(const Image& image, uint32_t max_side) {
     return Status::InvalidArgument("rgb bytes are not a " + std::string(ToString(image.encoding)) +
                                    " image");
   }
-  HIMM_ASSIGN_OR_RETURN(cv::Mat bgr, Decode(image.data, cv::IMREAD_COLOR, "rgb image", max_side));
+  HIMM_ASSIGN_OR_RETURN(const cv::Size size, DeclaredSize(image.data, "rgb image", max_side));
+  // libjpeg's DCT scaling gives ceil(side / n) pixels a side.
+  auto scaled = [&](int n) {
+    return cv::Size((size.width + n - 1) / n, (size.height + n - 1) / n);
+  };
+  int n = 1;
+  if (image.encoding == ImageEncoding::kJpeg) {
+    while (n < 8 && scaled(2 * n).width >= at_least.width &&
+           scaled(2 * n).height >= at_least.height) {
+      n *= 2;
+    }
+  }
+  static constexpr int kFlags[9] = {
+      0, cv::IMREAD_COLOR,          cv::IMREAD_REDUCED_COLOR_2, 0, cv::IMREAD_REDUCED_COLOR_4, 0, 0,
+      0, cv::IMREAD_REDUCED_COLOR_8};
+  HIMM_ASSIGN_OR_RETURN(cv::Mat bgr, Decode(image.data, kFlags[n], "rgb image", max_side));
+  if (bgr.size() != scaled(n)) {
+    return Status::InvalidArgument("rgb image decoded to " + std::to_string(bgr.cols) + "x" +
+                                   std::to_string(bgr.rows) + " pixels; its header declares " +
+                                   std::to_string(size.width) + "x" + std::to_string(size.height));
+  }
   return bgr;
 }
 
@@ -120,6 +155,10 @@ Result<cv::Mat> DecodeDepth(const Image& image, int width, int height, uint32_t 
   switch (image.encoding) {
     case ImageEncoding::kPng16Mm: {
       if (!IsPng(image.data)) return Status::InvalidArgument("depth bytes are not a PNG image");
+      HIMM_RETURN_IF_ERROR(DeclaredSize(image.data, "depth image", max_side).status());
+      HIMM_ASSIGN_OR_RETURN(std::optional<cv::Mat> read, ReadDepthPng(image.data));
+      if (read) return std::move(*read);
+      // Interlaced: libpng's.
       HIMM_ASSIGN_OR_RETURN(cv::Mat raw,
                             Decode(image.data, cv::IMREAD_UNCHANGED, "depth image", max_side));
       if (raw.type() != CV_16UC1) {

@@ -275,8 +275,12 @@ Status ValidateObservation(const Observation& obs, const ValidationLimits& limit
   if (obs.rgb.encoding == ImageEncoding::kJpeg || obs.rgb.encoding == ImageEncoding::kPng) {
     HIMM_RETURN_IF_ERROR(CheckHeaderSize(obs.rgb.data, obs.intrinsics, "rgb image"));
   }
-  HIMM_ASSIGN_OR_RETURN(cv::Mat rgb, DecodeRgb(obs.rgb, limits.max_image_side));
-  HIMM_RETURN_IF_ERROR(CheckSize(rgb, obs.intrinsics, "rgb image"));
+  // Decoded only as large as its reader needs: the header's size is the image's (checked
+  // above), and DecodeRgbAtLeast checks that the pixels decode to it.
+  HIMM_ASSIGN_OR_RETURN(
+      cv::Mat rgb,
+      DecodeRgbAtLeast(obs.rgb, decoded != nullptr ? decoded->bgr_at_least : cv::Size(),
+                       limits.max_image_side));
   cv::Mat depth;
   if (!obs.depth.empty()) {
     if (obs.depth.encoding == ImageEncoding::kPng16Mm) {
@@ -292,7 +296,10 @@ Status ValidateObservation(const Observation& obs, const ValidationLimits& limit
     HIMM_RETURN_IF_ERROR(CheckRegion(obs.regions[i], "regions[" + std::to_string(i) + "]",
                                      obs.intrinsics, limits, dimension_of));
   }
-  if (decoded != nullptr) *decoded = {std::move(rgb), std::move(depth)};
+  if (decoded != nullptr) {
+    decoded->bgr = std::move(rgb);
+    decoded->depth = std::move(depth);
+  }
   return Status::Ok();
 }
 

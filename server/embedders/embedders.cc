@@ -61,7 +61,8 @@ Result<Embedding> EmbedImage(const cv::Mat& bgr) {
   cv::Mat colour = bgr.channels() == 3 ? bgr : cv::Mat();
   if (colour.empty()) cv::cvtColor(bgr, colour, cv::COLOR_GRAY2BGR);
   cv::Mat small, hsv, grey;
-  cv::resize(colour, small, cv::Size(128, 96), 0, 0, cv::INTER_AREA);
+  cv::resize(colour, small, cv::Size(kBuiltinImageInputWidth, kBuiltinImageInputHeight), 0, 0,
+             cv::INTER_AREA);
   cv::cvtColor(small, hsv, cv::COLOR_BGR2HSV);
   cv::cvtColor(small, grey, cv::COLOR_BGR2GRAY);
   cv::Mat gx, gy;

@@ -85,6 +85,12 @@ Result<std::vector<std::vector<float>>> SpaceEmbedders::EmbedTexts(
   return out;
 }
 
+cv::Size SpaceEmbedders::DecodedImageSize(const std::string& space) const {
+  const Provider* p = Find(space);
+  if (p == nullptr || !p->builtin_image) return {};
+  return {kBuiltinImageInputWidth, kBuiltinImageInputHeight};
+}
+
 Result<std::vector<float>> SpaceEmbedders::EmbedImage(const std::string& space,
                                                       const Image& encoded,
                                                       const cv::Mat& bgr) const {

@@ -160,7 +160,8 @@ Result<std::map<std::string, int>> EpisodicMemory::RecallCandidates(const Recall
   if (!q.global_embedding.empty() && q.global_embedding.space == space) {
     query = q.global_embedding.values;
   } else if (!q.rgb.empty()) {
-    HIMM_ASSIGN_OR_RETURN(cv::Mat bgr, DecodeRgb(q.rgb));
+    HIMM_ASSIGN_OR_RETURN(cv::Mat bgr,
+                          DecodeRgbAtLeast(q.rgb, embedders_->DecodedImageSize(space)));
     HIMM_ASSIGN_OR_RETURN(query, embedders_->EmbedImage(space, q.rgb, bgr));
   } else {
     return Status::InvalidArgument("send the current view (rgb) or its global embedding in '" +

@@ -72,10 +72,15 @@ void MemoryService::EmitForEpisode(MemoryEvent e, const Episode* episode) {
   Emit(std::move(e));
 }
 
+bool MemoryService::WillEmbedImage(const Observation& o) const {
+  const std::string& space = semantic_.image_space;
+  return semantic_.embed_images && o.global_embedding.empty() && embedders_ != nullptr &&
+         embedders_->CanEmbedImages(space) && store_.vectors().SpaceDimension(space);
+}
+
 void MemoryService::Enrich(Observation& o, const DecodedImages& images) const {
   const std::string& image_space = semantic_.image_space;
-  if (semantic_.embed_images && o.global_embedding.empty() && embedders_ != nullptr &&
-      embedders_->CanEmbedImages(image_space) && store_.vectors().SpaceDimension(image_space)) {
+  if (WillEmbedImage(o)) {
     if (auto v = embedders_->EmbedImage(image_space, o.rgb, images.bgr); v.ok()) {
       o.global_embedding = Embedding{image_space, std::move(v).value()};
     } else {
@@ -124,6 +129,8 @@ void MemoryService::EmbedRegionLabels(Observation& o) const {
 
 Result<IngestResult> MemoryService::IngestObservation(const Observation& sent) {
   DecodedImages images;
+  if (WillEmbedImage(sent))
+    images.bgr_at_least = embedders_->DecodedImageSize(semantic_.image_space);
   HIMM_RETURN_IF_ERROR(ValidateObservation(
       sent, limits_,
       [this](std::string_view space) { return store_.vectors().SpaceDimension(space); }, &images));

@@ -1,5 +1,7 @@
 // libFuzzer target: the image decoders every observation goes through. The first byte
-// picks colour JPEG, colour PNG, 16-bit depth PNG, raw float depth or the header reader.
+// picks colour JPEG (in full, and at the scale himmd decodes for its image embedder), colour
+// PNG, 16-bit depth PNG (himm's reader over libdeflate, libpng for interlaced ones), raw
+// float depth or the header reader.
 // Images are capped at 512 pixels a side here so that each run stays fast; the cap is
 // checked from the header before decoding, which is itself under test.
 
@@ -17,6 +19,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     case 0:
       image.encoding = himm::ImageEncoding::kJpeg;
       (void)himm::DecodeRgb(image, kMaxSide);
+      (void)himm::DecodeRgbAtLeast(image, cv::Size(128, 96), kMaxSide);
       break;
     case 1:
       image.encoding = himm::ImageEncoding::kPng;

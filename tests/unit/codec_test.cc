@@ -48,6 +48,57 @@ TEST(ImageCodecTest, SniffsAndDecodesColour) {
   EXPECT_FALSE(DecodeRgb(mislabelled).ok());
 }
 
+// A 640 x 480 camera-like JPEG: gradients and sensor noise.
+Image CameraJpeg() {
+  cv::Mat bgr(480, 640, CV_8UC3);
+  cv::RNG rng(3);
+  for (int y = 0; y < bgr.rows; ++y) {
+    for (int x = 0; x < bgr.cols; ++x) {
+      bgr.at<cv::Vec3b>(y, x) = cv::Vec3b(static_cast<uint8_t>(x / 3), static_cast<uint8_t>(y / 2),
+                                          static_cast<uint8_t>(rng.uniform(0, 60) + 100));
+    }
+  }
+  return *EncodeRgb(bgr, ImageEncoding::kJpeg);
+}
+
+TEST(ImageCodecTest, AJpegDecodesAtTheSmallestScaleThatKeepsTheSizeAsked) {
+  const Image jpeg = CameraJpeg();
+  auto size = [&](cv::Size at_least) {
+    auto m = DecodeRgbAtLeast(jpeg, at_least);
+    EXPECT_TRUE(m.ok()) << m.status().ToString();
+    return m.ok() ? m->size() : cv::Size();
+  };
+  EXPECT_EQ(size({128, 96}), cv::Size(160, 120));
+  EXPECT_EQ(size({161, 96}), cv::Size(320, 240));
+  EXPECT_EQ(size({0, 0}), cv::Size(80, 60));
+  EXPECT_EQ(size({640, 1}), cv::Size(640, 480));
+  EXPECT_EQ(size({641, 1}), cv::Size(640, 480));
+  EXPECT_EQ(DecodeRgb(jpeg)->size(), cv::Size(640, 480));
+  // A PNG has no cheaper scale: it decodes in full.
+  auto png = EncodeRgb(*DecodeRgb(jpeg), ImageEncoding::kPng);
+  EXPECT_EQ(DecodeRgbAtLeast(*png, {0, 0})->size(), cv::Size(640, 480));
+  // 33 x 17 at 1/8 is 5 x 3 (ceil), as libjpeg scales.
+  auto odd = EncodeRgb(cv::Mat(17, 33, CV_8UC3, cv::Scalar(9, 99, 199)), ImageEncoding::kJpeg);
+  EXPECT_EQ(DecodeRgbAtLeast(*odd, {0, 0})->size(), cv::Size(5, 3));
+}
+
+TEST(ImageCodecTest, AScaledDecodeRefusesWhatAFullDecodeRefuses) {
+  const Image jpeg = CameraJpeg();
+  // Cut inside the headers.
+  for (size_t n : {size_t{2}, size_t{20}, size_t{150}}) {
+    Image cut = jpeg;
+    cut.data.resize(n);
+    EXPECT_FALSE(DecodeRgb(cut).ok()) << n;
+    EXPECT_FALSE(DecodeRgbAtLeast(cut, {0, 0}).ok()) << n;
+  }
+  Image mislabelled = jpeg;
+  mislabelled.encoding = ImageEncoding::kPng;
+  EXPECT_FALSE(DecodeRgbAtLeast(mislabelled, {0, 0}).ok());
+  Image huge = jpeg;
+  EXPECT_NE(DecodeRgbAtLeast(huge, {0, 0}, 320).status().message().find("at most 320 a side"),
+            std::string::npos);
+}
+
 TEST(DigestTest, TellsContentApart) {
   auto a = testing::SampleObservation("ep", 1);
   auto b = a;

@@ -42,6 +42,22 @@ TEST(ImageEmbedderTest, IsAUnitVectorOfTheDeclaredSizeAndDeterministic) {
   EXPECT_FALSE(EmbedImage(cv::Mat(10, 10, CV_32FC3)).ok());
 }
 
+TEST(ImageEmbedderTest, AJpegDecodedAtItsInputSizeEmbedsAsTheFullImage) {
+  // What himmd does with a 640 x 480 JPEG (decoded at 1/4, DecodeRgbAtLeast) against the full
+  // decode: the embedding resizes both to 128 x 96.
+  const Intrinsics vga = testing::PinholeIntrinsics(640, 480, 90);
+  for (double yaw : {0.0, 1.0, 2.5}) {
+    auto jpeg = EncodeRgb(testing::RenderRoom(testing::LevelCamera({3, 2, 1.2}, yaw), vga).bgr,
+                          ImageEncoding::kJpeg);
+    auto scaled = DecodeRgbAtLeast(*jpeg, {kBuiltinImageInputWidth, kBuiltinImageInputHeight});
+    ASSERT_EQ(scaled->size(), cv::Size(160, 120));
+    const auto a = EmbedImage(*DecodeRgb(*jpeg))->values, b = EmbedImage(*scaled)->values;
+    double dot = 0;
+    for (size_t i = 0; i < a.size(); ++i) dot += static_cast<double>(a[i]) * b[i];
+    EXPECT_GT(dot, 0.995) << yaw;
+  }
+}
+
 TEST(ImageEmbedderTest, TwoViewsOfOnePlaceScoreHigherThanViewsOfOtherPlaces) {
   // Eight places: the room's centre looking in eight directions. A second view of each place,
   // from 0.25 m away, 6 degrees turned and with sensor noise, must be most similar to its own.

@@ -23,8 +23,17 @@ Result<cv::Size> ImageHeaderSize(const std::vector<uint8_t>& bytes);
 // cannot be decoded.
 Result<cv::Mat> DecodeRgb(const Image& image, uint32_t max_side = kDefaultMaxImageSide);
 
+// As DecodeRgb, for a reader that needs only `at_least` pixels a side: a JPEG decodes at the
+// smallest of its DCT scales (1/2, 1/4, 1/8; ceil(side / n) pixels) that keeps that many, for
+// a fraction of the cost of a full decode; a PNG decodes in full. Every entropy-coded block is
+// still parsed at any scale, so a damaged JPEG is refused as at full size; {0, 0} decodes
+// at 1/8, for a caller that only checks the image.
+Result<cv::Mat> DecodeRgbAtLeast(const Image& image, cv::Size at_least,
+                                 uint32_t max_side = kDefaultMaxImageSide);
+
 // Decodes a depth image into CV_32FC1 metres (0 = no reading). "png16_mm" must be a 16-bit
-// single-channel PNG of at most `max_side` pixels a side; "f32_m" must hold exactly
+// single-channel PNG of at most `max_side` pixels a side (read by himm's own PNG reader over
+// libdeflate, interlaced ones by libpng); "f32_m" must hold exactly
 // width*height little-endian floats, so the expected size is needed. Fails with
 // INVALID_ARGUMENT otherwise.
 Result<cv::Mat> DecodeDepth(const Image& image, int width, int height,

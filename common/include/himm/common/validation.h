@@ -75,7 +75,10 @@ size_t ObservationPayloadBytes(const Observation& obs);
 // `dimension_of`.
 // The images validation decoded, handed on so that nobody decodes them twice.
 struct DecodedImages {
-  cv::Mat bgr;    // CV_8UC3
+  // Set by the caller: how large `bgr` must be for what reads it (DecodeRgbAtLeast); the
+  // default decodes a JPEG at 1/8, enough to check it.
+  cv::Size bgr_at_least;
+  cv::Mat bgr;    // CV_8UC3, at least `bgr_at_least` (a JPEG at a DCT scale, a PNG in full)
   cv::Mat depth;  // CV_32FC1 metres, empty when the observation has no depth
 };
 

@@ -31,6 +31,10 @@ inline constexpr std::string_view kBuiltinTextSpace = "himm-text-v1";
 inline constexpr uint32_t kBuiltinImageDimension = 256;
 inline constexpr uint32_t kBuiltinTextDimension = 256;
 
+// The size the built-in image embedder resizes every image to: a larger decode is wasted.
+inline constexpr int kBuiltinImageInputWidth = 128;
+inline constexpr int kBuiltinImageInputHeight = 96;
+
 // Embeds a BGR image (any size). INVALID_ARGUMENT for an empty or non-8-bit image.
 Result<Embedding> EmbedImage(const cv::Mat& bgr);
 // Embeds text; empty text gives the zero vector.

@@ -122,6 +122,8 @@ class MemoryService {
   Store& store_;
   // Fills in the embeddings and boxes the client left out (see SemanticOptions).
   void Enrich(Observation& obs, const DecodedImages& images) const;
+  // Whether Enrich embeds the observation's image (it came without a global embedding).
+  bool WillEmbedImage(const Observation& obs) const;
   void EmbedRegionLabels(Observation& obs) const;
 
   // Tells the sink about a change, stamped now; ForEpisode adds the robot and environment

@@ -44,6 +44,9 @@ class SpaceEmbedders {
   // built-in embedder. FAILED_PRECONDITION for a space images cannot be embedded into here.
   Result<std::vector<float>> EmbedImage(const std::string& space, const Image& encoded,
                                         const cv::Mat& bgr) const;
+  // How many pixels a side EmbedImage needs `bgr` to have for `space` (DecodeRgbAtLeast):
+  // the built-in embedder's input size; {0, 0} for an endpoint, which reads `encoded`.
+  cv::Size DecodedImageSize(const std::string& space) const;
   // One "embedder <space>" per space the server embeds into, for /diagnostics: its provider
   // and, for an endpoint, its calls' outcomes.
   void Report(std::vector<ComponentHealth>& out) const;
