@@ -188,7 +188,7 @@ Embedding EmbedText(std::string_view text) {
 }
 
 std::optional<Box3D> RegionBox3D(const cv::Mat& depth, const Intrinsics& k, const Pose& pose,
-                                 const Box2D& box, const cv::Mat& mask) {
+                                 const Box2D& box, const cv::Mat& mask, size_t max_samples) {
   if (depth.empty() || depth.type() != CV_32FC1) return std::nullopt;
   const cv::Rect bounds(0, 0, depth.cols, depth.rows);
   const cv::Rect r =
@@ -197,9 +197,13 @@ std::optional<Box3D> RegionBox3D(const cv::Mat& depth, const Intrinsics& k, cons
                          static_cast<int>(std::ceil(box.y + box.height)))) &
       bounds;
   const Eigen::Matrix3d rot = pose.orientation.normalized().toRotationMatrix();
+  const double area = static_cast<double>(r.area());
+  const int step = static_cast<int>(
+      std::ceil(std::sqrt(area / static_cast<double>(std::max<size_t>(max_samples, 1)))));
   std::array<std::vector<double>, 3> coords;
-  for (int v = r.y; v < r.y + r.height; ++v) {
-    for (int u = r.x; u < r.x + r.width; ++u) {
+  for (auto& c : coords) c.reserve(static_cast<size_t>(area / (step * step)) + 1);
+  for (int v = r.y; v < r.y + r.height; v += step) {
+    for (int u = r.x; u < r.x + r.width; u += step) {
       if (!mask.empty() && mask.at<uint8_t>(v, u) == 0) continue;
       const double d = depth.at<float>(v, u);
       if (!(d > 0) || !std::isfinite(d)) continue;

@@ -115,6 +115,24 @@ TEST(RegionBoxTest, BackProjectsTheMaskedDepthToTheObjectsBox) {
   EXPECT_FALSE(RegionBox3D(cv::Mat(), kCamera, pose, box, mask).has_value());
 }
 
+TEST(RegionBoxTest, ALargeBoxReadOnAGridIsTheBoxOfAllItsPixels) {
+  // The sofa from 2 m at 640 x 480: about 60,000 pixels, read on a grid of about 20,000.
+  const Intrinsics vga = testing::PinholeIntrinsics(640, 480, 90);
+  const Pose pose = testing::LevelCamera({2.4, 1.7, 1.2}, M_PI);
+  const auto view = testing::RenderRoom(pose, vga);
+  const cv::Rect r = cv::boundingRect(view.masks[1]);
+  ASSERT_GT(r.area(), 3 * static_cast<int>(kRegionBoxMaxSamples) / 2);
+  const Box2D box{static_cast<float>(r.x), static_cast<float>(r.y), static_cast<float>(r.width),
+                  static_cast<float>(r.height)};
+  for (const cv::Mat& mask : {view.masks[1], cv::Mat()}) {
+    auto grid = RegionBox3D(view.depth, vga, pose, box, mask);
+    auto all = RegionBox3D(view.depth, vga, pose, box, mask, SIZE_MAX);
+    ASSERT_TRUE(grid && all);
+    EXPECT_LT((grid->min - all->min).cwiseAbs().maxCoeff(), 0.01);
+    EXPECT_LT((grid->max - all->max).cwiseAbs().maxCoeff(), 0.01);
+  }
+}
+
 TEST(TextEmbedderTest, SharedWordsAndMorphologyScoreHigher) {
   const auto q = EmbedText("Is the fridge in the kitchen?").values;
   ASSERT_EQ(q.size(), kBuiltinTextDimension);

@@ -42,9 +42,14 @@ Embedding EmbedText(std::string_view text);
 // The axis-aligned 3D box (environment frame) of the depth pixels inside `mask` (8-bit,
 // image-sized; empty = the whole `box`), back-projected with the pose: the 5th to 95th
 // percentile of each coordinate, so stray background pixels at the edges do not inflate it.
-// nullopt when fewer than 10 valid depth pixels fall inside.
+// A box of more than `max_samples` pixels is read on a regular grid of about that many (the
+// percentiles of 20,000 depth pixels are those of all of them to well under a sensor's
+// noise; a 640 x 480 frame's large boxes cost a tenth). nullopt when fewer than 10 valid
+// depth pixels fall inside.
+inline constexpr size_t kRegionBoxMaxSamples = 20000;
 std::optional<Box3D> RegionBox3D(const cv::Mat& depth_m, const Intrinsics& k, const Pose& pose,
-                                 const Box2D& box, const cv::Mat& mask);
+                                 const Box2D& box, const cv::Mat& mask,
+                                 size_t max_samples = kRegionBoxMaxSamples);
 
 // Cosine similarity of two vectors of the same size (0 when either is zero).
 float Cosine(const std::vector<float>& a, const std::vector<float>& b);
