@@ -5,7 +5,6 @@
 #include <cstring>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <unordered_map>
 
 #include "proto/himm_store.pb.h"
 
@@ -14,6 +13,8 @@ namespace {
 
 constexpr int kGrowChunk = 64;        // cells added on each side when the grid grows
 constexpr double kRobotRadius = 0.3;  // the robot stands on free ground, metres
+// What a frame's depth hit in a cell: obstacle wins over floor, floor over ceiling.
+constexpr uint8_t kCeiling = 0, kFloor = 1, kObstacle = 2, kNoHit = 255;
 
 uint8_t Byte(CellState s) { return static_cast<uint8_t>(s); }
 
@@ -84,6 +85,42 @@ Status OccupancyMap::Cover(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi)
   return Status::Ok();
 }
 
+cv::Mat OccupancyMap::FrameHits(const Pose& pose, const Intrinsics& k, const cv::Mat& depth,
+                                const cv::Rect& window) const {
+  const Eigen::Matrix3d r = pose.orientation.normalized().toRotationMatrix();
+  const Eigen::Vector3d& t = pose.position;
+  cv::Mat hits(window.size(), CV_8UC1, cv::Scalar(kNoHit));
+  const int stride = options_.pixel_stride > 0
+                         ? options_.pixel_stride
+                         : std::max(1, static_cast<int>(std::lround(depth.cols / 160.0)));
+  // A pixel's reading d lies at t + d * (x * r0 + y * r1 + r2), (x, y) its normalised image
+  // coordinates; cells are counted from the window's corner.
+  const Eigen::Vector3d r0 = r.col(0) / k.fx, r1 = r.col(1) / k.fy;
+  const Eigen::Vector3d r2 = r.col(2) - k.cx * r0 - k.cy * r1;
+  const double inv_cell = 1.0 / options_.cell_size;
+  const Eigen::Vector2d corner = origin_ + options_.cell_size * Eigen::Vector2d(window.x, window.y);
+  for (int v = stride / 2; v < depth.rows; v += stride) {
+    const float* row = depth.ptr<float>(v);
+    const Eigen::Vector3d row_ray = (v + 0.5) * r1 + r2;
+    for (int u = stride / 2; u < depth.cols; u += stride) {
+      const double d = row[u];
+      if (!(d > 0) || d > options_.max_depth) continue;
+      const Eigen::Vector3d p = t + d * ((u + 0.5) * r0 + row_ray);
+      const double h = p.z() - options_.floor_z;
+      const double cx = std::floor((p.x() - corner.x()) * inv_cell);
+      const double cy = std::floor((p.y() - corner.y()) * inv_cell);
+      if (!(cx >= 0 && cy >= 0 && cx < window.width && cy < window.height)) continue;
+      const cv::Point c(static_cast<int>(cx), static_cast<int>(cy));
+      const uint8_t hit = h < options_.min_obstacle_height    ? kFloor
+                          : h <= options_.max_obstacle_height ? kObstacle
+                                                              : kCeiling;
+      uint8_t& cell = hits.at<uint8_t>(c);
+      cell = cell == kNoHit ? hit : std::max(cell, hit);
+    }
+  }
+  return hits;
+}
+
 Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::Mat& depth,
                                bool update_frontiers) {
   if (depth.type() != CV_32FC1 || depth.cols != static_cast<int>(k.width) ||
@@ -95,9 +132,7 @@ Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::
       !(pose.orientation.norm() > 0)) {
     return Status::InvalidArgument("the camera pose is not finite");
   }
-  const Eigen::Matrix3d r = pose.orientation.normalized().toRotationMatrix();
-  const Eigen::Vector3d& t = pose.position;
-  const Eigen::Vector2d cam(t.x(), t.y());
+  const Eigen::Vector2d cam(pose.position.x(), pose.position.y());
   // A reading of z-depth d lies up to d * |(x, y, 1)| from the camera, (x, y) the normalised
   // image coordinates of the farthest corner: the grid must reach that far.
   const double corner_x = std::max(k.cx, k.width - k.cx) / k.fx;
@@ -108,59 +143,45 @@ Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::
   HIMM_RETURN_IF_ERROR(
       Cover(cam - Eigen::Vector2d(reach, reach), cam + Eigen::Vector2d(reach, reach)));
 
-  // Endpoints of this frame, one per cell, by what they hit: obstacle wins over floor, floor
-  // over ceiling.
-  enum Hit : uint8_t { kCeiling = 0, kFloor = 1, kObstacle = 2 };
-  std::unordered_map<int64_t, Hit> endpoints;
-  const int stride = options_.pixel_stride > 0
-                         ? options_.pixel_stride
-                         : std::max(1, static_cast<int>(std::lround(depth.cols / 160.0)));
-  for (int v = stride / 2; v < depth.rows; v += stride) {
-    const float* row = depth.ptr<float>(v);
-    for (int u = stride / 2; u < depth.cols; u += stride) {
-      const double d = row[u];
-      if (!(d > 0) || d > options_.max_depth) continue;
-      const Eigen::Vector3d p_cam((u + 0.5 - k.cx) / k.fx * d, (v + 0.5 - k.cy) / k.fy * d, d);
-      const Eigen::Vector3d p = r * p_cam + t;
-      const double h = p.z() - options_.floor_z;
-      const cv::Point c = CellOf({p.x(), p.y()});
-      const int64_t key = (static_cast<int64_t>(c.y) << 32) | static_cast<uint32_t>(c.x);
-      const Hit hit = h < options_.min_obstacle_height    ? kFloor
-                      : h <= options_.max_obstacle_height ? kObstacle
-                                                          : kCeiling;
-      auto [it, inserted] = endpoints.emplace(key, hit);
-      if (!inserted) it->second = std::max(it->second, hit);
-    }
-  }
-
   const cv::Point cam_cell = CellOf(cam);
+  const int half = static_cast<int>(std::ceil(reach / options_.cell_size));
+  const cv::Rect window =
+      cv::Rect(cam_cell.x - half, cam_cell.y - half, 2 * half + 1, 2 * half + 1) &
+      cv::Rect(0, 0, cells_.cols, cells_.rows);
+  const cv::Mat hits = FrameHits(pose, k, depth, window);
   const double radius_cells2 = std::pow(options_.explored_radius / options_.cell_size, 2);
   auto explore = [&](const cv::Point& c) {
     const double dx = c.x - cam_cell.x, dy = c.y - cam_cell.y;
     if (dx * dx + dy * dy <= radius_cells2) explored_.at<uint8_t>(c) = 1;
   };
-  auto cell_of_key = [](int64_t key) {
-    return cv::Point(static_cast<int32_t>(key & 0xffffffff), static_cast<int32_t>(key >> 32));
-  };
   // This frame's obstacles, and the cells next to them: rays stop there, so that a ray passing
   // over a low obstacle (to the wall behind a sofa) cannot clear the sofa's cells that no
   // pixel happened to hit.
-  cv::Mat blocking = cv::Mat::zeros(cells_.size(), CV_8UC1);
-  for (const auto& [key, hit] : endpoints) {
-    if (hit != kObstacle) continue;
-    cells_.at<uint8_t>(cell_of_key(key)) = Byte(CellState::kOccupied);
-    blocking.at<uint8_t>(cell_of_key(key)) = 1;
+  cv::Mat blocking = cv::Mat::zeros(window.size(), CV_8UC1);  // rays stay in the window
+  std::vector<std::pair<cv::Point, uint8_t>> endpoints;
+  for (int y = 0; y < hits.rows; ++y) {
+    const uint8_t* row = hits.ptr<uint8_t>(y);
+    for (int x = 0; x < hits.cols; ++x) {
+      if (row[x] == kNoHit) continue;
+      const cv::Point cell = window.tl() + cv::Point(x, y);
+      endpoints.emplace_back(cell, row[x]);
+      if (row[x] != kObstacle) continue;
+      cells_.at<uint8_t>(cell) = Byte(CellState::kOccupied);
+      blocking.at<uint8_t>(y, x) = 1;
+    }
   }
   cv::dilate(blocking, blocking, cv::Mat::ones(3, 3, CV_8UC1));
-  // Free space: along each ray up to its end or the first blocking cell.
-  for (const auto& [key, hit] : endpoints) {
-    const cv::Point end = cell_of_key(key);
+  // Free space: along each ray up to its end or the first blocking cell. (No ray makes a cell
+  // occupied, so the rays' order does not matter.)
+  for (const auto& [end, hit] : endpoints) {
     cv::LineIterator line(cells_, cam_cell, end, 8);
     for (int i = 0; i < line.count; ++i, ++line) {
       uint8_t& cell = **line;
       const cv::Point pos = line.pos();
       explore(pos);
-      if (cell == Byte(CellState::kOccupied) || (blocking.at<uint8_t>(pos) && pos != end)) break;
+      if (cell == Byte(CellState::kOccupied) ||
+          (blocking.at<uint8_t>(pos - window.tl()) && pos != end))
+        break;
       if (pos != end || hit == kFloor) cell = Byte(CellState::kFree);
     }
     // Floor seen over a low obstacle is free too; a ceiling point says nothing of the floor

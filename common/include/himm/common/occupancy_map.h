@@ -114,6 +114,10 @@ class OccupancyMap {
   // Grows the grid to hold the box [lo, hi]; OUT_OF_RANGE (nothing changed) when it would
   // grow past max_cells_per_side, INVALID_ARGUMENT when the box is not finite.
   Status Cover(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi);
+  // What the frame's depth hit in each cell of `window` (a part of the grid that holds every
+  // reading within max_depth): kFloor, kObstacle, kCeiling or kNoHit (occupancy_map.cc).
+  cv::Mat FrameHits(const Pose& pose, const Intrinsics& k, const cv::Mat& depth,
+                    const cv::Rect& window) const;
 
   MapOptions options_;
   uint32_t refused_ = 0;
