@@ -32,16 +32,22 @@ inline Latency Summarise(std::vector<double> us) {
   return l;
 }
 
-// Calls `fn(i)` `calls` times and summarises the wall time of each call.
+// Calls `fn(i)` `calls` times; the wall time of each call, microseconds, appended to `us`.
 template <typename Fn>
-Latency Time(int calls, Fn&& fn) {
-  std::vector<double> us;
-  us.reserve(static_cast<size_t>(calls));
+void TimeInto(int calls, Fn&& fn, std::vector<double>& us) {
+  us.reserve(us.size() + static_cast<size_t>(calls));
   for (int i = 0; i < calls; ++i) {
     const int64_t t0 = SystemClock().MonotonicNs();
     fn(i);
     us.push_back(static_cast<double>(SystemClock().MonotonicNs() - t0) * 1e-3);
   }
+}
+
+// Calls `fn(i)` `calls` times and summarises the wall time of each call.
+template <typename Fn>
+Latency Time(int calls, Fn&& fn) {
+  std::vector<double> us;
+  TimeInto(calls, fn, us);
   return Summarise(std::move(us));
 }
 

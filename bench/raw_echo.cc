@@ -178,22 +178,31 @@ Result<std::unique_ptr<EchoClient>> EchoClient::Connect(const wire::DdsOptions& 
 
 Result<Latency> EchoClient::RoundTrips(int calls, size_t request_bytes, size_t reply_bytes,
                                        int timeout_ms) {
+  std::vector<double> us;
+  HIMM_RETURN_IF_ERROR(RoundTripsInto(calls, request_bytes, reply_bytes, us, timeout_ms));
+  return Summarise(std::move(us));
+}
+
+Status EchoClient::RoundTripsInto(int calls, size_t request_bytes, size_t reply_bytes,
+                                  std::vector<double>& us, int timeout_ms) {
   Impl& c = *impl_;
   c.request.payload().assign(request_bytes, 0x5a);
   c.StartCounting(c.next_id);
   Status failed = Status::Ok();
-  const Latency l = Time(calls, [&](int) {
-    if (!failed.ok()) return;
-    const uint64_t id = c.next_id++;
-    c.Send(id, static_cast<uint32_t>(reply_bytes));
-    std::unique_lock<std::mutex> lock(c.mu);
-    if (!c.WaitUntil(lock, timeout_ms, [&] { return c.replied.contains(id); })) {
-      failed = Status::DeadlineExceeded("echo " + std::to_string(id) + " had no reply within " +
-                                        std::to_string(timeout_ms) + " ms");
-    }
-  });
-  if (!failed.ok()) return failed;
-  return l;
+  TimeInto(
+      calls,
+      [&](int) {
+        if (!failed.ok()) return;
+        const uint64_t id = c.next_id++;
+        c.Send(id, static_cast<uint32_t>(reply_bytes));
+        std::unique_lock<std::mutex> lock(c.mu);
+        if (!c.WaitUntil(lock, timeout_ms, [&] { return c.replied.contains(id); })) {
+          failed = Status::DeadlineExceeded("echo " + std::to_string(id) + " had no reply within " +
+                                            std::to_string(timeout_ms) + " ms");
+        }
+      },
+      us);
+  return failed;
 }
 
 Result<double> EchoClient::Stream(int samples, size_t request_bytes, size_t window,
@@ -252,22 +261,31 @@ int ServeEchoUntilSignalled(const wire::DdsOptions& dds) {
   return 0;
 }
 
+Result<std::unique_ptr<EchoInChild>> EchoInChild::Start(const std::string& self,
+                                                        const std::string& log,
+                                                        const wire::DdsOptions& dds) {
+  std::unique_ptr<EchoInChild> echo(new EchoInChild());
+  if (!echo->process_.Start(self,
+                            {"--echo-server", "--echo-domain", std::to_string(dds.domain),
+                             "--echo-partition", dds.partition},
+                            log, log)) {
+    return Status::Internal("cannot start the echo server (fork failed)");
+  }
+  HIMM_ASSIGN_OR_RETURN(echo->client_, EchoClient::Connect(dds, 15000));
+  return echo;
+}
+
+EchoInChild::~EchoInChild() {
+  client_.reset();  // leave the domain before the server does
+  process_.Stop(SIGTERM);
+}
+
 Result<Latency> RawEchoInChild(const std::string& self, const std::string& log,
                                const wire::DdsOptions& dds, int calls,
                                std::pair<size_t, size_t> sizes) {
-  ChildProcess echo;
-  if (!echo.Start(self,
-                  {"--echo-server", "--echo-domain", std::to_string(dds.domain), "--echo-partition",
-                   dds.partition},
-                  log, log)) {
-    return Status::Internal("cannot start the echo server (fork failed)");
-  }
-  HIMM_ASSIGN_OR_RETURN(std::unique_ptr<EchoClient> client, EchoClient::Connect(dds, 15000));
-  HIMM_RETURN_IF_ERROR(client->RoundTrips(calls, sizes.first, sizes.second).status());
-  HIMM_ASSIGN_OR_RETURN(Latency l, client->RoundTrips(calls, sizes.first, sizes.second));
-  client.reset();  // leave the domain before the server does
-  echo.Stop(SIGTERM);
-  return l;
+  HIMM_ASSIGN_OR_RETURN(std::unique_ptr<EchoInChild> echo, EchoInChild::Start(self, log, dds));
+  HIMM_RETURN_IF_ERROR(echo->client().RoundTrips(calls, sizes.first, sizes.second).status());
+  return echo->client().RoundTrips(calls, sizes.first, sizes.second);
 }
 
 }  // namespace himm::bench

@@ -11,10 +11,12 @@
 #include <memory>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
 #include "bench_util.h"
+#include "himm/common/child_process.h"
 #include "himm/common/status.h"
 #include "himm/wire/dds_options.h"
 
@@ -46,6 +48,9 @@ class EchoClient {
   // `reply_bytes`. DEADLINE_EXCEEDED when a reply takes over `timeout_ms`.
   Result<Latency> RoundTrips(int calls, size_t request_bytes, size_t reply_bytes,
                              int timeout_ms = 60000);
+  // The same, each round trip's time (microseconds) appended to `us`.
+  Status RoundTripsInto(int calls, size_t request_bytes, size_t reply_bytes,
+                        std::vector<double>& us, int timeout_ms = 60000);
   // `samples` requests of `request_bytes`, up to `window` unanswered at a time, each answered
   // with an empty payload: the rate, samples/s.
   Result<double> Stream(int samples, size_t request_bytes, size_t window, int timeout_ms = 60000);
@@ -70,9 +75,24 @@ int ServeEchoUntilSignalled(const wire::DdsOptions& dds);
 // The same on `args`' domain and partition, loopback only.
 int RunEchoServer(const EchoServerArgs& args);
 
-// `calls` round trips of `sizes` (request, reply payload bytes) against an echo server started
-// as `self` (a program that handles AddEchoServerOptions) on `dds`, after as many for warm-up;
-// the server's output goes to `log`.
+// An echo server started as `self` (a program that handles AddEchoServerOptions) on `dds`,
+// its output to `log`, and a client connected to it; the server is stopped on destruction,
+// after the client has left.
+class EchoInChild {
+ public:
+  static Result<std::unique_ptr<EchoInChild>> Start(const std::string& self, const std::string& log,
+                                                    const wire::DdsOptions& dds);
+  ~EchoInChild();
+  EchoClient& client() { return *client_; }
+
+ private:
+  EchoInChild() = default;
+  ChildProcess process_;
+  std::unique_ptr<EchoClient> client_;
+};
+
+// `calls` round trips of `sizes` (request, reply payload bytes) against an EchoInChild, after
+// as many for warm-up.
 Result<Latency> RawEchoInChild(const std::string& self, const std::string& log,
                                const wire::DdsOptions& dds, int calls,
                                std::pair<size_t, size_t> sizes);

@@ -210,18 +210,37 @@ Figures OverDds(const fs::path& tmp, const std::vector<himm::Observation>& obs, 
   // Let the map builder catch up, so that the round trips below measure the call alone.
   if (auto m = c.GetMap("bench-dds-sync", {}, {60000}); !m.ok()) Die("get map", m.status());
   himm::ServerInfo info;
-  f.status = Time(status_calls, [&] {
+  auto status = [&] {
     auto r = c.ServerStatus();
     if (!r.ok()) Die("status over DDS", r.status());
     info = std::move(r).value();
-  });
-  f.status_bytes = himm::bench::WireSizes<himm::wire::ServerStatusService>(false, info);
-  if (!secure) {
-    // The same sizes through Fast DDS alone, with the same participant set-up and QoS.
-    auto echo = himm::bench::RawEchoInChild(Self(), (tmp / "echo.log").string(), dds, status_calls,
-                                            f.status_bytes);
+  };
+  if (secure) {
+    f.status = Time(status_calls, status);
+  } else {
+    status();
+    f.status_bytes = himm::bench::WireSizes<himm::wire::ServerStatusService>(false, info);
+    // The same sizes through Fast DDS alone, with the same participant set-up and QoS, timed
+    // in blocks taken in turn with himm's, so that both see the machine in the same state.
+    auto echo = himm::bench::EchoInChild::Start(Self(), (tmp / "echo.log").string(), dds);
     if (!echo.ok()) Die("raw echo", echo.status());
-    f.raw_echo = *echo;
+    himm::bench::EchoClient& raw = (*echo)->client();
+    auto raw_block = [&](int calls, std::vector<double>& us) {
+      auto st = raw.RoundTripsInto(calls, f.status_bytes.first, f.status_bytes.second, us);
+      if (!st.ok()) Die("raw echo", st);
+    };
+    std::vector<double> warm_up, himm_us, raw_us;
+    himm::bench::TimeInto(
+        status_calls / 4, [&](int) { status(); }, warm_up);
+    raw_block(status_calls / 4, warm_up);
+    constexpr int kBlocks = 20;
+    for (int b = 0; b < kBlocks; ++b) {
+      himm::bench::TimeInto(
+          status_calls / kBlocks, [&](int) { status(); }, himm_us);
+      raw_block(status_calls / kBlocks, raw_us);
+    }
+    f.status = himm::bench::Summarise(std::move(himm_us));
+    f.raw_echo = himm::bench::Summarise(std::move(raw_us));
   }
   (*server)->Stop(SIGTERM);
   return f;
@@ -267,7 +286,6 @@ nlohmann::json ResultsJson(const Results& r) {
       {"raw_echo_p50_us", dds.raw_echo.p50_us},
       {"raw_echo_p99_us", dds.raw_echo.p99_us},
       {"status_ratio_p50_dds_vs_raw_echo", dds.status.p50_us / dds.raw_echo.p50_us},
-      {"status_ratio_p99_dds_vs_raw_echo", dds.status.p99_us / dds.raw_echo.p99_us},
       {"window", r.window},
       {"settings", r.settings}};
   for (const Stage& st : r.stages) j["stages_ms"][st.name] = st.ms;
@@ -301,9 +319,13 @@ void PrintResults(const Results& r) {
   row("ServerStatus p99 (us)", dds.status.p99_us, inproc.status.p99_us);
   head("himm", "raw echo");
   row("ServerStatus p50 (us)", dds.status.p50_us, dds.raw_echo.p50_us);
-  row("ServerStatus p99 (us)", dds.status.p99_us, dds.raw_echo.p99_us);
-  std::printf("  (%zu-byte requests, %zu-byte replies; the echo's server in its own process)\n\n",
-              dds.status_bytes.first, dds.status_bytes.second);
+  // Tails do not compose: no ratio, the two side by side.
+  std::printf("%-38s %12.0f %12.1f %8s\n", "ServerStatus p99 (us)", dds.status.p99_us,
+              dds.raw_echo.p99_us, "-");
+  std::printf(
+      "  (%zu-byte requests, %zu-byte replies; the echo's server in its own process; the two\n"
+      "   timed in 20 blocks taken in turn)\n\n",
+      dds.status_bytes.first, dds.status_bytes.second);
   std::printf("per observation, one thread (ms):\n");
   for (const Stage& st : r.stages) {
     std::printf("  %-36s %8.2f\n", st.name.c_str(), st.ms);
@@ -370,6 +392,14 @@ int main(int argc, char** argv) {
             .secure = secure};
   r.inproc = InProcess(tmp, obs, status_calls, settings);
   r.dds = OverDds(tmp, obs, window, status_calls, settings);
+  // himm's call does all the echo does and more: faster means the baseline is wrong.
+  if (r.dds.status.p50_us < r.dds.raw_echo.p50_us) {
+    std::fprintf(stderr,
+                 "himm-bench-service: ServerStatus p50 %.1f us is below the raw echo's %.1f us "
+                 "measured beside it: the baseline is measured wrong\n",
+                 r.dds.status.p50_us, r.dds.raw_echo.p50_us);
+    return 1;
+  }
   if (secure) r.sec = OverDds(tmp, obs, window, status_calls, settings, true);
   if (json_out) {
     std::printf("%s\n", ResultsJson(r).dump(2).c_str());
