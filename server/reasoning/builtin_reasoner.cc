@@ -65,9 +65,10 @@ class BuiltinReasoner final : public Reasoner {
     return v;
   }
 
-  // No exploration when the recalled episode shows the target itself, similar enough and
-  // with a 3D box to go to. Evidence memory no longer trusts (the target seen absent since,
-  // another instance) is never gone to; the reason says what memory knows of it.
+  // No exploration when the recalled episode shows the target itself, similar enough, with a
+  // 3D box to go to, and an instance seen in enough views. Evidence memory no longer trusts
+  // (the target seen absent since, another instance) is never gone to; the reason says what
+  // memory knows of it.
   Result<ExploreDecision> DecideExplore(const ExploreInput& in) override {
     ExploreDecision d;
     const std::string stale = in.stale.empty()
@@ -80,8 +81,17 @@ class BuiltinReasoner final : public Reasoner {
       d.reason = "no episode of this environment was recalled" + stale;
       return d;
     }
+    std::string doubtful;
     for (const Evidence& e : in.evidence) {
       if (e.tier != EvidenceTier::kTarget || !e.region.box_3d) continue;
+      if (e.object && e.object->instance.sightings < o_.explore_min_sightings) {
+        if (doubtful.empty()) {
+          doubtful = "; the " + e.query + " seen at step " + std::to_string(e.region.step) +
+                     " was seen in " + std::to_string(e.object->instance.sightings) +
+                     " view(s), fewer than " + std::to_string(o_.explore_min_sightings);
+        }
+        continue;
+      }
       if (e.similarity >= o_.explore_min_similarity) {
         d.explore = false;
         d.reason = "episode " + in.recalled_episode_id + " saw the " + e.query + " ('" +
@@ -93,7 +103,7 @@ class BuiltinReasoner final : public Reasoner {
     d.reason = "episode " + in.recalled_episode_id + " holds no view of the " +
                (in.decomposition.target_object.empty() ? std::string("target")
                                                        : in.decomposition.target_object) +
-               " with similarity >= " + Fixed(o_.explore_min_similarity) + stale;
+               " with similarity >= " + Fixed(o_.explore_min_similarity) + doubtful + stale;
     return d;
   }
 

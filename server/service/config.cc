@@ -107,6 +107,7 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("verify_min_similarity", c.episodic.verify_min_similarity);
   v.Field("verify_max_distance", c.episodic.verify_max_distance);
   v.Field("explore_min_similarity", c.episodic.explore_min_similarity);
+  v.Field("explore_min_sightings", c.episodic.explore_min_sightings);
   v.Field("explored_share", c.episodic.explored_share);
   v.Field("frontier_radius", c.episodic.frontier_radius);
   v.Field("d_min", c.episodic.d_min);

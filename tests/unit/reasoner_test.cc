@@ -63,7 +63,9 @@ TEST(BuiltinReasonerTest, APlaceIsTheSameWhenTheViewsLookAlikeAndTheCamerasStand
 }
 
 TEST(BuiltinReasonerTest, ExplorationStopsOnlyWhenMemoryShowsTheTargetWithABox) {
-  auto r = MakeBuiltinReasoner({});
+  BuiltinReasonerOptions options;
+  options.explore_min_sightings = 2;
+  auto r = MakeBuiltinReasoner(options);
   ExploreInput in;
   in.decomposition.target_object = "fridge";
   EXPECT_TRUE(r->DecideExplore(in)->explore) << "nothing recalled";
@@ -76,7 +78,21 @@ TEST(BuiltinReasonerTest, ExplorationStopsOnlyWhenMemoryShowsTheTargetWithABox) 
   relative.tier = EvidenceTier::kRelativeObject;
   in.evidence = {relative};
   EXPECT_TRUE(r->DecideExplore(in)->explore) << "only a relative object";
-  in.evidence = {relative, Target(0.9f, true)};
+  // An instance seen in one view (a false detection, as like as not) is not gone to.
+  Evidence once = Target(0.95f, true);
+  once.object = ObjectReport{};
+  once.object->instance.sightings = 1;
+  once.object->state = ObjectState::kPresent;
+  in.evidence = {once};
+  auto unsure = r->DecideExplore(in);
+  EXPECT_TRUE(unsure->explore);
+  EXPECT_NE(unsure->reason.find("seen in 1 view(s), fewer than 2"), std::string::npos)
+      << unsure->reason;
+  once.object->instance.sightings = 2;
+  in.evidence = {once};
+  EXPECT_FALSE(r->DecideExplore(in)->explore);
+  once.object->instance.sightings = 1;
+  in.evidence = {relative, once, Target(0.9f, true)};
   auto d = r->DecideExplore(in);
   EXPECT_FALSE(d->explore);
   EXPECT_NE(d->reason.find("step 4"), std::string::npos) << d->reason;

@@ -105,6 +105,11 @@ struct BuiltinReasonerOptions {
   // DecideExplore: no exploration is needed when the recalled episode holds target evidence
   // at least this similar with a 3D box to go to. Default: 0.8.
   double explore_min_similarity = 0.8;
+  // ... of an object instance seen in at least this many views (evidence without an instance
+  // is judged by similarity alone). A detector's false detection or mislabel is seldom
+  // repeated at the same place, where a real object is usually seen in view after view; but a
+  // robot passing an object may detect it once. Default: 1 (docs/results.md measures 2).
+  uint32_t explore_min_sightings = 1;
   // ChooseFrontiers with I_explore = 1: a frontier leads to unexplored space unless the
   // recalled map has explored at least this share of the cells within frontier_radius of
   // it. Default: 0.5.
