@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <future>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <thread>
 
 #include "bench_util.h"
@@ -84,8 +85,9 @@ struct Stage {
 
 std::vector<Stage> StageBreakdown(const std::vector<himm::Observation>& obs) {
   std::vector<Stage> stages = {{"rgb JPEG decode (scaled)"}, {"depth PNG decode"},
-                               {"built-in image embedding"}, {"region 3D boxes"},
-                               {"content digest"},           {"map integration"}};
+                               {"region mask PNG decodes"},  {"built-in image embedding"},
+                               {"region 3D boxes"},          {"content digest"},
+                               {"map integration"}};
   himm::OccupancyMap map;
   for (const himm::Observation& o : obs) {
     int64_t t = SystemClock().MonotonicNs();
@@ -102,16 +104,22 @@ std::vector<Stage> StageBreakdown(const std::vector<himm::Observation>& obs) {
     lap(stages[1]);
     if (!bgr.ok() || !depth.ok())
       Die("decode the workload", bgr.ok() ? depth.status() : bgr.status());
-    (void)himm::server::EmbedImage(*bgr);
-    lap(stages[2]);
+    std::vector<cv::Mat> masks;
     for (const himm::Region& r : o.regions) {
-      (void)himm::server::RegionBox3D(*depth, o.intrinsics, o.pose, r.box, cv::Mat());
+      masks.push_back(r.mask_png.empty() ? cv::Mat()
+                                         : cv::imdecode(r.mask_png, cv::IMREAD_UNCHANGED));
     }
+    lap(stages[2]);
+    (void)himm::server::EmbedImage(*bgr);
     lap(stages[3]);
-    (void)himm::ContentDigest(o);
+    for (size_t i = 0; i < o.regions.size(); ++i) {
+      (void)himm::server::RegionBox3D(*depth, o.intrinsics, o.pose, o.regions[i].box, masks[i]);
+    }
     lap(stages[4]);
-    (void)map.Integrate(o.pose, o.intrinsics, *depth);
+    (void)himm::ContentDigest(o);
     lap(stages[5]);
+    (void)map.Integrate(o.pose, o.intrinsics, *depth);
+    lap(stages[6]);
   }
   return stages;
 }

@@ -143,8 +143,10 @@ Status CheckEmbedding(const Embedding& e, const std::string& field,
   return Status::Ok();
 }
 
+// `mask`: the region's mask, decoded (empty when it has none).
 Status CheckRegion(const Region& r, const std::string& field, const Intrinsics& k,
-                   const ValidationLimits& limits, const SpaceDimension& dimension_of) {
+                   const ValidationLimits& limits, const SpaceDimension& dimension_of,
+                   cv::Mat& mask) {
   HIMM_RETURN_IF_ERROR(CheckText(r.label, field + ".label", limits));
   HIMM_RETURN_IF_ERROR(CheckFinite(r.score, field + ".score"));
   const Box2D& b = r.box;
@@ -166,7 +168,6 @@ Status CheckRegion(const Region& r, const std::string& field, const Intrinsics& 
       return Status::InvalidArgument(field + ".mask_png is not a PNG image");
     }
     HIMM_RETURN_IF_ERROR(CheckHeaderSize(r.mask_png, k, field + ".mask_png"));
-    cv::Mat mask;
     try {
       mask = cv::imdecode(r.mask_png, cv::IMREAD_UNCHANGED);
     } catch (const cv::Exception&) {
@@ -292,13 +293,15 @@ Status ValidateObservation(const Observation& obs, const ValidationLimits& limit
   }
 
   HIMM_RETURN_IF_ERROR(CheckEmbedding(obs.global_embedding, "global_embedding", dimension_of));
+  std::vector<cv::Mat> masks(obs.regions.size());
   for (size_t i = 0; i < obs.regions.size(); ++i) {
     HIMM_RETURN_IF_ERROR(CheckRegion(obs.regions[i], "regions[" + std::to_string(i) + "]",
-                                     obs.intrinsics, limits, dimension_of));
+                                     obs.intrinsics, limits, dimension_of, masks[i]));
   }
   if (decoded != nullptr) {
     decoded->bgr = std::move(rgb);
     decoded->depth = std::move(depth);
+    decoded->masks = std::move(masks);
   }
   return Status::Ok();
 }

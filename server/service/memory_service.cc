@@ -1,7 +1,5 @@
 #include "himm/server/memory_service.h"
 
-#include <opencv2/imgcodecs.hpp>
-
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -89,10 +87,10 @@ void MemoryService::Enrich(Observation& o, const DecodedImages& images) const {
     }
   }
   EmbedRegionLabels(o);
-  for (Region& r : o.regions) {
+  for (size_t i = 0; i < o.regions.size(); ++i) {
+    Region& r = o.regions[i];
     if (semantic_.compute_region_boxes && !r.box_3d && !images.depth.empty()) {
-      cv::Mat mask;
-      if (!r.mask_png.empty()) mask = cv::imdecode(r.mask_png, cv::IMREAD_GRAYSCALE);
+      const cv::Mat mask = i < images.masks.size() ? images.masks[i] : cv::Mat();
       r.box_3d = RegionBox3D(images.depth, o.intrinsics, o.pose, r.box, mask);
     }
   }

@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string_view>
+#include <vector>
 
 #include "himm/common/status.h"
 #include "himm/common/types.h"
@@ -80,6 +81,7 @@ struct DecodedImages {
   cv::Size bgr_at_least;
   cv::Mat bgr;    // CV_8UC3, at least `bgr_at_least` (a JPEG at a DCT scale, a PNG in full)
   cv::Mat depth;  // CV_32FC1 metres, empty when the observation has no depth
+  std::vector<cv::Mat> masks;  // CV_8UC1, one per region, empty for a region without a mask
 };
 
 Status ValidateObservation(const Observation& obs, const ValidationLimits& limits,
