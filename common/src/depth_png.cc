@@ -63,6 +63,7 @@ Result<std::vector<uint8_t>> ReadChunks(const std::vector<uint8_t>& bytes, Heade
     return Status::InvalidArgument("depth bytes are not a PNG image");
   }
   std::vector<uint8_t> stream;
+  stream.reserve(bytes.size());  // the IDAT chunks are a part of the bytes
   bool seen_header = false, in_data = false, after_data = false;
   for (size_t pos = 8;;) {
     if (bytes.size() - pos < 12) return Corrupt("the PNG ends before its IEND chunk");

@@ -84,9 +84,8 @@ Result<cv::Size> DeclaredSize(const std::vector<uint8_t>& bytes, std::string_vie
   return size;
 }
 
-Result<cv::Mat> Decode(const std::vector<uint8_t>& bytes, int flags, std::string_view what,
-                       uint32_t max_side) {
-  HIMM_RETURN_IF_ERROR(DeclaredSize(bytes, what, max_side).status());
+// OpenCV's decode of bytes whose declared size DeclaredSize has accepted.
+Result<cv::Mat> Decode(const std::vector<uint8_t>& bytes, int flags, std::string_view what) {
   cv::Mat decoded;
   try {
     decoded = cv::imdecode(cv::_InputArray(bytes.data(), static_cast<int>(bytes.size())), flags);
@@ -142,7 +141,7 @@ Result<cv::Mat> DecodeRgbAtLeast(const Image& image, cv::Size at_least, uint32_t
   static constexpr int kFlags[9] = {
       0, cv::IMREAD_COLOR,          cv::IMREAD_REDUCED_COLOR_2, 0, cv::IMREAD_REDUCED_COLOR_4, 0, 0,
       0, cv::IMREAD_REDUCED_COLOR_8};
-  HIMM_ASSIGN_OR_RETURN(cv::Mat bgr, Decode(image.data, kFlags[n], "rgb image", max_side));
+  HIMM_ASSIGN_OR_RETURN(cv::Mat bgr, Decode(image.data, kFlags[n], "rgb image"));
   if (bgr.size() != scaled(n)) {
     return Status::InvalidArgument("rgb image decoded to " + std::to_string(bgr.cols) + "x" +
                                    std::to_string(bgr.rows) + " pixels; its header declares " +
@@ -159,8 +158,7 @@ Result<cv::Mat> DecodeDepth(const Image& image, int width, int height, uint32_t 
       HIMM_ASSIGN_OR_RETURN(std::optional<cv::Mat> read, ReadDepthPng(image.data));
       if (read) return std::move(*read);
       // Interlaced: libpng's.
-      HIMM_ASSIGN_OR_RETURN(cv::Mat raw,
-                            Decode(image.data, cv::IMREAD_UNCHANGED, "depth image", max_side));
+      HIMM_ASSIGN_OR_RETURN(cv::Mat raw, Decode(image.data, cv::IMREAD_UNCHANGED, "depth image"));
       if (raw.type() != CV_16UC1) {
         return Status::InvalidArgument("depth png16_mm must be a 16-bit single-channel PNG, got " +
                                        std::to_string(raw.channels()) + " channel(s) of " +
