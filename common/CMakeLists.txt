@@ -25,6 +25,7 @@ add_library(himm_common STATIC
   src/status.cc
   src/health.cc
   src/text.cc
+  src/labels.cc
   src/types.cc
   src/validation.cc)
 target_include_directories(himm_common PUBLIC

@@ -213,7 +213,7 @@ Status EpisodicMemory::SelectRecalledEpisode(const RecallQuery& q,
   goal.environment_id = q.environment_id;
   for (const auto& [episode, n] : verified) goal.episode_ids.push_back(episode);
   goal.k = q.evidence_k;
-  HIMM_ASSIGN_OR_RETURN(GoalQueryResult found, QueryRegions(goal));
+  HIMM_ASSIGN_OR_RETURN(GoalQueryResult found, JudgedRegions(goal));
   struct Tally {
     int target = 0;
     int verified = 0;
@@ -245,7 +245,7 @@ Status EpisodicMemory::SelectRecalledEpisode(const RecallQuery& q,
   for (Evidence& e : found.stale) {
     if (e.tier == EvidenceTier::kTarget) out.stale.push_back(std::move(e));
   }
-  return Status::Ok();
+  return FollowMoves(out.evidence, out.stale);
 }
 
 // (e) I_explore, and where the recalled episode saw the target.
@@ -357,7 +357,7 @@ Result<std::string> EpisodicMemory::TargetSeenAbsent(const std::string& episode_
   if (options == nullptr) return std::string();
   HIMM_ASSIGN_OR_RETURN(Episode episode, episodes_.GetEpisode(episode_id));
   HIMM_ASSIGN_OR_RETURN(std::vector<ObjectInstance> objects,
-                        maps_->Objects(episode.environment_id));
+                        maps_->Objects(episode.environment_id, ""));
   const int64_t now = clock_->NowNs();
   auto near = [&](const ObjectInstance& o) {
     return (o.box.centre() - target).head<2>().norm() <= options->match_distance_m;
@@ -429,6 +429,87 @@ Status EpisodicMemory::JudgeEvidence(const Decomposition& d, uint32_t k,
 }
 
 Result<GoalQueryResult> EpisodicMemory::QueryRegions(const GoalQuery& q) const {
+  HIMM_ASSIGN_OR_RETURN(GoalQueryResult out, JudgedRegions(q));
+  HIMM_RETURN_IF_ERROR(FollowMoves(out.evidence, out.stale));
+  return out;
+}
+
+Status EpisodicMemory::FollowMoves(std::vector<Evidence>& evidence,
+                                   std::vector<Evidence>& stale) const {
+  const ObjectOptions* options = object_options();
+  if (options == nullptr || options->moved_min_sightings == 0) return Status::Ok();
+  const int64_t now = clock_->NowNs();
+  // The instances of each kind the target evidence is of, read once.
+  std::map<std::pair<std::string, std::string>, std::vector<ObjectInstance>> kinds;
+  auto moved_to = [&](const Evidence& e) -> Result<const ObjectInstance*> {
+    if (e.tier != EvidenceTier::kTarget || !e.object) return nullptr;
+    const ObjectInstance& o = e.object->instance;
+    auto [it, added] = kinds.try_emplace({o.environment_id, o.label});
+    if (added) {
+      HIMM_ASSIGN_OR_RETURN(it->second, maps_->Objects(o.environment_id, o.label));
+    }
+    return MovedTo(o, it->second, now, *options);
+  };
+  auto reason = [](const ObjectInstance& from, const ObjectInstance& to) {
+    return "object " + std::to_string(from.id) + " (" + from.label + ") was last seen at " +
+           FormatUtc(from.last_seen_ns) + "; object " + std::to_string(to.id) + ", a " +
+           JoinWords(to.attributes) + (to.attributes.empty() ? "" : " ") + to.label +
+           " first seen at " + FormatUtc(to.first_seen_ns) + " and in " +
+           std::to_string(to.sightings) + " views since, last at (" + Fixed(to.box.centre().x()) +
+           ", " + Fixed(to.box.centre().y()) + "), is taken for it moved";
+  };
+  struct Followed {
+    size_t at;  // where in the trusted evidence the moved instance's evidence goes
+    const ObjectInstance* to;
+    std::string query;
+    float similarity;
+  };
+  std::vector<Followed> followed;
+  std::vector<Evidence> trusted;
+  std::set<int64_t> shown;  // instances the trusted evidence already shows
+  for (Evidence& e : evidence) {
+    HIMM_ASSIGN_OR_RETURN(const ObjectInstance* to, moved_to(e));
+    if (to == nullptr) {
+      if (e.object) shown.insert(e.object->instance.id);
+      trusted.push_back(std::move(e));
+      continue;
+    }
+    e.stale_reason = reason(e.object->instance, *to);
+    followed.push_back({trusted.size(), to, e.query, e.similarity});
+    stale.push_back(std::move(e));
+  }
+  for (Evidence& e : stale) {
+    if (!e.object || e.object->state != ObjectState::kAbsent) continue;
+    HIMM_ASSIGN_OR_RETURN(const ObjectInstance* to, moved_to(e));
+    if (to == nullptr) continue;
+    e.stale_reason += "; " + reason(e.object->instance, *to);
+    followed.push_back({trusted.size(), to, e.query, e.similarity});
+  }
+  // Each instance moved to, by its last sighting, where the first evidence it replaces was.
+  std::erase_if(followed, [&](const Followed& f) { return !shown.insert(f.to->id).second; });
+  std::vector<int64_t> ids;
+  for (const Followed& f : followed) ids.push_back(f.to->last_region_id);
+  HIMM_ASSIGN_OR_RETURN(std::vector<RegionRecord> regions, vectors_.GetRegions(ids));
+  std::stable_sort(followed.begin(), followed.end(),
+                   [](const Followed& a, const Followed& b) { return a.at > b.at; });
+  for (const Followed& f : followed) {
+    auto region = std::find_if(regions.begin(), regions.end(), [&](const RegionRecord& r) {
+      return r.region_id == f.to->last_region_id;
+    });
+    if (region == regions.end()) continue;  // deleted meanwhile
+    Evidence e;
+    e.tier = EvidenceTier::kTarget;
+    e.query = f.query;
+    e.similarity = f.similarity;
+    e.region = *region;
+    e.object = ReportOn(*f.to, now, *options);
+    trusted.insert(trusted.begin() + static_cast<std::ptrdiff_t>(f.at), std::move(e));
+  }
+  evidence = std::move(trusted);
+  return Status::Ok();
+}
+
+Result<GoalQueryResult> EpisodicMemory::JudgedRegions(const GoalQuery& q) const {
   if (index_ == nullptr || embedders_ == nullptr) {
     return Status(Code::kUnimplemented, "this server has no semantic index");
   }

@@ -133,7 +133,7 @@ Result<Mapper::Entry*> Mapper::Load(const std::string& episode_id) {
 
 Result<std::vector<ObjectInstance>*> Mapper::EnvironmentObjects(const std::string& environment) {
   if (auto it = objects_.find(environment); it != objects_.end()) return &it->second;
-  HIMM_ASSIGN_OR_RETURN(std::vector<ObjectInstance> stored, store_.Objects(environment));
+  HIMM_ASSIGN_OR_RETURN(std::vector<ObjectInstance> stored, store_.Objects(environment, ""));
   return &objects_.emplace(environment, std::move(stored)).first->second;
 }
 

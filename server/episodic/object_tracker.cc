@@ -31,11 +31,17 @@ std::optional<double> MatchCost(const ObjectInstance& inst, const std::string& l
                                 const std::vector<std::string>& attributes, const StoredRegion& r,
                                 const ObjectOptions& o) {
   if (inst.label != label) return std::nullopt;
-  // A red armchair is not the blue one, wherever it stands.
-  if (!AttributesAgree(inst.attributes, attributes)) return std::nullopt;
   const double d = (inst.box.centre() - r.box.centre()).norm();
   if (!(d <= o.match_distance_m)) return std::nullopt;
   double cost = d / o.match_distance_m;
+  // Detectors misread colours, the more the farther the object: another reading where an
+  // instance stands is a vote against its attributes, and a dearer match than one that agrees
+  // (so that a red and a blue armchair seen side by side stay two) — unless the detector's
+  // attributes are to be trusted (a negative cost).
+  if (!AttributesAgree(inst.attributes, attributes)) {
+    if (o.attribute_mismatch_cost < 0) return std::nullopt;
+    cost += o.attribute_mismatch_cost;
+  }
   if (!inst.embedding.space.empty() && inst.embedding.space == r.embedding.space) {
     const float cos = Cosine(inst.embedding.values, r.embedding.values);
     if (cos < o.match_cosine) return std::nullopt;
@@ -104,10 +110,11 @@ void NoteSighting(ObjectInstance& inst, const StoredRegion& r,
                   const std::vector<std::string>& attributes, int64_t stamp_ns) {
   if (stamp_ns >= inst.last_seen_ns) {
     inst.box = r.box;
+    inst.last_region_id = r.region_id;
     if (!r.embedding.space.empty()) inst.embedding = r.embedding;
     inst.last_seen_ns = stamp_ns;
   }
-  if (inst.attributes.empty()) inst.attributes = attributes;
+  inst.attributes = VoteAttributes(inst.attribute_votes, attributes, inst.attributes);
   if (inst.first_seen_ns == 0 || stamp_ns < inst.first_seen_ns) inst.first_seen_ns = stamp_ns;
   ++inst.sightings;
   if (inst.last_seen_ns >= inst.last_absent_ns) inst.absences = 0;
@@ -190,9 +197,28 @@ ObjectAssessment Assess(const ObjectInstance& inst, int64_t now_ns, const Object
   return a;
 }
 
+const ObjectInstance* MovedTo(const ObjectInstance& instance,
+                              const std::vector<ObjectInstance>& kind, int64_t now_ns,
+                              const ObjectOptions& options) {
+  if (options.moved_min_sightings == 0) return nullptr;
+  const ObjectInstance* to = nullptr;
+  for (const ObjectInstance& o : kind) {
+    if (o.id == instance.id || o.label != instance.label ||
+        !AttributesAgree(o.attributes, instance.attributes) ||
+        o.first_seen_ns <= instance.last_seen_ns || o.sightings < options.moved_min_sightings ||
+        !((o.box.centre() - instance.box.centre()).norm() > options.match_distance_m) ||
+        Assess(o, now_ns, options).state != ObjectState::kPresent) {
+      continue;
+    }
+    if (to == nullptr || o.last_seen_ns > to->last_seen_ns) to = &o;
+  }
+  return to;
+}
+
 ObjectReport ReportOn(ObjectInstance instance, int64_t now_ns, const ObjectOptions& options) {
   const ObjectAssessment a = Assess(instance, now_ns, options);
   instance.embedding = {};
+  instance.attribute_votes = {};
   return {std::move(instance), a.state, a.confidence, a.since_ns};
 }
 

@@ -94,7 +94,7 @@ class BuiltinReasoner final : public Reasoner {
       }
       if (e.similarity >= o_.explore_min_similarity) {
         d.explore = false;
-        d.reason = "episode " + in.recalled_episode_id + " saw the " + e.query + " ('" +
+        d.reason = "episode " + e.region.episode_id + " saw the " + e.query + " ('" +
                    e.region.label + "', similarity " + Fixed(e.similarity) + ") at step " +
                    std::to_string(e.region.step);
         return d;

@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <cmath>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -78,11 +79,13 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("track", c.maps.track_objects);
   v.Field("match_distance_m", c.maps.objects.match_distance_m);
   v.Field("match_cosine", c.maps.objects.match_cosine);
+  v.Field("attribute_mismatch_cost", c.maps.objects.attribute_mismatch_cost);
   v.Field("absence_range_m", c.maps.objects.absence_range_m);
   v.Field("absence_image_margin", c.maps.objects.absence_image_margin);
   v.Field("occlusion_tolerance_m", c.maps.objects.occlusion_tolerance_m);
   v.Field("confidence_half_life_s", c.maps.objects.confidence_half_life_s);
   v.Field("uncertain_below", c.maps.objects.uncertain_below);
+  v.Field("moved_min_sightings", c.maps.objects.moved_min_sightings);
   v.Section("semantic");
   v.Field("embed_images", c.semantic.embed_images);
   v.Field("image_space", c.semantic.image_space);
@@ -341,12 +344,12 @@ Status Check(const ServerConfig& c) {
       !(o.match_distance_m > 0) || !(o.absence_range_m > 0) || !(o.occlusion_tolerance_m >= 0) ||
       !(o.confidence_half_life_s > 0) ||
       !(o.absence_image_margin >= 0 && o.absence_image_margin < 0.5) ||
-      !(o.match_cosine >= -1 && o.match_cosine <= 1) ||
+      !(o.match_cosine >= -1 && o.match_cosine <= 1) || !std::isfinite(o.attribute_mismatch_cost) ||
       !(o.uncertain_below >= 0 && o.uncertain_below <= 1)) {
     return Status::InvalidArgument(
         "objects: match_distance_m, absence_range_m and confidence_half_life_s must be positive, "
         "occlusion_tolerance_m >= 0, absence_image_margin in [0, 0.5), match_cosine in [-1, 1] "
-        "and uncertain_below in [0, 1]");
+        "attribute_mismatch_cost finite and uncertain_below in [0, 1]");
   }
   if (c.index.hnsw_m < 2 || c.index.hnsw_ef_construction == 0 || c.index.hnsw_ef_search == 0 ||
       c.index.snapshot_interval_s <= 0) {

@@ -210,7 +210,7 @@ Result<ObjectList> MemoryService::ListObjects(const ObjectFilter& filter) {
   // "red sofa": sofas whose attributes include red.
   const auto [category, attributes] = SplitLabel(filter.label);
   HIMM_ASSIGN_OR_RETURN(std::vector<ObjectInstance> all,
-                        store_.maps().Objects(filter.environment_id));
+                        store_.maps().Objects(filter.environment_id, ""));
   ObjectList out;
   out.assessed_ns = clock_.NowNs();
   for (ObjectInstance& o : all) {

@@ -26,17 +26,6 @@ Result<std::optional<StoredMap>> SqliteMaps::GetMap(const std::string& id) const
 
 namespace {
 
-std::vector<std::string> SplitWords(const std::string& text) {
-  std::vector<std::string> out;
-  size_t at = 0;
-  while (at < text.size()) {
-    const size_t end = std::min(text.find(' ', at), text.size());
-    if (end > at) out.push_back(text.substr(at, end - at));
-    at = end + 1;
-  }
-  return out;
-}
-
 // Inserts the instances `e` created (setting their ids), then its sightings and absences;
 // evidence already stored (a batch replayed after a crash between the two) is kept once.
 Status PutObjectEvidence(Connection& c, ObjectEvidence& e, int64_t now_ns) {
@@ -169,11 +158,12 @@ namespace {
 template <typename Bind>
 Result<std::vector<ObjectInstance>> ReadObjects(Connection& c, const std::string& where,
                                                 Bind bind) {
-  // Each instance's sightings in time order: the last one gives its box and embedding.
+  // Each instance's sightings in time order: the last one gives its box and embedding, and
+  // each its region label's reading of the attributes.
   HIMM_ASSIGN_OR_RETURN(
       Statement * st,
-      c.Prepare("SELECT b.id, b.label, b.attributes, ob.stamp_ns, r.min_x, r.min_y, r.min_z, "
-                "r.max_x, r.max_y, r.max_z, r.embedding_space, r.embedding, b.environment_id "
+      c.Prepare("SELECT b.id, b.label, r.label, ob.stamp_ns, r.min_x, r.min_y, r.min_z, "
+                "r.max_x, r.max_y, r.max_z, r.embedding_space, r.embedding, b.environment_id, r.id "
                 "FROM objects b JOIN object_sightings s ON s.object_id = b.id "
                 "JOIN regions r ON r.id = s.region_id "
                 "JOIN observations ob ON ob.id = r.observation_id WHERE " +
@@ -188,7 +178,6 @@ Result<std::vector<ObjectInstance>> ReadObjects(Connection& c, const std::string
       o.id = st->Int(0);
       o.environment_id = st->Text(12);
       o.label = st->Text(1);
-      o.attributes = SplitWords(st->Text(2));
       o.first_seen_ns = st->Int(3);
       out.push_back(std::move(o));
     }
@@ -196,7 +185,10 @@ Result<std::vector<ObjectInstance>> ReadObjects(Connection& c, const std::string
     ++o.sightings;
     o.last_seen_ns = st->Int(3);
     o.box = BoxColumns(*st, 4);
+    o.last_region_id = st->Int(13);
     o.embedding = EmbeddingColumns(*st, 10, 11);
+    // Counted as the tracker counts them (objects.attributes keeps the first sighting's).
+    o.attributes = VoteAttributes(o.attribute_votes, SplitLabel(st->Text(2)).second, o.attributes);
   }
   st->Reset();
   HIMM_ASSIGN_OR_RETURN(Statement * ab,
@@ -222,9 +214,15 @@ Result<std::vector<ObjectInstance>> ReadObjects(Connection& c, const std::string
 
 }  // namespace
 
-Result<std::vector<ObjectInstance>> SqliteMaps::Objects(const std::string& environment) const {
+Result<std::vector<ObjectInstance>> SqliteMaps::Objects(const std::string& environment,
+                                                        const std::string& label) const {
   return db_.Read([&](Connection& c) {
-    return ReadObjects(c, "b.environment_id = ?1", [&](Statement& st) { st.Bind(1, environment); });
+    if (label.empty()) {
+      return ReadObjects(c, "b.environment_id = ?1",
+                         [&](Statement& st) { st.Bind(1, environment); });
+    }
+    return ReadObjects(c, "b.environment_id = ?1 AND b.label = ?2",
+                       [&](Statement& st) { st.Bind(1, environment).Bind(2, label); });
   });
 }
 

@@ -35,7 +35,8 @@ class SqliteMaps final : public MapStore {
   Result<std::optional<StoredMap>> GetMap(const std::string& episode_id) const override;
   Status PutMap(const std::string& episode_id, const StoredMap& map,
                 ObjectEvidence* objects) override;
-  Result<std::vector<ObjectInstance>> Objects(const std::string& environment_id) const override;
+  Result<std::vector<ObjectInstance>> Objects(const std::string& environment_id,
+                                              const std::string& label) const override;
   Result<std::map<int64_t, ObjectInstance>> ObjectsOfRegions(
       const std::vector<int64_t>& region_ids) const override;
   Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> ObjectHistory(

@@ -293,15 +293,46 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
   return 0;
 }
 
-// Renders house `index` of `split` after `episode` episodes to `plan_png` and lists it.
+// The house as JSON: its size, rooms and objects (boxes in metres).
+json HouseJson(const sim::House& house) {
+  auto xy = [](const Eigen::Vector2d& v) { return json::array({v.x(), v.y()}); };
+  auto xyz = [](const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); };
+  json j = {{"id", house.id},         {"width_m", house.width},
+            {"depth_m", house.depth}, {"doors", house.doors.size()},
+            {"rooms", json::array()}, {"objects", json::array()}};
+  for (const sim::Room& room : house.rooms) {
+    j["rooms"].push_back({{"index", room.index},
+                          {"type", std::string(sim::ToString(room.type))},
+                          {"min", xy(room.min)},
+                          {"max", xy(room.max)}});
+  }
+  for (const sim::Object& o : house.objects) {
+    j["objects"].push_back({{"id", o.id},
+                            {"category", o.category},
+                            {"colour", o.colour},
+                            {"room", o.room},
+                            {"min", xyz(o.min)},
+                            {"max", xyz(o.max)}});
+  }
+  return j;
+}
+
+// Renders house `index` of `split` after `episode` episodes (objects moved with
+// `move_probability` between two) to `plan_png` and lists it, as JSON with `json_out`.
 int RunHouse(uint64_t seed, const std::string& split, int index, int episode,
-             const std::string& plan_png) {
+             double move_probability, const std::string& plan_png, bool json_out) {
   auto s = ParseSplit(split);
   if (!s.ok()) return Fail("--split", s.status());
-  const sim::House house =
-      sim::HouseAt(sim::HouseId(*s, index), sim::HouseSeed(seed, *s, index), episode);
+  const sim::House house = sim::HouseAt(sim::HouseId(*s, index), sim::HouseSeed(seed, *s, index),
+                                        episode, move_probability);
   if (!cv::imwrite(plan_png, house.RenderPlan()))
     return Fail("writing " + plan_png, Status::Internal("imwrite failed"));
+  if (json_out) {
+    json j = HouseJson(house);
+    j["plan_png"] = plan_png;
+    std::printf("%s\n", j.dump(2).c_str());
+    return 0;
+  }
   std::printf("%s: %.1f x %.1f m, %zu rooms, %zu doors, %zu objects -> %s\n", house.id.c_str(),
               house.width, house.depth, house.rooms.size(), house.doors.size(),
               house.objects.size(), plan_png.c_str());
@@ -395,7 +426,13 @@ int main(int argc, char** argv) {
   h->add_option("--split", split, "train or test (default test)");
   h->add_option("--index", index, "House index (default 0)");
   h->add_option("--episode", episode, "After this many episodes of moving objects (default 0)");
+  double move_probability = sim::kMoveProbability;
+  h->add_option("--move-probability", move_probability,
+                "Chance that an object moves between two episodes (default 0.2)")
+      ->check(CLI::Range(0.0, 1.0));
   h->add_option("-o,--output", plan_png, "PNG to write (default house.png)");
+  bool house_json = false;
+  h->add_flag("--json", house_json, "Print the house (rooms, objects and their boxes) as JSON");
 
   CLI11_PARSE(app, argc, argv);
 
@@ -411,5 +448,5 @@ int main(int argc, char** argv) {
     agent_options.semantic = semantic;
     return RunRobot(robot_dds, plans, out, agent_options, png_dir, trace);
   }
-  return RunHouse(seed, split, index, episode, plan_png);
+  return RunHouse(seed, split, index, episode, move_probability, plan_png, house_json);
 }

@@ -1,8 +1,10 @@
 // Memory in a changing world, across processes over DDS: a sofa one robot saw is taken out of
 // the room before the next robot looks at its place; the robot after that recalls the room
 // and is told the sofa was seen absent since, is not sent to where it stood, and finds it
-// present again once a robot sees it back. And a description ("the red sofa") matches the
-// instance with those attributes, not any sofa.
+// present again once a robot sees it back. A sofa moved and seen at its new place by a robot
+// that never looked at the old one is taken for the same sofa moved: recall sends the next
+// robot to the new place. And a description ("the red sofa") matches the instance with those
+// attributes, not any sofa.
 
 #include <gtest/gtest.h>
 
@@ -35,14 +37,20 @@ class ChangingWorldTest : public ::testing::Test {
     client_ = ConnectClient(dds_);
   }
 
-  // A robot's episode of one view from kFacingSofa in the room furnished with `objects` at
-  // `stamp`, taken by the map builder (and so by the object tracker) before this returns.
-  void Visit(const std::string& id, int64_t stamp, const std::vector<RoomObject>& objects) {
+  // A robot's episode of a view from each of `poses` (one a second from `stamp`) in the room
+  // furnished with `objects`, taken by the map builder (and so by the object tracker) before
+  // this returns.
+  void Visit(const std::string& id, int64_t stamp, const std::vector<RoomObject>& objects,
+             const std::vector<Pose>& poses = {kFacingSofa}) {
     Episode e = SampleEpisode(id, kEnvironment, "robot-" + id);
     e.start_ns = stamp;
     ASSERT_TRUE(client_->BeginEpisode(e).ok());
-    auto stored = client_->Ingest(RoomObservation(id, 0, stamp, kFacingSofa, kCamera, objects, 30));
-    ASSERT_TRUE(stored.ok()) << stored.status().ToString();
+    for (size_t i = 0; i < poses.size(); ++i) {
+      const int64_t at = stamp + static_cast<int64_t>(i) * 1000000000;
+      auto stored = client_->Ingest(
+          RoomObservation(id, static_cast<uint32_t>(i), at, poses[i], kCamera, objects, 30));
+      ASSERT_TRUE(stored.ok()) << stored.status().ToString();
+    }
     ASSERT_TRUE(client_->GetMap(id).ok());
   }
 
@@ -132,6 +140,57 @@ TEST_F(ChangingWorldTest, ASofaTakenAwayIsRecalledAbsentIsNotDrivenToAndIsPresen
   EXPECT_FALSE(back->explore) << back->explore_reason;
   ASSERT_TRUE(back->target_object.has_value());
   EXPECT_EQ(back->target_object->state, ObjectState::kPresent);
+}
+
+TEST_F(ChangingWorldTest, ASofaSeenElsewhereByARobotThatNeverLookedAtItsOldPlaceIsFollowed) {
+  const int64_t hour = 3600LL * 1000000000, now = SystemClock().NowNs();
+  Visit("first", now - 3 * hour, RoomObjects(),
+        {kFacingSofa, LevelCamera({3.0, 1.4, 1.2}, M_PI), LevelCamera({3.0, 2.0, 1.2}, M_PI)});
+  // The sofa is carried to the south wall's east end; the second robot looks south from two
+  // places, never west: nothing saw the old place empty.
+  std::vector<RoomObject> moved = RoomObjects();
+  moved[1].min = {3.4, 0.0, 0.0};
+  moved[1].max = {5.2, 0.9, 0.8};
+  Visit("second", now - 2 * hour, moved,
+        {LevelCamera({4.0, 3.0, 1.2}, -M_PI / 2), LevelCamera({4.6, 3.0, 1.2}, -M_PI / 2)});
+  auto sofas = client_->ListObjects({kEnvironment, "sofa", std::nullopt});
+  ASSERT_TRUE(sofas.ok()) << sofas.status().ToString();
+  ASSERT_EQ(sofas->objects.size(), 2u) << "where it stood and where it stands";
+  for (const ObjectReport& o : sofas->objects) EXPECT_EQ(o.state, ObjectState::kPresent);
+
+  // The third robot stands where the first did and recalls the first episode (three views of
+  // the sofa to the second's two); its sofa is taken for the one seen since by the south
+  // wall, and the robot is sent there.
+  auto r = RecallSofa("third", RoomObjects());
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(r->selected_episode_id, "first");
+  ASSERT_TRUE(r->target.has_value()) << r->explore_reason;
+  EXPECT_GT(r->target->x(), 3.0) << "by the south wall's east end";
+  EXPECT_LT(r->target->y(), 1.2) << "by the south wall's east end";
+  EXPECT_FALSE(r->explore) << r->explore_reason;
+  ASSERT_FALSE(r->stale.empty());
+  const Evidence& old = r->stale.front();
+  EXPECT_EQ(old.region.episode_id, "first");
+  EXPECT_NE(old.stale_reason.find("is taken for it moved"), std::string::npos) << old.stale_reason;
+  ASSERT_TRUE(r->target_object.has_value());
+  EXPECT_EQ(r->target_object->instance.first_seen_ns, now - 2 * hour);
+  EXPECT_EQ(r->target_object->instance.sightings, 2u);
+  bool followed = false;
+  for (const Evidence& e : r->evidence) {
+    followed |= e.tier == EvidenceTier::kTarget && e.region.episode_id == "second";
+  }
+  EXPECT_TRUE(followed) << "the new place's sighting is the evidence";
+
+  // The goal query follows it too.
+  GoalQuery g;
+  g.text = "the sofa";
+  g.environment_id = kEnvironment;
+  auto found = client_->QueryRegions(g);
+  ASSERT_TRUE(found.ok()) << found.status().ToString();
+  ASSERT_FALSE(found->evidence.empty());
+  EXPECT_EQ(found->evidence.front().region.episode_id, "second");
+  ASSERT_FALSE(found->stale.empty());
+  EXPECT_EQ(found->stale.front().region.episode_id, "first");
 }
 
 TEST_F(ChangingWorldTest, ADescriptionMatchesTheInstanceWithItsAttributesNotAnyOfItsKind) {

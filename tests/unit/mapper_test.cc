@@ -198,7 +198,7 @@ TEST_F(MapperTest, ObjectInstancesAreKeptWithTheMapsAndAMovedSofaIsSeenAbsent) {
   // Monday saw the fridge and the sofa; Tuesday's view of the west wall shows the sofa's
   // place empty (and the fridge's is out of that view).
   auto expect_sofa_absent = [&](const char* when) {
-    auto objects = store_->maps().Objects("flat");
+    auto objects = store_->maps().Objects("flat", "");
     ASSERT_TRUE(objects.ok()) << objects.status().ToString();
     const ObjectInstance* sofa = nullptr;
     // (Tuesday may also see the sofa's new place at the edge of its view: another instance.)
@@ -224,7 +224,7 @@ TEST_F(MapperTest, ObjectInstancesAreKeptWithTheMapsAndAMovedSofaIsSeenAbsent) {
   // where they stood; what is left was first seen on Tuesday.
   mapper_.reset();
   ASSERT_TRUE(store_->episodes().DeleteEpisode("monday").ok());
-  auto left = store_->maps().Objects("flat");
+  auto left = store_->maps().Objects("flat", "");
   ASSERT_TRUE(left.ok());
   for (const ObjectInstance& o : *left) {
     EXPECT_EQ(o.first_seen_ns, t0 + kDay) << o.label << " " << o.id;
@@ -235,6 +235,56 @@ TEST_F(MapperTest, ObjectInstancesAreKeptWithTheMapsAndAMovedSofaIsSeenAbsent) {
   auto* count = *(*all)->Prepare("SELECT COUNT(*) FROM objects");
   ASSERT_TRUE(*count->Step());
   EXPECT_EQ(static_cast<size_t>(count->Int(0)), left->size()) << "an instance without sightings";
+}
+
+TEST_F(MapperTest, AnInstancesAttributesAreWhatMostOfItsStoredSightingsRead) {
+  const int64_t t0 = 1765600000LL * 1000000000, second = 1000000000;
+  const Pose facing_sofa = testing::LevelCamera({3.0, 1.7, 1.2}, M_PI);
+  auto sofa_read = [](const std::string& label) {
+    std::vector<testing::RoomObject> room = testing::RoomObjects();
+    room[1].label = label;
+    return room;
+  };
+  EpisodeStore& episodes = store_->episodes();
+  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("monday", "flat")).ok());
+  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("tuesday", "flat")).ok());
+  ASSERT_TRUE(
+      episodes.PutObservation(FurnishedView("monday", 0, t0, facing_sofa, sofa_read("blue sofa")))
+          .ok());
+  ASSERT_TRUE(episodes
+                  .PutObservation(
+                      FurnishedView("monday", 1, t0 + second, facing_sofa, sofa_read("red sofa")))
+                  .ok());
+  ASSERT_TRUE(episodes
+                  .PutObservation(FurnishedView("tuesday", 0, t0 + 2 * second, facing_sofa,
+                                                sofa_read("red sofa")))
+                  .ok());
+  mapper_ = std::make_unique<Mapper>(store_->maps(), MapperOptions{});
+  ASSERT_TRUE(mapper_->Start().ok());
+  ASSERT_TRUE(mapper_->Get("monday").ok());
+  ASSERT_TRUE(mapper_->Get("tuesday").ok());
+  mapper_.reset();
+
+  auto sofas = store_->maps().Objects("flat", "sofa");
+  ASSERT_TRUE(sofas.ok()) << sofas.status().ToString();
+  ASSERT_EQ(sofas->size(), 1u) << "one sofa, its colour read two ways";
+  EXPECT_EQ((*sofas)[0].sightings, 3u);
+  EXPECT_EQ((*sofas)[0].attributes, std::vector<std::string>{"red"});
+  EXPECT_EQ((*sofas)[0].attribute_votes, (AttributeVotes{{{"blue"}, 1u}, {{"red"}, 2u}}));
+  // (The fridge is out of these views.)
+  auto fridges = store_->maps().Objects("flat", "refrigerator");
+  ASSERT_TRUE(fridges.ok());
+  EXPECT_TRUE(fridges->empty()) << "only the category asked for";
+  auto all = store_->maps().Objects("flat", "");
+  ASSERT_TRUE(all.ok());
+  EXPECT_EQ(all->size(), 1u);
+
+  // Sightings deleted with their episode no longer vote: one each, the earlier reading kept.
+  ASSERT_TRUE(store_->episodes().DeleteEpisode("tuesday").ok());
+  sofas = store_->maps().Objects("flat", "sofa");
+  ASSERT_TRUE(sofas.ok());
+  ASSERT_EQ(sofas->size(), 1u);
+  EXPECT_EQ((*sofas)[0].attributes, std::vector<std::string>{"blue"});
 }
 
 }  // namespace

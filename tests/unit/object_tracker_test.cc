@@ -4,6 +4,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "himm/common/text.h"
 #include "himm/server/embedders.h"
 #include "synthetic_room.h"
 
@@ -184,31 +185,121 @@ TEST(ObjectTrackerTest, AnotherObjectDetectedWhereItStoodIsAnAbsenceAMissedDetec
   EXPECT_EQ(objects.size(), 2u) << "the sofa and the cabinet";
 }
 
-TEST(ObjectTrackerTest, AttributesTellInstancesApartAtTheSamePlace) {
+TEST(ObjectTrackerTest, AMisreadColourIsAVoteAndTheColourMostViewsReadIsTheInstances) {
   std::vector<ObjectInstance> objects;
   const ObjectOptions o;
   Observe(View(RoomObjects(), kFacingSofa, kT0, {{1, "Blue sofa"}}, 1), objects, o);
   ASSERT_EQ(objects.size(), 1u);
   EXPECT_EQ(objects[0].label, "sofa");
   EXPECT_EQ(objects[0].attributes, std::vector<std::string>{"blue"});
-  // A red sofa where the blue one stood is another sofa ...
+  // A red sofa where the blue one stood is the same sofa, its colour misread: one vote each,
+  // and the tie keeps the earlier reading ...
   auto red =
       Observe(View(RoomObjects(), kFacingSofa, kT0 + kSecond, {{1, "red sofa"}}, 2), objects, o);
   ASSERT_EQ(red.sightings.size(), 1u);
-  EXPECT_TRUE(red.sightings[0].created);
-  // ... a sofa without a colour is either; the blue one, seen first, is the cheaper match.
-  auto plain =
-      Observe(View(RoomObjects(), kFacingSofa, kT0 + 2 * kSecond, {{1, "sofa"}}, 3), objects, o);
-  ASSERT_EQ(plain.sightings.size(), 1u);
-  EXPECT_FALSE(plain.sightings[0].created);
-  // And the region embeddings, when both have one, must agree.
-  TestView other = View(RoomObjects(), kFacingSofa, kT0 + 3 * kSecond, {{1, "sofa"}}, 4);
-  objects[0].embedding = EmbedText("a blue sofa");
-  objects[1].embedding = EmbedText("a red sofa");
+  EXPECT_FALSE(red.sightings[0].created);
+  ASSERT_EQ(objects.size(), 1u);
+  EXPECT_EQ(objects[0].attributes, std::vector<std::string>{"blue"});
+  // ... a sofa without a colour does not vote ...
+  Observe(View(RoomObjects(), kFacingSofa, kT0 + 2 * kSecond, {{1, "sofa"}}, 3), objects, o);
+  EXPECT_EQ(objects[0].attributes, std::vector<std::string>{"blue"});
+  // ... and once most views read red, it is a red sofa.
+  Observe(View(RoomObjects(), kFacingSofa, kT0 + 3 * kSecond, {{1, "red sofa"}}, 4), objects, o);
+  ASSERT_EQ(objects.size(), 1u);
+  EXPECT_EQ(objects[0].sightings, 4u);
+  EXPECT_EQ(objects[0].attributes, std::vector<std::string>{"red"});
+  EXPECT_EQ(objects[0].attribute_votes, (AttributeVotes{{{"blue"}, 1u}, {{"red"}, 2u}}));
+  // The region embeddings, when both have one, must agree.
+  TestView other = View(RoomObjects(), kFacingSofa, kT0 + 4 * kSecond, {{1, "sofa"}}, 5);
+  objects[0].embedding = EmbedText("a red sofa");
   other.in.regions[0].embedding = EmbedText("a green armchair with a lamp");
   auto mismatched = Observe(other, objects, o);
   ASSERT_EQ(mismatched.sightings.size(), 1u);
   EXPECT_TRUE(mismatched.sightings[0].created);
+}
+
+TEST(ObjectTrackerTest, TwoColoursSideBySideStayTwoInstancesAndTrustedColoursNeverMatch) {
+  // Two sofas by the west wall, 0.5 m apart: a blue and a red one, both seen in every view.
+  std::vector<RoomObject> two = {RoomObjects()[1], RoomObjects()[1]};
+  two[0].max.y() = 1.6;
+  two[1].min.y() = 2.1;
+  two[1].max.y() = 3.0;
+  std::vector<ObjectInstance> objects;
+  const ObjectOptions o;
+  Observe(View(two, kFacingSofa, kT0, {{0, "blue sofa"}, {1, "red sofa"}}, 1), objects, o);
+  ASSERT_EQ(objects.size(), 2u);
+  Observe(View(two, kFacingSofa, kT0 + kSecond, {{0, "blue sofa"}, {1, "red sofa"}}, 2), objects,
+          o);
+  ASSERT_EQ(objects.size(), 2u);
+  for (const ObjectInstance& i : objects) EXPECT_EQ(i.sightings, 2u) << JoinWords(i.attributes);
+  EXPECT_EQ(objects[0].attributes, std::vector<std::string>{"blue"});
+  EXPECT_EQ(objects[1].attributes, std::vector<std::string>{"red"});
+
+  // A detector whose colours are to be trusted: a red sofa where the blue one stood is another.
+  ObjectOptions trusted;
+  trusted.attribute_mismatch_cost = -1;
+  std::vector<ObjectInstance> strict;
+  Observe(View(RoomObjects(), kFacingSofa, kT0, {{1, "blue sofa"}}, 1), strict, trusted);
+  auto red = Observe(View(RoomObjects(), kFacingSofa, kT0 + kSecond, {{1, "red sofa"}}, 2), strict,
+                     trusted);
+  ASSERT_EQ(red.sightings.size(), 1u);
+  EXPECT_TRUE(red.sightings[0].created);
+}
+
+// An instance of `label` with `attributes` at `centre`, seen `sightings` times from `first` to
+// `last`.
+ObjectInstance Seen(int64_t id, const std::string& label, std::vector<std::string> attributes,
+                    Eigen::Vector3d centre, int64_t first, int64_t last, uint32_t sightings) {
+  ObjectInstance i;
+  i.id = id;
+  i.label = label;
+  i.attributes = std::move(attributes);
+  i.box = {centre - Eigen::Vector3d::Constant(0.3), centre + Eigen::Vector3d::Constant(0.3)};
+  i.first_seen_ns = first;
+  i.last_seen_ns = last;
+  i.sightings = sightings;
+  return i;
+}
+
+TEST(ObjectTrackerTest, AnInstanceOfItsKindFirstSeenElsewhereAfterItIsTakenForItMoved) {
+  const ObjectOptions o;
+  const int64_t hour = 3600 * kSecond;
+  const ObjectInstance sofa = Seen(1, "sofa", {"blue"}, {0.5, 1.7, 0.4}, kT0, kT0 + hour, 5);
+  std::vector<ObjectInstance> kind = {sofa};
+  const int64_t now = kT0 + 4 * hour;
+  EXPECT_EQ(MovedTo(sofa, kind, now, o), nullptr) << "nothing else of its kind";
+  // A blue sofa by the south wall, first seen after this one was last seen: it moved there.
+  kind.push_back(Seen(2, "sofa", {"blue"}, {4.4, 0.5, 0.4}, kT0 + 2 * hour, kT0 + 3 * hour, 3));
+  const ObjectInstance* to = MovedTo(sofa, kind, now, o);
+  ASSERT_NE(to, nullptr);
+  EXPECT_EQ(to->id, 2);
+  // Of two, the one seen last.
+  kind.push_back(Seen(3, "sofa", {}, {3.0, 3.5, 0.4}, kT0 + 2 * hour, kT0 + 3 * hour + 1, 2));
+  ASSERT_NE(MovedTo(sofa, kind, now, o), nullptr);
+  EXPECT_EQ(MovedTo(sofa, kind, now, o)->id, 3) << "no colour read agrees with any";
+  kind.pop_back();
+
+  // Not: one view (it may be a false detection), another colour, another category, where it
+  // stood (a fragment of itself), seen before this one was last seen (two sofas), or seen
+  // absent since.
+  auto other = [&](auto change) {
+    std::vector<ObjectInstance> k = {sofa, kind[1]};
+    change(k[1]);
+    return MovedTo(sofa, k, now, o);
+  };
+  EXPECT_EQ(other([](ObjectInstance& i) { i.sightings = 1; }), nullptr);
+  EXPECT_EQ(other([](ObjectInstance& i) { i.attributes = {"red"}; }), nullptr);
+  EXPECT_EQ(other([](ObjectInstance& i) { i.label = "armchair"; }), nullptr);
+  EXPECT_EQ(other([&](ObjectInstance& i) { i.box = sofa.box; }), nullptr);
+  EXPECT_EQ(other([&](ObjectInstance& i) { i.first_seen_ns = kT0 + hour / 2; }), nullptr);
+  EXPECT_EQ(other([&](ObjectInstance& i) {
+              i.last_absent_ns = kT0 + 3 * hour + 1;
+              i.absences = 2;
+            }),
+            nullptr);
+  ObjectOptions never = o;
+  never.moved_min_sightings = 0;
+  EXPECT_EQ(MovedTo(sofa, kind, now, never), nullptr);
 }
 
 TEST(ObjectTrackerTest, SplitLabelSeparatesColoursAndMaterialsFromTheCategory) {

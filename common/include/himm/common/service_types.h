@@ -9,6 +9,7 @@
 #include <string_view>
 #include <vector>
 
+#include "himm/common/labels.h"
 #include "himm/common/types.h"
 
 namespace himm {
@@ -176,8 +177,10 @@ struct ObjectInstance {
   int64_t id = 0;  // 0 until stored
   std::string environment_id;
   std::string label;                    // the category ("armchair")
-  std::vector<std::string> attributes;  // sorted, e.g. {"red"}
+  std::vector<std::string> attributes;  // sorted, e.g. {"red"}: what most sightings read
+  AttributeVotes attribute_votes;       // what the sightings read (not sent in replies)
   Box3D box;                            // where it was last seen
+  int64_t last_region_id = 0;           // the region of its last sighting
   Embedding embedding;                  // of its last sighting's region, if it had one
   int64_t first_seen_ns = 0;
   int64_t last_seen_ns = 0;

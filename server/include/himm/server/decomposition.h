@@ -22,6 +22,7 @@
 #include <utility>
 #include <vector>
 
+#include "himm/common/labels.h"
 #include "himm/common/service_types.h"
 
 namespace himm::server {
@@ -29,13 +30,5 @@ namespace himm::server {
 Decomposition DecomposeInstruction(std::string_view text);
 // Whether `phrase` (lower case) names an area, not an object: "kitchen", "living room".
 bool IsArea(std::string_view phrase);
-// A detector label split into its category and the attribute words it carries ("Red
-// armchair" -> "armchair", {"red"}): colours and materials, lower case.
-std::pair<std::string, std::vector<std::string>> SplitLabel(std::string_view label);
-
-// Whether attribute sets (sorted, as SplitLabel gives them) may describe one object: either
-// says nothing, or one includes the other ("red" and "red leather" may; "red" and "blue" may
-// not).
-bool AttributesAgree(const std::vector<std::string>& a, const std::vector<std::string>& b);
 
 }  // namespace himm::server

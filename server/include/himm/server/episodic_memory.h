@@ -64,6 +64,13 @@ class EpisodicMemory {
   // longer does (moved to `stale` with the reason).
   Status JudgeEvidence(const Decomposition& d, uint32_t k, std::vector<Evidence>& evidence,
                        std::vector<Evidence>& stale) const;
+  // QueryRegions without following moved targets (Recall follows them in the episode it
+  // recalled).
+  Result<GoalQueryResult> JudgedRegions(const GoalQuery& query) const;
+  // Target evidence whose instance moved (MovedTo): trusted evidence goes to `stale` with the
+  // reason (stale evidence gets it added), and the last sighting of the instance it moved to
+  // joins `evidence` in its place, once per instance.
+  Status FollowMoves(std::vector<Evidence>& evidence, std::vector<Evidence>& stale) const;
   // Whether the environment's instances say the object at `target` has been seen absent
   // since it was seen there, and nothing like it is there now: the reason, or empty.
   Result<std::string> TargetSeenAbsent(const std::string& episode_id,

@@ -35,6 +35,12 @@ struct ObjectOptions {
   // Least cosine between the region embeddings of one instance, when both have one in the
   // same space. Default: 0.8.
   float match_cosine = 0.8f;
+  // Added to the cost of taking a region for an instance whose attributes (what most of its
+  // sightings read) disagree with the region's ("red" and "blue"): the region's reading then
+  // counts as a vote. Negative: attributes that disagree never match (a detector whose
+  // colours are to be trusted). Default: 0.5 (a match at the same place still wins over a
+  // new instance; the instance that agrees wins over one that does not within 0.375 m).
+  double attribute_mismatch_cost = 0.5;
   // A view judges an instance absent only within this distance of the camera. Default: 4 m.
   double absence_range_m = 4.0;
   // ... and only when the box's centre projects this share of the image's size inside its
@@ -49,6 +55,11 @@ struct ObjectOptions {
   double confidence_half_life_s = 86400;
   // Below this confidence an instance's state is "uncertain". Default: 0.5.
   double uncertain_below = 0.5;
+  // An instance of the same kind (category, agreeing attributes) first seen after another
+  // was last seen, elsewhere (farther than match_distance_m) and in at least this many views,
+  // is taken for that one moved (MovedTo). 0: never. Default: 2 (one view may be a false
+  // detection).
+  uint32_t moved_min_sightings = 2;
 };
 
 struct ObjectAssessment {
@@ -80,6 +91,17 @@ ViewOutcome ObserveView(const MapInput& view, const cv::Mat& depth_m,
 // uncertain once that falls below options.uncertain_below.
 ObjectAssessment Assess(const ObjectInstance& instance, int64_t now_ns,
                         const ObjectOptions& options);
+
+// The instance of `kind` (the environment's instances of `instance`'s category) that
+// `instance` most likely moved to, or null: present, its attributes agreeing, seen in at least
+// options.moved_min_sightings views, first seen after `instance` was last seen and never
+// together with it, farther than options.match_distance_m from where `instance` was; of
+// several, the one seen last. An object a robot does not find where it was and a new one of
+// its kind found elsewhere meanwhile are, for a memory that cannot tell objects of one kind
+// and colour apart, the same object moved.
+const ObjectInstance* MovedTo(const ObjectInstance& instance,
+                              const std::vector<ObjectInstance>& kind, int64_t now_ns,
+                              const ObjectOptions& options);
 
 // `instance` with its state at `now_ns` (Assess), without its embedding: what replies carry.
 ObjectReport ReportOn(ObjectInstance instance, int64_t now_ns, const ObjectOptions& options);

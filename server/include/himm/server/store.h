@@ -128,7 +128,9 @@ class MapStore {
   // The object instances of an environment with what their stored sightings and absences
   // sum to (counts, first and last seen, last seen absent, the box and embedding of the last
   // sighting); instances whose every sighting was deleted are left out. Ordered by id.
-  virtual Result<std::vector<ObjectInstance>> Objects(const std::string& environment_id) const = 0;
+  // `label`: only the instances of this category (empty: all).
+  virtual Result<std::vector<ObjectInstance>> Objects(const std::string& environment_id,
+                                                      const std::string& label) const = 0;
   // The instances the regions `region_ids` were sightings of, as Objects() sums them, by
   // region id; regions that are no instance's sighting (yet) are left out.
   virtual Result<std::map<int64_t, ObjectInstance>> ObjectsOfRegions(
