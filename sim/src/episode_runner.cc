@@ -89,7 +89,8 @@ json ToJson(const EpisodePlan& p) {
           {"seed", p.seed},
           {"goat_subtasks", p.goat_subtasks},
           {"move_probability", p.move_probability},
-          {"repeat", p.repeat}};
+          {"repeat", p.repeat},
+          {"start_ns", p.start_ns}};
 }
 
 Result<EpisodePlan> PlanFromJson(const json& j) {
@@ -109,6 +110,7 @@ Result<EpisodePlan> PlanFromJson(const json& j) {
     p.goat_subtasks = j.value("goat_subtasks", 3);
     p.move_probability = j.value("move_probability", kMoveProbability);
     p.repeat = j.value("repeat", 0);
+    p.start_ns = j.value("start_ns", int64_t{0});
     if (!(p.move_probability >= 0 && p.move_probability <= 1) || p.repeat < 0) {
       return Status::InvalidArgument(
           "episode plan: move_probability must be within 0..1 and "
@@ -243,7 +245,7 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
   }
   SimRobot robot(house, start, std::uniform_real_distribution<double>(-M_PI, M_PI)(rng),
                  SeedOf({plan.seed, 2}));
-  robot.set_clock(SystemClock().NowNs());
+  robot.set_clock(plan.start_ns != 0 ? plan.start_ns : SystemClock().NowNs());
   agent::Agent agent(client, robot, options);
   std::vector<SubtaskReport> out;
   for (size_t i = 0; i < tasks.size(); ++i) {

@@ -160,6 +160,9 @@ uint64_t HouseSeed(uint64_t fleet_seed, Split split, int index) {
 
 std::vector<RoundPlan> Schedule(const FleetOptions& o, Split split) {
   const int houses = split == Split::kTrain ? o.train_houses : o.test_houses;
+  const int64_t epoch = o.clock_epoch_ns != 0
+                            ? o.clock_epoch_ns
+                            : SystemClock().NowNs() - o.episodes_per_house * kEpisodeSpacingNs;
   std::vector<RoundPlan> rounds;
   for (int r = 0; r < o.episodes_per_house; ++r) {
     RoundPlan round;
@@ -178,6 +181,7 @@ std::vector<RoundPlan> Schedule(const FleetOptions& o, Split split) {
           SeedOf({p.house_seed, static_cast<uint64_t>(split), static_cast<uint64_t>(1000 + r)});
       p.goat_subtasks = o.goat_subtasks;
       p.move_probability = o.move_probability;
+      p.start_ns = epoch + r * kEpisodeSpacingNs;
       round.per_robot[static_cast<size_t>(robot)].push_back(p);
     }
     rounds.push_back(std::move(round));

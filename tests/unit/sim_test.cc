@@ -308,6 +308,19 @@ TEST(SimFleetTest, RobotsTakeTurnsInEachHouse) {
     }
     EXPECT_EQ(robots.size(), 2u) << "house " << house << " is visited by both robots";
   }
+  // A house's history is in time order whichever robot runs which episode: each episode's
+  // clock starts an hour after the one before, and the plan file keeps it.
+  o.clock_epoch_ns = 1797500000LL * 1000000000;
+  for (const RoundPlan& r : Schedule(o, Split::kTest)) {
+    for (const auto& plans : r.per_robot) {
+      for (const EpisodePlan& p : plans) {
+        EXPECT_EQ(p.start_ns, o.clock_epoch_ns + p.episode * kEpisodeSpacingNs) << p.house_id;
+        auto back = PlanFromJson(ToJson(p));
+        ASSERT_TRUE(back.ok()) << back.status().ToString();
+        EXPECT_EQ(back->start_ns, p.start_ns);
+      }
+    }
+  }
   const sim::Estimate e = MeanCi({0.5, 0.7, 0.6, 0.4, 0.8});
   EXPECT_NEAR(e.mean, 0.6, 1e-12);
   EXPECT_NEAR(e.half_width, 2.776 * std::sqrt(0.025) / std::sqrt(5.0), 1e-3);

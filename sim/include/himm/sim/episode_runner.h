@@ -16,6 +16,10 @@ namespace himm::sim {
 
 // The default chance that a movable object moves between two episodes of a house.
 inline constexpr double kMoveProbability = 0.2;
+// Simulated time between the starts of two episodes of a house: longer than any episode (a
+// frame every half second: 7200 frames), so that a house's history is in time order whichever
+// robot process runs which episode.
+inline constexpr int64_t kEpisodeSpacingNs = 3600LL * 1000000000;
 
 struct EpisodePlan {
   std::string house_id;  // "train-00", "test-01"
@@ -30,6 +34,8 @@ struct EpisodePlan {
   // Another run of the same plan (the same house, tasks and start) by a robot after the
   // first: 0 for the first, n > 0 appends "-r<n>" to the episode ids.
   int repeat = 0;
+  // The robot's clock at the episode's first frame (UNIX ns; 0: the wall clock when it starts).
+  int64_t start_ns = 0;
 };
 
 nlohmann::json ToJson(const EpisodePlan& p);

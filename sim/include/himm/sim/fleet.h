@@ -41,7 +41,11 @@ struct FleetOptions {
   int episodes_per_house = 3;  // alternately EQA and GOAT, starting with EQA
   int goat_subtasks = 3;
   double move_probability = kMoveProbability;  // between two episodes of a house
-  bool train = true;                           // run the training houses and extract rules first
+  // The simulated clock at the start of every house's first episode; episode e starts
+  // e * kEpisodeSpacingNs later (UNIX ns). 0: episodes_per_house spacings before they
+  // are scheduled (Schedule), so that the last episodes end about when the run does.
+  int64_t clock_epoch_ns = 0;
+  bool train = true;  // run the training houses and extract rules first
   bool test = true;
   // The test agents' memory switches (training agents use none: their mistakes are what
   // rules are extracted from).
