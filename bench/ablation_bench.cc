@@ -249,9 +249,14 @@ struct Ablation {
     if (Status st = sim::StopServing(**server, dir + "/himmd-train.log"); !st.ok()) {
       bench::Die(program.c_str(), "himmd", st);
     }
-    std::printf("seed %llu: %zu training tasks, %u rules added, %u merged\n",
+    std::printf("seed %llu: %zu training tasks, %u rules added, %u merged",
                 static_cast<unsigned long long>(seed), r->train.size(), r->rules_added,
                 r->rules_merged);
+    if (o.validate_rules) {
+      std::printf("; place rules cross-validated: %u kept, %u dropped (%s/rule-verdicts.jsonl)",
+                  r->rules_kept, r->rules_dropped, o.out_dir.c_str());
+    }
+    std::printf("\n");
     std::fflush(stdout);
   }
 
@@ -327,6 +332,10 @@ int main(int argc, char** argv) {
   app.add_option("--plots", plots_dir, "Write ablation.png here (e.g. docs)");
   std::vector<std::string> conditions;
   app.add_option("--conditions", conditions, "Run only these of none, episodic, semantic, both");
+  bool no_rule_validation = false;
+  app.add_flag("--no-rule-validation", no_rule_validation,
+               "Keep every extracted rule (default: drop the place rules that did not hold in a "
+               "training house left out)");
   app.add_option("--recall-k", base.recall_k, "K of the test robots' episodic recall (default 10)");
   app.add_option("--himmd-set", run.settings,
                  "KEY=VALUE for the test phases' himmd (repeatable), "
@@ -336,6 +345,7 @@ int main(int argc, char** argv) {
                "Run nothing: tabulate and plot the records an earlier run left in --out");
   CLI11_PARSE(app, argc, argv);
 
+  base.validate_rules = !no_rule_validation;
   run.program = argv[0];
   for (const Condition& c : kConditions) {
     if (conditions.empty() ||

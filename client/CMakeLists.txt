@@ -1,5 +1,5 @@
 # libhimm_client: the C++ API over DDS.
-add_library(himm_client src/client.cc)
+add_library(himm_client src/client.cc src/rule_validation.cc)
 target_include_directories(himm_client PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(himm_client PUBLIC himm_wire himm_common PRIVATE Threads::Threads)

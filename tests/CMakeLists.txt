@@ -50,6 +50,7 @@ add_executable(himm_unit_tests
   unit/ros_interface_test.cc
   unit/rule_extraction_test.cc
   unit/rule_retrieval_test.cc
+  unit/rule_validation_test.cc
   unit/service_codec_test.cc
   unit/semantic_index_test.cc
   unit/sim_test.cc

@@ -23,6 +23,7 @@ add_executable(himmctl
   rules_list_command.cc
   rules_query_command.cc
   rules_show_command.cc
+  rules_validate_command.cc
   status_command.cc
   backup_command.cc
   watch_command.cc)

@@ -107,6 +107,7 @@ std::unique_ptr<Command> MakeRulesListCommand();
 std::unique_ptr<Command> MakeRulesShowCommand();
 std::unique_ptr<Command> MakeRulesQueryCommand();
 std::unique_ptr<Command> MakeRulesDeleteCommand();
+std::unique_ptr<Command> MakeRulesValidateCommand();
 std::unique_ptr<Command> MakeRulesExportCommand();
 std::unique_ptr<Command> MakeRulesImportCommand();
 std::unique_ptr<Command> MakeWatchCommand();

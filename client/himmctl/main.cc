@@ -97,6 +97,7 @@ std::vector<std::unique_ptr<Command>> AllCommands() {
   commands.push_back(MakeRulesShowCommand());
   commands.push_back(MakeRulesQueryCommand());
   commands.push_back(MakeRulesDeleteCommand());
+  commands.push_back(MakeRulesValidateCommand());
   commands.push_back(MakeRulesExportCommand());
   commands.push_back(MakeRulesImportCommand());
   commands.push_back(MakeWatchCommand());

@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "himm/client/client.h"
+#include "himm/client/rule_validation.h"
 #include "himm/common/child_process.h"
 #include "himm/common/clock.h"
 #include "himm/common/text.h"
@@ -146,6 +147,31 @@ std::string Cell(const std::vector<double>& v, double scale, int digits) {
   return Fixed(e.mean * scale, digits);
 }
 
+// Cross-validates the extracted place rules across the training houses, deletes those that
+// did not hold, and writes every verdict to rule-verdicts.jsonl.
+Status ValidateRules(const FleetOptions& o, client::Client& client, FleetReport& report) {
+  HIMM_ASSIGN_OR_RETURN(auto verdicts, client::CrossValidateStoredRules(client));
+  std::ofstream out(o.out_dir + "/rule-verdicts.jsonl");
+  for (const client::RuleVerdict& v : verdicts) {
+    if (!v.validated) continue;
+    if (!v.kept) {
+      auto deleted = client.DeleteRule(v.rule.rule_id);
+      if (!deleted.ok()) return deleted.status();
+    }
+    ++(v.kept ? report.rules_kept : report.rules_dropped);
+    out << json{{"rule_id", v.rule.rule_id}, {"key", v.rule.key},  {"text", RuleText(v.rule)},
+                {"houses", v.houses},        {"looked", v.looked}, {"tested", v.tested},
+                {"confirmed", v.confirmed},  {"kept", v.kept},     {"reason", v.reason}}
+               .dump()
+        << "\n";
+  }
+  Progress(o, "place rules cross-validated across the training houses: " +
+                  std::to_string(report.rules_kept) + " kept, " +
+                  std::to_string(report.rules_dropped) + " dropped (" + o.out_dir +
+                  "/rule-verdicts.jsonl)");
+  return Status::Ok();
+}
+
 }  // namespace
 
 std::string HouseId(Split split, int index) {
@@ -222,6 +248,7 @@ Result<FleetReport> RunFleet(const FleetOptions& o) {
                       " added, " + std::to_string(x->record.rules_merged) + " merged (" +
                       std::to_string(done) + "/" + std::to_string(report.train.size()) + ")");
     }
+    if (o.validate_rules) HIMM_RETURN_IF_ERROR(ValidateRules(o, **client, report));
   }
   if (o.test) {
     auto test = RunPhase(o, Split::kTest);

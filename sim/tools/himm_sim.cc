@@ -265,6 +265,8 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
     json j = {{"seconds", report->seconds},
               {"rules_added", report->rules_added},
               {"rules_merged", report->rules_merged},
+              {"rules_kept", report->rules_kept},
+              {"rules_dropped", report->rules_dropped},
               {"train", json::array()},
               {"test", json::array()}};
     for (const auto& r : report->train) j["train"].push_back(sim::ToJson(r));
@@ -277,6 +279,12 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
                 sim::SummaryTable(report->train).c_str());
     std::printf("rules extracted: %u added, %u merged\n", report->rules_added,
                 report->rules_merged);
+    if (o.validate_rules) {
+      std::printf(
+          "place rules cross-validated across the training houses: %u kept, %u dropped "
+          "(%s/rule-verdicts.jsonl)\n",
+          report->rules_kept, report->rules_dropped, o.out_dir.c_str());
+    }
   }
   if (!report->test.empty()) {
     std::printf("\nTest houses (episodic %s, semantic %s)\n%s", o.episodic ? "on" : "off",
@@ -397,6 +405,10 @@ int main(int argc, char** argv) {
   f->add_option("--recall-k", fleet.recall_k, "K of the test robots' episodic recall (default 10)");
   f->add_flag("--no-episodic", no_episodic, "Test robots do not use episodic memory");
   f->add_flag("--no-semantic", no_semantic, "Test robots do not use rules");
+  bool no_rule_validation = false;
+  f->add_flag("--no-rule-validation", no_rule_validation,
+              "Keep every extracted rule (default: the place rules that did not hold in a "
+              "training house left out are dropped)");
   f->add_flag("--json", json_out, "Print the report as JSON instead of the tables");
   f->add_flag("--trace", fleet.trace,
               "Robots log every step's state and decision (see --out/logs)");
@@ -439,6 +451,7 @@ int main(int argc, char** argv) {
   if (f->parsed()) {
     fleet.episodic = !no_episodic;
     fleet.semantic = !no_semantic;
+    fleet.validate_rules = !no_rule_validation;
     if (!bed.mode.empty() && bed.name.empty()) return RunInTestbed(bed, fleet.robots, argc, argv);
     return RunFleetCommand(dds, fleet, db, himmd, keystore_tool, secure, overwrite || db.empty(),
                            json_out, bed);

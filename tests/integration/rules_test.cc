@@ -419,5 +419,71 @@ TEST_F(RulesTest, TheRemoteExtractorWritesPAndIsSentItTheLogTheGroundTruthAndThe
   EXPECT_FALSE(client_->ExtractRules("train-dev-3", {60000}).ok());
 }
 
+// Place rules are cross-validated across the houses they were learned in, one house left out
+// at a time: a rule taught by two houses of three holds in both when learned from the other,
+// one only one house taught holds nowhere else; `rules validate` reports it, --drop deletes it.
+TEST_F(RulesTest, ValidateDropsThePlaceRulesThatDidNotHoldInAHouseLeftOut) {
+  StartServer();
+  for (const auto& [episode, house] : std::vector<std::pair<std::string, std::string>>{
+           {"a-1", "house-a"}, {"a-2", "house-a"}, {"b-1", "house-b"}, {"c-1", "house-c"}}) {
+    Episode e = SampleEpisode(episode, house, "robot-1");
+    e.split = Split::kTrain;
+    ASSERT_TRUE(client_->BeginEpisode(e).ok());
+  }
+  auto rule = [](const std::string& key, const std::string& when, const std::string& then,
+                 const std::vector<std::string>& sources) {
+    Rule r;
+    r.key = key;
+    r.form = RuleForm::kSituationSuggestion;
+    r.when = when;
+    r.then = then;
+    r.question = "Find the stove.";
+    for (const std::string& s : sources) r.sources.push_back({s, {1}});
+    return r;
+  };
+  const std::string looking = "looking for the stove, with frontiers leading different ways";
+  auto imported = client_->ImportRules(
+      {rule("select_frontier", looking,
+            "prefer the frontier into the kitchen: the stove stood in one", {"a-1", "b-1"}),
+       rule("select_frontier", looking,
+            "prefer the frontier toward the laundry basket: the stove stood beside one", {"c-1"}),
+       rule("verify_target", "answering a question about the stove without having verified it",
+            "enter target_verification first", {"a-2"})});
+  ASSERT_TRUE(imported.ok()) << imported.status().ToString();
+  ASSERT_EQ(*imported, 3u);
+
+  auto dry = Ctl({"--json", "rules", "validate"});
+  ASSERT_EQ(dry.exit_code, 0) << dry.err;
+  const json verdicts = Parse(dry);
+  ASSERT_EQ(verdicts.size(), 2u) << "the place rules: " << dry.out;
+  std::string dropped;
+  for (const json& v : verdicts) {
+    EXPECT_EQ(v["looked"], json({"house-a", "house-b", "house-c"}));
+    EXPECT_FALSE(v["deleted"].get<bool>());
+    if (v["then"].get<std::string>().find("kitchen") != std::string::npos) {
+      EXPECT_TRUE(v["kept"].get<bool>()) << v["reason"];
+      EXPECT_EQ(v["tested"], 3);
+      EXPECT_EQ(v["confirmed"], 2);
+    } else {
+      EXPECT_FALSE(v["kept"].get<bool>()) << v["reason"];
+      EXPECT_EQ(v["confirmed"], 0);
+      dropped = v["rule_id"].get<std::string>();
+    }
+  }
+  ASSERT_FALSE(dropped.empty());
+  EXPECT_EQ(client_->ListRules()->size(), 3u) << "nothing deleted without --drop";
+
+  auto drop = Ctl({"rules", "validate", "--drop"});
+  ASSERT_EQ(drop.exit_code, 0) << drop.err;
+  EXPECT_NE(drop.out.find("2 rules validated: 1 kept, 1 dropped and deleted; 1 other rules kept "
+                          "untested"),
+            std::string::npos)
+      << drop.out;
+  auto left = client_->ListRules();
+  ASSERT_TRUE(left.ok());
+  EXPECT_EQ(left->size(), 2u);
+  for (const Rule& r : *left) EXPECT_NE(r.rule_id, dropped);
+}
+
 }  // namespace
 }  // namespace himm::testing

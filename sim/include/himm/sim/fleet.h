@@ -46,6 +46,9 @@ struct FleetOptions {
   // are scheduled (Schedule), so that the last episodes end about when the run does.
   int64_t clock_epoch_ns = 0;
   bool train = true;  // run the training houses and extract rules first
+  // ... then cross-validate the place rules across the training houses and delete those that
+  // did not hold in a house left out (client::CrossValidateStoredRules).
+  bool validate_rules = true;
   bool test = true;
   // The test agents' memory switches (training agents use none: their mistakes are what
   // rules are extracted from).
@@ -78,6 +81,7 @@ uint64_t HouseSeed(uint64_t fleet_seed, Split split, int index);
 struct FleetReport {
   std::vector<SubtaskReport> train, test;
   uint32_t rules_added = 0, rules_merged = 0;
+  uint32_t rules_kept = 0, rules_dropped = 0;  // of the place rules validated
   double seconds = 0;
 };
 

@@ -1,0 +1,93 @@
+#include "himm/client/rule_validation.h"
+
+#include <algorithm>
+#include <set>
+
+#include "himm/common/text.h"
+
+namespace himm::client {
+namespace {
+
+std::string Houses(const std::vector<std::string>& houses) {
+  std::string out;
+  for (const std::string& h : houses) out += (out.empty() ? "" : ", ") + h;
+  return out.empty() ? "no house" : out;
+}
+
+std::string Share(uint32_t of, uint32_t in) {
+  return std::to_string(of) + " of " + std::to_string(in);
+}
+
+}  // namespace
+
+std::vector<RuleVerdict> CrossValidateRules(
+    const std::vector<Rule>& rules, const std::map<std::string, std::string>& environment_of,
+    const RuleValidationOptions& options) {
+  std::vector<RuleVerdict> out;
+  std::map<std::pair<std::string, std::string>, std::set<std::string>> looked;
+  for (const Rule& r : rules) {
+    std::set<std::string> houses;
+    for (const RuleSource& s : r.sources) {
+      if (auto it = environment_of.find(s.episode_id); it != environment_of.end()) {
+        houses.insert(it->second);
+      }
+    }
+    looked[{r.key, r.when}].insert(houses.begin(), houses.end());
+    RuleVerdict& v = out.emplace_back();
+    v.rule = r;
+    v.houses.assign(houses.begin(), houses.end());
+  }
+  for (RuleVerdict& v : out) {
+    const std::set<std::string>& all = looked[{v.rule.key, v.rule.when}];
+    v.looked.assign(all.begin(), all.end());
+    v.validated =
+        std::find(options.keys.begin(), options.keys.end(), v.rule.key) != options.keys.end();
+    if (!v.validated) {
+      v.reason = "kept untested: " + v.rule.key + " rules say what to do, not where things are";
+      continue;
+    }
+    std::vector<std::string> held, failed;
+    for (const std::string& h : v.looked) {
+      const bool in_h = std::binary_search(v.houses.begin(), v.houses.end(), h);
+      if (v.houses.size() <= (in_h ? 1u : 0u)) continue;  // not learned without h
+      ++v.tested;
+      (in_h ? held : failed).push_back(h);
+    }
+    v.confirmed = static_cast<uint32_t>(held.size());
+    if (v.tested == 0) {
+      v.kept = false;
+      v.reason = "dropped: learned in " + Houses(v.houses) +
+                 " only, and no other house looked for its target (untested)";
+      continue;
+    }
+    const double precision = static_cast<double>(v.confirmed) / v.tested;
+    v.kept = v.confirmed > 0 && precision >= options.min_precision;
+    v.reason = std::string(v.kept ? "kept" : "dropped") + ": learned without each, it held in " +
+               Share(v.confirmed, v.tested) + " houses (" + Fixed(precision) + ", at least " +
+               Fixed(options.min_precision) + " needed); held in " + Houses(held) + "; not in " +
+               Houses(failed);
+  }
+  return out;
+}
+
+Result<std::vector<RuleVerdict>> CrossValidateStoredRules(Client& client,
+                                                          const RuleValidationOptions& options,
+                                                          CallOptions call) {
+  HIMM_ASSIGN_OR_RETURN(std::vector<Rule> rules, client.ListRules("", "", call));
+  std::map<std::string, std::string> environment_of;
+  std::set<std::string> asked;
+  for (const Rule& r : rules) {
+    for (const RuleSource& s : r.sources) {
+      if (!asked.insert(s.episode_id).second) continue;
+      auto episode = client.GetEpisode(s.episode_id, call);
+      if (episode.ok()) {
+        environment_of[s.episode_id] = episode->environment_id;
+      } else if (episode.status().code() != Code::kNotFound) {
+        return episode.status();
+      }
+    }
+  }
+  return CrossValidateRules(rules, environment_of, options);
+}
+
+}  // namespace himm::client
