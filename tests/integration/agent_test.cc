@@ -131,10 +131,11 @@ TEST_F(AgentTest, ASecondVisitRecallsTheTargetAndWalksLess) {
 }
 
 // Every movable object moves between episodes 0 and 1: the robot of episode 1 is sent by
-// memory to where episode 0 saw a backpack (its third subtask), finds it gone and explores
-// on; a robot running the same tasks after it is not sent to the old place.
+// memory to where episode 0 saw the blue plant (its first subtask), finds it gone and
+// explores on; a robot running the same tasks after it is not sent to the old place (by the
+// house's truth).
 TEST_F(AgentTest, AfterARobotFindsAMovedTargetGoneTheNextIsNotSentToTheOldPlace) {
-  sim::EpisodePlan before = Plan(0, 0, 5), visit = Plan(0, 1, 5);
+  sim::EpisodePlan before = Plan(0, 0, 9), visit = Plan(0, 1, 9);
   before.move_probability = visit.move_probability = 1.0;
   wire::DdsOptions dds;
   auto server = Serve("moved", &dds);
@@ -143,12 +144,12 @@ TEST_F(AgentTest, AfterARobotFindsAMovedTargetGoneTheNextIsNotSentToTheOldPlace)
   auto first = sim::RunEpisode(*client, visit, Memory(true, false), "");
   ASSERT_TRUE(first.ok()) << first.status().ToString();
   ASSERT_EQ(first->size(), 3u);
-  const sim::SubtaskReport& misled = (*first)[2];
-  ASSERT_EQ(misled.task.instruction, "Find a backpack.");
+  const sim::SubtaskReport& misled = (*first)[0];
+  ASSERT_EQ(misled.task.instruction, "Find the blue plant in the kitchen.");
   ASSERT_TRUE(misled.recall_goal && misled.recall_stale)
-      << "memory had not seen the backpack go yet: " << sim::EpisodeLine(misled);
+      << "memory had not seen the plant go yet: " << sim::EpisodeLine(misled);
   EXPECT_EQ(misled.recall_truth, std::vector<std::string>{"moved"})
-      << "the recalled backpack was one episode 0 saw, since moved";
+      << "the recalled plant was one episode 0 saw, since moved";
 
   sim::EpisodePlan again = visit;
   again.repeat = 1;
@@ -156,10 +157,12 @@ TEST_F(AgentTest, AfterARobotFindsAMovedTargetGoneTheNextIsNotSentToTheOldPlace)
   auto second = sim::RunEpisode(*client, again, Memory(true, false), "");
   ASSERT_TRUE(second.ok()) << second.status().ToString();
   ASSERT_EQ(second->size(), 3u);
-  const sim::SubtaskReport& told = (*second)[2];
+  const sim::SubtaskReport& told = (*second)[0];
   EXPECT_EQ(told.episode_id, misled.episode_id + "-r1");
-  EXPECT_FALSE(told.recall_goal && told.recall_stale)
-      << "sent again to where the backpack was gone: " << sim::EpisodeLine(told);
+  for (const std::string& truth : told.recall_truth) {
+    EXPECT_NE(truth, "moved") << "sent again to where the plant was gone: "
+                              << sim::EpisodeLine(told);
+  }
   EXPECT_EQ(server->Stop(SIGTERM), 0);
 }
 
