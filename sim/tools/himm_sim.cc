@@ -401,6 +401,10 @@ int main(int argc, char** argv) {
   f->add_option("--episodes", fleet.episodes_per_house, "Episodes per house (default 3)")
       ->check(CLI::Range(1, 50));
   f->add_option("--seed", fleet.seed, "Seed of houses, tasks and noise (default 1)");
+  f->add_option("--clock-epoch", fleet.clock_epoch_ns,
+                "The simulated clock at every house's first episode, UNIX ns; episode e starts "
+                "e hours later (default: as many hours before now as a house has episodes). "
+                "Runs of one seed and epoch write the same records");
   f->add_option("--max-steps", fleet.max_steps, "Step budget per task (default 150)");
   f->add_option("--recall-k", fleet.recall_k, "K of the test robots' episodic recall (default 10)");
   f->add_flag("--no-episodic", no_episodic, "Test robots do not use episodic memory");
