@@ -280,10 +280,8 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
     std::printf("rules extracted: %u added, %u merged\n", report->rules_added,
                 report->rules_merged);
     if (o.validate_rules) {
-      std::printf(
-          "place rules cross-validated across the training houses: %u kept, %u dropped "
-          "(%s/rule-verdicts.jsonl)\n",
-          report->rules_kept, report->rules_dropped, o.out_dir.c_str());
+      std::printf("place rules cross-validated across the training houses: %u kept, %u dropped\n",
+                  report->rules_kept, report->rules_dropped);
     }
   }
   if (!report->test.empty()) {
@@ -293,11 +291,14 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
   std::printf(
       "\nsuccess and SPL: GOAT subtasks; answer and answer*SPL: EQA questions; recalled: share of "
       "tasks that navigated to a recalled target.\n"
-      "%.0f s. Trajectories and maps: %s/png; per-subtask records: %s/results.jsonl.\n"
+      "%.0f s. Trajectories and maps: %s/png; per-subtask records: %s/results.jsonl%s.\n"
       "Inspect the memory: serve it with  %s --db %s  and ask  %s episodes list  (or show, "
       "map render, recall, rules list).\n",
-      report->seconds, o.out_dir.c_str(), o.out_dir.c_str(), himmd.c_str(), db.c_str(),
-      Beside("client/himmctl/himmctl", "himmctl").c_str());
+      report->seconds, o.out_dir.c_str(), o.out_dir.c_str(),
+      o.train && o.validate_rules
+          ? ("; rule verdicts: " + o.out_dir + "/rule-verdicts.jsonl").c_str()
+          : "",
+      himmd.c_str(), db.c_str(), Beside("client/himmctl/himmctl", "himmctl").c_str());
   return 0;
 }
 
