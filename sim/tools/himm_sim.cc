@@ -326,17 +326,40 @@ json HouseJson(const sim::House& house) {
   return j;
 }
 
-// Renders house `index` of `split` after `episode` episodes (objects moved with
-// `move_probability` between two) to `plan_png` and lists it, as JSON with `json_out`.
-int RunHouse(uint64_t seed, const std::string& split, int index, int episode,
-             double move_probability, const std::string& plan_png, bool json_out) {
-  auto s = ParseSplit(split);
+// himm-sim house: which house, after how many episodes of moving objects, and the output.
+struct HouseArgs {
+  uint64_t seed = 1;
+  int index = 0, episode = 0;
+  double move_probability = sim::kMoveProbability;
+  std::string split = "test", plan_png = "house.png";
+  bool json_out = false;
+
+  CLI::App* Add(CLI::App& app) {
+    CLI::App* h = app.add_subcommand("house", "Render the plan of a simulated house");
+    h->add_option("--seed", seed, "Fleet seed (default 1)");
+    h->add_option("--split", split, "train or test (default test)");
+    h->add_option("--index", index, "House index (default 0)");
+    h->add_option("--episode", episode, "After this many episodes of moving objects (default 0)");
+    h->add_option("--move-probability", move_probability,
+                  "Chance that an object moves between two episodes (default 0.2)")
+        ->check(CLI::Range(0.0, 1.0));
+    h->add_option("-o,--output", plan_png, "PNG to write (default house.png)");
+    h->add_flag("--json", json_out, "Print the house (rooms, objects and their boxes) as JSON");
+    return h;
+  }
+};
+
+// Renders the house `a` names to its PNG and lists it, as JSON with --json.
+int RunHouse(const HouseArgs& a) {
+  auto s = ParseSplit(a.split);
   if (!s.ok()) return Fail("--split", s.status());
-  const sim::House house = sim::HouseAt(sim::HouseId(*s, index), sim::HouseSeed(seed, *s, index),
-                                        episode, move_probability);
+  const sim::House house =
+      sim::HouseAt(sim::HouseId(*s, a.index), sim::HouseSeed(a.seed, *s, a.index), a.episode,
+                   a.move_probability);
+  const std::string& plan_png = a.plan_png;
   if (!cv::imwrite(plan_png, house.RenderPlan()))
     return Fail("writing " + plan_png, Status::Internal("imwrite failed"));
-  if (json_out) {
+  if (a.json_out) {
     json j = HouseJson(house);
     j["plan_png"] = plan_png;
     std::printf("%s\n", j.dump(2).c_str());
@@ -435,21 +458,8 @@ int main(int argc, char** argv) {
   r->add_flag("--semantic", semantic, "Use semantic memory (rules)");
   r->add_flag("--trace", trace, "Print every step's cognitive state and decision");
 
-  uint64_t seed = 1;
-  int index = 0, episode = 0;
-  std::string split = "test", plan_png = "house.png";
-  CLI::App* h = app.add_subcommand("house", "Render the plan of a simulated house");
-  h->add_option("--seed", seed, "Fleet seed (default 1)");
-  h->add_option("--split", split, "train or test (default test)");
-  h->add_option("--index", index, "House index (default 0)");
-  h->add_option("--episode", episode, "After this many episodes of moving objects (default 0)");
-  double move_probability = sim::kMoveProbability;
-  h->add_option("--move-probability", move_probability,
-                "Chance that an object moves between two episodes (default 0.2)")
-      ->check(CLI::Range(0.0, 1.0));
-  h->add_option("-o,--output", plan_png, "PNG to write (default house.png)");
-  bool house_json = false;
-  h->add_flag("--json", house_json, "Print the house (rooms, objects and their boxes) as JSON");
+  HouseArgs house;
+  house.Add(app);
 
   CLI11_PARSE(app, argc, argv);
 
@@ -466,5 +476,5 @@ int main(int argc, char** argv) {
     agent_options.semantic = semantic;
     return RunRobot(robot_dds, plans, out, agent_options, png_dir, trace);
   }
-  return RunHouse(seed, split, index, episode, move_probability, plan_png, house_json);
+  return RunHouse(house);
 }
