@@ -14,10 +14,6 @@ std::string Houses(const std::vector<std::string>& houses) {
   return out.empty() ? "no house" : out;
 }
 
-std::string Share(uint32_t of, uint32_t in) {
-  return std::to_string(of) + " of " + std::to_string(in);
-}
-
 }  // namespace
 
 std::vector<RuleVerdict> CrossValidateRules(
@@ -63,9 +59,9 @@ std::vector<RuleVerdict> CrossValidateRules(
     const double precision = static_cast<double>(v.confirmed) / v.tested;
     v.kept = v.confirmed > 0 && precision >= options.min_precision;
     v.reason = std::string(v.kept ? "kept" : "dropped") + ": learned without each, it held in " +
-               Share(v.confirmed, v.tested) + " houses (" + Fixed(precision) + ", at least " +
-               Fixed(options.min_precision) + " needed); held in " + Houses(held) + "; not in " +
-               Houses(failed);
+               std::to_string(v.confirmed) + " of " + std::to_string(v.tested) + " houses (" +
+               Fixed(precision) + ", at least " + Fixed(options.min_precision) +
+               " needed); held in " + Houses(held) + "; not in " + Houses(failed);
   }
   return out;
 }
