@@ -40,3 +40,5 @@ echo "install-deps.sh: installing ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
 apt-get update -q
 apt-get install -y -q --no-install-recommends "${missing[@]}"
+# The downloaded .deb files are not needed once installed (hundreds of MB beside a build).
+apt-get clean
