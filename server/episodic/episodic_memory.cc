@@ -50,7 +50,8 @@ std::optional<Eigen::Vector3d> ConsensusTarget(const std::vector<Evidence>& evid
 }
 
 // Why memory no longer trusts `e` (its object already assessed), or empty: its instance was
-// seen absent since it was last seen; or, for the target, it is another instance than the one
+// seen absent since it was last seen, or missed more often since than it was ever seen; or,
+// for the target, it is another instance than the one
 // asked for (`asked`: the attributes the instruction gives the target).
 std::string StaleReason(const Evidence& e, const std::vector<std::string>& asked) {
   if (e.object && e.object->state == ObjectState::kAbsent) {
@@ -59,6 +60,15 @@ std::string StaleReason(const Evidence& e, const std::vector<std::string>& asked
            std::to_string(o.absences) + (o.absences == 1 ? " time" : " times") +
            " since it was last seen at " + FormatUtc(o.last_seen_ns) + ", last at " +
            FormatUtc(o.last_absent_ns) + " (confidence " + Fixed(e.object->confidence) + ")";
+  }
+  if (e.object && MissedMoreThanSeen(e.object->instance)) {
+    const ObjectInstance& o = e.object->instance;
+    return "object " + std::to_string(o.id) + " (" + o.label + "), seen in " +
+           std::to_string(o.sightings) + (o.sightings == 1 ? " view" : " views") +
+           ", was not detected in " + std::to_string(o.misses) +
+           " views of its place since it was last seen at " + FormatUtc(o.last_seen_ns) +
+           ", the last at " + FormatUtc(o.last_missed_ns) +
+           ": a false detection, or gone (confidence " + Fixed(e.object->confidence) + ")";
   }
   if (e.tier != EvidenceTier::kTarget || asked.empty()) return {};
   auto [category, attributes] = SplitLabel(e.region.label);

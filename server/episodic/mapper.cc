@@ -144,7 +144,8 @@ void Mapper::TrackObjects(const MapInput& in, const cv::Mat& depth_m,
     if (s.created) evidence.created.push_back(s.instance);
     evidence.sightings.push_back({s.instance, s.region_id});
   }
-  for (size_t i : said.absent) evidence.absences.push_back({i, in.observation_id});
+  for (size_t i : said.absent) evidence.absences.push_back({i, in.observation_id, false});
+  for (size_t i : said.missed) evidence.absences.push_back({i, in.observation_id, true});
 }
 
 Result<Mapper::Entry*> Mapper::CatchUp(const std::string& episode_id) {

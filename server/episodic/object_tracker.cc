@@ -68,24 +68,34 @@ std::optional<double> DepthAt(const cv::Mat& depth, double u, double v, double h
   return *mid;
 }
 
-// True when `view` shows the place of `inst`'s box empty or taken: in range and inside the
-// image, and the depth there reads farther than the box (the space it filled is free), or at
-// the box where the view detected another object (something else stands there now). A
-// nearer reading is something in front of it (occluded); a reading at the box with nothing
-// else detected there may be the object missed by the detector; neither says absent.
-// `world_to_camera` is the view's rotation, inverted; `regions` the view's, parsed.
-bool SeesPlaceEmpty(const MapInput& view, const cv::Mat& depth_m,
-                    const Eigen::Matrix3d& world_to_camera,
-                    const std::vector<ParsedRegion>& regions, const ObjectInstance& inst,
-                    const ObjectOptions& o) {
+// What a view shows of the place of an instance's box.
+enum class PlaceSeen {
+  kNotShown,  // out of range or of the image, occluded, or no depth there
+  kEmpty,     // the depth reads farther than the box, or another object is detected there
+  kAsItWas,   // the depth reads at the box and nothing is detected there
+};
+
+// What `view` shows of `inst`'s place: in range and inside the image, the depth there read
+// farther than the box (the space it filled is free) or at the box where the view detected
+// another object (something else stands there now) is kEmpty; a nearer reading is something
+// in front of it (kNotShown); a reading at the box with nothing detected near it is kAsItWas
+// (the object missed by the detector, or never there). A region of the instance's own kind
+// near it (taken for another instance) leaves the place kNotShown. `world_to_camera` is the
+// view's rotation, inverted; `regions` the view's, parsed.
+PlaceSeen LookAtPlace(const MapInput& view, const cv::Mat& depth_m,
+                      const Eigen::Matrix3d& world_to_camera,
+                      const std::vector<ParsedRegion>& regions, const ObjectInstance& inst,
+                      const ObjectOptions& o) {
   const Eigen::Vector3d offset = inst.box.centre() - view.pose.position;
-  if (!(offset.norm() <= o.absence_range_m)) return false;
+  if (!(offset.norm() <= o.absence_range_m)) return PlaceSeen::kNotShown;
   const Intrinsics& k = view.intrinsics;
   const Eigen::Vector3d p = world_to_camera * offset;
-  if (!(p.z() > 0.1)) return false;
+  if (!(p.z() > 0.1)) return PlaceSeen::kNotShown;
   const double u = k.fx * p.x() / p.z() + k.cx, v = k.fy * p.y() / p.z() + k.cy;
   const double mu = o.absence_image_margin * k.width, mv = o.absence_image_margin * k.height;
-  if (!(u >= mu && u <= k.width - mu && v >= mv && v <= k.height - mv)) return false;
+  if (!(u >= mu && u <= k.width - mu && v >= mv && v <= k.height - mv)) {
+    return PlaceSeen::kNotShown;
+  }
   // The middle third of the box's projected size, at most 8 pixels either way.
   const double size = (inst.box.max - inst.box.min).norm();
   const double half_px = std::clamp(k.fx * size / p.z() / 6, 0.0, 8.0);
@@ -98,12 +108,17 @@ bool SeesPlaceEmpty(const MapInput& view, const cv::Mat& depth_m,
                                  (c & 4) ? inst.box.max.z() : inst.box.min.z());
     nearest = std::min(nearest, (world_to_camera * (corner - view.pose.position)).z());
   }
-  if (!reading || *reading < nearest - o.occlusion_tolerance_m) return false;
-  if (*reading > p.z() + o.occlusion_tolerance_m) return true;
-  return std::any_of(regions.begin(), regions.end(), [&](const ParsedRegion& r) {
-    return !r.label.empty() && r.label != inst.label &&
-           (r.centre - inst.box.centre()).norm() <= o.match_distance_m;
-  });
+  if (!reading || *reading < nearest - o.occlusion_tolerance_m) return PlaceSeen::kNotShown;
+  if (*reading > p.z() + o.occlusion_tolerance_m) return PlaceSeen::kEmpty;
+  PlaceSeen seen = PlaceSeen::kAsItWas;
+  for (const ParsedRegion& r : regions) {
+    if (r.label.empty() || !((r.centre - inst.box.centre()).norm() <= o.match_distance_m)) {
+      continue;
+    }
+    if (r.label != inst.label) return PlaceSeen::kEmpty;
+    seen = PlaceSeen::kNotShown;
+  }
+  return seen;
 }
 
 void NoteSighting(ObjectInstance& inst, const StoredRegion& r,
@@ -118,6 +133,7 @@ void NoteSighting(ObjectInstance& inst, const StoredRegion& r,
   if (inst.first_seen_ns == 0 || stamp_ns < inst.first_seen_ns) inst.first_seen_ns = stamp_ns;
   ++inst.sightings;
   if (inst.last_seen_ns >= inst.last_absent_ns) inst.absences = 0;
+  if (inst.last_seen_ns >= inst.last_missed_ns) inst.misses = 0;
 }
 
 }  // namespace
@@ -168,13 +184,22 @@ ViewOutcome ObserveView(const MapInput& view, const cv::Mat& depth_m,
       view.pose.orientation.normalized().toRotationMatrix().transpose();
   for (size_t i = 0; i < known; ++i) {
     ObjectInstance& inst = instances[i];
-    if (seen[i] || view.stamp_ns <= inst.last_seen_ns ||
-        !SeesPlaceEmpty(view, depth_m, world_to_camera, parsed, inst, options)) {
-      continue;
+    if (seen[i] || view.stamp_ns <= inst.last_seen_ns) continue;
+    switch (LookAtPlace(view, depth_m, world_to_camera, parsed, inst, options)) {
+      case PlaceSeen::kEmpty:
+        ++inst.absences;
+        inst.last_absent_ns = std::max(inst.last_absent_ns, view.stamp_ns);
+        out.absent.push_back(i);
+        break;
+      case PlaceSeen::kAsItWas:
+        if (!((inst.box.centre() - view.pose.position).norm() <= options.miss_range_m)) break;
+        ++inst.misses;
+        inst.last_missed_ns = std::max(inst.last_missed_ns, view.stamp_ns);
+        out.missed.push_back(i);
+        break;
+      case PlaceSeen::kNotShown:
+        break;
     }
-    ++inst.absences;
-    inst.last_absent_ns = std::max(inst.last_absent_ns, view.stamp_ns);
-    out.absent.push_back(i);
   }
   return out;
 }
@@ -192,9 +217,15 @@ ObjectAssessment Assess(const ObjectInstance& inst, int64_t now_ns, const Object
     return a;
   }
   a.since_ns = inst.last_seen_ns;
-  a.confidence = decay(inst.last_seen_ns);
+  // Each miss since the last sighting is a view that should have shown it and did not.
+  const double seen = std::max<uint32_t>(inst.sightings, 1);
+  a.confidence = decay(inst.last_seen_ns) * seen / (seen + inst.misses);
   a.state = a.confidence >= o.uncertain_below ? ObjectState::kPresent : ObjectState::kUncertain;
   return a;
+}
+
+bool MissedMoreThanSeen(const ObjectInstance& instance) {
+  return instance.misses > instance.sightings;
 }
 
 const ObjectInstance* MovedTo(const ObjectInstance& instance,

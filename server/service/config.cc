@@ -83,6 +83,7 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("absence_range_m", c.maps.objects.absence_range_m);
   v.Field("absence_image_margin", c.maps.objects.absence_image_margin);
   v.Field("occlusion_tolerance_m", c.maps.objects.occlusion_tolerance_m);
+  v.Field("miss_range_m", c.maps.objects.miss_range_m);
   v.Field("confidence_half_life_s", c.maps.objects.confidence_half_life_s);
   v.Field("uncertain_below", c.maps.objects.uncertain_below);
   v.Field("moved_min_sightings", c.maps.objects.moved_min_sightings);
@@ -342,14 +343,14 @@ Status Check(const ServerConfig& c) {
   }
   if (const ObjectOptions& o = c.maps.objects;
       !(o.match_distance_m > 0) || !(o.absence_range_m > 0) || !(o.occlusion_tolerance_m >= 0) ||
-      !(o.confidence_half_life_s > 0) ||
+      !(o.confidence_half_life_s > 0) || !(o.miss_range_m >= 0) ||
       !(o.absence_image_margin >= 0 && o.absence_image_margin < 0.5) ||
       !(o.match_cosine >= -1 && o.match_cosine <= 1) || !std::isfinite(o.attribute_mismatch_cost) ||
       !(o.uncertain_below >= 0 && o.uncertain_below <= 1)) {
     return Status::InvalidArgument(
         "objects: match_distance_m, absence_range_m and confidence_half_life_s must be positive, "
-        "occlusion_tolerance_m >= 0, absence_image_margin in [0, 0.5), match_cosine in [-1, 1] "
-        "attribute_mismatch_cost finite and uncertain_below in [0, 1]");
+        "occlusion_tolerance_m and miss_range_m >= 0, absence_image_margin in [0, 0.5), "
+        "match_cosine in [-1, 1], attribute_mismatch_cost finite and uncertain_below in [0, 1]");
   }
   if (c.index.hnsw_m < 2 || c.index.hnsw_ef_construction == 0 || c.index.hnsw_ef_search == 0 ||
       c.index.snapshot_interval_s <= 0) {

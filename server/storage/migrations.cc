@@ -176,6 +176,13 @@ CREATE TABLE object_absences (
 ) WITHOUT ROWID;
 CREATE INDEX object_absences_by_observation ON object_absences (observation_id);
 )sql"},
+      // A view that showed an instance's place as it was without detecting it (a miss) is a
+      // row of object_absences too: one view of one instance is an absence or a miss, never
+      // both. Databases of version 5 have no misses; their instances gain them from the next
+      // views.
+      {6, "misses: views that showed an object's place and did not detect it", R"sql(
+ALTER TABLE object_absences ADD COLUMN missed INTEGER NOT NULL DEFAULT 0;
+)sql"},
   };
   return kMigrations;
 }

@@ -50,9 +50,12 @@ Status PutObjectEvidence(Connection& c, ObjectEvidence& e, int64_t now_ns) {
   }
   HIMM_ASSIGN_OR_RETURN(Statement * gone,
                         c.Prepare("INSERT OR IGNORE INTO object_absences (object_id, "
-                                  "observation_id) VALUES (?, ?)"));
+                                  "observation_id, missed) VALUES (?, ?, ?)"));
   for (const auto& a : e.absences) {
-    HIMM_RETURN_IF_ERROR(gone->Bind(1, objects.at(a.instance).id).Bind(2, a.observation_id).Run());
+    HIMM_RETURN_IF_ERROR(gone->Bind(1, objects.at(a.instance).id)
+                             .Bind(2, a.observation_id)
+                             .Bind(3, int64_t{a.missed ? 1 : 0})
+                             .Run());
   }
   return Status::Ok();
 }
@@ -191,11 +194,11 @@ Result<std::vector<ObjectInstance>> ReadObjects(Connection& c, const std::string
     o.attributes = VoteAttributes(o.attribute_votes, SplitLabel(st->Text(2)).second, o.attributes);
   }
   st->Reset();
-  HIMM_ASSIGN_OR_RETURN(Statement * ab,
-                        c.Prepare("SELECT a.object_id, ob.stamp_ns FROM object_absences a "
-                                  "JOIN objects b ON b.id = a.object_id "
-                                  "JOIN observations ob ON ob.id = a.observation_id WHERE " +
-                                  where + " ORDER BY a.object_id"));
+  HIMM_ASSIGN_OR_RETURN(
+      Statement * ab, c.Prepare("SELECT a.object_id, ob.stamp_ns, a.missed FROM object_absences a "
+                                "JOIN objects b ON b.id = a.object_id "
+                                "JOIN observations ob ON ob.id = a.observation_id WHERE " +
+                                where + " ORDER BY a.object_id"));
   bind(*ab);
   size_t at = 0;
   while (true) {
@@ -205,8 +208,10 @@ Result<std::vector<ObjectInstance>> ReadObjects(Connection& c, const std::string
     while (at < out.size() && out[at].id < object) ++at;
     if (at == out.size() || out[at].id != object) continue;
     ObjectInstance& o = out[at];
-    o.last_absent_ns = std::max(o.last_absent_ns, stamp);
-    if (stamp > o.last_seen_ns) ++o.absences;
+    const bool missed = ab->Int(2) != 0;
+    int64_t& last = missed ? o.last_missed_ns : o.last_absent_ns;
+    last = std::max(last, stamp);
+    if (stamp > o.last_seen_ns) ++(missed ? o.misses : o.absences);
   }
   ab->Reset();
   return out;
@@ -277,7 +282,7 @@ Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> SqliteMaps::ObjectHi
                   "ob.qz, ob.qw, 0, 0, 0, 0, 0, 0, ob.id FROM object_absences a "
                   "JOIN observations ob ON ob.id = a.observation_id "
                   "JOIN episodes e ON e.id = ob.episode_id WHERE a.object_id = ?1 "
-                  "ORDER BY 4, 18"));
+                  "AND a.missed = 0 ORDER BY 4, 18"));
     st->Bind(1, id);
     History h{std::move(found.front()), {}};
     while (true) {

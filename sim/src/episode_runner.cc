@@ -130,6 +130,8 @@ House HouseAt(const std::string& id, uint64_t seed, int episode, double move_pro
 }
 
 json ToJson(const SubtaskReport& r) {
+  json goals = json::array();
+  for (const Eigen::Vector2d& g : r.recall_goals) goals.push_back({Metres(g.x()), Metres(g.y())});
   return {{"plan", ToJson(r.plan)},
           {"episode_id", r.episode_id},
           {"subtask", r.subtask},
@@ -152,6 +154,7 @@ json ToJson(const SubtaskReport& r) {
           {"recall_goal", r.recall_goal},
           {"recall_stale", r.recall_stale},
           {"recall_truth", r.recall_truth},
+          {"recall_goals", goals},
           {"rules", r.rules},
           {"moved", r.moved}};
 }
@@ -184,6 +187,8 @@ Result<SubtaskReport> ReportFromJson(const json& j) {
     r.recall_goal = j.at("recall_goal").get<bool>();
     r.recall_stale = j.at("recall_stale").get<bool>();
     r.recall_truth = j.value("recall_truth", std::vector<std::string>{});
+    for (const auto& g : j.value("recall_goals", json::array()))
+      r.recall_goals.emplace_back(MetresFrom(g.at(0)), MetresFrom(g.at(1)));
     r.rules = j.at("rules").get<int>();
     r.moved = j.at("moved").get<std::vector<std::string>>();
     return r;
@@ -286,6 +291,7 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
     r.recall_stale = result->recall_stale;
     for (const Eigen::Vector2d& goal : result->recall_targets)
       r.recall_truth.push_back(RecallTruth(house, earlier, t, goal));
+    r.recall_goals = result->recall_targets;
     r.rules = static_cast<int>(result->rules.size());
     r.moved = moved;
     r.log = result->log;

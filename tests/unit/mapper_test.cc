@@ -237,6 +237,50 @@ TEST_F(MapperTest, ObjectInstancesAreKeptWithTheMapsAndAMovedSofaIsSeenAbsent) {
   EXPECT_EQ(static_cast<size_t>(count->Int(0)), left->size()) << "an instance without sightings";
 }
 
+// Views that show the sofa's place as it was and detect nothing there are stored as misses:
+// summed with the instance after a restart, left out of its history, gone with their episode.
+TEST_F(MapperTest, MissesAreStoredWithTheInstanceAndGoWithTheirEpisode) {
+  const int64_t t0 = 1765600000LL * 1000000000, second = 1000000000;
+  const Pose near_sofa = testing::LevelCamera({2.0, 1.7, 0.8}, M_PI);
+  EpisodeStore& episodes = store_->episodes();
+  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("monday", "flat")).ok());
+  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("tuesday", "flat")).ok());
+  ASSERT_TRUE(
+      episodes.PutObservation(FurnishedView("monday", 0, t0, near_sofa, testing::RoomObjects()))
+          .ok());
+  for (uint32_t step = 0; step < 2; ++step) {
+    Observation undetected =
+        FurnishedView("tuesday", step, t0 + (1 + step) * second, near_sofa, testing::RoomObjects());
+    undetected.regions.clear();
+    ASSERT_TRUE(episodes.PutObservation(undetected).ok());
+  }
+  auto expect_missed = [&](uint32_t misses, const char* when) {
+    auto sofas = store_->maps().Objects("flat", "sofa");
+    ASSERT_TRUE(sofas.ok()) << sofas.status().ToString();
+    ASSERT_EQ(sofas->size(), 1u) << when;
+    const ObjectInstance& sofa = (*sofas)[0];
+    EXPECT_EQ(sofa.sightings, 1u) << when;
+    EXPECT_EQ(sofa.misses, misses) << when;
+    EXPECT_EQ(sofa.absences, 0u) << when;
+    EXPECT_EQ(sofa.last_missed_ns, misses > 0 ? t0 + 2 * second : 0) << when;
+    EXPECT_EQ(MissedMoreThanSeen(sofa), misses > 1) << when;
+    auto history = store_->maps().ObjectHistory(sofa.id);
+    ASSERT_TRUE(history.ok());
+    EXPECT_EQ(history->second.size(), 1u) << "misses are not in the history: " << when;
+  };
+  for (int run = 0; run < 2; ++run) {
+    mapper_ = std::make_unique<Mapper>(store_->maps(), MapperOptions{});
+    ASSERT_TRUE(mapper_->Start().ok());
+    ASSERT_TRUE(mapper_->Get("monday").ok());
+    ASSERT_TRUE(mapper_->Get("tuesday").ok());
+    mapper_.reset();
+    expect_missed(2, run == 0 ? "after the map builder ran" : "after a restart, counted once");
+    Open();
+  }
+  ASSERT_TRUE(store_->episodes().DeleteEpisode("tuesday").ok());
+  expect_missed(0, "after the views that missed it were deleted");
+}
+
 TEST_F(MapperTest, AnInstancesAttributesAreWhatMostOfItsStoredSightingsRead) {
   const int64_t t0 = 1765600000LL * 1000000000, second = 1000000000;
   const Pose facing_sofa = testing::LevelCamera({3.0, 1.7, 1.2}, M_PI);

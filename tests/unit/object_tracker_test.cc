@@ -185,6 +185,72 @@ TEST(ObjectTrackerTest, AnotherObjectDetectedWhereItStoodIsAnAbsenceAMissedDetec
   EXPECT_EQ(objects.size(), 2u) << "the sofa and the cabinet";
 }
 
+// A false detection leaves its place as it was: near views that show the place and detect
+// nothing there are misses, which lower the confidence until memory no longer trusts a
+// one-off; a sighting restores it. Far views and views without depth are no misses.
+TEST(ObjectTrackerTest, ANearViewThatShowsThePlaceAndDetectsNothingIsAMiss) {
+  std::vector<ObjectInstance> objects;
+  ObjectOptions o;
+  const Pose near = LevelCamera({2.0, 1.7, 0.8}, M_PI);  // 1.5 m from the sofa's box
+  Observe(View(RoomObjects(), near, kT0, {{1, "sofa"}}, 1), objects, o);
+  ASSERT_EQ(objects.size(), 1u);
+  // From 2.5 m (beyond miss_range_m) the undetected sofa is no verdict.
+  auto far = Observe(View(RoomObjects(), kFacingSofa, kT0 + kSecond, {}, 2), objects, o);
+  EXPECT_TRUE(far.missed.empty());
+  EXPECT_TRUE(far.absent.empty());
+  TestView blind = View(RoomObjects(), near, kT0 + 2 * kSecond, {}, 3);
+  blind.depth.release();
+  EXPECT_TRUE(Observe(blind, objects, o).missed.empty());
+  EXPECT_EQ(objects[0].misses, 0u);
+
+  auto first = Observe(View(RoomObjects(), near, kT0 + 3 * kSecond, {}, 4), objects, o);
+  ASSERT_EQ(first.missed, std::vector<size_t>{0});
+  EXPECT_TRUE(first.absent.empty()) << "the depth reads at the box: nothing says it left";
+  EXPECT_EQ(objects[0].misses, 1u);
+  EXPECT_EQ(objects[0].last_missed_ns, kT0 + 3 * kSecond);
+  ObjectAssessment a = Assess(objects[0], kT0, o);  // no decay: the misses alone
+  EXPECT_EQ(a.state, ObjectState::kPresent);
+  EXPECT_NEAR(a.confidence, 0.5, 1e-9);
+  EXPECT_FALSE(MissedMoreThanSeen(objects[0]));
+
+  Observe(View(RoomObjects(), near, kT0 + 4 * kSecond, {}, 5), objects, o);
+  EXPECT_EQ(objects[0].misses, 2u);
+  a = Assess(objects[0], kT0, o);
+  EXPECT_EQ(a.state, ObjectState::kUncertain);
+  EXPECT_NEAR(a.confidence, 1.0 / 3, 1e-9);
+  EXPECT_TRUE(MissedMoreThanSeen(objects[0]));
+
+  // Seen again: present, its misses forgotten.
+  Observe(View(RoomObjects(), near, kT0 + 5 * kSecond, {{1, "sofa"}}, 6), objects, o);
+  EXPECT_EQ(objects[0].misses, 0u);
+  EXPECT_FALSE(MissedMoreThanSeen(objects[0]));
+  EXPECT_EQ(Assess(objects[0], kT0 + 5 * kSecond, o).state, ObjectState::kPresent);
+  // Gone, the place reads empty: an absence, not a miss.
+  std::vector<RoomObject> gone = {RoomObjects()[0]};
+  auto left = Observe(View(gone, near, kT0 + 6 * kSecond, {}, 7), objects, o);
+  EXPECT_EQ(left.absent, std::vector<size_t>{0});
+  EXPECT_TRUE(left.missed.empty());
+  // miss_range_m 0: misses are no evidence.
+  o.miss_range_m = 0;
+  std::vector<ObjectInstance> other;
+  Observe(View(RoomObjects(), near, kT0, {{1, "sofa"}}, 8), other, o);
+  EXPECT_TRUE(Observe(View(RoomObjects(), near, kT0 + kSecond, {}, 9), other, o).missed.empty());
+}
+
+// A region of the instance's own kind near its place, taken for another instance, says the
+// detector saw that kind there: no miss.
+TEST(ObjectTrackerTest, AnotherInstanceOfItsKindDetectedThereIsNoMiss) {
+  std::vector<ObjectInstance> objects;
+  ObjectOptions o;
+  o.attribute_mismatch_cost = -1;  // colours trusted: a blue sofa is not the red one
+  const Pose near = LevelCamera({2.0, 1.7, 0.8}, M_PI);
+  Observe(View(RoomObjects(), near, kT0, {{1, "red sofa"}}, 1), objects, o);
+  auto blue = Observe(View(RoomObjects(), near, kT0 + kSecond, {{1, "blue sofa"}}, 2), objects, o);
+  ASSERT_EQ(objects.size(), 2u);
+  EXPECT_TRUE(blue.missed.empty());
+  EXPECT_EQ(objects[0].misses, 0u);
+}
+
 TEST(ObjectTrackerTest, AMisreadColourIsAVoteAndTheColourMostViewsReadIsTheInstances) {
   std::vector<ObjectInstance> objects;
   const ObjectOptions o;
@@ -335,6 +401,17 @@ TEST(ObjectTrackerTest, ConfidenceInASightingHalvesEveryHalfLifeUntilItIsUncerta
   sofa.absences = 2;
   EXPECT_GT(Assess(sofa, kT0 + kSecond, o).confidence, one);
   EXPECT_EQ(Assess(sofa, kT0 + kSecond, o).state, ObjectState::kAbsent);
+  // Misses since the last sighting leave S / (S + M) of a present instance's confidence.
+  ObjectInstance chair;
+  chair.label = "armchair";
+  chair.last_seen_ns = kT0;
+  chair.sightings = 3;
+  chair.misses = 1;
+  chair.last_missed_ns = kT0 + kSecond;
+  EXPECT_NEAR(Assess(chair, kT0, o).confidence, 0.75, 1e-9);
+  EXPECT_FALSE(MissedMoreThanSeen(chair));
+  chair.misses = 4;
+  EXPECT_TRUE(MissedMoreThanSeen(chair));
 }
 
 }  // namespace

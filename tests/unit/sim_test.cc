@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <set>
 
 #include "himm/common/child_process.h"
@@ -324,6 +325,29 @@ TEST(SimFleetTest, RobotsTakeTurnsInEachHouse) {
   const sim::Estimate e = MeanCi({0.5, 0.7, 0.6, 0.4, 0.8});
   EXPECT_NEAR(e.mean, 0.6, 1e-12);
   EXPECT_NEAR(e.half_width, 2.776 * std::sqrt(0.025) / std::sqrt(5.0), 1e-3);
+}
+
+// A subtask's record keeps, beside what stood at each goal memory recalled, where that goal
+// was, so that a stale recall can be traced to the instance it came from.
+TEST(SimReportTest, ARecordKeepsItsRecalledGoalsAndWhatStoodThere) {
+  SubtaskReport r;
+  r.plan.house_id = "test-00";
+  r.episode_id = "test-00-e1-goat";
+  r.task.instruction = "Find the sofa.";
+  r.score.shortest = std::numeric_limits<double>::infinity();
+  r.recall_truth = {"there", "nothing"};
+  r.recall_goals = {{1.25, -3.5}, {4.0, 0.75}};
+  auto back = ReportFromJson(ToJson(r));
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->recall_truth, r.recall_truth);
+  EXPECT_EQ(back->recall_goals, r.recall_goals);
+  EXPECT_TRUE(std::isinf(back->score.shortest));
+  // Records written before goals were kept still read, without them.
+  nlohmann::json old = ToJson(r);
+  old.erase("recall_goals");
+  back = ReportFromJson(old);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_TRUE(back->recall_goals.empty());
 }
 
 // A robot's or himmd's failure is quoted from the end of its log: the last lines, or all of

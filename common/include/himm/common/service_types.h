@@ -187,6 +187,10 @@ struct ObjectInstance {
   int64_t last_absent_ns = 0;  // 0: never seen absent
   uint32_t sightings = 0;
   uint32_t absences = 0;  // since it was last seen
+  // Views since it was last seen that showed its place clearly and did not detect it there
+  // (object_tracker.h), and the last of them; not sent in replies.
+  uint32_t misses = 0;
+  int64_t last_missed_ns = 0;
 
   bool operator==(const ObjectInstance&) const = default;
 };

@@ -4,9 +4,10 @@
 // associated into persistent instances (the same label, overlapping 3D boxes, agreeing
 // attributes and region embeddings), each with its sightings; and a view that covers an
 // instance's last known box (in range, in the image, not occluded by a nearer surface in the
-// depth) without detecting it there records an absence. From those an instance has a state
-// (present, absent since t, uncertain) with a confidence that decays with the time since it
-// was last seen.
+// depth) and shows the place empty or taken by another object records an absence; one that
+// shows the place as it was (the depth reads at the box) and detects nothing there records a
+// miss. From those an instance has a state (present, absent since t, uncertain) with a
+// confidence that decays with the time since it was last seen and with its misses.
 //
 // This file is the decision alone, with no I/O: ObserveView takes one stored view (as the map
 // builder reads it) and the environment's instances as they are, updates the instances and says
@@ -51,6 +52,14 @@ struct ObjectOptions {
   // centre about its own thickness in front of the wall: this must stay under the thickness
   // of the objects to be judged (a backpack's 0.25 m). Default: 0.15 m.
   double occlusion_tolerance_m = 0.15;
+  // A view within this distance of an instance's box that shows its place as it was (the
+  // depth reads at the box, nothing nearer) and detects nothing there is a miss: the detector
+  // missed the object, or there never was one (a false detection). S sightings and M misses
+  // since the last leave a confidence of S / (S + M) in it, and memory no longer trusts an
+  // instance missed more often since its last sighting than it was ever seen (a one-off
+  // detection missed twice). Shorter than absence_range_m: a far view misses real objects
+  // often. 0: misses are no evidence. Default: 2 m.
+  double miss_range_m = 2.0;
   // The confidence in the last sighting halves every this many seconds. Default: 1 day.
   double confidence_half_life_s = 86400;
   // Below this confidence an instance's state is "uncertain". Default: 0.5.
@@ -76,21 +85,27 @@ struct ViewOutcome {
     bool created = false;  // the region began a new instance
   };
   std::vector<Sighting> sightings;
-  std::vector<size_t> absent;  // indices of instances the view covered and did not detect
+  std::vector<size_t> absent;  // indices of instances whose place the view showed empty
+  std::vector<size_t> missed;  // ... and of those whose place it showed, undetected
 };
 
 // Updates `instances` (one environment's) with the stored view `view` and its depth
-// (CV_32FC1 metres, 0 = no reading; empty: no absence is judged): each region (all have 3D
-// boxes) is associated with the instance it most likely is, or begins one; instances the view
-// covered and did not detect get an absence.
+// (CV_32FC1 metres, 0 = no reading; empty: no absence or miss is judged): each region (all
+// have 3D boxes) is associated with the instance it most likely is, or begins one; instances
+// the view covered and did not detect get an absence or a miss.
 ViewOutcome ObserveView(const MapInput& view, const cv::Mat& depth_m,
                         std::vector<ObjectInstance>& instances, const ObjectOptions& options);
 
 // The state of `instance` at `now_ns`: absent when it was seen absent after it was last seen;
-// otherwise present with the confidence of its last sighting, decayed by the time since, and
-// uncertain once that falls below options.uncertain_below.
+// otherwise present with the confidence of its last sighting, decayed by the time since and
+// lowered by its misses since, and uncertain once that falls below options.uncertain_below.
 ObjectAssessment Assess(const ObjectInstance& instance, int64_t now_ns,
                         const ObjectOptions& options);
+
+// True when `instance` was missed in more views since its last sighting than it was ever
+// seen in: likely a false detection (or an object gone from a place the depth cannot tell
+// empty), which memory no longer sends robots to.
+bool MissedMoreThanSeen(const ObjectInstance& instance);
 
 // The instance of `kind` (the environment's instances of `instance`'s category) that
 // `instance` most likely moved to, or null: present, its attributes agreeing, seen in at least

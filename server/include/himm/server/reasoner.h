@@ -107,9 +107,10 @@ struct BuiltinReasonerOptions {
   double explore_min_similarity = 0.8;
   // ... of an object instance seen in at least this many views (evidence without an instance
   // is judged by similarity alone). A detector's false detection or mislabel is seldom
-  // repeated at the same place, where a real object is usually seen in view after view; but a
-  // robot passing an object may detect it once. Default: 1 (docs/results.md measures 2).
-  uint32_t explore_min_sightings = 1;
+  // repeated at the same place, where a real object is usually seen in view after view; a
+  // robot that passed an object and detected it once explores for it. Default: 2
+  // (docs/results.md measures 1 and 2).
+  uint32_t explore_min_sightings = 2;
   // ChooseFrontiers with I_explore = 1: a frontier leads to unexplored space unless the
   // recalled map has explored at least this share of the cells within frontier_radius of
   // it. Default: 0.5.

@@ -103,6 +103,7 @@ struct ObjectEvidence {
   struct Absence {
     size_t instance = 0;
     int64_t observation_id = 0;
+    bool missed = false;  // the view showed the place and did not detect it (a miss)
   };
   std::vector<Absence> absences;
 };
@@ -125,9 +126,10 @@ class MapStore {
   // their depth images and their regions that have a 3D box.
   virtual Result<std::vector<MapInput>> MapInputs(const std::string& episode_id, int64_t after_id,
                                                   uint32_t limit) const = 0;
-  // The object instances of an environment with what their stored sightings and absences
-  // sum to (counts, first and last seen, last seen absent, the box and embedding of the last
-  // sighting); instances whose every sighting was deleted are left out. Ordered by id.
+  // The object instances of an environment with what their stored sightings, absences and
+  // misses sum to (counts, first and last seen, last seen absent, the box and embedding of
+  // the last sighting); instances whose every sighting was deleted are left out. Ordered by
+  // id.
   // `label`: only the instances of this category (empty: all).
   virtual Result<std::vector<ObjectInstance>> Objects(const std::string& environment_id,
                                                       const std::string& label) const = 0;
@@ -135,8 +137,8 @@ class MapStore {
   // region id; regions that are no instance's sighting (yet) are left out.
   virtual Result<std::map<int64_t, ObjectInstance>> ObjectsOfRegions(
       const std::vector<int64_t>& region_ids) const = 0;
-  // One instance as Objects() sums it, and its sightings and absences oldest first (ties in
-  // storage order). NOT_FOUND for unknown or deleted ids.
+  // One instance as Objects() sums it, and its sightings and absences (not its misses)
+  // oldest first (ties in storage order). NOT_FOUND for unknown or deleted ids.
   virtual Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> ObjectHistory(
       int64_t object_id) const = 0;
   // Episodes holding observations that their stored map does not include yet.

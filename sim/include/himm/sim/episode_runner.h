@@ -60,6 +60,7 @@ struct SubtaskReport {
   bool recall_goal = false, recall_stale = false;
   // What stood at each recalled goal, from the house's truth (RecallTruth).
   std::vector<std::string> recall_truth;
+  std::vector<Eigen::Vector2d> recall_goals;  // where memory sent the robot, beside its truth
   int rules = 0;
   std::vector<std::string> moved;      // objects moved before this episode
   std::vector<agent::StepRecord> log;  // the agent's decisions (not in the JSON record)
