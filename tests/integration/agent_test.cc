@@ -98,11 +98,13 @@ TEST_F(AgentTest, FindsTheTargetAndStoresEveryDecisionWithItsState) {
   EXPECT_EQ(server->Stop(SIGTERM), 0);
 }
 
-// Episode 0 (an EQA question) leaves views of the house; episode 1's first subtask, an
-// armchair the robots saw then, goes to the recalled target and walks less than the same
-// task without memory (measured: 13.5 m against 19.3 m).
+// Episode 0 (an EQA question) leaves views of the house; episode 1's first subtask, a
+// backpack the robot saw then in more than one view, goes to the recalled target and walks
+// less than the same task without memory (measured: 14.5 m against 28.4 m). (With seed 3 the
+// armchair of house 1 was seen in one view, which episodic.explore_min_sightings 2 no longer
+// drives to.)
 TEST_F(AgentTest, ASecondVisitRecallsTheTargetAndWalksLess) {
-  const sim::EpisodePlan before = Plan(1, 0), visit = Plan(1, 1);
+  const sim::EpisodePlan before = Plan(2, 0, 6), visit = Plan(2, 1, 6);
   double with_memory = 0, without = 0;
   {
     wire::DdsOptions dds;
@@ -113,7 +115,7 @@ TEST_F(AgentTest, ASecondVisitRecallsTheTargetAndWalksLess) {
     ASSERT_TRUE(reports.ok()) << reports.status().ToString();
     const sim::SubtaskReport& r = reports->front();
     EXPECT_GE(r.recalls, 1);
-    EXPECT_TRUE(r.recall_goal) << "recall found the armchair in episode 0";
+    EXPECT_TRUE(r.recall_goal) << "recall found the backpack in episode 0";
     EXPECT_TRUE(r.score.success) << sim::EpisodeLine(r);
     with_memory = r.score.path;
   }
