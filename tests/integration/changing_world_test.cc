@@ -3,7 +3,8 @@
 // and is told the sofa was seen absent since, is not sent to where it stood, and finds it
 // present again once a robot sees it back. A sofa moved and seen at its new place by a robot
 // that never looked at the old one is taken for the same sofa moved: recall sends the next
-// robot to the new place. And a description ("the red sofa") matches the instance with those
+// robot to the new place. A sofa detected once and then missed in near views of its place
+// is no longer trusted. And a description ("the red sofa") matches the instance with those
 // attributes, not any sofa.
 
 #include <gtest/gtest.h>
@@ -41,14 +42,16 @@ class ChangingWorldTest : public ::testing::Test {
   // furnished with `objects`, taken by the map builder (and so by the object tracker) before
   // this returns.
   void Visit(const std::string& id, int64_t stamp, const std::vector<RoomObject>& objects,
-             const std::vector<Pose>& poses = {kFacingSofa}) {
+             const std::vector<Pose>& poses = {kFacingSofa}, bool detect = true) {
     Episode e = SampleEpisode(id, kEnvironment, "robot-" + id);
     e.start_ns = stamp;
     ASSERT_TRUE(client_->BeginEpisode(e).ok());
     for (size_t i = 0; i < poses.size(); ++i) {
       const int64_t at = stamp + static_cast<int64_t>(i) * 1000000000;
-      auto stored = client_->Ingest(
-          RoomObservation(id, static_cast<uint32_t>(i), at, poses[i], kCamera, objects, 30));
+      Observation o =
+          RoomObservation(id, static_cast<uint32_t>(i), at, poses[i], kCamera, objects, 30);
+      if (!detect) o.regions.clear();  // the detector found nothing in this view
+      auto stored = client_->Ingest(o);
       ASSERT_TRUE(stored.ok()) << stored.status().ToString();
     }
     ASSERT_TRUE(client_->GetMap(id).ok());
@@ -140,6 +143,31 @@ TEST_F(ChangingWorldTest, ASofaTakenAwayIsRecalledAbsentIsNotDrivenToAndIsPresen
   EXPECT_FALSE(back->explore) << back->explore_reason;
   ASSERT_TRUE(back->target_object.has_value());
   EXPECT_EQ(back->target_object->state, ObjectState::kPresent);
+}
+
+// A sofa one robot detected once, which the next robot's near views show as it was without
+// detecting it (a false detection leaves its place so): misses, and memory no longer trusts
+// it once they outnumber its sightings.
+TEST_F(ChangingWorldTest, ADetectionMissedInMoreNearViewsThanItWasSeenIsNoLongerTrusted) {
+  const int64_t hour = 3600LL * 1000000000, now = SystemClock().NowNs();
+  const Pose near = LevelCamera({2.0, 1.7, 0.8}, M_PI);
+  Visit("first", now - 2 * hour, RoomObjects(), {near});
+  Visit("second", now - hour, RoomObjects(), {near, near}, false);
+  GoalQuery g;
+  g.text = "the sofa";
+  g.environment_id = kEnvironment;
+  auto found = client_->QueryRegions(g);
+  ASSERT_TRUE(found.ok()) << found.status().ToString();
+  for (const Evidence& e : found->evidence) EXPECT_NE(e.region.label, "sofa");
+  ASSERT_FALSE(found->stale.empty());
+  const Evidence& doubted = found->stale.front();
+  EXPECT_EQ(doubted.region.episode_id, "first");
+  EXPECT_NE(doubted.stale_reason.find("was not detected in 2 views of its place"),
+            std::string::npos)
+      << doubted.stale_reason;
+  ASSERT_TRUE(doubted.object.has_value());
+  EXPECT_EQ(doubted.object->state, ObjectState::kUncertain);
+  EXPECT_EQ(doubted.object->instance.absences, 0u) << "the place was never seen empty";
 }
 
 TEST_F(ChangingWorldTest, ASofaSeenElsewhereByARobotThatNeverLookedAtItsOldPlaceIsFollowed) {
