@@ -68,6 +68,14 @@ class ChangingWorldTest : public ::testing::Test {
     return client_->Recall(q);
   }
 
+  // The goal query for the sofa in the flat.
+  Result<GoalQueryResult> QuerySofa() {
+    GoalQuery g;
+    g.text = "the sofa";
+    g.environment_id = kEnvironment;
+    return client_->QueryRegions(g);
+  }
+
   TempDir tmp_;
   wire::DdsOptions dds_;
   std::unique_ptr<Himmd> server_;
@@ -117,10 +125,7 @@ TEST_F(ChangingWorldTest, ASofaTakenAwayIsRecalledAbsentIsNotDrivenToAndIsPresen
   EXPECT_NE(pruned->reason.find("was seen absent"), std::string::npos) << pruned->reason;
 
   // The goal query says the same.
-  GoalQuery g;
-  g.text = "the sofa";
-  g.environment_id = kEnvironment;
-  auto found = client_->QueryRegions(g);
+  auto found = QuerySofa();
   ASSERT_TRUE(found.ok()) << found.status().ToString();
   for (const Evidence& e : found->evidence) EXPECT_NE(e.region.label, "sofa");
   ASSERT_FALSE(found->stale.empty());
@@ -153,10 +158,7 @@ TEST_F(ChangingWorldTest, ADetectionMissedInMoreNearViewsThanItWasSeenIsNoLonger
   const Pose near = LevelCamera({2.0, 1.7, 0.8}, M_PI);
   Visit("first", now - 2 * hour, RoomObjects(), {near});
   Visit("second", now - hour, RoomObjects(), {near, near}, false);
-  GoalQuery g;
-  g.text = "the sofa";
-  g.environment_id = kEnvironment;
-  auto found = client_->QueryRegions(g);
+  auto found = QuerySofa();
   ASSERT_TRUE(found.ok()) << found.status().ToString();
   for (const Evidence& e : found->evidence) EXPECT_NE(e.region.label, "sofa");
   ASSERT_FALSE(found->stale.empty());
