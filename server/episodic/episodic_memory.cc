@@ -51,8 +51,8 @@ std::optional<Eigen::Vector3d> ConsensusTarget(const std::vector<Evidence>& evid
 
 // Why memory no longer trusts `e` (its object already assessed), or empty: its instance was
 // seen absent since it was last seen, or missed more often since than it was ever seen; or,
-// for the target, it is another instance than the one
-// asked for (`asked`: the attributes the instruction gives the target).
+// for the target, it is another instance than the one asked for (`asked`: the attributes the
+// instruction gives the target).
 std::string StaleReason(const Evidence& e, const std::vector<std::string>& asked) {
   if (e.object && e.object->state == ObjectState::kAbsent) {
     const ObjectInstance& o = e.object->instance;

@@ -356,18 +356,17 @@ int RunHouse(const HouseArgs& a) {
   const sim::House house =
       sim::HouseAt(sim::HouseId(*s, a.index), sim::HouseSeed(a.seed, *s, a.index), a.episode,
                    a.move_probability);
-  const std::string& plan_png = a.plan_png;
-  if (!cv::imwrite(plan_png, house.RenderPlan()))
-    return Fail("writing " + plan_png, Status::Internal("imwrite failed"));
+  if (!cv::imwrite(a.plan_png, house.RenderPlan()))
+    return Fail("writing " + a.plan_png, Status::Internal("imwrite failed"));
   if (a.json_out) {
     json j = HouseJson(house);
-    j["plan_png"] = plan_png;
+    j["plan_png"] = a.plan_png;
     std::printf("%s\n", j.dump(2).c_str());
     return 0;
   }
   std::printf("%s: %.1f x %.1f m, %zu rooms, %zu doors, %zu objects -> %s\n", house.id.c_str(),
               house.width, house.depth, house.rooms.size(), house.doors.size(),
-              house.objects.size(), plan_png.c_str());
+              house.objects.size(), a.plan_png.c_str());
   for (const sim::Room& room : house.rooms) {
     std::printf("  room %d %-12s [%.1f, %.1f] x [%.1f, %.1f]\n", room.index,
                 std::string(sim::ToString(room.type)).c_str(), room.min.x(), room.max.x(),

@@ -35,6 +35,14 @@ class MapperTest : public ::testing::Test {
     o.path = tmp_.file("himm.db");
     store_ = std::move(Store::Open(o)).value();
   }
+  // Begins the flat's episodes "monday" and "tuesday"; returns the episode store.
+  EpisodeStore& BeginMondayAndTuesday() {
+    EpisodeStore& episodes = store_->episodes();
+    for (const char* day : {"monday", "tuesday"}) {
+      EXPECT_TRUE(episodes.BeginEpisode(testing::SampleEpisode(day, "flat")).ok()) << day;
+    }
+    return episodes;
+  }
   testing::TempDir tmp_;
   std::unique_ptr<Store> store_;
   std::unique_ptr<Mapper> mapper_;
@@ -182,9 +190,7 @@ TEST_F(MapperTest, ObjectInstancesAreKeptWithTheMapsAndAMovedSofaIsSeenAbsent) {
   std::vector<testing::RoomObject> moved = testing::RoomObjects();
   moved[1].min = {2.0, 0.0, 0.0};  // the sofa now stands by the south wall
   moved[1].max = {3.8, 0.9, 0.8};
-  EpisodeStore& episodes = store_->episodes();
-  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("monday", "flat")).ok());
-  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("tuesday", "flat")).ok());
+  EpisodeStore& episodes = BeginMondayAndTuesday();
   ASSERT_TRUE(
       episodes.PutObservation(FurnishedView("monday", 0, t0, facing_sofa, testing::RoomObjects()))
           .ok());
@@ -242,9 +248,7 @@ TEST_F(MapperTest, ObjectInstancesAreKeptWithTheMapsAndAMovedSofaIsSeenAbsent) {
 TEST_F(MapperTest, MissesAreStoredWithTheInstanceAndGoWithTheirEpisode) {
   const int64_t t0 = 1765600000LL * 1000000000, second = 1000000000;
   const Pose near_sofa = testing::LevelCamera({2.0, 1.7, 0.8}, M_PI);
-  EpisodeStore& episodes = store_->episodes();
-  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("monday", "flat")).ok());
-  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("tuesday", "flat")).ok());
+  EpisodeStore& episodes = BeginMondayAndTuesday();
   ASSERT_TRUE(
       episodes.PutObservation(FurnishedView("monday", 0, t0, near_sofa, testing::RoomObjects()))
           .ok());
@@ -289,9 +293,7 @@ TEST_F(MapperTest, AnInstancesAttributesAreWhatMostOfItsStoredSightingsRead) {
     room[1].label = label;
     return room;
   };
-  EpisodeStore& episodes = store_->episodes();
-  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("monday", "flat")).ok());
-  ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("tuesday", "flat")).ok());
+  EpisodeStore& episodes = BeginMondayAndTuesday();
   ASSERT_TRUE(
       episodes.PutObservation(FurnishedView("monday", 0, t0, facing_sofa, sofa_read("blue sofa")))
           .ok());
