@@ -12,8 +12,17 @@ endif()
 option(HIMM_BUILD_TESTS "Build the unit and integration tests" ON)
 option(HIMM_WERROR "Treat compiler warnings as errors" OFF)
 option(HIMM_BUILD_FUZZERS "Build the libFuzzer targets (clang)" OFF)
+option(HIMM_UNITY_BUILD "Compile each target's sources in batches (CMake unity builds)" ON)
 set(HIMM_SANITIZE "" CACHE STRING
     "Sanitizers for every target: address,undefined or thread (empty = none)")
+
+# Most of a himm source file's compile time is the headers it includes (Fast DDS, CLI11,
+# nlohmann/json, Eigen, OpenCV, GoogleTest); compiled eight to a batch, a build takes about
+# half the time (docs/robustness.md, "CI time").
+if(HIMM_UNITY_BUILD)
+  set(CMAKE_UNITY_BUILD ON)
+  set(CMAKE_UNITY_BUILD_BATCH_SIZE 8)
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

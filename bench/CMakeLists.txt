@@ -4,6 +4,8 @@ himm_generate_idl(TARGET himm_bench_echo_idl
   INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/idl"
   FILES idl/Echo.idl)
 add_library(himm_bench_support STATIC workload.cc raw_echo.cc)
+# Its Impls hold types of its anonymous namespace (see himm_dds_edge).
+set_source_files_properties(raw_echo.cc PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 target_include_directories(himm_bench_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(himm_bench_support PUBLIC himm_wire himm_common CLI11::CLI11
                       PRIVATE himm_bench_echo_idl)

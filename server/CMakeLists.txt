@@ -92,6 +92,9 @@ target_link_libraries(himm_service PUBLIC himm_episodic himm_semantic himm_wire_
   PRIVATE yaml-cpp spdlog::spdlog opencv_imgcodecs Threads::Threads)
 
 add_library(himm_dds_edge STATIC dds/dds_server.cc)
+# Its Impl holds types of its anonymous namespace, which gcc allows only in the file it
+# compiles, not in one a unity batch includes.
+set_source_files_properties(dds/dds_server.cc PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 target_include_directories(himm_dds_edge PUBLIC ${HIMM_SERVER_INCLUDE})
 target_link_libraries(himm_dds_edge PUBLIC himm_service himm_wire PRIVATE spdlog::spdlog)
 

@@ -158,9 +158,10 @@ TEST_F(RosInterfaceTest, EveryIdlStructHasARosCounterpart) {
                                                  "_Result",
                                                  "_Feedback"};
   for (const auto& [name, fields] : idl_) {
-    const auto part = std::find_if(kActionParts.begin(), kActionParts.end(), [&](const auto& p) {
-      return name.size() > p.size() && name.compare(name.size() - p.size(), p.size(), p) == 0;
-    });
+    const auto part =
+        std::find_if(kActionParts.begin(), kActionParts.end(), [&name = name](const auto& p) {
+          return name.size() > p.size() && name.compare(name.size() - p.size(), p.size(), p) == 0;
+        });
     if (part != kActionParts.end()) {
       const fs::path file =
           root_ / "ros/himm_msgs/action" / (name.substr(0, name.size() - part->size()) + ".action");
