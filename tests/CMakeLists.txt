@@ -68,9 +68,6 @@ target_link_libraries(himm_unit_tests PRIVATE
   opencv_imgcodecs
   PkgConfig::DEFLATE
   GTest::gtest_main)
-# The unit and integration test files share fixture names in their anonymous namespaces:
-# one file, one unit.
-set_target_properties(himm_unit_tests PROPERTIES UNITY_BUILD OFF)
 gtest_discover_tests(himm_unit_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit)
 
 # Integration tests: himmd and himmctl as real processes over DDS on loopback.
@@ -99,7 +96,6 @@ target_link_libraries(himm_integration_tests PRIVATE
   opencv_imgcodecs
   GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim himm-steady-robot)
-set_target_properties(himm_integration_tests PROPERTIES UNITY_BUILD OFF)
 # Robustness: himmd against hostile and careless clients (raw CDR, geometry, images).
 add_executable(himm_robustness_tests integration/harness.cc integration/robustness_test.cc)
 target_compile_definitions(himm_robustness_tests PRIVATE

@@ -2,7 +2,8 @@
 # Runs every libFuzzer target on a copy of its seed corpus and prints each one's execution
 # count. Usage: tests/fuzz/run.sh [SECONDS_PER_TARGET] [RUNS_PER_TARGET]
 # (defaults 60 s, no run limit; either ends a target). Needs `cmake --preset fuzz &&
-# cmake --build --preset fuzz`; HIMM_FUZZ_BUILD names another build directory.
+# cmake --build --preset fuzz`; HIMM_FUZZ_BUILD names another build directory (the asan
+# preset's build-asan builds the fuzzers too).
 # Exit code: 0 when no target found a crash, 1 otherwise (the reproducer is kept and named).
 set -euo pipefail
 cd "$(dirname "$0")/../.."

@@ -17,6 +17,7 @@
 #include "fake_chat.h"
 
 namespace himm::testing {
+namespace agent_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -281,4 +282,5 @@ TEST_F(AgentTest, TheFleetDemoRunsEndToEnd) {
 }
 
 }  // namespace
+}  // namespace agent_test
 }  // namespace himm::testing

@@ -14,6 +14,7 @@
 #include "synthetic_room.h"
 
 namespace himm::testing {
+namespace changing_world_test {
 namespace {
 
 constexpr char kEnvironment[] = "flat";
@@ -256,4 +257,5 @@ TEST_F(ChangingWorldTest, ADescriptionMatchesTheInstanceWithItsAttributesNotAnyO
 }
 
 }  // namespace
+}  // namespace changing_world_test
 }  // namespace himm::testing

@@ -14,6 +14,7 @@
 #include "topic_reader.h"
 
 namespace himm::testing {
+namespace diagnostics_test {
 namespace {
 
 using Array = diagnostic_msgs::msg::DiagnosticArray;
@@ -135,4 +136,5 @@ TEST(DiagnosticsTest, AnUnreachableRemoteReasonerIsAWarningThenAnError) {
 }
 
 }  // namespace
+}  // namespace diagnostics_test
 }  // namespace himm::testing

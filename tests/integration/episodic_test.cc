@@ -16,6 +16,7 @@
 #include "fake_chat.h"
 
 namespace himm::testing {
+namespace episodic_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -280,4 +281,5 @@ TEST_F(EpisodicTest, TheSameFlowRunsThroughTheRemoteReasonerWithImagesInTheReque
 }
 
 }  // namespace
+}  // namespace episodic_test
 }  // namespace himm::testing

@@ -21,6 +21,7 @@
 #include "synthetic_room.h"
 
 namespace himm::testing {
+namespace himmctl_test {
 namespace {
 
 using nlohmann::json;
@@ -264,9 +265,11 @@ TEST_F(HimmctlTest, BrokenRecordingsAreRefusedNotStoredNotFatal) {
 }
 
 }  // namespace
+}  // namespace himmctl_test
 }  // namespace himm::testing
 
 namespace himm::testing {
+namespace himmctl_test {
 namespace {
 
 TEST(ShippedDataTest, EpisodesAreWhatTheGeneratorMakes) {
@@ -313,9 +316,11 @@ TEST_F(HimmctlTest, ShippedEpisodesIngestAsTheQuickstartSays) {
 }
 
 }  // namespace
+}  // namespace himmctl_test
 }  // namespace himm::testing
 
 namespace himm::testing {
+namespace himmctl_test {
 namespace {
 
 TEST_F(HimmctlTest, MapIsBuiltOnIngestRenderedAndKeptAcrossRestarts) {
@@ -439,9 +444,11 @@ TEST_F(HimmctlTest, QueryFindsWhereAnObjectOfTheRecordedRoomWasSeen) {
 }
 
 }  // namespace
+}  // namespace himmctl_test
 }  // namespace himm::testing
 
 namespace himm::testing {
+namespace himmctl_test {
 namespace {
 
 TEST_F(HimmctlTest, ObjectsListAndShowReportASofaThatMovedBetweenEpisodes) {
@@ -509,4 +516,5 @@ TEST_F(HimmctlTest, ObjectsListAndShowReportASofaThatMovedBetweenEpisodes) {
 }
 
 }  // namespace
+}  // namespace himmctl_test
 }  // namespace himm::testing

@@ -18,6 +18,7 @@
 #include <thread>
 
 namespace himm::server {
+namespace remote_embedder_test {
 namespace {
 
 using nlohmann::json;
@@ -291,4 +292,5 @@ TEST(RemoteEmbedderTest, ASpaceNamingAnUnknownEndpointIsAStartError) {
 }
 
 }  // namespace
+}  // namespace remote_embedder_test
 }  // namespace himm::server

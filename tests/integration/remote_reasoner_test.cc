@@ -15,6 +15,7 @@
 #include "fake_chat.h"
 
 namespace himm::server {
+namespace remote_reasoner_test {
 namespace {
 
 using testing::FakeChat;
@@ -182,4 +183,5 @@ TEST(RemoteReasonerTest, PromptTemplatesComeFromFilesAndAreChecked) {
 }
 
 }  // namespace
+}  // namespace remote_reasoner_test
 }  // namespace himm::server

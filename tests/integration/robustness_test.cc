@@ -20,6 +20,7 @@
 #include "raw_dds.h"
 
 namespace himm::testing {
+namespace robustness_test {
 namespace {
 
 class RobustnessTest : public ::testing::Test {
@@ -436,4 +437,5 @@ TEST_F(StoredBadGeometryTest, MapperSkipsWhatItCannotTake) {
 }
 
 }  // namespace
+}  // namespace robustness_test
 }  // namespace himm::testing

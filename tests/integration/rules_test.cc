@@ -23,6 +23,7 @@
 #include "fake_chat.h"
 
 namespace himm::testing {
+namespace rules_test {
 namespace {
 
 using nlohmann::json;
@@ -486,4 +487,5 @@ TEST_F(RulesTest, ValidateDropsThePlaceRulesThatDidNotHoldInAHouseLeftOut) {
 }
 
 }  // namespace
+}  // namespace rules_test
 }  // namespace himm::testing

@@ -13,6 +13,7 @@
 #include "fake_chat.h"
 
 namespace himm::scoring {
+namespace scoring_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -179,4 +180,5 @@ TEST(ScoringTest, TheScoringProgram) {
 }
 
 }  // namespace
+}  // namespace scoring_test
 }  // namespace himm::scoring

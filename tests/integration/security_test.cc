@@ -26,6 +26,7 @@
 #include "small_fleet.h"
 
 namespace himm::testing {
+namespace security_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -377,4 +378,5 @@ TEST(SecureFleetTest, RunsTheSameDemoUnderEveryRobotsOwnIdentity) {
 }
 
 }  // namespace
+}  // namespace security_test
 }  // namespace himm::testing

@@ -17,6 +17,7 @@
 #include "himm/common/episode_format.h"
 
 namespace himm::testing {
+namespace server_test {
 namespace {
 
 using client::Client;
@@ -477,4 +478,5 @@ TEST_F(ServerTest, DeadlinesRunOnTheInjectedClock) {
 }
 
 }  // namespace
+}  // namespace server_test
 }  // namespace himm::testing

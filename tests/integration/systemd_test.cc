@@ -20,6 +20,7 @@
 #include "harness.h"
 
 namespace himm::testing {
+namespace systemd_test {
 namespace {
 
 // The service manager's end of $NOTIFY_SOCKET: a datagram socket bound at `path`.
@@ -130,4 +131,5 @@ TEST(SystemdTest, TheUnitPassesSystemdAnalyzeVerifyAndSecurity) {
 }
 
 }  // namespace
+}  // namespace systemd_test
 }  // namespace himm::testing

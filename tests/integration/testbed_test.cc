@@ -21,6 +21,7 @@
 #include "small_fleet.h"
 
 namespace himm::testing {
+namespace testbed_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -422,4 +423,5 @@ TEST_F(TestbedTest, TheFleetDemoAcrossHostsPrintsTheLoopbackTables) {
 }
 
 }  // namespace
+}  // namespace testbed_test
 }  // namespace himm::testing

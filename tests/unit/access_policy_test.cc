@@ -8,6 +8,7 @@
 #include "test_util.h"
 
 namespace himm::server {
+namespace access_policy_test {
 namespace {
 
 using testing::SampleEpisode;
@@ -121,4 +122,5 @@ TEST_F(AccessPolicyTest, OnlyAdminsAdminister) {
 }
 
 }  // namespace
+}  // namespace access_policy_test
 }  // namespace himm::server

@@ -18,6 +18,7 @@
 #include "himm_msgs/msg/EventsPubSubTypes.h"
 
 namespace himm::wire {
+namespace cdr_check_test {
 namespace {
 
 using himm::testing::AllServiceTypes;
@@ -413,4 +414,5 @@ TEST(RmwSamplesTest, OnlyTheClientidAnnouncementMarksAnRmwCycloneddsClient) {
 }
 
 }  // namespace
+}  // namespace cdr_check_test
 }  // namespace himm::wire

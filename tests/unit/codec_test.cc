@@ -7,6 +7,7 @@
 #include "test_util.h"
 
 namespace himm {
+namespace codec_test {
 namespace {
 
 TEST(ImageCodecTest, DepthRoundTripsThroughMillimetrePng) {
@@ -140,4 +141,5 @@ TEST(DataUrlTest, Base64MatchesTheRfcVectorsAndImagesBecomeDataUrls) {
 }
 
 }  // namespace
+}  // namespace codec_test
 }  // namespace himm

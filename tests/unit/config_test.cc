@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 namespace himm::server {
+namespace config_test {
 namespace {
 
 TEST(ConfigTest, DefaultsAreTheDocumentedOnes) {
@@ -97,4 +98,5 @@ TEST(ConfigTest, OverridesAndDumpRoundTrip) {
 }
 
 }  // namespace
+}  // namespace config_test
 }  // namespace himm::server

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 namespace himm::server {
+namespace decomposition_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -171,4 +172,5 @@ TEST(DecompositionTest, FindsTheTargetOfGoatBenchDescriptions) {
 }
 
 }  // namespace
+}  // namespace decomposition_test
 }  // namespace himm::server

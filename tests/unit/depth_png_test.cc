@@ -14,6 +14,7 @@
 #include "himm/common/image_codec.h"
 
 namespace himm {
+namespace depth_png_test {
 namespace {
 
 using Bytes = std::vector<uint8_t>;
@@ -241,4 +242,5 @@ TEST(DepthPngTest, AncillaryChunksAreSkippedAndSplitIdatIsJoined) {
 }
 
 }  // namespace
+}  // namespace depth_png_test
 }  // namespace himm

@@ -6,6 +6,7 @@
 #include <set>
 
 namespace himm::server {
+namespace deviation_test {
 namespace {
 
 // A straight ground-truth corridor along y = 0 from x = 0 to x = 10.
@@ -78,4 +79,5 @@ TEST(DeviationTest, EpisodesWithFewDeviationsPossibleGetADefinedOutcome) {
 }
 
 }  // namespace
+}  // namespace deviation_test
 }  // namespace himm::server

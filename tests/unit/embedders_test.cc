@@ -9,6 +9,7 @@
 #include "synthetic_room.h"
 
 namespace himm::server {
+namespace embedders_test {
 namespace {
 
 const Intrinsics kCamera = testing::PinholeIntrinsics(160, 120, 90);
@@ -162,4 +163,5 @@ TEST(TextEmbedderTest, EverydaySynonymsOfObjectNamesMatchTheirCanonicalWord) {
 }
 
 }  // namespace
+}  // namespace embedders_test
 }  // namespace himm::server

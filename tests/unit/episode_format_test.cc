@@ -8,6 +8,7 @@
 #include "test_util.h"
 
 namespace himm {
+namespace episode_format_test {
 namespace {
 
 TEST(EpisodeFormatTest, WritesAndReadsBackEveryField) {
@@ -81,4 +82,5 @@ TEST(EpisodeFormatTest, RefusesToExportIntoANonEmptyDirectory) {
 }
 
 }  // namespace
+}  // namespace episode_format_test
 }  // namespace himm

@@ -16,6 +16,7 @@
 #include "test_util.h"
 
 namespace himm::server {
+namespace fault_injection_test {
 namespace {
 
 using testing::FaultVfs;
@@ -173,4 +174,5 @@ TEST_F(FaultInjectionTest, AMediumTurnedReadOnlyRefusesWritesAndKeepsServingRead
 }
 
 }  // namespace
+}  // namespace fault_injection_test
 }  // namespace himm::server

@@ -12,6 +12,7 @@
 #include "test_util.h"
 
 namespace himm::server {
+namespace mapper_test {
 namespace {
 
 const Intrinsics kCamera = testing::PinholeIntrinsics(96, 72, 90);
@@ -161,9 +162,11 @@ TEST_F(MapperTest, DepthDecodedAtIngestIsUsedOnceWithinItsBudgetAndLateOffersAre
 }
 
 }  // namespace
+}  // namespace mapper_test
 }  // namespace himm::server
 
 namespace himm::server {
+namespace mapper_test {
 namespace {
 
 // A view of the synthetic room furnished with `objects` from `pose`, its regions' 3D boxes
@@ -334,4 +337,5 @@ TEST_F(MapperTest, AnInstancesAttributesAreWhatMostOfItsStoredSightingsRead) {
 }
 
 }  // namespace
+}  // namespace mapper_test
 }  // namespace himm::server

@@ -9,6 +9,7 @@
 #include "synthetic_room.h"
 
 namespace himm::server {
+namespace object_tracker_test {
 namespace {
 
 using himm::testing::RenderRoom;
@@ -415,4 +416,5 @@ TEST(ObjectTrackerTest, ConfidenceInASightingHalvesEveryHalfLifeUntilItIsUncerta
 }
 
 }  // namespace
+}  // namespace object_tracker_test
 }  // namespace himm::server

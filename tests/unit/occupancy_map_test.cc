@@ -9,6 +9,7 @@
 #include "synthetic_room.h"
 
 namespace himm {
+namespace occupancy_map_test {
 namespace {
 
 using testing::LevelCamera;
@@ -225,4 +226,5 @@ TEST(OccupancyMapTest, RendersTheMapNorthUp) {
 }
 
 }  // namespace
+}  // namespace occupancy_map_test
 }  // namespace himm

@@ -8,6 +8,7 @@
 #include "synthetic_room.h"
 
 namespace himm::agent {
+namespace planner_test {
 namespace {
 
 using Eigen::Vector2d;
@@ -53,4 +54,5 @@ TEST(ApproachPointTest, TheRefrigeratorIsLookedAtFromOpenFloorInItsRoom) {
 }
 
 }  // namespace
+}  // namespace planner_test
 }  // namespace himm::agent

@@ -7,6 +7,7 @@
 #include "synthetic_room.h"
 
 namespace himm::server {
+namespace reasoner_test {
 namespace {
 
 const Intrinsics kCamera = testing::PinholeIntrinsics(96, 72, 90);
@@ -147,4 +148,5 @@ TEST(BuiltinReasonerTest, DecomposesWithTheBuiltInParser) {
 }
 
 }  // namespace
+}  // namespace reasoner_test
 }  // namespace himm::server

@@ -16,6 +16,7 @@
 #include "himm/wire/services.h"
 
 namespace himm {
+namespace ros_interface_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -218,4 +219,5 @@ TEST(SecurityRolesTest, EveryServiceHasItsRoles) {
 }
 
 }  // namespace
+}  // namespace ros_interface_test
 }  // namespace himm

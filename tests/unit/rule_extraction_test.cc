@@ -9,6 +9,7 @@
 #include "himm/server/semantic_memory.h"
 
 namespace himm::server {
+namespace rule_extraction_test {
 namespace {
 
 Region Seen(const std::string& label, const Eigen::Vector2d& at) {
@@ -101,4 +102,5 @@ TEST(RuleExtractionTest, NoTargetSeenWhereTheGroundTruthEndedNoCompanyRules) {
 }
 
 }  // namespace
+}  // namespace rule_extraction_test
 }  // namespace himm::server

@@ -13,6 +13,7 @@
 #include "test_util.h"
 
 namespace himm::server {
+namespace rule_retrieval_test {
 namespace {
 
 namespace fs = std::filesystem;
@@ -95,4 +96,5 @@ TEST(RuleRetrievalTest, HeldOutAeqaQuestionsRetrieveRulesOfTheirOwnCategory) {
 }
 
 }  // namespace
+}  // namespace rule_retrieval_test
 }  // namespace himm::server

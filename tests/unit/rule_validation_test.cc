@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 namespace himm::client {
+namespace rule_validation_test {
 namespace {
 
 constexpr char kStove[] = "looking for the stove, with frontiers leading different ways";
@@ -98,4 +99,5 @@ TEST(RuleValidationTest, UntestedPlaceRulesAreDroppedOtherRulesAreKeptUntested) 
 }
 
 }  // namespace
+}  // namespace rule_validation_test
 }  // namespace himm::client

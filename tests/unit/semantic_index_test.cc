@@ -9,6 +9,7 @@
 #include "test_util.h"
 
 namespace himm::server {
+namespace semantic_index_test {
 namespace {
 
 // A guard against a hang, not a speed target: ThreadSanitizer builds take about a minute to
@@ -336,4 +337,5 @@ TEST_F(SemanticIndexTest, WritesAndDeletionsDuringAGraphBuildAreInTheInstalledGr
 }
 
 }  // namespace
+}  // namespace semantic_index_test
 }  // namespace himm::server

@@ -15,6 +15,7 @@
 #include "test_util.h"
 
 namespace himm::wire {
+namespace service_codec_test {
 namespace {
 
 // `msg` serialized by `Type` and deserialized into a fresh message, as a peer receives it.
@@ -465,4 +466,5 @@ TEST(ActionCodecTest, GoalsFeedbackAndResultsComeBackEqual) {
 }
 
 }  // namespace
+}  // namespace service_codec_test
 }  // namespace himm::wire

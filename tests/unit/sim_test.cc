@@ -14,6 +14,7 @@
 #include "himm/sim/world.h"
 
 namespace himm::sim {
+namespace sim_test {
 namespace {
 
 using Eigen::Vector2d;
@@ -363,4 +364,5 @@ TEST(TailLinesTest, TheLastLinesOrAllOfAShorterText) {
 }
 
 }  // namespace
+}  // namespace sim_test
 }  // namespace himm::sim

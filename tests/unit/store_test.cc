@@ -12,6 +12,7 @@
 #include "test_util.h"
 
 namespace himm::server {
+namespace store_test {
 namespace {
 
 using testing::SampleEpisode;
@@ -417,9 +418,11 @@ TEST_F(MigrationTest, AFailedBindIsReportedByTheStepNotLost) {
 }
 
 }  // namespace
+}  // namespace store_test
 }  // namespace himm::server
 
 namespace himm::server {
+namespace store_test {
 namespace {
 
 // An online backup while a writer goes on: the copy is one consistent moment (its count of
@@ -484,4 +487,5 @@ TEST_F(StoreTest, ABackupRefusesPathsItMustNotWrite) {
 }
 
 }  // namespace
+}  // namespace store_test
 }  // namespace himm::server

@@ -8,6 +8,7 @@
 #include "test_util.h"
 
 namespace himm {
+namespace validation_test {
 namespace {
 
 using testing::SampleObservation;
@@ -159,4 +160,5 @@ TEST(ValidationTest, ChecksNewEpisodes) {
 }
 
 }  // namespace
+}  // namespace validation_test
 }  // namespace himm

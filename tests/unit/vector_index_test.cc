@@ -7,6 +7,7 @@
 #include <random>
 
 namespace himm::server {
+namespace vector_index_test {
 namespace {
 
 std::vector<float> Random(std::mt19937& rng, uint32_t dim) {
@@ -191,4 +192,5 @@ TEST_P(PrecisionTest, RemovesAndReplacesById) {
 }
 
 }  // namespace
+}  // namespace vector_index_test
 }  // namespace himm::server

@@ -9,6 +9,7 @@
 #include "test_util.h"
 
 namespace himm::wire {
+namespace wire_test {
 namespace {
 
 template <typename Svc>
@@ -71,6 +72,7 @@ TEST(WireTest, StatusCodesCrossTheWireUnchanged) {
 }
 
 }  // namespace
+}  // namespace wire_test
 }  // namespace himm::wire
 
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
@@ -79,6 +81,7 @@ TEST(WireTest, StatusCodesCrossTheWireUnchanged) {
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 
 namespace himm::wire {
+namespace wire_test {
 namespace {
 
 // A data_writer profile of the loaded XML files, as Fast DDS 2.9 keeps it.
@@ -186,4 +189,5 @@ TEST(WireTest, ShippedLossyLinkProfileMatchesTheLossyLinkOptions) {
 }
 
 }  // namespace
+}  // namespace wire_test
 }  // namespace himm::wire

@@ -6,6 +6,7 @@
 #include <future>
 
 namespace himm::server {
+namespace worker_pool_test {
 namespace {
 
 TEST(WorkerPoolTest, RefusesWorkBeyondItsQueue) {
@@ -45,4 +46,5 @@ TEST(WorkerPoolTest, DrainDropsWhatItCannotFinishInTime) {
 }
 
 }  // namespace
+}  // namespace worker_pool_test
 }  // namespace himm::server
