@@ -104,8 +104,8 @@ TEST(ScoringTest, AMarkOutOfRangeIsAskedAgainAndAFailingJudgeIsAnError) {
 }
 
 TEST(ScoringTest, ReadsTheRealAeqaQuestionsAndRejectsBadPredictions) {
-  auto qs =
-      LoadEqaQuestions(std::string(HIMM_SOURCE_DIR) + "/tests/data/benchmarks/aeqa_questions-184.json");
+  auto qs = LoadEqaQuestions(std::string(HIMM_SOURCE_DIR) +
+                             "/tests/data/benchmarks/aeqa_questions-184.json");
   ASSERT_TRUE(qs.ok()) << qs.status().ToString();
   EXPECT_EQ(qs->size(), 184u);
   EXPECT_FALSE(qs->front().category.empty());
