@@ -130,9 +130,12 @@ Eigen::Vector2d RandomStart(const House& h, std::mt19937_64& rng) {
   // connectivity the generator guarantees (every free cell of a room's interior).
   for (;;) {
     const Room& r = Pick(h.rooms, rng);
-    const Eigen::Vector2d p(
-        std::uniform_real_distribution<double>(r.min.x() + 0.4, r.max.x() - 0.4)(rng),
-        std::uniform_real_distribution<double>(r.min.y() + 0.4, r.max.y() - 0.4)(rng));
+    // Two draws as one call's arguments come in the order each compiler picks (gcc y first,
+    // clang x first), and the same seed would start robots elsewhere: y is drawn first, as
+    // every figure in docs/results.md was made.
+    const double y = std::uniform_real_distribution<double>(r.min.y() + 0.4, r.max.y() - 0.4)(rng);
+    const double x = std::uniform_real_distribution<double>(r.min.x() + 0.4, r.max.x() - 0.4)(rng);
+    const Eigen::Vector2d p(x, y);
     if (h.Free(p)) return p;
   }
 }

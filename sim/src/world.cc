@@ -311,8 +311,11 @@ agent::Frame SimRobot::Sense() {
 // Localisation drift (AR(1)), depth noise growing with range, colour noise.
 void SimRobot::AddSensorNoise(const RenderedView& view, agent::Frame& f) {
   const double a = noise_.localisation_ar;
-  position_error_ = a * position_error_ + Vector2d(Gauss(rng_, noise_.position_sigma),
-                                                   Gauss(rng_, noise_.position_sigma));
+  // y drawn before x, in statements of their own (as RandomStart in tasks.cc: the same seed
+  // must give the same run whichever compiler built it).
+  const double drift_y = Gauss(rng_, noise_.position_sigma);
+  const double drift_x = Gauss(rng_, noise_.position_sigma);
+  position_error_ = a * position_error_ + Vector2d(drift_x, drift_y);
   heading_error_ = a * heading_error_ + Gauss(rng_, noise_.heading_sigma);
   f.pose = CameraPose(xy_ + position_error_, yaw_ + heading_error_, camera_.mount_height);
 

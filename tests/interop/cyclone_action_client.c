@@ -262,7 +262,7 @@ int main(int argc, char** argv) {
     return 3;
   }
   fprintf(run.out, "{\"discovery_ms\":%.3f,", NowMs() - t0);
-  srand((unsigned)(NowMs() * 1000.0));
+  srand((unsigned)(uint64_t)(NowMs() * 1000.0));  // the low bits of microseconds
 
   if (o.probe_unknown) {
     himm_interop_GetResultRequest ask = {0};
