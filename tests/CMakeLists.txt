@@ -1,4 +1,11 @@
 find_package(GTest REQUIRED)
+# A process-level test gets 180 s; instrumented builds run himmd and the robots 2-3x slower
+# (the fleet demo across hosts takes 80 s plain, 208 s under clang ASan + UBSan).
+if(HIMM_SANITIZE)
+  set(himm_integration_timeout 540)
+else()
+  set(himm_integration_timeout 180)
+endif()
 include(GoogleTest)
 
 add_library(himm_synthetic_room STATIC tools/synthetic_room.cc)
@@ -107,7 +114,7 @@ target_link_libraries(himm_robustness_tests PRIVATE
   himm_test_util himm_cdr_samples himm_client opencv_imgcodecs GTest::gtest_main)
 add_dependencies(himm_robustness_tests himmd himmctl himm-make-episode)
 gtest_discover_tests(himm_robustness_tests DISCOVERY_TIMEOUT 30
-  PROPERTIES LABELS "integration;robustness" TIMEOUT 180)
+  PROPERTIES LABELS "integration;robustness" TIMEOUT ${himm_integration_timeout})
 
 # Model endpoints: the remote clients against local servers speaking their protocols.
 add_executable(himm_endpoint_tests integration/remote_embedder_test.cc
@@ -121,7 +128,7 @@ add_dependencies(himm_endpoint_tests himm-score)
 gtest_discover_tests(himm_endpoint_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS integration)
 
 gtest_discover_tests(himm_integration_tests DISCOVERY_TIMEOUT 30
-  PROPERTIES LABELS integration TIMEOUT 180)
+  PROPERTIES LABELS integration TIMEOUT ${himm_integration_timeout})
 
 # Public headers stand alone and need no Fast DDS (client.h needs nothing beyond the standard
 # library, Eigen and himm): tests/tools/check_headers.cmake, one test per library.
