@@ -256,6 +256,12 @@ struct Ablation {
       std::printf("; place rules cross-validated: %u kept, %u dropped (%s/rule-verdicts.jsonl)",
                   r->rules_kept, r->rules_dropped, o.out_dir.c_str());
     }
+    if (!r->trial.empty()) {
+      std::printf(
+          "; tried in held-out houses: %u kept, %u dropped, %u decided nothing "
+          "(%s/rule-trials.jsonl)",
+          r->trial_kept, r->trial_dropped, r->trial_untried, o.out_dir.c_str());
+    }
     std::printf("\n");
     std::fflush(stdout);
   }
@@ -336,6 +342,10 @@ int main(int argc, char** argv) {
   app.add_flag("--no-rule-validation", no_rule_validation,
                "Keep every extracted rule (default: drop the place rules that did not hold in a "
                "training house left out)");
+  bool no_rule_trials = false;
+  app.add_flag("--no-rule-trials", no_rule_trials,
+               "Do not try the rules in held-out training houses (default: drop the rules whose "
+               "decisions cost SPL in a training house held out of their training)");
   app.add_option("--recall-k", base.recall_k, "K of the test robots' episodic recall (default 10)");
   app.add_option("--himmd-set", run.settings,
                  "KEY=VALUE for the test phases' himmd (repeatable), "
@@ -346,6 +356,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   base.validate_rules = !no_rule_validation;
+  base.trial_rules = !no_rule_trials;
   run.program = argv[0];
   for (const Condition& c : kConditions) {
     if (conditions.empty() ||

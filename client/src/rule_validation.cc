@@ -66,10 +66,9 @@ std::vector<RuleVerdict> CrossValidateRules(
   return out;
 }
 
-Result<std::vector<RuleVerdict>> CrossValidateStoredRules(Client& client,
-                                                          const RuleValidationOptions& options,
-                                                          CallOptions call) {
-  HIMM_ASSIGN_OR_RETURN(std::vector<Rule> rules, client.ListRules("", "", call));
+Result<std::map<std::string, std::string>> SourceEnvironments(Client& client,
+                                                              const std::vector<Rule>& rules,
+                                                              CallOptions call) {
   std::map<std::string, std::string> environment_of;
   std::set<std::string> asked;
   for (const Rule& r : rules) {
@@ -83,7 +82,72 @@ Result<std::vector<RuleVerdict>> CrossValidateStoredRules(Client& client,
       }
     }
   }
+  return environment_of;
+}
+
+Result<std::vector<RuleVerdict>> CrossValidateStoredRules(Client& client,
+                                                          const RuleValidationOptions& options,
+                                                          CallOptions call) {
+  HIMM_ASSIGN_OR_RETURN(std::vector<Rule> rules, client.ListRules("", "", call));
+  HIMM_ASSIGN_OR_RETURN(auto environment_of, SourceEnvironments(client, rules, call));
   return CrossValidateRules(rules, environment_of, options);
+}
+
+std::map<std::string, uint32_t> SupportWithout(
+    const std::vector<Rule>& rules, const std::map<std::string, std::string>& environment_of,
+    const std::string& house) {
+  std::map<std::string, uint32_t> out;
+  for (const Rule& r : rules) {
+    uint32_t there = 0;
+    for (const RuleSource& s : r.sources) {
+      const auto it = environment_of.find(s.episode_id);
+      if (it != environment_of.end() && it->second == house) ++there;
+    }
+    if (there == 0) continue;
+    const auto elsewhere = static_cast<uint32_t>(r.sources.size()) - there;
+    out[r.rule_id] = elsewhere;
+  }
+  return out;
+}
+
+std::vector<TrialVerdict> JudgeRuleTrials(const std::vector<Rule>& rules,
+                                          const std::vector<RuleTrial>& trials,
+                                          const RuleTrialOptions& options) {
+  std::map<std::string, std::vector<const RuleTrial*>> decided;
+  for (const RuleTrial& t : trials) {
+    for (const std::string& id : t.rules_decided) decided[id].push_back(&t);
+  }
+  std::vector<TrialVerdict> out;
+  for (const Rule& r : rules) {
+    TrialVerdict& v = out.emplace_back();
+    v.rule = r;
+    v.tried = std::find(options.keys.begin(), options.keys.end(), r.key) != options.keys.end();
+    if (!v.tried) {
+      v.reason = "kept untried: " + r.key + " rules do not change what the agent does";
+      continue;
+    }
+    const auto it = decided.find(r.rule_id);
+    if (it == decided.end()) {
+      v.reason = "kept untried: it decided nothing in a house held out of its training";
+      continue;
+    }
+    std::set<std::string> houses;
+    double sum = 0;
+    for (const RuleTrial* t : it->second) {
+      houses.insert(t->house);
+      sum += t->gain;
+    }
+    v.decided = static_cast<uint32_t>(it->second.size());
+    v.houses.assign(houses.begin(), houses.end());
+    v.gain = sum / v.decided;
+    v.kept = v.gain >= options.min_gain;
+    v.reason = std::string(v.kept ? "kept" : "dropped") + ": it decided " +
+               std::to_string(v.decided) + " subtask(s) in " + Houses(v.houses) +
+               ", held out of its training, gaining " + Fixed(100 * v.gain, 1) +
+               " points on average (SPL; answer x SPL for a question; at least " +
+               Fixed(100 * options.min_gain, 1) + " needed)";
+  }
+  return out;
 }
 
 }  // namespace himm::client

@@ -90,7 +90,8 @@ json ToJson(const EpisodePlan& p) {
           {"goat_subtasks", p.goat_subtasks},
           {"move_probability", p.move_probability},
           {"repeat", p.repeat},
-          {"start_ns", p.start_ns}};
+          {"start_ns", p.start_ns},
+          {"rule_support", p.rule_support}};
 }
 
 Result<EpisodePlan> PlanFromJson(const json& j) {
@@ -111,6 +112,7 @@ Result<EpisodePlan> PlanFromJson(const json& j) {
     p.move_probability = j.value("move_probability", kMoveProbability);
     p.repeat = j.value("repeat", 0);
     p.start_ns = j.value("start_ns", int64_t{0});
+    p.rule_support = j.value("rule_support", std::map<std::string, uint32_t>{});
     if (!(p.move_probability >= 0 && p.move_probability <= 1) || p.repeat < 0) {
       return Status::InvalidArgument(
           "episode plan: move_probability must be within 0..1 and "
@@ -156,6 +158,7 @@ json ToJson(const SubtaskReport& r) {
           {"recall_truth", r.recall_truth},
           {"recall_goals", goals},
           {"rules", r.rules},
+          {"rules_decided", r.rules_decided},
           {"moved", r.moved}};
 }
 
@@ -190,6 +193,7 @@ Result<SubtaskReport> ReportFromJson(const json& j) {
     for (const auto& g : j.value("recall_goals", json::array()))
       r.recall_goals.emplace_back(MetresFrom(g.at(0)), MetresFrom(g.at(1)));
     r.rules = j.at("rules").get<int>();
+    r.rules_decided = j.value("rules_decided", std::vector<std::string>{});
     r.moved = j.at("moved").get<std::vector<std::string>>();
     return r;
   } catch (const json::exception& e) {
@@ -251,7 +255,9 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
   SimRobot robot(house, start, std::uniform_real_distribution<double>(-M_PI, M_PI)(rng),
                  SeedOf({plan.seed, 2}));
   robot.set_clock(plan.start_ns != 0 ? plan.start_ns : SystemClock().NowNs());
-  agent::Agent agent(client, robot, options);
+  agent::AgentOptions trial = options;
+  if (!plan.rule_support.empty()) trial.rule_support = plan.rule_support;
+  agent::Agent agent(client, robot, trial);
   std::vector<SubtaskReport> out;
   for (size_t i = 0; i < tasks.size(); ++i) {
     const SimTask& t = tasks[i];
@@ -293,6 +299,7 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
       r.recall_truth.push_back(RecallTruth(house, earlier, t, goal));
     r.recall_goals = result->recall_targets;
     r.rules = static_cast<int>(result->rules.size());
+    r.rules_decided = result->rules_decided;
     r.moved = moved;
     r.log = result->log;
     if (!png_dir.empty()) {

@@ -11,7 +11,9 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <set>
 #include <sstream>
+#include <tuple>
 
 #include "himm/client/client.h"
 #include "himm/client/rule_validation.h"
@@ -172,6 +174,111 @@ Status ValidateRules(const FleetOptions& o, client::Client& client, FleetReport&
   return Status::Ok();
 }
 
+// What a trial weighs: success weighed by the path (SPL for a find task, answer × SPL for
+// a question).
+double TrialScore(const SubtaskReport& r) {
+  return r.task.kind == TaskKind::kGoat ? r.score.spl : r.score.answer_spl;
+}
+
+// Every training plan again (repeat 1), each seeing the rules as they would be without its
+// house.
+std::vector<RoundPlan> TrialPlans(const FleetOptions& o, const std::vector<Rule>& rules,
+                                  const std::map<std::string, std::string>& environment_of) {
+  std::vector<RoundPlan> rounds = Schedule(o, Split::kTrain);
+  std::map<std::string, std::map<std::string, uint32_t>> support_of;
+  for (RoundPlan& round : rounds) {
+    for (std::vector<EpisodePlan>& plans : round.per_robot) {
+      for (EpisodePlan& p : plans) {
+        auto [it, fresh] = support_of.try_emplace(p.house_id);
+        if (fresh) it->second = client::SupportWithout(rules, environment_of, p.house_id);
+        p.repeat = 1;
+        p.rule_support = it->second;
+      }
+    }
+  }
+  return rounds;
+}
+
+void WriteTrialVerdicts(const FleetOptions& o, const std::vector<client::TrialVerdict>& verdicts) {
+  std::ofstream out(o.out_dir + "/rule-trials.jsonl");
+  for (const client::TrialVerdict& v : verdicts) {
+    if (!v.tried) continue;
+    out << json{{"rule_id", v.rule.rule_id},
+                {"key", v.rule.key},
+                {"text", RuleText(v.rule)},
+                {"decided", v.decided},
+                {"houses", v.houses},
+                {"gain", v.gain},
+                {"kept", v.kept},
+                {"reason", v.reason}}
+               .dump()
+        << "\n";
+  }
+}
+
+// Trials in held-out houses: runs the trial plans with semantic memory, pairs each subtask
+// with its training run, deletes the rules whose decisions cost and the trial's episodes, and
+// writes every verdict to rule-trials.jsonl.
+Status TrialRules(const FleetOptions& o, client::Client& client, FleetReport& report) {
+  if (o.train_houses < 2) {
+    Progress(o, "rules not tried: trials in held-out houses need two training houses or more");
+    return Status::Ok();
+  }
+  HIMM_ASSIGN_OR_RETURN(std::vector<Rule> rules, client.ListRules("", ""));
+  HIMM_ASSIGN_OR_RETURN(auto environment_of, client::SourceEnvironments(client, rules));
+  using Key = std::tuple<std::string, int, int>;  // house, episode, subtask
+  std::map<Key, const SubtaskReport*> trained;
+  for (const SubtaskReport& r : report.train) {
+    trained[{r.plan.house_id, r.plan.episode, r.subtask}] = &r;
+  }
+  std::vector<client::RuleTrial> trials;
+  std::set<std::string> decided_in;  // episodes ("house#episode") a rule decided in so far
+  for (const RoundPlan& round : TrialPlans(o, rules, environment_of)) {
+    Progress(o, "rule trial round " + std::to_string(round.round + 1) + "/" +
+                    std::to_string(o.episodes_per_house));
+    HIMM_ASSIGN_OR_RETURN(std::vector<SubtaskReport> reports,
+                          RunRound(o, "trial", round, /*episodic=*/false, /*semantic=*/true));
+    for (SubtaskReport& r : reports) {
+      const auto it = trained.find({r.plan.house_id, r.plan.episode, r.subtask});
+      if (it == trained.end()) return Status::Internal("trial subtask without a training run");
+      const double gain = TrialScore(r) - TrialScore(*it->second);
+      trials.push_back({r.plan.house_id, r.rules_decided, gain});
+      // Where no rule has decided anything yet in the episode, the trial replays training.
+      const std::string episode = r.plan.house_id + "#" + std::to_string(r.plan.episode);
+      if (!r.rules_decided.empty()) decided_in.insert(episode);
+      if (!decided_in.contains(episode)) {
+        ++report.trial_undecided;
+        if (gain == 0 && r.steps == it->second->steps) ++report.trial_replayed;
+      }
+      // The trial's episodes are not memory: the test store holds what training left.
+      if (auto deleted = client.DeleteEpisode(r.episode_id); !deleted.ok()) {
+        return deleted.status();
+      }
+      report.trial.push_back(std::move(r));
+    }
+  }
+  const std::vector<client::TrialVerdict> verdicts = client::JudgeRuleTrials(rules, trials);
+  for (const client::TrialVerdict& v : verdicts) {
+    if (!v.tried) continue;
+    if (v.decided == 0) {
+      ++report.trial_untried;
+    } else if (v.kept) {
+      ++report.trial_kept;
+    } else {
+      HIMM_RETURN_IF_ERROR(client.DeleteRule(v.rule.rule_id).status());
+      ++report.trial_dropped;
+    }
+  }
+  WriteTrialVerdicts(o, verdicts);
+  Progress(o, "rules tried in held-out houses: " + std::to_string(report.trial_kept) + " kept, " +
+                  std::to_string(report.trial_dropped) + " dropped, " +
+                  std::to_string(report.trial_untried) + " decided nothing (" + o.out_dir +
+                  "/rule-trials.jsonl); " + std::to_string(report.trial_replayed) + " of " +
+                  std::to_string(report.trial_undecided) +
+                  " subtasks before any rule decided replayed their training run");
+  return Status::Ok();
+}
+
 }  // namespace
 
 std::string HouseId(Split split, int index) {
@@ -249,6 +356,7 @@ Result<FleetReport> RunFleet(const FleetOptions& o) {
                       std::to_string(done) + "/" + std::to_string(report.train.size()) + ")");
     }
     if (o.validate_rules) HIMM_RETURN_IF_ERROR(ValidateRules(o, **client, report));
+    if (o.trial_rules) HIMM_RETURN_IF_ERROR(TrialRules(o, **client, report));
   }
   if (o.test) {
     auto test = RunPhase(o, Split::kTest);

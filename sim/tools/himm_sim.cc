@@ -220,11 +220,11 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
   }
   o.dds = dds.Options();
   o.robot_program = Self();
+  // Progress goes to stderr under --json: stdout holds the JSON alone.
   auto say = [&](const std::string& line) {
-    if (!json_out) {
-      std::printf("%s\n", line.c_str());
-      std::fflush(stdout);
-    }
+    FILE* to = json_out ? stderr : stdout;
+    std::fprintf(to, "%s\n", line.c_str());
+    std::fflush(to);
   };
   o.progress = say;
   const std::string log = o.out_dir + "/himmd.log";
@@ -267,6 +267,11 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
               {"rules_merged", report->rules_merged},
               {"rules_kept", report->rules_kept},
               {"rules_dropped", report->rules_dropped},
+              {"trial_kept", report->trial_kept},
+              {"trial_dropped", report->trial_dropped},
+              {"trial_untried", report->trial_untried},
+              {"trial_undecided", report->trial_undecided},
+              {"trial_replayed", report->trial_replayed},
               {"train", json::array()},
               {"test", json::array()}};
     for (const auto& r : report->train) j["train"].push_back(sim::ToJson(r));
@@ -282,6 +287,11 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
     if (o.validate_rules) {
       std::printf("place rules cross-validated across the training houses: %u kept, %u dropped\n",
                   report->rules_kept, report->rules_dropped);
+    }
+    if (!report->trial.empty()) {
+      std::printf(
+          "rules tried in held-out training houses: %u kept, %u dropped, %u decided nothing\n",
+          report->trial_kept, report->trial_dropped, report->trial_untried);
     }
   }
   if (!report->test.empty()) {
@@ -436,6 +446,11 @@ int main(int argc, char** argv) {
   f->add_flag("--no-rule-validation", no_rule_validation,
               "Keep every extracted rule (default: the place rules that did not hold in a "
               "training house left out are dropped)");
+  bool no_rule_trials = false;
+  f->add_flag("--no-rule-trials", no_rule_trials,
+              "Do not try the rules in held-out training houses (default: each training house's "
+              "tasks run again with the rules learned without it, and the rules whose decisions "
+              "cost SPL there are dropped)");
   f->add_flag("--json", json_out, "Print the report as JSON instead of the tables");
   f->add_flag("--trace", fleet.trace,
               "Robots log every step's state and decision (see --out/logs)");
@@ -466,6 +481,7 @@ int main(int argc, char** argv) {
     fleet.episodic = !no_episodic;
     fleet.semantic = !no_semantic;
     fleet.validate_rules = !no_rule_validation;
+    fleet.trial_rules = !no_rule_trials;
     if (!bed.mode.empty() && bed.name.empty()) return RunInTestbed(bed, fleet.robots, argc, argv);
     return RunFleetCommand(dds, fleet, db, himmd, keystore_tool, secure, overwrite || db.empty(),
                            json_out, bed);

@@ -239,6 +239,62 @@ TEST_F(AgentTest, RulesLoadedBeforeAnsweringChangeHowItAnswers) {
   EXPECT_EQ(with->front().rules, 1);
   EXPECT_NE(answer_step(with->front()).find("3 view(s) within 1.5 m"), std::string::npos)
       << answer_step(with->front());
+  auto stored = client->ListRules();
+  ASSERT_TRUE(stored.ok() && stored->size() == 1u);
+  EXPECT_EQ(with->front().rules_decided, std::vector<std::string>{stored->front().rule_id});
+
+  // A trial in a house the rule was learned in alone sees it with no support: it is not
+  // applied, and the episode replays the run without rules step for step.
+  sim::EpisodePlan held_out = plan;
+  held_out.house_id = "test-00-held-out";
+  held_out.rule_support = {{stored->front().rule_id, 0}};
+  auto trial = sim::RunEpisode(*client, held_out, Memory(false, true), "");
+  ASSERT_TRUE(trial.ok()) << trial.status().ToString();
+  EXPECT_EQ(trial->front().rules, 0);
+  EXPECT_TRUE(trial->front().rules_decided.empty());
+  EXPECT_EQ(trial->front().steps, without->front().steps);
+  EXPECT_EQ(trial->front().score.answer_spl, without->front().score.answer_spl);
+  EXPECT_EQ(answer_step(trial->front()), answer_step(without->front()));
+}
+
+// Each training house's tasks run again with the rules as they would be without that house;
+// the rules are judged by the SPL their decisions gained, rule-trials.jsonl says why, the
+// trial's episodes are deleted, and a trial replays its training run until a rule decides.
+TEST_F(AgentTest, TheFleetTriesItsRulesInHeldOutTrainingHouses) {
+  const wire::DdsOptions dds = IsolatedDds();
+  const std::string out = (dir_ / "fleet").string();
+  const ProcessResult r = himm::Run(
+      HIMM_SIM_BIN, {"fleet", "--json", "--out", out, "--train-houses", "2", "--test-houses", "1",
+                     "--episodes", "2", "--robots", "2", "--seed", "5", "--domain",
+                     std::to_string(dds.domain), "--partition", dds.partition});
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  const nlohmann::json report = nlohmann::json::parse(r.out);
+  EXPECT_NE(r.err.find("rules tried in held-out houses"), std::string::npos) << r.err;
+  const int undecided = report["trial_undecided"].get<int>();
+  EXPECT_GE(undecided, 1);
+  EXPECT_EQ(report["trial_replayed"].get<int>(), undecided)
+      << "before a rule decides, a trial is its training run again";
+
+  std::ifstream trials(out + "/rule-trials.jsonl");
+  int lines = 0, decided = 0;
+  for (std::string line; std::getline(trials, line);) {
+    if (line.empty()) continue;
+    const nlohmann::json v = nlohmann::json::parse(line);
+    ++lines;
+    decided += v["decided"].get<int>() > 0;
+    EXPECT_EQ(v["kept"].get<bool>(), v["decided"].get<int>() == 0 || v["gain"].get<double>() >= 0)
+        << line;
+    EXPECT_FALSE(v["reason"].get<std::string>().empty());
+  }
+  EXPECT_GE(lines, 1) << "the verify_target and check_ready_to_answer rules are tried";
+  EXPECT_EQ(report["trial_kept"].get<int>() + report["trial_dropped"].get<int>(), decided);
+
+  // Training and test episodes only: 2 training houses and 1 test house, 1 + 3 subtasks each.
+  Himmd server(out + "/himm.db", dds);
+  server.Start();
+  const ProcessResult list = Himmctl(dds, {"--json", "episodes", "list"});
+  ASSERT_EQ(list.exit_code, 0) << list.err;
+  EXPECT_EQ(nlohmann::json::parse(list.out).size(), 12u) << list.out;
 }
 
 // The README's first command: himm-sim fleet starts himmd, runs robots as processes over

@@ -98,6 +98,82 @@ TEST(RuleValidationTest, UntestedPlaceRulesAreDroppedOtherRulesAreKeptUntested) 
   EXPECT_FALSE(Of(CrossValidateRules(half, env, strict), "half").kept);
 }
 
+TEST(RuleValidationTest, ATrialInAHouseSeesTheRulesAsTheyWouldBeWithoutIt) {
+  const std::map<std::string, std::string> environment_of = {
+      {"a-1", "house-a"}, {"a-2", "house-a"}, {"b-1", "house-b"}};
+  const std::vector<Rule> rules = {
+      StoveRule("both", "prefer the frontier into the kitchen", {"a-1", "a-2", "b-1"}),
+      StoveRule("a-only", "prefer the frontier toward the sink", {"a-1", "a-2"}),
+      StoveRule("b-only", "prefer the frontier into the corridor", {"b-1"}),
+      StoveRule("gone", "prefer the frontier into the hall", {"deleted-episode"})};
+  // In house-a: "both" has one source elsewhere, "a-only" none; the others are as stored.
+  EXPECT_EQ(SupportWithout(rules, environment_of, "house-a"),
+            (std::map<std::string, uint32_t>{{"both", 1}, {"a-only", 0}}));
+  EXPECT_EQ(SupportWithout(rules, environment_of, "house-b"),
+            (std::map<std::string, uint32_t>{{"both", 2}, {"b-only", 0}}));
+  EXPECT_TRUE(SupportWithout(rules, environment_of, "house-c").empty());
+}
+
+TEST(RuleValidationTest, ARuleIsDroppedWhenItsDecisionsInHeldOutHousesCost) {
+  Rule verify;
+  verify.rule_id = "verify";
+  verify.key = "verify_target";
+  Rule other;
+  other.rule_id = "other";
+  other.key = "decompose_task";
+  const std::vector<Rule> rules = {StoveRule("pays", "into the kitchen", {"a-1"}),
+                                   StoveRule("costs", "toward the sink", {"a-1"}),
+                                   StoveRule("idle", "into the hall", {"a-1"}), verify, other};
+  // Two subtasks "pays" decided (+0.30 and -0.10: +0.10 on average), one "costs" decided
+  // (-0.20), "verify" decided all three questions; "idle" never decided anything.
+  const std::vector<RuleTrial> trials = {{"house-a", {"pays", "verify"}, 0.30},
+                                         {"house-b", {"pays", "costs", "verify"}, -0.10},
+                                         {"house-b", {"verify"}, 0.05},
+                                         {"house-b", {}, 0.0}};
+  const auto verdicts = JudgeRuleTrials(rules, trials);
+  auto of = [&](const std::string& id) -> const TrialVerdict& {
+    for (const TrialVerdict& v : verdicts) {
+      if (v.rule.rule_id == id) return v;
+    }
+    ADD_FAILURE() << "no verdict on " << id;
+    return verdicts.front();
+  };
+  const TrialVerdict& pays = of("pays");
+  EXPECT_EQ(pays.decided, 2u);
+  EXPECT_EQ(pays.houses, (std::vector<std::string>{"house-a", "house-b"}));
+  EXPECT_NEAR(pays.gain, 0.10, 1e-12);
+  EXPECT_TRUE(pays.kept) << pays.reason;
+  EXPECT_NE(pays.reason.find("decided 2 subtask(s) in house-a, house-b"), std::string::npos)
+      << pays.reason;
+  EXPECT_NE(pays.reason.find("gaining 10.0 points"), std::string::npos) << pays.reason;
+
+  const TrialVerdict& costs = of("costs");
+  EXPECT_EQ(costs.decided, 1u);
+  EXPECT_FALSE(costs.kept) << costs.reason;
+  EXPECT_NE(costs.reason.find("dropped"), std::string::npos) << costs.reason;
+
+  const TrialVerdict& verify_v = of("verify");
+  EXPECT_EQ(verify_v.decided, 3u);
+  EXPECT_NEAR(verify_v.gain, 0.25 / 3, 1e-12);
+  EXPECT_TRUE(verify_v.kept);
+
+  const TrialVerdict& idle = of("idle");
+  EXPECT_TRUE(idle.tried);
+  EXPECT_EQ(idle.decided, 0u);
+  EXPECT_TRUE(idle.kept) << "a rule that decided nothing costs nothing";
+  EXPECT_FALSE(of("other").tried);
+  EXPECT_TRUE(of("other").kept);
+
+  // A higher bar drops what the default keeps.
+  RuleTrialOptions strict;
+  strict.min_gain = 0.2;
+  for (const TrialVerdict& v : JudgeRuleTrials(rules, trials, strict)) {
+    if (v.rule.rule_id == "pays") {
+      EXPECT_FALSE(v.kept) << v.reason;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace rule_validation_test
 }  // namespace himm::client

@@ -326,8 +326,10 @@ Decision TaskRun::SelectFrontier(Planner& plan) {
   std::string note;
   const std::vector<Frontier> candidates = CandidateFrontiers(plan, &note);
   const ExplorationOptions& x = o_.exploration;
-  double best = kInf;
-  std::string why;
+  double best = kInf, nearest = kInf;
+  const Frontier* chosen = nullptr;
+  const Frontier* unfavoured = nullptr;  // the choice without the rules' landmarks
+  Favour favour;
   size_t unreachable = 0;
   for (const Frontier& fr : candidates) {
     double cost = plan.PathLengthTo(fr.point, x.frontier_reach);
@@ -335,20 +337,28 @@ Decision TaskRun::SelectFrontier(Planner& plan) {
       ++unreachable;
       continue;
     }
-    const std::string favour = Favoured(fr);
-    if (!favour.empty()) cost -= o_.landmark_bonus;
     if (fr.id >= kFloorIds) cost += x.floor_penalty;
+    if (cost < nearest) {
+      nearest = cost;
+      unfavoured = &fr;
+    }
+    Favour f = Favoured(fr);
+    if (!f.what.empty()) cost -= o_.landmark_bonus;
     if (cost < best) {
       best = cost;
-      frontier_ = fr;
-      why = favour.empty() ? "nearest" : "toward the " + favour + " (rule)";
+      chosen = &fr;
+      favour = std::move(f);
     }
   }
-  if (!frontier_) return NoFrontierLeft(std::move(note), unreachable);
+  if (chosen == nullptr) return NoFrontierLeft(std::move(note), unreachable);
+  frontier_ = *chosen;
+  // A rule decided only where its landmark chose another frontier than the nearest.
+  if (!favour.what.empty() && chosen != unfavoured) result_.rules_decided.push_back(favour.rule_id);
   frontier_steps_ = 0;
   recent_.clear();
   const Planner::Step s =
       plan.Toward(position_, yaw_, frontier_->point, x.frontier_reach, o_.step_length);
+  const std::string why = favour.what.empty() ? "nearest" : "toward the " + favour.what + " (rule)";
   return Drive(s, "select_frontier: " + FrontierName(*frontier_) + " at " + At(frontier_->point) +
                       " (" + why + ", " + std::to_string(candidates.size()) + " candidates" + note +
                       ")");
@@ -356,20 +366,21 @@ Decision TaskRun::SelectFrontier(Planner& plan) {
 
 // What a select_frontier rule favours a frontier for: an object it names seen near the
 // frontier ("the sink"), or a room it names (unless the instruction names another) where the
-// robot stood near it ("the kitchen"); empty when none.
-std::string TaskRun::Favoured(const Frontier& fr) const {
-  for (const std::string& l : rules_.landmarks) {
+// robot stood near it ("the kitchen"), and the rule; empty when none.
+TaskRun::Favour TaskRun::Favoured(const Frontier& fr) const {
+  for (const Landmark& l : rules_.landmarks) {
     for (const Hypothesis& h : objects_) {
-      if ((h.xy - fr.point).norm() <= o_.landmark_radius && Mentions(l, h.category))
-        return h.category;
+      if ((h.xy - fr.point).norm() <= o_.landmark_radius && Mentions(l.text, h.category))
+        return {h.category, l.rule_id};
     }
     for (const auto& [xy, room] : room_trail_) {
       // The room the instruction names outranks the one rules expect the target in.
       if (!want_room_.empty() && room != want_room_) continue;
-      if ((xy - fr.point).norm() <= o_.landmark_radius && Mentions(l, room)) return room;
+      if ((xy - fr.point).norm() <= o_.landmark_radius && Mentions(l.text, room))
+        return {room, l.rule_id};
     }
   }
-  return "";
+  return {};
 }
 
 // No frontier to choose: look around while the map may still show some, retry the ones

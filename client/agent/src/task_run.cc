@@ -84,6 +84,10 @@ Result<TaskResult> TaskRun::Run() {
     Act(d);
   }
   result_.steps = static_cast<uint32_t>(result_.log.size());
+  std::sort(result_.rules_decided.begin(), result_.rules_decided.end());
+  result_.rules_decided.erase(
+      std::unique(result_.rules_decided.begin(), result_.rules_decided.end()),
+      result_.rules_decided.end());
   Outcome out;
   out.success = result_.stopped;
   out.answer = result_.answer;
@@ -130,8 +134,9 @@ void TaskRun::LoadRules() {
     rules_note_ = "rules unavailable: " + r.status().message();
     return;
   }
-  rules_ = ReadRules(*r, target_, o_.min_rule_similarity);
+  rules_ = ReadRules(*r, target_, o_.min_rule_similarity, o_.rule_support);
   result_.rules = rules_.applied;
+  result_.rules_decided = rules_.answer_rule_ids;
   rules_note_ = std::to_string(r->rules.size()) + " rules retrieved, " +
                 std::to_string(rules_.applied.size()) + " applied";
 }

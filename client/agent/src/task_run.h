@@ -79,7 +79,11 @@ class TaskRun {
   StateStep TargetApproaching();
   StateStep CheckReadyToAnswer();
   std::optional<StateStep> CloserColourViews(Hypothesis& h, const std::string& colour);
-  std::string Favoured(const Frontier& fr) const;
+  struct Favour {
+    std::string what;  // the object or room near the frontier; empty: not favoured
+    std::string rule_id;
+  };
+  Favour Favoured(const Frontier& fr) const;
   std::optional<StateStep> Closer(Hypothesis& h, const std::string& what);
   StateStep Reject(Hypothesis& h, const std::string& why);
   // Exploration's steps.

@@ -44,10 +44,64 @@ std::vector<RuleVerdict> CrossValidateRules(
     const std::vector<Rule>& rules, const std::map<std::string, std::string>& environment_of,
     const RuleValidationOptions& options = {});
 
+// The environment of each of `rules`' source episodes that himmd still stores (GetEpisode;
+// NOT_FOUND: deleted, left out).
+Result<std::map<std::string, std::string>> SourceEnvironments(Client& client,
+                                                              const std::vector<Rule>& rules,
+                                                              CallOptions call = {});
+
 // The same over the rules and episodes himmd stores: every rule (ListRules), and the
-// environment of each source episode (GetEpisode; NOT_FOUND: deleted).
+// environment of each source episode.
 Result<std::vector<RuleVerdict>> CrossValidateStoredRules(Client& client,
                                                           const RuleValidationOptions& options = {},
                                                           CallOptions call = {});
+
+// --- Trials in held-out houses ---------------------------------------------------------
+// Whether a rule says something true of a house is not whether applying it pays: a frontier
+// rule that holds may still send the robot the long way round, and a rule that has the
+// target looked at from close costs steps on every question. So each training house's tasks
+// are run again with the rules as they would be had that house not been trained on, each
+// subtask paired with its run without rules, and a rule is judged by the gains of the
+// subtasks it decided (docs/semantic.md, "Trials in held-out houses").
+
+// The rules as a trial in `house` sees them: each rule with a source episode in `house`,
+// with the number of its source episodes elsewhere (0: learned there only). Sources whose
+// episode is not in `environment_of` count as elsewhere. Rules without a source there are
+// left out: they are read as stored.
+std::map<std::string, uint32_t> SupportWithout(
+    const std::vector<Rule>& rules, const std::map<std::string, std::string>& environment_of,
+    const std::string& house);
+
+// One subtask of a trial: the house, the rules that decided something in it
+// (agent::TaskResult::rules_decided), and its score with those rules less its score without
+// any (SPL for a find task, answer × SPL for a question: success weighed by the path).
+struct RuleTrial {
+  std::string house;
+  std::vector<std::string> rules_decided;
+  double gain = 0;
+};
+
+struct TrialVerdict {
+  Rule rule;
+  uint32_t decided = 0;             // subtasks of held-out houses it decided something in
+  std::vector<std::string> houses;  // ... their houses, sorted
+  double gain = 0;                  // the mean gain of those subtasks
+  bool tried = false;               // its key is one that is tried
+  bool kept = true;
+  std::string reason;  // for a person: where it decided, what it gained
+};
+
+struct RuleTrialOptions {
+  // The keys of the rules that change what the agent does, which are tried.
+  std::vector<std::string> keys = {"select_frontier", "verify_target", "check_ready_to_answer"};
+  // Least mean gain a rule that decided something must show (SPL, 0..1).
+  double min_gain = 0;
+};
+
+// The verdicts on `rules` from the `trials`. A rule that decided nothing in a house held out
+// of its training is kept untried: it costs nothing where it is not applied.
+std::vector<TrialVerdict> JudgeRuleTrials(const std::vector<Rule>& rules,
+                                          const std::vector<RuleTrial>& trials,
+                                          const RuleTrialOptions& options = {});
 
 }  // namespace himm::client

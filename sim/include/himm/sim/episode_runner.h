@@ -4,6 +4,7 @@
 // moved between episodes), the task, a robot at a random start, the agent against himmd, and
 // the scores. Deterministic for a given plan, given what the memory service returns.
 
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -36,6 +37,9 @@ struct EpisodePlan {
   int repeat = 0;
   // The robot's clock at the episode's first frame (UNIX ns; 0: the wall clock when it starts).
   int64_t start_ns = 0;
+  // The rules as a trial in a house held out of their training sees them
+  // (agent::AgentOptions::rule_support); empty: as stored.
+  std::map<std::string, uint32_t> rule_support;
 };
 
 nlohmann::json ToJson(const EpisodePlan& p);
@@ -62,8 +66,9 @@ struct SubtaskReport {
   std::vector<std::string> recall_truth;
   std::vector<Eigen::Vector2d> recall_goals;  // where memory sent the robot, beside its truth
   int rules = 0;
-  std::vector<std::string> moved;      // objects moved before this episode
-  std::vector<agent::StepRecord> log;  // the agent's decisions (not in the JSON record)
+  std::vector<std::string> rules_decided;  // agent::TaskResult::rules_decided
+  std::vector<std::string> moved;          // objects moved before this episode
+  std::vector<agent::StepRecord> log;      // the agent's decisions (not in the JSON record)
 };
 
 // What the house held at a goal memory recalled for `task`, within kRecallTruthRadius of it:

@@ -49,6 +49,10 @@ struct FleetOptions {
   // ... then cross-validate the place rules across the training houses and delete those that
   // did not hold in a house left out (client::CrossValidateStoredRules).
   bool validate_rules = true;
+  // ... then run every training plan again with semantic memory, each house seeing the rules
+  // as they would be without it, and delete the rules whose decisions there cost (SPL against
+  // the run without rules; client::JudgeRuleTrials). Needs two training houses or more.
+  bool trial_rules = true;
   bool test = true;
   // The test agents' memory switches (training agents use none: their mistakes are what
   // rules are extracted from).
@@ -82,6 +86,14 @@ struct FleetReport {
   std::vector<SubtaskReport> train, test;
   uint32_t rules_added = 0, rules_merged = 0;
   uint32_t rules_kept = 0, rules_dropped = 0;  // of the place rules validated
+  // Of the rules tried in held-out houses: those that decided something and were kept or
+  // dropped, and those that decided nothing (kept untried).
+  uint32_t trial_kept = 0, trial_dropped = 0, trial_untried = 0;
+  // Trial subtasks before any rule decided anything in their episode, and of those the ones
+  // that took the steps and scored as their training run did: a trial replays its plan, so
+  // the two differ only from where a rule decided.
+  uint32_t trial_undecided = 0, trial_replayed = 0;
+  std::vector<SubtaskReport> trial;
   double seconds = 0;
 };
 

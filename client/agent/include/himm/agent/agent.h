@@ -15,6 +15,7 @@
 // Every step is stored as an observation with the cognitive state and the decision taken
 // (the reasoning log). docs/agent.md describes the loop and how rules are read.
 
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -86,6 +87,10 @@ struct AgentOptions {
   int recall_cooldown_steps = 8;    // between re-entry recalls
   uint32_t rules_k = 8;             // rules loaded per task
   float min_rule_similarity = 0.3;  // rules less similar to the question are not applied
+  // Rules as a trial in a house held out of their training reads them: a rule named here is
+  // applied as if this were its support (source episodes outside the house; 0: it is not
+  // applied). Empty: every rule as stored. docs/semantic.md ("Trials in held-out houses").
+  std::map<std::string, uint32_t> rule_support;
   float min_detection_score = 0.4;  // weaker detections are not target candidates
   double verify_distance = 3.0;     // verify a candidate from this close (m)
   double close_distance = 1.5;      // what verify_target / check_ready_to_answer rules ask
@@ -136,7 +141,11 @@ struct TaskResult {
   bool recall_stale = false;                    // ... and the target was not there any more
   std::vector<Eigen::Vector2d> recall_targets;  // every recalled target made the goal
   std::vector<std::string> rules;               // the rules applied, as text
-  uint32_t map_refusals = 0;                    // frames the agent's map could not integrate
+  // The ids of the rules that changed what the agent did: the verify_target and
+  // check_ready_to_answer rules applied, and the select_frontier rules whose landmark chose a
+  // frontier other than the nearest. Sorted, unique.
+  std::vector<std::string> rules_decided;
+  uint32_t map_refusals = 0;  // frames the agent's map could not integrate
   std::vector<StepRecord> log;
   std::optional<OccupancyMap> map;
 };
