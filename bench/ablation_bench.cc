@@ -258,7 +258,7 @@ struct Ablation {
     }
     if (!r->trial.empty()) {
       std::printf(
-          "; tried in held-out houses: %u kept, %u dropped, %u decided nothing "
+          "; tried in held-out houses: %u kept, %u dropped, %u untried "
           "(%s/rule-trials.jsonl)",
           r->trial_kept, r->trial_dropped, r->trial_untried, o.out_dir.c_str());
     }

@@ -110,12 +110,38 @@ std::map<std::string, uint32_t> SupportWithout(
   return out;
 }
 
+namespace {
+
+struct Gains {
+  uint32_t n = 0;
+  double sum = 0;
+  std::set<std::string> houses;
+  void Add(const RuleTrial& t) {
+    ++n;
+    sum += t.gain;
+    houses.insert(t.house);
+  }
+  double Mean() const { return n == 0 ? 0 : sum / n; }
+};
+
+std::string Points(double gain) { return (gain >= 0 ? "+" : "") + Fixed(100 * gain, 1); }
+
+}  // namespace
+
 std::vector<TrialVerdict> JudgeRuleTrials(const std::vector<Rule>& rules,
                                           const std::vector<RuleTrial>& trials,
                                           const RuleTrialOptions& options) {
-  std::map<std::string, std::vector<const RuleTrial*>> decided;
+  std::map<std::string, std::string> key_of;
+  for (const Rule& r : rules) key_of[r.rule_id] = r.key;
+  // Each subtask counts once for every rule and once for every key that decided in it.
+  std::map<std::string, Gains> by_rule, by_key;
   for (const RuleTrial& t : trials) {
-    for (const std::string& id : t.rules_decided) decided[id].push_back(&t);
+    std::set<std::string> keys;
+    for (const std::string& id : t.rules_decided) {
+      by_rule[id].Add(t);
+      if (const auto k = key_of.find(id); k != key_of.end()) keys.insert(k->second);
+    }
+    for (const std::string& k : keys) by_key[k].Add(t);
   }
   std::vector<TrialVerdict> out;
   for (const Rule& r : rules) {
@@ -126,26 +152,33 @@ std::vector<TrialVerdict> JudgeRuleTrials(const std::vector<Rule>& rules,
       v.reason = "kept untried: " + r.key + " rules do not change what the agent does";
       continue;
     }
-    const auto it = decided.find(r.rule_id);
-    if (it == decided.end()) {
-      v.reason = "kept untried: it decided nothing in a house held out of its training";
+    const Gains own = by_rule[r.rule_id];
+    const Gains kind = by_key[r.key];
+    v.decided = own.n;
+    v.houses.assign(own.houses.begin(), own.houses.end());
+    v.gain = own.Mean();
+    v.pooled = own.n < options.min_decisions;
+    const Gains& judged = v.pooled ? kind : own;
+    v.judged_on = judged.n;
+    v.judged_gain = judged.Mean();
+    const std::string where = own.n == 0
+                                  ? "it decided nothing in a house held out of its training"
+                                  : "it decided " + std::to_string(own.n) + " subtask(s) in " +
+                                        Houses(v.houses) + ", held out of its training";
+    if (judged.n == 0) {
+      v.reason = "kept untried: " + where + ", and no " + r.key + " rule decided any";
       continue;
     }
-    std::set<std::string> houses;
-    double sum = 0;
-    for (const RuleTrial* t : it->second) {
-      houses.insert(t->house);
-      sum += t->gain;
-    }
-    v.decided = static_cast<uint32_t>(it->second.size());
-    v.houses.assign(houses.begin(), houses.end());
-    v.gain = sum / v.decided;
-    v.kept = v.gain >= options.min_gain;
-    v.reason = std::string(v.kept ? "kept" : "dropped") + ": it decided " +
-               std::to_string(v.decided) + " subtask(s) in " + Houses(v.houses) +
-               ", held out of its training, gaining " + Fixed(100 * v.gain, 1) +
+    v.kept = v.judged_gain >= options.min_gain;
+    v.reason = std::string(v.kept ? "kept" : "dropped") + ": " + where +
+               (own.n > 0 ? " (" + Points(v.gain) + " points on average)" : "") +
+               (v.pooled ? "; judged with the " + std::to_string(kind.n) + " subtasks " + r.key +
+                               " rules decided, fewer than " +
+                               std::to_string(options.min_decisions) + " of its own"
+                         : "; judged on its own") +
+               ": " + Points(v.judged_gain) +
                " points on average (SPL; answer x SPL for a question; at least " +
-               Fixed(100 * options.min_gain, 1) + " needed)";
+               Points(options.min_gain) + " needed)";
   }
   return out;
 }

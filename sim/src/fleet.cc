@@ -209,6 +209,9 @@ void WriteTrialVerdicts(const FleetOptions& o, const std::vector<client::TrialVe
                 {"decided", v.decided},
                 {"houses", v.houses},
                 {"gain", v.gain},
+                {"pooled", v.pooled},
+                {"judged_on", v.judged_on},
+                {"judged_gain", v.judged_gain},
                 {"kept", v.kept},
                 {"reason", v.reason}}
                .dump()
@@ -260,7 +263,7 @@ Status TrialRules(const FleetOptions& o, client::Client& client, FleetReport& re
   const std::vector<client::TrialVerdict> verdicts = client::JudgeRuleTrials(rules, trials);
   for (const client::TrialVerdict& v : verdicts) {
     if (!v.tried) continue;
-    if (v.decided == 0) {
+    if (v.judged_on == 0) {
       ++report.trial_untried;
     } else if (v.kept) {
       ++report.trial_kept;
@@ -272,7 +275,7 @@ Status TrialRules(const FleetOptions& o, client::Client& client, FleetReport& re
   WriteTrialVerdicts(o, verdicts);
   Progress(o, "rules tried in held-out houses: " + std::to_string(report.trial_kept) + " kept, " +
                   std::to_string(report.trial_dropped) + " dropped, " +
-                  std::to_string(report.trial_untried) + " decided nothing (" + o.out_dir +
+                  std::to_string(report.trial_untried) + " untried (" + o.out_dir +
                   "/rule-trials.jsonl); " + std::to_string(report.trial_replayed) + " of " +
                   std::to_string(report.trial_undecided) +
                   " subtasks before any rule decided replayed their training run");

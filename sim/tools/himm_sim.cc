@@ -289,9 +289,8 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
                   report->rules_kept, report->rules_dropped);
     }
     if (!report->trial.empty()) {
-      std::printf(
-          "rules tried in held-out training houses: %u kept, %u dropped, %u decided nothing\n",
-          report->trial_kept, report->trial_dropped, report->trial_untried);
+      std::printf("rules tried in held-out training houses: %u kept, %u dropped, %u untried\n",
+                  report->trial_kept, report->trial_dropped, report->trial_untried);
     }
   }
   if (!report->test.empty()) {

@@ -276,18 +276,24 @@ TEST_F(AgentTest, TheFleetTriesItsRulesInHeldOutTrainingHouses) {
       << "before a rule decides, a trial is its training run again";
 
   std::ifstream trials(out + "/rule-trials.jsonl");
-  int lines = 0, decided = 0;
+  int lines = 0, judged = 0;
   for (std::string line; std::getline(trials, line);) {
     if (line.empty()) continue;
     const nlohmann::json v = nlohmann::json::parse(line);
     ++lines;
-    decided += v["decided"].get<int>() > 0;
-    EXPECT_EQ(v["kept"].get<bool>(), v["decided"].get<int>() == 0 || v["gain"].get<double>() >= 0)
-        << line;
+    const int on = v["judged_on"].get<int>();
+    judged += on > 0;
+    // Judged on its own subtasks, or with fewer than 3 with its kind's.
+    EXPECT_EQ(v["pooled"].get<bool>(), v["decided"].get<int>() < 3) << line;
+    if (!v["pooled"].get<bool>()) {
+      EXPECT_EQ(on, v["decided"].get<int>()) << line;
+    }
+    EXPECT_EQ(v["kept"].get<bool>(), on == 0 || v["judged_gain"].get<double>() >= 0) << line;
     EXPECT_FALSE(v["reason"].get<std::string>().empty());
   }
   EXPECT_GE(lines, 1) << "the verify_target and check_ready_to_answer rules are tried";
-  EXPECT_EQ(report["trial_kept"].get<int>() + report["trial_dropped"].get<int>(), decided);
+  EXPECT_EQ(report["trial_kept"].get<int>() + report["trial_dropped"].get<int>(), judged);
+  EXPECT_EQ(report["trial_untried"].get<int>(), lines - judged);
 
   // Training and test episodes only: 2 training houses and 1 test house, 1 + 3 subtasks each.
   Himmd server(out + "/himm.db", dds);

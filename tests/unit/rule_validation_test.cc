@@ -114,6 +114,14 @@ TEST(RuleValidationTest, ATrialInAHouseSeesTheRulesAsTheyWouldBeWithoutIt) {
   EXPECT_TRUE(SupportWithout(rules, environment_of, "house-c").empty());
 }
 
+const TrialVerdict& VerdictOn(const std::vector<TrialVerdict>& verdicts, const std::string& id) {
+  for (const TrialVerdict& v : verdicts) {
+    if (v.rule.rule_id == id) return v;
+  }
+  ADD_FAILURE() << "no verdict on " << id;
+  return verdicts.front();
+}
+
 TEST(RuleValidationTest, ARuleIsDroppedWhenItsDecisionsInHeldOutHousesCost) {
   Rule verify;
   verify.rule_id = "verify";
@@ -124,54 +132,85 @@ TEST(RuleValidationTest, ARuleIsDroppedWhenItsDecisionsInHeldOutHousesCost) {
   const std::vector<Rule> rules = {StoveRule("pays", "into the kitchen", {"a-1"}),
                                    StoveRule("costs", "toward the sink", {"a-1"}),
                                    StoveRule("idle", "into the hall", {"a-1"}), verify, other};
-  // Two subtasks "pays" decided (+0.30 and -0.10: +0.10 on average), one "costs" decided
-  // (-0.20), "verify" decided all three questions; "idle" never decided anything.
+  // "pays" decided two subtasks (+0.30 and -0.10: +0.10 on average), "costs" one (-0.10, with
+  // "pays") and another alone (-0.15), "verify" three questions; "idle" nothing.
   const std::vector<RuleTrial> trials = {{"house-a", {"pays", "verify"}, 0.30},
-                                         {"house-b", {"pays", "costs", "verify"}, -0.10},
+                                         {"house-b", {"costs", "pays", "verify"}, -0.10},
+                                         {"house-b", {"costs"}, -0.15},
                                          {"house-b", {"verify"}, 0.05},
                                          {"house-b", {}, 0.0}};
-  const auto verdicts = JudgeRuleTrials(rules, trials);
-  auto of = [&](const std::string& id) -> const TrialVerdict& {
-    for (const TrialVerdict& v : verdicts) {
-      if (v.rule.rule_id == id) return v;
-    }
-    ADD_FAILURE() << "no verdict on " << id;
-    return verdicts.front();
-  };
-  const TrialVerdict& pays = of("pays");
+  RuleTrialOptions own;
+  own.min_decisions = 1;  // every rule that decided something is judged on its own
+  const auto verdicts = JudgeRuleTrials(rules, trials, own);
+  const TrialVerdict& pays = VerdictOn(verdicts, "pays");
   EXPECT_EQ(pays.decided, 2u);
   EXPECT_EQ(pays.houses, (std::vector<std::string>{"house-a", "house-b"}));
   EXPECT_NEAR(pays.gain, 0.10, 1e-12);
+  EXPECT_FALSE(pays.pooled);
   EXPECT_TRUE(pays.kept) << pays.reason;
   EXPECT_NE(pays.reason.find("decided 2 subtask(s) in house-a, house-b"), std::string::npos)
       << pays.reason;
-  EXPECT_NE(pays.reason.find("gaining 10.0 points"), std::string::npos) << pays.reason;
+  EXPECT_NE(pays.reason.find("judged on its own: +10.0 points"), std::string::npos) << pays.reason;
 
-  const TrialVerdict& costs = of("costs");
-  EXPECT_EQ(costs.decided, 1u);
+  const TrialVerdict& costs = VerdictOn(verdicts, "costs");
+  EXPECT_EQ(costs.decided, 2u);
+  EXPECT_NEAR(costs.gain, -0.125, 1e-12);
   EXPECT_FALSE(costs.kept) << costs.reason;
   EXPECT_NE(costs.reason.find("dropped"), std::string::npos) << costs.reason;
 
-  const TrialVerdict& verify_v = of("verify");
+  const TrialVerdict& verify_v = VerdictOn(verdicts, "verify");
   EXPECT_EQ(verify_v.decided, 3u);
   EXPECT_NEAR(verify_v.gain, 0.25 / 3, 1e-12);
   EXPECT_TRUE(verify_v.kept);
 
-  const TrialVerdict& idle = of("idle");
-  EXPECT_TRUE(idle.tried);
+  // "idle" decided nothing: it is judged with the three subtasks frontier rules decided, each
+  // counted once (+0.30, -0.10, -0.15).
+  const TrialVerdict& idle = VerdictOn(verdicts, "idle");
   EXPECT_EQ(idle.decided, 0u);
-  EXPECT_TRUE(idle.kept) << "a rule that decided nothing costs nothing";
-  EXPECT_FALSE(of("other").tried);
-  EXPECT_TRUE(of("other").kept);
+  EXPECT_TRUE(idle.pooled);
+  EXPECT_EQ(idle.judged_on, 3u);
+  EXPECT_NEAR(idle.judged_gain, 0.05 / 3, 1e-12);
+  EXPECT_TRUE(idle.kept) << idle.reason;
+  EXPECT_FALSE(VerdictOn(verdicts, "other").tried);
+  EXPECT_TRUE(VerdictOn(verdicts, "other").kept);
 
   // A higher bar drops what the default keeps.
-  RuleTrialOptions strict;
+  RuleTrialOptions strict = own;
   strict.min_gain = 0.2;
-  for (const TrialVerdict& v : JudgeRuleTrials(rules, trials, strict)) {
-    if (v.rule.rule_id == "pays") {
-      EXPECT_FALSE(v.kept) << v.reason;
-    }
-  }
+  EXPECT_FALSE(VerdictOn(JudgeRuleTrials(rules, trials, strict), "pays").kept);
+}
+
+TEST(RuleValidationTest, ARuleWithFewDecisionsIsJudgedWithItsKind) {
+  Rule verify;
+  verify.rule_id = "verify";
+  verify.key = "verify_target";
+  const std::vector<Rule> rules = {StoveRule("lucky", "into the kitchen", {"a-1"}),
+                                   StoveRule("steady", "into the corridor", {"a-1"}), verify};
+  // "lucky" gained once by much; "steady" lost a little four times: frontier rules cost.
+  const std::vector<RuleTrial> trials = {{"house-a", {"lucky"}, 0.40},
+                                         {"house-a", {"steady"}, -0.20},
+                                         {"house-b", {"steady"}, -0.10},
+                                         {"house-b", {"steady"}, -0.10},
+                                         {"house-c", {"steady"}, -0.10}};
+  const auto verdicts = JudgeRuleTrials(rules, trials);  // at least 3 decisions of its own
+  const TrialVerdict& lucky = VerdictOn(verdicts, "lucky");
+  EXPECT_NEAR(lucky.gain, 0.40, 1e-12);
+  EXPECT_TRUE(lucky.pooled);
+  EXPECT_EQ(lucky.judged_on, 5u);
+  EXPECT_NEAR(lucky.judged_gain, -0.02, 1e-12);
+  EXPECT_FALSE(lucky.kept) << "one lucky subtask does not outweigh its kind: " << lucky.reason;
+  EXPECT_NE(lucky.reason.find("judged with the 5 subtasks select_frontier rules decided"),
+            std::string::npos)
+      << lucky.reason;
+  const TrialVerdict& steady = VerdictOn(verdicts, "steady");
+  EXPECT_FALSE(steady.pooled);
+  EXPECT_NEAR(steady.judged_gain, -0.125, 1e-12);
+  EXPECT_FALSE(steady.kept);
+  // No verify_target rule decided anything: nothing says what it costs.
+  const TrialVerdict& v = VerdictOn(verdicts, "verify");
+  EXPECT_TRUE(v.kept);
+  EXPECT_EQ(v.judged_on, 0u);
+  EXPECT_NE(v.reason.find("kept untried"), std::string::npos) << v.reason;
 }
 
 }  // namespace

@@ -16,7 +16,7 @@ RulePolicy ReadRules(const RuleQueryResult& result, const std::string& target, f
     const std::string text = "[" + r.key + "] " + RuleText(r);
     if (r.key == "verify_target") {
       p.verify_close = true;
-      p.answer_rule_ids.push_back(r.rule_id);
+      p.verify_rule_ids.push_back(r.rule_id);
     } else if (r.key == "check_ready_to_answer") {
       p.check_answer = true;
       p.answer_rule_ids.push_back(r.rule_id);

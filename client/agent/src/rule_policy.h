@@ -21,9 +21,9 @@ struct RulePolicy {
   bool check_answer = false;         // check_ready_to_answer: several close views agree
   std::vector<Landmark> landmarks;   // select_frontier suggestions naming the target
   std::vector<std::string> applied;  // the rules applied, as text
-  // The ids of the verify_target and check_ready_to_answer rules applied: they change how
-  // the whole task is verified and answered.
-  std::vector<std::string> answer_rule_ids;
+  // The ids of the verify_target rules applied (they change how every candidate of the task
+  // is verified) and of the check_ready_to_answer ones (how a question is answered).
+  std::vector<std::string> verify_rule_ids, answer_rule_ids;
 };
 
 // The policy the rules at least `min_similarity` similar to the question ask for, for the

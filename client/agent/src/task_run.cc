@@ -136,7 +136,13 @@ void TaskRun::LoadRules() {
   }
   rules_ = ReadRules(*r, target_, o_.min_rule_similarity, o_.rule_support);
   result_.rules = rules_.applied;
-  result_.rules_decided = rules_.answer_rule_ids;
+  // What the rules change from the start: how candidates are verified, and for a question
+  // how it is answered (a find task answers nothing).
+  result_.rules_decided = rules_.verify_rule_ids;
+  if (ask_ != Ask::kFind) {
+    result_.rules_decided.insert(result_.rules_decided.end(), rules_.answer_rule_ids.begin(),
+                                 rules_.answer_rule_ids.end());
+  }
   rules_note_ = std::to_string(r->rules.size()) + " rules retrieved, " +
                 std::to_string(rules_.applied.size()) + " applied";
 }

@@ -86,7 +86,12 @@ struct TrialVerdict {
   uint32_t decided = 0;             // subtasks of held-out houses it decided something in
   std::vector<std::string> houses;  // ... their houses, sorted
   double gain = 0;                  // the mean gain of those subtasks
-  bool tried = false;               // its key is one that is tried
+  // What it was judged on: its own subtasks, or, with fewer than min_decisions of them, the
+  // subtasks any rule of its key decided; and their mean gain.
+  bool pooled = false;
+  uint32_t judged_on = 0;
+  double judged_gain = 0;
+  bool tried = false;  // its key is one that is tried
   bool kept = true;
   std::string reason;  // for a person: where it decided, what it gained
 };
@@ -94,12 +99,16 @@ struct TrialVerdict {
 struct RuleTrialOptions {
   // The keys of the rules that change what the agent does, which are tried.
   std::vector<std::string> keys = {"select_frontier", "verify_target", "check_ready_to_answer"};
-  // Least mean gain a rule that decided something must show (SPL, 0..1).
+  // Least mean gain the subtasks a rule is judged on must show (SPL, 0..1).
   double min_gain = 0;
+  // A rule is judged on its own decisions when it decided at least this many subtasks; with
+  // fewer, one subtask's luck would decide, and it is judged with its kind instead.
+  uint32_t min_decisions = 3;
 };
 
-// The verdicts on `rules` from the `trials`. A rule that decided nothing in a house held out
-// of its training is kept untried: it costs nothing where it is not applied.
+// The verdicts on `rules` from the `trials`: a rule is kept when the subtasks it is judged
+// on gained at least min_gain on average. A rule of a kind that decided nothing in any
+// held-out house is kept untried: nothing says what it costs.
 std::vector<TrialVerdict> JudgeRuleTrials(const std::vector<Rule>& rules,
                                           const std::vector<RuleTrial>& trials,
                                           const RuleTrialOptions& options = {});

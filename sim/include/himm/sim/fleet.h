@@ -86,8 +86,8 @@ struct FleetReport {
   std::vector<SubtaskReport> train, test;
   uint32_t rules_added = 0, rules_merged = 0;
   uint32_t rules_kept = 0, rules_dropped = 0;  // of the place rules validated
-  // Of the rules tried in held-out houses: those that decided something and were kept or
-  // dropped, and those that decided nothing (kept untried).
+  // Of the rules tried in held-out houses: those kept and those dropped, and those of a kind
+  // that decided nothing there (kept untried).
   uint32_t trial_kept = 0, trial_dropped = 0, trial_untried = 0;
   // Trial subtasks before any rule decided anything in their episode, and of those the ones
   // that took the steps and scored as their training run did: a trial replays its plan, so

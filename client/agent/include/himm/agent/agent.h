@@ -141,9 +141,9 @@ struct TaskResult {
   bool recall_stale = false;                    // ... and the target was not there any more
   std::vector<Eigen::Vector2d> recall_targets;  // every recalled target made the goal
   std::vector<std::string> rules;               // the rules applied, as text
-  // The ids of the rules that changed what the agent did: the verify_target and
-  // check_ready_to_answer rules applied, and the select_frontier rules whose landmark chose a
-  // frontier other than the nearest. Sorted, unique.
+  // The ids of the rules that changed what the agent did: the verify_target rules applied,
+  // the check_ready_to_answer rules applied to a question, and the select_frontier rules
+  // whose landmark chose a frontier other than the nearest. Sorted, unique.
   std::vector<std::string> rules_decided;
   uint32_t map_refusals = 0;  // frames the agent's map could not integrate
   std::vector<StepRecord> log;
