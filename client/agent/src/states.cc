@@ -366,8 +366,11 @@ Decision TaskRun::SelectFrontier(Planner& plan) {
 
 // What a select_frontier rule favours a frontier for: an object it names seen near the
 // frontier ("the sink"), or a room it names (unless the instruction names another) where the
-// robot stood near it ("the kitchen"), and the rule; empty when none.
+// robot stood near it ("the kitchen"), and the rule; empty when none. A room rule leads into
+// the room: inside it, the robot explores nearest first, as without the rule, instead of
+// searching the room to its last corner before it takes the doorway out.
 TaskRun::Favour TaskRun::Favoured(const Frontier& fr) const {
+  const std::string here = room_trail_.empty() ? "" : room_trail_.back().second;
   for (const Landmark& l : rules_.landmarks) {
     for (const Hypothesis& h : objects_) {
       if ((h.xy - fr.point).norm() <= o_.landmark_radius && Mentions(l.text, h.category))
@@ -375,7 +378,7 @@ TaskRun::Favour TaskRun::Favoured(const Frontier& fr) const {
     }
     for (const auto& [xy, room] : room_trail_) {
       // The room the instruction names outranks the one rules expect the target in.
-      if (!want_room_.empty() && room != want_room_) continue;
+      if ((!want_room_.empty() && room != want_room_) || room == here) continue;
       if ((xy - fr.point).norm() <= o_.landmark_radius && Mentions(l.text, room))
         return {room, l.rule_id};
     }
