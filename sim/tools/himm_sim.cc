@@ -297,17 +297,18 @@ int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std:
     std::printf("\nTest houses (episodic %s, semantic %s)\n%s", o.episodic ? "on" : "off",
                 o.semantic ? "on" : "off", sim::SummaryTable(report->test).c_str());
   }
+  std::string verdicts;
+  if (o.train && o.validate_rules)
+    verdicts += "; rule verdicts: " + o.out_dir + "/rule-verdicts.jsonl";
+  if (!report->trial.empty()) verdicts += "; rule trials: " + o.out_dir + "/rule-trials.jsonl";
   std::printf(
       "\nsuccess and SPL: GOAT subtasks; answer and answer*SPL: EQA questions; recalled: share of "
       "tasks that navigated to a recalled target.\n"
       "%.0f s. Trajectories and maps: %s/png; per-subtask records: %s/results.jsonl%s.\n"
       "Inspect the memory: serve it with  %s --db %s  and ask  %s episodes list  (or show, "
       "map render, recall, rules list).\n",
-      report->seconds, o.out_dir.c_str(), o.out_dir.c_str(),
-      o.train && o.validate_rules
-          ? ("; rule verdicts: " + o.out_dir + "/rule-verdicts.jsonl").c_str()
-          : "",
-      himmd.c_str(), db.c_str(), Beside("client/himmctl/himmctl", "himmctl").c_str());
+      report->seconds, o.out_dir.c_str(), o.out_dir.c_str(), verdicts.c_str(), himmd.c_str(),
+      db.c_str(), Beside("client/himmctl/himmctl", "himmctl").c_str());
   return 0;
 }
 
