@@ -66,9 +66,10 @@ std::vector<RuleVerdict> CrossValidateRules(
   return out;
 }
 
-Result<std::map<std::string, std::string>> SourceEnvironments(Client& client,
-                                                              const std::vector<Rule>& rules,
-                                                              CallOptions call) {
+Result<std::vector<RuleVerdict>> CrossValidateStoredRules(Client& client,
+                                                          const RuleValidationOptions& options,
+                                                          CallOptions call) {
+  HIMM_ASSIGN_OR_RETURN(std::vector<Rule> rules, client.ListRules("", "", call));
   std::map<std::string, std::string> environment_of;
   std::set<std::string> asked;
   for (const Rule& r : rules) {
@@ -82,14 +83,6 @@ Result<std::map<std::string, std::string>> SourceEnvironments(Client& client,
       }
     }
   }
-  return environment_of;
-}
-
-Result<std::vector<RuleVerdict>> CrossValidateStoredRules(Client& client,
-                                                          const RuleValidationOptions& options,
-                                                          CallOptions call) {
-  HIMM_ASSIGN_OR_RETURN(std::vector<Rule> rules, client.ListRules("", "", call));
-  HIMM_ASSIGN_OR_RETURN(auto environment_of, SourceEnvironments(client, rules, call));
   return CrossValidateRules(rules, environment_of, options);
 }
 
@@ -103,9 +96,7 @@ std::map<std::string, uint32_t> SupportWithout(
       const auto it = environment_of.find(s.episode_id);
       if (it != environment_of.end() && it->second == house) ++there;
     }
-    if (there == 0) continue;
-    const auto elsewhere = static_cast<uint32_t>(r.sources.size()) - there;
-    out[r.rule_id] = elsewhere;
+    if (there > 0) out[r.rule_id] = static_cast<uint32_t>(r.sources.size()) - there;
   }
   return out;
 }

@@ -149,10 +149,18 @@ std::string Cell(const std::vector<double>& v, double scale, int digits) {
   return Fixed(e.mean * scale, digits);
 }
 
+// The house each training episode ran in: the rules' sources, as the fleet ran them.
+std::map<std::string, std::string> TrainingHouses(const FleetReport& report) {
+  std::map<std::string, std::string> house_of;
+  for (const SubtaskReport& r : report.train) house_of[r.episode_id] = r.plan.house_id;
+  return house_of;
+}
+
 // Cross-validates the extracted place rules across the training houses, deletes those that
 // did not hold, and writes every verdict to rule-verdicts.jsonl.
 Status ValidateRules(const FleetOptions& o, client::Client& client, FleetReport& report) {
-  HIMM_ASSIGN_OR_RETURN(auto verdicts, client::CrossValidateStoredRules(client));
+  HIMM_ASSIGN_OR_RETURN(std::vector<Rule> rules, client.ListRules("", ""));
+  const auto verdicts = client::CrossValidateRules(rules, TrainingHouses(report));
   std::ofstream out(o.out_dir + "/rule-verdicts.jsonl");
   for (const client::RuleVerdict& v : verdicts) {
     if (!v.validated) continue;
@@ -228,15 +236,14 @@ Status TrialRules(const FleetOptions& o, client::Client& client, FleetReport& re
     return Status::Ok();
   }
   HIMM_ASSIGN_OR_RETURN(std::vector<Rule> rules, client.ListRules("", ""));
-  HIMM_ASSIGN_OR_RETURN(auto environment_of, client::SourceEnvironments(client, rules));
   using Key = std::tuple<std::string, int, int>;  // house, episode, subtask
   std::map<Key, const SubtaskReport*> trained;
   for (const SubtaskReport& r : report.train) {
     trained[{r.plan.house_id, r.plan.episode, r.subtask}] = &r;
   }
   std::vector<client::RuleTrial> trials;
-  std::set<std::string> decided_in;  // episodes ("house#episode") a rule decided in so far
-  for (const RoundPlan& round : TrialPlans(o, rules, environment_of)) {
+  std::set<std::pair<std::string, int>> decided_in;  // episodes a rule decided in so far
+  for (const RoundPlan& round : TrialPlans(o, rules, TrainingHouses(report))) {
     Progress(o, "rule trial round " + std::to_string(round.round + 1) + "/" +
                     std::to_string(o.episodes_per_house));
     HIMM_ASSIGN_OR_RETURN(std::vector<SubtaskReport> reports,
@@ -247,7 +254,7 @@ Status TrialRules(const FleetOptions& o, client::Client& client, FleetReport& re
       const double gain = TrialScore(r) - TrialScore(*it->second);
       trials.push_back({r.plan.house_id, r.rules_decided, gain});
       // Where no rule has decided anything yet in the episode, the trial replays training.
-      const std::string episode = r.plan.house_id + "#" + std::to_string(r.plan.episode);
+      const std::pair<std::string, int> episode = {r.plan.house_id, r.plan.episode};
       if (!r.rules_decided.empty()) decided_in.insert(episode);
       if (!decided_in.contains(episode)) {
         ++report.trial_undecided;

@@ -337,6 +337,30 @@ json HouseJson(const sim::House& house) {
 }
 
 // himm-sim house: which house, after how many episodes of moving objects, and the output.
+// The fleet's memory switches: the test robots' memories, and what is done with the rules
+// before the test houses.
+struct MemorySwitches {
+  bool no_episodic = false, no_semantic = false, no_rule_validation = false, no_rule_trials = false;
+
+  void Add(CLI::App* f) {
+    f->add_flag("--no-episodic", no_episodic, "Test robots do not use episodic memory");
+    f->add_flag("--no-semantic", no_semantic, "Test robots do not use rules");
+    f->add_flag("--no-rule-validation", no_rule_validation,
+                "Keep every extracted rule (default: the place rules that did not hold in a "
+                "training house left out are dropped)");
+    f->add_flag("--no-rule-trials", no_rule_trials,
+                "Do not try the rules in held-out training houses (default: each training "
+                "house's tasks run again with the rules learned without it, and the rules whose "
+                "decisions cost SPL there are dropped)");
+  }
+  void Apply(sim::FleetOptions& fleet) const {
+    fleet.episodic = !no_episodic;
+    fleet.semantic = !no_semantic;
+    fleet.validate_rules = !no_rule_validation;
+    fleet.trial_rules = !no_rule_trials;
+  }
+};
+
 struct HouseArgs {
   uint64_t seed = 1;
   int index = 0, episode = 0;
@@ -401,7 +425,7 @@ int main(int argc, char** argv) {
   fleet.out_dir = "himm-fleet";
   std::string db;
   std::string himmd = Beside("server/himmd", HIMMD_BIN);
-  bool no_episodic = false, no_semantic = false, json_out = false, overwrite = false;
+  bool json_out = false, overwrite = false;
   CLI::App* f = app.add_subcommand("fleet", "Run the simulated fleet against a himmd it starts");
   dds.Add(f, /*loopback=*/true);
   f->add_option("--db", db,
@@ -440,17 +464,8 @@ int main(int argc, char** argv) {
                 "Runs of one seed and epoch write the same records");
   f->add_option("--max-steps", fleet.max_steps, "Step budget per task (default 150)");
   f->add_option("--recall-k", fleet.recall_k, "K of the test robots' episodic recall (default 10)");
-  f->add_flag("--no-episodic", no_episodic, "Test robots do not use episodic memory");
-  f->add_flag("--no-semantic", no_semantic, "Test robots do not use rules");
-  bool no_rule_validation = false;
-  f->add_flag("--no-rule-validation", no_rule_validation,
-              "Keep every extracted rule (default: the place rules that did not hold in a "
-              "training house left out are dropped)");
-  bool no_rule_trials = false;
-  f->add_flag("--no-rule-trials", no_rule_trials,
-              "Do not try the rules in held-out training houses (default: each training house's "
-              "tasks run again with the rules learned without it, and the rules whose decisions "
-              "cost SPL there are dropped)");
+  MemorySwitches memory;
+  memory.Add(f);
   f->add_flag("--json", json_out, "Print the report as JSON instead of the tables");
   f->add_flag("--trace", fleet.trace,
               "Robots log every step's state and decision (see --out/logs)");
@@ -478,10 +493,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   if (f->parsed()) {
-    fleet.episodic = !no_episodic;
-    fleet.semantic = !no_semantic;
-    fleet.validate_rules = !no_rule_validation;
-    fleet.trial_rules = !no_rule_trials;
+    memory.Apply(fleet);
     if (!bed.mode.empty() && bed.name.empty()) return RunInTestbed(bed, fleet.robots, argc, argv);
     return RunFleetCommand(dds, fleet, db, himmd, keystore_tool, secure, overwrite || db.empty(),
                            json_out, bed);

@@ -22,8 +22,10 @@ Rule StoveRule(const std::string& id, const std::string& then,
   return r;
 }
 
-const RuleVerdict& Of(const std::vector<RuleVerdict>& verdicts, const std::string& id) {
-  for (const RuleVerdict& v : verdicts) {
+// The verdict (RuleVerdict or TrialVerdict) on rule `id`.
+template <typename Verdict>
+const Verdict& Of(const std::vector<Verdict>& verdicts, const std::string& id) {
+  for (const Verdict& v : verdicts) {
     if (v.rule.rule_id == id) return v;
   }
   ADD_FAILURE() << "no verdict on " << id;
@@ -114,14 +116,6 @@ TEST(RuleValidationTest, ATrialInAHouseSeesTheRulesAsTheyWouldBeWithoutIt) {
   EXPECT_TRUE(SupportWithout(rules, environment_of, "house-c").empty());
 }
 
-const TrialVerdict& VerdictOn(const std::vector<TrialVerdict>& verdicts, const std::string& id) {
-  for (const TrialVerdict& v : verdicts) {
-    if (v.rule.rule_id == id) return v;
-  }
-  ADD_FAILURE() << "no verdict on " << id;
-  return verdicts.front();
-}
-
 TEST(RuleValidationTest, ARuleIsDroppedWhenItsDecisionsInHeldOutHousesCost) {
   Rule verify;
   verify.rule_id = "verify";
@@ -142,7 +136,7 @@ TEST(RuleValidationTest, ARuleIsDroppedWhenItsDecisionsInHeldOutHousesCost) {
   RuleTrialOptions own;
   own.min_decisions = 1;  // every rule that decided something is judged on its own
   const auto verdicts = JudgeRuleTrials(rules, trials, own);
-  const TrialVerdict& pays = VerdictOn(verdicts, "pays");
+  const TrialVerdict& pays = Of(verdicts, "pays");
   EXPECT_EQ(pays.decided, 2u);
   EXPECT_EQ(pays.houses, (std::vector<std::string>{"house-a", "house-b"}));
   EXPECT_NEAR(pays.gain, 0.10, 1e-12);
@@ -152,32 +146,32 @@ TEST(RuleValidationTest, ARuleIsDroppedWhenItsDecisionsInHeldOutHousesCost) {
       << pays.reason;
   EXPECT_NE(pays.reason.find("judged on its own: +10.0 points"), std::string::npos) << pays.reason;
 
-  const TrialVerdict& costs = VerdictOn(verdicts, "costs");
+  const TrialVerdict& costs = Of(verdicts, "costs");
   EXPECT_EQ(costs.decided, 2u);
   EXPECT_NEAR(costs.gain, -0.125, 1e-12);
   EXPECT_FALSE(costs.kept) << costs.reason;
   EXPECT_NE(costs.reason.find("dropped"), std::string::npos) << costs.reason;
 
-  const TrialVerdict& verify_v = VerdictOn(verdicts, "verify");
+  const TrialVerdict& verify_v = Of(verdicts, "verify");
   EXPECT_EQ(verify_v.decided, 3u);
   EXPECT_NEAR(verify_v.gain, 0.25 / 3, 1e-12);
   EXPECT_TRUE(verify_v.kept);
 
   // "idle" decided nothing: it is judged with the three subtasks frontier rules decided, each
   // counted once (+0.30, -0.10, -0.15).
-  const TrialVerdict& idle = VerdictOn(verdicts, "idle");
+  const TrialVerdict& idle = Of(verdicts, "idle");
   EXPECT_EQ(idle.decided, 0u);
   EXPECT_TRUE(idle.pooled);
   EXPECT_EQ(idle.judged_on, 3u);
   EXPECT_NEAR(idle.judged_gain, 0.05 / 3, 1e-12);
   EXPECT_TRUE(idle.kept) << idle.reason;
-  EXPECT_FALSE(VerdictOn(verdicts, "other").tried);
-  EXPECT_TRUE(VerdictOn(verdicts, "other").kept);
+  EXPECT_FALSE(Of(verdicts, "other").tried);
+  EXPECT_TRUE(Of(verdicts, "other").kept);
 
   // A higher bar drops what the default keeps.
   RuleTrialOptions strict = own;
   strict.min_gain = 0.2;
-  EXPECT_FALSE(VerdictOn(JudgeRuleTrials(rules, trials, strict), "pays").kept);
+  EXPECT_FALSE(Of(JudgeRuleTrials(rules, trials, strict), "pays").kept);
 }
 
 TEST(RuleValidationTest, ARuleWithFewDecisionsIsJudgedWithItsKind) {
@@ -193,7 +187,7 @@ TEST(RuleValidationTest, ARuleWithFewDecisionsIsJudgedWithItsKind) {
                                          {"house-b", {"steady"}, -0.10},
                                          {"house-c", {"steady"}, -0.10}};
   const auto verdicts = JudgeRuleTrials(rules, trials);  // at least 3 decisions of its own
-  const TrialVerdict& lucky = VerdictOn(verdicts, "lucky");
+  const TrialVerdict& lucky = Of(verdicts, "lucky");
   EXPECT_NEAR(lucky.gain, 0.40, 1e-12);
   EXPECT_TRUE(lucky.pooled);
   EXPECT_EQ(lucky.judged_on, 5u);
@@ -202,12 +196,12 @@ TEST(RuleValidationTest, ARuleWithFewDecisionsIsJudgedWithItsKind) {
   EXPECT_NE(lucky.reason.find("judged with the 5 subtasks select_frontier rules decided"),
             std::string::npos)
       << lucky.reason;
-  const TrialVerdict& steady = VerdictOn(verdicts, "steady");
+  const TrialVerdict& steady = Of(verdicts, "steady");
   EXPECT_FALSE(steady.pooled);
   EXPECT_NEAR(steady.judged_gain, -0.125, 1e-12);
   EXPECT_FALSE(steady.kept);
   // No verify_target rule decided anything: nothing says what it costs.
-  const TrialVerdict& v = VerdictOn(verdicts, "verify");
+  const TrialVerdict& v = Of(verdicts, "verify");
   EXPECT_TRUE(v.kept);
   EXPECT_EQ(v.judged_on, 0u);
   EXPECT_NE(v.reason.find("kept untried"), std::string::npos) << v.reason;

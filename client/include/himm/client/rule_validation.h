@@ -44,14 +44,8 @@ std::vector<RuleVerdict> CrossValidateRules(
     const std::vector<Rule>& rules, const std::map<std::string, std::string>& environment_of,
     const RuleValidationOptions& options = {});
 
-// The environment of each of `rules`' source episodes that himmd still stores (GetEpisode;
-// NOT_FOUND: deleted, left out).
-Result<std::map<std::string, std::string>> SourceEnvironments(Client& client,
-                                                              const std::vector<Rule>& rules,
-                                                              CallOptions call = {});
-
 // The same over the rules and episodes himmd stores: every rule (ListRules), and the
-// environment of each source episode.
+// environment of each source episode (GetEpisode; NOT_FOUND: deleted).
 Result<std::vector<RuleVerdict>> CrossValidateStoredRules(Client& client,
                                                           const RuleValidationOptions& options = {},
                                                           CallOptions call = {});

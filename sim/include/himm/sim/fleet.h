@@ -47,7 +47,8 @@ struct FleetOptions {
   int64_t clock_epoch_ns = 0;
   bool train = true;  // run the training houses and extract rules first
   // ... then cross-validate the place rules across the training houses and delete those that
-  // did not hold in a house left out (client::CrossValidateStoredRules).
+  // did not hold in a house left out (client::CrossValidateRules over the houses the fleet
+  // ran the rules' source episodes in).
   bool validate_rules = true;
   // ... then run every training plan again with semantic memory, each house seeing the rules
   // as they would be without it, and delete the rules whose decisions there cost (SPL against
