@@ -17,7 +17,7 @@ set(HIMM_SERVER_INCLUDE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 add_library(himm_store STATIC
   storage/migrations.cc storage/observation_rows.cc storage/space_reserve.cc storage/sqlite.cc
   storage/sqlite_db.cc storage/sqlite_episodes.cc storage/sqlite_maps.cc storage/sqlite_rules.cc
-  storage/sqlite_store.cc storage/sqlite_vectors.cc)
+  storage/sqlite_store.cc storage/sqlite_vectors.cc storage/text_repair.cc)
 target_include_directories(himm_store PUBLIC ${HIMM_SERVER_INCLUDE}
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/storage)
 target_link_libraries(himm_store PUBLIC himm_common

@@ -2,6 +2,7 @@
 #include <iostream>
 
 #include "command.h"
+#include "himm/common/json_codec.h"
 
 namespace himm::ctl {
 
@@ -44,7 +45,7 @@ Result<client::Client*> Context::Client() {
 
 int Context::Print(const nlohmann::json& j, const std::string& text) const {
   if (options_.json) {
-    std::cout << j.dump(2) << "\n";
+    std::cout << DumpJson(j, 2) << "\n";
   } else {
     std::cout << text;
   }
@@ -53,10 +54,9 @@ int Context::Print(const nlohmann::json& j, const std::string& text) const {
 
 int Context::Fail(const Status& status) const {
   if (options_.json) {
-    std::cout << nlohmann::json{{"error",
-                                 {{"code", CodeName(status.code())},
-                                  {"message", status.message()}}}}
-                     .dump(2)
+    std::cout << DumpJson({{"error",
+                            {{"code", CodeName(status.code())}, {"message", status.message()}}}},
+                          2)
               << "\n";
   }
   std::cerr << "himmctl: " << status.ToString() << "\n";

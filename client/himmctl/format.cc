@@ -1,6 +1,7 @@
 #include "format.h"
 
 #include "himm/common/json_codec.h"
+#include "himm/common/validation.h"
 
 #include <cinttypes>
 #include <cstdio>
@@ -238,6 +239,19 @@ Result<Rule> RuleFromJson(const nlohmann::json& j, size_t index) {
     for (const auto& s : j.value("sources", json::array())) {
       r.sources.push_back(
           {s.at("episode_id").get<std::string>(), s.value("steps", std::vector<uint32_t>{})});
+    }
+    // JSON's \u0000 is a NUL that sending would cut the text at: refused, not truncated.
+    for (const auto& [text, field] : {std::pair{&r.key, "key"},
+                                      {&r.when, "when"},
+                                      {&r.then, "then"},
+                                      {&r.category, "category"},
+                                      {&r.question, "question"}}) {
+      if (auto problem = TextProblem(*text)) {
+        return Status::InvalidArgument(where + ": " + field + " " + *problem);
+      }
+    }
+    for (const RuleSource& s : r.sources) {
+      HIMM_RETURN_IF_ERROR(ValidateId(s.episode_id, "sources.episode_id", {}).WithContext(where));
     }
     return r;
   } catch (const json::exception& e) {

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "himm/client/client.h"
+#include "himm/common/json_codec.h"
 #include "himm/common/service_types.h"
 #include "himm/common/text.h"
 #include "himm/common/types.h"

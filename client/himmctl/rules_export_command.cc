@@ -26,7 +26,7 @@ class RulesExportCommand final : public Command {
     if (!rules.ok()) return ctx.Fail(rules.status());
     json j = {{"format", "himm-rules"}, {"version", 1}, {"rules", json::array()}};
     for (const Rule& r : *rules) j["rules"].push_back(RuleJson(r));
-    const std::string text = j.dump(1) + "\n";
+    const std::string text = DumpJson(j, 1) + "\n";
     if (auto st = WriteFileBytes(file_, std::vector<uint8_t>(text.begin(), text.end())); !st.ok()) {
       return ctx.Fail(st);
     }

@@ -78,7 +78,7 @@ class WatchCommand final : public Command {
       if (count_ > 0 && seen >= count_) return;
       ++seen;
       if (json) {
-        std::cout << EventJson(e).dump() << std::endl;
+        std::cout << DumpJson(EventJson(e)) << std::endl;
       } else {
         std::cout << EventText(e) << std::endl;
       }

@@ -544,7 +544,7 @@ Result<std::unique_ptr<Client>> Client::Connect(const ClientOptions& options) {
   impl->shared.options = options;
   impl->shared.client_id = options.client_id.empty() ? RandomId("cl-") : options.client_id;
   impl->shared.sweep_cv = &impl->sweep_cv;
-  HIMM_RETURN_IF_ERROR(ValidateId(impl->shared.client_id, "client_id", {}));
+  HIMM_RETURN_IF_ERROR(ValidateClientId(impl->shared.client_id, "client_id", {}));
   HIMM_ASSIGN_OR_RETURN(impl->participant, wire::CreateParticipant(
                                                options.dds, "himm-client " + impl->shared.client_id,
                                                &impl->server_watch));

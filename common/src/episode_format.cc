@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -11,6 +12,8 @@
 #include <nlohmann/json.hpp>
 
 #include "himm/common/json_codec.h"
+#include "himm/common/text.h"
+#include "himm/common/validation.h"
 
 namespace himm {
 
@@ -80,6 +83,13 @@ class Fields {
     try {
       if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
         return Integer<T>(j_[key], path);
+      } else if constexpr (std::is_same_v<T, std::string>) {
+        // JSON's \u0000 is a NUL that every later step would cut the text at.
+        std::string text = j_[key].get<std::string>();
+        if (auto problem = TextProblem(text)) {
+          return Status::InvalidArgument(path + " " + *problem);
+        }
+        return text;
       } else {
         return j_[key].get<T>();
       }
@@ -119,6 +129,29 @@ Result<Embedding> ParseEmbedding(const json* j, const std::string& where) {
 }
 
 }  // namespace
+
+Result<std::vector<uint8_t>> ReadRecordingFile(const fs::path& dir, const std::string& relative,
+                                               const std::string& field) {
+  const fs::path rel(relative);
+  const bool climbs =
+      std::any_of(rel.begin(), rel.end(), [](const fs::path& p) { return p == ".."; });
+  if (relative.empty() || rel.is_absolute() || climbs) {
+    return Status::InvalidArgument(field + " = " + Printable(relative) +
+                                   " is not a path inside the recording's folder (relative, "
+                                   "without '..')");
+  }
+  // A symbolic link inside the folder may still lead out of it.
+  std::error_code ec;
+  const fs::path root = fs::weakly_canonical(dir, ec);
+  const fs::path target = fs::weakly_canonical(dir / rel, ec);
+  const auto [end, _] = std::mismatch(root.begin(), root.end(), target.begin(), target.end());
+  if (ec || end != root.end()) {
+    return Status::InvalidArgument(field + " = " + Printable(relative) + " leads to " +
+                                   target.string() + ", outside the recording's folder " +
+                                   root.string());
+  }
+  return ReadFileBytes(target);
+}
 
 Result<std::vector<uint8_t>> ReadFileBytes(const fs::path& path) {
   std::error_code ec;
@@ -193,6 +226,13 @@ Result<std::unique_ptr<EpisodeReader>> EpisodeReader::Open(const fs::path& dir) 
   HIMM_ASSIGN_OR_RETURN(e.episode_id, f.Get<std::string>("episode_id", std::string()));
   HIMM_ASSIGN_OR_RETURN(e.environment_id, f.Get<std::string>("environment_id"));
   HIMM_ASSIGN_OR_RETURN(e.robot_id, f.Get<std::string>("robot_id"));
+  const ValidationLimits limits;
+  for (const auto& [id, name] : {std::pair{&e.episode_id, "episode_id"},
+                                 {&e.environment_id, "environment_id"},
+                                 {&e.robot_id, "robot_id"}}) {
+    if (id->empty() && id == &e.episode_id) continue;  // himmd names it
+    HIMM_RETURN_IF_ERROR(ValidateId(*id, f.Path(name), limits));
+  }
   HIMM_ASSIGN_OR_RETURN(std::string kind, f.Get<std::string>("task_kind", std::string("free")));
   HIMM_ASSIGN_OR_RETURN(e.task_kind, ParseTaskKind(kind));
   HIMM_ASSIGN_OR_RETURN(e.instruction, f.Get<std::string>("instruction", std::string()));
@@ -273,12 +313,13 @@ Result<Observation> EpisodeReader::LoadStep(size_t index) const {
     return Status::InvalidArgument(where + " has no intrinsics and the file has no default");
   }
   HIMM_ASSIGN_OR_RETURN(std::string rgb_file, f.Get<std::string>("rgb"));
-  HIMM_ASSIGN_OR_RETURN(o.rgb.data, ReadFileBytes(impl_->dir / rgb_file));
+  HIMM_ASSIGN_OR_RETURN(o.rgb.data, ReadRecordingFile(impl_->dir, rgb_file, where + ".rgb"));
   o.rgb.encoding = rgb_file.ends_with(".jpg") || rgb_file.ends_with(".jpeg") ? ImageEncoding::kJpeg
                                                                              : ImageEncoding::kPng;
   HIMM_ASSIGN_OR_RETURN(std::string depth_file, f.Get<std::string>("depth", std::string()));
   if (!depth_file.empty()) {
-    HIMM_ASSIGN_OR_RETURN(o.depth.data, ReadFileBytes(impl_->dir / depth_file));
+    HIMM_ASSIGN_OR_RETURN(o.depth.data,
+                          ReadRecordingFile(impl_->dir, depth_file, where + ".depth"));
     o.depth.encoding =
         depth_file.ends_with(".f32") ? ImageEncoding::kFloat32M : ImageEncoding::kPng16Mm;
   }
@@ -296,7 +337,7 @@ Result<Observation> EpisodeReader::LoadStep(size_t index) const {
       r.box = {box[0], box[1], box[2], box[3]};
       HIMM_ASSIGN_OR_RETURN(std::string mask, rf.Get<std::string>("mask", std::string()));
       if (!mask.empty()) {
-        HIMM_ASSIGN_OR_RETURN(r.mask_png, ReadFileBytes(impl_->dir / mask));
+        HIMM_ASSIGN_OR_RETURN(r.mask_png, ReadRecordingFile(impl_->dir, mask, rw + ".mask"));
       }
       if (const json* bj = rf.Child("box_3d")) {
         Fields bf(*bj, rw + ".box_3d");
@@ -393,7 +434,7 @@ Status EpisodeWriter::AddStep(const Observation& o) {
 
 Status EpisodeWriter::Finish() {
   const fs::path tmp = impl_->dir / "episode.json.tmp";
-  const std::string text = impl_->root.dump(1) + "\n";
+  const std::string text = DumpJson(impl_->root, 1) + "\n";
   HIMM_RETURN_IF_ERROR(WriteFileBytes(tmp, std::vector<uint8_t>(text.begin(), text.end())));
   std::error_code ec;
   fs::rename(tmp, impl_->dir / "episode.json", ec);

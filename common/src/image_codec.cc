@@ -1,6 +1,7 @@
 #include "himm/common/image_codec.h"
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <opencv2/imgcodecs.hpp>
@@ -99,6 +100,74 @@ Result<cv::Mat> Decode(const std::vector<uint8_t>& bytes, int flags, std::string
   return decoded;
 }
 
+// A JPEG's markers from SOI to EOI: every segment within the bytes, at least one scan, and
+// the end-of-image marker after the last scan's entropy-coded data.
+Status CheckJpegWhole(const std::vector<uint8_t>& b) {
+  const auto truncated = [&](const std::string& where) {
+    return Status::InvalidArgument("rgb image is not a whole JPEG (" + std::to_string(b.size()) +
+                                   " bytes): it ends " + where + " (truncated?)");
+  };
+  size_t i = 2;
+  bool scanned = false;
+  while (true) {
+    if (i + 2 > b.size()) return truncated(scanned ? "before its end-of-image marker" : "early");
+    if (b[i] != 0xFF) return Status::InvalidArgument("rgb image's JPEG marker stream is corrupt");
+    const uint8_t marker = b[i + 1];
+    if (marker == 0xFF) {  // fill byte
+      ++i;
+      continue;
+    }
+    if (marker == 0xD9) {
+      if (!scanned) return Status::InvalidArgument("rgb image is a JPEG without scan data");
+      return Status::Ok();
+    }
+    if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD8)) {  // no length
+      i += 2;
+      continue;
+    }
+    if (i + 4 > b.size()) return truncated("inside a segment header");
+    const size_t length = BigEndian(&b[i + 2], 2);
+    if (length < 2 || i + 2 + length > b.size()) return truncated("inside a segment");
+    i += 2 + length;
+    if (marker != 0xDA) continue;
+    // Entropy-coded data: up to the first marker other than a stuffed 0xFF00 or a restart.
+    scanned = true;
+    while (true) {
+      const auto* ff = static_cast<const uint8_t*>(std::memchr(&b[i], 0xFF, b.size() - i));
+      if (ff == nullptr || ff + 1 >= b.data() + b.size()) return truncated("inside its scan data");
+      i = static_cast<size_t>(ff - b.data());
+      const uint8_t next = b[i + 1];
+      if (next == 0x00 || (next >= 0xD0 && next <= 0xD7)) {
+        i += 2;
+        continue;
+      }
+      if (next == 0xFF) {
+        ++i;
+        continue;
+      }
+      break;  // a marker: the scan is over
+    }
+  }
+}
+
+// Depth in metres as f32_m: finite, and 0 (no reading) up to kMaxDepthMetres.
+Status CheckDepthValues(const cv::Mat& metres) {
+  for (int r = 0; r < metres.rows; ++r) {
+    const float* row = metres.ptr<float>(r);
+    for (int c = 0; c < metres.cols; ++c) {
+      const float v = row[c];
+      if (v >= 0.0f && v <= kMaxDepthMetres) continue;  // false for NaN too
+      char msg[200];
+      std::snprintf(msg, sizeof msg,
+                    "depth f32_m pixel (%d, %d) is %g; depth must be finite metres, 0 (no "
+                    "reading) up to %g",
+                    c, r, static_cast<double>(v), static_cast<double>(kMaxDepthMetres));
+      return Status::InvalidArgument(msg);
+    }
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 Result<cv::Size> ImageHeaderSize(const std::vector<uint8_t>& bytes) {
@@ -127,6 +196,7 @@ Result<cv::Mat> DecodeRgbAtLeast(const Image& image, cv::Size at_least, uint32_t
                                    " image");
   }
   HIMM_ASSIGN_OR_RETURN(const cv::Size size, DeclaredSize(image.data, "rgb image", max_side));
+  if (image.encoding == ImageEncoding::kJpeg) HIMM_RETURN_IF_ERROR(CheckJpegWhole(image.data));
   // libjpeg's DCT scaling gives ceil(side / n) pixels a side.
   auto scaled = [&](int n) {
     return cv::Size((size.width + n - 1) / n, (size.height + n - 1) / n);
@@ -177,6 +247,7 @@ Result<cv::Mat> DecodeDepth(const Image& image, int width, int height, uint32_t 
       }
       cv::Mat metres(height, width, CV_32FC1);
       std::memcpy(metres.data, image.data.data(), expected);
+      HIMM_RETURN_IF_ERROR(CheckDepthValues(metres));
       return metres;
     }
     default:
@@ -207,8 +278,12 @@ Result<Image> EncodeDepth(const cv::Mat& metres, ImageEncoding encoding) {
   Image out;
   out.encoding = encoding;
   if (encoding == ImageEncoding::kFloat32M) {
-    cv::Mat contiguous = metres.isContinuous() ? metres : metres.clone();
-    out.data.assign(contiguous.datastart, contiguous.dataend);
+    // What is no plausible reading (NaN, infinite, negative, past kMaxDepthMetres) is 0.
+    cv::Mat clean = metres.clone();
+    clean.forEach<float>([](float& m, const int*) {
+      if (!(m > 0.0f && m <= kMaxDepthMetres)) m = 0.0f;
+    });
+    out.data.assign(clean.datastart, clean.dataend);
     return out;
   }
   if (encoding != ImageEncoding::kPng16Mm) {

@@ -44,4 +44,8 @@ json ToJson(const Episode& e) {
   return j;
 }
 
+std::string DumpJson(const nlohmann::json& j, int indent) {
+  return j.dump(indent, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
 }  // namespace himm

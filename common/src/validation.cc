@@ -1,10 +1,13 @@
 #include "himm/common/validation.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
 #include "himm/common/image_codec.h"
+#include "himm/common/text.h"
 
 namespace himm {
 namespace {
@@ -26,6 +29,9 @@ Status CheckText(std::string_view text, std::string_view field, const Validation
     return Status::InvalidArgument(std::string(field) + " is " + std::to_string(text.size()) +
                                    " bytes, over the limit of " +
                                    std::to_string(limits.max_text_bytes));
+  }
+  if (auto problem = TextProblem(text)) {
+    return Status::InvalidArgument(std::string(field) + " " + *problem);
   }
   return Status::Ok();
 }
@@ -200,19 +206,56 @@ Status ValidateQueryText(std::string_view text, const ValidationLimits& limits) 
   return Status::Ok();
 }
 
-Status ValidateId(std::string_view id, std::string_view field, const ValidationLimits& limits) {
+namespace {
+
+bool IsIdChar(char c, bool slash) {
+  return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' ||
+         c == '_' || c == ':' || c == '-' || (slash && c == '/');
+}
+
+Status CheckIdLength(std::string_view id, std::string_view field, const ValidationLimits& limits) {
   if (id.empty()) return Status::InvalidArgument(std::string(field) + " is empty");
   if (id.size() > limits.max_id_bytes) {
     return Status::InvalidArgument(std::string(field) + " is longer than " +
                                    std::to_string(limits.max_id_bytes) + " bytes");
   }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status ValidateId(std::string_view id, std::string_view field, const ValidationLimits& limits) {
+  HIMM_RETURN_IF_ERROR(CheckIdLength(id, field, limits));
+  const bool chars_ok =
+      std::all_of(id.begin(), id.end(), [](char c) { return IsIdChar(c, false); });
+  const bool starts_ok = std::isalnum(static_cast<unsigned char>(id.front())) != 0;
+  if (!chars_ok || !starts_ok || id.find("..") != std::string_view::npos) {
+    return Status::InvalidArgument(
+        std::string(field) + " " + Printable(id) +
+        " is not a name: an id holds letters, digits and . _ : - only, begins with a letter or "
+        "digit and has no '..' (it names files and topics, so it can never be a path)");
+  }
+  return Status::Ok();
+}
+
+Status ValidateStoredId(std::string_view id, std::string_view field,
+                        const ValidationLimits& limits) {
+  HIMM_RETURN_IF_ERROR(CheckIdLength(id, field, limits));
   for (char c : id) {
-    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
-                    c == '.' || c == '_' || c == ':' || c == '/' || c == '-';
-    if (!ok) {
-      return Status::InvalidArgument(std::string(field) + " '" + std::string(id) +
-                                     "' may only hold letters, digits and . _ : / -");
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
+      return Status::InvalidArgument(std::string(field) + " " + Printable(id) +
+                                     " holds a control character");
     }
+  }
+  return Status::Ok();
+}
+
+Status ValidateClientId(std::string_view id, std::string_view field,
+                        const ValidationLimits& limits) {
+  HIMM_RETURN_IF_ERROR(CheckIdLength(id, field, limits));
+  if (!std::all_of(id.begin(), id.end(), [](char c) { return IsIdChar(c, true); })) {
+    return Status::InvalidArgument(std::string(field) + " " + Printable(id) +
+                                   " may only hold letters, digits and . _ : / -");
   }
   return Status::Ok();
 }

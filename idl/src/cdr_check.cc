@@ -1,10 +1,13 @@
 #include "himm/wire/cdr_check.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <string>
 #include <utility>
 #include <vector>
+
+#include "himm/common/text.h"
 
 namespace himm::wire {
 namespace {
@@ -142,6 +145,13 @@ class Walker {
     const uint8_t* chars = body_ + pos_;
     if (chars[length - 1] != 0) return Error("string is not NUL-terminated");
     if (std::memchr(chars, 0, length - 1) != nullptr) return Error("string holds a NUL character");
+    const std::string_view text(reinterpret_cast<const char*>(chars), length - 1);
+    if (const auto bad = FirstInvalidUtf8(text)) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "0x%02x", chars[*bad]);
+      return Error(std::string("text is not UTF-8 (byte ") + hex + " at offset " +
+                   std::to_string(*bad) + " of the string)");
+    }
     pos_ += length;
     return Charge(length - 1 > kSmallString ? length : 0);
   }

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "himm/common/text.h"
+
 namespace himm::wire {
 
 namespace msg = himm_msgs::msg;
@@ -65,7 +67,8 @@ void ImageToWire(const Image& in, msg::Image* out) {
 
 void ToWire(const Status& in, msg::ReplyStatus* out) {
   out->code(static_cast<int32_t>(in.code()));
-  out->message(in.message());
+  // A message may quote what a request or a file held; the reply carries UTF-8 only.
+  out->message(TextProblem(in.message()) ? RepairUtf8(in.message(), true) : in.message());
 }
 
 Status FromWire(const msg::ReplyStatus& in) {

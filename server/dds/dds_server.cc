@@ -47,7 +47,7 @@ constexpr uint32_t kMaxDeadlineMs = 24u * 3600u * 1000u;
 // client_id, so it must name one client the way an id does; request_id 0 is no id at all
 // (retries are recognised by it); a deadline is at most a day.
 Status CheckHeader(const himm_msgs::msg::RequestHeader& header, const ValidationLimits& limits) {
-  Status id = ValidateId(header.client_id(), "header.client_id", limits);
+  Status id = ValidateClientId(header.client_id(), "header.client_id", limits);
   if (!id.ok()) {
     return header.client_id().empty()
                ? Status::InvalidArgument(

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "himm/common/image_codec.h"
+#include "himm/common/json_codec.h"
 #include "http_client.h"
 
 namespace himm::server {
@@ -28,7 +29,7 @@ Result<std::vector<std::vector<float>>> RemoteEmbedder::EmbedTexts(
     const std::vector<std::string>& texts) const {
   if (texts.empty()) return std::vector<std::vector<float>>{};
   return Call(
-      json{{"model", endpoint_.model}, {"input", texts}, {"encoding_format", "float"}}.dump(),
+      DumpJson({{"model", endpoint_.model}, {"input", texts}, {"encoding_format", "float"}}),
       texts.size());
 }
 

@@ -5,6 +5,7 @@
 #include <semaphore>
 
 #include "himm/common/image_codec.h"
+#include "himm/common/json_codec.h"
 #include "http_client.h"
 #include "prompts.h"
 
@@ -87,7 +88,7 @@ struct ChatClient::Impl {
         {"response_format",
          {{"type", "json_schema"},
           {"json_schema", {{"name", decision}, {"strict", true}, {"schema", schema}}}}}};
-    const std::string text = body.dump();
+    const std::string text = DumpJson(body);
 
     slots_.acquire();
     struct Release {

@@ -5,6 +5,7 @@
 #include <set>
 
 #include "himm/common/digest.h"
+#include "himm/common/text.h"
 #include "himm/server/embedders.h"
 #include "himm/server/semantic_memory.h"
 #include "himm/server/semantic_service.h"
@@ -61,22 +62,36 @@ SemanticMemory::SemanticMemory(RuleStore& rules, const EpisodeStore& episodes, R
 
 namespace {
 
-Status CheckRule(const Rule& r) {
+Status CheckRule(const Rule& r, const ValidationLimits& limits) {
   if (!IsSymbolName(r.key)) {
-    return Status::InvalidArgument("rule key '" + r.key +
-                                   "' is not the name of a variable or function of P");
+    return Status::InvalidArgument("rule key " + Printable(r.key) +
+                                   " is not the name of a variable or function of P");
   }
   if (r.when.empty() || r.then.empty()) {
     return Status::InvalidArgument("a rule needs both its condition and its consequence");
+  }
+  for (const auto& [text, field] : {std::pair{&r.when, "when"},
+                                    {&r.then, "then"},
+                                    {&r.question, "question"},
+                                    {&r.category, "category"}}) {
+    if (text->size() > limits.max_text_bytes) {
+      return Status::InvalidArgument(std::string(field) + " is " + std::to_string(text->size()) +
+                                     " bytes, over limits.max_text_bytes (" +
+                                     std::to_string(limits.max_text_bytes) + ")");
+    }
+    if (auto problem = TextProblem(*text)) {
+      return Status::InvalidArgument(std::string(field) + " " + *problem);
+    }
   }
   return Status::Ok();
 }
 
 }  // namespace
 
-Status SemanticMemory::CheckRules(const std::vector<Rule>& rules) {
+Status SemanticMemory::CheckRules(const std::vector<Rule>& rules, const ValidationLimits& limits) {
   for (size_t i = 0; i < rules.size(); ++i) {
-    HIMM_RETURN_IF_ERROR(CheckRule(rules[i]).WithContext("rules[" + std::to_string(i) + "]"));
+    HIMM_RETURN_IF_ERROR(
+        CheckRule(rules[i], limits).WithContext("rules[" + std::to_string(i) + "]"));
   }
   return Status::Ok();
 }
@@ -90,7 +105,7 @@ Result<std::vector<RuleWrite>> SemanticMemory::RuleWrites(std::vector<Rule> rule
   std::vector<std::vector<float>> known_text;  // RuleTextVector of each, computed once
   for (const Rule& k : known) known_text.push_back(RuleTextVector(k));
   for (Rule& r : rules) {
-    HIMM_RETURN_IF_ERROR(CheckRule(r));
+    HIMM_RETURN_IF_ERROR(CheckRule(r, limits_));
     r.rule_id = RuleId(r.key, r.form, r.when, r.then);
     if (r.question_embedding.empty()) {
       HIMM_ASSIGN_OR_RETURN(auto v, embedders_->EmbedTexts(options_.rule_space, {r.question}));

@@ -175,7 +175,7 @@ Status MemoryService::CheckMapRadius(const Observation& obs) {
 }
 
 Result<MapView> MemoryService::GetMap(const MapQuery& query) {
-  HIMM_RETURN_IF_ERROR(ValidateId(query.episode_id, "episode_id", limits_));
+  HIMM_RETURN_IF_ERROR(ValidateStoredId(query.episode_id, "episode_id", limits_));
   if (mapper_ == nullptr) return Status(Code::kUnimplemented, "this server builds no maps");
   HIMM_ASSIGN_OR_RETURN(MapSnapshot snap, mapper_->Get(query.episode_id));
   const OccupancyMap& m = snap.map;
@@ -251,7 +251,7 @@ Result<ObjectHistory> MemoryService::GetObject(const ObjectQuery& query) {
 }
 
 Result<Episode> MemoryService::GetEpisode(const std::string& episode_id) {
-  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+  HIMM_RETURN_IF_ERROR(ValidateStoredId(episode_id, "episode_id", limits_));
   return store_.episodes().GetEpisode(episode_id);
 }
 
@@ -265,12 +265,12 @@ Result<EpisodePage> MemoryService::ListEpisodes(const EpisodeFilter& filter) {
 Result<StoredObservation> MemoryService::GetObservation(const std::string& episode_id,
                                                         uint32_t step, bool include_images,
                                                         bool at_or_after) {
-  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+  HIMM_RETURN_IF_ERROR(ValidateStoredId(episode_id, "episode_id", limits_));
   return store_.episodes().GetObservation(episode_id, step, include_images, at_or_after);
 }
 
 Result<uint32_t> MemoryService::DeleteEpisode(const std::string& episode_id) {
-  HIMM_RETURN_IF_ERROR(ValidateId(episode_id, "episode_id", limits_));
+  HIMM_RETURN_IF_ERROR(ValidateStoredId(episode_id, "episode_id", limits_));
   // Read first when someone listens: the event names the episode's robot and environment.
   Result<Episode> before = Status::NotFound("no event sink");
   if (events_) before = store_.episodes().GetEpisode(episode_id);
@@ -362,7 +362,7 @@ Result<ImportProgress> MemoryService::ImportRuleSet(
     const std::vector<Rule>& rules, const std::function<void(const ImportProgress&)>& progress,
     const Canceled& canceled) {
   // Every rule is checked first, so that a bad one refuses the set before any batch stays.
-  HIMM_RETURN_IF_ERROR(SemanticMemory::CheckRules(rules));
+  HIMM_RETURN_IF_ERROR(SemanticMemory::CheckRules(rules, limits_));
   ImportProgress p{.total = static_cast<uint32_t>(rules.size())};
   for (size_t at = 0; at < rules.size(); at += kImportBatch) {
     if (canceled && canceled()) {

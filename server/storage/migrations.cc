@@ -1,5 +1,7 @@
 #include "migrations.h"
 
+#include "text_repair.h"
+
 #include <string>
 
 namespace himm::server {
@@ -201,6 +203,10 @@ ALTER TABLE maps ADD COLUMN step_ordered INTEGER NOT NULL DEFAULT 1;
 UPDATE maps SET step_ordered = 0, last_step = COALESCE((SELECT MAX(o.step) FROM observations o
   WHERE o.episode_id = maps.episode_id AND o.id <= maps.last_observation_id), -1);
 )sql"},
+      // Text is UTF-8 without NUL: the edge refuses anything else from now on, and what a
+      // store of version 8 holds otherwise (a rule imported with the bytes ff fe, which no
+      // read could parse) is mended, each bad part replaced by U+FFFD and logged.
+      {9, "text: every stored text UTF-8", "", RepairStoredText},
   };
   return kMigrations;
 }
@@ -225,7 +231,8 @@ Status Migrate(Connection& conn) {
   for (const Migration& m : Migrations()) {
     if (m.version <= current) continue;
     HIMM_RETURN_IF_ERROR(conn.Exec("BEGIN IMMEDIATE"));
-    Status st = conn.Exec(m.sql);
+    Status st = m.sql.empty() ? Status::Ok() : conn.Exec(m.sql);
+    if (st.ok() && m.code != nullptr) st = m.code(conn);
     if (st.ok()) st = conn.Exec("PRAGMA user_version = " + std::to_string(m.version));
     if (st.ok()) st = conn.Exec("COMMIT");
     if (!st.ok()) {

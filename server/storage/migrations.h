@@ -8,11 +8,13 @@
 
 namespace himm::server {
 
-// One forward step of the schema: applying `sql` to version `version - 1` gives `version`.
+// One forward step of the schema: applying `sql`, then `code`, to version `version - 1`
+// gives `version`.
 struct Migration {
   int version;
   std::string_view description;
   std::string_view sql;
+  Status (*code)(Connection&) = nullptr;
 };
 
 // All migrations, in order. The schema version is PRAGMA user_version.

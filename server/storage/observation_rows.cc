@@ -2,6 +2,7 @@
 
 #include "proto/himm_store.pb.h"
 #include "sqlite_db.h"
+#include "text_repair.h"
 
 namespace himm::server {
 namespace {
@@ -107,10 +108,8 @@ Result<StoredObservation> ReadObservationRow(Connection& c, Statement& row, bool
     parsed = cs.status();
   }
   if (!st->IsNull(16)) {
-    const auto blob = st->Blob(16);
-    proto::StepLog log;
-    if (log.ParseFromArray(blob.data(), static_cast<int>(blob.size()))) {
-      o.decision_log = log.decision_log();
+    if (auto log = ParseStepLog(st->Blob(16))) {
+      o.decision_log = std::move(*log);
     } else {
       parsed = Status::DataLoss("observation " + std::to_string(out.observation_id) +
                                 ": step log is corrupt");

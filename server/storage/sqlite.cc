@@ -1,5 +1,7 @@
 #include "sqlite.h"
 
+#include "text_repair.h"
+
 namespace himm::server {
 
 Result<std::unique_ptr<Connection>> Connection::Open(const std::string& path, bool create,
@@ -12,11 +14,14 @@ Result<std::unique_ptr<Connection>> Connection::Open(const std::string& path, bo
   if (rc != SQLITE_OK) {
     std::string msg = db ? sqlite3_errmsg(db) : sqlite3_errstr(rc);
     sqlite3_close(db);
-    return Status::Unavailable("cannot open database " + path + ": " + msg);
+    // A file that cannot be opened stays so (a path under /proc, no permission): final.
+    const std::string why = "cannot open database " + path + ": " + msg;
+    return (rc & 0xff) == SQLITE_BUSY ? Status::Unavailable(why) : Status::FailedPrecondition(why);
   }
   std::unique_ptr<Connection> conn(new Connection(db));
   sqlite3_busy_timeout(db, busy_timeout_ms);
   sqlite3_extended_result_codes(db, 1);
+  RegisterTextFunctions(db);
   HIMM_RETURN_IF_ERROR(conn->Exec("PRAGMA foreign_keys = ON"));
   HIMM_RETURN_IF_ERROR(conn->Exec("PRAGMA synchronous = " + std::string(synchronous)));
   return conn;

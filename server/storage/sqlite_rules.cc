@@ -1,5 +1,12 @@
+#include <spdlog/spdlog.h>
+
+#include <mutex>
+#include <set>
+
+#include "himm/common/text.h"
 #include "proto/himm_store.pb.h"
 #include "sqlite_stores.h"
+#include "text_repair.h"
 
 namespace himm::server {
 namespace {
@@ -19,8 +26,22 @@ std::vector<uint32_t> StepsFromBlob(const std::vector<uint8_t>& blob) {
   return {d.steps().begin(), d.steps().end()};
 }
 
-// Reads every row of a kRuleSelect statement, with the sources, and resets it.
-Result<std::vector<Rule>> ReadRules(Connection& c, Statement& st) {
+// Logs a rule whose body does not parse, once per rule and process.
+void NoteCorruptRule(const std::string& rule_id) {
+  static std::mutex mu;
+  static std::set<std::string> noted;
+  std::lock_guard lock(mu);
+  if (noted.size() < 4096 && noted.insert(rule_id).second) {
+    spdlog::error(
+        "event=rule_skipped rule_id={} reason=\"body does not parse\" (reads skip it; "
+        "himmctl status --check lists it)",
+        Printable(rule_id));
+  }
+}
+
+// Reads every row of a kRuleSelect statement, with the sources, and resets it. A rule whose
+// body does not parse is skipped when `skip_corrupt`, else DATA_LOSS.
+Result<std::vector<Rule>> ReadRules(Connection& c, Statement& st, bool skip_corrupt = true) {
   std::vector<std::pair<int64_t, Rule>> rows;
   while (true) {
     HIMM_ASSIGN_OR_RETURN(bool row, st.Step());
@@ -29,14 +50,20 @@ Result<std::vector<Rule>> ReadRules(Connection& c, Statement& st) {
     r.rule_id = st.Text(1);
     r.key = st.Text(2);
     if (auto form = ParseRuleForm(st.Text(3)); form.ok()) r.form = *form;
-    proto::RuleBody body;
-    const auto blob = st.Blob(4);
-    if (!body.ParseFromArray(blob.data(), static_cast<int>(blob.size()))) {
+    const auto body = ParseRuleBody(st.Blob(4));
+    if (!body) {
+      // One unreadable rule must not hide the others: it is skipped (GetRule of it says
+      // DATA_LOSS) and `status --check` names it.
+      if (skip_corrupt) {
+        NoteCorruptRule(r.rule_id);
+        continue;
+      }
       st.Reset();
-      return Status::DataLoss("rule " + r.rule_id + ": body is corrupt");
+      return Status::DataLoss("rule " + Printable(r.rule_id) +
+                              ": body is corrupt (delete it with himmctl rules delete)");
     }
-    r.when = body.when();
-    r.then = body.then();
+    r.when = body->first;
+    r.then = body->second;
     r.category = st.Text(5);
     r.question = st.Text(6);
     r.question_embedding = {st.Text(7), BlobFloats(st.Blob(8))};
@@ -82,8 +109,8 @@ Result<Rule> SqliteRules::GetRule(const std::string& rule_id) const {
   return db_.Read([&](Connection& c) -> Result<Rule> {
     HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare(std::string(kRuleSelect) + "WHERE uid = ?1"));
     st->Bind(1, rule_id);
-    HIMM_ASSIGN_OR_RETURN(auto rules, ReadRules(c, *st));
-    if (rules.empty()) return Status::NotFound("unknown rule '" + rule_id + "'");
+    HIMM_ASSIGN_OR_RETURN(auto rules, ReadRules(c, *st, /*skip_corrupt=*/false));
+    if (rules.empty()) return Status::NotFound("unknown rule " + Printable(rule_id));
     return std::move(rules[0]);
   });
 }

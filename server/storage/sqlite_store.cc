@@ -1,10 +1,14 @@
 #include <spdlog/spdlog.h>
 
+#include <sys/vfs.h>
+
 #include <filesystem>
+#include <optional>
 
 #include "himm/common/durable_file.h"
 #include "migrations.h"
 #include "sqlite_stores.h"
+#include "text_repair.h"
 
 namespace himm::server {
 
@@ -87,10 +91,41 @@ Result<std::string> RunIntegrityCheck(Connection& c) {
 }  // namespace
 
 Result<std::string> Store::IntegrityCheck() const {
-  return db_->Read([](Connection& c) { return RunIntegrityCheck(c); });
+  return db_->Read([](Connection& c) -> Result<std::string> {
+    HIMM_ASSIGN_OR_RETURN(std::string pages, RunIntegrityCheck(c));
+    HIMM_ASSIGN_OR_RETURN(std::string text, CheckStoredText(c));
+    if (text == "ok") return pages;
+    return pages == "ok" ? text : pages + "; " + text;
+  });
 }
 
 namespace {
+
+// The kind of kernel filesystem `dir` is on when it holds no real files (/proc, /sys, ...).
+std::optional<std::string> PseudoFilesystem(const std::filesystem::path& dir) {
+  struct statfs fs {};
+  if (::statfs(dir.c_str(), &fs) != 0) return std::nullopt;
+  static constexpr std::pair<long, const char*> kPseudo[] = {
+      {0x9fa0, "procfs"},
+      {0x62656572, "sysfs"},
+      {0x1cd1, "devpts"},
+      {0x64626720, "debugfs"},
+      {0x74726163, "tracefs"},
+      {0x73636673, "securityfs"},
+      {0x27e0eb, "cgroupfs"},
+      {0x63677270, "cgroup2fs"},
+      {0x6165676c, "pstore"},
+      {0x62656570, "configfs"},
+      {static_cast<long>(0xcafe4a11), "bpffs"},
+      {0x42494e4d, "binfmt_misc"},
+      {0x50495045, "pipefs"},
+      {0x534f434b, "sockfs"},
+  };
+  for (const auto& [magic, name] : kPseudo) {
+    if (static_cast<long>(fs.f_type) == magic) return std::string(name) + " (" + dir.string() + ")";
+  }
+  return std::nullopt;
+}
 
 // The path checks of Store::Backup.
 Status CheckBackupPath(const std::filesystem::path& target, const std::string& live) {
@@ -107,13 +142,20 @@ Status CheckBackupPath(const std::filesystem::path& target, const std::string& l
   if (fs::weakly_canonical(target, ec) == fs::weakly_canonical(live, ec)) {
     return Status::InvalidArgument("backup path '" + path + "' is the live database");
   }
-  if (fs::exists(target, ec)) {
-    return Status::AlreadyExists("backup path " + path +
-                                 " exists; a backup never replaces a file (pick a new name)");
+  // symlink_status: a dangling link exists too, and a backup would replace it.
+  if (fs::exists(fs::symlink_status(target, ec))) {
+    return Status::AlreadyExists(
+        "backup path " + path +
+        (fs::is_symlink(fs::symlink_status(target, ec)) ? " is a symbolic link" : " exists") +
+        "; a backup never replaces a file (pick a new name)");
   }
   if (!fs::is_directory(target.parent_path(), ec)) {
     return Status::NotFound("directory " + target.parent_path().string() +
                             " does not exist on himmd's host");
+  }
+  if (const auto pseudo = PseudoFilesystem(target.parent_path())) {
+    return Status::FailedPrecondition("backup path " + path + " is on " + *pseudo +
+                                      ", which holds no files; pick a directory on a disk");
   }
   return Status::Ok();
 }
@@ -166,7 +208,12 @@ Result<BackupResult> Store::Backup(const std::string& path) const {
     }
     const std::string why = dest != nullptr ? sqlite3_errmsg(dest) : "out of memory";
     sqlite3_close(dest);
-    if (rc != SQLITE_DONE) return Status::Unavailable("backup to " + partial + " failed: " + why);
+    // Nothing here is a retry's to mend: a path that cannot be opened or a full disk stays so.
+    if (rc == SQLITE_DONE) return Status::Ok();
+    const std::string msg = "backup to " + partial + " failed: " + why;
+    if ((rc & 0xff) == SQLITE_FULL) return Status::ResourceExhausted(msg);
+    if ((rc & 0xff) == SQLITE_BUSY || (rc & 0xff) == SQLITE_LOCKED) return Status::Unavailable(msg);
+    return Status::FailedPrecondition(msg);
     return Status::Ok();
   });
   BackupResult r;
@@ -175,7 +222,7 @@ Result<BackupResult> Store::Backup(const std::string& path) const {
   if (copied.ok()) copied = FsyncPath(partial, false);
   if (copied.ok()) {
     fs::rename(partial, path, ec);
-    if (ec) copied = Status::Unavailable("cannot rename " + partial + ": " + ec.message());
+    if (ec) copied = Status::FailedPrecondition("cannot rename " + partial + ": " + ec.message());
   }
   if (copied.ok()) copied = FsyncPath(fs::path(path).parent_path().string(), true);
   if (!copied.ok()) {

@@ -69,7 +69,7 @@ TEST(DiagnosticsTest, HimmdReportsEachPartOnceASecondAndTheFiguresFollowTheStore
     EXPECT_EQ(parts[name].hardware_id, host);
   }
   EXPECT_EQ(parts["himmd: store"].values["episodes"], "0");
-  EXPECT_EQ(parts["himmd: store"].values["schema version"], "8");
+  EXPECT_EQ(parts["himmd: store"].values["schema version"], "9");
   EXPECT_EQ(parts["himmd: embedder himm-text-v1"].values["provider"], "builtin");
   EXPECT_EQ(parts["himmd: reasoner"].values["backend"], "builtin");
   EXPECT_TRUE(parts["himmd: queues"].values.contains("requests"));

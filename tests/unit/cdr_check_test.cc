@@ -179,6 +179,31 @@ TEST_F(MalformedTest, StringsMustEndInTheirOnlyNul) {
   EXPECT_EQ(CheckStatusRequest(long_string).code(), Code::kInvalidArgument);
 }
 
+// An ImportRules request whose rule said "when" with the bytes ff fe was stored, and from
+// then on no read of the rules could parse them: text is UTF-8 where it is decoded.
+TEST(CdrCheckTest, TextMustBeUtf8) {
+  himm_msgs::srv::ImportRules_RequestPubSubType type;
+  himm_msgs::srv::ImportRules_Request req;
+  req.header().client_id("cl-x");
+  req.header().request_id(3);
+  req.rules().resize(2);
+  req.rules()[1].when("see a \xff\xfe sofa");
+  req.rules()[1].then("caf\xc3\xa9 \xe2\x82\xac \xf0\x9f\xa4\x96");  // two- to four-byte forms
+  const Status st = CheckCdr(Schema(type.getName()), Serialize(type, req));
+  EXPECT_EQ(st.code(), Code::kInvalidArgument);
+  EXPECT_NE(st.message().find("field rules[1].when: text is not UTF-8 (byte 0xff at offset 6"),
+            std::string::npos)
+      << st.message();
+  req.rules()[1].when("a sofa");
+  EXPECT_TRUE(CheckCdr(Schema(type.getName()), Serialize(type, req)).ok());
+  // Overlong forms, surrogates, code points past U+10FFFF and cut sequences are not UTF-8.
+  for (const char* bad :
+       {"\xc0\xaf", "\xe0\x80\xaf", "\xed\xa0\x80", "\xf4\x90\x80\x80", "ok\xe2\x82", "\x80"}) {
+    req.rules()[1].then(bad);
+    EXPECT_FALSE(CheckCdr(Schema(type.getName()), Serialize(type, req)).ok()) << bad;
+  }
+}
+
 // A regions sequence whose declared length equals the bytes that follow passes Fast CDR's
 // own length check and then allocates every element at its C++ size.
 TEST(CdrCheckTest, SequenceLengthsAreHeldAgainstTheBytesLeft) {

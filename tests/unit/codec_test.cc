@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 
 #include "himm/common/digest.h"
@@ -98,6 +99,45 @@ TEST(ImageCodecTest, AScaledDecodeRefusesWhatAFullDecodeRefuses) {
   Image huge = jpeg;
   EXPECT_NE(DecodeRgbAtLeast(huge, {0, 0}, 320).status().message().find("at most 320 a side"),
             std::string::npos);
+}
+
+// libjpeg decodes a JPEG cut anywhere in its scan data, grey where the bytes are missing;
+// himm refuses it, at any scale, and still takes what encoders append after the end.
+TEST(ImageCodecTest, AJpegMustBeWhole) {
+  const Image jpeg = CameraJpeg();
+  ASSERT_TRUE(DecodeRgbAtLeast(jpeg, {0, 0}).ok());
+  for (size_t n : {jpeg.data.size() / 2, jpeg.data.size() - 2, jpeg.data.size() - 1}) {
+    Image cut = jpeg;
+    cut.data.resize(n);
+    const auto full = DecodeRgb(cut);
+    ASSERT_FALSE(full.ok()) << n;
+    EXPECT_NE(full.status().message().find("not a whole JPEG"), std::string::npos)
+        << full.status().message();
+    EXPECT_FALSE(DecodeRgbAtLeast(cut, {0, 0}).ok()) << n;
+  }
+  Image padded = jpeg;
+  padded.data.insert(padded.data.end(), {0, 0, 0, 0});
+  EXPECT_TRUE(DecodeRgb(padded).ok());
+}
+
+TEST(ImageCodecTest, Float32DepthMustBePlausibleMetres) {
+  for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+                    -5.0f, 1e38f, kMaxDepthMetres * 1.01f}) {
+    cv::Mat metres(3, 4, CV_32FC1, cv::Scalar(1.5f));
+    metres.at<float>(2, 1) = bad;
+    Image raw{ImageEncoding::kFloat32M, std::vector<uint8_t>(metres.datastart, metres.dataend)};
+    const auto back = DecodeDepth(raw, 4, 3);
+    ASSERT_FALSE(back.ok()) << bad;
+    EXPECT_NE(back.status().message().find("pixel (1, 2)"), std::string::npos)
+        << back.status().message();
+    // The encoder writes what is no plausible reading as 0, which decodes.
+    auto encoded = EncodeDepth(metres, ImageEncoding::kFloat32M);
+    ASSERT_TRUE(encoded.ok());
+    auto clean = DecodeDepth(*encoded, 4, 3);
+    ASSERT_TRUE(clean.ok()) << clean.status().ToString();
+    EXPECT_EQ(clean->at<float>(2, 1), 0.0f);
+    EXPECT_EQ(clean->at<float>(0, 0), 1.5f);
+  }
 }
 
 TEST(DigestTest, TellsContentApart) {

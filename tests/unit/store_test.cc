@@ -413,6 +413,79 @@ TEST_F(StoreTest, OutcomesKeepTheJudgedSuccessApartFromTheReportAcrossTheUpgrade
   }
 }
 
+// A store written before text was checked at the edge may hold text that is not UTF-8: a
+// rule imported with the bytes ff fe made every read of the rules fail, across restarts.
+// Opening such a store mends what it can (bad bytes become U+FFFD); a rule whose body does
+// not parse at all is skipped by reads and named by the integrity check until deleted.
+TEST_F(StoreTest, TextThatIsNotUtf8IsRepairedOrSkippedNeverFatal) {
+  const std::string path = tmp_.file("himm.db");
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-text")).ok());
+  ASSERT_TRUE(store_->episodes().PutObservation(SampleObservation("ep-text", 0)).ok());
+  std::vector<RuleWrite> writes;
+  for (const char* id : {"rule-a", "rule-b", "rule-c"}) {
+    Rule r;
+    r.rule_id = id;
+    r.key = "find";
+    r.when = "a sofa";
+    r.then = "look left";
+    r.question = "where is the sofa?";
+    r.question_embedding = {"clip", {1, 0, 0, 0}};
+    writes.push_back({r, false});
+  }
+  ASSERT_TRUE(store_->rules().ApplyRules(writes, std::nullopt).ok());
+  store_.reset();
+  auto inject = [&](int user_version) {
+    auto conn = Connection::Open(path, false, 1000, "FULL");
+    ASSERT_TRUE(conn.ok());
+    // RuleBody {when: ff fe " sofa", then: "x"}; a body that is no protobuf; StepLog "a\xffb".
+    ASSERT_TRUE((*conn)
+                    ->Exec("UPDATE episodes SET instruction = CAST(X'57686174fffe' AS TEXT); "
+                           "UPDATE rules SET body = X'0a07fffe20736f6661120178' "
+                           "WHERE uid = 'rule-a'; "
+                           "UPDATE rules SET body = X'ff' WHERE uid = 'rule-b'; "
+                           "UPDATE observations SET log = X'0a0361ff62'; "
+                           "PRAGMA user_version = " +
+                           std::to_string(user_version))
+                    .ok());
+  };
+  inject(8);
+  Reopen();
+  EXPECT_EQ(store_->episodes().GetEpisode("ep-text")->instruction, "What\uFFFD\uFFFD");
+  auto obs = store_->episodes().GetObservation("ep-text", 0, false, false);
+  ASSERT_TRUE(obs.ok()) << obs.status().ToString();
+  EXPECT_EQ(obs->observation.decision_log,
+            "a\uFFFD"
+            "b");
+  auto rules = store_->rules().ListRules("", "");
+  ASSERT_TRUE(rules.ok()) << rules.status().ToString();
+  ASSERT_EQ(rules->size(), 2u) << "rule-b is skipped, the others read";
+  EXPECT_EQ((*rules)[0].rule_id, "rule-a");
+  EXPECT_EQ((*rules)[0].when, "\uFFFD\uFFFD sofa");
+  EXPECT_EQ((*rules)[1].rule_id, "rule-c");
+  EXPECT_EQ(store_->rules().GetRule("rule-b").status().code(), Code::kDataLoss);
+  auto check = store_->IntegrityCheck();
+  ASSERT_TRUE(check.ok());
+  EXPECT_EQ(*check, "rules.body of 'rule-b' does not parse (reads skip it)");
+  EXPECT_TRUE(*store_->rules().DeleteRule("rule-b"));
+  EXPECT_EQ(*store_->IntegrityCheck(), "ok");
+
+  // Written into a store of this version (nothing repairs it at the next start): the check
+  // finds it, and reads still do not fail.
+  store_.reset();
+  inject(LatestSchemaVersion());
+  Reopen();
+  const std::string found = *store_->IntegrityCheck();
+  EXPECT_NE(found.find("episodes.instruction: 1 value is not UTF-8 or holds NUL"),
+            std::string::npos)
+      << found;
+  EXPECT_NE(found.find("rules.body of 'rule-a' does not parse"), std::string::npos) << found;
+  EXPECT_NE(found.find("observations.log of '1' does not parse"), std::string::npos) << found;
+  auto left = store_->rules().ListRules("", "");
+  ASSERT_TRUE(left.ok()) << left.status().ToString();
+  ASSERT_EQ(left->size(), 1u);
+  EXPECT_EQ((*left)[0].rule_id, "rule-c");
+}
+
 class MigrationTest : public ::testing::Test {
  protected:
   testing::TempDir tmp_;

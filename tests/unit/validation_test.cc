@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "himm/common/text.h"
 #include "test_util.h"
 
 namespace himm {
@@ -138,10 +139,63 @@ TEST(ValidationTest, RejectsRegionsOutsideTheImage) {
 
 TEST(ValidationTest, ChecksIds) {
   ValidationLimits limits;
-  EXPECT_TRUE(ValidateId("ep-1:a/b_c.d", "id", limits).ok());
+  EXPECT_TRUE(ValidateId("ep-1:a_b.c", "id", limits).ok());
+  EXPECT_TRUE(ValidateId("7", "id", limits).ok());
   EXPECT_FALSE(ValidateId("", "id", limits).ok());
   EXPECT_FALSE(ValidateId("has space", "id", limits).ok());
   EXPECT_FALSE(ValidateId(std::string(200, 'a'), "id", limits).ok());
+  // Ids are names, never paths, options or control characters.
+  for (const std::string& bad :
+       std::vector<std::string>{"..", ".", "/etc/passwd", "../../x", "a/b", "a..b", ".hidden",
+                                "-rf", std::string("ep\0hidden", 9), "tab\there", "\x7f"}) {
+    const Status st = ValidateId(bad, "episode_id", limits);
+    EXPECT_EQ(st.code(), Code::kInvalidArgument) << bad;
+    EXPECT_NE(st.message().find("episode_id"), std::string::npos) << st.message();
+    EXPECT_EQ(st.message().find('\0'), std::string::npos) << "the message quotes it escaped";
+  }
+  EXPECT_NE(ValidateId(std::string("ep\0hidden", 9), "episode_id", limits)
+                .message()
+                .find("'ep\\x00hidden'"),
+            std::string::npos);
+  // What was stored before ids were names can still be named to delete it.
+  EXPECT_TRUE(ValidateStoredId("old/name", "episode_id", limits).ok());
+  EXPECT_FALSE(ValidateStoredId("bad\nname", "episode_id", limits).ok());
+  // Client ids keep the slash of ROS 2 node paths.
+  EXPECT_TRUE(ValidateClientId("robot1/himm_client", "client_id", limits).ok());
+}
+
+TEST(ValidationTest, FreeTextMustBeUtf8WithoutNul) {
+  ValidationLimits limits;
+  auto e = testing::SampleEpisode("ep-1");
+  e.instruction = "What \xff\xfe color?";
+  EXPECT_NE(ValidateNewEpisode(e, limits).message().find(
+                "instruction is not UTF-8: byte 0xff at offset 5"),
+            std::string::npos)
+      << ValidateNewEpisode(e, limits).message();
+  e.instruction = std::string("find\0it", 7);
+  EXPECT_NE(ValidateNewEpisode(e, limits).message().find("instruction holds a NUL character at "
+                                                         "byte 4"),
+            std::string::npos);
+  e.instruction = "Où est le café ? 冰箱在哪里";
+  EXPECT_TRUE(ValidateNewEpisode(e, limits).ok());
+}
+
+TEST(TextTest, RepairReplacesEachMaximalBadPartWithOneReplacementCharacter) {
+  EXPECT_EQ(RepairUtf8("a\xff\xfe"
+                       "b"),
+            "a\uFFFD\uFFFD"
+            "b");
+  // A three-byte form cut after two bytes is one maximal subpart: one U+FFFD.
+  EXPECT_EQ(RepairUtf8("x\xe2\x82y"), "x\uFFFDy");
+  EXPECT_EQ(RepairUtf8(std::string("a\0b", 3), true),
+            "a\uFFFD"
+            "b");
+  EXPECT_EQ(RepairUtf8(std::string("a\0b", 3), false), std::string("a\0b", 3));
+  EXPECT_EQ(RepairUtf8("caf\xc3\xa9"), "caf\xc3\xa9");
+  EXPECT_FALSE(FirstInvalidUtf8(RepairUtf8("\xed\xa0\x80\xc0\xaf\xf8")).has_value());
+  EXPECT_EQ(FirstInvalidUtf8("0123456789abcdef\xff"), 16u);  // past the 8-byte ASCII steps
+  EXPECT_EQ(Printable("a'b\n\xff"), "'a\\x27b\\x0a\\xff'");
+  EXPECT_EQ(Printable(std::string(100, 'x'), 4), "'xxxx...'");
 }
 
 TEST(ValidationTest, ChecksNewEpisodes) {

@@ -61,6 +61,11 @@ class EpisodeWriter {
 
 // Reads a whole file into memory; NOT_FOUND or INTERNAL on failure.
 Result<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path);
+// Reads the file a recording names at `relative` (`field` says where): INVALID_ARGUMENT when
+// the path is absolute, climbs with "..", or leads out of `dir` through a symbolic link.
+Result<std::vector<uint8_t>> ReadRecordingFile(const std::filesystem::path& dir,
+                                               const std::string& relative,
+                                               const std::string& field);
 // Writes bytes to a file, replacing it; FAILED_PRECONDITION naming the path and the system's
 // reason ("No such file or directory") when it cannot.
 Status WriteFileBytes(const std::filesystem::path& path, const std::vector<uint8_t>& bytes);

@@ -17,4 +17,9 @@ nlohmann::json SuccessJson(Success s);    // true, false, or null when unknown
 // Episode metadata and outcome as in episode.json (without the server's counters).
 nlohmann::json ToJson(const Episode& episode);
 
+// `j` as text (`indent` as nlohmann's dump takes it). Never throws on the text it holds: a
+// string that is not UTF-8 is written with each bad byte replaced by U+FFFD, where
+// nlohmann's own dump would throw type_error 316 and end the program.
+std::string DumpJson(const nlohmann::json& j, int indent = -1);
+
 }  // namespace himm

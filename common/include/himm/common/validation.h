@@ -54,8 +54,22 @@ struct ValidationLimits {
 // Returns the declared dimension of an embedding space, or nullopt when it is unknown.
 using SpaceDimension = std::function<std::optional<uint32_t>(std::string_view space)>;
 
-// Checks an id: 1..max_id_bytes of [A-Za-z0-9._:/-]. `field` names it in the message.
+// Checks an id that names something (an episode, environment, robot or rule): 1..max_id_bytes
+// of [A-Za-z0-9._:-], beginning with a letter or digit, without "..". An id is never a path:
+// tools make file names and topics of ids, so no id can be "..", "/etc/passwd" or hold a
+// control character. `field` names it in the message.
 Status ValidateId(std::string_view id, std::string_view field, const ValidationLimits& limits);
+
+// Checks an id that refers to something already stored, for deleting it: 1..max_id_bytes
+// without control characters, so that an id stored before ids were names (when '/' was
+// allowed) can still be removed.
+Status ValidateStoredId(std::string_view id, std::string_view field,
+                        const ValidationLimits& limits);
+
+// Checks a request header's client_id: 1..max_id_bytes of [A-Za-z0-9._:/-] (clients name
+// themselves after ROS 2 node paths).
+Status ValidateClientId(std::string_view id, std::string_view field,
+                        const ValidationLimits& limits);
 
 // Checks a query's free text (an instruction, a question): at most max_text_bytes, and not
 // blank.

@@ -70,7 +70,7 @@ struct CdrLimits {
 
 // Checks `payload` (a serialized sample with its 4-byte encapsulation header, CDR big or
 // little endian) against `type`: alignment and bounds of every field, booleans 0 or 1,
-// strings NUL-terminated with no NUL inside, sequence lengths within the bytes left and
+// strings NUL-terminated UTF-8 with no NUL inside, sequence lengths within the bytes left and
 // within their IDL bound, and the decoded size within the limit. Bytes after the last field
 // are allowed (writers pad samples to four bytes).
 // Returns OK; RESOURCE_EXHAUSTED when the sample or its decoded size is over a limit;

@@ -44,9 +44,9 @@ class SemanticMemory {
   // how many were added (the rest merged).
   Result<uint32_t> ImportRules(const std::vector<Rule>& rules);
   // What ImportRules refuses in a rule's own fields (a key that names nothing of P, an empty
-  // condition or consequence), checked for all of them before any is stored; the first
-  // error names the rule's index.
-  static Status CheckRules(const std::vector<Rule>& rules);
+  // condition or consequence, text over limits.max_text_bytes or not UTF-8), checked for all
+  // of them before any is stored; the first error names the rule's index.
+  static Status CheckRules(const std::vector<Rule>& rules, const ValidationLimits& limits);
 
  private:
   Result<ExtractionInput> ExtractionInputOf(const Episode& episode) const;

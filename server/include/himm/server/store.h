@@ -232,7 +232,8 @@ class Store {
   // writes' own transactions and read by the writer after each commit, before the writes are
   // acknowledged (an acknowledged write is always counted).
   Result<StoreStats> Stats() const;
-  // Runs PRAGMA integrity_check: "ok" or the problems found.
+  // Runs PRAGMA integrity_check and checks the stored text (every TEXT value UTF-8 without
+  // NUL, every rule body and step log parsing): "ok" or the problems found.
   Result<std::string> IntegrityCheck() const;
   // Online backup: a consistent copy of the database as of one moment, made with SQLite's
   // backup API from a reader connection while writes go on, into `path` (absolute, ending
