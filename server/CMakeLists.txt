@@ -74,7 +74,7 @@ target_include_directories(himm_reasoning PUBLIC ${HIMM_SERVER_INCLUDE})
 target_link_libraries(himm_reasoning PUBLIC himm_rules himm_common nlohmann_json::nlohmann_json
   PRIVATE himm_http spdlog::spdlog)
 
-add_library(himm_episodic STATIC episodic/mapper.cc episodic/episodic_memory.cc
+add_library(himm_episodic STATIC episodic/mapper.cc episodic/episodic_memory.cc episodic/render_gate.cc
             episodic/object_tracker.cc)
 target_include_directories(himm_episodic PUBLIC ${HIMM_SERVER_INCLUDE})
 target_link_libraries(himm_episodic PUBLIC himm_store himm_index himm_embedders himm_reasoning

@@ -105,14 +105,16 @@ target_link_libraries(himm_integration_tests PRIVATE
   GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim himm-steady-robot)
 # Robustness: himmd against hostile and careless clients (raw CDR, geometry, images).
-add_executable(himm_robustness_tests integration/harness.cc integration/robustness_test.cc)
+add_executable(himm_robustness_tests integration/harness.cc integration/robustness_test.cc
+  integration/poisoned_input_test.cc)
 target_compile_definitions(himm_robustness_tests PRIVATE
   HIMMD_BIN="$<TARGET_FILE:himmd>"
   HIMMCTL_BIN="$<TARGET_FILE:himmctl>"
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_robustness_tests PRIVATE
-  himm_test_util himm_cdr_samples himm_client opencv_imgcodecs GTest::gtest_main)
+  himm_test_util himm_cdr_samples himm_client opencv_imgcodecs SQLite::SQLite3
+  nlohmann_json::nlohmann_json GTest::gtest_main)
 add_dependencies(himm_robustness_tests himmd himmctl himm-make-episode)
 gtest_discover_tests(himm_robustness_tests DISCOVERY_TIMEOUT 30
   PROPERTIES LABELS "integration;robustness" TIMEOUT ${himm_integration_timeout})

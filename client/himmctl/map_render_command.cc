@@ -38,11 +38,19 @@ class MapRenderCommand final : public Command {
     if (auto st = WriteFileBytes(output_, m->png); !st.ok()) return ctx.Fail(st);
     nlohmann::json j = MapJson(*m);
     j["png"] = output_;
-    return ctx.Print(j, "wrote " + output_ + " (" + std::to_string(m->width) + "x" +
-                            std::to_string(m->height) + " cells, " +
-                            std::to_string(m->observations) + " observations, " +
-                            std::to_string(m->frontiers.size()) + " frontiers)\n" +
-                            (frontiers_ ? FrontierLines(m->frontiers) : ""));
+    j["pixels_per_cell"] = m->png_pixels_per_cell;
+    // Drawn smaller than asked when the asked scale was past himmd's pixel budget.
+    const bool scaled_down =
+        m->png_pixels_per_cell > 0 && m->png_pixels_per_cell < static_cast<double>(scale_);
+    return ctx.Print(
+        j, "wrote " + output_ + " (" + std::to_string(m->width) + "x" + std::to_string(m->height) +
+               " cells, " + std::to_string(m->observations) + " observations, " +
+               std::to_string(m->frontiers.size()) + " frontiers)\n" +
+               (scaled_down ? "drawn at " + Fixed(m->png_pixels_per_cell, 2) +
+                                  " pixels per cell, not " + std::to_string(scale_) +
+                                  ": past himmd's render budget (limits.max_render_pixels)\n"
+                            : "") +
+               (frontiers_ ? FrontierLines(m->frontiers) : ""));
   }
 
  private:

@@ -418,30 +418,53 @@ std::string Metres(double m) {
 
 }  // namespace
 
+double OccupancyMap::RenderScale(const RenderOptions& o) const {
+  const double want = std::max(1, o.pixels_per_cell);
+  const cv::Rect window = RenderWindow(o);
+  const double cells = static_cast<double>(window.area());
+  if (cells <= 0 || o.max_pixels == 0 || cells * want * want <= static_cast<double>(o.max_pixels)) {
+    return want;
+  }
+  const double fit = std::sqrt(static_cast<double>(o.max_pixels) / cells);
+  return fit >= 1 ? std::floor(fit) : fit;
+}
+
 cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
-  const int s = std::max(1, o.pixels_per_cell);
+  const double s = RenderScale(o);
+  const int si = std::max(1, static_cast<int>(s));  // sizes of what is drawn on the map
   const cv::Rect window = RenderWindow(o);
   constexpr int kPanel = 190;  // the legend's width
   if (window.empty()) {
-    cv::Mat img(std::max(120, 16 * s), std::max(200, 16 * s), CV_8UC3, kUnknownColour);
+    cv::Mat img(std::max(120, 16 * si), std::max(200, 16 * si), CV_8UC3, kUnknownColour);
     Label(img, "nothing seen yet", {10, 30}, kInk, 0.5);
     return img;
   }
-  const int map_w = window.width * s, map_h = window.height * s;
+  const int map_w = std::max(1, static_cast<int>(window.width * s));
+  const int map_h = std::max(1, static_cast<int>(window.height * s));
   const int legend_h = o.legend ? 400 : 0;  // at most; cropped to what it holds
   cv::Mat img(std::max(map_h, legend_h), map_w + (o.legend ? kPanel : 0), CV_8UC3,
               cv::Scalar(255, 255, 255));
-  cv::Mat small(window.height, window.width, CV_8UC3);
-  for (int r = 0; r < window.height; ++r) {
-    const int y = window.y + window.height - 1 - r;  // north up
-    for (int c = 0; c < window.width; ++c) {
-      const int x = window.x + c;
+  cv::Mat map = img(cv::Rect(0, 0, map_w, map_h));
+  // Each pixel shows the cell under its corner: s pixels a cell, or one cell in 1/s.
+  std::vector<int> column_cell(static_cast<size_t>(map_w));
+  for (int c = 0; c < map_w; ++c) {
+    column_cell[static_cast<size_t>(c)] =
+        window.x + std::min(window.width - 1, static_cast<int>(c / s));
+  }
+  for (int r = 0; r < map_h; ++r) {
+    const int y =
+        window.y + window.height - 1 - std::min(window.height - 1, static_cast<int>(r / s));
+    auto* out = map.ptr<cv::Vec3b>(r);
+    const bool row_inside = y >= 0 && y < cells_.rows;
+    const uint8_t* cell = row_inside ? cells_.ptr<uint8_t>(y) : nullptr;
+    const uint8_t* seen = row_inside ? explored_.ptr<uint8_t>(y) : nullptr;
+    for (int c = 0; c < map_w; ++c) {
+      const int x = column_cell[static_cast<size_t>(c)];
       cv::Vec3b colour(128, 128, 128);
-      if (x >= 0 && y >= 0 && x < cells_.cols && y < cells_.rows) {
-        switch (static_cast<CellState>(cells_.at<uint8_t>(y, x))) {
+      if (row_inside && x >= 0 && x < cells_.cols) {
+        switch (static_cast<CellState>(cell[x])) {
           case CellState::kFree:
-            colour =
-                explored_.at<uint8_t>(y, x) ? cv::Vec3b(200, 235, 200) : cv::Vec3b(245, 245, 245);
+            colour = seen[x] ? cv::Vec3b(200, 235, 200) : cv::Vec3b(245, 245, 245);
             break;
           case CellState::kOccupied:
             colour = cv::Vec3b(30, 30, 30);
@@ -450,11 +473,9 @@ cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
             break;
         }
       }
-      small.at<cv::Vec3b>(r, c) = colour;
+      out[c] = colour;
     }
   }
-  cv::Mat map = img(cv::Rect(0, 0, map_w, map_h));
-  cv::resize(small, map, map.size(), 0, 0, cv::INTER_NEAREST);
   auto pixel = [&](const Eigen::Vector2d& xy) {
     const Eigen::Vector2d g = (xy - origin_) / options_.cell_size;
     return cv::Point(static_cast<int>((g.x() - window.x) * s),
@@ -467,20 +488,20 @@ cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
     if (dir.norm() > 1e-6) dir.normalize();
     const cv::Point b = pixel(p.position.head<2>() + 0.4 * dir);
     cv::circle(map, a, radius, colour, cv::FILLED, cv::LINE_AA);
-    cv::arrowedLine(map, a, b, colour, std::max(1, s / 3), cv::LINE_AA, 0, 0.35);
+    cv::arrowedLine(map, a, b, colour, std::max(1, si / 3), cv::LINE_AA, 0, 0.35);
   };
   if (o.trajectory && !trajectory_.empty()) {
     std::vector<cv::Point> line;
     for (const Pose& p : trajectory_) line.push_back(pixel(p.position.head<2>()));
-    cv::polylines(map, line, false, kTrajectoryColour, std::max(1, s / 3), cv::LINE_AA);
-    for (const Pose& p : trajectory_) draw_pose(p, kTrajectoryColour, std::max(2, s / 2));
+    cv::polylines(map, line, false, kTrajectoryColour, std::max(1, si / 3), cv::LINE_AA);
+    for (const Pose& p : trajectory_) draw_pose(p, kTrajectoryColour, std::max(2, si / 2));
   }
-  for (const Pose& p : o.highlighted) draw_pose(p, kHighlightColour, std::max(3, s));
+  for (const Pose& p : o.highlighted) draw_pose(p, kHighlightColour, std::max(3, si));
   bool any_pruned = false;
   if (o.frontiers) {
     for (const Frontier& f : frontiers_) {
       const cv::Point p = pixel(f.point);
-      const int r = std::max(4, s);
+      const int r = std::max(4, si);
       const bool pruned = std::find(o.pruned_frontiers.begin(), o.pruned_frontiers.end(), f.id) !=
                           o.pruned_frontiers.end();
       any_pruned = any_pruned || pruned;
@@ -496,7 +517,7 @@ cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
   }
   for (const MapMark& m : o.marks) {
     const cv::Point p = pixel(m.at.head<2>());
-    const int r = std::max(6, s + 3);
+    const int r = std::max(6, si + 3);
     Cross(map, p, r, kMarkColour, 3);
     // Beside the cross, on whichever side the name fits in the picture.
     int base = 0;

@@ -213,6 +213,7 @@ void GetMapService::Encode(Reply in, Response* out) {
   ToWireAll(in.frontiers, &out->frontiers());
   out->observations(in.observations);
   out->png(std::move(in.png));
+  out->png_pixels_per_cell(in.png_pixels_per_cell);
 }
 Result<MapView> GetMapService::Decode(Response in) {
   MapView v;
@@ -225,6 +226,7 @@ Result<MapView> GetMapService::Decode(Response in) {
   HIMM_ASSIGN_OR_RETURN(v.frontiers, FromWireAll(in.frontiers()));
   v.observations = in.observations();
   v.png = std::move(in.png());
+  v.png_pixels_per_cell = in.png_pixels_per_cell();
   return v;
 }
 

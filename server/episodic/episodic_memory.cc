@@ -92,6 +92,7 @@ EpisodicMemory::EpisodicMemory(const EpisodeStore& episodes, const VectorStore& 
       embedders_(parts.embedders),
       maps_(parts.maps),
       clock_(parts.clock),
+      render_(parts.render),
       limits_(limits),
       options_(options) {}
 
@@ -130,9 +131,16 @@ Result<RecallResult> EpisodicMemory::Recall(const RecallQuery& in) const {
     RenderOptions ro;
     for (const Evidence& e : out.evidence) ro.highlighted.push_back(e.region.pose);
     if (out.target) ro.marks.push_back({*out.target, "target: " + out.decomposition.target_object});
-    out.map_png = snap.map.RenderPng(ro);
+    HIMM_ASSIGN_OR_RETURN(out.map_png, Png(snap.map, ro));
   }
   return out;
+}
+
+Result<std::vector<uint8_t>> EpisodicMemory::Png(const OccupancyMap& map,
+                                                 const RenderOptions& options) const {
+  if (render_ == nullptr) return map.RenderPng(options);
+  HIMM_ASSIGN_OR_RETURN(RenderedPng rendered, render_->Render(map, options));
+  return std::move(rendered.png);
 }
 
 Result<EpisodicMemory::Seen> EpisodicMemory::ReplaySeen(const std::string& episode_id,
@@ -366,12 +374,14 @@ Result<PruneResult> EpisodicMemory::PruneFrontiers(const PruneQuery& q) const {
   in.recalled_poses = q.recalled_poses;
   // The maps are rendered for a reasoner that looks at them, or for the caller.
   const bool render = q.render || reasoner_->SeesImages("choose_frontiers");
-  if (render) in.current_png = current.map.RenderPng({});
+  if (render) {
+    HIMM_ASSIGN_OR_RETURN(in.current_png, Png(current.map, {}));
+  }
   if (render && recalled) {
     RenderOptions ro;
     ro.frontiers = false;
     ro.highlighted = q.recalled_poses;
-    in.recalled_png = recalled->map.RenderPng(ro);
+    HIMM_ASSIGN_OR_RETURN(in.recalled_png, Png(recalled->map, ro));
   }
   HIMM_ASSIGN_OR_RETURN(FrontierChoice choice, reasoner_->ChooseFrontiers(in));
 
@@ -389,7 +399,7 @@ Result<PruneResult> EpisodicMemory::PruneFrontiers(const PruneQuery& q) const {
     RenderOptions verdict;
     for (const Frontier& f : out.pruned) verdict.pruned_frontiers.push_back(f.id);
     if (out.goal) verdict.marks.push_back({*out.goal, "goal"});
-    out.current_png = current.map.RenderPng(verdict);
+    HIMM_ASSIGN_OR_RETURN(out.current_png, Png(current.map, verdict));
     out.recalled_png = std::move(in.recalled_png);
   }
   return out;

@@ -148,7 +148,7 @@ int main(int argc, char** argv) {
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  himm::LogToStderr("himmd", config.log.level, config.log.format);
+  himm::RelayLibraryOutput("himmd", config.log.level, config.log.format);
   spdlog::info("event=starting version={} db={} domain={} partition=\"{}\" workers={}", Version(),
                config.store.path, config.dds.domain, config.dds.partition, config.workers.threads);
 

@@ -58,6 +58,8 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("max_id_bytes", c.limits.max_id_bytes);
   v.Field("max_request_bytes", c.limits.max_request_bytes);
   v.Field("max_bulk_request_bytes", c.limits.max_bulk_request_bytes);
+  v.Field("max_render_pixels", c.limits.max_render_pixels);
+  v.Field("max_concurrent_renders", c.limits.max_concurrent_renders);
   v.Field("max_coordinate_m", c.limits.max_coordinate_m);
   v.Field("max_map_radius_m", c.limits.max_map_radius_m);
   v.Field("max_image_side", c.limits.max_image_side);

@@ -20,8 +20,10 @@ MemoryService::MemoryService(Store& store, ValidationLimits limits, ServiceParts
       embedders_(parts.embedders),
       semantic_(semantic),
       limits_(limits),
+      render_(limits_.max_render_pixels, limits_.max_concurrent_renders),
       episodic_(store.episodes(), store.vectors(),
-                {parts.mapper, parts.index, parts.reasoner, parts.embedders, &store.maps(), &clock},
+                {parts.mapper, parts.index, parts.reasoner, parts.embedders, &store.maps(), &clock,
+                 &render_},
                 limits_, semantic_),
       semantic_memory_(store.rules(), store.episodes(), parts.reasoner, parts.embedders, limits_,
                        semantic_),
@@ -197,7 +199,9 @@ Result<MapView> MemoryService::GetMap(const MapQuery& query) {
     ro.frontiers = want.draw_frontiers;
     ro.highlighted = want.highlight;
     ro.marks = want.marks;
-    v.png = m.RenderPng(ro);
+    HIMM_ASSIGN_OR_RETURN(RenderedPng rendered, render_.Render(m, ro));
+    v.png = std::move(rendered.png);
+    v.png_pixels_per_cell = rendered.pixels_per_cell;
   }
   return v;
 }
@@ -245,7 +249,8 @@ Result<ObjectHistory> MemoryService::GetObject(const ObjectQuery& query) {
     const ObjectInstance& o = h.object.instance;
     ro.marks.push_back({o.box.centre(), o.label + " (object " + std::to_string(o.id) + ", " +
                                             std::string(ToString(h.object.state)) + ")"});
-    h.png = snap.map.RenderPng(ro);
+    HIMM_ASSIGN_OR_RETURN(RenderedPng rendered, render_.Render(snap.map, ro));
+    h.png = std::move(rendered.png);
   }
   return h;
 }

@@ -49,6 +49,8 @@ struct MapOptions {
 
 enum class CellState : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
 
+inline constexpr size_t kDefaultMaxRenderPixels = size_t{8} << 20;
+
 // Drawing options for OccupancyMap::Render.
 struct RenderOptions {
   int pixels_per_cell = 4;
@@ -65,6 +67,10 @@ struct RenderOptions {
   // A legend panel (what each colour and symbol is), a scale bar in metres and the
   // environment frame's axes. Default: true.
   bool legend = true;
+  // Most pixels of the map part of the picture: past it the map is drawn at fewer pixels per
+  // cell (whole ones while at least one, else a fraction, sampling the cells), so that no ask
+  // and no map can make a picture larger than this. Default: 8 Mi pixels (24 MiB as BGR).
+  size_t max_pixels = kDefaultMaxRenderPixels;
 };
 
 // Not thread-safe: one owner at a time. A copy owns its grids (cv::Mat copies would share
@@ -118,6 +124,9 @@ class OccupancyMap {
   // The part of the grid Render shows, in cells of the grid (it may reach past the grid's
   // edge, drawn unknown): what was seen plus the margin. Empty before the first observation.
   cv::Rect RenderWindow(const RenderOptions& options = {}) const;
+  // The pixels per cell Render draws at: options.pixels_per_cell (at least 1), or less when
+  // that would make the map part larger than options.max_pixels.
+  double RenderScale(const RenderOptions& options = {}) const;
   // Render() encoded as PNG.
   std::vector<uint8_t> RenderPng(const RenderOptions& options = {}) const;
 

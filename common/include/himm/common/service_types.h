@@ -96,6 +96,8 @@ struct MapView {
   std::vector<Frontier> frontiers;  // centroid = point (the wire carries the point only)
   uint32_t observations = 0;        // observations integrated
   std::vector<uint8_t> png;
+  // What the PNG was drawn at: pixels_per_cell as asked, or less past limits.max_render_pixels.
+  double png_pixels_per_cell = 0;
 
   bool operator==(const MapView&) const = default;
 };

@@ -49,6 +49,12 @@ struct ValidationLimits {
   // Largest ingest_observation, recall or import_rules request, serialized. Default: 17 MiB
   // (max_observation_bytes and 1 MiB of headers, poses and text).
   size_t max_bulk_request_bytes = 17u << 20;
+  // Most pixels of a map picture himmd draws (get_map, object histories, recall and prune
+  // renders): past it the map is drawn at fewer pixels per cell. Default: 8 Mi pixels.
+  size_t max_render_pixels = size_t{8} << 20;
+  // Most map pictures drawn at once; more wait (up to 30 s, then UNAVAILABLE). With the
+  // default pixel budget, renders hold at most about 2 x 40 MiB. Default: 2.
+  size_t max_concurrent_renders = 2;
 };
 
 // Returns the declared dimension of an embedding space, or nullopt when it is unknown.

@@ -14,6 +14,7 @@
 #include "himm/common/validation.h"
 #include "himm/server/mapper.h"
 #include "himm/server/reasoner.h"
+#include "himm/server/render_gate.h"
 #include "himm/server/semantic_index.h"
 #include "himm/server/semantic_options.h"
 #include "himm/server/space_embedders.h"
@@ -32,6 +33,8 @@ struct EpisodicParts {
   // time their states are assessed at; without either, evidence carries no instance.
   const MapStore* maps = nullptr;
   const Clock* clock = nullptr;
+  // Where the map pictures are drawn; without one, each within the default pixel budget.
+  RenderGate* render = nullptr;
 };
 
 // Thread-safe: every operation may run on any worker thread. Reads only.
@@ -92,6 +95,8 @@ class EpisodicMemory {
   Result<std::string> TargetSeenAbsent(const std::string& episode_id, const Eigen::Vector3d& target,
                                        const Seen& seen) const;
   const ObjectOptions* object_options() const;
+  // `map` as a PNG, through the render gate.
+  Result<std::vector<uint8_t>> Png(const OccupancyMap& map, const RenderOptions& options) const;
 
   const EpisodeStore& episodes_;
   const VectorStore& vectors_;
@@ -101,6 +106,7 @@ class EpisodicMemory {
   const SpaceEmbedders* const embedders_;
   const MapStore* const maps_;
   const Clock* const clock_;
+  RenderGate* const render_;
   const ValidationLimits limits_;
   const SemanticOptions options_;
 };

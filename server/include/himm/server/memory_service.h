@@ -138,6 +138,7 @@ class MemoryService {
   const SpaceEmbedders* const embedders_;
   const SemanticOptions semantic_;
   const ValidationLimits limits_;
+  RenderGate render_;  // before episodic_, which draws through it
   EpisodicMemory episodic_;
   SemanticMemory semantic_memory_;
   AccessPolicy access_;

@@ -1,0 +1,55 @@
+#include "himm/server/render_gate.h"
+
+#include <malloc.h>
+
+#include <chrono>
+#include <string>
+
+namespace himm::server {
+namespace {
+
+// A picture this large leaves its buffers with glibc when freed (its mmap threshold has
+// grown past them): they are handed back to the system after it.
+constexpr size_t kTrimAfterPixels = size_t{1} << 20;
+
+}  // namespace
+
+RenderGate::RenderGate(size_t max_pixels, size_t slots, int64_t wait_ms)
+    : max_pixels_(max_pixels == 0 ? kDefaultMaxRenderPixels : max_pixels),
+      slots_(slots == 0 ? 2 : slots),
+      wait_ms_(wait_ms) {}
+
+Result<RenderedPng> RenderGate::Render(const OccupancyMap& map, RenderOptions options) {
+  options.max_pixels = max_pixels_;
+  {
+    std::unique_lock lock(mu_);
+    if (!cv_.wait_for(lock, std::chrono::milliseconds(wait_ms_), [&] { return busy_ < slots_; })) {
+      return Status::Unavailable("all " + std::to_string(slots_) +
+                                 " map renders (limits.max_concurrent_renders) are busy");
+    }
+    ++busy_;
+  }
+  struct Release {
+    RenderGate* gate;
+    ~Release() {
+      {
+        std::lock_guard lock(gate->mu_);
+        --gate->busy_;
+      }
+      gate->cv_.notify_one();
+    }
+  } release{this};
+  RenderedPng out;
+  out.pixels_per_cell = map.RenderScale(options);
+  const cv::Rect window = map.RenderWindow(options);
+  try {
+    out.png = map.RenderPng(options);
+  } catch (const cv::Exception& e) {
+    return Status::ResourceExhausted(std::string("the map render failed: ") + e.what());
+  }
+  const double pixels = window.area() * out.pixels_per_cell * out.pixels_per_cell;
+  if (pixels >= static_cast<double>(kTrimAfterPixels)) malloc_trim(0);
+  return out;
+}
+
+}  // namespace himm::server
