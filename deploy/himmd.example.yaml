@@ -47,6 +47,8 @@ limits:
   max_id_bytes: 128
   max_request_bytes: 1048576
   max_bulk_request_bytes: 17825792
+  max_render_pixels: 8388608
+  max_concurrent_renders: 2
   max_coordinate_m: 100000
   max_map_radius_m: 100
   max_image_side: 8192

@@ -28,7 +28,7 @@ add_library(himm_cdr_samples STATIC tools/cdr_samples.cc)
 target_include_directories(himm_cdr_samples PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_link_libraries(himm_cdr_samples PUBLIC himm_wire)
 add_executable(himm-fuzz-seeds tools/fuzz_seeds.cc)
-target_link_libraries(himm-fuzz-seeds PRIVATE himm_cdr_samples)
+target_link_libraries(himm-fuzz-seeds PRIVATE himm_cdr_samples himm_test_util himm_wire)
 # A local OpenAI chat-completions server for the remote reasoner's tests.
 add_library(himm_fake_chat STATIC tools/fake_chat.cc)
 target_include_directories(himm_fake_chat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)

@@ -13,6 +13,9 @@ constexpr const char* kEpisodeColumns =
     "answer, path_length, ground_truth_answer, ground_truth_trajectory, observation_count, id, "
     "category, reported_done";
 
+// Most text (instructions, answers, categories) one list_episodes page carries: 16 MiB.
+constexpr size_t kMaxPageTextBytes = size_t{16} << 20;
+
 // The success column: 1 yes, 0 no, -1 unknown (schema version 7).
 int64_t SuccessColumn(Success s) { return s == Success::kYes ? 1 : s == Success::kNo ? 0 : -1; }
 Success SuccessOfColumn(int64_t v) {
@@ -272,10 +275,13 @@ Result<EpisodePage> SqliteEpisodes::ListEpisodes(const EpisodeFilter& f) const {
     st->Bind(8, int64_t{limit} + 1);
     EpisodePage page;
     int64_t last_start = 0, last_id = 0;
+    // A page also ends once its episodes' text passes kMaxPageTextBytes: each may hold four
+    // texts of limits.max_text_bytes, and 1000 of them would be a reply no client takes.
+    size_t text_bytes = 0;
     while (true) {
       HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
       if (!row) break;
-      if (page.episodes.size() == limit) {
+      if (page.episodes.size() == limit || text_bytes >= kMaxPageTextBytes) {
         page.next_page_token = std::to_string(last_start) + ":" + std::to_string(last_id);
         break;
       }
@@ -286,6 +292,8 @@ Result<EpisodePage> SqliteEpisodes::ListEpisodes(const EpisodeFilter& f) const {
       }
       last_start = e->start_ns;
       last_id = st->Int(14);
+      text_bytes += e->instruction.size() + e->outcome.answer.size() +
+                    e->ground_truth_answer.size() + e->category.size();
       page.episodes.push_back(std::move(e).value());
     }
     st->Reset();

@@ -11,7 +11,7 @@ function(himm_fuzzer name)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)
 endfunction()
 
-himm_fuzzer(fuzz_requests himm_wire)
+himm_fuzzer(fuzz_requests himm_wire himm_server_core nlohmann_json::nlohmann_json)
 himm_fuzzer(fuzz_images himm_common)
 himm_fuzzer(fuzz_episode_json himm_common)
 himm_fuzzer(fuzz_config himm_server_core)

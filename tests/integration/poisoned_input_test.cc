@@ -340,12 +340,14 @@ TEST_F(PoisonedInputTest, AMapSpanning70MetresRendersWithinThePixelBudget) {
     EXPECT_LE(static_cast<size_t>(png.cols - 190) * png.rows, size_t{8} << 20)
         << png.cols << "x" << png.rows;
   }
-  std::cerr << "4 renders took "
-            << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()
-            << " s\n";
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const size_t peak = ProcMemory(server_->pid(), "VmHWM");
   EXPECT_LT(peak, size_t{600} << 20) << "himmd's peak resident memory";
   const size_t rss_after = ProcMemory(server_->pid(), "VmRSS");
+  std::cerr << "4 renders at 32 pixels a cell: " << seconds << " s; himmd resident "
+            << (rss_before >> 20) << " MiB before, " << (rss_after >> 20) << " MiB after, peak "
+            << (peak >> 20) << " MiB\n";
   EXPECT_LT(rss_after, rss_before + (size_t{64} << 20))
       << "before " << rss_before << " after " << rss_after;
   // himmctl alone: Fast DDS 2.9 does not send a fragmented reply while two filtered readers

@@ -53,8 +53,8 @@ struct EpisodeFilter {
   std::optional<Split> split;
   int64_t started_after_ns = 0;   // 0 = unbounded
   int64_t started_before_ns = 0;  // 0 = unbounded
-  uint32_t page_size = 100;
-  std::string page_token;  // from EpisodePage::next_page_token
+  uint32_t page_size = 100;       // at most 1000; a page ends early past 16 MiB of episode text
+  std::string page_token;         // from EpisodePage::next_page_token
 
   bool operator==(const EpisodeFilter&) const = default;
 };
