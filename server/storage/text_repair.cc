@@ -131,7 +131,10 @@ Status InSavepoint(Connection& c, const std::function<Status()>& fn) {
 
 Status RepairColumns(Connection& c) {
   HIMM_ASSIGN_OR_RETURN(auto columns, TextColumns(c));
-  for (const auto& [table, column] : columns) {
+  for (const auto& entry : columns) {
+    // Named, not bound: clang 14 cannot capture a structured binding in the lambda below.
+    const std::string& table = entry.first;
+    const std::string& column = entry.second;
     const std::string col = Quoted(column);
     int repaired = 0;
     Status st = InSavepoint(c, [&]() -> Status {

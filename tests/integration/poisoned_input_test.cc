@@ -296,6 +296,20 @@ TEST_F(PoisonedInputTest, LibraryMessagesReachTheLogAsItsOwnLines) {
   server_->Start();
 }
 
+// Whether this tree (himmd with it) is built with a sanitizer that keeps freed memory in
+// quarantine and shadows every byte: resident memory then says nothing about himm's own.
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+constexpr bool kSanitized = true;
+#else
+constexpr bool kSanitized = false;
+#endif
+#elif defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr bool kSanitized = true;
+#else
+constexpr bool kSanitized = false;
+#endif
+
 // Resident memory of himmd (VmRSS or VmHWM), from /proc.
 size_t ProcMemory(pid_t pid, const std::string& key) {
   std::ifstream in("/proc/" + std::to_string(pid) + "/status");
@@ -343,13 +357,15 @@ TEST_F(PoisonedInputTest, AMapSpanning70MetresRendersWithinThePixelBudget) {
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const size_t peak = ProcMemory(server_->pid(), "VmHWM");
-  EXPECT_LT(peak, size_t{600} << 20) << "himmd's peak resident memory";
   const size_t rss_after = ProcMemory(server_->pid(), "VmRSS");
   std::cerr << "4 renders at 32 pixels a cell: " << seconds << " s; himmd resident "
             << (rss_before >> 20) << " MiB before, " << (rss_after >> 20) << " MiB after, peak "
             << (peak >> 20) << " MiB\n";
-  EXPECT_LT(rss_after, rss_before + (size_t{64} << 20))
-      << "before " << rss_before << " after " << rss_after;
+  if (!kSanitized) {
+    EXPECT_LT(peak, size_t{600} << 20) << "himmd's peak resident memory";
+    EXPECT_LT(rss_after, rss_before + (size_t{64} << 20))
+        << "before " << rss_before << " after " << rss_after;
+  }
   // himmctl alone: Fast DDS 2.9 does not send a fragmented reply while two filtered readers
   // match (docs/robustness.md).
   client_.reset();
