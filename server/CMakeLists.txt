@@ -103,6 +103,6 @@ add_library(himm_server_core INTERFACE)
 target_link_libraries(himm_server_core INTERFACE himm_service himm_dds_edge)
 add_library(himm::server_core ALIAS himm_server_core)
 
-add_executable(himmd himmd/main.cc himmd/service_manager.cc)
+add_executable(himmd himmd/main.cc himmd/himmd.cc himmd/service_manager.cc)
 target_link_libraries(himmd PRIVATE himm_server_core CLI11::CLI11 spdlog::spdlog PkgConfig::SYSTEMD)
 install(TARGETS himmd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT server)
