@@ -24,7 +24,8 @@ class QueryCommand final : public Command {
     app->add_option("--env", query_.environment_id, "Only this environment");
     app->add_option("--episode", query_.episode_ids, "Only these episodes (repeatable)");
     app->add_option("--exclude-episode", query_.excluded_episode_id, "Leave this episode out");
-    app->add_option("-k", query_.k, "Evidence per component (default 5)")
+    app->add_option("-k", query_.k, "Evidence per component")
+        ->capture_default_str()
         ->check(CLI::Range(1, 100));
     app->add_option("--space", query_.space,
                     "Region embedding space (default: the server's label space)");

@@ -14,14 +14,16 @@ namespace himm::ctl {
 struct ReplayOptions {
   std::string episode;
   uint32_t step = 0;
-  uint32_t k = 10;
+  uint32_t k = RecallQuery{}.k;
   std::string instruction;
   bool sees_later = false;
 
   void Register(CLI::App* app) {
     app->add_option("--episode", episode, "The episode whose step is replayed")->required();
     app->add_option("--step", step, "The step whose view is the current one")->required();
-    app->add_option("-k", k, "Candidates recalled (default 10)")->check(CLI::Range(1, 100));
+    app->add_option("-k", k, "Candidates recalled")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 100));
     app->add_option("--instruction", instruction,
                     "Instruction to recall for (default: the episode's own)");
     app->add_flag("--with-later", sees_later,

@@ -18,7 +18,9 @@ class RulesQueryCommand final : public Command {
     auto* app = parent.add_subcommand(
         "query", "The rules for a question, and the system-prompt block of them");
     app->add_option("QUESTION", query_.question, "The question or instruction")->required();
-    app->add_option("-k", query_.k, "How many rules (default 5)")->check(CLI::Range(1, 100));
+    app->add_option("-k", query_.k, "How many rules")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 100));
     app->add_option("--category", query_.category, "Only rules of this category");
     app->add_flag("--prompt", prompt_only_, "Print only the system-prompt block");
     return app;

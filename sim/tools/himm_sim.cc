@@ -463,7 +463,8 @@ int main(int argc, char** argv) {
                 "e hours later (default: as many hours before now as a house has episodes). "
                 "Runs of one seed and epoch write the same records");
   f->add_option("--max-steps", fleet.max_steps, "Step budget per task (default 150)");
-  f->add_option("--recall-k", fleet.recall_k, "K of the test robots' episodic recall (default 10)");
+  f->add_option("--recall-k", fleet.recall_k, "K of the test robots' episodic recall")
+      ->capture_default_str();
   MemorySwitches memory;
   memory.Add(f);
   f->add_flag("--json", json_out, "Print the report as JSON instead of the tables");
@@ -482,7 +483,8 @@ int main(int argc, char** argv) {
   r->add_option("--out", out, "Append a JSON line per subtask here")->required();
   r->add_option("--png-dir", png_dir, "Write trajectory and map PNGs here");
   r->add_option("--max-steps", agent_options.max_steps, "Step budget per task");
-  r->add_option("--recall-k", agent_options.recall_k, "K of episodic recall (default 10)");
+  r->add_option("--recall-k", agent_options.recall_k, "K of episodic recall")
+      ->capture_default_str();
   r->add_flag("--episodic", episodic, "Use episodic memory (recall, frontier pruning)");
   r->add_flag("--semantic", semantic, "Use semantic memory (rules)");
   r->add_flag("--trace", trace, "Print every step's cognitive state and decision");

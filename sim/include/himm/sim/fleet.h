@@ -60,9 +60,9 @@ struct FleetOptions {
   bool episodic = true;
   bool semantic = true;
   uint32_t max_steps = 150;
-  uint32_t recall_k = 10;     // K of the test agents' episodic recall
-  std::string robot_program;  // himm-sim, run as `robot`
-  std::string out_dir;        // results.jsonl, robot logs, PNGs
+  uint32_t recall_k = RecallQuery{}.k;  // K of the test agents' episodic recall
+  std::string robot_program;            // himm-sim, run as `robot`
+  std::string out_dir;                  // results.jsonl, robot logs, PNGs
   bool pngs = true;
   bool trace = false;  // robots log every step's decision to their log files
   wire::DdsOptions dds;

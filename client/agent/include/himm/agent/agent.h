@@ -83,11 +83,11 @@ struct AgentOptions {
   bool episodic = true;  // recall and frontier pruning
   bool semantic = true;  // rules
   uint32_t max_steps = 150;
-  uint32_t recall_k = 10;           // K of episodic recall
-  uint32_t recall_evidence_k = 20;  // target evidence asked of the recalled episodes
-  int recall_cooldown_steps = 8;    // between re-entry recalls
-  uint32_t rules_k = 8;             // rules loaded per task
-  float min_rule_similarity = 0.3;  // rules less similar to the question are not applied
+  uint32_t recall_k = RecallQuery{}.k;  // K of episodic recall
+  uint32_t recall_evidence_k = 20;      // target evidence asked of the recalled episodes
+  int recall_cooldown_steps = 8;        // between re-entry recalls
+  uint32_t rules_k = 8;                 // rules loaded per task
+  float min_rule_similarity = 0.3;      // rules less similar to the question are not applied
   // Rules as a trial in a house held out of their training reads them: a rule named here is
   // applied as if this were its support (source episodes outside the house; 0: it is not
   // applied). Empty: every rule as stored. docs/semantic.md ("Trials in held-out houses").
