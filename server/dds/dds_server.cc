@@ -77,6 +77,32 @@ struct CallContext {
 
 // Serves one service: checks each request's header, runs the handler on the pool with the
 // request decoded by the service's codec and replies with the encoded result.
+// The episode an owner-role request writes, held against the caller (AccessPolicy).
+Status MayWriteOwn(const AccessPolicy& access, const Caller& caller, std::string_view,
+                   const Episode& e) {
+  return access.MayBegin(caller, e);
+}
+Status MayWriteOwn(const AccessPolicy& access, const Caller& caller, std::string_view service,
+                   const EndEpisodeQuery& q) {
+  return access.MayWrite(caller, service, q.episode_id);
+}
+Status MayWriteOwn(const AccessPolicy& access, const Caller& caller, std::string_view service,
+                   const Observation& o) {
+  return access.MayWrite(caller, service, o.episode_id);
+}
+
+// Whether `caller` may call `Svc` with `query`, from the service's row (wire::Role).
+template <typename Svc, typename Query>
+Status Permit(const AccessPolicy& access, const Caller& caller, const Query& query) {
+  if constexpr (Svc::kRole == wire::Role::kAdmin) {
+    return AccessPolicy::MayAdminister(caller, Svc::kName);
+  } else if constexpr (Svc::kRole == wire::Role::kOwner) {
+    return MayWriteOwn(access, caller, Svc::kName, query);
+  } else {
+    return Status::Ok();
+  }
+}
+
 template <typename Svc>
 class ServiceEndpoint final : public Endpoint {
  public:
@@ -345,6 +371,13 @@ struct DdsServer::Impl {
     } else {
       h = [handler](const Query& q, const CallContext&) { return handler(q); };
     }
+    if constexpr (Svc::kRole != wire::Role::kFleet) {
+      h = [&access = service->access(), inner = std::move(h)](
+              const Query& q, const CallContext& c) -> Result<typename Svc::Reply> {
+        HIMM_RETURN_IF_ERROR(Permit<Svc>(access, c.caller, q));
+        return inner(q, c);
+      };
+    }
     if (!first_error.ok()) return;
     auto ep = std::make_unique<ServiceEndpoint<Svc>>(
         edge, Svc::kBulkRequest ? bulk_requests : small_requests, limits, std::move(h),
@@ -357,6 +390,14 @@ struct DdsServer::Impl {
   template <typename Act>
   void ServeAction(typename edge::ActionEndpoint<Act>::Handler handler) {
     if (!first_error.ok()) return;
+    if constexpr (Act::kRole != wire::Role::kFleet) {
+      handler = [&access = service->access(), inner = std::move(handler)](
+                    const typename Act::Goal& goal, const Caller& caller, const auto& progress,
+                    const auto& canceled) -> Result<typename Act::Final> {
+        HIMM_RETURN_IF_ERROR(Permit<Act>(access, caller, goal));
+        return inner(goal, caller, progress, canceled);
+      };
+    }
     auto ep = std::make_unique<edge::ActionEndpoint<Act>>(
         edge, Act::kBulkGoal ? bulk_requests : small_requests, small_requests, feedback_qos,
         status_qos, std::move(handler));
@@ -372,29 +413,19 @@ struct DdsServer::Impl {
 Status DdsServer::Impl::ServeAll() {
   using namespace himm::wire;  // NOLINT: the service declarations
   MemoryService& m = *service;
-  const AccessPolicy& access = m.access();
-  Serve<BeginEpisodeService>([&](const Episode& e, const CallContext& c) -> Result<BeginResult> {
-    HIMM_RETURN_IF_ERROR(access.MayBegin(c.caller, e));
-    return m.BeginEpisode(e);
-  });
-  Serve<EndEpisodeService>([&](const EndEpisodeQuery& q, const CallContext& c) -> Result<bool> {
-    HIMM_RETURN_IF_ERROR(access.MayWrite(c.caller, EndEpisodeService::kName, q.episode_id));
-    return m.EndEpisode(q.episode_id, q.end_ns, q.outcome);
-  });
+  // Who may call each service is its row's role (wire::Role), checked by Serve.
+  Serve<BeginEpisodeService>(&MemoryService::BeginEpisode);
+  Serve<EndEpisodeService>(
+      [&m](const EndEpisodeQuery& q) { return m.EndEpisode(q.episode_id, q.end_ns, q.outcome); });
   Serve<GetEpisodeService>(&MemoryService::GetEpisode);
   Serve<ListEpisodesService>(&MemoryService::ListEpisodes);
-  Serve<DeleteEpisodeService>([&](const EpisodeId& id, const CallContext& c) -> Result<Count> {
-    HIMM_RETURN_IF_ERROR(access.MayAdminister(c.caller, DeleteEpisodeService::kName));
+  Serve<DeleteEpisodeService>([&m](const EpisodeId& id, const CallContext& c) -> Result<Count> {
     HIMM_ASSIGN_OR_RETURN(Count n, m.DeleteEpisode(id));
     spdlog::info("event=episode_deleted episode={} observations={} client={} identity=\"{}\"", id,
                  n, c.client_id, c.caller.ToString());
     return n;
   });
-  Serve<IngestObservationService>([&](const Observation& o,
-                                      const CallContext& c) -> Result<IngestResult> {
-    HIMM_RETURN_IF_ERROR(access.MayWrite(c.caller, IngestObservationService::kName, o.episode_id));
-    return m.IngestObservation(o);
-  });
+  Serve<IngestObservationService>(&MemoryService::IngestObservation);
   Serve<GetObservationService>([&m](const ObservationQuery& q) {
     return m.GetObservation(q.episode_id, q.step, q.include_images, q.at_or_after);
   });
@@ -415,16 +446,11 @@ Status DdsServer::Impl::ServeAll() {
   Serve<QueryRegionsService>(&MemoryService::QueryRegions);
   Serve<RecallService>(&MemoryService::Recall);
   Serve<PruneFrontiersService>(&MemoryService::PruneFrontiers);
-  Serve<ExtractRulesService>(
-      [&](const EpisodeId& id, const CallContext& c) -> Result<ExtractionResult> {
-        HIMM_RETURN_IF_ERROR(access.MayAdminister(c.caller, ExtractRulesService::kName));
-        return m.ExtractRules(id);
-      });
+  Serve<ExtractRulesService>(&MemoryService::ExtractRules);
   Serve<QueryRulesService>(&MemoryService::QueryRules);
   Serve<ListRulesService>([&m](const RuleFilter& f) { return m.ListRules(f.category, f.key); });
   Serve<GetRuleService>(&MemoryService::GetRule);
-  Serve<DeleteRuleService>([&](const wire::RuleId& id, const CallContext& c) -> Result<Deleted> {
-    HIMM_RETURN_IF_ERROR(access.MayAdminister(c.caller, DeleteRuleService::kName));
+  Serve<DeleteRuleService>([&m](const wire::RuleId& id, const CallContext& c) -> Result<Deleted> {
     HIMM_ASSIGN_OR_RETURN(Deleted deleted, m.DeleteRule(id));
     if (deleted) {
       spdlog::info("event=rule_deleted rule={} client={} identity=\"{}\"", id, c.client_id,
@@ -432,28 +458,19 @@ Status DdsServer::Impl::ServeAll() {
     }
     return deleted;
   });
-  Serve<ImportRulesService>([&](const Rules& rules, const CallContext& c) -> Result<ImportResult> {
-    HIMM_RETURN_IF_ERROR(access.MayAdminister(c.caller, ImportRulesService::kName));
+  Serve<ImportRulesService>([&m](const Rules& rules) -> Result<ImportResult> {
     HIMM_ASSIGN_OR_RETURN(Count added, m.ImportRules(rules));
     return ImportResult{added, static_cast<Count>(rules.size()) - added};
   });
-  Serve<BackupDatabaseService>(
-      [&](const BackupPath& path, const CallContext& c) -> Result<BackupResult> {
-        HIMM_RETURN_IF_ERROR(access.MayAdminister(c.caller, BackupDatabaseService::kName));
-        return m.BackupDatabase(path);
+  Serve<BackupDatabaseService>(&MemoryService::BackupDatabase);
+  ServeAction<DistillRulesAction>(
+      [&m](const DistillGoal& goal, const Caller&, const auto& progress, const auto& canceled) {
+        return m.DistillRules(goal, progress, canceled);
       });
-  ServeAction<DistillRulesAction>([&](const DistillGoal& goal, const Caller& caller,
-                                      const auto& progress,
-                                      const auto& canceled) -> Result<DistillResult> {
-    HIMM_RETURN_IF_ERROR(access.MayAdminister(caller, DistillRulesAction::kName));
-    return m.DistillRules(goal, progress, canceled);
-  });
-  ServeAction<ImportRuleSetAction>([&](const Rules& rules, const Caller& caller,
-                                       const auto& progress,
-                                       const auto& canceled) -> Result<ImportProgress> {
-    HIMM_RETURN_IF_ERROR(access.MayAdminister(caller, ImportRuleSetAction::kName));
-    return m.ImportRuleSet(rules, progress, canceled);
-  });
+  ServeAction<ImportRuleSetAction>(
+      [&m](const Rules& rules, const Caller&, const auto& progress, const auto& canceled) {
+        return m.ImportRuleSet(rules, progress, canceled);
+      });
   constexpr size_t kServed = std::tuple_size_v<AllServices> + std::tuple_size_v<AllActions>;
   if (first_error.ok() && endpoints.size() != kServed) {
     return Status::Internal("the service table serves " + std::to_string(endpoints.size()) +

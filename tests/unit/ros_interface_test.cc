@@ -180,8 +180,9 @@ TEST_F(RosInterfaceTest, EveryIdlStructHasARosCounterpart) {
 }
 
 // deploy/security/roles.txt, from which himm-keystore grants topics, names every service
-// once; the admin-only services are exactly the destructive and bulk ones.
-TEST(SecurityRolesTest, EveryServiceHasItsRoles) {
+// once, with the roles of its row (wire::Role): admins alone for kAdmin, robots and admins
+// for the rest.
+TEST(SecurityRolesTest, EveryServiceHasTheRolesOfItsRow) {
   std::ifstream in(fs::path(HIMM_SOURCE_DIR) / "deploy/security/roles.txt");
   ASSERT_TRUE(in) << "deploy/security/roles.txt is missing";
   std::map<std::string, std::string> roles;
@@ -193,28 +194,30 @@ TEST(SecurityRolesTest, EveryServiceHasItsRoles) {
     while (words >> role) all += (all.empty() ? "" : " ") + role;
     EXPECT_TRUE(roles.emplace(service, all).second) << service << " is listed twice";
   }
-  std::vector<std::string> names;
-  std::apply([&](auto... svc) { (names.emplace_back(decltype(svc)::kName), ...); },
-             wire::AllServices{});
-  std::vector<std::string> admin_only = {"delete_episode", "extract_rules", "delete_rule",
-                                         "import_rules", "backup_database"};
+  auto granted = [](wire::Role r) { return r == wire::Role::kAdmin ? "admin" : "robot admin"; };
+  std::map<std::string, std::string> rows;
+  std::apply(
+      [&](auto... svc) {
+        ((rows[std::string(decltype(svc)::kName)] = granted(decltype(svc)::kRole)), ...);
+      },
+      wire::AllServices{});
   // An action's three services; the keystore grants its feedback and status topics with
   // send_goal.
   std::apply(
       [&](auto... act) {
-        for (const std::string_view action : {decltype(act)::kName...}) {
+        auto add = [&](std::string_view action, wire::Role role) {
           for (const char* part : {"send_goal", "get_result", "cancel_goal"}) {
-            names.push_back(wire::ActionService(action, part));
-            admin_only.push_back(names.back());
+            rows[wire::ActionService(action, part)] = granted(role);
           }
-        }
+        };
+        (add(decltype(act)::kName, decltype(act)::kRole), ...);
       },
       wire::AllActions{});
-  EXPECT_EQ(roles.size(), names.size());
-  for (const std::string& name : names) {
-    ASSERT_TRUE(roles.count(name)) << name << " has no roles in deploy/security/roles.txt";
-    const bool admin = std::find(admin_only.begin(), admin_only.end(), name) != admin_only.end();
-    EXPECT_EQ(roles[name], admin ? "admin" : "robot admin") << name;
+  EXPECT_EQ(roles, rows);
+  // What deletes, imports or copies the whole memory is an admin's alone.
+  for (const char* admin :
+       {"delete_episode", "extract_rules", "delete_rule", "import_rules", "backup_database"}) {
+    EXPECT_EQ(rows[admin], "admin") << admin;
   }
 }
 

@@ -66,7 +66,7 @@ using CancelResponseType = action_msgs::srv::CancelGoal_ResponsePubSubType;
 using StatusArray = action_msgs::msg::GoalStatusArray;
 using StatusArrayType = action_msgs::msg::GoalStatusArrayPubSubType;
 
-#define HIMM_WIRE_ACTION(Name, ros_name, bulk, GoalT, ProgressT, FinalT)                  \
+#define HIMM_WIRE_ACTION(Name, ros_name, bulk, role, GoalT, ProgressT, FinalT)            \
   struct Name##Action {                                                                   \
     using SendGoalRequest = himm_msgs::action::Name##_SendGoal_Request;                   \
     using SendGoalRequestType = himm_msgs::action::Name##_SendGoal_RequestPubSubType;     \
@@ -86,6 +86,7 @@ using StatusArrayType = action_msgs::msg::GoalStatusArrayPubSubType;
     using Final = FinalT;                                                                 \
     static constexpr std::string_view kName = ros_name;                                   \
     static constexpr bool kBulkGoal = bulk;                                               \
+    static constexpr Role kRole = Role::role;                                             \
     /* The result's status is the edge's; these fill and read the rest. */                \
     static void Encode(const Goal& in, WireGoal* out);                                    \
     static Result<Goal> Decode(const WireGoal& in);                                       \
@@ -95,9 +96,11 @@ using StatusArrayType = action_msgs::msg::GoalStatusArrayPubSubType;
     static Result<Final> Decode(const WireResult& in);                                    \
   }
 
-// Name, ROS 2 name, bulk goal, Goal, Progress (feedback), Final (result).
-HIMM_WIRE_ACTION(DistillRules, "distill_rules", false, DistillGoal, DistillProgress, DistillResult);
-HIMM_WIRE_ACTION(ImportRuleSet, "import_rule_set", true, Rules, ImportProgress, ImportProgress);
+// Name, ROS 2 name, bulk goal, role (services.h), Goal, Progress (feedback), Final (result).
+HIMM_WIRE_ACTION(DistillRules, "distill_rules", false, kAdmin, DistillGoal, DistillProgress,
+                 DistillResult);
+HIMM_WIRE_ACTION(ImportRuleSet, "import_rule_set", true, kAdmin, Rules, ImportProgress,
+                 ImportProgress);
 
 #undef HIMM_WIRE_ACTION
 
