@@ -155,6 +155,19 @@ foreach(dir common client client/agent server sim)
   set_tests_properties(PublicHeaders.${name} PROPERTIES LABELS headers)
 endforeach()
 
+# Exactly the headers the SDK installs: each alone, and all of them closed (no himm header
+# outside the set).
+set(sdk_headers)
+foreach(header IN LISTS HIMM_SDK_HEADERS)
+  list(APPEND sdk_headers ${PROJECT_SOURCE_DIR}/${header})
+endforeach()
+add_test(NAME PublicHeaders.sdk
+         COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER} "-DINCLUDES=${himm_header_includes}"
+                 "-DHEADERS=${sdk_headers}" -DCLOSED=ON
+                 "-DSTRICT=${PROJECT_SOURCE_DIR}/client/include/himm/client/client.h;${PROJECT_SOURCE_DIR}/idl/include/himm/wire/dds_options.h"
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_headers.cmake)
+set_tests_properties(PublicHeaders.sdk PROPERTIES LABELS headers)
+
 # The SDK: installed into an empty prefix, the out-of-tree example built against it alone
 # (find_package, shared and static, and pkg-config) and run against the installed himmd.
 add_test(NAME SdkTest.AnOutOfTreeRobotBuildsAgainstTheInstalledSdkAndRuns

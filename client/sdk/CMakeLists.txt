@@ -69,14 +69,31 @@ install(TARGETS himm_client_shared himm_agent_shared EXPORT himmTargets
 install(EXPORT himmTargets NAMESPACE himm:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/himm
         COMPONENT dev)
 
-# Public headers: the client, the agent, the common model, and the DDS option structs (not
-# himm/wire/dds.h, which is Fast DDS's side of the edge).
-install(DIRECTORY ${PROJECT_SOURCE_DIR}/client/include/himm/client
-                  ${PROJECT_SOURCE_DIR}/client/agent/include/himm/agent
-                  ${PROJECT_SOURCE_DIR}/common/include/himm/common
-        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/himm COMPONENT dev)
-install(FILES ${PROJECT_SOURCE_DIR}/idl/include/himm/wire/dds_options.h
-        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/himm/wire COMPONENT dev)
+# The public headers, and only they (docs/sdk.md lists them): the client, the agent, the
+# domain model they speak (types, service DTOs, Status/Result, Clock, labels, the occupancy
+# map), the recorded-episode reader and the DDS option structs. The rest of himm/common
+# (codecs, validation, files, processes, metrics) stays private, and so does Fast DDS's side
+# of the edge (himm/wire/dds.h). PublicHeaders.sdk checks that each stands alone and that
+# they include nothing outside the set.
+set(HIMM_SDK_HEADERS
+    client/include/himm/client/client.h
+    client/include/himm/client/rule_validation.h
+    client/agent/include/himm/agent/agent.h
+    client/agent/include/himm/agent/robot.h
+    common/include/himm/common/clock.h
+    common/include/himm/common/episode_format.h
+    common/include/himm/common/labels.h
+    common/include/himm/common/occupancy_map.h
+    common/include/himm/common/service_types.h
+    common/include/himm/common/status.h
+    common/include/himm/common/types.h
+    idl/include/himm/wire/dds_options.h
+    CACHE INTERNAL "the SDK's installed headers, relative to the source tree")
+foreach(header IN LISTS HIMM_SDK_HEADERS)
+  string(REGEX REPLACE "^.*/include/(himm/[^/]+)/[^/]+$" "\\1" dir "${header}")
+  install(FILES ${PROJECT_SOURCE_DIR}/${header}
+          DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/${dir} COMPONENT dev)
+endforeach()
 
 include(CMakePackageConfigHelpers)
 configure_package_config_file(himmConfig.cmake.in "${CMAKE_CURRENT_BINARY_DIR}/himmConfig.cmake"

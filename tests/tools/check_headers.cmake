@@ -3,7 +3,11 @@
 # generated IDL types. Headers in STRICT must also need nothing beyond the standard library,
 # Eigen and himm's own headers (what a robot program linking libhimm_client sees).
 #
-# cmake -DCXX=... -DINCLUDES="dir;..." -DHEADERS="file;..." -DSTRICT="file;..." -P check_headers.cmake
+# With CLOSED=ON, every himm header they pull in must be one of HEADERS too (an installed set
+# that needs nothing it does not install).
+#
+# cmake -DCXX=... -DINCLUDES="dir;..." -DHEADERS="file;..." -DSTRICT="file;..." [-DCLOSED=ON]
+#       -P check_headers.cmake
 cmake_minimum_required(VERSION 3.25)
 set(forbidden "/fastdds/|/fastrtps/|/fastcdr/|/himm_msgs/")
 set(strict_forbidden "${forbidden}|/opencv4/|/nlohmann/|/yaml-cpp/|/spdlog/")
@@ -31,6 +35,15 @@ foreach(header IN LISTS HEADERS)
     set(pattern "${strict_forbidden}")
   endif()
   string(REGEX MATCHALL "[^ \\\\\n]*(${pattern})[^ \\\\\n]*" bad "${deps}")
+  if(CLOSED)
+    string(REGEX MATCHALL "[^ \\\\\n]*/include/himm/[^ \\\\\n]*\\.h" used "${deps}")
+    foreach(dep IN LISTS used)
+      get_filename_component(dep "${dep}" REALPATH)
+      if(NOT dep IN_LIST HEADERS AND NOT dep STREQUAL header)
+        list(APPEND bad "${dep} (not in the set)")
+      endif()
+    endforeach()
+  endif()
   if(bad)
     list(GET bad 0 first)
     message(SEND_ERROR "${header} needs ${first}")

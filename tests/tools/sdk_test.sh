@@ -28,6 +28,10 @@ for f in bin/himmd bin/himmctl bin/himm-sim bin/himm-keystore include/himm/clien
   [ -e "$prefix/$f" ] || fail "not installed: $f"
 done
 [ ! -e "$prefix/include/himm/wire/dds.h" ] || fail "Fast DDS's side of the edge was installed"
+for f in common/child_process.h common/durable_file.h common/health.h common/metrics.h \
+         common/validation.h common/image_codec.h; do
+  [ ! -e "$prefix/include/himm/$f" ] || fail "an internal header was installed: $f"
+done
 # The example is built from a copy: nothing of the source or build tree is on its paths.
 cp -r "$source/examples/robot_client" "$work/src"
 

@@ -25,6 +25,7 @@
 #include "himm/common/service_types.h"
 #include "himm/common/types.h"
 #include "himm/server/decomposition.h"
+#include "himm/server/store_types.h"
 
 namespace himm::server {
 
