@@ -128,6 +128,55 @@ Result<Embedding> ParseEmbedding(const json* j, const std::string& where) {
   return e;
 }
 
+// episode.json's "episode": the metadata, the outcome and the ground truth.
+Result<Episode> ParseEpisode(const json& j) {
+  Fields f(j, "episode.json.episode");
+  Episode e;
+  HIMM_ASSIGN_OR_RETURN(e.episode_id, f.Get<std::string>("episode_id", std::string()));
+  HIMM_ASSIGN_OR_RETURN(e.environment_id, f.Get<std::string>("environment_id"));
+  HIMM_ASSIGN_OR_RETURN(e.robot_id, f.Get<std::string>("robot_id"));
+  const ValidationLimits limits;
+  for (const auto& [id, name] : {std::pair{&e.episode_id, "episode_id"},
+                                 {&e.environment_id, "environment_id"},
+                                 {&e.robot_id, "robot_id"}}) {
+    if (id->empty() && id == &e.episode_id) continue;  // himmd names it
+    HIMM_RETURN_IF_ERROR(ValidateId(*id, f.Path(name), limits));
+  }
+  HIMM_ASSIGN_OR_RETURN(std::string kind, f.Get<std::string>("task_kind", std::string("free")));
+  HIMM_ASSIGN_OR_RETURN(e.task_kind, ParseTaskKind(kind));
+  HIMM_ASSIGN_OR_RETURN(e.instruction, f.Get<std::string>("instruction", std::string()));
+  HIMM_ASSIGN_OR_RETURN(e.category, f.Get<std::string>("category", std::string()));
+  HIMM_ASSIGN_OR_RETURN(std::string split, f.Get<std::string>("split", std::string("live")));
+  HIMM_ASSIGN_OR_RETURN(e.split, ParseSplit(split));
+  HIMM_ASSIGN_OR_RETURN(e.start_ns, f.Get<int64_t>("start_ns", int64_t{0}));
+  HIMM_ASSIGN_OR_RETURN(e.end_ns, f.Get<int64_t>("end_ns", int64_t{0}));
+  if (const json* oj = f.Child("outcome")) {
+    Fields of(*oj, f.Path("outcome"));
+    // true or false as judged; absent or null: unknown.
+    if (of.Child("success")) {
+      HIMM_ASSIGN_OR_RETURN(bool success, of.Get<bool>("success"));
+      e.outcome.success = success ? Success::kYes : Success::kNo;
+    }
+    HIMM_ASSIGN_OR_RETURN(e.outcome.reported_done, of.Get<bool>("reported_done", false));
+    HIMM_ASSIGN_OR_RETURN(e.outcome.answer, of.Get<std::string>("answer", std::string()));
+    HIMM_ASSIGN_OR_RETURN(e.outcome.path_length, of.Get<double>("path_length", 0.0));
+  }
+  if (const json* gj = f.Child("ground_truth")) {
+    Fields gf(*gj, f.Path("ground_truth"));
+    HIMM_ASSIGN_OR_RETURN(e.ground_truth_answer, gf.Get<std::string>("answer", std::string()));
+    if (const json* tj = gf.Child("trajectory")) {
+      if (!tj->is_array())
+        return Status::InvalidArgument(gf.Path("trajectory") + " must be an array");
+      for (size_t i = 0; i < tj->size(); ++i) {
+        HIMM_ASSIGN_OR_RETURN(auto p,
+                              ParseVec((*tj)[i], gf.Path("trajectory[" + std::to_string(i) + "]")));
+        e.ground_truth_trajectory.push_back(p);
+      }
+    }
+  }
+  return e;
+}
+
 }  // namespace
 
 Result<std::vector<uint8_t>> ReadRecordingFile(const fs::path& dir, const std::string& relative,
@@ -221,50 +270,7 @@ Result<std::unique_ptr<EpisodeReader>> EpisodeReader::Open(const fs::path& dir) 
   }
   const json* ej = top.Child("episode");
   if (!ej) return Status::InvalidArgument("episode.json.episode is missing");
-  Fields f(*ej, "episode.json.episode");
-  Episode& e = impl->episode;
-  HIMM_ASSIGN_OR_RETURN(e.episode_id, f.Get<std::string>("episode_id", std::string()));
-  HIMM_ASSIGN_OR_RETURN(e.environment_id, f.Get<std::string>("environment_id"));
-  HIMM_ASSIGN_OR_RETURN(e.robot_id, f.Get<std::string>("robot_id"));
-  const ValidationLimits limits;
-  for (const auto& [id, name] : {std::pair{&e.episode_id, "episode_id"},
-                                 {&e.environment_id, "environment_id"},
-                                 {&e.robot_id, "robot_id"}}) {
-    if (id->empty() && id == &e.episode_id) continue;  // himmd names it
-    HIMM_RETURN_IF_ERROR(ValidateId(*id, f.Path(name), limits));
-  }
-  HIMM_ASSIGN_OR_RETURN(std::string kind, f.Get<std::string>("task_kind", std::string("free")));
-  HIMM_ASSIGN_OR_RETURN(e.task_kind, ParseTaskKind(kind));
-  HIMM_ASSIGN_OR_RETURN(e.instruction, f.Get<std::string>("instruction", std::string()));
-  HIMM_ASSIGN_OR_RETURN(e.category, f.Get<std::string>("category", std::string()));
-  HIMM_ASSIGN_OR_RETURN(std::string split, f.Get<std::string>("split", std::string("live")));
-  HIMM_ASSIGN_OR_RETURN(e.split, ParseSplit(split));
-  HIMM_ASSIGN_OR_RETURN(e.start_ns, f.Get<int64_t>("start_ns", int64_t{0}));
-  HIMM_ASSIGN_OR_RETURN(e.end_ns, f.Get<int64_t>("end_ns", int64_t{0}));
-  if (const json* oj = f.Child("outcome")) {
-    Fields of(*oj, f.Path("outcome"));
-    // true or false as judged; absent or null: unknown.
-    if (of.Child("success")) {
-      HIMM_ASSIGN_OR_RETURN(bool success, of.Get<bool>("success"));
-      e.outcome.success = success ? Success::kYes : Success::kNo;
-    }
-    HIMM_ASSIGN_OR_RETURN(e.outcome.reported_done, of.Get<bool>("reported_done", false));
-    HIMM_ASSIGN_OR_RETURN(e.outcome.answer, of.Get<std::string>("answer", std::string()));
-    HIMM_ASSIGN_OR_RETURN(e.outcome.path_length, of.Get<double>("path_length", 0.0));
-  }
-  if (const json* gj = f.Child("ground_truth")) {
-    Fields gf(*gj, f.Path("ground_truth"));
-    HIMM_ASSIGN_OR_RETURN(e.ground_truth_answer, gf.Get<std::string>("answer", std::string()));
-    if (const json* tj = gf.Child("trajectory")) {
-      if (!tj->is_array())
-        return Status::InvalidArgument(gf.Path("trajectory") + " must be an array");
-      for (size_t i = 0; i < tj->size(); ++i) {
-        HIMM_ASSIGN_OR_RETURN(auto p,
-                              ParseVec((*tj)[i], gf.Path("trajectory[" + std::to_string(i) + "]")));
-        e.ground_truth_trajectory.push_back(p);
-      }
-    }
-  }
+  HIMM_ASSIGN_OR_RETURN(impl->episode, ParseEpisode(*ej));
   if (const json* kj = top.Child("intrinsics")) {
     HIMM_ASSIGN_OR_RETURN(impl->default_intrinsics,
                           ParseIntrinsics(*kj, "episode.json.intrinsics"));

@@ -429,22 +429,8 @@ double OccupancyMap::RenderScale(const RenderOptions& o) const {
   return fit >= 1 ? std::floor(fit) : fit;
 }
 
-cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
-  const double s = RenderScale(o);
-  const int si = std::max(1, static_cast<int>(s));  // sizes of what is drawn on the map
-  const cv::Rect window = RenderWindow(o);
-  constexpr int kPanel = 190;  // the legend's width
-  if (window.empty()) {
-    cv::Mat img(std::max(120, 16 * si), std::max(200, 16 * si), CV_8UC3, kUnknownColour);
-    Label(img, "nothing seen yet", {10, 30}, kInk, 0.5);
-    return img;
-  }
-  const int map_w = std::max(1, static_cast<int>(window.width * s));
-  const int map_h = std::max(1, static_cast<int>(window.height * s));
-  const int legend_h = o.legend ? 400 : 0;  // at most; cropped to what it holds
-  cv::Mat img(std::max(map_h, legend_h), map_w + (o.legend ? kPanel : 0), CV_8UC3,
-              cv::Scalar(255, 255, 255));
-  cv::Mat map = img(cv::Rect(0, 0, map_w, map_h));
+void OccupancyMap::DrawCells(cv::Mat& map, const cv::Rect& window, double s) const {
+  const int map_w = map.cols, map_h = map.rows;
   // Each pixel shows the cell under its corner: s pixels a cell, or one cell in 1/s.
   std::vector<int> column_cell(static_cast<size_t>(map_w));
   for (int c = 0; c < map_w; ++c) {
@@ -476,6 +462,13 @@ cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
       out[c] = colour;
     }
   }
+}
+
+bool OccupancyMap::DrawOverlays(cv::Mat& map, const RenderOptions& o, const cv::Rect& window,
+                                double s) const {
+  const int si = std::max(1, static_cast<int>(s));
+  const int map_w = map.cols, map_h = map.rows;
+  bool any_pruned = false;
   auto pixel = [&](const Eigen::Vector2d& xy) {
     const Eigen::Vector2d g = (xy - origin_) / options_.cell_size;
     return cv::Point(static_cast<int>((g.x() - window.x) * s),
@@ -497,7 +490,6 @@ cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
     for (const Pose& p : trajectory_) draw_pose(p, kTrajectoryColour, std::max(2, si / 2));
   }
   for (const Pose& p : o.highlighted) draw_pose(p, kHighlightColour, std::max(3, si));
-  bool any_pruned = false;
   if (o.frontiers) {
     for (const Frontier& f : frontiers_) {
       const cv::Point p = pixel(f.point);
@@ -532,10 +524,12 @@ cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
     cv::drawMarker(map, origin, kInk, cv::MARKER_CROSS, 10, 1, cv::LINE_AA);
     Label(map, "(0, 0)", origin + cv::Point(4, -4), kInk, 0.4);
   }
-  if (!o.legend) return img;
+  return any_pruned;
+}
 
-  // The legend panel.
-  const int x = map_w + 12;
+int OccupancyMap::DrawLegend(cv::Mat& img, const RenderOptions& o, int x, bool any_pruned,
+                             double s) const {
+  constexpr int kPanel = 190;
   int y = 22;
   Label(img, "legend", {x, y}, kInk, 0.55);
   auto swatch = [&](const cv::Scalar& colour, const std::string& name) {
@@ -601,6 +595,29 @@ cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
   char cell[48];
   std::snprintf(cell, sizeof cell, "cell %.2f m, north up", options_.cell_size);
   Label(img, cell, {x, y}, kInk, 0.4);
+  return y;
+}
+
+cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
+  const double s = RenderScale(o);
+  const int si = std::max(1, static_cast<int>(s));  // sizes of what is drawn on the map
+  const cv::Rect window = RenderWindow(o);
+  constexpr int kPanel = 190;  // the legend's width
+  if (window.empty()) {
+    cv::Mat img(std::max(120, 16 * si), std::max(200, 16 * si), CV_8UC3, kUnknownColour);
+    Label(img, "nothing seen yet", {10, 30}, kInk, 0.5);
+    return img;
+  }
+  const int map_w = std::max(1, static_cast<int>(window.width * s));
+  const int map_h = std::max(1, static_cast<int>(window.height * s));
+  const int legend_h = o.legend ? 400 : 0;  // at most; cropped to what it holds
+  cv::Mat img(std::max(map_h, legend_h), map_w + (o.legend ? kPanel : 0), CV_8UC3,
+              cv::Scalar(255, 255, 255));
+  cv::Mat map = img(cv::Rect(0, 0, map_w, map_h));
+  DrawCells(map, window, s);
+  const bool any_pruned = DrawOverlays(map, o, window, s);
+  if (!o.legend) return img;
+  const int y = DrawLegend(img, o, map_w + 12, any_pruned, s);
   // As tall as the map or the legend, whichever is taller.
   return img.rowRange(0, std::min(img.rows, std::max(map_h, y + 12))).clone();
 }

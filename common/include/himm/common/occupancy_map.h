@@ -138,6 +138,13 @@ class OccupancyMap {
                                           const MapOptions& base = {});
 
  private:
+  // Render's parts: the cells of `window` at `s` pixels a cell; the trajectory, poses,
+  // frontiers, marks and origin over them (true when a pruned frontier was drawn); the legend
+  // panel at column `x` (the row below its last line).
+  void DrawCells(cv::Mat& map, const cv::Rect& window, double s) const;
+  bool DrawOverlays(cv::Mat& map, const RenderOptions& o, const cv::Rect& window, double s) const;
+  int DrawLegend(cv::Mat& img, const RenderOptions& o, int x, bool any_pruned, double s) const;
+
   cv::Point CellOf(const Eigen::Vector2d& xy) const;  // may lie outside the grid
   Eigen::Vector2d CentreOf(const cv::Point& cell) const;
   // Grows the grid to hold the box [lo, hi]; OUT_OF_RANGE (nothing changed) when it would
