@@ -223,34 +223,35 @@ Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& k, const cv::
   return Status::Ok();
 }
 
-void OccupancyMap::UpdateFrontiers() {
-  if (trajectory_.empty()) return;
-  const uint8_t kFree = Byte(CellState::kFree);
-  // Unknown space that leads somewhere: regions touching the grid's edge or large enough.
-  cv::Mat open_unknown;
-  {
-    cv::Mat unknown = cells_ == Byte(CellState::kUnknown);
-    cv::Mat labels, stats, centroids;
-    const int n = cv::connectedComponentsWithStats(unknown, labels, stats, centroids, 4, CV_32S);
-    const double min_cells =
-        options_.min_unknown_region / (options_.cell_size * options_.cell_size);
-    std::vector<uint8_t> open(static_cast<size_t>(n), 0);
-    for (int label = 1; label < n; ++label) {
-      const int x = stats.at<int>(label, cv::CC_STAT_LEFT),
-                y = stats.at<int>(label, cv::CC_STAT_TOP);
-      const bool edge = x == 0 || y == 0 ||
-                        x + stats.at<int>(label, cv::CC_STAT_WIDTH) == cells_.cols ||
-                        y + stats.at<int>(label, cv::CC_STAT_HEIGHT) == cells_.rows;
-      open[static_cast<size_t>(label)] =
-          edge || stats.at<int>(label, cv::CC_STAT_AREA) >= min_cells;
-    }
-    open_unknown = cv::Mat::zeros(cells_.size(), CV_8UC1);
-    for (int y = 0; y < cells_.rows; ++y) {
-      for (int x = 0; x < cells_.cols; ++x) {
-        open_unknown.at<uint8_t>(y, x) = open[static_cast<size_t>(labels.at<int>(y, x))];
-      }
+// Unknown space that leads somewhere: regions touching the grid's edge or large enough, 1
+// in the mask returned.
+cv::Mat OccupancyMap::OpenUnknown() const {
+  cv::Mat unknown = cells_ == Byte(CellState::kUnknown);
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(unknown, labels, stats, centroids, 4, CV_32S);
+  const double min_cells = options_.min_unknown_region / (options_.cell_size * options_.cell_size);
+  std::vector<uint8_t> open(static_cast<size_t>(n), 0);
+  for (int label = 1; label < n; ++label) {
+    const int x = stats.at<int>(label, cv::CC_STAT_LEFT), y = stats.at<int>(label, cv::CC_STAT_TOP);
+    const bool edge = x == 0 || y == 0 ||
+                      x + stats.at<int>(label, cv::CC_STAT_WIDTH) == cells_.cols ||
+                      y + stats.at<int>(label, cv::CC_STAT_HEIGHT) == cells_.rows;
+    open[static_cast<size_t>(label)] = edge || stats.at<int>(label, cv::CC_STAT_AREA) >= min_cells;
+  }
+  cv::Mat open_unknown = cv::Mat::zeros(cells_.size(), CV_8UC1);
+  for (int y = 0; y < cells_.rows; ++y) {
+    for (int x = 0; x < cells_.cols; ++x) {
+      open_unknown.at<uint8_t>(y, x) = open[static_cast<size_t>(labels.at<int>(y, x))];
     }
   }
+  return open_unknown;
+}
+
+// The frontiers of the current map: clusters of free cells beside open unknown space, each at
+// its cell nearest the cluster's centroid that the robot can reach from where it is now;
+// without ids.
+std::vector<Frontier> OccupancyMap::FindFrontiers(const cv::Mat& open_unknown) const {
+  const uint8_t kFree = Byte(CellState::kFree);
   cv::Mat frontier = cv::Mat::zeros(cells_.size(), CV_8UC1);
   for (int y = 1; y + 1 < cells_.rows; ++y) {
     for (int x = 1; x + 1 < cells_.cols; ++x) {
@@ -298,7 +299,12 @@ void OccupancyMap::UpdateFrontiers() {
     found.push_back(f);
   }
 
-  // Keep ids: greedily pair each new frontier with the nearest unclaimed old one.
+  return found;
+}
+
+// Gives `found` ids: each keeps the id of the nearest unclaimed old frontier within
+// frontier_match_distance (greedily, nearest pairs first), the others new ones.
+void OccupancyMap::KeepFrontierIds(std::vector<Frontier>& found) {
   std::vector<std::tuple<double, size_t, size_t>> pairs;
   for (size_t i = 0; i < found.size(); ++i) {
     for (size_t j = 0; j < frontiers_.size(); ++j) {
@@ -316,6 +322,12 @@ void OccupancyMap::UpdateFrontiers() {
   for (size_t i = 0; i < found.size(); ++i) {
     if (!new_done[i]) found[i].id = next_frontier_id_++;
   }
+}
+
+void OccupancyMap::UpdateFrontiers() {
+  if (trajectory_.empty()) return;
+  std::vector<Frontier> found = FindFrontiers(OpenUnknown());
+  KeepFrontierIds(found);
   std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) { return a.id < b.id; });
   frontiers_ = std::move(found);
 }

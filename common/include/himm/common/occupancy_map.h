@@ -144,6 +144,10 @@ class OccupancyMap {
   void DrawCells(cv::Mat& map, const cv::Rect& window, double s) const;
   bool DrawOverlays(cv::Mat& map, const RenderOptions& o, const cv::Rect& window, double s) const;
   int DrawLegend(cv::Mat& img, const RenderOptions& o, int x, bool any_pruned, double s) const;
+  // UpdateFrontiers' parts: the open unknown space, the frontiers beside it, their ids.
+  cv::Mat OpenUnknown() const;
+  std::vector<Frontier> FindFrontiers(const cv::Mat& open_unknown) const;
+  void KeepFrontierIds(std::vector<Frontier>& found);
 
   cv::Point CellOf(const Eigen::Vector2d& xy) const;  // may lie outside the grid
   Eigen::Vector2d CentreOf(const cv::Point& cell) const;
