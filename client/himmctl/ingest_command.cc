@@ -56,6 +56,51 @@ Status CheckRecording(const EpisodeReader& reader, const Episode& episode, bool 
   return Status::Ok();
 }
 
+// What streaming a recording's steps did.
+struct Streamed {
+  size_t done = 0, stored = 0, duplicates = 0;  // answered; of them new, already stored
+  double seconds = 0;
+  Status failure;  // the first step refused (or unreadable); the rest were not sent
+};
+
+// Sends every step of `reader` as episode `id`, `window` in flight at once, with a progress
+// bar unless `quiet`; stops sending at the first failure.
+Streamed StreamSteps(const EpisodeReader& reader, client::Client& client, const std::string& id,
+                     client::CallOptions call, size_t window, bool quiet) {
+  const size_t total = reader.step_count();
+  Progress progress("ingest " + id, total);
+  Streamed out;
+  const int64_t start = SystemClock().MonotonicNs();
+  std::deque<std::pair<uint32_t, std::future<Result<IngestResult>>>> inflight;
+  auto settle_one = [&] {
+    auto [step, fut] = std::move(inflight.front());
+    inflight.pop_front();
+    auto r = fut.get();
+    if (!r.ok()) {
+      if (out.failure.ok()) out.failure = r.status().WithContext("step " + std::to_string(step));
+    } else {
+      (r->duplicate ? out.duplicates : out.stored)++;
+    }
+    ++out.done;
+    if (!quiet) progress.Update(out.done);
+  };
+  for (size_t i = 0; i < total && out.failure.ok(); ++i) {
+    auto obs = reader.LoadStep(i);
+    if (!obs.ok()) {
+      out.failure = obs.status();
+      break;
+    }
+    obs->episode_id = id;
+    const uint32_t step = obs->step;
+    while (inflight.size() >= window) settle_one();
+    inflight.emplace_back(step, client.IngestAsync(*obs, call));
+  }
+  while (!inflight.empty()) settle_one();
+  if (!quiet) progress.Finish();
+  out.seconds = static_cast<double>(SystemClock().MonotonicNs() - start) * 1e-9;
+  return out;
+}
+
 class IngestCommand final : public Command {
  public:
   CLI::App* Register(CLI::App& parent) override {
@@ -92,37 +137,10 @@ class IngestCommand final : public Command {
     const std::string id = begun->episode_id;
 
     const size_t total = (*reader)->step_count();
-    Progress progress("ingest " + id, total);
-    size_t done = 0, stored = 0, duplicates = 0;
-    const int64_t start = SystemClock().MonotonicNs();
-    std::deque<std::pair<uint32_t, std::future<Result<IngestResult>>>> inflight;
-    Status failure;
-    auto settle_one = [&] {
-      auto [step, fut] = std::move(inflight.front());
-      inflight.pop_front();
-      auto r = fut.get();
-      if (!r.ok()) {
-        if (failure.ok()) failure = r.status().WithContext("step " + std::to_string(step));
-      } else {
-        (r->duplicate ? duplicates : stored)++;
-      }
-      ++done;
-      if (!quiet_) progress.Update(done);
-    };
-    for (size_t i = 0; i < total && failure.ok(); ++i) {
-      auto obs = (*reader)->LoadStep(i);
-      if (!obs.ok()) {
-        failure = obs.status();
-        break;
-      }
-      obs->episode_id = id;
-      const uint32_t step = obs->step;
-      while (inflight.size() >= window_) settle_one();
-      inflight.emplace_back(step, (*client)->IngestAsync(*obs, ctx.Call()));
-    }
-    while (!inflight.empty()) settle_one();
-    if (!quiet_) progress.Finish();
-    const double secs = static_cast<double>(SystemClock().MonotonicNs() - start) * 1e-9;
+    const Streamed sent = StreamSteps(**reader, **client, id, ctx.Call(), window_, quiet_);
+    const size_t done = sent.done, stored = sent.stored, duplicates = sent.duplicates;
+    const Status& failure = sent.failure;
+    const double secs = sent.seconds;
     // What a failure left: the steps acknowledged, the episode open, and how to go on (the
     // stored steps come back as duplicates).
     auto left = [&](const Status& st) {
