@@ -212,17 +212,8 @@ void AddUnique(std::vector<std::string>& v, const std::string& s) {
   if (!s.empty() && std::find(v.begin(), v.end(), s) == v.end()) v.push_back(s);
 }
 
-}  // namespace
-
-bool IsArea(std::string_view phrase) { return IsAreaPhrase(std::string(phrase)); }
-
-Decomposition DecomposeInstruction(std::string_view text) {
-  Decomposition d;
-  std::vector<size_t> clause_ends;
-  const Words w = Tokenise(text, &clause_ends);
-  if (w.empty()) return d;
-
-  // Relative areas anywhere; their words are then not objects.
+// Relative areas anywhere, added to `d`; the words they take are then not objects (true).
+std::vector<bool> MarkAreas(const Words& w, Decomposition& d) {
   std::vector<bool> area_word(w.size(), false);
   for (size_t i = 0; i < w.size(); ++i) {
     if (const size_t n = MatchAt(w, i, kAreas); n > 0) {
@@ -231,54 +222,57 @@ Decomposition DecomposeInstruction(std::string_view text) {
       i += n - 1;
     }
   }
+  return area_word;
+}
 
-  // Functional questions: "where can I ...", "where should I put ...", "which bin should I ...".
+// The object a functional question asks for ("where can I ...", "where should I put ...",
+// "which bin should I ..."): what its activity needs; empty for other questions.
+std::string FunctionalTarget(const Words& w) {
   const bool functional =
       w.size() > 2 && (w[0] == "where" || w[0] == "which") &&
       std::find_if(w.begin(), w.begin() + std::min<size_t>(4, w.size()), [](const std::string& x) {
         return x == "can" || x == "should" || x == "could";
       }) != w.begin() + std::min<size_t>(4, w.size());
-  if (functional) {
-    // Plurals match too: "jackets" is a jacket.
-    Words singular = w;
-    for (auto& x : singular) {
-      if (x.size() > 3 && x.back() == 's') x.pop_back();
-    }
-    for (size_t i = 0; i < w.size() && d.target_object.empty(); ++i) {
-      for (const auto& [words, object] : kActivities) {
-        if (MatchAt(w, i, {words}) > 0 || MatchAt(singular, i, {words}) > 0) {
-          d.target_object = object;
-          break;
-        }
-      }
+  if (!functional) return "";
+  // Plurals match too: "jackets" is a jacket.
+  Words singular = w;
+  for (auto& x : singular) {
+    if (x.size() > 3 && x.back() == 's') x.pop_back();
+  }
+  for (size_t i = 0; i < w.size(); ++i) {
+    for (const auto& [words, object] : kActivities) {
+      if (MatchAt(w, i, {words}) > 0 || MatchAt(singular, i, {words}) > 0) return object;
     }
   }
+  return "";
+}
 
-  const size_t first_end = clause_ends.front();
+// The first clause's noun phrase after its question lead and determiners, as the target
+// with its attributes. "In which room is the X?": the area asked about is not the target.
+void DirectTarget(const Words& w, size_t first_end, const std::vector<bool>& area_word,
+                  Decomposition& d) {
+  const auto asked_area = [&](size_t k) {
+    return area_word[k] && k > 0 && (w[k - 1] == "which" || w[k - 1] == "what" || area_word[k - 1]);
+  };
   size_t i = 0;
-  if (d.target_object.empty()) {
-    // "In which room is the X?": the area asked about is not the target.
-    const auto asked_area = [&](size_t k) {
-      return area_word[k] && k > 0 &&
-             (w[k - 1] == "which" || w[k - 1] == "what" || area_word[k - 1]);
-    };
-    if (first_end > 1 && (w[0] == "in" || w[0] == "on") && (w[1] == "which" || w[1] == "what"))
-      i = 1;
-    while (i < first_end &&
-           (kQuestionLead.contains(w[i]) || kDeterminers.contains(w[i]) || asked_area(i))) {
-      ++i;
-    }
-    size_t end = i;
-    if (i < first_end && MatchAt(w, i, kRelations) == 0 && !area_word[i]) {
-      d.target_object = NounPhrase(w, i, first_end, &end, &d.attributes);
-    }
-    i = std::max(i, end);
+  if (first_end > 1 && (w[0] == "in" || w[0] == "on") && (w[1] == "which" || w[1] == "what")) {
+    i = 1;
   }
+  while (i < first_end &&
+         (kQuestionLead.contains(w[i]) || kDeterminers.contains(w[i]) || asked_area(i))) {
+    ++i;
+  }
+  size_t end = i;
+  if (i < first_end && MatchAt(w, i, kRelations) == 0 && !area_word[i]) {
+    d.target_object = NounPhrase(w, i, first_end, &end, &d.attributes);
+  }
+}
 
-  // Relative objects: noun phrases after relations, in every clause.
+// Relative objects: noun phrases after relations, in every clause.
+void RelativeObjects(const Words& w, const std::vector<size_t>& clause_ends,
+                     const std::vector<bool>& area_word, Decomposition& d) {
   size_t clause_start = 0;
-  for (size_t c = 0; c < clause_ends.size(); ++c) {
-    const size_t ce = clause_ends[c];
+  for (const size_t ce : clause_ends) {
     for (size_t k = clause_start; k < ce; ++k) {
       const size_t n = MatchAt(w, k, kRelations);
       if (n == 0) continue;
@@ -292,7 +286,22 @@ Decomposition DecomposeInstruction(std::string_view text) {
     }
     clause_start = ce;
   }
+}
 
+}  // namespace
+
+bool IsArea(std::string_view phrase) { return IsAreaPhrase(std::string(phrase)); }
+
+Decomposition DecomposeInstruction(std::string_view text) {
+  Decomposition d;
+  std::vector<size_t> clause_ends;
+  const Words w = Tokenise(text, &clause_ends);
+  if (w.empty()) return d;
+  const std::vector<bool> area_word = MarkAreas(w, d);
+  d.target_object = FunctionalTarget(w);
+  if (d.target_object.empty()) DirectTarget(w, clause_ends.front(), area_word, d);
+  RelativeObjects(w, clause_ends, area_word, d);
+  // A generic or area target gives way to the first relative object.
   if (d.target_object.empty() || kGeneric.contains(d.target_object) ||
       IsAreaPhrase(d.target_object)) {
     if (!d.relative_objects.empty()) {
