@@ -175,143 +175,6 @@ int RunInTestbed(const TestbedRun& bed, int robots, int argc, char** argv) {
   return code;
 }
 
-int RunFleetCommand(DdsArgs dds, sim::FleetOptions o, std::string db, const std::string& himmd,
-                    const std::string& keystore_tool, bool secure, bool overwrite, bool json_out,
-                    const TestbedRun& bed) {
-  if (dds.partition.empty()) dds.partition = RandomId("himm-fleet-");
-  std::vector<std::string> server_settings, server_wrapper;
-  std::unique_ptr<ChildProcess> discovery;
-  if (!bed.name.empty()) {
-    // Every host has its own network: discovery on the test bed's links.
-    dds.interfaces.clear();
-    dds.peers.clear();
-    server_wrapper = bed.On("server");
-    o.robot_wrapper = [bed](int robot) { return bed.On("robot" + std::to_string(robot + 1)); };
-    if (bed.mode == "ds") {
-      discovery = std::make_unique<ChildProcess>();
-      const std::string log = o.out_dir + "/discovery-server.log";
-      const auto [program, args] = Wrapped(bed.On("ds"), "/usr/bin/fast-discovery-server",
-                                           {"-i", "0", "-l", "10.77.0.2", "-p", "11811"});
-      ::mkdir(o.out_dir.c_str(), 0755);
-      if (!discovery->Start(program, args, log, log)) {
-        return Fail("--testbed ds", Status::Internal("cannot start fast-discovery-server"));
-      }
-      dds.discovery_servers = {"10.77.0.2:11811"};
-    } else if (bed.mode == "wan") {
-      dds.transport = "tcp";
-      dds.peers = {"10.77.0.1:7410"};
-      server_settings = {"dds.tcp_port=7410"};
-    }
-  }
-  ::mkdir(o.out_dir.c_str(), 0755);
-  // The fleet decides its own security: its himmd and robots do not follow the SROS2
-  // environment of the shell that started it.
-  dds.security = {};
-  ::unsetenv("ROS_SECURITY_ENABLE");
-  if (secure) {
-    const std::string keystore = o.out_dir + "/keystore";
-    if (Status st = sim::MakeFleetKeystore(keystore_tool, keystore, dds.partition, o.robots);
-        !st.ok()) {
-      return Fail("making the fleet's keystore", st);
-    }
-    char resolved[4096];
-    dds.security = {true, ::realpath(keystore.c_str(), resolved) ? resolved : keystore,
-                    sim::kFleetAdminEnclave, "Enforce"};
-  }
-  o.dds = dds.Options();
-  o.robot_program = Self();
-  // Progress goes to stderr under --json: stdout holds the JSON alone.
-  auto say = [&](const std::string& line) {
-    FILE* to = json_out ? stderr : stdout;
-    std::fprintf(to, "%s\n", line.c_str());
-    std::fflush(to);
-  };
-  o.progress = say;
-  const std::string log = o.out_dir + "/himmd.log";
-  if (db.empty()) db = o.out_dir + "/himm.db";
-  if (::access(db.c_str(), F_OK) == 0) {
-    if (!overwrite) {
-      return Fail(
-          "--db",
-          Status::AlreadyExists(
-              db + " exists; the fleet starts from an empty database (--overwrite replaces it)"));
-    }
-    for (const char* suffix : {"", "-wal", "-shm"}) std::remove((db + suffix).c_str());
-  }
-  auto server = sim::ServeDatabase(himmd, db, o.dds, log, server_settings, server_wrapper);
-  if (!server.ok()) return Fail("starting " + himmd, server.status());
-  say("himmd serving " + db + " on DDS domain " + std::to_string(dds.domain) + ", partition " +
-      dds.partition + " (log " + log + ")");
-  if (!bed.name.empty()) {
-    say("network test bed " + bed.name + " (" + bed.mode + "): himmd on 10.77.0.1, robot i on " +
-        "10.77.0.(11+i)" +
-        (bed.mode == "ds"    ? ", discovery through the Discovery Server on 10.77.0.2"
-         : bed.mode == "wan" ? ", TCP over 10 Mbit/s robot links losing 1 % each way"
-                             : ", multicast discovery"));
-  }
-  if (secure) {
-    say("DDS Security on: keystore " + dds.security.keystore + ", himmd as " + sim::kServerEnclave +
-        ", each robot as " + sim::RobotEnclave("<robot id>"));
-  }
-  say(std::to_string(o.robots) + " robots, " + std::to_string(o.train_houses) + " training and " +
-      std::to_string(o.test_houses) + " test houses, " + std::to_string(o.episodes_per_house) +
-      " episodes per house, seed " + std::to_string(o.seed) + "; memory at test: episodic " +
-      (o.episodic ? "on" : "off") + ", semantic " + (o.semantic ? "on" : "off"));
-  auto report = sim::RunFleet(o);
-  const Status stopped = sim::StopServing(**server, log);
-  if (!report.ok()) return Fail("fleet", report.status());
-  if (!stopped.ok()) return Fail("himmd", stopped);
-  if (json_out) {
-    json j = {{"seconds", report->seconds},
-              {"rules_added", report->rules_added},
-              {"rules_merged", report->rules_merged},
-              {"rules_kept", report->rules_kept},
-              {"rules_dropped", report->rules_dropped},
-              {"trial_kept", report->trial_kept},
-              {"trial_dropped", report->trial_dropped},
-              {"trial_untried", report->trial_untried},
-              {"trial_undecided", report->trial_undecided},
-              {"trial_replayed", report->trial_replayed},
-              {"train", json::array()},
-              {"test", json::array()}};
-    for (const auto& r : report->train) j["train"].push_back(sim::ToJson(r));
-    for (const auto& r : report->test) j["test"].push_back(sim::ToJson(r));
-    std::printf("%s\n", j.dump(2).c_str());
-    return 0;
-  }
-  if (!report->train.empty()) {
-    std::printf("\nTraining houses (no memory; ground truth stored for rule extraction)\n%s",
-                sim::SummaryTable(report->train).c_str());
-    std::printf("rules extracted: %u added, %u merged\n", report->rules_added,
-                report->rules_merged);
-    if (o.validate_rules) {
-      std::printf("place rules cross-validated across the training houses: %u kept, %u dropped\n",
-                  report->rules_kept, report->rules_dropped);
-    }
-    if (!report->trial.empty()) {
-      std::printf("rules tried in held-out training houses: %u kept, %u dropped, %u untried\n",
-                  report->trial_kept, report->trial_dropped, report->trial_untried);
-    }
-  }
-  if (!report->test.empty()) {
-    std::printf("\nTest houses (episodic %s, semantic %s)\n%s", o.episodic ? "on" : "off",
-                o.semantic ? "on" : "off", sim::SummaryTable(report->test).c_str());
-  }
-  std::string verdicts;
-  if (o.train && o.validate_rules)
-    verdicts += "; rule verdicts: " + o.out_dir + "/rule-verdicts.jsonl";
-  if (!report->trial.empty()) verdicts += "; rule trials: " + o.out_dir + "/rule-trials.jsonl";
-  std::printf(
-      "\nsuccess and SPL: GOAT subtasks; answer and answer*SPL: EQA questions; recalled: share of "
-      "tasks that navigated to a recalled target.\n"
-      "%.0f s. Trajectories and maps: %s/png; per-subtask records: %s/results.jsonl%s.\n"
-      "Inspect the memory: serve it with  %s --db %s  and ask  %s episodes list  (or show, "
-      "map render, recall, rules list).\n",
-      report->seconds, o.out_dir.c_str(), o.out_dir.c_str(), verdicts.c_str(), himmd.c_str(),
-      db.c_str(), Beside("client/himmctl/himmctl", "himmctl").c_str());
-  return 0;
-}
-
 // The house as JSON: its size, rooms and objects (boxes in metres).
 json HouseJson(const sim::House& house) {
   auto xy = [](const Eigen::Vector2d& v) { return json::array({v.x(), v.y()}); };
@@ -413,19 +276,200 @@ int RunHouse(const HouseArgs& a) {
   return 0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  himm::LogToStderr("himm-sim", "info");
-  CLI::App app{"himm-sim: simulated robots using the himm memory service"};
-  app.require_subcommand(1);
-
+// The fleet subcommand: its options, then its steps.
+struct FleetCommand {
   DdsArgs dds;
   sim::FleetOptions fleet;
-  fleet.out_dir = "himm-fleet";
   std::string db;
   std::string himmd = Beside("server/himmd", HIMMD_BIN);
-  bool json_out = false, overwrite = false;
+  std::string keystore_tool = Beside("deploy/himm-keystore", HIMM_KEYSTORE_TOOL);
+  bool secure = false, overwrite = false, json_out = false;
+  TestbedRun bed;
+  MemorySwitches memory;
+  // Set by PlaceOnTestbed for himmd: its settings and the command it runs under.
+  std::vector<std::string> server_settings, server_wrapper;
+  std::unique_ptr<ChildProcess> discovery;
+
+  CLI::App* Add(CLI::App& app);
+  int Run(int argc, char** argv);
+  // The steps of Run.
+  Status PlaceOnTestbed();
+  Status Secure();
+  Status FreshDatabase();
+  void Announce(const std::function<void(const std::string&)>& say) const;
+  void PrintReport(const sim::FleetReport& report) const;
+};
+
+// Every host of the test bed has its own network: discovery on the bed's links.
+Status FleetCommand::PlaceOnTestbed() {
+  sim::FleetOptions& o = fleet;
+  if (!bed.name.empty()) {
+    dds.interfaces.clear();
+    dds.peers.clear();
+    server_wrapper = bed.On("server");
+    o.robot_wrapper = [bed = bed](int robot) {
+      return bed.On("robot" + std::to_string(robot + 1));
+    };
+    if (bed.mode == "ds") {
+      discovery = std::make_unique<ChildProcess>();
+      const std::string log = o.out_dir + "/discovery-server.log";
+      const auto [program, args] = Wrapped(bed.On("ds"), "/usr/bin/fast-discovery-server",
+                                           {"-i", "0", "-l", "10.77.0.2", "-p", "11811"});
+      ::mkdir(o.out_dir.c_str(), 0755);
+      if (!discovery->Start(program, args, log, log)) {
+        return Status::Internal("cannot start fast-discovery-server");
+      }
+      dds.discovery_servers = {"10.77.0.2:11811"};
+    } else if (bed.mode == "wan") {
+      dds.transport = "tcp";
+      dds.peers = {"10.77.0.1:7410"};
+      server_settings = {"dds.tcp_port=7410"};
+    }
+  }
+  return Status::Ok();
+}
+
+// DDS Security for the fleet when --secure: a keystore in OUT, himmd and each robot with an
+// identity of its own.
+Status FleetCommand::Secure() {
+  // The fleet decides its own security: its himmd and robots do not follow the SROS2
+  // environment of the shell that started it.
+  dds.security = {};
+  ::unsetenv("ROS_SECURITY_ENABLE");
+  if (secure) {
+    const std::string keystore = fleet.out_dir + "/keystore";
+    if (Status st = sim::MakeFleetKeystore(keystore_tool, keystore, dds.partition, fleet.robots);
+        !st.ok()) {
+      return st;
+    }
+    char resolved[4096];
+    dds.security = {true, ::realpath(keystore.c_str(), resolved) ? resolved : keystore,
+                    sim::kFleetAdminEnclave, "Enforce"};
+  }
+  return Status::Ok();
+}
+
+// The database the fleet starts from: empty, in OUT unless --db names one.
+Status FleetCommand::FreshDatabase() {
+  if (db.empty()) db = fleet.out_dir + "/himm.db";
+  if (::access(db.c_str(), F_OK) == 0) {
+    if (!overwrite) {
+      return Status::AlreadyExists(
+          db + " exists; the fleet starts from an empty database (--overwrite replaces it)");
+    }
+    for (const char* suffix : {"", "-wal", "-shm"}) std::remove((db + suffix).c_str());
+  }
+  return Status::Ok();
+}
+
+void FleetCommand::Announce(const std::function<void(const std::string&)>& say) const {
+  const sim::FleetOptions& o = fleet;
+  const std::string log = o.out_dir + "/himmd.log";
+  say("himmd serving " + db + " on DDS domain " + std::to_string(dds.domain) + ", partition " +
+      dds.partition + " (log " + log + ")");
+  if (!bed.name.empty()) {
+    say("network test bed " + bed.name + " (" + bed.mode + "): himmd on 10.77.0.1, robot i on " +
+        "10.77.0.(11+i)" +
+        (bed.mode == "ds"    ? ", discovery through the Discovery Server on 10.77.0.2"
+         : bed.mode == "wan" ? ", TCP over 10 Mbit/s robot links losing 1 % each way"
+                             : ", multicast discovery"));
+  }
+  if (secure) {
+    say("DDS Security on: keystore " + dds.security.keystore + ", himmd as " + sim::kServerEnclave +
+        ", each robot as " + sim::RobotEnclave("<robot id>"));
+  }
+  say(std::to_string(o.robots) + " robots, " + std::to_string(o.train_houses) + " training and " +
+      std::to_string(o.test_houses) + " test houses, " + std::to_string(o.episodes_per_house) +
+      " episodes per house, seed " + std::to_string(o.seed) + "; memory at test: episodic " +
+      (o.episodic ? "on" : "off") + ", semantic " + (o.semantic ? "on" : "off"));
+}
+
+void FleetCommand::PrintReport(const sim::FleetReport& r) const {
+  const sim::FleetOptions& o = fleet;
+  const auto* report = &r;
+  if (json_out) {
+    json j = {{"seconds", report->seconds},
+              {"rules_added", report->rules_added},
+              {"rules_merged", report->rules_merged},
+              {"rules_kept", report->rules_kept},
+              {"rules_dropped", report->rules_dropped},
+              {"trial_kept", report->trial_kept},
+              {"trial_dropped", report->trial_dropped},
+              {"trial_untried", report->trial_untried},
+              {"trial_undecided", report->trial_undecided},
+              {"trial_replayed", report->trial_replayed},
+              {"train", json::array()},
+              {"test", json::array()}};
+    for (const auto& r : report->train) j["train"].push_back(sim::ToJson(r));
+    for (const auto& r : report->test) j["test"].push_back(sim::ToJson(r));
+    std::printf("%s\n", j.dump(2).c_str());
+    return;
+  }
+  if (!report->train.empty()) {
+    std::printf("\nTraining houses (no memory; ground truth stored for rule extraction)\n%s",
+                sim::SummaryTable(report->train).c_str());
+    std::printf("rules extracted: %u added, %u merged\n", report->rules_added,
+                report->rules_merged);
+    if (o.validate_rules) {
+      std::printf("place rules cross-validated across the training houses: %u kept, %u dropped\n",
+                  report->rules_kept, report->rules_dropped);
+    }
+    if (!report->trial.empty()) {
+      std::printf("rules tried in held-out training houses: %u kept, %u dropped, %u untried\n",
+                  report->trial_kept, report->trial_dropped, report->trial_untried);
+    }
+  }
+  if (!report->test.empty()) {
+    std::printf("\nTest houses (episodic %s, semantic %s)\n%s", o.episodic ? "on" : "off",
+                o.semantic ? "on" : "off", sim::SummaryTable(report->test).c_str());
+  }
+  std::string verdicts;
+  if (o.train && o.validate_rules)
+    verdicts += "; rule verdicts: " + o.out_dir + "/rule-verdicts.jsonl";
+  if (!report->trial.empty()) verdicts += "; rule trials: " + o.out_dir + "/rule-trials.jsonl";
+  std::printf(
+      "\nsuccess and SPL: GOAT subtasks; answer and answer*SPL: EQA questions; recalled: share of "
+      "tasks that navigated to a recalled target.\n"
+      "%.0f s. Trajectories and maps: %s/png; per-subtask records: %s/results.jsonl%s.\n"
+      "Inspect the memory: serve it with  %s --db %s  and ask  %s episodes list  (or show, "
+      "map render, recall, rules list).\n",
+      report->seconds, o.out_dir.c_str(), o.out_dir.c_str(), verdicts.c_str(), himmd.c_str(),
+      db.c_str(), Beside("client/himmctl/himmctl", "himmctl").c_str());
+}
+
+int FleetCommand::Run(int argc, char** argv) {
+  memory.Apply(fleet);
+  if (!bed.mode.empty() && bed.name.empty()) return RunInTestbed(bed, fleet.robots, argc, argv);
+  if (dds.partition.empty()) dds.partition = RandomId("himm-fleet-");
+  if (Status st = PlaceOnTestbed(); !st.ok()) return Fail("--testbed " + bed.mode, st);
+  ::mkdir(fleet.out_dir.c_str(), 0755);
+  if (Status st = Secure(); !st.ok()) return Fail("making the fleet's keystore", st);
+  fleet.dds = dds.Options();
+  fleet.robot_program = Self();
+  // Progress goes to stderr under --json: stdout holds the JSON alone.
+  auto say = [this](const std::string& line) {
+    FILE* to = json_out ? stderr : stdout;
+    std::fprintf(to, "%s\n", line.c_str());
+    std::fflush(to);
+  };
+  fleet.progress = say;
+  overwrite = overwrite || db.empty();
+  if (Status st = FreshDatabase(); !st.ok()) return Fail("--db", st);
+  const std::string log = fleet.out_dir + "/himmd.log";
+  auto server = sim::ServeDatabase(himmd, db, fleet.dds, log, server_settings, server_wrapper);
+  if (!server.ok()) return Fail("starting " + himmd, server.status());
+  Announce(say);
+  auto report = sim::RunFleet(fleet);
+  const Status stopped = sim::StopServing(**server, log);
+  if (!report.ok()) return Fail("fleet", report.status());
+  if (!stopped.ok()) return Fail("himmd", stopped);
+  PrintReport(*report);
+  return 0;
+}
+
+CLI::App* FleetCommand::Add(CLI::App& app) {
+  fleet.out_dir = "himm-fleet";
+  bed.tool = Beside("deploy/himm-testbed", HIMM_TESTBED_TOOL);
   CLI::App* f = app.add_subcommand("fleet", "Run the simulated fleet against a himmd it starts");
   dds.Add(f, /*loopback=*/true);
   f->add_option("--db", db,
@@ -434,15 +478,11 @@ int main(int argc, char** argv) {
   f->add_option("--out", fleet.out_dir,
                 "Directory for PNGs, records and logs (default himm-fleet)");
   f->add_option("--himmd", himmd, "The himmd program")->capture_default_str();
-  bool secure = false;
-  std::string keystore_tool = Beside("deploy/himm-keystore", HIMM_KEYSTORE_TOOL);
   f->add_flag("--secure", secure,
               "Run under DDS Security: make a keystore in OUT/keystore, with an identity for "
               "himmd and each robot");
   f->add_option("--keystore-tool", keystore_tool, "The himm-keystore program")
       ->capture_default_str();
-  TestbedRun bed;
-  bed.tool = Beside("deploy/himm-testbed", HIMM_TESTBED_TOOL);
   f->add_option("--testbed", bed.mode,
                 "Run himmd and every robot on their own hosts of a network test bed (root): "
                 "lan (multicast discovery), ds (a Discovery Server, no multicast) or wan (TCP, "
@@ -465,11 +505,23 @@ int main(int argc, char** argv) {
   f->add_option("--max-steps", fleet.max_steps, "Step budget per task (default 150)");
   f->add_option("--recall-k", fleet.recall_k, "K of the test robots' episodic recall")
       ->capture_default_str();
-  MemorySwitches memory;
   memory.Add(f);
   f->add_flag("--json", json_out, "Print the report as JSON instead of the tables");
   f->add_flag("--trace", fleet.trace,
               "Robots log every step's state and decision (see --out/logs)");
+
+  return f;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  himm::LogToStderr("himm-sim", "info");
+  CLI::App app{"himm-sim: simulated robots using the himm memory service"};
+  app.require_subcommand(1);
+
+  FleetCommand fleet_command;
+  CLI::App* f = fleet_command.Add(app);
 
   DdsArgs robot_dds;
   std::string plans, out, png_dir;
@@ -494,12 +546,7 @@ int main(int argc, char** argv) {
 
   CLI11_PARSE(app, argc, argv);
 
-  if (f->parsed()) {
-    memory.Apply(fleet);
-    if (!bed.mode.empty() && bed.name.empty()) return RunInTestbed(bed, fleet.robots, argc, argv);
-    return RunFleetCommand(dds, fleet, db, himmd, keystore_tool, secure, overwrite || db.empty(),
-                           json_out, bed);
-  }
+  if (f->parsed()) return fleet_command.Run(argc, argv);
   if (r->parsed()) {
     agent_options.episodic = episodic;
     agent_options.semantic = semantic;
