@@ -308,52 +308,63 @@ struct Ablation {
   }
 };
 
+// The command line: the run's shape (into the Ablation's FleetOptions) and what to write.
+struct Args {
+  int seeds = 5;
+  uint64_t first_seed = 1;
+  std::string out = "bench-ablation", table_file, plots_dir;
+  std::vector<std::string> conditions;
+  bool no_rule_validation = false, no_rule_trials = false, report_only = false;
+
+  void Add(CLI::App& app, Ablation& run) {
+    sim::FleetOptions& base = run.base;
+    base.train_houses = 4;
+    base.test_houses = 4;
+    base.episodes_per_house = 4;
+    base.pngs = false;
+    app.add_option("--seeds", seeds, "Seeds (default 5)")->check(CLI::Range(2, 100));
+    app.add_option("--first-seed", first_seed, "First seed (default 1)");
+    app.add_option("--robots", base.robots, "Robot processes (default 2)");
+    app.add_option("--train-houses", base.train_houses, "Training houses per seed (default 4)");
+    app.add_option("--test-houses", base.test_houses, "Test houses per seed (default 4)");
+    app.add_option("--episodes", base.episodes_per_house, "Episodes per house (default 4)");
+    app.add_option("--max-steps", base.max_steps, "Step budget per task (default 150)");
+    app.add_option("--move-probability", base.move_probability,
+                   "Chance that a movable object moves between two episodes of a house (default "
+                   "0.2)")
+        ->check(CLI::Range(0.0, 1.0));
+    app.add_option("--out", out, "Working directory (default bench-ablation)");
+    app.add_option("--table", table_file, "Write the Markdown tables here");
+    app.add_option("--plots", plots_dir, "Write ablation.png here (e.g. docs)");
+    app.add_option("--conditions", conditions, "Run only these of none, episodic, semantic, both");
+    app.add_flag("--no-rule-validation", no_rule_validation,
+                 "Keep every extracted rule (default: drop the place rules that did not hold in a "
+                 "training house left out)");
+    app.add_flag("--no-rule-trials", no_rule_trials,
+                 "Do not try the rules in held-out training houses (default: drop the rules whose "
+                 "decisions cost SPL in a training house held out of their training)");
+    app.add_option("--recall-k", base.recall_k, "K of the test robots' episodic recall")
+        ->capture_default_str();
+    app.add_option("--himmd-set", run.settings,
+                   "KEY=VALUE for the test phases' himmd (repeatable), "
+                   "e.g. episodic.frontier_rule=within");
+    app.add_flag("--report-only", report_only,
+                 "Run nothing: tabulate and plot the records an earlier run left in --out");
+  }
+};
+
 }  // namespace
 
 int main(int argc, char** argv) {
   himm::LogToStderr("himm-bench-ablation", "warn");
   CLI::App app{"himm-bench-ablation: memory ablation on simulated houses"};
-  int seeds = 5;
-  uint64_t first_seed = 1;
   Ablation run;
-  sim::FleetOptions& base = run.base;
-  base.train_houses = 4;
-  base.test_houses = 4;
-  base.episodes_per_house = 4;
-  base.pngs = false;
-  std::string out = "bench-ablation", table_file, plots_dir;
-  app.add_option("--seeds", seeds, "Seeds (default 5)")->check(CLI::Range(2, 100));
-  app.add_option("--first-seed", first_seed, "First seed (default 1)");
-  app.add_option("--robots", base.robots, "Robot processes (default 2)");
-  app.add_option("--train-houses", base.train_houses, "Training houses per seed (default 4)");
-  app.add_option("--test-houses", base.test_houses, "Test houses per seed (default 4)");
-  app.add_option("--episodes", base.episodes_per_house, "Episodes per house (default 4)");
-  app.add_option("--max-steps", base.max_steps, "Step budget per task (default 150)");
-  app.add_option("--move-probability", base.move_probability,
-                 "Chance that a movable object moves between two episodes of a house (default "
-                 "0.2)")
-      ->check(CLI::Range(0.0, 1.0));
-  app.add_option("--out", out, "Working directory (default bench-ablation)");
-  app.add_option("--table", table_file, "Write the Markdown tables here");
-  app.add_option("--plots", plots_dir, "Write ablation.png here (e.g. docs)");
-  std::vector<std::string> conditions;
-  app.add_option("--conditions", conditions, "Run only these of none, episodic, semantic, both");
-  bool no_rule_validation = false;
-  app.add_flag("--no-rule-validation", no_rule_validation,
-               "Keep every extracted rule (default: drop the place rules that did not hold in a "
-               "training house left out)");
-  bool no_rule_trials = false;
-  app.add_flag("--no-rule-trials", no_rule_trials,
-               "Do not try the rules in held-out training houses (default: drop the rules whose "
-               "decisions cost SPL in a training house held out of their training)");
-  app.add_option("--recall-k", base.recall_k, "K of the test robots' episodic recall (default 10)");
-  app.add_option("--himmd-set", run.settings,
-                 "KEY=VALUE for the test phases' himmd (repeatable), "
-                 "e.g. episodic.frontier_rule=within");
-  bool report_only = false;
-  app.add_flag("--report-only", report_only,
-               "Run nothing: tabulate and plot the records an earlier run left in --out");
+  Args args;
+  args.Add(app, run);
   CLI11_PARSE(app, argc, argv);
+  const auto& [seeds, first_seed, out, table_file, plots_dir, conditions, no_rule_validation,
+               no_rule_trials, report_only] = args;
+  sim::FleetOptions& base = run.base;
 
   base.validate_rules = !no_rule_validation;
   base.trial_rules = !no_rule_trials;

@@ -207,27 +207,21 @@ json TimedPhase(const std::string& link, const char* what, int calls, Fn&& fn) {
   return {{"error", failed.ToString()}, {"completed", completed}};
 }
 
-// The robot side: himm's calls, then the raw echo of the same sizes. One JSON object on stdout.
-int RobotMain(const RunArgs& a) {
-  const Link link = a.TheLink();
-  auto obs = himm::bench::LoadWorkload(a.Workload());
-  if (!obs.ok()) Die("load the workload", obs.status());
-  himm::client::ClientOptions co;
-  co.dds = link.robot;
-  co.ingest_window = 16;
-  co.default_timeout_ms = a.call_timeout_ms;
-  auto client = himm::client::Client::Connect(co);
-  if (!client.ok()) Die("connect", client.status());
-  if (Status st = (*client)->WaitForServer(60000); !st.ok()) Die("wait for himmd", st);
-  himm::client::Client& c = **client;
-  himm::Episode e;
-  e.episode_id = "bench-link";
-  e.environment_id = "bench-room";
-  e.robot_id = "robot-0";
-  if (auto r = c.BeginEpisode(e); !r.ok()) Die("begin", r.status());
-  for (int i = 0; i < 10; ++i) (void)c.ServerStatus();
-  json out = {{"link", link.name}};
+// The sizes the raw echo repeats, measured on himm's calls.
+struct CallSizes {
+  size_t ingest_mean = 0;
+  std::pair<size_t, size_t> status;  // request, reply
+  size_t recall_request = 0, recall_reply = 0;
+  int recalled = 0;
+};
 
+// Every observation ingested `window` in flight: out["ingest"]. A link that stalls is a
+// result, not a failure of the benchmark: it is reported with what was acknowledged before
+// the first call ran out of time.
+void IngestPhase(himm::client::Client& c, std::vector<himm::Observation>& observations,
+                 const himm::Episode& e, const Link& link, int window, json& out,
+                 CallSizes& sizes) {
+  auto* obs = &observations;
   std::fprintf(stderr, "[%s] ingest of %zu observations ...\n", link.name.c_str(), obs->size());
   for (himm::Observation& o : *obs) o.episode_id = e.episode_id;
   // The request size the raw echo repeats, taken outside the timed loop.
@@ -236,11 +230,10 @@ int RobotMain(const RunArgs& a) {
     ingest_bytes += WireSizes<himm::wire::IngestObservationService>(o, {}).first;
   }
   const size_t ingest_mean = ingest_bytes / obs->size();
+  sizes.ingest_mean = ingest_mean;
   const int64_t t0 = himm::SystemClock().MonotonicNs();
   std::vector<std::future<himm::Result<himm::IngestResult>>> inflight;
   for (const himm::Observation& o : *obs) inflight.push_back(c.IngestAsync(o));
-  // A link that stalls is a result, not a failure of the benchmark: it is reported with
-  // what was acknowledged before the first call ran out of time.
   size_t acknowledged = 0;
   Status ingest_error = Status::Ok();
   for (auto& f : inflight) {
@@ -256,17 +249,19 @@ int RobotMain(const RunArgs& a) {
       {"acknowledged", acknowledged},
       {"seconds", ingest_s},
       {"request_bytes", ingest_mean},
-      {"window", co.ingest_window}};
+      {"window", window}};
   if (!ingest_error.ok()) {
     std::fprintf(stderr, "[%s] ingest stalled: %s\n", link.name.c_str(),
                  ingest_error.ToString().c_str());
     out["ingest"]["error"] = ingest_error.ToString();
   }
-  // The map builder works behind the acknowledgements; let it finish before timing calls.
-  if (auto m = c.GetMap(e.episode_id, {}, {a.call_timeout_ms}); !m.ok()) {
-    std::fprintf(stderr, "[%s] get map: %s\n", link.name.c_str(), m.status().ToString().c_str());
-  }
+}
 
+// ServerStatus and Recall round trips: out["status"]["himm"], out["recall"]["himm"].
+void CallPhase(himm::client::Client& c, const std::vector<himm::Observation>& observations,
+               const himm::Episode& e, const Link& link, const RunArgs& a, json& out,
+               CallSizes& sizes) {
+  const auto* obs = &observations;
   std::fprintf(stderr, "[%s] %d ServerStatus and %d Recall calls ...\n", link.name.c_str(),
                a.status_calls, a.recalls);
   himm::ServerInfo info;
@@ -276,6 +271,7 @@ int RobotMain(const RunArgs& a) {
     return r.status();
   });
   const auto status_sizes = WireSizes<himm::wire::ServerStatusService>(false, info);
+  sizes.status = status_sizes;
   out["status"]["request_bytes"] = status_sizes.first;
   out["status"]["reply_bytes"] = status_sizes.second;
 
@@ -306,7 +302,18 @@ int RobotMain(const RunArgs& a) {
   }
   out["recall"]["request_bytes"] = recall_req;
   out["recall"]["reply_bytes"] = recall_rep;
+  sizes.recall_request = recall_req;
+  sizes.recall_reply = recall_rep;
+  sizes.recalled = recalled;
+}
 
+// The raw Fast DDS echo of the same sizes: the baseline of each phase.
+void RawEchoPhase(const Link& link, const RunArgs& a, size_t observations, int window,
+                  const CallSizes& sizes, json& out) {
+  const auto status_sizes = sizes.status;
+  const size_t recall_req = sizes.recall_request, recall_rep = sizes.recall_reply;
+  const int recalled = sizes.recalled;
+  const size_t ingest_mean = sizes.ingest_mean;
   std::fprintf(stderr, "[%s] the raw echo of the same sizes ...\n", link.name.c_str());
   auto echo = himm::bench::EchoClient::Connect(link.echo_robot, a.call_timeout_ms);
   if (!echo.ok()) Die("connect to the echo server", echo.status());
@@ -321,10 +328,41 @@ int RobotMain(const RunArgs& a) {
   } else {
     out["recall"]["raw"] = {{"error", "not run: no Recall was answered to take its sizes from"}};
   }
-  auto raw_ingest = (*echo)->Stream(static_cast<int>(obs->size()), ingest_mean, co.ingest_window,
-                                    a.call_timeout_ms);
+  auto raw_ingest =
+      (*echo)->Stream(static_cast<int>(observations), ingest_mean, window, a.call_timeout_ms);
   out["ingest"]["raw_per_s"] = raw_ingest.ok() ? *raw_ingest : 0.0;
   if (!raw_ingest.ok()) out["ingest"]["raw_error"] = raw_ingest.status().ToString();
+}
+
+// The robot side: himm's calls, then the raw echo of the same sizes. One JSON object on stdout.
+int RobotMain(const RunArgs& a) {
+  const Link link = a.TheLink();
+  auto obs = himm::bench::LoadWorkload(a.Workload());
+  if (!obs.ok()) Die("load the workload", obs.status());
+  himm::client::ClientOptions co;
+  co.dds = link.robot;
+  co.ingest_window = 16;
+  co.default_timeout_ms = a.call_timeout_ms;
+  auto client = himm::client::Client::Connect(co);
+  if (!client.ok()) Die("connect", client.status());
+  if (Status st = (*client)->WaitForServer(60000); !st.ok()) Die("wait for himmd", st);
+  himm::client::Client& c = **client;
+  himm::Episode e;
+  e.episode_id = "bench-link";
+  e.environment_id = "bench-room";
+  e.robot_id = "robot-0";
+  if (auto r = c.BeginEpisode(e); !r.ok()) Die("begin", r.status());
+  for (int i = 0; i < 10; ++i) (void)c.ServerStatus();
+  json out = {{"link", link.name}};
+
+  CallSizes sizes;
+  IngestPhase(c, *obs, e, link, co.ingest_window, out, sizes);
+  // The map builder works behind the acknowledgements; let it finish before timing calls.
+  if (auto m = c.GetMap(e.episode_id, {}, {a.call_timeout_ms}); !m.ok()) {
+    std::fprintf(stderr, "[%s] get map: %s\n", link.name.c_str(), m.status().ToString().c_str());
+  }
+  CallPhase(c, *obs, e, link, a, out, sizes);
+  RawEchoPhase(link, a, obs->size(), co.ingest_window, sizes, out);
   std::printf("%s\n", out.dump().c_str());
   return 0;
 }
