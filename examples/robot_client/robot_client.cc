@@ -21,17 +21,8 @@ int Fail(const char* what, const himm::Status& st) {
   return 1;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  if (argc < 2) {
-    std::fprintf(stderr,
-                 "usage: robot_client RECORDED_EPISODE_DIR [--domain N] "
-                 "[--partition P] [--peer IP] [--interface IP] [--steps N]\n");
-    return 2;
-  }
-  himm::client::ClientOptions options;  // domain: $ROS_DOMAIN_ID, else 0
-  size_t steps = 5;
+// The command line after the recording's folder; false (after saying why) when it is wrong.
+bool ParseOptions(int argc, char** argv, himm::client::ClientOptions& options, size_t& steps) {
   for (int i = 2; i + 1 < argc; i += 2) {
     const std::string flag = argv[i];
     if (flag == "--domain") {
@@ -46,9 +37,24 @@ int main(int argc, char** argv) {
       steps = static_cast<size_t>(std::atoi(argv[i + 1]));
     } else {
       std::fprintf(stderr, "robot_client: unknown option %s\n", flag.c_str());
-      return 2;
+      return false;
     }
   }
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr,
+                 "usage: robot_client RECORDED_EPISODE_DIR [--domain N] "
+                 "[--partition P] [--peer IP] [--interface IP] [--steps N]\n");
+    return 2;
+  }
+  himm::client::ClientOptions options;  // domain: $ROS_DOMAIN_ID, else 0
+  size_t steps = 5;
+  if (!ParseOptions(argc, argv, options, steps)) return 2;
 
   auto recording = himm::EpisodeReader::Open(argv[1]);
   if (!recording.ok()) return Fail("open the recorded episode", recording.status());
