@@ -71,17 +71,17 @@ StateStep TaskRun::InState(const Frame& f) {
 void TaskRun::Enter(CognitiveState next) {
   if (next == state_) return;
   state_ = next;
-  recent_.clear();  // progress is measured toward the new state's goal
+  motion_.recent.clear();  // progress is measured toward the new state's goal
   switch (next) {
     case S::kExploration:
-      candidate_ = -1;
+      verify_.candidate = -1;
       break;
     case S::kTargetVerification:
-      unseen_ = 0;
-      looked_closer_ = false;
+      verify_.unseen = 0;
+      verify_.looked_closer = false;
       break;
     case S::kCheckReadyToAnswer:
-      checks_ = 0;
+      verify_.checks = 0;
       break;
     case S::kTargetApproaching:
     case S::kUnspecified:
@@ -98,10 +98,10 @@ StateStep TaskRun::Exploration(const Frame& f) {
     const double dist = (objects_[i].xy - position_).norm();
     if (dist < nearest) {
       nearest = dist;
-      candidate_ = static_cast<int>(i);
+      verify_.candidate = static_cast<int>(i);
     }
   }
-  if (candidate_ >= 0) return {Event::kCandidateFound, std::nullopt};
+  if (verify_.candidate >= 0) return {Event::kCandidateFound, std::nullopt};
   return Stay(Explore(f));
 }
 
@@ -111,15 +111,15 @@ StateStep TaskRun::TargetVerification() {
   Hypothesis& h = Candidate();
   const VerificationOptions& v = o_.verification;
   if ((h.xy - position_).norm() > VerifyDistance()) {
-    Planner plan(*result_.map, position_, {h.xy}, bumps_, o_.navigation);
+    Planner plan(*result_.map, position_, {h.xy}, motion_.bumps, o_.navigation);
     const Planner::Step s =
         plan.Toward(position_, yaw_, h.xy, VerifyDistance() * v.approach_margin, o_.step_length);
     if (!s.ok || Stuck()) return Reject(h, "cannot get close enough");
     return Stay(Drive(s, "verify_target: approach the " + h.category + " at " + At(h.xy)));
   }
   if (!SeenNow(h)) {
-    if (++unseen_ > v.max_unseen_steps) {
-      if (looked_closer_) return Reject(h, "not seen from close");
+    if (++verify_.unseen > v.max_unseen_steps) {
+      if (verify_.looked_closer) return Reject(h, "not seen from close");
       // Small or far objects are often missed from the verify distance: look from close
       // before rejecting.
       if (std::optional<StateStep> closer =
@@ -127,8 +127,8 @@ StateStep TaskRun::TargetVerification() {
                             Fixed((h.xy - position_).norm()) + " m; look from closer")) {
         return std::move(*closer);
       }
-      looked_closer_ = true;
-      unseen_ = 0;
+      verify_.looked_closer = true;
+      verify_.unseen = 0;
     }
     return Stay(Face(h.xy, 0, "verify_target: face the " + h.category + " at " + At(h.xy)));
   }
@@ -182,7 +182,7 @@ std::optional<StateStep> TaskRun::CloserColourViews(Hypothesis& h, const std::st
 std::optional<StateStep> TaskRun::Closer(Hypothesis& h, const std::string& what) {
   const double close = CloseDistance();
   if ((h.xy - position_).norm() <= close) return std::nullopt;
-  Planner plan(*result_.map, position_, {h.xy}, bumps_, o_.navigation);
+  Planner plan(*result_.map, position_, {h.xy}, motion_.bumps, o_.navigation);
   const Planner::Step s =
       plan.Toward(position_, yaw_, h.xy, close * o_.verification.approach_margin, o_.step_length);
   if (!s.ok || Stuck()) return Reject(h, "cannot get close enough");
@@ -201,7 +201,7 @@ StateStep TaskRun::TargetApproaching() {
   const Hypothesis& h = Candidate();
   const double approach =
       ask_ == Ask::kFind ? o_.stop_distance : std::min(AnswerDistance(), o_.verify_distance);
-  Planner plan(*result_.map, position_, {h.xy}, bumps_, o_.navigation);
+  Planner plan(*result_.map, position_, {h.xy}, motion_.bumps, o_.navigation);
   const Planner::Step s = plan.Toward(position_, yaw_, h.xy, approach, o_.step_length);
   if (s.ok && !s.reached && (h.xy - position_).norm() > approach && !Stuck()) {
     return Stay(Drive(s, "approach_target: the " + h.category + " at " + At(h.xy)));
@@ -234,7 +234,7 @@ StateStep TaskRun::CheckReadyToAnswer() {
   } else {
     answer = Majority(votes, AnswerDistance(), &n);
   }
-  if (n >= AnswerVotes() || checks_ >= o_.answering.max_checks) {
+  if (n >= AnswerVotes() || verify_.checks >= o_.answering.max_checks) {
     if (answer.empty()) answer = Majority(votes, kInf, nullptr);
     result_.answer = answer;
     Decision d;
@@ -243,8 +243,8 @@ StateStep TaskRun::CheckReadyToAnswer() {
              Fixed(AnswerDistance()) + " m say " + answer + "; answer";
     return Stay(std::move(d));
   }
-  ++checks_;
-  const double offset = checks_ % 2 ? o_.answering.look_offset : -o_.answering.look_offset;
+  ++verify_.checks;
+  const double offset = verify_.checks % 2 ? o_.answering.look_offset : -o_.answering.look_offset;
   return Stay(Face(h.xy, offset,
                    "check_ready_to_answer: " + std::to_string(n) + "/" +
                        std::to_string(AnswerVotes()) + " views agree; look again"));
@@ -254,17 +254,17 @@ StateStep TaskRun::CheckReadyToAnswer() {
 // frontier being driven to, or a new one.
 Decision TaskRun::Explore(const Frame& f) {
   // Re-entering known space: a new room since the last recall.
-  if (o_.episodic && room_changed_ && !goal_ &&
-      static_cast<int>(step_ - last_recall_step_) >= o_.recall_cooldown_steps) {
+  if (o_.episodic && room_changed_ && !recalled_.goal &&
+      static_cast<int>(step_ - recalled_.last_recall_step) >= o_.recall_cooldown_steps) {
     RecallMemory(f, "entered the " + last_room_);
   }
   room_changed_ = false;
-  if (step_ < o_.exploration.look_around_steps && !goal_) return LookAround("look around");
+  if (step_ < o_.exploration.look_around_steps && !recalled_.goal) return LookAround("look around");
   std::vector<Vector2d> goals;
-  if (goal_) goals.push_back(*goal_);
-  if (goal_ && goal_view_) goals.push_back(*goal_view_);
-  Planner plan(*result_.map, position_, goals, bumps_, o_.navigation);
-  if (goal_) {
+  if (recalled_.goal) goals.push_back(*recalled_.goal);
+  if (recalled_.goal && recalled_.goal_view) goals.push_back(*recalled_.goal_view);
+  Planner plan(*result_.map, position_, goals, motion_.bumps, o_.navigation);
+  if (recalled_.goal) {
     if (std::optional<Decision> d = TowardRecalledGoal(plan)) return *d;
   }
   if (std::optional<Decision> d = ContinueFrontier(plan)) return *d;
@@ -278,20 +278,22 @@ std::optional<Decision> TaskRun::TowardRecalledGoal(Planner& plan) {
   // Anywhere near the target when there is no place it was seen from, or that place cannot
   // be reached.
   Planner::Step s;
-  if (goal_view_)
-    s = plan.Toward(position_, yaw_, *goal_view_, x.recall_view_reach, o_.step_length);
-  if (!s.ok) s = plan.Toward(position_, yaw_, *goal_, x.recall_goal_radius, o_.step_length);
+  if (recalled_.goal_view)
+    s = plan.Toward(position_, yaw_, *recalled_.goal_view, x.recall_view_reach, o_.step_length);
+  if (!s.ok)
+    s = plan.Toward(position_, yaw_, *recalled_.goal, x.recall_goal_radius, o_.step_length);
   if (!s.ok || Stuck()) {
     GiveUpGoal("the recalled target cannot be reached");
     return std::nullopt;
   }
-  if (!s.reached) return Drive(s, "go to the recalled " + target_ + " at " + At(*goal_));
-  if (goal_look_ < x.recall_goal_looks) {
+  if (!s.reached) return Drive(s, "go to the recalled " + target_ + " at " + At(*recalled_.goal));
+  if (recalled_.goal_look < x.recall_goal_looks) {
     // Face the target first: the drive may have ended turned away from it.
-    if (goal_look_++ == 0) return Face(*goal_, 0, "at the recalled " + target_ + ": face it");
+    if (recalled_.goal_look++ == 0)
+      return Face(*recalled_.goal, 0, "at the recalled " + target_ + ": face it");
     return LookAround("at the recalled " + target_ + ": look around");
   }
-  GiveUpGoal("the " + target_ + " is not where episode " + recall_->selected_episode_id +
+  GiveUpGoal("the " + target_ + " is not where episode " + recalled_.recall->selected_episode_id +
              " saw it");
   return std::nullopt;
 }
@@ -302,22 +304,25 @@ std::optional<Decision> TaskRun::ContinueFrontier(Planner& plan) {
   // Floor seen from afar is a goal until it is explored.
   const std::vector<Frontier>& map_frontiers = result_.map->frontiers();
   const bool have =
-      frontier_ && (frontier_->id >= kFloorIds
-                        ? !result_.map->Explored(frontier_->point)
-                        : std::any_of(map_frontiers.begin(), map_frontiers.end(),
-                                      [&](const Frontier& f) { return f.id == frontier_->id; }));
-  if (!have || frontier_steps_ > o_.exploration.frontier_step_budget) frontier_.reset();
-  if (!frontier_) return std::nullopt;
-  const Planner::Step s =
-      plan.Toward(position_, yaw_, frontier_->point, o_.exploration.frontier_reach, o_.step_length);
+      explore_.frontier &&
+      (explore_.frontier->id >= kFloorIds
+           ? !result_.map->Explored(explore_.frontier->point)
+           : std::any_of(map_frontiers.begin(), map_frontiers.end(),
+                         [&](const Frontier& f) { return f.id == explore_.frontier->id; }));
+  if (!have || explore_.frontier_steps > o_.exploration.frontier_step_budget)
+    explore_.frontier.reset();
+  if (!explore_.frontier) return std::nullopt;
+  const Planner::Step s = plan.Toward(position_, yaw_, explore_.frontier->point,
+                                      o_.exploration.frontier_reach, o_.step_length);
   if (!s.ok || s.reached || Stuck()) {
     // Reached without the frontier clearing, or unreachable: do not pick it again.
-    dead_ends_.push_back(frontier_->point);
-    frontier_.reset();
+    explore_.dead_ends.push_back(explore_.frontier->point);
+    explore_.frontier.reset();
     return std::nullopt;
   }
-  ++frontier_steps_;
-  return Drive(s, "explore " + FrontierName(*frontier_) + " at " + At(frontier_->point));
+  ++explore_.frontier_steps;
+  return Drive(
+      s, "explore " + FrontierName(*explore_.frontier) + " at " + At(explore_.frontier->point));
 }
 
 // select_frontier: the candidate nearest along a path, rules' landmarks favouring some and
@@ -351,17 +356,17 @@ Decision TaskRun::SelectFrontier(Planner& plan) {
     }
   }
   if (chosen == nullptr) return NoFrontierLeft(std::move(note), unreachable);
-  frontier_ = *chosen;
+  explore_.frontier = *chosen;
   // A rule decided only where its landmark chose another frontier than the nearest.
   if (!favour.what.empty() && chosen != unfavoured) result_.rules_decided.push_back(favour.rule_id);
-  frontier_steps_ = 0;
-  recent_.clear();
+  explore_.frontier_steps = 0;
+  motion_.recent.clear();
   const Planner::Step s =
-      plan.Toward(position_, yaw_, frontier_->point, x.frontier_reach, o_.step_length);
+      plan.Toward(position_, yaw_, explore_.frontier->point, x.frontier_reach, o_.step_length);
   const std::string why = favour.what.empty() ? "nearest" : "toward the " + favour.what + " (rule)";
-  return Drive(s, "select_frontier: " + FrontierName(*frontier_) + " at " + At(frontier_->point) +
-                      " (" + why + ", " + std::to_string(candidates.size()) + " candidates" + note +
-                      ")");
+  return Drive(s, "select_frontier: " + FrontierName(*explore_.frontier) + " at " +
+                      At(explore_.frontier->point) + " (" + why + ", " +
+                      std::to_string(candidates.size()) + " candidates" + note + ")");
 }
 
 // What a select_frontier rule favours a frontier for: an object it names seen near the
@@ -389,16 +394,16 @@ TaskRun::Favour TaskRun::Favoured(const Frontier& fr) const {
 // No frontier to choose: look around while the map may still show some, retry the ones
 // given up on, or end the task.
 Decision TaskRun::NoFrontierLeft(std::string note, size_t unreachable) {
-  recent_.clear();
+  motion_.recent.clear();
   note += "; " + std::to_string(result_.map->frontiers().size()) + " frontiers, " +
-          std::to_string(dead_ends_.size()) + " given up on, " + std::to_string(unreachable) +
-          " unreachable";
+          std::to_string(explore_.dead_ends.size()) + " given up on, " +
+          std::to_string(unreachable) + " unreachable";
   if (step_ < o_.exploration.patience_steps)
     return LookAround("no frontier yet: look around" + note);
-  if (!dead_ends_.empty() && retries_ < o_.exploration.frontier_retries) {
+  if (!explore_.dead_ends.empty() && explore_.retries < o_.exploration.frontier_retries) {
     // Frontiers given up on may be reachable from here: try them once more.
-    ++retries_;
-    dead_ends_.clear();
+    ++explore_.retries;
+    explore_.dead_ends.clear();
     return LookAround("no frontier left: look around and retry the ones given up on" + note);
   }
   return Finish("nothing left to explore" + note);
@@ -406,12 +411,12 @@ Decision TaskRun::NoFrontierLeft(std::string note, size_t unreachable) {
 
 void TaskRun::GiveUpGoal(const std::string& why) {
   memory_note_ = "memory stale: " + why;
-  goal_.reset();
-  goal_failed_ = true;
+  recalled_.goal.reset();
+  recalled_.goal_failed = true;
   result_.recall_stale = true;
-  if (recall_) stale_episode_ = recall_->selected_episode_id;
-  recall_.reset();
-  recent_.clear();
+  if (recalled_.recall) recalled_.stale_episode = recalled_.recall->selected_episode_id;
+  recalled_.recall.reset();
+  motion_.recent.clear();
 }
 
 Decision TaskRun::Finish(const std::string& why) {

@@ -123,13 +123,13 @@ Episode TaskRun::EpisodeOfTask(int64_t start_ns) const {
 void TaskRun::Act(const Decision& d) {
   const MotionResult m = robot_.Move(d.turn, d.forward);
   result_.odometry_length += m.moved;
-  bumped_ = m.bumped;
-  bumps_in_a_row_ = m.bumped ? bumps_in_a_row_ + 1 : 0;
+  motion_.bumped = m.bumped;
+  motion_.bumps_in_a_row = m.bumped ? motion_.bumps_in_a_row + 1 : 0;
   if (m.bumped) {
     // The obstacle is just ahead of the robot's disc.
     const double heading = yaw_ + d.turn;
-    bumps_.push_back(position_ + (m.moved + o_.navigation.bump_ahead) *
-                                     Vector2d(std::cos(heading), std::sin(heading)));
+    motion_.bumps.push_back(position_ + (m.moved + o_.navigation.bump_ahead) *
+                                            Vector2d(std::cos(heading), std::sin(heading)));
   }
 }
 
@@ -219,15 +219,16 @@ bool TaskRun::IsTarget(const Hypothesis& h) const {
 
 bool TaskRun::Stuck() {
   const NavigationOptions& n = o_.navigation;
-  if (bumps_in_a_row_ >= n.stuck_bumps) {
-    bumps_in_a_row_ = 0;
-    recent_.clear();
+  if (motion_.bumps_in_a_row >= n.stuck_bumps) {
+    motion_.bumps_in_a_row = 0;
+    motion_.recent.clear();
     return true;
   }
   const auto window = static_cast<size_t>(n.stuck_window);
-  recent_.push_back(position_);
-  if (recent_.size() > window) recent_.pop_front();
-  return recent_.size() == window && (recent_.front() - recent_.back()).norm() < n.stuck_progress;
+  motion_.recent.push_back(position_);
+  if (motion_.recent.size() > window) motion_.recent.pop_front();
+  return motion_.recent.size() == window &&
+         (motion_.recent.front() - motion_.recent.back()).norm() < n.stuck_progress;
 }
 
 void TaskRun::RecallMemory(const Frame& f, const std::string& why) {
@@ -241,7 +242,7 @@ void TaskRun::RecallMemory(const Frame& f, const std::string& why) {
   q.k = o_.recall_k;
   q.evidence_k = o_.recall_evidence_k;
   ++result_.recalls;
-  last_recall_step_ = step_;
+  recalled_.last_recall_step = step_;
   auto r = client_.Recall(q, o_.call);
   if (!r.ok()) {
     memory_note_ = "recall (" + why + ") failed: " + r.status().message();
@@ -257,20 +258,20 @@ void TaskRun::RecallMemory(const Frame& f, const std::string& why) {
     memory_note_ += ", the " + o.label + " last seen " + FormatUtc(o.last_seen_ns) +
                     " was seen absent since (" + FormatUtc(o.last_absent_ns) + ")";
   }
-  if (r->selected_episode_id.empty() || r->selected_episode_id == stale_episode_) {
+  if (r->selected_episode_id.empty() || r->selected_episode_id == recalled_.stale_episode) {
     memory_note_ += ", nothing selected";
     return;
   }
-  recall_ = *r;
+  recalled_.recall = *r;
   memory_note_ += ", episode " + r->selected_episode_id +
                   ", I_explore=" + (r->explore ? "1" : "0") + " (" + r->explore_reason + ")";
   if (!r->explore && r->target) {
-    goal_ = r->target->head<2>();
-    goal_view_ = RecallApproach(*r, o_.exploration.recall_goal_radius);
-    goal_look_ = 0;
+    recalled_.goal = r->target->head<2>();
+    recalled_.goal_view = RecallApproach(*r, o_.exploration.recall_goal_radius);
+    recalled_.goal_look = 0;
     result_.recall_goal = true;
-    result_.recall_targets.push_back(*goal_);
-    memory_note_ += ", goal " + At(*goal_);
+    result_.recall_targets.push_back(*recalled_.goal);
+    memory_note_ += ", goal " + At(*recalled_.goal);
   }
 }
 
@@ -281,20 +282,20 @@ std::vector<Frontier> TaskRun::CandidateFrontiers(Planner& plan, std::string* no
     found.push_back(f);
   }
   for (const Frontier& f : found) {
-    const bool dead = std::any_of(dead_ends_.begin(), dead_ends_.end(), [&](const Vector2d& b) {
-      return (b - f.point).norm() < o_.exploration.dead_end_radius;
-    });
+    const bool dead = std::any_of(
+        explore_.dead_ends.begin(), explore_.dead_ends.end(),
+        [&](const Vector2d& b) { return (b - f.point).norm() < o_.exploration.dead_end_radius; });
     if (!dead) all.push_back(f);
   }
-  if (!o_.episodic || !recall_ || all.empty()) return all;
+  if (!o_.episodic || !recalled_.recall || all.empty()) return all;
   PruneQuery q;
   q.episode_id = task_.episode_id;
   q.frontiers = all;
   q.instruction = task_.instruction;
-  q.explore = recall_->explore || goal_failed_;
-  q.recalled_episode_id = recall_->selected_episode_id;
-  for (const Evidence& e : recall_->evidence) q.recalled_poses.push_back(e.region.pose);
-  q.target = recall_->target;
+  q.explore = recalled_.recall->explore || recalled_.goal_failed;
+  q.recalled_episode_id = recalled_.recall->selected_episode_id;
+  for (const Evidence& e : recalled_.recall->evidence) q.recalled_poses.push_back(e.region.pose);
+  q.target = recalled_.recall->target;
   ++result_.prunes;
   auto r = client_.PruneFrontiers(q, o_.call);
   if (!r.ok()) {
@@ -353,7 +354,7 @@ Decision TaskRun::WithNotes(Decision d) {
     d.text = map_note_ + "; " + d.text;
     map_note_.clear();
   }
-  if (bumped_) d.text = "bumped; " + d.text;
+  if (motion_.bumped) d.text = "bumped; " + d.text;
   return d;
 }
 

@@ -100,7 +100,7 @@ class TaskRun {
   Decision Drive(const Planner::Step& s, const std::string& what) const;
   Decision LookAround(const std::string& what) const;
   Decision Face(const Eigen::Vector2d& xy, double offset, const std::string& what) const;
-  Hypothesis& Candidate() { return objects_[static_cast<size_t>(candidate_)]; }
+  Hypothesis& Candidate() { return objects_[static_cast<size_t>(verify_.candidate)]; }
 
   client::Client& client_;
   Robot& robot_;
@@ -114,11 +114,8 @@ class TaskRun {
   uint32_t step_ = 0;
   Eigen::Vector2d position_ = Eigen::Vector2d::Zero();
   double yaw_ = 0;
-  bool bumped_ = false;
-  int bumps_in_a_row_ = 0;
   std::string last_room_;
   bool room_changed_ = false;
-  uint32_t last_recall_step_ = 0;
   std::vector<Hypothesis> objects_;
   // Where the robot stood and the room its place classifier said, every step it said one.
   std::vector<std::pair<Eigen::Vector2d, std::string>> room_trail_;
@@ -126,22 +123,34 @@ class TaskRun {
   CognitiveState state_ = CognitiveState::kExploration;
   // The state the step's decision was taken in (a step may end in the next state).
   CognitiveState acting_ = CognitiveState::kExploration;
-  int candidate_ = -1;  // index into objects_ outside exploration
-  int unseen_ = 0;
-  bool looked_closer_ = false;  // verification has been to the close distance
-  int checks_ = 0;
-  std::optional<RecallResult> recall_;
-  std::optional<Eigen::Vector2d> goal_;
-  std::optional<Eigen::Vector2d> goal_view_;  // where to look at the recalled target from
-  int goal_look_ = 0;
-  bool goal_failed_ = false;
-  std::string stale_episode_;
-  std::optional<Frontier> frontier_;
-  int frontier_steps_ = 0;
-  std::vector<Eigen::Vector2d> dead_ends_;
-  int retries_ = 0;
-  std::deque<Eigen::Vector2d> recent_;
-  std::vector<Eigen::Vector2d> bumps_;
+  // Each state's own counters.
+  struct Motion {
+    bool bumped = false;  // the last move bumped into something
+    int bumps_in_a_row = 0;
+    std::deque<Eigen::Vector2d> recent;  // the last positions, to tell when the robot is stuck
+    std::vector<Eigen::Vector2d> bumps;
+  } motion_;
+  struct Exploring {
+    std::optional<Frontier> frontier;  // the frontier being driven to
+    int frontier_steps = 0;
+    std::vector<Eigen::Vector2d> dead_ends;
+    int retries = 0;
+  } explore_;
+  struct Verifying {
+    int candidate = -1;  // index into objects_ outside exploration
+    int unseen = 0;
+    bool looked_closer = false;  // verification has been to the close distance
+    int checks = 0;
+  } verify_;
+  struct Recalled {
+    std::optional<RecallResult> recall;
+    std::optional<Eigen::Vector2d> goal;
+    std::optional<Eigen::Vector2d> goal_view;  // where to look at the recalled target from
+    int goal_look = 0;
+    bool goal_failed = false;
+    std::string stale_episode;
+    uint32_t last_recall_step = 0;
+  } recalled_;
   Image view_;  // this step's colour image, JPEG
 };
 
