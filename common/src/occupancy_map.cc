@@ -431,8 +431,11 @@ std::string Metres(double m) {
 }  // namespace
 
 double OccupancyMap::RenderScale(const RenderOptions& o) const {
+  return RenderScale(o, RenderWindow(o));
+}
+
+double OccupancyMap::RenderScale(const RenderOptions& o, const cv::Rect& window) const {
   const double want = std::max(1, o.pixels_per_cell);
-  const cv::Rect window = RenderWindow(o);
   const double cells = static_cast<double>(window.area());
   if (cells <= 0 || o.max_pixels == 0 || cells * want * want <= static_cast<double>(o.max_pixels)) {
     return want;
@@ -611,10 +614,10 @@ int OccupancyMap::DrawLegend(cv::Mat& img, const RenderOptions& o, int x, bool a
 }
 
 cv::Mat OccupancyMap::Render(const RenderOptions& o) const {
-  const double s = RenderScale(o);
-  const int si = std::max(1, static_cast<int>(s));  // sizes of what is drawn on the map
   const cv::Rect window = RenderWindow(o);
-  constexpr int kPanel = 190;  // the legend's width
+  const double s = RenderScale(o, window);
+  const int si = std::max(1, static_cast<int>(s));  // sizes of what is drawn on the map
+  constexpr int kPanel = 190;                       // the legend's width
   if (window.empty()) {
     cv::Mat img(std::max(120, 16 * si), std::max(200, 16 * si), CV_8UC3, kUnknownColour);
     Label(img, "nothing seen yet", {10, 30}, kInk, 0.5);

@@ -24,18 +24,6 @@ Status CheckFinite(double v, const std::string& field) {
   return Status::Ok();
 }
 
-Status CheckText(std::string_view text, std::string_view field, const ValidationLimits& limits) {
-  if (text.size() > limits.max_text_bytes) {
-    return Status::InvalidArgument(std::string(field) + " is " + std::to_string(text.size()) +
-                                   " bytes, over the limit of " +
-                                   std::to_string(limits.max_text_bytes));
-  }
-  if (auto problem = TextProblem(text)) {
-    return Status::InvalidArgument(std::string(field) + " " + *problem);
-  }
-  return Status::Ok();
-}
-
 Status CheckPoint(const Eigen::Vector3d& p, const std::string& field) {
   HIMM_RETURN_IF_ERROR(CheckFinite(p.x(), field + ".x"));
   HIMM_RETURN_IF_ERROR(CheckFinite(p.y(), field + ".y"));
@@ -153,7 +141,7 @@ Status CheckEmbedding(const Embedding& e, const std::string& field,
 Status CheckRegion(const Region& r, const std::string& field, const Intrinsics& k,
                    const ValidationLimits& limits, const SpaceDimension& dimension_of,
                    cv::Mat& mask) {
-  HIMM_RETURN_IF_ERROR(CheckText(r.label, field + ".label", limits));
+  HIMM_RETURN_IF_ERROR(ValidateText(r.label, field + ".label", limits));
   HIMM_RETURN_IF_ERROR(CheckFinite(r.score, field + ".score"));
   const Box2D& b = r.box;
   for (auto [v, name] :
@@ -194,6 +182,18 @@ Status CheckRegion(const Region& r, const std::string& field, const Intrinsics& 
 }
 
 }  // namespace
+
+Status ValidateText(std::string_view text, std::string_view field, const ValidationLimits& limits) {
+  if (text.size() > limits.max_text_bytes) {
+    return Status::InvalidArgument(std::string(field) + " is " + std::to_string(text.size()) +
+                                   " bytes, over the limit of " +
+                                   std::to_string(limits.max_text_bytes));
+  }
+  if (auto problem = TextProblem(text)) {
+    return Status::InvalidArgument(std::string(field) + " " + *problem);
+  }
+  return Status::Ok();
+}
 
 Status ValidateQueryText(std::string_view text, const ValidationLimits& limits) {
   if (text.size() > limits.max_text_bytes) {
@@ -264,9 +264,9 @@ Status ValidateNewEpisode(const Episode& e, const ValidationLimits& limits) {
   if (!e.episode_id.empty()) HIMM_RETURN_IF_ERROR(ValidateId(e.episode_id, "episode_id", limits));
   HIMM_RETURN_IF_ERROR(ValidateId(e.environment_id, "environment_id", limits));
   HIMM_RETURN_IF_ERROR(ValidateId(e.robot_id, "robot_id", limits));
-  HIMM_RETURN_IF_ERROR(CheckText(e.instruction, "instruction", limits));
-  HIMM_RETURN_IF_ERROR(CheckText(e.ground_truth_answer, "ground_truth_answer", limits));
-  HIMM_RETURN_IF_ERROR(CheckText(e.category, "category", limits));
+  HIMM_RETURN_IF_ERROR(ValidateText(e.instruction, "instruction", limits));
+  HIMM_RETURN_IF_ERROR(ValidateText(e.ground_truth_answer, "ground_truth_answer", limits));
+  HIMM_RETURN_IF_ERROR(ValidateText(e.category, "category", limits));
   if (e.start_ns < 0) return Status::InvalidArgument("start_ns is negative");
   if (e.ground_truth_trajectory.size() > limits.max_trajectory_points) {
     return Status::InvalidArgument(
@@ -281,7 +281,7 @@ Status ValidateNewEpisode(const Episode& e, const ValidationLimits& limits) {
 }
 
 Status ValidateOutcome(const Outcome& o, const ValidationLimits& limits) {
-  HIMM_RETURN_IF_ERROR(CheckText(o.answer, "outcome.answer", limits));
+  HIMM_RETURN_IF_ERROR(ValidateText(o.answer, "outcome.answer", limits));
   HIMM_RETURN_IF_ERROR(CheckFinite(o.path_length, "outcome.path_length"));
   if (o.path_length < 0) return Status::InvalidArgument("outcome.path_length is negative");
   return Status::Ok();
@@ -308,7 +308,7 @@ Status ValidateObservation(const Observation& obs, const ValidationLimits& limit
   if (obs.stamp_ns < 0) return Status::InvalidArgument("stamp_ns is negative");
   HIMM_RETURN_IF_ERROR(CheckPose(obs.pose, limits));
   HIMM_RETURN_IF_ERROR(CheckIntrinsics(obs.intrinsics, limits));
-  HIMM_RETURN_IF_ERROR(CheckText(obs.decision_log, "decision_log", limits));
+  HIMM_RETURN_IF_ERROR(ValidateText(obs.decision_log, "decision_log", limits));
   if (obs.regions.size() > limits.max_regions) {
     return Status::InvalidArgument("observation has " + std::to_string(obs.regions.size()) +
                                    " regions, over the limit of " +

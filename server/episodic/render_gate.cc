@@ -40,8 +40,8 @@ Result<RenderedPng> RenderGate::Render(const OccupancyMap& map, RenderOptions op
     }
   } release{this};
   RenderedPng out;
-  out.pixels_per_cell = map.RenderScale(options);
   const cv::Rect window = map.RenderWindow(options);
+  out.pixels_per_cell = map.RenderScale(options, window);
   try {
     out.png = map.RenderPng(options);
   } catch (const cv::Exception& e) {

@@ -74,14 +74,7 @@ Status CheckRule(const Rule& r, const ValidationLimits& limits) {
                                     {&r.then, "then"},
                                     {&r.question, "question"},
                                     {&r.category, "category"}}) {
-    if (text->size() > limits.max_text_bytes) {
-      return Status::InvalidArgument(std::string(field) + " is " + std::to_string(text->size()) +
-                                     " bytes, over limits.max_text_bytes (" +
-                                     std::to_string(limits.max_text_bytes) + ")");
-    }
-    if (auto problem = TextProblem(*text)) {
-      return Status::InvalidArgument(std::string(field) + " " + *problem);
-    }
+    HIMM_RETURN_IF_ERROR(ValidateText(*text, field, limits));
   }
   return Status::Ok();
 }

@@ -103,17 +103,24 @@ const std::vector<TextBlob>& TextBlobs() {
   return kBlobs;
 }
 
-// The rows of `blob` that do not parse, as (key, rowid).
-Result<std::vector<std::pair<std::string, int64_t>>> UnparsedRows(Connection& c,
-                                                                  const TextBlob& blob) {
+// A row of a TextBlob that does not parse: what names it, its rowid and its bytes.
+struct UnparsedRow {
+  std::string key;
+  int64_t rowid = 0;
+  std::vector<uint8_t> bytes;
+};
+
+// The rows of `blob` that do not parse.
+Result<std::vector<UnparsedRow>> UnparsedRows(Connection& c, const TextBlob& blob) {
   HIMM_ASSIGN_OR_RETURN(
       Statement * st, c.Prepare(std::string("SELECT rowid, ") + blob.key + ", " + blob.column +
                                 " FROM " + blob.table + " WHERE " + blob.column + " IS NOT NULL"));
-  std::vector<std::pair<std::string, int64_t>> out;
+  std::vector<UnparsedRow> out;
   while (true) {
     HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
     if (!row) break;
-    if (!blob.parses(st->Blob(2))) out.emplace_back(st->Text(1), st->Int(0));
+    auto bytes = st->Blob(2);
+    if (!blob.parses(bytes)) out.push_back({st->Text(1), st->Int(0), std::move(bytes)});
   }
   st->Reset();
   return out;
@@ -157,15 +164,9 @@ Status RepairColumns(Connection& c) {
 Status RepairBlobs(Connection& c) {
   for (const TextBlob& blob : TextBlobs()) {
     HIMM_ASSIGN_OR_RETURN(auto rows, UnparsedRows(c, blob));
-    HIMM_ASSIGN_OR_RETURN(Statement * get, c.Prepare(std::string("SELECT ") + blob.column +
-                                                     " FROM " + blob.table + " WHERE rowid = ?"));
     HIMM_ASSIGN_OR_RETURN(Statement * put, c.Prepare(std::string("UPDATE ") + blob.table + " SET " +
                                                      blob.column + " = ? WHERE rowid = ?"));
-    for (const auto& [key, rowid] : rows) {
-      get->Bind(1, rowid);
-      HIMM_ASSIGN_OR_RETURN(bool row, get->Step());
-      const auto bytes = row ? get->Blob(0) : std::vector<uint8_t>{};
-      get->Reset();
+    for (const auto& [key, rowid, bytes] : rows) {
       const auto repaired = blob.repaired(bytes);
       if (!repaired) {
         spdlog::warn("event=text_unrepaired column={}.{} {}={} reason=\"does not parse; {}\"",
@@ -230,7 +231,7 @@ Result<std::string> CheckStoredText(Connection& c) {
   for (const TextBlob& blob : TextBlobs()) {
     HIMM_ASSIGN_OR_RETURN(auto rows, UnparsedRows(c, blob));
     for (size_t i = 0; i < rows.size() && i < 20; ++i) {
-      add(std::string(blob.table) + "." + blob.column + " of " + Printable(rows[i].first) +
+      add(std::string(blob.table) + "." + blob.column + " of " + Printable(rows[i].key) +
           " does not parse (" + blob.effect + ")");
     }
     if (rows.size() > 20) add(std::to_string(rows.size() - 20) + " more");

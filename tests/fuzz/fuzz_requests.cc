@@ -66,7 +66,7 @@ void Sendable(typename Svc::Reply reply) {
 }
 
 // JSON as himmctl prints it, without the replacement DumpJson does: invalid text throws.
-void Printable(const nlohmann::json& j, const char* what) {
+void PrintsAsJson(const nlohmann::json& j, const char* what) {
   try {
     (void)j.dump();
   } catch (const nlohmann::json::exception& e) {
@@ -102,12 +102,12 @@ void ReadEverythingBack(himm::server::MemoryService& m, const std::string& episo
     const auto page = m.ListEpisodes(filter);
     if (!Readable(page, "list_episodes")) return;
     Sendable<wire::ListEpisodesService>(*page);
-    for (const himm::Episode& e : page->episodes) Printable(himm::ToJson(e), "an episode");
+    for (const himm::Episode& e : page->episodes) PrintsAsJson(himm::ToJson(e), "an episode");
     filter.page_token = page->next_page_token;
   } while (!filter.page_token.empty());
   if (const auto rules = m.ListRules("", ""); Readable(rules, "list_rules")) {
     for (const himm::Rule& r : *rules) {
-      Printable({{"key", r.key},
+      PrintsAsJson({{"key", r.key},
                  {"when", r.when},
                  {"then", r.then},
                  {"question", r.question},
@@ -122,7 +122,7 @@ void ReadEverythingBack(himm::server::MemoryService& m, const std::string& episo
   }
   if (const auto obs = m.GetObservation(episode_id, 0, true, true);
       Readable(obs, "get_observation")) {
-    Printable(nlohmann::json{{"decision_log", obs->observation.decision_log}}, "a step log");
+    PrintsAsJson(nlohmann::json{{"decision_log", obs->observation.decision_log}}, "a step log");
     Sendable<wire::GetObservationService>(*obs);
   }
   himm::MapQuery q;

@@ -127,6 +127,8 @@ class OccupancyMap {
   // The pixels per cell Render draws at: options.pixels_per_cell (at least 1), or less when
   // that would make the map part larger than options.max_pixels.
   double RenderScale(const RenderOptions& options = {}) const;
+  // The same for a `window` RenderWindow(options) gave (which scans the whole grid).
+  double RenderScale(const RenderOptions& options, const cv::Rect& window) const;
   // Render() encoded as PNG.
   std::vector<uint8_t> RenderPng(const RenderOptions& options = {}) const;
 

@@ -77,6 +77,9 @@ Status ValidateStoredId(std::string_view id, std::string_view field,
 Status ValidateClientId(std::string_view id, std::string_view field,
                         const ValidationLimits& limits);
 
+// Checks a free text (`field` names it): at most max_text_bytes, UTF-8 without NUL.
+Status ValidateText(std::string_view text, std::string_view field, const ValidationLimits& limits);
+
 // Checks a query's free text (an instruction, a question): at most max_text_bytes, and not
 // blank.
 Status ValidateQueryText(std::string_view text, const ValidationLimits& limits);
