@@ -30,6 +30,12 @@ if(CCACHE_PROGRAM)
 endif()
 
 add_compile_options(-Wall -Wextra)
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  # What a mutex guards is declared with himm/common/mutex.h's annotations; under clang a
+  # read or write without the lock fails the build, in every preset.
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-Wthread-safety>
+                      $<$<COMPILE_LANGUAGE:CXX>:-Werror=thread-safety>)
+endif()
 if(HIMM_SANITIZE)
   add_compile_options(-fsanitize=${HIMM_SANITIZE} -fno-omit-frame-pointer)
   add_link_options(-fsanitize=${HIMM_SANITIZE})

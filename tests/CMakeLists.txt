@@ -168,6 +168,24 @@ add_test(NAME PublicHeaders.sdk
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_headers.cmake)
 set_tests_properties(PublicHeaders.sdk PROPERTIES LABELS headers)
 
+# The annotations of himm/common/mutex.h do what the clang tree relies on: a snippet that
+# holds its locks compiles, each way of touching guarded state without them is refused
+# (tests/tools/check_thread_safety.cmake). clang 14 is installed by deploy/install-deps.sh.
+find_program(HIMM_CLANGXX NAMES clang++-14 clang++ REQUIRED)
+file(GLOB thread_safety_snippets CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data/thread_safety/*.cc)
+foreach(snippet IN LISTS thread_safety_snippets)
+  get_filename_component(name ${snippet} NAME_WE)
+  set(expect fail)
+  if(name STREQUAL "locked")
+    set(expect pass)
+  endif()
+  add_test(NAME ThreadSafety.${name}
+           COMMAND ${CMAKE_COMMAND} -DCLANG=${HIMM_CLANGXX} -DINCLUDE=${PROJECT_SOURCE_DIR}/common/include
+                   -DSOURCE=${snippet} -DEXPECT=${expect}
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_thread_safety.cmake)
+  set_tests_properties(ThreadSafety.${name} PROPERTIES LABELS headers)
+endforeach()
+
 # The SDK: installed into an empty prefix, the out-of-tree example built against it alone
 # (find_package, shared and static, and pkg-config) and run against the installed himmd.
 add_test(NAME SdkTest.AnOutOfTreeRobotBuildsAgainstTheInstalledSdkAndRuns

@@ -5,9 +5,10 @@
 
 #include <iostream>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <utility>
+
+#include "himm/common/mutex.h"
 
 #include "command.h"
 #include "progress.h"
@@ -24,7 +25,7 @@ class ActionProgress {
   client::ActionControl<P> Control() {
     client::ActionControl<P> c;
     c.on_progress = [this](const P& p) {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       if (!show_) return;
       if (!bar_) bar_ = std::make_unique<Progress>(label_, p.total);
       bar_->Update(p.done);
@@ -41,7 +42,7 @@ class ActionProgress {
 
   // Ends the bar's line; call when the goal is over.
   void Finish() {
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     if (bar_) bar_->Finish();
   }
 
@@ -50,9 +51,9 @@ class ActionProgress {
   const std::string label_;
   const bool show_;
   const std::string canceling_;
-  std::mutex mu_;
-  std::unique_ptr<Progress> bar_;  // GUARDED_BY(mu_)
-  bool canceled_ = false;          // the polling thread's only
+  Mutex mu_;
+  std::unique_ptr<Progress> bar_ HIMM_GUARDED_BY(mu_);
+  bool canceled_ = false;  // the polling thread's only
 };
 
 }  // namespace himm::ctl

@@ -7,8 +7,9 @@
 
 #include <chrono>
 #include <iostream>
-#include <mutex>
 #include <sstream>
+
+#include "himm/common/mutex.h"
 
 #include "command.h"
 #include "format.h"
@@ -70,11 +71,11 @@ class WatchCommand final : public Command {
 
     auto client = ctx.Client();
     if (!client.ok()) return ctx.Fail(client.status());
-    std::mutex mu;
-    uint64_t seen = 0;  // GUARDED_BY(mu)
+    Mutex mu;
+    uint64_t seen HIMM_GUARDED_BY(mu) = 0;
     const bool json = ctx.json();
     auto watch = (*client)->WatchEvents([&](const MemoryEvent& e) {
-      std::lock_guard lock(mu);
+      MutexLock lock(mu);
       if (count_ > 0 && seen >= count_) return;
       ++seen;
       if (json) {
@@ -90,7 +91,7 @@ class WatchCommand final : public Command {
     while (true) {
       if (stop.Came(100)) break;
       {
-        std::lock_guard lock(mu);
+        MutexLock lock(mu);
         if (count_ > 0 && seen >= count_) break;
       }
       if (seconds_ > 0 && std::chrono::steady_clock::now() >= until) break;

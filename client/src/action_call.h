@@ -16,7 +16,6 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
@@ -30,7 +29,6 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <random>
 #include <string>
@@ -39,6 +37,7 @@
 #include <vector>
 
 #include "himm/client/client.h"
+#include "himm/common/mutex.h"
 #include "himm/wire/actions.h"
 #include "himm/wire/checked_type.h"
 #include "himm/wire/convert.h"
@@ -111,7 +110,7 @@ class ActionService final : public dds::DataReaderListener, public dds::DataWrit
   void Send(const Request& request) {
     rtps::WriteParams params;
     params.related_sample_identity().writer_guid(reader_->guid());
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     if (writer_->write(const_cast<Request*>(&request), params)) {
       sent_.push_back(params.sample_identity().sequence_number());
     }
@@ -119,7 +118,7 @@ class ActionService final : public dds::DataReaderListener, public dds::DataWrit
 
   // The reply, once one came.
   std::optional<Response> TakeReply() {
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     return std::exchange(reply_, std::nullopt);
   }
 
@@ -132,7 +131,7 @@ class ActionService final : public dds::DataReaderListener, public dds::DataWrit
       if (info.related_sample_identity.writer_guid() != reader_->guid()) continue;  // another's
       bool ours = false;
       {
-        std::lock_guard lock(mu_);
+        MutexLock lock(mu_);
         for (const auto& sn : sent_)
           ours = ours || sn == info.related_sample_identity.sequence_number();
         if (ours && !reply_) reply_ = std::move(response);
@@ -173,9 +172,9 @@ class ActionService final : public dds::DataReaderListener, public dds::DataWrit
   std::atomic<int> pub_matched_{0};
   std::atomic<int> sub_matched_{0};
   std::atomic<bool> was_matched_{false};
-  std::mutex mu_;
-  std::vector<rtps::SequenceNumber_t> sent_;  // GUARDED_BY(mu_)
-  std::optional<Response> reply_;             // GUARDED_BY(mu_)
+  Mutex mu_;
+  std::vector<rtps::SequenceNumber_t> sent_ HIMM_GUARDED_BY(mu_);
+  std::optional<Response> reply_ HIMM_GUARDED_BY(mu_);
 };
 
 template <typename Act>
@@ -194,8 +193,8 @@ class ActionCall final : public dds::DataReaderListener {
     std::random_device rd;
     for (auto& b : id_) b = static_cast<uint8_t>(rd());
     auto wake = [this] {
-      { std::lock_guard lock(mu_); }
-      cv_.notify_all();
+      { MutexLock lock(mu_); }
+      cv_.NotifyAll();
     };
     send_goal_.notify = wake;
     get_result_.notify = wake;
@@ -243,8 +242,8 @@ class ActionCall final : public dds::DataReaderListener {
     while (true) {
       std::optional<typename Act::GetResultResponse> result;
       {
-        std::unique_lock lock(mu_);
-        cv_.wait_for(lock, std::chrono::milliseconds(kCancelPollMs));
+        MutexLock lock(mu_);
+        cv_.WaitFor(lock, std::chrono::milliseconds(kCancelPollMs));
       }
       if ((result = get_result_.TakeReply())) {
         TakeFeedback(feedback_);
@@ -266,10 +265,10 @@ class ActionCall final : public dds::DataReaderListener {
   void on_data_available(dds::DataReader* reader) override { TakeFeedback(reader); }
   void on_subscription_matched(dds::DataReader*, const dds::SubscriptionMatchedStatus& s) override {
     {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       feedback_matched_ = s.current_count;
     }
-    cv_.notify_all();
+    cv_.NotifyAll();
   }
 
  private:
@@ -279,7 +278,7 @@ class ActionCall final : public dds::DataReaderListener {
   // the result is in, from the calling thread for what is still unread (himmd sends the
   // result after its feedback is acknowledged, so by then every step is in the reader).
   void TakeFeedback(dds::DataReader* reader) {
-    std::lock_guard lock(feedback_mu_);
+    MutexLock lock(feedback_mu_);
     typename Act::FeedbackMessage msg;
     dds::SampleInfo info;
     while (reader->take_next_sample(&msg, &info) ==
@@ -314,8 +313,8 @@ class ActionCall final : public dds::DataReaderListener {
 
   template <typename Pred>
   bool WaitUntil(Clock::time_point until, Pred ready) {
-    std::unique_lock lock(mu_);
-    return cv_.wait_until(lock, until, ready);
+    MutexLock lock(mu_);
+    return cv_.WaitUntil(lock, until, ready);
   }
 
   // Sends `request` and waits for its reply, re-sending after 250 ms, doubling.
@@ -357,8 +356,8 @@ class ActionCall final : public dds::DataReaderListener {
   const ActionSite& site_;
   const ActionControl<Progress>& control_;
   wire::GoalId id_{};
-  std::mutex mu_;
-  std::condition_variable cv_;
+  Mutex mu_;
+  CondVar cv_;
   ActionService<typename Act::SendGoalRequest, typename Act::SendGoalRequestType,
                 typename Act::SendGoalResponse, typename Act::SendGoalResponseType>
       send_goal_;
@@ -370,7 +369,7 @@ class ActionCall final : public dds::DataReaderListener {
       cancel_goal_;
   dds::DataReader* feedback_ = nullptr;
   std::atomic<int> feedback_matched_{0};
-  std::mutex feedback_mu_;  // one taker at a time, so that feedback is reported in order
+  Mutex feedback_mu_;  // one taker at a time, so that feedback is reported in order
 };
 
 }  // namespace himm::client::internal

@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <deque>
 #include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
@@ -18,7 +17,6 @@
 #include <fastdds/dds/topic/ContentFilteredTopic.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <functional>
-#include <mutex>
 #include <optional>
 #include <random>
 #include <semaphore>
@@ -29,6 +27,7 @@
 
 #include "action_call.h"
 #include "himm/common/clock.h"
+#include "himm/common/mutex.h"
 #include "himm/common/validation.h"
 #include "himm/wire/checked_type.h"
 #include "himm/wire/convert.h"
@@ -75,30 +74,30 @@ struct Shared {
   std::atomic<uint64_t> sent{0}, retries{0}, replies{0}, foreign{0}, late{0};
   std::atomic<uint64_t> next_request_id{1};
   ClientOptions options;
-  std::mutex match_mu;
+  Mutex match_mu;
   // Milliseconds on the client's monotonic clock (ClientOptions::clock).
   int64_t NowMs() const {
     return (options.clock != nullptr ? *options.clock : SystemClock()).MonotonicNs() / 1000000;
   }
-  std::condition_variable match_cv;
-  std::condition_variable* sweep_cv = nullptr;
+  CondVar match_cv;
+  CondVar* sweep_cv = nullptr;
 
   // Who answered the recent calls (the last kRecent, by request id): a second reply to one
   // of them from another participant is a second himmd answering, with its own memory.
   void NoteAnswer(uint64_t request_id, const rtps::GuidPrefix_t& server) {
-    std::lock_guard lock(answer_mu);
+    MutexLock lock(answer_mu);
     answered.emplace_back(request_id, server);
     if (answered.size() > kRecent) answered.pop_front();
   }
   void NoteLateAnswer(uint64_t request_id, const rtps::GuidPrefix_t& server) {
-    std::lock_guard lock(answer_mu);
+    MutexLock lock(answer_mu);
     for (const auto& [id, first] : answered) {
       if (id == request_id && first != server) ++from_other_servers;
     }
   }
   static constexpr size_t kRecent = 256;
-  mutable std::mutex answer_mu;
-  std::deque<std::pair<uint64_t, rtps::GuidPrefix_t>> answered;  // GUARDED_BY(answer_mu)
+  mutable Mutex answer_mu;
+  std::deque<std::pair<uint64_t, rtps::GuidPrefix_t>> answered HIMM_GUARDED_BY(answer_mu);
   std::atomic<uint64_t> from_other_servers{0};
 };
 
@@ -173,7 +172,7 @@ class Requester final : public RequesterBase,
     if (writer_) writer_->set_listener(nullptr);
     std::unordered_map<uint64_t, Pending> orphans;
     {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       orphans.swap(pending_);
       closed_ = true;
     }
@@ -192,8 +191,8 @@ class Requester final : public RequesterBase,
     const int64_t now = shared_.NowMs();
     const int64_t deadline = now + timeout_ms;
     {
-      std::unique_lock lock(shared_.match_mu);
-      shared_.match_cv.wait_until(
+      MutexLock lock(shared_.match_mu);
+      shared_.match_cv.WaitUntil(
           lock, std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms),
           [&] { return matched(); });
     }
@@ -208,9 +207,9 @@ class Requester final : public RequesterBase,
     request.header().client_id(shared_.client_id);
     request.header().request_id(shared_.next_request_id++);
     const uint64_t id = request.header().request_id();
-    std::unique_lock lock(mu_);
+    MutexLock lock(mu_);
     if (closed_) {
-      lock.unlock();
+      lock.Unlock();
       callback(Status(Code::kCancelled, "client closed"));
       return;
     }
@@ -224,18 +223,18 @@ class Requester final : public RequesterBase,
   void on_publication_matched(dds::DataWriter*, const dds::PublicationMatchedStatus& s) override {
     {
       // Under the waiters' mutex, so that none checks the count and then misses the wake-up.
-      std::lock_guard lock(shared_.match_mu);
+      MutexLock lock(shared_.match_mu);
       pub_matched_ = s.current_count;
     }
-    shared_.match_cv.notify_all();
+    shared_.match_cv.NotifyAll();
   }
 
   void on_subscription_matched(dds::DataReader*, const dds::SubscriptionMatchedStatus& s) override {
     {
-      std::lock_guard lock(shared_.match_mu);
+      MutexLock lock(shared_.match_mu);
       sub_matched_ = s.current_count;
     }
-    shared_.match_cv.notify_all();
+    shared_.match_cv.NotifyAll();
   }
 
   void on_data_available(dds::DataReader* reader) override {
@@ -253,7 +252,7 @@ class Requester final : public RequesterBase,
       Callback done;
       std::optional<Result<Response>> result;
       {
-        std::lock_guard lock(mu_);
+        MutexLock lock(mu_);
         auto it = pending_.find(response.header().request_id());
         if (it == pending_.end()) {  // a late reply to a call already answered
           ++shared_.late;
@@ -274,7 +273,7 @@ class Requester final : public RequesterBase,
           const int64_t pause = BusyBackoffMs(shared_.options, p.busy_replies++);
           if (now + pause < p.deadline_ms) {
             p.resend_at_ms = now + pause;
-            if (shared_.sweep_cv) shared_.sweep_cv->notify_one();
+            if (shared_.sweep_cv) shared_.sweep_cv->NotifyOne();
             continue;
           }
         }
@@ -296,7 +295,7 @@ class Requester final : public RequesterBase,
     std::vector<Callback> expired;
     int64_t next = now + 1000;
     {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       for (auto it = pending_.begin(); it != pending_.end();) {
         Pending& p = it->second;
         if (now >= p.deadline_ms) {
@@ -344,8 +343,8 @@ class Requester final : public RequesterBase,
 
   // Writes the request once more: a first send, a re-send after a lost reply (counted in
   // attempts), or after an UNAVAILABLE answer (resend_at_ms set; not counted, the server is
-  // there). Caller holds mu_.
-  void Transmit(Pending& p, int64_t now) {
+  // there).
+  void Transmit(Pending& p, int64_t now) HIMM_REQUIRES(mu_) {
     if (p.resend_at_ms == 0) ++p.attempts;
     p.resend_at_ms = 0;
     const int64_t left = p.deadline_ms - now;
@@ -371,9 +370,9 @@ class Requester final : public RequesterBase,
   Status denied_;  // set once by Create when the permissions refuse this service
   std::atomic<int> pub_matched_{0};
   std::atomic<int> sub_matched_{0};
-  std::mutex mu_;
-  std::unordered_map<uint64_t, Pending> pending_;  // GUARDED_BY(mu_)
-  bool closed_ = false;                            // GUARDED_BY(mu_)
+  Mutex mu_;
+  std::unordered_map<uint64_t, Pending> pending_ HIMM_GUARDED_BY(mu_);
+  bool closed_ HIMM_GUARDED_BY(mu_) = false;
 };
 
 // Client::WatchEvents: a TRANSIENT_LOCAL reader of the change-event topic.
@@ -446,16 +445,16 @@ struct Client::Impl {
   dds::Publisher* publisher = nullptr;
   dds::Subscriber* subscriber = nullptr;
   // WatchEvents: one topic for every watch, made by the first.
-  std::mutex events_mu;
-  dds::Topic* event_topic = nullptr;  // GUARDED_BY(events_mu)
+  Mutex events_mu;
+  dds::Topic* event_topic HIMM_GUARDED_BY(events_mu) = nullptr;
   std::atomic<uint64_t> unreadable_events{0};
   RequesterTuple<wire::AllServices>::type requesters;
   std::vector<RequesterBase*> all;
 
   std::unique_ptr<std::counting_semaphore<>> window;
-  std::mutex sweep_mu;
-  std::condition_variable sweep_cv;
-  bool stopping = false;  // GUARDED_BY(sweep_mu)
+  Mutex sweep_mu;
+  CondVar sweep_cv;
+  bool stopping HIMM_GUARDED_BY(sweep_mu) = false;
   std::thread sweeper;
 
   // Creates every service's requester.
@@ -498,7 +497,7 @@ struct Client::Impl {
                        done(Svc::Decode(std::move(res).value()));
                      }
                    });
-    sweep_cv.notify_one();
+    sweep_cv.NotifyOne();
   }
 
   // Sends and waits: the decoded reply, or the failure.
@@ -512,15 +511,15 @@ struct Client::Impl {
   }
 
   void SweepLoop() {
-    std::unique_lock lock(sweep_mu);
+    MutexLock lock(sweep_mu);
     while (!stopping) {
-      lock.unlock();
+      lock.Unlock();
       const int64_t now = shared.NowMs();
       int64_t next = now + 50;
       for (auto* r : all) next = std::min(next, r->Sweep(now));
-      lock.lock();
+      lock.Lock();
       const int64_t wait = std::clamp<int64_t>(next - shared.NowMs(), 1, 50);
-      sweep_cv.wait_for(lock, std::chrono::milliseconds(wait));
+      sweep_cv.WaitFor(lock, std::chrono::milliseconds(wait));
     }
   }
 };
@@ -529,10 +528,10 @@ Client::Client(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 
 Client::~Client() {
   {
-    std::lock_guard lock(impl_->sweep_mu);
+    MutexLock lock(impl_->sweep_mu);
     impl_->stopping = true;
   }
-  impl_->sweep_cv.notify_all();
+  impl_->sweep_cv.NotifyAll();
   if (impl_->sweeper.joinable()) impl_->sweeper.join();
   for (auto* r : impl_->all) r->Close();
   if (impl_->event_topic != nullptr) impl_->participant->delete_topic(impl_->event_topic);
@@ -570,7 +569,7 @@ Result<std::unique_ptr<EventWatch>> Client::WatchEvents(
   Impl& s = *impl_;
   dds::Topic* topic = nullptr;
   {
-    std::lock_guard lock(s.events_mu);
+    MutexLock lock(s.events_mu);
     if (s.event_topic == nullptr) {
       wire::CdrLimits limits;
       limits.max_bytes = s.shared.options.max_reply_bytes;
@@ -611,10 +610,11 @@ std::vector<ServerIdentity> Client::ServersSeen() const {
 }
 
 Status Client::WaitForServer(int timeout_ms) {
-  std::unique_lock lock(impl_->shared.match_mu);
-  const bool ok = impl_->shared.match_cv.wait_for(lock, std::chrono::milliseconds(timeout_ms), [&] {
-    return std::ranges::all_of(impl_->all, [](const RequesterBase* r) { return r->matched(); });
-  });
+  MutexLock lock(impl_->shared.match_mu);
+  const bool ok = impl_->shared.match_cv.WaitFor(
+      lock, std::chrono::milliseconds(timeout_ms), [&]() HIMM_REQUIRES(impl_->shared.match_mu) {
+        return std::ranges::all_of(impl_->all, [](const RequesterBase* r) { return r->matched(); });
+      });
   if (ok) return Status::Ok();
   const auto& dds = impl_->shared.options.dds;
   const auto [matched, all] = MatchedServices();

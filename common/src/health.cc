@@ -9,7 +9,7 @@ void ComponentHealth::Raise(HealthLevel to, std::string why) {
 }
 
 void CallHealth::Record(const Status& outcome) {
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   ++calls_;
   if (outcome.ok()) {
     in_a_row_ = 0;
@@ -21,7 +21,7 @@ void CallHealth::Record(const Status& outcome) {
 }
 
 void CallHealth::Report(ComponentHealth& h) const {
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   h.Add("calls", calls_);
   h.Add("failed calls", failures_);
   h.Add("failed in a row", in_a_row_);

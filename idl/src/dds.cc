@@ -1,4 +1,5 @@
 #include "himm/wire/dds.h"
+#include "himm/common/mutex.h"
 
 #include <fastdds/rtps/attributes/ServerAttributes.h>
 #include <fastdds/rtps/transport/TCPv4TransportDescriptor.h>
@@ -18,7 +19,6 @@
 #include <fastdds/dds/topic/IContentFilterFactory.hpp>
 #include <filesystem>
 #include <iostream>
-#include <mutex>
 
 namespace himm::wire {
 
@@ -109,7 +109,7 @@ class StderrLog final : public eprosima::fastdds::dds::LogConsumer {
     for (char& c : text) {
       if (c == '"' || c == '\n') c = '\'';
     }
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     std::cerr << "ts=" << e.timestamp << " level=" << level << " event=" << event
               << " category=" << (e.context.category != nullptr ? e.context.category : "")
               << " message=\"" << text << "\"\n";
@@ -120,7 +120,7 @@ class StderrLog final : public eprosima::fastdds::dds::LogConsumer {
   static inline std::atomic<bool> secured_{false};
 
  private:
-  std::mutex mu_;
+  Mutex mu_;
 };
 
 void RouteFastDdsLog() {
@@ -301,7 +301,7 @@ std::string ServerAnnouncement::Describe() const {
 
 bool ServerDirectory::Discovered(const rtps::ParticipantDiscoveryInfo& info) {
   const rtps::GuidPrefix_t prefix = info.info.m_guid.guidPrefix;
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   if (info.status == rtps::ParticipantDiscoveryInfo::REMOVED_PARTICIPANT ||
       info.status == rtps::ParticipantDiscoveryInfo::DROPPED_PARTICIPANT) {
     servers_.erase(prefix);
@@ -337,7 +337,7 @@ bool ServerDirectory::Discovered(const rtps::ParticipantDiscoveryInfo& info) {
 }
 
 std::vector<ServerAnnouncement> ServerDirectory::InPartition(const std::string& partition) const {
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   std::vector<ServerAnnouncement> out;
   for (const auto& [prefix, a] : servers_) {
     if (a.partition == partition) out.push_back(a);

@@ -23,12 +23,10 @@
 
 #include <algorithm>
 #include <chrono>
-#include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <set>
 #include <string>
 #include <thread>
@@ -36,6 +34,7 @@
 #include <vector>
 
 #include "edge.h"
+#include "himm/common/mutex.h"
 #include "himm/wire/actions.h"
 #include "himm/wire/convert.h"
 
@@ -91,9 +90,13 @@ class ActionEndpoint final : public Endpoint {
                                           wire::ActionTopic(Act::kName, "feedback"), feedback_qos_,
                                           std::string(Act::kName) + " feedback",
                                           &feedback_readers_));
-    HIMM_RETURN_IF_ERROR(status_.Create(
-        edge_.participant, edge_.publisher, dds::TypeSupport(new wire::StatusArrayType()),
-        wire::ActionTopic(Act::kName, "status"), status_qos_, std::string(Act::kName) + " status"));
+    {
+      MutexLock lock(mu_);
+      HIMM_RETURN_IF_ERROR(status_.Create(edge_.participant, edge_.publisher,
+                                          dds::TypeSupport(new wire::StatusArrayType()),
+                                          wire::ActionTopic(Act::kName, "status"), status_qos_,
+                                          std::string(Act::kName) + " status"));
+    }
     runner_ = std::thread([this] { RunGoals(); });
     return Status::Ok();
   }
@@ -102,7 +105,7 @@ class ActionEndpoint final : public Endpoint {
   // runner and deletes the endpoints. Idempotent.
   void Close() override {
     {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       if (closed_) return;
       closed_ = true;
       for (auto& [id, g] : goals_) {
@@ -113,12 +116,13 @@ class ActionEndpoint final : public Endpoint {
         queue_.pop_front();
       }
     }
-    cv_.notify_all();
+    cv_.NotifyAll();
     if (runner_.joinable()) runner_.join();
     send_goal_.Close();
     get_result_.Close();
     cancel_goal_.Close();
     feedback_.Close();
+    MutexLock lock(mu_);
     status_.Close();
   }
 
@@ -155,7 +159,7 @@ class ActionEndpoint final : public Endpoint {
     const wire::GoalId& id = request.goal_id().uuid();
     auto reply = std::make_shared<typename Act::SendGoalResponse>();
     {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       Expire();
       if (auto it = goals_.find(id); it != goals_.end()) {  // a retry: the same answer
         reply->accepted(true);
@@ -194,7 +198,7 @@ class ActionEndpoint final : public Endpoint {
         }
       }
     }
-    cv_.notify_all();
+    cv_.NotifyAll();
     send_goal_.Reply(from, std::move(reply));
   }
 
@@ -202,7 +206,7 @@ class ActionEndpoint final : public Endpoint {
     const wire::GoalId& id = request.goal_id().uuid();
     std::shared_ptr<const typename Act::GetResultResponse> reply;
     {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       Expire();
       auto it = goals_.find(id);
       if (it == goals_.end()) {
@@ -238,7 +242,7 @@ class ActionEndpoint final : public Endpoint {
     auto reply = std::make_shared<wire::CancelResponse>();
     const wire::GoalId& id = request.goal_info().goal_id().uuid();
     {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       if (!decoded.ok()) {
         reply->return_code(static_cast<int8_t>(wire::CancelCode::kRejected));
       } else {
@@ -279,8 +283,8 @@ class ActionEndpoint final : public Endpoint {
     cancel_goal_.Reply(from, std::move(reply));
   }
 
-  // A queued goal ends CANCELED at once; a running one is told to stop. Caller holds mu_.
-  void Cancel(const GoalPtr& g) {
+  // A queued goal ends CANCELED at once; a running one is told to stop.
+  void Cancel(const GoalPtr& g) HIMM_REQUIRES(mu_) {
     g->cancel = true;
     if (g->state == wire::GoalState::kExecuting) {
       g->state = wire::GoalState::kCanceling;
@@ -292,15 +296,15 @@ class ActionEndpoint final : public Endpoint {
 
   // The runner: one goal at a time, in the order accepted.
   void RunGoals() {
-    std::unique_lock lock(mu_);
+    MutexLock lock(mu_);
     while (true) {
-      cv_.wait(lock, [&] { return closed_ || !queue_.empty(); });
+      cv_.Wait(lock, [&]() HIMM_REQUIRES(mu_) { return closed_ || !queue_.empty(); });
       if (queue_.empty()) return;  // closed
       GoalPtr g = queue_.front();
       queue_.pop_front();
       g->state = wire::GoalState::kExecuting;
       PublishStatus();
-      lock.unlock();
+      lock.Unlock();
       // A client makes its feedback reader with the goal, so the feedback writer may not have
       // matched it yet: the first steps' feedback would reach no one. Wait for it a while.
       if (!feedback_readers_.WaitFor(g->requester, edge_.reply_wait_ms)) {
@@ -317,7 +321,7 @@ class ActionEndpoint final : public Endpoint {
         spdlog::debug("event=feedback_unacknowledged action={} goal={}", Act::kName,
                       wire::ToHex(g->id));
       }
-      lock.lock();
+      lock.Lock();
       if (!final.ok()) {
         End(*g, wire::GoalState::kAborted, final.status(), Final());
       } else {
@@ -338,7 +342,7 @@ class ActionEndpoint final : public Endpoint {
       }
     };
     auto canceled = [this, &g] {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       return g.cancel;
     };
     try {
@@ -349,8 +353,9 @@ class ActionEndpoint final : public Endpoint {
   }
 
   // Records the goal's end, answers the get_result requests that waited for it and
-  // publishes the new state. Caller holds mu_.
-  void End(GoalRecord& g, wire::GoalState state, const Status& status, const Final& final) {
+  // publishes the new state.
+  void End(GoalRecord& g, wire::GoalState state, const Status& status, const Final& final)
+      HIMM_REQUIRES(mu_) {
     g.state = state;
     g.ended_ns = edge_.clock->MonotonicNs();
     auto result = std::make_shared<typename Act::GetResultResponse>();
@@ -368,8 +373,7 @@ class ActionEndpoint final : public Endpoint {
   }
 
   // Forgets the goals ended longer than kResultKeepNs ago, and the oldest beyond kMaxEnded.
-  // Caller holds mu_.
-  void Expire() {
+  void Expire() HIMM_REQUIRES(mu_) {
     const int64_t now = edge_.clock->MonotonicNs();
     std::vector<std::pair<int64_t, wire::GoalId>> ended;
     for (const auto& [id, g] : goals_) {
@@ -387,8 +391,8 @@ class ActionEndpoint final : public Endpoint {
     if (changed) PublishStatus();
   }
 
-  // Every goal himmd knows and its state. Caller holds mu_.
-  void PublishStatus() {
+  // Every goal himmd knows and its state.
+  void PublishStatus() HIMM_REQUIRES(mu_) {
     wire::StatusArray array;
     for (const auto& [id, g] : goals_) {
       action_msgs::msg::GoalStatus& s = array.status_list().emplace_back();
@@ -403,11 +407,11 @@ class ActionEndpoint final : public Endpoint {
   const dds::DataWriterQos feedback_qos_;
   const dds::DataWriterQos status_qos_;
   Handler handler_;
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::map<wire::GoalId, GoalPtr> goals_;  // GUARDED_BY(mu_)
-  std::deque<GoalPtr> queue_;              // GUARDED_BY(mu_): accepted, not yet running
-  bool closed_ = false;                    // GUARDED_BY(mu_)
+  Mutex mu_;
+  CondVar cv_;
+  std::map<wire::GoalId, GoalPtr> goals_ HIMM_GUARDED_BY(mu_);
+  std::deque<GoalPtr> queue_ HIMM_GUARDED_BY(mu_);  // accepted, not yet running
+  bool closed_ HIMM_GUARDED_BY(mu_) = false;
   // The feedback writer's matched readers, by participant.
   class MatchedReaders final : public dds::DataWriterListener {
    public:
@@ -415,31 +419,31 @@ class ActionEndpoint final : public Endpoint {
                                 const dds::PublicationMatchedStatus& status) override {
       const rtps::GUID_t guid = rtps::iHandle2GUID(status.last_subscription_handle);
       {
-        std::lock_guard lock(mu_);
+        MutexLock lock(mu_);
         if (status.current_count_change > 0) {
           prefixes_.insert(guid.guidPrefix);
         } else if (status.current_count_change < 0) {
           if (auto it = prefixes_.find(guid.guidPrefix); it != prefixes_.end()) prefixes_.erase(it);
         }
       }
-      cv_.notify_all();
+      cv_.NotifyAll();
     }
     // Whether a reader of participant `prefix` is matched, waiting up to `ms` for one.
     bool WaitFor(const rtps::GuidPrefix_t& prefix, uint32_t ms) {
-      std::unique_lock lock(mu_);
-      return cv_.wait_for(lock, std::chrono::milliseconds(ms),
-                          [&] { return prefixes_.contains(prefix); });
+      MutexLock lock(mu_);
+      return cv_.WaitFor(lock, std::chrono::milliseconds(ms),
+                         [&]() HIMM_REQUIRES(mu_) { return prefixes_.contains(prefix); });
     }
 
    private:
-    std::mutex mu_;
-    std::condition_variable cv_;
-    std::multiset<rtps::GuidPrefix_t> prefixes_;  // GUARDED_BY(mu_)
+    Mutex mu_;
+    CondVar cv_;
+    std::multiset<rtps::GuidPrefix_t> prefixes_ HIMM_GUARDED_BY(mu_);
   };
 
   MatchedReaders feedback_readers_;  // before the writer it listens to
-  PublishedTopic feedback_;          // written by the runner; status_ under mu_
-  PublishedTopic status_;
+  PublishedTopic feedback_;          // written by the runner
+  PublishedTopic status_ HIMM_GUARDED_BY(mu_);
   SendGoalChannel send_goal_;  // the channels last: their listeners call into the above
   GetResultChannel get_result_;
   CancelChannel cancel_goal_;

@@ -5,11 +5,9 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <filesystem>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <thread>
 #include <tuple>
 #include <type_traits>
@@ -18,6 +16,7 @@
 #include "action_endpoint.h"
 #include "edge.h"
 #include "himm/common/clock.h"
+#include "himm/common/mutex.h"
 #include "himm/server/access_policy.h"
 #include "himm/wire/actions.h"
 #include "himm/wire/convert.h"
@@ -235,14 +234,14 @@ class EventTopic {
   Status Create(dds::DomainParticipant* participant, dds::Publisher* publisher,
                 const wire::DdsOptions& options, int64_t server_start_ns) {
     server_start_ns_ = server_start_ns;
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     return topic_.Create(
         participant, publisher, dds::TypeSupport(new himm_msgs::msg::MemoryEventPubSubType()),
         wire::kEventTopic, wire::TopicWriterQos(options, wire::kEventHistoryDepth), "change-event");
   }
 
   void Publish(MemoryEvent e) {
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     e.sequence = next_++;
     e.server_start_ns = server_start_ns_;
     himm_msgs::msg::MemoryEvent sample;
@@ -253,15 +252,15 @@ class EventTopic {
   }
 
   void Close() {
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     topic_.Close();
   }
 
  private:
-  std::mutex mu_;
-  uint64_t next_ = 1;  // GUARDED_BY(mu_)
+  Mutex mu_;
+  uint64_t next_ HIMM_GUARDED_BY(mu_) = 1;
   int64_t server_start_ns_ = 0;
-  PublishedTopic topic_;  // GUARDED_BY(mu_)
+  PublishedTopic topic_ HIMM_GUARDED_BY(mu_);
 };
 
 // The request queue behind the DDS edge, as ServerStatus and /diagnostics report it.
@@ -293,22 +292,23 @@ class DiagnosticsTopic {
 
   void Close() {
     {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       stopping_ = true;
     }
-    cv_.notify_all();
+    cv_.NotifyAll();
     if (thread_.joinable()) thread_.join();
     topic_.Close();
   }
 
  private:
   void Loop(MemoryService& service, const WorkerPool& pool, const Clock& clock) {
-    std::unique_lock lock(mu_);
+    MutexLock lock(mu_);
     while (!stopping_) {
-      lock.unlock();
+      lock.Unlock();
       Publish(service.Diagnose({RequestQueue(pool)}), clock.NowNs());
-      lock.lock();
-      cv_.wait_for(lock, std::chrono::milliseconds(kPeriodMs), [&] { return stopping_; });
+      lock.Lock();
+      cv_.WaitFor(lock, std::chrono::milliseconds(kPeriodMs),
+                  [&]() HIMM_REQUIRES(mu_) { return stopping_; });
     }
   }
 
@@ -333,9 +333,9 @@ class DiagnosticsTopic {
 
   PublishedTopic topic_;  // written by the thread only, closed after it stopped
   std::string hardware_id_;
-  std::mutex mu_;
-  std::condition_variable cv_;
-  bool stopping_ = false;  // GUARDED_BY(mu_)
+  Mutex mu_;
+  CondVar cv_;
+  bool stopping_ HIMM_GUARDED_BY(mu_) = false;
   std::thread thread_;
 };
 

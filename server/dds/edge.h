@@ -25,7 +25,6 @@
 #include <functional>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -34,6 +33,7 @@
 #include <vector>
 
 #include "himm/common/clock.h"
+#include "himm/common/mutex.h"
 #include "himm/server/access_policy.h"
 #include "himm/server/worker_pool.h"
 #include "himm/wire/checked_type.h"
@@ -110,7 +110,7 @@ class ParticipantWatch final : public dds::DomainParticipantListener {
   void on_publisher_discovery(dds::DomainParticipant* /*participant*/,
                               rtps::WriterDiscoveryInfo&& info) override {
     const rtps::GUID_t& guid = info.info.guid();
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     switch (info.status) {
       case rtps::WriterDiscoveryInfo::DISCOVERED_WRITER:
       case rtps::WriterDiscoveryInfo::CHANGED_QOS_WRITER: {
@@ -134,14 +134,14 @@ class ParticipantWatch final : public dds::DomainParticipantListener {
   // Whether a request's writer announced itself as an rmw_cyclonedds client: its samples
   // carry rmw_cyclonedds's request header (himm/wire/rmw_samples.h).
   bool IsRmwCyclone(const rtps::GUID_t& writer) const {
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     return rmw_cyclone_.contains(writer);
   }
 
   // The caller behind a request's writer; without security anyone.
   Caller CallerOf(const rtps::GUID_t& writer) const {
     if (!secure_) return Caller{};
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     if (auto it = callers_.find(writer); it != callers_.end()) return it->second;
     Caller unknown;
     unknown.kind = Caller::Kind::kOther;
@@ -154,9 +154,9 @@ class ParticipantWatch final : public dds::DomainParticipantListener {
   std::atomic<bool> serving_{false};
   wire::ServerDirectory servers_;
   const std::string base_;
-  mutable std::mutex mu_;
-  std::map<rtps::GUID_t, Caller> callers_;  // GUARDED_BY(mu_)
-  std::set<rtps::GUID_t> rmw_cyclone_;      // GUARDED_BY(mu_)
+  mutable Mutex mu_;
+  std::map<rtps::GUID_t, Caller> callers_ HIMM_GUARDED_BY(mu_);
+  std::set<rtps::GUID_t> rmw_cyclone_ HIMM_GUARDED_BY(mu_);
 };
 
 // Gets each reply to its requester's reply reader, whatever the requester's DDS vendor.
@@ -190,7 +190,7 @@ class ReplyGate final : public dds::DataWriterListener {
   void SendWhenMatched(const rtps::GUID_t& reader, const rtps::GUID_t& request_writer, Send send) {
     std::vector<Due> due;
     {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       const int64_t now = clock_.MonotonicNs();
       TakeExpired(now, due);
       Held h{reader, request_writer.guidPrefix, now + wait_ns_, std::move(send)};
@@ -213,7 +213,7 @@ class ReplyGate final : public dds::DataWriterListener {
     const rtps::GUID_t guid = rtps::iHandle2GUID(status.last_subscription_handle);
     std::vector<Due> due;
     {
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       if (status.current_count_change > 0) {
         matched_.insert(guid);
       } else if (status.current_count_change < 0) {
@@ -255,20 +255,21 @@ class ReplyGate final : public dds::DataWriterListener {
     bool first;
   };
 
-  bool MatchedLocked(const rtps::GUID_t& reader, const rtps::GuidPrefix_t& prefix) const {
+  bool MatchedLocked(const rtps::GUID_t& reader, const rtps::GuidPrefix_t& prefix) const
+      HIMM_REQUIRES(mu_) {
     if (reader != rtps::GUID_t::unknown()) return matched_.contains(reader);
     auto it = matched_.lower_bound(rtps::GUID_t(prefix, rtps::EntityId_t()));
     return it != matched_.end() && it->guidPrefix == prefix;
   }
 
   // A reply ready to go; the first to its requester participant brings the heartbeat.
-  Due Release(Held h) {
+  Due Release(Held h) HIMM_REQUIRES(mu_) {
     const bool first = primed_.insert(h.prefix).second;
     return {std::move(h.send), first};
   }
 
   // Moves the held replies whose wait is over to `due` (they go out unmatched).
-  void TakeExpired(int64_t now, std::vector<Due>& due) {
+  void TakeExpired(int64_t now, std::vector<Due>& due) HIMM_REQUIRES(mu_) {
     while (!held_.empty() && held_.front().until_ns <= now) {
       ++unmatched_;
       spdlog::info(
@@ -284,11 +285,11 @@ class ReplyGate final : public dds::DataWriterListener {
   const Clock& clock_;
   const int64_t wait_ns_;
   WorkerPool& pool_;
-  std::mutex mu_;
-  std::multiset<rtps::GUID_t> matched_;  // GUARDED_BY(mu_)
-  std::set<rtps::GuidPrefix_t> primed_;  // GUARDED_BY(mu_): requesters sent a heartbeat
-  std::deque<Held> held_;                // GUARDED_BY(mu_), oldest first
-  uint64_t unmatched_ = 0;               // GUARDED_BY(mu_)
+  Mutex mu_;
+  std::multiset<rtps::GUID_t> matched_ HIMM_GUARDED_BY(mu_);
+  std::set<rtps::GuidPrefix_t> primed_ HIMM_GUARDED_BY(mu_);  // requesters sent a heartbeat
+  std::deque<Held> held_ HIMM_GUARDED_BY(mu_);                // oldest first
+  uint64_t unmatched_ HIMM_GUARDED_BY(mu_) = 0;
 };
 
 // Where a request came from, for its reply: the related identity to write the reply with
@@ -382,7 +383,7 @@ class ServiceChannel final : public dds::DataReaderListener {
     // discovery thread waiting for the lock cannot hold up the deletion.
     dds::DataWriter* writer = nullptr;
     {
-      std::lock_guard lock(write_mu_);
+      MutexLock lock(write_mu_);
       std::swap(writer, writer_);
     }
     if (writer != nullptr) {
@@ -431,7 +432,7 @@ class ServiceChannel final : public dds::DataReaderListener {
     rtps::WriteParams params;
     params.related_sample_identity(related);
     wire::ReplySample<Response> sample{&reply, rmw_header};
-    std::lock_guard lock(write_mu_);
+    MutexLock lock(write_mu_);
     if (writer_ != nullptr && heartbeat_first) writer_->assert_liveliness();
     if (writer_ != nullptr && writer_->write(&sample, params)) return;
     // The call in the log: a himm reply's ids, else (an action's) the request's number.
@@ -454,7 +455,7 @@ class ServiceChannel final : public dds::DataReaderListener {
   dds::Topic* rep_topic_ = nullptr;
   dds::DataWriter* writer_ = nullptr;
   dds::DataReader* reader_ = nullptr;
-  std::mutex write_mu_;
+  Mutex write_mu_;
 };
 
 // One topic himmd publishes and its writer: made together, deleted together.

@@ -22,27 +22,27 @@ Status Mapper::Start() {
 
 void Mapper::Stop() {
   {
-    std::lock_guard lock(queue_mu_);
+    MutexLock lock(queue_mu_);
     stopping_ = true;
   }
-  queue_cv_.notify_all();
+  queue_cv_.NotifyAll();
   if (thread_.joinable()) thread_.join();
 }
 
 void Mapper::Notify(const std::string& episode_id) {
   {
-    std::lock_guard lock(queue_mu_);
+    MutexLock lock(queue_mu_);
     if (!queued_.insert(episode_id).second) return;
     queue_.push_back(episode_id);
   }
-  queue_cv_.notify_one();
+  queue_cv_.NotifyOne();
 }
 
 void Mapper::OfferDepth(const std::string& episode_id, int64_t observation_id,
                         const cv::Mat& depth_m) {
   if (depth_m.empty()) return;
   const size_t bytes = depth_m.total() * depth_m.elemSize();
-  std::lock_guard lock(depth_mu_);
+  MutexLock lock(depth_mu_);
   if (depth_bytes_ + bytes > options_.decoded_depth_bytes) return;  // decoded from the row
   if (depth_.emplace(observation_id, OfferedDepth{episode_id, depth_m}).second) {
     depth_bytes_ += bytes;
@@ -50,7 +50,7 @@ void Mapper::OfferDepth(const std::string& episode_id, int64_t observation_id,
 }
 
 cv::Mat Mapper::TakeDepth(int64_t observation_id) {
-  std::lock_guard lock(depth_mu_);
+  MutexLock lock(depth_mu_);
   auto it = depth_.find(observation_id);
   if (it == depth_.end()) {
     ++stats_.depth_decoded;
@@ -64,7 +64,7 @@ cv::Mat Mapper::TakeDepth(int64_t observation_id) {
 }
 
 void Mapper::DropDepthUpTo(const std::string& episode_id, int64_t last_observation_id) {
-  std::lock_guard lock(depth_mu_);
+  MutexLock lock(depth_mu_);
   for (auto it = depth_.begin(); it != depth_.end() && it->first <= last_observation_id;) {
     if (it->second.episode_id == episode_id) {
       depth_bytes_ -= it->second.depth_m.total() * it->second.depth_m.elemSize();
@@ -76,12 +76,12 @@ void Mapper::DropDepthUpTo(const std::string& episode_id, int64_t last_observati
 }
 
 MapperStats Mapper::stats() const {
-  std::lock_guard lock(depth_mu_);
+  MutexLock lock(depth_mu_);
   return stats_;
 }
 
 size_t Mapper::pending() const {
-  std::lock_guard lock(queue_mu_);
+  MutexLock lock(queue_mu_);
   return queue_.size();
 }
 
@@ -89,14 +89,14 @@ void Mapper::Run() {
   while (true) {
     std::string id;
     {
-      std::unique_lock lock(queue_mu_);
-      queue_cv_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      MutexLock lock(queue_mu_);
+      queue_cv_.Wait(lock, [&]() HIMM_REQUIRES(queue_mu_) { return stopping_ || !queue_.empty(); });
       if (stopping_) return;
       id = std::move(queue_.front());
       queue_.pop_front();
       queued_.erase(id);
     }
-    std::lock_guard work(work_mu_);
+    MutexLock work(work_mu_);
     Status st;
     try {
       st = CatchUp(id, /*everything=*/false).status();
@@ -274,7 +274,7 @@ Result<Mapper::Entry*> Mapper::CatchUp(const std::string& episode_id, bool every
 }
 
 Result<MapSnapshot> Mapper::Get(const std::string& episode_id) {
-  std::lock_guard work(work_mu_);
+  MutexLock work(work_mu_);
   HIMM_ASSIGN_OR_RETURN(Entry * e, CatchUp(episode_id, /*everything=*/true));
   if (Consumed(e->map) % Batch() == 0) return MapSnapshot{e->map, e->stored.observations};
   // The frontiers of the observations since the last batch, found on a copy: reading a map
@@ -310,7 +310,7 @@ Result<MapSnapshot> Mapper::GetAt(const std::string& episode_id, std::optional<u
 }
 
 uint64_t Mapper::rebuilds() const {
-  std::lock_guard work(work_mu_);
+  MutexLock work(work_mu_);
   return rebuilds_;
 }
 

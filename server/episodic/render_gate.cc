@@ -22,8 +22,9 @@ RenderGate::RenderGate(size_t max_pixels, size_t slots, int64_t wait_ms)
 Result<RenderedPng> RenderGate::Render(const OccupancyMap& map, RenderOptions options) {
   options.max_pixels = max_pixels_;
   {
-    std::unique_lock lock(mu_);
-    if (!cv_.wait_for(lock, std::chrono::milliseconds(wait_ms_), [&] { return busy_ < slots_; })) {
+    MutexLock lock(mu_);
+    if (!cv_.WaitFor(lock, std::chrono::milliseconds(wait_ms_),
+                     [&]() HIMM_REQUIRES(mu_) { return busy_ < slots_; })) {
       return Status::Unavailable("all " + std::to_string(slots_) +
                                  " map renders (limits.max_concurrent_renders) are busy");
     }
@@ -33,10 +34,10 @@ Result<RenderedPng> RenderGate::Render(const OccupancyMap& map, RenderOptions op
     RenderGate* gate;
     ~Release() {
       {
-        std::lock_guard lock(gate->mu_);
+        MutexLock lock(gate->mu_);
         --gate->busy_;
       }
-      gate->cv_.notify_one();
+      gate->cv_.NotifyOne();
     }
   } release{this};
   RenderedPng out;

@@ -101,7 +101,7 @@ Status SemanticIndex::Start() {
   HIMM_RETURN_IF_ERROR(CatchUp().WithContext("loading vectors into the index"));
   uint64_t loaded = 0;
   {
-    std::unique_lock lock(mu_);
+    WriterLock lock(mu_);
     const PublishPending publish(*this);
     for (auto& [key, p] : partitions_) {
       if (options_.kind == "exact") continue;
@@ -116,7 +116,7 @@ Status SemanticIndex::Start() {
       "pending={} took_s={:.2f}",
       stats.vectors, stats.int8_vectors, stats.exact_bytes, stats.partitions, loaded, stats.pending,
       std::chrono::duration<double>(Clock::now() - t0).count());
-  std::lock_guard lock(indexer_mu_);
+  MutexLock lock(indexer_mu_);
   started_ = true;
   stopping_ = false;
   indexer_ = std::thread([this] { IndexerLoop(); });
@@ -125,23 +125,23 @@ Status SemanticIndex::Start() {
 
 void SemanticIndex::Stop() {
   {
-    std::lock_guard lock(indexer_mu_);
+    MutexLock lock(indexer_mu_);
     if (!started_) return;
     started_ = false;
     stopping_ = true;
   }
-  indexer_cv_.notify_all();
+  indexer_cv_.NotifyAll();
   if (indexer_.joinable()) indexer_.join();
   WriteSnapshots();
 }
 
 void SemanticIndex::Notify() {
   committed_.fetch_add(1);
-  indexer_cv_.notify_one();
+  indexer_cv_.NotifyOne();
 }
 
 Status SemanticIndex::CatchUp() {
-  std::lock_guard lock(catch_up_mu_);
+  MutexLock lock(catch_up_mu_);
   const uint64_t generation = committed_.load();
   for (VectorKind kind : {VectorKind::kGlobal, VectorKind::kRegion}) {
     int64_t& mark = watermark_[static_cast<int>(kind)];
@@ -159,7 +159,7 @@ Status SemanticIndex::CatchUp() {
 }
 
 Status SemanticIndex::Apply(VectorKind kind, std::vector<VectorRow> rows) {
-  std::unique_lock lock(mu_);
+  WriterLock lock(mu_);
   const PublishPending publish(*this);
   for (VectorRow& row : rows) {
     auto dim = dimensions_.find(row.space);
@@ -181,8 +181,8 @@ Status SemanticIndex::Apply(VectorKind kind, std::vector<VectorRow> rows) {
 }
 
 void SemanticIndex::EpisodeDeleted(const std::string& episode_id) {
-  std::lock_guard catch_up(catch_up_mu_);
-  std::unique_lock lock(mu_);
+  MutexLock catch_up(catch_up_mu_);
+  WriterLock lock(mu_);
   const PublishPending publish(*this);
   int64_t max_id[2] = {0, 0};
   for (auto& [key, p] : partitions_) {
@@ -224,7 +224,7 @@ Result<std::vector<SearchHit>> SemanticIndex::Search(VectorKind kind, const std:
   const size_t want = int8 ? k * options_.int8_candidates : k;
   std::vector<SearchHit> best;
   {
-    std::shared_lock lock(mu_);
+    ReaderLock lock(mu_);
     auto search_partition = [&](const Partition& p) {
       // A selective filter (named episodes) or a small graph: the exact scan is right and fast.
       const size_t fetch = std::max(want * 4, options_.hnsw_ef_search);
@@ -293,7 +293,7 @@ uint64_t SemanticIndex::PendingLocked() const {
 }
 
 IndexStats SemanticIndex::Stats() const {
-  std::shared_lock lock(mu_);
+  ReaderLock lock(mu_);
   IndexStats s;
   s.pending = PendingLocked();
   s.partitions = partitions_.size();
@@ -315,7 +315,7 @@ bool SemanticIndex::WaitIndexed(int timeout_ms) {
   const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
   while (Clock::now() < deadline) {
     if (applied_.load() == committed_.load() && Stats().pending == 0) return true;
-    indexer_cv_.notify_one();
+    indexer_cv_.NotifyOne();
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   return false;
@@ -331,7 +331,7 @@ void SemanticIndex::IndexerLoop() {
   auto next_snapshot = Clock::now() + std::chrono::seconds(options_.snapshot_interval_s);
   while (true) {
     {
-      std::unique_lock lock(indexer_mu_);
+      MutexLock lock(indexer_mu_);
       if (stopping_) return;
     }
     if (applied_.load() != committed_.load()) {
@@ -345,9 +345,10 @@ void SemanticIndex::IndexerLoop() {
       next_snapshot = Clock::now() + std::chrono::seconds(options_.snapshot_interval_s);
     }
     if (moved > 0) continue;  // more may be waiting; the lock was released in between
-    std::unique_lock lock(indexer_mu_);
-    indexer_cv_.wait_for(lock, std::chrono::seconds(1),
-                         [&] { return stopping_ || applied_.load() != committed_.load(); });
+    MutexLock lock(indexer_mu_);
+    indexer_cv_.WaitFor(lock, std::chrono::seconds(1), [&]() HIMM_REQUIRES(indexer_mu_) {
+      return stopping_ || applied_.load() != committed_.load();
+    });
   }
 }
 
@@ -357,7 +358,7 @@ bool SemanticIndex::BuildWaitingGraph() {
   std::vector<int64_t> ids;
   std::vector<float> vectors;
   {
-    std::shared_lock lock(mu_);
+    ReaderLock lock(mu_);
     for (auto& [k, slot] : partitions_) {
       if (slot->graph || !WantsGraph(*slot)) continue;
       target = slot.get();
@@ -386,7 +387,7 @@ bool SemanticIndex::BuildWaitingGraph() {
     graph = HnswGraph::Build(
         target->exact.dimension(), ids, vectors, build,
         [this] {
-          std::lock_guard lock(indexer_mu_);
+          MutexLock lock(indexer_mu_);
           return stopping_;
         },
         [&](size_t done, size_t total) {
@@ -401,7 +402,7 @@ bool SemanticIndex::BuildWaitingGraph() {
   }
   if (!graph) return false;  // stopping
   const double took_s = std::chrono::duration<double>(Clock::now() - t0).count();
-  std::unique_lock lock(mu_);
+  WriterLock lock(mu_);
   const PublishPending publish(*this);
   Partition& p = *target;
   p.graph = std::move(graph);
@@ -417,7 +418,7 @@ bool SemanticIndex::BuildWaitingGraph() {
 }
 
 size_t SemanticIndex::IndexSome(size_t budget) {
-  std::unique_lock lock(mu_);
+  WriterLock lock(mu_);
   const PublishPending publish(*this);
   size_t moved = 0;
   for (auto& [key, slot] : partitions_) {
@@ -451,7 +452,7 @@ std::string SemanticIndex::SnapshotPath(const Key& key) const {
 
 void SemanticIndex::WriteSnapshots() {
   if (options_.snapshot_dir.empty()) return;
-  std::shared_lock lock(mu_);
+  ReaderLock lock(mu_);
   for (auto& [key, p] : partitions_) {
     if (!p->graph || !p->dirty) continue;
     if (Status st = WriteSnapshot(key, *p); !st.ok()) {

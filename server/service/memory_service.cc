@@ -152,14 +152,14 @@ Status MemoryService::CheckMapRadius(const Observation& obs) {
   const Eigen::Vector2d here = obs.pose.position.head<2>();
   std::optional<Eigen::Vector2d> anchor;
   {
-    std::lock_guard lock(anchors_mu_);
+    MutexLock lock(anchors_mu_);
     if (auto it = anchors_.find(obs.episode_id); it != anchors_.end()) anchor = it->second;
   }
   if (!anchor) {
     auto first = store_.episodes().GetObservation(obs.episode_id, 0, false, /*at_or_after=*/true);
     if (!first.ok()) return first.status().IsNotFound() ? Status::Ok() : first.status();
     anchor = first->observation.pose.position.head<2>();
-    std::lock_guard lock(anchors_mu_);
+    MutexLock lock(anchors_mu_);
     if (anchors_.size() >= 4096) anchors_.clear();  // a cache; entries are cheap to refetch
     anchors_.emplace(obs.episode_id, *anchor);
   }
@@ -282,7 +282,7 @@ Result<uint32_t> MemoryService::DeleteEpisode(const std::string& episode_id) {
   HIMM_ASSIGN_OR_RETURN(uint32_t deleted, store_.episodes().DeleteEpisode(episode_id));
   if (index_ != nullptr) index_->EpisodeDeleted(episode_id);
   {
-    std::lock_guard lock(anchors_mu_);
+    MutexLock lock(anchors_mu_);
     anchors_.erase(episode_id);
   }
   if (before.ok()) {

@@ -11,21 +11,21 @@ WorkerPool::~WorkerPool() { Drain(); }
 
 bool WorkerPool::TrySubmit(std::function<void()> job) {
   {
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     if (draining_ || jobs_.size() >= capacity_) return false;
     jobs_.push_back(std::move(job));
   }
-  cv_.notify_one();
+  cv_.NotifyOne();
   return true;
 }
 
 size_t WorkerPool::Drain(std::chrono::milliseconds timeout) {
   size_t dropped = 0;
   {
-    std::unique_lock lock(mu_);
+    MutexLock lock(mu_);
     draining_ = true;
-    cv_.notify_all();
-    if (!idle_cv_.wait_for(lock, timeout, [&] { return jobs_.empty(); })) {
+    cv_.NotifyAll();
+    if (!idle_cv_.WaitFor(lock, timeout, [&]() HIMM_REQUIRES(mu_) { return jobs_.empty(); })) {
       dropped = jobs_.size();
       jobs_.clear();
     }
@@ -37,7 +37,7 @@ size_t WorkerPool::Drain(std::chrono::milliseconds timeout) {
 }
 
 size_t WorkerPool::depth() const {
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   return jobs_.size();
 }
 
@@ -45,12 +45,12 @@ void WorkerPool::Run() {
   while (true) {
     std::function<void()> job;
     {
-      std::unique_lock lock(mu_);
-      cv_.wait(lock, [&] { return draining_ || !jobs_.empty(); });
+      MutexLock lock(mu_);
+      cv_.Wait(lock, [&]() HIMM_REQUIRES(mu_) { return draining_ || !jobs_.empty(); });
       if (jobs_.empty()) return;  // draining and nothing left
       job = std::move(jobs_.front());
       jobs_.pop_front();
-      if (jobs_.empty()) idle_cv_.notify_all();
+      if (jobs_.empty()) idle_cv_.NotifyAll();
     }
     job();
   }

@@ -21,7 +21,7 @@ SpaceReserve::SpaceReserve(std::string path, uint64_t bytes, std::string vfs)
     : path_(std::move(path)), bytes_(bytes), vfs_(std::move(vfs)) {}
 
 bool SpaceReserve::Take() {
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   if (held_ || bytes_ == 0) return held_;
   sqlite3_vfs* vfs = Find(vfs_);
   if (vfs == nullptr) return false;
@@ -50,7 +50,7 @@ bool SpaceReserve::Take() {
 }
 
 bool SpaceReserve::Release() {
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   if (!held_) return false;
   sqlite3_vfs* vfs = Find(vfs_);
   held_ = false;
@@ -58,7 +58,7 @@ bool SpaceReserve::Release() {
 }
 
 bool SpaceReserve::held() const {
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   return held_;
 }
 

@@ -6,8 +6,9 @@
 // faulty VFS sees it like any other file. Thread-safe.
 
 #include <cstdint>
-#include <mutex>
 #include <string>
+
+#include "himm/common/mutex.h"
 
 namespace himm::server {
 
@@ -28,8 +29,8 @@ class SpaceReserve {
   const std::string path_;
   const uint64_t bytes_;
   const std::string vfs_;
-  mutable std::mutex mu_;
-  bool held_ = false;  // GUARDED_BY(mu_)
+  mutable Mutex mu_;
+  bool held_ HIMM_GUARDED_BY(mu_) = false;
 };
 
 }  // namespace himm::server

@@ -91,6 +91,7 @@ Status SqliteDb::Start() {
                           Connection::Open(options_.path, false, options_.busy_timeout_ms,
                                            SyncPragma(options_.synchronous), options_.vfs));
     HIMM_RETURN_IF_ERROR(conn->Exec("PRAGMA query_only = ON"));
+    MutexLock lock(readers_mu_);  // no reader runs yet; the analysis asks for it all the same
     idle_readers_.push_back(std::move(conn));
   }
   if (options_.reserve_bytes > 0 && !reserve_.Take()) {
@@ -104,8 +105,9 @@ Status SqliteDb::Start() {
 }
 
 std::unique_ptr<Connection> SqliteDb::TakeReader() const {
-  std::unique_lock lock(readers_mu_);
-  readers_cv_.wait(lock, [&] { return !idle_readers_.empty() || readers_closed_; });
+  MutexLock lock(readers_mu_);
+  readers_cv_.Wait(
+      lock, [&]() HIMM_REQUIRES(readers_mu_) { return !idle_readers_.empty() || readers_closed_; });
   if (idle_readers_.empty()) return nullptr;
   std::unique_ptr<Connection> conn = std::move(idle_readers_.back());
   idle_readers_.pop_back();
@@ -114,10 +116,10 @@ std::unique_ptr<Connection> SqliteDb::TakeReader() const {
 
 void SqliteDb::ReturnReader(std::unique_ptr<Connection> conn) const {
   {
-    std::lock_guard lock(readers_mu_);
+    MutexLock lock(readers_mu_);
     idle_readers_.push_back(std::move(conn));
   }
-  readers_cv_.notify_one();
+  readers_cv_.NotifyOne();
 }
 
 Status SqliteDb::Write(std::function<Status(Connection&)> apply) {
@@ -125,7 +127,7 @@ Status SqliteDb::Write(std::function<Status(Connection&)> apply) {
   op->apply = std::move(apply);
   auto done = op->done.get_future();
   {
-    std::lock_guard lock(queue_mu_);
+    MutexLock lock(queue_mu_);
     if (closed_) return Status::Unavailable("store is shutting down");
     if (queue_.size() >= options_.write_queue_capacity) {
       return Status::Unavailable("write queue is full (" +
@@ -134,7 +136,7 @@ Status SqliteDb::Write(std::function<Status(Connection&)> apply) {
     }
     queue_.push_back(std::move(op));
   }
-  queue_cv_.notify_one();
+  queue_cv_.NotifyOne();
   Status st = done.get();
   if (st.ok()) RetakeReserve();
   return st;
@@ -166,8 +168,8 @@ void SqliteDb::WriterLoop() {
   std::vector<std::unique_ptr<WriteOp>> batch;
   while (true) {
     {
-      std::unique_lock lock(queue_mu_);
-      queue_cv_.wait(lock, [&] { return !queue_.empty() || closed_; });
+      MutexLock lock(queue_mu_);
+      queue_cv_.Wait(lock, [&]() HIMM_REQUIRES(queue_mu_) { return !queue_.empty() || closed_; });
       if (queue_.empty()) return;  // closed and drained
       while (!queue_.empty() && batch.size() < options_.max_batch) {
         batch.push_back(std::move(queue_.front()));
@@ -206,7 +208,7 @@ void SqliteDb::CommitBatch(std::vector<std::unique_ptr<WriteOp>>& batch) {
     if (!txn.ok() && sqlite3_get_autocommit(c.raw()) == 0) (void)c.Exec("ROLLBACK");
   }
   if (txn.ok()) {
-    std::lock_guard lock(observer_mu_);
+    MutexLock lock(observer_mu_);
     if (observer_) observer_(c);
   }
   for (size_t i = 0; i < batch.size(); ++i) {
@@ -215,30 +217,30 @@ void SqliteDb::CommitBatch(std::vector<std::unique_ptr<WriteOp>>& batch) {
 }
 
 void SqliteDb::ObserveCommits(std::function<void(Connection&)> observer) {
-  std::lock_guard lock(observer_mu_);
+  MutexLock lock(observer_mu_);
   observer_ = std::move(observer);
 }
 
 size_t SqliteDb::queue_depth() const {
-  std::lock_guard lock(queue_mu_);
+  MutexLock lock(queue_mu_);
   return queue_.size();
 }
 
 Status SqliteDb::Close() {
   {
-    std::lock_guard lock(queue_mu_);
+    MutexLock lock(queue_mu_);
     if (closed_) return Status::Ok();
     closed_ = true;
   }
-  queue_cv_.notify_all();
+  queue_cv_.NotifyAll();
   if (writer_.joinable()) writer_.join();
   Status st = writer_conn_->Exec("PRAGMA wal_checkpoint(TRUNCATE)");
   {
-    std::lock_guard lock(readers_mu_);
+    MutexLock lock(readers_mu_);
     readers_closed_ = true;
     idle_readers_.clear();
   }
-  readers_cv_.notify_all();
+  readers_cv_.NotifyAll();
   writer_conn_.reset();
   lock_.reset();
   return st;

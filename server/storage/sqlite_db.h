@@ -7,18 +7,17 @@
 // Thread-safe.
 
 #include <atomic>
-#include <condition_variable>
 #include <cstring>
 #include <deque>
 #include <functional>
 #include <future>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "himm/common/clock.h"
+#include "himm/common/mutex.h"
 #include "himm/server/store.h"
 #include "space_reserve.h"
 #include "sqlite.h"
@@ -80,18 +79,18 @@ class SqliteDb {
   std::atomic<int64_t> reserve_retry_ns_{0};  // when RetakeReserve may try next
   std::thread writer_;
 
-  mutable std::mutex queue_mu_;
-  std::condition_variable queue_cv_;
-  std::deque<std::unique_ptr<WriteOp>> queue_;  // GUARDED_BY(queue_mu_)
-  bool closed_ = false;                         // GUARDED_BY(queue_mu_)
+  mutable Mutex queue_mu_;
+  CondVar queue_cv_;
+  std::deque<std::unique_ptr<WriteOp>> queue_ HIMM_GUARDED_BY(queue_mu_);
+  bool closed_ HIMM_GUARDED_BY(queue_mu_) = false;
 
-  std::mutex observer_mu_;
-  std::function<void(Connection&)> observer_;  // GUARDED_BY(observer_mu_)
+  Mutex observer_mu_;
+  std::function<void(Connection&)> observer_ HIMM_GUARDED_BY(observer_mu_);
 
-  mutable std::mutex readers_mu_;
-  mutable std::condition_variable readers_cv_;
-  mutable std::vector<std::unique_ptr<Connection>> idle_readers_;  // GUARDED_BY(readers_mu_)
-  bool readers_closed_ = false;                                    // GUARDED_BY(readers_mu_)
+  mutable Mutex readers_mu_;
+  mutable CondVar readers_cv_;
+  mutable std::vector<std::unique_ptr<Connection>> idle_readers_ HIMM_GUARDED_BY(readers_mu_);
+  bool readers_closed_ HIMM_GUARDED_BY(readers_mu_) = false;
 };
 
 template <typename Fn>

@@ -41,7 +41,7 @@ Status Store::ReadTotals(Connection& c) {
   }
   st->Reset();
   if (!row) return Status::DataLoss("episode_totals has no row");
-  std::lock_guard lock(totals_mu_);
+  MutexLock lock(totals_mu_);
   totals_ = t;
   return Status::Ok();
 }
@@ -65,7 +65,7 @@ Result<StoreStats> Store::Stats() const {
     const auto n = std::filesystem::file_size(db_->options().path + suffix, ec);
     if (!ec) s.database_bytes += n;
   }
-  std::lock_guard lock(totals_mu_);
+  MutexLock lock(totals_mu_);
   s.episodes = totals_.episodes;
   s.open_episodes = totals_.open_episodes;
   s.observations = totals_.observations;

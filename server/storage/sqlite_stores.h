@@ -3,8 +3,7 @@
 // The store's interfaces over one SqliteDb (private to himm_store): each class reads on the
 // database's reader pool and writes through its one writer. Thread-safe.
 
-#include <mutex>
-
+#include "himm/common/mutex.h"
 #include "himm/server/store.h"
 #include "sqlite_db.h"
 
@@ -68,8 +67,8 @@ class SqliteVectors final : public VectorStore {
 
  private:
   SqliteDb& db_;
-  mutable std::mutex spaces_mu_;
-  std::vector<EmbeddingSpace> spaces_;  // GUARDED_BY(spaces_mu_)
+  mutable Mutex spaces_mu_;
+  std::vector<EmbeddingSpace> spaces_ HIMM_GUARDED_BY(spaces_mu_);
 };
 
 class SqliteRules final : public RuleStore {

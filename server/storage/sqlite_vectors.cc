@@ -15,7 +15,7 @@ Status SqliteVectors::LoadSpaces() {
     st->Reset();
     return Status::Ok();
   }));
-  std::lock_guard lock(spaces_mu_);
+  MutexLock lock(spaces_mu_);
   spaces_ = std::move(spaces);
   return Status::Ok();
 }
@@ -44,7 +44,7 @@ Status SqliteVectors::RegisterSpaces(const std::vector<EmbeddingSpace>& spaces) 
 }
 
 std::optional<uint32_t> SqliteVectors::SpaceDimension(std::string_view space) const {
-  std::lock_guard lock(spaces_mu_);
+  MutexLock lock(spaces_mu_);
   for (const auto& s : spaces_) {
     if (s.name == space) return s.dimension;
   }
@@ -52,7 +52,7 @@ std::optional<uint32_t> SqliteVectors::SpaceDimension(std::string_view space) co
 }
 
 std::vector<EmbeddingSpace> SqliteVectors::Spaces() const {
-  std::lock_guard lock(spaces_mu_);
+  MutexLock lock(spaces_mu_);
   return spaces_;
 }
 

@@ -17,9 +17,10 @@
 #include <chrono>
 #include <cstring>
 #include <filesystem>
-#include <mutex>
 #include <nlohmann/json.hpp>
 #include <thread>
+
+#include "himm/common/mutex.h"
 
 #include "../unit/test_util.h"
 #include "harness.h"
@@ -59,7 +60,7 @@ class LoopbackCapture {
     if (thread_.joinable()) thread_.join();
     if (fd_ >= 0) ::close(fd_);
     fd_ = -1;
-    std::lock_guard lock(mu_);
+    MutexLock lock(mu_);
     return payloads_;
   }
 
@@ -85,7 +86,7 @@ class LoopbackCapture {
       std::memcpy(&udp, frame.data() + udp_at, sizeof udp);
       const int port = ntohs(udp.dest);
       if (port < low_ || port > high_) continue;
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       payloads_.emplace_back(frame.data() + udp_at + sizeof(udphdr),
                              static_cast<size_t>(n) - udp_at - sizeof(udphdr));
     }
@@ -95,8 +96,8 @@ class LoopbackCapture {
   int fd_ = -1;
   std::atomic<bool> stop_{false};
   std::thread thread_;
-  std::mutex mu_;
-  std::vector<std::string> payloads_;  // GUARDED_BY(mu_)
+  Mutex mu_;
+  std::vector<std::string> payloads_ HIMM_GUARDED_BY(mu_);
 };
 
 bool AnyContains(const std::vector<std::string>& payloads, const std::string& needle) {

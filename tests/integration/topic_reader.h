@@ -6,17 +6,16 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
-#include <condition_variable>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
-#include <mutex>
 #include <string>
 #include <vector>
 
+#include "himm/common/mutex.h"
 #include "himm/wire/dds.h"
 
 namespace himm::testing {
@@ -58,16 +57,17 @@ class TopicReader final : public eprosima::fastdds::dds::DataReaderListener {
     eprosima::fastdds::dds::SampleInfo info;
     while (reader->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK) {
       if (!info.valid_data) continue;
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       samples_.push_back(sample);
-      cv_.notify_all();
+      cv_.NotifyAll();
     }
   }
 
   // Waits until `n` samples arrived or `timeout_ms` passed; returns those taken so far.
   std::vector<Msg> WaitFor(size_t n, int timeout_ms) {
-    std::unique_lock lock(mu_);
-    cv_.wait_for(lock, std::chrono::milliseconds(timeout_ms), [&] { return samples_.size() >= n; });
+    MutexLock lock(mu_);
+    cv_.WaitFor(lock, std::chrono::milliseconds(timeout_ms),
+                [&]() HIMM_REQUIRES(mu_) { return samples_.size() >= n; });
     return samples_;
   }
 
@@ -76,9 +76,9 @@ class TopicReader final : public eprosima::fastdds::dds::DataReaderListener {
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
   eprosima::fastdds::dds::Topic* topic_ = nullptr;
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::vector<Msg> samples_;  // GUARDED_BY(mu_)
+  Mutex mu_;
+  CondVar cv_;
+  std::vector<Msg> samples_ HIMM_GUARDED_BY(mu_);
 };
 
 }  // namespace himm::testing

@@ -15,7 +15,6 @@
 #include <fastdds/rtps/common/WriteParams.h>
 #include <CLI/CLI.hpp>
 #include <chrono>
-#include <condition_variable>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
@@ -25,12 +24,12 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <iostream>
-#include <mutex>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <thread>
 
 #include "himm/common/logging.h"
+#include "himm/common/mutex.h"
 #include "himm/wire/dds.h"
 #include "himm/wire/services.h"
 
@@ -40,6 +39,9 @@ namespace fdds = eprosima::fastdds::dds;
 namespace rtps = eprosima::fastrtps::rtps;
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
+using himm::CondVar;
+using himm::Mutex;
+using himm::MutexLock;
 
 double MsSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
@@ -98,20 +100,21 @@ class RmwClient final : public fdds::DataReaderListener {
     const auto deadline = t0 + std::chrono::milliseconds(deadline_ms);
     int interval = resend_ms;
     auto next = t0;
-    std::unique_lock lock(mu_);
+    MutexLock lock(mu_);
     while (Clock::now() < deadline) {
       if (Clock::now() >= next) {
         rtps::WriteParams params;
         params.related_sample_identity().writer_guid() = reader_->guid();
-        lock.unlock();
+        lock.Unlock();
         writer_->write(&request, params);
-        lock.lock();
+        lock.Lock();
         sent_.insert(Seq(params.sample_identity().sequence_number()));
         ++out.attempts;
         next = interval > 0 ? Clock::now() + std::chrono::milliseconds(interval) : deadline;
         interval *= 2;
       }
-      cv_.wait_until(lock, std::min(next, deadline), [&] { return answer_.has_value(); });
+      cv_.WaitUntil(lock, std::min(next, deadline),
+                    [&]() HIMM_REQUIRES(mu_) { return answer_.has_value(); });
       if (answer_) {
         out.reply = std::move(answer_);
         break;
@@ -131,10 +134,10 @@ class RmwClient final : public fdds::DataReaderListener {
       if (!info.valid_data) continue;
       const rtps::GUID_t& to = info.related_sample_identity.writer_guid();
       const int64_t seq = Seq(info.related_sample_identity.sequence_number());
-      std::lock_guard lock(mu_);
+      MutexLock lock(mu_);
       if ((to == reader_->guid() || to == writer_->guid()) && sent_.contains(seq)) {
         answer_ = reply;
-        cv_.notify_all();
+        cv_.NotifyAll();
       } else {
         ++foreign_;
       }
@@ -144,11 +147,11 @@ class RmwClient final : public fdds::DataReaderListener {
  private:
   fdds::DataWriter* writer_ = nullptr;
   fdds::DataReader* reader_ = nullptr;
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::set<int64_t> sent_;          // GUARDED_BY(mu_): sequence numbers of this call's sends
-  std::optional<Response> answer_;  // GUARDED_BY(mu_)
-  uint64_t foreign_ = 0;            // GUARDED_BY(mu_)
+  Mutex mu_;
+  CondVar cv_;
+  std::set<int64_t> sent_ HIMM_GUARDED_BY(mu_);  // sequence numbers of this call's sends
+  std::optional<Response> answer_ HIMM_GUARDED_BY(mu_);
+  uint64_t foreign_ HIMM_GUARDED_BY(mu_) = 0;
 };
 
 json CallJson(double ms, int attempts, int32_t code, const std::string& message) {

@@ -177,7 +177,7 @@ void FaultVfs::FailWritesAfter(int64_t n, int code) {
 }
 void FaultVfs::FailSyncsAfter(int64_t n) { syncs_left_ = n; }
 void FaultVfs::SetQuota(int64_t bytes) {
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   quota_ = bytes;
 }
 void FaultVfs::ClearFaults() {
@@ -187,7 +187,7 @@ void FaultVfs::ClearFaults() {
 }
 
 int64_t FaultVfs::used_bytes() const {
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   int64_t used = 0;
   for (const auto& [path, size] : sizes_) used += size;
   return used;
@@ -202,7 +202,7 @@ int FaultVfs::BeforeWrite(const std::string& path, int64_t offset, int amount) {
     ++failed_writes_;
     return write_code_;
   }
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   int64_t& size = sizes_[path];
   const int64_t end = offset + amount;
   if (end > size) {
@@ -231,12 +231,12 @@ int FaultVfs::BeforeSync() {
 }
 
 void FaultVfs::Resized(const std::string& path, int64_t size) {
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   sizes_[path] = size;
 }
 
 void FaultVfs::Deleted(const std::string& path) {
-  std::lock_guard lock(mu_);
+  MutexLock lock(mu_);
   sizes_.erase(path);
 }
 

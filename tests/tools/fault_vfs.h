@@ -9,8 +9,9 @@
 #include <atomic>
 #include <cstdint>
 #include <map>
-#include <mutex>
 #include <string>
+
+#include "himm/common/mutex.h"
 
 struct sqlite3_vfs;
 
@@ -55,9 +56,9 @@ class FaultVfs {
   std::atomic<int> write_code_{0};
   std::atomic<int64_t> syncs_left_{-1};
   std::atomic<int64_t> failed_writes_{0}, failed_syncs_{0};
-  mutable std::mutex mu_;
-  int64_t quota_ = -1;                    // GUARDED_BY(mu_)
-  std::map<std::string, int64_t> sizes_;  // GUARDED_BY(mu_)
+  mutable Mutex mu_;
+  int64_t quota_ HIMM_GUARDED_BY(mu_) = -1;
+  std::map<std::string, int64_t> sizes_ HIMM_GUARDED_BY(mu_);
 };
 
 }  // namespace himm::testing

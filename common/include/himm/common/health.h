@@ -4,12 +4,12 @@
 // "Diagnostics"): a level, a message a person can act on and the figures behind them.
 
 #include <cstdint>
-#include <mutex>
 #include <string>
 #include <type_traits>
 #include <utility>
 #include <vector>
 
+#include "himm/common/mutex.h"
 #include "himm/common/status.h"
 
 namespace himm {
@@ -50,11 +50,11 @@ class CallHealth {
   void Report(ComponentHealth& h) const;
 
  private:
-  mutable std::mutex mu_;
-  uint64_t calls_ = 0;      // GUARDED_BY(mu_)
-  uint64_t failures_ = 0;   // GUARDED_BY(mu_)
-  uint64_t in_a_row_ = 0;   // GUARDED_BY(mu_)
-  std::string last_error_;  // GUARDED_BY(mu_)
+  mutable Mutex mu_;
+  uint64_t calls_ HIMM_GUARDED_BY(mu_) = 0;
+  uint64_t failures_ HIMM_GUARDED_BY(mu_) = 0;
+  uint64_t in_a_row_ HIMM_GUARDED_BY(mu_) = 0;
+  std::string last_error_ HIMM_GUARDED_BY(mu_);
 };
 
 }  // namespace himm

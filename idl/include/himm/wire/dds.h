@@ -13,10 +13,10 @@
 #include <fastdds/dds/subscriber/qos/SubscriberQos.hpp>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <vector>
 
+#include "himm/common/mutex.h"
 #include "himm/common/status.h"
 #include "himm/wire/dds_options.h"
 
@@ -59,8 +59,9 @@ class ServerDirectory {
   std::vector<ServerAnnouncement> InPartition(const std::string& partition) const;
 
  private:
-  mutable std::mutex mu_;
-  std::map<eprosima::fastrtps::rtps::GuidPrefix_t, ServerAnnouncement> servers_;  // GUARDED_BY(mu_)
+  mutable Mutex mu_;
+  std::map<eprosima::fastrtps::rtps::GuidPrefix_t, ServerAnnouncement> servers_
+      HIMM_GUARDED_BY(mu_);
 };
 // True when the participant runs DDS Security (false also when a Permissive strategy fell
 // back to running without it).

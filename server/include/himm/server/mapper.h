@@ -12,11 +12,9 @@
 // behind (himmd stopped before it caught up) are queued. Get() catches up synchronously
 // first, so a reader always sees every acknowledged observation.
 
-#include <condition_variable>
 #include <deque>
 #include <list>
 #include <map>
-#include <mutex>
 #include <optional>
 #include <set>
 #include <string>
@@ -24,6 +22,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "himm/common/mutex.h"
 #include "himm/common/occupancy_map.h"
 #include "himm/common/status.h"
 #include "himm/server/object_tracker.h"
@@ -96,23 +95,24 @@ class Mapper {
   };
   void Run();
   // Integrates what `episode_id`'s map misses in step order and persists it; in the
-  // background (`everything` false) steps after a gap wait for it. Caller holds work_mu_.
-  Result<Entry*> CatchUp(const std::string& episode_id, bool everything);
-  // Builds the map again from every stored observation in step order. Caller holds work_mu_.
-  Result<Entry*> Rebuild(const std::string& episode_id, Entry* e);
+  // background (`everything` false) steps after a gap wait for it.
+  Result<Entry*> CatchUp(const std::string& episode_id, bool everything) HIMM_REQUIRES(work_mu_);
+  // Builds the map again from every stored observation in step order.
+  Result<Entry*> Rebuild(const std::string& episode_id, Entry* e) HIMM_REQUIRES(work_mu_);
   // One observation into `e`; its object evidence into `evidence` unless null. The depth
   // decoded at ingest is taken when `take_offer` (a map built apart leaves it).
   void Integrate(const std::string& episode_id, Entry& e, const MapInput& in,
                  ObjectEvidence* evidence, bool take_offer = true);
   Status Persist(const std::string& episode_id, Entry& e, ObjectEvidence* evidence,
-                 const std::string& environment_id);
+                 const std::string& environment_id) HIMM_REQUIRES(work_mu_);
   uint32_t Batch() const;
   // Observations a map has taken, refused ones included.
   static size_t Consumed(const OccupancyMap& map);
-  Result<Entry*> Load(const std::string& episode_id);
+  Result<Entry*> Load(const std::string& episode_id) HIMM_REQUIRES(work_mu_);
   // The object instances of an environment as tracked so far (loaded from the store on first
-  // use). Caller holds work_mu_.
-  Result<std::vector<ObjectInstance>*> EnvironmentObjects(const std::string& environment_id);
+  // use).
+  Result<std::vector<ObjectInstance>*> EnvironmentObjects(const std::string& environment_id)
+      HIMM_REQUIRES(work_mu_);
   // What the observation `in`, its map integrated from `depth_m`, says about the instances of
   // its environment: appended to `evidence`.
   void TrackObjects(const MapInput& in, const cv::Mat& depth_m, ObjectEvidence& evidence) const;
@@ -120,11 +120,12 @@ class Mapper {
   MapStore& store_;
   const MapperOptions options_;
 
-  mutable std::mutex work_mu_;  // serialises map updates; guards cache_, lru_, rebuilds_
-  uint64_t rebuilds_ = 0;
-  std::map<std::string, Entry> cache_;
-  std::list<std::string> lru_;
-  std::map<std::string, std::vector<ObjectInstance>> objects_;  // by environment
+  mutable Mutex work_mu_;  // serialises map updates
+  uint64_t rebuilds_ HIMM_GUARDED_BY(work_mu_) = 0;
+  std::map<std::string, Entry> cache_ HIMM_GUARDED_BY(work_mu_);
+  std::list<std::string> lru_ HIMM_GUARDED_BY(work_mu_);
+  std::map<std::string, std::vector<ObjectInstance>> objects_
+      HIMM_GUARDED_BY(work_mu_);  // by environment
 
   struct OfferedDepth {
     std::string episode_id;
@@ -135,16 +136,16 @@ class Mapper {
   // Drops the offers of `episode_id` up to `last_observation_id` (integrated already).
   void DropDepthUpTo(const std::string& episode_id, int64_t last_observation_id);
 
-  mutable std::mutex depth_mu_;
-  std::map<int64_t, OfferedDepth> depth_;  // GUARDED_BY(depth_mu_), by observation id
-  size_t depth_bytes_ = 0;                 // GUARDED_BY(depth_mu_)
-  MapperStats stats_;                      // GUARDED_BY(depth_mu_)
+  mutable Mutex depth_mu_;
+  std::map<int64_t, OfferedDepth> depth_ HIMM_GUARDED_BY(depth_mu_);  // by observation id
+  size_t depth_bytes_ HIMM_GUARDED_BY(depth_mu_) = 0;
+  MapperStats stats_ HIMM_GUARDED_BY(depth_mu_);
 
-  mutable std::mutex queue_mu_;
-  std::condition_variable queue_cv_;
-  std::deque<std::string> queue_;  // GUARDED_BY(queue_mu_)
-  std::set<std::string> queued_;   // GUARDED_BY(queue_mu_)
-  bool stopping_ = false;          // GUARDED_BY(queue_mu_)
+  mutable Mutex queue_mu_;
+  CondVar queue_cv_;
+  std::deque<std::string> queue_ HIMM_GUARDED_BY(queue_mu_);
+  std::set<std::string> queued_ HIMM_GUARDED_BY(queue_mu_);
+  bool stopping_ HIMM_GUARDED_BY(queue_mu_) = false;
   std::thread thread_;
 };
 

@@ -7,12 +7,12 @@
 
 #include <functional>
 #include <map>
-#include <mutex>
 #include <string>
 #include <unordered_map>
 
 #include "himm/common/clock.h"
 #include "himm/common/health.h"
+#include "himm/common/mutex.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 #include "himm/common/validation.h"
@@ -143,8 +143,8 @@ class MemoryService {
   SemanticMemory semantic_memory_;
   AccessPolicy access_;
   // Where each episode's first stored observation was taken, as CheckMapRadius needs it.
-  std::mutex anchors_mu_;
-  std::unordered_map<std::string, Eigen::Vector2d> anchors_;  // GUARDED_BY(anchors_mu_)
+  Mutex anchors_mu_;
+  std::unordered_map<std::string, Eigen::Vector2d> anchors_ HIMM_GUARDED_BY(anchors_mu_);
   const Clock& clock_;
   const int64_t started_ns_;
 };

@@ -5,12 +5,11 @@
 // cell past it), and at most `slots` are drawn at once, so that the memory renders take is
 // bounded by slots x (3 bytes a pixel and the PNG) however many robots ask. Thread-safe.
 
-#include <condition_variable>
 #include <cstddef>
 #include <cstdint>
-#include <mutex>
 #include <vector>
 
+#include "himm/common/mutex.h"
 #include "himm/common/occupancy_map.h"
 #include "himm/common/status.h"
 
@@ -37,9 +36,9 @@ class RenderGate {
   const size_t max_pixels_;
   const size_t slots_;
   const int64_t wait_ms_;
-  std::mutex mu_;
-  std::condition_variable cv_;
-  size_t busy_ = 0;  // GUARDED_BY(mu_)
+  Mutex mu_;
+  CondVar cv_;
+  size_t busy_ HIMM_GUARDED_BY(mu_) = 0;
 };
 
 }  // namespace himm::server

@@ -17,12 +17,9 @@
 //    hits survive them, so a filter never loses results.
 
 #include <atomic>
-#include <condition_variable>
 #include <cstdint>
 #include <map>
 #include <memory>
-#include <mutex>
-#include <shared_mutex>
 #include <span>
 #include <string>
 #include <string_view>
@@ -30,6 +27,7 @@
 #include <tuple>
 #include <vector>
 
+#include "himm/common/mutex.h"
 #include "himm/common/service_types.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
@@ -134,12 +132,15 @@ class SemanticIndex {
   void LoadSnapshot(const Key& key, Partition& p) const;
   std::string SnapshotPath(const Key& key) const;
   bool WantsGraph(const Partition& p) const;
-  uint64_t PendingLocked() const;
+  uint64_t PendingLocked() const HIMM_REQUIRES_SHARED(mu_);
   // Publishes PendingLocked() into pending_ when it goes out of scope: declared after the
   // exclusive lock of every change, so that it runs while the lock is still held.
   struct PublishPending {
     explicit PublishPending(SemanticIndex& index) : index(index) {}
-    ~PublishPending() { index.pending_.store(index.PendingLocked(), std::memory_order_relaxed); }
+    // Runs before the lock declared ahead of it lets go, which the analysis cannot see.
+    ~PublishPending() HIMM_NO_THREAD_SAFETY_ANALYSIS {
+      index.pending_.store(index.PendingLocked(), std::memory_order_relaxed);
+    }
     SemanticIndex& index;
   };
   Precision PrecisionOf(std::string_view space) const;
@@ -151,19 +152,20 @@ class SemanticIndex {
   const IndexOptions options_;
   std::map<std::string, uint32_t, std::less<>> dimensions_;
 
-  mutable std::shared_mutex mu_;  // guards partitions_ and their contents
-  std::map<Key, std::unique_ptr<Partition>> partitions_;
+  mutable SharedMutex mu_;  // guards partitions_ and their contents
+  std::map<Key, std::unique_ptr<Partition>> partitions_ HIMM_GUARDED_BY(mu_);
 
-  std::mutex catch_up_mu_;         // one catch-up at a time; guards watermark_
-  int64_t watermark_[2] = {0, 0};  // per kind: every row up to this id is applied
+  Mutex catch_up_mu_;                                            // one catch-up at a time
+  int64_t watermark_[2] HIMM_GUARDED_BY(catch_up_mu_) = {0, 0};  // per kind: every row up
+                                                                 // to this id is applied
   std::atomic<uint64_t> committed_{0}, applied_{0};
   std::atomic<uint64_t> pending_{0};  // PendingLocked() after the last change
   uint64_t snapshots_loaded_ = 0;     // written once in Start
 
-  std::mutex indexer_mu_;
-  std::condition_variable indexer_cv_;
-  bool stopping_ = false;
-  bool started_ = false;
+  Mutex indexer_mu_;
+  CondVar indexer_cv_;
+  bool stopping_ HIMM_GUARDED_BY(indexer_mu_) = false;
+  bool started_ HIMM_GUARDED_BY(indexer_mu_) = false;
   std::thread indexer_;
 };
 

@@ -8,13 +8,13 @@
 #include <cstdint>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "himm/common/clock.h"
+#include "himm/common/mutex.h"
 #include "himm/common/service_types.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
@@ -256,8 +256,8 @@ class Store {
   // Reads episode_totals on `c` into totals_.
   Status ReadTotals(Connection& c);
 
-  mutable std::mutex totals_mu_;
-  EpisodeTotals totals_;  // GUARDED_BY(totals_mu_): as of the last commit
+  mutable Mutex totals_mu_;
+  EpisodeTotals totals_ HIMM_GUARDED_BY(totals_mu_);  // as of the last commit
   std::unique_ptr<SqliteDb> db_;
   std::unique_ptr<EpisodeStore> episodes_;
   std::unique_ptr<MapStore> maps_;

@@ -1,13 +1,13 @@
 #pragma once
 
 #include <chrono>
-#include <condition_variable>
 #include <cstddef>
 #include <deque>
 #include <functional>
-#include <mutex>
 #include <thread>
 #include <vector>
+
+#include "himm/common/mutex.h"
 
 namespace himm::server {
 
@@ -33,11 +33,11 @@ class WorkerPool {
   void Run();
 
   const size_t capacity_;
-  mutable std::mutex mu_;
-  std::condition_variable cv_;
-  std::condition_variable idle_cv_;
-  std::deque<std::function<void()>> jobs_;  // GUARDED_BY(mu_)
-  bool draining_ = false;                   // GUARDED_BY(mu_)
+  mutable Mutex mu_;
+  CondVar cv_;
+  CondVar idle_cv_;
+  std::deque<std::function<void()>> jobs_ HIMM_GUARDED_BY(mu_);
+  bool draining_ HIMM_GUARDED_BY(mu_) = false;
   std::vector<std::thread> threads_;
 };
 
