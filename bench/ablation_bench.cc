@@ -333,6 +333,9 @@ struct Args {
                    "Chance that a movable object moves between two episodes of a house (default "
                    "0.2)")
         ->check(CLI::Range(0.0, 1.0));
+    app.add_option("--clock-epoch-ns", base.clock_epoch_ns,
+                   "The simulated clock at each house's first episode, UNIX ns (default: "
+                   "from the wall clock); fixed, two runs of one build write the same bytes");
     app.add_option("--out", out, "Working directory (default bench-ablation)");
     app.add_option("--table", table_file, "Write the Markdown tables here");
     app.add_option("--plots", plots_dir, "Write ablation.png here (e.g. docs)");

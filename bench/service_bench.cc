@@ -27,6 +27,7 @@
 #include "himm/common/digest.h"
 #include "himm/common/image_codec.h"
 #include "himm/common/logging.h"
+#include "himm/common/occupancy_grid.h"
 #include "himm/common/occupancy_map.h"
 #include "himm/server/config.h"
 #include "himm/server/core.h"
@@ -118,7 +119,7 @@ std::vector<Stage> StageBreakdown(const std::vector<himm::Observation>& obs) {
     lap(stages[4]);
     (void)himm::ContentDigest(o);
     lap(stages[5]);
-    (void)map.Integrate(o.pose, o.intrinsics, *depth);
+    (void)map.grid().Integrate(o.pose, o.intrinsics, *depth);
     lap(stages[6]);
   }
   return stages;

@@ -21,6 +21,7 @@ add_library(himm_common STATIC
   src/image_codec.cc
   src/json_codec.cc
   src/logging.cc
+  src/occupancy_grid.cc
   src/occupancy_map.cc
   src/status.cc
   src/health.cc

@@ -155,16 +155,15 @@ foreach(dir common client client/agent server sim)
   set_tests_properties(PublicHeaders.${name} PROPERTIES LABELS headers)
 endforeach()
 
-# Exactly the headers the SDK installs: each alone, and all of them closed (no himm header
-# outside the set).
+# Exactly the headers the SDK installs: each alone, all of them closed (no himm header
+# outside the set), and every one strict: no OpenCV, Fast DDS, JSON, YAML or logging library.
 set(sdk_headers)
 foreach(header IN LISTS HIMM_SDK_HEADERS)
   list(APPEND sdk_headers ${PROJECT_SOURCE_DIR}/${header})
 endforeach()
 add_test(NAME PublicHeaders.sdk
          COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER} "-DINCLUDES=${himm_header_includes}"
-                 "-DHEADERS=${sdk_headers}" -DCLOSED=ON
-                 "-DSTRICT=${PROJECT_SOURCE_DIR}/client/include/himm/client/client.h;${PROJECT_SOURCE_DIR}/idl/include/himm/wire/dds_options.h"
+                 "-DHEADERS=${sdk_headers}" -DCLOSED=ON "-DSTRICT=${sdk_headers}"
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_headers.cmake)
 set_tests_properties(PublicHeaders.sdk PROPERTIES LABELS headers)
 

@@ -23,8 +23,9 @@ endfunction()
 add_library(himm_client_shared SHARED sdk_anchor.cc)
 himm_whole_archives(himm_client_shared himm_client himm_common himm_wire_options)
 # The rest of the edge as far as the client uses it, and what the archives link.
-target_link_libraries(himm_client_shared PRIVATE himm_client
-  PUBLIC Eigen3::Eigen opencv_core nlohmann_json::nlohmann_json)
+# No installed header includes OpenCV: it stays inside the library.
+target_link_libraries(himm_client_shared PRIVATE himm_client opencv_core
+  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json)
 # The agent's own code only: the client and the common model come from libhimm_client.so.
 add_library(himm_agent_shared SHARED sdk_anchor.cc)
 himm_whole_archives(himm_agent_shared himm_agent)
@@ -84,6 +85,7 @@ set(HIMM_SDK_HEADERS
     common/include/himm/common/episode_format.h
     common/include/himm/common/labels.h
     common/include/himm/common/occupancy_map.h
+    common/include/himm/common/raw_image.h
     common/include/himm/common/service_types.h
     common/include/himm/common/status.h
     common/include/himm/common/types.h
@@ -106,7 +108,6 @@ install(FILES "${CMAKE_CURRENT_BINARY_DIR}/himmConfig.cmake"
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/himm COMPONENT dev)
 
 get_target_property(eigen_include Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
-list(GET OpenCV_INCLUDE_DIRS 0 opencv_include)
 configure_file(himm-client.pc.in "${CMAKE_CURRENT_BINARY_DIR}/himm-client.pc" @ONLY)
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/himm-client.pc"
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT dev)

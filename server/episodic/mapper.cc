@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "himm/common/image_codec.h"
+#include "himm/common/occupancy_grid.h"
 
 namespace himm::server {
 
@@ -169,7 +170,7 @@ void Mapper::Integrate(const std::string& episode_id, Entry& e, const MapInput& 
   // replaying it would fail again at every start.
   Status integrated;
   try {
-    integrated = e.map.Integrate(in.pose, in.intrinsics, depth, /*update_frontiers=*/false);
+    integrated = e.map.grid().Integrate(in.pose, in.intrinsics, depth, /*update_frontiers=*/false);
   } catch (const std::exception& ex) {
     integrated = Status::Internal(std::string("map update threw: ") + ex.what());
   }

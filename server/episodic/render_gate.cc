@@ -5,6 +5,8 @@
 #include <chrono>
 #include <string>
 
+#include "himm/common/occupancy_grid.h"
+
 namespace himm::server {
 namespace {
 
@@ -41,10 +43,11 @@ Result<RenderedPng> RenderGate::Render(const OccupancyMap& map, RenderOptions op
     }
   } release{this};
   RenderedPng out;
-  const cv::Rect window = map.RenderWindow(options);
-  out.pixels_per_cell = map.RenderScale(options, window);
+  const OccupancyGrid& grid = map.grid();
+  const cv::Rect window = grid.RenderWindow(options);
+  out.pixels_per_cell = grid.RenderScale(options, window);
   try {
-    out.png = map.RenderPng(options);
+    out.png = grid.RenderPng(options);
   } catch (const cv::Exception& e) {
     return Status::ResourceExhausted(std::string("the map render failed: ") + e.what());
   }

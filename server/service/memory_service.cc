@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <set>
 
+#include "himm/common/occupancy_grid.h"
 #include "himm/server/embedders.h"
 
 namespace himm::server {
@@ -187,9 +188,9 @@ Result<MapView> MemoryService::GetMap(const MapQuery& query) {
   v.origin = m.origin();
   v.width = static_cast<uint32_t>(m.width());
   v.height = static_cast<uint32_t>(m.height());
-  if (want.include_grid && !m.cells().empty()) {
-    v.cells.assign(m.cells().datastart, m.cells().dataend);
-    v.explored.assign(m.explored().datastart, m.explored().dataend);
+  if (const OccupancyGrid& grid = m.grid(); want.include_grid && !grid.cells().empty()) {
+    v.cells.assign(grid.cells().datastart, grid.cells().dataend);
+    v.explored.assign(grid.explored().datastart, grid.explored().dataend);
   }
   v.frontiers = m.frontiers();
   v.observations = snap.observations;

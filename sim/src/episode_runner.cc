@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "himm/common/clock.h"
+#include "himm/common/occupancy_grid.h"
 
 namespace himm::sim {
 namespace {
@@ -54,7 +55,7 @@ void WriteTrajectoryPng(const House& house, const SimTask& task,
 
 // The agent's map as Render draws it: what it has seen with a margin, and the legend.
 void WriteMapPng(const OccupancyMap& map, const std::string& file) {
-  cv::imwrite(file, map.Render());
+  cv::imwrite(file, map.grid().Render());
 }
 
 bool TargetNear(const std::vector<Object>& objects, const SimTask& task,

@@ -6,6 +6,7 @@
 
 #include "himm/common/camera.h"
 #include "himm/common/grid_path.h"
+#include "himm/common/image_cv.h"
 
 namespace himm::sim {
 namespace {
@@ -319,21 +320,22 @@ void SimRobot::AddSensorNoise(const RenderedView& view, agent::Frame& f) {
   heading_error_ = a * heading_error_ + Gauss(rng_, noise_.heading_sigma);
   f.pose = CameraPose(xy_ + position_error_, yaw_ + heading_error_, camera_.mount_height);
 
-  f.depth_m = view.depth_m.clone();
-  for (auto it = f.depth_m.begin<float>(); it != f.depth_m.end<float>(); ++it) {
+  f.depth_m = ImageOf(view.depth_m);
+  cv::Mat depth = MatOf(f.depth_m);
+  for (auto it = depth.begin<float>(); it != depth.end<float>(); ++it) {
     if (*it <= 0) continue;
     const double d = *it;
     const double sigma =
         noise_.depth_sigma_base + noise_.depth_sigma_quadratic * (d - 0.4) * (d - 0.4);
     *it = static_cast<float>(std::max(0.05, d + Gauss(rng_, sigma)));
   }
-  f.bgr = view.bgr.clone();
-  cv::Mat noise(f.bgr.size(), CV_16SC3);
+  cv::Mat noise(view.bgr.size(), CV_16SC3);
   cv::randn(noise, 0, noise_.rgb_sigma);
-  cv::Mat bgr16;
-  f.bgr.convertTo(bgr16, CV_16SC3);
+  cv::Mat bgr16, bgr;
+  view.bgr.convertTo(bgr16, CV_16SC3);
   bgr16 += noise;
-  bgr16.convertTo(f.bgr, CV_8UC3);
+  bgr16.convertTo(bgr, CV_8UC3);
+  f.bgr = ImageOf(bgr);
 }
 
 // Detections of the visible objects: more likely near and large, sometimes mislabelled or

@@ -1,4 +1,4 @@
-#include "himm/common/occupancy_map.h"
+#include "himm/common/occupancy_grid.h"
 
 #include <gtest/gtest.h>
 
@@ -6,6 +6,8 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "himm/common/image_cv.h"
+#include "himm/common/occupancy_map.h"
 #include "synthetic_room.h"
 
 namespace himm {
@@ -20,7 +22,7 @@ const Intrinsics kCamera = PinholeIntrinsics(160, 120, 90);
 
 // True when an obstacle lies within one cell of `xy` (surfaces on cell borders may fall on
 // either side).
-bool ObstacleNear(const OccupancyMap& map, const Eigen::Vector2d& xy) {
+bool ObstacleNear(const OccupancyGrid& map, const Eigen::Vector2d& xy) {
   const double c = map.options().cell_size;
   for (double dx : {-c, 0.0, c}) {
     for (double dy : {-c, 0.0, c}) {
@@ -31,14 +33,14 @@ bool ObstacleNear(const OccupancyMap& map, const Eigen::Vector2d& xy) {
 }
 
 // Writes the map to $HIMM_TEST_ARTIFACTS/NAME.png when that is set, for a person to look at.
-void SaveArtifact(const OccupancyMap& map, const std::string& name, RenderOptions ro = {}) {
+void SaveArtifact(const OccupancyGrid& map, const std::string& name, RenderOptions ro = {}) {
   if (const char* dir = std::getenv("HIMM_TEST_ARTIFACTS")) {
     cv::imwrite(std::string(dir) + "/" + name + ".png", map.Render(ro));
   }
 }
 
 // Looks around from `at` in `views` evenly spaced headings.
-void LookAround(OccupancyMap& map, const Eigen::Vector3d& at, int views) {
+void LookAround(OccupancyGrid& map, const Eigen::Vector3d& at, int views) {
   for (int i = 0; i < views; ++i) {
     const Pose pose = LevelCamera(at, 2 * M_PI * i / views);
     ASSERT_TRUE(map.Integrate(pose, kCamera, RenderRoom(pose, kCamera).depth).ok());
@@ -48,7 +50,7 @@ void LookAround(OccupancyMap& map, const Eigen::Vector3d& at, int views) {
 TEST(OccupancyMapTest, WallsAndFurnitureAreObstaclesAndTheRoomIsFree) {
   MapOptions o;
   o.max_depth = 8;  // see the whole room
-  OccupancyMap map(o);
+  OccupancyGrid map(o);
   LookAround(map, {3, 2, 1.2}, 12);
   // Walls just inside the room's boundary are obstacles: sample each wall away from corners.
   for (double x = 0.5; x < 5.0; x += 0.5) {
@@ -80,7 +82,7 @@ TEST(OccupancyMapTest, WallsAndFurnitureAreObstaclesAndTheRoomIsFree) {
 }
 
 TEST(OccupancyMapTest, OneViewLeavesFrontiersThatLaterViewsClose) {
-  OccupancyMap map;  // 5 m max depth
+  OccupancyGrid map;  // 5 m max depth
   const Pose east = LevelCamera({3, 2, 1.2}, 0);
   ASSERT_TRUE(map.Integrate(east, kCamera, RenderRoom(east, kCamera).depth).ok());
   const size_t free_after_one = map.CountCells(CellState::kFree);
@@ -95,7 +97,7 @@ TEST(OccupancyMapTest, OneViewLeavesFrontiersThatLaterViewsClose) {
 }
 
 TEST(OccupancyMapTest, FrontierIdsSurviveUpdatesThatDoNotTouchThem) {
-  OccupancyMap map;
+  OccupancyGrid map;
   const Pose east = LevelCamera({3, 2, 1.2}, 0);
   ASSERT_TRUE(map.Integrate(east, kCamera, RenderRoom(east, kCamera).depth).ok());
   const auto before = map.frontiers();
@@ -117,7 +119,7 @@ TEST(OccupancyMapTest, FrontierIdsSurviveUpdatesThatDoNotTouchThem) {
 }
 
 TEST(OccupancyMapTest, FrontiersFoundOnceAfterABatchAreThoseOfStepByStepUpdates) {
-  OccupancyMap stepwise, batched;
+  OccupancyGrid stepwise, batched;
   // Half a turn: frontiers remain on the unseen side.
   for (int i = 0; i < 4; ++i) {
     const Pose pose = LevelCamera({3, 2, 1.2}, M_PI * i / 4);
@@ -143,13 +145,13 @@ TEST(OccupancyMapTest, FrontiersFoundOnceAfterABatchAreThoseOfStepByStepUpdates)
     EXPECT_EQ(a[i].cells, b[i].cells);
   }
   // Before any observation there is nothing to look from.
-  OccupancyMap empty;
+  OccupancyGrid empty;
   empty.UpdateFrontiers();
   EXPECT_TRUE(empty.frontiers().empty());
 }
 
 TEST(OccupancyMapTest, GrowsWhenTheRobotGoesFar) {
-  OccupancyMap map;
+  OccupancyGrid map;
   const Pose here = LevelCamera({3, 2, 1.2}, 0);
   ASSERT_TRUE(map.Integrate(here, kCamera, RenderRoom(here, kCamera).depth).ok());
   const int w = map.width(), h = map.height();
@@ -172,7 +174,7 @@ TEST(OccupancyMapTest, GrowsWhenTheRobotGoesFar) {
 // must hold those points (it once reached max_depth only, and the write went past it).
 TEST(OccupancyMapTest, HoldsReadingsFartherAwayThanTheirDepth) {
   const Intrinsics wide = PinholeIntrinsics(160, 120, 120);
-  OccupancyMap map;
+  OccupancyGrid map;
   cv::Mat wall(120, 160, CV_32FC1, cv::Scalar(4.9f));
   ASSERT_TRUE(map.Integrate(LevelCamera({0, 0, 1.0}, M_PI), wide, wall).ok());
   // Looking west: the outermost columns see the wall 8.4 m to the north and south.
@@ -184,9 +186,9 @@ TEST(OccupancyMapTest, HoldsReadingsFartherAwayThanTheirDepth) {
 }
 
 TEST(OccupancyMapTest, SerializesLosslesslyAndKeepsGrowingTheSameWay) {
-  OccupancyMap a;
+  OccupancyGrid a;
   LookAround(a, {3, 2, 1.2}, 3);
-  auto b = OccupancyMap::Deserialize(a.Serialize());
+  auto b = OccupancyGrid::Deserialize(a.Serialize());
   ASSERT_TRUE(b.ok()) << b.status().ToString();
   const Pose next = LevelCamera({2, 1.5, 1.2}, 2.5);
   const cv::Mat depth = RenderRoom(next, kCamera).depth;
@@ -194,17 +196,53 @@ TEST(OccupancyMapTest, SerializesLosslesslyAndKeepsGrowingTheSameWay) {
   ASSERT_TRUE(b->Integrate(next, kCamera, depth).ok());
   EXPECT_EQ(a.Serialize(), b->Serialize());
   EXPECT_EQ(a.frontiers().size(), b->frontiers().size());
-  EXPECT_EQ(OccupancyMap::Deserialize({1, 2, 3}).status().code(), Code::kDataLoss);
+  EXPECT_EQ(OccupancyGrid::Deserialize({1, 2, 3}).status().code(), Code::kDataLoss);
+}
+
+// The SDK's map takes himm's own depth images and holds exactly what the grid would, copies
+// and moves included; a depth image of another format is refused and changes nothing.
+TEST(OccupancyMapTest, ThePublicMapTakesRawImagesAndHoldsWhatTheGridHolds) {
+  OccupancyGrid grid;
+  OccupancyMap map;
+  for (int i = 0; i < 3; ++i) {
+    const Pose pose = LevelCamera({3, 2, 1.2}, i * 2 * M_PI / 3);
+    const cv::Mat depth = RenderRoom(pose, kCamera).depth;
+    ASSERT_TRUE(grid.Integrate(pose, kCamera, depth).ok());
+    const RawImage raw = ImageOf(depth);
+    ASSERT_EQ(raw.format, PixelFormat::kDepth32F);
+    ASSERT_TRUE(map.Integrate(pose, kCamera, raw).ok());
+  }
+  EXPECT_EQ(map.Serialize(), grid.Serialize());
+  EXPECT_EQ(map.frontiers().size(), grid.frontiers().size());
+  const RawImage cells = map.Cells();
+  ASSERT_EQ(cells.width, grid.width());
+  ASSERT_EQ(cells.height, grid.height());
+  EXPECT_EQ(cv::countNonZero(MatOf(cells) != grid.cells()), 0);
+  EXPECT_EQ(map.CountExplored(), grid.CountExplored());
+  const RawImage picture = map.Render();
+  EXPECT_EQ(picture.format, PixelFormat::kBgr8);
+  EXPECT_EQ(cv::countNonZero(MatOf(picture).reshape(1) != grid.Render().reshape(1)), 0);
+
+  OccupancyMap copy = map;
+  OccupancyMap moved = std::move(map);
+  EXPECT_EQ(copy.Serialize(), grid.Serialize());
+  EXPECT_EQ(moved.Serialize(), grid.Serialize());
+  EXPECT_EQ(map.width(), 0);  // NOLINT(bugprone-use-after-move): a moved-from map is empty
+
+  RawImage bgr(kCamera.width, kCamera.height, PixelFormat::kBgr8);
+  EXPECT_EQ(copy.Integrate(LevelCamera({3, 2, 1.2}, 0), kCamera, bgr).code(),
+            Code::kInvalidArgument);
+  EXPECT_EQ(copy.Serialize(), grid.Serialize());
 }
 
 TEST(OccupancyMapTest, RejectsDepthOfTheWrongShape) {
-  OccupancyMap map;
+  OccupancyGrid map;
   EXPECT_FALSE(map.Integrate(Pose{}, kCamera, cv::Mat(10, 10, CV_32FC1)).ok());
   EXPECT_FALSE(map.Integrate(Pose{}, kCamera, cv::Mat(120, 160, CV_16UC1)).ok());
 }
 
 TEST(OccupancyMapTest, RendersWhatWasSeenNorthUpWithALegend) {
-  OccupancyMap map;
+  OccupancyGrid map;
   LookAround(map, {3, 2, 1.2}, 4);
   RenderOptions ro;
   ro.pixels_per_cell = 4;
@@ -268,7 +306,7 @@ TEST(OccupancyMapTest, RendersWhatWasSeenNorthUpWithALegend) {
 
 // Pruned frontiers are drawn apart from kept ones, and the legend says which is which.
 TEST(OccupancyMapTest, PrunedFrontiersLookDifferentFromKeptOnes) {
-  OccupancyMap map;
+  OccupancyGrid map;
   const Pose east = LevelCamera({3, 2, 1.2}, 0);
   ASSERT_TRUE(map.Integrate(east, kCamera, RenderRoom(east, kCamera).depth).ok());
   ASSERT_GE(map.frontiers().size(), 1u);

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "himm/common/occupancy_grid.h"
 #include "synthetic_room.h"
 
 namespace himm::agent {
@@ -36,7 +37,7 @@ TEST(ApproachPointTest, TheRefrigeratorIsLookedAtFromOpenFloorInItsRoom) {
   OccupancyMap map(o);
   for (int i = 0; i < 12; ++i) {
     const Pose pose = LevelCamera({3, 2, 1.2}, 2 * M_PI * i / 12);
-    ASSERT_TRUE(map.Integrate(pose, kCamera, RenderRoom(pose, kCamera).depth).ok());
+    ASSERT_TRUE(map.grid().Integrate(pose, kCamera, RenderRoom(pose, kCamera).depth).ok());
   }
   const auto& fridge = testing::RoomObjects().front();  // the north-east corner
   const Vector2d centre = 0.5 * (fridge.min + fridge.max).head<2>();

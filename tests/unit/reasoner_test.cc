@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include "himm/common/occupancy_grid.h"
 #include "synthetic_room.h"
 
 namespace himm::server {
@@ -23,7 +24,7 @@ OccupancyMap LookAround(double x, double y) {
   OccupancyMap map;
   for (int s = 0; s < 8; ++s) {
     const Pose pose = testing::LevelCamera({x, y, 1.2}, 2 * M_PI * s / 8);
-    EXPECT_TRUE(map.Integrate(pose, kCamera, testing::RenderRoom(pose, kCamera).depth).ok());
+    EXPECT_TRUE(map.grid().Integrate(pose, kCamera, testing::RenderRoom(pose, kCamera).depth).ok());
   }
   return map;
 }

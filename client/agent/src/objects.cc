@@ -31,11 +31,11 @@ std::optional<Eigen::Vector2d> Locate(const Frame& f, const Detection& d) {
   const int y0 = static_cast<int>(d.box.y + d.box.height * 0.25f);
   const cv::Rect roi = cv::Rect(x0, y0, std::max(1, static_cast<int>(d.box.width * 0.5f)),
                                 std::max(1, static_cast<int>(d.box.height * 0.5f))) &
-                       cv::Rect(0, 0, f.depth_m.cols, f.depth_m.rows);
+                       cv::Rect(0, 0, f.depth_m.width, f.depth_m.height);
   std::vector<float> z;
   for (int y = roi.y; y < roi.y + roi.height; ++y) {
     for (int x = roi.x; x < roi.x + roi.width; ++x) {
-      if (f.depth_m.at<float>(y, x) > 0) z.push_back(f.depth_m.at<float>(y, x));
+      if (const float d = f.depth_m.depth(x, y); d > 0) z.push_back(d);
     }
   }
   if (z.empty()) return std::nullopt;

@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "himm/common/grid_path.h"
+#include "himm/common/occupancy_grid.h"
 
 namespace himm::agent {
 
@@ -40,7 +41,7 @@ Planner::Planner(const OccupancyMap& map, const Vector2d& robot, const std::vect
   const int rows = static_cast<int>(std::ceil((hi.y() - origin_.y()) / cell_)) + 1;
   cv::Mat occupied = cv::Mat::zeros(rows, cols, CV_8UC1);
   cost_ = cv::Mat(rows, cols, CV_32FC1, cv::Scalar(static_cast<float>(o_.unknown_cost)));
-  const cv::Mat& cells = map.cells();
+  const cv::Mat& cells = map.grid().cells();
   for (int y = 0; y < cells.rows; ++y) {
     for (int x = 0; x < cells.cols; ++x) {
       const auto s = static_cast<CellState>(cells.at<uint8_t>(y, x));
@@ -116,7 +117,8 @@ double Planner::PathLengthTo(const Vector2d& xy, double radius) {
 }
 
 std::vector<Frontier> Planner::UnexploredFloor(const OccupancyMap& map, int min_cells) {
-  cv::Mat mask = (map.cells() == static_cast<uint8_t>(CellState::kFree)) & (map.explored() == 0);
+  const OccupancyGrid& grid = map.grid();
+  cv::Mat mask = (grid.cells() == static_cast<uint8_t>(CellState::kFree)) & (grid.explored() == 0);
   cv::Mat labels, stats, centroids;
   const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
   std::vector<Frontier> out(static_cast<size_t>(std::max(0, n - 1)));

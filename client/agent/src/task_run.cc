@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "himm/common/image_codec.h"
+#include "himm/common/image_cv.h"
 #include "himm/common/text.h"
 #include "text.h"
 
@@ -74,7 +75,7 @@ Result<TaskResult> TaskRun::Run() {
     }
     last_stamp_ns = frame.stamp_ns;
     // Encoded once: stored with the step and sent with any recall it makes.
-    auto view = EncodeRgb(frame.bgr, ImageEncoding::kJpeg);
+    auto view = EncodeRgb(MatOf(frame.bgr), ImageEncoding::kJpeg);
     if (!view.ok()) return view.status();
     view_ = std::move(*view);
     Perceive(frame);
@@ -314,7 +315,7 @@ Status TaskRun::Store(const Frame& f, const Decision& d) {
   obs.pose = f.pose;
   obs.intrinsics = f.intrinsics;
   obs.rgb = view_;
-  auto depth = EncodeDepth(f.depth_m, ImageEncoding::kPng16Mm);
+  auto depth = EncodeDepth(MatOf(f.depth_m), ImageEncoding::kPng16Mm);
   if (!depth.ok()) return depth.status();
   obs.depth = std::move(*depth);
   for (const Detection& det : f.detections) {

@@ -3,10 +3,10 @@
 // What the agent knows of its robot: the sensors and the drive. A real robot, or the
 // simulator's, implements it; the agent sees nothing else of the world.
 
-#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
+#include "himm/common/raw_image.h"
 #include "himm/common/types.h"
 
 namespace himm::agent {
@@ -24,8 +24,8 @@ struct Frame {
   int64_t stamp_ns = 0;
   Pose pose;  // camera pose as the robot's localisation estimates it, environment frame
   Intrinsics intrinsics;
-  cv::Mat bgr;      // CV_8UC3
-  cv::Mat depth_m;  // CV_32FC1 metres, 0 = no reading
+  RawImage bgr;      // kBgr8
+  RawImage depth_m;  // kDepth32F metres, 0 = no reading
   std::vector<Detection> detections;
   // A place classifier's reading of the room the camera is in ("kitchen").
   std::string room;
