@@ -46,6 +46,7 @@ add_executable(himm_unit_tests
   unit/depth_png_test.cc
   unit/deviation_test.cc
   unit/embedders_test.cc
+  unit/episode_fields_test.cc
   unit/episode_format_test.cc
   unit/fault_injection_test.cc
   tools/fault_vfs.cc

@@ -52,9 +52,8 @@ Result<int64_t> ParseTime(const std::string& text) {
 }
 
 json EpisodeJson(const Episode& e) {
-  json j = ToJson(e);
+  json j = ToJson(e, field::kView);
   j["ended"] = e.ended();
-  j["observation_count"] = e.observation_count;
   return j;
 }
 

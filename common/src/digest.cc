@@ -107,20 +107,35 @@ uint64_t ContentDigest(const Observation& o) {
   return h.value();
 }
 
+namespace {
+
+// One field of a field list into the digest: text length-prefixed, numbers and enums by
+// their bytes, a list of points by its size and its points.
+void HashField(Fnv1a& h, const std::string& value) { h.Str(value); }
+void HashField(Fnv1a& h, const std::vector<Eigen::Vector3d>& points) {
+  h.Pod(static_cast<uint64_t>(points.size()));
+  for (const auto& p : points) h.Point(p);
+}
+template <class T>
+void HashField(Fnv1a& h, const T& value) {
+  static_assert(std::is_arithmetic_v<T> || std::is_enum_v<T>, "a field type without a hash");
+  h.Pod(value);
+}
+
+}  // namespace
+
 uint64_t ContentDigest(const Episode& e) {
   Fnv1a h;
-  h.Str(e.episode_id);
-  h.Str(e.environment_id);
-  h.Str(e.robot_id);
-  h.Pod(e.task_kind);
-  h.Str(e.instruction);
-  h.Pod(e.split);
-  h.Pod(e.start_ns);
-  // Hashed only when set, so episodes stored before categories existed keep their digests.
-  if (!e.category.empty()) h.Str("category:" + e.category);
-  h.Str(e.ground_truth_answer);
-  h.Pod(static_cast<uint64_t>(e.ground_truth_trajectory.size()));
-  for (const auto& p : e.ground_truth_trajectory) h.Point(p);
+  VisitEpisodeFields(e, [&](const char* name, const char*, auto forms, const auto& value) {
+    constexpr unsigned kForms = decltype(forms)::value;
+    if constexpr ((kForms & field::kDigest) == 0) {
+      return;
+    } else if constexpr ((kForms & field::kOmitEmpty) != 0) {
+      if (!value.empty()) h.Str(std::string(name) + ":" + value);
+    } else {
+      HashField(h, value);
+    }
+  });
   return h.value();
 }
 

@@ -128,51 +128,93 @@ Result<Embedding> ParseEmbedding(const json* j, const std::string& where) {
   return e;
 }
 
-// episode.json's "episode": the metadata, the outcome and the ground truth.
+// One field of a field list read from its JSON value `v` (present and not null).
+template <class T>
+Status ReadField(const json& v, const std::string& path, T& value) {
+  static_assert(std::is_integral_v<T> && !std::is_same_v<T, bool>, "a field type without a reader");
+  HIMM_ASSIGN_OR_RETURN(value, Integer<T>(v, path));
+  return Status::Ok();
+}
+Status ReadField(const json& v, const std::string& path, std::string& value) {
+  if (!v.is_string()) return Status::InvalidArgument(path + " must be a string");
+  value = v.get<std::string>();
+  // JSON's \u0000 is a NUL that every later step would cut the text at.
+  if (auto problem = TextProblem(value)) return Status::InvalidArgument(path + " " + *problem);
+  return Status::Ok();
+}
+Status ReadField(const json& v, const std::string& path, TaskKind& value) {
+  std::string name;
+  HIMM_RETURN_IF_ERROR(ReadField(v, path, name));
+  HIMM_ASSIGN_OR_RETURN(value, ParseTaskKind(name));
+  return Status::Ok();
+}
+Status ReadField(const json& v, const std::string& path, Split& value) {
+  std::string name;
+  HIMM_RETURN_IF_ERROR(ReadField(v, path, name));
+  HIMM_ASSIGN_OR_RETURN(value, ParseSplit(name));
+  return Status::Ok();
+}
+Status ReadField(const json& v, const std::string& path, Outcome& value) {
+  Fields of(v, path);
+  // true or false as judged; absent or null: unknown.
+  if (of.Child("success")) {
+    HIMM_ASSIGN_OR_RETURN(bool success, of.Get<bool>("success"));
+    value.success = success ? Success::kYes : Success::kNo;
+  }
+  HIMM_ASSIGN_OR_RETURN(value.reported_done, of.Get<bool>("reported_done", false));
+  HIMM_ASSIGN_OR_RETURN(value.answer, of.Get<std::string>("answer", std::string()));
+  HIMM_ASSIGN_OR_RETURN(value.path_length, of.Get<double>("path_length", 0.0));
+  return Status::Ok();
+}
+Status ReadField(const json& v, const std::string& path, std::vector<Eigen::Vector3d>& value) {
+  if (!v.is_array()) return Status::InvalidArgument(path + " must be an array");
+  value.clear();
+  for (size_t i = 0; i < v.size(); ++i) {
+    HIMM_ASSIGN_OR_RETURN(auto p, ParseVec(v[i], path + "[" + std::to_string(i) + "]"));
+    value.push_back(p);
+  }
+  return Status::Ok();
+}
+
+// The value at a field list's JSON pointer ("/ground_truth/answer"), or null when a step of
+// it is absent, null or not an object; its path as errors name it, appended to `path`.
+const json* AtPointer(const json& j, std::string_view pointer, std::string& path) {
+  const json* at = &j;
+  while (!pointer.empty()) {
+    pointer.remove_prefix(1);  // the '/'
+    const size_t end = std::min(pointer.find('/'), pointer.size());
+    const std::string key(pointer.substr(0, end));
+    pointer.remove_prefix(end);
+    path += "." + key;
+    if (!at->is_object() || !at->contains(key) || (*at)[key].is_null()) return nullptr;
+    at = &(*at)[key];
+  }
+  return at;
+}
+
+// episode.json's "episode": the fields of HIMM_EPISODE_FIELDS it holds (field::kFile), each
+// absent one at its default; the ids checked as himmd checks them.
 Result<Episode> ParseEpisode(const json& j) {
-  Fields f(j, "episode.json.episode");
+  const std::string where = "episode.json.episode";
   Episode e;
-  HIMM_ASSIGN_OR_RETURN(e.episode_id, f.Get<std::string>("episode_id", std::string()));
-  HIMM_ASSIGN_OR_RETURN(e.environment_id, f.Get<std::string>("environment_id"));
-  HIMM_ASSIGN_OR_RETURN(e.robot_id, f.Get<std::string>("robot_id"));
+  Status status;
+  VisitEpisodeFields(e, [&](const char*, const char* pointer, auto forms, auto& value) {
+    if constexpr ((decltype(forms)::value & field::kFile) != 0) {
+      if (!status.ok()) return;
+      std::string path = where;
+      if (const json* v = AtPointer(j, pointer, path)) status = ReadField(*v, path, value);
+    }
+  });
+  HIMM_RETURN_IF_ERROR(status);
+  if (e.environment_id.empty())
+    return Status::InvalidArgument(where + ".environment_id is missing");
+  if (e.robot_id.empty()) return Status::InvalidArgument(where + ".robot_id is missing");
   const ValidationLimits limits;
   for (const auto& [id, name] : {std::pair{&e.episode_id, "episode_id"},
                                  {&e.environment_id, "environment_id"},
                                  {&e.robot_id, "robot_id"}}) {
     if (id->empty() && id == &e.episode_id) continue;  // himmd names it
-    HIMM_RETURN_IF_ERROR(ValidateId(*id, f.Path(name), limits));
-  }
-  HIMM_ASSIGN_OR_RETURN(std::string kind, f.Get<std::string>("task_kind", std::string("free")));
-  HIMM_ASSIGN_OR_RETURN(e.task_kind, ParseTaskKind(kind));
-  HIMM_ASSIGN_OR_RETURN(e.instruction, f.Get<std::string>("instruction", std::string()));
-  HIMM_ASSIGN_OR_RETURN(e.category, f.Get<std::string>("category", std::string()));
-  HIMM_ASSIGN_OR_RETURN(std::string split, f.Get<std::string>("split", std::string("live")));
-  HIMM_ASSIGN_OR_RETURN(e.split, ParseSplit(split));
-  HIMM_ASSIGN_OR_RETURN(e.start_ns, f.Get<int64_t>("start_ns", int64_t{0}));
-  HIMM_ASSIGN_OR_RETURN(e.end_ns, f.Get<int64_t>("end_ns", int64_t{0}));
-  if (const json* oj = f.Child("outcome")) {
-    Fields of(*oj, f.Path("outcome"));
-    // true or false as judged; absent or null: unknown.
-    if (of.Child("success")) {
-      HIMM_ASSIGN_OR_RETURN(bool success, of.Get<bool>("success"));
-      e.outcome.success = success ? Success::kYes : Success::kNo;
-    }
-    HIMM_ASSIGN_OR_RETURN(e.outcome.reported_done, of.Get<bool>("reported_done", false));
-    HIMM_ASSIGN_OR_RETURN(e.outcome.answer, of.Get<std::string>("answer", std::string()));
-    HIMM_ASSIGN_OR_RETURN(e.outcome.path_length, of.Get<double>("path_length", 0.0));
-  }
-  if (const json* gj = f.Child("ground_truth")) {
-    Fields gf(*gj, f.Path("ground_truth"));
-    HIMM_ASSIGN_OR_RETURN(e.ground_truth_answer, gf.Get<std::string>("answer", std::string()));
-    if (const json* tj = gf.Child("trajectory")) {
-      if (!tj->is_array())
-        return Status::InvalidArgument(gf.Path("trajectory") + " must be an array");
-      for (size_t i = 0; i < tj->size(); ++i) {
-        HIMM_ASSIGN_OR_RETURN(auto p,
-                              ParseVec((*tj)[i], gf.Path("trajectory[" + std::to_string(i) + "]")));
-        e.ground_truth_trajectory.push_back(p);
-      }
-    }
+    HIMM_RETURN_IF_ERROR(ValidateId(*id, where + "." + name, limits));
   }
   return e;
 }

@@ -23,24 +23,49 @@ json SuccessJson(Success s) {
 
 json ToJson(const Box3D& b) { return {{"min", ToJson(b.min)}, {"max", ToJson(b.max)}}; }
 
-json ToJson(const Episode& e) {
-  json trajectory = json::array();
-  for (const auto& p : e.ground_truth_trajectory) trajectory.push_back(ToJson(p));
-  json j = {{"episode_id", e.episode_id},
-            {"environment_id", e.environment_id},
-            {"robot_id", e.robot_id},
-            {"task_kind", ToString(e.task_kind)},
-            {"instruction", e.instruction},
-            {"split", ToString(e.split)},
-            {"start_ns", e.start_ns},
-            {"end_ns", e.end_ns},
-            {"outcome",
-             {{"success", SuccessJson(e.outcome.success)},
-              {"reported_done", e.outcome.reported_done},
-              {"answer", e.outcome.answer},
-              {"path_length", e.outcome.path_length}}},
-            {"ground_truth", {{"answer", e.ground_truth_answer}, {"trajectory", trajectory}}}};
-  if (!e.category.empty()) j["category"] = e.category;  // absent when empty, as files had it
+json ToJson(const Outcome& o) {
+  return {{"success", SuccessJson(o.success)},
+          {"reported_done", o.reported_done},
+          {"answer", o.answer},
+          {"path_length", o.path_length}};
+}
+
+namespace {
+
+// One field of a field list as JSON: a value as it is, an enum by its name, a struct and a
+// list of points by their own renderings.
+template <class T>
+json FieldJson(const T& value) {
+  return value;
+}
+json FieldJson(TaskKind value) { return ToString(value); }
+json FieldJson(Split value) { return ToString(value); }
+json FieldJson(const Outcome& value) { return ToJson(value); }
+json FieldJson(const std::vector<Eigen::Vector3d>& points) {
+  json out = json::array();
+  for (const auto& p : points) out.push_back(ToJson(p));
+  return out;
+}
+
+template <class T>
+bool Empty(const T& value) {
+  if constexpr (requires { value.empty(); }) {
+    return value.empty();
+  } else {
+    return false;
+  }
+}
+
+}  // namespace
+
+json ToJson(const Episode& e, unsigned form) {
+  json j = json::object();
+  VisitEpisodeFields(e, [&](const char*, const char* pointer, auto field_forms, const auto& value) {
+    const unsigned forms = decltype(field_forms)::value;
+    const bool in_form = (forms & form) != 0 || (form == field::kView && (forms & field::kFile));
+    if (!in_form || ((forms & field::kOmitEmpty) && Empty(value))) return;
+    j[json::json_pointer(pointer)] = FieldJson(value);
+  });
   return j;
 }
 

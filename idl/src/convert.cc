@@ -105,44 +105,66 @@ Result<Outcome> FromWire(const msg::Outcome& in) {
   return Outcome{success, in.reported_done(), in.answer(), in.path_length()};
 }
 
+namespace {
+
+// One field of a field list (HIMM_EPISODE_FIELDS) to its member of the message, and back:
+// a value as it is, an enum by its wire name (an empty name keeps the struct's default), a
+// nested struct and a list of points by their own conversions.
+template <class T>
+void FieldToWire(const T& value, T& wire) {
+  wire = value;
+}
+void FieldToWire(TaskKind value, std::string& wire) { wire = ToString(value); }
+void FieldToWire(Split value, std::string& wire) { wire = ToString(value); }
+void FieldToWire(const Outcome& value, msg::Outcome& wire) { ToWire(value, &wire); }
+void FieldToWire(const std::vector<Eigen::Vector3d>& value, std::vector<msg::Point>& wire) {
+  wire.resize(value.size());
+  for (size_t i = 0; i < value.size(); ++i) PointToWire(value[i], &wire[i]);
+}
+
+template <class T>
+Status FieldFromWire(const T& wire, T& value) {
+  value = wire;
+  return Status::Ok();
+}
+Status FieldFromWire(const std::string& wire, TaskKind& value) {
+  if (wire.empty()) return Status::Ok();
+  HIMM_ASSIGN_OR_RETURN(value, ParseTaskKind(wire));
+  return Status::Ok();
+}
+Status FieldFromWire(const std::string& wire, Split& value) {
+  if (wire.empty()) return Status::Ok();
+  HIMM_ASSIGN_OR_RETURN(value, ParseSplit(wire));
+  return Status::Ok();
+}
+Status FieldFromWire(const msg::Outcome& wire, Outcome& value) {
+  HIMM_ASSIGN_OR_RETURN(value, FromWire(wire));
+  return Status::Ok();
+}
+Status FieldFromWire(const std::vector<msg::Point>& wire, std::vector<Eigen::Vector3d>& value) {
+  value.clear();
+  value.reserve(wire.size());
+  for (const auto& p : wire) value.push_back(PointFromWire(p));
+  return Status::Ok();
+}
+
+}  // namespace
+
 void ToWire(const Episode& in, msg::Episode* out) {
-  out->episode_id(in.episode_id);
-  out->environment_id(in.environment_id);
-  out->robot_id(in.robot_id);
-  out->task_kind(std::string(ToString(in.task_kind)));
-  out->instruction(in.instruction);
-  out->category(in.category);
-  out->split(std::string(ToString(in.split)));
-  out->start_ns(in.start_ns);
-  out->end_ns(in.end_ns);
-  ToWire(in.outcome, &out->outcome());
-  out->ground_truth_answer(in.ground_truth_answer);
-  out->ground_truth_trajectory().resize(in.ground_truth_trajectory.size());
-  for (size_t i = 0; i < in.ground_truth_trajectory.size(); ++i) {
-    PointToWire(in.ground_truth_trajectory[i], &out->ground_truth_trajectory()[i]);
-  }
-  out->observation_count(in.observation_count);
+#define HIMM_FIELD_TO_WIRE(member, json, forms) \
+  if constexpr (((forms)&field::kWire) != 0) FieldToWire(in.member, out->member());
+  HIMM_EPISODE_FIELDS(HIMM_FIELD_TO_WIRE)
+#undef HIMM_FIELD_TO_WIRE
 }
 
 Result<Episode> FromWire(const msg::Episode& in) {
   Episode e;
-  e.episode_id = in.episode_id();
-  e.environment_id = in.environment_id();
-  e.robot_id = in.robot_id();
-  HIMM_ASSIGN_OR_RETURN(e.task_kind,
-                        ParseTaskKind(in.task_kind().empty() ? "free" : in.task_kind()));
-  e.instruction = in.instruction();
-  e.category = in.category();
-  HIMM_ASSIGN_OR_RETURN(e.split, ParseSplit(in.split().empty() ? "live" : in.split()));
-  e.start_ns = in.start_ns();
-  e.end_ns = in.end_ns();
-  HIMM_ASSIGN_OR_RETURN(e.outcome, FromWire(in.outcome()));
-  e.ground_truth_answer = in.ground_truth_answer();
-  e.ground_truth_trajectory.reserve(in.ground_truth_trajectory().size());
-  for (const auto& p : in.ground_truth_trajectory()) {
-    e.ground_truth_trajectory.push_back(PointFromWire(p));
+#define HIMM_FIELD_FROM_WIRE(member, json, forms)                                    \
+  if constexpr (((forms)&field::kWire) != 0) {                                       \
+    HIMM_RETURN_IF_ERROR(FieldFromWire(in.member(), e.member).WithContext(#member)); \
   }
-  e.observation_count = in.observation_count();
+  HIMM_EPISODE_FIELDS(HIMM_FIELD_FROM_WIRE)
+#undef HIMM_FIELD_FROM_WIRE
   return e;
 }
 

@@ -21,8 +21,9 @@ uint64_t Fnv1a64(const void* data, size_t n, uint64_t state = kFnvOffsetBasis);
 Result<uint64_t> FileFnv1a64(const std::string& path);
 
 uint64_t ContentDigest(const Observation& obs);
-// Covers what a client sends to BeginEpisode (ids, task, instruction, split, start time,
-// ground truth), not the outcome or the server-maintained counters.
+// Covers the fields HIMM_EPISODE_FIELDS marks field::kDigest: what a client sends to
+// BeginEpisode (ids, task, instruction, split, start time, ground truth), not the outcome or
+// the server-maintained counters.
 uint64_t ContentDigest(const Episode& episode);
 uint64_t ContentDigest(const Outcome& outcome);
 

@@ -10,6 +10,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 #include "himm/common/status.h"
@@ -168,6 +169,50 @@ struct Episode {
 
   bool operator==(const Episode&) const = default;
 };
+
+// The forms a domain struct's field takes, for its field list.
+namespace field {
+inline constexpr unsigned kWire = 1;    // the DDS message (the IDL has a member of that name)
+inline constexpr unsigned kFile = 2;    // episode.json, written and read back
+inline constexpr unsigned kView = 4;    // himmctl --json (kFile fields and these)
+inline constexpr unsigned kDigest = 8;  // the content digest a resend is recognised by
+inline constexpr unsigned kAll = kWire | kFile | kView | kDigest;
+// Absent from the JSON and the digest while empty (hashed as "name:value" when set), so
+// that records made before the field existed keep their digests.
+inline constexpr unsigned kOmitEmpty = 16;
+}  // namespace field
+
+// Episode's fields, each once: its member, its place in the JSON (a JSON pointer into the
+// episode object) and its forms. The wire conversion (idl/src/convert.cc), the JSON of
+// episode.json and himmctl (json_codec.cc, episode_format.cc) and the digest (digest.cc)
+// are written over this list, in this order (the digest's order). A field added to Episode
+// and here reaches each form; EpisodeFieldsTest checks every entry, and that the list
+// names every member.
+#define HIMM_EPISODE_FIELDS(X)                                        \
+  X(episode_id, "/episode_id", field::kAll)                           \
+  X(environment_id, "/environment_id", field::kAll)                   \
+  X(robot_id, "/robot_id", field::kAll)                               \
+  X(task_kind, "/task_kind", field::kAll)                             \
+  X(instruction, "/instruction", field::kAll)                         \
+  X(split, "/split", field::kAll)                                     \
+  X(start_ns, "/start_ns", field::kAll)                               \
+  X(category, "/category", field::kAll | field::kOmitEmpty)           \
+  X(ground_truth_answer, "/ground_truth/answer", field::kAll)         \
+  X(ground_truth_trajectory, "/ground_truth/trajectory", field::kAll) \
+  X(end_ns, "/end_ns", field::kWire | field::kFile | field::kView)    \
+  X(outcome, "/outcome", field::kWire | field::kFile | field::kView)  \
+  X(observation_count, "/observation_count", field::kWire | field::kView)
+
+// Calls visit(name, json_pointer, forms, member) for each field of the list, in its order;
+// `forms` is a std::integral_constant, so that `if constexpr (decltype(forms)::value & ...)`
+// compiles a form's code only for the fields it carries.
+template <class E, class Visit>
+void VisitEpisodeFields(E& episode, Visit&& visit) {
+#define HIMM_VISIT_FIELD(member, json, forms) \
+  visit(#member, json, std::integral_constant<unsigned, (forms)>{}, episode.member);
+  HIMM_EPISODE_FIELDS(HIMM_VISIT_FIELD)
+#undef HIMM_VISIT_FIELD
+}
 
 // A labelled point of the environment frame, drawn on a map render: a recalled target, an
 // object instance, a goal.
