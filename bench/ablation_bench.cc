@@ -213,8 +213,8 @@ struct Ablation {
       t.seed = seed;
       t.out_dir = dir + "/" + c.name;
       t.train = false;
-      t.episodic = c.episodic;
-      t.semantic = c.semantic;
+      t.agent.episodic = c.episodic;
+      t.agent.semantic = c.semantic;
       const std::string log = dir + "/himmd-" + c.name + ".log";
       auto server = sim::ServeDatabase(HIMMD_BIN, db, t.dds, log, settings);
       if (!server.ok()) bench::Die(program.c_str(), "himmd", server.status());
@@ -296,7 +296,7 @@ struct Ablation {
       md << ", after " << base.train_houses << " training houses × " << base.episodes_per_house
          << " episodes";
     }
-    md << ". " << seeds << " seeds, recall K = " << base.recall_k
+    md << ". " << seeds << " seeds, recall K = " << base.agent.recall_k
        << ", objects move with probability " << base.move_probability << " between episodes";
     if (!report_only) md << ", " << static_cast<int>(seconds) << " s";
     md << ".\n\nA recalled target is stale when, in the house's truth, no target of the task stood "
@@ -328,7 +328,7 @@ struct Args {
     app.add_option("--train-houses", base.train_houses, "Training houses per seed (default 4)");
     app.add_option("--test-houses", base.test_houses, "Test houses per seed (default 4)");
     app.add_option("--episodes", base.episodes_per_house, "Episodes per house (default 4)");
-    app.add_option("--max-steps", base.max_steps, "Step budget per task (default 150)");
+    app.add_option("--max-steps", base.agent.max_steps, "Step budget per task (default 150)");
     app.add_option("--move-probability", base.move_probability,
                    "Chance that a movable object moves between two episodes of a house (default "
                    "0.2)")
@@ -346,7 +346,7 @@ struct Args {
     app.add_flag("--no-rule-trials", no_rule_trials,
                  "Do not try the rules in held-out training houses (default: drop the rules whose "
                  "decisions cost SPL in a training house held out of their training)");
-    app.add_option("--recall-k", base.recall_k, "K of the test robots' episodic recall")
+    app.add_option("--recall-k", base.agent.recall_k, "K of the test robots' episodic recall")
         ->capture_default_str();
     app.add_option("--himmd-set", run.settings,
                    "KEY=VALUE for the test phases' himmd (repeatable), "

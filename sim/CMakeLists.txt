@@ -5,7 +5,8 @@ add_library(himm_sim STATIC
   src/world.cc
   src/tasks.cc
   src/episode_runner.cc
-  src/testbed.cc)
+  src/testbed.cc
+  src/robot_config.cc)
 target_include_directories(himm_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(himm_sim PUBLIC himm_agent himm_common opencv_core nlohmann_json::nlohmann_json

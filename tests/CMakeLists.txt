@@ -55,6 +55,7 @@ add_executable(himm_unit_tests
   unit/occupancy_map_test.cc
   unit/planner_test.cc
   unit/reasoner_test.cc
+  unit/robot_config_test.cc
   unit/ros_interface_test.cc
   unit/rule_extraction_test.cc
   unit/rule_retrieval_test.cc

@@ -20,6 +20,7 @@
 #include "himm/common/child_process.h"
 #include "himm/common/clock.h"
 #include "himm/common/text.h"
+#include "himm/sim/robot_config.h"
 
 namespace himm::sim {
 namespace {
@@ -42,41 +43,24 @@ Result<std::vector<SubtaskReport>> RunRound(const FleetOptions& o, const std::st
     if (round.per_robot[r].empty()) continue;
     const std::string name =
         phase + "-r" + std::to_string(round.round) + "-robot" + std::to_string(r);
-    const std::string plans = o.out_dir + "/plans/" + name + ".json";
-    json j = json::array();
-    for (const EpisodePlan& p : round.per_robot[r]) j.push_back(ToJson(p));
-    std::ofstream(plans) << j.dump(2) << "\n";
     Running run;
     run.out = o.out_dir + "/results/" + name + ".jsonl";
     run.log = o.out_dir + "/logs/" + name + ".log";
     std::remove(run.out.c_str());
-    std::vector<std::string> args = {"robot",
-                                     "--plans",
-                                     plans,
-                                     "--out",
-                                     run.out,
-                                     "--domain",
-                                     std::to_string(o.dds.domain),
-                                     "--partition",
-                                     o.dds.partition,
-                                     "--max-steps",
-                                     std::to_string(o.max_steps),
-                                     "--recall-k",
-                                     std::to_string(o.recall_k)};
-    for (const std::string& i : o.dds.interfaces) args.insert(args.end(), {"--interface", i});
-    for (const std::string& p : o.dds.initial_peers) args.insert(args.end(), {"--peer", p});
-    if (o.dds.transport != "udp") args.insert(args.end(), {"--transport", o.dds.transport});
-    for (const std::string& d : o.dds.discovery_servers) {
-      args.insert(args.end(), {"--discovery-server", d});
-    }
-    if (o.dds.security.enable) {
-      args.insert(args.end(), {"--secure", "--keystore", o.dds.security.keystore, "--enclave",
-                               RobotEnclave(round.per_robot[r].front().robot_id)});
-    }
-    if (episodic) args.push_back("--episodic");
-    if (semantic) args.push_back("--semantic");
-    if (o.pngs) args.insert(args.end(), {"--png-dir", o.out_dir + "/png"});
-    if (o.trace) args.push_back("--trace");
+    RobotConfig config;
+    config.plans = round.per_robot[r];
+    config.out = run.out;
+    if (o.pngs) config.png_dir = o.out_dir + "/png";
+    config.trace = o.trace;
+    config.agent = o.agent;
+    config.agent.episodic = episodic;
+    config.agent.semantic = semantic;
+    config.dds = o.dds;
+    if (o.dds.security.enable)
+      config.dds.security.enclave = RobotEnclave(config.plans.front().robot_id);
+    const std::string config_file = o.out_dir + "/robots/" + name + ".json";
+    std::ofstream(config_file) << ToJson(config).dump(2) << "\n";
+    std::vector<std::string> args = {"robot", "--config", config_file};
     run.process = std::make_unique<ChildProcess>();
     const auto [program, all] =
         Wrapped(o.robot_wrapper ? o.robot_wrapper(static_cast<int>(r)) : std::vector<std::string>{},
@@ -119,8 +103,8 @@ Result<std::vector<SubtaskReport>> RunPhase(const FleetOptions& o, Split split) 
   for (const RoundPlan& round : Schedule(o, split)) {
     Progress(o, std::string(train ? "train" : "test") + " round " +
                     std::to_string(round.round + 1) + "/" + std::to_string(o.episodes_per_house));
-    auto reports = RunRound(o, train ? "train" : "test", round, train ? false : o.episodic,
-                            train ? false : o.semantic);
+    auto reports = RunRound(o, train ? "train" : "test", round, train ? false : o.agent.episodic,
+                            train ? false : o.agent.semantic);
     if (!reports.ok()) return reports.status();
     all.insert(all.end(), reports->begin(), reports->end());
   }
@@ -335,11 +319,11 @@ std::vector<RoundPlan> Schedule(const FleetOptions& o, Split split) {
 Result<FleetReport> RunFleet(const FleetOptions& o) {
   const int64_t t0 = SystemClock().MonotonicNs();
   // A run's outputs replace the previous run's.
-  for (const char* sub : {"/plans", "/results", "/logs", "/png"}) {
+  for (const char* sub : {"/robots", "/results", "/logs", "/png"}) {
     std::error_code ec;
     std::filesystem::remove_all(o.out_dir + sub, ec);
   }
-  for (const char* sub : {"", "/plans", "/results", "/logs", "/png"}) {
+  for (const char* sub : {"", "/robots", "/results", "/logs", "/png"}) {
     ::mkdir((o.out_dir + sub).c_str(), 0755);
   }
   FleetReport report;

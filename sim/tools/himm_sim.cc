@@ -24,6 +24,7 @@
 #include "himm/common/clock.h"
 #include "himm/common/logging.h"
 #include "himm/sim/fleet.h"
+#include "himm/sim/robot_config.h"
 #include "himm/sim/testbed.h"
 
 namespace {
@@ -31,36 +32,22 @@ namespace {
 using namespace himm;
 using nlohmann::json;
 
+// The fleet's DDS: everything on 127.0.0.1 unless told otherwise (the network test bed and
+// --secure set the rest of its DdsOptions; each robot gets them whole in its RobotConfig).
 struct DdsArgs {
   int domain = 42;
   std::string partition;
-  std::vector<std::string> interfaces;
-  std::vector<std::string> peers;
+  std::vector<std::string> interfaces = {"127.0.0.1"};
+  std::vector<std::string> peers = {"127.0.0.1"};
   std::string transport = "udp";
   std::vector<std::string> discovery_servers;
   wire::SecurityOptions security = wire::SecurityOptions::FromEnvironment();
 
-  // `loopback`: the fleet's defaults, everything on 127.0.0.1; else every interface and
-  // multicast discovery (a robot the fleet starts is always told).
-  void Add(CLI::App* app, bool loopback) {
-    if (loopback) interfaces = peers = {"127.0.0.1"};
-    const std::string def = loopback ? "127.0.0.1" : "none";
+  void Add(CLI::App* app) {
     app->add_option("--domain", domain, "DDS domain (default 42)");
     app->add_option("--partition", partition, "DDS partition (default: a fresh one per fleet run)");
-    app->add_option("--interface", interfaces,
-                    "Network interface to use (default " + (loopback ? def : "all") + ")");
-    app->add_option("--peer", peers, "Unicast discovery peer IP[:PORT] (default " + def + ")");
-  }
-  // How a robot reaches himmd across a network (the fleet passes its own).
-  void AddNetwork(CLI::App* app) {
-    app->add_option("--transport", transport, "udp (default) or tcp");
-    app->add_option("--discovery-server", discovery_servers, "Fast DDS Discovery Server IP:PORT");
-  }
-  // The robot's identity (the fleet passes each robot its own).
-  void AddSecurity(CLI::App* app) {
-    app->add_flag("--secure", security.enable, "Use DDS Security (default: $ROS_SECURITY_ENABLE)");
-    app->add_option("--keystore", security.keystore, "Keystore (default: $ROS_SECURITY_KEYSTORE)");
-    app->add_option("--enclave", security.enclave, "Identity (default: $ROS_SECURITY_ENCLAVE)");
+    app->add_option("--interface", interfaces, "Network interface to use (default 127.0.0.1)");
+    app->add_option("--peer", peers, "Unicast discovery peer IP[:PORT] (default 127.0.0.1)");
   }
   wire::DdsOptions Options() const {
     wire::DdsOptions d;
@@ -80,32 +67,31 @@ int Fail(const std::string& what, const Status& st) {
   return 1;
 }
 
-int RunRobot(const DdsArgs& dds, const std::string& plans_file, const std::string& out_file,
-             const agent::AgentOptions& options, const std::string& png_dir, bool trace) {
-  std::ifstream in(plans_file);
-  if (!in) return Fail("reading " + plans_file, Status::NotFound("cannot open the plan file"));
-  json plans;
+int RunRobot(const std::string& config_file) {
+  std::ifstream in(config_file);
+  if (!in) return Fail("reading " + config_file, Status::NotFound("cannot open the file"));
+  json j;
   try {
-    plans = json::parse(in);
+    j = json::parse(in);
   } catch (const json::exception& e) {
-    return Fail("reading " + plans_file, Status::InvalidArgument(e.what()));
+    return Fail("reading " + config_file, Status::InvalidArgument(e.what()));
   }
+  auto config = sim::RobotConfigFromJson(j);
+  if (!config.ok()) return Fail("reading " + config_file, config.status());
   client::ClientOptions co;
-  co.dds = dds.Options();
+  co.dds = config->dds;
   co.client_id = RandomId("himm-robot-");
   co.default_timeout_ms = 10000;
   auto client = sim::ConnectToHimmd(co);
   if (!client.ok()) return Fail("waiting for himmd", client.status());
-  std::ofstream out(out_file, std::ios::app);
-  for (const json& j : plans) {
-    auto plan = sim::PlanFromJson(j);
-    if (!plan.ok()) return Fail("plan", plan.status());
-    auto reports = sim::RunEpisode(**client, *plan, options, png_dir);
-    if (!reports.ok()) return Fail("episode in " + plan->house_id, reports.status());
+  std::ofstream out(config->out, std::ios::app);
+  for (const sim::EpisodePlan& plan : config->plans) {
+    auto reports = sim::RunEpisode(**client, plan, config->agent, config->png_dir);
+    if (!reports.ok()) return Fail("episode in " + plan.house_id, reports.status());
     for (const sim::SubtaskReport& r : *reports) {
       out << sim::ToJson(r).dump() << "\n";
       out.flush();
-      if (trace) {
+      if (config->trace) {
         for (const agent::StepRecord& s : r.log) {
           std::printf("  %3u %-22s (%5.1f, %5.1f) %s\n", s.step,
                       std::string(ToString(s.state)).c_str(), s.position.x(), s.position.y(),
@@ -217,8 +203,8 @@ struct MemorySwitches {
                 "decisions cost SPL there are dropped)");
   }
   void Apply(sim::FleetOptions& fleet) const {
-    fleet.episodic = !no_episodic;
-    fleet.semantic = !no_semantic;
+    fleet.agent.episodic = !no_episodic;
+    fleet.agent.semantic = !no_semantic;
     fleet.validate_rules = !no_rule_validation;
     fleet.trial_rules = !no_rule_trials;
   }
@@ -381,7 +367,7 @@ void FleetCommand::Announce(const std::function<void(const std::string&)>& say) 
   say(std::to_string(o.robots) + " robots, " + std::to_string(o.train_houses) + " training and " +
       std::to_string(o.test_houses) + " test houses, " + std::to_string(o.episodes_per_house) +
       " episodes per house, seed " + std::to_string(o.seed) + "; memory at test: episodic " +
-      (o.episodic ? "on" : "off") + ", semantic " + (o.semantic ? "on" : "off"));
+      (o.agent.episodic ? "on" : "off") + ", semantic " + (o.agent.semantic ? "on" : "off"));
 }
 
 void FleetCommand::PrintReport(const sim::FleetReport& r) const {
@@ -420,8 +406,8 @@ void FleetCommand::PrintReport(const sim::FleetReport& r) const {
     }
   }
   if (!report->test.empty()) {
-    std::printf("\nTest houses (episodic %s, semantic %s)\n%s", o.episodic ? "on" : "off",
-                o.semantic ? "on" : "off", sim::SummaryTable(report->test).c_str());
+    std::printf("\nTest houses (episodic %s, semantic %s)\n%s", o.agent.episodic ? "on" : "off",
+                o.agent.semantic ? "on" : "off", sim::SummaryTable(report->test).c_str());
   }
   std::string verdicts;
   if (o.train && o.validate_rules)
@@ -471,7 +457,7 @@ CLI::App* FleetCommand::Add(CLI::App& app) {
   fleet.out_dir = "himm-fleet";
   bed.tool = Beside("deploy/himm-testbed", HIMM_TESTBED_TOOL);
   CLI::App* f = app.add_subcommand("fleet", "Run the simulated fleet against a himmd it starts");
-  dds.Add(f, /*loopback=*/true);
+  dds.Add(f);
   f->add_option("--db", db,
                 "Database himmd keeps, left for himmctl (default OUT/himm.db, replaced each run)");
   f->add_flag("--overwrite", overwrite, "Replace --db if it exists");
@@ -502,8 +488,8 @@ CLI::App* FleetCommand::Add(CLI::App& app) {
                 "The simulated clock at every house's first episode, UNIX ns; episode e starts "
                 "e hours later (default: as many hours before now as a house has episodes). "
                 "Runs of one seed and epoch write the same records");
-  f->add_option("--max-steps", fleet.max_steps, "Step budget per task (default 150)");
-  f->add_option("--recall-k", fleet.recall_k, "K of the test robots' episodic recall")
+  f->add_option("--max-steps", fleet.agent.max_steps, "Step budget per task (default 150)");
+  f->add_option("--recall-k", fleet.agent.recall_k, "K of the test robots' episodic recall")
       ->capture_default_str();
   memory.Add(f);
   f->add_flag("--json", json_out, "Print the report as JSON instead of the tables");
@@ -523,23 +509,13 @@ int main(int argc, char** argv) {
   FleetCommand fleet_command;
   CLI::App* f = fleet_command.Add(app);
 
-  DdsArgs robot_dds;
-  std::string plans, out, png_dir;
-  agent::AgentOptions agent_options;
-  bool episodic = false, semantic = false, trace = false;
-  CLI::App* r = app.add_subcommand("robot", "Run one robot's episode plans against himmd");
-  robot_dds.Add(r, /*loopback=*/false);
-  robot_dds.AddSecurity(r);
-  robot_dds.AddNetwork(r);
-  r->add_option("--plans", plans, "JSON array of episode plans")->required();
-  r->add_option("--out", out, "Append a JSON line per subtask here")->required();
-  r->add_option("--png-dir", png_dir, "Write trajectory and map PNGs here");
-  r->add_option("--max-steps", agent_options.max_steps, "Step budget per task");
-  r->add_option("--recall-k", agent_options.recall_k, "K of episodic recall")
-      ->capture_default_str();
-  r->add_flag("--episodic", episodic, "Use episodic memory (recall, frontier pruning)");
-  r->add_flag("--semantic", semantic, "Use semantic memory (rules)");
-  r->add_flag("--trace", trace, "Print every step's cognitive state and decision");
+  std::string robot_config;
+  CLI::App* r = app.add_subcommand(
+      "robot", "Run one robot's episode plans against himmd (the fleet starts these)");
+  r->add_option("--config", robot_config,
+                "The robot's configuration, JSON: plans, out, png_dir, trace, agent, dds "
+                "(sim/include/himm/sim/robot_config.h)")
+      ->required();
 
   HouseArgs house;
   house.Add(app);
@@ -547,10 +523,6 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   if (f->parsed()) return fleet_command.Run(argc, argv);
-  if (r->parsed()) {
-    agent_options.episodic = episodic;
-    agent_options.semantic = semantic;
-    return RunRobot(robot_dds, plans, out, agent_options, png_dir, trace);
-  }
+  if (r->parsed()) return RunRobot(robot_config);
   return RunHouse(house);
 }

@@ -55,14 +55,12 @@ struct FleetOptions {
   // the run without rules; client::JudgeRuleTrials). Needs two training houses or more.
   bool trial_rules = true;
   bool test = true;
-  // The test agents' memory switches (training agents use none: their mistakes are what
-  // rules are extracted from).
-  bool episodic = true;
-  bool semantic = true;
-  uint32_t max_steps = 150;
-  uint32_t recall_k = RecallQuery{}.k;  // K of the test agents' episodic recall
-  std::string robot_program;            // himm-sim, run as `robot`
-  std::string out_dir;                  // results.jsonl, robot logs, PNGs
+  // The agents' options, with the test agents' memory switches (training agents use neither
+  // memory: their mistakes are what rules are extracted from). Each robot process gets them
+  // whole, in its RobotConfig.
+  agent::AgentOptions agent;
+  std::string robot_program;  // himm-sim, run as `robot --config FILE`
+  std::string out_dir;        // results.jsonl, robot logs, PNGs, robot configurations
   bool pngs = true;
   bool trace = false;  // robots log every step's decision to their log files
   wire::DdsOptions dds;
