@@ -1,36 +1,46 @@
 # himmd's subsystems, one folder and one static library each, linking only what they use.
-# Public headers live in server/include/himm/server; each folder's private headers stay in
-# the folder. From the bottom up:
+# Each folder's public headers are in its own include/himm/server/ and only its library
+# exports that directory, so a library can include another's headers only by linking it;
+# private headers stay in the folder. From the bottom up:
 #
 #   storage    himm_store      SQLite: episodes, maps, vectors, rules over one writer
+#   vecmath    himm_vecmath    normalisation and the dot-product kernels (depends on nothing)
 #   index      himm_index      exact scan and HNSW graphs over the stored vectors
 #   http       himm_http       the libcurl client (the only target that links libcurl)
-#   embedders  himm_embedders  built-in and remote embedding spaces
-#   semantic   himm_rules      P, deviations and the built-in rule extractor (pure functions)
+#   embedders  himm_embedders  built-in and remote embedding spaces, their options
+#   rules      himm_rules      P, deviations, the built-in rule extractor and instruction
+#                              parser (pure functions)
 #   reasoning  himm_reasoning  built-in and remote reasoners, the chat client, prompts
 #   episodic   himm_episodic   maps, recall, I_explore, pruning, the goal query
 #   semantic   himm_semantic   rule extraction, retrieval and import as a service
 #   service    himm_service    the memory service, ingest, configuration, the core
 #   dds        himm_dds_edge   the DDS endpoints: one table over himm::wire's codecs
-set(HIMM_SERVER_INCLUDE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+function(himm_subsystem target folder)
+  target_include_directories(${target} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/${folder}/include>)
+endfunction()
 
 add_library(himm_store STATIC
   storage/migrations.cc storage/observation_rows.cc storage/space_reserve.cc storage/sqlite.cc
   storage/sqlite_db.cc storage/sqlite_episodes.cc storage/sqlite_maps.cc storage/sqlite_rules.cc
   storage/sqlite_store.cc storage/sqlite_vectors.cc storage/text_repair.cc)
-target_include_directories(himm_store PUBLIC ${HIMM_SERVER_INCLUDE}
-  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/storage)
+himm_subsystem(himm_store storage)
+target_include_directories(himm_store PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/storage)
 target_link_libraries(himm_store PUBLIC himm_common
   PRIVATE himm_proto SQLite::SQLite3 Threads::Threads spdlog::spdlog)
 add_library(himm::store ALIAS himm_store)
 
+add_library(himm_vecmath STATIC vecmath/vector_math.cc)
+himm_subsystem(himm_vecmath vecmath)
+
 add_library(himm_index STATIC index/vector_index.cc index/semantic_index.cc
             index/hnsw_graph.cc)
-target_include_directories(himm_index PUBLIC ${HIMM_SERVER_INCLUDE})
-target_link_libraries(himm_index PUBLIC himm_store
+himm_subsystem(himm_index index)
+target_link_libraries(himm_index PUBLIC himm_store himm_vecmath
   PRIVATE spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads)
-# The scan loop of the exact index wants the full vectoriser.
-set_source_files_properties(index/vector_index.cc PROPERTIES COMPILE_OPTIONS "-O3")
+# The kernels and the exact index's scan loop want the full vectoriser.
+set_source_files_properties(vecmath/vector_math.cc index/vector_index.cc
+                            PROPERTIES COMPILE_OPTIONS "-O3")
 if(HIMM_SANITIZE)
   # hnswlib 0.6.2's SSE prefetches read one element past the end of a link list (harmless
   # in practice, a heap-buffer-overflow to ASan). Sanitizer builds compile the one file that
@@ -38,7 +48,7 @@ if(HIMM_SANITIZE)
   set_source_files_properties(index/hnsw_graph.cc PROPERTIES
     COMPILE_DEFINITIONS NO_MANUAL_VECTORIZATION)
   # No function multi-versioning (ifunc resolvers run before the sanitizer runtime).
-  set_source_files_properties(index/vector_index.cc PROPERTIES COMPILE_DEFINITIONS HIMM_NO_IFUNC)
+  set_source_files_properties(vecmath/vector_math.cc PROPERTIES COMPILE_DEFINITIONS HIMM_NO_IFUNC)
 endif()
 
 add_library(himm_http STATIC http/http_client.cc)
@@ -47,12 +57,12 @@ target_link_libraries(himm_http PUBLIC himm_common PRIVATE CURL::libcurl)
 
 add_library(himm_embedders STATIC
   embedders/embedders.cc embedders/remote_embedder.cc embedders/space_embedders.cc)
-target_include_directories(himm_embedders PUBLIC ${HIMM_SERVER_INCLUDE})
+himm_subsystem(himm_embedders embedders)
 target_link_libraries(himm_embedders PUBLIC himm_common
-  PRIVATE himm_index himm_http opencv_imgproc nlohmann_json::nlohmann_json)
+  PRIVATE himm_vecmath himm_http opencv_imgproc nlohmann_json::nlohmann_json)
 
-add_library(himm_rules STATIC semantic/semantic_memory.cc semantic/deviation.cc)
-target_include_directories(himm_rules PUBLIC ${HIMM_SERVER_INCLUDE})
+add_library(himm_rules STATIC rules/semantic_memory.cc rules/deviation.cc rules/decomposition.cc)
+himm_subsystem(himm_rules rules)
 target_link_libraries(himm_rules PUBLIC himm_common)
 
 # The reasoner's prompt templates, compiled in (server/prompts/*.txt -> prompts_data.cc).
@@ -68,25 +78,25 @@ string(APPEND HIMM_PROMPTS_CC "  };\n  return kPrompts;\n}\n}  // namespace himm
 file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/prompts_data.cc CONTENT "${HIMM_PROMPTS_CC}" @ONLY)
 
 add_library(himm_reasoning STATIC
-  reasoning/builtin_reasoner.cc reasoning/chat_client.cc reasoning/decomposition.cc
+  reasoning/builtin_reasoner.cc reasoning/chat_client.cc
   reasoning/prompts.cc ${CMAKE_CURRENT_BINARY_DIR}/prompts_data.cc reasoning/remote_reasoner.cc)
-target_include_directories(himm_reasoning PUBLIC ${HIMM_SERVER_INCLUDE})
+himm_subsystem(himm_reasoning reasoning)
 target_link_libraries(himm_reasoning PUBLIC himm_rules himm_common nlohmann_json::nlohmann_json
   PRIVATE himm_http spdlog::spdlog)
 
 add_library(himm_episodic STATIC episodic/mapper.cc episodic/episodic_memory.cc episodic/render_gate.cc
             episodic/object_tracker.cc)
-target_include_directories(himm_episodic PUBLIC ${HIMM_SERVER_INCLUDE})
+himm_subsystem(himm_episodic episodic)
 target_link_libraries(himm_episodic PUBLIC himm_store himm_index himm_embedders himm_reasoning
   PRIVATE spdlog::spdlog Threads::Threads)
 
 add_library(himm_semantic STATIC semantic/semantic_service.cc)
-target_include_directories(himm_semantic PUBLIC ${HIMM_SERVER_INCLUDE})
+himm_subsystem(himm_semantic semantic)
 target_link_libraries(himm_semantic PUBLIC himm_store himm_embedders himm_reasoning)
 
 add_library(himm_service STATIC
   service/access_policy.cc service/config.cc service/core.cc service/memory_service.cc service/worker_pool.cc)
-target_include_directories(himm_service PUBLIC ${HIMM_SERVER_INCLUDE})
+himm_subsystem(himm_service service)
 target_compile_definitions(himm_service PRIVATE HIMM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(himm_service PUBLIC himm_episodic himm_semantic himm_wire_options
   PRIVATE yaml-cpp spdlog::spdlog opencv_imgcodecs Threads::Threads)
@@ -95,7 +105,7 @@ add_library(himm_dds_edge STATIC dds/dds_server.cc)
 # Its Impl holds types of its anonymous namespace, which gcc allows only in the file it
 # compiles, not in one a unity batch includes.
 set_source_files_properties(dds/dds_server.cc PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
-target_include_directories(himm_dds_edge PUBLIC ${HIMM_SERVER_INCLUDE})
+himm_subsystem(himm_dds_edge dds)
 target_link_libraries(himm_dds_edge PUBLIC himm_service himm_wire PRIVATE spdlog::spdlog)
 
 # Everything himmd runs: what the daemon, the tests and the benchmarks link.

@@ -36,48 +36,57 @@ target_link_libraries(himm_fake_chat PUBLIC PkgConfig::HTTPLIB nlohmann_json::nl
                       GTest::gtest opencv_imgcodecs)
 target_link_libraries(himm_test_util PUBLIC himm_common GTest::gtest opencv_core)
 
-# Unit tests: white-box, they may include private headers of the libraries under test.
-add_executable(himm_unit_tests
-  unit/access_policy_test.cc
-  unit/cdr_check_test.cc
-  unit/codec_test.cc
-  unit/config_test.cc
-  unit/decomposition_test.cc
-  unit/depth_png_test.cc
-  unit/deviation_test.cc
-  unit/embedders_test.cc
-  unit/episode_fields_test.cc
-  unit/episode_format_test.cc
-  unit/fault_injection_test.cc
-  tools/fault_vfs.cc
-  unit/mapper_test.cc
-  unit/object_tracker_test.cc
-  unit/occupancy_map_test.cc
-  unit/planner_test.cc
-  unit/reasoner_test.cc
-  unit/robot_config_test.cc
-  unit/ros_interface_test.cc
-  unit/rule_extraction_test.cc
-  unit/rule_retrieval_test.cc
-  unit/rule_validation_test.cc
-  unit/service_codec_test.cc
-  unit/semantic_index_test.cc
-  unit/sim_test.cc
-  unit/store_test.cc
-  unit/validation_test.cc
-  unit/vector_index_test.cc
-  unit/wire_test.cc
-  unit/worker_pool_test.cc)
-target_include_directories(himm_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/storage
-                           ${PROJECT_SOURCE_DIR}/client/agent/src)
-target_compile_definitions(himm_unit_tests PRIVATE HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_link_libraries(himm_unit_tests PRIVATE
-  himm_test_util himm_synthetic_room himm_cdr_samples himm_server_core himm_store himm_wire himm_sim
-  SQLite::SQLite3
-  opencv_imgcodecs
-  PkgConfig::DEFLATE
-  GTest::gtest_main)
-gtest_discover_tests(himm_unit_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit)
+# Unit tests: white-box, they may include private headers of the libraries under test. One
+# binary per subsystem, linking the library it tests (and what that library links), so a
+# test that reaches past its subsystem shows in its link line; `himm_unit_tests` builds them
+# all.
+add_custom_target(himm_unit_tests)
+function(himm_unit_test_binary name)
+  cmake_parse_arguments(arg "" "" "SOURCES;LIBS;PRIVATE_INCLUDES" ${ARGN})
+  add_executable(himm_${name}_tests ${arg_SOURCES})
+  target_include_directories(himm_${name}_tests PRIVATE ${arg_PRIVATE_INCLUDES})
+  target_compile_definitions(himm_${name}_tests PRIVATE HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_link_libraries(himm_${name}_tests PRIVATE himm_test_util ${arg_LIBS} GTest::gtest_main)
+  gtest_discover_tests(himm_${name}_tests DISCOVERY_TIMEOUT 30 PROPERTIES LABELS unit)
+  add_dependencies(himm_unit_tests himm_${name}_tests)
+endfunction()
+
+himm_unit_test_binary(common
+  SOURCES unit/codec_test.cc unit/depth_png_test.cc unit/episode_format_test.cc
+          unit/occupancy_map_test.cc unit/validation_test.cc
+  LIBS himm_common himm_synthetic_room opencv_imgcodecs opencv_imgproc PkgConfig::DEFLATE)
+himm_unit_test_binary(wire
+  SOURCES unit/cdr_check_test.cc unit/episode_fields_test.cc unit/ros_interface_test.cc
+          unit/service_codec_test.cc unit/wire_test.cc
+  LIBS himm_wire himm_cdr_samples)
+himm_unit_test_binary(storage
+  SOURCES unit/fault_injection_test.cc tools/fault_vfs.cc
+  LIBS himm_store SQLite::SQLite3
+  PRIVATE_INCLUDES ${PROJECT_SOURCE_DIR}/server/storage ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+himm_unit_test_binary(index
+  SOURCES unit/semantic_index_test.cc unit/vector_index_test.cc
+  LIBS himm_index)
+himm_unit_test_binary(embedders
+  SOURCES unit/embedders_test.cc
+  LIBS himm_embedders himm_synthetic_room opencv_imgcodecs)
+himm_unit_test_binary(reasoning
+  SOURCES unit/decomposition_test.cc unit/deviation_test.cc unit/reasoner_test.cc
+          unit/rule_extraction_test.cc
+  LIBS himm_reasoning himm_synthetic_room)
+himm_unit_test_binary(episodic
+  SOURCES unit/mapper_test.cc unit/object_tracker_test.cc
+  LIBS himm_episodic himm_synthetic_room opencv_imgcodecs SQLite::SQLite3
+  PRIVATE_INCLUDES ${PROJECT_SOURCE_DIR}/server/storage)
+himm_unit_test_binary(service
+  SOURCES unit/access_policy_test.cc unit/config_test.cc unit/rule_retrieval_test.cc
+          unit/store_test.cc unit/worker_pool_test.cc
+  LIBS himm_service himm_synthetic_room SQLite::SQLite3 opencv_imgcodecs
+  PRIVATE_INCLUDES ${PROJECT_SOURCE_DIR}/server/storage)
+himm_unit_test_binary(agent
+  SOURCES unit/planner_test.cc unit/robot_config_test.cc unit/rule_validation_test.cc
+          unit/sim_test.cc
+  LIBS himm_sim himm_agent himm_embedders himm_synthetic_room
+  PRIVATE_INCLUDES ${PROJECT_SOURCE_DIR}/client/agent/src)
 
 # Integration tests: himmd and himmctl as real processes over DDS on loopback.
 add_executable(himm_integration_tests
@@ -141,9 +150,8 @@ find_path(HIMM_EIGEN_DIR Eigen/Core PATH_SUFFIXES eigen3 REQUIRED)
 set(himm_header_includes
     ${PROJECT_SOURCE_DIR}/common/include ${PROJECT_SOURCE_DIR}/idl/include
     ${PROJECT_SOURCE_DIR}/client/include ${PROJECT_SOURCE_DIR}/client/agent/include
-    ${PROJECT_SOURCE_DIR}/server/include ${PROJECT_SOURCE_DIR}/sim/include
-    ${HIMM_EIGEN_DIR} ${OpenCV_INCLUDE_DIRS})
-foreach(dir common client client/agent server sim)
+    ${PROJECT_SOURCE_DIR}/sim/include ${HIMM_EIGEN_DIR} ${OpenCV_INCLUDE_DIRS})
+foreach(dir common client client/agent sim)
   file(GLOB headers CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/${dir}/include/himm/*/*.h)
   if(dir STREQUAL "common")
     list(APPEND headers ${PROJECT_SOURCE_DIR}/idl/include/himm/wire/dds_options.h)
@@ -155,6 +163,22 @@ foreach(dir common client client/agent server sim)
                    "-DSTRICT=${PROJECT_SOURCE_DIR}/client/include/himm/client/client.h;${PROJECT_SOURCE_DIR}/idl/include/himm/wire/dds_options.h"
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_headers.cmake)
   set_tests_properties(PublicHeaders.${name} PROPERTIES LABELS headers)
+endforeach()
+
+# Each server subsystem's headers, with the include directories of its own library alone (its
+# target's, transitively): a header that needs a library its subsystem does not link fails.
+foreach(pair storage:himm_store vecmath:himm_vecmath index:himm_index embedders:himm_embedders
+             rules:himm_rules reasoning:himm_reasoning episodic:himm_episodic
+             semantic:himm_semantic service:himm_service dds:himm_dds_edge)
+  string(REPLACE ":" ";" pair "${pair}")
+  list(GET pair 0 folder)
+  list(GET pair 1 target)
+  file(GLOB headers CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/server/${folder}/include/himm/server/*.h)
+  add_test(NAME PublicHeaders.server_${folder}
+           COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER}
+                   "-DINCLUDES=$<TARGET_PROPERTY:${target},INTERFACE_INCLUDE_DIRECTORIES>"
+                   "-DHEADERS=${headers}" -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_headers.cmake)
+  set_tests_properties(PublicHeaders.server_${folder} PROPERTIES LABELS headers)
 endforeach()
 
 # Exactly the headers the SDK installs: each alone, all of them closed (no himm header

@@ -1,6 +1,6 @@
 #include "himm/server/embedders.h"
 
-#include "himm/server/vector_index.h"
+#include "himm/server/vector_math.h"
 
 #include <algorithm>
 #include <array>

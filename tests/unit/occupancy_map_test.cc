@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "himm/common/image_cv.h"
 #include "himm/common/occupancy_map.h"

@@ -141,7 +141,7 @@ struct ServerInfo {
 };
 
 // An object instance of an environment: regions of its episodes associated into one object
-// (server/include/himm/server/object_tracker.h says how), with what its sightings and
+// (server/episodic/include/himm/server/object_tracker.h says how), with what its sightings and
 // absences sum to.
 struct ObjectInstance {
   int64_t id = 0;  // 0 until stored

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "himm/common/status.h"
+#include "himm/server/vector_math.h"
 
 namespace himm::server {
 
@@ -112,15 +113,6 @@ class ExactIndex {
   std::unordered_map<std::string, uint32_t> strings_;
   std::vector<std::string> names_;  // interned number -> string
 };
-
-// `v` scaled to unit length (a zero vector stays zero).
-std::vector<float> Normalized(std::span<const float> v);
-
-// Dot product of two float arrays, written so that the compiler vectorises it.
-float Dot(const float* a, const float* b, size_t n);
-// Dot products of int16 query values `q` with `rows` rows of `n` int8 codes each, in int32
-// (the caller keeps n * max|q| * 127 below 2^31); AVX2 where the CPU has it.
-void DotInt8Rows(const int16_t* q, const int8_t* codes, size_t rows, size_t n, int32_t* out);
 
 // `hits` (candidates of an int8 search, by id) scored again on `originals` (id -> the
 // float32 vector as stored; hits without one are dropped) against the normalised `query`, the
