@@ -109,8 +109,8 @@ uint64_t ContentDigest(const Observation& o) {
 
 namespace {
 
-// One field of a field list into the digest: text length-prefixed, numbers and enums by
-// their bytes, a list of points by its size and its points.
+// One field of a field list into the digest: text length-prefixed, numbers, flags and enums
+// by their bytes, a list of points by its size and its points.
 void HashField(Fnv1a& h, const std::string& value) { h.Str(value); }
 void HashField(Fnv1a& h, const std::vector<Eigen::Vector3d>& points) {
   h.Pod(static_cast<uint64_t>(points.size()));
@@ -122,11 +122,12 @@ void HashField(Fnv1a& h, const T& value) {
   h.Pod(value);
 }
 
-}  // namespace
-
-uint64_t ContentDigest(const Episode& e) {
+// The kDigest fields of `s`'s list in its order; a kOmitEmpty one only when set, as
+// "name:value", so that records made before it existed keep their digests.
+template <class S>
+uint64_t FieldsDigest(const S& s) {
   Fnv1a h;
-  VisitEpisodeFields(e, [&](const char* name, const char*, auto forms, const auto& value) {
+  VisitFields(s, [&](const char* name, const char*, auto forms, const auto& value) {
     constexpr unsigned kForms = decltype(forms)::value;
     if constexpr ((kForms & field::kDigest) == 0) {
       return;
@@ -139,13 +140,9 @@ uint64_t ContentDigest(const Episode& e) {
   return h.value();
 }
 
-uint64_t ContentDigest(const Outcome& o) {
-  Fnv1a h;
-  h.Pod(static_cast<int32_t>(o.success));
-  h.Pod(o.reported_done);
-  h.Str(o.answer);
-  h.Pod(o.path_length);
-  return h.value();
-}
+}  // namespace
+
+uint64_t ContentDigest(const Episode& e) { return FieldsDigest(e); }
+uint64_t ContentDigest(const Outcome& o) { return FieldsDigest(o); }
 
 }  // namespace himm

@@ -154,17 +154,27 @@ Status ReadField(const json& v, const std::string& path, Split& value) {
   HIMM_ASSIGN_OR_RETURN(value, ParseSplit(name));
   return Status::Ok();
 }
-Status ReadField(const json& v, const std::string& path, Outcome& value) {
-  Fields of(v, path);
-  // true or false as judged; absent or null: unknown.
-  if (of.Child("success")) {
-    HIMM_ASSIGN_OR_RETURN(bool success, of.Get<bool>("success"));
-    value.success = success ? Success::kYes : Success::kNo;
-  }
-  HIMM_ASSIGN_OR_RETURN(value.reported_done, of.Get<bool>("reported_done", false));
-  HIMM_ASSIGN_OR_RETURN(value.answer, of.Get<std::string>("answer", std::string()));
-  HIMM_ASSIGN_OR_RETURN(value.path_length, of.Get<double>("path_length", 0.0));
+Status ReadField(const json& v, const std::string& path, bool& value) {
+  if (!v.is_boolean()) return Status::InvalidArgument(path + " must be true or false");
+  value = v.get<bool>();
   return Status::Ok();
+}
+Status ReadField(const json& v, const std::string& path, double& value) {
+  if (!v.is_number()) return Status::InvalidArgument(path + " must be a number");
+  value = v.get<double>();
+  return Status::Ok();
+}
+// true or false as judged (absent or null: unknown, the default).
+Status ReadField(const json& v, const std::string& path, Success& value) {
+  bool success = false;
+  HIMM_RETURN_IF_ERROR(ReadField(v, path, success));
+  value = success ? Success::kYes : Success::kNo;
+  return Status::Ok();
+}
+template <class S>
+Status ReadFields(const json& j, const std::string& where, S& s);
+Status ReadField(const json& v, const std::string& path, Outcome& value) {
+  return ReadFields(v, path, value);
 }
 Status ReadField(const json& v, const std::string& path, std::vector<Eigen::Vector3d>& value) {
   if (!v.is_array()) return Status::InvalidArgument(path + " must be an array");
@@ -192,20 +202,27 @@ const json* AtPointer(const json& j, std::string_view pointer, std::string& path
   return at;
 }
 
-// episode.json's "episode": the fields of HIMM_EPISODE_FIELDS it holds (field::kFile), each
-// absent one at its default; the ids checked as himmd checks them.
-Result<Episode> ParseEpisode(const json& j) {
-  const std::string where = "episode.json.episode";
-  Episode e;
+// The kFile fields of `s`'s list read from `j` at their JSON pointers, each absent or null
+// one at its default; errors name the path below `where`.
+template <class S>
+Status ReadFields(const json& j, const std::string& where, S& s) {
   Status status;
-  VisitEpisodeFields(e, [&](const char*, const char* pointer, auto forms, auto& value) {
+  VisitFields(s, [&](const char*, const char* pointer, auto forms, auto& value) {
     if constexpr ((decltype(forms)::value & field::kFile) != 0) {
       if (!status.ok()) return;
       std::string path = where;
       if (const json* v = AtPointer(j, pointer, path)) status = ReadField(*v, path, value);
     }
   });
-  HIMM_RETURN_IF_ERROR(status);
+  return status;
+}
+
+// episode.json's "episode": the fields of HIMM_EPISODE_FIELDS it holds (field::kFile); the
+// ids checked as himmd checks them.
+Result<Episode> ParseEpisode(const json& j) {
+  const std::string where = "episode.json.episode";
+  Episode e;
+  HIMM_RETURN_IF_ERROR(ReadFields(j, where, e));
   if (e.environment_id.empty())
     return Status::InvalidArgument(where + ".environment_id is missing");
   if (e.robot_id.empty()) return Status::InvalidArgument(where + ".robot_id is missing");

@@ -23,23 +23,17 @@ json SuccessJson(Success s) {
 
 json ToJson(const Box3D& b) { return {{"min", ToJson(b.min)}, {"max", ToJson(b.max)}}; }
 
-json ToJson(const Outcome& o) {
-  return {{"success", SuccessJson(o.success)},
-          {"reported_done", o.reported_done},
-          {"answer", o.answer},
-          {"path_length", o.path_length}};
-}
-
 namespace {
 
-// One field of a field list as JSON: a value as it is, an enum by its name, a struct and a
-// list of points by their own renderings.
+// One field of a field list as JSON: a value as it is, an enum by its name (a success by
+// true, false or null), a struct and a list of points by their own renderings.
 template <class T>
 json FieldJson(const T& value) {
   return value;
 }
 json FieldJson(TaskKind value) { return ToString(value); }
 json FieldJson(Split value) { return ToString(value); }
+json FieldJson(Success value) { return SuccessJson(value); }
 json FieldJson(const Outcome& value) { return ToJson(value); }
 json FieldJson(const std::vector<Eigen::Vector3d>& points) {
   json out = json::array();
@@ -56,11 +50,12 @@ bool Empty(const T& value) {
   }
 }
 
-}  // namespace
-
-json ToJson(const Episode& e, unsigned form) {
+// The fields of `s`'s list that `form` carries (field::kView: also the kFile ones), each at
+// its JSON pointer.
+template <class S>
+json FieldsJson(const S& s, unsigned form) {
   json j = json::object();
-  VisitEpisodeFields(e, [&](const char*, const char* pointer, auto field_forms, const auto& value) {
+  VisitFields(s, [&](const char*, const char* pointer, auto field_forms, const auto& value) {
     const unsigned forms = decltype(field_forms)::value;
     const bool in_form = (forms & form) != 0 || (form == field::kView && (forms & field::kFile));
     if (!in_form || ((forms & field::kOmitEmpty) && Empty(value))) return;
@@ -68,6 +63,11 @@ json ToJson(const Episode& e, unsigned form) {
   });
   return j;
 }
+
+}  // namespace
+
+json ToJson(const Outcome& o) { return FieldsJson(o, field::kFile); }
+json ToJson(const Episode& e, unsigned form) { return FieldsJson(e, form); }
 
 std::string DumpJson(const nlohmann::json& j, int indent) {
   return j.dump(indent, ' ', false, nlohmann::json::error_handler_t::replace);

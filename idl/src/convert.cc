@@ -93,21 +93,9 @@ Pose FromWire(const msg::Pose& in) {
   return p;
 }
 
-void ToWire(const Outcome& in, msg::Outcome* out) {
-  out->success(std::string(ToString(in.success)));
-  out->reported_done(in.reported_done);
-  out->answer(in.answer);
-  out->path_length(in.path_length);
-}
-
-Result<Outcome> FromWire(const msg::Outcome& in) {
-  HIMM_ASSIGN_OR_RETURN(Success success, ParseSuccess(in.success()));
-  return Outcome{success, in.reported_done(), in.answer(), in.path_length()};
-}
-
 namespace {
 
-// One field of a field list (HIMM_EPISODE_FIELDS) to its member of the message, and back:
+// One field of a field list (types.h) to its member of the message, and back:
 // a value as it is, an enum by its wire name (an empty name keeps the struct's default), a
 // nested struct and a list of points by their own conversions.
 template <class T>
@@ -115,6 +103,7 @@ void FieldToWire(const T& value, T& wire) {
   wire = value;
 }
 void FieldToWire(TaskKind value, std::string& wire) { wire = ToString(value); }
+void FieldToWire(Success value, std::string& wire) { wire = ToString(value); }
 void FieldToWire(Split value, std::string& wire) { wire = ToString(value); }
 void FieldToWire(const Outcome& value, msg::Outcome& wire) { ToWire(value, &wire); }
 void FieldToWire(const std::vector<Eigen::Vector3d>& value, std::vector<msg::Point>& wire) {
@@ -130,6 +119,10 @@ Status FieldFromWire(const T& wire, T& value) {
 Status FieldFromWire(const std::string& wire, TaskKind& value) {
   if (wire.empty()) return Status::Ok();
   HIMM_ASSIGN_OR_RETURN(value, ParseTaskKind(wire));
+  return Status::Ok();
+}
+Status FieldFromWire(const std::string& wire, Success& value) {
+  HIMM_ASSIGN_OR_RETURN(value, ParseSuccess(wire));  // "" is unknown
   return Status::Ok();
 }
 Status FieldFromWire(const std::string& wire, Split& value) {
@@ -150,23 +143,31 @@ Status FieldFromWire(const std::vector<msg::Point>& wire, std::vector<Eigen::Vec
 
 }  // namespace
 
-void ToWire(const Episode& in, msg::Episode* out) {
+// A struct's conversions over its field list: each kWire field to the message member of
+// its name and back.
 #define HIMM_FIELD_TO_WIRE(member, json, forms) \
   if constexpr (((forms)&field::kWire) != 0) FieldToWire(in.member, out->member());
-  HIMM_EPISODE_FIELDS(HIMM_FIELD_TO_WIRE)
-#undef HIMM_FIELD_TO_WIRE
+#define HIMM_FIELD_FROM_WIRE(member, json, forms)                                        \
+  if constexpr (((forms)&field::kWire) != 0) {                                           \
+    HIMM_RETURN_IF_ERROR(FieldFromWire(in.member(), value.member).WithContext(#member)); \
+  }
+
+void ToWire(const Outcome& in, msg::Outcome* out){
+    HIMM_OUTCOME_FIELDS(HIMM_FIELD_TO_WIRE)} Result<Outcome> FromWire(const msg::Outcome& in) {
+  Outcome value;
+  HIMM_OUTCOME_FIELDS(HIMM_FIELD_FROM_WIRE)
+  return value;
 }
 
-Result<Episode> FromWire(const msg::Episode& in) {
-  Episode e;
-#define HIMM_FIELD_FROM_WIRE(member, json, forms)                                    \
-  if constexpr (((forms)&field::kWire) != 0) {                                       \
-    HIMM_RETURN_IF_ERROR(FieldFromWire(in.member(), e.member).WithContext(#member)); \
-  }
+void ToWire(const Episode& in, msg::Episode* out){
+    HIMM_EPISODE_FIELDS(HIMM_FIELD_TO_WIRE)} Result<Episode> FromWire(const msg::Episode& in) {
+  Episode value;
   HIMM_EPISODE_FIELDS(HIMM_FIELD_FROM_WIRE)
-#undef HIMM_FIELD_FROM_WIRE
-  return e;
+  return value;
 }
+
+#undef HIMM_FIELD_TO_WIRE
+#undef HIMM_FIELD_FROM_WIRE
 
 void ToWire(const Observation& in, msg::Observation* out) {
   out->episode_id(in.episode_id);

@@ -21,13 +21,19 @@ namespace {
 
 #define HIMM_COUNT_FIELD(member, json, forms) +1
 constexpr size_t kListed = 0 HIMM_EPISODE_FIELDS(HIMM_COUNT_FIELD);
+constexpr size_t kOutcomeListed = 0 HIMM_OUTCOME_FIELDS(HIMM_COUNT_FIELD);
 #undef HIMM_COUNT_FIELD
 static_assert(MemberCount<Episode>() == kListed,
               "an Episode member is missing from HIMM_EPISODE_FIELDS (common/include/himm/"
               "common/types.h): add it there, with its JSON place and its forms");
+static_assert(MemberCount<Outcome>() == kOutcomeListed,
+              "an Outcome member is missing from HIMM_OUTCOME_FIELDS (common/include/himm/"
+              "common/types.h)");
 
 // A value of the field's type other than `v`, still valid where ids are checked.
 std::string Other(const std::string& v) { return v + "x"; }
+Success Other(Success v) { return v == Success::kYes ? Success::kNo : Success::kYes; }
+bool Other(bool v) { return !v; }
 TaskKind Other(TaskKind v) { return v == TaskKind::kGoat ? TaskKind::kEqa : TaskKind::kGoat; }
 Split Other(Split v) { return v == Split::kTest ? Split::kTrain : Split::kTest; }
 Outcome Other(const Outcome& v) {
@@ -45,16 +51,18 @@ T Other(T v) {
   return v + 7;
 }
 
-// The episode with its i-th listed field changed; its name and forms.
+// The struct with its i-th listed field changed; its name and forms.
+template <class S>
 struct Changed {
-  Episode episode;
+  S episode;
   std::string name;
   unsigned forms = 0;
 };
-Changed ChangeField(const Episode& base, size_t i) {
-  Changed c{base, "", 0};
+template <class S>
+Changed<S> ChangeField(const S& base, size_t i) {
+  Changed<S> c{base, "", 0};
   size_t k = 0;
-  VisitEpisodeFields(c.episode, [&](const char* name, const char*, auto forms, auto& value) {
+  VisitFields(c.episode, [&](const char* name, const char*, auto forms, auto& value) {
     if (k++ != i) return;
     value = Other(value);
     c.name = name;
@@ -82,14 +90,16 @@ Episode ThroughTheWire(const Episode& e) {
 }
 
 // Only the fields of `forms`; the others at their defaults.
-Episode OnlyForm(const Episode& e, unsigned form) {
-  Episode out;
+template <class S>
+S OnlyForm(const S& e, unsigned form) {
+  S out;
   size_t k = 0;
-  VisitEpisodeFields(out, [&](const char*, const char*, auto forms, auto& value) {
+  VisitFields(out, [&](const char*, const char*, auto forms, auto& value) {
+    const bool wanted = (decltype(forms)::value & form) != 0;
     size_t j = 0;
-    VisitEpisodeFields(e, [&](const char*, const char*, auto, const auto& from) {
+    VisitFields(e, [&](const char*, const char*, auto, const auto& from) {
       if constexpr (std::is_same_v<std::decay_t<decltype(from)>, std::decay_t<decltype(value)>>) {
-        if (j == k && (decltype(forms)::value & form)) value = from;
+        if (j == k && wanted) value = from;
       }
       ++j;
     });
@@ -106,7 +116,7 @@ TEST(EpisodeFieldsTest, EveryListedFieldReachesExactlyItsForms) {
   base.observation_count = 4;
   std::set<std::string> names;
   for (size_t i = 0; i < kListed; ++i) {
-    const Changed c = ChangeField(base, i);
+    const Changed<Episode> c = ChangeField(base, i);
     SCOPED_TRACE(c.name);
     ASSERT_FALSE(c.name.empty());
     EXPECT_TRUE(names.insert(c.name).second) << "listed twice";
@@ -126,6 +136,34 @@ TEST(EpisodeFieldsTest, EveryListedFieldReachesExactlyItsForms) {
   }
 }
 
+// The outcome's fields the same way: on the wire, in episode.json and himmctl, in the digest.
+TEST(EpisodeFieldsTest, EveryListedOutcomeFieldReachesExactlyItsForms) {
+  testing::TempDir tmp;
+  Episode episode = testing::SampleEpisode("ep-outcome");
+  const Outcome base{Success::kNo, false, "in the kitchen", 12.75};
+  episode.outcome = base;
+  for (size_t i = 0; i < kOutcomeListed; ++i) {
+    const Changed<Outcome> c = ChangeField(base, i);
+    SCOPED_TRACE(c.name);
+    ASSERT_NE(c.episode, base);
+    himm_msgs::msg::Outcome m;
+    wire::ToWire(c.episode, &m);
+    auto wire = wire::FromWire(m);
+    ASSERT_TRUE(wire.ok()) << wire.status().ToString();
+    EXPECT_EQ(*wire, OnlyForm(c.episode, field::kWire));
+    Episode changed = episode;
+    changed.outcome = c.episode;
+    EXPECT_EQ(ThroughTheFile(changed, tmp.path() / std::to_string(i)).outcome,
+              OnlyForm(c.episode, field::kFile));
+    EXPECT_EQ(ToJson(c.episode) != ToJson(base), (c.forms & field::kFile) != 0);
+    EXPECT_EQ(ContentDigest(c.episode) != ContentDigest(base), (c.forms & field::kDigest) != 0);
+  }
+  // An unknown success is null in the JSON and reads back unknown.
+  EXPECT_TRUE(ToJson(Outcome{}).at("success").is_null());
+  EXPECT_EQ(ThroughTheFile(testing::SampleEpisode("ep-unknown"), tmp.path() / "unknown").outcome,
+            Outcome{});
+}
+
 // The digest is what stored episodes are recognised by when a robot sends one again: the
 // field list hashes as the hand-written digest before it did (the values pinned here were
 // computed by that code), and a field left out while empty (the category) leaves the
@@ -138,6 +176,10 @@ TEST(EpisodeFieldsTest, TheDigestIsTheOneStoredEpisodesWereRecognisedBy) {
   EXPECT_EQ(ContentDigest(e), 15616093734720454806ULL);
   e.category.clear();
   EXPECT_FALSE(ToJson(e).contains("category"));
+  // An EndEpisode sent again is recognised by its outcome's digest, stored with the episode.
+  EXPECT_EQ(ContentDigest(Outcome{Success::kNo, true, "in the kitchen", 12.75}),
+            5248388622411041345ULL);
+  EXPECT_EQ(ContentDigest(Outcome{}), 11003051734741329167ULL);
 }
 
 }  // namespace

@@ -139,6 +139,38 @@ struct Observation {
   bool operator==(const Observation&) const = default;
 };
 
+// The forms a domain struct's field takes, for its field list.
+namespace field {
+inline constexpr unsigned kWire = 1;    // the DDS message (the IDL has a member of that name)
+inline constexpr unsigned kFile = 2;    // episode.json, written and read back
+inline constexpr unsigned kView = 4;    // himmctl --json (kFile fields and these)
+inline constexpr unsigned kDigest = 8;  // the content digest a resend is recognised by
+inline constexpr unsigned kAll = kWire | kFile | kView | kDigest;
+// Absent from the JSON and the digest while empty (hashed as "name:value" when set), so
+// that records made before the field existed keep their digests.
+inline constexpr unsigned kOmitEmpty = 16;
+}  // namespace field
+
+// Calls visit(name, json_pointer, forms, member) for each field of a field list, in its
+// order; `forms` is a std::integral_constant, so that `if constexpr (decltype(forms)::value
+// & ...)` compiles a form's code only for the fields it carries. The wire conversion
+// (idl/src/convert.cc), the JSON (json_codec.cc, episode_format.cc) and the digest
+// (digest.cc) are loops over a struct's list; EpisodeFieldsTest checks every entry of each.
+#define HIMM_VISIT_FIELD(member, json, forms) \
+  visit(#member, json, std::integral_constant<unsigned, (forms)>{}, s.member);
+#define HIMM_FIELD_VISITOR(Type, LIST)                  \
+  template <class S, class Visit>                       \
+  requires std::is_same_v<std::remove_const_t<S>, Type> \
+  void VisitFields(S& s, Visit&& visit) { LIST(HIMM_VISIT_FIELD) }
+
+// Outcome's fields, each once: member, JSON pointer, forms. ContentDigest hashes them in
+// this order (an EndEpisode sent again is recognised by it).
+#define HIMM_OUTCOME_FIELDS(X)                    \
+  X(success, "/success", field::kAll)             \
+  X(reported_done, "/reported_done", field::kAll) \
+  X(answer, "/answer", field::kAll)               \
+  X(path_length, "/path_length", field::kAll)
+
 struct Outcome {
   Success success = Success::kUnknown;
   bool reported_done = false;  // the robot declared the task done (stopped, answered)
@@ -170,24 +202,10 @@ struct Episode {
   bool operator==(const Episode&) const = default;
 };
 
-// The forms a domain struct's field takes, for its field list.
-namespace field {
-inline constexpr unsigned kWire = 1;    // the DDS message (the IDL has a member of that name)
-inline constexpr unsigned kFile = 2;    // episode.json, written and read back
-inline constexpr unsigned kView = 4;    // himmctl --json (kFile fields and these)
-inline constexpr unsigned kDigest = 8;  // the content digest a resend is recognised by
-inline constexpr unsigned kAll = kWire | kFile | kView | kDigest;
-// Absent from the JSON and the digest while empty (hashed as "name:value" when set), so
-// that records made before the field existed keep their digests.
-inline constexpr unsigned kOmitEmpty = 16;
-}  // namespace field
-
 // Episode's fields, each once: its member, its place in the JSON (a JSON pointer into the
-// episode object) and its forms. The wire conversion (idl/src/convert.cc), the JSON of
-// episode.json and himmctl (json_codec.cc, episode_format.cc) and the digest (digest.cc)
-// are written over this list, in this order (the digest's order). A field added to Episode
-// and here reaches each form; EpisodeFieldsTest checks every entry, and that the list
-// names every member.
+// episode object) and its forms, in the digest's order. A field added to Episode and here
+// reaches each form; EpisodeFieldsTest checks every entry, and that the list names every
+// member.
 #define HIMM_EPISODE_FIELDS(X)                                        \
   X(episode_id, "/episode_id", field::kAll)                           \
   X(environment_id, "/environment_id", field::kAll)                   \
@@ -203,16 +221,8 @@ inline constexpr unsigned kOmitEmpty = 16;
   X(outcome, "/outcome", field::kWire | field::kFile | field::kView)  \
   X(observation_count, "/observation_count", field::kWire | field::kView)
 
-// Calls visit(name, json_pointer, forms, member) for each field of the list, in its order;
-// `forms` is a std::integral_constant, so that `if constexpr (decltype(forms)::value & ...)`
-// compiles a form's code only for the fields it carries.
-template <class E, class Visit>
-void VisitEpisodeFields(E& episode, Visit&& visit) {
-#define HIMM_VISIT_FIELD(member, json, forms) \
-  visit(#member, json, std::integral_constant<unsigned, (forms)>{}, episode.member);
-  HIMM_EPISODE_FIELDS(HIMM_VISIT_FIELD)
-#undef HIMM_VISIT_FIELD
-}
+HIMM_FIELD_VISITOR(Outcome, HIMM_OUTCOME_FIELDS)
+HIMM_FIELD_VISITOR(Episode, HIMM_EPISODE_FIELDS)
 
 // A labelled point of the environment frame, drawn on a map render: a recalled target, an
 // object instance, a goal.
