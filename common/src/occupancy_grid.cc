@@ -142,7 +142,8 @@ Status OccupancyGrid::Integrate(const Pose& pose, const Intrinsics& k, const cv:
                                 bool update_frontiers) {
   if (depth.type() != CV_32FC1 || depth.cols != static_cast<int>(k.width) ||
       depth.rows != static_cast<int>(k.height)) {
-    return Status::InvalidArgument("depth must be CV_32FC1 of the intrinsics' size");
+    return Status::InvalidArgument(
+        "depth must be float32 metres (kDepth32F, CV_32FC1) of the intrinsics' size");
   }
   if (!(k.fx > 0) || !(k.fy > 0)) return Status::InvalidArgument("focal lengths must be positive");
   if (!pose.position.allFinite() || !pose.orientation.coeffs().allFinite() ||

@@ -25,11 +25,9 @@ OccupancyMap& OccupancyMap::operator=(OccupancyMap&& other) noexcept {
   return *this;
 }
 
+// The grid checks the depth's type and size (a kGray8 image is a CV_8UC1 matrix to it).
 Status OccupancyMap::Integrate(const Pose& pose, const Intrinsics& intrinsics,
                                const RawImage& depth_m, bool update_frontiers) {
-  if (!depth_m.empty() && depth_m.format != PixelFormat::kDepth32F) {
-    return Status::InvalidArgument("the depth image is not kDepth32F metres");
-  }
   return grid_->Integrate(pose, intrinsics, MatOf(depth_m), update_frontiers);
 }
 void OccupancyMap::UpdateFrontiers() { grid_->UpdateFrontiers(); }
