@@ -95,9 +95,12 @@ install(DIRECTORY server/prompts/ DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/prom
 install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT server
         FILES_MATCHING PATTERN "*.md")
 install(PROGRAMS deploy/himm-keystore DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT tools)
-install(DIRECTORY deploy/security/ DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/security
+install(FILES "${HIMM_ROLES_FILE}" DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/security
         COMPONENT tools)
+# The ROS 2 package with the service IDL its .srv files are written from (its idl/ folder).
 install(DIRECTORY ros/himm_msgs DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/ros COMPONENT dev)
+install(DIRECTORY idl/himm_msgs/srv DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/ros/himm_msgs/idl
+        COMPONENT dev)
 include(deploy/packaging.cmake)
 
 if(HIMM_BUILD_FUZZERS)

@@ -14,10 +14,10 @@ add_executable(himm-bench-service service_bench.cc)
 target_compile_definitions(himm-bench-service PRIVATE
   HIMMD_BIN="$<TARGET_FILE:himmd>"
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
-  HIMM_KEYSTORE_TOOL="${PROJECT_SOURCE_DIR}/deploy/himm-keystore")
+  HIMM_KEYSTORE_TOOL="${HIMM_KEYSTORE_TOOL}")
 target_link_libraries(himm-bench-service PRIVATE
   himm_bench_support himm_client himm_server_core himm_sim CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
-add_dependencies(himm-bench-service himmd himm-make-episode)
+add_dependencies(himm-bench-service himmd himm-make-episode himm_roles)
 
 add_executable(himm-bench-link link_bench.cc)
 target_compile_definitions(himm-bench-link PRIVATE

@@ -49,3 +49,21 @@ target_include_directories(himm_wire PUBLIC
 target_link_libraries(himm_wire PUBLIC himm_wire_options himm_idl himm_common fastrtps
   PRIVATE spdlog::spdlog)
 add_library(himm::wire ALIAS himm_wire)
+
+# The roles himm-keystore grants (share/himm/security/roles.txt), written from the service
+# rows by himm-roles. The build tree holds the keystore as installed, bin/himm-keystore
+# beside share/himm/security/, so that the tools and tests run it from there
+# (HIMM_KEYSTORE_TOOL).
+add_executable(himm-roles tools/roles_gen.cc)
+target_link_libraries(himm-roles PRIVATE himm_wire)
+set(HIMM_ROLES_FILE "${PROJECT_BINARY_DIR}/share/himm/security/roles.txt" CACHE INTERNAL "")
+set(HIMM_KEYSTORE_TOOL "${PROJECT_BINARY_DIR}/bin/himm-keystore" CACHE INTERNAL "")
+configure_file("${PROJECT_SOURCE_DIR}/deploy/himm-keystore" "${HIMM_KEYSTORE_TOOL}" COPYONLY)
+add_custom_command(
+  OUTPUT "${HIMM_ROLES_FILE}"
+  COMMAND ${CMAKE_COMMAND} -E make_directory "${PROJECT_BINARY_DIR}/share/himm/security"
+  COMMAND himm-roles "${HIMM_ROLES_FILE}"
+  DEPENDS himm-roles
+  COMMENT "himm-roles: the keystore's roles from the service rows"
+  VERBATIM)
+add_custom_target(himm_roles ALL DEPENDS "${HIMM_ROLES_FILE}")

@@ -15,8 +15,8 @@ target_sources(himm_sim PRIVATE src/fleet.cc)
 
 add_executable(himm-sim tools/himm_sim.cc)
 target_compile_definitions(himm-sim PRIVATE HIMMD_BIN="$<TARGET_FILE:himmd>"
-  HIMM_KEYSTORE_TOOL="${PROJECT_SOURCE_DIR}/deploy/himm-keystore"
+  HIMM_KEYSTORE_TOOL="${HIMM_KEYSTORE_TOOL}"
   HIMM_TESTBED_TOOL="${PROJECT_SOURCE_DIR}/deploy/himm-testbed")
 target_link_libraries(himm-sim PRIVATE himm_sim CLI11::CLI11 opencv_imgcodecs Threads::Threads)
-add_dependencies(himm-sim himmd)
+add_dependencies(himm-sim himmd himm_roles)
 install(TARGETS himm-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT tools)

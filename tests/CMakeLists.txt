@@ -59,6 +59,9 @@ himm_unit_test_binary(wire
   SOURCES unit/cdr_check_test.cc unit/episode_fields_test.cc unit/ros_interface_test.cc
           unit/service_codec_test.cc unit/wire_test.cc
   LIBS himm_wire himm_cdr_samples)
+target_compile_definitions(himm_wire_tests PRIVATE HIMM_ROLES_FILE="${HIMM_ROLES_FILE}"
+  HIMM_CMAKE_COMMAND="${CMAKE_COMMAND}")
+add_dependencies(himm_wire_tests himm_roles)
 himm_unit_test_binary(storage
   SOURCES unit/fault_injection_test.cc tools/fault_vfs.cc
   LIBS himm_store SQLite::SQLite3
@@ -109,12 +112,14 @@ target_compile_definitions(himm_integration_tests PRIVATE
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
   STEADY_ROBOT_BIN="$<TARGET_FILE:himm-steady-robot>"
   HIMM_UNIT_FILE="${CMAKE_BINARY_DIR}/deploy/himmd.service"
+  HIMM_KEYSTORE_TOOL="${HIMM_KEYSTORE_TOOL}"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
   himm_test_util himm_synthetic_room himm_fake_chat himm_client himm_sim nlohmann_json::nlohmann_json
   opencv_imgcodecs
   GTest::gtest_main)
-add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim himm-steady-robot)
+add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim himm-steady-robot
+  himm_roles)
 # Robustness: himmd against hostile and careless clients (raw CDR, geometry, images).
 add_executable(himm_robustness_tests integration/harness.cc integration/robustness_test.cc
   integration/poisoned_input_test.cc)

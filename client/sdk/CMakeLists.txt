@@ -83,12 +83,14 @@ set(HIMM_SDK_HEADERS
     client/agent/include/himm/agent/robot.h
     common/include/himm/common/clock.h
     common/include/himm/common/episode_format.h
+    common/include/himm/common/field_count.h
     common/include/himm/common/labels.h
     common/include/himm/common/occupancy_map.h
     common/include/himm/common/raw_image.h
     common/include/himm/common/service_types.h
     common/include/himm/common/status.h
     common/include/himm/common/types.h
+    common/include/himm/common/wire_fields.h
     idl/include/himm/wire/dds_options.h
     CACHE INTERNAL "the SDK's installed headers, relative to the source tree")
 foreach(header IN LISTS HIMM_SDK_HEADERS)

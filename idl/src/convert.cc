@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "field_codec.h"
 #include "himm/common/text.h"
 
 namespace himm::wire {
@@ -9,14 +10,6 @@ namespace himm::wire {
 namespace msg = himm_msgs::msg;
 
 namespace {
-
-void PointToWire(const Eigen::Vector3d& p, msg::Point* out) {
-  out->x(p.x());
-  out->y(p.y());
-  out->z(p.z());
-}
-
-Eigen::Vector3d PointFromWire(const msg::Point& p) { return {p.x(), p.y(), p.z()}; }
 
 void BoxToWire(const Box2D& b, msg::Box2D* out) {
   out->x(b.x);
@@ -32,14 +25,14 @@ void Box3DToWire(const std::optional<Box3D>& b, std::vector<msg::Box3D>* out) {
   out->clear();
   if (!b) return;
   msg::Box3D w;
-  PointToWire(b->min, &w.min());
-  PointToWire(b->max, &w.max());
+  ToWire(b->min, &w.min());
+  ToWire(b->max, &w.max());
   out->push_back(w);
 }
 
 std::optional<Box3D> Box3DFromWire(const std::vector<msg::Box3D>& in) {
   if (in.empty()) return std::nullopt;
-  return Box3D{PointFromWire(in[0].min()), PointFromWire(in[0].max())};
+  return Box3D{FromWire(in[0].min()), FromWire(in[0].max())};
 }
 
 void EmbeddingToWire(const Embedding& e, msg::Embedding* out) {
@@ -65,6 +58,14 @@ void ImageToWire(const Image& in, msg::Image* out) {
 
 }  // namespace
 
+void ToWire(const Eigen::Vector3d& p, msg::Point* out) {
+  out->x(p.x());
+  out->y(p.y());
+  out->z(p.z());
+}
+
+Eigen::Vector3d FromWire(const msg::Point& p) { return {p.x(), p.y(), p.z()}; }
+
 void ToWire(const Status& in, msg::ReplyStatus* out) {
   out->code(static_cast<int32_t>(in.code()));
   // A message may quote what a request or a file held; the reply carries UTF-8 only.
@@ -77,7 +78,7 @@ Status FromWire(const msg::ReplyStatus& in) {
 }
 
 void ToWire(const Pose& in, msg::Pose* out) {
-  PointToWire(in.position, &out->position());
+  ToWire(in.position, &out->position());
   auto& q = out->orientation();
   q.x(in.orientation.x());
   q.y(in.orientation.y());
@@ -87,80 +88,32 @@ void ToWire(const Pose& in, msg::Pose* out) {
 
 Pose FromWire(const msg::Pose& in) {
   Pose p;
-  p.position = PointFromWire(in.position());
+  p.position = FromWire(in.position());
   const auto& q = in.orientation();
   p.orientation = Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z());
   return p;
 }
 
-namespace {
-
-// One field of a field list (types.h) to its member of the message, and back:
-// a value as it is, an enum by its wire name (an empty name keeps the struct's default), a
-// nested struct and a list of points by their own conversions.
-template <class T>
-void FieldToWire(const T& value, T& wire) {
-  wire = value;
-}
-void FieldToWire(TaskKind value, std::string& wire) { wire = ToString(value); }
-void FieldToWire(Success value, std::string& wire) { wire = ToString(value); }
-void FieldToWire(Split value, std::string& wire) { wire = ToString(value); }
-void FieldToWire(const Outcome& value, msg::Outcome& wire) { ToWire(value, &wire); }
-void FieldToWire(const std::vector<Eigen::Vector3d>& value, std::vector<msg::Point>& wire) {
-  wire.resize(value.size());
-  for (size_t i = 0; i < value.size(); ++i) PointToWire(value[i], &wire[i]);
-}
-
-template <class T>
-Status FieldFromWire(const T& wire, T& value) {
-  value = wire;
-  return Status::Ok();
-}
-Status FieldFromWire(const std::string& wire, TaskKind& value) {
-  if (wire.empty()) return Status::Ok();
-  HIMM_ASSIGN_OR_RETURN(value, ParseTaskKind(wire));
-  return Status::Ok();
-}
-Status FieldFromWire(const std::string& wire, Success& value) {
-  HIMM_ASSIGN_OR_RETURN(value, ParseSuccess(wire));  // "" is unknown
-  return Status::Ok();
-}
-Status FieldFromWire(const std::string& wire, Split& value) {
-  if (wire.empty()) return Status::Ok();
-  HIMM_ASSIGN_OR_RETURN(value, ParseSplit(wire));
-  return Status::Ok();
-}
-Status FieldFromWire(const msg::Outcome& wire, Outcome& value) {
-  HIMM_ASSIGN_OR_RETURN(value, FromWire(wire));
-  return Status::Ok();
-}
-Status FieldFromWire(const std::vector<msg::Point>& wire, std::vector<Eigen::Vector3d>& value) {
-  value.clear();
-  value.reserve(wire.size());
-  for (const auto& p : wire) value.push_back(PointFromWire(p));
-  return Status::Ok();
-}
-
-}  // namespace
-
 // A struct's conversions over its field list: each kWire field to the message member of
 // its name and back.
 #define HIMM_FIELD_TO_WIRE(member, json, forms) \
-  if constexpr (((forms)&field::kWire) != 0) FieldToWire(in.member, out->member());
-#define HIMM_FIELD_FROM_WIRE(member, json, forms)                                        \
-  if constexpr (((forms)&field::kWire) != 0) {                                           \
-    HIMM_RETURN_IF_ERROR(FieldFromWire(in.member(), value.member).WithContext(#member)); \
+  if constexpr (((forms)&field::kWire) != 0) fields::ToMember(in.member, out->member());
+#define HIMM_FIELD_FROM_WIRE(member, json, forms)                                             \
+  if constexpr (((forms)&field::kWire) != 0) {                                                \
+    HIMM_RETURN_IF_ERROR(fields::FromMember(in.member(), value.member).WithContext(#member)); \
   }
 
-void ToWire(const Outcome& in, msg::Outcome* out){
-    HIMM_OUTCOME_FIELDS(HIMM_FIELD_TO_WIRE)} Result<Outcome> FromWire(const msg::Outcome& in) {
+void ToWire(const Outcome& in, msg::Outcome* out){HIMM_OUTCOME_FIELDS(HIMM_FIELD_TO_WIRE)}
+
+Result<Outcome> FromWire(const msg::Outcome& in) {
   Outcome value;
   HIMM_OUTCOME_FIELDS(HIMM_FIELD_FROM_WIRE)
   return value;
 }
 
-void ToWire(const Episode& in, msg::Episode* out){
-    HIMM_EPISODE_FIELDS(HIMM_FIELD_TO_WIRE)} Result<Episode> FromWire(const msg::Episode& in) {
+void ToWire(const Episode& in, msg::Episode* out){HIMM_EPISODE_FIELDS(HIMM_FIELD_TO_WIRE)}
+
+Result<Episode> FromWire(const msg::Episode& in) {
   Episode value;
   HIMM_EPISODE_FIELDS(HIMM_FIELD_FROM_WIRE)
   return value;
@@ -328,8 +281,8 @@ void ToWire(const ObjectReport& in, msg::ObjectInstance* out) {
   out->environment_id(o.environment_id);
   out->label(o.label);
   out->attributes(o.attributes);
-  PointToWire(o.box.min, &out->box().min());
-  PointToWire(o.box.max, &out->box().max());
+  ToWire(o.box.min, &out->box().min());
+  ToWire(o.box.max, &out->box().max());
   out->state(std::string(ToString(in.state)));
   out->confidence(in.confidence);
   out->state_since_ns(in.state_since_ns);
@@ -348,7 +301,7 @@ Result<ObjectReport> FromWire(const msg::ObjectInstance& in) {
   o.environment_id = in.environment_id();
   o.label = in.label();
   o.attributes = in.attributes();
-  o.box = Box3D{PointFromWire(in.box().min()), PointFromWire(in.box().max())};
+  o.box = Box3D{FromWire(in.box().min()), FromWire(in.box().max())};
   o.first_seen_ns = in.first_seen_ns();
   o.last_seen_ns = in.last_seen_ns();
   o.last_absent_ns = in.last_absent_ns();
@@ -365,8 +318,8 @@ void ToWire(const ObjectEvent& in, msg::ObjectEvent* out) {
   out->step(in.step);
   out->stamp_ns(in.stamp_ns);
   ToWire(in.pose, &out->pose());
-  PointToWire(in.box.min, &out->box().min());
-  PointToWire(in.box.max, &out->box().max());
+  ToWire(in.box.min, &out->box().min());
+  ToWire(in.box.max, &out->box().max());
 }
 
 ObjectEvent FromWire(const msg::ObjectEvent& in) {
@@ -376,7 +329,7 @@ ObjectEvent FromWire(const msg::ObjectEvent& in) {
   e.step = in.step();
   e.stamp_ns = in.stamp_ns();
   e.pose = FromWire(in.pose());
-  e.box = Box3D{PointFromWire(in.box().min()), PointFromWire(in.box().max())};
+  e.box = Box3D{FromWire(in.box().min()), FromWire(in.box().max())};
   return e;
 }
 
@@ -397,11 +350,11 @@ Frontier FromWire(const msg::Frontier& in) {
 }
 
 void ToWire(const MapMark& in, msg::MapMark* out) {
-  PointToWire(in.at, &out->at());
+  ToWire(in.at, &out->at());
   out->label(in.label);
 }
 
-MapMark FromWire(const msg::MapMark& in) { return {PointFromWire(in.at()), in.label()}; }
+MapMark FromWire(const msg::MapMark& in) { return {FromWire(in.at()), in.label()}; }
 
 void ToWire(const RecallCandidate& in, msg::RecallCandidate* out) {
   out->observation_id(in.observation_id);
@@ -422,12 +375,12 @@ void ToWire(const std::optional<Eigen::Vector3d>& in, std::vector<msg::Point>* o
   out->clear();
   if (!in) return;
   out->emplace_back();
-  PointToWire(*in, &out->back());
+  ToWire(*in, &out->back());
 }
 
 std::optional<Eigen::Vector3d> FromWire(const std::vector<msg::Point>& in) {
   if (in.empty()) return std::nullopt;
-  return PointFromWire(in[0]);
+  return FromWire(in[0]);
 }
 
 void ToWire(const Rule& in, msg::Rule* out) {

@@ -67,13 +67,6 @@ Status CheckHeader(const himm_msgs::msg::RequestHeader& header, const Validation
   return Status::Ok();
 }
 
-// Who asked, for the handlers that log or authorise by it.
-struct CallContext {
-  const std::string& client_id;
-  uint64_t request_id = 0;
-  const Caller& caller;
-};
-
 // Serves one service: checks each request's header, runs the handler on the pool with the
 // request decoded by the service's codec and replies with the encoded result.
 // The episode an owner-role request writes, held against the caller (AccessPolicy).
@@ -205,7 +198,8 @@ class ServiceEndpoint final : public Endpoint {
   Status Run(const Request& request, const Caller& caller, Response& response) {
     Result<typename Svc::Query> query = Svc::Decode(request);
     if (!query.ok()) return query.status();
-    const CallContext context{request.header().client_id(), request.header().request_id(), caller};
+    const CallContext context{request.header().client_id(), request.header().request_id(), caller,
+                              edge_.pool};
     Result<typename Svc::Reply> reply = handler_(*query, context);
     if (!reply.ok()) return reply.status();
     Svc::Encode(std::move(reply).value(), &response);
@@ -262,11 +256,6 @@ class EventTopic {
   int64_t server_start_ns_ = 0;
   PublishedTopic topic_ HIMM_GUARDED_BY(mu_);
 };
-
-// The request queue behind the DDS edge, as ServerStatus and /diagnostics report it.
-ServerInfo::Queue RequestQueue(const WorkerPool& pool) {
-  return {"requests", static_cast<uint32_t>(pool.depth()), static_cast<uint32_t>(pool.capacity())};
-}
 
 // /diagnostics (docs/operations.md, "Diagnostics"): once a second, MemoryService::Diagnose
 // with the edge's request queue, as one diagnostic_msgs/DiagnosticArray.
@@ -341,6 +330,21 @@ class DiagnosticsTopic {
 
 }  // namespace
 
+// Which requests of `Svc` are answered on the DDS thread that received them
+// (ServiceEndpoint::RunsInline); none but the ones below.
+template <typename Svc>
+constexpr typename ServiceEndpoint<Svc>::RunsInline RunsInline() {
+  return nullptr;
+}
+// A status without the integrity check is a few cached counters and SQLite aggregates
+// (microseconds): answered where it arrives, it skips a thread hand-over that costs more
+// than the call (docs/benchmarks.md), and it still answers while every worker is busy.
+template <>
+constexpr ServiceEndpoint<wire::ServerStatusService>::RunsInline
+RunsInline<wire::ServerStatusService>() {
+  return [](const wire::ServerStatusService::Request& r) { return !r.check_integrity(); };
+}
+
 struct DdsServer::Impl {
   dds::DomainParticipant* participant = nullptr;
   std::atomic<bool> accepting{true};
@@ -358,19 +362,13 @@ struct DdsServer::Impl {
   dds::DataWriterQos status_qos;
   MemoryService* service = nullptr;
 
-  // Serves `Svc` with `handler`: a MemoryService member taking the service's Query, or any
-  // callable taking the Query and, optionally, the CallContext.
-  template <typename Svc, typename F>
-  void Serve(F handler, typename ServiceEndpoint<Svc>::RunsInline runs_inline = nullptr) {
+  // Serves the row `Svc` with its MemoryService::Handle, behind the row's access check.
+  template <typename Svc>
+  void Serve() {
     using Query = typename Svc::Query;
-    typename ServiceEndpoint<Svc>::Handler h;
-    if constexpr (std::is_member_function_pointer_v<F>) {
-      h = [s = service, handler](const Query& q, const CallContext&) { return (s->*handler)(q); };
-    } else if constexpr (std::is_invocable_v<F, const Query&, const CallContext&>) {
-      h = std::move(handler);
-    } else {
-      h = [handler](const Query& q, const CallContext&) { return handler(q); };
-    }
+    typename ServiceEndpoint<Svc>::Handler h = [s = service](const Query& q, const CallContext& c) {
+      return s->Handle(typename Svc::Tag{}, q, c);
+    };
     if constexpr (Svc::kRole != wire::Role::kFleet) {
       h = [&access = service->access(), inner = std::move(h)](
               const Query& q, const CallContext& c) -> Result<typename Svc::Reply> {
@@ -381,7 +379,7 @@ struct DdsServer::Impl {
     if (!first_error.ok()) return;
     auto ep = std::make_unique<ServiceEndpoint<Svc>>(
         edge, Svc::kBulkRequest ? bulk_requests : small_requests, limits, std::move(h),
-        runs_inline);
+        RunsInline<Svc>());
     first_error = ep->Create();
     endpoints.push_back(std::move(ep));
   }
@@ -413,56 +411,7 @@ struct DdsServer::Impl {
 Status DdsServer::Impl::ServeAll() {
   using namespace himm::wire;  // NOLINT: the service declarations
   MemoryService& m = *service;
-  // Who may call each service is its row's role (wire::Role), checked by Serve.
-  Serve<BeginEpisodeService>(&MemoryService::BeginEpisode);
-  Serve<EndEpisodeService>(
-      [&m](const EndEpisodeQuery& q) { return m.EndEpisode(q.episode_id, q.end_ns, q.outcome); });
-  Serve<GetEpisodeService>(&MemoryService::GetEpisode);
-  Serve<ListEpisodesService>(&MemoryService::ListEpisodes);
-  Serve<DeleteEpisodeService>([&m](const EpisodeId& id, const CallContext& c) -> Result<Count> {
-    HIMM_ASSIGN_OR_RETURN(Count n, m.DeleteEpisode(id));
-    spdlog::info("event=episode_deleted episode={} observations={} client={} identity=\"{}\"", id,
-                 n, c.client_id, c.caller.ToString());
-    return n;
-  });
-  Serve<IngestObservationService>(&MemoryService::IngestObservation);
-  Serve<GetObservationService>([&m](const ObservationQuery& q) {
-    return m.GetObservation(q.episode_id, q.step, q.include_images, q.at_or_after);
-  });
-  // A status without the integrity check is a few cached counters and SQLite aggregates
-  // (microseconds): answered where it arrives, it skips a thread hand-over that costs more
-  // than the call (docs/benchmarks.md), and it still answers while every worker is busy.
-  Serve<ServerStatusService>(
-      [&m, p = edge.pool](CheckIntegrity check) -> Result<ServerInfo> {
-        HIMM_ASSIGN_OR_RETURN(ServerInfo info, m.ServerStatus(check));
-        info.queues.insert(info.queues.begin(), RequestQueue(*p));
-        return info;
-      },
-      [](const ServerStatusService::Request& r) { return !r.check_integrity(); });
-  Serve<GetMapService>(&MemoryService::GetMap);
-  Serve<ListObjectsService>(&MemoryService::ListObjects);
-  Serve<GetObjectService>(&MemoryService::GetObject);
-  Serve<DecomposeService>(&MemoryService::Decompose);
-  Serve<QueryRegionsService>(&MemoryService::QueryRegions);
-  Serve<RecallService>(&MemoryService::Recall);
-  Serve<PruneFrontiersService>(&MemoryService::PruneFrontiers);
-  Serve<ExtractRulesService>(&MemoryService::ExtractRules);
-  Serve<QueryRulesService>(&MemoryService::QueryRules);
-  Serve<ListRulesService>([&m](const RuleFilter& f) { return m.ListRules(f.category, f.key); });
-  Serve<GetRuleService>(&MemoryService::GetRule);
-  Serve<DeleteRuleService>([&m](const wire::RuleId& id, const CallContext& c) -> Result<Deleted> {
-    HIMM_ASSIGN_OR_RETURN(Deleted deleted, m.DeleteRule(id));
-    if (deleted) {
-      spdlog::info("event=rule_deleted rule={} client={} identity=\"{}\"", id, c.client_id,
-                   c.caller.ToString());
-    }
-    return deleted;
-  });
-  Serve<ImportRulesService>([&m](const Rules& rules) -> Result<ImportResult> {
-    HIMM_ASSIGN_OR_RETURN(Count added, m.ImportRules(rules));
-    return ImportResult{added, static_cast<Count>(rules.size()) - added};
-  });
-  Serve<BackupDatabaseService>(&MemoryService::BackupDatabase);
+  std::apply([this](auto... svc) { (Serve<decltype(svc)>(), ...); }, AllServices{});
   ServeAction<DistillRulesAction>(
       [&m](const DistillGoal& goal, const Caller&, const auto& progress, const auto& canceled) {
         return m.DistillRules(goal, progress, canceled);

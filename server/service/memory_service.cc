@@ -7,6 +7,7 @@
 
 #include "himm/common/occupancy_grid.h"
 #include "himm/server/embedders.h"
+#include "himm/server/worker_pool.h"
 
 namespace himm::server {
 
@@ -485,6 +486,129 @@ Result<ServerInfo> MemoryService::ServerStatus(bool check_integrity) {
     HIMM_ASSIGN_OR_RETURN(r.integrity, store_.IntegrityCheck());
   }
   return r;
+}
+
+// --- The service table (himm/common/services.h) -----------------------------------------
+
+Result<BeginResult> MemoryService::Handle(service::BeginEpisode, const Episode& query,
+                                          const CallContext&) {
+  return BeginEpisode(query);
+}
+
+Result<Duplicate> MemoryService::Handle(service::EndEpisode, const EndEpisodeQuery& query,
+                                        const CallContext&) {
+  return EndEpisode(query.episode_id, query.end_ns, query.outcome);
+}
+
+Result<Episode> MemoryService::Handle(service::GetEpisode, const EpisodeId& query,
+                                      const CallContext&) {
+  return GetEpisode(query);
+}
+
+Result<EpisodePage> MemoryService::Handle(service::ListEpisodes, const EpisodeFilter& query,
+                                          const CallContext&) {
+  return ListEpisodes(query);
+}
+
+Result<Count> MemoryService::Handle(service::DeleteEpisode, const EpisodeId& query,
+                                    const CallContext& call) {
+  HIMM_ASSIGN_OR_RETURN(Count n, DeleteEpisode(query));
+  spdlog::info("event=episode_deleted episode={} observations={} client={} identity=\"{}\"", query,
+               n, call.client_id, call.caller.ToString());
+  return n;
+}
+
+Result<IngestResult> MemoryService::Handle(service::IngestObservation, const Observation& query,
+                                           const CallContext&) {
+  return IngestObservation(query);
+}
+
+Result<StoredObservation> MemoryService::Handle(service::GetObservation,
+                                                const ObservationQuery& query, const CallContext&) {
+  return GetObservation(query.episode_id, query.step, query.include_images, query.at_or_after);
+}
+
+Result<ServerInfo> MemoryService::Handle(service::ServerStatus, const CheckIntegrity& query,
+                                         const CallContext& call) {
+  HIMM_ASSIGN_OR_RETURN(ServerInfo info, ServerStatus(query));
+  if (call.edge_pool != nullptr)
+    info.queues.insert(info.queues.begin(), RequestQueue(*call.edge_pool));
+  return info;
+}
+
+Result<MapView> MemoryService::Handle(service::GetMap, const MapQuery& query, const CallContext&) {
+  return GetMap(query);
+}
+
+Result<Decomposition> MemoryService::Handle(service::Decompose, const Text& query,
+                                            const CallContext&) {
+  return Decompose(query);
+}
+
+Result<GoalQueryResult> MemoryService::Handle(service::QueryRegions, const GoalQuery& query,
+                                              const CallContext&) {
+  return QueryRegions(query);
+}
+
+Result<RecallResult> MemoryService::Handle(service::Recall, const RecallQuery& query,
+                                           const CallContext&) {
+  return Recall(query);
+}
+
+Result<PruneResult> MemoryService::Handle(service::PruneFrontiers, const PruneQuery& query,
+                                          const CallContext&) {
+  return PruneFrontiers(query);
+}
+
+Result<ExtractionResult> MemoryService::Handle(service::ExtractRules, const EpisodeId& query,
+                                               const CallContext&) {
+  return ExtractRules(query);
+}
+
+Result<RuleQueryResult> MemoryService::Handle(service::QueryRules, const RuleQuery& query,
+                                              const CallContext&) {
+  return QueryRules(query);
+}
+
+Result<Rules> MemoryService::Handle(service::ListRules, const RuleFilter& query,
+                                    const CallContext&) {
+  return ListRules(query.category, query.key);
+}
+
+Result<Rule> MemoryService::Handle(service::GetRule, const himm::RuleId& query,
+                                   const CallContext&) {
+  return GetRule(query);
+}
+
+Result<Deleted> MemoryService::Handle(service::DeleteRule, const himm::RuleId& query,
+                                      const CallContext& call) {
+  HIMM_ASSIGN_OR_RETURN(Deleted deleted, DeleteRule(query));
+  if (deleted) {
+    spdlog::info("event=rule_deleted rule={} client={} identity=\"{}\"", query, call.client_id,
+                 call.caller.ToString());
+  }
+  return deleted;
+}
+
+Result<ImportResult> MemoryService::Handle(service::ImportRules, const Rules& query,
+                                           const CallContext&) {
+  HIMM_ASSIGN_OR_RETURN(Count added, ImportRules(query));
+  return ImportResult{added, static_cast<Count>(query.size()) - added};
+}
+
+Result<BackupResult> MemoryService::Handle(service::BackupDatabase, const BackupPath& query,
+                                           const CallContext&) {
+  return BackupDatabase(query);
+}
+
+Result<ObjectList> MemoryService::Handle(service::ListObjects, const ObjectFilter& query,
+                                         const CallContext&) {
+  return ListObjects(query);
+}
+
+Result<ObjectHistory> MemoryService::Handle(service::GetObject, const ObjectQuery& query,
+                                            const CallContext&) {
+  return GetObject(query);
 }
 
 }  // namespace himm::server

@@ -56,4 +56,8 @@ void WorkerPool::Run() {
   }
 }
 
+ServerInfo::Queue RequestQueue(const WorkerPool& pool) {
+  return {"requests", static_cast<uint32_t>(pool.depth()), static_cast<uint32_t>(pool.capacity())};
+}
+
 }  // namespace himm::server

@@ -268,7 +268,7 @@ struct FleetCommand {
   sim::FleetOptions fleet;
   std::string db;
   std::string himmd = Beside("server/himmd", HIMMD_BIN);
-  std::string keystore_tool = Beside("deploy/himm-keystore", HIMM_KEYSTORE_TOOL);
+  std::string keystore_tool = Beside("bin/himm-keystore", HIMM_KEYSTORE_TOOL);
   bool secure = false, overwrite = false, json_out = false;
   TestbedRun bed;
   MemorySwitches memory;

@@ -1,4 +1,4 @@
-// DDS Security end to end: keystores made by deploy/himm-keystore, himmd and himmctl as
+// DDS Security end to end: keystores made by himm-keystore, himmd and himmctl as
 // their own processes, each test on its own domain and partition.
 
 #include <arpa/inet.h>
@@ -121,7 +121,7 @@ class SecurityTest : public ::testing::Test {
   }
 
   static void Keystore(const std::vector<std::string>& args) {
-    std::vector<std::string> all = {std::string(HIMM_SOURCE_DIR) + "/deploy/himm-keystore"};
+    std::vector<std::string> all = {std::string(HIMM_KEYSTORE_TOOL)};
     all.insert(all.end(), args.begin(), args.end());
     const ProcessResult r = himm::Run("/bin/bash", all);
     ASSERT_EQ(r.exit_code, 0) << r.err;

@@ -307,7 +307,7 @@ TEST_F(TestbedTest, ASecuredRobotIsServedAcrossHosts) {
   ASSERT_TRUE(tb.ok()) << tb.up().err;
   dds_.max_bytes_per_second = 1'000'000;
   const std::string keystore = tmp_.file("keystore");
-  ASSERT_TRUE(sim::MakeFleetKeystore(std::string(HIMM_SOURCE_DIR) + "/deploy/himm-keystore",
+  ASSERT_TRUE(sim::MakeFleetKeystore(std::string(HIMM_KEYSTORE_TOOL),
                                      keystore, dds_.partition, 1)
                   .ok());
   wire::DdsOptions server_dds = dds_;

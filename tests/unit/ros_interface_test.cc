@@ -1,16 +1,21 @@
 // The ROS 2 interface package (ros/himm_msgs) must describe the same CDR as the IDL that
 // himmd is built from: the same structs, fields in the same order, the same types; for
-// actions also the structs rosidl generates around goal, result and feedback.
+// actions also the structs rosidl generates around goal, result and feedback. Its .srv
+// files are written from the IDL by ros/himm_msgs/srv_from_idl.cmake, which the tests run
+// as the package's build does; the comparison below is an implementation of its own.
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <regex>
 #include <sstream>
 #include <tuple>
+
+#include <unistd.h>
 
 #include "himm/wire/actions.h"
 #include "himm/wire/services.h"
@@ -81,16 +86,35 @@ Fields ParseRos(const std::string& text) {
   return fields;
 }
 
+// The .srv files the ROS 2 package's build writes, written the same way into a fresh folder.
+fs::path WriteServices() {
+  const fs::path out = fs::temp_directory_path() / ("himm-srv-" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  const std::string command = std::string("\"") + HIMM_CMAKE_COMMAND +
+                              "\" -DIDL_DIR=" + HIMM_SOURCE_DIR +
+                              "/idl/himm_msgs -DOUT_DIR=" + out.string() + " -P " +
+                              HIMM_SOURCE_DIR + "/ros/himm_msgs/srv_from_idl.cmake";
+  EXPECT_EQ(std::system(command.c_str()), 0) << command;
+  return out;
+}
+
 class RosInterfaceTest : public ::testing::Test {
  protected:
+  static void SetUpTestSuite() { srv_ = new fs::path(WriteServices()); }
+  static void TearDownTestSuite() {
+    fs::remove_all(*srv_);
+    delete srv_;
+  }
   void SetUp() override {
     root_ = fs::path(HIMM_SOURCE_DIR);
     idl_ = ParseIdl(root_ / "idl/himm_msgs");  // idl/ros2 holds ROS 2's own packages
     ASSERT_FALSE(idl_.empty());
   }
+  static fs::path* srv_;
   fs::path root_;
   std::map<std::string, Fields> idl_;
 };
+fs::path* RosInterfaceTest::srv_ = nullptr;
 
 TEST_F(RosInterfaceTest, EveryMessageMatchesItsIdlStruct) {
   size_t seen = 0;
@@ -105,7 +129,7 @@ TEST_F(RosInterfaceTest, EveryMessageMatchesItsIdlStruct) {
 
 TEST_F(RosInterfaceTest, EveryServiceMatchesItsIdlRequestAndResponse) {
   size_t seen = 0;
-  for (const auto& entry : fs::directory_iterator(root_ / "ros/himm_msgs/srv")) {
+  for (const auto& entry : fs::directory_iterator(*srv_)) {
     const std::string name = entry.path().stem();
     const std::string text = Slurp(entry.path());
     const auto split = text.find("\n---\n");
@@ -172,19 +196,36 @@ TEST_F(RosInterfaceTest, EveryIdlStructHasARosCounterpart) {
     const auto under = name.rfind('_');
     const bool service_part = under != std::string::npos && (name.substr(under) == "_Request" ||
                                                              name.substr(under) == "_Response");
-    const fs::path file = service_part
-                              ? root_ / "ros/himm_msgs/srv" / (name.substr(0, under) + ".srv")
-                              : root_ / "ros/himm_msgs/msg" / (name + ".msg");
+    const fs::path file = service_part ? *srv_ / (name.substr(0, under) + ".srv")
+                                       : root_ / "ros/himm_msgs/msg" / (name + ".msg");
     EXPECT_TRUE(fs::exists(file)) << name << " has no " << file;
   }
 }
 
-// deploy/security/roles.txt, from which himm-keystore grants topics, names every service
-// once, with the roles of its row (wire::Role): admins alone for kAdmin, robots and admins
-// for the rest.
+// A bad field stops the writer with the struct's name instead of writing a wrong .srv.
+TEST_F(RosInterfaceTest, TheServiceWriterRefusesWhatItCannotRead) {
+  const fs::path idl = fs::temp_directory_path() / ("himm-bad-idl-" + std::to_string(::getpid()));
+  fs::create_directories(idl / "srv");
+  std::ofstream(idl / "srv/Bad.idl") << "module himm_msgs { module srv {\n"
+                                        "struct Bad_Request { string<8> name; };\n"
+                                        "struct Bad_Response { boolean ok; };\n"
+                                        "}; };\n";
+  const std::string command = std::string("\"") + HIMM_CMAKE_COMMAND +
+                              "\" -DIDL_DIR=" + idl.string() +
+                              " -DOUT_DIR=" + (idl / "out").string() + " -P " + HIMM_SOURCE_DIR +
+                              "/ros/himm_msgs/srv_from_idl.cmake 2>" + (idl / "err").string();
+  EXPECT_NE(std::system(command.c_str()), 0);
+  EXPECT_NE(Slurp(idl / "err").find("Bad_Request"), std::string::npos) << Slurp(idl / "err");
+  EXPECT_FALSE(fs::exists(idl / "out/Bad.srv"));
+  fs::remove_all(idl);
+}
+
+// The roles table himm-keystore grants topics from (written at build time by himm-roles)
+// names every service once, with the roles of its row (himm::Role): admins alone for
+// kAdmin, robots and admins for the rest.
 TEST(SecurityRolesTest, EveryServiceHasTheRolesOfItsRow) {
-  std::ifstream in(fs::path(HIMM_SOURCE_DIR) / "deploy/security/roles.txt");
-  ASSERT_TRUE(in) << "deploy/security/roles.txt is missing";
+  std::ifstream in(HIMM_ROLES_FILE);
+  ASSERT_TRUE(in) << HIMM_ROLES_FILE << " is missing";
   std::map<std::string, std::string> roles;
   for (std::string line; std::getline(in, line);) {
     if (line.empty() || line[0] == '#') continue;

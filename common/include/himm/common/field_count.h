@@ -10,9 +10,15 @@
 namespace himm {
 
 namespace internal {
+// Converts to any member type but Eigen's matrices. Were it convertible to one, an
+// std::optional of it would take it through its converting constructor, whose constexpr
+// body GCC instantiates, and Eigen's unconstrained constructor fails to compile there;
+// this way the optional takes it through the conversion below. (A member that is a matrix
+// itself is not counted: no list names a struct with one.)
 struct AnyMember {
   template <class T>
-  operator T() const;  // NOLINT(google-explicit-constructor): declared only, never called
+  requires(!requires { T::RowsAtCompileTime; }) operator T()
+      const;  // NOLINT(google-explicit-constructor): declared only, never called
 };
 }  // namespace internal
 

@@ -11,6 +11,7 @@
 
 #include "himm/common/labels.h"
 #include "himm/common/types.h"
+#include "himm/common/wire_fields.h"
 
 namespace himm {
 
@@ -612,5 +613,38 @@ struct MemoryEvent {
 
   bool operator==(const MemoryEvent&) const = default;
 };
+
+// The fields of the structs a service carries flat in its messages (himm/common/services.h),
+// each by the name its message member has.
+HIMM_WIRE_FIELDS(BeginResult, episode_id, duplicate)
+HIMM_WIRE_FIELDS(IngestResult, observation_id, duplicate)
+HIMM_WIRE_FIELDS(EndEpisodeQuery, episode_id, outcome, end_ns)
+HIMM_WIRE_FIELDS(ObservationQuery, episode_id, step, include_images, at_or_after)
+HIMM_WIRE_FIELDS(StoredObservation, observation_id, observation)
+HIMM_WIRE_FIELDS(EpisodeFilter, environment_id, robot_id, split, started_after_ns,
+                 started_before_ns, page_size, page_token)
+HIMM_WIRE_FIELDS(EpisodePage, episodes, next_page_token)
+HIMM_WIRE_FIELDS(BackupResult, path, bytes, episodes, observations, seconds, integrity)
+HIMM_WIRE_FIELDS(ServerInfo::Queue, name, depth, capacity)
+HIMM_WIRE_FIELDS(ServerInfo, version, uptime_s, episodes, open_episodes, observations,
+                 database_bytes, schema_version, queues, integrity)
+HIMM_WIRE_FIELDS(ObjectFilter, environment_id, label, state)
+HIMM_WIRE_FIELDS(ObjectList, assessed_ns, objects)
+HIMM_WIRE_FIELDS(ObjectQuery, object_id, include_png)
+HIMM_WIRE_FIELDS(ObjectHistory, assessed_ns, object, events, map_episode_id, png)
+HIMM_WIRE_FIELDS(GoalQuery, text, decomposition, environment_id, episode_ids, excluded_episode_id,
+                 k, space)
+HIMM_WIRE_FIELDS(GoalQueryResult, decomposition, space, evidence, stale)
+HIMM_WIRE_FIELDS(RecallQuery, environment_id, episode_id, rgb, global_embedding, pose, instruction,
+                 decomposition, k, evidence_k, render_map, replay_step, replay_sees_later)
+HIMM_WIRE_FIELDS(RecallResult, decomposition, candidates, selected_episode_id, evidence, explore,
+                 explore_reason, target, target_object, stale, map_png)
+HIMM_WIRE_FIELDS(PruneQuery, episode_id, frontiers, instruction, explore, recalled_episode_id,
+                 recalled_poses, target, render, replay_step, replay_sees_later)
+HIMM_WIRE_FIELDS(PruneResult, kept, pruned, reason, goal, current_png, recalled_png)
+HIMM_WIRE_FIELDS(ExtractionResult, record, already_extracted, added, merged)
+HIMM_WIRE_FIELDS(RuleQuery, question, question_embedding, k, category, inspect_only)
+HIMM_WIRE_FIELDS(RuleFilter, category, key)
+HIMM_WIRE_FIELDS(ImportResult, added, merged)
 
 }  // namespace himm

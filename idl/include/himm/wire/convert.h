@@ -20,6 +20,9 @@ namespace himm::wire {
 void ToWire(const Status& in, himm_msgs::msg::ReplyStatus* out);
 Status FromWire(const himm_msgs::msg::ReplyStatus& in);
 
+void ToWire(const Eigen::Vector3d& in, himm_msgs::msg::Point* out);
+Eigen::Vector3d FromWire(const himm_msgs::msg::Point& in);
+
 void ToWire(const Pose& in, himm_msgs::msg::Pose* out);
 Pose FromWire(const himm_msgs::msg::Pose& in);
 

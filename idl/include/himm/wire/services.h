@@ -1,14 +1,13 @@
 #pragma once
 
-// The himm services, each declared once: its ROS 2 service name, its request and response
-// types with their Fast DDS type supports, whether its requests carry bulk data (images,
-// rule sets) and so get the larger request size limit, the domain types it carries (Query
-// in, Reply out) and its codec, the four conversions between them (src/codecs.cc).
+// The wire side of the himm services (himm/common/services.h, one row each): each row's
+// request and response types with their Fast DDS type supports, and its codec, the four
+// conversions between the domain's Query and Reply and the messages (src/codecs.cc), made
+// from the row's In / Flat / Custom specs.
 //
-// The server (server/dds/dds_server.cc) serves a service from one line of its table and the
-// client (client/src/client.cc) calls it through one template; docs/architecture.md shows
-// how to add one. A wire field left 0 or empty means "the default", and the defaults are
-// the domain structs' (himm/common/service_types.h), nowhere else.
+// The server (server/dds/dds_server.cc) serves every row and the client (client/src/
+// client.cc) calls a service through one template; docs/architecture.md shows how to add
+// one.
 
 #include <cstdint>
 #include <string>
@@ -17,6 +16,7 @@
 #include <vector>
 
 #include "himm/common/service_types.h"
+#include "himm/common/services.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 #include "himm_msgs/srv/EpisodesPubSubTypes.h"
@@ -30,69 +30,53 @@
 
 namespace himm::wire {
 
-// Names for the domain types that are not structs of their own.
-using EpisodeId = std::string;
-using RuleId = std::string;
-using Text = std::string;
-using CheckIntegrity = bool;
-using Duplicate = bool;
-using Deleted = bool;
-using Count = uint32_t;
-using BackupPath = std::string;
-using Rules = std::vector<Rule>;
+using himm::BackupPath;
+using himm::CheckIntegrity;
+using himm::Count;
+using himm::Deleted;
+using himm::Duplicate;
+using himm::EpisodeId;
+using himm::Role;
+using himm::RuleId;
+using himm::Rules;
+using himm::Text;
 
-// Who may call a service when DDS Security is on (docs/security.md). deploy/security/roles.txt,
-// from which himm-keystore grants the topics, is tested equal to the rows below.
-enum class Role : uint8_t {
-  kFleet,  // every identity of the fleet, robots and admins: the reads
-  kOwner,  // a robot for its own episodes, an admin for any: begin, end, ingest
-  kAdmin,  // admins only: what deletes, imports or copies the whole memory
+// Where a row's query or reply sits in its message (himm/common/services.h).
+template <class Member>
+struct InMember {  // in one member; `member(msg)` is it
+  Member member;
 };
+template <class Member>
+InMember(Member) -> InMember<Member>;
+struct FlatFields {};   // the message's members are the type's HIMM_WIRE_FIELDS
+struct CustomCodec {};  // written by hand in src/codecs.cc
 
-// Every service, one row each: name, ROS 2 name, bulk request, role, Query, Reply. The
-// service structs and AllServices are made from this list alone.
-#define HIMM_WIRE_SERVICES(X)                                                              \
-  X(BeginEpisode, "begin_episode", false, kOwner, Episode, BeginResult)                    \
-  X(EndEpisode, "end_episode", false, kOwner, EndEpisodeQuery, Duplicate)                  \
-  X(GetEpisode, "get_episode", false, kFleet, EpisodeId, Episode)                          \
-  X(ListEpisodes, "list_episodes", false, kFleet, EpisodeFilter, EpisodePage)              \
-  X(DeleteEpisode, "delete_episode", false, kAdmin, EpisodeId, Count)                      \
-  X(IngestObservation, "ingest_observation", true, kOwner, Observation, IngestResult)      \
-  X(GetObservation, "get_observation", false, kFleet, ObservationQuery, StoredObservation) \
-  X(ServerStatus, "server_status", false, kFleet, CheckIntegrity, ServerInfo)              \
-  X(GetMap, "get_map", false, kFleet, MapQuery, MapView)                                   \
-  X(Decompose, "decompose", false, kFleet, Text, Decomposition)                            \
-  X(QueryRegions, "query_regions", false, kFleet, GoalQuery, GoalQueryResult)              \
-  X(Recall, "recall", true, kFleet, RecallQuery, RecallResult)                             \
-  X(PruneFrontiers, "prune_frontiers", false, kFleet, PruneQuery, PruneResult)             \
-  X(ExtractRules, "extract_rules", false, kAdmin, EpisodeId, ExtractionResult)             \
-  X(QueryRules, "query_rules", false, kFleet, RuleQuery, RuleQueryResult)                  \
-  X(ListRules, "list_rules", false, kFleet, RuleFilter, Rules)                             \
-  X(GetRule, "get_rule", false, kFleet, RuleId, Rule)                                      \
-  X(DeleteRule, "delete_rule", false, kAdmin, RuleId, Deleted)                             \
-  X(ImportRules, "import_rules", true, kAdmin, Rules, ImportResult)                        \
-  X(BackupDatabase, "backup_database", false, kAdmin, BackupPath, BackupResult)            \
-  X(ListObjects, "list_objects", false, kFleet, ObjectFilter, ObjectList)                  \
-  X(GetObject, "get_object", false, kFleet, ObjectQuery, ObjectHistory)
+#define HIMM_WIRE_CODEC(spec) HIMM_WIRE_CODEC_##spec
+#define HIMM_WIRE_CODEC_In(field, Type)                     \
+  InMember {                                                \
+    [](auto& msg) -> decltype(auto) { return msg.field(); } \
+  }
+#define HIMM_WIRE_CODEC_Flat(Type) \
+  FlatFields {}
+#define HIMM_WIRE_CODEC_Custom(Type) \
+  CustomCodec {}
 
-#define HIMM_WIRE_SERVICE(Name, ros_name, bulk, role, QueryType, ReplyType) \
-  struct Name##Service {                                                    \
-    using Request = himm_msgs::srv::Name##_Request;                         \
-    using Response = himm_msgs::srv::Name##_Response;                       \
-    using RequestType = himm_msgs::srv::Name##_RequestPubSubType;           \
-    using ResponseType = himm_msgs::srv::Name##_ResponsePubSubType;         \
-    using Query = QueryType;                                                \
-    using Reply = ReplyType;                                                \
-    static constexpr std::string_view kName = ros_name;                     \
-    static constexpr bool kBulkRequest = bulk;                              \
-    static constexpr Role kRole = Role::role;                               \
-    /* Header and status are the edge's; these fill and read the rest. */   \
-    static void Encode(const Query& in, Request* out);                      \
-    static Result<Query> Decode(const Request& in);                         \
-    static void Encode(Reply in, Response* out);                            \
-    static Result<Reply> Decode(Response in);                               \
+#define HIMM_WIRE_SERVICE(Name, ros_name, bulk, role, query, reply)       \
+  struct Name##Service : service::Name {                                  \
+    using Tag = service::Name;                                            \
+    using Request = himm_msgs::srv::Name##_Request;                       \
+    using Response = himm_msgs::srv::Name##_Response;                     \
+    using RequestType = himm_msgs::srv::Name##_RequestPubSubType;         \
+    using ResponseType = himm_msgs::srv::Name##_ResponsePubSubType;       \
+    static constexpr auto kQueryCodec = HIMM_WIRE_CODEC(query);           \
+    static constexpr auto kReplyCodec = HIMM_WIRE_CODEC(reply);           \
+    /* Header and status are the edge's; these fill and read the rest. */ \
+    static void Encode(const Query& in, Request* out);                    \
+    static Result<Query> Decode(const Request& in);                       \
+    static void Encode(Reply in, Response* out);                          \
+    static Result<Reply> Decode(Response in);                             \
   };
-HIMM_WIRE_SERVICES(HIMM_WIRE_SERVICE)
+HIMM_SERVICES(HIMM_WIRE_SERVICE)
 #undef HIMM_WIRE_SERVICE
 
 namespace internal {
@@ -105,7 +89,7 @@ struct Tail {
 // Every service, in the rows' order, for code that handles them all alike (the server's
 // table, the client's requesters, checks, tests, fuzzers).
 #define HIMM_WIRE_SERVICE_TYPE(Name, ...) , Name##Service
-using AllServices = internal::Tail<void HIMM_WIRE_SERVICES(HIMM_WIRE_SERVICE_TYPE)>::type;
+using AllServices = internal::Tail<void HIMM_SERVICES(HIMM_WIRE_SERVICE_TYPE)>::type;
 #undef HIMM_WIRE_SERVICE_TYPE
 
 }  // namespace himm::wire

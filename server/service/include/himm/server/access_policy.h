@@ -14,6 +14,8 @@
 
 namespace himm::server {
 
+class WorkerPool;
+
 // The sender of a request, as the DDS edge proves it.
 struct Caller {
   enum class Kind {
@@ -28,6 +30,14 @@ struct Caller {
 
   // How messages and the audit log name it: "robot 'tb4-02'", "admin", ...
   std::string ToString() const;
+};
+
+// Who asked, for the handlers that log or authorise by it.
+struct CallContext {
+  const std::string& client_id;
+  uint64_t request_id = 0;
+  const Caller& caller;
+  const WorkerPool* edge_pool = nullptr;  // the queue the request waited in, if any
 };
 
 // The authenticated sender whose writer announced `partitions` under the base partition

@@ -13,6 +13,7 @@
 #include "himm/common/clock.h"
 #include "himm/common/health.h"
 #include "himm/common/mutex.h"
+#include "himm/common/services.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 #include "himm/common/validation.h"
@@ -110,6 +111,15 @@ class MemoryService {
   // fill. Set it before serving; an empty one tells no one.
   using EventSink = std::function<void(MemoryEvent)>;
   void SetEventSink(EventSink sink) { events_ = std::move(sink); }
+
+  // The service table: one handler per row of himm/common/services.h, as the DDS edge calls
+  // it after the row's access check. Each is defined beside its behaviour (most forward to
+  // the members above, in memory_service.cc).
+#define HIMM_SERVICE_HANDLER(Name, ...)                                                 \
+  Result<service::Name::Reply> Handle(service::Name, const service::Name::Query& query, \
+                                      const CallContext& call);
+  HIMM_SERVICES(HIMM_SERVICE_HANDLER)
+#undef HIMM_SERVICE_HANDLER
 
   const ValidationLimits& limits() const { return limits_; }
   // Who may write which episodes; the DDS edge asks it per request.

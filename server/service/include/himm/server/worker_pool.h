@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "himm/common/mutex.h"
+#include "himm/common/service_types.h"
 
 namespace himm::server {
 
@@ -40,5 +41,9 @@ class WorkerPool {
   bool draining_ HIMM_GUARDED_BY(mu_) = false;
   std::vector<std::thread> threads_;
 };
+
+// The pool as the "requests" queue that ServerStatus and /diagnostics report: the DDS
+// edge's requests waiting for a worker.
+ServerInfo::Queue RequestQueue(const WorkerPool& pool);
 
 }  // namespace himm::server
