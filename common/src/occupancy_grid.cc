@@ -138,35 +138,8 @@ cv::Mat OccupancyGrid::FrameHits(const Pose& pose, const Intrinsics& k, const cv
   return hits;
 }
 
-Status OccupancyGrid::Integrate(const Pose& pose, const Intrinsics& k, const cv::Mat& depth,
-                                bool update_frontiers) {
-  if (depth.type() != CV_32FC1 || depth.cols != static_cast<int>(k.width) ||
-      depth.rows != static_cast<int>(k.height)) {
-    return Status::InvalidArgument(
-        "depth must be float32 metres (kDepth32F, CV_32FC1) of the intrinsics' size");
-  }
-  if (!(k.fx > 0) || !(k.fy > 0)) return Status::InvalidArgument("focal lengths must be positive");
-  if (!pose.position.allFinite() || !pose.orientation.coeffs().allFinite() ||
-      !(pose.orientation.norm() > 0)) {
-    return Status::InvalidArgument("the camera pose is not finite");
-  }
-  const Eigen::Vector2d cam(pose.position.x(), pose.position.y());
-  // A reading of z-depth d lies up to d * |(x, y, 1)| from the camera, (x, y) the normalised
-  // image coordinates of the farthest corner: the grid must reach that far.
-  const double corner_x = std::max(k.cx, k.width - k.cx) / k.fx;
-  const double corner_y = std::max(k.cy, k.height - k.cy) / k.fy;
-  const double reach =
-      options_.max_depth * std::sqrt(1 + corner_x * corner_x + corner_y * corner_y) +
-      options_.cell_size;
-  HIMM_RETURN_IF_ERROR(
-      Cover(cam - Eigen::Vector2d(reach, reach), cam + Eigen::Vector2d(reach, reach)));
-
-  const cv::Point cam_cell = CellOf(cam);
-  const int half = static_cast<int>(std::ceil(reach / options_.cell_size));
-  const cv::Rect window =
-      cv::Rect(cam_cell.x - half, cam_cell.y - half, 2 * half + 1, 2 * half + 1) &
-      cv::Rect(0, 0, cells_.cols, cells_.rows);
-  const cv::Mat hits = FrameHits(pose, k, depth, window);
+void OccupancyGrid::TraceRays(const cv::Mat& hits, const cv::Rect& window,
+                              const cv::Point& cam_cell) {
   const double radius_cells2 = std::pow(options_.explored_radius / options_.cell_size, 2);
   auto explore = [&](const cv::Point& c) {
     const double dx = c.x - cam_cell.x, dy = c.y - cam_cell.y;
@@ -207,7 +180,9 @@ Status OccupancyGrid::Integrate(const Pose& pose, const Intrinsics& k, const cv:
     uint8_t& last = cells_.at<uint8_t>(end);
     if (hit == kFloor && last != Byte(CellState::kOccupied)) last = Byte(CellState::kFree);
   }
-  // The robot stands on free ground.
+}
+
+void OccupancyGrid::StandOnFreeGround(const cv::Point& cam_cell) {
   const int robot = static_cast<int>(std::ceil(kRobotRadius / options_.cell_size));
   for (int dy = -robot; dy <= robot; ++dy) {
     for (int dx = -robot; dx <= robot; ++dx) {
@@ -219,6 +194,38 @@ Status OccupancyGrid::Integrate(const Pose& pose, const Intrinsics& k, const cv:
       explored_.at<uint8_t>(c) = 1;
     }
   }
+}
+
+Status OccupancyGrid::Integrate(const Pose& pose, const Intrinsics& k, const cv::Mat& depth,
+                                bool update_frontiers) {
+  if (depth.type() != CV_32FC1 || depth.cols != static_cast<int>(k.width) ||
+      depth.rows != static_cast<int>(k.height)) {
+    return Status::InvalidArgument(
+        "depth must be float32 metres (kDepth32F, CV_32FC1) of the intrinsics' size");
+  }
+  if (!(k.fx > 0) || !(k.fy > 0)) return Status::InvalidArgument("focal lengths must be positive");
+  if (!pose.position.allFinite() || !pose.orientation.coeffs().allFinite() ||
+      !(pose.orientation.norm() > 0)) {
+    return Status::InvalidArgument("the camera pose is not finite");
+  }
+  const Eigen::Vector2d cam(pose.position.x(), pose.position.y());
+  // A reading of z-depth d lies up to d * |(x, y, 1)| from the camera, (x, y) the normalised
+  // image coordinates of the farthest corner: the grid must reach that far.
+  const double corner_x = std::max(k.cx, k.width - k.cx) / k.fx;
+  const double corner_y = std::max(k.cy, k.height - k.cy) / k.fy;
+  const double reach =
+      options_.max_depth * std::sqrt(1 + corner_x * corner_x + corner_y * corner_y) +
+      options_.cell_size;
+  HIMM_RETURN_IF_ERROR(
+      Cover(cam - Eigen::Vector2d(reach, reach), cam + Eigen::Vector2d(reach, reach)));
+
+  const cv::Point cam_cell = CellOf(cam);
+  const int half = static_cast<int>(std::ceil(reach / options_.cell_size));
+  const cv::Rect window =
+      cv::Rect(cam_cell.x - half, cam_cell.y - half, 2 * half + 1, 2 * half + 1) &
+      cv::Rect(0, 0, cells_.cols, cells_.rows);
+  TraceRays(FrameHits(pose, k, depth, window), window, cam_cell);
+  StandOnFreeGround(cam_cell);
   trajectory_.push_back(pose);
   if (update_frontiers) UpdateFrontiers();
   return Status::Ok();

@@ -345,16 +345,11 @@ std::vector<ServerAnnouncement> ServerDirectory::InPartition(const std::string& 
   return out;
 }
 
-Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std::string& name,
-                                                  dds::DomainParticipantListener* listener,
-                                                  const ServerAnnouncement* announce) {
-  if (o.domain < 0 || o.domain > 232) {
-    return Status::InvalidArgument("DDS domain " + std::to_string(o.domain) + " is outside 0..232");
-  }
-  HIMM_RETURN_IF_ERROR(CheckLinkTuning(o));
-  RouteFastDdsLog();
-  dds::DomainParticipantQos qos;
-  qos.name(name);
+namespace {
+
+// The transports of `o` (UDP or TCP, shared memory beside UDP) and its link's flow
+// controller into `qos`.
+Status AddTransports(const DdsOptions& o, dds::DomainParticipantQos& qos) {
   qos.transport().use_builtin_transports = false;
   const bool tcp = o.transport == "tcp";
   if (!tcp && o.transport != "udp") {
@@ -395,38 +390,62 @@ Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std
   }
   qos.transport().send_socket_buffer_size = o.socket_buffer_bytes;
   qos.transport().listen_socket_buffer_size = o.socket_buffer_bytes;
+  return Status::Ok();
+}
+
+// DDS Security by `sec` into `qos`, when enabled: whether it is on. Under the Permissive
+// strategy, security files that cannot be used leave it off with a warning.
+Result<bool> AddSecurityOptions(const SecurityOptions& sec, dds::DomainParticipantQos& qos) {
+  if (!sec.enable) return false;
+  if (sec.strategy != "Enforce" && sec.strategy != "Permissive") {
+    return Status::InvalidArgument("security strategy '" + sec.strategy +
+                                   "' is neither Enforce nor Permissive");
+  }
+  Status st = AddSecurity(sec, qos);
+  if (st.ok()) {
+    StderrLog::secured_ = true;
+    return true;
+  }
+  if (sec.strategy == "Enforce") return st;
+  qos.properties().properties().clear();
+  spdlog::warn("event=security_off strategy=Permissive reason=\"{}\"", st.message());
+  return false;
+}
+
+// The server's announcement as propagated participant properties.
+void AddAnnouncement(const ServerAnnouncement& announce, dds::DomainParticipantQos& qos) {
+  auto& props = qos.properties().properties();
+  for (const auto& [key, value] : {std::pair{kAnnounceHost, announce.host},
+                                   {kAnnouncePid, std::to_string(announce.pid)},
+                                   {kAnnounceDatabase, announce.database},
+                                   {kAnnouncePartition, announce.partition},
+                                   {kAnnounceStarted, std::to_string(announce.started_ns)}}) {
+    props.emplace_back(key, value, /*propagate=*/true);
+  }
+}
+
+}  // namespace
+
+Result<dds::DomainParticipant*> CreateParticipant(const DdsOptions& o, const std::string& name,
+                                                  dds::DomainParticipantListener* listener,
+                                                  const ServerAnnouncement* announce) {
+  if (o.domain < 0 || o.domain > 232) {
+    return Status::InvalidArgument("DDS domain " + std::to_string(o.domain) + " is outside 0..232");
+  }
+  HIMM_RETURN_IF_ERROR(CheckLinkTuning(o));
+  RouteFastDdsLog();
+  dds::DomainParticipantQos qos;
+  qos.name(name);
+  HIMM_RETURN_IF_ERROR(AddTransports(o, qos));
   for (const std::string& peer : o.initial_peers) {
-    HIMM_ASSIGN_OR_RETURN(eprosima::fastrtps::rtps::Locator_t loc, PeerLocator(peer, tcp));
+    HIMM_ASSIGN_OR_RETURN(eprosima::fastrtps::rtps::Locator_t loc,
+                          PeerLocator(peer, o.transport == "tcp"));
     qos.wire_protocol().builtin.initialPeersList.push_back(loc);
   }
   HIMM_RETURN_IF_ERROR(AddDiscoveryServers(o.discovery_servers, qos));
   const SecurityOptions& sec = o.security;
-  bool secure = false;
-  if (sec.enable) {
-    if (sec.strategy != "Enforce" && sec.strategy != "Permissive") {
-      return Status::InvalidArgument("security strategy '" + sec.strategy +
-                                     "' is neither Enforce nor Permissive");
-    }
-    if (Status st = AddSecurity(sec, qos); st.ok()) {
-      secure = true;
-      StderrLog::secured_ = true;
-    } else if (sec.strategy == "Enforce") {
-      return st;
-    } else {
-      qos.properties().properties().clear();
-      spdlog::warn("event=security_off strategy=Permissive reason=\"{}\"", st.message());
-    }
-  }
-  if (announce != nullptr) {
-    auto& props = qos.properties().properties();
-    for (const auto& [key, value] : {std::pair{kAnnounceHost, announce->host},
-                                     {kAnnouncePid, std::to_string(announce->pid)},
-                                     {kAnnounceDatabase, announce->database},
-                                     {kAnnouncePartition, announce->partition},
-                                     {kAnnounceStarted, std::to_string(announce->started_ns)}}) {
-      props.emplace_back(key, value, /*propagate=*/true);
-    }
-  }
+  HIMM_ASSIGN_OR_RETURN(const bool secure, AddSecurityOptions(sec, qos));
+  if (announce != nullptr) AddAnnouncement(*announce, qos);
   auto* participant = dds::DomainParticipantFactory::get_instance()->create_participant(
       o.domain, qos, listener, dds::StatusMask::none());
   if (participant == nullptr && secure) {

@@ -208,31 +208,32 @@ std::string RecallTruth(const House& house, const std::vector<std::vector<Object
   return "nothing";
 }
 
-Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const EpisodePlan& plan,
-                                              const agent::AgentOptions& options,
-                                              const std::string& png_dir) {
-  House house = HouseAt(plan.house_id, plan.house_seed, plan.episode, plan.move_probability);
-  // The objects as they stood at each earlier episode: what moved since the last, and what
-  // stood at a recalled goal before.
+namespace {
+
+// The objects as they stood at each earlier episode of the plan's house: what moved since
+// the last, and what stood at a recalled goal before.
+std::vector<std::vector<Object>> EarlierObjects(const EpisodePlan& plan) {
   std::vector<std::vector<Object>> earlier;
   for (int e = 0; e < plan.episode; ++e)
     earlier.push_back(HouseAt(plan.house_id, plan.house_seed, e, plan.move_probability).objects);
+  return earlier;
+}
+
+// The ids of the objects that moved since the last earlier episode.
+std::vector<std::string> MovedSince(const House& house,
+                                    const std::vector<std::vector<Object>>& earlier) {
   std::vector<std::string> moved;
-  if (!earlier.empty()) {
-    const std::vector<Object>& before = earlier.back();
-    for (size_t i = 0; i < house.objects.size(); ++i) {
-      if ((house.objects[i].min - before[i].min).norm() > 1e-9)
-        moved.push_back(house.objects[i].id);
-    }
+  if (earlier.empty()) return moved;
+  const std::vector<Object>& before = earlier.back();
+  for (size_t i = 0; i < house.objects.size(); ++i) {
+    if ((house.objects[i].min - before[i].min).norm() > 1e-9) moved.push_back(house.objects[i].id);
   }
-  std::mt19937_64 rng(SeedOf({plan.seed, 1}));
-  std::vector<SimTask> tasks;
-  if (plan.kind == TaskKind::kGoat) {
-    tasks = MakeGoatTasks(house, rng, plan.goat_subtasks);
-  } else {
-    tasks = {MakeEqaTask(house, rng)};
-  }
-  // A start from which the first target can be reached, not already beside it.
+  return moved;
+}
+
+// A start from which the first target can be reached, not already beside it.
+Eigen::Vector2d StartFor(const House& house, const std::vector<SimTask>& tasks,
+                         std::mt19937_64& rng) {
   Eigen::Vector2d start;
   for (int attempt = 0;; ++attempt) {
     start = RandomStart(house, rng);
@@ -241,6 +242,70 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
         Geodesic(house, TargetBoxes(house, tasks.front()), kSuccessDistance).DistanceFrom(start);
     if (std::isfinite(d) && (d > 2.0 || attempt > 50)) break;
   }
+  return start;
+}
+
+// The agent's task for subtask `i`, starting at `from`; training tasks carry their ground
+// truth (the answer and the shortest path).
+agent::Task TaskOf(const EpisodePlan& plan, const SimTask& t, size_t i, const Geodesic& geo,
+                   const Eigen::Vector2d& from) {
+  agent::Task task;
+  task.episode_id = EpisodeId(plan, static_cast<int>(i));
+  task.environment_id = plan.house_id;
+  task.robot_id = plan.robot_id;
+  task.kind = t.kind;
+  task.instruction = t.instruction;
+  task.category = t.category;
+  task.split = plan.split;
+  if (plan.split == Split::kTrain) {
+    task.ground_truth_answer = t.answer;
+    task.ground_truth_trajectory = geo.PathFrom(from);
+  }
+  return task;
+}
+
+// What one finished subtask did, and how the simulator judged it.
+SubtaskReport ReportOf(const EpisodePlan& plan, const agent::Task& task, size_t i, const SimTask& t,
+                       const agent::TaskResult& result, const TaskScore& score, const House& house,
+                       const std::vector<std::vector<Object>>& earlier) {
+  SubtaskReport r;
+  r.plan = plan;
+  r.episode_id = task.episode_id;
+  r.subtask = static_cast<int>(i);
+  r.task = t;
+  r.answer = result.answer;
+  r.stopped = result.stopped;
+  r.score = score;
+  r.steps = result.steps;
+  r.recalls = result.recalls;
+  r.prunes = result.prunes;
+  r.recall_goal = result.recall_goal;
+  r.recall_stale = result.recall_stale;
+  for (const Eigen::Vector2d& goal : result.recall_targets)
+    r.recall_truth.push_back(RecallTruth(house, earlier, t, goal));
+  r.recall_goals = result.recall_targets;
+  r.rules = static_cast<int>(result.rules.size());
+  r.rules_decided = result.rules_decided;
+  r.moved = MovedSince(house, earlier);
+  r.log = result.log;
+  return r;
+}
+
+}  // namespace
+
+Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const EpisodePlan& plan,
+                                              const agent::AgentOptions& options,
+                                              const std::string& png_dir) {
+  House house = HouseAt(plan.house_id, plan.house_seed, plan.episode, plan.move_probability);
+  const std::vector<std::vector<Object>> earlier = EarlierObjects(plan);
+  std::mt19937_64 rng(SeedOf({plan.seed, 1}));
+  std::vector<SimTask> tasks;
+  if (plan.kind == TaskKind::kGoat) {
+    tasks = MakeGoatTasks(house, rng, plan.goat_subtasks);
+  } else {
+    tasks = {MakeEqaTask(house, rng)};
+  }
+  const Eigen::Vector2d start = StartFor(house, tasks, rng);
   SimRobot robot(house, start, std::uniform_real_distribution<double>(-M_PI, M_PI)(rng),
                  SeedOf({plan.seed, 2}));
   robot.set_clock(plan.start_ns != 0 ? plan.start_ns : SystemClock().NowNs());
@@ -253,18 +318,7 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
     const Geodesic geo(house, TargetBoxes(house, t), kSuccessDistance);
     const Eigen::Vector2d from = robot.true_position();
     const double shortest = geo.DistanceFrom(from);
-    agent::Task task;
-    task.episode_id = EpisodeId(plan, static_cast<int>(i));
-    task.environment_id = plan.house_id;
-    task.robot_id = plan.robot_id;
-    task.kind = t.kind;
-    task.instruction = t.instruction;
-    task.category = t.category;
-    task.split = plan.split;
-    if (plan.split == Split::kTrain) {
-      task.ground_truth_answer = t.answer;
-      task.ground_truth_trajectory = geo.PathFrom(from);
-    }
+    agent::Task task = TaskOf(plan, t, i, geo, from);
     robot.reset_path_length();
     const size_t path_start = robot.true_trajectory().size() - 1;
     // The simulator knows where the target is: it judges the run, and that is the outcome
@@ -278,34 +332,14 @@ Result<std::vector<SubtaskReport>> RunEpisode(client::Client& client, const Epis
     auto result = agent.Run(task);
     if (!result.ok())
       return Status(result.status().code(), task.episode_id + ": " + result.status().message());
-    SubtaskReport r;
-    r.plan = plan;
-    r.episode_id = task.episode_id;
-    r.subtask = static_cast<int>(i);
-    r.task = t;
-    r.answer = result->answer;
-    r.stopped = result->stopped;
     if (!score) return Status::Internal(task.episode_id + ": the agent ended without its judge");
-    r.score = *score;
-    r.steps = result->steps;
-    r.recalls = result->recalls;
-    r.prunes = result->prunes;
-    r.recall_goal = result->recall_goal;
-    r.recall_stale = result->recall_stale;
-    for (const Eigen::Vector2d& goal : result->recall_targets)
-      r.recall_truth.push_back(RecallTruth(house, earlier, t, goal));
-    r.recall_goals = result->recall_targets;
-    r.rules = static_cast<int>(result->rules.size());
-    r.rules_decided = result->rules_decided;
-    r.moved = moved;
-    r.log = result->log;
+    out.push_back(ReportOf(plan, task, i, t, *result, *score, house, earlier));
     if (!png_dir.empty()) {
       const auto& traj = robot.true_trajectory();
       WriteTrajectoryPng(house, t, {traj.begin() + static_cast<long>(path_start), traj.end()},
                          png_dir + "/" + task.episode_id + ".png");
       WriteMapPng(*result->map, png_dir + "/" + task.episode_id + "-map.png");
     }
-    out.push_back(std::move(r));
   }
   return out;
 }

@@ -120,6 +120,103 @@ Intrinsics CameraIntrinsics(const CameraSpec& spec) {
   return PinholeIntrinsics(spec.width, spec.height, spec.hfov_deg);
 }
 
+namespace {
+
+// An object whose footprint the ray of one image column crosses before the wall, between
+// ranges s_in and s_out along the floor.
+struct Crossing {
+  int index;
+  double s_in, s_out;
+};
+
+enum class Surface { kWall, kFloor, kCeiling, kObjectSide, kObjectTop };
+
+// What the pixel of one image row sees along its column's ray.
+struct Sight {
+  double t;      // z-depth (m)
+  int hit = -1;  // the object seen, or -1
+  Surface surface = Surface::kWall;
+};
+
+// The nearest of wall, floor, ceiling and the crossed objects for the row of slope `yr`
+// (height z = cz - yr t), where the wall is at floor range `s_wall` and `norm` turns floor
+// ranges into z-depths; `z_wall` is the height at which the ray meets the wall.
+Sight NearestSurface(const House& house, const std::vector<Crossing>& crossings, double yr,
+                     double cz, double s_wall, double norm, double z_wall) {
+  Sight sight{s_wall / norm};
+  if (z_wall < 0) {
+    sight = {cz / yr, -1, Surface::kFloor};
+  } else if (z_wall > house.wall_height) {
+    sight = {(house.wall_height - cz) / -yr, -1, Surface::kCeiling};
+  }
+  for (const Crossing& c : crossings) {
+    const double height = house.objects[static_cast<size_t>(c.index)].max.z();
+    double lo = c.s_in / norm, hi = c.s_out / norm;
+    if (std::abs(yr) < 1e-9) {
+      if (cz > height) continue;
+    } else if (yr > 0) {
+      lo = std::max(lo, (cz - height) / yr);
+      hi = std::min(hi, cz / yr);
+    } else {
+      hi = std::min(hi, (height - cz) / -yr);
+    }
+    if (lo <= hi && lo < sight.t) {
+      sight = {lo, c.index, lo > c.s_in / norm + 1e-9 ? Surface::kObjectTop : Surface::kObjectSide};
+    }
+  }
+  return sight;
+}
+
+// The colour of what `sight` sees at floor point `p`: walls striped by their room, floors
+// tiled, object sides shaded by the way they face.
+cv::Vec3b SurfaceColour(const House& house, const Sight& sight, const Vector2d& p,
+                        const std::optional<int>& wall_room, const Vector2d& wall_point,
+                        double z_wall) {
+  cv::Vec3b colour;
+  switch (sight.surface) {
+    case Surface::kWall: {
+      const Room* r = wall_room ? &house.rooms[static_cast<size_t>(*wall_room)] : nullptr;
+      colour = r ? r->wall_bgr : cv::Vec3b(190, 190, 190);
+      const double period = r ? r->stripe_period : 0.5;
+      const double along = wall_point.x() + wall_point.y();
+      if (std::fmod(along + 100.0, period) < period / 2) colour = Scale(colour, 0.82);
+      if (z_wall < 0.9) colour = Scale(colour, 0.7);
+      break;
+    }
+    case Surface::kFloor: {
+      const auto room = house.RoomAt(p);
+      const Room* r = room ? &house.rooms[static_cast<size_t>(*room)] : nullptr;
+      colour = r ? r->floor_bgr : cv::Vec3b(120, 120, 120);
+      const double tile = r ? r->tile : 0.4;
+      const int checker = (static_cast<int>(std::floor(p.x() / tile)) +
+                           static_cast<int>(std::floor(p.y() / tile))) &
+                          1;
+      if (checker) colour = Scale(colour, 0.85);
+      break;
+    }
+    case Surface::kCeiling:
+      colour = cv::Vec3b(225, 225, 225);
+      break;
+    case Surface::kObjectSide:
+    case Surface::kObjectTop: {
+      const Object& o = house.objects[static_cast<size_t>(sight.hit)];
+      colour = ColourOf(o.colour);
+      if (sight.surface == Surface::kObjectTop) {
+        colour = Scale(colour, 1.15);
+      } else {
+        // Faces facing x look darker than faces facing y.
+        const bool x_face = std::min(std::abs(p.x() - o.min.x()), std::abs(p.x() - o.max.x())) <
+                            std::min(std::abs(p.y() - o.min.y()), std::abs(p.y() - o.max.y()));
+        colour = Scale(colour, x_face ? 0.78 : 0.95);
+      }
+      break;
+    }
+  }
+  return Scale(colour, std::max(0.7, 1.0 - 0.03 * sight.t));  // light falls off with range
+}
+
+}  // namespace
+
 RenderedView RenderView(const House& house, const Vector2d& xy, double yaw,
                         const CameraSpec& spec) {
   const Intrinsics k = CameraIntrinsics(spec);
@@ -127,12 +224,8 @@ RenderedView RenderView(const House& house, const Vector2d& xy, double yaw,
   RenderedView view{cv::Mat(h, w, CV_8UC3), cv::Mat::zeros(h, w, CV_32FC1),
                     cv::Mat(h, w, CV_16SC1, cv::Scalar(-1))};
   const Vector2d fwd(std::cos(yaw), std::sin(yaw)), right(std::sin(yaw), -std::cos(yaw));
-  const double cz = spec.mount_height, ceiling = house.wall_height;
-  struct Candidate {
-    int index;
-    double s_in, s_out;
-  };
-  std::vector<Candidate> candidates;
+  const double cz = spec.mount_height;
+  std::vector<Crossing> crossings;
   for (int u = 0; u < w; ++u) {
     const double xr = (u + 0.5 - k.cx) / k.fx;
     const Vector2d dh = fwd + xr * right;
@@ -141,89 +234,22 @@ RenderedView RenderView(const House& house, const Vector2d& xy, double yaw,
     const double s_wall = CastWall(house, xy, dir, 30.0);
     const Vector2d wall_point = xy + s_wall * dir;
     const auto wall_room = house.RoomAt(xy + std::max(0.0, s_wall - 0.03) * dir);
-    candidates.clear();
+    crossings.clear();
     for (size_t i = 0; i < house.objects.size(); ++i) {
       const Object& o = house.objects[i];
       double s_in = 0, s_out = 0;
       if (Slab2D(xy, dir, o.min.head<2>(), o.max.head<2>(), &s_in, &s_out) && s_in < s_wall) {
-        candidates.push_back({static_cast<int>(i), s_in, s_out});
+        crossings.push_back({static_cast<int>(i), s_in, s_out});
       }
     }
     for (int v = 0; v < h; ++v) {
-      const double yr = (v + 0.5 - k.cy) / k.fy;  // z-depth t: height z = cz - yr t
-      double t = s_wall / norm;
-      int hit = -1;
-      enum { kWall, kFloor, kCeiling, kObjectSide, kObjectTop } surface = kWall;
-      const double z_wall = cz - yr * t;
-      if (z_wall < 0) {
-        t = cz / yr;
-        surface = kFloor;
-      } else if (z_wall > ceiling) {
-        t = (ceiling - cz) / -yr;
-        surface = kCeiling;
-      }
-      for (const Candidate& c : candidates) {
-        const double height = house.objects[static_cast<size_t>(c.index)].max.z();
-        double lo = c.s_in / norm, hi = c.s_out / norm;
-        if (std::abs(yr) < 1e-9) {
-          if (cz > height) continue;
-        } else if (yr > 0) {
-          lo = std::max(lo, (cz - height) / yr);
-          hi = std::min(hi, cz / yr);
-        } else {
-          hi = std::min(hi, (height - cz) / -yr);
-        }
-        if (lo <= hi && lo < t) {
-          t = lo;
-          hit = c.index;
-          surface = lo > c.s_in / norm + 1e-9 ? kObjectTop : kObjectSide;
-        }
-      }
-      const Vector2d p = xy + t * dh;
-      cv::Vec3b colour;
-      switch (surface) {
-        case kWall: {
-          const Room* r = wall_room ? &house.rooms[static_cast<size_t>(*wall_room)] : nullptr;
-          colour = r ? r->wall_bgr : cv::Vec3b(190, 190, 190);
-          const double period = r ? r->stripe_period : 0.5;
-          const double along = wall_point.x() + wall_point.y();
-          if (std::fmod(along + 100.0, period) < period / 2) colour = Scale(colour, 0.82);
-          if (z_wall < 0.9) colour = Scale(colour, 0.7);
-          break;
-        }
-        case kFloor: {
-          const auto room = house.RoomAt(p);
-          const Room* r = room ? &house.rooms[static_cast<size_t>(*room)] : nullptr;
-          colour = r ? r->floor_bgr : cv::Vec3b(120, 120, 120);
-          const double tile = r ? r->tile : 0.4;
-          const int checker = (static_cast<int>(std::floor(p.x() / tile)) +
-                               static_cast<int>(std::floor(p.y() / tile))) &
-                              1;
-          if (checker) colour = Scale(colour, 0.85);
-          break;
-        }
-        case kCeiling:
-          colour = cv::Vec3b(225, 225, 225);
-          break;
-        case kObjectSide:
-        case kObjectTop: {
-          const Object& o = house.objects[static_cast<size_t>(hit)];
-          colour = ColourOf(o.colour);
-          if (surface == kObjectTop) {
-            colour = Scale(colour, 1.15);
-          } else {
-            // Faces facing x look darker than faces facing y.
-            const bool x_face = std::min(std::abs(p.x() - o.min.x()), std::abs(p.x() - o.max.x())) <
-                                std::min(std::abs(p.y() - o.min.y()), std::abs(p.y() - o.max.y()));
-            colour = Scale(colour, x_face ? 0.78 : 0.95);
-          }
-          break;
-        }
-      }
-      colour = Scale(colour, std::max(0.7, 1.0 - 0.03 * t));  // light falls off with range
-      view.bgr.at<cv::Vec3b>(v, u) = colour;
-      view.depth_m.at<float>(v, u) = t <= spec.max_range ? static_cast<float>(t) : 0.0f;
-      view.object_id.at<int16_t>(v, u) = static_cast<int16_t>(hit);
+      const double yr = (v + 0.5 - k.cy) / k.fy;
+      const double z_wall = cz - yr * (s_wall / norm);
+      const Sight sight = NearestSurface(house, crossings, yr, cz, s_wall, norm, z_wall);
+      const Vector2d p = xy + sight.t * dh;
+      view.bgr.at<cv::Vec3b>(v, u) = SurfaceColour(house, sight, p, wall_room, wall_point, z_wall);
+      view.depth_m.at<float>(v, u) = sight.t <= spec.max_range ? static_cast<float>(sight.t) : 0.0f;
+      view.object_id.at<int16_t>(v, u) = static_cast<int16_t>(sight.hit);
     }
   }
   return view;

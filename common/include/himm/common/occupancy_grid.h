@@ -101,6 +101,14 @@ class OccupancyGrid {
   Status Cover(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi);
   // What the frame's depth hit in each cell of `window` (a part of the grid that holds every
   // reading within max_depth): kFloor, kObstacle, kCeiling or kNoHit (occupancy_map.cc).
+  // Marks the frame's obstacle hits occupied and frees the cells along each ray from the
+  // camera cell up to its end or the first blocking cell (an obstacle hit or a cell next to
+  // one); `hits` covers `window` of the grid. Cells within options_.explored_radius that a
+  // ray passes are explored.
+  void TraceRays(const cv::Mat& hits, const cv::Rect& window, const cv::Point& cam_cell);
+  // The robot stands on free ground: unknown cells of its footprint become free, and all of
+  // them explored.
+  void StandOnFreeGround(const cv::Point& cam_cell);
   cv::Mat FrameHits(const Pose& pose, const Intrinsics& k, const cv::Mat& depth,
                     const cv::Rect& window) const;
 
