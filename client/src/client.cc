@@ -722,6 +722,10 @@ Result<ExtractionResult> Client::ExtractRules(const std::string& episode_id, Cal
   return impl_->Call<wire::ExtractRulesService>(episode_id, call);
 }
 
+Result<ExtractionRecord> Client::GetExtraction(const std::string& episode_id, CallOptions call) {
+  return impl_->Call<wire::GetExtractionService>(episode_id, call);
+}
+
 Result<RuleQueryResult> Client::QueryRules(const RuleQuery& query, CallOptions call) {
   return impl_->Call<wire::QueryRulesService>(query, call);
 }

@@ -565,6 +565,16 @@ Result<ExtractionResult> MemoryService::Handle(service::ExtractRules, const Epis
   return ExtractRules(query);
 }
 
+Result<ExtractionRecord> MemoryService::Handle(service::GetExtraction, const EpisodeId& query,
+                                               const CallContext&) {
+  HIMM_RETURN_IF_ERROR(ValidateId(query, "episode_id", limits_));
+  HIMM_ASSIGN_OR_RETURN(auto record, store_.rules().GetExtraction(query));
+  if (record) return *std::move(record);
+  HIMM_RETURN_IF_ERROR(store_.episodes().GetEpisode(query).status());  // NOT_FOUND: unknown
+  return Status::NotFound("the rules of episode '" + query +
+                          "' were not extracted (himmctl rules extract --episodes " + query + ")");
+}
+
 Result<RuleQueryResult> MemoryService::Handle(service::QueryRules, const RuleQuery& query,
                                               const CallContext&) {
   return QueryRules(query);

@@ -133,6 +133,24 @@ TEST_F(RulesTest, ExtractOverTrainingEpisodesThenQueryPersistedRulesKeyedToTheWo
   EXPECT_EQ(Parse(again)["skipped"], 1);
   EXPECT_EQ(Parse(again)["added"], 0) << "a second extract adds nothing";
 
+  // The record of an extraction is anyone's to read; an episode without one is NOT_FOUND.
+  auto record = client_->GetExtraction("train-dev-1");
+  ASSERT_TRUE(record.ok()) << record.status().ToString();
+  EXPECT_EQ(record->episode_id, "train-dev-1");
+  EXPECT_EQ(record->outcome, "in_range");
+  EXPECT_EQ(record->deviations, (std::vector<uint32_t>{2, 5, 8}));
+  EXPECT_EQ(record->rules_added, ep["added"].get<uint32_t>());
+  EXPECT_FALSE(record->pseudocode.empty());
+  auto first = client_->ExtractRules("train-dev-1");
+  ASSERT_TRUE(first.ok() && first->already_extracted);
+  EXPECT_EQ(*record, first->record);
+  EXPECT_EQ(client_->GetExtraction("no-such-episode").status().code(), Code::kNotFound);
+  auto none = client_->GetExtraction("live-1");
+  EXPECT_EQ(none.status().code(), Code::kNotFound);
+  EXPECT_NE(none.status().message().find("were not extracted"), std::string::npos)
+      << none.status().ToString();
+  EXPECT_EQ(client_->GetExtraction("bad\nid").status().code(), Code::kInvalidArgument);
+
   auto list = Ctl({"--json", "rules", "list"});
   ASSERT_EQ(list.exit_code, 0) << list.err;
   const json rules = Parse(list);

@@ -151,6 +151,9 @@ class Client {
 
   // Semantic memory: extract one episode's rules (idempotent), query, list, delete, import.
   Result<ExtractionResult> ExtractRules(const std::string& episode_id, CallOptions call = {});
+  // How one episode's rules were extracted (the record ExtractRules stored); NOT_FOUND when
+  // the episode is unknown or its rules were not extracted. Any identity may read it.
+  Result<ExtractionRecord> GetExtraction(const std::string& episode_id, CallOptions call = {});
   Result<RuleQueryResult> QueryRules(const RuleQuery& query, CallOptions call = {});
   Result<std::vector<Rule>> ListRules(const std::string& category = "", const std::string& key = "",
                                       CallOptions call = {});

@@ -76,6 +76,8 @@ using Rules = std::vector<Rule>;
   X(PruneFrontiers, "prune_frontiers", false, kFleet, Flat(PruneQuery), Flat(PruneResult))      \
   X(ExtractRules, "extract_rules", false, kAdmin, In(episode_id, EpisodeId),                    \
     Flat(ExtractionResult))                                                                     \
+  X(GetExtraction, "get_extraction", false, kFleet, In(episode_id, EpisodeId),                  \
+    In(record, ExtractionRecord))                                                               \
   X(QueryRules, "query_rules", false, kFleet, Flat(RuleQuery), Custom(RuleQueryResult))         \
   X(ListRules, "list_rules", false, kFleet, Flat(RuleFilter), In(rules, Rules))                 \
   X(GetRule, "get_rule", false, kFleet, In(rule_id, RuleId), In(rule, Rule))                    \
