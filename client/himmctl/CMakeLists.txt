@@ -19,6 +19,7 @@ add_executable(himmctl
   rules_delete_command.cc
   rules_export_command.cc
   rules_extract_command.cc
+  rules_extraction_command.cc
   rules_import_command.cc
   rules_list_command.cc
   rules_query_command.cc

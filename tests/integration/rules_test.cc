@@ -150,6 +150,11 @@ TEST_F(RulesTest, ExtractOverTrainingEpisodesThenQueryPersistedRulesKeyedToTheWo
   EXPECT_NE(none.status().message().find("were not extracted"), std::string::npos)
       << none.status().ToString();
   EXPECT_EQ(client_->GetExtraction("bad\nid").status().code(), Code::kInvalidArgument);
+  auto shown_record = Ctl({"--json", "rules", "extraction", "train-dev-1"});
+  ASSERT_EQ(shown_record.exit_code, 0) << shown_record.err;
+  EXPECT_EQ(Parse(shown_record)["deviations"], json::array({2, 5, 8}));
+  EXPECT_EQ(Parse(shown_record)["pseudocode"], record->pseudocode);
+  EXPECT_EQ(Ctl({"rules", "extraction", "live-1"}).exit_code, 4) << "not extracted: not found";
 
   auto list = Ctl({"--json", "rules", "list"});
   ASSERT_EQ(list.exit_code, 0) << list.err;
