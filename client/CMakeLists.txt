@@ -9,6 +9,7 @@ target_link_libraries(himm_client PUBLIC himm_wire himm_common PRIVATE Threads::
 set_target_properties(himm_client PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(himm::client ALIAS himm_client)
 
+add_subdirectory(bridge)
 add_subdirectory(himmctl)
 add_subdirectory(agent)
 add_subdirectory(sdk)

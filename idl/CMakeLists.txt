@@ -1,8 +1,14 @@
 # In dependency order (the CDR schema resolves a type where it is declared). ros2/ holds
-# ROS 2's own interfaces himm uses: builtin_interfaces, diagnostic_msgs, action_msgs.
+# ROS 2's own interfaces himm uses: builtin_interfaces, std_msgs, diagnostic_msgs,
+# geometry_msgs, sensor_msgs, tf2_msgs, nav_msgs, action_msgs.
 set(HIMM_IDL_FILES
     ros2/builtin_interfaces.idl
+    ros2/std_msgs.idl
     ros2/diagnostic_msgs.idl
+    ros2/geometry_msgs.idl
+    ros2/sensor_msgs.idl
+    ros2/tf2_msgs.idl
+    ros2/nav_msgs.idl
     ros2/action_msgs.idl
     himm_msgs/msg/Types.idl
     himm_msgs/msg/Events.idl

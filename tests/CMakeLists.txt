@@ -62,6 +62,9 @@ himm_unit_test_binary(wire
 target_compile_definitions(himm_wire_tests PRIVATE HIMM_ROLES_FILE="${HIMM_ROLES_FILE}"
   HIMM_CMAKE_COMMAND="${CMAKE_COMMAND}")
 add_dependencies(himm_wire_tests himm_roles)
+himm_unit_test_binary(bridge
+  SOURCES unit/ros_messages_test.cc unit/transform_buffer_test.cc
+  LIBS himm_bridge himm_cdr_samples opencv_imgcodecs)
 himm_unit_test_binary(storage
   SOURCES unit/fault_injection_test.cc tools/fault_vfs.cc
   LIBS himm_store SQLite::SQLite3
@@ -185,6 +188,14 @@ foreach(pair storage:himm_store vecmath:himm_vecmath index:himm_index embedders:
                    "-DHEADERS=${headers}" -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_headers.cmake)
   set_tests_properties(PublicHeaders.server_${folder} PROPERTIES LABELS headers)
 endforeach()
+
+# The ROS 2 bridge's headers, with its library's include directories alone.
+file(GLOB bridge_headers CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/client/bridge/include/himm/bridge/*.h)
+add_test(NAME PublicHeaders.bridge
+         COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER}
+                 "-DINCLUDES=$<TARGET_PROPERTY:himm_bridge,INTERFACE_INCLUDE_DIRECTORIES>"
+                 "-DHEADERS=${bridge_headers}" -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_headers.cmake)
+set_tests_properties(PublicHeaders.bridge PROPERTIES LABELS headers)
 
 # Exactly the headers the SDK installs: each alone, all of them closed (no himm header
 # outside the set), and every one strict: no OpenCV, Fast DDS, JSON, YAML or logging library.

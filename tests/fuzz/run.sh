@@ -10,7 +10,8 @@ cd "$(dirname "$0")/../.."
 build=${HIMM_FUZZ_BUILD:-build-fuzz}
 seconds=${1:-60}
 runs=${2:--1}
-targets=(fuzz_requests fuzz_images fuzz_episode_json fuzz_config fuzz_model_replies)
+targets=(fuzz_requests fuzz_images fuzz_episode_json fuzz_config fuzz_model_replies
+         fuzz_ros_messages)
 failed=0
 for t in "${targets[@]}"; do
   work=$(mktemp -d)

@@ -1,6 +1,7 @@
-// himm-fuzz-seeds DIR: writes the seed corpus of fuzz_requests, three well-formed random
-// samples of each request, reply and action sample type (first byte: the type's index, as the
-// target reads it), so that fuzzing starts from inputs that reach every field; and requests
+// himm-fuzz-seeds DIR [ROS_DIR]: writes the seed corpus of fuzz_requests (and, given ROS_DIR,
+// of fuzz_ros_messages): three well-formed random samples of each request, reply and action
+// sample type (first byte: the type's index, as the target reads it), so that fuzzing starts
+// from inputs that reach every field; and requests
 // himmd accepts, which reach the target's read-back check: an episode, observations of it
 // spanning 70 m (its map rendered at 32 pixels a cell was 28,672 x 30,720), rules, and the
 // same with text that is not UTF-8 (ff fe in an instruction, in a rule), which poisoned reads.
@@ -14,6 +15,9 @@
 #include "cdr_samples.h"
 #include "himm/wire/actions.h"
 #include "himm/wire/services.h"
+#include "ros2/nav_msgsPubSubTypes.h"
+#include "ros2/sensor_msgsPubSubTypes.h"
+#include "ros2/tf2_msgsPubSubTypes.h"
 
 namespace {
 
@@ -82,11 +86,73 @@ void WriteAcceptedSeeds(const std::filesystem::path& dir) {
 
 }  // namespace
 
+// The seeds of fuzz_ros_messages (first byte: the decoder, as the target reads it): three
+// well-formed random samples of each standard type, and one sample of each that decodes.
+int WriteRosSeeds(const std::filesystem::path& dir) {
+  std::filesystem::create_directories(dir);
+  std::mt19937 rng(2);
+  const char* types[] = {"sensor_msgs::msg::Image", "sensor_msgs::msg::CompressedImage",
+                         "sensor_msgs::msg::CameraInfo", "tf2_msgs::msg::TFMessage",
+                         "nav_msgs::msg::Odometry"};
+  for (uint8_t pick = 0; pick < 5; ++pick) {
+    const auto* schema = himm::wire::FindCdrStruct(types[pick]);
+    if (schema == nullptr) return 1;
+    for (int k = 0; k < 3; ++k) {
+      auto bytes = himm::testing::RandomCdr(*schema, rng, true, static_cast<uint32_t>(k));
+      bytes.insert(bytes.begin(), pick);
+      WriteSeed(dir / ("random-" + std::to_string(pick) + "-" + std::to_string(k)), bytes);
+    }
+  }
+  auto seed = [&](const std::string& name, uint8_t pick, auto type, auto msg) {
+    auto bytes = himm::testing::EncodeSample(type, msg);
+    bytes.insert(bytes.begin(), pick);
+    WriteSeed(dir / name, bytes);
+  };
+  sensor_msgs::msg::Image image;
+  image.width(4);
+  image.height(2);
+  image.encoding("rgb8");
+  image.step(14);
+  image.data(std::vector<uint8_t>(28, 90));
+  seed("image-rgb8", 0, sensor_msgs::msg::ImagePubSubType(), image);
+  image.encoding("16UC1");
+  image.step(8);
+  image.data(std::vector<uint8_t>(16, 7));
+  seed("image-16uc1", 0, sensor_msgs::msg::ImagePubSubType(), image);
+  sensor_msgs::msg::CompressedImage compressed;
+  compressed.format("16UC1; compressedDepth png");
+  compressed.data(std::vector<uint8_t>(20, 0));
+  seed("compressed-depth", 1, sensor_msgs::msg::CompressedImagePubSubType(), compressed);
+  sensor_msgs::msg::CameraInfo info;
+  info.width(640);
+  info.height(480);
+  info.k({600, 0, 320, 0, 600, 240, 0, 0, 1});
+  seed("camera-info", 2, sensor_msgs::msg::CameraInfoPubSubType(), info);
+  tf2_msgs::msg::TFMessage tf;
+  geometry_msgs::msg::TransformStamped t;
+  t.header().frame_id("map");
+  t.header().stamp().sec(1800000000);
+  t.child_frame_id("base_link");
+  t.transform().rotation().w(1);
+  tf.transforms().push_back(t);
+  t.header().frame_id("base_link");
+  t.child_frame_id("camera");
+  tf.transforms().push_back(t);
+  seed("tf", 3, tf2_msgs::msg::TFMessagePubSubType(), tf);
+  nav_msgs::msg::Odometry odom;
+  odom.header().frame_id("odom");
+  odom.child_frame_id("base_link");
+  odom.pose().pose().orientation().w(1);
+  seed("odometry", 4, nav_msgs::msg::OdometryPubSubType(), odom);
+  return 0;
+}
+
 int main(int argc, char** argv) {
-  if (argc != 2) {
-    std::fprintf(stderr, "usage: himm-fuzz-seeds DIR\n");
+  if (argc != 2 && argc != 3) {
+    std::fprintf(stderr, "usage: himm-fuzz-seeds DIR [ROS_DIR]\n");
     return 2;
   }
+  if (argc == 3 && WriteRosSeeds(argv[2]) != 0) return 1;
   const std::filesystem::path dir = argv[1];
   std::filesystem::create_directories(dir);
   std::mt19937 rng(1);

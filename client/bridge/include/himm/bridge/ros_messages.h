@@ -1,0 +1,88 @@
+#pragma once
+
+// The standard ROS 2 messages a robot publishes, decoded from their serialized CDR (a DDS
+// sample's payload or a bag record, with its 4-byte encapsulation header) into what himm
+// stores: camera images as an Observation carries them, the camera's intrinsics, /tf's
+// transforms, odometry's pose.
+//
+// Every sample is checked against its type's layout (himm/wire/cdr_check.h) before anything
+// decodes it, so a hostile or broken sample is an INVALID_ARGUMENT naming the field and the
+// problem, never a crash or an allocation out of proportion to its size. The types are the
+// ROS 2 definitions (idl/ros2), under their DDS names ("sensor_msgs::msg::dds_::Image_").
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "himm/bridge/transform_buffer.h"
+#include "himm/common/status.h"
+#include "himm/common/types.h"
+
+namespace himm::bridge {
+
+// A standard message's std_msgs/Header.
+struct RosHeader {
+  int64_t stamp_ns = 0;  // builtin_interfaces/Time as UNIX ns
+  std::string frame_id;
+};
+
+// How raw pixels are stored: colour as JPEG (or PNG), depth as a 16-bit millimetre PNG (or
+// raw float32 metres). Images that come compressed keep their bytes where himm reads them.
+struct ImageOptions {
+  ImageEncoding colour = ImageEncoding::kJpeg;
+  ImageEncoding depth = ImageEncoding::kPng16Mm;
+  uint32_t max_side = 8192;  // larger images are refused
+};
+
+// One camera image as an Observation carries it.
+struct CameraImage {
+  RosHeader header;
+  bool depth = false;  // a depth image (metres) rather than a colour one
+  uint32_t width = 0;
+  uint32_t height = 0;
+  Image image;  // jpeg/png colour; png16_mm or f32_m depth
+};
+
+// sensor_msgs/CameraInfo, as far as himm uses it.
+struct CameraCalibration {
+  RosHeader header;
+  Intrinsics intrinsics;  // from K, at the image's size (binning and ROI applied)
+  std::string distortion_model;
+  std::vector<double> distortion;  // D
+};
+
+// nav_msgs/Odometry's pose: `child` in `header.frame_id` at the stamp.
+struct OdometryPose {
+  RosHeader header;
+  std::string child_frame_id;
+  Rigid pose;
+};
+
+// sensor_msgs/Image: rgb8, bgr8, rgba8, bgra8, mono8 colour; 16UC1 (millimetres) and
+// 32FC1 (metres; NaN and infinities are "no reading") depth; either byte order; rows padded
+// to `step`. An encoding outside these, a step shorter than a row or data shorter than the
+// rows are INVALID_ARGUMENT naming them.
+Result<CameraImage> DecodeImage(std::span<const uint8_t> cdr, const ImageOptions& options = {});
+
+// sensor_msgs/CompressedImage: "jpeg" or "png" colour (image_transport's "rgb8; jpeg
+// compressed bgr8" form too), whose bytes are kept as sent after their header is read; and
+// image_transport's compressedDepth ("16UC1; compressedDepth png", or "32FC1; ..." with its
+// inverse-depth quantisation), whose 12-byte configuration header is read and checked. RVL
+// compression is refused with the reason.
+Result<CameraImage> DecodeCompressedImage(std::span<const uint8_t> cdr,
+                                          const ImageOptions& options = {});
+
+// sensor_msgs/CameraInfo. INVALID_ARGUMENT for an uncalibrated camera (K all zero), a K that
+// is not a pinhole matrix, or a size of zero.
+Result<CameraCalibration> DecodeCameraInfo(std::span<const uint8_t> cdr);
+
+// tf2_msgs/TFMessage: its transforms, each parent (header.frame_id) to child. A transform
+// that is not finite is refused with its index and frames (TransformBuffer::Add checks the
+// rest).
+Result<std::vector<StampedTransform>> DecodeTfMessage(std::span<const uint8_t> cdr);
+
+// nav_msgs/Odometry.
+Result<OdometryPose> DecodeOdometry(std::span<const uint8_t> cdr);
+
+}  // namespace himm::bridge
