@@ -63,7 +63,7 @@ target_compile_definitions(himm_wire_tests PRIVATE HIMM_ROLES_FILE="${HIMM_ROLES
   HIMM_CMAKE_COMMAND="${CMAKE_COMMAND}")
 add_dependencies(himm_wire_tests himm_roles)
 himm_unit_test_binary(bridge
-  SOURCES unit/ros_messages_test.cc unit/transform_buffer_test.cc
+  SOURCES unit/keyframes_test.cc unit/ros_messages_test.cc unit/transform_buffer_test.cc
   LIBS himm_bridge himm_cdr_samples opencv_imgcodecs)
 himm_unit_test_binary(storage
   SOURCES unit/fault_injection_test.cc tools/fault_vfs.cc

@@ -19,6 +19,7 @@
 #include "ros2/tf2_msgsPubSubTypes.h"
 
 namespace himm::bridge {
+namespace ros_messages_test {
 namespace {
 
 template <class Type, class Msg>
@@ -364,4 +365,5 @@ TEST(RosMessagesTest, OdometryGivesTheChildsPoseInItsFrame) {
 }
 
 }  // namespace
+}  // namespace ros_messages_test
 }  // namespace himm::bridge

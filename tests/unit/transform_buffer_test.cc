@@ -9,6 +9,7 @@
 #include <limits>
 
 namespace himm::bridge {
+namespace transform_buffer_test {
 namespace {
 
 constexpr int64_t kSecond = 1'000'000'000;
@@ -172,4 +173,5 @@ TEST(TransformBufferBoundsTest, AFrameGivenAnotherParentStartsAnewHistory) {
 }
 
 }  // namespace
+}  // namespace transform_buffer_test
 }  // namespace himm::bridge

@@ -1,0 +1,154 @@
+#include "himm/bridge/keyframes.h"
+
+#include <cstdlib>
+#include <utility>
+
+namespace himm::bridge {
+
+std::string_view ToString(DropReason r) {
+  switch (r) {
+    case DropReason::kUnpaired:
+      return "unpaired";
+    case DropReason::kNoCameraInfo:
+      return "no_camera_info";
+    case DropReason::kSizeMismatch:
+      return "size_mismatch";
+    case DropReason::kUnregistered:
+      return "unregistered_depth";
+    case DropReason::kNoTransform:
+      return "no_transform";
+    case DropReason::kTooSoon:
+      return "too_soon";
+    case DropReason::kNotMoved:
+      return "not_moved";
+    case DropReason::kUndecodable:
+      return "undecodable";
+    case DropReason::kCount:
+      break;
+  }
+  return "unknown";
+}
+
+std::optional<FramePair> FramePairer::Add(CameraImage frame) {
+  auto& queue = frame.depth ? depth_ : colour_;
+  queue.push_back(std::move(frame));
+  while (queue.size() > options_.max_waiting) {
+    queue.pop_front();
+    ++unpaired_;
+  }
+  return Match();
+}
+
+// The oldest colour frame pairs with the nearest depth frame within the skew; a colour
+// frame that no depth frame can reach any more (the newest depth is past it by more than
+// the skew) is dropped, and so is a depth frame no colour frame can reach.
+std::optional<FramePair> FramePairer::Match() {
+  const int64_t skew = options_.max_skew_ns;
+  while (!colour_.empty() && !depth_.empty()) {
+    const int64_t c = colour_.front().header.stamp_ns;
+    size_t best = depth_.size();
+    int64_t best_gap = 0;
+    for (size_t i = 0; i < depth_.size(); ++i) {
+      const int64_t gap = std::llabs(depth_[i].header.stamp_ns - c);
+      if (gap <= skew && (best == depth_.size() || gap < best_gap)) {
+        best = i;
+        best_gap = gap;
+      }
+    }
+    if (best < depth_.size()) {
+      FramePair pair{std::move(colour_.front()), std::move(depth_[best])};
+      colour_.pop_front();
+      unpaired_ += best;  // the depth frames before it have no colour frame left
+      depth_.erase(depth_.begin(), depth_.begin() + static_cast<long>(best) + 1);
+      return pair;
+    }
+    if (depth_.back().header.stamp_ns > c + skew) {
+      colour_.pop_front();
+      ++unpaired_;
+      continue;
+    }
+    if (colour_.back().header.stamp_ns > depth_.front().header.stamp_ns + skew) {
+      depth_.pop_front();
+      ++unpaired_;
+      continue;
+    }
+    break;  // both may still get their partner
+  }
+  return std::nullopt;
+}
+
+std::optional<DropReason> KeyframeSelector::Consider(int64_t stamp_ns, const Pose& pose) {
+  if (last_) {
+    const auto& [last_ns, last_pose] = *last_;
+    const int64_t since = stamp_ns - last_ns;
+    if (since < options_.min_interval_ns) return DropReason::kTooSoon;
+    const double moved = (pose.position - last_pose.position).norm();
+    const double turned = pose.orientation.angularDistance(last_pose.orientation);
+    const bool enough = moved >= options_.min_translation_m || turned >= options_.min_rotation_rad;
+    const bool some =
+        moved >= options_.still_translation_m || turned >= options_.still_rotation_rad;
+    if (!enough && !(since >= options_.max_interval_ns && some)) return DropReason::kNotMoved;
+  }
+  last_ = {stamp_ns, pose};
+  return std::nullopt;
+}
+
+ObservationPipeline::ObservationPipeline(const TransformBuffer& tf, CameraTopics topics,
+                                         KeyframeOptions options)
+    : tf_(tf), topics_(std::move(topics)), pairer_(options), selector_(options) {}
+
+void ObservationPipeline::Drop(DropReason r, std::string detail) {
+  ++dropped_[static_cast<size_t>(r)];
+  last_problem_ = std::string(ToString(r)) + (detail.empty() ? "" : ": " + detail);
+}
+
+std::optional<Observation> ObservationPipeline::Add(CameraImage frame) {
+  std::optional<FramePair> pair = pairer_.Add(std::move(frame));
+  // The pairer counts what it dropped; the pipeline keeps those counts with its own.
+  const uint64_t unpaired = pairer_.unpaired();
+  for (; unpaired_seen_ < unpaired; ++unpaired_seen_) Drop(DropReason::kUnpaired);
+  if (!pair) return std::nullopt;
+  return FromPair(std::move(*pair));
+}
+
+std::optional<Observation> ObservationPipeline::FromPair(FramePair pair) {
+  const CameraImage& c = pair.colour;
+  const CameraImage& d = pair.depth;
+  if (!calibration_) {
+    Drop(DropReason::kNoCameraInfo, "no camera_info received yet");
+    return std::nullopt;
+  }
+  const Intrinsics& k = calibration_->intrinsics;
+  if (c.width != k.width || c.height != k.height || d.width != c.width || d.height != c.height) {
+    Drop(DropReason::kSizeMismatch,
+         "colour " + std::to_string(c.width) + "x" + std::to_string(c.height) + ", depth " +
+             std::to_string(d.width) + "x" + std::to_string(d.height) + ", camera_info " +
+             std::to_string(k.width) + "x" + std::to_string(k.height));
+    return std::nullopt;
+  }
+  if (d.header.frame_id != c.header.frame_id) {
+    Drop(DropReason::kUnregistered,
+         "depth in '" + d.header.frame_id + "', colour in '" + c.header.frame_id + "'");
+    return std::nullopt;
+  }
+  auto pose = tf_.Lookup(topics_.map_frame, c.header.frame_id, c.header.stamp_ns);
+  if (!pose.ok()) {
+    Drop(DropReason::kNoTransform, pose.status().message());
+    return std::nullopt;
+  }
+  const Pose camera{pose->translation, pose->rotation};
+  if (auto why = selector_.Consider(c.header.stamp_ns, camera)) {
+    Drop(*why);
+    return std::nullopt;
+  }
+  Observation obs;
+  obs.stamp_ns = c.header.stamp_ns;
+  obs.pose = camera;
+  obs.intrinsics = k;
+  obs.rgb = std::move(pair.colour.image);
+  obs.depth = std::move(pair.depth.image);
+  ++observations_;
+  return obs;
+}
+
+}  // namespace himm::bridge
