@@ -63,8 +63,9 @@ target_compile_definitions(himm_wire_tests PRIVATE HIMM_ROLES_FILE="${HIMM_ROLES
   HIMM_CMAKE_COMMAND="${CMAKE_COMMAND}")
 add_dependencies(himm_wire_tests himm_roles)
 himm_unit_test_binary(bridge
-  SOURCES unit/keyframes_test.cc unit/ros_messages_test.cc unit/transform_buffer_test.cc
-  LIBS himm_bridge himm_cdr_samples opencv_imgcodecs)
+  SOURCES unit/bag_test.cc unit/keyframes_test.cc unit/ros_messages_test.cc
+          unit/transform_buffer_test.cc
+  LIBS himm_bridge himm_cdr_samples opencv_imgcodecs SQLite::SQLite3)
 himm_unit_test_binary(storage
   SOURCES unit/fault_injection_test.cc tools/fault_vfs.cc
   LIBS himm_store SQLite::SQLite3

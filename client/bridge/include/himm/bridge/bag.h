@@ -1,0 +1,56 @@
+#pragma once
+
+// Reading a rosbag2 recording: a bag directory (its metadata.yaml names the storage and the
+// files, read in order) or a single storage file. SQLite storage (.db3, every schema version
+// rosbag2 has written: the topics and messages tables are read by column name) is read with
+// SQLite, read-only; MCAP storage is not read yet (UNIMPLEMENTED, saying so).
+//
+// Every byte of a bag is untrusted: a message over the size bound, a message of a topic the
+// file does not declare, or a file that is no bag is an error naming the file, the topic and
+// the message, and nothing is read past it.
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "himm/common/status.h"
+
+namespace himm::bridge {
+
+struct BagTopic {
+  std::string name;                  // "/camera/color/image_raw"
+  std::string type;                  // "sensor_msgs/msg/Image"
+  std::string serialization_format;  // "cdr"
+  uint64_t message_count = 0;        // in the files read so far (all of them once at the end)
+};
+
+struct BagMessage {
+  size_t topic = 0;           // index into BagReader::topics()
+  int64_t stamp_ns = 0;       // the recording time rosbag2 gave it
+  std::vector<uint8_t> data;  // the serialized message, encapsulation header first
+};
+
+struct BagOptions {
+  size_t max_message_bytes = 64u << 20;  // larger messages are refused
+};
+
+class BagReader {
+ public:
+  virtual ~BagReader() = default;
+  // The topics of every file, in the order first seen.
+  virtual const std::vector<BagTopic>& topics() const = 0;
+  // The next message in recording order (each file's messages by timestamp, the files in
+  // the metadata's order): true and `*out` filled, false at the end, or why it cannot go on.
+  virtual Result<bool> Next(BagMessage* out) = 0;
+  // The files the bag consists of, in reading order.
+  virtual const std::vector<std::string>& files() const = 0;
+};
+
+// Opens a bag directory or a .db3 file. NOT_FOUND when there is nothing at `path`;
+// INVALID_ARGUMENT for a metadata.yaml or a file that is not a rosbag2 bag, with the reason;
+// UNIMPLEMENTED for MCAP storage.
+Result<std::unique_ptr<BagReader>> OpenBag(const std::string& path, const BagOptions& options = {});
+
+}  // namespace himm::bridge
