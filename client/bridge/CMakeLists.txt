@@ -1,6 +1,7 @@
 # himm_bridge: what a ROS 2 robot's standard topics and bags become in himm: the /tf buffer,
 # the standard messages' decoders, the keyframe pipeline (himm-recorder, himmctl import-bag).
-add_library(himm_bridge STATIC bag.cc keyframes.cc ros_messages.cc transform_buffer.cc)
+add_library(himm_bridge STATIC bag.cc bag_import.cc keyframes.cc ros_messages.cc
+  transform_buffer.cc)
 target_include_directories(himm_bridge PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(himm_bridge PUBLIC himm_common

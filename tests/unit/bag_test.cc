@@ -4,6 +4,8 @@
 
 #include "himm/bridge/bag.h"
 
+#include <opencv2/imgcodecs.hpp>
+
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
@@ -11,8 +13,10 @@
 #include <fstream>
 
 #include "cdr_samples.h"
+#include "himm/bridge/bag_import.h"
 #include "himm/bridge/ros_messages.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
+#include "ros2/tf2_msgsPubSubTypes.h"
 #include "test_util.h"
 
 namespace himm::bridge {
@@ -210,6 +214,152 @@ TEST_F(BagTest, BrokenBagsAreRefusedWithTheFileTopicAndMessage) {
   EXPECT_EQ(OpenBag(escape.string()).status().code(), Code::kNotFound);
   std::ofstream(escape / "metadata.yaml") << "just: [a, list\n";
   EXPECT_EQ(OpenBag(escape.string()).status().code(), Code::kInvalidArgument);
+}
+
+// A recording as a RealSense driver and a localisation stack make it: /tf_static for the
+// camera mount, /tf at 50 Hz from a base moving along x at 0.5 m/s, camera_info, JPEG colour
+// and aligned 16-bit depth at 10 Hz, over 2 s.
+class BagImportTest : public BagTest {
+ protected:
+  static constexpr int64_t kT0 = 1'800'000'000'000'000'000;
+  static constexpr int64_t kMs = 1'000'000;
+
+  static std_msgs::msg::Header Header(int64_t ns, const std::string& frame) {
+    std_msgs::msg::Header h;
+    h.stamp().sec(static_cast<int32_t>(ns / 1'000'000'000));
+    h.stamp().nanosec(static_cast<uint32_t>(ns % 1'000'000'000));
+    h.frame_id(frame);
+    return h;
+  }
+  static std::vector<uint8_t> Tf(int64_t ns, const std::string& parent, const std::string& child,
+                                 double x, double z, bool optical) {
+    tf2_msgs::msg::TFMessage m;
+    geometry_msgs::msg::TransformStamped t;
+    t.header(Header(ns, parent));
+    t.child_frame_id(child);
+    t.transform().translation().x(x);
+    t.transform().translation().z(z);
+    if (optical) {
+      t.transform().rotation().w(0.5);
+      t.transform().rotation().x(-0.5);
+      t.transform().rotation().y(0.5);
+      t.transform().rotation().z(-0.5);
+    } else {
+      t.transform().rotation().w(1);
+    }
+    m.transforms().push_back(t);
+    tf2_msgs::msg::TFMessagePubSubType type;
+    return himm::testing::EncodeSample(type, m);
+  }
+  std::string WriteRecording(const std::string& colour_topic = "/camera/color/image_raw") {
+    std::vector<Record> records;
+    records.push_back({5, kT0, Tf(kT0, "base_link", "camera_optical", 0.1, 1.0, true)});
+    for (int i = 0; i <= 100; ++i) {
+      const int64_t t = kT0 + i * 20 * kMs;
+      records.push_back({4, t, Tf(t, "map", "base_link", 0.5 * i * 0.02, 0, false)});
+    }
+    sensor_msgs::msg::CameraInfo info;
+    info.header(Header(kT0, "camera_optical"));
+    info.width(64);
+    info.height(48);
+    info.k({50, 0, 32, 0, 50, 24, 0, 0, 1});
+    sensor_msgs::msg::CameraInfoPubSubType info_type;
+    records.push_back({3, kT0, himm::testing::EncodeSample(info_type, info)});
+    std::vector<uint8_t> jpeg;
+    cv::imencode(".jpg", cv::Mat(48, 64, CV_8UC3, cv::Scalar(40, 90, 200)), jpeg);
+    for (int i = 0; i < 20; ++i) {
+      const int64_t t = kT0 + i * 100 * kMs + 5 * kMs;
+      sensor_msgs::msg::CompressedImage colour;
+      colour.header(Header(t, "camera_optical"));
+      colour.format("jpeg");
+      colour.data(jpeg);
+      sensor_msgs::msg::CompressedImagePubSubType colour_type;
+      records.push_back({1, t + kMs, himm::testing::EncodeSample(colour_type, colour)});
+      sensor_msgs::msg::Image depth;
+      depth.header(Header(t, "camera_optical"));
+      depth.width(64);
+      depth.height(48);
+      depth.encoding("16UC1");
+      depth.step(128);
+      depth.data(std::vector<uint8_t>(128 * 48, 0x08));
+      sensor_msgs::msg::ImagePubSubType depth_type;
+      records.push_back({2, t + 2 * kMs, himm::testing::EncodeSample(depth_type, depth)});
+    }
+    const std::string file = tmp_.file("recording.db3");
+    WriteDb3(file,
+             {{1, colour_topic, "sensor_msgs/msg/CompressedImage"},
+              {2, "/camera/aligned_depth_to_color/image_raw", "sensor_msgs/msg/Image"},
+              {3, "/camera/color/camera_info", "sensor_msgs/msg/CameraInfo"},
+              {4, "/tf", "tf2_msgs/msg/TFMessage"},
+              {5, "/tf_static", "tf2_msgs/msg/TFMessage"}},
+             records);
+    return file;
+  }
+};
+
+TEST_F(BagImportTest, ARecordingBecomesKeyframesPosedByItsTransforms) {
+  const std::string bag = WriteRecording();
+  std::vector<Observation> stored;
+  uint64_t last_done = 0, total = 0;
+  auto report = ImportBag(
+      bag, {},
+      [&](Observation o) {
+        stored.push_back(std::move(o));
+        return Status::Ok();
+      },
+      [&](uint64_t done, uint64_t all) {
+        last_done = done;
+        total = all;
+      });
+  ASSERT_TRUE(report.ok()) << report.status().ToString();
+  EXPECT_EQ(report->frames, 40u);
+  EXPECT_EQ(last_done, 40u);
+  EXPECT_EQ(total, 40u);
+  EXPECT_EQ(report->transforms, 102u);
+  // 1 m in 2 s with a keyframe every 0.25 m: one at the start and about every 0.5 s.
+  ASSERT_GE(stored.size(), 4u);
+  ASSERT_LE(stored.size(), 5u);
+  EXPECT_EQ(report->observations, stored.size());
+  for (const Observation& o : stored) {
+    const double x = 0.5 * static_cast<double>(o.stamp_ns - kT0) * 1e-9 + 0.1;
+    EXPECT_NEAR(o.pose.position.x(), x, 1e-6);
+    EXPECT_NEAR(o.pose.position.z(), 1.0, 1e-6);
+    EXPECT_EQ(o.intrinsics, (Intrinsics{64, 48, 50, 50, 32, 24}));
+    EXPECT_EQ(o.rgb.encoding, ImageEncoding::kJpeg);
+    EXPECT_EQ(o.depth.encoding, ImageEncoding::kPng16Mm);
+  }
+  const auto kept = report->dropped[static_cast<size_t>(DropReason::kTooSoon)] +
+                    report->dropped[static_cast<size_t>(DropReason::kNotMoved)];
+  EXPECT_EQ(kept + stored.size(), 20u) << "every pair is an observation or was not a keyframe";
+
+  // A dry run stores nothing and counts the same.
+  size_t counted = 0;
+  auto dry = ImportBag(bag, {}, [&](Observation) {
+    ++counted;
+    return Status::Ok();
+  });
+  ASSERT_TRUE(dry.ok());
+  EXPECT_EQ(counted, stored.size());
+  // An error while storing stops the import with it.
+  auto stopped = ImportBag(bag, {}, [](Observation) { return Status::Unavailable("himmd away"); });
+  EXPECT_EQ(stopped.status().code(), Code::kUnavailable);
+}
+
+TEST_F(BagImportTest, AMissingOrMistypedTopicListsWhatTheBagHas) {
+  const std::string bag = WriteRecording("/camera/rgb");
+  auto missing = ImportBag(bag, {}, [](Observation) { return Status::Ok(); });
+  EXPECT_EQ(missing.status().code(), Code::kFailedPrecondition);
+  EXPECT_NE(missing.status().message().find("no topic /camera/color/image_raw"), std::string::npos);
+  EXPECT_NE(missing.status().message().find("/camera/rgb (sensor_msgs/msg/CompressedImage)"),
+            std::string::npos)
+      << missing.status().message();
+  BagImportOptions wrong;
+  wrong.topics.colour = "/camera/rgb";
+  wrong.topics.camera_info = "/tf";
+  auto mistyped = ImportBag(bag, wrong, [](Observation) { return Status::Ok(); });
+  EXPECT_NE(mistyped.status().message().find("topic /tf is tf2_msgs/msg/TFMessage"),
+            std::string::npos)
+      << mistyped.status().message();
 }
 
 }  // namespace
