@@ -25,8 +25,13 @@ target_link_libraries(himm-steady-robot PRIVATE himm_client himm_common CLI11::C
 add_library(himm_test_util STATIC unit/test_util.cc)
 # Well-formed random samples of every wire type, and the type supports to decode them.
 add_library(himm_cdr_samples STATIC tools/cdr_samples.cc)
+# rosbag2 recordings written by the tests (tools/bag_fixtures.h).
+add_library(himm_bag_fixtures STATIC tools/bag_fixtures.cc)
+target_include_directories(himm_bag_fixtures PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_include_directories(himm_cdr_samples PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_link_libraries(himm_cdr_samples PUBLIC himm_wire)
+target_link_libraries(himm_bag_fixtures PUBLIC himm_cdr_samples GTest::gtest
+  PRIVATE SQLite::SQLite3 opencv_imgcodecs)
 add_executable(himm-fuzz-seeds tools/fuzz_seeds.cc)
 target_link_libraries(himm-fuzz-seeds PRIVATE himm_cdr_samples himm_test_util himm_wire)
 # A local OpenAI chat-completions server for the remote reasoner's tests.
@@ -65,7 +70,7 @@ add_dependencies(himm_wire_tests himm_roles)
 himm_unit_test_binary(bridge
   SOURCES unit/bag_test.cc unit/keyframes_test.cc unit/ros_messages_test.cc
           unit/transform_buffer_test.cc
-  LIBS himm_bridge himm_cdr_samples opencv_imgcodecs SQLite::SQLite3)
+  LIBS himm_bridge himm_bag_fixtures himm_cdr_samples opencv_imgcodecs)
 himm_unit_test_binary(storage
   SOURCES unit/fault_injection_test.cc tools/fault_vfs.cc
   LIBS himm_store SQLite::SQLite3
@@ -98,6 +103,7 @@ himm_unit_test_binary(agent
 # Integration tests: himmd and himmctl as real processes over DDS on loopback.
 add_executable(himm_integration_tests
   integration/agent_test.cc
+  integration/bag_import_test.cc
   integration/changing_world_test.cc
   integration/diagnostics_test.cc
   integration/episodic_test.cc
@@ -120,7 +126,7 @@ target_compile_definitions(himm_integration_tests PRIVATE
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
   himm_test_util himm_synthetic_room himm_fake_chat himm_client himm_sim nlohmann_json::nlohmann_json
-  opencv_imgcodecs
+  himm_bag_fixtures opencv_imgcodecs
   GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim himm-steady-robot
   himm_roles)

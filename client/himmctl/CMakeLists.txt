@@ -9,6 +9,7 @@ add_executable(himmctl
   episodes_show_command.cc
   export_command.cc
   frontiers_prune_command.cc
+  import_bag_command.cc
   ingest_command.cc
   map_render_command.cc
   map_show_command.cc
@@ -29,5 +30,6 @@ add_executable(himmctl
   backup_command.cc
   watch_command.cc)
 target_compile_definitions(himmctl PRIVATE HIMM_VERSION="${PROJECT_VERSION}")
-target_link_libraries(himmctl PRIVATE himm_client himm_common CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(himmctl PRIVATE himm_client himm_bridge himm_common CLI11::CLI11
+  nlohmann_json::nlohmann_json yaml-cpp)
 install(TARGETS himmctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT tools)

@@ -108,6 +108,7 @@ std::unique_ptr<Command> MakeFrontiersPruneCommand();
 std::unique_ptr<Command> MakeRulesExtractCommand();
 std::unique_ptr<Command> MakeRulesListCommand();
 std::unique_ptr<Command> MakeRulesShowCommand();
+std::unique_ptr<Command> MakeImportBagCommand();
 std::unique_ptr<Command> MakeRulesExtractionCommand();
 std::unique_ptr<Command> MakeRulesQueryCommand();
 std::unique_ptr<Command> MakeRulesDeleteCommand();

@@ -101,6 +101,7 @@ std::vector<std::unique_ptr<Command>> AllCommands() {
   commands.push_back(MakeObjectsListCommand());
   commands.push_back(MakeObjectsShowCommand());
   commands.push_back(MakeRulesShowCommand());
+  commands.push_back(MakeImportBagCommand());
   commands.push_back(MakeRulesExtractionCommand());
   commands.push_back(MakeRulesQueryCommand());
   commands.push_back(MakeRulesDeleteCommand());

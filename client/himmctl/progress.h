@@ -13,6 +13,8 @@ class Progress {
  public:
   Progress(std::string label, size_t total);
   void Update(size_t done);
+  // For work whose size is known only once it starts.
+  void SetTotal(size_t total) { total_ = total; }
   // Draws the final state and ends the line.
   void Finish();
 

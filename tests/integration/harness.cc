@@ -102,4 +102,13 @@ std::unique_ptr<client::Client> ConnectClient(const wire::DdsOptions& dds,
   return std::move(c).value();
 }
 
+nlohmann::json ParseJsonOutput(const ProcessResult& r) {
+  try {
+    return nlohmann::json::parse(r.out);
+  } catch (const nlohmann::json::exception&) {
+    ADD_FAILURE() << "not JSON: " << r.out << "\n" << r.err;
+    return {};
+  }
+}
+
 }  // namespace himm::testing

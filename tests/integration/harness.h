@@ -5,6 +5,7 @@
 
 #include <sys/types.h>
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -48,6 +49,10 @@ class Himmd {
   ChildProcess process_;
 };
 // Runs himmctl with the test's DDS arguments in front of `args`, under `wrapper` if given.
+// A program's stdout as JSON (its --json output); a failure of the test naming both outputs
+// when it is not.
+nlohmann::json ParseJsonOutput(const ProcessResult& r);
+
 ProcessResult Himmctl(const wire::DdsOptions& dds, const std::vector<std::string>& args,
                       const std::vector<std::string>& wrapper = {});
 // Writes a synthetic recorded episode with himm-make-episode.

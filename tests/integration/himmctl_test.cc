@@ -40,14 +40,7 @@ class HimmctlTest : public ::testing::Test {
 
   ProcessResult Ctl(const std::vector<std::string>& args) { return Himmctl(dds_, args); }
 
-  static json Parse(const ProcessResult& r) {
-    try {
-      return json::parse(r.out);
-    } catch (const json::exception& e) {
-      ADD_FAILURE() << "not JSON: " << r.out << "\n" << r.err;
-      return {};
-    }
-  }
+  static json Parse(const ProcessResult& r) { return ParseJsonOutput(r); }
 
   TempDir tmp_;
   wire::DdsOptions dds_;

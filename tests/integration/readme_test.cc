@@ -205,8 +205,8 @@ TEST(ReadmeTest, TheHimmctlTableListsEveryCommand) {
     }
     return names;
   };
-  const std::set<std::string> groups = {"episodes", "observations", "map", "frontiers", "rules",
-                                        "objects"};
+  const std::set<std::string> groups = {"episodes",  "observations", "map",
+                                        "frontiers", "rules",        "objects"};
   int rows = 0;
   for (const std::string& top : commands({"--help"})) {
     std::vector<std::string> full;

@@ -95,14 +95,7 @@ class RulesTest : public ::testing::Test {
     ASSERT_TRUE(client_->EndEpisode(id, wrong).ok());
   }
 
-  static json Parse(const ProcessResult& r) {
-    try {
-      return json::parse(r.out);
-    } catch (const json::exception&) {
-      ADD_FAILURE() << "not JSON: " << r.out << "\n" << r.err;
-      return {};
-    }
-  }
+  static json Parse(const ProcessResult& r) { return ParseJsonOutput(r); }
 
   ProcessResult Ctl(const std::vector<std::string>& args) { return Himmctl(dds_, args); }
 

@@ -307,9 +307,8 @@ TEST_F(TestbedTest, ASecuredRobotIsServedAcrossHosts) {
   ASSERT_TRUE(tb.ok()) << tb.up().err;
   dds_.max_bytes_per_second = 1'000'000;
   const std::string keystore = tmp_.file("keystore");
-  ASSERT_TRUE(sim::MakeFleetKeystore(std::string(HIMM_KEYSTORE_TOOL),
-                                     keystore, dds_.partition, 1)
-                  .ok());
+  ASSERT_TRUE(
+      sim::MakeFleetKeystore(std::string(HIMM_KEYSTORE_TOOL), keystore, dds_.partition, 1).ok());
   wire::DdsOptions server_dds = dds_;
   server_dds.security = {true, keystore, sim::kServerEnclave, "Enforce"};
   Himmd server(tmp_.file("himm.db"), server_dds);

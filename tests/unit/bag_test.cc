@@ -4,19 +4,16 @@
 
 #include "himm/bridge/bag.h"
 
-#include <opencv2/imgcodecs.hpp>
-
 #include <gtest/gtest.h>
-#include <sqlite3.h>
 
 #include <filesystem>
 #include <fstream>
 
+#include "bag_fixtures.h"
 #include "cdr_samples.h"
 #include "himm/bridge/bag_import.h"
 #include "himm/bridge/ros_messages.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
-#include "ros2/tf2_msgsPubSubTypes.h"
 #include "test_util.h"
 
 namespace himm::bridge {
@@ -24,60 +21,6 @@ namespace bag_test {
 namespace {
 
 namespace fs = std::filesystem;
-
-struct Record {
-  int64_t topic_id;
-  int64_t stamp_ns;
-  std::vector<uint8_t> data;
-};
-
-void Exec(sqlite3* db, const std::string& sql) {
-  char* err = nullptr;
-  ASSERT_EQ(sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err), SQLITE_OK) << err;
-}
-
-// A .db3 with `topics` (id, name, type) and `records`; schema 3 unless `old`.
-void WriteDb3(const fs::path& file,
-              const std::vector<std::tuple<int, std::string, std::string>>& topics,
-              const std::vector<Record>& records, bool old = false) {
-  sqlite3* db = nullptr;
-  ASSERT_EQ(sqlite3_open(file.c_str(), &db), SQLITE_OK);
-  if (old) {
-    Exec(db,
-         "CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL, "
-         "serialization_format TEXT NOT NULL)");
-  } else {
-    Exec(db,
-         "CREATE TABLE schema(schema_version INTEGER PRIMARY KEY, ros_distro TEXT NOT NULL);"
-         "INSERT INTO schema VALUES(3, 'humble');"
-         "CREATE TABLE metadata(id INTEGER PRIMARY KEY, metadata_version INTEGER NOT NULL, "
-         "metadata TEXT NOT NULL);"
-         "CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL, "
-         "serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL)");
-  }
-  Exec(db,
-       "CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL, "
-       "timestamp INTEGER NOT NULL, data BLOB NOT NULL);"
-       "CREATE INDEX timestamp_idx ON messages (timestamp ASC)");
-  for (const auto& [id, name, type] : topics) {
-    Exec(db, "INSERT INTO topics VALUES(" + std::to_string(id) + ", '" + name + "', '" + type +
-                 "', 'cdr'" + (old ? "" : ", ''") + ")");
-  }
-  sqlite3_stmt* st = nullptr;
-  ASSERT_EQ(
-      sqlite3_prepare_v2(db, "INSERT INTO messages(topic_id, timestamp, data) VALUES(?, ?, ?)", -1,
-                         &st, nullptr),
-      SQLITE_OK);
-  for (const Record& r : records) {
-    sqlite3_bind_int64(st, 1, r.topic_id);
-    sqlite3_bind_int64(st, 2, r.stamp_ns);
-    sqlite3_bind_blob(st, 3, r.data.data(), static_cast<int>(r.data.size()), SQLITE_TRANSIENT);
-    ASSERT_EQ(sqlite3_step(st), SQLITE_DONE);
-    sqlite3_reset(st);
-  }
-  sqlite3_finalize(st);
-  sqlite3_close(db);
-}
 
 std::vector<BagMessage> ReadAll(BagReader& bag) {
   std::vector<BagMessage> out;
@@ -98,10 +41,11 @@ class BagTest : public ::testing::Test {
 
 TEST_F(BagTest, ASqliteBagIsReadInRecordingOrderWithItsTopicsAndCounts) {
   const fs::path file = tmp_.file("bag.db3");
-  WriteDb3(file,
-           {{1, "/camera/color/image_raw", "sensor_msgs/msg/Image"},
-            {2, "/tf", "tf2_msgs/msg/TFMessage"}},
-           {{1, 300, {3}}, {2, 100, {1}}, {1, 200, {2}}, {2, 400, {4}}, {2, 500, {5}}});
+  himm::testing::WriteDb3(
+      file,
+      {{1, "/camera/color/image_raw", "sensor_msgs/msg/Image"},
+       {2, "/tf", "tf2_msgs/msg/TFMessage"}},
+      {{1, 300, {3}}, {2, 100, {1}}, {1, 200, {2}}, {2, 400, {4}}, {2, 500, {5}}});
   auto bag = OpenBag(file.string());
   ASSERT_TRUE(bag.ok()) << bag.status().ToString();
   const auto& topics = (*bag)->topics();
@@ -125,11 +69,12 @@ TEST_F(BagTest, ASplitBagDirectoryIsReadFileByFileAsItsMetadataNamesThem) {
   const fs::path dir = tmp_.file("split");
   fs::create_directories(dir);
   // The second file numbers its topics otherwise, as a new file of a split bag may.
-  WriteDb3(dir / "split_0.db3", {{1, "/tf", "tf2_msgs/msg/TFMessage"}},
-           {{1, 10, {1}}, {1, 20, {2}}});
-  WriteDb3(dir / "split_1.db3",
-           {{1, "/odom", "nav_msgs/msg/Odometry"}, {2, "/tf", "tf2_msgs/msg/TFMessage"}},
-           {{2, 30, {3}}, {1, 40, {4}}}, /*old=*/true);
+  himm::testing::WriteDb3(dir / "split_0.db3", {{1, "/tf", "tf2_msgs/msg/TFMessage"}},
+                          {{1, 10, {1}}, {1, 20, {2}}});
+  himm::testing::WriteDb3(
+      dir / "split_1.db3",
+      {{1, "/odom", "nav_msgs/msg/Odometry"}, {2, "/tf", "tf2_msgs/msg/TFMessage"}},
+      {{2, 30, {3}}, {1, 40, {4}}}, /*old=*/true);
   std::ofstream(dir / "metadata.yaml") << "rosbag2_bagfile_information:\n"
                                           "  version: 5\n"
                                           "  storage_identifier: sqlite3\n"
@@ -160,8 +105,8 @@ TEST_F(BagTest, ARecordedImageDecodesAsOnTheTopic) {
   image.data(std::vector<uint8_t>(144, 128));
   sensor_msgs::msg::ImagePubSubType type;
   const fs::path file = tmp_.file("image.db3");
-  WriteDb3(file, {{1, "/camera/color/image_raw", "sensor_msgs/msg/Image"}},
-           {{1, 1800000000000000000, himm::testing::EncodeSample(type, image)}});
+  himm::testing::WriteDb3(file, {{1, "/camera/color/image_raw", "sensor_msgs/msg/Image"}},
+                          {{1, 1800000000000000000, himm::testing::EncodeSample(type, image)}});
   auto bag = OpenBag(file.string());
   ASSERT_TRUE(bag.ok());
   BagMessage m;
@@ -182,8 +127,8 @@ TEST_F(BagTest, BrokenBagsAreRefusedWithTheFileTopicAndMessage) {
   EXPECT_NE(not_bag.status().message().find("junk.db3"), std::string::npos);
 
   const fs::path big = tmp_.file("big.db3");
-  WriteDb3(big, {{1, "/camera/depth", "sensor_msgs/msg/Image"}},
-           {{1, 1, std::vector<uint8_t>(100, 1)}});
+  himm::testing::WriteDb3(big, {{1, "/camera/depth", "sensor_msgs/msg/Image"}},
+                          {{1, 1, std::vector<uint8_t>(100, 1)}});
   auto bag = OpenBag(big.string(), {.max_message_bytes = 50});
   ASSERT_TRUE(bag.ok());
   BagMessage m;
@@ -193,7 +138,7 @@ TEST_F(BagTest, BrokenBagsAreRefusedWithTheFileTopicAndMessage) {
       << over.status().ToString();
 
   const fs::path orphan = tmp_.file("orphan.db3");
-  WriteDb3(orphan, {{1, "/tf", "tf2_msgs/msg/TFMessage"}}, {{7, 1, {1}}});
+  himm::testing::WriteDb3(orphan, {{1, "/tf", "tf2_msgs/msg/TFMessage"}}, {{7, 1, {1}}});
   auto orphaned = OpenBag(orphan.string());
   ASSERT_TRUE(orphaned.ok());
   EXPECT_NE((*orphaned)->Next(&m).status().message().find("topic id 7"), std::string::npos);
@@ -216,83 +161,12 @@ TEST_F(BagTest, BrokenBagsAreRefusedWithTheFileTopicAndMessage) {
   EXPECT_EQ(OpenBag(escape.string()).status().code(), Code::kInvalidArgument);
 }
 
-// A recording as a RealSense driver and a localisation stack make it: /tf_static for the
-// camera mount, /tf at 50 Hz from a base moving along x at 0.5 m/s, camera_info, JPEG colour
-// and aligned 16-bit depth at 10 Hz, over 2 s.
 class BagImportTest : public BagTest {
  protected:
-  static constexpr int64_t kT0 = 1'800'000'000'000'000'000;
-  static constexpr int64_t kMs = 1'000'000;
-
-  static std_msgs::msg::Header Header(int64_t ns, const std::string& frame) {
-    std_msgs::msg::Header h;
-    h.stamp().sec(static_cast<int32_t>(ns / 1'000'000'000));
-    h.stamp().nanosec(static_cast<uint32_t>(ns % 1'000'000'000));
-    h.frame_id(frame);
-    return h;
-  }
-  static std::vector<uint8_t> Tf(int64_t ns, const std::string& parent, const std::string& child,
-                                 double x, double z, bool optical) {
-    tf2_msgs::msg::TFMessage m;
-    geometry_msgs::msg::TransformStamped t;
-    t.header(Header(ns, parent));
-    t.child_frame_id(child);
-    t.transform().translation().x(x);
-    t.transform().translation().z(z);
-    if (optical) {
-      t.transform().rotation().w(0.5);
-      t.transform().rotation().x(-0.5);
-      t.transform().rotation().y(0.5);
-      t.transform().rotation().z(-0.5);
-    } else {
-      t.transform().rotation().w(1);
-    }
-    m.transforms().push_back(t);
-    tf2_msgs::msg::TFMessagePubSubType type;
-    return himm::testing::EncodeSample(type, m);
-  }
+  static constexpr int64_t kT0 = himm::testing::kRecordingStart;
   std::string WriteRecording(const std::string& colour_topic = "/camera/color/image_raw") {
-    std::vector<Record> records;
-    records.push_back({5, kT0, Tf(kT0, "base_link", "camera_optical", 0.1, 1.0, true)});
-    for (int i = 0; i <= 100; ++i) {
-      const int64_t t = kT0 + i * 20 * kMs;
-      records.push_back({4, t, Tf(t, "map", "base_link", 0.5 * i * 0.02, 0, false)});
-    }
-    sensor_msgs::msg::CameraInfo info;
-    info.header(Header(kT0, "camera_optical"));
-    info.width(64);
-    info.height(48);
-    info.k({50, 0, 32, 0, 50, 24, 0, 0, 1});
-    sensor_msgs::msg::CameraInfoPubSubType info_type;
-    records.push_back({3, kT0, himm::testing::EncodeSample(info_type, info)});
-    std::vector<uint8_t> jpeg;
-    cv::imencode(".jpg", cv::Mat(48, 64, CV_8UC3, cv::Scalar(40, 90, 200)), jpeg);
-    for (int i = 0; i < 20; ++i) {
-      const int64_t t = kT0 + i * 100 * kMs + 5 * kMs;
-      sensor_msgs::msg::CompressedImage colour;
-      colour.header(Header(t, "camera_optical"));
-      colour.format("jpeg");
-      colour.data(jpeg);
-      sensor_msgs::msg::CompressedImagePubSubType colour_type;
-      records.push_back({1, t + kMs, himm::testing::EncodeSample(colour_type, colour)});
-      sensor_msgs::msg::Image depth;
-      depth.header(Header(t, "camera_optical"));
-      depth.width(64);
-      depth.height(48);
-      depth.encoding("16UC1");
-      depth.step(128);
-      depth.data(std::vector<uint8_t>(128 * 48, 0x08));
-      sensor_msgs::msg::ImagePubSubType depth_type;
-      records.push_back({2, t + 2 * kMs, himm::testing::EncodeSample(depth_type, depth)});
-    }
     const std::string file = tmp_.file("recording.db3");
-    WriteDb3(file,
-             {{1, colour_topic, "sensor_msgs/msg/CompressedImage"},
-              {2, "/camera/aligned_depth_to_color/image_raw", "sensor_msgs/msg/Image"},
-              {3, "/camera/color/camera_info", "sensor_msgs/msg/CameraInfo"},
-              {4, "/tf", "tf2_msgs/msg/TFMessage"},
-              {5, "/tf_static", "tf2_msgs/msg/TFMessage"}},
-             records);
+    himm::testing::WriteRecordingDb3(file, colour_topic);
     return file;
   }
 };

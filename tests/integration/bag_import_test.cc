@@ -1,0 +1,100 @@
+// himmctl import-bag against a real himmd: a rosbag2 recording written by the test (a base
+// moving at 0.5 m/s, its camera's JPEG colour and aligned depth, /tf and /tf_static) stored
+// as one episode whose observations are posed by the recording's transforms; a dry run that
+// stores nothing; a second import that stores nothing new.
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "../unit/test_util.h"
+#include "bag_fixtures.h"
+#include "harness.h"
+#include "himm/common/image_codec.h"
+
+namespace himm::testing {
+namespace bag_import_test {
+namespace {
+
+using json = nlohmann::json;
+
+class ImportBagTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dds_ = IsolatedDds();
+    server_ = std::make_unique<Himmd>(tmp_.file("himm.db"), dds_);
+    server_->Start();
+    client_ = ConnectClient(dds_);
+    bag_ = tmp_.file("recording.db3");
+    WriteRecordingDb3(bag_);
+  }
+  ProcessResult Ctl(const std::vector<std::string>& args) { return Himmctl(dds_, args); }
+  static json Parse(const ProcessResult& r) { return ParseJsonOutput(r); }
+
+  TempDir tmp_;
+  wire::DdsOptions dds_;
+  std::unique_ptr<Himmd> server_;
+  std::unique_ptr<client::Client> client_;
+  std::string bag_;
+};
+
+TEST_F(ImportBagTest, ABagBecomesAnEpisodePosedByItsTransformsOnceOnly) {
+  auto dry = Ctl({"--json", "import-bag", bag_, "--dry-run"});
+  ASSERT_EQ(dry.exit_code, 0) << dry.err << dry.out;
+  const json d = Parse(dry);
+  EXPECT_EQ(d["topics"].size(), 5u);
+  EXPECT_EQ(d["frames"], 40);
+  const int keyframes = d["observations"];
+  EXPECT_GE(keyframes, 4);
+  EXPECT_EQ(client_->ListEpisodes({})->episodes.size(), 0u) << "a dry run stores nothing";
+
+  auto imported = Ctl(
+      {"--json", "import-bag", bag_, "--environment", "lab", "--robot", "tb4", "--no-progress"});
+  ASSERT_EQ(imported.exit_code, 0) << imported.err << imported.out;
+  const json j = Parse(imported);
+  EXPECT_EQ(j["episode_id"], "tb4-recording");
+  EXPECT_EQ(j["stored"], keyframes);
+  auto episode = client_->GetEpisode("tb4-recording");
+  ASSERT_TRUE(episode.ok()) << episode.status().ToString();
+  EXPECT_EQ(episode->robot_id, "tb4");
+  EXPECT_EQ(episode->environment_id, "lab");
+  EXPECT_TRUE(episode->ended());
+  EXPECT_EQ(episode->observation_count, static_cast<uint32_t>(keyframes));
+  for (uint32_t step = 0; step < static_cast<uint32_t>(keyframes); ++step) {
+    auto stored = client_->GetObservation("tb4-recording", step, true);
+    ASSERT_TRUE(stored.ok()) << stored.status().ToString();
+    const Observation& o = stored->observation;
+    const double x = 0.5 * static_cast<double>(o.stamp_ns - kRecordingStart) * 1e-9 + 0.1;
+    EXPECT_NEAR(o.pose.position.x(), x, 1e-6) << "step " << step;
+    EXPECT_NEAR(o.pose.position.z(), 1.0, 1e-6);
+    EXPECT_EQ(o.intrinsics, (Intrinsics{64, 48, 50, 50, 32, 24}));
+    auto depth = DecodeDepth(o.depth, 64, 48);
+    ASSERT_TRUE(depth.ok()) << depth.status().ToString();
+    EXPECT_FLOAT_EQ(depth->at<float>(10, 10), 0x0808 / 1000.0f);
+  }
+
+  auto again = Ctl({"--json", "import-bag", bag_, "--environment", "lab", "--robot", "tb4"});
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(Parse(again)["stored"], 0);
+  EXPECT_EQ(Parse(again)["duplicates"], keyframes);
+}
+
+TEST_F(ImportBagTest, BadSettingsAreRefusedBeforeAnythingIsStored) {
+  EXPECT_EQ(Ctl({"import-bag", bag_}).exit_code, 5) << "no environment";
+  const std::string config = tmp_.file("robot.yaml");
+  std::ofstream(config) << "environment_id: lab\ntopics:\n  colour: /camera/color/image_raw\n"
+                           "  colur: typo\n";
+  auto typo = Ctl({"import-bag", bag_, "--config", config});
+  EXPECT_EQ(typo.exit_code, 5);
+  EXPECT_NE(typo.err.find("unknown key 'topics.colur'"), std::string::npos) << typo.err;
+  auto missing = Ctl({"import-bag", bag_, "--environment", "lab", "--colour-topic", "/rgb"});
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_NE(missing.err.find("no topic /rgb"), std::string::npos) << missing.err;
+  EXPECT_EQ(Ctl({"import-bag", tmp_.file("none.db3"), "--environment", "lab"}).exit_code, 4);
+  EXPECT_EQ(client_->ListEpisodes({})->episodes.size(), 0u);
+}
+
+}  // namespace
+}  // namespace bag_import_test
+}  // namespace himm::testing

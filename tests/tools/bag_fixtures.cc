@@ -1,0 +1,140 @@
+#include "bag_fixtures.h"
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "cdr_samples.h"
+#include "ros2/sensor_msgsPubSubTypes.h"
+#include "ros2/tf2_msgsPubSubTypes.h"
+
+namespace himm::testing {
+
+namespace {
+
+void Exec(sqlite3* db, const std::string& sql) {
+  char* err = nullptr;
+  ASSERT_EQ(sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err), SQLITE_OK) << err;
+}
+
+constexpr int64_t kMs = 1'000'000;
+
+std_msgs::msg::Header Header(int64_t ns, const std::string& frame) {
+  std_msgs::msg::Header h;
+  h.stamp().sec(static_cast<int32_t>(ns / 1'000'000'000));
+  h.stamp().nanosec(static_cast<uint32_t>(ns % 1'000'000'000));
+  h.frame_id(frame);
+  return h;
+}
+
+std::vector<uint8_t> Tf(int64_t ns, const std::string& parent, const std::string& child, double x,
+                        double z, bool optical) {
+  tf2_msgs::msg::TFMessage m;
+  geometry_msgs::msg::TransformStamped t;
+  t.header(Header(ns, parent));
+  t.child_frame_id(child);
+  t.transform().translation().x(x);
+  t.transform().translation().z(z);
+  if (optical) {
+    t.transform().rotation().w(0.5);
+    t.transform().rotation().x(-0.5);
+    t.transform().rotation().y(0.5);
+    t.transform().rotation().z(-0.5);
+  } else {
+    t.transform().rotation().w(1);
+  }
+  m.transforms().push_back(t);
+  tf2_msgs::msg::TFMessagePubSubType type;
+  return EncodeSample(type, m);
+}
+
+}  // namespace
+
+void WriteDb3(const std::string& file,
+              const std::vector<std::tuple<int, std::string, std::string>>& topics,
+              const std::vector<BagRecord>& records, bool old) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(file.c_str(), &db), SQLITE_OK);
+  if (old) {
+    Exec(db,
+         "CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL, "
+         "serialization_format TEXT NOT NULL)");
+  } else {
+    Exec(db,
+         "CREATE TABLE schema(schema_version INTEGER PRIMARY KEY, ros_distro TEXT NOT NULL);"
+         "INSERT INTO schema VALUES(3, 'humble');"
+         "CREATE TABLE metadata(id INTEGER PRIMARY KEY, metadata_version INTEGER NOT NULL, "
+         "metadata TEXT NOT NULL);"
+         "CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL, "
+         "serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL)");
+  }
+  Exec(db,
+       "CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL, "
+       "timestamp INTEGER NOT NULL, data BLOB NOT NULL);"
+       "CREATE INDEX timestamp_idx ON messages (timestamp ASC)");
+  for (const auto& [id, name, type] : topics) {
+    Exec(db, "INSERT INTO topics VALUES(" + std::to_string(id) + ", '" + name + "', '" + type +
+                 "', 'cdr'" + (old ? "" : ", ''") + ")");
+  }
+  sqlite3_stmt* st = nullptr;
+  ASSERT_EQ(
+      sqlite3_prepare_v2(db, "INSERT INTO messages(topic_id, timestamp, data) VALUES(?, ?, ?)", -1,
+                         &st, nullptr),
+      SQLITE_OK);
+  for (const BagRecord& r : records) {
+    sqlite3_bind_int64(st, 1, r.topic_id);
+    sqlite3_bind_int64(st, 2, r.stamp_ns);
+    sqlite3_bind_blob(st, 3, r.data.data(), static_cast<int>(r.data.size()), SQLITE_TRANSIENT);
+    ASSERT_EQ(sqlite3_step(st), SQLITE_DONE);
+    sqlite3_reset(st);
+  }
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+}
+
+void WriteRecordingDb3(const std::string& file, const std::string& colour_topic) {
+  const int64_t t0 = kRecordingStart;
+  std::vector<BagRecord> records;
+  records.push_back({5, t0, Tf(t0, "base_link", "camera_optical", 0.1, 1.0, true)});
+  for (int i = 0; i <= 100; ++i) {
+    const int64_t t = t0 + i * 20 * kMs;
+    records.push_back({4, t, Tf(t, "map", "base_link", 0.5 * i * 0.02, 0, false)});
+  }
+  sensor_msgs::msg::CameraInfo info;
+  info.header(Header(t0, "camera_optical"));
+  info.width(64);
+  info.height(48);
+  info.k({50, 0, 32, 0, 50, 24, 0, 0, 1});
+  sensor_msgs::msg::CameraInfoPubSubType info_type;
+  records.push_back({3, t0, EncodeSample(info_type, info)});
+  std::vector<uint8_t> jpeg;
+  cv::imencode(".jpg", cv::Mat(48, 64, CV_8UC3, cv::Scalar(40, 90, 200)), jpeg);
+  for (int i = 0; i < 20; ++i) {
+    const int64_t t = t0 + i * 100 * kMs + 5 * kMs;
+    sensor_msgs::msg::CompressedImage colour;
+    colour.header(Header(t, "camera_optical"));
+    colour.format("jpeg");
+    colour.data(jpeg);
+    sensor_msgs::msg::CompressedImagePubSubType colour_type;
+    records.push_back({1, t + kMs, EncodeSample(colour_type, colour)});
+    sensor_msgs::msg::Image depth;
+    depth.header(Header(t, "camera_optical"));
+    depth.width(64);
+    depth.height(48);
+    depth.encoding("16UC1");
+    depth.step(128);
+    depth.data(std::vector<uint8_t>(128 * 48, 0x08));
+    sensor_msgs::msg::ImagePubSubType depth_type;
+    records.push_back({2, t + 2 * kMs, EncodeSample(depth_type, depth)});
+  }
+  WriteDb3(file,
+           {{1, colour_topic, "sensor_msgs/msg/CompressedImage"},
+            {2, "/camera/aligned_depth_to_color/image_raw", "sensor_msgs/msg/Image"},
+            {3, "/camera/color/camera_info", "sensor_msgs/msg/CameraInfo"},
+            {4, "/tf", "tf2_msgs/msg/TFMessage"},
+            {5, "/tf_static", "tf2_msgs/msg/TFMessage"}},
+           records);
+}
+
+}  // namespace himm::testing

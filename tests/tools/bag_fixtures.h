@@ -1,0 +1,34 @@
+#pragma once
+
+// rosbag2 recordings the tests write themselves: SQLite bags laid out as rosbag2 writes
+// them, and a recording of a moving RGB-D camera with its transforms.
+
+#include <cstdint>
+#include <string>
+#include <tuple>
+#include <vector>
+
+namespace himm::testing {
+
+struct BagRecord {
+  int64_t topic_id;
+  int64_t stamp_ns;
+  std::vector<uint8_t> data;
+};
+
+// A .db3 with `topics` (id, name, type; all cdr) and `records`: rosbag2's schema 3 (its
+// schema, metadata, topics with QoS profiles, messages) unless `old`, schema 1.
+void WriteDb3(const std::string& file,
+              const std::vector<std::tuple<int, std::string, std::string>>& topics,
+              const std::vector<BagRecord>& records, bool old = false);
+
+inline constexpr int64_t kRecordingStart = 1'800'000'000'000'000'000;
+
+// 2 s as a RealSense driver and a localisation stack record them: /tf_static for the camera
+// mount (base_link -> camera_optical, 0.1 m ahead and 1 m up, REP 103 optical axes), /tf at
+// 50 Hz from a base moving along x at 0.5 m/s (map -> base_link), camera_info (64 x 48,
+// f 50), JPEG colour on `colour_topic` and aligned 16-bit depth at 10 Hz.
+void WriteRecordingDb3(const std::string& file,
+                       const std::string& colour_topic = "/camera/color/image_raw");
+
+}  // namespace himm::testing
