@@ -84,13 +84,18 @@ Status CheckSize(uint32_t width, uint32_t height, uint32_t max_side) {
   return Status::Ok();
 }
 
-// Depth in metres with every reading that is none (NaN, infinite, not positive) 0.
+// Depth in metres with every reading that is none (NaN, infinite, not positive) 0. (Plain
+// loops: a camera's depth is a few hundred thousand pixels, and the recorder's threads are
+// its own.)
 cv::Mat Metres(const cv::Mat& depth, bool millimetres) {
   cv::Mat m;
   depth.convertTo(m, CV_32FC1, millimetres ? 0.001 : 1.0);
-  m.forEach<float>([](float& v, const int*) {
-    if (!std::isfinite(v) || v < 0) v = 0;
-  });
+  for (int y = 0; y < m.rows; ++y) {
+    auto* row = m.ptr<float>(y);
+    for (int x = 0; x < m.cols; ++x) {
+      if (!std::isfinite(row[x]) || row[x] < 0) row[x] = 0;
+    }
+  }
   return m;
 }
 
@@ -166,11 +171,14 @@ Result<CameraImage> CompressedDepth(RosHeader header, const std::string& format,
   // DecodeDepth reads the 16-bit values v as v / 1000 metres; the quantised inverse depth
   // is A / (v - B) metres, 0 for v = 0 (no reading).
   HIMM_ASSIGN_OR_RETURN(cv::Mat read, DecodeDepth(png, 0, 0, options.max_side));
-  read.forEach<float>([&](float& m, const int*) {
-    const float v = std::round(m * 1000.0f);
-    const float depth = v == 0 ? 0.0f : config.quant_a / (v - config.quant_b);
-    m = std::isfinite(depth) && depth > 0 ? depth : 0.0f;
-  });
+  for (int y = 0; y < read.rows; ++y) {
+    auto* row = read.ptr<float>(y);
+    for (int x = 0; x < read.cols; ++x) {
+      const float v = std::round(row[x] * 1000.0f);
+      const float depth = v == 0 ? 0.0f : config.quant_a / (v - config.quant_b);
+      row[x] = std::isfinite(depth) && depth > 0 ? depth : 0.0f;
+    }
+  }
   return Encoded(std::move(header), read, true, options);
 }
 
