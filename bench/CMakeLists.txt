@@ -91,3 +91,9 @@ add_test(NAME FleetBenchTest.ThreeRobotProcessesLoseAndRepeatNothing
          COMMAND himm-bench-fleet --robots 3 --duration 10 --json)
 set_tests_properties(FleetBenchTest.ThreeRobotProcessesLoseAndRepeatNothing
                      PROPERTIES LABELS integration TIMEOUT 300)
+
+# A ROS 2 bag into keyframe observations (himmctl import-bag's reading side) against reading
+# the bag's messages alone (docs/benchmarks.md).
+add_executable(himm-bench-import import_bag_bench.cc)
+target_link_libraries(himm-bench-import PRIVATE himm_bridge himm_wire SQLite::SQLite3
+  opencv_imgcodecs opencv_imgproc CLI11::CLI11 nlohmann_json::nlohmann_json)

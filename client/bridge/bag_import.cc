@@ -96,7 +96,10 @@ Result<BagImportReport> ImportBag(const std::string& path, const BagImportOption
   }
   // Then the camera, in a second pass over the same files.
   HIMM_ASSIGN_OR_RETURN(bag, OpenBag(path));
-  ObservationPipeline pipeline(tf, {options.topics.map_frame}, options.keyframes);
+  // Frames are checked and paired by their headers; only keyframes' pixels are decoded.
+  ImageOptions headers = options.images;
+  headers.header_only = true;
+  ObservationPipeline pipeline(tf, {options.topics.map_frame}, options.keyframes, options.images);
   uint64_t done = 0;
   while (true) {
     HIMM_ASSIGN_OR_RETURN(bool more, bag->Next(&m));
@@ -111,8 +114,8 @@ Result<BagImportReport> ImportBag(const std::string& path, const BagImportOption
     ++report.frames;
     if (progress) progress(++done, camera_total);
     const bool compressed = bag->topics()[m.topic].type == kCompressed;
-    Result<CameraImage> frame = compressed ? DecodeCompressedImage(m.data, options.images)
-                                           : DecodeImage(m.data, options.images);
+    Result<CameraImage> frame =
+        compressed ? DecodeCompressedImage(m.data, headers) : DecodeImage(m.data, headers);
     if (frame.ok() && frame->depth != (role == Role::kDepth)) {
       frame = Status::InvalidArgument(bag->topics()[m.topic].name + " carries " +
                                       (frame->depth ? "depth" : "colour") + " images");

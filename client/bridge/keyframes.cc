@@ -94,8 +94,8 @@ std::optional<DropReason> KeyframeSelector::Consider(int64_t stamp_ns, const Pos
 }
 
 ObservationPipeline::ObservationPipeline(const TransformBuffer& tf, CameraTopics topics,
-                                         KeyframeOptions options)
-    : tf_(tf), topics_(std::move(topics)), pairer_(options), selector_(options) {}
+                                         KeyframeOptions options, ImageOptions images)
+    : tf_(tf), topics_(std::move(topics)), images_(images), pairer_(options), selector_(options) {}
 
 void ObservationPipeline::Drop(DropReason r, std::string detail) {
   ++dropped_[static_cast<size_t>(r)];
@@ -140,6 +140,12 @@ std::optional<Observation> ObservationPipeline::FromPair(FramePair pair) {
   if (auto why = selector_.Consider(c.header.stamp_ns, camera)) {
     Drop(*why);
     return std::nullopt;
+  }
+  for (CameraImage* frame : {&pair.colour, &pair.depth}) {
+    if (Status st = CompleteImage(*frame, images_); !st.ok()) {
+      Drop(DropReason::kUndecodable, st.message());
+      return std::nullopt;
+    }
   }
   Observation obs;
   obs.stamp_ns = c.header.stamp_ns;

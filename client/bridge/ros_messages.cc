@@ -213,6 +213,10 @@ Result<CameraImage> DecodeImage(std::span<const uint8_t> cdr, const ImageOptions
                                    std::to_string(h) + " rows of step " +
                                    std::to_string(msg.step()) + " need " + std::to_string(needed));
   }
+  if (options.header_only) {
+    return CameraImage{
+        std::move(header), px.depth, w, h, {}, std::vector<uint8_t>(cdr.begin(), cdr.end()), false};
+  }
   cv::Mat pixels(static_cast<int>(h), static_cast<int>(w), px.cv_type);
   for (uint32_t y = 0; y < h; ++y) {
     std::memcpy(pixels.ptr(static_cast<int>(y)), msg.data().data() + uint64_t{msg.step()} * y, row);
@@ -253,6 +257,24 @@ Result<CameraImage> DecodeCompressedImage(std::span<const uint8_t> cdr,
   HIMM_ASSIGN_OR_RETURN(RosHeader header, HeaderOf(msg.header()));
   const std::string& format = msg.format();
   if (format.find("compressedDepth") != std::string::npos) {
+    if (options.header_only) {
+      ImageOptions full = options;
+      full.header_only = false;
+      // The configuration and the PNG's header are checked now; the inflate waits.
+      if (msg.data().size() <= kDepthConfigBytes)
+        return CompressedDepth(std::move(header), format, msg.data(), full);
+      std::vector<uint8_t> png(msg.data().begin() + kDepthConfigBytes, msg.data().end());
+      HIMM_ASSIGN_OR_RETURN(cv::Size size, ImageHeaderSize(png));
+      HIMM_RETURN_IF_ERROR(CheckSize(static_cast<uint32_t>(size.width),
+                                     static_cast<uint32_t>(size.height), options.max_side));
+      return CameraImage{std::move(header),
+                         true,
+                         static_cast<uint32_t>(size.width),
+                         static_cast<uint32_t>(size.height),
+                         {},
+                         std::vector<uint8_t>(cdr.begin(), cdr.end()),
+                         true};
+    }
     return CompressedDepth(std::move(header), format, msg.data(), options);
   }
   const bool jpeg =
@@ -273,6 +295,18 @@ Result<CameraImage> DecodeCompressedImage(std::span<const uint8_t> cdr,
       std::move(header), false, static_cast<uint32_t>(size.width),
       static_cast<uint32_t>(size.height),
       Image{jpeg ? ImageEncoding::kJpeg : ImageEncoding::kPng, std::move(msg.data())}};
+}
+
+Status CompleteImage(CameraImage& frame, const ImageOptions& options) {
+  if (frame.deferred.empty()) return Status::Ok();
+  ImageOptions full = options;
+  full.header_only = false;
+  HIMM_ASSIGN_OR_RETURN(CameraImage whole, frame.deferred_compressed
+                                               ? DecodeCompressedImage(frame.deferred, full)
+                                               : DecodeImage(frame.deferred, full));
+  frame.image = std::move(whole.image);
+  frame.deferred.clear();
+  return Status::Ok();
 }
 
 Result<CameraCalibration> DecodeCameraInfo(std::span<const uint8_t> cdr) {

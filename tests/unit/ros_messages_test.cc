@@ -277,6 +277,35 @@ TEST(RosMessagesTest, CompressedDepthOfBothKindsComesBackInMetres) {
   EXPECT_NE(short_data.status().message().find("12-byte"), std::string::npos);
 }
 
+TEST(RosMessagesTest, AHeaderOnlyReadLeavesThePixelsForLaterAndTheyComeOutTheSame) {
+  ImageOptions headers;
+  headers.header_only = true;
+  const auto depth =
+      Serialize<sensor_msgs::msg::ImagePubSubType>(DepthMm({1, 2, 3, 4, 5, 6}, 3, true, 2));
+  auto later = DecodeImage(depth, headers);
+  ASSERT_TRUE(later.ok()) << later.status().ToString();
+  EXPECT_TRUE(later->image.empty());
+  EXPECT_EQ(later->width, 3u);
+  EXPECT_TRUE(later->depth);
+  ASSERT_TRUE(CompleteImage(*later).ok());
+  EXPECT_EQ(later->image, DecodeImage(depth)->image);
+  EXPECT_TRUE(later->deferred.empty());
+  // The checks do not wait: a short step is refused by the header-only read.
+  auto bad = Pixels("rgb8", 3, 8, 4, 24);
+  bad.step(20);
+  EXPECT_EQ(DecodeImage(Serialize<sensor_msgs::msg::ImagePubSubType>(bad), headers).status().code(),
+            Code::kInvalidArgument);
+  // compressedDepth: its PNG's header is read now, the inflate later.
+  cv::Mat mm(2, 3, CV_16UC1, cv::Scalar(1234));
+  const auto compressed = Serialize<sensor_msgs::msg::CompressedImagePubSubType>(
+      Compressed("16UC1; compressedDepth png", WithDepthConfig(0, 0, 0, Encode(".png", mm))));
+  auto deferred = DecodeCompressedImage(compressed, headers);
+  ASSERT_TRUE(deferred.ok()) << deferred.status().ToString();
+  EXPECT_EQ(deferred->width, 3u);
+  ASSERT_TRUE(CompleteImage(*deferred).ok());
+  EXPECT_EQ(deferred->image, DecodeCompressedImage(compressed)->image);
+}
+
 sensor_msgs::msg::CameraInfo Info() {
   sensor_msgs::msg::CameraInfo m;
   m.header(Header(1800000000, 0, "camera_color_optical_frame"));

@@ -98,7 +98,10 @@ struct CameraTopics {
 
 class ObservationPipeline {
  public:
-  ObservationPipeline(const TransformBuffer& tf, CameraTopics topics, KeyframeOptions options = {});
+  // Frames read with ImageOptions::header_only get their pixels decoded with `images` once
+  // they make a keyframe.
+  ObservationPipeline(const TransformBuffer& tf, CameraTopics topics, KeyframeOptions options = {},
+                      ImageOptions images = {});
 
   void SetCalibration(CameraCalibration calibration) { calibration_ = std::move(calibration); }
   // A colour or depth frame; returns the observation it completes, if it makes one. The
@@ -118,6 +121,7 @@ class ObservationPipeline {
 
   const TransformBuffer& tf_;
   CameraTopics topics_;
+  ImageOptions images_;
   FramePairer pairer_;
   KeyframeSelector selector_;
   std::optional<CameraCalibration> calibration_;

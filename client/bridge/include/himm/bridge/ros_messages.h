@@ -33,6 +33,9 @@ struct ImageOptions {
   ImageEncoding colour = ImageEncoding::kJpeg;
   ImageEncoding depth = ImageEncoding::kPng16Mm;
   uint32_t max_side = 8192;  // larger images are refused
+  // Check the message and read its header and size, but leave the pixels for CompleteImage:
+  // what a pipeline that keeps one frame in ten should do first. Default: off.
+  bool header_only = false;
 };
 
 // One camera image as an Observation carries it.
@@ -41,7 +44,10 @@ struct CameraImage {
   bool depth = false;  // a depth image (metres) rather than a colour one
   uint32_t width = 0;
   uint32_t height = 0;
-  Image image;  // jpeg/png colour; png16_mm or f32_m depth
+  Image image{};  // jpeg/png colour; png16_mm or f32_m depth
+  // When decoded with header_only: the serialized message, for CompleteImage.
+  std::vector<uint8_t> deferred{};
+  bool deferred_compressed = false;
 };
 
 // sensor_msgs/CameraInfo, as far as himm uses it.
@@ -72,6 +78,10 @@ Result<CameraImage> DecodeImage(std::span<const uint8_t> cdr, const ImageOptions
 // compression is refused with the reason.
 Result<CameraImage> DecodeCompressedImage(std::span<const uint8_t> cdr,
                                           const ImageOptions& options = {});
+
+// Decodes the pixels of a frame read with ImageOptions::header_only into `frame.image`
+// (options.header_only is ignored); nothing to do for a frame decoded in full.
+Status CompleteImage(CameraImage& frame, const ImageOptions& options = {});
 
 // sensor_msgs/CameraInfo. INVALID_ARGUMENT for an uncalibrated camera (K all zero), a K that
 // is not a pinhole matrix, or a size of zero.

@@ -1,0 +1,254 @@
+// himm-bench-import: how fast a ROS 2 bag becomes keyframe observations (himmctl import-bag's
+// reading side, bridge::ImportBag with nothing stored), against reading the bag's messages
+// alone in the same run, and against the recording's own duration.
+//
+// It writes a rosbag2 SQLite bag of a robot moving at 0.5 m/s for --seconds: VGA colour as
+// JPEG (CompressedImage, as image_transport's compressed topic carries it) and aligned 16-bit
+// depth (Image) at 30 fps, /tf at 100 Hz, /tf_static and camera_info; then times, three
+// times each, (a) reading every message of the bag (OpenBag, Next) and (b) the import.
+//
+// Usage: himm-bench-import [--seconds S] [--workdir DIR] [--json]
+
+#include <sqlite3.h>
+
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "bench_util.h"
+#include "himm/bridge/bag.h"
+#include "himm/bridge/bag_import.h"
+#include "ros2/sensor_msgsPubSubTypes.h"
+#include "ros2/tf2_msgsPubSubTypes.h"
+
+namespace himm::bench {
+namespace {
+
+constexpr int64_t kT0 = 1'800'000'000'000'000'000;
+constexpr int64_t kMs = 1'000'000;
+
+template <class Type, class Msg>
+std::vector<uint8_t> Serialize(Msg& msg) {
+  Type type;
+  eprosima::fastrtps::rtps::SerializedPayload_t payload(type.getSerializedSizeProvider(&msg)());
+  type.serialize(&msg, &payload);
+  return {payload.data, payload.data + payload.length};
+}
+
+std_msgs::msg::Header Header(int64_t ns, const std::string& frame) {
+  std_msgs::msg::Header h;
+  h.stamp().sec(static_cast<int32_t>(ns / 1'000'000'000));
+  h.stamp().nanosec(static_cast<uint32_t>(ns % 1'000'000'000));
+  h.frame_id(frame);
+  return h;
+}
+
+std::vector<uint8_t> Tf(int64_t ns, const std::string& parent, const std::string& child,
+                        const Eigen::Vector3d& t, const Eigen::Quaterniond& q) {
+  tf2_msgs::msg::TFMessage m;
+  geometry_msgs::msg::TransformStamped s;
+  s.header(Header(ns, parent));
+  s.child_frame_id(child);
+  s.transform().translation().x(t.x());
+  s.transform().translation().y(t.y());
+  s.transform().translation().z(t.z());
+  s.transform().rotation().x(q.x());
+  s.transform().rotation().y(q.y());
+  s.transform().rotation().z(q.z());
+  s.transform().rotation().w(q.w());
+  m.transforms().push_back(s);
+  return Serialize<tf2_msgs::msg::TFMessagePubSubType>(m);
+}
+
+class BagWriter {
+ public:
+  explicit BagWriter(const std::string& file) {
+    sqlite3_open(file.c_str(), &db_);
+    Exec(
+        "PRAGMA journal_mode=OFF; PRAGMA synchronous=OFF;"
+        "CREATE TABLE schema(schema_version INTEGER PRIMARY KEY, ros_distro TEXT NOT NULL);"
+        "INSERT INTO schema VALUES(3, 'humble');"
+        "CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL, "
+        "serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);"
+        "CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL, "
+        "timestamp INTEGER NOT NULL, data BLOB NOT NULL);"
+        "CREATE INDEX timestamp_idx ON messages (timestamp ASC); BEGIN");
+    sqlite3_prepare_v2(db_, "INSERT INTO messages(topic_id, timestamp, data) VALUES(?, ?, ?)", -1,
+                       &insert_, nullptr);
+  }
+  ~BagWriter() {
+    Exec("COMMIT");
+    sqlite3_finalize(insert_);
+    sqlite3_close(db_);
+  }
+  void Topic(int id, const std::string& name, const std::string& type) {
+    Exec("INSERT INTO topics VALUES(" + std::to_string(id) + ", '" + name + "', '" + type +
+         "', 'cdr', '')");
+  }
+  void Write(int topic, int64_t stamp, const std::vector<uint8_t>& data) {
+    sqlite3_bind_int64(insert_, 1, topic);
+    sqlite3_bind_int64(insert_, 2, stamp);
+    sqlite3_bind_blob(insert_, 3, data.data(), static_cast<int>(data.size()), SQLITE_STATIC);
+    sqlite3_step(insert_);
+    sqlite3_reset(insert_);
+    bytes_ += data.size();
+  }
+  uint64_t bytes() const { return bytes_; }
+
+ private:
+  void Exec(const std::string& sql) { sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, nullptr); }
+  sqlite3* db_ = nullptr;
+  sqlite3_stmt* insert_ = nullptr;
+  uint64_t bytes_ = 0;
+};
+
+// A VGA recording of `seconds`: what it holds.
+struct Recording {
+  int frames = 0;  // colour (and as many depth) frames
+  uint64_t bytes = 0;
+};
+
+Recording WriteBag(const std::string& file, double seconds) {
+  std::filesystem::remove(file);
+  BagWriter bag(file);
+  bag.Topic(1, "/camera/color/image_raw/compressed", "sensor_msgs/msg/CompressedImage");
+  bag.Topic(2, "/camera/aligned_depth_to_color/image_raw", "sensor_msgs/msg/Image");
+  bag.Topic(3, "/camera/color/camera_info", "sensor_msgs/msg/CameraInfo");
+  bag.Topic(4, "/tf", "tf2_msgs/msg/TFMessage");
+  bag.Topic(5, "/tf_static", "tf2_msgs/msg/TFMessage");
+  const Eigen::Quaterniond optical(0.5, -0.5, 0.5, -0.5);
+  bag.Write(5, kT0, Tf(kT0, "base_link", "camera_optical", {0.1, 0, 1.0}, optical));
+  sensor_msgs::msg::CameraInfo info;
+  info.header(Header(kT0, "camera_optical"));
+  info.width(640);
+  info.height(480);
+  info.k({615, 0, 320, 0, 615, 240, 0, 0, 1});
+  bag.Write(3, kT0, Serialize<sensor_msgs::msg::CameraInfoPubSubType>(info));
+  // A textured scene with sensor noise, so that a JPEG is as large as a real camera's.
+  std::mt19937 rng(7);
+  cv::Mat base(480, 640, CV_8UC3);
+  cv::randu(base, 0, 255);
+  cv::GaussianBlur(base, base, cv::Size(0, 0), 3);
+  const int64_t duration = static_cast<int64_t>(seconds * 1e9);
+  for (int64_t t = 0; t <= duration; t += 10 * kMs) {  // /tf at 100 Hz
+    const double x = 0.5 * static_cast<double>(t) * 1e-9;
+    bag.Write(4, kT0 + t,
+              Tf(kT0 + t, "map", "base_link", {x, 0, 0}, Eigen::Quaterniond::Identity()));
+  }
+  Recording r;
+  std::vector<uint8_t> jpeg;
+  std::vector<uint8_t> depth_data(640 * 2 * 480);
+  for (int64_t t = 0; t + 33 * kMs <= duration; t += 33'333'333) {
+    cv::Mat frame = base.clone();
+    cv::Mat noise(480, 640, CV_8UC3);
+    cv::randn(noise, 0, 6);
+    frame += noise;
+    cv::imencode(".jpg", frame, jpeg, {cv::IMWRITE_JPEG_QUALITY, 90});
+    sensor_msgs::msg::CompressedImage colour;
+    colour.header(Header(kT0 + t, "camera_optical"));
+    colour.format("rgb8; jpeg compressed bgr8");
+    colour.data(jpeg);
+    bag.Write(1, kT0 + t + 2 * kMs, Serialize<sensor_msgs::msg::CompressedImagePubSubType>(colour));
+    // A floor and a wall as a depth camera sees them, with a few millimetres of noise.
+    for (int y = 0; y < 480; ++y) {
+      for (int x = 0; x < 640; ++x) {
+        const int plane = y > 300 ? 4000 - 8 * (y - 300) : 3000 + 2 * x;
+        const auto mm = static_cast<uint16_t>(plane + static_cast<int>(rng() % 7));
+        const size_t i = 2 * (static_cast<size_t>(y) * 640 + static_cast<size_t>(x));
+        depth_data[i] = static_cast<uint8_t>(mm & 0xFF);
+        depth_data[i + 1] = static_cast<uint8_t>(mm >> 8);
+      }
+    }
+    sensor_msgs::msg::Image depth;
+    depth.header(Header(kT0 + t, "camera_optical"));
+    depth.width(640);
+    depth.height(480);
+    depth.encoding("16UC1");
+    depth.step(1280);
+    depth.data(depth_data);
+    bag.Write(2, kT0 + t + 3 * kMs, Serialize<sensor_msgs::msg::ImagePubSubType>(depth));
+    ++r.frames;
+  }
+  r.bytes = bag.bytes();
+  return r;
+}
+
+}  // namespace
+}  // namespace himm::bench
+
+int main(int argc, char** argv) {
+  using namespace himm;
+  CLI::App app("himm-bench-import: a ROS 2 bag into keyframe observations, against its bytes");
+  double seconds = 20;
+  std::string workdir = "/tmp/himm-bench-import";
+  bool json_out = false;
+  app.add_option("--seconds", seconds, "Length of the recording")->check(CLI::Range(1.0, 600.0));
+  app.add_option("--workdir", workdir, "Where the bag is written");
+  app.add_flag("--json", json_out, "JSON alone on stdout");
+  CLI11_PARSE(app, argc, argv);
+  std::filesystem::create_directories(workdir);
+  const std::string file = workdir + "/vga.db3";
+  std::fprintf(stderr, "writing a %.0f s VGA RGB-D bag ...\n", seconds);
+  const bench::Recording rec = bench::WriteBag(file, seconds);
+
+  bridge::BagImportOptions options;
+  options.topics.colour = "/camera/color/image_raw/compressed";
+  double best_read = 1e30, best_import = 1e30;
+  uint64_t keyframes = 0, messages = 0;
+  for (int run = 0; run < 3; ++run) {
+    int64_t t0 = SystemClock().MonotonicNs();
+    auto bag = bridge::OpenBag(file);
+    if (!bag.ok()) {
+      std::fprintf(stderr, "%s\n", bag.status().ToString().c_str());
+      return 1;
+    }
+    bridge::BagMessage m;
+    messages = 0;
+    while (true) {
+      auto more = (*bag)->Next(&m);
+      if (!more.ok() || !*more) break;
+      ++messages;
+    }
+    best_read = std::min(best_read, bench::Seconds(SystemClock().MonotonicNs() - t0));
+    t0 = SystemClock().MonotonicNs();
+    auto report = bridge::ImportBag(file, options, [](Observation) { return Status::Ok(); });
+    if (!report.ok()) {
+      std::fprintf(stderr, "%s\n", report.status().ToString().c_str());
+      return 1;
+    }
+    keyframes = report->observations;
+    best_import = std::min(best_import, bench::Seconds(SystemClock().MonotonicNs() - t0));
+  }
+  const double frames_per_s = 2.0 * rec.frames / best_import;
+  const double real_time = seconds / best_import;
+  nlohmann::json j = {{"seconds_recorded", seconds},
+                      {"frames", 2 * rec.frames},
+                      {"messages", messages},
+                      {"bag_bytes", rec.bytes},
+                      {"read_s", best_read},
+                      {"import_s", best_import},
+                      {"import_over_read", best_import / best_read},
+                      {"frames_per_s", frames_per_s},
+                      {"keyframes", keyframes},
+                      {"keyframes_per_s", static_cast<double>(keyframes) / best_import},
+                      {"times_real_time", real_time}};
+  if (json_out) {
+    std::printf("%s\n", j.dump(2).c_str());
+  } else {
+    std::printf(
+        "%.0f s VGA RGB-D bag, %d colour + %d depth frames, %.1f MB, %llu messages\n"
+        "read every message      %.3f s (the floor)\n"
+        "import (dry)            %.3f s = %.2f x the floor: %.0f frames/s, %llu keyframes "
+        "(%.1f/s), %.1f x real time\n",
+        seconds, rec.frames, rec.frames, static_cast<double>(rec.bytes) / 1e6,
+        static_cast<unsigned long long>(messages), best_read, best_import, best_import / best_read,
+        frames_per_s, static_cast<unsigned long long>(keyframes),
+        static_cast<double>(keyframes) / best_import, real_time);
+  }
+  return best_import < best_read ? 1 : 0;  // faster than reading its bytes: measured wrong
+}
