@@ -371,18 +371,6 @@ RecallCandidate FromWire(const msg::RecallCandidate& in) {
           in.similarity(),     in.verified(),   in.reason()};
 }
 
-void ToWire(const std::optional<Eigen::Vector3d>& in, std::vector<msg::Point>* out) {
-  out->clear();
-  if (!in) return;
-  out->emplace_back();
-  ToWire(*in, &out->back());
-}
-
-std::optional<Eigen::Vector3d> FromWire(const std::vector<msg::Point>& in) {
-  if (in.empty()) return std::nullopt;
-  return FromWire(in[0]);
-}
-
 void ToWire(const Rule& in, msg::Rule* out) {
   out->rule_id(in.rule_id);
   out->key(in.key);

@@ -131,8 +131,4 @@ auto FromWireOptional(const std::vector<In>& in) {
   }
 }
 
-// An optional point is a sequence bounded to one element.
-void ToWire(const std::optional<Eigen::Vector3d>& in, std::vector<himm_msgs::msg::Point>* out);
-std::optional<Eigen::Vector3d> FromWire(const std::vector<himm_msgs::msg::Point>& in);
-
 }  // namespace himm::wire
