@@ -47,6 +47,12 @@ if(HIMM_SANITIZE)
   # instantiates hnswlib without its hand-written SSE.
   set_source_files_properties(index/hnsw_graph.cc PROPERTIES
     COMPILE_DEFINITIONS NO_MANUAL_VECTORIZATION)
+  if(HIMM_SANITIZE MATCHES "thread")
+    # tests/sanitizers/tsan.supp names hnswlib's level draw, getRandomLevel. Inlined, its
+    # load of the generator's state is hoisted into addPoint and a report whose other stack
+    # TSan could not restore no longer names it; kept out of line, both stacks do.
+    set_source_files_properties(index/hnsw_graph.cc PROPERTIES COMPILE_OPTIONS "-fno-inline")
+  endif()
   # No function multi-versioning (ifunc resolvers run before the sanitizer runtime).
   set_source_files_properties(vecmath/vector_math.cc PROPERTIES COMPILE_DEFINITIONS HIMM_NO_IFUNC)
 endif()
