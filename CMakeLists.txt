@@ -69,6 +69,9 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 # himm_common's depth PNG reader inflates with libdeflate.
 pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
+# himm_bridge's MCAP chunks: LZ4 frames and Zstandard.
+pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 
 include(GNUInstallDirs)
 include(idl/himm_idl.cmake)

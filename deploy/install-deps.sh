@@ -8,7 +8,7 @@ packages=(
   clang-format clang-tidy clang-14 libclang-rt-14-dev
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
   cyclonedds-dev cyclonedds-tools
-  libeigen3-dev libopencv-dev libdeflate-dev
+  libeigen3-dev libopencv-dev libdeflate-dev liblz4-dev libzstd-dev
   libsqlite3-dev sqlite3
   libprotobuf-dev protobuf-compiler
   libcurl4-openssl-dev

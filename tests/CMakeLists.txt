@@ -30,10 +30,11 @@ add_library(himm_bag_fixtures STATIC tools/bag_fixtures.cc)
 target_include_directories(himm_bag_fixtures PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_include_directories(himm_cdr_samples PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_link_libraries(himm_cdr_samples PUBLIC himm_wire)
-target_link_libraries(himm_bag_fixtures PUBLIC himm_cdr_samples GTest::gtest
+target_link_libraries(himm_bag_fixtures PUBLIC himm_cdr_samples himm_bridge GTest::gtest
   PRIVATE SQLite::SQLite3 opencv_imgcodecs)
 add_executable(himm-fuzz-seeds tools/fuzz_seeds.cc)
-target_link_libraries(himm-fuzz-seeds PRIVATE himm_cdr_samples himm_test_util himm_wire)
+target_link_libraries(himm-fuzz-seeds PRIVATE himm_cdr_samples himm_test_util himm_wire
+  himm_bridge)
 # A local OpenAI chat-completions server for the remote reasoner's tests.
 add_library(himm_fake_chat STATIC tools/fake_chat.cc)
 target_include_directories(himm_fake_chat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
@@ -68,9 +69,10 @@ target_compile_definitions(himm_wire_tests PRIVATE HIMM_ROLES_FILE="${HIMM_ROLES
   HIMM_CMAKE_COMMAND="${CMAKE_COMMAND}")
 add_dependencies(himm_wire_tests himm_roles)
 himm_unit_test_binary(bridge
-  SOURCES unit/bag_test.cc unit/keyframes_test.cc unit/ros_messages_test.cc
+  SOURCES unit/bag_test.cc unit/mcap_test.cc unit/keyframes_test.cc unit/ros_messages_test.cc
           unit/transform_buffer_test.cc
-  LIBS himm_bridge himm_bag_fixtures himm_cdr_samples opencv_imgcodecs)
+  LIBS himm_bridge himm_bag_fixtures himm_cdr_samples opencv_imgcodecs PkgConfig::DEFLATE
+       PkgConfig::LZ4 PkgConfig::ZSTD)
 himm_unit_test_binary(storage
   SOURCES unit/fault_injection_test.cc tools/fault_vfs.cc
   LIBS himm_store SQLite::SQLite3

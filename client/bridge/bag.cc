@@ -3,9 +3,14 @@
 #include <sqlite3.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
+#include <array>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <utility>
+
+#include "himm/bridge/mcap.h"
 
 namespace himm::bridge {
 
@@ -190,12 +195,6 @@ class Db3Bag final : public BagReader {
   std::map<int64_t, size_t> ids_;  // the current file's topic ids
 };
 
-Status McapNotYet(const std::string& path) {
-  return Status(Code::kUnimplemented, path +
-                                          ": MCAP storage is not read by himm yet; record with "
-                                          "--storage sqlite3, or convert the bag");
-}
-
 // The storage and files a bag directory's metadata.yaml names.
 Result<std::pair<std::string, std::vector<std::string>>> ReadMetadata(const fs::path& dir) {
   const fs::path file = dir / "metadata.yaml";
@@ -227,6 +226,15 @@ Result<std::pair<std::string, std::vector<std::string>>> ReadMetadata(const fs::
   return std::pair{storage, files};
 }
 
+// A single file is MCAP by its magic, whatever its name; anything else is tried as SQLite.
+bool StartsWithMcapMagic(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::array<char, mcap::kMagic.size()> head{};
+  in.read(head.data(), head.size());
+  return in && std::equal(head.begin(), head.end(), mcap::kMagic.begin(),
+                          [](char a, uint8_t b) { return static_cast<uint8_t>(a) == b; });
+}
+
 }  // namespace
 
 Result<std::unique_ptr<BagReader>> OpenBag(const std::string& path, const BagOptions& options) {
@@ -238,17 +246,17 @@ Result<std::unique_ptr<BagReader>> OpenBag(const std::string& path, const BagOpt
   if (fs::is_directory(p, ec)) {
     HIMM_ASSIGN_OR_RETURN(std::tie(storage, files), ReadMetadata(p));
   } else {
-    storage = p.extension() == ".mcap" ? "mcap" : "sqlite3";
+    storage = StartsWithMcapMagic(path) ? "mcap" : "sqlite3";
     files = {path};
   }
-  if (storage == "mcap") return McapNotYet(path);
-  if (storage != "sqlite3") {
+  if (storage != "sqlite3" && storage != "mcap") {
     return Status::InvalidArgument(path + ": storage '" + storage +
                                    "' is neither sqlite3 nor mcap");
   }
   for (const std::string& f : files) {
     if (!fs::is_regular_file(f, ec)) return Status::NotFound("bag file " + f + " is missing");
   }
+  if (storage == "mcap") return mcap::OpenFiles(std::move(files), options);
   auto bag = std::make_unique<Db3Bag>(std::move(files), options);
   HIMM_RETURN_IF_ERROR(bag->Open());
   return std::unique_ptr<BagReader>(std::move(bag));

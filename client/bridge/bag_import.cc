@@ -133,6 +133,7 @@ Result<BagImportReport> ImportBag(const std::string& path, const BagImportOption
     report.last_stamp_ns = obs->stamp_ns;
     HIMM_RETURN_IF_ERROR(store(std::move(*obs)));
   }
+  report.cut_short = bag->cut_short();
   report.observations = pipeline.observations();
   for (size_t r = 0; r < report.dropped.size(); ++r) {
     report.dropped[r] = pipeline.dropped(static_cast<DropReason>(r));

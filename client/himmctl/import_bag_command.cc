@@ -96,6 +96,7 @@ json ReportJson(const bridge::BagImportReport& r) {
           {"transforms", r.transforms},
           {"dropped", dropped},
           {"problems", r.problems},
+          {"cut_short", r.cut_short},
           {"first_stamp_ns", r.first_stamp_ns},
           {"last_stamp_ns", r.last_stamp_ns}};
 }
@@ -111,6 +112,7 @@ std::string ReportText(const bridge::BagImportReport& r) {
   }
   t << "\n";
   for (const std::string& p : r.problems) t << "  " << p << "\n";
+  if (!r.cut_short.empty()) t << "  " << r.cut_short << "\n";
   return t.str();
 }
 
@@ -119,8 +121,8 @@ class ImportBagCommand final : public Command {
   CLI::App* Register(CLI::App& parent) override {
     auto* app = parent.add_subcommand(
         "import-bag",
-        "Store a ROS 2 bag (directory or .db3) as an episode: its camera's keyframes");
-    app->add_option("PATH", path_, "rosbag2 directory (with metadata.yaml) or .db3 file")
+        "Store a ROS 2 bag (directory, .db3 or .mcap) as an episode: its camera's keyframes");
+    app->add_option("PATH", path_, "rosbag2 directory (with metadata.yaml), .db3 or .mcap file")
         ->required();
     app->add_option("--config", config_,
                     "YAML: robot_id, environment_id, map_frame, topics, "

@@ -11,7 +11,7 @@ build=${HIMM_FUZZ_BUILD:-build-fuzz}
 seconds=${1:-60}
 runs=${2:--1}
 targets=(fuzz_requests fuzz_images fuzz_episode_json fuzz_config fuzz_model_replies
-         fuzz_ros_messages fuzz_bags)
+         fuzz_ros_messages fuzz_bags fuzz_mcap)
 failed=0
 for t in "${targets[@]}"; do
   work=$(mktemp -d)

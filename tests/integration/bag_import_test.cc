@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -93,6 +94,27 @@ TEST_F(ImportBagTest, BadSettingsAreRefusedBeforeAnythingIsStored) {
   EXPECT_NE(missing.err.find("no topic /rgb"), std::string::npos) << missing.err;
   EXPECT_EQ(Ctl({"import-bag", tmp_.file("none.db3"), "--environment", "lab"}).exit_code, 4);
   EXPECT_EQ(client_->ListEpisodes({})->episodes.size(), 0u);
+}
+
+TEST_F(ImportBagTest, AnMcapBagCutShortByACrashImportsWhatItHoldsAndSaysWhere) {
+  const std::string whole = tmp_.file("whole.mcap");
+  WriteRecordingMcap(whole,
+                     {.compression = bridge::mcap::Compression::kLz4, .chunk_bytes = 16u << 10});
+  // The recorder was killed two thirds of the way through: no summary, a chunk cut off.
+  std::filesystem::copy_file(whole, tmp_.file("crashed.mcap"));
+  const std::string crashed = tmp_.file("crashed.mcap");
+  std::filesystem::resize_file(crashed, std::filesystem::file_size(whole) * 2 / 3);
+  auto all = Parse(Ctl({"--json", "import-bag", whole, "--dry-run"}));
+  auto imported = Ctl(
+      {"--json", "import-bag", crashed, "--environment", "lab", "--robot", "tb4", "--no-progress"});
+  ASSERT_EQ(imported.exit_code, 0) << imported.err << imported.out;
+  const json j = Parse(imported);
+  EXPECT_GT(j["stored"], 0);
+  EXPECT_LT(j["stored"], all["observations"]);
+  EXPECT_NE(j["cut_short"].get<std::string>().find("never finished"), std::string::npos) << j;
+  EXPECT_EQ(all["cut_short"], "");
+  EXPECT_EQ(client_->GetEpisode("tb4-crashed")->observation_count,
+            static_cast<uint32_t>(j["stored"]));
 }
 
 }  // namespace

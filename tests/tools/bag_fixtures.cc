@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 
 #include "cdr_samples.h"
@@ -51,8 +52,7 @@ std::vector<uint8_t> Tf(int64_t ns, const std::string& parent, const std::string
 
 }  // namespace
 
-void WriteDb3(const std::string& file,
-              const std::vector<std::tuple<int, std::string, std::string>>& topics,
+void WriteDb3(const std::string& file, const BagTopics& topics,
               const std::vector<BagRecord>& records, bool old) {
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(file.c_str(), &db), SQLITE_OK);
@@ -93,7 +93,29 @@ void WriteDb3(const std::string& file,
   sqlite3_close(db);
 }
 
-void WriteRecordingDb3(const std::string& file, const std::string& colour_topic) {
+void WriteMcap(const std::string& file, const BagTopics& topics,
+               const std::vector<BagRecord>& records, const bridge::mcap::WriterOptions& options,
+               bool close) {
+  auto writer = bridge::mcap::Writer::Create(file, options);
+  ASSERT_TRUE(writer.ok()) << writer.status().ToString();
+  std::map<int, uint16_t> channels;
+  for (const auto& [id, name, type] : topics) {
+    // The tests' schemas name the type; their text is not what is read back.
+    const uint16_t schema = (*writer)->AddSchema(type, "ros2msg", "# " + type + "\n");
+    channels[id] = (*writer)->AddChannel(name, "cdr", schema, {{"offered_qos_profiles", ""}});
+  }
+  for (const BagRecord& r : records) {
+    ASSERT_TRUE((*writer)
+                    ->Write(channels.at(static_cast<int>(r.topic_id)),
+                            static_cast<uint64_t>(r.stamp_ns), r.data)
+                    .ok());
+  }
+  if (close) {
+    ASSERT_TRUE((*writer)->Close().ok());
+  }
+}
+
+Recording MovingCamera(const std::string& colour_topic) {
   const int64_t t0 = kRecordingStart;
   std::vector<BagRecord> records;
   records.push_back({5, t0, Tf(t0, "base_link", "camera_optical", 0.1, 1.0, true)});
@@ -128,13 +150,22 @@ void WriteRecordingDb3(const std::string& file, const std::string& colour_topic)
     sensor_msgs::msg::ImagePubSubType depth_type;
     records.push_back({2, t + 2 * kMs, EncodeSample(depth_type, depth)});
   }
-  WriteDb3(file,
-           {{1, colour_topic, "sensor_msgs/msg/CompressedImage"},
-            {2, "/camera/aligned_depth_to_color/image_raw", "sensor_msgs/msg/Image"},
-            {3, "/camera/color/camera_info", "sensor_msgs/msg/CameraInfo"},
-            {4, "/tf", "tf2_msgs/msg/TFMessage"},
-            {5, "/tf_static", "tf2_msgs/msg/TFMessage"}},
-           records);
+  return {{{1, colour_topic, "sensor_msgs/msg/CompressedImage"},
+           {2, "/camera/aligned_depth_to_color/image_raw", "sensor_msgs/msg/Image"},
+           {3, "/camera/color/camera_info", "sensor_msgs/msg/CameraInfo"},
+           {4, "/tf", "tf2_msgs/msg/TFMessage"},
+           {5, "/tf_static", "tf2_msgs/msg/TFMessage"}},
+          std::move(records)};
+}
+
+void WriteRecordingDb3(const std::string& file, const std::string& colour_topic) {
+  const Recording r = MovingCamera(colour_topic);
+  WriteDb3(file, r.topics, r.records);
+}
+
+void WriteRecordingMcap(const std::string& file, const bridge::mcap::WriterOptions& options) {
+  const Recording r = MovingCamera();
+  WriteMcap(file, r.topics, r.records, options);
 }
 
 }  // namespace himm::testing

@@ -8,6 +8,8 @@
 #include <tuple>
 #include <vector>
 
+#include "himm/bridge/mcap.h"
+
 namespace himm::testing {
 
 struct BagRecord {
@@ -16,11 +18,18 @@ struct BagRecord {
   std::vector<uint8_t> data;
 };
 
+using BagTopics = std::vector<std::tuple<int, std::string, std::string>>;  // id, name, type
+
 // A .db3 with `topics` (id, name, type; all cdr) and `records`: rosbag2's schema 3 (its
 // schema, metadata, topics with QoS profiles, messages) unless `old`, schema 1.
-void WriteDb3(const std::string& file,
-              const std::vector<std::tuple<int, std::string, std::string>>& topics,
+void WriteDb3(const std::string& file, const BagTopics& topics,
               const std::vector<BagRecord>& records, bool old = false);
+
+// An .mcap as rosbag2's MCAP storage writes it (profile ros2, a ros2msg schema per type,
+// cdr messages), through himm's writer; unless `close`, left as a killed recorder leaves it.
+void WriteMcap(const std::string& file, const BagTopics& topics,
+               const std::vector<BagRecord>& records, const bridge::mcap::WriterOptions& options,
+               bool close = true);
 
 inline constexpr int64_t kRecordingStart = 1'800'000'000'000'000'000;
 
@@ -28,7 +37,14 @@ inline constexpr int64_t kRecordingStart = 1'800'000'000'000'000'000;
 // mount (base_link -> camera_optical, 0.1 m ahead and 1 m up, REP 103 optical axes), /tf at
 // 50 Hz from a base moving along x at 0.5 m/s (map -> base_link), camera_info (64 x 48,
 // f 50), JPEG colour on `colour_topic` and aligned 16-bit depth at 10 Hz.
+struct Recording {
+  BagTopics topics;
+  std::vector<BagRecord> records;
+};
+Recording MovingCamera(const std::string& colour_topic = "/camera/color/image_raw");
+
 void WriteRecordingDb3(const std::string& file,
                        const std::string& colour_topic = "/camera/color/image_raw");
+void WriteRecordingMcap(const std::string& file, const bridge::mcap::WriterOptions& options = {});
 
 }  // namespace himm::testing

@@ -1,10 +1,10 @@
-// himm-fuzz-seeds DIR [ROS_DIR]: writes the seed corpus of fuzz_requests (and, given ROS_DIR,
-// of fuzz_ros_messages): three well-formed random samples of each request, reply and action
-// sample type (first byte: the type's index, as the target reads it), so that fuzzing starts
-// from inputs that reach every field; and requests
-// himmd accepts, which reach the target's read-back check: an episode, observations of it
-// spanning 70 m (its map rendered at 32 pixels a cell was 28,672 x 30,720), rules, and the
-// same with text that is not UTF-8 (ff fe in an instruction, in a rule), which poisoned reads.
+// himm-fuzz-seeds DIR [ROS_DIR [MCAP_DIR]]: writes the seed corpus of fuzz_requests (given
+// ROS_DIR, of fuzz_ros_messages; given MCAP_DIR, of fuzz_mcap): three well-formed random samples of
+// each request, reply and action sample type (first byte: the type's index, as the target reads
+// it), so that fuzzing starts from inputs that reach every field; and requests himmd accepts, which
+// reach the target's read-back check: an episode, observations of it spanning 70 m (its map
+// rendered at 32 pixels a cell was 28,672 x 30,720), rules, and the same with text that is not
+// UTF-8 (ff fe in an instruction, in a rule), which poisoned reads.
 
 #include <cstdio>
 #include <filesystem>
@@ -13,6 +13,7 @@
 
 #include "../unit/test_util.h"
 #include "cdr_samples.h"
+#include "himm/bridge/mcap.h"
 #include "himm/wire/actions.h"
 #include "himm/wire/services.h"
 #include "ros2/nav_msgsPubSubTypes.h"
@@ -86,9 +87,38 @@ void WriteAcceptedSeeds(const std::filesystem::path& dir) {
 
 }  // namespace
 
+// One standard message of each type that decodes: its ROS 2 type and its CDR.
+using RosSample = std::pair<std::string, std::vector<uint8_t>>;
+
+// The seeds of fuzz_mcap: the samples on one topic each, in files with uncompressed, LZ4
+// and Zstandard chunks of a few messages, and one left unfinished.
+void WriteMcapSeeds(const std::filesystem::path& dir, const std::vector<RosSample>& samples) {
+  namespace mcap = himm::bridge::mcap;
+  std::filesystem::create_directories(dir);
+  const std::pair<const char*, mcap::Compression> files[] = {
+      {"none", mcap::Compression::kNone},
+      {"lz4", mcap::Compression::kLz4},
+      {"zstd", mcap::Compression::kZstd},
+      {"unfinished", mcap::Compression::kZstd}};
+  for (const auto& [name, compression] : files) {
+    auto writer = mcap::Writer::Create((dir / (std::string(name) + ".mcap")).string(),
+                                       {.compression = compression, .chunk_bytes = 256});
+    if (!writer.ok()) continue;
+    std::vector<uint16_t> channels;
+    for (const auto& [type, cdr] : samples) {
+      const uint16_t schema = (*writer)->AddSchema(type, "ros2msg", "");
+      channels.push_back((*writer)->AddChannel("/" + type, "cdr", schema));
+    }
+    for (size_t i = 0; i < samples.size(); ++i) {
+      (void)(*writer)->Write(channels[i], 1'800'000'000'000'000'000 + i, samples[i].second);
+    }
+    if (std::string(name) != "unfinished") (void)(*writer)->Close();
+  }
+}
+
 // The seeds of fuzz_ros_messages (first byte: the decoder, as the target reads it): three
 // well-formed random samples of each standard type, and one sample of each that decodes.
-int WriteRosSeeds(const std::filesystem::path& dir) {
+int WriteRosSeeds(const std::filesystem::path& dir, const std::filesystem::path& mcap_dir) {
   std::filesystem::create_directories(dir);
   std::mt19937 rng(2);
   const char* types[] = {"sensor_msgs::msg::Image", "sensor_msgs::msg::CompressedImage",
@@ -103,8 +133,13 @@ int WriteRosSeeds(const std::filesystem::path& dir) {
       WriteSeed(dir / ("random-" + std::to_string(pick) + "-" + std::to_string(k)), bytes);
     }
   }
+  std::vector<RosSample> samples;
   auto seed = [&](const std::string& name, uint8_t pick, auto type, auto msg) {
     auto bytes = himm::testing::EncodeSample(type, msg);
+    std::string ros_type = type.getName();  // sensor_msgs::msg::dds_::Image_
+    ros_type.replace(ros_type.find("::msg::dds_::"), 13, "/msg/");
+    ros_type.pop_back();
+    samples.emplace_back(ros_type, bytes);
     bytes.insert(bytes.begin(), pick);
     WriteSeed(dir / name, bytes);
   };
@@ -144,15 +179,16 @@ int WriteRosSeeds(const std::filesystem::path& dir) {
   odom.child_frame_id("base_link");
   odom.pose().pose().orientation().w(1);
   seed("odometry", 4, nav_msgs::msg::OdometryPubSubType(), odom);
+  if (!mcap_dir.empty()) WriteMcapSeeds(mcap_dir, samples);
   return 0;
 }
 
 int main(int argc, char** argv) {
-  if (argc != 2 && argc != 3) {
-    std::fprintf(stderr, "usage: himm-fuzz-seeds DIR [ROS_DIR]\n");
+  if (argc < 2 || argc > 4) {
+    std::fprintf(stderr, "usage: himm-fuzz-seeds DIR [ROS_DIR [MCAP_DIR]]\n");
     return 2;
   }
-  if (argc == 3 && WriteRosSeeds(argv[2]) != 0) return 1;
+  if (argc >= 3 && WriteRosSeeds(argv[2], argc == 4 ? argv[3] : "") != 0) return 1;
   const std::filesystem::path dir = argv[1];
   std::filesystem::create_directories(dir);
   std::mt19937 rng(1);

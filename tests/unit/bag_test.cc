@@ -143,10 +143,6 @@ TEST_F(BagTest, BrokenBagsAreRefusedWithTheFileTopicAndMessage) {
   ASSERT_TRUE(orphaned.ok());
   EXPECT_NE((*orphaned)->Next(&m).status().message().find("topic id 7"), std::string::npos);
 
-  const fs::path mcap = tmp_.file("bag.mcap");
-  std::ofstream(mcap) << "\x89MCAP0\r\n";
-  EXPECT_EQ(OpenBag(mcap.string()).status().code(), Code::kUnimplemented);
-
   const fs::path escape = tmp_.file("escape");
   fs::create_directories(escape);
   std::ofstream(escape / "metadata.yaml") << "rosbag2_bagfile_information:\n"

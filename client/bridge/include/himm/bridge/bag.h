@@ -3,7 +3,7 @@
 // Reading a rosbag2 recording: a bag directory (its metadata.yaml names the storage and the
 // files, read in order) or a single storage file. SQLite storage (.db3, every schema version
 // rosbag2 has written: the topics and messages tables are read by column name) is read with
-// SQLite, read-only; MCAP storage is not read yet (UNIMPLEMENTED, saying so).
+// SQLite, read-only; MCAP storage (.mcap) by himm's own reader (mcap.h).
 //
 // Every byte of a bag is untrusted: a message over the size bound, a message of a topic the
 // file does not declare, or a file that is no bag is an error naming the file, the topic and
@@ -34,6 +34,7 @@ struct BagMessage {
 
 struct BagOptions {
   size_t max_message_bytes = 64u << 20;  // larger messages are refused
+  size_t max_chunk_bytes = 256u << 20;   // MCAP: larger chunks (either size) and summaries too
 };
 
 class BagReader {
@@ -46,11 +47,13 @@ class BagReader {
   virtual Result<bool> Next(BagMessage* out) = 0;
   // The files the bag consists of, in reading order.
   virtual const std::vector<std::string>& files() const = 0;
+  // Once Next said false: empty when every file was read whole, else where a file that was
+  // never finished (its recorder killed) stopped being readable and what was left unread.
+  virtual std::string cut_short() const { return {}; }
 };
 
-// Opens a bag directory or a .db3 file. NOT_FOUND when there is nothing at `path`;
-// INVALID_ARGUMENT for a metadata.yaml or a file that is not a rosbag2 bag, with the reason;
-// UNIMPLEMENTED for MCAP storage.
+// Opens a bag directory, a .db3 or a .mcap file. NOT_FOUND when there is nothing at `path`;
+// INVALID_ARGUMENT for a metadata.yaml or a file that is not a rosbag2 bag, with the reason.
 Result<std::unique_ptr<BagReader>> OpenBag(const std::string& path, const BagOptions& options = {});
 
 }  // namespace himm::bridge

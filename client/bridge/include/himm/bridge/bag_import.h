@@ -42,6 +42,7 @@ struct BagImportReport {
   std::vector<std::string> problems;  // the first frames that could not be read, then the
                                       // last drop's detail
   int64_t first_stamp_ns = 0, last_stamp_ns = 0;  // of the observations
+  std::string cut_short;  // where a file never finished stopped being readable (bag.h)
 };
 
 // Reads the bag at `path` and hands each observation, in order, to `store` (its episode id
