@@ -23,8 +23,8 @@
 #include "bench_util.h"
 #include "himm/bridge/bag.h"
 #include "himm/bridge/bag_import.h"
+#include "himm/bridge/ros_cdr.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
-#include "ros2/tf2_msgsPubSubTypes.h"
 
 namespace himm::bench {
 namespace {
@@ -32,37 +32,11 @@ namespace {
 constexpr int64_t kT0 = 1'800'000'000'000'000'000;
 constexpr int64_t kMs = 1'000'000;
 
-template <class Type, class Msg>
-std::vector<uint8_t> Serialize(Msg& msg) {
-  Type type;
-  eprosima::fastrtps::rtps::SerializedPayload_t payload(type.getSerializedSizeProvider(&msg)());
-  type.serialize(&msg, &payload);
-  return {payload.data, payload.data + payload.length};
-}
-
-std_msgs::msg::Header Header(int64_t ns, const std::string& frame) {
-  std_msgs::msg::Header h;
-  h.stamp().sec(static_cast<int32_t>(ns / 1'000'000'000));
-  h.stamp().nanosec(static_cast<uint32_t>(ns % 1'000'000'000));
-  h.frame_id(frame);
-  return h;
-}
+using bridge::RosHeaderAt;
 
 std::vector<uint8_t> Tf(int64_t ns, const std::string& parent, const std::string& child,
                         const Eigen::Vector3d& t, const Eigen::Quaterniond& q) {
-  tf2_msgs::msg::TFMessage m;
-  geometry_msgs::msg::TransformStamped s;
-  s.header(Header(ns, parent));
-  s.child_frame_id(child);
-  s.transform().translation().x(t.x());
-  s.transform().translation().y(t.y());
-  s.transform().translation().z(t.z());
-  s.transform().rotation().x(q.x());
-  s.transform().rotation().y(q.y());
-  s.transform().rotation().z(q.z());
-  s.transform().rotation().w(q.w());
-  m.transforms().push_back(s);
-  return Serialize<tf2_msgs::msg::TFMessagePubSubType>(m);
+  return bridge::EncodeTfMessage({{parent, child, ns, {t, q}}});
 }
 
 class BagWriter {
@@ -124,11 +98,11 @@ Recording WriteBag(const std::string& file, double seconds) {
   const Eigen::Quaterniond optical(0.5, -0.5, 0.5, -0.5);
   bag.Write(5, kT0, Tf(kT0, "base_link", "camera_optical", {0.1, 0, 1.0}, optical));
   sensor_msgs::msg::CameraInfo info;
-  info.header(Header(kT0, "camera_optical"));
+  info.header(RosHeaderAt(kT0, "camera_optical"));
   info.width(640);
   info.height(480);
   info.k({615, 0, 320, 0, 615, 240, 0, 0, 1});
-  bag.Write(3, kT0, Serialize<sensor_msgs::msg::CameraInfoPubSubType>(info));
+  bag.Write(3, kT0, bridge::SerializeRos<sensor_msgs::msg::CameraInfoPubSubType>(info));
   // A textured scene with sensor noise, so that a JPEG is as large as a real camera's.
   std::mt19937 rng(7);
   cv::Mat base(480, 640, CV_8UC3);
@@ -150,10 +124,11 @@ Recording WriteBag(const std::string& file, double seconds) {
     frame += noise;
     cv::imencode(".jpg", frame, jpeg, {cv::IMWRITE_JPEG_QUALITY, 90});
     sensor_msgs::msg::CompressedImage colour;
-    colour.header(Header(kT0 + t, "camera_optical"));
+    colour.header(RosHeaderAt(kT0 + t, "camera_optical"));
     colour.format("rgb8; jpeg compressed bgr8");
     colour.data(jpeg);
-    bag.Write(1, kT0 + t + 2 * kMs, Serialize<sensor_msgs::msg::CompressedImagePubSubType>(colour));
+    bag.Write(1, kT0 + t + 2 * kMs,
+              bridge::SerializeRos<sensor_msgs::msg::CompressedImagePubSubType>(colour));
     // A floor and a wall as a depth camera sees them, with a few millimetres of noise.
     for (int y = 0; y < 480; ++y) {
       for (int x = 0; x < 640; ++x) {
@@ -165,13 +140,13 @@ Recording WriteBag(const std::string& file, double seconds) {
       }
     }
     sensor_msgs::msg::Image depth;
-    depth.header(Header(kT0 + t, "camera_optical"));
+    depth.header(RosHeaderAt(kT0 + t, "camera_optical"));
     depth.width(640);
     depth.height(480);
     depth.encoding("16UC1");
     depth.step(1280);
     depth.data(depth_data);
-    bag.Write(2, kT0 + t + 3 * kMs, Serialize<sensor_msgs::msg::ImagePubSubType>(depth));
+    bag.Write(2, kT0 + t + 3 * kMs, bridge::SerializeRos<sensor_msgs::msg::ImagePubSubType>(depth));
     ++r.frames;
   }
   r.bytes = bag.bytes();

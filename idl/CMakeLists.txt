@@ -9,6 +9,7 @@ set(HIMM_IDL_FILES
     ros2/sensor_msgs.idl
     ros2/tf2_msgs.idl
     ros2/nav_msgs.idl
+    ros2/visualization_msgs.idl
     ros2/action_msgs.idl
     himm_msgs/msg/Types.idl
     himm_msgs/msg/Events.idl
@@ -49,7 +50,7 @@ target_include_directories(himm_wire_options PUBLIC
 
 # himm_wire: the protocol edge shared by server and clients: conversions between wire and
 # domain types, participant set-up, QoS, the client-id filter.
-add_library(himm_wire STATIC src/codecs.cc src/action_codecs.cc src/convert.cc src/dds.cc src/cdr_check.cc src/rmw_samples.cc "${cdr_schema_cc}")
+add_library(himm_wire STATIC src/codecs.cc src/action_codecs.cc src/convert.cc src/dds.cc src/cdr_check.cc src/rmw_samples.cc src/ros_definition.cc "${cdr_schema_cc}")
 target_include_directories(himm_wire PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(himm_wire PUBLIC himm_wire_options himm_idl himm_common fastrtps

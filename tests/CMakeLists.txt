@@ -62,14 +62,16 @@ himm_unit_test_binary(common
           unit/occupancy_map_test.cc unit/validation_test.cc
   LIBS himm_common himm_synthetic_room opencv_imgcodecs opencv_imgproc PkgConfig::DEFLATE)
 himm_unit_test_binary(wire
-  SOURCES unit/cdr_check_test.cc unit/episode_fields_test.cc unit/ros_interface_test.cc
+  SOURCES unit/cdr_check_test.cc unit/episode_fields_test.cc unit/ros_definition_test.cc
+          unit/ros_interface_test.cc
           unit/service_codec_test.cc unit/wire_test.cc
   LIBS himm_wire himm_cdr_samples)
 target_compile_definitions(himm_wire_tests PRIVATE HIMM_ROLES_FILE="${HIMM_ROLES_FILE}"
   HIMM_CMAKE_COMMAND="${CMAKE_COMMAND}")
 add_dependencies(himm_wire_tests himm_roles)
 himm_unit_test_binary(bridge
-  SOURCES unit/bag_test.cc unit/mcap_test.cc unit/keyframes_test.cc unit/ros_messages_test.cc
+  SOURCES unit/bag_test.cc unit/episode_bag_test.cc unit/mcap_test.cc unit/keyframes_test.cc
+          unit/ros_messages_test.cc
           unit/transform_buffer_test.cc
   LIBS himm_bridge himm_bag_fixtures himm_cdr_samples opencv_imgcodecs PkgConfig::DEFLATE
        PkgConfig::LZ4 PkgConfig::ZSTD)

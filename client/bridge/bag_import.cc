@@ -10,10 +10,10 @@ namespace himm::bridge {
 
 namespace {
 
-constexpr std::string_view kImage = "sensor_msgs/msg/Image";
-constexpr std::string_view kCompressed = "sensor_msgs/msg/CompressedImage";
-constexpr std::string_view kCameraInfo = "sensor_msgs/msg/CameraInfo";
-constexpr std::string_view kTf = "tf2_msgs/msg/TFMessage";
+using ros_type::kCameraInfo;
+using ros_type::kImage;
+constexpr std::string_view kCompressed = ros_type::kCompressedImage;
+constexpr std::string_view kTf = ros_type::kTfMessage;
 
 enum class Role { kColour, kDepth, kCameraInfo, kTf, kTfStatic, kOther };
 

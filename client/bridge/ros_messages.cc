@@ -8,6 +8,7 @@
 #include <cstring>
 #include <opencv2/core.hpp>
 
+#include "himm/bridge/ros_cdr.h"
 #include "himm/common/image_codec.h"
 #include "himm/wire/cdr_check.h"
 #include "ros2/nav_msgsPubSubTypes.h"
@@ -365,6 +366,32 @@ Result<std::vector<StampedTransform>> DecodeTfMessage(std::span<const uint8_t> c
     out.push_back({header->frame_id, t.child_frame_id(), header->stamp_ns, r});
   }
   return out;
+}
+
+std_msgs::msg::Header RosHeaderAt(int64_t stamp_ns, const std::string& frame) {
+  std_msgs::msg::Header h;
+  h.stamp().sec(static_cast<int32_t>(stamp_ns / 1'000'000'000));
+  h.stamp().nanosec(static_cast<uint32_t>(stamp_ns % 1'000'000'000));
+  h.frame_id(frame);
+  return h;
+}
+
+std::vector<uint8_t> EncodeTfMessage(const std::vector<StampedTransform>& transforms) {
+  tf2_msgs::msg::TFMessage msg;
+  for (const StampedTransform& t : transforms) {
+    geometry_msgs::msg::TransformStamped s;
+    s.header(RosHeaderAt(t.stamp_ns, t.parent));
+    s.child_frame_id(t.child);
+    s.transform().translation().x(t.transform.translation.x());
+    s.transform().translation().y(t.transform.translation.y());
+    s.transform().translation().z(t.transform.translation.z());
+    s.transform().rotation().w(t.transform.rotation.w());
+    s.transform().rotation().x(t.transform.rotation.x());
+    s.transform().rotation().y(t.transform.rotation.y());
+    s.transform().rotation().z(t.transform.rotation.z());
+    msg.transforms().push_back(std::move(s));
+  }
+  return SerializeRos<tf2_msgs::msg::TFMessagePubSubType>(msg);
 }
 
 Result<OdometryPose> DecodeOdometry(std::span<const uint8_t> cdr) {

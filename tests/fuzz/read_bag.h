@@ -35,13 +35,13 @@ inline void ReadBag(const uint8_t* data, size_t size, const std::string& suffix,
       auto more = (*bag)->Next(&m);
       if (!more.ok() || !*more) break;
       const std::string& type = (*bag)->topics()[m.topic].type;
-      if (type == "sensor_msgs/msg/Image") {
+      if (type == bridge::ros_type::kImage) {
         (void)bridge::DecodeImage(m.data, images);
-      } else if (type == "sensor_msgs/msg/CompressedImage") {
+      } else if (type == bridge::ros_type::kCompressedImage) {
         (void)bridge::DecodeCompressedImage(m.data, images);
-      } else if (type == "sensor_msgs/msg/CameraInfo") {
+      } else if (type == bridge::ros_type::kCameraInfo) {
         (void)bridge::DecodeCameraInfo(m.data);
-      } else if (type == "tf2_msgs/msg/TFMessage") {
+      } else if (type == bridge::ros_type::kTfMessage) {
         (void)bridge::DecodeTfMessage(m.data);
       }
     }

@@ -7,8 +7,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "cdr_samples.h"
+#include "himm/bridge/ros_cdr.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
-#include "ros2/tf2_msgsPubSubTypes.h"
 
 namespace himm::testing {
 
@@ -21,33 +21,14 @@ void Exec(sqlite3* db, const std::string& sql) {
 
 constexpr int64_t kMs = 1'000'000;
 
-std_msgs::msg::Header Header(int64_t ns, const std::string& frame) {
-  std_msgs::msg::Header h;
-  h.stamp().sec(static_cast<int32_t>(ns / 1'000'000'000));
-  h.stamp().nanosec(static_cast<uint32_t>(ns % 1'000'000'000));
-  h.frame_id(frame);
-  return h;
-}
+using bridge::RosHeaderAt;
 
 std::vector<uint8_t> Tf(int64_t ns, const std::string& parent, const std::string& child, double x,
                         double z, bool optical) {
-  tf2_msgs::msg::TFMessage m;
-  geometry_msgs::msg::TransformStamped t;
-  t.header(Header(ns, parent));
-  t.child_frame_id(child);
-  t.transform().translation().x(x);
-  t.transform().translation().z(z);
-  if (optical) {
-    t.transform().rotation().w(0.5);
-    t.transform().rotation().x(-0.5);
-    t.transform().rotation().y(0.5);
-    t.transform().rotation().z(-0.5);
-  } else {
-    t.transform().rotation().w(1);
-  }
-  m.transforms().push_back(t);
-  tf2_msgs::msg::TFMessagePubSubType type;
-  return EncodeSample(type, m);
+  // The REP 103 optical axes (z ahead, x right, y down) of a camera looking along x.
+  const Eigen::Quaterniond rotation =
+      optical ? Eigen::Quaterniond(0.5, -0.5, 0.5, -0.5) : Eigen::Quaterniond::Identity();
+  return bridge::EncodeTfMessage({{parent, child, ns, {{x, 0, z}, rotation}}});
 }
 
 }  // namespace
@@ -124,7 +105,7 @@ Recording MovingCamera(const std::string& colour_topic) {
     records.push_back({4, t, Tf(t, "map", "base_link", 0.5 * i * 0.02, 0, false)});
   }
   sensor_msgs::msg::CameraInfo info;
-  info.header(Header(t0, "camera_optical"));
+  info.header(RosHeaderAt(t0, "camera_optical"));
   info.width(64);
   info.height(48);
   info.k({50, 0, 32, 0, 50, 24, 0, 0, 1});
@@ -135,13 +116,13 @@ Recording MovingCamera(const std::string& colour_topic) {
   for (int i = 0; i < 20; ++i) {
     const int64_t t = t0 + i * 100 * kMs + 5 * kMs;
     sensor_msgs::msg::CompressedImage colour;
-    colour.header(Header(t, "camera_optical"));
+    colour.header(RosHeaderAt(t, "camera_optical"));
     colour.format("jpeg");
     colour.data(jpeg);
     sensor_msgs::msg::CompressedImagePubSubType colour_type;
     records.push_back({1, t + kMs, EncodeSample(colour_type, colour)});
     sensor_msgs::msg::Image depth;
-    depth.header(Header(t, "camera_optical"));
+    depth.header(RosHeaderAt(t, "camera_optical"));
     depth.width(64);
     depth.height(48);
     depth.encoding("16UC1");

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "himm/bridge/transform_buffer.h"
@@ -20,6 +21,17 @@
 #include "himm/common/types.h"
 
 namespace himm::bridge {
+
+// The ROS 2 names of the standard types himm reads and writes, as bags and schemas name them.
+namespace ros_type {
+inline constexpr std::string_view kImage = "sensor_msgs/msg/Image";
+inline constexpr std::string_view kCompressedImage = "sensor_msgs/msg/CompressedImage";
+inline constexpr std::string_view kCameraInfo = "sensor_msgs/msg/CameraInfo";
+inline constexpr std::string_view kTfMessage = "tf2_msgs/msg/TFMessage";
+inline constexpr std::string_view kOccupancyGrid = "nav_msgs/msg/OccupancyGrid";
+inline constexpr std::string_view kPath = "nav_msgs/msg/Path";
+inline constexpr std::string_view kMarkerArray = "visualization_msgs/msg/MarkerArray";
+}  // namespace ros_type
 
 // A standard message's std_msgs/Header.
 struct RosHeader {

@@ -1,0 +1,233 @@
+#include "himm/bridge/episode_bag.h"
+
+#include <algorithm>
+#include <cstring>
+#include <map>
+#include <opencv2/core.hpp>
+
+#include "himm/bridge/ros_cdr.h"
+#include "himm/bridge/ros_messages.h"
+#include "himm/common/image_codec.h"
+#include "himm/wire/ros_definition.h"
+#include "ros2/nav_msgsPubSubTypes.h"
+#include "ros2/sensor_msgsPubSubTypes.h"
+#include "ros2/visualization_msgsPubSubTypes.h"
+
+namespace himm::bridge {
+
+namespace {
+
+geometry_msgs::msg::Pose PoseMsg(const Pose& p) {
+  geometry_msgs::msg::Pose m;
+  m.position().x(p.position.x());
+  m.position().y(p.position.y());
+  m.position().z(p.position.z());
+  m.orientation().w(p.orientation.w());
+  m.orientation().x(p.orientation.x());
+  m.orientation().y(p.orientation.y());
+  m.orientation().z(p.orientation.z());
+  return m;
+}
+
+std_msgs::msg::ColorRGBA Colour(float r, float g, float b, float a) {
+  std_msgs::msg::ColorRGBA c;
+  c.r(r);
+  c.g(g);
+  c.b(b);
+  c.a(a);
+  return c;
+}
+
+class McapEpisodeBag final : public EpisodeBagWriter {
+ public:
+  McapEpisodeBag(std::unique_ptr<mcap::Writer> writer, EpisodeBagOptions options)
+      : writer_(std::move(writer)), options_(std::move(options)) {}
+
+  Status Start() {
+    const BagTopics& t = options_.topics;
+    for (const auto& [topic, type] :
+         std::initializer_list<std::pair<std::string, std::string_view>>{
+             {t.colour, ros_type::kCompressedImage},
+             {t.depth, ros_type::kImage},
+             {t.camera_info, ros_type::kCameraInfo},
+             {t.tf, ros_type::kTfMessage},
+             {options_.map_topic, ros_type::kOccupancyGrid},
+             {options_.path_topic, ros_type::kPath},
+             {options_.objects_topic, ros_type::kMarkerArray}}) {
+      HIMM_ASSIGN_OR_RETURN(std::string definition, wire::RosMessageDefinition(type));
+      const uint16_t schema = writer_->AddSchema(std::string(type), "ros2msg", definition);
+      channels_[topic] = writer_->AddChannel(topic, "cdr", schema, {{"offered_qos_profiles", ""}});
+    }
+    return Status::Ok();
+  }
+
+  Status Add(const Observation& o) override {
+    const BagTopics& t = options_.topics;
+    const int64_t ns = o.stamp_ns;
+    if (ns < 0) return Status::InvalidArgument("observation stamped before 1970");
+    // Calibration and pose first: a reader pairing the images has both when they come.
+    sensor_msgs::msg::CameraInfo info;
+    info.header(RosHeaderAt(ns, options_.camera_frame));
+    const Intrinsics& k = o.intrinsics;
+    info.width(k.width);
+    info.height(k.height);
+    info.distortion_model("plumb_bob");
+    info.d({0, 0, 0, 0, 0});
+    info.k({k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1});
+    info.r({1, 0, 0, 0, 1, 0, 0, 0, 1});
+    info.p({k.fx, 0, k.cx, 0, 0, k.fy, k.cy, 0, 0, 0, 1, 0});
+    const std::vector<uint8_t> tf = EncodeTfMessage(
+        {{t.map_frame, options_.camera_frame, ns, {o.pose.position, o.pose.orientation}}});
+    if (o.rgb.encoding != ImageEncoding::kJpeg && o.rgb.encoding != ImageEncoding::kPng) {
+      return Status::InvalidArgument("step " + std::to_string(o.step) + ": colour encoded as " +
+                                     std::string(ToString(o.rgb.encoding)) + ", not JPEG or PNG");
+    }
+    sensor_msgs::msg::CompressedImage colour;
+    colour.header(RosHeaderAt(ns, options_.camera_frame));
+    colour.format(o.rgb.encoding == ImageEncoding::kJpeg ? "jpeg" : "png");
+    colour.data(o.rgb.data);
+    HIMM_ASSIGN_OR_RETURN(auto depth, DepthMsg(o));
+    HIMM_RETURN_IF_ERROR(
+        Put(t.camera_info, ns, SerializeRos<sensor_msgs::msg::CameraInfoPubSubType>(info)));
+    HIMM_RETURN_IF_ERROR(Put(t.tf, ns, tf));
+    HIMM_RETURN_IF_ERROR(
+        Put(t.colour, ns, SerializeRos<sensor_msgs::msg::CompressedImagePubSubType>(colour)));
+    HIMM_RETURN_IF_ERROR(Put(t.depth, ns, SerializeRos<sensor_msgs::msg::ImagePubSubType>(depth)));
+    geometry_msgs::msg::PoseStamped stamped;
+    stamped.header(RosHeaderAt(ns, t.map_frame));
+    stamped.pose(PoseMsg(o.pose));
+    path_.poses().push_back(stamped);
+    last_ns_ = std::max(last_ns_, ns);
+    return Status::Ok();
+  }
+
+  Status Finish(const std::optional<MapView>& map,
+                const std::vector<ObjectReport>& objects) override {
+    const std::string& frame = options_.topics.map_frame;
+    if (map)
+      HIMM_RETURN_IF_ERROR(
+          Put(options_.map_topic, last_ns_, OccupancyGridCdr(*map, frame, last_ns_)));
+    path_.header(RosHeaderAt(last_ns_, frame));
+    HIMM_RETURN_IF_ERROR(
+        Put(options_.path_topic, last_ns_, SerializeRos<nav_msgs::msg::PathPubSubType>(path_)));
+    HIMM_RETURN_IF_ERROR(
+        Put(options_.objects_topic, last_ns_, MarkerArrayCdr(objects, frame, last_ns_)));
+    return writer_->Close();
+  }
+
+ private:
+  Status Put(const std::string& topic, int64_t ns, const std::vector<uint8_t>& cdr) {
+    if (cdr.empty()) return Status::Internal("a " + topic + " message could not be serialized");
+    return writer_->Write(channels_.at(topic), static_cast<uint64_t>(ns), cdr);
+  }
+
+  Result<sensor_msgs::msg::Image> DepthMsg(const Observation& o) const {
+    sensor_msgs::msg::Image m;
+    m.header(RosHeaderAt(o.stamp_ns, options_.camera_frame));
+    m.width(o.intrinsics.width);
+    m.height(o.intrinsics.height);
+    const size_t pixels = size_t{o.intrinsics.width} * o.intrinsics.height;
+    if (o.depth.encoding == ImageEncoding::kFloat32M) {
+      if (o.depth.data.size() != pixels * 4) {
+        return Status::InvalidArgument("step " + std::to_string(o.step) +
+                                       ": f32_m depth of the wrong size");
+      }
+      m.encoding("32FC1");
+      m.step(o.intrinsics.width * 4);
+      m.data(o.depth.data);
+      return m;
+    }
+    auto decoded = DecodeDepth(o.depth, static_cast<int>(o.intrinsics.width),
+                               static_cast<int>(o.intrinsics.height));
+    if (!decoded.ok()) return decoded.status().WithContext("step " + std::to_string(o.step));
+    const cv::Mat& metres = *decoded;
+    m.encoding("16UC1");
+    m.step(o.intrinsics.width * 2);
+    std::vector<uint8_t> data(pixels * 2);
+    for (int y = 0; y < metres.rows; ++y) {
+      const float* row = metres.ptr<float>(y);
+      for (int x = 0; x < metres.cols; ++x) {
+        const auto mm =
+            static_cast<uint16_t>(std::lround(std::clamp(row[x] * 1000.0f, 0.0f, 65535.0f)));
+        const size_t at = 2 * (static_cast<size_t>(y) * metres.cols + x);
+        data[at] = static_cast<uint8_t>(mm & 0xFF);
+        data[at + 1] = static_cast<uint8_t>(mm >> 8);
+      }
+    }
+    m.data(std::move(data));
+    return m;
+  }
+
+  std::unique_ptr<mcap::Writer> writer_;
+  EpisodeBagOptions options_;
+  std::map<std::string, uint16_t> channels_;
+  nav_msgs::msg::Path path_;
+  int64_t last_ns_ = 0;
+};
+
+}  // namespace
+
+std::vector<uint8_t> OccupancyGridCdr(const MapView& map, const std::string& frame,
+                                      int64_t stamp_ns) {
+  nav_msgs::msg::OccupancyGrid grid;
+  grid.header(RosHeaderAt(stamp_ns, frame));
+  grid.info().map_load_time(grid.header().stamp());
+  grid.info().resolution(static_cast<float>(map.cell_size));
+  grid.info().width(map.width);
+  grid.info().height(map.height);
+  grid.info().origin().position().x(map.origin.x());
+  grid.info().origin().position().y(map.origin.y());
+  grid.info().origin().orientation().w(1);
+  std::vector<int8_t> data(map.cells.size());
+  std::transform(map.cells.begin(), map.cells.end(), data.begin(), [](uint8_t c) -> int8_t {
+    return c == 1 ? 0 : c == 2 ? 100 : -1;
+  });
+  grid.data(std::move(data));
+  return SerializeRos<nav_msgs::msg::OccupancyGridPubSubType>(grid);
+}
+
+std::vector<uint8_t> MarkerArrayCdr(const std::vector<ObjectReport>& objects,
+                                    const std::string& frame, int64_t stamp_ns) {
+  constexpr int32_t kCube = 1, kText = 9;
+  visualization_msgs::msg::MarkerArray array;
+  for (const ObjectReport& r : objects) {
+    const ObjectInstance& o = r.instance;
+    visualization_msgs::msg::Marker box;
+    box.header(RosHeaderAt(stamp_ns, frame));
+    box.ns("himm_objects");
+    box.id(static_cast<int32_t>(o.id));
+    box.type(kCube);
+    const Eigen::Vector3d size = (o.box.max - o.box.min).cwiseMax(0.05);
+    box.pose(PoseMsg({o.box.centre(), Eigen::Quaterniond::Identity()}));
+    box.scale().x(size.x());
+    box.scale().y(size.y());
+    box.scale().z(size.z());
+    box.color(r.state == ObjectState::kPresent  ? Colour(0.1f, 0.8f, 0.2f, 0.5f)
+              : r.state == ObjectState::kAbsent ? Colour(0.9f, 0.1f, 0.1f, 0.5f)
+                                                : Colour(0.6f, 0.6f, 0.6f, 0.5f));
+    visualization_msgs::msg::Marker label = box;
+    label.ns("himm_labels");
+    label.type(kText);
+    label.pose().position().z(o.box.max.z() + 0.15);
+    label.scale().x(0);
+    label.scale().y(0);
+    label.scale().z(0.15);
+    label.color(Colour(1, 1, 1, 1));
+    std::string text;
+    for (const std::string& a : o.attributes) text += a + " ";
+    label.text(text + o.label + " (" + std::string(ToString(r.state)) + ")");
+    array.markers().push_back(std::move(box));
+    array.markers().push_back(std::move(label));
+  }
+  return SerializeRos<visualization_msgs::msg::MarkerArrayPubSubType>(array);
+}
+
+Result<std::unique_ptr<EpisodeBagWriter>> EpisodeBagWriter::Create(
+    const std::string& path, const EpisodeBagOptions& options) {
+  HIMM_ASSIGN_OR_RETURN(auto writer, mcap::Writer::Create(path, options.mcap));
+  auto bag = std::make_unique<McapEpisodeBag>(std::move(writer), options);
+  HIMM_RETURN_IF_ERROR(bag->Start());
+  return std::unique_ptr<EpisodeBagWriter>(std::move(bag));
+}
+
+}  // namespace himm::bridge
