@@ -10,6 +10,8 @@
 #include <fastdds/rtps/flowcontrol/FlowControllerDescriptor.hpp>
 
 #include <algorithm>
+#include <tuple>
+#include <utility>
 #include <atomic>
 #include <cstdlib>
 #include <cstring>
@@ -243,6 +245,29 @@ namespace {
 // its budget is handed out every kFlowPeriodMs, so bursts stay within a link queue's depth.
 constexpr const char* kLinkFlowController = "himm_link";
 constexpr uint64_t kFlowPeriodMs = 10;
+// Without a link limit, replies still go through a flow controller: Fast DDS 2.9 sizes a
+// fragment by the writer's flow controller and the transport's largest message and leaves no
+// room for the inline QoS it adds for writer-side filtered readers (a 16-byte signature per
+// matched filter), so with two or more clients matched a reply that goes out in fragments
+// never fits its message ("Buffer too small") and is never sent (docs/robustness.md). A
+// period's budget of a message less kFilterInfoSlack keeps every fragment that much smaller.
+constexpr const char* kReplyFlowController = "himm_replies";
+
+// The room left in each message for the filter information: 8 KiB (500 filtered readers), a
+// quarter of the message below 32 KiB (1400-byte datagrams: 21 readers).
+uint32_t FilterInfoSlack(uint32_t max_message) { return std::min<uint32_t>(8192, max_message / 4); }
+
+// How `bytes_per_second` (0: as fast as the budget allows, one budget a millisecond) is paced
+// so that no period's budget is larger than a fragment may be.
+std::pair<uint64_t, int32_t> FragmentSafePace(uint64_t bytes_per_second, uint32_t max_message) {
+  const uint64_t cap = max_message - FilterInfoSlack(max_message);
+  if (bytes_per_second == 0) return {1, static_cast<int32_t>(cap)};
+  uint64_t period = kFlowPeriodMs;
+  if (bytes_per_second * period / 1000 > cap)
+    period = std::max<uint64_t>(1, cap * 1000 / bytes_per_second);
+  const uint64_t bytes = std::clamp<uint64_t>(bytes_per_second * period / 1000, 1, cap);
+  return {period, static_cast<int32_t>(bytes)};
+}
 constexpr uint32_t kSecureMinMessageBytes = 16384;
 
 Status CheckLinkTuning(const DdsOptions& o) {
@@ -360,8 +385,10 @@ Status AddTransports(const DdsOptions& o, dds::DomainParticipantQos& qos) {
     shm->segment_size(o.shm_segment_bytes);
     qos.transport().user_transports.push_back(shm);
   }
+  uint32_t max_message = o.udp_max_message_bytes;
   if (tcp) {
     auto t = std::make_shared<eprosima::fastdds::rtps::TCPv4TransportDescriptor>();
+    max_message = t->maxMessageSize;
     t->sendBufferSize = o.socket_buffer_bytes;
     t->receiveBufferSize = o.socket_buffer_bytes;
     t->interfaceWhiteList = o.interfaces;
@@ -380,14 +407,13 @@ Status AddTransports(const DdsOptions& o, dds::DomainParticipantQos& qos) {
     udp->maxMessageSize = o.udp_max_message_bytes;
     qos.transport().user_transports.push_back(udp);
   }
-  if (o.max_bytes_per_second > 0) {
-    auto flow = std::make_shared<eprosima::fastdds::rtps::FlowControllerDescriptor>();
-    flow->name = kLinkFlowController;
-    flow->period_ms = kFlowPeriodMs;
-    flow->max_bytes_per_period =
-        static_cast<int32_t>(std::max<uint64_t>(1, o.max_bytes_per_second * kFlowPeriodMs / 1000));
-    qos.flow_controllers().push_back(flow);
-  }
+  // The link's pace when it has one (requests and replies), else the replies' (see
+  // kReplyFlowController).
+  auto flow = std::make_shared<eprosima::fastdds::rtps::FlowControllerDescriptor>();
+  flow->name = o.max_bytes_per_second > 0 ? kLinkFlowController : kReplyFlowController;
+  std::tie(flow->period_ms, flow->max_bytes_per_period) =
+      FragmentSafePace(o.max_bytes_per_second, max_message);
+  qos.flow_controllers().push_back(flow);
   qos.transport().send_socket_buffer_size = o.socket_buffer_bytes;
   qos.transport().listen_socket_buffer_size = o.socket_buffer_bytes;
   return Status::Ok();
@@ -517,6 +543,14 @@ dds::DataWriterQos ServiceWriterQos(const DdsOptions& options, int depth) {
   // Filter on the writer side for up to 256 clients; more still work, filtered by the reader.
   qos.writer_resource_limits().reader_filters_allocation =
       eprosima::fastrtps::ResourceLimitedContainerConfig(0, 256u, 1u);
+  return qos;
+}
+
+dds::DataWriterQos ReplyWriterQos(const DdsOptions& options, int depth) {
+  dds::DataWriterQos qos = ServiceWriterQos(options, depth);
+  qos.publish_mode().kind = dds::ASYNCHRONOUS_PUBLISH_MODE;
+  qos.publish_mode().flow_controller_name =
+      options.max_bytes_per_second > 0 ? kLinkFlowController : kReplyFlowController;
   return qos;
 }
 

@@ -376,6 +376,25 @@ TEST_F(ServerTest, LargeImagesRoundTripInSmallDatagramsThroughPacedWriters) {
   EXPECT_GE(seconds, 0.9 * static_cast<double>(bytes) / 500'000) << bytes << " bytes";
 }
 
+// Replies are filtered on the writer side by client id; Fast DDS 2.9 leaves no room in a
+// fragment for the filter information of several matched clients, and replies that go out
+// in fragments were never sent while two or more clients were connected (docs/robustness.md).
+// Two idle clients beside the one that asks, with full-size and with 1400-byte datagrams.
+TEST_F(ServerTest, LargeRepliesReachTheirClientWhileOthersAreConnected) {
+  for (const uint32_t datagram : {65500u, 1400u}) {
+    SCOPED_TRACE(datagram);
+    dds_.udp_max_message_bytes = datagram;
+    Himmd server(tmp_.file("himm-" + std::to_string(datagram) + ".db"), dds_);
+    server.Start();
+    auto idle_a = ConnectClient(dds_);
+    auto idle_b = ConnectClient(dds_);
+    ASSERT_TRUE(idle_a && idle_b);
+    size_t bytes = 0;
+    LargeImagesRoundTrip(tmp_.file("vga-" + std::to_string(datagram)), dds_, &bytes);
+    EXPECT_EQ(idle_a->stats().foreign_replies, 0u);
+  }
+}
+
 TEST_F(ServerTest, ShutdownDrainsCheckpointsAndExitsZero) {
   auto server = StartServer();
   auto c = ConnectClient(dds_);

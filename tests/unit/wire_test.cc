@@ -167,6 +167,43 @@ TEST(WireTest, ServiceWritersFollowTheLinkTuning) {
             eprosima::fastrtps::Duration_t(2, 500000000u));
 }
 
+// Fast DDS 2.9 does not count the filter information of writer-side filtered readers in a
+// fragment (docs/robustness.md): replies leave through a flow controller whose budget per
+// period is a message less room for it, at the link's pace when there is one.
+TEST(WireTest, RepliesGoThroughAFlowControllerThatLeavesRoomInEveryFragment) {
+  struct Case {
+    uint32_t datagram;
+    uint64_t bytes_per_second;
+    uint64_t period_ms;
+    int32_t budget;
+  };
+  // Without a limit one budget a millisecond; a slow link in 10 ms slices; a fast one in
+  // shorter slices of at most the budget; past 57 MB/s the budget itself is the limit.
+  for (const Case& c : {Case{65500, 0, 1, 65500 - 8192}, Case{1400, 0, 1, 1400 - 350},
+                        Case{65500, 1'000'000, 10, 10'000}, Case{65500, 10'000'000, 5, 50'000},
+                        Case{65500, 100'000'000, 1, 65500 - 8192}}) {
+    SCOPED_TRACE(std::to_string(c.datagram) + " " + std::to_string(c.bytes_per_second));
+    DdsOptions o;
+    o.security = {};
+    o.udp_max_message_bytes = c.datagram;
+    o.max_bytes_per_second = c.bytes_per_second;
+    const auto reply = ReplyWriterQos(o);
+    EXPECT_EQ(reply.publish_mode().kind, eprosima::fastdds::dds::ASYNCHRONOUS_PUBLISH_MODE);
+    auto p = CreateParticipant(o, "himm-test");
+    ASSERT_TRUE(p.ok()) << p.status().ToString();
+    const auto& flows = (*p)->get_qos().flow_controllers();
+    ASSERT_EQ(flows.size(), 1u);
+    EXPECT_STREQ(flows[0]->name, reply.publish_mode().flow_controller_name);
+    EXPECT_EQ(flows[0]->period_ms, c.period_ms);
+    EXPECT_EQ(flows[0]->max_bytes_per_period, c.budget);
+    (*p)->delete_contained_entities();
+    eprosima::fastdds::dds::DomainParticipantFactory::get_instance()->delete_participant(*p);
+  }
+  // Requests are not filtered: a client's writers stay synchronous without a link limit.
+  EXPECT_EQ(ServiceWriterQos(DdsOptions{}).publish_mode().kind,
+            eprosima::fastdds::dds::SYNCHRONOUS_PUBLISH_MODE);
+}
+
 TEST(WireTest, ShippedLossyLinkProfileMatchesTheLossyLinkOptions) {
   auto* factory = eprosima::fastdds::dds::DomainParticipantFactory::get_instance();
   const std::string path = std::string(HIMM_SOURCE_DIR) + "/deploy/fastdds-profiles.xml";

@@ -83,6 +83,13 @@ inline constexpr int kServiceHistoryDepth = 64;
 // controller when max_bytes_per_second is set (CreateParticipant registers it).
 eprosima::fastdds::dds::DataWriterQos ServiceWriterQos(const DdsOptions& options,
                                                        int depth = kServiceHistoryDepth);
+// A server's reply (and action feedback) writers: ServiceWriterQos, published through a flow
+// controller whose budget leaves each fragment room for the filter information Fast DDS 2.9
+// adds for writer-side filtered readers without counting it (docs/robustness.md, "Large
+// replies to several filtered clients"): the link's when max_bytes_per_second is set, else
+// one that paces a message less that room each millisecond.
+eprosima::fastdds::dds::DataWriterQos ReplyWriterQos(const DdsOptions& options,
+                                                     int depth = kServiceHistoryDepth);
 eprosima::fastdds::dds::DataReaderQos ServiceReaderQos(int depth = kServiceHistoryDepth);
 
 // Published topics (docs/protocol.md, "Change events" and "Diagnostics"): RELIABLE,
