@@ -2,12 +2,14 @@
 // reading side, bridge::ImportBag with nothing stored), against reading the bag's messages
 // alone in the same run, and against the recording's own duration.
 //
-// It writes a rosbag2 SQLite bag of a robot moving at 0.5 m/s for --seconds: VGA colour as
-// JPEG (CompressedImage, as image_transport's compressed topic carries it) and aligned 16-bit
-// depth (Image) at 30 fps, /tf at 100 Hz, /tf_static and camera_info; then times, three
-// times each, (a) reading every message of the bag (OpenBag, Next) and (b) the import.
+// It writes a rosbag2 bag (SQLite, or MCAP with --storage mcap) of a robot moving at 0.5 m/s
+// for --seconds: VGA colour as JPEG (CompressedImage, as image_transport's compressed topic
+// carries it) and aligned 16-bit depth (Image) at 30 fps, /tf at 100 Hz, /tf_static and
+// camera_info; then times, three times each, (a) reading every message of the bag (OpenBag,
+// Next) and (b) the import.
 //
-// Usage: himm-bench-import [--seconds S] [--workdir DIR] [--json]
+// Usage: himm-bench-import [--seconds S] [--storage sqlite3|mcap] [--compression
+//        zstd|lz4|none] [--workdir DIR] [--json]
 
 #include <sqlite3.h>
 
@@ -15,6 +17,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -23,6 +27,7 @@
 #include "bench_util.h"
 #include "himm/bridge/bag.h"
 #include "himm/bridge/bag_import.h"
+#include "himm/bridge/mcap.h"
 #include "himm/bridge/ros_cdr.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
 
@@ -39,9 +44,45 @@ std::vector<uint8_t> Tf(int64_t ns, const std::string& parent, const std::string
   return bridge::EncodeTfMessage({{parent, child, ns, {t, q}}});
 }
 
-class BagWriter {
+// Where the recording goes: a topic declared by id, then its messages.
+class BagSink {
  public:
-  explicit BagWriter(const std::string& file) {
+  virtual ~BagSink() = default;
+  virtual void Topic(int id, const std::string& name, const std::string& type) = 0;
+  virtual void Write(int topic, int64_t stamp, const std::vector<uint8_t>& data) = 0;
+  uint64_t bytes() const { return bytes_; }
+
+ protected:
+  uint64_t bytes_ = 0;
+};
+
+class McapSink final : public BagSink {
+ public:
+  McapSink(const std::string& file, bridge::mcap::Compression compression) {
+    auto writer = bridge::mcap::Writer::Create(file, {.compression = compression});
+    if (!writer.ok()) {
+      std::fprintf(stderr, "%s\n", writer.status().ToString().c_str());
+      std::exit(1);
+    }
+    writer_ = std::move(*writer);
+  }
+  ~McapSink() override { (void)writer_->Close(); }
+  void Topic(int id, const std::string& name, const std::string& type) override {
+    channels_[id] = writer_->AddChannel(name, "cdr", writer_->AddSchema(type, "ros2msg", ""));
+  }
+  void Write(int topic, int64_t stamp, const std::vector<uint8_t>& data) override {
+    (void)writer_->Write(channels_.at(topic), static_cast<uint64_t>(stamp), data);
+    bytes_ += data.size();
+  }
+
+ private:
+  std::unique_ptr<bridge::mcap::Writer> writer_;
+  std::map<int, uint16_t> channels_;
+};
+
+class Db3Sink final : public BagSink {
+ public:
+  explicit Db3Sink(const std::string& file) {
     sqlite3_open(file.c_str(), &db_);
     Exec(
         "PRAGMA journal_mode=OFF; PRAGMA synchronous=OFF;"
@@ -55,16 +96,16 @@ class BagWriter {
     sqlite3_prepare_v2(db_, "INSERT INTO messages(topic_id, timestamp, data) VALUES(?, ?, ?)", -1,
                        &insert_, nullptr);
   }
-  ~BagWriter() {
+  ~Db3Sink() override {
     Exec("COMMIT");
     sqlite3_finalize(insert_);
     sqlite3_close(db_);
   }
-  void Topic(int id, const std::string& name, const std::string& type) {
+  void Topic(int id, const std::string& name, const std::string& type) override {
     Exec("INSERT INTO topics VALUES(" + std::to_string(id) + ", '" + name + "', '" + type +
          "', 'cdr', '')");
   }
-  void Write(int topic, int64_t stamp, const std::vector<uint8_t>& data) {
+  void Write(int topic, int64_t stamp, const std::vector<uint8_t>& data) override {
     sqlite3_bind_int64(insert_, 1, topic);
     sqlite3_bind_int64(insert_, 2, stamp);
     sqlite3_bind_blob(insert_, 3, data.data(), static_cast<int>(data.size()), SQLITE_STATIC);
@@ -72,13 +113,11 @@ class BagWriter {
     sqlite3_reset(insert_);
     bytes_ += data.size();
   }
-  uint64_t bytes() const { return bytes_; }
 
  private:
   void Exec(const std::string& sql) { sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, nullptr); }
   sqlite3* db_ = nullptr;
   sqlite3_stmt* insert_ = nullptr;
-  uint64_t bytes_ = 0;
 };
 
 // A VGA recording of `seconds`: what it holds.
@@ -87,9 +126,7 @@ struct Recording {
   uint64_t bytes = 0;
 };
 
-Recording WriteBag(const std::string& file, double seconds) {
-  std::filesystem::remove(file);
-  BagWriter bag(file);
+Recording WriteBag(BagSink& bag, double seconds) {
   bag.Topic(1, "/camera/color/image_raw/compressed", "sensor_msgs/msg/CompressedImage");
   bag.Topic(2, "/camera/aligned_depth_to_color/image_raw", "sensor_msgs/msg/Image");
   bag.Topic(3, "/camera/color/camera_info", "sensor_msgs/msg/CameraInfo");
@@ -161,15 +198,30 @@ int main(int argc, char** argv) {
   CLI::App app("himm-bench-import: a ROS 2 bag into keyframe observations, against its bytes");
   double seconds = 20;
   std::string workdir = "/tmp/himm-bench-import";
+  std::string storage = "sqlite3", compression = "zstd";
   bool json_out = false;
   app.add_option("--seconds", seconds, "Length of the recording")->check(CLI::Range(1.0, 600.0));
+  app.add_option("--storage", storage, "The bag's storage: sqlite3 or mcap")
+      ->check(CLI::IsMember({"sqlite3", "mcap"}));
+  app.add_option("--compression", compression, "mcap: chunk compression (zstd, lz4, none)")
+      ->check(CLI::IsMember({"zstd", "lz4", "none"}));
   app.add_option("--workdir", workdir, "Where the bag is written");
   app.add_flag("--json", json_out, "JSON alone on stdout");
   CLI11_PARSE(app, argc, argv);
   std::filesystem::create_directories(workdir);
-  const std::string file = workdir + "/vga.db3";
-  std::fprintf(stderr, "writing a %.0f s VGA RGB-D bag ...\n", seconds);
-  const bench::Recording rec = bench::WriteBag(file, seconds);
+  const std::string file = workdir + (storage == "mcap" ? "/vga.mcap" : "/vga.db3");
+  std::fprintf(stderr, "writing a %.0f s VGA RGB-D bag (%s) ...\n", seconds, storage.c_str());
+  std::filesystem::remove(file);
+  bench::Recording rec;
+  {
+    std::unique_ptr<bench::BagSink> sink;
+    if (storage == "mcap") {
+      sink = std::make_unique<bench::McapSink>(file, *bridge::mcap::ParseCompression(compression));
+    } else {
+      sink = std::make_unique<bench::Db3Sink>(file);
+    }
+    rec = bench::WriteBag(*sink, seconds);
+  }
 
   bridge::BagImportOptions options;
   options.topics.colour = "/camera/color/image_raw/compressed";
@@ -202,6 +254,9 @@ int main(int argc, char** argv) {
   const double frames_per_s = 2.0 * rec.frames / best_import;
   const double real_time = seconds / best_import;
   nlohmann::json j = {{"seconds_recorded", seconds},
+                      {"storage", storage},
+                      {"compression", storage == "mcap" ? compression : ""},
+                      {"file_bytes", std::filesystem::file_size(file)},
                       {"frames", 2 * rec.frames},
                       {"messages", messages},
                       {"bag_bytes", rec.bytes},
@@ -216,11 +271,14 @@ int main(int argc, char** argv) {
     std::printf("%s\n", j.dump(2).c_str());
   } else {
     std::printf(
-        "%.0f s VGA RGB-D bag, %d colour + %d depth frames, %.1f MB, %llu messages\n"
+        "%.0f s VGA RGB-D bag (%s), %d colour + %d depth frames, %.1f MB in messages, "
+        "%.1f MB on disk, %llu messages\n"
         "read every message      %.3f s (the floor)\n"
         "import (dry)            %.3f s = %.2f x the floor: %.0f frames/s, %llu keyframes "
         "(%.1f/s), %.1f x real time\n",
-        seconds, rec.frames, rec.frames, static_cast<double>(rec.bytes) / 1e6,
+        seconds, file.c_str() + file.rfind('.') + 1, rec.frames, rec.frames,
+        static_cast<double>(rec.bytes) / 1e6,
+        static_cast<double>(std::filesystem::file_size(file)) / 1e6,
         static_cast<unsigned long long>(messages), best_read, best_import, best_import / best_read,
         frames_per_s, static_cast<unsigned long long>(keyframes),
         static_cast<double>(keyframes) / best_import, real_time);

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs every Debian 12 package that himm's build, tests and tools need.
+# Installs every Debian 12 package that himm's build, tests and tools need, and the npm
+# packages of the tests' independent MCAP readers (tests/interop/mcap, from its lock file).
 # Idempotent: packages already present are left alone. Must run as root.
 set -euo pipefail
 
@@ -17,6 +18,7 @@ packages=(
   libhnswlib-dev libcpp-httplib-dev libssl-dev openssl
   libfaiss-dev  # himm-bench-index only: FAISS HNSW beside himm's
   iproute2 nftables
+  nodejs  # the tests' MCAP readers (tests/interop/mcap); npm comes with it or below
   libsystemd-dev systemd
   adduser file dpkg-dev util-linux
 )
@@ -31,14 +33,25 @@ for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 
+# Debian's nodejs comes without npm; NodeSource's carries its own (and conflicts with
+# Debian's npm), so npm is asked for only when there is none.
+command -v npm >/dev/null 2>&1 || missing+=(npm)
+
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps.sh: all ${#packages[@]} packages already installed"
-  exit 0
+else
+  echo "install-deps.sh: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -q
+  apt-get install -y -q --no-install-recommends "${missing[@]}"
+  # The downloaded .deb files are not needed once installed (hundreds of MB beside a build).
+  apt-get clean
 fi
 
-echo "install-deps.sh: installing ${missing[*]}"
-export DEBIAN_FRONTEND=noninteractive
-apt-get update -q
-apt-get install -y -q --no-install-recommends "${missing[@]}"
-# The downloaded .deb files are not needed once installed (hundreds of MB beside a build).
-apt-get clean
+# The npm packages, as the lock file pins them, unless that lock is installed already.
+interop="$(cd "$(dirname "$0")/.." && pwd)/tests/interop/mcap"
+if ! cmp -s "$interop/package-lock.json" "$interop/node_modules/.himm-installed-lock"; then
+  echo "install-deps.sh: installing the npm packages of tests/interop/mcap"
+  npm ci --prefix "$interop" --no-audit --no-fund --ignore-scripts --loglevel=error
+  cp "$interop/package-lock.json" "$interop/node_modules/.himm-installed-lock"
+fi

@@ -104,7 +104,9 @@ himm_unit_test_binary(agent
   LIBS himm_sim himm_agent himm_embedders himm_synthetic_room
   PRIVATE_INCLUDES ${PROJECT_SOURCE_DIR}/client/agent/src)
 
-# Integration tests: himmd and himmctl as real processes over DDS on loopback.
+# Integration tests: himmd and himmctl as real processes over DDS on loopback. Node.js runs
+# the independent MCAP readers of tests/interop/mcap (installed by deploy/install-deps.sh).
+find_program(HIMM_NODE node REQUIRED)
 add_executable(himm_integration_tests
   integration/agent_test.cc
   integration/bag_import_test.cc
@@ -115,6 +117,7 @@ add_executable(himm_integration_tests
   integration/readme_test.cc
   integration/rules_test.cc
   integration/himmctl_test.cc
+  integration/mcap_export_test.cc
   integration/security_test.cc
   integration/server_test.cc
   integration/systemd_test.cc
@@ -127,6 +130,7 @@ target_compile_definitions(himm_integration_tests PRIVATE
   STEADY_ROBOT_BIN="$<TARGET_FILE:himm-steady-robot>"
   HIMM_UNIT_FILE="${CMAKE_BINARY_DIR}/deploy/himmd.service"
   HIMM_KEYSTORE_TOOL="${HIMM_KEYSTORE_TOOL}"
+  HIMM_NODE_BIN="${HIMM_NODE}"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
   himm_test_util himm_synthetic_room himm_fake_chat himm_client himm_sim nlohmann_json::nlohmann_json

@@ -368,6 +368,12 @@ Result<std::vector<StampedTransform>> DecodeTfMessage(std::span<const uint8_t> c
   return out;
 }
 
+std::vector<uint8_t> SerializeRos(eprosima::fastdds::dds::TopicDataType& type, void* msg) {
+  eprosima::fastrtps::rtps::SerializedPayload_t payload(type.getSerializedSizeProvider(msg)());
+  if (!type.serialize(msg, &payload)) return {};
+  return {payload.data, payload.data + payload.length};
+}
+
 std_msgs::msg::Header RosHeaderAt(int64_t stamp_ns, const std::string& frame) {
   std_msgs::msg::Header h;
   h.stamp().sec(static_cast<int32_t>(stamp_ns / 1'000'000'000));

@@ -20,23 +20,15 @@ namespace {
 
 using json = nlohmann::json;
 
-class ImportBagTest : public ::testing::Test {
+class ImportBagTest : public ServedTest {
  protected:
   void SetUp() override {
-    dds_ = IsolatedDds();
-    server_ = std::make_unique<Himmd>(tmp_.file("himm.db"), dds_);
-    server_->Start();
-    client_ = ConnectClient(dds_);
+    ServedTest::SetUp();
     bag_ = tmp_.file("recording.db3");
     WriteRecordingDb3(bag_);
   }
-  ProcessResult Ctl(const std::vector<std::string>& args) { return Himmctl(dds_, args); }
   static json Parse(const ProcessResult& r) { return ParseJsonOutput(r); }
 
-  TempDir tmp_;
-  wire::DdsOptions dds_;
-  std::unique_ptr<Himmd> server_;
-  std::unique_ptr<client::Client> client_;
   std::string bag_;
 };
 

@@ -30,15 +30,8 @@ std::vector<RoomObject> Without(const std::string& label) {
   return out;
 }
 
-class ChangingWorldTest : public ::testing::Test {
+class ChangingWorldTest : public ServedTest {
  protected:
-  void SetUp() override {
-    dds_ = IsolatedDds();
-    server_ = std::make_unique<Himmd>(tmp_.file("himm.db"), dds_);
-    server_->Start();
-    client_ = ConnectClient(dds_);
-  }
-
   // A robot's episode of a view from each of `poses` (one a second from `stamp`) in the room
   // furnished with `objects`, taken by the map builder (and so by the object tracker) before
   // this returns.
@@ -76,11 +69,6 @@ class ChangingWorldTest : public ::testing::Test {
     g.environment_id = kEnvironment;
     return client_->QueryRegions(g);
   }
-
-  TempDir tmp_;
-  wire::DdsOptions dds_;
-  std::unique_ptr<Himmd> server_;
-  std::unique_ptr<client::Client> client_;
 };
 
 TEST_F(ChangingWorldTest, ASofaTakenAwayIsRecalledAbsentIsNotDrivenToAndIsPresentOnceSeenBack) {

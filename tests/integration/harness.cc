@@ -111,4 +111,12 @@ nlohmann::json ParseJsonOutput(const ProcessResult& r) {
   }
 }
 
+void ServedTest::SetUp() {
+  dds_ = IsolatedDds();
+  server_ = std::make_unique<Himmd>(tmp_.file("himm.db"), dds_);
+  server_->Start();
+  client_ = ConnectClient(dds_);
+  ASSERT_TRUE(client_) << server_->Log();
+}
+
 }  // namespace himm::testing

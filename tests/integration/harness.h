@@ -5,10 +5,13 @@
 
 #include <sys/types.h>
 
+#include <gtest/gtest.h>
+
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "../unit/test_util.h"
 #include "himm/client/client.h"
 #include "himm/common/child_process.h"
 #include "himm/wire/dds.h"
@@ -61,5 +64,18 @@ void MakeEpisode(const std::string& dir, const std::vector<std::string>& args = 
 // A client on the test's DDS options, waited until the server answers.
 std::unique_ptr<client::Client> ConnectClient(const wire::DdsOptions& dds,
                                               client::ClientOptions options = {});
+
+// A test with a himmd of its own (on tmp_/himm.db, the test's own DDS options) and a client
+// connected to it; Ctl runs himmctl against it.
+class ServedTest : public ::testing::Test {
+ protected:
+  void SetUp() override;
+  ProcessResult Ctl(const std::vector<std::string>& args) const { return Himmctl(dds_, args); }
+
+  TempDir tmp_;
+  wire::DdsOptions dds_;
+  std::unique_ptr<Himmd> server_;
+  std::unique_ptr<client::Client> client_;
+};
 
 }  // namespace himm::testing
