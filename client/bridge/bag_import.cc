@@ -15,7 +15,7 @@ using ros_type::kImage;
 constexpr std::string_view kCompressed = ros_type::kCompressedImage;
 constexpr std::string_view kTf = ros_type::kTfMessage;
 
-enum class Role { kColour, kDepth, kCameraInfo, kTf, kTfStatic, kOther };
+enum class Role { kColour, kDepth, kCameraInfo, kDepthCameraInfo, kTf, kTfStatic, kOther };
 
 // Each of the bag's topics' role; FAILED_PRECONDITION when a configured one is missing
 // (except /tf_static, which a bag may lack) or of a type it cannot be.
@@ -29,6 +29,7 @@ Result<std::vector<Role>> Roles(const std::vector<BagTopic>& topics, const BagTo
   } wanted[] = {{want.colour, Role::kColour, {kImage, kCompressed}, true},
                 {want.depth, Role::kDepth, {kImage, kCompressed}, true},
                 {want.camera_info, Role::kCameraInfo, {kCameraInfo}, true},
+                {want.depth_camera_info, Role::kDepthCameraInfo, {kCameraInfo}, false},
                 {want.tf, Role::kTf, {kTf}, true},
                 {want.tf_static, Role::kTfStatic, {kTf}, false}};
   std::string listed;
@@ -105,9 +106,14 @@ Result<BagImportReport> ImportBag(const std::string& path, const BagImportOption
     HIMM_ASSIGN_OR_RETURN(bool more, bag->Next(&m));
     if (!more) break;
     const Role role = roles[m.topic];
-    if (role == Role::kCameraInfo) {
-      if (auto info = DecodeCameraInfo(m.data); info.ok())
+    if (role == Role::kCameraInfo || role == Role::kDepthCameraInfo) {
+      if (auto info = DecodeCameraInfo(m.data); !info.ok()) {
+        continue;
+      } else if (role == Role::kCameraInfo) {
         pipeline.SetCalibration(std::move(*info));
+      } else {
+        pipeline.SetDepthCalibration(std::move(*info));
+      }
       continue;
     }
     if (role != Role::kColour && role != Role::kDepth) continue;

@@ -3,6 +3,9 @@
 #include <cstdlib>
 #include <utility>
 
+#include "himm/bridge/depth_registration.h"
+#include "himm/common/image_codec.h"
+
 namespace himm::bridge {
 
 std::string_view ToString(DropReason r) {
@@ -93,6 +96,15 @@ std::optional<DropReason> KeyframeSelector::Consider(int64_t stamp_ns, const Pos
   return std::nullopt;
 }
 
+namespace {
+
+template <class Sized>
+std::string Size(const Sized& s) {
+  return std::to_string(s.width) + "x" + std::to_string(s.height);
+}
+
+}  // namespace
+
 ObservationPipeline::ObservationPipeline(const TransformBuffer& tf, CameraTopics topics,
                                          KeyframeOptions options, ImageOptions images)
     : tf_(tf), topics_(std::move(topics)), images_(images), pairer_(options), selector_(options) {}
@@ -111,6 +123,17 @@ std::optional<Observation> ObservationPipeline::Add(CameraImage frame) {
   return FromPair(std::move(*pair));
 }
 
+Status ObservationPipeline::Register(CameraImage& depth, const Rigid& colour_from_depth) const {
+  const Intrinsics& dk = depth_calibration_->intrinsics;
+  HIMM_ASSIGN_OR_RETURN(cv::Mat metres, DecodeDepth(depth.image, static_cast<int>(dk.width),
+                                                    static_cast<int>(dk.height)));
+  const cv::Mat registered = RegisterDepth(metres, dk, calibration_->intrinsics, colour_from_depth);
+  HIMM_ASSIGN_OR_RETURN(depth.image, EncodeDepth(registered, ImageEncoding::kPng16Mm));
+  depth.width = calibration_->intrinsics.width;
+  depth.height = calibration_->intrinsics.height;
+  return Status::Ok();
+}
+
 std::optional<Observation> ObservationPipeline::FromPair(FramePair pair) {
   const CameraImage& c = pair.colour;
   const CameraImage& d = pair.depth;
@@ -119,17 +142,35 @@ std::optional<Observation> ObservationPipeline::FromPair(FramePair pair) {
     return std::nullopt;
   }
   const Intrinsics& k = calibration_->intrinsics;
-  if (c.width != k.width || c.height != k.height || d.width != c.width || d.height != c.height) {
-    Drop(DropReason::kSizeMismatch,
-         "colour " + std::to_string(c.width) + "x" + std::to_string(c.height) + ", depth " +
-             std::to_string(d.width) + "x" + std::to_string(d.height) + ", camera_info " +
-             std::to_string(k.width) + "x" + std::to_string(k.height));
+  if (c.width != k.width || c.height != k.height) {
+    Drop(DropReason::kSizeMismatch, "colour " + Size(c) + ", camera_info " + Size(k));
     return std::nullopt;
   }
-  if (d.header.frame_id != c.header.frame_id) {
-    Drop(DropReason::kUnregistered,
-         "depth in '" + d.header.frame_id + "', colour in '" + c.header.frame_id + "'");
-    return std::nullopt;
+  // Depth in its own frame is registered to colour once the frame is a keyframe.
+  std::optional<Rigid> colour_from_depth;
+  if (d.header.frame_id == c.header.frame_id) {
+    if (d.width != c.width || d.height != c.height) {
+      Drop(DropReason::kSizeMismatch, "colour " + Size(c) + ", depth " + Size(d));
+      return std::nullopt;
+    }
+  } else {
+    if (!depth_calibration_) {
+      Drop(DropReason::kUnregistered, "depth in '" + d.header.frame_id + "', colour in '" +
+                                          c.header.frame_id +
+                                          "', and no depth camera_info to register it with");
+      return std::nullopt;
+    }
+    const Intrinsics& dk = depth_calibration_->intrinsics;
+    if (d.width != dk.width || d.height != dk.height) {
+      Drop(DropReason::kSizeMismatch, "depth " + Size(d) + ", its camera_info " + Size(dk));
+      return std::nullopt;
+    }
+    auto between = tf_.Lookup(c.header.frame_id, d.header.frame_id, d.header.stamp_ns);
+    if (!between.ok()) {
+      Drop(DropReason::kNoTransform, between.status().message());
+      return std::nullopt;
+    }
+    colour_from_depth = *between;
   }
   auto pose = tf_.Lookup(topics_.map_frame, c.header.frame_id, c.header.stamp_ns);
   if (!pose.ok()) {
@@ -143,6 +184,12 @@ std::optional<Observation> ObservationPipeline::FromPair(FramePair pair) {
   }
   for (CameraImage* frame : {&pair.colour, &pair.depth}) {
     if (Status st = CompleteImage(*frame, images_); !st.ok()) {
+      Drop(DropReason::kUndecodable, st.message());
+      return std::nullopt;
+    }
+  }
+  if (colour_from_depth) {
+    if (Status st = Register(pair.depth, *colour_from_depth); !st.ok()) {
       Drop(DropReason::kUndecodable, st.message());
       return std::nullopt;
     }

@@ -57,11 +57,13 @@ Status ReadConfig(const std::string& file, ImportSettings* s) {
     bridge::BagTopics& t = s->options.topics;
     t.map_frame = root["map_frame"].as<std::string>(t.map_frame);
     if (const auto topics = root["topics"]) {
-      HIMM_RETURN_IF_ERROR(
-          unknown(topics, {"colour", "depth", "camera_info", "tf", "tf_static"}, "topics."));
+      HIMM_RETURN_IF_ERROR(unknown(
+          topics, {"colour", "depth", "camera_info", "depth_camera_info", "tf", "tf_static"},
+          "topics."));
       t.colour = topics["colour"].as<std::string>(t.colour);
       t.depth = topics["depth"].as<std::string>(t.depth);
       t.camera_info = topics["camera_info"].as<std::string>(t.camera_info);
+      t.depth_camera_info = topics["depth_camera_info"].as<std::string>(t.depth_camera_info);
       t.tf = topics["tf"].as<std::string>(t.tf);
       t.tf_static = topics["tf_static"].as<std::string>(t.tf_static);
     }
@@ -133,6 +135,8 @@ class ImportBagCommand final : public Command {
     app->add_option("--colour-topic", colour_, "Colour image topic");
     app->add_option("--depth-topic", depth_, "Depth image topic, aligned to colour");
     app->add_option("--info-topic", info_, "Colour camera_info topic");
+    app->add_option("--depth-info-topic", depth_info_,
+                    "Depth camera_info topic (to register depth that is not aligned to colour)");
     app->add_option("--map-frame", map_frame_, "The environment's frame in /tf (default map)");
     app->add_flag("--dry-run", dry_run_, "Read the bag and report; store nothing");
     app->add_option("--window", window_, "Observations in flight at once")
@@ -223,6 +227,7 @@ class ImportBagCommand final : public Command {
     if (!colour_.empty()) s.options.topics.colour = colour_;
     if (!depth_.empty()) s.options.topics.depth = depth_;
     if (!info_.empty()) s.options.topics.camera_info = info_;
+    if (!depth_info_.empty()) s.options.topics.depth_camera_info = depth_info_;
     if (!map_frame_.empty()) s.options.topics.map_frame = map_frame_;
   }
 
@@ -254,7 +259,8 @@ class ImportBagCommand final : public Command {
     return ctx.Print(j, t.str() + "would store " + ReportText(*report));
   }
 
-  std::string path_, config_, robot_, environment_, episode_id_, colour_, depth_, info_, map_frame_;
+  std::string path_, config_, robot_, environment_, episode_id_, colour_, depth_, info_,
+      depth_info_, map_frame_;
   size_t window_ = 16;
   bool dry_run_ = false, quiet_ = false;
 };

@@ -1,7 +1,11 @@
 // From camera frames to observations: approximate-time pairing, keyframes by motion and
-// time, the camera's pose from /tf, and every dropped frame counted by its reason.
+// time, the camera's pose from /tf, depth in its own frame registered to colour, and every
+// dropped frame counted by its reason.
 
 #include "himm/bridge/keyframes.h"
+
+#include "himm/bridge/depth_registration.h"
+#include "himm/common/image_codec.h"
 
 #include <gtest/gtest.h>
 
@@ -169,4 +173,90 @@ TEST_F(PipelineTest, ARobotStandingStillStoresOneObservation) {
 
 }  // namespace
 }  // namespace keyframes_test
+}  // namespace himm::bridge
+
+namespace himm::bridge {
+namespace depth_registration_test {
+namespace {
+
+constexpr int64_t kMs = 1'000'000;
+constexpr int64_t kT0 = 1'800'000'000'000'000'000;
+
+// A wall 2 m ahead of a depth camera 5 cm to the colour camera's right (its optical x):
+// seen from the colour camera it is 2 m away too, shifted by f * b / z = 1.25 pixels.
+TEST(DepthRegistrationTest, AWallSeenBySideBySideCamerasIsWhereTheColourCameraSeesIt) {
+  const Intrinsics k{64, 48, 50, 50, 32, 24};
+  const cv::Mat wall(48, 64, CV_32FC1, cv::Scalar(2.0f));
+  const Rigid colour_from_depth{{0.05, 0, 0}, Eigen::Quaterniond::Identity()};
+  const cv::Mat registered = RegisterDepth(wall, k, k, colour_from_depth);
+  ASSERT_EQ(registered.size(), cv::Size(64, 48));
+  for (int v = 0; v < 48; ++v) {
+    // Columns 0 and 1 see what the depth camera, 5 cm to the right, never saw.
+    EXPECT_EQ(registered.at<float>(v, 0), 0.0f) << v;
+    for (int u = 2; u < 64; ++u) EXPECT_FLOAT_EQ(registered.at<float>(v, u), 2.0f) << u;
+  }
+  // The nearest of two readings that land on one pixel is kept; a camera behind gives none.
+  cv::Mat step = wall.clone();
+  step.colRange(32, 64).setTo(1.0f);
+  const cv::Mat near = RegisterDepth(step, k, k, {{0, 0, 0}, Eigen::Quaterniond::Identity()});
+  EXPECT_FLOAT_EQ(near.at<float>(10, 40), 1.0f);
+  EXPECT_FLOAT_EQ(near.at<float>(10, 10), 2.0f);
+  const cv::Mat behind = RegisterDepth(wall, k, k, {{0, 0, -3}, Eigen::Quaterniond::Identity()});
+  EXPECT_EQ(cv::countNonZero(behind), 0);
+}
+
+// A driver that publishes depth in its own optical frame, with its own camera_info and the
+// mount between the two cameras on /tf_static.
+TEST(DepthRegistrationTest, UnalignedDepthIsRegisteredToColourWithItsCameraInfo) {
+  TransformBuffer tf;
+  const Eigen::Quaterniond optical(0.5, -0.5, 0.5, -0.5);
+  ASSERT_TRUE(
+      tf.Add({"base_link", "camera_color_optical", 0, {{0.1, 0, 1.0}, optical}}, true).ok());
+  ASSERT_TRUE(tf.Add({"camera_color_optical",
+                      "camera_depth_optical",
+                      0,
+                      {{0.05, 0, 0}, Eigen::Quaterniond::Identity()}},
+                     true)
+                  .ok());
+  for (int64_t t = kT0; t <= kT0 + 1000 * kMs; t += 50 * kMs) {
+    ASSERT_TRUE(
+        tf.Add({"map", "base_link", t, {{0, 0, 0}, Eigen::Quaterniond::Identity()}}, false).ok());
+  }
+  ObservationPipeline pipeline(tf, {});
+  CameraCalibration colour, depth;
+  colour.intrinsics = {64, 48, 50, 50, 32, 24};
+  depth.intrinsics = {32, 24, 25, 25, 16, 12};  // a depth sensor of half the resolution
+  pipeline.SetCalibration(colour);
+  auto frame = [](bool is_depth, const std::string& id, uint32_t w, uint32_t h) {
+    CameraImage f;
+    f.header = {kT0 + 100 * kMs, id};
+    f.depth = is_depth;
+    f.width = w;
+    f.height = h;
+    f.image = is_depth
+                  ? *EncodeDepth(cv::Mat(h, w, CV_32FC1, cv::Scalar(2.0f)), ImageEncoding::kPng16Mm)
+                  : *EncodeRgb(cv::Mat(h, w, CV_8UC3, cv::Scalar(1, 2, 3)), ImageEncoding::kJpeg);
+    return f;
+  };
+  EXPECT_FALSE(pipeline.Add(frame(false, "camera_color_optical", 64, 48)));
+  EXPECT_FALSE(pipeline.Add(frame(true, "camera_depth_optical", 32, 24)));
+  EXPECT_EQ(pipeline.dropped(DropReason::kUnregistered), 1u);
+  EXPECT_NE(pipeline.last_problem().find("no depth camera_info"), std::string::npos);
+
+  pipeline.SetDepthCalibration(depth);
+  EXPECT_FALSE(pipeline.Add(frame(false, "camera_color_optical", 64, 48)));
+  auto obs = pipeline.Add(frame(true, "camera_depth_optical", 32, 24));
+  ASSERT_TRUE(obs) << pipeline.last_problem();
+  auto metres = DecodeDepth(obs->depth, 64, 48);
+  ASSERT_TRUE(metres.ok()) << metres.status().ToString();
+  EXPECT_FLOAT_EQ(metres->at<float>(24, 41), 2.0f) << "at the colour camera's size";
+  // Half the resolution: a reading on every other row and column (the odd columns, shifted
+  // by the 5 cm baseline), a quarter of the pixels.
+  EXPECT_EQ(cv::countNonZero(*metres), 32 * 24);
+  EXPECT_FLOAT_EQ(metres->at<float>(10, 21), 2.0f);
+  EXPECT_EQ(metres->at<float>(10, 20), 0.0f);
+}
+
+}  // namespace
+}  // namespace depth_registration_test
 }  // namespace himm::bridge

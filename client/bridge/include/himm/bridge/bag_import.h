@@ -23,6 +23,9 @@ struct BagTopics {
   std::string colour = "/camera/color/image_raw";  // sensor_msgs Image or CompressedImage
   std::string depth = "/camera/aligned_depth_to_color/image_raw";
   std::string camera_info = "/camera/color/camera_info";
+  // The depth camera's calibration, read when depth is in a frame of its own (not aligned),
+  // to register it to colour; a bag may lack it.
+  std::string depth_camera_info = "/camera/depth/camera_info";
   std::string tf = "/tf";
   std::string tf_static = "/tf_static";
   std::string map_frame = "map";

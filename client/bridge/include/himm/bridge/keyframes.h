@@ -104,6 +104,12 @@ class ObservationPipeline {
                       ImageOptions images = {});
 
   void SetCalibration(CameraCalibration calibration) { calibration_ = std::move(calibration); }
+  // The depth camera's, for depth published in its own optical frame: such depth is
+  // registered to colour (depth_registration.h) through the transform between the two
+  // frames at the depth frame's stamp. Without it, unaligned depth is dropped unregistered.
+  void SetDepthCalibration(CameraCalibration calibration) {
+    depth_calibration_ = std::move(calibration);
+  }
   // A colour or depth frame; returns the observation it completes, if it makes one. The
   // observation's episode id and step are the caller's to set.
   std::optional<Observation> Add(CameraImage frame);
@@ -118,13 +124,15 @@ class ObservationPipeline {
  private:
   void Drop(DropReason r, std::string detail = "");
   std::optional<Observation> FromPair(FramePair pair);
+  // Replaces `depth`'s pixels by their registration to the colour camera.
+  Status Register(CameraImage& depth, const Rigid& colour_from_depth) const;
 
   const TransformBuffer& tf_;
   CameraTopics topics_;
   ImageOptions images_;
   FramePairer pairer_;
   KeyframeSelector selector_;
-  std::optional<CameraCalibration> calibration_;
+  std::optional<CameraCalibration> calibration_, depth_calibration_;
   std::array<uint64_t, static_cast<size_t>(DropReason::kCount)> dropped_{};
   uint64_t observations_ = 0;
   uint64_t unpaired_seen_ = 0;
