@@ -10,6 +10,7 @@ set(HIMM_IDL_FILES
     ros2/tf2_msgs.idl
     ros2/nav_msgs.idl
     ros2/visualization_msgs.idl
+    ros2/vision_msgs.idl
     ros2/action_msgs.idl
     himm_msgs/msg/Types.idl
     himm_msgs/msg/Events.idl

@@ -1,5 +1,6 @@
 #include "himm/bridge/bag_import.h"
 
+#include <algorithm>
 #include <limits>
 #include <optional>
 #include <set>
@@ -15,7 +16,16 @@ using ros_type::kImage;
 constexpr std::string_view kCompressed = ros_type::kCompressedImage;
 constexpr std::string_view kTf = ros_type::kTfMessage;
 
-enum class Role { kColour, kDepth, kCameraInfo, kDepthCameraInfo, kTf, kTfStatic, kOther };
+enum class Role {
+  kColour,
+  kDepth,
+  kCameraInfo,
+  kDepthCameraInfo,
+  kDetections,
+  kTf,
+  kTfStatic,
+  kOther
+};
 
 // Each of the bag's topics' role; FAILED_PRECONDITION when a configured one is missing
 // (except /tf_static, which a bag may lack) or of a type it cannot be.
@@ -30,11 +40,13 @@ Result<std::vector<Role>> Roles(const std::vector<BagTopic>& topics, const BagTo
                 {want.depth, Role::kDepth, {kImage, kCompressed}, true},
                 {want.camera_info, Role::kCameraInfo, {kCameraInfo}, true},
                 {want.depth_camera_info, Role::kDepthCameraInfo, {kCameraInfo}, false},
+                {want.detections, Role::kDetections, {ros_type::kDetection2DArray}, true},
                 {want.tf, Role::kTf, {kTf}, true},
                 {want.tf_static, Role::kTfStatic, {kTf}, false}};
   std::string listed;
   for (const BagTopic& t : topics) listed += "\n  " + t.name + " (" + t.type + ")";
   for (const auto& w : wanted) {
+    if (w.name.empty()) continue;  // not configured
     bool found = false;
     for (size_t i = 0; i < topics.size(); ++i) {
       if (topics[i].name != w.name) continue;
@@ -84,11 +96,20 @@ Result<BagImportReport> ImportBag(const std::string& path, const BagImportOption
                       .max_extrapolation_ns = 0,
                       .max_frames = 4096,
                       .max_samples_per_frame = 10'000'000});
+  std::vector<Detections> detections;
   BagMessage m;
   while (true) {
     HIMM_ASSIGN_OR_RETURN(bool more, bag->Next(&m));
     if (!more) break;
     const Role role = roles[m.topic];
+    if (role == Role::kDetections) {
+      if (auto d = DecodeDetection2DArray(m.data); d.ok()) {
+        detections.push_back(std::move(*d));
+      } else if (report.problems.size() < 16) {
+        report.problems.push_back(bag->topics()[m.topic].name + ": " + d.status().message());
+      }
+      continue;
+    }
     if (role == Role::kTf || role == Role::kTfStatic) {
       HIMM_RETURN_IF_ERROR(
           AddTransforms(tf, m.data, role == Role::kTfStatic, &report.transforms)
@@ -100,7 +121,12 @@ Result<BagImportReport> ImportBag(const std::string& path, const BagImportOption
   // Frames are checked and paired by their headers; only keyframes' pixels are decoded.
   ImageOptions headers = options.images;
   headers.header_only = true;
-  ObservationPipeline pipeline(tf, {options.topics.map_frame}, options.keyframes, options.images);
+  // Every detection set waits for its frame: the whole bag's are kept.
+  KeyframeOptions keyframes = options.keyframes;
+  keyframes.max_detection_sets = std::max(keyframes.max_detection_sets, detections.size());
+  ObservationPipeline pipeline(tf, {options.topics.map_frame}, keyframes, options.images);
+  report.detections = detections.size();
+  for (Detections& d : detections) pipeline.AddDetections(std::move(d));
   uint64_t done = 0;
   while (true) {
     HIMM_ASSIGN_OR_RETURN(bool more, bag->Next(&m));

@@ -1,5 +1,6 @@
 #include "himm/bridge/keyframes.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <utility>
 
@@ -107,7 +108,12 @@ std::string Size(const Sized& s) {
 
 ObservationPipeline::ObservationPipeline(const TransformBuffer& tf, CameraTopics topics,
                                          KeyframeOptions options, ImageOptions images)
-    : tf_(tf), topics_(std::move(topics)), images_(images), pairer_(options), selector_(options) {}
+    : tf_(tf),
+      topics_(std::move(topics)),
+      images_(images),
+      pairer_(options),
+      selector_(options),
+      max_detection_sets_(options.max_detection_sets) {}
 
 void ObservationPipeline::Drop(DropReason r, std::string detail) {
   ++dropped_[static_cast<size_t>(r)];
@@ -132,6 +138,31 @@ Status ObservationPipeline::Register(CameraImage& depth, const Rigid& colour_fro
   depth.width = calibration_->intrinsics.width;
   depth.height = calibration_->intrinsics.height;
   return Status::Ok();
+}
+
+void ObservationPipeline::AddDetections(Detections detections) {
+  const int64_t stamp = detections.header.stamp_ns;
+  detections_[stamp] = std::move(detections);
+  while (detections_.size() > max_detection_sets_) detections_.erase(detections_.begin());
+}
+
+std::vector<Region> ObservationPipeline::RegionsOf(const CameraImage& c) const {
+  // Detectors copy the image's header; a millisecond covers stamps rounded on the way.
+  auto it = detections_.lower_bound(c.header.stamp_ns - 1'000'000);
+  if (it == detections_.end() || it->first > c.header.stamp_ns + 1'000'000) return {};
+  const Detections& d = it->second;
+  if (!d.header.frame_id.empty() && d.header.frame_id != c.header.frame_id) return {};
+  std::vector<Region> out;
+  const auto width = static_cast<float>(c.width), height = static_cast<float>(c.height);
+  for (Region r : d.regions) {
+    const float x0 = std::clamp(r.box.x, 0.0f, width), y0 = std::clamp(r.box.y, 0.0f, height);
+    const float x1 = std::clamp(r.box.x + r.box.width, 0.0f, width);
+    const float y1 = std::clamp(r.box.y + r.box.height, 0.0f, height);
+    if (x1 - x0 < 1 || y1 - y0 < 1) continue;  // outside the image, or less than a pixel
+    r.box = {x0, y0, x1 - x0, y1 - y0};
+    out.push_back(std::move(r));
+  }
+  return out;
 }
 
 std::optional<Observation> ObservationPipeline::FromPair(FramePair pair) {
@@ -198,6 +229,7 @@ std::optional<Observation> ObservationPipeline::FromPair(FramePair pair) {
   obs.stamp_ns = c.header.stamp_ns;
   obs.pose = camera;
   obs.intrinsics = k;
+  obs.regions = RegionsOf(pair.colour);
   obs.rgb = std::move(pair.colour.image);
   obs.depth = std::move(pair.depth.image);
   ++observations_;

@@ -14,6 +14,7 @@
 #include "ros2/nav_msgsPubSubTypes.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
 #include "ros2/tf2_msgsPubSubTypes.h"
+#include "ros2/vision_msgsPubSubTypes.h"
 
 namespace himm::bridge {
 
@@ -414,6 +415,48 @@ Result<OdometryPose> DecodeOdometry(std::span<const uint8_t> cdr) {
     return Status::InvalidArgument("odometry pose is not finite");
   }
   return OdometryPose{std::move(header), msg.child_frame_id(), pose};
+}
+
+Result<Detections> DecodeDetection2DArray(std::span<const uint8_t> cdr, size_t max_regions) {
+  using Array = vision_msgs::msg::Detection2DArray;
+  HIMM_ASSIGN_OR_RETURN(auto msg,
+                        (Deserialize<Array, vision_msgs::msg::Detection2DArrayPubSubType>(cdr)));
+  Detections out;
+  HIMM_ASSIGN_OR_RETURN(out.header, HeaderOf(msg.header()));
+  if (msg.detections().size() > max_regions) {
+    return Status::InvalidArgument(std::to_string(msg.detections().size()) +
+                                   " detections, over the " + std::to_string(max_regions) +
+                                   " regions an observation holds");
+  }
+  for (size_t i = 0; i < msg.detections().size(); ++i) {
+    const auto& d = msg.detections()[i];
+    const auto best =
+        std::max_element(d.results().begin(), d.results().end(), [](const auto& a, const auto& b) {
+          return a.hypothesis().score() < b.hypothesis().score();
+        });
+    if (best == d.results().end() || best->hypothesis().class_id().empty()) continue;
+    const auto& box = d.bbox();
+    const double cx = box.center().position().x(), cy = box.center().position().y();
+    const double theta = box.center().theta();
+    const double score = best->hypothesis().score();
+    if (!std::isfinite(cx) || !std::isfinite(cy) || !std::isfinite(theta) ||
+        !std::isfinite(box.size_x()) || !std::isfinite(box.size_y()) || !std::isfinite(score) ||
+        box.size_x() < 0 || box.size_y() < 0) {
+      return Status::InvalidArgument("detections[" + std::to_string(i) + "] (" +
+                                     best->hypothesis().class_id() +
+                                     ") has a box or score that is not finite and positive");
+    }
+    // The axis-aligned box around the rotated one.
+    const double c = std::abs(std::cos(theta)), s = std::abs(std::sin(theta));
+    const double w = c * box.size_x() + s * box.size_y(), h = s * box.size_x() + c * box.size_y();
+    Region r;
+    r.label = best->hypothesis().class_id();
+    r.score = static_cast<float>(score);
+    r.box = {static_cast<float>(cx - w / 2), static_cast<float>(cy - h / 2), static_cast<float>(w),
+             static_cast<float>(h)};
+    out.regions.push_back(std::move(r));
+  }
+  return out;
 }
 
 }  // namespace himm::bridge

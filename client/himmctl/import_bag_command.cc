@@ -64,6 +64,7 @@ Status ReadConfig(const std::string& file, ImportSettings* s) {
       t.depth = topics["depth"].as<std::string>(t.depth);
       t.camera_info = topics["camera_info"].as<std::string>(t.camera_info);
       t.depth_camera_info = topics["depth_camera_info"].as<std::string>(t.depth_camera_info);
+      t.detections = topics["detections"].as<std::string>(t.detections);
       t.tf = topics["tf"].as<std::string>(t.tf);
       t.tf_static = topics["tf_static"].as<std::string>(t.tf_static);
     }
@@ -96,6 +97,7 @@ json ReportJson(const bridge::BagImportReport& r) {
   return {{"frames", r.frames},
           {"observations", r.observations},
           {"transforms", r.transforms},
+          {"detections", r.detections},
           {"dropped", dropped},
           {"problems", r.problems},
           {"cut_short", r.cut_short},
@@ -135,6 +137,8 @@ class ImportBagCommand final : public Command {
     app->add_option("--colour-topic", colour_, "Colour image topic");
     app->add_option("--depth-topic", depth_, "Depth image topic, aligned to colour");
     app->add_option("--info-topic", info_, "Colour camera_info topic");
+    app->add_option("--detections-topic", detections_,
+                    "vision_msgs/Detection2DArray on the colour images: their regions");
     app->add_option("--depth-info-topic", depth_info_,
                     "Depth camera_info topic (to register depth that is not aligned to colour)");
     app->add_option("--map-frame", map_frame_, "The environment's frame in /tf (default map)");
@@ -228,6 +232,7 @@ class ImportBagCommand final : public Command {
     if (!depth_.empty()) s.options.topics.depth = depth_;
     if (!info_.empty()) s.options.topics.camera_info = info_;
     if (!depth_info_.empty()) s.options.topics.depth_camera_info = depth_info_;
+    if (!detections_.empty()) s.options.topics.detections = detections_;
     if (!map_frame_.empty()) s.options.topics.map_frame = map_frame_;
   }
 
@@ -260,7 +265,7 @@ class ImportBagCommand final : public Command {
   }
 
   std::string path_, config_, robot_, environment_, episode_id_, colour_, depth_, info_,
-      depth_info_, map_frame_;
+      depth_info_, detections_, map_frame_;
   size_t window_ = 16;
   bool dry_run_ = false, quiet_ = false;
 };

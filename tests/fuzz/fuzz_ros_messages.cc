@@ -1,6 +1,7 @@
 // libFuzzer target: the decoders of the standard ROS 2 messages himm reads from a robot's
 // topics and bags. The first byte picks sensor_msgs/Image, CompressedImage, CameraInfo,
-// tf2_msgs/TFMessage or nav_msgs/Odometry; the rest is the serialized sample. Images are
+// tf2_msgs/TFMessage, nav_msgs/Odometry or vision_msgs/Detection2DArray; the rest is the
+// serialized sample. Images are
 // capped at 512 pixels a side here so that each run stays fast; each decoded transform is
 // also fed to a TransformBuffer and looked up.
 
@@ -14,7 +15,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::span<const uint8_t> cdr(data + 1, size - 1);
   himm::bridge::ImageOptions options;
   options.max_side = 512;
-  switch (data[0] % 5) {
+  switch (data[0] % 6) {
     case 0:
       (void)himm::bridge::DecodeImage(cdr, options);
       break;
@@ -33,8 +34,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       if (!tf->empty()) (void)buffer.Lookup(tf->front().child, tf->back().child, 0);
       break;
     }
-    default:
+    case 4:
       (void)himm::bridge::DecodeOdometry(cdr);
+      break;
+    default:
+      (void)himm::bridge::DecodeDetection2DArray(cdr);
   }
   return 0;
 }

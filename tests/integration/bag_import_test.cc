@@ -36,7 +36,7 @@ TEST_F(ImportBagTest, ABagBecomesAnEpisodePosedByItsTransformsOnceOnly) {
   auto dry = Ctl({"--json", "import-bag", bag_, "--dry-run"});
   ASSERT_EQ(dry.exit_code, 0) << dry.err << dry.out;
   const json d = Parse(dry);
-  EXPECT_EQ(d["topics"].size(), 5u);
+  EXPECT_EQ(d["topics"].size(), 6u);
   EXPECT_EQ(d["frames"], 40);
   const int keyframes = d["observations"];
   EXPECT_GE(keyframes, 4);

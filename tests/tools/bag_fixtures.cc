@@ -9,6 +9,7 @@
 #include "cdr_samples.h"
 #include "himm/bridge/ros_cdr.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
+#include "ros2/vision_msgsPubSubTypes.h"
 
 namespace himm::testing {
 
@@ -130,12 +131,28 @@ Recording MovingCamera(const std::string& colour_topic) {
     depth.data(std::vector<uint8_t>(128 * 48, 0x08));
     sensor_msgs::msg::ImagePubSubType depth_type;
     records.push_back({2, t + 2 * kMs, EncodeSample(depth_type, depth)});
+    // A detector's result for the colour image, logged after it.
+    vision_msgs::msg::Detection2DArray found;
+    found.header(RosHeaderAt(t, "camera_optical"));
+    vision_msgs::msg::Detection2D chair;
+    vision_msgs::msg::ObjectHypothesisWithPose h;
+    h.hypothesis().class_id("chair");
+    h.hypothesis().score(0.8);
+    chair.results().push_back(h);
+    chair.bbox().center().position().x(20);
+    chair.bbox().center().position().y(30);
+    chair.bbox().size_x(16);
+    chair.bbox().size_y(12);
+    found.detections().push_back(chair);
+    vision_msgs::msg::Detection2DArrayPubSubType found_type;
+    records.push_back({6, t + 40 * kMs, EncodeSample(found_type, found)});
   }
   return {{{1, colour_topic, "sensor_msgs/msg/CompressedImage"},
            {2, "/camera/aligned_depth_to_color/image_raw", "sensor_msgs/msg/Image"},
            {3, "/camera/color/camera_info", "sensor_msgs/msg/CameraInfo"},
            {4, "/tf", "tf2_msgs/msg/TFMessage"},
-           {5, "/tf_static", "tf2_msgs/msg/TFMessage"}},
+           {5, "/tf_static", "tf2_msgs/msg/TFMessage"},
+           {6, "/detections", "vision_msgs/msg/Detection2DArray"}},
           std::move(records)};
 }
 

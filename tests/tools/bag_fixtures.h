@@ -36,7 +36,8 @@ inline constexpr int64_t kRecordingStart = 1'800'000'000'000'000'000;
 // 2 s as a RealSense driver and a localisation stack record them: /tf_static for the camera
 // mount (base_link -> camera_optical, 0.1 m ahead and 1 m up, REP 103 optical axes), /tf at
 // 50 Hz from a base moving along x at 0.5 m/s (map -> base_link), camera_info (64 x 48,
-// f 50), JPEG colour on `colour_topic` and aligned 16-bit depth at 10 Hz.
+// f 50), JPEG colour on `colour_topic` and aligned 16-bit depth at 10 Hz, and on /detections
+// a detector's chair (a 16x12 box centred at 20, 30) on each colour image, 40 ms after it.
 struct Recording {
   BagTopics topics;
   std::vector<BagRecord> records;

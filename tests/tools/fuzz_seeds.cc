@@ -19,6 +19,7 @@
 #include "ros2/nav_msgsPubSubTypes.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
 #include "ros2/tf2_msgsPubSubTypes.h"
+#include "ros2/vision_msgsPubSubTypes.h"
 
 namespace {
 
@@ -121,10 +122,10 @@ void WriteMcapSeeds(const std::filesystem::path& dir, const std::vector<RosSampl
 int WriteRosSeeds(const std::filesystem::path& dir, const std::filesystem::path& mcap_dir) {
   std::filesystem::create_directories(dir);
   std::mt19937 rng(2);
-  const char* types[] = {"sensor_msgs::msg::Image", "sensor_msgs::msg::CompressedImage",
+  const char* types[] = {"sensor_msgs::msg::Image",      "sensor_msgs::msg::CompressedImage",
                          "sensor_msgs::msg::CameraInfo", "tf2_msgs::msg::TFMessage",
-                         "nav_msgs::msg::Odometry"};
-  for (uint8_t pick = 0; pick < 5; ++pick) {
+                         "nav_msgs::msg::Odometry",      "vision_msgs::msg::Detection2DArray"};
+  for (uint8_t pick = 0; pick < 6; ++pick) {
     const auto* schema = himm::wire::FindCdrStruct(types[pick]);
     if (schema == nullptr) return 1;
     for (int k = 0; k < 3; ++k) {
@@ -179,6 +180,17 @@ int WriteRosSeeds(const std::filesystem::path& dir, const std::filesystem::path&
   odom.child_frame_id("base_link");
   odom.pose().pose().orientation().w(1);
   seed("odometry", 4, nav_msgs::msg::OdometryPubSubType(), odom);
+  vision_msgs::msg::Detection2DArray found;
+  found.header().frame_id("camera_color_optical_frame");
+  vision_msgs::msg::Detection2D sofa;
+  vision_msgs::msg::ObjectHypothesisWithPose h;
+  h.hypothesis().class_id("sofa");
+  h.hypothesis().score(0.9);
+  sofa.results().push_back(h);
+  sofa.bbox().size_x(40);
+  sofa.bbox().size_y(20);
+  found.detections().push_back(sofa);
+  seed("detections", 5, vision_msgs::msg::Detection2DArrayPubSubType(), found);
   if (!mcap_dir.empty()) WriteMcapSeeds(mcap_dir, samples);
   return 0;
 }

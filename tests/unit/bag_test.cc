@@ -215,6 +215,37 @@ TEST_F(BagImportTest, ARecordingBecomesKeyframesPosedByItsTransforms) {
   EXPECT_EQ(stopped.status().code(), Code::kUnavailable);
 }
 
+TEST_F(BagImportTest, ADetectorsTopicGivesEachKeyframeItsRegions) {
+  const std::string bag = WriteRecording();
+  BagImportOptions options;
+  options.topics.detections = "/detections";
+  std::vector<Observation> stored;
+  auto report = ImportBag(bag, options, [&](Observation o) {
+    stored.push_back(std::move(o));
+    return Status::Ok();
+  });
+  ASSERT_TRUE(report.ok()) << report.status().ToString();
+  EXPECT_EQ(report->detections, 20u);
+  ASSERT_GE(stored.size(), 4u);
+  for (const Observation& o : stored) {
+    ASSERT_EQ(o.regions.size(), 1u) << o.stamp_ns;
+    EXPECT_EQ(o.regions[0].label, "chair");
+    EXPECT_EQ(o.regions[0].box, (Box2D{12, 24, 16, 12}));
+  }
+  // Not configured: no regions; configured and absent: the bag's topics listed.
+  auto plain = ImportBag(bag, {}, [](Observation o) {
+    EXPECT_TRUE(o.regions.empty());
+    return Status::Ok();
+  });
+  ASSERT_TRUE(plain.ok());
+  options.topics.detections = "/yolo/detections";
+  auto absent = ImportBag(bag, options, [](Observation) { return Status::Ok(); });
+  EXPECT_EQ(absent.status().code(), Code::kFailedPrecondition);
+  EXPECT_NE(absent.status().message().find("/detections (vision_msgs/msg/Detection2DArray)"),
+            std::string::npos)
+      << absent.status().message();
+}
+
 TEST_F(BagImportTest, AMissingOrMistypedTopicListsWhatTheBagHas) {
   const std::string bag = WriteRecording("/camera/rgb");
   auto missing = ImportBag(bag, {}, [](Observation) { return Status::Ok(); });

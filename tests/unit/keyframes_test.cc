@@ -157,6 +157,35 @@ TEST_F(PipelineTest, FramesThatCannotBecomeObservationsAreCountedByReason) {
   EXPECT_EQ(ToString(DropReason::kUnregistered), "unregistered_depth");
 }
 
+TEST_F(PipelineTest, DetectionsOfAKeyframesImageBecomeItsRegionsClippedToIt) {
+  Move(kT0, kT0 + 1000 * kMs, 0.5);
+  ObservationPipeline pipeline(tf_, {});
+  pipeline.SetCalibration(Calibration());
+  Detections on_frame{{kT0, "camera_optical"}, {}};
+  Region sofa;
+  sofa.label = "sofa";
+  sofa.score = 0.9f;
+  sofa.box = {50, 40, 30, 20};  // runs past the 64x48 image: clipped to 14x8
+  Region gone;
+  gone.label = "off-image";
+  gone.box = {70, 10, 5, 5};
+  on_frame.regions = {sofa, gone};
+  pipeline.AddDetections(on_frame);
+  // A set for another frame, and one for this stamp in another camera's frame.
+  pipeline.AddDetections({{kT0 + 500 * kMs, "camera_optical"}, {sofa}});
+  EXPECT_FALSE(pipeline.Add(Frame(false, kT0)));
+  auto first = pipeline.Add(Frame(true, kT0 + 3 * kMs));
+  ASSERT_TRUE(first);
+  ASSERT_EQ(first->regions.size(), 1u);
+  EXPECT_EQ(first->regions[0].label, "sofa");
+  EXPECT_EQ(first->regions[0].box, (Box2D{50, 40, 14, 8}));
+  pipeline.AddDetections({{kT0 + 600 * kMs, "camera_depth_optical"}, {sofa}});
+  EXPECT_FALSE(pipeline.Add(Frame(false, kT0 + 600 * kMs)));
+  auto second = pipeline.Add(Frame(true, kT0 + 603 * kMs));
+  ASSERT_TRUE(second);
+  EXPECT_TRUE(second->regions.empty()) << "detections of another camera's image";
+}
+
 TEST_F(PipelineTest, ARobotStandingStillStoresOneObservation) {
   Move(kT0, kT0 + 10000 * kMs, 0.0);
   ObservationPipeline pipeline(tf_, {});

@@ -17,6 +17,7 @@
 #include "ros2/nav_msgsPubSubTypes.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
 #include "ros2/tf2_msgsPubSubTypes.h"
+#include "ros2/vision_msgsPubSubTypes.h"
 
 namespace himm::bridge {
 namespace ros_messages_test {
@@ -391,6 +392,53 @@ TEST(RosMessagesTest, OdometryGivesTheChildsPoseInItsFrame) {
   EXPECT_EQ(got->header.frame_id, "odom");
   EXPECT_EQ(got->child_frame_id, "base_link");
   EXPECT_EQ(got->pose.translation, Eigen::Vector3d(4.0, -1.0, 0));
+}
+
+vision_msgs::msg::Detection2D Detection(
+    const std::vector<std::pair<std::string, double>>& hypotheses, double cx, double cy, double w,
+    double h, double theta = 0) {
+  vision_msgs::msg::Detection2D d;
+  for (const auto& [label, score] : hypotheses) {
+    vision_msgs::msg::ObjectHypothesisWithPose o;
+    o.hypothesis().class_id(label);
+    o.hypothesis().score(score);
+    d.results().push_back(o);
+  }
+  d.bbox().center().position().x(cx);
+  d.bbox().center().position().y(cy);
+  d.bbox().center().theta(theta);
+  d.bbox().size_x(w);
+  d.bbox().size_y(h);
+  return d;
+}
+
+TEST(RosMessagesTest, DetectionsBecomeRegionsOfTheirMostLikelyClass) {
+  vision_msgs::msg::Detection2DArray m;
+  m.header(Header(1800000003, 0, "camera_color_optical_frame"));
+  m.detections().push_back(Detection({{"chair", 0.4}, {"sofa", 0.9}}, 100, 50, 40, 20));
+  m.detections().push_back(Detection({}, 10, 10, 5, 5));  // no hypothesis: left out
+  m.detections().push_back(Detection({{"lamp", 0.7}}, 200, 100, 20, 10, M_PI / 2));
+  auto got = DecodeDetection2DArray(Serialize<vision_msgs::msg::Detection2DArrayPubSubType>(m));
+  ASSERT_TRUE(got.ok()) << got.status().ToString();
+  EXPECT_EQ(got->header.frame_id, "camera_color_optical_frame");
+  EXPECT_EQ(got->header.stamp_ns, 1800000003'000'000'000);
+  ASSERT_EQ(got->regions.size(), 2u);
+  EXPECT_EQ(got->regions[0].label, "sofa");
+  EXPECT_FLOAT_EQ(got->regions[0].score, 0.9f);
+  EXPECT_EQ(got->regions[0].box, (Box2D{80, 40, 40, 20}));
+  // Turned a quarter: the box around it stands upright.
+  EXPECT_EQ(got->regions[1].label, "lamp");
+  EXPECT_NEAR(got->regions[1].box.width, 10, 1e-4);
+  EXPECT_NEAR(got->regions[1].box.height, 20, 1e-4);
+  EXPECT_NEAR(got->regions[1].box.x, 195, 1e-4);
+
+  m.detections()[0].bbox().size_x(std::numeric_limits<double>::quiet_NaN());
+  auto nan = DecodeDetection2DArray(Serialize<vision_msgs::msg::Detection2DArrayPubSubType>(m));
+  EXPECT_EQ(nan.status().code(), Code::kInvalidArgument);
+  EXPECT_NE(nan.status().message().find("detections[0] (sofa)"), std::string::npos);
+  m.detections().resize(3);
+  auto many = DecodeDetection2DArray(Serialize<vision_msgs::msg::Detection2DArrayPubSubType>(m), 2);
+  EXPECT_NE(many.status().message().find("over the 2 regions"), std::string::npos);
 }
 
 }  // namespace

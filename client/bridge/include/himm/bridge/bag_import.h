@@ -26,6 +26,8 @@ struct BagTopics {
   // The depth camera's calibration, read when depth is in a frame of its own (not aligned),
   // to register it to colour; a bag may lack it.
   std::string depth_camera_info = "/camera/depth/camera_info";
+  // A detector's vision_msgs/Detection2DArray on the colour images; none when empty.
+  std::string detections;
   std::string tf = "/tf";
   std::string tf_static = "/tf_static";
   std::string map_frame = "map";
@@ -41,6 +43,7 @@ struct BagImportReport {
   uint64_t frames = 0;        // colour and depth frames read
   uint64_t observations = 0;  // keyframes made into observations
   uint64_t transforms = 0;    // /tf and /tf_static transforms taken
+  uint64_t detections = 0;    // detection sets read
   std::array<uint64_t, static_cast<size_t>(DropReason::kCount)> dropped{};
   std::vector<std::string> problems;  // the first frames that could not be read, then the
                                       // last drop's detail

@@ -10,6 +10,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <deque>
+#include <map>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -52,6 +53,8 @@ struct KeyframeOptions {
   int64_t max_interval_ns = 2'000'000'000;
   double still_translation_m = 0.02;
   double still_rotation_rad = 0.0349;
+  // Detection sets kept for the frames still to come; the oldest go first.
+  size_t max_detection_sets = 100'000;
 };
 
 // A colour frame with the depth frame taken with it.
@@ -110,6 +113,10 @@ class ObservationPipeline {
   void SetDepthCalibration(CameraCalibration calibration) {
     depth_calibration_ = std::move(calibration);
   }
+  // A detector's regions for the colour image of their header's stamp (and frame): the
+  // keyframe made of that image gets them, clipped to it. The last `max_detection_sets`
+  // are kept (a bag's are all added before its frames).
+  void AddDetections(Detections detections);
   // A colour or depth frame; returns the observation it completes, if it makes one. The
   // observation's episode id and step are the caller's to set.
   std::optional<Observation> Add(CameraImage frame);
@@ -126,13 +133,17 @@ class ObservationPipeline {
   std::optional<Observation> FromPair(FramePair pair);
   // Replaces `depth`'s pixels by their registration to the colour camera.
   Status Register(CameraImage& depth, const Rigid& colour_from_depth) const;
+  // The regions detected on the colour image `c`, clipped to it.
+  std::vector<Region> RegionsOf(const CameraImage& c) const;
 
   const TransformBuffer& tf_;
   CameraTopics topics_;
   ImageOptions images_;
   FramePairer pairer_;
   KeyframeSelector selector_;
+  size_t max_detection_sets_;
   std::optional<CameraCalibration> calibration_, depth_calibration_;
+  std::map<int64_t, Detections> detections_;  // by stamp
   std::array<uint64_t, static_cast<size_t>(DropReason::kCount)> dropped_{};
   uint64_t observations_ = 0;
   uint64_t unpaired_seen_ = 0;

@@ -31,6 +31,7 @@ inline constexpr std::string_view kTfMessage = "tf2_msgs/msg/TFMessage";
 inline constexpr std::string_view kOccupancyGrid = "nav_msgs/msg/OccupancyGrid";
 inline constexpr std::string_view kPath = "nav_msgs/msg/Path";
 inline constexpr std::string_view kMarkerArray = "visualization_msgs/msg/MarkerArray";
+inline constexpr std::string_view kDetection2DArray = "vision_msgs/msg/Detection2DArray";
 }  // namespace ros_type
 
 // A standard message's std_msgs/Header.
@@ -106,5 +107,16 @@ Result<std::vector<StampedTransform>> DecodeTfMessage(std::span<const uint8_t> c
 
 // nav_msgs/Odometry.
 Result<OdometryPose> DecodeOdometry(std::span<const uint8_t> cdr);
+
+// A detector's vision_msgs/Detection2DArray (4.x; 3.x has the same wire layout) as regions of
+// the image it was run on (its header's stamp and frame): each detection's most likely
+// hypothesis as the label and score, its box (rotated by theta: the box around it) in
+// pixels, not yet clipped to an image. Detections without a hypothesis or with an empty
+// class are left out; more than `max_regions` refused, as are boxes that are not finite.
+struct Detections {
+  RosHeader header;
+  std::vector<Region> regions;
+};
+Result<Detections> DecodeDetection2DArray(std::span<const uint8_t> cdr, size_t max_regions = 256);
 
 }  // namespace himm::bridge
