@@ -30,7 +30,7 @@ add_library(himm_bag_fixtures STATIC tools/bag_fixtures.cc)
 target_include_directories(himm_bag_fixtures PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_include_directories(himm_cdr_samples PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_link_libraries(himm_cdr_samples PUBLIC himm_wire)
-target_link_libraries(himm_bag_fixtures PUBLIC himm_cdr_samples himm_bridge GTest::gtest
+target_link_libraries(himm_bag_fixtures PUBLIC himm_cdr_samples himm_bridge himm_wire GTest::gtest
   PRIVATE SQLite::SQLite3 opencv_imgcodecs)
 add_executable(himm-fuzz-seeds tools/fuzz_seeds.cc)
 target_link_libraries(himm-fuzz-seeds PRIVATE himm_cdr_samples himm_test_util himm_wire

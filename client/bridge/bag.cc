@@ -47,10 +47,23 @@ class Db3File {
     }
     int rc;
     while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
-      out[sqlite3_column_int64(st, 0)] = {Text(st, 1), Text(st, 2), Text(st, 3), 0};
+      out[sqlite3_column_int64(st, 0)] = {Text(st, 1), Text(st, 2), Text(st, 3), 0, ""};
     }
     sqlite3_finalize(st);
     if (rc != SQLITE_DONE) return Fail("topics cannot be read");
+    // Schema 4 on (Iron) keeps each type's definition; older bags have no such table.
+    if (sqlite3_prepare_v2(db_,
+                           "SELECT topic_type, encoded_message_definition FROM message_definitions "
+                           "WHERE encoding = 'ros2msg'",
+                           -1, &st, nullptr) == SQLITE_OK) {
+      while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+        for (auto& [id, t] : out) {
+          if (t.type == Text(st, 0)) t.definition = Text(st, 1);
+        }
+      }
+      sqlite3_finalize(st);
+      if (rc != SQLITE_DONE) return Fail("message definitions cannot be read");
+    }
     if (sqlite3_prepare_v2(db_, "SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id", -1,
                            &st, nullptr) != SQLITE_OK) {
       return Fail("has no rosbag2 messages table");

@@ -6,6 +6,7 @@
 #include <set>
 
 #include "himm/bridge/bag.h"
+#include "himm/wire/ros_definition.h"
 
 namespace himm::bridge {
 
@@ -57,6 +58,15 @@ Result<std::vector<Role>> Roles(const std::vector<BagTopic>& topics, const BagTo
         return Status::FailedPrecondition("topic " + w.name + " is " + topics[i].type + " in " +
                                           topics[i].serialization_format +
                                           ", not what it is configured as; the bag has:" + listed);
+      }
+      // A type of another layout than himm's under the same name is refused, never misread.
+      if (!topics[i].definition.empty()) {
+        if (Status same = wire::CompareRosDefinition(topics[i].type, topics[i].definition);
+            !same.ok()) {
+          return Status::FailedPrecondition(
+              "topic " + w.name + " (" + topics[i].type +
+              ") is laid out otherwise than himm reads it: " + same.message());
+        }
       }
       roles[i] = w.role;
     }

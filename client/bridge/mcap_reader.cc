@@ -30,7 +30,7 @@ struct ChannelDecl {
 };
 
 struct SchemaDecl {
-  std::string name, encoding;
+  std::string name, encoding, data;
   bool operator==(const SchemaDecl&) const = default;
 };
 
@@ -437,8 +437,7 @@ class McapFile {
     uint16_t id = 0;
     if (op == static_cast<uint8_t>(Op::kSchema)) {
       SchemaDecl s;
-      std::span<const uint8_t> data;
-      if (!r.U16(&id) || !r.String(&s.name) || !r.String(&s.encoding) || !r.Prefixed(&data)) {
+      if (!r.U16(&id) || !r.String(&s.name) || !r.String(&s.encoding) || !r.String(&s.data)) {
         return Bad(at, "a Schema record too short for its fields");
       }
       if (id == 0) return Status::Ok();  // invalid by the format; readers ignore it
@@ -579,14 +578,15 @@ class McapBag final : public BagReader {
   // The bag's topic for a channel of `file`, added when new; rosbag2 names the type by the
   // schema (sensor_msgs/msg/Image) and the serialization by the message encoding (cdr).
   size_t TopicOf(const McapFile& file, const ChannelDecl& channel) {
-    std::string type;
+    std::string type, definition;
     if (auto s = file.schemas().find(channel.schema); s != file.schemas().end()) {
       type = s->second.name;
+      if (s->second.encoding == "ros2msg") definition = s->second.data;
     }
     for (size_t i = 0; i < topics_.size(); ++i) {
       if (topics_[i].name == channel.topic && topics_[i].type == type) return i;
     }
-    topics_.push_back({channel.topic, type, channel.encoding, 0});
+    topics_.push_back({channel.topic, type, channel.encoding, 0, std::move(definition)});
     return topics_.size() - 1;
   }
 

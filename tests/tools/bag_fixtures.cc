@@ -8,6 +8,7 @@
 
 #include "cdr_samples.h"
 #include "himm/bridge/ros_cdr.h"
+#include "himm/wire/ros_definition.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
 #include "ros2/vision_msgsPubSubTypes.h"
 
@@ -35,7 +36,7 @@ std::vector<uint8_t> Tf(int64_t ns, const std::string& parent, const std::string
 }  // namespace
 
 void WriteDb3(const std::string& file, const BagTopics& topics,
-              const std::vector<BagRecord>& records, bool old) {
+              const std::vector<BagRecord>& records, bool old, const BagDefinitions& definitions) {
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(file.c_str(), &db), SQLITE_OK);
   if (old) {
@@ -59,6 +60,25 @@ void WriteDb3(const std::string& file, const BagTopics& topics,
     Exec(db, "INSERT INTO topics VALUES(" + std::to_string(id) + ", '" + name + "', '" + type +
                  "', 'cdr'" + (old ? "" : ", ''") + ")");
   }
+  if (!definitions.empty()) {
+    Exec(db,
+         "CREATE TABLE message_definitions(id INTEGER PRIMARY KEY, topic_type TEXT NOT NULL, "
+         "encoding TEXT NOT NULL, encoded_message_definition TEXT NOT NULL, "
+         "type_description_hash TEXT NOT NULL)");
+    for (const auto& [type, text] : definitions) {
+      sqlite3_stmt* def = nullptr;
+      ASSERT_EQ(sqlite3_prepare_v2(db,
+                                   "INSERT INTO message_definitions(topic_type, encoding, "
+                                   "encoded_message_definition, type_description_hash) "
+                                   "VALUES(?, 'ros2msg', ?, '')",
+                                   -1, &def, nullptr),
+                SQLITE_OK);
+      sqlite3_bind_text(def, 1, type.c_str(), -1, SQLITE_TRANSIENT);
+      sqlite3_bind_text(def, 2, text.c_str(), -1, SQLITE_TRANSIENT);
+      ASSERT_EQ(sqlite3_step(def), SQLITE_DONE);
+      sqlite3_finalize(def);
+    }
+  }
   sqlite3_stmt* st = nullptr;
   ASSERT_EQ(
       sqlite3_prepare_v2(db, "INSERT INTO messages(topic_id, timestamp, data) VALUES(?, ?, ?)", -1,
@@ -77,13 +97,17 @@ void WriteDb3(const std::string& file, const BagTopics& topics,
 
 void WriteMcap(const std::string& file, const BagTopics& topics,
                const std::vector<BagRecord>& records, const bridge::mcap::WriterOptions& options,
-               bool close) {
+               bool close, const BagDefinitions& definitions) {
   auto writer = bridge::mcap::Writer::Create(file, options);
   ASSERT_TRUE(writer.ok()) << writer.status().ToString();
   std::map<int, uint16_t> channels;
   for (const auto& [id, name, type] : topics) {
-    // The tests' schemas name the type; their text is not what is read back.
-    const uint16_t schema = (*writer)->AddSchema(type, "ros2msg", "# " + type + "\n");
+    // The type's definition from the IDL, as rosbag2 stores it; none for a type the IDL
+    // lacks.
+    auto definition = definitions.contains(type) ? Result<std::string>(definitions.at(type))
+                                                 : wire::RosMessageDefinition(type);
+    const uint16_t schema = (*writer)->AddSchema(type, definition.ok() ? "ros2msg" : "",
+                                                 definition.ok() ? *definition : "");
     channels[id] = (*writer)->AddChannel(name, "cdr", schema, {{"offered_qos_profiles", ""}});
   }
   for (const BagRecord& r : records) {
@@ -156,14 +180,16 @@ Recording MovingCamera(const std::string& colour_topic) {
           std::move(records)};
 }
 
-void WriteRecordingDb3(const std::string& file, const std::string& colour_topic) {
+void WriteRecordingDb3(const std::string& file, const std::string& colour_topic,
+                       const BagDefinitions& definitions) {
   const Recording r = MovingCamera(colour_topic);
-  WriteDb3(file, r.topics, r.records);
+  WriteDb3(file, r.topics, r.records, false, definitions);
 }
 
-void WriteRecordingMcap(const std::string& file, const bridge::mcap::WriterOptions& options) {
+void WriteRecordingMcap(const std::string& file, const bridge::mcap::WriterOptions& options,
+                        const BagDefinitions& definitions) {
   const Recording r = MovingCamera();
-  WriteMcap(file, r.topics, r.records, options);
+  WriteMcap(file, r.topics, r.records, options, true, definitions);
 }
 
 }  // namespace himm::testing

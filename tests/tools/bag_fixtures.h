@@ -4,6 +4,7 @@
 // them, and a recording of a moving RGB-D camera with its transforms.
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -20,16 +21,22 @@ struct BagRecord {
 
 using BagTopics = std::vector<std::tuple<int, std::string, std::string>>;  // id, name, type
 
-// A .db3 with `topics` (id, name, type; all cdr) and `records`: rosbag2's schema 3 (its
-// schema, metadata, topics with QoS profiles, messages) unless `old`, schema 1.
-void WriteDb3(const std::string& file, const BagTopics& topics,
-              const std::vector<BagRecord>& records, bool old = false);
+// Message definitions by type (ros2msg text), as a bag stores them.
+using BagDefinitions = std::map<std::string, std::string>;
 
-// An .mcap as rosbag2's MCAP storage writes it (profile ros2, a ros2msg schema per type,
-// cdr messages), through himm's writer; unless `close`, left as a killed recorder leaves it.
+// A .db3 with `topics` (id, name, type; all cdr) and `records`: rosbag2's schema 3 (its
+// schema, metadata, topics with QoS profiles, messages) unless `old`, schema 1; with
+// `definitions`, schema 4's message_definitions table holding them.
+void WriteDb3(const std::string& file, const BagTopics& topics,
+              const std::vector<BagRecord>& records, bool old = false,
+              const BagDefinitions& definitions = {});
+
+// An .mcap as rosbag2's MCAP storage writes it (profile ros2, a ros2msg schema per type:
+// `definitions`' or else the IDL's, cdr messages), through himm's writer; unless `close`,
+// left as a killed recorder leaves it.
 void WriteMcap(const std::string& file, const BagTopics& topics,
                const std::vector<BagRecord>& records, const bridge::mcap::WriterOptions& options,
-               bool close = true);
+               bool close = true, const BagDefinitions& definitions = {});
 
 inline constexpr int64_t kRecordingStart = 1'800'000'000'000'000'000;
 
@@ -45,7 +52,9 @@ struct Recording {
 Recording MovingCamera(const std::string& colour_topic = "/camera/color/image_raw");
 
 void WriteRecordingDb3(const std::string& file,
-                       const std::string& colour_topic = "/camera/color/image_raw");
-void WriteRecordingMcap(const std::string& file, const bridge::mcap::WriterOptions& options = {});
+                       const std::string& colour_topic = "/camera/color/image_raw",
+                       const BagDefinitions& definitions = {});
+void WriteRecordingMcap(const std::string& file, const bridge::mcap::WriterOptions& options = {},
+                        const BagDefinitions& definitions = {});
 
 }  // namespace himm::testing

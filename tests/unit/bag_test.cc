@@ -13,6 +13,7 @@
 #include "cdr_samples.h"
 #include "himm/bridge/bag_import.h"
 #include "himm/bridge/ros_messages.h"
+#include "himm/wire/ros_definition.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
 #include "test_util.h"
 
@@ -244,6 +245,31 @@ TEST_F(BagImportTest, ADetectorsTopicGivesEachKeyframeItsRegions) {
   EXPECT_NE(absent.status().message().find("/detections (vision_msgs/msg/Detection2DArray)"),
             std::string::npos)
       << absent.status().message();
+}
+
+// vision_msgs before 2.0 named a hypothesis by an integer: a bag recorded with it says so in
+// its definitions, and is refused rather than misread, from either storage.
+TEST_F(BagImportTest, ATypeOfAnotherLayoutUnderTheSameNameIsRefusedNotMisread) {
+  std::string old = *wire::RosMessageDefinition("vision_msgs/msg/Detection2DArray");
+  const std::string now = "MSG: vision_msgs/ObjectHypothesis\nstring class_id\n";
+  old.replace(old.find(now), now.size(), "MSG: vision_msgs/ObjectHypothesis\nint64 id\n");
+  const himm::testing::BagDefinitions definitions = {{"vision_msgs/msg/Detection2DArray", old}};
+  const std::string db3 = tmp_.file("old.db3"), mcap = tmp_.file("old.mcap");
+  himm::testing::WriteRecordingDb3(db3, "/camera/color/image_raw", definitions);
+  himm::testing::WriteRecordingMcap(mcap, {}, definitions);
+  BagImportOptions options;
+  options.topics.detections = "/detections";
+  for (const std::string& bag : {db3, mcap}) {
+    auto refused = ImportBag(bag, options, [](Observation) { return Status::Ok(); });
+    EXPECT_EQ(refused.status().code(), Code::kFailedPrecondition) << bag;
+    EXPECT_NE(refused.status().message().find(
+                  "/detections (vision_msgs/msg/Detection2DArray) is laid out otherwise than "
+                  "himm reads it: vision_msgs/ObjectHypothesis field 1 is 'int64 id'"),
+              std::string::npos)
+        << refused.status().ToString();
+    // The topics it does not use are not held against the bag.
+    EXPECT_TRUE(ImportBag(bag, {}, [](Observation) { return Status::Ok(); }).ok()) << bag;
+  }
 }
 
 TEST_F(BagImportTest, AMissingOrMistypedTopicListsWhatTheBagHas) {

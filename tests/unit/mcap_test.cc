@@ -77,9 +77,10 @@ Read ReadAll(const fs::path& file, const BagOptions& options = {}) {
   return out;
 }
 
-// Two topics, five messages logged out of order, as a recorder's threads may.
-const himm::testing::BagTopics kTopics = {{1, "/camera/color/image_raw", "sensor_msgs/msg/Image"},
-                                          {2, "/tf", "tf2_msgs/msg/TFMessage"}};
+// Two topics, five messages logged out of order, as a recorder's threads may. Their types
+// are none the IDL holds, so the schemas are small and the chunking below is as described.
+const himm::testing::BagTopics kTopics = {{1, "/camera/color/image_raw", "himm_test/msg/Blob"},
+                                          {2, "/tf", "himm_test/msg/Stamp"}};
 const std::vector<himm::testing::BagRecord> kRecords = {
     {1, 300, {3, 3, 3}}, {2, 100, {1}}, {1, 200, {2, 2}}, {2, 400, {4}}, {2, 500, {5}}};
 // Chunks closed past 200 bytes: the first holds both declarations and the first two
@@ -122,7 +123,8 @@ TEST_P(McapTest, ABagIsReadInRecordingOrderWithItsTopicsAndCounts) {
   const auto& topics = (*bag)->topics();
   ASSERT_EQ(topics.size(), 2u);
   EXPECT_EQ(topics[0].name, "/camera/color/image_raw");
-  EXPECT_EQ(topics[0].type, "sensor_msgs/msg/Image");
+  EXPECT_EQ(topics[0].type, "himm_test/msg/Blob");
+  EXPECT_EQ(topics[0].definition, "") << "a schema without encoding carries no definition";
   EXPECT_EQ(topics[0].serialization_format, "cdr");
   EXPECT_EQ(topics[0].message_count, 2u);
   EXPECT_EQ(topics[1].message_count, 3u);

@@ -67,6 +67,49 @@ TEST(RosDefinitionTest, ATypeTheIdlLacksIsNotFound) {
   EXPECT_EQ(RosMessageDefinition("").status().code(), Code::kNotFound);
 }
 
+TEST(RosDefinitionTest, ABagsDefinitionIsComparedFieldByFieldAsTheWireSeesIt) {
+  for (const char* type : {"sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo",
+                           "vision_msgs/msg/Detection2DArray", "nav_msgs/msg/OccupancyGrid"}) {
+    EXPECT_TRUE(CompareRosDefinition(type, *RosMessageDefinition(type)).ok()) << type;
+  }
+  // As rosbag2 stores tf2_msgs/TFMessage: comments, default values, bare types of the same
+  // package, sections in another order.
+  const std::string tf =
+      "# An array of transforms\n"
+      "geometry_msgs/TransformStamped[] transforms\n" +
+      kRule + "\nMSG: geometry_msgs/TransformStamped\n" +
+      "std_msgs/Header header  # the parent frame and the time\n"
+      "string child_frame_id\n"
+      "Transform transform\n" +
+      kRule + "\nMSG: std_msgs/Header\n" + "builtin_interfaces/Time stamp\nstring frame_id\n" +
+      kRule + "\nMSG: geometry_msgs/Transform\n" + "Vector3 translation\nQuaternion rotation\n" +
+      kRule + "\nMSG: geometry_msgs/Vector3\n" + "float64 x\nfloat64 y\nfloat64 z\n" + kRule +
+      "\nMSG: geometry_msgs/Quaternion\n" + "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n" +
+      kRule + "\nMSG: builtin_interfaces/msg/Time\n" +
+      "int32 SECONDS_PER_MINUTE=60\nint32 sec\nuint32 nanosec\n";
+  EXPECT_TRUE(CompareRosDefinition("tf2_msgs/msg/TFMessage", tf).ok())
+      << CompareRosDefinition("tf2_msgs/msg/TFMessage", tf).ToString();
+
+  // vision_msgs before 2.0: a hypothesis with an integer id, not a class name.
+  std::string old = *RosMessageDefinition("vision_msgs/msg/Detection2DArray");
+  const std::string hypothesis = "MSG: vision_msgs/ObjectHypothesis\nstring class_id\n";
+  old.replace(old.find(hypothesis), hypothesis.size(),
+              "MSG: vision_msgs/ObjectHypothesis\nint64 id\n");
+  const Status refused = CompareRosDefinition("vision_msgs/msg/Detection2DArray", old);
+  EXPECT_EQ(refused.code(), Code::kFailedPrecondition);
+  EXPECT_NE(refused.message().find("vision_msgs/ObjectHypothesis field 1 is 'int64 id' where "
+                                   "himm reads 'string class_id'"),
+            std::string::npos)
+      << refused.ToString();
+  const Status lacking = CompareRosDefinition("tf2_msgs/msg/TFMessage",
+                                              "geometry_msgs/TransformStamped[] transforms\n");
+  EXPECT_NE(lacking.message().find("does not define geometry_msgs/TransformStamped"),
+            std::string::npos)
+      << lacking.ToString();
+  EXPECT_EQ(CompareRosDefinition("tf2_msgs/msg/TFMessage", "transforms\n").code(),
+            Code::kInvalidArgument);
+}
+
 }  // namespace
 }  // namespace ros_definition_test
 }  // namespace himm::wire

@@ -18,4 +18,12 @@ namespace himm::wire {
 // not hold.
 Result<std::string> RosMessageDefinition(std::string_view ros_type);
 
+// Whether `definition` (a ros2msg text, as a bag stores it beside a topic) lays out
+// `ros_type` as himm's IDL does: the same fields, in the same order, of the same types, in
+// the message and in every type it uses; comments, constants and default values aside, and
+// "pkg/msg/Type", "pkg/Type" or a bare type of the same package alike. FAILED_PRECONDITION
+// naming the first field that differs (or the type the definition lacks); INVALID_ARGUMENT
+// for a text that is no definition; NOT_FOUND for a type the IDL does not hold.
+Status CompareRosDefinition(std::string_view ros_type, std::string_view definition);
+
 }  // namespace himm::wire

@@ -24,6 +24,9 @@ struct BagTopic {
   std::string type;                  // "sensor_msgs/msg/Image"
   std::string serialization_format;  // "cdr"
   uint64_t message_count = 0;        // in the files read so far (all of them once at the end)
+  // The type's ROS 2 definition (ros2msg text) when the bag stores it: MCAP schemas, and
+  // SQLite bags from schema 4 (Iron) on.
+  std::string definition;
 };
 
 struct BagMessage {
