@@ -92,10 +92,15 @@ TEST_F(ImportBagTest, AnMcapBagCutShortByACrashImportsWhatItHoldsAndSaysWhere) {
   const std::string whole = tmp_.file("whole.mcap");
   WriteRecordingMcap(whole,
                      {.compression = bridge::mcap::Compression::kLz4, .chunk_bytes = 16u << 10});
-  // The recorder was killed two thirds of the way through: no summary, a chunk cut off.
+  // The recorder was killed writing the middle chunk: no summary, that chunk cut off.
+  std::vector<uint64_t> chunks;
+  for (const auto& [op, at] : McapRecords(ReadBytes(whole))) {
+    if (op == static_cast<uint8_t>(bridge::mcap::Op::kChunk)) chunks.push_back(at);
+  }
+  ASSERT_GE(chunks.size(), 4u);
   std::filesystem::copy_file(whole, tmp_.file("crashed.mcap"));
   const std::string crashed = tmp_.file("crashed.mcap");
-  std::filesystem::resize_file(crashed, std::filesystem::file_size(whole) * 2 / 3);
+  std::filesystem::resize_file(crashed, chunks[chunks.size() / 2] + 100);
   auto all = Parse(Ctl({"--json", "import-bag", whole, "--dry-run"}));
   auto imported = Ctl(
       {"--json", "import-bag", crashed, "--environment", "lab", "--robot", "tb4", "--no-progress"});

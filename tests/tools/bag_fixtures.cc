@@ -3,10 +3,13 @@
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 
 #include "cdr_samples.h"
+#include "himm/bridge/mcap_records.h"
 #include "himm/bridge/ros_cdr.h"
 #include "himm/wire/ros_definition.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
@@ -190,6 +193,33 @@ void WriteRecordingMcap(const std::string& file, const bridge::mcap::WriterOptio
                         const BagDefinitions& definitions) {
   const Recording r = MovingCamera();
   WriteMcap(file, r.topics, r.records, options, true, definitions);
+}
+
+// The top-level records of a file, walked by the format's rules: magic at both ends, each
+// record's length within the file.
+std::vector<std::pair<uint8_t, uint64_t>> McapRecords(const std::vector<uint8_t>& file) {
+  std::vector<std::pair<uint8_t, uint64_t>> out;
+  EXPECT_GE(file.size(), 16u);
+  EXPECT_TRUE(std::equal(bridge::mcap::kMagic.begin(), bridge::mcap::kMagic.end(), file.begin()));
+  EXPECT_TRUE(std::equal(bridge::mcap::kMagic.begin(), bridge::mcap::kMagic.end(), file.end() - 8));
+  bridge::mcap::RecordReader r(std::span<const uint8_t>(file).subspan(8, file.size() - 16));
+  while (!r.empty()) {
+    uint8_t op = 0;
+    uint64_t length = 0;
+    std::span<const uint8_t> content;
+    const uint64_t at = 8 + r.offset();
+    if (!r.U8(&op) || !r.U64(&length) || !r.Take(length, &content)) {
+      ADD_FAILURE() << "record at " << at << " runs past the file";
+      break;
+    }
+    out.emplace_back(op, at);
+  }
+  return out;
+}
+
+std::vector<uint8_t> ReadBytes(const std::string& file) {
+  std::ifstream in(file, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), {}};
 }
 
 }  // namespace himm::testing

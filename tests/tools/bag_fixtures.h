@@ -7,6 +7,7 @@
 #include <map>
 #include <string>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 #include "himm/bridge/mcap.h"
@@ -56,5 +57,10 @@ void WriteRecordingDb3(const std::string& file,
                        const BagDefinitions& definitions = {});
 void WriteRecordingMcap(const std::string& file, const bridge::mcap::WriterOptions& options = {},
                         const BagDefinitions& definitions = {});
+
+// The top-level records of an MCAP file (opcode, offset), walked by the format's rules:
+// magic at both ends, each record's length within the file; a failure of the test when not.
+std::vector<std::pair<uint8_t, uint64_t>> McapRecords(const std::vector<uint8_t>& file);
+std::vector<uint8_t> ReadBytes(const std::string& file);
 
 }  // namespace himm::testing

@@ -39,11 +39,6 @@ using mcap::Op;
 using mcap::RecordReader;
 using mcap::RecordWriter;
 
-std::vector<uint8_t> Slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), {}};
-}
-
 void Spit(const fs::path& p, const std::vector<uint8_t>& bytes) {
   std::ofstream(p, std::ios::binary)
       .write(reinterpret_cast<const char*>(bytes.data()),
@@ -87,27 +82,7 @@ const std::vector<himm::testing::BagRecord> kRecords = {
 // messages (300, then 100), the second the other three.
 constexpr size_t kChunk = 200;
 
-// The top-level records of a file, walked by the format's rules: magic at both ends, each
-// record's length within the file.
-std::vector<std::pair<uint8_t, uint64_t>> Records(const std::vector<uint8_t>& file) {
-  std::vector<std::pair<uint8_t, uint64_t>> out;
-  EXPECT_GE(file.size(), 16u);
-  EXPECT_TRUE(std::equal(mcap::kMagic.begin(), mcap::kMagic.end(), file.begin()));
-  EXPECT_TRUE(std::equal(mcap::kMagic.begin(), mcap::kMagic.end(), file.end() - 8));
-  RecordReader r(std::span<const uint8_t>(file).subspan(8, file.size() - 16));
-  while (!r.empty()) {
-    uint8_t op = 0;
-    uint64_t length = 0;
-    std::span<const uint8_t> content;
-    const uint64_t at = 8 + r.offset();
-    if (!r.U8(&op) || !r.U64(&length) || !r.Take(length, &content)) {
-      ADD_FAILURE() << "record at " << at << " runs past the file";
-      break;
-    }
-    out.emplace_back(op, at);
-  }
-  return out;
-}
+using himm::testing::McapRecords;
 
 class McapTest : public ::testing::TestWithParam<Compression> {
  protected:
@@ -148,8 +123,8 @@ TEST_P(McapTest, TheFileIsLaidOutAsTheFormatSays) {
   const fs::path file = tmp_.file("layout.mcap");
   himm::testing::WriteMcap(file, kTopics, kRecords,
                            {.compression = GetParam(), .chunk_bytes = kChunk});
-  const std::vector<uint8_t> bytes = Slurp(file);
-  const auto records = Records(bytes);
+  const std::vector<uint8_t> bytes = himm::testing::ReadBytes(file);
+  const auto records = McapRecords(bytes);
   ASSERT_GE(records.size(), 4u);
   EXPECT_EQ(records.front().first, static_cast<uint8_t>(Op::kHeader));
   EXPECT_EQ(records.back().first, static_cast<uint8_t>(Op::kFooter));
@@ -229,8 +204,8 @@ TEST_F(McapFileTest, AnUnfinishedFileIsCountedByReadingItAndSaysSo) {
 
 TEST_F(McapFileTest, AFileCutShortByACrashIsReadUpToItsLastWholeRecord) {
   const fs::path whole = Written("whole.mcap");
-  std::vector<uint8_t> bytes = Slurp(whole);
-  const auto records = Records(bytes);
+  std::vector<uint8_t> bytes = himm::testing::ReadBytes(whole);
+  const auto records = McapRecords(bytes);
   uint64_t second_chunk = 0;
   int chunks = 0;
   for (const auto& [op, at] : records) {
@@ -388,7 +363,7 @@ TEST_F(McapFileTest, HostileFilesAreRefusedWithTheFileAndTheByte) {
   Spit(file, HandMade([&](RecordWriter& w) { PutMessage(w, 1, 1, 4096); }));
   ExpectRefused(file, "over the bound of 1024", {.max_message_bytes = 1024});
   std::vector<uint8_t> bytes = HandMade([&](RecordWriter& w) { PutMessage(w, 1, 1, 4); });
-  for (const auto& [op, at] : Records(bytes)) {
+  for (const auto& [op, at] : McapRecords(bytes)) {
     if (op == static_cast<uint8_t>(Op::kMessage)) bytes[at + 8] = 0x7F;  // its length, high byte
   }
   Spit(file, bytes);
@@ -401,8 +376,8 @@ TEST_F(McapFileTest, HostileFilesAreRefusedWithTheFileAndTheByte) {
 
 TEST_F(McapFileTest, CorruptCrcsAreCaught) {
   const fs::path file = Written("crc.mcap");
-  const std::vector<uint8_t> good = Slurp(file);
-  const auto records = Records(good);
+  const std::vector<uint8_t> good = himm::testing::ReadBytes(file);
+  const auto records = McapRecords(good);
   // A byte of a message index: no chunk CRC covers it, the data section's does.
   std::vector<uint8_t> bytes = good;
   for (const auto& [op, at] : records) {
