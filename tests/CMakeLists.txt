@@ -74,7 +74,7 @@ himm_unit_test_binary(bridge
           unit/ros_messages_test.cc
           unit/transform_buffer_test.cc
   LIBS himm_bridge himm_bag_fixtures himm_cdr_samples opencv_imgcodecs PkgConfig::DEFLATE
-       PkgConfig::LZ4 PkgConfig::ZSTD)
+       PkgConfig::LZ4 PkgConfig::ZSTD yaml-cpp)
 himm_unit_test_binary(storage
   SOURCES unit/fault_injection_test.cc tools/fault_vfs.cc
   LIBS himm_store SQLite::SQLite3

@@ -2,9 +2,14 @@
 
 #include <algorithm>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <map>
 #include <opencv2/core.hpp>
 
+#include <yaml-cpp/yaml.h>
+
+#include "himm/bridge/bag.h"
 #include "himm/bridge/ros_cdr.h"
 #include "himm/bridge/ros_messages.h"
 #include "himm/common/image_codec.h"
@@ -40,8 +45,14 @@ std_msgs::msg::ColorRGBA Colour(float r, float g, float b, float a) {
 
 class McapEpisodeBag final : public EpisodeBagWriter {
  public:
-  McapEpisodeBag(std::unique_ptr<mcap::Writer> writer, EpisodeBagOptions options)
-      : writer_(std::move(writer)), options_(std::move(options)) {}
+  // `directory`: the rosbag2 bag directory the file is in (its metadata.yaml is written at
+  // the end), or empty for a lone file.
+  McapEpisodeBag(std::unique_ptr<mcap::Writer> writer, EpisodeBagOptions options,
+                 std::string directory, std::string file_name)
+      : writer_(std::move(writer)),
+        options_(std::move(options)),
+        directory_(std::move(directory)),
+        file_name_(std::move(file_name)) {}
 
   Status Start() {
     const BagTopics& t = options_.topics;
@@ -57,6 +68,7 @@ class McapEpisodeBag final : public EpisodeBagWriter {
       HIMM_ASSIGN_OR_RETURN(std::string definition, wire::RosMessageDefinition(type));
       const uint16_t schema = writer_->AddSchema(std::string(type), "ros2msg", definition);
       channels_[topic] = writer_->AddChannel(topic, "cdr", schema, {{"offered_qos_profiles", ""}});
+      topics_.push_back({topic, std::string(type), "cdr", 0, ""});
     }
     return Status::Ok();
   }
@@ -112,13 +124,61 @@ class McapEpisodeBag final : public EpisodeBagWriter {
         Put(options_.path_topic, last_ns_, SerializeRos<nav_msgs::msg::PathPubSubType>(path_)));
     HIMM_RETURN_IF_ERROR(
         Put(options_.objects_topic, last_ns_, MarkerArrayCdr(objects, frame, last_ns_)));
-    return writer_->Close();
+    HIMM_RETURN_IF_ERROR(writer_->Close());
+    return directory_.empty() ? Status::Ok() : WriteMetadata();
   }
 
  private:
   Status Put(const std::string& topic, int64_t ns, const std::vector<uint8_t>& cdr) {
     if (cdr.empty()) return Status::Internal("a " + topic + " message could not be serialized");
-    return writer_->Write(channels_.at(topic), static_cast<uint64_t>(ns), cdr);
+    const uint16_t channel = channels_.at(topic);
+    ++topics_[channel - 1].message_count;
+    first_ns_ = messages_++ == 0 ? ns : std::min(first_ns_, ns);
+    return writer_->Write(channel, static_cast<uint64_t>(ns), cdr);
+  }
+
+  // metadata.yaml as rosbag2 writes version 5 of it (Humble's; later distributions read it).
+  Status WriteMetadata() const {
+    const int64_t duration = messages_ == 0 ? 0 : last_ns_ - first_ns_;
+    YAML::Emitter out;
+    out << YAML::BeginMap << YAML::Key << "rosbag2_bagfile_information" << YAML::Value
+        << YAML::BeginMap;
+    out << YAML::Key << "version" << YAML::Value << 5;
+    out << YAML::Key << "storage_identifier" << YAML::Value << "mcap";
+    out << YAML::Key << "duration" << YAML::Value << YAML::BeginMap << YAML::Key << "nanoseconds"
+        << YAML::Value << duration << YAML::EndMap;
+    out << YAML::Key << "starting_time" << YAML::Value << YAML::BeginMap << YAML::Key
+        << "nanoseconds_since_epoch" << YAML::Value << first_ns_ << YAML::EndMap;
+    out << YAML::Key << "message_count" << YAML::Value << messages_;
+    out << YAML::Key << "topics_with_message_count" << YAML::Value << YAML::BeginSeq;
+    for (const BagTopic& t : topics_) {
+      out << YAML::BeginMap << YAML::Key << "topic_metadata" << YAML::Value << YAML::BeginMap;
+      out << YAML::Key << "name" << YAML::Value << t.name;
+      out << YAML::Key << "type" << YAML::Value << t.type;
+      out << YAML::Key << "serialization_format" << YAML::Value << t.serialization_format;
+      out << YAML::Key << "offered_qos_profiles" << YAML::Value << YAML::DoubleQuoted << "";
+      out << YAML::EndMap << YAML::Key << "message_count" << YAML::Value << t.message_count
+          << YAML::EndMap;
+    }
+    out << YAML::EndSeq;
+    out << YAML::Key << "compression_format" << YAML::Value << YAML::DoubleQuoted << "";
+    out << YAML::Key << "compression_mode" << YAML::Value << YAML::DoubleQuoted << "";
+    out << YAML::Key << "relative_file_paths" << YAML::Value << YAML::BeginSeq << file_name_
+        << YAML::EndSeq;
+    out << YAML::Key << "files" << YAML::Value << YAML::BeginSeq << YAML::BeginMap;
+    out << YAML::Key << "path" << YAML::Value << file_name_;
+    out << YAML::Key << "starting_time" << YAML::Value << YAML::BeginMap << YAML::Key
+        << "nanoseconds_since_epoch" << YAML::Value << first_ns_ << YAML::EndMap;
+    out << YAML::Key << "duration" << YAML::Value << YAML::BeginMap << YAML::Key << "nanoseconds"
+        << YAML::Value << duration << YAML::EndMap;
+    out << YAML::Key << "message_count" << YAML::Value << messages_;
+    out << YAML::EndMap << YAML::EndSeq << YAML::EndMap << YAML::EndMap;
+    const std::string path = directory_ + "/metadata.yaml";
+    std::ofstream file(path);
+    file << out.c_str() << "\n";
+    file.close();
+    if (!file) return Status::Internal(path + " could not be written");
+    return Status::Ok();
   }
 
   Result<sensor_msgs::msg::Image> DepthMsg(const Observation& o) const {
@@ -160,7 +220,11 @@ class McapEpisodeBag final : public EpisodeBagWriter {
 
   std::unique_ptr<mcap::Writer> writer_;
   EpisodeBagOptions options_;
+  std::string directory_, file_name_;
   std::map<std::string, uint16_t> channels_;
+  std::vector<BagTopic> topics_;  // by channel id - 1, with their message counts
+  uint64_t messages_ = 0;
+  int64_t first_ns_ = 0;
   nav_msgs::msg::Path path_;
   int64_t last_ns_ = 0;
 };
@@ -224,8 +288,24 @@ std::vector<uint8_t> MarkerArrayCdr(const std::vector<ObjectReport>& objects,
 
 Result<std::unique_ptr<EpisodeBagWriter>> EpisodeBagWriter::Create(
     const std::string& path, const EpisodeBagOptions& options) {
-  HIMM_ASSIGN_OR_RETURN(auto writer, mcap::Writer::Create(path, options.mcap));
-  auto bag = std::make_unique<McapEpisodeBag>(std::move(writer), options);
+  namespace fs = std::filesystem;
+  std::string directory, file = path, name = fs::path(path).filename().string();
+  if (!path.ends_with(".mcap")) {
+    // A rosbag2 bag directory: absent or empty, holding <name>_0.mcap and metadata.yaml.
+    std::error_code ec;
+    if (fs::exists(path, ec) && !(fs::is_directory(path, ec) && fs::is_empty(path, ec))) {
+      return Status::AlreadyExists(path + " exists and is no empty directory");
+    }
+    fs::create_directories(path, ec);
+    if (ec) return Status::InvalidArgument(path + " cannot be created: " + ec.message());
+    directory = path;
+    name = fs::path(path).lexically_normal().filename().string();
+    if (name.empty()) name = fs::path(path).lexically_normal().parent_path().filename().string();
+    name += "_0.mcap";
+    file = (fs::path(path) / name).string();
+  }
+  HIMM_ASSIGN_OR_RETURN(auto writer, mcap::Writer::Create(file, options.mcap));
+  auto bag = std::make_unique<McapEpisodeBag>(std::move(writer), options, directory, name);
   HIMM_RETURN_IF_ERROR(bag->Start());
   return std::unique_ptr<EpisodeBagWriter>(std::move(bag));
 }

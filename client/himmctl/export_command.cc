@@ -19,7 +19,9 @@ class ExportCommand final : public Command {
     auto* app = parent.add_subcommand(
         "export", "Write a stored episode to a directory, or to an MCAP bag of ROS 2 messages");
     app->add_option("EPISODE", episode_, "Episode id")->required();
-    app->add_option("TARGET", target_, "Directory (absent or empty), or the .mcap file to write")
+    app->add_option("TARGET", target_,
+                    "Directory (absent or empty); with --format mcap a .mcap file, or else a "
+                    "rosbag2 bag directory (metadata.yaml beside the .mcap)")
         ->required();
     app->add_option("--format", format_, "dir (himm's episode directory) or mcap (a ROS 2 bag)")
         ->check(CLI::IsMember({"dir", "mcap"}));
@@ -39,7 +41,7 @@ class ExportCommand final : public Command {
     if (!written.ok()) return ctx.Fail(written.status());
     return ctx.Print({{"episode_id", episode_},
                       {"format", format_},
-                      {format_ == "mcap" ? "file" : "directory", target_},
+                      {target_.ends_with(".mcap") ? "file" : "directory", target_},
                       {"observations", *written}},
                      "exported episode " + episode_ + " (" + std::to_string(*written) +
                          " observations) to " + target_ + "\n");

@@ -8,6 +8,7 @@
 #include <fastdds/rtps/common/SerializedPayload.h>
 #include <gtest/gtest.h>
 
+#include <yaml-cpp/yaml.h>
 #include <map>
 
 #include "himm/bridge/bag.h"
@@ -133,6 +134,46 @@ TEST_F(EpisodeBagTest, ImportingTheBagGivesBackTheSteps) {
     ASSERT_TRUE(da.ok() && db.ok());
     EXPECT_EQ(cv::norm(*da, *db, cv::NORM_INF), 0.0) << "step " << i;
   }
+}
+
+TEST_F(EpisodeBagTest, ABagDirectoryCarriesTheMetadataRosbag2Reads) {
+  const std::string dir = tmp_.file("kitchen");
+  auto bag = EpisodeBagWriter::Create(dir);
+  ASSERT_TRUE(bag.ok()) << bag.status().ToString();
+  for (const Observation& o : steps_) ASSERT_TRUE((*bag)->Add(o).ok());
+  ASSERT_TRUE((*bag)->Finish(map_, objects_).ok());
+  const YAML::Node info = YAML::LoadFile(dir + "/metadata.yaml")["rosbag2_bagfile_information"];
+  EXPECT_EQ(info["version"].as<int>(), 5);
+  EXPECT_EQ(info["storage_identifier"].as<std::string>(), "mcap");
+  EXPECT_EQ(info["message_count"].as<uint64_t>(), 4u * 6 + 3);
+  EXPECT_EQ(info["starting_time"]["nanoseconds_since_epoch"].as<int64_t>(), steps_[0].stamp_ns);
+  EXPECT_EQ(info["duration"]["nanoseconds"].as<int64_t>(),
+            steps_.back().stamp_ns - steps_.front().stamp_ns);
+  EXPECT_EQ(info["relative_file_paths"][0].as<std::string>(), "kitchen_0.mcap");
+  EXPECT_EQ(info["files"][0]["message_count"].as<uint64_t>(), 27u);
+  EXPECT_EQ(info["compression_format"].as<std::string>(), "");
+  std::map<std::string, uint64_t> counts;
+  for (const auto& t : info["topics_with_message_count"]) {
+    EXPECT_EQ(t["topic_metadata"]["serialization_format"].as<std::string>(), "cdr");
+    EXPECT_EQ(t["topic_metadata"]["offered_qos_profiles"].as<std::string>(), "");
+    counts[t["topic_metadata"]["name"].as<std::string>()] = t["message_count"].as<uint64_t>();
+  }
+  EXPECT_EQ(counts.size(), 7u);
+  EXPECT_EQ(counts["/tf"], 6u);
+  EXPECT_EQ(counts["/map"], 1u);
+  // The directory reads back as a bag, through its metadata.
+  BagImportOptions every_frame;
+  every_frame.keyframes.min_interval_ns = 0;
+  every_frame.keyframes.min_translation_m = 0;
+  every_frame.keyframes.min_rotation_rad = 0;
+  size_t stored = 0;
+  auto report = ImportBag(dir, every_frame, [&](Observation) {
+    ++stored;
+    return Status::Ok();
+  });
+  ASSERT_TRUE(report.ok()) << report.status().ToString();
+  EXPECT_EQ(stored, steps_.size());
+  EXPECT_EQ(EpisodeBagWriter::Create(dir).status().code(), Code::kAlreadyExists);
 }
 
 TEST_F(EpisodeBagTest, ImagesThatAreNoStandardMessageAreRefused) {

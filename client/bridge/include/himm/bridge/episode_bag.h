@@ -36,6 +36,9 @@ struct EpisodeBagOptions {
 
 class EpisodeBagWriter {
  public:
+  // `path` ending in .mcap: that one file. Otherwise a rosbag2 bag directory (absent or empty;
+  // ALREADY_EXISTS when not) holding <name>_0.mcap and, once finished, the metadata.yaml of
+  // rosbag2's version 5, which `ros2 bag play` and `ros2 bag info` read from Humble on.
   static Result<std::unique_ptr<EpisodeBagWriter>> Create(const std::string& path,
                                                           const EpisodeBagOptions& options = {});
   virtual ~EpisodeBagWriter() = default;
