@@ -138,14 +138,10 @@ class Db3Bag final : public BagReader {
       HIMM_RETURN_IF_ERROR(file.Open(f));
       HIMM_ASSIGN_OR_RETURN(auto topics, file.Topics());
       for (auto& [id, t] : topics) {
-        size_t index = topics_.size();
-        for (size_t i = 0; i < topics_.size(); ++i) {
-          if (topics_[i].name == t.name && topics_[i].type == t.type) index = i;
-        }
-        if (index == topics_.size()) {
-          topics_.push_back(t);
+        if (auto known = FindTopic(topics_, t.name, t.type)) {
+          topics_[*known].message_count += t.message_count;
         } else {
-          topics_[index].message_count += t.message_count;
+          topics_.push_back(t);
         }
       }
     }
@@ -154,6 +150,10 @@ class Db3Bag final : public BagReader {
 
   const std::vector<BagTopic>& topics() const override { return topics_; }
   const std::vector<std::string>& files() const override { return files_; }
+  void Rewind() override {
+    current_.reset();
+    next_file_ = 0;
+  }
 
   Result<bool> Next(BagMessage* out) override {
     while (true) {
@@ -193,9 +193,7 @@ class Db3Bag final : public BagReader {
     HIMM_ASSIGN_OR_RETURN(auto topics, current_->Topics());
     ids_.clear();
     for (const auto& [id, t] : topics) {
-      for (size_t i = 0; i < topics_.size(); ++i) {
-        if (topics_[i].name == t.name && topics_[i].type == t.type) ids_[id] = i;
-      }
+      if (auto known = FindTopic(topics_, t.name, t.type)) ids_[id] = *known;
     }
     return current_->StartMessages();
   }
@@ -249,6 +247,14 @@ bool StartsWithMcapMagic(const std::string& path) {
 }
 
 }  // namespace
+
+std::optional<size_t> FindTopic(const std::vector<BagTopic>& topics, const std::string& name,
+                                const std::string& type) {
+  for (size_t i = 0; i < topics.size(); ++i) {
+    if (topics[i].name == name && topics[i].type == type) return i;
+  }
+  return std::nullopt;
+}
 
 Result<std::unique_ptr<BagReader>> OpenBag(const std::string& path, const BagOptions& options) {
   std::error_code ec;

@@ -127,7 +127,7 @@ Result<BagImportReport> ImportBag(const std::string& path, const BagImportOption
     }
   }
   // Then the camera, in a second pass over the same files.
-  HIMM_ASSIGN_OR_RETURN(bag, OpenBag(path));
+  bag->Rewind();
   // Frames are checked and paired by their headers; only keyframes' pixels are decoded.
   ImageOptions headers = options.images;
   headers.header_only = true;

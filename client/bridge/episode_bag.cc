@@ -1,7 +1,6 @@
 #include "himm/bridge/episode_bag.h"
 
 #include <algorithm>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -68,7 +67,7 @@ class McapEpisodeBag final : public EpisodeBagWriter {
       HIMM_ASSIGN_OR_RETURN(std::string definition, wire::RosMessageDefinition(type));
       const uint16_t schema = writer_->AddSchema(std::string(type), "ros2msg", definition);
       channels_[topic] = writer_->AddChannel(topic, "cdr", schema, {{"offered_qos_profiles", ""}});
-      topics_.push_back({topic, std::string(type), "cdr", 0, ""});
+      topics_.push_back({topic, std::string(type), "cdr", 0, ""});  // by channel id - 1
     }
     return Status::Ok();
   }
@@ -116,9 +115,10 @@ class McapEpisodeBag final : public EpisodeBagWriter {
   Status Finish(const std::optional<MapView>& map,
                 const std::vector<ObjectReport>& objects) override {
     const std::string& frame = options_.topics.map_frame;
-    if (map)
+    if (map) {
       HIMM_RETURN_IF_ERROR(
           Put(options_.map_topic, last_ns_, OccupancyGridCdr(*map, frame, last_ns_)));
+    }
     path_.header(RosHeaderAt(last_ns_, frame));
     HIMM_RETURN_IF_ERROR(
         Put(options_.path_topic, last_ns_, SerializeRos<nav_msgs::msg::PathPubSubType>(path_)));
@@ -131,15 +131,13 @@ class McapEpisodeBag final : public EpisodeBagWriter {
  private:
   Status Put(const std::string& topic, int64_t ns, const std::vector<uint8_t>& cdr) {
     if (cdr.empty()) return Status::Internal("a " + topic + " message could not be serialized");
-    const uint16_t channel = channels_.at(topic);
-    ++topics_[channel - 1].message_count;
-    first_ns_ = messages_++ == 0 ? ns : std::min(first_ns_, ns);
-    return writer_->Write(channel, static_cast<uint64_t>(ns), cdr);
+    return writer_->Write(channels_.at(topic), static_cast<uint64_t>(ns), cdr);
   }
 
   // metadata.yaml as rosbag2 writes version 5 of it (Humble's; later distributions read it).
   Status WriteMetadata() const {
-    const int64_t duration = messages_ == 0 ? 0 : last_ns_ - first_ns_;
+    const mcap::Writer::Stats written = writer_->stats();
+    const uint64_t duration = written.last_ns - written.first_ns;
     YAML::Emitter out;
     out << YAML::BeginMap << YAML::Key << "rosbag2_bagfile_information" << YAML::Value
         << YAML::BeginMap;
@@ -148,17 +146,18 @@ class McapEpisodeBag final : public EpisodeBagWriter {
     out << YAML::Key << "duration" << YAML::Value << YAML::BeginMap << YAML::Key << "nanoseconds"
         << YAML::Value << duration << YAML::EndMap;
     out << YAML::Key << "starting_time" << YAML::Value << YAML::BeginMap << YAML::Key
-        << "nanoseconds_since_epoch" << YAML::Value << first_ns_ << YAML::EndMap;
-    out << YAML::Key << "message_count" << YAML::Value << messages_;
+        << "nanoseconds_since_epoch" << YAML::Value << written.first_ns << YAML::EndMap;
+    out << YAML::Key << "message_count" << YAML::Value << written.messages;
     out << YAML::Key << "topics_with_message_count" << YAML::Value << YAML::BeginSeq;
-    for (const BagTopic& t : topics_) {
+    for (size_t i = 0; i < topics_.size(); ++i) {
+      const BagTopic& t = topics_[i];
       out << YAML::BeginMap << YAML::Key << "topic_metadata" << YAML::Value << YAML::BeginMap;
       out << YAML::Key << "name" << YAML::Value << t.name;
       out << YAML::Key << "type" << YAML::Value << t.type;
       out << YAML::Key << "serialization_format" << YAML::Value << t.serialization_format;
       out << YAML::Key << "offered_qos_profiles" << YAML::Value << YAML::DoubleQuoted << "";
-      out << YAML::EndMap << YAML::Key << "message_count" << YAML::Value << t.message_count
-          << YAML::EndMap;
+      out << YAML::EndMap << YAML::Key << "message_count" << YAML::Value
+          << written.channel_messages[i] << YAML::EndMap;
     }
     out << YAML::EndSeq;
     out << YAML::Key << "compression_format" << YAML::Value << YAML::DoubleQuoted << "";
@@ -168,10 +167,10 @@ class McapEpisodeBag final : public EpisodeBagWriter {
     out << YAML::Key << "files" << YAML::Value << YAML::BeginSeq << YAML::BeginMap;
     out << YAML::Key << "path" << YAML::Value << file_name_;
     out << YAML::Key << "starting_time" << YAML::Value << YAML::BeginMap << YAML::Key
-        << "nanoseconds_since_epoch" << YAML::Value << first_ns_ << YAML::EndMap;
+        << "nanoseconds_since_epoch" << YAML::Value << written.first_ns << YAML::EndMap;
     out << YAML::Key << "duration" << YAML::Value << YAML::BeginMap << YAML::Key << "nanoseconds"
         << YAML::Value << duration << YAML::EndMap;
-    out << YAML::Key << "message_count" << YAML::Value << messages_;
+    out << YAML::Key << "message_count" << YAML::Value << written.messages;
     out << YAML::EndMap << YAML::EndSeq << YAML::EndMap << YAML::EndMap;
     const std::string path = directory_ + "/metadata.yaml";
     std::ofstream file(path);
@@ -222,9 +221,7 @@ class McapEpisodeBag final : public EpisodeBagWriter {
   EpisodeBagOptions options_;
   std::string directory_, file_name_;
   std::map<std::string, uint16_t> channels_;
-  std::vector<BagTopic> topics_;  // by channel id - 1, with their message counts
-  uint64_t messages_ = 0;
-  int64_t first_ns_ = 0;
+  std::vector<BagTopic> topics_;  // by channel id - 1
   nav_msgs::msg::Path path_;
   int64_t last_ns_ = 0;
 };

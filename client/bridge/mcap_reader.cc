@@ -10,6 +10,7 @@
 #include <cstring>
 #include <limits>
 #include <map>
+#include <optional>
 
 #include "himm/bridge/mcap.h"
 #include "himm/bridge/mcap_records.h"
@@ -115,11 +116,8 @@ class McapFile {
     while (!all.empty()) {
       const uint64_t at = summary_start_ + all.offset();
       uint8_t op = 0;
-      uint64_t length = 0;
       std::span<const uint8_t> content;
-      if (!all.U8(&op) || !all.U64(&length) || !all.Take(length, &content)) {
-        return Bad(at, "a summary record runs past the summary");
-      }
+      if (!all.Record(&op, &content)) return Bad(at, "a summary record runs past the summary");
       if (op == static_cast<uint8_t>(Op::kSchema) || op == static_cast<uint8_t>(Op::kChannel)) {
         HIMM_RETURN_IF_ERROR(Declare(op, content, at));
       } else if (op == static_cast<uint8_t>(Op::kStatistics)) {
@@ -245,7 +243,7 @@ class McapFile {
           HIMM_RETURN_IF_ERROR(Declare(op, record_, at));
           return false;
         }
-        HIMM_RETURN_IF_ERROR(ParseMessage(record_, at, 0, out));
+        HIMM_RETURN_IF_ERROR(ParseMessage(record_, at, std::nullopt, out));
         out->offset = at;
         return true;
       }
@@ -382,9 +380,8 @@ class McapFile {
     while (!r.empty()) {
       const size_t inner = r.offset();
       uint8_t op = 0;
-      uint64_t length = 0;
       std::span<const uint8_t> content;
-      if (!r.U8(&op) || !r.U64(&length) || !r.Take(length, &content)) {
+      if (!r.Record(&op, &content)) {
         return Bad(
             at, "the chunk's record at its byte " + std::to_string(inner) + " runs past the chunk");
       }
@@ -404,13 +401,14 @@ class McapFile {
     return Status::Ok();
   }
 
-  Status ParseMessage(std::span<const uint8_t> content, uint64_t at, size_t inner,
+  // A Message record at `at`, or at the chunk's byte `inner` of the chunk at `at`.
+  Status ParseMessage(std::span<const uint8_t> content, uint64_t at, std::optional<size_t> inner,
                       RawMessage* out) const {
     RecordReader r(content);
     uint32_t sequence = 0;
     uint64_t publish = 0;
     const std::string where =
-        inner == 0 ? std::string() : " (the chunk's byte " + std::to_string(inner) + ")";
+        inner ? " (the chunk's byte " + std::to_string(*inner) + ")" : std::string();
     if (!r.U16(&out->channel) || !r.U32(&sequence) || !r.U64(&out->log_time) || !r.U64(&publish)) {
       return Bad(at, "a message record too short for its fields" + where);
     }
@@ -538,6 +536,11 @@ class McapBag final : public BagReader {
   const std::vector<BagTopic>& topics() const override { return topics_; }
   const std::vector<std::string>& files() const override { return files_; }
   std::string cut_short() const override { return cut_short_; }
+  void Rewind() override {
+    current_.reset();
+    next_file_ = 0;
+    cut_short_.clear();
+  }
 
   Result<bool> Next(BagMessage* out) override {
     while (true) {
@@ -583,9 +586,7 @@ class McapBag final : public BagReader {
       type = s->second.name;
       if (s->second.encoding == "ros2msg") definition = s->second.data;
     }
-    for (size_t i = 0; i < topics_.size(); ++i) {
-      if (topics_[i].name == channel.topic && topics_[i].type == type) return i;
-    }
+    if (auto known = FindTopic(topics_, channel.topic, type)) return *known;
     topics_.push_back({channel.topic, type, channel.encoding, 0, std::move(definition)});
     return topics_.size() - 1;
   }

@@ -132,6 +132,7 @@ class FileWriter final : public Writer {
   }
 
   Status Write(uint16_t channel, uint64_t log_time_ns, std::span<const uint8_t> data) override {
+    if (file_ == nullptr) return Closed();
     if (channel == 0 || channel > channels_.size()) {
       return Status::InvalidArgument("MCAP writer: no channel " + std::to_string(channel));
     }
@@ -165,6 +166,7 @@ class FileWriter final : public Writer {
   }
 
   Status Close() override {
+    if (file_ == nullptr) return Closed();
     HIMM_RETURN_IF_ERROR(FlushChunk());
     std::vector<uint8_t> out;
     RecordWriter w(&out);
@@ -218,7 +220,17 @@ class FileWriter final : public Writer {
                              : Status::Internal("MCAP file " + path_ + " could not be written");
   }
 
+  Stats stats() const override {
+    Stats s{messages_, start_, end_, {}};
+    for (const ChannelInfo& c : channels_) s.channel_messages.push_back(c.messages);
+    return s;
+  }
+
  private:
+  Status Closed() const {
+    return Status::FailedPrecondition("MCAP file " + path_ + " is closed already");
+  }
+
   void PutStatistics(RecordWriter& w) const {
     w.Record(Op::kStatistics, [&] {
       w.U64(messages_);

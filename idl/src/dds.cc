@@ -10,8 +10,6 @@
 #include <fastdds/rtps/flowcontrol/FlowControllerDescriptor.hpp>
 
 #include <algorithm>
-#include <tuple>
-#include <utility>
 #include <atomic>
 #include <cstdlib>
 #include <cstring>
@@ -21,6 +19,8 @@
 #include <fastdds/dds/topic/IContentFilterFactory.hpp>
 #include <filesystem>
 #include <iostream>
+#include <tuple>
+#include <utility>
 
 namespace himm::wire {
 
@@ -253,6 +253,11 @@ constexpr uint64_t kFlowPeriodMs = 10;
 // period's budget of a message less kFilterInfoSlack keeps every fragment that much smaller.
 constexpr const char* kReplyFlowController = "himm_replies";
 
+// The flow controller replies go through: the link's when it has a limit, else the replies'.
+const char* ReplyFlowController(const DdsOptions& o) {
+  return o.max_bytes_per_second > 0 ? kLinkFlowController : kReplyFlowController;
+}
+
 // The room left in each message for the filter information: 8 KiB (500 filtered readers), a
 // quarter of the message below 32 KiB (1400-byte datagrams: 21 readers).
 uint32_t FilterInfoSlack(uint32_t max_message) { return std::min<uint32_t>(8192, max_message / 4); }
@@ -410,7 +415,7 @@ Status AddTransports(const DdsOptions& o, dds::DomainParticipantQos& qos) {
   // The link's pace when it has one (requests and replies), else the replies' (see
   // kReplyFlowController).
   auto flow = std::make_shared<eprosima::fastdds::rtps::FlowControllerDescriptor>();
-  flow->name = o.max_bytes_per_second > 0 ? kLinkFlowController : kReplyFlowController;
+  flow->name = ReplyFlowController(o);
   std::tie(flow->period_ms, flow->max_bytes_per_period) =
       FragmentSafePace(o.max_bytes_per_second, max_message);
   qos.flow_controllers().push_back(flow);
@@ -549,8 +554,7 @@ dds::DataWriterQos ServiceWriterQos(const DdsOptions& options, int depth) {
 dds::DataWriterQos ReplyWriterQos(const DdsOptions& options, int depth) {
   dds::DataWriterQos qos = ServiceWriterQos(options, depth);
   qos.publish_mode().kind = dds::ASYNCHRONOUS_PUBLISH_MODE;
-  qos.publish_mode().flow_controller_name =
-      options.max_bytes_per_second > 0 ? kLinkFlowController : kReplyFlowController;
+  qos.publish_mode().flow_controller_name = ReplyFlowController(options);
   return qos;
 }
 

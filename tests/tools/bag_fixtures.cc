@@ -205,10 +205,9 @@ std::vector<std::pair<uint8_t, uint64_t>> McapRecords(const std::vector<uint8_t>
   bridge::mcap::RecordReader r(std::span<const uint8_t>(file).subspan(8, file.size() - 16));
   while (!r.empty()) {
     uint8_t op = 0;
-    uint64_t length = 0;
     std::span<const uint8_t> content;
     const uint64_t at = 8 + r.offset();
-    if (!r.U8(&op) || !r.U64(&length) || !r.Take(length, &content)) {
+    if (!r.Record(&op, &content)) {
       ADD_FAILURE() << "record at " << at << " runs past the file";
       break;
     }

@@ -190,6 +190,25 @@ class McapFileTest : public ::testing::Test {
   himm::testing::TempDir tmp_;
 };
 
+TEST_F(McapFileTest, TheWriterCountsWhatItWroteAndRefusesToWriteOnceClosed) {
+  auto writer = mcap::Writer::Create(tmp_.file("closed.mcap"));
+  ASSERT_TRUE(writer.ok());
+  const uint16_t a = (*writer)->AddChannel("/a", "cdr", 0),
+                 b = (*writer)->AddChannel("/b", "cdr", 0);
+  ASSERT_TRUE((*writer)->Write(b, 300, std::vector<uint8_t>{1}).ok());
+  ASSERT_TRUE((*writer)->Write(a, 100, std::vector<uint8_t>{2}).ok());
+  ASSERT_TRUE((*writer)->Write(b, 200, std::vector<uint8_t>{3}).ok());
+  const mcap::Writer::Stats stats = (*writer)->stats();
+  EXPECT_EQ(stats.messages, 3u);
+  EXPECT_EQ(stats.first_ns, 100u);
+  EXPECT_EQ(stats.last_ns, 300u);
+  EXPECT_EQ(stats.channel_messages, (std::vector<uint64_t>{1, 2}));
+  EXPECT_EQ((*writer)->Write(9, 1, std::vector<uint8_t>{}).code(), Code::kInvalidArgument);
+  ASSERT_TRUE((*writer)->Close().ok());
+  EXPECT_EQ((*writer)->Write(a, 400, std::vector<uint8_t>{4}).code(), Code::kFailedPrecondition);
+  EXPECT_EQ((*writer)->Close().code(), Code::kFailedPrecondition);
+}
+
 TEST_F(McapFileTest, AnUnfinishedFileIsCountedByReadingItAndSaysSo) {
   const fs::path file = Written("unfinished.mcap", /*close=*/false);
   auto bag = OpenBag(file.string());

@@ -12,6 +12,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -48,12 +49,18 @@ class BagReader {
   // The next message in recording order (each file's messages by timestamp, the files in
   // the metadata's order): true and `*out` filled, false at the end, or why it cannot go on.
   virtual Result<bool> Next(BagMessage* out) = 0;
+  // Starts the messages over from the first file's first; the topics stay as read.
+  virtual void Rewind() = 0;
   // The files the bag consists of, in reading order.
   virtual const std::vector<std::string>& files() const = 0;
   // Once Next said false: empty when every file was read whole, else where a file that was
   // never finished (its recorder killed) stopped being readable and what was left unread.
   virtual std::string cut_short() const { return {}; }
 };
+
+// The index in `topics` of the topic `name` of `type`, if the bag has it.
+std::optional<size_t> FindTopic(const std::vector<BagTopic>& topics, const std::string& name,
+                                const std::string& type);
 
 // Opens a bag directory, a .db3 or a .mcap file. NOT_FOUND when there is nothing at `path`;
 // INVALID_ARGUMENT for a metadata.yaml or a file that is not a rosbag2 bag, with the reason.

@@ -87,10 +87,18 @@ class Writer {
   virtual uint16_t AddChannel(const std::string& topic, const std::string& message_encoding,
                               uint16_t schema,
                               const std::map<std::string, std::string>& metadata = {}) = 0;
-  // One message; its publish time is its log time.
+  // One message; its publish time is its log time. FAILED_PRECONDITION once closed.
   virtual Status Write(uint16_t channel, uint64_t log_time_ns, std::span<const uint8_t> data) = 0;
-  // Finishes the file; an error when it could not be written whole.
+  // Finishes the file; an error when it could not be written whole (or was closed before).
   virtual Status Close() = 0;
+
+  // The messages written so far: in all, per channel (index: id - 1), their log times' span.
+  struct Stats {
+    uint64_t messages = 0;
+    uint64_t first_ns = 0, last_ns = 0;
+    std::vector<uint64_t> channel_messages;
+  };
+  virtual Stats stats() const = 0;
 };
 
 // Reads the MCAP files of one bag in order (bag.h's contract); OpenBag calls it for MCAP

@@ -95,6 +95,14 @@ class RecordReader {
     Le(&n, 4);
     return Take(n, b) || (at_ -= 4, false);
   }
+  // A whole record (opcode, length, content): false, reading nothing, when it runs past.
+  bool Record(uint8_t* op, std::span<const uint8_t>* content) {
+    const size_t at = at_;
+    uint64_t length = 0;
+    if (U8(op) && U64(&length) && Take(length, content)) return true;
+    at_ = at;
+    return false;
+  }
   bool Take(uint64_t n, std::span<const uint8_t>* b) {
     if (n > in_.size() - at_) return false;
     *b = in_.subspan(at_, static_cast<size_t>(n));
