@@ -58,7 +58,8 @@ function(himm_unit_test_binary name)
 endfunction()
 
 himm_unit_test_binary(common
-  SOURCES unit/codec_test.cc unit/depth_png_test.cc unit/episode_format_test.cc
+  SOURCES unit/child_process_test.cc unit/codec_test.cc unit/depth_png_test.cc
+          unit/episode_format_test.cc
           unit/occupancy_map_test.cc unit/validation_test.cc
   LIBS himm_common himm_synthetic_room opencv_imgcodecs opencv_imgproc PkgConfig::DEFLATE)
 himm_unit_test_binary(wire

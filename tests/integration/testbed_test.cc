@@ -377,17 +377,23 @@ TEST_F(TestbedTest, ADiscoveryServerRestartLosesNothingAndStoresNothingTwice) {
   EXPECT_EQ(Acks(out_).size(), 30u) << ReadTextFile(out_ + ".err");
   // Through the restarted server a new participant finds himmd again, once himmd noticed
   // that its server went away (the server's lease, 20 s by default) and announced itself to
-  // the new one.
+  // the new one. That took 18-30 s here; a loaded CI machine under AddressSanitizer once took
+  // longer than 64 s, so a new robot tries for up to 150 s and each try says how it ended.
   const auto restarted = std::chrono::steady_clock::now();
+  const auto since = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - restarted).count();
+  };
   ProcessResult status;
-  for (int attempt = 0; attempt < 8 && status.exit_code != 0; ++attempt) {
+  while (status.exit_code != 0 && since() < 150) {
     status = Himmctl(dds_, {"--discovery-server", ds, "--timeout", "8000", "--json", "status"},
                      tb.On("robot1"));
+    if (status.exit_code != 0) {
+      std::cerr << "after " << since() << " s: exit " << status.exit_code << ": " << status.err;
+    }
   }
   ASSERT_EQ(status.exit_code, 0) << status.out << status.err << ReadTextFile(ds_log);
   EXPECT_EQ(nlohmann::json::parse(status.out)["observations"], 30) << status.out;
-  std::cerr << "himmd found again through the restarted Discovery Server after "
-            << std::chrono::duration<double>(std::chrono::steady_clock::now() - restarted).count()
+  std::cerr << "himmd found again through the restarted Discovery Server after " << since()
             << " s\n";
   EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
   discovery.Stop(SIGTERM);

@@ -21,7 +21,8 @@ class ChildProcess {
   ChildProcess& operator=(const ChildProcess&) = delete;
 
   // Starts `program` with `args`; stdout and stderr go to `out_path` and `err_path` (the
-  // same file is fine), appended to when `append`. Returns false when fork fails.
+  // same file is fine), appended to when `append`. Returns false when it cannot be started
+  // (no such program, an output file that cannot be opened).
   bool Start(const std::string& program, const std::vector<std::string>& args,
              const std::string& out_path, const std::string& err_path, bool append = false);
   // Sends `sig` and waits; returns the exit code, or 128 + signal when killed.
