@@ -223,7 +223,7 @@ int main(int argc, char** argv) {
     rec = bench::WriteBag(*sink, seconds);
   }
 
-  bridge::BagImportOptions options;
+  bridge::FeedOptions options;
   options.topics.colour = "/camera/color/image_raw/compressed";
   double best_read = 1e30, best_import = 1e30;
   uint64_t keyframes = 0, messages = 0;

@@ -11,5 +11,6 @@ add_library(himm::client ALIAS himm_client)
 
 add_subdirectory(bridge)
 add_subdirectory(himmctl)
+add_subdirectory(recorder)
 add_subdirectory(agent)
 add_subdirectory(sdk)

@@ -22,6 +22,11 @@ add_executable(himm-steady-robot tools/steady_robot.cc)
 target_link_libraries(himm-steady-robot PRIVATE himm_client himm_common CLI11::CLI11
                       nlohmann_json::nlohmann_json)
 
+# A "camera driver": a bag's topics published live under their ROS 2 names and QoS.
+add_executable(himm-bag-play tools/bag_play.cc)
+target_link_libraries(himm-bag-play PRIVATE himm_bridge himm_wire himm_common CLI11::CLI11
+                      nlohmann_json::nlohmann_json)
+
 add_library(himm_test_util STATIC unit/test_util.cc)
 # Well-formed random samples of every wire type, and the type supports to decode them.
 add_library(himm_cdr_samples STATIC tools/cdr_samples.cc)
@@ -71,7 +76,8 @@ target_compile_definitions(himm_wire_tests PRIVATE HIMM_ROLES_FILE="${HIMM_ROLES
   HIMM_CMAKE_COMMAND="${CMAKE_COMMAND}")
 add_dependencies(himm_wire_tests himm_roles)
 himm_unit_test_binary(bridge
-  SOURCES unit/bag_test.cc unit/episode_bag_test.cc unit/mcap_test.cc unit/keyframes_test.cc
+  SOURCES unit/bag_test.cc unit/episode_bag_test.cc unit/feed_config_test.cc unit/mcap_test.cc
+          unit/keyframes_test.cc
           unit/ros_messages_test.cc
           unit/transform_buffer_test.cc
   LIBS himm_bridge himm_bag_fixtures himm_cdr_samples opencv_imgcodecs PkgConfig::DEFLATE
@@ -116,6 +122,7 @@ add_executable(himm_integration_tests
   integration/episodic_test.cc
   integration/harness.cc
   integration/readme_test.cc
+  integration/recorder_test.cc
   integration/rules_test.cc
   integration/himmctl_test.cc
   integration/mcap_export_test.cc
@@ -129,16 +136,18 @@ target_compile_definitions(himm_integration_tests PRIVATE
   HIMM_SIM_BIN="$<TARGET_FILE:himm-sim>"
   MAKE_EPISODE_BIN="$<TARGET_FILE:himm-make-episode>"
   STEADY_ROBOT_BIN="$<TARGET_FILE:himm-steady-robot>"
+  HIMM_RECORDER_BIN="$<TARGET_FILE:himm-recorder>"
+  BAG_PLAY_BIN="$<TARGET_FILE:himm-bag-play>"
   HIMM_UNIT_FILE="${CMAKE_BINARY_DIR}/deploy/himmd.service"
   HIMM_KEYSTORE_TOOL="${HIMM_KEYSTORE_TOOL}"
   HIMM_NODE_BIN="${HIMM_NODE}"
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
   himm_test_util himm_synthetic_room himm_fake_chat himm_client himm_sim nlohmann_json::nlohmann_json
-  himm_bag_fixtures opencv_imgcodecs
+  himm_bag_fixtures himm_bridge opencv_imgcodecs
   GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim himm-steady-robot
-  himm_roles)
+  himm-recorder himm-bag-play himm_roles)
 # Robustness: himmd against hostile and careless clients (raw CDR, geometry, images).
 add_executable(himm_robustness_tests integration/harness.cc integration/robustness_test.cc
   integration/poisoned_input_test.cc)

@@ -12,93 +12,58 @@ namespace himm::bridge {
 
 namespace {
 
-using ros_type::kCameraInfo;
-using ros_type::kImage;
 constexpr std::string_view kCompressed = ros_type::kCompressedImage;
-constexpr std::string_view kTf = ros_type::kTfMessage;
-
-enum class Role {
-  kColour,
-  kDepth,
-  kCameraInfo,
-  kDepthCameraInfo,
-  kDetections,
-  kTf,
-  kTfStatic,
-  kOther
-};
 
 // Each of the bag's topics' role; FAILED_PRECONDITION when a configured one is missing
-// (except /tf_static, which a bag may lack) or of a type it cannot be.
-Result<std::vector<Role>> Roles(const std::vector<BagTopic>& topics, const BagTopics& want) {
-  std::vector<Role> roles(topics.size(), Role::kOther);
-  const struct {
-    const std::string& name;
-    Role role;
-    std::vector<std::string_view> types;
-    bool required;
-  } wanted[] = {{want.colour, Role::kColour, {kImage, kCompressed}, true},
-                {want.depth, Role::kDepth, {kImage, kCompressed}, true},
-                {want.camera_info, Role::kCameraInfo, {kCameraInfo}, true},
-                {want.depth_camera_info, Role::kDepthCameraInfo, {kCameraInfo}, false},
-                {want.detections, Role::kDetections, {ros_type::kDetection2DArray}, true},
-                {want.tf, Role::kTf, {kTf}, true},
-                {want.tf_static, Role::kTfStatic, {kTf}, false}};
+// (except the depth camera's calibration and /tf_static, which a bag may lack) or of a type
+// it cannot be.
+Result<std::vector<FeedRole>> Roles(const std::vector<BagTopic>& topics, const FeedTopics& want) {
+  std::vector<FeedRole> roles(topics.size(), FeedRole::kOther);
   std::string listed;
   for (const BagTopic& t : topics) listed += "\n  " + t.name + " (" + t.type + ")";
-  for (const auto& w : wanted) {
-    if (w.name.empty()) continue;  // not configured
-    bool found = false;
-    for (size_t i = 0; i < topics.size(); ++i) {
-      if (topics[i].name != w.name) continue;
-      found = true;
-      bool typed = false;
-      for (std::string_view type : w.types) typed = typed || topics[i].type == type;
-      if (!typed || topics[i].serialization_format != "cdr") {
-        return Status::FailedPrecondition("topic " + w.name + " is " + topics[i].type + " in " +
-                                          topics[i].serialization_format +
-                                          ", not what it is configured as; the bag has:" + listed);
-      }
-      // A type of another layout than himm's under the same name is refused, never misread.
-      if (!topics[i].definition.empty()) {
-        if (Status same = wire::CompareRosDefinition(topics[i].type, topics[i].definition);
-            !same.ok()) {
-          return Status::FailedPrecondition(
-              "topic " + w.name + " (" + topics[i].type +
-              ") is laid out otherwise than himm reads it: " + same.message());
-        }
-      }
-      roles[i] = w.role;
+  for (size_t i = 0; i < topics.size(); ++i) {
+    const FeedRole role = RoleOf(want, topics[i].name);
+    if (role == FeedRole::kOther) continue;
+    const bool typed = IsFrame(role)
+                           ? topics[i].type == ros_type::kImage || topics[i].type == kCompressed
+                           : topics[i].type == LiveTypeOf(role, topics[i].name);
+    if (!typed || topics[i].serialization_format != "cdr") {
+      return Status::FailedPrecondition("topic " + topics[i].name + " is " + topics[i].type +
+                                        " in " + topics[i].serialization_format +
+                                        ", not what it is configured as; the bag has:" + listed);
     }
-    if (!found && w.required) {
-      return Status::FailedPrecondition("the bag has no topic " + w.name +
+    // A type of another layout than himm's under the same name is refused, never misread.
+    if (!topics[i].definition.empty()) {
+      if (Status same = wire::CompareRosDefinition(topics[i].type, topics[i].definition);
+          !same.ok()) {
+        return Status::FailedPrecondition(
+            "topic " + topics[i].name + " (" + topics[i].type +
+            ") is laid out otherwise than himm reads it: " + same.message());
+      }
+    }
+    roles[i] = role;
+  }
+  for (const std::string* required :
+       {&want.colour, &want.depth, &want.camera_info, &want.detections, &want.tf}) {
+    if (required->empty()) continue;  // not configured
+    if (std::ranges::none_of(topics, [&](const BagTopic& t) { return t.name == *required; })) {
+      return Status::FailedPrecondition("the bag has no topic " + *required +
                                         " (set it in --config); it has:" + listed);
     }
   }
   return roles;
 }
 
-Status AddTransforms(TransformBuffer& tf, std::span<const uint8_t> data, bool is_static,
-                     uint64_t* taken) {
-  HIMM_ASSIGN_OR_RETURN(auto transforms, DecodeTfMessage(data));
-  for (const StampedTransform& t : transforms) {
-    if (tf.Add(t, is_static).ok()) ++*taken;
-  }
-  return Status::Ok();
-}
-
 }  // namespace
 
-Result<BagImportReport> ImportBag(const std::string& path, const BagImportOptions& options,
+Result<BagImportReport> ImportBag(const std::string& path, const FeedOptions& options,
                                   const std::function<Status(Observation)>& store,
                                   const std::function<void(uint64_t, uint64_t)>& progress) {
   HIMM_ASSIGN_OR_RETURN(auto bag, OpenBag(path));
-  HIMM_ASSIGN_OR_RETURN(std::vector<Role> roles, Roles(bag->topics(), options.topics));
+  HIMM_ASSIGN_OR_RETURN(std::vector<FeedRole> roles, Roles(bag->topics(), options.topics));
   uint64_t camera_total = 0;
   for (size_t i = 0; i < roles.size(); ++i) {
-    if (roles[i] == Role::kColour || roles[i] == Role::kDepth) {
-      camera_total += bag->topics()[i].message_count;
-    }
+    if (IsFrame(roles[i])) camera_total += bag->topics()[i].message_count;
   }
   BagImportReport report;
   // The whole recording's transforms first; a bag of an hour at 100 Hz holds 360,000 per frame.
@@ -106,83 +71,61 @@ Result<BagImportReport> ImportBag(const std::string& path, const BagImportOption
                       .max_extrapolation_ns = 0,
                       .max_frames = 4096,
                       .max_samples_per_frame = 10'000'000});
-  std::vector<Detections> detections;
+  // Every detection set waits for its frame: the whole bag's are kept.
+  FeedOptions whole = options;
+  whole.keyframes.max_detection_sets = std::numeric_limits<size_t>::max();
+  CameraFeed feed(tf, whole);
   BagMessage m;
   while (true) {
     HIMM_ASSIGN_OR_RETURN(bool more, bag->Next(&m));
     if (!more) break;
-    const Role role = roles[m.topic];
-    if (role == Role::kDetections) {
-      if (auto d = DecodeDetection2DArray(m.data); d.ok()) {
-        detections.push_back(std::move(*d));
-      } else if (report.problems.size() < 16) {
-        report.problems.push_back(bag->topics()[m.topic].name + ": " + d.status().message());
+    const FeedRole role = roles[m.topic];
+    const std::string& topic = bag->topics()[m.topic].name;
+    if (role == FeedRole::kDetections) {
+      if (Status st = feed.Take(role, topic, m.data); !st.ok()) feed.NoteProblem(st);
+    } else if (role == FeedRole::kTf || role == FeedRole::kTfStatic) {
+      if (Status st = feed.Take(role, topic, m.data); !st.ok()) {
+        return Status(st.code(),
+                      "the message at " + std::to_string(m.stamp_ns) + " ns on " + st.message());
       }
-      continue;
-    }
-    if (role == Role::kTf || role == Role::kTfStatic) {
-      HIMM_RETURN_IF_ERROR(
-          AddTransforms(tf, m.data, role == Role::kTfStatic, &report.transforms)
-              .WithContext(bag->topics()[m.topic].name + " at " + std::to_string(m.stamp_ns)));
     }
   }
   // Then the camera, in a second pass over the same files.
   bag->Rewind();
-  // Frames are checked and paired by their headers; only keyframes' pixels are decoded.
-  ImageOptions headers = options.images;
-  headers.header_only = true;
-  // Every detection set waits for its frame: the whole bag's are kept.
-  KeyframeOptions keyframes = options.keyframes;
-  keyframes.max_detection_sets = std::max(keyframes.max_detection_sets, detections.size());
-  ObservationPipeline pipeline(tf, {options.topics.map_frame}, keyframes, options.images);
-  report.detections = detections.size();
-  for (Detections& d : detections) pipeline.AddDetections(std::move(d));
   uint64_t done = 0;
   while (true) {
     HIMM_ASSIGN_OR_RETURN(bool more, bag->Next(&m));
     if (!more) break;
-    const Role role = roles[m.topic];
-    if (role == Role::kCameraInfo || role == Role::kDepthCameraInfo) {
-      if (auto info = DecodeCameraInfo(m.data); !info.ok()) {
-        continue;
-      } else if (role == Role::kCameraInfo) {
-        pipeline.SetCalibration(std::move(*info));
-      } else {
-        pipeline.SetDepthCalibration(std::move(*info));
-      }
+    const FeedRole role = roles[m.topic];
+    const BagTopic& topic = bag->topics()[m.topic];
+    if (role == FeedRole::kCameraInfo || role == FeedRole::kDepthCameraInfo) {
+      if (Status st = feed.Take(role, topic.name, m.data); !st.ok()) feed.NoteProblem(st);
       continue;
     }
-    if (role != Role::kColour && role != Role::kDepth) continue;
+    if (!IsFrame(role)) continue;
     ++report.frames;
     if (progress) progress(++done, camera_total);
-    const bool compressed = bag->topics()[m.topic].type == kCompressed;
+    // Frames are checked and paired by their headers; only keyframes' pixels are decoded.
     Result<CameraImage> frame =
-        compressed ? DecodeCompressedImage(m.data, headers) : DecodeImage(m.data, headers);
-    if (frame.ok() && frame->depth != (role == Role::kDepth)) {
-      frame = Status::InvalidArgument(bag->topics()[m.topic].name + " carries " +
-                                      (frame->depth ? "depth" : "colour") + " images");
-    }
+        DecodeFrame(role, topic.name, topic.type == kCompressed, m.data, options.images);
     if (!frame.ok()) {
-      pipeline.CountUndecodable();
-      if (report.problems.size() < 16) {
-        report.problems.push_back(bag->topics()[m.topic].name + ": " + frame.status().message());
-      }
+      feed.CountUndecodable(frame.status());
       continue;
     }
-    std::optional<Observation> obs = pipeline.Add(std::move(*frame));
+    std::optional<Observation> obs = feed.AddFrame(std::move(*frame));
     if (!obs) continue;
     if (report.first_stamp_ns == 0) report.first_stamp_ns = obs->stamp_ns;
     report.last_stamp_ns = obs->stamp_ns;
     HIMM_RETURN_IF_ERROR(store(std::move(*obs)));
   }
   report.cut_short = bag->cut_short();
-  report.observations = pipeline.observations();
+  report.transforms = feed.transforms();
+  report.detections = feed.detections();
+  report.observations = feed.pipeline().observations();
   for (size_t r = 0; r < report.dropped.size(); ++r) {
-    report.dropped[r] = pipeline.dropped(static_cast<DropReason>(r));
+    report.dropped[r] = feed.pipeline().dropped(static_cast<DropReason>(r));
   }
-  if (!pipeline.last_problem().empty() && report.problems.size() < 16) {
-    report.problems.push_back(pipeline.last_problem());
-  }
+  report.problems = feed.problems();
   return report;
 }
 

@@ -54,7 +54,7 @@ class McapEpisodeBag final : public EpisodeBagWriter {
         file_name_(std::move(file_name)) {}
 
   Status Start() {
-    const BagTopics& t = options_.topics;
+    const FeedTopics& t = options_.topics;
     for (const auto& [topic, type] :
          std::initializer_list<std::pair<std::string, std::string_view>>{
              {t.colour, ros_type::kCompressedImage},
@@ -73,7 +73,7 @@ class McapEpisodeBag final : public EpisodeBagWriter {
   }
 
   Status Add(const Observation& o) override {
-    const BagTopics& t = options_.topics;
+    const FeedTopics& t = options_.topics;
     const int64_t ns = o.stamp_ns;
     if (ns < 0) return Status::InvalidArgument("observation stamped before 1970");
     // Calibration and pose first: a reader pairing the images has both when they come.

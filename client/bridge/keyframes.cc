@@ -146,11 +146,21 @@ void ObservationPipeline::AddDetections(Detections detections) {
   while (detections_.size() > max_detection_sets_) detections_.erase(detections_.begin());
 }
 
-std::vector<Region> ObservationPipeline::RegionsOf(const CameraImage& c) const {
+const Detections* ObservationPipeline::DetectionsAt(int64_t stamp_ns) const {
   // Detectors copy the image's header; a millisecond covers stamps rounded on the way.
-  auto it = detections_.lower_bound(c.header.stamp_ns - 1'000'000);
-  if (it == detections_.end() || it->first > c.header.stamp_ns + 1'000'000) return {};
-  const Detections& d = it->second;
+  auto it = detections_.lower_bound(stamp_ns - 1'000'000);
+  if (it == detections_.end() || it->first > stamp_ns + 1'000'000) return nullptr;
+  return &it->second;
+}
+
+bool ObservationPipeline::HasDetections(int64_t stamp_ns) const {
+  return DetectionsAt(stamp_ns) != nullptr;
+}
+
+std::vector<Region> ObservationPipeline::RegionsOf(const CameraImage& c) const {
+  const Detections* found = DetectionsAt(c.header.stamp_ns);
+  if (found == nullptr) return {};
+  const Detections& d = *found;
   if (!d.header.frame_id.empty() && d.header.frame_id != c.header.frame_id) return {};
   std::vector<Region> out;
   const auto width = static_cast<float>(c.width), height = static_cast<float>(c.height);

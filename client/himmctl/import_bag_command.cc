@@ -3,8 +3,6 @@
 // calibration. --dry-run reads it and says what would be stored and why frames would not be.
 // Idempotent: importing the same bag again under the same episode id stores nothing new.
 
-#include <yaml-cpp/yaml.h>
-
 #include <deque>
 #include <filesystem>
 #include <future>
@@ -14,80 +12,13 @@
 #include "command.h"
 #include "himm/bridge/bag.h"
 #include "himm/bridge/bag_import.h"
+#include "himm/bridge/feed_config.h"
 #include "progress.h"
 
 namespace himm::ctl {
 namespace {
 
 using nlohmann::json;
-
-// The import's settings: --config's YAML first, the command line over it.
-struct ImportSettings {
-  std::string robot_id = "ros2-robot";
-  std::string environment_id;
-  bridge::BagImportOptions options;
-};
-
-// A config file (the recorder's YAML): robot_id, environment_id, map_frame, topics
-// {colour, depth, camera_info, tf, tf_static}, keyframes {max_skew_ms, min_interval_s,
-// min_translation_m, min_rotation_deg, max_interval_s}. An unknown key is an error.
-Status ReadConfig(const std::string& file, ImportSettings* s) {
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(file);
-  } catch (const std::exception& e) {
-    return Status::InvalidArgument(file + ": " + e.what());
-  }
-  auto unknown = [&](const YAML::Node& map, const std::set<std::string>& keys,
-                     const std::string& where) -> Status {
-    if (!map.IsMap()) return Status::InvalidArgument(file + ": " + where + " must be a map");
-    for (const auto& kv : map) {
-      const std::string key = kv.first.as<std::string>();
-      if (!keys.contains(key)) {
-        return Status::InvalidArgument(file + ": unknown key '" + where + key + "'");
-      }
-    }
-    return Status::Ok();
-  };
-  try {
-    HIMM_RETURN_IF_ERROR(
-        unknown(root, {"robot_id", "environment_id", "map_frame", "topics", "keyframes"}, ""));
-    s->robot_id = root["robot_id"].as<std::string>(s->robot_id);
-    s->environment_id = root["environment_id"].as<std::string>(s->environment_id);
-    bridge::BagTopics& t = s->options.topics;
-    t.map_frame = root["map_frame"].as<std::string>(t.map_frame);
-    if (const auto topics = root["topics"]) {
-      HIMM_RETURN_IF_ERROR(unknown(
-          topics, {"colour", "depth", "camera_info", "depth_camera_info", "tf", "tf_static"},
-          "topics."));
-      t.colour = topics["colour"].as<std::string>(t.colour);
-      t.depth = topics["depth"].as<std::string>(t.depth);
-      t.camera_info = topics["camera_info"].as<std::string>(t.camera_info);
-      t.depth_camera_info = topics["depth_camera_info"].as<std::string>(t.depth_camera_info);
-      t.detections = topics["detections"].as<std::string>(t.detections);
-      t.tf = topics["tf"].as<std::string>(t.tf);
-      t.tf_static = topics["tf_static"].as<std::string>(t.tf_static);
-    }
-    if (const auto k = root["keyframes"]) {
-      HIMM_RETURN_IF_ERROR(unknown(k,
-                                   {"max_skew_ms", "min_interval_s", "min_translation_m",
-                                    "min_rotation_deg", "max_interval_s"},
-                                   "keyframes."));
-      bridge::KeyframeOptions& o = s->options.keyframes;
-      o.max_skew_ns = static_cast<int64_t>(k["max_skew_ms"].as<double>(o.max_skew_ns * 1e-6) * 1e6);
-      o.min_interval_ns =
-          static_cast<int64_t>(k["min_interval_s"].as<double>(o.min_interval_ns * 1e-9) * 1e9);
-      o.max_interval_ns =
-          static_cast<int64_t>(k["max_interval_s"].as<double>(o.max_interval_ns * 1e-9) * 1e9);
-      o.min_translation_m = k["min_translation_m"].as<double>(o.min_translation_m);
-      o.min_rotation_rad =
-          k["min_rotation_deg"].as<double>(o.min_rotation_rad * 180 / M_PI) * M_PI / 180;
-    }
-  } catch (const std::exception& e) {
-    return Status::InvalidArgument(file + ": " + e.what());
-  }
-  return Status::Ok();
-}
 
 json ReportJson(const bridge::BagImportReport& r) {
   json dropped = json::object();
@@ -129,8 +60,8 @@ class ImportBagCommand final : public Command {
     app->add_option("PATH", path_, "rosbag2 directory (with metadata.yaml), .db3 or .mcap file")
         ->required();
     app->add_option("--config", config_,
-                    "YAML: robot_id, environment_id, map_frame, topics, "
-                    "keyframes (the recorder's file)");
+                    "The feed's YAML (himm-recorder's): robot_id, environment_id, "
+                    "map_frame, topics, keyframes");
     app->add_option("--robot", robot_, "Robot id (default: the config's, else ros2-robot)");
     app->add_option("--environment", environment_, "Environment id (required here or in --config)");
     app->add_option("--episode-id", episode_id_, "Episode id (default: robot and bag name)");
@@ -150,9 +81,9 @@ class ImportBagCommand final : public Command {
   }
 
   int Run(Context& ctx) override {
-    ImportSettings s;
+    bridge::FeedConfig s;
     if (!config_.empty()) {
-      if (Status st = ReadConfig(config_, &s); !st.ok()) return ctx.Fail(st);
+      if (Status st = bridge::ReadFeedConfig(config_, &s); !st.ok()) return ctx.Fail(st);
     }
     Override(s);
     const bool quiet = quiet_ || ctx.json();
@@ -205,7 +136,7 @@ class ImportBagCommand final : public Command {
       inflight.push_back((*client)->IngestAsync(obs, ctx.Call()));
       return Status::Ok();
     };
-    auto report = bridge::ImportBag(path_, s.options, store, on_progress);
+    auto report = bridge::ImportBag(path_, s.feed, store, on_progress);
     while (!inflight.empty()) settle_one();
     if (!quiet) progress.Finish();
     if (!report.ok()) return ctx.Fail(report.status().WithContext(Stored(stored, duplicates)));
@@ -225,15 +156,15 @@ class ImportBagCommand final : public Command {
   }
 
  private:
-  void Override(ImportSettings& s) const {
+  void Override(bridge::FeedConfig& s) const {
     if (!robot_.empty()) s.robot_id = robot_;
     if (!environment_.empty()) s.environment_id = environment_;
-    if (!colour_.empty()) s.options.topics.colour = colour_;
-    if (!depth_.empty()) s.options.topics.depth = depth_;
-    if (!info_.empty()) s.options.topics.camera_info = info_;
-    if (!depth_info_.empty()) s.options.topics.depth_camera_info = depth_info_;
-    if (!detections_.empty()) s.options.topics.detections = detections_;
-    if (!map_frame_.empty()) s.options.topics.map_frame = map_frame_;
+    if (!colour_.empty()) s.feed.topics.colour = colour_;
+    if (!depth_.empty()) s.feed.topics.depth = depth_;
+    if (!info_.empty()) s.feed.topics.camera_info = info_;
+    if (!depth_info_.empty()) s.feed.topics.depth_camera_info = depth_info_;
+    if (!detections_.empty()) s.feed.topics.detections = detections_;
+    if (!map_frame_.empty()) s.feed.topics.map_frame = map_frame_;
   }
 
   static std::string Stored(uint64_t stored, uint64_t duplicates) {
@@ -241,7 +172,7 @@ class ImportBagCommand final : public Command {
            " observations are stored; import the bag again to resume";
   }
 
-  int DryRun(Context& ctx, const ImportSettings& s,
+  int DryRun(Context& ctx, const bridge::FeedConfig& s,
              const std::function<void(uint64_t, uint64_t)>& on_progress, Progress& progress,
              bool quiet) {
     auto bag = bridge::OpenBag(path_);
@@ -256,7 +187,7 @@ class ImportBagCommand final : public Command {
       t << topic.name << "  " << topic.type << "  " << topic.message_count << " messages\n";
     }
     auto report = bridge::ImportBag(
-        path_, s.options, [](Observation) { return Status::Ok(); }, on_progress);
+        path_, s.feed, [](Observation) { return Status::Ok(); }, on_progress);
     if (!quiet) progress.Finish();
     if (!report.ok()) return ctx.Fail(report.status());
     json j = ReportJson(*report);

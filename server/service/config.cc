@@ -8,6 +8,8 @@
 #include <set>
 #include <sstream>
 
+#include "himm/wire/dds_fields.h"
+
 namespace himm::server {
 namespace {
 
@@ -24,27 +26,9 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("read_connections", c.store.read_connections);
   v.Field("reserve_bytes", c.store.reserve_bytes);
   v.Section("dds");
-  v.Field("domain", c.dds.domain);
-  v.Field("partition", c.dds.partition);
-  v.Field("shm_segment_bytes", c.dds.shm_segment_bytes);
-  v.Field("socket_buffer_bytes", c.dds.socket_buffer_bytes);
-  v.Field("interfaces", c.dds.interfaces);
-  v.Field("initial_peers", c.dds.initial_peers);
-  v.Field("discovery_servers", c.dds.discovery_servers);
-  v.Field("transport", c.dds.transport);
-  v.Field("tcp_port", c.dds.tcp_port);
-  v.Field("udp_max_message_bytes", c.dds.udp_max_message_bytes);
-  v.Field("max_bytes_per_second", c.dds.max_bytes_per_second);
-  v.Field("heartbeat_period_ms", c.dds.heartbeat_period_ms);
-  v.Field("reply_wait_ms", c.dds.reply_wait_ms);
-  v.Field("shared_memory", c.dds.shared_memory);
-  v.Field("server_discovery_ms", c.dds.server_discovery_ms);
-  v.Field("allow_other_servers", c.dds.allow_other_servers);
+  wire::VisitDdsFields(c.dds, v);
   v.Section("security");
-  v.Field("enable", c.dds.security.enable);
-  v.Field("keystore", c.dds.security.keystore);
-  v.Field("enclave", c.dds.security.enclave);
-  v.Field("strategy", c.dds.security.strategy);
+  wire::VisitSecurityFields(c.dds.security, v);
   v.Section("workers");
   v.Field("threads", c.workers.threads);
   v.Field("queue_capacity", c.workers.queue_capacity);

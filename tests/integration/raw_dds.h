@@ -24,33 +24,9 @@
 #include "cdr_samples.h"
 #include "himm/common/status.h"
 #include "himm/wire/dds.h"
+#include "himm/wire/raw_type.h"
 
 namespace himm::testing {
-
-// Writes a byte vector verbatim as a serialized sample of the type named `name`.
-class RawBytesType final : public eprosima::fastdds::dds::TopicDataType {
- public:
-  explicit RawBytesType(const std::string& name) {
-    setName(name.c_str());
-    m_typeSize = 64;  // samples are allocated at their real size (DYNAMIC_REUSABLE)
-    m_isGetKeyDefined = false;
-  }
-  bool serialize(void* data, eprosima::fastrtps::rtps::SerializedPayload_t* payload) override {
-    const auto& bytes = *static_cast<std::vector<uint8_t>*>(data);
-    if (payload->max_size < bytes.size()) return false;
-    std::memcpy(payload->data, bytes.data(), bytes.size());
-    payload->length = static_cast<uint32_t>(bytes.size());
-    return true;
-  }
-  bool deserialize(eprosima::fastrtps::rtps::SerializedPayload_t*, void*) override { return false; }
-  std::function<uint32_t()> getSerializedSizeProvider(void* data) override {
-    return
-        [data] { return static_cast<uint32_t>(static_cast<std::vector<uint8_t>*>(data)->size()); };
-  }
-  void* createData() override { return new std::vector<uint8_t>(); }
-  void deleteData(void* data) override { delete static_cast<std::vector<uint8_t>*>(data); }
-  bool getKey(void*, eprosima::fastrtps::rtps::InstanceHandle_t*, bool) override { return false; }
-};
 
 // A peer's two endpoints of one service: a writer of raw bytes under the request type's
 // name and a reader of the replies with the generated reply type `ReplyType`.
@@ -64,7 +40,7 @@ class RawEndpoints {
     EXPECT_TRUE(p.ok()) << p.status().ToString();
     if (!p.ok()) return;
     participant_ = *p;
-    fdds::TypeSupport req(new RawBytesType(request_type));
+    fdds::TypeSupport req(new wire::RawSampleType(request_type, UINT32_MAX));
     fdds::TypeSupport rep(new ReplyType());
     req.register_type(participant_);
     rep.register_type(participant_);

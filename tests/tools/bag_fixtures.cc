@@ -124,13 +124,13 @@ void WriteMcap(const std::string& file, const BagTopics& topics,
   }
 }
 
-Recording MovingCamera(const std::string& colour_topic) {
+Recording MovingCamera(const std::string& colour_topic, double speed_mps) {
   const int64_t t0 = kRecordingStart;
   std::vector<BagRecord> records;
   records.push_back({5, t0, Tf(t0, "base_link", "camera_optical", 0.1, 1.0, true)});
   for (int i = 0; i <= 100; ++i) {
     const int64_t t = t0 + i * 20 * kMs;
-    records.push_back({4, t, Tf(t, "map", "base_link", 0.5 * i * 0.02, 0, false)});
+    records.push_back({4, t, Tf(t, "map", "base_link", speed_mps * i * 0.02, 0, false)});
   }
   sensor_msgs::msg::CameraInfo info;
   info.header(RosHeaderAt(t0, "camera_optical"));

@@ -46,11 +46,13 @@ inline constexpr int64_t kRecordingStart = 1'800'000'000'000'000'000;
 // 50 Hz from a base moving along x at 0.5 m/s (map -> base_link), camera_info (64 x 48,
 // f 50), JPEG colour on `colour_topic` and aligned 16-bit depth at 10 Hz, and on /detections
 // a detector's chair (a 16x12 box centred at 20, 30) on each colour image, 40 ms after it.
+// With `speed_mps` 0 the base stands still.
 struct Recording {
   BagTopics topics;
   std::vector<BagRecord> records;
 };
-Recording MovingCamera(const std::string& colour_topic = "/camera/color/image_raw");
+Recording MovingCamera(const std::string& colour_topic = "/camera/color/image_raw",
+                       double speed_mps = 0.5);
 
 void WriteRecordingDb3(const std::string& file,
                        const std::string& colour_topic = "/camera/color/image_raw",

@@ -218,7 +218,7 @@ TEST_F(BagImportTest, ARecordingBecomesKeyframesPosedByItsTransforms) {
 
 TEST_F(BagImportTest, ADetectorsTopicGivesEachKeyframeItsRegions) {
   const std::string bag = WriteRecording();
-  BagImportOptions options;
+  FeedOptions options;
   options.topics.detections = "/detections";
   std::vector<Observation> stored;
   auto report = ImportBag(bag, options, [&](Observation o) {
@@ -257,7 +257,7 @@ TEST_F(BagImportTest, ATypeOfAnotherLayoutUnderTheSameNameIsRefusedNotMisread) {
   const std::string db3 = tmp_.file("old.db3"), mcap = tmp_.file("old.mcap");
   himm::testing::WriteRecordingDb3(db3, "/camera/color/image_raw", definitions);
   himm::testing::WriteRecordingMcap(mcap, {}, definitions);
-  BagImportOptions options;
+  FeedOptions options;
   options.topics.detections = "/detections";
   for (const std::string& bag : {db3, mcap}) {
     auto refused = ImportBag(bag, options, [](Observation) { return Status::Ok(); });
@@ -280,7 +280,7 @@ TEST_F(BagImportTest, AMissingOrMistypedTopicListsWhatTheBagHas) {
   EXPECT_NE(missing.status().message().find("/camera/rgb (sensor_msgs/msg/CompressedImage)"),
             std::string::npos)
       << missing.status().message();
-  BagImportOptions wrong;
+  FeedOptions wrong;
   wrong.topics.colour = "/camera/rgb";
   wrong.topics.camera_info = "/tf";
   auto mistyped = ImportBag(bag, wrong, [](Observation) { return Status::Ok(); });

@@ -76,7 +76,7 @@ TEST_F(EpisodeBagTest, EachTopicHasItsRosTypeAndDefinition) {
   ASSERT_TRUE(bag.ok()) << bag.status().ToString();
   std::map<std::string, std::pair<std::string, uint64_t>> topics;
   for (const BagTopic& t : (*bag)->topics()) topics[t.name] = {t.type, t.message_count};
-  const BagTopics defaults;
+  const FeedTopics defaults;
   using P = std::pair<std::string, uint64_t>;
   EXPECT_EQ(topics[defaults.colour], P(std::string(ros_type::kCompressedImage), 6));
   EXPECT_EQ(topics[defaults.depth], P(std::string(ros_type::kImage), 6));
@@ -111,7 +111,7 @@ TEST_F(EpisodeBagTest, EachTopicHasItsRosTypeAndDefinition) {
 
 TEST_F(EpisodeBagTest, ImportingTheBagGivesBackTheSteps) {
   const std::string file = Write({.mcap = {.compression = mcap::Compression::kLz4}});
-  BagImportOptions options;
+  FeedOptions options;
   options.keyframes.min_interval_ns = 0;
   options.keyframes.min_translation_m = 0;
   options.keyframes.min_rotation_rad = 0;
@@ -162,7 +162,7 @@ TEST_F(EpisodeBagTest, ABagDirectoryCarriesTheMetadataRosbag2Reads) {
   EXPECT_EQ(counts["/tf"], 6u);
   EXPECT_EQ(counts["/map"], 1u);
   // The directory reads back as a bag, through its metadata.
-  BagImportOptions every_frame;
+  FeedOptions every_frame;
   every_frame.keyframes.min_interval_ns = 0;
   every_frame.keyframes.min_translation_m = 0;
   every_frame.keyframes.min_rotation_rad = 0;

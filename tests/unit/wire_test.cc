@@ -5,6 +5,7 @@
 #include "cdr_samples.h"
 #include "himm/wire/convert.h"
 #include "himm/wire/dds.h"
+#include "himm/wire/raw_type.h"
 #include "himm/wire/services.h"
 #include "test_util.h"
 
@@ -43,6 +44,35 @@ TEST(WireTest, TopicAndTypeNamesFollowRos2) {
   BeginEpisodeService::ResponseType rep;
   EXPECT_STREQ(req.getName(), "himm_msgs::srv::dds_::BeginEpisode_Request_");
   EXPECT_STREQ(rep.getName(), "himm_msgs::srv::dds_::BeginEpisode_Response_");
+}
+
+// A robot's topics as rmw_fastrtps and rmw_cyclonedds name them on DDS.
+TEST(WireTest, RosTopicsAndTypesGetTheirDdsNames) {
+  EXPECT_EQ(RosTopicName("/camera/color/image_raw"), "rt/camera/color/image_raw");
+  EXPECT_EQ(RosTopicName("tf"), "rt/tf");
+  EXPECT_EQ(RosDdsTypeName("sensor_msgs/msg/Image"), "sensor_msgs::msg::dds_::Image_");
+  EXPECT_EQ(RosDdsTypeName("tf2_msgs/msg/TFMessage"), "tf2_msgs::msg::dds_::TFMessage_");
+  EXPECT_EQ(RosDdsTypeName("not_a_ros_type"), "not_a_ros_type");
+  EXPECT_EQ(RosDdsTypeName("pkg/Type"), "pkg/Type");
+  EXPECT_EQ(RosDdsTypeName("pkg/msg/"), "pkg/msg/");
+}
+
+// Raw samples pass through as bytes; one past the reader's bound is refused, not held.
+TEST(WireTest, RawSamplesCarryTheirBytesAndRefuseOversizedOnes) {
+  RawSampleType type("sensor_msgs::msg::dds_::Image_", 8);
+  EXPECT_STREQ(type.getName(), "sensor_msgs::msg::dds_::Image_");
+  std::vector<uint8_t> sent = {0, 1, 0, 0, 7, 7, 7};
+  eprosima::fastrtps::rtps::SerializedPayload_t payload(64);
+  ASSERT_TRUE(type.serialize(&sent, &payload));
+  EXPECT_EQ(type.getSerializedSizeProvider(&sent)(), 7u);
+  std::vector<uint8_t> got;
+  ASSERT_TRUE(type.deserialize(&payload, &got));
+  EXPECT_EQ(got, sent);
+  std::vector<uint8_t> big(9, 1);
+  ASSERT_TRUE(type.serialize(&big, &payload));
+  EXPECT_FALSE(type.deserialize(&payload, &got));
+  eprosima::fastrtps::rtps::SerializedPayload_t small(4);
+  EXPECT_FALSE(type.serialize(&sent, &small)) << "no room: refused, not overrun";
 }
 
 TEST(WireTest, ObservationSurvivesTheWire) {

@@ -1,8 +1,8 @@
 #pragma once
 
-// A rosbag2 recording turned into the observations of one episode: its /tf and /tf_static
-// read first (the whole recording's transforms, so that every frame is posed by the
-// transforms around its stamp), then its camera topics through the keyframe pipeline.
+// A rosbag2 recording turned into the observations of one episode: its /tf, /tf_static and
+// detections read first (the whole recording's, so that every frame is posed by the
+// transforms around its stamp), then its camera topics through the camera feed.
 // himmctl import-bag stores what comes out; --dry-run only counts it.
 
 #include <array>
@@ -11,33 +11,11 @@
 #include <string>
 #include <vector>
 
-#include "himm/bridge/keyframes.h"
-#include "himm/bridge/ros_messages.h"
+#include "himm/bridge/camera_feed.h"
 #include "himm/common/status.h"
 #include "himm/common/types.h"
 
 namespace himm::bridge {
-
-// The topics of a RealSense-style driver with depth aligned to colour, by default.
-struct BagTopics {
-  std::string colour = "/camera/color/image_raw";  // sensor_msgs Image or CompressedImage
-  std::string depth = "/camera/aligned_depth_to_color/image_raw";
-  std::string camera_info = "/camera/color/camera_info";
-  // The depth camera's calibration, read when depth is in a frame of its own (not aligned),
-  // to register it to colour; a bag may lack it.
-  std::string depth_camera_info = "/camera/depth/camera_info";
-  // A detector's vision_msgs/Detection2DArray on the colour images; none when empty.
-  std::string detections;
-  std::string tf = "/tf";
-  std::string tf_static = "/tf_static";
-  std::string map_frame = "map";
-};
-
-struct BagImportOptions {
-  BagTopics topics;
-  KeyframeOptions keyframes;
-  ImageOptions images;
-};
 
 struct BagImportReport {
   uint64_t frames = 0;        // colour and depth frames read
@@ -56,7 +34,7 @@ struct BagImportReport {
 // `progress(done, total)` hears of each camera message read. FAILED_PRECONDITION when a
 // configured topic is missing or of another type (the message lists the bag's topics);
 // the bag's own errors (bag.h) as they come.
-Result<BagImportReport> ImportBag(const std::string& path, const BagImportOptions& options,
+Result<BagImportReport> ImportBag(const std::string& path, const FeedOptions& options,
                                   const std::function<Status(Observation)>& store,
                                   const std::function<void(uint64_t, uint64_t)>& progress = {});
 

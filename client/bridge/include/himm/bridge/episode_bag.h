@@ -27,7 +27,7 @@ namespace himm::bridge {
 
 struct EpisodeBagOptions {
   mcap::WriterOptions mcap{};
-  BagTopics topics{};  // colour, depth, camera_info, /tf and the map frame
+  FeedTopics topics{};  // colour, depth, camera_info, /tf and the map frame
   std::string camera_frame = "camera_color_optical_frame";
   std::string map_topic = "/map";
   std::string path_topic = "/trajectory";

@@ -117,6 +117,8 @@ class ObservationPipeline {
   // keyframe made of that image gets them, clipped to it. The last `max_detection_sets`
   // are kept (a bag's are all added before its frames).
   void AddDetections(Detections detections);
+  // Whether detections for the colour image of `stamp_ns` have arrived (RegionsOf's match).
+  bool HasDetections(int64_t stamp_ns) const;
   // A colour or depth frame; returns the observation it completes, if it makes one. The
   // observation's episode id and step are the caller's to set.
   std::optional<Observation> Add(CameraImage frame);
@@ -133,6 +135,8 @@ class ObservationPipeline {
   std::optional<Observation> FromPair(FramePair pair);
   // Replaces `depth`'s pixels by their registration to the colour camera.
   Status Register(CameraImage& depth, const Rigid& colour_from_depth) const;
+  // The detections of the colour image of `stamp_ns`; nullptr when none arrived.
+  const Detections* DetectionsAt(int64_t stamp_ns) const;
   // The regions detected on the colour image `c`, clipped to it.
   std::vector<Region> RegionsOf(const CameraImage& c) const;
 

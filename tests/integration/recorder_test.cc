@@ -1,0 +1,204 @@
+// himm-recorder against a real himmd: a "camera driver" (himm-bag-play, plain Fast DDS)
+// publishes a recording live under ROS 2 names and QoS — JPEG colour, aligned depth,
+// camera_info, /tf from a moving base, /tf_static for the camera mount, a detector's
+// results — and the recorder, configured by its YAML alone, stores the keyframes that
+// `himmctl import-bag` stores of the same recording, posed the same.
+
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "../unit/test_util.h"
+#include "bag_fixtures.h"
+#include "harness.h"
+#include "himm/bridge/bag_import.h"
+#include "himm/common/child_process.h"
+
+namespace himm::testing {
+namespace recorder_test {
+namespace {
+
+using json = nlohmann::json;
+
+constexpr const char* kColour = "/camera/color/image_raw/compressed";
+
+class RecorderTest : public ServedTest {
+ protected:
+  void SetUp() override {
+    ServedTest::SetUp();
+    // A namespace of this test's own: tests running at once publish the same topics.
+    ns_ = "/robot_" + std::to_string(getpid());
+  }
+  void TearDown() override {
+    if (recorder_.running()) recorder_.Stop(SIGKILL);
+  }
+
+  // The test recording (bag_fixtures.h) as an MCAP file, colour under image_transport's
+  // compressed name.
+  std::string WriteBag(const std::string& name, double speed_mps = 0.5) {
+    const std::string path = tmp_.file(name);
+    const Recording r = MovingCamera(kColour, speed_mps);
+    WriteMcap(path, r.topics, r.records, {});
+    return path;
+  }
+
+  // The feed's options of the un-namespaced recording, as the recorder's config gives them.
+  static bridge::FeedOptions Feed() {
+    bridge::FeedOptions o;
+    o.topics.colour = kColour;
+    o.topics.detections = "/detections";
+    return o;
+  }
+
+  // The recorder's YAML: the namespaced topics, both DDS sides pinned to loopback.
+  std::string WriteConfig(const std::string& extra = "") {
+    const std::string path = tmp_.file("recorder.yaml");
+    const std::string dds = "domain: " + std::to_string(dds_.domain) +
+                            "\n  interfaces: [127.0.0.1]\n  initial_peers: [127.0.0.1]\n";
+    std::ofstream(path) << "robot_id: tb4\nenvironment_id: lab\n"
+                        << "topics:\n  colour: " << ns_ << kColour << "\n  depth: " << ns_
+                        << "/camera/aligned_depth_to_color/image_raw\n  camera_info: " << ns_
+                        << "/camera/color/camera_info\n  detections: " << ns_
+                        << "/detections\n  tf: " << ns_ << "/tf\n  tf_static: " << ns_
+                        << "/tf_static\n"
+                        << "ros:\n  " << dds << "himm:\n  " << dds
+                        << "  partition: " << dds_.partition << "\n"
+                        << extra;
+    return path;
+  }
+
+  void StartRecorder(const std::vector<std::string>& extra = {}) {
+    std::vector<std::string> args = {"--config", WriteConfig(), "--json", "--log-level", "info"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    ASSERT_TRUE(recorder_.Start(HIMM_RECORDER_BIN, args, tmp_.file("recorder.out"),
+                                tmp_.file("recorder.err")));
+  }
+
+  ProcessResult Play(const std::string& bag, const std::vector<std::string>& extra = {}) {
+    std::vector<std::string> args = {bag,           "--domain",    std::to_string(dds_.domain),
+                                     "--interface", "127.0.0.1",   "--peer",
+                                     "127.0.0.1",   "--namespace", ns_};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return himm::Run(BAG_PLAY_BIN, args, 60000);
+  }
+
+  // SIGINT: the recorder sends what it holds, ends the episode and prints its summary.
+  json StopRecorder() {
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the held frames' wait
+    const int code = recorder_.Stop(SIGINT);
+    const std::string out = ReadTextFile(tmp_.file("recorder.out"));
+    EXPECT_EQ(code, 0) << out << ReadTextFile(tmp_.file("recorder.err"));
+    return json::accept(out) ? json::parse(out) : json();
+  }
+
+  std::string RecorderLog() const { return ReadTextFile(tmp_.file("recorder.err")); }
+
+  std::string ns_;
+  ChildProcess recorder_;
+};
+
+TEST_F(RecorderTest, ALiveRobotIsStoredAsItsBagImportStoresIt) {
+  const std::string bag = WriteBag("rec.mcap");
+  std::vector<Observation> expected;
+  auto imported = bridge::ImportBag(bag, Feed(), [&](Observation o) {
+    expected.push_back(std::move(o));
+    return Status::Ok();
+  });
+  ASSERT_TRUE(imported.ok()) << imported.status().ToString();
+  ASSERT_GE(expected.size(), 4u);
+
+  StartRecorder({"--episode-id", "live"});
+  const ProcessResult played = Play(bag);
+  ASSERT_EQ(played.exit_code, 0) << played.err << RecorderLog();
+  const json summary = StopRecorder();
+  EXPECT_EQ(summary["received"]["colour"], 20) << summary.dump(2) << RecorderLog();
+  EXPECT_EQ(summary["received"]["depth"], 20);
+  EXPECT_EQ(summary["stored"], expected.size()) << summary.dump(2) << RecorderLog();
+  EXPECT_EQ(summary["unsent"], 0);
+  EXPECT_EQ(summary["episodes"], 1);
+
+  auto episode = client_->GetEpisode("live");
+  ASSERT_TRUE(episode.ok()) << episode.status().ToString() << RecorderLog();
+  EXPECT_EQ(episode->robot_id, "tb4");
+  EXPECT_EQ(episode->environment_id, "lab");
+  EXPECT_TRUE(episode->ended()) << "SIGINT ends the episode";
+  ASSERT_EQ(episode->observation_count, expected.size());
+  for (uint32_t step = 0; step < expected.size(); ++step) {
+    auto stored = client_->GetObservation("live", step, true);
+    ASSERT_TRUE(stored.ok()) << stored.status().ToString();
+    const Observation& o = stored->observation;
+    const Observation& e = expected[step];
+    EXPECT_EQ(o.stamp_ns, e.stamp_ns) << "step " << step;
+    EXPECT_LT((o.pose.position - e.pose.position).norm(), 1e-6) << "step " << step;
+    EXPECT_LT(o.pose.orientation.angularDistance(e.pose.orientation), 1e-6) << "step " << step;
+    EXPECT_EQ(o.intrinsics, e.intrinsics);
+    ASSERT_EQ(o.regions.size(), 1u) << "the detector's chair";
+    EXPECT_EQ(o.regions[0].label, "chair");
+  }
+}
+
+TEST_F(RecorderTest, ARobotStandingStillStoresItsFirstViewOnly) {
+  const std::string bag = WriteBag("still.mcap", 0.0);
+  StartRecorder();
+  const ProcessResult played = Play(bag);
+  ASSERT_EQ(played.exit_code, 0) << played.err << RecorderLog();
+  const json summary = StopRecorder();
+  EXPECT_EQ(summary["received"]["colour"], 20) << summary.dump(2);
+  EXPECT_EQ(summary["stored"], 1) << summary.dump(2) << RecorderLog();
+  EXPECT_GT(summary["dropped"]["not_moved"].get<int>() + summary["dropped"]["too_soon"].get<int>(),
+            10)
+      << summary.dump(2);
+}
+
+TEST_F(RecorderTest, TheCameraStoppingAndResumingKeepsTheEpisodeUntilTheIdleTimeout) {
+  const std::string bag = WriteBag("rec.mcap");
+  // The camera stops 0.6 s in for 1.2 s (/tf goes on): within the 5 s idle timeout, one
+  // episode goes on after it.
+  StartRecorder({"--episode-id", "paused", "--idle-timeout", "5"});
+  const ProcessResult played = Play(bag, {"--pause-at", "0.6", "--pause-for", "1.2"});
+  ASSERT_EQ(played.exit_code, 0) << played.err << RecorderLog();
+  ASSERT_TRUE(recorder_.running()) << "the recorder keeps running when the camera stops";
+  const json summary = StopRecorder();
+  EXPECT_EQ(summary["episodes"], 1) << summary.dump(2);
+  auto episode = client_->GetEpisode("paused");
+  ASSERT_TRUE(episode.ok()) << episode.status().ToString() << RecorderLog();
+  ASSERT_GE(episode->observation_count, 2u);
+  auto last = client_->GetObservation("paused", episode->observation_count - 1, false);
+  ASSERT_TRUE(last.ok());
+  EXPECT_GT(last->observation.stamp_ns, kRecordingStart + 1'800'000'000)
+      << "frames after the pause were stored";
+
+  // With a 0.5 s idle timeout the same pause ends the first episode; the frames after it
+  // make a second one.
+  StartRecorder({"--episode-id", "idle", "--idle-timeout", "0.5"});
+  const ProcessResult again = Play(bag, {"--pause-at", "0.6", "--pause-for", "1.2"});
+  ASSERT_EQ(again.exit_code, 0) << again.err << RecorderLog();
+  const json two = StopRecorder();
+  EXPECT_EQ(two["episodes"], 2) << two.dump(2) << RecorderLog();
+  auto first = client_->GetEpisode("idle");
+  ASSERT_TRUE(first.ok()) << first.status().ToString() << RecorderLog();
+  EXPECT_TRUE(first->ended());
+  auto second = client_->GetEpisode("idle-2");
+  ASSERT_TRUE(second.ok()) << second.status().ToString() << RecorderLog();
+  EXPECT_TRUE(second->ended());
+}
+
+TEST_F(RecorderTest, ABadConfigurationIsRefusedNamingTheKey) {
+  const std::string path = WriteConfig("keyframes:\n  min_translation: 0.5\n");
+  const ProcessResult r = himm::Run(HIMM_RECORDER_BIN, {"--config", path}, 20000);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("unknown key 'keyframes.min_translation'"), std::string::npos) << r.err;
+  std::ofstream(tmp_.file("no-env.yaml")) << "robot_id: tb4\n";
+  const ProcessResult no_env =
+      himm::Run(HIMM_RECORDER_BIN, {"--config", tmp_.file("no-env.yaml")}, 20000);
+  EXPECT_EQ(no_env.exit_code, 2) << no_env.err;
+  EXPECT_NE(no_env.err.find("environment_id is required"), std::string::npos) << no_env.err;
+}
+
+}  // namespace
+}  // namespace recorder_test
+}  // namespace himm::testing
