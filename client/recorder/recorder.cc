@@ -259,12 +259,19 @@ class Recorder::Impl {
     cv_.NotifyOne();
   }
 
+  // Logs a refused message: at most one line a second, saying how many were not logged in
+  // between (a broken publisher would otherwise flood the log at its rate).
   void Problem(const std::string& what) {
-    // Once per distinct text in a row: a broken publisher would otherwise flood the log.
     MutexLock lock(stats_mu_);
-    if (what == last_problem_) return;
-    last_problem_ = what;
-    spdlog::warn("event=message_refused reason=\"{}\"", what);
+    const int64_t now = clock_.MonotonicNs();
+    if (now - last_problem_ns_ < 1'000'000'000) {
+      ++problems_unlogged_;
+      return;
+    }
+    spdlog::warn("event=message_refused reason=\"{}\" not_logged_since={}", what,
+                 problems_unlogged_);
+    last_problem_ns_ = now;
+    problems_unlogged_ = 0;
   }
 
   // On Run's thread from here on.
@@ -504,7 +511,8 @@ class Recorder::Impl {
 
   mutable Mutex stats_mu_;
   RecorderStats stats_ HIMM_GUARDED_BY(stats_mu_);
-  std::string last_problem_ HIMM_GUARDED_BY(stats_mu_);
+  int64_t last_problem_ns_ HIMM_GUARDED_BY(stats_mu_) = INT64_MIN / 2;
+  uint64_t problems_unlogged_ HIMM_GUARDED_BY(stats_mu_) = 0;
 
   // Run's thread only.
   bridge::CameraFeed feed_;

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <random>
 #include <thread>
 
 #include "../unit/test_util.h"
@@ -185,6 +186,52 @@ TEST_F(RecorderTest, TheCameraStoppingAndResumingKeepsTheEpisodeUntilTheIdleTime
   auto second = client_->GetEpisode("idle-2");
   ASSERT_TRUE(second.ok()) << second.status().ToString() << RecorderLog();
   EXPECT_TRUE(second->ended());
+}
+
+// A careless or hostile publisher: on every topic, beside the recording's messages, random
+// bytes and messages cut in half. The recorder refuses each one, counted, keeps running and
+// stores exactly what the clean recording gives.
+TEST_F(RecorderTest, GarbageOnEveryTopicIsCountedAndStoresNothingOfItsOwn) {
+  const Recording clean = MovingCamera(kColour);
+  const std::string clean_bag = tmp_.file("clean.mcap");
+  WriteMcap(clean_bag, clean.topics, clean.records, {});
+  size_t expected = 0;
+  ASSERT_TRUE(bridge::ImportBag(clean_bag, Feed(), [&](Observation) {
+                ++expected;
+                return Status::Ok();
+              }).ok());
+  Recording hostile = clean;
+  hostile.records.clear();
+  std::mt19937 rng(7);
+  size_t garbage = 0;
+  for (size_t i = 0; i < clean.records.size(); ++i) {
+    // Every other message, so every topic gets some, right before it: the one /tf_static
+    // message stays the last of its kind (a transient-local history of one keeps the last).
+    const BagRecord& r = clean.records[i];
+    if (i % 2 == 0) {
+      std::vector<uint8_t> noise(1 + rng() % 300);
+      for (uint8_t& b : noise) b = static_cast<uint8_t>(rng());
+      hostile.records.push_back({r.topic_id, r.stamp_ns - 2, noise});
+      hostile.records.push_back(
+          {r.topic_id, r.stamp_ns - 1,
+           std::vector<uint8_t>(r.data.begin(), r.data.begin() + (r.data.size() + 1) / 2)});
+      garbage += 2;
+    }
+    hostile.records.push_back(r);
+  }
+  const std::string bag = tmp_.file("hostile.mcap");
+  WriteMcap(bag, hostile.topics, hostile.records, {});
+
+  StartRecorder({"--episode-id", "hostile"});
+  const ProcessResult played = Play(bag);
+  ASSERT_EQ(played.exit_code, 0) << played.err << RecorderLog();
+  ASSERT_TRUE(recorder_.running()) << RecorderLog();
+  const json summary = StopRecorder();
+  EXPECT_EQ(summary["stored"], expected) << summary.dump(2) << RecorderLog();
+  const uint64_t refused = summary["unreadable"].get<uint64_t>() +
+                           summary["dropped"]["undecodable"].get<uint64_t>();
+  EXPECT_GE(refused, garbage * 9 / 10) << summary.dump(2);
+  EXPECT_NE(RecorderLog().find("event=message_refused"), std::string::npos);
 }
 
 TEST_F(RecorderTest, ABadConfigurationIsRefusedNamingTheKey) {
