@@ -87,10 +87,18 @@ add_subdirectory(sim)
 # The systemd unit is written at install time for the prefix it goes to (a package's /usr:
 # configuration in /etc; any other prefix: PREFIX/etc); the build tree's copy, for the
 # tests, has this build's install paths.
-configure_file(deploy/himmd.service.in "${CMAKE_BINARY_DIR}/deploy/himmd.service" @ONLY)
-install(CODE "set(HIMM_UNIT_TEMPLATE \"${PROJECT_SOURCE_DIR}/deploy/himmd.service.in\")
-              set(HIMM_DOCDIR_NAME \"${CMAKE_INSTALL_DOCDIR}\")" COMPONENT server)
-install(SCRIPT deploy/install_unit.cmake COMPONENT server)
+foreach(unit himmd:server himm-recorder:recorder)
+  string(REPLACE ":" ";" unit "${unit}")
+  list(GET unit 0 name)
+  list(GET unit 1 component)
+  configure_file(deploy/${name}.service.in "${CMAKE_BINARY_DIR}/deploy/${name}.service" @ONLY)
+  install(CODE "set(HIMM_UNIT_TEMPLATE \"${PROJECT_SOURCE_DIR}/deploy/${name}.service.in\")
+                set(HIMM_UNIT_NAME ${name})
+                set(HIMM_DOCDIR_NAME \"${CMAKE_INSTALL_DOCDIR}\")" COMPONENT ${component})
+  install(SCRIPT deploy/install_unit.cmake COMPONENT ${component})
+endforeach()
+install(FILES deploy/himm-recorder.example.yaml DESTINATION ${CMAKE_INSTALL_DATADIR}/himm
+        COMPONENT recorder)
 install(FILES deploy/himmd.example.yaml deploy/fastdds-profiles.xml
         DESTINATION ${CMAKE_INSTALL_DATADIR}/himm COMPONENT server)
 install(DIRECTORY server/prompts/ DESTINATION ${CMAKE_INSTALL_DATADIR}/himm/prompts

@@ -94,6 +94,20 @@ set_tests_properties(FleetBenchTest.ThreeRobotProcessesLoseAndRepeatNothing
 
 # A ROS 2 bag into keyframe observations (himmctl import-bag's reading side) against reading
 # the bag's messages alone (docs/benchmarks.md).
+add_library(himm_bench_vga_bag STATIC vga_bag.cc)
+target_include_directories(himm_bench_vga_bag PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(himm_bench_vga_bag PUBLIC himm_bridge PRIVATE himm_wire SQLite::SQLite3
+  opencv_imgcodecs opencv_imgproc)
 add_executable(himm-bench-import import_bag_bench.cc)
-target_link_libraries(himm-bench-import PRIVATE himm_bridge himm_wire SQLite::SQLite3
-  opencv_imgcodecs opencv_imgproc CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(himm-bench-import PRIVATE himm_bench_vga_bag himm_bridge himm_wire
+  CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# himm-recorder's CPU on a live 30 fps VGA stream, against taking the samples alone.
+add_executable(himm-bench-recorder recorder_bench.cc)
+target_compile_definitions(himm-bench-recorder PRIVATE
+  HIMMD_BIN="$<TARGET_FILE:himmd>"
+  HIMM_RECORDER_BIN="$<TARGET_FILE:himm-recorder>"
+  BAG_PLAY_BIN="$<TARGET_FILE:himm-bag-play>")
+target_link_libraries(himm-bench-recorder PRIVATE himm_bench_vga_bag himm_recorder himm_client
+  himm_wire himm_common CLI11::CLI11 nlohmann_json::nlohmann_json)
+add_dependencies(himm-bench-recorder himmd himm-recorder himm-bag-play)

@@ -1,7 +1,8 @@
 # Debian packages (docs/sdk.md, "Debian packages"): in the build directory,
 #   cpack -G DEB
 # makes himmd (the server, its unit, the example configuration, a `himm` system user made on
-# install), himm-tools (himmctl, himm-sim, himm-keystore) and libhimm-client-dev (the SDK),
+# install), himm-tools (himmctl, himm-sim, himm-keystore), himm-recorder (for robots: the
+# recorder, its unit and an example configuration) and libhimm-client-dev (the SDK),
 # installed under /usr with the configuration in /etc/himm.
 set(CPACK_GENERATOR DEB)
 set(CPACK_PACKAGE_NAME himm)
@@ -15,7 +16,7 @@ set(CPACK_INSTALL_PREFIX /usr)  # what install scripts see as CMAKE_INSTALL_PREF
 set(CPACK_SET_DESTDIR ON)
 set(CPACK_STRIP_FILES ON)
 set(CPACK_DEB_COMPONENT_INSTALL ON)
-set(CPACK_COMPONENTS_ALL server tools dev)
+set(CPACK_COMPONENTS_ALL server tools recorder dev)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_COMPRESSION_TYPE gzip)
 set(CPACK_DEBIAN_PACKAGE_SECTION misc)
@@ -33,6 +34,10 @@ set(CPACK_DEBIAN_SERVER_PACKAGE_CONTROL_STRICT_PERMISSION ON)
 set(CPACK_DEBIAN_TOOLS_PACKAGE_NAME himm-tools)
 set(CPACK_COMPONENT_TOOLS_DESCRIPTION "himm tools: himmctl (admin CLI), himm-sim, himm-keystore")
 set(CPACK_DEBIAN_TOOLS_PACKAGE_DEPENDS "openssl")
+
+set(CPACK_DEBIAN_RECORDER_PACKAGE_NAME himm-recorder)
+set(CPACK_COMPONENT_RECORDER_DESCRIPTION
+    "himm-recorder: a ROS 2 robot's camera, /tf and detections streamed into himmd")
 
 set(CPACK_DEBIAN_DEV_PACKAGE_NAME libhimm-client-dev)
 set(CPACK_COMPONENT_DEV_DESCRIPTION

@@ -82,6 +82,7 @@ himm_unit_test_binary(bridge
           unit/transform_buffer_test.cc
   LIBS himm_bridge himm_bag_fixtures himm_cdr_samples opencv_imgcodecs PkgConfig::DEFLATE
        PkgConfig::LZ4 PkgConfig::ZSTD yaml-cpp)
+target_compile_definitions(himm_bridge_tests PRIVATE HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 himm_unit_test_binary(storage
   SOURCES unit/fault_injection_test.cc tools/fault_vfs.cc
   LIBS himm_store SQLite::SQLite3

@@ -42,12 +42,97 @@ Result<Msg> Deserialize(std::span<const uint8_t> cdr) {
   return msg;
 }
 
-Result<RosHeader> HeaderOf(const std_msgs::msg::Header& h) {
-  if (h.stamp().nanosec() >= 1'000'000'000u) {
-    return Status::InvalidArgument("header.stamp.nanosec is " +
-                                   std::to_string(h.stamp().nanosec()) + ", past a second");
+Result<RosHeader> HeaderOf(int32_t sec, uint32_t nanosec, std::string frame_id) {
+  if (nanosec >= 1'000'000'000u) {
+    return Status::InvalidArgument("header.stamp.nanosec is " + std::to_string(nanosec) +
+                                   ", past a second");
   }
-  return RosHeader{int64_t{h.stamp().sec()} * 1'000'000'000 + h.stamp().nanosec(), h.frame_id()};
+  return RosHeader{int64_t{sec} * 1'000'000'000 + nanosec, std::move(frame_id)};
+}
+
+Result<RosHeader> HeaderOf(const std_msgs::msg::Header& h) {
+  return HeaderOf(h.stamp().sec(), h.stamp().nanosec(), h.frame_id());
+}
+
+// Reads the fields of a CDR sample CheckCdr has passed, in order, in place: what a
+// megabyte-sized message needs so that its bytes are not copied to learn its header.
+class CdrCursor {
+ public:
+  explicit CdrCursor(std::span<const uint8_t> cdr)
+      : body_(cdr.size() >= 4 ? cdr.subspan(4) : std::span<const uint8_t>()),
+        little_(cdr.size() >= 2 && cdr[1] == 1) {}
+
+  bool U8(uint8_t* v) {
+    if (at_ >= body_.size()) return false;
+    *v = body_[at_++];
+    return true;
+  }
+  bool U32(uint32_t* v) {
+    at_ = (at_ + 3) & ~size_t{3};
+    if (at_ + 4 > body_.size()) return false;
+    const uint8_t* p = body_.data() + at_;
+    *v = little_
+             ? uint32_t{p[0]} | uint32_t{p[1]} << 8 | uint32_t{p[2]} << 16 | uint32_t{p[3]} << 24
+             : uint32_t{p[3]} | uint32_t{p[2]} << 8 | uint32_t{p[1]} << 16 | uint32_t{p[0]} << 24;
+    at_ += 4;
+    return true;
+  }
+  bool I32(int32_t* v) {
+    uint32_t u = 0;
+    if (!U32(&u)) return false;
+    *v = static_cast<int32_t>(u);
+    return true;
+  }
+  // A string: its length (with the terminating NUL), then its bytes.
+  bool String(std::string* s) {
+    uint32_t n = 0;
+    if (!U32(&n) || n == 0 || n > body_.size() - at_) return false;
+    s->assign(reinterpret_cast<const char*>(body_.data() + at_), n - 1);
+    at_ += n;
+    return true;
+  }
+  // A sequence<uint8>, in place.
+  bool Bytes(std::span<const uint8_t>* out) {
+    uint32_t n = 0;
+    if (!U32(&n) || n > body_.size() - at_) return false;
+    *out = body_.subspan(at_, n);
+    at_ += n;
+    return true;
+  }
+
+ private:
+  std::span<const uint8_t> body_;
+  bool little_;
+  size_t at_ = 0;
+};
+
+// sensor_msgs/Image with its pixels left in the sample.
+struct ImageView {
+  RosHeader header;
+  uint32_t height = 0, width = 0;
+  std::string encoding;
+  uint8_t is_bigendian = 0;
+  uint32_t step = 0;
+  std::span<const uint8_t> data;
+};
+
+Result<ImageView> ReadImage(std::span<const uint8_t> cdr) {
+  static const std::string kName = sensor_msgs::msg::ImagePubSubType().getName();
+  static const wire::CdrStruct* layout = wire::FindCdrStruct(kName);
+  if (layout == nullptr) return Status::Internal("no CDR layout for " + kName);
+  HIMM_RETURN_IF_ERROR(wire::CheckCdr(*layout, cdr).WithContext(kName));
+  CdrCursor c(cdr);
+  ImageView v;
+  int32_t sec = 0;
+  uint32_t nanosec = 0;
+  std::string frame;
+  if (!c.I32(&sec) || !c.U32(&nanosec) || !c.String(&frame) || !c.U32(&v.height) ||
+      !c.U32(&v.width) || !c.String(&v.encoding) || !c.U8(&v.is_bigendian) || !c.U32(&v.step) ||
+      !c.Bytes(&v.data)) {
+    return Status::Internal(kName + ": a checked sample could not be read");
+  }
+  HIMM_ASSIGN_OR_RETURN(v.header, HeaderOf(sec, nanosec, std::move(frame)));
+  return v;
 }
 
 Rigid RigidOf(const geometry_msgs::msg::Vector3& t, const geometry_msgs::msg::Quaternion& q) {
@@ -193,27 +278,26 @@ bool IsPng(const std::vector<uint8_t>& d) {
 }  // namespace
 
 Result<CameraImage> DecodeImage(std::span<const uint8_t> cdr, const ImageOptions& options) {
-  HIMM_ASSIGN_OR_RETURN(
-      auto msg, (Deserialize<sensor_msgs::msg::Image, sensor_msgs::msg::ImagePubSubType>(cdr)));
-  HIMM_ASSIGN_OR_RETURN(RosHeader header, HeaderOf(msg.header()));
-  HIMM_ASSIGN_OR_RETURN(PixelLayout px, LayoutOf(msg.encoding()));
-  const uint32_t w = msg.width(), h = msg.height();
+  HIMM_ASSIGN_OR_RETURN(ImageView msg, ReadImage(cdr));
+  RosHeader header = std::move(msg.header);
+  HIMM_ASSIGN_OR_RETURN(PixelLayout px, LayoutOf(msg.encoding));
+  const uint32_t w = msg.width, h = msg.height;
   HIMM_RETURN_IF_ERROR(CheckSize(w, h, options.max_side));
-  if (msg.is_bigendian() > 1) {
-    return Status::InvalidArgument("is_bigendian is " + std::to_string(msg.is_bigendian()) +
+  if (msg.is_bigendian > 1) {
+    return Status::InvalidArgument("is_bigendian is " + std::to_string(msg.is_bigendian) +
                                    ", neither 0 nor 1");
   }
   const uint64_t row = uint64_t{w} * static_cast<uint64_t>(px.bytes);
-  if (msg.step() < row) {
-    return Status::InvalidArgument("step " + std::to_string(msg.step()) +
-                                   " is shorter than a row (" + std::to_string(w) + " x " +
-                                   std::to_string(px.bytes) + " bytes, " + msg.encoding() + ")");
+  if (msg.step < row) {
+    return Status::InvalidArgument("step " + std::to_string(msg.step) + " is shorter than a row (" +
+                                   std::to_string(w) + " x " + std::to_string(px.bytes) +
+                                   " bytes, " + msg.encoding + ")");
   }
-  const uint64_t needed = uint64_t{msg.step()} * (h - 1) + row;
-  if (msg.data().size() < needed) {
-    return Status::InvalidArgument("data is " + std::to_string(msg.data().size()) + " bytes; " +
-                                   std::to_string(h) + " rows of step " +
-                                   std::to_string(msg.step()) + " need " + std::to_string(needed));
+  const uint64_t needed = uint64_t{msg.step} * (h - 1) + row;
+  if (msg.data.size() < needed) {
+    return Status::InvalidArgument("data is " + std::to_string(msg.data.size()) + " bytes; " +
+                                   std::to_string(h) + " rows of step " + std::to_string(msg.step) +
+                                   " need " + std::to_string(needed));
   }
   if (options.header_only) {
     return CameraImage{
@@ -221,10 +305,10 @@ Result<CameraImage> DecodeImage(std::span<const uint8_t> cdr, const ImageOptions
   }
   cv::Mat pixels(static_cast<int>(h), static_cast<int>(w), px.cv_type);
   for (uint32_t y = 0; y < h; ++y) {
-    std::memcpy(pixels.ptr(static_cast<int>(y)), msg.data().data() + uint64_t{msg.step()} * y, row);
+    std::memcpy(pixels.ptr(static_cast<int>(y)), msg.data.data() + uint64_t{msg.step} * y, row);
   }
   const bool swap_bytes = px.bytes > 1 && px.channels == 1 &&
-                          (msg.is_bigendian() == 1) != (std::endian::native == std::endian::big);
+                          (msg.is_bigendian == 1) != (std::endian::native == std::endian::big);
   if (swap_bytes) {
     for (int y = 0; y < pixels.rows; ++y) {
       uint8_t* p = pixels.ptr(y);

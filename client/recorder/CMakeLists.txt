@@ -7,4 +7,4 @@ target_link_libraries(himm_recorder PUBLIC himm_bridge himm_client PRIVATE himm_
 add_executable(himm-recorder main.cc)
 target_link_libraries(himm-recorder PRIVATE himm_recorder himm_common CLI11::CLI11
   nlohmann_json::nlohmann_json spdlog::spdlog)
-install(TARGETS himm-recorder RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT tools)
+install(TARGETS himm-recorder RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT recorder)

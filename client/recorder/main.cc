@@ -46,7 +46,12 @@ json Summary(const himm::recorder::RecorderStats& s) {
           {"unsent", s.unsent},
           {"lost", s.lost},
           {"episodes", s.episodes},
-          {"himmd", s.himmd}};
+          {"himmd", s.himmd},
+          {"profile_ms",
+           {{"take", static_cast<double>(s.take_ns) * 1e-6},
+            {"decode", static_cast<double>(s.decode_ns) * 1e-6},
+            {"pipeline", static_cast<double>(s.pipeline_ns) * 1e-6},
+            {"send", static_cast<double>(s.send_ns) * 1e-6}}}};
 }
 
 }  // namespace
@@ -115,6 +120,11 @@ int main(int argc, char** argv) {
     spdlog::error("event=start_failed reason=\"{}\"", client.status().ToString());
     return 3;
   }
+  // Before subscribing: samples that arrived while it waited would only be dropped.
+  if (Status found = (*client)->WaitForServer(5000); !found.ok()) {
+    spdlog::warn("event=himmd_not_found reason=\"{}\" action=\"keyframes wait until it answers\"",
+                 found.ToString());
+  }
   const himm::Clock& clock = himm::SystemClock();
   auto recorder = himm::recorder::Recorder::Create(config, **client, clock);
   if (!recorder.ok()) {
@@ -123,10 +133,6 @@ int main(int argc, char** argv) {
   }
   spdlog::info("event=recording robot={} environment={} ros_domain={} himm_domain={}",
                config.robot_id, config.environment_id, config.ros.domain, config.himm.domain);
-  if (Status found = (*client)->WaitForServer(5000); !found.ok()) {
-    spdlog::warn("event=himmd_not_found reason=\"{}\" action=\"keyframes wait until it answers\"",
-                 found.ToString());
-  }
 
   std::atomic<bool> stop{false};
   std::thread waiter([&] {

@@ -53,6 +53,24 @@ bool Ready(const std::future<Result<IngestResult>>& f) {
 
 }  // namespace
 
+dds::DataReaderQos TopicReaderQos(FeedRole role) {
+  dds::DataReaderQos qos = dds::DATAREADER_QOS_DEFAULT;
+  qos.history().kind = dds::KEEP_LAST_HISTORY_QOS;
+  qos.durability().kind = dds::VOLATILE_DURABILITY_QOS;
+  qos.reliability().kind = dds::BEST_EFFORT_RELIABILITY_QOS;
+  qos.history().depth = 5;
+  if (role == FeedRole::kTf) {
+    qos.reliability().kind = dds::RELIABLE_RELIABILITY_QOS;
+    qos.history().depth = 100;
+  } else if (role == FeedRole::kTfStatic) {
+    qos.reliability().kind = dds::RELIABLE_RELIABILITY_QOS;
+    qos.durability().kind = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
+    qos.history().depth = 100;
+  }
+  qos.endpoint().history_memory_policy = eprosima::fastrtps::rtps::DYNAMIC_REUSABLE_MEMORY_MODE;
+  return qos;
+}
+
 class Recorder::Impl {
  public:
   Impl(const bridge::FeedConfig& config, client::Client& himm, const Clock& clock)
@@ -106,10 +124,19 @@ class Recorder::Impl {
         if (queue_.empty()) cv_.WaitFor(lock, std::chrono::milliseconds(20));
         batch.swap(queue_);
       }
+      const int64_t t0 = clock_.MonotonicNs();
       for (Message& m : batch) Take(std::move(m));
       const int64_t now = clock_.MonotonicNs();
       Release(now, false);
+      const int64_t t1 = clock_.MonotonicNs();
       Send(now, false);
+      const int64_t t2 = clock_.MonotonicNs();
+      {
+        MutexLock lock(stats_mu_);
+        stats_.decode_ns += static_cast<uint64_t>(now - t0);
+        stats_.pipeline_ns += static_cast<uint64_t>(t1 - now);
+        stats_.send_ns += static_cast<uint64_t>(t2 - t1);
+      }
       if (open_ && config_.recorder.idle_timeout_s > 0 && held_.empty() &&
           now - last_frame_ns_ > static_cast<int64_t>(config_.recorder.idle_timeout_s * 1e9)) {
         spdlog::info("event=idle episode={} idle_s={}", episode_.episode_id,
@@ -147,6 +174,7 @@ class Recorder::Impl {
     for (size_t r = 0; r < kRoles; ++r) s.received[r] = received_[r].load();
     s.busy = busy_.load();
     s.transforms = transforms_.load();
+    s.take_ns = take_ns_.load();
     s.unreadable += refused_tf_.load();
     return s;
   }
@@ -181,12 +209,14 @@ class Recorder::Impl {
     dds::DataReader* reader = nullptr;
 
     void on_data_available(dds::DataReader* r) override {
+      const int64_t t0 = impl->clock_.MonotonicNs();
       std::vector<uint8_t> data;
       dds::SampleInfo info;
       while (r->take_next_sample(&data, &info) == ReturnCode_t::RETCODE_OK) {
         if (info.valid_data) impl->Arrived(*this, std::move(data));
         data = {};
       }
+      impl->take_ns_ += static_cast<uint64_t>(impl->clock_.MonotonicNs() - t0);
     }
   };
 
@@ -197,23 +227,7 @@ class Recorder::Impl {
     dds::Topic* topic =
         participant_->create_topic(wire::RosTopicName(name), type_name, dds::TOPIC_QOS_DEFAULT);
     if (topic == nullptr) return Status::Unavailable("DDS refused topic " + name);
-    // QoS a camera driver and tf2 match: best effort takes reliable and best-effort writers
-    // alike (SensorDataQoS, image_transport); /tf reliable as tf2's listener; /tf_static
-    // reliable and transient local, to get the mount transforms published before we came.
-    dds::DataReaderQos qos = dds::DATAREADER_QOS_DEFAULT;
-    qos.history().kind = dds::KEEP_LAST_HISTORY_QOS;
-    qos.durability().kind = dds::VOLATILE_DURABILITY_QOS;
-    qos.reliability().kind = dds::BEST_EFFORT_RELIABILITY_QOS;
-    qos.history().depth = 5;
-    if (role == FeedRole::kTf) {
-      qos.reliability().kind = dds::RELIABLE_RELIABILITY_QOS;
-      qos.history().depth = 100;
-    } else if (role == FeedRole::kTfStatic) {
-      qos.reliability().kind = dds::RELIABLE_RELIABILITY_QOS;
-      qos.durability().kind = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
-      qos.history().depth = 100;
-    }
-    qos.endpoint().history_memory_policy = eprosima::fastrtps::rtps::DYNAMIC_REUSABLE_MEMORY_MODE;
+    const dds::DataReaderQos qos = TopicReaderQos(role);
     auto reader = std::make_unique<Reader>();
     reader->impl = this;
     reader->role = role;
@@ -353,6 +367,8 @@ class Recorder::Impl {
     episode_.environment_id = config_.environment_id;
     episode_.instruction = "recorded by himm-recorder";
     episode_.start_ns = stamp_ns;
+    if (beginning_.valid()) beginning_.wait();  // the last episode's, long answered or failed
+    beginning_ = {};
     open_ = true;
     begun_ = false;
     next_step_ = 0;
@@ -402,8 +418,15 @@ class Recorder::Impl {
     UpdateUnsent();
   }
 
+  // Whether himmd has the open episode. The call runs beside Run's thread (himmd may take
+  // its deadline to answer, or not answer at all), which asks again until it has succeeded.
   bool Begin() {
-    auto begun = himm_.BeginEpisode(episode_, {});
+    if (!beginning_.valid()) {
+      beginning_ = std::async(std::launch::async,
+                              [this, e = episode_] { return himm_.BeginEpisode(e, {}); });
+    }
+    if (beginning_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return false;
+    auto begun = beginning_.get();
     if (!begun.ok()) {
       MutexLock lock(stats_mu_);
       stats_.himmd = begun.status().WithContext("begin episode " + episode_.episode_id).ToString();
@@ -502,7 +525,7 @@ class Recorder::Impl {
   std::vector<std::unique_ptr<Reader>> readers_;  // fixed once subscribed
 
   std::array<std::atomic<uint64_t>, kRoles> received_{};
-  std::atomic<uint64_t> busy_{0}, transforms_{0}, refused_tf_{0};
+  std::atomic<uint64_t> busy_{0}, transforms_{0}, refused_tf_{0}, take_ns_{0};
 
   Mutex mu_;
   CondVar cv_;
@@ -528,6 +551,7 @@ class Recorder::Impl {
   std::deque<Sending> sending_;     // sent, reply awaited
   std::deque<Observation> failed_;  // sent and failed, to be sent again
   int64_t resend_at_ns_ = 0;
+  std::future<Result<BeginResult>> beginning_;  // a BeginEpisode under way
 };
 
 Result<std::unique_ptr<Recorder>> Recorder::Create(const bridge::FeedConfig& config,

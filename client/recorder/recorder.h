@@ -23,6 +23,10 @@
 #include "himm/common/clock.h"
 #include "himm/common/status.h"
 
+namespace eprosima::fastdds::dds {
+class DataReaderQos;
+}  // namespace eprosima::fastdds::dds
+
 namespace himm::recorder {
 
 inline constexpr size_t kRoles = static_cast<size_t>(bridge::FeedRole::kOther);
@@ -41,7 +45,17 @@ struct RecorderStats {
   uint64_t episodes = 0;                // episodes begun
   std::string episode_id;               // the open one; empty when none
   std::string himmd;                    // "ok", or the last failure talking to himmd
+  // Where the time went, ns: taking samples off DDS (copying them, /tf decoded and
+  // buffered), reading frames' headers, the pipeline (pairing, keyframe choice, the
+  // keyframes' pixels decoded and encoded), handing observations to the client.
+  uint64_t take_ns = 0, decode_ns = 0, pipeline_ns = 0, send_ns = 0;
 };
+
+// The QoS the recorder reads a topic of `role` with: best effort (it takes reliable and
+// best-effort writers alike: SensorDataQoS, image_transport), volatile, 5 deep; /tf reliable,
+// 100 deep, as tf2's listener; /tf_static reliable and transient local, to get the mount
+// transforms published before the recorder came.
+eprosima::fastdds::dds::DataReaderQos TopicReaderQos(bridge::FeedRole role);
 
 class Recorder {
  public:

@@ -81,6 +81,16 @@ TEST_F(FeedConfigTest, AbsentKeysKeepTheirDefaultsAndAnEmptyFileIsAllDefaults) {
   EXPECT_TRUE(Read("", &empty).ok());
 }
 
+// The example the recorder's package installs is a configuration it reads.
+TEST_F(FeedConfigTest, TheShippedExampleIsRead) {
+  FeedConfig c;
+  const Status st = ReadFeedConfig(HIMM_SOURCE_DIR "/deploy/himm-recorder.example.yaml", &c);
+  ASSERT_TRUE(st.ok()) << st.ToString();
+  EXPECT_EQ(c.environment_id, "flat-3");
+  EXPECT_EQ(c.himm.initial_peers, std::vector<std::string>{"192.168.1.10"});
+  EXPECT_EQ(c.himm.security.enclave, "/himm/robots/tb4-02");
+}
+
 TEST_F(FeedConfigTest, MistakesAreRefusedByName) {
   const struct {
     const char* yaml;
