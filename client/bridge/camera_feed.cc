@@ -70,9 +70,10 @@ std::string_view LiveTypeOf(FeedRole role, std::string_view name) {
   return {};
 }
 
-Result<CameraImage> DecodeFrame(FeedRole role, std::string_view topic, bool compressed,
-                                std::span<const uint8_t> data, const ImageOptions& images) {
-  ImageOptions headers = images;
+namespace {
+
+Result<CameraImage> DecodeHeader(FeedRole role, std::string_view topic, bool compressed,
+                                 std::span<const uint8_t> data, ImageOptions headers) {
   headers.header_only = true;
   Result<CameraImage> frame =
       compressed ? DecodeCompressedImage(data, headers) : DecodeImage(data, headers);
@@ -81,6 +82,23 @@ Result<CameraImage> DecodeFrame(FeedRole role, std::string_view topic, bool comp
     return Status::InvalidArgument(std::string(topic) + " carries " +
                                    (frame->depth ? "depth" : "colour") + " images");
   }
+  return frame;
+}
+
+}  // namespace
+
+Result<CameraImage> DecodeFrame(FeedRole role, std::string_view topic, bool compressed,
+                                std::span<const uint8_t> data, const ImageOptions& images) {
+  return DecodeHeader(role, topic, compressed, data, images);
+}
+
+Result<CameraImage> DecodeFrame(FeedRole role, std::string_view topic, bool compressed,
+                                std::vector<uint8_t>&& data, const ImageOptions& images) {
+  ImageOptions headers = images;
+  headers.no_deferred_copy = true;
+  Result<CameraImage> frame = DecodeHeader(role, topic, compressed, data, headers);
+  // A frame whose pixels wait (raw, compressedDepth) gets the message itself.
+  if (frame.ok() && frame->image.data.empty()) frame->deferred = std::move(data);
   return frame;
 }
 

@@ -300,8 +300,14 @@ Result<CameraImage> DecodeImage(std::span<const uint8_t> cdr, const ImageOptions
                                    " need " + std::to_string(needed));
   }
   if (options.header_only) {
-    return CameraImage{
-        std::move(header), px.depth, w, h, {}, std::vector<uint8_t>(cdr.begin(), cdr.end()), false};
+    return CameraImage{std::move(header),
+                       px.depth,
+                       w,
+                       h,
+                       {},
+                       options.no_deferred_copy ? std::vector<uint8_t>()
+                                                : std::vector<uint8_t>(cdr.begin(), cdr.end()),
+                       false};
   }
   cv::Mat pixels(static_cast<int>(h), static_cast<int>(w), px.cv_type);
   for (uint32_t y = 0; y < h; ++y) {
@@ -358,7 +364,8 @@ Result<CameraImage> DecodeCompressedImage(std::span<const uint8_t> cdr,
                          static_cast<uint32_t>(size.width),
                          static_cast<uint32_t>(size.height),
                          {},
-                         std::vector<uint8_t>(cdr.begin(), cdr.end()),
+                         options.no_deferred_copy ? std::vector<uint8_t>()
+                                                  : std::vector<uint8_t>(cdr.begin(), cdr.end()),
                          true};
     }
     return CompressedDepth(std::move(header), format, msg.data(), options);

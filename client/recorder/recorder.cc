@@ -302,7 +302,8 @@ class Recorder::Impl {
       return;
     }
     last_frame_ns_ = m.arrived_ns;
-    auto frame = bridge::DecodeFrame(m.role, r.name, r.compressed, m.data, config_.feed.images);
+    auto frame =
+        bridge::DecodeFrame(m.role, r.name, r.compressed, std::move(m.data), config_.feed.images);
     if (!frame.ok()) {
       feed_.CountUndecodable(frame.status());
       Problem(frame.status().message());

@@ -188,6 +188,42 @@ TEST_F(RecorderTest, TheCameraStoppingAndResumingKeepsTheEpisodeUntilTheIdleTime
   EXPECT_TRUE(second->ended());
 }
 
+// himmd killed mid-episode and started again: the observations it had not acknowledged are
+// sent again until it has them, none lost, none stored twice.
+TEST_F(RecorderTest, AHimmdKilledMidEpisodeLosesNothingTheRecorderHeld) {
+  const std::string bag = WriteBag("rec.mcap");
+  size_t expected = 0;
+  ASSERT_TRUE(bridge::ImportBag(bag, Feed(), [&](Observation) {
+                ++expected;
+                return Status::Ok();
+              }).ok());
+  StartRecorder({"--episode-id", "outage"});
+  // The 2 s recording played over 12 s; himmd is down from 2 s to 9 s in, longer than a
+  // call's deadline (5 s), so that calls fail and their observations wait to be sent again.
+  std::thread outage([&] {
+    std::this_thread::sleep_for(std::chrono::seconds(2));
+    EXPECT_EQ(server_->Stop(SIGKILL), 128 + SIGKILL);
+    std::this_thread::sleep_for(std::chrono::seconds(7));
+    server_->Start();
+  });
+  const ProcessResult played = Play(bag, {"--rate", "0.1667"});
+  outage.join();
+  ASSERT_EQ(played.exit_code, 0) << played.err << RecorderLog();
+  ASSERT_TRUE(client_->WaitForServer(20000).ok());
+  // Past the client's deadline (5 s) and the pause before a resend (1 s).
+  std::this_thread::sleep_for(std::chrono::seconds(8));
+  const json summary = StopRecorder();
+  EXPECT_EQ(summary["unsent"], 0) << summary.dump(2) << RecorderLog();
+  EXPECT_EQ(summary["lost"], 0);
+  EXPECT_GT(summary["send_failures"], 0) << "the outage did not reach the recorder";
+  EXPECT_EQ(summary["stored"].get<size_t>() + summary["duplicates"].get<size_t>(), expected)
+      << summary.dump(2);
+  auto episode = client_->GetEpisode("outage");
+  ASSERT_TRUE(episode.ok()) << episode.status().ToString() << RecorderLog();
+  EXPECT_EQ(episode->observation_count, expected) << RecorderLog();
+  EXPECT_TRUE(episode->ended());
+}
+
 // A careless or hostile publisher: on every topic, beside the recording's messages, random
 // bytes and messages cut in half. The recorder refuses each one, counted, keeps running and
 // stores exactly what the clean recording gives.
@@ -228,8 +264,8 @@ TEST_F(RecorderTest, GarbageOnEveryTopicIsCountedAndStoresNothingOfItsOwn) {
   ASSERT_TRUE(recorder_.running()) << RecorderLog();
   const json summary = StopRecorder();
   EXPECT_EQ(summary["stored"], expected) << summary.dump(2) << RecorderLog();
-  const uint64_t refused = summary["unreadable"].get<uint64_t>() +
-                           summary["dropped"]["undecodable"].get<uint64_t>();
+  const uint64_t refused =
+      summary["unreadable"].get<uint64_t>() + summary["dropped"]["undecodable"].get<uint64_t>();
   EXPECT_GE(refused, garbage * 9 / 10) << summary.dump(2);
   EXPECT_NE(RecorderLog().find("event=message_refused"), std::string::npos);
 }

@@ -70,6 +70,10 @@ std::string_view LiveTypeOf(FeedRole role, std::string_view name);
 // one).
 Result<CameraImage> DecodeFrame(FeedRole role, std::string_view topic, bool compressed,
                                 std::span<const uint8_t> data, const ImageOptions& images);
+// The same with the message moved into the frame (for its pixels later), not copied: what
+// a live feed does with each sample, a megabyte at VGA.
+Result<CameraImage> DecodeFrame(FeedRole role, std::string_view topic, bool compressed,
+                                std::vector<uint8_t>&& data, const ImageOptions& images);
 
 // Not thread-safe: one caller feeds it. The transform buffer is the caller's (the recorder
 // fills it from its /tf readers; an import reads a bag's transforms first).

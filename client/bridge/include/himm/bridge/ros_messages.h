@@ -49,6 +49,9 @@ struct ImageOptions {
   // Check the message and read its header and size, but leave the pixels for CompleteImage:
   // what a pipeline that keeps one frame in ten should do first. Default: off.
   bool header_only = false;
+  // With header_only: leave CameraImage::deferred empty, for a caller that moves the message
+  // there itself and so spares a copy of it (bridge::DecodeFrame). Default: off.
+  bool no_deferred_copy = false;
 };
 
 // One camera image as an Observation carries it.
