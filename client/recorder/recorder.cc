@@ -151,14 +151,13 @@ class Recorder::Impl {
       }
     }
     // Stopping: what was received goes through, what was made goes out, the episode ends.
+    std::deque<Message> last;
     {
       MutexLock lock(mu_);
-      for (Message& m : queue_) pending_stop_.push_back(std::move(m));
-      queue_.clear();
+      last.swap(queue_);
       stopped_ = true;
     }
-    for (Message& m : pending_stop_) Take(std::move(m));
-    pending_stop_.clear();
+    for (Message& m : last) Take(std::move(m));
     const int64_t deadline = clock_.MonotonicNs() + int64_t{drain_ms} * 1'000'000;
     Release(clock_.MonotonicNs(), true);
     Status st = Finish(deadline);
@@ -430,6 +429,7 @@ class Recorder::Impl {
     auto begun = beginning_.get();
     if (!begun.ok()) {
       MutexLock lock(stats_mu_);
+      ++stats_.send_failures;
       stats_.himmd = begun.status().WithContext("begin episode " + episode_.episode_id).ToString();
       return false;
     }
@@ -540,7 +540,6 @@ class Recorder::Impl {
 
   // Run's thread only.
   bridge::CameraFeed feed_;
-  std::deque<Message> pending_stop_;
   std::deque<Held> held_;
   int64_t last_frame_ns_ = 0;
   bool open_ = false, begun_ = false;

@@ -39,7 +39,7 @@ struct RecorderStats {
   std::array<uint64_t, static_cast<size_t>(bridge::DropReason::kCount)> dropped{};
   uint64_t observations = 0;            // keyframes made
   uint64_t stored = 0, duplicates = 0;  // acknowledged by himmd: new, already stored
-  uint64_t send_failures = 0;           // sends that failed and were queued again
+  uint64_t send_failures = 0;           // calls to himmd that failed (and were made again)
   uint64_t unsent = 0;                  // observations waiting to be sent again
   uint64_t lost = 0;                    // unsent ones dropped past the bound (never acknowledged)
   uint64_t episodes = 0;                // episodes begun

@@ -198,10 +198,14 @@ TEST_F(RecorderTest, AHimmdKilledMidEpisodeLosesNothingTheRecorderHeld) {
                 return Status::Ok();
               }).ok());
   StartRecorder({"--episode-id", "outage"});
-  // The 2 s recording played over 12 s; himmd is down from 2 s to 9 s in, longer than a
-  // call's deadline (5 s), so that calls fail and their observations wait to be sent again.
+  // The 2 s recording played over 12 s; himmd is killed once the recorder has opened the
+  // episode and is down for 7 s, longer than a call's deadline (5 s), so that calls fail and
+  // their observations wait to be sent again.
   std::thread outage([&] {
-    std::this_thread::sleep_for(std::chrono::seconds(2));
+    for (int i = 0; i < 300 && RecorderLog().find("event=episode_open") == std::string::npos; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
     EXPECT_EQ(server_->Stop(SIGKILL), 128 + SIGKILL);
     std::this_thread::sleep_for(std::chrono::seconds(7));
     server_->Start();
@@ -215,7 +219,8 @@ TEST_F(RecorderTest, AHimmdKilledMidEpisodeLosesNothingTheRecorderHeld) {
   const json summary = StopRecorder();
   EXPECT_EQ(summary["unsent"], 0) << summary.dump(2) << RecorderLog();
   EXPECT_EQ(summary["lost"], 0);
-  EXPECT_GT(summary["send_failures"], 0) << "the outage did not reach the recorder";
+  EXPECT_GT(summary["send_failures"], 0)
+      << "the outage did not reach the recorder: " << summary.dump(2) << RecorderLog();
   EXPECT_EQ(summary["stored"].get<size_t>() + summary["duplicates"].get<size_t>(), expected)
       << summary.dump(2);
   auto episode = client_->GetEpisode("outage");
