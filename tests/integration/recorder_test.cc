@@ -2,13 +2,15 @@
 // publishes a recording live under ROS 2 names and QoS — JPEG colour, aligned depth,
 // camera_info, /tf from a moving base, /tf_static for the camera mount, a detector's
 // results — and the recorder, configured by its YAML alone, stores the keyframes that
-// `himmctl import-bag` stores of the same recording, posed the same.
+// `himmctl import-bag` stores of the same recording, posed the same, and says so on
+// /diagnostics.
 
 #include <gtest/gtest.h>
 #include <signal.h>
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
@@ -18,6 +20,8 @@
 #include "harness.h"
 #include "himm/bridge/bag_import.h"
 #include "himm/common/child_process.h"
+#include "ros2/diagnostic_msgsPubSubTypes.h"
+#include "topic_reader.h"
 
 namespace himm::testing {
 namespace recorder_test {
@@ -115,6 +119,25 @@ TEST_F(RecorderTest, ALiveRobotIsStoredAsItsBagImportStoresIt) {
   StartRecorder({"--episode-id", "live"});
   const ProcessResult played = Play(bag);
   ASSERT_EQ(played.exit_code, 0) << played.err << RecorderLog();
+  // /diagnostics on the robot's domain, as rqt_robot_monitor reads it (ROS 2 topics have no
+  // partition): the recorder's figures once a second.
+  wire::DdsOptions ros = dds_;
+  ros.partition.clear();
+  TopicReader<diagnostic_msgs::msg::DiagnosticArray,
+              diagnostic_msgs::msg::DiagnosticArrayPubSubType>
+      diagnostics(ros, "rt/diagnostics", wire::TopicReaderQos(1));
+  std::map<std::string, std::string> feed;
+  for (int i = 0; i < 50 && feed["stored"] != std::to_string(expected.size()); ++i) {
+    for (const auto& array : diagnostics.WaitFor(1, 200)) {
+      for (const auto& status : array.status()) {
+        if (status.name() != "himm-recorder: feed") continue;
+        for (const auto& kv : status.values()) feed[kv.key()] = kv.value();
+      }
+    }
+  }
+  EXPECT_EQ(feed["stored"], std::to_string(expected.size())) << RecorderLog();
+  EXPECT_EQ(feed["received colour"], "20");
+  EXPECT_EQ(feed["episode"], "live");
   const json summary = StopRecorder();
   EXPECT_EQ(summary["received"]["colour"], 20) << summary.dump(2) << RecorderLog();
   EXPECT_EQ(summary["received"]["depth"], 20);
