@@ -126,8 +126,11 @@ TEST_F(RecorderTest, ALiveRobotIsStoredAsItsBagImportStoresIt) {
   TopicReader<diagnostic_msgs::msg::DiagnosticArray,
               diagnostic_msgs::msg::DiagnosticArrayPubSubType>
       diagnostics(ros, "rt/diagnostics", wire::TopicReaderQos(1));
+  // An array is up to a second old: wait for one with the whole recording in it.
   std::map<std::string, std::string> feed;
-  for (int i = 0; i < 50 && feed["stored"] != std::to_string(expected.size()); ++i) {
+  for (int i = 0; i < 50 && (feed["stored"] != std::to_string(expected.size()) ||
+                             feed["received colour"] != "20");
+       ++i) {
     for (const auto& array : diagnostics.WaitFor(1, 200)) {
       for (const auto& status : array.status()) {
         if (status.name() != "himm-recorder: feed") continue;
