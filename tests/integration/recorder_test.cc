@@ -131,7 +131,8 @@ TEST_F(RecorderTest, ALiveRobotIsStoredAsItsBagImportStoresIt) {
   for (int i = 0; i < 50 && (feed["stored"] != std::to_string(expected.size()) ||
                              feed["received colour"] != "20");
        ++i) {
-    for (const auto& array : diagnostics.WaitFor(1, 200)) {
+    const auto arrays = diagnostics.WaitFor(static_cast<size_t>(i) + 1, 500);  // a new one
+    for (const auto& array : arrays) {
       for (const auto& status : array.status()) {
         if (status.name() != "himm-recorder: feed") continue;
         for (const auto& kv : status.values()) feed[kv.key()] = kv.value();
