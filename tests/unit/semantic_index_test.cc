@@ -263,9 +263,15 @@ TEST_F(SemanticIndexTest, ACorruptSnapshotIsRebuiltNotTrusted) {
   size_t corrupted = 0;
   for (const auto& entry : std::filesystem::directory_iterator(tmp_.file("index"))) {
     if (entry.path().extension() != ".hnsw") continue;
+    // Every bit of the middle byte flipped: writing a constant there was no change at all
+    // when the byte already held it (the graph's layout differs from run to run).
     std::fstream f(entry.path(), std::ios::in | std::ios::out | std::ios::binary);
-    f.seekp(static_cast<std::streamoff>(entry.file_size() / 2));
-    f.put('\x5a');
+    const auto middle = static_cast<std::streamoff>(entry.file_size() / 2);
+    f.seekg(middle);
+    const int byte = f.get();
+    ASSERT_NE(byte, EOF);
+    f.seekp(middle);
+    f.put(static_cast<char>(~byte));
     ++corrupted;
   }
   ASSERT_EQ(corrupted, 2u);
