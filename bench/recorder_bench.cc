@@ -141,6 +141,54 @@ himm::bridge::FeedTopics BenchTopics(const std::string& colour) {
   return t;
 }
 
+// The recorder's YAML for the bench's topics, both DDS sides on loopback.
+std::string WriteRecorderConfig(const std::string& workdir, const himm::bridge::FeedTopics& topics,
+                                const himm::wire::DdsOptions& dds) {
+  const std::string config = workdir + "/recorder.yaml";
+  const std::string loopback = "\n  interfaces: [127.0.0.1]\n  initial_peers: [127.0.0.1]\n";
+  std::ofstream(config) << "robot_id: bench\nenvironment_id: bench\n"
+                        << "topics:\n  colour: " << topics.colour << "\n  depth: " << topics.depth
+                        << "\n  camera_info: " << topics.camera_info
+                        << "\n  depth_camera_info: \"\"\n  tf: " << topics.tf
+                        << "\n  tf_static: " << topics.tf_static << "\n"
+                        << "ros:\n  domain: " << dds.domain << loopback
+                        << "himm:\n  domain: " << dds.domain << "\n  partition: " << dds.partition
+                        << loopback;
+  return config;
+}
+
+// Each subscriber's share of a core, the recorder's over the floor's, and its summary.
+void Report(double seconds, const std::string& colour, int frames, const Measured& base,
+            const Measured& rec_run, bool json_out) {
+  const double floor_core = base.cpu_s / base.wall_s;
+  const double recorder_core = rec_run.cpu_s / rec_run.wall_s;
+  const double ratio = floor_core > 0 ? recorder_core / floor_core : 0;
+  const json& r = rec_run.out;
+  if (json_out) {
+    const json j = {{"seconds", seconds},
+                    {"colour", colour},
+                    {"frames", frames},
+                    {"floor_core_share", floor_core},
+                    {"floor_taken", base.out["taken"]},
+                    {"recorder_core_share", recorder_core},
+                    {"recorder_over_floor", ratio},
+                    {"received", r["received"]},
+                    {"dropped", r["dropped"]},
+                    {"stored", r["stored"]},
+                    {"profile_ms", r["profile_ms"]}};
+    std::printf("%s\n", j.dump(2).c_str());
+    return;
+  }
+  std::printf(
+      "%.0f s of 30 fps VGA RGB-D (%s colour), %d frames\n"
+      "take the samples alone   %5.1f %% of a core (the floor)\n"
+      "himm-recorder            %5.1f %% of a core = %.2f x the floor; %d keyframes stored, "
+      "%d colour frames received\n"
+      "  profile (ms): %s\n",
+      seconds, colour.c_str(), frames, 100 * floor_core, 100 * recorder_core, ratio,
+      r["stored"].get<int>(), r["received"]["colour"].get<int>(), r["profile_ms"].dump().c_str());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -214,16 +262,7 @@ int main(int argc, char** argv) {
   const Measured base = PlayTo(floor, floor_out, bag, dds, SIGTERM);
 
   // The recorder streaming into himmd.
-  const std::string config = workdir + "/recorder.yaml";
-  const std::string loopback = "\n  interfaces: [127.0.0.1]\n  initial_peers: [127.0.0.1]\n";
-  std::ofstream(config) << "robot_id: bench\nenvironment_id: bench\n"
-                        << "topics:\n  colour: " << topics.colour << "\n  depth: " << topics.depth
-                        << "\n  camera_info: " << topics.camera_info
-                        << "\n  depth_camera_info: \"\"\n  tf: " << topics.tf
-                        << "\n  tf_static: " << topics.tf_static << "\n"
-                        << "ros:\n  domain: " << dds.domain << loopback
-                        << "himm:\n  domain: " << dds.domain << "\n  partition: " << dds.partition
-                        << loopback;
+  const std::string config = WriteRecorderConfig(workdir, topics, dds);
   himm::ChildProcess recorder;
   const std::string recorder_out = workdir + "/recorder.json";
   if (!recorder.Start(HIMM_RECORDER_BIN, {"--config", config, "--json", "--log-level", "warn"},
@@ -235,31 +274,6 @@ int main(int argc, char** argv) {
   const Measured rec_run = PlayTo(recorder, recorder_out, bag, dds, SIGINT);
   server.Stop(SIGTERM);
 
-  const double floor_core = base.cpu_s / base.wall_s;
-  const double recorder_core = rec_run.cpu_s / rec_run.wall_s;
-  const json& r = rec_run.out;
-  json j = {{"seconds", seconds},
-            {"colour", colour},
-            {"frames", 2 * rec.frames},
-            {"floor_core_share", floor_core},
-            {"floor_taken", base.out["taken"]},
-            {"recorder_core_share", recorder_core},
-            {"recorder_over_floor", floor_core > 0 ? recorder_core / floor_core : 0},
-            {"received", r["received"]},
-            {"dropped", r["dropped"]},
-            {"stored", r["stored"]},
-            {"profile_ms", r["profile_ms"]}};
-  if (json_out) {
-    std::printf("%s\n", j.dump(2).c_str());
-  } else {
-    std::printf(
-        "%.0f s of 30 fps VGA RGB-D (%s colour), %d frames\n"
-        "take the samples alone   %5.1f %% of a core (the floor)\n"
-        "himm-recorder            %5.1f %% of a core = %.2f x the floor; %d keyframes stored\n"
-        "  profile (ms): %s\n",
-        seconds, colour.c_str(), 2 * rec.frames, 100 * floor_core, 100 * recorder_core,
-        floor_core > 0 ? recorder_core / floor_core : 0, r["stored"].get<int>(),
-        r["profile_ms"].dump().c_str());
-  }
+  Report(seconds, colour, 2 * rec.frames, base, rec_run, json_out);
   return 0;
 }
