@@ -280,9 +280,12 @@ Result<Image> EncodeDepth(const cv::Mat& metres, ImageEncoding encoding) {
   if (encoding == ImageEncoding::kFloat32M) {
     // What is no plausible reading (NaN, infinite, negative, past kMaxDepthMetres) is 0.
     cv::Mat clean = metres.clone();
-    clean.forEach<float>([](float& m, const int*) {
-      if (!(m > 0.0f && m <= kMaxDepthMetres)) m = 0.0f;
-    });
+    for (int r = 0; r < clean.rows; ++r) {
+      float* row = clean.ptr<float>(r);
+      for (int c = 0; c < clean.cols; ++c) {
+        if (!(row[c] > 0.0f && row[c] <= kMaxDepthMetres)) row[c] = 0.0f;
+      }
+    }
     out.data.assign(clean.datastart, clean.dataend);
     return out;
   }

@@ -5,10 +5,13 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <exception>
 #include <mutex>
+#include <random>
 #include <thread>
+#include <utility>
 #include <vector>
 
 namespace himm::server {
@@ -18,6 +21,19 @@ using Clock = std::chrono::steady_clock;
 
 // Rows a thread takes at a time: few enough that stop is heard within a fraction of a second.
 constexpr size_t kBatch = 64;
+
+// The graph levels of n nodes as hnswlib draws them (getRandomLevel: floor(-ln U * mult)),
+// from a fixed seed so that a build's layers do not depend on which thread inserts first.
+std::vector<int> DrawLevels(size_t n, double mult) {
+  std::mt19937_64 rng(100);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  std::vector<int> levels(n);
+  for (int& level : levels) {
+    // U = 0 would be an infinite level; 1 - U is in (0, 1].
+    level = static_cast<int>(-std::log(1.0 - uniform(rng)) * mult);
+  }
+  return levels;
+}
 
 }  // namespace
 
@@ -127,10 +143,26 @@ std::unique_ptr<HnswGraph> HnswGraph::Build(uint32_t dimension, std::span<const 
   auto graph = std::make_unique<HnswGraph>(dimension, sized);
   if (n == 0) return graph;
   auto& g = *graph->impl_->graph;
-  auto insert = [&](size_t i) {
-    g.addPoint(vectors.data() + i * dimension, static_cast<hnswlib::labeltype>(ids[i]));
+  // hnswlib reads its entry point without its lock while a concurrent insert that drew a new
+  // top level may be replacing it (addPoint, hnswalg.h:1040). So the levels are drawn here,
+  // from hnswlib's distribution, and the node of the highest level goes in first and alone:
+  // no later insert can raise the top level, and the entry point stays put while threads
+  // insert. hnswlib takes a level passed to addPoint only when it is above 0, so for the
+  // build its own draw is scaled to 0 (mult_), and restored for the inserts that follow.
+  const std::vector<int> levels = DrawLevels(n, g.mult_);
+  const size_t top =
+      static_cast<size_t>(std::max_element(levels.begin(), levels.end()) - levels.begin());
+  const double mult = std::exchange(g.mult_, 0.0);
+  auto insert = [&](size_t k) {
+    const size_t i = k == 0 ? top : (k == top ? 0 : k);  // the top node swaps places with 0
+    g.addPoint(vectors.data() + i * dimension, static_cast<hnswlib::labeltype>(ids[i]),
+               levels[i] > 0 ? levels[i] : -1);
   };
-  // hnswlib's concurrent inserts need the entry point to exist: the first goes in alone.
+  struct RestoreMult {
+    hnswlib::HierarchicalNSW<float>& g;
+    double mult;
+    ~RestoreMult() { g.mult_ = mult; }
+  } restore{g, mult};
   insert(0);
   std::atomic<size_t> next{1}, done{1};
   std::atomic<bool> ending{false};
