@@ -2,6 +2,7 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <opencv2/imgcodecs.hpp>
@@ -119,14 +120,20 @@ VgaRecording WriteVgaRecording(BagSink& bag, double seconds, bool raw_colour) {
   cv::randu(base, 0, 255);
   cv::GaussianBlur(base, base, cv::Size(0, 0), 3);
   const int64_t duration = static_cast<int64_t>(seconds * 1e9);
-  for (int64_t t = 0; t <= duration; t += 10 * kMs) {  // /tf at 100 Hz
-    const double x = 0.5 * static_cast<double>(t) * 1e-9;
-    bag.Write(4, kT0 + t,
-              Tf(kT0 + t, "map", "base_link", {x, 0, 0}, Eigen::Quaterniond::Identity()));
-  }
+  // /tf at 100 Hz, written up to each frame's time: the file is in log-time order, as a
+  // recorder writes what it receives.
+  int64_t next_tf = 0;
+  auto tf_until = [&](int64_t until) {
+    for (; next_tf <= std::min(until, duration); next_tf += 10 * kMs) {
+      const double x = 0.5 * static_cast<double>(next_tf) * 1e-9;
+      bag.Write(4, kT0 + next_tf,
+                Tf(kT0 + next_tf, "map", "base_link", {x, 0, 0}, Eigen::Quaterniond::Identity()));
+    }
+  };
   std::vector<uint8_t> jpeg;
   std::vector<uint8_t> depth_data(640 * 2 * 480);
   for (int64_t t = 0; t + 33 * kMs <= duration; t += 33'333'333) {
+    tf_until(t + 2 * kMs);
     cv::Mat frame = base.clone();
     cv::Mat noise(480, 640, CV_8UC3);
     cv::randn(noise, 0, 6);
@@ -170,6 +177,7 @@ VgaRecording WriteVgaRecording(BagSink& bag, double seconds, bool raw_colour) {
     bag.Write(2, kT0 + t + 3 * kMs, bridge::SerializeRos<sensor_msgs::msg::ImagePubSubType>(depth));
     ++r.frames;
   }
+  tf_until(duration);
   r.bytes = bag.bytes();
   return r;
 }
