@@ -514,6 +514,8 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   impl->status_qos = wire::TopicWriterQos(options, 1);
   impl->watch = std::make_unique<ParticipantWatch>(options.partition);
   edge.watch = impl->watch.get();
+  edge.rmw_cyclone = &impl->watch->rmw_cyclone();
+  edge.defer = [&pool](std::function<void()> job) { return pool.TrySubmit(std::move(job)); };
   const wire::ServerAnnouncement self = ThisServer(options, database, clock);
   HIMM_ASSIGN_OR_RETURN(impl->participant,
                         wire::CreateParticipant(options, "himmd", impl->watch.get(), &self));
