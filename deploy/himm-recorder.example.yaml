@@ -19,6 +19,8 @@ keyframes:
   min_translation_m: 0.25
   min_rotation_deg: 15
 recorder:
+  begin: start             # or service: record from a call of <services>/begin_episode
+  services: /himm_recorder # std_srvs/srv/Trigger begin_episode and end_episode; "" for none
   idle_timeout_s: 60       # an episode ends after this long without frames
   hold_ms: 300             # how long a frame waits for its /tf
   queue: 64

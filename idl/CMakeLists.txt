@@ -1,6 +1,7 @@
 # In dependency order (the CDR schema resolves a type where it is declared). ros2/ holds
 # ROS 2's own interfaces himm uses: builtin_interfaces, std_msgs, diagnostic_msgs,
-# geometry_msgs, sensor_msgs, tf2_msgs, nav_msgs, action_msgs.
+# geometry_msgs, sensor_msgs, tf2_msgs, nav_msgs, visualization_msgs, vision_msgs,
+# action_msgs, std_srvs.
 set(HIMM_IDL_FILES
     ros2/builtin_interfaces.idl
     ros2/std_msgs.idl
@@ -12,6 +13,7 @@ set(HIMM_IDL_FILES
     ros2/visualization_msgs.idl
     ros2/vision_msgs.idl
     ros2/action_msgs.idl
+    ros2/std_srvs.idl
     himm_msgs/msg/Types.idl
     himm_msgs/msg/Events.idl
     himm_msgs/srv/Episodes.idl

@@ -11,6 +11,26 @@ namespace himm::bridge {
 
 namespace {
 
+// A fully qualified ROS 2 name: "/" and parts of letters, digits and "_" split by single "/",
+// none starting with a digit (design.ros2.org, "Topic and Service name design").
+bool IsRosName(const std::string& name) {
+  if (name.size() < 2 || name.front() != '/' || name.back() == '/') return false;
+  bool part_start = true;
+  for (size_t i = 1; i < name.size(); ++i) {
+    const char c = name[i];
+    if (c == '/') {
+      if (part_start) return false;  // "//"
+      part_start = true;
+      continue;
+    }
+    const bool digit = c >= '0' && c <= '9';
+    const bool word = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_';
+    if (!(word || digit) || (digit && part_start)) return false;
+    part_start = false;
+  }
+  return true;
+}
+
 // Reads the keys of one YAML map into their fields; every key of the map must be one of
 // them.
 class MapReader {
@@ -87,6 +107,7 @@ Status ReadRoot(MapReader& r, FeedConfig* c) {
     RecorderSettings& s = c->recorder;
     k.Field("episode_id", s.episode_id);
     k.Field("begin", s.begin);
+    k.Field("services", s.services);
     k.Field("idle_timeout_s", s.idle_timeout_s);
     k.Field("hold_ms", s.hold_ms);
     k.Field("queue", s.queue);
@@ -110,9 +131,20 @@ Status ReadRoot(MapReader& r, FeedConfig* c) {
 // The settings' own checks, past what the YAML types say.
 Status Check(const FeedConfig& c) {
   const RecorderSettings& r = c.recorder;
-  if (r.begin != "start") {
+  if (r.begin != "start" && r.begin != "service") {
     return Status::InvalidArgument("recorder.begin is '" + r.begin +
-                                   "'; episodes begin when the recorder starts (start)");
+                                   "'; it is start (record from the start) or service (record "
+                                   "from a call of begin_episode)");
+  }
+  if (!r.services.empty() && !IsRosName(r.services)) {
+    return Status::InvalidArgument("recorder.services '" + r.services +
+                                   "' is no ROS 2 name: /, then letters, digits and _ in "
+                                   "parts split by single /, no / at the end");
+  }
+  if (r.begin == "service" && r.services.empty()) {
+    return Status::InvalidArgument(
+        "recorder.begin is service but recorder.services is empty: nothing could begin an "
+        "episode");
   }
   for (const auto& [name, dds] : {std::pair{"ros", &c.ros}, std::pair{"himm", &c.himm}}) {
     if (dds->domain < 0 || dds->domain > 232) {

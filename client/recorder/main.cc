@@ -30,7 +30,7 @@ json Summary(const himm::recorder::RecorderStats& s) {
     received[std::string(himm::bridge::ToString(static_cast<himm::bridge::FeedRole>(r)))] =
         s.received[r];
   }
-  json dropped = {{"busy", s.busy}};
+  json dropped = {{"busy", s.busy}, {"not_recording", s.not_recording}};
   for (size_t r = 0; r < s.dropped.size(); ++r) {
     dropped[std::string(himm::bridge::ToString(static_cast<himm::bridge::DropReason>(r)))] =
         s.dropped[r];

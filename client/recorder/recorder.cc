@@ -21,12 +21,18 @@
 #include "himm/common/mutex.h"
 #include "himm/wire/dds.h"
 #include "himm/wire/raw_type.h"
+#include "himm/wire/service_channel.h"
 #include "ros2/diagnostic_msgsPubSubTypes.h"
+#include "ros2/std_srvsPubSubTypes.h"
 
 namespace himm::recorder {
 
 namespace dds = eprosima::fastdds::dds;
 using bridge::FeedRole;
+using TriggerChannel =
+    wire::rosrpc::Channel<std_srvs::srv::Trigger_Request, std_srvs::srv::Trigger_RequestPubSubType,
+                          std_srvs::srv::Trigger_Response,
+                          std_srvs::srv::Trigger_ResponsePubSubType>;
 using ReturnCode_t = eprosima::fastrtps::types::ReturnCode_t;
 
 namespace {
@@ -74,17 +80,21 @@ dds::DataReaderQos TopicReaderQos(FeedRole role) {
 class Recorder::Impl {
  public:
   Impl(const bridge::FeedConfig& config, client::Client& himm, const Clock& clock)
-      : config_(config), himm_(himm), clock_(clock), feed_(tf_, config.feed) {}
+      : config_(config), himm_(himm), clock_(clock), feed_(tf_, config.feed) {
+    SetRecording(config.recorder.begin == "start");
+  }
 
   ~Impl() {
     for (auto& r : readers_) {
       if (r->reader != nullptr) r->reader->set_listener(nullptr);
     }
+    for (auto& channel : services_) channel->Close();
     wire::DeleteParticipant(participant_);
   }
 
   Status Subscribe() {
-    HIMM_ASSIGN_OR_RETURN(participant_, wire::CreateParticipant(config_.ros, "himm-recorder"));
+    HIMM_ASSIGN_OR_RETURN(participant_,
+                          wire::CreateParticipant(config_.ros, "himm-recorder", &watch_));
     subscriber_ = participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT);
     publisher_ = participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT);
     if (subscriber_ == nullptr || publisher_ == nullptr) {
@@ -111,6 +121,35 @@ class Recorder::Impl {
       gethostname(host, sizeof host - 1);
       hardware_id_ = host;
     }
+    if (!config_.recorder.services.empty()) HIMM_RETURN_IF_ERROR(Serve());
+    return Status::Ok();
+  }
+
+  // The begin_episode and end_episode services (std_srvs/srv/Trigger): a call is queued for
+  // Run's thread, which answers it.
+  Status Serve() {
+    side_.participant = participant_;
+    side_.publisher = publisher_;
+    side_.subscriber = subscriber_;
+    side_.clock = &clock_;
+    side_.rmw_cyclone = &watch_.writers;
+    side_.reply_qos = wire::rosrpc::GatedReplyQos(config_.ros);
+    side_.reply_wait_ms = config_.ros.reply_wait_ms;
+    side_.prefix = config_.recorder.services + "/";
+    for (const bool begin : {true, false}) {
+      auto channel = std::make_unique<TriggerChannel>(
+          begin ? "begin_episode" : "end_episode", side_, wire::CdrLimits{.max_bytes = 1024},
+          [this, begin](auto /*sample*/, const Status& /*decoded*/, wire::rosrpc::Requester from) {
+            {
+              MutexLock lock(mu_);
+              calls_.push_back({begin, std::move(from)});
+            }
+            cv_.NotifyOne();
+          });
+      HIMM_RETURN_IF_ERROR(channel->Create());
+      spdlog::info("event=serving service={}{}", side_.prefix, channel->name());
+      services_.push_back(std::move(channel));
+    }
     return Status::Ok();
   }
 
@@ -119,13 +158,16 @@ class Recorder::Impl {
     last_frame_ns_ = clock_.MonotonicNs();
     while (!stop.load()) {
       std::deque<Message> batch;
+      std::deque<Call> calls;
       {
         MutexLock lock(mu_);
-        if (queue_.empty()) cv_.WaitFor(lock, std::chrono::milliseconds(20));
+        if (queue_.empty() && calls_.empty()) cv_.WaitFor(lock, std::chrono::milliseconds(20));
         batch.swap(queue_);
+        calls.swap(calls_);
       }
       const int64_t t0 = clock_.MonotonicNs();
       for (Message& m : batch) Take(std::move(m));
+      for (Call& c : calls) Answer(c, drain_ms);
       const int64_t now = clock_.MonotonicNs();
       Release(now, false);
       const int64_t t1 = clock_.MonotonicNs();
@@ -185,6 +227,21 @@ class Recorder::Impl {
     size_t topic;  // index into the recorder's topics
     std::vector<uint8_t> data;
     int64_t arrived_ns;
+  };
+
+  // A call of begin_episode (`begin`) or end_episode, to be answered.
+  struct Call {
+    bool begin;
+    wire::rosrpc::Requester from;
+  };
+
+  // Hears which remote writers speak rmw_cyclonedds's service layout.
+  struct Watch final : dds::DomainParticipantListener {
+    wire::rosrpc::RmwCycloneWriters writers;
+    void on_publisher_discovery(dds::DomainParticipant* /*participant*/,
+                                eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
+      writers.Discovered(info);
+    }
   };
 
   // A frame holding for the transforms around its stamp.
@@ -301,6 +358,11 @@ class Recorder::Impl {
       return;
     }
     last_frame_ns_ = m.arrived_ns;
+    if (!recording_) {
+      MutexLock lock(stats_mu_);
+      ++stats_.not_recording;
+      return;
+    }
     auto frame =
         bridge::DecodeFrame(m.role, r.name, r.compressed, std::move(m.data), config_.feed.images);
     if (!frame.ok()) {
@@ -418,6 +480,52 @@ class Recorder::Impl {
     UpdateUnsent();
   }
 
+  // Answers a begin_episode or end_episode call. Begin opens an episode at once (himmd hears
+  // of it now) and records; end sends what was received, ends the episode and stops
+  // recording. An idle timeout ends an episode but not the recording: the next keyframe
+  // opens another.
+  void Answer(const Call& c, int drain_ms) {
+    auto reply = std::make_shared<std_srvs::srv::Trigger_Response>();
+    const auto answer = [&](bool success, std::string message) {
+      spdlog::info("event={} success={} message=\"{}\"", c.begin ? "begin_episode" : "end_episode",
+                   success, message);
+      reply->success(success);
+      reply->message(std::move(message));
+    };
+    if (c.begin && recording_) {
+      answer(false,
+             open_ ? "episode " + episode_.episode_id + " is being recorded; end_episode ends it"
+                   : "recording already: the next keyframe opens an episode");
+    } else if (c.begin) {
+      SetRecording(true);
+      Open(clock_.NowNs());
+      Begin();
+      answer(true, "episode " + episode_.episode_id + " begun");
+    } else if (!recording_) {
+      answer(false, "no episode is being recorded; begin_episode begins one");
+    } else {
+      SetRecording(false);
+      Release(clock_.MonotonicNs(), true);
+      if (!open_) {
+        answer(true, "recording stopped; no episode was open");
+      } else {
+        const std::string id = episode_.episode_id;
+        const uint32_t steps = next_step_;
+        const Status st = Finish(clock_.MonotonicNs() + int64_t{drain_ms} * 1'000'000);
+        answer(st.ok(),
+               st.ok() ? "episode " + id + " ended with " + std::to_string(steps) + " keyframes"
+                       : st.ToString());
+      }
+    }
+    services_[c.begin ? 0 : 1]->Reply(c.from, reply);
+  }
+
+  void SetRecording(bool on) {
+    recording_ = on;
+    MutexLock lock(stats_mu_);
+    stats_.recording = on;
+  }
+
   // Whether himmd has the open episode. The call runs beside Run's thread (himmd may take
   // its deadline to answer, or not answer at all), which asks again until it has succeeded.
   bool Begin() {
@@ -487,8 +595,10 @@ class Recorder::Impl {
     const bool himmd_ok = s.himmd.empty() || s.himmd == "ok";
     d.level(himmd_ok ? 0 : 1);  // OK, WARN
     d.name("himm-recorder: feed");
-    d.message(himmd_ok ? (s.episode_id.empty() ? "waiting for frames" : "recording")
-                       : "himmd: " + s.himmd);
+    d.message(!himmd_ok               ? "himmd: " + s.himmd
+              : !s.episode_id.empty() ? "recording"
+              : s.recording           ? "waiting for frames"
+                                      : "waiting for begin_episode");
     d.hardware_id(hardware_id_);
     auto add = [&](const std::string& key, const std::string& value) {
       diagnostic_msgs::msg::KeyValue& kv = d.values().emplace_back();
@@ -500,6 +610,7 @@ class Recorder::Impl {
           std::to_string(s.received[r]));
     }
     add("dropped busy", std::to_string(s.busy));
+    add("dropped not_recording", std::to_string(s.not_recording));
     for (size_t r = 0; r < s.dropped.size(); ++r) {
       add("dropped " + std::string(bridge::ToString(static_cast<bridge::DropReason>(r))),
           std::to_string(s.dropped[r]));
@@ -523,7 +634,10 @@ class Recorder::Impl {
   dds::Publisher* publisher_ = nullptr;
   dds::DataWriter* diagnostics_ = nullptr;
   std::string hardware_id_;
-  std::vector<std::unique_ptr<Reader>> readers_;  // fixed once subscribed
+  std::vector<std::unique_ptr<Reader>> readers_;           // fixed once subscribed
+  Watch watch_;                                            // the participant's listener
+  wire::rosrpc::Side side_;                                // of the services
+  std::vector<std::unique_ptr<TriggerChannel>> services_;  // begin_episode, end_episode
 
   std::array<std::atomic<uint64_t>, kRoles> received_{};
   std::atomic<uint64_t> busy_{0}, transforms_{0}, refused_tf_{0}, take_ns_{0};
@@ -531,6 +645,7 @@ class Recorder::Impl {
   Mutex mu_;
   CondVar cv_;
   std::deque<Message> queue_ HIMM_GUARDED_BY(mu_);
+  std::deque<Call> calls_ HIMM_GUARDED_BY(mu_);
   bool stopped_ HIMM_GUARDED_BY(mu_) = false;
 
   mutable Mutex stats_mu_;
@@ -543,6 +658,7 @@ class Recorder::Impl {
   std::deque<Held> held_;
   int64_t last_frame_ns_ = 0;
   bool open_ = false, begun_ = false;
+  bool recording_ = false;
   Episode episode_;
   uint64_t episode_count_ = 0;
   uint32_t next_step_ = 0;

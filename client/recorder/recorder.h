@@ -34,6 +34,8 @@ inline constexpr size_t kRoles = static_cast<size_t>(bridge::FeedRole::kOther);
 struct RecorderStats {
   std::array<uint64_t, kRoles> received{};  // samples per role (FeedRole order)
   uint64_t busy = 0;                        // samples dropped on a full queue
+  uint64_t not_recording = 0;               // frames dropped between end and begin_episode
+  bool recording = false;                   // from the start or begin_episode to end_episode
   uint64_t unreadable = 0;                  // transforms, calibrations, detections refused
   uint64_t transforms = 0;                  // transforms the buffer took
   std::array<uint64_t, static_cast<size_t>(bridge::DropReason::kCount)> dropped{};
@@ -59,9 +61,10 @@ eprosima::fastdds::dds::DataReaderQos TopicReaderQos(bridge::FeedRole role);
 
 class Recorder {
  public:
-  // Subscribes to the topics of `config` on the robot's domain (config.ros) and publishes
-  // /diagnostics there. `himm` and `clock` must outlive the recorder. INVALID_ARGUMENT for
-  // settings it cannot run with, UNAVAILABLE when DDS refuses.
+  // Subscribes to the topics of `config` on the robot's domain (config.ros), publishes
+  // /diagnostics and serves <recorder.services>/begin_episode and end_episode there. `himm` and
+  // `clock` must outlive the recorder. INVALID_ARGUMENT for settings it cannot run with,
+  // UNAVAILABLE when DDS refuses.
   static Result<std::unique_ptr<Recorder>> Create(const bridge::FeedConfig& config,
                                                   client::Client& himm, const Clock& clock);
   ~Recorder();

@@ -574,12 +574,20 @@ dds::DataReaderQos TopicReaderQos(int depth) {
   return qos;
 }
 
+std::string RosRequestTopic(std::string_view ros_service) {
+  return "rq" + std::string(ros_service) + "Request";
+}
+
+std::string RosReplyTopic(std::string_view ros_service) {
+  return "rr" + std::string(ros_service) + "Reply";
+}
+
 std::string RequestTopic(std::string_view service) {
-  return "rq/himm/" + std::string(service) + "Request";
+  return RosRequestTopic("/himm/" + std::string(service));
 }
 
 std::string ReplyTopic(std::string_view service) {
-  return "rr/himm/" + std::string(service) + "Reply";
+  return RosReplyTopic("/himm/" + std::string(service));
 }
 
 }  // namespace himm::wire

@@ -504,10 +504,7 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   edge.clock = &clock;
   edge.accepting = &impl->accepting;
   edge.reply_wait_ms = options.reply_wait_ms;
-  edge.reply_qos = wire::ReplyWriterQos(options);
-  // Liveliness asserted by hand, with no lease: assert_liveliness() then sends a heartbeat
-  // (ReplyGate). Offered MANUAL_BY_TOPIC matches every requested kind.
-  edge.reply_qos.liveliness().kind = dds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
+  edge.reply_qos = wire::rosrpc::GatedReplyQos(options);
   // ROS 2's defaults: feedback like any topic (RELIABLE, VOLATILE, 10 deep), status
   // TRANSIENT_LOCAL and 1 deep (rcl_action_qos_profile_status_default).
   impl->feedback_qos = wire::ReplyWriterQos(options, 10);

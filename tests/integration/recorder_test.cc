@@ -22,6 +22,7 @@
 #include "himm/common/child_process.h"
 #include "ros2/diagnostic_msgsPubSubTypes.h"
 #include "topic_reader.h"
+#include "trigger_client.h"
 
 namespace himm::testing {
 namespace recorder_test {
@@ -213,6 +214,68 @@ TEST_F(RecorderTest, TheCameraStoppingAndResumingKeepsTheEpisodeUntilTheIdleTime
   auto second = client_->GetEpisode("idle-2");
   ASSERT_TRUE(second.ok()) << second.status().ToString() << RecorderLog();
   EXPECT_TRUE(second->ended());
+}
+
+// An operator's `ros2 service call /tb4/recorder/begin_episode std_srvs/srv/Trigger`: with
+// recorder.begin service nothing is stored until begin_episode, which opens the episode at
+// once; end_episode sends what was received and ends it; calls out of turn say why.
+TEST_F(RecorderTest, TheBeginAndEndServicesBoundTheEpisode) {
+  const std::string bag = WriteBag("rec.mcap");
+  const std::string services = ns_ + "/recorder";
+  const std::string config = WriteConfig("recorder:\n  begin: service\n  services: " + services +
+                                         "\n  episode_id: called\n");
+  ASSERT_TRUE(recorder_.Start(HIMM_RECORDER_BIN, {"--config", config, "--json"},
+                              tmp_.file("recorder.out"), tmp_.file("recorder.err")));
+  wire::DdsOptions ros = dds_;
+  ros.partition.clear();
+  TriggerClient begin(ros, services + "/begin_episode");
+  TriggerClient end(ros, services + "/end_episode");
+
+  // Not recording yet: the frames are counted and dropped.
+  ProcessResult played = Play(bag);
+  ASSERT_EQ(played.exit_code, 0) << played.err << RecorderLog();
+  auto refused = end.Call();
+  ASSERT_TRUE(refused.has_value()) << "end_episode answered" << RecorderLog();
+  EXPECT_FALSE(refused->success());
+  EXPECT_NE(refused->message().find("no episode is being recorded"), std::string::npos)
+      << refused->message();
+
+  auto begun = begin.Call();
+  ASSERT_TRUE(begun.has_value()) << "begin_episode answered" << RecorderLog();
+  EXPECT_TRUE(begun->success()) << begun->message();
+  EXPECT_EQ(begun->message(), "episode called begun");
+  auto again = begin.Call();
+  ASSERT_TRUE(again.has_value());
+  EXPECT_FALSE(again->success());
+  EXPECT_NE(again->message().find("episode called is being recorded"), std::string::npos)
+      << again->message();
+  // himmd has the episode before its first keyframe.
+  auto open = client_->GetEpisode("called");
+  for (int i = 0; i < 100 && !open.ok(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    open = client_->GetEpisode("called");
+  }
+  ASSERT_TRUE(open.ok()) << open.status().ToString() << RecorderLog();
+  EXPECT_FALSE(open->ended());
+
+  played = Play(bag);
+  ASSERT_EQ(played.exit_code, 0) << played.err << RecorderLog();
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the held frames' wait
+  auto ended = end.Call();
+  ASSERT_TRUE(ended.has_value()) << "end_episode answered" << RecorderLog();
+  EXPECT_TRUE(ended->success()) << ended->message();
+  auto episode = client_->GetEpisode("called");
+  ASSERT_TRUE(episode.ok()) << episode.status().ToString();
+  EXPECT_TRUE(episode->ended()) << "end_episode ended it";
+  ASSERT_GE(episode->observation_count, 4u) << RecorderLog();
+  EXPECT_EQ(ended->message(), "episode called ended with " +
+                                  std::to_string(episode->observation_count) + " keyframes");
+
+  const json summary = StopRecorder();
+  EXPECT_EQ(summary["received"]["colour"], 40) << summary.dump(2);
+  EXPECT_EQ(summary["dropped"]["not_recording"], 40) << "the first play, colour and depth";
+  EXPECT_EQ(summary["stored"], episode->observation_count) << summary.dump(2);
+  EXPECT_EQ(summary["episodes"], 1) << summary.dump(2);
 }
 
 // himmd killed mid-episode and started again: the observations it had not acknowledged are

@@ -91,6 +91,18 @@ TEST_F(FeedConfigTest, TheShippedExampleIsRead) {
   EXPECT_EQ(c.himm.security.enclave, "/himm/robots/tb4-02");
 }
 
+TEST_F(FeedConfigTest, EpisodesBeginAtStartOrByService) {
+  FeedConfig c;
+  EXPECT_EQ(c.recorder.begin, "start");
+  EXPECT_EQ(c.recorder.services, "/himm_recorder");
+  ASSERT_TRUE(Read("recorder:\n  begin: service\n  services: /tb4_02/recorder\n", &c).ok());
+  EXPECT_EQ(c.recorder.begin, "service");
+  EXPECT_EQ(c.recorder.services, "/tb4_02/recorder");
+  FeedConfig none;
+  ASSERT_TRUE(Read("recorder:\n  services: \"\"\n", &none).ok());  // no services
+  EXPECT_TRUE(none.recorder.services.empty());
+}
+
 TEST_F(FeedConfigTest, MistakesAreRefusedByName) {
   const struct {
     const char* yaml;
@@ -100,7 +112,12 @@ TEST_F(FeedConfigTest, MistakesAreRefusedByName) {
       {"himm:\n  security:\n    enabled: true\n", "unknown key 'himm.security.enabled'"},
       {"robots: 2\n", "unknown key 'robots'"},
       {"topics: /camera\n", "topics must be a map"},
-      {"recorder:\n  begin: service\n", "recorder.begin is 'service'"},
+      {"recorder:\n  begin: on_boot\n", "recorder.begin is 'on_boot'"},
+      {"recorder:\n  begin: service\n  services: \"\"\n", "nothing could begin an episode"},
+      {"recorder:\n  services: himm_recorder\n", "recorder.services 'himm_recorder' is no"},
+      {"recorder:\n  services: /a//b\n", "recorder.services '/a//b' is no"},
+      {"recorder:\n  services: /robot/2nd\n", "recorder.services '/robot/2nd' is no"},
+      {"recorder:\n  services: /rec-1\n", "recorder.services '/rec-1' is no"},
       {"recorder:\n  window: 0\n", "window 1..64"},
       {"ros:\n  domain: 300\n", "ros.domain 300 is outside 0..232"},
       {"keyframes:\n  min_interval_s: 3\n  max_interval_s: 1\n", "max_interval_s at least"},

@@ -100,10 +100,13 @@ inline constexpr const char* kEventTopic = "rt/himm/events";  // ROS 2 topic /hi
 eprosima::fastdds::dds::DataWriterQos TopicWriterQos(const DdsOptions& options, int depth);
 eprosima::fastdds::dds::DataReaderQos TopicReaderQos(int depth);
 
-// ROS 2 names: service "begin_episode" -> "rq/himm/begin_episodeRequest" and
-// "rr/himm/begin_episodeReply".
+// ROS 2 names: himmd's service "begin_episode" -> "rq/himm/begin_episodeRequest" and
+// "rr/himm/begin_episodeReply"; any service by its full name, "/himm_recorder/end_episode"
+// -> "rq/himm_recorder/end_episodeRequest" and "rr/himm_recorder/end_episodeReply".
 std::string RequestTopic(std::string_view service);
 std::string ReplyTopic(std::string_view service);
+std::string RosRequestTopic(std::string_view ros_service);
+std::string RosReplyTopic(std::string_view ros_service);
 
 // The custom content filter that keeps only replies whose header.client_id equals the
 // expression parameter. It reads the first CDR string of the serialized reply, so it needs no

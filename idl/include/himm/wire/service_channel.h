@@ -253,7 +253,17 @@ struct Side {
   dds::DataWriterQos reply_qos;                    // of every reply writer
   uint32_t reply_wait_ms = 0;                      // how long a ReplyGate holds a reply
   ReplyGate::Defer defer;                          // for the ReplyGate's late writes
+  std::string prefix = "/himm/";                   // of the ROS 2 service names
 };
+
+// The reply writers' QoS (ReplyWriterQos) with liveliness asserted by hand and no lease:
+// assert_liveliness() then sends a heartbeat (ReplyGate). Offered MANUAL_BY_TOPIC matches
+// every requested kind.
+inline dds::DataWriterQos GatedReplyQos(const DdsOptions& options) {
+  dds::DataWriterQos qos = ReplyWriterQos(options);
+  qos.liveliness().kind = dds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
+  return qos;
+}
 
 // One service's DDS endpoints: the request reader, which looks at each sample's writer
 // before taking it (an rmw_cyclonedds request carries a header to take off), and the reply
@@ -268,7 +278,7 @@ class Channel final : public dds::DataReaderListener {
   using OnRequest =
       std::function<void(std::shared_ptr<Sample> sample, const Status& decoded, Requester from)>;
 
-  // `name`: the ROS 2 service name, as wire::RequestTopic takes it.
+  // `name`: the ROS 2 service name below side.prefix ("recall", "begin_episode").
   Channel(std::string name, const Side& side, const CdrLimits& limits, OnRequest on_request)
       : name_(std::move(name)),
         side_(side),
@@ -287,9 +297,9 @@ class Channel final : public dds::DataReaderListener {
         rep_type.register_type(side_.participant) != ReturnCode_t::RETCODE_OK) {
       return Status::Internal("cannot register the types of " + name_);
     }
-    req_topic_ = side_.participant->create_topic(RequestTopic(name_), req_type.get_type_name(),
+    req_topic_ = side_.participant->create_topic(RosRequestTopic(side_.prefix + name_), req_type.get_type_name(),
                                                  dds::TOPIC_QOS_DEFAULT);
-    rep_topic_ = side_.participant->create_topic(ReplyTopic(name_), rep_type.get_type_name(),
+    rep_topic_ = side_.participant->create_topic(RosReplyTopic(side_.prefix + name_), rep_type.get_type_name(),
                                                  dds::TOPIC_QOS_DEFAULT);
     if (req_topic_ == nullptr || rep_topic_ == nullptr) {
       return Status::Internal("cannot create the topics of " + name_);

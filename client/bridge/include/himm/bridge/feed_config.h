@@ -9,7 +9,7 @@
 //   topics: {colour, depth, camera_info, depth_camera_info, detections, tf, tf_static}
 //   keyframes: {max_skew_ms, min_interval_s, max_interval_s, min_translation_m,
 //               min_rotation_deg}
-//   recorder: {episode_id, begin, idle_timeout_s, hold_ms, queue, window,
+//   recorder: {episode_id, begin, services, idle_timeout_s, hold_ms, queue, window,
 //              diagnostics_period_s}
 //   ros: {domain, interfaces, initial_peers, discovery_servers, ...}   # the robot's topics
 //   himm: {domain, partition, initial_peers, discovery_servers, transport, ...,
@@ -33,9 +33,14 @@ namespace himm::bridge {
 struct RecorderSettings {
   // The episode's id. Default: "<robot_id>-<UTC start, YYYYmmddTHHMMSSZ>".
   std::string episode_id;
-  // When an episode begins: "start", with the first keyframe after the recorder starts (and
-  // after an idle timeout ended the last one). Default: start.
+  // When the recorder records: "start", from its start, an episode opening with the first
+  // keyframe (and again after an idle timeout ended the last one); "service", from a call
+  // of its begin_episode service until one of end_episode. Default: start.
   std::string begin = "start";
+  // Where its std_srvs/srv/Trigger services are: <services>/begin_episode, which opens an
+  // episode at once and records until <services>/end_episode ends it; empty: none.
+  // Default: /himm_recorder.
+  std::string services = "/himm_recorder";
   // An episode ends after this long without a camera frame; 0 = never. Default: 60 s.
   double idle_timeout_s = 60;
   // How long a frame waits for the /tf (and detections) around its stamp before it goes
