@@ -139,6 +139,7 @@ target_compile_definitions(himm_integration_tests PRIVATE
   STEADY_ROBOT_BIN="$<TARGET_FILE:himm-steady-robot>"
   HIMM_RECORDER_BIN="$<TARGET_FILE:himm-recorder>"
   BAG_PLAY_BIN="$<TARGET_FILE:himm-bag-play>"
+  HIMM_CYCLONE_CAMERA_BIN="$<TARGET_FILE:himm-cyclone-camera>"
   HIMM_UNIT_FILE="${CMAKE_BINARY_DIR}/deploy/himmd.service"
   HIMM_KEYSTORE_TOOL="${HIMM_KEYSTORE_TOOL}"
   HIMM_NODE_BIN="${HIMM_NODE}"
@@ -148,7 +149,7 @@ target_link_libraries(himm_integration_tests PRIVATE
   himm_bag_fixtures himm_bridge opencv_imgcodecs
   GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim himm-steady-robot
-  himm-recorder himm-bag-play himm_roles)
+  himm-recorder himm-bag-play himm-cyclone-camera himm_roles)
 # Robustness: himmd against hostile and careless clients (raw CDR, geometry, images).
 add_executable(himm_robustness_tests integration/harness.cc integration/robustness_test.cc
   integration/poisoned_input_test.cc)

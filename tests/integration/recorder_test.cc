@@ -61,12 +61,12 @@ class RecorderTest : public ServedTest {
   }
 
   // The recorder's YAML: the namespaced topics, both DDS sides pinned to loopback.
-  std::string WriteConfig(const std::string& extra = "") {
+  std::string WriteConfig(const std::string& extra = "", const std::string& colour = kColour) {
     const std::string path = tmp_.file("recorder.yaml");
     const std::string dds = "domain: " + std::to_string(dds_.domain) +
                             "\n  interfaces: [127.0.0.1]\n  initial_peers: [127.0.0.1]\n";
     std::ofstream(path) << "robot_id: tb4\nenvironment_id: lab\n"
-                        << "topics:\n  colour: " << ns_ << kColour << "\n  depth: " << ns_
+                        << "topics:\n  colour: " << ns_ << colour << "\n  depth: " << ns_
                         << "/camera/aligned_depth_to_color/image_raw\n  camera_info: " << ns_
                         << "/camera/color/camera_info\n  detections: " << ns_
                         << "/detections\n  tf: " << ns_ << "/tf\n  tf_static: " << ns_
@@ -276,6 +276,57 @@ TEST_F(RecorderTest, TheBeginAndEndServicesBoundTheEpisode) {
   EXPECT_EQ(summary["dropped"]["not_recording"], 40) << "the first play, colour and depth";
   EXPECT_EQ(summary["stored"], episode->observation_count) << summary.dump(2);
   EXPECT_EQ(summary["episodes"], 1) << summary.dump(2);
+}
+
+// A robot whose nodes run on Cyclone DDS (rmw_cyclonedds_cpp): its camera driver publishes
+// raw rgb8 colour, 16UC1 depth, camera_info and /tf through Cyclone, and it begins and ends
+// the episode through the recorder's services in rmw_cyclonedds's layout. Every keyframe is
+// one of the frames it sent, posed as its /tf says.
+TEST_F(RecorderTest, ACycloneDdsRobotFeedsTheRecorderAndCallsItsServices) {
+  const std::string services = ns_ + "/recorder";
+  const std::string config = WriteConfig(
+      "recorder:\n  begin: service\n  services: " + services + "\n  episode_id: cyclone\n",
+      "/camera/color/image_raw");
+  ASSERT_TRUE(recorder_.Start(HIMM_RECORDER_BIN, {"--config", config, "--json"},
+                              tmp_.file("recorder.out"), tmp_.file("recorder.err")));
+  const ProcessResult camera =
+      himm::Run(HIMM_CYCLONE_CAMERA_BIN,
+                {"--domain", std::to_string(dds_.domain), "--interface", "127.0.0.1", "--peer",
+                 "127.0.0.1", "--namespace", ns_, "--frames", "20", "--fps", "10", "--speed", "0.5",
+                 "--begin", services + "/begin_episode", "--end", services + "/end_episode"},
+                120000);
+  ASSERT_EQ(camera.exit_code, 0) << camera.err << RecorderLog();
+  ASSERT_TRUE(json::accept(camera.out)) << camera.out;
+  const json sent = json::parse(camera.out);
+  EXPECT_TRUE(sent["begin"]["success"]) << sent.dump(2);
+  EXPECT_EQ(sent["begin"]["message"], "episode cyclone begun");
+  EXPECT_TRUE(sent["end"]["success"]) << sent.dump(2) << RecorderLog();
+
+  auto episode = client_->GetEpisode("cyclone");
+  ASSERT_TRUE(episode.ok()) << episode.status().ToString() << RecorderLog();
+  EXPECT_TRUE(episode->ended()) << "end_episode ended it";
+  ASSERT_GE(episode->observation_count, 3u) << RecorderLog();
+  EXPECT_EQ(sent["end"]["message"], "episode cyclone ended with " +
+                                        std::to_string(episode->observation_count) + " keyframes");
+  std::map<int64_t, double> base_x;  // the base's x at each frame's stamp
+  for (const json& f : sent["frames"]) base_x[f["stamp_ns"].get<int64_t>()] = f["x"].get<double>();
+  const Eigen::Quaterniond optical(0.5, -0.5, 0.5, -0.5);
+  for (uint32_t step = 0; step < episode->observation_count; ++step) {
+    auto stored = client_->GetObservation("cyclone", step, false);
+    ASSERT_TRUE(stored.ok()) << stored.status().ToString();
+    const Observation& o = stored->observation;
+    ASSERT_TRUE(base_x.contains(o.stamp_ns)) << "step " << step << " is a frame sent";
+    const Eigen::Vector3d camera(base_x[o.stamp_ns] + 0.1, 0, 1.0);  // base and mount
+    EXPECT_LT((o.pose.position - camera).norm(), 1e-6) << "step " << step;
+    EXPECT_LT(o.pose.orientation.angularDistance(optical), 1e-6) << "step " << step;
+    EXPECT_EQ(o.intrinsics.width, 320u);
+    EXPECT_EQ(o.intrinsics.fx, 300);
+  }
+  const json summary = StopRecorder();
+  EXPECT_EQ(summary["received"]["colour"], 20) << summary.dump(2);
+  EXPECT_EQ(summary["received"]["depth"], 20) << summary.dump(2);
+  EXPECT_EQ(summary["dropped"]["not_recording"], 0) << summary.dump(2);
+  EXPECT_EQ(summary["episodes"], 1);
 }
 
 // himmd killed mid-episode and started again: the observations it had not acknowledged are

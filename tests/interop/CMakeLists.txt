@@ -42,6 +42,28 @@ foreach(out rmw_server rmw_episodes rmw_episodic rmw_actions himm_msgs/msg/Types
   add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/${out}.c APPEND DEPENDS ${HIMM_IDL_FILES})
 endforeach()
 
+# A camera driver's topics: ROS 2's sensor_msgs, tf2_msgs and std_srvs, and Trigger in
+# rmw_cyclonedds_cpp's layout.
+idlc_generate(TARGET himm_cyclone_ros_types
+  FILES ${PROJECT_SOURCE_DIR}/idl/ros2/std_msgs.idl
+        ${PROJECT_SOURCE_DIR}/idl/ros2/geometry_msgs.idl
+        ${PROJECT_SOURCE_DIR}/idl/ros2/sensor_msgs.idl
+        ${PROJECT_SOURCE_DIR}/idl/ros2/tf2_msgs.idl
+        ${PROJECT_SOURCE_DIR}/idl/ros2/std_srvs.idl
+  INCLUDES ${PROJECT_SOURCE_DIR}/idl
+  BASE_DIR ${PROJECT_SOURCE_DIR}/idl
+  DEFAULT_EXTENSIBILITY final
+  FEATURES case-sensitive
+  NO_TYPE_INFO)
+target_link_libraries(himm_cyclone_ros_types INTERFACE himm_cyclone_types)
+idlc_generate(TARGET himm_rmw_trigger_types
+  FILES ${CMAKE_CURRENT_SOURCE_DIR}/rmw_trigger.idl
+  INCLUDES ${PROJECT_SOURCE_DIR}/idl
+  DEFAULT_EXTENSIBILITY final
+  FEATURES case-sensitive
+  NO_TYPE_INFO)
+target_link_libraries(himm_rmw_trigger_types INTERFACE himm_cyclone_ros_types)
+
 add_library(himm_cyclone_common STATIC cyclone_common.c)
 set_target_properties(himm_cyclone_common PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
 target_link_libraries(himm_cyclone_common PUBLIC CycloneDDS::ddsc)
@@ -81,3 +103,9 @@ gtest_discover_tests(himm_interop_tests DISCOVERY_TIMEOUT 30
 add_executable(himm-rmw-fastrtps-client rmw_fastrtps_client.cc)
 target_link_libraries(himm-rmw-fastrtps-client PRIVATE himm_wire himm_common CLI11::CLI11
                       nlohmann_json::nlohmann_json)
+
+# A ROS 2 camera driver on Cyclone DDS: colour, depth, camera_info, /tf and /tf_static under
+# ROS 2 names and QoS, and calls of himm-recorder's Trigger services as rmw_cyclonedds does.
+add_executable(himm-cyclone-camera cyclone_camera.c)
+set_target_properties(himm-cyclone-camera PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+target_link_libraries(himm-cyclone-camera PRIVATE himm_cyclone_common himm_rmw_trigger_types m)

@@ -108,10 +108,12 @@ void CreateService(dds_entity_t participant, dds_entity_t publisher, dds_entity_
   dds_qset_durability(qos, DDS_DURABILITY_VOLATILE);
   dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 10);
   if (user_data != NULL) dds_qset_userdata(qos, user_data, strlen(user_data));
-  snprintf(topic, sizeof topic, "rq/himm/%sRequest", s->name);
+  /* A full ROS 2 name ("/himm_recorder/begin_episode") as it is, else one of himmd's. */
+  const char* prefix = s->name[0] == '/' ? "" : "/himm/";
+  snprintf(topic, sizeof topic, "rq%s%sRequest", prefix, s->name);
   dds_entity_t req = dds_create_topic(participant, s->request_type, topic, NULL, NULL);
   if (req < 0) Die(1, "create the request topic", req);
-  snprintf(topic, sizeof topic, "rr/himm/%sReply", s->name);
+  snprintf(topic, sizeof topic, "rr%s%sReply", prefix, s->name);
   dds_entity_t rep = dds_create_topic(participant, s->reply_type, topic, NULL, NULL);
   if (rep < 0) Die(1, "create the reply topic", rep);
   s->writer = dds_create_writer(publisher, req, qos, NULL);

@@ -20,7 +20,9 @@ typedef struct RmwHeader {
 /* One service as seen from a client: its topics under ROS 2 names and types, its request
  * writer and reply reader. */
 typedef struct Service {
-  const char* name; /* "server_status", "distill_rules/_action/send_goal" */
+  /* himmd's "server_status", "distill_rules/_action/send_goal", or a full ROS 2 name
+   * ("/himm_recorder/begin_episode") */
+  const char* name;
   const dds_topic_descriptor_t* request_type;
   const dds_topic_descriptor_t* reply_type;
   char request_type_name[128];
@@ -75,7 +77,8 @@ Site CreateSite(const Connection* c);
  * renamed descriptors of the `n` services. */
 void DeleteSite(Site site, Service* services, int n);
 
-/* The service's topics (rq/himm/<name>Request, rr/himm/<name>Reply), writer and reader with
+/* The service's topics (rq/himm/<name>Request, rr/himm/<name>Reply; rq<name>Request and
+ * rr<name>Reply for a full name), writer and reader with
  * ROS 2's service QoS, `user_data` on both when given, and a waitset on the reader. */
 void CreateService(dds_entity_t participant, dds_entity_t publisher, dds_entity_t subscriber,
                    const char* user_data, Service* s);
