@@ -5,17 +5,22 @@
 
 #include <gtest/gtest.h>
 
+#include <signal.h>
+
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <future>
 #include <iostream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 #include <thread>
 
 #include "../unit/test_util.h"
+#include "bag_fixtures.h"
 #include "harness.h"
 #include "himm/sim/fleet.h"
 #include "small_fleet.h"
@@ -175,6 +180,28 @@ class TestbedTest : public ::testing::Test {
     EXPECT_EQ(e["ended"], true) << show.out;
   }
 
+  // A keystore of the fleet (one robot) at `keystore` and himmd on the server host under
+  // its identity; nullptr when the keystore could not be made.
+  std::unique_ptr<Himmd> StartSecuredHimmd(const Testbed& tb, const std::string& keystore) {
+    const Status made =
+        sim::MakeFleetKeystore(std::string(HIMM_KEYSTORE_TOOL), keystore, dds_.partition, 1);
+    EXPECT_TRUE(made.ok()) << made.ToString();
+    if (!made.ok()) return nullptr;
+    wire::DdsOptions server_dds = dds_;
+    server_dds.security = {true, keystore, sim::kServerEnclave, "Enforce"};
+    auto server = std::make_unique<Himmd>(tmp_.file("himm.db"), server_dds);
+    server->set_wrapper(tb.On("server"));
+    server->Start();
+    return server;
+  }
+
+  // The robot was authenticated and nothing it asked was denied; himmd stops cleanly.
+  static void ExpectAuthenticatedAndStop(Himmd& server) {
+    EXPECT_NE(server.Log().find("event=authenticated"), std::string::npos) << server.Log();
+    EXPECT_EQ(server.Log().find("event=denied"), std::string::npos) << server.Log();
+    EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+  }
+
   TempDir tmp_;
   wire::DdsOptions dds_;
   std::string out_;  // the steady robot's lines (StartMidEpisode)
@@ -307,20 +334,69 @@ TEST_F(TestbedTest, ASecuredRobotIsServedAcrossHosts) {
   ASSERT_TRUE(tb.ok()) << tb.up().err;
   dds_.max_bytes_per_second = 1'000'000;
   const std::string keystore = tmp_.file("keystore");
-  ASSERT_TRUE(
-      sim::MakeFleetKeystore(std::string(HIMM_KEYSTORE_TOOL), keystore, dds_.partition, 1).ok());
-  wire::DdsOptions server_dds = dds_;
-  server_dds.security = {true, keystore, sim::kServerEnclave, "Enforce"};
-  Himmd server(tmp_.file("himm.db"), server_dds);
-  server.set_wrapper(tb.On("server"));
-  server.Start();
+  std::unique_ptr<Himmd> secured = StartSecuredHimmd(tb, keystore);
+  ASSERT_NE(secured, nullptr);
+  Himmd& server = *secured;
   dds_.security = {true, keystore, sim::RobotEnclave(sim::RobotId(0)), "Enforce"};
   MakeEpisode(tmp_.file("rec"), {"--steps", "4", "--width", "640", "--height", "480",
                                  "--episode-id", "ep-secure", "--robot", sim::RobotId(0)});
   EXPECT_EQ(RobotSession(tb, "robot1", tmp_.file("rec"), "ep-secure"), 4) << server.Log();
-  EXPECT_NE(server.Log().find("event=authenticated"), std::string::npos) << server.Log();
-  EXPECT_EQ(server.Log().find("event=denied"), std::string::npos) << server.Log();
-  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+  ExpectAuthenticatedAndStop(server);
+}
+
+// himm-recorder on a robot host: the robot's camera driver (himm-bag-play) on the robot's
+// own domain, inside the host, and the recorder streaming its keyframes across the link to
+// a himmd under DDS Security, with the robot's identity from the fleet's keystore.
+TEST_F(TestbedTest, TheRecorderFeedsASecuredHimmdFromARobotHost) {
+  Testbed tb({"--robots", "1"});
+  ASSERT_TRUE(tb.ok()) << tb.up().err;
+  const std::string keystore = tmp_.file("keystore");
+  std::unique_ptr<Himmd> secured = StartSecuredHimmd(tb, keystore);
+  ASSERT_NE(secured, nullptr);
+  Himmd& server = *secured;
+
+  const std::string bag = tmp_.file("rec.mcap");
+  const Recording rec = MovingCamera("/camera/color/image_raw/compressed");
+  WriteMcap(bag, rec.topics, rec.records, {});
+  // The robot's topics stay on its host: their own domain, on its loopback.
+  const int ros_domain = (dds_.domain + 1) % 233;
+  const std::string robot = sim::RobotId(0);
+  const std::string config = tmp_.file("recorder.yaml");
+  std::ofstream(config) << "robot_id: " << robot << "\nenvironment_id: lab\n"
+                        << "topics:\n  colour: /camera/color/image_raw/compressed\n"
+                        << "ros:\n  domain: " << ros_domain
+                        << "\n  interfaces: [127.0.0.1]\n  initial_peers: [127.0.0.1]\n"
+                        << "himm:\n  domain: " << dds_.domain << "\n  partition: " << dds_.partition
+                        << "\n  security:\n    enable: true\n    keystore: " << keystore
+                        << "\n    enclave: " << sim::RobotEnclave(robot)
+                        << "\n    strategy: Enforce\n";
+  ChildProcess recorder;
+  auto [program, args] = Wrapped(tb.On("robot1"), HIMM_RECORDER_BIN,
+                                 {"--config", config, "--json", "--episode-id", "ep-recorded"});
+  ASSERT_TRUE(recorder.Start(program, args, tmp_.file("recorder.out"), tmp_.file("recorder.err")));
+  auto [play, play_args] = Wrapped(tb.On("robot1"), BAG_PLAY_BIN,
+                                   {bag, "--domain", std::to_string(ros_domain), "--interface",
+                                    "127.0.0.1", "--peer", "127.0.0.1"});
+  const ProcessResult played = himm::Run(play, play_args, 120000);
+  ASSERT_EQ(played.exit_code, 0) << played.err << ReadTextFile(tmp_.file("recorder.err"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the held frames' wait
+  EXPECT_EQ(recorder.Stop(SIGINT), 0) << ReadTextFile(tmp_.file("recorder.err")) << server.Log();
+  const std::string out = ReadTextFile(tmp_.file("recorder.out"));
+  ASSERT_TRUE(nlohmann::json::accept(out)) << out << ReadTextFile(tmp_.file("recorder.err"));
+  const nlohmann::json summary = nlohmann::json::parse(out);
+  EXPECT_EQ(summary["received"]["colour"], 20) << summary.dump(2);
+  EXPECT_GE(summary["stored"].get<int>(), 4) << summary.dump(2);
+  EXPECT_EQ(summary["unsent"], 0) << summary.dump(2);
+
+  dds_.security = {true, keystore, sim::RobotEnclave(robot), "Enforce"};
+  const ProcessResult show = Himmctl(
+      dds_, {"--timeout", "20000", "--json", "episodes", "show", "ep-recorded"}, tb.On("robot1"));
+  ASSERT_EQ(show.exit_code, 0) << show.out << show.err << server.Log();
+  const nlohmann::json e = nlohmann::json::parse(show.out);
+  EXPECT_EQ(e["observation_count"], summary["stored"]) << show.out;
+  EXPECT_EQ(e["robot_id"], robot) << show.out;
+  EXPECT_EQ(e["ended"], true) << show.out;
+  ExpectAuthenticatedAndStop(server);
 }
 
 // Outage: himmd killed (-9) while the robot is mid-episode and started again 3 s later on
