@@ -54,7 +54,7 @@ target_include_directories(himm_wire_options PUBLIC
 # himm_wire: the protocol edge shared by server and clients: conversions between wire and
 # domain types, participant set-up, QoS, the client-id filter.
 add_library(himm_wire STATIC src/codecs.cc src/action_codecs.cc src/convert.cc src/dds.cc
-  src/cdr_check.cc src/raw_type.cc src/rmw_samples.cc src/ros_definition.cc "${cdr_schema_cc}")
+  src/cdr_check.cc src/raw_type.cc src/rmw_samples.cc src/ros_definition.cc src/ros_views.cc "${cdr_schema_cc}")
 target_include_directories(himm_wire PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(himm_wire PUBLIC himm_wire_options himm_idl himm_common fastrtps

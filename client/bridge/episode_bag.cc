@@ -13,6 +13,7 @@
 #include "himm/bridge/ros_messages.h"
 #include "himm/common/image_codec.h"
 #include "himm/wire/ros_definition.h"
+#include "himm/wire/ros_views.h"
 #include "ros2/nav_msgsPubSubTypes.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
 #include "ros2/visualization_msgsPubSubTypes.h"
@@ -20,27 +21,6 @@
 namespace himm::bridge {
 
 namespace {
-
-geometry_msgs::msg::Pose PoseMsg(const Pose& p) {
-  geometry_msgs::msg::Pose m;
-  m.position().x(p.position.x());
-  m.position().y(p.position.y());
-  m.position().z(p.position.z());
-  m.orientation().w(p.orientation.w());
-  m.orientation().x(p.orientation.x());
-  m.orientation().y(p.orientation.y());
-  m.orientation().z(p.orientation.z());
-  return m;
-}
-
-std_msgs::msg::ColorRGBA Colour(float r, float g, float b, float a) {
-  std_msgs::msg::ColorRGBA c;
-  c.r(r);
-  c.g(g);
-  c.b(b);
-  c.a(a);
-  return c;
-}
 
 class McapEpisodeBag final : public EpisodeBagWriter {
  public:
@@ -106,7 +86,7 @@ class McapEpisodeBag final : public EpisodeBagWriter {
     HIMM_RETURN_IF_ERROR(Put(t.depth, ns, SerializeRos<sensor_msgs::msg::ImagePubSubType>(depth)));
     geometry_msgs::msg::PoseStamped stamped;
     stamped.header(RosHeaderAt(ns, t.map_frame));
-    stamped.pose(PoseMsg(o.pose));
+    stamped.pose(wire::RosPose(o.pose));
     path_.poses().push_back(stamped);
     last_ns_ = std::max(last_ns_, ns);
     return Status::Ok();
@@ -230,56 +210,13 @@ class McapEpisodeBag final : public EpisodeBagWriter {
 
 std::vector<uint8_t> OccupancyGridCdr(const MapView& map, const std::string& frame,
                                       int64_t stamp_ns) {
-  nav_msgs::msg::OccupancyGrid grid;
-  grid.header(RosHeaderAt(stamp_ns, frame));
-  grid.info().map_load_time(grid.header().stamp());
-  grid.info().resolution(static_cast<float>(map.cell_size));
-  grid.info().width(map.width);
-  grid.info().height(map.height);
-  grid.info().origin().position().x(map.origin.x());
-  grid.info().origin().position().y(map.origin.y());
-  grid.info().origin().orientation().w(1);
-  std::vector<int8_t> data(map.cells.size());
-  std::transform(map.cells.begin(), map.cells.end(), data.begin(), [](uint8_t c) -> int8_t {
-    return c == 1 ? 0 : c == 2 ? 100 : -1;
-  });
-  grid.data(std::move(data));
+  auto grid = wire::ToOccupancyGrid(map, frame, stamp_ns);
   return SerializeRos<nav_msgs::msg::OccupancyGridPubSubType>(grid);
 }
 
 std::vector<uint8_t> MarkerArrayCdr(const std::vector<ObjectReport>& objects,
                                     const std::string& frame, int64_t stamp_ns) {
-  constexpr int32_t kCube = 1, kText = 9;
-  visualization_msgs::msg::MarkerArray array;
-  for (const ObjectReport& r : objects) {
-    const ObjectInstance& o = r.instance;
-    visualization_msgs::msg::Marker box;
-    box.header(RosHeaderAt(stamp_ns, frame));
-    box.ns("himm_objects");
-    box.id(static_cast<int32_t>(o.id));
-    box.type(kCube);
-    const Eigen::Vector3d size = (o.box.max - o.box.min).cwiseMax(0.05);
-    box.pose(PoseMsg({o.box.centre(), Eigen::Quaterniond::Identity()}));
-    box.scale().x(size.x());
-    box.scale().y(size.y());
-    box.scale().z(size.z());
-    box.color(r.state == ObjectState::kPresent  ? Colour(0.1f, 0.8f, 0.2f, 0.5f)
-              : r.state == ObjectState::kAbsent ? Colour(0.9f, 0.1f, 0.1f, 0.5f)
-                                                : Colour(0.6f, 0.6f, 0.6f, 0.5f));
-    visualization_msgs::msg::Marker label = box;
-    label.ns("himm_labels");
-    label.type(kText);
-    label.pose().position().z(o.box.max.z() + 0.15);
-    label.scale().x(0);
-    label.scale().y(0);
-    label.scale().z(0.15);
-    label.color(Colour(1, 1, 1, 1));
-    std::string text;
-    for (const std::string& a : o.attributes) text += a + " ";
-    label.text(text + o.label + " (" + std::string(ToString(r.state)) + ")");
-    array.markers().push_back(std::move(box));
-    array.markers().push_back(std::move(label));
-  }
+  auto array = wire::ToMarkerArray(objects, frame, stamp_ns);
   return SerializeRos<visualization_msgs::msg::MarkerArrayPubSubType>(array);
 }
 

@@ -466,14 +466,6 @@ std::vector<uint8_t> SerializeRos(eprosima::fastdds::dds::TopicDataType& type, v
   return {payload.data, payload.data + payload.length};
 }
 
-std_msgs::msg::Header RosHeaderAt(int64_t stamp_ns, const std::string& frame) {
-  std_msgs::msg::Header h;
-  h.stamp().sec(static_cast<int32_t>(stamp_ns / 1'000'000'000));
-  h.stamp().nanosec(static_cast<uint32_t>(stamp_ns % 1'000'000'000));
-  h.frame_id(frame);
-  return h;
-}
-
 std::vector<uint8_t> EncodeTfMessage(const std::vector<StampedTransform>& transforms) {
   tf2_msgs::msg::TFMessage msg;
   for (const StampedTransform& t : transforms) {

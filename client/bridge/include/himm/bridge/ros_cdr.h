@@ -10,13 +10,11 @@
 #include <vector>
 
 #include "himm/bridge/transform_buffer.h"
+#include "himm/wire/ros_views.h"
 
 namespace eprosima::fastdds::dds {
 class TopicDataType;
 }  // namespace eprosima::fastdds::dds
-namespace std_msgs::msg {
-class Header;
-}  // namespace std_msgs::msg
 
 namespace himm::bridge {
 
@@ -30,7 +28,7 @@ std::vector<uint8_t> SerializeRos(Msg& msg) {
 }
 
 // A std_msgs/Header at `stamp_ns` (nanoseconds since the epoch, not negative) in `frame`.
-std_msgs::msg::Header RosHeaderAt(int64_t stamp_ns, const std::string& frame);
+using wire::RosHeaderAt;
 
 // A tf2_msgs/TFMessage of `transforms`.
 std::vector<uint8_t> EncodeTfMessage(const std::vector<StampedTransform>& transforms);
