@@ -34,6 +34,10 @@ dds:
 #   keystore: /etc/himm/keystore
 #   enclave: /himm/server
 #   strategy: Enforce
+views:                        # environments' maps and objects on ROS 2 topics for RViz
+  environments: []            # published from the start; others once a reader asks
+  frame: map
+  period_ms: 1000
 workers:
   threads: 4
   queue_capacity: 256

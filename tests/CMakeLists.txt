@@ -124,6 +124,7 @@ add_executable(himm_integration_tests
   integration/harness.cc
   integration/readme_test.cc
   integration/recorder_test.cc
+  integration/ros_views_test.cc
   integration/rules_test.cc
   integration/himmctl_test.cc
   integration/mcap_export_test.cc

@@ -24,6 +24,7 @@
 #include "himm/wire/services.h"
 #include "himm_msgs/msg/EventsPubSubTypes.h"
 #include "ros2/diagnostic_msgsPubSubTypes.h"
+#include "ros_views.h"
 
 namespace himm::server {
 
@@ -36,6 +37,7 @@ using edge::ParticipantWatch;
 using edge::PublishedTopic;
 using edge::Requester;
 using edge::ServiceChannel;
+using edge::ViewTopics;
 
 namespace {
 
@@ -353,6 +355,7 @@ struct DdsServer::Impl {
   std::vector<std::unique_ptr<Endpoint>> endpoints;
   EventTopic events;
   DiagnosticsTopic diagnostics;
+  ViewTopics views;
   Status first_error;  // of the Serve calls
 
   wire::CdrLimits small_requests;
@@ -440,6 +443,7 @@ void DdsServer::Close() {
   impl_->service->SetEventSink(nullptr);  // the pool has drained: no change is in flight
   impl_->events.Close();
   impl_->diagnostics.Close();
+  impl_->views.Close();
   wire::DeleteParticipant(impl_->participant);
   impl_->participant = nullptr;
 }
@@ -492,8 +496,8 @@ Status CheckAlone(const wire::DdsOptions& options, const ParticipantWatch& watch
 Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& options,
                                                     const ValidationLimits& limits,
                                                     MemoryService& service, WorkerPool& pool,
-                                                    const std::string& database,
-                                                    const Clock& clock) {
+                                                    const std::string& database, const Clock& clock,
+                                                    const wire::ViewOptions& views) {
   auto impl = std::make_unique<Impl>();
   impl->small_requests.max_bytes = limits.max_request_bytes;
   impl->bulk_requests.max_bytes = limits.max_bulk_request_bytes;
@@ -510,6 +514,8 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   impl->feedback_qos = wire::ReplyWriterQos(options, 10);
   impl->status_qos = wire::TopicWriterQos(options, 1);
   impl->watch = std::make_unique<ParticipantWatch>(options.partition);
+  impl->watch->set_reader_hook(
+      [&views = impl->views](const std::string& topic) { views.ReaderDiscovered(topic); });
   edge.watch = impl->watch.get();
   edge.rmw_cyclone = &impl->watch->rmw_cyclone();
   edge.defer = [&pool](std::function<void()> job) { return pool.TrySubmit(std::move(job)); };
@@ -538,6 +544,8 @@ Result<std::unique_ptr<DdsServer>> DdsServer::Start(const wire::DdsOptions& opti
   HIMM_RETURN_IF_ERROR(s.ServeAll());
   HIMM_RETURN_IF_ERROR(
       s.diagnostics.Create(s.participant, s.edge.publisher, options, service, pool, clock));
+  HIMM_RETURN_IF_ERROR(
+      s.views.Create(s.participant, s.edge.publisher, options, views, service, clock));
   s.watch->set_serving();
   return server;
 }

@@ -9,6 +9,7 @@
 
 #include <fastdds/rtps/common/InstanceHandle.h>
 #include <fastdds/rtps/common/WriteParams.h>
+#include <fastdds/rtps/reader/ReaderDiscoveryInfo.h>
 #include <fastdds/rtps/writer/WriterDiscoveryInfo.h>
 #include <atomic>
 #include <deque>
@@ -97,6 +98,19 @@ class ParticipantWatch final : public dds::DomainParticipantListener {
     }
   }
 
+  // Hears the topic of every remote reader discovered from now on (on discovery's thread:
+  // it must not block). Set before the participant exists.
+  void set_reader_hook(std::function<void(const std::string& topic)> hook) {
+    reader_hook_ = std::move(hook);
+  }
+
+  void on_subscriber_discovery(dds::DomainParticipant* /*participant*/,
+                               rtps::ReaderDiscoveryInfo&& info) override {
+    if (info.status == rtps::ReaderDiscoveryInfo::DISCOVERED_READER && reader_hook_) {
+      reader_hook_(info.info.topicName().to_string());
+    }
+  }
+
   // Who announced rmw_cyclonedds's layout: their requests carry its header.
   const wire::rosrpc::RmwCycloneWriters& rmw_cyclone() const { return rmw_cyclone_; }
 
@@ -119,6 +133,7 @@ class ParticipantWatch final : public dds::DomainParticipantListener {
   mutable Mutex mu_;
   std::map<rtps::GUID_t, Caller> callers_ HIMM_GUARDED_BY(mu_);
   wire::rosrpc::RmwCycloneWriters rmw_cyclone_;
+  std::function<void(const std::string&)> reader_hook_;
 };
 
 // Type-erased endpoint so the server can hold all of them in one list.
@@ -156,9 +171,9 @@ class ServiceChannel {
                  OnRequest on_request)
       : channel_(
             std::move(name), edge, limits,
-            [watch = edge.watch, on_request = std::move(on_request)](
-                std::shared_ptr<Sample> sample, const Status& decoded,
-                wire::rosrpc::Requester from) {
+            [watch = edge.watch, on_request = std::move(on_request)](std::shared_ptr<Sample> sample,
+                                                                     const Status& decoded,
+                                                                     wire::rosrpc::Requester from) {
               Caller caller = watch->CallerOf(from.request_writer);
               on_request(std::move(sample), decoded, Requester{std::move(from), std::move(caller)});
             }) {}

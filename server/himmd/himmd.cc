@@ -156,8 +156,8 @@ Status Himmd::Activate() {
   if (!core.ok()) return failed(core.status());
   core_ = std::move(*core);
   pool_ = std::make_unique<WorkerPool>(config_.workers.threads, config_.workers.queue_capacity);
-  auto dds =
-      DdsServer::Start(config_.dds, config_.limits, core_->service(), *pool_, config_.store.path);
+  auto dds = DdsServer::Start(config_.dds, config_.limits, core_->service(), *pool_,
+                              config_.store.path, SystemClock(), config_.views);
   if (!dds.ok()) return failed(dds.status());
   dds_ = std::move(*dds);
   WarnIfOpen(config_.dds);

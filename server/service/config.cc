@@ -29,6 +29,10 @@ void VisitFields(C& c, Visitor& v) {
   wire::VisitDdsFields(c.dds, v);
   v.Section("security");
   wire::VisitSecurityFields(c.dds.security, v);
+  v.Section("views");
+  v.Field("environments", c.views.environments);
+  v.Field("frame", c.views.frame);
+  v.Field("period_ms", c.views.period_ms);
   v.Section("workers");
   v.Field("threads", c.workers.threads);
   v.Field("queue_capacity", c.workers.queue_capacity);
@@ -340,6 +344,10 @@ Status Check(const ServerConfig& c) {
     return Status::InvalidArgument("store.synchronous must be full or normal");
   }
   if (c.workers.threads == 0) return Status::InvalidArgument("workers.threads must be >= 1");
+  if (c.views.period_ms < 100 || c.views.period_ms > 600'000) {
+    return Status::InvalidArgument("views.period_ms must be 100 to 600000");
+  }
+  if (c.views.frame.empty()) return Status::InvalidArgument("views.frame must not be empty");
   if (c.workers.queue_capacity == 0) {
     return Status::InvalidArgument("workers.queue_capacity must be >= 1");
   }

@@ -103,6 +103,15 @@ struct DdsOptions {
   static std::vector<std::string> DiscoveryServersFromEnvironment();
 };
 
+// himmd's live views for ROS 2 tools (docs/ros2.md, "The fleet's memory in RViz"): an
+// environment's map and object instances on /himm/views/<env>/{map,objects}, published once
+// a reader of them appears, and from the start for `environments`.
+struct ViewOptions {
+  std::vector<std::string> environments;  // environment ids published from the start
+  std::string frame = "map";              // the views' frame_id (REP 105's map frame)
+  int period_ms = 1000;                   // how often a view is looked at for changes
+};
+
 // Robot identities (docs/security.md, "Ownership"). Under DDS Security a robot's signed
 // permissions confine its endpoints to its own partition, "<partition>/robots/<robot id>"
 // ("robots/<robot id>" when dds.partition is empty); himmd serves that partition of every

@@ -25,12 +25,14 @@ class DdsServer {
   // queue against its deadline_ms (a request past it is answered DEADLINE_EXCEEDED unrun).
   // The participant announces this himmd (its host, pid and `database`); another himmd that
   // serves the same domain and partition and started earlier makes Start fail
-  // FAILED_PRECONDITION naming it, unless options.allow_other_servers.
+  // FAILED_PRECONDITION naming it, unless options.allow_other_servers. `views`: the
+  // environments' live views for ROS 2 tools (docs/ros2.md, "The fleet's memory in RViz").
   static Result<std::unique_ptr<DdsServer>> Start(const wire::DdsOptions& options,
                                                   const ValidationLimits& limits,
                                                   MemoryService& service, WorkerPool& pool,
                                                   const std::string& database = "",
-                                                  const Clock& clock = SystemClock());
+                                                  const Clock& clock = SystemClock(),
+                                                  const wire::ViewOptions& views = {});
   ~DdsServer();
 
   // From now on new requests are answered UNAVAILABLE ("shutting down"); in-flight ones

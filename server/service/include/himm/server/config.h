@@ -51,6 +51,7 @@ struct ServerConfig {
   ReasonerRoutes reasoner;
   ChatEndpoint chat;
   wire::DdsOptions dds;
+  wire::ViewOptions views;
   WorkerOptions workers;
   ValidationLimits limits;
   LogOptions log;
