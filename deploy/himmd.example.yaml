@@ -34,6 +34,10 @@ dds:
 #   keystore: /etc/himm/keystore
 #   enclave: /himm/server
 #   strategy: Enforce
+regions:                      # regions for observations that came without (docs/ros2.md)
+  propose: none               # or remote: ask the reasoner's chat endpoint for them
+  queue: 64
+  max_regions: 16
 views:                        # environments' maps and objects on ROS 2 topics for RViz
   environments: []            # published from the start; others once a reader asks
   frame: map

@@ -85,7 +85,8 @@ file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/prompts_data.cc CONTENT "${HIM
 
 add_library(himm_reasoning STATIC
   reasoning/builtin_reasoner.cc reasoning/chat_client.cc
-  reasoning/prompts.cc ${CMAKE_CURRENT_BINARY_DIR}/prompts_data.cc reasoning/remote_reasoner.cc)
+  reasoning/prompts.cc ${CMAKE_CURRENT_BINARY_DIR}/prompts_data.cc reasoning/region_proposer.cc
+  reasoning/remote_reasoner.cc)
 himm_subsystem(himm_reasoning reasoning)
 target_link_libraries(himm_reasoning PUBLIC himm_rules himm_common nlohmann_json::nlohmann_json
   PRIVATE himm_http spdlog::spdlog)

@@ -95,7 +95,7 @@ himm_unit_test_binary(embedders
   LIBS himm_embedders himm_synthetic_room opencv_imgcodecs)
 himm_unit_test_binary(reasoning
   SOURCES unit/decomposition_test.cc unit/deviation_test.cc unit/reasoner_test.cc
-          unit/rule_extraction_test.cc
+          unit/region_proposer_test.cc unit/rule_extraction_test.cc
   LIBS himm_reasoning himm_synthetic_room)
 himm_unit_test_binary(episodic
   SOURCES unit/mapper_test.cc unit/object_tracker_test.cc
@@ -124,6 +124,7 @@ add_executable(himm_integration_tests
   integration/harness.cc
   integration/readme_test.cc
   integration/recorder_test.cc
+  integration/region_proposal_test.cc
   integration/ros_views_test.cc
   integration/rules_test.cc
   integration/himmctl_test.cc

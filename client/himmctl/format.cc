@@ -64,7 +64,8 @@ json ObservationJson(int64_t id, const Observation& o) {
                {"score", r.score},
                {"box", {r.box.x, r.box.y, r.box.width, r.box.height}},
                {"mask_bytes", r.mask_png.size()},
-               {"embedding", EmbeddingJson(r.embedding)}};
+               {"embedding", EmbeddingJson(r.embedding)},
+               {"source", r.source.empty() ? "robot" : r.source}};
     rj["box_3d"] = r.box_3d ? ToJson(*r.box_3d) : json(nullptr);
     regions.push_back(std::move(rj));
   }

@@ -142,6 +142,11 @@ Status CheckRegion(const Region& r, const std::string& field, const Intrinsics& 
                    const ValidationLimits& limits, const SpaceDimension& dimension_of,
                    cv::Mat& mask) {
   HIMM_RETURN_IF_ERROR(ValidateText(r.label, field + ".label", limits));
+  if (!r.source.empty()) {
+    return Status::InvalidArgument(field + ".source is '" + r.source +
+                                   "'; it is himmd's to set, on regions it proposed: a robot's "
+                                   "regions leave it empty");
+  }
   HIMM_RETURN_IF_ERROR(CheckFinite(r.score, field + ".score"));
   const Box2D& b = r.box;
   for (auto [v, name] :

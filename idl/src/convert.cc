@@ -147,6 +147,7 @@ void ToWire(const Observation& in, msg::Observation* out) {
     w.mask_png(r.mask_png);
     Box3DToWire(r.box_3d, &w.box_3d());
     EmbeddingToWire(r.embedding, &w.embedding());
+    w.source(r.source);
   }
   out->cognitive_state(std::string(ToString(in.cognitive_state)));
   out->decision_log(in.decision_log);
@@ -172,6 +173,7 @@ Result<Observation> FromWire(const msg::Observation& in) {
     r.mask_png = w.mask_png();
     r.box_3d = Box3DFromWire(w.box_3d());
     r.embedding = EmbeddingFromWire(w.embedding());
+    r.source = w.source();
     o.regions.push_back(std::move(r));
   }
   HIMM_ASSIGN_OR_RETURN(o.cognitive_state, ParseCognitiveState(in.cognitive_state()));

@@ -123,6 +123,10 @@ void VisitFields(C& c, Visitor& v) {
   v.Field("max_attempts", c.chat.max_attempts);
   v.Field("max_concurrency", c.chat.max_concurrency);
   v.Field("prompt_dir", c.chat.prompt_dir);
+  v.Section("regions");
+  v.Field("propose", c.regions.propose);
+  v.Field("queue", c.regions.queue);
+  v.Field("max_regions", c.regions.max_regions);
   v.Section("log");
   v.Field("level", c.log.level);
   v.Field("format", c.log.format);
@@ -348,6 +352,16 @@ Status Check(const ServerConfig& c) {
     return Status::InvalidArgument("views.period_ms must be 100 to 600000");
   }
   if (c.views.frame.empty()) return Status::InvalidArgument("views.frame must not be empty");
+  if (c.regions.propose != "none" && c.regions.propose != "remote") {
+    return Status::InvalidArgument("regions.propose must be none or remote, not '" +
+                                   c.regions.propose + "'");
+  }
+  if (c.regions.queue < 1 || c.regions.queue > 100'000) {
+    return Status::InvalidArgument("regions.queue must be 1 to 100000");
+  }
+  if (c.regions.max_regions < 1 || c.regions.max_regions > 64) {
+    return Status::InvalidArgument("regions.max_regions must be 1 to 64");
+  }
   if (c.workers.queue_capacity == 0) {
     return Status::InvalidArgument("workers.queue_capacity must be >= 1");
   }

@@ -26,7 +26,11 @@ Result<std::unique_ptr<Core>> Core::Start(ServerConfig config) {
     }
   }
   core->reasoner_ = MakeRoutedReasoner(MakeBuiltinReasoner(c.episodic), std::move(remote), routes);
+  if (c.regions.propose == "remote") {
+    HIMM_ASSIGN_OR_RETURN(core->proposer_, RegionProposer::Make(c.chat, c.regions, c.limits));
+  }
   ServiceParts parts;
+  parts.proposer = core->proposer_.get();
   parts.reasoner = core->reasoner_.get();
   parts.mapper = core->mapper_.get();
   parts.index = core->index_.get();
@@ -40,6 +44,7 @@ Core::~Core() { (void)Stop(); }
 Status Core::Stop() {
   if (stopped_) return Status::Ok();
   stopped_ = true;
+  if (proposer_) proposer_->Stop();  // its sink writes to the store
   if (mapper_) mapper_->Stop();
   if (index_) index_->Stop();
   return store_ ? store_->Close() : Status::Ok();

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <set>
 
+#include "himm/common/image_codec.h"
 #include "himm/common/occupancy_grid.h"
 #include "himm/server/embedders.h"
 #include "himm/server/worker_pool.h"
@@ -20,6 +21,7 @@ MemoryService::MemoryService(Store& store, ValidationLimits limits, ServiceParts
       mapper_(parts.mapper),
       index_(parts.index),
       embedders_(parts.embedders),
+      proposer_(parts.proposer),
       semantic_(semantic),
       limits_(limits),
       render_(limits_.max_render_pixels, limits_.max_concurrent_renders),
@@ -31,7 +33,13 @@ MemoryService::MemoryService(Store& store, ValidationLimits limits, ServiceParts
                        semantic_),
       access_(store.episodes()),
       clock_(clock),
-      started_ns_(clock.MonotonicNs()) {}
+      started_ns_(clock.MonotonicNs()) {
+  if (proposer_ != nullptr) {
+    proposer_->SetSink([this](const ProposalJob& job, std::vector<Region> regions) {
+      return StoreProposedRegions(job, std::move(regions));
+    });
+  }
+}
 
 Result<BeginResult> MemoryService::BeginEpisode(const Episode& episode) {
   HIMM_RETURN_IF_ERROR(ValidateNewEpisode(episode, limits_));
@@ -91,13 +99,39 @@ void MemoryService::Enrich(Observation& o, const DecodedImages& images) const {
     }
   }
   EmbedRegionLabels(o);
+  ComputeRegionBoxes(o, images.depth, images.masks);
+}
+
+void MemoryService::ComputeRegionBoxes(Observation& o, const cv::Mat& depth,
+                                       const std::vector<cv::Mat>& masks) const {
+  if (!semantic_.compute_region_boxes || depth.empty()) return;
   for (size_t i = 0; i < o.regions.size(); ++i) {
     Region& r = o.regions[i];
-    if (semantic_.compute_region_boxes && !r.box_3d && !images.depth.empty()) {
-      const cv::Mat mask = i < images.masks.size() ? images.masks[i] : cv::Mat();
-      r.box_3d = RegionBox3D(images.depth, o.intrinsics, o.pose, r.box, mask);
-    }
+    if (r.box_3d) continue;
+    const cv::Mat mask = i < masks.size() ? masks[i] : cv::Mat();
+    r.box_3d = RegionBox3D(depth, o.intrinsics, o.pose, r.box, mask);
   }
+}
+
+Status MemoryService::StoreProposedRegions(const ProposalJob& job, std::vector<Region> regions) {
+  HIMM_ASSIGN_OR_RETURN(std::vector<StoredObservation> stored,
+                        store_.episodes().GetObservations({job.observation_id}, true));
+  if (stored.empty()) {
+    return Status::NotFound("observation " + std::to_string(job.observation_id) +
+                            " is no longer stored");
+  }
+  Observation& o = stored.front().observation;
+  o.regions = std::move(regions);
+  EmbedRegionLabels(o);
+  if (!o.depth.data.empty()) {
+    HIMM_ASSIGN_OR_RETURN(
+        cv::Mat depth, DecodeDepth(o.depth, static_cast<int>(o.intrinsics.width),
+                                   static_cast<int>(o.intrinsics.height), limits_.max_image_side));
+    ComputeRegionBoxes(o, depth, {});
+  }
+  HIMM_RETURN_IF_ERROR(store_.episodes().AddRegions(job.observation_id, o.regions));
+  if (index_ != nullptr) index_->Notify();
+  return Status::Ok();
 }
 
 void MemoryService::EmbedRegionLabels(Observation& o) const {
@@ -140,6 +174,9 @@ Result<IngestResult> MemoryService::IngestObservation(const Observation& sent) {
   Observation obs = sent;
   Enrich(obs, images);
   HIMM_ASSIGN_OR_RETURN(IngestResult r, store_.episodes().PutObservation(obs));
+  if (!r.duplicate && proposer_ != nullptr && obs.regions.empty() && !obs.rgb.data.empty()) {
+    proposer_->Offer({r.observation_id, obs.episode_id, obs.step, obs.intrinsics, obs.rgb});
+  }
   if (!r.duplicate) {
     if (mapper_ != nullptr) {
       mapper_->OfferDepth(obs.episode_id, r.observation_id, images.depth);
@@ -434,6 +471,20 @@ std::vector<ComponentHealth> MemoryService::Diagnose(
     mapper.Add("depth decoded", ms.depth_decoded);
   }
   out.push_back(std::move(mapper));
+  ComponentHealth regions{.name = "region proposals"};
+  if (proposer_ == nullptr) {
+    regions.message = "off: observations without regions stay without (regions.propose)";
+  } else {
+    const RegionProposer::Counts c = proposer_->counts();
+    regions.Add("source", proposer_->source());
+    regions.Add("observations given regions", c.proposed);
+    regions.Add("regions", c.regions);
+    regions.Add("answered with none", c.empty);
+    regions.Add("failed", c.failed);
+    regions.Add("skipped, queue full", c.skipped);
+    if (c.failed > 0) regions.Raise(HealthLevel::kWarn, "some proposals failed (see the log)");
+  }
+  out.push_back(std::move(regions));
   ComponentHealth index{.name = "index"};
   if (index_ == nullptr) {
     index.message = "no index: searches scan the store";
@@ -482,6 +533,11 @@ Result<ServerInfo> MemoryService::ServerStatus(bool check_integrity) {
   r.queues.push_back({"map_updates", maps, 0});
   const auto vectors = index_ != nullptr ? static_cast<uint32_t>(index_->Pending()) : 0u;
   r.queues.push_back({"index_pending", vectors, 0});
+  if (proposer_ != nullptr) {
+    const RegionProposer::Counts c = proposer_->counts();
+    r.queues.push_back(
+        {"region_proposals", static_cast<uint32_t>(c.queued), static_cast<uint32_t>(c.capacity)});
+  }
   if (check_integrity) {
     HIMM_ASSIGN_OR_RETURN(r.integrity, store_.IntegrityCheck());
   }

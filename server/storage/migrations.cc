@@ -207,6 +207,11 @@ UPDATE maps SET step_ordered = 0, last_step = COALESCE((SELECT MAX(o.step) FROM 
       // store of version 8 holds otherwise (a rule imported with the bytes ff fe, which no
       // read could parse) is mended, each bad part replaced by U+FFFD and logged.
       {9, "text: every stored text UTF-8", "", RepairStoredText},
+      // Regions himmd proposes for observations that came without any (a vision-language
+      // model's, docs/ros2.md) are stored beside the robot's, marked by their source.
+      {10, "regions: who found each", R"sql(
+ALTER TABLE regions ADD COLUMN source TEXT NOT NULL DEFAULT '';
+)sql"},
   };
   return kMigrations;
 }

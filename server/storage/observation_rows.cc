@@ -12,7 +12,7 @@ Status InsertRegion(Connection& c, int64_t obs_id, int64_t idx, const Region& r)
       Statement * st,
       c.Prepare("INSERT INTO regions (observation_id, idx, label, score, bx, by, bw, bh, mask, "
                 "has_box_3d, min_x, min_y, min_z, max_x, max_y, max_z, embedding_space, "
-                "embedding) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)"));
+                "embedding, source) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)"));
   st->Bind(1, obs_id)
       .Bind(2, idx)
       .Bind(3, r.label)
@@ -39,6 +39,7 @@ Status InsertRegion(Connection& c, int64_t obs_id, int64_t idx, const Region& r)
   } else {
     st->Bind(17, r.embedding.space).BindBlob(18, emb.data(), emb.size());
   }
+  st->Bind(19, r.source);
   return st->Run();
 }
 
@@ -46,7 +47,7 @@ Result<std::vector<Region>> ReadRegions(Connection& c, int64_t obs_id, bool incl
   HIMM_ASSIGN_OR_RETURN(
       Statement * st,
       c.Prepare("SELECT label, score, bx, by, bw, bh, CASE WHEN ?2 THEN mask END, has_box_3d, "
-                "min_x, min_y, min_z, max_x, max_y, max_z, embedding_space, embedding "
+                "min_x, min_y, min_z, max_x, max_y, max_z, embedding_space, embedding, source "
                 "FROM regions WHERE observation_id = ?1 ORDER BY idx"));
   st->Bind(1, obs_id).Bind(2, int64_t{include_images});
   std::vector<Region> out;
@@ -66,6 +67,7 @@ Result<std::vector<Region>> ReadRegions(Connection& c, int64_t obs_id, bool incl
       r.embedding.space = st->Text(14);
       r.embedding.values = BlobFloats(st->Blob(15));
     }
+    r.source = st->Text(16);
     out.push_back(std::move(r));
   }
   st->Reset();
@@ -73,6 +75,14 @@ Result<std::vector<Region>> ReadRegions(Connection& c, int64_t obs_id, bool incl
 }
 
 }  // namespace
+
+Status InsertRegions(Connection& c, int64_t obs_id, int64_t first_idx,
+                     const std::vector<Region>& regions) {
+  for (size_t i = 0; i < regions.size(); ++i) {
+    HIMM_RETURN_IF_ERROR(InsertRegion(c, obs_id, first_idx + static_cast<int64_t>(i), regions[i]));
+  }
+  return Status::Ok();
+}
 
 // Columns read by ReadObservationRow; ?3 says whether image payloads come along.
 const char* const kObservationSelect =
@@ -186,9 +196,7 @@ Result<int64_t> InsertObservation(Connection& c, int64_t episode_row, const Obse
                              .BindBlob(3, blob.data(), blob.size())
                              .Run());
   }
-  for (size_t i = 0; i < o.regions.size(); ++i) {
-    HIMM_RETURN_IF_ERROR(InsertRegion(c, obs_id, static_cast<int64_t>(i), o.regions[i]));
-  }
+  HIMM_RETURN_IF_ERROR(InsertRegions(c, obs_id, 0, o.regions));
   return obs_id;
 }
 

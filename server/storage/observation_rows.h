@@ -20,6 +20,10 @@ extern const char* const kObservationSelect;
 Result<int64_t> InsertObservation(Connection& c, int64_t episode_row, const Observation& o,
                                   int64_t digest, const std::vector<uint8_t>& log_blob);
 
+// Inserts `regions` of observation `obs_id` at indices first_idx, first_idx + 1, ...
+Status InsertRegions(Connection& c, int64_t obs_id, int64_t first_idx,
+                     const std::vector<Region>& regions);
+
 // Reads the current row of a kObservationSelect statement, with its regions, and resets it.
 Result<StoredObservation> ReadObservationRow(Connection& c, Statement& row, bool include_images);
 

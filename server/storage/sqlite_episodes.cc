@@ -193,6 +193,24 @@ Result<IngestResult> SqliteEpisodes::PutObservation(const Observation& o) {
   return result;
 }
 
+Status SqliteEpisodes::AddRegions(int64_t observation_id, const std::vector<Region>& regions) {
+  return db_.Write([&](Connection& c) -> Status {
+    HIMM_ASSIGN_OR_RETURN(Statement * q, c.Prepare("SELECT (SELECT COUNT(*) FROM observations "
+                                                   "WHERE id = ?1), (SELECT COALESCE(MAX(idx), "
+                                                   "-1) FROM regions WHERE observation_id = ?1)"));
+    q->Bind(1, observation_id);
+    HIMM_ASSIGN_OR_RETURN(bool row, q->Step());
+    const bool exists = row && q->Int(0) > 0;
+    const int64_t last = row ? q->Int(1) : -1;
+    q->Reset();
+    if (!exists) {
+      return Status::NotFound("observation " + std::to_string(observation_id) +
+                              " is no longer stored");
+    }
+    return InsertRegions(c, observation_id, last + 1, regions);
+  });
+}
+
 Result<uint32_t> SqliteEpisodes::DeleteEpisode(const std::string& id) {
   uint32_t deleted = 0;
   auto apply = [&](Connection& c) -> Status {

@@ -16,6 +16,7 @@ class SqliteEpisodes final : public EpisodeStore {
   Result<bool> EndEpisode(const std::string& episode_id, int64_t end_ns,
                           const Outcome& outcome) override;
   Result<IngestResult> PutObservation(const Observation& obs) override;
+  Status AddRegions(int64_t observation_id, const std::vector<Region>& regions) override;
   Result<uint32_t> DeleteEpisode(const std::string& episode_id) override;
   Result<Episode> GetEpisode(const std::string& episode_id) const override;
   Result<EpisodePage> ListEpisodes(const EpisodeFilter& filter) const override;

@@ -62,14 +62,14 @@ TEST(DiagnosticsTest, HimmdReportsEachPartOnceASecondAndTheFiguresFollowTheStore
   gethostname(host, sizeof host - 1);
   auto parts = Parts(arrays[1]);
   for (const char* name :
-       {"himmd: store", "himmd: queues", "himmd: mapper", "himmd: index", "himmd: reasoner",
-        "himmd: embedder himm-text-v1", "himmd: embedder himm-image-v1"}) {
+       {"himmd: store", "himmd: queues", "himmd: mapper", "himmd: region proposals", "himmd: index",
+        "himmd: reasoner", "himmd: embedder himm-text-v1", "himmd: embedder himm-image-v1"}) {
     ASSERT_TRUE(parts.contains(name)) << name;
     EXPECT_EQ(parts[name].level, 0) << name << ": " << parts[name].message;
     EXPECT_EQ(parts[name].hardware_id, host);
   }
   EXPECT_EQ(parts["himmd: store"].values["episodes"], "0");
-  EXPECT_EQ(parts["himmd: store"].values["schema version"], "9");
+  EXPECT_EQ(parts["himmd: store"].values["schema version"], "10");
   EXPECT_EQ(parts["himmd: embedder himm-text-v1"].values["provider"], "builtin");
   EXPECT_EQ(parts["himmd: reasoner"].values["backend"], "builtin");
   EXPECT_TRUE(parts["himmd: queues"].values.contains("requests"));

@@ -172,7 +172,7 @@ TEST_F(HimmctlTest, StatusAndDeleteAndRestart) {
   EXPECT_EQ(s["episodes"], 1);
   EXPECT_EQ(s["observations"], 6);
   EXPECT_EQ(s["integrity"], "ok");
-  EXPECT_EQ(s["schema_version"], 9);
+  EXPECT_EQ(s["schema_version"], 10);
   std::set<std::string> queues;
   for (const auto& q : s["queues"]) queues.insert(q["name"].get<std::string>());
   EXPECT_EQ(queues,

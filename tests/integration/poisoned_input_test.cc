@@ -147,7 +147,7 @@ TEST_F(PoisonedInputTest, TextStoredBeforeTheCheckIsMendedAtStartAndACorruptRule
       "UPDATE episodes SET instruction = CAST(X'57686174fffe' AS TEXT); "
       "UPDATE rules SET body = X'0a07fffe20736f6661120178' WHERE uid = '" +
       id_of["first"] + "'; UPDATE rules SET body = X'ff' WHERE uid = '" + id_of["second"] +
-      "'; PRAGMA user_version = 8;");
+      "'; ALTER TABLE regions DROP COLUMN source; PRAGMA user_version = 8;");  // as version 8
   EXPECT_NE(server_->Log().find("event=text_repaired column=episodes.instruction values=1"),
             std::string::npos);
   EXPECT_NE(server_->Log().find("event=text_unrepaired column=rules.body"), std::string::npos);

@@ -118,6 +118,9 @@ struct Region {
   std::vector<uint8_t> mask_png;  // optional 8-bit PNG mask of the image's size
   std::optional<Box3D> box_3d;
   Embedding embedding;  // optional
+  // Who found it: empty for the robot's own, "himmd:<model>" for a region himmd proposed
+  // with a vision-language model (docs/ros2.md, "Regions for robots without a detector").
+  std::string source;
 
   bool operator==(const Region&) const = default;
 };

@@ -14,6 +14,7 @@
 #include "himm/server/mapper.h"
 #include "himm/server/memory_service.h"
 #include "himm/server/reasoner.h"
+#include "himm/server/region_proposer.h"
 #include "himm/server/remote_reasoner.h"
 #include "himm/server/semantic_index.h"
 #include "himm/server/space_embedders.h"
@@ -50,6 +51,7 @@ struct ServerConfig {
   // "reasoner").
   ReasonerRoutes reasoner;
   ChatEndpoint chat;
+  RegionProposalOptions regions;
   wire::DdsOptions dds;
   wire::ViewOptions views;
   WorkerOptions workers;

@@ -42,6 +42,7 @@ class Core {
   std::unique_ptr<SpaceEmbedders> embedders_;
   std::unique_ptr<SemanticIndex> index_;
   std::unique_ptr<Reasoner> reasoner_;
+  std::unique_ptr<RegionProposer> proposer_;
   std::unique_ptr<MemoryService> service_;
   bool stopped_ = false;
 };

@@ -21,6 +21,7 @@
 #include "himm/server/episodic_memory.h"
 #include "himm/server/mapper.h"
 #include "himm/server/reasoner.h"
+#include "himm/server/region_proposer.h"
 #include "himm/server/semantic_index.h"
 #include "himm/server/semantic_options.h"
 #include "himm/server/semantic_service.h"
@@ -35,6 +36,7 @@ struct ServiceParts {
   SemanticIndex* index = nullptr;             // told about writes and deletions; serves searches
   Reasoner* reasoner = nullptr;               // decomposition, recall verification, pruning
   const SpaceEmbedders* embedders = nullptr;  // embeds images, region labels, query parts
+  RegionProposer* proposer = nullptr;         // regions for observations that came without
 };
 
 // Thread-safe: every operation may run on any worker thread.
@@ -135,6 +137,12 @@ class MemoryService {
   // Whether Enrich embeds the observation's image (it came without a global embedding).
   bool WillEmbedImage(const Observation& obs) const;
   void EmbedRegionLabels(Observation& obs) const;
+  // The 3D boxes of obs.regions from `depth` (metres; empty: none) and their masks.
+  void ComputeRegionBoxes(Observation& obs, const cv::Mat& depth,
+                          const std::vector<cv::Mat>& masks) const;
+  // A proposer's regions for a stored observation: embedded and boxed as a robot's are,
+  // then stored after the observation's own.
+  Status StoreProposedRegions(const ProposalJob& job, std::vector<Region> regions);
 
   // Tells the sink about a change, stamped now; ForEpisode adds the robot and environment
   // of e.episode_id, from `episode` or else the store.
@@ -146,6 +154,7 @@ class MemoryService {
   Mapper* const mapper_;
   SemanticIndex* const index_;
   const SpaceEmbedders* const embedders_;
+  RegionProposer* const proposer_;
   const SemanticOptions semantic_;
   const ValidationLimits limits_;
   RenderGate render_;  // before episodic_, which draws through it

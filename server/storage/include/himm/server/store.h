@@ -73,6 +73,10 @@ class EpisodeStore {
   // Stores a validated observation. Same (episode, step) and content: duplicate; other
   // content: ALREADY_EXISTS; unknown episode: NOT_FOUND; ended episode: FAILED_PRECONDITION.
   virtual Result<IngestResult> PutObservation(const Observation& obs) = 0;
+  // Adds regions to a stored observation after its own (himmd's proposals, their source
+  // set), in the next indices; the observation's content digest stays the robot's.
+  // NOT_FOUND when the observation is gone (its episode deleted meanwhile).
+  virtual Status AddRegions(int64_t observation_id, const std::vector<Region>& regions) = 0;
   // Deletes an episode with its observations, maps and vectors; returns how many
   // observations went. On a full disk the store gives up its reserve for it (StoreOptions).
   virtual Result<uint32_t> DeleteEpisode(const std::string& episode_id) = 0;
