@@ -26,6 +26,11 @@ recorder:
   queue: 64
   window: 8
   diagnostics_period_s: 1
+regions:                   # regions from a served vision-language model, for a robot
+  propose: none            # without a detector: remote asks base_url (docs/ros2.md)
+  base_url: http://127.0.0.1:8000/v1
+  model: Qwen/Qwen2.5-VL-7B-Instruct
+  wait_ms: 30000           # how long a keyframe waits for its regions
 ros:                       # the robot's own topics (its ROS_DOMAIN_ID by default)
   domain: 0
 himm:                      # how to reach himmd: the fields of himmd.yaml's dds section

@@ -5,7 +5,7 @@ add_library(himm_bridge STATIC bag.cc bag_import.cc camera_feed.cc depth_registr
   transform_buffer.cc)
 target_include_directories(himm_bridge PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_link_libraries(himm_bridge PUBLIC himm_common himm_wire_options
+target_link_libraries(himm_bridge PUBLIC himm_common himm_wire_options himm_reasoning
   PRIVATE himm_wire opencv_core SQLite::SQLite3 yaml-cpp PkgConfig::DEFLATE PkgConfig::LZ4
     PkgConfig::ZSTD)
 set_target_properties(himm_bridge PROPERTIES POSITION_INDEPENDENT_CODE ON)

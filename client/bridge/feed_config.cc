@@ -115,6 +115,20 @@ Status ReadRoot(MapReader& r, FeedConfig* c) {
     k.Field("diagnostics_period_s", s.diagnostics_period_s);
     return Status::Ok();
   }));
+  HIMM_RETURN_IF_ERROR(r.Section("regions", [&](MapReader& k) {
+    RobotRegions& g = c->regions;
+    k.Field("propose", g.proposal.propose);
+    k.Field("queue", g.proposal.queue);
+    k.Field("max_regions", g.proposal.max_regions);
+    k.Field("wait_ms", g.wait_ms);
+    k.Field("base_url", g.chat.base_url);
+    k.Field("model", g.chat.model);
+    k.Field("api_key_env", g.chat.api_key_env);
+    k.Field("timeout_ms", g.chat.timeout_ms);
+    k.Field("max_attempts", g.chat.max_attempts);
+    k.Field("max_concurrency", g.chat.max_concurrency);
+    return Status::Ok();
+  }));
   HIMM_RETURN_IF_ERROR(r.Section("ros", [&](MapReader& h) {
     wire::VisitDdsFields(c->ros, h);
     return Status::Ok();
@@ -140,6 +154,14 @@ Status Check(const FeedConfig& c) {
     return Status::InvalidArgument("recorder.services '" + r.services +
                                    "' is no ROS 2 name: /, then letters, digits and _ in "
                                    "parts split by single /, no / at the end");
+  }
+  const RobotRegions& g = c.regions;
+  if (g.proposal.propose != "none" && g.proposal.propose != "remote") {
+    return Status::InvalidArgument("regions.propose is '" + g.proposal.propose +
+                                   "'; it is none or remote");
+  }
+  if (g.wait_ms < 0 || g.wait_ms > 600'000) {
+    return Status::InvalidArgument("regions.wait_ms must be 0 to 600000");
   }
   if (r.begin == "service" && r.services.empty()) {
     return Status::InvalidArgument(

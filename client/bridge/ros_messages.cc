@@ -11,6 +11,7 @@
 #include "himm/bridge/ros_cdr.h"
 #include "himm/common/image_codec.h"
 #include "himm/wire/cdr_check.h"
+#include "himm/wire/ros_views.h"
 #include "ros2/nav_msgsPubSubTypes.h"
 #include "ros2/sensor_msgsPubSubTypes.h"
 #include "ros2/tf2_msgsPubSubTypes.h"
@@ -464,6 +465,10 @@ std::vector<uint8_t> SerializeRos(eprosima::fastdds::dds::TopicDataType& type, v
   eprosima::fastrtps::rtps::SerializedPayload_t payload(type.getSerializedSizeProvider(msg)());
   if (!type.serialize(msg, &payload)) return {};
   return {payload.data, payload.data + payload.length};
+}
+
+std_msgs::msg::Header RosHeaderAt(int64_t stamp_ns, const std::string& frame) {
+  return wire::RosHeaderAt(stamp_ns, frame);
 }
 
 std::vector<uint8_t> EncodeTfMessage(const std::vector<StampedTransform>& transforms) {

@@ -15,6 +15,7 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <future>
+#include <map>
 #include <optional>
 #include <thread>
 
@@ -85,6 +86,7 @@ class Recorder::Impl {
   }
 
   ~Impl() {
+    if (proposer_) proposer_->Stop();  // its sink queues for this
     for (auto& r : readers_) {
       if (r->reader != nullptr) r->reader->set_listener(nullptr);
     }
@@ -122,6 +124,20 @@ class Recorder::Impl {
       hardware_id_ = host;
     }
     if (!config_.recorder.services.empty()) HIMM_RETURN_IF_ERROR(Serve());
+    if (config_.regions.proposal.propose == "remote") {
+      HIMM_ASSIGN_OR_RETURN(proposer_, server::RegionProposer::Make(config_.regions.chat,
+                                                                    config_.regions.proposal, {}));
+      proposer_->SetSink(
+          [this](const server::ProposalJob& job, Result<std::vector<Region>> regions) {
+            {
+              MutexLock lock(mu_);
+              proposed_.push_back({{job.episode_id, job.step}, std::move(regions)});
+            }
+            cv_.NotifyOne();
+            return Status::Ok();
+          });
+      spdlog::info("event=proposing_regions source={}", proposer_->source());
+    }
     return Status::Ok();
   }
 
@@ -159,14 +175,19 @@ class Recorder::Impl {
     while (!stop.load()) {
       std::deque<Message> batch;
       std::deque<Call> calls;
+      std::deque<Proposed> proposed;
       {
         MutexLock lock(mu_);
-        if (queue_.empty() && calls_.empty()) cv_.WaitFor(lock, std::chrono::milliseconds(20));
+        if (queue_.empty() && calls_.empty() && proposed_.empty()) {
+          cv_.WaitFor(lock, std::chrono::milliseconds(20));
+        }
         batch.swap(queue_);
         calls.swap(calls_);
+        proposed.swap(proposed_);
       }
       const int64_t t0 = clock_.MonotonicNs();
       for (Message& m : batch) Take(std::move(m));
+      for (Proposed& p : proposed) TakeProposal(std::move(p));
       for (Call& c : calls) Answer(c, drain_ms);
       const int64_t now = clock_.MonotonicNs();
       Release(now, false);
@@ -227,6 +248,14 @@ class Recorder::Impl {
     size_t topic;  // index into the recorder's topics
     std::vector<uint8_t> data;
     int64_t arrived_ns;
+  };
+
+  // A keyframe, by episode and step.
+  using StepKey = std::pair<std::string, uint32_t>;
+  // The regions proposed for a keyframe, or why there are none.
+  struct Proposed {
+    StepKey step;
+    Result<std::vector<Region>> regions;
   };
 
   // A call of begin_episode (`begin`) or end_episode, to be answered.
@@ -406,6 +435,14 @@ class Recorder::Impl {
     obs.episode_id = episode_.episode_id;
     obs.step = next_step_++;
     last_stamp_ns_ = obs.stamp_ns;
+    if (proposer_ && obs.regions.empty() && !obs.rgb.data.empty()) {
+      if (proposer_->Offer({0, obs.episode_id, obs.step, obs.intrinsics, obs.rgb})) {
+        awaiting_[{obs.episode_id, obs.step}] = clock_.MonotonicNs();
+      } else {
+        MutexLock lock(stats_mu_);
+        ++stats_.regions_skipped;
+      }
+    }
     unsent_.push_back(std::move(obs));
     if (unsent_.size() > kMaxUnsent) {
       unsent_.pop_front();
@@ -473,6 +510,7 @@ class Recorder::Impl {
     while (!unsent_.empty() && sending_.size() < config_.recorder.window) {
       if (!begun_ && !Begin()) break;
       Observation& obs = unsent_.front();
+      if (!ProposalSettled(obs, now)) break;
       auto reply = himm_.IngestAsync(obs, {});
       sending_.push_back({std::move(obs), std::move(reply)});
       unsent_.pop_front();
@@ -526,6 +564,37 @@ class Recorder::Impl {
     stats_.recording = on;
   }
 
+  // A proposal's regions into the keyframe waiting for them (gone keyframes: ignored). On
+  // the robot they are the robot's own regions.
+  void TakeProposal(Proposed p) {
+    if (awaiting_.erase(p.step) == 0) return;
+    MutexLock lock(stats_mu_);
+    if (!p.regions.ok()) {
+      ++stats_.regions_failed;
+      return;
+    }
+    for (Observation& o : unsent_) {
+      if (o.episode_id != p.step.first || o.step != p.step.second) continue;
+      for (Region& r : *p.regions) r.source.clear();
+      o.regions = std::move(*p.regions);
+      ++stats_.regions_proposed;
+      return;
+    }
+  }
+
+  // Whether `obs` may go: no proposal awaited for it, or the wait is over (regions.wait_ms;
+  // at once when the episode is ending), when it goes without.
+  bool ProposalSettled(const Observation& obs, int64_t now) {
+    auto it = awaiting_.find({obs.episode_id, obs.step});
+    if (it == awaiting_.end()) return true;
+    if (!ending_ && now - it->second < config_.regions.wait_ms * 1'000'000) return false;
+    spdlog::info("event=regions_wait_over episode={} step={}", obs.episode_id, obs.step);
+    awaiting_.erase(it);
+    MutexLock lock(stats_mu_);
+    ++stats_.regions_waited_out;
+    return true;
+  }
+
   // Whether himmd has the open episode. The call runs beside Run's thread (himmd may take
   // its deadline to answer, or not answer at all), which asks again until it has succeeded.
   bool Begin() {
@@ -553,6 +622,11 @@ class Recorder::Impl {
   // Sends everything of the open episode (until `deadline`) and ends it.
   Status Finish(int64_t deadline) {
     if (!open_) return Status::Ok();
+    ending_ = true;  // keyframes waiting for regions go without
+    struct Ended {
+      bool& ending;
+      ~Ended() { ending = false; }
+    } ended_guard{ending_};
     while (clock_.MonotonicNs() < deadline &&
            (!unsent_.empty() || !failed_.empty() || !sending_.empty())) {
       const int64_t now = clock_.MonotonicNs();
@@ -621,6 +695,9 @@ class Recorder::Impl {
     add("duplicates", std::to_string(s.duplicates));
     add("unsent", std::to_string(s.unsent));
     add("lost", std::to_string(s.lost));
+    add("regions proposed", std::to_string(s.regions_proposed));
+    add("regions skipped", std::to_string(s.regions_skipped));
+    add("regions failed", std::to_string(s.regions_failed));
     add("episode", s.episode_id);
     if (!diagnostics_->write(&array)) spdlog::warn("event=diagnostics_failed");
   }
@@ -646,6 +723,7 @@ class Recorder::Impl {
   CondVar cv_;
   std::deque<Message> queue_ HIMM_GUARDED_BY(mu_);
   std::deque<Call> calls_ HIMM_GUARDED_BY(mu_);
+  std::deque<Proposed> proposed_ HIMM_GUARDED_BY(mu_);
   bool stopped_ HIMM_GUARDED_BY(mu_) = false;
 
   mutable Mutex stats_mu_;
@@ -667,7 +745,10 @@ class Recorder::Impl {
   std::deque<Sending> sending_;     // sent, reply awaited
   std::deque<Observation> failed_;  // sent and failed, to be sent again
   int64_t resend_at_ns_ = 0;
-  std::future<Result<BeginResult>> beginning_;  // a BeginEpisode under way
+  std::future<Result<BeginResult>> beginning_;        // a BeginEpisode under way
+  std::unique_ptr<server::RegionProposer> proposer_;  // regions.propose: remote
+  std::map<StepKey, int64_t> awaiting_;               // keyframes waiting for regions, since when
+  bool ending_ = false;                               // Finish is sending what is left
 };
 
 Result<std::unique_ptr<Recorder>> Recorder::Create(const bridge::FeedConfig& config,

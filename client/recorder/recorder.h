@@ -45,8 +45,11 @@ struct RecorderStats {
   uint64_t unsent = 0;                  // observations waiting to be sent again
   uint64_t lost = 0;                    // unsent ones dropped past the bound (never acknowledged)
   uint64_t episodes = 0;                // episodes begun
-  std::string episode_id;               // the open one; empty when none
-  std::string himmd;                    // "ok", or the last failure talking to himmd
+  // Keyframes without detections given regions by the served model (regions.propose);
+  // skipped (its queue full), failed (no valid answer), sent without after regions.wait_ms.
+  uint64_t regions_proposed = 0, regions_skipped = 0, regions_failed = 0, regions_waited_out = 0;
+  std::string episode_id;  // the open one; empty when none
+  std::string himmd;       // "ok", or the last failure talking to himmd
   // Where the time went, ns: taking samples off DDS (copying them, /tf decoded and
   // buffered), reading frames' headers, the pipeline (pairing, keyframe choice, the
   // keyframes' pixels decoded and encoded), handing observations to the client.

@@ -162,27 +162,28 @@ void RegionProposer::Propose(const ProposalJob& job) {
                              if (read.ok()) regions = std::move(*read);
                              return read.status();
                            });
+  const size_t n = regions.size();
+  Result<std::vector<Region>> result = std::move(regions);
   if (!answer.ok()) {
-    ++failed_;
     spdlog::warn("event=regions_not_proposed episode={} step={} reason=\"{}\"", job.episode_id,
                  job.step, answer.status().ToString());
-    return;
+    result = answer.status();
   }
-  if (regions.empty()) {
-    ++empty_;
-    return;
-  }
-  const size_t n = regions.size();
-  if (Status st = sink_ ? sink_(job, std::move(regions)) : Status::Internal("no sink"); !st.ok()) {
+  const Status stored = sink_ ? sink_(job, std::move(result)) : Status::Internal("no sink");
+  if (!answer.ok()) {
+    ++failed_;
+  } else if (!stored.ok()) {
     ++failed_;
     spdlog::warn("event=regions_not_stored episode={} step={} reason=\"{}\"", job.episode_id,
-                 job.step, st.ToString());
-    return;
+                 job.step, stored.ToString());
+  } else if (n == 0) {
+    ++empty_;
+  } else {
+    ++proposed_;
+    regions_ += n;
+    spdlog::info("event=regions_proposed episode={} step={} regions={} source={}", job.episode_id,
+                 job.step, n, source_);
   }
-  ++proposed_;
-  regions_ += n;
-  spdlog::info("event=regions_proposed episode={} step={} regions={} source={}", job.episode_id,
-               job.step, n, source_);
 }
 
 }  // namespace himm::server

@@ -35,8 +35,10 @@ MemoryService::MemoryService(Store& store, ValidationLimits limits, ServiceParts
       clock_(clock),
       started_ns_(clock.MonotonicNs()) {
   if (proposer_ != nullptr) {
-    proposer_->SetSink([this](const ProposalJob& job, std::vector<Region> regions) {
-      return StoreProposedRegions(job, std::move(regions));
+    proposer_->SetSink([this](const ProposalJob& job, Result<std::vector<Region>> regions) {
+      // Nothing to store for a failed or empty proposal: the proposer logged and counted it.
+      if (!regions.ok() || regions->empty()) return Status::Ok();
+      return StoreProposedRegions(job, std::move(regions).value());
     });
   }
 }

@@ -17,6 +17,7 @@
 
 #include "../unit/test_util.h"
 #include "bag_fixtures.h"
+#include "fake_chat.h"
 #include "harness.h"
 #include "himm/bridge/bag_import.h"
 #include "himm/common/child_process.h"
@@ -61,16 +62,17 @@ class RecorderTest : public ServedTest {
   }
 
   // The recorder's YAML: the namespaced topics, both DDS sides pinned to loopback.
-  std::string WriteConfig(const std::string& extra = "", const std::string& colour = kColour) {
+  std::string WriteConfig(const std::string& extra = "", const std::string& colour = kColour,
+                          bool detector = true) {
     const std::string path = tmp_.file("recorder.yaml");
     const std::string dds = "domain: " + std::to_string(dds_.domain) +
                             "\n  interfaces: [127.0.0.1]\n  initial_peers: [127.0.0.1]\n";
     std::ofstream(path) << "robot_id: tb4\nenvironment_id: lab\n"
                         << "topics:\n  colour: " << ns_ << colour << "\n  depth: " << ns_
                         << "/camera/aligned_depth_to_color/image_raw\n  camera_info: " << ns_
-                        << "/camera/color/camera_info\n  detections: " << ns_
-                        << "/detections\n  tf: " << ns_ << "/tf\n  tf_static: " << ns_
-                        << "/tf_static\n"
+                        << "/camera/color/camera_info\n  detections: \""
+                        << (detector ? ns_ + "/detections" : "") << "\"\n  tf: " << ns_
+                        << "/tf\n  tf_static: " << ns_ << "/tf_static\n"
                         << "ros:\n  " << dds << "himm:\n  " << dds
                         << "  partition: " << dds_.partition << "\n"
                         << extra;
@@ -327,6 +329,44 @@ TEST_F(RecorderTest, ACycloneDdsRobotFeedsTheRecorderAndCallsItsServices) {
   EXPECT_EQ(summary["received"]["depth"], 20) << summary.dump(2);
   EXPECT_EQ(summary["dropped"]["not_recording"], 0) << summary.dump(2);
   EXPECT_EQ(summary["episodes"], 1);
+}
+
+// A robot without a detector: the recorder asks a served vision-language model (a local
+// server speaking the chat-completions protocol) for each keyframe's regions before it sends
+// it, and they are stored as the robot's own.
+TEST_F(RecorderTest, ARobotWithoutADetectorSendsTheServedModelsRegions) {
+  FakeChat chat;
+  chat.Answer("propose_regions", {R"({"regions": [{"label": "chair", "confidence": 70,
+                                       "box": {"x": 4, "y": 4, "width": 20, "height": 16}}]})"});
+  const std::string bag = WriteBag("rec.mcap");
+  const std::string config = WriteConfig(
+      "regions:\n  propose: remote\n  base_url: " + chat.base_url() + "\n  model: robot-vlm\n",
+      kColour, /*detector=*/false);
+  ASSERT_TRUE(recorder_.Start(HIMM_RECORDER_BIN,
+                              {"--config", config, "--json", "--episode-id", "proposed"},
+                              tmp_.file("recorder.out"), tmp_.file("recorder.err")));
+  const ProcessResult played = Play(bag);
+  ASSERT_EQ(played.exit_code, 0) << played.err << RecorderLog();
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // the last proposals
+  const json summary = StopRecorder();
+  const int stored = summary["stored"].get<int>();
+  ASSERT_GE(stored, 4) << summary.dump(2) << RecorderLog();
+  EXPECT_EQ(summary["regions"]["proposed"], stored) << summary.dump(2) << RecorderLog();
+  EXPECT_EQ(summary["regions"]["failed"], 0);
+  EXPECT_EQ(static_cast<int>(chat.seen().size()), stored) << "one request per keyframe";
+  for (int step = 0; step < stored; ++step) {
+    auto o = client_->GetObservation("proposed", static_cast<uint32_t>(step), false);
+    ASSERT_TRUE(o.ok()) << o.status().ToString();
+    ASSERT_EQ(o->observation.regions.size(), 1u) << "step " << step;
+    const Region& r = o->observation.regions[0];
+    EXPECT_EQ(r.label, "chair");
+    EXPECT_EQ(r.source, "") << "the robot's own";
+    EXPECT_EQ(r.box, (Box2D{4, 4, 20, 16}));
+  }
+  for (const auto& s : chat.seen()) {
+    EXPECT_EQ(s.model, "robot-vlm");
+    EXPECT_EQ(s.decodable_images, 1);
+  }
 }
 
 // himmd killed mid-episode and started again: the observations it had not acknowledged are

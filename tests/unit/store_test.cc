@@ -355,7 +355,8 @@ TEST_F(StoreTest, TheTotalsAgreeWithTheRowsAfterEveryKindOfWriteAndAnUpgrade) {
                    "DROP TABLE object_absences; DROP TABLE object_sightings; "
                    "DROP TABLE objects; ALTER TABLE episodes DROP COLUMN reported_done; "
                    "ALTER TABLE maps DROP COLUMN last_step; "
-                   "ALTER TABLE maps DROP COLUMN step_ordered; PRAGMA user_version = 3")
+                   "ALTER TABLE maps DROP COLUMN step_ordered; "
+                   "ALTER TABLE regions DROP COLUMN source; PRAGMA user_version = 3")
             .ok());
   }
   Reopen();
@@ -400,6 +401,7 @@ TEST_F(StoreTest, OutcomesKeepTheJudgedSuccessApartFromTheReportAcrossTheUpgrade
                            "ALTER TABLE episodes DROP COLUMN reported_done; "
                            "ALTER TABLE maps DROP COLUMN last_step; "
                            "ALTER TABLE maps DROP COLUMN step_ordered; "
+                           "ALTER TABLE regions DROP COLUMN source; "
                            "PRAGMA user_version = 6")
                     .ok());
   }
@@ -443,9 +445,12 @@ TEST_F(StoreTest, TextThatIsNotUtf8IsRepairedOrSkippedNeverFatal) {
                            "UPDATE rules SET body = X'0a07fffe20736f6661120178' "
                            "WHERE uid = 'rule-a'; "
                            "UPDATE rules SET body = X'ff' WHERE uid = 'rule-b'; "
-                           "UPDATE observations SET log = X'0a0361ff62'; "
-                           "PRAGMA user_version = " +
-                           std::to_string(user_version))
+                           "UPDATE observations SET log = X'0a0361ff62'; " +
+                           // the column of version 10, gone as it was before it
+                           std::string(user_version < 10 ? "ALTER TABLE regions DROP COLUMN "
+                                                           "source; "
+                                                         : "") +
+                           "PRAGMA user_version = " + std::to_string(user_version))
                     .ok());
   };
   inject(8);

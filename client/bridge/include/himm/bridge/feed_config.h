@@ -11,6 +11,8 @@
 //               min_rotation_deg}
 //   recorder: {episode_id, begin, services, idle_timeout_s, hold_ms, queue, window,
 //              diagnostics_period_s}
+//   regions: {propose, queue, max_regions, wait_ms, base_url, model, api_key_env, timeout_ms,
+//             max_attempts, max_concurrency}   # himm-recorder: regions from a served VLM
 //   ros: {domain, interfaces, initial_peers, discovery_servers, ...}   # the robot's topics
 //   himm: {domain, partition, initial_peers, discovery_servers, transport, ...,
 //          security: {enable, keystore, enclave, strategy}}   # how to reach himmd
@@ -25,6 +27,7 @@
 
 #include "himm/bridge/camera_feed.h"
 #include "himm/common/status.h"
+#include "himm/server/region_proposer.h"
 #include "himm/wire/dds_options.h"
 
 namespace himm::bridge {
@@ -55,11 +58,22 @@ struct RecorderSettings {
   double diagnostics_period_s = 1;
 };
 
+// Regions proposed on the robot (docs/ros2.md, "Regions for robots without a detector"):
+// himm-recorder asks a served vision-language model for the regions of each keyframe that
+// has no detections, as himmd can, and sends them as the robot's own. A keyframe waits for
+// its proposal at most wait_ms (then goes without); the ones after it wait behind it.
+struct RobotRegions {
+  server::RegionProposalOptions proposal;  // propose, queue, max_regions
+  server::ChatEndpoint chat;               // base_url, model, api_key_env, timeout_ms, ...
+  int64_t wait_ms = 30'000;
+};
+
 struct FeedConfig {
   std::string robot_id = "ros2-robot";
   std::string environment_id;
   FeedOptions feed;
   RecorderSettings recorder;
+  RobotRegions regions;
   // Where the robot's topics are: its ROS_DOMAIN_ID (the default), no partition (ROS 2
   // uses none), its discovery.
   wire::DdsOptions ros;

@@ -10,11 +10,13 @@
 #include <vector>
 
 #include "himm/bridge/transform_buffer.h"
-#include "himm/wire/ros_views.h"
 
 namespace eprosima::fastdds::dds {
 class TopicDataType;
 }  // namespace eprosima::fastdds::dds
+namespace std_msgs::msg {
+class Header;
+}  // namespace std_msgs::msg
 
 namespace himm::bridge {
 
@@ -27,8 +29,9 @@ std::vector<uint8_t> SerializeRos(Msg& msg) {
   return SerializeRos(type, &msg);
 }
 
-// A std_msgs/Header at `stamp_ns` (nanoseconds since the epoch, not negative) in `frame`.
-using wire::RosHeaderAt;
+// A std_msgs/Header at `stamp_ns` (nanoseconds since the epoch, not negative) in `frame`
+// (wire::RosHeaderAt).
+std_msgs::msg::Header RosHeaderAt(int64_t stamp_ns, const std::string& frame);
 
 // A tf2_msgs/TFMessage of `transforms`.
 std::vector<uint8_t> EncodeTfMessage(const std::vector<StampedTransform>& transforms);

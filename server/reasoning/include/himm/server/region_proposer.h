@@ -50,8 +50,9 @@ struct ProposalJob {
 
 class RegionProposer {
  public:
-  // Stores a job's regions (their source set); its status is logged.
-  using Sink = std::function<Status(const ProposalJob& job, std::vector<Region> regions)>;
+  // Hears how each job ended: its regions (their source set; none when the model saw
+  // nothing), or why there are none (no valid answer). Its own status is logged and counted.
+  using Sink = std::function<Status(const ProposalJob& job, Result<std::vector<Region>> regions)>;
 
   // INVALID_ARGUMENT for options out of range, a bad URL or a broken template.
   static Result<std::unique_ptr<RegionProposer>> Make(const ChatEndpoint& chat,
@@ -61,7 +62,8 @@ class RegionProposer {
 
   // Set once, before the first Offer.
   void SetSink(Sink sink) { sink_ = std::move(sink); }
-  // Queues `job` without waiting; false when the queue is full (the job is skipped).
+  // Queues `job` without waiting; false when the queue is full (the job is skipped, and the
+  // sink does not hear of it).
   bool Offer(ProposalJob job);
   // Waits for the threads to finish their current job; queued ones are dropped.
   void Stop();
