@@ -24,7 +24,9 @@
 
 #include "../unit/test_util.h"
 #include "harness.h"
+#include "ros2/nav_msgsPubSubTypes.h"
 #include "small_fleet.h"
+#include "topic_reader.h"
 
 namespace himm::testing {
 namespace security_test {
@@ -162,6 +164,22 @@ TEST_F(SecurityTest, TheFleetsIdentitiesAreServed) {
   }
   EXPECT_NE(server_->Log().find("event=security_on"), std::string::npos);
   EXPECT_NE(server_->Log().find("event=authenticated"), std::string::npos);
+}
+
+// The environments' views under DDS Security: the keystore's permissions let himmd publish
+// them and the operator's identity read them, as RViz on the operator's machine does.
+TEST_F(SecurityTest, AnOperatorReadsTheViewsUnderItsIdentity) {
+  MakeEpisode(tmp_.file("rec"),
+              {"--steps", "4", "--episode-id", "ep-view", "--robot", "r1", "--env", "flat-3"});
+  const ProcessResult ingested =
+      Ctl(As("/himm/robots/r1"), {"--json", "ingest", "--no-progress", tmp_.file("rec")});
+  ASSERT_EQ(ingested.exit_code, 0) << ingested.err << server_->Log();
+  TopicReader<nav_msgs::msg::OccupancyGrid, nav_msgs::msg::OccupancyGridPubSubType> grid(
+      As("/himm/admins/ops"), "rt/himm/views/flat_3/map", wire::TopicReaderQos(1));
+  const auto grids = grid.WaitFor(1, 30000);
+  ASSERT_GE(grids.size(), 1u) << server_->Log();
+  EXPECT_GT(grids[0].info().width(), 0u);
+  EXPECT_EQ(server_->Log().find("event=view_refused"), std::string::npos) << server_->Log();
 }
 
 TEST_F(SecurityTest, ParticipantsWithoutTheFleetsCertificatesGetNoAnswer) {
