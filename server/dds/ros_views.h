@@ -182,12 +182,17 @@ class ViewTopics {
     latest.page_size = 1;
     if (Result<EpisodePage> page = service.ListEpisodes(latest);
         page.ok() && !page->episodes.empty()) {
+      // The map's size first; its cells only when it changed.
       MapQuery q;
       q.episode_id = page->episodes.front().episode_id;
-      q.options.include_grid = true;
       Result<MapView> map = service.GetMap(q);
-      if (map.ok() &&
-          (q.episode_id != view.map_episode || map->observations != view.map_observations)) {
+      const bool changed = map.ok() && (q.episode_id != view.map_episode ||
+                                        map->observations != view.map_observations);
+      if (changed) {
+        q.options.include_grid = true;
+        map = service.GetMap(q);
+      }
+      if (changed && map.ok()) {
         nav_msgs::msg::OccupancyGrid grid = wire::ToOccupancyGrid(*map, options_.frame, now);
         if (view.map.Write(&grid)) {
           view.map_episode = q.episode_id;

@@ -123,8 +123,13 @@ static Answer CallTrigger(const Site* site, const char* service, const Options* 
       samples[0] = NULL;
     }
   }
+  const dds_entity_t topics[2] = {dds_get_topic(s.writer), dds_get_topic(s.reader)};
   dds_delete(s.writer);
   dds_delete(s.reader);
+  dds_delete(s.waitset);
+  for (int i = 0; i < 2; ++i) dds_delete(topics[i]); /* before their renamed types go */
+  free((void*)s.request_type);
+  free((void*)s.reply_type);
   return a;
 }
 
@@ -305,5 +310,8 @@ int main(int argc, char** argv) {
   fflush(stdout);
   dds_delete(site.participant);
   dds_delete(DDS_CYCLONEDDS_HANDLE);
+  free((void*)image_type);
+  free((void*)info_type);
+  free((void*)tf_type);
   return begun.answered && ended.answered ? 0 : 1;
 }
