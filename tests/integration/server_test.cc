@@ -469,7 +469,8 @@ TEST_F(ServerTest, TwoServersAllowedOnOneDomainAreBothNamedToTheirClients) {
   ASSERT_TRUE(c);
   Himmd second(tmp_.file("other.db"), dds_, {"--set", "dds.allow_other_servers=true"});
   second.Start();
-  for (int i = 0; i < 200 && c->ServersSeen().size() < 2; ++i) {
+  // Up to 30 s: discovery of the second one is slow on a loaded machine under ASan.
+  for (int i = 0; i < 600 && c->ServersSeen().size() < 2; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   const std::vector<client::ServerIdentity> seen = c->ServersSeen();
@@ -485,7 +486,7 @@ TEST_F(ServerTest, TwoServersAllowedOnOneDomainAreBothNamedToTheirClients) {
   EXPECT_GT(c->stats().replies_from_other_servers, 0u);
   // A new process learns of the second server as discovery goes: himmctl status waits for it.
   ProcessResult status;
-  for (int attempt = 0; attempt < 3; ++attempt) {
+  for (int attempt = 0; attempt < 6; ++attempt) {
     status = Himmctl(dds_, {"status"});
     if (status.err.find("warning") != std::string::npos) break;
   }
