@@ -148,20 +148,7 @@ Status CheckRegion(const Region& r, const std::string& field, const Intrinsics& 
                                    "regions leave it empty");
   }
   HIMM_RETURN_IF_ERROR(CheckFinite(r.score, field + ".score"));
-  const Box2D& b = r.box;
-  for (auto [v, name] :
-       {std::pair{b.x, "x"}, {b.y, "y"}, {b.width, "width"}, {b.height, "height"}}) {
-    HIMM_RETURN_IF_ERROR(CheckFinite(v, field + ".box." + name));
-  }
-  const auto width = static_cast<float>(k.width);
-  const auto height = static_cast<float>(k.height);
-  if (b.width < 0 || b.height < 0 || b.x < 0 || b.y < 0 || b.x + b.width > width + 0.5f ||
-      b.y + b.height > height + 0.5f) {
-    return Status::InvalidArgument(field + ".box (" + Str(b.x) + ", " + Str(b.y) + ", " +
-                                   Str(b.width) + "x" + Str(b.height) + ") is not inside the " +
-                                   std::to_string(k.width) + "x" + std::to_string(k.height) +
-                                   " image");
-  }
+  HIMM_RETURN_IF_ERROR(ValidateRegionBox(r.box, field + ".box", k));
   if (!r.mask_png.empty()) {
     if (SniffRgbEncoding(r.mask_png) != ImageEncoding::kPng) {
       return Status::InvalidArgument(field + ".mask_png is not a PNG image");
@@ -350,6 +337,23 @@ Status ValidateObservation(const Observation& obs, const ValidationLimits& limit
     decoded->bgr = std::move(rgb);
     decoded->depth = std::move(depth);
     decoded->masks = std::move(masks);
+  }
+  return Status::Ok();
+}
+
+Status ValidateRegionBox(const Box2D& b, const std::string& field, const Intrinsics& k) {
+  for (auto [v, name] :
+       {std::pair{b.x, "x"}, {b.y, "y"}, {b.width, "width"}, {b.height, "height"}}) {
+    HIMM_RETURN_IF_ERROR(CheckFinite(v, field + "." + name));
+  }
+  const auto width = static_cast<float>(k.width);
+  const auto height = static_cast<float>(k.height);
+  if (b.width < 0 || b.height < 0 || b.x < 0 || b.y < 0 || b.x + b.width > width + 0.5f ||
+      b.y + b.height > height + 0.5f) {
+    return Status::InvalidArgument(field + " (" + Str(b.x) + ", " + Str(b.y) + ", " + Str(b.width) +
+                                   "x" + Str(b.height) + ") is not inside the " +
+                                   std::to_string(k.width) + "x" + std::to_string(k.height) +
+                                   " image");
   }
   return Status::Ok();
 }

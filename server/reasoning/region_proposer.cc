@@ -137,14 +137,9 @@ Result<std::vector<Region>> RegionProposer::Read(const json& a, const Intrinsics
     const json& b = r["box"];
     const int64_t x = b["x"].get<int64_t>(), y = b["y"].get<int64_t>();
     const int64_t w = b["width"].get<int64_t>(), h = b["height"].get<int64_t>();
-    if (x + w > int64_t{k.width} || y + h > int64_t{k.height}) {
-      return Status::InvalidArgument(
-          field + ".box (" + std::to_string(x) + ", " + std::to_string(y) + ", " +
-          std::to_string(w) + "x" + std::to_string(h) + ") is not inside the " +
-          std::to_string(k.width) + "x" + std::to_string(k.height) + " image");
-    }
     region.box = {static_cast<float>(x), static_cast<float>(y), static_cast<float>(w),
                   static_cast<float>(h)};
+    HIMM_RETURN_IF_ERROR(ValidateRegionBox(region.box, field + ".box", k));
     region.source = source_;
     out.push_back(std::move(region));
   }

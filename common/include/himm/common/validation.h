@@ -77,6 +77,10 @@ Status ValidateStoredId(std::string_view id, std::string_view field,
 Status ValidateClientId(std::string_view id, std::string_view field,
                         const ValidationLimits& limits);
 
+// Checks a region's pixel box (`field` names it): finite, not negative, inside the image of
+// `k` (half a pixel of slack).
+Status ValidateRegionBox(const Box2D& box, const std::string& field, const Intrinsics& k);
+
 // Checks a free text (`field` names it): at most max_text_bytes, UTF-8 without NUL.
 Status ValidateText(std::string_view text, std::string_view field, const ValidationLimits& limits);
 
