@@ -72,6 +72,8 @@ pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 # himm_bridge's MCAP chunks: LZ4 frames and Zstandard.
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+# himm_store's PostgreSQL backend.
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
 
 include(GNUInstallDirs)
 include(idl/himm_idl.cmake)

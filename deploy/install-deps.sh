@@ -11,6 +11,7 @@ packages=(
   cyclonedds-dev cyclonedds-tools
   libeigen3-dev libopencv-dev libdeflate-dev liblz4-dev libzstd-dev
   libsqlite3-dev sqlite3
+  libpq-dev postgresql-15  # store.backend postgresql; the tests start their own servers
   libprotobuf-dev protobuf-compiler
   libcurl4-openssl-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev

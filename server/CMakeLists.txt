@@ -3,7 +3,7 @@
 # exports that directory, so a library can include another's headers only by linking it;
 # private headers stay in the folder. From the bottom up:
 #
-#   storage    himm_store      SQLite: episodes, maps, vectors, rules over one writer
+#   storage    himm_store      SQLite or PostgreSQL: episodes, maps, vectors, rules, one writer
 #   vecmath    himm_vecmath    normalisation and the dot-product kernels (depends on nothing)
 #   index      himm_index      exact scan and HNSW graphs over the stored vectors
 #   http       himm_http       the libcurl client (the only target that links libcurl)
@@ -21,13 +21,14 @@ function(himm_subsystem target folder)
 endfunction()
 
 add_library(himm_store STATIC
-  storage/migrations.cc storage/observation_rows.cc storage/space_reserve.cc storage/sqlite.cc
-  storage/sqlite_db.cc storage/sqlite_episodes.cc storage/sqlite_maps.cc storage/sqlite_rules.cc
-  storage/sqlite_store.cc storage/sqlite_vectors.cc storage/text_repair.cc)
+  storage/database.cc storage/migrations.cc storage/observation_rows.cc storage/postgres.cc
+  storage/postgres_database.cc storage/space_reserve.cc storage/sql_episodes.cc
+  storage/sql_maps.cc storage/sql_rules.cc storage/sql_vectors.cc storage/sqlite.cc
+  storage/sqlite_database.cc storage/store.cc storage/text_repair.cc)
 himm_subsystem(himm_store storage)
 target_include_directories(himm_store PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/storage)
 target_link_libraries(himm_store PUBLIC himm_common
-  PRIVATE himm_proto SQLite::SQLite3 Threads::Threads spdlog::spdlog)
+  PRIVATE himm_proto SQLite::SQLite3 PkgConfig::LIBPQ Threads::Threads spdlog::spdlog)
 add_library(himm::store ALIAS himm_store)
 
 add_library(himm_vecmath STATIC vecmath/vector_math.cc)

@@ -28,6 +28,10 @@ target_link_libraries(himm-bag-play PRIVATE himm_bridge himm_wire himm_common CL
                       nlohmann_json::nlohmann_json)
 
 add_library(himm_test_util STATIC unit/test_util.cc)
+# PostgreSQL servers of the tests' own (tools/postgres_server.h).
+add_library(himm_postgres_server STATIC tools/postgres_server.cc)
+target_include_directories(himm_postgres_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+target_link_libraries(himm_postgres_server PUBLIC himm_common PRIVATE PkgConfig::LIBPQ)
 # Well-formed random samples of every wire type, and the type supports to decode them.
 add_library(himm_cdr_samples STATIC tools/cdr_samples.cc)
 # rosbag2 recordings written by the tests (tools/bag_fixtures.h).
@@ -104,7 +108,8 @@ himm_unit_test_binary(episodic
 himm_unit_test_binary(service
   SOURCES unit/access_policy_test.cc unit/config_test.cc unit/rule_retrieval_test.cc
           unit/store_test.cc unit/worker_pool_test.cc
-  LIBS himm_service himm_synthetic_room SQLite::SQLite3 opencv_imgcodecs
+  LIBS himm_service himm_synthetic_room himm_postgres_server SQLite::SQLite3 PkgConfig::LIBPQ
+       opencv_imgcodecs
   PRIVATE_INCLUDES ${PROJECT_SOURCE_DIR}/server/storage)
 himm_unit_test_binary(agent
   SOURCES unit/planner_test.cc unit/robot_config_test.cc unit/rule_validation_test.cc

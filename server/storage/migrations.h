@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "himm/common/status.h"
-#include "sqlite.h"
+#include "sql.h"
 
 namespace himm::server {
 
@@ -17,11 +17,15 @@ struct Migration {
   Status (*code)(Connection&) = nullptr;
 };
 
-// All migrations, in order. The schema version is PRAGMA user_version.
-const std::vector<Migration>& Migrations();
-int LatestSchemaVersion();
+// All migrations of a dialect's schema, in order. SQLite's schema version is PRAGMA
+// user_version; PostgreSQL's the row of table schema_version. The two schemas hold the same
+// tables and columns (StoreSchemaTest compares them); PostgreSQL's began at SQLite's version
+// 10, so its versions count on from there.
+const std::vector<Migration>& Migrations(Dialect dialect = Dialect::kSqlite);
+int LatestSchemaVersion(Dialect dialect = Dialect::kSqlite);
 
-// Brings the database up to the latest version, each migration in its own transaction.
+// Brings the database up to the latest version, each migration in its own transaction
+// (PostgreSQL: under an advisory lock, so that himmd starting together migrate once).
 // Fails with FAILED_PRECONDITION when the database is newer than this build knows.
 Status Migrate(Connection& conn);
 Result<int> SchemaVersion(Connection& conn);

@@ -1,7 +1,7 @@
 #include "observation_rows.h"
 
 #include "proto/himm_store.pb.h"
-#include "sqlite_db.h"
+#include "database.h"
 #include "text_repair.h"
 
 namespace himm::server {
@@ -46,7 +46,7 @@ Status InsertRegion(Connection& c, int64_t obs_id, int64_t idx, const Region& r)
 Result<std::vector<Region>> ReadRegions(Connection& c, int64_t obs_id, bool include_images) {
   HIMM_ASSIGN_OR_RETURN(
       Statement * st,
-      c.Prepare("SELECT label, score, bx, by, bw, bh, CASE WHEN ?2 THEN mask END, has_box_3d, "
+      c.Prepare("SELECT label, score, bx, by, bw, bh, CASE WHEN ?2 <> 0 THEN mask END, has_box_3d, "
                 "min_x, min_y, min_z, max_x, max_y, max_z, embedding_space, embedding, source "
                 "FROM regions WHERE observation_id = ?1 ORDER BY idx"));
   st->Bind(1, obs_id).Bind(2, int64_t{include_images});
@@ -89,7 +89,7 @@ const char* const kObservationSelect =
     "SELECT o.id, o.stamp_ns, o.px, o.py, o.pz, o.qx, o.qy, o.qz, o.qw, "
     "o.width, o.height, o.fx, o.fy, o.cx, o.cy, o.cognitive_state, o.log, "
     "i.rgb_encoding, i.depth_encoding, "
-    "CASE WHEN ?3 THEN i.rgb END, CASE WHEN ?3 THEN i.depth END, "
+    "CASE WHEN ?3 <> 0 THEN i.rgb END, CASE WHEN ?3 <> 0 THEN i.depth END, "
     "g.space, g.vector, o.step, e.uid FROM observations o "
     "JOIN episodes e ON e.id = o.episode_id "
     "JOIN observation_images i ON i.observation_id = o.id "
@@ -146,7 +146,7 @@ Result<int64_t> InsertObservation(Connection& c, int64_t episode_row, const Obse
       Statement * st,
       c.Prepare("INSERT INTO observations (episode_id, step, stamp_ns, px, py, pz, qx, qy, "
                 "qz, qw, width, height, fx, fy, cx, cy, cognitive_state, log, digest) "
-                "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)"));
+                "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?) RETURNING id"));
   const auto& p = o.pose.position;
   const auto& r = o.pose.orientation;
   const auto& k = o.intrinsics;
@@ -169,8 +169,7 @@ Result<int64_t> InsertObservation(Connection& c, int64_t episode_row, const Obse
       .Bind(17, ToString(o.cognitive_state))
       .BindBlob(18, log_blob.data(), log_blob.size())
       .Bind(19, digest);
-  HIMM_RETURN_IF_ERROR(st->Run());
-  const int64_t obs_id = c.LastInsertRowid();
+  HIMM_ASSIGN_OR_RETURN(const int64_t obs_id, InsertReturningId(*st));
 
   HIMM_ASSIGN_OR_RETURN(Statement * im, c.Prepare("INSERT INTO observation_images (observation_id, "
                                                   "rgb_encoding, rgb, depth_encoding, depth) "

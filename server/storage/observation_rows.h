@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "himm/common/service_types.h"
-#include "sqlite.h"
+#include "sql.h"
 
 namespace himm::server {
 

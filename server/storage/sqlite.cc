@@ -4,10 +4,10 @@
 
 namespace himm::server {
 
-Result<std::unique_ptr<Connection>> Connection::Open(const std::string& path, bool create,
-                                                     int busy_timeout_ms,
-                                                     std::string_view synchronous,
-                                                     const std::string& vfs) {
+Result<std::unique_ptr<SqliteConnection>> SqliteConnection::Open(const std::string& path,
+                                                                 bool create, int busy_timeout_ms,
+                                                                 std::string_view synchronous,
+                                                                 const std::string& vfs) {
   sqlite3* db = nullptr;
   const int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX | (create ? SQLITE_OPEN_CREATE : 0);
   const int rc = sqlite3_open_v2(path.c_str(), &db, flags, vfs.empty() ? nullptr : vfs.c_str());
@@ -18,7 +18,7 @@ Result<std::unique_ptr<Connection>> Connection::Open(const std::string& path, bo
     const std::string why = "cannot open database " + path + ": " + msg;
     return (rc & 0xff) == SQLITE_BUSY ? Status::Unavailable(why) : Status::FailedPrecondition(why);
   }
-  std::unique_ptr<Connection> conn(new Connection(db));
+  std::unique_ptr<SqliteConnection> conn(new SqliteConnection(db));
   sqlite3_busy_timeout(db, busy_timeout_ms);
   sqlite3_extended_result_codes(db, 1);
   RegisterTextFunctions(db);
@@ -27,12 +27,12 @@ Result<std::unique_ptr<Connection>> Connection::Open(const std::string& path, bo
   return conn;
 }
 
-Connection::~Connection() {
+SqliteConnection::~SqliteConnection() {
   cache_.clear();
   sqlite3_close(db_);
 }
 
-Status Connection::Error(std::string_view what) const {
+Status SqliteConnection::Error(std::string_view what) const {
   const int rc = sqlite3_extended_errcode(db_);
   std::string msg = std::string(what) + ": " + sqlite3_errmsg(db_);
   if ((rc & 0xff) == SQLITE_CORRUPT || (rc & 0xff) == SQLITE_NOTADB) return Status::DataLoss(msg);
@@ -42,7 +42,7 @@ Status Connection::Error(std::string_view what) const {
   return Status::Internal(msg);
 }
 
-Status Connection::Exec(std::string_view sql) {
+Status SqliteConnection::Exec(std::string_view sql) {
   char* err = nullptr;
   const std::string s(sql);
   if (sqlite3_exec(db_, s.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
@@ -54,7 +54,7 @@ Status Connection::Exec(std::string_view sql) {
   return Status::Ok();
 }
 
-Result<Statement*> Connection::Prepare(const std::string& sql) {
+Result<Statement*> SqliteConnection::Prepare(const std::string& sql) {
   auto it = cache_.find(sql);
   if (it == cache_.end()) {
     sqlite3_stmt* stmt = nullptr;
@@ -62,13 +62,13 @@ Result<Statement*> Connection::Prepare(const std::string& sql) {
                            SQLITE_PREPARE_PERSISTENT, &stmt, nullptr) != SQLITE_OK) {
       return Error("prepare '" + sql.substr(0, 60) + "'");
     }
-    it = cache_.emplace(sql, std::make_unique<Statement>(this, stmt)).first;
+    it = cache_.emplace(sql, std::make_unique<SqliteStatement>(this, stmt)).first;
   }
   it->second->Reset();
   return it->second.get();
 }
 
-Statement& Statement::Check(int rc, int i) {
+Statement& SqliteStatement::Check(int rc, int i) {
   if (rc != SQLITE_OK && bind_rc_ == SQLITE_OK) {
     bind_rc_ = rc;
     bind_index_ = i;
@@ -76,18 +76,18 @@ Statement& Statement::Check(int rc, int i) {
   return *this;
 }
 
-Statement& Statement::Bind(int i, int64_t v) { return Check(sqlite3_bind_int64(stmt_, i, v), i); }
-Statement& Statement::Bind(int i, double v) { return Check(sqlite3_bind_double(stmt_, i, v), i); }
-Statement& Statement::Bind(int i, std::string_view v) {
+Statement& SqliteStatement::Bind(int i, int64_t v) { return Check(sqlite3_bind_int64(stmt_, i, v), i); }
+Statement& SqliteStatement::Bind(int i, double v) { return Check(sqlite3_bind_double(stmt_, i, v), i); }
+Statement& SqliteStatement::Bind(int i, std::string_view v) {
   return Check(sqlite3_bind_text64(stmt_, i, v.data(), v.size(), SQLITE_TRANSIENT, SQLITE_UTF8), i);
 }
-Statement& Statement::BindBlob(int i, const void* data, size_t n) {
+Statement& SqliteStatement::BindBlob(int i, const void* data, size_t n) {
   if (n == 0) return Check(sqlite3_bind_zeroblob(stmt_, i, 0), i);
   return Check(sqlite3_bind_blob64(stmt_, i, data, n, SQLITE_STATIC), i);
 }
-Statement& Statement::BindNull(int i) { return Check(sqlite3_bind_null(stmt_, i), i); }
+Statement& SqliteStatement::BindNull(int i) { return Check(sqlite3_bind_null(stmt_, i), i); }
 
-Result<bool> Statement::Step() {
+Result<bool> SqliteStatement::Step() {
   if (bind_rc_ != SQLITE_OK) {
     const Code code = bind_rc_ == SQLITE_TOOBIG  ? Code::kResourceExhausted
                       : bind_rc_ == SQLITE_NOMEM ? Code::kUnavailable
@@ -102,27 +102,20 @@ Result<bool> Statement::Step() {
   return conn_->Error("step '" + std::string(sqlite3_sql(stmt_)).substr(0, 60) + "'");
 }
 
-Status Statement::Run() {
-  HIMM_ASSIGN_OR_RETURN(bool row, Step());
-  (void)row;
-  Reset();
-  return Status::Ok();
-}
-
-std::string Statement::Text(int col) const {
+std::string SqliteStatement::Text(int col) const {
   const auto* p = sqlite3_column_text(stmt_, col);
   return p ? std::string(reinterpret_cast<const char*>(p),
                          static_cast<size_t>(sqlite3_column_bytes(stmt_, col)))
            : std::string();
 }
 
-std::vector<uint8_t> Statement::Blob(int col) const {
+std::vector<uint8_t> SqliteStatement::Blob(int col) const {
   const auto* p = static_cast<const uint8_t*>(sqlite3_column_blob(stmt_, col));
   const int n = sqlite3_column_bytes(stmt_, col);
   return p ? std::vector<uint8_t>(p, p + n) : std::vector<uint8_t>();
 }
 
-void Statement::Reset() {
+void SqliteStatement::Reset() {
   sqlite3_reset(stmt_);
   sqlite3_clear_bindings(stmt_);
   bind_rc_ = SQLITE_OK;

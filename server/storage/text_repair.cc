@@ -113,7 +113,7 @@ struct UnparsedRow {
 // The rows of `blob` that do not parse.
 Result<std::vector<UnparsedRow>> UnparsedRows(Connection& c, const TextBlob& blob) {
   HIMM_ASSIGN_OR_RETURN(
-      Statement * st, c.Prepare(std::string("SELECT rowid, ") + blob.key + ", " + blob.column +
+      Statement * st, c.Prepare(std::string("SELECT id, ") + blob.key + ", " + blob.column +
                                 " FROM " + blob.table + " WHERE " + blob.column + " IS NOT NULL"));
   std::vector<UnparsedRow> out;
   while (true) {
@@ -165,7 +165,7 @@ Status RepairBlobs(Connection& c) {
   for (const TextBlob& blob : TextBlobs()) {
     HIMM_ASSIGN_OR_RETURN(auto rows, UnparsedRows(c, blob));
     HIMM_ASSIGN_OR_RETURN(Statement * put, c.Prepare(std::string("UPDATE ") + blob.table + " SET " +
-                                                     blob.column + " = ? WHERE rowid = ?"));
+                                                     blob.column + " = ? WHERE id = ?"));
     for (const auto& [key, rowid, bytes] : rows) {
       const auto repaired = blob.repaired(bytes);
       if (!repaired) {
@@ -214,7 +214,12 @@ Status RepairStoredText(Connection& conn) {
 Result<std::string> CheckStoredText(Connection& c) {
   std::string out;
   auto add = [&](const std::string& problem) { out += (out.empty() ? "" : "; ") + problem; };
-  HIMM_ASSIGN_OR_RETURN(auto columns, TextColumns(c));
+  // PostgreSQL refuses text that is not UTF-8 or holds NUL in a UTF8 database, the only kind
+  // the store opens: only SQLite's columns need the check.
+  std::vector<std::pair<std::string, std::string>> columns;
+  if (c.dialect() == Dialect::kSqlite) {
+    HIMM_ASSIGN_OR_RETURN(columns, TextColumns(c));
+  }
   for (const auto& [table, column] : columns) {
     const std::string col = Quoted(column);
     HIMM_ASSIGN_OR_RETURN(Statement * st,

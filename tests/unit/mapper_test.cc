@@ -239,7 +239,7 @@ TEST_F(MapperTest, ObjectInstancesAreKeptWithTheMapsAndAMovedSofaIsSeenAbsent) {
     EXPECT_EQ(o.first_seen_ns, t0 + kDay) << o.label << " " << o.id;
     EXPECT_EQ(o.absences, 0u) << o.label << " " << o.id;
   }
-  auto all = Connection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
+  auto all = SqliteConnection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
   ASSERT_TRUE(all.ok());
   auto* count = *(*all)->Prepare("SELECT COUNT(*) FROM objects");
   ASSERT_TRUE(*count->Step());
@@ -396,7 +396,7 @@ TEST_F(MapperTest, ObservationsStoredOutOfOrderGiveTheMapOfStepOrder) {
     // Each view's detections are taken once, rebuild or not: no region is a sighting of two
     // instances (which instance a sighting joins may differ: a reader forced steps past the
     // gap in before step 4 arrived).
-    auto conn = Connection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
+    auto conn = SqliteConnection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
     ASSERT_TRUE(conn.ok()) << when;
     auto* twice = *(*conn)->Prepare(
         "SELECT COUNT(*) FROM (SELECT region_id FROM object_sightings GROUP BY region_id "
@@ -416,7 +416,7 @@ TEST_F(MapperTest, ObservationsStoredOutOfOrderGiveTheMapOfStepOrder) {
   mapper_.reset();
   Open();
   {
-    auto conn = Connection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
+    auto conn = SqliteConnection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
     ASSERT_TRUE(conn.ok());
     ASSERT_TRUE((*conn)->Exec("UPDATE maps SET step_ordered = 0").ok());
   }

@@ -9,6 +9,9 @@
 
 #include "himm/server/memory_service.h"
 #include "migrations.h"
+#include "postgres.h"
+#include "postgres_server.h"
+#include "sqlite.h"
 #include "test_util.h"
 
 namespace himm::server {
@@ -18,25 +21,89 @@ namespace {
 using testing::SampleEpisode;
 using testing::SampleObservation;
 
-class StoreTest : public ::testing::Test {
+// The store on one backend: SQLite in a file of the test's own, or PostgreSQL on a server the
+// test starts (tests/tools/postgres_server.h).
+class StoreFixture : public ::testing::Test {
  protected:
-  void SetUp() override { Reopen(); }
+  virtual std::string backend() const = 0;
+
+  void SetUp() override {
+    if (backend() == "postgresql") {
+      auto server = testing::PostgresServer::Start();
+      ASSERT_TRUE(server.ok()) << server.status().ToString();
+      postgres_ = std::move(server).value();
+      // The integrity check runs amcheck where it is installed.
+      ASSERT_TRUE(postgres_->Query("CREATE EXTENSION amcheck").ok());
+    }
+    Reopen();
+  }
+
+  StoreOptions Options() const {
+    StoreOptions o;
+    o.backend = backend();
+    o.path = tmp_.file("himm.db");
+    if (postgres_) o.postgresql = postgres_->conninfo();
+    return o;
+  }
 
   void Reopen() {
     store_.reset();
-    StoreOptions o;
-    o.path = tmp_.file("himm.db");
-    auto s = Store::Open(o);
+    auto s = Store::Open(Options());
     ASSERT_TRUE(s.ok()) << s.status().ToString();
     store_ = std::move(s).value();
-    ASSERT_TRUE(store_->vectors().RegisterSpaces({{"clip", 4, "client"}}).ok());
+    const Status spaces = store_->vectors().RegisterSpaces({{"clip", 4, "client"}});
+    ASSERT_TRUE(spaces.ok()) << spaces.ToString();
   }
 
+ public:
+  // A connection of the test's own to the store's database, beside the store's.
+  std::unique_ptr<Connection> Connect() const {
+    if (postgres_) {
+      auto c = PgConnection::Open(postgres_->conninfo());
+      EXPECT_TRUE(c.ok()) << c.status().ToString();
+      return c.ok() ? std::move(c).value() : nullptr;
+    }
+    auto c = SqliteConnection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
+    EXPECT_TRUE(c.ok()) << c.status().ToString();
+    return c.ok() ? std::move(c).value() : nullptr;
+  }
+
+  // The first column of the first row of `sql` on a connection of the test's own.
+  int64_t Count(const std::string& sql) const {
+    auto c = Connect();
+    if (!c) return -1;
+    auto st = c->Prepare(sql);
+    EXPECT_TRUE(st.ok()) << st.status().ToString();
+    if (!st.ok()) return -1;
+    auto row = (*st)->Step();
+    EXPECT_TRUE(row.ok() && *row) << sql;
+    const int64_t n = row.ok() && *row ? (*st)->Int(0) : -1;
+    (*st)->Reset();
+    return n;
+  }
+
+ protected:
   testing::TempDir tmp_;
+  std::unique_ptr<testing::PostgresServer> postgres_;
   std::unique_ptr<Store> store_;
 };
 
-TEST_F(StoreTest, BeginIsIdempotentAndDetectsConflicts) {
+// What holds on both backends.
+class StoreTest : public StoreFixture, public ::testing::WithParamInterface<std::string> {
+ protected:
+  std::string backend() const override { return GetParam(); }
+};
+
+INSTANTIATE_TEST_SUITE_P(Backends, StoreTest, ::testing::Values("sqlite", "postgresql"),
+                         [](const auto& info) { return info.param; });
+
+// What holds on SQLite alone: its file, its lock, its WAL, its upgrades from older schemas.
+class SqliteStoreTest : public StoreFixture {
+ protected:
+  std::string backend() const override { return "sqlite"; }
+};
+
+TEST_P(StoreTest, BeginIsIdempotentAndDetectsConflicts) {
   auto a = store_->episodes().BeginEpisode(SampleEpisode("ep-1"));
   ASSERT_TRUE(a.ok()) << a.status().ToString();
   EXPECT_FALSE(a->duplicate);
@@ -52,7 +119,7 @@ TEST_F(StoreTest, BeginIsIdempotentAndDetectsConflicts) {
   EXPECT_EQ(generated->episode_id.rfind("ep-", 0), 0u);
 }
 
-TEST_F(StoreTest, IngestStoresOnceAndRoundTrips) {
+TEST_P(StoreTest, IngestStoresOnceAndRoundTrips) {
   ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   auto obs = SampleObservation("ep-1", 3);
   obs.global_embedding = {"clip", {1, 2, 3, 4}};
@@ -89,7 +156,7 @@ TEST_F(StoreTest, IngestStoresOnceAndRoundTrips) {
   EXPECT_EQ(store_->episodes().GetEpisode("ep-1")->observation_count, 1u);
 }
 
-TEST_F(StoreTest, IngestRefusesUnknownAndEndedEpisodes) {
+TEST_P(StoreTest, IngestRefusesUnknownAndEndedEpisodes) {
   EXPECT_EQ(store_->episodes().PutObservation(SampleObservation("nope", 0)).status().code(),
             Code::kNotFound);
   ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
@@ -116,12 +183,10 @@ TEST_F(StoreTest, IngestRefusesUnknownAndEndedEpisodes) {
 
 // The store stamps episodes the client left unstamped with its clock; the time filters then
 // select by those stamps.
-TEST_F(StoreTest, ServerStampsFollowTheInjectedClockAndTheTimeFiltersUseThem) {
+TEST_P(StoreTest, ServerStampsFollowTheInjectedClockAndTheTimeFiltersUseThem) {
   store_.reset();
   testing::FakeClock clock;
-  StoreOptions o;
-  o.path = tmp_.file("clocked.db");
-  auto opened = Store::Open(o, clock);
+  auto opened = Store::Open(Options(), clock);
   ASSERT_TRUE(opened.ok()) << opened.status().ToString();
   std::unique_ptr<Store> store = std::move(opened).value();
   const int64_t t0 = clock.NowNs();
@@ -146,7 +211,7 @@ TEST_F(StoreTest, ServerStampsFollowTheInjectedClockAndTheTimeFiltersUseThem) {
   EXPECT_EQ(ids, (std::vector<std::string>{"ep-t2", "ep-t1"}));
 }
 
-TEST_F(StoreTest, ServiceUptimeAndQueuesComeFromTheInjectedClockAndStore) {
+TEST_P(StoreTest, ServiceUptimeAndQueuesComeFromTheInjectedClockAndStore) {
   testing::FakeClock clock;
   MemoryService service(*store_, ValidationLimits{}, {}, {}, clock);
   clock.Advance(90'500'000'000);
@@ -161,7 +226,7 @@ TEST_F(StoreTest, ServiceUptimeAndQueuesComeFromTheInjectedClockAndStore) {
   EXPECT_EQ(info->queues[2].name, "index_pending");
 }
 
-TEST_F(StoreTest, ListFiltersAndPages) {
+TEST_P(StoreTest, ListFiltersAndPages) {
   for (int i = 0; i < 7; ++i) {
     auto e = SampleEpisode("ep-" + std::to_string(i), i % 2 ? "env-odd" : "env-even",
                            i < 3 ? "r1" : "r2");
@@ -201,7 +266,7 @@ TEST_F(StoreTest, ListFiltersAndPages) {
   EXPECT_EQ(store_->episodes().ListEpisodes(bad).status().code(), Code::kInvalidArgument);
 }
 
-TEST_F(StoreTest, DeleteRemovesEverythingOfTheEpisode) {
+TEST_P(StoreTest, DeleteRemovesEverythingOfTheEpisode) {
   ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-2")).ok());
   for (uint32_t s = 0; s < 3; ++s)
@@ -219,20 +284,12 @@ TEST_F(StoreTest, DeleteRemovesEverythingOfTheEpisode) {
   EXPECT_EQ(stats->observations, 1u);
   // No orphans left behind by the cascade.
   store_.reset();
-  sqlite3* db = nullptr;
-  ASSERT_EQ(sqlite3_open(tmp_.file("himm.db").c_str(), &db), SQLITE_OK);
   for (const char* table : {"observations", "observation_images", "regions"}) {
-    sqlite3_stmt* st = nullptr;
-    sqlite3_prepare_v2(db, (std::string("SELECT COUNT(*) FROM ") + table).c_str(), -1, &st,
-                       nullptr);
-    ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
-    EXPECT_EQ(sqlite3_column_int(st, 0), 1) << table;
-    sqlite3_finalize(st);
+    EXPECT_EQ(Count(std::string("SELECT COUNT(*) FROM ") + table), 1) << table;
   }
-  sqlite3_close(db);
 }
 
-TEST_F(StoreTest, CursorWalksSparseSteps) {
+TEST_P(StoreTest, CursorWalksSparseSteps) {
   ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   for (uint32_t s : {2u, 5u, 9u})
     ASSERT_TRUE(store_->episodes().PutObservation(SampleObservation("ep-1", s)).ok());
@@ -256,12 +313,19 @@ TEST_F(StoreTest, CursorWalksSparseSteps) {
             std::string::npos);
 }
 
-TEST_F(StoreTest, SurvivesReopenAndRefusesASecondOwner) {
+TEST_P(StoreTest, SurvivesReopen) {
   ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   ASSERT_TRUE(store_->episodes().PutObservation(SampleObservation("ep-1", 0)).ok());
-  StoreOptions o;
-  o.path = tmp_.file("himm.db");
-  auto second = Store::Open(o);
+  Reopen();
+  EXPECT_EQ(store_->episodes().GetEpisode("ep-1")->observation_count, 1u);
+  EXPECT_EQ(store_->Stats()->observations, 1u);
+  EXPECT_EQ(*store_->IntegrityCheck(), "ok");
+}
+
+TEST_F(SqliteStoreTest, SurvivesReopenAndRefusesASecondOwner) {
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
+  ASSERT_TRUE(store_->episodes().PutObservation(SampleObservation("ep-1", 0)).ok());
+  auto second = Store::Open(Options());
   ASSERT_FALSE(second.ok());
   EXPECT_EQ(second.status().code(), Code::kFailedPrecondition);
   EXPECT_NE(second.status().message().find("in use by another himmd"), std::string::npos);
@@ -270,14 +334,14 @@ TEST_F(StoreTest, SurvivesReopenAndRefusesASecondOwner) {
   EXPECT_EQ(*store_->IntegrityCheck(), "ok");
 }
 
-TEST_F(StoreTest, RefusesToChangeASpaceDimension) {
+TEST_P(StoreTest, RefusesToChangeASpaceDimension) {
   EXPECT_EQ(store_->vectors().SpaceDimension("clip"), 4u);
   EXPECT_EQ(store_->vectors().RegisterSpaces({{"clip", 8, ""}}).code(), Code::kFailedPrecondition);
   EXPECT_TRUE(store_->vectors().RegisterSpaces({{"text", 16, "builtin"}}).ok());
   EXPECT_EQ(store_->vectors().SpaceDimension("text"), 16u);
 }
 
-TEST_F(StoreTest, ConcurrentWritersAreGroupCommitted) {
+TEST_P(StoreTest, ConcurrentWritersAreGroupCommitted) {
   ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   std::vector<std::thread> threads;
   std::atomic<int> ok{0};
@@ -294,7 +358,7 @@ TEST_F(StoreTest, ConcurrentWritersAreGroupCommitted) {
   EXPECT_EQ(store_->episodes().GetEpisode("ep-1")->observation_count, 200u);
 }
 
-TEST_F(StoreTest, CloseCheckpointsTheWal) {
+TEST_F(SqliteStoreTest, CloseCheckpointsTheWal) {
   ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   ASSERT_TRUE(store_->Close().ok());
   std::error_code ec;
@@ -303,50 +367,57 @@ TEST_F(StoreTest, CloseCheckpointsTheWal) {
 }
 
 // What ServerStatus reports, against a count of the rows themselves.
-void ExpectTotalsAgreeWithTheRows(Store& store, const std::string& path, const char* when) {
+void ExpectTotalsAgreeWithTheRows(const StoreFixture& f, Store& store, const char* when) {
   auto stats = store.Stats();
   ASSERT_TRUE(stats.ok()) << stats.status().ToString();
-  auto conn = Connection::Open(path, false, 1000, "FULL");
-  ASSERT_TRUE(conn.ok());
-  auto st = (*conn)->Prepare(
-      "SELECT COUNT(*), COALESCE(SUM(end_ns = 0), 0), (SELECT COUNT(*) FROM observations) "
-      "FROM episodes");
-  ASSERT_TRUE(st.ok());
-  ASSERT_TRUE(*(*st)->Step());
-  EXPECT_EQ(stats->episodes, static_cast<uint64_t>((*st)->Int(0))) << when;
-  EXPECT_EQ(stats->open_episodes, static_cast<uint64_t>((*st)->Int(1))) << when;
-  EXPECT_EQ(stats->observations, static_cast<uint64_t>((*st)->Int(2))) << when;
-  (*st)->Reset();
+  EXPECT_EQ(stats->episodes, static_cast<uint64_t>(f.Count("SELECT COUNT(*) FROM episodes")))
+      << when;
+  EXPECT_EQ(stats->open_episodes,
+            static_cast<uint64_t>(f.Count("SELECT COUNT(*) FROM episodes WHERE end_ns = 0")))
+      << when;
+  EXPECT_EQ(stats->observations,
+            static_cast<uint64_t>(f.Count("SELECT COUNT(*) FROM observations")))
+      << when;
 }
 
-TEST_F(StoreTest, TheTotalsAgreeWithTheRowsAfterEveryKindOfWriteAndAnUpgrade) {
-  const std::string path = tmp_.file("himm.db");
-  EpisodeStore& e = store_->episodes();
+// Every kind of episode write, with the totals checked against the rows after each.
+void WriteEveryKind(const StoreFixture& f, Store& store) {
+  EpisodeStore& e = store.episodes();
   for (const char* id : {"ep-1", "ep-2", "ep-3"})
     ASSERT_TRUE(e.BeginEpisode(SampleEpisode(id)).ok());
   ASSERT_TRUE(e.BeginEpisode(SampleEpisode("ep-1")).ok());  // a duplicate begin
-  ExpectTotalsAgreeWithTheRows(*store_, path, "after the begins");
+  ExpectTotalsAgreeWithTheRows(f, store, "after the begins");
   for (uint32_t step = 0; step < 5; ++step) {
     ASSERT_TRUE(e.PutObservation(SampleObservation("ep-1", step)).ok());
     ASSERT_TRUE(e.PutObservation(SampleObservation("ep-2", step)).ok());
   }
   ASSERT_TRUE(e.PutObservation(SampleObservation("ep-1", 0)).ok());   // a duplicate
   EXPECT_FALSE(e.PutObservation(SampleObservation("nope", 0)).ok());  // rolled back alone
-  ExpectTotalsAgreeWithTheRows(*store_, path, "after ingest");
+  ExpectTotalsAgreeWithTheRows(f, store, "after ingest");
   ASSERT_TRUE(e.EndEpisode("ep-2", 0, {}).ok());
   ASSERT_TRUE(e.EndEpisode("ep-2", 0, {}).ok());  // ended twice
-  ExpectTotalsAgreeWithTheRows(*store_, path, "after the end");
+  ExpectTotalsAgreeWithTheRows(f, store, "after the end");
   ASSERT_TRUE(e.DeleteEpisode("ep-1").ok());
   ASSERT_TRUE(e.DeleteEpisode("ep-2").ok());
-  ExpectTotalsAgreeWithTheRows(*store_, path, "after the deletions");
-  EXPECT_EQ(store_->Stats()->episodes, 1u);
-  EXPECT_EQ(store_->Stats()->observations, 0u);
+  ExpectTotalsAgreeWithTheRows(f, store, "after the deletions");
+  EXPECT_EQ(store.Stats()->episodes, 1u);
+  EXPECT_EQ(store.Stats()->observations, 0u);
+}
+
+TEST_P(StoreTest, TheTotalsAgreeWithTheRowsAfterEveryKindOfWrite) {
+  WriteEveryKind(*this, *store_);
+}
+
+TEST_F(SqliteStoreTest, TheTotalsAgreeWithTheRowsAfterEveryKindOfWriteAndAnUpgrade) {
+  const std::string path = tmp_.file("himm.db");
+  WriteEveryKind(*this, *store_);
+  EpisodeStore& e = store_->episodes();
 
   // A database of schema version 3 (no totals) gets them from its rows when it is opened.
   ASSERT_TRUE(e.PutObservation(SampleObservation("ep-3", 0)).ok());
   store_.reset();
   {
-    auto conn = Connection::Open(path, false, 1000, "FULL");
+    auto conn = SqliteConnection::Open(path, false, 1000, "FULL");
     ASSERT_TRUE(conn.ok());
     ASSERT_TRUE(
         (*conn)
@@ -360,14 +431,14 @@ TEST_F(StoreTest, TheTotalsAgreeWithTheRowsAfterEveryKindOfWriteAndAnUpgrade) {
             .ok());
   }
   Reopen();
-  ExpectTotalsAgreeWithTheRows(*store_, path, "after the upgrade");
+  ExpectTotalsAgreeWithTheRows(*this, *store_, "after the upgrade");
   EXPECT_EQ(store_->Stats()->observations, 1u);
 }
 
 // An outcome keeps its judged success (yes, no, unknown) apart from the robot's report, and
 // a database of schema version 6, whose success column held the report, keeps that as the
 // report with success unknown: nothing judged it.
-TEST_F(StoreTest, OutcomesKeepTheJudgedSuccessApartFromTheReportAcrossTheUpgrade) {
+TEST_F(SqliteStoreTest, OutcomesKeepTheJudgedSuccessApartFromTheReportAcrossTheUpgrade) {
   const std::string path = tmp_.file("himm.db");
   EpisodeStore& e = store_->episodes();
   const std::vector<std::pair<std::string, Outcome>> ended = {
@@ -394,7 +465,7 @@ TEST_F(StoreTest, OutcomesKeepTheJudgedSuccessApartFromTheReportAcrossTheUpgrade
   // Back to version 6: one success column, which held whether the robot stopped.
   store_.reset();
   {
-    auto conn = Connection::Open(path, false, 1000, "FULL");
+    auto conn = SqliteConnection::Open(path, false, 1000, "FULL");
     ASSERT_TRUE(conn.ok());
     ASSERT_TRUE((*conn)
                     ->Exec("UPDATE episodes SET success = reported_done; "
@@ -419,7 +490,7 @@ TEST_F(StoreTest, OutcomesKeepTheJudgedSuccessApartFromTheReportAcrossTheUpgrade
 // rule imported with the bytes ff fe made every read of the rules fail, across restarts.
 // Opening such a store mends what it can (bad bytes become U+FFFD); a rule whose body does
 // not parse at all is skipped by reads and named by the integrity check until deleted.
-TEST_F(StoreTest, TextThatIsNotUtf8IsRepairedOrSkippedNeverFatal) {
+TEST_F(SqliteStoreTest, TextThatIsNotUtf8IsRepairedOrSkippedNeverFatal) {
   const std::string path = tmp_.file("himm.db");
   ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-text")).ok());
   ASSERT_TRUE(store_->episodes().PutObservation(SampleObservation("ep-text", 0)).ok());
@@ -437,7 +508,7 @@ TEST_F(StoreTest, TextThatIsNotUtf8IsRepairedOrSkippedNeverFatal) {
   ASSERT_TRUE(store_->rules().ApplyRules(writes, std::nullopt).ok());
   store_.reset();
   auto inject = [&](int user_version) {
-    auto conn = Connection::Open(path, false, 1000, "FULL");
+    auto conn = SqliteConnection::Open(path, false, 1000, "FULL");
     ASSERT_TRUE(conn.ok());
     // RuleBody {when: ff fe " sofa", then: "x"}; a body that is no protobuf; StepLog "a\xffb".
     ASSERT_TRUE((*conn)
@@ -497,7 +568,7 @@ class MigrationTest : public ::testing::Test {
 };
 
 TEST_F(MigrationTest, FreshDatabaseReachesTheLatestVersionOnce) {
-  auto conn = Connection::Open(tmp_.file("m.db"), true, 1000, "FULL");
+  auto conn = SqliteConnection::Open(tmp_.file("m.db"), true, 1000, "FULL");
   ASSERT_TRUE(conn.ok());
   EXPECT_EQ(*SchemaVersion(**conn), 0);
   ASSERT_TRUE(Migrate(**conn).ok());
@@ -507,7 +578,7 @@ TEST_F(MigrationTest, FreshDatabaseReachesTheLatestVersionOnce) {
 }
 
 TEST_F(MigrationTest, RefusesADatabaseFromTheFuture) {
-  auto conn = Connection::Open(tmp_.file("m.db"), true, 1000, "FULL");
+  auto conn = SqliteConnection::Open(tmp_.file("m.db"), true, 1000, "FULL");
   ASSERT_TRUE((*conn)->Exec("PRAGMA user_version = 999").ok());
   const Status st = Migrate(**conn);
   EXPECT_EQ(st.code(), Code::kFailedPrecondition);
@@ -515,7 +586,7 @@ TEST_F(MigrationTest, RefusesADatabaseFromTheFuture) {
 }
 
 TEST_F(MigrationTest, AFailedMigrationLeavesTheVersionUntouched) {
-  auto conn = Connection::Open(tmp_.file("m.db"), true, 1000, "FULL");
+  auto conn = SqliteConnection::Open(tmp_.file("m.db"), true, 1000, "FULL");
   // A table in the way makes migration 1 fail half-way; it must roll back whole.
   ASSERT_TRUE((*conn)->Exec("CREATE TABLE episodes (x)").ok());
   EXPECT_FALSE(Migrate(**conn).ok());
@@ -528,7 +599,7 @@ TEST_F(MigrationTest, AFailedMigrationLeavesTheVersionUntouched) {
 }
 
 TEST_F(MigrationTest, AFailedBindIsReportedByTheStepNotLost) {
-  auto conn = Connection::Open(tmp_.file("b.db"), true, 1000, "FULL");
+  auto conn = SqliteConnection::Open(tmp_.file("b.db"), true, 1000, "FULL");
   ASSERT_TRUE(conn.ok());
   ASSERT_TRUE((*conn)->Exec("CREATE TABLE t (a, b)").ok());
   auto st = (*conn)->Prepare("INSERT INTO t VALUES (?, ?)");
@@ -559,7 +630,7 @@ namespace {
 // An online backup while a writer goes on: the copy is one consistent moment (its count of
 // observations matches its episodes' counters, and lies between the store's before and after),
 // passes its check, is one file (no WAL beside it), and opens as a store of its own.
-TEST_F(StoreTest, ABackupWhileWritingIsConsistentAndOpensAsAStore) {
+TEST_F(SqliteStoreTest, ABackupWhileWritingIsConsistentAndOpensAsAStore) {
   for (int e = 0; e < 4; ++e) {
     ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-" + std::to_string(e))).ok());
   }
@@ -606,7 +677,7 @@ TEST_F(StoreTest, ABackupWhileWritingIsConsistentAndOpensAsAStore) {
   EXPECT_EQ(rows, r->observations);
 }
 
-TEST_F(StoreTest, ABackupRefusesPathsItMustNotWrite) {
+TEST_F(SqliteStoreTest, ABackupRefusesPathsItMustNotWrite) {
   EXPECT_EQ(store_->Backup("relative.db").status().code(), Code::kInvalidArgument);
   EXPECT_EQ(store_->Backup(tmp_.file("backup.sqlite")).status().code(), Code::kInvalidArgument);
   EXPECT_EQ(store_->Backup(tmp_.file("himm.db")).status().code(), Code::kInvalidArgument);

@@ -1,9 +1,10 @@
 #pragma once
 
-// The durable store: episodes and observations, maps, vectors and regions, rules. SQLite in
-// WAL mode, one writer thread that groups concurrent writes of every interface into one
-// transaction (group commit), readers on their own connections. A write that returned OK is
-// committed with the configured synchronous level.
+// The durable store: episodes and observations, maps, vectors and regions, rules. On SQLite
+// (the embedded default, a file in WAL mode) or on PostgreSQL (a database several himmd
+// share). One writer thread groups concurrent writes of every interface into one transaction
+// (group commit), readers run on their own connections. A write that returned OK is committed
+// with the configured durability (SQLite's synchronous level, PostgreSQL's synchronous_commit).
 
 #include <cstdint>
 #include <map>
@@ -23,9 +24,15 @@
 namespace himm::server {
 
 struct StoreOptions {
-  // Database file. Default: "himm.db" in the working directory.
+  // "sqlite" (one file on this host) or "postgresql" (a database server). Default: "sqlite".
+  std::string backend = "sqlite";
+  // SQLite: the database file. Default: "himm.db" in the working directory.
   std::string path = "himm.db";
-  // SQLite synchronous level: "full" (an acknowledged write survives power loss) or
+  // PostgreSQL: a libpq connection string ("host=db1,db2 dbname=himm user=himmd
+  // target_session_attrs=read-write sslmode=verify-full ..."; docs/scale-out.md). The database
+  // must be UTF8. Default: empty (libpq's environment defaults).
+  std::string postgresql;
+  // SQLite's synchronous level: "full" (an acknowledged write survives power loss) or
   // "normal" (survives a crash of himmd, may lose the last commits on power loss).
   // Default: "full".
   std::string synchronous = "full";
@@ -208,7 +215,7 @@ class RuleStore {
   virtual Status CountRetrievals(const std::vector<std::string>& rule_ids) = 0;
 };
 
-class SqliteDb;
+class Database;
 class Connection;
 
 // The store: one SQLite database, its four interfaces sharing the one writer, and the
@@ -253,7 +260,7 @@ class Store {
   Status Close();
 
  private:
-  explicit Store(std::unique_ptr<SqliteDb> db);
+  explicit Store(std::unique_ptr<Database> db);
   struct EpisodeTotals {
     uint64_t episodes = 0, open_episodes = 0, observations = 0;
   };
@@ -262,7 +269,7 @@ class Store {
 
   mutable Mutex totals_mu_;
   EpisodeTotals totals_ HIMM_GUARDED_BY(totals_mu_);  // as of the last commit
-  std::unique_ptr<SqliteDb> db_;
+  std::unique_ptr<Database> db_;
   std::unique_ptr<EpisodeStore> episodes_;
   std::unique_ptr<MapStore> maps_;
   std::unique_ptr<VectorStore> vectors_;

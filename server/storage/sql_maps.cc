@@ -1,4 +1,4 @@
-#include "sqlite_stores.h"
+#include "sql_stores.h"
 
 #include <algorithm>
 #include <map>
@@ -7,7 +7,7 @@
 
 namespace himm::server {
 
-Result<std::optional<StoredMap>> SqliteMaps::GetMap(const std::string& id) const {
+Result<std::optional<StoredMap>> SqlMaps::GetMap(const std::string& id) const {
   return db_.Read([&](Connection& c) -> Result<std::optional<StoredMap>> {
     HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare("SELECT e.id, m.state, m.last_observation_id, "
                                                     "m.observations, m.last_step, m.step_ordered "
@@ -34,25 +34,21 @@ Status PutObjectEvidence(Connection& c, ObjectEvidence& e, int64_t now_ns) {
   std::vector<ObjectInstance>& objects = *e.instances;
   HIMM_ASSIGN_OR_RETURN(Statement * add,
                         c.Prepare("INSERT INTO objects (environment_id, label, attributes, "
-                                  "created_ns) VALUES (?, ?, ?, ?)"));
+                                  "created_ns) VALUES (?, ?, ?, ?) RETURNING id"));
   for (size_t i : e.created) {
     ObjectInstance& o = objects.at(i);
-    HIMM_RETURN_IF_ERROR(add->Bind(1, o.environment_id)
-                             .Bind(2, o.label)
-                             .Bind(3, JoinWords(o.attributes))
-                             .Bind(4, now_ns)
-                             .Run());
-    o.id = c.LastInsertRowid();
+    add->Bind(1, o.environment_id).Bind(2, o.label).Bind(3, JoinWords(o.attributes)).Bind(4, now_ns);
+    HIMM_ASSIGN_OR_RETURN(o.id, InsertReturningId(*add));
   }
   HIMM_ASSIGN_OR_RETURN(
       Statement * seen,
-      c.Prepare("INSERT OR IGNORE INTO object_sightings (object_id, region_id) VALUES (?, ?)"));
+      c.Prepare("INSERT INTO object_sightings (object_id, region_id) VALUES (?, ?) ON CONFLICT DO NOTHING"));
   for (const auto& s : e.sightings) {
     HIMM_RETURN_IF_ERROR(seen->Bind(1, objects.at(s.instance).id).Bind(2, s.region_id).Run());
   }
   HIMM_ASSIGN_OR_RETURN(Statement * gone,
-                        c.Prepare("INSERT OR IGNORE INTO object_absences (object_id, "
-                                  "observation_id, missed) VALUES (?, ?, ?)"));
+                        c.Prepare("INSERT INTO object_absences (object_id, observation_id, "
+                                  "missed) VALUES (?, ?, ?) ON CONFLICT DO NOTHING"));
   for (const auto& a : e.absences) {
     HIMM_RETURN_IF_ERROR(gone->Bind(1, objects.at(a.instance).id)
                              .Bind(2, a.observation_id)
@@ -64,7 +60,7 @@ Status PutObjectEvidence(Connection& c, ObjectEvidence& e, int64_t now_ns) {
 
 }  // namespace
 
-Status SqliteMaps::PutMap(const std::string& id, const StoredMap& map, ObjectEvidence* objects) {
+Status SqlMaps::PutMap(const std::string& id, const StoredMap& map, ObjectEvidence* objects) {
   const int64_t now = db_.clock().NowNs();
   return db_.Write([&](Connection& c) -> Status {
     HIMM_ASSIGN_OR_RETURN(
@@ -121,7 +117,7 @@ Status ReadMapRegions(Connection& c, std::vector<MapInput>& inputs) {
 
 }  // namespace
 
-Result<std::vector<MapInput>> SqliteMaps::MapInputs(const std::string& id, int64_t after_step,
+Result<std::vector<MapInput>> SqlMaps::MapInputs(const std::string& id, int64_t after_step,
                                                     uint32_t limit) const {
   return db_.Read([&](Connection& c) -> Result<std::vector<MapInput>> {
     HIMM_ASSIGN_OR_RETURN(
@@ -229,7 +225,7 @@ Result<std::vector<ObjectInstance>> ReadObjects(Connection& c, const std::string
 
 }  // namespace
 
-Result<std::vector<ObjectInstance>> SqliteMaps::Objects(const std::string& environment,
+Result<std::vector<ObjectInstance>> SqlMaps::Objects(const std::string& environment,
                                                         const std::string& label,
                                                         int64_t before_ns) const {
   return db_.Read([&](Connection& c) {
@@ -243,7 +239,7 @@ Result<std::vector<ObjectInstance>> SqliteMaps::Objects(const std::string& envir
   });
 }
 
-Result<std::map<int64_t, ObjectInstance>> SqliteMaps::ObjectsOfRegions(
+Result<std::map<int64_t, ObjectInstance>> SqlMaps::ObjectsOfRegions(
     const std::vector<int64_t>& region_ids, int64_t before_ns) const {
   std::map<int64_t, ObjectInstance> out;
   if (region_ids.empty()) return out;
@@ -251,16 +247,16 @@ Result<std::map<int64_t, ObjectInstance>> SqliteMaps::ObjectsOfRegions(
   std::string ids = "[";
   for (const int64_t id : region_ids) ids += (ids.size() > 1 ? "," : "") + std::to_string(id);
   ids += "]";
-  constexpr std::string_view kOfRegions =
-      "SELECT region_id, object_id FROM object_sightings "
-      "WHERE region_id IN (SELECT value FROM json_each(?1))";
+  const std::string kOfRegions =
+      "SELECT region_id, object_id FROM object_sightings WHERE region_id IN (" +
+      IdsOfJsonArray(db_.dialect(), 1) + ")";
   return db_.Read([&](Connection& c) -> Result<std::map<int64_t, ObjectInstance>> {
     HIMM_ASSIGN_OR_RETURN(
         std::vector<ObjectInstance> objects,
         ReadObjects(
-            c, "b.id IN (SELECT object_id FROM (" + std::string(kOfRegions) + "))",
+            c, "b.id IN (SELECT object_id FROM (" + kOfRegions + ") AS of_regions)",
             [&](Statement& st) { st.Bind(1, ids); }, before_ns));
-    HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare(std::string(kOfRegions)));
+    HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare(kOfRegions));
     st->Bind(1, ids);
     while (true) {
       HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
@@ -276,7 +272,7 @@ Result<std::map<int64_t, ObjectInstance>> SqliteMaps::ObjectsOfRegions(
   });
 }
 
-Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> SqliteMaps::ObjectHistory(
+Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> SqlMaps::ObjectHistory(
     int64_t id) const {
   using History = std::pair<ObjectInstance, std::vector<ObjectEvent>>;
   return db_.Read([&](Connection& c) -> Result<History> {
@@ -315,7 +311,7 @@ Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> SqliteMaps::ObjectHi
   });
 }
 
-Result<bool> SqliteMaps::HasLateObservations(const std::string& id, int64_t step,
+Result<bool> SqlMaps::HasLateObservations(const std::string& id, int64_t step,
                                              int64_t after_id) const {
   return db_.Read([&](Connection& c) -> Result<bool> {
     HIMM_ASSIGN_OR_RETURN(Statement * st,
@@ -329,7 +325,7 @@ Result<bool> SqliteMaps::HasLateObservations(const std::string& id, int64_t step
   });
 }
 
-Result<std::vector<std::string>> SqliteMaps::EpisodesWithStaleMaps() const {
+Result<std::vector<std::string>> SqlMaps::EpisodesWithStaleMaps() const {
   return db_.Read([&](Connection& c) -> Result<std::vector<std::string>> {
     HIMM_ASSIGN_OR_RETURN(
         Statement * st,

@@ -1,17 +1,18 @@
 #pragma once
 
-// The store's interfaces over one SqliteDb (private to himm_store): each class reads on the
-// database's reader pool and writes through its one writer. Thread-safe.
+// The store's interfaces over one Database (private to himm_store), written once in the SQL
+// both backends run: each class reads on the database's reader pool and writes through its
+// one writer. Thread-safe.
 
 #include "himm/common/mutex.h"
 #include "himm/server/store.h"
-#include "sqlite_db.h"
+#include "database.h"
 
 namespace himm::server {
 
-class SqliteEpisodes final : public EpisodeStore {
+class SqlEpisodes final : public EpisodeStore {
  public:
-  explicit SqliteEpisodes(SqliteDb& db) : db_(db) {}
+  explicit SqlEpisodes(Database& db) : db_(db) {}
   Result<BeginResult> BeginEpisode(const Episode& episode) override;
   Result<bool> EndEpisode(const std::string& episode_id, int64_t end_ns,
                           const Outcome& outcome) override;
@@ -26,12 +27,12 @@ class SqliteEpisodes final : public EpisodeStore {
                                                          bool include_images) const override;
 
  private:
-  SqliteDb& db_;
+  Database& db_;
 };
 
-class SqliteMaps final : public MapStore {
+class SqlMaps final : public MapStore {
  public:
-  explicit SqliteMaps(SqliteDb& db) : db_(db) {}
+  explicit SqlMaps(Database& db) : db_(db) {}
   Result<std::optional<StoredMap>> GetMap(const std::string& episode_id) const override;
   Status PutMap(const std::string& episode_id, const StoredMap& map,
                 ObjectEvidence* objects) override;
@@ -49,12 +50,12 @@ class SqliteMaps final : public MapStore {
   Result<std::vector<std::string>> EpisodesWithStaleMaps() const override;
 
  private:
-  SqliteDb& db_;
+  Database& db_;
 };
 
-class SqliteVectors final : public VectorStore {
+class SqlVectors final : public VectorStore {
  public:
-  explicit SqliteVectors(SqliteDb& db) : db_(db) {}
+  explicit SqlVectors(Database& db) : db_(db) {}
   // Reads the registered spaces into the cache SpaceDimension and Spaces answer from.
   Status LoadSpaces();
   Status RegisterSpaces(const std::vector<EmbeddingSpace>& spaces) override;
@@ -67,14 +68,14 @@ class SqliteVectors final : public VectorStore {
       VectorKind kind, const std::vector<int64_t>& ids) const override;
 
  private:
-  SqliteDb& db_;
+  Database& db_;
   mutable Mutex spaces_mu_;
   std::vector<EmbeddingSpace> spaces_ HIMM_GUARDED_BY(spaces_mu_);
 };
 
-class SqliteRules final : public RuleStore {
+class SqlRules final : public RuleStore {
  public:
-  explicit SqliteRules(SqliteDb& db) : db_(db) {}
+  explicit SqlRules(Database& db) : db_(db) {}
   Result<std::vector<Rule>> ListRules(const std::string& category,
                                       const std::string& key) const override;
   Result<Rule> GetRule(const std::string& rule_id) const override;
@@ -86,7 +87,7 @@ class SqliteRules final : public RuleStore {
   Status CountRetrievals(const std::vector<std::string>& rule_ids) override;
 
  private:
-  SqliteDb& db_;
+  Database& db_;
 };
 
 }  // namespace himm::server

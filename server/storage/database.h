@@ -1,9 +1,10 @@
 #pragma once
 
-// The SQLite database behind the store (private to himm_store): the lock file, one writer
-// connection on a writer thread that groups queued writes into one transaction (group
-// commit), a pool of read-only connections, and the disk-space reserve. Every store
-// interface (episodes, maps, vectors, rules) reads and writes through one SqliteDb.
+// The database behind the store (private to himm_store): one writer connection on a writer
+// thread that groups queued writes into one transaction (group commit) and a pool of reader
+// connections. Every store interface (episodes, maps, vectors, rules) reads and writes through
+// one Database; SqliteDatabase (sqlite_database.cc) and PostgresDatabase (postgres.cc) give it
+// its connections. A connection that lost its server is opened anew before its next use.
 // Thread-safe.
 
 #include <atomic>
@@ -19,24 +20,21 @@
 #include "himm/common/clock.h"
 #include "himm/common/mutex.h"
 #include "himm/server/store.h"
-#include "space_reserve.h"
-#include "sqlite.h"
+#include "sql.h"
 
 namespace himm::server {
 
-class LockFile;
-
-class SqliteDb {
+class Database {
  public:
-  // Takes the lock file, opens the writer connection, applies the migrations, opens the
-  // readers and the reserve and starts the writer thread.
-  static Result<std::unique_ptr<SqliteDb>> Open(const StoreOptions& options, const Clock& clock);
-  ~SqliteDb();
-  SqliteDb(const SqliteDb&) = delete;
-  SqliteDb& operator=(const SqliteDb&) = delete;
+  // Opens the backend options.backend names: connects, applies the migrations, opens the
+  // readers and starts the writer thread.
+  static Result<std::unique_ptr<Database>> Open(const StoreOptions& options, const Clock& clock);
+  virtual ~Database();
+  Database(const Database&) = delete;
+  Database& operator=(const Database&) = delete;
 
   // Runs `fn` on an idle reader connection, waiting for one if all are busy. UNAVAILABLE
-  // once closed.
+  // once closed, or when a lost connection cannot be opened again.
   template <typename Fn>
   auto Read(Fn&& fn) const -> decltype(fn(std::declval<Connection&>()));
 
@@ -44,39 +42,55 @@ class SqliteDb {
   // runs in its own savepoint, so a failing one rolls back alone. UNAVAILABLE when the queue
   // is full or the database is closing.
   Status Write(std::function<Status(Connection&)> apply);
-  // Write, but a write that fails for want of disk space gives up the reserve and is tried
-  // once more (for deletes, which win space back).
+  // Write, but a write that fails for want of disk space gives up the reserve (SQLite's,
+  // StoreOptions::reserve_bytes) and is tried once more (for deletes, which win space back).
   Status WriteUsingReserve(const std::function<Status(Connection&)>& apply);
 
-  // Stops accepting writes, commits everything queued, checkpoints the WAL into the main
-  // file and closes. Idempotent.
+  // Stops accepting writes, commits everything queued, lets the backend finish (SQLite
+  // checkpoints its WAL) and closes. Idempotent.
   Status Close();
 
   // Runs `observer` on the writer's connection after every commit, before the batch's writes
   // are acknowledged (it sees them all). One observer; set it before writes begin.
   void ObserveCommits(std::function<void(Connection&)> observer);
 
+  // Bytes the database takes (SQLite: its file and WAL; PostgreSQL: pg_database_size as of
+  // the last commit that measured it, at most every few seconds).
+  virtual uint64_t SizeBytes() const = 0;
+
+  Dialect dialect() const { return dialect_; }
   size_t queue_depth() const;
   const StoreOptions& options() const { return options_; }
   const Clock& clock() const { return clock_; }
 
+ protected:
+  Database(StoreOptions options, const Clock& clock, Dialect dialect);
+  // Opens the readers and starts the writer thread on `writer`.
+  Status Start(std::unique_ptr<Connection> writer);
+  // A new connection: the writer's or a reader's.
+  virtual Result<std::unique_ptr<Connection>> Connect(bool writer) const = 0;
+  // What opens the writer's transaction.
+  virtual std::string_view BeginSql() const { return "BEGIN"; }
+  // After a write failed with `st` for want of space: whether space was freed for a retry.
+  virtual bool FreeSpace(const Status& st);
+  // After a write succeeded: takes back space FreeSpace gave up, if any.
+  virtual void RetakeSpace() {}
+  // On the writer's connection after every commit, before the observer.
+  virtual void Committed(Connection&) {}
+  // On the writer's connection once the last write is committed, before it closes.
+  virtual Status Finish(Connection&) { return Status::Ok(); }
+
  private:
   struct WriteOp;
-  SqliteDb(StoreOptions options, const Clock& clock, std::unique_ptr<LockFile> lock,
-           std::unique_ptr<Connection> writer);
-  Status Start();
-  std::unique_ptr<Connection> TakeReader() const;
+  Result<std::unique_ptr<Connection>> TakeReader() const;
   void ReturnReader(std::unique_ptr<Connection> conn) const;
-  void RetakeReserve();
   void WriterLoop();
   void CommitBatch(std::vector<std::unique_ptr<WriteOp>>& batch);
 
   const StoreOptions options_;
   const Clock& clock_;
-  std::unique_ptr<LockFile> lock_;
+  const Dialect dialect_;
   std::unique_ptr<Connection> writer_conn_;  // used by the writer thread only
-  SpaceReserve reserve_;
-  std::atomic<int64_t> reserve_retry_ns_{0};  // when RetakeReserve may try next
   std::thread writer_;
 
   mutable Mutex queue_mu_;
@@ -93,12 +107,18 @@ class SqliteDb {
   bool readers_closed_ HIMM_GUARDED_BY(readers_mu_) = false;
 };
 
+// The two backends' Open (sqlite_database.cc, postgres.cc).
+Result<std::unique_ptr<Database>> OpenSqliteDatabase(const StoreOptions& options,
+                                                     const Clock& clock);
+Result<std::unique_ptr<Database>> OpenPostgresDatabase(const StoreOptions& options,
+                                                       const Clock& clock);
+
 template <typename Fn>
-auto SqliteDb::Read(Fn&& fn) const -> decltype(fn(std::declval<Connection&>())) {
-  std::unique_ptr<Connection> conn = TakeReader();
-  if (!conn) return Status::Unavailable("store is closed");
-  auto result = fn(*conn);
-  ReturnReader(std::move(conn));
+auto Database::Read(Fn&& fn) const -> decltype(fn(std::declval<Connection&>())) {
+  Result<std::unique_ptr<Connection>> conn = TakeReader();
+  if (!conn.ok()) return conn.status();
+  auto result = fn(**conn);
+  ReturnReader(std::move(conn).value());
   return result;
 }
 

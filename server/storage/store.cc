@@ -7,15 +7,16 @@
 
 #include "himm/common/durable_file.h"
 #include "migrations.h"
-#include "sqlite_stores.h"
+#include "sql_stores.h"
+#include "sqlite.h"
 #include "text_repair.h"
 
 namespace himm::server {
 
 Result<std::unique_ptr<Store>> Store::Open(const StoreOptions& options, const Clock& clock) {
-  HIMM_ASSIGN_OR_RETURN(std::unique_ptr<SqliteDb> db, SqliteDb::Open(options, clock));
+  HIMM_ASSIGN_OR_RETURN(std::unique_ptr<Database> db, Database::Open(options, clock));
   std::unique_ptr<Store> store(new Store(std::move(db)));
-  HIMM_RETURN_IF_ERROR(static_cast<SqliteVectors&>(store->vectors()).LoadSpaces());
+  HIMM_RETURN_IF_ERROR(static_cast<SqlVectors&>(store->vectors()).LoadSpaces());
   // Nothing writes before Open returns: the totals read here are current, and every commit
   // after refreshes them.
   Store* s = store.get();
@@ -30,28 +31,32 @@ Result<std::unique_ptr<Store>> Store::Open(const StoreOptions& options, const Cl
 }
 
 Status Store::ReadTotals(Connection& c) {
-  HIMM_ASSIGN_OR_RETURN(
-      Statement * st,
-      c.Prepare("SELECT episodes, open_episodes, observations FROM episode_totals WHERE id = 1"));
+  // SQLite keeps one row; PostgreSQL one per writer slot (migrations.cc).
+  HIMM_ASSIGN_OR_RETURN(Statement * st,
+                        c.Prepare("SELECT COALESCE(SUM(episodes), 0), COALESCE(SUM(open_episodes), "
+                                  "0), COALESCE(SUM(observations), 0), COUNT(*) FROM episode_totals"));
   HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
   EpisodeTotals t;
+  const bool has_rows = row && st->Int(3) > 0;
   if (row) {
     t = {static_cast<uint64_t>(st->Int(0)), static_cast<uint64_t>(st->Int(1)),
          static_cast<uint64_t>(st->Int(2))};
   }
   st->Reset();
-  if (!row) return Status::DataLoss("episode_totals has no row");
+  if (!has_rows && c.dialect() == Dialect::kSqlite) {
+    return Status::DataLoss("episode_totals has no row");
+  }
   MutexLock lock(totals_mu_);
   totals_ = t;
   return Status::Ok();
 }
 
-Store::Store(std::unique_ptr<SqliteDb> db)
+Store::Store(std::unique_ptr<Database> db)
     : db_(std::move(db)),
-      episodes_(std::make_unique<SqliteEpisodes>(*db_)),
-      maps_(std::make_unique<SqliteMaps>(*db_)),
-      vectors_(std::make_unique<SqliteVectors>(*db_)),
-      rules_(std::make_unique<SqliteRules>(*db_)) {}
+      episodes_(std::make_unique<SqlEpisodes>(*db_)),
+      maps_(std::make_unique<SqlMaps>(*db_)),
+      vectors_(std::make_unique<SqlVectors>(*db_)),
+      rules_(std::make_unique<SqlRules>(*db_)) {}
 
 Store::~Store() { (void)Close(); }
 
@@ -59,12 +64,8 @@ Result<StoreStats> Store::Stats() const {
   StoreStats s;
   s.write_queue_depth = static_cast<uint32_t>(db_->queue_depth());
   s.write_queue_capacity = static_cast<uint32_t>(db_->options().write_queue_capacity);
-  s.schema_version = static_cast<uint32_t>(LatestSchemaVersion());
-  std::error_code ec;
-  for (const char* suffix : {"", "-wal"}) {
-    const auto n = std::filesystem::file_size(db_->options().path + suffix, ec);
-    if (!ec) s.database_bytes += n;
-  }
+  s.schema_version = static_cast<uint32_t>(LatestSchemaVersion(db_->dialect()));
+  s.database_bytes = db_->SizeBytes();
   MutexLock lock(totals_mu_);
   s.episodes = totals_.episodes;
   s.open_episodes = totals_.open_episodes;
@@ -74,8 +75,45 @@ Result<StoreStats> Store::Stats() const {
 
 namespace {
 
-// PRAGMA integrity_check on `c`: "ok" or the problems found (the first 20).
+// bt_index_check on every B-tree index of the current schema. Without amcheck (CREATE
+// EXTENSION amcheck, from postgresql-contrib) the indexes go unchecked, and the answer says
+// so instead of "ok".
+Result<std::string> CheckPostgresIndexes(Connection& c) {
+  HIMM_ASSIGN_OR_RETURN(Statement * has,
+                        c.Prepare("SELECT COUNT(*) FROM pg_extension WHERE extname = 'amcheck'"));
+  HIMM_ASSIGN_OR_RETURN(bool row, has->Step());
+  const bool amcheck = row && has->Int(0) > 0;
+  has->Reset();
+  if (!amcheck) return std::string("indexes unchecked (CREATE EXTENSION amcheck to check them)");
+  HIMM_ASSIGN_OR_RETURN(
+      Statement * st,
+      c.Prepare("SELECT i.indexrelid::regclass::text FROM pg_index i "
+                "JOIN pg_class c ON c.oid = i.indexrelid JOIN pg_am a ON a.oid = c.relam "
+                "WHERE a.amname = 'btree' AND c.relnamespace = current_schema()::regnamespace "
+                "ORDER BY 1"));
+  std::vector<std::string> indexes;
+  while (true) {
+    HIMM_ASSIGN_OR_RETURN(bool more, st->Step());
+    if (!more) break;
+    indexes.push_back(st->Text(0));
+  }
+  st->Reset();
+  std::string out;
+  for (const std::string& index : indexes) {
+    HIMM_ASSIGN_OR_RETURN(Statement * check, c.Prepare("SELECT bt_index_check(?::regclass, true)"));
+    check->Bind(1, index);
+    if (Status checked = check->Run(); !checked.ok()) {
+      if (!out.empty()) out += "; ";
+      out += index + ": " + checked.message();
+    }
+  }
+  return out.empty() ? "ok" : out;
+}
+
+// SQLite's PRAGMA integrity_check on `c`, or PostgreSQL's amcheck over every index of the
+// store's tables when the extension is installed: "ok" or the problems found (the first 20).
 Result<std::string> RunIntegrityCheck(Connection& c) {
+  if (c.dialect() == Dialect::kPostgres) return CheckPostgresIndexes(c);
   HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare("PRAGMA integrity_check(20)"));
   std::string out;
   while (true) {
@@ -163,7 +201,7 @@ Status CheckBackupPath(const std::filesystem::path& target, const std::string& l
 // The copy's integrity_check and counts, from a connection of its own; then the copy is made
 // one self-contained file (journal_mode DELETE: no -wal beside it).
 Status CheckBackup(const std::string& partial, int busy_timeout_ms, BackupResult& r) {
-  HIMM_ASSIGN_OR_RETURN(auto copy, Connection::Open(partial, false, busy_timeout_ms, "full"));
+  HIMM_ASSIGN_OR_RETURN(auto copy, SqliteConnection::Open(partial, false, busy_timeout_ms, "full"));
   HIMM_ASSIGN_OR_RETURN(r.integrity, RunIntegrityCheck(*copy));
   if (r.integrity != "ok") return Status::DataLoss("the backup failed its check: " + r.integrity);
   HIMM_ASSIGN_OR_RETURN(Statement * count,
@@ -183,6 +221,11 @@ Status CheckBackup(const std::string& partial, int busy_timeout_ms, BackupResult
 Result<BackupResult> Store::Backup(const std::string& path) const {
   namespace fs = std::filesystem;
   const StoreOptions& o = db_->options();
+  if (db_->dialect() != Dialect::kSqlite) {
+    return Status::FailedPrecondition(
+        "an online backup copies an SQLite store; a PostgreSQL store is backed up with "
+        "pg_dump or the server's own base backups (docs/scale-out.md)");
+  }
   HIMM_RETURN_IF_ERROR(CheckBackupPath(fs::path(path), o.path));
   const std::string partial = path + ".partial";
   std::error_code ec;
@@ -198,7 +241,7 @@ Result<BackupResult> Store::Backup(const std::string& path) const {
     int rc = sqlite3_open_v2(partial.c_str(), &dest, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
                              nullptr);
     if (rc == SQLITE_OK) {
-      sqlite3_backup* backup = sqlite3_backup_init(dest, "main", source.raw(), "main");
+      sqlite3_backup* backup = sqlite3_backup_init(dest, "main", static_cast<SqliteConnection&>(source).raw(), "main");
       if (backup == nullptr) {
         rc = sqlite3_errcode(dest);
       } else {

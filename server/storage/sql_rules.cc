@@ -5,7 +5,7 @@
 
 #include "himm/common/text.h"
 #include "proto/himm_store.pb.h"
-#include "sqlite_stores.h"
+#include "sql_stores.h"
 #include "text_repair.h"
 
 namespace himm::server {
@@ -93,7 +93,7 @@ Result<std::vector<Rule>> ReadRules(Connection& c, Statement& st, bool skip_corr
 
 }  // namespace
 
-Result<std::vector<Rule>> SqliteRules::ListRules(const std::string& category,
+Result<std::vector<Rule>> SqlRules::ListRules(const std::string& category,
                                                  const std::string& key) const {
   return db_.Read([&](Connection& c) -> Result<std::vector<Rule>> {
     HIMM_ASSIGN_OR_RETURN(
@@ -105,7 +105,7 @@ Result<std::vector<Rule>> SqliteRules::ListRules(const std::string& category,
   });
 }
 
-Result<Rule> SqliteRules::GetRule(const std::string& rule_id) const {
+Result<Rule> SqlRules::GetRule(const std::string& rule_id) const {
   return db_.Read([&](Connection& c) -> Result<Rule> {
     HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare(std::string(kRuleSelect) + "WHERE uid = ?1"));
     st->Bind(1, rule_id);
@@ -115,7 +115,7 @@ Result<Rule> SqliteRules::GetRule(const std::string& rule_id) const {
   });
 }
 
-Result<std::optional<ExtractionRecord>> SqliteRules::GetExtraction(
+Result<std::optional<ExtractionRecord>> SqlRules::GetExtraction(
     const std::string& episode_id) const {
   return db_.Read([&](Connection& c) -> Result<std::optional<ExtractionRecord>> {
     HIMM_ASSIGN_OR_RETURN(
@@ -143,7 +143,7 @@ Result<std::optional<ExtractionRecord>> SqliteRules::GetExtraction(
   });
 }
 
-Status SqliteRules::ApplyRules(const std::vector<RuleWrite>& writes,
+Status SqlRules::ApplyRules(const std::vector<RuleWrite>& writes,
                                const std::optional<ExtractionRecord>& record) {
   const int64_t now = db_.clock().NowNs();
   return db_.Write([&](Connection& c) -> Status {
@@ -165,9 +165,8 @@ Status SqliteRules::ApplyRules(const std::vector<RuleWrite>& writes,
             Statement * ins,
             c.Prepare("INSERT INTO rules (uid, key, form, body, category, question, space, "
                       "embedding, support, retrieved, created_ns, updated_ns) "
-                      "VALUES (?,?,?,?,?,?,?,?,?,?,?,?)"));
-        HIMM_RETURN_IF_ERROR(
-            ins->Bind(1, r.rule_id)
+                      "VALUES (?,?,?,?,?,?,?,?,?,?,?,?) RETURNING id"));
+        ins->Bind(1, r.rule_id)
                 .Bind(2, r.key)
                 .Bind(3, ToString(r.form))
                 .BindBlob(4, body_blob.data(), body_blob.size())
@@ -178,14 +177,13 @@ Status SqliteRules::ApplyRules(const std::vector<RuleWrite>& writes,
                 .Bind(9, int64_t{r.sources.empty() ? 1 : static_cast<int64_t>(r.sources.size())})
                 .Bind(10, int64_t{r.retrieved})
                 .Bind(11, r.created_ns ? r.created_ns : now)
-                .Bind(12, now)
-                .Run());
-        id = c.LastInsertRowid();
+                .Bind(12, now);
+        HIMM_ASSIGN_OR_RETURN(id, InsertReturningId(*ins));
       }
       for (const RuleSource& src : r.sources) {
         HIMM_ASSIGN_OR_RETURN(Statement * add,
-                              c.Prepare("INSERT OR IGNORE INTO rule_sources (rule_id, "
-                                        "episode_uid, steps) VALUES (?,?,?)"));
+                              c.Prepare("INSERT INTO rule_sources (rule_id, episode_uid, "
+                                        "steps) VALUES (?,?,?) ON CONFLICT DO NOTHING"));
         const auto steps = StepsBlob(src.steps);
         HIMM_RETURN_IF_ERROR(
             add->Bind(1, id).Bind(2, src.episode_id).BindBlob(3, steps.data(), steps.size()).Run());
@@ -216,7 +214,7 @@ Status SqliteRules::ApplyRules(const std::vector<RuleWrite>& writes,
   });
 }
 
-Result<bool> SqliteRules::DeleteRule(const std::string& rule_id) {
+Result<bool> SqlRules::DeleteRule(const std::string& rule_id) {
   bool deleted = false;
   HIMM_RETURN_IF_ERROR(db_.Write([&](Connection& c) -> Status {
     HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare("DELETE FROM rules WHERE uid = ?"));
@@ -227,7 +225,7 @@ Result<bool> SqliteRules::DeleteRule(const std::string& rule_id) {
   return deleted;
 }
 
-Status SqliteRules::CountRetrievals(const std::vector<std::string>& rule_ids) {
+Status SqlRules::CountRetrievals(const std::vector<std::string>& rule_ids) {
   if (rule_ids.empty()) return Status::Ok();
   return db_.Write([&](Connection& c) -> Status {
     HIMM_ASSIGN_OR_RETURN(Statement * st,

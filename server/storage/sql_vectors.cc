@@ -1,8 +1,8 @@
-#include "sqlite_stores.h"
+#include "sql_stores.h"
 
 namespace himm::server {
 
-Status SqliteVectors::LoadSpaces() {
+Status SqlVectors::LoadSpaces() {
   std::vector<EmbeddingSpace> spaces;
   HIMM_RETURN_IF_ERROR(db_.Read([&](Connection& c) -> Status {
     HIMM_ASSIGN_OR_RETURN(Statement * st,
@@ -20,7 +20,7 @@ Status SqliteVectors::LoadSpaces() {
   return Status::Ok();
 }
 
-Status SqliteVectors::RegisterSpaces(const std::vector<EmbeddingSpace>& spaces) {
+Status SqlVectors::RegisterSpaces(const std::vector<EmbeddingSpace>& spaces) {
   for (const auto& s : spaces) {
     if (auto dim = SpaceDimension(s.name); dim && *dim != s.dimension) {
       return Status::FailedPrecondition("embedding space '" + s.name +
@@ -43,7 +43,7 @@ Status SqliteVectors::RegisterSpaces(const std::vector<EmbeddingSpace>& spaces) 
   return LoadSpaces();
 }
 
-std::optional<uint32_t> SqliteVectors::SpaceDimension(std::string_view space) const {
+std::optional<uint32_t> SqlVectors::SpaceDimension(std::string_view space) const {
   MutexLock lock(spaces_mu_);
   for (const auto& s : spaces_) {
     if (s.name == space) return s.dimension;
@@ -51,12 +51,12 @@ std::optional<uint32_t> SqliteVectors::SpaceDimension(std::string_view space) co
   return std::nullopt;
 }
 
-std::vector<EmbeddingSpace> SqliteVectors::Spaces() const {
+std::vector<EmbeddingSpace> SqlVectors::Spaces() const {
   MutexLock lock(spaces_mu_);
   return spaces_;
 }
 
-Result<std::vector<VectorRow>> SqliteVectors::VectorsAfter(VectorKind kind, int64_t after_id,
+Result<std::vector<VectorRow>> SqlVectors::VectorsAfter(VectorKind kind, int64_t after_id,
                                                            uint32_t limit) const {
   const std::string sql =
       kind == VectorKind::kGlobal
@@ -83,7 +83,7 @@ Result<std::vector<VectorRow>> SqliteVectors::VectorsAfter(VectorKind kind, int6
   });
 }
 
-Result<std::vector<RegionRecord>> SqliteVectors::GetRegions(const std::vector<int64_t>& ids) const {
+Result<std::vector<RegionRecord>> SqlVectors::GetRegions(const std::vector<int64_t>& ids) const {
   return db_.Read([&](Connection& c) -> Result<std::vector<RegionRecord>> {
     HIMM_ASSIGN_OR_RETURN(
         Statement * st,
@@ -121,7 +121,7 @@ Result<std::vector<RegionRecord>> SqliteVectors::GetRegions(const std::vector<in
   });
 }
 
-Result<std::vector<std::vector<float>>> SqliteVectors::VectorValues(
+Result<std::vector<std::vector<float>>> SqlVectors::VectorValues(
     VectorKind kind, const std::vector<int64_t>& ids) const {
   const char* sql = kind == VectorKind::kGlobal
                         ? "SELECT vector FROM global_embeddings WHERE observation_id = ?"

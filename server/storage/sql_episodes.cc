@@ -3,7 +3,7 @@
 #include "himm/common/digest.h"
 #include "observation_rows.h"
 #include "proto/himm_store.pb.h"
-#include "sqlite_stores.h"
+#include "sql_stores.h"
 
 namespace himm::server {
 namespace {
@@ -54,7 +54,7 @@ Result<Episode> ReadEpisodeRow(const Statement& st, bool with_trajectory) {
 
 }  // namespace
 
-Result<BeginResult> SqliteEpisodes::BeginEpisode(const Episode& in) {
+Result<BeginResult> SqlEpisodes::BeginEpisode(const Episode& in) {
   Episode e = in;
   if (e.episode_id.empty()) e.episode_id = RandomId("ep-");
   const auto digest = static_cast<int64_t>(ContentDigest(in.episode_id.empty() ? e : in));
@@ -104,7 +104,7 @@ Result<BeginResult> SqliteEpisodes::BeginEpisode(const Episode& in) {
   return result;
 }
 
-Result<bool> SqliteEpisodes::EndEpisode(const std::string& id, int64_t end_ns,
+Result<bool> SqlEpisodes::EndEpisode(const std::string& id, int64_t end_ns,
                                         const Outcome& outcome) {
   if (end_ns == 0) end_ns = db_.clock().NowNs();
   const auto digest = static_cast<int64_t>(ContentDigest(outcome));
@@ -147,7 +147,7 @@ Result<bool> SqliteEpisodes::EndEpisode(const std::string& id, int64_t end_ns,
   return duplicate;
 }
 
-Result<IngestResult> SqliteEpisodes::PutObservation(const Observation& o) {
+Result<IngestResult> SqlEpisodes::PutObservation(const Observation& o) {
   const auto digest = static_cast<int64_t>(ContentDigest(o));
   proto::StepLog log;
   log.set_decision_log(o.decision_log);
@@ -193,7 +193,7 @@ Result<IngestResult> SqliteEpisodes::PutObservation(const Observation& o) {
   return result;
 }
 
-Status SqliteEpisodes::AddRegions(int64_t observation_id, const std::vector<Region>& regions) {
+Status SqlEpisodes::AddRegions(int64_t observation_id, const std::vector<Region>& regions) {
   return db_.Write([&](Connection& c) -> Status {
     HIMM_ASSIGN_OR_RETURN(Statement * q, c.Prepare("SELECT (SELECT COUNT(*) FROM observations "
                                                    "WHERE id = ?1), (SELECT COALESCE(MAX(idx), "
@@ -211,7 +211,7 @@ Status SqliteEpisodes::AddRegions(int64_t observation_id, const std::vector<Regi
   });
 }
 
-Result<uint32_t> SqliteEpisodes::DeleteEpisode(const std::string& id) {
+Result<uint32_t> SqlEpisodes::DeleteEpisode(const std::string& id) {
   uint32_t deleted = 0;
   auto apply = [&](Connection& c) -> Status {
     HIMM_ASSIGN_OR_RETURN(Statement * q,
@@ -232,7 +232,7 @@ Result<uint32_t> SqliteEpisodes::DeleteEpisode(const std::string& id) {
   return deleted;
 }
 
-Result<Episode> SqliteEpisodes::GetEpisode(const std::string& id) const {
+Result<Episode> SqlEpisodes::GetEpisode(const std::string& id) const {
   return db_.Read([&](Connection& c) -> Result<Episode> {
     HIMM_ASSIGN_OR_RETURN(Statement * st, c.Prepare(std::string("SELECT ") + kEpisodeColumns +
                                                     " FROM episodes WHERE uid = ?"));
@@ -245,7 +245,7 @@ Result<Episode> SqliteEpisodes::GetEpisode(const std::string& id) const {
   });
 }
 
-Result<EpisodePage> SqliteEpisodes::ListEpisodes(const EpisodeFilter& f) const {
+Result<EpisodePage> SqlEpisodes::ListEpisodes(const EpisodeFilter& f) const {
   int64_t after_start = 0, after_id = 0;
   bool has_token = false;
   if (!f.page_token.empty()) {
@@ -257,14 +257,17 @@ Result<EpisodePage> SqliteEpisodes::ListEpisodes(const EpisodeFilter& f) const {
   }
   const uint32_t limit = f.page_size == 0 ? 100 : std::min<uint32_t>(f.page_size, 1000);
   return db_.Read([&](Connection& c) -> Result<EpisodePage> {
-    // One statement with optional filters: a NULL parameter disables its condition.
+    // One statement with optional filters: a NULL parameter disables its condition (cast, so
+    // that PostgreSQL knows its type when it is NULL).
     HIMM_ASSIGN_OR_RETURN(
         Statement * st,
         c.Prepare(std::string("SELECT ") + kEpisodeColumns +
-                  " FROM episodes WHERE (?1 IS NULL OR environment_id = ?1) "
-                  "AND (?2 IS NULL OR robot_id = ?2) AND (?3 IS NULL OR split = ?3) "
-                  "AND (?4 IS NULL OR start_ns > ?4) AND (?5 IS NULL OR start_ns < ?5) "
-                  "AND (?6 IS NULL OR start_ns < ?6 OR (start_ns = ?6 AND id < ?7)) "
+                  " FROM episodes WHERE (CAST(?1 AS TEXT) IS NULL OR environment_id = ?1) "
+                  "AND (CAST(?2 AS TEXT) IS NULL OR robot_id = ?2) "
+                  "AND (CAST(?3 AS TEXT) IS NULL OR split = ?3) "
+                  "AND (CAST(?4 AS BIGINT) IS NULL OR start_ns > ?4) "
+                  "AND (CAST(?5 AS BIGINT) IS NULL OR start_ns < ?5) "
+                  "AND (CAST(?6 AS BIGINT) IS NULL OR start_ns < ?6 OR (start_ns = ?6 AND id < ?7)) "
                   "ORDER BY start_ns DESC, id DESC LIMIT ?8"));
     auto text_or_null = [&](int i, const std::string& v) {
       if (v.empty())
@@ -319,7 +322,7 @@ Result<EpisodePage> SqliteEpisodes::ListEpisodes(const EpisodeFilter& f) const {
   });
 }
 
-Result<StoredObservation> SqliteEpisodes::GetObservation(const std::string& episode_id,
+Result<StoredObservation> SqlEpisodes::GetObservation(const std::string& episode_id,
                                                          uint32_t step, bool include_images,
                                                          bool at_or_after) const {
   return db_.Read([&](Connection& c) -> Result<StoredObservation> {
@@ -344,7 +347,7 @@ Result<StoredObservation> SqliteEpisodes::GetObservation(const std::string& epis
   });
 }
 
-Result<std::vector<StoredObservation>> SqliteEpisodes::GetObservations(
+Result<std::vector<StoredObservation>> SqlEpisodes::GetObservations(
     const std::vector<int64_t>& ids, bool include_images) const {
   return db_.Read([&](Connection& c) -> Result<std::vector<StoredObservation>> {
     HIMM_ASSIGN_OR_RETURN(Statement * st,
