@@ -93,7 +93,8 @@ himm_unit_test_binary(storage
   PRIVATE_INCLUDES ${PROJECT_SOURCE_DIR}/server/storage ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 himm_unit_test_binary(index
   SOURCES unit/semantic_index_test.cc unit/vector_index_test.cc
-  LIBS himm_index)
+  LIBS himm_index himm_postgres_server SQLite::SQLite3 PkgConfig::LIBPQ
+  PRIVATE_INCLUDES ${PROJECT_SOURCE_DIR}/server/storage)
 himm_unit_test_binary(embedders
   SOURCES unit/embedders_test.cc
   LIBS himm_embedders himm_synthetic_room opencv_imgcodecs)
@@ -103,7 +104,8 @@ himm_unit_test_binary(reasoning
   LIBS himm_reasoning himm_synthetic_room)
 himm_unit_test_binary(episodic
   SOURCES unit/mapper_test.cc unit/object_tracker_test.cc
-  LIBS himm_episodic himm_synthetic_room opencv_imgcodecs SQLite::SQLite3
+  LIBS himm_episodic himm_synthetic_room himm_postgres_server opencv_imgcodecs SQLite::SQLite3
+       PkgConfig::LIBPQ
   PRIVATE_INCLUDES ${PROJECT_SOURCE_DIR}/server/storage)
 himm_unit_test_binary(service
   SOURCES unit/access_policy_test.cc unit/config_test.cc unit/rule_retrieval_test.cc

@@ -7,7 +7,7 @@
 
 #include "himm/common/image_codec.h"
 #include "himm/server/embedders.h"
-#include "sqlite.h"
+#include "store_backend.h"
 #include "synthetic_room.h"
 #include "test_util.h"
 
@@ -26,15 +26,19 @@ Observation RoomStep(const std::string& episode, uint32_t s, uint32_t of) {
   return o;
 }
 
-class MapperTest : public ::testing::Test {
+// Maps and object instances on both store backends (store_backend.h).
+class MapperTest : public ::testing::TestWithParam<std::string> {
  protected:
-  void SetUp() override { Open(); }
+  void SetUp() override {
+    ASSERT_NO_FATAL_FAILURE(backend_.Start());
+    Open();
+  }
   void Open() {
     mapper_.reset();
     store_.reset();
-    StoreOptions o;
-    o.path = tmp_.file("himm.db");
-    store_ = std::move(Store::Open(o)).value();
+    auto opened = Store::Open(backend_.Options());
+    ASSERT_TRUE(opened.ok()) << opened.status().ToString();
+    store_ = std::move(opened).value();
   }
   // Begins the flat's episodes "monday" and "tuesday"; returns the episode store.
   EpisodeStore& BeginMondayAndTuesday() {
@@ -44,12 +48,15 @@ class MapperTest : public ::testing::Test {
     }
     return episodes;
   }
-  testing::TempDir tmp_;
+  testing::StoreBackend backend_{GetParam()};
   std::unique_ptr<Store> store_;
   std::unique_ptr<Mapper> mapper_;
 };
 
-TEST_F(MapperTest, MapHoldsEveryStoredObservationAndSurvivesRestart) {
+INSTANTIATE_TEST_SUITE_P(Backends, MapperTest, testing::StoreBackends(),
+                         testing::StoreBackendName);
+
+TEST_P(MapperTest, MapHoldsEveryStoredObservationAndSurvivesRestart) {
   ASSERT_TRUE(store_->episodes().BeginEpisode(testing::SampleEpisode("ep-map")).ok());
   mapper_ = std::make_unique<Mapper>(store_->maps(), MapperOptions{});
   ASSERT_TRUE(mapper_->Start().ok());
@@ -85,7 +92,7 @@ TEST_F(MapperTest, MapHoldsEveryStoredObservationAndSurvivesRestart) {
   EXPECT_EQ(mapper_->Get("nope").status().code(), Code::kNotFound);
 }
 
-TEST_F(MapperTest, BackgroundThreadKeepsTheStoredMapCurrent) {
+TEST_P(MapperTest, BackgroundThreadKeepsTheStoredMapCurrent) {
   ASSERT_TRUE(store_->episodes().BeginEpisode(testing::SampleEpisode("ep-bg")).ok());
   mapper_ = std::make_unique<Mapper>(store_->maps(), MapperOptions{});
   ASSERT_TRUE(mapper_->Start().ok());
@@ -107,7 +114,7 @@ TEST_F(MapperTest, BackgroundThreadKeepsTheStoredMapCurrent) {
   EXPECT_EQ(store_->maps().GetMap("ep-bg").status().code(), Code::kNotFound);
 }
 
-TEST_F(MapperTest, DepthDecodedAtIngestIsUsedOnceWithinItsBudgetAndLateOffersAreDropped) {
+TEST_P(MapperTest, DepthDecodedAtIngestIsUsedOnceWithinItsBudgetAndLateOffersAreDropped) {
   const Observation first = RoomStep("ep-a", 0, 8);
   const cv::Mat one = *DecodeDepth(first.depth, first.intrinsics.width, first.intrinsics.height);
   MapperOptions options;
@@ -186,7 +193,7 @@ Observation FurnishedView(const std::string& episode, uint32_t step, int64_t sta
   return o;
 }
 
-TEST_F(MapperTest, ObjectInstancesAreKeptWithTheMapsAndAMovedSofaIsSeenAbsent) {
+TEST_P(MapperTest, ObjectInstancesAreKeptWithTheMapsAndAMovedSofaIsSeenAbsent) {
   constexpr int64_t kDay = 86400LL * 1000000000;
   const int64_t t0 = 1765600000LL * 1000000000;
   const Pose facing_sofa = testing::LevelCamera({3.0, 1.7, 1.2}, M_PI);
@@ -239,16 +246,13 @@ TEST_F(MapperTest, ObjectInstancesAreKeptWithTheMapsAndAMovedSofaIsSeenAbsent) {
     EXPECT_EQ(o.first_seen_ns, t0 + kDay) << o.label << " " << o.id;
     EXPECT_EQ(o.absences, 0u) << o.label << " " << o.id;
   }
-  auto all = SqliteConnection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
-  ASSERT_TRUE(all.ok());
-  auto* count = *(*all)->Prepare("SELECT COUNT(*) FROM objects");
-  ASSERT_TRUE(*count->Step());
-  EXPECT_EQ(static_cast<size_t>(count->Int(0)), left->size()) << "an instance without sightings";
+  EXPECT_EQ(static_cast<size_t>(backend_.Count("SELECT COUNT(*) FROM objects")), left->size())
+      << "an instance without sightings";
 }
 
 // Views that show the sofa's place as it was and detect nothing there are stored as misses:
 // summed with the instance after a restart, left out of its history, gone with their episode.
-TEST_F(MapperTest, MissesAreStoredWithTheInstanceAndGoWithTheirEpisode) {
+TEST_P(MapperTest, MissesAreStoredWithTheInstanceAndGoWithTheirEpisode) {
   const int64_t t0 = 1765600000LL * 1000000000, second = 1000000000;
   const Pose near_sofa = testing::LevelCamera({2.0, 1.7, 0.8}, M_PI);
   EpisodeStore& episodes = BeginMondayAndTuesday();
@@ -288,7 +292,7 @@ TEST_F(MapperTest, MissesAreStoredWithTheInstanceAndGoWithTheirEpisode) {
   expect_missed(0, "after the views that missed it were deleted");
 }
 
-TEST_F(MapperTest, AnInstancesAttributesAreWhatMostOfItsStoredSightingsRead) {
+TEST_P(MapperTest, AnInstancesAttributesAreWhatMostOfItsStoredSightingsRead) {
   const int64_t t0 = 1765600000LL * 1000000000, second = 1000000000;
   const Pose facing_sofa = testing::LevelCamera({3.0, 1.7, 1.2}, M_PI);
   auto sofa_read = [](const std::string& label) {
@@ -363,7 +367,7 @@ const std::vector<uint32_t> kShuffled = {1,  0,  3,  2,  5,  7,  4,  6,  9,  8, 
 // observations were stored in: the same walk stored in order and shuffled within the ingest
 // window gives byte-identical maps, read while it is stored (a reader forces the steps after a
 // gap in, and the late step makes the map rebuild) and after a restart.
-TEST_F(MapperTest, ObservationsStoredOutOfOrderGiveTheMapOfStepOrder) {
+TEST_P(MapperTest, ObservationsStoredOutOfOrderGiveTheMapOfStepOrder) {
   EpisodeStore& episodes = store_->episodes();
   ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("in-order", "flat-a")).ok());
   ASSERT_TRUE(episodes.BeginEpisode(testing::SampleEpisode("shuffled", "flat-b")).ok());
@@ -396,18 +400,11 @@ TEST_F(MapperTest, ObservationsStoredOutOfOrderGiveTheMapOfStepOrder) {
     // Each view's detections are taken once, rebuild or not: no region is a sighting of two
     // instances (which instance a sighting joins may differ: a reader forced steps past the
     // gap in before step 4 arrived).
-    auto conn = SqliteConnection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
-    ASSERT_TRUE(conn.ok()) << when;
-    auto* twice = *(*conn)->Prepare(
-        "SELECT COUNT(*) FROM (SELECT region_id FROM object_sightings GROUP BY region_id "
-        "HAVING COUNT(*) > 1)");
-    ASSERT_TRUE(*twice->Step());
-    EXPECT_EQ(twice->Int(0), 0) << when << ": a region taken as a sighting twice";
-    twice->Reset();
-    auto* seen = *(*conn)->Prepare("SELECT COUNT(*) FROM object_sightings");
-    ASSERT_TRUE(*seen->Step());
-    EXPECT_GE(seen->Int(0), 24) << when;
-    seen->Reset();
+    EXPECT_EQ(backend_.Count("SELECT COUNT(*) FROM (SELECT region_id FROM object_sightings "
+                             "GROUP BY region_id HAVING COUNT(*) > 1) AS twice"),
+              0)
+        << when << ": a region taken as a sighting twice";
+    EXPECT_GE(backend_.Count("SELECT COUNT(*) FROM object_sightings"), 24) << when;
   };
   expect_same("while stored");
 
@@ -415,11 +412,7 @@ TEST_F(MapperTest, ObservationsStoredOutOfOrderGiveTheMapOfStepOrder) {
   // rebuilt once when loaded, its object evidence kept once.
   mapper_.reset();
   Open();
-  {
-    auto conn = SqliteConnection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
-    ASSERT_TRUE(conn.ok());
-    ASSERT_TRUE((*conn)->Exec("UPDATE maps SET step_ordered = 0").ok());
-  }
+  ASSERT_NO_FATAL_FAILURE(backend_.Exec("UPDATE maps SET step_ordered = 0"));
   EXPECT_EQ(store_->maps().EpisodesWithStaleMaps()->size(), 2u);
   mapper_ = std::make_unique<Mapper>(store_->maps(), MapperOptions{});
   ASSERT_TRUE(mapper_->Start().ok());

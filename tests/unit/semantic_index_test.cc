@@ -6,6 +6,7 @@
 #include <random>
 #include <set>
 
+#include "store_backend.h"
 #include "test_util.h"
 
 namespace himm::server {
@@ -43,13 +44,16 @@ class Vectors {
   std::array<std::vector<float>, 12> centres_;
 };
 
-class SemanticIndexTest : public ::testing::Test {
+// The index over the vectors of both store backends (store_backend.h).
+class SemanticIndexTest : public ::testing::TestWithParam<std::string> {
  protected:
   void SetUp() override {
-    StoreOptions o;
-    o.path = tmp_.file("himm.db");
+    ASSERT_NO_FATAL_FAILURE(backend_.Start());
+    StoreOptions o = backend_.Options();
     o.synchronous = "normal";  // thousands of single-row commits; durability is not under test
-    store_ = std::move(Store::Open(o)).value();
+    auto opened = Store::Open(o);
+    ASSERT_TRUE(opened.ok()) << opened.status().ToString();
+    store_ = std::move(opened).value();
     ASSERT_TRUE(store_->vectors().RegisterSpaces({{kSpace, kDim, "client"}}).ok());
     sample_ = testing::SampleObservation("", 0);
   }
@@ -105,12 +109,21 @@ class SemanticIndexTest : public ::testing::Test {
     return out;
   }
 
+  testing::StoreBackend backend_{GetParam()};
   testing::TempDir tmp_;
   std::unique_ptr<Store> store_;
   Observation sample_;
 };
 
-TEST_F(SemanticIndexTest, SearchesSeeEveryAcknowledgedWriteAndFilterOnEnvironment) {
+INSTANTIATE_TEST_SUITE_P(Backends, SemanticIndexTest, testing::StoreBackends(),
+                         testing::StoreBackendName);
+
+// SQLite alone hands out a deleted rowid again (PostgreSQL's identities never repeat).
+class SqliteSemanticIndexTest : public SemanticIndexTest {};
+INSTANTIATE_TEST_SUITE_P(Sqlite, SqliteSemanticIndexTest, ::testing::Values("sqlite"),
+                         testing::StoreBackendName);
+
+TEST_P(SemanticIndexTest, SearchesSeeEveryAcknowledgedWriteAndFilterOnEnvironment) {
   Begin("a-1", "house-a");
   Begin("b-1", "house-b");
   auto index = StartIndex("exact");
@@ -138,7 +151,7 @@ TEST_F(SemanticIndexTest, SearchesSeeEveryAcknowledgedWriteAndFilterOnEnvironmen
   EXPECT_EQ(bad.status().code(), Code::kInvalidArgument);
 }
 
-TEST_F(SemanticIndexTest, GraphSearchAgreesWithTheExactScan) {
+TEST_P(SemanticIndexTest, GraphSearchAgreesWithTheExactScan) {
   Begin("a-1", "house-a");
   Vectors gen(2);
   for (uint32_t s = 0; s < 3000; ++s) Put("a-1", s, gen.Next());
@@ -161,7 +174,7 @@ TEST_F(SemanticIndexTest, GraphSearchAgreesWithTheExactScan) {
   EXPECT_GE(static_cast<double>(found) / static_cast<double>(wanted), 0.95);
 }
 
-TEST_F(SemanticIndexTest, AnInt8SpaceHoldsAQuarterOfTheBytesAndRanksAsFloat32) {
+TEST_P(SemanticIndexTest, AnInt8SpaceHoldsAQuarterOfTheBytesAndRanksAsFloat32) {
   Vectors gen(4);
   Fill(gen, 1500, 3, "a-1", "a-2");
   auto f32 = StartIndex("exact");
@@ -199,7 +212,7 @@ TEST_F(SemanticIndexTest, AnInt8SpaceHoldsAQuarterOfTheBytesAndRanksAsFloat32) {
   EXPECT_EQ(hits, Ids(*f32, q, 10, kept));
 }
 
-TEST_F(SemanticIndexTest, FiltersNeverLoseResultsOfTheGraph) {
+TEST_P(SemanticIndexTest, FiltersNeverLoseResultsOfTheGraph) {
   // One big episode and a small one in the same building: excluding the big one leaves
   // almost nothing of what the graph returns first, and the search must still find the rest.
   Begin("big", "house-a");
@@ -221,7 +234,7 @@ TEST_F(SemanticIndexTest, FiltersNeverLoseResultsOfTheGraph) {
   EXPECT_EQ(Ids(*graph, gen.Next(), 20, named).size(), 8u);
 }
 
-TEST_F(SemanticIndexTest, SnapshotsAreReloadedAndReconciledWithTheRows) {
+TEST_P(SemanticIndexTest, SnapshotsAreReloadedAndReconciledWithTheRows) {
   Begin("a-1", "house-a");
   Begin("a-2", "house-a");
   Vectors gen(4);
@@ -248,7 +261,7 @@ TEST_F(SemanticIndexTest, SnapshotsAreReloadedAndReconciledWithTheRows) {
   for (int64_t id : Ids(*index, gen.Next(), 100)) EXPECT_GT(id, 400) << id;
 }
 
-TEST_F(SemanticIndexTest, ACorruptSnapshotIsRebuiltNotTrusted) {
+TEST_P(SemanticIndexTest, ACorruptSnapshotIsRebuiltNotTrusted) {
   Begin("a-1", "house-a");
   Vectors gen(5);
   std::vector<std::vector<float>> stored;
@@ -281,7 +294,7 @@ TEST_F(SemanticIndexTest, ACorruptSnapshotIsRebuiltNotTrusted) {
   EXPECT_EQ(Ids(*index, stored[123], 1), std::vector<int64_t>{124});
 }
 
-TEST_F(SemanticIndexTest, RowidsGivenOutAgainAfterADeletionAreIndexed) {
+TEST_P(SqliteSemanticIndexTest, RowidsGivenOutAgainAfterADeletionAreIndexed) {
   Begin("old", "house-a");
   auto index = StartIndex("exact");
   Vectors gen(6);
@@ -303,7 +316,7 @@ TEST_F(SemanticIndexTest, RowidsGivenOutAgainAfterADeletionAreIndexed) {
   EXPECT_TRUE(Ids(*index, old_vector, 5, old_episode).empty());
 }
 
-TEST_F(SemanticIndexTest, WritesAndDeletionsDuringAGraphBuildAreInTheInstalledGraph) {
+TEST_P(SemanticIndexTest, WritesAndDeletionsDuringAGraphBuildAreInTheInstalledGraph) {
   Vectors gen(8);
   Fill(gen, 2000, 4, "a-1", "a-2");
   IndexOptions o = Options("hnsw");

@@ -9,9 +9,8 @@
 
 #include "himm/server/memory_service.h"
 #include "migrations.h"
-#include "postgres.h"
-#include "postgres_server.h"
 #include "sqlite.h"
+#include "store_backend.h"
 #include "test_util.h"
 
 namespace himm::server {
@@ -21,30 +20,18 @@ namespace {
 using testing::SampleEpisode;
 using testing::SampleObservation;
 
-// The store on one backend: SQLite in a file of the test's own, or PostgreSQL on a server the
-// test starts (tests/tools/postgres_server.h).
+// The store on one backend (store_backend.h).
 class StoreFixture : public ::testing::Test {
  protected:
   virtual std::string backend() const = 0;
 
   void SetUp() override {
-    if (backend() == "postgresql") {
-      auto server = testing::PostgresServer::Start();
-      ASSERT_TRUE(server.ok()) << server.status().ToString();
-      postgres_ = std::move(server).value();
-      // The integrity check runs amcheck where it is installed.
-      ASSERT_TRUE(postgres_->Query("CREATE EXTENSION amcheck").ok());
-    }
+    backend_ = std::make_unique<testing::StoreBackend>(backend());
+    ASSERT_NO_FATAL_FAILURE(backend_->Start());
     Reopen();
   }
 
-  StoreOptions Options() const {
-    StoreOptions o;
-    o.backend = backend();
-    o.path = tmp_.file("himm.db");
-    if (postgres_) o.postgresql = postgres_->conninfo();
-    return o;
-  }
+  StoreOptions Options() const { return backend_->Options(); }
 
   void Reopen() {
     store_.reset();
@@ -56,35 +43,10 @@ class StoreFixture : public ::testing::Test {
   }
 
  public:
-  // A connection of the test's own to the store's database, beside the store's.
-  std::unique_ptr<Connection> Connect() const {
-    if (postgres_) {
-      auto c = PgConnection::Open(postgres_->conninfo());
-      EXPECT_TRUE(c.ok()) << c.status().ToString();
-      return c.ok() ? std::move(c).value() : nullptr;
-    }
-    auto c = SqliteConnection::Open(tmp_.file("himm.db"), false, 1000, "FULL");
-    EXPECT_TRUE(c.ok()) << c.status().ToString();
-    return c.ok() ? std::move(c).value() : nullptr;
-  }
-
-  // The first column of the first row of `sql` on a connection of the test's own.
-  int64_t Count(const std::string& sql) const {
-    auto c = Connect();
-    if (!c) return -1;
-    auto st = c->Prepare(sql);
-    EXPECT_TRUE(st.ok()) << st.status().ToString();
-    if (!st.ok()) return -1;
-    auto row = (*st)->Step();
-    EXPECT_TRUE(row.ok() && *row) << sql;
-    const int64_t n = row.ok() && *row ? (*st)->Int(0) : -1;
-    (*st)->Reset();
-    return n;
-  }
+  int64_t Count(const std::string& sql) const { return backend_->Count(sql); }
 
  protected:
-  testing::TempDir tmp_;
-  std::unique_ptr<testing::PostgresServer> postgres_;
+  std::unique_ptr<testing::StoreBackend> backend_;
   std::unique_ptr<Store> store_;
 };
 
@@ -94,8 +56,7 @@ class StoreTest : public StoreFixture, public ::testing::WithParamInterface<std:
   std::string backend() const override { return GetParam(); }
 };
 
-INSTANTIATE_TEST_SUITE_P(Backends, StoreTest, ::testing::Values("sqlite", "postgresql"),
-                         [](const auto& info) { return info.param; });
+INSTANTIATE_TEST_SUITE_P(Backends, StoreTest, testing::StoreBackends(), testing::StoreBackendName);
 
 // What holds on SQLite alone: its file, its lock, its WAL, its upgrades from older schemas.
 class SqliteStoreTest : public StoreFixture {
@@ -362,8 +323,74 @@ TEST_F(SqliteStoreTest, CloseCheckpointsTheWal) {
   ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
   ASSERT_TRUE(store_->Close().ok());
   std::error_code ec;
-  const auto wal = std::filesystem::file_size(tmp_.file("himm.db-wal"), ec);
+  const auto wal = std::filesystem::file_size(backend_->dir().file("himm.db-wal"), ec);
   EXPECT_TRUE(ec || wal == 0) << "WAL still holds " << wal << " bytes";
+}
+
+// Semantic memory's rows: rules with their sources, merges that add support, retrievals
+// counted, an extraction recorded once, deletions.
+TEST_P(StoreTest, RulesAreStoredMergedCountedAndDeleted) {
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-1")).ok());
+  ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-2")).ok());
+  auto rule = [](const std::string& id, const std::string& key, const std::string& category) {
+    Rule r;
+    r.rule_id = id;
+    r.key = key;
+    r.form = RuleForm::kSituationSuggestion;
+    r.when = "the kitchen is dark";
+    r.then = "switch on the light";
+    r.category = category;
+    r.question = "where is the kettle?";
+    r.question_embedding = {"clip", {0.5f, 0.5f, 0.5f, 0.5f}};
+    r.sources = {{"ep-1", {2, 5}}};
+    return r;
+  };
+  ExtractionRecord record;
+  record.episode_id = "ep-1";
+  record.extractor = "builtin";
+  record.threshold = 0.25;
+  record.outcome = "in_range";
+  record.deviations = {2, 5};
+  record.pseudocode = "def find(): ...";
+  record.rules_added = 2;
+  RuleStore& rules = store_->rules();
+  ASSERT_TRUE(rules
+                  .ApplyRules({{rule("rule-a", "select_frontier", "object localization"), false},
+                               {rule("rule-b", "verify", "attribute recognition"), false}},
+                              record)
+                  .ok());
+  auto stored = rules.GetExtraction("ep-1");
+  ASSERT_TRUE(stored.ok() && stored->has_value()) << stored.status().ToString();
+  EXPECT_GT((*stored)->extracted_ns, 0) << "stamped by the store";
+  record.extracted_ns = (*stored)->extracted_ns;
+  EXPECT_EQ(**stored, record);
+  EXPECT_EQ(*rules.GetExtraction("ep-2"), std::nullopt);
+
+  Rule merge;
+  merge.rule_id = "rule-a";
+  merge.sources = {{"ep-2", {7}}};
+  ASSERT_TRUE(rules.ApplyRules({{merge, true}}, std::nullopt).ok());
+  ASSERT_TRUE(rules.ApplyRules({{merge, true}}, std::nullopt).ok());  // the same source again
+  Rule unknown = merge;
+  unknown.rule_id = "rule-z";
+  EXPECT_EQ(rules.ApplyRules({{unknown, true}}, std::nullopt).code(), Code::kNotFound);
+  ASSERT_TRUE(rules.CountRetrievals({"rule-a", "rule-a", "rule-b"}).ok());
+
+  auto a = rules.GetRule("rule-a");
+  ASSERT_TRUE(a.ok()) << a.status().ToString();
+  EXPECT_EQ(a->support, 2u);
+  EXPECT_EQ(a->retrieved, 2u);
+  EXPECT_EQ(a->form, RuleForm::kSituationSuggestion);
+  EXPECT_EQ(a->when, "the kitchen is dark");
+  EXPECT_EQ(a->question_embedding, (Embedding{"clip", {0.5f, 0.5f, 0.5f, 0.5f}}));
+  EXPECT_EQ(a->sources, (std::vector<RuleSource>{{"ep-1", {2, 5}}, {"ep-2", {7}}}));
+  EXPECT_EQ(rules.ListRules("attribute recognition", "")->size(), 1u);
+  EXPECT_EQ(rules.ListRules("", "select_frontier")->size(), 1u);
+  EXPECT_EQ(rules.ListRules("", "")->size(), 2u);
+  EXPECT_TRUE(*rules.DeleteRule("rule-b"));
+  EXPECT_FALSE(*rules.DeleteRule("rule-b"));
+  EXPECT_EQ(rules.GetRule("rule-b").status().code(), Code::kNotFound);
+  EXPECT_EQ(*store_->IntegrityCheck(), "ok");
 }
 
 // What ServerStatus reports, against a count of the rows themselves.
@@ -409,7 +436,7 @@ TEST_P(StoreTest, TheTotalsAgreeWithTheRowsAfterEveryKindOfWrite) {
 }
 
 TEST_F(SqliteStoreTest, TheTotalsAgreeWithTheRowsAfterEveryKindOfWriteAndAnUpgrade) {
-  const std::string path = tmp_.file("himm.db");
+  const std::string path = backend_->dir().file("himm.db");
   WriteEveryKind(*this, *store_);
   EpisodeStore& e = store_->episodes();
 
@@ -439,7 +466,7 @@ TEST_F(SqliteStoreTest, TheTotalsAgreeWithTheRowsAfterEveryKindOfWriteAndAnUpgra
 // a database of schema version 6, whose success column held the report, keeps that as the
 // report with success unknown: nothing judged it.
 TEST_F(SqliteStoreTest, OutcomesKeepTheJudgedSuccessApartFromTheReportAcrossTheUpgrade) {
-  const std::string path = tmp_.file("himm.db");
+  const std::string path = backend_->dir().file("himm.db");
   EpisodeStore& e = store_->episodes();
   const std::vector<std::pair<std::string, Outcome>> ended = {
       {"ep-yes", {Success::kYes, true, "red", 3}},
@@ -491,7 +518,7 @@ TEST_F(SqliteStoreTest, OutcomesKeepTheJudgedSuccessApartFromTheReportAcrossTheU
 // Opening such a store mends what it can (bad bytes become U+FFFD); a rule whose body does
 // not parse at all is skipped by reads and named by the integrity check until deleted.
 TEST_F(SqliteStoreTest, TextThatIsNotUtf8IsRepairedOrSkippedNeverFatal) {
-  const std::string path = tmp_.file("himm.db");
+  const std::string path = backend_->dir().file("himm.db");
   ASSERT_TRUE(store_->episodes().BeginEpisode(SampleEpisode("ep-text")).ok());
   ASSERT_TRUE(store_->episodes().PutObservation(SampleObservation("ep-text", 0)).ok());
   std::vector<RuleWrite> writes;
@@ -646,7 +673,7 @@ TEST_F(SqliteStoreTest, ABackupWhileWritingIsConsistentAndOpensAsAStore) {
     }
   });
   while (written < 50) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  const std::string path = tmp_.file("backup.db");
+  const std::string path = backend_->dir().file("backup.db");
   auto r = store_->Backup(path);
   const int after = written.load();
   stop = true;
@@ -679,11 +706,11 @@ TEST_F(SqliteStoreTest, ABackupWhileWritingIsConsistentAndOpensAsAStore) {
 
 TEST_F(SqliteStoreTest, ABackupRefusesPathsItMustNotWrite) {
   EXPECT_EQ(store_->Backup("relative.db").status().code(), Code::kInvalidArgument);
-  EXPECT_EQ(store_->Backup(tmp_.file("backup.sqlite")).status().code(), Code::kInvalidArgument);
-  EXPECT_EQ(store_->Backup(tmp_.file("himm.db")).status().code(), Code::kInvalidArgument);
-  EXPECT_EQ(store_->Backup(tmp_.file("no-such-dir/backup.db")).status().code(), Code::kNotFound);
-  ASSERT_TRUE(store_->Backup(tmp_.file("backup.db")).ok());
-  const auto again = store_->Backup(tmp_.file("backup.db"));
+  EXPECT_EQ(store_->Backup(backend_->dir().file("backup.sqlite")).status().code(), Code::kInvalidArgument);
+  EXPECT_EQ(store_->Backup(backend_->dir().file("himm.db")).status().code(), Code::kInvalidArgument);
+  EXPECT_EQ(store_->Backup(backend_->dir().file("no-such-dir/backup.db")).status().code(), Code::kNotFound);
+  ASSERT_TRUE(store_->Backup(backend_->dir().file("backup.db")).ok());
+  const auto again = store_->Backup(backend_->dir().file("backup.db"));
   EXPECT_EQ(again.status().code(), Code::kAlreadyExists);
   EXPECT_NE(again.status().message().find("never replaces"), std::string::npos);
 }
