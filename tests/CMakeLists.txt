@@ -155,7 +155,7 @@ target_compile_definitions(himm_integration_tests PRIVATE
   HIMM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(himm_integration_tests PRIVATE
   himm_test_util himm_synthetic_room himm_fake_chat himm_client himm_sim nlohmann_json::nlohmann_json
-  himm_bag_fixtures himm_bridge opencv_imgcodecs
+  himm_bag_fixtures himm_bridge himm_postgres_server opencv_imgcodecs
   GTest::gtest_main)
 add_dependencies(himm_integration_tests himmd himmctl himm-make-episode himm-sim himm-steady-robot
   himm-recorder himm-bag-play himm-cyclone-camera himm_roles)

@@ -18,7 +18,9 @@ namespace {
 template <typename C, typename Visitor>
 void VisitFields(C& c, Visitor& v) {
   v.Section("store");
+  v.Field("backend", c.store.backend);
   v.Field("path", c.store.path);
+  v.Field("postgresql", c.store.postgresql);
   v.Field("synchronous", c.store.synchronous);
   v.Field("busy_timeout_ms", c.store.busy_timeout_ms);
   v.Field("write_queue_capacity", c.store.write_queue_capacity);
@@ -344,6 +346,9 @@ Status ParseInto(const YAML::Node& root, ServerConfig& c, ConfigSources* sources
 }
 
 Status Check(const ServerConfig& c) {
+  if (c.store.backend != "sqlite" && c.store.backend != "postgresql") {
+    return Status::InvalidArgument("store.backend must be sqlite or postgresql");
+  }
   if (c.store.synchronous != "full" && c.store.synchronous != "normal") {
     return Status::InvalidArgument("store.synchronous must be full or normal");
   }

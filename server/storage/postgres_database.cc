@@ -78,10 +78,38 @@ Status CheckEncoding(Connection& c) {
   return Status::Ok();
 }
 
+// The connection string parses and holds no password: himmd's configuration is printed and
+// read by operators, a password belongs in a passfile only himmd's user can read (or a
+// client certificate replaces it).
+Status CheckConninfo(const std::string& conninfo) {
+  char* error = nullptr;
+  PQconninfoOption* options = PQconninfoParse(conninfo.c_str(), &error);
+  if (options == nullptr) {
+    std::string why = error != nullptr ? error : "out of memory";
+    PQfreemem(error);
+    while (!why.empty() && why.back() == '\n') why.pop_back();
+    return Status::InvalidArgument("store.postgresql is no libpq connection string: " + why);
+  }
+  bool password = false;
+  for (const PQconninfoOption* o = options; o->keyword != nullptr; ++o) {
+    if (std::string_view(o->keyword) == "password" && o->val != nullptr && *o->val != '\0') {
+      password = true;
+    }
+  }
+  PQconninfoFree(options);
+  if (password) {
+    return Status::InvalidArgument(
+        "store.postgresql holds a password; put it in a passfile readable by himmd's user "
+        "alone (passfile=/etc/himm/pgpass) or use a client certificate (docs/scale-out.md)");
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 Result<std::unique_ptr<Database>> OpenPostgresDatabase(const StoreOptions& options,
                                                        const Clock& clock) {
+  HIMM_RETURN_IF_ERROR(CheckConninfo(options.postgresql));
   HIMM_ASSIGN_OR_RETURN(auto writer, PostgresDatabase::ConnectTo(options, true));
   HIMM_RETURN_IF_ERROR(CheckEncoding(*writer));
   HIMM_RETURN_IF_ERROR(Migrate(*writer));

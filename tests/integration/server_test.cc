@@ -15,6 +15,7 @@
 #include "../unit/test_util.h"
 #include "harness.h"
 #include "himm/common/episode_format.h"
+#include "postgres_server.h"
 
 namespace himm::testing {
 namespace server_test {
@@ -177,8 +178,32 @@ TEST_F(ServerTest, EveryBadInputGetsItsErrorAndTheServerKeepsServing) {
   EXPECT_TRUE(server->running());
 }
 
-TEST_F(ServerTest, KillNineLosesNoAcknowledgedStep) {
-  auto server = StartServer();
+// himmd on each store backend: SQLite beside it, or a PostgreSQL server the test starts.
+class ServerOnBackendTest : public ServerTest, public ::testing::WithParamInterface<std::string> {
+ protected:
+  void SetUp() override {
+    ServerTest::SetUp();
+    if (GetParam() != "postgresql") return;
+    auto pg = PostgresServer::Start();
+    ASSERT_TRUE(pg.ok()) << pg.status().ToString();
+    postgres_ = std::move(pg).value();
+    ASSERT_TRUE(postgres_->Query("CREATE EXTENSION amcheck").ok());
+  }
+
+  std::unique_ptr<Himmd> StartOnBackend() {
+    if (!postgres_) return StartServer();
+    return StartServer({"--set", "store.backend=postgresql", "--set",
+                        "store.postgresql=" + postgres_->conninfo()});
+  }
+
+  std::unique_ptr<PostgresServer> postgres_;
+};
+
+INSTANTIATE_TEST_SUITE_P(Backends, ServerOnBackendTest, ::testing::Values("sqlite", "postgresql"),
+                         [](const auto& info) { return info.param; });
+
+TEST_P(ServerOnBackendTest, KillNineLosesNoAcknowledgedStep) {
+  auto server = StartOnBackend();
   client::ClientOptions opts;
   opts.ingest_window = 8;
   opts.max_attempts = 1;
@@ -219,7 +244,7 @@ TEST_F(ServerTest, KillNineLosesNoAcknowledgedStep) {
   producer.join();
   ASSERT_GE(acked.size(), 50u) << "too few steps acknowledged before the kill";
 
-  server = StartServer();
+  server = StartOnBackend();
   auto c2 = ConnectClient(dds_);
   ASSERT_TRUE(c2);
   for (uint32_t step : acked) {

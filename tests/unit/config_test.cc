@@ -8,7 +8,9 @@ namespace {
 
 TEST(ConfigTest, DefaultsAreTheDocumentedOnes) {
   ServerConfig c;
+  EXPECT_EQ(c.store.backend, "sqlite");
   EXPECT_EQ(c.store.path, "himm.db");
+  EXPECT_EQ(c.store.postgresql, "");
   EXPECT_EQ(c.store.synchronous, "full");
   EXPECT_EQ(c.workers.threads, 4u);
   EXPECT_EQ(c.workers.queue_capacity, 256u);
@@ -38,6 +40,18 @@ embedding_spaces:
   EXPECT_EQ(c->workers.queue_capacity, 256u);  // untouched default
   ASSERT_EQ(c->embedding_spaces.size(), 1u);
   EXPECT_EQ(c->embedding_spaces[0].dimension, 768u);
+}
+
+TEST(ConfigTest, ThePostgresqlBackendTakesAConnectionString) {
+  auto c = ParseConfig(
+      "store:\n  backend: postgresql\n  postgresql: host=db1,db2 dbname=himm "
+      "target_session_attrs=read-write\n");
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  EXPECT_EQ(c->store.backend, "postgresql");
+  EXPECT_EQ(c->store.postgresql, "host=db1,db2 dbname=himm target_session_attrs=read-write");
+  auto other = ParseConfig("store:\n  backend: mysql\n");
+  ASSERT_FALSE(other.ok());
+  EXPECT_NE(other.status().message().find("store.backend"), std::string::npos);
 }
 
 TEST(ConfigTest, RejectsUnknownKeysAndBadValues) {

@@ -75,6 +75,7 @@ class StoreBackend {
   }
 
   const std::string& name() const { return name_; }
+  PostgresServer& postgres() const { return *postgres_; }
   const TempDir& dir() const { return tmp_; }
 
  private:

@@ -589,6 +589,53 @@ TEST_F(SqliteStoreTest, TextThatIsNotUtf8IsRepairedOrSkippedNeverFatal) {
   EXPECT_EQ((*left)[0].rule_id, "rule-c");
 }
 
+// What only PostgreSQL has: a connection string, a server that may go away and come back.
+class PostgresStoreTest : public StoreFixture {
+ protected:
+  std::string backend() const override { return "postgresql"; }
+};
+
+TEST_F(PostgresStoreTest, AConnectionStringWithAPasswordOrNoServerIsRefusedClearly) {
+  StoreOptions o = Options();
+  o.postgresql += " password=hunter2";
+  auto with_password = Store::Open(o);
+  ASSERT_FALSE(with_password.ok());
+  EXPECT_EQ(with_password.status().code(), Code::kInvalidArgument);
+  EXPECT_NE(with_password.status().message().find("passfile"), std::string::npos);
+  EXPECT_EQ(with_password.status().message().find("hunter2"), std::string::npos);
+
+  o.postgresql = "host='unterminated";
+  EXPECT_EQ(Store::Open(o).status().code(), Code::kInvalidArgument);
+
+  o.postgresql = "host=" + backend_->dir().file("no-server") + " port=1 connect_timeout=2";
+  auto nobody = Store::Open(o);
+  ASSERT_FALSE(nobody.ok());
+  EXPECT_EQ(nobody.status().code(), Code::kUnavailable) << nobody.status().ToString();
+}
+
+// The server dies under the store and comes back: writes meanwhile fail UNAVAILABLE (a
+// client retries them), the store reconnects by itself, and everything acknowledged before
+// is there.
+TEST_F(PostgresStoreTest, TheStoreReconnectsAfterTheServerCameBack) {
+  EpisodeStore& e = store_->episodes();
+  ASSERT_TRUE(e.BeginEpisode(SampleEpisode("ep-1")).ok());
+  for (uint32_t s = 0; s < 5; ++s) ASSERT_TRUE(e.PutObservation(SampleObservation("ep-1", s)).ok());
+  backend_->postgres().Kill();
+  const auto down = e.PutObservation(SampleObservation("ep-1", 5));
+  EXPECT_EQ(down.status().code(), Code::kUnavailable) << down.status().ToString();
+  EXPECT_EQ(e.GetEpisode("ep-1").status().code(), Code::kUnavailable);
+  ASSERT_TRUE(backend_->postgres().Restart().ok());
+  auto again = e.PutObservation(SampleObservation("ep-1", 5));
+  ASSERT_TRUE(again.ok()) << again.status().ToString();
+  auto episode = e.GetEpisode("ep-1");
+  ASSERT_TRUE(episode.ok()) << episode.status().ToString();
+  EXPECT_EQ(episode->observation_count, 6u);
+  for (uint32_t s = 0; s < 6; ++s) {
+    EXPECT_TRUE(e.GetObservation("ep-1", s, true, false).ok()) << "step " << s;
+  }
+  EXPECT_EQ(*store_->IntegrityCheck(), "ok");
+}
+
 class MigrationTest : public ::testing::Test {
  protected:
   testing::TempDir tmp_;
