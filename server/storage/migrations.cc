@@ -441,10 +441,9 @@ Status MigrateLocked(Connection& conn) {
   const Dialect dialect = conn.dialect();
   HIMM_ASSIGN_OR_RETURN(int current, SchemaVersion(conn));
   if (current > LatestSchemaVersion(dialect)) {
-    return Status::FailedPrecondition("database schema version " + std::to_string(current) +
-                                      " is newer than this himmd (" +
-                                      std::to_string(LatestSchemaVersion(dialect)) +
-                                      "); upgrade himmd");
+    return Status::FailedPrecondition(
+        "database schema version " + std::to_string(current) + " is newer than this himmd (" +
+        std::to_string(LatestSchemaVersion(dialect)) + "); upgrade himmd");
   }
   for (const Migration& m : Migrations(dialect)) {
     if (m.version <= current) continue;

@@ -1,7 +1,7 @@
 #include "observation_rows.h"
 
-#include "proto/himm_store.pb.h"
 #include "database.h"
+#include "proto/himm_store.pb.h"
 #include "text_repair.h"
 
 namespace himm::server {

@@ -11,9 +11,9 @@ namespace himm::server {
 namespace {
 
 // Type OIDs (PostgreSQL's pg_type.dat), fixed across versions.
-constexpr Oid kBool = 16, kBytea = 17, kName = 19, kInt8 = 20, kInt2 = 21, kInt4 = 23,
-              kText = 25, kOid = 26, kJson = 114, kFloat4 = 700, kFloat8 = 701, kUnknown = 705,
-              kBpchar = 1042, kVarchar = 1043, kNumeric = 1700;
+constexpr Oid kBool = 16, kBytea = 17, kName = 19, kInt8 = 20, kInt2 = 21, kInt4 = 23, kText = 25,
+              kOid = 26, kJson = 114, kFloat4 = 700, kFloat8 = 701, kUnknown = 705, kBpchar = 1042,
+              kVarchar = 1043, kNumeric = 1700;
 
 // The SQLSTATE of a failed result: what a caller can do about it.
 Code CodeOfSqlState(std::string_view state) {
@@ -26,7 +26,7 @@ Code CodeOfSqlState(std::string_view state) {
   }
   if (cls("53")) return Code::kResourceExhausted;  // disk full, out of memory
   if (state == "XX001" || state == "XX002") return Code::kDataLoss;
-  if (cls("22")) return Code::kInvalidArgument;  // a value the column cannot hold
+  if (cls("22")) return Code::kInvalidArgument;     // a value the column cannot hold
   if (cls("28")) return Code::kFailedPrecondition;  // authorization
   return Code::kInternal;
 }
@@ -159,9 +159,9 @@ Status PgConnection::ErrorOf(const PGresult* result, std::string_view what) cons
   while (!msg.empty() && msg.back() == '\n') msg.pop_back();
   if (msg.empty()) msg = "unknown error";
   const char* state = result != nullptr ? PQresultErrorField(result, PG_DIAG_SQLSTATE) : nullptr;
-  const Code code = state != nullptr  ? CodeOfSqlState(state)
-                    : !Healthy()      ? Code::kUnavailable
-                                      : Code::kInternal;
+  const Code code = state != nullptr ? CodeOfSqlState(state)
+                    : !Healthy()     ? Code::kUnavailable
+                                     : Code::kInternal;
   return Status(code, std::string(what) + ": " + msg);
 }
 
@@ -194,8 +194,8 @@ Result<std::string> PgConnection::Prepared(const std::string& sql, const std::ve
   const auto it = prepared_.find(key);
   if (it != prepared_.end()) return it->second;
   const std::string name = "himm_" + std::to_string(prepared_.size() + 1);
-  PGresult* r = PQprepare(conn_, name.c_str(), sql.c_str(), static_cast<int>(types.size()),
-                          types.data());
+  PGresult* r =
+      PQprepare(conn_, name.c_str(), sql.c_str(), static_cast<int>(types.size()), types.data());
   Status st = PQresultStatus(r) == PGRES_COMMAND_OK
                   ? Status::Ok()
                   : ErrorOf(r, "prepare '" + sql.substr(0, 60) + "'");
@@ -240,9 +240,7 @@ Statement& PgStatement::Bind(int i, double v) {
   return Set(i, kFloat8, false, std::string(buf, res.ptr));
 }
 
-Statement& PgStatement::Bind(int i, std::string_view v) {
-  return Set(i, 0, false, std::string(v));
-}
+Statement& PgStatement::Bind(int i, std::string_view v) { return Set(i, 0, false, std::string(v)); }
 
 Statement& PgStatement::BindBlob(int i, const void* data, size_t n) {
   return Set(i, kBytea, true, std::string(static_cast<const char*>(data), n));
@@ -304,10 +302,10 @@ int64_t PgStatement::Int(int col) const {
       return b.size() == 8 ? static_cast<int64_t>(Be64(b.data())) : 0;
     case kInt4:
     case kOid:
-      return b.size() == 4 ? (PQftype(result_, col) == kOid
-                                  ? int64_t{Be32(b.data())}
-                                  : int64_t{static_cast<int32_t>(Be32(b.data()))})
-                           : 0;
+      return b.size() == 4
+                 ? (PQftype(result_, col) == kOid ? int64_t{Be32(b.data())}
+                                                  : int64_t{static_cast<int32_t>(Be32(b.data()))})
+                 : 0;
     case kInt2:
       return b.size() == 2 ? int64_t{static_cast<int16_t>(Be16(b.data()))} : 0;
     case kBool:

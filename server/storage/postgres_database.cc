@@ -44,7 +44,8 @@ class PostgresDatabase final : public Database {
  protected:
   Result<std::unique_ptr<Connection>> Connect(bool writer) const override {
     Result<std::unique_ptr<Connection>> conn = ConnectTo(options(), writer);
-    if (conn.ok()) spdlog::debug("event=postgresql_connected role={}", writer ? "writer" : "reader");
+    if (conn.ok())
+      spdlog::debug("event=postgresql_connected role={}", writer ? "writer" : "reader");
     return conn;
   }
 

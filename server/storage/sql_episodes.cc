@@ -105,7 +105,7 @@ Result<BeginResult> SqlEpisodes::BeginEpisode(const Episode& in) {
 }
 
 Result<bool> SqlEpisodes::EndEpisode(const std::string& id, int64_t end_ns,
-                                        const Outcome& outcome) {
+                                     const Outcome& outcome) {
   if (end_ns == 0) end_ns = db_.clock().NowNs();
   const auto digest = static_cast<int64_t>(ContentDigest(outcome));
   bool duplicate = false;
@@ -261,14 +261,15 @@ Result<EpisodePage> SqlEpisodes::ListEpisodes(const EpisodeFilter& f) const {
     // that PostgreSQL knows its type when it is NULL).
     HIMM_ASSIGN_OR_RETURN(
         Statement * st,
-        c.Prepare(std::string("SELECT ") + kEpisodeColumns +
-                  " FROM episodes WHERE (CAST(?1 AS TEXT) IS NULL OR environment_id = ?1) "
-                  "AND (CAST(?2 AS TEXT) IS NULL OR robot_id = ?2) "
-                  "AND (CAST(?3 AS TEXT) IS NULL OR split = ?3) "
-                  "AND (CAST(?4 AS BIGINT) IS NULL OR start_ns > ?4) "
-                  "AND (CAST(?5 AS BIGINT) IS NULL OR start_ns < ?5) "
-                  "AND (CAST(?6 AS BIGINT) IS NULL OR start_ns < ?6 OR (start_ns = ?6 AND id < ?7)) "
-                  "ORDER BY start_ns DESC, id DESC LIMIT ?8"));
+        c.Prepare(
+            std::string("SELECT ") + kEpisodeColumns +
+            " FROM episodes WHERE (CAST(?1 AS TEXT) IS NULL OR environment_id = ?1) "
+            "AND (CAST(?2 AS TEXT) IS NULL OR robot_id = ?2) "
+            "AND (CAST(?3 AS TEXT) IS NULL OR split = ?3) "
+            "AND (CAST(?4 AS BIGINT) IS NULL OR start_ns > ?4) "
+            "AND (CAST(?5 AS BIGINT) IS NULL OR start_ns < ?5) "
+            "AND (CAST(?6 AS BIGINT) IS NULL OR start_ns < ?6 OR (start_ns = ?6 AND id < ?7)) "
+            "ORDER BY start_ns DESC, id DESC LIMIT ?8"));
     auto text_or_null = [&](int i, const std::string& v) {
       if (v.empty())
         st->BindNull(i);
@@ -322,9 +323,8 @@ Result<EpisodePage> SqlEpisodes::ListEpisodes(const EpisodeFilter& f) const {
   });
 }
 
-Result<StoredObservation> SqlEpisodes::GetObservation(const std::string& episode_id,
-                                                         uint32_t step, bool include_images,
-                                                         bool at_or_after) const {
+Result<StoredObservation> SqlEpisodes::GetObservation(const std::string& episode_id, uint32_t step,
+                                                      bool include_images, bool at_or_after) const {
   return db_.Read([&](Connection& c) -> Result<StoredObservation> {
     HIMM_ASSIGN_OR_RETURN(Statement * st,
                           c.Prepare(std::string(kObservationSelect) + "WHERE e.uid = ?1 AND " +
@@ -347,8 +347,8 @@ Result<StoredObservation> SqlEpisodes::GetObservation(const std::string& episode
   });
 }
 
-Result<std::vector<StoredObservation>> SqlEpisodes::GetObservations(
-    const std::vector<int64_t>& ids, bool include_images) const {
+Result<std::vector<StoredObservation>> SqlEpisodes::GetObservations(const std::vector<int64_t>& ids,
+                                                                    bool include_images) const {
   return db_.Read([&](Connection& c) -> Result<std::vector<StoredObservation>> {
     HIMM_ASSIGN_OR_RETURN(Statement * st,
                           c.Prepare(std::string(kObservationSelect) + "WHERE o.id = ?1"));

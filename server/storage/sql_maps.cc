@@ -37,12 +37,15 @@ Status PutObjectEvidence(Connection& c, ObjectEvidence& e, int64_t now_ns) {
                                   "created_ns) VALUES (?, ?, ?, ?) RETURNING id"));
   for (size_t i : e.created) {
     ObjectInstance& o = objects.at(i);
-    add->Bind(1, o.environment_id).Bind(2, o.label).Bind(3, JoinWords(o.attributes)).Bind(4, now_ns);
+    add->Bind(1, o.environment_id)
+        .Bind(2, o.label)
+        .Bind(3, JoinWords(o.attributes))
+        .Bind(4, now_ns);
     HIMM_ASSIGN_OR_RETURN(o.id, InsertReturningId(*add));
   }
-  HIMM_ASSIGN_OR_RETURN(
-      Statement * seen,
-      c.Prepare("INSERT INTO object_sightings (object_id, region_id) VALUES (?, ?) ON CONFLICT DO NOTHING"));
+  HIMM_ASSIGN_OR_RETURN(Statement * seen,
+                        c.Prepare("INSERT INTO object_sightings (object_id, region_id) VALUES (?, "
+                                  "?) ON CONFLICT DO NOTHING"));
   for (const auto& s : e.sightings) {
     HIMM_RETURN_IF_ERROR(seen->Bind(1, objects.at(s.instance).id).Bind(2, s.region_id).Run());
   }
@@ -118,7 +121,7 @@ Status ReadMapRegions(Connection& c, std::vector<MapInput>& inputs) {
 }  // namespace
 
 Result<std::vector<MapInput>> SqlMaps::MapInputs(const std::string& id, int64_t after_step,
-                                                    uint32_t limit) const {
+                                                 uint32_t limit) const {
   return db_.Read([&](Connection& c) -> Result<std::vector<MapInput>> {
     HIMM_ASSIGN_OR_RETURN(
         Statement * st,
@@ -226,8 +229,8 @@ Result<std::vector<ObjectInstance>> ReadObjects(Connection& c, const std::string
 }  // namespace
 
 Result<std::vector<ObjectInstance>> SqlMaps::Objects(const std::string& environment,
-                                                        const std::string& label,
-                                                        int64_t before_ns) const {
+                                                     const std::string& label,
+                                                     int64_t before_ns) const {
   return db_.Read([&](Connection& c) {
     if (label.empty()) {
       return ReadObjects(
@@ -312,7 +315,7 @@ Result<std::pair<ObjectInstance, std::vector<ObjectEvent>>> SqlMaps::ObjectHisto
 }
 
 Result<bool> SqlMaps::HasLateObservations(const std::string& id, int64_t step,
-                                             int64_t after_id) const {
+                                          int64_t after_id) const {
   return db_.Read([&](Connection& c) -> Result<bool> {
     HIMM_ASSIGN_OR_RETURN(Statement * st,
                           c.Prepare("SELECT 1 FROM observations o JOIN episodes e "

@@ -94,7 +94,7 @@ Result<std::vector<Rule>> ReadRules(Connection& c, Statement& st, bool skip_corr
 }  // namespace
 
 Result<std::vector<Rule>> SqlRules::ListRules(const std::string& category,
-                                                 const std::string& key) const {
+                                              const std::string& key) const {
   return db_.Read([&](Connection& c) -> Result<std::vector<Rule>> {
     HIMM_ASSIGN_OR_RETURN(
         Statement * st,
@@ -144,7 +144,7 @@ Result<std::optional<ExtractionRecord>> SqlRules::GetExtraction(
 }
 
 Status SqlRules::ApplyRules(const std::vector<RuleWrite>& writes,
-                               const std::optional<ExtractionRecord>& record) {
+                            const std::optional<ExtractionRecord>& record) {
   const int64_t now = db_.clock().NowNs();
   return db_.Write([&](Connection& c) -> Status {
     for (const RuleWrite& w : writes) {
@@ -167,17 +167,17 @@ Status SqlRules::ApplyRules(const std::vector<RuleWrite>& writes,
                       "embedding, support, retrieved, created_ns, updated_ns) "
                       "VALUES (?,?,?,?,?,?,?,?,?,?,?,?) RETURNING id"));
         ins->Bind(1, r.rule_id)
-                .Bind(2, r.key)
-                .Bind(3, ToString(r.form))
-                .BindBlob(4, body_blob.data(), body_blob.size())
-                .Bind(5, r.category)
-                .Bind(6, r.question)
-                .Bind(7, r.question_embedding.space)
-                .BindBlob(8, emb.data(), emb.size())
-                .Bind(9, int64_t{r.sources.empty() ? 1 : static_cast<int64_t>(r.sources.size())})
-                .Bind(10, int64_t{r.retrieved})
-                .Bind(11, r.created_ns ? r.created_ns : now)
-                .Bind(12, now);
+            .Bind(2, r.key)
+            .Bind(3, ToString(r.form))
+            .BindBlob(4, body_blob.data(), body_blob.size())
+            .Bind(5, r.category)
+            .Bind(6, r.question)
+            .Bind(7, r.question_embedding.space)
+            .BindBlob(8, emb.data(), emb.size())
+            .Bind(9, int64_t{r.sources.empty() ? 1 : static_cast<int64_t>(r.sources.size())})
+            .Bind(10, int64_t{r.retrieved})
+            .Bind(11, r.created_ns ? r.created_ns : now)
+            .Bind(12, now);
         HIMM_ASSIGN_OR_RETURN(id, InsertReturningId(*ins));
       }
       for (const RuleSource& src : r.sources) {

@@ -4,9 +4,9 @@
 // both backends run: each class reads on the database's reader pool and writes through its
 // one writer. Thread-safe.
 
+#include "database.h"
 #include "himm/common/mutex.h"
 #include "himm/server/store.h"
-#include "database.h"
 
 namespace himm::server {
 

@@ -57,7 +57,7 @@ std::vector<EmbeddingSpace> SqlVectors::Spaces() const {
 }
 
 Result<std::vector<VectorRow>> SqlVectors::VectorsAfter(VectorKind kind, int64_t after_id,
-                                                           uint32_t limit) const {
+                                                        uint32_t limit) const {
   const std::string sql =
       kind == VectorKind::kGlobal
           ? "SELECT g.observation_id, g.space, e.environment_id, e.uid, o.stamp_ns, g.vector "

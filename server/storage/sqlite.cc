@@ -76,8 +76,12 @@ Statement& SqliteStatement::Check(int rc, int i) {
   return *this;
 }
 
-Statement& SqliteStatement::Bind(int i, int64_t v) { return Check(sqlite3_bind_int64(stmt_, i, v), i); }
-Statement& SqliteStatement::Bind(int i, double v) { return Check(sqlite3_bind_double(stmt_, i, v), i); }
+Statement& SqliteStatement::Bind(int i, int64_t v) {
+  return Check(sqlite3_bind_int64(stmt_, i, v), i);
+}
+Statement& SqliteStatement::Bind(int i, double v) {
+  return Check(sqlite3_bind_double(stmt_, i, v), i);
+}
 Statement& SqliteStatement::Bind(int i, std::string_view v) {
   return Check(sqlite3_bind_text64(stmt_, i, v.data(), v.size(), SQLITE_TRANSIENT, SQLITE_UTF8), i);
 }

@@ -32,9 +32,10 @@ Result<std::unique_ptr<Store>> Store::Open(const StoreOptions& options, const Cl
 
 Status Store::ReadTotals(Connection& c) {
   // SQLite keeps one row; PostgreSQL one per writer slot (migrations.cc).
-  HIMM_ASSIGN_OR_RETURN(Statement * st,
-                        c.Prepare("SELECT COALESCE(SUM(episodes), 0), COALESCE(SUM(open_episodes), "
-                                  "0), COALESCE(SUM(observations), 0), COUNT(*) FROM episode_totals"));
+  HIMM_ASSIGN_OR_RETURN(
+      Statement * st,
+      c.Prepare("SELECT COALESCE(SUM(episodes), 0), COALESCE(SUM(open_episodes), "
+                "0), COALESCE(SUM(observations), 0), COUNT(*) FROM episode_totals"));
   HIMM_ASSIGN_OR_RETURN(bool row, st->Step());
   EpisodeTotals t;
   const bool has_rows = row && st->Int(3) > 0;
@@ -241,7 +242,8 @@ Result<BackupResult> Store::Backup(const std::string& path) const {
     int rc = sqlite3_open_v2(partial.c_str(), &dest, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
                              nullptr);
     if (rc == SQLITE_OK) {
-      sqlite3_backup* backup = sqlite3_backup_init(dest, "main", static_cast<SqliteConnection&>(source).raw(), "main");
+      sqlite3_backup* backup =
+          sqlite3_backup_init(dest, "main", static_cast<SqliteConnection&>(source).raw(), "main");
       if (backup == nullptr) {
         rc = sqlite3_errcode(dest);
       } else {

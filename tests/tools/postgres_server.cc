@@ -79,23 +79,26 @@ Result<std::unique_ptr<PostgresServer>> PostgresServer::Start(const Options& opt
     return Status::Internal("cannot hand " + s->dir_ + " to the server's user");
   }
   s->port_ = FreePort();
-  auto [program, args] = AsServerUser(s->bindir_ + "/initdb",
-                                      {"-D", s->data_, "-U", "himm", "--auth=trust", "-E", "UTF8",
-                                       "--locale=C", "--no-sync"});
+  auto [program, args] = AsServerUser(
+      s->bindir_ + "/initdb",
+      {"-D", s->data_, "-U", "himm", "--auth=trust", "-E", "UTF8", "--locale=C", "--no-sync"});
   const ProcessResult init = Run(program, args, 60'000);
   if (init.exit_code != 0) {
-    return Status::Internal("initdb failed (" + std::to_string(init.exit_code) + "): " +
-                            TailLines(init.err, 10));
+    return Status::Internal("initdb failed (" + std::to_string(init.exit_code) +
+                            "): " + TailLines(init.err, 10));
   }
   HIMM_RETURN_IF_ERROR(s->Launch());
   return s;
 }
 
 Status PostgresServer::Launch() {
-  std::vector<std::string> args = {"-D", data_, "-p", std::to_string(port_), "-k", dir_,
-                                   "-c", std::string("listen_addresses=") +
-                                             (options_.tcp ? "127.0.0.1" : ""),
-                                   "-c", "max_connections=40", "-c", "shared_buffers=16MB"};
+  std::vector<std::string> args = {
+      "-D", data_,
+      "-p", std::to_string(port_),
+      "-k", dir_,
+      "-c", std::string("listen_addresses=") + (options_.tcp ? "127.0.0.1" : ""),
+      "-c", "max_connections=40",
+      "-c", "shared_buffers=16MB"};
   for (const std::string& s : options_.settings) {
     args.push_back("-c");
     args.push_back(s);

@@ -53,8 +53,7 @@ class MapperTest : public ::testing::TestWithParam<std::string> {
   std::unique_ptr<Mapper> mapper_;
 };
 
-INSTANTIATE_TEST_SUITE_P(Backends, MapperTest, testing::StoreBackends(),
-                         testing::StoreBackendName);
+INSTANTIATE_TEST_SUITE_P(Backends, MapperTest, testing::StoreBackends(), testing::StoreBackendName);
 
 TEST_P(MapperTest, MapHoldsEveryStoredObservationAndSurvivesRestart) {
   ASSERT_TRUE(store_->episodes().BeginEpisode(testing::SampleEpisode("ep-map")).ok());

@@ -3,8 +3,12 @@
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <atomic>
 #include <filesystem>
+#include <iterator>
+#include <map>
+#include <set>
 #include <thread>
 
 #include "himm/server/memory_service.h"
@@ -636,6 +640,61 @@ TEST_F(PostgresStoreTest, TheStoreReconnectsAfterTheServerCameBack) {
   EXPECT_EQ(*store_->IntegrityCheck(), "ok");
 }
 
+// Every table and column of a table's rows, as "table.column TYPE [NOT NULL]" with the type
+// in SQLite's words, read by `sql` (rows: table, column, type, not-null) on `c`.
+std::set<std::string> Columns(Connection& c, const std::string& sql) {
+  std::set<std::string> out;
+  auto st = c.Prepare(sql);
+  EXPECT_TRUE(st.ok()) << st.status().ToString();
+  if (!st.ok()) return out;
+  static const std::map<std::string, std::string> kSqliteType = {
+      {"bigint", "INTEGER"}, {"double precision", "REAL"}, {"text", "TEXT"}, {"bytea", "BLOB"}};
+  while (true) {
+    auto row = (*st)->Step();
+    EXPECT_TRUE(row.ok()) << row.status().ToString();
+    if (!row.ok() || !*row) break;
+    std::string type = (*st)->Text(2);
+    if (const auto it = kSqliteType.find(type); it != kSqliteType.end()) type = it->second;
+    out.insert((*st)->Text(0) + "." + (*st)->Text(1) + " " + type +
+               ((*st)->Int(3) != 0 ? " NOT NULL" : ""));
+  }
+  (*st)->Reset();
+  return out;
+}
+
+// The two schemas are declared apart (migrations.cc): they hold the same tables, columns,
+// types (in each engine's words) and NOT NULL constraints.
+TEST(StoreSchemaTest, SqliteAndPostgresqlHoldTheSameTablesAndColumns) {
+  testing::StoreBackend sqlite("sqlite"), postgres("postgresql");
+  ASSERT_NO_FATAL_FAILURE(postgres.Start());
+  for (const auto* b : {&sqlite, &postgres}) {
+    auto store = Store::Open(b->Options());
+    ASSERT_TRUE(store.ok()) << b->name() << ": " << store.status().ToString();
+  }
+  auto lite = sqlite.Connect();
+  auto pg = postgres.Connect();
+  ASSERT_TRUE(lite && pg);
+  const auto sqlite_columns =
+      Columns(*lite,
+              "SELECT m.name, p.name, upper(p.type), p.\"notnull\" OR p.pk > 0 "
+              "FROM sqlite_schema AS m JOIN pragma_table_info(m.name) "
+              "AS p WHERE m.type = 'table' AND m.name NOT LIKE 'sqlite_%' ORDER BY 1, 2");
+  const auto pg_columns =
+      Columns(*pg,
+              "SELECT table_name::text, column_name::text, data_type::text, "
+              "CASE WHEN is_nullable = 'NO' THEN 1 ELSE 0 END FROM information_schema.columns "
+              "WHERE table_schema = "
+              "current_schema() AND table_name <> 'schema_version' ORDER BY 1, 2");
+  EXPECT_GT(sqlite_columns.size(), 100u);
+  std::vector<std::string> only_sqlite, only_pg;
+  std::set_difference(sqlite_columns.begin(), sqlite_columns.end(), pg_columns.begin(),
+                      pg_columns.end(), std::back_inserter(only_sqlite));
+  std::set_difference(pg_columns.begin(), pg_columns.end(), sqlite_columns.begin(),
+                      sqlite_columns.end(), std::back_inserter(only_pg));
+  EXPECT_EQ(only_sqlite, std::vector<std::string>{});
+  EXPECT_EQ(only_pg, std::vector<std::string>{});
+}
+
 class MigrationTest : public ::testing::Test {
  protected:
   testing::TempDir tmp_;
@@ -753,9 +812,12 @@ TEST_F(SqliteStoreTest, ABackupWhileWritingIsConsistentAndOpensAsAStore) {
 
 TEST_F(SqliteStoreTest, ABackupRefusesPathsItMustNotWrite) {
   EXPECT_EQ(store_->Backup("relative.db").status().code(), Code::kInvalidArgument);
-  EXPECT_EQ(store_->Backup(backend_->dir().file("backup.sqlite")).status().code(), Code::kInvalidArgument);
-  EXPECT_EQ(store_->Backup(backend_->dir().file("himm.db")).status().code(), Code::kInvalidArgument);
-  EXPECT_EQ(store_->Backup(backend_->dir().file("no-such-dir/backup.db")).status().code(), Code::kNotFound);
+  EXPECT_EQ(store_->Backup(backend_->dir().file("backup.sqlite")).status().code(),
+            Code::kInvalidArgument);
+  EXPECT_EQ(store_->Backup(backend_->dir().file("himm.db")).status().code(),
+            Code::kInvalidArgument);
+  EXPECT_EQ(store_->Backup(backend_->dir().file("no-such-dir/backup.db")).status().code(),
+            Code::kNotFound);
   ASSERT_TRUE(store_->Backup(backend_->dir().file("backup.db")).ok());
   const auto again = store_->Backup(backend_->dir().file("backup.db"));
   EXPECT_EQ(again.status().code(), Code::kAlreadyExists);
