@@ -187,7 +187,6 @@ class ServerOnBackendTest : public ServerTest, public ::testing::WithParamInterf
     auto pg = PostgresServer::Start();
     ASSERT_TRUE(pg.ok()) << pg.status().ToString();
     postgres_ = std::move(pg).value();
-    ASSERT_TRUE(postgres_->Query("CREATE EXTENSION amcheck").ok());
   }
 
   std::unique_ptr<Himmd> StartOnBackend() {

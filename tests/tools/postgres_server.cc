@@ -88,6 +88,9 @@ Result<std::unique_ptr<PostgresServer>> PostgresServer::Start(const Options& opt
                             "): " + TailLines(init.err, 10));
   }
   HIMM_RETURN_IF_ERROR(s->Launch());
+  for (const std::string& extension : options.extensions) {
+    HIMM_RETURN_IF_ERROR(s->Query("CREATE EXTENSION " + extension).status());
+  }
   return s;
 }
 

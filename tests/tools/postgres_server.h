@@ -22,6 +22,9 @@ class PostgresServer {
   struct Options {
     bool tcp = false;                   // also listen on 127.0.0.1:port()
     std::vector<std::string> settings;  // more "name=value" server settings
+    // Extensions created in database "postgres" once it runs (amcheck, for the store's
+    // integrity check).
+    std::vector<std::string> extensions = {"amcheck"};
   };
   // initdb (UTF8, locale C, trust authentication, superuser "himm") and start; waits until
   // the server accepts connections.

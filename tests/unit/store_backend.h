@@ -28,7 +28,6 @@ class StoreBackend {
     auto server = PostgresServer::Start();
     ASSERT_TRUE(server.ok()) << server.status().ToString();
     postgres_ = std::move(server).value();
-    ASSERT_TRUE(postgres_->Query("CREATE EXTENSION amcheck").ok());
   }
 
   // Options for a store on this backend (SQLite: the file himm.db of the test's directory).
